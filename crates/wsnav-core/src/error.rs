@@ -1,0 +1,61 @@
+//! The crate's error type.
+
+use core::fmt;
+
+/// Everything that can go wrong in `wsnav-core`. No function of this crate panics on input;
+/// each failure is one of these, and a failed call leaves the filter state as it was.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Error {
+    /// A measurement field is NaN or infinite.
+    NonFinite {
+        /// Which measurement field.
+        field: &'static str,
+    },
+    /// A value is finite but outside its valid range (negative sigma, latitude of 100 deg, ...).
+    OutOfRange {
+        /// Which field.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A measurement is older than the filter's current time.
+    TimeWentBackwards {
+        /// The measurement's stamp (ns).
+        stamp_ns: i64,
+        /// The filter's current time (ns).
+        filter_ns: i64,
+    },
+    /// The innovation covariance could not be inverted, or the covariance became non-finite.
+    Numerical {
+        /// Which step failed.
+        step: &'static str,
+    },
+    /// A configuration value is invalid.
+    InvalidConfig {
+        /// The configuration field.
+        field: &'static str,
+        /// Why it is invalid.
+        reason: &'static str,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NonFinite { field } => write!(f, "{field} is not finite"),
+            Self::OutOfRange { field, value } => write!(f, "{field} = {value} is out of range"),
+            Self::TimeWentBackwards { stamp_ns, filter_ns } => write!(
+                f,
+                "measurement stamp {stamp_ns} ns is before the filter time {filter_ns} ns"
+            ),
+            Self::Numerical { step } => write!(f, "numerical failure in {step}"),
+            Self::InvalidConfig { field, reason } => write!(f, "invalid {field}: {reason}"),
+        }
+    }
+}
+
+impl core::error::Error for Error {}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T, E = Error> = core::result::Result<T, E>;

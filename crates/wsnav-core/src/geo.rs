@@ -1,0 +1,164 @@
+//! WGS-84 geodesy: geodetic <-> ECEF <-> local ENU tangent plane.
+//!
+//! All angles in degrees at the API boundary, radians inside. The ENU frame is x east, y north,
+//! z up, tangent to the ellipsoid at a chosen origin. Conversions are exact (closed form forward,
+//! iterated to sub-micrometre backward), so the round trip is good to well under a millimetre
+//! over tens of kilometres.
+
+use libm::{atan2, cos, sin, sqrt};
+use nalgebra::{Matrix3, Vector3};
+
+/// WGS-84 semi-major axis (m).
+pub const WGS84_A_M: f64 = 6_378_137.0;
+/// WGS-84 flattening.
+pub const WGS84_F: f64 = 1.0 / 298.257_223_563;
+/// WGS-84 first eccentricity squared.
+pub const WGS84_E2: f64 = WGS84_F * (2.0 - WGS84_F);
+
+/// A point on or near the WGS-84 ellipsoid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Geodetic {
+    /// Latitude (degrees, north positive).
+    pub lat_deg: f64,
+    /// Longitude (degrees, east positive).
+    pub lon_deg: f64,
+    /// Height above the ellipsoid (m).
+    pub alt_m: f64,
+}
+
+impl Geodetic {
+    /// True when all three coordinates are finite and latitude/longitude are in range.
+    pub fn is_valid(&self) -> bool {
+        self.lat_deg.is_finite()
+            && self.lon_deg.is_finite()
+            && self.alt_m.is_finite()
+            && self.lat_deg.abs() <= 90.0
+            && self.lon_deg.abs() <= 360.0
+    }
+}
+
+/// Earth-centred, Earth-fixed position (m) of a geodetic point.
+pub fn ecef_from_geodetic(point: &Geodetic) -> Vector3<f64> {
+    let lat = point.lat_deg.to_radians();
+    let lon = point.lon_deg.to_radians();
+    let (sin_lat, cos_lat) = (sin(lat), cos(lat));
+    let n = WGS84_A_M / sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat);
+    Vector3::new(
+        (n + point.alt_m) * cos_lat * cos(lon),
+        (n + point.alt_m) * cos_lat * sin(lon),
+        (n * (1.0 - WGS84_E2) + point.alt_m) * sin_lat,
+    )
+}
+
+/// Geodetic point of an ECEF position (m), by fixed-point iteration on latitude.
+///
+/// Converges to far below a micrometre in a few iterations anywhere but at the Earth's centre.
+pub fn geodetic_from_ecef(ecef_m: &Vector3<f64>) -> Geodetic {
+    let (x, y, z) = (ecef_m.x, ecef_m.y, ecef_m.z);
+    let p = sqrt(x * x + y * y);
+    let lon = atan2(y, x);
+    let mut lat = atan2(z, p * (1.0 - WGS84_E2));
+    let mut alt = 0.0;
+    for _ in 0..8 {
+        let sin_lat = sin(lat);
+        let n = WGS84_A_M / sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat);
+        alt = if cos(lat).abs() > 1e-9 {
+            p / cos(lat) - n
+        } else {
+            z.abs() - n * (1.0 - WGS84_E2)
+        };
+        lat = atan2(z, p * (1.0 - WGS84_E2 * n / (n + alt)));
+    }
+    Geodetic {
+        lat_deg: lat.to_degrees(),
+        lon_deg: lon.to_degrees(),
+        alt_m: alt,
+    }
+}
+
+/// A local east-north-up tangent frame at an origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnuFrame {
+    origin: Geodetic,
+    origin_ecef_m: Vector3<f64>,
+    /// Rotation taking ECEF offsets into ENU.
+    enu_from_ecef: Matrix3<f64>,
+}
+
+impl EnuFrame {
+    /// The tangent frame at `origin`.
+    pub fn new(origin: Geodetic) -> Self {
+        let lat = origin.lat_deg.to_radians();
+        let lon = origin.lon_deg.to_radians();
+        let (sl, cl, so, co) = (sin(lat), cos(lat), sin(lon), cos(lon));
+        #[rustfmt::skip]
+        let enu_from_ecef = Matrix3::new(
+            -so,       co,      0.0,
+            -sl * co, -sl * so, cl,
+             cl * co,  cl * so, sl,
+        );
+        Self {
+            origin,
+            origin_ecef_m: ecef_from_geodetic(&origin),
+            enu_from_ecef,
+        }
+    }
+
+    /// The frame's origin.
+    pub fn origin(&self) -> Geodetic {
+        self.origin
+    }
+
+    /// ENU position (m) of a geodetic point.
+    pub fn enu_from_geodetic(&self, point: &Geodetic) -> Vector3<f64> {
+        self.enu_from_ecef * (ecef_from_geodetic(point) - self.origin_ecef_m)
+    }
+
+    /// Geodetic point of an ENU position (m).
+    pub fn geodetic_from_enu(&self, enu_m: &Vector3<f64>) -> Geodetic {
+        geodetic_from_ecef(&(self.origin_ecef_m + self.enu_from_ecef.transpose() * enu_m))
+    }
+
+    /// Rotate an ENU vector (e.g. a covariance axis or a velocity) into ECEF.
+    pub fn ecef_from_enu_rotation(&self) -> Matrix3<f64> {
+        self.enu_from_ecef.transpose()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_is_sub_millimetre_over_tens_of_km() {
+        let origin = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
+        let frame = EnuFrame::new(origin);
+        for &(e, n, u) in &[(0.0, 0.0, 0.0), (30_000.0, -25_000.0, 120.0), (-40_000.0, 40_000.0, -50.0)] {
+            let enu = Vector3::new(e, n, u);
+            let back = frame.enu_from_geodetic(&frame.geodetic_from_enu(&enu));
+            assert!((back - enu).norm() < 1e-4, "{back} vs {enu}");
+        }
+    }
+
+    #[test]
+    fn known_ecef_point() {
+        // Equator, prime meridian, on the ellipsoid: x = a.
+        let ecef = ecef_from_geodetic(&Geodetic { lat_deg: 0.0, lon_deg: 0.0, alt_m: 0.0 });
+        assert!((ecef.x - WGS84_A_M).abs() < 1e-9 && ecef.y.abs() < 1e-9 && ecef.z.abs() < 1e-9);
+        // North pole: z = b.
+        let pole = ecef_from_geodetic(&Geodetic { lat_deg: 90.0, lon_deg: 0.0, alt_m: 0.0 });
+        let b = WGS84_A_M * (1.0 - WGS84_F);
+        assert!((pole.z - b).abs() < 1e-6);
+        let g = geodetic_from_ecef(&Vector3::new(0.0, 0.0, b + 10.0));
+        assert!((g.lat_deg - 90.0).abs() < 1e-9 && (g.alt_m - 10.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn one_degree_of_latitude_is_about_111_km() {
+        let frame = EnuFrame::new(Geodetic { lat_deg: 45.0, lon_deg: 10.0, alt_m: 0.0 });
+        let p = frame.enu_from_geodetic(&Geodetic { lat_deg: 45.001, lon_deg: 10.0, alt_m: 0.0 });
+        // Meridian radius of curvature at 45 deg: 6367381.8 m -> 111.132 m per 0.001 deg.
+        assert!((p.y - 111.132).abs() < 0.01, "{}", p.y);
+        assert!(p.x.abs() < 1e-6);
+    }
+}

@@ -1,0 +1,15 @@
+//! wsnav-core: position, heading and yaw rate of a road vehicle from GNSS and the rear ABS wheel
+//! speed sensors, with an optional yaw gyro (Carlson, Gerdes and Powell, "Practical Position and
+//! Yaw Rate Estimation with GPS and Differential Wheelspeeds").
+#![no_std]
+#![deny(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod error;
+pub mod geo;
+pub mod measurement;
+pub mod rng;
+
+pub use error::{Error, Result};

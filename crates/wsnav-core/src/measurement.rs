@@ -1,0 +1,84 @@
+//! Sensor measurements as the filters take them: plain values with units in their names.
+//!
+//! Time stamps are integer nanoseconds (the message header stamp, as MCAP stores it) and travel
+//! beside the value in [`Stamped`]. NaN or infinite fields are rejected by the filters with an
+//! [`Error`](crate::Error) and leave the state untouched.
+
+use crate::geo::Geodetic;
+
+/// A value with its measurement time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stamped<T> {
+    /// Measurement time (ns); the message's header stamp.
+    pub stamp_ns: i64,
+    /// The measurement.
+    pub value: T,
+}
+
+/// One sample of the two rear (undriven) wheels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WheelSample {
+    /// Cumulative wheel angles (rad, forward positive), typically quantised encoder counts.
+    Angles {
+        /// Rear-left wheel angle (rad).
+        left_rad: f64,
+        /// Rear-right wheel angle (rad).
+        right_rad: f64,
+    },
+    /// Wheel angular rates (rad/s, forward positive). Speeds in m/s from CAN are divided by a
+    /// nominal radius first; the radius states then hold the true effective radii.
+    Rates {
+        /// Rear-left wheel rate (rad/s).
+        left_radps: f64,
+        /// Rear-right wheel rate (rad/s).
+        right_radps: f64,
+    },
+}
+
+impl WheelSample {
+    /// True when both fields are finite.
+    pub fn is_finite(&self) -> bool {
+        match *self {
+            Self::Angles { left_rad, right_rad } => left_rad.is_finite() && right_rad.is_finite(),
+            Self::Rates { left_radps, right_radps } => left_radps.is_finite() && right_radps.is_finite(),
+        }
+    }
+}
+
+/// A GNSS position fix (antenna position).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssFix {
+    /// Antenna position on WGS-84.
+    pub position: Geodetic,
+    /// 1-sigma east error (m); NaN or non-positive means "unknown, use the configured default".
+    pub sigma_east_m: f64,
+    /// 1-sigma north error (m); NaN or non-positive means "unknown, use the configured default".
+    pub sigma_north_m: f64,
+}
+
+/// A GNSS velocity (antenna velocity over ground, ENU).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssVelocity {
+    /// East velocity (m/s).
+    pub east_mps: f64,
+    /// North velocity (m/s).
+    pub north_mps: f64,
+    /// 1-sigma error per horizontal axis (m/s); NaN or non-positive means "use the default".
+    pub sigma_mps: f64,
+}
+
+/// Any measurement a filter takes, for adapters that merge sensor streams into one time line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Measurement {
+    /// Rear wheel encoders.
+    Wheels(WheelSample),
+    /// GNSS position.
+    GnssFix(GnssFix),
+    /// GNSS velocity.
+    GnssVelocity(GnssVelocity),
+    /// Yaw gyro rate (rad/s, counter-clockwise positive), raw: r_meas = a r + b (paper eq. 38).
+    Gyro {
+        /// Measured yaw rate (rad/s).
+        yaw_rate_radps: f64,
+    },
+}
