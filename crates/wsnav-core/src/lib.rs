@@ -7,9 +7,16 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod ekf;
 pub mod error;
+pub mod filter;
 pub mod geo;
 pub mod measurement;
 pub mod rng;
+#[cfg(feature = "sim")] pub mod sim;
 
 pub use error::{Error, Result};
+pub use filter::{
+    Config, Estimate, Filter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
+    WheelspeedEquivalentFilter, WheelspeedFilter,
+};

@@ -1,0 +1,208 @@
+//! A discrete extended Kalman filter over `N` states, with measurement updates of any size `M`.
+//!
+//! The filter holds the state estimate `x` and its covariance `P`; the models live elsewhere and
+//! hand it their results: the propagated state with its Jacobian (paper eq. 32-35, here as the
+//! discrete transition `F`), or an innovation with its measurement Jacobian `H` (eq. 28-31).
+//! The update uses the Joseph form `P = (I - K H) P (I - K H)^T + K R K^T`, which keeps `P`
+//! symmetric positive semi-definite under rounding; `P` is re-symmetrised after every step.
+//! Every failure (non-finite input, a non-invertible innovation covariance) is an `Err` that
+//! leaves the filter exactly as it was.
+
+use nalgebra::{Cholesky, SMatrix, SVector};
+
+use crate::error::{Error, Result};
+
+/// The outcome of a measurement update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Update<const M: usize> {
+    /// Innovation `y - h(x)` as passed in.
+    pub innovation: SVector<f64, M>,
+    /// Normalised innovation squared `y^T S^-1 y` (chi-square with `M` degrees of freedom when
+    /// the filter is consistent).
+    pub nis: f64,
+    /// False when the chi-square gate rejected the measurement (the state is then unchanged).
+    pub accepted: bool,
+}
+
+/// Extended Kalman filter state: estimate and covariance. See the module docs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ekf<const N: usize> {
+    state: SVector<f64, N>,
+    covariance: SMatrix<f64, N, N>,
+}
+
+fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+fn symmetrise<const N: usize>(m: &mut SMatrix<f64, N, N>) {
+    for i in 0..N {
+        for j in (i + 1)..N {
+            let mean = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = mean;
+            m[(j, i)] = mean;
+        }
+    }
+}
+
+impl<const N: usize> Ekf<N> {
+    /// A filter at `state` with `covariance` (symmetrised). Non-finite input is an error.
+    pub fn new(state: SVector<f64, N>, covariance: SMatrix<f64, N, N>) -> Result<Self> {
+        if !all_finite(&state) {
+            return Err(Error::NonFinite { field: "initial state" });
+        }
+        if !all_finite(&covariance) || (0..N).any(|i| covariance[(i, i)] < 0.0) {
+            return Err(Error::NonFinite { field: "initial covariance" });
+        }
+        let mut covariance = covariance;
+        symmetrise(&mut covariance);
+        Ok(Self { state, covariance })
+    }
+
+    /// The state estimate `x`.
+    pub fn state(&self) -> &SVector<f64, N> {
+        &self.state
+    }
+
+    /// The state covariance `P`.
+    pub fn covariance(&self) -> &SMatrix<f64, N, N> {
+        &self.covariance
+    }
+
+    /// Overwrite part of the state without touching the covariance (e.g. wrapping an angle).
+    pub fn set_state_element(&mut self, index: usize, value: f64) -> Result<()> {
+        if !value.is_finite() {
+            return Err(Error::NonFinite { field: "state element" });
+        }
+        if let Some(x) = self.state.get_mut(index) {
+            *x = value;
+        }
+        Ok(())
+    }
+
+    /// Replace the covariance of the states `indices` by `variance` on the diagonal, with their
+    /// correlations removed: used to re-acquire after the gate has rejected GNSS for too long.
+    pub fn reset_block(&mut self, indices: &[usize], variance: f64) -> Result<()> {
+        if !(variance.is_finite() && variance >= 0.0) {
+            return Err(Error::OutOfRange { field: "reset variance", value: variance });
+        }
+        for &i in indices.iter().filter(|&&i| i < N) {
+            for j in 0..N {
+                self.covariance[(i, j)] = 0.0;
+                self.covariance[(j, i)] = 0.0;
+            }
+            self.covariance[(i, i)] = variance;
+        }
+        Ok(())
+    }
+
+    /// Time update: `x = next_state`, `P = F P F^T + Q` (paper eq. 32-35 in discrete form).
+    pub fn predict(
+        &mut self,
+        next_state: &SVector<f64, N>,
+        transition: &SMatrix<f64, N, N>,
+        process_noise: &SMatrix<f64, N, N>,
+    ) -> Result<()> {
+        if !all_finite(next_state) || !all_finite(transition) || !all_finite(process_noise) {
+            return Err(Error::NonFinite { field: "prediction" });
+        }
+        let mut p = transition * self.covariance * transition.transpose() + process_noise;
+        symmetrise(&mut p);
+        if !all_finite(&p) {
+            return Err(Error::Numerical { step: "covariance prediction" });
+        }
+        self.state = *next_state;
+        self.covariance = p;
+        Ok(())
+    }
+
+    /// Measurement update with innovation `y - h(x)`, Jacobian `H` and noise covariance `R`
+    /// (paper eq. 28-31, Joseph form). With `gate = Some(g)`, a measurement whose NIS exceeds `g`
+    /// is rejected: the result says so and the filter is unchanged.
+    pub fn update<const M: usize>(
+        &mut self,
+        innovation: &SVector<f64, M>,
+        jacobian: &SMatrix<f64, M, N>,
+        noise: &SMatrix<f64, M, M>,
+        gate: Option<f64>,
+    ) -> Result<Update<M>> {
+        if !all_finite(innovation) || !all_finite(jacobian) || !all_finite(noise) {
+            return Err(Error::NonFinite { field: "measurement" });
+        }
+        let h = jacobian;
+        let p = &self.covariance;
+        let ph_t = p * h.transpose(); // N x M
+        let mut s = h * ph_t + noise; // innovation covariance, M x M
+        symmetrise(&mut s);
+        let chol = Cholesky::new(s).ok_or(Error::Numerical { step: "innovation covariance" })?;
+        let nis = innovation.dot(&chol.solve(innovation));
+        if !nis.is_finite() {
+            return Err(Error::Numerical { step: "innovation covariance" });
+        }
+        if gate.is_some_and(|g| nis > g) {
+            return Ok(Update { innovation: *innovation, nis, accepted: false });
+        }
+        // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric (eq. 29).
+        let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
+        let state = self.state + k * innovation; // eq. 30
+        let i_kh = SMatrix::<f64, N, N>::identity() - k * h;
+        let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
+        symmetrise(&mut p_new);
+        if !all_finite(&state) || !all_finite(&p_new) {
+            return Err(Error::Numerical { step: "measurement update" });
+        }
+        self.state = state;
+        self.covariance = p_new;
+        Ok(Update { innovation: *innovation, nis, accepted: true })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix1, Matrix2, RowVector2, Vector1, Vector2};
+
+    #[test]
+    fn scalar_update_matches_closed_form() {
+        let mut ekf = Ekf::new(Vector1::new(1.0), Matrix1::new(4.0)).unwrap();
+        let u = ekf
+            .update(&Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0), None)
+            .unwrap();
+        // K = 4 / 5; x = 1 + 0.8 * 2; P = 4 * 1 / 5.
+        assert!((ekf.state()[0] - 2.6).abs() < 1e-12);
+        assert!((ekf.covariance()[(0, 0)] - 0.8).abs() < 1e-12);
+        assert!((u.nis - 4.0 / 5.0).abs() < 1e-12 && u.accepted);
+    }
+
+    #[test]
+    fn gate_rejects_without_touching_state() {
+        let mut ekf = Ekf::new(Vector2::zeros(), Matrix2::identity()).unwrap();
+        let before = ekf;
+        let u = ekf
+            .update(&Vector1::new(100.0), &RowVector2::new(1.0, 0.0), &Matrix1::new(1.0), Some(10.0))
+            .unwrap();
+        assert!(!u.accepted && u.nis > 10.0);
+        assert_eq!(ekf, before);
+    }
+
+    #[test]
+    fn singular_innovation_covariance_is_an_error_not_a_panic() {
+        let mut ekf = Ekf::new(Vector2::zeros(), Matrix2::zeros()).unwrap();
+        let before = ekf;
+        let r = ekf.update(&Vector1::new(1.0), &RowVector2::new(1.0, 0.0), &Matrix1::new(0.0), None);
+        assert!(matches!(r, Err(Error::Numerical { .. })));
+        assert_eq!(ekf, before);
+        let nan = ekf.update(&Vector1::new(f64::NAN), &RowVector2::new(1.0, 0.0), &Matrix1::new(1.0), None);
+        assert!(matches!(nan, Err(Error::NonFinite { .. })));
+        assert_eq!(ekf, before);
+    }
+
+    #[test]
+    fn predict_propagates_covariance() {
+        let mut ekf = Ekf::new(Vector2::new(0.0, 1.0), Matrix2::identity()).unwrap();
+        let f = Matrix2::new(1.0, 0.5, 0.0, 1.0);
+        ekf.predict(&Vector2::new(0.5, 1.0), &f, &Matrix2::from_diagonal_element(0.1)).unwrap();
+        let expected = f * f.transpose() + Matrix2::from_diagonal_element(0.1);
+        assert!((ekf.covariance() - expected).norm() < 1e-12);
+    }
+}

@@ -1,0 +1,103 @@
+//! A short, fixed-size history of cumulative wheel (and gyro) angles, for smooth rates.
+//!
+//! With 100 ticks/rev at 1 kHz a wheel moves 0 or 1 tick per sample, so per-sample rates are
+//! useless for speed, extrapolation or the lever-arm terms; differences over ~0.2 s are not.
+
+/// Decimation: an entry at most every this many ns.
+const SPACING_NS: i64 = 10_000_000;
+/// Rates are taken over about this span (ns).
+const SPAN_NS: i64 = 200_000_000;
+const LEN: usize = 32;
+
+/// Cumulative angles at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Angles {
+    pub stamp_ns: i64,
+    pub left_rad: f64,
+    pub right_rad: f64,
+    pub gyro_rad: f64,
+}
+
+/// Ring buffer of [`Angles`], decimated to [`SPACING_NS`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RateWindow {
+    entries: [Angles; LEN],
+    len: usize,
+    head: usize,
+    latest: Option<Angles>,
+}
+
+impl Default for RateWindow {
+    fn default() -> Self {
+        Self { entries: [Angles::default(); LEN], len: 0, head: 0, latest: None }
+    }
+}
+
+/// Rates over the window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Rates {
+    pub left_radps: f64,
+    pub right_radps: f64,
+    pub gyro_radps: f64,
+}
+
+impl RateWindow {
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    pub fn push(&mut self, a: Angles) {
+        self.latest = Some(a);
+        let last = if self.len == 0 { None } else { Some(self.entries[(self.head + LEN - 1) % LEN]) };
+        if last.is_some_and(|l| a.stamp_ns - l.stamp_ns < SPACING_NS) {
+            return;
+        }
+        self.entries[self.head] = a;
+        self.head = (self.head + 1) % LEN;
+        self.len = (self.len + 1).min(LEN);
+    }
+
+    /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
+    pub fn rates(&self) -> Option<Rates> {
+        let latest = self.latest?;
+        let mut base = None;
+        for k in 1..=self.len {
+            let e = self.entries[(self.head + LEN - k) % LEN];
+            base = Some(e);
+            if latest.stamp_ns - e.stamp_ns >= SPAN_NS {
+                break;
+            }
+        }
+        let base = base?;
+        let dt_s = (latest.stamp_ns - base.stamp_ns) as f64 * 1e-9;
+        if dt_s <= 0.0 {
+            return None;
+        }
+        Some(Rates {
+            left_radps: (latest.left_rad - base.left_rad) / dt_s,
+            right_radps: (latest.right_rad - base.right_rad) / dt_s,
+            gyro_radps: (latest.gyro_rad - base.gyro_rad) / dt_s,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_over_quantised_samples_are_smooth() {
+        let mut w = RateWindow::default();
+        let tick = core::f64::consts::TAU / 100.0;
+        for k in 0..2000_i64 {
+            let t = k * 1_000_000;
+            let true_angle = 30.0 * (k as f64) * 1e-3; // 30 rad/s
+            let q = libm::floor(true_angle / tick) * tick;
+            w.push(Angles { stamp_ns: t, left_rad: q, right_rad: q, gyro_rad: 0.1 * k as f64 * 1e-3 });
+        }
+        let r = w.rates().unwrap();
+        // One tick over 0.2 s is 0.31 rad/s.
+        assert!((r.left_radps - 30.0).abs() < 0.35, "{r:?}");
+        assert!((r.gyro_radps - 0.1).abs() < 1e-9);
+    }
+}
