@@ -1,0 +1,1024 @@
+//! Seeded drive simulator: ground truth of the rear-axle centre and the sensor streams the filters
+//! take (rear wheel encoders, GNSS position and velocity at the antenna, yaw gyro).
+//!
+//! Same [`SimConfig`] (seed included) gives the same drive bit for bit on every platform: all
+//! randomness comes from [`Rng`](crate::rng::Rng), all maths from `libm`, and all physics runs on a
+//! fixed 1 ms grid of integer-nanosecond nodes, so the sensor schedule does not change the truth.
+//! Each random process has its own generator derived from the seed (surface, braking, bumps,
+//! encoder phases, gyro, GNSS), so changing one sensor's configuration leaves the others alone.
+//!
+//! Frames and units are the crate's (DESIGN.md): ENU metres, yaw counter-clockwise from east
+//! (rad, unwrapped), yaw rate positive turning left, body x forward / y left, time in integer ns.
+//!
+//! Vehicle model: the rear-axle centre follows a closed track exactly (kinematic, no lateral slip
+//! at the rear axle): yaw is the path tangent and yaw rate = curvature x speed. Each rear wheel
+//! rolls its own path, (v -/+ r track/2) dt, times (1 + slip), over its momentary effective
+//! radius. [`Simulator`] streams the drive (memory is flat in duration); [`simulate`] collects it.
+
+mod scenario;
+mod track;
+
+use libm::{cos, exp, floor, sin, sqrt};
+use nalgebra::Vector3;
+use std::collections::VecDeque;
+use std::vec::Vec;
+
+use crate::Error;
+use crate::geo::{EnuFrame, Geodetic};
+use crate::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use crate::rng::Rng;
+
+pub use scenario::Scenario;
+pub use track::DrivingStyle;
+use track::{SpeedProfile, Track};
+
+/// Physics grid step (ns): slip processes and bump onsets change only on these nodes.
+const NODE_NS: i64 = 1_000_000;
+/// Standard gravity (m/s^2).
+const GRAVITY_MPS2: f64 = 9.81;
+
+/// True vehicle geometry (what the filters estimate or are configured with).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VehicleTruth {
+    /// Rear track width (m).
+    pub track_m: f64,
+    /// True rear-left effective rolling radius (m), before surface effects (road crown).
+    pub radius_left_m: f64,
+    /// True rear-right effective rolling radius (m), before surface effects (road crown).
+    pub radius_right_m: f64,
+    /// GNSS antenna lever arm from the rear-axle centre, body frame `[x forward, y left]` (m).
+    pub antenna_m: [f64; 2],
+}
+
+/// True gyro error model: r_meas = a r + b(t) + white noise (paper eq. 38).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GyroTruth {
+    /// Scale factor `a` (dimensionless, 1 = perfect).
+    pub scale: f64,
+    /// Initial bias `b` (rad/s).
+    pub bias_radps: f64,
+    /// White noise per sample, 1-sigma (rad/s).
+    pub noise_radps: f64,
+    /// Bias random walk (rad/s per sqrt(s)).
+    pub bias_walk_radps_per_sqrt_s: f64,
+}
+
+/// True GNSS error model and the sigmas the receiver reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssNoise {
+    /// White position noise per horizontal axis, 1-sigma (m).
+    pub white_m: f64,
+    /// First-order Gauss-Markov position error per horizontal axis, stationary 1-sigma (m).
+    pub markov_m: f64,
+    /// Correlation time of the Gauss-Markov error (s).
+    pub markov_tau_s: f64,
+    /// White velocity noise per horizontal axis, 1-sigma (m/s).
+    pub velocity_mps: f64,
+    /// Position 1-sigma written into each fix (m).
+    pub reported_sigma_m: f64,
+    /// Velocity 1-sigma written into each velocity message (m/s).
+    pub reported_sigma_mps: f64,
+}
+
+/// Tyre-road effects on the rear wheels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Surface {
+    /// Rough-surface micro-slip per wheel: first-order Gauss-Markov slip ratio, stationary
+    /// 1-sigma (fraction of the wheel's ground speed; 0.002 = 0.2 %). Independent per wheel.
+    pub micro_slip: f64,
+    /// Correlation time of the micro-slip (s).
+    pub micro_slip_tau_s: f64,
+    /// Longitudinal slip stiffness: braking slip ratio = -(braking decel) / (g x stiffness), so
+    /// 30 gives ~1 % slip at 3 m/s^2. Braking decel is the deceleration beyond coasting.
+    pub slip_stiffness: f64,
+    /// Relative spread of the braking slip between braking events, common to both wheels, 1-sigma.
+    pub brake_slip_spread: f64,
+    /// Relative spread of the braking slip between the two wheels, 1-sigma.
+    pub brake_slip_differential: f64,
+    /// Mean extra rolling distance of the left wheel over one bump (m): path over the bump and
+    /// wheel hop. Left is the inside of the (counter-clockwise) loops.
+    pub bump_extra_left_m: f64,
+    /// Mean extra rolling distance of the right wheel over one bump (m).
+    pub bump_extra_right_m: f64,
+    /// Random part of each wheel's extra distance per bump, 1-sigma (m), independent per wheel.
+    pub bump_extra_sigma_m: f64,
+    /// Time over which a bump's extra distance is rolled (s).
+    pub bump_duration_s: f64,
+    /// Effective-radius offset on crowned sections (the straights), `[left, right]` (m).
+    pub crown_radius_offset_m: [f64; 2],
+}
+
+/// Everything that defines a drive. Build with [`SimConfig::new`] and adjust fields.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Which track, driving style and surface the defaults came from.
+    pub scenario: Scenario,
+    /// Seed of every random process.
+    pub seed: u64,
+    /// Drive length (s); streams cover stamps `start_ns ..= start_ns + duration`.
+    pub duration_s: f64,
+    /// Wheel encoder sample rate (Hz), 50..=1000.
+    pub wheel_rate_hz: f64,
+    /// Encoder ticks per wheel revolution, >= 10.
+    pub ticks_per_rev: u32,
+    /// GNSS fix and velocity rate (Hz), 1..=20.
+    pub gnss_rate_hz: f64,
+    /// Offset of the GNSS stamps from the wheel grid (ns), 0 <= offset < GNSS period.
+    pub gnss_offset_ns: i64,
+    /// Gyro sample rate (Hz), 1..=1000.
+    pub gyro_rate_hz: f64,
+    /// Ground-truth sample rate (Hz), 1..=1000.
+    pub truth_rate_hz: f64,
+    /// Stamp of the first sample (ns).
+    pub start_ns: i64,
+    /// ENU origin for the GNSS fixes (the track is laid out around it).
+    pub origin: Geodetic,
+    /// True vehicle geometry.
+    pub vehicle: VehicleTruth,
+    /// GNSS error model.
+    pub gnss: GnssNoise,
+    /// Gyro error model.
+    pub gyro: GyroTruth,
+    /// Windows `(start, end)` in seconds from the start where the log has no GNSS (both kinds).
+    pub gnss_outages_s: Vec<(f64, f64)>,
+    /// Speed profile parameters.
+    pub driving: DrivingStyle,
+    /// Tyre-road effects.
+    pub surface: Surface,
+}
+
+impl SimConfig {
+    /// The scenario's defaults (see the module docs and [`Scenario`]).
+    pub fn new(scenario: Scenario, seed: u64) -> Self {
+        let smooth = Surface {
+            micro_slip: 0.0002,
+            micro_slip_tau_s: 0.1,
+            slip_stiffness: 30.0,
+            brake_slip_spread: 0.2,
+            brake_slip_differential: 0.05,
+            bump_extra_left_m: 0.0,
+            bump_extra_right_m: 0.0,
+            bump_extra_sigma_m: 0.0,
+            bump_duration_s: 0.3,
+            crown_radius_offset_m: [0.0, 0.0],
+        };
+        let mut config = Self {
+            scenario,
+            seed,
+            duration_s: 230.0,
+            wheel_rate_hz: 1000.0,
+            ticks_per_rev: 100,
+            gnss_rate_hz: 10.0,
+            gnss_offset_ns: 370_000,
+            gyro_rate_hz: 100.0,
+            truth_rate_hz: 100.0,
+            start_ns: 1_700_000_000_000_000_000,
+            origin: Geodetic {
+                lat_deg: 37.4275,
+                lon_deg: -122.1697,
+                alt_m: 30.0,
+            },
+            vehicle: VehicleTruth {
+                track_m: 1.6,
+                radius_left_m: 0.3150,
+                radius_right_m: 0.3162,
+                antenna_m: [0.0, 0.0],
+            },
+            gnss: GnssNoise {
+                white_m: 0.03,
+                markov_m: 0.05,
+                markov_tau_s: 100.0,
+                velocity_mps: 0.02,
+                reported_sigma_m: 0.06,
+                reported_sigma_mps: 0.02,
+            },
+            gyro: GyroTruth {
+                scale: 1.01,
+                bias_radps: 0.004,
+                noise_radps: 0.01,
+                bias_walk_radps_per_sqrt_s: 1e-5,
+            },
+            gnss_outages_s: Vec::new(),
+            driving: scenario::driving_style(scenario),
+            surface: smooth,
+        };
+        match scenario {
+            Scenario::Garage | Scenario::GarageBraking => {}
+            Scenario::WideLot => {
+                config.duration_s = 300.0;
+                config.surface.micro_slip = 0.001;
+                config.surface.bump_extra_left_m = 0.015;
+                config.surface.bump_extra_right_m = 0.012;
+                config.surface.bump_extra_sigma_m = 0.006;
+            }
+            Scenario::Commercial => {
+                config.duration_s = 350.0;
+                config.surface.micro_slip = 0.002;
+                config.surface.bump_extra_left_m = 0.04;
+                config.surface.bump_extra_right_m = 0.028;
+                config.surface.bump_extra_sigma_m = 0.01;
+                config.surface.crown_radius_offset_m = [20e-6, -20e-6];
+            }
+            Scenario::SpareTyre => config.vehicle.radius_right_m = 0.3150 - 0.05,
+            Scenario::Ticks2000 => config.ticks_per_rev = 2000,
+            Scenario::AntennaOverCg => config.vehicle.antenna_m = [1.4, 0.0],
+            Scenario::GyroMiscalibrated => {
+                config.gyro.scale = 1.02;
+                config.gyro.bias_radps = 0.01;
+            }
+        }
+        config
+    }
+
+    /// Check every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), Error> {
+        fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), Error> {
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::InvalidConfig { field, reason })
+            }
+        }
+        fn within(x: f64, lo: f64, hi: f64) -> bool {
+            x.is_finite() && x >= lo && x <= hi
+        }
+        fn non_negative(x: f64) -> bool {
+            x.is_finite() && x >= 0.0
+        }
+        check(
+            within(self.duration_s, 0.0, 1e6),
+            "duration_s",
+            "must be in 0..=1e6 s",
+        )?;
+        check(
+            within(self.wheel_rate_hz, 50.0, 1000.0),
+            "wheel_rate_hz",
+            "must be in 50..=1000 Hz",
+        )?;
+        check(
+            self.ticks_per_rev >= 10,
+            "ticks_per_rev",
+            "must be at least 10",
+        )?;
+        check(
+            within(self.gnss_rate_hz, 1.0, 20.0),
+            "gnss_rate_hz",
+            "must be in 1..=20 Hz",
+        )?;
+        check(
+            (0..period_ns(self.gnss_rate_hz.clamp(1.0, 20.0))).contains(&self.gnss_offset_ns),
+            "gnss_offset_ns",
+            "must be in 0..GNSS period",
+        )?;
+        check(
+            within(self.gyro_rate_hz, 1.0, 1000.0),
+            "gyro_rate_hz",
+            "must be in 1..=1000 Hz",
+        )?;
+        check(
+            within(self.truth_rate_hz, 1.0, 1000.0),
+            "truth_rate_hz",
+            "must be in 1..=1000 Hz",
+        )?;
+        check(
+            self.start_ns.checked_add(4_000_000_000_000_000).is_some(),
+            "start_ns",
+            "too close to the end of the i64 range",
+        )?;
+        check(
+            self.origin.is_valid(),
+            "origin",
+            "must be finite with |lat| <= 90 deg",
+        )?;
+        let v = &self.vehicle;
+        check(
+            within(v.track_m, 0.5, 3.0),
+            "vehicle.track_m",
+            "must be in 0.5..=3 m",
+        )?;
+        check(
+            within(v.radius_left_m, 0.1, 1.0),
+            "vehicle.radius_left_m",
+            "must be in 0.1..=1 m",
+        )?;
+        check(
+            within(v.radius_right_m, 0.1, 1.0),
+            "vehicle.radius_right_m",
+            "must be in 0.1..=1 m",
+        )?;
+        check(
+            v.antenna_m.iter().all(|x| within(*x, -10.0, 10.0)),
+            "vehicle.antenna_m",
+            "must be finite and within 10 m",
+        )?;
+        let g = &self.gnss;
+        check(
+            non_negative(g.white_m),
+            "gnss.white_m",
+            "must be finite and >= 0",
+        )?;
+        check(
+            non_negative(g.markov_m),
+            "gnss.markov_m",
+            "must be finite and >= 0",
+        )?;
+        check(
+            g.markov_tau_s.is_finite() && g.markov_tau_s > 0.0,
+            "gnss.markov_tau_s",
+            "must be > 0",
+        )?;
+        check(
+            non_negative(g.velocity_mps),
+            "gnss.velocity_mps",
+            "must be finite and >= 0",
+        )?;
+        check(
+            g.reported_sigma_m.is_finite() && g.reported_sigma_m > 0.0,
+            "gnss.reported_sigma_m",
+            "must be > 0",
+        )?;
+        check(
+            g.reported_sigma_mps.is_finite() && g.reported_sigma_mps > 0.0,
+            "gnss.reported_sigma_mps",
+            "must be > 0",
+        )?;
+        let y = &self.gyro;
+        check(
+            within(y.scale, 0.5, 2.0),
+            "gyro.scale",
+            "must be in 0.5..=2",
+        )?;
+        check(
+            within(y.bias_radps, -1.0, 1.0),
+            "gyro.bias_radps",
+            "must be within 1 rad/s",
+        )?;
+        check(
+            non_negative(y.noise_radps),
+            "gyro.noise_radps",
+            "must be finite and >= 0",
+        )?;
+        check(
+            non_negative(y.bias_walk_radps_per_sqrt_s),
+            "gyro.bias_walk_radps_per_sqrt_s",
+            "must be finite and >= 0",
+        )?;
+        check(
+            self.gnss_outages_s
+                .iter()
+                .all(|(a, b)| a.is_finite() && b.is_finite() && a <= b),
+            "gnss_outages_s",
+            "each window must be finite with start <= end",
+        )?;
+        let d = &self.driving;
+        check(
+            within(d.cruise_speed_mps, 1.0, 50.0),
+            "driving.cruise_speed_mps",
+            "must be 1..=50 m/s",
+        )?;
+        check(
+            within(d.lateral_accel_mps2, 0.5, 10.0),
+            "driving.lateral_accel_mps2",
+            "must be in 0.5..=10 m/s^2",
+        )?;
+        check(
+            within(d.throttle_accel_mps2, 0.1, 10.0),
+            "driving.throttle_accel_mps2",
+            "must be in 0.1..=10 m/s^2",
+        )?;
+        check(
+            within(d.coast_decel_mps2, 0.05, 10.0),
+            "driving.coast_decel_mps2",
+            "must be in 0.05..=10 m/s^2",
+        )?;
+        check(
+            within(d.brake_decel_mps2, 0.0, 10.0),
+            "driving.brake_decel_mps2",
+            "must be 0..=10 m/s^2",
+        )?;
+        let s = &self.surface;
+        check(
+            within(s.micro_slip, 0.0, 0.1),
+            "surface.micro_slip",
+            "must be in 0..=0.1",
+        )?;
+        check(
+            within(s.micro_slip_tau_s, 1e-3, 100.0),
+            "surface.micro_slip_tau_s",
+            "must be 1e-3..=100 s",
+        )?;
+        check(
+            within(s.slip_stiffness, 1.0, 1000.0),
+            "surface.slip_stiffness",
+            "must be in 1..=1000",
+        )?;
+        check(
+            within(s.brake_slip_spread, 0.0, 1.0),
+            "surface.brake_slip_spread",
+            "must be 0..=1",
+        )?;
+        check(
+            within(s.brake_slip_differential, 0.0, 1.0),
+            "surface.brake_slip_differential",
+            "must be in 0..=1",
+        )?;
+        check(
+            within(s.bump_extra_left_m, 0.0, 0.5),
+            "surface.bump_extra_left_m",
+            "must be 0..=0.5 m",
+        )?;
+        check(
+            within(s.bump_extra_right_m, 0.0, 0.5),
+            "surface.bump_extra_right_m",
+            "must be 0..=0.5 m",
+        )?;
+        check(
+            within(s.bump_extra_sigma_m, 0.0, 0.5),
+            "surface.bump_extra_sigma_m",
+            "must be 0..=0.5 m",
+        )?;
+        check(
+            within(s.bump_duration_s, 0.01, 2.0),
+            "surface.bump_duration_s",
+            "must be 0.01..=2 s",
+        )?;
+        check(
+            s.crown_radius_offset_m
+                .iter()
+                .all(|x| within(*x, -0.01, 0.01)),
+            "surface.crown_radius_offset_m",
+            "must be within 1 cm",
+        )?;
+        Ok(())
+    }
+}
+
+/// Ground truth of the rear-axle centre at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TruthSample {
+    /// Time (ns).
+    pub stamp_ns: i64,
+    /// East position of the rear-axle centre in the ENU frame at `origin` (m).
+    pub east_m: f64,
+    /// North position of the rear-axle centre (m).
+    pub north_m: f64,
+    /// Yaw (rad, counter-clockwise from east), unwrapped and continuous.
+    pub yaw_rad: f64,
+    /// Forward speed of the rear-axle centre (m/s).
+    pub speed_mps: f64,
+    /// Yaw rate (rad/s, positive turning left).
+    pub yaw_rate_radps: f64,
+    /// Path length driven since the start (m).
+    pub distance_m: f64,
+    /// Momentary effective rear-left radius (m), road crown included.
+    pub radius_left_m: f64,
+    /// Momentary effective rear-right radius (m), road crown included.
+    pub radius_right_m: f64,
+}
+
+/// One item of the simulated log.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SimEvent {
+    /// A sensor measurement, as a filter would take it.
+    Measurement(Stamped<Measurement>),
+    /// Ground truth.
+    Truth(TruthSample),
+}
+
+impl SimEvent {
+    /// The event's stamp (ns).
+    pub fn stamp_ns(&self) -> i64 {
+        match self {
+            Self::Measurement(m) => m.stamp_ns,
+            Self::Truth(t) => t.stamp_ns,
+        }
+    }
+}
+
+fn period_ns(rate_hz: f64) -> i64 {
+    libm::round(1e9 / rate_hz) as i64
+}
+
+/// Seed of an independent random stream.
+fn stream_seed(seed: u64, stream: u64) -> u64 {
+    seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03).rotate_left(17)
+}
+
+/// Smooth 0 -> 1 ramp over x in [0, 1].
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+#[derive(Clone, Copy, Debug)]
+struct ActiveBump {
+    start_ns: i64,
+    left_m: f64,
+    right_m: f64,
+}
+
+/// Physics state on a node of the 1 ms grid.
+#[derive(Clone, Debug)]
+struct Node {
+    /// Offset from the start (ns), a multiple of NODE_NS.
+    t_ns: i64,
+    /// Cumulative arc length on the track (m).
+    s_m: f64,
+    /// Cumulative true wheel angles (rad).
+    angle_left_rad: f64,
+    angle_right_rad: f64,
+    /// Slip ratios held over the cell that starts at this node.
+    slip_left: f64,
+    slip_right: f64,
+    /// Effective radii held over the cell (m).
+    radius_left_m: f64,
+    radius_right_m: f64,
+}
+
+/// Stream indices in tie-break order for equal stamps.
+const TRUTH: usize = 0;
+const WHEELS: usize = 1;
+const GYRO: usize = 2;
+const GNSS: usize = 3;
+
+/// The streaming simulator: an iterator of [`SimEvent`] in non-decreasing stamp order (truth,
+/// wheels, gyro, GNSS fix, GNSS velocity at equal stamps). Memory does not grow with duration.
+#[derive(Debug)]
+pub struct Simulator {
+    config: SimConfig,
+    track: Track,
+    profile: SpeedProfile,
+    bumps_m: Vec<f64>,
+    frame: EnuFrame,
+    end_ns: i64,
+    periods_ns: [i64; 4],
+    offsets_ns: [i64; 4],
+    counts: [i64; 4],
+    pending: VecDeque<SimEvent>,
+    node: Node,
+    s_start_m: f64,
+    bumps: Vec<ActiveBump>,
+    micro_left: f64,
+    micro_right: f64,
+    braking: bool,
+    brake_factor: [f64; 2],
+    surface_rng: Rng,
+    brake_rng: Rng,
+    bump_rng: Rng,
+    encoder_phase_rad: [f64; 2],
+    gyro_rng: Rng,
+    gyro_bias_radps: f64,
+    gnss_rng: Rng,
+    gnss_markov_m: [f64; 2],
+}
+
+impl Simulator {
+    /// Validate `config` and set up the drive.
+    pub fn new(config: SimConfig) -> Result<Self, Error> {
+        config.validate()?;
+        let layout = scenario::layout(config.scenario);
+        let track = Track::from_polygon(&layout.vertices, layout.radius_m, layout.clothoid_m)?;
+        let profile = SpeedProfile::new(&track, &config.driving);
+        let bumps_m = layout
+            .bump_fractions
+            .iter()
+            .map(|f| f * track.length_m())
+            .collect();
+        let frame = EnuFrame::new(config.origin);
+        let end_ns = libm::round(config.duration_s * 1e9) as i64;
+        let periods_ns = [
+            period_ns(config.truth_rate_hz),
+            period_ns(config.wheel_rate_hz),
+            period_ns(config.gyro_rate_hz),
+            period_ns(config.gnss_rate_hz),
+        ];
+        let seed = config.seed;
+        let mut surface_rng = Rng::new(stream_seed(seed, 1));
+        let mut phase_rng = Rng::new(stream_seed(seed, 4));
+        let tick = core::f64::consts::TAU / f64::from(config.ticks_per_rev);
+        let encoder_phase_rad = [phase_rng.uniform() * tick, phase_rng.uniform() * tick];
+        let micro_left = config.surface.micro_slip * surface_rng.normal();
+        let micro_right = config.surface.micro_slip * surface_rng.normal();
+        let s_start_m = track.start_s_m();
+        let mut sim = Self {
+            track,
+            profile,
+            bumps_m,
+            frame,
+            end_ns,
+            periods_ns,
+            offsets_ns: [0, 0, 0, config.gnss_offset_ns],
+            counts: [0; 4],
+            pending: VecDeque::with_capacity(2),
+            node: Node {
+                t_ns: 0,
+                s_m: s_start_m,
+                angle_left_rad: 0.0,
+                angle_right_rad: 0.0,
+                slip_left: 0.0,
+                slip_right: 0.0,
+                radius_left_m: config.vehicle.radius_left_m,
+                radius_right_m: config.vehicle.radius_right_m,
+            },
+            s_start_m,
+            bumps: Vec::new(),
+            micro_left,
+            micro_right,
+            braking: false,
+            brake_factor: [1.0, 1.0],
+            surface_rng,
+            brake_rng: Rng::new(stream_seed(seed, 2)),
+            bump_rng: Rng::new(stream_seed(seed, 3)),
+            encoder_phase_rad,
+            gyro_rng: Rng::new(stream_seed(seed, 5)),
+            gyro_bias_radps: config.gyro.bias_radps,
+            gnss_rng: Rng::new(stream_seed(seed, 6)),
+            gnss_markov_m: [0.0; 2],
+            config,
+        };
+        let m = sim.config.gnss.markov_m;
+        sim.gnss_markov_m = [m * sim.gnss_rng.normal(), m * sim.gnss_rng.normal()];
+        sim.update_cell();
+        Ok(sim)
+    }
+
+    /// The configuration this drive was built from.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Length of one lap of the scenario's track (m).
+    pub fn lap_length_m(&self) -> f64 {
+        self.track.length_m()
+    }
+
+    /// Slip ratios and radii for the cell starting at the current node.
+    fn update_cell(&mut self) {
+        let surface = self.config.surface;
+        let pose = self.track.pose(self.node.s_m);
+        let (_, accel) = self.profile.speed_accel(self.node.s_m);
+        let braking_decel = -accel - self.config.driving.coast_decel_mps2;
+        let is_braking = braking_decel > 1e-6;
+        if is_braking && !self.braking {
+            let common = 1.0 + surface.brake_slip_spread * self.brake_rng.normal();
+            let dl = surface.brake_slip_differential * self.brake_rng.normal();
+            let dr = surface.brake_slip_differential * self.brake_rng.normal();
+            self.brake_factor = [(common + dl).max(0.0), (common + dr).max(0.0)];
+        }
+        self.braking = is_braking;
+        let brake_slip = if is_braking {
+            -braking_decel / (GRAVITY_MPS2 * surface.slip_stiffness)
+        } else {
+            0.0
+        };
+        self.node.slip_left = self.micro_left + brake_slip * self.brake_factor[0];
+        self.node.slip_right = self.micro_right + brake_slip * self.brake_factor[1];
+        let crown = if pose.on_straight {
+            surface.crown_radius_offset_m
+        } else {
+            [0.0, 0.0]
+        };
+        self.node.radius_left_m = self.config.vehicle.radius_left_m + crown[0];
+        self.node.radius_right_m = self.config.vehicle.radius_right_m + crown[1];
+    }
+
+    /// Wheel angle increments (rad) over `[t0, t1]` from bumps.
+    fn bump_increments(&self, t0_ns: i64, t1_ns: i64) -> (f64, f64) {
+        let dur_ns = self.config.surface.bump_duration_s * 1e9;
+        let (mut l, mut r) = (0.0, 0.0);
+        for b in &self.bumps {
+            let f0 = smoothstep((t0_ns - b.start_ns) as f64 / dur_ns);
+            let f1 = smoothstep((t1_ns - b.start_ns) as f64 / dur_ns);
+            l += b.left_m * (f1 - f0);
+            r += b.right_m * (f1 - f0);
+        }
+        (l / self.node.radius_left_m, r / self.node.radius_right_m)
+    }
+
+    /// Arc length and wheel angles at offset `t_ns` within the current cell (`t_ns >= node`).
+    fn state_at(&self, t_ns: i64) -> (f64, f64, f64) {
+        let n = &self.node;
+        let dt_s = (t_ns - n.t_ns) as f64 * 1e-9;
+        if t_ns == n.t_ns {
+            return (n.s_m, n.angle_left_rad, n.angle_right_rad);
+        }
+        let s1 = self.profile.advance(n.s_m, dt_s);
+        let ds = s1 - n.s_m;
+        let dyaw = self.track.pose(s1).yaw_rad - self.track.pose(n.s_m).yaw_rad;
+        let half = 0.5 * self.config.vehicle.track_m;
+        let (bl, br) = self.bump_increments(n.t_ns, t_ns);
+        let left =
+            n.angle_left_rad + (ds - half * dyaw) * (1.0 + n.slip_left) / n.radius_left_m + bl;
+        let right =
+            n.angle_right_rad + (ds + half * dyaw) * (1.0 + n.slip_right) / n.radius_right_m + br;
+        (s1, left, right)
+    }
+
+    /// Step the physics grid to the last node at or before `t_ns`.
+    fn advance_nodes(&mut self, t_ns: i64) {
+        while self.node.t_ns + NODE_NS <= t_ns {
+            let t1 = self.node.t_ns + NODE_NS;
+            let (s1, left, right) = self.state_at(t1);
+            let s0 = self.node.s_m;
+            self.node.t_ns = t1;
+            self.node.s_m = s1;
+            self.node.angle_left_rad = left;
+            self.node.angle_right_rad = right;
+            let dur_ns = (self.config.surface.bump_duration_s * 1e9) as i64;
+            self.bumps.retain(|b| t1 - b.start_ns < dur_ns);
+            let lap = self.track.length_m();
+            for &b in &self.bumps_m {
+                if floor((s1 - b) / lap) > floor((s0 - b) / lap) {
+                    let sf = self.config.surface;
+                    let left_m = (sf.bump_extra_left_m
+                        + sf.bump_extra_sigma_m * self.bump_rng.normal())
+                    .max(0.0);
+                    let right_m = (sf.bump_extra_right_m
+                        + sf.bump_extra_sigma_m * self.bump_rng.normal())
+                    .max(0.0);
+                    self.bumps.push(ActiveBump {
+                        start_ns: t1,
+                        left_m,
+                        right_m,
+                    });
+                }
+            }
+            let surface = self.config.surface;
+            let phi = exp(-(NODE_NS as f64 * 1e-9) / surface.micro_slip_tau_s);
+            let q = surface.micro_slip * sqrt(1.0 - phi * phi);
+            self.micro_left = phi * self.micro_left + q * self.surface_rng.normal();
+            self.micro_right = phi * self.micro_right + q * self.surface_rng.normal();
+            self.update_cell();
+        }
+    }
+
+    fn truth_at(&self, t_ns: i64, s_m: f64) -> TruthSample {
+        let pose = self.track.pose(s_m);
+        let (speed_mps, _) = self.profile.speed_accel(s_m);
+        TruthSample {
+            stamp_ns: self.config.start_ns + t_ns,
+            east_m: pose.east_m,
+            north_m: pose.north_m,
+            yaw_rad: pose.yaw_rad,
+            speed_mps,
+            yaw_rate_radps: pose.curvature_per_m * speed_mps,
+            distance_m: s_m - self.s_start_m,
+            radius_left_m: self.node.radius_left_m,
+            radius_right_m: self.node.radius_right_m,
+        }
+    }
+
+    fn in_outage(&self, t_ns: i64) -> bool {
+        let t_s = t_ns as f64 * 1e-9;
+        self.config
+            .gnss_outages_s
+            .iter()
+            .any(|&(a, b)| t_s >= a && t_s <= b)
+    }
+
+    /// Produce the events of `stream` at offset `t_ns` into `pending`.
+    fn emit(&mut self, stream: usize, t_ns: i64) {
+        self.advance_nodes(t_ns);
+        let (s_m, left, right) = self.state_at(t_ns);
+        let stamp_ns = self.config.start_ns + t_ns;
+        let measurement = |value| SimEvent::Measurement(Stamped { stamp_ns, value });
+        match stream {
+            TRUTH => self
+                .pending
+                .push_back(SimEvent::Truth(self.truth_at(t_ns, s_m))),
+            WHEELS => {
+                let tick = core::f64::consts::TAU / f64::from(self.config.ticks_per_rev);
+                let quantise = |angle: f64, phase: f64| floor((angle + phase) / tick) * tick;
+                self.pending
+                    .push_back(measurement(Measurement::Wheels(WheelSample::Angles {
+                        left_rad: quantise(left, self.encoder_phase_rad[0]),
+                        right_rad: quantise(right, self.encoder_phase_rad[1]),
+                    })));
+            }
+            GYRO => {
+                let truth = self.truth_at(t_ns, s_m);
+                let g = self.config.gyro;
+                let dt_s = self.periods_ns[GYRO] as f64 * 1e-9;
+                if self.counts[GYRO] > 0 {
+                    self.gyro_bias_radps +=
+                        g.bias_walk_radps_per_sqrt_s * sqrt(dt_s) * self.gyro_rng.normal();
+                }
+                let yaw_rate_radps = g.scale * truth.yaw_rate_radps
+                    + self.gyro_bias_radps
+                    + g.noise_radps * self.gyro_rng.normal();
+                self.pending
+                    .push_back(measurement(Measurement::Gyro { yaw_rate_radps }));
+            }
+            _ => {
+                let truth = self.truth_at(t_ns, s_m);
+                let g = self.config.gnss;
+                if self.counts[GNSS] > 0 {
+                    let dt_s = self.periods_ns[GNSS] as f64 * 1e-9;
+                    let phi = exp(-dt_s / g.markov_tau_s);
+                    let q = g.markov_m * sqrt(1.0 - phi * phi);
+                    for m in &mut self.gnss_markov_m {
+                        *m = phi * *m + q * self.gnss_rng.normal();
+                    }
+                }
+                let noise: [f64; 5] = core::array::from_fn(|_| self.gnss_rng.normal());
+                if self.in_outage(t_ns) {
+                    return;
+                }
+                let [lx, ly] = self.config.vehicle.antenna_m;
+                let (c, s) = (cos(truth.yaw_rad), sin(truth.yaw_rad));
+                let east =
+                    truth.east_m + c * lx - s * ly + self.gnss_markov_m[0] + g.white_m * noise[0];
+                let north =
+                    truth.north_m + s * lx + c * ly + self.gnss_markov_m[1] + g.white_m * noise[1];
+                let up = 2.0 * g.white_m * noise[2];
+                let position = self.frame.geodetic_from_enu(&Vector3::new(east, north, up));
+                self.pending
+                    .push_back(measurement(Measurement::GnssFix(GnssFix {
+                        position,
+                        sigma_east_m: g.reported_sigma_m,
+                        sigma_north_m: g.reported_sigma_m,
+                    })));
+                // Antenna velocity over ground: R(yaw) [v - r ly, r lx].
+                let (v, r) = (truth.speed_mps, truth.yaw_rate_radps);
+                let (bx, by) = (v - r * ly, r * lx);
+                self.pending
+                    .push_back(measurement(Measurement::GnssVelocity(GnssVelocity {
+                        east_mps: c * bx - s * by + g.velocity_mps * noise[3],
+                        north_mps: s * bx + c * by + g.velocity_mps * noise[4],
+                        sigma_mps: g.reported_sigma_mps,
+                    })));
+            }
+        }
+    }
+}
+
+impl Iterator for Simulator {
+    type Item = SimEvent;
+
+    fn next(&mut self) -> Option<SimEvent> {
+        loop {
+            if let Some(event) = self.pending.pop_front() {
+                return Some(event);
+            }
+            let mut best: Option<(i64, usize)> = None;
+            for stream in 0..4 {
+                let t = self.offsets_ns[stream] + self.counts[stream] * self.periods_ns[stream];
+                if t <= self.end_ns && best.is_none_or(|(bt, _)| t < bt) {
+                    best = Some((t, stream));
+                }
+            }
+            let (t_ns, stream) = best?;
+            self.emit(stream, t_ns);
+            self.counts[stream] += 1;
+        }
+    }
+}
+
+/// A whole drive in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Drive {
+    /// The configuration it was simulated from.
+    pub config: SimConfig,
+    /// All measurements in stamp order.
+    pub measurements: Vec<Stamped<Measurement>>,
+    /// Ground truth at `truth_rate_hz`, in stamp order.
+    pub truth: Vec<TruthSample>,
+}
+
+/// Run a [`Simulator`] to the end and collect its events.
+pub fn simulate(config: SimConfig) -> Result<Drive, Error> {
+    let sim = Simulator::new(config.clone())?;
+    let mut measurements = Vec::new();
+    let mut truth = Vec::new();
+    for event in sim {
+        match event {
+            SimEvent::Measurement(m) => measurements.push(m),
+            SimEvent::Truth(t) => truth.push(t),
+        }
+    }
+    Ok(Drive {
+        config,
+        measurements,
+        truth,
+    })
+}
+
+impl Drive {
+    /// Truth at `stamp_ns`, linearly interpolated between the neighbouring samples (yaw is
+    /// unwrapped, so this is safe); `None` outside the drive. Radii are the earlier sample's.
+    pub fn truth_at(&self, stamp_ns: i64) -> Option<TruthSample> {
+        let i = self.truth.partition_point(|t| t.stamp_ns <= stamp_ns);
+        if i == 0 {
+            return None;
+        }
+        let a = self.truth[i - 1];
+        if a.stamp_ns == stamp_ns {
+            return Some(a);
+        }
+        let b = *self.truth.get(i)?;
+        let w = (stamp_ns - a.stamp_ns) as f64 / (b.stamp_ns - a.stamp_ns) as f64;
+        let lerp = |x: f64, y: f64| x + w * (y - x);
+        Some(TruthSample {
+            stamp_ns,
+            east_m: lerp(a.east_m, b.east_m),
+            north_m: lerp(a.north_m, b.north_m),
+            yaw_rad: lerp(a.yaw_rad, b.yaw_rad),
+            speed_mps: lerp(a.speed_mps, b.speed_mps),
+            yaw_rate_radps: lerp(a.yaw_rate_radps, b.yaw_rate_radps),
+            distance_m: lerp(a.distance_m, b.distance_m),
+            radius_left_m: a.radius_left_m,
+            radius_right_m: a.radius_right_m,
+        })
+    }
+
+    /// Time from the first to the last truth sample (s).
+    pub fn duration_s(&self) -> f64 {
+        match (self.truth.first(), self.truth.last()) {
+            (Some(a), Some(b)) => (b.stamp_ns - a.stamp_ns) as f64 * 1e-9,
+            _ => 0.0,
+        }
+    }
+
+    /// Path length driven (m).
+    pub fn distance_m(&self) -> f64 {
+        self.truth.last().map_or(0.0, |t| t.distance_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measurement::Measurement as M;
+
+    fn short(scenario: Scenario, seed: u64, duration_s: f64) -> SimConfig {
+        let mut c = SimConfig::new(scenario, seed);
+        c.duration_s = duration_s;
+        c
+    }
+
+    fn bits(e: &SimEvent) -> Vec<u64> {
+        let mut v = std::vec![e.stamp_ns() as u64];
+        match e {
+            SimEvent::Truth(t) => {
+                v.extend([t.east_m, t.north_m, t.yaw_rad, t.speed_mps].map(f64::to_bits))
+            }
+            SimEvent::Measurement(m) => match m.value {
+                M::Wheels(WheelSample::Angles {
+                    left_rad,
+                    right_rad,
+                }) => {
+                    v.extend([left_rad.to_bits(), right_rad.to_bits()]);
+                }
+                M::Wheels(WheelSample::Rates { .. }) => v.push(1),
+                M::GnssFix(f) => v.extend(
+                    [f.position.lat_deg, f.position.lon_deg, f.position.alt_m].map(f64::to_bits),
+                ),
+                M::GnssVelocity(g) => v.extend([g.east_mps, g.north_mps].map(f64::to_bits)),
+                M::Gyro { yaw_rate_radps } => v.push(yaw_rate_radps.to_bits()),
+            },
+        }
+        v
+    }
+
+    #[test]
+    fn scenario_names_round_trip() {
+        for s in Scenario::ALL {
+            assert_eq!(Scenario::from_name(s.name()), Some(s));
+            assert!(!s.description().is_empty());
+            Simulator::new(short(s, 1, 1.0)).unwrap();
+        }
+        assert_eq!(Scenario::from_name("nope"), None);
+    }
+
+    #[test]
+    fn distances_and_durations() {
+        for (s, km) in [
+            (Scenario::Garage, 2.02),
+            (Scenario::GarageBraking, 2.1),
+            (Scenario::Commercial, 4.07),
+            (Scenario::WideLot, 2.8),
+        ] {
+            let mut c = SimConfig::new(s, 3);
+            c.truth_rate_hz = 10.0;
+            c.wheel_rate_hz = 50.0;
+            c.gyro_rate_hz = 1.0;
+            c.gnss_rate_hz = 1.0;
+            let sim = Simulator::new(c.clone()).unwrap();
+            let lap = sim.lap_length_m();
+            let d = simulate(c).unwrap();
+            let vmin = d.truth.iter().map(|t| t.speed_mps).fold(f64::MAX, f64::min);
+            let vmax = d.truth.iter().map(|t| t.speed_mps).fold(0.0, f64::max);
+            std::println!(
+                "{}: lap {lap:.1} m, {:.1} m in {:.1} s, speed {vmin:.2}..{vmax:.2} m/s",
+                s.name(),
+                d.distance_m(),
+                d.duration_s()
+            );
+            assert!(
+                (d.distance_m() / 1000.0 - km).abs() < 0.15 * km,
+                "{}",
+                d.distance_m()
+            );
+        }
+    }
+}
