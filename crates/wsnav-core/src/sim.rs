@@ -960,7 +960,7 @@ mod tests {
         let mut v = std::vec![e.stamp_ns() as u64];
         match e {
             SimEvent::Truth(t) => {
-                v.extend([t.east_m, t.north_m, t.yaw_rad, t.speed_mps].map(f64::to_bits))
+                v.extend([t.east_m, t.north_m, t.yaw_rad, t.speed_mps].map(f64::to_bits));
             }
             SimEvent::Measurement(m) => match m.value {
                 M::Wheels(WheelSample::Angles {
@@ -1020,5 +1020,372 @@ mod tests {
                 d.distance_m()
             );
         }
+    }
+
+    fn take(config: SimConfig, n: usize) -> Vec<SimEvent> {
+        Simulator::new(config).unwrap().take(n).collect()
+    }
+
+    #[test]
+    fn same_seed_same_drive_other_seed_differs() {
+        let a = take(short(Scenario::Commercial, 11, 20.0), 6000);
+        let b = take(short(Scenario::Commercial, 11, 20.0), 6000);
+        assert_eq!(a.len(), 6000);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(bits(x), bits(y));
+        }
+        let c = take(short(Scenario::Commercial, 12, 20.0), 6000);
+        let differing = a.iter().zip(&c).filter(|(x, y)| bits(x) != bits(y)).count();
+        assert!(differing > 1000, "{differing}");
+    }
+
+    #[test]
+    fn stamps_are_ordered_and_on_their_grids() {
+        let c = short(Scenario::Garage, 5, 3.0);
+        let start = c.start_ns;
+        let events = take(c, usize::MAX);
+        assert!(
+            events
+                .windows(2)
+                .all(|w| w[0].stamp_ns() <= w[1].stamp_ns())
+        );
+        let (mut wheels, mut gyro, mut fixes, mut vels, mut truth) = (0, 0, 0, 0, 0);
+        for e in &events {
+            let t = e.stamp_ns() - start;
+            match e {
+                SimEvent::Truth(_) => {
+                    truth += 1;
+                    assert_eq!(t % 10_000_000, 0);
+                }
+                SimEvent::Measurement(m) => match m.value {
+                    M::Wheels(_) => {
+                        wheels += 1;
+                        assert_eq!(t % 1_000_000, 0);
+                    }
+                    M::Gyro { .. } => {
+                        gyro += 1;
+                        assert_eq!(t % 10_000_000, 0);
+                    }
+                    M::GnssFix(_) => {
+                        fixes += 1;
+                        assert_eq!(t % 100_000_000, 370_000);
+                    }
+                    M::GnssVelocity(_) => vels += 1,
+                },
+            }
+        }
+        assert_eq!((wheels, gyro, truth), (3001, 301, 301));
+        assert_eq!((fixes, vels), (30, 30));
+    }
+
+    #[test]
+    fn wheel_angles_are_quantised_to_ticks() {
+        for scenario in [Scenario::Garage, Scenario::Ticks2000] {
+            let c = short(scenario, 9, 2.0);
+            let tick = core::f64::consts::TAU / f64::from(c.ticks_per_rev);
+            let mut last = [0.0, 0.0];
+            for e in take(c, usize::MAX) {
+                if let SimEvent::Measurement(Stamped {
+                    value:
+                        M::Wheels(WheelSample::Angles {
+                            left_rad,
+                            right_rad,
+                        }),
+                    ..
+                }) = e
+                {
+                    for (i, a) in [left_rad, right_rad].into_iter().enumerate() {
+                        let ticks = a / tick;
+                        assert!((ticks - libm::round(ticks)).abs() < 1e-6, "{ticks}");
+                        assert!(a >= last[i], "encoder went backwards");
+                        last[i] = a;
+                    }
+                }
+            }
+            // ~20 m in 2 s on a 0.315 m wheel.
+            assert!(last[0] > 55.0 && last[0] < 75.0, "{}", last[0]);
+        }
+    }
+
+    #[test]
+    fn gnss_absent_inside_outages_only() {
+        let mut c = short(Scenario::Garage, 2, 6.0);
+        c.gnss_outages_s = std::vec![(1.0, 2.5), (4.0, 4.45)];
+        let start = c.start_ns;
+        let mut seen = Vec::new();
+        for e in take(c, usize::MAX) {
+            if let SimEvent::Measurement(Stamped {
+                stamp_ns,
+                value: M::GnssFix(_) | M::GnssVelocity(_),
+            }) = e
+            {
+                seen.push((stamp_ns - start) as f64 * 1e-9);
+            }
+        }
+        assert!(
+            seen.iter()
+                .all(|t| !((1.0..=2.5).contains(t) || (4.0..=4.45).contains(t)))
+        );
+        // 60 epochs, 15 in the first window and 5 in the second; two messages each.
+        assert_eq!(seen.len(), 2 * (60 - 15 - 5));
+        // Outages do not change the noise of the fixes after them.
+        let with = take(short(Scenario::Garage, 2, 6.0), usize::MAX);
+        let last_fix = |v: &[SimEvent]| {
+            v.iter()
+                .rev()
+                .find(|e| {
+                    matches!(
+                        e,
+                        SimEvent::Measurement(Stamped {
+                            value: M::GnssFix(_),
+                            ..
+                        })
+                    )
+                })
+                .map(bits)
+        };
+        let mut c = short(Scenario::Garage, 2, 6.0);
+        c.gnss_outages_s = std::vec![(1.0, 2.5)];
+        assert_eq!(last_fix(&with), last_fix(&take(c, usize::MAX)));
+    }
+
+    fn noiseless(scenario: Scenario, duration_s: f64) -> SimConfig {
+        let mut c = short(scenario, 4, duration_s);
+        c.gnss.white_m = 0.0;
+        c.gnss.markov_m = 0.0;
+        c.gnss.velocity_mps = 0.0;
+        c.gnss_offset_ns = 0;
+        c.truth_rate_hz = 1000.0;
+        c.surface.micro_slip = 0.0;
+        c
+    }
+
+    #[test]
+    fn antenna_velocity_is_the_derivative_of_antenna_position() {
+        for scenario in [Scenario::AntennaOverCg, Scenario::Garage] {
+            let mut c = noiseless(scenario, 12.0);
+            c.vehicle.antenna_m[1] = 0.3;
+            let frame = EnuFrame::new(c.origin);
+            let [lx, ly] = c.vehicle.antenna_m;
+            let drive = simulate(c).unwrap();
+            let antenna = |t: &TruthSample| {
+                let (cy, sy) = (cos(t.yaw_rad), sin(t.yaw_rad));
+                [t.east_m + cy * lx - sy * ly, t.north_m + sy * lx + cy * ly]
+            };
+            let mut checked = 0;
+            for m in &drive.measurements {
+                match m.value {
+                    M::GnssVelocity(v) if m.stamp_ns > drive.truth[0].stamp_ns => {
+                        let (Some(a), Some(b)) = (
+                            drive.truth_at(m.stamp_ns - 1_000_000),
+                            drive.truth_at(m.stamp_ns + 1_000_000),
+                        ) else {
+                            continue;
+                        };
+                        let (pa, pb) = (antenna(&a), antenna(&b));
+                        let ve = (pb[0] - pa[0]) / 2e-3;
+                        let vn = (pb[1] - pa[1]) / 2e-3;
+                        assert!(
+                            (ve - v.east_mps).abs() < 1e-3 && (vn - v.north_mps).abs() < 1e-3,
+                            "{ve} {vn} {v:?}"
+                        );
+                        checked += 1;
+                    }
+                    M::GnssFix(f) => {
+                        let t = drive.truth_at(m.stamp_ns).unwrap();
+                        let p = frame.enu_from_geodetic(&f.position);
+                        let q = antenna(&t);
+                        assert!((p[0] - q[0]).abs() < 1e-6 && (p[1] - q[1]).abs() < 1e-6);
+                    }
+                    _ => {}
+                }
+            }
+            assert!(checked > 100);
+        }
+    }
+
+    #[test]
+    fn yaw_rate_integrates_to_yaw_and_speed_to_distance() {
+        let drive = simulate(noiseless(Scenario::Garage, 40.0)).unwrap();
+        let (mut yaw, mut dist) = (0.0, 0.0);
+        for w in drive.truth.windows(2) {
+            let dt = (w[1].stamp_ns - w[0].stamp_ns) as f64 * 1e-9;
+            yaw += 0.5 * (w[0].yaw_rate_radps + w[1].yaw_rate_radps) * dt;
+            dist += 0.5 * (w[0].speed_mps + w[1].speed_mps) * dt;
+            let step = libm::hypot(w[1].east_m - w[0].east_m, w[1].north_m - w[0].north_m);
+            assert!((step - (w[1].distance_m - w[0].distance_m)).abs() < 1e-5);
+        }
+        let (a, b) = (drive.truth[0], *drive.truth.last().unwrap());
+        assert!(b.yaw_rad - a.yaw_rad > 3.0, "should include turns");
+        assert!(
+            (yaw - (b.yaw_rad - a.yaw_rad)).abs() < 1e-3,
+            "{yaw} {}",
+            b.yaw_rad - a.yaw_rad
+        );
+        assert!((dist - drive.distance_m()).abs() < 1e-3);
+    }
+
+    /// (heading from wheels - true heading change, wheel distance - true distance) at the end.
+    fn wheel_errors(config: SimConfig) -> (f64, f64) {
+        let (rl, rr, tw) = (
+            config.vehicle.radius_left_m,
+            config.vehicle.radius_right_m,
+            config.vehicle.track_m,
+        );
+        let drive = simulate(config).unwrap();
+        let (l, r) = drive
+            .measurements
+            .iter()
+            .rev()
+            .find_map(|m| match m.value {
+                M::Wheels(WheelSample::Angles {
+                    left_rad,
+                    right_rad,
+                }) => Some((left_rad * rl, right_rad * rr)),
+                _ => None,
+            })
+            .unwrap();
+        let (a, b) = (drive.truth[0], *drive.truth.last().unwrap());
+        (
+            (r - l) / tw - (b.yaw_rad - a.yaw_rad),
+            0.5 * (l + r) - drive.distance_m(),
+        )
+    }
+
+    #[test]
+    fn wheel_differential_matches_yaw_on_smooth_ground() {
+        let mut c = noiseless(Scenario::Ticks2000, 40.0);
+        c.truth_rate_hz = 100.0;
+        let (dyaw, dd) = wheel_errors(c);
+        assert!(dyaw.abs() < 2e-3 && dd.abs() < 2e-3, "{dyaw} {dd}");
+        // Default garage: 100 ticks and 0.02 % micro-slip stay within a few ticks.
+        let (dyaw, dd) = wheel_errors(short(Scenario::Garage, 4, 40.0));
+        assert!(dyaw.abs() < 0.03 && dd.abs() < 0.05, "{dyaw} {dd}");
+    }
+
+    #[test]
+    fn braking_slips_and_bumps_and_crown_turn_the_wheel_heading() {
+        let mut c = noiseless(Scenario::GarageBraking, 60.0);
+        c.truth_rate_hz = 100.0;
+        let (_, dd) = wheel_errors(c);
+        assert!(
+            dd < -0.3,
+            "braking slip should shorten the wheel distance: {dd}"
+        );
+        let mut c = noiseless(Scenario::Commercial, 60.0);
+        c.truth_rate_hz = 100.0;
+        let (dyaw, dd) = wheel_errors(c);
+        assert!(dyaw.abs() > 0.03, "bumps and crown: {dyaw} {dd}");
+    }
+
+    #[test]
+    fn variants_share_the_garage_truth() {
+        let base: Vec<_> = simulate(short(Scenario::Garage, 8, 5.0)).unwrap().truth;
+        for s in [
+            Scenario::SpareTyre,
+            Scenario::Ticks2000,
+            Scenario::AntennaOverCg,
+            Scenario::GyroMiscalibrated,
+        ] {
+            let other = simulate(short(s, 8, 5.0)).unwrap().truth;
+            let same = |a: &TruthSample, b: &TruthSample| {
+                [a.east_m, a.north_m, a.yaw_rad, a.speed_mps, a.distance_m].map(f64::to_bits)
+                    == [b.east_m, b.north_m, b.yaw_rad, b.speed_mps, b.distance_m].map(f64::to_bits)
+            };
+            assert!(
+                base.iter().zip(&other).all(|(a, b)| same(a, b)),
+                "{}",
+                s.name()
+            );
+        }
+        // Changing the GNSS rate leaves the truth and the wheels bit-identical.
+        let mut c = short(Scenario::Commercial, 8, 5.0);
+        let a = simulate(c.clone()).unwrap();
+        c.gnss_rate_hz = 5.0;
+        c.gyro_rate_hz = 200.0;
+        let b = simulate(c).unwrap();
+        assert_eq!(a.truth, b.truth);
+        let wheels = |d: &Drive| {
+            d.measurements
+                .iter()
+                .filter(|m| matches!(m.value, M::Wheels(_)))
+                .copied()
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(wheels(&a), wheels(&b));
+    }
+
+    #[test]
+    fn gyro_is_scaled_and_biased() {
+        let c = short(Scenario::GyroMiscalibrated, 6, 30.0);
+        let drive = simulate(c).unwrap();
+        let (mut sum, mut n) = (0.0, 0.0);
+        for m in &drive.measurements {
+            if let M::Gyro { yaw_rate_radps } = m.value {
+                let t = drive.truth_at(m.stamp_ns).unwrap();
+                sum += yaw_rate_radps - 1.02 * t.yaw_rate_radps;
+                n += 1.0;
+            }
+        }
+        assert!((sum / n - 0.01).abs() < 2e-3, "{}", sum / n);
+    }
+
+    #[test]
+    fn truth_at_interpolates() {
+        let drive = simulate(short(Scenario::Garage, 1, 2.0)).unwrap();
+        let (a, b) = (drive.truth[10], drive.truth[11]);
+        let mid = drive
+            .truth_at(i64::midpoint(a.stamp_ns, b.stamp_ns))
+            .unwrap();
+        assert!((mid.east_m - 0.5 * (a.east_m + b.east_m)).abs() < 1e-12);
+        assert!((mid.yaw_rad - 0.5 * (a.yaw_rad + b.yaw_rad)).abs() < 1e-12);
+        assert_eq!(drive.truth_at(a.stamp_ns), Some(a));
+        assert_eq!(drive.truth_at(drive.truth[0].stamp_ns - 1), None);
+        assert_eq!(
+            drive.truth_at(drive.truth.last().unwrap().stamp_ns + 1),
+            None
+        );
+        assert!((drive.duration_s() - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_configs_are_rejected_by_name() {
+        type Edit = fn(&mut SimConfig);
+        let cases: [(&str, Edit); 7] = [
+            ("wheel_rate_hz", |c| c.wheel_rate_hz = 2000.0),
+            ("ticks_per_rev", |c| c.ticks_per_rev = 5),
+            ("gnss_rate_hz", |c| c.gnss_rate_hz = 0.5),
+            ("vehicle.radius_left_m", |c| {
+                c.vehicle.radius_left_m = f64::NAN;
+            }),
+            ("gnss.markov_tau_s", |c| c.gnss.markov_tau_s = 0.0),
+            ("gnss_outages_s", |c| {
+                c.gnss_outages_s = std::vec![(5.0, 1.0)];
+            }),
+            ("duration_s", |c| c.duration_s = -1.0),
+        ];
+        for (field, edit) in cases {
+            let mut c = SimConfig::new(Scenario::Garage, 0);
+            edit(&mut c);
+            match Simulator::new(c) {
+                Err(Error::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+    }
+
+    /// Throughput; run with `cargo test --release -p wsnav-core sim::tests::throughput -- --ignored --nocapture`.
+    #[test]
+    #[ignore = "timing, release only"]
+    fn throughput() {
+        let mut c = SimConfig::new(Scenario::Commercial, 1);
+        c.duration_s = 3600.0;
+        let start = std::time::Instant::now();
+        let n = Simulator::new(c).unwrap().count();
+        let secs = start.elapsed().as_secs_f64();
+        std::println!(
+            "{n} events in {secs:.2} s: {:.2e} events/s",
+            n as f64 / secs
+        );
     }
 }
