@@ -1,0 +1,247 @@
+//! [`FoxgloveWriter`]: estimates as an MCAP file that Foxglove opens.
+//!
+//! Per filter `<f>` three JSON channels:
+//! - `/wsnav/<f>/location`: `foxglove.LocationFix` (map panel),
+//! - `/wsnav/<f>/pose`: `foxglove.PoseInFrame` in frame `enu` (yaw as a quaternion about z),
+//! - `/wsnav/<f>/estimate`: `wsnav.Estimate` (stamp, full state with names, covariance
+//!   diagonal, GNSS used, NIS).
+//!
+//! The writer takes plain [`EstimateRecord`]s, so it does not depend on filter internals.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use serde_json::{Value, json};
+
+use crate::{Error, Result};
+
+/// JSON schema of `foxglove.LocationFix`.
+pub const LOCATION_FIX_SCHEMA: &str = r#"{"title":"foxglove.LocationFix","description":"A navigation satellite fix for any Global Navigation Satellite System","type":"object","properties":{"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"description":"Timestamp of the message"},"frame_id":{"type":"string","description":"Frame for the sensor. Latitude and longitude readings are at the origin of the frame."},"latitude":{"type":"number","description":"Latitude in degrees"},"longitude":{"type":"number","description":"Longitude in degrees"},"altitude":{"type":"number","description":"Altitude in meters"},"position_covariance":{"type":"array","items":{"type":"number"},"minItems":9,"maxItems":9,"description":"Position covariance (m^2) defined relative to a tangential plane through the reported position. The components are East, North, and Up (ENU), in row-major order."},"position_covariance_type":{"title":"foxglove.PositionCovarianceType","description":"If `position_covariance` is available, `position_covariance_type` must be set to indicate the type of covariance.","oneOf":[{"title":"UNKNOWN","const":0},{"title":"APPROXIMATED","const":1},{"title":"DIAGONAL_KNOWN","const":2},{"title":"KNOWN","const":3}]}}}"#;
+
+/// JSON schema of `foxglove.PoseInFrame`.
+pub const POSE_IN_FRAME_SCHEMA: &str = r#"{"title":"foxglove.PoseInFrame","description":"A timestamped pose for an object or reference frame in 3D space","type":"object","properties":{"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"description":"Timestamp of pose"},"frame_id":{"type":"string","description":"Frame of reference for pose position and orientation"},"pose":{"title":"foxglove.Pose","description":"Pose in 3D space","type":"object","properties":{"position":{"title":"foxglove.Vector3","description":"Point denoting position in 3D space","type":"object","properties":{"x":{"type":"number","description":"x coordinate length"},"y":{"type":"number","description":"y coordinate length"},"z":{"type":"number","description":"z coordinate length"}}},"orientation":{"title":"foxglove.Quaternion","description":"Quaternion denoting orientation in 3D space","type":"object","properties":{"x":{"type":"number","description":"x value"},"y":{"type":"number","description":"y value"},"z":{"type":"number","description":"z value"},"w":{"type":"number","description":"w value"}}}}}}}"#;
+
+/// JSON schema of the `wsnav.Estimate` channel.
+pub const ESTIMATE_SCHEMA: &str = r#"{"title":"wsnav.Estimate","description":"One wsnav filter estimate: the full state, its covariance diagonal and GNSS statistics","type":"object","properties":{"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}},"stamp_ns":{"type":"integer","description":"Estimate time (ns), the wheel-sample header stamp"},"filter":{"type":"string"},"lat_deg":{"type":"number"},"lon_deg":{"type":"number"},"alt_m":{"type":"number"},"east_m":{"type":"number"},"north_m":{"type":"number"},"yaw_rad":{"type":"number","description":"Yaw, counter-clockwise from east"},"speed_mps":{"type":["number","null"]},"yaw_rate_radps":{"type":["number","null"]},"state_names":{"type":"array","items":{"type":"string"}},"state":{"type":"array","items":{"type":["number","null"]}},"covariance_diagonal":{"type":"array","items":{"type":["number","null"]}},"gnss_used":{"type":"boolean","description":"A GNSS measurement updated the filter since the previous estimate"},"nis":{"type":["number","null"],"description":"Normalised innovation squared of the last GNSS update"}}}"#;
+
+/// One estimate, as the command code fills it. Non-finite numbers are written as JSON `null`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EstimateRecord {
+    /// Estimate time (ns).
+    pub stamp_ns: i64,
+    /// Latitude of the estimated point (deg).
+    pub lat_deg: f64,
+    /// Longitude (deg).
+    pub lon_deg: f64,
+    /// Height above the ellipsoid (m).
+    pub alt_m: f64,
+    /// East of the ENU origin (m).
+    pub east_m: f64,
+    /// North of the ENU origin (m).
+    pub north_m: f64,
+    /// Yaw (rad, counter-clockwise from east).
+    pub yaw_rad: f64,
+    /// Speed (m/s), NaN when not estimated.
+    pub speed_mps: f64,
+    /// Yaw rate (rad/s), NaN when not estimated.
+    pub yaw_rate_radps: f64,
+    /// Full filter state.
+    pub state: Vec<f64>,
+    /// Names of the state entries.
+    pub state_names: Vec<String>,
+    /// Covariance diagonal, same order as `state`.
+    pub covariance_diagonal: Vec<f64>,
+    /// A GNSS measurement updated the filter since the previous record.
+    pub gnss_used: bool,
+    /// NIS of the last GNSS update, if any.
+    pub nis: Option<f64>,
+    /// 1-sigma east/north position error (m) for the map panel, NaN when unknown.
+    pub sigma_east_m: f64,
+    /// 1-sigma north position error (m), NaN when unknown.
+    pub sigma_north_m: f64,
+}
+
+fn num(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+fn timestamp(stamp_ns: i64) -> Value {
+    let ns = stamp_ns.max(0);
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+/// Writes estimates of one or more filters to a Foxglove MCAP file (zstd chunks, JSON).
+pub struct FoxgloveWriter {
+    file: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    schemas: [u16; 3],
+    /// filter name -> channel ids (location, pose, estimate)
+    channels: BTreeMap<String, [u16; 3]>,
+    buf: Vec<u8>,
+}
+
+impl core::fmt::Debug for FoxgloveWriter {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("FoxgloveWriter")
+            .field("file", &self.file)
+            .finish_non_exhaustive()
+    }
+}
+
+impl FoxgloveWriter {
+    /// Create (truncate) `path`.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self> {
+        let file = path.as_ref().to_path_buf();
+        let err = |e: mcap::McapError| Error::Write {
+            file: file.clone(),
+            topic: None,
+            what: e.to_string(),
+        };
+        let f = File::create(&file).map_err(|source| Error::Io {
+            file: file.clone(),
+            action: "create",
+            source,
+        })?;
+        let mut writer = mcap::WriteOptions::new()
+            .profile("")
+            .library(concat!(
+                "wsnav-cli/",
+                env!("CARGO_PKG_VERSION"),
+                "; mcap-rust"
+            ))
+            .compression(Some(mcap::Compression::Zstd))
+            .create(BufWriter::with_capacity(1 << 20, f))
+            .map_err(err)?;
+        let mut schemas = [0u16; 3];
+        for (slot, (name, text)) in schemas.iter_mut().zip([
+            ("foxglove.LocationFix", LOCATION_FIX_SCHEMA),
+            ("foxglove.PoseInFrame", POSE_IN_FRAME_SCHEMA),
+            ("wsnav.Estimate", ESTIMATE_SCHEMA),
+        ]) {
+            *slot = writer
+                .add_schema(name, "jsonschema", text.as_bytes())
+                .map_err(err)?;
+        }
+        Ok(Self {
+            file,
+            writer,
+            schemas,
+            channels: BTreeMap::new(),
+            buf: Vec::with_capacity(1024),
+        })
+    }
+
+    fn channels_of(&mut self, filter: &str) -> Result<[u16; 3]> {
+        if let Some(ids) = self.channels.get(filter) {
+            return Ok(*ids);
+        }
+        let mut ids = [0u16; 3];
+        for (i, leaf) in ["location", "pose", "estimate"].into_iter().enumerate() {
+            let topic = format!("/wsnav/{filter}/{leaf}");
+            ids[i] = self
+                .writer
+                .add_channel(self.schemas[i], &topic, "json", &BTreeMap::new())
+                .map_err(|e| Error::Write {
+                    file: self.file.clone(),
+                    topic: Some(topic.clone()),
+                    what: e.to_string(),
+                })?;
+        }
+        self.channels.insert(filter.to_owned(), ids);
+        Ok(ids)
+    }
+
+    /// Write one estimate of `filter` (a topic-safe name such as `wheelspeed` or `gyro`) on its
+    /// three channels.
+    pub fn write(&mut self, filter: &str, r: &EstimateRecord) -> Result<()> {
+        let ids = self.channels_of(filter)?;
+        let t = timestamp(r.stamp_ns);
+        let log_time = u64::try_from(r.stamp_ns).unwrap_or(0);
+        let var = |s: f64| if s.is_finite() && s > 0.0 { s * s } else { 0.0 };
+        let (ve, vn) = (var(r.sigma_east_m), var(r.sigma_north_m));
+        let cov_type = if ve > 0.0 && vn > 0.0 { 2 } else { 0 };
+        let location = json!({
+            "timestamp": t,
+            "frame_id": "enu",
+            "latitude": num(r.lat_deg),
+            "longitude": num(r.lon_deg),
+            "altitude": num(r.alt_m),
+            "position_covariance": [ve, 0.0, 0.0, 0.0, vn, 0.0, 0.0, 0.0, 4.0 * ve.max(vn)],
+            "position_covariance_type": cov_type,
+        });
+        let half = r.yaw_rad / 2.0;
+        let pose = json!({
+            "timestamp": t,
+            "frame_id": "enu",
+            "pose": {
+                "position": {"x": num(r.east_m), "y": num(r.north_m), "z": 0.0},
+                "orientation": {"x": 0.0, "y": 0.0, "z": num(half.sin()), "w": num(half.cos())},
+            },
+        });
+        let estimate = json!({
+            "timestamp": t,
+            "stamp_ns": r.stamp_ns,
+            "filter": filter,
+            "lat_deg": num(r.lat_deg),
+            "lon_deg": num(r.lon_deg),
+            "alt_m": num(r.alt_m),
+            "east_m": num(r.east_m),
+            "north_m": num(r.north_m),
+            "yaw_rad": num(r.yaw_rad),
+            "speed_mps": num(r.speed_mps),
+            "yaw_rate_radps": num(r.yaw_rate_radps),
+            "state_names": r.state_names,
+            "state": r.state.iter().copied().map(num).collect::<Vec<_>>(),
+            "covariance_diagonal": r.covariance_diagonal.iter().copied().map(num).collect::<Vec<_>>(),
+            "gnss_used": r.gnss_used,
+            "nis": r.nis.map_or(Value::Null, num),
+        });
+        for (i, value) in [location, pose, estimate].iter().enumerate() {
+            self.buf.clear();
+            serde_json::to_writer(&mut self.buf, value).map_err(|e| Error::Write {
+                file: self.file.clone(),
+                topic: Some(format!("/wsnav/{filter}")),
+                what: e.to_string(),
+            })?;
+            let header = mcap::records::MessageHeader {
+                channel_id: ids[i],
+                sequence: 0,
+                log_time,
+                publish_time: log_time,
+            };
+            self.writer
+                .write_to_known_channel(&header, &self.buf)
+                .map_err(|e| Error::Write {
+                    file: self.file.clone(),
+                    topic: Some(format!("/wsnav/{filter}")),
+                    what: e.to_string(),
+                })?;
+        }
+        Ok(())
+    }
+
+    /// Write the summary and close the file.
+    pub fn finish(mut self) -> Result<()> {
+        self.writer.finish().map_err(|e| Error::Write {
+            file: self.file.clone(),
+            topic: None,
+            what: e.to_string(),
+        })?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schemas_are_valid_json() {
+        for s in [LOCATION_FIX_SCHEMA, POSE_IN_FRAME_SCHEMA, ESTIMATE_SCHEMA] {
+            let v: Value = serde_json::from_str(s).unwrap();
+            assert_eq!(v["type"], "object");
+        }
+    }
+}

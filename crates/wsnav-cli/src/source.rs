@@ -1,0 +1,893 @@
+//! [`McapSource`]: a ROS 2 MCAP log as a stream of measurements in header-stamp order.
+//!
+//! Files with a summary and chunk index are read through the index in log-time order, one chunk
+//! (or a few, where chunks overlap in time) in memory at a time, so memory stays flat in log
+//! length. Files without a usable summary (unfinished or truncated recordings) are scanned once
+//! at open to list their channels, then read linearly in file order. Either way the decoded
+//! measurements pass through a bounded reorder buffer keyed by header stamp (default window 2 s
+//! of log time), so messages a little out of order in the file come out by stamp.
+
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, VecDeque};
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+use wsnav_core::measurement::{Measurement, Stamped};
+
+use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr};
+use crate::schema::{MESSAGE_ENCODING, MessageType};
+use crate::{Error, Result};
+
+/// The error type of [`McapSource`].
+pub type SourceError = Error;
+
+/// Default reorder window: 2 s of log time.
+pub const DEFAULT_REORDER_WINDOW_NS: u64 = 2_000_000_000;
+
+/// The sensors wsnav reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Sensor {
+    /// Rear wheel encoders (`sensor_msgs/msg/JointState`).
+    Wheels,
+    /// GNSS position (`sensor_msgs/msg/NavSatFix`).
+    GnssFix,
+    /// GNSS velocity (`geometry_msgs/msg/TwistWithCovarianceStamped` or `TwistStamped`).
+    GnssVelocity,
+    /// Yaw gyro (`sensor_msgs/msg/Imu`).
+    Imu,
+}
+
+impl Sensor {
+    /// All sensors.
+    pub const ALL: [Self; 4] = [Self::Wheels, Self::GnssFix, Self::GnssVelocity, Self::Imu];
+
+    /// The name used in configs and messages (`wheels`, `gnss_fix`, `gnss_velocity`, `imu`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Wheels => "wheels",
+            Self::GnssFix => "gnss_fix",
+            Self::GnssVelocity => "gnss_velocity",
+            Self::Imu => "imu",
+        }
+    }
+
+    /// Whether messages of `kind` can feed this sensor.
+    pub fn accepts(self, kind: MessageType) -> bool {
+        matches!(
+            (self, kind),
+            (Self::Wheels, MessageType::JointState)
+                | (Self::GnssFix, MessageType::NavSatFix)
+                | (
+                    Self::GnssVelocity,
+                    MessageType::TwistWithCovarianceStamped | MessageType::TwistStamped
+                )
+                | (Self::Imu, MessageType::Imu)
+        )
+    }
+}
+
+/// Which channels feed which sensor, and how messages are decoded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TopicConfig {
+    /// Wheel topic; `None` finds the one JointState channel.
+    pub wheels: Option<String>,
+    /// GNSS fix topic; `None` finds the one NavSatFix channel.
+    pub gnss_fix: Option<String>,
+    /// GNSS velocity topic; `None` finds the one TwistWithCovarianceStamped/TwistStamped channel.
+    pub gnss_velocity: Option<String>,
+    /// IMU topic; `None` finds the one Imu channel.
+    pub imu: Option<String>,
+    /// Joint names, wheel field and IMU axis.
+    pub decode: DecodeConfig,
+    /// Reorder window (ns of log time): a message leaves the buffer once this much log time has
+    /// been read after it and no message with an earlier stamp is waiting. 0 disables reordering.
+    pub reorder_window_ns: u64,
+}
+
+impl Default for TopicConfig {
+    fn default() -> Self {
+        Self {
+            wheels: None,
+            gnss_fix: None,
+            gnss_velocity: None,
+            imu: None,
+            decode: DecodeConfig::default(),
+            reorder_window_ns: DEFAULT_REORDER_WINDOW_NS,
+        }
+    }
+}
+
+impl TopicConfig {
+    /// The configured topic of a sensor.
+    pub fn topic(&self, sensor: Sensor) -> Option<&str> {
+        match sensor {
+            Sensor::Wheels => self.wheels.as_deref(),
+            Sensor::GnssFix => self.gnss_fix.as_deref(),
+            Sensor::GnssVelocity => self.gnss_velocity.as_deref(),
+            Sensor::Imu => self.imu.as_deref(),
+        }
+    }
+}
+
+/// One channel of the log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelInfo {
+    /// MCAP channel id.
+    pub id: u16,
+    /// Topic.
+    pub topic: String,
+    /// Schema name (message type), empty when the channel has no schema.
+    pub schema_name: String,
+    /// Schema encoding (`ros2msg` for ROS 2).
+    pub schema_encoding: String,
+    /// Message encoding (`cdr` for ROS 2).
+    pub message_encoding: String,
+    /// Number of messages, when the summary statistics (or the scan) tell.
+    pub message_count: Option<u64>,
+    /// Earliest log time (ns). From the summary this is the start of the first chunk holding
+    /// the channel (chunk granularity); from a scan it is exact.
+    pub first_log_time_ns: Option<u64>,
+    /// Latest log time (ns), with the same granularity as `first_log_time_ns`.
+    pub last_log_time_ns: Option<u64>,
+    /// The sensor this channel feeds, if any.
+    pub sensor: Option<Sensor>,
+}
+
+impl ChannelInfo {
+    /// The supported message type of the channel, if it is one.
+    pub fn message_type(&self) -> Option<MessageType> {
+        MessageType::from_name(&self.schema_name)
+    }
+
+    /// Mean message rate (Hz) over the channel's span, when known and the span is positive.
+    pub fn rate_hz(&self) -> Option<f64> {
+        let (n, a, b) = (
+            self.message_count?,
+            self.first_log_time_ns?,
+            self.last_log_time_ns?,
+        );
+        (b > a && n > 1).then(|| (n - 1) as f64 / ((b - a) as f64 * 1e-9))
+    }
+}
+
+/// What [`McapSource::info`] tells about a log, without decoding messages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogInfo {
+    /// The file.
+    pub file: PathBuf,
+    /// File size (bytes).
+    pub file_size: u64,
+    /// Header profile (`ros2` for rosbag2 logs), when the header could be read.
+    pub profile: Option<String>,
+    /// Header library string.
+    pub library: Option<String>,
+    /// True when the file is read through its summary and chunk index.
+    pub indexed: bool,
+    /// Why the summary is not used (absent, unreadable), when it is not.
+    pub summary_problem: Option<String>,
+    /// The error a scan of an unindexed file stopped at (truncation, corruption).
+    pub scan_error: Option<String>,
+    /// Total message count, when known.
+    pub message_count: Option<u64>,
+    /// Earliest message log time (ns).
+    pub start_log_time_ns: Option<u64>,
+    /// Latest message log time (ns).
+    pub end_log_time_ns: Option<u64>,
+    /// Chunk compressions used (`zstd`, `lz4`, empty for none), from the chunk index.
+    pub compressions: Vec<String>,
+    /// Channels by id.
+    pub channels: Vec<ChannelInfo>,
+}
+
+impl LogInfo {
+    /// Log duration (s), when known.
+    pub fn duration_s(&self) -> Option<f64> {
+        Some(
+            self.end_log_time_ns?
+                .saturating_sub(self.start_log_time_ns?) as f64
+                * 1e-9,
+        )
+    }
+
+    /// The channel feeding a sensor.
+    pub fn channel_of(&self, sensor: Sensor) -> Option<&ChannelInfo> {
+        self.channels.iter().find(|c| c.sensor == Some(sensor))
+    }
+}
+
+/// A decoded measurement and where it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SourceItem {
+    /// The sensor.
+    pub sensor: Sensor,
+    /// The topic.
+    pub topic: Arc<str>,
+    /// Index of the message within its channel (0-based, in read order).
+    pub index: u64,
+    /// MCAP log time (ns).
+    pub log_time_ns: u64,
+    /// The measurement, stamped with the header stamp.
+    pub measurement: Stamped<Measurement>,
+}
+
+/// A message that gave no measurement (recoverable: reading goes on).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// The sensor.
+    pub sensor: Sensor,
+    /// The topic.
+    pub topic: Arc<str>,
+    /// Index of the message within its channel.
+    pub index: u64,
+    /// MCAP log time (ns).
+    pub log_time_ns: u64,
+    /// Why.
+    pub reason: DecodeError,
+}
+
+impl core::fmt::Display for Skipped {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{} message {} skipped: {}",
+            self.topic, self.index, self.reason
+        )
+    }
+}
+
+/// What the source yields.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SourceEvent {
+    /// A measurement, in header-stamp order.
+    Measurement(SourceItem),
+    /// A message that was skipped, yielded when read (not reordered).
+    Skipped(Skipped),
+}
+
+#[derive(Debug)]
+struct ChannelSlot {
+    sensor: Sensor,
+    kind: MessageType,
+    topic: Arc<str>,
+    count: u64,
+}
+
+#[derive(Debug)]
+struct Pending {
+    stamp_ns: i64,
+    seq: u64,
+    log_time_ns: u64,
+    item: SourceItem,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        (self.stamp_ns, self.seq) == (other.stamp_ns, other.seq)
+    }
+}
+impl Eq for Pending {}
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<core::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> core::cmp::Ordering {
+        (self.stamp_ns, self.seq).cmp(&(other.stamp_ns, other.seq))
+    }
+}
+
+/// Counts bytes read, so a linear read can say where it stopped.
+#[derive(Debug)]
+struct CountingReader<R> {
+    inner: R,
+    count: Arc<AtomicU64>,
+}
+
+impl<R: Read> Read for CountingReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.count.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+enum Reader {
+    Indexed {
+        file: File,
+        reader: Box<IndexedReader>,
+        buf: Vec<u8>,
+        chunk_offset: Option<u64>,
+    },
+    Linear {
+        reader: Box<LinearMessages>,
+        count: Arc<AtomicU64>,
+    },
+    Done,
+}
+
+/// A ROS 2 MCAP log opened for reading; iterate it for [`SourceEvent`]s in header-stamp order.
+///
+/// Iteration yields `Ok` events, then at most one `Err` (a truncated or corrupt file, after
+/// everything before the damage has been yielded), then `None`.
+pub struct McapSource {
+    info: LogInfo,
+    reader: Reader,
+    sink: Sink,
+    fatal: Option<Error>,
+}
+
+/// Decoding and reordering state, apart from the reader so both can be borrowed at once.
+#[derive(Debug)]
+struct Sink {
+    slots: Vec<Option<ChannelSlot>>,
+    decode: DecodeConfig,
+    window_ns: u64,
+    heap: BinaryHeap<Reverse<Pending>>,
+    ready: VecDeque<SourceEvent>,
+    seq: u64,
+    latest_log_time_ns: u64,
+}
+
+impl core::fmt::Debug for McapSource {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("McapSource")
+            .field("info", &self.info)
+            .finish_non_exhaustive()
+    }
+}
+
+fn io_err<'a>(file: &'a Path, action: &'static str) -> impl FnOnce(std::io::Error) -> Error + 'a {
+    move |source| Error::Io {
+        file: file.to_path_buf(),
+        action,
+        source,
+    }
+}
+
+/// Parse the MCAP header record that follows the magic: (profile, library).
+fn read_header_record(file: &mut File) -> Option<(String, String)> {
+    let mut head = [0u8; 9];
+    file.read_exact(&mut head).ok()?;
+    if head[0] != 0x01 {
+        return None;
+    }
+    let len = u64::from_le_bytes(head[1..9].try_into().ok()?);
+    if len > 1 << 20 {
+        return None;
+    }
+    let mut body = vec![0u8; usize::try_from(len).ok()?];
+    file.read_exact(&mut body).ok()?;
+    let mut pos = 0usize;
+    let mut string = || {
+        let n = u32::from_le_bytes(body.get(pos..pos + 4)?.try_into().ok()?) as usize;
+        let s = String::from_utf8_lossy(body.get(pos + 4..pos + 4 + n)?).into_owned();
+        pos += 4 + n;
+        Some(s)
+    };
+    Some((string()?, string()?))
+}
+
+fn read_summary(file: &mut File, size: u64) -> core::result::Result<Option<mcap::Summary>, String> {
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| e.to_string())? {
+            SummaryReadEvent::ReadRequest(n) => {
+                let read = file.read(reader.insert(n)).map_err(|e| e.to_string())?;
+                reader.notify_read(read);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to).map_err(|e| e.to_string())?;
+                reader.notify_seeked(pos);
+            }
+        }
+    }
+    Ok(reader.finish())
+}
+
+fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
+    let (schema_name, schema_encoding) = c
+        .schema
+        .as_ref()
+        .map_or((String::new(), String::new()), |s| {
+            (s.name.clone(), s.encoding.clone())
+        });
+    ChannelInfo {
+        id: c.id,
+        topic: c.topic.clone(),
+        schema_name,
+        schema_encoding,
+        message_encoding: c.message_encoding.clone(),
+        message_count: None,
+        first_log_time_ns: None,
+        last_log_time_ns: None,
+        sensor: None,
+    }
+}
+
+fn info_from_summary(info: &mut LogInfo, summary: &mcap::Summary) {
+    let mut channels: Vec<ChannelInfo> =
+        summary.channels.values().map(|c| channel_info(c)).collect();
+    channels.sort_by_key(|c| c.id);
+    let mut compressions: Vec<String> = Vec::new();
+    for c in &mut channels {
+        if let Some(stats) = &summary.stats {
+            c.message_count = Some(
+                stats
+                    .channel_message_counts
+                    .get(&c.id)
+                    .copied()
+                    .unwrap_or(0),
+            );
+        }
+        for chunk in summary
+            .chunk_indexes
+            .iter()
+            .filter(|k| k.message_index_offsets.contains_key(&c.id))
+        {
+            c.first_log_time_ns = Some(c.first_log_time_ns.map_or(chunk.message_start_time, |t| {
+                t.min(chunk.message_start_time)
+            }));
+            c.last_log_time_ns = Some(
+                c.last_log_time_ns
+                    .map_or(chunk.message_end_time, |t| t.max(chunk.message_end_time)),
+            );
+        }
+    }
+    for chunk in &summary.chunk_indexes {
+        if !compressions.contains(&chunk.compression) {
+            compressions.push(chunk.compression.clone());
+        }
+    }
+    if let Some(stats) = &summary.stats {
+        info.message_count = Some(stats.message_count);
+        if stats.message_count > 0 {
+            info.start_log_time_ns = Some(stats.message_start_time);
+            info.end_log_time_ns = Some(stats.message_end_time);
+        }
+    } else if !summary.chunk_indexes.is_empty() {
+        info.start_log_time_ns = summary
+            .chunk_indexes
+            .iter()
+            .map(|c| c.message_start_time)
+            .min();
+        info.end_log_time_ns = summary
+            .chunk_indexes
+            .iter()
+            .map(|c| c.message_end_time)
+            .max();
+    }
+    info.channels = channels;
+    info.compressions = compressions;
+}
+
+type LinearMessages = mcap::io::MessageReader<CountingReader<BufReader<File>>>;
+
+fn linear_reader(path: &Path) -> Result<(LinearMessages, Arc<AtomicU64>)> {
+    let f = File::open(path).map_err(io_err(path, "open"))?;
+    let count = Arc::new(AtomicU64::new(0));
+    let reader = CountingReader {
+        inner: BufReader::with_capacity(1 << 20, f),
+        count: Arc::clone(&count),
+    };
+    Ok((mcap::io::MessageReader::new(reader), count))
+}
+
+/// Scan an unindexed file: channels, counts, exact first/last log times, and where it stops.
+fn scan(info: &mut LogInfo) -> Result<()> {
+    let (reader, count) = linear_reader(&info.file)?;
+    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+    let mut total = 0u64;
+    for message in reader {
+        let m = match message {
+            Ok(m) => m,
+            Err(e) => {
+                info.scan_error =
+                    Some(format!("after byte {}: {e}", count.load(Ordering::Relaxed)));
+                break;
+            }
+        };
+        total += 1;
+        let c = channels
+            .entry(m.channel.id)
+            .or_insert_with(|| channel_info(&m.channel));
+        c.message_count = Some(c.message_count.unwrap_or(0) + 1);
+        c.first_log_time_ns = Some(
+            c.first_log_time_ns
+                .map_or(m.log_time, |t| t.min(m.log_time)),
+        );
+        c.last_log_time_ns = Some(c.last_log_time_ns.map_or(m.log_time, |t| t.max(m.log_time)));
+    }
+    info.message_count = Some(total);
+    info.start_log_time_ns = channels.values().filter_map(|c| c.first_log_time_ns).min();
+    info.end_log_time_ns = channels.values().filter_map(|c| c.last_log_time_ns).max();
+    info.channels = channels.into_values().collect();
+    Ok(())
+}
+
+/// Choose the channel of each sensor.
+fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
+    for sensor in Sensor::ALL {
+        let chosen = if let Some(topic) = config.topic(sensor) {
+            let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {
+                return Err(Error::UnknownTopic {
+                    file: info.file.clone(),
+                    sensor: sensor.name(),
+                    topic: topic.to_owned(),
+                    available: info.channels.iter().map(|c| c.topic.clone()).collect(),
+                });
+            };
+            let c = &info.channels[i];
+            let what = match c.message_type() {
+                Some(kind) if sensor.accepts(kind) => None,
+                _ => Some(format!(
+                    "message type '{}' is not one wsnav reads as {}",
+                    c.schema_name,
+                    sensor.name()
+                )),
+            };
+            let what = what.or_else(|| {
+                (c.message_encoding != MESSAGE_ENCODING).then(|| {
+                    format!(
+                        "message encoding '{}' is not '{MESSAGE_ENCODING}'",
+                        c.message_encoding
+                    )
+                })
+            });
+            if let Some(what) = what {
+                return Err(Error::UnsupportedChannel {
+                    file: info.file.clone(),
+                    sensor: sensor.name(),
+                    topic: topic.to_owned(),
+                    what,
+                });
+            }
+            Some(i)
+        } else {
+            let candidates: Vec<usize> = (0..info.channels.len())
+                .filter(|&i| {
+                    let c = &info.channels[i];
+                    c.sensor.is_none()
+                        && c.message_encoding == MESSAGE_ENCODING
+                        && c.message_type().is_some_and(|k| sensor.accepts(k))
+                })
+                .collect();
+            let with_messages: Vec<usize> = candidates
+                .iter()
+                .copied()
+                .filter(|&i| info.channels[i].message_count != Some(0))
+                .collect();
+            match (candidates.len(), with_messages.len()) {
+                (0, _) => None,
+                (1, _) => Some(candidates[0]),
+                (_, 1) => Some(with_messages[0]),
+                _ => {
+                    return Err(Error::AmbiguousSensor {
+                        file: info.file.clone(),
+                        sensor: sensor.name(),
+                        candidates: candidates
+                            .iter()
+                            .map(|&i| info.channels[i].topic.clone())
+                            .collect(),
+                    });
+                }
+            }
+        };
+        if let Some(i) = chosen {
+            info.channels[i].sensor = Some(sensor);
+        }
+    }
+    Ok(())
+}
+
+/// Open `path` and list its channels without mapping sensors (cheap with a summary; a scan
+/// without one).
+pub fn info(path: impl AsRef<Path>) -> Result<LogInfo> {
+    Ok(open_inner(path.as_ref())?.0)
+}
+
+fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>, File)> {
+    let mut file = File::open(path).map_err(io_err(path, "open"))?;
+    let file_size = file.metadata().map_err(io_err(path, "stat"))?.len();
+    let not_mcap = |reason: String| Error::NotMcap {
+        file: path.to_path_buf(),
+        reason,
+    };
+    if file_size == 0 {
+        return Err(not_mcap("the file is empty".into()));
+    }
+    let mut magic = [0u8; 8];
+    let n = file.read(&mut magic).map_err(io_err(path, "read"))?;
+    if n < 8 || magic != mcap::MAGIC {
+        return Err(not_mcap(format!(
+            "it starts with {:02x?}, not the MCAP magic",
+            &magic[..n]
+        )));
+    }
+    let header = read_header_record(&mut file);
+    let mut info = LogInfo {
+        file: path.to_path_buf(),
+        file_size,
+        profile: header.as_ref().map(|h| h.0.clone()),
+        library: header.map(|h| h.1),
+        indexed: false,
+        summary_problem: None,
+        scan_error: None,
+        message_count: None,
+        start_log_time_ns: None,
+        end_log_time_ns: None,
+        compressions: Vec::new(),
+        channels: Vec::new(),
+    };
+    let summary = match read_summary(&mut file, file_size) {
+        Ok(Some(s))
+            if !s.chunk_indexes.is_empty()
+                || s.stats.as_ref().is_some_and(|st| st.message_count == 0) =>
+        {
+            Some(s)
+        }
+        Ok(Some(_)) => {
+            info.summary_problem = Some("the summary has no chunk index".into());
+            None
+        }
+        Ok(None) => {
+            info.summary_problem = Some("the file has no summary section".into());
+            None
+        }
+        Err(e) => {
+            info.summary_problem = Some(format!(
+                "the summary cannot be read ({e}); the file may be truncated"
+            ));
+            None
+        }
+    };
+    if let Some(s) = &summary {
+        info.indexed = true;
+        info_from_summary(&mut info, s);
+    } else {
+        scan(&mut info)?;
+    }
+    Ok((info, summary, file))
+}
+
+impl McapSource {
+    /// Open a log and map its channels to sensors (see [`TopicConfig`]).
+    ///
+    /// Errors: the file cannot be opened, is empty or not MCAP, a configured topic is missing or
+    /// of the wrong type, or a sensor is ambiguous. A truncated file opens; iteration then yields
+    /// what can be read and ends with the error.
+    pub fn open(path: impl AsRef<Path>, config: &TopicConfig) -> Result<Self, SourceError> {
+        let path = path.as_ref();
+        let (mut info, summary, file) = open_inner(path)?;
+        map_sensors(&mut info, config)?;
+        let max_id = info
+            .channels
+            .iter()
+            .map(|c| usize::from(c.id))
+            .max()
+            .unwrap_or(0);
+        let mut slots: Vec<Option<ChannelSlot>> = (0..=max_id).map(|_| None).collect();
+        for c in &info.channels {
+            if let (Some(sensor), Some(kind)) = (c.sensor, c.message_type()) {
+                slots[usize::from(c.id)] = Some(ChannelSlot {
+                    sensor,
+                    kind,
+                    topic: Arc::from(c.topic.as_str()),
+                    count: 0,
+                });
+            }
+        }
+        let topics: Vec<String> = info
+            .channels
+            .iter()
+            .filter(|c| c.sensor.is_some())
+            .map(|c| c.topic.clone())
+            .collect();
+        let reader = if topics.is_empty() {
+            Reader::Done
+        } else if let Some(summary) = &summary {
+            let options = IndexedReaderOptions::new().include_topics(topics);
+            let reader =
+                IndexedReader::new_with_options(summary, options).map_err(|e| Error::Corrupt {
+                    file: path.to_path_buf(),
+                    offset: None,
+                    what: format!("bad chunk index: {e}"),
+                })?;
+            Reader::Indexed {
+                file,
+                reader: Box::new(reader),
+                buf: Vec::new(),
+                chunk_offset: None,
+            }
+        } else {
+            let (reader, count) = linear_reader(path)?;
+            Reader::Linear {
+                reader: Box::new(reader),
+                count,
+            }
+        };
+        let sink = Sink {
+            slots,
+            decode: config.decode.clone(),
+            window_ns: config.reorder_window_ns,
+            heap: BinaryHeap::new(),
+            ready: VecDeque::new(),
+            seq: 0,
+            latest_log_time_ns: 0,
+        };
+        Ok(Self {
+            info,
+            reader,
+            sink,
+            fatal: None,
+        })
+    }
+
+    /// Channels, counts, time span and the sensor mapping.
+    pub fn info(&self) -> &LogInfo {
+        &self.info
+    }
+
+    /// The topic feeding a sensor, if any channel does.
+    pub fn topic_of(&self, sensor: Sensor) -> Option<&str> {
+        self.info.channel_of(sensor).map(|c| c.topic.as_str())
+    }
+
+    /// Read raw messages until something is queued. Returns false at the end or a fatal error.
+    fn fill(&mut self) -> bool {
+        let file_path = self.info.file.clone();
+        loop {
+            match &mut self.reader {
+                Reader::Done => return false,
+                Reader::Indexed {
+                    file,
+                    reader,
+                    buf,
+                    chunk_offset,
+                } => {
+                    let corrupt = |offset: Option<u64>, what: String| Error::Corrupt {
+                        file: file_path.clone(),
+                        offset,
+                        what,
+                    };
+                    match reader.next_event() {
+                        None => {
+                            self.reader = Reader::Done;
+                            return false;
+                        }
+                        Some(Err(e)) => {
+                            self.fatal = Some(corrupt(
+                                *chunk_offset,
+                                format!("in the chunk with data at this offset: {e}"),
+                            ));
+                            self.reader = Reader::Done;
+                            return false;
+                        }
+                        Some(Ok(IndexedReadEvent::ReadChunkRequest { offset, length })) => {
+                            *chunk_offset = Some(offset);
+                            buf.resize(length, 0);
+                            let read = file
+                                .seek(SeekFrom::Start(offset))
+                                .and_then(|_| file.read_exact(buf));
+                            let result = match read {
+                                Err(e) => {
+                                    Err(format!("cannot read chunk data of {length} bytes: {e}"))
+                                }
+                                Ok(()) => reader
+                                    .insert_chunk_record_data(offset, buf)
+                                    .map_err(|e| format!("cannot decompress chunk: {e}")),
+                            };
+                            if let Err(what) = result {
+                                self.fatal = Some(corrupt(Some(offset), what));
+                                self.reader = Reader::Done;
+                                return false;
+                            }
+                        }
+                        Some(Ok(IndexedReadEvent::Message { header, data })) => {
+                            self.sink.accept(header.channel_id, header.log_time, data);
+                            if !self.sink.ready.is_empty() {
+                                return true;
+                            }
+                        }
+                    }
+                }
+                Reader::Linear { reader, count } => match reader.next() {
+                    None => {
+                        self.reader = Reader::Done;
+                        return false;
+                    }
+                    Some(Err(e)) => {
+                        self.fatal = Some(Error::Corrupt {
+                            file: file_path.clone(),
+                            offset: Some(count.load(Ordering::Relaxed)),
+                            what: format!("reading stopped after this many bytes: {e}"),
+                        });
+                        self.reader = Reader::Done;
+                        return false;
+                    }
+                    Some(Ok(m)) => {
+                        self.sink.accept(m.channel.id, m.log_time, &m.data);
+                        if !self.sink.ready.is_empty() {
+                            return true;
+                        }
+                    }
+                },
+            }
+        }
+    }
+}
+
+impl Sink {
+    /// Decode one raw message and queue the result.
+    fn accept(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) {
+        let Some(Some(slot)) = self.slots.get_mut(usize::from(channel_id)) else {
+            return;
+        };
+        let index = slot.count;
+        slot.count += 1;
+        let topic = Arc::clone(&slot.topic);
+        let sensor = slot.sensor;
+        match measurement_from_cdr(slot.kind, data, &self.decode) {
+            Ok(measurement) => {
+                let item = SourceItem {
+                    sensor,
+                    topic,
+                    index,
+                    log_time_ns,
+                    measurement,
+                };
+                let pending = Pending {
+                    stamp_ns: measurement.stamp_ns,
+                    seq: self.seq,
+                    log_time_ns,
+                    item,
+                };
+                self.seq += 1;
+                self.heap.push(Reverse(pending));
+            }
+            Err(reason) => {
+                self.ready.push_back(SourceEvent::Skipped(Skipped {
+                    sensor,
+                    topic,
+                    index,
+                    log_time_ns,
+                    reason,
+                }));
+            }
+        }
+        self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
+        let window = self.window_ns;
+        while let Some(Reverse(top)) = self.heap.peek() {
+            if top.log_time_ns.saturating_add(window) > self.latest_log_time_ns {
+                break;
+            }
+            if let Some(Reverse(p)) = self.heap.pop() {
+                self.ready.push_back(SourceEvent::Measurement(p.item));
+            }
+        }
+    }
+}
+
+impl Iterator for McapSource {
+    type Item = Result<SourceEvent, SourceError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(e) = self.sink.ready.pop_front() {
+                return Some(Ok(e));
+            }
+            if !self.fill() && self.sink.ready.is_empty() {
+                if let Some(Reverse(p)) = self.sink.heap.pop() {
+                    return Some(Ok(SourceEvent::Measurement(p.item)));
+                }
+                return self.fatal.take().map(Err);
+            }
+        }
+    }
+}
