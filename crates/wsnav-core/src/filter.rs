@@ -66,6 +66,14 @@ const GNSS_USED_NS: i64 = 1_000_000_000;
 /// A pending first fix older than this cannot initialise the filter.
 const PENDING_FIX_NS: i64 = 2_000_000_000;
 
+fn pad(values: &[f64]) -> [f64; MAX_STATES] {
+    let mut out = [0.0; MAX_STATES];
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = *v;
+    }
+    out
+}
+
 fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
@@ -129,9 +137,12 @@ pub struct Stats {
     pub last_yaw_nis: f64,
 }
 
+/// The largest state of the four models.
+pub const MAX_STATES: usize = 7;
+
 /// One estimate of the rear-axle centre, in the filter's ENU frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Estimate<const N: usize> {
+pub struct Estimate {
     /// Time of the last wheel sample (ns).
     pub stamp_ns: i64,
     /// East (m).
@@ -154,10 +165,14 @@ pub struct Estimate<const N: usize> {
     pub gyro_bias_radps: Option<f64>,
     /// A GNSS update was accepted within the last second.
     pub gnss_used: bool,
-    /// The full state, in [`Model::STATE_NAMES`] order.
-    pub state: SVector<f64, N>,
-    /// The covariance diagonal, same order.
-    pub covariance_diagonal: SVector<f64, N>,
+    /// Number of states (the first `state_len` entries of `state` are used).
+    pub state_len: usize,
+    /// State names, in order ([`Model::STATE_NAMES`]).
+    pub state_names: &'static [&'static str],
+    /// The full state, in `state_names` order, zero-padded.
+    pub state: [f64; MAX_STATES],
+    /// The covariance diagonal, same order, zero-padded.
+    pub covariance_diagonal: [f64; MAX_STATES],
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -178,10 +193,50 @@ impl GyroClock {
     }
 }
 
+/// A speed window in progress: wheel angles at its start and the GNSS speed integrated since.
 #[derive(Clone, Copy, Debug)]
-struct SpeedAnchor {
-    at: Angles,
-    speed_mps: f64,
+struct SpeedWindow {
+    start: Angles,
+    /// Trapezoid integral of the GNSS speed since `start` (m).
+    gnss_distance_m: f64,
+    last_stamp_ns: i64,
+    last_speed_mps: f64,
+    /// Sum of the squared trapezoid weights of finished samples (s^2), and the last one's.
+    sum_weight2_s2: f64,
+    last_weight_s: f64,
+}
+
+impl SpeedWindow {
+    fn start(start: Angles, speed_mps: f64) -> Self {
+        Self {
+            start,
+            gnss_distance_m: 0.0,
+            last_stamp_ns: start.stamp_ns,
+            last_speed_mps: speed_mps,
+            sum_weight2_s2: 0.0,
+            last_weight_s: 0.0,
+        }
+    }
+
+    /// Add a GNSS speed sample; false when the gap since the last one is too long.
+    fn add(&mut self, stamp_ns: i64, speed_mps: f64, max_gap_s: f64) -> bool {
+        let dt = ns_to_s(stamp_ns - self.last_stamp_ns);
+        if !(dt > 0.0 && dt <= max_gap_s) {
+            return false;
+        }
+        self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
+        let finished = self.last_weight_s + 0.5 * dt;
+        self.sum_weight2_s2 += finished * finished;
+        self.last_weight_s = 0.5 * dt;
+        self.last_stamp_ns = stamp_ns;
+        self.last_speed_mps = speed_mps;
+        true
+    }
+
+    /// Variance factor of the integrated distance per unit speed variance (s^2).
+    fn weight2_s2(&self) -> f64 {
+        self.sum_weight2_s2 + self.last_weight_s * self.last_weight_s
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -204,7 +259,7 @@ pub struct Filter<const N: usize, M: Model> {
     last_rates: Option<(f64, f64)>,
     gyro: Option<GyroClock>,
     window: RateWindow,
-    speed_anchor: Option<SpeedAnchor>,
+    speed_window: Option<SpeedWindow>,
     yaw_anchor: Option<Angles>,
     pending_fix: Option<PendingFix>,
     gated_since_ns: Option<i64>,
@@ -226,7 +281,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             last_rates: None,
             gyro: None,
             window: RateWindow::default(),
-            speed_anchor: None,
+            speed_window: None,
             yaw_anchor: None,
             pending_fix: None,
             gated_since_ns: None,
@@ -413,7 +468,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.window.push(at);
         self.stats.wheel_samples += 1;
         let mut outcome = if self.ekf.is_some() { Outcome::Propagated } else { Outcome::Waiting };
-        if M::GYRO && self.ekf.is_some() {
+        // With one equivalent radius the wheel difference carries no usable yaw (section 5: such
+        // systems use the gyro alone for heading), so only the two-radius gyro model has eq. 43.
+        if M::GYRO && M::TWO_RADII && self.ekf.is_some() {
             if let Some(o) = self.yaw_window_update(at, fresh)? {
                 outcome = o;
             }
@@ -425,7 +482,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.wheels = Some(at);
         self.window.clear();
         self.window.push(at);
-        self.speed_anchor = None;
+        self.speed_window = None;
         self.yaw_anchor = None;
     }
 
@@ -611,8 +668,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
     }
 
-    /// Push a GNSS velocity: course above [`Tuning::course_min_speed_mps`], and the mean speed
-    /// since the previous velocity against the wheel travel over the same interval (eq. 21).
+    /// Push a GNSS velocity: course above [`Tuning::course_min_speed_mps`]; and once a window of
+    /// [`Tuning::speed_window_s`] is complete, the mean GNSS speed over it (trapezoid) against the
+    /// wheel travel over exactly that interval (eq. 21).
     pub fn push_gnss_velocity(&mut self, stamp_ns: i64, velocity: &GnssVelocity) -> Result<Outcome> {
         if !(velocity.east_mps.is_finite() && velocity.north_mps.is_finite()) {
             return Err(Error::NonFinite { field: "GNSS velocity" });
@@ -629,9 +687,22 @@ impl<const N: usize, M: Model> Filter<N, M> {
             tuning.gnss_speed_sigma_mps
         };
         let course_g = atan2(velocity.north_mps, velocity.east_mps);
-        let anchor = self.speed_anchor.take();
+        // Extend the speed window; close it once it is long enough.
         let now = self.angles_at(stamp_ns);
-        self.speed_anchor = now.map(|at| SpeedAnchor { at, speed_mps: speed_g });
+        let mut closed = None;
+        let mut window = self.speed_window.take();
+        let extended = window.as_mut().is_some_and(|w| w.add(stamp_ns, speed_g, tuning.speed_window_max_s));
+        self.speed_window = match (window, now) {
+            (Some(w), Some(now)) if extended => {
+                if ns_to_s(stamp_ns - w.start.stamp_ns) >= tuning.speed_window_s {
+                    closed = Some(w);
+                    Some(SpeedWindow::start(now, speed_g))
+                } else {
+                    Some(w)
+                }
+            }
+            (_, now) => now.map(|at| SpeedWindow::start(at, speed_g)),
+        };
         if self.ekf.is_none() {
             return self.try_initialise(stamp_ns, speed_g, course_g, sigma_v);
         }
@@ -646,8 +717,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if speed_g >= tuning.course_min_speed_mps {
             merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
         }
-        if let (Some(a), Some(now)) = (anchor, now) {
-            merge(self.speed_update(&a, &now, speed_g, sigma_v)?);
+        if let (Some(w), Some(now)) = (closed, now) {
+            merge(self.speed_update(&w, &now, sigma_v)?);
         }
         match outcome {
             Outcome::Accepted { .. } => {
@@ -682,26 +753,27 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 
-    fn speed_update(&mut self, anchor: &SpeedAnchor, now: &Angles, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
+    fn speed_update(&mut self, window: &SpeedWindow, now: &Angles, sigma_v: f64) -> Result<Outcome> {
         let [lx, ly] = self.config.vehicle.antenna_m;
         let track = self.config.vehicle.track_m;
         let tuning = self.config.tuning;
-        let t_s = ns_to_s(now.stamp_ns - anchor.at.stamp_ns);
-        if !(t_s > 0.0 && t_s <= tuning.speed_window_max_s) {
+        let anchor = window.start;
+        let t_s = ns_to_s(now.stamp_ns - anchor.stamp_ns);
+        if t_s <= 0.0 {
             return Ok(Outcome::Unused);
         }
         let gyro = self.gyro_fresh(now.stamp_ns);
         let Some(ekf) = self.ekf.as_mut() else { return Ok(Outcome::Waiting) };
         let x = *ekf.state();
         let (rr, rl) = Self::radii(&x);
-        let (dl, dr) = (now.left_rad - anchor.at.left_rad, now.right_rad - anchor.at.right_rad);
-        let z = 0.5 * (anchor.speed_mps + speed_g); // trapezoid: mean GNSS speed over the window
+        let (dl, dr) = (now.left_rad - anchor.left_rad, now.right_rad - anchor.right_rad);
+        let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
         let v = 0.5 * (dr * rr + dl * rl) / t_s; // mean rear-axle speed from the wheels
         if v.abs() < 0.2 && z < 0.2 {
             return Ok(Outcome::Unused);
         }
         let (r, dr_drr, dr_drl) = if gyro {
-            let dg = now.gyro_rad - anchor.at.gyro_rad;
+            let dg = now.gyro_rad - anchor.gyro_rad;
             ((x[M::INV_GYRO_SCALE] * dg - x[M::GYRO_BIAS_OVER_SCALE] * t_s) / t_s, 0.0, 0.0)
         } else {
             ((dr * rr - dl * rl) / (track * t_s), dr / (track * t_s), -dl / (track * t_s))
@@ -718,7 +790,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // difference of two uniform errors), both wheels averaged.
         let r_mean = 0.5 * (rr + rl);
         let quantisation = tuning.wheel_tick_rad.powi(2) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
-        let noise = Matrix1::new(0.5 * sigma_v * sigma_v + quantisation);
+        let noise = Matrix1::new(sigma_v * sigma_v * window.weight2_s2() / (t_s * t_s) + quantisation);
         let u = ekf.update(&Vector1::new(z - predicted), &h, &noise, Some(tuning.scalar_gate_nis))?;
         self.stats.last_speed_nis = u.nis;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
@@ -764,7 +836,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     }
 
     /// The current estimate, once initialised.
-    pub fn estimate(&self) -> Option<Estimate<N>> {
+    pub fn estimate(&self) -> Option<Estimate> {
         let ekf = self.ekf.as_ref()?;
         let stamp_ns = self.time_ns()?;
         let x = *ekf.state();
@@ -788,19 +860,21 @@ impl<const N: usize, M: Model> Filter<N, M> {
             gyro_scale,
             gyro_bias_radps,
             gnss_used: self.last_gnss_ns.is_some_and(|t| stamp_ns - t <= GNSS_USED_NS),
-            state: x,
-            covariance_diagonal: ekf.covariance().diagonal(),
+            state_len: N,
+            state_names: M::STATE_NAMES,
+            state: pad(x.as_slice()),
+            covariance_diagonal: pad(ekf.covariance().diagonal().as_slice()),
         })
     }
 
     /// Geodetic position of an estimate (the rear-axle centre), at the frame's origin height.
-    pub fn geodetic(&self, estimate: &Estimate<N>) -> Option<Geodetic> {
+    pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
         let frame = self.frame.as_ref()?;
         Some(frame.geodetic_from_enu(&nalgebra::Vector3::new(estimate.east_m, estimate.north_m, 0.0)))
     }
 
     /// Where the antenna of an estimate is (ENU, m): what GNSS would measure.
-    pub fn antenna_position(&self, estimate: &Estimate<N>) -> (f64, f64) {
+    pub fn antenna_position(&self, estimate: &Estimate) -> (f64, f64) {
         let [lx, ly] = self.config.vehicle.antenna_m;
         let (s, c) = (sin(estimate.yaw_rad), cos(estimate.yaw_rad));
         (estimate.east_m + lx * c - ly * s, estimate.north_m + lx * s + ly * c)

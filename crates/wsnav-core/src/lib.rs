@@ -7,12 +7,17 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod analysis;
 pub mod ekf;
 pub mod error;
 pub mod filter;
 pub mod geo;
 pub mod measurement;
+pub mod metrics;
 pub mod rng;
+pub mod runner;
+#[cfg(feature = "sim")]
+pub mod study;
 #[cfg(feature = "sim")] pub mod sim;
 
 pub use error::{Error, Result};

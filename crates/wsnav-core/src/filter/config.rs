@@ -62,7 +62,9 @@ pub struct Tuning {
     pub wheel_tick_rad: f64,
     /// GNSS course is used only above this speed (m/s).
     pub course_min_speed_mps: f64,
-    /// Longest interval between two GNSS velocities that still forms a speed window (s).
+    /// Length of the window over which mean GNSS speed and wheel travel are compared (s).
+    pub speed_window_s: f64,
+    /// Longest gap between two GNSS velocities inside a speed window (s).
     pub speed_window_max_s: f64,
     /// Length of the gyro filter's wheel-differential yaw window (s).
     pub yaw_window_s: f64,
@@ -116,6 +118,7 @@ impl Tuning {
             initial_gyro_bias_sigma_radps: 0.02,
             wheel_tick_rad: TAU / 100.0,
             course_min_speed_mps: 2.0,
+            speed_window_s: 1.0,
             speed_window_max_s: 1.05,
             yaw_window_s: 0.5,
             position_gate_nis: 18.4,
@@ -133,6 +136,7 @@ impl Tuning {
             ("gnss_course_sigma_rad", self.gnss_course_sigma_rad),
             ("gnss_speed_sigma_mps", self.gnss_speed_sigma_mps),
             ("yaw_rate_sigma_radps", self.yaw_rate_sigma_radps),
+            ("speed_window_s", self.speed_window_s),
             ("speed_window_max_s", self.speed_window_max_s),
             ("yaw_window_s", self.yaw_window_s),
             ("position_gate_nis", self.position_gate_nis),

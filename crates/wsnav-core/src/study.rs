@@ -1,0 +1,121 @@
+//! Simulated experiments: run filters over a simulated drive with a GNSS outage and score them
+//! against ground truth (paper section 7). The CLI's `demo`, the Python `simulate`/`run` pair and
+//! the proof tests all use this. Needs the `sim` feature (std).
+
+use core::f64::consts::TAU;
+use std::vec::Vec;
+
+use crate::error::Result;
+use crate::filter::{Config, Estimate, Stats, Tuning, Vehicle};
+use crate::measurement::{Measurement, Stamped};
+use crate::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
+use crate::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
+use crate::sim::{Drive, SimConfig, TruthSample};
+
+/// What one filter did over one drive.
+#[derive(Clone, Debug)]
+pub struct StudyResult {
+    /// The filter.
+    pub kind: FilterKind,
+    /// The outage table against ground truth (None without an outage).
+    pub metrics: Option<OutageMetrics>,
+    /// The estimate at the end of the drive.
+    pub final_estimate: Option<Estimate>,
+    /// The estimate just before the outage began (calibration result).
+    pub pre_outage_estimate: Option<Estimate>,
+    /// Estimates at the output rate.
+    pub estimates: Vec<Estimate>,
+    /// Error against truth at every truth sample inside the outage.
+    pub errors: Vec<PoseError>,
+    /// The filter's counters.
+    pub stats: Stats,
+    /// What the runner withheld and returned.
+    pub counts: RunCounts,
+    /// Measurements the filter refused (with the first error).
+    pub refused: u64,
+}
+
+/// The filter configuration a user of this simulated car would write: the true track and lever
+/// arm, a nominal 0.31 m radius, the encoder's tick, and the simulator's origin as ENU origin.
+pub fn filter_config_for(sim: &SimConfig, tuning: Tuning) -> Config {
+    Config {
+        vehicle: Vehicle { track_m: sim.vehicle.track_m, wheel_radius_m: 0.31, antenna_m: sim.vehicle.antenna_m },
+        tuning: Tuning { wheel_tick_rad: TAU / f64::from(sim.ticks_per_rev), ..tuning },
+        origin: Some(sim.origin),
+    }
+}
+
+/// The outage `start_s .. end_s` from the drive's start; a negative end counts from its end.
+pub fn outage_for(drive: &Drive, start_s: f64, end_s: f64) -> Result<GnssOutage> {
+    let first = drive.measurements.first().map_or(0, |m| m.stamp_ns);
+    let last = drive.measurements.last().map_or(0, |m| m.stamp_ns);
+    GnssOutage::from_log_span(first, last, start_s, end_s)
+}
+
+/// Run `kinds` over `drive`, GNSS cut during `outage`, scored against the truth.
+pub fn run_study(
+    drive: &Drive,
+    kinds: &[FilterKind],
+    config: &Config,
+    outage: Option<GnssOutage>,
+    output_period_ns: i64,
+) -> Result<Vec<StudyResult>> {
+    kinds.iter().map(|&kind| run_one(drive, kind, config, outage, output_period_ns)).collect()
+}
+
+fn truth_pose(t: &TruthSample) -> Pose {
+    Pose { stamp_ns: t.stamp_ns, east_m: t.east_m, north_m: t.north_m, yaw_rad: t.yaw_rad }
+}
+
+fn run_one(
+    drive: &Drive,
+    kind: FilterKind,
+    config: &Config,
+    outage: Option<GnssOutage>,
+    output_period_ns: i64,
+) -> Result<StudyResult> {
+    let options = RunOptions { outage, output_period_ns, reference: Reference::Truth };
+    let mut runner = Runner::new(kind, *config, options)?;
+    let mut result = StudyResult {
+        kind,
+        metrics: None,
+        final_estimate: None,
+        pre_outage_estimate: None,
+        estimates: Vec::new(),
+        errors: Vec::new(),
+        stats: Stats::default(),
+        counts: RunCounts::default(),
+        refused: 0,
+    };
+    let mut truth = drive.truth.iter().peekable();
+    for m in &drive.measurements {
+        push(&mut runner, m, &mut result);
+        // Truth up to this stamp, after the estimate it is compared with.
+        while let Some(t) = truth.next_if(|t| t.stamp_ns <= m.stamp_ns) {
+            if let Some(e) = runner.push_truth(truth_pose(t)) {
+                result.errors.push(e);
+            }
+        }
+        if let (Some(o), None) = (outage, result.pre_outage_estimate) {
+            if m.stamp_ns >= o.start_ns {
+                result.pre_outage_estimate = runner.filter().estimate();
+            }
+        }
+    }
+    result.metrics = runner.metrics();
+    result.final_estimate = runner.filter().estimate();
+    result.stats = *runner.filter().stats();
+    result.counts = *runner.counts();
+    Ok(result)
+}
+
+fn push(runner: &mut Runner, m: &Stamped<Measurement>, result: &mut StudyResult) {
+    match runner.push(m) {
+        Ok(step) => {
+            if let Some(e) = step.estimate {
+                result.estimates.push(e);
+            }
+        }
+        Err(_) => result.refused += 1,
+    }
+}
