@@ -16,7 +16,7 @@
 //! ```no_run
 //! use wsnav_cli::{McapSource, SourceEvent, TopicConfig};
 //! let source = McapSource::open("drive.mcap", &TopicConfig::default())?;
-//! for event in source.events() {
+//! for event in source {
 //!     match event? {
 //!         SourceEvent::Measurement(item) => { let _ = item.measurement; }
 //!         SourceEvent::Skipped(skip) => { let _ = skip.reason; }
@@ -29,6 +29,7 @@ use core::fmt;
 use std::path::PathBuf;
 
 pub mod cdr;
+pub mod config;
 pub mod decode;
 pub mod foxglove;
 pub mod ros2_writer;

@@ -1,0 +1,7 @@
+//! wsnav-cli library integration tests: one binary, one module per area.
+
+mod corrupt;
+mod foreign;
+mod foxglove;
+mod roundtrip;
+mod util;
