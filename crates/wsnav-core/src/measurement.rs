@@ -36,6 +36,12 @@ pub enum WheelSample {
 }
 
 impl WheelSample {
+    /// Wheel speeds over ground (m/s, e.g. from CAN) as rates at a nominal radius: the filter's
+    /// radius states then converge to the true effective radii (times `nominal / ECU radius`).
+    pub fn from_speeds_mps(left_mps: f64, right_mps: f64, nominal_radius_m: f64) -> Self {
+        Self::Rates { left_radps: left_mps / nominal_radius_m, right_radps: right_mps / nominal_radius_m }
+    }
+
     /// True when both fields are finite.
     pub fn is_finite(&self) -> bool {
         match *self {

@@ -1,0 +1,352 @@
+//! The vehicle/topic/tuning configuration file (TOML), shared by the CLI and Python.
+//!
+//! Every key is optional; an unknown key is an error naming it. See `docs/config.md` in the
+//! repository for the full list with defaults.
+//!
+//! ```toml
+//! [vehicle]
+//! track_m = 1.6            # rear track width
+//! wheel_radius_m = 0.31    # initial estimate of both radii
+//! antenna_m = [0.0, 0.0]   # GNSS antenna from the rear-axle centre, x forward, y left
+//! [topics]                 # default: found by message type when there is one channel of each
+//! wheels = "/joint_states"
+//! [joints]
+//! left = "rear_left_wheel_joint"
+//! right = "rear_right_wheel_joint"
+//! [input]
+//! wheel_field = "auto"     # "position" (rad), "velocity" (rad/s) or "auto"
+//! wheel_velocity_unit = "radps"  # or "mps" (divided by wheel_radius_m)
+//! imu_yaw_axis = "z"       # "x", "y", "z", "-x", "-y", "-z"
+//! ticks_per_rev = 100      # encoder resolution, for the quantisation noise model
+//! [tuning]
+//! preset = "default"       # or "paper"; individual fields of wsnav_core::Tuning may override
+//! [origin]                 # default: the first accepted fix
+//! lat_deg = 37.4275
+//! lon_deg = -122.1697
+//! alt_m = 30.0
+//! [output]
+//! rate_hz = 10.0
+//! ```
+
+use std::path::Path;
+
+use serde::Deserialize;
+use wsnav_core::geo::Geodetic;
+use wsnav_core::{Config, Tuning, Vehicle};
+
+use crate::decode::{DecodeConfig, ImuAxis, WheelField};
+use crate::source::TopicConfig;
+
+/// Everything a run is configured with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunConfig {
+    /// The filter configuration.
+    pub filter: Config,
+    /// Which topics and fields carry the sensors.
+    pub topics: TopicConfig,
+    /// Wheel `velocity` fields are speeds in m/s (divided by the nominal radius).
+    pub wheel_velocity_mps: bool,
+    /// Estimates per second in the outputs.
+    pub output_rate_hz: f64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self { filter: Config::default(), topics: TopicConfig::default(), wheel_velocity_mps: false, output_rate_hz: 10.0 }
+    }
+}
+
+impl RunConfig {
+    /// The output period (ns) for [`wsnav_core::runner::RunOptions`].
+    pub fn output_period_ns(&self) -> i64 {
+        (1e9 / self.output_rate_hz) as i64
+    }
+}
+
+/// A configuration problem: which key (dotted path) and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConfigError {
+    /// Where the configuration came from (file path or "dict").
+    pub origin: String,
+    /// What is wrong, naming the key.
+    pub message: String,
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}: {}", self.origin, self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct File {
+    vehicle: Option<VehicleFile>,
+    topics: Option<TopicsFile>,
+    joints: Option<JointsFile>,
+    input: Option<InputFile>,
+    tuning: Option<toml::Table>,
+    origin: Option<OriginFile>,
+    output: Option<OutputFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VehicleFile {
+    track_m: Option<f64>,
+    wheel_radius_m: Option<f64>,
+    antenna_m: Option<[f64; 2]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TopicsFile {
+    wheels: Option<String>,
+    gnss_fix: Option<String>,
+    gnss_velocity: Option<String>,
+    imu: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointsFile {
+    left: Option<String>,
+    right: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InputFile {
+    wheel_field: Option<String>,
+    wheel_velocity_unit: Option<String>,
+    imu_yaw_axis: Option<String>,
+    ticks_per_rev: Option<u32>,
+    reorder_window_s: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OriginFile {
+    lat_deg: f64,
+    lon_deg: f64,
+    alt_m: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OutputFile {
+    rate_hz: Option<f64>,
+}
+
+/// Read a configuration file.
+pub fn load(path: &Path) -> Result<RunConfig, ConfigError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ConfigError { origin: origin.clone(), message: format!("cannot read: {e}") })?;
+    parse(&text, &origin)
+}
+
+/// Parse configuration text (TOML). `origin` names it in errors.
+pub fn parse(text: &str, origin: &str) -> Result<RunConfig, ConfigError> {
+    let err = |message: String| ConfigError { origin: origin.to_owned(), message };
+    let file: File = toml::from_str(text).map_err(|e| err(e.message().to_owned() + &location(text, e.span())))?;
+    build(file).map_err(err)
+}
+
+fn location(text: &str, span: Option<core::ops::Range<usize>>) -> String {
+    span.map(|s| {
+        let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+        format!(" (line {line})")
+    })
+    .unwrap_or_default()
+}
+
+fn tuning_from(table: &toml::Table) -> Result<Tuning, String> {
+    let mut tuning = match table.get("preset").map(|v| v.as_str()) {
+        None | Some(Some("default")) => Tuning::default(),
+        Some(Some("paper")) => Tuning::paper(),
+        Some(other) => return Err(format!("tuning.preset must be \"default\" or \"paper\", not {other:?}")),
+    };
+    for (key, value) in table.iter().filter(|(k, _)| k.as_str() != "preset") {
+        let number = value
+            .as_float()
+            .or_else(|| value.as_integer().map(|i| i as f64))
+            .ok_or_else(|| format!("tuning.{key} must be a number"))?;
+        let slot = tuning_field(&mut tuning, key).ok_or_else(|| format!("unknown key tuning.{key}"))?;
+        *slot = number;
+    }
+    Ok(tuning)
+}
+
+/// The tuning fields settable from a file, by name.
+fn tuning_field<'a>(t: &'a mut Tuning, key: &str) -> Option<&'a mut f64> {
+    Some(match key {
+        "gnss_position_sigma_m" => &mut t.gnss_position_sigma_m,
+        "gnss_course_sigma_rad" => &mut t.gnss_course_sigma_rad,
+        "gnss_speed_sigma_mps" => &mut t.gnss_speed_sigma_mps,
+        "yaw_rate_sigma_radps" => &mut t.yaw_rate_sigma_radps,
+        "process_position_m" => &mut t.process_position_m,
+        "process_yaw_wheelspeed_rad" => &mut t.process_yaw_wheelspeed_rad,
+        "process_yaw_gyro_rad" => &mut t.process_yaw_gyro_rad,
+        "process_radius_m" => &mut t.process_radius_m,
+        "process_inv_gyro_scale" => &mut t.process_inv_gyro_scale,
+        "process_gyro_bias_radps" => &mut t.process_gyro_bias_radps,
+        "initial_position_sigma_m" => &mut t.initial_position_sigma_m,
+        "initial_yaw_sigma_rad" => &mut t.initial_yaw_sigma_rad,
+        "initial_radius_sigma_m" => &mut t.initial_radius_sigma_m,
+        "initial_inv_gyro_scale_sigma" => &mut t.initial_inv_gyro_scale_sigma,
+        "initial_gyro_bias_sigma_radps" => &mut t.initial_gyro_bias_sigma_radps,
+        "wheel_tick_rad" => &mut t.wheel_tick_rad,
+        "course_min_speed_mps" => &mut t.course_min_speed_mps,
+        "speed_window_s" => &mut t.speed_window_s,
+        "speed_window_max_s" => &mut t.speed_window_max_s,
+        "yaw_window_s" => &mut t.yaw_window_s,
+        "position_gate_nis" => &mut t.position_gate_nis,
+        "scalar_gate_nis" => &mut t.scalar_gate_nis,
+        "reacquire_after_s" => &mut t.reacquire_after_s,
+        "max_wheel_rate_radps" => &mut t.max_wheel_rate_radps,
+        "max_wheel_gap_s" => &mut t.max_wheel_gap_s,
+        _ => return None,
+    })
+}
+
+fn build(file: File) -> Result<RunConfig, String> {
+    let mut out = RunConfig::default();
+    let mut vehicle = Vehicle::default();
+    if let Some(v) = file.vehicle {
+        vehicle.track_m = v.track_m.unwrap_or(vehicle.track_m);
+        vehicle.wheel_radius_m = v.wheel_radius_m.unwrap_or(vehicle.wheel_radius_m);
+        vehicle.antenna_m = v.antenna_m.unwrap_or(vehicle.antenna_m);
+    }
+    let mut tuning = match &file.tuning {
+        Some(t) => tuning_from(t)?,
+        None => Tuning::default(),
+    };
+    let mut decode = DecodeConfig::default();
+    if let Some(j) = file.joints {
+        decode.left_joint = j.left.unwrap_or(decode.left_joint);
+        decode.right_joint = j.right.unwrap_or(decode.right_joint);
+    }
+    if let Some(i) = file.input {
+        if let Some(f) = i.wheel_field {
+            decode.wheel_field = match f.as_str() {
+                "auto" => WheelField::Auto,
+                "position" => WheelField::Position,
+                "velocity" => WheelField::Velocity,
+                _ => return Err(format!("input.wheel_field must be auto, position or velocity, not {f:?}")),
+            };
+        }
+        if let Some(u) = i.wheel_velocity_unit {
+            out.wheel_velocity_mps = match u.as_str() {
+                "radps" => false,
+                "mps" => true,
+                _ => return Err(format!("input.wheel_velocity_unit must be radps or mps, not {u:?}")),
+            };
+        }
+        if let Some(a) = i.imu_yaw_axis {
+            decode.imu_axis = a.parse::<ImuAxis>().map_err(|e| format!("input.imu_yaw_axis: {e}"))?;
+        }
+        if let Some(t) = i.ticks_per_rev {
+            if t == 0 {
+                return Err("input.ticks_per_rev must be positive".into());
+            }
+            // Only a default: an explicit tuning.wheel_tick_rad wins.
+            if !file.tuning.as_ref().is_some_and(|t| t.contains_key("wheel_tick_rad")) {
+                tuning.wheel_tick_rad = core::f64::consts::TAU / f64::from(t);
+            }
+        }
+        if let Some(w) = i.reorder_window_s {
+            if !(w.is_finite() && (0.0..=3600.0).contains(&w)) {
+                return Err(format!("input.reorder_window_s must be within 0..3600 s, not {w}"));
+            }
+            out.topics.reorder_window_ns = (w * 1e9) as u64;
+        }
+    }
+    if let Some(t) = file.topics {
+        out.topics.wheels = t.wheels;
+        out.topics.gnss_fix = t.gnss_fix;
+        out.topics.gnss_velocity = t.gnss_velocity;
+        out.topics.imu = t.imu;
+    }
+    out.topics.decode = decode;
+    let origin = file.origin.map(|o| Geodetic { lat_deg: o.lat_deg, lon_deg: o.lon_deg, alt_m: o.alt_m.unwrap_or(0.0) });
+    if let Some(o) = file.output {
+        if let Some(r) = o.rate_hz {
+            if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
+                return Err(format!("output.rate_hz must be in (0, 10000], not {r}"));
+            }
+            out.output_rate_hz = r;
+        }
+    }
+    out.filter = Config { vehicle, tuning, origin };
+    out.filter.validate().map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_is_the_default() {
+        assert_eq!(parse("", "t").unwrap(), RunConfig::default());
+    }
+
+    #[test]
+    fn full_file() {
+        let c = parse(
+            r#"
+[vehicle]
+track_m = 1.55
+wheel_radius_m = 0.33
+antenna_m = [1.2, -0.1]
+[topics]
+wheels = "/wheels"
+imu = "/imu"
+[joints]
+left = "l"
+right = "r"
+[input]
+wheel_field = "velocity"
+wheel_velocity_unit = "mps"
+imu_yaw_axis = "-y"
+ticks_per_rev = 2000
+[tuning]
+preset = "paper"
+gnss_position_sigma_m = 1.5
+[origin]
+lat_deg = 1.0
+lon_deg = 2.0
+[output]
+rate_hz = 20
+"#,
+            "t",
+        )
+        .unwrap();
+        assert_eq!(c.filter.vehicle.track_m, 1.55);
+        assert_eq!(c.filter.vehicle.antenna_m, [1.2, -0.1]);
+        assert_eq!(c.topics.wheels.as_deref(), Some("/wheels"));
+        assert_eq!(c.topics.decode.left_joint, "l");
+        assert!(c.wheel_velocity_mps);
+        assert!(c.topics.decode.imu_axis.negate);
+        assert!((c.filter.tuning.wheel_tick_rad - core::f64::consts::TAU / 2000.0).abs() < 1e-15);
+        assert_eq!(c.filter.tuning.gnss_position_sigma_m, 1.5);
+        assert_eq!(c.filter.tuning.process_yaw_wheelspeed_rad, Tuning::paper().process_yaw_wheelspeed_rad);
+        assert_eq!(c.filter.origin.unwrap().lat_deg, 1.0);
+        assert_eq!(c.output_period_ns(), 50_000_000);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = parse("[vehicle]\ntrack = 1.6\n", "cfg.toml").unwrap_err();
+        assert!(e.to_string().contains("track") && e.to_string().contains("cfg.toml"), "{e}");
+        let e = parse("[tuning]\nbogus = 1.0\n", "cfg.toml").unwrap_err();
+        assert!(e.to_string().contains("tuning.bogus"), "{e}");
+        let e = parse("[wheels]\n", "cfg.toml").unwrap_err();
+        assert!(e.to_string().contains("wheels"), "{e}");
+        let e = parse("[vehicle]\ntrack_m = -1\n", "cfg.toml").unwrap_err();
+        assert!(e.to_string().contains("track_m"), "{e}");
+    }
+}
