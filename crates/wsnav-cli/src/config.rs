@@ -155,6 +155,14 @@ pub fn parse(text: &str, origin: &str) -> Result<RunConfig, ConfigError> {
     build(file).map_err(err)
 }
 
+/// Build from an already-parsed table (e.g. a Python dict converted to TOML values) with the
+/// same keys as the file. `origin` names it in errors.
+pub fn from_table(table: toml::Table, origin: &str) -> Result<RunConfig, ConfigError> {
+    let err = |message: String| ConfigError { origin: origin.to_owned(), message };
+    let file = File::deserialize(toml::Value::Table(table)).map_err(|e| err(e.message().to_owned()))?;
+    build(file).map_err(err)
+}
+
 fn location(text: &str, span: Option<core::ops::Range<usize>>) -> String {
     span.map(|s| {
         let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
@@ -336,6 +344,15 @@ rate_hz = 20
         assert_eq!(c.filter.tuning.process_yaw_wheelspeed_rad, Tuning::paper().process_yaw_wheelspeed_rad);
         assert_eq!(c.filter.origin.unwrap().lat_deg, 1.0);
         assert_eq!(c.output_period_ns(), 50_000_000);
+    }
+
+    #[test]
+    fn table_form_matches_text_form() {
+        let text = "[vehicle]\ntrack_m = 1.5\n[tuning]\npreset = \"paper\"\n";
+        let table: toml::Table = toml::from_str(text).unwrap();
+        assert_eq!(from_table(table, "dict").unwrap(), parse(text, "t").unwrap());
+        let bad: toml::Table = toml::from_str("[vehicle]\nbogus = 1\n").unwrap();
+        assert!(from_table(bad, "dict").unwrap_err().to_string().contains("bogus"));
     }
 
     #[test]
