@@ -7,8 +7,7 @@
 //! measurements pass through a bounded reorder buffer keyed by header stamp (default window 2 s
 //! of log time), so messages a little out of order in the file come out by stamp.
 
-use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -265,23 +264,6 @@ struct Pending {
     item: SourceItem,
 }
 
-impl PartialEq for Pending {
-    fn eq(&self, other: &Self) -> bool {
-        (self.stamp_ns, self.seq) == (other.stamp_ns, other.seq)
-    }
-}
-impl Eq for Pending {}
-impl PartialOrd for Pending {
-    fn partial_cmp(&self, other: &Self) -> Option<core::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Pending {
-    fn cmp(&self, other: &Self) -> core::cmp::Ordering {
-        (self.stamp_ns, self.seq).cmp(&(other.stamp_ns, other.seq))
-    }
-}
-
 /// Counts bytes read, so a linear read can say where it stopped.
 #[derive(Debug)]
 struct CountingReader<R> {
@@ -328,7 +310,8 @@ struct Sink {
     slots: Vec<Option<ChannelSlot>>,
     decode: DecodeConfig,
     window_ns: u64,
-    heap: BinaryHeap<Reverse<Pending>>,
+    /// Pending measurements sorted by (stamp, seq); nearly sorted input makes insertion O(1).
+    pending: VecDeque<Pending>,
     ready: VecDeque<SourceEvent>,
     seq: u64,
     latest_log_time_ns: u64,
@@ -716,7 +699,7 @@ impl McapSource {
             slots,
             decode: config.decode.clone(),
             window_ns: config.reorder_window_ns,
-            heap: BinaryHeap::new(),
+            pending: VecDeque::with_capacity(4096),
             ready: VecDeque::new(),
             seq: 0,
             latest_log_time_ns: 0,
@@ -849,7 +832,12 @@ impl Sink {
                     item,
                 };
                 self.seq += 1;
-                self.heap.push(Reverse(pending));
+                let key = (pending.stamp_ns, pending.seq);
+                let mut at = self.pending.len();
+                while at > 0 && (self.pending[at - 1].stamp_ns, self.pending[at - 1].seq) > key {
+                    at -= 1;
+                }
+                self.pending.insert(at, pending);
             }
             Err(reason) => {
                 self.ready.push_back(SourceEvent::Skipped(Skipped {
@@ -863,11 +851,11 @@ impl Sink {
         }
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         let window = self.window_ns;
-        while let Some(Reverse(top)) = self.heap.peek() {
-            if top.log_time_ns.saturating_add(window) > self.latest_log_time_ns {
+        while let Some(front) = self.pending.front() {
+            if front.log_time_ns.saturating_add(window) > self.latest_log_time_ns {
                 break;
             }
-            if let Some(Reverse(p)) = self.heap.pop() {
+            if let Some(p) = self.pending.pop_front() {
                 self.ready.push_back(SourceEvent::Measurement(p.item));
             }
         }
@@ -883,7 +871,7 @@ impl Iterator for McapSource {
                 return Some(Ok(e));
             }
             if !self.fill() && self.sink.ready.is_empty() {
-                if let Some(Reverse(p)) = self.sink.heap.pop() {
+                if let Some(p) = self.sink.pending.pop_front() {
                     return Some(Ok(SourceEvent::Measurement(p.item)));
                 }
                 return self.fatal.take().map(Err);

@@ -4,4 +4,5 @@ mod corrupt;
 mod foreign;
 mod foxglove;
 mod roundtrip;
+mod speed;
 mod util;
