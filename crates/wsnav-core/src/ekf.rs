@@ -116,6 +116,44 @@ impl<const N: usize> Ekf<N> {
         Ok(())
     }
 
+    /// Time update for a transition that is the identity except in its first `K` rows (the
+    /// navigation filters' case: only east, north and yaw depend on other states), with a
+    /// diagonal `Q`. Gives the same result as [`Ekf::predict`] at a fraction of the cost:
+    /// `P_tt = A F_t^T`, `P_tr = A_r`, `P_rr` unchanged, with `A = F_t P`.
+    pub fn predict_top_rows<const K: usize>(
+        &mut self,
+        next_state: &SVector<f64, N>,
+        top_rows: &SMatrix<f64, K, N>,
+        process_noise_diagonal: &SVector<f64, N>,
+    ) -> Result<()> {
+        if K > N {
+            return Err(Error::InvalidConfig { field: "predict_top_rows", reason: "K exceeds N" });
+        }
+        if !all_finite(next_state) || !all_finite(top_rows) || !all_finite(process_noise_diagonal) {
+            return Err(Error::NonFinite { field: "prediction" });
+        }
+        let a = top_rows * self.covariance; // K x N
+        let top = a * top_rows.transpose(); // K x K
+        let mut p = self.covariance;
+        for i in 0..K {
+            for j in 0..N {
+                let v = if j < K { top[(i, j)] } else { a[(i, j)] };
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        for i in 0..N {
+            p[(i, i)] += process_noise_diagonal[i];
+        }
+        symmetrise(&mut p);
+        if !all_finite(&p) {
+            return Err(Error::Numerical { step: "covariance prediction" });
+        }
+        self.state = *next_state;
+        self.covariance = p;
+        Ok(())
+    }
+
     /// Measurement update with innovation `y - h(x)`, Jacobian `H` and noise covariance `R`
     /// (paper eq. 28-31, Joseph form). With `gate = Some(g)`, a measurement whose NIS exceeds `g`
     /// is rejected: the result says so and the filter is unchanged.
@@ -195,6 +233,27 @@ mod tests {
         let nan = ekf.update(&Vector1::new(f64::NAN), &RowVector2::new(1.0, 0.0), &Matrix1::new(1.0), None);
         assert!(matches!(nan, Err(Error::NonFinite { .. })));
         assert_eq!(ekf, before);
+    }
+
+    #[test]
+    fn sparse_predict_matches_dense() {
+        use nalgebra::{Matrix5, Vector5};
+        let l = Matrix5::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.1 + if i == j { 1.0 } else { 0.0 });
+        let p0 = l * l.transpose();
+        let mut f = Matrix5::identity();
+        f[(0, 2)] = -0.3;
+        f[(1, 2)] = 0.7;
+        f[(0, 3)] = 0.01;
+        f[(2, 4)] = -0.02;
+        let q = Vector5::new(1e-3, 1e-3, 2e-4, 1e-9, 1e-9);
+        let x = Vector5::new(1.0, 2.0, 0.3, 0.31, 0.32);
+        let mut dense = Ekf::new(Vector5::zeros(), p0).unwrap();
+        dense.predict(&x, &f, &Matrix5::from_diagonal(&q)).unwrap();
+        let mut sparse = Ekf::new(Vector5::zeros(), p0).unwrap();
+        let top: SMatrix<f64, 3, 5> = f.fixed_rows::<3>(0).into_owned();
+        sparse.predict_top_rows(&x, &top, &q).unwrap();
+        assert!((dense.covariance() - sparse.covariance()).norm() < 1e-12);
+        assert_eq!(dense.state(), sparse.state());
     }
 
     #[test]

@@ -455,7 +455,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             if let Some(ekf) = self.ekf.as_mut() {
                 let q = Self::process_noise(&tuning, dt_s, false);
                 let x = *ekf.state();
-                ekf.predict(&x, &SMatrix::identity(), &q)?;
+                ekf.predict(&x, &SMatrix::identity(), &SMatrix::from_diagonal(&q))?;
             }
             return Ok(Outcome::Propagated);
         }
@@ -486,20 +486,20 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.yaw_anchor = None;
     }
 
-    fn process_noise(t: &Tuning, dt_s: f64, gyro_heading: bool) -> SMatrix<f64, N, N> {
-        let mut q = SMatrix::<f64, N, N>::zeros();
+    /// Diagonal of `Q dt` (eq. 34, 36).
+    fn process_noise(t: &Tuning, dt_s: f64, gyro_heading: bool) -> SVector<f64, N> {
+        let mut q = SVector::<f64, N>::zeros();
         let yaw = if gyro_heading { t.process_yaw_gyro_rad } else { t.process_yaw_wheelspeed_rad };
-        q[(EAST, EAST)] = t.process_position_m * t.process_position_m;
-        q[(NORTH, NORTH)] = q[(EAST, EAST)];
-        q[(YAW, YAW)] = yaw * yaw;
-        q[(M::RADIUS_RIGHT, M::RADIUS_RIGHT)] = t.process_radius_m * t.process_radius_m;
-        q[(M::RADIUS_LEFT, M::RADIUS_LEFT)] = t.process_radius_m * t.process_radius_m;
+        q[EAST] = t.process_position_m * t.process_position_m;
+        q[NORTH] = q[EAST];
+        q[YAW] = yaw * yaw;
+        q[M::RADIUS_RIGHT] = t.process_radius_m * t.process_radius_m;
+        q[M::RADIUS_LEFT] = q[M::RADIUS_RIGHT];
         if M::GYRO {
-            q[(M::INV_GYRO_SCALE, M::INV_GYRO_SCALE)] = t.process_inv_gyro_scale * t.process_inv_gyro_scale;
-            q[(M::GYRO_BIAS_OVER_SCALE, M::GYRO_BIAS_OVER_SCALE)] =
-                t.process_gyro_bias_radps * t.process_gyro_bias_radps;
+            q[M::INV_GYRO_SCALE] = t.process_inv_gyro_scale * t.process_inv_gyro_scale;
+            q[M::GYRO_BIAS_OVER_SCALE] = t.process_gyro_bias_radps * t.process_gyro_bias_radps;
         }
-        q * dt_s // eq. 34
+        q * dt_s
     }
 
     /// Time update over one wheel step (paper eq. 19/41 integrated over the step, eq. 32-35).
@@ -523,8 +523,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
         next[EAST] += ds * c;
         next[NORTH] += ds * s;
         next[YAW] += d_yaw;
-        // Transition Jacobian F = d next / d x.
-        let mut f = SMatrix::<f64, N, N>::identity();
+        // Transition Jacobian F = d next / d x: the identity but for the east, north and yaw rows.
+        let mut f = SMatrix::<f64, 3, N>::zeros();
+        f[(EAST, EAST)] = 1.0;
+        f[(NORTH, NORTH)] = 1.0;
+        f[(YAW, YAW)] = 1.0;
         f[(EAST, YAW)] = -ds * s;
         f[(NORTH, YAW)] = ds * c;
         let mut add_column = |col: usize, d_ds: f64, d_dyaw: f64| {
@@ -540,7 +543,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             add_column(M::GYRO_BIAS_OVER_SCALE, 0.0, dyaw_dbias);
         }
         let q = Self::process_noise(&tuning, dt_s, gyro);
-        ekf.predict(&next, &f, &q)?;
+        ekf.predict_top_rows(&next, &f, &q)?;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
             ekf.set_state_element(YAW, wrap_angle(next[YAW]))?;
         }

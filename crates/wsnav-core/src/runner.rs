@@ -251,32 +251,34 @@ impl Runner {
         }
         let outcome = self.filter.push(m)?;
         step.outcome = Some(outcome);
-        if matches!(m.value, Measurement::Wheels(_)) {
+        let due = self.next_output_ns.is_none_or(|t| m.stamp_ns >= t);
+        if matches!(m.value, Measurement::Wheels(_)) && due {
             if let Some(estimate) = self.filter.estimate() {
-                if let Some(tracker) = self.tracker.as_mut() {
-                    let (east_m, north_m) = match self.options.reference {
-                        Reference::Gnss => self.filter.antenna_position(&estimate),
-                        Reference::Truth => (estimate.east_m, estimate.north_m),
-                    };
-                    let pose = Pose { stamp_ns: estimate.stamp_ns, east_m, north_m, yaw_rad: estimate.yaw_rad };
-                    tracker.push_estimate(pose, estimate.speed_mps);
+                let period = self.options.output_period_ns;
+                // A fixed grid; after a gap, restart it at this sample.
+                let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns) + period;
+                if next <= estimate.stamp_ns {
+                    next = estimate.stamp_ns + period;
                 }
-                let due = self.next_output_ns.is_none_or(|t| estimate.stamp_ns >= t);
-                if due {
-                    let period = self.options.output_period_ns;
-                    let next = self.next_output_ns.unwrap_or(estimate.stamp_ns);
-                    // Keep a fixed grid; after a gap, restart it at this sample.
-                    let mut next = if period > 0 { next + period } else { estimate.stamp_ns };
-                    if next <= estimate.stamp_ns && period > 0 {
-                        next = estimate.stamp_ns + period;
-                    }
-                    self.next_output_ns = Some(next);
-                    self.counts.estimates += 1;
-                    step.estimate = Some(estimate);
-                }
+                self.next_output_ns = Some(if period > 0 { next } else { estimate.stamp_ns });
+                self.counts.estimates += 1;
+                step.estimate = Some(estimate);
             }
         }
         Ok(step)
+    }
+
+    /// Hand the tracker the current estimate, in the reference's point (antenna for GNSS).
+    fn track_estimate(&mut self) {
+        let (Some(tracker), Some(estimate)) = (self.tracker.as_mut(), self.filter.estimate()) else {
+            return;
+        };
+        let (east_m, north_m) = match self.options.reference {
+            Reference::Gnss => self.filter.antenna_position(&estimate),
+            Reference::Truth => (estimate.east_m, estimate.north_m),
+        };
+        let pose = Pose { stamp_ns: estimate.stamp_ns, east_m, north_m, yaw_rad: estimate.yaw_rad };
+        tracker.push_estimate(pose, estimate.speed_mps);
     }
 
     /// GNSS as the outage reference: fixes give the antenna position, velocities the course.
@@ -290,6 +292,10 @@ impl Runner {
                 None
             }
             Measurement::GnssFix(f) => {
+                if !self.options.outage.is_some_and(|o| o.contains(m.stamp_ns)) {
+                    return None;
+                }
+                self.track_estimate();
                 let tracker = self.tracker.as_mut()?;
                 let frame = self.filter.frame()?;
                 if !f.position.is_valid() {
@@ -309,9 +315,10 @@ impl Runner {
     /// Push a ground-truth pose of the rear-axle centre (used when the reference is
     /// [`Reference::Truth`]); returns the error when inside the outage.
     pub fn push_truth(&mut self, pose: Pose) -> Option<PoseError> {
-        if self.options.reference != Reference::Truth {
+        if self.options.reference != Reference::Truth || !self.options.outage.is_some_and(|o| o.contains(pose.stamp_ns)) {
             return None;
         }
+        self.track_estimate();
         self.tracker.as_mut()?.push_reference(pose)
     }
 }

@@ -10,7 +10,7 @@ use crate::filter::{Config, Estimate, Stats, Tuning, Vehicle};
 use crate::measurement::{Measurement, Stamped};
 use crate::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
 use crate::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
-use crate::sim::{Drive, SimConfig, TruthSample};
+use crate::sim::{Drive, Scenario, SimConfig, TruthSample};
 
 /// What one filter did over one drive.
 #[derive(Clone, Debug)]
@@ -50,6 +50,19 @@ pub fn outage_for(drive: &Drive, start_s: f64, end_s: f64) -> Result<GnssOutage>
     let first = drive.measurements.first().map_or(0, |m| m.stamp_ns);
     let last = drive.measurements.last().map_or(0, |m| m.stamp_ns);
     GnssOutage::from_log_span(first, last, start_s, end_s)
+}
+
+/// Calibration time before the outage in [`paper_protocol`] (s).
+pub const CALIBRATION_S: f64 = 150.0;
+
+/// The paper's protocol (section 7.2): the filters start from steady state (here: after
+/// [`CALIBRATION_S`] of GNSS-aided driving on the same track), then GNSS is removed for the
+/// scenario's drive and restored for its last 5 s. Returns the simulator configuration and the
+/// outage as `(start_s, end_s)` for [`outage_for`].
+pub fn paper_protocol(scenario: Scenario, seed: u64) -> (SimConfig, (f64, f64)) {
+    let mut config = SimConfig::new(scenario, seed);
+    config.duration_s += CALIBRATION_S;
+    (config, (CALIBRATION_S, -5.0))
 }
 
 /// Run `kinds` over `drive`, GNSS cut during `outage`, scored against the truth.

@@ -104,9 +104,12 @@ impl Tuning {
             gnss_position_sigma_m: 0.06,
             gnss_course_sigma_rad: 0.02,
             gnss_speed_sigma_mps: 0.02,
-            yaw_rate_sigma_radps: 0.01,
+            // Paper: 0.01. Wider, the wheel-differential measurement no longer drags the gyro
+            // calibration with every bump (README: commercial 1.0 % -> 0.12 % of distance).
+            yaw_rate_sigma_radps: 0.05,
             process_position_m: 0.04,
-            process_yaw_wheelspeed_rad: 0.06,
+            // Paper: 0.06. Lower, the differential radius is learnt faster and more stably.
+            process_yaw_wheelspeed_rad: 0.02,
             process_yaw_gyro_rad: 0.02,
             process_radius_m: 1.0e-6,
             process_inv_gyro_scale: 5.0e-4,
