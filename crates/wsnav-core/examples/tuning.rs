@@ -51,7 +51,7 @@ fn main() {
         }
         print!("{:20}", scenario.name());
         for (mean, max) in sums {
-            print!(" {:>10.3} / {:>9.3}", mean, max);
+            print!(" {mean:>10.3} / {max:>9.3}");
         }
         println!();
     }

@@ -370,7 +370,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if !yaw_rate_radps.is_finite() {
             return Err(Error::NonFinite { field: "gyro yaw rate" });
         }
-        if !(yaw_rate_radps.abs() < 20.0) {
+        if yaw_rate_radps.abs() >= 20.0 {
             return Err(Error::OutOfRange { field: "gyro yaw rate", value: yaw_rate_radps });
         }
         let wheel_ns = self.time_ns().unwrap_or(i64::MIN);
@@ -471,9 +471,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // With one equivalent radius the wheel difference carries no usable yaw (section 5: such
         // systems use the gyro alone for heading), so only the two-radius gyro model has eq. 43.
         if M::GYRO && M::TWO_RADII && self.ekf.is_some() {
-            if let Some(o) = self.yaw_window_update(at, fresh)? {
-                outcome = o;
-            }
+            outcome = self.yaw_window_update(at, fresh)?.unwrap_or(outcome);
         }
         Ok(outcome)
     }

@@ -252,18 +252,17 @@ impl Runner {
         let outcome = self.filter.push(m)?;
         step.outcome = Some(outcome);
         let due = self.next_output_ns.is_none_or(|t| m.stamp_ns >= t);
-        if matches!(m.value, Measurement::Wheels(_)) && due {
-            if let Some(estimate) = self.filter.estimate() {
-                let period = self.options.output_period_ns;
-                // A fixed grid; after a gap, restart it at this sample.
-                let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns) + period;
-                if next <= estimate.stamp_ns {
-                    next = estimate.stamp_ns + period;
-                }
-                self.next_output_ns = Some(if period > 0 { next } else { estimate.stamp_ns });
-                self.counts.estimates += 1;
-                step.estimate = Some(estimate);
+        let estimate = if due && matches!(m.value, Measurement::Wheels(_)) { self.filter.estimate() } else { None };
+        if let Some(estimate) = estimate {
+            let period = self.options.output_period_ns;
+            // A fixed grid; after a gap, restart it at this sample.
+            let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns) + period;
+            if next <= estimate.stamp_ns {
+                next = estimate.stamp_ns + period;
             }
+            self.next_output_ns = Some(if period > 0 { next } else { estimate.stamp_ns });
+            self.counts.estimates += 1;
+            step.estimate = Some(estimate);
         }
         Ok(step)
     }

@@ -109,10 +109,8 @@ fn run_one(
                 result.errors.push(e);
             }
         }
-        if let (Some(o), None) = (outage, result.pre_outage_estimate) {
-            if m.stamp_ns >= o.start_ns {
-                result.pre_outage_estimate = runner.filter().estimate();
-            }
+        if outage.is_some_and(|o| m.stamp_ns >= o.start_ns) && result.pre_outage_estimate.is_none() {
+            result.pre_outage_estimate = runner.filter().estimate();
         }
     }
     result.metrics = runner.metrics();

@@ -35,6 +35,7 @@ impl Default for RateWindow {
 
 /// Rates over the window.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::struct_field_names)] // units in names, as everywhere
 pub(crate) struct Rates {
     pub left_radps: f64,
     pub right_radps: f64,
