@@ -1,1 +1,43 @@
+//! `wsnav._wsnav`: the Python face of wsnav, over pyo3 and numpy.
+//!
+//! Conversions and batch loops only (STYLE.md): every number comes from `wsnav-core` through its
+//! [`Runner`](wsnav_core::runner::Runner), MCAP logs are decoded by `wsnav-cli`'s `McapSource`
+//! and configuration is parsed by `wsnav_cli::config`, so Python, the CLI and Rust give the same
+//! numbers for the same input. The public Python API lives in `python/wsnav/__init__.py`; this
+//! module's underscore functions take and return dicts of numpy arrays.
+//!
+//! Errors: every Rust error becomes a [`error::BindingError`] and, through one `From` impl, a
+//! `wsnav.WsnavError` subclass; nothing panics into Python.
 
+use pyo3::prelude::*;
+
+mod config;
+mod drive;
+mod error;
+mod run;
+mod streaming;
+
+/// The extension module.
+#[pymodule]
+fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    error::register(m)?;
+    m.add_function(wrap_pyfunction!(config::_load_config, m)?)?;
+    m.add_function(wrap_pyfunction!(config::_check_config, m)?)?;
+    m.add_function(wrap_pyfunction!(drive::_simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(drive::_read_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_run, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_study_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_outage_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_geodetic_from_ecef, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_enu, m)?)?;
+    m.add_class::<streaming::WheelspeedFilter>()?;
+    m.add_class::<streaming::GyroFilter>()?;
+    m.add_class::<streaming::WheelspeedEquivalentFilter>()?;
+    m.add_class::<streaming::GyroEquivalentFilter>()?;
+    let names: Vec<&str> = wsnav_core::runner::FilterKind::ALL.iter().map(|k| k.name()).collect();
+    m.add("FILTERS", names)?;
+    let scenarios: Vec<&str> = wsnav_core::sim::Scenario::ALL.iter().map(|s| s.name()).collect();
+    m.add("SCENARIOS", scenarios)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,482 @@
+//! The batch loop: a drive through `wsnav_core::runner::Runner` with the GIL released, and the
+//! reference loop (`wsnav_core::study::run_study`) the tests and benchmarks compare it with.
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use wsnav_cli::config::RunConfig;
+use wsnav_core::filter::{Estimate, Stats};
+use wsnav_core::geo::{self, EnuFrame, Geodetic};
+use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
+use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
+use wsnav_core::study::{self, filter_config_for};
+use wsnav_core::Tuning;
+
+use crate::config::run_config;
+use crate::drive::{optional_array, sim_config, Held};
+use crate::error::{BindingError, Result};
+
+/// The filter kind of a Python name.
+pub fn filter_kind(name: &str) -> Result<FilterKind> {
+    FilterKind::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = FilterKind::ALL.iter().map(|k| k.name()).collect();
+        BindingError::input(format!("filter must be one of {names:?}, not {name:?}"))
+    })
+}
+
+/// Estimates as columns.
+#[derive(Debug, Default)]
+pub struct Columns {
+    stamp_ns: Vec<i64>,
+    lat_deg: Vec<f64>,
+    lon_deg: Vec<f64>,
+    east_m: Vec<f64>,
+    north_m: Vec<f64>,
+    yaw_rad: Vec<f64>,
+    speed_mps: Vec<f64>,
+    yaw_rate_radps: Vec<f64>,
+    radius_left_m: Vec<f64>,
+    radius_right_m: Vec<f64>,
+    gyro_scale: Vec<f64>,
+    gyro_bias_radps: Vec<f64>,
+    gnss_used: Vec<bool>,
+    state: Vec<f64>,
+    covariance_diagonal: Vec<f64>,
+    state_len: usize,
+    state_names: &'static [&'static str],
+}
+
+impl Columns {
+    /// Append an estimate; `frame` gives its latitude and longitude (as `Filter::geodetic`).
+    pub fn push(&mut self, e: &Estimate, frame: Option<&EnuFrame>) {
+        let g = frame.map(|f| f.geodetic_from_enu(&Vector3::new(e.east_m, e.north_m, 0.0)));
+        self.stamp_ns.push(e.stamp_ns);
+        self.lat_deg.push(g.map_or(f64::NAN, |g| g.lat_deg));
+        self.lon_deg.push(g.map_or(f64::NAN, |g| g.lon_deg));
+        self.east_m.push(e.east_m);
+        self.north_m.push(e.north_m);
+        self.yaw_rad.push(e.yaw_rad);
+        self.speed_mps.push(e.speed_mps);
+        self.yaw_rate_radps.push(e.yaw_rate_radps);
+        self.radius_left_m.push(e.radius_left_m);
+        self.radius_right_m.push(e.radius_right_m);
+        self.gyro_scale.push(e.gyro_scale.unwrap_or(f64::NAN));
+        self.gyro_bias_radps.push(e.gyro_bias_radps.unwrap_or(f64::NAN));
+        self.gnss_used.push(e.gnss_used);
+        self.state_len = e.state_len;
+        self.state_names = e.state_names;
+        self.state.extend_from_slice(&e.state[..e.state_len]);
+        self.covariance_diagonal.extend_from_slice(&e.covariance_diagonal[..e.state_len]);
+    }
+
+    fn into_dict(self, out: &Bound<'_, PyDict>, state_len: usize, state_names: &[&str]) -> PyResult<()> {
+        let py = out.py();
+        let n = self.stamp_ns.len();
+        out.set_item("stamp_ns", PyArray1::from_vec(py, self.stamp_ns))?;
+        let floats = [
+            ("lat_deg", self.lat_deg),
+            ("lon_deg", self.lon_deg),
+            ("east_m", self.east_m),
+            ("north_m", self.north_m),
+            ("yaw_rad", self.yaw_rad),
+            ("speed_mps", self.speed_mps),
+            ("yaw_rate_radps", self.yaw_rate_radps),
+            ("radius_left_m", self.radius_left_m),
+            ("radius_right_m", self.radius_right_m),
+            ("gyro_scale", self.gyro_scale),
+            ("gyro_bias_radps", self.gyro_bias_radps),
+        ];
+        for (k, v) in floats {
+            out.set_item(k, PyArray1::from_vec(py, v))?;
+        }
+        out.set_item("gnss_used", PyArray1::from_vec(py, self.gnss_used))?;
+        let matrix = |v: Vec<f64>| {
+            Array2::from_shape_vec((n, state_len), v)
+                .map_err(|e| BindingError { kind: crate::error::Kind::Numerical, message: e.to_string() })
+        };
+        out.set_item("state", matrix(self.state)?.into_pyarray(py))?;
+        out.set_item("covariance_diagonal", matrix(self.covariance_diagonal)?.into_pyarray(py))?;
+        out.set_item("state_names", state_names.to_vec())?;
+        Ok(())
+    }
+}
+
+/// The paper's table as a dict (None when the outage was never seen).
+pub fn metrics_dict<'py>(py: Python<'py>, m: Option<OutageMetrics>) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let Some(m) = m else { return Ok(None) };
+    let d = PyDict::new(py);
+    d.set_item("position_error_m", m.position_error_m)?;
+    d.set_item("position_error_rate_mps", m.position_error_rate_mps)?;
+    d.set_item("position_error_pct", m.position_error_pct)?;
+    d.set_item("heading_error_rad", m.heading_error_rad)?;
+    d.set_item("heading_error_rate_radps", m.heading_error_rate_radps)?;
+    d.set_item("heading_error_pct", m.heading_error_pct)?;
+    d.set_item("heading_change_rad", m.heading_change_rad)?;
+    d.set_item("duration_s", m.duration_s)?;
+    d.set_item("path_length_m", m.path_length_m)?;
+    Ok(Some(d))
+}
+
+/// The filter's counters as a dict.
+pub fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("wheel_samples", s.wheel_samples)?;
+    d.set_item("fixes_used", s.fixes_used)?;
+    d.set_item("fixes_gated", s.fixes_gated)?;
+    d.set_item("velocities_used", s.velocities_used)?;
+    d.set_item("velocities_gated", s.velocities_gated)?;
+    d.set_item("yaw_windows_used", s.yaw_windows_used)?;
+    d.set_item("yaw_windows_gated", s.yaw_windows_gated)?;
+    d.set_item("reacquisitions", s.reacquisitions)?;
+    d.set_item("last_position_nis", s.last_position_nis)?;
+    d.set_item("last_speed_nis", s.last_speed_nis)?;
+    d.set_item("last_course_nis", s.last_course_nis)?;
+    d.set_item("last_yaw_nis", s.last_yaw_nis)?;
+    Ok(d)
+}
+
+fn errors_dict<'py>(py: Python<'py>, errors: &[PoseError]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("stamp_ns", PyArray1::from_iter(py, errors.iter().map(|e| e.stamp_ns)))?;
+    d.set_item("position_m", PyArray1::from_iter(py, errors.iter().map(|e| e.position_m)))?;
+    d.set_item("heading_rad", PyArray1::from_iter(py, errors.iter().map(|e| e.heading_rad)))?;
+    Ok(d)
+}
+
+struct RunOutput {
+    columns: Columns,
+    errors: Vec<PoseError>,
+    metrics: Option<OutageMetrics>,
+    stats: Stats,
+    counts: RunCounts,
+    refused: u64,
+    first_refusal: Option<String>,
+    origin: Option<Geodetic>,
+    outage: Option<GnssOutage>,
+    elapsed_s: f64,
+    state_len: usize,
+    state_names: &'static [&'static str],
+}
+
+fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> Result<Option<GnssOutage>> {
+    let Some((start_s, end_s)) = gnss_outage_s else { return Ok(None) };
+    let (first, last) = span.ok_or_else(|| BindingError::input("gnss_outage_s: the drive has no measurements"))?;
+    GnssOutage::from_log_span(first, last, start_s, end_s)
+        .map(Some)
+        .map_err(|e| BindingError::input(e.to_string()).context("gnss_outage_s"))
+}
+
+fn output_config(config: Option<&Bound<'_, PyDict>>, origin: &str, output_rate_hz: Option<f64>) -> Result<RunConfig> {
+    let mut run = run_config(config, origin)?;
+    if let Some(r) = output_rate_hz {
+        if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
+            return Err(BindingError::input(format!("output_rate_hz must be in (0, 10000], not {r}")));
+        }
+        run.output_rate_hz = r;
+    }
+    Ok(run)
+}
+
+/// Run a filter over a drive's streams; see `wsnav.run`.
+#[pyfunction]
+#[pyo3(signature = (streams, filter, config, config_origin, gnss_outage_s, output_rate_hz, reference))]
+#[allow(clippy::too_many_arguments)]
+pub fn _run<'py>(
+    py: Python<'py>,
+    streams: &Bound<'py, PyDict>,
+    filter: &str,
+    config: Option<&Bound<'py, PyDict>>,
+    config_origin: &str,
+    gnss_outage_s: Option<(f64, f64)>,
+    output_rate_hz: Option<f64>,
+    reference: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let kind = filter_kind(filter)?;
+    let run = output_config(config, config_origin, output_rate_hz)?;
+    let held = Held::from_dict(streams)?;
+    let s = held.streams()?;
+    let truth_stamp = optional_array::<i64>(streams, "truth_stamp_ns")?;
+    let truth_cols = ["truth_east_m", "truth_north_m", "truth_yaw_rad"]
+        .iter()
+        .map(|k| optional_array::<f64>(streams, k))
+        .collect::<Result<Vec<_>>>()?;
+    let reference = match reference {
+        "gnss" => Reference::Gnss,
+        "truth" => Reference::Truth,
+        _ => return Err(BindingError::input(format!("reference must be \"gnss\" or \"truth\", not {reference:?}")).into()),
+    };
+    let truth: Option<(&[i64], [&[f64]; 3])> = match (&truth_stamp, &truth_cols[..]) {
+        (Some(t), [Some(e), Some(n), Some(y)]) => {
+            let t = t.as_slice().map_err(|e| BindingError::input(e.to_string()))?;
+            let cols = [slice(e, "truth_east_m")?, slice(n, "truth_north_m")?, slice(y, "truth_yaw_rad")?];
+            for (k, c) in ["truth_east_m", "truth_north_m", "truth_yaw_rad"].iter().zip(cols) {
+                if c.len() != t.len() {
+                    return Err(BindingError::input(format!("{k} has {} values but truth_stamp_ns has {}", c.len(), t.len())).into());
+                }
+            }
+            Some((t, cols))
+        }
+        _ => None,
+    };
+    if reference == Reference::Truth && truth.is_none() {
+        return Err(BindingError::input("reference=\"truth\" needs truth_stamp_ns, truth_east_m, truth_north_m and truth_yaw_rad").into());
+    }
+    let outage = outage_from(s.span(), gnss_outage_s)?;
+    let options = RunOptions { outage, output_period_ns: run.output_period_ns(), reference };
+    let mut runner = Runner::new(kind, run.filter, options).map_err(BindingError::from)?;
+    let nominal_radius_m = run.filter.vehicle.wheel_radius_m;
+    let out = py.detach(move || {
+        let start = Instant::now();
+        let mut columns = Columns::default();
+        let mut errors = Vec::new();
+        let mut refused = 0;
+        let mut first_refusal = None;
+        let mut next_truth = 0;
+        for m in s.merged(nominal_radius_m) {
+            match runner.push(&m) {
+                Ok(step) => {
+                    if let Some(e) = step.estimate {
+                        columns.push(&e, runner.filter().frame());
+                    }
+                    if let Some(e) = step.error {
+                        errors.push(e);
+                    }
+                }
+                Err(e) => {
+                    refused += 1;
+                    first_refusal.get_or_insert_with(|| format!("measurement at {} ns: {e}", m.stamp_ns));
+                }
+            }
+            // Truth up to this stamp, after the estimate it is compared with (as run_study).
+            if let Some((t, [e, n, y])) = truth {
+                while next_truth < t.len() && t[next_truth] <= m.stamp_ns {
+                    let i = next_truth;
+                    let pose = Pose { stamp_ns: t[i], east_m: e[i], north_m: n[i], yaw_rad: y[i] };
+                    if let Some(err) = runner.push_truth(pose) {
+                        errors.push(err);
+                    }
+                    next_truth += 1;
+                }
+            }
+        }
+        let (state_len, state_names) = runner
+            .filter()
+            .estimate()
+            .map_or((0, &[][..]), |e| (e.state_len, e.state_names));
+        RunOutput {
+            columns,
+            errors,
+            metrics: runner.metrics(),
+            stats: *runner.filter().stats(),
+            counts: *runner.counts(),
+            refused,
+            first_refusal,
+            origin: runner.filter().frame().map(EnuFrame::origin),
+            outage,
+            elapsed_s: start.elapsed().as_secs_f64(),
+            state_len,
+            state_names,
+        }
+    });
+    drop(held);
+    result_dict(py, kind, out)
+}
+
+fn result_dict<'py>(py: Python<'py>, kind: FilterKind, out: RunOutput) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let state_len = if out.columns.stamp_ns.is_empty() { out.state_len } else { out.columns.state_len };
+    let names = if out.columns.stamp_ns.is_empty() { out.state_names } else { out.columns.state_names };
+    out.columns.into_dict(&d, state_len, names)?;
+    d.set_item("filter", kind.name())?;
+    d.set_item("metrics", metrics_dict(py, out.metrics)?)?;
+    let stats = stats_dict(py, &out.stats)?;
+    stats.set_item("gnss_withheld", out.counts.gnss_withheld)?;
+    stats.set_item("estimates", out.counts.estimates)?;
+    stats.set_item("refused", out.refused)?;
+    stats.set_item("first_refusal", out.first_refusal)?;
+    d.set_item("stats", stats)?;
+    d.set_item("errors", errors_dict(py, &out.errors)?)?;
+    d.set_item("origin", out.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
+    d.set_item("outage_ns", out.outage.map(|o| (o.start_ns, o.end_ns)))?;
+    d.set_item("loop_s", out.elapsed_s)?;
+    Ok(d)
+}
+
+/// The same drive through `wsnav_core::study::run_study` alone (simulated in Rust, scored
+/// against truth, the core's own loop): the reference for the 1e-9 test and the benchmark.
+/// `loop_s` is the time of `run_study` only.
+#[pyfunction]
+#[pyo3(signature = (scenario="garage", seed=0, duration_s=None, filter="wheelspeed", gnss_outage_s=None, output_rate_hz=10.0))]
+pub fn _study_reference<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    seed: u64,
+    duration_s: Option<f64>,
+    filter: &str,
+    gnss_outage_s: Option<(f64, f64)>,
+    output_rate_hz: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let kind = filter_kind(filter)?;
+    let sim = sim_config(scenario, seed, duration_s, None, None, None)?;
+    let run = output_config(None, "reference", Some(output_rate_hz))?;
+    let result = py.detach(move || -> Result<_> {
+        let drive = wsnav_core::sim::simulate(sim).map_err(BindingError::from)?;
+        let config = filter_config_for(&drive.config, Tuning::default());
+        let outage = match gnss_outage_s {
+            Some((a, b)) => Some(study::outage_for(&drive, a, b).map_err(|e| BindingError::from(e).context("gnss_outage_s"))?),
+            None => None,
+        };
+        let origin = config.origin;
+        let start = Instant::now();
+        let mut results = study::run_study(&drive, &[kind], &config, outage, run.output_period_ns())?;
+        let elapsed_s = start.elapsed().as_secs_f64();
+        let r = results.pop().ok_or_else(|| BindingError::input("no result"))?;
+        let frame = origin.map(EnuFrame::new);
+        let mut columns = Columns::default();
+        for e in &r.estimates {
+            columns.push(e, frame.as_ref());
+        }
+        let (state_len, state_names) = r.final_estimate.map_or((0, &[][..]), |e| (e.state_len, e.state_names));
+        Ok(RunOutput {
+            columns,
+            errors: r.errors,
+            metrics: r.metrics,
+            stats: r.stats,
+            counts: r.counts,
+            refused: r.refused,
+            first_refusal: None,
+            origin,
+            outage,
+            elapsed_s,
+            state_len,
+            state_names,
+        })
+    })?;
+    result_dict(py, kind, result)
+}
+
+fn slice<'a>(a: &'a numpy::PyReadonlyArray1<'_, f64>, key: &str) -> Result<&'a [f64]> {
+    a.as_slice().map_err(|e| BindingError::input(format!("{key}: {e}")))
+}
+
+/// The outage table from explicit estimate and reference series, through the core's
+/// `OutageTracker`: estimates up to each reference stamp are pushed before it.
+#[pyfunction]
+#[pyo3(signature = (stamp_ns, east_m, north_m, yaw_rad, speed_mps, reference_stamp_ns, reference_east_m, reference_north_m, reference_yaw_rad, outage_start_ns, outage_end_ns))]
+#[allow(clippy::too_many_arguments)]
+pub fn _outage_metrics<'py>(
+    py: Python<'py>,
+    stamp_ns: numpy::PyReadonlyArray1<'py, i64>,
+    east_m: numpy::PyReadonlyArray1<'py, f64>,
+    north_m: numpy::PyReadonlyArray1<'py, f64>,
+    yaw_rad: numpy::PyReadonlyArray1<'py, f64>,
+    speed_mps: numpy::PyReadonlyArray1<'py, f64>,
+    reference_stamp_ns: numpy::PyReadonlyArray1<'py, i64>,
+    reference_east_m: numpy::PyReadonlyArray1<'py, f64>,
+    reference_north_m: numpy::PyReadonlyArray1<'py, f64>,
+    reference_yaw_rad: numpy::PyReadonlyArray1<'py, f64>,
+    outage_start_ns: i64,
+    outage_end_ns: i64,
+) -> PyResult<Bound<'py, PyDict>> {
+    if outage_end_ns <= outage_start_ns {
+        return Err(BindingError::input("outage_s: end must come after start").into());
+    }
+    let t = stamp_ns.as_slice().map_err(|e| BindingError::input(format!("stamp_ns: {e}")))?;
+    let (e, n, y, v) = (slice(&east_m, "east_m")?, slice(&north_m, "north_m")?, slice(&yaw_rad, "yaw_rad")?, slice(&speed_mps, "speed_mps")?);
+    let rt = reference_stamp_ns.as_slice().map_err(|e| BindingError::input(format!("reference_stamp_ns: {e}")))?;
+    let (re, rn, ry) = (
+        slice(&reference_east_m, "reference_east_m")?,
+        slice(&reference_north_m, "reference_north_m")?,
+        slice(&reference_yaw_rad, "reference_yaw_rad")?,
+    );
+    for (k, len) in [("east_m", e.len()), ("north_m", n.len()), ("yaw_rad", y.len()), ("speed_mps", v.len())] {
+        if len != t.len() {
+            return Err(BindingError::input(format!("{k} has {len} values but stamp_ns has {}", t.len())).into());
+        }
+    }
+    for (k, len) in [("reference_east_m", re.len()), ("reference_north_m", rn.len()), ("reference_yaw_rad", ry.len())] {
+        if len != rt.len() {
+            return Err(BindingError::input(format!("{k} has {len} values but reference_stamp_ns has {}", rt.len())).into());
+        }
+    }
+    let mut tracker = OutageTracker::new(GnssOutage { start_ns: outage_start_ns, end_ns: outage_end_ns });
+    let mut errors = Vec::new();
+    let mut i = 0;
+    for j in 0..rt.len() {
+        while i < t.len() && t[i] <= rt[j] {
+            tracker.push_estimate(Pose { stamp_ns: t[i], east_m: e[i], north_m: n[i], yaw_rad: y[i] }, v[i]);
+            i += 1;
+        }
+        if let Some(err) = tracker.push_reference(Pose { stamp_ns: rt[j], east_m: re[j], north_m: rn[j], yaw_rad: ry[j] }) {
+            errors.push(err);
+        }
+    }
+    let d = PyDict::new(py);
+    d.set_item("metrics", metrics_dict(py, tracker.metrics())?)?;
+    d.set_item("errors", errors_dict(py, &errors)?)?;
+    Ok(d)
+}
+
+/// WGS-84 geodetic coordinates of ECEF positions (m), through `wsnav_core::geo`.
+#[pyfunction]
+pub fn _geodetic_from_ecef<'py>(
+    py: Python<'py>,
+    x_m: numpy::PyReadonlyArray1<'py, f64>,
+    y_m: numpy::PyReadonlyArray1<'py, f64>,
+    z_m: numpy::PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyList>> {
+    let (x, y, z) = (slice(&x_m, "x_m")?, slice(&y_m, "y_m")?, slice(&z_m, "z_m")?);
+    if x.len() != y.len() || x.len() != z.len() {
+        return Err(BindingError::input("x_m, y_m and z_m must have the same length").into());
+    }
+    let g: Vec<Geodetic> = (0..x.len()).map(|i| geo::geodetic_from_ecef(&Vector3::new(x[i], y[i], z[i]))).collect();
+    let lat = PyArray1::from_iter(py, g.iter().map(|p| p.lat_deg));
+    let lon = PyArray1::from_iter(py, g.iter().map(|p| p.lon_deg));
+    let alt = PyArray1::from_iter(py, g.iter().map(|p| p.alt_m));
+    PyList::new(py, [lat.into_any(), lon.into_any(), alt.into_any()])
+}
+
+/// ENU coordinates (m) of geodetic points in the tangent frame at an origin; with
+/// `vectors=True` the inputs are ECEF vectors (e.g. velocities) rotated into ENU instead.
+#[pyfunction]
+#[pyo3(signature = (a, b, c, origin_lat_deg, origin_lon_deg, origin_alt_m, vectors=false))]
+#[allow(clippy::too_many_arguments)]
+pub fn _enu<'py>(
+    py: Python<'py>,
+    a: numpy::PyReadonlyArray1<'py, f64>,
+    b: numpy::PyReadonlyArray1<'py, f64>,
+    c: numpy::PyReadonlyArray1<'py, f64>,
+    origin_lat_deg: f64,
+    origin_lon_deg: f64,
+    origin_alt_m: f64,
+    vectors: bool,
+) -> PyResult<Bound<'py, PyList>> {
+    let origin = Geodetic { lat_deg: origin_lat_deg, lon_deg: origin_lon_deg, alt_m: origin_alt_m };
+    if !origin.is_valid() {
+        return Err(BindingError::input("origin is not a valid geodetic point").into());
+    }
+    let (a, b, c) = (slice(&a, "a")?, slice(&b, "b")?, slice(&c, "c")?);
+    if a.len() != b.len() || a.len() != c.len() {
+        return Err(BindingError::input("the three coordinate arrays must have the same length").into());
+    }
+    let frame = EnuFrame::new(origin);
+    let rotation = frame.ecef_from_enu_rotation().transpose();
+    let enu: Vec<Vector3<f64>> = (0..a.len())
+        .map(|i| {
+            if vectors {
+                rotation * Vector3::new(a[i], b[i], c[i])
+            } else {
+                frame.enu_from_geodetic(&Geodetic { lat_deg: a[i], lon_deg: b[i], alt_m: c[i] })
+            }
+        })
+        .collect();
+    let e = PyArray1::from_iter(py, enu.iter().map(|v| v.x));
+    let n = PyArray1::from_iter(py, enu.iter().map(|v| v.y));
+    let u = PyArray1::from_iter(py, enu.iter().map(|v| v.z));
+    PyList::new(py, [e.into_any(), n.into_any(), u.into_any()])
+}
+

@@ -1,0 +1,633 @@
+"""wsnav: vehicle position, heading and yaw rate from GNSS and differential wheel speeds.
+
+The estimators of Carlson, Gerdes and Powell ("Practical Position and Yaw Rate Estimation with
+GPS and Differential Wheelspeeds"), over numpy arrays and MCAP logs. Every number comes from
+the Rust core (``wsnav-core``) through the same loop the command line runs, so Python, the CLI
+and Rust give the same numbers for the same input.
+
+Conventions: ENU frame (x east, y north, metres), yaw counter-clockwise from east (rad),
+time stamps in integer nanoseconds, units in every name (``speed_mps``, ``lat_deg``).
+
+>>> import wsnav
+>>> drive = wsnav.simulate("garage", seed=1, duration_s=60)
+>>> result = wsnav.run(drive, filter="wheelspeed", gnss_outage_s=(30, -5))
+>>> result.lat_deg.shape == result.stamp_ns.shape
+True
+>>> sorted(result.metrics)[:3]
+['duration_s', 'heading_change_rad', 'heading_error_pct']
+>>> result.metrics["position_error_m"] < 5.0
+True
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+
+import numpy as np
+
+from . import _wsnav
+from ._wsnav import (
+    FILTERS,
+    SCENARIOS,
+    ConfigError,
+    GyroEquivalentFilter,
+    GyroFilter,
+    InputError,
+    McapError,
+    NumericalError,
+    WheelspeedEquivalentFilter,
+    WheelspeedFilter,
+    WsnavError,
+)
+
+__version__: str = _wsnav.__version__
+
+__all__ = [
+    "FILTERS",
+    "SCENARIOS",
+    "ConfigError",
+    "Drive",
+    "ErrorSeries",
+    "GyroEquivalentFilter",
+    "GyroFilter",
+    "InputError",
+    "McapError",
+    "NumericalError",
+    "Result",
+    "WheelspeedEquivalentFilter",
+    "WheelspeedFilter",
+    "WsnavError",
+    "enu_from_ecef_vector",
+    "enu_from_geodetic",
+    "geodetic_from_ecef",
+    "outage_metrics",
+    "read_mcap",
+    "run",
+    "simulate",
+]
+
+ConfigLike = Union[None, str, "os.PathLike[str]", Mapping[str, Any]]
+
+_WHEEL_KINDS = ("angle_rad", "rate_radps", "speed_mps")
+
+# Streams: (stamp key, [(column key, required, nan allowed, default)]).
+_STREAMS: Dict[str, List[Tuple[str, bool, bool, float]]] = {
+    "wheel": [("wheel_left", True, False, 0.0), ("wheel_right", True, False, 0.0)],
+    "fix": [
+        ("fix_lat_deg", True, False, 0.0),
+        ("fix_lon_deg", True, False, 0.0),
+        ("fix_alt_m", False, False, 0.0),
+        ("fix_sigma_east_m", False, True, np.nan),
+        ("fix_sigma_north_m", False, True, np.nan),
+    ],
+    "velocity": [
+        ("velocity_east_mps", True, False, 0.0),
+        ("velocity_north_mps", True, False, 0.0),
+        ("velocity_sigma_mps", False, True, np.nan),
+    ],
+    "gyro": [("gyro_yaw_rate_radps", True, False, 0.0)],
+    "truth": [
+        ("truth_east_m", True, False, 0.0),
+        ("truth_north_m", True, False, 0.0),
+        ("truth_yaw_rad", False, True, np.nan),
+        ("truth_speed_mps", False, True, np.nan),
+    ],
+}
+_SIM_TRUTH_EXTRA = ("truth_yaw_rate_radps", "truth_distance_m", "truth_radius_left_m", "truth_radius_right_m")
+
+
+def _as_array(name: str, value: Any, *, stamps: bool, nan_ok: bool) -> np.ndarray:
+    """One validated 1-D array: int64 stamps or finite float64 values."""
+    try:
+        a = np.asarray(value)
+    except Exception as e:  # noqa: BLE001 - ragged lists and the like
+        raise InputError(f"{name}: cannot be converted to an array: {e}") from None
+    if a.ndim != 1:
+        raise InputError(f"{name} must be 1-D, got shape {a.shape}")
+    kind = a.dtype.kind
+    if stamps:
+        if kind in "iu":
+            if kind == "u" and a.size and a.max() > np.iinfo(np.int64).max:
+                raise InputError(f"{name} does not fit int64 nanoseconds")
+            return np.ascontiguousarray(a, dtype=np.int64)
+        if kind == "f":
+            if not np.all(np.isfinite(a)):
+                raise InputError(f"{name} contains NaN or infinite stamps")
+            if not np.all(a == np.round(a)):
+                raise InputError(f"{name} must hold integer nanoseconds, not fractions")
+            return np.ascontiguousarray(a, dtype=np.int64)
+        raise InputError(f"{name} must be integer nanoseconds (int64), not dtype {a.dtype}")
+    if kind not in "iuf":
+        raise InputError(f"{name} must be numeric (float64), not dtype {a.dtype}")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    bad = np.isinf(a) if nan_ok else ~np.isfinite(a)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{name} is not finite at index {i} ({a[i]})")
+    return a
+
+
+def _check_sorted(name: str, stamps: np.ndarray) -> None:
+    if stamps.size > 1:
+        d = np.diff(stamps)
+        if np.any(d < 0):
+            i = int(np.flatnonzero(d < 0)[0])
+            raise InputError(f"{name} is not sorted: index {i + 1} ({stamps[i + 1]}) is before index {i} ({stamps[i]})")
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
+    """``over`` laid on ``base``, section by section (one level deep, like the TOML file)."""
+    out: Dict[str, Any] = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in base.items()}
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+            out[k].update(v)
+        else:
+            out[k] = dict(v) if isinstance(v, Mapping) else v
+    return out
+
+
+def _config_dict(config: ConfigLike) -> Tuple[Dict[str, Any], str]:
+    """The configuration as a dict and the name errors will use for it."""
+    if config is None:
+        return {}, "config"
+    if isinstance(config, (str, os.PathLike)):
+        return dict(_wsnav._load_config(os.fspath(config))), os.fspath(config)
+    if isinstance(config, Mapping):
+        return {str(k): (dict(v) if isinstance(v, Mapping) else v) for k, v in config.items()}, "config"
+    raise ConfigError(f"config must be a path to a TOML file or a dict, not {type(config).__name__}")
+
+
+class Drive:
+    """Sensor streams of one drive as numpy arrays, one group per sensor.
+
+    Attributes (each stream's arrays share a length; stamps in ns, sorted):
+
+    - wheels: ``wheel_stamp_ns``, ``wheel_left``, ``wheel_right`` and ``wheel_kind``: the two
+      columns are cumulative rear wheel angles (``"angle_rad"``), wheel rates
+      (``"rate_radps"``) or speeds over ground (``"speed_mps"``, divided by the configured
+      nominal radius ``vehicle.wheel_radius_m`` at run time);
+    - GNSS fixes: ``fix_stamp_ns``, ``fix_lat_deg``, ``fix_lon_deg``, ``fix_alt_m``,
+      ``fix_sigma_east_m``, ``fix_sigma_north_m`` (NaN: use the configured default);
+    - GNSS velocity: ``velocity_stamp_ns``, ``velocity_east_mps``, ``velocity_north_mps``,
+      ``velocity_sigma_mps``;
+    - yaw gyro: ``gyro_stamp_ns``, ``gyro_yaw_rate_radps`` (counter-clockwise positive);
+    - optional ground truth of the rear-axle centre, in the ENU frame of the configured
+      ``origin``: ``truth_stamp_ns``, ``truth_east_m``, ``truth_north_m``, ``truth_yaw_rad``,
+      ``truth_speed_mps`` (None when absent); simulated drives add ``truth_yaw_rate_radps``,
+      ``truth_distance_m``, ``truth_radius_left_m``, ``truth_radius_right_m`` and
+      ``vehicle_truth`` (the simulated car's true radii, gyro scale and bias, ...).
+
+    ``config`` is the configuration dict that fits the drive (the simulated car's, or the one
+    the log was read with); :func:`run` lays its own ``config`` over it. ``skipped`` lists
+    messages a log reader skipped; ``error`` says why reading stopped early, if it did.
+
+    >>> import numpy as np, wsnav
+    >>> t = np.arange(5) * 10_000_000
+    >>> d = wsnav.Drive.from_arrays(wheel_stamp_ns=t, wheel_left=np.zeros(5), wheel_right=np.zeros(5))
+    >>> d.wheel_kind, len(d.fix_stamp_ns), d.has_truth
+    ('angle_rad', 0, False)
+    """
+
+    wheel_stamp_ns: np.ndarray
+    wheel_left: np.ndarray
+    wheel_right: np.ndarray
+    wheel_kind: str
+    fix_stamp_ns: np.ndarray
+    fix_lat_deg: np.ndarray
+    fix_lon_deg: np.ndarray
+    fix_alt_m: np.ndarray
+    fix_sigma_east_m: np.ndarray
+    fix_sigma_north_m: np.ndarray
+    velocity_stamp_ns: np.ndarray
+    velocity_east_mps: np.ndarray
+    velocity_north_mps: np.ndarray
+    velocity_sigma_mps: np.ndarray
+    gyro_stamp_ns: np.ndarray
+    gyro_yaw_rate_radps: np.ndarray
+    truth_stamp_ns: Optional[np.ndarray]
+    truth_east_m: Optional[np.ndarray]
+    truth_north_m: Optional[np.ndarray]
+    truth_yaw_rad: Optional[np.ndarray]
+    truth_speed_mps: Optional[np.ndarray]
+    config: Dict[str, Any]
+    vehicle_truth: Optional[Dict[str, Any]]
+    skipped: List[str]
+    error: Optional[str]
+
+    def __init__(self, arrays: Mapping[str, Any]) -> None:
+        """Low level: use :meth:`from_arrays`, :func:`simulate` or :func:`read_mcap`."""
+        self.wheel_kind = str(arrays.get("wheel_kind", "angle_rad"))
+        for group, columns in _STREAMS.items():
+            key = f"{group}_stamp_ns"
+            stamps = arrays.get(key)
+            if stamps is None and group == "truth":
+                for column, *_ in columns:
+                    setattr(self, column, None)
+                self.truth_stamp_ns = None
+                continue
+            stamps = np.asarray(stamps if stamps is not None else [], dtype=np.int64)
+            setattr(self, key, stamps)
+            for column, _, _, default in columns:
+                v = arrays.get(column)
+                setattr(self, column, np.full(stamps.shape, default) if v is None else np.asarray(v, dtype=np.float64))
+        for column in _SIM_TRUTH_EXTRA:
+            v = arrays.get(column)
+            setattr(self, column, None if v is None else np.asarray(v, dtype=np.float64))
+        self.config = dict(arrays.get("config") or {})
+        self.vehicle_truth = arrays.get("vehicle_truth")
+        self.skipped = list(arrays.get("skipped") or [])
+        self.error = arrays.get("error")
+
+    @classmethod
+    def from_arrays(
+        cls,
+        *,
+        wheel_stamp_ns: Any,
+        wheel_left: Any,
+        wheel_right: Any,
+        wheel_kind: str = "angle_rad",
+        fix_stamp_ns: Any = None,
+        fix_lat_deg: Any = None,
+        fix_lon_deg: Any = None,
+        fix_alt_m: Any = None,
+        fix_sigma_east_m: Any = None,
+        fix_sigma_north_m: Any = None,
+        velocity_stamp_ns: Any = None,
+        velocity_east_mps: Any = None,
+        velocity_north_mps: Any = None,
+        velocity_sigma_mps: Any = None,
+        gyro_stamp_ns: Any = None,
+        gyro_yaw_rate_radps: Any = None,
+        truth_stamp_ns: Any = None,
+        truth_east_m: Any = None,
+        truth_north_m: Any = None,
+        truth_yaw_rad: Any = None,
+        truth_speed_mps: Any = None,
+        config: ConfigLike = None,
+    ) -> "Drive":
+        """A drive from your own arrays (keyword-only), validated.
+
+        Each array must be 1-D and convertible to float64 (stamps: to int64 nanoseconds),
+        finite (sigmas and truth yaw may be NaN: unknown), of its stream's length, and each
+        stream's stamps sorted (non-decreasing). A bad array raises :class:`InputError` naming
+        the argument. Streams left out are empty; ``fix_alt_m`` defaults to 0 and sigmas to NaN.
+        ``config`` (a dict or a path to the CLI's TOML file) becomes ``drive.config``.
+
+        >>> import numpy as np, wsnav
+        >>> wsnav.Drive.from_arrays(wheel_stamp_ns=[0, 2, 1], wheel_left=[0, 0, 0], wheel_right=[0, 0, 0])
+        Traceback (most recent call last):
+        ...
+        wsnav.InputError: wheel_stamp_ns is not sorted: index 2 (1) is before index 1 (2)
+        """
+        given = dict(locals())
+        given.pop("cls")
+        if wheel_kind not in _WHEEL_KINDS:
+            raise InputError(f"wheel_kind must be one of {_WHEEL_KINDS}, not {wheel_kind!r}")
+        arrays: Dict[str, Any] = {"wheel_kind": wheel_kind}
+        for group, columns in _STREAMS.items():
+            key = f"{group}_stamp_ns"
+            names = [key] + [c for c, *_ in columns]
+            if given[key] is None:
+                extra = [n for n in names[1:] if given[n] is not None]
+                if extra:
+                    raise InputError(f"{extra[0]} given without {key}")
+                continue
+            stamps = _as_array(key, given[key], stamps=True, nan_ok=False)
+            arrays[key] = stamps
+            for column, required, nan_ok, _ in columns:
+                v = given[column]
+                if v is None:
+                    if required:
+                        raise InputError(f"{column} is required with {key}")
+                    continue
+                a = _as_array(column, v, stamps=False, nan_ok=nan_ok)
+                if a.shape != stamps.shape:
+                    raise InputError(f"{column} has {a.size} values but {key} has {stamps.size}")
+                arrays[column] = a
+            _check_sorted(key, stamps)
+        cfg, origin = _config_dict(config)
+        if cfg:
+            _wsnav._check_config(cfg, origin)
+        arrays["config"] = cfg
+        return cls(arrays)
+
+    @property
+    def has_truth(self) -> bool:
+        """True when the drive carries ground truth."""
+        return self.truth_stamp_ns is not None
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the earliest to the latest sensor stamp (s)."""
+        stamps = [s for s in (self.wheel_stamp_ns, self.fix_stamp_ns, self.velocity_stamp_ns, self.gyro_stamp_ns) if s.size]
+        if not stamps:
+            return 0.0
+        return float(max(s[-1] for s in stamps) - min(s[0] for s in stamps)) * 1e-9
+
+    def _streams(self) -> Dict[str, Any]:
+        d: Dict[str, Any] = {"wheel_kind": self.wheel_kind}
+        for group, columns in _STREAMS.items():
+            key = f"{group}_stamp_ns"
+            stamps = getattr(self, key)
+            if stamps is None:
+                continue
+            d[key] = np.ascontiguousarray(stamps, dtype=np.int64)
+            for column, *_ in columns:
+                d[column] = np.ascontiguousarray(getattr(self, column), dtype=np.float64)
+        return d
+
+    def __repr__(self) -> str:
+        return (
+            f"Drive({self.duration_s:.1f} s: {len(self.wheel_stamp_ns)} wheel ({self.wheel_kind}), "
+            f"{len(self.fix_stamp_ns)} fix, {len(self.velocity_stamp_ns)} velocity, "
+            f"{len(self.gyro_stamp_ns)} gyro, truth={self.has_truth})"
+        )
+
+
+def simulate(
+    scenario: str = "garage",
+    seed: int = 0,
+    duration_s: Optional[float] = None,
+    wheel_rate_hz: Optional[float] = None,
+    ticks_per_rev: Optional[int] = None,
+    gnss_rate_hz: Optional[float] = None,
+) -> Drive:
+    """Simulate a drive with the core's seeded simulator (see ``wsnav.SCENARIOS``).
+
+    ``None`` keeps the scenario's default (garage: 230 s, 1 kHz wheels at 100 ticks/rev,
+    10 Hz GNSS, 100 Hz gyro). The drive carries ground truth and ``drive.config``, the
+    configuration a user of that car would write (true track and antenna, nominal 0.31 m
+    radius, the encoder's tick, the simulator's origin as ENU origin).
+
+    >>> import wsnav
+    >>> d = wsnav.simulate("garage", seed=0, duration_s=10)
+    >>> d.wheel_kind, d.has_truth, round(d.duration_s, 3)
+    ('angle_rad', True, 10.0)
+    >>> d.vehicle_truth["radius_left_m"]
+    0.315
+    """
+    seed = int(seed)
+    if seed < 0:
+        raise InputError(f"seed must be non-negative, not {seed}")
+    return Drive(_wsnav._simulate(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz))
+
+
+def read_mcap(path: Union[str, "os.PathLike[str]"], config: ConfigLike = None, *, strict: bool = True) -> Drive:
+    """Read a ROS 2 MCAP log into a drive with the CLI's decoder (``wsnav_cli::McapSource``).
+
+    ``config`` is a path to the CLI's TOML file or a dict with the same keys (``topics``,
+    ``joints``, ``input``, ``vehicle``, ...). Messages that could not be decoded are listed in
+    ``drive.skipped``. A truncated or corrupt file raises :class:`McapError` unless
+    ``strict=False``, which returns what was read before the damage with ``drive.error`` set.
+    With ``input.wheel_velocity_unit = "mps"`` the wheels are kept as ``"speed_mps"``.
+    """
+    cfg, origin = _config_dict(config)
+    out = _wsnav._read_mcap(os.fspath(path), cfg, origin)
+    if out["error"] is not None and strict:
+        raise McapError(f"{out['error']} (pass strict=False to keep the {len(out['wheel_stamp_ns'])} wheel samples read before it)")
+    out["config"] = cfg
+    return Drive(out)
+
+
+class ErrorSeries(NamedTuple):
+    """Errors against the reference at each reference sample inside the outage."""
+
+    stamp_ns: np.ndarray
+    position_m: np.ndarray
+    heading_rad: np.ndarray
+
+
+class Result:
+    """What :func:`run` returns: estimates at the output rate as numpy arrays.
+
+    Columns (one row per estimate): ``stamp_ns`` (a wheel-sample stamp, as the CLI's), ``lat_deg``,
+    ``lon_deg``, ``east_m``, ``north_m``, ``yaw_rad``, ``speed_mps``, ``yaw_rate_radps``,
+    ``radius_left_m``, ``radius_right_m``, ``gyro_scale``, ``gyro_bias_radps`` (NaN for filters
+    without a gyro), ``gnss_used`` (bool), ``state`` and ``covariance_diagonal`` (n x k, in
+    ``state_names`` order). Also ``metrics`` (the paper's outage table, or None), ``stats``
+    (filter counters, GNSS withheld, measurements refused), ``errors`` (an :class:`ErrorSeries`),
+    ``origin`` (ENU origin lat, lon, alt) and ``loop_s`` (time of the Rust loop, s).
+    """
+
+    stamp_ns: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    yaw_rad: np.ndarray
+    speed_mps: np.ndarray
+    yaw_rate_radps: np.ndarray
+    radius_left_m: np.ndarray
+    radius_right_m: np.ndarray
+    gyro_scale: np.ndarray
+    gyro_bias_radps: np.ndarray
+    gnss_used: np.ndarray
+    state: np.ndarray
+    covariance_diagonal: np.ndarray
+    state_names: List[str]
+    filter: str
+    metrics: Optional[Dict[str, float]]
+    stats: Dict[str, Any]
+    errors: ErrorSeries
+    origin: Optional[Tuple[float, float, float]]
+    outage_ns: Optional[Tuple[int, int]]
+    loop_s: float
+
+    _COLUMNS = (
+        "stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps",
+        "radius_left_m", "radius_right_m", "gyro_scale", "gyro_bias_radps", "gnss_used",
+    )
+
+    def __init__(self, out: Mapping[str, Any]) -> None:
+        for k in self._COLUMNS + ("state", "covariance_diagonal"):
+            setattr(self, k, out[k])
+        self.state_names = list(out["state_names"])
+        self.filter = out["filter"]
+        self.metrics = out["metrics"]
+        self.stats = out["stats"]
+        e = out["errors"]
+        self.errors = ErrorSeries(e["stamp_ns"], e["position_m"], e["heading_rad"])
+        self.origin = out["origin"]
+        self.outage_ns = out["outage_ns"]
+        self.loop_s = out["loop_s"]
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+    def __repr__(self) -> str:
+        m = "" if self.metrics is None else f", outage error {self.metrics['position_error_m']:.3f} m"
+        return f"Result({self.filter}: {len(self)} estimates{m})"
+
+    def to_pandas(self) -> Any:
+        """The estimates as a pandas DataFrame (state as ``state_<name>``, covariance diagonal
+        as ``var_<name>``). Needs pandas (``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Result.to_pandas() needs pandas: pip install pandas") from None
+        data: Dict[str, Any] = {k: getattr(self, k) for k in self._COLUMNS}
+        for i, name in enumerate(self.state_names):
+            data[f"state_{name}"] = self.state[:, i]
+            data[f"var_{name}"] = self.covariance_diagonal[:, i]
+        return pd.DataFrame(data)
+
+
+def _outage_arg(gnss_outage_s: Any) -> Optional[Tuple[float, float]]:
+    if gnss_outage_s is None:
+        return None
+    try:
+        start, end = gnss_outage_s
+        return float(start), float(end)
+    except (TypeError, ValueError):
+        raise InputError(f"gnss_outage_s must be a (start_s, end_s) pair, not {gnss_outage_s!r}") from None
+
+
+def run(
+    drive: Drive,
+    filter: str = "wheelspeed",
+    config: ConfigLike = None,
+    gnss_outage_s: Optional[Tuple[float, float]] = None,
+    output_rate_hz: Optional[float] = None,
+    reference: str = "auto",
+) -> Result:
+    """Run one filter (``wsnav.FILTERS``) over a drive, in Rust with the GIL released.
+
+    ``config`` (a dict or a path to the CLI's TOML file) is laid over ``drive.config`` section
+    by section. ``gnss_outage_s=(start, end)`` removes GNSS from ``start`` to ``end`` seconds
+    after the earliest sensor stamp, a negative ``end`` counting back from the last stamp: what
+    the CLI's ``--gnss-outage START:END`` means. ``output_rate_hz`` defaults to the config's
+    ``output.rate_hz`` (10 Hz). ``reference`` scores the outage against ``"truth"`` or
+    ``"gnss"`` (as the paper does); ``"auto"`` takes truth when the drive has it.
+
+    >>> import wsnav
+    >>> r = wsnav.run(wsnav.simulate(duration_s=30), filter="gyro", output_rate_hz=1)
+    >>> len(r), r.state_names[-2:]
+    (31, ['inv_gyro_scale', 'gyro_bias_over_scale_radps'])
+    """
+    if not isinstance(drive, Drive):
+        raise InputError(f"drive must be a wsnav.Drive, not {type(drive).__name__}")
+    if filter not in FILTERS:
+        raise InputError(f"filter must be one of {FILTERS}, not {filter!r}")
+    if reference == "auto":
+        reference = "truth" if drive.has_truth else "gnss"
+    user, origin = _config_dict(config)
+    cfg = _merge(drive.config, user)
+    return Result(
+        _wsnav._run(
+            drive._streams(),
+            filter,
+            cfg,
+            origin,
+            _outage_arg(gnss_outage_s),
+            None if output_rate_hz is None else float(output_rate_hz),
+            reference,
+        )
+    )
+
+
+def outage_metrics(
+    result: Optional[Result] = None,
+    *,
+    stamp_ns: Any = None,
+    east_m: Any = None,
+    north_m: Any = None,
+    yaw_rad: Any = None,
+    speed_mps: Any = None,
+    reference_stamp_ns: Any = None,
+    reference_east_m: Any = None,
+    reference_north_m: Any = None,
+    reference_yaw_rad: Any = None,
+    outage_ns: Optional[Tuple[int, int]] = None,
+) -> Dict[str, float]:
+    """The paper's outage table (section 7) as a dict.
+
+    Keys: ``position_error_m``, ``position_error_rate_mps``, ``position_error_pct``,
+    ``heading_error_rad``, ``heading_error_rate_radps``, ``heading_error_pct``,
+    ``heading_change_rad``, ``duration_s``, ``path_length_m``.
+
+    With a :class:`Result` (run with ``gnss_outage_s``), its table, computed in the run at every
+    wheel sample. With explicit arrays (estimates ``stamp_ns, east_m, north_m, yaw_rad,
+    speed_mps``; a reference ``reference_*``; ``outage_ns=(start_ns, end_ns)``), the core's
+    ``OutageTracker`` over them: estimates up to each reference stamp are pushed before it.
+
+    >>> import wsnav
+    >>> r = wsnav.run(wsnav.simulate(duration_s=40), gnss_outage_s=(20, -5))
+    >>> round(wsnav.outage_metrics(r)["duration_s"], 6)
+    15.0
+    """
+    if result is not None:
+        if result.metrics is None:
+            raise InputError("result has no outage metrics: run it with gnss_outage_s=(start, end) reaching the outage")
+        return dict(result.metrics)
+    if outage_ns is None:
+        raise InputError("outage_metrics needs a result, or arrays and outage_ns=(start_ns, end_ns)")
+    args = {
+        "stamp_ns": stamp_ns, "east_m": east_m, "north_m": north_m, "yaw_rad": yaw_rad, "speed_mps": speed_mps,
+        "reference_stamp_ns": reference_stamp_ns, "reference_east_m": reference_east_m,
+        "reference_north_m": reference_north_m,
+    }
+    for k, v in args.items():
+        if v is None:
+            raise InputError(f"outage_metrics: {k} is required with explicit arrays")
+    a = {k: _as_array(k, v, stamps=k.endswith("stamp_ns"), nan_ok=False) for k, v in args.items()}
+    ref_yaw = np.full(a["reference_stamp_ns"].shape, np.nan) if reference_yaw_rad is None else _as_array(
+        "reference_yaw_rad", reference_yaw_rad, stamps=False, nan_ok=True
+    )
+    _check_sorted("stamp_ns", a["stamp_ns"])
+    _check_sorted("reference_stamp_ns", a["reference_stamp_ns"])
+    start_ns, end_ns = (int(x) for x in outage_ns)
+    out = _wsnav._outage_metrics(
+        a["stamp_ns"], a["east_m"], a["north_m"], a["yaw_rad"], a["speed_mps"],
+        a["reference_stamp_ns"], a["reference_east_m"], a["reference_north_m"], ref_yaw,
+        start_ns, end_ns,
+    )
+    if out["metrics"] is None:
+        raise InputError("no reference sample inside outage_ns met an estimate")
+    return dict(out["metrics"])
+
+
+def geodetic_from_ecef(x_m: Any, y_m: Any, z_m: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """WGS-84 ``(lat_deg, lon_deg, alt_m)`` arrays of ECEF positions (m), by the core's geodesy.
+
+    >>> import wsnav
+    >>> lat, lon, alt = wsnav.geodetic_from_ecef([6378137.0], [0.0], [0.0])
+    >>> float(lat[0]), float(lon[0]), round(float(alt[0]), 9)
+    (0.0, 0.0, 0.0)
+    """
+    a = [_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("x_m", x_m), ("y_m", y_m), ("z_m", z_m))]
+    lat, lon, alt = _wsnav._geodetic_from_ecef(*a)
+    return lat, lon, alt
+
+
+def _origin(origin: Any) -> Tuple[float, float, float]:
+    try:
+        lat, lon, *alt = origin
+        return float(lat), float(lon), float(alt[0]) if alt else 0.0
+    except (TypeError, ValueError):
+        raise InputError(f"origin must be (lat_deg, lon_deg[, alt_m]), not {origin!r}") from None
+
+
+def enu_from_geodetic(
+    lat_deg: Any, lon_deg: Any, alt_m: Any, *, origin: Tuple[float, ...]
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(east_m, north_m, up_m)`` of geodetic points in the tangent frame at ``origin``
+    ``(lat_deg, lon_deg, alt_m)``, by the core's geodesy (the frame the filters use).
+
+    >>> import wsnav
+    >>> e, n, u = wsnav.enu_from_geodetic([45.001], [10.0], [0.0], origin=(45.0, 10.0, 0.0))
+    >>> round(float(n[0]), 2), abs(float(e[0])) < 1e-6
+    (111.13, True)
+    """
+    a = [_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("lat_deg", lat_deg), ("lon_deg", lon_deg), ("alt_m", alt_m))]
+    e, n, u = _wsnav._enu(*a, *_origin(origin), False)
+    return e, n, u
+
+
+def enu_from_ecef_vector(
+    x: Any, y: Any, z: Any, *, origin: Tuple[float, ...]
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ECEF vectors (e.g. velocities, m/s) rotated into the ENU frame at ``origin``."""
+    a = [_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("x", x), ("y", y), ("z", z))]
+    e, n, u = _wsnav._enu(*a, *_origin(origin), True)
+    return e, n, u
