@@ -173,11 +173,7 @@ impl SimConfig {
             gyro_rate_hz: 100.0,
             truth_rate_hz: 100.0,
             start_ns: 1_700_000_000_000_000_000,
-            origin: Geodetic {
-                lat_deg: 37.4275,
-                lon_deg: -122.1697,
-                alt_m: 30.0,
-            },
+            origin: Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 },
             vehicle: VehicleTruth {
                 track_m: 1.6,
                 radius_left_m: 0.3150,
@@ -233,11 +229,7 @@ impl SimConfig {
     /// Check every field; the error names the first bad one.
     pub fn validate(&self) -> Result<(), Error> {
         fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), Error> {
-            if ok {
-                Ok(())
-            } else {
-                Err(Error::InvalidConfig { field, reason })
-            }
+            if ok { Ok(()) } else { Err(Error::InvalidConfig { field, reason }) }
         }
         fn within(x: f64, lo: f64, hi: f64) -> bool {
             x.is_finite() && x >= lo && x <= hi
@@ -245,93 +237,37 @@ impl SimConfig {
         fn non_negative(x: f64) -> bool {
             x.is_finite() && x >= 0.0
         }
-        check(
-            within(self.duration_s, 0.0, 1e6),
-            "duration_s",
-            "must be in 0..=1e6 s",
-        )?;
-        check(
-            within(self.wheel_rate_hz, 50.0, 1000.0),
-            "wheel_rate_hz",
-            "must be in 50..=1000 Hz",
-        )?;
-        check(
-            self.ticks_per_rev >= 10,
-            "ticks_per_rev",
-            "must be at least 10",
-        )?;
-        check(
-            within(self.gnss_rate_hz, 1.0, 20.0),
-            "gnss_rate_hz",
-            "must be in 1..=20 Hz",
-        )?;
+        check(within(self.duration_s, 0.0, 1e6), "duration_s", "must be in 0..=1e6 s")?;
+        check(within(self.wheel_rate_hz, 50.0, 1000.0), "wheel_rate_hz", "must be in 50..=1000 Hz")?;
+        check(self.ticks_per_rev >= 10, "ticks_per_rev", "must be at least 10")?;
+        check(within(self.gnss_rate_hz, 1.0, 20.0), "gnss_rate_hz", "must be in 1..=20 Hz")?;
         check(
             (0..period_ns(self.gnss_rate_hz.clamp(1.0, 20.0))).contains(&self.gnss_offset_ns),
             "gnss_offset_ns",
             "must be in 0..GNSS period",
         )?;
-        check(
-            within(self.gyro_rate_hz, 1.0, 1000.0),
-            "gyro_rate_hz",
-            "must be in 1..=1000 Hz",
-        )?;
-        check(
-            within(self.truth_rate_hz, 1.0, 1000.0),
-            "truth_rate_hz",
-            "must be in 1..=1000 Hz",
-        )?;
+        check(within(self.gyro_rate_hz, 1.0, 1000.0), "gyro_rate_hz", "must be in 1..=1000 Hz")?;
+        check(within(self.truth_rate_hz, 1.0, 1000.0), "truth_rate_hz", "must be in 1..=1000 Hz")?;
         check(
             self.start_ns.checked_add(4_000_000_000_000_000).is_some(),
             "start_ns",
             "too close to the end of the i64 range",
         )?;
-        check(
-            self.origin.is_valid(),
-            "origin",
-            "must be finite with |lat| <= 90 deg",
-        )?;
+        check(self.origin.is_valid(), "origin", "must be finite with |lat| <= 90 deg")?;
         let v = &self.vehicle;
-        check(
-            within(v.track_m, 0.5, 3.0),
-            "vehicle.track_m",
-            "must be in 0.5..=3 m",
-        )?;
-        check(
-            within(v.radius_left_m, 0.1, 1.0),
-            "vehicle.radius_left_m",
-            "must be in 0.1..=1 m",
-        )?;
-        check(
-            within(v.radius_right_m, 0.1, 1.0),
-            "vehicle.radius_right_m",
-            "must be in 0.1..=1 m",
-        )?;
+        check(within(v.track_m, 0.5, 3.0), "vehicle.track_m", "must be in 0.5..=3 m")?;
+        check(within(v.radius_left_m, 0.1, 1.0), "vehicle.radius_left_m", "must be in 0.1..=1 m")?;
+        check(within(v.radius_right_m, 0.1, 1.0), "vehicle.radius_right_m", "must be in 0.1..=1 m")?;
         check(
             v.antenna_m.iter().all(|x| within(*x, -10.0, 10.0)),
             "vehicle.antenna_m",
             "must be finite and within 10 m",
         )?;
         let g = &self.gnss;
-        check(
-            non_negative(g.white_m),
-            "gnss.white_m",
-            "must be finite and >= 0",
-        )?;
-        check(
-            non_negative(g.markov_m),
-            "gnss.markov_m",
-            "must be finite and >= 0",
-        )?;
-        check(
-            g.markov_tau_s.is_finite() && g.markov_tau_s > 0.0,
-            "gnss.markov_tau_s",
-            "must be > 0",
-        )?;
-        check(
-            non_negative(g.velocity_mps),
-            "gnss.velocity_mps",
-            "must be finite and >= 0",
-        )?;
+        check(non_negative(g.white_m), "gnss.white_m", "must be finite and >= 0")?;
+        check(non_negative(g.markov_m), "gnss.markov_m", "must be finite and >= 0")?;
+        check(g.markov_tau_s.is_finite() && g.markov_tau_s > 0.0, "gnss.markov_tau_s", "must be > 0")?;
+        check(non_negative(g.velocity_mps), "gnss.velocity_mps", "must be finite and >= 0")?;
         check(
             g.reported_sigma_m.is_finite() && g.reported_sigma_m > 0.0,
             "gnss.reported_sigma_m",
@@ -343,39 +279,21 @@ impl SimConfig {
             "must be > 0",
         )?;
         let y = &self.gyro;
-        check(
-            within(y.scale, 0.5, 2.0),
-            "gyro.scale",
-            "must be in 0.5..=2",
-        )?;
-        check(
-            within(y.bias_radps, -1.0, 1.0),
-            "gyro.bias_radps",
-            "must be within 1 rad/s",
-        )?;
-        check(
-            non_negative(y.noise_radps),
-            "gyro.noise_radps",
-            "must be finite and >= 0",
-        )?;
+        check(within(y.scale, 0.5, 2.0), "gyro.scale", "must be in 0.5..=2")?;
+        check(within(y.bias_radps, -1.0, 1.0), "gyro.bias_radps", "must be within 1 rad/s")?;
+        check(non_negative(y.noise_radps), "gyro.noise_radps", "must be finite and >= 0")?;
         check(
             non_negative(y.bias_walk_radps_per_sqrt_s),
             "gyro.bias_walk_radps_per_sqrt_s",
             "must be finite and >= 0",
         )?;
         check(
-            self.gnss_outages_s
-                .iter()
-                .all(|(a, b)| a.is_finite() && b.is_finite() && a <= b),
+            self.gnss_outages_s.iter().all(|(a, b)| a.is_finite() && b.is_finite() && a <= b),
             "gnss_outages_s",
             "each window must be finite with start <= end",
         )?;
         let d = &self.driving;
-        check(
-            within(d.cruise_speed_mps, 1.0, 50.0),
-            "driving.cruise_speed_mps",
-            "must be 1..=50 m/s",
-        )?;
+        check(within(d.cruise_speed_mps, 1.0, 50.0), "driving.cruise_speed_mps", "must be 1..=50 m/s")?;
         check(
             within(d.lateral_accel_mps2, 0.5, 10.0),
             "driving.lateral_accel_mps2",
@@ -391,61 +309,23 @@ impl SimConfig {
             "driving.coast_decel_mps2",
             "must be in 0.05..=10 m/s^2",
         )?;
-        check(
-            within(d.brake_decel_mps2, 0.0, 10.0),
-            "driving.brake_decel_mps2",
-            "must be 0..=10 m/s^2",
-        )?;
+        check(within(d.brake_decel_mps2, 0.0, 10.0), "driving.brake_decel_mps2", "must be 0..=10 m/s^2")?;
         let s = &self.surface;
-        check(
-            within(s.micro_slip, 0.0, 0.1),
-            "surface.micro_slip",
-            "must be in 0..=0.1",
-        )?;
-        check(
-            within(s.micro_slip_tau_s, 1e-3, 100.0),
-            "surface.micro_slip_tau_s",
-            "must be 1e-3..=100 s",
-        )?;
-        check(
-            within(s.slip_stiffness, 1.0, 1000.0),
-            "surface.slip_stiffness",
-            "must be in 1..=1000",
-        )?;
-        check(
-            within(s.brake_slip_spread, 0.0, 1.0),
-            "surface.brake_slip_spread",
-            "must be 0..=1",
-        )?;
+        check(within(s.micro_slip, 0.0, 0.1), "surface.micro_slip", "must be in 0..=0.1")?;
+        check(within(s.micro_slip_tau_s, 1e-3, 100.0), "surface.micro_slip_tau_s", "must be 1e-3..=100 s")?;
+        check(within(s.slip_stiffness, 1.0, 1000.0), "surface.slip_stiffness", "must be in 1..=1000")?;
+        check(within(s.brake_slip_spread, 0.0, 1.0), "surface.brake_slip_spread", "must be 0..=1")?;
         check(
             within(s.brake_slip_differential, 0.0, 1.0),
             "surface.brake_slip_differential",
             "must be in 0..=1",
         )?;
+        check(within(s.bump_extra_left_m, 0.0, 0.5), "surface.bump_extra_left_m", "must be 0..=0.5 m")?;
+        check(within(s.bump_extra_right_m, 0.0, 0.5), "surface.bump_extra_right_m", "must be 0..=0.5 m")?;
+        check(within(s.bump_extra_sigma_m, 0.0, 0.5), "surface.bump_extra_sigma_m", "must be 0..=0.5 m")?;
+        check(within(s.bump_duration_s, 0.01, 2.0), "surface.bump_duration_s", "must be 0.01..=2 s")?;
         check(
-            within(s.bump_extra_left_m, 0.0, 0.5),
-            "surface.bump_extra_left_m",
-            "must be 0..=0.5 m",
-        )?;
-        check(
-            within(s.bump_extra_right_m, 0.0, 0.5),
-            "surface.bump_extra_right_m",
-            "must be 0..=0.5 m",
-        )?;
-        check(
-            within(s.bump_extra_sigma_m, 0.0, 0.5),
-            "surface.bump_extra_sigma_m",
-            "must be 0..=0.5 m",
-        )?;
-        check(
-            within(s.bump_duration_s, 0.01, 2.0),
-            "surface.bump_duration_s",
-            "must be 0.01..=2 s",
-        )?;
-        check(
-            s.crown_radius_offset_m
-                .iter()
-                .all(|x| within(*x, -0.01, 0.01)),
+            s.crown_radius_offset_m.iter().all(|x| within(*x, -0.01, 0.01)),
             "surface.crown_radius_offset_m",
             "must be within 1 cm",
         )?;
@@ -543,6 +423,14 @@ const GNSS: usize = 3;
 
 /// The streaming simulator: an iterator of [`SimEvent`] in non-decreasing stamp order (truth,
 /// wheels, gyro, GNSS fix, GNSS velocity at equal stamps). Memory does not grow with duration.
+///
+/// Stream `k`-th stamps are `start_ns + offset + k * period_ns`, `period_ns = round(1e9 / rate)`,
+/// offset 0 except GNSS (`gnss_offset_ns`), up to and including `start_ns + duration`.
+/// Wheel angles are encoder readings: `floor((angle + phase) / tick) * tick` with
+/// `tick = 2 pi / ticks_per_rev` and a random `phase` in `[0, tick)` per wheel, so the first
+/// reading is 0, every reading is a whole number of ticks and the error lies in `(phase - tick,
+/// phase]`. GNSS epochs inside an outage are dropped after their noise is drawn, so an outage
+/// changes nothing else in the log.
 #[derive(Debug)]
 pub struct Simulator {
     config: SimConfig,
@@ -579,11 +467,7 @@ impl Simulator {
         let layout = scenario::layout(config.scenario);
         let track = Track::from_polygon(&layout.vertices, layout.radius_m, layout.clothoid_m)?;
         let profile = SpeedProfile::new(&track, &config.driving);
-        let bumps_m = layout
-            .bump_fractions
-            .iter()
-            .map(|f| f * track.length_m())
-            .collect();
+        let bumps_m = layout.bump_fractions.iter().map(|f| f * track.length_m()).collect();
         let frame = EnuFrame::new(config.origin);
         let end_ns = libm::round(config.duration_s * 1e9) as i64;
         let periods_ns = [
@@ -666,18 +550,11 @@ impl Simulator {
             self.brake_factor = [(common + dl).max(0.0), (common + dr).max(0.0)];
         }
         self.braking = is_braking;
-        let brake_slip = if is_braking {
-            -braking_decel / (GRAVITY_MPS2 * surface.slip_stiffness)
-        } else {
-            0.0
-        };
+        let brake_slip =
+            if is_braking { -braking_decel / (GRAVITY_MPS2 * surface.slip_stiffness) } else { 0.0 };
         self.node.slip_left = self.micro_left + brake_slip * self.brake_factor[0];
         self.node.slip_right = self.micro_right + brake_slip * self.brake_factor[1];
-        let crown = if pose.on_straight {
-            surface.crown_radius_offset_m
-        } else {
-            [0.0, 0.0]
-        };
+        let crown = if pose.on_straight { surface.crown_radius_offset_m } else { [0.0, 0.0] };
         self.node.radius_left_m = self.config.vehicle.radius_left_m + crown[0];
         self.node.radius_right_m = self.config.vehicle.radius_right_m + crown[1];
     }
@@ -707,10 +584,8 @@ impl Simulator {
         let dyaw = self.track.pose(s1).yaw_rad - self.track.pose(n.s_m).yaw_rad;
         let half = 0.5 * self.config.vehicle.track_m;
         let (bl, br) = self.bump_increments(n.t_ns, t_ns);
-        let left =
-            n.angle_left_rad + (ds - half * dyaw) * (1.0 + n.slip_left) / n.radius_left_m + bl;
-        let right =
-            n.angle_right_rad + (ds + half * dyaw) * (1.0 + n.slip_right) / n.radius_right_m + br;
+        let left = n.angle_left_rad + (ds - half * dyaw) * (1.0 + n.slip_left) / n.radius_left_m + bl;
+        let right = n.angle_right_rad + (ds + half * dyaw) * (1.0 + n.slip_right) / n.radius_right_m + br;
         (s1, left, right)
     }
 
@@ -730,17 +605,11 @@ impl Simulator {
             for &b in &self.bumps_m {
                 if floor((s1 - b) / lap) > floor((s0 - b) / lap) {
                     let sf = self.config.surface;
-                    let left_m = (sf.bump_extra_left_m
-                        + sf.bump_extra_sigma_m * self.bump_rng.normal())
-                    .max(0.0);
-                    let right_m = (sf.bump_extra_right_m
-                        + sf.bump_extra_sigma_m * self.bump_rng.normal())
-                    .max(0.0);
-                    self.bumps.push(ActiveBump {
-                        start_ns: t1,
-                        left_m,
-                        right_m,
-                    });
+                    let left_m =
+                        (sf.bump_extra_left_m + sf.bump_extra_sigma_m * self.bump_rng.normal()).max(0.0);
+                    let right_m =
+                        (sf.bump_extra_right_m + sf.bump_extra_sigma_m * self.bump_rng.normal()).max(0.0);
+                    self.bumps.push(ActiveBump { start_ns: t1, left_m, right_m });
                 }
             }
             let surface = self.config.surface;
@@ -770,10 +639,7 @@ impl Simulator {
 
     fn in_outage(&self, t_ns: i64) -> bool {
         let t_s = t_ns as f64 * 1e-9;
-        self.config
-            .gnss_outages_s
-            .iter()
-            .any(|&(a, b)| t_s >= a && t_s <= b)
+        self.config.gnss_outages_s.iter().any(|&(a, b)| t_s >= a && t_s <= b)
     }
 
     /// Produce the events of `stream` at offset `t_ns` into `pending`.
@@ -783,17 +649,14 @@ impl Simulator {
         let stamp_ns = self.config.start_ns + t_ns;
         let measurement = |value| SimEvent::Measurement(Stamped { stamp_ns, value });
         match stream {
-            TRUTH => self
-                .pending
-                .push_back(SimEvent::Truth(self.truth_at(t_ns, s_m))),
+            TRUTH => self.pending.push_back(SimEvent::Truth(self.truth_at(t_ns, s_m))),
             WHEELS => {
                 let tick = core::f64::consts::TAU / f64::from(self.config.ticks_per_rev);
                 let quantise = |angle: f64, phase: f64| floor((angle + phase) / tick) * tick;
-                self.pending
-                    .push_back(measurement(Measurement::Wheels(WheelSample::Angles {
-                        left_rad: quantise(left, self.encoder_phase_rad[0]),
-                        right_rad: quantise(right, self.encoder_phase_rad[1]),
-                    })));
+                self.pending.push_back(measurement(Measurement::Wheels(WheelSample::Angles {
+                    left_rad: quantise(left, self.encoder_phase_rad[0]),
+                    right_rad: quantise(right, self.encoder_phase_rad[1]),
+                })));
             }
             GYRO => {
                 let truth = self.truth_at(t_ns, s_m);
@@ -806,8 +669,7 @@ impl Simulator {
                 let yaw_rate_radps = g.scale * truth.yaw_rate_radps
                     + self.gyro_bias_radps
                     + g.noise_radps * self.gyro_rng.normal();
-                self.pending
-                    .push_back(measurement(Measurement::Gyro { yaw_rate_radps }));
+                self.pending.push_back(measurement(Measurement::Gyro { yaw_rate_radps }));
             }
             _ => {
                 let truth = self.truth_at(t_ns, s_m);
@@ -826,27 +688,23 @@ impl Simulator {
                 }
                 let [lx, ly] = self.config.vehicle.antenna_m;
                 let (c, s) = (cos(truth.yaw_rad), sin(truth.yaw_rad));
-                let east =
-                    truth.east_m + c * lx - s * ly + self.gnss_markov_m[0] + g.white_m * noise[0];
-                let north =
-                    truth.north_m + s * lx + c * ly + self.gnss_markov_m[1] + g.white_m * noise[1];
+                let east = truth.east_m + c * lx - s * ly + self.gnss_markov_m[0] + g.white_m * noise[0];
+                let north = truth.north_m + s * lx + c * ly + self.gnss_markov_m[1] + g.white_m * noise[1];
                 let up = 2.0 * g.white_m * noise[2];
                 let position = self.frame.geodetic_from_enu(&Vector3::new(east, north, up));
-                self.pending
-                    .push_back(measurement(Measurement::GnssFix(GnssFix {
-                        position,
-                        sigma_east_m: g.reported_sigma_m,
-                        sigma_north_m: g.reported_sigma_m,
-                    })));
+                self.pending.push_back(measurement(Measurement::GnssFix(GnssFix {
+                    position,
+                    sigma_east_m: g.reported_sigma_m,
+                    sigma_north_m: g.reported_sigma_m,
+                })));
                 // Antenna velocity over ground: R(yaw) [v - r ly, r lx].
                 let (v, r) = (truth.speed_mps, truth.yaw_rate_radps);
                 let (bx, by) = (v - r * ly, r * lx);
-                self.pending
-                    .push_back(measurement(Measurement::GnssVelocity(GnssVelocity {
-                        east_mps: c * bx - s * by + g.velocity_mps * noise[3],
-                        north_mps: s * bx + c * by + g.velocity_mps * noise[4],
-                        sigma_mps: g.reported_sigma_mps,
-                    })));
+                self.pending.push_back(measurement(Measurement::GnssVelocity(GnssVelocity {
+                    east_mps: c * bx - s * by + g.velocity_mps * noise[3],
+                    north_mps: s * bx + c * by + g.velocity_mps * noise[4],
+                    sigma_mps: g.reported_sigma_mps,
+                })));
             }
         }
     }
@@ -896,11 +754,7 @@ pub fn simulate(config: SimConfig) -> Result<Drive, Error> {
             SimEvent::Truth(t) => truth.push(t),
         }
     }
-    Ok(Drive {
-        config,
-        measurements,
-        truth,
-    })
+    Ok(Drive { config, measurements, truth })
 }
 
 impl Drive {
@@ -963,16 +817,13 @@ mod tests {
                 v.extend([t.east_m, t.north_m, t.yaw_rad, t.speed_mps].map(f64::to_bits));
             }
             SimEvent::Measurement(m) => match m.value {
-                M::Wheels(WheelSample::Angles {
-                    left_rad,
-                    right_rad,
-                }) => {
+                M::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
                     v.extend([left_rad.to_bits(), right_rad.to_bits()]);
                 }
                 M::Wheels(WheelSample::Rates { .. }) => v.push(1),
-                M::GnssFix(f) => v.extend(
-                    [f.position.lat_deg, f.position.lon_deg, f.position.alt_m].map(f64::to_bits),
-                ),
+                M::GnssFix(f) => {
+                    v.extend([f.position.lat_deg, f.position.lon_deg, f.position.alt_m].map(f64::to_bits));
+                }
                 M::GnssVelocity(g) => v.extend([g.east_mps, g.north_mps].map(f64::to_bits)),
                 M::Gyro { yaw_rate_radps } => v.push(yaw_rate_radps.to_bits()),
             },
@@ -1005,7 +856,26 @@ mod tests {
             c.gnss_rate_hz = 1.0;
             let sim = Simulator::new(c.clone()).unwrap();
             let lap = sim.lap_length_m();
+            let (rl, rr, tw) = (c.vehicle.radius_left_m, c.vehicle.radius_right_m, c.vehicle.track_m);
             let d = simulate(c).unwrap();
+            let (l, r) = d
+                .measurements
+                .iter()
+                .rev()
+                .find_map(|m| match m.value {
+                    M::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
+                        Some((left_rad * rl, right_rad * rr))
+                    }
+                    _ => None,
+                })
+                .unwrap();
+            let (a, b) = (d.truth[0], *d.truth.last().unwrap());
+            std::println!(
+                "{}: wheel heading error {:.4} rad, wheel distance error {:.3} m",
+                s.name(),
+                (r - l) / tw - (b.yaw_rad - a.yaw_rad),
+                0.5 * (l + r) - d.distance_m()
+            );
             let vmin = d.truth.iter().map(|t| t.speed_mps).fold(f64::MAX, f64::min);
             let vmax = d.truth.iter().map(|t| t.speed_mps).fold(0.0, f64::max);
             std::println!(
@@ -1014,11 +884,7 @@ mod tests {
                 d.distance_m(),
                 d.duration_s()
             );
-            assert!(
-                (d.distance_m() / 1000.0 - km).abs() < 0.15 * km,
-                "{}",
-                d.distance_m()
-            );
+            assert!((d.distance_m() / 1000.0 - km).abs() < 0.15 * km, "{}", d.distance_m());
         }
     }
 
@@ -1044,11 +910,7 @@ mod tests {
         let c = short(Scenario::Garage, 5, 3.0);
         let start = c.start_ns;
         let events = take(c, usize::MAX);
-        assert!(
-            events
-                .windows(2)
-                .all(|w| w[0].stamp_ns() <= w[1].stamp_ns())
-        );
+        assert!(events.windows(2).all(|w| w[0].stamp_ns() <= w[1].stamp_ns()));
         let (mut wheels, mut gyro, mut fixes, mut vels, mut truth) = (0, 0, 0, 0, 0);
         for e in &events {
             let t = e.stamp_ns() - start;
@@ -1086,11 +948,7 @@ mod tests {
             let mut last = [0.0, 0.0];
             for e in take(c, usize::MAX) {
                 if let SimEvent::Measurement(Stamped {
-                    value:
-                        M::Wheels(WheelSample::Angles {
-                            left_rad,
-                            right_rad,
-                        }),
+                    value: M::Wheels(WheelSample::Angles { left_rad, right_rad }),
                     ..
                 }) = e
                 {
@@ -1114,18 +972,12 @@ mod tests {
         let start = c.start_ns;
         let mut seen = Vec::new();
         for e in take(c, usize::MAX) {
-            if let SimEvent::Measurement(Stamped {
-                stamp_ns,
-                value: M::GnssFix(_) | M::GnssVelocity(_),
-            }) = e
+            if let SimEvent::Measurement(Stamped { stamp_ns, value: M::GnssFix(_) | M::GnssVelocity(_) }) = e
             {
                 seen.push((stamp_ns - start) as f64 * 1e-9);
             }
         }
-        assert!(
-            seen.iter()
-                .all(|t| !((1.0..=2.5).contains(t) || (4.0..=4.45).contains(t)))
-        );
+        assert!(seen.iter().all(|t| !((1.0..=2.5).contains(t) || (4.0..=4.45).contains(t))));
         // 60 epochs, 15 in the first window and 5 in the second; two messages each.
         assert_eq!(seen.len(), 2 * (60 - 15 - 5));
         // Outages do not change the noise of the fixes after them.
@@ -1133,15 +985,7 @@ mod tests {
         let last_fix = |v: &[SimEvent]| {
             v.iter()
                 .rev()
-                .find(|e| {
-                    matches!(
-                        e,
-                        SimEvent::Measurement(Stamped {
-                            value: M::GnssFix(_),
-                            ..
-                        })
-                    )
-                })
+                .find(|e| matches!(e, SimEvent::Measurement(Stamped { value: M::GnssFix(_), .. })))
                 .map(bits)
         };
         let mut c = short(Scenario::Garage, 2, 6.0);
@@ -1176,10 +1020,9 @@ mod tests {
             for m in &drive.measurements {
                 match m.value {
                     M::GnssVelocity(v) if m.stamp_ns > drive.truth[0].stamp_ns => {
-                        let (Some(a), Some(b)) = (
-                            drive.truth_at(m.stamp_ns - 1_000_000),
-                            drive.truth_at(m.stamp_ns + 1_000_000),
-                        ) else {
+                        let (Some(a), Some(b)) =
+                            (drive.truth_at(m.stamp_ns - 1_000_000), drive.truth_at(m.stamp_ns + 1_000_000))
+                        else {
                             continue;
                         };
                         let (pa, pb) = (antenna(&a), antenna(&b));
@@ -1217,39 +1060,28 @@ mod tests {
         }
         let (a, b) = (drive.truth[0], *drive.truth.last().unwrap());
         assert!(b.yaw_rad - a.yaw_rad > 3.0, "should include turns");
-        assert!(
-            (yaw - (b.yaw_rad - a.yaw_rad)).abs() < 1e-3,
-            "{yaw} {}",
-            b.yaw_rad - a.yaw_rad
-        );
+        assert!((yaw - (b.yaw_rad - a.yaw_rad)).abs() < 1e-3, "{yaw} {}", b.yaw_rad - a.yaw_rad);
         assert!((dist - drive.distance_m()).abs() < 1e-3);
     }
 
     /// (heading from wheels - true heading change, wheel distance - true distance) at the end.
     fn wheel_errors(config: SimConfig) -> (f64, f64) {
-        let (rl, rr, tw) = (
-            config.vehicle.radius_left_m,
-            config.vehicle.radius_right_m,
-            config.vehicle.track_m,
-        );
+        let (rl, rr, tw) =
+            (config.vehicle.radius_left_m, config.vehicle.radius_right_m, config.vehicle.track_m);
         let drive = simulate(config).unwrap();
         let (l, r) = drive
             .measurements
             .iter()
             .rev()
             .find_map(|m| match m.value {
-                M::Wheels(WheelSample::Angles {
-                    left_rad,
-                    right_rad,
-                }) => Some((left_rad * rl, right_rad * rr)),
+                M::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
+                    Some((left_rad * rl, right_rad * rr))
+                }
                 _ => None,
             })
             .unwrap();
         let (a, b) = (drive.truth[0], *drive.truth.last().unwrap());
-        (
-            (r - l) / tw - (b.yaw_rad - a.yaw_rad),
-            0.5 * (l + r) - drive.distance_m(),
-        )
+        ((r - l) / tw - (b.yaw_rad - a.yaw_rad), 0.5 * (l + r) - drive.distance_m())
     }
 
     #[test]
@@ -1268,10 +1100,7 @@ mod tests {
         let mut c = noiseless(Scenario::GarageBraking, 60.0);
         c.truth_rate_hz = 100.0;
         let (_, dd) = wheel_errors(c);
-        assert!(
-            dd < -0.3,
-            "braking slip should shorten the wheel distance: {dd}"
-        );
+        assert!(dd < -0.3, "braking slip should shorten the wheel distance: {dd}");
         let mut c = noiseless(Scenario::Commercial, 60.0);
         c.truth_rate_hz = 100.0;
         let (dyaw, dd) = wheel_errors(c);
@@ -1281,22 +1110,15 @@ mod tests {
     #[test]
     fn variants_share_the_garage_truth() {
         let base: Vec<_> = simulate(short(Scenario::Garage, 8, 5.0)).unwrap().truth;
-        for s in [
-            Scenario::SpareTyre,
-            Scenario::Ticks2000,
-            Scenario::AntennaOverCg,
-            Scenario::GyroMiscalibrated,
-        ] {
+        for s in
+            [Scenario::SpareTyre, Scenario::Ticks2000, Scenario::AntennaOverCg, Scenario::GyroMiscalibrated]
+        {
             let other = simulate(short(s, 8, 5.0)).unwrap().truth;
             let same = |a: &TruthSample, b: &TruthSample| {
                 [a.east_m, a.north_m, a.yaw_rad, a.speed_mps, a.distance_m].map(f64::to_bits)
                     == [b.east_m, b.north_m, b.yaw_rad, b.speed_mps, b.distance_m].map(f64::to_bits)
             };
-            assert!(
-                base.iter().zip(&other).all(|(a, b)| same(a, b)),
-                "{}",
-                s.name()
-            );
+            assert!(base.iter().zip(&other).all(|(a, b)| same(a, b)), "{}", s.name());
         }
         // Changing the GNSS rate leaves the truth and the wheels bit-identical.
         let mut c = short(Scenario::Commercial, 8, 5.0);
@@ -1306,11 +1128,7 @@ mod tests {
         let b = simulate(c).unwrap();
         assert_eq!(a.truth, b.truth);
         let wheels = |d: &Drive| {
-            d.measurements
-                .iter()
-                .filter(|m| matches!(m.value, M::Wheels(_)))
-                .copied()
-                .collect::<Vec<_>>()
+            d.measurements.iter().filter(|m| matches!(m.value, M::Wheels(_))).copied().collect::<Vec<_>>()
         };
         assert_eq!(wheels(&a), wheels(&b));
     }
@@ -1334,17 +1152,12 @@ mod tests {
     fn truth_at_interpolates() {
         let drive = simulate(short(Scenario::Garage, 1, 2.0)).unwrap();
         let (a, b) = (drive.truth[10], drive.truth[11]);
-        let mid = drive
-            .truth_at(i64::midpoint(a.stamp_ns, b.stamp_ns))
-            .unwrap();
+        let mid = drive.truth_at(i64::midpoint(a.stamp_ns, b.stamp_ns)).unwrap();
         assert!((mid.east_m - 0.5 * (a.east_m + b.east_m)).abs() < 1e-12);
         assert!((mid.yaw_rad - 0.5 * (a.yaw_rad + b.yaw_rad)).abs() < 1e-12);
         assert_eq!(drive.truth_at(a.stamp_ns), Some(a));
         assert_eq!(drive.truth_at(drive.truth[0].stamp_ns - 1), None);
-        assert_eq!(
-            drive.truth_at(drive.truth.last().unwrap().stamp_ns + 1),
-            None
-        );
+        assert_eq!(drive.truth_at(drive.truth.last().unwrap().stamp_ns + 1), None);
         assert!((drive.duration_s() - 2.0).abs() < 1e-12);
     }
 
@@ -1383,9 +1196,6 @@ mod tests {
         let start = std::time::Instant::now();
         let n = Simulator::new(c).unwrap().count();
         let secs = start.elapsed().as_secs_f64();
-        std::println!(
-            "{n} events in {secs:.2} s: {:.2e} events/s",
-            n as f64 / secs
-        );
+        std::println!("{n} events in {secs:.2} s: {:.2e} events/s", n as f64 / secs);
     }
 }

@@ -61,9 +61,7 @@ impl Scenario {
     /// One-line description for help texts and reports.
     pub fn description(&self) -> &'static str {
         match self {
-            Self::Garage => {
-                "flat smooth garage roof loop at ~10 m/s, coasting into turns, ~2 km in 230 s"
-            }
+            Self::Garage => "flat smooth garage roof loop at ~10 m/s, coasting into turns, ~2 km in 230 s",
             Self::GarageBraking => "garage loop with braking before every turn (rear wheel slip)",
             Self::WideLot => {
                 "wide parking lot ~150 x 100 m, drainage bumps, rougher surface, some braking, 300 s"

@@ -74,20 +74,10 @@ pub(crate) struct Pose {
 impl Segment {
     fn local(&self, u: f64) -> (f64, f64, f64, f64) {
         match self.shape {
-            Shape::Straight => (
-                u * cos(self.yaw0_rad),
-                u * sin(self.yaw0_rad),
-                self.yaw0_rad,
-                0.0,
-            ),
+            Shape::Straight => (u * cos(self.yaw0_rad), u * sin(self.yaw0_rad), self.yaw0_rad, 0.0),
             Shape::Arc(k) => {
                 let yaw = self.yaw0_rad + k * u;
-                (
-                    (sin(yaw) - sin(self.yaw0_rad)) / k,
-                    (cos(self.yaw0_rad) - cos(yaw)) / k,
-                    yaw,
-                    k,
-                )
+                ((sin(yaw) - sin(self.yaw0_rad)) / k, (cos(self.yaw0_rad) - cos(yaw)) / k, yaw, k)
             }
             Shape::Clothoid { k0, dk } => {
                 let (mut de, mut dn) = (0.0, 0.0);
@@ -97,12 +87,7 @@ impl Segment {
                     de += w * cos(yaw);
                     dn += w * sin(yaw);
                 }
-                (
-                    de * u,
-                    dn * u,
-                    self.yaw0_rad + k0 * u + 0.5 * dk * u * u,
-                    k0 + dk * u,
-                )
+                (de * u, dn * u, self.yaw0_rad + k0 * u + 0.5 * dk * u * u, k0 + dk * u)
             }
         }
     }
@@ -129,21 +114,9 @@ fn corner_shapes(turn: f64, radius_m: f64, clothoid_m: f64) -> [(Shape, f64); 3]
     let k = turn.signum() / radius_m;
     let arc_m = radius_m * (turn.abs() - clothoid_m / radius_m);
     [
-        (
-            Shape::Clothoid {
-                k0: 0.0,
-                dk: k / clothoid_m,
-            },
-            clothoid_m,
-        ),
+        (Shape::Clothoid { k0: 0.0, dk: k / clothoid_m }, clothoid_m),
         (Shape::Arc(k), arc_m),
-        (
-            Shape::Clothoid {
-                k0: k,
-                dk: -k / clothoid_m,
-            },
-            clothoid_m,
-        ),
+        (Shape::Clothoid { k0: k, dk: -k / clothoid_m }, clothoid_m),
     ]
 }
 
@@ -151,14 +124,7 @@ fn corner_shapes(turn: f64, radius_m: f64, clothoid_m: f64) -> [(Shape, f64); 3]
 fn corner_tangent_m(turn: f64, radius_m: f64, clothoid_m: f64) -> f64 {
     let (mut e, mut n, mut yaw) = (0.0, 0.0, 0.0);
     for (shape, length_m) in corner_shapes(turn, radius_m, clothoid_m) {
-        let seg = Segment {
-            s0: 0.0,
-            length_m,
-            east0_m: e,
-            north0_m: n,
-            yaw0_rad: yaw,
-            shape,
-        };
+        let seg = Segment { s0: 0.0, length_m, east0_m: e, north0_m: n, yaw0_rad: yaw, shape };
         (e, n, yaw) = seg.end();
     }
     e - n / libm::tan(turn)
@@ -167,29 +133,16 @@ fn corner_tangent_m(turn: f64, radius_m: f64, clothoid_m: f64) -> f64 {
 impl Track {
     /// A track through the polygon `vertices` (ENU m, counter-clockwise), every corner rounded with
     /// `radius_m` and clothoids of `clothoid_m`; `bumps` are not part of the geometry.
-    pub(crate) fn from_polygon(
-        vertices: &[[f64; 2]],
-        radius_m: f64,
-        clothoid_m: f64,
-    ) -> Result<Self, Error> {
+    pub(crate) fn from_polygon(vertices: &[[f64; 2]], radius_m: f64, clothoid_m: f64) -> Result<Self, Error> {
         let n = vertices.len();
-        let bad = |reason| Error::InvalidConfig {
-            field: "track",
-            reason,
-        };
-        if n < 3 || radius_m.is_nan() || radius_m <= 0.0 || clothoid_m.is_nan() || clothoid_m <= 0.0
-        {
-            return Err(bad(
-                "needs 3 or more vertices and positive radius and clothoid length",
-            ));
+        let bad = |reason| Error::InvalidConfig { field: "track", reason };
+        if n < 3 || radius_m.is_nan() || radius_m <= 0.0 || clothoid_m.is_nan() || clothoid_m <= 0.0 {
+            return Err(bad("needs 3 or more vertices and positive radius and clothoid length"));
         }
         let heading = |i: usize| {
             let a = vertices[i % n];
             let b = vertices[(i + 1) % n];
-            (
-                libm::atan2(b[1] - a[1], b[0] - a[0]),
-                libm::hypot(b[0] - a[0], b[1] - a[1]),
-            )
+            (libm::atan2(b[1] - a[1], b[0] - a[0]), libm::hypot(b[0] - a[0], b[1] - a[1]))
         };
         // Deflection at vertex i (between side i-1 and side i), wrapped to (-pi, pi].
         let turn_at = |i: usize| {
@@ -207,9 +160,7 @@ impl Track {
         for i in 0..n {
             let turn = turn_at(i);
             if turn.abs() < clothoid_m / radius_m + 1e-3 || turn.abs() > 3.0 {
-                return Err(bad(
-                    "a corner is too shallow for its clothoids, or too sharp",
-                ));
+                return Err(bad("a corner is too shallow for its clothoids, or too sharp"));
             }
             turns.push(turn);
             tangents.push(corner_tangent_m(turn, radius_m, clothoid_m));
@@ -235,25 +186,13 @@ impl Track {
             pieces.push((Shape::Straight, straight_m));
             pieces.extend(corner_shapes(turns[(i + 1) % n], radius_m, clothoid_m));
             for (shape, length_m) in pieces {
-                let seg = Segment {
-                    s0: s,
-                    length_m,
-                    east0_m: e,
-                    north0_m: north,
-                    yaw0_rad: yaw,
-                    shape,
-                };
+                let seg = Segment { s0: s, length_m, east0_m: e, north0_m: north, yaw0_rad: yaw, shape };
                 (e, north, yaw) = seg.end();
                 s += length_m;
                 segments.push(seg);
             }
         }
-        Ok(Self {
-            segments,
-            length_m: s,
-            turn_per_lap_rad: yaw - yaw0,
-            start_s_m,
-        })
+        Ok(Self { segments, length_m: s, turn_per_lap_rad: yaw - yaw0, start_s_m })
     }
 
     /// Lap length (m).
@@ -334,11 +273,7 @@ impl SpeedProfile {
         let mut v2: Vec<f64> = (0..cells)
             .map(|i| {
                 let k = track.curvature_in_lap(i as f64 * cell_m).abs();
-                if k > 0.0 {
-                    cruise2.min(style.lateral_accel_mps2 / k)
-                } else {
-                    cruise2
-                }
+                if k > 0.0 { cruise2.min(style.lateral_accel_mps2 / k) } else { cruise2 }
             })
             .collect();
         let decel = style.brake_decel_mps2.max(style.coast_decel_mps2);
@@ -356,11 +291,7 @@ impl SpeedProfile {
             }
         }
         v2.push(v2[0]);
-        Self {
-            cell_m,
-            v2,
-            length_m,
-        }
+        Self { cell_m, v2, length_m }
     }
 
     fn cell(&self, s_m: f64) -> (usize, f64) {
@@ -378,22 +309,27 @@ impl SpeedProfile {
     }
 
     /// Arc length reached from `s_m` after `dt_s` seconds, exact for the piecewise-constant
-    /// acceleration.
-    pub(crate) fn advance(&self, mut s_m: f64, mut dt_s: f64) -> f64 {
-        for _ in 0..10_000 {
-            let (i, u) = self.cell(s_m);
-            let (v0, a) = self.speed_accel(s_m);
-            let to_end_m = self.cell_m - u;
-            let v_end = sqrt(self.v2[i + 1]);
-            let t_end = 2.0 * to_end_m / (v0 + v_end).max(1e-9);
+    /// acceleration. Cells are stepped by index, so the result is exact at any distance.
+    pub(crate) fn advance(&self, s_m: f64, mut dt_s: f64) -> f64 {
+        let cells = self.v2.len() - 1;
+        let mut lap_base_m = libm::floor(s_m / self.length_m) * self.length_m;
+        let (mut i, mut u) = self.cell(s_m);
+        loop {
+            let a = 0.5 * (self.v2[i + 1] - self.v2[i]) / self.cell_m;
+            let v0 = sqrt((self.v2[i] + 2.0 * a * u).max(0.0));
+            let to_end_m = (self.cell_m - u).max(0.0);
+            let t_end = 2.0 * to_end_m / (v0 + sqrt(self.v2[i + 1])).max(1e-9);
             if t_end >= dt_s {
-                return s_m + v0 * dt_s + 0.5 * a * dt_s * dt_s;
+                return lap_base_m + i as f64 * self.cell_m + u + v0 * dt_s + 0.5 * a * dt_s * dt_s;
             }
-            // Step just past the boundary so the next lookup lands in the next cell.
-            s_m += to_end_m.max(1e-12);
             dt_s -= t_end;
+            u = 0.0;
+            i += 1;
+            if i == cells {
+                i = 0;
+                lap_base_m += self.length_m;
+            }
         }
-        s_m
     }
 }
 
@@ -403,12 +339,8 @@ mod tests {
 
     #[test]
     fn rectangle_closes_and_turns_once() {
-        let t = Track::from_polygon(
-            &[[0.0, 0.0], [80.0, 0.0], [80.0, 60.0], [0.0, 60.0]],
-            12.0,
-            6.0,
-        )
-        .unwrap();
+        let t =
+            Track::from_polygon(&[[0.0, 0.0], [80.0, 0.0], [80.0, 60.0], [0.0, 60.0]], 12.0, 6.0).unwrap();
         let a = t.pose(0.0);
         let b = t.pose(t.length_m() - 1e-9);
         assert!((a.east_m - b.east_m).abs() < 1e-6 && (a.north_m - b.north_m).abs() < 1e-6);
@@ -424,12 +356,8 @@ mod tests {
 
     #[test]
     fn profile_advance_matches_speed() {
-        let t = Track::from_polygon(
-            &[[0.0, 0.0], [80.0, 0.0], [80.0, 60.0], [0.0, 60.0]],
-            12.0,
-            6.0,
-        )
-        .unwrap();
+        let t =
+            Track::from_polygon(&[[0.0, 0.0], [80.0, 0.0], [80.0, 60.0], [0.0, 60.0]], 12.0, 6.0).unwrap();
         let style = DrivingStyle {
             cruise_speed_mps: 10.0,
             lateral_accel_mps2: 3.5,
@@ -446,5 +374,27 @@ mod tests {
             assert!(((s1 - s) / 1e-3 - 0.5 * (va + vb)).abs() < 1e-3);
             s = s1;
         }
+    }
+
+    #[test]
+    fn advance_is_exact_across_cells_and_laps() {
+        let t =
+            Track::from_polygon(&[[0.0, 0.0], [80.0, 0.0], [80.0, 60.0], [0.0, 60.0]], 12.0, 6.0).unwrap();
+        let style = DrivingStyle {
+            cruise_speed_mps: 10.0,
+            lateral_accel_mps2: 3.5,
+            throttle_accel_mps2: 1.0,
+            coast_decel_mps2: 0.45,
+            brake_decel_mps2: 0.0,
+        };
+        let p = SpeedProfile::new(&t, &style);
+        // Far from the origin (~40 km), where a 1e-12 m nudge would be below one ulp.
+        let s0 = 150.0 * t.length_m() + 0.3;
+        let mut s = s0;
+        for _ in 0..100_000 {
+            s = p.advance(s, 1e-3);
+        }
+        let direct = p.advance(s0, 100.0);
+        assert!((s - direct).abs() < 1e-6 && s - s0 > 500.0, "{s} {direct}");
     }
 }
