@@ -2,7 +2,7 @@
 //! take (rear wheel encoders, GNSS position and velocity at the antenna, yaw gyro).
 //!
 //! Same [`SimConfig`] (seed included) gives the same drive bit for bit on every platform: all
-//! randomness comes from [`Rng`](crate::rng::Rng), all maths from `libm`, and all physics runs on a
+//! randomness comes from [`crate::rng::Rng`], all maths from `libm`, and all physics runs on a
 //! fixed 1 ms grid of integer-nanosecond nodes, so the sensor schedule does not change the truth.
 //! Each random process has its own generator derived from the seed (surface, braking, bumps,
 //! encoder phases, gyro, GNSS), so changing one sensor's configuration leaves the others alone.
@@ -148,7 +148,14 @@ pub struct SimConfig {
 }
 
 impl SimConfig {
-    /// The scenario's defaults (see the module docs and [`Scenario`]).
+    /// The scenario's defaults. Common to all: 230 s, wheels 1000 Hz with 100 ticks/rev, GNSS
+    /// 10 Hz offset 0.37 ms, gyro and truth 100 Hz, origin at Stanford (37.4275, -122.1697, 30 m),
+    /// track 1.6 m, radii 0.3150 / 0.3162 m, antenna over the rear axle, gyro a = 1.01,
+    /// b = 0.004 rad/s, 0.01 rad/s noise, 1e-5 rad/s/sqrt(s) bias walk; GNSS 0.03 m white +
+    /// 0.05 m Gauss-Markov (tau 100 s), 0.02 m/s velocity noise, reported 0.06 m / 0.02 m/s;
+    /// smooth surface (0.02 % micro-slip). Per scenario see [`Scenario`]: wide lot 300 s, 0.1 %
+    /// micro-slip and 1.5 / 1.2 cm bumps; commercial 350 s, 0.2 % micro-slip, 4 / 2.8 cm speed
+    /// bumps and +/-20 um crown; the stress cases change only their one parameter.
     pub fn new(scenario: Scenario, seed: u64) -> Self {
         let smooth = Surface {
             micro_slip: 0.0002,
@@ -226,7 +233,8 @@ impl SimConfig {
         config
     }
 
-    /// Check every field; the error names the first bad one.
+    /// Check every field: ranges as documented on each field, NaN and infinities rejected.
+    /// The error is [`Error::InvalidConfig`] naming the first bad field.
     pub fn validate(&self) -> Result<(), Error> {
         fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), Error> {
             if ok { Ok(()) } else { Err(Error::InvalidConfig { field, reason }) }
