@@ -110,7 +110,9 @@ impl Tuning {
             process_position_m: 0.04,
             // Paper: 0.06. Lower, the differential radius is learnt faster and more stably.
             process_yaw_wheelspeed_rad: 0.02,
-            process_yaw_gyro_rad: 0.02,
+            // Paper: 0.02. Closer to a MEMS gyro's real angle random walk, the heading is held by
+            // the gyro rather than by each course fix, and bias and scale are learnt better.
+            process_yaw_gyro_rad: 0.005,
             process_radius_m: 1.0e-6,
             process_inv_gyro_scale: 5.0e-4,
             process_gyro_bias_radps: 5.0e-5,
