@@ -74,6 +74,10 @@ fn pad(values: &[f64]) -> [f64; MAX_STATES] {
     out
 }
 
+fn sq(x: f64) -> f64 {
+    x * x
+}
+
 fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
@@ -613,7 +617,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.check_gnss_time(stamp_ns)?;
         let tuning = self.config.tuning;
         let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
-        let variance = Vector2::new(sigma(fix.sigma_east_m).powi(2), sigma(fix.sigma_north_m).powi(2));
+        let variance = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
         let frame = *self.frame.get_or_insert_with(|| EnuFrame::new(p));
         let enu = frame.enu_from_geodetic(&p);
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
@@ -747,7 +751,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let mut h = SMatrix::<f64, 1, N>::zeros();
         h[YAW] = 1.0;
         let sigma_from_velocity = sigma_v / speed_g;
-        let noise = Matrix1::new(tuning.gnss_course_sigma_rad.powi(2) + sigma_from_velocity.powi(2));
+        let noise = Matrix1::new(sq(tuning.gnss_course_sigma_rad) + sq(sigma_from_velocity));
         let innovation = Vector1::new(wrap_angle(course_g - predicted));
         let u = ekf.update(&innovation, &h, &noise, Some(tuning.scalar_gate_nis))?;
         self.stats.last_course_nis = u.nis;
@@ -790,7 +794,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
         let r_mean = 0.5 * (rr + rl);
-        let quantisation = tuning.wheel_tick_rad.powi(2) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
+        let quantisation = sq(tuning.wheel_tick_rad) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
         let noise = Matrix1::new(sigma_v * sigma_v * window.weight2_s2() / (t_s * t_s) + quantisation);
         let u = ekf.update(&Vector1::new(z - predicted), &h, &noise, Some(tuning.scalar_gate_nis))?;
         self.stats.last_speed_nis = u.nis;
@@ -819,16 +823,16 @@ impl<const N: usize, M: Model> Filter<N, M> {
         x[M::RADIUS_RIGHT] = vehicle.wheel_radius_m;
         x[M::RADIUS_LEFT] = vehicle.wheel_radius_m;
         let mut p = SMatrix::<f64, N, N>::zeros();
-        let pos = tuning.initial_position_sigma_m.powi(2);
+        let pos = sq(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2.x + pos;
         p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
-        p[(YAW, YAW)] = tuning.initial_yaw_sigma_rad.powi(2) + tuning.gnss_course_sigma_rad.powi(2) + (sigma_v / speed_g).powi(2);
-        p[(M::RADIUS_RIGHT, M::RADIUS_RIGHT)] = tuning.initial_radius_sigma_m.powi(2);
-        p[(M::RADIUS_LEFT, M::RADIUS_LEFT)] = tuning.initial_radius_sigma_m.powi(2);
+        p[(YAW, YAW)] = sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
+        p[(M::RADIUS_RIGHT, M::RADIUS_RIGHT)] = sq(tuning.initial_radius_sigma_m);
+        p[(M::RADIUS_LEFT, M::RADIUS_LEFT)] = sq(tuning.initial_radius_sigma_m);
         if M::GYRO {
             x[M::INV_GYRO_SCALE] = 1.0;
-            p[(M::INV_GYRO_SCALE, M::INV_GYRO_SCALE)] = tuning.initial_inv_gyro_scale_sigma.powi(2);
-            p[(M::GYRO_BIAS_OVER_SCALE, M::GYRO_BIAS_OVER_SCALE)] = tuning.initial_gyro_bias_sigma_radps.powi(2);
+            p[(M::INV_GYRO_SCALE, M::INV_GYRO_SCALE)] = sq(tuning.initial_inv_gyro_scale_sigma);
+            p[(M::GYRO_BIAS_OVER_SCALE, M::GYRO_BIAS_OVER_SCALE)] = sq(tuning.initial_gyro_bias_sigma_radps);
         }
         self.ekf = Some(Ekf::new(x, p)?);
         self.pending_fix = None;

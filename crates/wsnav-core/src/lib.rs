@@ -3,6 +3,7 @@
 //! Yaw Rate Estimation with GPS and Differential Wheelspeeds").
 #![no_std]
 #![deny(missing_docs)]
+#![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
 #[cfg(feature = "std")]
 extern crate std;
