@@ -463,7 +463,7 @@ class Result:
         """The estimates as a pandas DataFrame (state as ``state_<name>``, covariance diagonal
         as ``var_<name>``). Needs pandas (``pip install pandas``)."""
         try:
-            import pandas as pd
+            import pandas as pd  # type: ignore[import-untyped, unused-ignore]
         except ImportError:
             raise ImportError("Result.to_pandas() needs pandas: pip install pandas") from None
         data: Dict[str, Any] = {k: getattr(self, k) for k in self._COLUMNS}
@@ -595,8 +595,8 @@ def geodetic_from_ecef(x_m: Any, y_m: Any, z_m: Any) -> Tuple[np.ndarray, np.nda
     >>> float(lat[0]), float(lon[0]), round(float(alt[0]), 9)
     (0.0, 0.0, 0.0)
     """
-    a = [_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("x_m", x_m), ("y_m", y_m), ("z_m", z_m))]
-    lat, lon, alt = _wsnav._geodetic_from_ecef(*a)
+    x, y, z = (_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("x_m", x_m), ("y_m", y_m), ("z_m", z_m)))
+    lat, lon, alt = _wsnav._geodetic_from_ecef(x, y, z)
     return lat, lon, alt
 
 
@@ -619,8 +619,9 @@ def enu_from_geodetic(
     >>> round(float(n[0]), 2), abs(float(e[0])) < 1e-6
     (111.13, True)
     """
-    a = [_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("lat_deg", lat_deg), ("lon_deg", lon_deg), ("alt_m", alt_m))]
-    e, n, u = _wsnav._enu(*a, *_origin(origin), False)
+    a, b, c = (_as_array(k, v, stamps=False, nan_ok=False) for k, v in (("lat_deg", lat_deg), ("lon_deg", lon_deg), ("alt_m", alt_m)))
+    o_lat, o_lon, o_alt = _origin(origin)
+    e, n, u = _wsnav._enu(a, b, c, o_lat, o_lon, o_alt, False)
     return e, n, u
 
 
@@ -628,6 +629,7 @@ def enu_from_ecef_vector(
     x: Any, y: Any, z: Any, *, origin: Tuple[float, ...]
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ECEF vectors (e.g. velocities, m/s) rotated into the ENU frame at ``origin``."""
-    a = [_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("x", x), ("y", y), ("z", z))]
-    e, n, u = _wsnav._enu(*a, *_origin(origin), True)
+    a, b, c = (_as_array(k, v, stamps=False, nan_ok=False) for k, v in (("x", x), ("y", y), ("z", z)))
+    o_lat, o_lon, o_alt = _origin(origin)
+    e, n, u = _wsnav._enu(a, b, c, o_lat, o_lon, o_alt, True)
     return e, n, u
