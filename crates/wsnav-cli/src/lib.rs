@@ -10,6 +10,9 @@
 //! - [`source`]: [`McapSource`], reading a ROS 2 MCAP log in header-stamp order.
 //! - [`ros2_writer`]: [`Ros2LogWriter`], writing measurements as a ROS 2 MCAP log.
 //! - [`foxglove`]: [`FoxgloveWriter`], writing estimates as MCAP that Foxglove opens.
+//! - [`pipeline`]: the `run` loop, a reader thread feeding one [`wsnav_core::runner::Runner`] per filter.
+//! - [`csv`]: estimate and ground-truth CSV files.
+//! - [`report`] and [`plot`]: the paper's table beside the paper's numbers, and SVG plots.
 //!
 //! Time is integer nanoseconds; the measurement time is the message's header stamp.
 //!
@@ -30,8 +33,12 @@ use std::path::PathBuf;
 
 pub mod cdr;
 pub mod config;
+pub mod csv;
 pub mod decode;
 pub mod foxglove;
+pub mod pipeline;
+pub mod plot;
+pub mod report;
 pub mod ros2_writer;
 pub mod schema;
 pub mod source;

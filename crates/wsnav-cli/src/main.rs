@@ -1,1 +1,94 @@
-fn main(){}
+//! `wsnav-cli`: MCAP drives in, estimates and a report out. See `docs/cli.md`.
+//!
+//! This file parses the command line, dispatches to one `run(ctx, args)` per command in
+//! `commands/`, and is the only place where an error becomes an exit code.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+
+use commands::{Context, InputError, UsageError};
+
+/// Exit codes, shown by `--help`.
+const EXIT_CODES: &str = "\
+Exit codes:
+  0  success
+  1  runtime or data error (e.g. a sensor missing from the log, an output file not writable)
+  2  usage or configuration error (bad option, unknown config key, bad outage window)
+  3  an input file is unreadable, truncated or corrupt (what was computed before is written)";
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "wsnav-cli",
+    version,
+    about = "Vehicle position and heading from GNSS and ABS wheel speeds (Carlson, Gerdes, Powell)",
+    after_help = EXIT_CODES
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// The built-in default: simulate the garage drive, run the filters through a GNSS outage,
+    /// print the paper's table beside the paper's numbers.
+    #[command(after_help = EXIT_CODES)]
+    Demo(commands::demo::Args),
+    /// Simulate a drive into a ROS 2 MCAP log (and its ground truth as CSV).
+    #[command(after_help = EXIT_CODES)]
+    Simulate(commands::simulate::Args),
+    /// Run the filters over a ROS 2 MCAP log.
+    #[command(after_help = EXIT_CODES)]
+    Run(commands::run::Args),
+    /// Channels, message types, counts, rates, time span and sensor mapping of a log.
+    #[command(after_help = EXIT_CODES)]
+    Info(commands::info::Args),
+}
+
+/// The exit code of an error: the first classified cause in its chain.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    for cause in e.chain() {
+        if cause.is::<UsageError>() || cause.is::<wsnav_cli::config::ConfigError>() {
+            return 2;
+        }
+        if cause.is::<InputError>() {
+            return 3;
+        }
+        if let Some(err) = cause.downcast_ref::<wsnav_cli::Error>() {
+            return match err {
+                wsnav_cli::Error::NotMcap { .. } | wsnav_cli::Error::Corrupt { .. } => 3,
+                wsnav_cli::Error::Io { action, .. } if matches!(*action, "open" | "read" | "stat") => 3,
+                wsnav_cli::Error::AmbiguousSensor { .. }
+                | wsnav_cli::Error::UnknownTopic { .. }
+                | wsnav_cli::Error::UnsupportedChannel { .. } => 2,
+                _ => 1,
+            };
+        }
+    }
+    1
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => e.exit(), // 0 for --help/--version, 2 for usage errors
+    };
+    let ctx = Context::from_env();
+    let result = match cli.command {
+        Command::Demo(args) => commands::demo::run(ctx, &args),
+        Command::Simulate(args) => commands::simulate::run(ctx, &args),
+        Command::Run(args) => commands::run::run(ctx, &args),
+        Command::Info(args) => commands::info::run(ctx, &args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let message = format!("{e:#}").replace('\n', " ");
+            eprintln!("wsnav-cli: error: {message}");
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}

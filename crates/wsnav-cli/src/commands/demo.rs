@@ -1,0 +1,102 @@
+//! `wsnav-cli demo`: the built-in default. The garage drive under the paper's protocol
+//! (calibration with GNSS, then the drive without GNSS until 5 s before the end), all four
+//! filters, the paper's table beside the paper's numbers, and the calibration.
+
+use std::path::PathBuf;
+
+use wsnav_cli::report::{Calibration, FilterReport, Report, paper_numbers, white_noise_sigma};
+use wsnav_core::Tuning;
+use wsnav_core::geo::EnuFrame;
+use wsnav_core::measurement::Measurement;
+use wsnav_core::runner::FilterKind;
+use wsnav_core::sim::simulate;
+use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
+
+use super::Context;
+use super::simulate::scenario;
+
+/// Arguments of `demo`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Seed of the simulated drive.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scenario (garage, wide-lot, commercial have paper numbers).
+    #[arg(long, default_value = "garage")]
+    pub scenario: String,
+    /// Write the table (Markdown, JSON) and SVG plots into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// Run the demo.
+pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
+    let scenario = scenario(&args.scenario)?;
+    let (sim, (start_s, end_s)) = paper_protocol(scenario, args.seed);
+    let config = filter_config_for(&sim, Tuning::default());
+    let drive = simulate(sim.clone())?;
+    let outage = outage_for(&drive, start_s, end_s)?;
+    let results = run_study(&drive, &FilterKind::ALL, &config, Some(outage), 100_000_000)?;
+    let frame = EnuFrame::new(sim.origin);
+    let collect = args.report.is_some();
+    let mut report = Report {
+        title: format!("{} (seed {})", scenario.name(), args.seed),
+        reference: "truth".to_owned(),
+        outage_ns: Some((outage.start_ns, outage.end_ns)),
+        truth_calibration: Some(Calibration {
+            radius_left_m: sim.vehicle.radius_left_m,
+            radius_right_m: sim.vehicle.radius_right_m,
+            gyro_scale: Some(sim.gyro.scale),
+            gyro_bias_radps: Some(sim.gyro.bias_radps),
+        }),
+        ..Report::default()
+    };
+    for r in results {
+        if report.outage_summary.is_none() {
+            report.outage_summary = r.metrics.map(|m| (m.duration_s, m.path_length_m));
+        }
+        report.filters.push(FilterReport {
+            kind: r.kind,
+            metrics: r.metrics,
+            paper: paper_numbers(scenario.name(), r.kind),
+            calibration_at_outage: r.pre_outage_estimate.as_ref().map(Calibration::of),
+            calibration_final: r.final_estimate.as_ref().map(Calibration::of),
+            estimates: if collect { r.estimates } else { Vec::new() },
+            errors: if collect { r.errors } else { Vec::new() },
+        });
+    }
+    print!("{}", report.table_text());
+    println!();
+    print!("{}", report.calibration_text());
+    if let Some(dir) = &args.report {
+        for m in &drive.measurements {
+            if let Measurement::GnssFix(f) = m.value {
+                let p = frame.enu_from_geodetic(&f.position);
+                report.gnss_track.push((p.x, p.y));
+            }
+        }
+        report.truth_track = drive
+            .truth
+            .iter()
+            .step_by(((sim.truth_rate_hz / 10.0) as usize).max(1))
+            .map(|t| (t.east_m, t.north_m))
+            .collect();
+        let mean_radps = drive.distance_m() / drive.duration_s() / config.vehicle.wheel_radius_m;
+        report.white_noise_sigma = white_noise_sigma(
+            config.tuning.wheel_tick_rad,
+            sim.wheel_rate_hz,
+            mean_radps,
+            outage.duration_s(),
+            40,
+        );
+        report.white_noise_label = white_noise_label(sim.ticks_per_rev, sim.wheel_rate_hz);
+        let files = report.write_dir(dir)?;
+        eprintln!("report: {} files in {}", files.len(), dir.display());
+    }
+    Ok(())
+}
+
+/// The legend of the white-noise curve.
+pub fn white_noise_label(ticks_per_rev: u32, rate_hz: f64) -> String {
+    format!("white-noise 1-sigma, eq. 15 ({ticks_per_rev} ticks/rev at {rate_hz:.0} Hz)")
+}

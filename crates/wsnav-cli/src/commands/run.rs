@@ -1,0 +1,313 @@
+//! `wsnav-cli run LOG.mcap`: the filters over a recorded drive; CSV, Foxglove MCAP and a report.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use wsnav_cli::csv::EstimateCsv;
+use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, RunOutcome, RunSpec};
+use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
+use wsnav_cli::source::Sensor;
+use wsnav_cli::{EstimateRecord, FoxgloveWriter};
+use wsnav_core::runner::FilterKind;
+
+use super::{Context, InputError, UsageError, progress_bar};
+
+/// Arguments of `run`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The ROS 2 MCAP log.
+    pub log: PathBuf,
+    /// wheelspeed, gyro, wheelspeed-eq, gyro-eq, both (wheelspeed and gyro) or all; default:
+    /// both when the log has an IMU, else wheelspeed.
+    #[arg(long)]
+    pub filter: Option<String>,
+    /// Vehicle, topic and tuning configuration (TOML; see docs/config.md).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Remove GNSS from START to END seconds after the first sensor header stamp; a negative
+    /// END counts back from the end of the log (e.g. 150:-5).
+    #[arg(long, value_name = "START:END", allow_hyphen_values = true)]
+    pub gnss_outage: Option<String>,
+    /// Write estimates as CSV (ENU origin on the leading `#` line).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write estimates as MCAP for Foxglove (LocationFix, PoseInFrame, wsnav estimate).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the table (Markdown, JSON) and SVG plots into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Ground truth CSV (as `simulate --truth` writes it): the outage reference instead of GNSS.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Estimates per second in the outputs (default: config [output] rate_hz, else 10).
+    #[arg(long, value_name = "HZ")]
+    pub output_rate: Option<f64>,
+}
+
+/// Parse `--filter`.
+pub fn parse_filter(name: &str) -> anyhow::Result<Vec<FilterKind>> {
+    Ok(match name {
+        "both" => vec![FilterKind::Wheelspeed, FilterKind::Gyro],
+        "all" => FilterKind::ALL.to_vec(),
+        _ => vec![FilterKind::from_name(name).ok_or_else(|| {
+            UsageError(format!(
+                "unknown filter '{name}'; one of: wheelspeed, gyro, wheelspeed-eq, gyro-eq, both, all"
+            ))
+        })?],
+    })
+}
+
+/// Parse `--gnss-outage START:END`.
+pub fn parse_outage(text: &str) -> anyhow::Result<(f64, f64)> {
+    let bad = || UsageError(format!("--gnss-outage '{text}': expected START:END in seconds, e.g. 150:-5"));
+    let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    let start: f64 = a.trim().parse().map_err(|_| bad())?;
+    let end: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(start.is_finite() && end.is_finite()) || start < 0.0 {
+        return Err(bad().into());
+    }
+    Ok((start, end))
+}
+
+fn record(o: &EstimateOut) -> EstimateRecord {
+    let e = &o.estimate;
+    let n = e.state_len.min(e.state_names.len());
+    EstimateRecord {
+        stamp_ns: e.stamp_ns,
+        lat_deg: o.position.lat_deg,
+        lon_deg: o.position.lon_deg,
+        alt_m: o.position.alt_m,
+        east_m: e.east_m,
+        north_m: e.north_m,
+        yaw_rad: e.yaw_rad,
+        speed_mps: e.speed_mps,
+        yaw_rate_radps: e.yaw_rate_radps,
+        state: e.state[..n].to_vec(),
+        state_names: e.state_names[..n].iter().map(|s| (*s).to_owned()).collect(),
+        covariance_diagonal: e.covariance_diagonal[..n].to_vec(),
+        gnss_used: e.gnss_used,
+        nis: o.nis,
+        sigma_east_m: e.covariance_diagonal[0].sqrt(),
+        sigma_north_m: e.covariance_diagonal[1].sqrt(),
+    }
+}
+
+/// Run the filters and write the outputs.
+pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
+    let mut config = match &args.config {
+        Some(p) => wsnav_cli::config::load(p)?,
+        None => wsnav_cli::config::RunConfig::default(),
+    };
+    if let Some(hz) = args.output_rate {
+        if !(hz.is_finite() && hz > 0.0) {
+            return Err(UsageError(format!("--output-rate {hz}: must be a positive number of Hz")).into());
+        }
+        config.output_rate_hz = hz;
+    }
+    let outage_s = args.gnss_outage.as_deref().map(parse_outage).transpose()?;
+    let kinds = match &args.filter {
+        Some(name) => parse_filter(name)?,
+        None => {
+            let info = wsnav_cli::McapSource::open(&args.log, &config.topics)?;
+            if info.topic_of(Sensor::Imu).is_some() {
+                vec![FilterKind::Wheelspeed, FilterKind::Gyro]
+            } else {
+                vec![FilterKind::Wheelspeed]
+            }
+        }
+    };
+    let spec = RunSpec {
+        log: args.log.clone(),
+        kinds: kinds.clone(),
+        config: config.clone(),
+        outage_s,
+        truth: args.truth.clone(),
+        collect_series: args.report.is_some(),
+    };
+    let mut csv = match &args.csv {
+        Some(p) => Some(EstimateCsv::create(p, &kinds)?),
+        None => None,
+    };
+    let mut fox = match &args.out {
+        Some(p) => Some(FoxgloveWriter::create(p)?),
+        None => None,
+    };
+    let mut sink = |o: &EstimateOut| -> Result<(), wsnav_cli::Error> {
+        if let Some(c) = csv.as_mut() {
+            c.write(o.kind, &o.estimate, &o.position, o.origin)?;
+        }
+        if let Some(f) = fox.as_mut() {
+            f.write(o.kind.name(), &record(o))?;
+        }
+        Ok(())
+    };
+    let mut progress = |total: u64| progress_bar(ctx, total);
+    let result = pipeline::run(&spec, &mut progress, &mut sink);
+    // Whatever was computed is written, even when the run failed part-way.
+    let closed: anyhow::Result<()> = (|| {
+        if let Some(c) = csv.take() {
+            c.finish()?;
+        }
+        if let Some(f) = fox.take() {
+            f.finish()?;
+        }
+        Ok(())
+    })();
+    let outcome = match result {
+        Ok(o) => o,
+        Err(PipelineError::Source(e)) => return Err(e.into()),
+        Err(PipelineError::Truth(e)) => {
+            return Err(InputError(anyhow::Error::new(e).context("--truth")).into());
+        }
+        Err(PipelineError::Config(what)) => return Err(UsageError(what).into()),
+        Err(e) => return Err(e.into()),
+    };
+    closed?;
+    print_summary(&outcome, &args.log);
+    let report = build_report(&outcome, &spec, args);
+    if !report.filters.iter().all(|f| f.metrics.is_none()) {
+        println!();
+        print!("{}", report.table_text());
+    }
+    if let Some(dir) = &args.report {
+        let files = report
+            .write_dir(dir)
+            .with_context(|| format!("cannot write the report into {}", dir.display()))?;
+        eprintln!("report: {} files in {}", files.len(), dir.display());
+    }
+    if let Some(e) = outcome.fatal {
+        let what = if args.csv.is_some() || args.out.is_some() {
+            "; the outputs hold what was read before"
+        } else {
+            ""
+        };
+        return Err(InputError(anyhow::Error::new(e).context(format!("reading stopped early{what}"))).into());
+    }
+    Ok(())
+}
+
+fn print_summary(o: &RunOutcome, log: &std::path::Path) {
+    let read: Vec<String> = o.read.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!("log: {} ({})", log.display(), read.join(", "));
+    if let Some((a, b)) = o.span_ns {
+        println!("duration: {:.1} s of sensor data", (b - a) as f64 * 1e-9);
+    }
+    if let Some(f) = o.filters.first() {
+        println!("distance: {:.0} m ({} estimate)", f.distance_m, f.kind.name());
+    }
+    if let Some(outage) = o.outage {
+        let t0 = o.span_ns.map_or(0, |s| s.0);
+        println!(
+            "GNSS outage: {:.1} .. {:.1} s from the first stamp ({:.1} s)",
+            (outage.start_ns - t0) as f64 * 1e-9,
+            (outage.end_ns - t0) as f64 * 1e-9,
+            outage.duration_s()
+        );
+    }
+    if o.skipped.is_empty() {
+        println!("skipped messages: none");
+    } else {
+        println!("skipped messages:");
+        for ((topic, reason), n) in &o.skipped {
+            println!("  {topic}: {n} ({reason})");
+        }
+    }
+    for f in &o.filters {
+        print_filter(f);
+    }
+}
+
+fn print_filter(f: &FilterOutcome) {
+    let x = &f.fixes;
+    println!(
+        "{}: GNSS fixes used {}, gated {}, withheld (outage) {}, ignored {}, refused {}; velocities used {}, gated {}; reacquisitions {}",
+        f.kind.name(),
+        x.used,
+        x.gated,
+        x.withheld,
+        x.ignored,
+        x.refused,
+        f.stats.velocities_used,
+        f.stats.velocities_gated,
+        f.stats.reacquisitions
+    );
+    match &f.final_estimate {
+        Some(e) => {
+            print!("  final: radius left {:.4} m, right {:.4} m", e.radius_left_m, e.radius_right_m);
+            if let (Some(a), Some(b)) = (e.gyro_scale, e.gyro_bias_radps) {
+                print!(", gyro scale {a:.4}, bias {b:.5} rad/s");
+            }
+            println!();
+        }
+        None => println!("  never initialised (no GNSS fix and course)"),
+    }
+    if let Some(t) = &f.truth_last {
+        if t.radius_left_m.is_finite() {
+            println!("  truth: radius left {:.4} m, right {:.4} m", t.radius_left_m, t.radius_right_m);
+        }
+    }
+    if f.refused > 0 {
+        eprintln!(
+            "warning: {}: {} measurements refused; first: {}",
+            f.kind.name(),
+            f.refused,
+            f.warnings.join("; ")
+        );
+    }
+}
+
+fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
+    let title = args
+        .log
+        .file_name()
+        .map_or_else(|| args.log.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let mut report = Report {
+        title,
+        reference: if spec.truth.is_some() { "truth" } else { "GNSS" }.to_owned(),
+        outage_ns: o.outage.map(|w| (w.start_ns, w.end_ns)),
+        ..Report::default()
+    };
+    for f in &o.filters {
+        if report.outage_summary.is_none() {
+            report.outage_summary = f.metrics.map(|m| (m.duration_s, m.path_length_m));
+        }
+        if report.truth_calibration.is_none() {
+            report.truth_calibration =
+                f.truth_last.filter(|t| t.radius_left_m.is_finite()).map(|t| Calibration {
+                    radius_left_m: t.radius_left_m,
+                    radius_right_m: t.radius_right_m,
+                    gyro_scale: None,
+                    gyro_bias_radps: None,
+                });
+        }
+        report.filters.push(FilterReport {
+            kind: f.kind,
+            metrics: f.metrics,
+            paper: None,
+            calibration_at_outage: f.pre_outage_estimate.as_ref().map(Calibration::of),
+            calibration_final: f.final_estimate.as_ref().map(Calibration::of),
+            estimates: f.estimates.clone(),
+            errors: f.errors.clone(),
+        });
+    }
+    if let Some(f) = o.filters.first() {
+        report.gnss_track.clone_from(&f.gnss_track);
+        report.truth_track.clone_from(&f.truth_track);
+        let rate = o.info.channel_of(Sensor::Wheels).and_then(wsnav_cli::source::ChannelInfo::rate_hz);
+        if let (Some(outage), Some(rate), Some((a, b))) = (o.outage, rate, o.span_ns) {
+            let duration_s = (b - a) as f64 * 1e-9;
+            let mean_radps = f.distance_m / duration_s / spec.config.filter.vehicle.wheel_radius_m;
+            report.white_noise_sigma = white_noise_sigma(
+                spec.config.filter.tuning.wheel_tick_rad,
+                rate,
+                mean_radps,
+                outage.duration_s(),
+                40,
+            );
+            let ticks = (core::f64::consts::TAU / spec.config.filter.tuning.wheel_tick_rad).round() as u32;
+            report.white_noise_label = super::demo::white_noise_label(ticks, rate);
+        }
+    }
+    report
+}

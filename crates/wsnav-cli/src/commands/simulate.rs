@@ -1,0 +1,113 @@
+//! `wsnav-cli simulate`: a simulated drive streamed into a ROS 2 MCAP log and a truth CSV.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use wsnav_cli::Ros2LogWriter;
+use wsnav_cli::csv::TruthCsv;
+use wsnav_core::geo::EnuFrame;
+use wsnav_core::sim::{Scenario, SimConfig, SimEvent, Simulator};
+
+use super::{Context, UsageError, progress_bar};
+
+/// Arguments of `simulate`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Scenario: garage, garage-braking, wide-lot, commercial, spare-tyre, ticks-2000,
+    /// antenna-cg, gyro-miscalibrated.
+    #[arg(long)]
+    pub scenario: String,
+    /// Seed of every random process.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Drive length (s); default: the scenario's.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// The ROS 2 MCAP log to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the ground truth (rear-axle centre) as CSV.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Wheel encoder sample rate (Hz, 50..=1000).
+    #[arg(long)]
+    pub wheel_rate: Option<f64>,
+    /// Encoder ticks per wheel revolution (>= 10).
+    #[arg(long)]
+    pub ticks: Option<u32>,
+    /// GNSS fix and velocity rate (Hz, 1..=20).
+    #[arg(long)]
+    pub gnss_rate: Option<f64>,
+}
+
+/// The scenario by name, or a usage error listing the names.
+pub fn scenario(name: &str) -> anyhow::Result<Scenario> {
+    Scenario::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = Scenario::ALL.iter().map(Scenario::name).collect();
+        UsageError(format!("unknown scenario '{name}'; one of: {}", names.join(", "))).into()
+    })
+}
+
+/// Write the log (and truth).
+pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
+    let mut config = SimConfig::new(scenario(&args.scenario)?, args.seed);
+    if let Some(d) = args.duration {
+        config.duration_s = d;
+    }
+    if let Some(r) = args.wheel_rate {
+        config.wheel_rate_hz = r;
+    }
+    if let Some(t) = args.ticks {
+        config.ticks_per_rev = t;
+    }
+    if let Some(r) = args.gnss_rate {
+        config.gnss_rate_hz = r;
+    }
+    let frame = EnuFrame::new(config.origin);
+    let expected =
+        (config.duration_s * (config.wheel_rate_hz + config.gyro_rate_hz + 2.0 * config.gnss_rate_hz)) as u64;
+    let sim =
+        Simulator::new(config.clone()).map_err(|e| UsageError(format!("simulate {}: {e}", args.scenario)))?;
+    let mut log = Ros2LogWriter::create(&args.out)?;
+    let mut truth = match &args.truth {
+        Some(p) => Some(TruthCsv::create(p, config.origin)?),
+        None => None,
+    };
+    let mut bar = progress_bar(ctx, expected);
+    let (mut messages, mut truth_rows) = (0u64, 0u64);
+    for event in sim {
+        match event {
+            SimEvent::Measurement(m) => {
+                log.write(&m)?;
+                messages += 1;
+                if messages % 4096 == 0 {
+                    bar.update(messages);
+                }
+            }
+            SimEvent::Truth(t) => {
+                if let Some(csv) = truth.as_mut() {
+                    let p = frame.geodetic_from_enu(&nalgebra::Vector3::new(t.east_m, t.north_m, 0.0));
+                    csv.write(&t, &p)?;
+                    truth_rows += 1;
+                }
+            }
+        }
+    }
+    bar.finish();
+    log.finish().context("cannot finish the log")?;
+    if let Some(csv) = truth {
+        csv.finish()?;
+    }
+    println!(
+        "{}: {} messages, {:.1} s of the {} scenario (seed {})",
+        args.out.display(),
+        messages,
+        config.duration_s,
+        config.scenario.name(),
+        config.seed
+    );
+    if let Some(p) = &args.truth {
+        println!("{}: {truth_rows} truth samples", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,598 @@
+//! The `run` loop: a log streamed through one [`Runner`] per filter.
+//!
+//! One reader thread decompresses and decodes ([`McapSource`]) and hands batches of measurements
+//! through bounded channels to one thread per filter; the caller's thread receives the
+//! estimates, batch by batch in filter order, and writes them. Memory stays flat in log length
+//! (a few batches in flight) unless series for a report are asked for (estimates at the output
+//! rate, GNSS fixes and the outage errors).
+//!
+//! Outage window: START and END are seconds from the earliest sensor header stamp (the first
+//! measurement the source yields, as it yields in header-stamp order). A negative END counts
+//! back from the log's end in header-stamp time, taken without a second pass as the last log
+//! time of the sensor channels (from the summary, or from the scan of an unindexed file) plus
+//! the offset between the first measurement's header stamp and its log time.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+
+use wsnav_core::filter::Stats;
+use wsnav_core::geo::Geodetic;
+use wsnav_core::measurement::{Measurement, WheelSample};
+use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
+use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
+use wsnav_core::{Estimate, Outcome};
+
+use crate::config::RunConfig;
+use crate::csv::{TruthReader, TruthRow};
+use crate::source::{LogInfo, Sensor, SourceItem};
+use crate::{Error, McapSource, SourceEvent};
+
+/// Measurements per batch handed from the reader to the filters.
+pub const BATCH: usize = 4096;
+/// Batches in flight per filter.
+const IN_FLIGHT: usize = 8;
+/// Refused-measurement messages kept per filter (all are counted).
+const KEPT_WARNINGS: usize = 10;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct RunSpec {
+    /// The log.
+    pub log: PathBuf,
+    /// The filters, in output order.
+    /// The filters (at least one).
+    pub kinds: Vec<FilterKind>,
+    /// Filter, topic and output configuration.
+    pub config: RunConfig,
+    /// The software GNSS outage, `(start_s, end_s)` (see the module docs).
+    pub outage_s: Option<(f64, f64)>,
+    /// Ground truth CSV: the outage reference instead of GNSS.
+    pub truth: Option<PathBuf>,
+    /// Keep series (estimates, GNSS track, errors) for plots.
+    pub collect_series: bool,
+}
+
+/// One estimate ready to be written.
+#[derive(Clone, Copy, Debug)]
+pub struct EstimateOut {
+    /// Which filter.
+    pub kind: FilterKind,
+    /// The estimate.
+    pub estimate: Estimate,
+    /// Its geodetic position.
+    pub position: Geodetic,
+    /// Origin of the filter's ENU frame.
+    pub origin: Geodetic,
+    /// NIS of the latest GNSS position update, when there was one.
+    pub nis: Option<f64>,
+}
+
+/// What happened to the GNSS fixes one filter saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FixCounts {
+    /// Applied.
+    pub used: u64,
+    /// Rejected by the gate.
+    pub gated: u64,
+    /// Withheld by the software outage.
+    pub withheld: u64,
+    /// Valid but unused (before initialisation, duplicate stamps, ...).
+    pub ignored: u64,
+    /// Refused by the filter as invalid.
+    pub refused: u64,
+}
+
+/// What one filter did.
+#[derive(Clone, Debug)]
+pub struct FilterOutcome {
+    /// The filter.
+    pub kind: FilterKind,
+    /// Its counters.
+    pub stats: Stats,
+    /// What the runner withheld and returned.
+    pub counts: RunCounts,
+    /// GNSS fix bookkeeping.
+    pub fixes: FixCounts,
+    /// The outage table, when an outage was given and seen.
+    pub metrics: Option<OutageMetrics>,
+    /// The last estimate.
+    pub final_estimate: Option<Estimate>,
+    /// The estimate when the outage began.
+    pub pre_outage_estimate: Option<Estimate>,
+    /// Measurements the filter refused.
+    pub refused: u64,
+    /// The first refusals: "topic message N: why".
+    pub warnings: Vec<String>,
+    /// Path length of the output-rate estimates (m).
+    pub distance_m: f64,
+    /// ENU origin of the filter.
+    pub origin: Option<Geodetic>,
+    /// Estimates at the output rate (with `collect_series`).
+    pub estimates: Vec<Estimate>,
+    /// Errors against the reference inside the outage (with `collect_series`).
+    pub errors: Vec<PoseError>,
+    /// GNSS fixes in this filter's frame, east/north (m) (with `collect_series`).
+    pub gnss_track: Vec<(f64, f64)>,
+    /// Truth in this filter's frame (with `collect_series` and a truth file).
+    pub truth_track: Vec<(f64, f64)>,
+    /// The last truth row seen (true radii at the end).
+    pub truth_last: Option<TruthRow>,
+}
+
+/// What a run gave.
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// The log's channels and sensor mapping.
+    pub info: LogInfo,
+    /// Per filter, in [`RunSpec::kinds`] order.
+    pub filters: Vec<FilterOutcome>,
+    /// Messages skipped, by (topic, reason).
+    pub skipped: BTreeMap<(String, String), u64>,
+    /// Measurements read per sensor.
+    pub read: BTreeMap<&'static str, u64>,
+    /// First and last header stamp read (ns).
+    pub span_ns: Option<(i64, i64)>,
+    /// The outage window used.
+    pub outage: Option<GnssOutage>,
+    /// The fatal read error that ended the log early (truncated or corrupt file).
+    pub fatal: Option<Error>,
+}
+
+/// Why a run could not start or go on.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// Opening or mapping the log failed.
+    Source(Error),
+    /// A sensor the filters need has no channel.
+    MissingSensor {
+        /// The log.
+        file: PathBuf,
+        /// What is missing.
+        what: String,
+    },
+    /// The outage window or the filter configuration is invalid.
+    Config(String),
+    /// The truth file cannot be read.
+    Truth(Error),
+    /// The estimate sink failed (an output file).
+    Output(Error),
+}
+
+impl core::fmt::Display for PipelineError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Source(e) | Self::Truth(e) | Self::Output(e) => e.fmt(f),
+            Self::MissingSensor { file, what } => write!(f, "{}: {what}", file.display()),
+            Self::Config(what) => f.write_str(what),
+        }
+    }
+}
+
+impl std::error::Error for PipelineError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Source(e) | Self::Truth(e) | Self::Output(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// Check that the log has what the filters need.
+fn check_sensors(info: &LogInfo, kinds: &[FilterKind]) -> Result<(), PipelineError> {
+    let topics: Vec<String> =
+        info.channels.iter().map(|c| format!("{} ({})", c.topic, c.schema_name)).collect();
+    let missing = |what: &str| PipelineError::MissingSensor {
+        file: info.file.clone(),
+        what: format!(
+            "no {what} channel; the log has: {}",
+            if topics.is_empty() { "no channels".to_owned() } else { topics.join(", ") }
+        ),
+    };
+    if info.channel_of(Sensor::Wheels).is_none() {
+        return Err(missing("wheel (wheels: sensor_msgs/msg/JointState)"));
+    }
+    if info.channel_of(Sensor::GnssFix).is_none() {
+        return Err(missing("GNSS fix (gnss_fix: sensor_msgs/msg/NavSatFix)"));
+    }
+    if kinds.iter().any(|k| k.uses_gyro()) && info.channel_of(Sensor::Imu).is_none() {
+        let names: Vec<&str> = kinds.iter().filter(|k| k.uses_gyro()).map(|k| k.name()).collect();
+        return Err(missing(&format!("IMU (imu: sensor_msgs/msg/Imu, needed by {})", names.join(", "))));
+    }
+    Ok(())
+}
+
+/// The log end in header-stamp time; see the module docs.
+fn log_end_ns(info: &LogInfo, first: &SourceItem) -> i64 {
+    let end_log = info
+        .channels
+        .iter()
+        .filter(|c| c.sensor.is_some())
+        .filter_map(|c| c.last_log_time_ns)
+        .max()
+        .or(info.end_log_time_ns)
+        .unwrap_or(first.log_time_ns);
+    let offset = first.measurement.stamp_ns - first.log_time_ns as i64;
+    (end_log as i64).saturating_add(offset)
+}
+
+type Batch = Arc<Vec<SourceItem>>;
+
+struct FilterThread {
+    runner: Runner,
+    out: FilterOutcome,
+    truth: Option<std::iter::Peekable<TruthReader>>,
+    truth_error: Option<Error>,
+    last_position: Option<(f64, f64)>,
+    collect: bool,
+    outage: Option<GnssOutage>,
+}
+
+impl FilterThread {
+    fn push(&mut self, item: &SourceItem, sink: &mut Vec<EstimateOut>) {
+        let m = &item.measurement;
+        let is_fix = matches!(m.value, Measurement::GnssFix(_));
+        match self.runner.push(m) {
+            Ok(step) => {
+                if is_fix {
+                    let f = &mut self.out.fixes;
+                    match step.outcome {
+                        None => f.withheld += 1,
+                        Some(Outcome::Accepted { .. } | Outcome::Initialised) => f.used += 1,
+                        Some(Outcome::Gated { .. }) => f.gated += 1,
+                        Some(_) => f.ignored += 1,
+                    }
+                }
+                if self.collect {
+                    if let Some(e) = step.error {
+                        self.out.errors.push(e);
+                    }
+                    if let (Measurement::GnssFix(fix), Some(frame)) = (m.value, self.runner.filter().frame())
+                    {
+                        if fix.position.is_valid() {
+                            let p = frame.enu_from_geodetic(&fix.position);
+                            self.out.gnss_track.push((p.x, p.y));
+                        }
+                    }
+                }
+                if let Some(estimate) = step.estimate {
+                    self.emit(estimate, sink);
+                }
+            }
+            Err(e) => {
+                if is_fix {
+                    self.out.fixes.refused += 1;
+                }
+                self.out.refused += 1;
+                if self.out.warnings.len() < KEPT_WARNINGS {
+                    self.out.warnings.push(format!("{} message {}: {e}", item.topic, item.index));
+                }
+            }
+        }
+        if let (Some(o), None) = (self.outage, self.out.pre_outage_estimate) {
+            if m.stamp_ns >= o.start_ns {
+                self.out.pre_outage_estimate = self.runner.filter().estimate();
+            }
+        }
+        if self.truth.is_some() {
+            self.push_truth(m.stamp_ns);
+        }
+    }
+
+    fn push_truth(&mut self, upto_ns: i64) {
+        let Some(truth) = self.truth.as_mut() else {
+            return;
+        };
+        while let Some(row) = truth.next_if(|r| r.as_ref().map_or(true, |r| r.stamp_ns <= upto_ns)) {
+            let row = match row {
+                Ok(r) => r,
+                Err(e) => {
+                    self.truth_error = Some(e);
+                    self.truth = None;
+                    return;
+                }
+            };
+            self.out.truth_last = Some(row);
+            let Some(frame) = self.runner.filter().frame() else {
+                continue;
+            };
+            let p = frame.enu_from_geodetic(&Geodetic {
+                lat_deg: row.lat_deg,
+                lon_deg: row.lon_deg,
+                alt_m: frame.origin().alt_m,
+            });
+            if self.collect
+                && self.out.truth_track.last().is_none_or(|&(e, n)| (e - p.x).hypot(n - p.y) >= 0.5)
+            {
+                self.out.truth_track.push((p.x, p.y));
+            }
+            let pose = Pose { stamp_ns: row.stamp_ns, east_m: p.x, north_m: p.y, yaw_rad: row.yaw_rad };
+            if let Some(e) = self.runner.push_truth(pose) {
+                if self.collect {
+                    self.out.errors.push(e);
+                }
+            }
+        }
+    }
+
+    fn emit(&mut self, estimate: Estimate, sink: &mut Vec<EstimateOut>) {
+        let filter = self.runner.filter();
+        let Some(frame) = filter.frame() else {
+            return;
+        };
+        let here = (estimate.east_m, estimate.north_m);
+        if let Some((e, n)) = self.last_position {
+            let step = (here.0 - e).hypot(here.1 - n);
+            if step.is_finite() {
+                self.out.distance_m += step;
+            }
+        }
+        self.last_position = Some(here);
+        let position = frame.geodetic_from_enu(&nalgebra_vec(estimate.east_m, estimate.north_m));
+        let nis = filter.stats().last_position_nis;
+        self.out.origin = Some(frame.origin());
+        if self.collect {
+            self.out.estimates.push(estimate);
+        }
+        sink.push(EstimateOut {
+            kind: self.out.kind,
+            estimate,
+            position,
+            origin: frame.origin(),
+            nis: nis.is_finite().then_some(nis),
+        });
+    }
+
+    fn finish(mut self) -> Result<FilterOutcome, Error> {
+        if self.truth.is_some() {
+            self.push_truth(i64::MAX);
+        }
+        if let Some(e) = self.truth_error {
+            return Err(e);
+        }
+        self.out.metrics = self.runner.metrics();
+        self.out.final_estimate = self.runner.filter().estimate();
+        self.out.stats = *self.runner.filter().stats();
+        self.out.counts = *self.runner.counts();
+        Ok(self.out)
+    }
+}
+
+fn nalgebra_vec(east_m: f64, north_m: f64) -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(east_m, north_m, 0.0)
+}
+
+/// Wheel speeds in m/s (the `velocity` field as CAN speeds) to rates at the nominal radius.
+fn convert(item: &mut SourceItem, config: &RunConfig) {
+    if !config.wheel_velocity_mps {
+        return;
+    }
+    if let Measurement::Wheels(WheelSample::Rates { left_radps, right_radps }) = item.measurement.value {
+        item.measurement.value = Measurement::Wheels(WheelSample::from_speeds_mps(
+            left_radps,
+            right_radps,
+            config.filter.vehicle.wheel_radius_m,
+        ));
+    }
+}
+
+/// Progress reports from the reader: messages read so far, of `total` when known.
+pub trait Progress: Send {
+    /// Called about every [`BATCH`] messages.
+    fn update(&mut self, read: u64);
+    /// Called once at the end.
+    fn finish(&mut self);
+}
+
+/// No progress reports.
+#[derive(Debug, Clone, Copy)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn update(&mut self, _read: u64) {}
+    fn finish(&mut self) {}
+}
+
+/// Run `spec`, handing every estimate to `sink` on the caller's thread.
+///
+/// Returns the outcome even when the log ended in a fatal read error ([`RunOutcome::fatal`]);
+/// `Err` only for problems before the first measurement or a failing sink/truth file.
+pub fn run(
+    spec: &RunSpec,
+    progress: &mut dyn FnMut(u64) -> Box<dyn Progress>,
+    sink: &mut dyn FnMut(&EstimateOut) -> Result<(), Error>,
+) -> Result<RunOutcome, PipelineError> {
+    let mut source = McapSource::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
+    let info = source.info().clone();
+    check_sensors(&info, &spec.kinds)?;
+    let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
+    let mut read: BTreeMap<&'static str, u64> = BTreeMap::new();
+    let mut fatal = None;
+    // Read up to the first measurement: it fixes the outage window.
+    let mut first_batch = Vec::with_capacity(BATCH);
+    for event in source.by_ref() {
+        match event {
+            Ok(SourceEvent::Measurement(mut item)) => {
+                convert(&mut item, &spec.config);
+                first_batch.push(item);
+                break;
+            }
+            Ok(SourceEvent::Skipped(s)) => {
+                *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
+            }
+            Err(e) => {
+                fatal = Some(e);
+                break;
+            }
+        }
+    }
+    let outage = match (spec.outage_s, first_batch.first()) {
+        (Some((start_s, end_s)), Some(first)) => Some(
+            GnssOutage::from_log_span(first.measurement.stamp_ns, log_end_ns(&info, first), start_s, end_s)
+                .map_err(|e| PipelineError::Config(format!("--gnss-outage {start_s}:{end_s}: {e}")))?,
+        ),
+        _ => None,
+    };
+    let reference = if spec.truth.is_some() { Reference::Truth } else { Reference::Gnss };
+    let options = RunOptions { outage, output_period_ns: spec.config.output_period_ns(), reference };
+    let mut threads = Vec::new();
+    for &kind in &spec.kinds {
+        let runner = Runner::new(kind, spec.config.filter, options)
+            .map_err(|e| PipelineError::Config(format!("filter {}: {e}", kind.name())))?;
+        let truth = match &spec.truth {
+            Some(p) => Some(TruthReader::open(p).map_err(PipelineError::Truth)?.peekable()),
+            None => None,
+        };
+        threads.push(FilterThread {
+            runner,
+            out: FilterOutcome {
+                kind,
+                stats: Stats::default(),
+                counts: RunCounts::default(),
+                fixes: FixCounts::default(),
+                metrics: None,
+                final_estimate: None,
+                pre_outage_estimate: None,
+                refused: 0,
+                warnings: Vec::new(),
+                distance_m: 0.0,
+                origin: None,
+                estimates: Vec::new(),
+                errors: Vec::new(),
+                gnss_track: Vec::new(),
+                truth_track: Vec::new(),
+                truth_last: None,
+            },
+            truth,
+            truth_error: None,
+            last_position: None,
+            collect: spec.collect_series,
+            outage,
+        });
+    }
+    let total: u64 =
+        info.channels.iter().filter(|c| c.sensor.is_some()).filter_map(|c| c.message_count).sum();
+    let mut bar = progress(total);
+    let config = spec.config.clone();
+    let result = std::thread::scope(|scope| {
+        let mut batch_txs: Vec<SyncSender<Batch>> = Vec::new();
+        let mut out_rxs: Vec<Receiver<Vec<EstimateOut>>> = Vec::new();
+        let mut handles = Vec::new();
+        for mut t in threads {
+            let (btx, brx) = sync_channel::<Batch>(IN_FLIGHT);
+            let (otx, orx) = sync_channel::<Vec<EstimateOut>>(IN_FLIGHT);
+            batch_txs.push(btx);
+            out_rxs.push(orx);
+            handles.push(scope.spawn(move || {
+                for batch in brx {
+                    let mut outs = Vec::new();
+                    for item in batch.iter() {
+                        t.push(item, &mut outs);
+                    }
+                    if otx.send(outs).is_err() {
+                        break;
+                    }
+                }
+                t.finish()
+            }));
+        }
+        let reader = scope.spawn(move || {
+            let mut batch = first_batch;
+            let mut count = batch.len() as u64;
+            let mut span: Option<(i64, i64)> = None;
+            for item in &batch {
+                *read.entry(item.sensor.name()).or_default() += 1;
+                span = Some((item.measurement.stamp_ns, item.measurement.stamp_ns));
+            }
+            let send = |batch: Vec<SourceItem>| {
+                let b = Arc::new(batch);
+                batch_txs.iter().all(|tx| tx.send(Arc::clone(&b)).is_ok())
+            };
+            if fatal.is_none() {
+                for event in source {
+                    match event {
+                        Ok(SourceEvent::Measurement(mut item)) => {
+                            convert(&mut item, &config);
+                            *read.entry(item.sensor.name()).or_default() += 1;
+                            let t = item.measurement.stamp_ns;
+                            span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                            batch.push(item);
+                            count += 1;
+                            if batch.len() == BATCH {
+                                bar.update(count);
+                                let full = core::mem::replace(&mut batch, Vec::with_capacity(BATCH));
+                                if !send(full) {
+                                    break;
+                                }
+                            }
+                        }
+                        Ok(SourceEvent::Skipped(s)) => {
+                            *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
+                        }
+                        Err(e) => {
+                            fatal = Some(e);
+                            break;
+                        }
+                    }
+                }
+            }
+            if !batch.is_empty() {
+                send(batch);
+            }
+            bar.finish();
+            (skipped, read, span, fatal)
+        });
+        // The caller's thread: estimates in batch order, filters in spec order.
+        let mut sink_error = None;
+        let mut open: Vec<bool> = vec![true; out_rxs.len()];
+        while open.iter().any(|&o| o) {
+            for (i, rx) in out_rxs.iter().enumerate() {
+                if !open[i] {
+                    continue;
+                }
+                match rx.recv() {
+                    Ok(outs) => {
+                        if sink_error.is_none() {
+                            for o in &outs {
+                                if let Err(e) = sink(o) {
+                                    sink_error = Some(e);
+                                    break;
+                                }
+                            }
+                        }
+                    }
+                    Err(_) => open[i] = false,
+                }
+            }
+        }
+        let (skipped, read, span_ns, fatal) = reader.join().expect("reader thread panicked");
+        let filters: Vec<Result<FilterOutcome, Error>> =
+            handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
+        (skipped, read, span_ns, fatal, filters, sink_error)
+    });
+    let (skipped, read, span_ns, fatal, filters, sink_error) = result;
+    if let Some(e) = sink_error {
+        return Err(PipelineError::Output(e));
+    }
+    let mut outcomes = Vec::new();
+    for f in filters {
+        outcomes.push(f.map_err(PipelineError::Truth)?);
+    }
+    Ok(RunOutcome { info, filters: outcomes, skipped, read, span_ns, outage, fatal })
+}
+
+/// A short name for a skip reason (the variant of [`crate::decode::DecodeError`]).
+fn skip_reason(e: &crate::decode::DecodeError) -> String {
+    use crate::decode::DecodeError as D;
+    match e {
+        D::Cdr(_) => "malformed CDR",
+        D::NoJoint { .. } => "joint missing",
+        D::LengthMismatch { .. } => "array length mismatch",
+        D::NoWheelValues { .. } => "no wheel values",
+        D::NoFix { .. } => "no fix (status < 0)",
+        D::BadStamp { .. } => "bad stamp",
+    }
+    .to_owned()
+}

@@ -1,0 +1,437 @@
+//! The paper's table (section 7) for each filter, beside the paper's own numbers, as text,
+//! Markdown and JSON; and the report directory (`--report DIR`) with the plots of [`crate::plot`].
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::{Value, json};
+use wsnav_core::Estimate;
+use wsnav_core::metrics::{OutageMetrics, PoseError};
+use wsnav_core::runner::FilterKind;
+
+use crate::Error;
+
+/// One row of the paper's table: the six figures of section 7.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PaperRow {
+    /// Position error (m).
+    pub position_error_m: f64,
+    /// Position error rate (m/s).
+    pub position_error_rate_mps: f64,
+    /// Position error / path length (%).
+    pub position_error_pct: f64,
+    /// Heading error (rad).
+    pub heading_error_rad: f64,
+    /// Heading error rate (rad/s).
+    pub heading_error_rate_radps: f64,
+    /// Heading error (%).
+    pub heading_error_pct: f64,
+}
+
+impl From<&OutageMetrics> for PaperRow {
+    fn from(m: &OutageMetrics) -> Self {
+        Self {
+            position_error_m: m.position_error_m,
+            position_error_rate_mps: m.position_error_rate_mps,
+            position_error_pct: m.position_error_pct,
+            heading_error_rad: m.heading_error_rad,
+            heading_error_rate_radps: m.heading_error_rate_radps,
+            heading_error_pct: m.heading_error_pct,
+        }
+    }
+}
+
+impl PaperRow {
+    fn values(&self) -> [f64; 6] {
+        [
+            self.position_error_m,
+            self.position_error_rate_mps,
+            self.position_error_pct,
+            self.heading_error_rad,
+            self.heading_error_rate_radps,
+            self.heading_error_pct,
+        ]
+    }
+}
+
+/// The table's rows, as the paper labels them.
+pub const METRIC_LABELS: [&str; 6] = [
+    "Position Error (m)",
+    "Error Rate (m/s)",
+    "% Error",
+    "Heading Error (rad)",
+    "Error Rate (rad/s)",
+    "% Error (heading)",
+];
+
+const METRIC_KEYS: [&str; 6] = [
+    "position_error_m",
+    "position_error_rate_mps",
+    "position_error_pct",
+    "heading_error_rad",
+    "heading_error_rate_radps",
+    "heading_error_pct",
+];
+
+const fn row(p: f64, pr: f64, pp: f64, h: f64, hr: f64, hp: f64) -> PaperRow {
+    PaperRow {
+        position_error_m: p,
+        position_error_rate_mps: pr,
+        position_error_pct: pp,
+        heading_error_rad: h,
+        heading_error_rate_radps: hr,
+        heading_error_pct: hp,
+    }
+}
+
+/// The paper's numbers (section 7) for a scenario and filter: the wheel-speed (ABS) heading
+/// filter and the gyro filter on the garage, wide-lot and commercial loops.
+pub fn paper_numbers(scenario: &str, kind: FilterKind) -> Option<PaperRow> {
+    let garage = row(6.0, 0.025, 0.3, 0.01, 3.5e-4, 0.25);
+    match (scenario, kind) {
+        ("garage", FilterKind::Wheelspeed | FilterKind::Gyro) => Some(garage),
+        ("wide-lot", FilterKind::Wheelspeed) => Some(row(31.0, 0.106, 1.04, 0.07, 2.8e-4, 0.4)),
+        ("wide-lot", FilterKind::Gyro) => Some(row(8.0, 0.026, 0.27, 0.018, 7e-5, 0.1)),
+        ("commercial", FilterKind::Wheelspeed) => Some(row(185.0, 0.53, 4.6, 0.57, 1.6e-3, 4.7)),
+        ("commercial", FilterKind::Gyro) => Some(row(90.0, 0.26, 2.3, 0.24, 7e-4, 2.0)),
+        _ => None,
+    }
+}
+
+/// The calibration a filter reached, and the truth when known.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Calibration {
+    /// Left rear radius (m).
+    pub radius_left_m: f64,
+    /// Right rear radius (m).
+    pub radius_right_m: f64,
+    /// Gyro scale `a` (gyro filters).
+    pub gyro_scale: Option<f64>,
+    /// Gyro bias `b` (rad/s, gyro filters).
+    pub gyro_bias_radps: Option<f64>,
+}
+
+impl Calibration {
+    /// The calibration of an estimate.
+    pub fn of(e: &Estimate) -> Self {
+        Self {
+            radius_left_m: e.radius_left_m,
+            radius_right_m: e.radius_right_m,
+            gyro_scale: e.gyro_scale,
+            gyro_bias_radps: e.gyro_bias_radps,
+        }
+    }
+}
+
+/// Everything the report says about one filter.
+#[derive(Clone, Debug)]
+pub struct FilterReport {
+    /// The filter.
+    pub kind: FilterKind,
+    /// Its outage table.
+    pub metrics: Option<OutageMetrics>,
+    /// The paper's numbers for it, when the paper has them.
+    pub paper: Option<PaperRow>,
+    /// Calibration when the outage began.
+    pub calibration_at_outage: Option<Calibration>,
+    /// Calibration at the end.
+    pub calibration_final: Option<Calibration>,
+    /// Estimates at the output rate (for the plots).
+    pub estimates: Vec<Estimate>,
+    /// Errors against the reference during the outage (for the plots).
+    pub errors: Vec<PoseError>,
+}
+
+/// A whole report.
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    /// What was run (scenario or log name).
+    pub title: String,
+    /// The reference of the table: "truth" or "GNSS".
+    pub reference: String,
+    /// The outage window (ns).
+    pub outage_ns: Option<(i64, i64)>,
+    /// Outage duration (s) and path length (m), from the first filter with metrics.
+    pub outage_summary: Option<(f64, f64)>,
+    /// The true calibration, when known.
+    pub truth_calibration: Option<Calibration>,
+    /// The filters.
+    pub filters: Vec<FilterReport>,
+    /// GNSS fixes in the ENU frame (m).
+    pub gnss_track: Vec<(f64, f64)>,
+    /// Ground truth in the ENU frame (m).
+    pub truth_track: Vec<(f64, f64)>,
+    /// White-noise 1-sigma bound of the heading error over the outage: (s since start, rad).
+    pub white_noise_sigma: Vec<(f64, f64)>,
+    /// What the white-noise curve is, for the plot legend.
+    pub white_noise_label: String,
+}
+
+fn fmt_num(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".to_owned();
+    }
+    let a = v.abs();
+    if a == 0.0 {
+        "0".to_owned()
+    } else if !(1e-3..1e4).contains(&a) {
+        format!("{v:.2e}")
+    } else if a >= 100.0 {
+        format!("{v:.1}")
+    } else if a >= 1.0 {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+impl Report {
+    /// Column headers and rows of the table: per filter "ours" and, where the paper has
+    /// numbers, "paper".
+    fn grid(&self) -> (Vec<String>, Vec<Vec<String>>) {
+        let mut head = vec!["metric".to_owned()];
+        for f in &self.filters {
+            head.push(f.kind.name().to_owned());
+            if f.paper.is_some() {
+                head.push(format!("paper {}", paper_name(f.kind)));
+            }
+        }
+        let mut rows = Vec::new();
+        for (i, label) in METRIC_LABELS.iter().enumerate() {
+            let mut r = vec![(*label).to_owned()];
+            for f in &self.filters {
+                r.push(f.metrics.as_ref().map_or("-".to_owned(), |m| fmt_num(PaperRow::from(m).values()[i])));
+                if let Some(p) = f.paper {
+                    r.push(fmt_num(p.values()[i]));
+                }
+            }
+            rows.push(r);
+        }
+        (head, rows)
+    }
+
+    /// The header line above the table.
+    pub fn caption(&self) -> String {
+        let mut s = format!("{}: outage table against {}", self.title, self.reference);
+        if let Some((d, l)) = self.outage_summary {
+            let _ = write!(s, " ({d:.1} s without GNSS, {l:.0} m driven)");
+        }
+        s
+    }
+
+    /// The table as aligned text.
+    pub fn table_text(&self) -> String {
+        let (head, rows) = self.grid();
+        let mut widths: Vec<usize> = head.iter().map(String::len).collect();
+        for r in &rows {
+            for (w, c) in widths.iter_mut().zip(r) {
+                *w = (*w).max(c.len());
+            }
+        }
+        let mut out = self.caption() + "\n";
+        let line = |cells: &[String], out: &mut String| {
+            for (i, (c, w)) in cells.iter().zip(&widths).enumerate() {
+                if i == 0 {
+                    let _ = write!(out, "{c:<w$}");
+                } else {
+                    let _ = write!(out, "  {c:>w$}");
+                }
+            }
+            out.push('\n');
+        };
+        line(&head, &mut out);
+        for r in &rows {
+            line(r, &mut out);
+        }
+        out
+    }
+
+    /// The calibration as aligned text.
+    pub fn calibration_text(&self) -> String {
+        let mut out = String::from("calibration (at outage start / final");
+        if self.truth_calibration.is_some() {
+            out.push_str(" / truth");
+        }
+        out.push_str("):\n");
+        let t = self.truth_calibration;
+        let cell = |a: Option<f64>, b: Option<f64>, c: Option<f64>, digits: usize| {
+            let f = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{v:.digits$}"));
+            let mut s = format!("{} / {}", f(a), f(b));
+            if t.is_some() {
+                let _ = write!(s, " / {}", f(c));
+            }
+            s
+        };
+        for f in &self.filters {
+            let (a, b) = (f.calibration_at_outage, f.calibration_final);
+            let _ = writeln!(
+                out,
+                "  {:<14} radius left m {}   radius right m {}",
+                f.kind.name(),
+                cell(a.map(|c| c.radius_left_m), b.map(|c| c.radius_left_m), t.map(|c| c.radius_left_m), 4),
+                cell(
+                    a.map(|c| c.radius_right_m),
+                    b.map(|c| c.radius_right_m),
+                    t.map(|c| c.radius_right_m),
+                    4
+                ),
+            );
+            if b.is_some_and(|c| c.gyro_scale.is_some()) {
+                let _ = writeln!(
+                    out,
+                    "  {:<14} gyro scale {}   gyro bias rad/s {}",
+                    "",
+                    cell(
+                        a.and_then(|c| c.gyro_scale),
+                        b.and_then(|c| c.gyro_scale),
+                        t.and_then(|c| c.gyro_scale),
+                        4
+                    ),
+                    cell(
+                        a.and_then(|c| c.gyro_bias_radps),
+                        b.and_then(|c| c.gyro_bias_radps),
+                        t.and_then(|c| c.gyro_bias_radps),
+                        5
+                    ),
+                );
+            }
+        }
+        out
+    }
+
+    /// The table as Markdown.
+    pub fn table_markdown(&self) -> String {
+        let (head, rows) = self.grid();
+        let mut out = format!("# {}\n\n", self.caption());
+        let _ = writeln!(out, "| {} |", head.join(" | "));
+        let _ = writeln!(
+            out,
+            "|{}",
+            head.iter().enumerate().map(|(i, _)| if i == 0 { "---|" } else { "---:|" }).collect::<String>()
+        );
+        for r in rows {
+            let _ = writeln!(out, "| {} |", r.join(" | "));
+        }
+        out.push_str("\n```\n");
+        out.push_str(&self.calibration_text());
+        out.push_str("```\n");
+        out
+    }
+
+    /// The table as JSON.
+    pub fn table_json(&self) -> Value {
+        let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+        let metrics = |r: Option<PaperRow>| {
+            r.map_or(Value::Null, |r| {
+                let mut m = serde_json::Map::new();
+                for (k, v) in METRIC_KEYS.iter().zip(r.values()) {
+                    m.insert((*k).to_owned(), num(v));
+                }
+                Value::Object(m)
+            })
+        };
+        let cal = |c: Option<Calibration>| {
+            c.map_or(Value::Null, |c| {
+                json!({
+                    "radius_left_m": num(c.radius_left_m),
+                    "radius_right_m": num(c.radius_right_m),
+                    "gyro_scale": c.gyro_scale.map_or(Value::Null, num),
+                    "gyro_bias_radps": c.gyro_bias_radps.map_or(Value::Null, num),
+                })
+            })
+        };
+        let filters: Vec<Value> = self
+            .filters
+            .iter()
+            .map(|f| {
+                json!({
+                    "filter": f.kind.name(),
+                    "metrics": metrics(f.metrics.as_ref().map(PaperRow::from)),
+                    "duration_s": f.metrics.map_or(Value::Null, |m| num(m.duration_s)),
+                    "path_length_m": f.metrics.map_or(Value::Null, |m| num(m.path_length_m)),
+                    "paper": metrics(f.paper),
+                    "calibration_at_outage": cal(f.calibration_at_outage),
+                    "calibration_final": cal(f.calibration_final),
+                })
+            })
+            .collect();
+        json!({
+            "title": self.title,
+            "reference": self.reference,
+            "outage_ns": self.outage_ns.map_or(Value::Null, |(a, b)| json!([a, b])),
+            "truth_calibration": cal(self.truth_calibration),
+            "filters": filters,
+        })
+    }
+
+    /// Write `table.md`, `table.json` and the SVG plots into `dir` (created if needed).
+    /// Returns the files written.
+    pub fn write_dir(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>, Error> {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            file: dir.to_path_buf(),
+            action: "create",
+            source,
+        })?;
+        let mut written = Vec::new();
+        let mut put = |name: &str, text: String| -> Result<(), Error> {
+            let path = dir.join(name);
+            std::fs::write(&path, text).map_err(|source| Error::Io {
+                file: path.clone(),
+                action: "write",
+                source,
+            })?;
+            written.push(path);
+            Ok(())
+        };
+        put("table.md", self.table_markdown())?;
+        put("table.json", serde_json::to_string_pretty(&self.table_json()).unwrap_or_default() + "\n")?;
+        for (name, svg) in crate::plot::all(self) {
+            put(name, svg)?;
+        }
+        Ok(written)
+    }
+}
+
+/// The paper's name of a filter.
+fn paper_name(kind: FilterKind) -> &'static str {
+    match kind {
+        FilterKind::Wheelspeed => "ABS",
+        FilterKind::Gyro => "gyro",
+        _ => kind.name(),
+    }
+}
+
+/// The white-noise 1-sigma curve of paper Fig. 11 over `duration_s`: eq. 15's
+/// `sqrt(t R dt)` with `R` the variance of the quantisation error of an encoder of `tick_rad`
+/// sampled at `rate_hz` on a wheel turning at `mean_radps`, taken from
+/// [`wsnav_core::analysis::quantisation_study`] at `points` durations.
+///
+/// The curve is that of the integrated wheel-rate error (rad of wheel angle), as the core's
+/// analysis gives it; see docs/cli.md.
+pub fn white_noise_sigma(
+    tick_rad: f64,
+    rate_hz: f64,
+    mean_radps: f64,
+    duration_s: f64,
+    points: usize,
+) -> Vec<(f64, f64)> {
+    use wsnav_core::analysis::{QuantisationStudy, quantisation_study};
+    if !(tick_rad > 0.0 && rate_hz > 0.0 && mean_radps.is_finite() && duration_s > 0.0) {
+        return Vec::new();
+    }
+    let ticks_per_rev = (core::f64::consts::TAU / tick_rad).round() as u32;
+    let mut out = vec![(0.0, 0.0)];
+    for k in 1..=points {
+        let t = duration_s * k as f64 / points as f64;
+        let study = QuantisationStudy {
+            mean_radps,
+            amplitude_radps: 0.5 * mean_radps,
+            rate_hz,
+            ticks_per_rev,
+            duration_s: t,
+            ..QuantisationStudy::default()
+        };
+        out.push((t, quantisation_study(&study).white_sigma_end_rad));
+    }
+    out
+}
