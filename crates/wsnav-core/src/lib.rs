@@ -1,6 +1,75 @@
 //! wsnav-core: position, heading and yaw rate of a road vehicle from GNSS and the rear ABS wheel
-//! speed sensors, with an optional yaw gyro (Carlson, Gerdes and Powell, "Practical Position and
-//! Yaw Rate Estimation with GPS and Differential Wheelspeeds").
+//! speed sensors, with an optional yaw gyro. It implements, and goes beyond, Carlson, Gerdes and
+//! Powell, "Practical Position and Yaw Rate Estimation with GPS and Differential Wheelspeeds".
+//!
+//! `#![no_std]`, no allocation, no I/O, no clock: measurements go in, estimates come out. Every
+//! failure is an [`Error`]; no function panics on input, and a refused measurement leaves the
+//! filter exactly as it was.
+//!
+//! # The filters
+//! | type | paper | state |
+//! |---|---|---|
+//! | [`WheelspeedFilter`] | section 4, eq. 19-27 | `[east, north, yaw, R_right, R_left]` |
+//! | [`GyroFilter`] | section 5, eq. 38-45 | adds `[1/a, b/a]` (gyro scale and bias, `r_meas = a r + b`) |
+//! | [`WheelspeedEquivalentFilter`], [`GyroEquivalentFilter`] | eq. 46-47 baselines | one equivalent radius |
+//!
+//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`].
+//! Notation, defined once: `N` is the state size, `M` a measurement size (the EKF's
+//! `update::<M>`); the state layout is a [`filter::Model`]. The [`runner`] picks a filter by name
+//! at run time and drives the outage experiments every adapter shares.
+//!
+//! # Frames, units, time
+//! - ENU: x east, y north (m), on a tangent plane at the configured origin or the first accepted
+//!   fix ([`geo`], WGS-84, exact to well under a millimetre over tens of km).
+//! - Yaw: radians counter-clockwise from east (REP-103); paper psi = yaw - pi/2. Yaw rate
+//!   positive turning left.
+//! - Body: x forward, y left. The estimate is the rear-axle centre; the GNSS antenna sits at
+//!   [`Vehicle::antenna_m`] and the measurement models account for it (section 2.2).
+//! - Time: integer nanoseconds (the message header stamp). Units are in every name: `_m`,
+//!   `_mps`, `_rad`, `_radps`, `_ns`.
+//! - Wheels: cumulative angles (rad, forward positive; quantised encoder counts are fine) or
+//!   rates (rad/s); speeds in m/s through [`measurement::WheelSample::from_speeds_mps`].
+//!
+//! # Modules
+//! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
+//! [`geo`] (geodesy), [`metrics`] (the paper's outage table), [`analysis`] (the paper's side
+//! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`runner`] (the shared loop), [`rng`]
+//! (portable seeded noise); with the `sim` feature (std): [`sim`] (seeded drives of the paper's
+//! scenarios) and [`study`] (filters over simulated drives, scored against truth).
+//!
+//! # Features
+//! - `sim` (default): the simulator and studies; implies `std`.
+//! - `std`: nothing but `std` itself; the filters never need it.
+//!
+//! # Example
+//! ```
+//! use wsnav_core::geo::Geodetic;
+//! use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+//! use wsnav_core::{Config, WheelspeedFilter};
+//!
+//! let mut filter = WheelspeedFilter::new(Config::default())?;
+//! let here = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
+//! let tick = core::f64::consts::TAU / 100.0;
+//! // Driving east at ~10 m/s: a wheel sample every millisecond, GNSS at 10 Hz.
+//! for k in 0..2_000_i64 {
+//!     let stamp_ns = k * 1_000_000;
+//!     let angle = (32.0 * k as f64 * 1e-3 / tick).floor() * tick; // quantised, 32 rad/s
+//!     let wheels = WheelSample::Angles { left_rad: angle, right_rad: angle };
+//!     filter.push(&Stamped { stamp_ns, value: Measurement::Wheels(wheels) })?;
+//!     if k % 100 == 0 {
+//!         let east_m = 32.0 * 0.31 * k as f64 * 1e-3;
+//!         let lon_deg = here.lon_deg + east_m / (111_320.0 * 37.4275_f64.to_radians().cos());
+//!         let fix = GnssFix { position: Geodetic { lon_deg, ..here }, sigma_east_m: 0.05, sigma_north_m: 0.05 };
+//!         filter.push(&Stamped { stamp_ns, value: Measurement::GnssFix(fix) })?;
+//!         let velocity = GnssVelocity { east_mps: 32.0 * 0.31, north_mps: 0.0, sigma_mps: 0.02 };
+//!         filter.push(&Stamped { stamp_ns, value: Measurement::GnssVelocity(velocity) })?;
+//!     }
+//! }
+//! let estimate = filter.estimate().expect("initialised by the first fix and course");
+//! assert!(estimate.yaw_rad.abs() < 0.05);
+//! assert!((estimate.speed_mps - 9.92).abs() < 0.2);
+//! # Ok::<(), wsnav_core::Error>(())
+//! ```
 #![no_std]
 #![deny(missing_docs)]
 #![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
