@@ -86,23 +86,56 @@ def _cli_has_run(cli: pathlib.Path) -> bool:
     return probe.returncode == 0 and "--csv" in probe.stdout + probe.stderr
 
 
-def test_cli_run_matches_python(tmp_path: pathlib.Path) -> None:
-    """The CLI's `run` over an MCAP log against `wsnav.read_mcap` + `wsnav.run` on the same log.
-
-    Skipped until the CLI's `run` command is built (`cargo build --release --bin wsnav-cli`).
-    """
-    cli = _cli()
-    if not _cli_has_run(cli):
-        pytest.skip(f"{cli} with a `run --csv` command is not built yet")
-    log = ROOT / "tests" / "data" / "ros2_foreign_zstd.mcap"
-    out = tmp_path / "estimates.csv"
-    proc = subprocess.run([str(cli), "run", str(log), "--csv", str(out)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    with open(out, newline="") as fh:
+def _read_cli_csv(path: pathlib.Path) -> dict:
+    with open(path, newline="") as fh:
         rows = [r for r in csv.reader(fh) if r and not r[0].startswith("#")]
     header, body = rows[0], rows[1:]
+    return {name: [r[j] for r in body] for j, name in enumerate(header)}
+
+
+CLI_COLUMNS = ("stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps",
+               "radius_left_m", "radius_right_m")
+
+
+@pytest.fixture(scope="module")
+def cli() -> pathlib.Path:
+    cli = _cli()
+    if not _cli_has_run(cli):
+        pytest.skip(f"{cli} with a `run --csv` command is not built yet (cargo build --release --bin wsnav-cli)")
+    return cli
+
+
+@pytest.mark.parametrize("filter_name", ["wheelspeed", "gyro"])
+def test_cli_run_matches_python_on_a_simulated_log(cli: pathlib.Path, tmp_path: pathlib.Path, filter_name: str) -> None:
+    """`wsnav-cli simulate` writes a ROS 2 log; `wsnav-cli run --gnss-outage 30:-5 --csv` and
+    `wsnav.run(wsnav.read_mcap(log), gnss_outage_s=(30, -5))` give the same estimates (1e-9)."""
+    log = tmp_path / "garage.mcap"
+    sim = subprocess.run([str(cli), "simulate", "--scenario", "garage", "--seed", "3", "--duration", "60", "--out", str(log)],
+                         capture_output=True, text=True, timeout=300)
+    assert sim.returncode == 0, sim.stderr
+    out = tmp_path / "estimates.csv"
+    proc = subprocess.run([str(cli), "run", str(log), "--filter", filter_name, "--gnss-outage", "30:-5", "--csv", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    table = _read_cli_csv(out)
+    result = wsnav.run(wsnav.read_mcap(log), filter=filter_name, gnss_outage_s=(30, -5), reference="gnss")
+    assert len(table["stamp_ns"]) == len(result) > 500
+    assert set(table.get("filter", [filter_name])) == {filter_name}
+    np.testing.assert_array_equal(np.array(table["stamp_ns"], dtype=np.int64), result.stamp_ns)
+    for name in CLI_COLUMNS[1:]:
+        np.testing.assert_allclose(np.array(table[name], dtype=float), getattr(result, name), rtol=0, atol=TOL, err_msg=name)
+    np.testing.assert_array_equal(np.array(table["gnss_used"], dtype=int).astype(bool), result.gnss_used)
+
+
+def test_cli_run_matches_python_on_a_foreign_log(cli: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    """The same on the ROS 2 log written by the PyPI mcap-ros2-support writer."""
+    log = ROOT / "tests" / "data" / "ros2_foreign_zstd.mcap"
+    out = tmp_path / "estimates.csv"
+    proc = subprocess.run([str(cli), "run", str(log), "--filter", "wheelspeed", "--csv", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    table = _read_cli_csv(out)
     result = wsnav.run(wsnav.read_mcap(log), reference="gnss")
-    assert len(body) == len(result)
-    for name in ("stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "radius_left_m", "radius_right_m"):
-        col = np.array([float(r[header.index(name)]) for r in body])
-        np.testing.assert_allclose(col, getattr(result, name), rtol=0, atol=TOL, err_msg=name)
+    assert len(table["stamp_ns"]) == len(result) > 0
+    for name in CLI_COLUMNS[1:]:
+        np.testing.assert_allclose(np.array(table[name], dtype=float), getattr(result, name), rtol=0, atol=TOL, err_msg=name)

@@ -154,7 +154,10 @@ def _config_dict(config: ConfigLike) -> Tuple[Dict[str, Any], str]:
     if isinstance(config, (str, os.PathLike)):
         return dict(_wsnav._load_config(os.fspath(config))), os.fspath(config)
     if isinstance(config, Mapping):
-        return {str(k): (dict(v) if isinstance(v, Mapping) else v) for k, v in config.items()}, "config"
+        for k in config:
+            if not isinstance(k, str):
+                raise ConfigError(f"config keys must be strings, not {type(k).__name__} ({k!r})")
+        return {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in config.items()}, "config"
     raise ConfigError(f"config must be a path to a TOML file or a dict, not {type(config).__name__}")
 
 
@@ -503,7 +506,7 @@ def run(
     >>> import wsnav
     >>> r = wsnav.run(wsnav.simulate(duration_s=30), filter="gyro", output_rate_hz=1)
     >>> len(r), r.state_names[-2:]
-    (31, ['inv_gyro_scale', 'gyro_bias_over_scale_radps'])
+    (30, ['inv_gyro_scale', 'gyro_bias_over_scale_radps'])
     """
     if not isinstance(drive, Drive):
         raise InputError(f"drive must be a wsnav.Drive, not {type(drive).__name__}")

@@ -181,7 +181,7 @@ macro_rules! streaming_filter {
             }
 
             fn __repr__(&self) -> String {
-                format!("{}(initialised={})", stringify!($name), self.inner.filter.estimate().is_some())
+                format!("{}(initialised={})", stringify!($name), if self.inner.filter.estimate().is_some() { "True" } else { "False" })
             }
         }
     };
