@@ -52,6 +52,52 @@ pub fn outage_for(drive: &Drive, start_s: f64, end_s: f64) -> Result<GnssOutage>
     GnssOutage::from_log_span(first, last, start_s, end_s)
 }
 
+/// One column of the paper's section-7 tables.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PaperRow {
+    /// Position error (m).
+    pub position_error_m: f64,
+    /// Position error rate (m/s).
+    pub position_error_rate_mps: f64,
+    /// Position error / distance (%).
+    pub position_error_pct: f64,
+    /// Heading error (rad).
+    pub heading_error_rad: f64,
+    /// Heading error rate (rad/s).
+    pub heading_error_rate_radps: f64,
+    /// Heading error / heading change (%).
+    pub heading_error_pct: f64,
+}
+
+const fn row(p: f64, pr: f64, pp: f64, h: f64, hr: f64, hp: f64) -> PaperRow {
+    PaperRow {
+        position_error_m: p,
+        position_error_rate_mps: pr,
+        position_error_pct: pp,
+        heading_error_rad: h,
+        heading_error_rate_radps: hr,
+        heading_error_pct: hp,
+    }
+}
+
+/// The paper's published table for a scenario, `(ABS wheel-speed heading, gyro)`, where the
+/// paper has one (sections 7.2.1, 7.2.3, 7.2.4).
+pub fn paper_table(scenario: Scenario) -> Option<(PaperRow, PaperRow)> {
+    match scenario {
+        Scenario::Garage => {
+            let r = row(6.0, 0.025, 0.3, 0.01, 3.5e-4, 0.25);
+            Some((r, r))
+        }
+        Scenario::WideLot => {
+            Some((row(31.0, 0.106, 1.04, 0.07, 2.8e-4, 0.4), row(8.0, 0.026, 0.27, 0.018, 7e-5, 0.1)))
+        }
+        Scenario::Commercial => {
+            Some((row(185.0, 0.53, 4.6, 0.57, 1.6e-3, 4.7), row(90.0, 0.26, 2.3, 0.24, 7e-4, 2.0)))
+        }
+        _ => None,
+    }
+}
+
 /// Calibration time before the outage in [`paper_protocol`] (s).
 pub const CALIBRATION_S: f64 = 150.0;
 

@@ -1,0 +1,47 @@
+//! The README's results table: every scenario, every filter, the paper's protocol (150 s of
+//! calibration, then GNSS removed until 5 s before the end), mean over seeds, beside the paper.
+//!
+//! `cargo run --release -p wsnav-core --example results -- [seeds] [preset]`
+use wsnav_core::Tuning;
+use wsnav_core::runner::FilterKind;
+use wsnav_core::sim::{Scenario, simulate};
+use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study};
+
+fn main() {
+    let seeds: u64 = std::env::args().nth(1).map_or(5, |s| s.parse().expect("seed count"));
+    let tuning = match std::env::args().nth(2).as_deref() {
+        Some("paper") => Tuning::paper(),
+        _ => Tuning::default(),
+    };
+    println!("| scenario | filter | position error (m) | % of distance | heading error (rad) | paper: position (m) | paper: % | paper: heading (rad) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for scenario in Scenario::ALL {
+        let mut sums = [[0.0_f64; 3]; 4];
+        for seed in 1..=seeds {
+            let (sim, (start, end)) = paper_protocol(scenario, seed);
+            let drive = simulate(sim).expect("valid scenario");
+            let config = filter_config_for(&drive.config, tuning);
+            let outage = outage_for(&drive, start, end).expect("outage inside the drive");
+            let results = run_study(&drive, &FilterKind::ALL, &config, Some(outage), 1_000_000_000).expect("valid");
+            for (sum, r) in sums.iter_mut().zip(&results) {
+                let m = r.metrics.expect("outage table");
+                sum[0] += m.position_error_m / seeds as f64;
+                sum[1] += m.position_error_pct / seeds as f64;
+                sum[2] += m.heading_error_rad / seeds as f64;
+            }
+        }
+        let paper = paper_table(scenario);
+        for (kind, sum) in FilterKind::ALL.iter().zip(sums) {
+            let published = match (kind, paper) {
+                (FilterKind::Wheelspeed, Some((abs, _))) => Some(abs),
+                (FilterKind::Gyro, Some((_, gyro))) => Some(gyro),
+                _ => None,
+            };
+            let [p, pct, h] = sum;
+            let (pp, ppct, ph) = published.map_or(("".into(), "".into(), "".into()), |r| {
+                (format!("{}", r.position_error_m), format!("{}", r.position_error_pct), format!("{}", r.heading_error_rad))
+            });
+            println!("| {} | {} | {p:.2} | {pct:.3} | {h:.4} | {pp} | {ppct} | {ph} |", scenario.name(), kind.name());
+        }
+    }
+}
