@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Every test of the project, on a fresh machine: Rust (fmt, clippy, unit, integration, property
+# and doc tests, the no_std proof, a demo smoke run) then Python (a .venv with maturin, numpy,
+# pytest; the extension built into it; pytest). One shared cargo target directory, release
+# profile throughout, so everything is compiled once.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+
+step() { printf '\n== %s\n' "$*"; }
+
+step "cargo fmt --check"
+cargo fmt --all --check
+
+step "cargo clippy (pedantic, -D warnings)"
+cargo clippy --workspace --all-targets --release -- -D warnings
+
+step "cargo test (release)"
+cargo test --workspace --release
+
+step "no_std proof: wsnav-core in a #![no_std] staticlib, built alone with panic=abort"
+CARGO_TARGET_DIR="$CARGO_TARGET_DIR/nostd" cargo build --manifest-path crates/nostd-check/Cargo.toml --release
+
+step "demo smoke run"
+cargo run --release --bin wsnav-cli -- demo > /dev/null
+
+step "Python"
+scripts/python-tests.sh
