@@ -250,11 +250,10 @@ impl FilterThread {
                         self.out.errors.push(e);
                     }
                     if let (Measurement::GnssFix(fix), Some(frame)) = (m.value, self.runner.filter().frame())
+                        && fix.position.is_valid()
                     {
-                        if fix.position.is_valid() {
-                            let p = frame.enu_from_geodetic(&fix.position);
-                            self.out.gnss_track.push((p.x, p.y));
-                        }
+                        let p = frame.enu_from_geodetic(&fix.position);
+                        self.out.gnss_track.push((p.x, p.y));
                     }
                 }
                 if let Some(estimate) = step.estimate {
@@ -271,10 +270,10 @@ impl FilterThread {
                 }
             }
         }
-        if let (Some(o), None) = (self.outage, self.out.pre_outage_estimate) {
-            if m.stamp_ns >= o.start_ns {
-                self.out.pre_outage_estimate = self.runner.filter().estimate();
-            }
+        if let (Some(o), None) = (self.outage, self.out.pre_outage_estimate)
+            && m.stamp_ns >= o.start_ns
+        {
+            self.out.pre_outage_estimate = self.runner.filter().estimate();
         }
         if self.truth.is_some() {
             self.push_truth(m.stamp_ns);
@@ -309,10 +308,10 @@ impl FilterThread {
                 self.out.truth_track.push((p.x, p.y));
             }
             let pose = Pose { stamp_ns: row.stamp_ns, east_m: p.x, north_m: p.y, yaw_rad: row.yaw_rad };
-            if let Some(e) = self.runner.push_truth(pose) {
-                if self.collect {
-                    self.out.errors.push(e);
-                }
+            if let Some(e) = self.runner.push_truth(pose)
+                && self.collect
+            {
+                self.out.errors.push(e);
             }
         }
     }
@@ -399,6 +398,9 @@ impl Progress for NoProgress {
 ///
 /// Returns the outcome even when the log ended in a fatal read error ([`RunOutcome::fatal`]);
 /// `Err` only for problems before the first measurement or a failing sink/truth file.
+///
+/// # Panics
+/// When a reader or filter thread panicked (a bug).
 pub fn run(
     spec: &RunSpec,
     progress: &mut dyn FnMut(u64) -> Box<dyn Progress>,

@@ -17,6 +17,9 @@ const PALETTE: [RGBColor; 4] =
 const MAX_POINTS: usize = 4000;
 
 type PlotResult = Result<(), String>;
+type Draw = fn(&Report, &mut String) -> PlotResult;
+/// Values of one estimate to plot in a panel: (series name, value).
+type Getter = fn(&wsnav_core::Estimate) -> Vec<(&'static str, f64)>;
 
 fn err<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
@@ -26,10 +29,11 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 fn thin<T: Copy>(points: &[T]) -> Vec<T> {
     let k = points.len().div_ceil(MAX_POINTS).max(1);
     let mut out: Vec<T> = points.iter().step_by(k).copied().collect();
-    if let Some(&last) = points.last() {
-        if points.len() % k != 1 && k > 1 {
-            out.push(last);
-        }
+    if let Some(&last) = points.last()
+        && k > 1
+        && points.len() % k != 1
+    {
+        out.push(last);
     }
     out
 }
@@ -49,7 +53,7 @@ fn range(values: impl Iterator<Item = f64>) -> Range<f64> {
 
 /// All plots: (file name, SVG text). A plot that cannot be drawn becomes an SVG saying why.
 pub fn all(report: &Report) -> Vec<(&'static str, String)> {
-    let plots: [(&'static str, fn(&Report, &mut String) -> PlotResult); 4] = [
+    let plots: [(&'static str, Draw); 4] = [
         ("trajectory.svg", trajectory),
         ("error_growth.svg", error_growth),
         ("heading_error.svg", heading_error),
@@ -225,7 +229,7 @@ fn heading_error(report: &Report, svg: &mut String) -> PlotResult {
         })
         .collect();
     let bound = (!report.white_noise_sigma.is_empty())
-        .then(|| (report.white_noise_label.as_str(), report.white_noise_sigma.as_slice()));
+        .then_some((report.white_noise_label.as_str(), report.white_noise_sigma.as_slice()));
     series_plot(
         svg,
         &format!("{}: heading error vs white-noise bound (Fig. 11)", report.title),
@@ -241,7 +245,6 @@ fn calibration(report: &Report, svg: &mut String) -> PlotResult {
     let panels = root.split_evenly((3, 1));
     let t0 = report.filters.iter().filter_map(|f| f.estimates.first()).map(|e| e.stamp_ns).min().unwrap_or(0);
     let t = |ns: i64| (ns - t0) as f64 * 1e-9;
-    type Getter = fn(&wsnav_core::Estimate) -> Vec<(&'static str, f64)>;
     let getters: [(&str, Getter); 3] = [
         ("wheel radius (m)", |e| vec![("left", e.radius_left_m), ("right", e.radius_right_m)]),
         ("gyro scale a", |e| e.gyro_scale.map(|a| vec![("", a)]).unwrap_or_default()),

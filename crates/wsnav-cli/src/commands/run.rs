@@ -106,15 +106,14 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         config.output_rate_hz = hz;
     }
     let outage_s = args.gnss_outage.as_deref().map(parse_outage).transpose()?;
-    let kinds = match &args.filter {
-        Some(name) => parse_filter(name)?,
-        None => {
-            let info = wsnav_cli::McapSource::open(&args.log, &config.topics)?;
-            if info.topic_of(Sensor::Imu).is_some() {
-                vec![FilterKind::Wheelspeed, FilterKind::Gyro]
-            } else {
-                vec![FilterKind::Wheelspeed]
-            }
+    let kinds = if let Some(name) = &args.filter {
+        parse_filter(name)?
+    } else {
+        let source = wsnav_cli::McapSource::open(&args.log, &config.topics)?;
+        if source.topic_of(Sensor::Imu).is_some() {
+            vec![FilterKind::Wheelspeed, FilterKind::Gyro]
+        } else {
+            vec![FilterKind::Wheelspeed]
         }
     };
     let spec = RunSpec {
