@@ -466,7 +466,7 @@ class Result:
         """The estimates as a pandas DataFrame (state as ``state_<name>``, covariance diagonal
         as ``var_<name>``). Needs pandas (``pip install pandas``)."""
         try:
-            import pandas as pd  # type: ignore[import-untyped, unused-ignore]
+            import pandas as pd
         except ImportError:
             raise ImportError("Result.to_pandas() needs pandas: pip install pandas") from None
         data: Dict[str, Any] = {k: getattr(self, k) for k in self._COLUMNS}
