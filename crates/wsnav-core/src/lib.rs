@@ -95,3 +95,8 @@ pub use filter::{
     Config, Estimate, Filter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
     WheelspeedEquivalentFilter, WheelspeedFilter,
 };
+
+/// The README's Rust examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+struct ReadmeDoctests;
