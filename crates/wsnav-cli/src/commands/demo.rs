@@ -12,8 +12,8 @@ use wsnav_core::runner::FilterKind;
 use wsnav_core::sim::simulate;
 use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
 
-use super::Context;
 use super::simulate::scenario;
+use super::{Context, UsageError};
 
 /// Arguments of `demo`.
 #[derive(clap::Args, Debug)]
@@ -24,6 +24,10 @@ pub struct Args {
     /// Scenario (garage, wide-lot, commercial have paper numbers).
     #[arg(long, default_value = "garage")]
     pub scenario: String,
+    /// Length of the drive without GNSS after the 150 s calibration (s); default: the
+    /// scenario's (a quicker look, not the paper's protocol).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
     /// Write the table (Markdown, JSON) and SVG plots into this directory.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -32,7 +36,13 @@ pub struct Args {
 /// Run the demo.
 pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
     let scenario = scenario(&args.scenario)?;
-    let (sim, (start_s, end_s)) = paper_protocol(scenario, args.seed);
+    let (mut sim, (start_s, end_s)) = paper_protocol(scenario, args.seed);
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > -end_s) {
+            return Err(UsageError(format!("--duration {d}: must be more than {} s", -end_s)).into());
+        }
+        sim.duration_s = start_s + d;
+    }
     let config = filter_config_for(&sim, Tuning::default());
     let drive = simulate(sim.clone())?;
     let outage = outage_for(&drive, start_s, end_s)?;

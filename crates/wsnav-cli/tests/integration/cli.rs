@@ -1,0 +1,396 @@
+//! The `wsnav-cli` binary at the process boundary: every command and option.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use wsnav_cli::Ros2LogWriter;
+use wsnav_core::geo::Geodetic;
+use wsnav_core::measurement::{GnssFix, Measurement, Stamped};
+
+use crate::util::{fixture, temp_path};
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = cli(args);
+    assert!(o.status.success(), "{args:?} failed: {}\n{}", stderr(&o), stdout(&o));
+    stdout(&o)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A 40 s simulated garage drive (log and truth), made once per test process.
+fn drive() -> &'static (PathBuf, PathBuf) {
+    static DRIVE: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    DRIVE.get_or_init(|| {
+        let (log, truth) = (temp_path("cli-drive.mcap"), temp_path("cli-truth.csv"));
+        ok(&[
+            "simulate",
+            "--scenario",
+            "garage",
+            "--seed",
+            "3",
+            "--duration",
+            "40",
+            "--out",
+            s(&log),
+            "--truth",
+            s(&truth),
+        ]);
+        (log, truth)
+    })
+}
+
+fn read_csv(path: &Path) -> (String, Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let comment = lines.next().unwrap().to_owned();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_owned).collect();
+    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
+    (comment, header, rows)
+}
+
+#[test]
+fn help_lists_commands_and_exit_codes() {
+    let top = ok(&["--help"]);
+    for c in ["demo", "simulate", "run", "info", "Exit codes"] {
+        assert!(top.contains(c), "{top}");
+    }
+    for c in ["demo", "simulate", "run", "info"] {
+        let h = ok(&[c, "--help"]);
+        assert!(h.contains("Exit codes") && h.contains("Usage"), "{c}: {h}");
+    }
+    let o = cli(&["run"]);
+    assert_eq!(o.status.code(), Some(2), "missing LOG is a usage error");
+    let o = cli(&["bogus"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn demo_prints_both_tables_beside_the_paper_and_writes_a_report() {
+    let dir = temp_path("demo-report");
+    let out = ok(&["demo", "--seed", "2", "--duration", "20", "--report", s(&dir)]);
+    for needle in [
+        "Position Error (m)",
+        "Error Rate (m/s)",
+        "Heading Error (rad)",
+        "Error Rate (rad/s)",
+        "wheelspeed",
+        "gyro",
+        "wheelspeed-eq",
+        "gyro-eq",
+        "paper ABS",
+        "paper gyro",
+        "6.00",
+        "0.0250",
+        "3.50e-4",
+        "calibration",
+        "gyro scale",
+        "against truth",
+    ] {
+        assert!(out.contains(needle), "missing '{needle}' in\n{out}");
+    }
+    check_report(&dir, 4);
+    let o = cli(&["demo", "--scenario", "nowhere"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("nowhere"), "{}", stderr(&o));
+}
+
+fn check_report(dir: &Path, filters: usize) {
+    for name in ["trajectory.svg", "error_growth.svg", "heading_error.svg", "calibration.svg"] {
+        let svg = std::fs::read_to_string(dir.join(name)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{name}");
+        assert!(svg.contains("<polyline") || svg.contains("<path"), "{name} draws nothing");
+        assert!(svg.contains("<text"), "{name} has no labels");
+    }
+    let md = std::fs::read_to_string(dir.join("table.md")).unwrap();
+    assert!(md.contains("| Position Error (m) |"), "{md}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("table.json")).unwrap()).unwrap();
+    assert_eq!(json["filters"].as_array().unwrap().len(), filters);
+    assert!(json["filters"][0]["metrics"]["position_error_m"].is_number(), "{json}");
+}
+
+#[test]
+fn simulate_writes_a_ros2_log_and_truth() {
+    let (log, truth) = drive();
+    let bytes = std::fs::read(log).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut topics: Vec<(String, String, String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let schema = c.schema.as_ref().unwrap();
+            (c.topic.clone(), c.message_encoding.clone(), schema.name.clone(), schema.encoding.clone())
+        })
+        .collect();
+    topics.sort();
+    let names: Vec<&str> = topics.iter().map(|t| t.0.as_str()).collect();
+    assert_eq!(names, ["/gps/fix", "/gps/fix_velocity", "/imu/data", "/joint_states"]);
+    for (_, enc, _, schema_enc) in &topics {
+        assert_eq!(enc, "cdr");
+        assert_eq!(schema_enc, "ros2msg");
+    }
+    let stats = summary.stats.unwrap();
+    assert!(stats.message_count > 40_000, "{}", stats.message_count);
+    // Profile ros2 in the header.
+    let header = mcap::MessageStream::new(&bytes).is_ok();
+    assert!(header);
+    assert!(bytes.windows(4).any(|w| w == b"ros2"));
+    let (comment, header, rows) = read_csv(truth);
+    assert!(comment.starts_with("# origin lat_deg="), "{comment}");
+    assert_eq!(
+        header,
+        [
+            "stamp_ns",
+            "lat_deg",
+            "lon_deg",
+            "east_m",
+            "north_m",
+            "yaw_rad",
+            "speed_mps",
+            "yaw_rate_radps",
+            "distance_m",
+            "radius_left_m",
+            "radius_right_m"
+        ]
+    );
+    assert!(rows.len() > 100);
+    // Options change the log.
+    let small = temp_path("sim-options.mcap");
+    let out = ok(&[
+        "simulate",
+        "--scenario",
+        "wide-lot",
+        "--duration",
+        "5",
+        "--wheel-rate",
+        "100",
+        "--ticks",
+        "500",
+        "--gnss-rate",
+        "5",
+        "--out",
+        s(&small),
+    ]);
+    assert!(out.contains("messages"), "{out}");
+    let info = wsnav_cli::source::info(&small).unwrap();
+    let wheels = info.channels.iter().find(|c| c.topic == "/joint_states").unwrap();
+    assert!((wheels.rate_hz().unwrap() - 100.0).abs() < 2.0, "{:?}", wheels.rate_hz());
+    let fix = info.channels.iter().find(|c| c.topic == "/gps/fix").unwrap();
+    assert!((fix.rate_hz().unwrap() - 5.0).abs() < 0.5);
+    let o = cli(&["simulate", "--scenario", "garage", "--wheel-rate", "5000", "--out", s(&small)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn run_each_filter_writes_csv_with_origin_line() {
+    let (log, _) = drive();
+    for filter in ["wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"] {
+        let csv = temp_path(&format!("run-{filter}.csv"));
+        let out = ok(&["run", s(log), "--filter", filter, "--csv", s(&csv), "--output-rate", "5"]);
+        assert!(out.contains("GNSS fixes used"), "{out}");
+        assert!(out.contains("final: radius left"), "{out}");
+        let (comment, header, rows) = read_csv(&csv);
+        assert!(comment.starts_with("# origin lat_deg="), "{comment}");
+        assert_eq!(
+            &header[..11],
+            wsnav_cli::csv::ESTIMATE_COLUMNS[..11].iter().map(|c| (*c).to_owned()).collect::<Vec<_>>()
+        );
+        assert!(header.contains(&"gyro_scale".to_owned()) && header.contains(&"var_east_m".to_owned()));
+        assert!(!header.contains(&"filter".to_owned()));
+        // 5 Hz over ~40 s.
+        assert!((150..=205).contains(&rows.len()), "{filter}: {} rows", rows.len());
+        let gyro = header.iter().position(|h| h == "gyro_scale").unwrap();
+        assert_eq!(filter.starts_with("gyro"), !rows[rows.len() - 1][gyro].is_empty(), "{filter}");
+    }
+}
+
+#[test]
+fn run_both_with_outputs_outage_and_report() {
+    let (log, _) = drive();
+    let (csv, fox, dir) = (temp_path("both.csv"), temp_path("both-fox.mcap"), temp_path("both-report"));
+    let out = ok(&[
+        "run",
+        s(log),
+        "--filter",
+        "both",
+        "--csv",
+        s(&csv),
+        "--out",
+        s(&fox),
+        "--report",
+        s(&dir),
+        "--gnss-outage",
+        "20:-5",
+    ]);
+    for needle in
+        ["distance:", "duration:", "skipped messages", "withheld (outage)", "against GNSS", "% Error"]
+    {
+        assert!(out.contains(needle), "missing '{needle}':\n{out}");
+    }
+    // The outage runs from 20 s to 5 s before the end: ~15 s.
+    assert!(out.contains("(15.0 s)"), "{out}");
+    let (_, header, rows) = read_csv(&csv);
+    assert_eq!(header.last().unwrap(), "filter");
+    let kinds: std::collections::BTreeSet<&str> = rows.iter().map(|r| r.last().unwrap().as_str()).collect();
+    assert_eq!(kinds.into_iter().collect::<Vec<_>>(), ["gyro", "wheelspeed"]);
+    assert!(header.contains(&"var_inv_gyro_scale".to_owned()));
+    let bytes = std::fs::read(&fox).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut schemas: Vec<String> =
+        summary.channels.values().map(|c| c.schema.as_ref().unwrap().name.clone()).collect();
+    schemas.sort();
+    schemas.dedup();
+    assert!(schemas.contains(&"foxglove.LocationFix".to_owned()), "{schemas:?}");
+    assert!(schemas.contains(&"foxglove.PoseInFrame".to_owned()), "{schemas:?}");
+    let topics: Vec<String> = summary.channels.values().map(|c| c.topic.clone()).collect();
+    assert!(topics.iter().any(|t| t.contains("wheelspeed")) && topics.iter().any(|t| t.contains("gyro")));
+    assert!(summary.stats.unwrap().message_count > 500);
+    check_report(&dir, 2);
+}
+
+#[test]
+fn run_against_truth_and_default_filters() {
+    let (log, truth) = drive();
+    let out = ok(&["run", s(log), "--gnss-outage", "20:35", "--truth", s(truth)]);
+    assert!(out.contains("against truth"), "{out}");
+    assert!(out.contains("(15.0 s)"), "{out}");
+    assert!(out.contains("truth: radius left"), "{out}");
+    // Default: both paper filters when there is an IMU.
+    assert!(out.contains("wheelspeed:") && out.contains("gyro:"), "{out}");
+    let metric = out.lines().find(|l| l.starts_with("Position Error (m)")).unwrap();
+    let values: Vec<f64> = metric.split_whitespace().filter_map(|v| v.parse().ok()).collect();
+    assert_eq!(values.len(), 2, "{metric}");
+    assert!(values.iter().all(|v| *v < 20.0), "{metric}");
+    let o = cli(&["run", s(log), "--truth", "/nonexistent/truth.csv", "--gnss-outage", "1:2"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_options_and_config_are_usage_errors() {
+    let (log, _) = drive();
+    let conf = temp_path("bad.toml");
+    std::fs::write(&conf, "[vehicle]\ntrack_m = 1.5\nwheel_radius = 0.3\n").unwrap();
+    let o = cli(&["run", s(log), "--config", s(&conf)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("wheel_radius") && err.contains("bad.toml"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    let good = temp_path("good.toml");
+    std::fs::write(&good, "[vehicle]\ntrack_m = 1.6\n[output]\nrate_hz = 2.0\n").unwrap();
+    let csv = temp_path("good.csv");
+    ok(&["run", s(log), "--config", s(&good), "--filter", "wheelspeed", "--csv", s(&csv)]);
+    let (_, _, rows) = read_csv(&csv);
+    assert!((60..=82).contains(&rows.len()), "2 Hz: {}", rows.len());
+    for bad in [
+        vec!["--filter", "kalman"],
+        vec!["--gnss-outage", "abc"],
+        vec!["--gnss-outage", "30:10"],
+        vec!["--output-rate", "0"],
+    ] {
+        let mut args = vec!["run", s(log)];
+        args.extend(bad.iter().copied());
+        let o = cli(&args);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn a_log_without_wheels_fails_naming_them() {
+    let path = temp_path("no-wheels.mcap");
+    let mut w = Ros2LogWriter::create(&path).unwrap();
+    for i in 0..20 {
+        let fix = GnssFix {
+            position: Geodetic { lat_deg: 37.0, lon_deg: -122.0 + 1e-6 * f64::from(i), alt_m: 0.0 },
+            sigma_east_m: 0.1,
+            sigma_north_m: 0.1,
+        };
+        w.write(&Stamped {
+            stamp_ns: 1_000_000_000 + i64::from(i) * 100_000_000,
+            value: Measurement::GnssFix(fix),
+        })
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let o = cli(&["run", s(&path), "--filter", "wheelspeed"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("no-wheels.mcap") && err.contains("wheel") && err.contains("JointState"), "{err}");
+    let o = cli(&[
+        "run",
+        &fixture("foreign_zstd.mcap").display().to_string(),
+        "--filter",
+        "gyro",
+        "--config",
+        "/nonexistent.toml",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn a_truncated_log_still_writes_the_csv_and_exits_3() {
+    let (log, _) = drive();
+    let bytes = std::fs::read(log).unwrap();
+    let cut = temp_path("truncated.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let csv = temp_path("truncated.csv");
+    let o = cli(&["run", s(&cut), "--filter", "wheelspeed", "--csv", s(&csv)]);
+    assert_eq!(o.status.code(), Some(3), "{}\n{}", stderr(&o), stdout(&o));
+    let err = stderr(&o);
+    let error_lines: Vec<&str> = err.lines().filter(|l| l.contains("error")).collect();
+    assert_eq!(error_lines.len(), 1, "{err}");
+    assert!(error_lines[0].contains("truncated.mcap"), "{err}");
+    let (comment, _, rows) = read_csv(&csv);
+    assert!(comment.starts_with("# origin"), "{comment}");
+    assert!(rows.len() > 50, "{} rows", rows.len());
+    // Not MCAP at all.
+    let junk = temp_path("junk.mcap");
+    std::fs::write(&junk, b"hello, world").unwrap();
+    let o = cli(&["info", s(&junk)]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let o = cli(&["run", "/nonexistent/drive.mcap"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+}
+
+#[test]
+fn info_and_run_on_the_foreign_fixture() {
+    for name in ["foreign_zstd.mcap", "foreign_lz4.mcap"] {
+        let path = fixture(name).display().to_string();
+        let out = ok(&["info", &path]);
+        for needle in [
+            "mcap-ros2-support",
+            "/joint_states",
+            "sensor_msgs/msg/JointState",
+            "sensor_msgs/msg/NavSatFix",
+            "geometry_msgs/msg/TwistWithCovarianceStamped",
+            "sensor_msgs/msg/Imu",
+            "wheels",
+            "gnss_fix",
+            "gnss_velocity",
+            "imu",
+            "300",
+        ] {
+            assert!(out.contains(needle), "{name}: missing '{needle}' in\n{out}");
+        }
+        let csv = temp_path(&format!("{name}.csv"));
+        let out = ok(&["run", &path, "--filter", "both", "--csv", s(&csv)]);
+        assert!(out.contains("no fix"), "the no-fix message is reported as skipped:\n{out}");
+        let (comment, _, rows) = read_csv(&csv);
+        assert!(comment.starts_with("# origin"), "{comment}");
+        assert!(!rows.is_empty());
+    }
+}
