@@ -15,7 +15,10 @@ fn value_from_py(value: &Bound<'_, PyAny>, key: &str) -> Result<toml::Value> {
         return Ok(toml::Value::Boolean(value.extract().map_err(|_| bad())?));
     }
     if value.is_instance_of::<PyInt>() {
-        return value.extract::<i64>().map(toml::Value::Integer).map_err(|_| BindingError::config(format!("{key} is out of range")));
+        return value
+            .extract::<i64>()
+            .map(toml::Value::Integer)
+            .map_err(|_| BindingError::config(format!("{key} is out of range")));
     }
     if value.is_instance_of::<PyFloat>() {
         return Ok(toml::Value::Float(value.extract().map_err(|_| bad())?));
@@ -52,9 +55,9 @@ fn type_name(value: &Bound<'_, PyAny>) -> String {
 pub fn table_from_dict(dict: &Bound<'_, PyDict>, prefix: &str) -> Result<toml::Table> {
     let mut table = toml::Table::new();
     for (k, v) in dict.iter() {
-        let key: String = k
-            .extract()
-            .map_err(|_| BindingError::config(format!("config keys must be strings, not {}", type_name(&k))))?;
+        let key: String = k.extract().map_err(|_| {
+            BindingError::config(format!("config keys must be strings, not {}", type_name(&k)))
+        })?;
         let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
         table.insert(key, value_from_py(&v, &path)?);
     }
@@ -99,13 +102,12 @@ pub fn run_config(dict: Option<&Bound<'_, PyDict>>, origin: &str) -> Result<RunC
 /// Read the CLI's TOML configuration file as a dict (checked with the CLI's parser first, so
 /// errors carry the file name and line).
 #[pyfunction]
-pub fn _load_config<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let run = config::load(Path::new(&path)).map_err(BindingError::from)?;
-    let _ = run;
+pub fn _load_config(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    config::load(Path::new(&path)).map_err(BindingError::from)?;
     let text = std::fs::read_to_string(&path)
         .map_err(|e| BindingError::config(format!("{}: cannot read: {e}", path.display())))?;
-    let table: toml::Table =
-        toml::from_str(&text).map_err(|e| BindingError::config(format!("{}: {}", path.display(), e.message())))?;
+    let table: toml::Table = toml::from_str(&text)
+        .map_err(|e| BindingError::config(format!("{}: {}", path.display(), e.message())))?;
     dict_from_table(py, &table)
 }
 

@@ -7,11 +7,11 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use wsnav_cli::{McapSource, SourceEvent};
+use wsnav_core::Tuning;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::sim::{self, Scenario, SimConfig};
 use wsnav_core::study::filter_config_for;
-use wsnav_core::Tuning;
 
 use crate::config::run_config;
 use crate::error::{BindingError, Kind, Result};
@@ -92,22 +92,31 @@ fn same_len(name: &str, stamps: usize, columns: &[(&str, usize)]) -> Result<()> 
 impl Streams<'_> {
     /// Check that every column has its stream's length.
     pub fn validate(&self) -> Result<()> {
-        same_len("wheel", self.wheel_stamp_ns.len(), &[
-            ("wheel_left", self.wheel_left.len()),
-            ("wheel_right", self.wheel_right.len()),
-        ])?;
-        same_len("fix", self.fix_stamp_ns.len(), &[
-            ("fix_lat_deg", self.fix_lat_deg.len()),
-            ("fix_lon_deg", self.fix_lon_deg.len()),
-            ("fix_alt_m", self.fix_alt_m.len()),
-            ("fix_sigma_east_m", self.fix_sigma_east_m.len()),
-            ("fix_sigma_north_m", self.fix_sigma_north_m.len()),
-        ])?;
-        same_len("velocity", self.velocity_stamp_ns.len(), &[
-            ("velocity_east_mps", self.velocity_east_mps.len()),
-            ("velocity_north_mps", self.velocity_north_mps.len()),
-            ("velocity_sigma_mps", self.velocity_sigma_mps.len()),
-        ])?;
+        same_len(
+            "wheel",
+            self.wheel_stamp_ns.len(),
+            &[("wheel_left", self.wheel_left.len()), ("wheel_right", self.wheel_right.len())],
+        )?;
+        same_len(
+            "fix",
+            self.fix_stamp_ns.len(),
+            &[
+                ("fix_lat_deg", self.fix_lat_deg.len()),
+                ("fix_lon_deg", self.fix_lon_deg.len()),
+                ("fix_alt_m", self.fix_alt_m.len()),
+                ("fix_sigma_east_m", self.fix_sigma_east_m.len()),
+                ("fix_sigma_north_m", self.fix_sigma_north_m.len()),
+            ],
+        )?;
+        same_len(
+            "velocity",
+            self.velocity_stamp_ns.len(),
+            &[
+                ("velocity_east_mps", self.velocity_east_mps.len()),
+                ("velocity_north_mps", self.velocity_north_mps.len()),
+                ("velocity_sigma_mps", self.velocity_sigma_mps.len()),
+            ],
+        )?;
         same_len("gyro", self.gyro_stamp_ns.len(), &[("gyro_yaw_rate_radps", self.gyro_yaw_rate_radps.len())])
     }
 
@@ -140,7 +149,11 @@ impl Streams<'_> {
             }
             GYRO => Measurement::Gyro { yaw_rate_radps: self.gyro_yaw_rate_radps[i] },
             FIX => Measurement::GnssFix(GnssFix {
-                position: Geodetic { lat_deg: self.fix_lat_deg[i], lon_deg: self.fix_lon_deg[i], alt_m: self.fix_alt_m[i] },
+                position: Geodetic {
+                    lat_deg: self.fix_lat_deg[i],
+                    lon_deg: self.fix_lon_deg[i],
+                    alt_m: self.fix_alt_m[i],
+                },
                 sigma_east_m: self.fix_sigma_east_m[i],
                 sigma_north_m: self.fix_sigma_north_m[i],
             }),
@@ -174,10 +187,10 @@ impl Iterator for Merged<'_> {
     fn next(&mut self) -> Option<Self::Item> {
         let mut best: Option<(i64, usize)> = None;
         for stream in 0..4 {
-            if let Some(&t) = self.streams.stamps(stream).get(self.next[stream]) {
-                if best.is_none_or(|(bt, _)| t < bt) {
-                    best = Some((t, stream));
-                }
+            if let Some(&t) = self.streams.stamps(stream).get(self.next[stream])
+                && best.is_none_or(|(bt, _)| t < bt)
+            {
+                best = Some((t, stream));
             }
         }
         let (_, stream) = best?;
@@ -319,9 +332,9 @@ fn array<'py, T: numpy::Element>(dict: &Bound<'py, PyDict>, key: &str) -> Result
         .get_item(key)
         .map_err(|e| BindingError::input(e.to_string()))?
         .ok_or_else(|| BindingError::input(format!("missing stream {key}")))?;
-    let array = item
-        .cast::<PyArray1<T>>()
-        .map_err(|_| BindingError::input(format!("{key} must be a 1-D numpy array of {}", std::any::type_name::<T>())))?;
+    let array = item.cast::<PyArray1<T>>().map_err(|_| {
+        BindingError::input(format!("{key} must be a 1-D numpy array of {}", std::any::type_name::<T>()))
+    })?;
     let ro = array.try_readonly().map_err(|e| BindingError::input(format!("{key}: {e}")))?;
     if !ro.is_contiguous() {
         return Err(BindingError::input(format!("{key} must be contiguous")));
@@ -330,7 +343,10 @@ fn array<'py, T: numpy::Element>(dict: &Bound<'py, PyDict>, key: &str) -> Result
 }
 
 /// Optional array: `None` when the key is absent or `None`.
-pub fn optional_array<'py, T: numpy::Element>(dict: &Bound<'py, PyDict>, key: &str) -> Result<Option<PyReadonlyArray1<'py, T>>> {
+pub fn optional_array<'py, T: numpy::Element>(
+    dict: &Bound<'py, PyDict>,
+    key: &str,
+) -> Result<Option<PyReadonlyArray1<'py, T>>> {
     match dict.get_item(key).map_err(|e| BindingError::input(e.to_string()))? {
         None => Ok(None),
         Some(v) if v.is_none() => Ok(None),
@@ -416,6 +432,9 @@ pub fn sim_config(
     Ok(c)
 }
 
+/// A truth column: its key and its field.
+type Column = (&'static str, fn(&sim::TruthSample) -> f64);
+
 /// Simulate a drive; see `wsnav.simulate`.
 #[pyfunction]
 #[pyo3(signature = (scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz))]
@@ -430,7 +449,8 @@ pub fn _simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = sim_config(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz)?;
     let (streams, drive) = py.detach(move || -> Result<_> {
-        let drive = sim::simulate(config).map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
+        let drive =
+            sim::simulate(config).map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
         let mut streams = OwnedStreams::default();
         for m in &drive.measurements {
             streams.push(m, false);
@@ -441,7 +461,7 @@ pub fn _simulate<'py>(
     streams.into_dict(&out)?;
     let t = &drive.truth;
     out.set_item("truth_stamp_ns", PyArray1::from_iter(py, t.iter().map(|s| s.stamp_ns)))?;
-    let columns: [(&str, fn(&sim::TruthSample) -> f64); 8] = [
+    let columns: [Column; 8] = [
         ("truth_east_m", |s| s.east_m),
         ("truth_north_m", |s| s.north_m),
         ("truth_yaw_rad", |s| s.yaw_rad),

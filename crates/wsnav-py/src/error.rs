@@ -38,7 +38,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     })?;
     let base = base.bind(py).clone();
     let sub = |cell: &'static PyOnceLock<Py<PyType>>, name: &str, other: Bound<'_, PyType>, doc: &str| {
-        cell.get_or_try_init(py, || make_type(py, name, &[base.clone(), other], doc)).map(|t| t.bind(py).clone())
+        cell.get_or_try_init(py, || make_type(py, name, &[base.clone(), other], doc))
+            .map(|t| t.bind(py).clone())
     };
     let input = sub(
         &INPUT_ERROR,

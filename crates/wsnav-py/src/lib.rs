@@ -9,6 +9,9 @@
 //! Errors: every Rust error becomes a [`error::BindingError`] and, through one `From` impl, a
 //! `wsnav.WsnavError` subclass; nothing panics into Python.
 
+// pyo3 extracts function arguments (numpy arrays, paths) by value.
+#![allow(clippy::needless_pass_by_value)]
+
 use pyo3::prelude::*;
 
 mod config;
@@ -36,7 +39,8 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<streaming::GyroEquivalentFilter>()?;
     let names: Vec<&str> = wsnav_core::runner::FilterKind::ALL.iter().map(|k| k.name()).collect();
     m.add("FILTERS", names)?;
-    let scenarios: Vec<&str> = wsnav_core::sim::Scenario::ALL.iter().map(|s| s.name()).collect();
+    let scenarios: Vec<&str> =
+        wsnav_core::sim::Scenario::ALL.iter().map(wsnav_core::sim::Scenario::name).collect();
     m.add("SCENARIOS", scenarios)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -9,15 +9,15 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use wsnav_cli::config::RunConfig;
+use wsnav_core::Tuning;
 use wsnav_core::filter::{Estimate, Stats};
 use wsnav_core::geo::{self, EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
 use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
 use wsnav_core::study::{self, filter_config_for};
-use wsnav_core::Tuning;
 
 use crate::config::run_config;
-use crate::drive::{optional_array, sim_config, Held};
+use crate::drive::{Held, optional_array, sim_config};
 use crate::error::{BindingError, Result};
 
 /// The filter kind of a Python name.
@@ -106,7 +106,7 @@ impl Columns {
 }
 
 /// The paper's table as a dict (None when the outage was never seen).
-pub fn metrics_dict<'py>(py: Python<'py>, m: Option<OutageMetrics>) -> PyResult<Option<Bound<'py, PyDict>>> {
+pub fn metrics_dict(py: Python<'_>, m: Option<OutageMetrics>) -> PyResult<Option<Bound<'_, PyDict>>> {
     let Some(m) = m else { return Ok(None) };
     let d = PyDict::new(py);
     d.set_item("position_error_m", m.position_error_m)?;
@@ -164,13 +164,18 @@ struct RunOutput {
 
 fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> Result<Option<GnssOutage>> {
     let Some((start_s, end_s)) = gnss_outage_s else { return Ok(None) };
-    let (first, last) = span.ok_or_else(|| BindingError::input("gnss_outage_s: the drive has no measurements"))?;
+    let (first, last) =
+        span.ok_or_else(|| BindingError::input("gnss_outage_s: the drive has no measurements"))?;
     GnssOutage::from_log_span(first, last, start_s, end_s)
         .map(Some)
         .map_err(|e| BindingError::input(e.to_string()).context("gnss_outage_s"))
 }
 
-fn output_config(config: Option<&Bound<'_, PyDict>>, origin: &str, output_rate_hz: Option<f64>) -> Result<RunConfig> {
+fn output_config(
+    config: Option<&Bound<'_, PyDict>>,
+    origin: &str,
+    output_rate_hz: Option<f64>,
+) -> Result<RunConfig> {
     let mut run = run_config(config, origin)?;
     if let Some(r) = output_rate_hz {
         if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
@@ -207,7 +212,12 @@ pub fn _run<'py>(
     let reference = match reference {
         "gnss" => Reference::Gnss,
         "truth" => Reference::Truth,
-        _ => return Err(BindingError::input(format!("reference must be \"gnss\" or \"truth\", not {reference:?}")).into()),
+        _ => {
+            return Err(BindingError::input(format!(
+                "reference must be \"gnss\" or \"truth\", not {reference:?}"
+            ))
+            .into());
+        }
     };
     let truth: Option<(&[i64], [&[f64]; 3])> = match (&truth_stamp, &truth_cols[..]) {
         (Some(t), [Some(e), Some(n), Some(y)]) => {
@@ -215,7 +225,12 @@ pub fn _run<'py>(
             let cols = [slice(e, "truth_east_m")?, slice(n, "truth_north_m")?, slice(y, "truth_yaw_rad")?];
             for (k, c) in ["truth_east_m", "truth_north_m", "truth_yaw_rad"].iter().zip(cols) {
                 if c.len() != t.len() {
-                    return Err(BindingError::input(format!("{k} has {} values but truth_stamp_ns has {}", c.len(), t.len())).into());
+                    return Err(BindingError::input(format!(
+                        "{k} has {} values but truth_stamp_ns has {}",
+                        c.len(),
+                        t.len()
+                    ))
+                    .into());
                 }
             }
             Some((t, cols))
@@ -223,7 +238,10 @@ pub fn _run<'py>(
         _ => None,
     };
     if reference == Reference::Truth && truth.is_none() {
-        return Err(BindingError::input("reference=\"truth\" needs truth_stamp_ns, truth_east_m, truth_north_m and truth_yaw_rad").into());
+        return Err(BindingError::input(
+            "reference=\"truth\" needs truth_stamp_ns, truth_east_m, truth_north_m and truth_yaw_rad",
+        )
+        .into());
     }
     let outage = outage_from(s.span(), gnss_outage_s)?;
     let options = RunOptions { outage, output_period_ns: run.output_period_ns(), reference };
@@ -263,10 +281,8 @@ pub fn _run<'py>(
                 }
             }
         }
-        let (state_len, state_names) = runner
-            .filter()
-            .estimate()
-            .map_or((0, &[][..]), |e| (e.state_len, e.state_names));
+        let (state_len, state_names) =
+            runner.filter().estimate().map_or((0, &[][..]), |e| (e.state_len, e.state_names));
         RunOutput {
             columns,
             errors,
@@ -286,7 +302,7 @@ pub fn _run<'py>(
     result_dict(py, kind, out)
 }
 
-fn result_dict<'py>(py: Python<'py>, kind: FilterKind, out: RunOutput) -> PyResult<Bound<'py, PyDict>> {
+fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     let state_len = if out.columns.stamp_ns.is_empty() { out.state_len } else { out.columns.state_len };
     let names = if out.columns.stamp_ns.is_empty() { out.state_names } else { out.columns.state_names };
@@ -327,7 +343,10 @@ pub fn _study_reference<'py>(
         let drive = wsnav_core::sim::simulate(sim).map_err(BindingError::from)?;
         let config = filter_config_for(&drive.config, Tuning::default());
         let outage = match gnss_outage_s {
-            Some((a, b)) => Some(study::outage_for(&drive, a, b).map_err(|e| BindingError::from(e).context("gnss_outage_s"))?),
+            Some((a, b)) => Some(
+                study::outage_for(&drive, a, b)
+                    .map_err(|e| BindingError::from(e).context("gnss_outage_s"))?,
+            ),
             None => None,
         };
         let origin = config.origin;
@@ -340,7 +359,8 @@ pub fn _study_reference<'py>(
         for e in &r.estimates {
             columns.push(e, frame.as_ref());
         }
-        let (state_len, state_names) = r.final_estimate.map_or((0, &[][..]), |e| (e.state_len, e.state_names));
+        let (state_len, state_names) =
+            r.final_estimate.map_or((0, &[][..]), |e| (e.state_len, e.state_names));
         Ok(RunOutput {
             columns,
             errors: r.errors,
@@ -386,21 +406,36 @@ pub fn _outage_metrics<'py>(
         return Err(BindingError::input("outage_s: end must come after start").into());
     }
     let t = stamp_ns.as_slice().map_err(|e| BindingError::input(format!("stamp_ns: {e}")))?;
-    let (e, n, y, v) = (slice(&east_m, "east_m")?, slice(&north_m, "north_m")?, slice(&yaw_rad, "yaw_rad")?, slice(&speed_mps, "speed_mps")?);
-    let rt = reference_stamp_ns.as_slice().map_err(|e| BindingError::input(format!("reference_stamp_ns: {e}")))?;
+    let (e, n, y, v) = (
+        slice(&east_m, "east_m")?,
+        slice(&north_m, "north_m")?,
+        slice(&yaw_rad, "yaw_rad")?,
+        slice(&speed_mps, "speed_mps")?,
+    );
+    let rt =
+        reference_stamp_ns.as_slice().map_err(|e| BindingError::input(format!("reference_stamp_ns: {e}")))?;
     let (re, rn, ry) = (
         slice(&reference_east_m, "reference_east_m")?,
         slice(&reference_north_m, "reference_north_m")?,
         slice(&reference_yaw_rad, "reference_yaw_rad")?,
     );
-    for (k, len) in [("east_m", e.len()), ("north_m", n.len()), ("yaw_rad", y.len()), ("speed_mps", v.len())] {
+    for (k, len) in [("east_m", e.len()), ("north_m", n.len()), ("yaw_rad", y.len()), ("speed_mps", v.len())]
+    {
         if len != t.len() {
-            return Err(BindingError::input(format!("{k} has {len} values but stamp_ns has {}", t.len())).into());
+            return Err(
+                BindingError::input(format!("{k} has {len} values but stamp_ns has {}", t.len())).into()
+            );
         }
     }
-    for (k, len) in [("reference_east_m", re.len()), ("reference_north_m", rn.len()), ("reference_yaw_rad", ry.len())] {
+    for (k, len) in
+        [("reference_east_m", re.len()), ("reference_north_m", rn.len()), ("reference_yaw_rad", ry.len())]
+    {
         if len != rt.len() {
-            return Err(BindingError::input(format!("{k} has {len} values but reference_stamp_ns has {}", rt.len())).into());
+            return Err(BindingError::input(format!(
+                "{k} has {len} values but reference_stamp_ns has {}",
+                rt.len()
+            ))
+            .into());
         }
     }
     let mut tracker = OutageTracker::new(GnssOutage { start_ns: outage_start_ns, end_ns: outage_end_ns });
@@ -411,7 +446,9 @@ pub fn _outage_metrics<'py>(
             tracker.push_estimate(Pose { stamp_ns: t[i], east_m: e[i], north_m: n[i], yaw_rad: y[i] }, v[i]);
             i += 1;
         }
-        if let Some(err) = tracker.push_reference(Pose { stamp_ns: rt[j], east_m: re[j], north_m: rn[j], yaw_rad: ry[j] }) {
+        if let Some(err) =
+            tracker.push_reference(Pose { stamp_ns: rt[j], east_m: re[j], north_m: rn[j], yaw_rad: ry[j] })
+        {
             errors.push(err);
         }
     }
@@ -433,7 +470,8 @@ pub fn _geodetic_from_ecef<'py>(
     if x.len() != y.len() || x.len() != z.len() {
         return Err(BindingError::input("x_m, y_m and z_m must have the same length").into());
     }
-    let g: Vec<Geodetic> = (0..x.len()).map(|i| geo::geodetic_from_ecef(&Vector3::new(x[i], y[i], z[i]))).collect();
+    let g: Vec<Geodetic> =
+        (0..x.len()).map(|i| geo::geodetic_from_ecef(&Vector3::new(x[i], y[i], z[i]))).collect();
     let lat = PyArray1::from_iter(py, g.iter().map(|p| p.lat_deg));
     let lon = PyArray1::from_iter(py, g.iter().map(|p| p.lon_deg));
     let alt = PyArray1::from_iter(py, g.iter().map(|p| p.alt_m));
@@ -479,4 +517,3 @@ pub fn _enu<'py>(
     let u = PyArray1::from_iter(py, enu.iter().map(|v| v.z));
     PyList::new(py, [e.into_any(), n.into_any(), u.into_any()])
 }
-
