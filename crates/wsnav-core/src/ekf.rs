@@ -154,6 +154,22 @@ impl<const N: usize> Ekf<N> {
         Ok(())
     }
 
+    /// The NIS `y^T S^-1 y` a measurement would have, without applying it.
+    pub fn nis<const M: usize>(
+        &self,
+        innovation: &SVector<f64, M>,
+        jacobian: &SMatrix<f64, M, N>,
+        noise: &SMatrix<f64, M, M>,
+    ) -> Result<f64> {
+        if !all_finite(innovation) || !all_finite(jacobian) || !all_finite(noise) {
+            return Err(Error::NonFinite { field: "measurement" });
+        }
+        let mut s = jacobian * self.covariance * jacobian.transpose() + noise;
+        symmetrise(&mut s);
+        let chol = Cholesky::new(s).ok_or(Error::Numerical { step: "innovation covariance" })?;
+        Ok(innovation.dot(&chol.solve(innovation)))
+    }
+
     /// Measurement update with innovation `y - h(x)`, Jacobian `H` and noise covariance `R`
     /// (paper eq. 28-31, Joseph form). With `gate = Some(g)`, a measurement whose NIS exceeds `g`
     /// is rejected: the result says so and the filter is unchanged.

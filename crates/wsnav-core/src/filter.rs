@@ -65,6 +65,20 @@ const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
 const GNSS_USED_NS: i64 = 1_000_000_000;
 /// A pending first fix older than this cannot initialise the filter.
 const PENDING_FIX_NS: i64 = 2_000_000_000;
+/// A wheel clock that jumps back by more than this was reset (a new log, a device reboot): the
+/// filter re-anchors its clocks and keeps its state and calibration.
+const CLOCK_RESET_NS: i64 = 1_000_000_000;
+/// Distance-driven process noise is specified at this speed (m/s), the paper's ~10 m/s, so the
+/// paper's per-second densities keep their meaning while standing still adds no noise.
+const PROCESS_NOISE_SPEED_MPS: f64 = 10.0;
+/// The longest gap whose process noise is added in full (s).
+const MAX_GAP_NOISE_S: f64 = 60.0;
+/// Consecutive gated yaw windows for this long declare the gyro faulty (stuck, saturated).
+const GYRO_FAULT_NS: i64 = 1_000_000_000;
+/// A faulty gyro is trusted again after its windows agree with the wheels for this long...
+const GYRO_RECOVER_NS: i64 = 5_000_000_000;
+/// ...over at least this much turning (rad), so that its scale has been seen to be right.
+const GYRO_RECOVER_TURN_RAD: f64 = 0.3;
 
 fn pad(values: &[f64]) -> [f64; MAX_STATES] {
     let mut out = [0.0; MAX_STATES];
@@ -129,8 +143,14 @@ pub struct Stats {
     pub yaw_windows_used: u64,
     /// Yaw windows rejected by the gate.
     pub yaw_windows_gated: u64,
-    /// Times the filter re-acquired on GNSS after a long run of gated fixes.
+    /// Times the filter re-acquired on GNSS after a long run of gated fixes or courses.
     pub reacquisitions: u64,
+    /// Times the gyro was declared faulty (its yaw disagreed with the wheels' for 1 s).
+    pub gyro_faults: u64,
+    /// Times the wheel clock jumped back and the filter re-anchored its clocks.
+    pub clock_resets: u64,
+    /// GNSS messages ignored as duplicates or older than the previous one.
+    pub gnss_duplicates: u64,
     /// Latest position NIS (2 d.o.f.).
     pub last_position_nis: f64,
     /// Latest speed NIS (1 d.o.f.).
@@ -243,6 +263,16 @@ impl SpeedWindow {
     }
 }
 
+/// Whether the gyro's yaw agrees with the wheels' (gyro models).
+#[derive(Clone, Copy, Debug, Default)]
+struct GyroHealth {
+    faulty: bool,
+    /// Start of the current run of gated (healthy) or consistent (faulty) windows.
+    since_ns: Option<i64>,
+    /// Wheel turning seen while faulty and consistent (rad).
+    turn_rad: f64,
+}
+
 #[derive(Clone, Copy, Debug)]
 struct PendingFix {
     stamp_ns: i64,
@@ -267,7 +297,11 @@ pub struct Filter<const N: usize, M: Model> {
     yaw_anchor: Option<Angles>,
     pending_fix: Option<PendingFix>,
     gated_since_ns: Option<i64>,
+    course_gated_since_ns: Option<i64>,
     last_gnss_ns: Option<i64>,
+    last_fix_ns: Option<i64>,
+    last_velocity_ns: Option<i64>,
+    gyro_health: GyroHealth,
     stats: Stats,
     _model: PhantomData<M>,
 }
@@ -289,7 +323,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
             yaw_anchor: None,
             pending_fix: None,
             gated_since_ns: None,
+            course_gated_since_ns: None,
             last_gnss_ns: None,
+            last_fix_ns: None,
+            last_velocity_ns: None,
+            gyro_health: GyroHealth::default(),
             stats: Stats::default(),
             _model: PhantomData,
         })
@@ -334,8 +372,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         (x[M::RADIUS_RIGHT], x[M::RADIUS_LEFT])
     }
 
-    fn gyro_fresh(&self, stamp_ns: i64) -> bool {
+    /// A gyro sample is recent enough to hold (gyro models).
+    fn gyro_recent(&self, stamp_ns: i64) -> bool {
         M::GYRO && self.gyro.is_some_and(|g| stamp_ns - g.sample_ns <= GYRO_STALE_NS)
+    }
+
+    /// The gyro drives heading: recent and not declared faulty.
+    fn gyro_fresh(&self, stamp_ns: i64) -> bool {
+        self.gyro_recent(stamp_ns) && !self.gyro_health.faulty
     }
 
     /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window.
@@ -387,6 +431,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
                     angle_rad: self.wheels.map_or(0.0, |w| w.gyro_rad),
                 });
             }
+            Some(g) if stamp_ns < g.sample_ns - CLOCK_RESET_NS => {
+                // The gyro's clock was reset: start its integral again from here.
+                *g = GyroClock {
+                    held_radps: yaw_rate_radps,
+                    sample_ns: stamp_ns,
+                    integrated_ns: stamp_ns,
+                    angle_rad: g.angle_rad,
+                };
+            }
             Some(g) => {
                 if stamp_ns < g.sample_ns {
                     return Err(Error::TimeWentBackwards { stamp_ns, filter_ns: g.sample_ns });
@@ -427,6 +480,22 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.window.push(at);
             return Ok(Outcome::Waiting);
         };
+        if stamp_ns < prev.stamp_ns - CLOCK_RESET_NS {
+            // The clock was reset: the car is where it was, only the time base changed.
+            self.wheels = None;
+            self.last_rates = None;
+            self.window.clear();
+            self.speed_window = None;
+            self.yaw_anchor = None;
+            self.last_fix_ns = None;
+            self.last_velocity_ns = None;
+            self.stats.clock_resets += 1;
+            if let Some(g) = self.gyro.as_mut() {
+                g.integrated_ns = stamp_ns;
+                g.sample_ns = g.sample_ns.min(stamp_ns);
+            }
+            return self.push_wheels(stamp_ns, sample);
+        }
         if stamp_ns < prev.stamp_ns {
             return Err(Error::TimeWentBackwards { stamp_ns, filter_ns: prev.stamp_ns });
         }
@@ -457,7 +526,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             // Too long to integrate a path: keep the reference, let the covariance grow.
             self.rebase_wheels(at);
             if let Some(ekf) = self.ekf.as_mut() {
-                let q = Self::process_noise(&tuning, dt_s, false);
+                // The path over the gap is unknown: time-driven noise, capped.
+                let gap_s = dt_s.min(MAX_GAP_NOISE_S);
+                let q = Self::process_noise(&tuning, gap_s, gap_s * PROCESS_NOISE_SPEED_MPS, false);
                 let x = *ekf.state();
                 ekf.predict(&x, &SMatrix::identity(), &SMatrix::from_diagonal(&q))?;
             }
@@ -465,8 +536,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let d_gyro = g_now - prev.gyro_rad;
         let fresh = self.gyro_fresh(stamp_ns);
+        // Rear wheels that have not moved for the whole rate window: the car is standing and
+        // cannot turn, whatever the gyro's residual bias says.
+        let standing = d_left == 0.0
+            && d_right == 0.0
+            && self.window.rates().is_some_and(|r| r.left_radps == 0.0 && r.right_radps == 0.0);
         if self.ekf.is_some() {
-            self.propagate(d_left, d_right, dt_s, d_gyro, fresh)?;
+            let d_gyro = if standing { 0.0 } else { d_gyro };
+            let bias_dt_s = if standing { 0.0 } else { dt_s };
+            self.propagate(d_left, d_right, dt_s, d_gyro, bias_dt_s, fresh)?;
         }
         self.wheels = Some(at);
         self.window.push(at);
@@ -475,7 +553,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // With one equivalent radius the wheel difference carries no usable yaw (section 5: such
         // systems use the gyro alone for heading), so only the two-radius gyro model has eq. 43.
         if M::GYRO && M::TWO_RADII && self.ekf.is_some() {
-            outcome = self.yaw_window_update(at, fresh)?.unwrap_or(outcome);
+            outcome = self.yaw_window_update(at, self.gyro_recent(stamp_ns))?.unwrap_or(outcome);
         }
         Ok(outcome)
     }
@@ -488,24 +566,38 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.yaw_anchor = None;
     }
 
-    /// Diagonal of `Q dt` (eq. 34, 36).
-    fn process_noise(t: &Tuning, dt_s: f64, gyro_heading: bool) -> SVector<f64, N> {
+    /// Diagonal of `Q dt` (eq. 34, 36). Position and wheel-speed heading errors grow with the
+    /// distance travelled (`travel_m`, at [`PROCESS_NOISE_SPEED_MPS`] the paper's densities);
+    /// gyro heading, radii and gyro parameters with time.
+    fn process_noise(t: &Tuning, dt_s: f64, travel_m: f64, gyro_heading: bool) -> SVector<f64, N> {
+        let travel_s = travel_m.abs() / PROCESS_NOISE_SPEED_MPS;
         let mut q = SVector::<f64, N>::zeros();
-        let yaw = if gyro_heading { t.process_yaw_gyro_rad } else { t.process_yaw_wheelspeed_rad };
-        q[EAST] = t.process_position_m * t.process_position_m;
+        q[EAST] = sq(t.process_position_m) * travel_s;
         q[NORTH] = q[EAST];
-        q[YAW] = yaw * yaw;
-        q[M::RADIUS_RIGHT] = t.process_radius_m * t.process_radius_m;
+        q[YAW] = if gyro_heading {
+            sq(t.process_yaw_gyro_rad) * dt_s
+        } else {
+            sq(t.process_yaw_wheelspeed_rad) * travel_s
+        };
+        q[M::RADIUS_RIGHT] = sq(t.process_radius_m) * dt_s;
         q[M::RADIUS_LEFT] = q[M::RADIUS_RIGHT];
         if M::GYRO {
-            q[M::INV_GYRO_SCALE] = t.process_inv_gyro_scale * t.process_inv_gyro_scale;
-            q[M::GYRO_BIAS_OVER_SCALE] = t.process_gyro_bias_radps * t.process_gyro_bias_radps;
+            q[M::INV_GYRO_SCALE] = sq(t.process_inv_gyro_scale) * dt_s;
+            q[M::GYRO_BIAS_OVER_SCALE] = sq(t.process_gyro_bias_radps) * dt_s;
         }
-        q * dt_s
+        q
     }
 
     /// Time update over one wheel step (paper eq. 19/41 integrated over the step, eq. 32-35).
-    fn propagate(&mut self, d_left: f64, d_right: f64, dt_s: f64, d_gyro: f64, gyro: bool) -> Result<()> {
+    fn propagate(
+        &mut self,
+        d_left: f64,
+        d_right: f64,
+        dt_s: f64,
+        d_gyro: f64,
+        bias_dt_s: f64,
+        gyro: bool,
+    ) -> Result<()> {
         let track = self.config.vehicle.track_m;
         let tuning = self.config.tuning;
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
@@ -515,7 +607,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // d_yaw and its partial derivatives by (R_r, R_l, 1/a, b/a).
         let (d_yaw, dyaw_drr, dyaw_drl, dyaw_dinv, dyaw_dbias) = if gyro {
             let (inv_a, b_over_a) = (x[M::INV_GYRO_SCALE], x[M::GYRO_BIAS_OVER_SCALE]);
-            (inv_a * d_gyro - b_over_a * dt_s, 0.0, 0.0, d_gyro, -dt_s) // eq. 39-41
+            (inv_a * d_gyro - b_over_a * bias_dt_s, 0.0, 0.0, d_gyro, -bias_dt_s) // eq. 39-41
         } else {
             ((d_right * rr - d_left * rl) / track, d_right / track, -d_left / track, 0.0, 0.0) // eq. 26
         };
@@ -544,7 +636,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             add_column(M::INV_GYRO_SCALE, 0.0, dyaw_dinv);
             add_column(M::GYRO_BIAS_OVER_SCALE, 0.0, dyaw_dbias);
         }
-        let q = Self::process_noise(&tuning, dt_s, gyro);
+        let q = Self::process_noise(&tuning, dt_s, ds, gyro);
         ekf.predict_top_rows(&next, &f, &q)?;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
             ekf.set_state_element(YAW, wrap_angle(next[YAW]))?;
@@ -554,14 +646,19 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     /// Gyro models: the wheel-differential yaw over a window is a measurement of the corrected
     /// gyro's yaw over the same window (eq. 43, 45).
-    fn yaw_window_update(&mut self, now: Angles, gyro_fresh: bool) -> Result<Option<Outcome>> {
+    ///
+    /// It also watches the gyro: windows gated for [`GYRO_FAULT_NS`] in a row declare it faulty
+    /// (stuck, saturated, disconnected): heading then comes from the wheels, and the gyro is
+    /// trusted again once its windows have agreed with the wheels for [`GYRO_RECOVER_NS`] over
+    /// [`GYRO_RECOVER_TURN_RAD`] of turning.
+    fn yaw_window_update(&mut self, now: Angles, gyro_present: bool) -> Result<Option<Outcome>> {
         let tuning = self.config.tuning;
         let track = self.config.vehicle.track_m;
         let Some(anchor) = self.yaw_anchor else {
-            self.yaw_anchor = gyro_fresh.then_some(now);
+            self.yaw_anchor = gyro_present.then_some(now);
             return Ok(None);
         };
-        if !gyro_fresh {
+        if !gyro_present {
             self.yaw_anchor = None;
             return Ok(None);
         }
@@ -573,7 +670,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let Some(ekf) = self.ekf.as_mut() else { return Ok(None) };
         let x = *ekf.state();
         let (rr, rl) = Self::radii(&x);
-        let (dl, dr, dg) = (now.left_rad - anchor.left_rad, now.right_rad - anchor.right_rad, now.gyro_rad - anchor.gyro_rad);
+        let (dl, dr) = (now.left_rad - anchor.left_rad, now.right_rad - anchor.right_rad);
+        let dg = now.gyro_rad - anchor.gyro_rad;
         let wheel_yaw = (dr * rr - dl * rl) / track;
         let gyro_yaw = x[M::INV_GYRO_SCALE] * dg - x[M::GYRO_BIAS_OVER_SCALE] * t_s;
         let mut h = SMatrix::<f64, 1, N>::zeros();
@@ -582,18 +680,42 @@ impl<const N: usize, M: Model> Filter<N, M> {
         h[M::INV_GYRO_SCALE] = -dg;
         h[M::GYRO_BIAS_OVER_SCALE] = t_s;
         let r_mean = 0.5 * (rr + rl);
-        let quantisation = 2.0 * tuning.wheel_tick_rad * tuning.wheel_tick_rad / 6.0 * r_mean * r_mean / (track * track);
-        let sigma_yaw = tuning.yaw_rate_sigma_radps * t_s;
-        let noise = Matrix1::new(sigma_yaw * sigma_yaw + quantisation);
-        let u = ekf.update(&Vector1::new(-(wheel_yaw - gyro_yaw)), &h, &noise, Some(tuning.scalar_gate_nis))?;
+        let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track);
+        let noise = Matrix1::new(sq(tuning.yaw_rate_sigma_radps * t_s) + quantisation);
+        let innovation = Vector1::new(gyro_yaw - wheel_yaw);
+        let health = &mut self.gyro_health;
+        if health.faulty {
+            let nis = ekf.nis(&innovation, &h, &noise)?;
+            self.stats.last_yaw_nis = nis;
+            if nis <= tuning.scalar_gate_nis {
+                let since = *health.since_ns.get_or_insert(anchor.stamp_ns);
+                health.turn_rad += wheel_yaw.abs();
+                if now.stamp_ns - since >= GYRO_RECOVER_NS && health.turn_rad >= GYRO_RECOVER_TURN_RAD {
+                    *health = GyroHealth::default();
+                }
+            } else {
+                health.since_ns = None;
+                health.turn_rad = 0.0;
+            }
+            return Ok(Some(Outcome::Gated { nis }));
+        }
+        let u = ekf.update(&innovation, &h, &noise, Some(tuning.scalar_gate_nis))?;
         self.stats.last_yaw_nis = u.nis;
         if u.accepted {
+            health.since_ns = None;
             self.stats.yaw_windows_used += 1;
-            Ok(Some(Outcome::Accepted { nis: u.nis }))
-        } else {
-            self.stats.yaw_windows_gated += 1;
-            Ok(Some(Outcome::Gated { nis: u.nis }))
+            return Ok(Some(Outcome::Accepted { nis: u.nis }));
         }
+        self.stats.yaw_windows_gated += 1;
+        let since = *health.since_ns.get_or_insert(anchor.stamp_ns);
+        if now.stamp_ns - since >= GYRO_FAULT_NS {
+            *health = GyroHealth { faulty: true, since_ns: None, turn_rad: 0.0 };
+            self.stats.gyro_faults += 1;
+            // The calibration may have been dragged before the fault showed: reopen it.
+            ekf.reset_block(&[M::INV_GYRO_SCALE], sq(tuning.initial_inv_gyro_scale_sigma))?;
+            ekf.reset_block(&[M::GYRO_BIAS_OVER_SCALE], sq(tuning.initial_gyro_bias_sigma_radps))?;
+        }
+        Ok(Some(Outcome::Gated { nis: u.nis }))
     }
 
     fn check_gnss_time(&self, stamp_ns: i64) -> Result<()> {
@@ -615,6 +737,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Err(Error::OutOfRange { field: "GNSS fix latitude/longitude", value: p.lat_deg });
         }
         self.check_gnss_time(stamp_ns)?;
+        if self.last_fix_ns.is_some_and(|t| stamp_ns <= t) {
+            self.stats.gnss_duplicates += 1;
+            return Ok(Outcome::Unused);
+        }
+        self.last_fix_ns = Some(stamp_ns);
         let tuning = self.config.tuning;
         let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
         let variance = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
@@ -685,6 +812,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed_g });
         }
         self.check_gnss_time(stamp_ns)?;
+        if self.last_velocity_ns.is_some_and(|t| stamp_ns <= t) {
+            self.stats.gnss_duplicates += 1;
+            return Ok(Outcome::Unused);
+        }
+        self.last_velocity_ns = Some(stamp_ns);
         let tuning = self.config.tuning;
         let sigma_v = if velocity.sigma_mps.is_finite() && velocity.sigma_mps > 0.0 {
             velocity.sigma_mps
@@ -753,7 +885,19 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let sigma_from_velocity = sigma_v / speed_g;
         let noise = Matrix1::new(sq(tuning.gnss_course_sigma_rad) + sq(sigma_from_velocity));
         let innovation = Vector1::new(wrap_angle(course_g - predicted));
-        let u = ekf.update(&innovation, &h, &noise, Some(tuning.scalar_gate_nis))?;
+        let mut u = ekf.update(&innovation, &h, &noise, Some(tuning.scalar_gate_nis))?;
+        if u.accepted {
+            self.course_gated_since_ns = None;
+        } else {
+            let since = *self.course_gated_since_ns.get_or_insert(stamp_ns);
+            if ns_to_s(stamp_ns - since) >= tuning.reacquire_after_s {
+                // GNSS course has disagreed for too long: trust it again.
+                ekf.reset_block(&[YAW], sq(innovation[0]) + noise[(0, 0)])?;
+                u = ekf.update(&innovation, &h, &noise, None)?;
+                self.course_gated_since_ns = None;
+                self.stats.reacquisitions += 1;
+            }
+        }
         self.stats.last_course_nis = u.nis;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
