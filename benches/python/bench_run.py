@@ -13,7 +13,7 @@ Three timings, same drive (`wsnav.simulate("garage", seed=0, duration_s=3600)`):
    wheel-angle increments with the mid-step yaw, the same top-rows covariance prediction, the same
    GNSS position, course and windowed-speed updates in Joseph form, the same initialisation),
    run on the first `--peer-s` seconds and extrapolated per wheel sample; target >= 100x.
-   Its estimates on that slice are compared with `wsnav.run`'s (tolerance printed; the peer has
+   Its state at the end of the slice is compared with `wsnav.run`'s (to 1e-6; the peer has
    no gates, no re-acquisition and no input checks, which never trigger on this drive).
 """
 
@@ -320,7 +320,7 @@ def main() -> None:
     k = int(np.searchsorted(r.stamp_ns, peer.wheels[0] if peer.wheels else 0))
     diff = np.abs(peer.x - r.state[k])
     diff[2] = abs(wrap(peer.x[2] - r.state[k, 2]))
-    tol = np.array([0.05, 0.05, 2e-3, 2e-5, 2e-5])
+    tol = np.full(5, 1e-6)  # m, rad, m: same model, same order of operations
     ok = bool(np.all(diff <= tol))
     names = r.state_names
     print("peer vs wsnav at t = {:.0f} s: ".format(args.peer_s)
