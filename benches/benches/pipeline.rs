@@ -1,1 +1,99 @@
-fn main() {}
+//! The `wsnav-cli run` pipeline on a small simulated log (60 s of the garage drive: 1 kHz
+//! wheels, 100 Hz gyro, 10 Hz GNSS, ~67 k messages), against the floor of decompressing and
+//! visiting every message with the mcap crate alone, in the same run:
+//! `cargo bench -p wsnav-benches --bench pipeline`. The 1-hour end-to-end figures come from
+//! `scripts/bench-cli.sh` (see docs/cli.md).
+
+use std::hint::black_box;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::Path;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader};
+use wsnav_cli::config::RunConfig;
+use wsnav_cli::pipeline::{self, NoProgress, Progress, RunSpec};
+use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
+use wsnav_core::runner::FilterKind;
+use wsnav_core::sim::{Scenario, SimConfig, SimEvent, Simulator};
+
+fn write_log(path: &Path) -> u64 {
+    let mut config = SimConfig::new(Scenario::Garage, 1);
+    config.duration_s = 60.0;
+    let mut w = Ros2LogWriter::create(path).expect("create the log");
+    let mut n = 0;
+    for event in Simulator::new(config).expect("valid scenario") {
+        if let SimEvent::Measurement(m) = event {
+            w.write(&m).expect("write");
+            n += 1;
+        }
+    }
+    w.finish().expect("finish");
+    n
+}
+
+fn floor(path: &Path) -> u64 {
+    let bytes = std::fs::read(path).expect("read");
+    let summary = mcap::Summary::read(&bytes).expect("summary").expect("indexed");
+    let mut file = std::fs::File::open(path).expect("open");
+    let mut reader = IndexedReader::new(&summary).expect("index");
+    let (mut n, mut buf) = (0u64, Vec::new());
+    while let Some(event) = reader.next_event() {
+        match event.expect("chunk") {
+            IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                file.seek(SeekFrom::Start(offset)).expect("seek");
+                buf.resize(length, 0);
+                file.read_exact(&mut buf).expect("read");
+                reader.insert_chunk_record_data(offset, &buf).expect("decompress");
+            }
+            IndexedReadEvent::Message { data, .. } => n += u64::from(black_box(data).len() > 0),
+        }
+    }
+    n
+}
+
+fn pipeline(c: &mut Criterion) {
+    let dir = std::env::temp_dir().join(format!("wsnav-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let log = dir.join("garage-60s.mcap");
+    let messages = write_log(&log);
+    let mut group = c.benchmark_group("pipeline");
+    group.throughput(Throughput::Elements(messages));
+    group.sample_size(20);
+    group.bench_function("floor: mcap IndexedReader visit", |b| b.iter(|| floor(&log)));
+    group.bench_function("McapSource decode+reorder", |b| {
+        b.iter(|| {
+            let source = McapSource::open(&log, &TopicConfig::default()).expect("open");
+            source.filter(|e| matches!(e, Ok(SourceEvent::Measurement(_)))).count()
+        });
+    });
+    for (name, kinds) in [
+        ("run --filter wheelspeed", vec![FilterKind::Wheelspeed]),
+        ("run --filter both", vec![FilterKind::Wheelspeed, FilterKind::Gyro]),
+    ] {
+        let spec = RunSpec {
+            log: log.clone(),
+            kinds,
+            config: RunConfig::default(),
+            outage_s: Some((30.0, -5.0)),
+            truth: None,
+            collect_series: false,
+        };
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let mut estimates = 0u64;
+                let mut progress = |_: u64| -> Box<dyn Progress> { Box::new(NoProgress) };
+                let outcome = pipeline::run(&spec, &mut progress, &mut |_| {
+                    estimates += 1;
+                    Ok(())
+                })
+                .expect("run");
+                black_box((outcome.filters.len(), estimates))
+            });
+        });
+    }
+    group.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, pipeline);
+criterion_main!(benches);

@@ -40,7 +40,8 @@ fn main() {
             IndexedReadEvent::Message { header, data } => {
                 count += 1;
                 bytes += data.len() as u64;
-                checksum = checksum.wrapping_add(header.log_time ^ u64::from(data.last().copied().unwrap_or(0)));
+                checksum =
+                    checksum.wrapping_add(header.log_time ^ u64::from(data.last().copied().unwrap_or(0)));
             }
         }
     }

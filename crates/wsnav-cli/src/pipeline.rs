@@ -410,7 +410,6 @@ pub fn run(
     let info = source.info().clone();
     check_sensors(&info, &spec.kinds)?;
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
-    let mut read: BTreeMap<&'static str, u64> = BTreeMap::new();
     let mut fatal = None;
     // Read up to the first measurement: it fixes the outage window.
     let mut first_batch = Vec::with_capacity(BATCH);
@@ -487,65 +486,76 @@ pub fn run(
             let (otx, orx) = sync_channel::<Vec<EstimateOut>>(IN_FLIGHT);
             batch_txs.push(btx);
             out_rxs.push(orx);
-            handles.push(scope.spawn(move || {
-                for batch in brx {
-                    let mut outs = Vec::new();
-                    for item in batch.iter() {
-                        t.push(item, &mut outs);
-                    }
-                    if otx.send(outs).is_err() {
-                        break;
-                    }
-                }
-                t.finish()
-            }));
-        }
-        let reader = scope.spawn(move || {
-            let mut batch = first_batch;
-            let mut count = batch.len() as u64;
-            let mut span: Option<(i64, i64)> = None;
-            for item in &batch {
-                *read.entry(item.sensor.name()).or_default() += 1;
-                span = Some((item.measurement.stamp_ns, item.measurement.stamp_ns));
-            }
-            let send = |batch: Vec<SourceItem>| {
-                let b = Arc::new(batch);
-                batch_txs.iter().all(|tx| tx.send(Arc::clone(&b)).is_ok())
-            };
-            if fatal.is_none() {
-                for event in source {
-                    match event {
-                        Ok(SourceEvent::Measurement(mut item)) => {
-                            convert(&mut item, &config);
-                            *read.entry(item.sensor.name()).or_default() += 1;
-                            let t = item.measurement.stamp_ns;
-                            span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
-                            batch.push(item);
-                            count += 1;
-                            if batch.len() == BATCH {
-                                bar.update(count);
-                                let full = core::mem::replace(&mut batch, Vec::with_capacity(BATCH));
-                                if !send(full) {
-                                    break;
-                                }
+            let name = format!("filter-{}", t.out.kind.name());
+            handles.push(
+                std::thread::Builder::new()
+                    .name(name)
+                    .spawn_scoped(scope, move || {
+                        for batch in brx {
+                            let mut outs = Vec::new();
+                            for item in batch.iter() {
+                                t.push(item, &mut outs);
+                            }
+                            if otx.send(outs).is_err() {
+                                break;
                             }
                         }
-                        Ok(SourceEvent::Skipped(s)) => {
-                            *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
-                        }
-                        Err(e) => {
-                            fatal = Some(e);
-                            break;
+                        t.finish()
+                    })
+                    .expect("spawn a filter thread"),
+            );
+        }
+        let reader = std::thread::Builder::new()
+            .name("reader".into())
+            .spawn_scoped(scope, move || {
+                let mut batch = first_batch;
+                let mut count = batch.len() as u64;
+                let mut span: Option<(i64, i64)> = None;
+                let mut read = [0u64; 4];
+                for item in &batch {
+                    read[sensor_slot(item.sensor)] += 1;
+                    span = Some((item.measurement.stamp_ns, item.measurement.stamp_ns));
+                }
+                let send = |batch: Vec<SourceItem>| {
+                    let b = Arc::new(batch);
+                    batch_txs.iter().all(|tx| tx.send(Arc::clone(&b)).is_ok())
+                };
+                if fatal.is_none() {
+                    for event in source {
+                        match event {
+                            Ok(SourceEvent::Measurement(mut item)) => {
+                                convert(&mut item, &config);
+                                read[sensor_slot(item.sensor)] += 1;
+                                let t = item.measurement.stamp_ns;
+                                span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                                batch.push(item);
+                                count += 1;
+                                if batch.len() == BATCH {
+                                    bar.update(count);
+                                    let full = core::mem::replace(&mut batch, Vec::with_capacity(BATCH));
+                                    if !send(full) {
+                                        break;
+                                    }
+                                }
+                            }
+                            Ok(SourceEvent::Skipped(s)) => {
+                                *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() +=
+                                    1;
+                            }
+                            Err(e) => {
+                                fatal = Some(e);
+                                break;
+                            }
                         }
                     }
                 }
-            }
-            if !batch.is_empty() {
-                send(batch);
-            }
-            bar.finish();
-            (skipped, read, span, fatal)
-        });
+                if !batch.is_empty() {
+                    send(batch);
+                }
+                bar.finish();
+                (skipped, read, span, fatal)
+            })
+            .expect("spawn the reader thread");
         // The caller's thread: estimates in batch order, filters in spec order.
         let mut sink_error = None;
         let mut open: Vec<bool> = vec![true; out_rxs.len()];
@@ -574,7 +584,9 @@ pub fn run(
             handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
         (skipped, read, span_ns, fatal, filters, sink_error)
     });
-    let (skipped, read, span_ns, fatal, filters, sink_error) = result;
+    let (skipped, counts, span_ns, fatal, filters, sink_error) = result;
+    let read: BTreeMap<&'static str, u64> =
+        Sensor::ALL.iter().map(|&s| (s.name(), counts[sensor_slot(s)])).filter(|(_, n)| *n > 0).collect();
     if let Some(e) = sink_error {
         return Err(PipelineError::Output(e));
     }
@@ -583,6 +595,15 @@ pub fn run(
         outcomes.push(f.map_err(PipelineError::Truth)?);
     }
     Ok(RunOutcome { info, filters: outcomes, skipped, read, span_ns, outage, fatal })
+}
+
+fn sensor_slot(sensor: Sensor) -> usize {
+    match sensor {
+        Sensor::Wheels => 0,
+        Sensor::GnssFix => 1,
+        Sensor::GnssVelocity => 2,
+        Sensor::Imu => 3,
+    }
 }
 
 /// A short name for a skip reason (the variant of [`crate::decode::DecodeError`]).
