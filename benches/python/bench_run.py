@@ -149,8 +149,11 @@ class NumpyWheelspeedFilter:
             P[:, :3] = A.T
             P[:3, :3] = A @ F.T
             t = self.t
-            q = np.array([t["process_position_m"] ** 2, t["process_position_m"] ** 2, t["process_yaw_wheelspeed_rad"] ** 2,
-                          t["process_radius_m"] ** 2, t["process_radius_m"] ** 2]) * dt
+            # distance-driven noise on position and yaw (densities specified at 10 m/s), time-driven on the radii
+            travel_s = abs(ds) / 10.0
+            q = np.array([t["process_position_m"] ** 2 * travel_s, t["process_position_m"] ** 2 * travel_s,
+                          t["process_yaw_wheelspeed_rad"] ** 2 * travel_s, t["process_radius_m"] ** 2 * dt,
+                          t["process_radius_m"] ** 2 * dt])
             P[np.diag_indices(5)] += q
             self.P = 0.5 * (P + P.T)
             nxt = x.copy()

@@ -132,6 +132,9 @@ pub fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict
     d.set_item("yaw_windows_used", s.yaw_windows_used)?;
     d.set_item("yaw_windows_gated", s.yaw_windows_gated)?;
     d.set_item("reacquisitions", s.reacquisitions)?;
+    d.set_item("gyro_faults", s.gyro_faults)?;
+    d.set_item("clock_resets", s.clock_resets)?;
+    d.set_item("gnss_duplicates", s.gnss_duplicates)?;
     d.set_item("last_position_nis", s.last_position_nis)?;
     d.set_item("last_speed_nis", s.last_speed_nis)?;
     d.set_item("last_course_nis", s.last_course_nis)?;
