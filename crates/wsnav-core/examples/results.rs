@@ -38,7 +38,7 @@ fn main() {
                 _ => None,
             };
             let [p, pct, h] = sum;
-            let (pp, ppct, ph) = published.map_or(("".into(), "".into(), "".into()), |r| {
+            let (pp, ppct, ph) = published.map_or((String::new(), String::new(), String::new()), |r| {
                 (format!("{}", r.position_error_m), format!("{}", r.position_error_pct), format!("{}", r.heading_error_rad))
             });
             println!("| {} | {} | {p:.2} | {pct:.3} | {h:.4} | {pp} | {ppct} | {ph} |", scenario.name(), kind.name());

@@ -71,14 +71,20 @@ const CLOCK_RESET_NS: i64 = 1_000_000_000;
 /// Distance-driven process noise is specified at this speed (m/s), the paper's ~10 m/s, so the
 /// paper's per-second densities keep their meaning while standing still adds no noise.
 const PROCESS_NOISE_SPEED_MPS: f64 = 10.0;
-/// The longest gap whose process noise is added in full (s).
-const MAX_GAP_NOISE_S: f64 = 60.0;
-/// Consecutive gated yaw windows for this long declare the gyro faulty (stuck, saturated).
-const GYRO_FAULT_NS: i64 = 1_000_000_000;
+/// Over a wheel gap, position opens up as if the car drove this fast (m/s)...
+const GAP_SPEED_MPS: f64 = 30.0;
+/// ...and wheel heading as if it turned this fast (rad/s), up to pi.
+const GAP_YAW_RATE_RADPS: f64 = 1.0;
+/// Two gated yaw windows this close together declare the gyro faulty (stuck, saturated).
+const GYRO_FAULT_NS: i64 = 1_500_000_000;
 /// A faulty gyro is trusted again after its windows agree with the wheels for this long...
 const GYRO_RECOVER_NS: i64 = 5_000_000_000;
-/// ...over at least this much turning (rad), so that its scale has been seen to be right.
+/// ...over at least this much turning (rad), so that its scale has been seen to be right...
 const GYRO_RECOVER_TURN_RAD: f64 = 0.3;
+/// ...with windows whose mean NIS is at most this.
+const GYRO_RECOVER_MEAN_NIS: f64 = 2.0;
+/// One window this far off (NIS) declares the fault at once.
+const GYRO_FAULT_NIS: f64 = 50.0;
 
 fn pad(values: &[f64]) -> [f64; MAX_STATES] {
     let mut out = [0.0; MAX_STATES];
@@ -271,6 +277,9 @@ struct GyroHealth {
     since_ns: Option<i64>,
     /// Wheel turning seen while faulty and consistent (rad).
     turn_rad: f64,
+    /// Sum and count of the NIS of those windows.
+    nis_sum: f64,
+    windows: u32,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -523,14 +532,22 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }
         if dt_s > tuning.max_wheel_gap_s {
-            // Too long to integrate a path: keep the reference, let the covariance grow.
+            // No wheel data for too long: where the car went is unknown. Heading follows the
+            // gyro where it drives heading; position (and wheel heading) open up by what a car
+            // could have done meanwhile, so the next GNSS fix and course are taken at once.
+            let fresh = self.gyro_fresh(stamp_ns);
+            let d_gyro = g_now - prev.gyro_rad;
             self.rebase_wheels(at);
+            if self.ekf.is_some() {
+                self.propagate(0.0, 0.0, dt_s, d_gyro, dt_s, fresh)?;
+            }
             if let Some(ekf) = self.ekf.as_mut() {
-                // The path over the gap is unknown: time-driven noise, capped.
-                let gap_s = dt_s.min(MAX_GAP_NOISE_S);
-                let q = Self::process_noise(&tuning, gap_s, gap_s * PROCESS_NOISE_SPEED_MPS, false);
-                let x = *ekf.state();
-                ekf.predict(&x, &SMatrix::identity(), &SMatrix::from_diagonal(&q))?;
+                let p = ekf.covariance();
+                let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]), p[(YAW, YAW)]);
+                ekf.reset_block(&[EAST, NORTH], pos + sq(dt_s * GAP_SPEED_MPS))?;
+                if !fresh {
+                    ekf.reset_block(&[YAW], (yaw + sq(dt_s * GAP_YAW_RATE_RADPS)).min(sq(core::f64::consts::PI)))?;
+                }
             }
             return Ok(Outcome::Propagated);
         }
@@ -647,7 +664,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Gyro models: the wheel-differential yaw over a window is a measurement of the corrected
     /// gyro's yaw over the same window (eq. 43, 45).
     ///
-    /// It also watches the gyro: windows gated for [`GYRO_FAULT_NS`] in a row declare it faulty
+    /// It also watches the gyro: two gated windows within [`GYRO_FAULT_NS`] declare it faulty
     /// (stuck, saturated, disconnected): heading then comes from the wheels, and the gyro is
     /// trusted again once its windows have agreed with the wheels for [`GYRO_RECOVER_NS`] over
     /// [`GYRO_RECOVER_TURN_RAD`] of turning.
@@ -690,28 +707,36 @@ impl<const N: usize, M: Model> Filter<N, M> {
             if nis <= tuning.scalar_gate_nis {
                 let since = *health.since_ns.get_or_insert(anchor.stamp_ns);
                 health.turn_rad += wheel_yaw.abs();
-                if now.stamp_ns - since >= GYRO_RECOVER_NS && health.turn_rad >= GYRO_RECOVER_TURN_RAD {
+                health.nis_sum += nis;
+                health.windows += 1;
+                // A healthy gyro's windows average a NIS of about 1; a stuck one that only
+                // scrapes under the gate on straights does not.
+                let mean_nis = health.nis_sum / f64::from(health.windows);
+                if now.stamp_ns - since >= GYRO_RECOVER_NS
+                    && health.turn_rad >= GYRO_RECOVER_TURN_RAD
+                    && mean_nis <= GYRO_RECOVER_MEAN_NIS
+                {
                     *health = GyroHealth::default();
                 }
             } else {
-                health.since_ns = None;
-                health.turn_rad = 0.0;
+                *health = GyroHealth { faulty: true, ..GyroHealth::default() };
             }
             return Ok(Some(Outcome::Gated { nis }));
         }
         let u = ekf.update(&innovation, &h, &noise, Some(tuning.scalar_gate_nis))?;
         self.stats.last_yaw_nis = u.nis;
         if u.accepted {
-            health.since_ns = None;
             self.stats.yaw_windows_used += 1;
             return Ok(Some(Outcome::Accepted { nis: u.nis }));
         }
         self.stats.yaw_windows_gated += 1;
-        let since = *health.since_ns.get_or_insert(anchor.stamp_ns);
-        if now.stamp_ns - since >= GYRO_FAULT_NS {
-            *health = GyroHealth { faulty: true, since_ns: None, turn_rad: 0.0 };
+        // Two gated windows close together, or one far off, declare the fault.
+        let repeated = health.since_ns.is_some_and(|t| now.stamp_ns - t <= GYRO_FAULT_NS);
+        health.since_ns = Some(now.stamp_ns);
+        if repeated || u.nis > GYRO_FAULT_NIS {
+            *health = GyroHealth { faulty: true, ..GyroHealth::default() };
             self.stats.gyro_faults += 1;
-            // The calibration may have been dragged before the fault showed: reopen it.
+            // The gyro calibration may have been dragged before the fault showed: reopen it.
             ekf.reset_block(&[M::INV_GYRO_SCALE], sq(tuning.initial_inv_gyro_scale_sigma))?;
             ekf.reset_block(&[M::GYRO_BIAS_OVER_SCALE], sq(tuning.initial_gyro_bias_sigma_radps))?;
         }

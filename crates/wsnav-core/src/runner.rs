@@ -251,6 +251,10 @@ impl Runner {
         }
         let outcome = self.filter.push(m)?;
         step.outcome = Some(outcome);
+        // A clock that jumped back (the filter re-anchors too) restarts the output grid.
+        if self.next_output_ns.is_some_and(|t| m.stamp_ns < t - self.options.output_period_ns - 1_000_000_000) {
+            self.next_output_ns = None;
+        }
         let due = self.next_output_ns.is_none_or(|t| m.stamp_ns >= t);
         let estimate = if due && matches!(m.value, Measurement::Wheels(_)) { self.filter.estimate() } else { None };
         if let Some(estimate) = estimate {
