@@ -21,7 +21,7 @@ pub struct Args {
     /// both when the log has an IMU, else wheelspeed.
     #[arg(long)]
     pub filter: Option<String>,
-    /// Vehicle, topic and tuning configuration (TOML; see docs/config.md).
+    /// Vehicle, topic and tuning configuration (TOML; keys in docs/cli.md).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Remove GNSS from START to END seconds after the first sensor header stamp; a negative

@@ -394,3 +394,40 @@ fn info_and_run_on_the_foreign_fixture() {
         assert!(!rows.is_empty());
     }
 }
+
+/// The simulated drive copied with every log time a day after its header stamp (as a log
+/// re-recorded or replayed later would have).
+fn shifted_copy(from: &Path, to: &Path, shift_ns: u64) {
+    let bytes = std::fs::read(from).unwrap();
+    let f = std::io::BufWriter::new(std::fs::File::create(to).unwrap());
+    let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
+    let mut channels = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let id = *channels.entry(m.channel.id).or_insert_with(|| {
+            let schema = m.channel.schema.as_ref().unwrap();
+            let sid = w.add_schema(&schema.name, &schema.encoding, &schema.data).unwrap();
+            w.add_channel(sid, &m.channel.topic, &m.channel.message_encoding, &m.channel.metadata).unwrap()
+        });
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: m.sequence,
+            log_time: m.log_time + shift_ns,
+            publish_time: m.publish_time + shift_ns,
+        };
+        w.write_to_known_channel(&header, &m.data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn negative_outage_end_counts_in_header_stamps_when_log_time_differs() {
+    let (log, _) = drive();
+    let shifted = temp_path("shifted.mcap");
+    shifted_copy(log, &shifted, 86_400_000_000_000);
+    for path in [log.as_path(), shifted.as_path()] {
+        let out = ok(&["run", s(path), "--filter", "wheelspeed", "--gnss-outage", "10:-5"]);
+        assert!(out.contains("GNSS outage: 10.0 .. 35.0 s from the first stamp (25.0 s)"), "{out}");
+        assert!(out.contains("Position Error (m)"), "{out}");
+    }
+}
