@@ -132,7 +132,22 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         Some(p) => Some(FoxgloveWriter::create(p)?),
         None => None,
     };
+    let mut csv_origin: Option<(FilterKind, wsnav_core::geo::Geodetic)> = None;
+    let mut origins_differ = false;
     let mut sink = |o: &EstimateOut| -> Result<(), wsnav_cli::Error> {
+        match csv_origin {
+            None => csv_origin = Some((o.kind, o.origin)),
+            Some((kind, origin)) if !origins_differ && kind != o.kind && origin != o.origin => {
+                eprintln!(
+                    "warning: {} and {} have different ENU origins; the CSV's east/north columns of {} are in its own frame",
+                    kind.name(),
+                    o.kind.name(),
+                    o.kind.name()
+                );
+                origins_differ = true;
+            }
+            Some(_) => {}
+        }
         if let Some(c) = csv.as_mut() {
             c.write(o.kind, &o.estimate, &o.position, o.origin)?;
         }
