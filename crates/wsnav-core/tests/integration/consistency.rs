@@ -18,7 +18,7 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
     sim.duration_s = 36_000.0;
     sim.wheel_rate_hz = 200.0;
     sim.truth_rate_hz = 1.0;
-    sim.gnss_outages_s = (1..30).map(|k| (k as f64 * 1200.0, k as f64 * 1200.0 + 120.0)).collect();
+    sim.gnss_outages_s = (1..30).map(|k| (f64::from(k) * 1200.0, f64::from(k) * 1200.0 + 120.0)).collect();
     sim.gnss_outages_s.push((20_000.0, 20_600.0));
     let config = filter_config_for(&sim, Tuning::default());
     for kind in [FilterKind::Wheelspeed, FilterKind::Gyro] {
