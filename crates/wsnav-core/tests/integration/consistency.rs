@@ -57,7 +57,7 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
 /// Mean NEES of `[east, north, yaw]` every 10 s over `runs` seeded garage drives with GNSS cut
 /// from 120 s to 180 s, GNSS errors white at the filter's assumed sigma.
 fn mean_nees(kind: FilterKind, runs: u64) -> Vec<(i64, f64)> {
-    let mut sums = vec![0.0; 25];
+    let mut sums = [0.0; 25];
     for seed in 1..=runs {
         let mut sim = SimConfig::new(Scenario::Garage, seed);
         sim.duration_s = 240.0;
