@@ -45,7 +45,7 @@ fn floor(path: &Path) -> u64 {
                 file.read_exact(&mut buf).expect("read");
                 reader.insert_chunk_record_data(offset, &buf).expect("decompress");
             }
-            IndexedReadEvent::Message { data, .. } => n += u64::from(black_box(data).len() > 0),
+            IndexedReadEvent::Message { data, .. } => n += u64::from(!black_box(data).is_empty()),
         }
     }
     n
