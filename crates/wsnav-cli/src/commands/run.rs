@@ -256,10 +256,10 @@ fn print_filter(f: &FilterOutcome) {
         }
         None => println!("  never initialised (no GNSS fix and course)"),
     }
-    if let Some(t) = &f.truth_last {
-        if t.radius_left_m.is_finite() {
-            println!("  truth: radius left {:.4} m, right {:.4} m", t.radius_left_m, t.radius_right_m);
-        }
+    if let Some(t) = &f.truth_last
+        && t.radius_left_m.is_finite()
+    {
+        println!("  truth: radius left {:.4} m, right {:.4} m", t.radius_left_m, t.radius_right_m);
     }
     if f.refused > 0 {
         eprintln!(
