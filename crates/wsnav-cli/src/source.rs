@@ -259,6 +259,8 @@ struct ChannelSlot {
 #[derive(Debug)]
 struct Pending {
     stamp_ns: i64,
+    /// [`Measurement::rank`](wsnav_core::measurement::Measurement::rank): the shared tie order.
+    rank: u8,
     seq: u64,
     log_time_ns: u64,
     item: SourceItem,
@@ -310,7 +312,7 @@ struct Sink {
     slots: Vec<Option<ChannelSlot>>,
     decode: DecodeConfig,
     window_ns: u64,
-    /// Pending measurements sorted by (stamp, seq); nearly sorted input makes insertion O(1).
+    /// Pending measurements sorted by (stamp, rank, seq); nearly sorted input makes insertion O(1).
     pending: VecDeque<Pending>,
     ready: VecDeque<SourceEvent>,
     seq: u64,
@@ -827,14 +829,19 @@ impl Sink {
                 };
                 let pending = Pending {
                     stamp_ns: measurement.stamp_ns,
+                    rank: measurement.value.rank(),
                     seq: self.seq,
                     log_time_ns,
                     item,
                 };
                 self.seq += 1;
-                let key = (pending.stamp_ns, pending.seq);
+                // Equal stamps: the shared sensor order, then file order.
+                let key = (pending.stamp_ns, pending.rank, pending.seq);
                 let mut at = self.pending.len();
-                while at > 0 && (self.pending[at - 1].stamp_ns, self.pending[at - 1].seq) > key {
+                while at > 0 && {
+                    let p = &self.pending[at - 1];
+                    (p.stamp_ns, p.rank, p.seq) > key
+                } {
                     at -= 1;
                 }
                 self.pending.insert(at, pending);

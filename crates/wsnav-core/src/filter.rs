@@ -170,6 +170,29 @@ pub struct Stats {
 /// The largest state of the four models.
 pub const MAX_STATES: usize = 7;
 
+impl Stats {
+    /// Every counter and statistic by name, for adapters that print or export them.
+    pub fn fields(&self) -> [(&'static str, f64); 15] {
+        [
+            ("wheel_samples", self.wheel_samples as f64),
+            ("fixes_used", self.fixes_used as f64),
+            ("fixes_gated", self.fixes_gated as f64),
+            ("velocities_used", self.velocities_used as f64),
+            ("velocities_gated", self.velocities_gated as f64),
+            ("yaw_windows_used", self.yaw_windows_used as f64),
+            ("yaw_windows_gated", self.yaw_windows_gated as f64),
+            ("reacquisitions", self.reacquisitions as f64),
+            ("gyro_faults", self.gyro_faults as f64),
+            ("clock_resets", self.clock_resets as f64),
+            ("gnss_duplicates", self.gnss_duplicates as f64),
+            ("last_position_nis", self.last_position_nis),
+            ("last_speed_nis", self.last_speed_nis),
+            ("last_course_nis", self.last_course_nis),
+            ("last_yaw_nis", self.last_yaw_nis),
+        ]
+    }
+}
+
 /// One estimate of the rear-axle centre, in the filter's ENU frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimate {
@@ -1043,8 +1066,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     /// Geodetic position of an estimate (the rear-axle centre), at the frame's origin height.
     pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
-        let frame = self.frame.as_ref()?;
-        Some(frame.geodetic_from_enu(&nalgebra::Vector3::new(estimate.east_m, estimate.north_m, 0.0)))
+        Some(self.frame.as_ref()?.geodetic_from_east_north(estimate.east_m, estimate.north_m))
     }
 
     /// Where the antenna of an estimate is (ENU, m): what GNSS would measure.

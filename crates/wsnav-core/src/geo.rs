@@ -119,6 +119,17 @@ impl EnuFrame {
         geodetic_from_ecef(&(self.origin_ecef_m + self.enu_from_ecef.transpose() * enu_m))
     }
 
+    /// Geodetic point of a horizontal ENU position (m), at the origin's height: where an
+    /// estimate of the rear-axle centre is on the map.
+    pub fn geodetic_from_east_north(&self, east_m: f64, north_m: f64) -> Geodetic {
+        self.geodetic_from_enu(&Vector3::new(east_m, north_m, 0.0))
+    }
+
+    /// Rotate an ECEF vector (a velocity, an offset) into ENU, without translation.
+    pub fn enu_from_ecef_vector(&self, ecef: &Vector3<f64>) -> Vector3<f64> {
+        self.enu_from_ecef * ecef
+    }
+
     /// Rotate an ENU vector (e.g. a covariance axis or a velocity) into ECEF.
     pub fn ecef_from_enu_rotation(&self) -> Matrix3<f64> {
         self.enu_from_ecef.transpose()

@@ -74,6 +74,9 @@ pub struct GnssVelocity {
 }
 
 /// Any measurement a filter takes, for adapters that merge sensor streams into one time line.
+///
+/// Streams merge by stamp; equal stamps go in [`Measurement::rank`] order (wheels, gyro, fix,
+/// velocity), the order the simulator emits, so every adapter feeds the filters identically.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Measurement {
     /// Rear wheel encoders.
@@ -87,4 +90,16 @@ pub enum Measurement {
         /// Measured yaw rate (rad/s).
         yaw_rate_radps: f64,
     },
+}
+
+impl Measurement {
+    /// Order among measurements with equal stamps: wheels 0, gyro 1, GNSS fix 2, velocity 3.
+    pub fn rank(&self) -> u8 {
+        match self {
+            Self::Wheels(_) => 0,
+            Self::Gyro { .. } => 1,
+            Self::GnssFix(_) => 2,
+            Self::GnssVelocity(_) => 3,
+        }
+    }
 }

@@ -102,6 +102,23 @@ pub struct OutageMetrics {
     pub heading_error_pct: f64,
 }
 
+impl OutageMetrics {
+    /// Every field by name, in the paper's order, for adapters that print or export the table.
+    pub fn fields(&self) -> [(&'static str, f64); 9] {
+        [
+            ("position_error_m", self.position_error_m),
+            ("position_error_rate_mps", self.position_error_rate_mps),
+            ("position_error_pct", self.position_error_pct),
+            ("heading_error_rad", self.heading_error_rad),
+            ("heading_error_rate_radps", self.heading_error_rate_radps),
+            ("heading_error_pct", self.heading_error_pct),
+            ("duration_s", self.duration_s),
+            ("path_length_m", self.path_length_m),
+            ("heading_change_rad", self.heading_change_rad),
+        ]
+    }
+}
+
 /// Streaming computation of [`OutageMetrics`]; see the module docs.
 #[derive(Clone, Copy, Debug)]
 pub struct OutageTracker {

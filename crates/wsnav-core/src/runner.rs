@@ -137,6 +137,11 @@ impl AnyFilter {
         each!(self, f => f.ekf().map(|e| rows(e.covariance())))
     }
 
+    /// Geodetic position of an estimate (see [`Filter::geodetic`](crate::filter::Filter::geodetic)).
+    pub fn geodetic(&self, estimate: &Estimate) -> Option<crate::geo::Geodetic> {
+        each!(self, f => f.geodetic(estimate))
+    }
+
     /// Antenna position of an estimate (ENU, m).
     pub fn antenna_position(&self, estimate: &Estimate) -> (f64, f64) {
         each!(self, f => f.antenna_position(estimate))

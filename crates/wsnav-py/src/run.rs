@@ -53,7 +53,7 @@ pub struct Columns {
 impl Columns {
     /// Append an estimate; `frame` gives its latitude and longitude (as `Filter::geodetic`).
     pub fn push(&mut self, e: &Estimate, frame: Option<&EnuFrame>) {
-        let g = frame.map(|f| f.geodetic_from_enu(&Vector3::new(e.east_m, e.north_m, 0.0)));
+        let g = frame.map(|f| f.geodetic_from_east_north(e.east_m, e.north_m));
         self.stamp_ns.push(e.stamp_ns);
         self.lat_deg.push(g.map_or(f64::NAN, |g| g.lat_deg));
         self.lon_deg.push(g.map_or(f64::NAN, |g| g.lon_deg));
@@ -109,36 +109,23 @@ impl Columns {
 pub fn metrics_dict(py: Python<'_>, m: Option<OutageMetrics>) -> PyResult<Option<Bound<'_, PyDict>>> {
     let Some(m) = m else { return Ok(None) };
     let d = PyDict::new(py);
-    d.set_item("position_error_m", m.position_error_m)?;
-    d.set_item("position_error_rate_mps", m.position_error_rate_mps)?;
-    d.set_item("position_error_pct", m.position_error_pct)?;
-    d.set_item("heading_error_rad", m.heading_error_rad)?;
-    d.set_item("heading_error_rate_radps", m.heading_error_rate_radps)?;
-    d.set_item("heading_error_pct", m.heading_error_pct)?;
-    d.set_item("heading_change_rad", m.heading_change_rad)?;
-    d.set_item("duration_s", m.duration_s)?;
-    d.set_item("path_length_m", m.path_length_m)?;
+    for (name, value) in m.fields() {
+        d.set_item(name, value)?;
+    }
     Ok(Some(d))
 }
 
 /// The filter's counters as a dict.
 pub fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("wheel_samples", s.wheel_samples)?;
-    d.set_item("fixes_used", s.fixes_used)?;
-    d.set_item("fixes_gated", s.fixes_gated)?;
-    d.set_item("velocities_used", s.velocities_used)?;
-    d.set_item("velocities_gated", s.velocities_gated)?;
-    d.set_item("yaw_windows_used", s.yaw_windows_used)?;
-    d.set_item("yaw_windows_gated", s.yaw_windows_gated)?;
-    d.set_item("reacquisitions", s.reacquisitions)?;
-    d.set_item("gyro_faults", s.gyro_faults)?;
-    d.set_item("clock_resets", s.clock_resets)?;
-    d.set_item("gnss_duplicates", s.gnss_duplicates)?;
-    d.set_item("last_position_nis", s.last_position_nis)?;
-    d.set_item("last_speed_nis", s.last_speed_nis)?;
-    d.set_item("last_course_nis", s.last_course_nis)?;
-    d.set_item("last_yaw_nis", s.last_yaw_nis)?;
+    for (name, value) in s.fields() {
+        // Counters as Python ints, statistics as floats.
+        if name.starts_with("last_") {
+            d.set_item(name, value)?;
+        } else {
+            d.set_item(name, value as u64)?;
+        }
+    }
     Ok(d)
 }
 
@@ -505,11 +492,10 @@ pub fn _enu<'py>(
         return Err(BindingError::input("the three coordinate arrays must have the same length").into());
     }
     let frame = EnuFrame::new(origin);
-    let rotation = frame.ecef_from_enu_rotation().transpose();
     let enu: Vec<Vector3<f64>> = (0..a.len())
         .map(|i| {
             if vectors {
-                rotation * Vector3::new(a[i], b[i], c[i])
+                frame.enu_from_ecef_vector(&Vector3::new(a[i], b[i], c[i]))
             } else {
                 frame.enu_from_geodetic(&Geodetic { lat_deg: a[i], lon_deg: b[i], alt_m: c[i] })
             }

@@ -29,7 +29,7 @@ pub fn outcome_name(o: Outcome) -> &'static str {
 /// An estimate as a dict, with latitude and longitude from the filter's frame.
 pub fn estimate_dict<'py>(py: Python<'py>, f: &AnyFilter, e: &Estimate) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let g = f.frame().map(|fr| fr.geodetic_from_enu(&nalgebra::Vector3::new(e.east_m, e.north_m, 0.0)));
+    let g = f.geodetic(e);
     d.set_item("stamp_ns", e.stamp_ns)?;
     d.set_item("lat_deg", g.map_or(f64::NAN, |g| g.lat_deg))?;
     d.set_item("lon_deg", g.map_or(f64::NAN, |g| g.lon_deg))?;
