@@ -404,7 +404,8 @@ fn paper_name(kind: FilterKind) -> &'static str {
 /// The white-noise 1-sigma curve of paper Fig. 11 over `duration_s`: eq. 15's
 /// `sqrt(t R dt)` with `R` the variance of the quantisation error of an encoder of `tick_rad`
 /// sampled at `rate_hz` on a wheel turning at `mean_radps`, taken from
-/// [`wsnav_core::analysis::quantisation_study`] at `points` durations.
+/// [`wsnav_core::analysis::quantisation_study`] at up to `points` durations (fewer, at least 8,
+/// for long outages: each one simulates its whole duration).
 ///
 /// The curve is that of the integrated wheel-rate error (rad of wheel angle), as the core's
 /// analysis gives it; see docs/cli.md.
@@ -420,6 +421,8 @@ pub fn white_noise_sigma(
         return Vec::new();
     }
     let ticks_per_rev = (core::f64::consts::TAU / tick_rad).round() as u32;
+    // Each point simulates its whole duration; keep the total near 20 minutes of samples.
+    let points = points.min((12_000.0 / duration_s) as usize).max(8);
     let mut out = vec![(0.0, 0.0)];
     for k in 1..=points {
         let t = duration_s * k as f64 / points as f64;
