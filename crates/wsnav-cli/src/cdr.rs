@@ -74,42 +74,26 @@ impl fmt::Display for CdrError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::MissingHeader { len } => {
-                write!(
-                    f,
-                    "CDR payload of {len} bytes has no 4-byte encapsulation header"
-                )
+                write!(f, "CDR payload of {len} bytes has no 4-byte encapsulation header")
             }
             Self::UnsupportedEncapsulation { kind } => write!(
                 f,
                 "unsupported CDR encapsulation {:#04x} {:#04x} (expected 0x00 0x01 CDR_LE or 0x00 0x00 CDR_BE)",
                 kind[0], kind[1]
             ),
-            Self::Truncated {
-                field,
-                offset,
-                needed,
-                remaining,
-            } => write!(
+            Self::Truncated { field, offset, needed, remaining } => write!(
                 f,
                 "CDR payload truncated reading {field} at offset {offset}: needs {needed} bytes, {remaining} left"
             ),
             Self::StringNotTerminated { field, offset } => {
-                write!(
-                    f,
-                    "CDR string {field} at offset {offset} is not NUL-terminated"
-                )
+                write!(f, "CDR string {field} at offset {offset} is not NUL-terminated")
             }
             Self::StringNotUtf8 { field, offset } => {
                 write!(f, "CDR string {field} at offset {offset} is not UTF-8")
             }
-            Self::SequenceTooLong {
-                field,
-                len,
-                remaining,
-            } => write!(
-                f,
-                "CDR sequence {field} claims {len} elements but only {remaining} bytes are left"
-            ),
+            Self::SequenceTooLong { field, len, remaining } => {
+                write!(f, "CDR sequence {field} claims {len} elements but only {remaining} bytes are left")
+            }
         }
     }
 }
@@ -135,11 +119,7 @@ impl<'a> CdrReader<'a> {
             CDR_BE => Endian::Big,
             kind => return Err(CdrError::UnsupportedEncapsulation { kind }),
         };
-        Ok(Self {
-            body,
-            pos: 0,
-            endian,
-        })
+        Ok(Self { body, pos: 0, endian })
     }
 
     /// Byte order of the payload.
@@ -163,16 +143,10 @@ impl<'a> CdrReader<'a> {
 
     fn take<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], CdrError> {
         self.align(N.min(8));
-        let bytes = self
-            .body
-            .get(self.pos..self.pos + N)
-            .and_then(|s| <[u8; N]>::try_from(s).ok())
-            .ok_or(CdrError::Truncated {
-                field,
-                offset: self.pos,
-                needed: N,
-                remaining: self.remaining(),
-            })?;
+        let bytes =
+            self.body.get(self.pos..self.pos + N).and_then(|s| <[u8; N]>::try_from(s).ok()).ok_or(
+                CdrError::Truncated { field, offset: self.pos, needed: N, remaining: self.remaining() },
+            )?;
         self.pos += N;
         Ok(bytes)
     }
@@ -222,38 +196,24 @@ impl<'a> CdrReader<'a> {
         let offset = self.pos - 4;
         let remaining = self.remaining();
         if len > remaining {
-            return Err(CdrError::Truncated {
-                field,
-                offset: self.pos,
-                needed: len,
-                remaining,
-            });
+            return Err(CdrError::Truncated { field, offset: self.pos, needed: len, remaining });
         }
         let bytes = &self.body[self.pos..self.pos + len];
         let Some((&0, text)) = bytes.split_last() else {
             return Err(CdrError::StringNotTerminated { field, offset });
         };
-        let text =
-            core::str::from_utf8(text).map_err(|_| CdrError::StringNotUtf8 { field, offset })?;
+        let text = core::str::from_utf8(text).map_err(|_| CdrError::StringNotUtf8 { field, offset })?;
         self.pos += len;
         Ok(text)
     }
 
     /// The u32 element count of a sequence, checked against the bytes left assuming each element
     /// takes at least `min_element_size` bytes.
-    pub fn sequence_len(
-        &mut self,
-        field: &'static str,
-        min_element_size: usize,
-    ) -> Result<usize, CdrError> {
+    pub fn sequence_len(&mut self, field: &'static str, min_element_size: usize) -> Result<usize, CdrError> {
         let len = self.u32(field)?;
         let remaining = self.remaining();
         if (len as usize).saturating_mul(min_element_size.max(1)) > remaining {
-            return Err(CdrError::SequenceTooLong {
-                field,
-                len,
-                remaining,
-            });
+            return Err(CdrError::SequenceTooLong { field, len, remaining });
         }
         Ok(len as usize)
     }
@@ -271,19 +231,13 @@ impl<'a> CdrReader<'a> {
         if n > 0 {
             self.align(8);
         }
-        let bytes = self
-            .body
-            .get(self.pos..self.pos + n * 8)
-            .ok_or(CdrError::Truncated {
-                field,
-                offset: self.pos,
-                needed: n * 8,
-                remaining: self.remaining(),
-            })?;
-        let view = F64SeqView {
-            bytes,
-            endian: self.endian,
-        };
+        let bytes = self.body.get(self.pos..self.pos + n * 8).ok_or(CdrError::Truncated {
+            field,
+            offset: self.pos,
+            needed: n * 8,
+            remaining: self.remaining(),
+        })?;
+        let view = F64SeqView { bytes, endian: self.endian };
         self.pos += n * 8;
         Ok(view)
     }
@@ -490,29 +444,14 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_errors() {
-        assert!(matches!(
-            CdrReader::new(&[0, 1]),
-            Err(CdrError::MissingHeader { len: 2 })
-        ));
-        assert!(matches!(
-            CdrReader::new(&[0, 7, 0, 0]),
-            Err(CdrError::UnsupportedEncapsulation { .. })
-        ));
+        assert!(matches!(CdrReader::new(&[0, 1]), Err(CdrError::MissingHeader { len: 2 })));
+        assert!(matches!(CdrReader::new(&[0, 7, 0, 0]), Err(CdrError::UnsupportedEncapsulation { .. })));
         let mut r = CdrReader::new(&[0, 1, 0, 0, 2, 0, 0, 0, b'a', b'b']).unwrap();
-        assert!(matches!(
-            r.string("s"),
-            Err(CdrError::StringNotTerminated { .. })
-        ));
+        assert!(matches!(r.string("s"), Err(CdrError::StringNotTerminated { .. })));
         let mut r = CdrReader::new(&[0, 1, 0, 0, 0, 0, 0, 0]).unwrap();
-        assert!(matches!(
-            r.string("s"),
-            Err(CdrError::StringNotTerminated { .. })
-        ));
+        assert!(matches!(r.string("s"), Err(CdrError::StringNotTerminated { .. })));
         let mut r = CdrReader::new(&[0, 1, 0, 0, 0xff, 0xff, 0xff, 0xff, 0]).unwrap();
-        assert!(matches!(
-            r.f64_sequence("q"),
-            Err(CdrError::SequenceTooLong { .. })
-        ));
+        assert!(matches!(r.f64_sequence("q"), Err(CdrError::SequenceTooLong { .. })));
         let mut r = CdrReader::new(&[0, 1, 0, 0, 1]).unwrap();
         assert!(matches!(r.f64("q"), Err(CdrError::Truncated { .. })));
     }

@@ -32,6 +32,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 use wsnav_core::geo::Geodetic;
+use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
 use wsnav_core::{Config, Tuning, Vehicle};
 
 use crate::decode::{DecodeConfig, ImuAxis, WheelField};
@@ -52,11 +53,34 @@ pub struct RunConfig {
 
 impl Default for RunConfig {
     fn default() -> Self {
-        Self { filter: Config::default(), topics: TopicConfig::default(), wheel_velocity_mps: false, output_rate_hz: 10.0 }
+        Self {
+            filter: Config::default(),
+            topics: TopicConfig::default(),
+            wheel_velocity_mps: false,
+            output_rate_hz: 10.0,
+        }
     }
 }
 
 impl RunConfig {
+    /// A decoded measurement as the filters take it: with `wheel_velocity_unit = "mps"`, wheel
+    /// `velocity` fields are speeds over ground, turned into rates at the nominal radius
+    /// ([`WheelSample::from_speeds_mps`]). Every adapter calls this, so they cannot drift.
+    pub fn measurement(&self, m: Stamped<Measurement>) -> Stamped<Measurement> {
+        match m.value {
+            Measurement::Wheels(WheelSample::Rates { left_radps, right_radps })
+                if self.wheel_velocity_mps =>
+            {
+                let r = self.filter.vehicle.wheel_radius_m;
+                Stamped {
+                    value: Measurement::Wheels(WheelSample::from_speeds_mps(left_radps, right_radps, r)),
+                    ..m
+                }
+            }
+            _ => m,
+        }
+    }
+
     /// The output period (ns) for [`wsnav_core::runner::RunOptions`].
     pub fn output_period_ns(&self) -> i64 {
         (1e9 / self.output_rate_hz) as i64
@@ -94,6 +118,7 @@ struct File {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
+#[allow(clippy::struct_field_names)] // the file's keys carry their units
 struct VehicleFile {
     track_m: Option<f64>,
     wheel_radius_m: Option<f64>,
@@ -151,7 +176,8 @@ pub fn load(path: &Path) -> Result<RunConfig, ConfigError> {
 /// Parse configuration text (TOML). `origin` names it in errors.
 pub fn parse(text: &str, origin: &str) -> Result<RunConfig, ConfigError> {
     let err = |message: String| ConfigError { origin: origin.to_owned(), message };
-    let file: File = toml::from_str(text).map_err(|e| err(e.message().to_owned() + &location(text, e.span())))?;
+    let file: File =
+        toml::from_str(text).map_err(|e| err(e.message().to_owned() + &location(text, e.span())))?;
     build(file).map_err(err)
 }
 
@@ -279,14 +305,16 @@ fn build(file: File) -> Result<RunConfig, String> {
         out.topics.imu = t.imu;
     }
     out.topics.decode = decode;
-    let origin = file.origin.map(|o| Geodetic { lat_deg: o.lat_deg, lon_deg: o.lon_deg, alt_m: o.alt_m.unwrap_or(0.0) });
-    if let Some(o) = file.output {
-        if let Some(r) = o.rate_hz {
-            if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
-                return Err(format!("output.rate_hz must be in (0, 10000], not {r}"));
-            }
-            out.output_rate_hz = r;
+    let origin = file.origin.map(|o| Geodetic {
+        lat_deg: o.lat_deg,
+        lon_deg: o.lon_deg,
+        alt_m: o.alt_m.unwrap_or(0.0),
+    });
+    if let Some(r) = file.output.and_then(|o| o.rate_hz) {
+        if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
+            return Err(format!("output.rate_hz must be in (0, 10000], not {r}"));
         }
+        out.output_rate_hz = r;
     }
     out.filter = Config { vehicle, tuning, origin };
     out.filter.validate().map_err(|e| e.to_string())?;
@@ -294,6 +322,7 @@ fn build(file: File) -> Result<RunConfig, String> {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // values parsed from text compare exactly
 mod tests {
     use super::*;
 

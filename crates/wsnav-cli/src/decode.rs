@@ -35,10 +35,7 @@ impl Time {
     pub fn from_ns(stamp_ns: i64) -> Self {
         let sec = stamp_ns.div_euclid(1_000_000_000);
         let nanosec = stamp_ns.rem_euclid(1_000_000_000) as u32;
-        Self {
-            sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
-            nanosec,
-        }
+        Self { sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32, nanosec }
     }
 }
 
@@ -167,18 +164,12 @@ pub struct Imu {
 }
 
 fn read_time(r: &mut CdrReader<'_>) -> Result<Time, CdrError> {
-    Ok(Time {
-        sec: r.i32("header.stamp.sec")?,
-        nanosec: r.u32("header.stamp.nanosec")?,
-    })
+    Ok(Time { sec: r.i32("header.stamp.sec")?, nanosec: r.u32("header.stamp.nanosec")? })
 }
 
 fn read_header(r: &mut CdrReader<'_>) -> Result<Header, CdrError> {
     let stamp = read_time(r)?;
-    Ok(Header {
-        stamp,
-        frame_id: r.string("header.frame_id")?.to_owned(),
-    })
+    Ok(Header { stamp, frame_id: r.string("header.frame_id")?.to_owned() })
 }
 
 /// Reads the header stamp and skips the frame id, without allocation.
@@ -195,11 +186,7 @@ fn write_header(w: &mut CdrWriter, h: &Header) {
 }
 
 fn read_vector3(r: &mut CdrReader<'_>, field: &'static str) -> Result<Vector3, CdrError> {
-    Ok(Vector3 {
-        x: r.f64(field)?,
-        y: r.f64(field)?,
-        z: r.f64(field)?,
-    })
+    Ok(Vector3 { x: r.f64(field)?, y: r.f64(field)?, z: r.f64(field)? })
 }
 
 fn write_vector3(w: &mut CdrWriter, v: &Vector3) {
@@ -209,10 +196,7 @@ fn write_vector3(w: &mut CdrWriter, v: &Vector3) {
 }
 
 fn read_twist(r: &mut CdrReader<'_>) -> Result<Twist, CdrError> {
-    Ok(Twist {
-        linear: read_vector3(r, "twist.linear")?,
-        angular: read_vector3(r, "twist.angular")?,
-    })
+    Ok(Twist { linear: read_vector3(r, "twist.linear")?, angular: read_vector3(r, "twist.angular")? })
 }
 
 fn write_twist(w: &mut CdrWriter, t: &Twist) {
@@ -225,11 +209,7 @@ impl JointState {
     pub fn decode(payload: &[u8]) -> Result<Self, CdrError> {
         let mut r = CdrReader::new(payload)?;
         let header = read_header(&mut r)?;
-        let name = r
-            .string_sequence("name")?
-            .into_iter()
-            .map(str::to_owned)
-            .collect();
+        let name = r.string_sequence("name")?.into_iter().map(str::to_owned).collect();
         Ok(Self {
             header,
             name,
@@ -257,10 +237,7 @@ impl NavSatFix {
         let mut r = CdrReader::new(payload)?;
         Ok(Self {
             header: read_header(&mut r)?,
-            status: NavSatStatus {
-                status: r.i8("status.status")?,
-                service: r.u16("status.service")?,
-            },
+            status: NavSatStatus { status: r.i8("status.status")?, service: r.u16("status.service")? },
             latitude: r.f64("latitude")?,
             longitude: r.f64("longitude")?,
             altitude: r.f64("altitude")?,
@@ -309,10 +286,7 @@ impl TwistStamped {
     /// Decode a CDR payload.
     pub fn decode(payload: &[u8]) -> Result<Self, CdrError> {
         let mut r = CdrReader::new(payload)?;
-        Ok(Self {
-            header: read_header(&mut r)?,
-            twist: read_twist(&mut r)?,
-        })
+        Ok(Self { header: read_header(&mut r)?, twist: read_twist(&mut r)? })
     }
 
     /// Encode as a CDR payload.
@@ -330,12 +304,7 @@ impl Imu {
         let mut r = CdrReader::new(payload)?;
         let header = read_header(&mut r)?;
         let f = "orientation";
-        let orientation = Quaternion {
-            x: r.f64(f)?,
-            y: r.f64(f)?,
-            z: r.f64(f)?,
-            w: r.f64(f)?,
-        };
+        let orientation = Quaternion { x: r.f64(f)?, y: r.f64(f)?, z: r.f64(f)?, w: r.f64(f)? };
         Ok(Self {
             header,
             orientation,
@@ -492,16 +461,10 @@ impl fmt::Display for DecodeError {
         match self {
             Self::Cdr(e) => e.fmt(f),
             Self::NoJoint { joint, names } => {
-                write!(
-                    f,
-                    "JointState has no joint named '{joint}' (names: {names:?})"
-                )
+                write!(f, "JointState has no joint named '{joint}' (names: {names:?})")
             }
             Self::LengthMismatch { field, len, names } => {
-                write!(
-                    f,
-                    "JointState {field} has {len} entries but name has {names}"
-                )
+                write!(f, "JointState {field} has {len} entries but name has {names}")
             }
             Self::NoWheelValues { field } => write!(f, "JointState {field} is empty"),
             Self::NoFix { status } => write!(f, "NavSatFix status {status} means no fix"),
@@ -577,10 +540,7 @@ pub fn measurement_from_cdr(
                 Axis::Z => w.z,
             };
             let yaw_rate_radps = if config.imu_axis.negate { -v } else { v };
-            Ok(Stamped {
-                stamp_ns: stamp_ns(m.header.stamp)?,
-                value: Measurement::Gyro { yaw_rate_radps },
-            })
+            Ok(Stamped { stamp_ns: stamp_ns(m.header.stamp)?, value: Measurement::Gyro { yaw_rate_radps } })
         }
     }
 }
@@ -589,9 +549,7 @@ pub fn measurement_from_cdr(
 /// diagonal when its type is not UNKNOWN and the values are finite and positive, else NaN.
 pub fn gnss_fix_from(m: &NavSatFix) -> Result<GnssFix, DecodeError> {
     if m.status.status < 0 {
-        return Err(DecodeError::NoFix {
-            status: m.status.status,
-        });
+        return Err(DecodeError::NoFix { status: m.status.status });
     }
     let sigma = |v: f64| {
         if m.position_covariance_type == 0 {
@@ -601,20 +559,13 @@ pub fn gnss_fix_from(m: &NavSatFix) -> Result<GnssFix, DecodeError> {
         }
     };
     Ok(GnssFix {
-        position: Geodetic {
-            lat_deg: m.latitude,
-            lon_deg: m.longitude,
-            alt_m: m.altitude,
-        },
+        position: Geodetic { lat_deg: m.latitude, lon_deg: m.longitude, alt_m: m.altitude },
         sigma_east_m: sigma(m.position_covariance[0]),
         sigma_north_m: sigma(m.position_covariance[4]),
     })
 }
 
-fn wheels_from_cdr(
-    payload: &[u8],
-    config: &DecodeConfig,
-) -> Result<Stamped<Measurement>, DecodeError> {
+fn wheels_from_cdr(payload: &[u8], config: &DecodeConfig) -> Result<Stamped<Measurement>, DecodeError> {
     let mut r = CdrReader::new(payload)?;
     let stamp = read_header_stamp(&mut r)?;
     let n = r.sequence_len("name", 5)?;
@@ -631,58 +582,29 @@ fn wheels_from_cdr(
     let velocity = r.f64_sequence_view("velocity")?;
     r.f64_sequence_view("effort")?;
     let (Some(li), Some(ri)) = (left, right) else {
-        let joint = if left.is_none() {
-            &config.left_joint
-        } else {
-            &config.right_joint
-        };
-        let names = JointState::decode(payload)
-            .map(|m| m.name)
-            .unwrap_or_default();
-        return Err(DecodeError::NoJoint {
-            joint: joint.clone(),
-            names,
-        });
+        let joint = if left.is_none() { &config.left_joint } else { &config.right_joint };
+        let names = JointState::decode(payload).map(|m| m.name).unwrap_or_default();
+        return Err(DecodeError::NoJoint { joint: joint.clone(), names });
     };
     let use_position = match config.wheel_field {
         WheelField::Auto => !position.is_empty(),
         WheelField::Position => true,
         WheelField::Velocity => false,
     };
-    let (field, values) = if use_position {
-        ("position", position)
-    } else {
-        ("velocity", velocity)
-    };
+    let (field, values) = if use_position { ("position", position) } else { ("velocity", velocity) };
     if values.is_empty() {
         return Err(DecodeError::NoWheelValues { field });
     }
     if values.len() != n {
-        return Err(DecodeError::LengthMismatch {
-            field,
-            len: values.len(),
-            names: n,
-        });
+        return Err(DecodeError::LengthMismatch { field, len: values.len(), names: n });
     }
-    let (l, rr) = (
-        values.get(li).unwrap_or(f64::NAN),
-        values.get(ri).unwrap_or(f64::NAN),
-    );
+    let (l, rr) = (values.get(li).unwrap_or(f64::NAN), values.get(ri).unwrap_or(f64::NAN));
     let sample = if use_position {
-        WheelSample::Angles {
-            left_rad: l,
-            right_rad: rr,
-        }
+        WheelSample::Angles { left_rad: l, right_rad: rr }
     } else {
-        WheelSample::Rates {
-            left_radps: l,
-            right_radps: rr,
-        }
+        WheelSample::Rates { left_radps: l, right_radps: rr }
     };
-    Ok(Stamped {
-        stamp_ns: stamp_ns(stamp)?,
-        value: Measurement::Wheels(sample),
-    })
+    Ok(Stamped { stamp_ns: stamp_ns(stamp)?, value: Measurement::Wheels(sample) })
 }
 
 #[cfg(test)]
@@ -691,10 +613,7 @@ mod tests {
     use super::*;
 
     fn header(ns: i64) -> Header {
-        Header {
-            stamp: Time::from_ns(ns),
-            frame_id: "base_link".into(),
-        }
+        Header { stamp: Time::from_ns(ns), frame_id: "base_link".into() }
     }
 
     fn joints(position: Vec<f64>, velocity: Vec<f64>) -> JointState {
@@ -711,10 +630,7 @@ mod tests {
     fn every_type_round_trips_in_both_endians() {
         let fix = NavSatFix {
             header: header(5),
-            status: NavSatStatus {
-                status: 0,
-                service: 1,
-            },
+            status: NavSatStatus { status: 0, service: 1 },
             latitude: 37.4,
             longitude: -122.1,
             altitude: 12.5,
@@ -727,52 +643,25 @@ mod tests {
         let twc = TwistWithCovarianceStamped {
             header: header(6),
             twist: Twist {
-                linear: Vector3 {
-                    x: 1.,
-                    y: 2.,
-                    z: 3.,
-                },
-                angular: Vector3 {
-                    x: 4.,
-                    y: 5.,
-                    z: 6.,
-                },
+                linear: Vector3 { x: 1., y: 2., z: 3. },
+                angular: Vector3 { x: 4., y: 5., z: 6. },
             },
             covariance: cov,
         };
-        let ts = TwistStamped {
-            header: header(7),
-            twist: twc.twist,
-        };
+        let ts = TwistStamped { header: header(7), twist: twc.twist };
         let imu = Imu {
             header: header(8),
-            orientation: Quaternion {
-                x: 0.,
-                y: 0.,
-                z: 0.,
-                w: 1.,
-            },
+            orientation: Quaternion { x: 0., y: 0., z: 0., w: 1. },
             orientation_covariance: [-1., 0., 0., 0., 0., 0., 0., 0., 0.],
-            angular_velocity: Vector3 {
-                x: 0.1,
-                y: 0.2,
-                z: 0.3,
-            },
+            angular_velocity: Vector3 { x: 0.1, y: 0.2, z: 0.3 },
             angular_velocity_covariance: [0.0; 9],
-            linear_acceleration: Vector3 {
-                x: 0.,
-                y: 0.,
-                z: 9.8,
-            },
+            linear_acceleration: Vector3 { x: 0., y: 0., z: 9.8 },
             linear_acceleration_covariance: [0.0; 9],
         };
         let js = joints(vec![1.0, 2.0], vec![]);
         for e in [Endian::Little, Endian::Big] {
             assert_eq!(NavSatFix::decode(&fix.encode(e)).unwrap(), fix);
-            assert_eq!(
-                TwistWithCovarianceStamped::decode(&twc.encode(e)).unwrap(),
-                twc
-            );
+            assert_eq!(TwistWithCovarianceStamped::decode(&twc.encode(e)).unwrap(), twc);
             assert_eq!(TwistStamped::decode(&ts.encode(e)).unwrap(), ts);
             assert_eq!(Imu::decode(&imu.encode(e)).unwrap(), imu);
             assert_eq!(JointState::decode(&js.encode(e)).unwrap(), js);
@@ -783,37 +672,21 @@ mod tests {
     fn truncation_at_every_length_is_an_error() {
         let payloads = [
             joints(vec![1.0, 2.0], vec![3.0, 4.0]).encode(Endian::Little),
-            NavSatFix {
-                header: header(1),
-                ..Default::default()
-            }
-            .encode(Endian::Big),
-            Imu {
-                header: header(1),
-                ..Default::default()
-            }
-            .encode(Endian::Little),
+            NavSatFix { header: header(1), ..Default::default() }.encode(Endian::Big),
+            Imu { header: header(1), ..Default::default() }.encode(Endian::Little),
         ];
         let cfg = DecodeConfig::default();
-        for (p, kind) in payloads.iter().zip([
-            MessageType::JointState,
-            MessageType::NavSatFix,
-            MessageType::Imu,
-        ]) {
+        for (p, kind) in
+            payloads.iter().zip([MessageType::JointState, MessageType::NavSatFix, MessageType::Imu])
+        {
             assert!(measurement_from_cdr(kind, p, &cfg).is_ok());
             for cut in 0..p.len() {
-                assert!(
-                    measurement_from_cdr(kind, &p[..cut], &cfg).is_err(),
-                    "{kind:?} cut at {cut}"
-                );
+                assert!(measurement_from_cdr(kind, &p[..cut], &cfg).is_err(), "{kind:?} cut at {cut}");
             }
         }
-        let p = TwistWithCovarianceStamped {
-            header: header(1),
-            twist: Twist::default(),
-            covariance: [0.0; 36],
-        }
-        .encode(Endian::Little);
+        let p =
+            TwistWithCovarianceStamped { header: header(1), twist: Twist::default(), covariance: [0.0; 36] }
+                .encode(Endian::Little);
         for cut in 0..p.len() {
             assert!(TwistWithCovarianceStamped::decode(&p[..cut]).is_err());
         }
@@ -833,51 +706,27 @@ mod tests {
         )
         .unwrap();
         assert_eq!(m.stamp_ns, 1_500_000_001);
-        assert_eq!(
-            m.value,
-            Measurement::Wheels(WheelSample::Angles {
-                left_rad: 1.0,
-                right_rad: 2.0
-            })
-        );
+        assert_eq!(m.value, Measurement::Wheels(WheelSample::Angles { left_rad: 1.0, right_rad: 2.0 }));
         let m = measurement_from_cdr(
             MessageType::JointState,
             &joints(vec![], vec![3.0, 4.0]).encode(Endian::Big),
             &cfg,
         )
         .unwrap();
-        assert_eq!(
-            m.value,
-            Measurement::Wheels(WheelSample::Rates {
-                left_radps: 3.0,
-                right_radps: 4.0
-            })
-        );
-        let vel = DecodeConfig {
-            wheel_field: WheelField::Velocity,
-            ..DecodeConfig::default()
-        };
+        assert_eq!(m.value, Measurement::Wheels(WheelSample::Rates { left_radps: 3.0, right_radps: 4.0 }));
+        let vel = DecodeConfig { wheel_field: WheelField::Velocity, ..DecodeConfig::default() };
         let m = measurement_from_cdr(
             MessageType::JointState,
             &joints(vec![1.0, 2.0], vec![3.0, 4.0]).encode(Endian::Little),
             &vel,
         )
         .unwrap();
-        assert_eq!(
-            m.value,
-            Measurement::Wheels(WheelSample::Rates {
-                left_radps: 3.0,
-                right_radps: 4.0
-            })
-        );
+        assert_eq!(m.value, Measurement::Wheels(WheelSample::Rates { left_radps: 3.0, right_radps: 4.0 }));
     }
 
     #[test]
     fn joint_state_errors_name_the_problem() {
-        let cfg = DecodeConfig {
-            left_joint: "fl".into(),
-            ..DecodeConfig::default()
-        };
+        let cfg = DecodeConfig { left_joint: "fl".into(), ..DecodeConfig::default() };
         let e = measurement_from_cdr(
             MessageType::JointState,
             &joints(vec![1.0, 2.0], vec![]).encode(Endian::Little),
@@ -894,10 +743,7 @@ mod tests {
             &DecodeConfig::default(),
         )
         .unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "JointState position has 1 entries but name has 2"
-        );
+        assert_eq!(e.to_string(), "JointState position has 1 entries but name has 2");
         let e = measurement_from_cdr(
             MessageType::JointState,
             &joints(vec![], vec![]).encode(Endian::Little),
@@ -911,10 +757,7 @@ mod tests {
     fn nav_sat_fix_sigmas_and_no_fix() {
         let mut m = NavSatFix {
             header: header(1),
-            status: NavSatStatus {
-                status: 0,
-                service: 1,
-            },
+            status: NavSatStatus { status: 0, service: 1 },
             position_covariance: [4., 0., 0., 0., 9., 0., 0., 0., 1.],
             position_covariance_type: 2,
             ..Default::default()
@@ -927,49 +770,28 @@ mod tests {
         m.position_covariance[4] = f64::INFINITY;
         assert!(gnss_fix_from(&m).unwrap().sigma_north_m.is_nan());
         m.status.status = -1;
-        assert_eq!(
-            gnss_fix_from(&m).unwrap_err(),
-            DecodeError::NoFix { status: -1 }
-        );
+        assert_eq!(gnss_fix_from(&m).unwrap_err(), DecodeError::NoFix { status: -1 });
     }
 
     #[test]
     fn imu_axis_is_configurable() {
         let imu = Imu {
             header: header(1),
-            angular_velocity: Vector3 {
-                x: 0.1,
-                y: 0.2,
-                z: 0.3,
-            },
+            angular_velocity: Vector3 { x: 0.1, y: 0.2, z: 0.3 },
             ..Default::default()
         };
         let p = imu.encode(Endian::Little);
         for (s, want) in [("z", 0.3), ("-z", -0.3), ("+x", 0.1), ("-y", -0.2)] {
-            let cfg = DecodeConfig {
-                imu_axis: s.parse().unwrap(),
-                ..DecodeConfig::default()
-            };
+            let cfg = DecodeConfig { imu_axis: s.parse().unwrap(), ..DecodeConfig::default() };
             let m = measurement_from_cdr(MessageType::Imu, &p, &cfg).unwrap();
-            assert_eq!(
-                m.value,
-                Measurement::Gyro {
-                    yaw_rate_radps: want
-                }
-            );
+            assert_eq!(m.value, Measurement::Gyro { yaw_rate_radps: want });
         }
         assert!("w".parse::<ImuAxis>().is_err());
     }
 
     #[test]
     fn time_conversions() {
-        assert_eq!(
-            Time::from_ns(-1),
-            Time {
-                sec: -1,
-                nanosec: 999_999_999
-            }
-        );
+        assert_eq!(Time::from_ns(-1), Time { sec: -1, nanosec: 999_999_999 });
         assert_eq!(Time::from_ns(-1).to_ns(), -1);
         assert_eq!(Time { sec: 3, nanosec: 7 }.to_ns(), 3_000_000_007);
     }

@@ -84,9 +84,7 @@ pub struct FoxgloveWriter {
 
 impl core::fmt::Debug for FoxgloveWriter {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("FoxgloveWriter")
-            .field("file", &self.file)
-            .finish_non_exhaustive()
+        f.debug_struct("FoxgloveWriter").field("file", &self.file).finish_non_exhaustive()
     }
 }
 
@@ -94,11 +92,7 @@ impl FoxgloveWriter {
     /// Create (truncate) `path`.
     pub fn create(path: impl AsRef<Path>) -> Result<Self> {
         let file = path.as_ref().to_path_buf();
-        let err = |e: mcap::McapError| Error::Write {
-            file: file.clone(),
-            topic: None,
-            what: e.to_string(),
-        };
+        let err = |e: mcap::McapError| Error::Write { file: file.clone(), topic: None, what: e.to_string() };
         let f = File::create(&file).map_err(|source| Error::Io {
             file: file.clone(),
             action: "create",
@@ -106,11 +100,7 @@ impl FoxgloveWriter {
         })?;
         let mut writer = mcap::WriteOptions::new()
             .profile("")
-            .library(concat!(
-                "wsnav-cli/",
-                env!("CARGO_PKG_VERSION"),
-                "; mcap-rust"
-            ))
+            .library(concat!("wsnav-cli/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
             .compression(Some(mcap::Compression::Zstd))
             .create(BufWriter::with_capacity(1 << 20, f))
             .map_err(err)?;
@@ -120,17 +110,9 @@ impl FoxgloveWriter {
             ("foxglove.PoseInFrame", POSE_IN_FRAME_SCHEMA),
             ("wsnav.Estimate", ESTIMATE_SCHEMA),
         ]) {
-            *slot = writer
-                .add_schema(name, "jsonschema", text.as_bytes())
-                .map_err(err)?;
+            *slot = writer.add_schema(name, "jsonschema", text.as_bytes()).map_err(err)?;
         }
-        Ok(Self {
-            file,
-            writer,
-            schemas,
-            channels: BTreeMap::new(),
-            buf: Vec::with_capacity(1024),
-        })
+        Ok(Self { file, writer, schemas, channels: BTreeMap::new(), buf: Vec::with_capacity(1024) })
     }
 
     fn channels_of(&mut self, filter: &str) -> Result<[u16; 3]> {
@@ -140,13 +122,9 @@ impl FoxgloveWriter {
         let mut ids = [0u16; 3];
         for (i, leaf) in ["location", "pose", "estimate"].into_iter().enumerate() {
             let topic = format!("/wsnav/{filter}/{leaf}");
-            ids[i] = self
-                .writer
-                .add_channel(self.schemas[i], &topic, "json", &BTreeMap::new())
-                .map_err(|e| Error::Write {
-                    file: self.file.clone(),
-                    topic: Some(topic.clone()),
-                    what: e.to_string(),
+            ids[i] =
+                self.writer.add_channel(self.schemas[i], &topic, "json", &BTreeMap::new()).map_err(|e| {
+                    Error::Write { file: self.file.clone(), topic: Some(topic.clone()), what: e.to_string() }
                 })?;
         }
         self.channels.insert(filter.to_owned(), ids);
@@ -211,13 +189,11 @@ impl FoxgloveWriter {
                 log_time,
                 publish_time: log_time,
             };
-            self.writer
-                .write_to_known_channel(&header, &self.buf)
-                .map_err(|e| Error::Write {
-                    file: self.file.clone(),
-                    topic: Some(format!("/wsnav/{filter}")),
-                    what: e.to_string(),
-                })?;
+            self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| Error::Write {
+                file: self.file.clone(),
+                topic: Some(format!("/wsnav/{filter}")),
+                what: e.to_string(),
+            })?;
         }
         Ok(())
     }

@@ -124,77 +124,35 @@ pub enum Error {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Io {
-                file,
-                action,
-                source,
-            } => {
+            Self::Io { file, action, source } => {
                 write!(f, "{}: cannot {action}: {source}", file.display())
             }
             Self::NotMcap { file, reason } => {
                 write!(f, "{}: not an MCAP file: {reason}", file.display())
             }
-            Self::Corrupt {
-                file,
-                offset: Some(o),
-                what,
-            } => {
-                write!(
-                    f,
-                    "{}: corrupt or truncated at byte {o}: {what}",
-                    file.display()
-                )
+            Self::Corrupt { file, offset: Some(o), what } => {
+                write!(f, "{}: corrupt or truncated at byte {o}: {what}", file.display())
             }
-            Self::Corrupt {
-                file,
-                offset: None,
-                what,
-            } => {
+            Self::Corrupt { file, offset: None, what } => {
                 write!(f, "{}: corrupt or truncated: {what}", file.display())
             }
-            Self::AmbiguousSensor {
-                file,
-                sensor,
-                candidates,
-            } => write!(
+            Self::AmbiguousSensor { file, sensor, candidates } => write!(
                 f,
                 "{}: {sensor} is ambiguous: channels {candidates:?} all fit; name one in the topic config",
                 file.display()
             ),
-            Self::UnknownTopic {
-                file,
-                sensor,
-                topic,
-                available,
-            } => write!(
+            Self::UnknownTopic { file, sensor, topic, available } => write!(
                 f,
                 "{}: topic '{topic}' configured for {sensor} is not in the file (topics: {available:?})",
                 file.display()
             ),
-            Self::UnsupportedChannel {
-                file,
-                sensor,
-                topic,
-                what,
-            } => {
-                write!(
-                    f,
-                    "{}: topic '{topic}' cannot be read as {sensor}: {what}",
-                    file.display()
-                )
+            Self::UnsupportedChannel { file, sensor, topic, what } => {
+                write!(f, "{}: topic '{topic}' cannot be read as {sensor}: {what}", file.display())
             }
-            Self::Write {
-                file,
-                topic: Some(t),
-                what,
-            } => {
+            Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }
-            Self::Write {
-                file,
-                topic: None,
-                what,
-            } => write!(f, "{}: cannot write: {what}", file.display()),
+            Self::Write { file, topic: None, what } => write!(f, "{}: cannot write: {what}", file.display()),
         }
     }
 }

@@ -19,7 +19,7 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 use wsnav_core::filter::Stats;
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{Measurement, WheelSample};
+use wsnav_core::measurement::Measurement;
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
 use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
 use wsnav_core::{Estimate, Outcome};
@@ -329,7 +329,7 @@ impl FilterThread {
             }
         }
         self.last_position = Some(here);
-        let position = frame.geodetic_from_enu(&nalgebra_vec(estimate.east_m, estimate.north_m));
+        let position = frame.geodetic_from_east_north(estimate.east_m, estimate.north_m);
         let nis = filter.stats().last_position_nis;
         self.out.origin = Some(frame.origin());
         if self.collect {
@@ -356,24 +356,6 @@ impl FilterThread {
         self.out.stats = *self.runner.filter().stats();
         self.out.counts = *self.runner.counts();
         Ok(self.out)
-    }
-}
-
-fn nalgebra_vec(east_m: f64, north_m: f64) -> nalgebra::Vector3<f64> {
-    nalgebra::Vector3::new(east_m, north_m, 0.0)
-}
-
-/// Wheel speeds in m/s (the `velocity` field as CAN speeds) to rates at the nominal radius.
-fn convert(item: &mut SourceItem, config: &RunConfig) {
-    if !config.wheel_velocity_mps {
-        return;
-    }
-    if let Measurement::Wheels(WheelSample::Rates { left_radps, right_radps }) = item.measurement.value {
-        item.measurement.value = Measurement::Wheels(WheelSample::from_speeds_mps(
-            left_radps,
-            right_radps,
-            config.filter.vehicle.wheel_radius_m,
-        ));
     }
 }
 
@@ -416,7 +398,7 @@ pub fn run(
     for event in source.by_ref() {
         match event {
             Ok(SourceEvent::Measurement(mut item)) => {
-                convert(&mut item, &spec.config);
+                item.measurement = spec.config.measurement(item.measurement);
                 first_batch.push(item);
                 break;
             }
@@ -524,7 +506,7 @@ pub fn run(
                     for event in source {
                         match event {
                             Ok(SourceEvent::Measurement(mut item)) => {
-                                convert(&mut item, &config);
+                                item.measurement = config.measurement(item.measurement);
                                 read[sensor_slot(item.sensor)] += 1;
                                 let t = item.measurement.stamp_ns;
                                 span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));

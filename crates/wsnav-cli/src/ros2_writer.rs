@@ -39,9 +39,7 @@ pub struct Ros2LogWriter {
 
 impl core::fmt::Debug for Ros2LogWriter {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Ros2LogWriter")
-            .field("file", &self.file)
-            .finish_non_exhaustive()
+        f.debug_struct("Ros2LogWriter").field("file", &self.file).finish_non_exhaustive()
     }
 }
 
@@ -56,26 +54,12 @@ impl Ros2LogWriter {
         })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!(
-                "wsnav-cli/",
-                env!("CARGO_PKG_VERSION"),
-                "; mcap-rust"
-            ))
+            .library(concat!("wsnav-cli/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(768 * 1024))
             .create(BufWriter::with_capacity(1 << 20, f))
-            .map_err(|e| Error::Write {
-                file: file.clone(),
-                topic: None,
-                what: e.to_string(),
-            })?;
-        Ok(Self {
-            file,
-            writer,
-            channels: [None; 4],
-            buf: Vec::with_capacity(256),
-            frame_id: String::new(),
-        })
+            .map_err(|e| Error::Write { file: file.clone(), topic: None, what: e.to_string() })?;
+        Ok(Self { file, writer, channels: [None; 4], buf: Vec::with_capacity(256), frame_id: String::new() })
     }
 
     fn channel(&mut self, slot: usize) -> Result<u16> {
@@ -92,12 +76,8 @@ impl Ros2LogWriter {
             .writer
             .add_schema(kind.name(), SCHEMA_ENCODING, kind.definition().as_bytes())
             .map_err(err)?;
-        let metadata =
-            BTreeMap::from([("offered_qos_profiles".to_owned(), QOS_PROFILE.to_owned())]);
-        let id = self
-            .writer
-            .add_channel(schema, topic, MESSAGE_ENCODING, &metadata)
-            .map_err(err)?;
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), QOS_PROFILE.to_owned())]);
+        let id = self.writer.add_channel(schema, topic, MESSAGE_ENCODING, &metadata).map_err(err)?;
         self.channels[slot] = Some((id, 0));
         Ok(id)
     }
@@ -132,19 +112,13 @@ impl Ros2LogWriter {
             *n = n.wrapping_add(1);
             *n
         });
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: entry,
-            log_time,
-            publish_time: log_time,
-        };
-        self.writer
-            .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| Error::Write {
-                file: self.file.clone(),
-                topic: Some(topic.into()),
-                what: e.to_string(),
-            })
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: entry, log_time, publish_time: log_time };
+        self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| Error::Write {
+            file: self.file.clone(),
+            topic: Some(topic.into()),
+            what: e.to_string(),
+        })
     }
 
     /// Write the summary and close the file.
@@ -166,11 +140,7 @@ const SLOTS: [(&str, MessageType); 4] = [
 ];
 
 fn square_or_zero(sigma: f64) -> f64 {
-    if sigma.is_finite() && sigma > 0.0 {
-        sigma * sigma
-    } else {
-        0.0
-    }
+    if sigma.is_finite() && sigma > 0.0 { sigma * sigma } else { 0.0 }
 }
 
 /// The message body after the header.
@@ -179,17 +149,11 @@ fn encode_body(w: &mut CdrWriter, m: &Measurement) {
         Measurement::Wheels(sample) => {
             w.string_sequence(&[DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT]);
             match sample {
-                WheelSample::Angles {
-                    left_rad,
-                    right_rad,
-                } => {
+                WheelSample::Angles { left_rad, right_rad } => {
                     w.f64_sequence(&[left_rad, right_rad]);
                     w.f64_sequence(&[]);
                 }
-                WheelSample::Rates {
-                    left_radps,
-                    right_radps,
-                } => {
+                WheelSample::Rates { left_radps, right_radps } => {
                     w.f64_sequence(&[]);
                     w.f64_sequence(&[left_radps, right_radps]);
                 }
@@ -202,10 +166,7 @@ fn encode_body(w: &mut CdrWriter, m: &Measurement) {
             w.f64(fix.position.lat_deg);
             w.f64(fix.position.lon_deg);
             w.f64(fix.position.alt_m);
-            let (e, n) = (
-                square_or_zero(fix.sigma_east_m),
-                square_or_zero(fix.sigma_north_m),
-            );
+            let (e, n) = (square_or_zero(fix.sigma_east_m), square_or_zero(fix.sigma_north_m));
             let known = e > 0.0 && n > 0.0;
             // Vertical: twice the larger horizontal sigma, as receivers typically report.
             let up = 4.0 * e.max(n);

@@ -19,7 +19,8 @@ pub const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
 /// `std_msgs/msg/Header`.
 pub const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
 /// `sensor_msgs/msg/JointState`.
-pub const JOINT_STATE_MSG: &str = "std_msgs/Header header\n\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
+pub const JOINT_STATE_MSG: &str =
+    "std_msgs/Header header\n\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
 /// `sensor_msgs/msg/NavSatStatus`.
 pub const NAV_SAT_STATUS_MSG: &str = "int8 STATUS_NO_FIX =  -1\nint8 STATUS_FIX =      0\n\
 int8 STATUS_SBAS_FIX = 1\nint8 STATUS_GBAS_FIX = 2\n\nint8 status\n\n\
@@ -40,8 +41,7 @@ pub const TWIST_MSG: &str = "Vector3  linear\nVector3  angular\n";
 /// `geometry_msgs/msg/TwistWithCovariance`.
 pub const TWIST_WITH_COVARIANCE_MSG: &str = "Twist twist\n\nfloat64[36] covariance\n";
 /// `geometry_msgs/msg/TwistWithCovarianceStamped`.
-pub const TWIST_WITH_COVARIANCE_STAMPED_MSG: &str =
-    "std_msgs/Header header\nTwistWithCovariance twist\n";
+pub const TWIST_WITH_COVARIANCE_STAMPED_MSG: &str = "std_msgs/Header header\nTwistWithCovariance twist\n";
 /// `geometry_msgs/msg/TwistStamped`.
 pub const TWIST_STAMPED_MSG: &str = "std_msgs/Header header\nTwist twist\n";
 /// `sensor_msgs/msg/Imu`.
@@ -67,13 +67,8 @@ pub enum MessageType {
 
 impl MessageType {
     /// All supported types.
-    pub const ALL: [Self; 5] = [
-        Self::JointState,
-        Self::NavSatFix,
-        Self::TwistWithCovarianceStamped,
-        Self::TwistStamped,
-        Self::Imu,
-    ];
+    pub const ALL: [Self; 5] =
+        [Self::JointState, Self::NavSatFix, Self::TwistWithCovarianceStamped, Self::TwistStamped, Self::Imu];
 
     /// The schema name rosbag2 writes (`pkg/msg/Type`).
     pub fn name(self) -> &'static str {
@@ -97,13 +92,9 @@ impl MessageType {
     /// The concatenated `ros2msg` definition (top type then dependencies), as rosbag2 writes it.
     pub fn definition(self) -> String {
         let (top, deps): (&str, &[(&str, &str)]) = match self {
-            Self::JointState => (
-                JOINT_STATE_MSG,
-                &[
-                    ("std_msgs/Header", HEADER_MSG),
-                    ("builtin_interfaces/Time", TIME_MSG),
-                ],
-            ),
+            Self::JointState => {
+                (JOINT_STATE_MSG, &[("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIME_MSG)])
+            }
             Self::NavSatFix => (
                 NAV_SAT_FIX_MSG,
                 &[
@@ -117,10 +108,7 @@ impl MessageType {
                 &[
                     ("std_msgs/Header", HEADER_MSG),
                     ("builtin_interfaces/Time", TIME_MSG),
-                    (
-                        "geometry_msgs/TwistWithCovariance",
-                        TWIST_WITH_COVARIANCE_MSG,
-                    ),
+                    ("geometry_msgs/TwistWithCovariance", TWIST_WITH_COVARIANCE_MSG),
                     ("geometry_msgs/Twist", TWIST_MSG),
                     ("geometry_msgs/Vector3", VECTOR3_MSG),
                 ],
@@ -167,11 +155,7 @@ mod tests {
         let msgs: Vec<&str> = text.lines().filter(|l| l.starts_with("MSG: ")).collect();
         assert_eq!(
             msgs,
-            [
-                "MSG: std_msgs/Header",
-                "MSG: builtin_interfaces/Time",
-                "MSG: sensor_msgs/NavSatStatus"
-            ]
+            ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time", "MSG: sensor_msgs/NavSatStatus"]
         );
         assert!(text.starts_with("std_msgs/Header header\n"));
         assert!(text.contains(&format!("\n{SEPARATOR}\nMSG: std_msgs/Header\n")));
@@ -182,10 +166,7 @@ mod tests {
         for t in MessageType::ALL {
             assert_eq!(MessageType::from_name(t.name()), Some(t));
         }
-        assert_eq!(
-            MessageType::from_name("sensor_msgs/Imu"),
-            Some(MessageType::Imu)
-        );
+        assert_eq!(MessageType::from_name("sensor_msgs/Imu"), Some(MessageType::Imu));
         assert_eq!(MessageType::from_name("std_msgs/msg/String"), None);
     }
 }

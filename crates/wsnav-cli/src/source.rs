@@ -61,10 +61,7 @@ impl Sensor {
             (self, kind),
             (Self::Wheels, MessageType::JointState)
                 | (Self::GnssFix, MessageType::NavSatFix)
-                | (
-                    Self::GnssVelocity,
-                    MessageType::TwistWithCovarianceStamped | MessageType::TwistStamped
-                )
+                | (Self::GnssVelocity, MessageType::TwistWithCovarianceStamped | MessageType::TwistStamped)
                 | (Self::Imu, MessageType::Imu)
         )
     }
@@ -145,11 +142,7 @@ impl ChannelInfo {
 
     /// Mean message rate (Hz) over the channel's span, when known and the span is positive.
     pub fn rate_hz(&self) -> Option<f64> {
-        let (n, a, b) = (
-            self.message_count?,
-            self.first_log_time_ns?,
-            self.last_log_time_ns?,
-        );
+        let (n, a, b) = (self.message_count?, self.first_log_time_ns?, self.last_log_time_ns?);
         (b > a && n > 1).then(|| (n - 1) as f64 / ((b - a) as f64 * 1e-9))
     }
 }
@@ -186,11 +179,7 @@ pub struct LogInfo {
 impl LogInfo {
     /// Log duration (s), when known.
     pub fn duration_s(&self) -> Option<f64> {
-        Some(
-            self.end_log_time_ns?
-                .saturating_sub(self.start_log_time_ns?) as f64
-                * 1e-9,
-        )
+        Some(self.end_log_time_ns?.saturating_sub(self.start_log_time_ns?) as f64 * 1e-9)
     }
 
     /// The channel feeding a sensor.
@@ -231,11 +220,7 @@ pub struct Skipped {
 
 impl core::fmt::Display for Skipped {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(
-            f,
-            "{} message {} skipped: {}",
-            self.topic, self.index, self.reason
-        )
+        write!(f, "{} message {} skipped: {}", self.topic, self.index, self.reason)
     }
 }
 
@@ -282,16 +267,8 @@ impl<R: Read> Read for CountingReader<R> {
 }
 
 enum Reader {
-    Indexed {
-        file: File,
-        reader: Box<IndexedReader>,
-        buf: Vec<u8>,
-        chunk_offset: Option<u64>,
-    },
-    Linear {
-        reader: Box<LinearMessages>,
-        count: Arc<AtomicU64>,
-    },
+    Indexed { file: File, reader: Box<IndexedReader>, buf: Vec<u8>, chunk_offset: Option<u64> },
+    Linear { reader: Box<LinearMessages>, count: Arc<AtomicU64> },
     Done,
 }
 
@@ -321,18 +298,12 @@ struct Sink {
 
 impl core::fmt::Debug for McapSource {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("McapSource")
-            .field("info", &self.info)
-            .finish_non_exhaustive()
+        f.debug_struct("McapSource").field("info", &self.info).finish_non_exhaustive()
     }
 }
 
 fn io_err<'a>(file: &'a Path, action: &'static str) -> impl FnOnce(std::io::Error) -> Error + 'a {
-    move |source| Error::Io {
-        file: file.to_path_buf(),
-        action,
-        source,
-    }
+    move |source| Error::Io { file: file.to_path_buf(), action, source }
 }
 
 /// Parse the MCAP header record that follows the magic: (profile, library).
@@ -359,8 +330,7 @@ fn read_header_record(file: &mut File) -> Option<(String, String)> {
 }
 
 fn read_summary(file: &mut File, size: u64) -> core::result::Result<Option<mcap::Summary>, String> {
-    let mut reader =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
     while let Some(event) = reader.next_event() {
         match event.map_err(|e| e.to_string())? {
             SummaryReadEvent::ReadRequest(n) => {
@@ -377,12 +347,8 @@ fn read_summary(file: &mut File, size: u64) -> core::result::Result<Option<mcap:
 }
 
 fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
-    let (schema_name, schema_encoding) = c
-        .schema
-        .as_ref()
-        .map_or((String::new(), String::new()), |s| {
-            (s.name.clone(), s.encoding.clone())
-        });
+    let (schema_name, schema_encoding) =
+        c.schema.as_ref().map_or((String::new(), String::new()), |s| (s.name.clone(), s.encoding.clone()));
     ChannelInfo {
         id: c.id,
         topic: c.topic.clone(),
@@ -397,32 +363,19 @@ fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
 }
 
 fn info_from_summary(info: &mut LogInfo, summary: &mcap::Summary) {
-    let mut channels: Vec<ChannelInfo> =
-        summary.channels.values().map(|c| channel_info(c)).collect();
+    let mut channels: Vec<ChannelInfo> = summary.channels.values().map(|c| channel_info(c)).collect();
     channels.sort_by_key(|c| c.id);
     let mut compressions: Vec<String> = Vec::new();
     for c in &mut channels {
         if let Some(stats) = &summary.stats {
-            c.message_count = Some(
-                stats
-                    .channel_message_counts
-                    .get(&c.id)
-                    .copied()
-                    .unwrap_or(0),
-            );
+            c.message_count = Some(stats.channel_message_counts.get(&c.id).copied().unwrap_or(0));
         }
-        for chunk in summary
-            .chunk_indexes
-            .iter()
-            .filter(|k| k.message_index_offsets.contains_key(&c.id))
-        {
-            c.first_log_time_ns = Some(c.first_log_time_ns.map_or(chunk.message_start_time, |t| {
-                t.min(chunk.message_start_time)
-            }));
-            c.last_log_time_ns = Some(
-                c.last_log_time_ns
-                    .map_or(chunk.message_end_time, |t| t.max(chunk.message_end_time)),
+        for chunk in summary.chunk_indexes.iter().filter(|k| k.message_index_offsets.contains_key(&c.id)) {
+            c.first_log_time_ns = Some(
+                c.first_log_time_ns.map_or(chunk.message_start_time, |t| t.min(chunk.message_start_time)),
             );
+            c.last_log_time_ns =
+                Some(c.last_log_time_ns.map_or(chunk.message_end_time, |t| t.max(chunk.message_end_time)));
         }
     }
     for chunk in &summary.chunk_indexes {
@@ -437,16 +390,8 @@ fn info_from_summary(info: &mut LogInfo, summary: &mcap::Summary) {
             info.end_log_time_ns = Some(stats.message_end_time);
         }
     } else if !summary.chunk_indexes.is_empty() {
-        info.start_log_time_ns = summary
-            .chunk_indexes
-            .iter()
-            .map(|c| c.message_start_time)
-            .min();
-        info.end_log_time_ns = summary
-            .chunk_indexes
-            .iter()
-            .map(|c| c.message_end_time)
-            .max();
+        info.start_log_time_ns = summary.chunk_indexes.iter().map(|c| c.message_start_time).min();
+        info.end_log_time_ns = summary.chunk_indexes.iter().map(|c| c.message_end_time).max();
     }
     info.channels = channels;
     info.compressions = compressions;
@@ -457,10 +402,7 @@ type LinearMessages = mcap::io::MessageReader<CountingReader<BufReader<File>>>;
 fn linear_reader(path: &Path) -> Result<(LinearMessages, Arc<AtomicU64>)> {
     let f = File::open(path).map_err(io_err(path, "open"))?;
     let count = Arc::new(AtomicU64::new(0));
-    let reader = CountingReader {
-        inner: BufReader::with_capacity(1 << 20, f),
-        count: Arc::clone(&count),
-    };
+    let reader = CountingReader { inner: BufReader::with_capacity(1 << 20, f), count: Arc::clone(&count) };
     Ok((mcap::io::MessageReader::new(reader), count))
 }
 
@@ -473,20 +415,14 @@ fn scan(info: &mut LogInfo) -> Result<()> {
         let m = match message {
             Ok(m) => m,
             Err(e) => {
-                info.scan_error =
-                    Some(format!("after byte {}: {e}", count.load(Ordering::Relaxed)));
+                info.scan_error = Some(format!("after byte {}: {e}", count.load(Ordering::Relaxed)));
                 break;
             }
         };
         total += 1;
-        let c = channels
-            .entry(m.channel.id)
-            .or_insert_with(|| channel_info(&m.channel));
+        let c = channels.entry(m.channel.id).or_insert_with(|| channel_info(&m.channel));
         c.message_count = Some(c.message_count.unwrap_or(0) + 1);
-        c.first_log_time_ns = Some(
-            c.first_log_time_ns
-                .map_or(m.log_time, |t| t.min(m.log_time)),
-        );
+        c.first_log_time_ns = Some(c.first_log_time_ns.map_or(m.log_time, |t| t.min(m.log_time)));
         c.last_log_time_ns = Some(c.last_log_time_ns.map_or(m.log_time, |t| t.max(m.log_time)));
     }
     info.message_count = Some(total);
@@ -518,12 +454,8 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
                 )),
             };
             let what = what.or_else(|| {
-                (c.message_encoding != MESSAGE_ENCODING).then(|| {
-                    format!(
-                        "message encoding '{}' is not '{MESSAGE_ENCODING}'",
-                        c.message_encoding
-                    )
-                })
+                (c.message_encoding != MESSAGE_ENCODING)
+                    .then(|| format!("message encoding '{}' is not '{MESSAGE_ENCODING}'", c.message_encoding))
             });
             if let Some(what) = what {
                 return Err(Error::UnsupportedChannel {
@@ -543,11 +475,8 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
                         && c.message_type().is_some_and(|k| sensor.accepts(k))
                 })
                 .collect();
-            let with_messages: Vec<usize> = candidates
-                .iter()
-                .copied()
-                .filter(|&i| info.channels[i].message_count != Some(0))
-                .collect();
+            let with_messages: Vec<usize> =
+                candidates.iter().copied().filter(|&i| info.channels[i].message_count != Some(0)).collect();
             match (candidates.len(), with_messages.len()) {
                 (0, _) => None,
                 (1, _) => Some(candidates[0]),
@@ -556,10 +485,7 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
                     return Err(Error::AmbiguousSensor {
                         file: info.file.clone(),
                         sensor: sensor.name(),
-                        candidates: candidates
-                            .iter()
-                            .map(|&i| info.channels[i].topic.clone())
-                            .collect(),
+                        candidates: candidates.iter().map(|&i| info.channels[i].topic.clone()).collect(),
                     });
                 }
             }
@@ -580,20 +506,14 @@ pub fn info(path: impl AsRef<Path>) -> Result<LogInfo> {
 fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>, File)> {
     let mut file = File::open(path).map_err(io_err(path, "open"))?;
     let file_size = file.metadata().map_err(io_err(path, "stat"))?.len();
-    let not_mcap = |reason: String| Error::NotMcap {
-        file: path.to_path_buf(),
-        reason,
-    };
+    let not_mcap = |reason: String| Error::NotMcap { file: path.to_path_buf(), reason };
     if file_size == 0 {
         return Err(not_mcap("the file is empty".into()));
     }
     let mut magic = [0u8; 8];
     let n = file.read(&mut magic).map_err(io_err(path, "read"))?;
     if n < 8 || magic != mcap::MAGIC {
-        return Err(not_mcap(format!(
-            "it starts with {:02x?}, not the MCAP magic",
-            &magic[..n]
-        )));
+        return Err(not_mcap(format!("it starts with {:02x?}, not the MCAP magic", &magic[..n])));
     }
     let header = read_header_record(&mut file);
     let mut info = LogInfo {
@@ -612,8 +532,7 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>, File)> {
     };
     let summary = match read_summary(&mut file, file_size) {
         Ok(Some(s))
-            if !s.chunk_indexes.is_empty()
-                || s.stats.as_ref().is_some_and(|st| st.message_count == 0) =>
+            if !s.chunk_indexes.is_empty() || s.stats.as_ref().is_some_and(|st| st.message_count == 0) =>
         {
             Some(s)
         }
@@ -626,9 +545,8 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>, File)> {
             None
         }
         Err(e) => {
-            info.summary_problem = Some(format!(
-                "the summary cannot be read ({e}); the file may be truncated"
-            ));
+            info.summary_problem =
+                Some(format!("the summary cannot be read ({e}); the file may be truncated"));
             None
         }
     };
@@ -651,51 +569,29 @@ impl McapSource {
         let path = path.as_ref();
         let (mut info, summary, file) = open_inner(path)?;
         map_sensors(&mut info, config)?;
-        let max_id = info
-            .channels
-            .iter()
-            .map(|c| usize::from(c.id))
-            .max()
-            .unwrap_or(0);
+        let max_id = info.channels.iter().map(|c| usize::from(c.id)).max().unwrap_or(0);
         let mut slots: Vec<Option<ChannelSlot>> = (0..=max_id).map(|_| None).collect();
         for c in &info.channels {
             if let (Some(sensor), Some(kind)) = (c.sensor, c.message_type()) {
-                slots[usize::from(c.id)] = Some(ChannelSlot {
-                    sensor,
-                    kind,
-                    topic: Arc::from(c.topic.as_str()),
-                    count: 0,
-                });
+                slots[usize::from(c.id)] =
+                    Some(ChannelSlot { sensor, kind, topic: Arc::from(c.topic.as_str()), count: 0 });
             }
         }
-        let topics: Vec<String> = info
-            .channels
-            .iter()
-            .filter(|c| c.sensor.is_some())
-            .map(|c| c.topic.clone())
-            .collect();
+        let topics: Vec<String> =
+            info.channels.iter().filter(|c| c.sensor.is_some()).map(|c| c.topic.clone()).collect();
         let reader = if topics.is_empty() {
             Reader::Done
         } else if let Some(summary) = &summary {
             let options = IndexedReaderOptions::new().include_topics(topics);
-            let reader =
-                IndexedReader::new_with_options(summary, options).map_err(|e| Error::Corrupt {
-                    file: path.to_path_buf(),
-                    offset: None,
-                    what: format!("bad chunk index: {e}"),
-                })?;
-            Reader::Indexed {
-                file,
-                reader: Box::new(reader),
-                buf: Vec::new(),
-                chunk_offset: None,
-            }
+            let reader = IndexedReader::new_with_options(summary, options).map_err(|e| Error::Corrupt {
+                file: path.to_path_buf(),
+                offset: None,
+                what: format!("bad chunk index: {e}"),
+            })?;
+            Reader::Indexed { file, reader: Box::new(reader), buf: Vec::new(), chunk_offset: None }
         } else {
             let (reader, count) = linear_reader(path)?;
-            Reader::Linear {
-                reader: Box::new(reader),
-                count,
-            }
+            Reader::Linear { reader: Box::new(reader), count }
         };
         let sink = Sink {
             slots,
@@ -706,12 +602,7 @@ impl McapSource {
             seq: 0,
             latest_log_time_ns: 0,
         };
-        Ok(Self {
-            info,
-            reader,
-            sink,
-            fatal: None,
-        })
+        Ok(Self { info, reader, sink, fatal: None })
     }
 
     /// Channels, counts, time span and the sensor mapping.
@@ -730,12 +621,7 @@ impl McapSource {
         loop {
             match &mut self.reader {
                 Reader::Done => return false,
-                Reader::Indexed {
-                    file,
-                    reader,
-                    buf,
-                    chunk_offset,
-                } => {
+                Reader::Indexed { file, reader, buf, chunk_offset } => {
                     let corrupt = |offset: Option<u64>, what: String| Error::Corrupt {
                         file: file_path.clone(),
                         offset,
@@ -757,13 +643,9 @@ impl McapSource {
                         Some(Ok(IndexedReadEvent::ReadChunkRequest { offset, length })) => {
                             *chunk_offset = Some(offset);
                             buf.resize(length, 0);
-                            let read = file
-                                .seek(SeekFrom::Start(offset))
-                                .and_then(|_| file.read_exact(buf));
+                            let read = file.seek(SeekFrom::Start(offset)).and_then(|_| file.read_exact(buf));
                             let result = match read {
-                                Err(e) => {
-                                    Err(format!("cannot read chunk data of {length} bytes: {e}"))
-                                }
+                                Err(e) => Err(format!("cannot read chunk data of {length} bytes: {e}")),
                                 Ok(()) => reader
                                     .insert_chunk_record_data(offset, buf)
                                     .map_err(|e| format!("cannot decompress chunk: {e}")),
@@ -820,13 +702,7 @@ impl Sink {
         let sensor = slot.sensor;
         match measurement_from_cdr(slot.kind, data, &self.decode) {
             Ok(measurement) => {
-                let item = SourceItem {
-                    sensor,
-                    topic,
-                    index,
-                    log_time_ns,
-                    measurement,
-                };
+                let item = SourceItem { sensor, topic, index, log_time_ns, measurement };
                 let pending = Pending {
                     stamp_ns: measurement.stamp_ns,
                     rank: measurement.value.rank(),

@@ -13,7 +13,9 @@ fn main() {
         Some("paper") => Tuning::paper(),
         _ => Tuning::default(),
     };
-    println!("| scenario | filter | position error (m) | % of distance | heading error (rad) | paper: position (m) | paper: % | paper: heading (rad) |");
+    println!(
+        "| scenario | filter | position error (m) | % of distance | heading error (rad) | paper: position (m) | paper: % | paper: heading (rad) |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for scenario in Scenario::ALL {
         let mut sums = [[0.0_f64; 3]; 4];
@@ -22,7 +24,8 @@ fn main() {
             let drive = simulate(sim).expect("valid scenario");
             let config = filter_config_for(&drive.config, tuning);
             let outage = outage_for(&drive, start, end).expect("outage inside the drive");
-            let results = run_study(&drive, &FilterKind::ALL, &config, Some(outage), 1_000_000_000).expect("valid");
+            let results =
+                run_study(&drive, &FilterKind::ALL, &config, Some(outage), 1_000_000_000).expect("valid");
             for (sum, r) in sums.iter_mut().zip(&results) {
                 let m = r.metrics.expect("outage table");
                 sum[0] += m.position_error_m / seeds as f64;
@@ -39,9 +42,17 @@ fn main() {
             };
             let [p, pct, h] = sum;
             let (pp, ppct, ph) = published.map_or((String::new(), String::new(), String::new()), |r| {
-                (format!("{}", r.position_error_m), format!("{}", r.position_error_pct), format!("{}", r.heading_error_rad))
+                (
+                    format!("{}", r.position_error_m),
+                    format!("{}", r.position_error_pct),
+                    format!("{}", r.heading_error_rad),
+                )
             });
-            println!("| {} | {} | {p:.2} | {pct:.3} | {h:.4} | {pp} | {ppct} | {ph} |", scenario.name(), kind.name());
+            println!(
+                "| {} | {} | {p:.2} | {pct:.3} | {h:.4} | {pp} | {ppct} | {ph} |",
+                scenario.name(),
+                kind.name()
+            );
         }
     }
 }

@@ -2,10 +2,10 @@
 //!
 //! `cargo run --release -p wsnav-core --example tuning -- [seeds] [key=value ...]` where each
 //! key is a `Tuning` field overriding the default (or `preset=paper`).
-use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::{simulate, Scenario};
-use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
 use wsnav_core::Tuning;
+use wsnav_core::runner::FilterKind;
+use wsnav_core::sim::{Scenario, simulate};
+use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -112,7 +112,13 @@ pub fn differential_radius_heading_error_rad(
 
 /// Eq. 46: the single radius that turns the mean rear wheel rate into the rear-axle speed,
 /// `R_eq = 2 V / (Omega_r + Omega_l)`, with `Omega_r,l = (V +- r tw / 2) / R_r,l` (eq. 1-2).
-pub fn equivalent_radius_m(radius_right_m: f64, radius_left_m: f64, speed_mps: f64, yaw_rate_radps: f64, track_m: f64) -> f64 {
+pub fn equivalent_radius_m(
+    radius_right_m: f64,
+    radius_left_m: f64,
+    speed_mps: f64,
+    yaw_rate_radps: f64,
+    track_m: f64,
+) -> f64 {
     let omega_r = (speed_mps + 0.5 * yaw_rate_radps * track_m) / radius_right_m;
     let omega_l = (speed_mps - 0.5 * yaw_rate_radps * track_m) / radius_left_m;
     2.0 * speed_mps / (omega_r + omega_l)
@@ -177,7 +183,8 @@ mod tests {
         // The white sequence's 1-sigma after 60 s is many ticks.
         assert!(r.white_sigma_end_rad > 3.0 * r.tick_rad, "{r:?}");
         // sqrt(t) growth: four times as long, twice the sigma.
-        let long = quantisation_study(&QuantisationStudy { duration_s: 240.0, ..QuantisationStudy::default() });
+        let long =
+            quantisation_study(&QuantisationStudy { duration_s: 240.0, ..QuantisationStudy::default() });
         assert!((long.white_sigma_end_rad / r.white_sigma_end_rad - 2.0).abs() < 0.1);
         assert!(long.max_integrated_error_rad < long.tick_rad);
         // And one realisation of the white walk is of the size of its sigma, not of a tick.
@@ -193,7 +200,8 @@ mod tests {
 
     #[test]
     fn equivalent_radius_closed_form_matches_definition() {
-        for &(rr, rl, v, r) in &[(0.30, 0.305, 10.0, 0.75), (0.30, 0.35, 10.0, -0.5), (0.31, 0.31, 5.0, 1.0)] {
+        for &(rr, rl, v, r) in &[(0.30, 0.305, 10.0, 0.75), (0.30, 0.35, 10.0, -0.5), (0.31, 0.31, 5.0, 1.0)]
+        {
             let a = equivalent_radius_m(rr, rl, v, r, 1.6);
             let b = equivalent_radius_closed_form_m(rr, rl, v, r, 1.6);
             assert!((a - b).abs() < 1e-12, "{a} {b}");

@@ -219,9 +219,7 @@ mod tests {
     #[test]
     fn scalar_update_matches_closed_form() {
         let mut ekf = Ekf::new(Vector1::new(1.0), Matrix1::new(4.0)).unwrap();
-        let u = ekf
-            .update(&Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0), None)
-            .unwrap();
+        let u = ekf.update(&Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0), None).unwrap();
         // K = 4 / 5; x = 1 + 0.8 * 2; P = 4 * 1 / 5.
         assert!((ekf.state()[0] - 2.6).abs() < 1e-12);
         assert!((ekf.covariance()[(0, 0)] - 0.8).abs() < 1e-12);

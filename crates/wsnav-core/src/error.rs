@@ -45,10 +45,9 @@ impl fmt::Display for Error {
         match self {
             Self::NonFinite { field } => write!(f, "{field} is not finite"),
             Self::OutOfRange { field, value } => write!(f, "{field} = {value} is out of range"),
-            Self::TimeWentBackwards { stamp_ns, filter_ns } => write!(
-                f,
-                "measurement stamp {stamp_ns} ns is before the filter time {filter_ns} ns"
-            ),
+            Self::TimeWentBackwards { stamp_ns, filter_ns } => {
+                write!(f, "measurement stamp {stamp_ns} ns is before the filter time {filter_ns} ns")
+            }
             Self::Numerical { step } => write!(f, "numerical failure in {step}"),
             Self::InvalidConfig { field, reason } => write!(f, "invalid {field}: {reason}"),
         }

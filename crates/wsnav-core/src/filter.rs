@@ -569,7 +569,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]), p[(YAW, YAW)]);
                 ekf.reset_block(&[EAST, NORTH], pos + sq(dt_s * GAP_SPEED_MPS))?;
                 if !fresh {
-                    ekf.reset_block(&[YAW], (yaw + sq(dt_s * GAP_YAW_RATE_RADPS)).min(sq(core::f64::consts::PI)))?;
+                    ekf.reset_block(
+                        &[YAW],
+                        (yaw + sq(dt_s * GAP_YAW_RATE_RADPS)).min(sq(core::f64::consts::PI)),
+                    )?;
                 }
             }
             return Ok(Outcome::Propagated);
@@ -894,7 +897,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let mut outcome = Outcome::Unused;
         let mut merge = |o: Outcome| {
             outcome = match (outcome, o) {
-                (Outcome::Accepted { nis: a }, Outcome::Accepted { nis: b }) => Outcome::Accepted { nis: a.max(b) },
+                (Outcome::Accepted { nis: a }, Outcome::Accepted { nis: b }) => {
+                    Outcome::Accepted { nis: a.max(b) }
+                }
                 (Outcome::Accepted { nis }, _) | (_, Outcome::Accepted { nis }) => Outcome::Accepted { nis },
                 (_, o) => o,
             };
@@ -993,7 +998,13 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 
-    fn try_initialise(&mut self, stamp_ns: i64, speed_g: f64, course_g: f64, sigma_v: f64) -> Result<Outcome> {
+    fn try_initialise(
+        &mut self,
+        stamp_ns: i64,
+        speed_g: f64,
+        course_g: f64,
+        sigma_v: f64,
+    ) -> Result<Outcome> {
         let tuning = self.config.tuning;
         let vehicle = self.config.vehicle;
         let Some(fix) = self.pending_fix else { return Ok(Outcome::Waiting) };
@@ -1018,7 +1029,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let pos = sq(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2.x + pos;
         p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
-        p[(YAW, YAW)] = sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
+        p[(YAW, YAW)] =
+            sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         p[(M::RADIUS_RIGHT, M::RADIUS_RIGHT)] = sq(tuning.initial_radius_sigma_m);
         p[(M::RADIUS_LEFT, M::RADIUS_LEFT)] = sq(tuning.initial_radius_sigma_m);
         if M::GYRO {

@@ -62,18 +62,10 @@ pub fn geodetic_from_ecef(ecef_m: &Vector3<f64>) -> Geodetic {
     for _ in 0..8 {
         let sin_lat = sin(lat);
         let n = WGS84_A_M / sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat);
-        alt = if cos(lat).abs() > 1e-9 {
-            p / cos(lat) - n
-        } else {
-            z.abs() - n * (1.0 - WGS84_E2)
-        };
+        alt = if cos(lat).abs() > 1e-9 { p / cos(lat) - n } else { z.abs() - n * (1.0 - WGS84_E2) };
         lat = atan2(z, p * (1.0 - WGS84_E2 * n / (n + alt)));
     }
-    Geodetic {
-        lat_deg: lat.to_degrees(),
-        lon_deg: lon.to_degrees(),
-        alt_m: alt,
-    }
+    Geodetic { lat_deg: lat.to_degrees(), lon_deg: lon.to_degrees(), alt_m: alt }
 }
 
 /// A local east-north-up tangent frame at an origin.
@@ -97,11 +89,7 @@ impl EnuFrame {
             -sl * co, -sl * so, cl,
              cl * co,  cl * so, sl,
         );
-        Self {
-            origin,
-            origin_ecef_m: ecef_from_geodetic(&origin),
-            enu_from_ecef,
-        }
+        Self { origin, origin_ecef_m: ecef_from_geodetic(&origin), enu_from_ecef }
     }
 
     /// The frame's origin.

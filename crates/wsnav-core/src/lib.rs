@@ -87,8 +87,9 @@ pub mod metrics;
 pub mod rng;
 pub mod runner;
 #[cfg(feature = "sim")]
+pub mod sim;
+#[cfg(feature = "sim")]
 pub mod study;
-#[cfg(feature = "sim")] pub mod sim;
 
 pub use error::{Error, Result};
 pub use filter::{

@@ -29,7 +29,10 @@ impl GnssOutage {
     /// counts back from `log_end_ns` (the CLI's `--gnss-outage START:END`).
     pub fn from_log_span(log_start_ns: i64, log_end_ns: i64, start_s: f64, end_s: f64) -> Result<Self> {
         if !(start_s.is_finite() && end_s.is_finite()) {
-            return Err(Error::InvalidConfig { field: "gnss outage", reason: "start and end must be finite" });
+            return Err(Error::InvalidConfig {
+                field: "gnss outage",
+                reason: "start and end must be finite",
+            });
         }
         let to_ns = |s: f64| (s * 1e9) as i64;
         let start_ns = log_start_ns.saturating_add(to_ns(start_s));
@@ -160,7 +163,10 @@ impl OutageTracker {
     /// Record a reference pose; inside the outage, returns the estimate's error against it
     /// (the estimate extrapolated along its heading to the reference time).
     pub fn push_reference(&mut self, reference: Pose) -> Option<PoseError> {
-        if !self.outage.contains(reference.stamp_ns) || !reference.east_m.is_finite() || !reference.north_m.is_finite() {
+        if !self.outage.contains(reference.stamp_ns)
+            || !reference.east_m.is_finite()
+            || !reference.north_m.is_finite()
+        {
             return None;
         }
         if let Some(prev) = self.last_reference {
@@ -236,7 +242,10 @@ mod tests {
         assert!((m.position_error_pct - 100.0 / 1849.0).abs() < 1e-9);
         assert!((m.heading_error_rad - 0.01).abs() < 1e-12);
         assert!(m.heading_error_pct.is_nan()); // no heading change
-        assert!(t.push_reference(Pose { stamp_ns: 196_000_000_000, east_m: 0.0, north_m: 0.0, yaw_rad: 0.0 }).is_none());
+        assert!(
+            t.push_reference(Pose { stamp_ns: 196_000_000_000, east_m: 0.0, north_m: 0.0, yaw_rad: 0.0 })
+                .is_none()
+        );
     }
 
     #[test]

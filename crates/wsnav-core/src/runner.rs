@@ -30,7 +30,8 @@ pub enum FilterKind {
 
 impl FilterKind {
     /// All kinds, the paper's two first.
-    pub const ALL: [Self; 4] = [Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
+    pub const ALL: [Self; 4] =
+        [Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
 
     /// Name used on the command line and in Python.
     pub fn name(self) -> &'static str {
@@ -83,7 +84,9 @@ impl AnyFilter {
         Ok(match kind {
             FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::new(config)?),
             FilterKind::Gyro => Self::Gyro(GyroFilter::new(config)?),
-            FilterKind::WheelspeedEquivalent => Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?),
+            FilterKind::WheelspeedEquivalent => {
+                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?)
+            }
             FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
         })
     }
@@ -257,11 +260,13 @@ impl Runner {
         let outcome = self.filter.push(m)?;
         step.outcome = Some(outcome);
         // A clock that jumped back (the filter re-anchors too) restarts the output grid.
-        if self.next_output_ns.is_some_and(|t| m.stamp_ns < t - self.options.output_period_ns - 1_000_000_000) {
+        if self.next_output_ns.is_some_and(|t| m.stamp_ns < t - self.options.output_period_ns - 1_000_000_000)
+        {
             self.next_output_ns = None;
         }
         let due = self.next_output_ns.is_none_or(|t| m.stamp_ns >= t);
-        let estimate = if due && matches!(m.value, Measurement::Wheels(_)) { self.filter.estimate() } else { None };
+        let estimate =
+            if due && matches!(m.value, Measurement::Wheels(_)) { self.filter.estimate() } else { None };
         if let Some(estimate) = estimate {
             let period = self.options.output_period_ns;
             // A fixed grid; after a gap, restart it at this sample.
@@ -323,7 +328,9 @@ impl Runner {
     /// Push a ground-truth pose of the rear-axle centre (used when the reference is
     /// [`Reference::Truth`]); returns the error when inside the outage.
     pub fn push_truth(&mut self, pose: Pose) -> Option<PoseError> {
-        if self.options.reference != Reference::Truth || !self.options.outage.is_some_and(|o| o.contains(pose.stamp_ns)) {
+        if self.options.reference != Reference::Truth
+            || !self.options.outage.is_some_and(|o| o.contains(pose.stamp_ns))
+        {
             return None;
         }
         self.track_estimate();

@@ -39,7 +39,11 @@ pub struct StudyResult {
 /// arm, a nominal 0.31 m radius, the encoder's tick, and the simulator's origin as ENU origin.
 pub fn filter_config_for(sim: &SimConfig, tuning: Tuning) -> Config {
     Config {
-        vehicle: Vehicle { track_m: sim.vehicle.track_m, wheel_radius_m: 0.31, antenna_m: sim.vehicle.antenna_m },
+        vehicle: Vehicle {
+            track_m: sim.vehicle.track_m,
+            wheel_radius_m: 0.31,
+            antenna_m: sim.vehicle.antenna_m,
+        },
         tuning: Tuning { wheel_tick_rad: TAU / f64::from(sim.ticks_per_rev), ..tuning },
         origin: Some(sim.origin),
     }

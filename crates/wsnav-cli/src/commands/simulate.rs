@@ -86,7 +86,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             }
             SimEvent::Truth(t) => {
                 if let Some(csv) = truth.as_mut() {
-                    let p = frame.geodetic_from_enu(&nalgebra::Vector3::new(t.east_m, t.north_m, 0.0));
+                    let p = frame.geodetic_from_east_north(t.east_m, t.north_m);
                     csv.write(&t, &p)?;
                     truth_rows += 1;
                 }

@@ -11,10 +11,7 @@ fn wheels_log(name: &str, n: i64) -> (std::path::PathBuf, Vec<u8>) {
         let x = i as f64 * 0.01;
         w.write(&Stamped {
             stamp_ns: 1 + i * 1_000_000,
-            value: Measurement::Wheels(WheelSample::Angles {
-                left_rad: x,
-                right_rad: x,
-            }),
+            value: Measurement::Wheels(WheelSample::Angles { left_rad: x, right_rad: x }),
         })
         .unwrap();
     }
@@ -73,11 +70,7 @@ fn a_corrupt_chunk_keeps_what_was_read() {
     let (items, _, error) = drain(McapSource::open(&bad, &TopicConfig::default()).unwrap());
     let error = error.expect("corruption is reported");
     assert!(error.to_string().contains("corrupted.mcap"), "{error}");
-    assert!(
-        !items.is_empty() && items.len() < 100_000,
-        "{}",
-        items.len()
-    );
+    assert!(!items.is_empty() && items.len() < 100_000, "{}", items.len());
 }
 
 #[test]
@@ -85,29 +78,18 @@ fn empty_garbage_and_missing_files_are_clear_errors() {
     let empty = temp_path("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
     let e = McapSource::open(&empty, &TopicConfig::default()).unwrap_err();
-    assert!(
-        e.to_string()
-            .ends_with("not an MCAP file: the file is empty"),
-        "{e}"
-    );
+    assert!(e.to_string().ends_with("not an MCAP file: the file is empty"), "{e}");
     let garbage = temp_path("garbage.mcap");
     std::fs::write(&garbage, b"hello, this is not an mcap file at all").unwrap();
     let e = McapSource::open(&garbage, &TopicConfig::default()).unwrap_err();
-    assert!(
-        matches!(e, Error::NotMcap { .. }) && e.to_string().contains("garbage.mcap"),
-        "{e}"
-    );
+    assert!(matches!(e, Error::NotMcap { .. }) && e.to_string().contains("garbage.mcap"), "{e}");
     let short = temp_path("short.mcap");
     std::fs::write(&short, &mcap::MAGIC[..5]).unwrap();
-    assert!(matches!(
-        McapSource::open(&short, &TopicConfig::default()),
-        Err(Error::NotMcap { .. })
-    ));
+    assert!(matches!(McapSource::open(&short, &TopicConfig::default()), Err(Error::NotMcap { .. })));
     let magic_only = temp_path("magic_only.mcap");
     std::fs::write(&magic_only, mcap::MAGIC).unwrap();
     let source = McapSource::open(&magic_only, &TopicConfig::default()).unwrap();
     assert!(source.info().channels.is_empty());
-    let e =
-        McapSource::open(temp_path("does-not-exist.mcap"), &TopicConfig::default()).unwrap_err();
+    let e = McapSource::open(temp_path("does-not-exist.mcap"), &TopicConfig::default()).unwrap_err();
     assert!(matches!(e, Error::Io { action: "open", .. }), "{e}");
 }

@@ -25,44 +25,27 @@ fn check(name: &str) {
     let (items, skips, error) = drain(source);
     assert!(error.is_none(), "{error:?}");
     assert_eq!(skips.len(), 1);
-    assert_eq!(
-        skips[0].to_string(),
-        "/gps/fix message 7 skipped: NavSatFix status -1 means no fix"
-    );
+    assert_eq!(skips[0].to_string(), "/gps/fix message 7 skipped: NavSatFix status -1 means no fix");
     assert_eq!(items.len(), 300 + 14 + 15 + 150);
     // Header-stamp order across sensors although the IMU was logged 30 ms late.
-    assert!(
-        items
-            .windows(2)
-            .all(|w| w[0].measurement.stamp_ns <= w[1].measurement.stamp_ns)
-    );
+    assert!(items.windows(2).all(|w| w[0].measurement.stamp_ns <= w[1].measurement.stamp_ns));
     for item in &items {
         let k = item.index as f64;
         let rel = item.measurement.stamp_ns - BASE_NS;
         match item.measurement.value {
-            Measurement::Wheels(WheelSample::Angles {
-                left_rad,
-                right_rad,
-            }) => {
+            Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
                 assert_eq!(rel, item.index as i64 * 10_000_000);
-                assert!(
-                    (left_rad - 0.1 * k).abs() < 1e-12 && (right_rad - 0.101 * k).abs() < 1e-12
-                );
+                assert!((left_rad - 0.1 * k).abs() < 1e-12 && (right_rad - 0.101 * k).abs() < 1e-12);
             }
             Measurement::GnssFix(f) => {
                 assert_eq!(rel, item.index as i64 * 200_000_000);
                 assert!((f.position.lat_deg - (37.0 + 1e-6 * k)).abs() < 1e-12);
                 assert!((f.position.lon_deg - (-122.0 + 2e-6 * k)).abs() < 1e-12);
                 assert!((f.position.alt_m - (10.0 + 0.1 * k)).abs() < 1e-9);
-                assert!(
-                    (f.sigma_east_m - 0.5).abs() < 1e-12 && (f.sigma_north_m - 0.6).abs() < 1e-12
-                );
+                assert!((f.sigma_east_m - 0.5).abs() < 1e-12 && (f.sigma_north_m - 0.6).abs() < 1e-12);
             }
             Measurement::GnssVelocity(v) => {
-                assert!(
-                    (v.east_mps - (1.0 + 0.1 * k)).abs() < 1e-12
-                        && (v.north_mps + 0.5).abs() < 1e-12
-                );
+                assert!((v.east_mps - (1.0 + 0.1 * k)).abs() < 1e-12 && (v.north_mps + 0.5).abs() < 1e-12);
                 assert!((v.sigma_mps - 0.2).abs() < 1e-12);
             }
             Measurement::Gyro { yaw_rate_radps } => {

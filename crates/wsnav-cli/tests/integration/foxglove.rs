@@ -18,15 +18,9 @@ fn estimates_are_written_as_foxglove_json_channels() {
             speed_mps: 10.0,
             yaw_rate_radps: f64::NAN,
             state: vec![i as f64, 0.0, 1.0, 0.3, 0.3],
-            state_names: [
-                "east_m",
-                "north_m",
-                "yaw_rad",
-                "radius_right_m",
-                "radius_left_m",
-            ]
-            .map(String::from)
-            .to_vec(),
+            state_names: ["east_m", "north_m", "yaw_rad", "radius_right_m", "radius_left_m"]
+                .map(String::from)
+                .to_vec(),
             covariance_diagonal: vec![1.0; 5],
             gnss_used: i % 2 == 0,
             nis: (i % 2 == 0).then_some(1.5),

@@ -15,42 +15,20 @@ fn drive() -> Vec<Stamped<Measurement>> {
         let stamp_ns = 1_000_000_000 + i * 1_000_000;
         let t = i as f64 * 1e-3;
         let wheels = if i < 1000 {
-            WheelSample::Angles {
-                left_rad: 30.0 * t,
-                right_rad: 31.0 * t,
-            }
+            WheelSample::Angles { left_rad: 30.0 * t, right_rad: 31.0 * t }
         } else {
-            WheelSample::Rates {
-                left_radps: 30.0,
-                right_radps: 31.0,
-            }
+            WheelSample::Rates { left_radps: 30.0, right_radps: 31.0 }
         };
-        out.push(Stamped {
-            stamp_ns,
-            value: Measurement::Wheels(wheels),
-        });
+        out.push(Stamped { stamp_ns, value: Measurement::Wheels(wheels) });
         if i % 10 == 3 {
-            out.push(Stamped {
-                stamp_ns,
-                value: Measurement::Gyro {
-                    yaw_rate_radps: 0.01 * t,
-                },
-            });
+            out.push(Stamped { stamp_ns, value: Measurement::Gyro { yaw_rate_radps: 0.01 * t } });
         }
         if i % 100 == 7 {
-            let position = Geodetic {
-                lat_deg: 37.4 + 1e-6 * t,
-                lon_deg: -122.1,
-                alt_m: 5.0,
-            };
+            let position = Geodetic { lat_deg: 37.4 + 1e-6 * t, lon_deg: -122.1, alt_m: 5.0 };
             let sigma = if i % 200 == 7 { 1.5 } else { f64::NAN };
             out.push(Stamped {
                 stamp_ns,
-                value: Measurement::GnssFix(GnssFix {
-                    position,
-                    sigma_east_m: sigma,
-                    sigma_north_m: sigma,
-                }),
+                value: Measurement::GnssFix(GnssFix { position, sigma_east_m: sigma, sigma_north_m: sigma }),
             });
             out.push(Stamped {
                 stamp_ns,
@@ -85,19 +63,10 @@ fn writer_then_source_gives_identical_measurements() {
     assert!(info.indexed);
     assert_eq!(info.profile.as_deref(), Some("ros2"));
     assert_eq!(info.compressions, ["zstd"]);
-    let by_sensor = |s: Sensor| {
-        info.channel_of(s)
-            .map(|c: &ChannelInfo| (c.topic.as_str(), c.message_count))
-    };
-    assert_eq!(
-        by_sensor(Sensor::Wheels),
-        Some(("/joint_states", Some(2000)))
-    );
+    let by_sensor = |s: Sensor| info.channel_of(s).map(|c: &ChannelInfo| (c.topic.as_str(), c.message_count));
+    assert_eq!(by_sensor(Sensor::Wheels), Some(("/joint_states", Some(2000))));
     assert_eq!(by_sensor(Sensor::GnssFix), Some(("/gps/fix", Some(20))));
-    assert_eq!(
-        by_sensor(Sensor::GnssVelocity),
-        Some(("/gps/fix_velocity", Some(20)))
-    );
+    assert_eq!(by_sensor(Sensor::GnssVelocity), Some(("/gps/fix_velocity", Some(20))));
     assert_eq!(by_sensor(Sensor::Imu), Some(("/imu/data", Some(200))));
     let c = info.channel_of(Sensor::Imu).unwrap();
     assert_eq!(c.schema_name, "sensor_msgs/msg/Imu");
@@ -109,17 +78,11 @@ fn writer_then_source_gives_identical_measurements() {
     assert_eq!(items.len(), drive.len());
     for (got, want) in items.iter().zip(&drive) {
         assert_eq!(got.measurement.stamp_ns, want.stamp_ns);
-        assert!(
-            same(&got.measurement.value, &want.value),
-            "{got:?} vs {want:?}"
-        );
+        assert!(same(&got.measurement.value, &want.value), "{got:?} vs {want:?}");
         assert_eq!(got.log_time_ns, want.stamp_ns as u64);
     }
-    let wheel_indexes: Vec<u64> = items
-        .iter()
-        .filter(|i| i.sensor == Sensor::Wheels)
-        .map(|i| i.index)
-        .collect();
+    let wheel_indexes: Vec<u64> =
+        items.iter().filter(|i| i.sensor == Sensor::Wheels).map(|i| i.index).collect();
     assert_eq!(wheel_indexes, (0..2000).collect::<Vec<_>>());
 }
 
@@ -142,17 +105,11 @@ fn out_of_order_stamps_within_the_window_come_out_sorted() {
 
     let (items, _, error) = drain(McapSource::open(&path, &TopicConfig::default()).unwrap());
     assert!(error.is_none());
-    let got: Vec<(i64, u64)> = items
-        .iter()
-        .map(|m| (m.measurement.stamp_ns, m.index))
-        .collect();
+    let got: Vec<(i64, u64)> = items.iter().map(|m| (m.measurement.stamp_ns, m.index)).collect();
     assert_eq!(got, expected);
 
     // Without a window the file order survives.
-    let config = TopicConfig {
-        reorder_window_ns: 0,
-        ..TopicConfig::default()
-    };
+    let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
     let (items, _, _) = drain(McapSource::open(&path, &config).unwrap());
     let indexes: Vec<u64> = items.iter().map(|m| m.index).collect();
     assert_eq!(indexes, (0..3000).collect::<Vec<_>>());
@@ -177,15 +134,8 @@ fn uncompressed_chunks_read_and_skips_name_the_message() {
         reasons[0],
         "/wheels message 1 skipped: JointState has no joint named 'rear_left_wheel_joint' (names: [\"a\", \"b\"])"
     );
-    assert_eq!(
-        reasons[1],
-        "/wheels message 2 skipped: JointState position has 1 entries but name has 2"
-    );
-    assert!(
-        reasons[2].starts_with("/wheels message 3 skipped: CDR payload truncated"),
-        "{}",
-        reasons[2]
-    );
+    assert_eq!(reasons[1], "/wheels message 2 skipped: JointState position has 1 entries but name has 2");
+    assert!(reasons[2].starts_with("/wheels message 3 skipped: CDR payload truncated"), "{}", reasons[2]);
 }
 
 fn two_wheel_channels() -> std::path::PathBuf {
@@ -212,10 +162,7 @@ fn channels_are_found_by_type_and_ambiguity_is_an_error() {
     );
     assert!(err.to_string().contains("wheels is ambiguous"), "{err}");
 
-    let config = TopicConfig {
-        wheels: Some("/right/joint_states".into()),
-        ..TopicConfig::default()
-    };
+    let config = TopicConfig { wheels: Some("/right/joint_states".into()), ..TopicConfig::default() };
     let source = McapSource::open(&path, &config).unwrap();
     assert_eq!(source.topic_of(Sensor::Wheels), Some("/right/joint_states"));
     // The NavSatFix channel has no messages but is still the one candidate.
@@ -225,22 +172,12 @@ fn channels_are_found_by_type_and_ambiguity_is_an_error() {
     assert_eq!(items.len(), 1);
     assert_eq!(
         items[0].measurement.value,
-        Measurement::Wheels(WheelSample::Angles {
-            left_rad: 3.0,
-            right_rad: 4.0
-        })
+        Measurement::Wheels(WheelSample::Angles { left_rad: 3.0, right_rad: 4.0 })
     );
 
-    let config = TopicConfig {
-        wheels: Some("/nope".into()),
-        ..TopicConfig::default()
-    };
+    let config = TopicConfig { wheels: Some("/nope".into()), ..TopicConfig::default() };
     let err = McapSource::open(&path, &config).unwrap_err();
-    assert!(
-        err.to_string()
-            .contains("topic '/nope' configured for wheels is not in the file"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("topic '/nope' configured for wheels is not in the file"), "{err}");
     let config = TopicConfig {
         wheels: Some("/left/joint_states".into()),
         imu: Some("/fix".into()),
@@ -248,8 +185,7 @@ fn channels_are_found_by_type_and_ambiguity_is_an_error() {
     };
     let err = McapSource::open(&path, &config).unwrap_err();
     assert!(
-        err.to_string()
-            .contains("message type 'sensor_msgs/msg/NavSatFix' is not one wsnav reads as imu"),
+        err.to_string().contains("message type 'sensor_msgs/msg/NavSatFix' is not one wsnav reads as imu"),
         "{err}"
     );
 }

@@ -16,9 +16,7 @@ const N: i64 = 1_000_000;
 
 fn floor_indexed(path: &std::path::Path) -> (usize, usize) {
     let mut file = std::fs::File::open(path).unwrap();
-    let summary = mcap::Summary::read(&std::fs::read(path).unwrap())
-        .unwrap()
-        .unwrap();
+    let summary = mcap::Summary::read(&std::fs::read(path).unwrap()).unwrap().unwrap();
     let mut reader = IndexedReader::new(&summary).unwrap();
     let (mut count, mut bytes, mut buf) = (0, 0, Vec::new());
     while let Some(event) = reader.next_event() {
@@ -58,20 +56,13 @@ fn speed_against_the_mcap_floor() {
         let x = i as f64 * 0.03;
         w.write(&Stamped {
             stamp_ns: 1_000_000_000 + i * 1_000_000,
-            value: Measurement::Wheels(WheelSample::Angles {
-                left_rad: x,
-                right_rad: x * 1.01,
-            }),
+            value: Measurement::Wheels(WheelSample::Angles { left_rad: x, right_rad: x * 1.01 }),
         })
         .unwrap();
     }
     w.finish().unwrap();
     let size = std::fs::metadata(&path).unwrap().len();
-    eprintln!(
-        "write {N} JointState: {:.3} s, {:.1} MB",
-        t.elapsed().as_secs_f64(),
-        size as f64 / 1e6
-    );
+    eprintln!("write {N} JointState: {:.3} s, {:.1} MB", t.elapsed().as_secs_f64(), size as f64 / 1e6);
 
     for round in 0..3 {
         let t = Instant::now();
@@ -87,9 +78,7 @@ fn speed_against_the_mcap_floor() {
         let mut count = 0;
         for event in McapSource::open(&path, &TopicConfig::default()).unwrap() {
             if let SourceEvent::Measurement(m) = event.unwrap() {
-                if let Measurement::Wheels(WheelSample::Angles { left_rad, .. }) =
-                    m.measurement.value
-                {
+                if let Measurement::Wheels(WheelSample::Angles { left_rad, .. }) = m.measurement.value {
                     sum += left_rad;
                 }
                 count += 1;

@@ -14,9 +14,7 @@ pub fn temp_path(name: &str) -> PathBuf {
 }
 
 pub fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
 }
 
 /// Everything a source yields, split into measurements, skips and the final error.
@@ -40,10 +38,7 @@ pub fn drain(source: McapSource) -> (Vec<SourceItem>, Vec<Skipped>, Option<Error
 
 pub fn joint_state(stamp_ns: i64, names: &[&str], position: &[f64]) -> Vec<u8> {
     JointState {
-        header: Header {
-            stamp: Time::from_ns(stamp_ns),
-            frame_id: String::new(),
-        },
+        header: Header { stamp: Time::from_ns(stamp_ns), frame_id: String::new() },
         name: names.iter().map(|s| (*s).to_owned()).collect(),
         position: position.to_vec(),
         velocity: vec![],
@@ -70,22 +65,13 @@ impl RawLog {
     }
 
     pub fn channel(&mut self, topic: &str, kind: MessageType) -> u16 {
-        let schema = self
-            .writer
-            .add_schema(kind.name(), "ros2msg", kind.definition().as_bytes())
-            .unwrap();
-        self.writer
-            .add_channel(schema, topic, "cdr", &BTreeMap::new())
-            .unwrap()
+        let schema = self.writer.add_schema(kind.name(), "ros2msg", kind.definition().as_bytes()).unwrap();
+        self.writer.add_channel(schema, topic, "cdr", &BTreeMap::new()).unwrap()
     }
 
     pub fn write(&mut self, channel_id: u16, log_time: u64, data: &[u8]) {
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: 0,
-            log_time,
-            publish_time: log_time,
-        };
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: 0, log_time, publish_time: log_time };
         self.writer.write_to_known_channel(&header, data).unwrap();
     }
 

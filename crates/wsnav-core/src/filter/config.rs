@@ -212,7 +212,10 @@ impl Config {
             });
         }
         if !v.antenna_m.iter().all(|a| a.is_finite() && a.abs() < 20.0) {
-            return Err(Error::InvalidConfig { field: "vehicle.antenna_m", reason: "must be finite, within 20 m" });
+            return Err(Error::InvalidConfig {
+                field: "vehicle.antenna_m",
+                reason: "must be finite, within 20 m",
+            });
         }
         if self.origin.is_some_and(|o| !o.is_valid()) {
             return Err(Error::InvalidConfig { field: "origin", reason: "not a valid geodetic point" });

@@ -5,7 +5,7 @@ use wsnav_core::Tuning;
 use wsnav_core::filter::wrap_angle;
 use wsnav_core::metrics::GnssOutage;
 use wsnav_core::runner::{FilterKind, Reference, RunOptions, Runner};
-use wsnav_core::sim::{Scenario, SimConfig, Simulator, SimEvent, simulate};
+use wsnav_core::sim::{Scenario, SimConfig, SimEvent, Simulator, simulate};
 use wsnav_core::study::filter_config_for;
 
 const S: i64 = 1_000_000_000;
@@ -22,7 +22,12 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
     sim.gnss_outages_s.push((20_000.0, 20_600.0));
     let config = filter_config_for(&sim, Tuning::default());
     for kind in [FilterKind::Wheelspeed, FilterKind::Gyro] {
-        let mut runner = Runner::new(kind, config, RunOptions { outage: None, output_period_ns: 0, reference: Reference::Truth }).unwrap();
+        let mut runner = Runner::new(
+            kind,
+            config,
+            RunOptions { outage: None, output_period_ns: 0, reference: Reference::Truth },
+        )
+        .unwrap();
         let (mut checks, mut worst_eigen, mut worst_error) = (0, f64::INFINITY, 0.0_f64);
         for event in Simulator::new(sim.clone()).unwrap() {
             match event {
@@ -35,7 +40,8 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
                     let n = runner.filter().estimate().unwrap().state_len;
                     assert!((0..7).all(|i| (0..7).all(|j| p[(i, j)].to_bits() == p[(j, i)].to_bits())));
                     // Unused states (zero rows) count as 1 so the smallest eigenvalue is the filter's.
-                    let padded = p + SMatrix::<f64, 7, 7>::from_fn(|i, j| if i == j && i >= n { 1.0 } else { 0.0 });
+                    let padded =
+                        p + SMatrix::<f64, 7, 7>::from_fn(|i, j| if i == j && i >= n { 1.0 } else { 0.0 });
                     worst_eigen = worst_eigen.min(SymmetricEigen::new(padded).eigenvalues.min());
                     let e = runner.filter().estimate().unwrap();
                     worst_error = worst_error.max(f64::hypot(e.east_m - t.east_m, e.north_m - t.north_m));
@@ -44,7 +50,11 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
                 SimEvent::Truth(_) => {}
             }
         }
-        println!("{}: {checks} checks, smallest eigenvalue {worst_eigen:.3e}, worst position error {worst_error:.2} m; {:?}", kind.name(), runner.filter().stats());
+        println!(
+            "{}: {checks} checks, smallest eigenvalue {worst_eigen:.3e}, worst position error {worst_error:.2} m; {:?}",
+            kind.name(),
+            runner.filter().stats()
+        );
         assert!(checks >= 590);
         assert!(worst_eigen > 0.0, "{}: {worst_eigen}", kind.name());
         // The worst moment is the end of the 10-minute outage (~7 km dead-reckoned): within the
@@ -77,9 +87,14 @@ fn mean_nees(kind: FilterKind, runs: u64) -> Vec<(i64, f64)> {
             }
             if let (Some(e), Some(p)) = (runner.filter().estimate(), runner.filter().covariance()) {
                 let t = drive.truth_at(e.stamp_ns).unwrap();
-                let err = Vector3::new(e.east_m - t.east_m, e.north_m - t.north_m, wrap_angle(e.yaw_rad - t.yaw_rad));
+                let err = Vector3::new(
+                    e.east_m - t.east_m,
+                    e.north_m - t.north_m,
+                    wrap_angle(e.yaw_rad - t.yaw_rad),
+                );
                 let p = Matrix3::from_fn(|i, j| p[i][j]);
-                sums[((next - t0) / (10 * S)) as usize] += err.dot(&(p.try_inverse().unwrap() * err)) / runs as f64;
+                sums[((next - t0) / (10 * S)) as usize] +=
+                    err.dot(&(p.try_inverse().unwrap() * err)) / runs as f64;
             }
             next += 10 * S;
         }

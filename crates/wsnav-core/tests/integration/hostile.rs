@@ -29,7 +29,12 @@ struct Run {
     refused: usize,
 }
 
-fn run(drive: &Drive, measurements: &[Stamped<Measurement>], kind: FilterKind, outage: Option<GnssOutage>) -> Run {
+fn run(
+    drive: &Drive,
+    measurements: &[Stamped<Measurement>],
+    kind: FilterKind,
+    outage: Option<GnssOutage>,
+) -> Run {
     let config = filter_config_for(&drive.config, Tuning::default());
     let options = RunOptions { outage, output_period_ns: 100_000_000, reference: Reference::Truth };
     let mut runner = Runner::new(kind, config, options).unwrap();
@@ -55,7 +60,12 @@ fn error_at(estimates: &[Estimate], truth: &dyn Fn(i64) -> TruthSample, stamp_ns
     (f64::hypot(e.east_m - t.east_m, e.north_m - t.north_m), wrap_angle(e.yaw_rad - t.yaw_rad).abs())
 }
 
-fn map_fixes(drive: &Drive, from_ns: i64, to_ns: i64, f: impl Fn(&mut GnssFix, &EnuFrame)) -> Vec<Stamped<Measurement>> {
+fn map_fixes(
+    drive: &Drive,
+    from_ns: i64,
+    to_ns: i64,
+    f: impl Fn(&mut GnssFix, &EnuFrame),
+) -> Vec<Stamped<Measurement>> {
     let frame = EnuFrame::new(drive.config.origin);
     let mut out = drive.measurements.clone();
     for m in &mut out {
@@ -81,7 +91,11 @@ fn gnss_jumps_of_tens_of_metres_are_gated() {
             let r = run(&drive, &jumped, kind, None);
             let (pos, _) = error_at(&r.estimates, &|t| drive.truth_at(t).unwrap(), start + 13 * S);
             let (during, _) = error_at(&r.estimates, &|t| drive.truth_at(t).unwrap(), start + 2 * S);
-            println!("{jump_m} m jump, {}: error {during:.3} m during, {pos:.3} m 10 s after; {} fixes gated", kind.name(), r.stats.fixes_gated);
+            println!(
+                "{jump_m} m jump, {}: error {during:.3} m during, {pos:.3} m 10 s after; {} fixes gated",
+                kind.name(),
+                r.stats.fixes_gated
+            );
             assert!(pos < 1.0 && during < 1.0, "{jump_m} m {}: {during} / {pos}", kind.name());
             assert!(r.stats.fixes_gated >= 29, "{}", r.stats.fixes_gated);
         }
@@ -161,7 +175,12 @@ fn a_wrapping_wheel_counter_costs_one_sample() {
 }
 
 /// The drive with the car standing still for `stop_s` at `at_s`: later stamps move on.
-fn with_stop(drive: &Drive, at_s: i64, stop_s: i64, seed: u64) -> (Vec<Stamped<Measurement>>, impl Fn(i64) -> TruthSample + '_) {
+fn with_stop(
+    drive: &Drive,
+    at_s: i64,
+    stop_s: i64,
+    seed: u64,
+) -> (Vec<Stamped<Measurement>>, impl Fn(i64) -> TruthSample + '_) {
     let at = t0(drive) + at_s * S;
     let shift = stop_s * S;
     let frame = EnuFrame::new(drive.config.origin);
@@ -188,13 +207,24 @@ fn with_stop(drive: &Drive, at_s: i64, stop_s: i64, seed: u64) -> (Vec<Stamped<M
             let mut p = frame.enu_from_geodetic(&antenna);
             p.x += 0.05 * rng.normal();
             p.y += 0.05 * rng.normal();
-            let fix = GnssFix { position: frame.geodetic_from_enu(&p), sigma_east_m: 0.06, sigma_north_m: 0.06 };
+            let fix =
+                GnssFix { position: frame.geodetic_from_enu(&p), sigma_east_m: 0.06, sigma_north_m: 0.06 };
             out.push(Stamped { stamp_ns, value: Measurement::GnssFix(fix) });
-            let v = GnssVelocity { east_mps: 0.02 * rng.normal(), north_mps: 0.02 * rng.normal(), sigma_mps: 0.02 };
+            let v = GnssVelocity {
+                east_mps: 0.02 * rng.normal(),
+                north_mps: 0.02 * rng.normal(),
+                sigma_mps: 0.02,
+            };
             out.push(Stamped { stamp_ns, value: Measurement::GnssVelocity(v) });
         }
     }
-    out.extend(drive.measurements.iter().filter(|m| m.stamp_ns >= at).map(|m| Stamped { stamp_ns: m.stamp_ns + shift, ..*m }));
+    out.extend(
+        drive
+            .measurements
+            .iter()
+            .filter(|m| m.stamp_ns >= at)
+            .map(|m| Stamped { stamp_ns: m.stamp_ns + shift, ..*m }),
+    );
     let truth = move |t: i64| {
         if t < at {
             drive.truth_at(t).unwrap()
@@ -222,7 +252,10 @@ fn standing_still_for_minutes_neither_drifts_nor_divides_by_zero() {
         let drift = f64::hypot(end_of_stop.east_m - start.east_m, end_of_stop.north_m - start.north_m);
         let turn = wrap_angle(end_of_stop.yaw_rad - start.yaw_rad).abs();
         let (after, _) = error_at(&r.estimates, &truth, at + 360 * S);
-        println!("{}: drift {drift:.4} m, turn {turn:.5} rad over 300 s standing; {after:.2} m after 60 s more without GNSS", kind.name());
+        println!(
+            "{}: drift {drift:.4} m, turn {turn:.5} rad over 300 s standing; {after:.2} m after 60 s more without GNSS",
+            kind.name()
+        );
         assert!(drift < 0.01 && turn < 0.005, "{}: {drift} m {turn} rad", kind.name());
         assert!(end_of_stop.speed_mps.abs() < 1e-9);
         assert!(after < 1.5, "{}: {after}", kind.name());
@@ -245,14 +278,21 @@ fn a_stuck_gyro_is_detected_and_the_wheels_take_over() {
     let truth = |t| drive.truth_at(t).unwrap();
     let (e_gyro, h_gyro) = error_at(&gyro.estimates, &truth, outage.end_ns - S);
     let (e_wheels, _) = error_at(&wheels.estimates, &truth, outage.end_ns - S);
-    println!("stuck gyro: gyro filter {e_gyro:.2} m {h_gyro:.4} rad, wheel-speed filter {e_wheels:.2} m; faults {}", gyro.stats.gyro_faults);
+    println!(
+        "stuck gyro: gyro filter {e_gyro:.2} m {h_gyro:.4} rad, wheel-speed filter {e_wheels:.2} m; faults {}",
+        gyro.stats.gyro_faults
+    );
     assert!(gyro.stats.gyro_faults >= 1);
     assert!(e_gyro < 2.0 * e_wheels + 1.0, "{e_gyro} vs {e_wheels}");
 }
 
 fn shift_after(drive: &Drive, at_s: i64, shift_ns: i64) -> Vec<Stamped<Measurement>> {
     let at = t0(drive) + at_s * S;
-    drive.measurements.iter().map(|m| if m.stamp_ns >= at { Stamped { stamp_ns: m.stamp_ns + shift_ns, ..*m } } else { *m }).collect()
+    drive
+        .measurements
+        .iter()
+        .map(|m| if m.stamp_ns >= at { Stamped { stamp_ns: m.stamp_ns + shift_ns, ..*m } } else { *m })
+        .collect()
 }
 
 #[test]
@@ -265,10 +305,16 @@ fn clock_jumps_of_years_either_way_are_survived() {
         for kind in KINDS {
             let r = run(&drive, &jumped, kind, None);
             // Stamps before the jump are the drive's own; after it, shifted by `shift`.
-            let truth = |t: i64| drive.truth_at(if (t0(&drive)..at).contains(&t) { t } else { t - shift }).unwrap();
+            let truth =
+                |t: i64| drive.truth_at(if (t0(&drive)..at).contains(&t) { t } else { t - shift }).unwrap();
             let last = r.estimates.last().unwrap();
             let (end, heading) = error_at(&r.estimates, &truth, last.stamp_ns);
-            println!("clock jump {:+} years, {}: {end:.3} m {heading:.4} rad at the end; resets {}", shift / (365 * 86_400 * S), kind.name(), r.stats.clock_resets);
+            println!(
+                "clock jump {:+} years, {}: {end:.3} m {heading:.4} rad at the end; resets {}",
+                shift / (365 * 86_400 * S),
+                kind.name(),
+                r.stats.clock_resets
+            );
             assert!(end < 1.0 && heading < 0.05, "{}: {end} {heading}", kind.name());
             assert!(r.estimates.len() > 2000);
         }
@@ -297,7 +343,8 @@ fn duplicated_gnss_messages_change_nothing() {
 fn a_gap_of_minutes_is_bridged() {
     let drive = garage();
     let (a, b) = (t0(&drive) + 60 * S, t0(&drive) + 180 * S);
-    let gapped: Vec<_> = drive.measurements.iter().copied().filter(|m| !(a..b).contains(&m.stamp_ns)).collect();
+    let gapped: Vec<_> =
+        drive.measurements.iter().copied().filter(|m| !(a..b).contains(&m.stamp_ns)).collect();
     for kind in KINDS {
         let r = run(&drive, &gapped, kind, None);
         let (after, heading) = error_at(&r.estimates, &|t| drive.truth_at(t).unwrap(), b + 5 * S);

@@ -2,11 +2,11 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, SymmetricEigen};
 use proptest::prelude::*;
+use wsnav_core::Config;
 use wsnav_core::ekf::Ekf;
 use wsnav_core::geo::{EnuFrame, Geodetic};
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::runner::{AnyFilter, FilterKind};
-use wsnav_core::Config;
 
 const ORIGIN: Geodetic = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
 
@@ -79,10 +79,17 @@ struct Rig {
 impl Rig {
     fn new(kind: FilterKind) -> Self {
         let config = Config { origin: Some(ORIGIN), ..Config::default() };
-        let mut rig = Self { filter: AnyFilter::new(kind, config).unwrap(), frame: EnuFrame::new(ORIGIN), stamp_ns: 1_000_000_000, left_rad: 0.0, right_rad: 0.0 };
+        let mut rig = Self {
+            filter: AnyFilter::new(kind, config).unwrap(),
+            frame: EnuFrame::new(ORIGIN),
+            stamp_ns: 1_000_000_000,
+            left_rad: 0.0,
+            right_rad: 0.0,
+        };
         rig.push_wheels(1, 0, 0);
         rig.push(Measurement::Gyro { yaw_rate_radps: 0.0 }).unwrap();
-        rig.push(Measurement::GnssFix(GnssFix { position: ORIGIN, sigma_east_m: 0.1, sigma_north_m: 0.1 })).unwrap();
+        rig.push(Measurement::GnssFix(GnssFix { position: ORIGIN, sigma_east_m: 0.1, sigma_north_m: 0.1 }))
+            .unwrap();
         let course = GnssVelocity { east_mps: 10.0, north_mps: 0.0, sigma_mps: 0.02 };
         assert_eq!(rig.push(Measurement::GnssVelocity(course)).unwrap(), wsnav_core::Outcome::Initialised);
         assert!(rig.filter.estimate().is_some());
@@ -98,12 +105,17 @@ impl Rig {
         self.stamp_ns += i64::from(dt_ms) * 1_000_000;
         self.left_rad += f64::from(left_ticks) * tick;
         self.right_rad += f64::from(right_ticks) * tick;
-        let _ = self.push(Measurement::Wheels(WheelSample::Angles { left_rad: self.left_rad, right_rad: self.right_rad }));
+        let _ = self.push(Measurement::Wheels(WheelSample::Angles {
+            left_rad: self.left_rad,
+            right_rad: self.right_rad,
+        }));
     }
 
     fn apply(&mut self, input: &Input) {
         match *input {
-            Input::Wheels { dt_ms, left_ticks, right_ticks } => self.push_wheels(dt_ms, left_ticks, right_ticks),
+            Input::Wheels { dt_ms, left_ticks, right_ticks } => {
+                self.push_wheels(dt_ms, left_ticks, right_ticks)
+            }
             Input::Gyro { rate } => {
                 let _ = self.push(Measurement::Gyro { yaw_rate_radps: rate });
             }
@@ -111,10 +123,18 @@ impl Rig {
                 let e = self.filter.estimate().unwrap();
                 let p = nalgebra::Vector3::new(e.east_m + east_noise, e.north_m + north_noise, 0.0);
                 let position = self.frame.geodetic_from_enu(&p);
-                let _ = self.push(Measurement::GnssFix(GnssFix { position, sigma_east_m: sigma, sigma_north_m: sigma }));
+                let _ = self.push(Measurement::GnssFix(GnssFix {
+                    position,
+                    sigma_east_m: sigma,
+                    sigma_north_m: sigma,
+                }));
             }
             Input::Velocity { speed, course } => {
-                let v = GnssVelocity { east_mps: speed * course.cos(), north_mps: speed * course.sin(), sigma_mps: f64::NAN };
+                let v = GnssVelocity {
+                    east_mps: speed * course.cos(),
+                    north_mps: speed * course.sin(),
+                    sigma_mps: f64::NAN,
+                };
                 let _ = self.push(Measurement::GnssVelocity(v));
             }
         }

@@ -9,7 +9,12 @@ use wsnav_core::study::{StudyResult, filter_config_for, outage_for, paper_protoc
 
 const SEEDS: [u64; 3] = [1, 2, 3];
 
-fn study(sim: SimConfig, outage_s: (f64, f64), kinds: &[FilterKind], tuning: Tuning) -> (Drive, Vec<StudyResult>) {
+fn study(
+    sim: SimConfig,
+    outage_s: (f64, f64),
+    kinds: &[FilterKind],
+    tuning: Tuning,
+) -> (Drive, Vec<StudyResult>) {
     let drive = simulate(sim).expect("valid scenario");
     let config = filter_config_for(&drive.config, tuning);
     let outage = outage_for(&drive, outage_s.0, outage_s.1).expect("outage inside the drive");
@@ -47,19 +52,27 @@ fn calibration_converges_on_the_garage_loop() {
         let (mut sim, outage) = paper_protocol(Scenario::Garage, seed);
         // A constant gyro bias, so that "the" bias is defined to compare against.
         sim.gyro.bias_walk_radps_per_sqrt_s = 0.0;
-        let (drive, results) = study(sim, outage, &[FilterKind::Wheelspeed, FilterKind::Gyro], Tuning::default());
+        let (drive, results) =
+            study(sim, outage, &[FilterKind::Wheelspeed, FilterKind::Gyro], Tuning::default());
         let truth = drive.config.vehicle;
         let true_differential = truth.radius_right_m - truth.radius_left_m;
         for r in &results {
             let e = r.pre_outage_estimate.expect("initialised before the outage");
             let differential_error = (e.radius_right_m - e.radius_left_m) - true_differential;
-            println!("seed {seed} {:10} differential radius error {:+.1} um", r.kind.name(), differential_error * 1e6);
+            println!(
+                "seed {seed} {:10} differential radius error {:+.1} um",
+                r.kind.name(),
+                differential_error * 1e6
+            );
             if r.kind == FilterKind::Wheelspeed {
                 assert!(differential_error.abs() < 20e-6, "seed {seed}: {differential_error}");
             } else {
                 let scale = e.gyro_scale.unwrap();
                 let bias = e.gyro_bias_radps.unwrap();
-                println!("seed {seed} gyro scale {scale:.5} (true {}), bias {bias:.6} (true {})", drive.config.gyro.scale, drive.config.gyro.bias_radps);
+                println!(
+                    "seed {seed} gyro scale {scale:.5} (true {}), bias {bias:.6} (true {})",
+                    drive.config.gyro.scale, drive.config.gyro.bias_radps
+                );
                 assert!((scale / drive.config.gyro.scale - 1.0).abs() < 0.002, "seed {seed}: scale {scale}");
                 assert!((bias - drive.config.gyro.bias_radps).abs() < 1e-4, "seed {seed}: bias {bias}");
             }
@@ -82,7 +95,12 @@ fn garage_outage_is_within_the_papers_three_tenths_of_a_percent() {
 
 #[test]
 fn individual_radii_beat_the_equivalent_radius_with_a_spare_tyre() {
-    let kinds = [FilterKind::Wheelspeed, FilterKind::WheelspeedEquivalent, FilterKind::Gyro, FilterKind::GyroEquivalent];
+    let kinds = [
+        FilterKind::Wheelspeed,
+        FilterKind::WheelspeedEquivalent,
+        FilterKind::Gyro,
+        FilterKind::GyroEquivalent,
+    ];
     for seed in SEEDS {
         let (_, results) = paper(Scenario::SpareTyre, seed, &kinds);
         print_table(&format!("spare-tyre seed {seed}"), &results);
@@ -109,7 +127,11 @@ fn encoder_resolution_barely_matters() {
         let (_, fine) = paper(Scenario::Ticks2000, seed, &[FilterKind::Wheelspeed, FilterKind::Gyro]);
         for (c, f) in coarse.iter().zip(&fine) {
             let (ec, ef) = (metrics(c).position_error_m, metrics(f).position_error_m);
-            println!("seed {seed} {:10} 100 ticks {ec:.3} m, 2000 ticks {ef:.3} m, difference {:.3} m", c.kind.name(), ec - ef);
+            println!(
+                "seed {seed} {:10} 100 ticks {ec:.3} m, 2000 ticks {ef:.3} m, difference {:.3} m",
+                c.kind.name(),
+                ec - ef
+            );
             // The issue asked for 10 cm; the difference here reaches ~0.7 m over ~2 km (0.035 %
             // of distance): the bounded quantisation offset still moves the calibrated
             // differential radius by a few micrometres (README, "what is not reached").
@@ -153,8 +175,16 @@ fn the_lever_arm_model_removes_the_antenna_over_cg_bias() {
         let e = r.pre_outage_estimate.unwrap();
         0.5 * (e.radius_left_m + e.radius_right_m) - mean_truth
     };
-    println!("mean radius error: lever arm modelled {:+.1} um, ignored {:+.1} um", mean(with) * 1e6, mean(without) * 1e6);
-    println!("position error: modelled {:.2} m, ignored {:.2} m", metrics(with).position_error_m, metrics(without).position_error_m);
+    println!(
+        "mean radius error: lever arm modelled {:+.1} um, ignored {:+.1} um",
+        mean(with) * 1e6,
+        mean(without) * 1e6
+    );
+    println!(
+        "position error: modelled {:.2} m, ignored {:.2} m",
+        metrics(with).position_error_m,
+        metrics(without).position_error_m
+    );
     assert!(mean(with).abs() < 60e-6);
     assert!(mean(without) > mean(with) + 50e-6);
     assert!(metrics(with).position_error_pct < 0.3);
