@@ -69,6 +69,16 @@ impl<const N: usize> Ekf<N> {
         &self.covariance
     }
 
+    /// Overwrite the state without touching the covariance (the mean of a time update whose
+    /// covariance part is applied later, see `predict_top_rows`).
+    pub fn set_state(&mut self, state: &SVector<f64, N>) -> Result<()> {
+        if !all_finite(state) {
+            return Err(Error::NonFinite { field: "state" });
+        }
+        self.state = *state;
+        Ok(())
+    }
+
     /// Overwrite part of the state without touching the covariance (e.g. wrapping an angle).
     pub fn set_state_element(&mut self, index: usize, value: f64) -> Result<()> {
         if !value.is_finite() {

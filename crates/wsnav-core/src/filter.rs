@@ -292,6 +292,62 @@ impl SpeedWindow {
     }
 }
 
+/// The covariance part of several wheel steps, applied at once: the composite transition
+/// (identity but for its east, north and yaw rows, a form that products keep) and the summed
+/// process noise. The mean is propagated at every step; this only batches the `P` algebra.
+#[derive(Clone, Copy, Debug)]
+struct DeferredTransition<const N: usize> {
+    top_rows: SMatrix<f64, 3, N>,
+    process_noise: SVector<f64, N>,
+    steps: u32,
+}
+
+impl<const N: usize> DeferredTransition<N> {
+    fn identity() -> Self {
+        let mut top_rows = SMatrix::zeros();
+        for i in 0..3 {
+            top_rows[(i, i)] = 1.0;
+        }
+        Self { top_rows, process_noise: SVector::zeros(), steps: 0 }
+    }
+
+    /// Compose with one more step `F` (given by its top rows) and its `Q`: `Phi = F Phi`.
+    fn then(&mut self, f: &SMatrix<f64, 3, N>, q: &SVector<f64, N>) {
+        let a = self.top_rows;
+        for j in 0..N {
+            // F's left 3 x 3 block is [[1, 0, f_ey], [0, 1, f_ny], [0, 0, 1]].
+            self.top_rows[(EAST, j)] = a[(EAST, j)] + f[(EAST, YAW)] * a[(YAW, j)];
+            self.top_rows[(NORTH, j)] = a[(NORTH, j)] + f[(NORTH, YAW)] * a[(YAW, j)];
+        }
+        for j in 3..N {
+            for i in 0..3 {
+                self.top_rows[(i, j)] += f[(i, j)];
+            }
+        }
+        // Q is added once at the end rather than carried through the later steps of the batch:
+        // an error of order Q ds per batch, far below Q itself.
+        self.process_noise += q;
+        self.steps += 1;
+    }
+}
+
+/// Apply the deferred covariance propagation; every measurement update starts with this.
+fn flush<'a, const N: usize>(
+    ekf: &'a mut Option<Ekf<N>>,
+    deferred: &mut Option<DeferredTransition<N>>,
+) -> Result<Option<&'a mut Ekf<N>>> {
+    let Some(ekf) = ekf.as_mut() else { return Ok(None) };
+    if let Some(d) = *deferred {
+        let x = *ekf.state();
+        ekf.predict_top_rows(&x, &d.top_rows, &d.process_noise)?;
+        *deferred = None;
+    }
+    Ok(Some(ekf))
+}
+
+/// Wheel steps whose covariance algebra is batched (see [`DeferredTransition`]).
+const DEFERRED_STEPS: u32 = 16;
+
 /// Whether the gyro's yaw agrees with the wheels' (gyro models).
 #[derive(Clone, Copy, Debug, Default)]
 struct GyroHealth {
@@ -318,6 +374,8 @@ struct PendingFix {
 pub struct Filter<const N: usize, M: Model> {
     config: Config,
     ekf: Option<Ekf<N>>,
+    /// Covariance propagation not yet applied to `ekf`; flushed before anything reads `P`.
+    deferred: Option<DeferredTransition<N>>,
     frame: Option<EnuFrame>,
     /// Last wheel sample: stamp and cumulative angles (and the gyro integral at that stamp).
     wheels: Option<Angles>,
@@ -346,6 +404,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(Self {
             config,
             ekf: None,
+            deferred: None,
             frame: config.origin.map(EnuFrame::new),
             wheels: None,
             last_rates: None,
@@ -375,9 +434,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.frame.as_ref()
     }
 
-    /// The underlying EKF, once initialised.
-    pub fn ekf(&self) -> Option<&Ekf<N>> {
-        self.ekf.as_ref()
+    /// The underlying EKF, once initialised, with all pending time updates applied.
+    pub fn ekf(&self) -> Option<Ekf<N>> {
+        let mut ekf = self.ekf?;
+        if let Some(d) = self.deferred {
+            let x = *ekf.state();
+            ekf.predict_top_rows(&x, &d.top_rows, &d.process_noise).ok()?;
+        }
+        Some(ekf)
     }
 
     /// Counters and innovation statistics.
@@ -564,7 +628,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             if self.ekf.is_some() {
                 self.propagate(0.0, 0.0, dt_s, d_gyro, dt_s, fresh)?;
             }
-            if let Some(ekf) = self.ekf.as_mut() {
+            if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
                 let p = ekf.covariance();
                 let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]), p[(YAW, YAW)]);
                 ekf.reset_block(&[EAST, NORTH], pos + sq(dt_s * GAP_SPEED_MPS))?;
@@ -680,9 +744,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             add_column(M::GYRO_BIAS_OVER_SCALE, 0.0, dyaw_dbias);
         }
         let q = Self::process_noise(&tuning, dt_s, ds, gyro);
-        ekf.predict_top_rows(&next, &f, &q)?;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
-            ekf.set_state_element(YAW, wrap_angle(next[YAW]))?;
+            next[YAW] = wrap_angle(next[YAW]);
+        }
+        ekf.set_state(&next)?;
+        let deferred = self.deferred.get_or_insert_with(DeferredTransition::identity);
+        deferred.then(&f, &q);
+        if deferred.steps >= DEFERRED_STEPS {
+            flush(&mut self.ekf, &mut self.deferred)?;
         }
         Ok(())
     }
@@ -710,7 +779,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(None);
         }
         self.yaw_anchor = Some(now);
-        let Some(ekf) = self.ekf.as_mut() else { return Ok(None) };
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(None) };
         let x = *ekf.state();
         let (rr, rl) = Self::radii(&x);
         let (dl, dr) = (now.left_rad - anchor.left_rad, now.right_rad - anchor.right_rad);
@@ -811,7 +880,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let tuning = self.config.tuning;
         let (speed, yaw_rate) = self.speed_and_yaw_rate();
         let tau = ns_to_s(stamp_ns - self.time_ns().unwrap_or(stamp_ns));
-        let Some(ekf) = self.ekf.as_mut() else { return Ok(Outcome::Waiting) };
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let x = *ekf.state();
         // Predicted antenna position at the fix time: extrapolate by tau along the path.
         let yaw = x[YAW];
@@ -929,7 +998,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Unused); // reversing or stopped: course is not the heading
         }
         let tau = ns_to_s(stamp_ns - self.time_ns().unwrap_or(stamp_ns));
-        let Some(ekf) = self.ekf.as_mut() else { return Ok(Outcome::Waiting) };
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let x = *ekf.state();
         // Antenna course = yaw + atan2(r lx, V - r ly) (section 2.2), extrapolated by tau.
         let predicted = x[YAW] + yaw_rate * tau + atan2(yaw_rate * lx, speed - yaw_rate * ly);
@@ -965,7 +1034,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Unused);
         }
         let gyro = self.gyro_fresh(now.stamp_ns);
-        let Some(ekf) = self.ekf.as_mut() else { return Ok(Outcome::Waiting) };
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let x = *ekf.state();
         let (rr, rl) = Self::radii(&x);
         let (dl, dr) = (now.left_rad - anchor.left_rad, now.right_rad - anchor.right_rad);
@@ -1046,7 +1115,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     /// The current estimate, once initialised.
     pub fn estimate(&self) -> Option<Estimate> {
-        let ekf = self.ekf.as_ref()?;
+        let ekf = self.ekf()?;
         let stamp_ns = self.time_ns()?;
         let x = *ekf.state();
         let (speed_mps, yaw_rate_radps) = self.speed_and_yaw_rate();

@@ -114,7 +114,7 @@ impl Rig {
     fn apply(&mut self, input: &Input) {
         match *input {
             Input::Wheels { dt_ms, left_ticks, right_ticks } => {
-                self.push_wheels(dt_ms, left_ticks, right_ticks)
+                self.push_wheels(dt_ms, left_ticks, right_ticks);
             }
             Input::Gyro { rate } => {
                 let _ = self.push(Measurement::Gyro { yaw_rate_radps: rate });
