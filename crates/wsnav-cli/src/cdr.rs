@@ -192,6 +192,14 @@ read_prim! {
 impl<'a> CdrReader<'a> {
     /// A `string`: u32 length including the terminating NUL, the bytes, the NUL.
     pub fn string(&mut self, field: &'static str) -> Result<&'a str, CdrError> {
+        let offset = self.pos;
+        let bytes = self.string_bytes(field)?;
+        core::str::from_utf8(bytes).map_err(|_| CdrError::StringNotUtf8 { field, offset })
+    }
+
+    /// A string's bytes without its terminating NUL and without checking UTF-8: for strings
+    /// that are only compared or skipped (frame ids, joint names), on the hot path.
+    pub fn string_bytes(&mut self, field: &'static str) -> Result<&'a [u8], CdrError> {
         let len = self.u32(field)? as usize;
         let offset = self.pos - 4;
         let remaining = self.remaining();
@@ -202,7 +210,6 @@ impl<'a> CdrReader<'a> {
         let Some((&0, text)) = bytes.split_last() else {
             return Err(CdrError::StringNotTerminated { field, offset });
         };
-        let text = core::str::from_utf8(text).map_err(|_| CdrError::StringNotUtf8 { field, offset })?;
         self.pos += len;
         Ok(text)
     }

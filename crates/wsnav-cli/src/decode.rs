@@ -175,7 +175,7 @@ fn read_header(r: &mut CdrReader<'_>) -> Result<Header, CdrError> {
 /// Reads the header stamp and skips the frame id, without allocation.
 fn read_header_stamp(r: &mut CdrReader<'_>) -> Result<Time, CdrError> {
     let stamp = read_time(r)?;
-    r.string("header.frame_id")?;
+    r.string_bytes("header.frame_id")?;
     Ok(stamp)
 }
 
@@ -571,10 +571,10 @@ fn wheels_from_cdr(payload: &[u8], config: &DecodeConfig) -> Result<Stamped<Meas
     let n = r.sequence_len("name", 5)?;
     let (mut left, mut right) = (None, None);
     for i in 0..n {
-        let name = r.string("name")?;
-        if left.is_none() && name == config.left_joint {
+        let name = r.string_bytes("name")?;
+        if left.is_none() && name == config.left_joint.as_bytes() {
             left = Some(i);
-        } else if right.is_none() && name == config.right_joint {
+        } else if right.is_none() && name == config.right_joint.as_bytes() {
             right = Some(i);
         }
     }

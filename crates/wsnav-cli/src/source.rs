@@ -617,7 +617,7 @@ impl McapSource {
 
     /// Read raw messages until something is queued. Returns false at the end or a fatal error.
     fn fill(&mut self) -> bool {
-        let file_path = self.info.file.clone();
+        let file_path = &self.info.file;
         loop {
             match &mut self.reader {
                 Reader::Done => return false,
