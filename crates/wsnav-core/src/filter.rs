@@ -71,6 +71,8 @@ const CLOCK_RESET_NS: i64 = 1_000_000_000;
 /// Distance-driven process noise is specified at this speed (m/s), the paper's ~10 m/s, so the
 /// paper's per-second densities keep their meaning while standing still adds no noise.
 const PROCESS_NOISE_SPEED_MPS: f64 = 10.0;
+/// Wheels without a tick for this long mean the car is standing (ns).
+const STANDING_NS: i64 = 200_000_000;
 /// Over a wheel gap, position opens up as if the car drove this fast (m/s)...
 const GAP_SPEED_MPS: f64 = 30.0;
 /// ...and wheel heading as if it turned this fast (rad/s), up to pi.
@@ -242,7 +244,7 @@ struct GyroClock {
 
 impl GyroClock {
     fn angle_at(&self, stamp_ns: i64) -> f64 {
-        self.angle_rad + self.held_radps * ns_to_s(stamp_ns - self.integrated_ns)
+        self.angle_rad + self.held_radps * ns_to_s(stamp_ns.saturating_sub(self.integrated_ns))
     }
 }
 
@@ -273,7 +275,7 @@ impl SpeedWindow {
 
     /// Add a GNSS speed sample; false when the gap since the last one is too long.
     fn add(&mut self, stamp_ns: i64, speed_mps: f64, max_gap_s: f64) -> bool {
-        let dt = ns_to_s(stamp_ns - self.last_stamp_ns);
+        let dt = ns_to_s(stamp_ns.saturating_sub(self.last_stamp_ns));
         if !(dt > 0.0 && dt <= max_gap_s) {
             return false;
         }
@@ -381,6 +383,8 @@ pub struct Filter<const N: usize, M: Model> {
     wheels: Option<Angles>,
     /// Last wheel rates, for integrating rate inputs (trapezoid).
     last_rates: Option<(f64, f64)>,
+    /// Last wheel sample with any wheel movement (ns).
+    last_motion_ns: i64,
     gyro: Option<GyroClock>,
     window: RateWindow,
     speed_window: Option<SpeedWindow>,
@@ -408,6 +412,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             frame: config.origin.map(EnuFrame::new),
             wheels: None,
             last_rates: None,
+            last_motion_ns: 0,
             gyro: None,
             window: RateWindow::default(),
             speed_window: None,
@@ -470,7 +475,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     /// A gyro sample is recent enough to hold (gyro models).
     fn gyro_recent(&self, stamp_ns: i64) -> bool {
-        M::GYRO && self.gyro.is_some_and(|g| stamp_ns - g.sample_ns <= GYRO_STALE_NS)
+        M::GYRO && self.gyro.is_some_and(|g| stamp_ns.saturating_sub(g.sample_ns) <= GYRO_STALE_NS)
     }
 
     /// The gyro drives heading: recent and not declared faulty.
@@ -499,7 +504,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
     fn angles_at(&self, stamp_ns: i64) -> Option<Angles> {
         let w = self.wheels?;
-        let dt = ns_to_s(stamp_ns - w.stamp_ns);
+        let dt = ns_to_s(stamp_ns.saturating_sub(w.stamp_ns));
         let (l, r) = self.window.rates().map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
         Some(Angles {
             stamp_ns,
@@ -527,7 +532,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
                     angle_rad: self.wheels.map_or(0.0, |w| w.gyro_rad),
                 });
             }
-            Some(g) if stamp_ns < g.sample_ns - CLOCK_RESET_NS => {
+            Some(g) if stamp_ns < g.sample_ns.saturating_sub(CLOCK_RESET_NS) => {
                 // The gyro's clock was reset: start its integral again from here.
                 *g = GyroClock {
                     held_radps: yaw_rate_radps,
@@ -572,11 +577,12 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 }
             };
             let at = Angles { stamp_ns, left_rad, right_rad, gyro_rad: gyro_rad(self) };
+            self.last_motion_ns = stamp_ns;
             self.wheels = Some(at);
             self.window.push(at);
             return Ok(Outcome::Waiting);
         };
-        if stamp_ns < prev.stamp_ns - CLOCK_RESET_NS {
+        if stamp_ns < prev.stamp_ns.saturating_sub(CLOCK_RESET_NS) {
             // The clock was reset: the car is where it was, only the time base changed.
             self.wheels = None;
             self.last_rates = None;
@@ -598,7 +604,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if stamp_ns == prev.stamp_ns {
             return Ok(Outcome::Unused);
         }
-        let dt_s = ns_to_s(stamp_ns - prev.stamp_ns);
+        let dt_s = ns_to_s(stamp_ns.saturating_sub(prev.stamp_ns));
         let (d_left, d_right, angles) = match *sample {
             WheelSample::Angles { left_rad, right_rad } => {
                 (left_rad - prev.left_rad, right_rad - prev.right_rad, (left_rad, right_rad))
@@ -643,11 +649,12 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let d_gyro = g_now - prev.gyro_rad;
         let fresh = self.gyro_fresh(stamp_ns);
-        // Rear wheels that have not moved for the whole rate window: the car is standing and
-        // cannot turn, whatever the gyro's residual bias says.
-        let standing = d_left == 0.0
-            && d_right == 0.0
-            && self.window.rates().is_some_and(|r| r.left_radps == 0.0 && r.right_radps == 0.0);
+        // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
+        // whatever the gyro's residual bias says.
+        if d_left != 0.0 || d_right != 0.0 {
+            self.last_motion_ns = stamp_ns;
+        }
+        let standing = stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
         if self.ekf.is_some() {
             let d_gyro = if standing { 0.0 } else { d_gyro };
             let bias_dt_s = if standing { 0.0 } else { dt_s };
@@ -719,7 +726,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             ((d_right * rr - d_left * rl) / track, d_right / track, -d_left / track, 0.0, 0.0) // eq. 26
         };
         let yaw_mid = x[YAW] + 0.5 * d_yaw;
-        let (s, c) = (sin(yaw_mid), cos(yaw_mid));
+        // Without wheel travel every term with the mid-step heading vanishes: skip the trig.
+        let (s, c) =
+            if ds == 0.0 && d_left == 0.0 && d_right == 0.0 { (0.0, 0.0) } else { libm::sincos(yaw_mid) };
         let mut next = x;
         next[EAST] += ds * c;
         next[NORTH] += ds * s;
@@ -774,7 +783,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.yaw_anchor = None;
             return Ok(None);
         }
-        let t_s = ns_to_s(now.stamp_ns - anchor.stamp_ns);
+        let t_s = ns_to_s(now.stamp_ns.saturating_sub(anchor.stamp_ns));
         if t_s < tuning.yaw_window_s {
             return Ok(None);
         }
@@ -807,7 +816,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 // A healthy gyro's windows average a NIS of about 1; a stuck one that only
                 // scrapes under the gate on straights does not.
                 let mean_nis = health.nis_sum / f64::from(health.windows);
-                if now.stamp_ns - since >= GYRO_RECOVER_NS
+                if now.stamp_ns.saturating_sub(since) >= GYRO_RECOVER_NS
                     && health.turn_rad >= GYRO_RECOVER_TURN_RAD
                     && mean_nis <= GYRO_RECOVER_MEAN_NIS
                 {
@@ -826,7 +835,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         self.stats.yaw_windows_gated += 1;
         // Two gated windows close together, or one far off, declare the fault.
-        let repeated = health.since_ns.is_some_and(|t| now.stamp_ns - t <= GYRO_FAULT_NS);
+        let repeated = health.since_ns.is_some_and(|t| now.stamp_ns.saturating_sub(t) <= GYRO_FAULT_NS);
         health.since_ns = Some(now.stamp_ns);
         if repeated || u.nis > GYRO_FAULT_NIS {
             *health = GyroHealth { faulty: true, ..GyroHealth::default() };
@@ -879,7 +888,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let [lx, ly] = self.config.vehicle.antenna_m;
         let tuning = self.config.tuning;
         let (speed, yaw_rate) = self.speed_and_yaw_rate();
-        let tau = ns_to_s(stamp_ns - self.time_ns().unwrap_or(stamp_ns));
+        let tau = ns_to_s(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)));
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let x = *ekf.state();
         // Predicted antenna position at the fix time: extrapolate by tau along the path.
@@ -901,7 +910,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let mut u = ekf.update(&innovation, &h, &noise, Some(tuning.position_gate_nis))?;
         if !u.accepted {
             let since = *self.gated_since_ns.get_or_insert(stamp_ns);
-            if ns_to_s(stamp_ns - since) >= tuning.reacquire_after_s {
+            if ns_to_s(stamp_ns.saturating_sub(since)) >= tuning.reacquire_after_s {
                 // GNSS has disagreed for too long: trust it again (paper: GNSS is the reference).
                 ekf.reset_block(&[EAST, NORTH], innovation.norm_squared() + variance.max())?;
                 u = ekf.update(&innovation, &h, &noise, None)?;
@@ -951,7 +960,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let extended = window.as_mut().is_some_and(|w| w.add(stamp_ns, speed_g, tuning.speed_window_max_s));
         self.speed_window = match (window, now) {
             (Some(w), Some(now)) if extended => {
-                if ns_to_s(stamp_ns - w.start.stamp_ns) >= tuning.speed_window_s {
+                if ns_to_s(stamp_ns.saturating_sub(w.start.stamp_ns)) >= tuning.speed_window_s {
                     closed = Some(w);
                     Some(SpeedWindow::start(now, speed_g))
                 } else {
@@ -997,7 +1006,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if speed <= 0.0 {
             return Ok(Outcome::Unused); // reversing or stopped: course is not the heading
         }
-        let tau = ns_to_s(stamp_ns - self.time_ns().unwrap_or(stamp_ns));
+        let tau = ns_to_s(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)));
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let x = *ekf.state();
         // Antenna course = yaw + atan2(r lx, V - r ly) (section 2.2), extrapolated by tau.
@@ -1012,7 +1021,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.course_gated_since_ns = None;
         } else {
             let since = *self.course_gated_since_ns.get_or_insert(stamp_ns);
-            if ns_to_s(stamp_ns - since) >= tuning.reacquire_after_s {
+            if ns_to_s(stamp_ns.saturating_sub(since)) >= tuning.reacquire_after_s {
                 // GNSS course has disagreed for too long: trust it again.
                 ekf.reset_block(&[YAW], sq(innovation[0]) + noise[(0, 0)])?;
                 u = ekf.update(&innovation, &h, &noise, None)?;
@@ -1029,7 +1038,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let track = self.config.vehicle.track_m;
         let tuning = self.config.tuning;
         let anchor = window.start;
-        let t_s = ns_to_s(now.stamp_ns - anchor.stamp_ns);
+        let t_s = ns_to_s(now.stamp_ns.saturating_sub(anchor.stamp_ns));
         if t_s <= 0.0 {
             return Ok(Outcome::Unused);
         }
@@ -1078,14 +1087,16 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let vehicle = self.config.vehicle;
         let Some(fix) = self.pending_fix else { return Ok(Outcome::Waiting) };
         let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };
-        if speed_g < tuning.course_min_speed_mps || (stamp_ns - fix.stamp_ns).abs() > PENDING_FIX_NS {
+        if speed_g < tuning.course_min_speed_mps
+            || stamp_ns.saturating_sub(fix.stamp_ns).saturating_abs() > PENDING_FIX_NS
+        {
             return Ok(Outcome::Waiting);
         }
         let [lx, ly] = vehicle.antenna_m;
         let yaw = course_g; // lever-arm course offset is unknown before the radii; small
         let (s, c) = (sin(yaw), cos(yaw));
         // Rear-axle centre at the last wheel sample.
-        let back = ns_to_s(wheel_ns - fix.stamp_ns) * speed_g;
+        let back = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
         let east = fix.antenna_enu_m.x - (lx * c - ly * s) + back * c;
         let north = fix.antenna_enu_m.y - (lx * s + ly * c) + back * s;
         let mut x = SVector::<f64, N>::zeros();
@@ -1137,7 +1148,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             radius_right_m,
             gyro_scale,
             gyro_bias_radps,
-            gnss_used: self.last_gnss_ns.is_some_and(|t| stamp_ns - t <= GNSS_USED_NS),
+            gnss_used: self.last_gnss_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= GNSS_USED_NS),
             state_len: N,
             state_names: M::STATE_NAMES,
             state: pad(x.as_slice()),

@@ -54,7 +54,7 @@ impl GnssOutage {
 
     /// Duration (s).
     pub fn duration_s(&self) -> f64 {
-        (self.end_ns - self.start_ns) as f64 * 1e-9
+        self.end_ns.saturating_sub(self.start_ns) as f64 * 1e-9
     }
 }
 
@@ -182,7 +182,7 @@ impl OutageTracker {
             *prev = Pose { yaw_rad: prev.yaw_rad, ..reference };
         }
         let (estimate, speed) = self.estimate?;
-        let tau = (reference.stamp_ns - estimate.stamp_ns) as f64 * 1e-9;
+        let tau = reference.stamp_ns.saturating_sub(estimate.stamp_ns) as f64 * 1e-9;
         let east = estimate.east_m + speed * tau * cos(estimate.yaw_rad);
         let north = estimate.north_m + speed * tau * sin(estimate.yaw_rad);
         let heading_rad = wrap_angle(estimate.yaw_rad - reference.yaw_rad);

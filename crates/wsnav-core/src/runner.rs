@@ -260,8 +260,9 @@ impl Runner {
         let outcome = self.filter.push(m)?;
         step.outcome = Some(outcome);
         // A clock that jumped back (the filter re-anchors too) restarts the output grid.
-        if self.next_output_ns.is_some_and(|t| m.stamp_ns < t - self.options.output_period_ns - 1_000_000_000)
-        {
+        if self.next_output_ns.is_some_and(|t| {
+            m.stamp_ns < t.saturating_sub(self.options.output_period_ns).saturating_sub(1_000_000_000)
+        }) {
             self.next_output_ns = None;
         }
         let due = self.next_output_ns.is_none_or(|t| m.stamp_ns >= t);
@@ -270,9 +271,9 @@ impl Runner {
         if let Some(estimate) = estimate {
             let period = self.options.output_period_ns;
             // A fixed grid; after a gap, restart it at this sample.
-            let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns) + period;
+            let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns).saturating_add(period);
             if next <= estimate.stamp_ns {
-                next = estimate.stamp_ns + period;
+                next = estimate.stamp_ns.saturating_add(period);
             }
             self.next_output_ns = Some(if period > 0 { next } else { estimate.stamp_ns });
             self.counts.estimates += 1;
@@ -316,7 +317,7 @@ impl Runner {
                 }
                 let enu = frame.enu_from_geodetic(&f.position);
                 let yaw_rad = match self.last_course {
-                    Some((t, c)) if (m.stamp_ns - t).abs() <= 200_000_000 => c,
+                    Some((t, c)) if m.stamp_ns.saturating_sub(t).saturating_abs() <= 200_000_000 => c,
                     _ => f64::NAN,
                 };
                 tracker.push_reference(Pose { stamp_ns: m.stamp_ns, east_m: enu.x, north_m: enu.y, yaw_rad })

@@ -50,7 +50,7 @@ impl RateWindow {
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
         let last = if self.len == 0 { None } else { Some(self.entries[(self.head + LEN - 1) % LEN]) };
-        if last.is_some_and(|l| a.stamp_ns - l.stamp_ns < SPACING_NS) {
+        if last.is_some_and(|l| a.stamp_ns.saturating_sub(l.stamp_ns) < SPACING_NS) {
             return;
         }
         self.entries[self.head] = a;
@@ -65,12 +65,12 @@ impl RateWindow {
         for k in 1..=self.len {
             let e = self.entries[(self.head + LEN - k) % LEN];
             base = Some(e);
-            if latest.stamp_ns - e.stamp_ns >= SPAN_NS {
+            if latest.stamp_ns.saturating_sub(e.stamp_ns) >= SPAN_NS {
                 break;
             }
         }
         let base = base?;
-        let dt_s = (latest.stamp_ns - base.stamp_ns) as f64 * 1e-9;
+        let dt_s = latest.stamp_ns.saturating_sub(base.stamp_ns) as f64 * 1e-9;
         if dt_s <= 0.0 {
             return None;
         }
