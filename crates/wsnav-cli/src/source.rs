@@ -291,6 +291,7 @@ struct Sink {
     window_ns: u64,
     /// Pending measurements sorted by (stamp, rank, seq); nearly sorted input makes insertion O(1).
     pending: VecDeque<Pending>,
+    /// Skipped messages, handed out as soon as they are read.
     ready: VecDeque<SourceEvent>,
     seq: u64,
     latest_log_time_ns: u64,
@@ -658,7 +659,7 @@ impl McapSource {
                         }
                         Some(Ok(IndexedReadEvent::Message { header, data })) => {
                             self.sink.accept(header.channel_id, header.log_time, data);
-                            if !self.sink.ready.is_empty() {
+                            if self.sink.has_output() {
                                 return true;
                             }
                         }
@@ -680,7 +681,7 @@ impl McapSource {
                     }
                     Some(Ok(m)) => {
                         self.sink.accept(m.channel.id, m.log_time, &m.data);
-                        if !self.sink.ready.is_empty() {
+                        if self.sink.has_output() {
                             return true;
                         }
                     }
@@ -733,15 +734,24 @@ impl Sink {
             }
         }
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
-        let window = self.window_ns;
-        while let Some(front) = self.pending.front() {
-            if front.log_time_ns.saturating_add(window) > self.latest_log_time_ns {
-                break;
-            }
-            if let Some(p) = self.pending.pop_front() {
-                self.ready.push_back(SourceEvent::Measurement(p.item));
-            }
+    }
+
+    /// The oldest pending measurement, once the reorder window has passed it.
+    fn pop_released(&mut self) -> Option<SourceItem> {
+        let front = self.pending.front()?;
+        if front.log_time_ns.saturating_add(self.window_ns) > self.latest_log_time_ns {
+            return None;
         }
+        self.pending.pop_front().map(|p| p.item)
+    }
+
+    /// Something can be handed out now.
+    fn has_output(&self) -> bool {
+        !self.ready.is_empty()
+            || self
+                .pending
+                .front()
+                .is_some_and(|f| f.log_time_ns.saturating_add(self.window_ns) <= self.latest_log_time_ns)
     }
 }
 
@@ -753,7 +763,10 @@ impl Iterator for McapSource {
             if let Some(e) = self.sink.ready.pop_front() {
                 return Some(Ok(e));
             }
-            if !self.fill() && self.sink.ready.is_empty() {
+            if let Some(item) = self.sink.pop_released() {
+                return Some(Ok(SourceEvent::Measurement(item)));
+            }
+            if !self.fill() && !self.sink.has_output() {
                 if let Some(p) = self.sink.pending.pop_front() {
                     return Some(Ok(SourceEvent::Measurement(p.item)));
                 }
