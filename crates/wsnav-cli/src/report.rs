@@ -401,40 +401,38 @@ fn paper_name(kind: FilterKind) -> &'static str {
     }
 }
 
-/// The white-noise 1-sigma curve of paper Fig. 11 over `duration_s`: eq. 15's
-/// `sqrt(t R dt)` with `R` the variance of the quantisation error of an encoder of `tick_rad`
-/// sampled at `rate_hz` on a wheel turning at `mean_radps`, taken from
-/// [`wsnav_core::analysis::quantisation_study`] at up to `points` durations (fewer, at least 8,
-/// for long outages: each one simulates its whole duration).
-///
-/// The curve is that of the integrated wheel-rate error (rad of wheel angle), as the core's
-/// analysis gives it; see docs/cli.md.
+/// The white-noise 1-sigma heading curve of paper Fig. 11 over `duration_s`: the quantisation
+/// error variance of an encoder of `tick_rad` sampled at `rate_hz` on a wheel turning at
+/// `mean_radps` ([`wsnav_core::analysis::quantisation_study`]), turned into a heading random
+/// walk through the radius and track ([`wsnav_core::analysis::white_noise_heading_sigma_rad`],
+/// eq. 15), at `points` durations.
 pub fn white_noise_sigma(
     tick_rad: f64,
     rate_hz: f64,
     mean_radps: f64,
+    radius_m: f64,
+    track_m: f64,
     duration_s: f64,
     points: usize,
 ) -> Vec<(f64, f64)> {
-    use wsnav_core::analysis::{QuantisationStudy, quantisation_study};
+    use wsnav_core::analysis::{QuantisationStudy, quantisation_study, white_noise_heading_sigma_rad};
     if !(tick_rad > 0.0 && rate_hz > 0.0 && mean_radps.is_finite() && duration_s > 0.0) {
         return Vec::new();
     }
-    let ticks_per_rev = (core::f64::consts::TAU / tick_rad).round() as u32;
-    // Each point simulates its whole duration; keep the total near 20 minutes of samples.
-    let points = points.min((12_000.0 / duration_s) as usize).max(8);
-    let mut out = vec![(0.0, 0.0)];
-    for k in 1..=points {
-        let t = duration_s * k as f64 / points as f64;
-        let study = QuantisationStudy {
-            mean_radps,
-            amplitude_radps: 0.5 * mean_radps,
-            rate_hz,
-            ticks_per_rev,
-            duration_s: t,
-            ..QuantisationStudy::default()
-        };
-        out.push((t, quantisation_study(&study).white_sigma_end_rad));
-    }
-    out
+    let study = QuantisationStudy {
+        mean_radps,
+        amplitude_radps: 0.5 * mean_radps,
+        rate_hz,
+        ticks_per_rev: (core::f64::consts::TAU / tick_rad).round() as u32,
+        duration_s: 60.0,
+        ..QuantisationStudy::default()
+    };
+    let variance = quantisation_study(&study).rate_error_variance;
+    let points = points.max(2);
+    (0..=points)
+        .map(|k| {
+            let t = duration_s * k as f64 / points as f64;
+            (t, white_noise_heading_sigma_rad(variance, 1.0 / rate_hz, radius_m, track_m, t))
+        })
+        .collect()
 }

@@ -97,6 +97,21 @@ pub fn quantisation_study(study: &QuantisationStudy) -> QuantisationResult {
     }
 }
 
+/// Paper Fig. 11's bound: the 1-sigma heading error (rad) after `t_s` if each rear wheel's
+/// Euler-rate quantisation error were white with variance `rate_error_variance` ((rad/s)^2, see
+/// [`QuantisationResult::rate_error_variance`]) at `sample_dt_s`: the yaw-rate error
+/// `R (e_r - e_l) / tw` has variance `2 R^2 var / tw^2`, integrated as a random walk (eq. 15).
+pub fn white_noise_heading_sigma_rad(
+    rate_error_variance: f64,
+    sample_dt_s: f64,
+    radius_m: f64,
+    track_m: f64,
+    t_s: f64,
+) -> f64 {
+    let yaw_rate_variance = 2.0 * radius_m * radius_m * rate_error_variance / (track_m * track_m);
+    sqrt(t_s * yaw_rate_variance * sample_dt_s)
+}
+
 /// Eq. 37: heading error (rad) integrated over `duration_s` from a differential radius error
 /// `delta_radius_m` (R_r - R_l error) at `speed_mps` on wheels of `radius_m`.
 pub fn differential_radius_heading_error_rad(
@@ -189,6 +204,16 @@ mod tests {
         assert!(long.max_integrated_error_rad < long.tick_rad);
         // And one realisation of the white walk is of the size of its sigma, not of a tick.
         assert!(long.white_integrated_error_end_rad > long.max_integrated_error_rad);
+    }
+
+    #[test]
+    fn the_white_noise_heading_bound_grows_as_the_square_root_of_time() {
+        let r = quantisation_study(&QuantisationStudy { rate_hz: 1000.0, ..QuantisationStudy::default() });
+        let at = |t| white_noise_heading_sigma_rad(r.rate_error_variance, 1e-3, 0.3, 1.6, t);
+        assert!((at(400.0) / at(100.0) - 2.0).abs() < 1e-12);
+        // The same walk as the wheel angle's, scaled by sqrt(2) R / tw.
+        let wheel = (100.0 * r.rate_error_variance * 1e-3).sqrt();
+        assert!((at(100.0) - wheel * 2.0_f64.sqrt() * 0.3 / 1.6).abs() < 1e-12);
     }
 
     #[test]

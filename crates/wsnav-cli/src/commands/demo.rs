@@ -96,6 +96,8 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
             config.tuning.wheel_tick_rad,
             sim.wheel_rate_hz,
             mean_radps,
+            config.vehicle.wheel_radius_m,
+            config.vehicle.track_m,
             outage.duration_s(),
             40,
         );

@@ -316,6 +316,8 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
                 spec.config.filter.tuning.wheel_tick_rad,
                 rate,
                 mean_radps,
+                spec.config.filter.vehicle.wheel_radius_m,
+                spec.config.filter.vehicle.track_m,
                 outage.duration_s(),
                 40,
             );
