@@ -25,6 +25,10 @@ use crate::{Error, Result};
 /// The error type of [`McapSource`].
 pub type SourceError = Error;
 
+/// The largest record (a chunk, decompressed) believed: a corrupt size field must not make
+/// the reader allocate exabytes. rosbag2 writes chunks of a few MB.
+const RECORD_LIMIT: usize = 256 << 20;
+
 /// Default reorder window: 2 s of log time.
 pub const DEFAULT_REORDER_WINDOW_NS: u64 = 2_000_000_000;
 
@@ -404,7 +408,9 @@ fn linear_reader(path: &Path) -> Result<(LinearMessages, Arc<AtomicU64>)> {
     let f = File::open(path).map_err(io_err(path, "open"))?;
     let count = Arc::new(AtomicU64::new(0));
     let reader = CountingReader { inner: BufReader::with_capacity(1 << 20, f), count: Arc::clone(&count) };
-    Ok((mcap::io::MessageReader::new(reader), count))
+    let options =
+        mcap::sans_io::linear_reader::LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
+    Ok((mcap::io::MessageReader::new_with_options(reader, options), count))
 }
 
 /// Scan an unindexed file: channels, counts, exact first/last log times, and where it stops.
@@ -583,7 +589,8 @@ impl McapSource {
         let reader = if topics.is_empty() {
             Reader::Done
         } else if let Some(summary) = &summary {
-            let options = IndexedReaderOptions::new().include_topics(topics);
+            let options =
+                IndexedReaderOptions::new().include_topics(topics).with_record_length_limit(RECORD_LIMIT);
             let reader = IndexedReader::new_with_options(summary, options).map_err(|e| Error::Corrupt {
                 file: path.to_path_buf(),
                 offset: None,
