@@ -4,6 +4,7 @@ mod cli;
 mod corrupt;
 mod foreign;
 mod foxglove;
+mod fuzz;
 mod roundtrip;
 mod speed;
 mod util;

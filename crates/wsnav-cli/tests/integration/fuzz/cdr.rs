@@ -1,0 +1,303 @@
+//! `decode::measurement_from_cdr` (and each message's `decode`) on arbitrary bytes and on
+//! mutated valid payloads of every `MessageType`: bit flips, truncations, length fields set
+//! huge, insertions, deletions. Always `Ok` or `Err`, never a panic, and never an absurd
+//! allocation (the test binary's allocator records the largest request; a sequence length of
+//! 2^32 must not ask for 32 GB).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use proptest::prelude::*;
+use wsnav_cli::cdr::Endian;
+use wsnav_cli::decode::{
+    DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion, Time, Twist, TwistStamped,
+    TwistWithCovarianceStamped, Vector3, WheelField, measurement_from_cdr,
+};
+use wsnav_cli::schema::MessageType;
+
+use super::{config, wild_f64};
+
+/// The system allocator, recording the largest single request of the whole test binary.
+struct Recording;
+
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: every call is forwarded unchanged to the system allocator.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Recording {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        // SAFETY: the caller's contract is passed on.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller's contract is passed on.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        // SAFETY: the caller's contract is passed on.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        // SAFETY: the caller's contract is passed on.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Recording = Recording;
+
+/// No test in this binary needs a single allocation anywhere near this (the largest are the
+/// few-MB logs of other modules); decoding a payload of a few hundred bytes must stay far below.
+const ABSURD_BYTES: usize = 1 << 30;
+
+fn assert_no_absurd_allocation() {
+    let largest = LARGEST.load(Ordering::Relaxed);
+    assert!(largest < ABSURD_BYTES, "an allocation of {largest} bytes");
+}
+
+fn header(sec: i32, nanosec: u32, frame: &str) -> Header {
+    Header { stamp: Time { sec, nanosec }, frame_id: frame.to_owned() }
+}
+
+fn header_strategy() -> impl Strategy<Value = Header> {
+    (any::<i32>(), prop_oneof![4 => 0u32..1_000_000_000, 1 => any::<u32>()], "[a-z_]{0,12}")
+        .prop_map(|(s, n, f)| header(s, n, &f))
+}
+
+fn joint_names() -> impl Strategy<Value = Vec<String>> {
+    prop::collection::vec(
+        prop::sample::select(vec!["rear_left_wheel_joint", "rear_right_wheel_joint", "front_left", "", "x"]),
+        0..5,
+    )
+    .prop_map(|v| v.into_iter().map(str::to_owned).collect())
+}
+
+fn f64s(n: std::ops::Range<usize>) -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec(wild_f64(100.0), n)
+}
+
+fn arr<const N: usize>() -> impl Strategy<Value = [f64; N]> {
+    f64s(N..N + 1).prop_map(|v| v.try_into().unwrap())
+}
+
+fn v3() -> impl Strategy<Value = Vector3> {
+    arr::<3>().prop_map(|[x, y, z]| Vector3 { x, y, z })
+}
+
+/// A valid payload of `kind` with arbitrary field values, in either byte order.
+fn payload(kind: MessageType) -> BoxedStrategy<Vec<u8>> {
+    let endian = prop::sample::select(vec![Endian::Little, Endian::Big]);
+    match kind {
+        MessageType::JointState => {
+            (header_strategy(), joint_names(), f64s(0..5), f64s(0..5), f64s(0..3), endian)
+                .prop_map(|(header, name, position, velocity, effort, e)| {
+                    JointState { header, name, position, velocity, effort }.encode(e)
+                })
+                .boxed()
+        }
+        MessageType::NavSatFix => {
+            (header_strategy(), any::<i8>(), any::<u16>(), arr::<3>(), arr::<9>(), any::<u8>(), endian)
+                .prop_map(
+                    |(
+                        header,
+                        status,
+                        service,
+                        [latitude, longitude, altitude],
+                        position_covariance,
+                        t,
+                        e,
+                    )| {
+                        NavSatFix {
+                            header,
+                            status: NavSatStatus { status, service },
+                            latitude,
+                            longitude,
+                            altitude,
+                            position_covariance,
+                            position_covariance_type: t,
+                        }
+                        .encode(e)
+                    },
+                )
+                .boxed()
+        }
+        MessageType::TwistWithCovarianceStamped => (header_strategy(), v3(), v3(), arr::<36>(), endian)
+            .prop_map(|(header, linear, angular, covariance, e)| {
+                TwistWithCovarianceStamped { header, twist: Twist { linear, angular }, covariance }.encode(e)
+            })
+            .boxed(),
+        MessageType::TwistStamped => (header_strategy(), v3(), v3(), endian)
+            .prop_map(|(header, linear, angular, e)| {
+                TwistStamped { header, twist: Twist { linear, angular } }.encode(e)
+            })
+            .boxed(),
+        MessageType::Imu => {
+            (header_strategy(), arr::<4>(), arr::<9>(), v3(), arr::<9>(), v3(), arr::<9>(), endian)
+                .prop_map(|(header, [x, y, z, w], oc, av, avc, la, lac, e)| {
+                    Imu {
+                        header,
+                        orientation: Quaternion { x, y, z, w },
+                        orientation_covariance: oc,
+                        angular_velocity: av,
+                        angular_velocity_covariance: avc,
+                        linear_acceleration: la,
+                        linear_acceleration_covariance: lac,
+                    }
+                    .encode(e)
+                })
+                .boxed()
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+enum Mutation {
+    /// XOR the byte at (index mod len) with a non-zero mask.
+    Flip(usize, u8),
+    /// Keep the first (index mod (len + 1)) bytes.
+    Truncate(usize),
+    /// Overwrite 4 bytes at a 4-aligned body offset with a length-like value.
+    Length(usize, u32),
+    /// Insert bytes at (index mod (len + 1)).
+    Insert(usize, Vec<u8>),
+    /// Remove up to n bytes at (index mod len).
+    Delete(usize, usize),
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        4 => (any::<usize>(), 1u8..=255).prop_map(|(i, m)| Mutation::Flip(i, m)),
+        2 => any::<usize>().prop_map(Mutation::Truncate),
+        3 => (any::<usize>(), prop::sample::select(vec![u32::MAX, 1 << 31, (1 << 31) - 1, 1 << 29, 1 << 16, 0, 1, 2, 9, 37]))
+            .prop_map(|(i, v)| Mutation::Length(i, v)),
+        1 => (any::<usize>(), prop::collection::vec(any::<u8>(), 1..16)).prop_map(|(i, b)| Mutation::Insert(i, b)),
+        1 => (any::<usize>(), 1usize..16).prop_map(|(i, n)| Mutation::Delete(i, n)),
+    ]
+}
+
+fn mutate(bytes: &mut Vec<u8>, m: &Mutation) {
+    let len = bytes.len();
+    match m {
+        Mutation::Flip(i, mask) if len > 0 => bytes[i % len] ^= mask,
+        Mutation::Truncate(i) => bytes.truncate(i % (len + 1)),
+        Mutation::Length(i, v) if len >= 8 => {
+            // Offsets are aligned relative to the byte after the 4-byte header.
+            let at = 4 + (i % ((len - 4) / 4)) * 4;
+            bytes[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        Mutation::Insert(i, b) => {
+            let at = i % (len + 1);
+            bytes.splice(at..at, b.iter().copied());
+        }
+        Mutation::Delete(i, n) if len > 0 => {
+            let at = i % len;
+            bytes.drain(at..(at + n).min(len));
+        }
+        _ => {}
+    }
+}
+
+fn decode_configs() -> [DecodeConfig; 3] {
+    [
+        DecodeConfig::default(),
+        DecodeConfig { wheel_field: WheelField::Velocity, ..DecodeConfig::default() },
+        DecodeConfig {
+            left_joint: "x".into(),
+            right_joint: String::new(),
+            wheel_field: WheelField::Position,
+            imu_axis: "-x".parse().unwrap(),
+        },
+    ]
+}
+
+/// Every decoder on `bytes`: each must return (the result itself does not matter).
+fn decode_everything(bytes: &[u8]) {
+    for kind in MessageType::ALL {
+        for c in &decode_configs() {
+            let _ = measurement_from_cdr(kind, bytes, c);
+        }
+    }
+    let _ = JointState::decode(bytes);
+    let _ = NavSatFix::decode(bytes);
+    let _ = TwistWithCovarianceStamped::decode(bytes);
+    let _ = TwistStamped::decode(bytes);
+    let _ = Imu::decode(bytes);
+    assert_no_absurd_allocation();
+}
+
+fn kind() -> impl Strategy<Value = MessageType> {
+    prop::sample::select(MessageType::ALL.to_vec())
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn arbitrary_bytes_never_panic(
+        prefix in prop::sample::select(vec![vec![], vec![0u8, 1, 0, 0], vec![0u8, 0, 0, 0], vec![0u8, 1]]),
+        tail in prop::collection::vec(any::<u8>(), 0..600),
+    ) {
+        let mut bytes = prefix;
+        bytes.extend(tail);
+        decode_everything(&bytes);
+    }
+
+    #[test]
+    fn valid_payloads_decode_as_their_own_type((kind, bytes) in kind().prop_flat_map(|k| (Just(k), payload(k)))) {
+        // The measurement may still be refused (no fix, bad stamp, missing joint), never the CDR.
+        match kind {
+            MessageType::JointState => prop_assert!(JointState::decode(&bytes).is_ok()),
+            MessageType::NavSatFix => prop_assert!(NavSatFix::decode(&bytes).is_ok()),
+            MessageType::TwistWithCovarianceStamped => prop_assert!(TwistWithCovarianceStamped::decode(&bytes).is_ok()),
+            MessageType::TwistStamped => prop_assert!(TwistStamped::decode(&bytes).is_ok()),
+            MessageType::Imu => prop_assert!(Imu::decode(&bytes).is_ok()),
+        }
+        if let Err(e) = measurement_from_cdr(kind, &bytes, &DecodeConfig::default()) {
+            prop_assert!(!matches!(e, wsnav_cli::decode::DecodeError::Cdr(_)), "{e}");
+        }
+    }
+
+    #[test]
+    fn mutated_valid_payloads_never_panic(
+        (bytes, mutations) in kind().prop_flat_map(|k| (payload(k), prop::collection::vec(mutation(), 1..5))),
+    ) {
+        let mut bytes = bytes;
+        for m in &mutations {
+            mutate(&mut bytes, m);
+            decode_everything(&bytes);
+        }
+    }
+}
+
+/// A JointState whose name sequence claims 2^32 - 1 elements: an error, no 32 GB allocation.
+#[test]
+fn huge_sequence_lengths_are_errors_without_allocation() {
+    let js = JointState {
+        header: header(1, 2, "base"),
+        name: vec!["rear_left_wheel_joint".into(), "rear_right_wheel_joint".into()],
+        position: vec![1.0, 2.0],
+        velocity: vec![3.0, 4.0],
+        effort: vec![],
+    };
+    let good = js.encode(Endian::Little);
+    for at in (4..good.len() - 3).step_by(4) {
+        for v in [u32::MAX, 1 << 31, (1 << 29) + 1] {
+            let mut bad = good.clone();
+            bad[at..at + 4].copy_from_slice(&v.to_le_bytes());
+            decode_everything(&bad);
+        }
+    }
+    // Payload offsets: CDR header 0..4, stamp 4..12, frame_id length 12..16, "base\0" 16..21,
+    // padding to 24, then the name count.
+    let mut bad = good.clone();
+    bad[24..28].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = measurement_from_cdr(MessageType::JointState, &bad, &DecodeConfig::default()).unwrap_err();
+    assert!(e.to_string().contains("name") && e.to_string().contains("4294967295"), "{e}");
+    assert!(JointState::decode(&bad).is_err());
+}

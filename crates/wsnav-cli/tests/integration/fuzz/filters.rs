@@ -1,0 +1,212 @@
+//! The filters' push API (`AnyFilter`) under arbitrary sequences of arbitrary values: NaN, inf,
+//! subnormal and huge values in every field, arbitrary stamps (i64::MIN..=i64::MAX, backwards,
+//! duplicated, years apart). The filters never panic, and whatever they accept leaves the
+//! covariance and the state finite.
+//!
+//! Unlike `wsnav-core`'s own property tests (bounded, plausible inputs), the values here are
+//! unrestricted; plausible values are mixed in so the filters initialise and get deep.
+
+use proptest::prelude::*;
+use wsnav_core::filter::Config;
+use wsnav_core::geo::Geodetic;
+use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_core::runner::{AnyFilter, FilterKind};
+
+use super::{config, wild_f64};
+
+const ORIGIN: Geodetic = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
+
+#[derive(Clone, Copy, Debug)]
+enum Stamp {
+    /// Nanoseconds after the previous stamp (may be negative or zero).
+    Delta(i64),
+    /// An absolute stamp.
+    Absolute(i64),
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Op {
+    /// Wheel angles: the previous angle plus these increments (a non-finite sum is sent as is).
+    Angles(Stamp, f64, f64),
+    Rates(Stamp, f64, f64),
+    Gyro(Stamp, f64),
+    /// A fix: degrees off the origin (or any value), altitude, sigmas.
+    Fix(Stamp, f64, f64, f64, f64, f64),
+    Velocity(Stamp, f64, f64, f64),
+}
+
+fn stamp() -> impl Strategy<Value = Stamp> {
+    prop_oneof![
+        12 => (0i64..20_000_000).prop_map(Stamp::Delta),
+        1 => Just(Stamp::Delta(0)),
+        1 => (-2_000_000_000i64..0).prop_map(Stamp::Delta),
+        1 => prop::sample::select(vec![60_000_000_000i64, 600_000_000_000, 40 * 365 * 86_400_000_000_000])
+            .prop_map(Stamp::Delta),
+        1 => any::<i64>().prop_map(Stamp::Absolute),
+        1 => prop::sample::select(vec![i64::MIN, i64::MAX, i64::MAX - 1, 0, -1]).prop_map(Stamp::Absolute),
+    ]
+}
+
+fn degrees_off() -> impl Strategy<Value = f64> {
+    prop_oneof![4 => -1e-3..1e-3f64, 1 => wild_f64(200.0)]
+}
+
+fn op() -> impl Strategy<Value = Op> {
+    prop_oneof![
+        8 => (stamp(), wild_f64(0.5), wild_f64(0.5)).prop_map(|(s, l, r)| Op::Angles(s, l, r)),
+        2 => (stamp(), wild_f64(60.0), wild_f64(60.0)).prop_map(|(s, l, r)| Op::Rates(s, l, r)),
+        3 => (stamp(), wild_f64(2.0)).prop_map(|(s, w)| Op::Gyro(s, w)),
+        2 => (stamp(), degrees_off(), degrees_off(), wild_f64(100.0), wild_f64(5.0), wild_f64(5.0))
+            .prop_map(|(s, a, b, h, se, sn)| Op::Fix(s, a, b, h, se, sn)),
+        2 => (stamp(), wild_f64(30.0), wild_f64(30.0), wild_f64(1.0)).prop_map(|(s, e, n, sg)| Op::Velocity(s, e, n, sg)),
+    ]
+}
+
+struct Harness {
+    filter: AnyFilter,
+    stamp_ns: i64,
+    left_rad: f64,
+    right_rad: f64,
+}
+
+impl Harness {
+    fn new(kind: FilterKind) -> Self {
+        Self {
+            filter: AnyFilter::new(kind, Config::default()).unwrap(),
+            stamp_ns: 0,
+            left_rad: 0.0,
+            right_rad: 0.0,
+        }
+    }
+
+    fn stamp(&mut self, s: Stamp) -> i64 {
+        self.stamp_ns = match s {
+            Stamp::Delta(d) => self.stamp_ns.saturating_add(d),
+            Stamp::Absolute(t) => t,
+        };
+        self.stamp_ns
+    }
+
+    fn apply(&mut self, op: Op) {
+        let (stamp_ns, value) = match op {
+            Op::Angles(s, dl, dr) => {
+                let (l, r) = (self.left_rad + dl, self.right_rad + dr);
+                if l.is_finite() && r.is_finite() {
+                    (self.left_rad, self.right_rad) = (l, r);
+                }
+                (self.stamp(s), Measurement::Wheels(WheelSample::Angles { left_rad: l, right_rad: r }))
+            }
+            Op::Rates(s, l, r) => {
+                (self.stamp(s), Measurement::Wheels(WheelSample::Rates { left_radps: l, right_radps: r }))
+            }
+            Op::Gyro(s, w) => (self.stamp(s), Measurement::Gyro { yaw_rate_radps: w }),
+            Op::Fix(s, dlat, dlon, alt, se, sn) => {
+                let position =
+                    Geodetic { lat_deg: ORIGIN.lat_deg + dlat, lon_deg: ORIGIN.lon_deg + dlon, alt_m: alt };
+                (
+                    self.stamp(s),
+                    Measurement::GnssFix(GnssFix { position, sigma_east_m: se, sigma_north_m: sn }),
+                )
+            }
+            Op::Velocity(s, e, n, sigma) => (
+                self.stamp(s),
+                Measurement::GnssVelocity(GnssVelocity { east_mps: e, north_mps: n, sigma_mps: sigma }),
+            ),
+        };
+        let _ = self.filter.push(&Stamped { stamp_ns, value });
+    }
+
+    /// The invariant: a finite covariance and a finite state whenever there is one.
+    fn check(&self, step: usize, op: &Op) -> Result<(), TestCaseError> {
+        if let Some(p) = self.filter.covariance() {
+            prop_assert!(
+                p.iter().flatten().all(|v| v.is_finite()),
+                "{}: covariance not finite after step {step} ({op:?}): {p:?}",
+                self.filter.kind().name()
+            );
+        }
+        if let Some(e) = self.filter.estimate() {
+            let state = &e.state[..e.state_len];
+            prop_assert!(
+                state.iter().all(|v| v.is_finite()),
+                "{}: state not finite after step {step} ({op:?}): {state:?}",
+                self.filter.kind().name()
+            );
+        }
+        Ok(())
+    }
+}
+
+fn run(kind: FilterKind, ops: &[Op]) -> Result<(), TestCaseError> {
+    let mut h = Harness::new(kind);
+    for (i, op) in ops.iter().enumerate() {
+        h.apply(*op);
+        h.check(i, op)?;
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn arbitrary_pushes_never_panic_and_keep_the_covariance_finite(
+        kind in prop::sample::select(FilterKind::ALL.to_vec()),
+        ops in prop::collection::vec(op(), 1..400),
+    ) {
+        run(kind, &ops)?;
+    }
+}
+
+/// A plausible start (fix, course, wheels) then `tail`: exercises the initialised filter.
+fn initialised_then(tail: &[Op]) -> Vec<Op> {
+    let mut ops = vec![
+        Op::Angles(Stamp::Absolute(1_000_000_000), 0.0, 0.0),
+        Op::Gyro(Stamp::Delta(0), 0.0),
+        Op::Fix(Stamp::Delta(0), 0.0, 0.0, 30.0, 0.5, 0.5),
+        Op::Velocity(Stamp::Delta(0), 10.0, 0.0, 0.05),
+    ];
+    for _ in 0..50 {
+        ops.push(Op::Angles(Stamp::Delta(10_000_000), 0.33, 0.33));
+    }
+    ops.extend_from_slice(tail);
+    ops
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn arbitrary_pushes_into_an_initialised_filter(
+        kind in prop::sample::select(FilterKind::ALL.to_vec()),
+        tail in prop::collection::vec(op(), 1..300),
+    ) {
+        run(kind, &initialised_then(&tail))?;
+    }
+}
+
+#[test]
+fn extreme_values_in_every_field_of_an_initialised_filter() {
+    for kind in FilterKind::ALL {
+        for v in super::SPECIAL_F64 {
+            let t = Stamp::Delta(10_000_000);
+            let tail = [
+                Op::Angles(t, v, 0.3),
+                Op::Angles(t, 0.3, v),
+                Op::Rates(t, v, 30.0),
+                Op::Rates(t, 30.0, v),
+                Op::Gyro(t, v),
+                Op::Fix(t, v, 0.0, 30.0, 0.5, 0.5),
+                Op::Fix(t, 0.0, v, 30.0, 0.5, 0.5),
+                Op::Fix(t, 0.0, 0.0, v, 0.5, 0.5),
+                Op::Fix(t, 0.0, 0.0, 30.0, v, 0.5),
+                Op::Fix(t, 0.0, 0.0, 30.0, 0.5, v),
+                Op::Velocity(t, v, 0.0, 0.05),
+                Op::Velocity(t, 10.0, v, 0.05),
+                Op::Velocity(t, 10.0, 0.0, v),
+                Op::Angles(t, 0.33, 0.33),
+            ];
+            run(kind, &initialised_then(&tail)).unwrap();
+        }
+    }
+}

@@ -1,0 +1,432 @@
+//! `McapSource::open` and a full iteration over mutated valid logs: bytes flipped in the header,
+//! chunks and summary, truncations, duplicated and deleted records, record lengths set huge.
+//! Never a panic; iteration terminates; it yields at most what was written (each yielded
+//! measurement one that was written, in order); damage that is detectable (a truncation, a
+//! flipped byte inside a chunk) ends the iteration with an error.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use proptest::prelude::*;
+use wsnav_cli::schema::MessageType;
+use wsnav_cli::source::TopicConfig;
+use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent};
+use wsnav_core::geo::Geodetic;
+use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+
+use super::config;
+use crate::util::temp_path;
+
+/// Measurements in stamp order: wheels at 100 Hz, gyro at 50 Hz, fix and velocity at 5 Hz.
+fn measurements(n_wheels: i64) -> Vec<Stamped<Measurement>> {
+    let mut out = Vec::new();
+    for i in 0..n_wheels {
+        let stamp_ns = 1_000_000_000 + i * 10_000_000;
+        let x = i as f64 * 0.3;
+        out.push(Stamped {
+            stamp_ns,
+            value: Measurement::Wheels(WheelSample::Angles { left_rad: x, right_rad: x * 1.001 }),
+        });
+        if i % 2 == 0 {
+            out.push(Stamped { stamp_ns, value: Measurement::Gyro { yaw_rate_radps: 0.01 } });
+        }
+        if i % 20 == 0 {
+            let position = Geodetic { lat_deg: 37.0, lon_deg: -122.0 + i as f64 * 1e-7, alt_m: 3.0 };
+            out.push(Stamped {
+                stamp_ns,
+                value: Measurement::GnssFix(GnssFix { position, sigma_east_m: 0.5, sigma_north_m: 0.5 }),
+            });
+            out.push(Stamped {
+                stamp_ns,
+                value: Measurement::GnssVelocity(GnssVelocity {
+                    east_mps: 10.0,
+                    north_mps: 0.0,
+                    sigma_mps: 0.1,
+                }),
+            });
+        }
+    }
+    out
+}
+
+/// One base log: its bytes, the measurements in it, and the chunks' data ranges.
+struct Base {
+    name: &'static str,
+    bytes: Vec<u8>,
+    written: Vec<Stamped<Measurement>>,
+    chunk_data: Vec<(usize, usize)>,
+}
+
+/// The same measurements as a small-chunk log through the plain mcap writer.
+fn small_chunks(path: &std::path::Path, compression: Option<mcap::Compression>, ms: &[Stamped<Measurement>]) {
+    let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .compression(compression)
+        .chunk_size(Some(1024))
+        .create(f)
+        .unwrap();
+    let mut ids = BTreeMap::new();
+    for m in ms {
+        let (topic, kind) = match m.value {
+            Measurement::Wheels(_) => ("/joint_states", MessageType::JointState),
+            Measurement::GnssFix(_) => ("/gps/fix", MessageType::NavSatFix),
+            Measurement::GnssVelocity(_) => ("/gps/fix_velocity", MessageType::TwistWithCovarianceStamped),
+            Measurement::Gyro { .. } => ("/imu/data", MessageType::Imu),
+        };
+        let id = *ids.entry(topic).or_insert_with(|| {
+            let s = w.add_schema(kind.name(), "ros2msg", kind.definition().as_bytes()).unwrap();
+            w.add_channel(s, topic, "cdr", &BTreeMap::new()).unwrap()
+        });
+        let data = encode(m);
+        let log_time = m.stamp_ns as u64;
+        let header =
+            mcap::records::MessageHeader { channel_id: id, sequence: 0, log_time, publish_time: log_time };
+        w.write_to_known_channel(&header, &data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// The CDR payload `Ros2LogWriter` writes for `m` (read back from a one-message log).
+fn encode(m: &Stamped<Measurement>) -> Vec<u8> {
+    static N: AtomicU64 = AtomicU64::new(0);
+    let path = temp_path(&format!("fuzz-encode-{}.mcap", N.fetch_add(1, Ordering::Relaxed)));
+    let mut w = Ros2LogWriter::create(&path).unwrap();
+    w.write(m).unwrap();
+    w.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    mcap::MessageStream::new(&bytes).unwrap().next().unwrap().unwrap().data.into_owned()
+}
+
+fn chunk_data(bytes: &[u8]) -> Vec<(usize, usize)> {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    summary
+        .chunk_indexes
+        .iter()
+        .map(|c| {
+            let start = c.compressed_data_offset().unwrap() as usize;
+            (start, start + c.compressed_size as usize)
+        })
+        .collect()
+}
+
+fn bases() -> &'static [Base] {
+    static BASES: OnceLock<Vec<Base>> = OnceLock::new();
+    BASES.get_or_init(|| {
+        let written = measurements(300);
+        let path = temp_path("fuzz-base-ros2.mcap");
+        let mut w = Ros2LogWriter::create(&path).unwrap();
+        for m in &written {
+            w.write(m).unwrap();
+        }
+        w.finish().unwrap();
+        let mut out = Vec::new();
+        let bytes = std::fs::read(&path).unwrap();
+        out.push(Base {
+            name: "ros2-writer-zstd",
+            chunk_data: chunk_data(&bytes),
+            bytes,
+            written: written.clone(),
+        });
+        for (name, c) in [("small-chunks-none", None), ("small-chunks-lz4", Some(mcap::Compression::Lz4))] {
+            let path = temp_path(&format!("fuzz-base-{name}.mcap"));
+            small_chunks(&path, c, &written);
+            let bytes = std::fs::read(&path).unwrap();
+            out.push(Base { name, chunk_data: chunk_data(&bytes), bytes, written: written.clone() });
+        }
+        for b in &out {
+            let (items, error) = read(&b.bytes, "fuzz-base-check.mcap").expect("the base log opens");
+            assert!(error.is_none(), "{}: {error:?}", b.name);
+            assert_eq!(items, b.written, "{}", b.name);
+        }
+        out
+    })
+}
+
+/// Top-level records after the magic: (start, end) of each (opcode, length, body).
+fn records(bytes: &[u8]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        let end = at + 9 + len;
+        if end > bytes.len() {
+            break;
+        }
+        out.push((at, end));
+        at = end;
+    }
+    out
+}
+
+/// Known bug (`regressions::a_flipped_byte_in_a_compressed_chunk_is_an_error`): the indexed
+/// reader does not check chunk CRCs, so a flipped byte in a chunk can change measurements
+/// without an error. While it stands the property only checks the universal invariants for
+/// such flips; set this to false once src/source.rs validates chunk CRCs.
+const KNOWN_BUG_CHUNK_CRC_NOT_CHECKED: bool = true;
+
+/// Larger than any length field of these small logs could honestly be.
+const ABSURD_LENGTH: u64 = 1 << 28;
+
+fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+
+/// True when a top-level record, a chunk's uncompressed size or a chunk index's sizes claim more
+/// than [`ABSURD_LENGTH`] bytes. `McapSource` (src/source.rs) sets no record length limit on the
+/// mcap readers, so such a file panics (`u64::MAX`: "range start index 9 out of range") or
+/// aborts the process on a failed multi-GB allocation: see `regressions` below.
+fn absurd_lengths(b: &[u8]) -> bool {
+    let mut at = 8;
+    while let (Some(&op), Some(len)) = (b.get(at), u64_at(b, at + 1)) {
+        if len > ABSURD_LENGTH {
+            return true;
+        }
+        let body = at + 9;
+        let end = body.saturating_add(len as usize);
+        if end > b.len() {
+            return false;
+        }
+        let sizes = match op {
+            // Chunk: message start, end, uncompressed size.
+            0x06 => vec![u64_at(b, body + 16)],
+            // Chunk index: ... compressed size and uncompressed size are its last 16 bytes.
+            0x08 if len >= 16 => vec![u64_at(b, end - 16), u64_at(b, end - 8)],
+            _ => vec![],
+        };
+        if sizes.into_iter().flatten().any(|s| s > ABSURD_LENGTH) {
+            return true;
+        }
+        at = end;
+    }
+    false
+}
+
+#[derive(Clone, Debug)]
+enum Mutation {
+    /// XOR a byte anywhere.
+    Flip(usize, u8),
+    /// XOR a byte inside a chunk's (compressed) data: always detectable.
+    FlipInChunk(usize, usize, u8),
+    /// XOR a byte in the first 64 bytes (magic, header).
+    FlipInHeader(usize, u8),
+    /// XOR a byte in the last 25% (summary, footer).
+    FlipInSummary(usize, u8),
+    /// Cut the file: always detectable.
+    Truncate(usize),
+    /// Copy a top-level record right after itself.
+    DuplicateRecord(usize),
+    /// Remove a top-level record.
+    DeleteRecord(usize),
+    /// Set a top-level record's length field.
+    RecordLength(usize, u64),
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    // Lengths beyond the file size crash McapSource (bug, see `absurd_lengths`): the property
+    // keeps to lengths the reader survives; the ignored regression tests hold the others.
+    let huge = prop::sample::select(vec![0u64, 1, 7, 100, 1 << 16, 1 << 20]);
+    prop_oneof![
+        2 => (any::<usize>(), 1u8..=255).prop_map(|(i, m)| Mutation::Flip(i, m)),
+        3 => (any::<usize>(), any::<usize>(), 1u8..=255).prop_map(|(c, i, m)| Mutation::FlipInChunk(c, i, m)),
+        1 => (any::<usize>(), 1u8..=255).prop_map(|(i, m)| Mutation::FlipInHeader(i, m)),
+        1 => (any::<usize>(), 1u8..=255).prop_map(|(i, m)| Mutation::FlipInSummary(i, m)),
+        3 => any::<usize>().prop_map(Mutation::Truncate),
+        1 => any::<usize>().prop_map(Mutation::DuplicateRecord),
+        1 => any::<usize>().prop_map(Mutation::DeleteRecord),
+        2 => (any::<usize>(), huge).prop_map(|(i, v)| Mutation::RecordLength(i, v)),
+    ]
+}
+
+/// What a mutation promises about the outcome.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Expect {
+    /// Undetectable in general (e.g. a flipped statistics count): only the universal checks.
+    Anything,
+    /// Detectable damage: the open fails or iteration ends with an error.
+    Error,
+    /// A flipped byte in a chunk: an error, or exactly what was written (the flip changed
+    /// nothing that is read, e.g. padding); never different measurements without an error.
+    ErrorOrIntact,
+    /// Records duplicated: up to twice what was written may be yielded.
+    Duplicates,
+}
+
+fn apply(base: &Base, m: &Mutation) -> (Vec<u8>, Expect) {
+    let mut b = base.bytes.clone();
+    let len = b.len();
+    if len == 0 {
+        return (b, Expect::Anything);
+    }
+    let expect = match *m {
+        Mutation::Flip(i, x) => {
+            b[i % len] ^= x;
+            Expect::Anything
+        }
+        Mutation::FlipInChunk(c, i, x) => {
+            let (s, e) = base.chunk_data[c % base.chunk_data.len()];
+            if e > len {
+                return (b, Expect::Anything);
+            }
+            b[s + i % (e - s)] ^= x;
+            Expect::ErrorOrIntact
+        }
+        Mutation::FlipInHeader(i, x) => {
+            b[i % 64] ^= x;
+            Expect::Anything
+        }
+        Mutation::FlipInSummary(i, x) => {
+            b[len - 1 - i % (len / 4)] ^= x;
+            Expect::Anything
+        }
+        Mutation::Truncate(i) => {
+            b.truncate(i % len);
+            Expect::Error
+        }
+        Mutation::DuplicateRecord(i) => {
+            let r = records(&b);
+            let Some(&(s, e)) = r.get(i % r.len().max(1)) else { return (b, Expect::Anything) };
+            let copy = b[s..e].to_vec();
+            b.splice(e..e, copy);
+            Expect::Duplicates
+        }
+        Mutation::DeleteRecord(i) => {
+            let r = records(&b);
+            let Some(&(s, e)) = r.get(i % r.len().max(1)) else { return (b, Expect::Anything) };
+            b.drain(s..e);
+            Expect::Anything
+        }
+        Mutation::RecordLength(i, v) => {
+            let r = records(&b);
+            let Some(&(s, _)) = r.get(i % r.len().max(1)) else { return (b, Expect::Anything) };
+            b[s + 1..s + 9].copy_from_slice(&v.to_le_bytes());
+            Expect::Anything
+        }
+    };
+    (b, expect)
+}
+
+/// Open and drain `bytes` written to a temp file; `None` when the open fails. Asserts the
+/// source's protocol: measurements and skips, then at most one error, then nothing; and a
+/// bounded number of events.
+fn read(bytes: &[u8], name: &str) -> Option<(Vec<Stamped<Measurement>>, Option<String>)> {
+    let path: PathBuf = temp_path(name);
+    std::fs::write(&path, bytes).unwrap();
+    let source = McapSource::open(&path, &TopicConfig::default());
+    let result = source.ok().map(|source| {
+        let (mut items, mut events) = (Vec::new(), 0usize);
+        // Known bug (`regressions::a_damaged_log_without_sensor_channels_ends_with_an_error`):
+        // when the scan of a damaged file found no sensor channel, iteration yields nothing and
+        // no error; the damage is only in `info().scan_error`. Counted as reported here.
+        let mut error = match &source.info().scan_error {
+            Some(e) if source.info().channels.iter().all(|c| c.sensor.is_none()) => Some(e.clone()),
+            _ => None,
+        };
+        for event in source {
+            events += 1;
+            assert!(events <= 100_000, "iteration does not end");
+            assert!(error.is_none(), "an event after the error");
+            match event {
+                Ok(SourceEvent::Measurement(m)) => items.push(m.measurement),
+                Ok(SourceEvent::Skipped(_)) => {}
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(text.contains(name), "the error names the file: {text}");
+                    error = Some(text);
+                }
+            }
+        }
+        (items, error)
+    });
+    let _ = std::fs::remove_file(&path);
+    result
+}
+
+static CASE: AtomicU64 = AtomicU64::new(0);
+
+fn check(base: &Base, mutations: &[Mutation]) -> Result<(), TestCaseError> {
+    let mut bytes = base.bytes.clone();
+    let mut expect = Expect::Anything;
+    for m in mutations {
+        let tmp = Base { name: base.name, bytes, written: Vec::new(), chunk_data: base.chunk_data.clone() };
+        // Chunk ranges are those of the base: only meaningful for the first mutation.
+        let (b, e) = if matches!(m, Mutation::FlipInChunk(..)) && expect != Expect::Anything {
+            (tmp.bytes.clone(), Expect::Anything)
+        } else {
+            apply(&tmp, m)
+        };
+        bytes = b;
+        expect = match (expect, e) {
+            (Expect::Anything, e) if mutations.len() == 1 => e,
+            (_, Expect::Duplicates) | (Expect::Duplicates, _) => Expect::Duplicates,
+            _ => Expect::Anything,
+        };
+    }
+    if absurd_lengths(&bytes) {
+        // The known bug class (a length field far beyond the file): see the regression tests.
+        return Ok(());
+    }
+    let name = format!("fuzz-mcap-{}.mcap", CASE.fetch_add(1, Ordering::Relaxed));
+    let Some((items, error)) = read(&bytes, &name) else {
+        return Ok(());
+    };
+    let limit = if expect == Expect::Duplicates { 2 * base.written.len() } else { base.written.len() };
+    prop_assert!(
+        items.len() <= limit,
+        "{}: {} measurements from {} written",
+        base.name,
+        items.len(),
+        base.written.len()
+    );
+    if expect == Expect::Error {
+        prop_assert!(
+            error.is_some(),
+            "{}: {mutations:?} read {} measurements and no error",
+            base.name,
+            items.len()
+        );
+    }
+    if expect == Expect::ErrorOrIntact && error.is_none() && !KNOWN_BUG_CHUNK_CRC_NOT_CHECKED {
+        prop_assert!(
+            items == base.written,
+            "{}: {mutations:?} changed the measurements without an error",
+            base.name
+        );
+    }
+    if let [Mutation::Truncate(_)] = mutations {
+        prop_assert_eq!(&items[..], &base.written[..items.len()], "a truncated log yields a prefix");
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn one_mutation_never_panics_and_detectable_damage_is_an_error(
+        base in 0usize..3,
+        m in mutation(),
+    ) {
+        check(&bases()[base], &[m])?;
+    }
+
+    #[test]
+    fn several_mutations_never_panic(
+        base in 0usize..3,
+        ms in prop::collection::vec(mutation(), 2..6),
+    ) {
+        check(&bases()[base], &ms)?;
+    }
+}
+
+#[test]
+fn every_truncation_point_of_a_small_log_is_an_error() {
+    let base = &bases()[1];
+    let step = (base.bytes.len() / 300).max(1);
+    for cut in (0..base.bytes.len()).step_by(step) {
+        check(base, &[Mutation::Truncate(cut)]).unwrap();
+    }
+}

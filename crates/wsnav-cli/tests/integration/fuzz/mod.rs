@@ -1,0 +1,51 @@
+//! Proptest-driven fuzzing (cargo-fuzz needs nightly plus libFuzzer; this runs on stable, in
+//! `cargo test`): the CDR decoders, `McapSource` over mutated logs, and the filters' push API.
+//!
+//! The case count is `PROPTEST_CASES` (default 64, so `cargo test` stays fast); `scripts/fuzz.sh`
+//! runs every target with thousands of cases. Every failure found is kept as a named
+//! regression test next to its target.
+
+use proptest::prelude::*;
+use proptest::test_runner::Config;
+
+mod cdr;
+mod filters;
+mod mcap;
+
+/// Cases per property: `PROPTEST_CASES`, default 64.
+pub fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)
+}
+
+/// The proptest configuration of every target: `cases()` cases, no persistence files (failures
+/// become named regression tests instead).
+pub fn config() -> Config {
+    Config { cases: cases(), failure_persistence: None, ..Config::default() }
+}
+
+/// Values that break arithmetic.
+pub const SPECIAL_F64: [f64; 14] = [
+    f64::NAN,
+    -f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::MAX,
+    f64::MIN,
+    f64::MIN_POSITIVE,
+    -f64::MIN_POSITIVE,
+    5e-324,
+    -5e-324,
+    0.0,
+    -0.0,
+    1e300,
+    -1e300,
+];
+
+/// Any f64: mostly plausible, often special, sometimes any bit pattern.
+pub fn wild_f64(plausible: f64) -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -plausible..plausible,
+        1 => prop::sample::select(SPECIAL_F64.to_vec()),
+        1 => any::<u64>().prop_map(f64::from_bits),
+    ]
+}
