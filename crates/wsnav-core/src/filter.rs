@@ -18,9 +18,19 @@
 //! arm `(lx, ly)` from the rear-axle centre, so (paper section 2.2)
 //! `p_ant = p + R(yaw) [lx, ly]` and `v_ant = R(yaw) [V - r ly, r lx]`: course
 //! `yaw + atan2(r lx, V - r ly)` and speed `|v_ant|`.
-//! The speed measurement compares the *mean* GNSS speed between two velocity fixes
-//! (trapezoid) with the wheel travel over exactly that interval, so the wheels' quantisation
-//! enters as a bounded error over the window rather than as a per-sample rate.
+//! The speed measurement compares the *mean* GNSS speed over a window of
+//! [`Tuning::speed_window_s`] (trapezoid of the velocity fixes) with the wheel travel over
+//! exactly that window, so the wheels' quantisation enters as a bounded error over the window
+//! rather than as a per-sample rate (which at 100 ticks/rev and 1 kHz is 0 or 1 tick).
+//!
+//! *Process noise* is the paper's `Q dt` (eq. 34, 36), except that position and wheel-speed
+//! heading grow with the distance driven (the paper's densities at 10 m/s) rather than with time,
+//! so a car standing still does not drift in its own covariance.
+//!
+//! *Robustness*: every update is chi-square gated; positions or courses gated for
+//! [`Tuning::reacquire_after_s`] re-acquire on GNSS; a gyro whose yaw disagrees with the
+//! wheels' is declared faulty and the wheels take over; clock resets, duplicated GNSS stamps,
+//! counter wraps and gaps are handled where they arrive (see each `push_*`).
 //!
 //! *Wheel-differential yaw rate* (gyro models, eq. 43 and 45): over windows of
 //! [`Tuning::yaw_window_s`], the wheel heading change `(d_theta_r R_r - d_theta_l R_l) / tw`
