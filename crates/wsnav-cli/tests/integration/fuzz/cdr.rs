@@ -56,7 +56,7 @@ static ALLOCATOR: Recording = Recording;
 /// few-MB logs of other modules); decoding a payload of a few hundred bytes must stay far below.
 const ABSURD_BYTES: usize = 1 << 30;
 
-fn assert_no_absurd_allocation() {
+pub fn assert_no_absurd_allocation() {
     let largest = LARGEST.load(Ordering::Relaxed);
     assert!(largest < ABSURD_BYTES, "an allocation of {largest} bytes");
 }

@@ -168,43 +168,6 @@ fn records(bytes: &[u8]) -> Vec<(usize, usize)> {
 /// such flips; set this to false once src/source.rs validates chunk CRCs.
 const KNOWN_BUG_CHUNK_CRC_NOT_CHECKED: bool = true;
 
-/// Larger than any length field of these small logs could honestly be.
-const ABSURD_LENGTH: u64 = 1 << 28;
-
-fn u64_at(b: &[u8], at: usize) -> Option<u64> {
-    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
-}
-
-/// True when a top-level record, a chunk's uncompressed size or a chunk index's sizes claim more
-/// than [`ABSURD_LENGTH`] bytes. `McapSource` (src/source.rs) sets no record length limit on the
-/// mcap readers, so such a file panics (`u64::MAX`: "range start index 9 out of range") or
-/// aborts the process on a failed multi-GB allocation: see `regressions` below.
-fn absurd_lengths(b: &[u8]) -> bool {
-    let mut at = 8;
-    while let (Some(&op), Some(len)) = (b.get(at), u64_at(b, at + 1)) {
-        if len > ABSURD_LENGTH {
-            return true;
-        }
-        let body = at + 9;
-        let end = body.saturating_add(len as usize);
-        if end > b.len() {
-            return false;
-        }
-        let sizes = match op {
-            // Chunk: message start, end, uncompressed size.
-            0x06 => vec![u64_at(b, body + 16)],
-            // Chunk index: ... compressed size and uncompressed size are its last 16 bytes.
-            0x08 if len >= 16 => vec![u64_at(b, end - 16), u64_at(b, end - 8)],
-            _ => vec![],
-        };
-        if sizes.into_iter().flatten().any(|s| s > ABSURD_LENGTH) {
-            return true;
-        }
-        at = end;
-    }
-    false
-}
-
 #[derive(Clone, Debug)]
 enum Mutation {
     /// XOR a byte anywhere.
@@ -226,9 +189,18 @@ enum Mutation {
 }
 
 fn mutation() -> impl Strategy<Value = Mutation> {
-    // Lengths beyond the file size crash McapSource (bug, see `absurd_lengths`): the property
-    // keeps to lengths the reader survives; the ignored regression tests hold the others.
-    let huge = prop::sample::select(vec![0u64, 1, 7, 100, 1 << 16, 1 << 20]);
+    let huge = prop::sample::select(vec![
+        u64::MAX,
+        u64::MAX - 8,
+        u64::MAX / 2,
+        1 << 40,
+        1 << 32,
+        1 << 31,
+        0,
+        1,
+        7,
+        1 << 20,
+    ]);
     prop_oneof![
         2 => (any::<usize>(), 1u8..=255).prop_map(|(i, m)| Mutation::Flip(i, m)),
         3 => (any::<usize>(), any::<usize>(), 1u8..=255).prop_map(|(c, i, m)| Mutation::FlipInChunk(c, i, m)),
@@ -314,6 +286,7 @@ fn apply(base: &Base, m: &Mutation) -> (Vec<u8>, Expect) {
 /// bounded number of events.
 fn read(bytes: &[u8], name: &str) -> Option<(Vec<Stamped<Measurement>>, Option<String>)> {
     let path: PathBuf = temp_path(name);
+    super::cdr::assert_no_absurd_allocation();
     std::fs::write(&path, bytes).unwrap();
     let source = McapSource::open(&path, &TopicConfig::default());
     let result = source.ok().map(|source| {
@@ -342,6 +315,7 @@ fn read(bytes: &[u8], name: &str) -> Option<(Vec<Stamped<Measurement>>, Option<S
         (items, error)
     });
     let _ = std::fs::remove_file(&path);
+    super::cdr::assert_no_absurd_allocation();
     result
 }
 
@@ -364,10 +338,6 @@ fn check(base: &Base, mutations: &[Mutation]) -> Result<(), TestCaseError> {
             (_, Expect::Duplicates) | (Expect::Duplicates, _) => Expect::Duplicates,
             _ => Expect::Anything,
         };
-    }
-    if absurd_lengths(&bytes) {
-        // The known bug class (a length field far beyond the file): see the regression tests.
-        return Ok(());
     }
     let name = format!("fuzz-mcap-{}.mcap", CASE.fetch_add(1, Ordering::Relaxed));
     let Some((items, error)) = read(&bytes, &name) else {
@@ -428,5 +398,86 @@ fn every_truncation_point_of_a_small_log_is_an_error() {
     let step = (base.bytes.len() / 300).max(1);
     for cut in (0..base.bytes.len()).step_by(step) {
         check(base, &[Mutation::Truncate(cut)]).unwrap();
+    }
+}
+
+/// Failures the fuzzer found, as named tests with their minimal inputs. Those that still fail
+/// are ignored with the bug named (the fix belongs in src/source.rs, not owned by these tests);
+/// the crash cases run `wsnav-cli run` in a child process so an abort cannot take the test
+/// binary down. The two record-length cases panicked / aborted until 081aa0e gave the mcap
+/// readers a record-length limit.
+mod regressions {
+    use std::process::Command;
+
+    use super::{Mutation, apply, bases, read, records};
+    use crate::util::temp_path;
+
+    /// The fuzzer's minimal input: the small-chunk uncompressed log with record number
+    /// `11803988611956497780 mod n` given length `value`.
+    fn record_length_case(value: u64, name: &str) -> std::path::PathBuf {
+        let base = &bases()[1];
+        let (bytes, _) = apply(base, &Mutation::RecordLength(11_803_988_611_956_497_780, value));
+        let n = records(&base.bytes).len();
+        let path = temp_path(name);
+        std::fs::write(&path, &bytes).unwrap();
+        eprintln!("record {} of {n} given length {value}", 11_803_988_611_956_497_780usize % n);
+        path
+    }
+
+    /// `wsnav-cli run` on the file, in a child process: (exit code, stderr).
+    fn run_exit(path: &std::path::Path) -> (Option<i32>, String) {
+        let o = Command::new(env!("CARGO_BIN_EXE_wsnav-cli"))
+            .args(["run", "--filter", "wheelspeed"])
+            .arg(path)
+            .output()
+            .unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    }
+
+    #[test]
+    fn a_record_length_of_u64_max_is_an_error_not_a_panic() {
+        let path = record_length_case(u64::MAX, "regression-len-max.mcap");
+        let (code, err) = run_exit(&path);
+        assert_eq!(code, Some(3), "{err}");
+        assert!(err.contains("regression-len-max.mcap"), "{err}");
+    }
+
+    #[test]
+    fn a_record_length_of_2_pow_40_is_an_error_not_an_abort() {
+        let path = record_length_case(1 << 40, "regression-len-2e40.mcap");
+        let (code, err) = run_exit(&path);
+        assert_eq!(code, Some(3), "{err}");
+        assert!(err.contains("regression-len-2e40.mcap"), "{err}");
+    }
+
+    /// The minimal truncation: 439 bytes of the small-chunk log (header and schema records, no
+    /// channel yet).
+    #[test]
+    #[ignore = "bug: src/source.rs: when the scan of a damaged, unindexed file found no sensor channel, McapSource iterates nothing and ends without the error (it is only in info().scan_error)"]
+    fn a_damaged_log_without_sensor_channels_ends_with_an_error() {
+        let base = &bases()[1];
+        let path = temp_path("regression-cut-439.mcap");
+        std::fs::write(&path, &base.bytes[..439]).unwrap();
+        let source = wsnav_cli::McapSource::open(&path, &wsnav_cli::TopicConfig::default()).unwrap();
+        assert!(source.info().scan_error.is_some());
+        let last = source.last();
+        assert!(matches!(last, Some(Err(_))), "{last:?}");
+    }
+
+    /// The fuzzer's case: one byte of the zstd chunk of the `Ros2LogWriter` log flipped; the
+    /// search below finds such a byte whatever zstd's exact output is.
+    #[test]
+    #[ignore = "bug: src/source.rs reads chunks through mcap's IndexedReader, which checks no chunk CRC: a flipped byte in a zstd chunk can change measurement values without any error (fuzz case FlipInChunk(0, 14843139751265633081, 41))"]
+    fn a_flipped_byte_in_a_compressed_chunk_is_an_error() {
+        let base = &bases()[0];
+        let (s, e) = base.chunk_data[0];
+        let step = ((e - s) / 200).max(1);
+        for at in (s..e).step_by(step) {
+            let mut bytes = base.bytes.clone();
+            bytes[at] ^= 41;
+            if let Some((items, None)) = read(&bytes, "regression-flip.mcap") {
+                assert!(items == base.written, "byte {at} ^ 41 changed the measurements without an error");
+            }
+        }
     }
 }
