@@ -610,7 +610,14 @@ impl McapSource {
             seq: 0,
             latest_log_time_ns: 0,
         };
-        Ok(Self { info, reader, sink, fatal: None })
+        // With nothing to read, a damage the scan found is still the stream's end.
+        let fatal = match (&reader, &info.scan_error) {
+            (Reader::Done, Some(what)) => {
+                Some(Error::Corrupt { file: path.to_path_buf(), offset: None, what: what.clone() })
+            }
+            _ => None,
+        };
+        Ok(Self { info, reader, sink, fatal })
     }
 
     /// Channels, counts, time span and the sensor mapping.

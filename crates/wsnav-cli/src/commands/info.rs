@@ -91,6 +91,10 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
     }
     if let Some(e) = &info.scan_error {
         println!("scan stopped: {e}");
+        // What could be read is listed above; the file itself is damaged (exit code 3).
+        return Err(
+            wsnav_cli::Error::Corrupt { file: info.file.clone(), offset: None, what: e.clone() }.into()
+        );
     }
     Ok(())
 }
