@@ -130,6 +130,8 @@ pub struct RunOutcome {
     pub filters: Vec<FilterOutcome>,
     /// Messages skipped, by (topic, reason).
     pub skipped: BTreeMap<(String, String), u64>,
+    /// The first skipped messages named: "topic message N: why" (all are counted in `skipped`).
+    pub skip_warnings: Vec<String>,
     /// Measurements read per sensor.
     pub read: BTreeMap<&'static str, u64>,
     /// First and last header stamp read (ns).
@@ -184,12 +186,20 @@ impl std::error::Error for PipelineError {
 fn check_sensors(info: &LogInfo, kinds: &[FilterKind]) -> Result<(), PipelineError> {
     let topics: Vec<String> =
         info.channels.iter().map(|c| format!("{} ({})", c.topic, c.schema_name)).collect();
-    let missing = |what: &str| PipelineError::MissingSensor {
-        file: info.file.clone(),
-        what: format!(
-            "no {what} channel; the log has: {}",
-            if topics.is_empty() { "no channels".to_owned() } else { topics.join(", ") }
-        ),
+    let missing = |what: &str| match &info.scan_error {
+        // A damaged file: the channel may be in the part that could not be read.
+        Some(e) => PipelineError::Source(Error::Corrupt {
+            file: info.file.clone(),
+            offset: None,
+            what: format!("reading stopped {e}, before a {what} channel was found"),
+        }),
+        None => PipelineError::MissingSensor {
+            file: info.file.clone(),
+            what: format!(
+                "no {what} channel; the log has: {}",
+                if topics.is_empty() { "no channels".to_owned() } else { topics.join(", ") }
+            ),
+        },
     };
     if info.channel_of(Sensor::Wheels).is_none() {
         return Err(missing("wheel (wheels: sensor_msgs/msg/JointState)"));
@@ -392,6 +402,7 @@ pub fn run(
     let info = source.info().clone();
     check_sensors(&info, &spec.kinds)?;
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
+    let mut skip_warnings: Vec<String> = Vec::new();
     let mut fatal = None;
     // Read up to the first measurement: it fixes the outage window.
     let mut first_batch = Vec::with_capacity(BATCH);
@@ -402,9 +413,7 @@ pub fn run(
                 first_batch.push(item);
                 break;
             }
-            Ok(SourceEvent::Skipped(s)) => {
-                *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
-            }
+            Ok(SourceEvent::Skipped(s)) => note_skip(&mut skipped, &mut skip_warnings, &s),
             Err(e) => {
                 fatal = Some(e);
                 break;
@@ -520,10 +529,7 @@ pub fn run(
                                     }
                                 }
                             }
-                            Ok(SourceEvent::Skipped(s)) => {
-                                *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() +=
-                                    1;
-                            }
+                            Ok(SourceEvent::Skipped(s)) => note_skip(&mut skipped, &mut skip_warnings, &s),
                             Err(e) => {
                                 fatal = Some(e);
                                 break;
@@ -535,7 +541,7 @@ pub fn run(
                     send(batch);
                 }
                 bar.finish();
-                (skipped, read, span, fatal)
+                (skipped, skip_warnings, read, span, fatal)
             })
             .expect("spawn the reader thread");
         // The caller's thread: estimates in batch order, filters in spec order.
@@ -561,12 +567,12 @@ pub fn run(
                 }
             }
         }
-        let (skipped, read, span_ns, fatal) = reader.join().expect("reader thread panicked");
+        let (skipped, skip_warnings, read, span_ns, fatal) = reader.join().expect("reader thread panicked");
         let filters: Vec<Result<FilterOutcome, Error>> =
             handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
-        (skipped, read, span_ns, fatal, filters, sink_error)
+        (skipped, skip_warnings, read, span_ns, fatal, filters, sink_error)
     });
-    let (skipped, counts, span_ns, fatal, filters, sink_error) = result;
+    let (skipped, skip_warnings, counts, span_ns, fatal, filters, sink_error) = result;
     let read: BTreeMap<&'static str, u64> =
         Sensor::ALL.iter().map(|&s| (s.name(), counts[sensor_slot(s)])).filter(|(_, n)| *n > 0).collect();
     if let Some(e) = sink_error {
@@ -576,7 +582,7 @@ pub fn run(
     for f in filters {
         outcomes.push(f.map_err(PipelineError::Truth)?);
     }
-    Ok(RunOutcome { info, filters: outcomes, skipped, read, span_ns, outage, fatal })
+    Ok(RunOutcome { info, filters: outcomes, skipped, skip_warnings, read, span_ns, outage, fatal })
 }
 
 fn sensor_slot(sensor: Sensor) -> usize {
@@ -585,6 +591,18 @@ fn sensor_slot(sensor: Sensor) -> usize {
         Sensor::GnssFix => 1,
         Sensor::GnssVelocity => 2,
         Sensor::Imu => 3,
+    }
+}
+
+/// Count a skipped message by (topic, reason) and name the first [`KEPT_WARNINGS`].
+fn note_skip(
+    skipped: &mut BTreeMap<(String, String), u64>,
+    warnings: &mut Vec<String>,
+    s: &crate::source::Skipped,
+) {
+    *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
+    if warnings.len() < KEPT_WARNINGS {
+        warnings.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
     }
 }
 

@@ -226,6 +226,12 @@ fn print_summary(o: &RunOutcome, log: &std::path::Path) {
         for ((topic, reason), n) in &o.skipped {
             println!("  {topic}: {n} ({reason})");
         }
+        let total: u64 = o.skipped.values().sum();
+        eprintln!(
+            "warning: {}: {total} messages skipped; first: {}",
+            log.display(),
+            o.skip_warnings.join("; ")
+        );
     }
     for f in &o.filters {
         print_filter(f);
