@@ -5,6 +5,7 @@ mod corrupt;
 mod foreign;
 mod foxglove;
 mod fuzz;
+mod hostile;
 mod roundtrip;
 mod speed;
 mod util;

@@ -5,7 +5,7 @@
 //! 2^32 must not ask for 32 GB).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use proptest::prelude::*;
 use wsnav_cli::cdr::Endian;
@@ -17,16 +17,28 @@ use wsnav_cli::schema::MessageType;
 
 use super::{config, wild_f64};
 
-/// The system allocator, recording the largest single request of the whole test binary.
+/// The system allocator, recording the largest single request per thread (tests run in
+/// parallel; each checks its own thread).
 struct Recording;
 
-static LARGEST: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static LARGEST: Cell<usize> = const { Cell::new(0) };
+}
+
+fn record(size: usize) {
+    let _ = LARGEST.try_with(|l| l.set(l.get().max(size)));
+}
+
+/// Forget this thread's allocations so far.
+pub fn reset_largest_allocation() {
+    let _ = LARGEST.try_with(|l| l.set(0));
+}
 
 // SAFETY: every call is forwarded unchanged to the system allocator.
 #[allow(unsafe_code)]
 unsafe impl GlobalAlloc for Recording {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        record(layout.size());
         // SAFETY: the caller's contract is passed on.
         unsafe { System.alloc(layout) }
     }
@@ -37,13 +49,13 @@ unsafe impl GlobalAlloc for Recording {
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        record(layout.size());
         // SAFETY: the caller's contract is passed on.
         unsafe { System.alloc_zeroed(layout) }
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        record(new_size);
         // SAFETY: the caller's contract is passed on.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -52,12 +64,21 @@ unsafe impl GlobalAlloc for Recording {
 #[global_allocator]
 static ALLOCATOR: Recording = Recording;
 
-/// No test in this binary needs a single allocation anywhere near this (the largest are the
-/// few-MB logs of other modules); decoding a payload of a few hundred bytes must stay far below.
-const ABSURD_BYTES: usize = 1 << 30;
+/// Decoding a payload of a few hundred bytes, or reading a log of a few hundred kB, must stay
+/// far below this. It is 4 GiB + 1 MiB rather than less because of a known upstream issue
+/// (`mcap::regressions::a_flipped_bit_in_a_summary_length_reserves_no_gigabytes`): mcap 0.26
+/// reserves a record's declared u32 string length before reading it, so a flipped bit in the
+/// summary makes it ask for up to 4 GiB (address space, never touched). Any larger request is
+/// ours or a u64 length trusted somewhere.
+pub const ABSURD_BYTES: usize = (1 << 32) + (1 << 20);
+
+/// This thread's largest allocation since the last reset.
+pub fn largest_allocation() -> usize {
+    LARGEST.try_with(Cell::get).unwrap_or(0)
+}
 
 pub fn assert_no_absurd_allocation() {
-    let largest = LARGEST.load(Ordering::Relaxed);
+    let largest = LARGEST.try_with(Cell::get).unwrap_or(0);
     assert!(largest < ABSURD_BYTES, "an allocation of {largest} bytes");
 }
 
@@ -218,6 +239,7 @@ fn decode_configs() -> [DecodeConfig; 3] {
 
 /// Every decoder on `bytes`: each must return (the result itself does not matter).
 fn decode_everything(bytes: &[u8]) {
+    reset_largest_allocation();
     for kind in MessageType::ALL {
         for c in &decode_configs() {
             let _ = measurement_from_cdr(kind, bytes, c);
