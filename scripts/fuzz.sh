@@ -13,6 +13,9 @@
 # `decode::measurement_from_cdr` and `McapSource` (open + iterate), each run for
 # LIBFUZZER_SECONDS. A crash leaves its input under that directory's artifacts/ and fails the
 # script; turn it into a named regression test with the input in tests/fixtures/.
+# -malloc_limit_mb=4200 tolerates the known upstream mcap 0.26 reservation of a declared u32
+# string length (up to 4 GiB of address space, never touched; see docs/hostile-input.md);
+# RSS stays limited to 2 GB.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -93,11 +96,11 @@ fuzz_target!(|data: &[u8]| {
 });
 RS
     # Seed the MCAP corpus with the fixtures (valid logs the mutator starts from).
-    mkdir -p "$dir/corpus/mcap"
+    mkdir -p "$dir/corpus/mcap" "$dir/corpus/cdr"
     cp crates/wsnav-cli/tests/fixtures/*.mcap "$dir/corpus/mcap/" 2>/dev/null || true
     for target in cdr mcap; do
         echo "== libFuzzer $target, ${seconds} s ($dir)"
         (cd "$dir" && cargo +nightly fuzz run --fuzz-dir . --target-dir "$dir/target" "$target" \
-            "corpus/$target" -- -max_total_time="$seconds" -rss_limit_mb=2048 -max_len=1048576)
+            "corpus/$target" -- -max_total_time="$seconds" -rss_limit_mb=2048 -malloc_limit_mb=4200 -max_len=1048576)
     done
 fi

@@ -474,6 +474,12 @@ mod regressions {
         let _ = read(&bytes, "regression-summary-bit.mcap");
         let largest = super::super::cdr::largest_allocation();
         assert!(largest < 64 << 20, "an allocation of {largest} bytes for a {} byte file", bytes.len());
+        // libFuzzer's case (tests/fixtures/README.md): 4109694196 bytes requested.
+        let fixture = crate::util::fixture("regression_chunk_index_string_4gb.mcap");
+        super::super::cdr::reset_largest_allocation();
+        let _ = read(&std::fs::read(fixture).unwrap(), "regression-libfuzz-oom.mcap");
+        let largest = super::super::cdr::largest_allocation();
+        assert!(largest < 64 << 20, "an allocation of {largest} bytes for the libFuzzer case");
     }
 
     /// The fuzzer's case: one byte of the zstd chunk of the `Ros2LogWriter` log flipped; the
