@@ -167,25 +167,29 @@ def test_read_mcap() -> None:
 
 
 def test_run_releases_the_gil() -> None:
-    """While one thread runs a long drive, another thread keeps running Python."""
-    drive = wsnav.simulate(duration_s=600)
+    """While one thread runs a long drive, another thread keeps running Python.
+
+    With the GIL held for the whole run, the main loop below could not run until the worker had
+    finished (a tick or two); released, it spins thousands of times during the ~0.3 s run. The
+    bound (10) leaves orders of magnitude either way, so the test does not hinge on speed."""
+    drive = wsnav.simulate(duration_s=3600)
     ticks = 0
+    started = threading.Event()
     done = threading.Event()
 
     def work() -> None:
+        started.set()
         wsnav.run(drive)
         done.set()
 
     th = threading.Thread(target=work)
-    start = time.perf_counter()
     th.start()
+    started.wait()
     while not done.is_set():
         ticks += 1
         time.sleep(0)
     th.join()
-    elapsed = time.perf_counter() - start
-    assert elapsed > 0.05
-    assert ticks > 100, ticks
+    assert ticks > 10, ticks
 
 
 def test_streaming_filters_basics() -> None:

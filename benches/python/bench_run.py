@@ -62,6 +62,11 @@ class NumpyWheelspeedFilter:
         self.track, self.radius, self.tick, self.t = track_m, radius_m, tick_rad, t
         self.x = np.zeros(5)
         self.P = np.zeros((5, 5))
+        # Deferred covariance propagation, as the core batches it: the composite transition's top
+        # rows and the summed process noise over up to 16 wheel steps.
+        self.phi: np.ndarray = np.eye(3, 5)
+        self.qsum = np.zeros(5)
+        self.steps = 0
         self.ready = False
         self.wheels: Tuple[int, float, float] | None = None
         self.window: List[Tuple[int, float, float]] = []  # entries >= 10 ms apart, at most 32
@@ -108,7 +113,21 @@ class NumpyWheelspeedFilter:
         r = self._rates() or (0.0, 0.0)
         return stamp_ns, w[1] + r[0] * dt, w[2] + r[1] * dt
 
+    def _flush(self) -> None:
+        if self.steps:
+            A = self.phi @ self.P
+            P = self.P.copy()
+            P[:3, :] = A
+            P[:, :3] = A.T
+            P[:3, :3] = A @ self.phi.T
+            P[np.diag_indices(5)] += self.qsum
+            self.P = 0.5 * (P + P.T)
+        self.phi = np.eye(3, 5)
+        self.qsum = np.zeros(5)
+        self.steps = 0
+
     def _update(self, innovation: np.ndarray, H: np.ndarray, R: np.ndarray) -> None:
+        self._flush()
         PHt = self.P @ H.T
         S = H @ PHt + R
         S = 0.5 * (S + S.T)
@@ -143,19 +162,21 @@ class NumpyWheelspeedFilter:
                 F[0, col] += d_ds * c - ds * s * 0.5 * d_dyaw
                 F[1, col] += d_ds * s + ds * c * 0.5 * d_dyaw
                 F[2, col] += d_dyaw
-            A = F @ self.P
-            P = self.P.copy()
-            P[:3, :] = A
-            P[:, :3] = A.T
-            P[:3, :3] = A @ F.T
             t = self.t
             # distance-driven noise on position and yaw (densities specified at 10 m/s), time-driven on the radii
             travel_s = abs(ds) / 10.0
             q = np.array([t["process_position_m"] ** 2 * travel_s, t["process_position_m"] ** 2 * travel_s,
                           t["process_yaw_wheelspeed_rad"] ** 2 * travel_s, t["process_radius_m"] ** 2 * dt,
                           t["process_radius_m"] ** 2 * dt])
-            P[np.diag_indices(5)] += q
-            self.P = 0.5 * (P + P.T)
+            # compose the step into the deferred transition: Phi = F Phi
+            a = self.phi.copy()
+            self.phi[0, :] = a[0, :] + F[0, 2] * a[2, :]
+            self.phi[1, :] = a[1, :] + F[1, 2] * a[2, :]
+            self.phi[:, 3:] += F[:, 3:]
+            self.qsum += q
+            self.steps += 1
+            if self.steps >= 16:
+                self._flush()
             nxt = x.copy()
             nxt[0] += ds * c
             nxt[1] += ds * s
