@@ -11,48 +11,7 @@ use wsnav_core::runner::FilterKind;
 
 use crate::Error;
 
-/// One row of the paper's table: the six figures of section 7.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PaperRow {
-    /// Position error (m).
-    pub position_error_m: f64,
-    /// Position error rate (m/s).
-    pub position_error_rate_mps: f64,
-    /// Position error / path length (%).
-    pub position_error_pct: f64,
-    /// Heading error (rad).
-    pub heading_error_rad: f64,
-    /// Heading error rate (rad/s).
-    pub heading_error_rate_radps: f64,
-    /// Heading error (%).
-    pub heading_error_pct: f64,
-}
-
-impl From<&OutageMetrics> for PaperRow {
-    fn from(m: &OutageMetrics) -> Self {
-        Self {
-            position_error_m: m.position_error_m,
-            position_error_rate_mps: m.position_error_rate_mps,
-            position_error_pct: m.position_error_pct,
-            heading_error_rad: m.heading_error_rad,
-            heading_error_rate_radps: m.heading_error_rate_radps,
-            heading_error_pct: m.heading_error_pct,
-        }
-    }
-}
-
-impl PaperRow {
-    fn values(&self) -> [f64; 6] {
-        [
-            self.position_error_m,
-            self.position_error_rate_mps,
-            self.position_error_pct,
-            self.heading_error_rad,
-            self.heading_error_rate_radps,
-            self.heading_error_pct,
-        ]
-    }
-}
+pub use wsnav_core::study::PaperRow;
 
 /// The table's rows, as the paper labels them.
 pub const METRIC_LABELS: [&str; 6] = [
@@ -73,27 +32,13 @@ const METRIC_KEYS: [&str; 6] = [
     "heading_error_pct",
 ];
 
-const fn row(p: f64, pr: f64, pp: f64, h: f64, hr: f64, hp: f64) -> PaperRow {
-    PaperRow {
-        position_error_m: p,
-        position_error_rate_mps: pr,
-        position_error_pct: pp,
-        heading_error_rad: h,
-        heading_error_rate_radps: hr,
-        heading_error_pct: hp,
-    }
-}
-
 /// The paper's numbers (section 7) for a scenario and filter: the wheel-speed (ABS) heading
 /// filter and the gyro filter on the garage, wide-lot and commercial loops.
 pub fn paper_numbers(scenario: &str, kind: FilterKind) -> Option<PaperRow> {
-    let garage = row(6.0, 0.025, 0.3, 0.01, 3.5e-4, 0.25);
-    match (scenario, kind) {
-        ("garage", FilterKind::Wheelspeed | FilterKind::Gyro) => Some(garage),
-        ("wide-lot", FilterKind::Wheelspeed) => Some(row(31.0, 0.106, 1.04, 0.07, 2.8e-4, 0.4)),
-        ("wide-lot", FilterKind::Gyro) => Some(row(8.0, 0.026, 0.27, 0.018, 7e-5, 0.1)),
-        ("commercial", FilterKind::Wheelspeed) => Some(row(185.0, 0.53, 4.6, 0.57, 1.6e-3, 4.7)),
-        ("commercial", FilterKind::Gyro) => Some(row(90.0, 0.26, 2.3, 0.24, 7e-4, 2.0)),
+    let (abs, gyro) = wsnav_core::study::paper_table(wsnav_core::sim::Scenario::from_name(scenario)?)?;
+    match kind {
+        FilterKind::Wheelspeed => Some(abs),
+        FilterKind::Gyro => Some(gyro),
         _ => None,
     }
 }

@@ -73,6 +73,33 @@ pub struct PaperRow {
     pub heading_error_pct: f64,
 }
 
+impl PaperRow {
+    /// The six figures in the paper's order.
+    pub fn values(&self) -> [f64; 6] {
+        [
+            self.position_error_m,
+            self.position_error_rate_mps,
+            self.position_error_pct,
+            self.heading_error_rad,
+            self.heading_error_rate_radps,
+            self.heading_error_pct,
+        ]
+    }
+}
+
+impl From<&OutageMetrics> for PaperRow {
+    fn from(m: &OutageMetrics) -> Self {
+        Self {
+            position_error_m: m.position_error_m,
+            position_error_rate_mps: m.position_error_rate_mps,
+            position_error_pct: m.position_error_pct,
+            heading_error_rad: m.heading_error_rad,
+            heading_error_rate_radps: m.heading_error_rate_radps,
+            heading_error_pct: m.heading_error_pct,
+        }
+    }
+}
+
 const fn row(p: f64, pr: f64, pp: f64, h: f64, hr: f64, hp: f64) -> PaperRow {
     PaperRow {
         position_error_m: p,
