@@ -213,12 +213,13 @@ impl Report {
                 out,
                 "  {:<14} radius left m {}   radius right m {}",
                 f.kind.name(),
-                cell(a.map(|c| c.radius_left_m), b.map(|c| c.radius_left_m), t.map(|c| c.radius_left_m), 4),
+                // Micrometres matter: 1 um of differential radius is ~6 mrad of heading per 300 s.
+                cell(a.map(|c| c.radius_left_m), b.map(|c| c.radius_left_m), t.map(|c| c.radius_left_m), 6),
                 cell(
                     a.map(|c| c.radius_right_m),
                     b.map(|c| c.radius_right_m),
                     t.map(|c| c.radius_right_m),
-                    4
+                    6
                 ),
             );
             if b.is_some_and(|c| c.gyro_scale.is_some()) {
