@@ -71,7 +71,21 @@ fn exit_code(e: &anyhow::Error) -> u8 {
     1
 }
 
+/// Die quietly on a closed stdout (`wsnav-cli info log.mcap | head`), as Unix tools do, instead
+/// of Rust's default of ignoring SIGPIPE and panicking in `println!`.
+#[cfg(unix)]
+#[allow(unsafe_code)]
+fn default_sigpipe() {
+    // SAFETY: called once at the start of main, before any thread exists; restoring the default
+    // disposition of SIGPIPE has no other effect on the program's state.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    default_sigpipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => e.exit(), // 0 for --help/--version, 2 for usage errors

@@ -5,8 +5,10 @@
 
 /// Decimation: an entry at most every this many ns.
 const SPACING_NS: i64 = 10_000_000;
-/// Rates are taken over about this span (ns).
+/// Rates are taken over about this span (ns)...
 const SPAN_NS: i64 = 200_000_000;
+/// ...and not over less than this: a millisecond holds at most a tick (ns).
+const MIN_SPAN_NS: i64 = 50_000_000;
 const LEN: usize = 32;
 
 /// Cumulative angles at one instant.
@@ -70,10 +72,11 @@ impl RateWindow {
             }
         }
         let base = base?;
-        let dt_s = latest.stamp_ns.saturating_sub(base.stamp_ns) as f64 * 1e-9;
-        if dt_s <= 0.0 {
+        let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
+        if span_ns < MIN_SPAN_NS {
             return None;
         }
+        let dt_s = span_ns as f64 * 1e-9;
         Some(Rates {
             left_radps: (latest.left_rad - base.left_rad) / dt_s,
             right_radps: (latest.right_rad - base.right_rad) / dt_s,
