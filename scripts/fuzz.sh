@@ -26,7 +26,7 @@ seconds="${LIBFUZZER_SECONDS:-0}"
 
 echo "== proptest fuzz targets, $cases cases each (timeout ${limit} s)"
 start=$(date +%s)
-PROPTEST_CASES="$cases" timeout "$limit" \
+PROPTEST_CASES="$cases" PROPTEST_SEED="${PROPTEST_SEED:-random}" timeout "$limit" \
     cargo test --release -p wsnav-cli --test integration fuzz:: -- --include-ignored --skip regressions::a_flipped
 echo "== proptest fuzz targets: $(( $(date +%s) - start )) s"
 

@@ -11,7 +11,6 @@ use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use wsnav_core::Estimate;
-use wsnav_core::filter::{Gyro, GyroEquivalent, Model, Wheelspeed, WheelspeedEquivalent};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::runner::FilterKind;
 use wsnav_core::sim::TruthSample;
@@ -49,16 +48,6 @@ pub const TRUTH_COLUMNS: [&str; 11] = [
     "radius_left_m",
     "radius_right_m",
 ];
-
-/// The state names of a filter kind.
-pub fn state_names(kind: FilterKind) -> &'static [&'static str] {
-    match kind {
-        FilterKind::Wheelspeed => Wheelspeed::STATE_NAMES,
-        FilterKind::Gyro => Gyro::STATE_NAMES,
-        FilterKind::WheelspeedEquivalent => WheelspeedEquivalent::STATE_NAMES,
-        FilterKind::GyroEquivalent => GyroEquivalent::STATE_NAMES,
-    }
-}
 
 fn write_err(file: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     move |source| Error::Io { file: file.to_path_buf(), action: "write", source }
@@ -101,7 +90,7 @@ impl EstimateCsv {
         })?;
         let mut variances: Vec<&'static str> = Vec::new();
         for &kind in kinds {
-            for name in state_names(kind) {
+            for name in kind.state_names() {
                 if !variances.contains(name) {
                     variances.push(name);
                 }

@@ -48,6 +48,17 @@ impl FilterKind {
         Self::ALL.into_iter().find(|k| k.name() == name)
     }
 
+    /// The filter's state names, in order ([`Model::STATE_NAMES`](crate::filter::Model::STATE_NAMES)).
+    pub fn state_names(self) -> &'static [&'static str] {
+        use crate::filter::{Gyro, GyroEquivalent, Model, Wheelspeed, WheelspeedEquivalent};
+        match self {
+            Self::Wheelspeed => Wheelspeed::STATE_NAMES,
+            Self::Gyro => Gyro::STATE_NAMES,
+            Self::WheelspeedEquivalent => WheelspeedEquivalent::STATE_NAMES,
+            Self::GyroEquivalent => GyroEquivalent::STATE_NAMES,
+        }
+    }
+
     /// True for the kinds that need a gyro.
     pub fn uses_gyro(self) -> bool {
         matches!(self, Self::Gyro | Self::GyroEquivalent)

@@ -6,7 +6,7 @@
 //! regression test next to its target.
 
 use proptest::prelude::*;
-use proptest::test_runner::Config;
+use proptest::test_runner::{Config, RngSeed};
 
 mod cdr;
 mod filters;
@@ -17,10 +17,22 @@ pub fn cases() -> u32 {
     std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)
 }
 
-/// The proptest configuration of every target: `cases()` cases, no persistence files (failures
-/// become named regression tests instead).
+/// The seed: `PROPTEST_SEED` (a number, or `random`); a fixed default, so that `cargo test` in CI
+/// checks the same cases every run while `scripts/fuzz.sh` explores new ones.
+pub fn seed() -> RngSeed {
+    match std::env::var("PROPTEST_SEED").as_deref() {
+        Ok("random") => RngSeed::Random,
+        Ok(v) => v.parse().unwrap_or(RngSeed::Fixed(DEFAULT_SEED)),
+        Err(_) => RngSeed::Fixed(DEFAULT_SEED),
+    }
+}
+
+const DEFAULT_SEED: u64 = 0x005E_ED0F_3A5D;
+
+/// The proptest configuration of every target: `cases()` cases from `seed()`, no persistence
+/// files (failures become named regression tests instead).
 pub fn config() -> Config {
-    Config { cases: cases(), failure_persistence: None, ..Config::default() }
+    Config { cases: cases(), failure_persistence: None, rng_seed: seed(), ..Config::default() }
 }
 
 /// Values that break arithmetic.
