@@ -10,6 +10,8 @@ use core::ops::Range;
 
 use plotters::prelude::*;
 
+use wsnav_core::metrics::PoseError;
+
 use crate::report::Report;
 
 const PALETTE: [RGBColor; 4] =
@@ -189,21 +191,27 @@ fn series_plot(
     root.present().map_err(err)
 }
 
-fn error_growth(report: &Report, svg: &mut String) -> PlotResult {
+/// Per filter, `value` of each outage error against seconds since the outage began (non-finite
+/// values left out).
+fn error_series(report: &Report, value: impl Fn(&PoseError) -> f64) -> Vec<(String, Vec<(f64, f64)>)> {
     let t0 = outage_start_ns(report);
-    let series: Vec<(String, Vec<(f64, f64)>)> = report
+    report
         .filters
         .iter()
         .map(|f| {
             let pts = f
                 .errors
                 .iter()
-                .filter(|e| e.position_m.is_finite())
-                .map(|e| ((e.stamp_ns - t0) as f64 * 1e-9, e.position_m))
+                .map(|e| ((e.stamp_ns - t0) as f64 * 1e-9, value(e)))
+                .filter(|(_, v)| v.is_finite())
                 .collect();
             (f.kind.name().to_owned(), pts)
         })
-        .collect();
+        .collect()
+}
+
+fn error_growth(report: &Report, svg: &mut String) -> PlotResult {
+    let series = error_series(report, |e| e.position_m);
     series_plot(
         svg,
         &format!("{}: position error during the outage (vs {})", report.title, report.reference),
@@ -214,20 +222,7 @@ fn error_growth(report: &Report, svg: &mut String) -> PlotResult {
 }
 
 fn heading_error(report: &Report, svg: &mut String) -> PlotResult {
-    let t0 = outage_start_ns(report);
-    let series: Vec<(String, Vec<(f64, f64)>)> = report
-        .filters
-        .iter()
-        .map(|f| {
-            let pts = f
-                .errors
-                .iter()
-                .filter(|e| e.heading_rad.is_finite())
-                .map(|e| ((e.stamp_ns - t0) as f64 * 1e-9, e.heading_rad.abs()))
-                .collect();
-            (f.kind.name().to_owned(), pts)
-        })
-        .collect();
+    let series = error_series(report, |e| e.heading_rad.abs());
     let bound = (!report.white_noise_sigma.is_empty())
         .then_some((report.white_noise_label.as_str(), report.white_noise_sigma.as_slice()));
     series_plot(

@@ -864,25 +864,11 @@ mod tests {
             c.gnss_rate_hz = 1.0;
             let sim = Simulator::new(c.clone()).unwrap();
             let lap = sim.lap_length_m();
-            let (rl, rr, tw) = (c.vehicle.radius_left_m, c.vehicle.radius_right_m, c.vehicle.track_m);
             let d = simulate(c).unwrap();
-            let (l, r) = d
-                .measurements
-                .iter()
-                .rev()
-                .find_map(|m| match m.value {
-                    M::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
-                        Some((left_rad * rl, right_rad * rr))
-                    }
-                    _ => None,
-                })
-                .unwrap();
-            let (a, b) = (d.truth[0], *d.truth.last().unwrap());
+            let (heading_error, distance_error) = wheel_errors_of(&d);
             std::println!(
-                "{}: wheel heading error {:.4} rad, wheel distance error {:.3} m",
-                s.name(),
-                (r - l) / tw - (b.yaw_rad - a.yaw_rad),
-                0.5 * (l + r) - d.distance_m()
+                "{}: wheel heading error {heading_error:.4} rad, wheel distance error {distance_error:.3} m",
+                s.name()
             );
             let vmin = d.truth.iter().map(|t| t.speed_mps).fold(f64::MAX, f64::min);
             let vmax = d.truth.iter().map(|t| t.speed_mps).fold(0.0, f64::max);
@@ -1074,22 +1060,25 @@ mod tests {
 
     /// (heading from wheels - true heading change, wheel distance - true distance) at the end.
     fn wheel_errors(config: SimConfig) -> (f64, f64) {
-        let (rl, rr, tw) =
-            (config.vehicle.radius_left_m, config.vehicle.radius_right_m, config.vehicle.track_m);
-        let drive = simulate(config).unwrap();
+        wheel_errors_of(&simulate(config).unwrap())
+    }
+
+    /// [`wheel_errors`] of a drive already simulated.
+    fn wheel_errors_of(drive: &Drive) -> (f64, f64) {
+        let v = drive.config.vehicle;
         let (l, r) = drive
             .measurements
             .iter()
             .rev()
             .find_map(|m| match m.value {
                 M::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
-                    Some((left_rad * rl, right_rad * rr))
+                    Some((left_rad * v.radius_left_m, right_rad * v.radius_right_m))
                 }
                 _ => None,
             })
             .unwrap();
         let (a, b) = (drive.truth[0], *drive.truth.last().unwrap());
-        ((r - l) / tw - (b.yaw_rad - a.yaw_rad), 0.5 * (l + r) - drive.distance_m())
+        ((r - l) / v.track_m - (b.yaw_rad - a.yaw_rad), 0.5 * (l + r) - drive.distance_m())
     }
 
     #[test]

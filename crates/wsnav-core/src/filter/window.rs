@@ -37,11 +37,9 @@ impl Default for RateWindow {
 
 /// Rates over the window.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(clippy::struct_field_names)] // units in names, as everywhere
 pub(crate) struct Rates {
     pub left_radps: f64,
     pub right_radps: f64,
-    pub gyro_radps: f64,
 }
 
 impl RateWindow {
@@ -80,7 +78,6 @@ impl RateWindow {
         Some(Rates {
             left_radps: (latest.left_rad - base.left_rad) / dt_s,
             right_radps: (latest.right_rad - base.right_rad) / dt_s,
-            gyro_radps: (latest.gyro_rad - base.gyro_rad) / dt_s,
         })
     }
 }
@@ -102,6 +99,5 @@ mod tests {
         let r = w.rates().unwrap();
         // One tick over 0.2 s is 0.31 rad/s.
         assert!((r.left_radps - 30.0).abs() < 0.35, "{r:?}");
-        assert!((r.gyro_radps - 0.1).abs() < 1e-9);
     }
 }
