@@ -72,11 +72,6 @@ def test_corrupt_chunk_raises_or_loses_nothing_silently(tmp_path: pathlib.Path) 
     np.testing.assert_array_equal(d.wheel_left, full.wheel_left[kept])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: McapSource's indexed reader checks no chunk CRC (wsnav-cli src/source.rs); the scrambled "
-    "chunk shows as one skipped malformed message instead of a damaged file",
-)
 def test_corrupt_chunk_is_a_file_error(tmp_path: pathlib.Path) -> None:
     with pytest.raises(wsnav.McapError, match="bad-chunk.mcap"):
         wsnav.read_mcap(_corrupt_copy(tmp_path))

@@ -2,8 +2,9 @@
 //! ground truth back in (`run --truth`).
 //!
 //! Both files start with one comment line `# origin lat_deg=.. lon_deg=.. alt_m=..` naming the
-//! ENU origin of their `east_m`/`north_m` columns, then a header row. Numbers are written with
-//! Rust's shortest round-trip formatting; non-finite values as empty fields.
+//! ENU origin of their `east_m`/`north_m` columns, then a header row. Numbers are written in the
+//! shortest form that reads back to the same f64 (zmij; an exponent for very large or small
+//! values, `1e-7`); non-finite values as empty fields.
 
 use std::fmt::Write as _;
 use std::fs::File;
@@ -63,7 +64,7 @@ fn origin_line(origin: Option<Geodetic>) -> String {
 fn num(out: &mut String, v: f64) {
     out.push(',');
     if v.is_finite() {
-        let _ = write!(out, "{v}");
+        out.push_str(zmij::Buffer::new().format_finite(v));
     }
 }
 

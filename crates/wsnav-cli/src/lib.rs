@@ -32,6 +32,7 @@ use core::fmt;
 use std::path::PathBuf;
 
 pub mod cdr;
+mod chunks;
 pub mod config;
 pub mod csv;
 pub mod decode;

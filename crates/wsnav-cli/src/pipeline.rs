@@ -232,6 +232,8 @@ type Batch = Arc<Vec<SourceItem>>;
 
 struct FilterThread {
     runner: Runner,
+    /// Topic of each sensor (by [`sensor_slot`]), for warnings.
+    topics: [String; 4],
     out: FilterOutcome,
     truth: Option<std::iter::Peekable<TruthReader>>,
     truth_error: Option<Error>,
@@ -276,7 +278,8 @@ impl FilterThread {
                 }
                 self.out.refused += 1;
                 if self.out.warnings.len() < KEPT_WARNINGS {
-                    self.out.warnings.push(format!("{} message {}: {e}", item.topic, item.index));
+                    let topic = self.topics[sensor_slot(item.sensor)].as_str();
+                    self.out.warnings.push(format!("{topic} message {}: {e}", item.index));
                 }
             }
         }
@@ -439,6 +442,7 @@ pub fn run(
         };
         threads.push(FilterThread {
             runner,
+            topics: Sensor::ALL.map(|s| info.channel_of(s).map(|c| c.topic.clone()).unwrap_or_default()),
             out: FilterOutcome {
                 kind,
                 stats: Stats::default(),

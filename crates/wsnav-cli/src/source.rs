@@ -1,23 +1,23 @@
 //! [`McapSource`]: a ROS 2 MCAP log as a stream of measurements in header-stamp order.
 //!
-//! Files with a summary and chunk index are read through the index in log-time order, one chunk
-//! (or a few, where chunks overlap in time) in memory at a time, so memory stays flat in log
-//! length. Files without a usable summary (unfinished or truncated recordings) are scanned once
+//! Files with a summary and chunk index are read through the index in log-time order, chunks
+//! decompressed and CRC-checked ahead on their own thread ([`crate::chunks`]), a few in memory at
+//! a time (more only where chunks overlap in time), so memory stays flat in log length. Files without a usable summary (unfinished or truncated recordings) are scanned once
 //! at open to list their channels, then read linearly in file order. Either way the decoded
 //! measurements pass through a bounded reorder buffer keyed by header stamp (default window 2 s
 //! of log time), so messages a little out of order in the file come out by stamp.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
-use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::io::{BufReader, Read, Seek};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use wsnav_core::measurement::{Measurement, Stamped};
 
+use crate::chunks::{ChunkPlan, ChunkReader};
 use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr};
 use crate::schema::{MESSAGE_ENCODING, MessageType};
 use crate::{Error, Result};
@@ -192,13 +192,11 @@ impl LogInfo {
     }
 }
 
-/// A decoded measurement and where it came from.
+/// A decoded measurement and where it came from (the sensor's topic is in [`LogInfo::channel_of`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SourceItem {
     /// The sensor.
     pub sensor: Sensor,
-    /// The topic.
-    pub topic: Arc<str>,
     /// Index of the message within its channel (0-based, in read order).
     pub index: u64,
     /// MCAP log time (ns).
@@ -271,7 +269,7 @@ impl<R: Read> Read for CountingReader<R> {
 }
 
 enum Reader {
-    Indexed { file: File, reader: Box<IndexedReader>, buf: Vec<u8>, chunk_offset: Option<u64> },
+    Indexed(Box<ChunkReader>),
     Linear { reader: Box<LinearMessages>, count: Arc<AtomicU64> },
     Done,
 }
@@ -510,7 +508,7 @@ pub fn info(path: impl AsRef<Path>) -> Result<LogInfo> {
     Ok(open_inner(path.as_ref())?.0)
 }
 
-fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>, File)> {
+fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>)> {
     let mut file = File::open(path).map_err(io_err(path, "open"))?;
     let file_size = file.metadata().map_err(io_err(path, "stat"))?.len();
     let not_mcap = |reason: String| Error::NotMcap { file: path.to_path_buf(), reason };
@@ -563,7 +561,7 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>, File)> {
     } else {
         scan(&mut info)?;
     }
-    Ok((info, summary, file))
+    Ok((info, summary))
 }
 
 impl McapSource {
@@ -574,7 +572,7 @@ impl McapSource {
     /// what can be read and ends with the error.
     pub fn open(path: impl AsRef<Path>, config: &TopicConfig) -> Result<Self, SourceError> {
         let path = path.as_ref();
-        let (mut info, summary, file) = open_inner(path)?;
+        let (mut info, summary) = open_inner(path)?;
         map_sensors(&mut info, config)?;
         let max_id = info.channels.iter().map(|c| usize::from(c.id)).max().unwrap_or(0);
         let mut slots: Vec<Option<ChannelSlot>> = (0..=max_id).map(|_| None).collect();
@@ -589,14 +587,9 @@ impl McapSource {
         let reader = if topics.is_empty() {
             Reader::Done
         } else if let Some(summary) = &summary {
-            let options =
-                IndexedReaderOptions::new().include_topics(topics).with_record_length_limit(RECORD_LIMIT);
-            let reader = IndexedReader::new_with_options(summary, options).map_err(|e| Error::Corrupt {
-                file: path.to_path_buf(),
-                offset: None,
-                what: format!("bad chunk index: {e}"),
-            })?;
-            Reader::Indexed { file, reader: Box::new(reader), buf: Vec::new(), chunk_offset: None }
+            let wanted: Vec<bool> = slots.iter().map(Option::is_some).collect();
+            let plan = ChunkPlan::new(path.to_path_buf(), &summary.chunk_indexes, wanted, RECORD_LIMIT);
+            Reader::Indexed(Box::new(ChunkReader::spawn(plan)?))
         } else {
             let (reader, count) = linear_reader(path)?;
             Reader::Linear { reader: Box::new(reader), count }
@@ -636,47 +629,16 @@ impl McapSource {
         loop {
             match &mut self.reader {
                 Reader::Done => return false,
-                Reader::Indexed { file, reader, buf, chunk_offset } => {
-                    let corrupt = |offset: Option<u64>, what: String| Error::Corrupt {
-                        file: file_path.clone(),
-                        offset,
-                        what,
-                    };
-                    match reader.next_event() {
-                        None => {
-                            self.reader = Reader::Done;
-                            return false;
+                Reader::Indexed(chunks) => {
+                    if let Some((channel_id, log_time_ns, data)) = chunks.next_message() {
+                        self.sink.accept(channel_id, log_time_ns, data);
+                        if self.sink.has_output() {
+                            return true;
                         }
-                        Some(Err(e)) => {
-                            self.fatal = Some(corrupt(
-                                *chunk_offset,
-                                format!("in the chunk with data at this offset: {e}"),
-                            ));
-                            self.reader = Reader::Done;
-                            return false;
-                        }
-                        Some(Ok(IndexedReadEvent::ReadChunkRequest { offset, length })) => {
-                            *chunk_offset = Some(offset);
-                            buf.resize(length, 0);
-                            let read = file.seek(SeekFrom::Start(offset)).and_then(|_| file.read_exact(buf));
-                            let result = match read {
-                                Err(e) => Err(format!("cannot read chunk data of {length} bytes: {e}")),
-                                Ok(()) => reader
-                                    .insert_chunk_record_data(offset, buf)
-                                    .map_err(|e| format!("cannot decompress chunk: {e}")),
-                            };
-                            if let Err(what) = result {
-                                self.fatal = Some(corrupt(Some(offset), what));
-                                self.reader = Reader::Done;
-                                return false;
-                            }
-                        }
-                        Some(Ok(IndexedReadEvent::Message { header, data })) => {
-                            self.sink.accept(header.channel_id, header.log_time, data);
-                            if self.sink.has_output() {
-                                return true;
-                            }
-                        }
+                    } else {
+                        self.fatal = chunks.take_error();
+                        self.reader = Reader::Done;
+                        return false;
                     }
                 }
                 Reader::Linear { reader, count } => match reader.next() {
@@ -713,11 +675,10 @@ impl Sink {
         };
         let index = slot.count;
         slot.count += 1;
-        let topic = Arc::clone(&slot.topic);
         let sensor = slot.sensor;
         match measurement_from_cdr(slot.kind, data, &self.decode) {
             Ok(measurement) => {
-                let item = SourceItem { sensor, topic, index, log_time_ns, measurement };
+                let item = SourceItem { sensor, index, log_time_ns, measurement };
                 let pending = Pending {
                     stamp_ns: measurement.stamp_ns,
                     rank: measurement.value.rank(),
@@ -735,12 +696,16 @@ impl Sink {
                 } {
                     at -= 1;
                 }
-                self.pending.insert(at, pending);
+                if at == self.pending.len() {
+                    self.pending.push_back(pending);
+                } else {
+                    self.pending.insert(at, pending);
+                }
             }
             Err(reason) => {
                 self.ready.push_back(SourceEvent::Skipped(Skipped {
                     sensor,
-                    topic,
+                    topic: Arc::clone(&slot.topic),
                     index,
                     log_time_ns,
                     reason,

@@ -1,5 +1,6 @@
 //! wsnav-cli library integration tests: one binary, one module per area.
 
+mod chunks;
 mod cli;
 mod corrupt;
 mod foreign;

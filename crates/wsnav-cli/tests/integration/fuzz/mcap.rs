@@ -482,10 +482,11 @@ mod regressions {
         assert!(largest < 64 << 20, "an allocation of {largest} bytes for the libFuzzer case");
     }
 
-    /// The fuzzer's case: one byte of the zstd chunk of the `Ros2LogWriter` log flipped; the
-    /// search below finds such a byte whatever zstd's exact output is.
+    /// The fuzzer's case: one byte of the zstd chunk of the `Ros2LogWriter` log flipped
+    /// (FlipInChunk(0, 14843139751265633081, 41)); mcap's IndexedReader checks no chunk CRC and
+    /// handed out changed measurements, `src/chunks.rs` does. The search below finds such a byte
+    /// whatever zstd's exact output is.
     #[test]
-    #[ignore = "bug: src/source.rs reads chunks through mcap's IndexedReader, which checks no chunk CRC: a flipped byte in a zstd chunk can change measurement values without any error (fuzz case FlipInChunk(0, 14843139751265633081, 41))"]
     fn a_flipped_byte_in_a_compressed_chunk_is_an_error() {
         let base = &bases()[0];
         let (s, e) = base.chunk_data[0];

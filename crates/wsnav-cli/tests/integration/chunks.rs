@@ -1,0 +1,112 @@
+//! The indexed read path (`src/chunks.rs`): chunks overlapping in time, every compression, and
+//! damage inside a chunk caught by its CRC.
+
+use wsnav_cli::decode::{DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT};
+use wsnav_cli::schema::MessageType;
+use wsnav_cli::source::TopicConfig;
+use wsnav_cli::{Error, McapSource};
+
+use crate::util::{RawLog, drain, joint_state, temp_path};
+
+const NAMES: [&str; 2] = [DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT];
+const N: u64 = 2000;
+
+/// Wheel messages at log times 0, 2, 4, ... ms then 1, 3, 5, ... ms: the chunks of the second
+/// half overlap the first half's in time. The header stamp equals the log time.
+fn interleaved_log(name: &str, compression: Option<mcap::Compression>) -> std::path::PathBuf {
+    let path = temp_path(name);
+    let mut log = RawLog::create(&path, compression);
+    let ch = log.channel("/joint_states", MessageType::JointState);
+    for parity in [0, 1] {
+        for i in (parity..N).step_by(2) {
+            let t = 1_000_000_000 + i * 1_000_000;
+            log.write(ch, t, &joint_state(t as i64, &NAMES, &[i as f64, -(i as f64)]));
+        }
+    }
+    log.finish();
+    path
+}
+
+#[test]
+fn overlapping_chunks_come_out_in_log_time_order_with_every_compression() {
+    for (name, compression) in [
+        ("overlap-zstd.mcap", Some(mcap::Compression::Zstd)),
+        ("overlap-lz4.mcap", Some(mcap::Compression::Lz4)),
+        ("overlap-none.mcap", None),
+    ] {
+        let path = interleaved_log(name, compression);
+        let summary = mcap::Summary::read(&std::fs::read(&path).unwrap()).unwrap().unwrap();
+        assert!(summary.chunk_indexes.len() > 10, "{name}: the test needs many chunks");
+        // No reorder window: the order is the chunk merge's alone.
+        let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
+        let (items, skips, error) = drain(McapSource::open(&path, &config).unwrap());
+        assert!(error.is_none() && skips.is_empty(), "{name}: {error:?} {skips:?}");
+        let stamps: Vec<i64> = items.iter().map(|m| m.measurement.stamp_ns).collect();
+        let expected: Vec<i64> = (0..N).map(|i| (1_000_000_000 + i * 1_000_000) as i64).collect();
+        assert_eq!(stamps, expected, "{name}");
+    }
+}
+
+/// The file offset and length of the records inside the middle chunk of an uncompressed log.
+fn middle_chunk_records(bytes: &[u8]) -> (usize, usize, usize) {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let mut chunks = summary.chunk_indexes.clone();
+    chunks.sort_by_key(|c| c.message_start_time);
+    let mid = chunks.len() / 2;
+    let c = &chunks[mid];
+    (c.compressed_data_offset().unwrap() as usize, c.compressed_size as usize, mid)
+}
+
+#[test]
+fn a_changed_byte_in_an_uncompressed_chunk_is_a_crc_error_after_every_earlier_message() {
+    let path = temp_path("crc-good.mcap");
+    let mut log = RawLog::create(&path, None);
+    let ch = log.channel("/joint_states", MessageType::JointState);
+    for i in 0..N {
+        let t = 1_000_000_000 + i * 1_000_000;
+        log.write(ch, t, &joint_state(t as i64, &NAMES, &[i as f64, 0.0]));
+    }
+    log.finish();
+    let mut bytes = std::fs::read(&path).unwrap();
+    let full = drain(McapSource::open(&path, &TopicConfig::default()).unwrap()).0;
+    let (at, len, mid) = middle_chunk_records(&bytes);
+    // The last byte of the chunk's last message: a wheel angle's top byte, still a valid message.
+    bytes[at + len - 1] ^= 0x01;
+    let bad = temp_path("crc-bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let (items, _, error) = drain(McapSource::open(&bad, &TopicConfig::default()).unwrap());
+    let error = error.expect("a CRC mismatch is an error");
+    assert!(matches!(error, Error::Corrupt { offset: Some(_), .. }), "{error:?}");
+    let text = error.to_string();
+    assert!(text.contains("crc-bad.mcap") && text.contains("CRC mismatch"), "{text}");
+    // Everything in the chunks before the damaged one, unchanged, and nothing after it.
+    assert!(!items.is_empty() && items.len() < full.len(), "{} of {}", items.len(), full.len());
+    assert_eq!(items[..], full[..items.len()]);
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut starts: Vec<u64> = summary.chunk_indexes.iter().map(|c| c.message_start_time).collect();
+    starts.sort_unstable();
+    let last = items.last().unwrap().log_time_ns;
+    assert!(last < starts[mid], "a message of the damaged chunk was handed out");
+}
+
+#[test]
+fn a_chunk_index_pointing_at_no_chunk_is_an_error_naming_the_offset() {
+    let path = interleaved_log("index-good.mcap", Some(mcap::Compression::Zstd));
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    // The last chunk in the file zeroed, the summary intact: its index entry points at no chunk.
+    let mut chunks = summary.chunk_indexes.clone();
+    chunks.sort_by_key(|c| c.chunk_start_offset);
+    let last = chunks.last().unwrap();
+    let (start, end) =
+        (last.chunk_start_offset as usize, (last.chunk_start_offset + last.chunk_length) as usize);
+    let mut damaged = bytes.clone();
+    damaged[start..end].fill(0);
+    let bad = temp_path("index-bad.mcap");
+    std::fs::write(&bad, &damaged).unwrap();
+    let (items, _, error) = drain(McapSource::open(&bad, &TopicConfig::default()).unwrap());
+    let text = error.expect("a zeroed chunk is an error").to_string();
+    assert!(text.contains("index-bad.mcap") && text.contains(&format!("byte {start}")), "{text}");
+    assert!(text.contains("not a chunk"), "{text}");
+    assert!(!items.is_empty());
+}
