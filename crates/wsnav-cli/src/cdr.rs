@@ -137,8 +137,10 @@ impl<'a> CdrReader<'a> {
         self.body.len().saturating_sub(self.pos)
     }
 
+    /// Align to `n` (1, 2, 4 or 8) bytes from the start of the body.
     fn align(&mut self, n: usize) {
-        self.pos += (n - self.pos % n) % n;
+        debug_assert!(n.is_power_of_two());
+        self.pos = (self.pos + n - 1) & !(n - 1);
     }
 
     fn take<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], CdrError> {

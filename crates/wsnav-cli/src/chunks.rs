@@ -110,6 +110,8 @@ pub(crate) struct ChunkReader {
     active: Vec<Chunk>,
     /// The next chunk, received but not yet merged.
     next: Option<Chunk>,
+    /// A chunk in `active` has handed out its last message.
+    exhausted: bool,
     /// The thread has sent everything (or failed).
     ended: bool,
     error: Option<Error>,
@@ -131,6 +133,7 @@ impl ChunkReader {
             thread: Some(thread),
             active: Vec::new(),
             next: None,
+            exhausted: false,
             ended: false,
             error: None,
         })
@@ -141,15 +144,18 @@ impl ChunkReader {
     /// before a damaged one is handed out first.
     pub fn next_message(&mut self) -> Option<(u16, u64, &[u8])> {
         loop {
-            let recycle = &self.recycle;
-            self.active.retain_mut(|c| {
-                let live = c.next < c.messages.len();
-                if !live {
-                    // A full recycle queue just drops the buffer.
-                    let _ = recycle.try_send(core::mem::take(&mut c.records));
-                }
-                live
-            });
+            if self.exhausted {
+                self.exhausted = false;
+                let recycle = &self.recycle;
+                self.active.retain_mut(|c| {
+                    let live = c.next < c.messages.len();
+                    if !live {
+                        // A full recycle queue just drops the buffer.
+                        let _ = recycle.try_send(core::mem::take(&mut c.records));
+                    }
+                    live
+                });
+            }
             if self.next.is_none() && !self.ended {
                 match self.chunks.as_ref().map(Receiver::recv) {
                     Some(Ok(Ok(chunk))) => self.next = Some(chunk),
@@ -183,6 +189,7 @@ impl ChunkReader {
             let c = &mut self.active[i];
             let m = c.messages[c.next];
             c.next += 1;
+            self.exhausted = c.next == c.messages.len();
             return Some((m.channel_id, m.log_time_ns, &c.records[m.start as usize..m.end as usize]));
         }
     }

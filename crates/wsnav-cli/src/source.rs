@@ -245,12 +245,18 @@ struct ChannelSlot {
 
 #[derive(Debug)]
 struct Pending {
-    stamp_ns: i64,
     /// [`Measurement::rank`](wsnav_core::measurement::Measurement::rank): the shared tie order.
     rank: u8,
+    /// Read order.
     seq: u64,
-    log_time_ns: u64,
     item: SourceItem,
+}
+
+impl Pending {
+    /// The release order: stamp, then the shared sensor order, then read order.
+    fn key(&self) -> (i64, u8, u64) {
+        (self.item.measurement.stamp_ns, self.rank, self.seq)
+    }
 }
 
 /// Counts bytes read, so a linear read can say where it stopped.
@@ -679,21 +685,11 @@ impl Sink {
         match measurement_from_cdr(slot.kind, data, &self.decode) {
             Ok(measurement) => {
                 let item = SourceItem { sensor, index, log_time_ns, measurement };
-                let pending = Pending {
-                    stamp_ns: measurement.stamp_ns,
-                    rank: measurement.value.rank(),
-                    seq: self.seq,
-                    log_time_ns,
-                    item,
-                };
+                let pending = Pending { rank: measurement.value.rank(), seq: self.seq, item };
                 self.seq += 1;
-                // Equal stamps: the shared sensor order, then file order.
-                let key = (pending.stamp_ns, pending.rank, pending.seq);
+                let key = pending.key();
                 let mut at = self.pending.len();
-                while at > 0 && {
-                    let p = &self.pending[at - 1];
-                    (p.stamp_ns, p.rank, p.seq) > key
-                } {
+                while at > 0 && self.pending[at - 1].key() > key {
                     at -= 1;
                 }
                 if at == self.pending.len() {
@@ -718,7 +714,7 @@ impl Sink {
     /// The oldest pending measurement, once the reorder window has passed it.
     fn pop_released(&mut self) -> Option<SourceItem> {
         let front = self.pending.front()?;
-        if front.log_time_ns.saturating_add(self.window_ns) > self.latest_log_time_ns {
+        if front.item.log_time_ns.saturating_add(self.window_ns) > self.latest_log_time_ns {
             return None;
         }
         self.pending.pop_front().map(|p| p.item)
@@ -730,7 +726,7 @@ impl Sink {
             || self
                 .pending
                 .front()
-                .is_some_and(|f| f.log_time_ns.saturating_add(self.window_ns) <= self.latest_log_time_ns)
+                .is_some_and(|f| f.item.log_time_ns.saturating_add(self.window_ns) <= self.latest_log_time_ns)
     }
 }
 
