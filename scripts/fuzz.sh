@@ -13,9 +13,7 @@
 # `decode::measurement_from_cdr` and `McapSource` (open + iterate), each run for
 # LIBFUZZER_SECONDS. A crash leaves its input under that directory's artifacts/ and fails the
 # script; turn it into a named regression test with the input in tests/fixtures/.
-# -malloc_limit_mb=4200 tolerates the known upstream mcap 0.26 reservation of a declared u32
-# string length (up to 4 GiB of address space, never touched; see docs/hostile-input.md);
-# RSS stays limited to 2 GB.
+# RSS is limited to 2 GB and single allocations to 512 MB (the record limit is 256 MB).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -27,7 +25,7 @@ seconds="${LIBFUZZER_SECONDS:-0}"
 echo "== proptest fuzz targets, $cases cases each (timeout ${limit} s)"
 start=$(date +%s)
 PROPTEST_CASES="$cases" PROPTEST_SEED="${PROPTEST_SEED:-random}" timeout "$limit" \
-    cargo test --release -p wsnav-cli --test integration fuzz:: -- --include-ignored --skip regressions::a_flipped
+    cargo test --release -p wsnav-cli --test integration fuzz:: -- --include-ignored
 echo "== proptest fuzz targets: $(( $(date +%s) - start )) s"
 
 if [ "$seconds" -gt 0 ]; then
@@ -101,6 +99,6 @@ RS
     for target in cdr mcap; do
         echo "== libFuzzer $target, ${seconds} s ($dir)"
         (cd "$dir" && cargo +nightly fuzz run --fuzz-dir . --target-dir "$dir/target" "$target" \
-            "corpus/$target" -- -max_total_time="$seconds" -rss_limit_mb=2048 -malloc_limit_mb=4200 -max_len=1048576)
+            "corpus/$target" -- -max_total_time="$seconds" -rss_limit_mb=2048 -malloc_limit_mb=512 -max_len=1048576)
     done
 fi

@@ -16,15 +16,11 @@ use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
+use crate::records::{self, Parse};
 use crate::{Error, Result};
 
 /// Chunks decompressed ahead of the reader.
 const AHEAD: usize = 2;
-/// MCAP opcodes (MCAP spec, "Records").
-const OP_MESSAGE: u8 = 0x05;
-const OP_CHUNK: u8 = 0x06;
-/// A message record's fixed fields: channel id u16, sequence u32, log time u64, publish time u64.
-const MESSAGE_HEADER_LEN: usize = 22;
 
 /// One chunk to read, from the summary's chunk index.
 #[derive(Clone, Debug)]
@@ -53,16 +49,11 @@ pub(crate) struct ChunkPlan {
 impl ChunkPlan {
     /// Plan the chunks that hold any wanted channel, in the order they are needed. A chunk whose
     /// index lists no channels (no message indexes written) is read anyway.
-    pub fn new(
-        path: PathBuf,
-        index: &[mcap::records::ChunkIndex],
-        wanted: Vec<bool>,
-        record_limit: usize,
-    ) -> Self {
+    pub fn new(path: PathBuf, index: &[records::ChunkIndex], wanted: Vec<bool>, record_limit: usize) -> Self {
         let is_wanted = |id: &u16| wanted.get(usize::from(*id)).copied().unwrap_or(false);
         let mut chunks: Vec<PlannedChunk> = index
             .iter()
-            .filter(|c| c.message_index_offsets.is_empty() || c.message_index_offsets.keys().any(is_wanted))
+            .filter(|c| c.channels.is_empty() || c.channels.iter().any(is_wanted))
             .map(|c| PlannedChunk {
                 offset: c.chunk_start_offset,
                 length: c.chunk_length,
@@ -247,8 +238,8 @@ impl<'a> Loader<'a> {
         })
     }
 
-    /// Read, decompress, check and index one chunk into `records` (a spent buffer or new).
-    fn load(&mut self, planned: &PlannedChunk, mut records: Vec<u8>) -> Result<Chunk> {
+    /// Read, decompress, check and index one chunk into `buffer` (a spent one or new).
+    fn load(&mut self, planned: &PlannedChunk, mut buffer: Vec<u8>) -> Result<Chunk> {
         let offset = planned.offset;
         let corrupt =
             |what: String| Error::Corrupt { file: self.plan.path.clone(), offset: Some(offset), what };
@@ -266,154 +257,80 @@ impl<'a> Loader<'a> {
             .map_err(|e| {
                 corrupt(format!("cannot read the chunk of {length} bytes the index points to: {e}"))
             })?;
-        let chunk =
-            parse_chunk_record(&self.record).map_err(|what| corrupt(format!("bad chunk record: {what}")))?;
-        let size =
-            usize::try_from(chunk.uncompressed_size).ok().filter(|&n| n <= limit).ok_or_else(|| {
-                corrupt(format!(
-                    "chunk of {} bytes uncompressed, over the {limit}-byte limit",
-                    chunk.uncompressed_size
-                ))
-            })?;
-        records.clear();
-        records.reserve_exact(size);
-        match chunk.compression {
-            "" => records.extend_from_slice(chunk.records),
-            "zstd" => {
-                self.zstd.decompress_to_buffer(chunk.records, &mut records).map_err(|e| {
-                    corrupt(format!("zstd chunk does not decompress to its {size} bytes: {e}"))
-                })?;
-            }
-            "lz4" => {
-                let decoder = lz4::Decoder::new(chunk.records)
-                    .map_err(|e| corrupt(format!("lz4 chunk does not decompress: {e}")))?;
-                decoder
-                    .take(size as u64 + 1)
-                    .read_to_end(&mut records)
-                    .map_err(|e| corrupt(format!("lz4 chunk does not decompress: {e}")))?;
-            }
-            other => {
-                return Err(corrupt(format!(
-                    "unsupported chunk compression '{other}' (wsnav reads zstd, lz4 and none)"
-                )));
-            }
-        }
-        if records.len() != size {
-            return Err(corrupt(format!(
-                "{} chunk decompresses to {} bytes, not the {size} its header gives",
-                chunk.compression,
-                records.len()
-            )));
-        }
-        if chunk.uncompressed_crc != 0 {
-            let crc = crc32fast::hash(&records);
-            if crc != chunk.uncompressed_crc {
-                return Err(corrupt(format!(
-                    "chunk CRC mismatch: the records hash to {crc:#010x}, the chunk says {:#010x}",
-                    chunk.uncompressed_crc
-                )));
-            }
-        }
-        let mut messages = index_messages(&records, &self.plan.wanted)
+        let chunk = records::chunk_record(&self.record)
+            .map_err(|what| corrupt(format!("bad chunk record: {what}")))?;
+        decompress(&chunk, &mut self.zstd, &mut buffer, limit).map_err(corrupt)?;
+        let mut messages = index_messages(&buffer, &self.plan.wanted)
             .map_err(|what| corrupt(format!("in the chunk's records: {what}")))?;
         if !messages.is_sorted_by_key(|m| m.log_time_ns) {
             messages.sort_by_key(|m| m.log_time_ns);
         }
-        Ok(Chunk { records, messages, next: 0 })
+        Ok(Chunk { records: buffer, messages, next: 0 })
     }
 }
 
-/// The fields of a chunk record (MCAP spec, "Chunk (op=0x06)").
-struct ChunkRecord<'a> {
-    uncompressed_size: u64,
-    uncompressed_crc: u32,
-    compression: &'a str,
-    records: &'a [u8],
-}
-
-/// Little-endian fields of a record body, each read checked against its end.
-struct Fields<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Fields<'a> {
-    fn take(&mut self, n: usize, what: &str) -> core::result::Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
-            format!("{what} at byte {} needs {n} bytes, {} are left", self.at, self.bytes.len() - self.at)
-        })?;
-        let field = &self.bytes[self.at..end];
-        self.at = end;
-        Ok(field)
+/// Decompress a chunk's records into `out` and check them against the chunk's size and CRC-32.
+pub(crate) fn decompress(
+    chunk: &records::ChunkRecord<'_>,
+    zstd: &mut zstd::bulk::Decompressor<'static>,
+    out: &mut Vec<u8>,
+    limit: usize,
+) -> Parse<()> {
+    let size = usize::try_from(chunk.uncompressed_size).ok().filter(|&n| n <= limit).ok_or_else(|| {
+        format!("chunk of {} bytes uncompressed, over the {limit}-byte limit", chunk.uncompressed_size)
+    })?;
+    out.clear();
+    out.reserve_exact(size);
+    match chunk.compression {
+        "" => out.extend_from_slice(chunk.records),
+        "zstd" => {
+            zstd.decompress_to_buffer(chunk.records, out)
+                .map_err(|e| format!("zstd chunk does not decompress to its {size} bytes: {e}"))?;
+        }
+        "lz4" => {
+            let decoder = lz4::Decoder::new(chunk.records)
+                .map_err(|e| format!("lz4 chunk does not decompress: {e}"))?;
+            decoder
+                .take(size as u64 + 1)
+                .read_to_end(out)
+                .map_err(|e| format!("lz4 chunk does not decompress: {e}"))?;
+        }
+        other => {
+            return Err(format!("unsupported chunk compression '{other}' (wsnav reads zstd, lz4 and none)"));
+        }
     }
-
-    fn u32(&mut self, what: &str) -> core::result::Result<u32, String> {
-        let b = self.take(4, what)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    if out.len() != size {
+        return Err(format!(
+            "{} chunk decompresses to {} bytes, not the {size} its header gives",
+            chunk.compression,
+            out.len()
+        ));
     }
-
-    fn u64(&mut self, what: &str) -> core::result::Result<u64, String> {
-        let b = self.take(8, what)?;
-        Ok(u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+    if chunk.uncompressed_crc != 0 {
+        let crc = crc32fast::hash(out);
+        if crc != chunk.uncompressed_crc {
+            return Err(format!(
+                "chunk CRC mismatch: the records hash to {crc:#010x}, the chunk says {:#010x}",
+                chunk.uncompressed_crc
+            ));
+        }
     }
-
-    fn len(&mut self, what: &str) -> core::result::Result<usize, String> {
-        let n = self.u64(what)?;
-        usize::try_from(n).map_err(|_| format!("{what} of {n} bytes"))
-    }
-}
-
-fn parse_chunk_record(record: &[u8]) -> core::result::Result<ChunkRecord<'_>, String> {
-    let mut f = Fields { bytes: record, at: 0 };
-    let opcode = f.take(1, "opcode")?[0];
-    if opcode != OP_CHUNK {
-        return Err(format!("opcode {opcode:#04x}, not a chunk ({OP_CHUNK:#04x})"));
-    }
-    let body_len = f.len("record length")?;
-    if body_len != record.len() - 9 {
-        return Err(format!("record length {body_len}, the chunk index gives {}", record.len() - 9));
-    }
-    let _message_start_time = f.u64("message start time")?;
-    let _message_end_time = f.u64("message end time")?;
-    let uncompressed_size = f.u64("uncompressed size")?;
-    let uncompressed_crc = f.u32("uncompressed CRC")?;
-    let n = f.u32("compression name length")? as usize;
-    let compression = core::str::from_utf8(f.take(n, "compression name")?)
-        .map_err(|_| "the compression name is not UTF-8".to_owned())?;
-    let n = f.len("records length")?;
-    let records = f.take(n, "records")?;
-    Ok(ChunkRecord { uncompressed_size, uncompressed_crc, compression, records })
+    Ok(())
 }
 
 /// The messages of wanted channels in a chunk's records, in file order.
-fn index_messages(records: &[u8], wanted: &[bool]) -> core::result::Result<Vec<MessageRef>, String> {
+fn index_messages(data: &[u8], wanted: &[bool]) -> Parse<Vec<MessageRef>> {
     let mut messages = Vec::new();
-    let mut f = Fields { bytes: records, at: 0 };
-    while f.at < records.len() {
-        let at = f.at;
-        let opcode = f.take(1, "opcode")?[0];
-        let n = f.len("record length")?;
-        let body_start = f.at;
-        let body = f.take(n, "record")?;
-        if opcode != OP_MESSAGE {
-            continue;
+    records::for_each_message(data, |m| {
+        if wanted.get(usize::from(m.channel_id)).copied().unwrap_or(false) {
+            // Chunks are under the record limit (< 4 GiB), so offsets fit u32.
+            messages.push(MessageRef {
+                log_time_ns: m.log_time_ns,
+                channel_id: m.channel_id,
+                start: m.data.0 as u32,
+                end: m.data.1 as u32,
+            });
         }
-        if body.len() < MESSAGE_HEADER_LEN {
-            return Err(format!(
-                "the message record at byte {at} has {} bytes, under its {MESSAGE_HEADER_LEN}-byte header",
-                body.len()
-            ));
-        }
-        let channel_id = u16::from_le_bytes([body[0], body[1]]);
-        if !wanted.get(usize::from(channel_id)).copied().unwrap_or(false) {
-            continue;
-        }
-        let log_time_ns = u64::from_le_bytes(body[6..14].try_into().unwrap_or_default());
-        // Chunks are under the record limit (< 4 GiB), so offsets fit u32.
-        let start =
-            u32::try_from(body_start + MESSAGE_HEADER_LEN).map_err(|_| "chunk over 4 GiB".to_owned())?;
-        let end = u32::try_from(body_start + n).map_err(|_| "chunk over 4 GiB".to_owned())?;
-        messages.push(MessageRef { log_time_ns, channel_id, start, end });
-    }
+    })?;
     Ok(messages)
 }

@@ -9,16 +9,16 @@
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
-use std::io::{BufReader, Read, Seek};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
 
-use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use wsnav_core::measurement::{Measurement, Stamped};
 
 use crate::chunks::{ChunkPlan, ChunkReader};
 use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr};
+use crate::linear::LinearReader;
+use crate::records;
 use crate::schema::{MESSAGE_ENCODING, MessageType};
 use crate::{Error, Result};
 
@@ -259,24 +259,9 @@ impl Pending {
     }
 }
 
-/// Counts bytes read, so a linear read can say where it stopped.
-#[derive(Debug)]
-struct CountingReader<R> {
-    inner: R,
-    count: Arc<AtomicU64>,
-}
-
-impl<R: Read> Read for CountingReader<R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        self.count.fetch_add(n as u64, Ordering::Relaxed);
-        Ok(n)
-    }
-}
-
 enum Reader {
     Indexed(Box<ChunkReader>),
-    Linear { reader: Box<LinearMessages>, count: Arc<AtomicU64> },
+    Linear(Box<LinearReader>),
     Done,
 }
 
@@ -338,31 +323,53 @@ fn read_header_record(file: &mut File) -> Option<(String, String)> {
     Some((string()?, string()?))
 }
 
-fn read_summary(file: &mut File, size: u64) -> core::result::Result<Option<mcap::Summary>, String> {
-    let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
-    while let Some(event) = reader.next_event() {
-        match event.map_err(|e| e.to_string())? {
-            SummaryReadEvent::ReadRequest(n) => {
-                let read = file.read(reader.insert(n)).map_err(|e| e.to_string())?;
-                reader.notify_read(read);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = file.seek(to).map_err(|e| e.to_string())?;
-                reader.notify_seeked(pos);
-            }
+/// The summary section the footer points to, parsed (`Ok(None)` when the footer says there is
+/// none). Its bytes are bounded by the file; a CRC mismatch is an error.
+fn read_summary(file: &mut File, size: u64) -> core::result::Result<Option<records::Summary>, String> {
+    let tail_len = records::FOOTER_AND_MAGIC_LEN as u64;
+    if size < 8 + tail_len {
+        return Err("the file is too short for a footer".into());
+    }
+    let footer_at = size - tail_len;
+    let mut tail = vec![0u8; records::FOOTER_AND_MAGIC_LEN];
+    file.seek(SeekFrom::Start(footer_at))
+        .and_then(|_| file.read_exact(&mut tail))
+        .map_err(|e| e.to_string())?;
+    let Some((start, crc)) = records::footer(&tail)? else {
+        return Ok(None);
+    };
+    if start < 8 || start > footer_at {
+        return Err(format!("the footer puts the summary at byte {start}, outside the file"));
+    }
+    let len = usize::try_from(footer_at - start).ok().filter(|&n| n <= RECORD_LIMIT).ok_or_else(|| {
+        format!("the summary of {} bytes is over the {RECORD_LIMIT}-byte limit", footer_at - start)
+    })?;
+    let mut section = vec![0u8; len];
+    file.seek(SeekFrom::Start(start))
+        .and_then(|_| file.read_exact(&mut section))
+        .map_err(|e| e.to_string())?;
+    if crc != 0 {
+        // The CRC covers the summary and the footer up to its CRC field (MCAP spec, "Footer").
+        let mut hasher = crc32fast::Hasher::new();
+        hasher.update(&section);
+        hasher.update(&tail[..1 + 8 + 16]);
+        let got = hasher.finalize();
+        if got != crc {
+            return Err(format!(
+                "summary CRC mismatch: the bytes hash to {got:#010x}, the footer says {crc:#010x}"
+            ));
         }
     }
-    Ok(reader.finish())
+    records::summary(&section).map(Some)
 }
 
-fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
-    let (schema_name, schema_encoding) =
-        c.schema.as_ref().map_or((String::new(), String::new()), |s| (s.name.clone(), s.encoding.clone()));
+fn channel_info(c: &records::Channel, schemas: &BTreeMap<u16, records::Schema>) -> ChannelInfo {
+    let schema = schemas.get(&c.schema_id);
     ChannelInfo {
         id: c.id,
         topic: c.topic.clone(),
-        schema_name,
-        schema_encoding,
+        schema_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+        schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
         message_encoding: c.message_encoding.clone(),
         message_count: None,
         first_log_time_ns: None,
@@ -371,15 +378,16 @@ fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
     }
 }
 
-fn info_from_summary(info: &mut LogInfo, summary: &mcap::Summary) {
-    let mut channels: Vec<ChannelInfo> = summary.channels.values().map(|c| channel_info(c)).collect();
+fn info_from_summary(info: &mut LogInfo, summary: &records::Summary) {
+    let mut channels: Vec<ChannelInfo> =
+        summary.channels.values().map(|c| channel_info(c, &summary.schemas)).collect();
     channels.sort_by_key(|c| c.id);
-    let mut compressions: Vec<String> = Vec::new();
+    let stats = summary.statistics.as_ref();
     for c in &mut channels {
-        if let Some(stats) = &summary.stats {
+        if let Some(stats) = stats {
             c.message_count = Some(stats.channel_message_counts.get(&c.id).copied().unwrap_or(0));
         }
-        for chunk in summary.chunk_indexes.iter().filter(|k| k.message_index_offsets.contains_key(&c.id)) {
+        for chunk in summary.chunk_indexes.iter().filter(|k| k.channels.contains(&c.id)) {
             c.first_log_time_ns = Some(
                 c.first_log_time_ns.map_or(chunk.message_start_time, |t| t.min(chunk.message_start_time)),
             );
@@ -387,12 +395,13 @@ fn info_from_summary(info: &mut LogInfo, summary: &mcap::Summary) {
                 Some(c.last_log_time_ns.map_or(chunk.message_end_time, |t| t.max(chunk.message_end_time)));
         }
     }
+    let mut compressions: Vec<String> = Vec::new();
     for chunk in &summary.chunk_indexes {
         if !compressions.contains(&chunk.compression) {
             compressions.push(chunk.compression.clone());
         }
     }
-    if let Some(stats) = &summary.stats {
+    if let Some(stats) = stats {
         info.message_count = Some(stats.message_count);
         if stats.message_count > 0 {
             info.start_log_time_ns = Some(stats.message_start_time);
@@ -406,40 +415,41 @@ fn info_from_summary(info: &mut LogInfo, summary: &mcap::Summary) {
     info.compressions = compressions;
 }
 
-type LinearMessages = mcap::io::MessageReader<CountingReader<BufReader<File>>>;
-
-fn linear_reader(path: &Path) -> Result<(LinearMessages, Arc<AtomicU64>)> {
-    let f = File::open(path).map_err(io_err(path, "open"))?;
-    let count = Arc::new(AtomicU64::new(0));
-    let reader = CountingReader { inner: BufReader::with_capacity(1 << 20, f), count: Arc::clone(&count) };
-    let options =
-        mcap::sans_io::linear_reader::LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
-    Ok((mcap::io::MessageReader::new_with_options(reader, options), count))
-}
-
 /// Scan an unindexed file: channels, counts, exact first/last log times, and where it stops.
 fn scan(info: &mut LogInfo) -> Result<()> {
-    let (reader, count) = linear_reader(&info.file)?;
-    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+    let mut reader = LinearReader::open(&info.file, RECORD_LIMIT)?;
+    // Per channel id: (count, first, last log time).
+    let mut seen: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
     let mut total = 0u64;
-    for message in reader {
-        let m = match message {
-            Ok(m) => m,
-            Err(e) => {
-                info.scan_error = Some(format!("after byte {}: {e}", count.load(Ordering::Relaxed)));
-                break;
-            }
-        };
+    while let Some((id, t, _)) = reader.next_message() {
         total += 1;
-        let c = channels.entry(m.channel.id).or_insert_with(|| channel_info(&m.channel));
-        c.message_count = Some(c.message_count.unwrap_or(0) + 1);
-        c.first_log_time_ns = Some(c.first_log_time_ns.map_or(m.log_time, |t| t.min(m.log_time)));
-        c.last_log_time_ns = Some(c.last_log_time_ns.map_or(m.log_time, |t| t.max(m.log_time)));
+        let e = seen.entry(id).or_insert((0, t, t));
+        *e = (e.0 + 1, e.1.min(t), e.2.max(t));
     }
+    if let Some(e) = reader.take_error() {
+        info.scan_error = Some(match e {
+            Error::Corrupt { offset: Some(at), what, .. } => format!("at byte {at}: {what}"),
+            other => other.to_string(),
+        });
+    }
+    let mut channels: Vec<ChannelInfo> = reader
+        .channels
+        .values()
+        .map(|c| {
+            let counts = seen.get(&c.id);
+            ChannelInfo {
+                message_count: Some(counts.map_or(0, |c| c.0)),
+                first_log_time_ns: counts.map(|c| c.1),
+                last_log_time_ns: counts.map(|c| c.2),
+                ..channel_info(c, &reader.schemas)
+            }
+        })
+        .collect();
+    channels.sort_by_key(|c| c.id);
     info.message_count = Some(total);
-    info.start_log_time_ns = channels.values().filter_map(|c| c.first_log_time_ns).min();
-    info.end_log_time_ns = channels.values().filter_map(|c| c.last_log_time_ns).max();
-    info.channels = channels.into_values().collect();
+    info.start_log_time_ns = seen.values().map(|c| c.1).min();
+    info.end_log_time_ns = seen.values().map(|c| c.2).max();
+    info.channels = channels;
     Ok(())
 }
 
@@ -514,7 +524,7 @@ pub fn info(path: impl AsRef<Path>) -> Result<LogInfo> {
     Ok(open_inner(path.as_ref())?.0)
 }
 
-fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>)> {
+fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
     let mut file = File::open(path).map_err(io_err(path, "open"))?;
     let file_size = file.metadata().map_err(io_err(path, "stat"))?.len();
     let not_mcap = |reason: String| Error::NotMcap { file: path.to_path_buf(), reason };
@@ -543,7 +553,8 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<mcap::Summary>)> {
     };
     let summary = match read_summary(&mut file, file_size) {
         Ok(Some(s))
-            if !s.chunk_indexes.is_empty() || s.stats.as_ref().is_some_and(|st| st.message_count == 0) =>
+            if !s.chunk_indexes.is_empty()
+                || s.statistics.as_ref().is_some_and(|st| st.message_count == 0) =>
         {
             Some(s)
         }
@@ -597,8 +608,7 @@ impl McapSource {
             let plan = ChunkPlan::new(path.to_path_buf(), &summary.chunk_indexes, wanted, RECORD_LIMIT);
             Reader::Indexed(Box::new(ChunkReader::spawn(plan)?))
         } else {
-            let (reader, count) = linear_reader(path)?;
-            Reader::Linear { reader: Box::new(reader), count }
+            Reader::Linear(Box::new(LinearReader::open(path, RECORD_LIMIT)?))
         };
         let sink = Sink {
             slots,
@@ -631,7 +641,6 @@ impl McapSource {
 
     /// Read raw messages until something is queued. Returns false at the end or a fatal error.
     fn fill(&mut self) -> bool {
-        let file_path = &self.info.file;
         loop {
             match &mut self.reader {
                 Reader::Done => return false,
@@ -647,27 +656,18 @@ impl McapSource {
                         return false;
                     }
                 }
-                Reader::Linear { reader, count } => match reader.next() {
-                    None => {
-                        self.reader = Reader::Done;
-                        return false;
-                    }
-                    Some(Err(e)) => {
-                        self.fatal = Some(Error::Corrupt {
-                            file: file_path.clone(),
-                            offset: Some(count.load(Ordering::Relaxed)),
-                            what: format!("reading stopped after this many bytes: {e}"),
-                        });
-                        self.reader = Reader::Done;
-                        return false;
-                    }
-                    Some(Ok(m)) => {
-                        self.sink.accept(m.channel.id, m.log_time, &m.data);
+                Reader::Linear(linear) => {
+                    if let Some((channel_id, log_time_ns, data)) = linear.next_message() {
+                        self.sink.accept(channel_id, log_time_ns, data);
                         if self.sink.has_output() {
                             return true;
                         }
+                    } else {
+                        self.fatal = linear.take_error();
+                        self.reader = Reader::Done;
+                        return false;
                     }
-                },
+                }
             }
         }
     }

@@ -164,12 +164,6 @@ fn records(bytes: &[u8]) -> Vec<(usize, usize)> {
     out
 }
 
-/// Known bug (`regressions::a_flipped_byte_in_a_compressed_chunk_is_an_error`): the indexed
-/// reader does not check chunk CRCs, so a flipped byte in a chunk can change measurements
-/// without an error. While it stands the property only checks the universal invariants for
-/// such flips; set this to false once src/source.rs validates chunk CRCs.
-const KNOWN_BUG_CHUNK_CRC_NOT_CHECKED: bool = true;
-
 #[derive(Clone, Debug)]
 enum Mutation {
     /// XOR a byte anywhere.
@@ -342,7 +336,9 @@ fn check(base: &Base, mutations: &[Mutation]) -> Result<(), TestCaseError> {
     let Some((items, error)) = read(&bytes, &name) else {
         return Ok(());
     };
-    let limit = if expect == Expect::Duplicates { 2 * base.written.len() } else { base.written.len() };
+    // Each duplicated record (a chunk, in the worst case all of them) may be read once more.
+    let copies = 1 + mutations.iter().filter(|m| matches!(m, Mutation::DuplicateRecord(_))).count();
+    let limit = copies * base.written.len();
     prop_assert!(
         items.len() <= limit,
         "{}: {} measurements from {} written",
@@ -358,7 +354,7 @@ fn check(base: &Base, mutations: &[Mutation]) -> Result<(), TestCaseError> {
             items.len()
         );
     }
-    if expect == Expect::ErrorOrIntact && error.is_none() && !KNOWN_BUG_CHUNK_CRC_NOT_CHECKED {
+    if expect == Expect::ErrorOrIntact && error.is_none() {
         prop_assert!(
             items == base.written,
             "{}: {mutations:?} changed the measurements without an error",
@@ -464,9 +460,10 @@ mod regressions {
     }
 
     /// The fuzzer's case: the lz4 small-chunk log with bit 6 of one summary byte flipped (a
-    /// length field): reading it asks the allocator for 1 GiB (1073741827 bytes).
+    /// length field). mcap 0.26's summary reader reserved the declared u32 length before reading
+    /// it (1073741827 bytes here, up to 4 GiB); `src/records.rs` checks lengths against the
+    /// summary's bytes first.
     #[test]
-    #[ignore = "bug (upstream mcap 0.26, reached through src/source.rs): a record's declared u32 length inside the summary is reserved before it is read, so FlipInSummary(8258862430315824719, 64) on the lz4 log requests 1073741827 bytes (up to 4 GiB with other bits); no error or crash on Linux's overcommit, but absurd"]
     fn a_flipped_bit_in_a_summary_length_reserves_no_gigabytes() {
         let base = &bases()[2];
         let (bytes, _) = apply(base, &Mutation::FlipInSummary(8_258_862_430_315_824_719, 64));
@@ -480,6 +477,20 @@ mod regressions {
         let _ = read(&std::fs::read(fixture).unwrap(), "regression-libfuzz-oom.mcap");
         let largest = super::super::cdr::largest_allocation();
         assert!(largest < 64 << 20, "an allocation of {largest} bytes for the libFuzzer case");
+    }
+
+    /// The case a random seed found (session 2): a chunk duplicated twice, then the log cut,
+    /// reads every copy: 3 x 480 measurements. The property's bound allowed only one duplicate;
+    /// it now allows one more copy per duplication.
+    #[test]
+    fn two_duplicated_chunks_read_three_times_within_the_bound() {
+        let base = &bases()[0];
+        let ms = [
+            Mutation::DuplicateRecord(2_566_888_245_558_295_715),
+            Mutation::Truncate(4_394_818_500_727_094_237),
+            Mutation::DuplicateRecord(5_706_909_519_450_289),
+        ];
+        super::check(base, &ms).unwrap();
     }
 
     /// The fuzzer's case: one byte of the zstd chunk of the `Ros2LogWriter` log flipped
