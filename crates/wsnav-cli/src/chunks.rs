@@ -78,6 +78,8 @@ struct MessageRef {
 /// A decompressed, checked chunk.
 #[derive(Debug)]
 struct Chunk {
+    /// The index's first log time: no message of this chunk or a later one is earlier.
+    start_ns: u64,
     records: Vec<u8>,
     /// Wanted messages by log time (stable: file order among equal times).
     messages: Vec<MessageRef>,
@@ -166,10 +168,11 @@ impl ChunkReader {
                     best = Some((t, i));
                 }
             }
+            // Chunks come by index start time, so nothing unread precedes `next.start_ns`.
             if let Some(next) = self.next.take() {
-                match (next.next_log_time(), best) {
-                    (Some(t), Some((b, _))) if t > b => self.next = Some(next),
-                    (None, _) => continue,
+                match best {
+                    _ if next.messages.is_empty() => continue,
+                    Some((b, _)) if next.start_ns > b => self.next = Some(next),
                     _ => {
                         self.active.push(next);
                         continue;
@@ -265,7 +268,7 @@ impl<'a> Loader<'a> {
         if !messages.is_sorted_by_key(|m| m.log_time_ns) {
             messages.sort_by_key(|m| m.log_time_ns);
         }
-        Ok(Chunk { records: buffer, messages, next: 0 })
+        Ok(Chunk { start_ns: planned.start_ns, records: buffer, messages, next: 0 })
     }
 }
 

@@ -110,3 +110,33 @@ fn a_chunk_index_pointing_at_no_chunk_is_an_error_naming_the_offset() {
     assert!(text.contains("not a chunk"), "{text}");
     assert!(!items.is_empty());
 }
+
+#[test]
+fn a_chunk_whose_wanted_messages_start_late_does_not_hold_back_a_later_chunk() {
+    // Chunk 1: wheels at 0 and 10 ms; chunk 2: another topic at 1 ms, wheels at 100 ms;
+    // chunk 3: wheels at 5 ms. The merge must bound chunk 2 by its index start (1 ms), not by
+    // its first wheel message, or the 5 ms message would come out after the 10 ms one.
+    let path = temp_path("late-wanted.mcap");
+    let mut log = RawLog::create(&path, Some(mcap::Compression::Zstd));
+    let wheels = log.channel("/joint_states", MessageType::JointState);
+    let schema = log.writer.add_schema("std_msgs/msg/String", "ros2msg", b"string data").unwrap();
+    let other =
+        log.writer.add_channel(schema, "/chatter", "cdr", &std::collections::BTreeMap::new()).unwrap();
+    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
+    let wheel = |t: u64| joint_state(ms(t) as i64, &NAMES, &[t as f64, 0.0]);
+    log.write(wheels, ms(0), &wheel(0));
+    log.write(wheels, ms(10), &wheel(10));
+    log.writer.flush().unwrap();
+    log.write(other, ms(1), &[0, 1, 0, 0, 1, 0, 0, 0, 0]);
+    log.write(wheels, ms(100), &wheel(100));
+    log.writer.flush().unwrap();
+    log.write(wheels, ms(5), &wheel(5));
+    log.finish();
+    let summary = mcap::Summary::read(&std::fs::read(&path).unwrap()).unwrap().unwrap();
+    assert_eq!(summary.chunk_indexes.len(), 3);
+    let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
+    let (items, _, error) = drain(McapSource::open(&path, &config).unwrap());
+    assert!(error.is_none(), "{error:?}");
+    let stamps: Vec<i64> = items.iter().map(|m| m.measurement.stamp_ns).collect();
+    assert_eq!(stamps, [0, 5, 10, 100].map(|t| ms(t) as i64));
+}
