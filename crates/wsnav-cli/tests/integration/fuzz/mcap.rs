@@ -219,7 +219,7 @@ enum Expect {
     /// A flipped byte in a chunk: an error, or exactly what was written (the flip changed
     /// nothing that is read, e.g. padding); never different measurements without an error.
     ErrorOrIntact,
-    /// Records duplicated: up to twice what was written may be yielded.
+    /// Records duplicated: each may be read once more.
     Duplicates,
 }
 
@@ -243,11 +243,11 @@ fn apply(base: &Base, m: &Mutation) -> (Vec<u8>, Expect) {
             Expect::ErrorOrIntact
         }
         Mutation::FlipInHeader(i, x) => {
-            b[i % 64] ^= x;
+            b[i % len.min(64)] ^= x;
             Expect::Anything
         }
         Mutation::FlipInSummary(i, x) => {
-            b[len - 1 - i % (len / 4)] ^= x;
+            b[len - 1 - i % (len / 4).max(1)] ^= x;
             Expect::Anything
         }
         Mutation::Truncate(i) => {
@@ -489,6 +489,20 @@ mod regressions {
             Mutation::DuplicateRecord(2_566_888_245_558_295_715),
             Mutation::Truncate(4_394_818_500_727_094_237),
             Mutation::DuplicateRecord(5_706_909_519_450_289),
+        ];
+        super::check(base, &ms).unwrap();
+    }
+
+    /// A case a random seed found in the harness itself: a header flip after a cut to a few
+    /// bytes indexed past the end (the mutation, not the reader, panicked).
+    #[test]
+    fn mutations_of_a_log_cut_to_a_few_bytes_stay_inside_it() {
+        let base = &bases()[0];
+        let ms = [
+            Mutation::Truncate(3_318_680_064_340_241_331),
+            Mutation::Flip(0, 1),
+            Mutation::FlipInHeader(17_173_489_734, 1),
+            Mutation::FlipInSummary(7, 1),
         ];
         super::check(base, &ms).unwrap();
     }
