@@ -234,7 +234,7 @@ impl<'a> CdrReader<'a> {
     }
 
     /// A `float64[]` sequence without copying it: its length and a reader positioned at element 0.
-    /// Use [`CdrReader::f64_at`] on the view to pick elements.
+    /// Use [`F64SeqView::get`] on the view to pick elements.
     pub fn f64_sequence_view(&mut self, field: &'static str) -> Result<F64SeqView<'a>, CdrError> {
         let n = self.sequence_len(field, 8)?;
         if n > 0 {

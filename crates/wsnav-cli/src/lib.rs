@@ -7,7 +7,9 @@
 //! - [`cdr`]: the CDR (XCDR1) reader and writer, little and big endian.
 //! - [`schema`]: the ROS 2 message definitions (`ros2msg`) as rosbag2 stores them.
 //! - [`decode`]: CDR bytes to typed ROS messages, and those to core measurements.
-//! - [`source`]: [`McapSource`], reading a ROS 2 MCAP log in header-stamp order.
+//! - [`source`]: [`McapSource`], reading a ROS 2 MCAP log in header-stamp order (through the
+//!   private `records` (MCAP record layouts), `chunks` (indexed reads on a prefetch thread) and
+//!   `linear` (unindexed or damaged files) modules; the mcap crate is used for writing).
 //! - [`ros2_writer`]: [`Ros2LogWriter`], writing measurements as a ROS 2 MCAP log.
 //! - [`foxglove`]: [`FoxgloveWriter`], writing estimates as MCAP that Foxglove opens.
 //! - [`pipeline`]: the `run` loop, a reader thread feeding one [`wsnav_core::runner::Runner`] per filter.

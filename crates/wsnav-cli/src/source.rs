@@ -1,11 +1,12 @@
 //! [`McapSource`]: a ROS 2 MCAP log as a stream of measurements in header-stamp order.
 //!
 //! Files with a summary and chunk index are read through the index in log-time order, chunks
-//! decompressed and CRC-checked ahead on their own thread ([`crate::chunks`]), a few in memory at
-//! a time (more only where chunks overlap in time), so memory stays flat in log length. Files without a usable summary (unfinished or truncated recordings) are scanned once
-//! at open to list their channels, then read linearly in file order. Either way the decoded
-//! measurements pass through a bounded reorder buffer keyed by header stamp (default window 2 s
-//! of log time), so messages a little out of order in the file come out by stamp.
+//! decompressed and CRC-checked ahead on their own thread (`chunks`), a few in memory at a time
+//! (more only where chunks overlap in time), so memory stays flat in log length. Files without a
+//! usable summary (unfinished or truncated recordings, a summary that fails its CRC) are scanned
+//! once at open to list their channels, then read linearly in file order (`linear`). Either way
+//! the decoded measurements pass through a bounded reorder buffer keyed by header stamp (default
+//! window 2 s of log time), so messages a little out of order in the file come out by stamp.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;

@@ -576,7 +576,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if !sample.is_finite() {
             return Err(Error::NonFinite { field: "wheel sample" });
         }
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at(stamp_ns));
         let Some(prev) = self.wheels else {
             let (left_rad, right_rad) = match *sample {
@@ -723,7 +723,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         gyro: bool,
     ) -> Result<()> {
         let track = self.config.vehicle.track_m;
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let x = *ekf.state();
         let (rr, rl) = Self::radii(&x);
@@ -762,7 +762,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             add_column(M::INV_GYRO_SCALE, 0.0, dyaw_dinv);
             add_column(M::GYRO_BIAS_OVER_SCALE, 0.0, dyaw_dbias);
         }
-        let q = Self::process_noise(&tuning, dt_s, ds, gyro);
+        let q = Self::process_noise(tuning, dt_s, ds, gyro);
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);
         }
@@ -783,7 +783,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// trusted again once its windows have agreed with the wheels for [`GYRO_RECOVER_NS`] over
     /// [`GYRO_RECOVER_TURN_RAD`] of turning.
     fn yaw_window_update(&mut self, now: Angles, gyro_present: bool) -> Result<Option<Outcome>> {
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let track = self.config.vehicle.track_m;
         let Some(anchor) = self.yaw_anchor else {
             self.yaw_anchor = gyro_present.then_some(now);
@@ -881,7 +881,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Unused);
         }
         self.last_fix_ns = Some(stamp_ns);
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
         let variance = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
         let frame = *self.frame.get_or_insert_with(|| EnuFrame::new(p));
@@ -896,7 +896,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     fn position_update(&mut self, stamp_ns: i64, z: Vector2<f64>, variance: Vector2<f64>) -> Result<Outcome> {
         let [lx, ly] = self.config.vehicle.antenna_m;
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let (speed, yaw_rate) = self.speed_and_yaw_rate();
         let tau = ns_to_s(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)));
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
@@ -956,7 +956,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Unused);
         }
         self.last_velocity_ns = Some(stamp_ns);
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let sigma_v = if velocity.sigma_mps.is_finite() && velocity.sigma_mps > 0.0 {
             velocity.sigma_mps
         } else {
@@ -1011,7 +1011,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
         let [lx, ly] = self.config.vehicle.antenna_m;
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let (speed, yaw_rate) = self.speed_and_yaw_rate();
         if speed <= 0.0 {
             return Ok(Outcome::Unused); // reversing or stopped: course is not the heading
@@ -1046,7 +1046,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     fn speed_update(&mut self, window: &SpeedWindow, now: &Angles, sigma_v: f64) -> Result<Outcome> {
         let [lx, ly] = self.config.vehicle.antenna_m;
         let track = self.config.vehicle.track_m;
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let anchor = window.start;
         let t_s = ns_to_s(now.stamp_ns.saturating_sub(anchor.stamp_ns));
         if t_s <= 0.0 {
@@ -1093,7 +1093,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         course_g: f64,
         sigma_v: f64,
     ) -> Result<Outcome> {
-        let tuning = self.config.tuning;
+        let tuning = &self.config.tuning;
         let vehicle = self.config.vehicle;
         let Some(fix) = self.pending_fix else { return Ok(Outcome::Waiting) };
         let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };

@@ -257,6 +257,7 @@ impl Runner {
 
     /// Push a measurement. Errors are the filter's (the measurement was refused, the state is
     /// unchanged); the run can go on with the next one.
+    #[inline]
     pub fn push(&mut self, m: &Stamped<Measurement>) -> Result<Step> {
         let is_gnss = matches!(m.value, Measurement::GnssFix(_) | Measurement::GnssVelocity(_));
         let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
