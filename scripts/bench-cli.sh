@@ -2,10 +2,13 @@
 # The CLI benchmark of docs/cli.md: a simulated 1-hour drive (1 kHz wheels, 100 Hz gyro, 10 Hz
 # GNSS fix and velocity, ~4 M messages), `wsnav-cli run --filter both` against the floor
 # (mcap_floor: decompress and visit every message with the mcap crate alone), in the same run.
-# Prints both times, their ratio, the real-time factor and the peak RSS; with taskset, the same
-# run pinned to one core too (the reader, chunk and filter threads then share it).
 #
-#   scripts/bench-cli.sh            # uses hyperfine when installed (apt-get install hyperfine)
+# The runs are interleaved (floor, run, run on one core; RUNS rounds), so that the drift of a
+# shared machine hits all of them alike; the ratio is the median of the per-round ratios. Prints
+# the medians, the ratios, the real-time factor and the peak RSS. "One core" pins the run to
+# CPU 0 with taskset (the chunk, reader and filter threads then share it).
+#
+#   scripts/bench-cli.sh            # 5 rounds
 #   RUNS=10 scripts/bench-cli.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,34 +25,39 @@ if [ ! -s "$LOG" ]; then
     "$CLI" simulate --scenario garage --seed 1 --duration 3600 --out "$LOG" >&2
 fi
 RUN=("$CLI" run "$LOG" --filter both --csv "$DIR/hour.csv")
-median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 ONE=()
 command -v taskset >/dev/null && ONE=(taskset -c 0)
-if command -v hyperfine >/dev/null; then
-    names=(-n floor "$FLOOR $LOG" -n "run --filter both" "${RUN[*]}")
-    [ ${#ONE[@]} -gt 0 ] && names+=(-n "run --filter both, one core" "${ONE[*]} ${RUN[*]}")
-    hyperfine --warmup 1 --runs "$RUNS" --export-json "$DIR/hyperfine.json" "${names[@]}" >&2
-    read -r floor run one < <(python3 -c "
-import json; r = json.load(open('$DIR/hyperfine.json'))['results']
-print(r[0]['median'], r[1]['median'], r[2]['median'] if len(r) > 2 else 0)")
-else
-    timed() { for _ in $(seq "$RUNS"); do /usr/bin/time -f %e "$@" 2>&1 >/dev/null | tail -1; done | median; }
-    floor=$(timed "$FLOOR" "$LOG")
-    run=$(timed "${RUN[@]}")
-    one=0
-    [ ${#ONE[@]} -gt 0 ] && one=$(timed "${ONE[@]}" "${RUN[@]}")
-fi
 rss_kb=$(/usr/bin/time -f %M "${RUN[@]}" 2>&1 >/dev/null | tail -1)
 messages=$("$FLOOR" "$LOG" | awk '{print $1}')
-python3 - "$floor" "$run" "$rss_kb" "$messages" "$one" <<'PY'
-import sys
-floor, run, rss_kb, n, one = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+python3 - "$RUNS" "$rss_kb" "$messages" "$FLOOR $LOG" "${RUN[*]}" "${ONE[*]:+${ONE[*]} ${RUN[*]}}" <<'PY'
+import statistics, subprocess, sys, time
+
+runs, rss_kb, n = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+commands = {"floor": sys.argv[4], "run": sys.argv[5]}
+if sys.argv[6]:
+    commands["one core"] = sys.argv[6]
+
+def timed(command):
+    start = time.perf_counter()
+    subprocess.run(command, shell=True, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+for command in commands.values():  # warm-up: page cache, CPU frequency
+    timed(command)
+times = {name: [] for name in commands}
+for _ in range(runs):
+    for name, command in commands.items():
+        times[name].append(timed(command))
+median = {name: statistics.median(t) for name, t in times.items()}
+ratio = {name: statistics.median(t / f for t, f in zip(times[name], times["floor"])) for name in commands}
 print(f"messages:              {n}")
-print(f"floor (mcap alone):    {floor:.3f} s (median)")
-print(f"run --filter both:     {run:.3f} s (median)")
-print(f"ratio to the floor:    {run / floor:.2f}x (goal <= 2x, aim 1.5x)")
-print(f"real-time factor:      {3600 / run:.0f}x (goal >= 1000x)")
+print(f"rounds:                {runs} (interleaved)")
+print(f"floor (mcap alone):    {median['floor']:.3f} s (median)")
+print(f"run --filter both:     {median['run']:.3f} s (median)")
+print(f"ratio to the floor:    {ratio['run']:.2f}x (median of per-round ratios; goal <= 2x, aim 1.5x)")
+print(f"real-time factor:      {3600 / median['run']:.0f}x (goal >= 1000x)")
 print(f"peak RSS:              {rss_kb / 1024:.1f} MB (goal < 100 MB)")
-if one > 0:
-    print(f"on one core (taskset): {one:.3f} s (median), {one / floor:.2f}x the floor, {3600 / one:.0f}x real time")
+if "one core" in median:
+    one = median["one core"]
+    print(f"on one core (taskset): {one:.3f} s (median), {ratio['one core']:.2f}x the floor, {3600 / one:.0f}x real time")
 PY
