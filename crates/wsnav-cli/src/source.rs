@@ -643,33 +643,38 @@ impl McapSource {
     /// Read raw messages until something is queued. Returns false at the end or a fatal error.
     fn fill(&mut self) -> bool {
         loop {
-            match &mut self.reader {
-                Reader::Done => return false,
-                Reader::Indexed(chunks) => {
-                    if let Some((channel_id, log_time_ns, data)) = chunks.next_message() {
-                        self.sink.accept(channel_id, log_time_ns, data);
-                        if self.sink.has_output() {
-                            return true;
-                        }
-                    } else {
-                        self.fatal = chunks.take_error();
-                        self.reader = Reader::Done;
-                        return false;
-                    }
+            if let Some((channel_id, log_time_ns, data)) = self.reader.next_message() {
+                self.sink.accept(channel_id, log_time_ns, data);
+                if self.sink.has_output() {
+                    return true;
                 }
-                Reader::Linear(linear) => {
-                    if let Some((channel_id, log_time_ns, data)) = linear.next_message() {
-                        self.sink.accept(channel_id, log_time_ns, data);
-                        if self.sink.has_output() {
-                            return true;
-                        }
-                    } else {
-                        self.fatal = linear.take_error();
-                        self.reader = Reader::Done;
-                        return false;
-                    }
+            } else {
+                // Called again after the end: keep the error already taken.
+                if let Some(e) = self.reader.take_error() {
+                    self.fatal = Some(e);
                 }
+                self.reader = Reader::Done;
+                return false;
             }
+        }
+    }
+}
+
+impl Reader {
+    /// The next raw message `(channel id, log time ns, data)`; `None` at the end or the damage.
+    fn next_message(&mut self) -> Option<(u16, u64, &[u8])> {
+        match self {
+            Self::Indexed(chunks) => chunks.next_message(),
+            Self::Linear(linear) => linear.next_message(),
+            Self::Done => None,
+        }
+    }
+
+    fn take_error(&mut self) -> Option<Error> {
+        match self {
+            Self::Indexed(chunks) => chunks.take_error(),
+            Self::Linear(linear) => linear.take_error(),
+            Self::Done => None,
         }
     }
 }
