@@ -107,19 +107,27 @@ pub(crate) struct ChunkReader {
     exhausted: bool,
     /// The thread has sent everything (or failed).
     ended: bool,
+    /// Chunks planned, and received so far: a thread that stops short is an error too.
+    planned: usize,
+    received: usize,
+    path: PathBuf,
     error: Option<Error>,
 }
 
 impl ChunkReader {
     /// Start the prefetch thread.
     pub fn spawn(plan: ChunkPlan) -> Result<Self> {
-        let path = plan.path.clone();
+        let (path, planned) = (plan.path.clone(), plan.chunks.len());
         let (tx, rx) = sync_channel(AHEAD);
         let (recycle, spent) = sync_channel(AHEAD + 2);
         let thread = std::thread::Builder::new()
             .name("mcap-chunks".into())
             .spawn(move || prefetch(&plan, &tx, &spent))
-            .map_err(|source| Error::Io { file: path, action: "start the chunk reader thread", source })?;
+            .map_err(|source| Error::Io {
+                file: path.clone(),
+                action: "start the chunk reader thread",
+                source,
+            })?;
         Ok(Self {
             chunks: Some(rx),
             recycle,
@@ -128,6 +136,9 @@ impl ChunkReader {
             next: None,
             exhausted: false,
             ended: false,
+            planned,
+            received: 0,
+            path,
             error: None,
         })
     }
@@ -151,12 +162,28 @@ impl ChunkReader {
             }
             if self.next.is_none() && !self.ended {
                 match self.chunks.as_ref().map(Receiver::recv) {
-                    Some(Ok(Ok(chunk))) => self.next = Some(chunk),
+                    Some(Ok(Ok(chunk))) => {
+                        self.next = Some(chunk);
+                        self.received += 1;
+                    }
                     Some(Ok(Err(e))) => {
                         self.error = Some(e);
                         self.ended = true;
                     }
-                    Some(Err(_)) | None => self.ended = true,
+                    Some(Err(_)) | None => {
+                        self.ended = true;
+                        if self.received < self.planned {
+                            // Only a panic ends the thread early without an error (a bug).
+                            self.error = Some(Error::Corrupt {
+                                file: self.path.clone(),
+                                offset: None,
+                                what: format!(
+                                    "the chunk reader stopped after {} of {} chunks",
+                                    self.received, self.planned
+                                ),
+                            });
+                        }
+                    }
                 }
             }
             // The earliest waiting message; among equal log times the chunk merged first.
