@@ -44,12 +44,22 @@ pub(crate) struct ChunkPlan {
     pub wanted: Vec<bool>,
     /// The largest chunk believed, compressed or not (bytes).
     pub record_limit: usize,
+    /// The most decompressed bytes the merge holds at once (chunks overlapping in time): beyond
+    /// this a file is refused rather than read into memory (a small file of highly compressible
+    /// chunks that all overlap could otherwise ask for gigabytes).
+    pub merge_limit: usize,
 }
 
 impl ChunkPlan {
     /// Plan the chunks that hold any wanted channel, in the order they are needed. A chunk whose
     /// index lists no channels (no message indexes written) is read anyway.
-    pub fn new(path: PathBuf, index: &[records::ChunkIndex], wanted: Vec<bool>, record_limit: usize) -> Self {
+    pub fn new(
+        path: PathBuf,
+        index: &[records::ChunkIndex],
+        wanted: Vec<bool>,
+        record_limit: usize,
+        merge_limit: usize,
+    ) -> Self {
         let is_wanted = |id: &u16| wanted.get(usize::from(*id)).copied().unwrap_or(false);
         let mut chunks: Vec<PlannedChunk> = index
             .iter()
@@ -61,7 +71,7 @@ impl ChunkPlan {
             })
             .collect();
         chunks.sort_by_key(|c| (c.start_ns, c.offset));
-        Self { path, chunks, wanted, record_limit }
+        Self { path, chunks, wanted, record_limit, merge_limit }
     }
 }
 
@@ -80,6 +90,8 @@ struct MessageRef {
 struct Chunk {
     /// The index's first log time: no message of this chunk or a later one is earlier.
     start_ns: u64,
+    /// File offset of the chunk record: among equal log times, file order.
+    offset: u64,
     records: Vec<u8>,
     /// Wanted messages by log time (stable: file order among equal times).
     messages: Vec<MessageRef>,
@@ -107,9 +119,15 @@ pub(crate) struct ChunkReader {
     exhausted: bool,
     /// The thread has sent everything (or failed).
     ended: bool,
-    /// Chunks planned, and received so far: a thread that stops short is an error too.
-    planned: usize,
+    /// Index start times of the planned chunks, in plan order; as many received so far. A
+    /// thread that stops short is an error too.
+    starts: Vec<u64>,
     received: usize,
+    /// After an error: only messages before the damaged chunk's start are still handed out.
+    cutoff_ns: Option<u64>,
+    /// Decompressed bytes in `active`, and their limit.
+    held: usize,
+    merge_limit: usize,
     path: PathBuf,
     error: Option<Error>,
 }
@@ -117,7 +135,8 @@ pub(crate) struct ChunkReader {
 impl ChunkReader {
     /// Start the prefetch thread.
     pub fn spawn(plan: ChunkPlan) -> Result<Self> {
-        let (path, planned) = (plan.path.clone(), plan.chunks.len());
+        let (path, merge_limit) = (plan.path.clone(), plan.merge_limit);
+        let starts = plan.chunks.iter().map(|c| c.start_ns).collect();
         let (tx, rx) = sync_channel(AHEAD);
         let (recycle, spent) = sync_channel(AHEAD + 2);
         let thread = std::thread::Builder::new()
@@ -136,8 +155,11 @@ impl ChunkReader {
             next: None,
             exhausted: false,
             ended: false,
-            planned,
+            starts,
             received: 0,
+            cutoff_ns: None,
+            held: 0,
+            merge_limit,
             path,
             error: None,
         })
@@ -150,10 +172,11 @@ impl ChunkReader {
         loop {
             if self.exhausted {
                 self.exhausted = false;
-                let recycle = &self.recycle;
+                let (recycle, held) = (&self.recycle, &mut self.held);
                 self.active.retain_mut(|c| {
                     let live = c.next < c.messages.len();
                     if !live {
+                        *held -= c.records.len();
                         // A full recycle queue just drops the buffer.
                         let _ = recycle.try_send(core::mem::take(&mut c.records));
                     }
@@ -167,52 +190,76 @@ impl ChunkReader {
                         self.received += 1;
                     }
                     Some(Ok(Err(e))) => {
-                        self.error = Some(e);
-                        self.ended = true;
+                        self.fail(e);
                     }
                     Some(Err(_)) | None => {
                         self.ended = true;
-                        if self.received < self.planned {
+                        if self.received < self.starts.len() {
                             // Only a panic ends the thread early without an error (a bug).
-                            self.error = Some(Error::Corrupt {
-                                file: self.path.clone(),
-                                offset: None,
-                                what: format!(
-                                    "the chunk reader stopped after {} of {} chunks",
-                                    self.received, self.planned
-                                ),
-                            });
+                            let what = format!(
+                                "the chunk reader stopped after {} of {} chunks",
+                                self.received,
+                                self.starts.len()
+                            );
+                            self.fail(Error::Corrupt { file: self.path.clone(), offset: None, what });
                         }
                     }
                 }
             }
-            // The earliest waiting message; among equal log times the chunk merged first.
-            let mut best: Option<(u64, usize)> = None;
+            // The earliest waiting message; among equal log times the one earlier in the file.
+            let mut best: Option<(u64, u64, usize)> = None;
             for (i, c) in self.active.iter().enumerate() {
                 if let Some(t) = c.next_log_time()
-                    && best.is_none_or(|(b, _)| t < b)
+                    && best.is_none_or(|b| (t, c.offset) < (b.0, b.1))
                 {
-                    best = Some((t, i));
+                    best = Some((t, c.offset, i));
                 }
             }
             // Chunks come by index start time, so nothing unread precedes `next.start_ns`.
             if let Some(next) = self.next.take() {
                 match best {
                     _ if next.messages.is_empty() => continue,
-                    Some((b, _)) if next.start_ns > b => self.next = Some(next),
+                    Some((b, ..)) if next.start_ns > b => self.next = Some(next),
+                    _ if self.held + next.records.len() > self.merge_limit => {
+                        let what = format!(
+                            "chunks overlapping in time here hold over {} bytes decompressed; \
+                             wsnav does not read more than that at once",
+                            self.merge_limit
+                        );
+                        self.active.clear();
+                        self.fail(Error::Corrupt {
+                            file: self.path.clone(),
+                            offset: Some(next.offset),
+                            what,
+                        });
+                        return None;
+                    }
                     _ => {
+                        self.held += next.records.len();
                         self.active.push(next);
                         continue;
                     }
                 }
             }
-            let (_, i) = best?;
+            let (t, _, i) = best?;
+            if self.cutoff_ns.is_some_and(|cut| t >= cut) {
+                self.active.clear();
+                return None;
+            }
             let c = &mut self.active[i];
             let m = c.messages[c.next];
             c.next += 1;
             self.exhausted = c.next == c.messages.len();
             return Some((m.channel_id, m.log_time_ns, &c.records[m.start as usize..m.end as usize]));
         }
+    }
+
+    /// End reading with `e`: what lies before the damaged (next unreceived) chunk in log time is
+    /// still handed out, nothing after it.
+    fn fail(&mut self, e: Error) {
+        self.ended = true;
+        self.cutoff_ns = Some(self.starts.get(self.received).copied().unwrap_or(0));
+        self.error = Some(e);
     }
 
     /// The error that ended reading, once.
@@ -252,6 +299,8 @@ fn prefetch(plan: &ChunkPlan, tx: &SyncSender<Result<Chunk>>, spent: &Receiver<V
 struct Loader<'a> {
     plan: &'a ChunkPlan,
     file: File,
+    /// File size (bytes): no chunk lies past it.
+    size: u64,
     zstd: zstd::bulk::Decompressor<'static>,
     /// The chunk record as read (reused).
     record: Vec<u8>,
@@ -260,9 +309,11 @@ struct Loader<'a> {
 impl<'a> Loader<'a> {
     fn new(plan: &'a ChunkPlan) -> Result<Self> {
         let io = |action| move |source| Error::Io { file: plan.path.clone(), action, source };
+        let file = File::open(&plan.path).map_err(io("open"))?;
         Ok(Self {
             plan,
-            file: File::open(&plan.path).map_err(io("open"))?,
+            size: file.metadata().map_err(io("stat"))?.len(),
+            file,
             zstd: zstd::bulk::Decompressor::new().map_err(io("start a zstd decompressor for"))?,
             record: Vec::new(),
         })
@@ -280,6 +331,12 @@ impl<'a> Loader<'a> {
                 planned.length
             ))
         })?;
+        if offset.checked_add(planned.length).is_none_or(|end| end > self.size) {
+            return Err(corrupt(format!(
+                "the chunk index gives a chunk of {length} bytes here, past the end of the {}-byte file",
+                self.size
+            )));
+        }
         self.record.resize(length, 0);
         self.file
             .seek(SeekFrom::Start(offset))
@@ -295,7 +352,7 @@ impl<'a> Loader<'a> {
         if !messages.is_sorted_by_key(|m| m.log_time_ns) {
             messages.sort_by_key(|m| m.log_time_ns);
         }
-        Ok(Chunk { start_ns: planned.start_ns, records: buffer, messages, next: 0 })
+        Ok(Chunk { start_ns: planned.start_ns, offset, records: buffer, messages, next: 0 })
     }
 }
 
@@ -363,4 +420,74 @@ fn index_messages(data: &[u8], wanted: &[bool]) -> Parse<Vec<MessageRef>> {
         }
     })?;
     Ok(messages)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Four uncompressed chunks that all span 0..=1 ns, each with two 1 kB messages.
+    fn overlapping_log() -> (PathBuf, records::Summary) {
+        let path = std::env::temp_dir().join(format!("wsnav-chunks-unit-{}.mcap", std::process::id()));
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .create(std::io::BufWriter::new(File::create(&path).unwrap()))
+            .unwrap();
+        let ch = w.add_channel(0, "/t", "cdr", &std::collections::BTreeMap::new()).unwrap();
+        for _ in 0..4 {
+            for t in [0, 1] {
+                let header = mcap::records::MessageHeader {
+                    channel_id: ch,
+                    sequence: 0,
+                    log_time: t,
+                    publish_time: t,
+                };
+                w.write_to_known_channel(&header, &[7; 1000]).unwrap();
+            }
+            w.flush().unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let bytes = std::fs::read(&path).unwrap();
+        let (start, _) =
+            records::footer(&bytes[bytes.len() - records::FOOTER_AND_MAGIC_LEN..]).unwrap().unwrap();
+        let summary =
+            records::summary(&bytes[start as usize..bytes.len() - records::FOOTER_AND_MAGIC_LEN]).unwrap();
+        (path, summary)
+    }
+
+    fn read_all(
+        path: &std::path::Path,
+        summary: &records::Summary,
+        merge_limit: usize,
+    ) -> (usize, Option<Error>) {
+        let plan = ChunkPlan::new(
+            path.to_path_buf(),
+            &summary.chunk_indexes,
+            vec![false, true],
+            1 << 20,
+            merge_limit,
+        );
+        let mut reader = ChunkReader::spawn(plan).unwrap();
+        let mut n = 0;
+        while reader.next_message().is_some() {
+            n += 1;
+        }
+        (n, reader.take_error())
+    }
+
+    #[test]
+    fn overlapping_chunks_over_the_merge_limit_are_an_error_not_memory() {
+        let (path, summary) = overlapping_log();
+        assert_eq!(summary.chunk_indexes.len(), 4);
+        let (n, error) = read_all(&path, &summary, 1 << 20);
+        assert_eq!((n, error.is_none()), (8, true));
+        // Two chunks fit in 5 kB, the third does not; nothing at or after its start (0 ns) is
+        // handed out.
+        let (n, error) = read_all(&path, &summary, 5000);
+        let text = error.expect("over the merge limit").to_string();
+        assert!(text.contains("overlapping in time") && text.contains("5000 bytes"), "{text}");
+        assert_eq!(n, 0);
+        let _ = std::fs::remove_file(path);
+    }
 }

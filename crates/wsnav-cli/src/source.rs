@@ -29,6 +29,8 @@ pub type SourceError = Error;
 /// The largest record (a chunk, decompressed) believed: a corrupt size field must not make
 /// the reader allocate exabytes. rosbag2 writes chunks of a few MB.
 const RECORD_LIMIT: usize = 256 << 20;
+/// The most decompressed chunk bytes held at once where chunks overlap in time.
+const MERGE_LIMIT: usize = 512 << 20;
 
 /// Default reorder window: 2 s of log time.
 pub const DEFAULT_REORDER_WINDOW_NS: u64 = 2_000_000_000;
@@ -553,14 +555,23 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
         channels: Vec::new(),
     };
     let summary = match read_summary(&mut file, file_size) {
+        Ok(Some(s)) if s.statistics.as_ref().is_some_and(|st| st.message_count == 0) => Some(s),
         Ok(Some(s))
             if !s.chunk_indexes.is_empty()
-                || s.statistics.as_ref().is_some_and(|st| st.message_count == 0) =>
+                && !s.channels.is_empty()
+                && s.chunk_indexes.iter().flat_map(|c| &c.channels).all(|id| s.channels.contains_key(id)) =>
         {
             Some(s)
         }
-        Ok(Some(_)) => {
+        Ok(Some(s)) if s.chunk_indexes.is_empty() => {
             info.summary_problem = Some("the summary has no chunk index".into());
+            None
+        }
+        Ok(Some(_)) => {
+            info.summary_problem = Some(
+                "the summary does not list the channels its chunks hold (written without repeated channels)"
+                    .into(),
+            );
             None
         }
         Ok(None) => {
@@ -606,7 +617,8 @@ impl McapSource {
             Reader::Done
         } else if let Some(summary) = &summary {
             let wanted: Vec<bool> = slots.iter().map(Option::is_some).collect();
-            let plan = ChunkPlan::new(path.to_path_buf(), &summary.chunk_indexes, wanted, RECORD_LIMIT);
+            let plan =
+                ChunkPlan::new(path.to_path_buf(), &summary.chunk_indexes, wanted, RECORD_LIMIT, MERGE_LIMIT);
             Reader::Indexed(Box::new(ChunkReader::spawn(plan)?))
         } else {
             Reader::Linear(Box::new(LinearReader::open(path, RECORD_LIMIT)?))

@@ -140,3 +140,128 @@ fn a_chunk_whose_wanted_messages_start_late_does_not_hold_back_a_later_chunk() {
     let stamps: Vec<i64> = items.iter().map(|m| m.measurement.stamp_ns).collect();
     assert_eq!(stamps, [0, 5, 10, 100].map(|t| ms(t) as i64));
 }
+
+/// The wheel angle written as a message's id, read back.
+fn ids(items: &[wsnav_cli::source::SourceItem]) -> Vec<i64> {
+    items
+        .iter()
+        .map(|m| match m.measurement.value {
+            wsnav_core::measurement::Measurement::Wheels(wsnav_core::measurement::WheelSample::Angles {
+                left_rad,
+                ..
+            }) => left_rad as i64,
+            _ => -1,
+        })
+        .collect()
+}
+
+#[test]
+fn equal_log_times_in_two_chunks_come_out_in_file_order() {
+    // Chunk A (first in the file): 5, 10; chunk B: 3, 10. B starts earlier, so it is planned
+    // first, but at 10 ms A's message comes first, as in the file.
+    let path = temp_path("ties.mcap");
+    let mut log = RawLog::create(&path, None);
+    let ch = log.channel("/joint_states", MessageType::JointState);
+    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
+    for (t, id) in [(5, 1), (10, 2)] {
+        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
+    }
+    log.writer.flush().unwrap();
+    for (t, id) in [(3, 3), (10, 4)] {
+        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
+    }
+    log.finish();
+    let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
+    let (items, _, error) = drain(McapSource::open(&path, &config).unwrap());
+    assert!(error.is_none(), "{error:?}");
+    assert_eq!(ids(&items), [3, 1, 2, 4]);
+}
+
+#[test]
+fn a_summary_without_its_channels_is_read_by_a_scan() {
+    let path = temp_path("no-repeated-channels.mcap");
+    let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .repeat_channels(false)
+        .repeat_schemas(false)
+        .create(f)
+        .unwrap();
+    let kind = MessageType::JointState;
+    let schema = w.add_schema(kind.name(), "ros2msg", kind.definition().as_bytes()).unwrap();
+    let ch = w.add_channel(schema, "/joint_states", "cdr", &std::collections::BTreeMap::new()).unwrap();
+    for i in 0..10_u64 {
+        let t = 1_000_000_000 + i * 1_000_000;
+        let header =
+            mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t };
+        w.write_to_known_channel(&header, &joint_state(t as i64, &NAMES, &[i as f64, 0.0])).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    let source = McapSource::open(&path, &TopicConfig::default()).unwrap();
+    assert!(!source.info().indexed);
+    let problem = source.info().summary_problem.clone().unwrap_or_default();
+    assert!(problem.contains("channels"), "{problem}");
+    let (items, _, error) = drain(source);
+    assert!(error.is_none(), "{error:?}");
+    assert_eq!(ids(&items), (0..10).collect::<Vec<i64>>());
+}
+
+/// A log's bytes with one chunk index's `chunk_length` replaced, and the summary CRC zeroed so
+/// that the summary is still used.
+fn with_chunk_length(bytes: &[u8], chunk: &mcap::records::ChunkIndex, length: u64) -> Vec<u8> {
+    let mut needle = chunk.chunk_start_offset.to_le_bytes().to_vec();
+    needle.extend_from_slice(&chunk.chunk_length.to_le_bytes());
+    let summary_start = bytes.len() / 2;
+    let at = summary_start
+        + bytes[summary_start..].windows(needle.len()).position(|w| w == needle).expect("the chunk index");
+    let mut out = bytes.to_vec();
+    out[at + 8..at + 16].copy_from_slice(&length.to_le_bytes());
+    let crc_at = out.len() - 8 - 4;
+    out[crc_at..crc_at + 4].fill(0);
+    out
+}
+
+#[test]
+fn a_chunk_length_past_the_end_of_the_file_is_an_error_before_any_allocation() {
+    let path = interleaved_log("length-good.mcap", Some(mcap::Compression::Zstd));
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut chunks = summary.chunk_indexes.clone();
+    chunks.sort_by_key(|c| c.message_start_time);
+    let bad = temp_path("length-bad.mcap");
+    std::fs::write(&bad, with_chunk_length(&bytes, &chunks[1], 250 << 20)).unwrap();
+    let source = McapSource::open(&bad, &TopicConfig::default()).unwrap();
+    assert!(source.info().indexed, "{:?}", source.info().summary_problem);
+    let (items, _, error) = drain(source);
+    let text = error.expect("a chunk past the end is an error").to_string();
+    assert!(text.contains("length-bad.mcap") && text.contains("past the end of the"), "{text}");
+    assert!(!items.is_empty() && items.iter().all(|m| m.log_time_ns < chunks[1].message_start_time));
+}
+
+#[test]
+fn after_a_damaged_chunk_nothing_later_in_log_time_is_handed_out() {
+    // Chunk 1: 0 and 100 ms; chunk 2 (damaged): 50 ms. Only the message at 0 ms precedes the
+    // damage in log time.
+    let path = temp_path("cut-good.mcap");
+    let mut log = RawLog::create(&path, None);
+    let ch = log.channel("/joint_states", MessageType::JointState);
+    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
+    for (t, id) in [(0, 1), (100, 2)] {
+        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
+    }
+    log.writer.flush().unwrap();
+    log.write(ch, ms(50), &joint_state(ms(50) as i64, &NAMES, &[3.0, 0.0]));
+    log.finish();
+    let mut bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let second = summary.chunk_indexes.iter().max_by_key(|c| c.chunk_start_offset).unwrap();
+    let end = (second.compressed_data_offset().unwrap() + second.compressed_size) as usize;
+    bytes[end - 1] ^= 0x01;
+    let bad = temp_path("cut-bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
+    let (items, _, error) = drain(McapSource::open(&bad, &config).unwrap());
+    assert!(error.expect("the CRC mismatch").to_string().contains("CRC mismatch"));
+    assert_eq!(ids(&items), [1]);
+}
