@@ -2,8 +2,9 @@
 //! (unfinished, truncated or damaged recordings): records in file order from the magic on,
 //! chunks decompressed and CRC-checked, messages handed out as they lie in the file, until the
 //! footer and closing magic, or the first damage, which becomes an error naming its byte.
-//! Each record is bounded by the record limit and by the bytes left in the file before anything
-//! is allocated for it.
+//! Records it reads (definitions, messages, chunks) are bounded by the record limit and by the
+//! bytes left in the file before anything is allocated for them; the rest (attachments,
+//! indexes, metadata) are skipped unread, whatever their size.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -127,6 +128,22 @@ impl LinearReader {
                 "record {opcode:#04x} of {len} bytes runs past the end of the file ({} bytes left; truncated?)",
                 left - 9
             )));
+        }
+        let read = matches!(
+            opcode,
+            records::OP_SCHEMA
+                | records::OP_CHANNEL
+                | records::OP_MESSAGE
+                | records::OP_CHUNK
+                | records::OP_FOOTER
+        );
+        if !read {
+            // Attachments, indexes, metadata: skipped unread, whatever their size.
+            let skip =
+                i64::try_from(len).map_err(|_| corrupt(format!("record {opcode:#04x} of {len} bytes")))?;
+            self.file.seek_relative(skip).map_err(|e| corrupt(format!("cannot skip a record: {e}")))?;
+            self.pos += 9 + len;
+            return Ok(());
         }
         let limit = self.record_limit;
         let len = usize::try_from(len).ok().filter(|&n| n <= limit).ok_or_else(|| {

@@ -265,3 +265,36 @@ fn after_a_damaged_chunk_nothing_later_in_log_time_is_handed_out() {
     assert!(error.expect("the CRC mismatch").to_string().contains("CRC mismatch"));
     assert_eq!(ids(&items), [1]);
 }
+
+#[test]
+fn a_linear_read_skips_attachments_unread_and_reads_every_message() {
+    let path = temp_path("attachment-full.mcap");
+    let mut log = RawLog::create(&path, Some(mcap::Compression::Lz4));
+    let ch = log.channel("/joint_states", MessageType::JointState);
+    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
+    for t in 0..50_u64 {
+        if t == 20 {
+            log.writer.flush().unwrap();
+            let data = vec![0xa5; 3 << 20];
+            let attachment = mcap::Attachment {
+                log_time: ms(t),
+                create_time: ms(t),
+                name: "calibration.bin".into(),
+                media_type: "application/octet-stream".into(),
+                data: std::borrow::Cow::Owned(data),
+            };
+            log.writer.attach(&attachment).unwrap();
+        }
+        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[t as f64, 0.0]));
+    }
+    log.finish();
+    // Cut inside the summary: read linearly, through the attachment.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = temp_path("attachment-cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() - 20]).unwrap();
+    let source = McapSource::open(&cut, &TopicConfig::default()).unwrap();
+    assert!(!source.info().indexed);
+    let (items, _, error) = drain(source);
+    assert_eq!(ids(&items), (0..50).collect::<Vec<i64>>());
+    assert!(error.is_some(), "the cut summary is damage");
+}
