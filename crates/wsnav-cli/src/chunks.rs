@@ -166,8 +166,8 @@ impl ChunkReader {
     }
 
     /// The next message `(channel id, log time ns, data)`; `None` at the end or after a fatal
-    /// error, which [`take_error`](Self::take_error) then gives. Every message of the chunks
-    /// before a damaged one is handed out first.
+    /// error, which [`take_error`](Self::take_error) then gives. Every message earlier in log
+    /// time than a damaged chunk is handed out first, none later.
     pub fn next_message(&mut self) -> Option<(u16, u64, &[u8])> {
         loop {
             if self.exhausted {
@@ -226,7 +226,7 @@ impl ChunkReader {
                              wsnav does not read more than that at once",
                             self.merge_limit
                         );
-                        self.active.clear();
+                        self.drop_active();
                         self.fail(Error::Corrupt {
                             file: self.path.clone(),
                             offset: Some(next.offset),
@@ -243,7 +243,7 @@ impl ChunkReader {
             }
             let (t, _, i) = best?;
             if self.cutoff_ns.is_some_and(|cut| t >= cut) {
-                self.active.clear();
+                self.drop_active();
                 return None;
             }
             let c = &mut self.active[i];
@@ -252,6 +252,11 @@ impl ChunkReader {
             self.exhausted = c.next == c.messages.len();
             return Some((m.channel_id, m.log_time_ns, &c.records[m.start as usize..m.end as usize]));
         }
+    }
+
+    fn drop_active(&mut self) {
+        self.active.clear();
+        self.held = 0;
     }
 
     /// End reading with `e`: what lies before the damaged (next unreceived) chunk in log time is

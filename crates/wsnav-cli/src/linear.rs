@@ -28,7 +28,8 @@ pub(crate) struct LinearReader {
     record: Vec<u8>,
     /// The current chunk's decompressed records.
     chunk: Vec<u8>,
-    /// Messages of the current chunk (or the one message record): data ranges of `data_in_chunk`.
+    /// Messages of the current chunk, or the one message record: byte ranges of `chunk` or of
+    /// `record` (see `data_in_chunk`).
     messages: Vec<records::MessageAt>,
     next: usize,
     /// Whether `messages` point into `chunk` (else into `record`).

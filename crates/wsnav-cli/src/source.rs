@@ -611,9 +611,7 @@ impl McapSource {
                     Some(ChannelSlot { sensor, kind, topic: Arc::from(c.topic.as_str()), count: 0 });
             }
         }
-        let topics: Vec<String> =
-            info.channels.iter().filter(|c| c.sensor.is_some()).map(|c| c.topic.clone()).collect();
-        let reader = if topics.is_empty() {
+        let reader = if info.channels.iter().all(|c| c.sensor.is_none()) {
             Reader::Done
         } else if let Some(summary) = &summary {
             let wanted: Vec<bool> = slots.iter().map(Option::is_some).collect();
