@@ -172,7 +172,7 @@ pub(crate) fn for_each_message(records: &[u8], mut visit: impl FnMut(MessageAt))
 pub(crate) fn footer(tail: &[u8]) -> Parse<Option<(u64, u32)>> {
     let (record, magic) = tail.split_at(tail.len().saturating_sub(8));
     if magic != mcap::MAGIC {
-        return Err("the file does not end with the MCAP magic".into());
+        return Err("the file does not end with the MCAP magic (unfinished or truncated?)".into());
     }
     let mut f = Fields::new(record);
     let (opcode, body) = f.record()?;

@@ -579,8 +579,7 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
             None
         }
         Err(e) => {
-            info.summary_problem =
-                Some(format!("the summary cannot be read ({e}); the file may be truncated"));
+            info.summary_problem = Some(format!("the summary cannot be used: {e}"));
             None
         }
     };
