@@ -122,7 +122,6 @@ fn a_chunk_whose_wanted_messages_start_late_does_not_hold_back_a_later_chunk() {
     let schema = log.writer.add_schema("std_msgs/msg/String", "ros2msg", b"string data").unwrap();
     let other =
         log.writer.add_channel(schema, "/chatter", "cdr", &std::collections::BTreeMap::new()).unwrap();
-    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
     let wheel = |t: u64| joint_state(ms(t) as i64, &NAMES, &[t as f64, 0.0]);
     log.write(wheels, ms(0), &wheel(0));
     log.write(wheels, ms(10), &wheel(10));
@@ -155,22 +154,32 @@ fn ids(items: &[wsnav_cli::source::SourceItem]) -> Vec<i64> {
         .collect()
 }
 
+/// 1 s plus `t` ms, in ns.
+fn ms(t: u64) -> u64 {
+    1_000_000_000 + t * 1_000_000
+}
+
+/// A wheel log with one chunk per group of `(log time ms, id)` messages; stamps equal log
+/// times and the id rides in the left wheel angle (read back by [`ids`]).
+fn chunked_log(name: &str, chunks: &[&[(u64, i32)]]) -> std::path::PathBuf {
+    let path = temp_path(name);
+    let mut log = RawLog::create(&path, None);
+    let ch = log.channel("/joint_states", MessageType::JointState);
+    for chunk in chunks {
+        for &(t, id) in *chunk {
+            log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
+        }
+        log.writer.flush().unwrap();
+    }
+    log.finish();
+    path
+}
+
 #[test]
 fn equal_log_times_in_two_chunks_come_out_in_file_order() {
     // Chunk A (first in the file): 5, 10; chunk B: 3, 10. B starts earlier, so it is planned
     // first, but at 10 ms A's message comes first, as in the file.
-    let path = temp_path("ties.mcap");
-    let mut log = RawLog::create(&path, None);
-    let ch = log.channel("/joint_states", MessageType::JointState);
-    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
-    for (t, id) in [(5, 1), (10, 2)] {
-        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
-    }
-    log.writer.flush().unwrap();
-    for (t, id) in [(3, 3), (10, 4)] {
-        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
-    }
-    log.finish();
+    let path = chunked_log("ties.mcap", &[&[(5, 1), (10, 2)], &[(3, 3), (10, 4)]]);
     let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
     let (items, _, error) = drain(McapSource::open(&path, &config).unwrap());
     assert!(error.is_none(), "{error:?}");
@@ -243,16 +252,7 @@ fn a_chunk_length_past_the_end_of_the_file_is_an_error_before_any_allocation() {
 fn after_a_damaged_chunk_nothing_later_in_log_time_is_handed_out() {
     // Chunk 1: 0 and 100 ms; chunk 2 (damaged): 50 ms. Only the message at 0 ms precedes the
     // damage in log time.
-    let path = temp_path("cut-good.mcap");
-    let mut log = RawLog::create(&path, None);
-    let ch = log.channel("/joint_states", MessageType::JointState);
-    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
-    for (t, id) in [(0, 1), (100, 2)] {
-        log.write(ch, ms(t), &joint_state(ms(t) as i64, &NAMES, &[f64::from(id), 0.0]));
-    }
-    log.writer.flush().unwrap();
-    log.write(ch, ms(50), &joint_state(ms(50) as i64, &NAMES, &[3.0, 0.0]));
-    log.finish();
+    let path = chunked_log("cut-good.mcap", &[&[(0, 1), (100, 2)], &[(50, 3)]]);
     let mut bytes = std::fs::read(&path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let second = summary.chunk_indexes.iter().max_by_key(|c| c.chunk_start_offset).unwrap();
@@ -271,7 +271,6 @@ fn a_linear_read_skips_attachments_unread_and_reads_every_message() {
     let path = temp_path("attachment-full.mcap");
     let mut log = RawLog::create(&path, Some(mcap::Compression::Lz4));
     let ch = log.channel("/joint_states", MessageType::JointState);
-    let ms = |t: u64| 1_000_000_000 + t * 1_000_000;
     for t in 0..50_u64 {
         if t == 20 {
             log.writer.flush().unwrap();
