@@ -125,7 +125,7 @@ pub(crate) struct ChunkReader {
     received: usize,
     /// After an error: only messages before the damaged chunk's start are still handed out.
     cutoff_ns: Option<u64>,
-    /// Decompressed bytes in `active`, and their limit.
+    /// Bytes of the buffers in `active` (capacity), and their limit.
     held: usize,
     merge_limit: usize,
     path: PathBuf,
@@ -176,7 +176,7 @@ impl ChunkReader {
                 self.active.retain_mut(|c| {
                     let live = c.next < c.messages.len();
                     if !live {
-                        *held -= c.records.len();
+                        *held -= c.records.capacity();
                         // A full recycle queue just drops the buffer.
                         let _ = recycle.try_send(core::mem::take(&mut c.records));
                     }
@@ -220,7 +220,7 @@ impl ChunkReader {
                 match best {
                     _ if next.messages.is_empty() => continue,
                     Some((b, ..)) if next.start_ns > b => self.next = Some(next),
-                    _ if self.held + next.records.len() > self.merge_limit => {
+                    _ if self.held + next.records.capacity() > self.merge_limit => {
                         let what = format!(
                             "chunks overlapping in time here hold over {} bytes decompressed; \
                              wsnav does not read more than that at once",
@@ -235,7 +235,7 @@ impl ChunkReader {
                         return None;
                     }
                     _ => {
-                        self.held += next.records.len();
+                        self.held += next.records.capacity();
                         self.active.push(next);
                         continue;
                     }
@@ -371,6 +371,10 @@ pub(crate) fn decompress(
     let size = usize::try_from(chunk.uncompressed_size).ok().filter(|&n| n <= limit).ok_or_else(|| {
         format!("chunk of {} bytes uncompressed, over the {limit}-byte limit", chunk.uncompressed_size)
     })?;
+    // A spent buffer much larger than this chunk is dropped, not kept alive in the merge.
+    if out.capacity() > 2 * size.max(1 << 20) {
+        *out = Vec::new();
+    }
     out.clear();
     out.reserve_exact(size);
     match chunk.compression {
@@ -479,6 +483,25 @@ mod tests {
             n += 1;
         }
         (n, reader.take_error())
+    }
+
+    #[test]
+    fn a_spent_buffer_far_larger_than_the_chunk_is_not_kept() {
+        let chunk = records::ChunkRecord {
+            uncompressed_size: 3,
+            uncompressed_crc: 0,
+            compression: "",
+            records: &[1, 2, 3],
+        };
+        let mut zstd = zstd::bulk::Decompressor::new().unwrap();
+        let mut big = Vec::with_capacity(100 << 20);
+        decompress(&chunk, &mut zstd, &mut big, 1 << 30).unwrap();
+        assert_eq!(big, [1, 2, 3]);
+        assert!(big.capacity() < 1 << 20, "{} bytes kept for 3", big.capacity());
+        // One of similar size is reused.
+        let mut similar = Vec::with_capacity(1000);
+        decompress(&chunk, &mut zstd, &mut similar, 1 << 30).unwrap();
+        assert_eq!(similar.capacity(), 1000);
     }
 
     #[test]

@@ -559,7 +559,8 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
         Ok(Some(s))
             if !s.chunk_indexes.is_empty()
                 && !s.channels.is_empty()
-                && s.chunk_indexes.iter().flat_map(|c| &c.channels).all(|id| s.channels.contains_key(id)) =>
+                && s.chunk_indexes.iter().flat_map(|c| &c.channels).all(|id| s.channels.contains_key(id))
+                && s.channels.values().all(|c| c.schema_id == 0 || s.schemas.contains_key(&c.schema_id)) =>
         {
             Some(s)
         }
@@ -569,7 +570,7 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
         }
         Ok(Some(_)) => {
             info.summary_problem = Some(
-                "the summary does not list the channels its chunks hold (written without repeated channels)"
+                "the summary does not list the channels its chunks hold, or their schemas (written without repeated channels or schemas)"
                     .into(),
             );
             None

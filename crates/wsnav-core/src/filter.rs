@@ -859,7 +859,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     fn check_gnss_time(&self, stamp_ns: i64) -> Result<()> {
         match self.time_ns() {
-            Some(t) if stamp_ns < t - MAX_GNSS_LATENCY_NS => {
+            Some(t) if stamp_ns < t.saturating_sub(MAX_GNSS_LATENCY_NS) => {
                 Err(Error::TimeWentBackwards { stamp_ns, filter_ns: t })
             }
             _ => Ok(()),

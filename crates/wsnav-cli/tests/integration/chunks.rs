@@ -187,33 +187,38 @@ fn equal_log_times_in_two_chunks_come_out_in_file_order() {
 }
 
 #[test]
-fn a_summary_without_its_channels_is_read_by_a_scan() {
-    let path = temp_path("no-repeated-channels.mcap");
-    let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .repeat_channels(false)
-        .repeat_schemas(false)
-        .create(f)
-        .unwrap();
-    let kind = MessageType::JointState;
-    let schema = w.add_schema(kind.name(), "ros2msg", kind.definition().as_bytes()).unwrap();
-    let ch = w.add_channel(schema, "/joint_states", "cdr", &std::collections::BTreeMap::new()).unwrap();
-    for i in 0..10_u64 {
-        let t = 1_000_000_000 + i * 1_000_000;
-        let header =
-            mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t };
-        w.write_to_known_channel(&header, &joint_state(t as i64, &NAMES, &[i as f64, 0.0])).unwrap();
+fn a_summary_without_its_channels_or_schemas_is_read_by_a_scan() {
+    for (channels, schemas) in [(false, false), (true, false)] {
+        let path = temp_path(&format!("no-repeated-{channels}-{schemas}.mcap"));
+        let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .repeat_channels(channels)
+            .repeat_schemas(schemas)
+            .create(f)
+            .unwrap();
+        let kind = MessageType::JointState;
+        let schema = w.add_schema(kind.name(), "ros2msg", kind.definition().as_bytes()).unwrap();
+        let ch = w.add_channel(schema, "/joint_states", "cdr", &std::collections::BTreeMap::new()).unwrap();
+        for i in 0..10_u64 {
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: 0,
+                log_time: ms(i),
+                publish_time: ms(i),
+            };
+            w.write_to_known_channel(&header, &joint_state(ms(i) as i64, &NAMES, &[i as f64, 0.0])).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let source = McapSource::open(&path, &TopicConfig::default()).unwrap();
+        assert!(!source.info().indexed, "channels {channels}, schemas {schemas}");
+        let problem = source.info().summary_problem.clone().unwrap_or_default();
+        assert!(problem.contains("channels"), "{problem}");
+        let (items, _, error) = drain(source);
+        assert!(error.is_none(), "{error:?}");
+        assert_eq!(ids(&items), (0..10).collect::<Vec<i64>>(), "channels {channels}, schemas {schemas}");
     }
-    w.finish().unwrap();
-    drop(w);
-    let source = McapSource::open(&path, &TopicConfig::default()).unwrap();
-    assert!(!source.info().indexed);
-    let problem = source.info().summary_problem.clone().unwrap_or_default();
-    assert!(problem.contains("channels"), "{problem}");
-    let (items, _, error) = drain(source);
-    assert!(error.is_none(), "{error:?}");
-    assert_eq!(ids(&items), (0..10).collect::<Vec<i64>>());
 }
 
 /// A log's bytes with one chunk index's `chunk_length` replaced, and the summary CRC zeroed so

@@ -352,3 +352,19 @@ fn a_gap_of_minutes_is_bridged() {
         assert!(after < 1.0 && heading < 0.05, "{}: {after} {heading}", kind.name());
     }
 }
+
+#[test]
+fn stamps_near_the_start_of_time_are_not_read_as_time_going_backwards() {
+    // A filter clock near i64::MIN: the GNSS latency allowance (1 s) once wrapped around there,
+    // refusing every later fix as "time went backwards" (and overflowing in debug builds).
+    let mut f = wsnav_core::filter::WheelspeedFilter::new(wsnav_core::filter::Config::default()).unwrap();
+    let t = i64::MIN + 10;
+    f.push_wheels(t, &WheelSample::Angles { left_rad: 0.0, right_rad: 0.0 }).unwrap();
+    let fix = GnssFix {
+        position: wsnav_core::geo::Geodetic { lat_deg: 37.4, lon_deg: -122.1, alt_m: 10.0 },
+        sigma_east_m: 1.0,
+        sigma_north_m: 1.0,
+    };
+    let outcome = f.push_gnss_fix(t + 5, &fix);
+    assert!(outcome.is_ok(), "{outcome:?}");
+}
