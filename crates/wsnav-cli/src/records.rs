@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 /// Opcodes.
+pub(crate) const OP_HEADER: u8 = 0x01;
 pub(crate) const OP_FOOTER: u8 = 0x02;
 pub(crate) const OP_SCHEMA: u8 = 0x03;
 pub(crate) const OP_CHANNEL: u8 = 0x04;

@@ -307,23 +307,18 @@ fn io_err<'a>(file: &'a Path, action: &'static str) -> impl FnOnce(std::io::Erro
 fn read_header_record(file: &mut File) -> Option<(String, String)> {
     let mut head = [0u8; 9];
     file.read_exact(&mut head).ok()?;
-    if head[0] != 0x01 {
-        return None;
-    }
     let len = u64::from_le_bytes(head[1..9].try_into().ok()?);
-    if len > 1 << 20 {
+    if head[0] != records::OP_HEADER || len > 1 << 20 {
         return None;
     }
     let mut body = vec![0u8; usize::try_from(len).ok()?];
     file.read_exact(&mut body).ok()?;
-    let mut pos = 0usize;
-    let mut string = || {
-        let n = u32::from_le_bytes(body.get(pos..pos + 4)?.try_into().ok()?) as usize;
-        let s = String::from_utf8_lossy(body.get(pos + 4..pos + 4 + n)?).into_owned();
-        pos += 4 + n;
-        Some(s)
+    let mut f = records::Fields::new(&body);
+    let mut string = |what| {
+        let n = f.u32(what).ok()? as usize;
+        Some(String::from_utf8_lossy(f.take(n, what).ok()?).into_owned())
     };
-    Some((string()?, string()?))
+    Some((string("profile")?, string("library")?))
 }
 
 /// The summary section the footer points to, parsed (`Ok(None)` when the footer says there is
