@@ -5,11 +5,9 @@
 //! `scripts/bench-cli.sh` (see docs/cli.md).
 
 use std::hint::black_box;
-use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader};
 use wsnav_cli::config::RunConfig;
 use wsnav_cli::pipeline::{self, NoProgress, Progress, RunSpec};
 use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
@@ -31,26 +29,6 @@ fn write_log(path: &Path) -> u64 {
     n
 }
 
-fn floor(path: &Path) -> u64 {
-    let bytes = std::fs::read(path).expect("read");
-    let summary = mcap::Summary::read(&bytes).expect("summary").expect("indexed");
-    let mut file = std::fs::File::open(path).expect("open");
-    let mut reader = IndexedReader::new(&summary).expect("index");
-    let (mut n, mut buf) = (0u64, Vec::new());
-    while let Some(event) = reader.next_event() {
-        match event.expect("chunk") {
-            IndexedReadEvent::ReadChunkRequest { offset, length } => {
-                file.seek(SeekFrom::Start(offset)).expect("seek");
-                buf.resize(length, 0);
-                file.read_exact(&mut buf).expect("read");
-                reader.insert_chunk_record_data(offset, &buf).expect("decompress");
-            }
-            IndexedReadEvent::Message { data, .. } => n += u64::from(!black_box(data).is_empty()),
-        }
-    }
-    n
-}
-
 fn pipeline(c: &mut Criterion) {
     let dir = std::env::temp_dir().join(format!("wsnav-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
@@ -59,7 +37,9 @@ fn pipeline(c: &mut Criterion) {
     let mut group = c.benchmark_group("pipeline");
     group.throughput(Throughput::Elements(messages));
     group.sample_size(20);
-    group.bench_function("floor: mcap IndexedReader visit", |b| b.iter(|| floor(&log)));
+    group.bench_function("floor: mcap IndexedReader visit", |b| {
+        b.iter(|| black_box(wsnav_benches::mcap_floor(&log).expect("floor")));
+    });
     group.bench_function("McapSource decode+reorder", |b| {
         b.iter(|| {
             let source = McapSource::open(&log, &TopicConfig::default()).expect("open");
