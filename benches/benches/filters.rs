@@ -7,8 +7,8 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use wsnav_core::Tuning;
 use wsnav_core::runner::{FilterKind, RunOptions, Runner};
-use wsnav_core::sim::{Scenario, SimConfig, simulate};
-use wsnav_core::study::filter_config_for;
+use wsnav_sim::study::filter_config_for;
+use wsnav_sim::{Scenario, SimConfig, simulate};
 
 fn filters(c: &mut Criterion) {
     let mut sim = SimConfig::new(Scenario::Garage, 1);

@@ -12,7 +12,7 @@ use wsnav_cli::config::RunConfig;
 use wsnav_cli::pipeline::{self, NoProgress, Progress, RunSpec};
 use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
 use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::{Scenario, SimConfig, SimEvent, Simulator};
+use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};
 
 fn write_log(path: &Path) -> u64 {
     let mut config = SimConfig::new(Scenario::Garage, 1);

@@ -11,7 +11,7 @@ use wsnav_core::runner::FilterKind;
 
 use crate::Error;
 
-pub use wsnav_core::study::PaperRow;
+pub use wsnav_sim::study::PaperRow;
 
 /// The table's rows, as the paper labels them.
 pub const METRIC_LABELS: [&str; 6] = [
@@ -35,7 +35,7 @@ const METRIC_KEYS: [&str; 6] = [
 /// The paper's numbers (section 7) for a scenario and filter: the wheel-speed (ABS) heading
 /// filter and the gyro filter on the garage, wide-lot and commercial loops.
 pub fn paper_numbers(scenario: &str, kind: FilterKind) -> Option<PaperRow> {
-    let (abs, gyro) = wsnav_core::study::paper_table(wsnav_core::sim::Scenario::from_name(scenario)?)?;
+    let (abs, gyro) = wsnav_sim::study::paper_table(wsnav_sim::Scenario::from_name(scenario)?)?;
     match kind {
         FilterKind::Wheelspeed => Some(abs),
         FilterKind::Gyro => Some(gyro),

@@ -34,12 +34,10 @@
 //! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
 //! [`geo`] (geodesy), [`metrics`] (the paper's outage table), [`analysis`] (the paper's side
 //! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`runner`] (the shared loop), [`rng`]
-//! (portable seeded noise); with the `sim` feature (std): [`sim`] (seeded drives of the paper's
-//! scenarios) and [`study`] (filters over simulated drives, scored against truth).
+//! (portable seeded noise). The simulator and the studies live in the `wsnav-sim` crate (std).
 //!
 //! # Features
-//! - `sim` (default): the simulator and studies; implies `std`.
-//! - `std`: nothing but `std` itself; the filters never need it.
+//! - `std`: nothing but `std` itself; the filters never need it. No feature is on by default.
 //!
 //! # Example
 //! ```
@@ -86,18 +84,9 @@ pub mod measurement;
 pub mod metrics;
 pub mod rng;
 pub mod runner;
-#[cfg(feature = "sim")]
-pub mod sim;
-#[cfg(feature = "sim")]
-pub mod study;
 
 pub use error::{Error, Result};
 pub use filter::{
     Config, Estimate, Filter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
     WheelspeedEquivalentFilter, WheelspeedFilter,
 };
-
-/// The README's Rust examples, compiled and run as doc tests.
-#[cfg(doctest)]
-#[doc = include_str!("../../../README.md")]
-struct ReadmeDoctests;

@@ -10,8 +10,8 @@ use wsnav_cli::{McapSource, SourceEvent};
 use wsnav_core::Tuning;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_core::sim::{self, Scenario, SimConfig};
-use wsnav_core::study::filter_config_for;
+use wsnav_sim::study::filter_config_for;
+use wsnav_sim::{self as sim, Scenario, SimConfig};
 
 use crate::config::run_config;
 use crate::error::{BindingError, Kind, Result};

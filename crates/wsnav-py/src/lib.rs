@@ -39,8 +39,7 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<streaming::GyroEquivalentFilter>()?;
     let names: Vec<&str> = wsnav_core::runner::FilterKind::ALL.iter().map(|k| k.name()).collect();
     m.add("FILTERS", names)?;
-    let scenarios: Vec<&str> =
-        wsnav_core::sim::Scenario::ALL.iter().map(wsnav_core::sim::Scenario::name).collect();
+    let scenarios: Vec<&str> = wsnav_sim::Scenario::ALL.iter().map(wsnav_sim::Scenario::name).collect();
     m.add("SCENARIOS", scenarios)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

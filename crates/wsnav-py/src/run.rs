@@ -1,5 +1,5 @@
 //! The batch loop: a drive through `wsnav_core::runner::Runner` with the GIL released, and the
-//! reference loop (`wsnav_core::study::run_study`) the tests and benchmarks compare it with.
+//! reference loop (`wsnav_sim::study::run_study`) the tests and benchmarks compare it with.
 
 use std::time::Instant;
 
@@ -14,7 +14,7 @@ use wsnav_core::filter::{Estimate, Stats};
 use wsnav_core::geo::{self, EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
 use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
-use wsnav_core::study::{self, filter_config_for};
+use wsnav_sim::study::{self, filter_config_for};
 
 use crate::config::run_config;
 use crate::drive::{Held, optional_array, sim_config};
@@ -312,7 +312,7 @@ fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bou
     Ok(d)
 }
 
-/// The same drive through `wsnav_core::study::run_study` alone (simulated in Rust, scored
+/// The same drive through `wsnav_sim::study::run_study` alone (simulated in Rust, scored
 /// against truth, the core's own loop): the reference for the 1e-9 test and the benchmark.
 /// `loop_s` is the time of `run_study` only.
 #[pyfunction]
@@ -330,7 +330,7 @@ pub fn _study_reference<'py>(
     let sim = sim_config(scenario, seed, duration_s, None, None, None)?;
     let run = output_config(None, "reference", Some(output_rate_hz))?;
     let result = py.detach(move || -> Result<_> {
-        let drive = wsnav_core::sim::simulate(sim).map_err(BindingError::from)?;
+        let drive = wsnav_sim::simulate(sim).map_err(BindingError::from)?;
         let config = filter_config_for(&drive.config, Tuning::default());
         let outage = match gnss_outage_s {
             Some((a, b)) => Some(

@@ -9,8 +9,8 @@ use wsnav_core::Tuning;
 use wsnav_core::geo::EnuFrame;
 use wsnav_core::measurement::Measurement;
 use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::simulate;
-use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::simulate;
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, run_study};
 
 use super::simulate::scenario;
 use super::{Context, UsageError};

@@ -6,7 +6,7 @@ use anyhow::Context as _;
 use wsnav_cli::Ros2LogWriter;
 use wsnav_cli::csv::TruthCsv;
 use wsnav_core::geo::EnuFrame;
-use wsnav_core::sim::{Scenario, SimConfig, SimEvent, Simulator};
+use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};
 
 use super::{Context, UsageError, progress_bar};
 

@@ -4,8 +4,8 @@
 use wsnav_core::Tuning;
 use wsnav_core::metrics::OutageMetrics;
 use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::{Drive, Scenario, SimConfig, simulate};
-use wsnav_core::study::{StudyResult, filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::study::{StudyResult, filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::{Drive, Scenario, SimConfig, simulate};
 
 const SEEDS: [u64; 3] = [1, 2, 3];
 

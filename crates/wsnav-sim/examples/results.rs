@@ -1,11 +1,11 @@
 //! The README's results table: every scenario, every filter, the paper's protocol (150 s of
 //! calibration, then GNSS removed until 5 s before the end), mean over seeds, beside the paper.
 //!
-//! `cargo run --release -p wsnav-core --example results -- [seeds] [preset]`
+//! `cargo run --release -p wsnav-sim --example results -- [seeds] [preset]`
 use wsnav_core::Tuning;
 use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::{Scenario, simulate};
-use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study};
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study};
+use wsnav_sim::{Scenario, simulate};
 
 fn main() {
     let seeds: u64 = std::env::args().nth(1).map_or(5, |s| s.parse().expect("seed count"));

@@ -5,12 +5,12 @@
 use core::f64::consts::TAU;
 use std::vec::Vec;
 
-use crate::error::Result;
-use crate::filter::{Config, Estimate, Stats, Tuning, Vehicle};
-use crate::measurement::{Measurement, Stamped};
-use crate::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
-use crate::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
-use crate::sim::{Drive, Scenario, SimConfig, TruthSample};
+use crate::{Drive, Scenario, SimConfig, TruthSample};
+use wsnav_core::error::Result;
+use wsnav_core::filter::{Config, Estimate, Stats, Tuning, Vehicle};
+use wsnav_core::measurement::{Measurement, Stamped};
+use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
+use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
 
 /// What one filter did over one drive.
 #[derive(Clone, Debug)]

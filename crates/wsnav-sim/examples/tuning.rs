@@ -1,11 +1,11 @@
 //! Compare tunings over scenarios and seeds with the paper's protocol (calibrate, then outage).
 //!
-//! `cargo run --release -p wsnav-core --example tuning -- [seeds] [key=value ...]` where each
+//! `cargo run --release -p wsnav-sim --example tuning -- [seeds] [key=value ...]` where each
 //! key is a `Tuning` field overriding the default (or `preset=paper`).
 use wsnav_core::Tuning;
 use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::{Scenario, simulate};
-use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::{Scenario, simulate};
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -9,8 +9,8 @@ use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, Wheel
 use wsnav_core::metrics::GnssOutage;
 use wsnav_core::rng::Rng;
 use wsnav_core::runner::{FilterKind, Reference, RunOptions, Runner};
-use wsnav_core::sim::{Drive, Scenario, SimConfig, TruthSample, simulate};
-use wsnav_core::study::filter_config_for;
+use wsnav_sim::study::filter_config_for;
+use wsnav_sim::{Drive, Scenario, SimConfig, TruthSample, simulate};
 
 const KINDS: [FilterKind; 2] = [FilterKind::Wheelspeed, FilterKind::Gyro];
 const S: i64 = 1_000_000_000;

@@ -5,8 +5,8 @@ use wsnav_core::Tuning;
 use wsnav_core::filter::wrap_angle;
 use wsnav_core::metrics::GnssOutage;
 use wsnav_core::runner::{FilterKind, Reference, RunOptions, Runner};
-use wsnav_core::sim::{Scenario, SimConfig, SimEvent, Simulator, simulate};
-use wsnav_core::study::filter_config_for;
+use wsnav_sim::study::filter_config_for;
+use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator, simulate};
 
 const S: i64 = 1_000_000_000;
 

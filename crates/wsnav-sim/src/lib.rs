@@ -2,7 +2,7 @@
 //! take (rear wheel encoders, GNSS position and velocity at the antenna, yaw gyro).
 //!
 //! Same [`SimConfig`] (seed included) gives the same drive bit for bit on every platform: all
-//! randomness comes from [`crate::rng::Rng`], all maths from `libm`, and all physics runs on a
+//! randomness comes from [`wsnav_core::rng::Rng`], all maths from `libm`, and all physics runs on a
 //! fixed 1 ms grid of integer-nanosecond nodes, so the sensor schedule does not change the truth.
 //! Each random process has its own generator derived from the seed (surface, braking, bumps,
 //! encoder phases, gyro, GNSS), so changing one sensor's configuration leaves the others alone.
@@ -15,7 +15,13 @@
 //! rolls its own path, (v -/+ r track/2) dt, times (1 + slip), over its momentary effective
 //! radius. [`Simulator`] streams the drive (memory is flat in duration); [`simulate`] collects it.
 
+/// The README's Rust examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+struct ReadmeDoctests;
+
 mod scenario;
+pub mod study;
 mod track;
 
 use libm::{cos, exp, floor, sin, sqrt};
@@ -23,10 +29,10 @@ use nalgebra::Vector3;
 use std::collections::VecDeque;
 use std::vec::Vec;
 
-use crate::Error;
-use crate::geo::{EnuFrame, Geodetic};
-use crate::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
-use crate::rng::Rng;
+use wsnav_core::Error;
+use wsnav_core::geo::{EnuFrame, Geodetic};
+use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_core::rng::Rng;
 
 pub use scenario::Scenario;
 pub use track::DrivingStyle;
@@ -810,7 +816,7 @@ impl Drive {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::measurement::Measurement as M;
+    use wsnav_core::measurement::Measurement as M;
 
     fn short(scenario: Scenario, seed: u64, duration_s: f64) -> SimConfig {
         let mut c = SimConfig::new(scenario, seed);
@@ -1184,7 +1190,7 @@ mod tests {
         }
     }
 
-    /// Throughput; run with `cargo test --release -p wsnav-core sim::tests::throughput -- --ignored --nocapture`.
+    /// Throughput; run with `cargo test --release -p wsnav-sim tests::throughput -- --ignored --nocapture`.
     #[test]
     #[ignore = "timing, release only"]
     fn throughput() {

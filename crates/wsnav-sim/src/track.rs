@@ -10,7 +10,7 @@
 use libm::{cos, sin, sqrt};
 use std::vec::Vec;
 
-use crate::Error;
+use wsnav_core::Error;
 
 /// Gauss-Legendre nodes on [0, 1] and weights (8 points).
 const GL_NODES: [f64; 8] = [

@@ -1,7 +1,7 @@
 use wsnav_core::Tuning;
 use wsnav_core::runner::FilterKind;
-use wsnav_core::sim::{Scenario, simulate};
-use wsnav_core::study::{filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, run_study};
+use wsnav_sim::{Scenario, simulate};
 fn main() {
     for sc in [Scenario::Garage, Scenario::Ticks2000, Scenario::SpareTyre, Scenario::GyroMiscalibrated] {
         for seed in 1..=5 {

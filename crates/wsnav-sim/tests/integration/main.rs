@@ -1,0 +1,7 @@
+//! wsnav-sim integration tests: the paper's claims on simulated drives, the filters' consistency
+//! and their behaviour under hostile measurement sequences. Run in release (`cargo test
+//! --release`): each scenario is a few hundred thousand 1 kHz wheel samples.
+
+mod consistency;
+mod hostile;
+mod scenarios;
