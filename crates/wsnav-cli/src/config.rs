@@ -64,16 +64,18 @@ impl Default for RunConfig {
 
 impl RunConfig {
     /// A decoded measurement as the filters take it: with `wheel_velocity_unit = "mps"`, wheel
-    /// `velocity` fields are speeds over ground, turned into rates at the nominal radius
-    /// ([`WheelSample::from_speeds_mps`]). Every adapter calls this, so they cannot drift.
+    /// `velocity` fields are speeds over ground ([`WheelSample::Speeds`]). Every adapter calls
+    /// this, so they cannot drift.
     pub fn measurement(&self, m: Stamped<Measurement>) -> Stamped<Measurement> {
         match m.value {
             Measurement::Wheels(WheelSample::Rates { left_radps, right_radps })
                 if self.wheel_velocity_mps =>
             {
-                let r = self.filter.vehicle.wheel_radius_m;
                 Stamped {
-                    value: Measurement::Wheels(WheelSample::from_speeds_mps(left_radps, right_radps, r)),
+                    value: Measurement::Wheels(WheelSample::Speeds {
+                        left_mps: left_radps,
+                        right_mps: right_radps,
+                    }),
                     ..m
                 }
             }

@@ -153,9 +153,11 @@ fn encode_body(w: &mut CdrWriter, m: &Measurement) {
                     w.f64_sequence(&[left_rad, right_rad]);
                     w.f64_sequence(&[]);
                 }
-                WheelSample::Rates { left_radps, right_radps } => {
+                // Speeds are written as they are: the log's config says `wheel_velocity_unit = "mps"`.
+                WheelSample::Rates { left_radps: left, right_radps: right }
+                | WheelSample::Speeds { left_mps: left, right_mps: right } => {
                     w.f64_sequence(&[]);
-                    w.f64_sequence(&[left_radps, right_radps]);
+                    w.f64_sequence(&[left, right]);
                 }
             }
             w.f64_sequence(&[]);

@@ -576,6 +576,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if !sample.is_finite() {
             return Err(Error::NonFinite { field: "wheel sample" });
         }
+        let sample = &sample.at_nominal_radius(self.config.vehicle.wheel_radius_m);
         let tuning = &self.config.tuning;
         let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at(stamp_ns));
         let Some(prev) = self.wheels else {
@@ -585,6 +586,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
                     self.last_rates = Some((left_radps, right_radps));
                     (0.0, 0.0)
                 }
+                WheelSample::Speeds { .. } => (0.0, 0.0),
             };
             let at = Angles { stamp_ns, left_rad, right_rad, gyro_rad: gyro_rad(self) };
             self.last_motion_ns = stamp_ns;
@@ -625,6 +627,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 let (dl, dr) = (0.5 * (l0 + left_radps) * dt_s, 0.5 * (r0 + right_radps) * dt_s);
                 (dl, dr, (prev.left_rad + dl, prev.right_rad + dr))
             }
+            WheelSample::Speeds { .. } => (0.0, 0.0, (prev.left_rad, prev.right_rad)),
         };
         let g_now = gyro_rad(self);
         let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };

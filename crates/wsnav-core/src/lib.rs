@@ -28,7 +28,7 @@
 //! - Time: integer nanoseconds (the message header stamp). Units are in every name: `_m`,
 //!   `_mps`, `_rad`, `_radps`, `_ns`.
 //! - Wheels: cumulative angles (rad, forward positive; quantised encoder counts are fine) or
-//!   rates (rad/s); speeds in m/s through [`measurement::WheelSample::from_speeds_mps`].
+//!   rates (rad/s) or speeds over ground (m/s, as CAN gives them), [`measurement::WheelSample`].
 //!
 //! # Modules
 //! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),

@@ -25,21 +25,37 @@ pub enum WheelSample {
         /// Rear-right wheel angle (rad).
         right_rad: f64,
     },
-    /// Wheel angular rates (rad/s, forward positive). Speeds in m/s from CAN are divided by a
-    /// nominal radius first; the radius states then hold the true effective radii.
+    /// Wheel angular rates (rad/s, forward positive).
     Rates {
         /// Rear-left wheel rate (rad/s).
         left_radps: f64,
         /// Rear-right wheel rate (rad/s).
         right_radps: f64,
     },
+    /// Wheel speeds over ground (m/s, forward positive), as a car's CAN bus gives them: the
+    /// ECU's own rate times its own nominal radius. The filters take them as rates at
+    /// [`Vehicle::wheel_radius_m`](crate::Vehicle::wheel_radius_m), so their radius states hold the
+    /// true effective radii (times `wheel_radius_m / ECU radius`, which is 1 when the configured
+    /// nominal radius is the ECU's).
+    Speeds {
+        /// Rear-left wheel speed (m/s).
+        left_mps: f64,
+        /// Rear-right wheel speed (m/s).
+        right_mps: f64,
+    },
 }
 
 impl WheelSample {
-    /// Wheel speeds over ground (m/s, e.g. from CAN) as rates at a nominal radius: the filter's
-    /// radius states then converge to the true effective radii (times `nominal / ECU radius`).
-    pub fn from_speeds_mps(left_mps: f64, right_mps: f64, nominal_radius_m: f64) -> Self {
-        Self::Rates { left_radps: left_mps / nominal_radius_m, right_radps: right_mps / nominal_radius_m }
+    /// Rates (rad/s) of a [`WheelSample::Speeds`] at `nominal_radius_m`; other samples as they are.
+    #[must_use]
+    pub fn at_nominal_radius(self, nominal_radius_m: f64) -> Self {
+        match self {
+            Self::Speeds { left_mps, right_mps } => Self::Rates {
+                left_radps: left_mps / nominal_radius_m,
+                right_radps: right_mps / nominal_radius_m,
+            },
+            other => other,
+        }
     }
 
     /// True when both fields are finite.
@@ -47,6 +63,7 @@ impl WheelSample {
         match *self {
             Self::Angles { left_rad, right_rad } => left_rad.is_finite() && right_rad.is_finite(),
             Self::Rates { left_radps, right_radps } => left_radps.is_finite() && right_radps.is_finite(),
+            Self::Speeds { left_mps, right_mps } => left_mps.is_finite() && right_mps.is_finite(),
         }
     }
 }

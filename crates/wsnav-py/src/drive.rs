@@ -24,7 +24,7 @@ pub enum WheelKind {
     /// Angular rates (rad/s).
     Rate,
     /// Speeds over ground (m/s), divided by the nominal radius at run time
-    /// ([`WheelSample::from_speeds_mps`]).
+    /// ([`WheelSample::Speeds`]).
     SpeedMps,
 }
 
@@ -137,14 +137,14 @@ impl Streams<'_> {
         Some((firsts.min()?, lasts.max()?))
     }
 
-    fn measurement(&self, stream: usize, i: usize, nominal_radius_m: f64) -> Stamped<Measurement> {
+    fn measurement(&self, stream: usize, i: usize) -> Stamped<Measurement> {
         let value = match stream {
             WHEELS => {
                 let (l, r) = (self.wheel_left[i], self.wheel_right[i]);
                 Measurement::Wheels(match self.wheel_kind {
                     WheelKind::Angle => WheelSample::Angles { left_rad: l, right_rad: r },
                     WheelKind::Rate => WheelSample::Rates { left_radps: l, right_radps: r },
-                    WheelKind::SpeedMps => WheelSample::from_speeds_mps(l, r, nominal_radius_m),
+                    WheelKind::SpeedMps => WheelSample::Speeds { left_mps: l, right_mps: r },
                 })
             }
             GYRO => Measurement::Gyro { yaw_rate_radps: self.gyro_yaw_rate_radps[i] },
@@ -168,8 +168,8 @@ impl Streams<'_> {
 
     /// All measurements merged by stamp; equal stamps in the order wheels, gyro, fix, velocity.
     /// Call [`Streams::validate`] first.
-    pub fn merged(&self, nominal_radius_m: f64) -> Merged<'_> {
-        Merged { streams: *self, next: [0; 4], nominal_radius_m }
+    pub fn merged(&self) -> Merged<'_> {
+        Merged { streams: *self, next: [0; 4] }
     }
 }
 
@@ -178,7 +178,6 @@ impl Streams<'_> {
 pub struct Merged<'a> {
     streams: Streams<'a>,
     next: [usize; 4],
-    nominal_radius_m: f64,
 }
 
 impl Iterator for Merged<'_> {
@@ -194,7 +193,7 @@ impl Iterator for Merged<'_> {
             }
         }
         let (_, stream) = best?;
-        let m = self.streams.measurement(stream, self.next[stream], self.nominal_radius_m);
+        let m = self.streams.measurement(stream, self.next[stream]);
         self.next[stream] += 1;
         Some(m)
     }
@@ -232,6 +231,7 @@ impl OwnedStreams {
                     WheelSample::Rates { left_radps, right_radps } => {
                         (left_radps, right_radps, if wheel_speeds_mps { 2 } else { 1 })
                     }
+                    WheelSample::Speeds { left_mps, right_mps } => (left_mps, right_mps, 2),
                 };
                 self.wheel_left.push(l);
                 self.wheel_right.push(r);

@@ -236,7 +236,6 @@ pub fn _run<'py>(
     let outage = outage_from(s.span(), gnss_outage_s)?;
     let options = RunOptions { outage, output_period_ns: run.output_period_ns(), reference };
     let mut runner = Runner::new(kind, run.filter, options).map_err(BindingError::from)?;
-    let nominal_radius_m = run.filter.vehicle.wheel_radius_m;
     let out = py.detach(move || {
         let start = Instant::now();
         let mut columns = Columns::default();
@@ -244,7 +243,7 @@ pub fn _run<'py>(
         let mut refused = 0;
         let mut first_refusal = None;
         let mut next_truth = 0;
-        for m in s.merged(nominal_radius_m) {
+        for m in s.merged() {
             match runner.push(&m) {
                 Ok(step) => {
                     if let Some(e) = step.estimate {

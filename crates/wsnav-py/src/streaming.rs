@@ -113,8 +113,7 @@ macro_rules! streaming_filter {
             /// nominal radius `vehicle.wheel_radius_m`; returns the outcome.
             #[pyo3(signature = (stamp_ns, *, left_mps, right_mps))]
             fn push_wheel_speeds(&mut self, stamp_ns: i64, left_mps: f64, right_mps: f64) -> PyResult<&'static str> {
-                let r = self.inner.filter.config().vehicle.wheel_radius_m;
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::Wheels(WheelSample::from_speeds_mps(left_mps, right_mps, r)))?)
+                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }))?)
             }
 
             /// A GNSS fix (antenna position, WGS-84); NaN sigmas use the configured default.

@@ -834,7 +834,7 @@ mod tests {
                 M::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
                     v.extend([left_rad.to_bits(), right_rad.to_bits()]);
                 }
-                M::Wheels(WheelSample::Rates { .. }) => v.push(1),
+                M::Wheels(WheelSample::Rates { .. } | WheelSample::Speeds { .. }) => v.push(1),
                 M::GnssFix(f) => {
                     v.extend([f.position.lat_deg, f.position.lon_deg, f.position.alt_m].map(f64::to_bits));
                 }

@@ -52,7 +52,9 @@ fn check(name: &str) {
                 assert_eq!(rel, item.index as i64 * 20_000_000);
                 assert!((yaw_rate_radps - 0.01 * k).abs() < 1e-12);
             }
-            Measurement::Wheels(WheelSample::Rates { .. }) => panic!("positions were given"),
+            Measurement::Wheels(WheelSample::Rates { .. } | WheelSample::Speeds { .. }) => {
+                panic!("positions were given")
+            }
         }
     }
 }
