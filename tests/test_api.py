@@ -125,9 +125,10 @@ def test_outage_metrics_from_result_and_from_arrays(garage60: wsnav.Drive) -> No
         reference_stamp_ns=d.truth_stamp_ns, reference_east_m=d.truth_east_m, reference_north_m=d.truth_north_m,
         reference_yaw_rad=d.truth_yaw_rad, outage_ns=r.outage_ns,
     )
-    # At one estimate per wheel sample the arrays carry what the run's tracker saw.
+    # At one estimate per wheel sample the arrays carry what the run's tracker saw. The run takes
+    # truth through WGS-84 (ECEF coordinates resolve ~1e-9 m), the arrays as they are.
     for k, v in table.items():
-        assert again[k] == pytest.approx(v, rel=1e-9, abs=1e-9, nan_ok=True), k
+        assert again[k] == pytest.approx(v, rel=1e-9, abs=1e-8, nan_ok=True), k
     no_outage = wsnav.run(garage60)
     with pytest.raises(wsnav.InputError, match="gnss_outage_s"):
         wsnav.outage_metrics(no_outage)

@@ -123,13 +123,14 @@ impl EstimateCsv {
     }
 
     /// Write one estimate of `kind` at `position` (the estimate's geodetic position) in the frame
-    /// at `origin`.
+    /// at `origin`, with its covariance diagonal (in `estimate.state_names` order).
     pub fn write(
         &mut self,
         kind: FilterKind,
         estimate: &Estimate,
         position: &Geodetic,
         origin: Geodetic,
+        covariance_diagonal: &[f64],
     ) -> Result<(), Error> {
         if !self.started {
             self.start(Some(origin))?;
@@ -154,10 +155,13 @@ impl EstimateCsv {
         line.push_str(if e.gnss_used { ",1" } else { ",0" });
         num(&mut line, e.gyro_scale.unwrap_or(f64::NAN));
         num(&mut line, e.gyro_bias_radps.unwrap_or(f64::NAN));
-        let n = e.state_len.min(e.state_names.len());
         for v in &self.variances {
-            let value =
-                e.state_names[..n].iter().position(|s| s == v).map_or(f64::NAN, |i| e.covariance_diagonal[i]);
+            let value = e
+                .state_names
+                .iter()
+                .position(|s| s == v)
+                .and_then(|i| covariance_diagonal.get(i).copied())
+                .unwrap_or(f64::NAN);
             num(&mut line, value);
         }
         if self.with_filter {

@@ -55,7 +55,7 @@ pub struct RunSpec {
 }
 
 /// One estimate ready to be written.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct EstimateOut {
     /// Which filter.
     pub kind: FilterKind,
@@ -67,6 +67,10 @@ pub struct EstimateOut {
     pub origin: Geodetic,
     /// NIS of the latest GNSS position update, when there was one.
     pub nis: Option<f64>,
+    /// The full state, in `estimate.state_names` order.
+    pub state: Vec<f64>,
+    /// Its covariance diagonal, same order.
+    pub covariance_diagonal: Vec<f64>,
 }
 
 /// What happened to the GNSS fixes one filter saw.
@@ -348,12 +352,17 @@ impl FilterThread {
         if self.collect {
             self.out.estimates.push(estimate);
         }
+        let (state, covariance_diagonal) = filter
+            .with_state(|x, p| (x.to_vec(), (0..x.len()).map(|i| p[i * x.len() + i]).collect()))
+            .unwrap_or_default();
         sink.push(EstimateOut {
             kind: self.out.kind,
             estimate,
             position,
             origin: frame.origin(),
             nis: nis.is_finite().then_some(nis),
+            state,
+            covariance_diagonal,
         });
     }
 

@@ -31,6 +31,15 @@ pub enum Error {
         /// Which step failed.
         step: &'static str,
     },
+    /// A software GNSS outage that does not overlap the log.
+    OutageOutsideLog {
+        /// Outage start, seconds from the log's first stamp.
+        start_s: f64,
+        /// Outage end, seconds from the log's first stamp.
+        end_s: f64,
+        /// The log's span (s).
+        log_duration_s: f64,
+    },
     /// A configuration value is invalid.
     InvalidConfig {
         /// The configuration field.
@@ -49,6 +58,11 @@ impl fmt::Display for Error {
                 write!(f, "measurement stamp {stamp_ns} ns is before the filter time {filter_ns} ns")
             }
             Self::Numerical { step } => write!(f, "numerical failure in {step}"),
+            Self::OutageOutsideLog { start_s, end_s, log_duration_s } => write!(
+                f,
+                "GNSS outage {start_s:.1}..{end_s:.1} s is outside the log, which spans 0..{log_duration_s:.1} s \
+                 from its first stamp"
+            ),
             Self::InvalidConfig { field, reason } => write!(f, "invalid {field}: {reason}"),
         }
     }

@@ -84,6 +84,7 @@ pub mod measurement;
 pub mod metrics;
 pub mod rng;
 pub mod runner;
+pub mod session;
 
 pub use error::{Error, Result};
 pub use filter::{

@@ -47,6 +47,22 @@ impl GnssOutage {
         Ok(Self { start_ns, end_ns })
     }
 
+    /// [`GnssOutage::from_log_span`], refused with [`Error::OutageOutsideLog`] unless the
+    /// outage overlaps the log: an outage that withholds nothing would give no table and no
+    /// word.
+    pub fn within_log(log_start_ns: i64, log_end_ns: i64, start_s: f64, end_s: f64) -> Result<Self> {
+        let outage = Self::from_log_span(log_start_ns, log_end_ns, start_s, end_s)?;
+        if outage.start_ns >= log_end_ns || outage.end_ns <= log_start_ns {
+            let s = |ns: i64| ns.saturating_sub(log_start_ns) as f64 * 1e-9;
+            return Err(Error::OutageOutsideLog {
+                start_s: s(outage.start_ns),
+                end_s: s(outage.end_ns),
+                log_duration_s: s(log_end_ns),
+            });
+        }
+        Ok(outage)
+    }
+
     /// True when `stamp_ns` falls inside the outage.
     pub fn contains(&self, stamp_ns: i64) -> bool {
         (self.start_ns..self.end_ns).contains(&stamp_ns)
@@ -252,5 +268,16 @@ mod tests {
     fn invalid_outages_are_errors() {
         assert!(GnssOutage::from_log_span(0, 10, 5.0, 4.0).is_err());
         assert!(GnssOutage::from_log_span(0, 10, f64::NAN, 4.0).is_err());
+        let s = 1_000_000_000;
+        assert!(GnssOutage::within_log(0, 60 * s, 10.0, -5.0).is_ok());
+        for (a, b) in [(1000.0, 2000.0), (100.0, 200.0), (61.0, 62.0)] {
+            let e = GnssOutage::within_log(0, 60 * s, a, b).unwrap_err();
+            assert!(
+                matches!(e, Error::OutageOutsideLog { log_duration_s, .. } if (log_duration_s - 60.0).abs() < 1e-9),
+                "{e:?}"
+            );
+        }
+        // A negative end before the log's start: outside too.
+        assert!(GnssOutage::within_log(0, 60 * s, 0.0, -70.0).is_err());
     }
 }

@@ -1,4 +1,4 @@
-//! The loop every adapter runs, sans IO: pick a filter by name, cut GNSS during an outage, feed
+//! The previous run loop, kept until every adapter drives a [`Session`](crate::session::Session), sans IO: pick a filter by name, cut GNSS during an outage, feed
 //! the outage metrics with a reference, and decimate estimates to an output rate.
 //!
 //! The CLI, the Python module and the tests all drive a [`Runner`], so the same input gives the
@@ -7,160 +7,12 @@
 use libm::{atan2, hypot};
 
 use crate::error::{Error, Result};
-use crate::filter::{
-    Config, Estimate, GyroEquivalentFilter, GyroFilter, Outcome, Stats, WheelspeedEquivalentFilter,
-    WheelspeedFilter,
-};
-use crate::geo::EnuFrame;
+use crate::filter::Estimate;
+use crate::filter::{Config, Outcome};
 use crate::measurement::{Measurement, Stamped};
 use crate::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
 
-/// Which filter to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum FilterKind {
-    /// Wheel-speed heading, individual radii (paper section 4).
-    Wheelspeed,
-    /// Gyro heading with scale and bias, individual radii (paper section 5).
-    Gyro,
-    /// Wheel-speed heading, one equivalent radius (eq. 46 baseline).
-    WheelspeedEquivalent,
-    /// Gyro heading, one equivalent radius (eq. 46 baseline).
-    GyroEquivalent,
-}
-
-impl FilterKind {
-    /// All kinds, the paper's two first.
-    pub const ALL: [Self; 4] =
-        [Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
-
-    /// Name used on the command line and in Python.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Wheelspeed => "wheelspeed",
-            Self::Gyro => "gyro",
-            Self::WheelspeedEquivalent => "wheelspeed-eq",
-            Self::GyroEquivalent => "gyro-eq",
-        }
-    }
-
-    /// Parse [`FilterKind::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|k| k.name() == name)
-    }
-
-    /// The filter's state names, in order ([`Model::STATE_NAMES`](crate::filter::Model::STATE_NAMES)).
-    pub fn state_names(self) -> &'static [&'static str] {
-        use crate::filter::{Gyro, GyroEquivalent, Model, Wheelspeed, WheelspeedEquivalent};
-        match self {
-            Self::Wheelspeed => Wheelspeed::STATE_NAMES,
-            Self::Gyro => Gyro::STATE_NAMES,
-            Self::WheelspeedEquivalent => WheelspeedEquivalent::STATE_NAMES,
-            Self::GyroEquivalent => GyroEquivalent::STATE_NAMES,
-        }
-    }
-
-    /// True for the kinds that need a gyro.
-    pub fn uses_gyro(self) -> bool {
-        matches!(self, Self::Gyro | Self::GyroEquivalent)
-    }
-}
-
-/// One of the four filters, chosen at run time.
-#[derive(Clone, Debug)]
-pub enum AnyFilter {
-    /// See [`WheelspeedFilter`].
-    Wheelspeed(WheelspeedFilter),
-    /// See [`GyroFilter`].
-    Gyro(GyroFilter),
-    /// See [`WheelspeedEquivalentFilter`].
-    WheelspeedEquivalent(WheelspeedEquivalentFilter),
-    /// See [`GyroEquivalentFilter`].
-    GyroEquivalent(GyroEquivalentFilter),
-}
-
-macro_rules! each {
-    ($self:expr, $f:ident => $body:expr) => {
-        match $self {
-            AnyFilter::Wheelspeed($f) => $body,
-            AnyFilter::Gyro($f) => $body,
-            AnyFilter::WheelspeedEquivalent($f) => $body,
-            AnyFilter::GyroEquivalent($f) => $body,
-        }
-    };
-}
-
-impl AnyFilter {
-    /// A new filter of `kind`.
-    pub fn new(kind: FilterKind, config: Config) -> Result<Self> {
-        Ok(match kind {
-            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::new(config)?),
-            FilterKind::Gyro => Self::Gyro(GyroFilter::new(config)?),
-            FilterKind::WheelspeedEquivalent => {
-                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?)
-            }
-            FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
-        })
-    }
-
-    /// Which filter this is.
-    pub fn kind(&self) -> FilterKind {
-        match self {
-            Self::Wheelspeed(_) => FilterKind::Wheelspeed,
-            Self::Gyro(_) => FilterKind::Gyro,
-            Self::WheelspeedEquivalent(_) => FilterKind::WheelspeedEquivalent,
-            Self::GyroEquivalent(_) => FilterKind::GyroEquivalent,
-        }
-    }
-
-    /// See [`Filter::push`](crate::filter::Filter::push).
-    pub fn push(&mut self, m: &Stamped<Measurement>) -> Result<Outcome> {
-        each!(self, f => f.push(m))
-    }
-
-    /// See [`Filter::estimate`](crate::filter::Filter::estimate).
-    pub fn estimate(&self) -> Option<Estimate> {
-        each!(self, f => f.estimate())
-    }
-
-    /// See [`Filter::frame`](crate::filter::Filter::frame).
-    pub fn frame(&self) -> Option<&EnuFrame> {
-        each!(self, f => f.frame())
-    }
-
-    /// See [`Filter::stats`](crate::filter::Filter::stats).
-    pub fn stats(&self) -> &Stats {
-        each!(self, f => f.stats())
-    }
-
-    /// See [`Filter::config`](crate::filter::Filter::config).
-    pub fn config(&self) -> &Config {
-        each!(self, f => f.config())
-    }
-
-    /// Full covariance as rows, zero-padded to 7 x 7.
-    pub fn covariance(&self) -> Option<[[f64; 7]; 7]> {
-        fn rows<const N: usize>(p: &nalgebra::SMatrix<f64, N, N>) -> [[f64; 7]; 7] {
-            let mut out = [[0.0; 7]; 7];
-            for i in 0..N.min(7) {
-                for j in 0..N.min(7) {
-                    out[i][j] = p[(i, j)];
-                }
-            }
-            out
-        }
-        each!(self, f => f.ekf().map(|e| rows(e.covariance())))
-    }
-
-    /// Geodetic position of an estimate (see [`Filter::geodetic`](crate::filter::Filter::geodetic)).
-    pub fn geodetic(&self, estimate: &Estimate) -> Option<crate::geo::Geodetic> {
-        each!(self, f => f.geodetic(estimate))
-    }
-
-    /// Antenna position of an estimate (ENU, m).
-    pub fn antenna_position(&self, estimate: &Estimate) -> (f64, f64) {
-        each!(self, f => f.antenna_position(estimate))
-    }
-}
+pub use crate::session::{AnyFilter, FilterKind};
 
 /// Where the outage metrics get their reference from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -1,4 +1,4 @@
-//! The batch loop: a drive through `wsnav_core::runner::Runner` with the GIL released, and the
+//! The batch loop: a drive through `wsnav_core::session::Session` with the GIL released, and the
 //! reference loop (`wsnav_sim::study::run_study`) the tests and benchmarks compare it with.
 
 use std::time::Instant;
@@ -13,7 +13,7 @@ use wsnav_core::Tuning;
 use wsnav_core::filter::{Estimate, Stats};
 use wsnav_core::geo::{self, EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
-use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
+use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth};
 use wsnav_sim::study::{self, filter_config_for};
 
 use crate::config::run_config;
@@ -51,12 +51,11 @@ pub struct Columns {
 }
 
 impl Columns {
-    /// Append an estimate; `frame` gives its latitude and longitude (as `Filter::geodetic`).
-    pub fn push(&mut self, e: &Estimate, frame: Option<&EnuFrame>) {
-        let g = frame.map(|f| f.geodetic_from_east_north(e.east_m, e.north_m));
+    /// Append an estimate with its geodetic position and full state.
+    pub fn push(&mut self, e: &Estimate, position: &Geodetic, state: &StateSnapshot) {
         self.stamp_ns.push(e.stamp_ns);
-        self.lat_deg.push(g.map_or(f64::NAN, |g| g.lat_deg));
-        self.lon_deg.push(g.map_or(f64::NAN, |g| g.lon_deg));
+        self.lat_deg.push(position.lat_deg);
+        self.lon_deg.push(position.lon_deg);
         self.east_m.push(e.east_m);
         self.north_m.push(e.north_m);
         self.yaw_rad.push(e.yaw_rad);
@@ -67,10 +66,10 @@ impl Columns {
         self.gyro_scale.push(e.gyro_scale.unwrap_or(f64::NAN));
         self.gyro_bias_radps.push(e.gyro_bias_radps.unwrap_or(f64::NAN));
         self.gnss_used.push(e.gnss_used);
-        self.state_len = e.state_len;
+        self.state_len = state.state().len();
         self.state_names = e.state_names;
-        self.state.extend_from_slice(&e.state[..e.state_len]);
-        self.covariance_diagonal.extend_from_slice(&e.covariance_diagonal[..e.state_len]);
+        self.state.extend_from_slice(state.state());
+        self.covariance_diagonal.extend_from_slice(state.variances());
     }
 
     fn into_dict(self, out: &Bound<'_, PyDict>, state_len: usize, state_names: &[&str]) -> PyResult<()> {
@@ -119,9 +118,9 @@ pub fn metrics_dict(py: Python<'_>, m: Option<OutageMetrics>) -> PyResult<Option
 pub fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in s.fields() {
-        // Counters as Python ints, statistics as floats.
+        // Counters as Python ints, statistics as floats (None before the first update).
         if name.starts_with("last_") {
-            d.set_item(name, value)?;
+            d.set_item(name, value.is_finite().then_some(value))?;
         } else {
             d.set_item(name, value as u64)?;
         }
@@ -140,23 +139,15 @@ fn errors_dict<'py>(py: Python<'py>, errors: &[PoseError]) -> PyResult<Bound<'py
 struct RunOutput {
     columns: Columns,
     errors: Vec<PoseError>,
-    metrics: Option<OutageMetrics>,
-    stats: Stats,
-    counts: RunCounts,
-    refused: u64,
-    first_refusal: Option<String>,
-    origin: Option<Geodetic>,
-    outage: Option<GnssOutage>,
+    summary: Summary,
     elapsed_s: f64,
-    state_len: usize,
-    state_names: &'static [&'static str],
 }
 
 fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> Result<Option<GnssOutage>> {
     let Some((start_s, end_s)) = gnss_outage_s else { return Ok(None) };
     let (first, last) =
         span.ok_or_else(|| BindingError::input("gnss_outage_s: the drive has no measurements"))?;
-    GnssOutage::from_log_span(first, last, start_s, end_s)
+    GnssOutage::within_log(first, last, start_s, end_s)
         .map(Some)
         .map_err(|e| BindingError::input(e.to_string()).context("gnss_outage_s"))
 }
@@ -233,59 +224,40 @@ pub fn _run<'py>(
         )
         .into());
     }
+    // Truth east/north are in the frame of the configured origin.
+    let truth_frame = match (truth, run.filter.origin) {
+        (Some(_), Some(o)) => Some(EnuFrame::new(o)),
+        (Some(_), None) if reference == Reference::Truth => {
+            return Err(BindingError::input(
+                "truth_east_m / truth_north_m need the ENU origin they are in: set config origin",
+            )
+            .into());
+        }
+        _ => None,
+    };
     let outage = outage_from(s.span(), gnss_outage_s)?;
-    let options = RunOptions { outage, output_period_ns: run.output_period_ns(), reference };
-    let mut runner = Runner::new(kind, run.filter, options).map_err(BindingError::from)?;
+    let options = SessionOptions { outage, output_period_ns: run.output_period_ns(), reference };
+    let mut session = Session::new(kind, run.filter, options).map_err(BindingError::from)?;
     let out = py.detach(move || {
         let start = Instant::now();
         let mut columns = Columns::default();
         let mut errors = Vec::new();
-        let mut refused = 0;
-        let mut first_refusal = None;
-        let mut next_truth = 0;
+        let poses = truth.zip(truth_frame).into_iter().flat_map(|((t, [e, n, y]), frame)| {
+            (0..t.len()).map(move |i| Truth {
+                stamp_ns: t[i],
+                position: frame.geodetic_from_enu(&Vector3::new(e[i], n[i], 0.0)),
+                yaw_rad: y[i],
+            })
+        });
+        let mut poses = poses.peekable();
         for m in s.merged() {
-            match runner.push(&m) {
-                Ok(step) => {
-                    if let Some(e) = step.estimate {
-                        columns.push(&e, runner.filter().frame());
-                    }
-                    if let Some(e) = step.error {
-                        errors.push(e);
-                    }
-                }
-                Err(e) => {
-                    refused += 1;
-                    first_refusal.get_or_insert_with(|| format!("measurement at {} ns: {e}", m.stamp_ns));
-                }
+            let step = session.push_with_truth(&m, &mut poses, |e| errors.push(e));
+            if let Some(o) = step.output {
+                columns.push(&o.estimate, &o.position, &o.state);
             }
-            // Truth up to this stamp, after the estimate it is compared with (as run_study).
-            if let Some((t, [e, n, y])) = truth {
-                while next_truth < t.len() && t[next_truth] <= m.stamp_ns {
-                    let i = next_truth;
-                    let pose = Pose { stamp_ns: t[i], east_m: e[i], north_m: n[i], yaw_rad: y[i] };
-                    if let Some(err) = runner.push_truth(pose) {
-                        errors.push(err);
-                    }
-                    next_truth += 1;
-                }
-            }
+            errors.extend(step.error);
         }
-        let (state_len, state_names) =
-            runner.filter().estimate().map_or((0, &[][..]), |e| (e.state_len, e.state_names));
-        RunOutput {
-            columns,
-            errors,
-            metrics: runner.metrics(),
-            stats: *runner.filter().stats(),
-            counts: *runner.counts(),
-            refused,
-            first_refusal,
-            origin: runner.filter().frame().map(EnuFrame::origin),
-            outage,
-            elapsed_s: start.elapsed().as_secs_f64(),
-            state_len,
-            state_names,
-        }
+        RunOutput { columns, errors, summary: session.summary(), elapsed_s: start.elapsed().as_secs_f64() }
     });
     drop(held);
     result_dict(py, kind, out)
@@ -293,20 +265,21 @@ pub fn _run<'py>(
 
 fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
-    let state_len = if out.columns.stamp_ns.is_empty() { out.state_len } else { out.columns.state_len };
-    let names = if out.columns.stamp_ns.is_empty() { out.state_names } else { out.columns.state_names };
-    out.columns.into_dict(&d, state_len, names)?;
+    let names = kind.state_names();
+    out.columns.into_dict(&d, names.len(), names)?;
+    let summary = &out.summary;
     d.set_item("filter", kind.name())?;
-    d.set_item("metrics", metrics_dict(py, out.metrics)?)?;
-    let stats = stats_dict(py, &out.stats)?;
-    stats.set_item("gnss_withheld", out.counts.gnss_withheld)?;
-    stats.set_item("estimates", out.counts.estimates)?;
-    stats.set_item("refused", out.refused)?;
-    stats.set_item("first_refusal", out.first_refusal)?;
+    d.set_item("metrics", metrics_dict(py, summary.metrics)?)?;
+    let stats = stats_dict(py, &summary.stats)?;
+    stats.set_item("gnss_withheld", summary.gnss_withheld)?;
+    stats.set_item("estimates", summary.estimates)?;
+    stats.set_item("refused", summary.refused_total())?;
+    let first = summary.refused.iter().filter_map(|r| r.first).min_by_key(|(t, _)| *t);
+    stats.set_item("first_refusal", first.map(|(t, e)| format!("measurement at {t} ns: {e}")))?;
     d.set_item("stats", stats)?;
     d.set_item("errors", errors_dict(py, &out.errors)?)?;
-    d.set_item("origin", out.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
-    d.set_item("outage_ns", out.outage.map(|o| (o.start_ns, o.end_ns)))?;
+    d.set_item("origin", summary.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
+    d.set_item("outage_ns", summary.outage.map(|o| (o.start_ns, o.end_ns)))?;
     d.set_item("loop_s", out.elapsed_s)?;
     Ok(d)
 }
@@ -338,32 +311,20 @@ pub fn _study_reference<'py>(
             ),
             None => None,
         };
-        let origin = config.origin;
         let start = Instant::now();
         let mut results = study::run_study(&drive, &[kind], &config, outage, run.output_period_ns())?;
         let elapsed_s = start.elapsed().as_secs_f64();
         let r = results.pop().ok_or_else(|| BindingError::input("no result"))?;
-        let frame = origin.map(EnuFrame::new);
+        let frame = config.origin.map(EnuFrame::new);
         let mut columns = Columns::default();
-        for e in &r.estimates {
-            columns.push(e, frame.as_ref());
+        for (e, state) in r.estimates.iter().zip(&r.states) {
+            let position = frame
+                .map_or(Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: f64::NAN }, |f| {
+                    f.geodetic_from_east_north(e.east_m, e.north_m)
+                });
+            columns.push(e, &position, state);
         }
-        let (state_len, state_names) =
-            r.final_estimate.map_or((0, &[][..]), |e| (e.state_len, e.state_names));
-        Ok(RunOutput {
-            columns,
-            errors: r.errors,
-            metrics: r.metrics,
-            stats: r.stats,
-            counts: r.counts,
-            refused: r.refused,
-            first_refusal: None,
-            origin,
-            outage,
-            elapsed_s,
-            state_len,
-            state_names,
-        })
+        Ok(RunOutput { columns, errors: r.errors, summary: r.summary, elapsed_s })
     })?;
     result_dict(py, kind, result)
 }

@@ -1,5 +1,5 @@
 //! Streaming filters for analysts who write their own loops: one measurement at a time into a
-//! core filter (`wsnav_core::runner::AnyFilter`), state and covariance out as numpy arrays.
+//! core filter (`wsnav_core::session::AnyFilter`), state and covariance out as numpy arrays.
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 use wsnav_core::filter::{Estimate, Gyro, GyroEquivalent, Model, Outcome, Wheelspeed, WheelspeedEquivalent};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, WheelSample};
-use wsnav_core::runner::{AnyFilter, FilterKind};
+use wsnav_core::session::{AnyFilter, FilterKind};
 
 use crate::config::run_config;
 use crate::error::{BindingError, Result};
@@ -16,14 +16,7 @@ use crate::run::stats_dict;
 
 /// The Python spelling of an outcome.
 pub fn outcome_name(o: Outcome) -> &'static str {
-    match o {
-        Outcome::Propagated => "propagated",
-        Outcome::Waiting => "waiting",
-        Outcome::Initialised => "initialised",
-        Outcome::Accepted { .. } => "accepted",
-        Outcome::Gated { .. } => "gated",
-        Outcome::Unused => "unused",
-    }
+    o.name()
 }
 
 /// An estimate as a dict, with latitude and longitude from the filter's frame.
@@ -44,8 +37,12 @@ pub fn estimate_dict<'py>(py: Python<'py>, f: &AnyFilter, e: &Estimate) -> PyRes
     d.set_item("gyro_bias_radps", e.gyro_bias_radps)?;
     d.set_item("gnss_used", e.gnss_used)?;
     d.set_item("state_names", e.state_names.to_vec())?;
-    d.set_item("state", PyArray1::from_slice(py, &e.state[..e.state_len]))?;
-    d.set_item("covariance_diagonal", PyArray1::from_slice(py, &e.covariance_diagonal[..e.state_len]))?;
+    let snapshot = f.snapshot();
+    d.set_item("state", PyArray1::from_slice(py, snapshot.as_ref().map_or(&[][..], |s| s.state())))?;
+    d.set_item(
+        "covariance_diagonal",
+        PyArray1::from_slice(py, snapshot.as_ref().map_or(&[][..], |s| s.variances())),
+    )?;
     Ok(d)
 }
 
@@ -67,13 +64,11 @@ impl Inner {
     }
 
     fn state<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
-        self.filter.estimate().map(|e| PyArray1::from_slice(py, &e.state[..e.state_len]))
+        self.filter.with_state(|x, _| PyArray1::from_slice(py, x))
     }
 
     fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
-        let (Some(e), Some(p)) = (self.filter.estimate(), self.filter.covariance()) else { return Ok(None) };
-        let n = e.state_len;
-        let flat: Vec<f64> = p.iter().take(n).flat_map(|row| row[..n].iter().copied()).collect();
+        let Some((n, flat)) = self.filter.with_state(|x, p| (x.len(), p.to_vec())) else { return Ok(None) };
         let a = Array2::from_shape_vec((n, n), flat)
             .map_err(|e| BindingError { kind: crate::error::Kind::Numerical, message: e.to_string() })?;
         Ok(Some(a.into_pyarray(py)))

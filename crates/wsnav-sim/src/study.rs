@@ -8,9 +8,9 @@ use std::vec::Vec;
 use crate::{Drive, Scenario, SimConfig, TruthSample};
 use wsnav_core::error::Result;
 use wsnav_core::filter::{Config, Estimate, Stats, Tuning, Vehicle};
-use wsnav_core::measurement::{Measurement, Stamped};
-use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
-use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
+use wsnav_core::geo::EnuFrame;
+use wsnav_core::metrics::{GnssOutage, OutageMetrics, PoseError};
+use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth};
 
 /// What one filter did over one drive.
 #[derive(Clone, Debug)]
@@ -25,14 +25,16 @@ pub struct StudyResult {
     pub pre_outage_estimate: Option<Estimate>,
     /// Estimates at the output rate.
     pub estimates: Vec<Estimate>,
+    /// The full state and covariance diagonal of each estimate.
+    pub states: Vec<StateSnapshot>,
     /// Error against truth at every truth sample inside the outage.
     pub errors: Vec<PoseError>,
     /// The filter's counters.
     pub stats: Stats,
-    /// What the runner withheld and returned.
-    pub counts: RunCounts,
-    /// Measurements the filter refused (with the first error).
+    /// Measurements the filter refused.
     pub refused: u64,
+    /// The session's summary (all of the above and more).
+    pub summary: Summary,
 }
 
 /// The filter configuration a user of this simulated car would write: the true track and lever
@@ -53,7 +55,7 @@ pub fn filter_config_for(sim: &SimConfig, tuning: Tuning) -> Config {
 pub fn outage_for(drive: &Drive, start_s: f64, end_s: f64) -> Result<GnssOutage> {
     let first = drive.measurements.first().map_or(0, |m| m.stamp_ns);
     let last = drive.measurements.last().map_or(0, |m| m.stamp_ns);
-    GnssOutage::from_log_span(first, last, start_s, end_s)
+    GnssOutage::within_log(first, last, start_s, end_s)
 }
 
 /// One column of the paper's section-7 tables.
@@ -153,8 +155,10 @@ pub fn run_study(
     kinds.iter().map(|&kind| run_one(drive, kind, config, outage, output_period_ns)).collect()
 }
 
-fn truth_pose(t: &TruthSample) -> Pose {
-    Pose { stamp_ns: t.stamp_ns, east_m: t.east_m, north_m: t.north_m, yaw_rad: t.yaw_rad }
+/// A truth sample as the session takes it: the rear-axle centre on WGS-84.
+pub fn truth_of(frame: &EnuFrame, t: &TruthSample) -> Truth {
+    let position = frame.geodetic_from_enu(&nalgebra::Vector3::new(t.east_m, t.north_m, 0.0));
+    Truth { stamp_ns: t.stamp_ns, position, yaw_rad: t.yaw_rad }
 }
 
 fn run_one(
@@ -164,46 +168,31 @@ fn run_one(
     outage: Option<GnssOutage>,
     output_period_ns: i64,
 ) -> Result<StudyResult> {
-    let options = RunOptions { outage, output_period_ns, reference: Reference::Truth };
-    let mut runner = Runner::new(kind, *config, options)?;
-    let mut result = StudyResult {
-        kind,
-        metrics: None,
-        final_estimate: None,
-        pre_outage_estimate: None,
-        estimates: Vec::new(),
-        errors: Vec::new(),
-        stats: Stats::default(),
-        counts: RunCounts::default(),
-        refused: 0,
-    };
-    let mut truth = drive.truth.iter().peekable();
+    let options = SessionOptions { outage, output_period_ns, reference: Reference::Truth };
+    let mut session = Session::new(kind, *config, options)?;
+    let frame = EnuFrame::new(drive.config.origin);
+    let mut estimates = Vec::new();
+    let mut states = Vec::new();
+    let mut errors = Vec::new();
+    let mut truth = drive.truth.iter().map(|t| truth_of(&frame, t)).peekable();
     for m in &drive.measurements {
-        push(&mut runner, m, &mut result);
-        // Truth up to this stamp, after the estimate it is compared with.
-        while let Some(t) = truth.next_if(|t| t.stamp_ns <= m.stamp_ns) {
-            if let Some(e) = runner.push_truth(truth_pose(t)) {
-                result.errors.push(e);
-            }
-        }
-        if outage.is_some_and(|o| m.stamp_ns >= o.start_ns) && result.pre_outage_estimate.is_none() {
-            result.pre_outage_estimate = runner.filter().estimate();
+        let step = session.push_with_truth(m, &mut truth, |e| errors.push(e));
+        if let Some(o) = step.output {
+            estimates.push(o.estimate);
+            states.push(o.state);
         }
     }
-    result.metrics = runner.metrics();
-    result.final_estimate = runner.filter().estimate();
-    result.stats = *runner.filter().stats();
-    result.counts = *runner.counts();
-    Ok(result)
-}
-
-fn push(runner: &mut Runner, m: &Stamped<Measurement>, result: &mut StudyResult) {
-    match runner.push(m) {
-        Ok(step) => {
-            if let Some(e) = step.estimate {
-                result.estimates.push(e);
-            }
-        }
-        Err(_) => result.refused += 1,
-    }
+    let summary = session.summary();
+    Ok(StudyResult {
+        kind,
+        metrics: summary.metrics,
+        final_estimate: summary.last,
+        pre_outage_estimate: summary.pre_outage,
+        estimates,
+        states,
+        errors,
+        stats: summary.stats,
+        refused: summary.refused_total(),
+        summary,
+    })
 }

@@ -72,7 +72,6 @@ pub fn parse_outage(text: &str) -> anyhow::Result<(f64, f64)> {
 
 fn record(o: &EstimateOut) -> EstimateRecord {
     let e = &o.estimate;
-    let n = e.state_len.min(e.state_names.len());
     EstimateRecord {
         stamp_ns: e.stamp_ns,
         lat_deg: o.position.lat_deg,
@@ -83,13 +82,13 @@ fn record(o: &EstimateOut) -> EstimateRecord {
         yaw_rad: e.yaw_rad,
         speed_mps: e.speed_mps,
         yaw_rate_radps: e.yaw_rate_radps,
-        state: e.state[..n].to_vec(),
-        state_names: e.state_names[..n].iter().map(|s| (*s).to_owned()).collect(),
-        covariance_diagonal: e.covariance_diagonal[..n].to_vec(),
+        state: o.state.clone(),
+        state_names: e.state_names.iter().map(|s| (*s).to_owned()).collect(),
+        covariance_diagonal: o.covariance_diagonal.clone(),
         gnss_used: e.gnss_used,
         nis: o.nis,
-        sigma_east_m: e.covariance_diagonal[0].sqrt(),
-        sigma_north_m: e.covariance_diagonal[1].sqrt(),
+        sigma_east_m: e.sigma_east_north_m[0],
+        sigma_north_m: e.sigma_east_north_m[1],
     }
 }
 
@@ -149,7 +148,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             Some(_) => {}
         }
         if let Some(c) = csv.as_mut() {
-            c.write(o.kind, &o.estimate, &o.position, o.origin)?;
+            c.write(o.kind, &o.estimate, &o.position, o.origin, &o.covariance_diagonal)?;
         }
         if let Some(f) = fox.as_mut() {
             f.write(o.kind.name(), &record(o))?;

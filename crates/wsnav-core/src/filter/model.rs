@@ -1,40 +1,188 @@
-//! The four state layouts: the paper's two filters and their single-equivalent-radius baselines.
+//! The state layouts, composed of parts: the pose `[east, north, yaw]` (always first), then a
+//! radii part (two individual rear radii, or one equivalent radius, eq. 46), then a heading part
+//! (the wheels, with no states of their own, or a gyro with `[1/a, b/a]`, eq. 38-41).
+//!
+//! Each part supplies its own motion as linear forms of the state ([`Lin`]): the radii part the
+//! travel and the wheel-difference yaw of a wheel-angle increment (eq. 26-27), the gyro part
+//! the yaw of a gyro-angle increment (eq. 39-41). The filter never asks which kind of model it
+//! runs: it asks the heading part for a gyro yaw and, when there is none (no gyro, or a stale or
+//! faulty one), takes the wheels' (a choice between two heading parts, not a flag). Every index
+//! a part uses lies inside its own span, and the spans tile the state: [`Model::STATES`] is
+//! checked against the filter's `N` at compile time, so no model can name a state it lacks.
 
-/// A state layout. `N` of [`Filter`](super::Filter) must equal [`Model::STATES`]; the filter
-/// checks this at compile time.
-///
-/// State order: `[east_m, north_m, yaw_rad, radius_right_m, radius_left_m, inv_gyro_scale,
-/// gyro_bias_over_scale_radps]`, without the left radius for the equivalent-radius models (the
-/// single radius then serves both wheels) and without the last two for the wheel-speed models.
+use nalgebra::{SMatrix, SVector};
+
+use super::config::Tuning;
+use super::linear::Lin;
+use crate::ekf::Ekf;
+use crate::error::Result;
+
+/// Index of east (m) in every layout.
+pub const EAST: usize = 0;
+/// Index of north (m) in every layout.
+pub const NORTH: usize = 1;
+/// Index of yaw (rad) in every layout.
+pub const YAW: usize = 2;
+/// First index of the radii part in every layout.
+pub const RADII: usize = 3;
+
+/// Wheel-angle increments over an interval (rad), or wheel rates (rad/s) for an interval of 1 s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WheelTurn {
+    /// Rear-left angle increment (rad).
+    pub left_rad: f64,
+    /// Rear-right angle increment (rad).
+    pub right_rad: f64,
+}
+
+/// The raw gyro over an interval: its integral (rad) and the interval (s) the bias acts over.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GyroTurn {
+    /// Integral of the raw gyro rate over the interval (rad).
+    pub angle_rad: f64,
+    /// Duration over which the bias acts (s); 0 while standing, where the car cannot turn.
+    pub bias_s: f64,
+}
+
+/// The rear radii.
+pub trait Radii: Copy + core::fmt::Debug + Default + 'static {
+    /// States of this part.
+    const LEN: usize;
+    /// True when the part tells the two radii apart, so that the wheel difference observes
+    /// their difference (the eq. 43 wheel-versus-gyro measurement needs it).
+    const INDIVIDUAL: bool;
+    /// The right radius (m) as a linear form of the state.
+    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
+    /// The left radius (m) as a linear form of the state.
+    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
+}
+
+/// Two individual radii `[R_r, R_l]` (paper section 4).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Individual;
+impl Radii for Individual {
+    const LEN: usize = 2;
+    const INDIVIDUAL: bool = true;
+    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+        Lin::state(x, RADII)
+    }
+    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+        Lin::state(x, RADII + 1)
+    }
+}
+
+/// One equivalent radius `[R]` for both wheels (eq. 46-47 baseline).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Equivalent;
+impl Radii for Equivalent {
+    const LEN: usize = 1;
+    const INDIVIDUAL: bool = false;
+    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+        Lin::state(x, RADII)
+    }
+    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+        Lin::state(x, RADII)
+    }
+}
+
+/// What drives heading besides the wheels.
+pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
+    /// States of this part.
+    const LEN: usize;
+    /// The yaw of a gyro turn (rad, eq. 39-41) with this part's states at `at`; `None` when the
+    /// part has no gyro, so the wheels drive heading.
+    fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>>;
+    /// Initial state and variance of the part's states.
+    fn initialise<const N: usize>(x: &mut SVector<f64, N>, p: &mut SMatrix<f64, N, N>, at: usize, t: &Tuning);
+    /// Process noise of the part's states over `dt_s` (paper eq. 34, 36).
+    fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64);
+    /// Reopen the part's states to their initial variances, uncorrelated (after a gyro fault,
+    /// when the calibration may have been dragged before the fault showed).
+    fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()>;
+    /// Gyro scale `a` and bias `b` (rad/s) of eq. 38, for the gyro part.
+    fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)>;
+}
+
+/// Heading from the wheel difference alone (paper section 4): no states.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WheelHeading;
+impl Heading for WheelHeading {
+    const LEN: usize = 0;
+    fn gyro_yaw<const N: usize>(_: &SVector<f64, N>, _: usize, _: &GyroTurn) -> Option<Lin<N>> {
+        None
+    }
+    fn initialise<const N: usize>(_: &mut SVector<f64, N>, _: &mut SMatrix<f64, N, N>, _: usize, _: &Tuning) {
+    }
+    fn process_noise<const N: usize>(_: &mut SVector<f64, N>, _: usize, _: &Tuning, _: f64) {}
+    fn reopen<const N: usize>(_: &mut Ekf<N>, _: usize, _: &Tuning) -> Result<()> {
+        Ok(())
+    }
+    fn scale_and_bias<const N: usize>(_: &SVector<f64, N>, _: usize) -> Option<(f64, f64)> {
+        None
+    }
+}
+
+/// A yaw gyro with scale and bias, `[1/a, b/a]` (paper section 5, `r_meas = a r + b`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GyroHeading;
+impl Heading for GyroHeading {
+    const LEN: usize = 2;
+    fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>> {
+        // eq. 39-41: psi' = (1/a) r_meas - b/a, integrated over the turn.
+        Some(Lin::state(x, at) * gyro.angle_rad - Lin::state(x, at + 1) * gyro.bias_s)
+    }
+    fn initialise<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        at: usize,
+        t: &Tuning,
+    ) {
+        x[at] = 1.0;
+        x[at + 1] = 0.0;
+        p[(at, at)] = t.initial_inv_gyro_scale_sigma * t.initial_inv_gyro_scale_sigma;
+        p[(at + 1, at + 1)] = t.initial_gyro_bias_sigma_radps * t.initial_gyro_bias_sigma_radps;
+    }
+    fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64) {
+        q[at] = t.process_inv_gyro_scale * t.process_inv_gyro_scale * dt_s;
+        q[at + 1] = t.process_gyro_bias_radps * t.process_gyro_bias_radps * dt_s;
+    }
+    fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()> {
+        ekf.reset_block(&[at], t.initial_inv_gyro_scale_sigma * t.initial_inv_gyro_scale_sigma)?;
+        ekf.reset_block(&[at + 1], t.initial_gyro_bias_sigma_radps * t.initial_gyro_bias_sigma_radps)
+    }
+    fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)> {
+        let inv_a = x[at];
+        Some((1.0 / inv_a, x[at + 1] / inv_a))
+    }
+}
+
+/// A state layout: the pose, a [`Radii`] part and a [`Heading`] part. `N` of
+/// [`Filter`](super::Filter) must equal [`Model::STATES`]; the filter checks this at compile time.
 pub trait Model: Copy + core::fmt::Debug + Default + 'static {
-    /// State size.
-    const STATES: usize;
-    /// Individual right and left radii (true) or one equivalent radius (false, eq. 46).
-    const TWO_RADII: bool;
-    /// Heading driven by a calibrated gyro (section 5) instead of the wheel difference (section 4).
-    const GYRO: bool;
+    /// The radii part, at [`RADII`].
+    type Radii: Radii;
+    /// The heading part, at [`Model::HEADING`].
+    type Heading: Heading;
     /// Short name used by adapters (`"wheelspeed"`, `"gyro"`, ...).
     const NAME: &'static str;
     /// State names, in order, with units.
     const STATE_NAMES: &'static [&'static str];
-
-    /// Index of the right-wheel radius.
-    const RADIUS_RIGHT: usize = 3;
-    /// Index of the left-wheel radius (the same as the right one for one equivalent radius).
-    const RADIUS_LEFT: usize = if Self::TWO_RADII { 4 } else { 3 };
-    /// Index of `1/a` (gyro models only).
-    const INV_GYRO_SCALE: usize = Self::RADIUS_LEFT + 1;
-    /// Index of `b/a` (gyro models only).
-    const GYRO_BIAS_OVER_SCALE: usize = Self::RADIUS_LEFT + 2;
+    /// First index of the heading part.
+    const HEADING: usize = RADII + Self::Radii::LEN;
+    /// State size.
+    const STATES: usize = Self::HEADING + Self::Heading::LEN;
+    /// The wheel difference calibrates the heading part (eq. 43, 45): the heading part has states
+    /// to calibrate, and the radii part tells the two wheels apart (with one equivalent radius
+    /// the wheel difference carries no usable yaw: section 5, such systems use the gyro alone).
+    const WHEELS_CALIBRATE_HEADING: bool = Self::Radii::INDIVIDUAL && Self::Heading::LEN > 0;
 }
 
 /// Wheel-speed heading filter, paper section 4, eq. 19-27: `[E, N, yaw, R_r, R_l]`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Wheelspeed;
 impl Model for Wheelspeed {
-    const STATES: usize = 5;
-    const TWO_RADII: bool = true;
-    const GYRO: bool = false;
+    type Radii = Individual;
+    type Heading = WheelHeading;
     const NAME: &'static str = "wheelspeed";
     const STATE_NAMES: &'static [&'static str] =
         &["east_m", "north_m", "yaw_rad", "radius_right_m", "radius_left_m"];
@@ -44,9 +192,8 @@ impl Model for Wheelspeed {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct WheelspeedEquivalent;
 impl Model for WheelspeedEquivalent {
-    const STATES: usize = 4;
-    const TWO_RADII: bool = false;
-    const GYRO: bool = false;
+    type Radii = Equivalent;
+    type Heading = WheelHeading;
     const NAME: &'static str = "wheelspeed-eq";
     const STATE_NAMES: &'static [&'static str] = &["east_m", "north_m", "yaw_rad", "radius_m"];
 }
@@ -55,9 +202,8 @@ impl Model for WheelspeedEquivalent {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Gyro;
 impl Model for Gyro {
-    const STATES: usize = 7;
-    const TWO_RADII: bool = true;
-    const GYRO: bool = true;
+    type Radii = Individual;
+    type Heading = GyroHeading;
     const NAME: &'static str = "gyro";
     const STATE_NAMES: &'static [&'static str] = &[
         "east_m",
@@ -74,10 +220,40 @@ impl Model for Gyro {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct GyroEquivalent;
 impl Model for GyroEquivalent {
-    const STATES: usize = 6;
-    const TWO_RADII: bool = false;
-    const GYRO: bool = true;
+    type Radii = Equivalent;
+    type Heading = GyroHeading;
     const NAME: &'static str = "gyro-eq";
     const STATE_NAMES: &'static [&'static str] =
         &["east_m", "north_m", "yaw_rad", "radius_m", "inv_gyro_scale", "gyro_bias_over_scale_radps"];
+}
+
+/// The rear radii `(right, left)` (m) of a state.
+pub fn radii<M: Model, const N: usize>(x: &SVector<f64, N>) -> (f64, f64) {
+    (M::Radii::right(x).value, M::Radii::left(x).value)
+}
+
+/// Rear-axle travel of a wheel turn, `(d_theta_r R_r + d_theta_l R_l) / 2` (eq. 27 times dt);
+/// for wheel rates, the rear-axle speed.
+pub fn travel<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn) -> Lin<N> {
+    (M::Radii::right(x) * w.right_rad + M::Radii::left(x) * w.left_rad) * 0.5
+}
+
+/// Yaw of a wheel turn from the wheel difference, `(d_theta_r R_r - d_theta_l R_l) / tw`
+/// (eq. 26 times dt); for wheel rates, the wheels' yaw rate (eq. 3).
+pub fn wheel_yaw<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn, track_m: f64) -> Lin<N> {
+    (M::Radii::right(x) * w.right_rad - M::Radii::left(x) * w.left_rad).over(track_m)
+}
+
+/// The yaw of an interval: the gyro part's when it has a gyro turn to give, else the wheels'.
+/// The flag says which one it was (the yaw's process noise depends on it).
+pub fn yaw<M: Model, const N: usize>(
+    x: &SVector<f64, N>,
+    w: &WheelTurn,
+    gyro: Option<&GyroTurn>,
+    track_m: f64,
+) -> (Lin<N>, bool) {
+    match gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, g)) {
+        Some(y) => (y, true),
+        None => (wheel_yaw::<M, N>(x, w, track_m), false),
+    }
 }

@@ -1,4 +1,5 @@
-//! A short, fixed-size history of cumulative wheel (and gyro) angles, for smooth rates.
+//! A short, fixed-size history of cumulative wheel (and gyro) angles, for smooth rates; and the
+//! GNSS speed window compared with the wheel travel over exactly the same interval.
 //!
 //! With 100 ticks/rev at 1 kHz a wheel moves 0 or 1 tick per sample, so per-sample rates are
 //! useless for speed, extrapolation or the lever-arm terms; differences over ~0.2 s are not.
@@ -79,6 +80,52 @@ impl RateWindow {
             left_radps: (latest.left_rad - base.left_rad) / dt_s,
             right_radps: (latest.right_rad - base.right_rad) / dt_s,
         })
+    }
+}
+
+/// A speed window in progress: wheel angles at its start and the GNSS speed integrated since.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SpeedWindow {
+    pub start: Angles,
+    /// Trapezoid integral of the GNSS speed since `start` (m).
+    pub gnss_distance_m: f64,
+    last_stamp_ns: i64,
+    last_speed_mps: f64,
+    /// Sum of the squared trapezoid weights of finished samples (s^2), and the last one's.
+    sum_weight2_s2: f64,
+    last_weight_s: f64,
+}
+
+impl SpeedWindow {
+    pub fn start(start: Angles, speed_mps: f64) -> Self {
+        Self {
+            start,
+            gnss_distance_m: 0.0,
+            last_stamp_ns: start.stamp_ns,
+            last_speed_mps: speed_mps,
+            sum_weight2_s2: 0.0,
+            last_weight_s: 0.0,
+        }
+    }
+
+    /// Add a GNSS speed sample; false when the gap since the last one is too long.
+    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, max_gap_s: f64) -> bool {
+        let dt = stamp_ns.saturating_sub(self.last_stamp_ns) as f64 * 1e-9;
+        if !(dt > 0.0 && dt <= max_gap_s) {
+            return false;
+        }
+        self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
+        let finished = self.last_weight_s + 0.5 * dt;
+        self.sum_weight2_s2 += finished * finished;
+        self.last_weight_s = 0.5 * dt;
+        self.last_stamp_ns = stamp_ns;
+        self.last_speed_mps = speed_mps;
+        true
+    }
+
+    /// Variance factor of the integrated distance per unit speed variance (s^2).
+    pub fn weight2_s2(&self) -> f64 {
+        self.sum_weight2_s2 + self.last_weight_s * self.last_weight_s
     }
 }
 

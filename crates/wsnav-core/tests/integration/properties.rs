@@ -6,7 +6,7 @@ use wsnav_core::Config;
 use wsnav_core::ekf::Ekf;
 use wsnav_core::geo::{EnuFrame, Geodetic};
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_core::runner::{AnyFilter, FilterKind};
+use wsnav_core::session::{AnyFilter, FilterKind};
 
 const ORIGIN: Geodetic = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
 
@@ -141,8 +141,12 @@ impl Rig {
     }
 
     fn covariance(&self) -> SMatrix<f64, 7, 7> {
-        let rows = self.filter.covariance().unwrap();
-        SMatrix::<f64, 7, 7>::from_fn(|i, j| rows[i][j])
+        self.filter
+            .with_state(|x, p| {
+                let n = x.len();
+                SMatrix::<f64, 7, 7>::from_fn(|i, j| if i < n && j < n { p[i + j * n] } else { 0.0 })
+            })
+            .unwrap()
     }
 
     fn snapshot(&self) -> String {

@@ -4,7 +4,7 @@ use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
 use wsnav_core::Tuning;
 use wsnav_core::filter::wrap_angle;
 use wsnav_core::metrics::GnssOutage;
-use wsnav_core::runner::{FilterKind, Reference, RunOptions, Runner};
+use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator, simulate};
 
@@ -22,10 +22,10 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
     sim.gnss_outages_s.push((20_000.0, 20_600.0));
     let config = filter_config_for(&sim, Tuning::default());
     for kind in [FilterKind::Wheelspeed, FilterKind::Gyro] {
-        let mut runner = Runner::new(
+        let mut runner = Session::new(
             kind,
             config,
-            RunOptions { outage: None, output_period_ns: 0, reference: Reference::Truth },
+            SessionOptions { outage: None, output_period_ns: 0, reference: Reference::Truth },
         )
         .unwrap();
         let (mut checks, mut worst_eigen, mut worst_error) = (0, f64::INFINITY, 0.0_f64);
@@ -35,14 +35,20 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
                     let _ = runner.push(&m);
                 }
                 SimEvent::Truth(t) if (t.stamp_ns - sim.start_ns) % (60 * S) == 0 => {
-                    let Some(p) = runner.filter().covariance() else { continue };
-                    let p = SMatrix::<f64, 7, 7>::from_fn(|i, j| p[i][j]);
-                    let n = runner.filter().estimate().unwrap().state_len;
-                    assert!((0..7).all(|i| (0..7).all(|j| p[(i, j)].to_bits() == p[(j, i)].to_bits())));
-                    // Unused states (zero rows) count as 1 so the smallest eigenvalue is the filter's.
-                    let padded =
-                        p + SMatrix::<f64, 7, 7>::from_fn(|i, j| if i == j && i >= n { 1.0 } else { 0.0 });
-                    worst_eigen = worst_eigen.min(SymmetricEigen::new(padded).eigenvalues.min());
+                    // Unused rows of the 7 x 7 are the identity, so the smallest eigenvalue is the filter's.
+                    let Some((p, n)) = runner.filter().with_state(|x, p| {
+                        let n = x.len();
+                        (
+                            SMatrix::<f64, 7, 7>::from_fn(|i, j| {
+                                if i < n && j < n { p[i + j * n] } else { f64::from(u8::from(i == j)) }
+                            }),
+                            n,
+                        )
+                    }) else {
+                        continue;
+                    };
+                    assert!((0..n).all(|i| (0..n).all(|j| p[(i, j)].to_bits() == p[(j, i)].to_bits())));
+                    worst_eigen = worst_eigen.min(SymmetricEigen::new(p).eigenvalues.min());
                     let e = runner.filter().estimate().unwrap();
                     worst_error = worst_error.max(f64::hypot(e.east_m - t.east_m, e.north_m - t.north_m));
                     checks += 1;
@@ -77,22 +83,23 @@ fn mean_nees(kind: FilterKind, runs: u64) -> Vec<(i64, f64)> {
         let config = filter_config_for(&drive.config, Tuning::default());
         let t0 = drive.config.start_ns;
         let outage = GnssOutage { start_ns: t0 + 120 * S, end_ns: t0 + 180 * S };
-        let options = RunOptions { outage: Some(outage), output_period_ns: 0, reference: Reference::Truth };
-        let mut runner = Runner::new(kind, config, options).unwrap();
+        let options =
+            SessionOptions { outage: Some(outage), output_period_ns: 0, reference: Reference::Truth };
+        let mut runner = Session::new(kind, config, options).unwrap();
         let mut next = t0 + 10 * S;
         for m in &drive.measurements {
             let _ = runner.push(m);
             if m.stamp_ns < next {
                 continue;
             }
-            if let (Some(e), Some(p)) = (runner.filter().estimate(), runner.filter().covariance()) {
+            let p = runner.filter().with_state(|x, p| Matrix3::from_fn(|i, j| p[i + j * x.len()]));
+            if let (Some(e), Some(p)) = (runner.filter().estimate(), p) {
                 let t = drive.truth_at(e.stamp_ns).unwrap();
                 let err = Vector3::new(
                     e.east_m - t.east_m,
                     e.north_m - t.north_m,
                     wrap_angle(e.yaw_rad - t.yaw_rad),
                 );
-                let p = Matrix3::from_fn(|i, j| p[i][j]);
                 sums[((next - t0) / (10 * S)) as usize] +=
                     err.dot(&(p.try_inverse().unwrap() * err)) / runs as f64;
             }

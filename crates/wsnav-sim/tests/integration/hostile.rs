@@ -8,7 +8,7 @@ use wsnav_core::geo::EnuFrame;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::metrics::GnssOutage;
 use wsnav_core::rng::Rng;
-use wsnav_core::runner::{FilterKind, Reference, RunOptions, Runner};
+use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{Drive, Scenario, SimConfig, TruthSample, simulate};
 
@@ -36,19 +36,22 @@ fn run(
     outage: Option<GnssOutage>,
 ) -> Run {
     let config = filter_config_for(&drive.config, Tuning::default());
-    let options = RunOptions { outage, output_period_ns: 100_000_000, reference: Reference::Truth };
-    let mut runner = Runner::new(kind, config, options).unwrap();
+    let options = SessionOptions { outage, output_period_ns: 100_000_000, reference: Reference::Truth };
+    let mut runner = Session::new(kind, config, options).unwrap();
     let mut estimates = Vec::new();
     let mut refused = 0;
     for m in measurements {
-        match runner.push(m) {
-            Ok(step) => estimates.extend(step.estimate),
-            Err(_) => refused += 1,
-        }
+        let step = runner.push(m);
+        estimates.extend(step.output.map(|o| o.estimate));
+        refused += usize::from(step.refused.is_some());
+        let finite = runner.filter().with_state(|x, p| {
+            let n = x.len();
+            x.iter().all(|v| v.is_finite()) && (0..n).all(|i| p[i * n + i].is_finite() && p[i * n + i] >= 0.0)
+        });
+        assert!(finite.is_none_or(|ok| ok));
     }
     for e in &estimates {
         assert!(e.east_m.is_finite() && e.north_m.is_finite() && e.yaw_rad.is_finite());
-        assert!(e.covariance_diagonal[..e.state_len].iter().all(|v| v.is_finite() && *v >= 0.0));
     }
     Run { estimates, stats: *runner.filter().stats(), refused }
 }

@@ -118,15 +118,12 @@ impl Harness {
 
     /// The invariant: a finite covariance and a finite state whenever there is one.
     fn check(&self, step: usize, op: &Op) -> Result<(), TestCaseError> {
-        if let Some(p) = self.filter.covariance() {
+        if let Some((state, p)) = self.filter.with_state(|x, p| (x.to_vec(), p.to_vec())) {
             prop_assert!(
-                p.iter().flatten().all(|v| v.is_finite()),
+                p.iter().all(|v| v.is_finite()),
                 "{}: covariance not finite after step {step} ({op:?}): {p:?}",
                 self.filter.kind().name()
             );
-        }
-        if let Some(e) = self.filter.estimate() {
-            let state = &e.state[..e.state_len];
             prop_assert!(
                 state.iter().all(|v| v.is_finite()),
                 "{}: state not finite after step {step} ({op:?}): {state:?}",

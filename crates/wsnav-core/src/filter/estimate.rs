@@ -1,0 +1,171 @@
+//! What the filters report: the outcome of each push, their counters and their estimates.
+
+/// What a push did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// The state was propagated (wheel sample) or the input was recorded (gyro).
+    Propagated,
+    /// Bookkeeping only: the filter waits for a GNSS fix and course to initialise.
+    Waiting,
+    /// This measurement completed the initialisation.
+    Initialised,
+    /// At least one measurement update was applied; the largest NIS among them.
+    Accepted {
+        /// Normalised innovation squared.
+        nis: f64,
+    },
+    /// The chi-square gate rejected the measurement (state unchanged).
+    Gated {
+        /// Normalised innovation squared.
+        nis: f64,
+    },
+    /// Valid, but carried nothing usable now (duplicate stamp, too slow for a course...).
+    Unused,
+}
+
+impl Outcome {
+    /// Short name for adapters (`"accepted"`, `"gated"`, ...).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Propagated => "propagated",
+            Self::Waiting => "waiting",
+            Self::Initialised => "initialised",
+            Self::Accepted { .. } => "accepted",
+            Self::Gated { .. } => "gated",
+            Self::Unused => "unused",
+        }
+    }
+
+    /// The NIS of an accepted or gated update.
+    pub fn nis(&self) -> Option<f64> {
+        match *self {
+            Self::Accepted { nis } | Self::Gated { nis } => Some(nis),
+            _ => None,
+        }
+    }
+
+    /// The outcome of a message that made several updates: accepted if any was (with the largest
+    /// accepted NIS), else the last one's.
+    pub(crate) fn merge(self, other: Self) -> Self {
+        match (self, other) {
+            (Self::Accepted { nis: a }, Self::Accepted { nis: b }) => Self::Accepted { nis: a.max(b) },
+            (Self::Accepted { nis }, _) | (_, Self::Accepted { nis }) => Self::Accepted { nis },
+            (_, o) => o,
+        }
+    }
+}
+
+/// Counters and the latest innovation statistics. The `last_*_nis` are NaN until the first
+/// update of their kind.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stats {
+    /// Wheel samples propagated.
+    pub wheel_samples: u64,
+    /// GNSS positions applied.
+    pub fixes_used: u64,
+    /// GNSS positions rejected by the gate.
+    pub fixes_gated: u64,
+    /// GNSS velocities applied (course and/or speed).
+    pub velocities_used: u64,
+    /// GNSS velocity components rejected by the gate.
+    pub velocities_gated: u64,
+    /// Wheel-differential yaw-window updates applied (gyro models).
+    pub yaw_windows_used: u64,
+    /// Yaw windows rejected by the gate.
+    pub yaw_windows_gated: u64,
+    /// Times the filter re-acquired on GNSS after a long run of gated fixes or courses.
+    pub reacquisitions: u64,
+    /// Times the gyro was declared faulty (its yaw disagreed with the wheels' for 1 s).
+    pub gyro_faults: u64,
+    /// Times the wheel clock jumped back and the filter re-anchored its clocks.
+    pub clock_resets: u64,
+    /// GNSS messages ignored as duplicates or older than the previous one.
+    pub gnss_duplicates: u64,
+    /// Latest position NIS (2 d.o.f.).
+    pub last_position_nis: f64,
+    /// Latest speed NIS (1 d.o.f.).
+    pub last_speed_nis: f64,
+    /// Latest course NIS (1 d.o.f.).
+    pub last_course_nis: f64,
+    /// Latest yaw-window NIS (1 d.o.f.).
+    pub last_yaw_nis: f64,
+}
+
+impl Default for Stats {
+    fn default() -> Self {
+        Self {
+            wheel_samples: 0,
+            fixes_used: 0,
+            fixes_gated: 0,
+            velocities_used: 0,
+            velocities_gated: 0,
+            yaw_windows_used: 0,
+            yaw_windows_gated: 0,
+            reacquisitions: 0,
+            gyro_faults: 0,
+            clock_resets: 0,
+            gnss_duplicates: 0,
+            last_position_nis: f64::NAN,
+            last_speed_nis: f64::NAN,
+            last_course_nis: f64::NAN,
+            last_yaw_nis: f64::NAN,
+        }
+    }
+}
+
+impl Stats {
+    /// Every counter and statistic by name, for adapters that print or export them.
+    pub fn fields(&self) -> [(&'static str, f64); 15] {
+        [
+            ("wheel_samples", self.wheel_samples as f64),
+            ("fixes_used", self.fixes_used as f64),
+            ("fixes_gated", self.fixes_gated as f64),
+            ("velocities_used", self.velocities_used as f64),
+            ("velocities_gated", self.velocities_gated as f64),
+            ("yaw_windows_used", self.yaw_windows_used as f64),
+            ("yaw_windows_gated", self.yaw_windows_gated as f64),
+            ("reacquisitions", self.reacquisitions as f64),
+            ("gyro_faults", self.gyro_faults as f64),
+            ("clock_resets", self.clock_resets as f64),
+            ("gnss_duplicates", self.gnss_duplicates as f64),
+            ("last_position_nis", self.last_position_nis),
+            ("last_speed_nis", self.last_speed_nis),
+            ("last_course_nis", self.last_course_nis),
+            ("last_yaw_nis", self.last_yaw_nis),
+        ]
+    }
+}
+
+/// One estimate of the rear-axle centre, in the filter's ENU frame. The full state and its
+/// covariance are [`Filter::ekf`](super::Filter::ekf)'s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Time of the last wheel sample (ns).
+    pub stamp_ns: i64,
+    /// East (m).
+    pub east_m: f64,
+    /// North (m).
+    pub north_m: f64,
+    /// Yaw, counter-clockwise from east, wrapped to (-pi, pi] (rad).
+    pub yaw_rad: f64,
+    /// Speed over ~0.2 s of wheel travel (m/s).
+    pub speed_mps: f64,
+    /// Yaw rate, positive left (rad/s): corrected gyro for gyro models, wheel difference otherwise.
+    pub yaw_rate_radps: f64,
+    /// Left rear effective radius (m).
+    pub radius_left_m: f64,
+    /// Right rear effective radius (m).
+    pub radius_right_m: f64,
+    /// Gyro scale `a` of eq. 38 (gyro models).
+    pub gyro_scale: Option<f64>,
+    /// Gyro bias `b` of eq. 38 (rad/s, gyro models).
+    pub gyro_bias_radps: Option<f64>,
+    /// A GNSS update was accepted within the last second.
+    pub gnss_used: bool,
+    /// 1-sigma of east and north (m).
+    pub sigma_east_north_m: [f64; 2],
+    /// 1-sigma of yaw (rad).
+    pub sigma_yaw_rad: f64,
+    /// State names, in order ([`Model::STATE_NAMES`](super::Model::STATE_NAMES)).
+    pub state_names: &'static [&'static str],
+}

@@ -1,0 +1,259 @@
+//! The GNSS half of the filter: initialisation on the first fix and course, and the position,
+//! course and speed updates (paper eq. 21, with the lever arm of section 2.2).
+
+use libm::atan2;
+use nalgebra::{SMatrix, SVector, Vector2};
+
+use super::model::{EAST, GyroTurn, Heading as _, NORTH, RADII, Radii as _, WheelTurn, YAW};
+use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Reacquire};
+use super::transition::flush;
+use super::window::{Angles, SpeedWindow};
+use super::{Filter, Model, Outcome, ns_to_s, sq, wrap_angle};
+use crate::ekf::Ekf;
+use crate::error::{Error, Result};
+use crate::geo::EnuFrame;
+use crate::measurement::{GnssFix, GnssVelocity};
+
+/// GNSS older than the last wheel sample by more than this is refused.
+const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
+/// A pending first fix older than this cannot initialise the filter.
+const PENDING_FIX_NS: i64 = 2_000_000_000;
+
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PendingFix {
+    stamp_ns: i64,
+    antenna_enu_m: Vector2<f64>,
+    variance_m2: Vector2<f64>,
+}
+
+impl<const N: usize, M: Model> Filter<N, M> {
+    fn check_gnss_time(&self, stamp_ns: i64) -> Result<()> {
+        match self.time_ns() {
+            Some(t) if stamp_ns < t.saturating_sub(MAX_GNSS_LATENCY_NS) => {
+                Err(Error::TimeWentBackwards { stamp_ns, filter_ns: t })
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// GNSS time minus filter time (s): how far the GNSS models extrapolate.
+    fn tau_s(&self, stamp_ns: i64) -> f64 {
+        ns_to_s(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)))
+    }
+
+    /// Push a GNSS position fix (paper eq. 21, with the antenna lever arm of section 2.2).
+    pub fn push_gnss_fix(&mut self, stamp_ns: i64, fix: &GnssFix) -> Result<Outcome> {
+        let p = fix.position;
+        if !(p.lat_deg.is_finite() && p.lon_deg.is_finite() && p.alt_m.is_finite()) {
+            return Err(Error::NonFinite { field: "GNSS fix position" });
+        }
+        if !p.is_valid() {
+            return Err(Error::OutOfRange { field: "GNSS fix latitude/longitude", value: p.lat_deg });
+        }
+        self.check_gnss_time(stamp_ns)?;
+        if self.last_fix_ns.is_some_and(|t| stamp_ns <= t) {
+            self.stats.gnss_duplicates += 1;
+            return Ok(Outcome::Unused);
+        }
+        self.last_fix_ns = Some(stamp_ns);
+        let tuning = &self.config.tuning;
+        let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
+        let variance_m2 = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
+        let frame = *self.frame.get_or_insert_with(|| EnuFrame::new(p));
+        let enu = frame.enu_from_geodetic(&p);
+        let antenna_enu_m = Vector2::new(enu.x, enu.y);
+        if self.ekf.is_none() {
+            self.pending_fix = Some(PendingFix { stamp_ns, antenna_enu_m, variance_m2 });
+            return Ok(Outcome::Waiting);
+        }
+        let observation = GnssPosition {
+            antenna_enu_m,
+            variance_m2,
+            tau_s: self.tau_s(stamp_ns),
+            motion: self.motion(),
+            lever_arm_m: self.config.vehicle.antenna_m,
+            model: self.model,
+        };
+        let gate = Some(self.config.tuning.position_gate_nis);
+        let after_s = self.config.tuning.reacquire_after_s;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
+        let reacquire =
+            Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
+        let u =
+            observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Position, &mut self.stats)?;
+        if u.accepted {
+            self.last_gnss_ns = Some(stamp_ns);
+            Ok(Outcome::Accepted { nis: u.nis })
+        } else {
+            Ok(Outcome::Gated { nis: u.nis })
+        }
+    }
+
+    /// Push a GNSS velocity: course above [`Tuning::course_min_speed_mps`](super::Tuning); and
+    /// once a window of [`Tuning::speed_window_s`](super::Tuning) is complete, the mean GNSS speed
+    /// over it (trapezoid) against the wheel travel over exactly that interval (eq. 21).
+    pub fn push_gnss_velocity(&mut self, stamp_ns: i64, velocity: &GnssVelocity) -> Result<Outcome> {
+        if !(velocity.east_mps.is_finite() && velocity.north_mps.is_finite()) {
+            return Err(Error::NonFinite { field: "GNSS velocity" });
+        }
+        let speed_g = libm::hypot(velocity.east_mps, velocity.north_mps);
+        if speed_g > 150.0 {
+            return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed_g });
+        }
+        self.check_gnss_time(stamp_ns)?;
+        if self.last_velocity_ns.is_some_and(|t| stamp_ns <= t) {
+            self.stats.gnss_duplicates += 1;
+            return Ok(Outcome::Unused);
+        }
+        self.last_velocity_ns = Some(stamp_ns);
+        let tuning = &self.config.tuning;
+        let sigma_v = if velocity.sigma_mps.is_finite() && velocity.sigma_mps > 0.0 {
+            velocity.sigma_mps
+        } else {
+            tuning.gnss_speed_sigma_mps
+        };
+        let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        // Extend the speed window; close it once it is long enough.
+        let now = self.angles_at(stamp_ns);
+        let mut closed = None;
+        let mut window = self.speed_window.take();
+        let extended = window.as_mut().is_some_and(|w| w.add(stamp_ns, speed_g, tuning.speed_window_max_s));
+        self.speed_window = match (window, now) {
+            (Some(w), Some(now)) if extended => {
+                if ns_to_s(stamp_ns.saturating_sub(w.start.stamp_ns)) >= tuning.speed_window_s {
+                    closed = Some(w);
+                    Some(SpeedWindow::start(now, speed_g))
+                } else {
+                    Some(w)
+                }
+            }
+            (_, now) => now.map(|at| SpeedWindow::start(at, speed_g)),
+        };
+        if self.ekf.is_none() {
+            return self.try_initialise(stamp_ns, speed_g, course_g, sigma_v);
+        }
+        let mut outcome = Outcome::Unused;
+        if speed_g >= tuning.course_min_speed_mps {
+            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
+        }
+        if let (Some(w), Some(now)) = (closed, now) {
+            outcome = outcome.merge(self.speed_update(&w, &now, sigma_v)?);
+        }
+        match outcome {
+            Outcome::Accepted { .. } => {
+                self.stats.velocities_used += 1;
+                self.last_gnss_ns = Some(stamp_ns);
+            }
+            Outcome::Gated { .. } => self.stats.velocities_gated += 1,
+            _ => {}
+        }
+        Ok(outcome)
+    }
+
+    fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
+        let tuning = &self.config.tuning;
+        let (speed, _) = self.speed_and_yaw_rate();
+        if speed <= 0.0 {
+            return Ok(Outcome::Unused); // reversing or stopped: course is not the heading
+        }
+        let observation = GnssCourse {
+            course_rad: course_g,
+            variance_rad2: sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g),
+            tau_s: self.tau_s(stamp_ns),
+            motion: self.motion(),
+            lever_arm_m: self.config.vehicle.antenna_m,
+            model: self.model,
+        };
+        let gate = Some(tuning.scalar_gate_nis);
+        let after_s = tuning.reacquire_after_s;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
+        let reacquire =
+            Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
+        let u = observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Course, &mut self.stats)?;
+        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+    }
+
+    fn speed_update(&mut self, window: &SpeedWindow, now: &Angles, sigma_v: f64) -> Result<Outcome> {
+        let tuning = &self.config.tuning;
+        let anchor = window.start;
+        let t_s = ns_to_s(now.stamp_ns.saturating_sub(anchor.stamp_ns));
+        if t_s <= 0.0 {
+            return Ok(Outcome::Unused);
+        }
+        let gyro = self
+            .gyro_fresh(now.stamp_ns)
+            .then_some(GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s });
+        let wheels = WheelTurn {
+            left_rad: now.left_rad - anchor.left_rad,
+            right_rad: now.right_rad - anchor.right_rad,
+        };
+        let track_m = self.config.vehicle.track_m;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
+        let x = ekf.state();
+        let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
+        let v = super::model::travel::<M, N>(x, &wheels).value / t_s; // mean rear-axle speed
+        if v.abs() < 0.2 && z < 0.2 {
+            return Ok(Outcome::Unused);
+        }
+        // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
+        // difference of two uniform errors), both wheels averaged.
+        let (rr, rl) = super::model::radii::<M, N>(x);
+        let r_mean = 0.5 * (rr + rl);
+        let quantisation = sq(tuning.wheel_tick_rad) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
+        let observation = GnssSpeed {
+            speed_mps: z,
+            variance_m2ps2: sq(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
+            wheels,
+            gyro,
+            window_s: t_s,
+            track_m,
+            lever_arm_m: self.config.vehicle.antenna_m,
+            model: self.model,
+        };
+        let gate = Some(tuning.scalar_gate_nis);
+        let u = observation::apply(ekf, &observation, gate, None, Kind::Speed, &mut self.stats)?;
+        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+    }
+
+    fn try_initialise(
+        &mut self,
+        stamp_ns: i64,
+        speed_g: f64,
+        course_g: f64,
+        sigma_v: f64,
+    ) -> Result<Outcome> {
+        let tuning = &self.config.tuning;
+        let vehicle = self.config.vehicle;
+        let Some(fix) = self.pending_fix else { return Ok(Outcome::Waiting) };
+        let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };
+        if speed_g < tuning.course_min_speed_mps
+            || stamp_ns.saturating_sub(fix.stamp_ns).saturating_abs() > PENDING_FIX_NS
+        {
+            return Ok(Outcome::Waiting);
+        }
+        let [lx, ly] = vehicle.antenna_m;
+        let yaw = course_g; // lever-arm course offset is unknown before the radii; small
+        let (s, c) = libm::sincos(yaw);
+        // Rear-axle centre at the last wheel sample.
+        let back = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
+        let mut x = SVector::<f64, N>::zeros();
+        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + back * c;
+        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + back * s;
+        x[YAW] = wrap_angle(yaw);
+        let mut p = SMatrix::<f64, N, N>::zeros();
+        let pos = sq(tuning.initial_position_sigma_m);
+        p[(EAST, EAST)] = fix.variance_m2.x + pos;
+        p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
+        p[(YAW, YAW)] =
+            sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
+        for i in RADII..RADII + M::Radii::LEN {
+            x[i] = vehicle.wheel_radius_m;
+            p[(i, i)] = sq(tuning.initial_radius_sigma_m);
+        }
+        M::Heading::initialise(&mut x, &mut p, M::HEADING, tuning);
+        self.ekf = Some(Ekf::new(x, p)?);
+        self.pending_fix = None;
+        self.last_gnss_ns = Some(stamp_ns);
+        Ok(Outcome::Initialised)
+    }
+}

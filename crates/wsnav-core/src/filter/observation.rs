@@ -1,0 +1,276 @@
+//! Measurement models as observations: each returns its prediction `h(x)` with its Jacobian (as
+//! [`Lin`] rows, so the partials are those of the formula itself), its noise `R` and the
+//! measured value, like adskalman's `ObservationModel`. One helper, [`apply`], owns the
+//! chi-square gate, the re-acquisition after a long run of gated measurements, and the
+//! innovation statistics.
+//!
+//! Adding a sensor is one new [`Observation`] here and one [`Measurement`](crate::measurement::Measurement)
+//! variant (see ARCHITECTURE.md, "adding a measurement").
+
+use nalgebra::{SMatrix, SVector, Vector1, Vector2};
+
+use super::linear::Lin;
+use super::model::{self, EAST, GyroTurn, Heading as _, Model, NORTH, WheelTurn, YAW};
+use super::{Stats, wrap_angle};
+use crate::ekf::{Ekf, Update};
+use crate::error::Result;
+
+/// A measurement model of size `M` over `N` states.
+pub trait Observation<const N: usize, const M: usize> {
+    /// The predicted measurement `h(x)`, each component with its gradient (a row of `H`).
+    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; M];
+    /// The measured value `z`.
+    fn measured(&self) -> SVector<f64, M>;
+    /// The measurement noise covariance `R`.
+    fn noise(&self) -> SMatrix<f64, M, M>;
+    /// The innovation `z - h(x)` (angles override this to wrap).
+    fn innovation(&self, predicted: &SVector<f64, M>) -> SVector<f64, M> {
+        self.measured() - predicted
+    }
+}
+
+/// Which statistics an update feeds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Kind {
+    Position,
+    Course,
+    Speed,
+    YawWindow,
+}
+
+/// Re-acquisition: after measurements of one kind were gated for `after_s`, the states `reset`
+/// are reopened to the innovation's size and the measurement is taken (GNSS is the reference).
+#[derive(Debug)]
+pub(crate) struct Reacquire<'a> {
+    pub gated_since_ns: &'a mut Option<i64>,
+    pub stamp_ns: i64,
+    pub after_s: f64,
+    pub reset: &'a [usize],
+}
+
+/// Predict, gate and update (paper eq. 28-31); see the module docs. `gate = None` takes the
+/// measurement whatever its NIS.
+pub(crate) fn apply<O: Observation<N, M>, const N: usize, const M: usize>(
+    ekf: &mut Ekf<N>,
+    observation: &O,
+    gate: Option<f64>,
+    reacquire: Option<Reacquire<'_>>,
+    kind: Kind,
+    stats: &mut Stats,
+) -> Result<Update<M>> {
+    let (innovation, h) = linearise(ekf.state(), observation);
+    let noise = observation.noise();
+    let mut u = ekf.update(&innovation, &h, &noise, gate)?;
+    if let Some(r) = reacquire {
+        if u.accepted {
+            *r.gated_since_ns = None;
+        } else {
+            let since = *r.gated_since_ns.get_or_insert(r.stamp_ns);
+            if r.stamp_ns.saturating_sub(since) as f64 * 1e-9 >= r.after_s {
+                let worst_noise = (0..M).map(|i| noise[(i, i)]).fold(0.0, f64::max);
+                ekf.reset_block(r.reset, innovation.norm_squared() + worst_noise)?;
+                u = ekf.update(&innovation, &h, &noise, None)?;
+                *r.gated_since_ns = None;
+                stats.reacquisitions += 1;
+            }
+        }
+    }
+    let (last_nis, counters) = match kind {
+        Kind::Position => {
+            (&mut stats.last_position_nis, Some((&mut stats.fixes_used, &mut stats.fixes_gated)))
+        }
+        Kind::Course => (&mut stats.last_course_nis, None),
+        Kind::Speed => (&mut stats.last_speed_nis, None),
+        Kind::YawWindow => {
+            (&mut stats.last_yaw_nis, Some((&mut stats.yaw_windows_used, &mut stats.yaw_windows_gated)))
+        }
+    };
+    *last_nis = u.nis;
+    if let Some((used, gated)) = counters {
+        *if u.accepted { used } else { gated } += 1;
+    }
+    Ok(u)
+}
+
+/// The innovation and `H` of `observation` at `x`.
+pub(crate) fn linearise<O: Observation<N, M>, const N: usize, const M: usize>(
+    x: &SVector<f64, N>,
+    observation: &O,
+) -> (SVector<f64, M>, SMatrix<f64, M, N>) {
+    let rows = observation.predict(x);
+    let predicted = SVector::<f64, M>::from_fn(|i, _| rows[i].value);
+    let h = SMatrix::<f64, M, N>::from_fn(|i, j| rows[i].grad[j]);
+    (observation.innovation(&predicted), h)
+}
+
+/// The motion the extrapolating models need, held fixed while linearising: the wheel rates
+/// over the rate window (rad/s) and, when the gyro drives heading, its latest raw rate (rad/s).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    /// Wheel rates (rad/s), as a turn over one second.
+    pub wheel_radps: WheelTurn,
+    /// The raw gyro rate as a turn over one second, when the gyro drives heading.
+    pub gyro_radps: Option<GyroTurn>,
+    /// Rear track (m).
+    pub track_m: f64,
+}
+
+impl Motion {
+    /// Rear-axle speed (m/s, eq. 27).
+    pub fn speed<M: Model, const N: usize>(&self, x: &SVector<f64, N>) -> Lin<N> {
+        model::travel::<M, N>(x, &self.wheel_radps)
+    }
+
+    /// Yaw rate (rad/s): the corrected gyro (eq. 39) or the wheel difference (eq. 26).
+    pub fn yaw_rate<M: Model, const N: usize>(&self, x: &SVector<f64, N>) -> Lin<N> {
+        model::yaw::<M, N>(x, &self.wheel_radps, self.gyro_radps.as_ref(), self.track_m).0
+    }
+}
+
+/// The antenna `R(yaw) [lx, ly]` from the rear-axle centre at `yaw` (ENU, m).
+fn antenna_offset<const N: usize>(yaw: Lin<N>, [lx, ly]: [f64; 2]) -> (Lin<N>, Lin<N>) {
+    let (s, c) = (yaw.sin(), yaw.cos());
+    (c * lx - s * ly, s * lx + c * ly)
+}
+
+/// GNSS antenna position (paper eq. 21 with the lever arm of section 2.2): the rear-axle centre
+/// extrapolated by `tau_s` along its path, plus the lever arm at the yaw of the fix time.
+#[derive(Clone, Copy, Debug)]
+pub struct GnssPosition<M> {
+    /// Antenna position of the fix (ENU, m).
+    pub antenna_enu_m: Vector2<f64>,
+    /// East and north variances (m^2).
+    pub variance_m2: Vector2<f64>,
+    /// Fix time minus filter time (s).
+    pub tau_s: f64,
+    /// Motion over the extrapolation.
+    pub motion: Motion,
+    /// Antenna lever arm `[x forward, y left]` (m).
+    pub lever_arm_m: [f64; 2],
+    /// The state layout.
+    pub model: M,
+}
+
+impl<M: Model, const N: usize> Observation<N, 2> for GnssPosition<M> {
+    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 2] {
+        let tau = self.tau_s;
+        let speed = self.motion.speed::<M, N>(x);
+        let yaw = Lin::state(x, YAW);
+        let yaw_at = yaw + self.motion.yaw_rate::<M, N>(x) * tau;
+        let (ae, an) = antenna_offset(yaw_at, self.lever_arm_m);
+        let ahead = speed * tau;
+        [Lin::state(x, EAST) + ahead * yaw.cos() + ae, Lin::state(x, NORTH) + ahead * yaw.sin() + an]
+    }
+    fn measured(&self) -> SVector<f64, 2> {
+        self.antenna_enu_m
+    }
+    fn noise(&self) -> SMatrix<f64, 2, 2> {
+        SMatrix::from_diagonal(&self.variance_m2)
+    }
+}
+
+/// GNSS course over ground (eq. 21): the antenna's course `yaw + atan2(r lx, V - r ly)`
+/// (section 2.2), extrapolated by `tau_s`.
+#[derive(Clone, Copy, Debug)]
+pub struct GnssCourse<M> {
+    /// Measured course, counter-clockwise from east (rad).
+    pub course_rad: f64,
+    /// Its variance (rad^2).
+    pub variance_rad2: f64,
+    /// Fix time minus filter time (s).
+    pub tau_s: f64,
+    /// Motion at the fix.
+    pub motion: Motion,
+    /// Antenna lever arm `[x forward, y left]` (m).
+    pub lever_arm_m: [f64; 2],
+    /// The state layout.
+    pub model: M,
+}
+
+impl<M: Model, const N: usize> Observation<N, 1> for GnssCourse<M> {
+    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
+        let [lx, ly] = self.lever_arm_m;
+        let speed = self.motion.speed::<M, N>(x);
+        let r = self.motion.yaw_rate::<M, N>(x);
+        [Lin::state(x, YAW) + r * self.tau_s + (r * lx).atan2(speed - r * ly)]
+    }
+    fn measured(&self) -> SVector<f64, 1> {
+        Vector1::new(self.course_rad)
+    }
+    fn noise(&self) -> SMatrix<f64, 1, 1> {
+        SMatrix::from_element(self.variance_rad2)
+    }
+    fn innovation(&self, predicted: &SVector<f64, 1>) -> SVector<f64, 1> {
+        Vector1::new(wrap_angle(self.course_rad - predicted[0]))
+    }
+}
+
+/// GNSS speed over a window (eq. 21): the mean antenna speed over the window (trapezoid of the
+/// GNSS speeds) against `|R(yaw) [v - r ly, r lx]|` at the window's mean rear-axle speed `v`
+/// and yaw rate `r`, both from the wheel travel (and gyro) over exactly that window.
+#[derive(Clone, Copy, Debug)]
+pub struct GnssSpeed<M> {
+    /// Mean GNSS speed over the window (m/s).
+    pub speed_mps: f64,
+    /// Its variance (m^2/s^2).
+    pub variance_m2ps2: f64,
+    /// Wheel turn over the window (rad).
+    pub wheels: WheelTurn,
+    /// Gyro turn over the window, when the gyro drives heading.
+    pub gyro: Option<GyroTurn>,
+    /// Window length (s).
+    pub window_s: f64,
+    /// Rear track (m).
+    pub track_m: f64,
+    /// Antenna lever arm `[x forward, y left]` (m).
+    pub lever_arm_m: [f64; 2],
+    /// The state layout.
+    pub model: M,
+}
+
+impl<M: Model, const N: usize> Observation<N, 1> for GnssSpeed<M> {
+    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
+        let [lx, ly] = self.lever_arm_m;
+        let v = model::travel::<M, N>(x, &self.wheels).over(self.window_s);
+        let (yaw, _) = model::yaw::<M, N>(x, &self.wheels, self.gyro.as_ref(), self.track_m);
+        let r = yaw.over(self.window_s);
+        [(v - r * ly).hypot(r * lx)]
+    }
+    fn measured(&self) -> SVector<f64, 1> {
+        Vector1::new(self.speed_mps)
+    }
+    fn noise(&self) -> SMatrix<f64, 1, 1> {
+        SMatrix::from_element(self.variance_m2ps2)
+    }
+}
+
+/// The gyro models' wheel-differential yaw (eq. 43, 45): over a window, the wheel heading change
+/// `(d_theta_r R_r - d_theta_l R_l) / tw` minus the corrected gyro's `(1/a) G - (b/a) T` is a
+/// measurement of zero.
+#[derive(Clone, Copy, Debug)]
+pub struct WheelGyroYaw<M> {
+    /// Wheel turn over the window (rad).
+    pub wheels: WheelTurn,
+    /// Gyro turn over the window.
+    pub gyro: GyroTurn,
+    /// Rear track (m).
+    pub track_m: f64,
+    /// Variance of the difference (rad^2).
+    pub variance_rad2: f64,
+    /// The state layout.
+    pub model: M,
+}
+
+impl<M: Model, const N: usize> Observation<N, 1> for WheelGyroYaw<M> {
+    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
+        let wheel = model::wheel_yaw::<M, N>(x, &self.wheels, self.track_m);
+        let gyro = M::Heading::gyro_yaw(x, M::HEADING, &self.gyro).unwrap_or(wheel);
+        [wheel - gyro]
+    }
+    fn measured(&self) -> SVector<f64, 1> {
+        Vector1::zeros()
+    }
+    fn noise(&self) -> SMatrix<f64, 1, 1> {
+        SMatrix::from_element(self.variance_rad2)
+    }
+}

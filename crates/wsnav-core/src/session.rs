@@ -1,0 +1,569 @@
+//! The one run loop every adapter drives, sans IO: a filter chosen by name, a software GNSS
+//! outage, ground truth interleaved by stamp, the paper's outage metrics, estimates decimated to
+//! an output rate with their geodetic position, refusals counted, and one [`Summary`].
+//!
+//! The CLI (its threads and sinks), the Python module (its conversions) and the simulator's
+//! studies all push through a [`Session`], so the same input gives the same numbers through
+//! every face.
+
+use libm::{atan2, hypot};
+
+use crate::error::{Error, Result};
+use crate::filter::{
+    Config, Estimate, GyroEquivalentFilter, GyroFilter, Model, Outcome, Stats, WheelspeedEquivalentFilter,
+    WheelspeedFilter,
+};
+use crate::geo::{EnuFrame, Geodetic};
+use crate::measurement::{Measurement, Stamped};
+use crate::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
+
+/// Which filter to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FilterKind {
+    /// Wheel-speed heading, individual radii (paper section 4).
+    Wheelspeed,
+    /// Gyro heading with scale and bias, individual radii (paper section 5).
+    Gyro,
+    /// Wheel-speed heading, one equivalent radius (eq. 46 baseline).
+    WheelspeedEquivalent,
+    /// Gyro heading, one equivalent radius (eq. 46 baseline).
+    GyroEquivalent,
+}
+
+impl FilterKind {
+    /// All kinds, the paper's two first.
+    pub const ALL: [Self; 4] =
+        [Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
+
+    /// Name used on the command line and in Python.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Wheelspeed => crate::filter::Wheelspeed::NAME,
+            Self::Gyro => crate::filter::Gyro::NAME,
+            Self::WheelspeedEquivalent => crate::filter::WheelspeedEquivalent::NAME,
+            Self::GyroEquivalent => crate::filter::GyroEquivalent::NAME,
+        }
+    }
+
+    /// Parse [`FilterKind::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The filter's state names, in order ([`Model::STATE_NAMES`]).
+    pub const fn state_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Wheelspeed => crate::filter::Wheelspeed::STATE_NAMES,
+            Self::Gyro => crate::filter::Gyro::STATE_NAMES,
+            Self::WheelspeedEquivalent => crate::filter::WheelspeedEquivalent::STATE_NAMES,
+            Self::GyroEquivalent => crate::filter::GyroEquivalent::STATE_NAMES,
+        }
+    }
+
+    /// True for the kinds that need a gyro.
+    pub fn uses_gyro(self) -> bool {
+        matches!(self, Self::Gyro | Self::GyroEquivalent)
+    }
+}
+
+/// One of the four filters, chosen at run time.
+#[derive(Clone, Debug)]
+pub enum AnyFilter {
+    /// See [`WheelspeedFilter`].
+    Wheelspeed(WheelspeedFilter),
+    /// See [`GyroFilter`].
+    Gyro(GyroFilter),
+    /// See [`WheelspeedEquivalentFilter`].
+    WheelspeedEquivalent(WheelspeedEquivalentFilter),
+    /// See [`GyroEquivalentFilter`].
+    GyroEquivalent(GyroEquivalentFilter),
+}
+
+macro_rules! each {
+    ($self:expr, $f:ident => $body:expr) => {
+        match $self {
+            AnyFilter::Wheelspeed($f) => $body,
+            AnyFilter::Gyro($f) => $body,
+            AnyFilter::WheelspeedEquivalent($f) => $body,
+            AnyFilter::GyroEquivalent($f) => $body,
+        }
+    };
+}
+
+impl AnyFilter {
+    /// A new filter of `kind`.
+    pub fn new(kind: FilterKind, config: Config) -> Result<Self> {
+        Ok(match kind {
+            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::new(config)?),
+            FilterKind::Gyro => Self::Gyro(GyroFilter::new(config)?),
+            FilterKind::WheelspeedEquivalent => {
+                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?)
+            }
+            FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
+        })
+    }
+
+    /// Which filter this is.
+    pub fn kind(&self) -> FilterKind {
+        match self {
+            Self::Wheelspeed(_) => FilterKind::Wheelspeed,
+            Self::Gyro(_) => FilterKind::Gyro,
+            Self::WheelspeedEquivalent(_) => FilterKind::WheelspeedEquivalent,
+            Self::GyroEquivalent(_) => FilterKind::GyroEquivalent,
+        }
+    }
+
+    /// See [`Filter::push`](crate::filter::Filter::push).
+    pub fn push(&mut self, m: &Stamped<Measurement>) -> Result<Outcome> {
+        each!(self, f => f.push(m))
+    }
+
+    /// See [`Filter::estimate`](crate::filter::Filter::estimate).
+    pub fn estimate(&self) -> Option<Estimate> {
+        each!(self, f => f.estimate())
+    }
+
+    /// See [`Filter::frame`](crate::filter::Filter::frame).
+    pub fn frame(&self) -> Option<&EnuFrame> {
+        each!(self, f => f.frame())
+    }
+
+    /// See [`Filter::stats`](crate::filter::Filter::stats).
+    pub fn stats(&self) -> &Stats {
+        each!(self, f => f.stats())
+    }
+
+    /// See [`Filter::config`](crate::filter::Filter::config).
+    pub fn config(&self) -> &Config {
+        each!(self, f => f.config())
+    }
+
+    /// The state and covariance diagonal of the initialised filter.
+    pub fn snapshot(&self) -> Option<StateSnapshot> {
+        self.with_state(|x, p| {
+            let n = x.len().min(STATE_CAPACITY);
+            let mut s =
+                StateSnapshot { len: n, state: [0.0; STATE_CAPACITY], variances: [0.0; STATE_CAPACITY] };
+            for i in 0..n {
+                s.state[i] = x[i];
+                s.variances[i] = p[i * x.len() + i];
+            }
+            s
+        })
+    }
+
+    /// `f(state, covariance)` of the initialised filter: the state in
+    /// [`FilterKind::state_names`] order and the `n x n` covariance, column-major (it is
+    /// symmetric, so row-major too), whatever the filter's size.
+    pub fn with_state<R>(&self, f: impl FnOnce(&[f64], &[f64]) -> R) -> Option<R> {
+        each!(self, filter => filter.ekf().map(|e| f(e.state().as_slice(), e.covariance().as_slice())))
+    }
+
+    /// Geodetic position of an estimate (see [`Filter::geodetic`](crate::filter::Filter::geodetic)).
+    pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
+        each!(self, f => f.geodetic(estimate))
+    }
+
+    /// Antenna position of an estimate (ENU, m).
+    pub fn antenna_position(&self, estimate: &Estimate) -> (f64, f64) {
+        each!(self, f => f.antenna_position(estimate))
+    }
+}
+
+/// The largest state of the filters [`AnyFilter`] can hold, from their models.
+pub const STATE_CAPACITY: usize = {
+    let mut max = 0;
+    let mut i = 0;
+    while i < FilterKind::ALL.len() {
+        let n = FilterKind::ALL[i].state_names().len();
+        if n > max {
+            max = n;
+        }
+        i += 1;
+    }
+    max
+};
+
+/// A filter's full state and covariance diagonal, whatever its size: what adapters export.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateSnapshot {
+    len: usize,
+    state: [f64; STATE_CAPACITY],
+    variances: [f64; STATE_CAPACITY],
+}
+
+impl StateSnapshot {
+    /// The state, in the estimate's `state_names` order.
+    pub fn state(&self) -> &[f64] {
+        &self.state[..self.len]
+    }
+
+    /// The covariance diagonal, same order.
+    pub fn variances(&self) -> &[f64] {
+        &self.variances[..self.len]
+    }
+}
+
+/// Where the outage metrics get their reference from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reference {
+    /// GNSS itself, as in the paper: the fixes and courses the outage removes from the filter.
+    Gnss,
+    /// Ground truth pushed with [`Session::push_truth`] (rear-axle centre).
+    Truth,
+}
+
+/// Options of a session.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SessionOptions {
+    /// GNSS removed in software inside this window (see [`GnssOutage::within_log`]).
+    pub outage: Option<GnssOutage>,
+    /// Minimum interval between returned estimates (ns); 0 returns one per wheel sample.
+    pub output_period_ns: i64,
+    /// Reference for the outage metrics.
+    pub reference: Reference,
+}
+
+impl Default for SessionOptions {
+    fn default() -> Self {
+        Self { outage: None, output_period_ns: 100_000_000, reference: Reference::Gnss }
+    }
+}
+
+/// A ground-truth pose of the rear-axle centre.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Truth {
+    /// Time (ns).
+    pub stamp_ns: i64,
+    /// Where the rear-axle centre was; a NaN height is taken as the ENU origin's.
+    pub position: Geodetic,
+    /// Yaw, counter-clockwise from east (rad); NaN when unknown.
+    pub yaw_rad: f64,
+}
+
+/// An estimate ready for output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Output {
+    /// The estimate, in the filter's ENU frame.
+    pub estimate: Estimate,
+    /// Its geodetic position (rear-axle centre, at the origin's height).
+    pub position: Geodetic,
+    /// The origin of the filter's ENU frame.
+    pub origin: Geodetic,
+    /// NIS of the latest GNSS position update; `None` until there was one.
+    pub nis: Option<f64>,
+    /// The full state and its covariance diagonal.
+    pub state: StateSnapshot,
+}
+
+/// What one push gave.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    /// The filter's outcome; `None` when the measurement was withheld (outage) or refused.
+    pub outcome: Option<Outcome>,
+    /// Why the filter refused the measurement (the state is unchanged).
+    pub refused: Option<Error>,
+    /// An estimate, when one was due at this wheel sample.
+    pub output: Option<Output>,
+    /// The error against the GNSS reference, when a fix inside the outage was seen.
+    pub error: Option<PoseError>,
+}
+
+/// What happened to the GNSS fixes a filter saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FixCounts {
+    /// Applied.
+    pub used: u64,
+    /// Rejected by the gate.
+    pub gated: u64,
+    /// Withheld by the software outage.
+    pub withheld: u64,
+    /// Valid but unused (before initialisation, duplicate stamps, ...).
+    pub ignored: u64,
+    /// Refused by the filter as invalid.
+    pub refused: u64,
+}
+
+/// Refused measurements of one kind: how many, and the first one.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Refusals {
+    /// How many were refused.
+    pub count: u64,
+    /// The first refused measurement's stamp (ns) and why.
+    pub first: Option<(i64, Error)>,
+}
+
+/// The measurement kinds, in [`Measurement::rank`] order, as [`Summary::refused`] indexes them.
+pub const MEASUREMENT_KINDS: [&str; 4] = ["wheels", "gyro", "gnss_fix", "gnss_velocity"];
+
+/// What a session did, at any moment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Summary {
+    /// The filter.
+    pub kind: FilterKind,
+    /// Its counters.
+    pub stats: Stats,
+    /// GNSS fix bookkeeping.
+    pub fixes: FixCounts,
+    /// GNSS messages (fixes and velocities) withheld by the software outage.
+    pub gnss_withheld: u64,
+    /// Estimates returned.
+    pub estimates: u64,
+    /// Refused measurements, per kind ([`MEASUREMENT_KINDS`]).
+    pub refused: [Refusals; 4],
+    /// The outage window, when one was asked for.
+    pub outage: Option<GnssOutage>,
+    /// The outage table, once the outage has been seen.
+    pub metrics: Option<OutageMetrics>,
+    /// The estimate when the outage began: the calibration the outage starts from.
+    pub pre_outage: Option<Estimate>,
+    /// The latest estimate.
+    pub last: Option<Estimate>,
+    /// Path length of the returned estimates (m).
+    pub distance_m: f64,
+    /// Origin of the filter's ENU frame.
+    pub origin: Option<Geodetic>,
+}
+
+impl Summary {
+    /// Refused measurements of every kind.
+    pub fn refused_total(&self) -> u64 {
+        self.refused.iter().map(|r| r.count).sum()
+    }
+}
+
+/// A filter in its loop; see the module docs.
+#[derive(Clone, Debug)]
+pub struct Session {
+    filter: AnyFilter,
+    options: SessionOptions,
+    tracker: Option<OutageTracker>,
+    next_output_ns: Option<i64>,
+    last_course: Option<(i64, f64)>,
+    last_output: Option<(f64, f64)>,
+    summary: Summary,
+}
+
+impl Session {
+    /// A session for a new filter of `kind`.
+    pub fn new(kind: FilterKind, config: Config, options: SessionOptions) -> Result<Self> {
+        if options.output_period_ns < 0 {
+            return Err(Error::InvalidConfig { field: "output period", reason: "must be non-negative" });
+        }
+        Ok(Self {
+            filter: AnyFilter::new(kind, config)?,
+            options,
+            tracker: options.outage.map(OutageTracker::new),
+            next_output_ns: None,
+            last_course: None,
+            last_output: None,
+            summary: Summary {
+                kind,
+                stats: Stats::default(),
+                fixes: FixCounts::default(),
+                gnss_withheld: 0,
+                estimates: 0,
+                refused: [Refusals::default(); 4],
+                outage: options.outage,
+                metrics: None,
+                pre_outage: None,
+                last: None,
+                distance_m: 0.0,
+                origin: None,
+            },
+        })
+    }
+
+    /// The filter.
+    pub fn filter(&self) -> &AnyFilter {
+        &self.filter
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SessionOptions {
+        &self.options
+    }
+
+    /// What the session did so far.
+    pub fn summary(&self) -> Summary {
+        Summary {
+            stats: *self.filter.stats(),
+            metrics: self.tracker.as_ref().and_then(OutageTracker::metrics),
+            last: self.filter.estimate(),
+            origin: self.filter.frame().map(EnuFrame::origin),
+            ..self.summary
+        }
+    }
+
+    /// Push a measurement. A refusal is counted and reported in the step (the filter is
+    /// unchanged) and the run goes on with the next measurement.
+    #[inline]
+    pub fn push(&mut self, m: &Stamped<Measurement>) -> Step {
+        let is_fix = matches!(m.value, Measurement::GnssFix(_));
+        let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_));
+        let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
+        let mut step = Step { outcome: None, refused: None, output: None, error: None };
+        if is_gnss && self.options.reference == Reference::Gnss {
+            step.error = self.gnss_reference(m);
+        }
+        if is_gnss && in_outage {
+            self.summary.gnss_withheld += 1;
+            if is_fix {
+                self.summary.fixes.withheld += 1;
+            }
+        } else {
+            match self.filter.push(m) {
+                Ok(outcome) => {
+                    step.outcome = Some(outcome);
+                    if is_fix {
+                        let f = &mut self.summary.fixes;
+                        match outcome {
+                            Outcome::Accepted { .. } | Outcome::Initialised => f.used += 1,
+                            Outcome::Gated { .. } => f.gated += 1,
+                            _ => f.ignored += 1,
+                        }
+                    }
+                    if matches!(m.value, Measurement::Wheels(_)) {
+                        step.output = self.output_due(m.stamp_ns);
+                    }
+                }
+                Err(e) => {
+                    let r = &mut self.summary.refused[usize::from(m.value.rank())];
+                    r.count += 1;
+                    r.first.get_or_insert((m.stamp_ns, e));
+                    if is_fix {
+                        self.summary.fixes.refused += 1;
+                    }
+                    step.refused = Some(e);
+                }
+            }
+        }
+        if self.summary.pre_outage.is_none() && self.options.outage.is_some_and(|o| m.stamp_ns >= o.start_ns)
+        {
+            self.summary.pre_outage = self.filter.estimate();
+        }
+        step
+    }
+
+    /// Push `m`, then every truth pose up to its stamp (truth after the measurement it is
+    /// compared with); `on_error` gets each error against truth inside the outage.
+    pub fn push_with_truth<I: Iterator<Item = Truth>>(
+        &mut self,
+        m: &Stamped<Measurement>,
+        truth: &mut core::iter::Peekable<I>,
+        mut on_error: impl FnMut(PoseError),
+    ) -> Step {
+        let step = self.push(m);
+        while let Some(t) = truth.next_if(|t| t.stamp_ns <= m.stamp_ns) {
+            if let Some(e) = self.push_truth(&t) {
+                on_error(e);
+            }
+        }
+        step
+    }
+
+    /// The decimated output at a wheel sample, when one is due.
+    fn output_due(&mut self, stamp_ns: i64) -> Option<Output> {
+        let period = self.options.output_period_ns;
+        // A clock that jumped back (the filter re-anchors too) restarts the output grid.
+        if self
+            .next_output_ns
+            .is_some_and(|t| stamp_ns < t.saturating_sub(period).saturating_sub(1_000_000_000))
+        {
+            self.next_output_ns = None;
+        }
+        if self.next_output_ns.is_some_and(|t| stamp_ns < t) {
+            return None;
+        }
+        let estimate = self.filter.estimate()?;
+        let frame = *self.filter.frame()?;
+        let state = self.filter.snapshot()?;
+        // A fixed grid; after a gap, restart it at this sample.
+        let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns).saturating_add(period);
+        if next <= estimate.stamp_ns {
+            next = estimate.stamp_ns.saturating_add(period);
+        }
+        self.next_output_ns = Some(if period > 0 { next } else { estimate.stamp_ns });
+        self.summary.estimates += 1;
+        let here = (estimate.east_m, estimate.north_m);
+        if let Some((e, n)) = self.last_output {
+            let step = hypot(here.0 - e, here.1 - n);
+            if step.is_finite() {
+                self.summary.distance_m += step;
+            }
+        }
+        self.last_output = Some(here);
+        let nis = self.filter.stats().last_position_nis;
+        Some(Output {
+            estimate,
+            position: frame.geodetic_from_east_north(estimate.east_m, estimate.north_m),
+            origin: frame.origin(),
+            nis: nis.is_finite().then_some(nis),
+            state,
+        })
+    }
+
+    /// Hand the tracker the current estimate, in the reference's point (antenna for GNSS).
+    fn track_estimate(&mut self) {
+        let (Some(tracker), Some(estimate)) = (self.tracker.as_mut(), self.filter.estimate()) else {
+            return;
+        };
+        let (east_m, north_m) = match self.options.reference {
+            Reference::Gnss => self.filter.antenna_position(&estimate),
+            Reference::Truth => (estimate.east_m, estimate.north_m),
+        };
+        let pose = Pose { stamp_ns: estimate.stamp_ns, east_m, north_m, yaw_rad: estimate.yaw_rad };
+        tracker.push_estimate(pose, estimate.speed_mps);
+    }
+
+    /// GNSS as the outage reference: fixes give the antenna position, velocities the course.
+    fn gnss_reference(&mut self, m: &Stamped<Measurement>) -> Option<PoseError> {
+        let min_speed = self.filter.config().tuning.course_min_speed_mps;
+        match m.value {
+            Measurement::GnssVelocity(v) => {
+                if hypot(v.east_mps, v.north_mps) >= min_speed {
+                    self.last_course = Some((m.stamp_ns, atan2(v.north_mps, v.east_mps)));
+                }
+                None
+            }
+            Measurement::GnssFix(f) => {
+                if !self.options.outage.is_some_and(|o| o.contains(m.stamp_ns)) || !f.position.is_valid() {
+                    return None;
+                }
+                self.track_estimate();
+                let frame = self.filter.frame()?;
+                let enu = frame.enu_from_geodetic(&f.position);
+                let yaw_rad = match self.last_course {
+                    Some((t, c)) if m.stamp_ns.saturating_sub(t).saturating_abs() <= 200_000_000 => c,
+                    _ => f64::NAN,
+                };
+                self.tracker.as_mut()?.push_reference(Pose {
+                    stamp_ns: m.stamp_ns,
+                    east_m: enu.x,
+                    north_m: enu.y,
+                    yaw_rad,
+                })
+            }
+            _ => None,
+        }
+    }
+
+    /// Push a ground-truth pose of the rear-axle centre (used when the reference is
+    /// [`Reference::Truth`]); returns the error when inside the outage.
+    pub fn push_truth(&mut self, truth: &Truth) -> Option<PoseError> {
+        if self.options.reference != Reference::Truth
+            || !self.options.outage.is_some_and(|o| o.contains(truth.stamp_ns))
+            || !truth.position.lat_deg.is_finite()
+            || !truth.position.lon_deg.is_finite()
+        {
+            return None;
+        }
+        self.track_estimate();
+        let frame = self.filter.frame()?;
+        let alt_m =
+            if truth.position.alt_m.is_finite() { truth.position.alt_m } else { frame.origin().alt_m };
+        let enu = frame.enu_from_geodetic(&Geodetic { alt_m, ..truth.position });
+        let pose = Pose { stamp_ns: truth.stamp_ns, east_m: enu.x, north_m: enu.y, yaw_rad: truth.yaw_rad };
+        self.tracker.as_mut()?.push_reference(pose)
+    }
+}
