@@ -106,6 +106,17 @@ impl<const N: usize> Ekf<N> {
         Ok(())
     }
 
+    /// Add `variance` along `direction`, `P += variance d d^T`: uncertainty added to one
+    /// combination of states (e.g. both radii together) while every other is kept.
+    pub fn inflate(&mut self, direction: &SVector<f64, N>, variance: f64) -> Result<()> {
+        if !(variance.is_finite() && variance >= 0.0 && all_finite(direction)) {
+            return Err(Error::OutOfRange { field: "inflation variance", value: variance });
+        }
+        self.covariance += direction * direction.transpose() * variance;
+        symmetrise(&mut self.covariance);
+        Ok(())
+    }
+
     /// Time update: `x = next_state`, `P = F P F^T + Q` (paper eq. 32-35 in discrete form).
     pub fn predict(
         &mut self,

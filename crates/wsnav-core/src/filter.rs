@@ -48,6 +48,7 @@ pub mod linear;
 pub mod model;
 pub mod observation;
 pub(crate) mod transition;
+mod warm;
 mod window;
 
 use nalgebra::SVector;
@@ -60,6 +61,7 @@ use observation::Motion;
 use transition::{DEFERRED_STEPS, DeferredTransition, flush};
 use window::{Angles, RateWindow, SpeedWindow};
 
+use crate::calibration::Calibration;
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::{EnuFrame, Geodetic};
@@ -147,6 +149,9 @@ pub struct Filter<const N: usize, M: Model> {
     last_fix_ns: Option<i64>,
     last_velocity_ns: Option<i64>,
     gyro_health: health::GyroHealth,
+    /// The calibration to start from, instead of the nominal values.
+    warm: Option<Calibration>,
+    watch: warm::Watch,
     stats: Stats,
     model: M,
 }
@@ -178,6 +183,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
             last_fix_ns: None,
             last_velocity_ns: None,
             gyro_health: health::GyroHealth::default(),
+            warm: None,
+            watch: warm::Watch::default(),
             stats: Stats::default(),
             model: M::default(),
         })

@@ -76,6 +76,7 @@
 extern crate std;
 
 pub mod analysis;
+pub mod calibration;
 pub mod ekf;
 pub mod error;
 pub mod filter;
@@ -86,6 +87,7 @@ pub mod rng;
 pub mod runner;
 pub mod session;
 
+pub use calibration::{Calibration, GyroCalibration, VehicleId};
 pub use error::{Error, Result};
 pub use filter::{
     Config, Estimate, Filter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,

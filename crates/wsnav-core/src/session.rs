@@ -8,6 +8,7 @@
 
 use libm::{atan2, hypot};
 
+use crate::calibration::Calibration;
 use crate::error::{Error, Result};
 use crate::filter::{
     Config, Estimate, GyroEquivalentFilter, GyroFilter, Model, Outcome, Stats, WheelspeedEquivalentFilter,
@@ -101,6 +102,26 @@ impl AnyFilter {
             }
             FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
         })
+    }
+
+    /// A new filter of `kind` that starts from `calibration` (see
+    /// [`Filter::warm_start`](crate::filter::Filter::warm_start)).
+    pub fn warm_start(kind: FilterKind, config: Config, calibration: &Calibration) -> Result<Self> {
+        Ok(match kind {
+            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::warm_start(config, calibration)?),
+            FilterKind::Gyro => Self::Gyro(GyroFilter::warm_start(config, calibration)?),
+            FilterKind::WheelspeedEquivalent => {
+                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::warm_start(config, calibration)?)
+            }
+            FilterKind::GyroEquivalent => {
+                Self::GyroEquivalent(GyroEquivalentFilter::warm_start(config, calibration)?)
+            }
+        })
+    }
+
+    /// See [`Filter::calibration`](crate::filter::Filter::calibration).
+    pub fn calibration(&self) -> Option<Calibration> {
+        each!(self, f => f.calibration())
     }
 
     /// Which filter this is.
@@ -222,11 +243,13 @@ pub struct SessionOptions {
     pub output_period_ns: i64,
     /// Reference for the outage metrics.
     pub reference: Reference,
+    /// Start from this calibration (a warm start) instead of the nominal values.
+    pub warm_start: Option<Calibration>,
 }
 
 impl Default for SessionOptions {
     fn default() -> Self {
-        Self { outage: None, output_period_ns: 100_000_000, reference: Reference::Gnss }
+        Self { outage: None, output_period_ns: 100_000_000, reference: Reference::Gnss, warm_start: None }
     }
 }
 
@@ -315,8 +338,12 @@ pub struct Summary {
     pub outage: Option<GnssOutage>,
     /// The outage table, once the outage has been seen.
     pub metrics: Option<OutageMetrics>,
-    /// The estimate when the outage began: the calibration the outage starts from.
+    /// The estimate when the outage began.
     pub pre_outage: Option<Estimate>,
+    /// The calibration when the outage began: what the outage is driven on.
+    pub calibration_pre_outage: Option<Calibration>,
+    /// The latest calibration: what the next drive of this vehicle starts from.
+    pub calibration: Option<Calibration>,
     /// The latest estimate.
     pub last: Option<Estimate>,
     /// Path length of the returned estimates (m).
@@ -350,8 +377,12 @@ impl Session {
         if options.output_period_ns < 0 {
             return Err(Error::InvalidConfig { field: "output period", reason: "must be non-negative" });
         }
+        let filter = match &options.warm_start {
+            Some(c) => AnyFilter::warm_start(kind, config, c)?,
+            None => AnyFilter::new(kind, config)?,
+        };
         Ok(Self {
-            filter: AnyFilter::new(kind, config)?,
+            filter,
             options,
             tracker: options.outage.map(OutageTracker::new),
             next_output_ns: None,
@@ -367,6 +398,8 @@ impl Session {
                 outage: options.outage,
                 metrics: None,
                 pre_outage: None,
+                calibration_pre_outage: None,
+                calibration: None,
                 last: None,
                 distance_m: 0.0,
                 origin: None,
@@ -390,6 +423,7 @@ impl Session {
             stats: *self.filter.stats(),
             metrics: self.tracker.as_ref().and_then(OutageTracker::metrics),
             last: self.filter.estimate(),
+            calibration: self.filter.calibration(),
             origin: self.filter.frame().map(EnuFrame::origin),
             ..self.summary
         }
@@ -441,6 +475,7 @@ impl Session {
         if self.summary.pre_outage.is_none() && self.options.outage.is_some_and(|o| m.stamp_ns >= o.start_ns)
         {
             self.summary.pre_outage = self.filter.estimate();
+            self.summary.calibration_pre_outage = self.filter.calibration();
         }
         step
     }

@@ -236,7 +236,8 @@ pub fn _run<'py>(
         _ => None,
     };
     let outage = outage_from(s.span(), gnss_outage_s)?;
-    let options = SessionOptions { outage, output_period_ns: run.output_period_ns(), reference };
+    let options =
+        SessionOptions { outage, output_period_ns: run.output_period_ns(), reference, warm_start: None };
     let mut session = Session::new(kind, run.filter, options).map_err(BindingError::from)?;
     let out = py.detach(move || {
         let start = Instant::now();

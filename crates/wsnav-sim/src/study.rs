@@ -45,6 +45,7 @@ pub fn filter_config_for(sim: &SimConfig, tuning: Tuning) -> Config {
             track_m: sim.vehicle.track_m,
             wheel_radius_m: 0.31,
             antenna_m: sim.vehicle.antenna_m,
+            ..Vehicle::default()
         },
         tuning: Tuning { wheel_tick_rad: TAU / f64::from(sim.ticks_per_rev), ..tuning },
         origin: Some(sim.origin),
@@ -152,7 +153,8 @@ pub fn run_study(
     outage: Option<GnssOutage>,
     output_period_ns: i64,
 ) -> Result<Vec<StudyResult>> {
-    kinds.iter().map(|&kind| run_one(drive, kind, config, outage, output_period_ns)).collect()
+    let options = SessionOptions { outage, output_period_ns, reference: Reference::Truth, warm_start: None };
+    kinds.iter().map(|&kind| run_with(drive, kind, config, options)).collect()
 }
 
 /// A truth sample as the session takes it: the rear-axle centre on WGS-84.
@@ -161,14 +163,13 @@ pub fn truth_of(frame: &EnuFrame, t: &TruthSample) -> Truth {
     Truth { stamp_ns: t.stamp_ns, position, yaw_rad: t.yaw_rad }
 }
 
-fn run_one(
+/// Run one filter over `drive` with `options` (truth is pushed whatever the reference).
+pub fn run_with(
     drive: &Drive,
     kind: FilterKind,
     config: &Config,
-    outage: Option<GnssOutage>,
-    output_period_ns: i64,
+    options: SessionOptions,
 ) -> Result<StudyResult> {
-    let options = SessionOptions { outage, output_period_ns, reference: Reference::Truth };
     let mut session = Session::new(kind, *config, options)?;
     let frame = EnuFrame::new(drive.config.origin);
     let mut estimates = Vec::new();

@@ -2,6 +2,7 @@
 
 use core::f64::consts::TAU;
 
+use crate::calibration::VehicleId;
 use crate::error::{Error, Result};
 use crate::geo::Geodetic;
 
@@ -14,11 +15,14 @@ pub struct Vehicle {
     pub wheel_radius_m: f64,
     /// GNSS antenna position from the rear-axle centre in the body frame, `[x forward, y left]` (m).
     pub antenna_m: [f64; 2],
+    /// Which vehicle this is: calibrations carry it, and a warm start from another vehicle's
+    /// calibration is refused.
+    pub id: VehicleId,
 }
 
 impl Default for Vehicle {
     fn default() -> Self {
-        Self { track_m: 1.6, wheel_radius_m: 0.31, antenna_m: [0.0, 0.0] }
+        Self { track_m: 1.6, wheel_radius_m: 0.31, antenna_m: [0.0, 0.0], id: VehicleId::default() }
     }
 }
 
@@ -78,6 +82,15 @@ pub struct Tuning {
     pub max_wheel_rate_radps: f64,
     /// A gap between wheel samples longer than this is not integrated (s).
     pub max_wheel_gap_s: f64,
+    /// Warm start: 1-sigma change of both radii together between drives (tyre temperature,
+    /// load), added to the calibration's covariance (m).
+    pub warm_radius_sigma_m: f64,
+    /// Warm start: 1-sigma change of the radii's difference between drives (m).
+    pub warm_differential_sigma_m: f64,
+    /// Warm start: 1-sigma change of `1/a` between drives.
+    pub warm_inv_gyro_scale_sigma: f64,
+    /// Warm start: 1-sigma change of the gyro bias between power cycles (rad/s).
+    pub warm_gyro_bias_sigma_radps: f64,
 }
 
 impl Tuning {
@@ -131,6 +144,10 @@ impl Tuning {
             reacquire_after_s: 10.0,
             max_wheel_rate_radps: 400.0,
             max_wheel_gap_s: 1.0,
+            warm_radius_sigma_m: 3e-4,
+            warm_differential_sigma_m: 2e-5,
+            warm_inv_gyro_scale_sigma: 1e-3,
+            warm_gyro_bias_sigma_radps: 2e-3,
         }
     }
 
@@ -164,6 +181,10 @@ impl Tuning {
             ("initial_gyro_bias_sigma_radps", self.initial_gyro_bias_sigma_radps),
             ("wheel_tick_rad", self.wheel_tick_rad),
             ("course_min_speed_mps", self.course_min_speed_mps),
+            ("warm_radius_sigma_m", self.warm_radius_sigma_m),
+            ("warm_differential_sigma_m", self.warm_differential_sigma_m),
+            ("warm_inv_gyro_scale_sigma", self.warm_inv_gyro_scale_sigma),
+            ("warm_gyro_bias_sigma_radps", self.warm_gyro_bias_sigma_radps),
         ];
         for (field, value) in positive {
             if value.is_nan() || value <= 0.0 {

@@ -81,6 +81,8 @@ pub struct Stats {
     pub clock_resets: u64,
     /// GNSS messages ignored as duplicates or older than the previous one.
     pub gnss_duplicates: u64,
+    /// Times a calibration (radii or gyro) was reopened because the innovations contradicted it.
+    pub calibration_reopened: u64,
     /// Latest position NIS (2 d.o.f.).
     pub last_position_nis: f64,
     /// Latest speed NIS (1 d.o.f.).
@@ -105,6 +107,7 @@ impl Default for Stats {
             gyro_faults: 0,
             clock_resets: 0,
             gnss_duplicates: 0,
+            calibration_reopened: 0,
             last_position_nis: f64::NAN,
             last_speed_nis: f64::NAN,
             last_course_nis: f64::NAN,
@@ -115,7 +118,7 @@ impl Default for Stats {
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 15] {
+    pub fn fields(&self) -> [(&'static str, f64); 16] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
@@ -128,6 +131,7 @@ impl Stats {
             ("gyro_faults", self.gyro_faults as f64),
             ("clock_resets", self.clock_resets as f64),
             ("gnss_duplicates", self.gnss_duplicates as f64),
+            ("calibration_reopened", self.calibration_reopened as f64),
             ("last_position_nis", self.last_position_nis),
             ("last_speed_nis", self.last_speed_nis),
             ("last_course_nis", self.last_course_nis),

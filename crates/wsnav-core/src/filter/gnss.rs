@@ -4,7 +4,7 @@
 use libm::atan2;
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::model::{EAST, GyroTurn, Heading as _, NORTH, RADII, Radii as _, WheelTurn, YAW};
+use super::model::{EAST, GyroTurn, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Reacquire};
 use super::transition::flush;
 use super::window::{Angles, SpeedWindow};
@@ -212,6 +212,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         };
         let gate = Some(tuning.scalar_gate_nis);
         let u = observation::apply(ekf, &observation, gate, None, Kind::Speed, &mut self.stats)?;
+        self.watch(Kind::Speed, u.nis)?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 
@@ -246,11 +247,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
         p[(YAW, YAW)] =
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
-        for i in RADII..RADII + M::Radii::LEN {
-            x[i] = vehicle.wheel_radius_m;
-            p[(i, i)] = sq(tuning.initial_radius_sigma_m);
-        }
-        M::Heading::initialise(&mut x, &mut p, M::HEADING, tuning);
+        self.initial_calibration(&mut x, &mut p, stamp_ns);
         self.ekf = Some(Ekf::new(x, p)?);
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);

@@ -115,19 +115,19 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let gate = Some(tuning.scalar_gate_nis);
         let u = observation::apply(ekf, &observation, gate, None, Kind::YawWindow, &mut self.stats)?;
-        if u.accepted {
-            return Ok(Some(Outcome::Accepted { nis: u.nis }));
+        if !u.accepted {
+            // Two gated windows close together, or one far off, declare the fault.
+            let health = &mut self.gyro_health;
+            let repeated = health.since_ns.is_some_and(|t| now.stamp_ns.saturating_sub(t) <= GYRO_FAULT_NS);
+            health.since_ns = Some(now.stamp_ns);
+            if repeated || u.nis > GYRO_FAULT_NIS {
+                *health = GyroHealth::fault();
+                self.stats.gyro_faults += 1;
+                // The gyro calibration may have been dragged before the fault showed: reopen it.
+                M::Heading::reopen(ekf, M::HEADING, tuning)?;
+            }
         }
-        // Two gated windows close together, or one far off, declare the fault.
-        let health = &mut self.gyro_health;
-        let repeated = health.since_ns.is_some_and(|t| now.stamp_ns.saturating_sub(t) <= GYRO_FAULT_NS);
-        health.since_ns = Some(now.stamp_ns);
-        if repeated || u.nis > GYRO_FAULT_NIS {
-            *health = GyroHealth::fault();
-            self.stats.gyro_faults += 1;
-            // The gyro calibration may have been dragged before the fault showed: reopen it.
-            M::Heading::reopen(ekf, M::HEADING, tuning)?;
-        }
-        Ok(Some(Outcome::Gated { nis: u.nis }))
+        self.watch(Kind::YawWindow, u.nis)?;
+        Ok(Some(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } }))
     }
 }

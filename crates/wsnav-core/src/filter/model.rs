@@ -14,6 +14,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::config::Tuning;
 use super::linear::Lin;
+use crate::calibration::GyroCalibration;
 use crate::ekf::Ekf;
 use crate::error::Result;
 
@@ -55,6 +56,23 @@ pub trait Radii: Copy + core::fmt::Debug + Default + 'static {
     fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
     /// The left radius (m) as a linear form of the state.
     fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
+    /// Set the part's states from radii `[right, left]` with covariance `p2` (m^2).
+    fn set<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        radii: [f64; 2],
+        p2: [[f64; 2]; 2],
+    );
+}
+
+/// The rear radii `[right, left]` and their covariance (m, m^2), whatever the radii part.
+pub fn radii_covariance<M: Model, const N: usize>(
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+) -> ([f64; 2], [[f64; 2]; 2]) {
+    let (r, l) = (M::Radii::right(x), M::Radii::left(x));
+    let cov = |a: &Lin<N>, b: &Lin<N>| (a.grad.transpose() * p * b.grad)[(0, 0)];
+    ([r.value, l.value], [[cov(&r, &r), cov(&r, &l)], [cov(&l, &r), cov(&l, &l)]])
 }
 
 /// Two individual radii `[R_r, R_l]` (paper section 4).
@@ -69,6 +87,20 @@ impl Radii for Individual {
     fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
         Lin::state(x, RADII + 1)
     }
+    fn set<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        radii: [f64; 2],
+        p2: [[f64; 2]; 2],
+    ) {
+        x[RADII] = radii[0];
+        x[RADII + 1] = radii[1];
+        for (i, row) in p2.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                p[(RADII + i, RADII + j)] = *v;
+            }
+        }
+    }
 }
 
 /// One equivalent radius `[R]` for both wheels (eq. 46-47 baseline).
@@ -82,6 +114,16 @@ impl Radii for Equivalent {
     }
     fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
         Lin::state(x, RADII)
+    }
+    fn set<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        radii: [f64; 2],
+        p2: [[f64; 2]; 2],
+    ) {
+        // The mean of the two, with the variance of that mean.
+        x[RADII] = 0.5 * (radii[0] + radii[1]);
+        p[(RADII, RADII)] = 0.25 * (p2[0][0] + p2[0][1] + p2[1][0] + p2[1][1]);
     }
 }
 
@@ -101,6 +143,21 @@ pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
     fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()>;
     /// Gyro scale `a` and bias `b` (rad/s) of eq. 38, for the gyro part.
     fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)>;
+    /// The part's calibration, for the gyro part.
+    fn calibration<const N: usize>(
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        at: usize,
+    ) -> Option<GyroCalibration>;
+    /// Start the part's states from a calibration, its covariance plus `inflation` on the
+    /// diagonal (in the part's state units squared).
+    fn warm<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        at: usize,
+        calibration: &GyroCalibration,
+        inflation: [f64; 2],
+    );
 }
 
 /// Heading from the wheel difference alone (paper section 4): no states.
@@ -119,6 +176,21 @@ impl Heading for WheelHeading {
     }
     fn scale_and_bias<const N: usize>(_: &SVector<f64, N>, _: usize) -> Option<(f64, f64)> {
         None
+    }
+    fn calibration<const N: usize>(
+        _: &SVector<f64, N>,
+        _: &SMatrix<f64, N, N>,
+        _: usize,
+    ) -> Option<GyroCalibration> {
+        None
+    }
+    fn warm<const N: usize>(
+        _: &mut SVector<f64, N>,
+        _: &mut SMatrix<f64, N, N>,
+        _: usize,
+        _: &GyroCalibration,
+        _: [f64; 2],
+    ) {
     }
 }
 
@@ -153,6 +225,31 @@ impl Heading for GyroHeading {
     fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)> {
         let inv_a = x[at];
         Some((1.0 / inv_a, x[at + 1] / inv_a))
+    }
+    fn calibration<const N: usize>(
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        at: usize,
+    ) -> Option<GyroCalibration> {
+        let (scale, bias_radps) = Self::scale_and_bias(x, at)?;
+        let state_covariance = [[p[(at, at)], p[(at, at + 1)]], [p[(at + 1, at)], p[(at + 1, at + 1)]]];
+        Some(GyroCalibration { scale, bias_radps, state_covariance })
+    }
+    fn warm<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        at: usize,
+        calibration: &GyroCalibration,
+        inflation: [f64; 2],
+    ) {
+        x[at] = 1.0 / calibration.scale;
+        x[at + 1] = calibration.bias_radps / calibration.scale;
+        for i in 0..2 {
+            for j in 0..2 {
+                p[(at + i, at + j)] = calibration.state_covariance[i][j];
+            }
+            p[(at + i, at + i)] += inflation[i];
+        }
     }
 }
 

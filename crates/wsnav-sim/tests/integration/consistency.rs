@@ -25,7 +25,12 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
         let mut runner = Session::new(
             kind,
             config,
-            SessionOptions { outage: None, output_period_ns: 0, reference: Reference::Truth },
+            SessionOptions {
+                outage: None,
+                output_period_ns: 0,
+                reference: Reference::Truth,
+                warm_start: None,
+            },
         )
         .unwrap();
         let (mut checks, mut worst_eigen, mut worst_error) = (0, f64::INFINITY, 0.0_f64);
@@ -83,8 +88,12 @@ fn mean_nees(kind: FilterKind, runs: u64) -> Vec<(i64, f64)> {
         let config = filter_config_for(&drive.config, Tuning::default());
         let t0 = drive.config.start_ns;
         let outage = GnssOutage { start_ns: t0 + 120 * S, end_ns: t0 + 180 * S };
-        let options =
-            SessionOptions { outage: Some(outage), output_period_ns: 0, reference: Reference::Truth };
+        let options = SessionOptions {
+            outage: Some(outage),
+            output_period_ns: 0,
+            reference: Reference::Truth,
+            warm_start: None,
+        };
         let mut runner = Session::new(kind, config, options).unwrap();
         let mut next = t0 + 10 * S;
         for m in &drive.measurements {

@@ -36,7 +36,12 @@ fn run(
     outage: Option<GnssOutage>,
 ) -> Run {
     let config = filter_config_for(&drive.config, Tuning::default());
-    let options = SessionOptions { outage, output_period_ns: 100_000_000, reference: Reference::Truth };
+    let options = SessionOptions {
+        outage,
+        output_period_ns: 100_000_000,
+        reference: Reference::Truth,
+        warm_start: None,
+    };
     let mut runner = Session::new(kind, config, options).unwrap();
     let mut estimates = Vec::new();
     let mut refused = 0;

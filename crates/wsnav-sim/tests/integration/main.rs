@@ -5,3 +5,4 @@
 mod consistency;
 mod hostile;
 mod scenarios;
+mod warm;

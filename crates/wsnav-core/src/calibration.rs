@@ -1,0 +1,324 @@
+//! A vehicle's calibration: the rear radii and the gyro's scale and bias with their covariances,
+//! taken at the end of a drive so that the next drive starts from it (a warm start) instead of
+//! calibrating again from nominal values.
+//!
+//! Plain data, no allocation. [`Calibration::to_bytes`] / [`Calibration::from_bytes`] give a
+//! versioned, checksummed 131-byte encoding for firmware flash; the optional `serde` feature
+//! gives its JSON form.
+//!
+//! A warm start does not trust the calibration blindly: its covariance is inflated for the time
+//! since it was taken and for what changes between drives (tyre temperature and load, the gyro's
+//! turn-on bias), and a calibration whose radii or gyro the new drive's GNSS contradicts is
+//! reopened to the cold-start uncertainty and learnt again (see [`crate::filter`]).
+
+use core::fmt;
+
+use crate::error::{Error, Result};
+
+/// A vehicle's identity: up to 32 bytes of UTF-8 (a VIN, a fleet number).
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct VehicleId {
+    len: u8,
+    bytes: [u8; VehicleId::CAPACITY],
+}
+
+impl VehicleId {
+    /// Longest identity (bytes).
+    pub const CAPACITY: usize = 32;
+
+    /// The identity `id`; longer than [`VehicleId::CAPACITY`] bytes is an error.
+    pub fn new(id: &str) -> Result<Self> {
+        let src = id.as_bytes();
+        if src.len() > Self::CAPACITY {
+            return Err(Error::InvalidConfig { field: "vehicle id", reason: "longer than 32 bytes" });
+        }
+        let mut bytes = [0; Self::CAPACITY];
+        bytes[..src.len()].copy_from_slice(src);
+        Ok(Self { len: src.len() as u8, bytes })
+    }
+
+    /// The identity as text ("" when none was given).
+    pub fn as_str(&self) -> &str {
+        core::str::from_utf8(&self.bytes[..usize::from(self.len).min(Self::CAPACITY)]).unwrap_or("")
+    }
+}
+
+impl fmt::Debug for VehicleId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self.as_str(), f)
+    }
+}
+
+impl fmt::Display for VehicleId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The gyro part of a calibration (paper eq. 38, `r_meas = a r + b`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct GyroCalibration {
+    /// Scale `a`.
+    pub scale: f64,
+    /// Bias `b` (rad/s).
+    pub bias_radps: f64,
+    /// Covariance of the filter's gyro states `[1/a, b/a]` (rad/s for the second).
+    pub state_covariance: [[f64; 2]; 2],
+}
+
+/// A vehicle's calibration; see the module docs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Calibration {
+    /// The vehicle it belongs to.
+    #[cfg_attr(feature = "serde", serde(with = "vehicle_id_text"))]
+    pub vehicle: VehicleId,
+    /// When it was taken (ns, the stamp of the estimate it came from).
+    pub stamp_ns: i64,
+    /// Right rear effective radius (m).
+    pub radius_right_m: f64,
+    /// Left rear effective radius (m).
+    pub radius_left_m: f64,
+    /// Covariance of `[right, left]` (m^2); with one equivalent radius all four entries are its
+    /// variance.
+    pub radius_covariance_m2: [[f64; 2]; 2],
+    /// The gyro's scale and bias, from a gyro filter.
+    pub gyro: Option<GyroCalibration>,
+}
+
+/// Encoding magic, then the version.
+const MAGIC: &[u8; 4] = b"WSNC";
+const VERSION: u8 = 1;
+
+impl Calibration {
+    /// Length of [`Calibration::to_bytes`].
+    pub const ENCODED_LEN: usize = 131;
+
+    /// Check that every value is finite and physical; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        let radius_ok = |r: f64| r.is_finite() && r > 0.05 && r < 2.0;
+        if !radius_ok(self.radius_right_m) || !radius_ok(self.radius_left_m) {
+            return Err(Error::InvalidConfig {
+                field: "calibration radius",
+                reason: "must be in (0.05, 2) m",
+            });
+        }
+        let c = &self.radius_covariance_m2;
+        if !(c.iter().flatten().all(|v| v.is_finite()) && c[0][0] >= 0.0 && c[1][1] >= 0.0) {
+            return Err(Error::InvalidConfig {
+                field: "calibration radius covariance",
+                reason: "must be finite with a non-negative diagonal",
+            });
+        }
+        if let Some(g) = &self.gyro {
+            let c = &g.state_covariance;
+            if !(g.scale.is_finite()
+                && (0.5..=2.0).contains(&g.scale)
+                && g.bias_radps.is_finite()
+                && g.bias_radps.abs() < 1.0)
+            {
+                return Err(Error::InvalidConfig {
+                    field: "calibration gyro",
+                    reason: "scale must be in 0.5..2 and bias within 1 rad/s",
+                });
+            }
+            if !(c.iter().flatten().all(|v| v.is_finite()) && c[0][0] >= 0.0 && c[1][1] >= 0.0) {
+                return Err(Error::InvalidConfig {
+                    field: "calibration gyro covariance",
+                    reason: "must be finite with a non-negative diagonal",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The versioned byte encoding: magic `WSNC`, version, flags, the vehicle id, every value
+    /// little-endian, and a CRC-32 of all that.
+    pub fn to_bytes(&self) -> [u8; Self::ENCODED_LEN] {
+        let mut out = [0u8; Self::ENCODED_LEN];
+        let mut w = Writer { out: &mut out, at: 0 };
+        w.bytes(MAGIC);
+        w.bytes(&[VERSION, u8::from(self.gyro.is_some()), self.vehicle.len]);
+        w.bytes(&self.vehicle.bytes);
+        w.bytes(&self.stamp_ns.to_le_bytes());
+        let c = &self.radius_covariance_m2;
+        for v in [self.radius_right_m, self.radius_left_m, c[0][0], c[0][1], c[1][1]] {
+            w.bytes(&v.to_le_bytes());
+        }
+        let g = self.gyro.unwrap_or(GyroCalibration {
+            scale: f64::NAN,
+            bias_radps: f64::NAN,
+            state_covariance: [[f64::NAN; 2]; 2],
+        });
+        let c = &g.state_covariance;
+        for v in [g.scale, g.bias_radps, c[0][0], c[0][1], c[1][1]] {
+            w.bytes(&v.to_le_bytes());
+        }
+        let crc = crc32(&w.out[..w.at]);
+        w.bytes(&crc.to_le_bytes());
+        out
+    }
+
+    /// Decode [`Calibration::to_bytes`]: a wrong length, magic, version or checksum, or values
+    /// out of range, is an error that says which.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        let bad = |reason| Error::InvalidConfig { field: "calibration bytes", reason };
+        if bytes.len() != Self::ENCODED_LEN {
+            return Err(bad("not 131 bytes long"));
+        }
+        if &bytes[..4] != MAGIC {
+            return Err(bad("no WSNC magic"));
+        }
+        if bytes[4] != VERSION {
+            return Err(bad("unknown version"));
+        }
+        let (body, crc) = bytes.split_at(Self::ENCODED_LEN - 4);
+        if crc32(body).to_le_bytes() != crc {
+            return Err(bad("checksum mismatch"));
+        }
+        let id_len = usize::from(bytes[6]);
+        let mut r = Reader { bytes, at: 7 };
+        let id = r.take::<32>();
+        let vehicle = core::str::from_utf8(&id[..id_len.min(32)])
+            .map_err(|_| bad("vehicle id is not UTF-8"))
+            .and_then(VehicleId::new)?;
+        let stamp_ns = i64::from_le_bytes(r.take::<8>());
+        let mut f = || f64::from_le_bytes(r.take::<8>());
+        let (radius_right_m, radius_left_m, rr, rl, ll) = (f(), f(), f(), f(), f());
+        let (scale, bias_radps, ss, sb, bb) = (f(), f(), f(), f(), f());
+        let gyro = (bytes[5] & 1 == 1).then_some(GyroCalibration {
+            scale,
+            bias_radps,
+            state_covariance: [[ss, sb], [sb, bb]],
+        });
+        let calibration = Self {
+            vehicle,
+            stamp_ns,
+            radius_right_m,
+            radius_left_m,
+            radius_covariance_m2: [[rr, rl], [rl, ll]],
+            gyro,
+        };
+        calibration.validate()?;
+        Ok(calibration)
+    }
+}
+
+struct Writer<'a> {
+    out: &'a mut [u8],
+    at: usize,
+}
+
+impl Writer<'_> {
+    fn bytes(&mut self, b: &[u8]) {
+        self.out[self.at..self.at + b.len()].copy_from_slice(b);
+        self.at += b.len();
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    /// The next `K` bytes; callers have checked the total length.
+    fn take<const K: usize>(&mut self) -> [u8; K] {
+        let mut out = [0; K];
+        out.copy_from_slice(&self.bytes[self.at..self.at + K]);
+        self.at += K;
+        out
+    }
+}
+
+/// CRC-32 (IEEE 802.3, reflected, as zlib), bitwise: no table, no allocation.
+fn crc32(data: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in data {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
+#[cfg(feature = "serde")]
+mod vehicle_id_text {
+    use super::VehicleId;
+
+    pub fn serialize<S: serde::Serializer>(id: &VehicleId, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(id.as_str())
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<VehicleId, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = VehicleId;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("a vehicle id of at most 32 bytes")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<VehicleId, E> {
+                VehicleId::new(v).map_err(E::custom)
+            }
+        }
+        d.deserialize_str(Visitor)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Calibration {
+        Calibration {
+            vehicle: VehicleId::new("RAV4-b0c9d2329ad1606b").unwrap(),
+            stamp_ns: 1_533_226_488_228_994_000,
+            radius_right_m: 0.3162,
+            radius_left_m: 0.3150,
+            radius_covariance_m2: [[4e-8, 3.9e-8], [3.9e-8, 4e-8]],
+            gyro: Some(GyroCalibration {
+                scale: 1.01,
+                bias_radps: 0.004,
+                state_covariance: [[1e-6, 1e-9], [1e-9, 1e-8]],
+            }),
+        }
+    }
+
+    #[test]
+    fn bytes_round_trip_exactly() {
+        let c = sample();
+        assert_eq!(Calibration::from_bytes(&c.to_bytes()).unwrap(), c);
+        let no_gyro = Calibration { gyro: None, vehicle: VehicleId::default(), ..c };
+        assert_eq!(Calibration::from_bytes(&no_gyro.to_bytes()).unwrap(), no_gyro);
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926); // the standard check value
+    }
+
+    #[test]
+    fn damaged_bytes_are_errors_that_say_why() {
+        let good = sample().to_bytes();
+        let reason = |b: &[u8]| match Calibration::from_bytes(b) {
+            Err(Error::InvalidConfig { reason, .. }) => reason,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(reason(&good[..100]), "not 131 bytes long");
+        let mut b = good;
+        b[0] = b'X';
+        assert_eq!(reason(&b), "no WSNC magic");
+        let mut b = good;
+        b[4] = 9;
+        assert_eq!(reason(&b), "unknown version");
+        for i in 5..Calibration::ENCODED_LEN {
+            let mut b = good;
+            b[i] ^= 0x10;
+            assert!(Calibration::from_bytes(&b).is_err(), "byte {i}");
+        }
+    }
+
+    #[test]
+    fn vehicle_ids_are_bounded() {
+        assert_eq!(VehicleId::new("fleet-17").unwrap().as_str(), "fleet-17");
+        assert!(VehicleId::new("0123456789abcdef0123456789abcdef!").is_err());
+    }
+}

@@ -1,0 +1,153 @@
+//! Warm starts from a [`Calibration`], the calibration a filter hands back, and the watch that
+//! reopens a calibration the innovations contradict (another car's calibration, a tyre changed,
+//! a gyro swapped).
+//!
+//! A warm start takes the calibration's radii and gyro states with their covariance, inflated by
+//! what changes between drives ([`Tuning::warm_radius_sigma_m`] on both radii together,
+//! [`Tuning::warm_differential_sigma_m`] on their difference, the gyro's
+//! [`Tuning::warm_inv_gyro_scale_sigma`] and [`Tuning::warm_gyro_bias_sigma_radps`]) and by the
+//! process noise over the time since the calibration was taken (common-mode radius and gyro
+//! states, capped at the cold-start uncertainty).
+//!
+//! After a warm start, the watch keeps, for the speed and the eq. 43 yaw-window updates, the mean
+//! NIS of blocks of [`WATCH_UPDATES`] updates (gated ones included). A consistent filter's mean is
+//! about 1; above [`WATCH_MEAN_NIS`] (a chi-square(8) / 8 tail probability below 1e-9) the
+//! calibration is not this car's, or no longer: all of it is reopened to the cold-start
+//! uncertainty and learnt again from GNSS. [`WATCH_CONFIRMING_BLOCKS`] consistent blocks of both
+//! kinds confirm the calibration and end the watch (changes during a drive are a tyre monitor's
+//! to find, not this start-up check's: braking slip would trip it).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::model::{Heading as _, Model, RADII, Radii as _, radii_covariance};
+use super::observation::Kind;
+use super::{Filter, ns_to_s, sq};
+use crate::calibration::Calibration;
+use crate::error::{Error, Result};
+
+/// Updates per block of the watch.
+pub(crate) const WATCH_UPDATES: u32 = 8;
+/// A block whose mean NIS exceeds this reopens the calibration.
+pub(crate) const WATCH_MEAN_NIS: f64 = 10.0;
+/// Consistent blocks of a kind that confirm the warm start's calibration for that kind.
+pub(crate) const WATCH_CONFIRMING_BLOCKS: u32 = 2;
+/// A calibration older than this (or from the future) counts as taken just now: the clocks of
+/// the two drives do not share an epoch.
+const MAX_ELAPSED_S: f64 = 10.0 * 365.25 * 86_400.0;
+
+/// Running NIS blocks of the updates that calibrate, speed (the radii) and the eq. 43 yaw
+/// window (the gyro), while a warm start's calibration is unconfirmed.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Watch {
+    armed: bool,
+    /// (sum of NIS, updates) of the current block: speed, yaw window.
+    blocks: [(f64, u32); 2],
+    /// Consistent blocks so far, per kind.
+    confirmed: [u32; 2],
+}
+
+impl<const N: usize, M: Model> Filter<N, M> {
+    /// A filter that starts from `calibration` instead of the nominal radii and a unit gyro. A
+    /// calibration of another vehicle (both ids given and different) is refused.
+    pub fn warm_start(config: super::Config, calibration: &Calibration) -> Result<Self> {
+        calibration.validate()?;
+        let (ours, theirs) = (config.vehicle.id.as_str(), calibration.vehicle.as_str());
+        if !ours.is_empty() && !theirs.is_empty() && ours != theirs {
+            return Err(Error::InvalidConfig { field: "calibration", reason: "belongs to another vehicle" });
+        }
+        let mut filter = Self::new(config)?;
+        filter.warm = Some(*calibration);
+        filter.watch.armed = true;
+        Ok(filter)
+    }
+
+    /// The calibration now: radii and gyro states with their covariance, for this vehicle.
+    pub fn calibration(&self) -> Option<Calibration> {
+        let ekf = self.ekf()?;
+        let (x, p) = (ekf.state(), ekf.covariance());
+        let ([radius_right_m, radius_left_m], radius_covariance_m2) = radii_covariance::<M, N>(x, p);
+        Some(Calibration {
+            vehicle: self.config.vehicle.id,
+            stamp_ns: self.time_ns()?,
+            radius_right_m,
+            radius_left_m,
+            radius_covariance_m2,
+            gyro: M::Heading::calibration(x, p, M::HEADING),
+        })
+    }
+
+    /// The initial radii and gyro states: the warm start's, inflated, or the nominal ones.
+    pub(super) fn initial_calibration(
+        &self,
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        stamp_ns: i64,
+    ) {
+        let t = &self.config.tuning;
+        let cold_radius = sq(t.initial_radius_sigma_m);
+        let nominal = self.config.vehicle.wheel_radius_m;
+        M::Radii::set(x, p, [nominal; 2], [[cold_radius, 0.0], [0.0, cold_radius]]);
+        M::Heading::initialise(x, p, M::HEADING, t);
+        let Some(c) = self.warm else { return };
+        let elapsed_s = ns_to_s(stamp_ns.saturating_sub(c.stamp_ns));
+        let elapsed_s = if (0.0..MAX_ELAPSED_S).contains(&elapsed_s) { elapsed_s } else { 0.0 };
+        // Both radii together (c) and their difference (d): R_r = c + d/2, R_l = c - d/2.
+        let common = (sq(t.warm_radius_sigma_m) + sq(t.process_radius_m) * elapsed_s).min(cold_radius);
+        let diff = sq(t.warm_differential_sigma_m);
+        let mut p2 = c.radius_covariance_m2;
+        for (i, row) in p2.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v += common + if i == j { 0.25 * diff } else { -0.25 * diff };
+            }
+        }
+        M::Radii::set(x, p, [c.radius_right_m, c.radius_left_m], p2);
+        if let Some(g) = &c.gyro {
+            let grow =
+                |warm: f64, process: f64, cold: f64| (sq(warm) + sq(process) * elapsed_s).min(sq(cold));
+            let inflation = [
+                grow(t.warm_inv_gyro_scale_sigma, t.process_inv_gyro_scale, t.initial_inv_gyro_scale_sigma),
+                grow(
+                    t.warm_gyro_bias_sigma_radps,
+                    t.process_gyro_bias_radps,
+                    t.initial_gyro_bias_sigma_radps,
+                ),
+            ];
+            M::Heading::warm(x, p, M::HEADING, g, inflation);
+        }
+    }
+
+    /// Record an update's NIS while a warm start's calibration is unconfirmed; reopen all of it
+    /// when a block's mean NIS is too large.
+    pub(super) fn watch(&mut self, kind: Kind, nis: f64) -> Result<()> {
+        let slot = match kind {
+            Kind::Speed => 0,
+            Kind::YawWindow => 1,
+            Kind::Position | Kind::Course => return Ok(()),
+        };
+        let w = &mut self.watch;
+        if !w.armed || w.confirmed[slot] >= WATCH_CONFIRMING_BLOCKS {
+            return Ok(());
+        }
+        let (sum, n) = &mut w.blocks[slot];
+        *sum += if nis.is_finite() { nis } else { 0.0 };
+        *n += 1;
+        if *n < WATCH_UPDATES {
+            return Ok(());
+        }
+        let mean = *sum / f64::from(*n);
+        w.blocks[slot] = (0.0, 0);
+        if mean <= WATCH_MEAN_NIS {
+            w.confirmed[slot] += 1;
+            return Ok(());
+        }
+        *w = Watch::default();
+        let t = self.config.tuning;
+        let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        for i in RADII..M::HEADING {
+            ekf.reset_block(&[i], sq(t.initial_radius_sigma_m))?;
+        }
+        M::Heading::reopen(ekf, M::HEADING, &t)?;
+        self.stats.calibration_reopened += 1;
+        Ok(())
+    }
+}
