@@ -106,6 +106,22 @@ impl<const N: usize> Ekf<N> {
         Ok(())
     }
 
+    /// Re-express the filter in other coordinates: `x = new_state`, `P = J P J^T` with `J` the
+    /// Jacobian of the change of coordinates (e.g. moving the ENU frame's origin).
+    pub fn transform(&mut self, new_state: &SVector<f64, N>, jacobian: &SMatrix<f64, N, N>) -> Result<()> {
+        if !all_finite(new_state) || !all_finite(jacobian) {
+            return Err(Error::NonFinite { field: "change of coordinates" });
+        }
+        let mut p = jacobian * self.covariance * jacobian.transpose();
+        symmetrise(&mut p);
+        if !all_finite(&p) {
+            return Err(Error::Numerical { step: "change of coordinates" });
+        }
+        self.state = *new_state;
+        self.covariance = p;
+        Ok(())
+    }
+
     /// Add `variance` along `direction`, `P += variance d d^T`: uncertainty added to one
     /// combination of states (e.g. both radii together) while every other is kept.
     pub fn inflate(&mut self, direction: &SVector<f64, N>, variance: f64) -> Result<()> {

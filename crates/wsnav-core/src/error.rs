@@ -19,6 +19,8 @@ pub enum Error {
         /// The offending value.
         value: f64,
     },
+    /// A GNSS fix at latitude 0, longitude 0 exactly: a receiver's default before it has a fix.
+    NullIsland,
     /// A measurement is older than the filter's current time.
     TimeWentBackwards {
         /// The measurement's stamp (ns).
@@ -54,6 +56,9 @@ impl fmt::Display for Error {
         match self {
             Self::NonFinite { field } => write!(f, "{field} is not finite"),
             Self::OutOfRange { field, value } => write!(f, "{field} = {value} is out of range"),
+            Self::NullIsland => f.write_str(
+                "GNSS fix at latitude 0, longitude 0 exactly: a receiver's default before it has a fix",
+            ),
             Self::TimeWentBackwards { stamp_ns, filter_ns } => {
                 write!(f, "measurement stamp {stamp_ns} ns is before the filter time {filter_ns} ns")
             }

@@ -38,6 +38,7 @@
 //! must equal the corrected gyro's `(1/a) G - (b/a) T`; the difference is a measurement of zero.
 //! It calibrates the gyro against the wheels during GNSS outages too.
 
+mod anchor;
 mod config;
 mod estimate;
 mod gnss;
@@ -132,6 +133,8 @@ pub struct Filter<const N: usize, M: Model> {
     /// Covariance propagation not yet applied to `ekf`; flushed before anything reads `P`.
     deferred: Option<DeferredTransition<N>>,
     frame: Option<EnuFrame>,
+    /// Height of the latest fix in the frame (m): where outputs are placed on the map.
+    up_m: f64,
     /// Last wheel sample: stamp and cumulative angles (and the gyro integral at that stamp).
     wheels: Option<Angles>,
     /// Last wheel rates, for integrating rate inputs (trapezoid).
@@ -169,6 +172,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             ekf: None,
             deferred: None,
             frame: config.origin.map(EnuFrame::new),
+            up_m: 0.0,
             wheels: None,
             last_rates: None,
             last_motion_ns: 0,
@@ -503,9 +507,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.ekf.as_ref().map(Ekf::state)
     }
 
-    /// Geodetic position of an estimate (the rear-axle centre), at the frame's origin height.
+    /// Geodetic position of an estimate of this filter's current frame (the rear-axle centre),
+    /// at the height of the latest fix (the frame's origin height before the first).
     pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
-        Some(self.frame.as_ref()?.geodetic_from_east_north(estimate.east_m, estimate.north_m))
+        let enu = nalgebra::Vector3::new(estimate.east_m, estimate.north_m, self.up_m);
+        Some(self.frame.as_ref()?.geodetic_from_enu(&enu))
     }
 
     /// Where the antenna of an estimate is (ENU, m): what GNSS would measure.

@@ -267,11 +267,13 @@ pub struct Truth {
 /// An estimate ready for output.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Output {
-    /// The estimate, in the filter's ENU frame.
+    /// The estimate, its east and north in the output frame (the tangent plane at `origin`).
     pub estimate: Estimate,
-    /// Its geodetic position (rear-axle centre, at the origin's height).
+    /// Its geodetic position (rear-axle centre, at the height of the latest fix): exact however
+    /// far the car is from `origin`.
     pub position: Geodetic,
-    /// The origin of the filter's ENU frame.
+    /// The origin of the output frame: the configured origin or the first fix. (The filter keeps
+    /// its own plane local and moves its origin with the car on long drives.)
     pub origin: Geodetic,
     /// NIS of the latest GNSS position update; `None` until there was one.
     pub nis: Option<f64>,
@@ -368,6 +370,9 @@ pub struct Session {
     next_output_ns: Option<i64>,
     last_course: Option<(i64, f64)>,
     last_output: Option<(f64, f64)>,
+    /// The frame of the outputs' east and north: the filter's first (the configured origin or
+    /// the first fix). The filter's own frame moves with the car on long drives.
+    output_frame: Option<EnuFrame>,
     summary: Summary,
 }
 
@@ -388,6 +393,7 @@ impl Session {
             next_output_ns: None,
             last_course: None,
             last_output: None,
+            output_frame: None,
             summary: Summary {
                 kind,
                 stats: Stats::default(),
@@ -510,9 +516,12 @@ impl Session {
         if self.next_output_ns.is_some_and(|t| stamp_ns < t) {
             return None;
         }
-        let estimate = self.filter.estimate()?;
-        let frame = *self.filter.frame()?;
+        let mut estimate = self.filter.estimate()?;
+        let frame = *self.output_frame.get_or_insert(*self.filter.frame()?);
         let state = self.filter.snapshot()?;
+        let position = self.filter.geodetic(&estimate)?;
+        let enu = frame.enu_from_geodetic(&position);
+        (estimate.east_m, estimate.north_m) = (enu.x, enu.y);
         // A fixed grid; after a gap, restart it at this sample.
         let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns).saturating_add(period);
         if next <= estimate.stamp_ns {
@@ -531,7 +540,7 @@ impl Session {
         let nis = self.filter.stats().last_position_nis;
         Some(Output {
             estimate,
-            position: frame.geodetic_from_east_north(estimate.east_m, estimate.north_m),
+            position,
             origin: frame.origin(),
             nis: nis.is_finite().then_some(nis),
             state,

@@ -83,6 +83,8 @@ pub struct Stats {
     pub gnss_duplicates: u64,
     /// Times a calibration (radii or gyro) was reopened because the innovations contradicted it.
     pub calibration_reopened: u64,
+    /// Times the ENU frame's origin moved to keep the plane local (long drives).
+    pub frame_moves: u64,
     /// Latest position NIS (2 d.o.f.).
     pub last_position_nis: f64,
     /// Latest speed NIS (1 d.o.f.).
@@ -108,6 +110,7 @@ impl Default for Stats {
             clock_resets: 0,
             gnss_duplicates: 0,
             calibration_reopened: 0,
+            frame_moves: 0,
             last_position_nis: f64::NAN,
             last_speed_nis: f64::NAN,
             last_course_nis: f64::NAN,
@@ -118,7 +121,7 @@ impl Default for Stats {
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 16] {
+    pub fn fields(&self) -> [(&'static str, f64); 17] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
@@ -132,6 +135,7 @@ impl Stats {
             ("clock_resets", self.clock_resets as f64),
             ("gnss_duplicates", self.gnss_duplicates as f64),
             ("calibration_reopened", self.calibration_reopened as f64),
+            ("frame_moves", self.frame_moves as f64),
             ("last_position_nis", self.last_position_nis),
             ("last_speed_nis", self.last_speed_nis),
             ("last_course_nis", self.last_course_nis),

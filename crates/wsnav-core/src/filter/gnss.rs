@@ -43,9 +43,16 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     /// Push a GNSS position fix (paper eq. 21, with the antenna lever arm of section 2.2).
     pub fn push_gnss_fix(&mut self, stamp_ns: i64, fix: &GnssFix) -> Result<Outcome> {
-        let p = fix.position;
-        if !(p.lat_deg.is_finite() && p.lon_deg.is_finite() && p.alt_m.is_finite()) {
+        let mut p = fix.position;
+        // A NaN altitude is legal ("no altitude"): the horizontal models do not need it.
+        if !(p.lat_deg.is_finite() && p.lon_deg.is_finite()) || p.alt_m.is_infinite() {
             return Err(Error::NonFinite { field: "GNSS fix position" });
+        }
+        if p.lat_deg == 0.0 && p.lon_deg == 0.0 {
+            return Err(Error::NullIsland);
+        }
+        if p.alt_m.is_nan() {
+            p.alt_m = self.frame.map_or(0.0, |f| f.origin().alt_m);
         }
         if !p.is_valid() {
             return Err(Error::OutOfRange { field: "GNSS fix latitude/longitude", value: p.lat_deg });
@@ -59,8 +66,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let tuning = &self.config.tuning;
         let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
         let variance_m2 = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
-        let frame = *self.frame.get_or_insert_with(|| EnuFrame::new(p));
+        let up_m = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic(&p).z;
+        self.reanchor_near(&p, up_m)?;
+        let frame = self.frame.unwrap_or_else(|| EnuFrame::new(p));
         let enu = frame.enu_from_geodetic(&p);
+        self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
             self.pending_fix = Some(PendingFix { stamp_ns, antenna_enu_m, variance_m2 });

@@ -85,8 +85,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
     ) {
         let t = &self.config.tuning;
         let cold_radius = sq(t.initial_radius_sigma_m);
-        let nominal = self.config.vehicle.wheel_radius_m;
-        M::Radii::set(x, p, [nominal; 2], [[cold_radius, 0.0], [0.0, cold_radius]]);
+        for i in RADII..M::HEADING {
+            x[i] = self.config.vehicle.wheel_radius_m;
+            p[(i, i)] = cold_radius;
+        }
         M::Heading::initialise(x, p, M::HEADING, t);
         let Some(c) = self.warm else { return };
         let elapsed_s = ns_to_s(stamp_ns.saturating_sub(c.stamp_ns));

@@ -192,7 +192,8 @@ proptest! {
             1 => Measurement::Wheels(WheelSample::Rates { left_radps: 1.0, right_radps: bad }),
             2 => Measurement::Gyro { yaw_rate_radps: bad },
             3 => Measurement::GnssFix(GnssFix { position: Geodetic { lat_deg: bad, ..good }, sigma_east_m: 0.1, sigma_north_m: 0.1 }),
-            4 => Measurement::GnssFix(GnssFix { position: Geodetic { alt_m: bad, ..good }, sigma_east_m: 0.1, sigma_north_m: 0.1 }),
+            // A NaN altitude is legal ("no altitude") and taken; an infinite one is not.
+            4 => Measurement::GnssFix(GnssFix { position: Geodetic { lon_deg: bad, ..good }, sigma_east_m: 0.1, sigma_north_m: 0.1 }),
             5 => Measurement::GnssVelocity(GnssVelocity { east_mps: bad, north_mps: 0.0, sigma_mps: 0.1 }),
             _ => Measurement::GnssVelocity(GnssVelocity { east_mps: 1.0, north_mps: bad, sigma_mps: 0.1 }),
         };

@@ -3,6 +3,7 @@
 //! --release`): each scenario is a few hundred thousand 1 kHz wheel samples.
 
 mod consistency;
+mod geometry;
 mod hostile;
 mod scenarios;
 mod warm;

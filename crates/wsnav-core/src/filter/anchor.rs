@@ -1,0 +1,60 @@
+//! Keeping the filter's plane local. The filter works in an ENU tangent plane, which is exact at
+//! its origin and bends away from the Earth with distance (a point 100 km away lies ~800 m above
+//! the plane, and positions taken in the plane are ~12 m off there). So once the car is more
+//! than [`REANCHOR_M`] from the origin, the origin moves to the car's latest fix and the state
+//! and covariance are carried across: position through the exact change of ENU frames (a 3D
+//! rotation and translation, the car at the fix's height), yaw by the turn of the east axis
+//! between the two frames (meridian convergence), `P = J P J^T`.
+
+use libm::atan2;
+use nalgebra::{SMatrix, Vector3};
+
+use super::model::{EAST, Model, NORTH, YAW};
+use super::transition::flush;
+use super::{Filter, wrap_angle};
+use crate::error::Result;
+use crate::geo::{EnuFrame, Geodetic};
+
+/// The frame moves once the car is this far from its origin (m): the plane's error at 2 km is
+/// a tenth of a millimetre.
+pub(crate) const REANCHOR_M: f64 = 2_000.0;
+
+impl<const N: usize, M: Model> Filter<N, M> {
+    /// Move the origin to `fix` (the latest fix, `fix_up_m` its height in the current frame)
+    /// when the car is far from the current origin.
+    pub(super) fn reanchor_near(&mut self, fix: &Geodetic, fix_up_m: f64) -> Result<()> {
+        let Some(old) = self.frame else { return Ok(()) };
+        let far =
+            self.ekf.as_ref().is_some_and(|e| libm::hypot(e.state()[EAST], e.state()[NORTH]) > REANCHOR_M);
+        if !far {
+            return Ok(());
+        }
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        let new = EnuFrame::new(*fix);
+        let x = *ekf.state();
+        // New ENU of an old ENU vector (a position) and of an old ENU direction.
+        let position =
+            |e: f64, n: f64| new.enu_from_geodetic(&old.geodetic_from_enu(&Vector3::new(e, n, fix_up_m)));
+        let rotate = |v: Vector3<f64>| new.enu_from_ecef_vector(&(old.ecef_from_enu_rotation() * v));
+        let p = position(x[EAST], x[NORTH]);
+        let (s, c) = libm::sincos(x[YAW]);
+        let heading = rotate(Vector3::new(c, s, 0.0));
+        let mut next = x;
+        next[EAST] = p.x;
+        next[NORTH] = p.y;
+        next[YAW] = wrap_angle(atan2(heading.y, heading.x));
+        // Horizontal displacements map through the rotation's horizontal block; yaw moves with
+        // the frame's turn, whose derivative is 1 to the square of the plane's tilt.
+        let east = rotate(Vector3::x());
+        let north = rotate(Vector3::y());
+        let mut j = SMatrix::<f64, N, N>::identity();
+        j[(EAST, EAST)] = east.x;
+        j[(NORTH, EAST)] = east.y;
+        j[(EAST, NORTH)] = north.x;
+        j[(NORTH, NORTH)] = north.y;
+        ekf.transform(&next, &j)?;
+        self.frame = Some(new);
+        self.stats.frame_moves += 1;
+        Ok(())
+    }
+}
