@@ -210,42 +210,28 @@ fn tuning_from(table: &toml::Table) -> Result<Tuning, String> {
             .as_float()
             .or_else(|| value.as_integer().map(|i| i as f64))
             .ok_or_else(|| format!("tuning.{key} must be a number"))?;
-        let slot = tuning_field(&mut tuning, key).ok_or_else(|| format!("unknown key tuning.{key}"))?;
-        *slot = number;
+        let (slot, scale) =
+            tuning_field(&mut tuning, key).ok_or_else(|| format!("unknown key tuning.{key}"))?;
+        *slot = number * scale;
     }
     Ok(tuning)
 }
 
-/// The tuning fields settable from a file, by name.
-fn tuning_field<'a>(t: &'a mut Tuning, key: &str) -> Option<&'a mut f64> {
-    Some(match key {
-        "gnss_position_sigma_m" => &mut t.gnss_position_sigma_m,
-        "gnss_course_sigma_rad" => &mut t.gnss_course_sigma_rad,
-        "gnss_speed_sigma_mps" => &mut t.gnss_speed_sigma_mps,
-        "yaw_rate_sigma_radps" => &mut t.yaw_rate_sigma_radps,
-        "process_position_m" => &mut t.process_position_m,
-        "process_yaw_wheelspeed_rad" => &mut t.process_yaw_wheelspeed_rad,
-        "process_yaw_gyro_rad" => &mut t.process_yaw_gyro_rad,
-        "process_radius_m" => &mut t.process_radius_m,
-        "process_inv_gyro_scale" => &mut t.process_inv_gyro_scale,
-        "process_gyro_bias_radps" => &mut t.process_gyro_bias_radps,
-        "initial_position_sigma_m" => &mut t.initial_position_sigma_m,
-        "initial_yaw_sigma_rad" => &mut t.initial_yaw_sigma_rad,
-        "initial_radius_sigma_m" => &mut t.initial_radius_sigma_m,
-        "initial_inv_gyro_scale_sigma" => &mut t.initial_inv_gyro_scale_sigma,
-        "initial_gyro_bias_sigma_radps" => &mut t.initial_gyro_bias_sigma_radps,
-        "wheel_tick_rad" => &mut t.wheel_tick_rad,
-        "course_min_speed_mps" => &mut t.course_min_speed_mps,
-        "speed_window_s" => &mut t.speed_window_s,
-        "speed_window_max_s" => &mut t.speed_window_max_s,
-        "yaw_window_s" => &mut t.yaw_window_s,
-        "position_gate_nis" => &mut t.position_gate_nis,
-        "scalar_gate_nis" => &mut t.scalar_gate_nis,
-        "reacquire_after_s" => &mut t.reacquire_after_s,
-        "max_wheel_rate_radps" => &mut t.max_wheel_rate_radps,
-        "max_wheel_gap_s" => &mut t.max_wheel_gap_s,
-        _ => return None,
-    })
+/// The tuning fields settable from a file, by name: [`Tuning::FIELDS`], and the names the
+/// process-noise fields had before their units were spelt out (the distance-driven ones were per
+/// square-root second at 10 m/s: they are converted).
+fn tuning_field<'a>(t: &'a mut Tuning, key: &str) -> Option<(&'a mut f64, f64)> {
+    const SQRT_10: f64 = 3.162_277_660_168_379_5;
+    let (name, scale) = match key {
+        "process_position_m" => ("process_position_m_per_sqrt_m", 1.0 / SQRT_10),
+        "process_yaw_wheelspeed_rad" => ("process_yaw_wheelspeed_rad_per_sqrt_m", 1.0 / SQRT_10),
+        "process_yaw_gyro_rad" => ("process_yaw_gyro_rad_per_sqrt_s", 1.0),
+        "process_radius_m" => ("process_radius_m_per_sqrt_s", 1.0),
+        "process_inv_gyro_scale" => ("process_inv_gyro_scale_per_sqrt_s", 1.0),
+        "process_gyro_bias_radps" => ("process_gyro_bias_radps_per_sqrt_s", 1.0),
+        other => (other, 1.0),
+    };
+    t.field_mut(name).map(|f| (f, scale))
 }
 
 fn build(file: File) -> Result<RunConfig, String> {
@@ -372,7 +358,10 @@ rate_hz = 20
         assert!(c.topics.decode.imu_axis.negate);
         assert!((c.filter.tuning.wheel_tick_rad - core::f64::consts::TAU / 2000.0).abs() < 1e-15);
         assert_eq!(c.filter.tuning.gnss_position_sigma_m, 1.5);
-        assert_eq!(c.filter.tuning.process_yaw_wheelspeed_rad, Tuning::paper().process_yaw_wheelspeed_rad);
+        assert_eq!(
+            c.filter.tuning.process_yaw_wheelspeed_rad_per_sqrt_m,
+            Tuning::paper().process_yaw_wheelspeed_rad_per_sqrt_m
+        );
         assert_eq!(c.filter.origin.unwrap().lat_deg, 1.0);
         assert_eq!(c.output_period_ns(), 50_000_000);
     }

@@ -33,6 +33,19 @@ pub enum Error {
         /// Which step failed.
         step: &'static str,
     },
+    /// A configuration value outside its valid range.
+    OutOfBounds {
+        /// The field.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// Smallest valid value.
+        min: f64,
+        /// Largest valid value.
+        max: f64,
+        /// The field's unit.
+        unit: &'static str,
+    },
     /// A software GNSS outage that does not overlap the log.
     OutageOutsideLog {
         /// Outage start, seconds from the log's first stamp.
@@ -68,6 +81,9 @@ impl fmt::Display for Error {
                 "GNSS outage {start_s:.1}..{end_s:.1} s is outside the log, which spans 0..{log_duration_s:.1} s \
                  from its first stamp"
             ),
+            Self::OutOfBounds { field, value, min, max, unit } => {
+                write!(f, "{field} = {value} {unit} is outside its range {min} ..= {max} {unit}")
+            }
             Self::InvalidConfig { field, reason } => write!(f, "invalid {field}: {reason}"),
         }
     }

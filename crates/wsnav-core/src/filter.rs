@@ -144,6 +144,7 @@ pub struct Filter<const N: usize, M: Model> {
     gyro: Option<GyroClock>,
     window: RateWindow,
     speed_window: Option<SpeedWindow>,
+    pending_speed: Option<gnss::PendingSpeed>,
     yaw_anchor: Option<Angles>,
     pending_fix: Option<gnss::PendingFix>,
     gated_since_ns: Option<i64>,
@@ -179,6 +180,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             gyro: None,
             window: RateWindow::default(),
             speed_window: None,
+            pending_speed: None,
             yaw_anchor: None,
             pending_fix: None,
             gated_since_ns: None,
@@ -354,6 +356,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.last_rates = None;
             self.window.clear();
             self.speed_window = None;
+            self.pending_speed = None;
             self.yaw_anchor = None;
             self.last_fix_ns = None;
             self.last_velocity_ns = None;
@@ -449,6 +452,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.window.clear();
         self.window.push(at);
         self.speed_window = None;
+        self.pending_speed = None;
         self.yaw_anchor = None;
     }
 

@@ -1,5 +1,5 @@
 use wsnav_core::Tuning;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, run_study};
 use wsnav_sim::{Scenario, simulate};
 fn main() {

@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p wsnav-sim --example results -- [seeds] [preset]`
 use wsnav_core::Tuning;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study};
 use wsnav_sim::{Scenario, simulate};
 

@@ -3,7 +3,7 @@
 //! `cargo run --release -p wsnav-sim --example tuning -- [seeds] [key=value ...]` where each
 //! key is a `Tuning` field overriding the default (or `preset=paper`).
 use wsnav_core::Tuning;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, run_study};
 use wsnav_sim::{Scenario, simulate};
 
@@ -17,21 +17,7 @@ fn main() {
             tuning = if v == "paper" { Tuning::paper() } else { Tuning::default() };
             continue;
         }
-        let v: f64 = v.parse().unwrap();
-        match k {
-            "process_yaw_wheelspeed_rad" => tuning.process_yaw_wheelspeed_rad = v,
-            "process_yaw_gyro_rad" => tuning.process_yaw_gyro_rad = v,
-            "initial_radius_sigma_m" => tuning.initial_radius_sigma_m = v,
-            "yaw_rate_sigma_radps" => tuning.yaw_rate_sigma_radps = v,
-            "process_radius_m" => tuning.process_radius_m = v,
-            "process_position_m" => tuning.process_position_m = v,
-            "gnss_course_sigma_rad" => tuning.gnss_course_sigma_rad = v,
-            "yaw_window_s" => tuning.yaw_window_s = v,
-            "scalar_gate_nis" => tuning.scalar_gate_nis = v,
-            "process_gyro_bias_radps" => tuning.process_gyro_bias_radps = v,
-            "process_inv_gyro_scale" => tuning.process_inv_gyro_scale = v,
-            _ => panic!("unknown {k}"),
-        }
+        *tuning.field_mut(k).unwrap_or_else(|| panic!("unknown tuning field {k}")) = v.parse().unwrap();
     }
     let kinds = [FilterKind::Wheelspeed, FilterKind::Gyro, FilterKind::GyroEquivalent];
     println!("{:20} {:>22} {:>22} {:>22}", "scenario (mean/max %)", "wheelspeed", "gyro", "gyro-eq");

@@ -26,183 +26,170 @@ impl Default for Vehicle {
     }
 }
 
-/// Noise levels, initial uncertainties and gates. Sigmas are 1-sigma; process noise values are
-/// densities (per square-root second), applied as `Q dt` (paper eq. 34).
+/// One tuning value, for adapters that parse, document or validate tuning by name: its name,
+/// unit, one-line description, the paper's value where the paper gives one, and its valid range.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Tuning {
-    /// GNSS position noise per axis when the fix carries none (m). Paper: 0.06.
-    pub gnss_position_sigma_m: f64,
-    /// GNSS course noise (rad). Paper: 0.02.
-    pub gnss_course_sigma_rad: f64,
-    /// GNSS speed noise per axis when the message carries none (m/s). Paper: 0.02.
-    pub gnss_speed_sigma_mps: f64,
-    /// Gyro-versus-wheel yaw-rate noise for the gyro filter's wheel-differential measurement
-    /// (rad/s, paper eq. 43 and 45). Paper: 0.01.
-    pub yaw_rate_sigma_radps: f64,
-    /// Process noise on east and north (m/sqrt(s)). Paper: 0.04.
-    pub process_position_m: f64,
-    /// Process noise on yaw for the wheel-speed heading filter (rad/sqrt(s)). Paper: 0.06.
-    pub process_yaw_wheelspeed_rad: f64,
-    /// Process noise on yaw for the gyro filter (rad/sqrt(s)). Paper: 0.02.
-    pub process_yaw_gyro_rad: f64,
-    /// Random walk of each wheel radius (m/sqrt(s)). Paper: 1e-6.
-    pub process_radius_m: f64,
-    /// Random walk of the inverse gyro scale `1/a` (1/sqrt(s)). Paper: 5e-4.
-    pub process_inv_gyro_scale: f64,
-    /// Random walk of `b/a` (rad/s/sqrt(s)). Paper: 5e-5.
-    pub process_gyro_bias_radps: f64,
-    /// Initial 1-sigma of east and north beyond the first fix's own noise (m).
-    pub initial_position_sigma_m: f64,
-    /// Initial 1-sigma of yaw beyond the first course's own noise (rad).
-    pub initial_yaw_sigma_rad: f64,
-    /// Initial 1-sigma of each wheel radius (m).
-    pub initial_radius_sigma_m: f64,
+pub struct TuningField {
+    /// The field's name, as in config files (`tuning.<name>`).
+    pub name: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// What it is, in one line.
+    pub doc: &'static str,
+    /// The paper's value (section 6), where it gives one, in this field's unit.
+    pub paper: Option<f64>,
+    /// Smallest valid value.
+    pub min: f64,
+    /// Largest valid value (may be infinite).
+    pub max: f64,
+}
+
+macro_rules! tuning {
+    ($( $(#[doc = $doc:literal])+ $name:ident: $unit:literal, $default:expr, paper $paper:expr, range [$min:expr, $max:expr]; )+) => {
+        /// Noise levels, initial uncertainties, gates and limits. Sigmas are 1-sigma; process noise
+        /// values are densities applied as `Q dt` (paper eq. 34), per square-root second, or per
+        /// square-root metre where they grow with the distance driven (`_per_sqrt_m`: the paper's
+        /// per-second density at its ~10 m/s divided by sqrt(10)). Every field is listed with its
+        /// unit, description and range in [`Tuning::FIELDS`].
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct Tuning {
+            $( $(#[doc = $doc])+ pub $name: f64, )+
+        }
+
+        impl Tuning {
+            /// Every field: name, unit, description, the paper's value and the valid range.
+            pub const FIELDS: &'static [TuningField] = &[
+                $( TuningField { name: stringify!($name), unit: $unit, doc: concat!($($doc),+), paper: $paper, min: $min, max: $max }, )+
+            ];
+
+            /// Settings before the paper's section-6 values are applied: see [`Tuning::default`].
+            fn practical() -> Self {
+                Self { $( $name: $default, )+ }
+            }
+
+            /// The field called `name`, to set it (config files, Python dicts).
+            pub fn field_mut(&mut self, name: &str) -> Option<&mut f64> {
+                match name {
+                    $( stringify!($name) => Some(&mut self.$name), )+
+                    _ => None,
+                }
+            }
+
+            /// The value of the field called `name`.
+            pub fn field(&self, name: &str) -> Option<f64> {
+                match name {
+                    $( stringify!($name) => Some(self.$name), )+
+                    _ => None,
+                }
+            }
+
+            /// The paper's tables of section 6, with the practical settings of [`Tuning::default`].
+            pub fn paper() -> Self {
+                let mut t = Self::practical();
+                $( if let Some(v) = $paper { t.$name = v; } )+
+                t
+            }
+        }
+    };
+}
+
+/// sqrt(10): the paper's per-second densities at its ~10 m/s, per square-root metre.
+const SQRT_10: f64 = 3.162_277_660_168_379_5;
+
+tuning! {
+    /// GNSS position noise per axis when the fix carries none.
+    gnss_position_sigma_m: "m", 0.06, paper Some(0.06), range [1e-4, 1e3];
+    /// GNSS course noise.
+    gnss_course_sigma_rad: "rad", 0.02, paper Some(0.02), range [1e-5, 3.2];
+    /// GNSS speed noise per axis when the message carries none.
+    gnss_speed_sigma_mps: "m/s", 0.02, paper Some(0.02), range [1e-5, 100.0];
+    /// Gyro-versus-wheel yaw-rate noise of the gyro filter's wheel-differential measurement (eq. 43, 45).
+    /// Wider than the paper's so that bumps do not drag the gyro calibration (commercial loop 1.0 % -> 0.12 %).
+    yaw_rate_sigma_radps: "rad/s", 0.05, paper Some(0.01), range [1e-6, 10.0];
+    /// Process noise on east and north, driven by distance (paper 0.04 m/sqrt(s) at 10 m/s).
+    process_position_m_per_sqrt_m: "m/sqrt(m)", 0.04 / SQRT_10, paper Some(0.04 / SQRT_10), range [0.0, 10.0];
+    /// Process noise on the wheel-speed heading filter's yaw, driven by distance (paper 0.06 rad/sqrt(s) at 10 m/s).
+    /// Lower than the paper's: heading then carries the differential radius it implies, and the radius is learnt steadily.
+    process_yaw_wheelspeed_rad_per_sqrt_m: "rad/sqrt(m)", 0.005 / SQRT_10, paper Some(0.06 / SQRT_10), range [0.0, 10.0];
+    /// Process noise on the gyro filter's yaw.
+    /// Lower than the paper's: the heading is held by the gyro rather than by each course fix.
+    process_yaw_gyro_rad_per_sqrt_s: "rad/sqrt(s)", 0.005, paper Some(0.02), range [0.0, 10.0];
+    /// Random walk of each wheel radius.
+    process_radius_m_per_sqrt_s: "m/sqrt(s)", 1.0e-6, paper Some(1.0e-6), range [0.0, 0.01];
+    /// Random walk of the inverse gyro scale `1/a`.
+    /// Far lower than the paper's: a gyro's scale is a constant, and a wandering one costs heading in every turn.
+    process_inv_gyro_scale_per_sqrt_s: "1/sqrt(s)", 1.0e-5, paper Some(5.0e-4), range [0.0, 1.0];
+    /// Random walk of `b/a`.
+    process_gyro_bias_radps_per_sqrt_s: "rad/s/sqrt(s)", 5.0e-5, paper Some(5.0e-5), range [0.0, 1.0];
+    /// Initial 1-sigma of east and north beyond the first fix's own noise.
+    initial_position_sigma_m: "m", 0.5, paper None, range [0.0, 1e4];
+    /// Initial 1-sigma of yaw beyond the first course's own noise.
+    initial_yaw_sigma_rad: "rad", 0.05, paper None, range [0.0, 3.2];
+    /// Initial 1-sigma of each wheel radius around the nominal one.
+    initial_radius_sigma_m: "m", 0.01, paper None, range [0.0, 0.1];
     /// Initial 1-sigma of `1/a`.
-    pub initial_inv_gyro_scale_sigma: f64,
-    /// Initial 1-sigma of `b/a` (rad/s).
-    pub initial_gyro_bias_sigma_radps: f64,
-    /// Wheel encoder resolution (rad per tick) used in the quantisation noise of windowed wheel
-    /// travel (paper section 3). 100 ticks/rev: 2 pi / 100. Zero for wheel-speed (rate) inputs.
-    pub wheel_tick_rad: f64,
-    /// GNSS course is used only above this speed (m/s).
-    pub course_min_speed_mps: f64,
-    /// Length of the window over which mean GNSS speed and wheel travel are compared (s).
-    pub speed_window_s: f64,
-    /// Longest gap between two GNSS velocities inside a speed window (s).
-    pub speed_window_max_s: f64,
-    /// Length of the gyro filter's wheel-differential yaw window (s).
-    pub yaw_window_s: f64,
-    /// Chi-square gate on position NIS (2 d.o.f.); infinite disables. 18.4 = 0.9999.
-    pub position_gate_nis: f64,
-    /// Chi-square gate on speed, course and yaw-window NIS (1 d.o.f.); 15.1 = 0.9999.
-    pub scalar_gate_nis: f64,
-    /// After GNSS positions were gated continuously this long, re-acquire on GNSS (s).
-    pub reacquire_after_s: f64,
-    /// A wheel step faster than this is a glitch or a counter wrap (rad/s).
-    pub max_wheel_rate_radps: f64,
-    /// A gap between wheel samples longer than this is not integrated (s).
-    pub max_wheel_gap_s: f64,
-    /// Warm start: 1-sigma change of both radii together between drives (tyre temperature,
-    /// load), added to the calibration's covariance (m).
-    pub warm_radius_sigma_m: f64,
-    /// Warm start: 1-sigma change of the radii's difference between drives (m).
-    pub warm_differential_sigma_m: f64,
+    initial_inv_gyro_scale_sigma: "1", 0.05, paper None, range [0.0, 0.5];
+    /// Initial 1-sigma of `b/a`.
+    initial_gyro_bias_sigma_radps: "rad/s", 0.02, paper None, range [0.0, 1.0];
+    /// Wheel encoder resolution in the quantisation noise of windowed wheel travel (section 3); 0 for wheel speeds.
+    wheel_tick_rad: "rad", TAU / 100.0, paper None, range [0.0, 1.0];
+    /// GNSS course is used only above this speed.
+    course_min_speed_mps: "m/s", 2.0, paper None, range [0.0, 50.0];
+    /// Length of the window over which mean GNSS speed and wheel travel are compared.
+    speed_window_s: "s", 1.0, paper None, range [0.05, 60.0];
+    /// Longest gap between two GNSS velocities inside a speed window.
+    speed_window_max_s: "s", 1.05, paper None, range [0.05, 60.0];
+    /// Length of the gyro filter's wheel-differential yaw window.
+    yaw_window_s: "s", 0.5, paper None, range [0.01, 60.0];
+    /// Chi-square gate on position NIS (2 d.o.f.; 18.4 = 0.9999; infinite disables).
+    position_gate_nis: "1", 18.4, paper None, range [1.0, f64::INFINITY];
+    /// Chi-square gate on speed, course and yaw-window NIS (1 d.o.f.; 15.1 = 0.9999; infinite disables).
+    scalar_gate_nis: "1", 15.1, paper None, range [1.0, f64::INFINITY];
+    /// After GNSS positions or courses were gated continuously this long, re-acquire on GNSS.
+    reacquire_after_s: "s", 10.0, paper None, range [0.1, 3600.0];
+    /// A wheel step faster than this is a glitch or a counter wrap.
+    max_wheel_rate_radps: "rad/s", 400.0, paper None, range [1.0, 1e4];
+    /// A gap between wheel samples longer than this is not integrated.
+    max_wheel_gap_s: "s", 1.0, paper None, range [1e-3, 60.0];
+    /// Warm start: 1-sigma change of both radii together between drives (tyre temperature, load).
+    warm_radius_sigma_m: "m", 3e-4, paper None, range [0.0, 0.1];
+    /// Warm start: 1-sigma change of the radii's difference between drives.
+    warm_differential_sigma_m: "m", 2e-5, paper None, range [0.0, 0.1];
     /// Warm start: 1-sigma change of `1/a` between drives.
-    pub warm_inv_gyro_scale_sigma: f64,
-    /// Warm start: 1-sigma change of the gyro bias between power cycles (rad/s).
-    pub warm_gyro_bias_sigma_radps: f64,
+    warm_inv_gyro_scale_sigma: "1", 1e-3, paper None, range [0.0, 0.5];
+    /// Warm start: 1-sigma change of the gyro bias between power cycles.
+    warm_gyro_bias_sigma_radps: "rad/s", 2e-3, paper None, range [0.0, 1.0];
 }
 
 impl Tuning {
-    /// The paper's tables of section 6, with the practical settings of [`Tuning::default`].
-    pub fn paper() -> Self {
-        Self {
-            gnss_position_sigma_m: 0.06,
-            gnss_course_sigma_rad: 0.02,
-            gnss_speed_sigma_mps: 0.02,
-            yaw_rate_sigma_radps: 0.01,
-            process_position_m: 0.04,
-            process_yaw_wheelspeed_rad: 0.06,
-            process_yaw_gyro_rad: 0.02,
-            process_radius_m: 1.0e-6,
-            process_inv_gyro_scale: 5.0e-4,
-            process_gyro_bias_radps: 5.0e-5,
-            ..Self::practical()
-        }
-    }
-
-    /// Settings the paper does not give: initial uncertainty, gates, input sanity limits.
-    fn practical() -> Self {
-        Self {
-            gnss_position_sigma_m: 0.06,
-            gnss_course_sigma_rad: 0.02,
-            gnss_speed_sigma_mps: 0.02,
-            // Paper: 0.01. Wider, the wheel-differential measurement no longer drags the gyro
-            // calibration with every bump (README: commercial 1.0 % -> 0.12 % of distance).
-            yaw_rate_sigma_radps: 0.05,
-            process_position_m: 0.04,
-            // Paper: 0.06. Lower, the differential radius is learnt faster and more stably.
-            process_yaw_wheelspeed_rad: 0.02,
-            // Paper: 0.02. Closer to a MEMS gyro's real angle random walk, the heading is held by
-            // the gyro rather than by each course fix, and bias and scale are learnt better.
-            process_yaw_gyro_rad: 0.005,
-            process_radius_m: 1.0e-6,
-            process_inv_gyro_scale: 5.0e-4,
-            process_gyro_bias_radps: 5.0e-5,
-            initial_position_sigma_m: 0.5,
-            initial_yaw_sigma_rad: 0.05,
-            initial_radius_sigma_m: 0.01,
-            initial_inv_gyro_scale_sigma: 0.05,
-            initial_gyro_bias_sigma_radps: 0.02,
-            wheel_tick_rad: TAU / 100.0,
-            course_min_speed_mps: 2.0,
-            speed_window_s: 1.0,
-            speed_window_max_s: 1.05,
-            yaw_window_s: 0.5,
-            position_gate_nis: 18.4,
-            scalar_gate_nis: 15.1,
-            reacquire_after_s: 10.0,
-            max_wheel_rate_radps: 400.0,
-            max_wheel_gap_s: 1.0,
-            warm_radius_sigma_m: 3e-4,
-            warm_differential_sigma_m: 2e-5,
-            warm_inv_gyro_scale_sigma: 1e-3,
-            warm_gyro_bias_sigma_radps: 2e-3,
-        }
-    }
-
-    /// Check ranges; the error names the field.
+    /// Check every field against its range ([`Tuning::FIELDS`]); the error names the field, its
+    /// value and the range.
     pub fn validate(&self) -> Result<()> {
-        let positive = [
-            ("gnss_position_sigma_m", self.gnss_position_sigma_m),
-            ("gnss_course_sigma_rad", self.gnss_course_sigma_rad),
-            ("gnss_speed_sigma_mps", self.gnss_speed_sigma_mps),
-            ("yaw_rate_sigma_radps", self.yaw_rate_sigma_radps),
-            ("speed_window_s", self.speed_window_s),
-            ("speed_window_max_s", self.speed_window_max_s),
-            ("yaw_window_s", self.yaw_window_s),
-            ("position_gate_nis", self.position_gate_nis),
-            ("scalar_gate_nis", self.scalar_gate_nis),
-            ("reacquire_after_s", self.reacquire_after_s),
-            ("max_wheel_rate_radps", self.max_wheel_rate_radps),
-            ("max_wheel_gap_s", self.max_wheel_gap_s),
-        ];
-        let non_negative = [
-            ("process_position_m", self.process_position_m),
-            ("process_yaw_wheelspeed_rad", self.process_yaw_wheelspeed_rad),
-            ("process_yaw_gyro_rad", self.process_yaw_gyro_rad),
-            ("process_radius_m", self.process_radius_m),
-            ("process_inv_gyro_scale", self.process_inv_gyro_scale),
-            ("process_gyro_bias_radps", self.process_gyro_bias_radps),
-            ("initial_position_sigma_m", self.initial_position_sigma_m),
-            ("initial_yaw_sigma_rad", self.initial_yaw_sigma_rad),
-            ("initial_radius_sigma_m", self.initial_radius_sigma_m),
-            ("initial_inv_gyro_scale_sigma", self.initial_inv_gyro_scale_sigma),
-            ("initial_gyro_bias_sigma_radps", self.initial_gyro_bias_sigma_radps),
-            ("wheel_tick_rad", self.wheel_tick_rad),
-            ("course_min_speed_mps", self.course_min_speed_mps),
-            ("warm_radius_sigma_m", self.warm_radius_sigma_m),
-            ("warm_differential_sigma_m", self.warm_differential_sigma_m),
-            ("warm_inv_gyro_scale_sigma", self.warm_inv_gyro_scale_sigma),
-            ("warm_gyro_bias_sigma_radps", self.warm_gyro_bias_sigma_radps),
-        ];
-        for (field, value) in positive {
-            if value.is_nan() || value <= 0.0 {
-                return Err(Error::InvalidConfig { field, reason: "must be positive" });
+        for f in Self::FIELDS {
+            let value = self.field(f.name).unwrap_or(f64::NAN);
+            if !(value >= f.min && value <= f.max) {
+                return Err(Error::OutOfBounds {
+                    field: f.name,
+                    value,
+                    min: f.min,
+                    max: f.max,
+                    unit: f.unit,
+                });
             }
         }
-        for (field, value) in non_negative {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(Error::InvalidConfig { field, reason: "must be finite and non-negative" });
-            }
+        if self.speed_window_max_s < self.speed_window_s * 0.5 {
+            return Err(Error::InvalidConfig {
+                field: "speed_window_max_s",
+                reason: "must be at least half of speed_window_s",
+            });
         }
         Ok(())
     }
 }
 
 impl Default for Tuning {
-    /// The default tuning: the paper's tables, except where the scenario benchmarks in the
-    /// README show a better choice (see there for the numbers).
+    /// The default tuning: the paper's tables, except where a field's description says why not
+    /// (the README's studies give the numbers).
     fn default() -> Self {
         Self::practical()
     }

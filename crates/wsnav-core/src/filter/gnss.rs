@@ -5,7 +5,7 @@ use libm::atan2;
 use nalgebra::{SMatrix, SVector, Vector2};
 
 use super::model::{EAST, GyroTurn, NORTH, WheelTurn, YAW};
-use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Reacquire};
+use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{Angles, SpeedWindow};
 use super::{Filter, Model, Outcome, ns_to_s, sq, wrap_angle};
@@ -18,6 +18,14 @@ use crate::measurement::{GnssFix, GnssVelocity};
 const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
 /// A pending first fix older than this cannot initialise the filter.
 const PENDING_FIX_NS: i64 = 2_000_000_000;
+
+/// The latest GNSS speed sample, fed to the speed window at the next epoch (one epoch late, so
+/// that wheel rates centred on it exist).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PendingSpeed {
+    angles: Angles,
+    speed_mps: f64,
+}
 
 #[derive(Clone, Copy, Debug)]
 pub(super) struct PendingFix {
@@ -116,29 +124,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Unused);
         }
         self.last_velocity_ns = Some(stamp_ns);
-        let tuning = &self.config.tuning;
+        let tuning = self.config.tuning;
         let sigma_v = if velocity.sigma_mps.is_finite() && velocity.sigma_mps > 0.0 {
             velocity.sigma_mps
         } else {
             tuning.gnss_speed_sigma_mps
         };
         let course_g = atan2(velocity.north_mps, velocity.east_mps);
-        // Extend the speed window; close it once it is long enough.
-        let now = self.angles_at(stamp_ns);
-        let mut closed = None;
-        let mut window = self.speed_window.take();
-        let extended = window.as_mut().is_some_and(|w| w.add(stamp_ns, speed_g, tuning.speed_window_max_s));
-        self.speed_window = match (window, now) {
-            (Some(w), Some(now)) if extended => {
-                if ns_to_s(stamp_ns.saturating_sub(w.start.stamp_ns)) >= tuning.speed_window_s {
-                    closed = Some(w);
-                    Some(SpeedWindow::start(now, speed_g))
-                } else {
-                    Some(w)
-                }
-            }
-            (_, now) => now.map(|at| SpeedWindow::start(at, speed_g)),
-        };
+        let closed = self.extend_speed_window(stamp_ns, speed_g);
         if self.ekf.is_none() {
             return self.try_initialise(stamp_ns, speed_g, course_g, sigma_v);
         }
@@ -146,8 +139,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if speed_g >= tuning.course_min_speed_mps {
             outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
         }
-        if let (Some(w), Some(now)) = (closed, now) {
-            outcome = outcome.merge(self.speed_update(&w, &now, sigma_v)?);
+        if let Some((w, end)) = closed {
+            outcome = outcome.merge(self.speed_update(&w, &end, sigma_v)?);
         }
         match outcome {
             Outcome::Accepted { .. } => {
@@ -183,19 +176,70 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 
-    fn speed_update(&mut self, window: &SpeedWindow, now: &Angles, sigma_v: f64) -> Result<Outcome> {
+    /// Feed the speed window one epoch late: the previous epoch's sample, with the lever arm's
+    /// excess of antenna speed over along-track speed taken from wheel (or gyro) rates centred on
+    /// it. Returns the window and its end when it is complete.
+    fn extend_speed_window(&mut self, stamp_ns: i64, speed_mps: f64) -> Option<(SpeedWindow, Angles)> {
+        let now = self.angles_at(stamp_ns)?;
+        let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
+        let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
+        // Rates over [p - gap, now] are centred on p.
+        let span_ns = 2 * stamp_ns.saturating_sub(p.angles.stamp_ns);
+        let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
+        let tuning = &self.config.tuning;
+        let mut window = self.speed_window.take();
+        let extended = window
+            .as_mut()
+            .is_some_and(|w| w.add(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s));
+        let mut closed = None;
+        self.speed_window = Some(match window {
+            Some(w) if extended => {
+                if ns_to_s(p.angles.stamp_ns.saturating_sub(w.start.stamp_ns)) < tuning.speed_window_s {
+                    w
+                } else {
+                    closed = Some((w, p.angles));
+                    SpeedWindow::start(p.angles, p.speed_mps, excess_mps)
+                }
+            }
+            _ => SpeedWindow::start(p.angles, p.speed_mps, excess_mps),
+        });
+        closed
+    }
+
+    /// `|R(yaw) [v - r ly, r lx]| - |v - r ly|` (m/s) at the mean speed and yaw rate over the
+    /// last `span_ns` of wheel (and gyro) history: what the lever arm adds to the antenna's speed
+    /// beyond its along-track part (section 2.2).
+    fn lever_arm_excess(&self, span_ns: i64) -> f64 {
+        let [lx, ly] = self.config.vehicle.antenna_m;
+        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over(span_ns)) else { return 0.0 };
+        if lx == 0.0 && ly == 0.0 {
+            return 0.0;
+        }
+        let now = self.time_ns().unwrap_or(0);
+        let motion = Motion {
+            wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
+            gyro_radps: self.gyro_fresh(now).then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: 1.0 }),
+            track_m: self.config.vehicle.track_m,
+        };
+        let x = ekf.state();
+        let (v, yaw_rate) = (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value);
+        let along = v - yaw_rate * ly;
+        libm::hypot(along, yaw_rate * lx) - along.abs()
+    }
+
+    fn speed_update(&mut self, window: &SpeedWindow, end: &Angles, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.tuning;
         let anchor = window.start;
-        let t_s = ns_to_s(now.stamp_ns.saturating_sub(anchor.stamp_ns));
+        let t_s = ns_to_s(end.stamp_ns.saturating_sub(anchor.stamp_ns));
         if t_s <= 0.0 {
             return Ok(Outcome::Unused);
         }
         let gyro = self
-            .gyro_fresh(now.stamp_ns)
-            .then_some(GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s });
+            .gyro_fresh(end.stamp_ns)
+            .then_some(GyroTurn { angle_rad: end.gyro_rad - anchor.gyro_rad, bias_s: t_s });
         let wheels = WheelTurn {
-            left_rad: now.left_rad - anchor.left_rad,
-            right_rad: now.right_rad - anchor.right_rad,
+            left_rad: end.left_rad - anchor.left_rad,
+            right_rad: end.right_rad - anchor.right_rad,
         };
         let track_m = self.config.vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
@@ -205,6 +249,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if v.abs() < 0.2 && z < 0.2 {
             return Ok(Outcome::Unused);
         }
+        let (yaw, _) = super::model::yaw::<M, N>(x, &wheels, gyro.as_ref(), track_m);
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
         let (rr, rl) = super::model::radii::<M, N>(x);
@@ -214,9 +259,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             speed_mps: z,
             variance_m2ps2: sq(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
             wheels,
-            gyro,
             window_s: t_s,
-            track_m,
+            yaw_rate_radps: yaw.value / t_s,
+            excess_mps: window.excess_m / t_s,
             lever_arm_m: self.config.vehicle.antenna_m,
             model: self.model,
         };

@@ -136,9 +136,9 @@ fn all_jacobians<M: Model, const N: usize>(seed: u64) {
             speed_mps: 0.0,
             variance_m2ps2: 1.0,
             wheels,
-            gyro: gyro.then_some(GyroTurn { angle_rad: g.angle_rad / t * window_s, bias_s: window_s }),
             window_s,
-            track_m: track,
+            yaw_rate_radps: rng.uniform_in(-1.0, 1.0),
+            excess_mps: rng.uniform_in(0.0, 0.1),
             lever_arm_m,
             model: M::default(),
         };

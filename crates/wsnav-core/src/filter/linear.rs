@@ -70,6 +70,11 @@ impl<const N: usize> Lin<N> {
         Self { value, grad: (self.grad * self.value + other.grad * other.value) / value }
     }
 
+    /// `|self|` (its gradient is taken as that of `self` at 0).
+    pub fn abs(self) -> Self {
+        if self.value < 0.0 { -self } else { self }
+    }
+
     /// `self / divisor` for a divisor that does not depend on the state.
     pub fn over(self, divisor: f64) -> Self {
         Self { value: self.value / divisor, grad: self.grad / divisor }

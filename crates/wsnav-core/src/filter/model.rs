@@ -215,8 +215,8 @@ impl Heading for GyroHeading {
         p[(at + 1, at + 1)] = t.initial_gyro_bias_sigma_radps * t.initial_gyro_bias_sigma_radps;
     }
     fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64) {
-        q[at] = t.process_inv_gyro_scale * t.process_inv_gyro_scale * dt_s;
-        q[at + 1] = t.process_gyro_bias_radps * t.process_gyro_bias_radps * dt_s;
+        q[at] = t.process_inv_gyro_scale_per_sqrt_s * t.process_inv_gyro_scale_per_sqrt_s * dt_s;
+        q[at + 1] = t.process_gyro_bias_radps_per_sqrt_s * t.process_gyro_bias_radps_per_sqrt_s * dt_s;
     }
     fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()> {
         ekf.reset_block(&[at], t.initial_inv_gyro_scale_sigma * t.initial_inv_gyro_scale_sigma)?;

@@ -206,8 +206,16 @@ impl<M: Model, const N: usize> Observation<N, 1> for GnssCourse<M> {
 }
 
 /// GNSS speed over a window (eq. 21): the mean antenna speed over the window (trapezoid of the
-/// GNSS speeds) against `|R(yaw) [v - r ly, r lx]|` at the window's mean rear-axle speed `v`
-/// and yaw rate `r`, both from the wheel travel (and gyro) over exactly that window.
+/// GNSS speeds) against the mean along-track antenna speed `|v - r ly|` from the wheel travel
+/// over exactly that window, plus the lever arm's mean excess `|v_ant| - |v - r ly|` (section
+/// 2.2) taken epoch by epoch from rates centred on each GNSS sample.
+///
+/// The yaw rate `r` and the excess are held at their values from the state: the speed informs
+/// the radii through `v` only. (Letting it inform the radii's difference through `r` reads any
+/// disturbance that differs between turns and straights as a differential radius, amplified by
+/// the lever arm: with the antenna 1.5 m ahead of the axle, a 0.1 % speed effect in turns became
+/// ~100 um of differential radius and 0.3 rad of heading over a 215 s outage. And evaluating
+/// `|v_ant|` at the window's mean `v` and `r` under-predicts the mean of `|v_ant|` in turns.)
 #[derive(Clone, Copy, Debug)]
 pub struct GnssSpeed<M> {
     /// Mean GNSS speed over the window (m/s).
@@ -216,12 +224,12 @@ pub struct GnssSpeed<M> {
     pub variance_m2ps2: f64,
     /// Wheel turn over the window (rad).
     pub wheels: WheelTurn,
-    /// Gyro turn over the window, when the gyro drives heading.
-    pub gyro: Option<GyroTurn>,
     /// Window length (s).
     pub window_s: f64,
-    /// Rear track (m).
-    pub track_m: f64,
+    /// Mean yaw rate over the window, held (rad/s).
+    pub yaw_rate_radps: f64,
+    /// Mean excess of antenna speed over along-track speed, held (m/s).
+    pub excess_mps: f64,
     /// Antenna lever arm `[x forward, y left]` (m).
     pub lever_arm_m: [f64; 2],
     /// The state layout.
@@ -230,11 +238,9 @@ pub struct GnssSpeed<M> {
 
 impl<M: Model, const N: usize> Observation<N, 1> for GnssSpeed<M> {
     fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
-        let [lx, ly] = self.lever_arm_m;
-        let v = model::travel::<M, N>(x, &self.wheels).over(self.window_s);
-        let (yaw, _) = model::yaw::<M, N>(x, &self.wheels, self.gyro.as_ref(), self.track_m);
-        let r = yaw.over(self.window_s);
-        [(v - r * ly).hypot(r * lx)]
+        let along = model::travel::<M, N>(x, &self.wheels).over(self.window_s)
+            + -self.yaw_rate_radps * self.lever_arm_m[1];
+        [along.abs() + self.excess_mps]
     }
     fn measured(&self) -> SVector<f64, 1> {
         Vector1::new(self.speed_mps)

@@ -14,10 +14,6 @@ use super::model::{EAST, Heading as _, Model, NORTH, RADII, Radii as _, YAW};
 use crate::ekf::Ekf;
 use crate::error::Result;
 
-/// Distance-driven process noise is specified at this speed (m/s), the paper's ~10 m/s, so the
-/// paper's per-second densities keep their meaning while standing still adds no noise.
-pub(crate) const PROCESS_NOISE_SPEED_MPS: f64 = 10.0;
-
 /// Wheel steps whose covariance algebra is batched (see [`DeferredTransition`]).
 pub(crate) const DEFERRED_STEPS: u32 = 16;
 
@@ -53,25 +49,25 @@ pub(crate) fn step<const N: usize>(
 }
 
 /// Diagonal of `Q dt` (eq. 34, 36). Position and wheel-speed heading errors grow with the
-/// distance travelled (`travel_m`, at [`PROCESS_NOISE_SPEED_MPS`] the paper's densities); gyro
-/// heading, radii and gyro parameters with time.
+/// distance travelled (`travel_m`; densities per square-root metre), so that standing still adds
+/// none; gyro heading, radii and gyro parameters with time.
 pub(crate) fn process_noise<M: Model, const N: usize>(
     t: &Tuning,
     dt_s: f64,
     travel_m: f64,
     gyro_heading: bool,
 ) -> SVector<f64, N> {
-    let travel_s = travel_m.abs() / PROCESS_NOISE_SPEED_MPS;
+    let travel_m = travel_m.abs();
     let mut q = SVector::<f64, N>::zeros();
-    q[EAST] = t.process_position_m * t.process_position_m * travel_s;
+    q[EAST] = t.process_position_m_per_sqrt_m * t.process_position_m_per_sqrt_m * travel_m;
     q[NORTH] = q[EAST];
     q[YAW] = if gyro_heading {
-        t.process_yaw_gyro_rad * t.process_yaw_gyro_rad * dt_s
+        t.process_yaw_gyro_rad_per_sqrt_s * t.process_yaw_gyro_rad_per_sqrt_s * dt_s
     } else {
-        t.process_yaw_wheelspeed_rad * t.process_yaw_wheelspeed_rad * travel_s
+        t.process_yaw_wheelspeed_rad_per_sqrt_m * t.process_yaw_wheelspeed_rad_per_sqrt_m * travel_m
     };
     for i in RADII..RADII + M::Radii::LEN {
-        q[i] = t.process_radius_m * t.process_radius_m * dt_s;
+        q[i] = t.process_radius_m_per_sqrt_s * t.process_radius_m_per_sqrt_s * dt_s;
     }
     M::Heading::process_noise(&mut q, M::HEADING, t, dt_s);
     q

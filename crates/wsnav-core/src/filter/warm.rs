@@ -94,7 +94,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let elapsed_s = ns_to_s(stamp_ns.saturating_sub(c.stamp_ns));
         let elapsed_s = if (0.0..MAX_ELAPSED_S).contains(&elapsed_s) { elapsed_s } else { 0.0 };
         // Both radii together (c) and their difference (d): R_r = c + d/2, R_l = c - d/2.
-        let common = (sq(t.warm_radius_sigma_m) + sq(t.process_radius_m) * elapsed_s).min(cold_radius);
+        let common =
+            (sq(t.warm_radius_sigma_m) + sq(t.process_radius_m_per_sqrt_s) * elapsed_s).min(cold_radius);
         let diff = sq(t.warm_differential_sigma_m);
         let mut p2 = c.radius_covariance_m2;
         for (i, row) in p2.iter_mut().enumerate() {
@@ -107,10 +108,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             let grow =
                 |warm: f64, process: f64, cold: f64| (sq(warm) + sq(process) * elapsed_s).min(sq(cold));
             let inflation = [
-                grow(t.warm_inv_gyro_scale_sigma, t.process_inv_gyro_scale, t.initial_inv_gyro_scale_sigma),
+                grow(
+                    t.warm_inv_gyro_scale_sigma,
+                    t.process_inv_gyro_scale_per_sqrt_s,
+                    t.initial_inv_gyro_scale_sigma,
+                ),
                 grow(
                     t.warm_gyro_bias_sigma_radps,
-                    t.process_gyro_bias_radps,
+                    t.process_gyro_bias_radps_per_sqrt_s,
                     t.initial_gyro_bias_sigma_radps,
                 ),
             ];

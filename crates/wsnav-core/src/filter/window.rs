@@ -38,9 +38,12 @@ impl Default for RateWindow {
 
 /// Rates over the window.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::struct_field_names)] // the units are the names' point
 pub(crate) struct Rates {
     pub left_radps: f64,
     pub right_radps: f64,
+    /// Mean raw gyro rate over the same span (rad/s).
+    pub gyro_radps: f64,
 }
 
 impl RateWindow {
@@ -61,12 +64,17 @@ impl RateWindow {
 
     /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
     pub fn rates(&self) -> Option<Rates> {
+        self.rates_over(SPAN_NS)
+    }
+
+    /// Mean rates from the newest entry at least `span_ns` old (or the oldest) to the latest.
+    pub fn rates_over(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
         let mut base = None;
         for k in 1..=self.len {
             let e = self.entries[(self.head + LEN - k) % LEN];
             base = Some(e);
-            if latest.stamp_ns.saturating_sub(e.stamp_ns) >= SPAN_NS {
+            if latest.stamp_ns.saturating_sub(e.stamp_ns) >= span_ns {
                 break;
             }
         }
@@ -79,42 +87,51 @@ impl RateWindow {
         Some(Rates {
             left_radps: (latest.left_rad - base.left_rad) / dt_s,
             right_radps: (latest.right_rad - base.right_rad) / dt_s,
+            gyro_radps: (latest.gyro_rad - base.gyro_rad) / dt_s,
         })
     }
 }
 
-/// A speed window in progress: wheel angles at its start and the GNSS speed integrated since.
+/// A speed window in progress: wheel angles at its start, the GNSS speed integrated since, and
+/// the lever arm's excess of antenna speed over along-track speed integrated the same way.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct SpeedWindow {
     pub start: Angles,
     /// Trapezoid integral of the GNSS speed since `start` (m).
     pub gnss_distance_m: f64,
+    /// Trapezoid integral of the excess `|v_ant| - |v_along|` since `start` (m).
+    pub excess_m: f64,
     last_stamp_ns: i64,
     last_speed_mps: f64,
+    last_excess_mps: f64,
     /// Sum of the squared trapezoid weights of finished samples (s^2), and the last one's.
     sum_weight2_s2: f64,
     last_weight_s: f64,
 }
 
 impl SpeedWindow {
-    pub fn start(start: Angles, speed_mps: f64) -> Self {
+    pub fn start(start: Angles, speed_mps: f64, excess_mps: f64) -> Self {
         Self {
             start,
             gnss_distance_m: 0.0,
+            excess_m: 0.0,
             last_stamp_ns: start.stamp_ns,
             last_speed_mps: speed_mps,
+            last_excess_mps: excess_mps,
             sum_weight2_s2: 0.0,
             last_weight_s: 0.0,
         }
     }
 
-    /// Add a GNSS speed sample; false when the gap since the last one is too long.
-    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, max_gap_s: f64) -> bool {
+    /// Add a GNSS speed sample and its excess; false when the gap since the last one is too long.
+    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
         let dt = stamp_ns.saturating_sub(self.last_stamp_ns) as f64 * 1e-9;
         if !(dt > 0.0 && dt <= max_gap_s) {
             return false;
         }
         self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
+        self.excess_m += 0.5 * (self.last_excess_mps + excess_mps) * dt;
+        self.last_excess_mps = excess_mps;
         let finished = self.last_weight_s + 0.5 * dt;
         self.sum_weight2_s2 += finished * finished;
         self.last_weight_s = 0.5 * dt;

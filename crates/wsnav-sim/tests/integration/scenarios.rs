@@ -3,7 +3,7 @@
 
 use wsnav_core::Tuning;
 use wsnav_core::metrics::OutageMetrics;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{StudyResult, filter_config_for, outage_for, paper_protocol, run_study};
 use wsnav_sim::{Drive, Scenario, SimConfig, simulate};
 
