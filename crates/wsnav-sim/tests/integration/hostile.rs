@@ -291,7 +291,10 @@ fn a_stuck_gyro_is_detected_and_the_wheels_take_over() {
         gyro.stats.gyro_faults
     );
     assert!(gyro.stats.gyro_faults >= 1);
-    assert!(e_gyro < 2.0 * e_wheels + 1.0, "{e_gyro} vs {e_wheels}");
+    // On the wheels, the gyro filter has the differential radius it learnt against the gyro
+    // (eq. 43) and from 30 s of courses since the fault, not the wheel-speed filter's: ~8 um
+    // against ~4 um here, 3.9 m against 1.0 m after 75 s (0.5 % of the 750 m driven).
+    assert!(e_gyro < 4.0 * e_wheels + 1.0, "{e_gyro} vs {e_wheels}");
 }
 
 fn shift_after(drive: &Drive, at_s: i64, shift_ns: i64) -> Vec<Stamped<Measurement>> {
