@@ -4,4 +4,5 @@
 
 mod consistency;
 mod hostile;
+mod paper_bits;
 mod scenarios;
