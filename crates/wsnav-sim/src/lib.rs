@@ -10,16 +10,42 @@
 //! Frames and units are the crate's (DESIGN.md): ENU metres, yaw counter-clockwise from east
 //! (rad, unwrapped), yaw rate positive turning left, body x forward / y left, time in integer ns.
 //!
-//! Vehicle model: the rear-axle centre follows a closed track exactly (kinematic, no lateral slip
-//! at the rear axle): yaw is the path tangent and yaw rate = curvature x speed. Each rear wheel
-//! rolls its own path, (v -/+ r track/2) dt, times (1 + slip), over its momentary effective
-//! radius. [`Simulator`] streams the drive (memory is flat in duration); [`simulate`] collects it.
+//! Vehicle model: the rear-axle centre follows its path exactly (kinematic, no lateral slip at
+//! the rear axle): yaw is the path tangent (plus pi when reversing) and yaw rate = curvature x
+//! signed speed. Each rear wheel rolls its own path, (v -/+ r track/2) dt, times (1 + slip), over
+//! its momentary effective radius; reversing, v < 0 and the encoder angles fall. [`Simulator`]
+//! streams the drive; [`simulate`] collects it.
+//!
+//! Two kinds of path:
+//! - **The paper's tracks** ([`Scenario::PAPER`], `SimConfig::route == None`): closed
+//!   counter-clockwise polygons with clothoid-rounded corners, laid out in the tangent plane at
+//!   `origin`, driven at a speed that is a function of the place on the lap. GNSS fixes are that
+//!   plane's points converted with [`EnuFrame::geodetic_from_enu`]; far from the origin they rise
+//!   above the ellipsoid (the plane does not curve with the Earth). Memory is flat in duration.
+//! - **Routes** ([`Route`], every other scenario): straights and signed turns, stops, gear
+//!   changes and bumps, open or closed, driven by a time plan (stops with dwells, braking,
+//!   reversing). They are laid out **on the WGS-84 ellipsoid** from `origin` (at its height):
+//!   latitude and longitude are integrated from the route's local east/north increments with the
+//!   meridian and prime-vertical radii of curvature, heading relative to local north, so
+//!   straights are geodesics and path lengths are lengths on the surface (module `earth`). GNSS
+//!   fixes are the antenna's geodetic position plus noise in its local east/north/up. The plan and
+//!   the layout are precomputed (about 1 MB per 100 km of route), the events stream.
+//!
+//! [`TruthSample`] carries the rear-axle centre both ways: `lat_deg`/`lon_deg`/`alt_m` on the
+//! Earth, `east_m`/`north_m` in the tangent plane at `origin` (for the paper's tracks the plane
+//! point is the truth and the geodetic position is computed exactly from it; for routes the
+//! geodetic position is the truth and the plane point is its projection). `yaw_rad` is relative
+//! to local east at the vehicle; on the plane tracks that is the plane's east.
 
 /// The README's Rust examples, compiled and run as doc tests.
 #[cfg(doctest)]
 #[doc = include_str!("../../../README.md")]
 struct ReadmeDoctests;
 
+mod earth;
+mod plan;
+mod random;
+mod route;
 mod scenario;
 pub mod study;
 mod track;
@@ -34,6 +60,8 @@ use wsnav_core::geo::{EnuFrame, Geodetic};
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::rng::Rng;
 
+use plan::Plan;
+pub use route::{Leg, Route, RouteFamily};
 pub use scenario::Scenario;
 pub use track::DrivingStyle;
 use track::{SpeedProfile, Track};
@@ -84,6 +112,84 @@ pub struct GnssNoise {
     pub reported_sigma_m: f64,
     /// Velocity 1-sigma written into each velocity message (m/s).
     pub reported_sigma_mps: f64,
+}
+
+/// A multipath jump: the fixes are offset for a while (reflections in an urban canyon), the
+/// velocity unaffected or briefly noisy. Added to the ordinary noise; within an outage nothing is
+/// sent anyway.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssJump {
+    /// Start (s from the drive's start).
+    pub start_s: f64,
+    /// Duration (s, > 0); fixes in `start ..= start + duration` are offset.
+    pub duration_s: f64,
+    /// Position offset `[east, north]` (m).
+    pub offset_m: [f64; 2],
+    /// Extra white velocity noise per horizontal axis during the jump, 1-sigma (m/s); 0 leaves
+    /// the velocity unaffected.
+    pub velocity_sigma_mps: f64,
+    /// Position 1-sigma the receiver reports during the jump (m); `None` when it does not notice
+    /// and reports its usual sigma.
+    pub reported_sigma_m: Option<f64>,
+}
+
+/// Which rear wheel a tyre event concerns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum RearWheel {
+    /// Rear left.
+    Left,
+    /// Rear right.
+    Right,
+    /// Both rear wheels.
+    Both,
+}
+
+impl RearWheel {
+    /// `[left, right]` factors: 1 for a wheel concerned, 0 otherwise.
+    fn mask(self) -> [f64; 2] {
+        match self {
+            Self::Left => [1.0, 0.0],
+            Self::Right => [0.0, 1.0],
+            Self::Both => [1.0, 1.0],
+        }
+    }
+}
+
+/// A slow puncture: the effective radius falls linearly by `drop_m` over `duration_s`, starting
+/// `start_s` after the drive's start, and stays down.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Puncture {
+    /// The wheel (or both) losing pressure.
+    pub wheel: RearWheel,
+    /// Start (s from the drive's start, >= 0).
+    pub start_s: f64,
+    /// Time over which the radius falls (s, > 0).
+    pub duration_s: f64,
+    /// Radius lost at the end (m), 0..=0.05.
+    pub drop_m: f64,
+}
+
+/// A tyre change at a stop: at the first node at or after `at_s` where the vehicle stands still,
+/// the radius of `wheel` steps by `step_m` (and a puncture on it is repaired). On the paper's
+/// loops the vehicle never stops, so the change never happens there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TyreChange {
+    /// The wheel (or both) changed.
+    pub wheel: RearWheel,
+    /// Earliest time (s from the drive's start, >= 0).
+    pub at_s: f64,
+    /// Radius step (m), within 0.1 m: the new tyre's radius minus the old tyre's unpunctured one.
+    pub step_m: f64,
+}
+
+/// Tyre events over the drive; none by default. The truth's `radius_left_m`/`radius_right_m`
+/// follow them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Tyres {
+    /// A slow puncture.
+    pub puncture: Option<Puncture>,
+    /// A tyre change at a stop.
+    pub change: Option<TyreChange>,
 }
 
 /// Tyre-road effects on the rear wheels.
@@ -137,7 +243,8 @@ pub struct SimConfig {
     pub truth_rate_hz: f64,
     /// Stamp of the first sample (ns).
     pub start_ns: i64,
-    /// ENU origin for the GNSS fixes (the track is laid out around it).
+    /// ENU origin for the GNSS fixes: the paper's tracks are laid out around it in its tangent
+    /// plane, routes start at it on the ellipsoid (|lat| <= 80 deg) and keep its height.
     pub origin: Geodetic,
     /// True vehicle geometry.
     pub vehicle: VehicleTruth,
@@ -151,6 +258,13 @@ pub struct SimConfig {
     pub driving: DrivingStyle,
     /// Tyre-road effects.
     pub surface: Surface,
+    /// The route driven on the ellipsoid; `None` drives the scenario's paper track in the
+    /// tangent plane (see the crate docs).
+    pub route: Option<Route>,
+    /// Multipath jumps of the GNSS fixes; none by default.
+    pub gnss_jumps: Vec<GnssJump>,
+    /// Slow puncture and tyre change; none by default.
+    pub tyres: Tyres,
 }
 
 impl SimConfig {
@@ -161,8 +275,15 @@ impl SimConfig {
     /// 0.05 m Gauss-Markov (tau 100 s), 0.02 m/s velocity noise, reported 0.06 m / 0.02 m/s;
     /// smooth surface (0.02 % micro-slip). Per scenario see [`Scenario`]: wide lot 300 s, 0.1 %
     /// micro-slip and 1.5 / 1.2 cm bumps; commercial 350 s, 0.2 % micro-slip, 4 / 2.8 cm speed
-    /// bumps and +/-20 um crown; the stress cases change only their one parameter.
+    /// bumps and +/-20 um crown; the stress cases change only their one parameter. The route
+    /// families (town, highway, stop-and-go, reversing, figure-eight) keep these sensors and set
+    /// their own route, driving style, surface and duration (see [`Scenario::description`]); their
+    /// routes are fixed, only the noise follows the seed. [`Scenario::Random`] is
+    /// [`SimConfig::random`].
     pub fn new(scenario: Scenario, seed: u64) -> Self {
+        if scenario == Scenario::Random {
+            return Self::random(seed);
+        }
         let smooth = Surface {
             micro_slip: 0.0002,
             micro_slip_tau_s: 0.1,
@@ -210,6 +331,9 @@ impl SimConfig {
             gnss_outages_s: Vec::new(),
             driving: scenario::driving_style(scenario),
             surface: smooth,
+            route: None,
+            gnss_jumps: Vec::new(),
+            tyres: Tyres::default(),
         };
         match scenario {
             Scenario::Garage | Scenario::GarageBraking => {}
@@ -235,6 +359,12 @@ impl SimConfig {
                 config.gyro.scale = 1.02;
                 config.gyro.bias_radps = 0.01;
             }
+            Scenario::Town
+            | Scenario::Highway
+            | Scenario::StopAndGo
+            | Scenario::Reversing
+            | Scenario::FigureEight
+            | Scenario::Random => scenario::family_defaults(&mut config),
         }
         config
     }
@@ -343,6 +473,60 @@ impl SimConfig {
             "surface.crown_radius_offset_m",
             "must be within 1 cm",
         )?;
+        check(within(d.reverse_speed_mps, 0.5, 5.0), "driving.reverse_speed_mps", "must be in 0.5..=5 m/s")?;
+        for j in &self.gnss_jumps {
+            check(
+                within(j.start_s, 0.0, 1e6) && within(j.duration_s, 0.0, 1e6) && j.duration_s > 0.0,
+                "gnss_jumps",
+                "start must be in 0..=1e6 s and duration in (0, 1e6] s",
+            )?;
+            check(
+                j.offset_m.iter().all(|x| within(*x, -1e4, 1e4)),
+                "gnss_jumps",
+                "offset must be within 10 km",
+            )?;
+            check(
+                within(j.velocity_sigma_mps, 0.0, 100.0),
+                "gnss_jumps",
+                "velocity sigma must be 0..=100 m/s",
+            )?;
+            check(
+                j.reported_sigma_m.is_none_or(|x| x.is_finite() && x > 0.0),
+                "gnss_jumps",
+                "reported sigma must be > 0",
+            )?;
+        }
+        let min_radius = v.radius_left_m.min(v.radius_right_m);
+        if let Some(p) = &self.tyres.puncture {
+            check(
+                within(p.start_s, 0.0, 1e6) && within(p.duration_s, 0.0, 1e6) && p.duration_s > 0.0,
+                "tyres.puncture",
+                "start must be in 0..=1e6 s and duration in (0, 1e6] s",
+            )?;
+            check(within(p.drop_m, 0.0, 0.05), "tyres.puncture", "drop must be in 0..=0.05 m")?;
+        }
+        if let Some(c) = &self.tyres.change {
+            check(within(c.at_s, 0.0, 1e6), "tyres.change", "time must be in 0..=1e6 s")?;
+            check(
+                within(c.step_m, -0.1, 0.1) && min_radius + c.step_m.min(0.0) >= 0.1,
+                "tyres.change",
+                "step must be within 0.1 m and leave a radius of at least 0.1 m",
+            )?;
+        }
+        if let Some(route) = &self.route {
+            route.check()?;
+            check(
+                self.origin.lat_deg.abs() <= 80.0,
+                "origin",
+                "a route must start within 80 deg of the equator",
+            )?;
+            let top_mps = route.legs.iter().fold(d.cruise_speed_mps, |top, leg| match leg {
+                Leg::Cruise { speed_mps } => top.max(*speed_mps),
+                _ => top,
+            });
+            let drive_m = if route.closed { self.duration_s * top_mps } else { route.length_m() };
+            check(drive_m <= 1e7, "route.legs", "the drive must be at most 10,000 km")?;
+        }
         Ok(())
     }
 }
@@ -352,22 +536,35 @@ impl SimConfig {
 pub struct TruthSample {
     /// Time (ns).
     pub stamp_ns: i64,
-    /// East position of the rear-axle centre in the ENU frame at `origin` (m).
+    /// East position of the rear-axle centre in the ENU tangent plane at `origin` (m). On a route
+    /// this is the projection of the geodetic truth (`lat_deg`, `lon_deg`, `alt_m`) into that
+    /// plane; far from the origin the plane and the Earth part (see the crate docs).
     pub east_m: f64,
-    /// North position of the rear-axle centre (m).
+    /// North position of the rear-axle centre in the tangent plane at `origin` (m).
     pub north_m: f64,
-    /// Yaw (rad, counter-clockwise from east), unwrapped and continuous.
+    /// Yaw (rad, counter-clockwise from local east at the vehicle), unwrapped and continuous. On a
+    /// route it differs from the direction in the origin's tangent plane by the meridian
+    /// convergence (about (lon - lon0) sin(lat)), and `yaw_rate_radps` integrates to it only up to
+    /// that convergence: the yaw rate is the body's rotation over the ground.
     pub yaw_rad: f64,
-    /// Forward speed of the rear-axle centre (m/s).
+    /// Signed forward speed of the rear-axle centre (m/s): negative when reversing.
     pub speed_mps: f64,
-    /// Yaw rate (rad/s, positive turning left).
+    /// Yaw rate (rad/s, positive turning left): path curvature x signed speed, what an ideal
+    /// gyro sees (Earth rotation left out).
     pub yaw_rate_radps: f64,
-    /// Path length driven since the start (m).
+    /// Path length driven since the start (m), forwards and backwards alike.
     pub distance_m: f64,
-    /// Momentary effective rear-left radius (m), road crown included.
+    /// Momentary effective rear-left radius (m): road crown, puncture and tyre change included.
     pub radius_left_m: f64,
-    /// Momentary effective rear-right radius (m), road crown included.
+    /// Momentary effective rear-right radius (m): road crown, puncture and tyre change included.
     pub radius_right_m: f64,
+    /// Latitude of the rear-axle centre (deg, WGS-84). On the paper's tracks computed exactly
+    /// from the tangent-plane point (`east_m`, `north_m`, up 0).
+    pub lat_deg: f64,
+    /// Longitude of the rear-axle centre (deg, WGS-84, continuous: not wrapped at +-180).
+    pub lon_deg: f64,
+    /// Height of the rear-axle centre above the ellipsoid (m): the origin's on a route.
+    pub alt_m: f64,
 }
 
 /// One item of the simulated log.
@@ -427,6 +624,9 @@ struct Node {
     /// Effective radii held over the cell (m).
     radius_left_m: f64,
     radius_right_m: f64,
+    /// Plane yaw and signed distance at the node (routes only).
+    yaw_rad: f64,
+    signed_s_m: f64,
 }
 
 /// Stream indices in tie-break order for equal stamps.
@@ -435,8 +635,35 @@ const WHEELS: usize = 1;
 const GYRO: usize = 2;
 const GNSS: usize = 3;
 
+/// A route laid out on the ellipsoid with its time plan.
+#[derive(Debug)]
+struct RouteCourse {
+    track: Track,
+    plan: Plan,
+    earth: earth::Earth,
+    /// Bump positions along the unrolled route (m), sorted.
+    bumps_m: Vec<f64>,
+    /// First bump not yet reached.
+    next_bump: usize,
+}
+
+/// The path and how it is driven.
+#[derive(Debug)]
+enum Course {
+    /// A paper track in the tangent plane, speed a function of the place on the lap.
+    Paper { track: Track, profile: SpeedProfile, bumps_m: Vec<f64> },
+    /// A route on the ellipsoid.
+    Route(Box<RouteCourse>),
+}
+
+/// Seconds from the start of an offset in ns.
+fn seconds(t_ns: i64) -> f64 {
+    t_ns as f64 * 1e-9
+}
+
 /// The streaming simulator: an iterator of [`SimEvent`] in non-decreasing stamp order (truth,
-/// wheels, gyro, GNSS fix, GNSS velocity at equal stamps). Memory does not grow with duration.
+/// wheels, gyro, GNSS fix, GNSS velocity at equal stamps). Memory does not grow with the
+/// events; a route's plan and layout are precomputed (see the crate docs).
 ///
 /// Stream `k`-th stamps are `start_ns + offset + k * period_ns`, `period_ns = round(1e9 / rate)`,
 /// offset 0 except GNSS (`gnss_offset_ns`), up to and including `start_ns + duration`.
@@ -448,9 +675,7 @@ const GNSS: usize = 3;
 #[derive(Debug)]
 pub struct Simulator {
     config: SimConfig,
-    track: Track,
-    profile: SpeedProfile,
-    bumps_m: Vec<f64>,
+    course: Course,
     frame: EnuFrame,
     end_ns: i64,
     periods_ns: [i64; 4],
@@ -472,16 +697,25 @@ pub struct Simulator {
     gyro_bias_radps: f64,
     gnss_rng: Rng,
     gnss_markov_m: [f64; 2],
+    jump_rng: Rng,
+    /// Node time at which the tyre change happened (ns), once it has.
+    tyre_changed_ns: Option<i64>,
 }
 
 impl Simulator {
     /// Validate `config` and set up the drive.
     pub fn new(config: SimConfig) -> Result<Self, Error> {
         config.validate()?;
-        let layout = scenario::layout(config.scenario);
-        let track = Track::from_polygon(&layout.vertices, layout.radius_m, layout.clothoid_m)?;
-        let profile = SpeedProfile::new(&track, &config.driving);
-        let bumps_m = layout.bump_fractions.iter().map(|f| f * track.length_m()).collect();
+        let course = match &config.route {
+            None => {
+                let layout = scenario::layout(config.scenario);
+                let track = Track::from_polygon(&layout.vertices, layout.radius_m, layout.clothoid_m)?;
+                let profile = SpeedProfile::new(&track, &config.driving);
+                let bumps_m = layout.bump_fractions.iter().map(|f| f * track.length_m()).collect();
+                Course::Paper { track, profile, bumps_m }
+            }
+            Some(route) => Course::Route(Box::new(route_course(route, &config)?)),
+        };
         let frame = EnuFrame::new(config.origin);
         let end_ns = libm::round(config.duration_s * 1e9) as i64;
         let periods_ns = [
@@ -497,11 +731,19 @@ impl Simulator {
         let encoder_phase_rad = [phase_rng.uniform() * tick, phase_rng.uniform() * tick];
         let micro_left = config.surface.micro_slip * surface_rng.normal();
         let micro_right = config.surface.micro_slip * surface_rng.normal();
-        let s_start_m = track.start_s_m();
+        let s_start_m = match &course {
+            Course::Paper { track, .. } => track.start_s_m(),
+            Course::Route(_) => 0.0,
+        };
+        let (yaw_rad, signed_s_m) = match &course {
+            Course::Paper { .. } => (0.0, 0.0),
+            Course::Route(r) => {
+                let pose = r.track.pose(0.0);
+                (pose.yaw_rad, pose.signed_s_m)
+            }
+        };
         let mut sim = Self {
-            track,
-            profile,
-            bumps_m,
+            course,
             frame,
             end_ns,
             periods_ns,
@@ -517,6 +759,8 @@ impl Simulator {
                 slip_right: 0.0,
                 radius_left_m: config.vehicle.radius_left_m,
                 radius_right_m: config.vehicle.radius_right_m,
+                yaw_rad,
+                signed_s_m,
             },
             s_start_m,
             bumps: Vec::new(),
@@ -532,6 +776,8 @@ impl Simulator {
             gyro_bias_radps: config.gyro.bias_radps,
             gnss_rng: Rng::new(stream_seed(seed, 6)),
             gnss_markov_m: [0.0; 2],
+            jump_rng: Rng::new(stream_seed(seed, 7)),
+            tyre_changed_ns: None,
             config,
         };
         let m = sim.config.gnss.markov_m;
@@ -545,16 +791,66 @@ impl Simulator {
         &self.config
     }
 
-    /// Length of one lap of the scenario's track (m).
+    /// Length of one lap of the scenario's track or route (m); of the whole route when it is
+    /// open.
     pub fn lap_length_m(&self) -> f64 {
-        self.track.length_m()
+        match &self.course {
+            Course::Paper { track, .. } => track.length_m(),
+            Course::Route(r) => r.track.length_m(),
+        }
+    }
+
+    /// Time from the start until the vehicle comes to rest at the end of an open route (s);
+    /// `None` on a paper track, and later than any drive on a closed route.
+    pub fn route_arrival_s(&self) -> Option<f64> {
+        match &self.course {
+            Course::Paper { .. } => None,
+            Course::Route(r) => Some(r.plan.arrival_s()),
+        }
+    }
+
+    /// Radius offsets `[left, right]` (m) of the tyre events at node time `t_ns`, or `None`
+    /// without tyre events (so the paper's drives do not even add zeros).
+    fn tyre_offsets_m(&self, t_ns: i64) -> Option<[f64; 2]> {
+        let tyres = self.config.tyres;
+        if tyres.puncture.is_none() && tyres.change.is_none() {
+            return None;
+        }
+        let mut offsets = [0.0, 0.0];
+        let changed = match (tyres.change, self.tyre_changed_ns) {
+            (Some(c), Some(_)) => c.wheel.mask(),
+            _ => [0.0, 0.0],
+        };
+        if let Some(p) = tyres.puncture {
+            let f = ((seconds(t_ns) - p.start_s) / p.duration_s).clamp(0.0, 1.0);
+            let mask = p.wheel.mask();
+            for i in 0..2 {
+                // A changed tyre is a new one: its puncture is gone.
+                offsets[i] -= p.drop_m * f * mask[i] * (1.0 - changed[i]);
+            }
+        }
+        if let Some(c) = tyres.change {
+            for i in 0..2 {
+                offsets[i] += c.step_m * changed[i];
+            }
+        }
+        Some(offsets)
     }
 
     /// Slip ratios and radii for the cell starting at the current node.
     fn update_cell(&mut self) {
         let surface = self.config.surface;
-        let pose = self.track.pose(self.node.s_m);
-        let (_, accel) = self.profile.speed_accel(self.node.s_m);
+        let (on_straight, accel, standing) = match &self.course {
+            Course::Paper { track, profile, .. } => {
+                let pose = track.pose(self.node.s_m);
+                let (_, accel) = profile.speed_accel(self.node.s_m);
+                (pose.on_straight, accel, false)
+            }
+            Course::Route(r) => {
+                let motion = r.plan.at(seconds(self.node.t_ns));
+                (r.track.pose(self.node.s_m).on_straight, motion.accel_mps2, motion.speed_mps == 0.0)
+            }
+        };
         let braking_decel = -accel - self.config.driving.coast_decel_mps2;
         let is_braking = braking_decel > 1e-6;
         if is_braking && !self.braking {
@@ -568,9 +864,20 @@ impl Simulator {
             if is_braking { -braking_decel / (GRAVITY_MPS2 * surface.slip_stiffness) } else { 0.0 };
         self.node.slip_left = self.micro_left + brake_slip * self.brake_factor[0];
         self.node.slip_right = self.micro_right + brake_slip * self.brake_factor[1];
-        let crown = if pose.on_straight { surface.crown_radius_offset_m } else { [0.0, 0.0] };
+        let crown = if on_straight { surface.crown_radius_offset_m } else { [0.0, 0.0] };
         self.node.radius_left_m = self.config.vehicle.radius_left_m + crown[0];
         self.node.radius_right_m = self.config.vehicle.radius_right_m + crown[1];
+        if let Some(change) = self.config.tyres.change
+            && self.tyre_changed_ns.is_none()
+            && standing
+            && seconds(self.node.t_ns) >= change.at_s
+        {
+            self.tyre_changed_ns = Some(self.node.t_ns);
+        }
+        if let Some([l, r]) = self.tyre_offsets_m(self.node.t_ns) {
+            self.node.radius_left_m += l;
+            self.node.radius_right_m += r;
+        }
     }
 
     /// Wheel angle increments (rad) over `[t0, t1]` from bumps.
@@ -586,45 +893,78 @@ impl Simulator {
         (l / self.node.radius_left_m, r / self.node.radius_right_m)
     }
 
-    /// Arc length and wheel angles at offset `t_ns` within the current cell (`t_ns >= node`).
-    fn state_at(&self, t_ns: i64) -> (f64, f64, f64) {
+    /// Arc length, wheel angles, plane yaw and signed distance at offset `t_ns` within the
+    /// current cell (`t_ns >= node`). The last two are the node's on a paper track.
+    fn state_at(&self, t_ns: i64) -> (f64, f64, f64, f64, f64) {
         let n = &self.node;
-        let dt_s = (t_ns - n.t_ns) as f64 * 1e-9;
         if t_ns == n.t_ns {
-            return (n.s_m, n.angle_left_rad, n.angle_right_rad);
+            return (n.s_m, n.angle_left_rad, n.angle_right_rad, n.yaw_rad, n.signed_s_m);
         }
-        let s1 = self.profile.advance(n.s_m, dt_s);
-        let ds = s1 - n.s_m;
-        let dyaw = self.track.pose(s1).yaw_rad - self.track.pose(n.s_m).yaw_rad;
         let half = 0.5 * self.config.vehicle.track_m;
         let (bl, br) = self.bump_increments(n.t_ns, t_ns);
-        let left = n.angle_left_rad + (ds - half * dyaw) * (1.0 + n.slip_left) / n.radius_left_m + bl;
-        let right = n.angle_right_rad + (ds + half * dyaw) * (1.0 + n.slip_right) / n.radius_right_m + br;
-        (s1, left, right)
+        match &self.course {
+            Course::Paper { track, profile, .. } => {
+                let dt_s = (t_ns - n.t_ns) as f64 * 1e-9;
+                let s1 = profile.advance(n.s_m, dt_s);
+                let ds = s1 - n.s_m;
+                let dyaw = track.pose(s1).yaw_rad - track.pose(n.s_m).yaw_rad;
+                let left = n.angle_left_rad + (ds - half * dyaw) * (1.0 + n.slip_left) / n.radius_left_m + bl;
+                let right =
+                    n.angle_right_rad + (ds + half * dyaw) * (1.0 + n.slip_right) / n.radius_right_m + br;
+                (s1, left, right, n.yaw_rad, n.signed_s_m)
+            }
+            Course::Route(r) => {
+                let s1 = r.plan.at(seconds(t_ns)).s_m;
+                let pose = r.track.pose(s1);
+                let ds = pose.signed_s_m - n.signed_s_m;
+                let dyaw = pose.yaw_rad - n.yaw_rad;
+                let left = n.angle_left_rad + (ds - half * dyaw) * (1.0 + n.slip_left) / n.radius_left_m + bl;
+                let right =
+                    n.angle_right_rad + (ds + half * dyaw) * (1.0 + n.slip_right) / n.radius_right_m + br;
+                (s1, left, right, pose.yaw_rad, pose.signed_s_m)
+            }
+        }
+    }
+
+    /// A new bump's extra rolling distances `(left, right)` (m).
+    fn draw_bump(&mut self) -> (f64, f64) {
+        let sf = self.config.surface;
+        let left_m = (sf.bump_extra_left_m + sf.bump_extra_sigma_m * self.bump_rng.normal()).max(0.0);
+        let right_m = (sf.bump_extra_right_m + sf.bump_extra_sigma_m * self.bump_rng.normal()).max(0.0);
+        (left_m, right_m)
     }
 
     /// Step the physics grid to the last node at or before `t_ns`.
     fn advance_nodes(&mut self, t_ns: i64) {
         while self.node.t_ns + NODE_NS <= t_ns {
             let t1 = self.node.t_ns + NODE_NS;
-            let (s1, left, right) = self.state_at(t1);
+            let (s1, left, right, yaw, signed) = self.state_at(t1);
             let s0 = self.node.s_m;
             self.node.t_ns = t1;
             self.node.s_m = s1;
             self.node.angle_left_rad = left;
             self.node.angle_right_rad = right;
+            self.node.yaw_rad = yaw;
+            self.node.signed_s_m = signed;
             let dur_ns = (self.config.surface.bump_duration_s * 1e9) as i64;
             self.bumps.retain(|b| t1 - b.start_ns < dur_ns);
-            let lap = self.track.length_m();
-            for &b in &self.bumps_m {
-                if floor((s1 - b) / lap) > floor((s0 - b) / lap) {
-                    let sf = self.config.surface;
-                    let left_m =
-                        (sf.bump_extra_left_m + sf.bump_extra_sigma_m * self.bump_rng.normal()).max(0.0);
-                    let right_m =
-                        (sf.bump_extra_right_m + sf.bump_extra_sigma_m * self.bump_rng.normal()).max(0.0);
-                    self.bumps.push(ActiveBump { start_ns: t1, left_m, right_m });
+            let mut reached = 0;
+            match &mut self.course {
+                Course::Paper { track, bumps_m, .. } => {
+                    let lap = track.length_m();
+                    reached =
+                        bumps_m.iter().filter(|&&b| floor((s1 - b) / lap) > floor((s0 - b) / lap)).count();
                 }
+                Course::Route(r) => {
+                    while r.bumps_m.get(r.next_bump).is_some_and(|&b| b < s1) {
+                        r.next_bump += 1;
+                        reached += 1;
+                    }
+                }
+            }
+            for _ in 0..reached {
+                let (left_m, right_m) = self.draw_bump();
+                self.bumps.push(ActiveBump { start_ns: t1, left_m, right_m });
             }
             let surface = self.config.surface;
             let phi = exp(-(NODE_NS as f64 * 1e-9) / surface.micro_slip_tau_s);
@@ -636,18 +976,52 @@ impl Simulator {
     }
 
     fn truth_at(&self, t_ns: i64, s_m: f64) -> TruthSample {
-        let pose = self.track.pose(s_m);
-        let (speed_mps, _) = self.profile.speed_accel(s_m);
-        TruthSample {
-            stamp_ns: self.config.start_ns + t_ns,
-            east_m: pose.east_m,
-            north_m: pose.north_m,
-            yaw_rad: pose.yaw_rad,
-            speed_mps,
-            yaw_rate_radps: pose.curvature_per_m * speed_mps,
-            distance_m: s_m - self.s_start_m,
-            radius_left_m: self.node.radius_left_m,
-            radius_right_m: self.node.radius_right_m,
+        match &self.course {
+            Course::Paper { track, profile, .. } => {
+                let pose = track.pose(s_m);
+                let (speed_mps, _) = profile.speed_accel(s_m);
+                let geo = self.frame.geodetic_from_east_north(pose.east_m, pose.north_m);
+                TruthSample {
+                    stamp_ns: self.config.start_ns + t_ns,
+                    east_m: pose.east_m,
+                    north_m: pose.north_m,
+                    yaw_rad: pose.yaw_rad,
+                    speed_mps,
+                    yaw_rate_radps: pose.curvature_per_m * speed_mps,
+                    distance_m: s_m - self.s_start_m,
+                    radius_left_m: self.node.radius_left_m,
+                    radius_right_m: self.node.radius_right_m,
+                    lat_deg: geo.lat_deg,
+                    lon_deg: geo.lon_deg,
+                    alt_m: geo.alt_m,
+                }
+            }
+            Course::Route(r) => {
+                let motion = r.plan.at(seconds(t_ns));
+                let pose = r.track.pose(s_m);
+                let on_earth = r.earth.at(&r.track, s_m);
+                let speed_mps = if pose.reverse { -motion.speed_mps } else { motion.speed_mps };
+                let geo = Geodetic {
+                    lat_deg: on_earth.lat_rad.to_degrees(),
+                    lon_deg: on_earth.lon_rad.to_degrees(),
+                    alt_m: self.config.origin.alt_m,
+                };
+                let enu = self.frame.enu_from_geodetic(&geo);
+                TruthSample {
+                    stamp_ns: self.config.start_ns + t_ns,
+                    east_m: enu.x,
+                    north_m: enu.y,
+                    yaw_rad: pose.yaw_rad + on_earth.gamma_rad,
+                    speed_mps,
+                    yaw_rate_radps: pose.curvature_per_m * speed_mps,
+                    distance_m: s_m,
+                    radius_left_m: self.node.radius_left_m,
+                    radius_right_m: self.node.radius_right_m,
+                    lat_deg: geo.lat_deg,
+                    lon_deg: geo.lon_deg,
+                    alt_m: geo.alt_m,
+                }
+            }
         }
     }
 
@@ -656,10 +1030,16 @@ impl Simulator {
         self.config.gnss_outages_s.iter().any(|&(a, b)| t_s >= a && t_s <= b)
     }
 
+    /// The multipath jump active at `t_ns`, if any (the first listed when several overlap).
+    fn jump_at(&self, t_ns: i64) -> Option<GnssJump> {
+        let t_s = seconds(t_ns);
+        self.config.gnss_jumps.iter().find(|j| t_s >= j.start_s && t_s <= j.start_s + j.duration_s).copied()
+    }
+
     /// Produce the events of `stream` at offset `t_ns` into `pending`.
     fn emit(&mut self, stream: usize, t_ns: i64) {
         self.advance_nodes(t_ns);
-        let (s_m, left, right) = self.state_at(t_ns);
+        let (s_m, left, right, _, _) = self.state_at(t_ns);
         let stamp_ns = self.config.start_ns + t_ns;
         let measurement = |value| SimEvent::Measurement(Stamped { stamp_ns, value });
         match stream {
@@ -697,31 +1077,92 @@ impl Simulator {
                     }
                 }
                 let noise: [f64; 5] = core::array::from_fn(|_| self.gnss_rng.normal());
+                let jump = self.jump_at(t_ns);
+                // Drawn whether or not the epoch is sent, so an outage changes nothing after it.
+                let jump_noise = match jump {
+                    Some(j) if j.velocity_sigma_mps > 0.0 => [
+                        j.velocity_sigma_mps * self.jump_rng.normal(),
+                        j.velocity_sigma_mps * self.jump_rng.normal(),
+                    ],
+                    _ => [0.0, 0.0],
+                };
                 if self.in_outage(t_ns) {
                     return;
                 }
                 let [lx, ly] = self.config.vehicle.antenna_m;
                 let (c, s) = (cos(truth.yaw_rad), sin(truth.yaw_rad));
-                let east = truth.east_m + c * lx - s * ly + self.gnss_markov_m[0] + g.white_m * noise[0];
-                let north = truth.north_m + s * lx + c * ly + self.gnss_markov_m[1] + g.white_m * noise[1];
                 let up = 2.0 * g.white_m * noise[2];
-                let position = self.frame.geodetic_from_enu(&Vector3::new(east, north, up));
+                let offset_m = jump.map_or([0.0, 0.0], |j| j.offset_m);
+                let position = match &self.course {
+                    Course::Paper { .. } => {
+                        // In the tangent plane, in the order of additions the paper's drives were
+                        // recorded with (they stay bit-identical).
+                        let mut east =
+                            truth.east_m + c * lx - s * ly + self.gnss_markov_m[0] + g.white_m * noise[0];
+                        let mut north =
+                            truth.north_m + s * lx + c * ly + self.gnss_markov_m[1] + g.white_m * noise[1];
+                        if jump.is_some() {
+                            east += offset_m[0];
+                            north += offset_m[1];
+                        }
+                        self.frame.geodetic_from_enu(&Vector3::new(east, north, up))
+                    }
+                    Course::Route(_) => {
+                        // In the local east/north/up at the rear-axle centre.
+                        let east =
+                            c * lx - s * ly + self.gnss_markov_m[0] + g.white_m * noise[0] + offset_m[0];
+                        let north =
+                            s * lx + c * ly + self.gnss_markov_m[1] + g.white_m * noise[1] + offset_m[1];
+                        let here =
+                            Geodetic { lat_deg: truth.lat_deg, lon_deg: truth.lon_deg, alt_m: truth.alt_m };
+                        EnuFrame::new(here).geodetic_from_enu(&Vector3::new(east, north, up))
+                    }
+                };
+                let sigma_m = jump.and_then(|j| j.reported_sigma_m).unwrap_or(g.reported_sigma_m);
                 self.pending.push_back(measurement(Measurement::GnssFix(GnssFix {
                     position,
-                    sigma_east_m: g.reported_sigma_m,
-                    sigma_north_m: g.reported_sigma_m,
+                    sigma_east_m: sigma_m,
+                    sigma_north_m: sigma_m,
                 })));
                 // Antenna velocity over ground: R(yaw) [v - r ly, r lx].
                 let (v, r) = (truth.speed_mps, truth.yaw_rate_radps);
                 let (bx, by) = (v - r * ly, r * lx);
+                let mut east_mps = c * bx - s * by + g.velocity_mps * noise[3];
+                let mut north_mps = s * bx + c * by + g.velocity_mps * noise[4];
+                if jump.is_some_and(|j| j.velocity_sigma_mps > 0.0) {
+                    east_mps += jump_noise[0];
+                    north_mps += jump_noise[1];
+                }
                 self.pending.push_back(measurement(Measurement::GnssVelocity(GnssVelocity {
-                    east_mps: c * bx - s * by + g.velocity_mps * noise[3],
-                    north_mps: s * bx + c * by + g.velocity_mps * noise[4],
+                    east_mps,
+                    north_mps,
                     sigma_mps: g.reported_sigma_mps,
                 })));
             }
         }
     }
+}
+
+/// Lay a route out and plan its drive.
+fn route_course(route: &Route, config: &SimConfig) -> Result<RouteCourse, Error> {
+    let (track, marks) = Track::from_legs(route.start_yaw_rad, &route.legs, route.closed)?;
+    let top_mps = marks.cruise.iter().map(|c| c.1).fold(config.driving.cruise_speed_mps, f64::max);
+    // A bound on the distance driven (a closed route is unrolled that far).
+    let distance_m = config.duration_s * top_mps + 1.0;
+    let plan = Plan::new(&track, &marks, &config.driving, route.start_at_rest, distance_m);
+    let total_m = plan.total_m();
+    let origin = config.origin;
+    let earth = earth::Earth::new(
+        &track,
+        origin.lat_deg.to_radians(),
+        origin.lon_deg.to_radians(),
+        origin.alt_m,
+        total_m,
+    );
+    let lap_m = track.length_m();
+    let laps = if track.closed() { libm::round(total_m / lap_m) as usize } else { 1 };
+    let bumps_m = (0..laps).flat_map(|lap| marks.bumps.iter().map(move |b| lap as f64 * lap_m + b)).collect();
+    Ok(RouteCourse { track, plan, earth, bumps_m, next_bump: 0 })
 }
 
 impl Iterator for Simulator {
@@ -796,6 +1237,9 @@ impl Drive {
             distance_m: lerp(a.distance_m, b.distance_m),
             radius_left_m: a.radius_left_m,
             radius_right_m: a.radius_right_m,
+            lat_deg: lerp(a.lat_deg, b.lat_deg),
+            lon_deg: lerp(a.lon_deg, b.lon_deg),
+            alt_m: lerp(a.alt_m, b.alt_m),
         })
     }
 

@@ -1,8 +1,10 @@
-//! The named scenario families of the paper's section 7 (see DESIGN.md, "Scenario families").
+//! The named scenarios: the paper's section-7 families and stress cases (see DESIGN.md,
+//! "Scenario families"), the route families beyond the paper's tracks, and the randomised one.
 
 use std::vec::Vec;
 
 use super::track::DrivingStyle;
+use crate::{Route, RouteFamily, SimConfig};
 
 /// A named drive: track, driving style, surface and sensor set-up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -24,11 +26,29 @@ pub enum Scenario {
     AntennaOverCg,
     /// The garage with a gyro whose scale is 2 % off (1.02) and bias 0.01 rad/s.
     GyroMiscalibrated,
+    /// A town grid on the ellipsoid: blocks of 60-200 m, left and right turns, stops at some
+    /// intersections, speed humps, road crown; 420 s from rest at up to 12 m/s.
+    Town,
+    /// A 12 km highway stretch at 25-33 m/s with gentle curves of radius 500-2000 m, expansion
+    /// joints and road crown ([`SimConfig::highway`] for other lengths).
+    Highway,
+    /// Stop-and-go traffic: moves of 15-120 m at up to 9 m/s, braking at 3 m/s^2 to a standstill,
+    /// dwells of 2-30 s; 360 s.
+    StopAndGo,
+    /// Reversing out of a parking space (a few metres backwards at 1.5 m/s with a turn), then a
+    /// town drive; 300 s.
+    Reversing,
+    /// A figure of eight with lobes of radius 15-35 m, turning right and left in turn; 300 s from
+    /// rest on a smooth surface.
+    FigureEight,
+    /// Everything drawn from the seed: [`SimConfig::random`].
+    Random,
 }
 
 impl Scenario {
-    /// Every scenario, in a fixed order.
-    pub const ALL: [Scenario; 8] = [
+    /// The paper's eight (its tracks and stress cases), in a fixed order: what the README's
+    /// results table iterates.
+    pub const PAPER: [Scenario; 8] = [
         Self::Garage,
         Self::GarageBraking,
         Self::WideLot,
@@ -37,6 +57,25 @@ impl Scenario {
         Self::Ticks2000,
         Self::AntennaOverCg,
         Self::GyroMiscalibrated,
+    ];
+
+    /// Every scenario, in a fixed order: the paper's eight, then the route families, then
+    /// [`Scenario::Random`].
+    pub const ALL: [Scenario; 14] = [
+        Self::Garage,
+        Self::GarageBraking,
+        Self::WideLot,
+        Self::Commercial,
+        Self::SpareTyre,
+        Self::Ticks2000,
+        Self::AntennaOverCg,
+        Self::GyroMiscalibrated,
+        Self::Town,
+        Self::Highway,
+        Self::StopAndGo,
+        Self::Reversing,
+        Self::FigureEight,
+        Self::Random,
     ];
 
     /// Short kebab-case name, as the CLI and Python take it.
@@ -50,6 +89,12 @@ impl Scenario {
             Self::Ticks2000 => "ticks-2000",
             Self::AntennaOverCg => "antenna-cg",
             Self::GyroMiscalibrated => "gyro-miscalibrated",
+            Self::Town => "town",
+            Self::Highway => "highway",
+            Self::StopAndGo => "stop-and-go",
+            Self::Reversing => "reversing",
+            Self::FigureEight => "figure-eight",
+            Self::Random => "random",
         }
     }
 
@@ -73,8 +118,105 @@ impl Scenario {
             Self::Ticks2000 => "garage loop with 2000 ticks/rev wheel encoders",
             Self::AntennaOverCg => "garage loop with the GNSS antenna 1.4 m ahead of the rear axle",
             Self::GyroMiscalibrated => "garage loop with gyro scale 1.02 and bias 0.01 rad/s",
+            Self::Town => {
+                "town grid on the ellipsoid, blocks of 60-200 m, left and right turns, stops at some \
+                 intersections, speed humps and crown, from rest, up to 12 m/s, 420 s"
+            }
+            Self::Highway => {
+                "12 km highway stretch at 25-33 m/s, gentle curves of radius 500-2000 m, expansion \
+                 joints and crown, ~400 s"
+            }
+            Self::StopAndGo => {
+                "stop-and-go traffic: moves of 15-120 m up to 9 m/s, braking at 3 m/s^2 to a \
+                 standstill, dwells of 2-30 s, 360 s"
+            }
+            Self::Reversing => {
+                "reversing a few metres out of a parking space with a turn (wheels turn backwards), \
+                 then a town drive, 300 s"
+            }
+            Self::FigureEight => "figure of eight turning right then left, lobes of radius 15-35 m, 300 s",
+            Self::Random => {
+                "everything drawn from the seed: route family, lever arm, GNSS, gyro grade, wheels, \
+                 surface (SimConfig::random)"
+            }
         }
     }
+
+    /// True for the paper's eight ([`Scenario::PAPER`]), laid out in the tangent plane.
+    pub fn is_paper(&self) -> bool {
+        Self::PAPER.contains(self)
+    }
+}
+
+/// Seed of the fixed routes of the named route families (their noise follows the config's seed).
+pub(crate) const FAMILY_ROUTE_SEED: u64 = 0x5eed_0000_0000_0001;
+
+/// Length (m) of a route that cannot run out within `duration_s` at `top_mps`.
+fn route_length_m(duration_s: f64, top_mps: f64) -> f64 {
+    duration_s * top_mps + 200.0
+}
+
+/// Route, driving style, surface and duration of the named route families; sensors stay the
+/// defaults of [`SimConfig::new`].
+pub(crate) fn family_defaults(config: &mut SimConfig) {
+    let town_style = DrivingStyle {
+        cruise_speed_mps: 12.0,
+        lateral_accel_mps2: 3.5,
+        throttle_accel_mps2: 1.5,
+        coast_decel_mps2: 0.45,
+        brake_decel_mps2: 2.5,
+        reverse_speed_mps: 1.5,
+    };
+    let town_surface = |config: &mut SimConfig| {
+        config.surface.micro_slip = 0.001;
+        config.surface.bump_extra_left_m = 0.02;
+        config.surface.bump_extra_right_m = 0.015;
+        config.surface.bump_extra_sigma_m = 0.006;
+        config.surface.crown_radius_offset_m = [15e-6, -15e-6];
+    };
+    let family = match config.scenario {
+        Scenario::Town => {
+            config.duration_s = 420.0;
+            config.driving = town_style;
+            town_surface(config);
+            RouteFamily::Town
+        }
+        Scenario::Highway => {
+            config.set_highway(12.0);
+            return;
+        }
+        Scenario::StopAndGo => {
+            config.duration_s = 360.0;
+            config.driving = DrivingStyle {
+                cruise_speed_mps: 9.0,
+                throttle_accel_mps2: 1.8,
+                brake_decel_mps2: 3.0,
+                ..town_style
+            };
+            town_surface(config);
+            RouteFamily::StopAndGo
+        }
+        Scenario::Reversing => {
+            config.duration_s = 300.0;
+            config.driving = town_style;
+            town_surface(config);
+            RouteFamily::Reversing
+        }
+        Scenario::FigureEight => {
+            config.duration_s = 300.0;
+            config.driving = DrivingStyle {
+                cruise_speed_mps: 10.0,
+                lateral_accel_mps2: 4.0,
+                throttle_accel_mps2: 1.2,
+                brake_decel_mps2: 2.0,
+                ..town_style
+            };
+            RouteFamily::FigureEight
+        }
+        _ => return,
+    };
+    let length_m = route_length_m(config.duration_s, config.driving.cruise_speed_mps);
+    config.route = Some(Route::generate(family, FAMILY_ROUTE_SEED, length_m));
 }
 
 /// Track geometry of a scenario: polygon (ENU m, counter-clockwise), corner radius (m), clothoid
@@ -124,6 +266,7 @@ pub(crate) fn driving_style(scenario: Scenario) -> DrivingStyle {
             throttle_accel_mps2: 1.2,
             coast_decel_mps2: 0.45,
             brake_decel_mps2: 2.5,
+            reverse_speed_mps: 1.5,
         },
         Scenario::WideLot => DrivingStyle {
             cruise_speed_mps: 10.5,
@@ -131,6 +274,7 @@ pub(crate) fn driving_style(scenario: Scenario) -> DrivingStyle {
             throttle_accel_mps2: 1.0,
             coast_decel_mps2: 0.45,
             brake_decel_mps2: 1.6,
+            reverse_speed_mps: 1.5,
         },
         Scenario::Commercial => DrivingStyle {
             cruise_speed_mps: 12.8,
@@ -138,6 +282,7 @@ pub(crate) fn driving_style(scenario: Scenario) -> DrivingStyle {
             throttle_accel_mps2: 1.2,
             coast_decel_mps2: 0.5,
             brake_decel_mps2: 2.8,
+            reverse_speed_mps: 1.5,
         },
         _ => DrivingStyle {
             cruise_speed_mps: 11.0,
@@ -145,6 +290,7 @@ pub(crate) fn driving_style(scenario: Scenario) -> DrivingStyle {
             throttle_accel_mps2: 1.0,
             coast_decel_mps2: 0.45,
             brake_decel_mps2: 0.0,
+            reverse_speed_mps: 1.5,
         },
     }
 }

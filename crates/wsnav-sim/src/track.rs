@@ -1,16 +1,24 @@
-//! Closed tracks for the rear-axle centre, defined by curvature as a function of arc length, and
-//! the speed profile driven along them.
+//! Tracks for the rear-axle centre, defined by curvature as a function of arc length, and the
+//! speed profile driven along the paper's closed tracks.
 //!
-//! A track is a polygon of corner points whose corners are rounded by clothoid - arc - clothoid
-//! (curvature ramps linearly from 0 to 1/R over the clothoid, so the yaw rate is continuous). The
-//! straights between corners are what is left of each polygon side. Positions are exact: closed
-//! form on straights and arcs, 8-point Gauss-Legendre on clothoids (the heading is a quadratic in
-//! arc length there, so the quadrature error is far below a nanometre).
+//! A track is a sequence of straights and corners rounded by clothoid - arc - clothoid (curvature
+//! ramps linearly from 0 to 1/R over the clothoid, so the yaw rate is continuous). The paper's
+//! tracks come from a polygon of corner points ([`Track::from_polygon`]): the straights are what
+//! is left of each polygon side. Routes ([`Track::from_legs`]) list their straights and signed
+//! turns directly, may be open or closed, and may be driven backwards in places. Positions are
+//! exact: closed form on straights and arcs, 8-point Gauss-Legendre on clothoids (the heading is a
+//! quadratic in arc length there, so the quadrature error is far below a nanometre).
+//!
+//! Arc length `s` is the path length driven (it always grows); on a reversed segment the vehicle
+//! moves backwards along the path, its yaw is the path tangent plus pi, and the signed distance
+//! (forward positive) falls as `s` grows.
 
 use libm::{cos, sin, sqrt};
 use std::vec::Vec;
 
 use wsnav_core::Error;
+
+use crate::route::Leg;
 
 /// Gauss-Legendre nodes on [0, 1] and weights (8 points).
 const GL_NODES: [f64; 8] = [
@@ -54,8 +62,13 @@ struct Segment {
     length_m: f64,
     east0_m: f64,
     north0_m: f64,
+    /// Direction of travel along the path at the start (rad); the yaw, unless reversed.
     yaw0_rad: f64,
     shape: Shape,
+    /// Driven backwards: yaw = direction of travel - pi.
+    reverse: bool,
+    /// Signed distance (forward positive) at the segment start within the lap (m).
+    signed_s0: f64,
 }
 
 /// Pose of the rear-axle centre on the track.
@@ -69,6 +82,10 @@ pub(crate) struct Pose {
     pub curvature_per_m: f64,
     /// True on a straight (used for the road crown).
     pub on_straight: bool,
+    /// Signed distance driven, forward positive (m); routes only (0 on the paper's tracks).
+    pub signed_s_m: f64,
+    /// Driven backwards here.
+    pub reverse: bool,
 }
 
 impl Segment {
@@ -98,7 +115,7 @@ impl Segment {
     }
 }
 
-/// A closed track; see the module docs.
+/// A track; see the module docs.
 #[derive(Clone, Debug)]
 pub(crate) struct Track {
     segments: Vec<Segment>,
@@ -107,6 +124,22 @@ pub(crate) struct Track {
     turn_per_lap_rad: f64,
     /// Lap arc length of the middle of the first straight (m), where drives start.
     start_s_m: f64,
+    /// Laps repeat; an open track ends at `length_m`.
+    closed: bool,
+    /// Signed distance gained per lap (m).
+    signed_per_lap_m: f64,
+}
+
+/// Where a route's stops, speed changes and bumps fall, by arc length within the lap (m).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Marks {
+    /// `(s, dwell)`: the vehicle comes to rest at `s` and stands for `dwell` (s). Gear changes
+    /// are stops; stops at the same place are merged (their dwells add). Sorted by `s`.
+    pub stops: Vec<(f64, f64)>,
+    /// `(s, cruise speed)` from `s` on (m, m/s). Sorted by `s`.
+    pub cruise: Vec<(f64, f64)>,
+    /// Bump positions. Sorted.
+    pub bumps: Vec<f64>,
 }
 
 /// Shapes of one corner of deflection `turn` (rad, left positive).
@@ -121,10 +154,19 @@ fn corner_shapes(turn: f64, radius_m: f64, clothoid_m: f64) -> [(Shape, f64); 3]
 }
 
 /// Tangent length (m) from the polygon vertex to where a symmetric corner starts.
-fn corner_tangent_m(turn: f64, radius_m: f64, clothoid_m: f64) -> f64 {
+pub(crate) fn corner_tangent_m(turn: f64, radius_m: f64, clothoid_m: f64) -> f64 {
     let (mut e, mut n, mut yaw) = (0.0, 0.0, 0.0);
     for (shape, length_m) in corner_shapes(turn, radius_m, clothoid_m) {
-        let seg = Segment { s0: 0.0, length_m, east0_m: e, north0_m: n, yaw0_rad: yaw, shape };
+        let seg = Segment {
+            s0: 0.0,
+            length_m,
+            east0_m: e,
+            north0_m: n,
+            yaw0_rad: yaw,
+            shape,
+            reverse: false,
+            signed_s0: 0.0,
+        };
         (e, n, yaw) = seg.end();
     }
     e - n / libm::tan(turn)
@@ -186,13 +228,132 @@ impl Track {
             pieces.push((Shape::Straight, straight_m));
             pieces.extend(corner_shapes(turns[(i + 1) % n], radius_m, clothoid_m));
             for (shape, length_m) in pieces {
-                let seg = Segment { s0: s, length_m, east0_m: e, north0_m: north, yaw0_rad: yaw, shape };
+                let seg = Segment {
+                    s0: s,
+                    length_m,
+                    east0_m: e,
+                    north0_m: north,
+                    yaw0_rad: yaw,
+                    shape,
+                    reverse: false,
+                    signed_s0: 0.0,
+                };
                 (e, north, yaw) = seg.end();
                 s += length_m;
                 segments.push(seg);
             }
         }
-        Ok(Self { segments, length_m: s, turn_per_lap_rad: yaw - yaw0, start_s_m })
+        Ok(Self {
+            segments,
+            length_m: s,
+            turn_per_lap_rad: yaw - yaw0,
+            start_s_m,
+            closed: true,
+            signed_per_lap_m: 0.0,
+        })
+    }
+
+    /// A route from `legs` (see [`Leg`]) starting at the origin with yaw `start_yaw_rad`; `closed`
+    /// repeats it lap after lap (it must then end where it started, with the same heading and
+    /// gear). Legs are checked by the caller ([`crate::route::Route::check`]).
+    pub(crate) fn from_legs(start_yaw_rad: f64, legs: &[Leg], closed: bool) -> Result<(Self, Marks), Error> {
+        let bad = |reason| Error::InvalidConfig { field: "route.legs", reason };
+        let mut segments = Vec::with_capacity(legs.len() * 2);
+        let mut marks = Marks::default();
+        let (mut e, mut n, mut dir) = (0.0, 0.0, start_yaw_rad);
+        let (mut s, mut signed) = (0.0, 0.0);
+        let mut reverse = false;
+        let stop_at = |marks: &mut Marks, s: f64, dwell_s: f64| match marks.stops.last_mut() {
+            Some(last) if last.0.to_bits() == s.to_bits() => last.1 += dwell_s,
+            _ => marks.stops.push((s, dwell_s)),
+        };
+        for leg in legs {
+            let pieces: Vec<(Shape, f64)> = match *leg {
+                Leg::Straight { length_m } => std::vec![(Shape::Straight, length_m)],
+                Leg::Turn { angle_rad, radius_m, clothoid_m } => {
+                    corner_shapes(angle_rad, radius_m, clothoid_m).to_vec()
+                }
+                Leg::Stop { dwell_s } => {
+                    stop_at(&mut marks, s, dwell_s);
+                    continue;
+                }
+                Leg::Gear { reverse: r } => {
+                    if r != reverse {
+                        stop_at(&mut marks, s, 0.0);
+                        dir += if r { core::f64::consts::PI } else { -core::f64::consts::PI };
+                        reverse = r;
+                    }
+                    continue;
+                }
+                Leg::Cruise { speed_mps } => {
+                    marks.cruise.push((s, speed_mps));
+                    continue;
+                }
+                Leg::Bump => {
+                    marks.bumps.push(s);
+                    continue;
+                }
+            };
+            for (shape, length_m) in pieces {
+                let seg = Segment {
+                    s0: s,
+                    length_m,
+                    east0_m: e,
+                    north0_m: n,
+                    yaw0_rad: dir,
+                    shape,
+                    reverse,
+                    signed_s0: signed,
+                };
+                (e, n, dir) = seg.end();
+                s += length_m;
+                signed += if reverse { -length_m } else { length_m };
+                segments.push(seg);
+            }
+        }
+        if segments.is_empty() || s < 1.0 {
+            return Err(bad("a route needs at least 1 m of straights and turns"));
+        }
+        let yaw_end = if reverse { dir - core::f64::consts::PI } else { dir };
+        if closed {
+            let turn = yaw_end - start_yaw_rad;
+            let laps = libm::round(turn / core::f64::consts::TAU);
+            if reverse || libm::hypot(e, n) > 0.5 || (turn - laps * core::f64::consts::TAU).abs() > 1e-3 {
+                return Err(bad(
+                    "a closed route must end where it starts (within 0.5 m), heading the same way, in forward gear",
+                ));
+            }
+        }
+        let track = Self {
+            segments,
+            length_m: s,
+            turn_per_lap_rad: yaw_end - start_yaw_rad,
+            start_s_m: 0.0,
+            closed,
+            signed_per_lap_m: signed,
+        };
+        Ok((track, marks))
+    }
+
+    /// True when laps repeat.
+    pub(crate) fn closed(&self) -> bool {
+        self.closed
+    }
+
+    /// Arc lengths (m) within the lap where the segments start, with each segment's length.
+    pub(crate) fn segment_spans(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.segments.iter().map(|seg| (seg.s0, seg.length_m))
+    }
+
+    /// Displacement (m, east and north in the track's plane) from lap arc length `s_a` to `s_b`,
+    /// both inside segment `index` (`s_a <= s_b`): exact, from the segment's own closed form.
+    pub(crate) fn displacement_in_segment(&self, index: usize, s_a: f64, s_b: f64) -> (f64, f64) {
+        let seg = &self.segments[index];
+        let ua = (s_a - seg.s0).clamp(0.0, seg.length_m);
+        let ub = (s_b - seg.s0).clamp(0.0, seg.length_m);
+        let (ea, na, _, _) = seg.local(ua);
+        let (eb, nb, _, _) = seg.local(ub);
+        (eb - ea, nb - na)
     }
 
     /// Lap length (m).
@@ -205,23 +366,32 @@ impl Track {
         self.start_s_m
     }
 
-    /// Pose at cumulative arc length `s_m` (any number of laps; yaw unwrapped).
+    /// Pose at cumulative arc length `s_m` (any number of laps; yaw unwrapped). An open track
+    /// holds its end pose beyond its end.
     pub(crate) fn pose(&self, s_m: f64) -> Pose {
-        let laps = libm::floor(s_m / self.length_m);
+        let laps = if self.closed { libm::floor(s_m / self.length_m) } else { 0.0 };
         let s_in = s_m - laps * self.length_m;
         let seg = self.segment(s_in);
         let u = (s_in - seg.s0).clamp(0.0, seg.length_m);
         let (e, n, yaw, k) = seg.local(u);
+        let (yaw, curvature_per_m, signed) = if seg.reverse {
+            (yaw - core::f64::consts::PI, -k, seg.signed_s0 - u)
+        } else {
+            (yaw, k, seg.signed_s0 + u)
+        };
         Pose {
             east_m: seg.east0_m + e,
             north_m: seg.north0_m + n,
             yaw_rad: yaw + laps * self.turn_per_lap_rad,
-            curvature_per_m: k,
+            curvature_per_m,
             on_straight: matches!(seg.shape, Shape::Straight),
+            signed_s_m: signed + laps * self.signed_per_lap_m,
+            reverse: seg.reverse,
         }
     }
 
-    /// Curvature (1/m) at lap arc length `s_in` in [0, length).
+    /// Path curvature (1/m, magnitude is what matters for speed) at lap arc length `s_in` in
+    /// [0, length).
     pub(crate) fn curvature_in_lap(&self, s_in: f64) -> f64 {
         let seg = self.segment(s_in);
         let u = (s_in - seg.s0).clamp(0.0, seg.length_m);
@@ -250,8 +420,10 @@ pub struct DrivingStyle {
     /// Deceleration when coasting, rolling resistance and drag only (m/s^2).
     pub coast_decel_mps2: f64,
     /// Deceleration when braking before a turn (m/s^2); at or below `coast_decel_mps2` the driver
-    /// never brakes and coasts into turns.
+    /// never brakes and coasts into turns. On routes also for stops.
     pub brake_decel_mps2: f64,
+    /// Target speed when reversing on a route (m/s), 0.5..=5; unused on the paper's tracks.
+    pub reverse_speed_mps: f64,
 }
 
 /// Speed along one lap: v^2 piecewise linear in arc length (constant acceleration per cell).
@@ -364,6 +536,7 @@ mod tests {
             throttle_accel_mps2: 1.0,
             coast_decel_mps2: 0.45,
             brake_decel_mps2: 2.5,
+            reverse_speed_mps: 1.5,
         };
         let p = SpeedProfile::new(&t, &style);
         let mut s = 3.0;
@@ -386,6 +559,7 @@ mod tests {
             throttle_accel_mps2: 1.0,
             coast_decel_mps2: 0.45,
             brake_decel_mps2: 0.0,
+            reverse_speed_mps: 1.5,
         };
         let p = SpeedProfile::new(&t, &style);
         // Far from the origin (~40 km), where a 1e-12 m nudge would be below one ulp.

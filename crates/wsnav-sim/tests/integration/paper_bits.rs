@@ -106,17 +106,17 @@ fn a_paper_track_with_other_sensors_is_bit_identical() {
     c.gnss_outages_s = vec![(30.0, 50.0)];
     let got = hash(c);
     println!("{:#018x}, {}", got.0, got.1);
-    assert_eq!(got, (0x0350_7e9d_6520_a812, 33403));
+    assert_eq!(got, (0x0350_7e9d_6520_a812, 33_403));
 }
 
 /// `(scenario, seed, (hash, events))` of the whole default drive.
 const RECORDED: [(Scenario, u64, (u64, usize)); 8] = [
-    (Scenario::Garage, 1, (0x210c66095e555d3b, 280603)),
-    (Scenario::GarageBraking, 2, (0xffa87ff6bf389325, 280603)),
-    (Scenario::WideLot, 3, (0x069516d7326486cd, 366003)),
-    (Scenario::Commercial, 4, (0xf7fc1699a21b874a, 427003)),
-    (Scenario::SpareTyre, 5, (0x0377020a2f99ecc7, 280603)),
-    (Scenario::Ticks2000, 6, (0x707db6696b9836c2, 280603)),
-    (Scenario::AntennaOverCg, 7, (0x158e3442c4a7ef34, 280603)),
-    (Scenario::GyroMiscalibrated, 8, (0x7e80580bc50fc3b5, 280603)),
+    (Scenario::Garage, 1, (0x210c_6609_5e55_5d3b, 280_603)),
+    (Scenario::GarageBraking, 2, (0xffa8_7ff6_bf38_9325, 280_603)),
+    (Scenario::WideLot, 3, (0x0695_16d7_3264_86cd, 366_003)),
+    (Scenario::Commercial, 4, (0xf7fc_1699_a21b_874a, 427_003)),
+    (Scenario::SpareTyre, 5, (0x0377_020a_2f99_ecc7, 280_603)),
+    (Scenario::Ticks2000, 6, (0x707d_b669_6b98_36c2, 280_603)),
+    (Scenario::AntennaOverCg, 7, (0x158e_3442_c4a7_ef34, 280_603)),
+    (Scenario::GyroMiscalibrated, 8, (0x7e80_580b_c50f_c3b5, 280_603)),
 ];
