@@ -1,5 +1,6 @@
-//! The README's results table: every scenario, every filter, the paper's protocol (150 s of
-//! calibration, then GNSS removed until 5 s before the end), mean over seeds, beside the paper.
+//! The README's results table: the paper's eight scenarios ([`Scenario::PAPER`]), every filter,
+//! the paper's protocol (150 s of calibration, then GNSS removed until 5 s before the end), mean
+//! over seeds, beside the paper.
 //!
 //! `cargo run --release -p wsnav-sim --example results -- [seeds] [preset]`
 use wsnav_core::Tuning;
@@ -17,7 +18,7 @@ fn main() {
         "| scenario | filter | position error (m) | % of distance | heading error (rad) | paper: position (m) | paper: % | paper: heading (rad) |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    for scenario in Scenario::ALL {
+    for scenario in Scenario::PAPER {
         let mut sums = [[0.0_f64; 3]; 4];
         for seed in 1..=seeds {
             let (sim, (start, end)) = paper_protocol(scenario, seed);

@@ -35,7 +35,7 @@ fn main() {
     }
     let kinds = [FilterKind::Wheelspeed, FilterKind::Gyro, FilterKind::GyroEquivalent];
     println!("{:20} {:>22} {:>22} {:>22}", "scenario (mean/max %)", "wheelspeed", "gyro", "gyro-eq");
-    for scenario in Scenario::ALL {
+    for scenario in Scenario::PAPER {
         let mut sums = [(0.0_f64, 0.0_f64); 3];
         for seed in 1..=seeds {
             let (sim, (start, end)) = paper_protocol(scenario, seed);

@@ -975,12 +975,19 @@ impl Simulator {
         }
     }
 
-    fn truth_at(&self, t_ns: i64, s_m: f64) -> TruthSample {
+    /// The truth at `t_ns`, arc length `s_m`; with `placed` false (for the gyro) the position
+    /// fields that cost a geodetic conversion are NaN.
+    fn truth_at(&self, t_ns: i64, s_m: f64, placed: bool) -> TruthSample {
+        let unplaced = Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: f64::NAN };
         match &self.course {
             Course::Paper { track, profile, .. } => {
                 let pose = track.pose(s_m);
                 let (speed_mps, _) = profile.speed_accel(s_m);
-                let geo = self.frame.geodetic_from_east_north(pose.east_m, pose.north_m);
+                let geo = if placed {
+                    self.frame.geodetic_from_east_north(pose.east_m, pose.north_m)
+                } else {
+                    unplaced
+                };
                 TruthSample {
                     stamp_ns: self.config.start_ns + t_ns,
                     east_m: pose.east_m,
@@ -999,19 +1006,23 @@ impl Simulator {
             Course::Route(r) => {
                 let motion = r.plan.at(seconds(t_ns));
                 let pose = r.track.pose(s_m);
-                let on_earth = r.earth.at(&r.track, s_m);
                 let speed_mps = if pose.reverse { -motion.speed_mps } else { motion.speed_mps };
-                let geo = Geodetic {
-                    lat_deg: on_earth.lat_rad.to_degrees(),
-                    lon_deg: on_earth.lon_rad.to_degrees(),
-                    alt_m: self.config.origin.alt_m,
+                let (geo, enu, gamma_rad) = if placed {
+                    let on_earth = r.earth.at(&r.track, s_m);
+                    let geo = Geodetic {
+                        lat_deg: on_earth.lat_rad.to_degrees(),
+                        lon_deg: on_earth.lon_rad.to_degrees(),
+                        alt_m: self.config.origin.alt_m,
+                    };
+                    (geo, self.frame.enu_from_geodetic(&geo), on_earth.gamma_rad)
+                } else {
+                    (unplaced, Vector3::repeat(f64::NAN), f64::NAN)
                 };
-                let enu = self.frame.enu_from_geodetic(&geo);
                 TruthSample {
                     stamp_ns: self.config.start_ns + t_ns,
                     east_m: enu.x,
                     north_m: enu.y,
-                    yaw_rad: pose.yaw_rad + on_earth.gamma_rad,
+                    yaw_rad: pose.yaw_rad + gamma_rad,
                     speed_mps,
                     yaw_rate_radps: pose.curvature_per_m * speed_mps,
                     distance_m: s_m,
@@ -1043,7 +1054,7 @@ impl Simulator {
         let stamp_ns = self.config.start_ns + t_ns;
         let measurement = |value| SimEvent::Measurement(Stamped { stamp_ns, value });
         match stream {
-            TRUTH => self.pending.push_back(SimEvent::Truth(self.truth_at(t_ns, s_m))),
+            TRUTH => self.pending.push_back(SimEvent::Truth(self.truth_at(t_ns, s_m, true))),
             WHEELS => {
                 let tick = core::f64::consts::TAU / f64::from(self.config.ticks_per_rev);
                 let quantise = |angle: f64, phase: f64| floor((angle + phase) / tick) * tick;
@@ -1053,7 +1064,7 @@ impl Simulator {
                 })));
             }
             GYRO => {
-                let truth = self.truth_at(t_ns, s_m);
+                let truth = self.truth_at(t_ns, s_m, false);
                 let g = self.config.gyro;
                 let dt_s = self.periods_ns[GYRO] as f64 * 1e-9;
                 if self.counts[GYRO] > 0 {
@@ -1066,7 +1077,7 @@ impl Simulator {
                 self.pending.push_back(measurement(Measurement::Gyro { yaw_rate_radps }));
             }
             _ => {
-                let truth = self.truth_at(t_ns, s_m);
+                let truth = self.truth_at(t_ns, s_m, true);
                 let g = self.config.gnss;
                 if self.counts[GNSS] > 0 {
                     let dt_s = self.periods_ns[GNSS] as f64 * 1e-9;
@@ -1644,5 +1655,35 @@ mod tests {
         let n = Simulator::new(c).unwrap().count();
         let secs = start.elapsed().as_secs_f64();
         std::println!("{n} events in {secs:.2} s: {:.2e} events/s", n as f64 / secs);
+    }
+
+    /// Throughput of a 500 km highway drive on the ellipsoid (default sensors: 1 kHz wheels);
+    /// run with `cargo test --release -p wsnav-sim tests::throughput_highway -- --ignored
+    /// --nocapture`.
+    #[test]
+    #[ignore = "timing, release only"]
+    fn throughput_highway_500_km() {
+        let start = std::time::Instant::now();
+        let c = SimConfig::highway(1, 500.0);
+        let start_ns = c.start_ns;
+        let sim = Simulator::new(c).unwrap();
+        let setup = start.elapsed().as_secs_f64();
+        let (mut n, mut last) = (0_u64, None);
+        for e in sim {
+            n += 1;
+            if let SimEvent::Truth(t) = e {
+                last = Some(t);
+            }
+        }
+        let secs = start.elapsed().as_secs_f64();
+        let t = last.unwrap();
+        let driven_s = (t.stamp_ns - start_ns) as f64 * 1e-9;
+        std::println!(
+            "500 km highway: {driven_s:.0} s driven, {n} events in {secs:.2} s (set-up {setup:.2} s): \
+             {:.2e} events/s, {:.0}x real time; ends {:.0} km from the origin",
+            n as f64 / secs,
+            driven_s / secs,
+            libm::hypot(t.east_m, t.north_m) * 1e-3
+        );
     }
 }

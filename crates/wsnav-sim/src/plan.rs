@@ -118,7 +118,10 @@ impl Plan {
                 while i < cells {
                     // Merge a run of equal speeds into one piece.
                     let mut j = i + 1;
-                    while j < cells && v2[j].to_bits() == v2[i].to_bits() && v2[j + 1].to_bits() == v2[i].to_bits() {
+                    while j < cells
+                        && v2[j].to_bits() == v2[i].to_bits()
+                        && v2[j + 1].to_bits() == v2[i].to_bits()
+                    {
                         j += 1;
                     }
                     let s0_m = from_m + i as f64 * h;

@@ -9,7 +9,7 @@ use wsnav_core::geo::Geodetic;
 use wsnav_core::rng::Rng;
 
 use crate::plan::Plan;
-use crate::scenario::FAMILY_ROUTE_SEED;
+use crate::scenario::{FAMILY_ROUTE_SEED, route_length_m};
 use crate::track::Track;
 use crate::{DrivingStyle, GnssJump, Route, RouteFamily, Scenario, SimConfig, period_ns, stream_seed};
 
@@ -196,7 +196,7 @@ impl SimConfig {
         d.throttle_accel_mps2 = throttle;
         d.brake_decel_mps2 = braking;
         let top_mps = if family == RouteFamily::Highway { 33.0 } else { cruise };
-        let length_m = c.duration_s * top_mps + 200.0;
+        let length_m = route_length_m(c.duration_s, top_mps);
         c.route = Some(Route::generate(family, stream_seed(seed, ROUTE_STREAM), length_m));
         c
     }

@@ -151,9 +151,11 @@ impl Scenario {
 /// Seed of the fixed routes of the named route families (their noise follows the config's seed).
 pub(crate) const FAMILY_ROUTE_SEED: u64 = 0x5eed_0000_0000_0001;
 
-/// Length (m) of a route that cannot run out within `duration_s` at `top_mps`.
-fn route_length_m(duration_s: f64, top_mps: f64) -> f64 {
-    duration_s * top_mps + 200.0
+/// Length (m) of a route that cannot run out within `duration_s` at `top_mps`, with 10 minutes
+/// to spare (for protocols that lengthen the drive, such as `study::paper_protocol`). The route
+/// generators draw leg after leg, so a longer route only adds legs: the drive is the same.
+pub(crate) fn route_length_m(duration_s: f64, top_mps: f64) -> f64 {
+    (duration_s + 600.0) * top_mps + 200.0
 }
 
 /// Route, driving style, surface and duration of the named route families; sensors stay the

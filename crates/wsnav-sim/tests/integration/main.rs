@@ -5,4 +5,5 @@
 mod consistency;
 mod hostile;
 mod paper_bits;
+mod routes;
 mod scenarios;
