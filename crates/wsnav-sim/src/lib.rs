@@ -5,7 +5,8 @@
 //! randomness comes from [`wsnav_core::rng::Rng`], all maths from `libm`, and all physics runs on a
 //! fixed 1 ms grid of integer-nanosecond nodes, so the sensor schedule does not change the truth.
 //! Each random process has its own generator derived from the seed (surface, braking, bumps,
-//! encoder phases, gyro, GNSS), so changing one sensor's configuration leaves the others alone.
+//! encoder phases, gyro, GNSS, multipath jumps; and the configuration and route draws of
+//! [`SimConfig::random`]), so changing one sensor's configuration leaves the others alone.
 //!
 //! Frames and units are the crate's (DESIGN.md): ENU metres, yaw counter-clockwise from east
 //! (rad, unwrapped), yaw rate positive turning left, body x forward / y left, time in integer ns.
@@ -29,7 +30,7 @@
 //!   meridian and prime-vertical radii of curvature, heading relative to local north, so
 //!   straights are geodesics and path lengths are lengths on the surface (module `earth`). GNSS
 //!   fixes are the antenna's geodetic position plus noise in its local east/north/up. The plan and
-//!   the layout are precomputed (about 1 MB per 100 km of route), the events stream.
+//!   the layout are precomputed (a few MB per 100 km driven), the events stream.
 //!
 //! [`TruthSample`] carries the rear-axle centre both ways: `lat_deg`/`lon_deg`/`alt_m` on the
 //! Earth, `east_m`/`north_m` in the tangent plane at `origin` (for the paper's tracks the plane
@@ -220,7 +221,8 @@ pub struct Surface {
     pub crown_radius_offset_m: [f64; 2],
 }
 
-/// Everything that defines a drive. Build with [`SimConfig::new`] and adjust fields.
+/// Everything that defines a drive. Build with [`SimConfig::new`], [`SimConfig::random`] or
+/// [`SimConfig::highway`] and adjust fields.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimConfig {
     /// Which track, driving style and surface the defaults came from.

@@ -5,7 +5,8 @@
 //! Between two stops the speed limit is the target speed (cruise, or the reversing speed on
 //! reversed segments) and the lateral-acceleration limit in curves; a backward pass brakes for
 //! what is ahead at the braking (or coasting) deceleration, a forward pass accelerates at the
-//! throttle acceleration. Cells of equal speed are merged, so a long cruise is one piece.
+//! throttle acceleration. Cells of equal acceleration are merged, so a long cruise or a ramp is
+//! one piece.
 
 use libm::{ceil, sqrt};
 use std::vec::Vec;
@@ -116,12 +117,11 @@ impl Plan {
                 }
                 let mut i = 0;
                 while i < cells {
-                    // Merge a run of equal speeds into one piece.
+                    // Merge a run of cells of the same acceleration (v^2 on one line: a cruise,
+                    // a throttle or braking ramp) into one piece; equal to rounding.
+                    let step = v2[i + 1] - v2[i];
                     let mut j = i + 1;
-                    while j < cells
-                        && v2[j].to_bits() == v2[i].to_bits()
-                        && v2[j + 1].to_bits() == v2[i].to_bits()
-                    {
+                    while j < cells && ((v2[j + 1] - v2[j]) - step).abs() <= 1e-9 * step.abs() {
                         j += 1;
                     }
                     let s0_m = from_m + i as f64 * h;
@@ -247,7 +247,7 @@ mod tests {
         let mut st = style();
         st.cruise_speed_mps = 30.0;
         let plan = Plan::new(&track, &marks, &st, false, 1e9);
-        assert!(plan.len() < 1000, "{}", plan.len());
+        assert!(plan.len() < 10, "{}", plan.len());
         assert!((plan.arrival_s() - 500_000.0 / 30.0).abs() < 30.0);
     }
 }
