@@ -139,6 +139,32 @@ impl Earth {
     }
 }
 
+/// Geodetic point (deg, deg, m) of an ECEF position (m) in closed form (Vermeille 2004,
+/// "Computing geodetic coordinates from geocentric coordinates", J. Geodesy 78): exact in exact
+/// arithmetic, a few times cheaper than the fixed-point iteration of
+/// [`wsnav_core::geo::geodetic_from_ecef`] and equal to it to far below a micrometre anywhere
+/// within tens of km of the surface (not near the Earth's centre).
+pub(crate) fn geodetic_from_ecef(x: f64, y: f64, z: f64) -> (f64, f64, f64) {
+    let e4 = WGS84_E2 * WGS84_E2;
+    let a2 = WGS84_A_M * WGS84_A_M;
+    let rho2 = x * x + y * y;
+    let p = rho2 / a2;
+    let q = (1.0 - WGS84_E2) / a2 * z * z;
+    let r = (p + q - e4) / 6.0;
+    let s = e4 * p * q / (4.0 * r * r * r);
+    let t = libm::cbrt(1.0 + s + sqrt(s * (2.0 + s)));
+    let u = r * (1.0 + t + 1.0 / t);
+    let v = sqrt(u * u + e4 * q);
+    let w = WGS84_E2 * (u + v - q) / (2.0 * v);
+    let k = sqrt(u + v + w * w) - w;
+    let d = k * sqrt(rho2) / (k + WGS84_E2);
+    let dz = libm::hypot(d, z);
+    let lat = 2.0 * libm::atan2(z, d + dz);
+    let lon = libm::atan2(y, x);
+    let h = (k + WGS84_E2 - 1.0) / k * dz;
+    (lat.to_degrees(), lon.to_degrees(), h)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,6 +178,25 @@ mod tests {
             lon_deg: s.lon_rad.to_degrees(),
             alt_m: e.height_m,
         })
+    }
+
+    #[test]
+    fn closed_form_geodetic_matches_the_iteration() {
+        let mut rng = wsnav_core::rng::Rng::new(3);
+        for _ in 0..20_000 {
+            let g = Geodetic {
+                lat_deg: rng.uniform_in(-89.9, 89.9),
+                lon_deg: rng.uniform_in(-180.0, 180.0),
+                alt_m: rng.uniform_in(-500.0, 50_000.0),
+            };
+            let p = ecef_from_geodetic(&g);
+            let (lat, lon, h) = geodetic_from_ecef(p.x, p.y, p.z);
+            let it = wsnav_core::geo::geodetic_from_ecef(&p);
+            // 1e-12 deg is 0.1 um on the ground.
+            assert!((lat - it.lat_deg).abs() < 1e-12 && (lat - g.lat_deg).abs() < 1e-12, "{g:?} {lat}");
+            assert!((lon - it.lon_deg).abs() < 1e-12, "{g:?} {lon}");
+            assert!((h - it.alt_m).abs() < 1e-7 && (h - g.alt_m).abs() < 1e-7, "{g:?} {h} {}", it.alt_m);
+        }
     }
 
     #[test]

@@ -52,7 +52,7 @@ pub mod study;
 mod track;
 
 use libm::{cos, exp, floor, sin, sqrt};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
 use std::vec::Vec;
 
@@ -560,8 +560,9 @@ pub struct TruthSample {
     pub radius_left_m: f64,
     /// Momentary effective rear-right radius (m): road crown, puncture and tyre change included.
     pub radius_right_m: f64,
-    /// Latitude of the rear-axle centre (deg, WGS-84). On the paper's tracks computed exactly
-    /// from the tangent-plane point (`east_m`, `north_m`, up 0).
+    /// Latitude of the rear-axle centre (deg, WGS-84). On the paper's tracks computed from the
+    /// tangent-plane point (`east_m`, `north_m`, up 0), exactly (closed form, equal to
+    /// [`EnuFrame::geodetic_from_east_north`] to 1e-12 deg and 0.1 um).
     pub lat_deg: f64,
     /// Longitude of the rear-axle centre (deg, WGS-84, continuous: not wrapped at +-180).
     pub lon_deg: f64,
@@ -679,6 +680,10 @@ pub struct Simulator {
     config: SimConfig,
     course: Course,
     frame: EnuFrame,
+    /// The origin in ECEF (m) and the tangent plane's axes in ECEF (the truth's geodetic
+    /// position on the paper's tracks).
+    origin_ecef_m: Vector3<f64>,
+    ecef_from_enu: Matrix3<f64>,
     end_ns: i64,
     periods_ns: [i64; 4],
     offsets_ns: [i64; 4],
@@ -747,6 +752,8 @@ impl Simulator {
         let mut sim = Self {
             course,
             frame,
+            origin_ecef_m: wsnav_core::geo::ecef_from_geodetic(&config.origin),
+            ecef_from_enu: frame.ecef_from_enu_rotation(),
             end_ns,
             periods_ns,
             offsets_ns: [0, 0, 0, config.gnss_offset_ns],
@@ -986,7 +993,12 @@ impl Simulator {
                 let pose = track.pose(s_m);
                 let (speed_mps, _) = profile.speed_accel(s_m);
                 let geo = if placed {
-                    self.frame.geodetic_from_east_north(pose.east_m, pose.north_m)
+                    // The plane point, as EnuFrame::geodetic_from_east_north has it, converted
+                    // in closed form (the iteration there costs a fifth of a paper drive).
+                    let p = self.origin_ecef_m
+                        + self.ecef_from_enu * Vector3::new(pose.east_m, pose.north_m, 0.0);
+                    let (lat_deg, lon_deg, alt_m) = earth::geodetic_from_ecef(p.x, p.y, p.z);
+                    Geodetic { lat_deg, lon_deg, alt_m }
                 } else {
                     unplaced
                 };

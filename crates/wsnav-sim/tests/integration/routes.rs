@@ -372,10 +372,8 @@ fn the_paper_tracks_truth_is_on_the_plane_and_on_the_earth() {
     let frame = EnuFrame::new(c.origin);
     for t in simulate(c).unwrap().truth {
         let back = frame.geodetic_from_east_north(t.east_m, t.north_m);
-        assert_eq!(
-            [back.lat_deg, back.lon_deg, back.alt_m].map(f64::to_bits),
-            [t.lat_deg, t.lon_deg, t.alt_m].map(f64::to_bits)
-        );
+        assert!((back.lat_deg - t.lat_deg).abs() < 1e-12 && (back.lon_deg - t.lon_deg).abs() < 1e-12);
+        assert!((back.alt_m - t.alt_m).abs() < 1e-7);
     }
 }
 
