@@ -70,8 +70,9 @@ impl Plan {
             stops.extend(marks.stops.iter().map(|&(s, dwell)| (base + s, dwell)));
         }
         stops.push((total_m, f64::INFINITY));
-        let top_mps = marks.cruise.iter().map(|c| c.1).fold(style.cruise_speed_mps, f64::max);
-        let cell_m = (0.02 * top_mps).clamp(0.1, 1.0);
+        // From the style alone, and cells laid from each stretch's start: a longer route (more
+        // legs after the same ones) plans the same drive up to where the two differ.
+        let cell_m = (0.02 * style.cruise_speed_mps).clamp(0.1, 1.0);
         let decel = style.brake_decel_mps2.max(style.coast_decel_mps2);
         let target = |s: f64| {
             let s_in = if track.closed() { s - libm::floor(s / lap_m) * lap_m } else { s };
@@ -98,34 +99,40 @@ impl Plan {
         let mut v2 = Vec::new();
         for &(to_m, dwell_s) in &stops {
             if to_m > from_m {
-                let cells = (ceil((to_m - from_m) / cell_m) as usize).max(2);
-                let h = (to_m - from_m) / cells as f64;
+                // Cells of `cell_m` from the stretch's start, the last one 0.5-1.5 cells long;
+                // two halves for a stretch shorter than two cells (so it has a moving middle).
+                let length_m = to_m - from_m;
+                let (cells, step_m) = if length_m < 2.0 * cell_m {
+                    (2, 0.5 * length_m)
+                } else {
+                    let whole = libm::floor(length_m / cell_m) as usize;
+                    let rest = length_m - whole as f64 * cell_m;
+                    (if rest > 0.5 * cell_m { whole + 1 } else { whole }, cell_m)
+                };
+                let at = |i: usize| if i >= cells { to_m } else { from_m + i as f64 * step_m };
                 v2.clear();
-                v2.extend((0..=cells).map(|i| {
-                    let s = from_m + i as f64 * h;
-                    limit2(s, s + h)
-                }));
+                v2.extend((0..=cells).map(|i| limit2(at(i), at(i + 1))));
                 if from_is_stop {
                     v2[0] = 0.0;
                 }
                 v2[cells] = 0.0;
                 for i in (0..cells).rev() {
-                    v2[i] = v2[i].min(v2[i + 1] + 2.0 * decel * h);
+                    v2[i] = v2[i].min(v2[i + 1] + 2.0 * decel * (at(i + 1) - at(i)));
                 }
                 for i in 0..cells {
-                    v2[i + 1] = v2[i + 1].min(v2[i] + 2.0 * style.throttle_accel_mps2 * h);
+                    v2[i + 1] = v2[i + 1].min(v2[i] + 2.0 * style.throttle_accel_mps2 * (at(i + 1) - at(i)));
                 }
+                let slope = |i: usize| (v2[i + 1] - v2[i]) / (at(i + 1) - at(i));
                 let mut i = 0;
                 while i < cells {
                     // Merge a run of cells of the same acceleration (v^2 on one line: a cruise,
                     // a throttle or braking ramp) into one piece; equal to rounding.
-                    let step = v2[i + 1] - v2[i];
+                    let first = slope(i);
                     let mut j = i + 1;
-                    while j < cells && ((v2[j + 1] - v2[j]) - step).abs() <= 1e-9 * step.abs() {
+                    while j < cells && (slope(j) - first).abs() <= 1e-9 * first.abs() {
                         j += 1;
                     }
-                    let s0_m = from_m + i as f64 * h;
-                    let s1_m = if j == cells { to_m } else { from_m + j as f64 * h };
+                    let (s0_m, s1_m) = (at(i), at(j));
                     let length_m = s1_m - s0_m;
                     let (v0, v1) = (sqrt(v2[i]), sqrt(v2[j]));
                     let duration_s = 2.0 * length_m / (v0 + v1);
@@ -238,6 +245,36 @@ mod tests {
         assert!((s - track.length_m()).abs() < 1e-3, "{s}");
         assert!(stopped_s > 3.0 + 5.0 + 1.9 && stopped_s < 8.0 + 2.1, "{stopped_s}");
         assert!(vmax <= 10.0 + 1e-9 && vmax > 9.0);
+    }
+
+    #[test]
+    fn a_longer_route_plans_the_same_drive_up_to_where_it_differs() {
+        let legs = |n: usize| {
+            let mut v = std::vec![Leg::Cruise { speed_mps: 12.0 }];
+            for i in 0..n {
+                v.push(Leg::Straight { length_m: 123.4 + i as f64 });
+                v.push(Leg::Turn {
+                    angle_rad: if i % 3 == 0 { 1.5 } else { -1.2 },
+                    radius_m: 12.0,
+                    clothoid_m: 4.0,
+                });
+                if i == 1 {
+                    v.push(Leg::Stop { dwell_s: 3.0 });
+                }
+            }
+            v
+        };
+        let plan = |n| {
+            let (track, marks) = Track::from_legs(0.3, &legs(n), false).unwrap();
+            Plan::new(&track, &marks, &style(), true, 1e9)
+        };
+        let (short, long) = (plan(10), plan(30));
+        let mut t = 0.0;
+        while t < 0.8 * short.arrival_s() {
+            let (a, b) = (short.at(t), long.at(t));
+            assert_eq!([a.s_m, a.speed_mps].map(f64::to_bits), [b.s_m, b.speed_mps].map(f64::to_bits), "{t}");
+            t += 0.01;
+        }
     }
 
     #[test]

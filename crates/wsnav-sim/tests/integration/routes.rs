@@ -137,6 +137,22 @@ fn same_seed_same_drive_bit_for_bit_other_seeds_differ() {
 }
 
 #[test]
+fn a_shorter_drive_is_the_start_of_the_longer_one() {
+    // What the distribution study relies on when it cuts a drive 5 s after its outage.
+    for seed in [21, 22, 23, 24, 25, 26] {
+        let long = SimConfig::random(seed);
+        let mut short = long.clone();
+        short.duration_s = 0.5 * long.duration_s;
+        let (a, b): (Vec<_>, Vec<_>) = (
+            Simulator::new(short).unwrap().map(|e| bits(&e)).collect(),
+            Simulator::new(long).unwrap().map(|e| bits(&e)).collect(),
+        );
+        assert!(a.len() < b.len());
+        assert!(a.iter().zip(&b).all(|(x, y)| x == y), "seed {seed}");
+    }
+}
+
+#[test]
 fn town_routes_turn_both_ways() {
     let mut configs = vec![SimConfig::new(Scenario::Town, 1), SimConfig::new(Scenario::FigureEight, 1)];
     configs.extend(
