@@ -5,5 +5,7 @@
 mod consistency;
 mod geometry;
 mod hostile;
+mod paper_bits;
+mod routes;
 mod scenarios;
 mod warm;
