@@ -8,7 +8,7 @@ use std::vec::Vec;
 use crate::{Drive, Scenario, SimConfig, TruthSample};
 use wsnav_core::error::Result;
 use wsnav_core::filter::{Config, Estimate, Stats, Tuning, Vehicle};
-use wsnav_core::geo::EnuFrame;
+use wsnav_core::geo::Geodetic;
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, PoseError};
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth};
 
@@ -158,8 +158,8 @@ pub fn run_study(
 }
 
 /// A truth sample as the session takes it: the rear-axle centre on WGS-84.
-pub fn truth_of(frame: &EnuFrame, t: &TruthSample) -> Truth {
-    let position = frame.geodetic_from_enu(&nalgebra::Vector3::new(t.east_m, t.north_m, 0.0));
+pub fn truth_of(t: &TruthSample) -> Truth {
+    let position = Geodetic { lat_deg: t.lat_deg, lon_deg: t.lon_deg, alt_m: t.alt_m };
     Truth { stamp_ns: t.stamp_ns, position, yaw_rad: t.yaw_rad }
 }
 
@@ -171,11 +171,10 @@ pub fn run_with(
     options: SessionOptions,
 ) -> Result<StudyResult> {
     let mut session = Session::new(kind, *config, options)?;
-    let frame = EnuFrame::new(drive.config.origin);
     let mut estimates = Vec::new();
     let mut states = Vec::new();
     let mut errors = Vec::new();
-    let mut truth = drive.truth.iter().map(|t| truth_of(&frame, t)).peekable();
+    let mut truth = drive.truth.iter().map(truth_of).peekable();
     for m in &drive.measurements {
         let step = session.push_with_truth(m, &mut truth, |e| errors.push(e));
         if let Some(o) = step.output {
