@@ -50,6 +50,7 @@ pub mod model;
 pub mod observation;
 pub(crate) mod transition;
 mod warm;
+mod wheels;
 mod window;
 
 use nalgebra::SVector;
@@ -153,6 +154,14 @@ pub struct Filter<const N: usize, M: Model> {
     last_fix_ns: Option<i64>,
     last_velocity_ns: Option<i64>,
     gyro_health: health::GyroHealth,
+    wheel_health: wheels::WheelHealth,
+    /// The latest GNSS course: its stamp, the course (rad) and the rate since the one before
+    /// (rad/s), for a wheel that has stuck where no gyro gives yaw.
+    course_rate: Option<(i64, f64, f64)>,
+    /// GNSS courses in a row that pointed opposite the predicted one.
+    reversed_courses: u32,
+    /// Distance driven since the car last stood (m); infinite before it was seen standing.
+    travel_since_standing_m: f64,
     /// The calibration to start from, instead of the nominal values.
     warm: Option<Calibration>,
     watch: warm::Watch,
@@ -189,6 +198,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
             last_fix_ns: None,
             last_velocity_ns: None,
             gyro_health: health::GyroHealth::default(),
+            wheel_health: wheels::WheelHealth::default(),
+            course_rate: None,
+            reversed_courses: 0,
+            travel_since_standing_m: f64::INFINITY,
             warm: None,
             watch: warm::Watch::default(),
             stats: Stats::default(),
@@ -336,8 +349,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let sample = &sample.at_nominal_radius(self.config.vehicle.wheel_radius_m);
         let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at(stamp_ns));
         let Some(prev) = self.wheels else {
+            let offset = self.wheel_health.offset_rad;
             let (left_rad, right_rad) = match *sample {
-                WheelSample::Angles { left_rad, right_rad } => (left_rad, right_rad),
+                WheelSample::Angles { left_rad, right_rad } => (left_rad + offset[0], right_rad + offset[1]),
                 WheelSample::Rates { left_radps, right_radps } => {
                     self.last_rates = Some((left_radps, right_radps));
                     (0.0, 0.0)
@@ -345,6 +359,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 WheelSample::Speeds { .. } => (0.0, 0.0),
             };
             let at = Angles { stamp_ns, left_rad, right_rad, gyro_rad: gyro_rad(self) };
+            self.wheel_health.last_angle_rad =
+                matches!(sample, WheelSample::Angles { .. }).then_some([left_rad, right_rad]);
             self.last_motion_ns = stamp_ns;
             self.wheels = Some(at);
             self.window.push(at);
@@ -374,29 +390,72 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Unused);
         }
         let dt_s = ns_to_s(stamp_ns.saturating_sub(prev.stamp_ns));
-        let (d_left, d_right, angles) = match *sample {
+        let (mut turn, rates) = match *sample {
             WheelSample::Angles { left_rad, right_rad } => {
-                (left_rad - prev.left_rad, right_rad - prev.right_rad, (left_rad, right_rad))
+                let h = &mut self.wheel_health;
+                let raw = [left_rad + h.offset_rad[0], right_rad + h.offset_rad[1]];
+                let last = h.last_angle_rad.unwrap_or([prev.left_rad, prev.right_rad]);
+                let mut d = [raw[0] - last[0], raw[1] - last[1]];
+                // A counter that wraps modulo 2 pi: where a small step was due, unwrap it.
+                let expected =
+                    self.window.rates().map_or([d[1], d[0]], |r| [r.left_radps * dt_s, r.right_radps * dt_s]);
+                for i in 0..2 {
+                    let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i]);
+                    if turns != 0.0 {
+                        h.offset_rad[i] += turns;
+                        d[i] += turns;
+                        self.stats.wheel_wraps += 1;
+                    }
+                }
+                h.last_angle_rad = Some([last[0] + d[0], last[1] + d[1]]);
+                (WheelTurn { left_rad: d[0], right_rad: d[1] }, None)
             }
             WheelSample::Rates { left_radps, right_radps } => {
                 let (l0, r0) = self.last_rates.unwrap_or((left_radps, right_radps));
                 self.last_rates = Some((left_radps, right_radps));
-                let (dl, dr) = (0.5 * (l0 + left_radps) * dt_s, 0.5 * (r0 + right_radps) * dt_s);
-                (dl, dr, (prev.left_rad + dl, prev.right_rad + dr))
+                let turn = WheelTurn {
+                    left_rad: 0.5 * (l0 + left_radps) * dt_s,
+                    right_rad: 0.5 * (r0 + right_radps) * dt_s,
+                };
+                (turn, Some([left_radps, right_radps]))
             }
-            WheelSample::Speeds { .. } => (0.0, 0.0, (prev.left_rad, prev.right_rad)),
+            WheelSample::Speeds { .. } => (WheelTurn::default(), None),
         };
+        if self.wheel_health.watch(&turn, rates) {
+            // What the windows hold since the sensor stuck is wrong.
+            self.stats.wheel_stuck += 1;
+            self.speed_window = None;
+            self.pending_speed = None;
+            self.yaw_anchor = None;
+        }
         let g_now = gyro_rad(self);
+        let fresh = self.gyro_fresh(stamp_ns);
+        let d_gyro = g_now - prev.gyro_rad;
+        let mut stuck_yaw_noise = 0.0;
+        if self.wheel_health.any_stuck()
+            && let Some(x) = self.ekf.as_ref().map(|e| *e.state())
+        {
+            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s });
+            // The yaw: the gyro's, else the GNSS course's rate (held between courses).
+            let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(&x, M::HEADING, &g)).map_or_else(
+                || {
+                    stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s;
+                    self.course_rate.map_or(0.0, |(_, _, rate)| rate * dt_s)
+                },
+                |y| y.value,
+            );
+            let track = self.config.vehicle.track_m;
+            turn = self.wheel_health.repair(&turn, model::radii::<M, N>(&x), track, d_yaw);
+        }
+        let (d_left, d_right) = (turn.left_rad, turn.right_rad);
+        let angles = (prev.left_rad + d_left, prev.right_rad + d_right);
         let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };
-        let turn = WheelTurn { left_rad: d_left, right_rad: d_right };
         let max_step = self.config.tuning.max_wheel_rate_radps * dt_s;
         if d_left.abs() > max_step || d_right.abs() > max_step {
             self.rebase_wheels(at);
             let value = if d_left.abs() > d_right.abs() { d_left } else { d_right };
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }
-        let fresh = self.gyro_fresh(stamp_ns);
-        let d_gyro = g_now - prev.gyro_rad;
         if dt_s > self.config.tuning.max_wheel_gap_s {
             return self.bridge_gap(at, dt_s, fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s }));
         }
@@ -406,13 +465,19 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.last_motion_ns = stamp_ns;
         }
         let standing = stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
+        if standing {
+            self.travel_since_standing_m = 0.0;
+        } else {
+            let r = self.config.vehicle.wheel_radius_m;
+            self.travel_since_standing_m += 0.5 * (d_left.abs() + d_right.abs()) * r;
+        }
         if self.ekf.is_some() {
             let gyro = if standing {
                 GyroTurn { angle_rad: 0.0, bias_s: 0.0 }
             } else {
                 GyroTurn { angle_rad: d_gyro, bias_s: dt_s }
             };
-            self.propagate(&turn, dt_s, fresh.then_some(gyro))?;
+            self.propagate(&turn, dt_s, fresh.then_some(gyro), stuck_yaw_noise)?;
         }
         self.wheels = Some(at);
         self.window.push(at);
@@ -433,7 +498,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(e.state(), M::HEADING, g)).is_some()
         });
         if self.ekf.is_some() {
-            self.propagate(&WheelTurn::default(), dt_s, gyro)?;
+            self.propagate(&WheelTurn::default(), dt_s, gyro, 0.0)?;
         }
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             let p = ekf.covariance();
@@ -457,8 +522,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
     }
 
     /// Time update over one wheel step (paper eq. 19/41 integrated over the step, eq. 32-35):
-    /// the mean now, the covariance batched ([`DeferredTransition`]).
-    fn propagate(&mut self, turn: &WheelTurn, dt_s: f64, gyro: Option<GyroTurn>) -> Result<()> {
+    /// the mean now, the covariance batched ([`DeferredTransition`]). `extra_yaw_variance` opens
+    /// the yaw when nothing gives it (a stuck wheel and no gyro).
+    fn propagate(
+        &mut self,
+        turn: &WheelTurn,
+        dt_s: f64,
+        gyro: Option<GyroTurn>,
+        extra_yaw_variance: f64,
+    ) -> Result<()> {
         let track = self.config.vehicle.track_m;
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let x = *ekf.state();
@@ -466,7 +538,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let (d_yaw, gyro_heading) = model::yaw::<M, N>(&x, turn, gyro.as_ref(), track); // eq. 26 or 39-41
         let moved = turn.left_rad != 0.0 || turn.right_rad != 0.0;
         let (mut next, f) = transition::step(&x, &ds, &d_yaw, moved);
-        let q = transition::process_noise::<M, N>(&self.config.tuning, dt_s, ds.value, gyro_heading);
+        let mut q = transition::process_noise::<M, N>(&self.config.tuning, dt_s, ds.value, gyro_heading);
+        q[YAW] += extra_yaw_variance;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);
         }

@@ -85,6 +85,12 @@ pub struct Stats {
     pub calibration_reopened: u64,
     /// Times the ENU frame's origin moved to keep the plane local (long drives).
     pub frame_moves: u64,
+    /// Wheel angle wraps (modulo 2 pi counters) unwrapped.
+    pub wheel_wraps: u64,
+    /// Times a wheel sensor stuck while the other turned (its turn was then rebuilt).
+    pub wheel_stuck: u64,
+    /// Times unsigned wheels were found to drive the other way (the GNSS course turned round).
+    pub direction_changes: u64,
     /// Latest position NIS (2 d.o.f.).
     pub last_position_nis: f64,
     /// Latest speed NIS (1 d.o.f.).
@@ -111,6 +117,9 @@ impl Default for Stats {
             gnss_duplicates: 0,
             calibration_reopened: 0,
             frame_moves: 0,
+            wheel_wraps: 0,
+            wheel_stuck: 0,
+            direction_changes: 0,
             last_position_nis: f64::NAN,
             last_speed_nis: f64::NAN,
             last_course_nis: f64::NAN,
@@ -121,7 +130,7 @@ impl Default for Stats {
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 17] {
+    pub fn fields(&self) -> [(&'static str, f64); 20] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
@@ -136,6 +145,9 @@ impl Stats {
             ("gnss_duplicates", self.gnss_duplicates as f64),
             ("calibration_reopened", self.calibration_reopened as f64),
             ("frame_moves", self.frame_moves as f64),
+            ("wheel_wraps", self.wheel_wraps as f64),
+            ("wheel_stuck", self.wheel_stuck as f64),
+            ("direction_changes", self.direction_changes as f64),
             ("last_position_nis", self.last_position_nis),
             ("last_speed_nis", self.last_speed_nis),
             ("last_course_nis", self.last_course_nis),

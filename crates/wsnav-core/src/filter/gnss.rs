@@ -16,6 +16,15 @@ use crate::measurement::{GnssFix, GnssVelocity};
 
 /// GNSS older than the last wheel sample by more than this is refused.
 const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
+/// GNSS course is compared with the yaw only while the wheels say the car moves at least this
+/// fast, forwards or backwards (m/s).
+const MIN_COURSE_WHEEL_SPEED_MPS: f64 = 1.0;
+/// A course this far from the predicted one (rad) points the other way...
+const REVERSED_COURSE_RAD: f64 = 2.5;
+/// ...and this many in a row, with unsigned wheels, mean the car changed direction...
+const REVERSED_COURSES: u32 = 3;
+/// ...when they come within this distance of a standstill (m).
+const DIRECTION_CHANGE_WITHIN_M: f64 = 30.0;
 /// A pending first fix older than this cannot initialise the filter.
 const PENDING_FIX_NS: i64 = 2_000_000_000;
 
@@ -131,6 +140,13 @@ impl<const N: usize, M: Model> Filter<N, M> {
             tuning.gnss_speed_sigma_mps
         };
         let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        self.course_rate = (speed_g >= tuning.course_min_speed_mps).then(|| {
+            let rate = self.course_rate.map_or(0.0, |(t, c, _)| {
+                let dt = ns_to_s(stamp_ns.saturating_sub(t));
+                if dt > 0.0 && dt <= 1.5 { wrap_angle(course_g - c) / dt } else { 0.0 }
+            });
+            (stamp_ns, course_g, rate)
+        });
         let closed = self.extend_speed_window(stamp_ns, speed_g);
         if self.ekf.is_none() {
             return self.try_initialise(stamp_ns, speed_g, course_g, sigma_v);
@@ -156,8 +172,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
     fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.tuning;
         let (speed, _) = self.speed_and_yaw_rate();
-        if speed <= 0.0 {
-            return Ok(Outcome::Unused); // reversing or stopped: course is not the heading
+        if speed.abs() < MIN_COURSE_WHEEL_SPEED_MPS {
+            // Stopped or about to: which way the car points is not in its course. (Backing up,
+            // the model's course is the yaw turned by pi: atan2 of a backward velocity.)
+            return Ok(Outcome::Unused);
         }
         let observation = GnssCourse {
             course_rad: course_g,
@@ -169,7 +187,34 @@ impl<const N: usize, M: Model> Filter<N, M> {
         };
         let gate = Some(tuning.scalar_gate_nis);
         let after_s = tuning.reacquire_after_s;
+        let signed = self.wheel_health.signed;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
+        // Unsigned wheels (ABS tick counts, CAN speeds) cannot tell forward from backward: a
+        // course that keeps pointing opposite the predicted one says the car changed direction.
+        // Take it that it now drives forward (cars back up briefly): turn the yaw round.
+        let (innovation, _) = observation::linearise(ekf.state(), &observation);
+        // A car changes direction only from a standstill.
+        let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
+        if !signed
+            && just_started
+            && innovation[0].abs() > REVERSED_COURSE_RAD
+            && speed_g >= tuning.course_min_speed_mps
+        {
+            self.reversed_courses += 1;
+            if self.reversed_courses >= REVERSED_COURSES {
+                let mut x = *ekf.state();
+                x[YAW] = wrap_angle(x[YAW] + core::f64::consts::PI);
+                ekf.set_state(&x)?;
+                // Since it last stood, the car went the other way than the filter took it.
+                let p = ekf.covariance();
+                let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + sq(2.0 * self.travel_since_standing_m);
+                ekf.reset_block(&[EAST, NORTH], opened)?;
+                self.reversed_courses = 0;
+                self.stats.direction_changes += 1;
+            }
+        } else {
+            self.reversed_courses = 0;
+        }
         let reacquire =
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
         let u = observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Course, &mut self.stats)?;
@@ -228,6 +273,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
     }
 
     fn speed_update(&mut self, window: &SpeedWindow, end: &Angles, sigma_v: f64) -> Result<Outcome> {
+        if self.wheel_health.any_stuck() {
+            return Ok(Outcome::Unused); // a rebuilt wheel is no measurement of its radius
+        }
         let tuning = &self.config.tuning;
         let anchor = window.start;
         let t_s = ns_to_s(end.stamp_ns.saturating_sub(anchor.stamp_ns));
@@ -288,13 +336,17 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(Outcome::Waiting);
         }
         let [lx, ly] = vehicle.antenna_m;
-        let yaw = course_g; // lever-arm course offset is unknown before the radii; small
+        // The car drives along the course, or backs along it when the (signed) wheels turn
+        // backwards. The lever-arm course offset is unknown before the radii; small.
+        let reversing = self.window.rates().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
+        let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
         let (s, c) = libm::sincos(yaw);
+        let (sc, cc) = libm::sincos(course_g);
         // Rear-axle centre at the last wheel sample.
-        let back = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
+        let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
         let mut x = SVector::<f64, N>::zeros();
-        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + back * c;
-        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + back * s;
+        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
+        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
         x[YAW] = wrap_angle(yaw);
         let mut p = SMatrix::<f64, N, N>::zeros();
         let pos = sq(tuning.initial_position_sigma_m);

@@ -69,7 +69,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// heading then comes from the wheels, and the gyro is trusted again once its windows have
     /// agreed with the wheels for [`GYRO_RECOVER_NS`] over [`GYRO_RECOVER_TURN_RAD`] of turning.
     pub(super) fn yaw_window_update(&mut self, now: Angles, gyro_present: bool) -> Result<Option<Outcome>> {
-        if !M::WHEELS_CALIBRATE_HEADING {
+        if !M::WHEELS_CALIBRATE_HEADING || self.wheel_health.any_stuck() {
+            self.yaw_anchor = None;
             return Ok(None);
         }
         let tuning = &self.config.tuning;

@@ -8,4 +8,5 @@ mod hostile;
 mod paper_bits;
 mod routes;
 mod scenarios;
+mod sensors;
 mod warm;

@@ -1,0 +1,145 @@
+//! The rear wheel sensors' health: counters that wrap, and a sensor that sticks.
+//!
+//! *Wrapped angles*: some drivers publish each wheel's angle modulo 2 pi. A step of about
+//! `-2 pi` (or `+2 pi`) where the wheel's recent rate says a small step was due is a wrap, not
+//! 1.9 m of reversing: the wheel's angle is unwrapped (a running offset of whole turns) and the
+//! wrap counted ([`Stats::wheel_wraps`](super::Stats)).
+//!
+//! *A stuck sensor*: a wheel whose angle (or speed) stops changing while the other wheel turns on
+//! by more than any turn could explain (in the tightest turn a car can drive, the inner rear
+//! wheel still turns 70 % as far as the outer) is declared stuck
+//! ([`Stats::wheel_stuck`](super::Stats)). Until it moves again, its turn is rebuilt from the
+//! good wheel and the yaw (`d_l R_l = d_r R_r - tw d_yaw`) the gyro gives, or without a gyro the
+//! GNSS course's rate (held between courses, and zero in an outage, while heading opens up). The speed and eq. 43 updates, which would read the rebuilt wheel as a
+//! measurement of its own radius, wait meanwhile.
+
+use super::model::WheelTurn;
+
+/// The good wheel turns this far while the other does not (rad) before the other is stuck:
+/// at 100 ticks/rev a healthy inner wheel would have turned some 11 ticks.
+pub(crate) const STUCK_ANGLE_RAD: f64 = 1.0;
+/// For speed or rate inputs (a frozen value), the good wheel turns this far (rad): such values
+/// repeat for a while at a steady speed.
+pub(crate) const STUCK_RATE_RAD: f64 = 50.0;
+/// A rate or speed input below minus this (rad/s) is a wheel turning backwards, not noise.
+pub(crate) const SIGNED_RATE_RADPS: f64 = 0.5;
+/// Yaw uncertainty growth while a wheel is stuck and no gyro gives yaw (rad/sqrt(s)).
+pub(crate) const STUCK_YAW_RAD_PER_SQRT_S: f64 = 0.1;
+
+/// What each wheel's sensor is doing. Index 0 is left, 1 right.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct WheelHealth {
+    /// Whole turns added to each wheel's raw angle (rad).
+    pub offset_rad: [f64; 2],
+    /// How far the other wheel turned while this one did not (rad).
+    quiet_rad: [f64; 2],
+    /// This wheel is stuck.
+    pub stuck: [bool; 2],
+    /// The last raw rate of each wheel (rate and speed inputs).
+    last_rate: Option<[f64; 2]>,
+    /// The last raw angle of each wheel, unwrapped (angle inputs): the stored angles differ from
+    /// it while a wheel is being rebuilt.
+    pub last_angle_rad: Option<[f64; 2]>,
+    /// The wheels have turned backwards at least once: they are signed, and say which way the car
+    /// goes (unsigned ABS tick counts and CAN speeds never do).
+    pub signed: bool,
+}
+
+impl WheelHealth {
+    /// A wheel is stuck: its turns are being rebuilt.
+    pub fn any_stuck(&self) -> bool {
+        self.stuck[0] || self.stuck[1]
+    }
+
+    /// Unwrap a step of an angle input: `d` is the step of the unwrapped angles so far, `expected`
+    /// the step the wheel's recent rate predicts. Returns the whole turns (rad) to add.
+    pub fn unwrap_step(d: f64, expected: f64) -> f64 {
+        use core::f64::consts::{PI, TAU};
+        if d.abs() <= PI {
+            return 0.0;
+        }
+        let turns = libm::round((expected - d) / TAU);
+        let candidate = d + turns * TAU;
+        if turns != 0.0 && (candidate - expected).abs() < 0.5 * PI { turns * TAU } else { 0.0 }
+    }
+
+    /// Watch for a stuck wheel. `turn` is this step's (raw) turn; `rates` the raw input rates for
+    /// rate and speed inputs (`None` for angles). Returns true when a wheel became stuck now.
+    pub fn watch(&mut self, turn: &WheelTurn, rates: Option<[f64; 2]>) -> bool {
+        let d = [turn.left_rad, turn.right_rad];
+        let (frozen, threshold) = match (rates, self.last_rate) {
+            (Some(now), Some(before)) => (
+                [now[0].to_bits() == before[0].to_bits(), now[1].to_bits() == before[1].to_bits()],
+                STUCK_RATE_RAD,
+            ),
+            (Some(_), None) => ([false; 2], STUCK_RATE_RAD),
+            (None, _) => ([d[0] == 0.0, d[1] == 0.0], STUCK_ANGLE_RAD),
+        };
+        self.last_rate = rates;
+        let backwards = match rates {
+            Some([l, r]) => l.min(r) < -SIGNED_RATE_RADPS,
+            None => d[0].min(d[1]) < 0.0,
+        };
+        self.signed |= backwards;
+        let mut became = false;
+        for i in 0..2 {
+            let other = d[1 - i].abs();
+            if frozen[i] && !frozen[1 - i] && other > 0.0 {
+                self.quiet_rad[i] += other;
+                if !self.stuck[i] && self.quiet_rad[i] >= threshold {
+                    self.stuck[i] = true;
+                    became = true;
+                }
+            } else if !frozen[i] {
+                self.quiet_rad[i] = 0.0;
+                self.stuck[i] = false;
+            }
+        }
+        became
+    }
+
+    /// This step's turn with a stuck wheel rebuilt from the other and the yaw `d_yaw` (rad):
+    /// `d_l R_l = d_r R_r - tw d_yaw`.
+    pub fn repair(&self, turn: &WheelTurn, radii: (f64, f64), track_m: f64, d_yaw: f64) -> WheelTurn {
+        let (rr, rl) = radii;
+        match self.stuck {
+            [true, false] => WheelTurn { left_rad: (turn.right_rad * rr - track_m * d_yaw) / rl, ..*turn },
+            [false, true] => WheelTurn { right_rad: (turn.left_rad * rl + track_m * d_yaw) / rr, ..*turn },
+            _ => *turn,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::f64::consts::TAU;
+
+    #[test]
+    fn wraps_are_whole_turns_where_a_small_step_was_due() {
+        assert!((WheelHealth::unwrap_step(-TAU + 0.3, 0.32) - TAU).abs() < 1e-12);
+        assert!((WheelHealth::unwrap_step(TAU - 0.3, -0.32) + TAU).abs() < 1e-12);
+        assert!(WheelHealth::unwrap_step(0.3, 0.32).abs() < 1e-12);
+        // A real large step (1 Hz wheels on a motorway) is not a wrap.
+        assert!(WheelHealth::unwrap_step(97.0, 96.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_wheel_that_stops_while_the_other_turns_is_stuck_until_it_moves() {
+        let mut h = WheelHealth::default();
+        let step = WheelTurn { left_rad: 0.0, right_rad: 0.063 };
+        let became: u32 = (0..20).map(|_| u32::from(h.watch(&step, None))).sum();
+        assert_eq!(became, 1);
+        assert!(h.stuck[0] && !h.stuck[1]);
+        let repaired = h.repair(&step, (0.31, 0.30), 1.6, 0.0);
+        assert!((repaired.left_rad - 0.063 * 0.31 / 0.30).abs() < 1e-12);
+        h.watch(&WheelTurn { left_rad: 0.06, right_rad: 0.063 }, None);
+        assert!(!h.any_stuck());
+        // Both wheels still: a standing car, nothing is stuck.
+        let mut h = WheelHealth::default();
+        for _ in 0..100 {
+            h.watch(&WheelTurn::default(), None);
+        }
+        assert!(!h.any_stuck());
+    }
+}
