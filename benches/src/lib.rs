@@ -1,6 +1,7 @@
 //! The benchmarks' shared floor: decompress and visit every message of an MCAP file with the
 //! mcap crate alone (summary, chunk index, chunks in log-time order; no decoding). Used by the
-//! `mcap_floor` binary (`scripts/bench-cli.sh`) and the `pipeline` criterion bench.
+//! `mcap_floor` binary (`scripts/bench-cli.sh`) and the `pipeline` criterion bench of `wsnav-cli`
+//! (`crates/wsnav-cli/benches/pipeline.rs`).
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};

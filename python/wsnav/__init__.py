@@ -377,7 +377,7 @@ def simulate(
 
 
 def read_mcap(path: Union[str, "os.PathLike[str]"], config: ConfigLike = None, *, strict: bool = True) -> Drive:
-    """Read a ROS 2 MCAP log into a drive with the CLI's decoder (``wsnav_cli::McapSource``).
+    """Read a ROS 2 MCAP log into a drive with the CLI's decoder (``wsnav_io::McapSource``).
 
     ``config`` is a path to the CLI's TOML file or a dict with the same keys (``topics``,
     ``joints``, ``input``, ``vehicle``, ...). Messages that could not be decoded are listed in

@@ -1,7 +1,7 @@
 //! `wsnav-cli run`'s reader alone: every message of an MCAP file through `McapSource` (decode,
 //! reorder), nothing else. `cargo run --release -p wsnav-benches --bin source_only -- FILE.mcap`
 
-use wsnav_cli::{McapSource, SourceEvent, TopicConfig};
+use wsnav_io::{McapSource, SourceEvent, TopicConfig};
 
 fn main() {
     let path = std::env::args().nth(1).expect("usage: source_only FILE.mcap");

@@ -51,19 +51,19 @@ enum Command {
 /// The exit code of an error: the first classified cause in its chain.
 fn exit_code(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
-        if cause.is::<UsageError>() || cause.is::<wsnav_cli::config::ConfigError>() {
+        if cause.is::<UsageError>() || cause.is::<wsnav_io::config::ConfigError>() {
             return 2;
         }
         if cause.is::<InputError>() {
             return 3;
         }
-        if let Some(err) = cause.downcast_ref::<wsnav_cli::Error>() {
+        if let Some(err) = cause.downcast_ref::<wsnav_io::Error>() {
             return match err {
-                wsnav_cli::Error::NotMcap { .. } | wsnav_cli::Error::Corrupt { .. } => 3,
-                wsnav_cli::Error::Io { action, .. } if matches!(*action, "open" | "read" | "stat") => 3,
-                wsnav_cli::Error::AmbiguousSensor { .. }
-                | wsnav_cli::Error::UnknownTopic { .. }
-                | wsnav_cli::Error::UnsupportedChannel { .. } => 2,
+                wsnav_io::Error::NotMcap { .. } | wsnav_io::Error::Corrupt { .. } => 3,
+                wsnav_io::Error::Io { action, .. } if matches!(*action, "open" | "read" | "stat") => 3,
+                wsnav_io::Error::AmbiguousSensor { .. }
+                | wsnav_io::Error::UnknownTopic { .. }
+                | wsnav_io::Error::UnsupportedChannel { .. } => 2,
                 _ => 1,
             };
         }

@@ -24,10 +24,10 @@ use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
 use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
 use wsnav_core::{Estimate, Outcome};
 
-use crate::config::RunConfig;
-use crate::csv::{TruthReader, TruthRow};
-use crate::source::{LogInfo, Sensor, SourceItem};
-use crate::{Error, McapSource, SourceEvent};
+use wsnav_io::config::RunConfig;
+use wsnav_io::csv::{TruthReader, TruthRow};
+use wsnav_io::source::{LogInfo, Sensor, SourceItem};
+use wsnav_io::{Error, McapSource, SourceEvent};
 
 /// Measurements per batch handed from the reader to the filters.
 pub const BATCH: usize = 4096;
@@ -602,24 +602,10 @@ fn sensor_slot(sensor: Sensor) -> usize {
 fn note_skip(
     skipped: &mut BTreeMap<(String, String), u64>,
     warnings: &mut Vec<String>,
-    s: &crate::source::Skipped,
+    s: &wsnav_io::source::Skipped,
 ) {
-    *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
+    *skipped.entry((s.topic.to_string(), s.reason.summary().to_owned())).or_default() += 1;
     if warnings.len() < KEPT_WARNINGS {
         warnings.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
     }
-}
-
-/// A short name for a skip reason (the variant of [`crate::decode::DecodeError`]).
-fn skip_reason(e: &crate::decode::DecodeError) -> String {
-    use crate::decode::DecodeError as D;
-    match e {
-        D::Cdr(_) => "malformed CDR",
-        D::NoJoint { .. } => "joint missing",
-        D::LengthMismatch { .. } => "array length mismatch",
-        D::NoWheelValues { .. } => "no wheel values",
-        D::NoFix { .. } => "no fix (status < 0)",
-        D::BadStamp { .. } => "bad stamp",
-    }
-    .to_owned()
 }

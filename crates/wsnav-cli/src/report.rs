@@ -9,7 +9,7 @@ use wsnav_core::Estimate;
 use wsnav_core::metrics::{OutageMetrics, PoseError};
 use wsnav_core::runner::FilterKind;
 
-use crate::Error;
+use wsnav_io::Error;
 
 pub use wsnav_sim::study::PaperRow;
 

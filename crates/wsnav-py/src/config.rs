@@ -1,11 +1,11 @@
-//! Configuration: Python dicts <-> TOML tables, read by `wsnav_cli::config` (the CLI's parser,
-//! so a dict takes exactly the keys of the CLI's TOML file).
+//! Configuration: Python dicts <-> TOML tables, read by `wsnav_io::config` (the parser the CLI
+//! uses too, so a dict takes exactly the keys of the CLI's TOML file).
 
 use std::path::Path;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use wsnav_cli::config::{self, RunConfig};
+use wsnav_io::config::{self, RunConfig};
 
 use crate::error::{BindingError, Result};
 

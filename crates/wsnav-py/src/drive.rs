@@ -1,4 +1,4 @@
-//! Drives as numpy arrays per sensor stream: from the simulator, from MCAP logs (the CLI's
+//! Drives as numpy arrays per sensor stream: from the simulator, from MCAP logs (`wsnav-io`'s
 //! `McapSource`, the one decoder), and back to one stamp-ordered measurement stream.
 
 use std::path::PathBuf;
@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use wsnav_cli::{McapSource, SourceEvent};
 use wsnav_core::Tuning;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_io::{McapSource, SourceEvent};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{self as sim, Scenario, SimConfig};
 

@@ -126,14 +126,14 @@ impl From<wsnav_core::Error> for BindingError {
     }
 }
 
-impl From<wsnav_cli::Error> for BindingError {
-    fn from(e: wsnav_cli::Error) -> Self {
+impl From<wsnav_io::Error> for BindingError {
+    fn from(e: wsnav_io::Error) -> Self {
         Self { kind: Kind::Mcap, message: e.to_string() }
     }
 }
 
-impl From<wsnav_cli::config::ConfigError> for BindingError {
-    fn from(e: wsnav_cli::config::ConfigError) -> Self {
+impl From<wsnav_io::config::ConfigError> for BindingError {
+    fn from(e: wsnav_io::config::ConfigError) -> Self {
         Self { kind: Kind::Config, message: e.to_string() }
     }
 }

@@ -1,8 +1,8 @@
 //! `wsnav._wsnav`: the Python face of wsnav, over pyo3 and numpy.
 //!
 //! Conversions and batch loops only (STYLE.md): every number comes from `wsnav-core` through its
-//! [`Runner`](wsnav_core::runner::Runner), MCAP logs are decoded by `wsnav-cli`'s `McapSource`
-//! and configuration is parsed by `wsnav_cli::config`, so Python, the CLI and Rust give the same
+//! [`Runner`](wsnav_core::runner::Runner), MCAP logs are decoded by `wsnav-io`'s `McapSource`
+//! and configuration is parsed by `wsnav_io::config`, so Python, the CLI and Rust give the same
 //! numbers for the same input. The public Python API lives in `python/wsnav/__init__.py`; this
 //! module's underscore functions take and return dicts of numpy arrays.
 //!

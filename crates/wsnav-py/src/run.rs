@@ -8,12 +8,12 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use wsnav_cli::config::RunConfig;
 use wsnav_core::Tuning;
 use wsnav_core::filter::{Estimate, Stats};
 use wsnav_core::geo::{self, EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
 use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
+use wsnav_io::config::RunConfig;
 use wsnav_sim::study::{self, filter_config_for};
 
 use crate::config::run_config;

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use wsnav_cli::source::{LogInfo, Sensor};
-use wsnav_cli::{McapSource, TopicConfig};
+use wsnav_io::source::{LogInfo, Sensor};
+use wsnav_io::{McapSource, TopicConfig};
 
 use super::Context;
 
@@ -25,7 +25,7 @@ fn time_s(ns: Option<u64>) -> String {
 /// Print the log's summary.
 pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
     let topics = match &args.config {
-        Some(p) => wsnav_cli::config::load(p)?.topics,
+        Some(p) => wsnav_io::config::load(p)?.topics,
         None => TopicConfig::default(),
     };
     // The sensor mapping needs McapSource; when it fails (ambiguous channels, say) still list
@@ -33,10 +33,10 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
     let (info, mapping_problem): (LogInfo, Option<String>) = match McapSource::open(&args.log, &topics) {
         Ok(source) => (source.info().clone(), None),
         Err(
-            e @ (wsnav_cli::Error::AmbiguousSensor { .. }
-            | wsnav_cli::Error::UnknownTopic { .. }
-            | wsnav_cli::Error::UnsupportedChannel { .. }),
-        ) => (wsnav_cli::source::info(&args.log).context("cannot read the log")?, Some(e.to_string())),
+            e @ (wsnav_io::Error::AmbiguousSensor { .. }
+            | wsnav_io::Error::UnknownTopic { .. }
+            | wsnav_io::Error::UnsupportedChannel { .. }),
+        ) => (wsnav_io::source::info(&args.log).context("cannot read the log")?, Some(e.to_string())),
         Err(e) => return Err(e.into()),
     };
     println!("file:        {}", info.file.display());
@@ -93,7 +93,7 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
         println!("scan stopped: {e}");
         // What could be read is listed above; the file itself is damaged (exit code 3).
         return Err(
-            wsnav_cli::Error::Corrupt { file: info.file.clone(), offset: None, what: e.clone() }.into()
+            wsnav_io::Error::Corrupt { file: info.file.clone(), offset: None, what: e.clone() }.into()
         );
     }
     Ok(())

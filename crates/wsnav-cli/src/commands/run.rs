@@ -3,12 +3,12 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use wsnav_cli::csv::EstimateCsv;
 use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, RunOutcome, RunSpec};
 use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
-use wsnav_cli::source::Sensor;
-use wsnav_cli::{EstimateRecord, FoxgloveWriter};
 use wsnav_core::runner::FilterKind;
+use wsnav_io::csv::EstimateCsv;
+use wsnav_io::source::Sensor;
+use wsnav_io::{EstimateRecord, FoxgloveWriter};
 
 use super::{Context, InputError, UsageError, progress_bar};
 
@@ -96,8 +96,8 @@ fn record(o: &EstimateOut) -> EstimateRecord {
 /// Run the filters and write the outputs.
 pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     let mut config = match &args.config {
-        Some(p) => wsnav_cli::config::load(p)?,
-        None => wsnav_cli::config::RunConfig::default(),
+        Some(p) => wsnav_io::config::load(p)?,
+        None => wsnav_io::config::RunConfig::default(),
     };
     if let Some(hz) = args.output_rate {
         if !(hz.is_finite() && hz > 0.0) {
@@ -109,7 +109,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     let kinds = if let Some(name) = &args.filter {
         parse_filter(name)?
     } else {
-        let source = wsnav_cli::McapSource::open(&args.log, &config.topics)?;
+        let source = wsnav_io::McapSource::open(&args.log, &config.topics)?;
         if source.topic_of(Sensor::Imu).is_some() {
             vec![FilterKind::Wheelspeed, FilterKind::Gyro]
         } else {
@@ -134,7 +134,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     };
     let mut csv_origin: Option<(FilterKind, wsnav_core::geo::Geodetic)> = None;
     let mut origins_differ = false;
-    let mut sink = |o: &EstimateOut| -> Result<(), wsnav_cli::Error> {
+    let mut sink = |o: &EstimateOut| -> Result<(), wsnav_io::Error> {
         match csv_origin {
             None => csv_origin = Some((o.kind, o.origin)),
             Some((kind, origin)) if !origins_differ && kind != o.kind && origin != o.origin => {
@@ -314,7 +314,7 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
     if let Some(f) = o.filters.first() {
         report.gnss_track.clone_from(&f.gnss_track);
         report.truth_track.clone_from(&f.truth_track);
-        let rate = o.info.channel_of(Sensor::Wheels).and_then(wsnav_cli::source::ChannelInfo::rate_hz);
+        let rate = o.info.channel_of(Sensor::Wheels).and_then(wsnav_io::source::ChannelInfo::rate_hz);
         if let (Some(outage), Some(rate), Some((a, b))) = (o.outage, rate, o.span_ns) {
             let duration_s = (b - a) as f64 * 1e-9;
             let mean_radps = f.distance_m / duration_s / spec.config.filter.vehicle.wheel_radius_m;

@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use wsnav_cli::Ros2LogWriter;
-use wsnav_cli::csv::TruthCsv;
 use wsnav_core::geo::EnuFrame;
+use wsnav_io::Ros2LogWriter;
+use wsnav_io::csv::TruthCsv;
 use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};
 
 use super::{Context, UsageError, progress_bar};

@@ -1,10 +1,10 @@
 //! The indexed read path (`src/chunks.rs`): chunks overlapping in time, every compression, and
 //! damage inside a chunk caught by its CRC.
 
-use wsnav_cli::decode::{DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT};
-use wsnav_cli::schema::MessageType;
-use wsnav_cli::source::TopicConfig;
-use wsnav_cli::{Error, McapSource};
+use wsnav_io::decode::{DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT};
+use wsnav_io::schema::MessageType;
+use wsnav_io::source::TopicConfig;
+use wsnav_io::{Error, McapSource};
 
 use crate::util::{RawLog, drain, joint_state, temp_path};
 
@@ -141,7 +141,7 @@ fn a_chunk_whose_wanted_messages_start_late_does_not_hold_back_a_later_chunk() {
 }
 
 /// The wheel angle written as a message's id, read back.
-fn ids(items: &[wsnav_cli::source::SourceItem]) -> Vec<i64> {
+fn ids(items: &[wsnav_io::source::SourceItem]) -> Vec<i64> {
     items
         .iter()
         .map(|m| match m.measurement.value {

@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use wsnav_cli::Ros2LogWriter;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, Measurement, Stamped};
+use wsnav_io::Ros2LogWriter;
 
 use crate::util::{fixture, temp_path};
 
@@ -187,7 +187,7 @@ fn simulate_writes_a_ros2_log_and_truth() {
         s(&small),
     ]);
     assert!(out.contains("messages"), "{out}");
-    let info = wsnav_cli::source::info(&small).unwrap();
+    let info = wsnav_io::source::info(&small).unwrap();
     let wheels = info.channels.iter().find(|c| c.topic == "/joint_states").unwrap();
     assert!((wheels.rate_hz().unwrap() - 100.0).abs() < 2.0, "{:?}", wheels.rate_hz());
     let fix = info.channels.iter().find(|c| c.topic == "/gps/fix").unwrap();
@@ -208,7 +208,7 @@ fn run_each_filter_writes_csv_with_origin_line() {
         assert!(comment.starts_with("# origin lat_deg="), "{comment}");
         assert_eq!(
             &header[..11],
-            wsnav_cli::csv::ESTIMATE_COLUMNS[..11].iter().map(|c| (*c).to_owned()).collect::<Vec<_>>()
+            wsnav_io::csv::ESTIMATE_COLUMNS[..11].iter().map(|c| (*c).to_owned()).collect::<Vec<_>>()
         );
         assert!(header.contains(&"gyro_scale".to_owned()) && header.contains(&"var_east_m".to_owned()));
         assert!(!header.contains(&"filter".to_owned()));

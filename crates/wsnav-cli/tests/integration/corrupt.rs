@@ -1,6 +1,6 @@
-use wsnav_cli::source::TopicConfig;
-use wsnav_cli::{Error, McapSource, Ros2LogWriter};
 use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
+use wsnav_io::source::TopicConfig;
+use wsnav_io::{Error, McapSource, Ros2LogWriter};
 
 use crate::util::{drain, temp_path};
 

@@ -1,9 +1,9 @@
 //! Files written by another implementation: the PyPI `mcap-ros2-support` writer
 //! (tests/fixtures/make_foreign.py).
 
-use wsnav_cli::source::TopicConfig;
-use wsnav_cli::{McapSource, Sensor};
 use wsnav_core::measurement::{Measurement, WheelSample};
+use wsnav_io::source::TopicConfig;
+use wsnav_io::{McapSource, Sensor};
 
 use crate::util::{drain, fixture};
 

@@ -1,4 +1,4 @@
-use wsnav_cli::{EstimateRecord, FoxgloveWriter};
+use wsnav_io::{EstimateRecord, FoxgloveWriter};
 
 use crate::util::temp_path;
 

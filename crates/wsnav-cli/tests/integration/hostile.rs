@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use wsnav_cli::cdr::Endian;
-use wsnav_cli::decode::{Imu, JointState, NavSatFix, Time, TwistWithCovarianceStamped};
+use wsnav_io::cdr::Endian;
+use wsnav_io::decode::{Imu, JointState, NavSatFix, Time, TwistWithCovarianceStamped};
 
 use crate::util::temp_path;
 
@@ -370,7 +370,7 @@ fn non_finite_values_in_every_field_are_refused_or_ignored() {
                     0 => v.twist.linear.x = bad,
                     1 => v.twist.linear.y = bad,
                     2 => v.twist.linear.z = bad,
-                    3 => v.twist.angular = wsnav_cli::decode::Vector3 { x: bad, y: bad, z: bad },
+                    3 => v.twist.angular = wsnav_io::decode::Vector3 { x: bad, y: bad, z: bad },
                     _ => v.covariance = [bad; 36],
                 },
                 Msg::Imu(imu) if i % 10 == 0 => match (i / 10) % 6 {
@@ -694,7 +694,7 @@ fn splice_standstill(
             let (mut j, mut f, mut g) = (joint.clone(), fix.clone(), imu.clone());
             let mut v = TwistWithCovarianceStamped {
                 header: fix.header.clone(),
-                twist: wsnav_cli::decode::Twist::default(),
+                twist: wsnav_io::decode::Twist::default(),
                 covariance: [0.0; 36],
             };
             v.covariance[0] = 0.01;

@@ -1,4 +1,4 @@
-//! wsnav-cli library integration tests: one binary, one module per area.
+//! wsnav-cli integration tests: one binary, one module per area.
 
 mod chunks;
 mod cli;

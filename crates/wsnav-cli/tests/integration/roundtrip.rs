@@ -1,9 +1,9 @@
-use wsnav_cli::decode::{DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT};
-use wsnav_cli::schema::MessageType;
-use wsnav_cli::source::{ChannelInfo, TopicConfig};
-use wsnav_cli::{Error, McapSource, Ros2LogWriter, Sensor};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_io::decode::{DEFAULT_LEFT_JOINT, DEFAULT_RIGHT_JOINT};
+use wsnav_io::schema::MessageType;
+use wsnav_io::source::{ChannelInfo, TopicConfig};
+use wsnav_io::{Error, McapSource, Ros2LogWriter, Sensor};
 
 use crate::util::{RawLog, drain, joint_state, temp_path};
 

@@ -6,9 +6,9 @@ use std::io::{Read, Seek, SeekFrom};
 use std::time::Instant;
 
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader};
-use wsnav_cli::source::TopicConfig;
-use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent};
 use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
+use wsnav_io::source::TopicConfig;
+use wsnav_io::{McapSource, Ros2LogWriter, SourceEvent};
 
 use crate::util::temp_path;
 

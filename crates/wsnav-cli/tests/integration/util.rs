@@ -1,10 +1,10 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use wsnav_cli::decode::{Header, JointState, Time};
-use wsnav_cli::schema::MessageType;
-use wsnav_cli::source::{Skipped, SourceItem};
-use wsnav_cli::{Error, McapSource, SourceEvent};
+use wsnav_io::decode::{Header, JointState, Time};
+use wsnav_io::schema::MessageType;
+use wsnav_io::source::{Skipped, SourceItem};
+use wsnav_io::{Error, McapSource, SourceEvent};
 
 /// A fresh path in the temp directory, unique per process and name.
 pub fn temp_path(name: &str) -> PathBuf {
@@ -44,7 +44,7 @@ pub fn joint_state(stamp_ns: i64, names: &[&str], position: &[f64]) -> Vec<u8> {
         velocity: vec![],
         effort: vec![],
     }
-    .encode(wsnav_cli::cdr::Endian::Little)
+    .encode(wsnav_io::cdr::Endian::Little)
 }
 
 /// A writer of hand-made ROS 2 logs.

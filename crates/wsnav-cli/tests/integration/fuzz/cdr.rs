@@ -8,12 +8,12 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use proptest::prelude::*;
-use wsnav_cli::cdr::Endian;
-use wsnav_cli::decode::{
+use wsnav_io::cdr::Endian;
+use wsnav_io::decode::{
     DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion, Time, Twist, TwistStamped,
     TwistWithCovarianceStamped, Vector3, WheelField, measurement_from_cdr,
 };
-use wsnav_cli::schema::MessageType;
+use wsnav_io::schema::MessageType;
 
 use super::{config, wild_f64};
 
@@ -281,7 +281,7 @@ proptest! {
             MessageType::Imu => prop_assert!(Imu::decode(&bytes).is_ok()),
         }
         if let Err(e) = measurement_from_cdr(kind, &bytes, &DecodeConfig::default()) {
-            prop_assert!(!matches!(e, wsnav_cli::decode::DecodeError::Cdr(_)), "{e}");
+            prop_assert!(!matches!(e, wsnav_io::decode::DecodeError::Cdr(_)), "{e}");
         }
     }
 

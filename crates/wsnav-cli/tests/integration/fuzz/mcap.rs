@@ -10,11 +10,11 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use proptest::prelude::*;
-use wsnav_cli::schema::MessageType;
-use wsnav_cli::source::TopicConfig;
-use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_io::schema::MessageType;
+use wsnav_io::source::TopicConfig;
+use wsnav_io::{McapSource, Ros2LogWriter, SourceEvent};
 
 use super::config;
 use crate::util::temp_path;
@@ -453,7 +453,7 @@ mod regressions {
         let base = &bases()[1];
         let path = temp_path("regression-cut-439.mcap");
         std::fs::write(&path, &base.bytes[..439]).unwrap();
-        let source = wsnav_cli::McapSource::open(&path, &wsnav_cli::TopicConfig::default()).unwrap();
+        let source = wsnav_io::McapSource::open(&path, &wsnav_io::TopicConfig::default()).unwrap();
         assert!(source.info().scan_error.is_some());
         let last = source.last();
         assert!(matches!(last, Some(Err(_))), "{last:?}");

@@ -100,7 +100,7 @@ impl FoxgloveWriter {
         })?;
         let mut writer = mcap::WriteOptions::new()
             .profile("")
-            .library(concat!("wsnav-cli/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
+            .library(concat!("wsnav-io/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
             .compression(Some(mcap::Compression::Zstd))
             .create(BufWriter::with_capacity(1 << 20, f))
             .map_err(err)?;

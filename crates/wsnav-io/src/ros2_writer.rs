@@ -54,7 +54,7 @@ impl Ros2LogWriter {
         })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!("wsnav-cli/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
+            .library(concat!("wsnav-io/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(768 * 1024))
             .create(BufWriter::with_capacity(1 << 20, f))

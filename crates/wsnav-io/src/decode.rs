@@ -450,6 +450,21 @@ pub enum DecodeError {
     },
 }
 
+impl DecodeError {
+    /// A short name for the reason, for counting skips by reason ("malformed CDR", "joint
+    /// missing", ...): the variant, without its fields.
+    pub fn summary(&self) -> &'static str {
+        match self {
+            Self::Cdr(_) => "malformed CDR",
+            Self::NoJoint { .. } => "joint missing",
+            Self::LengthMismatch { .. } => "array length mismatch",
+            Self::NoWheelValues { .. } => "no wheel values",
+            Self::NoFix { .. } => "no fix (status < 0)",
+            Self::BadStamp { .. } => "bad stamp",
+        }
+    }
+}
+
 impl From<CdrError> for DecodeError {
     fn from(e: CdrError) -> Self {
         Self::Cdr(e)

@@ -1,17 +1,17 @@
 //! The `wsnav-cli run` pipeline on a small simulated log (60 s of the garage drive: 1 kHz
 //! wheels, 100 Hz gyro, 10 Hz GNSS, ~67 k messages), against the floor of decompressing and
 //! visiting every message with the mcap crate alone, in the same run:
-//! `cargo bench -p wsnav-benches --bench pipeline`. The 1-hour end-to-end figures come from
+//! `cargo bench -p wsnav-cli --bench pipeline`. The 1-hour end-to-end figures come from
 //! `scripts/bench-cli.sh` (see docs/cli.md).
 
 use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use wsnav_cli::config::RunConfig;
 use wsnav_cli::pipeline::{self, NoProgress, Progress, RunSpec};
-use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
 use wsnav_core::runner::FilterKind;
+use wsnav_io::config::RunConfig;
+use wsnav_io::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
 use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};
 
 fn write_log(path: &Path) -> u64 {

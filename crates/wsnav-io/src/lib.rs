@@ -1,0 +1,179 @@
+//! wsnav-io: every log in and out. ROS 2 MCAP logs in, as the core's measurements in
+//! header-stamp order; estimates out as CSV and as MCAP that Foxglove opens; the configuration
+//! file shared by the CLI and Python.
+//!
+//! A library apart from the binary (as ripgrep's `grep-searcher` is apart from `rg`): the
+//! `wsnav-cli` binary, the Python bindings and the benchmarks use it without the CLI's clap,
+//! plotters or indicatif. Nothing here prints or exits: every problem is an [`Error`] value
+//! naming the file, channel (topic), message index and what is wrong.
+//!
+//! Sources (logs in):
+//! - [`source`]: [`McapSource`], reading a ROS 2 MCAP log in header-stamp order (through the
+//!   private `records` (MCAP record layouts), `chunks` (indexed reads on a prefetch thread) and
+//!   `linear` (unindexed or damaged files) modules).
+//! - [`cdr`]: the CDR (XCDR1) reader and writer, little and big endian.
+//! - [`schema`]: the ROS 2 message definitions (`ros2msg`) as rosbag2 stores them.
+//! - [`decode`]: the one module that knows message layouts: CDR bytes to typed ROS messages,
+//!   and those to core measurements.
+//!
+//! Sinks (logs out):
+//! - [`ros2_writer`]: [`Ros2LogWriter`], writing measurements as a ROS 2 MCAP log.
+//! - [`foxglove`]: [`FoxgloveWriter`], writing estimates as MCAP that Foxglove opens.
+//! - [`csv`]: estimate and ground-truth CSV files.
+//!
+//! Configuration: [`config`], the TOML file (vehicle, topics, joints, input units, tuning,
+//! origin, output rate), parsed once here for the CLI and Python alike.
+//!
+//! Time base: integer nanoseconds. A measurement's time (`stamp_ns`) is its message's header
+//! stamp; the MCAP log time (`log_time_ns`) is kept beside it only to bound the reorder window
+//! and to find the log's end.
+//!
+//! ```no_run
+//! use wsnav_io::{McapSource, SourceEvent, TopicConfig};
+//! let source = McapSource::open("drive.mcap", &TopicConfig::default())?;
+//! for event in source {
+//!     match event? {
+//!         SourceEvent::Measurement(item) => { let _ = item.measurement; }
+//!         SourceEvent::Skipped(skip) => { let _ = skip.reason; }
+//!     }
+//! }
+//! # Ok::<(), wsnav_io::Error>(())
+//! ```
+
+use core::fmt;
+use std::path::PathBuf;
+
+pub mod cdr;
+mod chunks;
+pub mod config;
+pub mod csv;
+pub mod decode;
+pub mod foxglove;
+mod linear;
+mod records;
+pub mod ros2_writer;
+pub mod schema;
+pub mod source;
+
+pub use foxglove::{EstimateRecord, FoxgloveWriter};
+pub use ros2_writer::Ros2LogWriter;
+pub use source::{McapSource, Sensor, SourceEvent, TopicConfig};
+
+/// Result with this crate's [`Error`].
+pub type Result<T, E = Error> = core::result::Result<T, E>;
+
+/// Everything that can go wrong reading or writing logs. Each variant names the file.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum Error {
+    /// The operating system refused an operation on the file.
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// What was being done ("open", "read", "write", ...).
+        action: &'static str,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is empty or does not start with the MCAP magic.
+    NotMcap {
+        /// The file.
+        file: PathBuf,
+        /// What was found instead.
+        reason: String,
+    },
+    /// The file is truncated or corrupt; messages before the damage have been yielded.
+    Corrupt {
+        /// The file.
+        file: PathBuf,
+        /// Byte offset where the problem was found, when known.
+        offset: Option<u64>,
+        /// What is wrong.
+        what: String,
+    },
+    /// Two or more channels could be a sensor and no topic was configured for it.
+    AmbiguousSensor {
+        /// The file.
+        file: PathBuf,
+        /// The sensor (`wheels`, `gnss_fix`, `gnss_velocity`, `imu`).
+        sensor: &'static str,
+        /// The candidate topics.
+        candidates: Vec<String>,
+    },
+    /// A configured topic is not in the file.
+    UnknownTopic {
+        /// The file.
+        file: PathBuf,
+        /// The sensor.
+        sensor: &'static str,
+        /// The configured topic.
+        topic: String,
+        /// The topics in the file.
+        available: Vec<String>,
+    },
+    /// A configured topic carries a schema or encoding wsnav cannot decode as that sensor.
+    UnsupportedChannel {
+        /// The file.
+        file: PathBuf,
+        /// The sensor.
+        sensor: &'static str,
+        /// The topic.
+        topic: String,
+        /// What is wrong (schema name or encoding).
+        what: String,
+    },
+    /// A measurement could not be written.
+    Write {
+        /// The file.
+        file: PathBuf,
+        /// The topic, when one was being written.
+        topic: Option<String>,
+        /// What is wrong.
+        what: String,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Io { file, action, source } => {
+                write!(f, "{}: cannot {action}: {source}", file.display())
+            }
+            Self::NotMcap { file, reason } => {
+                write!(f, "{}: not an MCAP file: {reason}", file.display())
+            }
+            Self::Corrupt { file, offset: Some(o), what } => {
+                write!(f, "{}: corrupt or truncated at byte {o}: {what}", file.display())
+            }
+            Self::Corrupt { file, offset: None, what } => {
+                write!(f, "{}: corrupt or truncated: {what}", file.display())
+            }
+            Self::AmbiguousSensor { file, sensor, candidates } => write!(
+                f,
+                "{}: {sensor} is ambiguous: channels {candidates:?} all fit; name one in the topic config",
+                file.display()
+            ),
+            Self::UnknownTopic { file, sensor, topic, available } => write!(
+                f,
+                "{}: topic '{topic}' configured for {sensor} is not in the file (topics: {available:?})",
+                file.display()
+            ),
+            Self::UnsupportedChannel { file, sensor, topic, what } => {
+                write!(f, "{}: topic '{topic}' cannot be read as {sensor}: {what}", file.display())
+            }
+            Self::Write { file, topic: Some(t), what } => {
+                write!(f, "{}: cannot write {t}: {what}", file.display())
+            }
+            Self::Write { file, topic: None, what } => write!(f, "{}: cannot write: {what}", file.display()),
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
