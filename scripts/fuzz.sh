@@ -5,14 +5,15 @@
 #   CASES=20000 scripts/fuzz.sh     # longer
 #   LIBFUZZER_SECONDS=60 scripts/fuzz.sh   # also libFuzzer (cargo-fuzz + a nightly toolchain), 60 s per target
 #
-# Stage 1 (always; stable Rust): the proptest targets in crates/wsnav-cli/tests/integration/fuzz/
-# (CDR decoders, McapSource over mutated logs, the filters' push API) with PROPTEST_CASES=$CASES,
-# under `timeout` ($TIMEOUT s, default 900). `cargo test` runs the same targets with 64 cases.
+# Stage 1 (always; stable Rust): the proptest targets in crates/wsnav-io/tests/integration/fuzz/
+# (CDR decoders, McapSource over mutated logs) and crates/wsnav-core/tests/integration/fuzz.rs
+# (the filters' push API) with PROPTEST_CASES=$CASES, under `timeout` ($TIMEOUT s, default 900).
+# `cargo test` runs the same targets with 64 cases.
 # Stage 2 (only with LIBFUZZER_SECONDS > 0, `cargo +nightly` and `cargo fuzz` on PATH): a
 # throwaway cargo-fuzz crate in a temp directory with coverage-guided targets for
 # `decode::measurement_from_cdr` and `McapSource` (open + iterate), each run for
 # LIBFUZZER_SECONDS. A crash leaves its input under that directory's artifacts/ and fails the
-# script; turn it into a named regression test with the input in tests/fixtures/.
+# script; turn it into a named regression test with the input in crates/wsnav-io/tests/fixtures/.
 # RSS is limited to 2 GB and single allocations to 512 MB (the record limit is 256 MB).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -25,7 +26,7 @@ seconds="${LIBFUZZER_SECONDS:-0}"
 echo "== proptest fuzz targets, $cases cases each (timeout ${limit} s)"
 start=$(date +%s)
 PROPTEST_CASES="$cases" PROPTEST_SEED="${PROPTEST_SEED:-random}" timeout "$limit" \
-    cargo test --release -p wsnav-cli --test integration fuzz:: -- --include-ignored
+    cargo test --release -p wsnav-io -p wsnav-core --test integration fuzz:: -- --include-ignored
 echo "== proptest fuzz targets: $(( $(date +%s) - start )) s"
 
 if [ "$seconds" -gt 0 ]; then
@@ -47,7 +48,7 @@ cargo-fuzz = true
 
 [dependencies]
 libfuzzer-sys = "0.4"
-wsnav-cli = { path = "$root/crates/wsnav-cli" }
+wsnav-io = { path = "$root/crates/wsnav-io" }
 
 [[bin]]
 name = "cdr"
@@ -68,8 +69,8 @@ TOML
     cat > "$dir/fuzz_targets/cdr.rs" <<'RS'
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use wsnav_cli::decode::{DecodeConfig, measurement_from_cdr};
-use wsnav_cli::schema::MessageType;
+use wsnav_io::decode::{DecodeConfig, measurement_from_cdr};
+use wsnav_io::schema::MessageType;
 
 fuzz_target!(|data: &[u8]| {
     let c = DecodeConfig::default();
@@ -81,7 +82,7 @@ RS
     cat > "$dir/fuzz_targets/mcap.rs" <<'RS'
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use wsnav_cli::{McapSource, TopicConfig};
+use wsnav_io::{McapSource, TopicConfig};
 
 fuzz_target!(|data: &[u8]| {
     let path = std::env::temp_dir().join(format!("wsnav-libfuzz-{}.mcap", std::process::id()));
@@ -95,7 +96,7 @@ fuzz_target!(|data: &[u8]| {
 RS
     # Seed the MCAP corpus with the fixtures (valid logs the mutator starts from).
     mkdir -p "$dir/corpus/mcap" "$dir/corpus/cdr"
-    cp crates/wsnav-cli/tests/fixtures/*.mcap "$dir/corpus/mcap/" 2>/dev/null || true
+    cp crates/wsnav-io/tests/fixtures/*.mcap "$dir/corpus/mcap/" 2>/dev/null || true
     for target in cdr mcap; do
         echo "== libFuzzer $target, ${seconds} s ($dir)"
         (cd "$dir" && cargo +nightly fuzz run --fuzz-dir . --target-dir "$dir/target" "$target" \

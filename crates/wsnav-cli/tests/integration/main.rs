@@ -1,12 +1,7 @@
-//! wsnav-cli integration tests: one binary, one module per area.
+//! wsnav-cli integration tests at the process boundary (`CARGO_BIN_EXE_wsnav-cli`): one binary,
+//! one module per area. The library's own tests (sources, sinks, fuzzing) are in
+//! `crates/wsnav-io/tests/integration/`.
 
-mod chunks;
 mod cli;
-mod corrupt;
-mod foreign;
-mod foxglove;
-mod fuzz;
 mod hostile;
-mod roundtrip;
-mod speed;
 mod util;

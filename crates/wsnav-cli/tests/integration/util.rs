@@ -1,10 +1,4 @@
-use std::collections::BTreeMap;
 use std::path::PathBuf;
-
-use wsnav_io::decode::{Header, JointState, Time};
-use wsnav_io::schema::MessageType;
-use wsnav_io::source::{Skipped, SourceItem};
-use wsnav_io::{Error, McapSource, SourceEvent};
 
 /// A fresh path in the temp directory, unique per process and name.
 pub fn temp_path(name: &str) -> PathBuf {
@@ -13,41 +7,13 @@ pub fn temp_path(name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// A fixture of `wsnav-io`'s tests (one copy of each, with its provenance in the README there).
 pub fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../wsnav-io/tests/fixtures").join(name)
 }
 
-/// Everything a source yields, split into measurements, skips and the final error.
-pub fn drain(source: McapSource) -> (Vec<SourceItem>, Vec<Skipped>, Option<Error>) {
-    let (mut items, mut skips, mut error) = (Vec::new(), Vec::new(), None);
-    for event in source {
-        match event {
-            Ok(SourceEvent::Measurement(m)) => {
-                assert!(error.is_none(), "event after the fatal error");
-                items.push(m);
-            }
-            Ok(SourceEvent::Skipped(s)) => skips.push(s),
-            Err(e) => {
-                assert!(error.is_none(), "two fatal errors");
-                error = Some(e);
-            }
-        }
-    }
-    (items, skips, error)
-}
-
-pub fn joint_state(stamp_ns: i64, names: &[&str], position: &[f64]) -> Vec<u8> {
-    JointState {
-        header: Header { stamp: Time::from_ns(stamp_ns), frame_id: String::new() },
-        name: names.iter().map(|s| (*s).to_owned()).collect(),
-        position: position.to_vec(),
-        velocity: vec![],
-        effort: vec![],
-    }
-    .encode(wsnav_io::cdr::Endian::Little)
-}
-
-/// A writer of hand-made ROS 2 logs.
+/// A writer of hand-made ROS 2 logs (a copy of the one in `wsnav-io`'s tests, with what the
+/// CLI's tests use).
 pub struct RawLog {
     pub writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
 }
@@ -62,11 +28,6 @@ impl RawLog {
             .create(f)
             .unwrap();
         Self { writer }
-    }
-
-    pub fn channel(&mut self, topic: &str, kind: MessageType) -> u16 {
-        let schema = self.writer.add_schema(kind.name(), "ros2msg", kind.definition().as_bytes()).unwrap();
-        self.writer.add_channel(schema, topic, "cdr", &BTreeMap::new()).unwrap()
     }
 
     pub fn write(&mut self, channel_id: u16, log_time: u64, data: &[u8]) {

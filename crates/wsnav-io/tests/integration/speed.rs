@@ -1,6 +1,6 @@
 //! Read speed of `McapSource` against the floor of visiting raw messages with the mcap crate.
 //! Not a timed test; run by hand:
-//! `cargo test -p wsnav-cli --release --test integration speed -- --ignored --nocapture`
+//! `cargo test -p wsnav-io --release --test integration speed -- --ignored --nocapture`
 
 use std::io::{Read, Seek, SeekFrom};
 use std::time::Instant;

@@ -3,16 +3,74 @@
 //! duplicated, years apart). The filters never panic, and whatever they accept leaves the
 //! covariance and the state finite.
 //!
-//! Unlike `wsnav-core`'s own property tests (bounded, plausible inputs), the values here are
-//! unrestricted; plausible values are mixed in so the filters initialise and get deep.
+//! Unlike the property tests in `properties.rs` (bounded, plausible inputs), the values here
+//! are unrestricted; plausible values are mixed in so the filters initialise and get deep.
+//!
+//! A proptest fuzz target like those of `wsnav-io` (`crates/wsnav-io/tests/integration/fuzz.rs`,
+//! whose helpers below are copied from there): `PROPTEST_CASES` cases (default 64, so `cargo
+//! test` stays fast) from `PROPTEST_SEED`; `scripts/fuzz.sh` runs it with thousands of cases.
 
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use wsnav_core::filter::Config;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::runner::{AnyFilter, FilterKind};
 
-use super::{config, wild_f64};
+/// Cases per property: `PROPTEST_CASES`, default 64.
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)
+}
+
+/// The seed: `PROPTEST_SEED` (a number, or `random`); a fixed default, so that `cargo test` in CI
+/// checks the same cases every run while `scripts/fuzz.sh` explores new ones.
+fn seed() -> RngSeed {
+    match std::env::var("PROPTEST_SEED").as_deref() {
+        Ok("random") => RngSeed::Random,
+        Ok(v) => v.parse().unwrap_or(RngSeed::Fixed(DEFAULT_SEED)),
+        Err(_) => RngSeed::Fixed(DEFAULT_SEED),
+    }
+}
+
+const DEFAULT_SEED: u64 = 0x005E_ED0F_3A5D;
+
+/// The proptest configuration: `cases()` cases from `seed()`, no persistence files (failures
+/// become named regression tests instead).
+fn config() -> proptest::test_runner::Config {
+    proptest::test_runner::Config {
+        cases: cases(),
+        failure_persistence: None,
+        rng_seed: seed(),
+        ..proptest::test_runner::Config::default()
+    }
+}
+
+/// Values that break arithmetic.
+const SPECIAL_F64: [f64; 14] = [
+    f64::NAN,
+    -f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::MAX,
+    f64::MIN,
+    f64::MIN_POSITIVE,
+    -f64::MIN_POSITIVE,
+    5e-324,
+    -5e-324,
+    0.0,
+    -0.0,
+    1e300,
+    -1e300,
+];
+
+/// Any f64: mostly plausible, often special, sometimes any bit pattern.
+fn wild_f64(plausible: f64) -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -plausible..plausible,
+        1 => prop::sample::select(SPECIAL_F64.to_vec()),
+        1 => any::<u64>().prop_map(f64::from_bits),
+    ]
+}
 
 const ORIGIN: Geodetic = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
 
@@ -188,7 +246,7 @@ proptest! {
 #[test]
 fn extreme_values_in_every_field_of_an_initialised_filter() {
     for kind in FilterKind::ALL {
-        for v in super::SPECIAL_F64 {
+        for v in SPECIAL_F64 {
             let t = Stamp::Delta(10_000_000);
             let tail = [
                 Op::Angles(t, v, 0.3),

@@ -398,12 +398,15 @@ fn every_truncation_point_of_a_small_log_is_an_error() {
 
 /// Failures the fuzzer found, as named tests with their minimal inputs. Those that still fail
 /// are ignored with the bug named (the fix belongs in src/source.rs, not owned by these tests);
-/// the crash cases run `wsnav-cli run` in a child process so an abort cannot take the test
-/// binary down. The two record-length cases panicked / aborted until 081aa0e gave the mcap
-/// readers a record-length limit; the damaged log without sensor channels iterated nothing and
-/// no error until 33ac6f8.
+/// the crash cases run in a child process (this test binary, running only that test) so an
+/// abort cannot take the test binary down. The two record-length cases panicked / aborted until
+/// 081aa0e gave the mcap readers a record-length limit (they ran `wsnav-cli run` as the child
+/// and checked its exit code 3 until the reader became `wsnav-io`); the damaged log without
+/// sensor channels iterated nothing and no error until 33ac6f8.
 mod regressions {
     use std::process::Command;
+
+    use wsnav_io::{Error, McapSource, TopicConfig};
 
     use super::{Mutation, apply, bases, read, records};
     use crate::util::temp_path;
@@ -420,30 +423,55 @@ mod regressions {
         path
     }
 
-    /// `wsnav-cli run` on the file, in a child process: (exit code, stderr).
-    fn run_exit(path: &std::path::Path) -> (Option<i32>, String) {
-        let o = Command::new(env!("CARGO_BIN_EXE_wsnav-cli"))
-            .args(["run", "--filter", "wheelspeed"])
-            .arg(path)
+    /// Run the test `name` of this module in a child process and check that it passed; in that
+    /// child (`WSNAV_TEST_CHILD` set), run `body`.
+    fn in_child(name: &str, body: impl FnOnce()) {
+        if std::env::var_os("WSNAV_TEST_CHILD").is_some() {
+            body();
+            return;
+        }
+        let test = format!("{}::{name}", module_path!().split_once("::").map_or(module_path!(), |p| p.1));
+        let o = Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", &test, "--nocapture", "--test-threads=1"])
+            .env("WSNAV_TEST_CHILD", "1")
             .output()
             .unwrap();
-        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+        let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success() && out.contains("1 passed"),
+            "{test} in a child: {}\n{out}\n{err}",
+            o.status
+        );
+    }
+
+    /// Open and drain `path`: the error that ended it, which must be one the CLI exits 3 for
+    /// (the file unreadable, not MCAP, truncated or corrupt) and name the file.
+    fn final_error(path: &std::path::Path) -> Error {
+        let e = match McapSource::open(path, &TopicConfig::default()) {
+            Err(e) => e,
+            Ok(source) => match source.last() {
+                Some(Err(e)) => e,
+                other => panic!("no error at the end: {other:?}"),
+            },
+        };
+        assert!(matches!(e, Error::Corrupt { .. } | Error::NotMcap { .. } | Error::Io { .. }), "{e:?}");
+        let name = path.file_name().unwrap().to_str().unwrap();
+        assert!(e.to_string().contains(name), "{e}");
+        e
     }
 
     #[test]
     fn a_record_length_of_u64_max_is_an_error_not_a_panic() {
-        let path = record_length_case(u64::MAX, "regression-len-max.mcap");
-        let (code, err) = run_exit(&path);
-        assert_eq!(code, Some(3), "{err}");
-        assert!(err.contains("regression-len-max.mcap"), "{err}");
+        in_child("a_record_length_of_u64_max_is_an_error_not_a_panic", || {
+            final_error(&record_length_case(u64::MAX, "regression-len-max.mcap"));
+        });
     }
 
     #[test]
     fn a_record_length_of_2_pow_40_is_an_error_not_an_abort() {
-        let path = record_length_case(1 << 40, "regression-len-2e40.mcap");
-        let (code, err) = run_exit(&path);
-        assert_eq!(code, Some(3), "{err}");
-        assert!(err.contains("regression-len-2e40.mcap"), "{err}");
+        in_child("a_record_length_of_2_pow_40_is_an_error_not_an_abort", || {
+            final_error(&record_length_case(1 << 40, "regression-len-2e40.mcap"));
+        });
     }
 
     /// The minimal truncation: 439 bytes of the small-chunk log (header and schema records, no
@@ -453,7 +481,7 @@ mod regressions {
         let base = &bases()[1];
         let path = temp_path("regression-cut-439.mcap");
         std::fs::write(&path, &base.bytes[..439]).unwrap();
-        let source = wsnav_io::McapSource::open(&path, &wsnav_io::TopicConfig::default()).unwrap();
+        let source = McapSource::open(&path, &TopicConfig::default()).unwrap();
         assert!(source.info().scan_error.is_some());
         let last = source.last();
         assert!(matches!(last, Some(Err(_))), "{last:?}");

@@ -1,5 +1,6 @@
 //! Proptest-driven fuzzing (cargo-fuzz needs nightly plus libFuzzer; this runs on stable, in
-//! `cargo test`): the CDR decoders, `McapSource` over mutated logs, and the filters' push API.
+//! `cargo test`): the CDR decoders and `McapSource` over mutated logs. The filters' push API
+//! has its own target in `crates/wsnav-core/tests/integration/fuzz.rs`.
 //!
 //! The case count is `PROPTEST_CASES` (default 64, so `cargo test` stays fast); `scripts/fuzz.sh`
 //! runs every target with thousands of cases. Every failure found is kept as a named
@@ -9,7 +10,6 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
 mod cdr;
-mod filters;
 mod mcap;
 
 /// Cases per property: `PROPTEST_CASES`, default 64.

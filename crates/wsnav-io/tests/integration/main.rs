@@ -1,0 +1,11 @@
+//! wsnav-io integration tests: one binary, one module per area. The tests that run the
+//! `wsnav-cli` binary are in `crates/wsnav-cli/tests/integration/`.
+
+mod chunks;
+mod corrupt;
+mod foreign;
+mod foxglove;
+mod fuzz;
+mod roundtrip;
+mod speed;
+mod util;
