@@ -1,8 +1,9 @@
 //! The `run` loop: a log streamed through one [`Runner`] per filter.
 //!
-//! One reader thread decompresses and decodes ([`McapSource`]) and hands batches of measurements
-//! through bounded channels to one thread per filter; the caller's thread receives the
-//! estimates, batch by batch in filter order, and writes them. Memory stays flat in log length
+//! One reader thread decompresses and decodes (a [`wsnav_io::Source`], opened by
+//! [`wsnav_io::source::open`]) and hands batches of measurements through bounded channels to one
+//! thread per filter; the caller's thread receives the estimates, batch by batch in filter
+//! order, and writes them. Memory stays flat in log length
 //! (a few batches in flight) unless series for a report are asked for (estimates at the output
 //! rate, GNSS fixes and the outage errors).
 //!
@@ -27,7 +28,7 @@ use wsnav_core::{Estimate, Outcome};
 use wsnav_io::config::RunConfig;
 use wsnav_io::csv::{TruthReader, TruthRow};
 use wsnav_io::source::{LogInfo, Sensor, SourceItem};
-use wsnav_io::{Error, McapSource, SourceEvent};
+use wsnav_io::{Error, SourceEvent};
 
 /// Measurements per batch handed from the reader to the filters.
 pub const BATCH: usize = 4096;
@@ -401,7 +402,7 @@ pub fn run(
     progress: &mut dyn FnMut(u64) -> Box<dyn Progress>,
     sink: &mut dyn FnMut(&EstimateOut) -> Result<(), Error>,
 ) -> Result<RunOutcome, PipelineError> {
-    let mut source = McapSource::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
+    let mut source = wsnav_io::source::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
     let info = source.info().clone();
     check_sensors(&info, &spec.kinds)?;
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();

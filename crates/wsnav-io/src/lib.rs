@@ -8,9 +8,13 @@
 //! naming the file, channel (topic), message index and what is wrong.
 //!
 //! Sources (logs in):
-//! - [`source`]: [`McapSource`], reading a ROS 2 MCAP log in header-stamp order (through the
+//! - [`source`]: the [`Source`] trait, what every source yields ([`SourceEvent`]: a
+//!   [`wsnav_core::measurement::Stamped`] [`wsnav_core::measurement::Measurement`] in stamp
+//!   order, or a skipped message), and [`McapSource`], reading a ROS 2 MCAP log (through the
 //!   private `records` (MCAP record layouts), `chunks` (indexed reads on a prefetch thread) and
-//!   `linear` (unindexed or damaged files) modules).
+//!   `linear` (unindexed or damaged files) modules). [`source::open`] opens a log as a
+//!   `Box<dyn Source>`; a new input format is a new module implementing [`Source`] and one arm
+//!   there.
 //! - [`cdr`]: the CDR (XCDR1) reader and writer, little and big endian.
 //! - [`schema`]: the ROS 2 message definitions (`ros2msg`) as rosbag2 stores them.
 //! - [`decode`]: the one module that knows message layouts: CDR bytes to typed ROS messages,
@@ -29,8 +33,10 @@
 //! and to find the log's end.
 //!
 //! ```no_run
-//! use wsnav_io::{McapSource, SourceEvent, TopicConfig};
-//! let source = McapSource::open("drive.mcap", &TopicConfig::default())?;
+//! use wsnav_io::{Sensor, SourceEvent, TopicConfig};
+//! let source = wsnav_io::source::open("drive.mcap", &TopicConfig::default())?;
+//! let wheels = source.info().channel_of(Sensor::Wheels).map(|c| c.topic.clone());
+//! println!("wheels from {wheels:?}");
 //! for event in source {
 //!     match event? {
 //!         SourceEvent::Measurement(item) => { let _ = item.measurement; }
@@ -57,7 +63,7 @@ pub mod source;
 
 pub use foxglove::{EstimateRecord, FoxgloveWriter};
 pub use ros2_writer::Ros2LogWriter;
-pub use source::{McapSource, Sensor, SourceEvent, TopicConfig};
+pub use source::{McapSource, Sensor, Source, SourceEvent, TopicConfig};
 
 /// Result with this crate's [`Error`].
 pub type Result<T, E = Error> = core::result::Result<T, E>;

@@ -1,6 +1,13 @@
-//! [`McapSource`]: a ROS 2 MCAP log as a stream of measurements in header-stamp order.
+//! Sources: a log as a stream of the core's measurements in header-stamp order.
 //!
-//! Files with a summary and chunk index are read through the index in log-time order, chunks
+//! Every source is a [`Source`]: an iterator of [`SourceEvent`]s (a
+//! [`Stamped`]`<`[`Measurement`]`>` with where it came from, or a skipped message) that also
+//! tells what is in the log ([`LogInfo`]: channels, counts, time span, which channel feeds which
+//! [`Sensor`]). [`open`] opens a file as one. The one source today is [`McapSource`], a ROS 2
+//! MCAP log; a new input format (a CAN candump log, an NMEA file) is a module with a type that
+//! implements [`Source`] and an arm in [`open`].
+//!
+//! How [`McapSource`] reads: files with a summary and chunk index are read through the index in log-time order, chunks
 //! decompressed and CRC-checked ahead on their own thread (`chunks`), a few in memory at a time
 //! (more only where chunks overlap in time), so memory stays flat in log length. Files without a
 //! usable summary (unfinished or truncated recordings, a summary that fails its CRC) are scanned
@@ -236,6 +243,25 @@ pub enum SourceEvent {
     Measurement(SourceItem),
     /// A message that was skipped, yielded when read (not reordered).
     Skipped(Skipped),
+}
+
+/// A log opened for reading, whatever its format.
+///
+/// Iteration yields `Ok` events, the measurements among them in header-stamp order (equal
+/// stamps in [`Measurement::rank`] order, then read order); then at most one `Err` (a truncated or corrupt file, after
+/// everything before the damage has been yielded); then `None`. `Send`, so that a reader thread
+/// can own it.
+pub trait Source: Iterator<Item = Result<SourceEvent, Error>> + Send {
+    /// The log's channels, counts, time span and sensor mapping, known at open.
+    fn info(&self) -> &LogInfo;
+}
+
+/// Open the log at `path` as a [`Source`], channels mapped to sensors by `config`.
+///
+/// Every log is read as ROS 2 MCAP today ([`McapSource::open`], whose errors these are; a file
+/// that is not MCAP is [`Error::NotMcap`]). A new format adds its arm here.
+pub fn open(path: impl AsRef<Path>, config: &TopicConfig) -> Result<Box<dyn Source>> {
+    Ok(Box::new(McapSource::open(path, config)?))
 }
 
 #[derive(Debug)]
@@ -738,6 +764,12 @@ impl Sink {
                 .pending
                 .front()
                 .is_some_and(|f| f.item.log_time_ns.saturating_add(self.window_ns) <= self.latest_log_time_ns)
+    }
+}
+
+impl Source for McapSource {
+    fn info(&self) -> &LogInfo {
+        &self.info
     }
 }
 

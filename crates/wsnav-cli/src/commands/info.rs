@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
+use wsnav_io::TopicConfig;
 use wsnav_io::source::{LogInfo, Sensor};
-use wsnav_io::{McapSource, TopicConfig};
 
 use super::Context;
 
@@ -28,9 +28,10 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
         Some(p) => wsnav_io::config::load(p)?.topics,
         None => TopicConfig::default(),
     };
-    // The sensor mapping needs McapSource; when it fails (ambiguous channels, say) still list
+    // The sensor mapping needs an opened source; when it fails (ambiguous channels, say) still list
     // the channels and say why.
-    let (info, mapping_problem): (LogInfo, Option<String>) = match McapSource::open(&args.log, &topics) {
+    let (info, mapping_problem): (LogInfo, Option<String>) = match wsnav_io::source::open(&args.log, &topics)
+    {
         Ok(source) => (source.info().clone(), None),
         Err(
             e @ (wsnav_io::Error::AmbiguousSensor { .. }

@@ -109,8 +109,8 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     let kinds = if let Some(name) = &args.filter {
         parse_filter(name)?
     } else {
-        let source = wsnav_io::McapSource::open(&args.log, &config.topics)?;
-        if source.topic_of(Sensor::Imu).is_some() {
+        let source = wsnav_io::source::open(&args.log, &config.topics)?;
+        if source.info().channel_of(Sensor::Imu).is_some() {
             vec![FilterKind::Wheelspeed, FilterKind::Gyro]
         } else {
             vec![FilterKind::Wheelspeed]
