@@ -412,8 +412,7 @@ pub fn run(
     let mut first_batch = Vec::with_capacity(BATCH);
     for event in source.by_ref() {
         match event {
-            Ok(SourceEvent::Measurement(mut item)) => {
-                item.measurement = spec.config.measurement(item.measurement);
+            Ok(SourceEvent::Measurement(item)) => {
                 first_batch.push(item);
                 break;
             }
@@ -472,7 +471,6 @@ pub fn run(
     let total: u64 =
         info.channels.iter().filter(|c| c.sensor.is_some()).filter_map(|c| c.message_count).sum();
     let mut bar = progress(total);
-    let config = spec.config.clone();
     let result = std::thread::scope(|scope| {
         let mut batch_txs: Vec<SyncSender<Batch>> = Vec::new();
         let mut out_rxs: Vec<Receiver<Vec<EstimateOut>>> = Vec::new();
@@ -519,8 +517,7 @@ pub fn run(
                 if fatal.is_none() {
                     for event in source {
                         match event {
-                            Ok(SourceEvent::Measurement(mut item)) => {
-                                item.measurement = config.measurement(item.measurement);
+                            Ok(SourceEvent::Measurement(item)) => {
                                 read[sensor_slot(item.sensor)] += 1;
                                 let t = item.measurement.stamp_ns;
                                 span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));

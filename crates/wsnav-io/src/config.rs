@@ -15,7 +15,7 @@
 //! right = "rear_right_wheel_joint"
 //! [input]
 //! wheel_field = "auto"     # "position" (rad), "velocity" (rad/s) or "auto"
-//! wheel_velocity_unit = "radps"  # or "mps" (divided by wheel_radius_m)
+//! wheel_velocity_unit = "radps"  # or "mps": speeds over ground, taken at wheel_radius_m
 //! imu_yaw_axis = "z"       # "x", "y", "z", "-x", "-y", "-z"
 //! ticks_per_rev = 100      # encoder resolution, for the quantisation noise model
 //! [tuning]
@@ -32,10 +32,9 @@ use std::path::Path;
 
 use serde::Deserialize;
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
 use wsnav_core::{Config, Tuning, Vehicle};
 
-use crate::decode::{DecodeConfig, ImuAxis, WheelField};
+use crate::decode::{DecodeConfig, ImuAxis, WheelField, WheelVelocityUnit};
 use crate::source::TopicConfig;
 
 /// Everything a run is configured with.
@@ -43,46 +42,20 @@ use crate::source::TopicConfig;
 pub struct RunConfig {
     /// The filter configuration.
     pub filter: Config,
-    /// Which topics and fields carry the sensors.
+    /// Which topics and fields carry the sensors, and in which units
+    /// ([`DecodeConfig::wheel_velocity_unit`]).
     pub topics: TopicConfig,
-    /// Wheel `velocity` fields are speeds in m/s (divided by the nominal radius).
-    pub wheel_velocity_mps: bool,
     /// Estimates per second in the outputs.
     pub output_rate_hz: f64,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
-        Self {
-            filter: Config::default(),
-            topics: TopicConfig::default(),
-            wheel_velocity_mps: false,
-            output_rate_hz: 10.0,
-        }
+        Self { filter: Config::default(), topics: TopicConfig::default(), output_rate_hz: 10.0 }
     }
 }
 
 impl RunConfig {
-    /// A decoded measurement as the filters take it: with `wheel_velocity_unit = "mps"`, wheel
-    /// `velocity` fields are speeds over ground ([`WheelSample::Speeds`]). Every adapter calls
-    /// this, so they cannot drift.
-    pub fn measurement(&self, m: Stamped<Measurement>) -> Stamped<Measurement> {
-        match m.value {
-            Measurement::Wheels(WheelSample::Rates { left_radps, right_radps })
-                if self.wheel_velocity_mps =>
-            {
-                Stamped {
-                    value: Measurement::Wheels(WheelSample::Speeds {
-                        left_mps: left_radps,
-                        right_mps: right_radps,
-                    }),
-                    ..m
-                }
-            }
-            _ => m,
-        }
-    }
-
     /// The output period (ns) for [`wsnav_core::runner::RunOptions`].
     pub fn output_period_ns(&self) -> i64 {
         (1e9 / self.output_rate_hz) as i64
@@ -275,9 +248,9 @@ fn build(file: File) -> Result<RunConfig, String> {
             };
         }
         if let Some(u) = i.wheel_velocity_unit {
-            out.wheel_velocity_mps = match u.as_str() {
-                "radps" => false,
-                "mps" => true,
+            decode.wheel_velocity_unit = match u.as_str() {
+                "radps" => WheelVelocityUnit::Radps,
+                "mps" => WheelVelocityUnit::Mps,
                 _ => return Err(format!("input.wheel_velocity_unit must be radps or mps, not {u:?}")),
             };
         }
@@ -368,7 +341,7 @@ rate_hz = 20
         assert_eq!(c.filter.vehicle.antenna_m, [1.2, -0.1]);
         assert_eq!(c.topics.wheels.as_deref(), Some("/wheels"));
         assert_eq!(c.topics.decode.left_joint, "l");
-        assert!(c.wheel_velocity_mps);
+        assert_eq!(c.topics.decode.wheel_velocity_unit, WheelVelocityUnit::Mps);
         assert!(c.topics.decode.imu_axis.negate);
         assert!((c.filter.tuning.wheel_tick_rad - core::f64::consts::TAU / 2000.0).abs() < 1e-15);
         assert_eq!(c.filter.tuning.gnss_position_sigma_m, 1.5);

@@ -345,6 +345,17 @@ pub enum WheelField {
     Velocity,
 }
 
+/// What a JointState `velocity` holds (the `[input] wheel_velocity_unit` key).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WheelVelocityUnit {
+    /// Wheel rates (rad/s), decoded as [`WheelSample::Rates`].
+    #[default]
+    Radps,
+    /// Wheel speeds over ground (m/s), as CAN wheel-speed signals are, decoded as
+    /// [`WheelSample::Speeds`] (the filters take them at the configured nominal radius).
+    Mps,
+}
+
 /// A body axis of the IMU.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Axis {
@@ -396,6 +407,8 @@ pub struct DecodeConfig {
     pub right_joint: String,
     /// Which JointState field to use.
     pub wheel_field: WheelField,
+    /// What the `velocity` field holds.
+    pub wheel_velocity_unit: WheelVelocityUnit,
     /// The IMU yaw axis.
     pub imu_axis: ImuAxis,
 }
@@ -406,6 +419,7 @@ impl Default for DecodeConfig {
             left_joint: DEFAULT_LEFT_JOINT.to_owned(),
             right_joint: DEFAULT_RIGHT_JOINT.to_owned(),
             wheel_field: WheelField::Auto,
+            wheel_velocity_unit: WheelVelocityUnit::Radps,
             imu_axis: ImuAxis::default(),
         }
     }
@@ -614,10 +628,10 @@ fn wheels_from_cdr(payload: &[u8], config: &DecodeConfig) -> Result<Stamped<Meas
         return Err(DecodeError::LengthMismatch { field, len: values.len(), names: n });
     }
     let (l, rr) = (values.get(li).unwrap_or(f64::NAN), values.get(ri).unwrap_or(f64::NAN));
-    let sample = if use_position {
-        WheelSample::Angles { left_rad: l, right_rad: rr }
-    } else {
-        WheelSample::Rates { left_radps: l, right_radps: rr }
+    let sample = match (use_position, config.wheel_velocity_unit) {
+        (true, _) => WheelSample::Angles { left_rad: l, right_rad: rr },
+        (false, WheelVelocityUnit::Radps) => WheelSample::Rates { left_radps: l, right_radps: rr },
+        (false, WheelVelocityUnit::Mps) => WheelSample::Speeds { left_mps: l, right_mps: rr },
     };
     Ok(Stamped { stamp_ns: stamp_ns(stamp)?, value: Measurement::Wheels(sample) })
 }
@@ -712,7 +726,7 @@ mod tests {
     }
 
     #[test]
-    fn joint_state_maps_to_angles_or_rates() {
+    fn joint_state_maps_to_angles_rates_or_speeds() {
         let cfg = DecodeConfig::default();
         let m = measurement_from_cdr(
             MessageType::JointState,
@@ -737,6 +751,23 @@ mod tests {
         )
         .unwrap();
         assert_eq!(m.value, Measurement::Wheels(WheelSample::Rates { left_radps: 3.0, right_radps: 4.0 }));
+        let mps = DecodeConfig { wheel_velocity_unit: WheelVelocityUnit::Mps, ..vel };
+        let m = measurement_from_cdr(
+            MessageType::JointState,
+            &joints(vec![1.0, 2.0], vec![3.0, 4.0]).encode(Endian::Little),
+            &mps,
+        )
+        .unwrap();
+        assert_eq!(m.value, Measurement::Wheels(WheelSample::Speeds { left_mps: 3.0, right_mps: 4.0 }));
+        // Positions stay angles whatever the velocity unit.
+        let auto = DecodeConfig { wheel_field: WheelField::Auto, ..mps };
+        let m = measurement_from_cdr(
+            MessageType::JointState,
+            &joints(vec![1.0, 2.0], vec![3.0, 4.0]).encode(Endian::Little),
+            &auto,
+        )
+        .unwrap();
+        assert_eq!(m.value, Measurement::Wheels(WheelSample::Angles { left_rad: 1.0, right_rad: 2.0 }));
     }
 
     #[test]

@@ -18,7 +18,9 @@
 //! - [`cdr`]: the CDR (XCDR1) reader and writer, little and big endian.
 //! - [`schema`]: the ROS 2 message definitions (`ros2msg`) as rosbag2 stores them.
 //! - [`decode`]: the one module that knows message layouts: CDR bytes to typed ROS messages,
-//!   and those to core measurements.
+//!   and those to core measurements, in the units the core takes (the one place units are
+//!   settled: wheel `velocity` fields become rates in rad/s or, with `wheel_velocity_unit =
+//!   "mps"`, speeds over ground in m/s).
 //!
 //! Sinks (logs out):
 //! - [`ros2_writer`]: [`Ros2LogWriter`], writing measurements as a ROS 2 MCAP log.

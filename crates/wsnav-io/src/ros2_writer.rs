@@ -153,7 +153,7 @@ fn encode_body(w: &mut CdrWriter, m: &Measurement) {
                     w.f64_sequence(&[left_rad, right_rad]);
                     w.f64_sequence(&[]);
                 }
-                // Speeds are written as they are: the log's config says `wheel_velocity_unit = "mps"`.
+                // Speeds are written as they are: read them back with `wheel_velocity_unit = "mps"`.
                 WheelSample::Rates { left_radps: left, right_radps: right }
                 | WheelSample::Speeds { left_mps: left, right_mps: right } => {
                     w.f64_sequence(&[]);

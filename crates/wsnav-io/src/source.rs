@@ -248,7 +248,8 @@ pub enum SourceEvent {
 /// A log opened for reading, whatever its format.
 ///
 /// Iteration yields `Ok` events, the measurements among them in header-stamp order (equal
-/// stamps in [`Measurement::rank`] order, then read order); then at most one `Err` (a truncated or corrupt file, after
+/// stamps in [`Measurement::rank`] order, then read order) in the units the core takes
+/// (settled once, at decode); then at most one `Err` (a truncated or corrupt file, after
 /// everything before the damage has been yielded); then `None`. `Send`, so that a reader thread
 /// can own it.
 pub trait Source: Iterator<Item = Result<SourceEvent, Error>> + Send {

@@ -221,16 +221,14 @@ pub struct OwnedStreams {
 }
 
 impl OwnedStreams {
-    /// Append a measurement to its stream. `wheel_speeds_mps`: rates are speeds in m/s.
-    pub fn push(&mut self, m: &Stamped<Measurement>, wheel_speeds_mps: bool) {
+    /// Append a measurement to its stream; the wheel kind is the sample's.
+    pub fn push(&mut self, m: &Stamped<Measurement>) {
         match m.value {
             Measurement::Wheels(w) => {
                 self.wheel_stamp_ns.push(m.stamp_ns);
                 let (l, r, kind) = match w {
                     WheelSample::Angles { left_rad, right_rad } => (left_rad, right_rad, 0),
-                    WheelSample::Rates { left_radps, right_radps } => {
-                        (left_radps, right_radps, if wheel_speeds_mps { 2 } else { 1 })
-                    }
+                    WheelSample::Rates { left_radps, right_radps } => (left_radps, right_radps, 1),
                     WheelSample::Speeds { left_mps, right_mps } => (left_mps, right_mps, 2),
                 };
                 self.wheel_left.push(l);
@@ -453,7 +451,7 @@ pub fn _simulate<'py>(
             sim::simulate(config).map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
         let mut streams = OwnedStreams::default();
         for m in &drive.measurements {
-            streams.push(m, false);
+            streams.push(m);
         }
         Ok((streams, drive))
     })?;
@@ -531,7 +529,7 @@ pub fn _read_mcap<'py>(
         let mut error = None;
         for event in source {
             match event {
-                Ok(SourceEvent::Measurement(item)) => streams.push(&item.measurement, run.wheel_velocity_mps),
+                Ok(SourceEvent::Measurement(item)) => streams.push(&item.measurement),
                 Ok(SourceEvent::Skipped(s)) => {
                     skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
                 }

@@ -5,7 +5,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{GnssFix, Measurement, Stamped};
+use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_io::Ros2LogWriter;
 
 use crate::util::{fixture, temp_path};
@@ -430,4 +430,52 @@ fn negative_outage_end_counts_in_header_stamps_when_log_time_differs() {
         assert!(out.contains("GNSS outage: 10.0 .. 35.0 s from the first stamp (25.0 s)"), "{out}");
         assert!(out.contains("Position Error (m)"), "{out}");
     }
+}
+
+/// A straight 30 s drive east at 10 m/s: wheels and gyro at 100 Hz, GNSS fix and velocity at
+/// 10 Hz; the wheels as `wheels(speed_mps)`.
+fn straight_drive(path: &Path, wheels: impl Fn(f64) -> WheelSample) {
+    let mut w = Ros2LogWriter::create(path).unwrap();
+    let deg_per_m = 1.0 / (111_320.0 * 37.0_f64.to_radians().cos());
+    for i in 0..3000_i64 {
+        let stamp_ns = 1_000_000_000 + i * 10_000_000;
+        let t = i as f64 * 0.01;
+        w.write(&Stamped { stamp_ns, value: Measurement::Wheels(wheels(10.0)) }).unwrap();
+        w.write(&Stamped { stamp_ns, value: Measurement::Gyro { yaw_rate_radps: 0.0 } }).unwrap();
+        if i % 10 == 0 {
+            let position = Geodetic { lat_deg: 37.0, lon_deg: -122.0 + 10.0 * t * deg_per_m, alt_m: 0.0 };
+            let fix = GnssFix { position, sigma_east_m: 0.5, sigma_north_m: 0.5 };
+            w.write(&Stamped { stamp_ns, value: Measurement::GnssFix(fix) }).unwrap();
+            let velocity = GnssVelocity { east_mps: 10.0, north_mps: 0.0, sigma_mps: 0.1 };
+            w.write(&Stamped { stamp_ns, value: Measurement::GnssVelocity(velocity) }).unwrap();
+        }
+    }
+    w.finish().unwrap();
+}
+
+/// `[input] wheel_velocity_unit = "mps"`: JointState velocities read as wheel speeds over ground
+/// give exactly the estimates of the same wheels as rates (rad/s) at the nominal radius (a power
+/// of two here, so that speed / radius is exact).
+#[test]
+fn wheel_speeds_in_mps_give_the_estimates_of_rates_at_the_nominal_radius() {
+    let radius_m = 0.25;
+    let (rates, speeds) = (temp_path("wheels-radps.mcap"), temp_path("wheels-mps.mcap"));
+    straight_drive(&rates, |v| WheelSample::Rates { left_radps: v / radius_m, right_radps: v / radius_m });
+    straight_drive(&speeds, |v| WheelSample::Speeds { left_mps: v, right_mps: v });
+    let (conf_radps, conf_mps) = (temp_path("wheels-radps.toml"), temp_path("wheels-mps.toml"));
+    let vehicle = format!("[vehicle]\nwheel_radius_m = {radius_m}\n");
+    std::fs::write(&conf_radps, &vehicle).unwrap();
+    std::fs::write(&conf_mps, format!("{vehicle}[input]\nwheel_velocity_unit = \"mps\"\n")).unwrap();
+    let mut outputs = Vec::new();
+    for (log, conf) in [(&rates, &conf_radps), (&speeds, &conf_mps)] {
+        let csv = log.with_extension("csv");
+        ok(&["run", s(log), "--filter", "all", "--config", s(conf), "--csv", s(&csv)]);
+        outputs.push(std::fs::read_to_string(&csv).unwrap());
+    }
+    let (_, header, rows) = read_csv(&rates.with_extension("csv"));
+    assert!(rows.len() > 4 * 250, "{} rows", rows.len());
+    let speed = header.iter().position(|h| h == "speed_mps").unwrap();
+    let last: f64 = rows.last().unwrap()[speed].parse().unwrap();
+    assert!((last - 10.0).abs() < 0.1, "speed {last}");
+    assert!(outputs[0] == outputs[1], "the m/s log's estimates differ from the rad/s log's");
 }

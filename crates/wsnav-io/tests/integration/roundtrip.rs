@@ -189,3 +189,43 @@ fn channels_are_found_by_type_and_ambiguity_is_an_error() {
         "{err}"
     );
 }
+
+/// Wheel speeds (m/s) written as JointState velocities come back as speeds with
+/// `wheel_velocity_unit = "mps"` (the units are settled once, at decode) and as rates without
+/// it; through `source::open`, the pipeline's way in, as through `McapSource`.
+#[test]
+fn wheel_velocities_in_mps_are_decoded_as_speeds() {
+    let path = temp_path("speeds.mcap");
+    let speeds: Vec<Stamped<Measurement>> = (0..100_i64)
+        .map(|i| Stamped {
+            stamp_ns: 1_000_000_000 + i * 10_000_000,
+            value: Measurement::Wheels(WheelSample::Speeds {
+                left_mps: 10.0 + i as f64 * 0.01,
+                right_mps: 10.5,
+            }),
+        })
+        .collect();
+    let mut w = Ros2LogWriter::create(&path).unwrap();
+    for m in &speeds {
+        w.write(m).unwrap();
+    }
+    w.finish().unwrap();
+
+    let mps = wsnav_io::config::parse("[input]\nwheel_velocity_unit = \"mps\"\n", "test").unwrap().topics;
+    let source = wsnav_io::source::open(&path, &mps).unwrap();
+    assert_eq!(source.info().channel_of(Sensor::Wheels).map(|c| c.topic.as_str()), Some("/joint_states"));
+    let (items, skips, error) = drain(source);
+    assert!(error.is_none() && skips.is_empty(), "{error:?} {skips:?}");
+    let got: Vec<Stamped<Measurement>> = items.iter().map(|i| i.measurement).collect();
+    assert_eq!(got, speeds);
+
+    let (items, _, _) = drain(McapSource::open(&path, &TopicConfig::default()).unwrap());
+    assert_eq!(items.len(), speeds.len());
+    for (got, want) in items.iter().zip(&speeds) {
+        let Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }) = want.value else {
+            unreachable!()
+        };
+        let rates = WheelSample::Rates { left_radps: left_mps, right_radps: right_mps };
+        assert_eq!(got.measurement.value, Measurement::Wheels(rates));
+    }
+}

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use wsnav_io::decode::{Header, JointState, Time};
 use wsnav_io::schema::MessageType;
 use wsnav_io::source::{Skipped, SourceItem};
-use wsnav_io::{Error, McapSource, SourceEvent};
+use wsnav_io::{Error, SourceEvent};
 
 /// A fresh path in the temp directory, unique per process and name.
 pub fn temp_path(name: &str) -> PathBuf {
@@ -18,7 +18,9 @@ pub fn fixture(name: &str) -> PathBuf {
 }
 
 /// Everything a source yields, split into measurements, skips and the final error.
-pub fn drain(source: McapSource) -> (Vec<SourceItem>, Vec<Skipped>, Option<Error>) {
+pub fn drain(
+    source: impl Iterator<Item = Result<SourceEvent, Error>>,
+) -> (Vec<SourceItem>, Vec<Skipped>, Option<Error>) {
     let (mut items, mut skips, mut error) = (Vec::new(), Vec::new(), None);
     for event in source {
         match event {

@@ -11,7 +11,7 @@ use proptest::prelude::*;
 use wsnav_io::cdr::Endian;
 use wsnav_io::decode::{
     DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion, Time, Twist, TwistStamped,
-    TwistWithCovarianceStamped, Vector3, WheelField, measurement_from_cdr,
+    TwistWithCovarianceStamped, Vector3, WheelField, WheelVelocityUnit, measurement_from_cdr,
 };
 use wsnav_io::schema::MessageType;
 
@@ -224,14 +224,20 @@ fn mutate(bytes: &mut Vec<u8>, m: &Mutation) {
     }
 }
 
-fn decode_configs() -> [DecodeConfig; 3] {
+fn decode_configs() -> [DecodeConfig; 4] {
     [
         DecodeConfig::default(),
         DecodeConfig { wheel_field: WheelField::Velocity, ..DecodeConfig::default() },
         DecodeConfig {
+            wheel_field: WheelField::Velocity,
+            wheel_velocity_unit: WheelVelocityUnit::Mps,
+            ..DecodeConfig::default()
+        },
+        DecodeConfig {
             left_joint: "x".into(),
             right_joint: String::new(),
             wheel_field: WheelField::Position,
+            wheel_velocity_unit: WheelVelocityUnit::Radps,
             imu_axis: "-x".parse().unwrap(),
         },
     ]
