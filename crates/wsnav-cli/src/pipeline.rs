@@ -1,8 +1,9 @@
 //! The `run` loop: a log streamed through one [`Runner`] per filter.
 //!
-//! One reader thread decompresses and decodes ([`McapSource`]) and hands batches of measurements
-//! through bounded channels to one thread per filter; the caller's thread receives the
-//! estimates, batch by batch in filter order, and writes them. Memory stays flat in log length
+//! One reader thread decompresses and decodes (a [`wsnav_io::Source`], opened by
+//! [`wsnav_io::source::open`]) and hands batches of measurements through bounded channels to one
+//! thread per filter; the caller's thread receives the estimates, batch by batch in filter
+//! order, and writes them. Memory stays flat in log length
 //! (a few batches in flight) unless series for a report are asked for (estimates at the output
 //! rate, GNSS fixes and the outage errors).
 //!
@@ -24,10 +25,10 @@ use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
 use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
 use wsnav_core::{Estimate, Outcome};
 
-use crate::config::RunConfig;
-use crate::csv::{TruthReader, TruthRow};
-use crate::source::{LogInfo, Sensor, SourceItem};
-use crate::{Error, McapSource, SourceEvent};
+use wsnav_io::config::RunConfig;
+use wsnav_io::csv::{TruthReader, TruthRow};
+use wsnav_io::source::{LogInfo, Sensor, SourceItem};
+use wsnav_io::{Error, SourceEvent};
 
 /// Measurements per batch handed from the reader to the filters.
 pub const BATCH: usize = 4096;
@@ -410,7 +411,7 @@ pub fn run(
     progress: &mut dyn FnMut(u64) -> Box<dyn Progress>,
     sink: &mut dyn FnMut(&EstimateOut) -> Result<(), Error>,
 ) -> Result<RunOutcome, PipelineError> {
-    let mut source = McapSource::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
+    let mut source = wsnav_io::source::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
     let info = source.info().clone();
     check_sensors(&info, &spec.kinds)?;
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
@@ -420,8 +421,7 @@ pub fn run(
     let mut first_batch = Vec::with_capacity(BATCH);
     for event in source.by_ref() {
         match event {
-            Ok(SourceEvent::Measurement(mut item)) => {
-                item.measurement = spec.config.measurement(item.measurement);
+            Ok(SourceEvent::Measurement(item)) => {
                 first_batch.push(item);
                 break;
             }
@@ -480,7 +480,6 @@ pub fn run(
     let total: u64 =
         info.channels.iter().filter(|c| c.sensor.is_some()).filter_map(|c| c.message_count).sum();
     let mut bar = progress(total);
-    let config = spec.config.clone();
     let result = std::thread::scope(|scope| {
         let mut batch_txs: Vec<SyncSender<Batch>> = Vec::new();
         let mut out_rxs: Vec<Receiver<Vec<EstimateOut>>> = Vec::new();
@@ -527,8 +526,7 @@ pub fn run(
                 if fatal.is_none() {
                     for event in source {
                         match event {
-                            Ok(SourceEvent::Measurement(mut item)) => {
-                                item.measurement = config.measurement(item.measurement);
+                            Ok(SourceEvent::Measurement(item)) => {
                                 read[sensor_slot(item.sensor)] += 1;
                                 let t = item.measurement.stamp_ns;
                                 span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
@@ -611,24 +609,10 @@ fn sensor_slot(sensor: Sensor) -> usize {
 fn note_skip(
     skipped: &mut BTreeMap<(String, String), u64>,
     warnings: &mut Vec<String>,
-    s: &crate::source::Skipped,
+    s: &wsnav_io::source::Skipped,
 ) {
-    *skipped.entry((s.topic.to_string(), skip_reason(&s.reason))).or_default() += 1;
+    *skipped.entry((s.topic.to_string(), s.reason.summary().to_owned())).or_default() += 1;
     if warnings.len() < KEPT_WARNINGS {
         warnings.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
     }
-}
-
-/// A short name for a skip reason (the variant of [`crate::decode::DecodeError`]).
-fn skip_reason(e: &crate::decode::DecodeError) -> String {
-    use crate::decode::DecodeError as D;
-    match e {
-        D::Cdr(_) => "malformed CDR",
-        D::NoJoint { .. } => "joint missing",
-        D::LengthMismatch { .. } => "array length mismatch",
-        D::NoWheelValues { .. } => "no wheel values",
-        D::NoFix { .. } => "no fix (status < 0)",
-        D::BadStamp { .. } => "bad stamp",
-    }
-    .to_owned()
 }

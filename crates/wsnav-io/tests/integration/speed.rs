@@ -1,14 +1,14 @@
 //! Read speed of `McapSource` against the floor of visiting raw messages with the mcap crate.
 //! Not a timed test; run by hand:
-//! `cargo test -p wsnav-cli --release --test integration speed -- --ignored --nocapture`
+//! `cargo test -p wsnav-io --release --test integration speed -- --ignored --nocapture`
 
 use std::io::{Read, Seek, SeekFrom};
 use std::time::Instant;
 
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader};
-use wsnav_cli::source::TopicConfig;
-use wsnav_cli::{McapSource, Ros2LogWriter, SourceEvent};
 use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
+use wsnav_io::source::TopicConfig;
+use wsnav_io::{McapSource, Ros2LogWriter, SourceEvent};
 
 use crate::util::temp_path;
 

@@ -54,7 +54,7 @@ impl Ros2LogWriter {
         })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!("wsnav-cli/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
+            .library(concat!("wsnav-io/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(768 * 1024))
             .create(BufWriter::with_capacity(1 << 20, f))
@@ -153,7 +153,7 @@ fn encode_body(w: &mut CdrWriter, m: &Measurement) {
                     w.f64_sequence(&[left_rad, right_rad]);
                     w.f64_sequence(&[]);
                 }
-                // Speeds are written as they are: the log's config says `wheel_velocity_unit = "mps"`.
+                // Speeds are written as they are: read them back with `wheel_velocity_unit = "mps"`.
                 WheelSample::Rates { left_radps: left, right_radps: right }
                 | WheelSample::Speeds { left_mps: left, right_mps: right } => {
                     w.f64_sequence(&[]);
