@@ -1,12 +1,12 @@
 //! Filter throughput on a simulated garage drive (1 kHz wheels, 100 Hz gyro, 10 Hz GNSS):
-//! each of the four filters through the shared runner, against the floor of visiting every
+//! each of the four filters through the shared session, against the floor of visiting every
 //! measurement, in the same run. `cargo bench -p wsnav-benches --bench filters`.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use wsnav_core::Tuning;
-use wsnav_core::runner::{FilterKind, RunOptions, Runner};
+use wsnav_core::session::{FilterKind, Session, SessionOptions};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{Scenario, SimConfig, simulate};
 
@@ -24,11 +24,12 @@ fn filters(c: &mut Criterion) {
     for kind in FilterKind::ALL {
         group.bench_function(kind.name(), |b| {
             b.iter(|| {
-                let mut runner = Runner::new(kind, config, RunOptions::default()).expect("valid config");
+                let mut session =
+                    Session::new(kind, config, SessionOptions::default()).expect("valid config");
                 for m in &drive.measurements {
-                    let _ = black_box(runner.push(m));
+                    let _ = black_box(session.push(m));
                 }
-                runner.filter().estimate()
+                session.filter().estimate()
             });
         });
     }

@@ -94,7 +94,15 @@ _STREAMS: Dict[str, List[Tuple[str, bool, bool, float]]] = {
         ("truth_speed_mps", False, True, np.nan),
     ],
 }
-_SIM_TRUTH_EXTRA = ("truth_yaw_rate_radps", "truth_distance_m", "truth_radius_left_m", "truth_radius_right_m")
+_SIM_TRUTH_EXTRA = (
+    "truth_yaw_rate_radps",
+    "truth_distance_m",
+    "truth_radius_left_m",
+    "truth_radius_right_m",
+    "truth_lat_deg",
+    "truth_lon_deg",
+    "truth_alt_m",
+)
 
 
 def _as_array(name: str, value: Any, *, stamps: bool, nan_ok: bool) -> np.ndarray:
@@ -338,6 +346,10 @@ class Drive:
             d[key] = np.ascontiguousarray(stamps, dtype=np.int64)
             for column, *_ in columns:
                 d[column] = np.ascontiguousarray(getattr(self, column), dtype=np.float64)
+        for column in ("truth_lat_deg", "truth_lon_deg", "truth_alt_m"):
+            v = getattr(self, column, None)
+            if v is not None and self.truth_stamp_ns is not None and len(v) == len(self.truth_stamp_ns):
+                d[column] = np.ascontiguousarray(v, dtype=np.float64)
         return d
 
     def __repr__(self) -> str:

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use wsnav_cli::pipeline::{self, NoProgress, Progress, RunSpec};
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_io::config::RunConfig;
 use wsnav_io::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
 use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};

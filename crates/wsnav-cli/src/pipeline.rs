@@ -1,4 +1,4 @@
-//! The `run` loop: a log streamed through one [`Runner`] per filter.
+//! The `run` command's threads and sinks around one [`Session`] per filter.
 //!
 //! One reader thread decompresses and decodes (a [`wsnav_io::Source`], opened by
 //! [`wsnav_io::source::open`]) and hands batches of measurements through bounded channels to one
@@ -18,12 +18,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
-use wsnav_core::filter::Stats;
+use wsnav_core::Estimate;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::Measurement;
-use wsnav_core::metrics::{GnssOutage, OutageMetrics, Pose, PoseError};
-use wsnav_core::runner::{FilterKind, Reference, RunCounts, RunOptions, Runner};
-use wsnav_core::{Estimate, Outcome};
+use wsnav_core::metrics::{GnssOutage, PoseError};
+use wsnav_core::session::{FilterKind, Output, Reference, Session, SessionOptions, Summary, Truth};
 
 use wsnav_io::config::RunConfig;
 use wsnav_io::csv::{TruthReader, TruthRow};
@@ -56,71 +55,28 @@ pub struct RunSpec {
 }
 
 /// One estimate ready to be written.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct EstimateOut {
     /// Which filter.
     pub kind: FilterKind,
-    /// The estimate.
-    pub estimate: Estimate,
-    /// Its geodetic position.
-    pub position: Geodetic,
-    /// Origin of the filter's ENU frame.
-    pub origin: Geodetic,
-    /// NIS of the latest GNSS position update, when there was one.
-    pub nis: Option<f64>,
-    /// The full state, in `estimate.state_names` order.
-    pub state: Vec<f64>,
-    /// Its covariance diagonal, same order.
-    pub covariance_diagonal: Vec<f64>,
+    /// The estimate with its geodetic position, output frame, NIS and full state.
+    pub output: Output,
 }
 
-/// What happened to the GNSS fixes one filter saw.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct FixCounts {
-    /// Applied.
-    pub used: u64,
-    /// Rejected by the gate.
-    pub gated: u64,
-    /// Withheld by the software outage.
-    pub withheld: u64,
-    /// Valid but unused (before initialisation, duplicate stamps, ...).
-    pub ignored: u64,
-    /// Refused by the filter as invalid.
-    pub refused: u64,
-}
-
-/// What one filter did.
+/// What one filter did: the session's summary, and what the CLI keeps beside it.
 #[derive(Clone, Debug)]
 pub struct FilterOutcome {
-    /// The filter.
-    pub kind: FilterKind,
-    /// Its counters.
-    pub stats: Stats,
-    /// What the runner withheld and returned.
-    pub counts: RunCounts,
-    /// GNSS fix bookkeeping.
-    pub fixes: FixCounts,
-    /// The outage table, when an outage was given and seen.
-    pub metrics: Option<OutageMetrics>,
-    /// The last estimate.
-    pub final_estimate: Option<Estimate>,
-    /// The estimate when the outage began.
-    pub pre_outage_estimate: Option<Estimate>,
-    /// Measurements the filter refused.
-    pub refused: u64,
-    /// The first refusals: "topic message N: why".
+    /// The session's summary (counters, fixes, refusals, the outage table, calibration).
+    pub summary: Summary,
+    /// The first refusals: "topic message N: why" (all are counted in the summary).
     pub warnings: Vec<String>,
-    /// Path length of the output-rate estimates (m).
-    pub distance_m: f64,
-    /// ENU origin of the filter.
-    pub origin: Option<Geodetic>,
-    /// Estimates at the output rate (with `collect_series`).
+    /// Estimates at the output rate, in the output frame (with `collect_series`).
     pub estimates: Vec<Estimate>,
     /// Errors against the reference inside the outage (with `collect_series`).
     pub errors: Vec<PoseError>,
-    /// GNSS fixes in this filter's frame, east/north (m) (with `collect_series`).
+    /// GNSS fixes in the output frame, east/north (m) (with `collect_series`).
     pub gnss_track: Vec<(f64, f64)>,
-    /// Truth in this filter's frame (with `collect_series` and a truth file).
+    /// Truth in the output frame (with `collect_series` and a truth file).
     pub truth_track: Vec<(f64, f64)>,
     /// The last truth row seen (true radii at the end).
     pub truth_last: Option<TruthRow>,
@@ -236,62 +192,39 @@ fn log_end_ns(info: &LogInfo, first: &SourceItem) -> i64 {
 type Batch = Arc<Vec<SourceItem>>;
 
 struct FilterThread {
-    runner: Runner,
+    session: Session,
     /// Topic of each sensor (by [`sensor_slot`]), for warnings.
     topics: [String; 4],
     out: FilterOutcome,
     truth: Option<std::iter::Peekable<TruthReader>>,
     truth_error: Option<Error>,
-    last_position: Option<(f64, f64)>,
     collect: bool,
-    outage: Option<GnssOutage>,
 }
 
 impl FilterThread {
     fn push(&mut self, item: &SourceItem, sink: &mut Vec<EstimateOut>) {
         let m = &item.measurement;
-        let is_fix = matches!(m.value, Measurement::GnssFix(_));
-        match self.runner.push(m) {
-            Ok(step) => {
-                if is_fix {
-                    let f = &mut self.out.fixes;
-                    match step.outcome {
-                        None => f.withheld += 1,
-                        Some(Outcome::Accepted { .. } | Outcome::Initialised) => f.used += 1,
-                        Some(Outcome::Gated { .. }) => f.gated += 1,
-                        Some(_) => f.ignored += 1,
-                    }
-                }
-                if self.collect {
-                    if let Some(e) = step.error {
-                        self.out.errors.push(e);
-                    }
-                    if let (Measurement::GnssFix(fix), Some(frame)) = (m.value, self.runner.filter().frame())
-                        && fix.position.is_valid()
-                    {
-                        let p = frame.enu_from_geodetic(&fix.position);
-                        self.out.gnss_track.push((p.x, p.y));
-                    }
-                }
-                if let Some(estimate) = step.estimate {
-                    self.emit(estimate, sink);
-                }
-            }
-            Err(e) => {
-                if is_fix {
-                    self.out.fixes.refused += 1;
-                }
-                self.out.refused += 1;
-                if self.out.warnings.len() < KEPT_WARNINGS {
-                    let topic = self.topics[sensor_slot(item.sensor)].as_str();
-                    self.out.warnings.push(format!("{topic} message {}: {e}", item.index));
-                }
+        let step = self.session.push(m);
+        if let Some(e) = step.refused
+            && self.out.warnings.len() < KEPT_WARNINGS
+        {
+            let topic = self.topics[sensor_slot(item.sensor)].as_str();
+            self.out.warnings.push(format!("{topic} message {}: {e}", item.index));
+        }
+        if self.collect {
+            self.out.errors.extend(step.error);
+            if let (Measurement::GnssFix(fix), Some(frame)) = (m.value, self.session.output_frame())
+                && fix.position.is_valid()
+            {
+                let p = frame.enu_from_geodetic(&fix.position);
+                self.out.gnss_track.push((p.x, p.y));
             }
         }
-        if let (Some(o), None) = (self.outage, self.out.pre_outage_estimate)
-            && m.stamp_ns >= o.start_ns
-        {
-            self.out.pre_outage_estimate = self.runner.filter().estimate();
+        if let Some(output) = step.output {
+            if self.collect {
+                self.out.estimates.push(output.estimate);
+            }
+            sink.push(EstimateOut { kind: self.session.summary().kind, output });
         }
         if self.truth.is_some() {
             self.push_truth(m.stamp_ns);
@@ -312,59 +245,22 @@ impl FilterThread {
                 }
             };
             self.out.truth_last = Some(row);
-            let Some(frame) = self.runner.filter().frame() else {
-                continue;
-            };
-            let p = frame.enu_from_geodetic(&Geodetic {
-                lat_deg: row.lat_deg,
-                lon_deg: row.lon_deg,
-                alt_m: frame.origin().alt_m,
-            });
+            let position = Geodetic { lat_deg: row.lat_deg, lon_deg: row.lon_deg, alt_m: f64::NAN };
             if self.collect
-                && self.out.truth_track.last().is_none_or(|&(e, n)| (e - p.x).hypot(n - p.y) >= 0.5)
+                && let Some(frame) = self.session.output_frame()
             {
-                self.out.truth_track.push((p.x, p.y));
+                let p = frame.enu_from_geodetic(&Geodetic { alt_m: frame.origin().alt_m, ..position });
+                if self.out.truth_track.last().is_none_or(|&(e, n)| (e - p.x).hypot(n - p.y) >= 0.5) {
+                    self.out.truth_track.push((p.x, p.y));
+                }
             }
-            let pose = Pose { stamp_ns: row.stamp_ns, east_m: p.x, north_m: p.y, yaw_rad: row.yaw_rad };
-            if let Some(e) = self.runner.push_truth(pose)
+            if let Some(e) =
+                self.session.push_truth(&Truth { stamp_ns: row.stamp_ns, position, yaw_rad: row.yaw_rad })
                 && self.collect
             {
                 self.out.errors.push(e);
             }
         }
-    }
-
-    fn emit(&mut self, estimate: Estimate, sink: &mut Vec<EstimateOut>) {
-        let filter = self.runner.filter();
-        let Some(frame) = filter.frame() else {
-            return;
-        };
-        let here = (estimate.east_m, estimate.north_m);
-        if let Some((e, n)) = self.last_position {
-            let step = (here.0 - e).hypot(here.1 - n);
-            if step.is_finite() {
-                self.out.distance_m += step;
-            }
-        }
-        self.last_position = Some(here);
-        let position = frame.geodetic_from_east_north(estimate.east_m, estimate.north_m);
-        let nis = filter.stats().last_position_nis;
-        self.out.origin = Some(frame.origin());
-        if self.collect {
-            self.out.estimates.push(estimate);
-        }
-        let (state, covariance_diagonal) = filter
-            .with_state(|x, p| (x.to_vec(), (0..x.len()).map(|i| p[i * x.len() + i]).collect()))
-            .unwrap_or_default();
-        sink.push(EstimateOut {
-            kind: self.out.kind,
-            estimate,
-            position,
-            origin: frame.origin(),
-            nis: nis.is_finite().then_some(nis),
-            state,
-            covariance_diagonal,
-        });
     }
 
     fn finish(mut self) -> Result<FilterOutcome, Error> {
@@ -374,10 +270,7 @@ impl FilterThread {
         if let Some(e) = self.truth_error {
             return Err(e);
         }
-        self.out.metrics = self.runner.metrics();
-        self.out.final_estimate = self.runner.filter().estimate();
-        self.out.stats = *self.runner.filter().stats();
-        self.out.counts = *self.runner.counts();
+        self.out.summary = self.session.summary();
         Ok(self.out)
     }
 }
@@ -434,47 +327,41 @@ pub fn run(
     }
     let outage = match (spec.outage_s, first_batch.first()) {
         (Some((start_s, end_s)), Some(first)) => Some(
-            GnssOutage::from_log_span(first.measurement.stamp_ns, log_end_ns(&info, first), start_s, end_s)
+            GnssOutage::within_log(first.measurement.stamp_ns, log_end_ns(&info, first), start_s, end_s)
                 .map_err(|e| PipelineError::Config(format!("--gnss-outage {start_s}:{end_s}: {e}")))?,
         ),
         _ => None,
     };
     let reference = if spec.truth.is_some() { Reference::Truth } else { Reference::Gnss };
-    let options = RunOptions { outage, output_period_ns: spec.config.output_period_ns(), reference };
+    let options = SessionOptions {
+        outage,
+        output_period_ns: spec.config.output_period_ns(),
+        reference,
+        warm_start: None,
+    };
     let mut threads = Vec::new();
     for &kind in &spec.kinds {
-        let runner = Runner::new(kind, spec.config.filter, options)
+        let session = Session::new(kind, spec.config.filter, options)
             .map_err(|e| PipelineError::Config(format!("filter {}: {e}", kind.name())))?;
         let truth = match &spec.truth {
             Some(p) => Some(TruthReader::open(p).map_err(PipelineError::Truth)?.peekable()),
             None => None,
         };
         threads.push(FilterThread {
-            runner,
-            topics: Sensor::ALL.map(|s| info.channel_of(s).map(|c| c.topic.clone()).unwrap_or_default()),
             out: FilterOutcome {
-                kind,
-                stats: Stats::default(),
-                counts: RunCounts::default(),
-                fixes: FixCounts::default(),
-                metrics: None,
-                final_estimate: None,
-                pre_outage_estimate: None,
-                refused: 0,
+                summary: session.summary(),
                 warnings: Vec::new(),
-                distance_m: 0.0,
-                origin: None,
                 estimates: Vec::new(),
                 errors: Vec::new(),
                 gnss_track: Vec::new(),
                 truth_track: Vec::new(),
                 truth_last: None,
             },
+            session,
+            topics: Sensor::ALL.map(|s| info.channel_of(s).map(|c| c.topic.clone()).unwrap_or_default()),
             truth,
             truth_error: None,
-            last_position: None,
             collect: spec.collect_series,
-            outage,
         });
     }
     let total: u64 =
@@ -489,7 +376,7 @@ pub fn run(
             let (otx, orx) = sync_channel::<Vec<EstimateOut>>(IN_FLIGHT);
             batch_txs.push(btx);
             out_rxs.push(orx);
-            let name = format!("filter-{}", t.out.kind.name());
+            let name = format!("filter-{}", t.out.summary.kind.name());
             handles.push(
                 std::thread::Builder::new()
                     .name(name)

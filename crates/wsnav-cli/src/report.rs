@@ -7,7 +7,7 @@ use std::path::Path;
 use serde_json::{Value, json};
 use wsnav_core::Estimate;
 use wsnav_core::metrics::{OutageMetrics, PoseError};
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 
 use wsnav_io::Error;
 

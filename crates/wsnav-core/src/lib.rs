@@ -15,8 +15,8 @@
 //!
 //! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`].
 //! Notation, defined once: `N` is the state size, `M` a measurement size (the EKF's
-//! `update::<M>`); the state layout is a [`filter::Model`]. The [`runner`] picks a filter by name
-//! at run time and drives the outage experiments every adapter shares.
+//! `update::<M>`); the state layout is a [`filter::Model`]. The [`session`] picks a filter by name
+//! at run time and is the one run loop every adapter drives.
 //!
 //! # Frames, units, time
 //! - ENU: x east, y north (m), on a tangent plane at the configured origin or the first accepted
@@ -33,7 +33,7 @@
 //! # Modules
 //! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
 //! [`geo`] (geodesy), [`metrics`] (the paper's outage table), [`analysis`] (the paper's side
-//! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`runner`] (the shared loop), [`rng`]
+//! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`session`] (the one run loop), [`rng`]
 //! (portable seeded noise). The simulator and the studies live in the `wsnav-sim` crate (std).
 //!
 //! # Features
@@ -84,7 +84,6 @@ pub mod geo;
 pub mod measurement;
 pub mod metrics;
 pub mod rng;
-pub mod runner;
 pub mod session;
 
 pub use calibration::{Calibration, GyroCalibration, VehicleId};

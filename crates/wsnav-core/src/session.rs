@@ -418,6 +418,11 @@ impl Session {
         &self.filter
     }
 
+    /// The frame of the outputs' east and north, once there was an output.
+    pub fn output_frame(&self) -> Option<&EnuFrame> {
+        self.output_frame.as_ref()
+    }
+
     /// The options.
     pub fn options(&self) -> &SessionOptions {
         &self.options
@@ -517,11 +522,14 @@ impl Session {
             return None;
         }
         let mut estimate = self.filter.estimate()?;
-        let frame = *self.output_frame.get_or_insert(*self.filter.frame()?);
+        let filter_frame = *self.filter.frame()?;
+        let frame = *self.output_frame.get_or_insert(filter_frame);
         let state = self.filter.snapshot()?;
         let position = self.filter.geodetic(&estimate)?;
-        let enu = frame.enu_from_geodetic(&position);
-        (estimate.east_m, estimate.north_m) = (enu.x, enu.y);
+        if filter_frame != frame {
+            let enu = frame.enu_from_geodetic(&position);
+            (estimate.east_m, estimate.north_m) = (enu.x, enu.y);
+        }
         // A fixed grid; after a gap, restart it at this sample.
         let mut next = self.next_output_ns.unwrap_or(estimate.stamp_ns).saturating_add(period);
         if next <= estimate.stamp_ns {

@@ -56,7 +56,7 @@ impl Default for RunConfig {
 }
 
 impl RunConfig {
-    /// The output period (ns) for [`wsnav_core::runner::RunOptions`].
+    /// The output period (ns) for [`wsnav_core::session::SessionOptions`].
     pub fn output_period_ns(&self) -> i64 {
         (1e9 / self.output_rate_hz) as i64
     }

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use wsnav_core::Estimate;
 use wsnav_core::geo::Geodetic;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::TruthSample;
 
 use crate::Error;

@@ -459,7 +459,7 @@ pub fn _simulate<'py>(
     streams.into_dict(&out)?;
     let t = &drive.truth;
     out.set_item("truth_stamp_ns", PyArray1::from_iter(py, t.iter().map(|s| s.stamp_ns)))?;
-    let columns: [Column; 8] = [
+    let columns: [Column; 11] = [
         ("truth_east_m", |s| s.east_m),
         ("truth_north_m", |s| s.north_m),
         ("truth_yaw_rad", |s| s.yaw_rad),
@@ -468,6 +468,9 @@ pub fn _simulate<'py>(
         ("truth_distance_m", |s| s.distance_m),
         ("truth_radius_left_m", |s| s.radius_left_m),
         ("truth_radius_right_m", |s| s.radius_right_m),
+        ("truth_lat_deg", |s| s.lat_deg),
+        ("truth_lon_deg", |s| s.lon_deg),
+        ("truth_alt_m", |s| s.alt_m),
     ];
     for (k, f) in columns {
         out.set_item(k, PyArray1::from_iter(py, t.iter().map(f)))?;

@@ -1,7 +1,7 @@
 //! `wsnav._wsnav`: the Python face of wsnav, over pyo3 and numpy.
 //!
 //! Conversions and batch loops only (STYLE.md): every number comes from `wsnav-core` through its
-//! [`Runner`](wsnav_core::runner::Runner), MCAP logs are decoded by `wsnav-io`'s `McapSource`
+//! [`Session`](wsnav_core::session::Session), MCAP logs are decoded by `wsnav-io`'s `McapSource`
 //! and configuration is parsed by `wsnav_io::config`, so Python, the CLI and Rust give the same
 //! numbers for the same input. The public Python API lives in `python/wsnav/__init__.py`; this
 //! module's underscore functions take and return dicts of numpy arrays.
@@ -37,7 +37,7 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<streaming::GyroFilter>()?;
     m.add_class::<streaming::WheelspeedEquivalentFilter>()?;
     m.add_class::<streaming::GyroEquivalentFilter>()?;
-    let names: Vec<&str> = wsnav_core::runner::FilterKind::ALL.iter().map(|k| k.name()).collect();
+    let names: Vec<&str> = wsnav_core::session::FilterKind::ALL.iter().map(|k| k.name()).collect();
     m.add("FILTERS", names)?;
     let scenarios: Vec<&str> = wsnav_sim::Scenario::ALL.iter().map(wsnav_sim::Scenario::name).collect();
     m.add("SCENARIOS", scenarios)?;

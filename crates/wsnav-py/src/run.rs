@@ -235,6 +235,17 @@ pub fn _run<'py>(
         }
         _ => None,
     };
+    let geodetic_cols = ["truth_lat_deg", "truth_lon_deg", "truth_alt_m"]
+        .iter()
+        .map(|k| optional_array::<f64>(streams, k))
+        .collect::<Result<Vec<_>>>()?;
+    let geodetic_truth: Option<[&[f64]; 3]> = match (truth, &geodetic_cols[..]) {
+        (Some((t, _)), [Some(a), Some(b), Some(c)]) => {
+            let cols = [slice(a, "truth_lat_deg")?, slice(b, "truth_lon_deg")?, slice(c, "truth_alt_m")?];
+            cols.iter().all(|c| c.len() == t.len()).then_some(cols)
+        }
+        _ => None,
+    };
     let outage = outage_from(s.span(), gnss_outage_s)?;
     let options =
         SessionOptions { outage, output_period_ns: run.output_period_ns(), reference, warm_start: None };
@@ -243,10 +254,15 @@ pub fn _run<'py>(
         let start = Instant::now();
         let mut columns = Columns::default();
         let mut errors = Vec::new();
-        let poses = truth.zip(truth_frame).into_iter().flat_map(|((t, [e, n, y]), frame)| {
+        // Geodetic truth where the drive has it (simulated drives), else east/north in the
+        // configured origin's frame.
+        let poses = truth.zip(truth_frame).into_iter().flat_map(move |((t, [e, n, y]), frame)| {
             (0..t.len()).map(move |i| Truth {
                 stamp_ns: t[i],
-                position: frame.geodetic_from_enu(&Vector3::new(e[i], n[i], 0.0)),
+                position: match geodetic_truth {
+                    Some([lat, lon, alt]) => Geodetic { lat_deg: lat[i], lon_deg: lon[i], alt_m: alt[i] },
+                    None => frame.geodetic_from_enu(&Vector3::new(e[i], n[i], 0.0)),
+                },
                 yaw_rad: y[i],
             })
         });

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use wsnav_core::Tuning;
 use wsnav_core::rng::Rng;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{filter_config_for, outage_for, run_study};
 use wsnav_sim::{Drive, SimConfig, simulate};
 

@@ -8,7 +8,7 @@ use wsnav_cli::report::{Calibration, FilterReport, Report, paper_numbers, white_
 use wsnav_core::Tuning;
 use wsnav_core::geo::EnuFrame;
 use wsnav_core::measurement::Measurement;
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_sim::simulate;
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, run_study};
 

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, RunOutcome, RunSpec};
 use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
-use wsnav_core::runner::FilterKind;
+use wsnav_core::session::FilterKind;
 use wsnav_io::csv::EstimateCsv;
 use wsnav_io::source::Sensor;
 use wsnav_io::{EstimateRecord, FoxgloveWriter};
@@ -71,22 +71,22 @@ pub fn parse_outage(text: &str) -> anyhow::Result<(f64, f64)> {
 }
 
 fn record(o: &EstimateOut) -> EstimateRecord {
-    let e = &o.estimate;
+    let (e, p) = (&o.output.estimate, &o.output.position);
     EstimateRecord {
         stamp_ns: e.stamp_ns,
-        lat_deg: o.position.lat_deg,
-        lon_deg: o.position.lon_deg,
-        alt_m: o.position.alt_m,
+        lat_deg: p.lat_deg,
+        lon_deg: p.lon_deg,
+        alt_m: p.alt_m,
         east_m: e.east_m,
         north_m: e.north_m,
         yaw_rad: e.yaw_rad,
         speed_mps: e.speed_mps,
         yaw_rate_radps: e.yaw_rate_radps,
-        state: o.state.clone(),
+        state: o.output.state.state().to_vec(),
         state_names: e.state_names.iter().map(|s| (*s).to_owned()).collect(),
-        covariance_diagonal: o.covariance_diagonal.clone(),
+        covariance_diagonal: o.output.state.variances().to_vec(),
         gnss_used: e.gnss_used,
-        nis: o.nis,
+        nis: o.output.nis,
         sigma_east_m: e.sigma_east_north_m[0],
         sigma_north_m: e.sigma_east_north_m[1],
     }
@@ -134,9 +134,10 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     let mut csv_origin: Option<(FilterKind, wsnav_core::geo::Geodetic)> = None;
     let mut origins_differ = false;
     let mut sink = |o: &EstimateOut| -> Result<(), wsnav_io::Error> {
+        let origin_here = o.output.origin;
         match csv_origin {
-            None => csv_origin = Some((o.kind, o.origin)),
-            Some((kind, origin)) if !origins_differ && kind != o.kind && origin != o.origin => {
+            None => csv_origin = Some((o.kind, origin_here)),
+            Some((kind, origin)) if !origins_differ && kind != o.kind && origin != origin_here => {
                 eprintln!(
                     "warning: {} and {} have different ENU origins; the CSV's east/north columns of {} are in its own frame",
                     kind.name(),
@@ -148,7 +149,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             Some(_) => {}
         }
         if let Some(c) = csv.as_mut() {
-            c.write(o.kind, &o.estimate, &o.position, o.origin, &o.covariance_diagonal)?;
+            c.write(o.kind, &o.output.estimate, &o.output.position, origin_here, o.output.state.variances())?;
         }
         if let Some(f) = fox.as_mut() {
             f.write(o.kind.name(), &record(o))?;
@@ -207,7 +208,7 @@ fn print_summary(o: &RunOutcome, log: &std::path::Path) {
         println!("duration: {:.1} s of sensor data", (b - a) as f64 * 1e-9);
     }
     if let Some(f) = o.filters.first() {
-        println!("distance: {:.0} m ({} estimate)", f.distance_m, f.kind.name());
+        println!("distance: {:.0} m ({} estimate)", f.summary.distance_m, f.summary.kind.name());
     }
     if let Some(outage) = o.outage {
         let t0 = o.span_ns.map_or(0, |s| s.0);
@@ -238,20 +239,20 @@ fn print_summary(o: &RunOutcome, log: &std::path::Path) {
 }
 
 fn print_filter(f: &FilterOutcome) {
-    let x = &f.fixes;
+    let (s, x) = (&f.summary, &f.summary.fixes);
     println!(
         "{}: GNSS fixes used {}, gated {}, withheld (outage) {}, ignored {}, refused {}; velocities used {}, gated {}; reacquisitions {}",
-        f.kind.name(),
+        s.kind.name(),
         x.used,
         x.gated,
         x.withheld,
         x.ignored,
         x.refused,
-        f.stats.velocities_used,
-        f.stats.velocities_gated,
-        f.stats.reacquisitions
+        s.stats.velocities_used,
+        s.stats.velocities_gated,
+        s.stats.reacquisitions
     );
-    match &f.final_estimate {
+    match &s.last {
         Some(e) => {
             print!("  final: radius left {:.4} m, right {:.4} m", e.radius_left_m, e.radius_right_m);
             if let (Some(a), Some(b)) = (e.gyro_scale, e.gyro_bias_radps) {
@@ -266,11 +267,11 @@ fn print_filter(f: &FilterOutcome) {
     {
         println!("  truth: radius left {:.4} m, right {:.4} m", t.radius_left_m, t.radius_right_m);
     }
-    if f.refused > 0 {
+    let refused = s.refused_total();
+    if refused > 0 {
         eprintln!(
-            "warning: {}: {} measurements refused; first: {}",
-            f.kind.name(),
-            f.refused,
+            "warning: {}: {refused} measurements refused; first: {}",
+            s.kind.name(),
             f.warnings.join("; ")
         );
     }
@@ -288,8 +289,9 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
         ..Report::default()
     };
     for f in &o.filters {
+        let s = &f.summary;
         if report.outage_summary.is_none() {
-            report.outage_summary = f.metrics.map(|m| (m.duration_s, m.path_length_m));
+            report.outage_summary = s.metrics.map(|m| (m.duration_s, m.path_length_m));
         }
         if report.truth_calibration.is_none() {
             report.truth_calibration =
@@ -301,11 +303,11 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
                 });
         }
         report.filters.push(FilterReport {
-            kind: f.kind,
-            metrics: f.metrics,
+            kind: s.kind,
+            metrics: s.metrics,
             paper: None,
-            calibration_at_outage: f.pre_outage_estimate.as_ref().map(Calibration::of),
-            calibration_final: f.final_estimate.as_ref().map(Calibration::of),
+            calibration_at_outage: s.pre_outage.as_ref().map(Calibration::of),
+            calibration_final: s.last.as_ref().map(Calibration::of),
             estimates: f.estimates.clone(),
             errors: f.errors.clone(),
         });
@@ -316,7 +318,7 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
         let rate = o.info.channel_of(Sensor::Wheels).and_then(wsnav_io::source::ChannelInfo::rate_hz);
         if let (Some(outage), Some(rate), Some((a, b))) = (o.outage, rate, o.span_ns) {
             let duration_s = (b - a) as f64 * 1e-9;
-            let mean_radps = f.distance_m / duration_s / spec.config.filter.vehicle.wheel_radius_m;
+            let mean_radps = f.summary.distance_m / duration_s / spec.config.filter.vehicle.wheel_radius_m;
             report.white_noise_sigma = white_noise_sigma(
                 spec.config.filter.tuning.wheel_tick_rad,
                 rate,

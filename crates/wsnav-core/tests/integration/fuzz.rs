@@ -15,7 +15,7 @@ use proptest::test_runner::RngSeed;
 use wsnav_core::filter::Config;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_core::runner::{AnyFilter, FilterKind};
+use wsnav_core::session::{AnyFilter, FilterKind};
 
 /// Cases per property: `PROPTEST_CASES`, default 64.
 fn cases() -> u32 {
