@@ -110,6 +110,9 @@ pub struct Report {
     pub white_noise_sigma: Vec<(f64, f64)>,
     /// What the white-noise curve is, for the plot legend.
     pub white_noise_label: String,
+    /// The gyro's white noise, estimated from the log: its angle random walk over the outage is
+    /// the floor under the gyro filter's heading error.
+    pub gyro_noise: Option<wsnav_core::session::GyroNoise>,
 }
 
 fn fmt_num(v: f64) -> String {
@@ -188,7 +191,23 @@ impl Report {
         for r in &rows {
             line(r, &mut out);
         }
+        if let Some(bound) = self.angle_random_walk_text() {
+            out.push_str(&bound);
+            out.push('\n');
+        }
         out
+    }
+
+    /// The gyro's angle random walk over the outage, the floor under the gyro filter's heading
+    /// error, when the log has a gyro and there was an outage.
+    pub fn angle_random_walk_text(&self) -> Option<String> {
+        let (g, (duration_s, _)) = (self.gyro_noise?, self.outage_summary?);
+        Some(format!(
+            "gyro angle random walk over the outage: {:.4} rad (1-sigma; gyro noise {:.4} rad/s per sample at {:.0} Hz, estimated from the log)",
+            g.angle_random_walk_rad(duration_s),
+            g.noise_radps,
+            g.rate_hz
+        ))
     }
 
     /// The calibration as aligned text.
@@ -258,6 +277,9 @@ impl Report {
         for r in rows {
             let _ = writeln!(out, "| {} |", r.join(" | "));
         }
+        if let Some(bound) = self.angle_random_walk_text() {
+            let _ = writeln!(out, "\n{bound}");
+        }
         out.push_str("\n```\n");
         out.push_str(&self.calibration_text());
         out.push_str("```\n");
@@ -307,6 +329,14 @@ impl Report {
             "outage_ns": self.outage_ns.map_or(Value::Null, |(a, b)| json!([a, b])),
             "truth_calibration": cal(self.truth_calibration),
             "filters": filters,
+            "gyro_angle_random_walk": match (self.gyro_noise, self.outage_summary) {
+                (Some(g), Some((duration_s, _))) => json!({
+                    "heading_sigma_rad": num(g.angle_random_walk_rad(duration_s)),
+                    "gyro_noise_radps": num(g.noise_radps),
+                    "gyro_rate_hz": num(g.rate_hz),
+                }),
+                _ => Value::Null,
+            },
         })
     }
 

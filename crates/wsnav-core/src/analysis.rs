@@ -112,6 +112,14 @@ pub fn white_noise_heading_sigma_rad(
     sqrt(t_s * yaw_rate_variance * sample_dt_s)
 }
 
+/// The heading a gyro's white noise alone leaves after `duration_s` of dead reckoning: its angle
+/// random walk, `noise sqrt(duration / rate)` (rad, 1-sigma), for a gyro whose samples at
+/// `rate_hz` each carry white noise of `noise_radps`. The floor under the gyro filter's heading
+/// error in an outage (its bias and scale errors add to it).
+pub fn angle_random_walk_rad(noise_radps: f64, rate_hz: f64, duration_s: f64) -> f64 {
+    noise_radps * sqrt(duration_s / rate_hz)
+}
+
 /// Eq. 37: heading error (rad) integrated over `duration_s` from a differential radius error
 /// `delta_radius_m` (R_r - R_l error) at `speed_mps` on wheels of `radius_m`.
 pub fn differential_radius_heading_error_rad(

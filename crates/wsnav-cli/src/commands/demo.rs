@@ -62,6 +62,7 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
         ..Report::default()
     };
     for r in results {
+        report.gyro_noise = report.gyro_noise.or(r.summary.gyro_noise);
         if report.outage_summary.is_none() {
             report.outage_summary = r.metrics.map(|m| (m.duration_s, m.path_length_m));
         }

@@ -290,6 +290,7 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
     };
     for f in &o.filters {
         let s = &f.summary;
+        report.gyro_noise = report.gyro_noise.or(s.gyro_noise);
         if report.outage_summary.is_none() {
             report.outage_summary = s.metrics.map(|m| (m.duration_s, m.path_length_m));
         }

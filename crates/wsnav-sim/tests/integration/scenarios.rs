@@ -197,3 +197,35 @@ fn same_seed_same_numbers() {
     assert_eq!(a[0].estimates, b[0].estimates);
     assert_eq!(a[0].metrics, b[0].metrics);
 }
+
+#[test]
+fn the_gyro_filter_heading_is_within_twice_its_angle_random_walk() {
+    // Issue 9 section 3: the gyro filter as good as the gyro allows. The angle random walk is
+    // estimated from the log's own gyro samples (second differences), as the CLI's report does.
+    for (label, noise) in [("automotive", 0.01), ("MEMS", 0.03)] {
+        let (mut ratio_sum, mut n) = (0.0, 0.0);
+        for seed in 1..=10 {
+            let (mut sim, outage) = paper_protocol(Scenario::Garage, seed);
+            sim.gyro.noise_radps = noise;
+            if label == "MEMS" {
+                sim.gyro.bias_radps = 0.02;
+                sim.gyro.scale = 0.97;
+            }
+            let (_, results) = study(sim, outage, &[FilterKind::Gyro], Tuning::default());
+            let r = &results[0];
+            let m = metrics(r);
+            let g = r.summary.gyro_noise.expect("a gyro in the log");
+            assert!((g.noise_radps / noise - 1.0).abs() < 0.05, "{label}: estimated {} rad/s", g.noise_radps);
+            assert!((g.rate_hz - 100.0).abs() < 0.5, "{}", g.rate_hz);
+            let bound = g.angle_random_walk_rad(m.duration_s);
+            ratio_sum += m.heading_error_rad / bound;
+            n += 1.0;
+            println!(
+                "{label} seed {seed}: heading {:.4} rad, ARW {bound:.4} rad, {:.3} %",
+                m.heading_error_rad, m.position_error_pct
+            );
+        }
+        println!("{label}: mean heading error / ARW bound {:.2}", ratio_sum / n);
+        assert!(ratio_sum / n <= 2.0, "{label}: {}", ratio_sum / n);
+    }
+}
