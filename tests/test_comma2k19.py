@@ -129,3 +129,21 @@ def test_equivalent_radius_baseline_drifts(rav4: wsnav.Drive) -> None:
     assert individual.metrics is not None and equivalent.metrics is not None
     print(f"\nwheelspeed {individual.metrics['position_error_m']:.2f} m vs wheelspeed-eq {equivalent.metrics['position_error_m']:.2f} m")
     assert individual.metrics["position_error_m"] < equivalent.metrics["position_error_m"]
+
+
+@pytest.mark.parametrize(("filter_name", "goal_pct"), [("wheelspeed", 1.0), ("gyro", 0.5)])
+def test_goal_with_gnss_cut_after_35_s(rav4: wsnav.Drive, filter_name: str, goal_pct: float) -> None:
+    """Issue 9 section 2: GNSS cut after 35 s (about 337 m without it), against the ground truth.
+
+    The u-blox velocity is ~0.1-0.16 s late against the CAN wheels; the filter finds that latency
+    from the speeds (stats "gnss_velocity_latency_s") and takes it off the velocity stamps, and
+    the radii it had learnt from late speeds are reopened then.
+    """
+    r = wsnav.run(rav4, filter=filter_name, gnss_outage_s=(35, -5))
+    assert r.metrics is not None
+    pct = r.metrics["position_error_pct"]
+    latency = r.stats["gnss_velocity_latency_s"]
+    print(f"\ncomma2k19 RAV4, {filter_name}, GNSS cut after 35 s: {pct:.3f} % of {r.metrics['path_length_m']:.0f} m; "
+          f"GNSS velocity latency {latency:.3f} s (applied {r.stats['gnss_velocity_latency_applied_s']:.3f} s)")
+    assert 0.05 < latency < 0.25
+    assert pct <= goal_pct

@@ -45,6 +45,7 @@ mod gnss;
 mod health;
 #[cfg(test)]
 mod jacobians;
+mod latency;
 pub mod linear;
 pub mod model;
 pub mod observation;
@@ -162,6 +163,9 @@ pub struct Filter<const N: usize, M: Model> {
     reversed_courses: u32,
     /// Distance driven since the car last stood (m); infinite before it was seen standing.
     travel_since_standing_m: f64,
+    /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
+    latency: latency::LatencyScan,
+    latency_applied_s: f64,
     /// The calibration to start from, instead of the nominal values.
     warm: Option<Calibration>,
     watch: warm::Watch,
@@ -202,6 +206,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
             course_rate: None,
             reversed_courses: 0,
             travel_since_standing_m: f64::INFINITY,
+            latency: latency::LatencyScan::default(),
+            latency_applied_s: 0.0,
             warm: None,
             watch: warm::Watch::default(),
             stats: Stats::default(),
@@ -231,6 +237,12 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Counters and innovation statistics.
     pub fn stats(&self) -> &Stats {
         &self.stats
+    }
+
+    /// The GNSS velocity's latency against the wheels (s), once the fit is clear, and what is
+    /// taken off velocity stamps (0 until then, and for latencies under 20 ms).
+    pub fn gnss_velocity_latency_s(&self) -> (Option<f64>, f64) {
+        (self.latency.latency_s(), self.latency_applied_s)
     }
 
     /// Time of the last wheel sample (ns).

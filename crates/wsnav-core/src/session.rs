@@ -124,6 +124,11 @@ impl AnyFilter {
         each!(self, f => f.calibration())
     }
 
+    /// See [`Filter::gnss_velocity_latency_s`](crate::filter::Filter::gnss_velocity_latency_s).
+    pub fn gnss_velocity_latency_s(&self) -> (Option<f64>, f64) {
+        each!(self, f => f.gnss_velocity_latency_s())
+    }
+
     /// Which filter this is.
     pub fn kind(&self) -> FilterKind {
         match self {
@@ -408,6 +413,9 @@ pub struct Summary {
     pub origin: Option<Geodetic>,
     /// The gyro's white noise, estimated from its samples (when the log has a gyro).
     pub gyro_noise: Option<GyroNoise>,
+    /// The GNSS velocity's latency against the wheels (s), once clear, and what the filter takes
+    /// off velocity stamps.
+    pub gnss_velocity_latency_s: (Option<f64>, f64),
 }
 
 impl Summary {
@@ -468,6 +476,7 @@ impl Session {
                 distance_m: 0.0,
                 origin: None,
                 gyro_noise: None,
+                gnss_velocity_latency_s: (None, 0.0),
             },
         })
     }
@@ -496,6 +505,7 @@ impl Session {
             calibration: self.filter.calibration(),
             origin: self.filter.frame().map(EnuFrame::origin),
             gyro_noise: self.gyro_noise.estimate(),
+            gnss_velocity_latency_s: self.filter.gnss_velocity_latency_s(),
             ..self.summary
         }
     }

@@ -291,6 +291,9 @@ fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bou
     stats.set_item("gnss_withheld", summary.gnss_withheld)?;
     stats.set_item("estimates", summary.estimates)?;
     stats.set_item("refused", summary.refused_total())?;
+    let (latency, latency_applied) = summary.gnss_velocity_latency_s;
+    stats.set_item("gnss_velocity_latency_s", latency)?;
+    stats.set_item("gnss_velocity_latency_applied_s", latency_applied)?;
     let first = summary.refused.iter().filter_map(|r| r.first).min_by_key(|(t, _)| *t);
     stats.set_item("first_refusal", first.map(|(t, e)| format!("measurement at {t} ns: {e}")))?;
     d.set_item("stats", stats)?;

@@ -39,6 +39,14 @@ fn score(drive: &Drive, start_s: f64, end_s: f64) -> Result<Vec<Score>, String> 
         .iter()
         .map(|r| {
             let m = r.metrics.ok_or_else(|| format!("{}: no outage table", r.kind.name()))?;
+            if std::env::var("WSNAV_DEBUG").is_ok() {
+                eprintln!(
+                    "{} latency {:?} reopened {}",
+                    r.kind.name(),
+                    r.summary.gnss_velocity_latency_s,
+                    r.stats.calibration_reopened
+                );
+            }
             Ok(Score { position_error_pct: m.position_error_pct, heading_error_rad: m.heading_error_rad })
         })
         .collect()

@@ -8,7 +8,7 @@ use super::model::{EAST, GyroTurn, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, ns_to_s, sq, wrap_angle};
+use super::{Filter, Model, Outcome, latency, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -25,6 +25,8 @@ const REVERSED_COURSE_RAD: f64 = 2.5;
 const REVERSED_COURSES: u32 = 3;
 /// ...when they come within this distance of a standstill (m).
 const DIRECTION_CHANGE_WITHIN_M: f64 = 30.0;
+/// A change of the applied GNSS latency by more than this (s) reopens the radii's scale.
+const LATENCY_REOPENS_S: f64 = 0.03;
 /// A pending first fix older than this cannot initialise the filter.
 const PENDING_FIX_NS: i64 = 2_000_000_000;
 
@@ -34,6 +36,12 @@ const PENDING_FIX_NS: i64 = 2_000_000_000;
 pub(super) struct PendingSpeed {
     angles: Angles,
     speed_mps: f64,
+}
+
+/// A complete speed window, with its end.
+struct ClosedWindow {
+    window: SpeedWindow,
+    end: Angles,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -140,6 +148,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             tuning.gnss_speed_sigma_mps
         };
         let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        // The velocity was measured its latency before its stamp (see `latency`).
+        let latency_s = self.latency.applied_s(self.latency_applied_s);
+        if (latency_s - self.latency_applied_s).abs() > LATENCY_REOPENS_S {
+            // The radii were learnt from speeds taken at the wrong time: let them move again.
+            self.latency_applied_s = latency_s;
+            self.reopen_radius_scale()?;
+        }
+        let stamp_ns = stamp_ns.saturating_sub((latency_s * 1e9) as i64);
         self.course_rate = (speed_g >= tuning.course_min_speed_mps).then(|| {
             let rate = self.course_rate.map_or(0.0, |(t, c, _)| {
                 let dt = ns_to_s(stamp_ns.saturating_sub(t));
@@ -155,8 +171,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if speed_g >= tuning.course_min_speed_mps {
             outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
         }
-        if let Some((w, end)) = closed {
-            outcome = outcome.merge(self.speed_update(&w, &end, sigma_v)?);
+        if let Some(closed) = closed {
+            outcome = outcome.merge(self.speed_update(&closed, sigma_v)?);
         }
         match outcome {
             Outcome::Accepted { .. } => {
@@ -224,42 +240,71 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Feed the speed window one epoch late: the previous epoch's sample, with the lever arm's
     /// excess of antenna speed over along-track speed taken from wheel (or gyro) rates centred on
     /// it. Returns the window and its end when it is complete.
-    fn extend_speed_window(&mut self, stamp_ns: i64, speed_mps: f64) -> Option<(SpeedWindow, Angles)> {
+    fn extend_speed_window(&mut self, stamp_ns: i64, speed_mps: f64) -> Option<ClosedWindow> {
         let now = self.angles_at(stamp_ns)?;
         let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
         let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
         // Rates over [p - gap, now] are centred on p.
         let span_ns = 2 * stamp_ns.saturating_sub(p.angles.stamp_ns);
+        self.scan_latency(&p, span_ns.min(400_000_000));
         let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
         let tuning = &self.config.tuning;
         let mut window = self.speed_window.take();
         let extended = window
             .as_mut()
             .is_some_and(|w| w.add(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s));
+        let start = SpeedWindow::start(p.angles, p.speed_mps, excess_mps);
         let mut closed = None;
         self.speed_window = Some(match window {
             Some(w) if extended => {
                 if ns_to_s(p.angles.stamp_ns.saturating_sub(w.start.stamp_ns)) < tuning.speed_window_s {
                     w
                 } else {
-                    closed = Some((w, p.angles));
-                    SpeedWindow::start(p.angles, p.speed_mps, excess_mps)
+                    closed = Some(ClosedWindow { window: w, end: p.angles });
+                    start
                 }
             }
-            _ => SpeedWindow::start(p.angles, p.speed_mps, excess_mps),
+            _ => start,
         });
         closed
     }
 
-    /// `|R(yaw) [v - r ly, r lx]| - |v - r ly|` (m/s) at the mean speed and yaw rate over the
-    /// last `span_ns` of wheel (and gyro) history: what the lever arm adds to the antenna's speed
-    /// beyond its along-track part (section 2.2).
+    /// Compare the GNSS speed of epoch `p` with the wheels' speed at the nominal radius up to half
+    /// a second earlier (see `latency`): mean speeds over 0.2 s around each candidate time,
+    /// from the wheel history.
+    fn scan_latency(&mut self, p: &PendingSpeed, span_ns: i64) {
+        const HALF_NS: i64 = 100_000_000;
+        let r = self.config.vehicle.wheel_radius_m;
+        let v: [f64; latency::LAGS] = core::array::from_fn(|i| {
+            let centre = p.angles.stamp_ns.saturating_sub(i as i64 * latency::LAG_STEP_NS);
+            match (self.window.angles_at(centre - HALF_NS), self.window.angles_at(centre + HALF_NS)) {
+                (Some(a), Some(b)) => 0.5 * ((b.0 - a.0) + (b.1 - a.1)) * r / (2.0 * HALF_NS as f64 * 1e-9),
+                _ => f64::NAN,
+            }
+        });
+        // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
+        // mimic: braking epochs are left out.
+        let decel_mps2 = (v[20] - v[0]) / 0.2;
+        if decel_mps2 > latency::MAX_DECELERATION_MPS2
+            || p.speed_mps < self.config.tuning.course_min_speed_mps
+        {
+            // (And near a standstill the GNSS speed, a magnitude, reads its noise.)
+            return;
+        }
+        // The antenna's speed beyond the axle's (the lever arm in turns) is no latency either.
+        let excess_mps = self.lever_arm_excess(span_ns);
+        self.latency.push(p.speed_mps - excess_mps, &v.map(f64::abs));
+    }
+
+    /// The lever arm's excess `|R(yaw) [v - r ly, r lx]| - |v - r ly|` (m/s) at the mean speed
+    /// and yaw rate over the last `span_ns` of wheel (and gyro) history: what the lever arm adds
+    /// to the antenna's speed beyond its along-track part (section 2.2).
     fn lever_arm_excess(&self, span_ns: i64) -> f64 {
         let [lx, ly] = self.config.vehicle.antenna_m;
-        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over(span_ns)) else { return 0.0 };
         if lx == 0.0 && ly == 0.0 {
             return 0.0;
         }
+        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over(span_ns)) else { return 0.0 };
         let now = self.time_ns().unwrap_or(0);
         let motion = Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
@@ -272,7 +317,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         libm::hypot(along, yaw_rate * lx) - along.abs()
     }
 
-    fn speed_update(&mut self, window: &SpeedWindow, end: &Angles, sigma_v: f64) -> Result<Outcome> {
+    fn speed_update(&mut self, closed: &ClosedWindow, sigma_v: f64) -> Result<Outcome> {
+        let (window, end) = (&closed.window, &closed.end);
         if self.wheel_health.any_stuck() {
             return Ok(Outcome::Unused); // a rebuilt wheel is no measurement of its radius
         }

@@ -123,6 +123,18 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
     }
 
+    /// Give both radii together their cold-start uncertainty again, keeping their difference
+    /// (the wheel heading's calibration): after something that made the speeds mislead them.
+    pub(super) fn reopen_radius_scale(&mut self) -> Result<()> {
+        let variance = sq(self.config.tuning.initial_radius_sigma_m);
+        let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        let x = *ekf.state();
+        let common = (M::Radii::right(&x) + M::Radii::left(&x)) * 0.5;
+        ekf.inflate(&(common.grad / common.grad.norm_squared()), variance)?;
+        self.stats.calibration_reopened += 1;
+        Ok(())
+    }
+
     /// Record an update's NIS while a warm start's calibration is unconfirmed; reopen all of it
     /// when a block's mean NIS is too large.
     pub(super) fn watch(&mut self, kind: Kind, nis: f64) -> Result<()> {

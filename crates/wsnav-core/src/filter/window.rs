@@ -10,7 +10,8 @@ const SPACING_NS: i64 = 10_000_000;
 const SPAN_NS: i64 = 200_000_000;
 /// ...and not over less than this: a millisecond holds at most a tick (ns).
 const MIN_SPAN_NS: i64 = 50_000_000;
-const LEN: usize = 32;
+/// Entries kept: a second of history at 10 ms, for the GNSS latency scan.
+const LEN: usize = 100;
 
 /// Cumulative angles at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -60,6 +61,30 @@ impl RateWindow {
         self.entries[self.head] = a;
         self.head = (self.head + 1) % LEN;
         self.len = (self.len + 1).min(LEN);
+    }
+
+    /// Cumulative (left, right) angles at `stamp_ns`, interpolated between the entries around it;
+    /// `None` outside the history.
+    pub fn angles_at(&self, stamp_ns: i64) -> Option<(f64, f64)> {
+        let latest = self.latest?;
+        let entry = |k: usize| self.entries[(self.head + LEN - k) % LEN];
+        let mut after = latest;
+        for k in 1..=self.len {
+            let e = entry(k);
+            if e.stamp_ns <= stamp_ns {
+                let span = after.stamp_ns.saturating_sub(e.stamp_ns);
+                if span <= 0 {
+                    return Some((e.left_rad, e.right_rad));
+                }
+                let f = stamp_ns.saturating_sub(e.stamp_ns) as f64 / span as f64;
+                return Some((
+                    e.left_rad + f * (after.left_rad - e.left_rad),
+                    e.right_rad + f * (after.right_rad - e.right_rad),
+                ));
+            }
+            after = e;
+        }
+        None
     }
 
     /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
