@@ -4,7 +4,11 @@
 //! median and 90th percentile of the % position error and of the heading error, then one line
 //! per drive.
 //!
-//! `cargo run --release -p wsnav-sim --example distribution -- FIRST_SEED COUNT`
+//! `cargo run --release -p wsnav-sim --example distribution -- FIRST_SEED COUNT [axle]`
+//!
+//! With `axle`, every drive is run twice, with its antenna where the generator put it and with
+//! the antenna over the rear axle (everything else the same, noise included), and the ratio of
+//! the two errors is summarised: the lever arm's cost.
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -64,8 +68,11 @@ struct Row {
     scores: Result<Vec<Score>, String>,
 }
 
-fn run(seed: u64) -> Row {
+fn run(seed: u64, axle: bool) -> Row {
     let mut config = SimConfig::random(seed);
+    if axle {
+        config.vehicle.antenna_m = [0.0, 0.0];
+    }
     let family = config.route.as_ref().map_or("paper", |r| r.family.name());
     let antenna_m = config.vehicle.antenna_m;
     let noise_at_100_hz = config.gyro.noise_radps * (100.0 / config.gyro_rate_hz).sqrt();
@@ -100,6 +107,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let first: u64 = args.next().map_or(1000, |s| s.parse().expect("FIRST_SEED"));
     let count: u64 = args.next().map_or(50, |s| s.parse().expect("COUNT"));
+    let compare_axle = args.next().as_deref() == Some("axle");
     let start = std::time::Instant::now();
     let next = AtomicU64::new(first);
     let rows = Mutex::new(Vec::new());
@@ -111,14 +119,42 @@ fn main() {
                     if seed >= first + count {
                         break;
                     }
-                    let row = run(seed);
+                    let row = (run(seed, false), compare_axle.then(|| run(seed, true)));
                     rows.lock().expect("no panics while holding it").push(row);
                 }
             });
         }
     });
-    let mut rows = rows.into_inner().expect("threads done");
-    rows.sort_by_key(|r| r.seed);
+    let mut pairs = rows.into_inner().expect("threads done");
+    pairs.sort_by_key(|r| r.0.seed);
+    if compare_axle {
+        println!(
+            "lever arm against the axle, {count} random drives from seed {first} (error with the drawn antenna / error over the axle):"
+        );
+        println!();
+        println!("| filter | median | p90 | max | drives within 1.25x |");
+        println!("|---|---|---|---|---|");
+        for (i, kind) in KINDS.iter().enumerate() {
+            let mut ratios: Vec<f64> = pairs
+                .iter()
+                .filter_map(|(a, b)| {
+                    let (a, b) = (a.scores.as_ref().ok()?[i], b.as_ref()?.scores.as_ref().ok()?[i]);
+                    Some(a.position_error_pct / b.position_error_pct.max(1e-9))
+                })
+                .collect();
+            let within = ratios.iter().filter(|r| **r <= 1.25).count();
+            let n = ratios.len();
+            let max = ratios.iter().copied().fold(0.0, f64::max);
+            println!(
+                "| {} | {:.2} | {:.2} | {max:.2} | {within} of {n} |",
+                kind.name(),
+                percentile(&mut ratios, 0.5),
+                percentile(&mut ratios, 0.9)
+            );
+        }
+        return;
+    }
+    let rows: Vec<Row> = pairs.into_iter().map(|(a, _)| a).collect();
     println!(
         "{count} random drives from seed {first}: GNSS cut after {CALIBRATION_S:.0} s for 60-180 s (as the drive allows), back for the last {REACQUIRED_S:.0} s; {:.0} s",
         start.elapsed().as_secs_f64()
