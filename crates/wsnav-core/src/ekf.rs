@@ -11,6 +11,8 @@
 use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::error::{Error, Result};
+#[cfg(feature = "alloc")]
+use crate::smoother::tape::Tape;
 
 /// The outcome of a measurement update.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,6 +31,9 @@ pub struct Update<const M: usize> {
 pub struct Ekf<const N: usize> {
     state: SVector<f64, N>,
     covariance: SMatrix<f64, N, N>,
+    /// What a fixed-interval smoother needs of every step (only while one records this filter).
+    #[cfg(feature = "alloc")]
+    pub(crate) tape: Option<Tape<N>>,
 }
 
 fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
@@ -46,6 +51,23 @@ fn symmetrise<const N: usize>(m: &mut SMatrix<f64, N, N>) {
 }
 
 impl<const N: usize> Ekf<N> {
+    /// Smoother hook: a step that is not a measurement update is about to change the filter, and
+    /// `link` is its Jacobian's effect on the tape's running product (see `smoother::tape`).
+    #[cfg(feature = "alloc")]
+    #[inline]
+    fn record_motion(&mut self, link: impl FnOnce(&mut SMatrix<f64, N, N>)) {
+        if let Some(tape) = self.tape.as_mut() {
+            tape.before_motion(&self.state, &self.covariance);
+            link(&mut tape.link);
+        }
+    }
+
+    /// Without the `alloc` feature nothing records.
+    #[cfg(not(feature = "alloc"))]
+    #[inline]
+    #[expect(clippy::unused_self, reason = "the same call as with the smoother's tape")]
+    fn record_motion(&mut self, _link: impl FnOnce(&mut SMatrix<f64, N, N>)) {}
+
     /// A filter at `state` with `covariance` (symmetrised). Non-finite input is an error.
     pub fn new(state: SVector<f64, N>, covariance: SMatrix<f64, N, N>) -> Result<Self> {
         if !all_finite(&state) {
@@ -56,7 +78,12 @@ impl<const N: usize> Ekf<N> {
         }
         let mut covariance = covariance;
         symmetrise(&mut covariance);
-        Ok(Self { state, covariance })
+        Ok(Self {
+            state,
+            covariance,
+            #[cfg(feature = "alloc")]
+            tape: None,
+        })
     }
 
     /// The state estimate `x`.
@@ -75,6 +102,7 @@ impl<const N: usize> Ekf<N> {
         if !all_finite(state) {
             return Err(Error::NonFinite { field: "state" });
         }
+        self.record_motion(|_| {});
         self.state = *state;
         Ok(())
     }
@@ -84,6 +112,7 @@ impl<const N: usize> Ekf<N> {
         if !value.is_finite() {
             return Err(Error::NonFinite { field: "state element" });
         }
+        self.record_motion(|_| {});
         if let Some(x) = self.state.get_mut(index) {
             *x = value;
         }
@@ -96,6 +125,12 @@ impl<const N: usize> Ekf<N> {
         if !(variance.is_finite() && variance >= 0.0) {
             return Err(Error::OutOfRange { field: "reset variance", value: variance });
         }
+        // The reset states' errors become new, independent ones: rows of the Jacobian vanish.
+        self.record_motion(|link| {
+            for &i in indices.iter().filter(|&&i| i < N) {
+                link.row_mut(i).fill(0.0);
+            }
+        });
         for &i in indices.iter().filter(|&&i| i < N) {
             for j in 0..N {
                 self.covariance[(i, j)] = 0.0;
@@ -117,6 +152,7 @@ impl<const N: usize> Ekf<N> {
         if !all_finite(&p) {
             return Err(Error::Numerical { step: "change of coordinates" });
         }
+        self.record_motion(|link| *link = jacobian * *link);
         self.state = *new_state;
         self.covariance = p;
         Ok(())
@@ -128,6 +164,7 @@ impl<const N: usize> Ekf<N> {
         if !(variance.is_finite() && variance >= 0.0 && all_finite(direction)) {
             return Err(Error::OutOfRange { field: "inflation variance", value: variance });
         }
+        self.record_motion(|_| {});
         self.covariance += direction * direction.transpose() * variance;
         symmetrise(&mut self.covariance);
         Ok(())
@@ -148,6 +185,7 @@ impl<const N: usize> Ekf<N> {
         if !all_finite(&p) {
             return Err(Error::Numerical { step: "covariance prediction" });
         }
+        self.record_motion(|link| *link = transition * *link);
         self.state = *next_state;
         self.covariance = p;
         Ok(())
@@ -186,6 +224,12 @@ impl<const N: usize> Ekf<N> {
         if !all_finite(&p) {
             return Err(Error::Numerical { step: "covariance prediction" });
         }
+        self.record_motion(|link| {
+            let top = top_rows * *link;
+            for i in 0..K {
+                link.row_mut(i).copy_from(&top.row(i));
+            }
+        });
         self.state = *next_state;
         self.covariance = p;
         Ok(())
@@ -241,6 +285,10 @@ impl<const N: usize> Ekf<N> {
         symmetrise(&mut p_new);
         if !all_finite(&state) || !all_finite(&p_new) {
             return Err(Error::Numerical { step: "measurement update" });
+        }
+        #[cfg(feature = "alloc")]
+        if let Some(tape) = self.tape.as_mut() {
+            tape.before_update(&self.state, &self.covariance);
         }
         self.state = state;
         self.covariance = p_new;

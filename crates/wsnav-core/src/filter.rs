@@ -564,6 +564,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(())
     }
 
+    /// The smoother's hook ([`crate::smoother`]): the EKF it records on, and the wheel steps whose
+    /// covariance part is still pending.
+    #[cfg(feature = "alloc")]
+    pub(crate) fn tape_parts(&mut self) -> Option<(&mut Ekf<N>, Option<DeferredTransition<N>>)> {
+        let deferred = self.deferred;
+        Some((self.ekf.as_mut()?, deferred))
+    }
+
     /// The current estimate, once initialised.
     pub fn estimate(&self) -> Option<Estimate> {
         let ekf = self.ekf()?;

@@ -37,7 +37,9 @@
 //! (portable seeded noise). The simulator and the studies live in the `wsnav-sim` crate (std).
 //!
 //! # Features
-//! - `std`: nothing but `std` itself; the filters never need it. No feature is on by default.
+//! - `alloc`: the fixed-interval smoother of recorded logs ([`smoother`], through
+//!   `Session::enable_smoothing` and `Session::smooth`); the filters stay allocation-free.
+//! - `std`: `std` itself (and `alloc`); the filters never need it. No feature is on by default.
 //!
 //! # Example
 //! ```
@@ -72,6 +74,8 @@
 #![deny(missing_docs)]
 #![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
+#[cfg(feature = "alloc")]
+extern crate alloc;
 #[cfg(feature = "std")]
 extern crate std;
 
@@ -85,6 +89,8 @@ pub mod measurement;
 pub mod metrics;
 pub mod rng;
 pub mod session;
+#[cfg(feature = "alloc")]
+pub mod smoother;
 
 pub use calibration::{Calibration, GyroCalibration, VehicleId};
 pub use error::{Error, Result};

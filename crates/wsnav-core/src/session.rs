@@ -69,6 +69,13 @@ impl FilterKind {
 
 /// One of the four filters, chosen at run time.
 #[derive(Clone, Debug)]
+#[cfg_attr(
+    feature = "alloc",
+    expect(
+        clippy::large_enum_variant,
+        reason = "the smoother's tape sizes the EKFs by their states; no variant is boxed on the hot path"
+    )
+)]
 pub enum AnyFilter {
     /// See [`WheelspeedFilter`].
     Wheelspeed(WheelspeedFilter),
@@ -219,6 +226,15 @@ pub struct StateSnapshot {
 }
 
 impl StateSnapshot {
+    /// A snapshot of `state` and `variances` (the first [`STATE_CAPACITY`] of each).
+    pub fn from_slices(state: &[f64], variances: &[f64]) -> Self {
+        let len = state.len().min(variances.len()).min(STATE_CAPACITY);
+        let mut s = Self { len, state: [0.0; STATE_CAPACITY], variances: [0.0; STATE_CAPACITY] };
+        s.state[..len].copy_from_slice(&state[..len]);
+        s.variances[..len].copy_from_slice(&variances[..len]);
+        s
+    }
+
     /// The state, in the estimate's `state_names` order.
     pub fn state(&self) -> &[f64] {
         &self.state[..self.len]
@@ -439,6 +455,9 @@ pub struct Session {
     output_frame: Option<EnuFrame>,
     gyro_noise: GyroNoiseSums,
     summary: Summary,
+    /// The recorder of the forward pass, once smoothing is enabled.
+    #[cfg(feature = "alloc")]
+    smoother: Option<crate::smoother::Smoother>,
 }
 
 impl Session {
@@ -460,6 +479,8 @@ impl Session {
             last_output: None,
             output_frame: None,
             gyro_noise: GyroNoiseSums::default(),
+            #[cfg(feature = "alloc")]
+            smoother: None,
             summary: Summary {
                 kind,
                 stats: Stats::default(),
@@ -532,7 +553,12 @@ impl Session {
                 self.summary.fixes.withheld += 1;
             }
         } else {
-            match self.filter.push(m) {
+            let pushed = self.filter.push(m);
+            #[cfg(feature = "alloc")]
+            if let Some(s) = self.smoother.as_mut() {
+                each!(&mut self.filter, f => s.observe(f, false));
+            }
+            match pushed {
                 Ok(outcome) => {
                     step.outcome = Some(outcome);
                     if is_fix {
@@ -545,6 +571,10 @@ impl Session {
                     }
                     if matches!(m.value, Measurement::Wheels(_)) {
                         step.output = self.output_due(m.stamp_ns);
+                        #[cfg(feature = "alloc")]
+                        if let (Some(s), Some(o)) = (self.smoother.as_mut(), step.output.as_ref()) {
+                            each!(&mut self.filter, f => s.mark(f, o));
+                        }
                     }
                 }
                 Err(e) => {
@@ -564,6 +594,34 @@ impl Session {
             self.summary.calibration_pre_outage = self.filter.calibration();
         }
         step
+    }
+
+    /// Record from here on what [`Session::smooth`] needs (call it before the first push to smooth
+    /// the whole log). Memory grows with the log: about 0.5-0.75 kB per GNSS epoch and per output
+    /// (see [`crate::smoother`]).
+    #[cfg(feature = "alloc")]
+    pub fn enable_smoothing(&mut self) {
+        if self.smoother.is_none() {
+            self.smoother = Some(crate::smoother::Smoother::new(self.filter.kind().state_names().len()));
+        }
+    }
+
+    /// The fixed-interval smoothed estimate at every output so far, beside the forward outputs
+    /// (see [`crate::smoother::Smoothed`]); an error when smoothing was not enabled. Call it at
+    /// the end of the log (pushing on afterwards is fine: the recording goes on).
+    #[cfg(feature = "alloc")]
+    pub fn smooth(&mut self) -> Result<crate::smoother::Smoothed> {
+        let Some(s) = self.smoother.as_mut() else {
+            return Err(Error::InvalidConfig { field: "smoothing", reason: "not enabled before the pushes" });
+        };
+        each!(&mut self.filter, f => s.observe(f, true));
+        let vehicle = self.filter.config().vehicle.id;
+        match self.filter {
+            AnyFilter::Wheelspeed(_) => s.smooth::<5, crate::filter::Wheelspeed>(vehicle),
+            AnyFilter::Gyro(_) => s.smooth::<7, crate::filter::Gyro>(vehicle),
+            AnyFilter::WheelspeedEquivalent(_) => s.smooth::<4, crate::filter::WheelspeedEquivalent>(vehicle),
+            AnyFilter::GyroEquivalent(_) => s.smooth::<6, crate::filter::GyroEquivalent>(vehicle),
+        }
     }
 
     /// Push `m`, then every truth pose up to its stamp (truth after the measurement it is

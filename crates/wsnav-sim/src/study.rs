@@ -11,6 +11,7 @@ use wsnav_core::filter::{Config, Estimate, Stats, Tuning, Vehicle};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, PoseError};
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth};
+use wsnav_core::smoother::Smoothed;
 
 /// What one filter did over one drive.
 #[derive(Clone, Debug)]
@@ -195,4 +196,42 @@ pub fn run_with(
         refused: summary.refused_total(),
         summary,
     })
+}
+
+/// Run one filter over `drive` with `options`, smoothing enabled: the forward result and the
+/// smoothed run (the forward outputs beside the smoothed ones).
+pub fn run_smoothed(
+    drive: &Drive,
+    kind: FilterKind,
+    config: &Config,
+    options: SessionOptions,
+) -> Result<(StudyResult, Smoothed)> {
+    let mut session = Session::new(kind, *config, options)?;
+    session.enable_smoothing();
+    let mut estimates = Vec::new();
+    let mut states = Vec::new();
+    let mut errors = Vec::new();
+    let mut truth = drive.truth.iter().map(truth_of).peekable();
+    for m in &drive.measurements {
+        let step = session.push_with_truth(m, &mut truth, |e| errors.push(e));
+        if let Some(o) = step.output {
+            estimates.push(o.estimate);
+            states.push(o.state);
+        }
+    }
+    let smoothed = session.smooth()?;
+    let summary = session.summary();
+    let result = StudyResult {
+        kind,
+        metrics: summary.metrics,
+        final_estimate: summary.last,
+        pre_outage_estimate: summary.pre_outage,
+        estimates,
+        states,
+        errors,
+        stats: summary.stats,
+        refused: summary.refused_total(),
+        summary,
+    };
+    Ok((result, smoothed))
 }

@@ -111,6 +111,12 @@ impl<const N: usize> DeferredTransition<N> {
         self.steps += 1;
     }
 
+    /// The composite transition's east, north and yaw rows (the rest is the identity).
+    #[cfg(feature = "alloc")]
+    pub fn top_rows(&self) -> &SMatrix<f64, 3, N> {
+        &self.top_rows
+    }
+
     /// Apply to `ekf` (whose mean already is the propagated one).
     pub fn apply(&self, ekf: &mut Ekf<N>) -> Result<()> {
         let x = *ekf.state();

@@ -9,4 +9,5 @@ mod paper_bits;
 mod routes;
 mod scenarios;
 mod sensors;
+mod smoother;
 mod warm;

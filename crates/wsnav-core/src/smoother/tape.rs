@@ -1,0 +1,143 @@
+//! What the EKF hands a recording smoother: at every step that is not a measurement update (a
+//! time update, a frame move, a reset, an inflation, a change of the mean), the running product
+//! of the Jacobians since the last stored node; at a run of measurement updates, the state and
+//! covariance just before the first and just after the last.
+//!
+//! A run of updates is the updates between two steps of another kind; the filter makes at most
+//! one per measurement pushed (a GNSS epoch's position, or its course and speed, or a yaw
+//! window), so the session takes it after each push. A reset (`Ekf::reset_block`) is the step
+//! `x' = S x + w`, `S` the identity with the reset rows zeroed and `w` new, independent noise on
+//! them: its covariance is exactly what `reset_block` makes, so it is recorded as a step whose
+//! Jacobian rows vanish (nothing learnt after it flows back through the reset states).
+
+use nalgebra::{SMatrix, SVector};
+
+/// A state and its covariance.
+pub(crate) type Moment<const N: usize> = (SVector<f64, N>, SMatrix<f64, N, N>);
+
+/// A run of measurement updates: the moment before the first (the prior, and the steps since the
+/// last node that led to it), and after the last, once a step of another kind followed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Run<const N: usize> {
+    pub prior: Moment<N>,
+    /// The Jacobian of the prior with respect to the last node's posterior.
+    pub link: SMatrix<f64, N, N>,
+    /// The posterior, taken when a step of another kind follows the run; `None` while the
+    /// filter's own state still is the posterior.
+    pub posterior: Option<Moment<N>>,
+}
+
+/// The recording hooks of one EKF; see the module docs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Tape<const N: usize> {
+    /// The Jacobian of the current state with respect to the last node's posterior (or to the
+    /// run's posterior, once a run has ended).
+    pub link: SMatrix<f64, N, N>,
+    /// The run of updates since the last node, if any.
+    pub run: Option<Run<N>>,
+    /// An ended run not yet taken, when another has begun since.
+    pub done: Option<Run<N>>,
+    /// A third run began before the first was taken: the node then breaks the chain.
+    pub overrun: bool,
+}
+
+impl<const N: usize> Tape<N> {
+    /// A tape whose last node is the filter's current state.
+    pub fn new() -> Self {
+        Self { link: SMatrix::identity(), run: None, done: None, overrun: false }
+    }
+
+    /// A step of another kind than an update is about to change the moment `(x, p)`: it ends
+    /// a run of updates.
+    #[inline]
+    pub fn before_motion(&mut self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) {
+        if let Some(run) = self.run.as_mut()
+            && run.posterior.is_none()
+        {
+            run.posterior = Some((*x, *p));
+            self.link = SMatrix::identity();
+        }
+    }
+
+    /// A measurement update is about to be applied to the moment `(x, p)`.
+    pub fn before_update(&mut self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) {
+        match self.run.as_mut() {
+            None => {
+                self.run = Some(Run { prior: (*x, *p), link: self.link, posterior: None });
+                self.link = SMatrix::identity();
+            }
+            Some(run) if run.posterior.is_some() => {
+                if self.done.is_none() {
+                    self.done = self.run.take();
+                    self.run = Some(Run { prior: (*x, *p), link: self.link, posterior: None });
+                } else {
+                    // Never made by the filters (a push makes one run); recorded as a break.
+                    self.overrun = true;
+                    run.posterior = None;
+                }
+                self.link = SMatrix::identity();
+            }
+            Some(_) => {}
+        }
+    }
+}
+
+/// The inverse of a transition that is the identity but for its top three rows, whose left
+/// 3 x 3 block is invertible (a batch of wheel steps: `[[1, 0, a], [0, 1, b], [0, 0, 1]]`).
+pub(crate) fn invert_top_rows<const N: usize>(top_rows: &SMatrix<f64, 3, N>) -> Option<SMatrix<f64, N, N>> {
+    let t = top_rows.fixed_view::<3, 3>(0, 0).into_owned();
+    let t_inv = t.try_inverse()?;
+    let mut inv = SMatrix::<f64, N, N>::identity();
+    for i in 0..3 {
+        for j in 0..N {
+            inv[(i, j)] = if j < 3 {
+                t_inv[(i, j)]
+            } else {
+                -(0..3).map(|k| t_inv[(i, k)] * top_rows[(k, j)]).sum::<f64>()
+            };
+        }
+    }
+    inv.iter().all(|v| v.is_finite()).then_some(inv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix5, Vector5};
+
+    #[test]
+    fn top_rows_invert() {
+        let mut f = Matrix5::identity();
+        f[(0, 2)] = -0.3;
+        f[(1, 2)] = 0.7;
+        f[(0, 3)] = 0.01;
+        f[(2, 4)] = -0.02;
+        f[(1, 4)] = 0.5;
+        let top: SMatrix<f64, 3, 5> = f.fixed_rows::<3>(0).into_owned();
+        let inv = invert_top_rows(&top).unwrap();
+        assert!((inv * f - Matrix5::identity()).norm() < 1e-14);
+    }
+
+    #[test]
+    fn a_run_is_the_updates_between_other_steps() {
+        let mut tape = Tape::<5>::new();
+        let (x, p) = (Vector5::repeat(1.0), Matrix5::identity());
+        tape.before_motion(&x, &p);
+        tape.link[(0, 2)] = 2.0;
+        tape.before_update(&x, &p);
+        let run = tape.run.unwrap();
+        assert!((run.link[(0, 2)] - 2.0).abs() < 1e-15);
+        assert_eq!(tape.link, Matrix5::identity());
+        tape.before_update(&(x * 2.0), &p);
+        assert_eq!(tape.run.unwrap().prior.0, x);
+        tape.before_motion(&(x * 3.0), &(p * 0.5));
+        assert_eq!(tape.run.unwrap().posterior.unwrap().0, x * 3.0);
+        tape.before_update(&(x * 4.0), &p);
+        assert_eq!(tape.done.unwrap().posterior.unwrap().0, x * 3.0);
+        assert_eq!(tape.run.unwrap().prior.0, x * 4.0);
+        assert!(!tape.overrun);
+        tape.before_motion(&x, &p);
+        tape.before_update(&x, &p);
+        assert!(tape.overrun);
+    }
+}
