@@ -572,6 +572,35 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Some((self.ekf.as_mut()?, deferred))
     }
 
+    /// The tyre monitor's hook ([`crate::tyre`]): a rear wheel sensor is stuck now, so its turn
+    /// is rebuilt from the other wheel and the yaw and neither radius is measured.
+    pub fn wheel_sensor_stuck(&self) -> bool {
+        self.wheel_health.any_stuck()
+    }
+
+    /// The tyre monitor's hook ([`crate::tyre`]): add `variance_m2` to the right radius, to the
+    /// left, and to both together (m^2, `Ekf::inflate` along each), so that the radii follow a
+    /// detected change at once. With one equivalent radius, a wheel's share is half.
+    pub fn reopen_radii(&mut self, variance_m2: [f64; 3]) -> Result<()> {
+        use model::Radii as _;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        let x = *ekf.state();
+        let (right, left) = (M::Radii::right(&x).grad, M::Radii::left(&x).grad);
+        let along = |r: f64, l: f64| {
+            if M::Radii::INDIVIDUAL { right * r + left * l } else { right * (0.5 * (r + l)) }
+        };
+        for (direction, v) in [
+            (along(1.0, 0.0), variance_m2[0]),
+            (along(0.0, 1.0), variance_m2[1]),
+            (along(1.0, 1.0), variance_m2[2]),
+        ] {
+            if v > 0.0 {
+                ekf.inflate(&direction, v)?;
+            }
+        }
+        Ok(())
+    }
+
     /// The current estimate, once initialised.
     pub fn estimate(&self) -> Option<Estimate> {
         let ekf = self.ekf()?;

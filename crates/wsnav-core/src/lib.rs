@@ -34,7 +34,8 @@
 //! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
 //! [`geo`] (geodesy), [`metrics`] (the paper's outage table), [`analysis`] (the paper's side
 //! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`session`] (the one run loop), [`rng`]
-//! (portable seeded noise). The simulator and the studies live in the `wsnav-sim` crate (std).
+//! (portable seeded noise), [`tyre`] (tyre alerts from the radii), `smoother` (with `alloc`:
+//! fixed-interval smoothing of recorded logs). The simulator and the studies live in the `wsnav-sim` crate (std).
 //!
 //! # Features
 //! - `alloc`: the fixed-interval smoother of recorded logs ([`smoother`], through
@@ -91,6 +92,7 @@ pub mod rng;
 pub mod session;
 #[cfg(feature = "alloc")]
 pub mod smoother;
+pub mod tyre;
 
 pub use calibration::{Calibration, GyroCalibration, VehicleId};
 pub use error::{Error, Result};

@@ -17,6 +17,7 @@ use crate::filter::{
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped};
 use crate::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
+use crate::tyre::{RadiiSample, TyreConfig, TyreEvents, TyreMonitor};
 
 /// Which filter to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -171,6 +172,16 @@ impl AnyFilter {
         each!(self, f => f.config())
     }
 
+    /// See [`Filter::wheel_sensor_stuck`](crate::filter::Filter::wheel_sensor_stuck).
+    pub fn wheel_sensor_stuck(&self) -> bool {
+        each!(self, f => f.wheel_sensor_stuck())
+    }
+
+    /// See [`Filter::reopen_radii`](crate::filter::Filter::reopen_radii).
+    pub fn reopen_radii(&mut self, variance_m2: [f64; 3]) -> Result<()> {
+        each!(self, f => f.reopen_radii(variance_m2))
+    }
+
     /// The state and covariance diagonal of the initialised filter.
     pub fn snapshot(&self) -> Option<StateSnapshot> {
         self.with_state(|x, p| {
@@ -313,6 +324,8 @@ pub struct Step {
     pub output: Option<Output>,
     /// The error against the GNSS reference, when a fix inside the outage was seen.
     pub error: Option<PoseError>,
+    /// Tyre events of this push (with [`Session::enable_tyre_monitor`]).
+    pub tyre_events: TyreEvents,
 }
 
 /// What happened to the GNSS fixes a filter saw.
@@ -458,6 +471,21 @@ pub struct Session {
     /// The recorder of the forward pass, once smoothing is enabled.
     #[cfg(feature = "alloc")]
     smoother: Option<crate::smoother::Smoother>,
+    /// The tyre monitor and its feed, once enabled.
+    tyres: Option<TyreWatch>,
+}
+
+/// A tyre monitor and what the session keeps to feed it.
+#[derive(Clone, Copy, Debug)]
+struct TyreWatch {
+    monitor: TyreMonitor,
+    last_feed_ns: Option<i64>,
+    /// The filter's count of reopened calibrations, and its last speed NIS, at the last look.
+    reopened: u64,
+    speed_nis_bits: u64,
+    /// A speed window was gated, or applied, since the last feed.
+    speed_gated: bool,
+    speed_used: bool,
 }
 
 impl Session {
@@ -481,6 +509,7 @@ impl Session {
             gyro_noise: GyroNoiseSums::default(),
             #[cfg(feature = "alloc")]
             smoother: None,
+            tyres: None,
             summary: Summary {
                 kind,
                 stats: Stats::default(),
@@ -538,7 +567,13 @@ impl Session {
         let is_fix = matches!(m.value, Measurement::GnssFix(_));
         let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_));
         let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
-        let mut step = Step { outcome: None, refused: None, output: None, error: None };
+        let mut step = Step {
+            outcome: None,
+            refused: None,
+            output: None,
+            error: None,
+            tyre_events: TyreEvents::default(),
+        };
         if let Measurement::Gyro { yaw_rate_radps } = m.value
             && yaw_rate_radps.is_finite()
         {
@@ -588,12 +623,80 @@ impl Session {
                 }
             }
         }
+        if self.tyres.is_some() {
+            step.tyre_events = self.watch_tyres();
+        }
         if self.summary.pre_outage.is_none() && self.options.outage.is_some_and(|o| m.stamp_ns >= o.start_ns)
         {
             self.summary.pre_outage = self.filter.estimate();
             self.summary.calibration_pre_outage = self.filter.calibration();
         }
         step
+    }
+
+    /// Watch the rear radii for tyre events from here on ([`crate::tyre`]); each [`Step`] then
+    /// carries the events of its push, and a detected change reopens the filter's radii.
+    pub fn enable_tyre_monitor(&mut self, config: TyreConfig) {
+        let equivalent =
+            matches!(self.filter.kind(), FilterKind::WheelspeedEquivalent | FilterKind::GyroEquivalent);
+        let process = self.filter.config().tuning.process_radius_m_per_sqrt_s;
+        self.tyres = Some(TyreWatch {
+            monitor: TyreMonitor::new(config, process, equivalent),
+            last_feed_ns: None,
+            reopened: self.filter.stats().calibration_reopened,
+            speed_nis_bits: self.filter.stats().last_speed_nis.to_bits(),
+            speed_gated: false,
+            speed_used: false,
+        });
+    }
+
+    /// The tyre monitor, once enabled.
+    pub fn tyre_monitor(&self) -> Option<&TyreMonitor> {
+        self.tyres.as_ref().map(|t| &t.monitor)
+    }
+
+    /// Feed the tyre monitor every half second of filter time (see [`crate::tyre`]).
+    fn watch_tyres(&mut self) -> TyreEvents {
+        let Some(w) = self.tyres.as_mut() else { return TyreEvents::default() };
+        let stats = self.filter.stats();
+        let nis_bits = stats.last_speed_nis.to_bits();
+        if nis_bits != w.speed_nis_bits {
+            w.speed_nis_bits = nis_bits;
+            let gated = stats.last_speed_nis > self.filter.config().tuning.scalar_gate_nis;
+            w.speed_gated |= gated;
+            w.speed_used |= !gated;
+        }
+        let Some(now_ns) = self
+            .filter
+            .estimate()
+            .map(|e| e.stamp_ns)
+            .filter(|&t| w.last_feed_ns.is_none_or(|l| t.saturating_sub(l) >= 500_000_000 || t < l))
+        else {
+            return TyreEvents::default();
+        };
+        let (Some(e), Some(c)) = (self.filter.estimate(), self.filter.calibration()) else {
+            return TyreEvents::default();
+        };
+        let reopened = stats.calibration_reopened;
+        let sample = RadiiSample {
+            stamp_ns: now_ns,
+            radii_m: [c.radius_right_m, c.radius_left_m],
+            covariance_m2: c.radius_covariance_m2,
+            gnss_used: e.gnss_used,
+            speed_mps: e.speed_mps,
+            wheel_stuck: self.filter.wheel_sensor_stuck(),
+            reopened: reopened != w.reopened,
+            speed_gated: core::mem::take(&mut w.speed_gated),
+            speed_used: core::mem::take(&mut w.speed_used),
+        };
+        w.last_feed_ns = Some(now_ns);
+        w.reopened = reopened;
+        let update = w.monitor.push(&sample);
+        if update.reopens() {
+            // A refusal here (a non-finite covariance) leaves the filter as it was.
+            let _ = self.filter.reopen_radii(update.reopen_m2);
+        }
+        update.events
     }
 
     /// Record from here on what [`Session::smooth`] needs (call it before the first push to smooth

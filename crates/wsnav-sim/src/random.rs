@@ -201,6 +201,20 @@ impl SimConfig {
         c
     }
 
+    /// Make this [`SimConfig::random`] drive last `duration_s` (20..=1e6 s): the same sensors,
+    /// style and surface, its route family regenerated at its seed for the new length. For
+    /// studies that need longer random drives than 200-600 s (the tyre monitor learns for
+    /// minutes before it watches). A drive without a generated route only changes its duration.
+    pub fn stretch(&mut self, duration_s: f64) {
+        self.duration_s = duration_s.clamp(20.0, 1e6);
+        if let Some(route) = &self.route {
+            let family = route.family;
+            let top_mps = if family == RouteFamily::Highway { 33.0 } else { self.driving.cruise_speed_mps };
+            let length_m = route_length_m(self.duration_s, top_mps);
+            self.route = Some(Route::generate(family, stream_seed(self.seed, ROUTE_STREAM), length_m));
+        }
+    }
+
     /// A highway drive of `length_km` (0.1..=10,000 km; a 500 km trip for the tangent-plane
     /// studies): the [`Scenario::Highway`] sensors, style and surface, its route generator at a
     /// fixed seed (the road does not change with `seed`, the noise does), starting at speed, and

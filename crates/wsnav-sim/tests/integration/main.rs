@@ -10,4 +10,5 @@ mod routes;
 mod scenarios;
 mod sensors;
 mod smoother;
+mod tyre;
 mod warm;

@@ -1,0 +1,960 @@
+//! Tyre alerts from the radii (indirect tyre-pressure monitoring): a [`TyreMonitor`] watches a
+//! filter's rear radius estimates for a lasting drop in either radius, or in both, against the
+//! radii it learnt once the filter had calibrated, and for a step at a standstill (a tyre
+//! changed). `no_std`, no allocation: the session feeds it (see
+//! [`Session::enable_tyre_monitor`](crate::session::Session::enable_tyre_monitor)).
+//!
+//! # What it reads
+//! Only the filter's radius estimate `r` and its 2 x 2 covariance `P` (right, left), twice a
+//! second and after each GNSS speed window. Between two readings `a` and `b` the radii only
+//! random-walk (`Q = q dt` per radius) and take measurement updates, so the updates' information
+//! on the radii is, in information form, `I = P_b^-1 - (P_a + Q)^-1` and, relative to a
+//! reference radius `l`, `z = P_b^-1 (r_b - l) - (P_a + Q)^-1 (r_a - l)`: what a direct
+//! measurement `y = H r + n` of the radii would give (`H^T R^-1 H` and `H^T R^-1 (y - H l)`).
+//! While the radii are at `l`, `z ~ N(0, I)`, and successive intervals are independent: these
+//! are the *radius innovations*, free of the filter's lag (its prior takes minutes to give way).
+//! Their actual spread is learnt (below), not assumed.
+//!
+//! # The test
+//! Page's CUSUM on the log-likelihood ratio, for six hypotheses: the right radius, the left or
+//! both dropped by `delta` (`s = -delta e_right`, `-delta e_left`, `-delta (1, 1)`), or risen
+//! by it: `l = s^T z - s^T I s / 2`, `S = max(0, S + l)`, an alarm when `S > h`. Detection then
+//! takes about `h / (s^T I s / 2)` of the information after the change, while changes under
+//! `delta / 2` are not pursued (`delta` is at least [`TyreConfig::design_drop_m`] and four times
+//! the baseline's own uncertainty along the hypothesis).
+//!
+//! *False-alarm rate*: while the radii are at the reference, `exp(l)` has mean 1 (it is a
+//! likelihood ratio), so for each start time the running product is a non-negative martingale
+//! and, by Ville's inequality, exceeds `e^h` with probability at most `e^-h`. The CUSUM alarms
+//! by sample `n` only if one of the `n` start times does: `P(false alarm by n) <= n e^-h` per
+//! hypothesis (Lorden's bound; the mean run length is at least `e^h`). With six hypotheses at
+//! the monitor's rate of at most [`SAMPLES_PER_S`] per second and the default `h = 17` that is at
+//! most `6 x 7200 x e^-17 = 1.8e-3` false alarms per hour of watched driving. The bound holds when
+//! the whitened innovations are Gaussian at the scale the monitor learnt; each one's projection
+//! is clipped to 3 sigma, which keeps `E[exp(l)] <= 1` for any symmetric distribution no wider
+//! than that scale and bounds what one bad window (a speed bump, a multipath epoch) can add.
+//!
+//! *Scale*: the filters' noise models are deliberately wide (the gyro filter's eq. 43 yaw
+//! window, for instance, allows for bumps), so the monitor learns the innovations' actual spread
+//! while it learns the baseline: per axis (the mean radius and the difference), the mean of the
+//! clipped squared normalised innovation, taken between 0.1 and 100 times the model's. It keeps
+//! learning it, slowly, while no change is suspected.
+//!
+//! # When it watches
+//! Only while the radii are observable: GNSS in use, moving faster than
+//! [`TyreConfig::min_speed_mps`], not braking harder than [`TyreConfig::max_decel_mps2`], both
+//! wheel sensors healthy, the filter not reopening its radii. Anything else is no information,
+//! not a reason to guess; [`TyreEventKind::RadiiNotObservable`] says so once after
+//! [`TyreConfig::not_observable_after_s`] of driving without it. Before watching it learns: once
+//! the filter has calibrated (both radii's sigma under [`TyreConfig::settled_sigma_m`], and its
+//! radii steady within a quarter of [`TyreConfig::design_drop_m`] over [`TyreConfig::settle_s`]
+//! of observable driving: a filter still converging, however confident, would read as a slow
+//! leak), the baseline is the least-squares radius of [`TyreConfig::learn_s`] of radius
+//! innovations, over which the filter's radii must stay as steady (a spare tyre fitted before
+//! the drive is simply what it learns).
+//!
+//! # Events and what follows them
+//! An alarm reopens the radius variance at once along the hypothesis (one wheel, or both
+//! together), so that the filter follows the change within seconds instead of minutes; the event
+//! follows [`TyreConfig::report_after_s`] of observable driving later, once the filter has the
+//! new radius and the evidence since the CUSUM started says which of the six hypotheses it is
+//! (by 20:1, or after six times that wait): [`TyreEventKind::RadiusDrop`] with the drop from the
+//! baseline and its sigma. A dropped wheel is then watched from its new level, for further drops
+//! and for a rise ([`TyreEventKind::RadiusRecovered`]). A rise of a wheel that had not dropped is
+//! taken silently as its new baseline ([`TyreMonitor::rebaselined`]). Any alarm within
+//! [`TyreConfig::change_window_s`] of observable driving after a standstill of
+//! [`TyreConfig::change_stop_s`] is a [`TyreEventKind::TyreChanged`] instead, its size the new
+//! radius minus the old, and the new radius becomes the baseline. A change beyond the filter's
+//! gate on the GNSS speed (more than about 1 mm of mean radius at 10 m/s, 2 mm at 5 m/s) leaves
+//! the radii unmeasured: speed windows gated for [`TyreConfig::not_observable_after_s`] while
+//! driving with GNSS are said to be [`TyreEventKind::RadiiNotObservable`] (as noisy GNSS
+//! velocities are), not guessed at.
+
+use libm::sqrt;
+
+/// The most samples per second the monitor takes (the session feeds it at 2 Hz and after each
+/// GNSS speed window, at most one per 0.5 s).
+pub const SAMPLES_PER_S: f64 = 2.0;
+
+/// A rear wheel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Wheel {
+    /// Rear left.
+    RearLeft,
+    /// Rear right.
+    RearRight,
+}
+
+impl Wheel {
+    /// `"rear_left"` or `"rear_right"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::RearLeft => "rear_left",
+            Self::RearRight => "rear_right",
+        }
+    }
+}
+
+/// What a tyre event says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TyreEventKind {
+    /// A lasting drop of a radius from its baseline (or from its last level): a deflating tyre.
+    RadiusDrop,
+    /// A dropped radius is back at its baseline.
+    RadiusRecovered,
+    /// A step of a radius across a standstill: a tyre changed (the new radius is the baseline).
+    TyreChanged,
+    /// The radii have not been observable for a while of driving (no GNSS, a wheel sensor
+    /// stuck, ...): the monitor cannot tell, and says so.
+    RadiiNotObservable,
+}
+
+impl TyreEventKind {
+    /// `"tyre_radius_drop"`, `"tyre_radius_recovered"`, `"tyre_changed"` or
+    /// `"radii_not_observable"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::RadiusDrop => "tyre_radius_drop",
+            Self::RadiusRecovered => "tyre_radius_recovered",
+            Self::TyreChanged => "tyre_changed",
+            Self::RadiiNotObservable => "radii_not_observable",
+        }
+    }
+}
+
+/// One tyre event.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TyreEvent {
+    /// Filter time of the reading that made it (ns).
+    pub stamp_ns: i64,
+    /// What happened.
+    pub kind: TyreEventKind,
+    /// The wheel; `None` for [`TyreEventKind::RadiiNotObservable`], and for a filter with one
+    /// equivalent radius (which cannot tell the wheels apart).
+    pub wheel: Option<Wheel>,
+    /// The size (m): a drop's radius lost from the baseline, a recovery's radius regained, a
+    /// change's new radius minus the old (signed); NaN when not observable.
+    pub size_m: f64,
+    /// 1-sigma of the size (m); NaN when not observable.
+    pub sigma_m: f64,
+}
+
+/// The events of one reading (at most four).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TyreEvents {
+    len: usize,
+    events: [Option<TyreEvent>; 4],
+}
+
+impl TyreEvents {
+    fn push(&mut self, e: TyreEvent) {
+        if let Some(slot) = self.events.get_mut(self.len) {
+            *slot = Some(e);
+            self.len += 1;
+        }
+    }
+
+    /// The events, in the order they were made.
+    pub fn iter(&self) -> impl Iterator<Item = &TyreEvent> {
+        self.events.iter().take(self.len).flatten()
+    }
+
+    /// No events.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// How many.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+}
+
+/// The monitor's settings. Units in the names; [`TyreConfig::default`] is what the simulated
+/// goals were met with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TyreConfig {
+    /// The smallest drop per wheel the test is designed for (m): drops under half of it are
+    /// not pursued.
+    pub design_drop_m: f64,
+    /// CUSUM threshold `h` (nats): at most `6 x 7200 x e^-h` false alarms per hour.
+    pub threshold_nats: f64,
+    /// Observable driving before the filter counts as calibrated (s).
+    pub settle_s: f64,
+    /// Both radii's 1-sigma must be under this before learning starts (m).
+    pub settled_sigma_m: f64,
+    /// Observable driving the baseline is learnt over (s).
+    pub learn_s: f64,
+    /// Slower than this the radii are not watched (m/s).
+    pub min_speed_mps: f64,
+    /// Braking harder than this (m/s^2) slips the wheels: not watched.
+    pub max_decel_mps2: f64,
+    /// Driving without observable radii this long emits [`TyreEventKind::RadiiNotObservable`] (s).
+    pub not_observable_after_s: f64,
+    /// Time from an alarm to its event (s): the filter takes the new radius, the innovations
+    /// tell the wheel.
+    pub report_after_s: f64,
+    /// A standstill at least this long may be a tyre change (s).
+    pub change_stop_s: f64,
+    /// Observable driving after a standstill within which a change is a tyre change (s).
+    pub change_window_s: f64,
+}
+
+impl Default for TyreConfig {
+    fn default() -> Self {
+        Self {
+            design_drop_m: 0.2e-3,
+            threshold_nats: 17.0,
+            settle_s: 60.0,
+            settled_sigma_m: 1e-3,
+            learn_s: 120.0,
+            min_speed_mps: 3.0,
+            max_decel_mps2: 1.0,
+            not_observable_after_s: 10.0,
+            report_after_s: 10.0,
+            change_stop_s: 1.0,
+            change_window_s: 30.0,
+        }
+    }
+}
+
+/// One reading of the filter, for [`TyreMonitor::push`] (its flags are the filter's, each
+/// independent of the others).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::struct_excessive_bools)]
+pub struct RadiiSample {
+    /// Filter time (ns).
+    pub stamp_ns: i64,
+    /// Rear radii `[right, left]` (m), as [`Calibration`](crate::Calibration) has them.
+    pub radii_m: [f64; 2],
+    /// Their covariance (m^2).
+    pub covariance_m2: [[f64; 2]; 2],
+    /// GNSS is in use.
+    pub gnss_used: bool,
+    /// Rear-axle speed (m/s).
+    pub speed_mps: f64,
+    /// A wheel sensor is stuck now (its turn is rebuilt: no measurement of its radius).
+    pub wheel_stuck: bool,
+    /// The filter reopened or reset its radii since the last reading (not at the monitor's
+    /// asking).
+    pub reopened: bool,
+    /// A GNSS speed window was gated since the last reading.
+    pub speed_gated: bool,
+    /// A GNSS speed window was applied since the last reading.
+    pub speed_used: bool,
+}
+
+/// What a reading gives: events, and the radius variance to reopen (m^2, added along
+/// `[right, left]` and along both together).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TyreUpdate {
+    /// Events of this reading.
+    pub events: TyreEvents,
+    /// Variance to add to the right and to the left radius (independently), and to both
+    /// together (m^2); all zero when nothing is to be reopened.
+    pub reopen_m2: [f64; 3],
+}
+
+impl TyreUpdate {
+    /// Something to reopen.
+    pub fn reopens(&self) -> bool {
+        self.reopen_m2.iter().any(|v| *v > 0.0)
+    }
+}
+
+/// 2 x 2 symmetric helpers on `[[a, b], [b, c]]`.
+type M2 = [[f64; 2]; 2];
+type V2 = [f64; 2];
+
+fn mul(m: &M2, v: &V2) -> V2 {
+    [m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1]]
+}
+
+fn dot(a: &V2, b: &V2) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn quad(m: &M2, v: &V2) -> f64 {
+    dot(v, &mul(m, v))
+}
+
+fn add(a: &M2, b: &M2) -> M2 {
+    [[a[0][0] + b[0][0], a[0][1] + b[0][1]], [a[1][0] + b[1][0], a[1][1] + b[1][1]]]
+}
+
+fn sub(a: &M2, b: &M2) -> M2 {
+    [[a[0][0] - b[0][0], a[0][1] - b[0][1]], [a[1][0] - b[1][0], a[1][1] - b[1][1]]]
+}
+
+/// Inverse of a symmetric 2 x 2 in the (mean, difference) basis; with `one_d` only the mean.
+fn inverse(m: &M2, one_d: bool) -> Option<M2> {
+    if one_d {
+        return (m[0][0] > 0.0).then(|| [[1.0 / m[0][0], 0.0], [0.0, 0.0]]);
+    }
+    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    (det > 0.0 && m[0][0] > 0.0 && det.is_finite())
+        .then(|| [[m[1][1] / det, -m[0][1] / det], [-m[1][0] / det, m[0][0] / det]])
+}
+
+/// Radii `[right, left]` to (mean, difference right - left), and back.
+fn to_cd(r: &V2) -> V2 {
+    [0.5 * (r[0] + r[1]), r[0] - r[1]]
+}
+
+fn cov_to_cd(p: &M2) -> M2 {
+    // T P T^T with T = [[1/2, 1/2], [1, -1]].
+    let (a, b, c) = (p[0][0], 0.5 * (p[0][1] + p[1][0]), p[1][1]);
+    let cc = 0.25 * (a + 2.0 * b + c);
+    let cd = 0.5 * (a - c);
+    let dd = a - 2.0 * b + c;
+    [[cc, cd], [cd, dd]]
+}
+
+fn cov_from_cd(p: &M2) -> M2 {
+    // T^-1 P T^-T with T^-1 = [[1, 1/2], [1, -1/2]].
+    let (cc, cd, dd) = (p[0][0], 0.5 * (p[0][1] + p[1][0]), p[1][1]);
+    let rr = cc + cd + 0.25 * dd;
+    let ll = cc - cd + 0.25 * dd;
+    let rl = cc - 0.25 * dd;
+    [[rr, rl], [rl, ll]]
+}
+
+/// The hypotheses' directions in (mean, difference): a unit drop of the right, the left, both.
+const DIRECTIONS: [V2; 3] = [[0.5, 1.0], [0.5, -1.0], [1.0, 0.0]];
+/// Which wheels each hypothesis concerns (right, left).
+const WHEELS: [[bool; 2]; 3] = [[true, false], [false, true], [true, true]];
+/// Clip of a whitened innovation's projection (sigma).
+const CLIP: f64 = 3.0;
+/// `E[min(chi2_1, CLIP^2)]`: what the clipped squared innovation averages to at scale 1.
+const CLIPPED_CHI2_MEAN: f64 = 0.995;
+/// Bounds of the learnt scale, relative to the model's.
+const SCALE_RANGE: (f64, f64) = (0.1, 100.0);
+/// Readings per block of the scale (10 s).
+const SCALE_BLOCK: u32 = 20;
+/// Blocks before the learnt scale is used.
+const SCALE_MIN_BLOCKS: u32 = 6;
+/// Weight of a new block in the scale once learnt (about twenty minutes of blocks), and the
+/// blocks that are then in memory.
+const SCALE_FORGET: f64 = 1.0 / 120.0;
+const SCALE_MEMORY_BLOCKS: u32 = 120;
+/// A classification is clear when the best hypothesis beats the next by this (nats, 20:1).
+const CLEAR_NATS: f64 = 3.0;
+/// Speed windows gated this long in a row (s) leave the radii unmeasured.
+const GATED_UNOBSERVABLE_S: f64 = 3.0;
+/// Time in which a not-observable state is forgotten once observable again (s).
+const OBSERVABLE_AGAIN_S: f64 = 5.0;
+
+/// One block of the scale's learning: per axis, the summed innovations and information.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Block {
+    z: V2,
+    info: V2,
+    samples: u32,
+}
+
+/// Running information sums (in the (mean, difference) basis, relative to the level).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Sums {
+    info: M2,
+    vector: V2,
+    samples: u32,
+}
+
+impl Sums {
+    fn add(&mut self, info: &M2, z: &V2) {
+        self.info = add(&self.info, info);
+        self.vector = [self.vector[0] + z[0], self.vector[1] + z[1]];
+        self.samples += 1;
+    }
+
+    /// The least-squares shift from the level, `(mean, difference)`, and its covariance.
+    fn shift(&self, one_d: bool) -> Option<(V2, M2)> {
+        let cov = inverse(&self.info, one_d)?;
+        Some((mul(&cov, &self.vector), cov))
+    }
+
+    /// Largest log-likelihood ratio of a shift along `u` (a positive multiple of it; nats).
+    fn shift_llr(&self, u: &V2) -> f64 {
+        let a = dot(u, &self.vector);
+        let i = quad(&self.info, u);
+        if a > 0.0 && i > 0.0 { a * a / (2.0 * i) } else { 0.0 }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// Waiting for the filter to calibrate: observable driving so far (s), and the filter's
+    /// radii (mean, difference) when that began.
+    Settling { observable_s: f64, since: Option<V2> },
+    /// Learning the baseline: information sums relative to `reference` (the filter's radii when
+    /// learning began).
+    Learning { reference: V2, sums: Sums, observable_s: f64 },
+    /// Watching.
+    Watching,
+}
+
+/// An alarm waiting to be reported.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Alarm {
+    /// Evidence since the alarm's CUSUM last started.
+    sums: Sums,
+    /// Observable driving since the alarm (s).
+    observable_s: f64,
+    /// Wheel sets (right, left, both) reopened for so far.
+    reopened: [bool; 3],
+    /// Within a change window after a standstill.
+    at_stop: bool,
+}
+
+/// Hypothesis `k` with size `delta` (m) as a shift in (mean, difference): drops of the right,
+/// the left, both (`k` = 0, 1, 2), then rises of the same.
+fn hypothesis(k: usize, delta: f64) -> V2 {
+    let v = DIRECTIONS[k % 3];
+    let sign = if k < 3 { -delta } else { delta };
+    [sign * v[0], sign * v[1]]
+}
+
+fn from_cd(x: &V2) -> V2 {
+    [x[0] + 0.5 * x[1], x[0] - 0.5 * x[1]]
+}
+
+/// The tyre monitor; see the module docs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TyreMonitor {
+    config: TyreConfig,
+    /// Radius random walk variance rate per radius (m^2/s).
+    process_m2ps: f64,
+    /// One equivalent radius: only the mean is observed.
+    one_d: bool,
+    phase: Phase,
+    /// The last reading: stamp, radii and covariance in (mean, difference), speed.
+    last: Option<(i64, V2, M2, f64)>,
+    /// Reopening the monitor asked for at the last reading, in (mean, difference).
+    asked_m2: M2,
+    /// Learnt scale of the innovations, (mean, difference), and the samples behind it.
+    scale: V2,
+    scale_sums: (V2, u32),
+    block: Block,
+    /// Baseline radii (mean, difference) and its covariance.
+    baseline: V2,
+    baseline_cov: M2,
+    /// Current level of each wheel's radius `[right, left]` (m): the baseline, or lower after
+    /// a drop.
+    level_m: V2,
+    dropped: [bool; 2],
+    /// CUSUMs: drops of right, left, both; then rises of the same.
+    cusum: [f64; 6],
+    windows: [Sums; 6],
+    alarm: Option<Alarm>,
+    /// Standstill: since when; after a long one, the change window (evidence, observable time).
+    standing_since_ns: Option<i64>,
+    change_window: Option<(Sums, f64)>,
+    /// Driving without observable radii (s), and whether that was reported.
+    unobservable_s: f64,
+    observable_again_s: f64,
+    reported_unobservable: bool,
+    /// Speed windows gated in a row for this long (s).
+    gated_s: f64,
+    /// Rises of wheels that had not dropped, taken as their new baseline.
+    rebaselined: u32,
+}
+
+impl TyreMonitor {
+    /// A monitor with `config`, for a filter whose radii random-walk at
+    /// `process_radius_m_per_sqrt_s` ([`Tuning`](crate::Tuning)'s) and that has one equivalent
+    /// radius when `equivalent`.
+    pub fn new(config: TyreConfig, process_radius_m_per_sqrt_s: f64, equivalent: bool) -> Self {
+        Self {
+            config,
+            process_m2ps: process_radius_m_per_sqrt_s * process_radius_m_per_sqrt_s,
+            one_d: equivalent,
+            phase: Phase::Settling { observable_s: 0.0, since: None },
+            last: None,
+            asked_m2: [[0.0; 2]; 2],
+            scale: [1.0, 1.0],
+            scale_sums: ([0.0, 0.0], 0),
+            block: Block::default(),
+            baseline: [0.0, 0.0],
+            baseline_cov: [[0.0; 2]; 2],
+            level_m: [0.0, 0.0],
+            dropped: [false; 2],
+            cusum: [0.0; 6],
+            windows: [Sums::default(); 6],
+            alarm: None,
+            standing_since_ns: None,
+            change_window: None,
+            unobservable_s: 0.0,
+            observable_again_s: 0.0,
+            reported_unobservable: false,
+            gated_s: 0.0,
+            rebaselined: 0,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TyreConfig {
+        &self.config
+    }
+
+    /// The baseline radii `[right, left]` (m) once learnt.
+    pub fn baseline_m(&self) -> Option<[f64; 2]> {
+        (self.phase == Phase::Watching).then(|| {
+            let (c, d) = (self.baseline[0], self.baseline[1]);
+            [c + 0.5 * d, c - 0.5 * d]
+        })
+    }
+
+    /// The largest CUSUM statistic now (nats; the alarm is at [`TyreConfig::threshold_nats`]).
+    pub fn statistic(&self) -> f64 {
+        self.cusum.iter().fold(0.0, |m, v| m.max(*v))
+    }
+
+    /// The learnt spread of the radius innovations relative to the filter's model, for the mean
+    /// radius and for the difference (1 until learnt).
+    pub fn scale(&self) -> [f64; 2] {
+        self.scale
+    }
+
+    /// The CUSUM statistics (nats): drops of the right, the left and both radii, then rises of
+    /// the same.
+    pub fn statistics(&self) -> [f64; 6] {
+        self.cusum
+    }
+
+    /// Rises of a wheel that had not dropped (outside a change window), taken silently as its
+    /// new baseline (a tyre warming up, a baseline learnt low).
+    pub fn rebaselined(&self) -> u32 {
+        self.rebaselined
+    }
+
+    /// Watching (the baseline is learnt).
+    pub fn watching(&self) -> bool {
+        self.phase == Phase::Watching
+    }
+
+    fn level_cd(&self) -> V2 {
+        to_cd(&self.level_m)
+    }
+
+    /// Take one reading of the filter; see the module docs.
+    pub fn push(&mut self, s: &RadiiSample) -> TyreUpdate {
+        let mut update = TyreUpdate::default();
+        let finite = s.radii_m.iter().all(|v| v.is_finite())
+            && s.covariance_m2.iter().flatten().all(|v| v.is_finite())
+            && s.speed_mps.is_finite();
+        if !finite {
+            return update;
+        }
+        let x = to_cd(&s.radii_m);
+        let mut p = cov_to_cd(&s.covariance_m2);
+        if self.one_d {
+            p = [[p[0][0], 0.0], [0.0, 0.0]];
+        }
+        let previous = self.last.replace((s.stamp_ns, x, p, s.speed_mps));
+        let asked = core::mem::replace(&mut self.asked_m2, [[0.0; 2]; 2]);
+        let Some((t_a, x_a, p_a, v_a)) = previous else { return update };
+        let dt_s = (s.stamp_ns.saturating_sub(t_a)) as f64 * 1e-9;
+        let moving = s.speed_mps.abs() >= self.config.min_speed_mps && v_a.abs() >= self.config.min_speed_mps;
+        self.standstill(s);
+        let decel = if dt_s > 0.0 { (v_a.abs() - s.speed_mps.abs()) / dt_s } else { 0.0 };
+        if s.speed_used {
+            self.gated_s = 0.0;
+        } else if s.speed_gated || self.gated_s > 0.0 {
+            self.gated_s += dt_s;
+        }
+        let observable = s.gnss_used
+            && self.gated_s < GATED_UNOBSERVABLE_S
+            && !s.wheel_stuck
+            && !s.reopened
+            && moving
+            && decel <= self.config.max_decel_mps2
+            && dt_s > 0.0
+            && dt_s <= 2.0;
+        self.observability(s, observable, dt_s, &mut update);
+        if s.reopened {
+            // The filter moved its radii for a reason of its own (a latency found, another
+            // car's calibration): what was learnt may rest on what it corrected. Learn again.
+            self.phase = Phase::Settling { observable_s: 0.0, since: None };
+            self.alarm = None;
+            self.cusum = [0.0; 6];
+            return update;
+        }
+        if !observable {
+            return update;
+        }
+        // The interval's information on the radii (module docs), relative to the level.
+        let q = self.process_m2ps * dt_s;
+        let q_cd: M2 = if self.one_d { [[q, 0.0], [0.0, 0.0]] } else { [[0.5 * q, 0.0], [0.0, 2.0 * q]] };
+        let prior = add(&add(&p_a, &q_cd), &asked);
+        let (Some(prior_inv), Some(post_inv)) = (inverse(&prior, self.one_d), inverse(&p, self.one_d)) else {
+            return update;
+        };
+        let info = sub(&post_inv, &prior_inv);
+        if info[0][0] < 0.0
+            || (!self.one_d && (info[1][1] < 0.0 || info[0][0] * info[1][1] < info[0][1] * info[0][1]))
+        {
+            // Less known than before: not an update (a reset the filter made): skip it.
+            return update;
+        }
+        let innovation = mul(&post_inv, &[x[0] - x_a[0], x[1] - x_a[1]]);
+        self.learn_scale(&info, &innovation);
+        match self.phase {
+            Phase::Settling { observable_s, since } => {
+                let sigma_ok = s.covariance_m2[0][0].max(s.covariance_m2[1][1])
+                    < self.config.settled_sigma_m * self.config.settled_sigma_m;
+                let since = since.unwrap_or(x);
+                // Calibrated: the filter's radii have stayed within a quarter of the design
+                // drop for the settling time (a filter still converging, however confident,
+                // would read as a slow leak).
+                self.phase = if !(sigma_ok && self.steady(&x, &since)) {
+                    Phase::Settling { observable_s: 0.0, since: Some(x) }
+                } else if observable_s + dt_s >= self.config.settle_s {
+                    self.scale_sums = ([0.0, 0.0], 0);
+                    self.block = Block::default();
+                    Phase::Learning { reference: x, sums: Sums::default(), observable_s: 0.0 }
+                } else {
+                    Phase::Settling { observable_s: observable_s + dt_s, since: Some(since) }
+                };
+            }
+            Phase::Learning { reference, mut sums, observable_s } => {
+                if !self.steady(&x, &reference) {
+                    self.phase = Phase::Settling { observable_s: 0.0, since: Some(x) };
+                    return update;
+                }
+                let z = relative(&post_inv, &prior_inv, &x, &x_a, &reference);
+                sums.add(&info, &z);
+                let observable_s = observable_s + dt_s;
+                if observable_s < self.config.learn_s {
+                    self.phase = Phase::Learning { reference, sums, observable_s };
+                } else if let Some((shift, cov)) = self.scaled(&sums).shift(self.one_d) {
+                    self.baseline = [reference[0] + shift[0], reference[1] + shift[1]];
+                    self.baseline_cov = cov;
+                    let b = self.baseline;
+                    self.level_m = [b[0] + 0.5 * b[1], b[0] - 0.5 * b[1]];
+                    self.phase = Phase::Watching;
+                }
+            }
+            Phase::Watching => {
+                let level = self.level_cd();
+                let z = relative(&post_inv, &prior_inv, &x, &x_a, &level);
+                self.watch(s, dt_s, &info, &z, &mut update);
+            }
+        }
+        update
+    }
+
+    /// Both radii within a quarter of the design drop of where they were (`since`, in (mean,
+    /// difference)).
+    fn steady(&self, x: &V2, since: &V2) -> bool {
+        let limit = 0.25 * self.config.design_drop_m;
+        let (dc, dd) = (x[0] - since[0], if self.one_d { 0.0 } else { x[1] - since[1] });
+        (dc + 0.5 * dd).abs() < limit && (dc - 0.5 * dd).abs() < limit
+    }
+
+    /// The information at the learnt spread `a` per axis: `D I D` and `D^2 z` with
+    /// `D = diag(1/sqrt(a))` (a measurement noise `a R` divides both by `a`).
+    fn scale_pair(&self, info: &M2, z: &V2) -> (M2, V2) {
+        let d = [1.0 / sqrt(self.scale[0]), 1.0 / sqrt(self.scale[1])];
+        (
+            [
+                [info[0][0] * d[0] * d[0], info[0][1] * d[0] * d[1]],
+                [info[1][0] * d[1] * d[0], info[1][1] * d[1] * d[1]],
+            ],
+            [z[0] * d[0] * d[0], z[1] * d[1] * d[1]],
+        )
+    }
+
+    fn scaled(&self, sums: &Sums) -> Sums {
+        let (info, vector) = self.scale_pair(&sums.info, &sums.vector);
+        Sums { info, vector, samples: sums.samples }
+    }
+
+    /// Learn the innovations' spread per axis from blocks of [`SCALE_BLOCK`] readings, so that
+    /// innovations correlated over seconds (a yaw wander the filter reads as a radius) count at
+    /// the spread of their sums. While learning, and slowly while watching with no change
+    /// suspected; an upper confidence bound of the mean is what is used.
+    fn learn_scale(&mut self, info: &M2, innovation: &V2) {
+        let quiet = self.alarm.is_none() && self.statistic() < 0.25 * self.config.threshold_nats;
+        let learning = matches!(self.phase, Phase::Learning { .. });
+        if !(quiet || learning) {
+            self.block = Block::default();
+            return;
+        }
+        let axes = if self.one_d { 1 } else { 2 };
+        let b = &mut self.block;
+        for k in 0..axes {
+            b.z[k] += innovation[k];
+            b.info[k] += info[k][k];
+        }
+        b.samples += 1;
+        if b.samples < SCALE_BLOCK {
+            return;
+        }
+        let block = core::mem::take(&mut self.block);
+        let (sums, n) = &mut self.scale_sums;
+        *n = n.saturating_add(1);
+        let forget = if learning { 1.0 / f64::from(*n) } else { SCALE_FORGET };
+        for ((sum, z), info) in sums.iter_mut().zip(block.z).zip(block.info).take(axes) {
+            if info > 0.0 {
+                let u2 = (z * z / info).min(CLIP * CLIP) / CLIPPED_CHI2_MEAN;
+                *sum += forget * (u2 - *sum);
+            }
+        }
+        if *n >= SCALE_MIN_BLOCKS {
+            // The blocks' mean squared innovation has a relative spread of sqrt(2 / n).
+            let blocks = f64::from((*n).min(SCALE_MEMORY_BLOCKS));
+            let upper = 1.0 + 2.0 * sqrt(2.0 / blocks);
+            for (scale, sum) in self.scale.iter_mut().zip(sums.iter()).take(axes) {
+                *scale = (sum * upper).clamp(SCALE_RANGE.0, SCALE_RANGE.1);
+            }
+        }
+    }
+
+    /// The design shift along hypothesis `k`: at least the configured drop, and four times the
+    /// baseline's uncertainty along it (m).
+    fn design(&self, k: usize) -> f64 {
+        let w: V2 = match k % 3 {
+            0 => [1.0, 0.5],
+            1 => [1.0, -0.5],
+            _ => [1.0, 0.0],
+        };
+        let sigma = sqrt(quad(&self.baseline_cov, &w).max(0.0));
+        self.config.design_drop_m.max(4.0 * sigma)
+    }
+
+    fn watch(&mut self, s: &RadiiSample, dt_s: f64, info: &M2, z: &V2, update: &mut TyreUpdate) {
+        let (info_s, z_s) = self.scale_pair(info, z);
+        if let Some((sums, observable_s)) = self.change_window.as_mut() {
+            sums.add(&info_s, &z_s);
+            *observable_s += dt_s;
+            if *observable_s >= self.config.change_window_s && self.alarm.is_none() {
+                self.change_window = None;
+            }
+        }
+        if let Some(alarm) = self.alarm.as_mut() {
+            alarm.sums.add(&info_s, &z_s);
+            alarm.observable_s += dt_s;
+            self.report(s, update);
+            return;
+        }
+        // Drops and rises of the right, the left and both radii from their level.
+        for k in 0..6 {
+            let delta = self.design(k);
+            let shift = hypothesis(k, delta);
+            let a2 = quad(&info_s, &shift);
+            if a2 <= 0.0 {
+                continue;
+            }
+            let a = sqrt(a2);
+            let u = (dot(&shift, &z_s) / a).clamp(-CLIP, CLIP);
+            let next = self.cusum[k] + a * u - 0.5 * a2;
+            if next <= 0.0 {
+                self.cusum[k] = 0.0;
+                self.windows[k] = Sums::default();
+            } else {
+                self.cusum[k] = next;
+                self.windows[k].add(&info_s, &z_s);
+            }
+        }
+        let best = (0..6).max_by(|&a, &b| self.cusum[a].total_cmp(&self.cusum[b])).unwrap_or(0);
+        if self.cusum[best] > self.config.threshold_nats {
+            let mut alarm = Alarm {
+                sums: self.windows[best],
+                observable_s: 0.0,
+                reopened: [false; 3],
+                at_stop: self.change_window.is_some(),
+            };
+            self.reopen_for(&mut alarm, best % 3, update);
+            self.alarm = Some(alarm);
+            self.cusum = [0.0; 6];
+            self.windows = [Sums::default(); 6];
+        }
+    }
+
+    /// Reopen the radius variance along hypothesis `k` (once per wheel set and alarm).
+    fn reopen_for(&mut self, alarm: &mut Alarm, k: usize, update: &mut TyreUpdate) {
+        if alarm.reopened[k] {
+            return;
+        }
+        alarm.reopened[k] = true;
+        let size = alarm
+            .sums
+            .shift(self.one_d)
+            .map_or(self.config.design_drop_m, |(shift, _)| libm::hypot(shift[0], 0.5 * shift[1]));
+        let v = {
+            let sigma = (2.0 * size).max(0.5e-3);
+            sigma * sigma
+        };
+        let asked: M2 = if self.one_d || k == 2 {
+            update.reopen_m2[2] += v;
+            // Both together: the mean opens by v (the difference stays).
+            [[v, 0.0], [0.0, 0.0]]
+        } else {
+            update.reopen_m2[k] += v;
+            // One wheel: mean v/4, difference v, correlated.
+            let sign = if k == 0 { 1.0 } else { -1.0 };
+            [[0.25 * v, 0.5 * sign * v], [0.5 * sign * v, v]]
+        };
+        self.asked_m2 = add(&self.asked_m2, &asked);
+    }
+
+    /// Report a pending alarm once the filter has had [`TyreConfig::report_after_s`] of
+    /// observable driving to take the new radius and the innovations tell the wheel (or six times
+    /// that is up): which of the six hypotheses explains the evidence since the alarm's CUSUM
+    /// started best, by its largest log-likelihood ratio.
+    fn report(&mut self, s: &RadiiSample, update: &mut TyreUpdate) {
+        let Some(mut alarm) = self.alarm else { return };
+        let llr: [f64; 6] = core::array::from_fn(|k| {
+            if self.one_d && k % 3 != 2 { 0.0 } else { alarm.sums.shift_llr(&hypothesis(k, 1.0)) }
+        });
+        let best = (0..6).max_by(|&a, &b| llr[a].total_cmp(&llr[b])).unwrap_or(2);
+        let second = (0..6).filter(|&k| k != best).map(|k| llr[k]).fold(0.0, f64::max);
+        let clear = llr[best] - second >= CLEAR_NATS;
+        self.reopen_for(&mut alarm, best % 3, update);
+        self.alarm = Some(alarm);
+        let waited = alarm.observable_s;
+        if waited < self.config.report_after_s || !(clear || waited >= 6.0 * self.config.report_after_s) {
+            return;
+        }
+        self.alarm = None;
+        self.cusum = [0.0; 6];
+        self.windows = [Sums::default(); 6];
+        let wheels = WHEELS[best % 3];
+        let rise = best >= 3;
+        let at_stop = alarm.at_stop || self.change_window.is_some();
+        self.change_window = None;
+        let now = [s.radii_m[0], s.radii_m[1]];
+        let base = from_cd(&self.baseline);
+        let base_cov = cov_from_cd(&self.baseline_cov);
+        let mut new_baseline = self.level_m;
+        for w in 0..2 {
+            if !wheels[w] || (self.one_d && w == 1) {
+                continue;
+            }
+            let wheel = match (self.one_d, w) {
+                (true, _) => None,
+                (false, 0) => Some(Wheel::RearRight),
+                (false, _) => Some(Wheel::RearLeft),
+            };
+            let sigma_m = sqrt(s.covariance_m2[w][w] + base_cov[w][w]);
+            let event = |kind, size_m| TyreEvent { stamp_ns: s.stamp_ns, kind, wheel, size_m, sigma_m };
+            if at_stop {
+                // A new tyre: its radius is the baseline from now on.
+                update.events.push(event(TyreEventKind::TyreChanged, now[w] - self.level_m[w]));
+                self.dropped[w] = false;
+                new_baseline[w] = now[w];
+            } else if !rise {
+                update.events.push(event(TyreEventKind::RadiusDrop, base[w] - now[w]));
+                self.dropped[w] = true;
+            } else if self.dropped[w] {
+                update.events.push(event(TyreEventKind::RadiusRecovered, now[w] - self.level_m[w]));
+                // Back within the design drop of the baseline: recovered, else a higher level.
+                self.dropped[w] = base[w] - now[w] > self.design(w);
+                if !self.dropped[w] {
+                    new_baseline[w] = base[w];
+                }
+            } else {
+                // A rise of a wheel that had not dropped (a tyre warming up): the new level is
+                // its baseline, silently.
+                new_baseline[w] = now[w];
+                self.rebaselined += 1;
+            }
+            self.level_m[w] = now[w];
+        }
+        if self.one_d {
+            self.level_m[1] = self.level_m[0];
+            new_baseline[1] = new_baseline[0];
+        }
+        // Baselines move only for the wheels that were changed or rose without having dropped.
+        let mut b = base;
+        for w in 0..2 {
+            if wheels[w] && (at_stop || (rise && !self.dropped[w])) {
+                b[w] = new_baseline[w];
+            }
+        }
+        self.baseline = to_cd(&b);
+    }
+
+    /// Standstills: a long one opens a change window when the car moves off.
+    fn standstill(&mut self, s: &RadiiSample) {
+        let standing = s.speed_mps.abs() < 0.2;
+        match (standing, self.standing_since_ns) {
+            (true, None) => self.standing_since_ns = Some(s.stamp_ns),
+            (false, Some(since)) => {
+                self.standing_since_ns = None;
+                let stood_s = 1e-9 * s.stamp_ns.saturating_sub(since) as f64;
+                if stood_s >= self.config.change_stop_s
+                    && self.phase == Phase::Watching
+                    && self.alarm.is_none()
+                {
+                    self.change_window = Some((Sums::default(), 0.0));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Driving without observable radii for a while is said once.
+    fn observability(&mut self, s: &RadiiSample, observable: bool, dt_s: f64, update: &mut TyreUpdate) {
+        if observable {
+            self.observable_again_s += dt_s;
+            if self.observable_again_s >= OBSERVABLE_AGAIN_S {
+                self.unobservable_s = 0.0;
+                self.reported_unobservable = false;
+            }
+            return;
+        }
+        // Standing, slow and braking are moments of driving; GNSS gone or a wheel stuck while
+        // driving are what the monitor cannot see through.
+        let driving = s.speed_mps.abs() >= self.config.min_speed_mps;
+        if !driving || (s.gnss_used && !s.wheel_stuck && self.gated_s < GATED_UNOBSERVABLE_S) {
+            return;
+        }
+        self.observable_again_s = 0.0;
+        self.unobservable_s += dt_s;
+        if self.unobservable_s >= self.config.not_observable_after_s && !self.reported_unobservable {
+            self.reported_unobservable = true;
+            update.events.push(TyreEvent {
+                stamp_ns: s.stamp_ns,
+                kind: TyreEventKind::RadiiNotObservable,
+                wheel: None,
+                size_m: f64::NAN,
+                sigma_m: f64::NAN,
+            });
+        }
+    }
+}
+
+/// `z = P_b^-1 (x_b - l) - P_a'^-1 (x_a - l)`.
+fn relative(post_inv: &M2, prior_inv: &M2, x: &V2, x_a: &V2, level: &V2) -> V2 {
+    let b = mul(post_inv, &[x[0] - level[0], x[1] - level[1]]);
+    let a = mul(prior_inv, &[x_a[0] - level[0], x_a[1] - level[1]]);
+    [b[0] - a[0], b[1] - a[1]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bases_round_trip() {
+        let p = [[4e-10, 1e-10], [1e-10, 9e-10]];
+        let back = cov_from_cd(&cov_to_cd(&p));
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((back[i][j] - p[i][j]).abs() < 1e-24);
+            }
+        }
+        let r = [0.31, 0.30];
+        let cd = to_cd(&r);
+        assert!((cd[0] + 0.5 * cd[1] - r[0]).abs() < 1e-15 && (cd[0] - 0.5 * cd[1] - r[1]).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_clipped_chi2_mean_is_right() {
+        // E[min(Z^2, 9)] = 1 - 2 (c phi(c) + (1 - Phi(c))) + 2 c^2 (1 - Phi(c)), c = 3.
+        let (phi, tail) = (0.004_431_848_4, 0.001_349_898);
+        let m = 1.0 - 2.0 * (3.0 * phi + tail) + 2.0 * 9.0 * tail;
+        assert!((m - CLIPPED_CHI2_MEAN).abs() < 1e-3, "{m}");
+    }
+}
