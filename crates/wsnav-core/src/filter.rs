@@ -551,6 +551,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let moved = turn.left_rad != 0.0 || turn.right_rad != 0.0;
         let (mut next, f) = transition::step(&x, &ds, &d_yaw, moved);
         let mut q = transition::process_noise::<M, N>(&self.config.tuning, dt_s, ds.value, gyro_heading);
+        // Standing, the gyro's step is nothing (the car cannot turn): neither is its heading noise.
+        let standing = gyro.is_some_and(|g| g.angle_rad == 0.0 && g.bias_s == 0.0);
+        if gyro_heading && standing {
+            q[YAW] = 0.0;
+        }
         q[YAW] += extra_yaw_variance;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);

@@ -97,12 +97,33 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let r_mean = 0.5 * (rr + rl);
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
         let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_m);
-        let observation = WheelGyroYaw {
-            wheels,
-            gyro: GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s },
-            track_m,
-            variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s) + quantisation,
-            model: self.model,
+        let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
+        let still = wheels.left_rad == 0.0 && wheels.right_rad == 0.0;
+        let observation = if still {
+            // No tick on either wheel: the car did not turn, exactly. The window is a clean
+            // measurement of the bias, good to the gyro's own angle random walk (no bumps, no
+            // quantisation). Its model integral is a still gyro's, `(b/a) / (1/a) T`.
+            let x = ekf.state();
+            let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, t_s).unwrap_or(measured.angle_rad);
+            let still_gyro = GyroTurn { angle_rad, bias_s: t_s };
+            let yaw = |g: &GyroTurn| M::Heading::gyro_yaw(x, M::HEADING, g).map_or(0.0, |y| y.value);
+            WheelGyroYaw {
+                wheels,
+                gyro: still_gyro,
+                gyro_offset_rad: yaw(&measured) - yaw(&still_gyro),
+                track_m,
+                variance_rad2: sq(tuning.process_yaw_gyro_rad_per_sqrt_s) * t_s,
+                model: self.model,
+            }
+        } else {
+            WheelGyroYaw {
+                wheels,
+                gyro: measured,
+                gyro_offset_rad: 0.0,
+                track_m,
+                variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s) + quantisation,
+                model: self.model,
+            }
         };
         if self.gyro_health.faulty {
             let (innovation, h) = observation::linearise(ekf.state(), &observation);

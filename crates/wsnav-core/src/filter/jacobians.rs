@@ -146,6 +146,7 @@ fn all_jacobians<M: Model, const N: usize>(seed: u64) {
         let yaw_window = WheelGyroYaw {
             wheels,
             gyro: GyroTurn { angle_rad: rng.uniform_in(-1.0, 1.0), bias_s: window_s },
+            gyro_offset_rad: rng.uniform_in(-0.01, 0.01),
             track_m: track,
             variance_rad2: 1.0,
             model: M::default(),

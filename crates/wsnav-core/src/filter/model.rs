@@ -143,6 +143,10 @@ pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
     fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()>;
     /// Gyro scale `a` and bias `b` (rad/s) of eq. 38, for the gyro part.
     fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)>;
+    /// The raw gyro integral (rad) a still car gives over `t_s`, `b t`, for the gyro part.
+    fn still_angle_rad<const N: usize>(x: &SVector<f64, N>, at: usize, t_s: f64) -> Option<f64> {
+        Self::scale_and_bias(x, at).map(|(_, bias)| bias * t_s)
+    }
     /// The part's calibration, for the gyro part.
     fn calibration<const N: usize>(
         x: &SVector<f64, N>,

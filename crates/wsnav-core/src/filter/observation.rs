@@ -257,8 +257,13 @@ impl<M: Model, const N: usize> Observation<N, 1> for GnssSpeed<M> {
 pub struct WheelGyroYaw<M> {
     /// Wheel turn over the window (rad).
     pub wheels: WheelTurn,
-    /// Gyro turn over the window.
+    /// Gyro turn over the window, as the model's partials take it (see `gyro_offset_rad`).
     pub gyro: GyroTurn,
+    /// What the measured gyro integral adds beyond `gyro`, held: `(1/a) (G - G_model)` (rad).
+    /// Zero but for a still window, whose model integral is the one a still gyro gives, so that
+    /// the scale's partial does not carry the window's own gyro noise (which is in the
+    /// innovation too, and would bias `1/a`).
+    pub gyro_offset_rad: f64,
     /// Rear track (m).
     pub track_m: f64,
     /// Variance of the difference (rad^2).
@@ -270,7 +275,7 @@ pub struct WheelGyroYaw<M> {
 impl<M: Model, const N: usize> Observation<N, 1> for WheelGyroYaw<M> {
     fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
         let wheel = model::wheel_yaw::<M, N>(x, &self.wheels, self.track_m);
-        let gyro = M::Heading::gyro_yaw(x, M::HEADING, &self.gyro).unwrap_or(wheel);
+        let gyro = M::Heading::gyro_yaw(x, M::HEADING, &self.gyro).unwrap_or(wheel) + self.gyro_offset_rad;
         [wheel - gyro]
     }
     fn measured(&self) -> SVector<f64, 1> {
