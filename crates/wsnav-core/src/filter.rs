@@ -409,14 +409,18 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 let last = h.last_angle_rad.unwrap_or([prev.left_rad, prev.right_rad]);
                 let mut d = [raw[0] - last[0], raw[1] - last[1]];
                 // A counter that wraps modulo 2 pi: where a small step was due, unwrap it.
-                let expected =
-                    self.window.rates().map_or([d[1], d[0]], |r| [r.left_radps * dt_s, r.right_radps * dt_s]);
-                for i in 0..2 {
-                    let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i]);
-                    if turns != 0.0 {
-                        h.offset_rad[i] += turns;
-                        d[i] += turns;
-                        self.stats.wheel_wraps += 1;
+                if d.iter().any(|x| x.abs() > core::f64::consts::PI) {
+                    let expected = self
+                        .window
+                        .rates()
+                        .map_or([d[1], d[0]], |r| [r.left_radps * dt_s, r.right_radps * dt_s]);
+                    for i in 0..2 {
+                        let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i]);
+                        if turns != 0.0 {
+                            h.offset_rad[i] += turns;
+                            d[i] += turns;
+                            self.stats.wheel_wraps += 1;
+                        }
                     }
                 }
                 h.last_angle_rad = Some([last[0] + d[0], last[1] + d[1]]);

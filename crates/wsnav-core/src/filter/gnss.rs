@@ -273,15 +273,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// a second earlier (see `latency`): mean speeds over 0.2 s around each candidate time,
     /// from the wheel history.
     fn scan_latency(&mut self, p: &PendingSpeed, span_ns: i64) {
-        const HALF_NS: i64 = 100_000_000;
-        let r = self.config.vehicle.wheel_radius_m;
-        let v: [f64; latency::LAGS] = core::array::from_fn(|i| {
-            let centre = p.angles.stamp_ns.saturating_sub(i as i64 * latency::LAG_STEP_NS);
-            match (self.window.angles_at(centre - HALF_NS), self.window.angles_at(centre + HALF_NS)) {
-                (Some(a), Some(b)) => 0.5 * ((b.0 - a.0) + (b.1 - a.1)) * r / (2.0 * HALF_NS as f64 * 1e-9),
-                _ => f64::NAN,
-            }
-        });
+        // Mean speeds over 0.2 s (20 grid steps) around each candidate time, from one sweep of
+        // summed angles on a 10 ms grid from 0.1 s after the epoch back.
+        const HALF: usize = 10;
+        const GRID: usize = latency::LAGS + 2 * HALF;
+        let newest = p.angles.stamp_ns.saturating_add(HALF as i64 * latency::LAG_STEP_NS);
+        let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
+        let scale = 0.5 * self.config.vehicle.wheel_radius_m
+            / (2.0 * HALF as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
+        let v: [f64; latency::LAGS] = core::array::from_fn(|i| (angles[i] - angles[i + 2 * HALF]) * scale);
         // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
         // mimic: braking epochs are left out.
         let decel_mps2 = (v[20] - v[0]) / 0.2;

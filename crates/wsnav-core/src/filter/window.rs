@@ -63,28 +63,59 @@ impl RateWindow {
         self.len = (self.len + 1).min(LEN);
     }
 
-    /// Cumulative (left, right) angles at `stamp_ns`, interpolated between the entries around it;
-    /// `None` outside the history.
+    /// Cumulative (left, right) angles at `stamp_ns`, interpolated between the entries around it
+    /// (a binary search: the entries are in time order); `None` outside the history. The test's
+    /// reference for [`RateWindow::summed_angles_on_grid`].
+    #[cfg(test)]
     pub fn angles_at(&self, stamp_ns: i64) -> Option<(f64, f64)> {
         let latest = self.latest?;
-        let entry = |k: usize| self.entries[(self.head + LEN - k) % LEN];
-        let mut after = latest;
-        for k in 1..=self.len {
-            let e = entry(k);
-            if e.stamp_ns <= stamp_ns {
-                let span = after.stamp_ns.saturating_sub(e.stamp_ns);
-                if span <= 0 {
-                    return Some((e.left_rad, e.right_rad));
-                }
-                let f = stamp_ns.saturating_sub(e.stamp_ns) as f64 / span as f64;
-                return Some((
-                    e.left_rad + f * (after.left_rad - e.left_rad),
-                    e.right_rad + f * (after.right_rad - e.right_rad),
-                ));
-            }
-            after = e;
+        // The k-th newest entry, k = 0 the latest sample itself (kept apart from the ring).
+        let entry = |k: usize| if k == 0 { latest } else { self.entries[(self.head + LEN - k) % LEN] };
+        if self.len == 0 || stamp_ns > latest.stamp_ns || stamp_ns < entry(self.len).stamp_ns {
+            return None;
         }
-        None
+        // The newest entry at or before `stamp_ns`: entries get older as k grows.
+        let (mut lo, mut hi) = (0, self.len);
+        while lo < hi {
+            let mid = usize::midpoint(lo, hi);
+            if entry(mid).stamp_ns <= stamp_ns { hi = mid } else { lo = mid + 1 }
+        }
+        let (e, after) = (entry(lo), entry(lo.saturating_sub(1)));
+        let span = after.stamp_ns.saturating_sub(e.stamp_ns);
+        if span <= 0 {
+            return Some((e.left_rad, e.right_rad));
+        }
+        let f = stamp_ns.saturating_sub(e.stamp_ns) as f64 / span as f64;
+        Some((
+            e.left_rad + f * (after.left_rad - e.left_rad),
+            e.right_rad + f * (after.right_rad - e.right_rad),
+        ))
+    }
+
+    /// Summed (left + right) angles at `newest_ns - k step_ns` for `k = 0..K`, interpolated, in one
+    /// sweep back through the history; `NaN` where the history does not reach.
+    pub fn summed_angles_on_grid<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
+        let mut out = [f64::NAN; K];
+        let Some(latest) = self.latest else { return out };
+        let entry = |k: usize| if k == 0 { latest } else { self.entries[(self.head + LEN - k) % LEN] };
+        let mut k = 0; // entry(k) is the newest entry at or before the query, once found
+        for (i, o) in out.iter_mut().enumerate() {
+            let t = newest_ns.saturating_sub(i as i64 * step_ns);
+            if t > latest.stamp_ns {
+                continue;
+            }
+            while k < self.len && entry(k).stamp_ns > t {
+                k += 1;
+            }
+            if entry(k).stamp_ns > t {
+                break; // older than the history
+            }
+            let (e, after) = (entry(k), entry(k.saturating_sub(1)));
+            let span = after.stamp_ns.saturating_sub(e.stamp_ns);
+            let f = if span > 0 { t.saturating_sub(e.stamp_ns) as f64 / span as f64 } else { 0.0 };
+            *o = e.left_rad + e.right_rad + f * (after.left_rad + after.right_rad - e.left_rad - e.right_rad);
+        }
+        out
     }
 
     /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
@@ -174,6 +205,32 @@ impl SpeedWindow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn angles_are_interpolated_inside_the_history_only() {
+        let mut w = RateWindow::default();
+        for k in 0..300_i64 {
+            let a = 0.01 * k as f64;
+            w.push(Angles { stamp_ns: k * 5_000_000, left_rad: a, right_rad: 2.0 * a, gyro_rad: 0.0 });
+        }
+        // Entries every 10 ms; the latest sample at 1.495 s.
+        for t_ms in [1495, 1490, 1487, 1000, 500] {
+            let (l, r) = w.angles_at(t_ms * 1_000_000).unwrap();
+            let want = 0.01 * t_ms as f64 / 5.0;
+            assert!((l - want).abs() < 1e-9 && (r - 2.0 * want).abs() < 1e-9, "{t_ms} ms: {l} vs {want}");
+        }
+        assert_eq!(w.angles_at(1_496_000_000), None);
+        assert_eq!(w.angles_at(100_000_000), None);
+        // The grid sweep gives the same, summed.
+        let grid: [f64; 200] = w.summed_angles_on_grid(1_495_000_000, 3_000_000);
+        for (i, g) in grid.iter().enumerate() {
+            let t = 1_495_000_000 - i as i64 * 3_000_000;
+            match w.angles_at(t) {
+                Some((l, r)) => assert!((g - (l + r)).abs() < 1e-9, "{i}"),
+                None => assert!(g.is_nan(), "{i}"),
+            }
+        }
+    }
 
     #[test]
     fn rates_over_quantised_samples_are_smooth() {
