@@ -5,14 +5,17 @@
 //!
 //! ```toml
 //! [vehicle]
+//! id = "WVWZZZ1KZAW000001" # which car (a VIN, a fleet number): calibrations carry it
 //! track_m = 1.6            # rear track width
 //! wheel_radius_m = 0.31    # initial estimate of both radii
 //! antenna_m = [0.0, 0.0]   # GNSS antenna from the rear-axle centre, x forward, y left
 //! [topics]                 # default: found by message type when there is one channel of each
 //! wheels = "/joint_states"
+//! gnss_velocity_frame = "enu"  # or "body"; default: by each message's frame_id
 //! [joints]
 //! left = "rear_left_wheel_joint"
 //! right = "rear_right_wheel_joint"
+//! angle_wraps = false      # true: positions are modulo 2 pi, unwrapped on reading
 //! [input]
 //! wheel_field = "auto"     # "position" (rad), "velocity" (rad/s) or "auto"
 //! wheel_velocity_unit = "radps"  # or "mps": speeds over ground, taken at wheel_radius_m
@@ -24,6 +27,7 @@
 //! lat_deg = 37.4275
 //! lon_deg = -122.1697
 //! alt_m = 30.0
+//! allow_null_island = false  # true: an origin at exactly (0, 0) is meant
 //! [output]
 //! rate_hz = 10.0
 //! ```
@@ -95,6 +99,7 @@ struct File {
 #[serde(deny_unknown_fields)]
 #[allow(clippy::struct_field_names)] // the file's keys carry their units
 struct VehicleFile {
+    id: Option<String>,
     track_m: Option<f64>,
     wheel_radius_m: Option<f64>,
     antenna_m: Option<[f64; 2]>,
@@ -107,6 +112,7 @@ struct TopicsFile {
     gnss_fix: Option<String>,
     gnss_velocity: Option<String>,
     imu: Option<String>,
+    gnss_velocity_frame: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -114,6 +120,7 @@ struct TopicsFile {
 struct JointsFile {
     left: Option<String>,
     right: Option<String>,
+    angle_wraps: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -132,6 +139,7 @@ struct OriginFile {
     lat_deg: f64,
     lon_deg: f64,
     alt_m: Option<f64>,
+    allow_null_island: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -214,6 +222,10 @@ fn build(file: File) -> Result<RunConfig, String> {
         vehicle.track_m = v.track_m.unwrap_or(vehicle.track_m);
         vehicle.wheel_radius_m = v.wheel_radius_m.unwrap_or(vehicle.wheel_radius_m);
         vehicle.antenna_m = v.antenna_m.unwrap_or(vehicle.antenna_m);
+        if let Some(id) = v.id {
+            vehicle.id = wsnav_core::VehicleId::new(&id)
+                .map_err(|_| format!("vehicle.id {id:?} is longer than 32 bytes"))?;
+        }
     }
     let mut tuning = match &file.tuning {
         Some(t) => tuning_from(t)?,
@@ -223,6 +235,13 @@ fn build(file: File) -> Result<RunConfig, String> {
     if let Some(j) = file.joints {
         decode.left_joint = j.left.unwrap_or(decode.left_joint);
         decode.right_joint = j.right.unwrap_or(decode.right_joint);
+        decode.angle_wraps = j.angle_wraps.unwrap_or(false);
+    }
+    if decode.left_joint == decode.right_joint {
+        return Err(format!(
+            "joints.left and joints.right both map to the joint '{}': the two rear wheels must be two joints",
+            decode.left_joint
+        ));
     }
     if let Some(i) = file.input {
         if let Some(f) = i.wheel_field {
@@ -260,12 +279,26 @@ fn build(file: File) -> Result<RunConfig, String> {
         }
     }
     if let Some(t) = file.topics {
+        if let Some(f) = t.gnss_velocity_frame {
+            decode.velocity_frame = Some(f.parse().map_err(|e| format!("topics.{e}"))?);
+        }
         out.topics.wheels = t.wheels;
         out.topics.gnss_fix = t.gnss_fix;
         out.topics.gnss_velocity = t.gnss_velocity;
         out.topics.imu = t.imu;
     }
     out.topics.decode = decode;
+    if let Some(o) = &file.origin
+        && o.lat_deg == 0.0
+        && o.lon_deg == 0.0
+        && o.allow_null_island != Some(true)
+    {
+        return Err(
+            "origin.lat_deg = 0, origin.lon_deg = 0 is Null Island, a GNSS receiver's default before it has \
+                    a fix, not a place to drive; set origin.allow_null_island = true if it is meant"
+                .into(),
+        );
+    }
     let origin = file.origin.map(|o| Geodetic {
         lat_deg: o.lat_deg,
         lon_deg: o.lon_deg,
@@ -278,8 +311,22 @@ fn build(file: File) -> Result<RunConfig, String> {
         out.output_rate_hz = r;
     }
     out.filter = Config { vehicle, tuning, origin };
-    out.filter.validate().map_err(|e| e.to_string())?;
+    out.filter.validate().map_err(|e| match e {
+        // Numbers as they would be written in the file (1e150, not 151 digits).
+        wsnav_core::Error::OutOfBounds { field, value, min, max, unit } => format!(
+            "{field} = {} {unit} is outside its range {} ..= {} {unit}",
+            short_number(value),
+            short_number(min),
+            short_number(max)
+        ),
+        other => other.to_string(),
+    })?;
     Ok(out)
+}
+
+/// The shortest text that reads back as `v` (an exponent for very large or small values).
+fn short_number(v: f64) -> String {
+    if v.is_finite() { zmij::Buffer::new().format_finite(v).to_owned() } else { v.to_string() }
 }
 
 #[cfg(test)]
@@ -346,6 +393,28 @@ rate_hz = 20
         assert_eq!(from_table(table, "dict").unwrap(), parse(text, "t").unwrap());
         let bad: toml::Table = toml::from_str("[vehicle]\nbogus = 1\n").unwrap();
         assert!(from_table(bad, "dict").unwrap_err().to_string().contains("bogus"));
+    }
+
+    #[test]
+    fn null_island_one_joint_for_two_wheels_and_frames_are_named() {
+        let e = parse("[origin]\nlat_deg = 0\nlon_deg = 0.0\n", "c.toml").unwrap_err().to_string();
+        assert!(e.contains("Null Island") && e.contains("allow_null_island"), "{e}");
+        let c =
+            parse("[origin]\nlat_deg = 0.0\nlon_deg = 0.0\nallow_null_island = true\n", "c.toml").unwrap();
+        assert_eq!(c.filter.origin.unwrap().lat_deg, 0.0);
+        let e = parse("[joints]\nleft = \"j\"\nright = \"j\"\n", "c.toml").unwrap_err().to_string();
+        assert!(e.contains("both map to the joint 'j'"), "{e}");
+        let e = parse("[joints]\nright = \"rear_left_wheel_joint\"\n", "c.toml").unwrap_err().to_string();
+        assert!(e.contains("both map"), "{e}");
+        let c =
+            parse("[joints]\nangle_wraps = true\n[topics]\ngnss_velocity_frame = \"body\"\n", "c").unwrap();
+        assert!(c.topics.decode.angle_wraps);
+        assert_eq!(c.topics.decode.velocity_frame, Some(crate::decode::VelocityFrame::Body));
+        let e = parse("[topics]\ngnss_velocity_frame = \"ned\"\n", "c").unwrap_err().to_string();
+        assert!(e.contains("topics.gnss_velocity_frame") && e.contains("ned"), "{e}");
+        let c = parse("[vehicle]\nid = \"car-7\"\n", "c").unwrap();
+        assert_eq!(c.filter.vehicle.id.as_str(), "car-7");
+        assert!(parse(&format!("[vehicle]\nid = \"{}\"\n", "x".repeat(33)), "c").is_err());
     }
 
     #[test]

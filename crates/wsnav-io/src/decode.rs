@@ -398,6 +398,54 @@ impl core::str::FromStr for ImuAxis {
     }
 }
 
+/// What the `frame_id` of a GNSS velocity means (the `[topics] gnss_velocity_frame` key).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VelocityFrame {
+    /// `linear.x` east, `linear.y` north (m/s).
+    Enu,
+    /// A body frame (`linear.x` forward): the vector's magnitude is a speed, with no course.
+    Body,
+}
+
+impl VelocityFrame {
+    /// The frame a `frame_id` names: ENU-like world frames (empty, `map`, `odom`, `enu`,
+    /// `world`, and the GNSS receiver frames `gps`, `gnss`, `navsat` in which the ROS GNSS
+    /// drivers publish east/north velocities), body frames (`base_link`, `base_footprint`,
+    /// `body`, `vehicle`), or `None` for anything else. A leading `/` and a tf prefix
+    /// (`car1/base_link`) are ignored; case matters.
+    pub fn of_frame_id(frame_id: &str) -> Option<Self> {
+        let name = frame_id.rsplit('/').next().unwrap_or("");
+        match name {
+            "" | "map" | "odom" | "enu" | "world" | "gps" | "gnss" | "navsat" | "gps_link" | "gnss_link" => {
+                Some(Self::Enu)
+            }
+            "base_link" | "base_footprint" | "body" | "vehicle" => Some(Self::Body),
+            _ => None,
+        }
+    }
+}
+
+impl core::str::FromStr for VelocityFrame {
+    type Err = String;
+
+    /// `enu` or `body`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "enu" => Ok(Self::Enu),
+            "body" => Ok(Self::Body),
+            _ => Err(format!("gnss_velocity_frame must be \"enu\" or \"body\", not {s:?}")),
+        }
+    }
+}
+
+/// Why a velocity frame cannot be read (the message of [`DecodeError::UnknownVelocityFrame`]).
+pub fn velocity_frame_problem(frame: &str) -> String {
+    format!(
+        "GNSS velocity frame_id '{frame}' is neither an ENU frame (map, odom, enu, world, gps, empty) nor a body frame \
+         (base_link, base_footprint); say which it is with [topics] gnss_velocity_frame = \"enu\" or \"body\""
+    )
+}
+
 /// How ROS messages become measurements.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct DecodeConfig {
@@ -411,6 +459,11 @@ pub struct DecodeConfig {
     pub wheel_velocity_unit: WheelVelocityUnit,
     /// The IMU yaw axis.
     pub imu_axis: ImuAxis,
+    /// What GNSS velocity frames are; `None` decides by `frame_id`
+    /// ([`VelocityFrame::of_frame_id`]).
+    pub velocity_frame: Option<VelocityFrame>,
+    /// Wheel angles are published modulo 2 pi: the source unwraps them (`[joints] angle_wraps`).
+    pub angle_wraps: bool,
 }
 
 impl Default for DecodeConfig {
@@ -421,6 +474,8 @@ impl Default for DecodeConfig {
             wheel_field: WheelField::Auto,
             wheel_velocity_unit: WheelVelocityUnit::Radps,
             imu_axis: ImuAxis::default(),
+            velocity_frame: None,
+            angle_wraps: false,
         }
     }
 }
@@ -462,6 +517,45 @@ pub enum DecodeError {
         /// The nanosec field.
         nanosec: u32,
     },
+    /// A lone header stamp far from its channel's others (a handful of messages stamped 0, or
+    /// in 2038, among a drive's): not the start or end of the log (see `source`).
+    StrayStamp {
+        /// The message's stamp (ns).
+        stamp_ns: i64,
+        /// The stamp of the channel's messages around it (ns).
+        around_ns: i64,
+    },
+    /// The header stamp is the same as the channel's previous messages' (a frozen clock), and
+    /// the log times cannot rebuild it.
+    RepeatedStamp {
+        /// The frozen stamp (ns).
+        stamp_ns: i64,
+        /// Messages in a row with this stamp so far.
+        run: u64,
+    },
+    /// The message's stamp is before one already handed out: it came later in the file than
+    /// the reorder window reaches (`[input] reorder_window_s`).
+    Late {
+        /// The message's stamp (ns).
+        stamp_ns: i64,
+        /// The latest stamp already handed out (ns).
+        released_ns: i64,
+        /// Log time between the message handed out and this one (ns): the window that would
+        /// have placed it.
+        needed_window_ns: u64,
+    },
+    /// A GNSS velocity in a body frame (`frame_id` such as `base_link`): a speed over ground,
+    /// not an east/north vector; the filters take no speed-only measurement yet.
+    BodyFrameVelocity {
+        /// The frame.
+        frame: String,
+    },
+    /// A GNSS velocity whose `frame_id` is neither an ENU-like frame nor a body frame: the
+    /// source ends with [`crate::Error::UnsupportedChannel`] naming it.
+    UnknownVelocityFrame {
+        /// The frame.
+        frame: String,
+    },
 }
 
 impl DecodeError {
@@ -475,6 +569,11 @@ impl DecodeError {
             Self::NoWheelValues { .. } => "no wheel values",
             Self::NoFix { .. } => "no fix (status < 0)",
             Self::BadStamp { .. } => "bad stamp",
+            Self::StrayStamp { .. } => "stray stamp (a lone outlier)",
+            Self::RepeatedStamp { .. } => "repeated stamp (frozen clock)",
+            Self::Late { .. } => "out of order beyond the reorder window",
+            Self::BodyFrameVelocity { .. } => "body-frame velocity (a speed, not east/north)",
+            Self::UnknownVelocityFrame { .. } => "unknown velocity frame",
         }
     }
 }
@@ -500,6 +599,26 @@ impl fmt::Display for DecodeError {
             Self::BadStamp { nanosec } => {
                 write!(f, "header stamp nanosec {nanosec} is not below 1000000000")
             }
+            Self::StrayStamp { stamp_ns, around_ns } => write!(
+                f,
+                "header stamp {stamp_ns} ns is {:.0} s away from the channel's other stamps (around {around_ns} ns): a lone outlier",
+                (*stamp_ns as f64 - *around_ns as f64).abs() * 1e-9
+            ),
+            Self::RepeatedStamp { stamp_ns, run } => write!(
+                f,
+                "header stamp {stamp_ns} ns repeated by {run} messages in a row (a frozen clock), and the log times cannot rebuild it"
+            ),
+            Self::Late { stamp_ns, released_ns, needed_window_ns } => write!(
+                f,
+                "stamp {stamp_ns} ns is {:.3} s before a stamp already handed out ({released_ns} ns): read {:.3} s of log time too late for the reorder window ([input] reorder_window_s)",
+                (*released_ns as f64 - *stamp_ns as f64) * 1e-9,
+                *needed_window_ns as f64 * 1e-9
+            ),
+            Self::BodyFrameVelocity { frame } => write!(
+                f,
+                "GNSS velocity in body frame '{frame}' is a speed, not east/north; the filters take no speed-only measurement yet, so it is not used"
+            ),
+            Self::UnknownVelocityFrame { frame } => write!(f, "{}", velocity_frame_problem(frame)),
         }
     }
 }
@@ -535,6 +654,7 @@ pub fn measurement_from_cdr(
         }
         MessageType::TwistWithCovarianceStamped => {
             let m = TwistWithCovarianceStamped::decode(payload)?;
+            velocity_frame(&m.header.frame_id, config)?;
             let c = &m.covariance;
             let sigma_mps = match (positive_finite(c[0]), positive_finite(c[7])) {
                 (Some(a), Some(b)) => f64::midpoint(a, b).sqrt(),
@@ -551,6 +671,7 @@ pub fn measurement_from_cdr(
         }
         MessageType::TwistStamped => {
             let m = TwistStamped::decode(payload)?;
+            velocity_frame(&m.header.frame_id, config)?;
             Ok(Stamped {
                 stamp_ns: stamp_ns(m.header.stamp)?,
                 value: Measurement::GnssVelocity(GnssVelocity {
@@ -571,6 +692,17 @@ pub fn measurement_from_cdr(
             let yaw_rate_radps = if config.imu_axis.negate { -v } else { v };
             Ok(Stamped { stamp_ns: stamp_ns(m.header.stamp)?, value: Measurement::Gyro { yaw_rate_radps } })
         }
+    }
+}
+
+/// A GNSS velocity's frame: ENU is read as east/north; a body frame is a speed the filters do
+/// not take yet ([`DecodeError::BodyFrameVelocity`]); anything else is
+/// [`DecodeError::UnknownVelocityFrame`], unless the configuration says what it is.
+fn velocity_frame(frame_id: &str, config: &DecodeConfig) -> Result<(), DecodeError> {
+    match config.velocity_frame.or_else(|| VelocityFrame::of_frame_id(frame_id)) {
+        Some(VelocityFrame::Enu) => Ok(()),
+        Some(VelocityFrame::Body) => Err(DecodeError::BodyFrameVelocity { frame: frame_id.to_owned() }),
+        None => Err(DecodeError::UnknownVelocityFrame { frame: frame_id.to_owned() }),
     }
 }
 

@@ -27,6 +27,8 @@
 //! - [`foxglove`]: [`FoxgloveWriter`], writing estimates as MCAP that Foxglove opens.
 //! - [`csv`]: estimate and ground-truth CSV files.
 //!
+//! Calibration files: [`calibration`], a vehicle's radii and gyro calibration as JSON.
+//!
 //! Configuration: [`config`], the TOML file (vehicle, topics, joints, input units, tuning,
 //! origin, output rate), parsed once here for the CLI and Python alike.
 //!
@@ -51,6 +53,7 @@
 use core::fmt;
 use std::path::PathBuf;
 
+pub mod calibration;
 pub mod cdr;
 mod chunks;
 pub mod config;
@@ -130,6 +133,13 @@ pub enum Error {
         /// What is wrong (schema name or encoding).
         what: String,
     },
+    /// A calibration file is not a valid calibration.
+    Calibration {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
     /// A measurement could not be written.
     Write {
         /// The file.
@@ -169,6 +179,7 @@ impl fmt::Display for Error {
             Self::UnsupportedChannel { file, sensor, topic, what } => {
                 write!(f, "{}: topic '{topic}' cannot be read as {sensor}: {what}", file.display())
             }
+            Self::Calibration { file, what } => write!(f, "{}: {what}", file.display()),
             Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }

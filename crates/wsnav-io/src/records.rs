@@ -192,6 +192,8 @@ pub(crate) fn footer(tail: &[u8]) -> Parse<Option<(u64, u32)>> {
 pub(crate) struct Schema {
     pub name: String,
     pub encoding: String,
+    /// The definition text (lossy UTF-8; empty when absent or unreadable).
+    pub data: String,
 }
 
 impl Schema {
@@ -200,7 +202,13 @@ impl Schema {
         let id = f.u16("schema id")?;
         let name = f.string("schema name")?;
         let encoding = f.string("schema encoding")?;
-        Ok((id, Self { name, encoding }))
+        // The text is only checked against the decoder's layout: a damaged one is no text.
+        let data = f
+            .u32("schema data length")
+            .and_then(|n| f.take(n as usize, "schema data"))
+            .map(|b| String::from_utf8_lossy(b).into_owned())
+            .unwrap_or_default();
+        Ok((id, Self { name, encoding, data }))
     }
 }
 

@@ -21,13 +21,13 @@ use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use wsnav_core::measurement::{Measurement, Stamped};
+use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
 
 use crate::chunks::{ChunkPlan, ChunkReader};
-use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr};
+use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr, velocity_frame_problem};
 use crate::linear::LinearReader;
 use crate::records;
-use crate::schema::{MESSAGE_ENCODING, MessageType};
+use crate::schema::{MESSAGE_ENCODING, MessageType, SCHEMA_ENCODING};
 use crate::{Error, Result};
 
 /// The error type of [`McapSource`].
@@ -41,6 +41,20 @@ const MERGE_LIMIT: usize = 512 << 20;
 
 /// Default reorder window: 2 s of log time.
 pub const DEFAULT_REORDER_WINDOW_NS: u64 = 2_000_000_000;
+
+/// A header stamp this far (ns, 10 minutes) from its channel's previous one is looked at
+/// twice: a lone outlier (the channel's next messages come back) is skipped, a clock jump or a
+/// gap (they stay) is let through. Far more than messages are out of order in any file (that is
+/// the reorder window's business), far less than a stamp of 0 or 2038 is off.
+pub const STRAY_STAMP_NS: i64 = 600_000_000_000;
+/// Messages of a channel held back to tell an outlier from a jump: the suspect and four after it.
+const LOOKAHEAD: usize = 5;
+/// Log time a held message waits at most for the messages after it (ns), counted from the
+/// next message read (whose log time may be far from a stray's).
+const HOLD_NS: u64 = 2_000_000_000;
+/// A stamp this far (ns) before those already handed out is a clock set back for good (a new
+/// epoch: what came before is handed out first), not a message read too late.
+const EPOCH_NS: i64 = 3_600_000_000_000;
 
 /// The sensors wsnav reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -255,6 +269,54 @@ pub enum SourceEvent {
 pub trait Source: Iterator<Item = Result<SourceEvent, Error>> + Send {
     /// The log's channels, counts, time span and sensor mapping, known at open.
     fn info(&self) -> &LogInfo;
+
+    /// What the source noticed beyond single skipped messages, so far (complete once iteration
+    /// has ended): channels refused, stamps rebuilt, the reorder window late messages needed.
+    fn diagnostics(&self) -> Diagnostics {
+        Diagnostics::default()
+    }
+}
+
+/// A channel that could feed a sensor but is refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RefusedChannel {
+    /// The topic.
+    pub topic: String,
+    /// Its schema name.
+    pub schema_name: String,
+    /// The sensor it would feed.
+    pub sensor: Sensor,
+    /// Why it is refused.
+    pub why: String,
+}
+
+/// Header stamps of one channel rebuilt from the log times: the stamps were frozen (a block of
+/// messages with one stamp) while the log times went on.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RebuiltStamps {
+    /// The topic.
+    pub topic: String,
+    /// Messages whose stamp was rebuilt.
+    pub count: u64,
+    /// Index of the first (in the channel).
+    pub first_index: u64,
+    /// The longest time a stamp stood still (ns).
+    pub longest_frozen_ns: i64,
+}
+
+/// See [`Source::diagnostics`].
+#[derive(Clone, Debug, Default, PartialEq)]
+#[non_exhaustive]
+pub struct Diagnostics {
+    /// Channels refused as a sensor (a schema whose field layout is not the one decoded).
+    pub refused_channels: Vec<RefusedChannel>,
+    /// Channels whose frozen stamps were rebuilt from log times.
+    pub rebuilt_stamps: Vec<RebuiltStamps>,
+    /// The reorder window in use (ns of log time).
+    pub reorder_window_ns: u64,
+    /// The reorder window that would have placed every message skipped as late (ns), when some
+    /// were.
+    pub needed_reorder_window_ns: Option<u64>,
 }
 
 /// Open the log at `path` as a [`Source`], channels mapped to sensors by `config`.
@@ -271,6 +333,160 @@ struct ChannelSlot {
     kind: MessageType,
     topic: Arc<str>,
     count: u64,
+    guard: StampGuard,
+}
+
+/// What the guard makes of one message's stamp before the reorder buffer.
+enum Decision {
+    Accept(SourceItem),
+    /// A lone outlier; the stamp around which the channel's others lie.
+    Outlier(SourceItem, i64),
+}
+
+/// Per channel: frozen stamps rebuilt (or skipped), and lone outliers told from clock jumps by
+/// looking at the messages after them.
+#[derive(Debug, Default)]
+struct StampGuard {
+    /// The previous message's raw stamp and log time.
+    prev: Option<(i64, u64)>,
+    /// Log time minus stamp of the last message whose stamp moved (ns).
+    offset: Option<i128>,
+    /// Messages in a row with the previous raw stamp, after the first.
+    run: u64,
+    /// Stamps rebuilt from log times, the first one's index, the longest frozen time (ns).
+    rebuilt: u64,
+    first_rebuilt: u64,
+    longest_frozen_ns: i64,
+    /// The last stamp let through (ns).
+    last: Option<i64>,
+    /// Messages held back: at the channel's start, and from a suspect stamp on.
+    held: VecDeque<SourceItem>,
+    /// Messages read (all channels) when the hold began, and the log time of the first one read
+    /// after it: the hold's clock.
+    hold_began: u64,
+    wait_from_ns: Option<u64>,
+}
+
+fn near(a: i64, b: i64) -> bool {
+    a.abs_diff(b) <= STRAY_STAMP_NS.unsigned_abs()
+}
+
+impl StampGuard {
+    /// A frozen stamp: rebuilt from the log time where log times go on (`Ok(Some(stamp))`),
+    /// let through once (a duplicate), skipped from the third message with one stamp on.
+    fn repair(&mut self, stamp_ns: i64, log_time_ns: u64, index: u64) -> Result<Option<i64>, DecodeError> {
+        let prev = self.prev.replace((stamp_ns, log_time_ns));
+        match prev {
+            Some((p, prev_log)) if p == stamp_ns => {
+                self.run += 1;
+                if let Some(offset) = self.offset
+                    && log_time_ns > prev_log
+                {
+                    let rebuilt =
+                        (i128::from(log_time_ns) - offset).clamp(i64::MIN.into(), i64::MAX.into()) as i64;
+                    if rebuilt > stamp_ns {
+                        if self.rebuilt == 0 {
+                            self.first_rebuilt = index;
+                        }
+                        self.rebuilt += 1;
+                        self.longest_frozen_ns = self.longest_frozen_ns.max(rebuilt.saturating_sub(stamp_ns));
+                        return Ok(Some(rebuilt));
+                    }
+                }
+                if self.run >= 2 {
+                    return Err(DecodeError::RepeatedStamp { stamp_ns, run: self.run + 1 });
+                }
+                Ok(None)
+            }
+            _ => {
+                self.run = 0;
+                self.offset = Some(i128::from(log_time_ns) - i128::from(stamp_ns));
+                Ok(None)
+            }
+        }
+    }
+
+    /// Let `item` through now, or hold it; `reads` counts the messages read so far.
+    fn push(&mut self, item: SourceItem, reads: u64) -> Option<SourceItem> {
+        let stamp = item.measurement.stamp_ns;
+        if self.held.is_empty() {
+            if self.last.is_some_and(|l| near(stamp, l)) {
+                self.last = Some(stamp);
+                return Some(item);
+            }
+            self.hold_began = reads;
+            self.wait_from_ns = None;
+        }
+        self.held.push_back(item);
+        None
+    }
+
+    /// Decide the held messages that can be decided: those near the last stamp let through at
+    /// once; a suspect once four messages follow it, it waited [`HOLD_NS`], or the log ended.
+    fn decide(&mut self, latest_log_ns: u64, reads: u64, end: bool, out: &mut Vec<Decision>) {
+        if self.wait_from_ns.is_none() && reads > self.hold_began {
+            self.wait_from_ns = Some(latest_log_ns);
+        }
+        let waited = self.wait_from_ns.is_some_and(|w| w.saturating_add(HOLD_NS) <= latest_log_ns);
+        while let Some(front) = self.held.front() {
+            let stamp = front.measurement.stamp_ns;
+            let settled = self.last.is_some_and(|l| near(stamp, l));
+            let ready = settled || end || self.held.len() >= LOOKAHEAD || waited;
+            if !ready {
+                return;
+            }
+            let around = match self.last {
+                _ if settled => None,
+                // The channel's first messages: the median of those held is the channel's time.
+                None => {
+                    let mut stamps: Vec<i64> = self.held.iter().map(|i| i.measurement.stamp_ns).collect();
+                    stamps.sort_unstable();
+                    let median = stamps[(stamps.len() - 1) / 2];
+                    (!near(stamp, median)).then_some(median)
+                }
+                Some(last) => {
+                    let back = self.held.iter().skip(1).any(|i| near(i.measurement.stamp_ns, last));
+                    (back || (end && self.held.len() == 1)).then_some(last)
+                }
+            };
+            let Some(item) = self.held.pop_front() else { return };
+            if let Some(a) = around {
+                out.push(Decision::Outlier(item, a));
+            } else {
+                self.last = Some(stamp);
+                out.push(Decision::Accept(item));
+            }
+        }
+    }
+}
+
+/// Wheel angles published modulo 2 pi, unwrapped in stamp order (`[joints] angle_wraps`).
+#[derive(Debug, Default)]
+struct AngleUnwrap {
+    last_raw: Option<[f64; 2]>,
+    offset_rad: [f64; 2],
+}
+
+impl AngleUnwrap {
+    fn apply(&mut self, m: &mut Stamped<Measurement>) {
+        use core::f64::consts::{PI, TAU};
+        let Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) = &mut m.value else { return };
+        let raw = [*left_rad, *right_rad];
+        if !(raw[0].is_finite() && raw[1].is_finite()) {
+            return;
+        }
+        if let Some(last) = self.last_raw {
+            for i in 0..2 {
+                let d = raw[i] - last[i];
+                if d.abs() > PI {
+                    self.offset_rad[i] -= TAU * (d / TAU).round();
+                }
+            }
+        }
+        self.last_raw = Some(raw);
+        *left_rad = raw[0] + self.offset_rad[0];
+        *right_rad = raw[1] + self.offset_rad[1];
+    }
 }
 
 #[derive(Debug)]
@@ -304,6 +520,7 @@ pub struct McapSource {
     reader: Reader,
     sink: Sink,
     fatal: Option<Error>,
+    refused: Vec<RefusedChannel>,
 }
 
 /// Decoding and reordering state, apart from the reader so both can be borrowed at once.
@@ -311,13 +528,35 @@ pub struct McapSource {
 struct Sink {
     slots: Vec<Option<ChannelSlot>>,
     decode: DecodeConfig,
+    reorder: Reorder,
+    latest_log_time_ns: u64,
+    /// Messages read, all channels.
+    reads: u64,
+    /// Messages held by the channels' stamp guards.
+    held: usize,
+    /// The guards have been told the log ended.
+    finished: bool,
+    /// A channel found unreadable while reading (a GNSS velocity frame nobody named).
+    fatal: Option<Error>,
+    file: PathBuf,
+}
+
+/// The reorder buffer and what it hands out.
+#[derive(Debug)]
+struct Reorder {
     window_ns: u64,
     /// Pending measurements sorted by (stamp, rank, seq); nearly sorted input makes insertion O(1).
     pending: VecDeque<Pending>,
-    /// Skipped messages, handed out as soon as they are read.
+    /// Skipped messages, handed out as soon as they are read (and a clock epoch's last
+    /// measurements, handed out before the next epoch's).
     ready: VecDeque<SourceEvent>,
     seq: u64,
-    latest_log_time_ns: u64,
+    /// The stamp and log time of the latest measurement handed out.
+    last_released: Option<(i64, u64)>,
+    /// The reorder window that would have placed every late message (ns).
+    needed_window_ns: Option<u64>,
+    /// `Some` when wheel angles wrap modulo 2 pi (`[joints] angle_wraps`).
+    unwrap: Option<AngleUnwrap>,
 }
 
 impl core::fmt::Debug for McapSource {
@@ -403,6 +642,22 @@ fn channel_info(c: &records::Channel, schemas: &BTreeMap<u16, records::Schema>) 
     }
 }
 
+/// Channels whose `ros2msg` schema text has another field layout than the one decoded for
+/// their type, with why.
+fn layout_problems(
+    channels: &BTreeMap<u16, records::Channel>,
+    schemas: &BTreeMap<u16, records::Schema>,
+) -> BTreeMap<u16, String> {
+    channels
+        .values()
+        .filter_map(|c| {
+            let schema = schemas.get(&c.schema_id).filter(|s| s.encoding == SCHEMA_ENCODING)?;
+            let problem = MessageType::from_name(&schema.name)?.layout_mismatch(&schema.data)?;
+            Some((c.id, problem.to_string()))
+        })
+        .collect()
+}
+
 fn info_from_summary(info: &mut LogInfo, summary: &records::Summary) {
     let mut channels: Vec<ChannelInfo> =
         summary.channels.values().map(|c| channel_info(c, &summary.schemas)).collect();
@@ -440,8 +695,9 @@ fn info_from_summary(info: &mut LogInfo, summary: &records::Summary) {
     info.compressions = compressions;
 }
 
-/// Scan an unindexed file: channels, counts, exact first/last log times, and where it stops.
-fn scan(info: &mut LogInfo) -> Result<()> {
+/// Scan an unindexed file: channels, counts, exact first/last log times, and where it stops;
+/// returns the channels' layout problems.
+fn scan(info: &mut LogInfo) -> Result<BTreeMap<u16, String>> {
     let mut reader = LinearReader::open(&info.file, RECORD_LIMIT)?;
     // Per channel id: (count, first, last log time).
     let mut seen: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
@@ -475,11 +731,17 @@ fn scan(info: &mut LogInfo) -> Result<()> {
     info.start_log_time_ns = seen.values().map(|c| c.1).min();
     info.end_log_time_ns = seen.values().map(|c| c.2).max();
     info.channels = channels;
-    Ok(())
+    Ok(layout_problems(&reader.channels, &reader.schemas))
 }
 
-/// Choose the channel of each sensor.
-fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
+/// Choose the channel of each sensor; a channel whose schema layout is not the decoder's is an
+/// error when configured, and refused (not a candidate) when found by type.
+fn map_sensors(
+    info: &mut LogInfo,
+    config: &TopicConfig,
+    layout: &BTreeMap<u16, String>,
+) -> Result<Vec<RefusedChannel>> {
+    let mut refused = Vec::new();
     for sensor in Sensor::ALL {
         let chosen = if let Some(topic) = config.topic(sensor) {
             let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {
@@ -503,6 +765,8 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
                 (c.message_encoding != MESSAGE_ENCODING)
                     .then(|| format!("message encoding '{}' is not '{MESSAGE_ENCODING}'", c.message_encoding))
             });
+            let what =
+                what.or_else(|| layout.get(&c.id).map(|p| format!("message type '{}': {p}", c.schema_name)));
             if let Some(what) = what {
                 return Err(Error::UnsupportedChannel {
                     file: info.file.clone(),
@@ -513,7 +777,7 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
             }
             Some(i)
         } else {
-            let candidates: Vec<usize> = (0..info.channels.len())
+            let mut candidates: Vec<usize> = (0..info.channels.len())
                 .filter(|&i| {
                     let c = &info.channels[i];
                     c.sensor.is_none()
@@ -521,6 +785,17 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
                         && c.message_type().is_some_and(|k| sensor.accepts(k))
                 })
                 .collect();
+            candidates.retain(|&i| {
+                let c = &info.channels[i];
+                let Some(why) = layout.get(&c.id) else { return true };
+                refused.push(RefusedChannel {
+                    topic: c.topic.clone(),
+                    schema_name: c.schema_name.clone(),
+                    sensor,
+                    why: why.clone(),
+                });
+                false
+            });
             let with_messages: Vec<usize> =
                 candidates.iter().copied().filter(|&i| info.channels[i].message_count != Some(0)).collect();
             match (candidates.len(), with_messages.len()) {
@@ -540,7 +815,7 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
             info.channels[i].sensor = Some(sensor);
         }
     }
-    Ok(())
+    Ok(refused)
 }
 
 /// Open `path` and list its channels without mapping sensors (cheap with a summary; a scan
@@ -549,7 +824,9 @@ pub fn info(path: impl AsRef<Path>) -> Result<LogInfo> {
     Ok(open_inner(path.as_ref())?.0)
 }
 
-fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
+type Opened = (LogInfo, Option<records::Summary>, BTreeMap<u16, String>);
+
+fn open_inner(path: &Path) -> Result<Opened> {
     let mut file = File::open(path).map_err(io_err(path, "open"))?;
     let file_size = file.metadata().map_err(io_err(path, "stat"))?.len();
     let not_mcap = |reason: String| Error::NotMcap { file: path.to_path_buf(), reason };
@@ -606,13 +883,14 @@ fn open_inner(path: &Path) -> Result<(LogInfo, Option<records::Summary>)> {
             None
         }
     };
-    if let Some(s) = &summary {
+    let layout = if let Some(s) = &summary {
         info.indexed = true;
         info_from_summary(&mut info, s);
+        layout_problems(&s.channels, &s.schemas)
     } else {
-        scan(&mut info)?;
-    }
-    Ok((info, summary))
+        scan(&mut info)?
+    };
+    Ok((info, summary, layout))
 }
 
 impl McapSource {
@@ -623,14 +901,19 @@ impl McapSource {
     /// what can be read and ends with the error.
     pub fn open(path: impl AsRef<Path>, config: &TopicConfig) -> Result<Self, SourceError> {
         let path = path.as_ref();
-        let (mut info, summary) = open_inner(path)?;
-        map_sensors(&mut info, config)?;
+        let (mut info, summary, layout) = open_inner(path)?;
+        let refused = map_sensors(&mut info, config, &layout)?;
         let max_id = info.channels.iter().map(|c| usize::from(c.id)).max().unwrap_or(0);
         let mut slots: Vec<Option<ChannelSlot>> = (0..=max_id).map(|_| None).collect();
         for c in &info.channels {
             if let (Some(sensor), Some(kind)) = (c.sensor, c.message_type()) {
-                slots[usize::from(c.id)] =
-                    Some(ChannelSlot { sensor, kind, topic: Arc::from(c.topic.as_str()), count: 0 });
+                slots[usize::from(c.id)] = Some(ChannelSlot {
+                    sensor,
+                    kind,
+                    topic: Arc::from(c.topic.as_str()),
+                    count: 0,
+                    guard: StampGuard::default(),
+                });
             }
         }
         let reader = if info.channels.iter().all(|c| c.sensor.is_none()) {
@@ -646,11 +929,21 @@ impl McapSource {
         let sink = Sink {
             slots,
             decode: config.decode.clone(),
-            window_ns: config.reorder_window_ns,
-            pending: VecDeque::with_capacity(4096),
-            ready: VecDeque::new(),
-            seq: 0,
+            reorder: Reorder {
+                window_ns: config.reorder_window_ns,
+                pending: VecDeque::with_capacity(4096),
+                ready: VecDeque::new(),
+                seq: 0,
+                last_released: None,
+                needed_window_ns: None,
+                unwrap: config.decode.angle_wraps.then(AngleUnwrap::default),
+            },
             latest_log_time_ns: 0,
+            reads: 0,
+            held: 0,
+            finished: false,
+            fatal: None,
+            file: path.to_path_buf(),
         };
         // With nothing to read, a damage the scan found is still the stream's end.
         let fatal = match (&reader, &info.scan_error) {
@@ -659,7 +952,7 @@ impl McapSource {
             }
             _ => None,
         };
-        Ok(Self { info, reader, sink, fatal })
+        Ok(Self { info, reader, sink, fatal, refused })
     }
 
     /// Channels, counts, time span and the sensor mapping.
@@ -677,6 +970,11 @@ impl McapSource {
         loop {
             if let Some((channel_id, log_time_ns, data)) = self.reader.next_message() {
                 self.sink.accept(channel_id, log_time_ns, data);
+                if let Some(e) = self.sink.fatal.take() {
+                    self.fatal = Some(e);
+                    self.reader = Reader::Done;
+                    return false;
+                }
                 if self.sink.has_output() {
                     return true;
                 }
@@ -720,57 +1018,187 @@ impl Sink {
         let index = slot.count;
         slot.count += 1;
         let sensor = slot.sensor;
-        match measurement_from_cdr(slot.kind, data, &self.decode) {
+        self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
+        self.reads += 1;
+        let decoded = measurement_from_cdr(slot.kind, data, &self.decode).and_then(|mut measurement| {
+            if let Some(stamp) = slot.guard.repair(measurement.stamp_ns, log_time_ns, index)? {
+                measurement.stamp_ns = stamp;
+            }
+            Ok(measurement)
+        });
+        match decoded {
             Ok(measurement) => {
                 let item = SourceItem { sensor, index, log_time_ns, measurement };
-                let pending = Pending { rank: measurement.value.rank(), seq: self.seq, item };
-                self.seq += 1;
-                let key = pending.key();
-                let mut at = self.pending.len();
-                while at > 0 && self.pending[at - 1].key() > key {
-                    at -= 1;
-                }
-                if at == self.pending.len() {
-                    self.pending.push_back(pending);
-                } else {
-                    self.pending.insert(at, pending);
+                match slot.guard.push(item, self.reads) {
+                    Some(item) => self.reorder.insert(&slot.topic, item),
+                    None => self.held += 1,
                 }
             }
-            Err(reason) => {
-                self.ready.push_back(SourceEvent::Skipped(Skipped {
-                    sensor,
-                    topic: Arc::clone(&slot.topic),
-                    index,
-                    log_time_ns,
-                    reason,
-                }));
+            Err(DecodeError::UnknownVelocityFrame { frame }) => {
+                self.fatal = Some(Error::UnsupportedChannel {
+                    file: self.file.clone(),
+                    sensor: sensor.name(),
+                    topic: slot.topic.to_string(),
+                    what: format!("message {index}: {}", velocity_frame_problem(&frame)),
+                });
+            }
+            Err(reason) => self.reorder.ready.push_back(SourceEvent::Skipped(Skipped {
+                sensor,
+                topic: Arc::clone(&slot.topic),
+                index,
+                log_time_ns,
+                reason,
+            })),
+        }
+        if self.held > 0 {
+            self.decide(false);
+        }
+    }
+
+    /// Let the guards decide what they hold (`end`: the log ended, decide everything).
+    fn decide(&mut self, end: bool) {
+        let mut decisions = Vec::new();
+        for slot in self.slots.iter_mut().flatten() {
+            if slot.guard.held.is_empty() {
+                continue;
+            }
+            let before = slot.guard.held.len();
+            slot.guard.decide(self.latest_log_time_ns, self.reads, end, &mut decisions);
+            self.held -= before - slot.guard.held.len();
+            for d in decisions.drain(..) {
+                match d {
+                    Decision::Accept(item) => self.reorder.insert(&slot.topic, item),
+                    Decision::Outlier(item, around_ns) => {
+                        self.reorder.ready.push_back(SourceEvent::Skipped(Skipped {
+                            sensor: item.sensor,
+                            topic: Arc::clone(&slot.topic),
+                            index: item.index,
+                            log_time_ns: item.log_time_ns,
+                            reason: DecodeError::StrayStamp {
+                                stamp_ns: item.measurement.stamp_ns,
+                                around_ns,
+                            },
+                        }));
+                    }
+                }
             }
         }
-        self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
+    }
+
+    /// The log time up to which everything has been seen: messages the guards hold are not yet.
+    fn horizon(&self) -> u64 {
+        if self.held == 0 {
+            return self.latest_log_time_ns;
+        }
+        self.slots
+            .iter()
+            .flatten()
+            .filter_map(|s| s.guard.held.front())
+            .map(|i| i.log_time_ns)
+            .fold(self.latest_log_time_ns, u64::min)
     }
 
     /// The oldest pending measurement, once the reorder window has passed it.
     fn pop_released(&mut self) -> Option<SourceItem> {
-        let front = self.pending.front()?;
-        if front.item.log_time_ns.saturating_add(self.window_ns) > self.latest_log_time_ns {
-            return None;
-        }
-        self.pending.pop_front().map(|p| p.item)
+        let horizon = self.horizon();
+        self.reorder.pop(Some(horizon))
     }
 
     /// Something can be handed out now.
     fn has_output(&self) -> bool {
-        !self.ready.is_empty()
-            || self
-                .pending
-                .front()
-                .is_some_and(|f| f.item.log_time_ns.saturating_add(self.window_ns) <= self.latest_log_time_ns)
+        !self.reorder.ready.is_empty() || self.reorder.releasable(self.horizon())
+    }
+}
+
+impl Reorder {
+    /// Insert by (stamp, rank, seq). A message whose stamp is before one already handed out is
+    /// skipped as late, unless the clock went back for good (more than [`EPOCH_NS`]): then
+    /// the buffer (the old epoch) is handed out first.
+    fn insert(&mut self, topic: &Arc<str>, item: SourceItem) {
+        let stamp = item.measurement.stamp_ns;
+        let reference = self
+            .last_released
+            .map(|r| r.0)
+            .or_else(|| self.pending.back().map(|p| p.item.measurement.stamp_ns));
+        if reference.is_some_and(|r| stamp < r.saturating_sub(EPOCH_NS)) {
+            while let Some(item) = self.pop(None) {
+                self.ready.push_back(SourceEvent::Measurement(item));
+            }
+            self.last_released = None;
+        } else if let Some((released_ns, released_log_ns)) = self.last_released
+            && stamp < released_ns
+        {
+            let needed = item.log_time_ns.saturating_sub(released_log_ns);
+            self.needed_window_ns = Some(self.needed_window_ns.map_or(needed, |n| n.max(needed)));
+            self.ready.push_back(SourceEvent::Skipped(Skipped {
+                sensor: item.sensor,
+                topic: Arc::clone(topic),
+                index: item.index,
+                log_time_ns: item.log_time_ns,
+                reason: DecodeError::Late { stamp_ns: stamp, released_ns, needed_window_ns: needed },
+            }));
+            return;
+        }
+        let p = Pending { rank: item.measurement.value.rank(), seq: self.seq, item };
+        self.seq += 1;
+        let key = p.key();
+        let mut at = self.pending.len();
+        while at > 0 && self.pending[at - 1].key() > key {
+            at -= 1;
+        }
+        if at == self.pending.len() {
+            self.pending.push_back(p);
+        } else {
+            self.pending.insert(at, p);
+        }
+    }
+
+    /// The front can go once the window has passed it: everything up to `horizon` (log time)
+    /// has been seen.
+    fn releasable(&self, horizon: u64) -> bool {
+        self.pending.front().is_some_and(|f| f.item.log_time_ns.saturating_add(self.window_ns) <= horizon)
+    }
+
+    /// Hand out the front: once releasable at `horizon`, or at once (`None`: the log ended);
+    /// unwrapped when the wheels wrap, remembered as the latest.
+    fn pop(&mut self, horizon: Option<u64>) -> Option<SourceItem> {
+        if horizon.is_some_and(|h| !self.releasable(h)) {
+            return None;
+        }
+        let mut item = self.pending.pop_front()?.item;
+        if let Some(u) = self.unwrap.as_mut() {
+            u.apply(&mut item.measurement);
+        }
+        self.last_released = Some((item.measurement.stamp_ns, item.log_time_ns));
+        Some(item)
     }
 }
 
 impl Source for McapSource {
     fn info(&self) -> &LogInfo {
         &self.info
+    }
+
+    fn diagnostics(&self) -> Diagnostics {
+        let rebuilt_stamps = self
+            .sink
+            .slots
+            .iter()
+            .flatten()
+            .filter(|s| s.guard.rebuilt > 0)
+            .map(|s| RebuiltStamps {
+                topic: s.topic.to_string(),
+                count: s.guard.rebuilt,
+                first_index: s.guard.first_rebuilt,
+                longest_frozen_ns: s.guard.longest_frozen_ns,
+            })
+            .collect();
+        Diagnostics {
+            refused_channels: self.refused.clone(),
+            rebuilt_stamps,
+            reorder_window_ns: self.sink.reorder.window_ns,
+            needed_reorder_window_ns: self.sink.reorder.needed_window_ns,
+        }
     }
 }
 
@@ -779,15 +1207,20 @@ impl Iterator for McapSource {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            if let Some(e) = self.sink.ready.pop_front() {
+            if let Some(e) = self.sink.reorder.ready.pop_front() {
                 return Some(Ok(e));
             }
             if let Some(item) = self.sink.pop_released() {
                 return Some(Ok(SourceEvent::Measurement(item)));
             }
             if !self.fill() && !self.sink.has_output() {
-                if let Some(p) = self.sink.pending.pop_front() {
-                    return Some(Ok(SourceEvent::Measurement(p.item)));
+                if !self.sink.finished {
+                    self.sink.finished = true;
+                    self.sink.decide(true);
+                    continue;
+                }
+                if let Some(item) = self.sink.reorder.pop(None) {
+                    return Some(Ok(SourceEvent::Measurement(item)));
                 }
                 return self.fatal.take().map(Err);
             }

@@ -108,11 +108,15 @@ fn out_of_order_stamps_within_the_window_come_out_sorted() {
     let got: Vec<(i64, u64)> = items.iter().map(|m| (m.measurement.stamp_ns, m.index)).collect();
     assert_eq!(got, expected);
 
-    // Without a window the file order survives.
+    // Without a window nothing is reordered, and what comes out of order is skipped as late:
+    // the output is in stamp order always.
     let config = TopicConfig { reorder_window_ns: 0, ..TopicConfig::default() };
-    let (items, _, _) = drain(McapSource::open(&path, &config).unwrap());
-    let indexes: Vec<u64> = items.iter().map(|m| m.index).collect();
-    assert_eq!(indexes, (0..3000).collect::<Vec<_>>());
+    let source = McapSource::open(&path, &config).unwrap();
+    let (items, skips, _) = drain(source);
+    assert!(items.windows(2).all(|w| w[0].measurement.stamp_ns <= w[1].measurement.stamp_ns), "stamp order");
+    assert!(skips.iter().all(|s| s.reason.summary() == "out of order beyond the reorder window"));
+    assert_eq!(items.len() + skips.len(), 3000);
+    assert!(skips.len() > 1000, "{} late", skips.len());
 }
 
 #[test]

@@ -239,6 +239,8 @@ fn decode_configs() -> [DecodeConfig; 4] {
             wheel_field: WheelField::Position,
             wheel_velocity_unit: WheelVelocityUnit::Radps,
             imu_axis: "-x".parse().unwrap(),
+            velocity_frame: Some(wsnav_io::decode::VelocityFrame::Body),
+            angle_wraps: true,
         },
     ]
 }
