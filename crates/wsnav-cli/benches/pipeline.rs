@@ -57,6 +57,7 @@ fn pipeline(c: &mut Criterion) {
             outage_s: Some((30.0, -5.0)),
             truth: None,
             collect_series: false,
+            warm_start: Vec::new(),
         };
         group.bench_function(name, |b| {
             b.iter(|| {

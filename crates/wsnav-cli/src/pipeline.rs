@@ -18,22 +18,22 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
-use wsnav_core::Estimate;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::Measurement;
 use wsnav_core::metrics::{GnssOutage, PoseError};
 use wsnav_core::session::{FilterKind, Output, Reference, Session, SessionOptions, Summary, Truth};
+use wsnav_core::{Calibration, Estimate};
 
 use wsnav_io::config::RunConfig;
 use wsnav_io::csv::{TruthReader, TruthRow};
-use wsnav_io::source::{LogInfo, Sensor, SourceItem};
+use wsnav_io::source::{Diagnostics, LogInfo, Sensor, SourceItem};
 use wsnav_io::{Error, SourceEvent};
 
 /// Measurements per batch handed from the reader to the filters.
 pub const BATCH: usize = 4096;
 /// Batches in flight per filter.
 const IN_FLIGHT: usize = 8;
-/// Refused-measurement messages kept per filter (all are counted).
+/// Skipped-message warnings kept (all are counted).
 const KEPT_WARNINGS: usize = 10;
 
 /// What to run.
@@ -52,6 +52,9 @@ pub struct RunSpec {
     pub truth: Option<PathBuf>,
     /// Keep series (estimates, GNSS track, errors) for plots.
     pub collect_series: bool,
+    /// Per filter (in `kinds` order), the calibration it starts from (a warm start); empty or
+    /// `None`: the nominal values.
+    pub warm_start: Vec<Option<Calibration>>,
 }
 
 /// One estimate ready to be written.
@@ -63,13 +66,35 @@ pub struct EstimateOut {
     pub output: Output,
 }
 
+/// Refused measurements of one kind (or reason): how many, and the first.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Refused {
+    /// How many.
+    pub count: u64,
+    /// The first: its stamp (ns), where it came from ("topic message N") and why.
+    pub first: Option<(i64, String, String)>,
+}
+
+impl Refused {
+    fn note(&mut self, stamp_ns: i64, what: impl FnOnce() -> (String, String)) {
+        self.count += 1;
+        if self.first.is_none() {
+            let (at, why) = what();
+            self.first = Some((stamp_ns, at, why));
+        }
+    }
+}
+
 /// What one filter did: the session's summary, and what the CLI keeps beside it.
 #[derive(Clone, Debug)]
 pub struct FilterOutcome {
     /// The session's summary (counters, fixes, refusals, the outage table, calibration).
     pub summary: Summary,
-    /// The first refusals: "topic message N: why" (all are counted in the summary).
-    pub warnings: Vec<String>,
+    /// Refused measurements by kind ([`wsnav_core::session::MEASUREMENT_KINDS`]), the fixes at
+    /// Null Island apart (all are in the summary's counts).
+    pub refused: [Refused; 4],
+    /// GNSS fixes refused at latitude 0, longitude 0 exactly ([`wsnav_core::Error::NullIsland`]).
+    pub null_island: Refused,
     /// Estimates at the output rate, in the output frame (with `collect_series`).
     pub estimates: Vec<Estimate>,
     /// Errors against the reference inside the outage (with `collect_series`).
@@ -95,6 +120,9 @@ pub struct RunOutcome {
     pub skip_warnings: Vec<String>,
     /// Measurements read per sensor.
     pub read: BTreeMap<&'static str, u64>,
+    /// What the source noticed beyond skipped messages (refused channels, rebuilt stamps, the
+    /// reorder window late messages needed).
+    pub diagnostics: Diagnostics,
     /// First and last header stamp read (ns).
     pub span_ns: Option<(i64, i64)>,
     /// The outage window used.
@@ -118,6 +146,17 @@ pub enum PipelineError {
     },
     /// The outage window or the filter configuration is invalid.
     Config(String),
+    /// A filter refused the calibration it was to start from (another vehicle's, or invalid).
+    WarmStart {
+        /// The filter.
+        kind: FilterKind,
+        /// The vehicle the calibration belongs to.
+        calibration_vehicle: String,
+        /// The vehicle of this run (`[vehicle] id`).
+        vehicle: String,
+        /// Why.
+        error: wsnav_core::Error,
+    },
     /// The truth file cannot be read.
     Truth(Error),
     /// The estimate sink failed (an output file).
@@ -130,6 +169,11 @@ impl core::fmt::Display for PipelineError {
             Self::Source(e) | Self::Truth(e) | Self::Output(e) => e.fmt(f),
             Self::MissingSensor { file, what } => write!(f, "{}: {what}", file.display()),
             Self::Config(what) => f.write_str(what),
+            Self::WarmStart { kind, calibration_vehicle, vehicle, error } => write!(
+                f,
+                "filter {}: cannot start from the calibration of vehicle '{calibration_vehicle}' (this run's vehicle.id: '{vehicle}'): {error}",
+                kind.name()
+            ),
         }
     }
 }
@@ -143,11 +187,38 @@ impl std::error::Error for PipelineError {
     }
 }
 
-/// Check that the log has what the filters need.
-fn check_sensors(info: &LogInfo, kinds: &[FilterKind]) -> Result<(), PipelineError> {
+/// Check that the log has what the filters need. A missing sensor is named with what the log
+/// has instead: channels of its type in another encoding than CDR, channels refused for their
+/// schema's layout.
+fn check_sensors(
+    info: &LogInfo,
+    diagnostics: &Diagnostics,
+    kinds: &[FilterKind],
+) -> Result<(), PipelineError> {
     let topics: Vec<String> =
         info.channels.iter().map(|c| format!("{} ({})", c.topic, c.schema_name)).collect();
-    let missing = |what: &str| match &info.scan_error {
+    let why_not = |sensor: Sensor| -> String {
+        let mut why: Vec<String> = info
+            .channels
+            .iter()
+            .filter(|c| c.message_type().is_some_and(|k| sensor.accepts(k)) && c.message_encoding != "cdr")
+            .map(|c| {
+                format!(
+                    "{} is {} but its messages are encoded as '{}', not CDR (wsnav reads ROS 2 CDR messages)",
+                    c.topic, c.schema_name, c.message_encoding
+                )
+            })
+            .collect();
+        why.extend(
+            diagnostics
+                .refused_channels
+                .iter()
+                .filter(|r| r.sensor == sensor)
+                .map(|r| format!("{} ({}) is refused: {}", r.topic, r.schema_name, r.why)),
+        );
+        if why.is_empty() { String::new() } else { format!("{}; ", why.join("; ")) }
+    };
+    let missing = |what: &str, sensor: Sensor| match &info.scan_error {
         // A damaged file: the channel may be in the part that could not be read.
         Some(e) => PipelineError::Source(Error::Corrupt {
             file: info.file.clone(),
@@ -157,20 +228,24 @@ fn check_sensors(info: &LogInfo, kinds: &[FilterKind]) -> Result<(), PipelineErr
         None => PipelineError::MissingSensor {
             file: info.file.clone(),
             what: format!(
-                "no {what} channel; the log has: {}",
+                "no {what} channel; {}the log has: {}",
+                why_not(sensor),
                 if topics.is_empty() { "no channels".to_owned() } else { topics.join(", ") }
             ),
         },
     };
     if info.channel_of(Sensor::Wheels).is_none() {
-        return Err(missing("wheel (wheels: sensor_msgs/msg/JointState)"));
+        return Err(missing("wheel (wheels: sensor_msgs/msg/JointState)", Sensor::Wheels));
     }
     if info.channel_of(Sensor::GnssFix).is_none() {
-        return Err(missing("GNSS fix (gnss_fix: sensor_msgs/msg/NavSatFix)"));
+        return Err(missing("GNSS fix (gnss_fix: sensor_msgs/msg/NavSatFix)", Sensor::GnssFix));
     }
     if kinds.iter().any(|k| k.uses_gyro()) && info.channel_of(Sensor::Imu).is_none() {
         let names: Vec<&str> = kinds.iter().filter(|k| k.uses_gyro()).map(|k| k.name()).collect();
-        return Err(missing(&format!("IMU (imu: sensor_msgs/msg/Imu, needed by {})", names.join(", "))));
+        return Err(missing(
+            &format!("IMU (imu: sensor_msgs/msg/Imu, needed by {})", names.join(", ")),
+            Sensor::Imu,
+        ));
     }
     Ok(())
 }
@@ -199,17 +274,41 @@ struct FilterThread {
     truth: Option<std::iter::Peekable<TruthReader>>,
     truth_error: Option<Error>,
     collect: bool,
+    /// Heights of the fixes the filter took: the first (its origin's, unless one is
+    /// configured), whether the latest had none (NaN), the latest finite one.
+    alt: FixHeights,
+}
+
+/// What the outputs say about height when fixes carry none (NaN altitude): the filter takes
+/// the origin's height for them (horizontal models do not need one), the outputs say unknown.
+#[derive(Clone, Copy, Debug, Default)]
+struct FixHeights {
+    origin_unknown: Option<bool>,
+    latest_unknown: bool,
+    latest_finite_m: Option<f64>,
 }
 
 impl FilterThread {
     fn push(&mut self, item: &SourceItem, sink: &mut Vec<EstimateOut>) {
         let m = &item.measurement;
         let step = self.session.push(m);
-        if let Some(e) = step.refused
-            && self.out.warnings.len() < KEPT_WARNINGS
-        {
+        if let Some(e) = step.refused {
             let topic = self.topics[sensor_slot(item.sensor)].as_str();
-            self.out.warnings.push(format!("{topic} message {}: {e}", item.index));
+            let what = || (format!("{topic} message {}", item.index), e.to_string());
+            if e == wsnav_core::Error::NullIsland {
+                self.out.null_island.note(m.stamp_ns, what);
+            } else {
+                self.out.refused[usize::from(m.value.rank())].note(m.stamp_ns, what);
+            }
+        } else if let Measurement::GnssFix(fix) = m.value
+            && step.outcome.is_some()
+        {
+            let alt = fix.position.alt_m;
+            self.alt.origin_unknown.get_or_insert(!alt.is_finite());
+            self.alt.latest_unknown = !alt.is_finite();
+            if alt.is_finite() {
+                self.alt.latest_finite_m = Some(alt);
+            }
         }
         if self.collect {
             self.out.errors.extend(step.error);
@@ -220,9 +319,15 @@ impl FilterThread {
                 self.out.gnss_track.push((p.x, p.y));
             }
         }
-        if let Some(output) = step.output {
+        if let Some(mut output) = step.output {
             if self.collect {
                 self.out.estimates.push(output.estimate);
+            }
+            if self.alt.latest_unknown {
+                output.position.alt_m = self.alt.latest_finite_m.unwrap_or(f64::NAN);
+            }
+            if self.alt.origin_unknown == Some(true) && self.session.filter().config().origin.is_none() {
+                output.origin.alt_m = f64::NAN;
             }
             sink.push(EstimateOut { kind: self.session.summary().kind, output });
         }
@@ -306,7 +411,7 @@ pub fn run(
 ) -> Result<RunOutcome, PipelineError> {
     let mut source = wsnav_io::source::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
     let info = source.info().clone();
-    check_sensors(&info, &spec.kinds)?;
+    check_sensors(&info, &source.diagnostics(), &spec.kinds)?;
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
     let mut skip_warnings: Vec<String> = Vec::new();
     let mut fatal = None;
@@ -340,9 +445,18 @@ pub fn run(
         warm_start: None,
     };
     let mut threads = Vec::new();
-    for &kind in &spec.kinds {
-        let session = Session::new(kind, spec.config.filter, options)
-            .map_err(|e| PipelineError::Config(format!("filter {}: {e}", kind.name())))?;
+    for (i, &kind) in spec.kinds.iter().enumerate() {
+        let warm_start = spec.warm_start.get(i).copied().flatten();
+        let session = Session::new(kind, spec.config.filter, SessionOptions { warm_start, ..options })
+            .map_err(|error| match warm_start {
+                Some(c) => PipelineError::WarmStart {
+                    kind,
+                    calibration_vehicle: c.vehicle.to_string(),
+                    vehicle: spec.config.filter.vehicle.id.to_string(),
+                    error,
+                },
+                None => PipelineError::Config(format!("filter {}: {error}", kind.name())),
+            })?;
         let truth = match &spec.truth {
             Some(p) => Some(TruthReader::open(p).map_err(PipelineError::Truth)?.peekable()),
             None => None,
@@ -350,7 +464,8 @@ pub fn run(
         threads.push(FilterThread {
             out: FilterOutcome {
                 summary: session.summary(),
-                warnings: Vec::new(),
+                refused: Default::default(),
+                null_island: Refused::default(),
                 estimates: Vec::new(),
                 errors: Vec::new(),
                 gnss_track: Vec::new(),
@@ -362,6 +477,7 @@ pub fn run(
             truth,
             truth_error: None,
             collect: spec.collect_series,
+            alt: FixHeights::default(),
         });
     }
     let total: u64 =
@@ -411,7 +527,7 @@ pub fn run(
                     batch_txs.iter().all(|tx| tx.send(Arc::clone(&b)).is_ok())
                 };
                 if fatal.is_none() {
-                    for event in source {
+                    for event in source.by_ref() {
                         match event {
                             Ok(SourceEvent::Measurement(item)) => {
                                 read[sensor_slot(item.sensor)] += 1;
@@ -439,7 +555,7 @@ pub fn run(
                     send(batch);
                 }
                 bar.finish();
-                (skipped, skip_warnings, read, span, fatal)
+                (skipped, skip_warnings, read, span, fatal, source.diagnostics())
             })
             .expect("spawn the reader thread");
         // The caller's thread: estimates in batch order, filters in spec order.
@@ -465,12 +581,13 @@ pub fn run(
                 }
             }
         }
-        let (skipped, skip_warnings, read, span_ns, fatal) = reader.join().expect("reader thread panicked");
+        let (skipped, skip_warnings, read, span_ns, fatal, diagnostics) =
+            reader.join().expect("reader thread panicked");
         let filters: Vec<Result<FilterOutcome, Error>> =
             handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
-        (skipped, skip_warnings, read, span_ns, fatal, filters, sink_error)
+        (skipped, skip_warnings, read, span_ns, fatal, diagnostics, filters, sink_error)
     });
-    let (skipped, skip_warnings, counts, span_ns, fatal, filters, sink_error) = result;
+    let (skipped, skip_warnings, counts, span_ns, fatal, diagnostics, filters, sink_error) = result;
     let read: BTreeMap<&'static str, u64> =
         Sensor::ALL.iter().map(|&s| (s.name(), counts[sensor_slot(s)])).filter(|(_, n)| *n > 0).collect();
     if let Some(e) = sink_error {
@@ -480,7 +597,17 @@ pub fn run(
     for f in filters {
         outcomes.push(f.map_err(PipelineError::Truth)?);
     }
-    Ok(RunOutcome { info, filters: outcomes, skipped, skip_warnings, read, span_ns, outage, fatal })
+    Ok(RunOutcome {
+        info,
+        filters: outcomes,
+        skipped,
+        skip_warnings,
+        read,
+        diagnostics,
+        span_ns,
+        outage,
+        fatal,
+    })
 }
 
 fn sensor_slot(sensor: Sensor) -> usize {

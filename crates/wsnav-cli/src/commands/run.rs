@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, RunOutcome, RunSpec};
+use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, Refused, RunOutcome, RunSpec};
 use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
-use wsnav_core::session::FilterKind;
+use wsnav_core::session::{FilterKind, MEASUREMENT_KINDS};
 use wsnav_io::csv::EstimateCsv;
 use wsnav_io::source::Sensor;
 use wsnav_io::{EstimateRecord, FoxgloveWriter};
@@ -43,6 +43,30 @@ pub struct Args {
     /// Estimates per second in the outputs (default: config [output] rate_hz, else 10).
     #[arg(long, value_name = "HZ")]
     pub output_rate: Option<f64>,
+    /// Start from this calibration (JSON, as --calibration-out writes it); with more than one
+    /// filter, FILE.<filter>.json for each (FILE.wheelspeed.json, FILE.gyro.json).
+    #[arg(long, value_name = "FILE.json")]
+    pub calibration_in: Option<PathBuf>,
+    /// Write each filter's calibration at the end of the log (JSON); with more than one filter,
+    /// FILE.<filter>.json for each.
+    #[arg(long, value_name = "FILE.json")]
+    pub calibration_out: Option<PathBuf>,
+}
+
+/// The calibration file of `kind` for `--calibration-in/--calibration-out FILE`: FILE itself
+/// for one filter, else FILE.<filter>.json (FILE's `.json` replaced).
+pub fn calibration_path(file: &std::path::Path, kind: FilterKind, kinds: &[FilterKind]) -> PathBuf {
+    if kinds.len() == 1 {
+        return file.to_path_buf();
+    }
+    let stem = if file.extension().is_some_and(|e| e == "json") {
+        file.with_extension("")
+    } else {
+        file.to_path_buf()
+    };
+    let mut name = stem.into_os_string();
+    name.push(format!(".{}.json", kind.name()));
+    PathBuf::from(name)
 }
 
 /// Parse `--filter`.
@@ -62,9 +86,16 @@ pub fn parse_filter(name: &str) -> anyhow::Result<Vec<FilterKind>> {
 pub fn parse_outage(text: &str) -> anyhow::Result<(f64, f64)> {
     let bad = || UsageError(format!("--gnss-outage '{text}': expected START:END in seconds, e.g. 150:-5"));
     let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    if a.trim().starts_with('-') {
+        return Err(UsageError(format!(
+            "--gnss-outage '{text}': START cannot be negative: START counts seconds from the first stamp of the \
+             log; only END may count back from its end (e.g. 150:-5 ends 5 s before the end)"
+        ))
+        .into());
+    }
     let start: f64 = a.trim().parse().map_err(|_| bad())?;
     let end: f64 = b.trim().parse().map_err(|_| bad())?;
-    if !(start.is_finite() && end.is_finite()) || start < 0.0 {
+    if !(start.is_finite() && end.is_finite()) {
         return Err(bad().into());
     }
     Ok((start, end))
@@ -115,6 +146,18 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             vec![FilterKind::Wheelspeed]
         }
     };
+    let warm_start = match &args.calibration_in {
+        Some(file) => kinds
+            .iter()
+            .map(|&k| {
+                let path = calibration_path(file, k, &kinds);
+                wsnav_io::calibration::read(&path).map(Some).map_err(|e| {
+                    InputError(anyhow::Error::new(e).context(format!("--calibration-in for {}", k.name())))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        None => Vec::new(),
+    };
     let spec = RunSpec {
         log: args.log.clone(),
         kinds: kinds.clone(),
@@ -122,6 +165,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         outage_s,
         truth: args.truth.clone(),
         collect_series: args.report.is_some(),
+        warm_start,
     };
     let mut csv = match &args.csv {
         Some(p) => Some(EstimateCsv::create(p, &kinds)?),
@@ -175,10 +219,15 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             return Err(InputError(anyhow::Error::new(e).context("--truth")).into());
         }
         Err(PipelineError::Config(what)) => return Err(UsageError(what).into()),
+        Err(e @ PipelineError::WarmStart { kind, .. }) => {
+            let file = args.calibration_in.as_deref().map(|f| calibration_path(f, kind, &kinds));
+            let file = file.map_or_else(String::new, |f| format!("{}: ", f.display()));
+            return Err(UsageError(format!("--calibration-in {file}{e}")).into());
+        }
         Err(e) => return Err(e.into()),
     };
     closed?;
-    print_summary(&outcome, &args.log);
+    print_summary(&outcome, &args.log, &spec);
     let report = build_report(&outcome, &spec, args);
     if !report.filters.iter().all(|f| f.metrics.is_none()) {
         println!();
@@ -190,7 +239,15 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write the report into {}", dir.display()))?;
         eprintln!("report: {} files in {}", files.len(), dir.display());
     }
+    if let Some(file) = &args.calibration_out {
+        write_calibrations(file, &outcome, &kinds)?;
+    }
     if let Some(e) = outcome.fatal {
+        if matches!(e, wsnav_io::Error::UnsupportedChannel { .. }) {
+            // A channel the decoder cannot read as its sensor (a GNSS velocity frame nobody
+            // named): a configuration matter, not a damaged file.
+            return Err(e.into());
+        }
         let what = if args.csv.is_some() || args.out.is_some() {
             "; the outputs hold what was read before"
         } else {
@@ -201,14 +258,43 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn print_summary(o: &RunOutcome, log: &std::path::Path) {
+/// Each filter's calibration at the end of the log, one file per filter.
+fn write_calibrations(
+    file: &std::path::Path,
+    outcome: &RunOutcome,
+    kinds: &[FilterKind],
+) -> anyhow::Result<()> {
+    for f in &outcome.filters {
+        let kind = f.summary.kind;
+        let path = calibration_path(file, kind, kinds);
+        let Some(c) = &f.summary.calibration else {
+            anyhow::bail!(
+                "--calibration-out {}: {} never initialised (no GNSS fix and course): no calibration to write",
+                path.display(),
+                kind.name()
+            );
+        };
+        wsnav_io::calibration::write(&path, c)?;
+        eprintln!("calibration: {} ({})", path.display(), kind.name());
+    }
+    Ok(())
+}
+
+/// Seconds from `t0_ns`.
+fn secs(stamp_ns: i64, t0_ns: i64) -> f64 {
+    stamp_ns.saturating_sub(t0_ns) as f64 * 1e-9
+}
+
+fn print_summary(o: &RunOutcome, log: &std::path::Path, spec: &RunSpec) {
     let read: Vec<String> = o.read.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!("log: {} ({})", log.display(), read.join(", "));
-    if let Some((a, b)) = o.span_ns {
-        println!("duration: {:.1} s of sensor data", (b - a) as f64 * 1e-9);
+    let duration_s = o.span_ns.map(|(a, b)| (b - a) as f64 * 1e-9);
+    if let Some(d) = duration_s {
+        println!("duration: {d:.1} s of sensor data");
     }
     if let Some(f) = o.filters.first() {
         println!("distance: {:.0} m ({} estimate)", f.summary.distance_m, f.summary.kind.name());
+        print_output_rate(o, f, duration_s, spec.config.output_rate_hz);
     }
     if let Some(outage) = o.outage {
         let t0 = o.span_ns.map_or(0, |s| s.0);
@@ -233,12 +319,95 @@ fn print_summary(o: &RunOutcome, log: &std::path::Path) {
             o.skip_warnings.join("; ")
         );
     }
+    print_diagnostics(o, log);
+    let t0 = o.span_ns.map_or(0, |s| s.0);
     for f in &o.filters {
-        print_filter(f);
+        print_filter(f, t0, spec);
     }
 }
 
-fn print_filter(f: &FilterOutcome) {
+/// Estimates come at wheel samples: wheels slower than the output rate give fewer, and the
+/// summary says so.
+fn print_output_rate(o: &RunOutcome, f: &FilterOutcome, duration_s: Option<f64>, asked_hz: f64) {
+    let Some(d) = duration_s.filter(|&d| d > 0.0) else { return };
+    let rate = f.summary.estimates as f64 / d;
+    print!("estimates: {} per filter ({rate:.2} Hz; output rate {asked_hz} Hz)", f.summary.estimates);
+    let wheels = o.read.get("wheels").copied().unwrap_or(0);
+    let wheel_hz = wheels.saturating_sub(1) as f64 / d;
+    if rate < 0.8 * asked_hz && wheel_hz < 0.8 * asked_hz {
+        print!(
+            ": fewer than asked, because estimates come at wheel samples and the wheels arrive at {wheel_hz:.2} Hz"
+        );
+    }
+    println!();
+}
+
+/// What the source repaired or refused beyond single messages.
+fn print_diagnostics(o: &RunOutcome, log: &std::path::Path) {
+    let d = &o.diagnostics;
+    for r in &d.refused_channels {
+        eprintln!(
+            "warning: {}: {} ({}) is not read as {}: {}",
+            log.display(),
+            r.topic,
+            r.schema_name,
+            r.sensor.name(),
+            r.why
+        );
+    }
+    for r in &d.rebuilt_stamps {
+        eprintln!(
+            "warning: {}: {}: {} header stamps rebuilt from the log times (the stamps stood still for up to {:.1} s, \
+             from message {}: a frozen clock)",
+            log.display(),
+            r.topic,
+            r.count,
+            r.longest_frozen_ns as f64 * 1e-9,
+            r.first_index
+        );
+    }
+    let count =
+        |reason: &str| -> u64 { o.skipped.iter().filter(|((_, r), _)| r == reason).map(|(_, n)| n).sum() };
+    if let Some(needed) = d.needed_reorder_window_ns {
+        eprintln!(
+            "warning: {}: {} messages came later in the file than the reorder window of {:.1} s of log time reaches and \
+             were skipped (the outputs stay in stamp order); [input] reorder_window_s = {:.1} would place them",
+            log.display(),
+            count(
+                wsnav_io::decode::DecodeError::Late { stamp_ns: 0, released_ns: 0, needed_window_ns: 0 }
+                    .summary()
+            ),
+            d.reorder_window_ns as f64 * 1e-9,
+            (needed as f64 * 1e-9 * 1.1).max(0.1).ceil()
+        );
+    }
+    let stray = count(wsnav_io::decode::DecodeError::StrayStamp { stamp_ns: 0, around_ns: 0 }.summary());
+    if stray > 0 {
+        eprintln!(
+            "warning: {}: {stray} messages with a lone stamp far from their channel's others (stamped 0, or years away) \
+             were skipped; the log's time is that of the bulk of its stamps",
+            log.display()
+        );
+    }
+    let frozen = count(wsnav_io::decode::DecodeError::RepeatedStamp { stamp_ns: 0, run: 0 }.summary());
+    if frozen > 0 {
+        eprintln!(
+            "warning: {}: {frozen} messages repeated their channel's previous stamp (a frozen clock) and the log times \
+             could not rebuild them: skipped, a gap the filters bridge",
+            log.display()
+        );
+    }
+    let body = count(wsnav_io::decode::DecodeError::BodyFrameVelocity { frame: String::new() }.summary());
+    if body > 0 {
+        eprintln!(
+            "warning: {}: {body} GNSS velocities in a body frame (a speed, not east/north) were not used: the filters \
+             take no speed-only measurement yet",
+            log.display()
+        );
+    }
+}
+
+fn print_filter(f: &FilterOutcome, t0_ns: i64, spec: &RunSpec) {
     let (s, x) = (&f.summary, &f.summary.fixes);
     println!(
         "{}: GNSS fixes used {}, gated {}, withheld (outage) {}, ignored {}, refused {}; velocities used {}, gated {}; reacquisitions {}",
@@ -267,12 +436,70 @@ fn print_filter(f: &FilterOutcome) {
     {
         println!("  truth: radius left {:.4} m, right {:.4} m", t.radius_left_m, t.radius_right_m);
     }
-    let refused = s.refused_total();
-    if refused > 0 {
+    let name = s.kind.name();
+    let first = |r: &Refused| {
+        r.first.as_ref().map_or_else(String::new, |(t, at, why)| {
+            format!("; first {at} at {:.3} s: {why}", secs(*t, t0_ns))
+        })
+    };
+    if f.null_island.count > 0 {
         eprintln!(
-            "warning: {}: {refused} measurements refused; first: {}",
-            s.kind.name(),
-            f.warnings.join("; ")
+            "warning: {name}: {} GNSS fixes at latitude 0, longitude 0 exactly refused (Null Island: a receiver's \
+             default before it has a fix){}",
+            f.null_island.count,
+            first(&f.null_island)
+        );
+    }
+    for (kind, r) in MEASUREMENT_KINDS.iter().zip(&f.refused) {
+        if r.count > 0 {
+            eprintln!("warning: {name}: {} {kind} measurements refused{}", r.count, first(r));
+        }
+    }
+    let st = &s.stats;
+    if st.wheel_wraps > 0 && !spec.config.topics.decode.angle_wraps {
+        eprintln!(
+            "warning: {name}: {} wheel angle wraps unwrapped (an angle jumped by whole turns where a small step was due: \
+             angles published modulo 2 pi?); set [joints] angle_wraps = true if they are",
+            st.wheel_wraps
+        );
+    }
+    if st.wheel_stuck > 0 {
+        eprintln!(
+            "warning: {name}: a wheel sensor stuck while the other turned ({} times); its turns were rebuilt from the \
+             other wheel and the yaw, speed updates held meanwhile",
+            st.wheel_stuck
+        );
+    }
+    if st.direction_changes > 0 {
+        eprintln!(
+            "warning: {name}: the GNSS course turned round after a standstill {} times with unsigned wheels: taken as \
+             the car changing direction (yaw turned by pi)",
+            st.direction_changes
+        );
+    }
+    if st.calibration_reopened > 0 {
+        eprintln!(
+            "warning: {name}: the calibration it started from was reopened {} times: the GNSS contradicted it \
+             (another car's, a tyre changed), so it was learnt again",
+            st.calibration_reopened
+        );
+    }
+    if st.gyro_faults > 0 {
+        eprintln!(
+            "warning: {name}: the gyro disagreed with the wheels and was declared faulty {} times; the wheels took over",
+            st.gyro_faults
+        );
+    }
+    if st.clock_resets > 0 {
+        eprintln!(
+            "warning: {name}: the wheel clock jumped back {} times; the filter restarted its clock",
+            st.clock_resets
+        );
+    }
+    if st.frame_moves > 0 {
+        println!(
+            "  ENU plane moved with the car {} times (beyond 2 km of its origin); the outputs stay in the first frame",
+            st.frame_moves
         );
     }
 }

@@ -13,15 +13,17 @@ use wsnav_io::decode::{Imu, JointState, NavSatFix, Time, TwistWithCovarianceStam
 
 use crate::util::temp_path;
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
+/// Run the binary (`WSNAV_CLI_BIN` overrides which: to check a test against another build).
+pub(crate) fn cli(args: &[&str]) -> Output {
+    let bin = std::env::var_os("WSNAV_CLI_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_wsnav-cli").into());
+    Command::new(bin).args(args).output().expect("run wsnav-cli")
 }
 
-fn text(o: &Output) -> (String, String) {
+pub(crate) fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-fn s(p: &Path) -> &str {
+pub(crate) fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
@@ -49,8 +51,8 @@ fn drive() -> &'static (PathBuf, PathBuf) {
 }
 
 /// One decoded message of the drive.
-#[derive(Debug)]
-enum Msg {
+#[derive(Debug, Clone)]
+pub(crate) enum Msg {
     Joints(JointState),
     Fix(NavSatFix),
     Velocity(TwistWithCovarianceStamped),
@@ -58,7 +60,7 @@ enum Msg {
 }
 
 impl Msg {
-    fn stamp_ns(&self) -> i64 {
+    pub(crate) fn stamp_ns(&self) -> i64 {
         match self {
             Self::Joints(m) => m.header.stamp.to_ns(),
             Self::Fix(m) => m.header.stamp.to_ns(),
@@ -67,7 +69,7 @@ impl Msg {
         }
     }
 
-    fn set_stamp_ns(&mut self, ns: i64) {
+    pub(crate) fn set_stamp_ns(&mut self, ns: i64) {
         let t = Time::from_ns(ns);
         match self {
             Self::Joints(m) => m.header.stamp = t,
@@ -77,7 +79,7 @@ impl Msg {
         }
     }
 
-    fn encode(&self) -> Vec<u8> {
+    pub(crate) fn encode(&self) -> Vec<u8> {
         match self {
             Self::Joints(m) => m.encode(Endian::Little),
             Self::Fix(m) => m.encode(Endian::Little),
@@ -89,17 +91,32 @@ impl Msg {
 
 /// What to do with one message: `t_s` is its stamp in seconds from the drive's first stamp,
 /// `index` its index in its channel.
-enum Edit {
+pub(crate) enum Edit {
     Keep,
     /// Replace the payload with these bytes.
     Raw(Vec<u8>),
     /// Also write this message after it (same channel).
     Then(Box<Msg>),
+    /// Write it with this log time (ns) instead of its stamp.
+    At(u64),
+    /// Also write this message after it, with this log time (ns).
+    ThenAt(Box<Msg>, u64),
+    /// Leave it out.
+    Drop,
 }
 
 /// A copy of the drive with `edit` applied to every message; log time = the (edited) stamp.
-fn edited(name: &str, mut edit: impl FnMut(&mut Msg, f64, u64) -> Edit) -> PathBuf {
-    let (log, _) = drive();
+fn edited(name: &str, edit: impl FnMut(&mut Msg, f64, u64) -> Edit) -> PathBuf {
+    edited_from(&drive().0, name, edit)
+}
+
+/// A copy of `log` with `edit` applied to every message; log time = the (edited) stamp unless
+/// the edit says otherwise.
+pub(crate) fn edited_from(
+    log: &Path,
+    name: &str,
+    mut edit: impl FnMut(&mut Msg, f64, u64) -> Edit,
+) -> PathBuf {
     let bytes = std::fs::read(log).unwrap();
     let path = temp_path(name);
     let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
@@ -145,6 +162,12 @@ fn edited(name: &str, mut edit: impl FnMut(&mut Msg, f64, u64) -> Edit) -> PathB
                 write(&msg.encode(), msg.stamp_ns());
                 write(&extra.encode(), extra.stamp_ns());
             }
+            Edit::At(log_time) => write(&msg.encode(), log_time as i64),
+            Edit::ThenAt(extra, log_time) => {
+                write(&msg.encode(), msg.stamp_ns());
+                write(&extra.encode(), log_time as i64);
+            }
+            Edit::Drop => {}
         }
     }
     w.finish().unwrap();
@@ -152,7 +175,7 @@ fn edited(name: &str, mut edit: impl FnMut(&mut Msg, f64, u64) -> Edit) -> PathB
 }
 
 /// `run --filter both --csv` on `log`: (exit code, stdout, stderr, CSV data rows).
-fn run(log: &Path, extra: &[&str]) -> (Option<i32>, String, String, Vec<Vec<String>>) {
+pub(crate) fn run(log: &Path, extra: &[&str]) -> (Option<i32>, String, String, Vec<Vec<String>>) {
     let csv = log.with_extension("csv");
     let _ = std::fs::remove_file(&csv);
     let mut args = vec!["run", s(log), "--filter", "both", "--csv", s(&csv)];
@@ -165,19 +188,19 @@ fn run(log: &Path, extra: &[&str]) -> (Option<i32>, String, String, Vec<Vec<Stri
     (o.status.code(), out, err, rows)
 }
 
-fn column(rows: &[Vec<String>], header_index: usize) -> Vec<f64> {
+pub(crate) fn column(rows: &[Vec<String>], header_index: usize) -> Vec<f64> {
     rows.iter().map(|r| r[header_index].parse().unwrap_or(f64::NAN)).collect()
 }
 
 /// East and north are columns 3 and 4; every written position is finite.
-fn assert_positions_finite(rows: &[Vec<String>], what: &str) {
+pub(crate) fn assert_positions_finite(rows: &[Vec<String>], what: &str) {
     assert!(!rows.is_empty(), "{what}: no estimates written");
     for c in [1, 2, 3, 4] {
         assert!(column(rows, c).iter().all(|v| v.is_finite()), "{what}: column {c} not finite");
     }
 }
 
-fn skip_count(out: &str, topic: &str, reason: &str) -> u64 {
+pub(crate) fn skip_count(out: &str, topic: &str, reason: &str) -> u64 {
     out.lines()
         .find(|l| l.trim_start().starts_with(&format!("{topic}:")) && l.contains(reason))
         .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
@@ -484,7 +507,7 @@ fn time_backwards_duplicates_gaps_and_clock_jumps_never_break_the_run() {
 
 // ---- implausible but well-formed measurements ----
 
-fn csv_header(log: &Path) -> Vec<String> {
+pub(crate) fn csv_header(log: &Path) -> Vec<String> {
     let t = std::fs::read_to_string(log.with_extension("csv")).unwrap();
     t.lines().nth(1).unwrap().split(',').map(str::to_owned).collect()
 }
@@ -504,7 +527,7 @@ fn truth_at(stamp_ns: i64) -> (f64, f64) {
     (best.1, best.2)
 }
 
-fn metres_between(a: (f64, f64), b: (f64, f64)) -> f64 {
+pub(crate) fn metres_between(a: (f64, f64), b: (f64, f64)) -> f64 {
     let north = (a.0 - b.0).to_radians() * 6_378_137.0;
     let east = (a.1 - b.1).to_radians() * 6_378_137.0 * a.0.to_radians().cos();
     east.hypot(north)

@@ -4,4 +4,5 @@
 
 mod cli;
 mod hostile;
+mod silent;
 mod util;
