@@ -72,6 +72,10 @@ def test_nan_sigma_is_allowed_infinite_is_not() -> None:
         ({"vehicle": {"bogus": 1}}, "bogus"),
         ({"vehicel": {}}, "vehicel"),
         ({"tuning": {"process_radius": 1.0}}, "tuning.process_radius"),
+        ({"tuning": {"initial_radius_sigma_m": 1e150}}, r"initial_radius_sigma_m = 1e\+150 m is outside its range 0\.0 \.\.= 0\.1 m"),
+        ({"origin": {"lat_deg": 0, "lon_deg": 0.0}}, "Null Island.*allow_null_island"),
+        ({"joints": {"left": "j", "right": "j"}}, "both map to the joint 'j'"),
+        ({"topics": {"gnss_velocity_frame": "ned"}}, "gnss_velocity_frame"),
         ({"vehicle": {"track_m": -1.0}}, "track_m"),
         ({"vehicle": {"track_m": "wide"}}, "track_m|string|float"),
         ({"tuning": {"preset": "fast"}}, "preset"),
@@ -100,6 +104,12 @@ def test_bad_config_file(tmp_path: pathlib.Path, short_drive: wsnav.Drive) -> No
 def test_bad_run_arguments(short_drive: wsnav.Drive) -> None:
     with pytest.raises(wsnav.InputError, match="filter must be one of"):
         wsnav.run(short_drive, filter="kalman")
+    # An outage outside the drive (20 s) names the span; a negative start says why it is refused.
+    with pytest.raises(wsnav.InputError, match=r"1000.0..2000.0 s is outside the log, which spans 0..20.0 s"):
+        wsnav.run(short_drive, gnss_outage_s=(1000, 2000))
+    for window in ((-10, -5), (-0.0, -5), (-10, 20)):
+        with pytest.raises(wsnav.InputError, match="start cannot be negative"):
+            wsnav.run(short_drive, gnss_outage_s=window)
     with pytest.raises(wsnav.InputError, match="gnss_outage_s"):
         wsnav.run(short_drive, gnss_outage_s=(10, 5))
     with pytest.raises(wsnav.InputError, match="gnss_outage_s"):
@@ -163,22 +173,30 @@ def test_streaming_bad_input_leaves_the_filter_unchanged(short_drive: wsnav.Driv
 
 
 def test_batch_run_counts_refused_measurements(short_drive: wsnav.Drive) -> None:
-    """Measurements the core refuses (a wheel-counter jump, a latitude of 95 deg) are counted and
-    the first one reported; the run goes on."""
+    """Measurements the core refuses (a wheel-counter jump, a fix at Null Island) are counted,
+    by kind, the first one reported, and each kind warned about; the run goes on."""
     d = short_drive
     left = d.wheel_left.copy()
     left[10_000:] += 1000.0
-    lat = d.fix_lat_deg.copy()
-    lat[100] = 95.0
+    lat, lon = d.fix_lat_deg.copy(), d.fix_lon_deg.copy()
+    lat[100], lon[100] = 0.0, 0.0
     bad = wsnav.Drive.from_arrays(
         wheel_stamp_ns=d.wheel_stamp_ns, wheel_left=left, wheel_right=d.wheel_right,
-        fix_stamp_ns=d.fix_stamp_ns, fix_lat_deg=lat, fix_lon_deg=d.fix_lon_deg, fix_alt_m=d.fix_alt_m,
+        fix_stamp_ns=d.fix_stamp_ns, fix_lat_deg=lat, fix_lon_deg=lon, fix_alt_m=d.fix_alt_m,
         velocity_stamp_ns=d.velocity_stamp_ns, velocity_east_mps=d.velocity_east_mps, velocity_north_mps=d.velocity_north_mps,
         config=d.config,
     )
-    r = wsnav.run(bad)
+    with pytest.warns(wsnav.WsnavWarning) as caught:
+        r = wsnav.run(bad)
     assert r.stats["refused"] == 2
     assert "wheel angle step" in r.stats["first_refusal"]
+    assert r.stats["refused_by_kind"]["wheels"]["count"] == 1
+    assert r.stats["refused_by_kind"]["wheels"]["first_stamp_ns"] == d.wheel_stamp_ns[10_000]
+    assert r.stats["refused_by_kind"]["gnss_fix"]["count"] == 0  # Null Island apart:
+    assert r.stats["null_island"] == 1 and r.stats["null_island_first_stamp_ns"] == d.fix_stamp_ns[100]
+    messages = [str(w.message) for w in caught]
+    assert any("1 wheels measurements refused; first at" in m and "(10.000 s): wheel angle step" in m for m in messages), messages
+    assert any("1 GNSS fixes at latitude 0, longitude 0 exactly refused" in m for m in messages), messages
     assert len(r) == 200
 
 

@@ -172,6 +172,8 @@ def _drive(**kw):
 )
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_non_finite_values_in_every_array_raise_input_error_naming_it(field: str, bad: float) -> None:
+    if field == "fix_alt_m" and math.isnan(bad):
+        pytest.skip("a NaN altitude is a fix without altitude: test_fixes_without_altitude_are_used")
     d, args = _drive()
     a = np.array(args[field], dtype=float)
     a[len(a) // 2] = bad
@@ -245,11 +247,16 @@ def test_stalled_wrapped_wheels_and_a_stuck_gyro_are_handled() -> None:
     gyro[400:800] = 0.3  # stuck
     a = dict(args, wheel_left=left, gyro_yaw_rate_radps=gyro)
     for name in ("wheelspeed", "gyro"):
-        r = wsnav.run(wsnav.Drive.from_arrays(**a), filter=name)
+        with pytest.warns(wsnav.WsnavWarning) as caught:
+            r = wsnav.run(wsnav.Drive.from_arrays(**a), filter=name)
         assert np.isfinite(r.east_m).all() and len(r) > 100
+        messages = [str(w.message) for w in caught]
+        assert any("a wheel sensor stuck" in m for m in messages), messages
+        assert r.stats["wheel_stuck"] >= 1
     wrapped = np.array(args["wheel_left"], dtype=float)
     wrapped[10000:] -= 65536 * 2 * math.pi / 100  # a 16-bit tick counter wrapping
-    r = wsnav.run(wsnav.Drive.from_arrays(**dict(args, wheel_left=wrapped)))
+    with pytest.warns(wsnav.WsnavWarning, match="1 wheels measurements refused"):
+        r = wsnav.run(wsnav.Drive.from_arrays(**dict(args, wheel_left=wrapped)))
     assert r.stats["refused"] >= 1 and np.isfinite(r.east_m).all()
 
 

@@ -21,7 +21,10 @@ True
 
 from __future__ import annotations
 
+import json
+import math
 import os
+import warnings
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
@@ -39,6 +42,7 @@ from ._wsnav import (
     WheelspeedEquivalentFilter,
     WheelspeedFilter,
     WsnavError,
+    WsnavWarning,
 )
 
 __version__: str = _wsnav.__version__
@@ -58,6 +62,7 @@ __all__ = [
     "WheelspeedEquivalentFilter",
     "WheelspeedFilter",
     "WsnavError",
+    "WsnavWarning",
     "enu_from_ecef_vector",
     "enu_from_geodetic",
     "geodetic_from_ecef",
@@ -67,7 +72,9 @@ __all__ = [
     "simulate",
 ]
 
-ConfigLike = Union[None, str, "os.PathLike[str]", Mapping[str, Any]]
+PathLike = Union[str, bytes, "os.PathLike[str]", "os.PathLike[bytes]"]
+ConfigLike = Union[None, PathLike, Mapping[str, Any]]
+CalibrationLike = Union[None, PathLike, Mapping[str, Any]]
 
 _WHEEL_KINDS = ("angle_rad", "rate_radps", "speed_mps")
 
@@ -77,7 +84,7 @@ _STREAMS: Dict[str, List[Tuple[str, bool, bool, float]]] = {
     "fix": [
         ("fix_lat_deg", True, False, 0.0),
         ("fix_lon_deg", True, False, 0.0),
-        ("fix_alt_m", False, False, 0.0),
+        ("fix_alt_m", False, True, 0.0),
         ("fix_sigma_east_m", False, True, np.nan),
         ("fix_sigma_north_m", False, True, np.nan),
     ],
@@ -122,6 +129,11 @@ def _as_array(name: str, value: Any, *, stamps: bool, nan_ok: bool) -> np.ndarra
         if kind == "f":
             if not np.all(np.isfinite(a)):
                 raise InputError(f"{name} contains NaN or infinite stamps")
+            # 2**63 itself and beyond do not fit: the cast would give garbage (and a RuntimeWarning).
+            big = np.flatnonzero(np.abs(a) >= 2.0**63)
+            if big.size:
+                i = int(big[0])
+                raise InputError(f"{name} does not fit int64 nanoseconds: index {i} is {a[i]:.6g}")
             if not np.all(a == np.round(a)):
                 raise InputError(f"{name} must hold integer nanoseconds, not fractions")
             return np.ascontiguousarray(a, dtype=np.int64)
@@ -155,12 +167,19 @@ def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
+def _path(path: Any) -> str:
+    """A path as ``open()`` takes it (``str``, ``bytes``, ``os.PathLike``), as text for the
+    extension; anything else is a ``TypeError``."""
+    return os.fsdecode(path)
+
+
 def _config_dict(config: ConfigLike) -> Tuple[Dict[str, Any], str]:
     """The configuration as a dict and the name errors will use for it."""
     if config is None:
         return {}, "config"
-    if isinstance(config, (str, os.PathLike)):
-        return dict(_wsnav._load_config(os.fspath(config))), os.fspath(config)
+    if isinstance(config, (str, bytes, os.PathLike)):
+        path = _path(config)
+        return dict(_wsnav._load_config(path)), path
     if isinstance(config, Mapping):
         for k in config:
             if not isinstance(k, str):
@@ -317,6 +336,15 @@ class Drive:
                     raise InputError(f"{column} has {a.size} values but {key} has {stamps.size}")
                 arrays[column] = a
             _check_sorted(key, stamps)
+        for column, limit in (("fix_lat_deg", 90.0), ("fix_lon_deg", 360.0)):
+            degrees = arrays.get(column)
+            if degrees is not None:
+                bad = np.flatnonzero(np.abs(degrees) > limit)
+                if bad.size:
+                    i = int(bad[0])
+                    raise InputError(
+                        f"{column} is out of range at index {i} ({degrees[i]}): it must be within -{limit:g}..{limit:g} deg"
+                    )
         cfg, origin = _config_dict(config)
         if cfg:
             _wsnav._check_config(cfg, origin)
@@ -388,17 +416,19 @@ def simulate(
     return Drive(_wsnav._simulate(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz))
 
 
-def read_mcap(path: Union[str, "os.PathLike[str]"], config: ConfigLike = None, *, strict: bool = True) -> Drive:
+def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True) -> Drive:
     """Read a ROS 2 MCAP log into a drive with the CLI's decoder (``wsnav_io::McapSource``).
 
     ``config`` is a path to the CLI's TOML file or a dict with the same keys (``topics``,
     ``joints``, ``input``, ``vehicle``, ...). Messages that could not be decoded are listed in
     ``drive.skipped``. A truncated or corrupt file raises :class:`McapError` unless
     ``strict=False``, which returns what was read before the damage with ``drive.error`` set.
-    With ``input.wheel_velocity_unit = "mps"`` the wheels are kept as ``"speed_mps"``.
+    With ``input.wheel_velocity_unit = "mps"`` the wheels are kept as ``"speed_mps"``. ``path``
+    is what ``open()`` takes: ``str``, ``bytes`` or ``os.PathLike``.
     """
+    path = _path(path)
     cfg, origin = _config_dict(config)
-    out = _wsnav._read_mcap(os.fspath(path), cfg, origin)
+    out = _wsnav._read_mcap(path, cfg, origin)
     if out["error"] is not None and strict:
         raise McapError(f"{out['error']} (pass strict=False to keep the {len(out['wheel_stamp_ns'])} wheel samples read before it)")
     out["config"] = cfg
@@ -421,8 +451,13 @@ class Result:
     ``radius_left_m``, ``radius_right_m``, ``gyro_scale``, ``gyro_bias_radps`` (NaN for filters
     without a gyro), ``gnss_used`` (bool), ``state`` and ``covariance_diagonal`` (n x k, in
     ``state_names`` order). Also ``metrics`` (the paper's outage table, or None), ``stats``
-    (filter counters, GNSS withheld, measurements refused), ``errors`` (an :class:`ErrorSeries`),
-    ``origin`` (ENU origin lat, lon, alt) and ``loop_s`` (time of the Rust loop, s).
+    (filter counters, GNSS withheld, measurements refused: in all, ``refused_by_kind`` with the
+    count, first stamp and first error of each kind, and apart from those the fixes at Null
+    Island, ``null_island`` and ``null_island_first_stamp_ns``), ``errors`` (an
+    :class:`ErrorSeries`), ``calibration`` (``{"pre_outage": ..., "final": ...}``: the radii and
+    gyro calibration with covariances and 1-sigmas when the outage began and at the end, each a
+    dict that ``run(calibration=...)`` takes back, or None), ``origin`` (ENU origin lat, lon, alt)
+    and ``loop_s`` (time of the Rust loop, s).
     """
 
     stamp_ns: np.ndarray
@@ -445,6 +480,7 @@ class Result:
     metrics: Optional[Dict[str, float]]
     stats: Dict[str, Any]
     errors: ErrorSeries
+    calibration: Dict[str, Optional[Dict[str, Any]]]
     origin: Optional[Tuple[float, float, float]]
     outage_ns: Optional[Tuple[int, int]]
     loop_s: float
@@ -463,6 +499,7 @@ class Result:
         self.stats = out["stats"]
         e = out["errors"]
         self.errors = ErrorSeries(e["stamp_ns"], e["position_m"], e["heading_rad"])
+        self.calibration = out["calibration"]
         self.origin = out["origin"]
         self.outage_ns = out["outage_ns"]
         self.loop_s = out["loop_s"]
@@ -493,9 +530,63 @@ def _outage_arg(gnss_outage_s: Any) -> Optional[Tuple[float, float]]:
         return None
     try:
         start, end = gnss_outage_s
-        return float(start), float(end)
+        start, end = float(start), float(end)
     except (TypeError, ValueError):
         raise InputError(f"gnss_outage_s must be a (start_s, end_s) pair, not {gnss_outage_s!r}") from None
+    if math.copysign(1.0, start) < 0:
+        raise InputError(
+            f"gnss_outage_s {gnss_outage_s!r}: start cannot be negative: it counts seconds from the first stamp; "
+            "only end may count back from the last stamp (e.g. (150, -5) ends 5 s before the end)"
+        )
+    return start, end
+
+
+def _calibration_arg(calibration: CalibrationLike) -> Tuple[Optional[str], Optional[str]]:
+    """``(json_text, path)`` of a calibration dict or file."""
+    if calibration is None:
+        return None, None
+    if isinstance(calibration, Mapping):
+        try:
+            return json.dumps(dict(calibration), allow_nan=False), None
+        except (TypeError, ValueError) as e:
+            raise InputError(f"calibration: cannot be written as JSON: {e}") from None
+    if isinstance(calibration, (str, bytes, os.PathLike)):
+        return None, _path(calibration)
+    raise InputError(f"calibration must be a dict (a result's calibration) or a path to a JSON file, not {type(calibration).__name__}")
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, WsnavWarning, stacklevel=3)
+
+
+def _warn_about(result: "Result", drive: Drive) -> None:
+    """One :class:`WsnavWarning` per thing that makes the run not what it seems."""
+    st, name = result.stats, result.filter
+    stamps = [s for s in (drive.wheel_stamp_ns, drive.fix_stamp_ns, drive.velocity_stamp_ns, drive.gyro_stamp_ns) if s.size]
+    t0 = min(int(s[0]) for s in stamps) if stamps else 0
+    null = int(st["null_island"])
+    if null:
+        t = (st["null_island_first_stamp_ns"] - t0) * 1e-9
+        _warn(
+            f"{name}: {null} GNSS fixes at latitude 0, longitude 0 exactly refused (Null Island: a receiver's default "
+            f"before it has a fix); first at {st['null_island_first_stamp_ns']} ns ({t:.3f} s)"
+        )
+    for kind, r in st["refused_by_kind"].items():
+        if r["count"] and r["first_stamp_ns"] is not None:
+            t = (r["first_stamp_ns"] - t0) * 1e-9
+            _warn(f"{name}: {r['count']} {kind} measurements refused; first at {r['first_stamp_ns']} ns ({t:.3f} s): {r['first_error']}")
+    counters = {
+        "wheel_wraps": "wheel angle wraps unwrapped (an angle jumped by whole turns where a small step was due: angles modulo 2 pi?)",
+        "wheel_stuck": "times a wheel sensor stuck while the other turned; its turns were rebuilt from the other wheel and the yaw",
+        "direction_changes": "times the GNSS course turned round after a standstill with unsigned wheels: taken as the car changing direction",
+        "calibration_reopened": "times the calibration it started from was reopened: the GNSS contradicted it (another car's, a tyre changed)",
+        "clock_resets": "times the wheel clock jumped back; the filter restarted its clock",
+        "gyro_faults": "times the gyro disagreed with the wheels and was declared faulty; the wheels took over",
+    }
+    for key, what in counters.items():
+        n = int(st.get(key, 0))
+        if n:
+            _warn(f"{name}: {n} {what}")
 
 
 def run(
@@ -505,6 +596,7 @@ def run(
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
     reference: str = "auto",
+    calibration: CalibrationLike = None,
 ) -> Result:
     """Run one filter (``wsnav.FILTERS``) over a drive, in Rust with the GIL released.
 
@@ -514,6 +606,14 @@ def run(
     the CLI's ``--gnss-outage START:END`` means. ``output_rate_hz`` defaults to the config's
     ``output.rate_hz`` (10 Hz). ``reference`` scores the outage against ``"truth"`` or
     ``"gnss"`` (as the paper does); ``"auto"`` takes truth when the drive has it.
+    ``calibration`` starts the filter from a calibration (a warm start): a dict as
+    ``result.calibration["final"]`` gives it, or a JSON file as the CLI's ``--calibration-out``
+    writes it; a calibration of another vehicle (``vehicle.id`` in the config) is refused.
+
+    A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
+    a wheel stuck, a calibration reopened, the clock reset) warns with :class:`WsnavWarning`, one
+    warning per thing, naming how often (and, for refusals, when first); ``result.stats`` has
+    the counts.
 
     >>> import wsnav
     >>> r = wsnav.run(wsnav.simulate(duration_s=30), filter="gyro", output_rate_hz=1)
@@ -528,7 +628,8 @@ def run(
         reference = "truth" if drive.has_truth else "gnss"
     user, origin = _config_dict(config)
     cfg = _merge(drive.config, user)
-    return Result(
+    calibration_json, calibration_path = _calibration_arg(calibration)
+    result = Result(
         _wsnav._run(
             drive._streams(),
             filter,
@@ -537,8 +638,12 @@ def run(
             _outage_arg(gnss_outage_s),
             None if output_rate_hz is None else float(output_rate_hz),
             reference,
+            calibration_json,
+            calibration_path,
         )
     )
+    _warn_about(result, drive)
+    return result
 
 
 def outage_metrics(

@@ -1,7 +1,9 @@
 //! The Python exception hierarchy and the one place Rust errors become Python exceptions.
 //!
 //! `WsnavError(Exception)` is the base; `InputError` and `ConfigError` are also `ValueError`s,
-//! `McapError` is also an `OSError`, `NumericalError` also an `ArithmeticError`. The classes are
+//! `McapError` is also an `OSError`, `NumericalError` also an `ArithmeticError`. Beside them,
+//! `WsnavWarning(UserWarning)`: what `wsnav.run` warns with when a run went on but is not what it
+//! seems. The classes are
 //! made at module import with `type(...)` (pyo3's `create_exception!` takes a single base) and
 //! carry `__module__ = "wsnav"`.
 
@@ -15,6 +17,7 @@ static INPUT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static CONFIG_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static MCAP_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static NUMERICAL_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static WSNAV_WARNING: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 fn make_type<'py>(
     py: Python<'py>,
@@ -65,6 +68,17 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         py.get_type::<PyArithmeticError>(),
         "A numerical failure inside the filter (the state is left as it was).",
     )?;
+    let warning = WSNAV_WARNING.get_or_try_init(py, || {
+        make_type(
+            py,
+            "WsnavWarning",
+            &[py.get_type::<pyo3::exceptions::PyUserWarning>()],
+            "A run that went on but is not what it seems: measurements refused, wheel angles unwrapped, a wheel \
+             stuck, a calibration reopened, fewer estimates than asked. The message names what happened, how \
+             often and when first.",
+        )
+    })?;
+    m.add("WsnavWarning", warning.bind(py).clone())?;
     m.add("WsnavError", base)?;
     m.add("InputError", input)?;
     m.add("ConfigError", config)?;

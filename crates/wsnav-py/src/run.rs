@@ -1,6 +1,7 @@
 //! The batch loop: a drive through `wsnav_core::session::Session` with the GIL released, and the
 //! reference loop (`wsnav_sim::study::run_study`) the tests and benchmarks compare it with.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -8,11 +9,13 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use wsnav_core::Tuning;
 use wsnav_core::filter::{Estimate, Stats};
 use wsnav_core::geo::{self, EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
-use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth};
+use wsnav_core::session::{
+    FilterKind, MEASUREMENT_KINDS, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth,
+};
+use wsnav_core::{Calibration, Tuning};
 use wsnav_io::config::RunConfig;
 use wsnav_sim::study::{self, filter_config_for};
 
@@ -140,7 +143,54 @@ struct RunOutput {
     columns: Columns,
     errors: Vec<PoseError>,
     summary: Summary,
+    /// GNSS fixes refused at latitude 0, longitude 0 exactly (counted in `summary.refused` too):
+    /// how many, and the first one's stamp.
+    null_island: (u64, Option<i64>),
+    /// Refusals per kind besides those: how many, the first one's stamp and why.
+    refused: [(u64, Option<(i64, wsnav_core::Error)>); 4],
     elapsed_s: f64,
+}
+
+/// A calibration as a dict: the fields of its JSON form (`wsnav_io::calibration`), so that it
+/// can be handed back to `run(calibration=...)`, and the 1-sigma of each state beside them.
+fn calibration_dict<'py>(py: Python<'py>, c: Option<&Calibration>) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let Some(c) = c else { return Ok(None) };
+    let d = PyDict::new(py);
+    let cov = c.radius_covariance_m2;
+    d.set_item("vehicle", c.vehicle.as_str())?;
+    d.set_item("stamp_ns", c.stamp_ns)?;
+    d.set_item("radius_right_m", c.radius_right_m)?;
+    d.set_item("radius_left_m", c.radius_left_m)?;
+    d.set_item("radius_covariance_m2", cov.iter().map(|r| r.to_vec()).collect::<Vec<_>>())?;
+    d.set_item("radius_right_sigma_m", cov[0][0].max(0.0).sqrt())?;
+    d.set_item("radius_left_sigma_m", cov[1][1].max(0.0).sqrt())?;
+    match &c.gyro {
+        Some(g) => {
+            let gd = PyDict::new(py);
+            let gc = g.state_covariance;
+            gd.set_item("scale", g.scale)?;
+            gd.set_item("bias_radps", g.bias_radps)?;
+            gd.set_item("state_covariance", gc.iter().map(|r| r.to_vec()).collect::<Vec<_>>())?;
+            gd.set_item("inv_scale_sigma", gc[0][0].max(0.0).sqrt())?;
+            gd.set_item("bias_over_scale_sigma_radps", gc[1][1].max(0.0).sqrt())?;
+            d.set_item("gyro", gd)?;
+        }
+        None => d.set_item("gyro", py.None())?,
+    }
+    Ok(Some(d))
+}
+
+/// The calibration a run starts from: JSON text (a dict from Python) or a file.
+fn warm_start(json: Option<&str>, path: Option<PathBuf>) -> Result<Option<Calibration>> {
+    match (json, path) {
+        (Some(text), _) => wsnav_io::calibration::from_json(text)
+            .map(Some)
+            .map_err(|e| BindingError::input(format!("calibration: {e}"))),
+        (None, Some(p)) => wsnav_io::calibration::read(&p)
+            .map(Some)
+            .map_err(|e| BindingError::input(format!("calibration: {e}"))),
+        (None, None) => Ok(None),
+    }
 }
 
 fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> Result<Option<GnssOutage>> {
@@ -169,7 +219,7 @@ fn output_config(
 
 /// Run a filter over a drive's streams; see `wsnav.run`.
 #[pyfunction]
-#[pyo3(signature = (streams, filter, config, config_origin, gnss_outage_s, output_rate_hz, reference))]
+#[pyo3(signature = (streams, filter, config, config_origin, gnss_outage_s, output_rate_hz, reference, calibration_json=None, calibration_path=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run<'py>(
     py: Python<'py>,
@@ -180,9 +230,12 @@ pub fn _run<'py>(
     gnss_outage_s: Option<(f64, f64)>,
     output_rate_hz: Option<f64>,
     reference: &str,
+    calibration_json: Option<&str>,
+    calibration_path: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let kind = filter_kind(filter)?;
     let run = output_config(config, config_origin, output_rate_hz)?;
+    let warm = warm_start(calibration_json, calibration_path)?;
     let held = Held::from_dict(streams)?;
     let s = held.streams()?;
     let truth_stamp = optional_array::<i64>(streams, "truth_stamp_ns")?;
@@ -248,8 +301,17 @@ pub fn _run<'py>(
     };
     let outage = outage_from(s.span(), gnss_outage_s)?;
     let options =
-        SessionOptions { outage, output_period_ns: run.output_period_ns(), reference, warm_start: None };
-    let mut session = Session::new(kind, run.filter, options).map_err(BindingError::from)?;
+        SessionOptions { outage, output_period_ns: run.output_period_ns(), reference, warm_start: warm };
+    let mut session = Session::new(kind, run.filter, options).map_err(|e| {
+        let e = BindingError::from(e);
+        match warm {
+            Some(c) => e.context(&format!(
+                "calibration of vehicle '{}' (config vehicle.id '{}')",
+                c.vehicle, run.filter.vehicle.id
+            )),
+            None => e,
+        }
+    })?;
     let out = py.detach(move || {
         let start = Instant::now();
         let mut columns = Columns::default();
@@ -267,14 +329,35 @@ pub fn _run<'py>(
             })
         });
         let mut poses = poses.peekable();
+        let mut null_island = (0, None);
+        let mut refused = [(0, None); 4];
         for m in s.merged() {
             let step = session.push_with_truth(&m, &mut poses, |e| errors.push(e));
             if let Some(o) = step.output {
                 columns.push(&o.estimate, &o.position, &o.state);
             }
+            match step.refused {
+                Some(wsnav_core::Error::NullIsland) => {
+                    null_island.0 += 1;
+                    null_island.1.get_or_insert(m.stamp_ns);
+                }
+                Some(e) => {
+                    let r = &mut refused[usize::from(m.value.rank())];
+                    r.0 += 1;
+                    r.1.get_or_insert((m.stamp_ns, e));
+                }
+                None => {}
+            }
             errors.extend(step.error);
         }
-        RunOutput { columns, errors, summary: session.summary(), elapsed_s: start.elapsed().as_secs_f64() }
+        RunOutput {
+            columns,
+            errors,
+            summary: session.summary(),
+            null_island,
+            refused,
+            elapsed_s: start.elapsed().as_secs_f64(),
+        }
     });
     drop(held);
     result_dict(py, kind, out)
@@ -293,7 +376,22 @@ fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bou
     stats.set_item("refused", summary.refused_total())?;
     let first = summary.refused.iter().filter_map(|r| r.first).min_by_key(|(t, _)| *t);
     stats.set_item("first_refusal", first.map(|(t, e)| format!("measurement at {t} ns: {e}")))?;
+    let by_kind = PyDict::new(py);
+    for (name, (count, first)) in MEASUREMENT_KINDS.iter().zip(&out.refused) {
+        let k = PyDict::new(py);
+        k.set_item("count", count)?;
+        k.set_item("first_stamp_ns", first.map(|(t, _)| t))?;
+        k.set_item("first_error", first.map(|(_, e)| e.to_string()))?;
+        by_kind.set_item(*name, k)?;
+    }
+    stats.set_item("refused_by_kind", by_kind)?;
+    stats.set_item("null_island", out.null_island.0)?;
+    stats.set_item("null_island_first_stamp_ns", out.null_island.1)?;
     d.set_item("stats", stats)?;
+    let calibration = PyDict::new(py);
+    calibration.set_item("pre_outage", calibration_dict(py, summary.calibration_pre_outage.as_ref())?)?;
+    calibration.set_item("final", calibration_dict(py, summary.calibration.as_ref())?)?;
+    d.set_item("calibration", calibration)?;
     d.set_item("errors", errors_dict(py, &out.errors)?)?;
     d.set_item("origin", summary.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
     d.set_item("outage_ns", summary.outage.map(|o| (o.start_ns, o.end_ns)))?;
@@ -341,7 +439,14 @@ pub fn _study_reference<'py>(
                 });
             columns.push(e, &position, state);
         }
-        Ok(RunOutput { columns, errors: r.errors, summary: r.summary, elapsed_s })
+        Ok(RunOutput {
+            columns,
+            errors: r.errors,
+            summary: r.summary,
+            null_island: (0, None),
+            refused: [(0, None); 4],
+            elapsed_s,
+        })
     })?;
     result_dict(py, kind, result)
 }
