@@ -57,6 +57,22 @@ def test_a_clean_run_warns_nothing(garage60: wsnav.Drive) -> None:
     assert set(r.stats["refused_by_kind"]) == {"wheels", "gyro", "gnss_fix", "gnss_velocity"}
 
 
+# ---- item 1: long drives ----
+
+
+def test_a_long_drive_moves_the_plane_without_a_warning_and_stays_on_truth() -> None:
+    d = wsnav.simulate("highway", seed=2, duration_s=150, wheel_rate_hz=100)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = wsnav.run(d, filter="gyro")
+    assert r.stats["frame_moves"] >= 1
+    assert d.truth_lat_deg is not None and d.truth_lon_deg is not None  # type: ignore[attr-defined]
+    i = int(np.searchsorted(d.truth_stamp_ns, r.stamp_ns[-1]))
+    north = math.radians(r.lat_deg[-1] - d.truth_lat_deg[i]) * 6_378_137.0  # type: ignore[attr-defined]
+    east = math.radians(r.lon_deg[-1] - d.truth_lon_deg[i]) * 6_378_137.0 * math.cos(math.radians(r.lat_deg[-1]))  # type: ignore[attr-defined]
+    assert math.hypot(east, north) < 1.0
+
+
 # ---- item 2: fixes without altitude ----
 
 

@@ -782,3 +782,91 @@ fn a_calibration_the_drive_contradicts_is_reopened_and_named() {
     assert_eq!(code, Some(0), "{err}");
     warning(&err, &["wheelspeed:", "the calibration it started from was reopened"]);
 }
+
+// ---- item 10: a drive that starts backing up ----
+
+/// The reversing drive (log, truth): out of a parking space backwards at 1.5 m/s, then town.
+fn reversing() -> &'static (PathBuf, PathBuf) {
+    static DRIVE: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    DRIVE.get_or_init(|| {
+        let (log, truth_csv) = (temp_path("silent-reversing.mcap"), temp_path("silent-reversing.csv"));
+        let o = cli(&[
+            "simulate",
+            "--scenario",
+            "reversing",
+            "--seed",
+            "1",
+            "--duration",
+            "60",
+            "--wheel-rate",
+            "100",
+            "--out",
+            s(&log),
+            "--truth",
+            s(&truth_csv),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        (log, truth_csv)
+    })
+}
+
+/// The reversing drive with unsigned wheels (ABS tick counts: the angles only grow).
+fn reversing_unsigned() -> PathBuf {
+    let (mut prev, mut sum) = (None::<[f64; 2]>, [0.0; 2]);
+    edited_from(&reversing().0, "silent-reversing-unsigned.mcap", |m, _, _| {
+        if let Msg::Joints(j) = m {
+            let now = [j.position[0], j.position[1]];
+            if let Some(p) = prev {
+                sum[0] += (now[0] - p[0]).abs();
+                sum[1] += (now[1] - p[1]).abs();
+            }
+            prev = Some(now);
+            j.position = sum.to_vec();
+        }
+        Edit::Keep
+    })
+}
+
+/// Courses from 1 m/s: the filters initialise while the car backs up.
+const EARLY_COURSE: &str = "[tuning]\ncourse_min_speed_mps = 1.0\n";
+
+/// Signed wheels: the filters start the right way round and the drive ends on truth, also when
+/// they initialise while backing up. Unsigned wheels initialised while backing up: the course
+/// turning round after the standstill is taken as the change of direction, and the run says so.
+#[test]
+fn a_drive_that_starts_backing_up_ends_on_truth_and_a_direction_change_is_named() {
+    let (log, truth_csv) = reversing();
+    let truth = truth(truth_csv);
+    let early = config("silent-early-course.toml", EARLY_COURSE);
+    for extra in [vec![], vec!["--config", s(&early)]] {
+        let (code, _, err, rows) = run(log, &extra);
+        assert_eq!(code, Some(0), "{err}");
+        for filter in ["wheelspeed", "gyro"] {
+            let last = rows_of(&rows, log, filter).last().copied().unwrap().clone();
+            let e = error_m(&last, &truth);
+            assert!(e < 1.0, "{filter} {extra:?}: ends {e:.2} m from truth");
+        }
+    }
+    let unsigned = reversing_unsigned();
+    let (code, _, err, _) = run(&unsigned, &["--config", s(&early)]);
+    assert_eq!(code, Some(0), "{err}");
+    warning(&err, &["wheelspeed:", "the GNSS course turned round after a standstill"]);
+}
+
+/// Unsigned wheels, initialised while backing up: after the direction change the wheel-speed
+/// filter should be back on truth. It is not: 504 of 600 fixes gated, radii 0.371 / 0.267 m.
+#[test]
+#[ignore = "needs core: unsigned wheels initialised while reversing diverge after the direction change (wheelspeed: 2 direction changes, 504/600 fixes gated, radii 0.371/0.267 m)"]
+fn unsigned_wheels_initialised_while_backing_up_end_on_truth() {
+    let unsigned = reversing_unsigned();
+    let early = config("silent-early-course-2.toml", EARLY_COURSE);
+    let (code, out, err, rows) = run(&unsigned, &["--config", s(&early)]);
+    assert_eq!(code, Some(0), "{err}");
+    let truth = truth(&reversing().1);
+    for filter in ["wheelspeed", "gyro"] {
+        assert!(number_after(filter_line(&out, filter), "gated ") < 20, "{out}");
+        let last = rows_of(&rows, &unsigned, filter).last().copied().unwrap().clone();
+        let e = error_m(&last, &truth);
+        assert!(e < 2.0, "{filter}: ends {e:.2} m from truth");
+    }
+}

@@ -8,4 +8,5 @@ mod foxglove;
 mod fuzz;
 mod roundtrip;
 mod speed;
+mod stamps;
 mod util;
