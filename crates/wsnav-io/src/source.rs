@@ -351,6 +351,11 @@ struct StampGuard {
     prev: Option<(i64, u64)>,
     /// Log time minus stamp of the last message whose stamp moved (ns).
     offset: Option<i128>,
+    /// How much that offset has been jumping about lately (a decaying maximum, ns), and the
+    /// channel's recent stamp period (ns): log times can rebuild stamps only when the offset
+    /// is steadier than half a period (receive times, not shuffled or jittered ones).
+    offset_jitter_ns: i128,
+    period_ns: i128,
     /// Messages in a row with the previous raw stamp, after the first.
     run: u64,
     /// Stamps rebuilt from log times, the first one's index, the longest frozen time (ns).
@@ -372,8 +377,9 @@ fn near(a: i64, b: i64) -> bool {
 }
 
 impl StampGuard {
-    /// A frozen stamp: rebuilt from the log time where log times go on (`Ok(Some(stamp))`),
-    /// let through once (a duplicate), skipped from the third message with one stamp on.
+    /// A frozen stamp: rebuilt from the log time where log times go on steadily
+    /// (`Ok(Some(stamp))`), let through once (a duplicate), skipped from the third message with
+    /// one stamp on.
     fn repair(&mut self, stamp_ns: i64, log_time_ns: u64, index: u64) -> Result<Option<i64>, DecodeError> {
         let prev = self.prev.replace((stamp_ns, log_time_ns));
         match prev {
@@ -381,6 +387,8 @@ impl StampGuard {
                 self.run += 1;
                 if let Some(offset) = self.offset
                     && log_time_ns > prev_log
+                    && self.period_ns > 0
+                    && 2 * self.offset_jitter_ns < self.period_ns
                 {
                     let rebuilt =
                         (i128::from(log_time_ns) - offset).clamp(i64::MIN.into(), i64::MAX.into()) as i64;
@@ -399,8 +407,17 @@ impl StampGuard {
                 Ok(None)
             }
             _ => {
+                let offset = i128::from(log_time_ns) - i128::from(stamp_ns);
+                if let (Some(before), Some((p, _))) = (self.offset, prev)
+                    && self.run == 0
+                {
+                    let step = i128::from(stamp_ns) - i128::from(p);
+                    self.period_ns =
+                        if self.period_ns == 0 { step } else { (15 * self.period_ns + step) / 16 };
+                    self.offset_jitter_ns = (offset - before).abs().max(self.offset_jitter_ns * 15 / 16);
+                }
                 self.run = 0;
-                self.offset = Some(i128::from(log_time_ns) - i128::from(stamp_ns));
+                self.offset = Some(offset);
                 Ok(None)
             }
         }
@@ -460,30 +477,43 @@ impl StampGuard {
     }
 }
 
-/// Wheel angles published modulo 2 pi, unwrapped in stamp order (`[joints] angle_wraps`).
+/// Wheel angles published modulo 2 pi, unwrapped in stamp order (`[joints] angle_wraps`): each
+/// step gets the whole turns that bring it nearest the step the wheel's last rate predicts, so
+/// a gap of several turns (messages dropped or skipped) keeps them while the speed holds.
 #[derive(Debug, Default)]
 struct AngleUnwrap {
-    last_raw: Option<[f64; 2]>,
+    /// The last raw angles and their stamp (ns).
+    last: Option<([f64; 2], i64)>,
     offset_rad: [f64; 2],
+    /// Each wheel's rate over its last step (rad/s).
+    rate_radps: [f64; 2],
 }
+
+/// Steps further apart than this (s) predict nothing: the speed may have changed.
+const UNWRAP_RATE_HORIZON_S: f64 = 2.0;
 
 impl AngleUnwrap {
     fn apply(&mut self, m: &mut Stamped<Measurement>) {
-        use core::f64::consts::{PI, TAU};
+        use core::f64::consts::TAU;
         let Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) = &mut m.value else { return };
         let raw = [*left_rad, *right_rad];
         if !(raw[0].is_finite() && raw[1].is_finite()) {
             return;
         }
-        if let Some(last) = self.last_raw {
+        if let Some((last, last_ns)) = self.last {
+            let dt_s = m.stamp_ns.saturating_sub(last_ns) as f64 * 1e-9;
             for i in 0..2 {
                 let d = raw[i] - last[i];
-                if d.abs() > PI {
-                    self.offset_rad[i] -= TAU * (d / TAU).round();
+                let expected =
+                    if dt_s > 0.0 && dt_s <= UNWRAP_RATE_HORIZON_S { self.rate_radps[i] * dt_s } else { 0.0 };
+                let turns = ((expected - d) / TAU).round();
+                self.offset_rad[i] += TAU * turns;
+                if dt_s > 0.0 {
+                    self.rate_radps[i] = (d + TAU * turns) / dt_s;
                 }
             }
         }
-        self.last_raw = Some(raw);
+        self.last = Some((raw, m.stamp_ns));
         *left_rad = raw[0] + self.offset_rad[0];
         *right_rad = raw[1] + self.offset_rad[1];
     }

@@ -3,6 +3,7 @@
 //! `crates/wsnav-io/tests/integration/`.
 
 mod cli;
+mod faults;
 mod hostile;
 mod silent;
 mod util;

@@ -870,3 +870,67 @@ fn unsigned_wheels_initialised_while_backing_up_end_on_truth() {
         assert!(e < 2.0, "{filter}: ends {e:.2} m from truth");
     }
 }
+
+/// Wrapped wheel angles across a gap of dropped messages (0.2 s at 10 m/s: each wheel turns
+/// 6.4 rad, a turn and a little): declared with `[joints] angle_wraps = true`, the source
+/// unwraps from the wheels' rate and the drive ends where the unwrapped log's does.
+#[test]
+fn wrapped_angles_across_a_gap_keep_their_turns_when_declared() {
+    use core::f64::consts::TAU;
+    let path = edited("silent-wraps-gap.mcap", |m, t, _| match m {
+        Msg::Joints(_) if (30.0..30.2).contains(&t) => Edit::Drop,
+        Msg::Joints(j) => {
+            for p in &mut j.position {
+                *p = p.rem_euclid(TAU);
+            }
+            Edit::Keep
+        }
+        _ => Edit::Keep,
+    });
+    let gap = edited("silent-gap.mcap", |m, t, _| match m {
+        Msg::Joints(_) if (30.0..30.2).contains(&t) => Edit::Drop,
+        _ => Edit::Keep,
+    });
+    let (_, _, _, plain) = run(&gap, &[]);
+    let conf = config("silent-wraps-gap.toml", "[joints]\nangle_wraps = true\n");
+    let (code, _, err, rows) = run(&path, &["--config", s(&conf)]);
+    assert_eq!(code, Some(0), "{err}");
+    let (a, b) = (rows.last().unwrap(), plain.last().unwrap());
+    let d = metres_between(
+        (a[1].parse().unwrap(), a[2].parse().unwrap()),
+        (b[1].parse().unwrap(), b[2].parse().unwrap()),
+    );
+    assert!(d < 0.01, "{d} m from the unwrapped log's end");
+}
+
+/// The same without the declaration: the core's unwrapping takes a step within half a turn as
+/// it is, whatever the wheel's rate predicts, so across the gap each wheel loses a turn.
+#[test]
+#[ignore = "needs core: WheelHealth::unwrap_step returns 0 for |step| <= pi even where the rate predicts several turns (a gap of dropped messages loses whole turns)"]
+fn wrapped_angles_across_a_gap_keep_their_turns_undeclared() {
+    use core::f64::consts::TAU;
+    let path = edited("silent-wraps-gap-2.mcap", |m, t, _| match m {
+        Msg::Joints(_) if (30.0..30.2).contains(&t) => Edit::Drop,
+        Msg::Joints(j) => {
+            for p in &mut j.position {
+                *p = p.rem_euclid(TAU);
+            }
+            Edit::Keep
+        }
+        _ => Edit::Keep,
+    });
+    let gap = edited("silent-gap-2.mcap", |m, t, _| match m {
+        Msg::Joints(_) if (30.0..30.2).contains(&t) => Edit::Drop,
+        _ => Edit::Keep,
+    });
+    let (_, _, _, plain) = run(&gap, &[]);
+    let (code, _, err, rows) = run(&path, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    for (a, b) in rows.iter().zip(&plain) {
+        let d = metres_between(
+            (a[1].parse().unwrap(), a[2].parse().unwrap()),
+            (b[1].parse().unwrap(), b[2].parse().unwrap()),
+        );
+        assert!(d < 0.05, "{d} m from the unwrapped log's at {}", a[0]);
+    }
+}

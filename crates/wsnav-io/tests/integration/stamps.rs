@@ -123,6 +123,33 @@ fn angles_that_wrap_are_unwrapped_when_the_config_says_so() {
     }
 }
 
+/// Messages dropped where the wheels turned more than half a turn between two left: the
+/// unwrapping keeps the whole turns the wheels' rate predicts.
+#[test]
+fn angles_that_wrap_across_a_gap_keep_their_turns() {
+    let true_angle = |i: usize| [i as f64 * 0.9, i as f64 * 0.95];
+    let kept = |i: usize| !(200..205).contains(&i);
+    let path = temp_path("stamps-wraps-gap.mcap");
+    let mut raw = RawLog::create(&path, None);
+    let ch = raw.channel("/joint_states", MessageType::JointState);
+    for i in (0..400).filter(|&i| kept(i)) {
+        let [l, r] = true_angle(i);
+        raw.write(ch, at(i) as u64, &joint_state(at(i), &NAMES, &[l.rem_euclid(TAU), r.rem_euclid(TAU)]));
+    }
+    raw.finish();
+    let config = TopicConfig {
+        decode: DecodeConfig { angle_wraps: true, ..DecodeConfig::default() },
+        ..TopicConfig::default()
+    };
+    let (items, _, _) = drain(McapSource::open(&path, &config).unwrap());
+    let last = items.last().unwrap();
+    let Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) = last.measurement.value else {
+        panic!("{last:?}")
+    };
+    let [l, r] = true_angle(399);
+    assert!((left_rad - l).abs() < 1e-6 && (right_rad - r).abs() < 1e-6, "{left_rad} {right_rad} vs {l} {r}");
+}
+
 #[test]
 fn a_schema_of_another_layout_is_refused_as_a_sensor() {
     let path = temp_path("stamps-layout.mcap");
