@@ -36,6 +36,7 @@
 //! line per case.
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
@@ -543,7 +544,7 @@ fn case(seed: u64, faults: &Faults, dir: &Path) -> Result<String, TestCaseError>
     for ((kind, e), (_, clean_e)) in errors.iter().zip(&clean_errors) {
         let bound = (2.0 + 5.0 * gnss_sigma).max(clean_e + 0.5);
         let within = *e <= bound;
-        line += &format!(" {} {e:.2} m (clean {clean_e:.2}, bound {bound:.2})", kind.name());
+        let _ = write!(line, " {} {e:.2} m (clean {clean_e:.2}, bound {bound:.2})", kind.name());
         if faults.repaired_only() {
             prop_assert!(
                 within,

@@ -688,7 +688,7 @@ fn a_calibration_written_at_the_end_starts_the_next_drive() {
     assert!((left - 0.315).abs() < 2e-3, "{c}");
     assert!((c["gyro"]["scale"].as_f64().unwrap() - 1.01).abs() < 5e-3, "{c}");
     // The next drive of the car: another seed. Warm, it starts at the calibration, surer.
-    let (next, _) = (temp_path("silent-next.mcap"), ());
+    let next = temp_path("silent-next.mcap");
     let o = cli(&[
         "simulate",
         "--scenario",
