@@ -93,6 +93,10 @@ _STREAMS: Dict[str, List[Tuple[str, bool, bool, float]]] = {
         ("velocity_north_mps", True, False, 0.0),
         ("velocity_sigma_mps", False, True, np.nan),
     ],
+    "speed": [
+        ("speed_mps", True, False, 0.0),
+        ("speed_sigma_mps", False, True, np.nan),
+    ],
     "gyro": [("gyro_yaw_rate_radps", True, False, 0.0)],
     "truth": [
         ("truth_east_m", True, False, 0.0),
@@ -201,6 +205,8 @@ class Drive:
       ``fix_sigma_east_m``, ``fix_sigma_north_m`` (NaN: use the configured default);
     - GNSS velocity: ``velocity_stamp_ns``, ``velocity_east_mps``, ``velocity_north_mps``,
       ``velocity_sigma_mps``;
+    - GNSS speed without a course (a body-frame velocity's magnitude): ``speed_stamp_ns``,
+      ``speed_mps``, ``speed_sigma_mps``;
     - yaw gyro: ``gyro_stamp_ns``, ``gyro_yaw_rate_radps`` (counter-clockwise positive);
     - optional ground truth of the rear-axle centre, in the ENU frame of the configured
       ``origin``: ``truth_stamp_ns``, ``truth_east_m``, ``truth_north_m``, ``truth_yaw_rad``,
@@ -233,6 +239,9 @@ class Drive:
     velocity_east_mps: np.ndarray
     velocity_north_mps: np.ndarray
     velocity_sigma_mps: np.ndarray
+    speed_stamp_ns: np.ndarray
+    speed_mps: np.ndarray
+    speed_sigma_mps: np.ndarray
     gyro_stamp_ns: np.ndarray
     gyro_yaw_rate_radps: np.ndarray
     truth_stamp_ns: Optional[np.ndarray]
@@ -287,6 +296,9 @@ class Drive:
         velocity_east_mps: Any = None,
         velocity_north_mps: Any = None,
         velocity_sigma_mps: Any = None,
+        speed_stamp_ns: Any = None,
+        speed_mps: Any = None,
+        speed_sigma_mps: Any = None,
         gyro_stamp_ns: Any = None,
         gyro_yaw_rate_radps: Any = None,
         truth_stamp_ns: Any = None,
@@ -359,7 +371,7 @@ class Drive:
     @property
     def duration_s(self) -> float:
         """Time from the earliest to the latest sensor stamp (s)."""
-        stamps = [s for s in (self.wheel_stamp_ns, self.fix_stamp_ns, self.velocity_stamp_ns, self.gyro_stamp_ns) if s.size]
+        stamps = [s for s in (self.wheel_stamp_ns, self.fix_stamp_ns, self.velocity_stamp_ns, self.speed_stamp_ns, self.gyro_stamp_ns) if s.size]
         if not stamps:
             return 0.0
         return float(max(s[-1] for s in stamps) - min(s[0] for s in stamps)) * 1e-9
@@ -384,7 +396,8 @@ class Drive:
         return (
             f"Drive({self.duration_s:.1f} s: {len(self.wheel_stamp_ns)} wheel ({self.wheel_kind}), "
             f"{len(self.fix_stamp_ns)} fix, {len(self.velocity_stamp_ns)} velocity, "
-            f"{len(self.gyro_stamp_ns)} gyro, truth={self.has_truth})"
+            + (f"{len(self.speed_stamp_ns)} speed, " if len(self.speed_stamp_ns) else "")
+            + f"{len(self.gyro_stamp_ns)} gyro, truth={self.has_truth})"
         )
 
 
@@ -562,7 +575,7 @@ def _warn(message: str) -> None:
 def _warn_about(result: "Result", drive: Drive) -> None:
     """One :class:`WsnavWarning` per thing that makes the run not what it seems."""
     st, name = result.stats, result.filter
-    stamps = [s for s in (drive.wheel_stamp_ns, drive.fix_stamp_ns, drive.velocity_stamp_ns, drive.gyro_stamp_ns) if s.size]
+    stamps = [s for s in (drive.wheel_stamp_ns, drive.fix_stamp_ns, drive.velocity_stamp_ns, drive.speed_stamp_ns, drive.gyro_stamp_ns) if s.size]
     t0 = min(int(s[0]) for s in stamps) if stamps else 0
     null = int(st["null_island"])
     if null:

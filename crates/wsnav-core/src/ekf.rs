@@ -106,6 +106,20 @@ impl<const N: usize> Ekf<N> {
         Ok(())
     }
 
+    /// Take the states `from..N` (their mean and covariance block) back from an earlier copy of
+    /// this filter, with their correlations to the other states removed: what was learnt since
+    /// about those states is forgotten.
+    pub fn restore_tail(&mut self, earlier: &Self, from: usize) {
+        for i in from..N {
+            self.state[i] = earlier.state[i];
+            for j in 0..N {
+                let p = if j >= from { earlier.covariance[(i, j)] } else { 0.0 };
+                self.covariance[(i, j)] = p;
+                self.covariance[(j, i)] = p;
+            }
+        }
+    }
+
     /// Re-express the filter in other coordinates: `x = new_state`, `P = J P J^T` with `J` the
     /// Jacobian of the change of coordinates (e.g. moving the ENU frame's origin).
     pub fn transform(&mut self, new_state: &SVector<f64, N>, jacobian: &SMatrix<f64, N, N>) -> Result<()> {

@@ -126,6 +126,13 @@ impl GyroClock {
     }
 }
 
+/// A stretch of driving between standstills: the filter where it began, and its length.
+#[derive(Clone, Copy, Debug)]
+struct Segment<const N: usize> {
+    start: Ekf<N>,
+    travel_m: f64,
+}
+
 /// A navigation filter over the state layout `M` with `N = M::STATES` states. See the module
 /// docs for the models; push measurements in time order, read [`Filter::estimate`].
 #[derive(Clone, Debug)]
@@ -149,6 +156,10 @@ pub struct Filter<const N: usize, M: Model> {
     pending_speed: Option<gnss::PendingSpeed>,
     yaw_anchor: Option<Angles>,
     pending_fix: Option<gnss::PendingFix>,
+    /// Speeds without courses were pushed: the first course is taken between two fixes, from
+    /// this one.
+    speeds_without_course: bool,
+    baseline_fix: Option<gnss::PendingFix>,
     gated_since_ns: Option<i64>,
     course_gated_since_ns: Option<i64>,
     last_gnss_ns: Option<i64>,
@@ -163,6 +174,10 @@ pub struct Filter<const N: usize, M: Model> {
     reversed_courses: u32,
     /// Distance driven since the car last stood (m); infinite before it was seen standing.
     travel_since_standing_m: f64,
+    /// The filter where the current and the previous stretch of driving between standstills
+    /// began (or where it initialised), and how far each went: what a change of direction of
+    /// unsigned wheels goes back to.
+    segments: [Option<Segment<N>>; 2],
     /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
     latency: latency::LatencyScan,
     latency_applied_s: f64,
@@ -196,6 +211,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
             pending_speed: None,
             yaw_anchor: None,
             pending_fix: None,
+            speeds_without_course: false,
+            baseline_fix: None,
             gated_since_ns: None,
             course_gated_since_ns: None,
             last_gnss_ns: None,
@@ -206,6 +223,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             course_rate: None,
             reversed_courses: 0,
             travel_since_standing_m: f64::INFINITY,
+            segments: [None; 2],
             latency: latency::LatencyScan::default(),
             latency_applied_s: 0.0,
             warm: None,
@@ -256,6 +274,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             Measurement::Wheels(w) => self.push_wheels(m.stamp_ns, &w),
             Measurement::GnssFix(f) => self.push_gnss_fix(m.stamp_ns, &f),
             Measurement::GnssVelocity(v) => self.push_gnss_velocity(m.stamp_ns, &v),
+            Measurement::GnssSpeed(v) => self.push_gnss_speed(m.stamp_ns, &v),
             Measurement::Gyro { yaw_rate_radps } => self.push_gyro(m.stamp_ns, yaw_rate_radps),
         }
     }
@@ -408,14 +427,17 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 let raw = [left_rad + h.offset_rad[0], right_rad + h.offset_rad[1]];
                 let last = h.last_angle_rad.unwrap_or([prev.left_rad, prev.right_rad]);
                 let mut d = [raw[0] - last[0], raw[1] - last[1]];
-                // A counter that wraps modulo 2 pi: where a small step was due, unwrap it.
-                if d.iter().any(|x| x.abs() > core::f64::consts::PI) {
+                // A counter that wraps modulo 2 pi: where a small step was due, unwrap it; once it
+                // is known to wrap, also a step across a gap long enough to hide whole turns.
+                let wraps = self.stats.wheel_wraps > 0
+                    && self.config.tuning.max_wheel_rate_radps * dt_s > core::f64::consts::PI;
+                if wraps || d.iter().any(|x| x.abs() > core::f64::consts::PI) {
                     let expected = self
                         .window
                         .rates()
                         .map_or([d[1], d[0]], |r| [r.left_radps * dt_s, r.right_radps * dt_s]);
                     for i in 0..2 {
-                        let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i]);
+                        let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i], wraps);
                         if turns != 0.0 {
                             h.offset_rad[i] += turns;
                             d[i] += turns;
@@ -484,8 +506,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if standing {
             self.travel_since_standing_m = 0.0;
         } else {
-            let r = self.config.vehicle.wheel_radius_m;
-            self.travel_since_standing_m += 0.5 * (d_left.abs() + d_right.abs()) * r;
+            if self.travel_since_standing_m == 0.0 {
+                self.start_segment()?;
+            }
+            let step_m = 0.5 * (d_left.abs() + d_right.abs()) * self.config.vehicle.wheel_radius_m;
+            self.travel_since_standing_m += step_m;
+            if let Some(s) = self.segments[0].as_mut() {
+                s.travel_m += step_m;
+            }
         }
         if self.ekf.is_some() {
             let gyro = if standing {
@@ -526,6 +554,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             }
         }
         Ok(Outcome::Propagated)
+    }
+
+    /// The car sets off (or the filter initialises): a new stretch of driving begins here.
+    fn start_segment(&mut self) -> Result<()> {
+        if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
+            self.segments = [Some(Segment { start: *ekf, travel_m: 0.0 }), self.segments[0]];
+        }
+        Ok(())
     }
 
     fn rebase_wheels(&mut self, at: Angles) {

@@ -90,6 +90,17 @@ pub struct GnssVelocity {
     pub sigma_mps: f64,
 }
 
+/// A GNSS speed over ground with no course (m/s): a receiver's velocity in the vehicle's body
+/// frame (`frame_id = base_link`), whose magnitude is the speed and whose direction says nothing
+/// about heading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssSpeed {
+    /// Speed over ground (m/s, >= 0).
+    pub speed_mps: f64,
+    /// 1-sigma error (m/s); NaN or non-positive means "use the default".
+    pub sigma_mps: f64,
+}
+
 /// Any measurement a filter takes, for adapters that merge sensor streams into one time line.
 ///
 /// Streams merge by stamp; equal stamps go in [`Measurement::rank`] order (wheels, gyro, fix,
@@ -102,6 +113,8 @@ pub enum Measurement {
     GnssFix(GnssFix),
     /// GNSS velocity.
     GnssVelocity(GnssVelocity),
+    /// GNSS speed without a course.
+    GnssSpeed(GnssSpeed),
     /// Yaw gyro rate (rad/s, counter-clockwise positive), raw: r_meas = a r + b (paper eq. 38).
     Gyro {
         /// Measured yaw rate (rad/s).
@@ -110,13 +123,14 @@ pub enum Measurement {
 }
 
 impl Measurement {
-    /// Order among measurements with equal stamps: wheels 0, gyro 1, GNSS fix 2, velocity 3.
+    /// Order among measurements with equal stamps: wheels 0, gyro 1, GNSS fix 2, velocity (or
+    /// speed) 3.
     pub fn rank(&self) -> u8 {
         match self {
             Self::Wheels(_) => 0,
             Self::Gyro { .. } => 1,
             Self::GnssFix(_) => 2,
-            Self::GnssVelocity(_) => 3,
+            Self::GnssVelocity(_) | Self::GnssSpeed(_) => 3,
         }
     }
 }

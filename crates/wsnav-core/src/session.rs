@@ -69,6 +69,10 @@ impl FilterKind {
 
 /// One of the four filters, chosen at run time.
 #[derive(Clone, Debug)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "no_std and allocation-free: no Box; a session holds one filter, a few kB at most"
+)]
 pub enum AnyFilter {
     /// See [`WheelspeedFilter`].
     Wheelspeed(WheelspeedFilter),
@@ -515,7 +519,7 @@ impl Session {
     #[inline]
     pub fn push(&mut self, m: &Stamped<Measurement>) -> Step {
         let is_fix = matches!(m.value, Measurement::GnssFix(_));
-        let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_));
+        let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_));
         let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
         let mut step = Step { outcome: None, refused: None, output: None, error: None };
         if let Measurement::Gyro { yaw_rate_radps } = m.value

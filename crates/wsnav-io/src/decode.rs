@@ -6,7 +6,7 @@
 use core::fmt;
 
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter, Endian};
 use crate::schema::MessageType;
@@ -544,12 +544,6 @@ pub enum DecodeError {
         /// have placed it.
         needed_window_ns: u64,
     },
-    /// A GNSS velocity in a body frame (`frame_id` such as `base_link`): a speed over ground,
-    /// not an east/north vector; the filters take no speed-only measurement yet.
-    BodyFrameVelocity {
-        /// The frame.
-        frame: String,
-    },
     /// A GNSS velocity whose `frame_id` is neither an ENU-like frame nor a body frame: the
     /// source ends with [`crate::Error::UnsupportedChannel`] naming it.
     UnknownVelocityFrame {
@@ -572,7 +566,6 @@ impl DecodeError {
             Self::StrayStamp { .. } => "stray stamp (a lone outlier)",
             Self::RepeatedStamp { .. } => "repeated stamp (frozen clock)",
             Self::Late { .. } => "out of order beyond the reorder window",
-            Self::BodyFrameVelocity { .. } => "body-frame velocity (a speed, not east/north)",
             Self::UnknownVelocityFrame { .. } => "unknown velocity frame",
         }
     }
@@ -614,10 +607,6 @@ impl fmt::Display for DecodeError {
                 (*released_ns as f64 - *stamp_ns as f64) * 1e-9,
                 *needed_window_ns as f64 * 1e-9
             ),
-            Self::BodyFrameVelocity { frame } => write!(
-                f,
-                "GNSS velocity in body frame '{frame}' is a speed, not east/north; the filters take no speed-only measurement yet, so it is not used"
-            ),
             Self::UnknownVelocityFrame { frame } => write!(f, "{}", velocity_frame_problem(frame)),
         }
     }
@@ -654,32 +643,18 @@ pub fn measurement_from_cdr(
         }
         MessageType::TwistWithCovarianceStamped => {
             let m = TwistWithCovarianceStamped::decode(payload)?;
-            velocity_frame(&m.header.frame_id, config)?;
             let c = &m.covariance;
             let sigma_mps = match (positive_finite(c[0]), positive_finite(c[7])) {
                 (Some(a), Some(b)) => f64::midpoint(a, b).sqrt(),
                 _ => f64::NAN,
             };
-            Ok(Stamped {
-                stamp_ns: stamp_ns(m.header.stamp)?,
-                value: Measurement::GnssVelocity(GnssVelocity {
-                    east_mps: m.twist.linear.x,
-                    north_mps: m.twist.linear.y,
-                    sigma_mps,
-                }),
-            })
+            let value = velocity(&m.header.frame_id, m.twist.linear, sigma_mps, config)?;
+            Ok(Stamped { stamp_ns: stamp_ns(m.header.stamp)?, value })
         }
         MessageType::TwistStamped => {
             let m = TwistStamped::decode(payload)?;
-            velocity_frame(&m.header.frame_id, config)?;
-            Ok(Stamped {
-                stamp_ns: stamp_ns(m.header.stamp)?,
-                value: Measurement::GnssVelocity(GnssVelocity {
-                    east_mps: m.twist.linear.x,
-                    north_mps: m.twist.linear.y,
-                    sigma_mps: f64::NAN,
-                }),
-            })
+            let value = velocity(&m.header.frame_id, m.twist.linear, f64::NAN, config)?;
+            Ok(Stamped { stamp_ns: stamp_ns(m.header.stamp)?, value })
         }
         MessageType::Imu => {
             let m = Imu::decode(payload)?;
@@ -695,13 +670,22 @@ pub fn measurement_from_cdr(
     }
 }
 
-/// A GNSS velocity's frame: ENU is read as east/north; a body frame is a speed the filters do
-/// not take yet ([`DecodeError::BodyFrameVelocity`]); anything else is
-/// [`DecodeError::UnknownVelocityFrame`], unless the configuration says what it is.
-fn velocity_frame(frame_id: &str, config: &DecodeConfig) -> Result<(), DecodeError> {
+/// A GNSS velocity by its frame: in an ENU frame east/north; in a body frame a speed (the
+/// horizontal magnitude) with no course; anything else is [`DecodeError::UnknownVelocityFrame`],
+/// unless the configuration says what it is.
+fn velocity(
+    frame_id: &str,
+    linear: Vector3,
+    sigma_mps: f64,
+    config: &DecodeConfig,
+) -> Result<Measurement, DecodeError> {
     match config.velocity_frame.or_else(|| VelocityFrame::of_frame_id(frame_id)) {
-        Some(VelocityFrame::Enu) => Ok(()),
-        Some(VelocityFrame::Body) => Err(DecodeError::BodyFrameVelocity { frame: frame_id.to_owned() }),
+        Some(VelocityFrame::Enu) => {
+            Ok(Measurement::GnssVelocity(GnssVelocity { east_mps: linear.x, north_mps: linear.y, sigma_mps }))
+        }
+        Some(VelocityFrame::Body) => {
+            Ok(Measurement::GnssSpeed(GnssSpeed { speed_mps: linear.x.hypot(linear.y), sigma_mps }))
+        }
         None => Err(DecodeError::UnknownVelocityFrame { frame: frame_id.to_owned() }),
     }
 }

@@ -89,7 +89,7 @@ impl Ros2LogWriter {
         let slot = match m.value {
             Measurement::Wheels(_) => 0,
             Measurement::GnssFix(_) => 1,
-            Measurement::GnssVelocity(_) => 2,
+            Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_) => 2,
             Measurement::Gyro { .. } => 3,
         };
         let topic = SLOTS[slot].0;
@@ -105,7 +105,8 @@ impl Ros2LogWriter {
         let t = Time::from_ns(m.stamp_ns);
         w.i32(t.sec);
         w.u32(t.nanosec);
-        w.string(&self.frame_id);
+        // A speed without a course is a body-frame velocity, as a receiver in the car gives it.
+        w.string(if matches!(m.value, Measurement::GnssSpeed(_)) { "base_link" } else { &self.frame_id });
         encode_body(&mut w, &m.value);
         self.buf = w.into_bytes();
         let entry = self.channels[slot].as_mut().map_or(0, |(_, n)| {
@@ -141,6 +142,19 @@ const SLOTS: [(&str, MessageType); 4] = [
 
 fn square_or_zero(sigma: f64) -> f64 {
     if sigma.is_finite() && sigma > 0.0 { sigma * sigma } else { 0.0 }
+}
+
+/// A twist with covariance: linear `(x, y, 0)`, no angular part, `sigma` on the linear axes.
+fn encode_twist(w: &mut CdrWriter, x: f64, y: f64, sigma: f64) {
+    for v in [x, y, 0.0, 0.0, 0.0, 0.0] {
+        w.f64(v);
+    }
+    let s = square_or_zero(sigma);
+    let mut cov = [0.0; 36];
+    cov[0] = s;
+    cov[7] = s;
+    cov[14] = s;
+    w.f64_array(&cov);
 }
 
 /// The message body after the header.
@@ -181,17 +195,8 @@ fn encode_body(w: &mut CdrWriter, m: &Measurement) {
             w.f64_array(&cov);
             w.u8(if known { 2 } else { 0 }); // DIAGONAL_KNOWN or UNKNOWN
         }
-        Measurement::GnssVelocity(v) => {
-            for x in [v.east_mps, v.north_mps, 0.0, 0.0, 0.0, 0.0] {
-                w.f64(x);
-            }
-            let s = square_or_zero(v.sigma_mps);
-            let mut cov = [0.0; 36];
-            cov[0] = s;
-            cov[7] = s;
-            cov[14] = s;
-            w.f64_array(&cov);
-        }
+        Measurement::GnssVelocity(v) => encode_twist(w, v.east_mps, v.north_mps, v.sigma_mps),
+        Measurement::GnssSpeed(v) => encode_twist(w, v.speed_mps, 0.0, v.sigma_mps),
         Measurement::Gyro { yaw_rate_radps } => {
             w.f64_array(&[0.0, 0.0, 0.0, 1.0]);
             let mut no_orientation = [0.0; 9];

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use wsnav_core::Tuning;
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_io::{McapSource, SourceEvent};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{self as sim, Scenario, SimConfig};
@@ -68,6 +68,10 @@ pub struct Streams<'a> {
     pub velocity_east_mps: &'a [f64],
     pub velocity_north_mps: &'a [f64],
     pub velocity_sigma_mps: &'a [f64],
+    /// GNSS speeds without a course (a body-frame velocity's magnitude).
+    pub speed_stamp_ns: &'a [i64],
+    pub speed_mps: &'a [f64],
+    pub speed_sigma_mps: &'a [f64],
     pub gyro_stamp_ns: &'a [i64],
     pub gyro_yaw_rate_radps: &'a [f64],
 }
@@ -77,6 +81,8 @@ const WHEELS: usize = 0;
 const GYRO: usize = 1;
 const FIX: usize = 2;
 const VELOCITY: usize = 3;
+const SPEED: usize = 4;
+const STREAMS: usize = 5;
 
 fn same_len(name: &str, stamps: usize, columns: &[(&str, usize)]) -> Result<()> {
     for (column, len) in columns {
@@ -117,6 +123,11 @@ impl Streams<'_> {
                 ("velocity_sigma_mps", self.velocity_sigma_mps.len()),
             ],
         )?;
+        same_len(
+            "speed",
+            self.speed_stamp_ns.len(),
+            &[("speed_mps", self.speed_mps.len()), ("speed_sigma_mps", self.speed_sigma_mps.len())],
+        )?;
         same_len("gyro", self.gyro_stamp_ns.len(), &[("gyro_yaw_rate_radps", self.gyro_yaw_rate_radps.len())])
     }
 
@@ -126,14 +137,15 @@ impl Streams<'_> {
             GYRO => self.gyro_stamp_ns,
             FIX => self.fix_stamp_ns,
             VELOCITY => self.velocity_stamp_ns,
+            SPEED => self.speed_stamp_ns,
             _ => &[],
         }
     }
 
     /// Earliest and latest sensor stamps (ns), as the CLI's `--gnss-outage` counts from.
     pub fn span(&self) -> Option<(i64, i64)> {
-        let firsts = (0..4).filter_map(|s| self.stamps(s).first().copied());
-        let lasts = (0..4).filter_map(|s| self.stamps(s).last().copied());
+        let firsts = (0..STREAMS).filter_map(|s| self.stamps(s).first().copied());
+        let lasts = (0..STREAMS).filter_map(|s| self.stamps(s).last().copied());
         Some((firsts.min()?, lasts.max()?))
     }
 
@@ -157,10 +169,14 @@ impl Streams<'_> {
                 sigma_east_m: self.fix_sigma_east_m[i],
                 sigma_north_m: self.fix_sigma_north_m[i],
             }),
-            _ => Measurement::GnssVelocity(GnssVelocity {
+            VELOCITY => Measurement::GnssVelocity(GnssVelocity {
                 east_mps: self.velocity_east_mps[i],
                 north_mps: self.velocity_north_mps[i],
                 sigma_mps: self.velocity_sigma_mps[i],
+            }),
+            _ => Measurement::GnssSpeed(GnssSpeed {
+                speed_mps: self.speed_mps[i],
+                sigma_mps: self.speed_sigma_mps[i],
             }),
         };
         Stamped { stamp_ns: self.stamps(stream)[i], value }
@@ -169,7 +185,7 @@ impl Streams<'_> {
     /// All measurements merged by stamp; equal stamps in the order wheels, gyro, fix, velocity.
     /// Call [`Streams::validate`] first.
     pub fn merged(&self) -> Merged<'_> {
-        Merged { streams: *self, next: [0; 4] }
+        Merged { streams: *self, next: [0; STREAMS] }
     }
 }
 
@@ -177,7 +193,7 @@ impl Streams<'_> {
 #[derive(Debug)]
 pub struct Merged<'a> {
     streams: Streams<'a>,
-    next: [usize; 4],
+    next: [usize; STREAMS],
 }
 
 impl Iterator for Merged<'_> {
@@ -185,7 +201,7 @@ impl Iterator for Merged<'_> {
 
     fn next(&mut self) -> Option<Self::Item> {
         let mut best: Option<(i64, usize)> = None;
-        for stream in 0..4 {
+        for stream in 0..STREAMS {
             if let Some(&t) = self.streams.stamps(stream).get(self.next[stream])
                 && best.is_none_or(|(bt, _)| t < bt)
             {
@@ -216,6 +232,9 @@ pub struct OwnedStreams {
     pub velocity_east_mps: Vec<f64>,
     pub velocity_north_mps: Vec<f64>,
     pub velocity_sigma_mps: Vec<f64>,
+    pub speed_stamp_ns: Vec<i64>,
+    pub speed_mps: Vec<f64>,
+    pub speed_sigma_mps: Vec<f64>,
     pub gyro_stamp_ns: Vec<i64>,
     pub gyro_yaw_rate_radps: Vec<f64>,
 }
@@ -253,6 +272,11 @@ impl OwnedStreams {
                 self.velocity_north_mps.push(v.north_mps);
                 self.velocity_sigma_mps.push(v.sigma_mps);
             }
+            Measurement::GnssSpeed(v) => {
+                self.speed_stamp_ns.push(m.stamp_ns);
+                self.speed_mps.push(v.speed_mps);
+                self.speed_sigma_mps.push(v.sigma_mps);
+            }
         }
     }
 
@@ -278,6 +302,7 @@ impl OwnedStreams {
             ("wheel_stamp_ns", self.wheel_stamp_ns),
             ("fix_stamp_ns", self.fix_stamp_ns),
             ("velocity_stamp_ns", self.velocity_stamp_ns),
+            ("speed_stamp_ns", self.speed_stamp_ns),
             ("gyro_stamp_ns", self.gyro_stamp_ns),
         ];
         for (k, v) in ints {
@@ -294,6 +319,8 @@ impl OwnedStreams {
             ("velocity_east_mps", self.velocity_east_mps),
             ("velocity_north_mps", self.velocity_north_mps),
             ("velocity_sigma_mps", self.velocity_sigma_mps),
+            ("speed_mps", self.speed_mps),
+            ("speed_sigma_mps", self.speed_sigma_mps),
             ("gyro_yaw_rate_radps", self.gyro_yaw_rate_radps),
         ];
         for (k, v) in floats {
@@ -310,8 +337,9 @@ pub struct Held<'py> {
     wheel_kind: WheelKind,
 }
 
-const INT_KEYS: [&str; 4] = ["wheel_stamp_ns", "fix_stamp_ns", "velocity_stamp_ns", "gyro_stamp_ns"];
-const FLOAT_KEYS: [&str; 11] = [
+const INT_KEYS: [&str; 5] =
+    ["wheel_stamp_ns", "fix_stamp_ns", "velocity_stamp_ns", "speed_stamp_ns", "gyro_stamp_ns"];
+const FLOAT_KEYS: [&str; 13] = [
     "wheel_left",
     "wheel_right",
     "fix_lat_deg",
@@ -322,6 +350,8 @@ const FLOAT_KEYS: [&str; 11] = [
     "velocity_east_mps",
     "velocity_north_mps",
     "velocity_sigma_mps",
+    "speed_mps",
+    "speed_sigma_mps",
     "gyro_yaw_rate_radps",
 ];
 
@@ -352,6 +382,15 @@ pub fn optional_array<'py, T: numpy::Element>(
     }
 }
 
+/// A stream array of a drive dict; the speed stream (newer than the others) may be absent.
+fn stream_array<'py, T: numpy::Element>(
+    dict: &Bound<'py, PyDict>,
+    key: &'static str,
+) -> Result<Option<(&'static str, PyReadonlyArray1<'py, T>)>> {
+    let a = if key.starts_with("speed") { optional_array(dict, key)? } else { Some(array(dict, key)?) };
+    Ok(a.map(|a| (key, a)))
+}
+
 impl<'py> Held<'py> {
     /// Take the stream arrays out of `dict` (keys as [`OwnedStreams::into_dict`] writes them).
     pub fn from_dict(dict: &Bound<'py, PyDict>) -> Result<Self> {
@@ -362,8 +401,11 @@ impl<'py> Held<'py> {
             .and_then(|k| k.extract().ok())
             .ok_or_else(|| BindingError::input("missing wheel_kind"))?;
         Ok(Self {
-            ints: INT_KEYS.iter().map(|k| array(dict, k).map(|a| (*k, a))).collect::<Result<_>>()?,
-            floats: FLOAT_KEYS.iter().map(|k| array(dict, k).map(|a| (*k, a))).collect::<Result<_>>()?,
+            ints: INT_KEYS.iter().filter_map(|k| stream_array(dict, k).transpose()).collect::<Result<_>>()?,
+            floats: FLOAT_KEYS
+                .iter()
+                .filter_map(|k| stream_array(dict, k).transpose())
+                .collect::<Result<_>>()?,
             wheel_kind: WheelKind::from_name(&kind)?,
         })
     }
@@ -393,6 +435,9 @@ impl<'py> Held<'py> {
             velocity_east_mps: self.float("velocity_east_mps"),
             velocity_north_mps: self.float("velocity_north_mps"),
             velocity_sigma_mps: self.float("velocity_sigma_mps"),
+            speed_stamp_ns: self.int("speed_stamp_ns"),
+            speed_mps: self.float("speed_mps"),
+            speed_sigma_mps: self.float("speed_sigma_mps"),
             gyro_stamp_ns: self.int("gyro_stamp_ns"),
             gyro_yaw_rate_radps: self.float("gyro_yaw_rate_radps"),
         };

@@ -1308,6 +1308,7 @@ mod tests {
                     v.extend([f.position.lat_deg, f.position.lon_deg, f.position.alt_m].map(f64::to_bits));
                 }
                 M::GnssVelocity(g) => v.extend([g.east_mps, g.north_mps].map(f64::to_bits)),
+                M::GnssSpeed(g) => v.push(g.speed_mps.to_bits()),
                 M::Gyro { yaw_rate_radps } => v.push(yaw_rate_radps.to_bits()),
             },
         }
@@ -1401,7 +1402,7 @@ mod tests {
                         fixes += 1;
                         assert_eq!(t % 100_000_000, 370_000);
                     }
-                    M::GnssVelocity(_) => vels += 1,
+                    M::GnssVelocity(_) | M::GnssSpeed(_) => vels += 1,
                 },
             }
         }

@@ -397,14 +397,6 @@ fn print_diagnostics(o: &RunOutcome, log: &std::path::Path) {
             log.display()
         );
     }
-    let body = count(wsnav_io::decode::DecodeError::BodyFrameVelocity { frame: String::new() }.summary());
-    if body > 0 {
-        eprintln!(
-            "warning: {}: {body} GNSS velocities in a body frame (a speed, not east/north) were not used: the filters \
-             take no speed-only measurement yet",
-            log.display()
-        );
-    }
 }
 
 fn print_filter(f: &FilterOutcome, t0_ns: i64, spec: &RunSpec) {
@@ -430,6 +422,12 @@ fn print_filter(f: &FilterOutcome, t0_ns: i64, spec: &RunSpec) {
             println!();
         }
         None => println!("  never initialised (no GNSS fix and course)"),
+    }
+    if s.stats.speeds_without_course > 0 {
+        println!(
+            "  {} GNSS velocities in a body frame were used as speeds, with no course (the first course from two fixes)",
+            s.stats.speeds_without_course
+        );
     }
     if let Some(t) = &f.truth_last
         && t.radius_left_m.is_finite()

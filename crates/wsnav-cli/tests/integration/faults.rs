@@ -102,7 +102,6 @@ impl Faults {
             && self.late.is_none()
             && self.stuck.is_none()
             && self.gnss_offset_s.is_none()
-            && !self.body_frame
     }
 }
 
@@ -174,7 +173,7 @@ fn messages(measurements: &[Stamped<Measurement>]) -> Vec<Message> {
                 Measurement::GnssFix(f) => (1, Msg::Fix(f.position, f.sigma_east_m)),
                 Measurement::GnssVelocity(v) => (2, Msg::Velocity([v.east_mps, v.north_mps], v.sigma_mps)),
                 Measurement::Gyro { yaw_rate_radps } => (3, Msg::Gyro(yaw_rate_radps)),
-                Measurement::Wheels(_) => return None,
+                Measurement::Wheels(_) | Measurement::GnssSpeed(_) => return None,
             };
             Some(Message { slot, stamp_ns: m.stamp_ns, log_time_ns: m.stamp_ns as u64, payload })
         })
@@ -358,10 +357,7 @@ fn apply(faults: &Faults, messages: &mut Vec<Message>, seed: u64) -> Applied {
         let stamp_ns = if future { i64::from(i32::MAX) * 1_000_000_000 } else { 0 };
         let stray = Message { slot, stamp_ns, log_time_ns: original.log_time_ns, payload };
         messages.insert(i + 1, stray);
-        // A body-frame velocity is skipped for its frame before its stamp is looked at.
-        if !(slot == 2 && faults.body_frame) {
-            applied.strays += 1;
-        }
+        applied.strays += 1;
     }
     applied
 }
@@ -508,7 +504,7 @@ fn case(seed: u64, faults: &Faults, dir: &Path) -> Result<String, TestCaseError>
     }
     prop_assert_eq!(skipped(o, "stray stamp"), applied.strays, "strays counted");
     for f in &o.filters {
-        if f.summary.last.is_some() && !faults.body_frame {
+        if f.summary.last.is_some() {
             // Every fix at Null Island reaches the filter, except those skipped as late.
             let name = f.summary.kind.name();
             if faults.late.is_none() {
@@ -525,7 +521,12 @@ fn case(seed: u64, faults: &Faults, dir: &Path) -> Result<String, TestCaseError>
         }
     }
     if faults.body_frame {
-        prop_assert!(skipped(o, "body-frame velocity") > 0, "body-frame velocities not counted");
+        for f in &o.filters {
+            prop_assert!(
+                f.summary.stats.speeds_without_course > 0,
+                "body-frame velocities not taken as speeds"
+            );
+        }
     }
     if let Some((_, _, sane)) = faults.frozen {
         // Rebuilt from the log times when they are receive times (steady), else counted.

@@ -310,19 +310,23 @@ fn with_velocity_frame(name: &str, frame: &str, body: bool) -> PathBuf {
 }
 
 /// `frame_id = base_link` with x = speed: a body frame, not read as east/north (which gave a
-/// 40 m error and hundreds of fixes gated); counted and named. A frame that is neither is an
-/// error naming it and the key that says what it is; an ENU frame is used as before.
+/// 40 m error and hundreds of fixes gated) but as a speed with no course: the filters start on
+/// the course between two fixes, and the run says so. A frame that is neither is an error naming
+/// it and the key that says what it is; an ENU frame is used as before.
 #[test]
 fn gnss_velocity_frames_are_read_from_frame_id() {
     let body = with_velocity_frame("silent-vel-body.mcap", "base_link", true);
-    let (code, out, err, _) = run(&body, &[]);
+    let (code, out, err, rows) = run(&body, &[]);
     assert_eq!(code, Some(0), "{err}");
-    assert!(skip_count(&out, "/gps/fix_velocity", "body-frame velocity") >= 590, "{out}");
-    warning(&err, &["GNSS velocities in a body frame", "not used"]);
+    assert!(out.contains("GNSS velocities in a body frame were used as speeds, with no course"), "{out}");
     for filter in ["wheelspeed", "gyro"] {
         let line = filter_line(&out, filter);
-        assert_eq!(number_after(line, "velocities used "), 0, "{line}");
+        // One speed update per window of speeds (1 s), no course updates.
+        assert!(number_after(line, "velocities used ") > 50, "{line}");
         assert!(number_after(line, "gated ") < 5, "{line}");
+        let last = rows_of(&rows, &body, filter).last().copied().unwrap().clone();
+        let e = error_m(&last, &truth(&drive().1));
+        assert!(e < 1.0, "{filter}: ends {e:.2} m from truth");
     }
     let unknown = with_velocity_frame("silent-vel-camera.mcap", "camera_optical", false);
     let (code, _, err, _) = run(&unknown, &[]);
@@ -337,19 +341,6 @@ fn gnss_velocity_frames_are_read_from_frame_id() {
     assert!(number_after(filter_line(&out, "gyro"), "velocities used ") > 500, "{out}");
     let (_, _, _, plain) = run(&with_velocity_frame("silent-vel-map.mcap", "map", false), &[]);
     assert_eq!(rows, plain, "an ENU frame named or configured reads the same");
-}
-
-/// What the body-frame speed should give once the core takes a speed-only measurement
-/// (`Measurement::GnssSpeed`): the drive on truth, no fix gated.
-#[test]
-#[ignore = "needs core: a speed-only GNSS measurement (Measurement::GnssSpeed { speed_mps, sigma_mps }) and an initialisation from fixes' course"]
-fn a_body_frame_gnss_velocity_is_used_as_a_speed() {
-    let body = with_velocity_frame("silent-vel-body-speed.mcap", "base_link", true);
-    let (code, out, err, rows) = run(&body, &[]);
-    assert_eq!(code, Some(0), "{err}");
-    assert!(number_after(filter_line(&out, "gyro"), "velocities used ") > 500, "{out}");
-    let last = rows_of(&rows, &body, "gyro").last().copied().unwrap().clone();
-    assert!(error_m(&last, &truth(&drive().1)) < 1.0);
 }
 
 // ---- item 12: a schema with another field order ----
@@ -853,21 +844,30 @@ fn a_drive_that_starts_backing_up_ends_on_truth_and_a_direction_change_is_named(
     warning(&err, &["wheelspeed:", "the GNSS course turned round after a standstill"]);
 }
 
-/// Unsigned wheels, initialised while backing up: after the direction change the wheel-speed
-/// filter should be back on truth. It is not: 504 of 600 fixes gated, radii 0.371 / 0.267 m.
+/// Unsigned wheels, initialised while backing up: while the car backs up the filters take it to
+/// drive forwards on a heading turned round, so the wheels' turn comes out mirrored and fixes
+/// are gated; once the course turns round after the standstill, the yaw is turned round, the
+/// calibration learnt backwards is forgotten, and from 15 s (5 s after setting off forwards)
+/// every estimate uses GNSS and lies within 0.5 m of truth.
 #[test]
-#[ignore = "needs core: unsigned wheels initialised while reversing diverge after the direction change (wheelspeed: 2 direction changes, 504/600 fixes gated, radii 0.371/0.267 m)"]
 fn unsigned_wheels_initialised_while_backing_up_end_on_truth() {
     let unsigned = reversing_unsigned();
     let early = config("silent-early-course-2.toml", EARLY_COURSE);
-    let (code, out, err, rows) = run(&unsigned, &["--config", s(&early)]);
+    let (code, _, err, rows) = run(&unsigned, &["--config", s(&early)]);
     assert_eq!(code, Some(0), "{err}");
     let truth = truth(&reversing().1);
+    let used = csv_header(&unsigned).iter().position(|h| h == "gnss_used").unwrap();
     for filter in ["wheelspeed", "gyro"] {
-        assert!(number_after(filter_line(&out, filter), "gated ") < 20, "{out}");
-        let last = rows_of(&rows, &unsigned, filter).last().copied().unwrap().clone();
-        let e = error_m(&last, &truth);
-        assert!(e < 2.0, "{filter}: ends {e:.2} m from truth");
+        let rows = rows_of(&rows, &unsigned, filter);
+        let t0: i64 = rows[0][0].parse().unwrap();
+        let late: Vec<_> =
+            rows.iter().filter(|r| r[0].parse::<i64>().unwrap() - t0 > 15_000_000_000).collect();
+        assert!(late.len() > 300, "{filter}: {} estimates after 15 s", late.len());
+        for r in late {
+            assert_eq!(r[used], "1", "{filter}: GNSS not used at {}", r[0]);
+            let e = error_m(r, &truth);
+            assert!(e < 0.5, "{filter}: {e:.2} m from truth at {}", r[0]);
+        }
     }
 }
 
@@ -906,7 +906,7 @@ fn wrapped_angles_across_a_gap_keep_their_turns_when_declared() {
 /// The same without the declaration: the core's unwrapping takes a step within half a turn as
 /// it is, whatever the wheel's rate predicts, so across the gap each wheel loses a turn.
 #[test]
-#[ignore = "needs core: WheelHealth::unwrap_step returns 0 for |step| <= pi even where the rate predicts several turns (a gap of dropped messages loses whole turns)"]
+
 fn wrapped_angles_across_a_gap_keep_their_turns_undeclared() {
     use core::f64::consts::TAU;
     let path = edited("silent-wraps-gap-2.mcap", |m, t, _| match m {

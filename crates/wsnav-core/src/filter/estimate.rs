@@ -69,6 +69,8 @@ pub struct Stats {
     pub velocities_used: u64,
     /// GNSS velocity components rejected by the gate.
     pub velocities_gated: u64,
+    /// GNSS speeds without a course pushed (body-frame velocities): no course updates from them.
+    pub speeds_without_course: u64,
     /// Wheel-differential yaw-window updates applied (gyro models).
     pub yaw_windows_used: u64,
     /// Yaw windows rejected by the gate.
@@ -108,6 +110,7 @@ impl Default for Stats {
             fixes_used: 0,
             fixes_gated: 0,
             velocities_used: 0,
+            speeds_without_course: 0,
             velocities_gated: 0,
             yaw_windows_used: 0,
             yaw_windows_gated: 0,

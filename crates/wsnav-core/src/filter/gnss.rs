@@ -4,7 +4,7 @@
 use libm::atan2;
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::model::{EAST, GyroTurn, NORTH, WheelTurn, YAW};
+use super::model::{EAST, GyroTurn, NORTH, RADII, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{Angles, SpeedWindow};
@@ -12,7 +12,7 @@ use super::{Filter, Model, Outcome, latency, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
-use crate::measurement::{GnssFix, GnssVelocity};
+use crate::measurement::{self, GnssFix, GnssVelocity};
 
 /// GNSS older than the last wheel sample by more than this is refused.
 const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
@@ -25,8 +25,14 @@ const REVERSED_COURSE_RAD: f64 = 2.5;
 const REVERSED_COURSES: u32 = 3;
 /// ...when they come within this distance of a standstill (m).
 const DIRECTION_CHANGE_WITHIN_M: f64 = 30.0;
+/// Cars back up briefly: of the stretches of driving before and after a change of direction of
+/// unsigned wheels, the one before is taken to be the one driven backwards when it was shorter
+/// than this (m), else the one after.
+const BACKED_UP_AT_MOST_M: f64 = 50.0;
 /// A change of the applied GNSS latency by more than this (s) reopens the radii's scale.
 const LATENCY_REOPENS_S: f64 = 0.03;
+/// With speeds but no courses, two fixes this far apart (m) give the first course.
+const FIX_BASELINE_M: f64 = 5.0;
 /// A pending first fix older than this cannot initialise the filter.
 const PENDING_FIX_NS: i64 = 2_000_000_000;
 
@@ -98,8 +104,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
-            self.pending_fix = Some(PendingFix { stamp_ns, antenna_enu_m, variance_m2 });
-            return Ok(Outcome::Waiting);
+            let fix = PendingFix { stamp_ns, antenna_enu_m, variance_m2 };
+            self.pending_fix = Some(fix);
+            return self.initialise_from_fixes(fix);
         }
         let observation = GnssPosition {
             antenna_enu_m,
@@ -132,6 +139,32 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Err(Error::NonFinite { field: "GNSS velocity" });
         }
         let speed_g = libm::hypot(velocity.east_mps, velocity.north_mps);
+        let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        self.push_speed(stamp_ns, speed_g, Some(course_g), velocity.sigma_mps)
+    }
+
+    /// Push a GNSS speed without a course (a body-frame velocity's magnitude): the speed window
+    /// as for a velocity, no course update. With only such speeds, the filter initialises on the
+    /// course between two fixes.
+    pub fn push_gnss_speed(&mut self, stamp_ns: i64, speed: &measurement::GnssSpeed) -> Result<Outcome> {
+        if !speed.speed_mps.is_finite() {
+            return Err(Error::NonFinite { field: "GNSS speed" });
+        }
+        if speed.speed_mps < 0.0 {
+            return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed.speed_mps });
+        }
+        self.speeds_without_course = true;
+        self.stats.speeds_without_course += 1;
+        self.push_speed(stamp_ns, speed.speed_mps, None, speed.sigma_mps)
+    }
+
+    fn push_speed(
+        &mut self,
+        stamp_ns: i64,
+        speed_g: f64,
+        course_g: Option<f64>,
+        sigma_mps: f64,
+    ) -> Result<Outcome> {
         if speed_g > 150.0 {
             return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed_g });
         }
@@ -142,12 +175,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         self.last_velocity_ns = Some(stamp_ns);
         let tuning = self.config.tuning;
-        let sigma_v = if velocity.sigma_mps.is_finite() && velocity.sigma_mps > 0.0 {
-            velocity.sigma_mps
-        } else {
-            tuning.gnss_speed_sigma_mps
-        };
-        let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        let sigma_v =
+            if sigma_mps.is_finite() && sigma_mps > 0.0 { sigma_mps } else { tuning.gnss_speed_sigma_mps };
         // The velocity was measured its latency before its stamp (see `latency`).
         let latency_s = self.latency.applied_s(self.latency_applied_s);
         if (latency_s - self.latency_applied_s).abs() > LATENCY_REOPENS_S {
@@ -156,7 +185,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.reopen_radius_scale()?;
         }
         let stamp_ns = stamp_ns.saturating_sub((latency_s * 1e9) as i64);
-        self.course_rate = (speed_g >= tuning.course_min_speed_mps).then(|| {
+        let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
+        self.course_rate = course_g.map(|course_g| {
             let rate = self.course_rate.map_or(0.0, |(t, c, _)| {
                 let dt = ns_to_s(stamp_ns.saturating_sub(t));
                 if dt > 0.0 && dt <= 1.5 { wrap_angle(course_g - c) / dt } else { 0.0 }
@@ -165,10 +195,13 @@ impl<const N: usize, M: Model> Filter<N, M> {
         });
         let closed = self.extend_speed_window(stamp_ns, speed_g);
         if self.ekf.is_none() {
-            return self.try_initialise(stamp_ns, speed_g, course_g, sigma_v);
+            return match course_g {
+                Some(course_g) => self.try_initialise(stamp_ns, speed_g, course_g, sigma_v),
+                None => Ok(Outcome::Waiting),
+            };
         }
         let mut outcome = Outcome::Unused;
-        if speed_g >= tuning.course_min_speed_mps {
+        if let Some(course_g) = course_g {
             outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
         }
         if let Some(closed) = closed {
@@ -225,6 +258,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 let p = ekf.covariance();
                 let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + sq(2.0 * self.travel_since_standing_m);
                 ekf.reset_block(&[EAST, NORTH], opened)?;
+                // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
+                // arm) had the wrong sign: forget the calibration learnt over that stretch.
+                let backwards = match self.segments {
+                    [_, Some(before)] if before.travel_m < BACKED_UP_AT_MOST_M => Some(before),
+                    [now, _] => now,
+                };
+                if let Some(s) = backwards {
+                    ekf.restore_tail(&s.start, RADII);
+                }
                 self.reversed_courses = 0;
                 self.stats.direction_changes += 1;
             }
@@ -283,8 +325,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
             / (2.0 * HALF as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
         let v: [f64; latency::LAGS] = core::array::from_fn(|i| (angles[i] - angles[i + 2 * HALF]) * scale);
         // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
-        // mimic: braking epochs are left out.
-        let decel_mps2 = (v[20] - v[0]) / 0.2;
+        // mimic: braking epochs are left out. The deceleration is taken across the whole scan:
+        // a choice by a candidate lag inside it would favour that lag through its noise.
+        let decel_mps2 =
+            (v[latency::LAGS - 1] - v[0]) / ((latency::LAGS - 1) as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
         if decel_mps2 > latency::MAX_DECELERATION_MPS2
             || p.speed_mps < self.config.tuning.course_min_speed_mps
         {
@@ -365,6 +409,36 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 
+    /// With speeds but no courses, the course is the direction between two fixes at least
+    /// [`FIX_BASELINE_M`] apart and at most [`PENDING_FIX_NS`] apart in time.
+    fn initialise_from_fixes(&mut self, fix: PendingFix) -> Result<Outcome> {
+        if !self.speeds_without_course {
+            return Ok(Outcome::Waiting);
+        }
+        let base = match self.baseline_fix {
+            Some(b) if fix.stamp_ns.saturating_sub(b.stamp_ns) <= PENDING_FIX_NS => b,
+            _ => {
+                self.baseline_fix = Some(fix);
+                return Ok(Outcome::Waiting);
+            }
+        };
+        let d = fix.antenna_enu_m - base.antenna_enu_m;
+        let (length_m, dt_s) = (d.norm(), ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns)));
+        if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
+            return Ok(Outcome::Waiting);
+        }
+        self.baseline_fix = None;
+        // The course across the baseline is as uncertain as both ends across it.
+        let speed_mps = length_m / dt_s;
+        let course_sigma_rad = libm::sqrt((base.variance_m2 + fix.variance_m2).max()) / length_m;
+        let outcome =
+            self.try_initialise(fix.stamp_ns, speed_mps, atan2(d.y, d.x), speed_mps * course_sigma_rad)?;
+        if outcome == Outcome::Waiting {
+            self.baseline_fix = Some(fix);
+        }
+        Ok(outcome)
+    }
+
     fn try_initialise(
         &mut self,
         stamp_ns: i64,
@@ -401,7 +475,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         p[(YAW, YAW)] =
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         self.initial_calibration(&mut x, &mut p, stamp_ns);
-        self.ekf = Some(Ekf::new(x, p)?);
+        let ekf = Ekf::new(x, p)?;
+        self.ekf = Some(ekf);
+        self.segments = [Some(super::Segment { start: ekf, travel_m: 0.0 }), None];
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);
         Ok(Outcome::Initialised)

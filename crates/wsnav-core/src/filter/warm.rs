@@ -130,8 +130,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
         let x = *ekf.state();
         let common = (M::Radii::right(&x) + M::Radii::left(&x)) * 0.5;
+        // Not counted as a reopened calibration: the latency that caused it is reported itself.
         ekf.inflate(&(common.grad / common.grad.norm_squared()), variance)?;
-        self.stats.calibration_reopened += 1;
         Ok(())
     }
 

@@ -52,10 +52,11 @@ impl WheelHealth {
     }
 
     /// Unwrap a step of an angle input: `d` is the step of the unwrapped angles so far, `expected`
-    /// the step the wheel's recent rate predicts. Returns the whole turns (rad) to add.
-    pub fn unwrap_step(d: f64, expected: f64) -> f64 {
+    /// the step the wheel's recent rate predicts, `wraps` true when the counter is known to wrap
+    /// (then a step within half a turn may hide whole turns too). Returns the turns (rad) to add.
+    pub fn unwrap_step(d: f64, expected: f64, wraps: bool) -> f64 {
         use core::f64::consts::{PI, TAU};
-        if d.abs() <= PI {
+        if d.abs() <= PI && !wraps {
             return 0.0;
         }
         let turns = libm::round((expected - d) / TAU);
@@ -117,11 +118,15 @@ mod tests {
 
     #[test]
     fn wraps_are_whole_turns_where_a_small_step_was_due() {
-        assert!((WheelHealth::unwrap_step(-TAU + 0.3, 0.32) - TAU).abs() < 1e-12);
-        assert!((WheelHealth::unwrap_step(TAU - 0.3, -0.32) + TAU).abs() < 1e-12);
-        assert!(WheelHealth::unwrap_step(0.3, 0.32).abs() < 1e-12);
+        assert!((WheelHealth::unwrap_step(-TAU + 0.3, 0.32, false) - TAU).abs() < 1e-12);
+        assert!((WheelHealth::unwrap_step(TAU - 0.3, -0.32, false) + TAU).abs() < 1e-12);
+        assert!(WheelHealth::unwrap_step(0.3, 0.32, false).abs() < 1e-12);
         // A real large step (1 Hz wheels on a motorway) is not a wrap.
-        assert!(WheelHealth::unwrap_step(97.0, 96.5).abs() < 1e-12);
+        assert!(WheelHealth::unwrap_step(97.0, 96.5, false).abs() < 1e-12);
+        // A gap of 0.2 s at 32 rad/s hides a turn in a counter known to wrap, not in another.
+        assert!((WheelHealth::unwrap_step(0.1, 6.4, true) - TAU).abs() < 1e-12);
+        assert!(WheelHealth::unwrap_step(0.1, 6.4, false).abs() < 1e-12);
+        assert!(WheelHealth::unwrap_step(0.1, 0.12, true).abs() < 1e-12);
     }
 
     #[test]

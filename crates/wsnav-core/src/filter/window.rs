@@ -93,7 +93,8 @@ impl RateWindow {
     }
 
     /// Summed (left + right) angles at `newest_ns - k step_ns` for `k = 0..K`, interpolated, in one
-    /// sweep back through the history; `NaN` where the history does not reach.
+    /// sweep back through the history (extrapolated at the last step's rate past the latest
+    /// sample); `NaN` where the history does not reach.
     pub fn summed_angles_on_grid<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
         let mut out = [f64::NAN; K];
         let Some(latest) = self.latest else { return out };
@@ -101,7 +102,7 @@ impl RateWindow {
         let mut k = 0; // entry(k) is the newest entry at or before the query, once found
         for (i, o) in out.iter_mut().enumerate() {
             let t = newest_ns.saturating_sub(i as i64 * step_ns);
-            if t > latest.stamp_ns {
+            if t > latest.stamp_ns && self.len == 0 {
                 continue;
             }
             while k < self.len && entry(k).stamp_ns > t {
@@ -110,7 +111,9 @@ impl RateWindow {
             if entry(k).stamp_ns > t {
                 break; // older than the history
             }
-            let (e, after) = (entry(k), entry(k.saturating_sub(1)));
+            // Past the latest sample, the last step's rate carries on (f > 1).
+            let k = k.max(1);
+            let (e, after) = (entry(k), entry(k - 1));
             let span = after.stamp_ns.saturating_sub(e.stamp_ns);
             let f = if span > 0 { t.saturating_sub(e.stamp_ns) as f64 / span as f64 } else { 0.0 };
             *o = e.left_rad + e.right_rad + f * (after.left_rad + after.right_rad - e.left_rad - e.right_rad);
@@ -229,6 +232,12 @@ mod tests {
                 Some((l, r)) => assert!((g - (l + r)).abs() < 1e-9, "{i}"),
                 None => assert!(g.is_nan(), "{i}"),
             }
+        }
+        // Past the latest sample (1.495 s), the last step's rate carries on.
+        let ahead: [f64; 3] = w.summed_angles_on_grid(1_525_000_000, 10_000_000);
+        for (i, g) in ahead.iter().enumerate() {
+            let want = 3.0 * 0.01 * (1525 - 10 * i) as f64 / 5.0;
+            assert!((g - want).abs() < 1e-9, "{i}: {g} vs {want}");
         }
     }
 

@@ -55,6 +55,7 @@ fn check(name: &str) {
             Measurement::Wheels(WheelSample::Rates { .. } | WheelSample::Speeds { .. }) => {
                 panic!("positions were given")
             }
+            Measurement::GnssSpeed(_) => panic!("the velocity is in an ENU frame"),
         }
     }
 }

@@ -73,6 +73,11 @@ fn hash(config: SimConfig) -> (u64, usize) {
                         h.f(x);
                     }
                 }
+                Measurement::GnssSpeed(v) => {
+                    h.word(6);
+                    h.f(v.speed_mps);
+                    h.f(v.sigma_mps);
+                }
             },
         }
     }

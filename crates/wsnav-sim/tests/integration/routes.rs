@@ -42,6 +42,7 @@ fn bits(e: &SimEvent) -> Vec<u64> {
             Measurement::GnssVelocity(g) => {
                 v.extend([g.east_mps, g.north_mps, g.sigma_mps].map(f64::to_bits));
             }
+            Measurement::GnssSpeed(g) => v.extend([g.speed_mps, g.sigma_mps].map(f64::to_bits)),
         },
     }
     v

@@ -190,3 +190,42 @@ fn a_drive_that_starts_backing_up_is_initialised_the_right_way_round() {
         }
     }
 }
+
+/// GNSS velocities given only as speeds (a receiver's body-frame velocity): the filters start on
+/// the course between two fixes and navigate on fixes and speeds alone, ending about where the
+/// drive with full velocities ends.
+#[test]
+fn gnss_speeds_without_course_navigate_like_velocities() {
+    use wsnav_core::measurement::GnssSpeed;
+    let d = drive(8.0);
+    let speeds: Vec<_> = d
+        .measurements
+        .iter()
+        .map(|m| match m.value {
+            Measurement::GnssVelocity(v) => Stamped {
+                value: Measurement::GnssSpeed(GnssSpeed {
+                    speed_mps: v.east_mps.hypot(v.north_mps),
+                    sigma_mps: v.sigma_mps,
+                }),
+                ..*m
+            },
+            _ => *m,
+        })
+        .collect();
+    for kind in KINDS {
+        let (full_out, _) = run(&d, &d.measurements, kind);
+        let (out, summary) = run(&d, &speeds, kind);
+        let (end, full_end) = (error_m(&d, out.last().unwrap()), error_m(&d, full_out.last().unwrap()));
+        println!(
+            "{}: speeds only end {end:.3} m (velocities {full_end:.3} m); fixes used {}, gated {}",
+            kind.name(),
+            summary.fixes.used,
+            summary.fixes.gated
+        );
+        assert!(summary.stats.speeds_without_course > 500, "{:?}", summary.stats);
+        assert!(summary.fixes.gated <= 5, "{summary:?}");
+        assert!(end < 0.3 && end < full_end + 0.15, "{end} m against {full_end} m");
+        let worst = out.iter().skip(out.len() / 4).map(|o| error_m(&d, o)).fold(0.0, f64::max);
+        assert!(worst < 0.5, "{}: {worst} m after the first quarter", kind.name());
+    }
+}

@@ -73,7 +73,9 @@ fn small_chunks(path: &std::path::Path, compression: Option<mcap::Compression>, 
         let (topic, kind) = match m.value {
             Measurement::Wheels(_) => ("/joint_states", MessageType::JointState),
             Measurement::GnssFix(_) => ("/gps/fix", MessageType::NavSatFix),
-            Measurement::GnssVelocity(_) => ("/gps/fix_velocity", MessageType::TwistWithCovarianceStamped),
+            Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_) => {
+                ("/gps/fix_velocity", MessageType::TwistWithCovarianceStamped)
+            }
             Measurement::Gyro { .. } => ("/imu/data", MessageType::Imu),
         };
         let id = *ids.entry(topic).or_insert_with(|| {
