@@ -70,12 +70,9 @@ impl FilterKind {
 
 /// One of the four filters, chosen at run time.
 #[derive(Clone, Debug)]
-#[cfg_attr(
-    feature = "alloc",
-    expect(
-        clippy::large_enum_variant,
-        reason = "the smoother's tape sizes the EKFs by their states; no variant is boxed on the hot path"
-    )
+#[expect(
+    clippy::large_enum_variant,
+    reason = "no_std and allocation-free: no Box; a session holds one filter, a few kB at most (the smoother's tape sizes the EKFs by their states)"
 )]
 pub enum AnyFilter {
     /// See [`WheelspeedFilter`].
@@ -565,7 +562,7 @@ impl Session {
     #[inline]
     pub fn push(&mut self, m: &Stamped<Measurement>) -> Step {
         let is_fix = matches!(m.value, Measurement::GnssFix(_));
-        let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_));
+        let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_));
         let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
         let mut step = Step {
             outcome: None,
