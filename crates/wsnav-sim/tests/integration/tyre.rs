@@ -265,8 +265,10 @@ fn column(header: &[String], name: &str) -> usize {
 fn the_real_rav4_segment_raises_no_alert() {
     // tests/data/comma2k19 as tests/test_comma2k19.py configures it: CAN rear wheel speeds
     // (m/s), the CAN yaw rate as the gyro, u-blox fixes (1 m assumed) and velocities from speed
-    // and bearing. Sixty seconds are less than the monitor's calibration and learning, so it
-    // runs here with 10 s of each: it then watches half the segment.
+    // and bearing. Sixty seconds are less than the monitor's calibration and learning (3 minutes
+    // by default: with the defaults it never watches here), so it runs with 10 s of each and a
+    // 1 mm design drop (its radii must then be steady within 0.25 mm, not 0.05 mm, over the 10 s):
+    // it then watches the last half of the segment.
     let ns = |t_s: f64| (t_s * 1e9).round() as i64;
     let mut measurements = Vec::new();
     let (h, rows) = csv("wheel_speeds.csv");
@@ -327,6 +329,7 @@ fn the_real_rav4_segment_raises_no_alert() {
             session.summary().stats
         );
         assert_eq!(session.summary().refused_total(), 0);
+        assert!(monitor.watching(), "{}: the monitor never watched", kind.name());
         assert!(alerts(&events).is_empty(), "{}: {events:?}", kind.name());
     }
 }
