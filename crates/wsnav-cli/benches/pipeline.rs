@@ -58,6 +58,8 @@ fn pipeline(c: &mut Criterion) {
             truth: None,
             collect_series: false,
             warm_start: Vec::new(),
+            smooth: false,
+            tyre_events: false,
         };
         group.bench_function(name, |b| {
             b.iter(|| {

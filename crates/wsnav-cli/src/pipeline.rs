@@ -22,6 +22,7 @@ use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::Measurement;
 use wsnav_core::metrics::{GnssOutage, PoseError};
 use wsnav_core::session::{FilterKind, Output, Reference, Session, SessionOptions, Summary, Truth};
+use wsnav_core::tyre::{TyreConfig, TyreEvent};
 use wsnav_core::{Calibration, Estimate};
 
 use wsnav_io::config::RunConfig;
@@ -55,6 +56,12 @@ pub struct RunSpec {
     /// Per filter (in `kinds` order), the calibration it starts from (a warm start); empty or
     /// `None`: the nominal values.
     pub warm_start: Vec<Option<Calibration>>,
+    /// Smooth the log (fixed-interval, [`Session::smooth`]): the estimates come at the end of
+    /// the log, smoothed, each with the forward one of its epoch ([`EstimateOut::forward`]).
+    pub smooth: bool,
+    /// Watch the rear radii for tyre events ([`wsnav_core::tyre`]); they are in
+    /// [`FilterOutcome::events`].
+    pub tyre_events: bool,
 }
 
 /// One estimate ready to be written.
@@ -62,8 +69,11 @@ pub struct RunSpec {
 pub struct EstimateOut {
     /// Which filter.
     pub kind: FilterKind,
-    /// The estimate with its geodetic position, output frame, NIS and full state.
+    /// The estimate with its geodetic position, output frame, NIS and full state (smoothed in a
+    /// smoothed run).
     pub output: Output,
+    /// In a smoothed run, the forward pass's estimate of the same epoch.
+    pub forward: Option<Output>,
 }
 
 /// Refused measurements of one kind (or reason): how many, and the first.
@@ -105,6 +115,16 @@ pub struct FilterOutcome {
     pub truth_track: Vec<(f64, f64)>,
     /// The last truth row seen (true radii at the end).
     pub truth_last: Option<TruthRow>,
+    /// Tyre events (with [`RunSpec::tyre_events`]), in time order.
+    pub events: Vec<TyreEvent>,
+    /// In a smoothed run with an outage: the errors inside the outage against the reference
+    /// (truth rows, else the withheld GNSS fixes), of the smoothed and of the forward outputs
+    /// (each interpolated to the reference's stamp), `(smoothed, forward)`.
+    pub smoothed_errors: Option<(Vec<PoseError>, Vec<PoseError>)>,
+    /// Why smoothing failed, when it did (the forward estimates were written instead).
+    pub smooth_error: Option<String>,
+    /// In a smoothed run, the drive's smoothed calibration (see `wsnav_core::smoother`).
+    pub smoothed_calibration: Option<Calibration>,
 }
 
 /// What a run gave.
@@ -277,6 +297,12 @@ struct FilterThread {
     /// Heights of the fixes the filter took: the first (its origin's, unless one is
     /// configured), whether the latest had none (NaN), the latest finite one.
     alt: FixHeights,
+    /// Smoothing: the forward outputs as they would have been written, held to the end.
+    smoothing: bool,
+    held: Vec<Output>,
+    /// Smoothing with an outage: the reference inside it (stamp, position, yaw or NaN).
+    outage: Option<GnssOutage>,
+    references: Vec<(i64, Geodetic, f64)>,
 }
 
 /// What the outputs say about height when fixes carry none (NaN altitude): the filter takes
@@ -292,6 +318,15 @@ impl FilterThread {
     fn push(&mut self, item: &SourceItem, sink: &mut Vec<EstimateOut>) {
         let m = &item.measurement;
         let step = self.session.push(m);
+        self.out.events.extend(step.tyre_events.iter().copied());
+        if self.smoothing
+            && self.session.options().reference != Reference::Truth
+            && let Measurement::GnssFix(fix) = m.value
+            && fix.position.is_valid()
+            && self.outage.is_some_and(|o| o.contains(m.stamp_ns))
+        {
+            self.references.push((m.stamp_ns, fix.position, f64::NAN));
+        }
         if let Some(e) = step.refused {
             let topic = self.topics[sensor_slot(item.sensor)].as_str();
             let what = || (format!("{topic} message {}", item.index), e.to_string());
@@ -329,7 +364,11 @@ impl FilterThread {
             if self.alt.origin_unknown == Some(true) && self.session.filter().config().origin.is_none() {
                 output.origin.alt_m = f64::NAN;
             }
-            sink.push(EstimateOut { kind: self.session.summary().kind, output });
+            if self.smoothing {
+                self.held.push(output);
+            } else {
+                sink.push(EstimateOut { kind: self.session.summary().kind, output, forward: None });
+            }
         }
         if self.truth.is_some() {
             self.push_truth(m.stamp_ns);
@@ -351,6 +390,9 @@ impl FilterThread {
             };
             self.out.truth_last = Some(row);
             let position = Geodetic { lat_deg: row.lat_deg, lon_deg: row.lon_deg, alt_m: f64::NAN };
+            if self.smoothing && self.outage.is_some_and(|o| o.contains(row.stamp_ns)) {
+                self.references.push((row.stamp_ns, position, row.yaw_rad));
+            }
             if self.collect
                 && let Some(frame) = self.session.output_frame()
             {
@@ -368,16 +410,95 @@ impl FilterThread {
         }
     }
 
-    fn finish(mut self) -> Result<FilterOutcome, Error> {
+    /// The outcome, and in a smoothed run the estimates to write.
+    fn finish(mut self) -> (Result<FilterOutcome, Error>, Vec<EstimateOut>) {
         if self.truth.is_some() {
             self.push_truth(i64::MAX);
         }
-        if let Some(e) = self.truth_error {
-            return Err(e);
+        if let Some(e) = self.truth_error.take() {
+            return (Err(e), Vec::new());
         }
+        let tail = if self.smoothing { self.smoothed() } else { Vec::new() };
         self.out.summary = self.session.summary();
-        Ok(self.out)
+        (Ok(self.out), tail)
     }
+
+    /// The smoothed estimates beside the held forward ones (the forward ones alone when
+    /// smoothing fails), and the errors inside the outage.
+    fn smoothed(&mut self) -> Vec<EstimateOut> {
+        let kind = self.session.summary().kind;
+        let held = core::mem::take(&mut self.held);
+        let smoothed = match self.session.smooth() {
+            Ok(s) if s.outputs.len() == held.len() => s,
+            Ok(s) => {
+                self.out.smooth_error =
+                    Some(format!("{} smoothed estimates for {} forward ones", s.outputs.len(), held.len()));
+                return held.into_iter().map(|output| EstimateOut { kind, output, forward: None }).collect();
+            }
+            Err(e) => {
+                self.out.smooth_error = Some(e.to_string());
+                return held.into_iter().map(|output| EstimateOut { kind, output, forward: None }).collect();
+            }
+        };
+        self.out.smoothed_calibration = smoothed.calibration;
+        let outs: Vec<EstimateOut> = smoothed
+            .outputs
+            .into_iter()
+            .zip(held)
+            .map(|(mut output, forward)| {
+                // The heights as the forward pass wrote them (fixes without one, see FixHeights).
+                output.position.alt_m = forward.position.alt_m;
+                output.origin.alt_m = forward.origin.alt_m;
+                EstimateOut { kind, output, forward: Some(forward) }
+            })
+            .collect();
+        if let (Some(frame), false) = (self.session.output_frame(), self.references.is_empty()) {
+            let refs: Vec<(i64, f64, f64, f64)> = self
+                .references
+                .iter()
+                .map(|(t, g, yaw)| {
+                    let p = frame.enu_from_geodetic(&Geodetic { alt_m: frame.origin().alt_m, ..*g });
+                    (*t, p.x, p.y, *yaw)
+                })
+                .collect();
+            let smoothed_errors = errors_against(&refs, outs.iter().map(|o| &o.output));
+            let forward_errors = errors_against(&refs, outs.iter().filter_map(|o| o.forward.as_ref()));
+            self.out.smoothed_errors = Some((smoothed_errors, forward_errors));
+        }
+        if self.collect {
+            self.out.estimates = outs.iter().filter_map(|o| o.forward.map(|f| f.estimate)).collect();
+        }
+        outs
+    }
+}
+
+/// The errors of `outputs` (in stamp order) against each reference `(stamp, east, north, yaw
+/// or NaN)` within their span: position interpolated linearly between the two outputs around
+/// it, heading the nearer one's.
+fn errors_against<'a>(
+    refs: &[(i64, f64, f64, f64)],
+    outputs: impl Iterator<Item = &'a Output>,
+) -> Vec<PoseError> {
+    let outputs: Vec<&Output> = outputs.collect();
+    let mut errors = Vec::new();
+    for &(t, east, north, yaw) in refs {
+        let i = outputs.partition_point(|o| o.estimate.stamp_ns < t);
+        let (Some(b), Some(a)) = (outputs.get(i), i.checked_sub(1).and_then(|j| outputs.get(j))) else {
+            continue;
+        };
+        let (a, b) = (&a.estimate, &b.estimate);
+        let span = (b.stamp_ns - a.stamp_ns) as f64;
+        let w = if span > 0.0 { (t - a.stamp_ns) as f64 / span } else { 0.0 };
+        let e = a.east_m + w * (b.east_m - a.east_m);
+        let n = a.north_m + w * (b.north_m - a.north_m);
+        let near = if w < 0.5 { a } else { b };
+        errors.push(PoseError {
+            stamp_ns: t,
+            position_m: (e - east).hypot(n - north),
+            heading_rad: wsnav_core::filter::wrap_angle(near.yaw_rad - yaw),
+        });
+    }
+    errors
 }
 
 /// Progress reports from the reader: messages read so far, of `total` when known.
@@ -447,7 +568,7 @@ pub fn run(
     let mut threads = Vec::new();
     for (i, &kind) in spec.kinds.iter().enumerate() {
         let warm_start = spec.warm_start.get(i).copied().flatten();
-        let session = Session::new(kind, spec.config.filter, SessionOptions { warm_start, ..options })
+        let mut session = Session::new(kind, spec.config.filter, SessionOptions { warm_start, ..options })
             .map_err(|error| match warm_start {
                 Some(c) => PipelineError::WarmStart {
                     kind,
@@ -457,6 +578,12 @@ pub fn run(
                 },
                 None => PipelineError::Config(format!("filter {}: {error}", kind.name())),
             })?;
+        if spec.smooth {
+            session.enable_smoothing();
+        }
+        if spec.tyre_events {
+            session.enable_tyre_monitor(TyreConfig::default());
+        }
         let truth = match &spec.truth {
             Some(p) => Some(TruthReader::open(p).map_err(PipelineError::Truth)?.peekable()),
             None => None,
@@ -471,6 +598,10 @@ pub fn run(
                 gnss_track: Vec::new(),
                 truth_track: Vec::new(),
                 truth_last: None,
+                events: Vec::new(),
+                smoothed_errors: None,
+                smooth_error: None,
+                smoothed_calibration: None,
             },
             session,
             topics: Sensor::ALL.map(|s| info.channel_of(s).map(|c| c.topic.clone()).unwrap_or_default()),
@@ -478,6 +609,10 @@ pub fn run(
             truth_error: None,
             collect: spec.collect_series,
             alt: FixHeights::default(),
+            smoothing: spec.smooth,
+            held: Vec::new(),
+            outage,
+            references: Vec::new(),
         });
     }
     let total: u64 =
@@ -506,7 +641,13 @@ pub fn run(
                                 break;
                             }
                         }
-                        t.finish()
+                        let (outcome, tail) = t.finish();
+                        for chunk in tail.chunks(BATCH) {
+                            if otx.send(chunk.to_vec()).is_err() {
+                                break;
+                            }
+                        }
+                        outcome
                     })
                     .expect("spawn a filter thread"),
             );

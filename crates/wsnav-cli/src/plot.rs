@@ -195,19 +195,21 @@ fn series_plot(
 /// values left out).
 fn error_series(report: &Report, value: impl Fn(&PoseError) -> f64) -> Vec<(String, Vec<(f64, f64)>)> {
     let t0 = outage_start_ns(report);
-    report
-        .filters
-        .iter()
-        .map(|f| {
-            let pts = f
-                .errors
-                .iter()
-                .map(|e| ((e.stamp_ns - t0) as f64 * 1e-9, value(e)))
-                .filter(|(_, v)| v.is_finite())
-                .collect();
-            (f.kind.name().to_owned(), pts)
-        })
-        .collect()
+    let points = |errors: &[PoseError]| -> Vec<(f64, f64)> {
+        errors
+            .iter()
+            .map(|e| ((e.stamp_ns - t0) as f64 * 1e-9, value(e)))
+            .filter(|(_, v)| v.is_finite())
+            .collect()
+    };
+    let mut series = Vec::new();
+    for f in &report.filters {
+        series.push((f.kind.name().to_owned(), points(&f.errors)));
+        if !f.smoothed_errors.is_empty() {
+            series.push((format!("{} smoothed", f.kind.name()), points(&f.smoothed_errors)));
+        }
+    }
+    series
 }
 
 fn error_growth(report: &Report, svg: &mut String) -> PlotResult {

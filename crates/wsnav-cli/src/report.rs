@@ -85,6 +85,21 @@ pub struct FilterReport {
     pub estimates: Vec<Estimate>,
     /// Errors against the reference during the outage (for the plots).
     pub errors: Vec<PoseError>,
+    /// In a smoothed run, the smoothed and the forward outputs' errors inside the outage, at the
+    /// same reference epochs (empty otherwise).
+    pub smoothed_errors: Vec<PoseError>,
+    /// The forward errors at those epochs.
+    pub forward_errors: Vec<PoseError>,
+    /// Tyre events, one line each (with `run --events`).
+    pub events: Vec<String>,
+}
+
+impl FilterReport {
+    /// Peak position error inside the outage, `(forward, smoothed)` (m), in a smoothed run.
+    pub fn smoothing_peaks(&self) -> Option<(f64, f64)> {
+        let peak = |e: &[PoseError]| e.iter().map(|e| e.position_m).fold(f64::NAN, f64::max);
+        (!self.smoothed_errors.is_empty()).then(|| (peak(&self.forward_errors), peak(&self.smoothed_errors)))
+    }
 }
 
 /// A whole report.
@@ -195,6 +210,36 @@ impl Report {
             out.push_str(&bound);
             out.push('\n');
         }
+        out.push_str(&self.smoothing_text());
+        out
+    }
+
+    /// Smoothed against forward: each filter's peak error inside the outage (empty when the run
+    /// was not smoothed).
+    pub fn smoothing_text(&self) -> String {
+        let mut out = String::new();
+        for f in &self.filters {
+            if let Some((fwd, smoothed)) = f.smoothing_peaks() {
+                let _ = writeln!(
+                    out,
+                    "{}: peak position error inside the outage: forward {fwd:.3} m, smoothed {smoothed:.3} m ({:.1}x)",
+                    f.kind.name(),
+                    fwd / smoothed
+                );
+            }
+        }
+        out
+    }
+
+    /// The tyre events, one line each (empty when there were none or none were watched for).
+    pub fn events_text(&self) -> String {
+        let mut out = String::new();
+        for f in &self.filters {
+            for e in &f.events {
+                out.push_str(e);
+                out.push('\n');
+            }
+        }
         out
     }
 
@@ -279,6 +324,14 @@ impl Report {
         }
         if let Some(bound) = self.angle_random_walk_text() {
             let _ = writeln!(out, "\n{bound}");
+        }
+        let smoothing = self.smoothing_text();
+        if !smoothing.is_empty() {
+            let _ = write!(out, "\n## Smoothed against forward\n\n{smoothing}");
+        }
+        let events = self.events_text();
+        if !events.is_empty() {
+            let _ = write!(out, "\n## Tyre events\n\n```\n{events}```\n");
         }
         out.push_str("\n```\n");
         out.push_str(&self.calibration_text());

@@ -137,6 +137,21 @@ pub struct TyreEvent {
     pub size_m: f64,
     /// 1-sigma of the size (m); NaN when not observable.
     pub sigma_m: f64,
+    /// The wheel's baseline radius the size is measured from (m): the learnt baseline for a
+    /// drop, the level it recovered from for a recovery, the old tyre's for a change; NaN when
+    /// not observable.
+    pub baseline_m: f64,
+}
+
+impl TyreEvent {
+    /// The signed change of the radius (m): negative for a drop, positive for a recovery, the
+    /// new radius minus the old for a change; NaN when not observable.
+    pub fn radius_change_m(&self) -> f64 {
+        match self.kind {
+            TyreEventKind::RadiusDrop => -self.size_m,
+            _ => self.size_m,
+        }
+    }
 }
 
 /// The events of one reading (at most four).
@@ -837,17 +852,32 @@ impl TyreMonitor {
                 (false, _) => Some(Wheel::RearLeft),
             };
             let sigma_m = sqrt(s.covariance_m2[w][w] + base_cov[w][w]);
-            let event = |kind, size_m| TyreEvent { stamp_ns: s.stamp_ns, kind, wheel, size_m, sigma_m };
+            let event = |kind, size_m, baseline_m| TyreEvent {
+                stamp_ns: s.stamp_ns,
+                kind,
+                wheel,
+                size_m,
+                sigma_m,
+                baseline_m,
+            };
             if at_stop {
                 // A new tyre: its radius is the baseline from now on.
-                update.events.push(event(TyreEventKind::TyreChanged, now[w] - self.level_m[w]));
+                update.events.push(event(
+                    TyreEventKind::TyreChanged,
+                    now[w] - self.level_m[w],
+                    self.level_m[w],
+                ));
                 self.dropped[w] = false;
                 new_baseline[w] = now[w];
             } else if !rise {
-                update.events.push(event(TyreEventKind::RadiusDrop, base[w] - now[w]));
+                update.events.push(event(TyreEventKind::RadiusDrop, base[w] - now[w], base[w]));
                 self.dropped[w] = true;
             } else if self.dropped[w] {
-                update.events.push(event(TyreEventKind::RadiusRecovered, now[w] - self.level_m[w]));
+                update.events.push(event(
+                    TyreEventKind::RadiusRecovered,
+                    now[w] - self.level_m[w],
+                    self.level_m[w],
+                ));
                 // Back within the design drop of the baseline: recovered, else a higher level.
                 self.dropped[w] = base[w] - now[w] > self.design(w);
                 if !self.dropped[w] {
@@ -920,6 +950,7 @@ impl TyreMonitor {
                 wheel: None,
                 size_m: f64::NAN,
                 sigma_m: f64::NAN,
+                baseline_m: f64::NAN,
             });
         }
     }

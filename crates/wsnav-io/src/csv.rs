@@ -77,8 +77,22 @@ pub struct EstimateCsv {
     /// Covariance columns `var_<state>`: the union of the kinds' states, in first-seen order.
     variances: Vec<&'static str>,
     with_filter: bool,
+    /// Smoothed rows: the forward estimate beside each, in `fwd_` columns.
+    with_forward: bool,
     started: bool,
     line: String,
+}
+
+/// One row's estimate: the estimate, its geodetic position and its covariance diagonal (in
+/// `estimate.state_names` order).
+#[derive(Clone, Copy, Debug)]
+pub struct Row<'a> {
+    /// The estimate.
+    pub estimate: &'a Estimate,
+    /// Its geodetic position.
+    pub position: &'a Geodetic,
+    /// Its covariance diagonal.
+    pub covariance_diagonal: &'a [f64],
 }
 
 impl EstimateCsv {
@@ -102,9 +116,20 @@ impl EstimateCsv {
             out: BufWriter::with_capacity(1 << 16, f),
             variances,
             with_filter: kinds.len() > 1,
+            with_forward: false,
             started: false,
             line: String::with_capacity(512),
         })
+    }
+
+    /// Create `path` for smoothed estimates of `kinds` with the forward ones beside them: after
+    /// the columns of [`EstimateCsv::create`] (but `filter`), the same columns but `stamp_ns`
+    /// again with a `fwd_` prefix (`fwd_east_m`, ..., `fwd_var_yaw`), then `filter`. Rows are
+    /// written with [`EstimateCsv::write_smoothed`].
+    pub fn create_smoothed(path: &Path, kinds: &[FilterKind]) -> Result<Self, Error> {
+        let mut csv = Self::create(path, kinds)?;
+        csv.with_forward = true;
+        Ok(csv)
     }
 
     fn start(&mut self, origin: Option<Geodetic>) -> Result<(), Error> {
@@ -114,6 +139,16 @@ impl EstimateCsv {
         for v in &self.variances {
             head.push_str(",var_");
             head.push_str(v);
+        }
+        if self.with_forward {
+            for c in &ESTIMATE_COLUMNS[1..] {
+                head.push_str(",fwd_");
+                head.push_str(c);
+            }
+            for v in &self.variances {
+                head.push_str(",fwd_var_");
+                head.push_str(v);
+            }
         }
         if self.with_filter {
             head.push_str(",filter");
@@ -132,13 +167,23 @@ impl EstimateCsv {
         origin: Geodetic,
         covariance_diagonal: &[f64],
     ) -> Result<(), Error> {
-        if !self.started {
-            self.start(Some(origin))?;
-        }
-        let e = estimate;
-        let mut line = core::mem::take(&mut self.line);
-        line.clear();
-        let _ = write!(line, "{}", e.stamp_ns);
+        self.write_row(kind, origin, &Row { estimate, position, covariance_diagonal }, None)
+    }
+
+    /// Write one smoothed estimate of `kind` with the forward one of the same epoch (a file made
+    /// by [`EstimateCsv::create_smoothed`]).
+    pub fn write_smoothed(
+        &mut self,
+        kind: FilterKind,
+        origin: Geodetic,
+        smoothed: &Row<'_>,
+        forward: &Row<'_>,
+    ) -> Result<(), Error> {
+        self.write_row(kind, origin, smoothed, Some(forward))
+    }
+
+    fn fields(&self, line: &mut String, row: &Row<'_>) {
+        let (e, position) = (row.estimate, row.position);
         for v in [
             position.lat_deg,
             position.lon_deg,
@@ -150,19 +195,45 @@ impl EstimateCsv {
             e.radius_left_m,
             e.radius_right_m,
         ] {
-            num(&mut line, v);
+            num(line, v);
         }
         line.push_str(if e.gnss_used { ",1" } else { ",0" });
-        num(&mut line, e.gyro_scale.unwrap_or(f64::NAN));
-        num(&mut line, e.gyro_bias_radps.unwrap_or(f64::NAN));
+        num(line, e.gyro_scale.unwrap_or(f64::NAN));
+        num(line, e.gyro_bias_radps.unwrap_or(f64::NAN));
         for v in &self.variances {
             let value = e
                 .state_names
                 .iter()
                 .position(|s| s == v)
-                .and_then(|i| covariance_diagonal.get(i).copied())
+                .and_then(|i| row.covariance_diagonal.get(i).copied())
                 .unwrap_or(f64::NAN);
-            num(&mut line, value);
+            num(line, value);
+        }
+    }
+
+    fn write_row(
+        &mut self,
+        kind: FilterKind,
+        origin: Geodetic,
+        row: &Row<'_>,
+        forward: Option<&Row<'_>>,
+    ) -> Result<(), Error> {
+        if !self.started {
+            self.start(Some(origin))?;
+        }
+        let mut line = core::mem::take(&mut self.line);
+        line.clear();
+        let _ = write!(line, "{}", row.estimate.stamp_ns);
+        self.fields(&mut line, row);
+        if self.with_forward {
+            match forward {
+                Some(f) => self.fields(&mut line, f),
+                None => {
+                    for _ in 0..ESTIMATE_COLUMNS.len() - 1 + self.variances.len() {
+                        line.push(',');
+                    }
+                }
+            }
         }
         if self.with_filter {
             line.push(',');

@@ -6,6 +6,10 @@
 //! - `/wsnav/<f>/estimate`: `wsnav.Estimate` (stamp, full state with names, covariance
 //!   diagonal, GNSS used, NIS).
 //!
+//! Smoothed runs write the smoothed estimates there and the forward pass on the same three
+//! leaves under `/wsnav/<f>/forward/` ([`FoxgloveWriter::write_forward`]). Tyre events are
+//! `foxglove.Log` messages on `/wsnav/events` ([`FoxgloveWriter::write_log`]).
+//!
 //! The writer takes plain [`EstimateRecord`]s, so it does not depend on filter internals.
 
 use std::collections::BTreeMap;
@@ -25,6 +29,18 @@ pub const POSE_IN_FRAME_SCHEMA: &str = r#"{"title":"foxglove.PoseInFrame","descr
 
 /// JSON schema of the `wsnav.Estimate` channel.
 pub const ESTIMATE_SCHEMA: &str = r#"{"title":"wsnav.Estimate","description":"One wsnav filter estimate: the full state, its covariance diagonal and GNSS statistics","type":"object","properties":{"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}},"stamp_ns":{"type":"integer","description":"Estimate time (ns), the wheel-sample header stamp"},"filter":{"type":"string"},"lat_deg":{"type":"number"},"lon_deg":{"type":"number"},"alt_m":{"type":"number"},"east_m":{"type":"number"},"north_m":{"type":"number"},"yaw_rad":{"type":"number","description":"Yaw, counter-clockwise from east"},"speed_mps":{"type":["number","null"]},"yaw_rate_radps":{"type":["number","null"]},"state_names":{"type":"array","items":{"type":"string"}},"state":{"type":"array","items":{"type":["number","null"]}},"covariance_diagonal":{"type":"array","items":{"type":["number","null"]}},"gnss_used":{"type":"boolean","description":"A GNSS measurement updated the filter since the previous estimate"},"nis":{"type":["number","null"],"description":"Normalised innovation squared of the last GNSS update"}}}"#;
+
+/// JSON schema of `foxglove.Log`.
+pub const LOG_SCHEMA: &str = r#"{"title":"foxglove.Log","description":"A log message","type":"object","properties":{"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"description":"Timestamp of log message"},"level":{"title":"foxglove.LogLevel","description":"Log level","oneOf":[{"title":"UNKNOWN","const":0},{"title":"DEBUG","const":1},{"title":"INFO","const":2},{"title":"WARNING","const":3},{"title":"ERROR","const":4},{"title":"FATAL","const":5}]},"message":{"type":"string","description":"Log message"},"name":{"type":"string","description":"Process or node name"},"file":{"type":"string","description":"Filename"},"line":{"type":"integer","minimum":0,"description":"Line number in the file"}}}"#;
+
+/// `foxglove.Log` levels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LogLevel {
+    /// 2.
+    Info,
+    /// 3.
+    Warning,
+}
 
 /// One estimate, as the command code fills it. Non-finite numbers are written as JSON `null`.
 #[derive(Clone, Debug, PartialEq)]
@@ -77,8 +93,10 @@ pub struct FoxgloveWriter {
     file: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     schemas: [u16; 3],
-    /// filter name -> channel ids (location, pose, estimate)
+    /// filter name (or `<filter>/forward`) -> channel ids (location, pose, estimate)
     channels: BTreeMap<String, [u16; 3]>,
+    /// The `/wsnav/events` channel, once written to.
+    log_channel: Option<u16>,
     buf: Vec<u8>,
 }
 
@@ -112,7 +130,14 @@ impl FoxgloveWriter {
         ]) {
             *slot = writer.add_schema(name, "jsonschema", text.as_bytes()).map_err(err)?;
         }
-        Ok(Self { file, writer, schemas, channels: BTreeMap::new(), buf: Vec::with_capacity(1024) })
+        Ok(Self {
+            file,
+            writer,
+            schemas,
+            channels: BTreeMap::new(),
+            log_channel: None,
+            buf: Vec::with_capacity(1024),
+        })
     }
 
     fn channels_of(&mut self, filter: &str) -> Result<[u16; 3]> {
@@ -134,7 +159,58 @@ impl FoxgloveWriter {
     /// Write one estimate of `filter` (a topic-safe name such as `wheelspeed` or `gyro`) on its
     /// three channels.
     pub fn write(&mut self, filter: &str, r: &EstimateRecord) -> Result<()> {
-        let ids = self.channels_of(filter)?;
+        self.write_on(filter, filter, r)
+    }
+
+    /// Write one forward-pass estimate of `filter` beside the smoothed ones: on
+    /// `/wsnav/<filter>/forward/{location,pose,estimate}`.
+    pub fn write_forward(&mut self, filter: &str, r: &EstimateRecord) -> Result<()> {
+        self.write_on(&format!("{filter}/forward"), filter, r)
+    }
+
+    /// Write a `foxglove.Log` message on `/wsnav/events` (`name` the process or filter).
+    pub fn write_log(&mut self, stamp_ns: i64, level: LogLevel, name: &str, message: &str) -> Result<()> {
+        let write_err = |file: &PathBuf, e: &dyn core::fmt::Display| Error::Write {
+            file: file.clone(),
+            topic: Some("/wsnav/events".to_owned()),
+            what: e.to_string(),
+        };
+        let id = if let Some(id) = self.log_channel {
+            id
+        } else {
+            let schema = self
+                .writer
+                .add_schema("foxglove.Log", "jsonschema", LOG_SCHEMA.as_bytes())
+                .map_err(|e| write_err(&self.file, &e))?;
+            let id = self
+                .writer
+                .add_channel(schema, "/wsnav/events", "json", &BTreeMap::new())
+                .map_err(|e| write_err(&self.file, &e))?;
+            self.log_channel = Some(id);
+            id
+        };
+        let level = match level {
+            LogLevel::Info => 2,
+            LogLevel::Warning => 3,
+        };
+        let value = json!({
+            "timestamp": timestamp(stamp_ns),
+            "level": level,
+            "message": message,
+            "name": name,
+            "file": "",
+            "line": 0,
+        });
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, &value).map_err(|e| write_err(&self.file, &e))?;
+        let log_time = u64::try_from(stamp_ns).unwrap_or(0);
+        let header =
+            mcap::records::MessageHeader { channel_id: id, sequence: 0, log_time, publish_time: log_time };
+        self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| write_err(&self.file, &e))
+    }
+
+    fn write_on(&mut self, key: &str, filter: &str, r: &EstimateRecord) -> Result<()> {
+        let ids = self.channels_of(key)?;
         let t = timestamp(r.stamp_ns);
         let log_time = u64::try_from(r.stamp_ns).unwrap_or(0);
         let var = |s: f64| if s.is_finite() && s > 0.0 { s * s } else { 0.0 };

@@ -59,6 +59,7 @@ mod chunks;
 pub mod config;
 pub mod csv;
 pub mod decode;
+pub mod events;
 pub mod foxglove;
 mod linear;
 mod records;

@@ -74,6 +74,9 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
             calibration_final: r.final_estimate.as_ref().map(Calibration::of),
             estimates: if collect { r.estimates } else { Vec::new() },
             errors: if collect { r.errors } else { Vec::new() },
+            smoothed_errors: Vec::new(),
+            forward_errors: Vec::new(),
+            events: Vec::new(),
         });
     }
     print!("{}", report.table_text());

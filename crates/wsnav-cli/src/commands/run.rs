@@ -6,7 +6,8 @@ use anyhow::Context as _;
 use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, Refused, RunOutcome, RunSpec};
 use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
 use wsnav_core::session::{FilterKind, MEASUREMENT_KINDS};
-use wsnav_io::csv::EstimateCsv;
+use wsnav_io::csv::{EstimateCsv, Row};
+use wsnav_io::foxglove::LogLevel;
 use wsnav_io::source::Sensor;
 use wsnav_io::{EstimateRecord, FoxgloveWriter};
 
@@ -51,6 +52,15 @@ pub struct Args {
     /// FILE.<filter>.json for each.
     #[arg(long, value_name = "FILE.json")]
     pub calibration_out: Option<PathBuf>,
+    /// Smooth the whole log (fixed-interval RTS): the CSV, MCAP and report carry the smoothed
+    /// estimates, the forward ones beside them (CSV `fwd_` columns, MCAP
+    /// /wsnav/<filter>/forward/...); the calibration out is the smoothed drive's.
+    #[arg(long)]
+    pub smooth: bool,
+    /// Watch the rear radii for tyre events and write them, one JSON object per line (see
+    /// docs/cli.md); also in the summary, the report and the MCAP (/wsnav/events).
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub events: Option<PathBuf>,
 }
 
 /// The calibration file of `kind` for `--calibration-in/--calibration-out FILE`: FILE itself
@@ -101,8 +111,8 @@ pub fn parse_outage(text: &str) -> anyhow::Result<(f64, f64)> {
     Ok((start, end))
 }
 
-fn record(o: &EstimateOut) -> EstimateRecord {
-    let (e, p) = (&o.output.estimate, &o.output.position);
+fn record(o: &wsnav_core::session::Output) -> EstimateRecord {
+    let (e, p) = (&o.estimate, &o.position);
     EstimateRecord {
         stamp_ns: e.stamp_ns,
         lat_deg: p.lat_deg,
@@ -113,11 +123,11 @@ fn record(o: &EstimateOut) -> EstimateRecord {
         yaw_rad: e.yaw_rad,
         speed_mps: e.speed_mps,
         yaw_rate_radps: e.yaw_rate_radps,
-        state: o.output.state.state().to_vec(),
+        state: o.state.state().to_vec(),
         state_names: e.state_names.iter().map(|s| (*s).to_owned()).collect(),
-        covariance_diagonal: o.output.state.variances().to_vec(),
+        covariance_diagonal: o.state.variances().to_vec(),
         gnss_used: e.gnss_used,
-        nis: o.output.nis,
+        nis: o.nis,
         sigma_east_m: e.sigma_east_north_m[0],
         sigma_north_m: e.sigma_east_north_m[1],
     }
@@ -166,9 +176,16 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         truth: args.truth.clone(),
         collect_series: args.report.is_some(),
         warm_start,
+        smooth: args.smooth,
+        tyre_events: args.events.is_some(),
     };
     let mut csv = match &args.csv {
+        Some(p) if args.smooth => Some(EstimateCsv::create_smoothed(p, &kinds)?),
         Some(p) => Some(EstimateCsv::create(p, &kinds)?),
+        None => None,
+    };
+    let mut events_out = match &args.events {
+        Some(p) => Some(wsnav_io::events::EventsWriter::create(p)?),
         None => None,
     };
     let mut fox = match &args.out {
@@ -192,11 +209,28 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             }
             Some(_) => {}
         }
+        let row = |out: &wsnav_core::session::Output| -> (wsnav_core::Estimate, wsnav_core::geo::Geodetic) {
+            (out.estimate, out.position)
+        };
         if let Some(c) = csv.as_mut() {
-            c.write(o.kind, &o.output.estimate, &o.output.position, origin_here, o.output.state.variances())?;
+            let (e, p) = row(&o.output);
+            let smoothed =
+                Row { estimate: &e, position: &p, covariance_diagonal: o.output.state.variances() };
+            match &o.forward {
+                Some(fwd) => {
+                    let (fe, fp) = row(fwd);
+                    let forward =
+                        Row { estimate: &fe, position: &fp, covariance_diagonal: fwd.state.variances() };
+                    c.write_smoothed(o.kind, origin_here, &smoothed, &forward)?;
+                }
+                None => c.write(o.kind, &e, &p, origin_here, o.output.state.variances())?,
+            }
         }
         if let Some(f) = fox.as_mut() {
-            f.write(o.kind.name(), &record(o))?;
+            f.write(o.kind.name(), &record(&o.output))?;
+            if let Some(fwd) = &o.forward {
+                f.write_forward(o.kind.name(), &record(fwd))?;
+            }
         }
         Ok(())
     };
@@ -206,6 +240,27 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     let closed: anyhow::Result<()> = (|| {
         if let Some(c) = csv.take() {
             c.finish()?;
+        }
+        if let Ok(o) = &result {
+            for f in &o.filters {
+                let name = f.summary.kind.name();
+                for e in &f.events {
+                    if let Some(w) = events_out.as_mut() {
+                        w.write(name, e)?;
+                    }
+                    if let Some(fox) = fox.as_mut() {
+                        let level = if e.kind == wsnav_core::tyre::TyreEventKind::RadiiNotObservable {
+                            LogLevel::Info
+                        } else {
+                            LogLevel::Warning
+                        };
+                        fox.write_log(e.stamp_ns, level, name, &wsnav_io::events::event_text(name, e))?;
+                    }
+                }
+            }
+        }
+        if let Some(w) = events_out.take() {
+            w.finish()?;
         }
         if let Some(f) = fox.take() {
             f.finish()?;
@@ -267,7 +322,7 @@ fn write_calibrations(
     for f in &outcome.filters {
         let kind = f.summary.kind;
         let path = calibration_path(file, kind, kinds);
-        let Some(c) = &f.summary.calibration else {
+        let Some(c) = f.smoothed_calibration.as_ref().or(f.summary.calibration.as_ref()) else {
             anyhow::bail!(
                 "--calibration-out {}: {} never initialised (no GNSS fix and course): no calibration to write",
                 path.display(),
@@ -423,6 +478,34 @@ fn print_filter(f: &FilterOutcome, t0_ns: i64, spec: &RunSpec) {
         }
         None => println!("  never initialised (no GNSS fix and course)"),
     }
+    if let Some(why) = &f.smooth_error {
+        eprintln!("warning: {}: smoothing failed ({why}); the forward estimates were written", s.kind.name());
+    } else if spec.smooth {
+        print!("  smoothed");
+        if let Some((smoothed, forward)) = &f.smoothed_errors {
+            let peak = |e: &[wsnav_core::metrics::PoseError]| {
+                e.iter().map(|e| e.position_m).fold(f64::NAN, f64::max)
+            };
+            print!(
+                ": peak position error inside the outage: forward {:.3} m, smoothed {:.3} m",
+                peak(forward),
+                peak(smoothed)
+            );
+        }
+        println!();
+    }
+    if spec.tyre_events {
+        let alerts =
+            f.events.iter().filter(|e| e.kind != wsnav_core::tyre::TyreEventKind::RadiiNotObservable).count();
+        println!("  tyre events: {} ({alerts} alerts or changes)", f.events.len());
+        for e in &f.events {
+            println!(
+                "    {:.1} s: {}",
+                secs(e.stamp_ns, t0_ns),
+                wsnav_io::events::event_text(s.kind.name(), e)
+            );
+        }
+    }
     if s.stats.speeds_without_course > 0 {
         println!(
             "  {} GNSS velocities in a body frame were used as speeds, with no course (the first course from two fixes)",
@@ -536,6 +619,9 @@ fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
             calibration_final: s.last.as_ref().map(Calibration::of),
             estimates: f.estimates.clone(),
             errors: f.errors.clone(),
+            smoothed_errors: f.smoothed_errors.as_ref().map(|e| e.0.clone()).unwrap_or_default(),
+            forward_errors: f.smoothed_errors.as_ref().map(|e| e.1.clone()).unwrap_or_default(),
+            events: f.events.iter().map(|e| wsnav_io::events::event_text(s.kind.name(), e)).collect(),
         });
     }
     if let Some(f) = o.filters.first() {

@@ -6,7 +6,7 @@ use anyhow::Context as _;
 use wsnav_core::geo::EnuFrame;
 use wsnav_io::Ros2LogWriter;
 use wsnav_io::csv::TruthCsv;
-use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};
+use wsnav_sim::{Puncture, RearWheel, Scenario, SimConfig, SimEvent, Simulator, TyreChange};
 
 use super::{Context, UsageError, progress_bar};
 
@@ -38,6 +38,36 @@ pub struct Args {
     /// GNSS fix and velocity rate (Hz, 1..=20).
     #[arg(long)]
     pub gnss_rate: Option<f64>,
+    /// A slow puncture: the radius of WHEEL (left, right or both) falls by DROP_MM over
+    /// DURATION_S from START_S on, e.g. left:300:60:0.5.
+    #[arg(long, value_name = "WHEEL:START_S:DURATION_S:DROP_MM")]
+    pub puncture: Option<String>,
+    /// A tyre change at the first standstill from AT_S on: the radius of WHEEL steps by STEP_MM,
+    /// e.g. right:750:0.8 (the paper's loops never stop: use stop-and-go).
+    #[arg(long, value_name = "WHEEL:AT_S:STEP_MM", allow_hyphen_values = true)]
+    pub tyre_change: Option<String>,
+}
+
+/// `WHEEL:numbers...` of `--puncture` / `--tyre-change`.
+fn wheel_and_numbers(option: &str, text: &str, count: usize) -> anyhow::Result<(RearWheel, Vec<f64>)> {
+    let bad = || {
+        UsageError(format!(
+            "--{option} '{text}': expected left|right|both followed by {count} numbers, ':'-separated"
+        ))
+    };
+    let mut parts = text.split(':');
+    let wheel = match parts.next().map(str::trim) {
+        Some("left") => RearWheel::Left,
+        Some("right") => RearWheel::Right,
+        Some("both") => RearWheel::Both,
+        _ => return Err(bad().into()),
+    };
+    let numbers: Vec<f64> =
+        parts.map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    if numbers.len() != count || !numbers.iter().all(|v| v.is_finite()) {
+        return Err(bad().into());
+    }
+    Ok((wheel, numbers))
 }
 
 /// The scenario by name, or a usage error listing the names.
@@ -62,6 +92,15 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     }
     if let Some(r) = args.gnss_rate {
         config.gnss_rate_hz = r;
+    }
+    if let Some(text) = &args.puncture {
+        let (wheel, v) = wheel_and_numbers("puncture", text, 3)?;
+        config.tyres.puncture =
+            Some(Puncture { wheel, start_s: v[0], duration_s: v[1], drop_m: v[2] * 1e-3 });
+    }
+    if let Some(text) = &args.tyre_change {
+        let (wheel, v) = wheel_and_numbers("tyre-change", text, 2)?;
+        config.tyres.change = Some(TyreChange { wheel, at_s: v[0], step_m: v[1] * 1e-3 });
     }
     let frame = EnuFrame::new(config.origin);
     let expected =

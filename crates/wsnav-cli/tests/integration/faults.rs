@@ -384,6 +384,8 @@ fn run_log(log: &Path, sim: &SimConfig, angle_wraps: bool) -> Ran {
         truth: None,
         collect_series: false,
         warm_start: Vec::new(),
+        smooth: false,
+        tyre_events: false,
     };
     let mut last: std::collections::HashMap<FilterKind, EstimateOut> = std::collections::HashMap::new();
     let mut in_order = true;

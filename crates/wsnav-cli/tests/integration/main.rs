@@ -6,4 +6,5 @@ mod cli;
 mod faults;
 mod hostile;
 mod silent;
+mod smooth_events;
 mod util;
