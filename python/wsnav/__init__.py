@@ -408,8 +408,16 @@ def simulate(
     wheel_rate_hz: Optional[float] = None,
     ticks_per_rev: Optional[int] = None,
     gnss_rate_hz: Optional[float] = None,
+    puncture: Optional[Tuple[str, float, float, float]] = None,
+    tyre_change: Optional[Tuple[str, float, float]] = None,
 ) -> Drive:
     """Simulate a drive with the core's seeded simulator (see ``wsnav.SCENARIOS``).
+
+    ``puncture=(wheel, start_s, duration_s, drop_m)``: a slow puncture, the radius of
+    ``"left"``, ``"right"`` or ``"both"`` rear wheels falling by ``drop_m`` over ``duration_s``
+    from ``start_s`` on. ``tyre_change=(wheel, at_s, step_m)``: at the first standstill from
+    ``at_s`` on, that radius steps by ``step_m`` (the paper's loops never stop: use
+    ``"stop-and-go"``).
 
     ``None`` keeps the scenario's default (garage: 230 s, 1 kHz wheels at 100 ticks/rev,
     10 Hz GNSS, 100 Hz gyro). The drive carries ground truth and ``drive.config``, the
@@ -426,7 +434,24 @@ def simulate(
     seed = int(seed)
     if seed < 0:
         raise InputError(f"seed must be non-negative, not {seed}")
-    return Drive(_wsnav._simulate(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz))
+    def tup(value: Any, n: int, what: str) -> Any:
+        if value is None:
+            return None
+        try:
+            wheel, *numbers = value
+            numbers = [float(v) for v in numbers]
+        except (TypeError, ValueError):
+            raise InputError(f"{what} must be a (wheel, {n} numbers) tuple, not {value!r}") from None
+        if len(numbers) != n:
+            raise InputError(f"{what} must be a (wheel, {n} numbers) tuple, not {value!r}")
+        return (str(wheel), *numbers)
+
+    return Drive(
+        _wsnav._simulate(
+            scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz,
+            tup(puncture, 3, "puncture"), tup(tyre_change, 2, "tyre_change"),
+        )
+    )
 
 
 def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True) -> Drive:
@@ -471,6 +496,14 @@ class Result:
     gyro calibration with covariances and 1-sigmas when the outage began and at the end, each a
     dict that ``run(calibration=...)`` takes back, or None), ``origin`` (ENU origin lat, lon, alt)
     and ``loop_s`` (time of the Rust loop, s).
+
+    With ``run(..., smooth=True)`` the columns are the fixed-interval smoothed estimates (speed
+    and yaw rate stay the forward pass's) and ``forward`` is a :class:`Result` with the forward
+    pass's columns (the rest shared); else ``forward`` is None. With ``run(..., events=True)``,
+    ``events`` is the list of tyre events, dicts with the keys of the CLI's ``run --events``
+    lines (``stamp_ns``, ``kind``, ``wheel``, ``radius_change_m``, ``sigma_m``,
+    ``baseline_radius_m``, ``filter``; None for unknowns), and :meth:`events_to_pandas` a
+    DataFrame of them; without it ``events`` is empty.
     """
 
     stamp_ns: np.ndarray
@@ -497,6 +530,8 @@ class Result:
     origin: Optional[Tuple[float, float, float]]
     outage_ns: Optional[Tuple[int, int]]
     loop_s: float
+    forward: Optional["Result"]
+    events: List[Dict[str, Any]]
 
     _COLUMNS = (
         "stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps",
@@ -516,6 +551,29 @@ class Result:
         self.origin = out["origin"]
         self.outage_ns = out["outage_ns"]
         self.loop_s = out["loop_s"]
+        self.events = list(out.get("events") or [])
+        self.tyre_monitor = bool(out.get("tyre_monitor", False))
+        forward = out.get("forward")
+        if forward is not None:
+            self.forward = Result({**out, **forward, "forward": None})
+        else:
+            self.forward = None
+
+    @property
+    def smoothed(self) -> bool:
+        """True when the columns are smoothed (``run(..., smooth=True)``)."""
+        return self.forward is not None
+
+    def events_to_pandas(self) -> Any:
+        """The tyre events as a pandas DataFrame, one row per event, the columns of
+        :attr:`events` (empty, with those columns, when there were none). Needs pandas
+        (``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Result.events_to_pandas() needs pandas: pip install pandas") from None
+        columns = ["stamp_ns", "kind", "wheel", "radius_change_m", "sigma_m", "baseline_radius_m", "filter"]
+        return pd.DataFrame(self.events, columns=columns)
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
@@ -610,6 +668,8 @@ def run(
     output_rate_hz: Optional[float] = None,
     reference: str = "auto",
     calibration: CalibrationLike = None,
+    smooth: bool = False,
+    events: bool = False,
 ) -> Result:
     """Run one filter (``wsnav.FILTERS``) over a drive, in Rust with the GIL released.
 
@@ -622,6 +682,11 @@ def run(
     ``calibration`` starts the filter from a calibration (a warm start): a dict as
     ``result.calibration["final"]`` gives it, or a JSON file as the CLI's ``--calibration-out``
     writes it; a calibration of another vehicle (``vehicle.id`` in the config) is refused.
+    ``smooth=True`` smooths the whole drive (fixed-interval, Rauch-Tung-Striebel): the result's
+    arrays are smoothed and ``result.forward`` holds the forward pass (``metrics``, ``errors`` and
+    ``calibration`` stay the forward pass's). ``events=True`` watches the rear radii for tyre
+    events (a slow puncture, a tyre changed at a stop; ``result.events``), and reopens the radii
+    when it sees one, as the CLI's ``run --events`` does.
 
     A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
     a wheel stuck, a calibration reopened, the clock reset) warns with :class:`WsnavWarning`, one
@@ -653,6 +718,8 @@ def run(
             reference,
             calibration_json,
             calibration_path,
+            bool(smooth),
+            bool(events),
         )
     )
     _warn_about(result, drive)

@@ -51,6 +51,8 @@ def _simulate(
     wheel_rate_hz: Optional[float],
     ticks_per_rev: Optional[int],
     gnss_rate_hz: Optional[float],
+    puncture: Optional[Tuple[str, float, float, float]] = None,
+    tyre_change: Optional[Tuple[str, float, float]] = None,
 ) -> Dict[str, Any]: ...
 def _read_mcap(path: str, config: Optional[Dict[str, Any]], config_origin: str) -> Dict[str, Any]: ...
 def _run(
@@ -63,6 +65,8 @@ def _run(
     reference: str,
     calibration_json: Optional[str] = None,
     calibration_path: Optional[str] = None,
+    smooth: bool = False,
+    tyre_events: bool = False,
 ) -> Dict[str, Any]: ...
 def _study_reference(
     scenario: str = "garage",

@@ -480,7 +480,8 @@ type Column = (&'static str, fn(&sim::TruthSample) -> f64);
 
 /// Simulate a drive; see `wsnav.simulate`.
 #[pyfunction]
-#[pyo3(signature = (scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz))]
+#[pyo3(signature = (scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz, puncture=None, tyre_change=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn _simulate<'py>(
     py: Python<'py>,
     scenario: &str,
@@ -489,8 +490,27 @@ pub fn _simulate<'py>(
     wheel_rate_hz: Option<f64>,
     ticks_per_rev: Option<u32>,
     gnss_rate_hz: Option<f64>,
+    puncture: Option<(String, f64, f64, f64)>,
+    tyre_change: Option<(String, f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let config = sim_config(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz)?;
+    let mut config = sim_config(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz)?;
+    let wheel = |name: &str, what: &str| match name {
+        "left" => Ok(sim::RearWheel::Left),
+        "right" => Ok(sim::RearWheel::Right),
+        "both" => Ok(sim::RearWheel::Both),
+        _ => Err(BindingError::input(format!(
+            "{what}: wheel must be \"left\", \"right\" or \"both\", not {name:?}"
+        ))),
+    };
+    if let Some((w, start_s, duration_s, drop_m)) = puncture {
+        let wheel = wheel(&w, "puncture")?;
+        config.tyres.puncture = Some(sim::Puncture { wheel, start_s, duration_s, drop_m });
+    }
+    if let Some((w, at_s, step_m)) = tyre_change {
+        let wheel = wheel(&w, "tyre_change")?;
+        config.tyres.change = Some(sim::TyreChange { wheel, at_s, step_m });
+    }
+    config.validate().map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
     let (streams, drive) = py.detach(move || -> Result<_> {
         let drive =
             sim::simulate(config).map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;

@@ -15,6 +15,7 @@ use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseEr
 use wsnav_core::session::{
     FilterKind, MEASUREMENT_KINDS, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth,
 };
+use wsnav_core::tyre::{TyreConfig, TyreEvent};
 use wsnav_core::{Calibration, Tuning};
 use wsnav_io::config::RunConfig;
 use wsnav_sim::study::{self, filter_config_for};
@@ -141,6 +142,11 @@ fn errors_dict<'py>(py: Python<'py>, errors: &[PoseError]) -> PyResult<Bound<'py
 
 struct RunOutput {
     columns: Columns,
+    /// In a smoothed run, the forward pass's columns (`columns` are then the smoothed ones), or
+    /// why smoothing failed.
+    forward: Option<std::result::Result<Columns, wsnav_core::Error>>,
+    /// Tyre events (with `tyre_events`).
+    events: Option<Vec<TyreEvent>>,
     errors: Vec<PoseError>,
     summary: Summary,
     /// GNSS fixes refused at latitude 0, longitude 0 exactly (counted in `summary.refused` too):
@@ -219,7 +225,7 @@ fn output_config(
 
 /// Run a filter over a drive's streams; see `wsnav.run`.
 #[pyfunction]
-#[pyo3(signature = (streams, filter, config, config_origin, gnss_outage_s, output_rate_hz, reference, calibration_json=None, calibration_path=None))]
+#[pyo3(signature = (streams, filter, config, config_origin, gnss_outage_s, output_rate_hz, reference, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run<'py>(
     py: Python<'py>,
@@ -232,6 +238,8 @@ pub fn _run<'py>(
     reference: &str,
     calibration_json: Option<&str>,
     calibration_path: Option<PathBuf>,
+    smooth: bool,
+    tyre_events: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let kind = filter_kind(filter)?;
     let run = output_config(config, config_origin, output_rate_hz)?;
@@ -312,10 +320,17 @@ pub fn _run<'py>(
             None => e,
         }
     })?;
+    if smooth {
+        session.enable_smoothing();
+    }
+    if tyre_events {
+        session.enable_tyre_monitor(TyreConfig::default());
+    }
     let out = py.detach(move || {
         let start = Instant::now();
         let mut columns = Columns::default();
         let mut errors = Vec::new();
+        let mut events = tyre_events.then(Vec::new);
         // Geodetic truth where the drive has it (simulated drives), else east/north in the
         // configured origin's frame.
         let poses = truth.zip(truth_frame).into_iter().flat_map(move |((t, [e, n, y]), frame)| {
@@ -336,6 +351,9 @@ pub fn _run<'py>(
             if let Some(o) = step.output {
                 columns.push(&o.estimate, &o.position, &o.state);
             }
+            if let Some(events) = events.as_mut() {
+                events.extend(step.tyre_events.iter().copied());
+            }
             match step.refused {
                 Some(wsnav_core::Error::NullIsland) => {
                     null_island.0 += 1;
@@ -350,8 +368,19 @@ pub fn _run<'py>(
             }
             errors.extend(step.error);
         }
+        let forward = smooth.then(|| {
+            session.smooth().map(|s| {
+                let mut smoothed = Columns::default();
+                for o in &s.outputs {
+                    smoothed.push(&o.estimate, &o.position, &o.state);
+                }
+                core::mem::replace(&mut columns, smoothed)
+            })
+        });
         RunOutput {
             columns,
+            forward,
+            events,
             errors,
             summary: session.summary(),
             null_island,
@@ -363,10 +392,39 @@ pub fn _run<'py>(
     result_dict(py, kind, out)
 }
 
+/// A tyre event as a dict: the fields of `run --events` (`wsnav_io::events`).
+fn event_dict<'py>(py: Python<'py>, filter: &str, e: &TyreEvent) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let num = |v: f64| v.is_finite().then_some(v);
+    d.set_item("stamp_ns", e.stamp_ns)?;
+    d.set_item("kind", e.kind.name())?;
+    d.set_item("wheel", e.wheel.map(wsnav_core::tyre::Wheel::name))?;
+    d.set_item("radius_change_m", num(e.radius_change_m()))?;
+    d.set_item("sigma_m", num(e.sigma_m))?;
+    d.set_item("baseline_radius_m", num(e.baseline_m))?;
+    d.set_item("filter", filter)?;
+    Ok(d)
+}
+
 fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     let names = kind.state_names();
     out.columns.into_dict(&d, names.len(), names)?;
+    match out.forward {
+        Some(Ok(forward)) => {
+            let f = PyDict::new(py);
+            forward.into_dict(&f, names.len(), names)?;
+            d.set_item("forward", f)?;
+        }
+        Some(Err(e)) => return Err(BindingError::from(e).context("smoothing").into()),
+        None => d.set_item("forward", py.None())?,
+    }
+    let events = PyList::empty(py);
+    for e in out.events.iter().flatten() {
+        events.append(event_dict(py, kind.name(), e)?)?;
+    }
+    d.set_item("events", events)?;
+    d.set_item("tyre_monitor", out.events.is_some())?;
     let summary = &out.summary;
     d.set_item("filter", kind.name())?;
     d.set_item("metrics", metrics_dict(py, summary.metrics)?)?;
@@ -444,6 +502,8 @@ pub fn _study_reference<'py>(
         }
         Ok(RunOutput {
             columns,
+            forward: None,
+            events: None,
             errors: r.errors,
             summary: r.summary,
             null_island: (0, None),
