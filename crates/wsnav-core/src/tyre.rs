@@ -356,6 +356,8 @@ const SCALE_MEMORY_BLOCKS: u32 = 120;
 const CLEAR_NATS: f64 = 3.0;
 /// Speed windows gated this long in a row (s) leave the radii unmeasured.
 const GATED_UNOBSERVABLE_S: f64 = 3.0;
+/// The mean radius reopened when the GNSS speeds stay gated (1-sigma, m).
+const GATED_REOPEN_M: f64 = 3e-3;
 /// Time in which a not-observable state is forgotten once observable again (s).
 const OBSERVABLE_AGAIN_S: f64 = 5.0;
 
@@ -419,6 +421,9 @@ struct Alarm {
     reopened: [bool; 3],
     /// Within a change window after a standstill.
     at_stop: bool,
+    /// Raised by the CUSUM (else by the filter: its speeds gated, its radii reopened; such an
+    /// alarm must earn the CUSUM's threshold from the evidence that follows it).
+    tested: bool,
 }
 
 /// Hypothesis `k` with size `delta` (m) as a shift in (mean, difference): drops of the right,
@@ -572,10 +577,36 @@ impl TyreMonitor {
         let moving = s.speed_mps.abs() >= self.config.min_speed_mps && v_a.abs() >= self.config.min_speed_mps;
         self.standstill(s);
         let decel = if dt_s > 0.0 { (v_a.abs() - s.speed_mps.abs()) / dt_s } else { 0.0 };
+        let was_gated_s = self.gated_s;
         if s.speed_used {
             self.gated_s = 0.0;
         } else if s.speed_gated || self.gated_s > 0.0 {
             self.gated_s += dt_s;
+        }
+        if was_gated_s < GATED_UNOBSERVABLE_S
+            && self.gated_s >= GATED_UNOBSERVABLE_S
+            && self.phase == Phase::Watching
+            && self.alarm.is_none()
+            && s.gnss_used
+            && moving
+            && !s.wheel_stuck
+        {
+            // The GNSS speeds have been gated for seconds while driving: the radii may have
+            // moved further than the filter's gate lets it follow (a fast leak, a tyre change).
+            // Reopen the mean radius so that the filter can take them again, and let the
+            // evidence from then on say what happened (an alarm without a CUSUM behind it).
+            let v = GATED_REOPEN_M * GATED_REOPEN_M;
+            update.reopen_m2[2] += v;
+            self.asked_m2 = add(&self.asked_m2, &[[v, 0.0], [0.0, 0.0]]);
+            self.alarm = Some(Alarm {
+                sums: Sums::default(),
+                observable_s: 0.0,
+                reopened: [false, false, true],
+                at_stop: self.change_window.is_some(),
+                tested: false,
+            });
+            self.cusum = [0.0; 6];
+            self.windows = [Sums::default(); 6];
         }
         let observable = s.gnss_used
             && self.gated_s < GATED_UNOBSERVABLE_S
@@ -587,11 +618,27 @@ impl TyreMonitor {
             && dt_s <= 2.0;
         self.observability(s, observable, dt_s, &mut update);
         if s.reopened {
-            // The filter moved its radii for a reason of its own (a latency found, another
-            // car's calibration): what was learnt may rest on what it corrected. Learn again.
-            self.phase = Phase::Settling { observable_s: 0.0, since: None };
-            self.alarm = None;
+            if self.phase == Phase::Watching {
+                // Watching, the filter reopened its radii because the GNSS contradicted them: a
+                // change too large for its gate (a fast leak, a tyre change). An alarm without a
+                // CUSUM behind it: the evidence from now on says what happened, or that it
+                // was nothing.
+                if self.alarm.is_none() {
+                    self.alarm = Some(Alarm {
+                        sums: Sums::default(),
+                        observable_s: 0.0,
+                        reopened: [true; 3],
+                        at_stop: self.change_window.is_some(),
+                        tested: false,
+                    });
+                }
+            } else {
+                // Still learning: what was learnt may rest on what the filter corrected.
+                self.phase = Phase::Settling { observable_s: 0.0, since: None };
+                self.alarm = None;
+            }
             self.cusum = [0.0; 6];
+            self.windows = [Sums::default(); 6];
             return update;
         }
         if !observable {
@@ -778,6 +825,7 @@ impl TyreMonitor {
                 observable_s: 0.0,
                 reopened: [false; 3],
                 at_stop: self.change_window.is_some(),
+                tested: true,
             };
             self.reopen_for(&mut alarm, best % 3, update);
             self.alarm = Some(alarm);
@@ -824,7 +872,8 @@ impl TyreMonitor {
         });
         let best = (0..6).max_by(|&a, &b| llr[a].total_cmp(&llr[b])).unwrap_or(2);
         let second = (0..6).filter(|&k| k != best).map(|k| llr[k]).fold(0.0, f64::max);
-        let clear = llr[best] - second >= CLEAR_NATS;
+        let clear =
+            llr[best] - second >= CLEAR_NATS && (alarm.tested || llr[best] >= self.config.threshold_nats);
         self.reopen_for(&mut alarm, best % 3, update);
         self.alarm = Some(alarm);
         let waited = alarm.observable_s;
@@ -834,6 +883,17 @@ impl TyreMonitor {
         self.alarm = None;
         self.cusum = [0.0; 6];
         self.windows = [Sums::default(); 6];
+        // An alarm whose evidence moves no wheel by half the design drop is no change (an alarm
+        // raised by gated speeds that the reopened radii explained, say): dropped silently.
+        let moved = alarm.sums.shift(self.one_d).map_or(0.0, |(shift, _)| {
+            let r = from_cd(&shift);
+            r[0].abs().max(if self.one_d { 0.0 } else { r[1].abs() })
+        });
+        let earned = alarm.tested || llr[best] >= self.config.threshold_nats;
+        if moved < 0.5 * self.config.design_drop_m || !earned {
+            self.change_window = None;
+            return;
+        }
         let wheels = WHEELS[best % 3];
         let rise = best >= 3;
         let at_stop = alarm.at_stop || self.change_window.is_some();
@@ -870,17 +930,24 @@ impl TyreMonitor {
                 self.dropped[w] = false;
                 new_baseline[w] = now[w];
             } else if !rise {
-                update.events.push(event(TyreEventKind::RadiusDrop, base[w] - now[w], base[w]));
+                // A wheel of a both-wheels alarm that has not dropped by half the design drop,
+                // or by its sigma, from its baseline is not reported (nor taken as dropped).
+                let drop_m = base[w] - now[w];
+                if best % 3 == 2 && drop_m < (0.5 * self.design(w)).max(sigma_m) {
+                    continue;
+                }
+                update.events.push(event(TyreEventKind::RadiusDrop, drop_m, base[w]));
                 self.dropped[w] = true;
             } else if self.dropped[w] {
-                update.events.push(event(
-                    TyreEventKind::RadiusRecovered,
-                    now[w] - self.level_m[w],
-                    self.level_m[w],
-                ));
-                // Back within the design drop of the baseline: recovered, else a higher level.
+                // Back within the design drop of the baseline: recovered; else the drop was
+                // smaller than first read (the filter had overshot): its level, silently.
                 self.dropped[w] = base[w] - now[w] > self.design(w);
                 if !self.dropped[w] {
+                    update.events.push(event(
+                        TyreEventKind::RadiusRecovered,
+                        now[w] - self.level_m[w],
+                        self.level_m[w],
+                    ));
                     new_baseline[w] = base[w];
                 }
             } else {

@@ -6,7 +6,9 @@
 //! with a two-minute outage every ten minutes, and counts the events.
 //!
 //! `cargo run --release -p wsnav-sim --example tyre_quiet -- [random drives] [paper hours]`
-//! (defaults 60 and 0.5: about 7 + 4 = 11 hours of driving)
+//! (defaults 40 and 0.5: 40 random drives stretched to 15 minutes each, 10 hours, and the eight
+//! paper scenarios half an hour each, 4 hours). The random drives are stretched because the
+//! monitor learns for minutes before it watches: most 200-600 s drives end before that.
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_core::tyre::{TyreConfig, TyreEventKind};
@@ -63,12 +65,13 @@ fn run(sim: &SimConfig, kind: FilterKind, label: &str, tally: &mut Tally) {
 }
 
 fn main() {
-    let randoms: u64 = std::env::args().nth(1).map_or(60, |s| s.parse().expect("drives"));
+    let randoms: u64 = std::env::args().nth(1).map_or(40, |s| s.parse().expect("drives"));
     let paper_h: f64 = std::env::args().nth(2).map_or(0.5, |s| s.parse().expect("hours"));
     for kind in [FilterKind::Wheelspeed, FilterKind::Gyro] {
         let mut tally = Tally::default();
         for seed in 1..=randoms {
             let mut sim = SimConfig::random(seed);
+            sim.stretch(900.0);
             if seed % 2 == 0 {
                 let mid = 0.5 * sim.duration_s;
                 sim.gnss_outages_s = vec![(mid, mid + 60.0)];
