@@ -64,11 +64,21 @@
 //! taken silently as its new baseline ([`TyreMonitor::rebaselined`]). Any alarm within
 //! [`TyreConfig::change_window_s`] of observable driving after a standstill of
 //! [`TyreConfig::change_stop_s`] is a [`TyreEventKind::TyreChanged`] instead, its size the new
-//! radius minus the old, and the new radius becomes the baseline. A change beyond the filter's
-//! gate on the GNSS speed (more than about 1 mm of mean radius at 10 m/s, 2 mm at 5 m/s) leaves
-//! the radii unmeasured: speed windows gated for [`TyreConfig::not_observable_after_s`] while
-//! driving with GNSS are said to be [`TyreEventKind::RadiiNotObservable`] (as noisy GNSS
-//! velocities are), not guessed at.
+//! radius minus the old, and the new radius becomes the baseline.
+//!
+//! A change beyond the filter's gate on the GNSS speed (more than about 1 mm of mean radius at
+//! 10 m/s, 2 mm at 5 m/s) would leave the radii unmeasured: speed windows gated for 20 s while
+//! watching (or the filter reopening its radii because the GNSS contradicts them) raise an
+//! alarm without a CUSUM behind it, which reopens the mean radius by 3 mm so that the filter
+//! takes the speeds again; it is reported only if the evidence after it passes the CUSUM's
+//! threshold on its own (else it was GNSS trouble, and is dropped silently). Speed windows gated
+//! for [`TyreConfig::not_observable_after_s`] while driving with GNSS are said to be
+//! [`TyreEventKind::RadiiNotObservable`] (as noisy GNSS velocities are), not guessed at. A wheel
+//! of a both-wheels alarm that has not dropped by half the design drop (or its sigma) is not
+//! reported, and a dropped wheel rising back, but not to within the design drop of its
+//! baseline, is re-levelled silently (the filter had overshot), not 'recovered'. The monitor
+//! starts watching only once it has learnt its baseline (3-6 minutes of driving with GNSS): a
+//! change while it learns restarts the learning and ends up in the baseline, unreported.
 
 use libm::sqrt;
 
@@ -356,6 +366,9 @@ const SCALE_MEMORY_BLOCKS: u32 = 120;
 const CLEAR_NATS: f64 = 3.0;
 /// Speed windows gated this long in a row (s) leave the radii unmeasured.
 const GATED_UNOBSERVABLE_S: f64 = 3.0;
+/// Speed windows gated this long in a row (s) while watching raise an alarm that reopens the
+/// mean radius.
+const GATED_REOPEN_S: f64 = 20.0;
 /// The mean radius reopened when the GNSS speeds stay gated (1-sigma, m).
 const GATED_REOPEN_M: f64 = 3e-3;
 /// Time in which a not-observable state is forgotten once observable again (s).
@@ -477,6 +490,10 @@ pub struct TyreMonitor {
     gated_s: f64,
     /// Rises of wheels that had not dropped, taken as their new baseline.
     rebaselined: u32,
+    /// Alarms raised by the filter (speeds gated, radii reopened) rather than the CUSUM, and
+    /// alarms dropped silently (their evidence moved no wheel, or did not earn the threshold).
+    filter_alarms: u32,
+    cancelled: u32,
 }
 
 impl TyreMonitor {
@@ -508,6 +525,8 @@ impl TyreMonitor {
             reported_unobservable: false,
             gated_s: 0.0,
             rebaselined: 0,
+            filter_alarms: 0,
+            cancelled: 0,
         }
     }
 
@@ -547,6 +566,12 @@ impl TyreMonitor {
         self.rebaselined
     }
 
+    /// Alarms raised by the filter rather than the CUSUM (its GNSS speeds gated for seconds, its
+    /// radii reopened), and alarms of either kind dropped silently: `(raised, dropped)`.
+    pub fn quiet_alarms(&self) -> (u32, u32) {
+        (self.filter_alarms, self.cancelled)
+    }
+
     /// Watching (the baseline is learnt).
     pub fn watching(&self) -> bool {
         self.phase == Phase::Watching
@@ -583,21 +608,24 @@ impl TyreMonitor {
         } else if s.speed_gated || self.gated_s > 0.0 {
             self.gated_s += dt_s;
         }
-        if was_gated_s < GATED_UNOBSERVABLE_S
-            && self.gated_s >= GATED_UNOBSERVABLE_S
+        if was_gated_s < GATED_REOPEN_S
+            && self.gated_s >= GATED_REOPEN_S
             && self.phase == Phase::Watching
             && self.alarm.is_none()
             && s.gnss_used
             && moving
             && !s.wheel_stuck
         {
-            // The GNSS speeds have been gated for seconds while driving: the radii may have
-            // moved further than the filter's gate lets it follow (a fast leak, a tyre change).
+            // The GNSS speeds have been gated for 20 s while driving: the radii may have moved
+            // further than the filter's gate lets it follow (a fast leak, a tyre change). (Not
+            // sooner: a GNSS velocity fault of a few seconds would then be taken into the
+            // reopened radii.)
             // Reopen the mean radius so that the filter can take them again, and let the
             // evidence from then on say what happened (an alarm without a CUSUM behind it).
             let v = GATED_REOPEN_M * GATED_REOPEN_M;
             update.reopen_m2[2] += v;
             self.asked_m2 = add(&self.asked_m2, &[[v, 0.0], [0.0, 0.0]]);
+            self.filter_alarms += 1;
             self.alarm = Some(Alarm {
                 sums: Sums::default(),
                 observable_s: 0.0,
@@ -624,6 +652,7 @@ impl TyreMonitor {
                 // CUSUM behind it: the evidence from now on says what happened, or that it
                 // was nothing.
                 if self.alarm.is_none() {
+                    self.filter_alarms += 1;
                     self.alarm = Some(Alarm {
                         sums: Sums::default(),
                         observable_s: 0.0,
@@ -891,6 +920,7 @@ impl TyreMonitor {
         });
         let earned = alarm.tested || llr[best] >= self.config.threshold_nats;
         if moved < 0.5 * self.config.design_drop_m || !earned {
+            self.cancelled += 1;
             self.change_window = None;
             return;
         }
@@ -930,10 +960,14 @@ impl TyreMonitor {
                 self.dropped[w] = false;
                 new_baseline[w] = now[w];
             } else if !rise {
-                // A wheel of a both-wheels alarm that has not dropped by half the design drop,
-                // or by its sigma, from its baseline is not reported (nor taken as dropped).
+                // A wheel whose radius is not half the design drop below its baseline now is
+                // not reported (nor taken as dropped): the evidence was a transient the filter
+                // did not follow (bumps, a crowned road). In a both-wheels alarm, not by its
+                // sigma either (after a one-wheel alarm the sigma is the reopened one's).
                 let drop_m = base[w] - now[w];
-                if best % 3 == 2 && drop_m < (0.5 * self.design(w)).max(sigma_m) {
+                let floor =
+                    if best % 3 == 2 { (0.5 * self.design(w)).max(sigma_m) } else { 0.5 * self.design(w) };
+                if drop_m < floor {
                     continue;
                 }
                 update.events.push(event(TyreEventKind::RadiusDrop, drop_m, base[w]));
