@@ -462,6 +462,10 @@ pub enum DecodeError {
         /// The nanosec field.
         nanosec: u32,
     },
+    /// A CAN frame (candump line, `can_msgs/msg/Frame`) that gave no measurement.
+    Can(crate::can::CanError),
+    /// An NMEA sentence that gave no measurement.
+    Nmea(crate::nmea::NmeaError),
 }
 
 impl DecodeError {
@@ -475,6 +479,8 @@ impl DecodeError {
             Self::NoWheelValues { .. } => "no wheel values",
             Self::NoFix { .. } => "no fix (status < 0)",
             Self::BadStamp { .. } => "bad stamp",
+            Self::Can(e) => e.summary(),
+            Self::Nmea(e) => e.summary(),
         }
     }
 }
@@ -500,6 +506,8 @@ impl fmt::Display for DecodeError {
             Self::BadStamp { nanosec } => {
                 write!(f, "header stamp nanosec {nanosec} is not below 1000000000")
             }
+            Self::Can(e) => e.fmt(f),
+            Self::Nmea(e) => e.fmt(f),
         }
     }
 }

@@ -51,13 +51,18 @@
 use core::fmt;
 use std::path::PathBuf;
 
+pub mod can;
+pub mod candump;
 pub mod cdr;
 mod chunks;
+pub mod clock;
 pub mod config;
 pub mod csv;
 pub mod decode;
 pub mod foxglove;
 mod linear;
+pub mod nmea;
+pub mod recording;
 mod records;
 pub mod ros2_writer;
 pub mod schema;
@@ -130,6 +135,22 @@ pub enum Error {
         /// What is wrong (schema name or encoding).
         what: String,
     },
+    /// A DBC file cannot be used for the `[can]` mapping (it does not parse, a configured
+    /// signal is not in it, a unit is unknown).
+    Dbc {
+        /// The DBC file.
+        file: PathBuf,
+        /// What is wrong, naming the signal, message or unit.
+        what: String,
+    },
+    /// A text log (candump, NMEA) holds nothing of its format, or the streams of a log cannot
+    /// be put on one clock.
+    Format {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
     /// A measurement could not be written.
     Write {
         /// The file.
@@ -169,6 +190,8 @@ impl fmt::Display for Error {
             Self::UnsupportedChannel { file, sensor, topic, what } => {
                 write!(f, "{}: topic '{topic}' cannot be read as {sensor}: {what}", file.display())
             }
+            Self::Dbc { file, what } => write!(f, "{}: {what}", file.display()),
+            Self::Format { file, what } => write!(f, "{}: {what}", file.display()),
             Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }

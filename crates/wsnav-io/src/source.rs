@@ -97,6 +97,9 @@ pub struct TopicConfig {
     /// Reorder window (ns of log time): a message leaves the buffer once this much log time has
     /// been read after it and no message with an earlier stamp is waiting. 0 disables reordering.
     pub reorder_window_ns: u64,
+    /// The `[can]` mapping: CAN frames (candump logs, `can_msgs/msg/Frame` channels) decoded
+    /// through a DBC.
+    pub can: Option<crate::can::CanConfig>,
 }
 
 impl Default for TopicConfig {
@@ -108,6 +111,7 @@ impl Default for TopicConfig {
             imu: None,
             decode: DecodeConfig::default(),
             reorder_window_ns: DEFAULT_REORDER_WINDOW_NS,
+            can: None,
         }
     }
 }

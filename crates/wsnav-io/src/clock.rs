@@ -1,0 +1,592 @@
+//! The clock offset between the wheels and the GNSS, estimated by cross-correlating wheel speed
+//! with GNSS speed over the log (sans IO: series in, an [`OffsetEstimate`] out).
+//!
+//! Convention: `GNSS time = wheel time + offset`. Between a candump log (its own clock, often
+//! time since boot) and NMEA (UTC) the offset is mostly the difference of the clocks; on one
+//! clock (an MCAP log) it is the GNSS latency relative to the wheels (positive: the GNSS speed
+//! is late); either way it is the shift that lines the two speeds up, so both parts are
+//! estimated together and cannot be told apart.
+//!
+//! Method. The wheel speed (mean of the two wheels, m/s, magnitude; rates and angles at the
+//! nominal radius) is kept in 10 ms bins; the GNSS speed is the magnitude of each velocity. Both
+//! are differentiated over the same window ([`OffsetOptions::window_s`], central differences),
+//! which removes what the offset cannot explain (the wheels' scale error from the nominal radius
+//! and any bias) and leaves the accelerations; the offset maximises the normalised correlation
+//! of the two accelerations:
+//! 1. coarse: both on a uniform grid (0.1 s, or coarser for long logs with wide search ranges),
+//!    every lag in the search range (the spans' overlap for two clocks, +-60 s on one clock);
+//! 2. fine: around the coarse peak, the correlation at every GNSS epoch with the wheel speed
+//!    interpolated at `epoch - offset`, lags 2 ms apart, and a parabola through the best three.
+//!
+//! Confidence: a block jackknife (the fine step repeated with each tenth of the log left out)
+//! gives the 1-sigma of the offset; the peak correlation and the best correlation more than 2 s
+//! away from the peak (a drive that repeats its speed profile) are reported beside it.
+//!
+//! A log too short (overlap under [`OffsetOptions::min_overlap_s`]), too steady (GNSS
+//! acceleration with a standard deviation under 0.05 m/s^2: a drive at constant speed gives
+//! nothing to line up) or whose speeds do not match (peak correlation under 0.5) is an error
+//! ([`ClockError`]) that says which.
+
+use core::fmt;
+
+use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
+
+/// Width of the wheel-speed bins (ns).
+const BIN_NS: i64 = 10_000_000;
+/// Lag step of the fine search (s).
+const FINE_STEP_S: f64 = 0.002;
+/// Half-width of the fine search around the coarse peak (s).
+const FINE_HALF_S: f64 = 0.25;
+/// Blocks of the jackknife.
+const JACKKNIFE_BLOCKS: usize = 10;
+/// Below this standard deviation of the GNSS acceleration (m/s^2), a log is too steady.
+const MIN_ACCEL_STD: f64 = 0.05;
+/// Below this peak correlation, the speeds do not match.
+const MIN_PEAK: f64 = 0.5;
+
+/// Wheel and GNSS speed over a log, as the estimator takes them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SpeedSeries {
+    nominal_radius_m: f64,
+    /// Wheel speed (m/s) in 10 ms bins: (mean stamp ns, mean speed).
+    wheel: Vec<(i64, f64)>,
+    /// GNSS speed (m/s): (stamp ns, speed).
+    gnss: Vec<(i64, f64)>,
+    bin: Option<(i64, i128, f64, u32)>,
+    last_angles: Option<(i64, f64, f64)>,
+}
+
+impl SpeedSeries {
+    /// An empty series; rates and angles are taken at `nominal_radius_m`.
+    pub fn new(nominal_radius_m: f64) -> Self {
+        Self { nominal_radius_m, ..Self::default() }
+    }
+
+    /// Add a measurement: wheel samples and GNSS velocities are kept (binned), the rest ignored;
+    /// non-finite values are dropped. Measurements in stamp order.
+    pub fn push(&mut self, m: &Stamped<Measurement>) {
+        match m.value {
+            Measurement::Wheels(w) => {
+                let r = self.nominal_radius_m;
+                let speed = match w {
+                    WheelSample::Speeds { left_mps, right_mps } => Some(f64::midpoint(left_mps, right_mps)),
+                    WheelSample::Rates { left_radps, right_radps } => {
+                        Some(f64::midpoint(left_radps, right_radps) * r)
+                    }
+                    WheelSample::Angles { left_rad, right_rad } => {
+                        let prev = self.last_angles.replace((m.stamp_ns, left_rad, right_rad));
+                        prev.and_then(|(t, l, rr)| {
+                            let dt = (m.stamp_ns - t) as f64 * 1e-9;
+                            (dt > 0.0 && dt < 0.5)
+                                .then(|| f64::midpoint(left_rad - l, right_rad - rr) * r / dt)
+                        })
+                    }
+                };
+                if let Some(v) = speed.filter(|v| v.is_finite()) {
+                    self.push_wheel(m.stamp_ns, v.abs());
+                }
+            }
+            Measurement::GnssVelocity(v) => {
+                let s = v.east_mps.hypot(v.north_mps);
+                if s.is_finite() && self.gnss.last().is_none_or(|&(t, _)| m.stamp_ns > t) {
+                    self.gnss.push((m.stamp_ns, s));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn push_wheel(&mut self, stamp_ns: i64, speed: f64) {
+        let bin = stamp_ns.div_euclid(BIN_NS);
+        match &mut self.bin {
+            Some((b, sum_t, sum_v, n)) if *b == bin => {
+                *sum_t += i128::from(stamp_ns);
+                *sum_v += speed;
+                *n += 1;
+            }
+            _ => {
+                self.flush();
+                self.bin = Some((bin, i128::from(stamp_ns), speed, 1));
+            }
+        }
+    }
+
+    fn flush(&mut self) {
+        if let Some((_, sum_t, sum_v, n)) = self.bin.take() {
+            let t = (sum_t / i128::from(n)) as i64;
+            if self.wheel.last().is_none_or(|&(last, _)| t > last) {
+                self.wheel.push((t, sum_v / f64::from(n)));
+            }
+        }
+    }
+
+    /// The binned wheel speeds (stamp ns, m/s) and the GNSS speeds (stamp ns, m/s).
+    pub fn series(&mut self) -> (&[(i64, f64)], &[(i64, f64)]) {
+        self.flush();
+        (&self.wheel, &self.gnss)
+    }
+}
+
+/// Where to search and what to require.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetOptions {
+    /// Search offsets within +-this (s) of zero; `None`: every offset at which the two series
+    /// overlap by at least `min_overlap_s` (two unrelated clocks).
+    pub max_abs_offset_s: Option<f64>,
+    /// The overlap needed (s).
+    pub min_overlap_s: f64,
+    /// The differentiation window (s).
+    pub window_s: f64,
+}
+
+impl OffsetOptions {
+    /// Two unrelated clocks (a candump log and NMEA): every overlapping offset.
+    pub fn two_clocks() -> Self {
+        Self { max_abs_offset_s: None, min_overlap_s: 20.0, window_s: 1.0 }
+    }
+
+    /// One clock (an MCAP log): the GNSS latency, or a clock error such as GPS time (18 s) for
+    /// UTC, within +-60 s.
+    pub fn one_clock() -> Self {
+        Self { max_abs_offset_s: Some(60.0), ..Self::two_clocks() }
+    }
+}
+
+/// The estimated offset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetEstimate {
+    /// GNSS time = wheel time + this (ns).
+    pub offset_ns: i64,
+    /// 1-sigma of the offset (s), from a block jackknife.
+    pub sigma_s: f64,
+    /// The normalised correlation of the accelerations at the offset.
+    pub correlation: f64,
+    /// The best correlation more than 2 s from the offset (near `correlation`: ambiguous).
+    pub runner_up: f64,
+    /// GNSS epochs compared.
+    pub samples: usize,
+    /// Overlap of the two series at the offset (s).
+    pub overlap_s: f64,
+}
+
+impl OffsetEstimate {
+    /// The offset in seconds.
+    pub fn offset_s(&self) -> f64 {
+        self.offset_ns as f64 * 1e-9
+    }
+}
+
+impl fmt::Display for OffsetEstimate {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{:.3} s +- {:.3} s (1 sigma; correlation {:.2}, next best {:.2} more than 2 s away; {} GNSS epochs over {:.0} s)",
+            self.offset_s(),
+            self.sigma_s,
+            self.correlation,
+            self.runner_up,
+            self.samples,
+            self.overlap_s
+        )
+    }
+}
+
+/// Why no offset could be estimated.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ClockError {
+    /// Too little of the log to compare.
+    TooShort {
+        /// What there is (s of overlap, or epochs).
+        what: String,
+    },
+    /// The speed barely changes: nothing to line up.
+    TooSteady {
+        /// Standard deviation of the GNSS acceleration (m/s^2).
+        accel_std: f64,
+        /// Over this long (s).
+        duration_s: f64,
+    },
+    /// No offset makes the speeds agree.
+    NoMatch {
+        /// The best correlation found.
+        correlation: f64,
+    },
+}
+
+impl fmt::Display for ClockError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::TooShort { what } => {
+                write!(f, "the log is too short to align wheel and GNSS speed ({what})")
+            }
+            Self::TooSteady { accel_std, duration_s } => write!(
+                f,
+                "the log is too steady to align wheel and GNSS speed: the speed barely changes (acceleration standard deviation {accel_std:.3} m/s^2 over {duration_s:.0} s; needs {MIN_ACCEL_STD} m/s^2)"
+            ),
+            Self::NoMatch { correlation } => write!(
+                f,
+                "wheel and GNSS speed do not line up at any offset (best correlation {correlation:.2}; needs {MIN_PEAK}): are they of the same drive?"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ClockError {}
+
+/// A series relative to its first stamp: (s, value).
+struct Rel {
+    t0_ns: i64,
+    t: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl Rel {
+    fn new(points: &[(i64, f64)]) -> Self {
+        let t0_ns = points.first().map_or(0, |p| p.0);
+        Self {
+            t0_ns,
+            t: points.iter().map(|p| (p.0 - t0_ns) as f64 * 1e-9).collect(),
+            v: points.iter().map(|p| p.1).collect(),
+        }
+    }
+
+    fn span(&self) -> (f64, f64) {
+        (self.t.first().copied().unwrap_or(0.0), self.t.last().copied().unwrap_or(0.0))
+    }
+
+    /// Linear interpolation at `t`, `None` outside or across a gap over `max_gap` s.
+    fn at(&self, t: f64, hint: &mut usize, max_gap: f64) -> Option<f64> {
+        let n = self.t.len();
+        if n < 2 || t < self.t[0] || t > self.t[n - 1] {
+            return None;
+        }
+        let mut i = (*hint).min(n - 2);
+        while i > 0 && self.t[i] > t {
+            i -= 1;
+        }
+        while i + 2 < n && self.t[i + 1] < t {
+            i += 1;
+        }
+        *hint = i;
+        let (ta, tb) = (self.t[i], self.t[i + 1]);
+        if tb - ta > max_gap {
+            return None;
+        }
+        let w = if tb > ta { (t - ta) / (tb - ta) } else { 0.0 };
+        Some(self.v[i] + w * (self.v[i + 1] - self.v[i]))
+    }
+}
+
+/// Normalised correlation of paired samples.
+#[derive(Default)]
+struct Corr {
+    n: f64,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+}
+
+impl Corr {
+    fn add(&mut self, x: f64, y: f64) {
+        self.n += 1.0;
+        self.sx += x;
+        self.sy += y;
+        self.sxx += x * x;
+        self.syy += y * y;
+        self.sxy += x * y;
+    }
+
+    fn value(&self) -> f64 {
+        let vx = self.sxx - self.sx * self.sx / self.n;
+        let vy = self.syy - self.sy * self.sy / self.n;
+        let c = self.sxy - self.sx * self.sy / self.n;
+        if vx <= 0.0 || vy <= 0.0 { 0.0 } else { c / (vx * vy).sqrt() }
+    }
+}
+
+/// Acceleration of a series on a uniform grid of step `h` from `start` (s): central differences
+/// over `m` cells each side; NaN where the series has no value.
+fn grid_accel(s: &Rel, start: f64, h: f64, cells: usize, m: usize, max_gap: f64) -> Vec<f64> {
+    let mut hint = 0;
+    let speed: Vec<f64> =
+        (0..cells).map(|k| s.at(start + k as f64 * h, &mut hint, max_gap).unwrap_or(f64::NAN)).collect();
+    (0..cells)
+        .map(|k| {
+            if k < m || k + m >= cells {
+                return f64::NAN;
+            }
+            (speed[k + m] - speed[k - m]) / (2 * m) as f64 / h
+        })
+        .collect()
+}
+
+/// The GNSS epochs used by the fine step: (epoch s, GNSS acceleration).
+fn gnss_accel(g: &Rel, half: f64) -> Vec<(f64, f64)> {
+    let mut hint = 0;
+    let mut out = Vec::with_capacity(g.t.len());
+    for &u in &g.t {
+        let mut h2 = hint;
+        if let (Some(a), Some(b)) = (g.at(u - half, &mut hint, 0.6), g.at(u + half, &mut h2, 0.6)) {
+            out.push((u, (b - a) / (2.0 * half)));
+        }
+    }
+    out
+}
+
+/// Correlation at relative offset `o` (s: GNSS relative time = wheel relative time + o) over
+/// the epochs `x` (skipping those in `leave_out`): (correlation, pairs).
+fn fine_corr(
+    x: &[(f64, f64)],
+    w: &Rel,
+    o: f64,
+    half: f64,
+    leave_out: Option<(usize, usize)>,
+) -> (f64, usize) {
+    let mut c = Corr::default();
+    let (mut h1, mut h2) = (0, 0);
+    for (i, &(u, xa)) in x.iter().enumerate() {
+        if leave_out.is_some_and(|(a, b)| i >= a && i < b) {
+            continue;
+        }
+        let t = u - o;
+        if let (Some(a), Some(b)) = (w.at(t - half, &mut h1, 0.3), w.at(t + half, &mut h2, 0.3)) {
+            c.add(xa, (b - a) / (2.0 * half));
+        }
+    }
+    ((c.n >= 3.0).then(|| c.value()).unwrap_or(0.0), c.n as usize)
+}
+
+/// The best offset near `center` (s), by a scan and a parabola.
+fn fine_peak(
+    x: &[(f64, f64)],
+    w: &Rel,
+    center: f64,
+    half_range: f64,
+    half: f64,
+    leave_out: Option<(usize, usize)>,
+) -> (f64, f64, usize) {
+    let steps = (half_range / FINE_STEP_S).round() as i64;
+    let vals: Vec<(f64, f64, usize)> = (-steps..=steps)
+        .map(|k| {
+            let o = center + k as f64 * FINE_STEP_S;
+            let (r, n) = fine_corr(x, w, o, half, leave_out);
+            (o, r, n)
+        })
+        .collect();
+    let (i, &(o, r, n)) =
+        vals.iter().enumerate().max_by(|a, b| a.1.1.total_cmp(&b.1.1)).expect("at least one lag");
+    if i == 0 || i + 1 == vals.len() {
+        return (o, r, n);
+    }
+    let (ra, rb) = (vals[i - 1].1, vals[i + 1].1);
+    let denom = ra - 2.0 * r + rb;
+    let shift = if denom < 0.0 { (0.5 * (ra - rb) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+    (o + shift * FINE_STEP_S, r, n)
+}
+
+/// Estimate the offset between the wheel speeds of `wheels` and the GNSS speeds of `gnss`
+/// (the same series for a log on one clock); see the module docs.
+pub fn estimate_offset(
+    wheels: &SpeedSeries,
+    gnss: &SpeedSeries,
+    options: &OffsetOptions,
+) -> Result<OffsetEstimate, ClockError> {
+    let mut wheels = wheels.clone();
+    let mut gnss = gnss.clone();
+    let w = Rel::new(wheels.series().0);
+    let g = Rel::new(gnss.series().1);
+    if g.t.len() < 20 || w.t.len() < 20 {
+        return Err(ClockError::TooShort {
+            what: format!("{} GNSS speeds, {} wheel speed bins", g.t.len(), w.t.len()),
+        });
+    }
+    let (wa, wb) = w.span();
+    let (ga, gb) = g.span();
+    let min_overlap =
+        options.min_overlap_s.min(0.9 * (wb - wa)).min(0.9 * (gb - ga)).max(options.min_overlap_s.min(10.0));
+    if (wb - wa) < min_overlap.max(10.0) || (gb - ga) < min_overlap.max(10.0) {
+        return Err(ClockError::TooShort {
+            what: format!(
+                "{:.1} s of wheel speed, {:.1} s of GNSS speed; needs {:.0} s",
+                wb - wa,
+                gb - ga,
+                options.min_overlap_s
+            ),
+        });
+    }
+    // Offsets relative to the two t0s: GNSS rel = wheel rel + o_rel, o = base + o_rel.
+    let base_s = (g.t0_ns - w.t0_ns) as f64 * 1e-9;
+    let (lo, hi) = match options.max_abs_offset_s {
+        Some(m) => (-m - base_s, m - base_s),
+        None => (ga - wb + min_overlap, gb - wa - min_overlap),
+    };
+    let (lo, hi) = (lo.max(ga - wb + min_overlap), hi.min(gb - wa - min_overlap));
+    if lo > hi {
+        return Err(ClockError::TooShort {
+            what: format!("the series overlap by less than {min_overlap:.0} s at every offset searched"),
+        });
+    }
+    let half = options.window_s / 2.0;
+    let x = gnss_accel(&g, half);
+    let duration = gb - ga;
+    let accel_std = {
+        let n = x.len() as f64;
+        let mean = x.iter().map(|p| p.1).sum::<f64>() / n;
+        (x.iter().map(|p| (p.1 - mean).powi(2)).sum::<f64>() / n).sqrt()
+    };
+    if x.len() < 20 {
+        return Err(ClockError::TooShort { what: format!("{} GNSS epochs with neighbours", x.len()) });
+    }
+    if accel_std < MIN_ACCEL_STD {
+        return Err(ClockError::TooSteady { accel_std, duration_s: duration });
+    }
+    // Coarse: uniform grids on a common relative time line (wheel rel time).
+    let range = hi - lo;
+    let longest = (wb - wa).max(gb - ga);
+    let h = (range * longest / 4e7).sqrt().max(0.1);
+    let m = ((half / h).round() as usize).max(1);
+    let start = wa.min(ga - hi);
+    let cells = (((wb.max(gb - lo)) - start) / h).ceil() as usize + 1;
+    let aw = grid_accel(&w, start, h, cells, m, 0.3_f64.max(h));
+    let ag = grid_accel(&g, start, h, cells, m, 0.6_f64.max(h));
+    let min_pairs = (min_overlap / h) as usize / 2;
+    let mut best: Option<(f64, f64)> = None;
+    let mut scores: Vec<(f64, f64)> = Vec::new();
+    let lags = ((lo / h).floor() as i64, (hi / h).ceil() as i64);
+    for j in lags.0..=lags.1 {
+        // GNSS at wheel time t + o: cell k of the wheels against cell k + j of the GNSS.
+        let mut c = Corr::default();
+        for k in 0..cells {
+            let kg = k as i64 + j;
+            if kg < 0 || kg as usize >= cells {
+                continue;
+            }
+            let (a, b) = (aw[k], ag[kg as usize]);
+            if a.is_finite() && b.is_finite() {
+                c.add(b, a);
+            }
+        }
+        if (c.n as usize) < min_pairs {
+            continue;
+        }
+        let r = c.value();
+        let o = j as f64 * h;
+        scores.push((o, r));
+        if best.is_none_or(|(_, br)| r > br) {
+            best = Some((o, r));
+        }
+    }
+    let Some((coarse, coarse_r)) = best else {
+        return Err(ClockError::TooShort { what: "no offset leaves enough overlap".into() });
+    };
+    let runner_up = scores
+        .iter()
+        .filter(|(o, _)| (o - coarse).abs() > 2.0 + h)
+        .map(|s| s.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    // Medium then fine, around the coarse peak.
+    let mut center = coarse;
+    if h > 0.15 {
+        let (o, _, _) = fine_peak(&x, &w, center, 1.5 * h, half, None);
+        center = o;
+        let _ = coarse_r;
+    }
+    let (o_rel, r, n) = fine_peak(&x, &w, center, FINE_HALF_S.max(h), half, None);
+    if r < MIN_PEAK {
+        return Err(ClockError::NoMatch { correlation: r });
+    }
+    // Jackknife over contiguous blocks of GNSS epochs.
+    let block = x.len().div_ceil(JACKKNIFE_BLOCKS);
+    let estimates: Vec<f64> = (0..JACKKNIFE_BLOCKS)
+        .map(|b| fine_peak(&x, &w, o_rel, 0.1, half, Some((b * block, (b + 1) * block))).0)
+        .collect();
+    let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
+    let k = estimates.len() as f64;
+    let sigma_s = ((k - 1.0) / k * estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>()).sqrt();
+    let offset_ns = (g.t0_ns - w.t0_ns).saturating_add((o_rel * 1e9).round() as i64);
+    let overlap_s = (wb + o_rel).min(gb) - (wa + o_rel).max(ga);
+    Ok(OffsetEstimate {
+        offset_ns,
+        sigma_s,
+        correlation: r,
+        runner_up: if runner_up.is_finite() { runner_up } else { 0.0 },
+        samples: n,
+        overlap_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wsnav_core::measurement::GnssVelocity;
+
+    /// A drive whose speed wanders (accelerations up to ~1 m/s^2).
+    fn speed(t: f64) -> f64 {
+        12.0 + 3.0 * (t / 7.0).sin() + 1.5 * (t / 2.3).sin() + 0.8 * (t / 1.1 + 1.0).sin()
+    }
+
+    fn series(
+        wheel_t0_ns: i64,
+        gnss_t0_ns: i64,
+        offset_s: f64,
+        duration_s: f64,
+        f: impl Fn(f64) -> f64,
+    ) -> (SpeedSeries, SpeedSeries) {
+        let mut w = SpeedSeries::new(0.3);
+        let mut rng = wsnav_core::rng::Rng::new(7);
+        for i in 0..(duration_s * 100.0) as i64 {
+            let t = i as f64 * 0.01;
+            let v = f(t) * 1.02; // a 2 % scale error
+            w.push(&Stamped {
+                stamp_ns: wheel_t0_ns + i * 10_000_000,
+                value: Measurement::Wheels(WheelSample::Speeds { left_mps: v, right_mps: v }),
+            });
+        }
+        let mut g = SpeedSeries::new(0.3);
+        for i in 0..(duration_s * 10.0) as i64 {
+            // GNSS epoch at GNSS time u sees the speed at wheel time u - offset.
+            let u = i as f64 * 0.1;
+            let v = f(u - offset_s) + 0.03 * rng.normal();
+            g.push(&Stamped {
+                stamp_ns: gnss_t0_ns + i * 100_000_000,
+                value: Measurement::GnssVelocity(GnssVelocity {
+                    east_mps: v,
+                    north_mps: 0.0,
+                    sigma_mps: f64::NAN,
+                }),
+            });
+        }
+        (w, g)
+    }
+
+    #[test]
+    fn two_clocks_are_aligned_to_milliseconds() {
+        // Wheel clock from boot, GNSS in UTC; the GNSS speed is 0.16 s late as well.
+        let (boot, utc) = (46_408_000_000_000_i64, 1_533_226_488_000_000_000_i64);
+        let (w, g) = series(boot, utc, 0.163, 120.0, speed);
+        let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap();
+        let want = utc - boot + 163_000_000;
+        assert!((e.offset_ns - want).abs() < 5_000_000, "{e} vs {want}");
+        assert!(e.sigma_s < 0.01 && e.correlation > 0.9, "{e}");
+    }
+
+    #[test]
+    fn gps_time_for_utc_on_one_clock_is_found() {
+        let (w, g) = series(1_000_000_000_000, 1_000_000_000_000, 18.0, 200.0, speed);
+        let e = estimate_offset(&w, &g, &OffsetOptions::one_clock()).unwrap();
+        assert!((e.offset_s() - 18.0).abs() < 0.005, "{e}");
+    }
+
+    #[test]
+    fn steady_or_short_logs_are_refused() {
+        let (w, g) = series(0, 0, 0.0, 120.0, |_| 15.0);
+        let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap_err();
+        assert!(e.to_string().contains("too steady"), "{e}");
+        let (w, g) = series(0, 0, 0.0, 5.0, speed);
+        let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap_err();
+        assert!(e.to_string().contains("too short"), "{e}");
+    }
+}
