@@ -52,6 +52,9 @@ pub struct CanConfig {
     pub speed_unit: Option<String>,
     /// The yaw-rate signal's unit when the DBC's is missing or unknown (`deg/s`, `rad/s`).
     pub yaw_rate_unit: Option<String>,
+    /// Take a frame shorter than its DBC length as if padded with zero bytes, instead of
+    /// skipping it (for logs that lost trailing zero bytes, as numpy `S8` arrays do).
+    pub pad_short_frames: bool,
 }
 
 /// Why one CAN frame gave no measurement (recoverable: the reader counts and skips it).
@@ -241,6 +244,7 @@ pub struct CanDecoder {
     latest_left: Option<f64>,
     /// Where the DBC came from, for messages.
     dbc_file: PathBuf,
+    pad_short_frames: bool,
 }
 
 fn dbc_err(file: &Path, what: String) -> Error {
@@ -318,7 +322,16 @@ impl CanDecoder {
                 Some((m, if config.yaw_rate_negate { -factor } else { factor }))
             }
         };
-        Ok(Self { left, right, left_unit, right_unit, yaw, latest_left: None, dbc_file: file.to_path_buf() })
+        Ok(Self {
+            left,
+            right,
+            left_unit,
+            right_unit,
+            yaw,
+            latest_left: None,
+            dbc_file: file.to_path_buf(),
+            pad_short_frames: config.pad_short_frames,
+        })
     }
 
     /// The DBC file.
@@ -364,11 +377,21 @@ impl CanDecoder {
             len: data.len(),
             dbc_len: m.dbc_len,
         };
-        for m in [&self.left, &self.right].into_iter().chain(self.yaw.as_ref().map(|(m, _)| m)) {
-            if m.id == id && data.len() < m.dbc_len {
-                return Err(short(m));
-            }
-        }
+        let need = [&self.left, &self.right]
+            .into_iter()
+            .chain(self.yaw.as_ref().map(|(m, _)| m))
+            .filter(|m| m.id == id)
+            .max_by_key(|m| m.dbc_len)
+            .expect("wanted");
+        let mut padded = [0u8; 64];
+        let data = if data.len() >= need.dbc_len {
+            data
+        } else if self.pad_short_frames && need.dbc_len <= padded.len() {
+            padded[..data.len()].copy_from_slice(data);
+            &padded[..need.dbc_len]
+        } else {
+            return Err(short(need));
+        };
         let value = |m: &Mapped| m.layout.decode(data).ok_or_else(|| short(m));
         if id == self.left.id && self.left.id != self.right.id {
             self.latest_left = Some(value(&self.left)?);
@@ -513,6 +536,7 @@ BO_ 301 RIGHT_ONLY: 2 XXX
             yaw_rate_negate: false,
             speed_unit: None,
             yaw_rate_unit: None,
+            pad_short_frames: false,
         }
     }
 
@@ -575,6 +599,10 @@ BO_ 301 RIGHT_ONLY: 2 XXX
         assert_eq!(d.decode(0x25, &[0; 8]).unwrap(), [None, None]);
         let e = d.decode(0xAA, &[0x25; 5]).unwrap_err();
         assert_eq!(e.to_string(), "CAN frame 0AA (WHEEL_SPEEDS) has 5 data bytes, the DBC says 8");
+        // Padded with zeros when asked (a log that lost trailing zero bytes).
+        let mut p = decoder(&CanConfig { pad_short_frames: true, ..c.clone() }).unwrap();
+        let full = p.decode(0xAA, &[0x26, 0x1A, 0x26, 0x19, 0x25, 0xFE, 0x26, 0x00]).unwrap();
+        assert_eq!(p.decode(0xAA, &[0x26, 0x1A, 0x26, 0x19, 0x25, 0xFE, 0x26]).unwrap(), full);
         // Yaw rate raw 512 -> 0.928 deg/s.
         let [_, g] = d.decode(0x24, &[0x02, 0x00, 0, 0, 0, 0, 0, 0]).unwrap();
         let Some(Measurement::Gyro { yaw_rate_radps }) = g else { panic!() };

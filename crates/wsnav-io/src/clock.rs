@@ -159,10 +159,14 @@ pub struct OffsetEstimate {
     pub offset_ns: i64,
     /// 1-sigma of the offset (s), from a block jackknife.
     pub sigma_s: f64,
-    /// The normalised correlation of the accelerations at the offset.
+    /// The normalised correlation of the accelerations at the offset (coarse grid).
     pub correlation: f64,
     /// The best correlation more than 2 s from the offset (near `correlation`: ambiguous).
     pub runner_up: f64,
+    /// RMS of GNSS speed minus `scale` times wheel speed at the offset (m/s).
+    pub residual_mps: f64,
+    /// GNSS speed over wheel speed (1 when the nominal radius is the true one).
+    pub scale: f64,
     /// GNSS epochs compared.
     pub samples: usize,
     /// Overlap of the two series at the offset (s).
@@ -180,9 +184,11 @@ impl fmt::Display for OffsetEstimate {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{:.3} s +- {:.3} s (1 sigma; correlation {:.2}, next best {:.2} more than 2 s away; {} GNSS epochs over {:.0} s)",
+            "{:.3} s +- {:.3} s (1 sigma; speed residual {:.3} m/s at scale {:.4}; acceleration correlation {:.2}, next best {:.2} more than 2 s away; {} GNSS epochs over {:.0} s)",
             self.offset_s(),
             self.sigma_s,
+            self.residual_mps,
+            self.scale,
             self.correlation,
             self.runner_up,
             self.samples,
@@ -323,68 +329,114 @@ fn grid_accel(s: &Rel, start: f64, h: f64, cells: usize, m: usize, max_gap: f64)
         .collect()
 }
 
-/// The GNSS epochs used by the fine step: (epoch s, GNSS acceleration).
+/// The GNSS epochs of the fine step: (epoch s, GNSS speed).
+fn gnss_speeds(g: &Rel) -> Vec<(f64, f64)> {
+    g.t.iter().copied().zip(g.v.iter().copied()).collect()
+}
+
+/// The GNSS accelerations over the window, at the epochs that have one: (epoch s, m/s^2).
 fn gnss_accel(g: &Rel, half: f64) -> Vec<(f64, f64)> {
-    let mut hint = 0;
+    let (mut h1, mut h2) = (0, 0);
     let mut out = Vec::with_capacity(g.t.len());
     for &u in &g.t {
-        let mut h2 = hint;
-        if let (Some(a), Some(b)) = (g.at(u - half, &mut hint, 0.6), g.at(u + half, &mut h2, 0.6)) {
+        if let (Some(a), Some(b)) = (g.at(u - half, &mut h1, 0.6), g.at(u + half, &mut h2, 0.6)) {
             out.push((u, (b - a) / (2.0 * half)));
         }
     }
     out
 }
 
-/// Correlation at relative offset `o` (s: GNSS relative time = wheel relative time + o) over
-/// the epochs `x` (skipping those in `leave_out`): (correlation, pairs).
-fn fine_corr(
-    x: &[(f64, f64)],
-    w: &Rel,
-    o: f64,
-    half: f64,
-    leave_out: Option<(usize, usize)>,
-) -> (f64, usize) {
-    let mut c = Corr::default();
-    let (mut h1, mut h2) = (0, 0);
-    for (i, &(u, xa)) in x.iter().enumerate() {
+/// The fit of GNSS speed = scale * wheel speed at relative offset `o` (GNSS relative time =
+/// wheel relative time + o) over the epochs `x` (skipping those in `leave_out`):
+/// (mean squared residual, scale, pairs).
+fn fine_cost(x: &[(f64, f64)], w: &Rel, o: f64, leave_out: Option<(usize, usize)>) -> (f64, f64, usize) {
+    let (mut sgw, mut sww, mut sgg, mut n) = (0.0, 0.0, 0.0, 0usize);
+    let mut hint = 0;
+    for (i, &(u, g)) in x.iter().enumerate() {
         if leave_out.is_some_and(|(a, b)| i >= a && i < b) {
             continue;
         }
-        let t = u - o;
-        if let (Some(a), Some(b)) = (w.at(t - half, &mut h1, 0.3), w.at(t + half, &mut h2, 0.3)) {
-            c.add(xa, (b - a) / (2.0 * half));
+        if let Some(v) = w.at(u - o, &mut hint, 0.3) {
+            sgw += g * v;
+            sww += v * v;
+            sgg += g * g;
+            n += 1;
         }
     }
-    ((c.n >= 3.0).then(|| c.value()).unwrap_or(0.0), c.n as usize)
+    if n < 3 || sww <= 0.0 {
+        return (f64::INFINITY, f64::NAN, n);
+    }
+    let scale = sgw / sww;
+    (((sgg - scale * sgw) / n as f64).max(0.0), scale, n)
 }
 
-/// The best offset near `center` (s), by a scan and a parabola.
+/// The offset near `center` (s) that fits best: a scan 2 ms apart, then the vertex of a
+/// parabola fitted by least squares to the cost within 60 ms of the scan's best (the cost
+/// ripples on the scale of the sample spacing). (offset, mean squared residual, scale, pairs).
 fn fine_peak(
     x: &[(f64, f64)],
     w: &Rel,
     center: f64,
     half_range: f64,
-    half: f64,
     leave_out: Option<(usize, usize)>,
-) -> (f64, f64, usize) {
+) -> (f64, f64, f64, usize) {
     let steps = (half_range / FINE_STEP_S).round() as i64;
-    let vals: Vec<(f64, f64, usize)> = (-steps..=steps)
+    let vals: Vec<(f64, (f64, f64, usize))> = (-steps..=steps)
         .map(|k| {
             let o = center + k as f64 * FINE_STEP_S;
-            let (r, n) = fine_corr(x, w, o, half, leave_out);
-            (o, r, n)
+            (o, fine_cost(x, w, o, leave_out))
         })
         .collect();
-    let (i, &(o, r, n)) =
-        vals.iter().enumerate().max_by(|a, b| a.1.1.total_cmp(&b.1.1)).expect("at least one lag");
-    if i == 0 || i + 1 == vals.len() {
-        return (o, r, n);
+    let (i, &(o, (cost, scale, n))) =
+        vals.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0)).expect("at least one lag");
+    // Least-squares parabola c(d) = p0 + p1 d + p2 d^2 in d = lag - o.
+    let near: Vec<(f64, f64)> = vals
+        .iter()
+        .filter(|(l, c)| (l - o).abs() <= 0.06 + 1e-9 && c.0.is_finite())
+        .map(|(l, c)| (l - o, c.0))
+        .collect();
+    if near.len() < 5 || i == 0 || i + 1 == vals.len() {
+        return (o, cost, scale, n);
     }
-    let (ra, rb) = (vals[i - 1].1, vals[i + 1].1);
-    let denom = ra - 2.0 * r + rb;
-    let shift = if denom < 0.0 { (0.5 * (ra - rb) / denom).clamp(-0.5, 0.5) } else { 0.0 };
-    (o + shift * FINE_STEP_S, r, n)
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for &(d, c) in &near {
+        let p = [1.0, d, d * d];
+        for a in 0..3 {
+            for b in 0..3 {
+                m[a][b] += p[a] * p[b];
+            }
+            r[a] += p[a] * c;
+        }
+    }
+    let Some([_, p1, p2]) = solve3(m, r) else { return (o, cost, scale, n) };
+    if p2 <= 0.0 {
+        return (o, cost, scale, n);
+    }
+    let d = (-p1 / (2.0 * p2)).clamp(-0.06, 0.06);
+    let (c, k, n) = fine_cost(x, w, o + d, leave_out);
+    (o + d, c, k, n)
+}
+
+/// Solve a 3x3 linear system (Cramer's rule); `None` when singular.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    if d.abs() < 1e-300 {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        let mut a = m;
+        for row in 0..3 {
+            a[row][c] = r[row];
+        }
+        *o = det(a) / d;
+    }
+    Some(out)
 }
 
 /// Estimate the offset between the wheel speeds of `wheels` and the GNSS speeds of `gnss`
@@ -487,21 +539,16 @@ pub fn estimate_offset(
         .filter(|(o, _)| (o - coarse).abs() > 2.0 + h)
         .map(|s| s.1)
         .fold(f64::NEG_INFINITY, f64::max);
-    // Medium then fine, around the coarse peak.
-    let mut center = coarse;
-    if h > 0.15 {
-        let (o, _, _) = fine_peak(&x, &w, center, 1.5 * h, half, None);
-        center = o;
-        let _ = coarse_r;
+    if coarse_r < MIN_PEAK {
+        return Err(ClockError::NoMatch { correlation: coarse_r });
     }
-    let (o_rel, r, n) = fine_peak(&x, &w, center, FINE_HALF_S.max(h), half, None);
-    if r < MIN_PEAK {
-        return Err(ClockError::NoMatch { correlation: r });
-    }
+    // Fine, around the coarse peak: the speeds themselves, with a free scale.
+    let speeds = gnss_speeds(&g);
+    let (o_rel, cost, scale, n) = fine_peak(&speeds, &w, coarse, FINE_HALF_S.max(1.5 * h), None);
     // Jackknife over contiguous blocks of GNSS epochs.
-    let block = x.len().div_ceil(JACKKNIFE_BLOCKS);
+    let block = speeds.len().div_ceil(JACKKNIFE_BLOCKS);
     let estimates: Vec<f64> = (0..JACKKNIFE_BLOCKS)
-        .map(|b| fine_peak(&x, &w, o_rel, 0.1, half, Some((b * block, (b + 1) * block))).0)
+        .map(|b| fine_peak(&speeds, &w, o_rel, 0.1, Some((b * block, (b + 1) * block))).0)
         .collect();
     let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
     let k = estimates.len() as f64;
@@ -511,8 +558,10 @@ pub fn estimate_offset(
     Ok(OffsetEstimate {
         offset_ns,
         sigma_s,
-        correlation: r,
+        correlation: coarse_r,
         runner_up: if runner_up.is_finite() { runner_up } else { 0.0 },
+        residual_mps: cost.sqrt(),
+        scale,
         samples: n,
         overlap_s,
     })

@@ -26,6 +26,15 @@
 //! alt_m = 30.0
 //! [output]
 //! rate_hz = 10.0
+//! [can]                    # CAN frames (candump logs, can_msgs/msg/Frame) through a DBC
+//! dbc = "toyota_2017_pt.dbc"          # relative to the config file
+//! bus = "can0"                        # candump interface, or the MCAP topic of can_msgs/Frame
+//! rear_left = "WHEEL_SPEEDS.WHEEL_SPEED_RL"
+//! rear_right = "WHEEL_SPEEDS.WHEEL_SPEED_RR"
+//! yaw_rate = "KINEMATICS.YAW_RATE"    # optional: the car's yaw-rate sensor as the gyro
+//! yaw_rate_sign = 1.0                 # +1 if the signal is positive turning left, -1 if right
+//! speed_unit = "km/h"                 # optional: overrides the DBC's unit of the wheel signals
+//! pad_short_frames = false            # true: frames shorter than the DBC's length padded with zeros
 //! ```
 
 use std::path::Path;
@@ -89,6 +98,21 @@ struct File {
     tuning: Option<toml::Table>,
     origin: Option<OriginFile>,
     output: Option<OutputFile>,
+    can: Option<CanFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CanFile {
+    dbc: String,
+    bus: Option<String>,
+    rear_left: String,
+    rear_right: String,
+    yaw_rate: Option<String>,
+    yaw_rate_sign: Option<f64>,
+    speed_unit: Option<String>,
+    yaw_rate_unit: Option<String>,
+    pad_short_frames: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -145,7 +169,15 @@ pub fn load(path: &Path) -> Result<RunConfig, ConfigError> {
     let origin = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|e| ConfigError { origin: origin.clone(), message: format!("cannot read: {e}") })?;
-    parse(&text, &origin)
+    let mut config = parse(&text, &origin)?;
+    // A relative DBC path is relative to the config file.
+    if let Some(can) = config.topics.can.as_mut()
+        && can.dbc.is_relative()
+        && let Some(dir) = path.parent()
+    {
+        can.dbc = dir.join(&can.dbc);
+    }
+    Ok(config)
 }
 
 /// Parse configuration text (TOML). `origin` names it in errors.
@@ -266,6 +298,39 @@ fn build(file: File) -> Result<RunConfig, String> {
         out.topics.imu = t.imu;
     }
     out.topics.decode = decode;
+    if let Some(c) = file.can {
+        let yaw_rate_negate = match c.yaw_rate_sign {
+            None => false,
+            Some(s) if s == 1.0 => false,
+            Some(s) if s == -1.0 => true,
+            Some(s) => return Err(format!("can.yaw_rate_sign must be 1.0 or -1.0, not {s}")),
+        };
+        for (key, v) in [
+            ("can.rear_left", Some(&c.rear_left)),
+            ("can.rear_right", Some(&c.rear_right)),
+            ("can.yaw_rate", c.yaw_rate.as_ref()),
+        ] {
+            if let Some(v) = v
+                && v.split_once('.').is_none_or(|(m, s)| m.is_empty() || s.is_empty())
+            {
+                return Err(format!("{key} = {v:?} must be MESSAGE.SIGNAL"));
+            }
+        }
+        if c.dbc.is_empty() {
+            return Err("can.dbc must name a DBC file".into());
+        }
+        out.topics.can = Some(crate::can::CanConfig {
+            dbc: c.dbc.into(),
+            bus: c.bus,
+            rear_left: c.rear_left,
+            rear_right: c.rear_right,
+            yaw_rate: c.yaw_rate,
+            yaw_rate_negate,
+            speed_unit: c.speed_unit,
+            yaw_rate_unit: c.yaw_rate_unit,
+            pad_short_frames: c.pad_short_frames.unwrap_or(false),
+        });
+    }
     let origin = file.origin.map(|o| Geodetic {
         lat_deg: o.lat_deg,
         lon_deg: o.lon_deg,
@@ -346,6 +411,25 @@ rate_hz = 20
         assert_eq!(from_table(table, "dict").unwrap(), parse(text, "t").unwrap());
         let bad: toml::Table = toml::from_str("[vehicle]\nbogus = 1\n").unwrap();
         assert!(from_table(bad, "dict").unwrap_err().to_string().contains("bogus"));
+    }
+
+    #[test]
+    fn can_table() {
+        let text = "[can]\ndbc = \"t.dbc\"\nbus = \"can0\"\nrear_left = \"W.RL\"\nrear_right = \"W.RR\"\nyaw_rate = \"K.YAW\"\nyaw_rate_sign = -1.0\n";
+        let c = parse(text, "t").unwrap().topics.can.unwrap();
+        assert_eq!((c.bus.as_deref(), c.rear_left.as_str(), c.yaw_rate_negate), (Some("can0"), "W.RL", true));
+        let e = parse(&text.replace("-1.0", "0.5"), "t").unwrap_err();
+        assert!(e.to_string().contains("can.yaw_rate_sign"), "{e}");
+        let e = parse(&text.replace("W.RL", "RL"), "t").unwrap_err();
+        assert!(e.to_string().contains("can.rear_left") && e.to_string().contains("MESSAGE.SIGNAL"), "{e}");
+        let e = parse("[can]\ndbc = \"t.dbc\"\nrear_left = \"W.RL\"\n", "t").unwrap_err();
+        assert!(e.to_string().contains("rear_right"), "{e}");
+        let e = parse(&format!("{text}bogus = 1\n"), "t").unwrap_err();
+        assert!(e.to_string().contains("bogus"), "{e}");
+        let dir = std::env::temp_dir().join(format!("wsnav-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("car.toml"), text).unwrap();
+        assert_eq!(load(&dir.join("car.toml")).unwrap().topics.can.unwrap().dbc, dir.join("t.dbc"));
     }
 
     #[test]

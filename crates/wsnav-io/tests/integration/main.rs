@@ -2,6 +2,7 @@
 //! `wsnav-cli` binary are in `crates/wsnav-cli/tests/integration/`.
 
 mod chunks;
+mod comma2k19;
 mod corrupt;
 mod foreign;
 mod foxglove;

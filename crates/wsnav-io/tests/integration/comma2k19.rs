@@ -1,0 +1,137 @@
+//! Real data: the comma2k19 RAV4 segment (`tests/data/comma2k19/`, MIT, comma.ai): its raw CAN
+//! frames through opendbc's DBC, its u-blox fixes as NMEA (written by `make_nmea.py` there), and
+//! the clock offset between the two estimated from the speeds alone.
+
+use std::path::PathBuf;
+
+use wsnav_core::measurement::{GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_io::can::{CanConfig, CanDecoder};
+use wsnav_io::clock::{OffsetOptions, SpeedSeries, estimate_offset};
+use wsnav_io::nmea::NmeaOptions;
+use wsnav_io::source::Sensor;
+
+pub fn segment(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19").join(name)
+}
+
+pub fn rav4_can() -> CanConfig {
+    CanConfig {
+        dbc: segment("toyota_2017_pt.dbc"),
+        bus: Some("can0".into()),
+        rear_left: "WHEEL_SPEEDS.WHEEL_SPEED_RL".into(),
+        rear_right: "WHEEL_SPEEDS.WHEEL_SPEED_RR".into(),
+        yaw_rate: Some("KINEMATICS.YAW_RATE".into()),
+        yaw_rate_negate: false,
+        speed_unit: None,
+        yaw_rate_unit: None,
+        // The segment's frames went through numpy `S8` arrays, which drop trailing zero bytes
+        // (28 WHEEL_SPEEDS and 60 KINEMATICS frames have 7 bytes); comma's own decoding padded them.
+        pad_short_frames: true,
+    }
+}
+
+/// Rows of a CSV with a header, as numbers.
+pub fn csv(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(segment(name)).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(str::to_owned).collect();
+    (header, lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect())
+}
+
+fn column(header: &[String], name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap()
+}
+
+#[test]
+fn frames_that_lost_trailing_zeros_are_short_unless_padded() {
+    let strict = CanConfig { pad_short_frames: false, ..rav4_can() };
+    let rec =
+        wsnav_io::candump::read(&segment("raw_can_0aa_024.log"), &CanDecoder::new(&strict).unwrap(), None)
+            .unwrap();
+    let reasons: Vec<String> = rec.skipped.iter().map(|s| s.reason.to_string()).collect();
+    assert_eq!(reasons.len(), 28 + 60);
+    assert!(reasons[0].contains("has 7 data bytes, the DBC says 8"), "{}", reasons[0]);
+    assert_eq!(rec.items.iter().filter(|i| i.sensor == Sensor::Wheels).count(), 4974 - 28);
+}
+
+#[test]
+fn wheel_speeds_from_raw_can_equal_the_csvs_to_the_lsb() {
+    let decoder = CanDecoder::new(&rav4_can()).unwrap();
+    let rec = wsnav_io::candump::read(&segment("raw_can_0aa_024.log"), &decoder, Some("can0")).unwrap();
+    assert!(rec.skipped.is_empty(), "{}", rec.skipped[0]);
+    let wheels: Vec<(i64, f64, f64)> = rec
+        .items
+        .iter()
+        .filter_map(|i| match i.measurement.value {
+            Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }) => {
+                Some((i.measurement.stamp_ns, left_mps, right_mps))
+            }
+            _ => None,
+        })
+        .collect();
+    let (h, kmh) = csv("can_wheel_speeds_0xaa_kmh.csv");
+    let (hm, mps) = csv("wheel_speeds.csv");
+    assert_eq!(wheels.len(), kmh.len());
+    assert_eq!(wheels.len(), mps.len());
+    let (t, rl, rr) = (column(&h, "t_boot_s"), column(&h, "rl_kmh"), column(&h, "rr_kmh"));
+    let (rlm, rrm) = (column(&hm, "rl_mps"), column(&hm, "rr_mps"));
+    for ((w, k), m) in wheels.iter().zip(&kmh).zip(&mps) {
+        assert_eq!(w.0, (k[t] * 1e6).round() as i64 * 1000);
+        // Half an LSB (0.01 km/h) of the decoded km/h, and of the m/s rounded to 6 decimals.
+        assert!((w.1 * 3.6 - k[rl]).abs() < 0.005 && (w.2 * 3.6 - k[rr]).abs() < 0.005, "{w:?} {k:?}");
+        assert!((w.1 - m[rlm]).abs() < 1e-6 && (w.2 - m[rrm]).abs() < 1e-6, "{w:?} {m:?}");
+    }
+    let gyros: Vec<f64> = rec
+        .items
+        .iter()
+        .filter_map(|i| match i.measurement.value {
+            Measurement::Gyro { yaw_rate_radps } => Some(yaw_rate_radps.to_degrees()),
+            _ => None,
+        })
+        .collect();
+    let (hk, kin) = csv("can_kinematics_0x24.csv");
+    assert_eq!(gyros.len(), kin.len());
+    let yaw = column(&hk, "yaw_rate_deg_s");
+    for (g, k) in gyros.iter().zip(&kin) {
+        assert!((g - k[yaw]).abs() < 5e-4, "{g} {k:?}"); // the CSV has 3 decimals; the LSB is 0.244
+    }
+}
+
+#[test]
+fn the_clock_offset_between_candump_and_nmea() {
+    let decoder = CanDecoder::new(&rav4_can()).unwrap();
+    let can = wsnav_io::candump::read(&segment("raw_can_0aa_024.log"), &decoder, Some("can0")).unwrap();
+    let nmea = wsnav_io::nmea::read(&segment("gnss_ublox.nmea"), &NmeaOptions::default()).unwrap();
+    assert!(nmea.skipped.is_empty(), "{:?}", nmea.skipped.first());
+    let (h, fixes) = csv("gnss_ublox_fix.csv");
+    let (tb, utc, speed, bearing) =
+        (column(&h, "t_boot_s"), column(&h, "utc_ms"), column(&h, "speed_mps"), column(&h, "bearing_deg"));
+    let mut implied: Vec<f64> = fixes.iter().map(|f| f[utc] * 1e-3 - f[tb]).collect();
+    implied.sort_by(f64::total_cmp);
+    let implied = implied[implied.len() / 2];
+    let e = estimate_offset(&can.speed_series(0.36), &nmea.speed_series(0.36), &OffsetOptions::two_clocks())
+        .unwrap();
+    // On the boot clock alone (the fixes' t_boot_s): the GNSS latency against the wheels.
+    let boot = can.speed_series(0.36);
+    let mut gnss = SpeedSeries::new(0.36);
+    for f in &fixes {
+        let b = f[bearing].to_radians();
+        gnss.push(&Stamped {
+            stamp_ns: (f[tb] * 1e9).round() as i64,
+            value: Measurement::GnssVelocity(GnssVelocity {
+                east_mps: f[speed] * b.sin(),
+                north_mps: f[speed] * b.cos(),
+                sigma_mps: f64::NAN,
+            }),
+        });
+    }
+    let latency = estimate_offset(&boot, &gnss, &OffsetOptions::one_clock()).unwrap();
+    println!("implied by the columns (median utc - t_boot): {implied:.4} s");
+    println!("estimated candump -> NMEA: {e}  (minus implied: {:.4} s)", e.offset_s() - implied);
+    println!("estimated GNSS latency on the boot clock: {latency}");
+    // The u-blox speed is late against the wheels on either clock (a study found ~0.16 s), so
+    // the offset the speeds give is the clocks' offset plus that latency: the clocks' offset is
+    // recovered to 20 ms.
+    assert!((e.offset_s() - implied - latency.offset_s()).abs() < 0.02);
+    assert!((0.05..0.25).contains(&latency.offset_s()) && e.sigma_s < 0.05, "{latency} {e}");
+}
