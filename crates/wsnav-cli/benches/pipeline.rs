@@ -51,12 +51,8 @@ fn pipeline(c: &mut Criterion) {
         ("run --filter both", vec![FilterKind::Wheelspeed, FilterKind::Gyro]),
     ] {
         let spec = RunSpec {
-            log: log.clone(),
-            kinds,
-            config: RunConfig::default(),
             outage_s: Some((30.0, -5.0)),
-            truth: None,
-            collect_series: false,
+            ..RunSpec::mcap(log.clone(), kinds, RunConfig::default())
         };
         group.bench_function(name, |b| {
             b.iter(|| {

@@ -2,6 +2,7 @@
 
 use std::io::IsTerminal;
 
+pub mod clock;
 pub mod demo;
 pub mod info;
 pub mod run;

@@ -24,10 +24,12 @@ use wsnav_core::measurement::Measurement;
 use wsnav_core::metrics::{GnssOutage, PoseError};
 use wsnav_core::session::{FilterKind, Output, Reference, Session, SessionOptions, Summary, Truth};
 
+use wsnav_io::clock::{ClockError, OffsetEstimate, OffsetOptions, SpeedSeries, estimate_offset};
 use wsnav_io::config::RunConfig;
 use wsnav_io::csv::{TruthReader, TruthRow};
+use wsnav_io::recording::{Alignment, TimeOffset};
 use wsnav_io::source::{LogInfo, Sensor, SourceItem};
-use wsnav_io::{Error, SourceEvent};
+use wsnav_io::{Error, Source, SourceEvent};
 
 /// Measurements per batch handed from the reader to the filters.
 pub const BATCH: usize = 4096;
@@ -52,6 +54,42 @@ pub struct RunSpec {
     pub truth: Option<PathBuf>,
     /// Keep series (estimates, GNSS track, errors) for plots.
     pub collect_series: bool,
+    /// A candump log (wheels, and a yaw rate, through the config's `[can]` DBC mapping)
+    /// instead of `log`.
+    pub can: Option<PathBuf>,
+    /// An NMEA 0183 file (GNSS) instead of `log`, or beside `can`.
+    pub nmea: Option<PathBuf>,
+    /// Put the wheels on the GNSS clock: `None` keeps an MCAP log's one clock (the GNSS latency is
+    /// estimated and reported at the end); a candump + NMEA pair is always aligned (`None` is
+    /// `Auto` there).
+    pub time_offset: Option<TimeOffset>,
+}
+
+impl RunSpec {
+    /// A spec for an MCAP log with no text logs and no clock change.
+    pub fn mcap(log: PathBuf, kinds: Vec<FilterKind>, config: RunConfig) -> Self {
+        Self {
+            log,
+            kinds,
+            config,
+            outage_s: None,
+            truth: None,
+            collect_series: false,
+            can: None,
+            nmea: None,
+            time_offset: None,
+        }
+    }
+
+    /// The input's name, for messages: the log, or the text logs.
+    pub fn input_name(&self) -> String {
+        match (&self.can, &self.nmea) {
+            (None, None) => self.log.display().to_string(),
+            (Some(c), None) => c.display().to_string(),
+            (None, Some(n)) => n.display().to_string(),
+            (Some(c), Some(n)) => format!("{} + {}", c.display(), n.display()),
+        }
+    }
 }
 
 /// One estimate ready to be written.
@@ -101,6 +139,11 @@ pub struct RunOutcome {
     pub outage: Option<GnssOutage>,
     /// The fatal read error that ended the log early (truncated or corrupt file).
     pub fatal: Option<Error>,
+    /// How the wheels were put on the GNSS clock (a candump + NMEA pair, `--time-offset`).
+    pub alignment: Option<Alignment>,
+    /// The GNSS latency against the wheels on the log's one clock, estimated over the run (an
+    /// MCAP log without `--time-offset`).
+    pub latency: Option<Result<OffsetEstimate, ClockError>>,
 }
 
 /// Why a run could not start or go on.
@@ -304,9 +347,19 @@ pub fn run(
     progress: &mut dyn FnMut(u64) -> Box<dyn Progress>,
     sink: &mut dyn FnMut(&EstimateOut) -> Result<(), Error>,
 ) -> Result<RunOutcome, PipelineError> {
-    let mut source = wsnav_io::source::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?;
+    let (mut source, alignment) = open_source(spec)?;
     let info = source.info().clone();
+    if spec.can.is_some() && spec.nmea.is_none() && info.channel_of(Sensor::GnssFix).is_none() {
+        return Err(PipelineError::MissingSensor {
+            file: info.file.clone(),
+            what:
+                "a candump log alone has no GNSS, and the filters need GNSS fixes to start: give --nmea FILE"
+                    .into(),
+        });
+    }
     check_sensors(&info, &spec.kinds)?;
+    let mut speeds = (alignment.is_none() && spec.can.is_none() && spec.nmea.is_none())
+        .then(|| SpeedSeries::new(spec.config.filter.vehicle.wheel_radius_m));
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
     let mut skip_warnings: Vec<String> = Vec::new();
     let mut fatal = None;
@@ -399,6 +452,9 @@ pub fn run(
             .name("reader".into())
             .spawn_scoped(scope, move || {
                 let mut batch = first_batch;
+                if let Some(s) = speeds.as_mut() {
+                    batch.iter().for_each(|i| s.push(&i.measurement));
+                }
                 let mut count = batch.len() as u64;
                 let mut span: Option<(i64, i64)> = None;
                 let mut read = [0u64; 4];
@@ -414,6 +470,9 @@ pub fn run(
                     for event in source {
                         match event {
                             Ok(SourceEvent::Measurement(item)) => {
+                                if let Some(s) = speeds.as_mut() {
+                                    s.push(&item.measurement);
+                                }
                                 read[sensor_slot(item.sensor)] += 1;
                                 let t = item.measurement.stamp_ns;
                                 span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
@@ -439,7 +498,8 @@ pub fn run(
                     send(batch);
                 }
                 bar.finish();
-                (skipped, skip_warnings, read, span, fatal)
+                let latency = speeds.map(|s| estimate_offset(&s, &s, &OffsetOptions::one_clock()));
+                (skipped, skip_warnings, read, span, fatal, latency)
             })
             .expect("spawn the reader thread");
         // The caller's thread: estimates in batch order, filters in spec order.
@@ -465,12 +525,13 @@ pub fn run(
                 }
             }
         }
-        let (skipped, skip_warnings, read, span_ns, fatal) = reader.join().expect("reader thread panicked");
+        let (skipped, skip_warnings, read, span_ns, fatal, latency) =
+            reader.join().expect("reader thread panicked");
         let filters: Vec<Result<FilterOutcome, Error>> =
             handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
-        (skipped, skip_warnings, read, span_ns, fatal, filters, sink_error)
+        (skipped, skip_warnings, read, span_ns, fatal, filters, sink_error, latency)
     });
-    let (skipped, skip_warnings, counts, span_ns, fatal, filters, sink_error) = result;
+    let (skipped, skip_warnings, counts, span_ns, fatal, filters, sink_error, latency) = result;
     let read: BTreeMap<&'static str, u64> =
         Sensor::ALL.iter().map(|&s| (s.name(), counts[sensor_slot(s)])).filter(|(_, n)| *n > 0).collect();
     if let Some(e) = sink_error {
@@ -480,7 +541,47 @@ pub fn run(
     for f in filters {
         outcomes.push(f.map_err(PipelineError::Truth)?);
     }
-    Ok(RunOutcome { info, filters: outcomes, skipped, skip_warnings, read, span_ns, outage, fatal })
+    Ok(RunOutcome {
+        info,
+        filters: outcomes,
+        skipped,
+        skip_warnings,
+        read,
+        span_ns,
+        outage,
+        fatal,
+        alignment,
+        latency,
+    })
+}
+
+/// Open the spec's input: an MCAP log (moved onto its GNSS clock with a `time_offset`), or text
+/// logs (a candump + NMEA pair put on the NMEA clock).
+fn open_source(spec: &RunSpec) -> Result<(Box<dyn Source>, Option<Alignment>), PipelineError> {
+    let radius = spec.config.filter.vehicle.wheel_radius_m;
+    if spec.can.is_some() || spec.nmea.is_some() {
+        let (source, alignment) = wsnav_io::recording::open_text_logs(
+            spec.can.as_deref(),
+            spec.nmea.as_deref(),
+            &spec.config.topics,
+            spec.time_offset.unwrap_or_default(),
+            radius,
+            spec.config.filter.tuning.gnss_position_sigma_m,
+        )
+        .map_err(PipelineError::Source)?;
+        return Ok((Box::new(source), alignment));
+    }
+    match spec.time_offset {
+        None => {
+            Ok((wsnav_io::source::open(&spec.log, &spec.config.topics).map_err(PipelineError::Source)?, None))
+        }
+        Some(offset) => {
+            let (source, alignment) =
+                wsnav_io::aligned::open_aligned(&spec.log, &spec.config.topics, offset, radius)
+                    .map_err(PipelineError::Source)?;
+            Ok((Box::new(source), Some(alignment)))
+        }
+    }
 }
 
 fn sensor_slot(sensor: Sensor) -> usize {

@@ -51,6 +51,7 @@
 use core::fmt;
 use std::path::PathBuf;
 
+pub mod aligned;
 pub mod can;
 pub mod candump;
 pub mod cdr;

@@ -7,6 +7,7 @@ use wsnav_cli::pipeline::{self, EstimateOut, FilterOutcome, PipelineError, RunOu
 use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
 use wsnav_core::session::FilterKind;
 use wsnav_io::csv::EstimateCsv;
+use wsnav_io::recording::TimeOffset;
 use wsnav_io::source::Sensor;
 use wsnav_io::{EstimateRecord, FoxgloveWriter};
 
@@ -15,8 +16,21 @@ use super::{Context, InputError, UsageError, progress_bar};
 /// Arguments of `run`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The ROS 2 MCAP log.
-    pub log: PathBuf,
+    /// The ROS 2 MCAP log (or give --can and/or --nmea instead).
+    pub log: Option<PathBuf>,
+    /// A candump log (`candump -l`), decoded through the config's [can] DBC mapping: rear
+    /// wheels, and the car's yaw rate as the gyro.
+    #[arg(long, value_name = "FILE.log")]
+    pub can: Option<PathBuf>,
+    /// An NMEA 0183 file (GGA, RMC/VTG, GSA/GST): GNSS stamped in UTC. With --can, the candump
+    /// clock is put on it (the offset estimated from the speeds unless --time-offset gives it).
+    #[arg(long, value_name = "FILE.nmea")]
+    pub nmea: Option<PathBuf>,
+    /// GNSS time minus wheel time, in seconds (a number, or `auto`: estimated from the speeds).
+    /// With --can and --nmea it overrides the estimate; on an MCAP log it moves the wheels and
+    /// gyro onto the GNSS clock (e.g. GNSS stamped in GPS time, 18 s ahead).
+    #[arg(long, value_name = "S|auto", allow_hyphen_values = true)]
+    pub time_offset: Option<String>,
     /// wheelspeed, gyro, wheelspeed-eq, gyro-eq, both (wheelspeed and gyro) or all; default:
     /// both when the log has an IMU, else wheelspeed.
     #[arg(long)]
@@ -56,6 +70,17 @@ pub fn parse_filter(name: &str) -> anyhow::Result<Vec<FilterKind>> {
             ))
         })?],
     })
+}
+
+/// Parse `--time-offset S|auto`.
+pub fn parse_time_offset(text: &str) -> anyhow::Result<TimeOffset> {
+    if text.trim() == "auto" {
+        return Ok(TimeOffset::Auto);
+    }
+    match text.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && s.abs() < 1e10 => Ok(TimeOffset::Fixed((s * 1e9).round() as i64)),
+        _ => Err(UsageError(format!("--time-offset '{text}': expected seconds (e.g. -18.0) or auto")).into()),
+    }
 }
 
 /// Parse `--gnss-outage START:END`.
@@ -105,10 +130,43 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         config.output_rate_hz = hz;
     }
     let outage_s = args.gnss_outage.as_deref().map(parse_outage).transpose()?;
+    let time_offset = args.time_offset.as_deref().map(parse_time_offset).transpose()?;
+    let text_logs = args.can.is_some() || args.nmea.is_some();
+    let log = match (&args.log, text_logs) {
+        (Some(_), true) => {
+            return Err(UsageError("give either an MCAP log or --can/--nmea files, not both".into()).into());
+        }
+        (None, false) => {
+            return Err(UsageError(
+                "no input: give an MCAP log, or --can FILE.log and/or --nmea FILE.nmea".into(),
+            )
+            .into());
+        }
+        (Some(l), false) => l.clone(),
+        (None, true) => PathBuf::new(),
+    };
+    if text_logs && time_offset.is_some() && !(args.can.is_some() && args.nmea.is_some()) {
+        return Err(UsageError(
+            "--time-offset with text logs needs both --can and --nmea (two clocks)".into(),
+        )
+        .into());
+    }
+    if args.can.is_some() && config.topics.can.is_none() {
+        return Err(UsageError(
+            "--can needs a [can] table in --config (dbc, rear_left, rear_right; see docs/cli.md)".into(),
+        )
+        .into());
+    }
     let kinds = if let Some(name) = &args.filter {
         parse_filter(name)?
+    } else if text_logs {
+        if args.can.is_some() && config.topics.can.as_ref().is_some_and(|c| c.yaw_rate.is_some()) {
+            vec![FilterKind::Wheelspeed, FilterKind::Gyro]
+        } else {
+            vec![FilterKind::Wheelspeed]
+        }
     } else {
-        let source = wsnav_io::source::open(&args.log, &config.topics)?;
+        let source = wsnav_io::source::open(&log, &config.topics)?;
         if source.info().channel_of(Sensor::Imu).is_some() {
             vec![FilterKind::Wheelspeed, FilterKind::Gyro]
         } else {
@@ -116,12 +174,13 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         }
     };
     let spec = RunSpec {
-        log: args.log.clone(),
-        kinds: kinds.clone(),
-        config: config.clone(),
         outage_s,
         truth: args.truth.clone(),
         collect_series: args.report.is_some(),
+        can: args.can.clone(),
+        nmea: args.nmea.clone(),
+        time_offset,
+        ..RunSpec::mcap(log, kinds.clone(), config.clone())
     };
     let mut csv = match &args.csv {
         Some(p) => Some(EstimateCsv::create(p, &kinds)?),
@@ -178,7 +237,9 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         Err(e) => return Err(e.into()),
     };
     closed?;
-    print_summary(&outcome, &args.log);
+    let input = spec.input_name();
+    print_summary(&outcome, std::path::Path::new(&input));
+    super::clock::print_clock(&outcome, &input);
     let report = build_report(&outcome, &spec, args);
     if !report.filters.iter().all(|f| f.metrics.is_none()) {
         println!();
@@ -278,10 +339,9 @@ fn print_filter(f: &FilterOutcome) {
 }
 
 fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
-    let title = args
-        .log
-        .file_name()
-        .map_or_else(|| args.log.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let input = args.log.as_ref().or(args.can.as_ref()).or(args.nmea.as_ref()).cloned().unwrap_or_default();
+    let title =
+        input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned());
     let mut report = Report {
         title,
         reference: if spec.truth.is_some() { "truth" } else { "GNSS" }.to_owned(),
