@@ -333,6 +333,85 @@ impl Imu {
     }
 }
 
+/// `can_msgs/msg/Frame`: one CAN frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CanFrame {
+    /// Header (the stamp is the frame's time).
+    pub header: Header,
+    /// Identifier (11 or 29 bits; `is_extended` tells which).
+    pub id: u32,
+    /// A remote (RTR) frame.
+    pub is_rtr: bool,
+    /// A 29-bit identifier.
+    pub is_extended: bool,
+    /// An error frame.
+    pub is_error: bool,
+    /// Data length (0..=8).
+    pub dlc: u8,
+    /// Data bytes (the first `dlc` are the frame's).
+    pub data: [u8; 8],
+}
+
+impl CanFrame {
+    /// Decode a CDR payload.
+    pub fn decode(payload: &[u8]) -> Result<Self, CdrError> {
+        let mut r = CdrReader::new(payload)?;
+        let header = read_header(&mut r)?;
+        let id = r.u32("id")?;
+        let (is_rtr, is_extended, is_error) =
+            (r.bool("is_rtr")?, r.bool("is_extended")?, r.bool("is_error")?);
+        let dlc = r.u8("dlc")?;
+        let mut data = [0u8; 8];
+        for b in &mut data {
+            *b = r.u8("data")?;
+        }
+        Ok(Self { header, id, is_rtr, is_extended, is_error, dlc, data })
+    }
+
+    /// Encode as a CDR payload.
+    pub fn encode(&self, endian: Endian) -> Vec<u8> {
+        let mut w = CdrWriter::new(endian);
+        write_header(&mut w, &self.header);
+        w.u32(self.id);
+        w.bool(self.is_rtr);
+        w.bool(self.is_extended);
+        w.bool(self.is_error);
+        w.u8(self.dlc);
+        for &b in &self.data {
+            w.u8(b);
+        }
+        w.into_bytes()
+    }
+}
+
+/// Decode a `can_msgs/msg/Frame` payload through a [`crate::can::CanDecoder`]: its header
+/// stamp and up to two measurements (none for frames the decoder does not read, remote and error
+/// frames). A `dlc` over 8 is an error.
+pub fn can_measurements(
+    payload: &[u8],
+    decoder: &mut crate::can::CanDecoder,
+) -> Result<(i64, [Option<Measurement>; 2]), DecodeError> {
+    let f = CanFrame::decode(payload)?;
+    let stamp = stamp_ns(f.header.stamp)?;
+    let id = if f.is_extended { (f.id & 0x1FFF_FFFF) | crate::can::EXTENDED_FLAG } else { f.id };
+    if f.is_rtr || f.is_error || !decoder.wants(id) {
+        return Ok((stamp, [None, None]));
+    }
+    if f.dlc > 8 {
+        return Err(DecodeError::Can(crate::can::CanError::BadFrame {
+            id,
+            what: format!("dlc {} is over the 8 data bytes of can_msgs/msg/Frame", f.dlc),
+        }));
+    }
+    Ok((stamp, decoder.decode(id, &f.data[..usize::from(f.dlc)])?))
+}
+
+impl From<crate::can::CanError> for DecodeError {
+    fn from(e: crate::can::CanError) -> Self {
+        Self::Can(e)
+    }
+}
+
 /// Which JointState field the wheel samples come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum WheelField {
@@ -578,6 +657,13 @@ pub fn measurement_from_cdr(
             };
             let yaw_rate_radps = if config.imu_axis.negate { -v } else { v };
             Ok(Stamped { stamp_ns: stamp_ns(m.header.stamp)?, value: Measurement::Gyro { yaw_rate_radps } })
+        }
+        MessageType::CanFrame => {
+            let f = CanFrame::decode(payload)?;
+            Err(DecodeError::Can(crate::can::CanError::BadFrame {
+                id: f.id,
+                what: "a can_msgs/msg/Frame gives measurements only through the [can] DBC mapping".into(),
+            }))
         }
     }
 }

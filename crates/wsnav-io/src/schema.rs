@@ -50,6 +50,9 @@ float64[9] orientation_covariance\n\ngeometry_msgs/Vector3 angular_velocity\n\
 float64[9] angular_velocity_covariance\n\ngeometry_msgs/Vector3 linear_acceleration\n\
 float64[9] linear_acceleration_covariance\n";
 
+/// `can_msgs/msg/Frame` (ros-industrial `ros_canopen`, as `ros2_socketcan` records it).
+pub const CAN_FRAME_MSG: &str = "std_msgs/Header header\nuint32 id\nbool is_rtr\nbool is_extended\nbool is_error\nuint8 dlc\nuint8[8] data\n";
+
 /// The ROS 2 message types wsnav reads and writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MessageType {
@@ -63,12 +66,20 @@ pub enum MessageType {
     TwistStamped,
     /// `sensor_msgs/msg/Imu`.
     Imu,
+    /// `can_msgs/msg/Frame`: CAN frames, decoded through the `[can]` DBC mapping.
+    CanFrame,
 }
 
 impl MessageType {
     /// All supported types.
-    pub const ALL: [Self; 5] =
-        [Self::JointState, Self::NavSatFix, Self::TwistWithCovarianceStamped, Self::TwistStamped, Self::Imu];
+    pub const ALL: [Self; 6] = [
+        Self::JointState,
+        Self::NavSatFix,
+        Self::TwistWithCovarianceStamped,
+        Self::TwistStamped,
+        Self::Imu,
+        Self::CanFrame,
+    ];
 
     /// The schema name rosbag2 writes (`pkg/msg/Type`).
     pub fn name(self) -> &'static str {
@@ -78,6 +89,7 @@ impl MessageType {
             Self::TwistWithCovarianceStamped => "geometry_msgs/msg/TwistWithCovarianceStamped",
             Self::TwistStamped => "geometry_msgs/msg/TwistStamped",
             Self::Imu => "sensor_msgs/msg/Imu",
+            Self::CanFrame => "can_msgs/msg/Frame",
         }
     }
 
@@ -131,6 +143,9 @@ impl MessageType {
                     ("geometry_msgs/Vector3", VECTOR3_MSG),
                 ],
             ),
+            Self::CanFrame => {
+                (CAN_FRAME_MSG, &[("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIME_MSG)])
+            }
         };
         let mut text = String::from(top);
         for (name, body) in deps {

@@ -77,6 +77,7 @@ impl Sensor {
                 | (Self::GnssFix, MessageType::NavSatFix)
                 | (Self::GnssVelocity, MessageType::TwistWithCovarianceStamped | MessageType::TwistStamped)
                 | (Self::Imu, MessageType::Imu)
+                | (Self::Wheels | Self::Imu, MessageType::CanFrame)
         )
     }
 }
@@ -322,6 +323,8 @@ struct Sink {
     ready: VecDeque<SourceEvent>,
     seq: u64,
     latest_log_time_ns: u64,
+    /// The `[can]` DBC mapping, when a `can_msgs/msg/Frame` channel is read.
+    can: Option<crate::can::CanDecoder>,
 }
 
 impl core::fmt::Debug for McapSource {
@@ -482,9 +485,70 @@ fn scan(info: &mut LogInfo) -> Result<()> {
     Ok(())
 }
 
+/// With a `[can]` mapping and no wheel topic configured, the `can_msgs/msg/Frame` channel
+/// feeds the wheels, and the gyro when a yaw rate is mapped (a second entry for the channel):
+/// the channel named by `[can] bus` (a topic, starting with `/`), else the one such channel.
+fn map_can_channels(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
+    let Some(can) = &config.can else { return Ok(()) };
+    if config.wheels.is_some() {
+        return Ok(());
+    }
+    let is_can = |c: &ChannelInfo| c.message_type() == Some(MessageType::CanFrame);
+    let chosen = if let Some(topic) = can.bus.as_deref().filter(|b| b.starts_with('/')) {
+        let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {
+            return Err(Error::UnknownTopic {
+                file: info.file.clone(),
+                sensor: "can (bus)",
+                topic: topic.to_owned(),
+                available: info.channels.iter().map(|c| c.topic.clone()).collect(),
+            });
+        };
+        if !is_can(&info.channels[i]) || info.channels[i].message_encoding != MESSAGE_ENCODING {
+            return Err(Error::UnsupportedChannel {
+                file: info.file.clone(),
+                sensor: "can (bus)",
+                topic: topic.to_owned(),
+                what: format!(
+                    "message type '{}' is not can_msgs/msg/Frame in cdr",
+                    info.channels[i].schema_name
+                ),
+            });
+        }
+        i
+    } else {
+        let candidates: Vec<usize> = (0..info.channels.len())
+            .filter(|&i| is_can(&info.channels[i]) && info.channels[i].message_encoding == MESSAGE_ENCODING)
+            .collect();
+        let with_messages: Vec<usize> =
+            candidates.iter().copied().filter(|&i| info.channels[i].message_count != Some(0)).collect();
+        match (candidates.len(), with_messages.len()) {
+            (0, _) => return Ok(()),
+            (1, _) => candidates[0],
+            (_, 1) => with_messages[0],
+            _ => {
+                return Err(Error::AmbiguousSensor {
+                    file: info.file.clone(),
+                    sensor: "can (bus)",
+                    candidates: candidates.iter().map(|&i| info.channels[i].topic.clone()).collect(),
+                });
+            }
+        }
+    };
+    info.channels[chosen].sensor = Some(Sensor::Wheels);
+    if can.yaw_rate.is_some() && config.imu.is_none() {
+        let gyro = ChannelInfo { sensor: Some(Sensor::Imu), ..info.channels[chosen].clone() };
+        info.channels.push(gyro);
+    }
+    Ok(())
+}
+
 /// Choose the channel of each sensor.
 fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
+    map_can_channels(info, config)?;
     for sensor in Sensor::ALL {
+        if info.channel_of(sensor).is_some() {
+            continue; // a CAN channel already feeds it
+        }
         let chosen = if let Some(topic) = config.topic(sensor) {
             let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {
                 return Err(Error::UnknownTopic {
@@ -522,7 +586,7 @@ fn map_sensors(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
                     let c = &info.channels[i];
                     c.sensor.is_none()
                         && c.message_encoding == MESSAGE_ENCODING
-                        && c.message_type().is_some_and(|k| sensor.accepts(k))
+                        && c.message_type().is_some_and(|k| sensor.accepts(k) && k != MessageType::CanFrame)
                 })
                 .collect();
             let with_messages: Vec<usize> =
@@ -655,6 +719,16 @@ impl McapSource {
             ready: VecDeque::new(),
             seq: 0,
             latest_log_time_ns: 0,
+            can: match &config.can {
+                Some(c)
+                    if info.channels.iter().any(|ch| {
+                        ch.sensor.is_some() && ch.message_type() == Some(MessageType::CanFrame)
+                    }) =>
+                {
+                    Some(crate::can::CanDecoder::new(c)?)
+                }
+                _ => None,
+            },
         };
         // With nothing to read, a damage the scan found is still the stream's end.
         let fatal = match (&reader, &info.scan_error) {
@@ -718,6 +792,11 @@ impl Reader {
 impl Sink {
     /// Decode one raw message and queue the result.
     fn accept(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) {
+        if matches!(self.slots.get(usize::from(channel_id)), Some(Some(s)) if s.kind == MessageType::CanFrame)
+        {
+            self.accept_can(channel_id, log_time_ns, data);
+            return;
+        }
         let Some(Some(slot)) = self.slots.get_mut(usize::from(channel_id)) else {
             return;
         };
@@ -749,6 +828,44 @@ impl Sink {
                     reason,
                 }));
             }
+        }
+        self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
+    }
+
+    /// Decode one `can_msgs/msg/Frame` through the DBC mapping: up to two measurements (wheels,
+    /// gyro), each fed to its sensor.
+    fn accept_can(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) {
+        let (Some(Some(slot)), Some(decoder)) =
+            (self.slots.get_mut(usize::from(channel_id)), self.can.as_mut())
+        else {
+            return;
+        };
+        let index = slot.count;
+        slot.count += 1;
+        match crate::decode::can_measurements(data, decoder) {
+            Ok((stamp_ns, measurements)) => {
+                for value in measurements.into_iter().flatten() {
+                    let sensor =
+                        if matches!(value, Measurement::Gyro { .. }) { Sensor::Imu } else { Sensor::Wheels };
+                    let item =
+                        SourceItem { sensor, index, log_time_ns, measurement: Stamped { stamp_ns, value } };
+                    let pending = Pending { rank: value.rank(), seq: self.seq, item };
+                    self.seq += 1;
+                    let key = pending.key();
+                    let mut at = self.pending.len();
+                    while at > 0 && self.pending[at - 1].key() > key {
+                        at -= 1;
+                    }
+                    self.pending.insert(at, pending);
+                }
+            }
+            Err(reason) => self.ready.push_back(SourceEvent::Skipped(Skipped {
+                sensor: slot.sensor,
+                topic: Arc::clone(&slot.topic),
+                index,
+                log_time_ns,
+                reason,
+            })),
         }
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
     }

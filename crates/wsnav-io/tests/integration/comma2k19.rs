@@ -135,3 +135,60 @@ fn the_clock_offset_between_candump_and_nmea() {
     assert!((e.offset_s() - implied - latency.offset_s()).abs() < 0.02);
     assert!((0.05..0.25).contains(&latency.offset_s()) && e.sigma_s < 0.05, "{latency} {e}");
 }
+
+/// The segment's frames as `can_msgs/msg/Frame` in an MCAP (our writer here; the foreign one is
+/// in tests/test_comma2k19_can.py), read through the same mapping: the same measurements.
+#[test]
+fn can_msgs_frames_in_mcap_decode_as_the_candump_does() {
+    use wsnav_io::decode::{CanFrame, Header, Time};
+    use wsnav_io::schema::MessageType;
+    let path = super::util::temp_path("rav4_can.mcap");
+    let mut log = super::util::RawLog::create(&path, Some(mcap::Compression::Zstd));
+    let can = log.channel("/can/rx", MessageType::CanFrame);
+    let text = std::fs::read_to_string(segment("raw_can_0aa_024.log")).unwrap();
+    let mut frames = 0;
+    for line in text.lines() {
+        let f = wsnav_io::candump::parse_line(line).unwrap().unwrap();
+        let mut data = [0u8; 8];
+        data[..f.data.len()].copy_from_slice(&f.data);
+        let msg = CanFrame {
+            header: Header { stamp: Time::from_ns(f.stamp_ns), frame_id: "can0".into() },
+            id: f.id,
+            dlc: f.data.len() as u8,
+            data,
+            ..CanFrame::default()
+        };
+        log.write(can, f.stamp_ns as u64, &msg.encode(wsnav_io::cdr::Endian::Little));
+        frames += 1;
+    }
+    // A short frame and one with a dlc over 8: counted and skipped.
+    let bad = |dlc: u8| CanFrame {
+        header: Header { stamp: Time::from_ns(46_470_000_000_000), frame_id: String::new() },
+        id: 0xAA,
+        dlc,
+        ..CanFrame::default()
+    };
+    log.write(can, 46_470_000_000_000, &bad(5).encode(wsnav_io::cdr::Endian::Little));
+    log.write(can, 46_470_000_000_001, &bad(9).encode(wsnav_io::cdr::Endian::Big));
+    log.finish();
+    let config = wsnav_io::TopicConfig {
+        can: Some(CanConfig { bus: Some("/can/rx".into()), pad_short_frames: false, ..rav4_can() }),
+        ..wsnav_io::TopicConfig::default()
+    };
+    let source = wsnav_io::McapSource::open(&path, &config).unwrap();
+    assert_eq!(source.info().channel_of(Sensor::Wheels).unwrap().topic, "/can/rx");
+    assert_eq!(source.info().channel_of(Sensor::Imu).unwrap().topic, "/can/rx");
+    let (items, skips, error) = super::util::drain(source);
+    assert!(error.is_none());
+    let decoder = CanDecoder::new(config.can.as_ref().unwrap()).unwrap();
+    let rec = wsnav_io::candump::read(&segment("raw_can_0aa_024.log"), &decoder, None).unwrap();
+    let got: Vec<_> = items.iter().map(|i| (i.sensor, i.measurement)).collect();
+    let want: Vec<_> = rec.items.iter().map(|i| (i.sensor, i.measurement)).collect();
+    assert_eq!(got, want);
+    assert!(frames > 9900);
+    // The 88 frames that lost a trailing zero byte, and the two bad ones.
+    assert_eq!(skips.len(), rec.skipped.len() + 2);
+    let last: Vec<String> = skips.iter().rev().take(2).map(|s| s.reason.to_string()).collect();
+    assert!(last.iter().any(|r| r.contains("dlc 9 is over the 8")), "{last:?}");
+    assert!(last.iter().any(|r| r.contains("has 5 data bytes, the DBC says 8")), "{last:?}");
+}

@@ -10,8 +10,8 @@ use std::cell::Cell;
 use proptest::prelude::*;
 use wsnav_io::cdr::Endian;
 use wsnav_io::decode::{
-    DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion, Time, Twist, TwistStamped,
-    TwistWithCovarianceStamped, Vector3, WheelField, WheelVelocityUnit, measurement_from_cdr,
+    CanFrame, DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion, Time, Twist,
+    TwistStamped, TwistWithCovarianceStamped, Vector3, WheelField, WheelVelocityUnit, measurement_from_cdr,
 };
 use wsnav_io::schema::MessageType;
 
@@ -174,6 +174,13 @@ fn payload(kind: MessageType) -> BoxedStrategy<Vec<u8>> {
                 })
                 .boxed()
         }
+        MessageType::CanFrame => {
+            (header_strategy(), any::<u32>(), any::<[bool; 3]>(), any::<u8>(), any::<[u8; 8]>(), endian)
+                .prop_map(|(header, id, [is_rtr, is_extended, is_error], dlc, data, e)| {
+                    CanFrame { header, id, is_rtr, is_extended, is_error, dlc, data }.encode(e)
+                })
+                .boxed()
+        }
     }
 }
 
@@ -256,6 +263,7 @@ fn decode_everything(bytes: &[u8]) {
     let _ = TwistWithCovarianceStamped::decode(bytes);
     let _ = TwistStamped::decode(bytes);
     let _ = Imu::decode(bytes);
+    let _ = CanFrame::decode(bytes);
     assert_no_absurd_allocation();
 }
 
@@ -285,6 +293,7 @@ proptest! {
             MessageType::TwistWithCovarianceStamped => prop_assert!(TwistWithCovarianceStamped::decode(&bytes).is_ok()),
             MessageType::TwistStamped => prop_assert!(TwistStamped::decode(&bytes).is_ok()),
             MessageType::Imu => prop_assert!(Imu::decode(&bytes).is_ok()),
+            MessageType::CanFrame => prop_assert!(CanFrame::decode(&bytes).is_ok()),
         }
         if let Err(e) = measurement_from_cdr(kind, &bytes, &DecodeConfig::default()) {
             prop_assert!(!matches!(e, wsnav_io::decode::DecodeError::Cdr(_)), "{e}");
