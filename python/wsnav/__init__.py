@@ -62,6 +62,7 @@ __all__ = [
     "enu_from_geodetic",
     "geodetic_from_ecef",
     "outage_metrics",
+    "read_can",
     "read_mcap",
     "run",
     "simulate",
@@ -160,7 +161,12 @@ def _config_dict(config: ConfigLike) -> Tuple[Dict[str, Any], str]:
     if config is None:
         return {}, "config"
     if isinstance(config, (str, os.PathLike)):
-        return dict(_wsnav._load_config(os.fspath(config))), os.fspath(config)
+        cfg = dict(_wsnav._load_config(os.fspath(config)))
+        can = cfg.get("can")
+        if isinstance(can, dict) and isinstance(can.get("dbc"), str) and not os.path.isabs(can["dbc"]):
+            # A relative DBC path is relative to the config file, as the CLI takes it.
+            cfg["can"] = {**can, "dbc": os.path.join(os.path.dirname(os.path.abspath(os.fspath(config))), can["dbc"])}
+        return cfg, os.fspath(config)
     if isinstance(config, Mapping):
         for k in config:
             if not isinstance(k, str):
@@ -225,6 +231,7 @@ class Drive:
     vehicle_truth: Optional[Dict[str, Any]]
     skipped: List[str]
     error: Optional[str]
+    clock: Optional[Dict[str, Any]]
 
     def __init__(self, arrays: Mapping[str, Any]) -> None:
         """Low level: use :meth:`from_arrays`, :func:`simulate` or :func:`read_mcap`."""
@@ -249,6 +256,7 @@ class Drive:
         self.vehicle_truth = arrays.get("vehicle_truth")
         self.skipped = list(arrays.get("skipped") or [])
         self.error = arrays.get("error")
+        self.clock = arrays.get("clock")
 
     @classmethod
     def from_arrays(
@@ -648,3 +656,6 @@ def enu_from_ecef_vector(
     o_lat, o_lon, o_alt = _origin(origin)
     e, n, u = _wsnav._enu(a, b, c, o_lat, o_lon, o_alt, True)
     return e, n, u
+
+
+from .can import read_can  # noqa: E402  (it builds on Drive and _config_dict above)

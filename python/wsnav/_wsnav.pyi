@@ -24,6 +24,7 @@ __all__ = [
     "_geodetic_from_ecef",
     "_load_config",
     "_outage_metrics",
+    "_read_can",
     "_read_mcap",
     "_run",
     "_simulate",
@@ -51,6 +52,14 @@ def _simulate(
     gnss_rate_hz: Optional[float],
 ) -> Dict[str, Any]: ...
 def _read_mcap(path: str, config: Optional[Dict[str, Any]], config_origin: str) -> Dict[str, Any]: ...
+def _read_can(
+    can: Optional[str],
+    nmea: Optional[str],
+    config: Optional[Dict[str, Any]],
+    config_origin: str,
+    config_path: Optional[str],
+    time_offset_s: Optional[float],
+) -> Dict[str, Any]: ...
 def _run(
     streams: Dict[str, Any],
     filter: str,

@@ -14,6 +14,7 @@
 
 use pyo3::prelude::*;
 
+mod can;
 mod config;
 mod drive;
 mod error;
@@ -28,6 +29,7 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(config::_check_config, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_read_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(can::_read_can, m)?)?;
     m.add_function(wrap_pyfunction!(run::_run, m)?)?;
     m.add_function(wrap_pyfunction!(run::_study_reference, m)?)?;
     m.add_function(wrap_pyfunction!(run::_outage_metrics, m)?)?;
