@@ -59,7 +59,10 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         }
         if let Some(err) = cause.downcast_ref::<wsnav_io::Error>() {
             return match err {
-                wsnav_io::Error::NotMcap { .. } | wsnav_io::Error::Corrupt { .. } => 3,
+                wsnav_io::Error::NotMcap { .. }
+                | wsnav_io::Error::Corrupt { .. }
+                | wsnav_io::Error::Format { .. } => 3,
+                wsnav_io::Error::Dbc { .. } => 2,
                 wsnav_io::Error::Io { action, .. } if matches!(*action, "open" | "read" | "stat") => 3,
                 wsnav_io::Error::AmbiguousSensor { .. }
                 | wsnav_io::Error::UnknownTopic { .. }

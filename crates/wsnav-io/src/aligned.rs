@@ -133,7 +133,7 @@ pub fn speed_series(source: impl Source, nominal_radius_m: f64) -> (SpeedSeries,
 
 /// Open an MCAP log with its wheels and gyro moved onto its GNSS clock: by a given offset, or
 /// (`TimeOffset::Auto`) by the one a first pass over the log estimates (its errors, a log too
-/// short or too steady to align, are [`Error::Format`]).
+/// short or too steady to align, are [`Error::Unaligned`]).
 pub fn open_aligned(
     path: &Path,
     config: &TopicConfig,
@@ -145,7 +145,7 @@ pub fn open_aligned(
         TimeOffset::Auto => {
             let (series, _) = speed_series(crate::source::open(path, config)?, nominal_radius_m);
             let estimate = estimate_offset(&series, &series, &OffsetOptions::one_clock()).map_err(|e| {
-                Error::Format {
+                Error::Unaligned {
                     file: path.to_path_buf(),
                     what: format!("--time-offset auto: {e}; give the offset in seconds instead"),
                 }

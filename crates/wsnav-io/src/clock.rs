@@ -31,8 +31,6 @@ use core::fmt;
 
 use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
 
-/// Width of the wheel-speed bins (ns).
-const BIN_NS: i64 = 10_000_000;
 /// Lag step of the fine search (s).
 const FINE_STEP_S: f64 = 0.002;
 /// Half-width of the fine search around the coarse peak (s).
@@ -43,17 +41,29 @@ const JACKKNIFE_BLOCKS: usize = 10;
 const MIN_ACCEL_STD: f64 = 0.05;
 /// Below this peak correlation, the speeds do not match.
 const MIN_PEAK: f64 = 0.5;
+/// Peaks within this of the best correlation are ties.
+const TIE: f64 = 0.01;
+
+/// The wheel distance is kept every this (ns) at least.
+const DISTANCE_STEP_NS: i64 = 10_000_000;
+/// The wheel speed compared is the distance over this window (s), centred: quantised encoder
+/// angles (a tick or none a millisecond) need it, and a centred box delays nothing.
+const SPEED_WINDOW_S: f64 = 0.1;
+/// Samples further apart than this (ns) are a gap: no distance is counted across it.
+const GAP_NS: i64 = 500_000_000;
 
 /// Wheel and GNSS speed over a log, as the estimator takes them.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SpeedSeries {
     nominal_radius_m: f64,
-    /// Wheel speed (m/s) in 10 ms bins: (mean stamp ns, mean speed).
-    wheel: Vec<(i64, f64)>,
+    /// Wheel distance (m, unsigned: the integral of the speed's magnitude): (stamp ns, m), at
+    /// least [`DISTANCE_STEP_NS`] apart.
+    distance: Vec<(i64, f64)>,
     /// GNSS speed (m/s): (stamp ns, speed).
     gnss: Vec<(i64, f64)>,
-    bin: Option<(i64, i128, f64, u32)>,
-    last_angles: Option<(i64, f64, f64)>,
+    /// The latest wheel sample: (stamp, speed m/s or NaN, angles) and the distance at it.
+    last: Option<(i64, f64, f64, f64)>,
+    total_m: f64,
 }
 
 impl SpeedSeries {
@@ -62,28 +72,46 @@ impl SpeedSeries {
         Self { nominal_radius_m, ..Self::default() }
     }
 
-    /// Add a measurement: wheel samples and GNSS velocities are kept (binned), the rest ignored;
-    /// non-finite values are dropped. Measurements in stamp order.
+    /// Add a measurement: wheel samples (as distance) and GNSS velocities (as speed) are kept,
+    /// the rest ignored; non-finite values are dropped. Measurements in stamp order.
     pub fn push(&mut self, m: &Stamped<Measurement>) {
         match m.value {
             Measurement::Wheels(w) => {
                 let r = self.nominal_radius_m;
-                let speed = match w {
-                    WheelSample::Speeds { left_mps, right_mps } => Some(f64::midpoint(left_mps, right_mps)),
+                let (speed, left, right) = match w {
+                    WheelSample::Speeds { left_mps, right_mps } => {
+                        (f64::midpoint(left_mps, right_mps).abs(), 0.0, 0.0)
+                    }
                     WheelSample::Rates { left_radps, right_radps } => {
-                        Some(f64::midpoint(left_radps, right_radps) * r)
+                        (f64::midpoint(left_radps, right_radps).abs() * r, 0.0, 0.0)
                     }
-                    WheelSample::Angles { left_rad, right_rad } => {
-                        let prev = self.last_angles.replace((m.stamp_ns, left_rad, right_rad));
-                        prev.and_then(|(t, l, rr)| {
-                            let dt = (m.stamp_ns - t) as f64 * 1e-9;
-                            (dt > 0.0 && dt < 0.5)
-                                .then(|| f64::midpoint(left_rad - l, right_rad - rr) * r / dt)
-                        })
-                    }
+                    WheelSample::Angles { left_rad, right_rad } => (f64::NAN, left_rad, right_rad),
                 };
-                if let Some(v) = speed.filter(|v| v.is_finite()) {
-                    self.push_wheel(m.stamp_ns, v.abs());
+                if !(left.is_finite() && right.is_finite()) || !(speed.is_finite() || speed.is_nan()) {
+                    return;
+                }
+                let t = m.stamp_ns;
+                if let Some((t0, v0, l0, r0)) = self.last {
+                    if t <= t0 {
+                        return;
+                    }
+                    if t - t0 < GAP_NS {
+                        let dt = (t - t0) as f64 * 1e-9;
+                        let step = if speed.is_nan() {
+                            (f64::midpoint(left - l0, right - r0) * r).abs()
+                        } else if v0.is_finite() {
+                            f64::midpoint(v0, speed) * dt
+                        } else {
+                            0.0
+                        };
+                        if step.is_finite() {
+                            self.total_m += step;
+                        }
+                    }
+                }
+                self.last = Some((t, speed, left, right));
+                if self.distance.last().is_none_or(|&(tl, _)| t - tl >= DISTANCE_STEP_NS) {
+                    self.distance.push((t, self.total_m));
                 }
             }
             Measurement::GnssVelocity(v) => {
@@ -96,34 +124,29 @@ impl SpeedSeries {
         }
     }
 
-    fn push_wheel(&mut self, stamp_ns: i64, speed: f64) {
-        let bin = stamp_ns.div_euclid(BIN_NS);
-        match &mut self.bin {
-            Some((b, sum_t, sum_v, n)) if *b == bin => {
-                *sum_t += i128::from(stamp_ns);
-                *sum_v += speed;
-                *n += 1;
-            }
-            _ => {
-                self.flush();
-                self.bin = Some((bin, i128::from(stamp_ns), speed, 1));
-            }
+    /// The wheel speeds (stamp ns, m/s: distance over a centred 0.1 s window) and the GNSS
+    /// speeds (stamp ns, m/s).
+    pub fn series(&self) -> (Vec<(i64, f64)>, &[(i64, f64)]) {
+        let mut d = self.distance.clone();
+        if let Some((t, ..)) = self.last
+            && d.last().is_some_and(|&(tl, _)| tl < t)
+        {
+            d.push((t, self.total_m));
         }
-    }
-
-    fn flush(&mut self) {
-        if let Some((_, sum_t, sum_v, n)) = self.bin.take() {
-            let t = (sum_t / i128::from(n)) as i64;
-            if self.wheel.last().is_none_or(|&(last, _)| t > last) {
-                self.wheel.push((t, sum_v / f64::from(n)));
-            }
-        }
-    }
-
-    /// The binned wheel speeds (stamp ns, m/s) and the GNSS speeds (stamp ns, m/s).
-    pub fn series(&mut self) -> (&[(i64, f64)], &[(i64, f64)]) {
-        self.flush();
-        (&self.wheel, &self.gnss)
+        let rel = Rel::new(&d);
+        let half = SPEED_WINDOW_S / 2.0;
+        let (mut h1, mut h2) = (0, 0);
+        let speeds = rel
+            .t
+            .iter()
+            .zip(&d)
+            .filter_map(|(&t, &(stamp, _))| {
+                let a = rel.at(t - half, &mut h1, GAP_NS as f64 * 1e-9)?;
+                let b = rel.at(t + half, &mut h2, GAP_NS as f64 * 1e-9)?;
+                Some((stamp, (b - a) / SPEED_WINDOW_S))
+            })
+            .collect();
+        (speeds, &self.gnss)
     }
 }
 
@@ -174,6 +197,11 @@ pub struct OffsetEstimate {
 }
 
 impl OffsetEstimate {
+    /// True when an offset more than 2 s away fits about as well (within 0.01 of correlation).
+    pub fn ambiguous(&self) -> bool {
+        self.runner_up >= self.correlation - TIE
+    }
+
     /// The offset in seconds.
     pub fn offset_s(&self) -> f64 {
         self.offset_ns as f64 * 1e-9
@@ -193,7 +221,11 @@ impl fmt::Display for OffsetEstimate {
             self.runner_up,
             self.samples,
             self.overlap_s
-        )
+        )?;
+        if self.ambiguous() {
+            f.write_str("; ambiguous: the speed profile repeats (laps?), the nearest to zero is taken")?;
+        }
+        Ok(())
     }
 }
 
@@ -213,6 +245,13 @@ pub enum ClockError {
         /// Over this long (s).
         duration_s: f64,
     },
+    /// Two offsets far apart fit as well (a drive that repeats its speed profile).
+    Ambiguous {
+        /// The two offsets (s).
+        offsets_s: [f64; 2],
+        /// Their correlation.
+        correlation: f64,
+    },
     /// No offset makes the speeds agree.
     NoMatch {
         /// The best correlation found.
@@ -229,6 +268,11 @@ impl fmt::Display for ClockError {
             Self::TooSteady { accel_std, duration_s } => write!(
                 f,
                 "the log is too steady to align wheel and GNSS speed: the speed barely changes (acceleration standard deviation {accel_std:.3} m/s^2 over {duration_s:.0} s; needs {MIN_ACCEL_STD} m/s^2)"
+            ),
+            Self::Ambiguous { offsets_s, correlation } => write!(
+                f,
+                "wheel and GNSS speed line up equally well at offsets {:.3} s and {:.3} s (correlation {correlation:.3}): the drive repeats its speed profile",
+                offsets_s[0], offsets_s[1]
             ),
             Self::NoMatch { correlation } => write!(
                 f,
@@ -446,9 +490,7 @@ pub fn estimate_offset(
     gnss: &SpeedSeries,
     options: &OffsetOptions,
 ) -> Result<OffsetEstimate, ClockError> {
-    let mut wheels = wheels.clone();
-    let mut gnss = gnss.clone();
-    let w = Rel::new(wheels.series().0);
+    let w = Rel::new(&wheels.series().0);
     let g = Rel::new(gnss.series().1);
     if g.t.len() < 20 || w.t.len() < 20 {
         return Err(ClockError::TooShort {
@@ -531,8 +573,37 @@ pub fn estimate_offset(
             best = Some((o, r));
         }
     }
-    let Some((coarse, coarse_r)) = best else {
+    let Some((_, best_r)) = best else {
         return Err(ClockError::TooShort { what: "no offset leaves enough overlap".into() });
+    };
+    // Near ties (a drive that repeats its speed profile, laps of a loop): the local peaks within
+    // TIE of the best. On one clock the one nearest zero is taken (clock errors are small); on
+    // two, a tie is an error.
+    let peaks: Vec<(f64, f64)> = (0..scores.len())
+        .filter(|&i| {
+            let r = scores[i].1;
+            r >= best_r - TIE
+                && (i == 0 || scores[i - 1].1 <= r)
+                && (i + 1 == scores.len() || scores[i + 1].1 <= r)
+        })
+        .map(|i| scores[i])
+        .collect();
+    let (coarse, coarse_r) = if options.max_abs_offset_s.is_some() {
+        *peaks
+            .iter()
+            .min_by(|a, b| (a.0 + base_s).abs().total_cmp(&(b.0 + base_s).abs()))
+            .expect("the best is a peak")
+    } else {
+        let distinct: Vec<&(f64, f64)> =
+            peaks.iter().filter(|p| peaks.iter().all(|q| q.1 <= p.1 || (q.0 - p.0).abs() <= 2.0)).collect();
+        let far: Vec<&(f64, f64)> = peaks.iter().filter(|p| (p.0 - distinct[0].0).abs() > 2.0 + h).collect();
+        if let Some(other) = far.first() {
+            return Err(ClockError::Ambiguous {
+                offsets_s: [base_s + distinct[0].0, base_s + other.0],
+                correlation: distinct[0].1,
+            });
+        }
+        *distinct[0]
     };
     let runner_up = scores
         .iter()

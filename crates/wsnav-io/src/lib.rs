@@ -144,12 +144,19 @@ pub enum Error {
         /// What is wrong, naming the signal, message or unit.
         what: String,
     },
-    /// A text log (candump, NMEA) holds nothing of its format, or the streams of a log cannot
-    /// be put on one clock.
+    /// A text log (candump, NMEA) holds nothing of its format, or its frames are not where the
+    /// config says.
     Format {
         /// The file.
         file: PathBuf,
         /// What is wrong.
+        what: String,
+    },
+    /// The streams of a log cannot be put on one clock (too short, too steady, ambiguous).
+    Unaligned {
+        /// The file (the GNSS one of a pair).
+        file: PathBuf,
+        /// Why, and what to do.
         what: String,
     },
     /// A measurement could not be written.
@@ -192,7 +199,9 @@ impl fmt::Display for Error {
                 write!(f, "{}: topic '{topic}' cannot be read as {sensor}: {what}", file.display())
             }
             Self::Dbc { file, what } => write!(f, "{}: {what}", file.display()),
-            Self::Format { file, what } => write!(f, "{}: {what}", file.display()),
+            Self::Format { file, what } | Self::Unaligned { file, what } => {
+                write!(f, "{}: {what}", file.display())
+            }
             Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }

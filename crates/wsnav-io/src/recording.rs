@@ -224,7 +224,7 @@ pub struct Alignment {
 ///
 /// With both, the candump stamps are moved onto the NMEA clock (UTC) by `offset`: given, or
 /// estimated ([`clock::estimate_offset`], whose errors, a log too short or too steady to align,
-/// are [`Error::Format`] naming both files). With one, its own clock is kept and no alignment is
+/// are [`Error::Unaligned`] naming both files). With one, its own clock is kept and no alignment is
 /// returned.
 pub fn open_text_logs(
     can: Option<&Path>,
@@ -263,7 +263,7 @@ pub fn open_text_logs(
                 (TimeOffset::Fixed(ns), e) => (ns, e.ok(), true),
                 (TimeOffset::Auto, Ok(e)) => (e.offset_ns, Some(e), false),
                 (TimeOffset::Auto, Err(e)) => {
-                    return Err(Error::Format {
+                    return Err(Error::Unaligned {
                         file: n.info.file.clone(),
                         what: format!(
                             "cannot put {} on this file's clock: {e}; give the offset with --time-offset SECONDS (GNSS time minus candump time)",

@@ -37,7 +37,10 @@ pub fn _read_can<'py>(
         return Err(BindingError::input("read_can needs a candump log or an NMEA file").into());
     }
     if can.is_some() && run.topics.can.is_none() {
-        return Err(BindingError::config("a candump log needs a [can] table in the config (dbc, rear_left, rear_right)").into());
+        return Err(BindingError::config(
+            "a candump log needs a [can] table in the config (dbc, rear_left, rear_right)",
+        )
+        .into());
     }
     let offset = match time_offset_s {
         None => TimeOffset::Auto,
@@ -58,7 +61,9 @@ pub fn _read_can<'py>(
         for event in source {
             match event? {
                 SourceEvent::Measurement(item) => streams.push(&item.measurement),
-                SourceEvent::Skipped(s) => skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason)),
+                SourceEvent::Skipped(s) => {
+                    skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason))
+                }
             }
         }
         Ok((streams, skipped, alignment))

@@ -2,6 +2,7 @@
 //! one module per area. The library's own tests (sources, sinks, fuzzing) are in
 //! `crates/wsnav-io/tests/integration/`.
 
+mod can;
 mod cli;
 mod hostile;
 mod util;
