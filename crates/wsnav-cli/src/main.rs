@@ -62,11 +62,11 @@ fn exit_code(e: &anyhow::Error) -> u8 {
                 wsnav_io::Error::NotMcap { .. }
                 | wsnav_io::Error::Corrupt { .. }
                 | wsnav_io::Error::Format { .. } => 3,
-                wsnav_io::Error::Dbc { .. } => 2,
                 wsnav_io::Error::Io { action, .. } if matches!(*action, "open" | "read" | "stat") => 3,
                 wsnav_io::Error::AmbiguousSensor { .. }
                 | wsnav_io::Error::UnknownTopic { .. }
-                | wsnav_io::Error::UnsupportedChannel { .. } => 2,
+                | wsnav_io::Error::UnsupportedChannel { .. }
+                | wsnav_io::Error::Dbc { .. } => 2,
                 _ => 1,
             };
         }

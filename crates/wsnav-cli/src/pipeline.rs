@@ -453,7 +453,9 @@ pub fn run(
             .spawn_scoped(scope, move || {
                 let mut batch = first_batch;
                 if let Some(s) = speeds.as_mut() {
-                    batch.iter().for_each(|i| s.push(&i.measurement));
+                    for i in &batch {
+                        s.push(&i.measurement);
+                    }
                 }
                 let mut count = batch.len() as u64;
                 let mut span: Option<(i64, i64)> = None;

@@ -381,8 +381,8 @@ impl CanDecoder {
             .into_iter()
             .chain(self.yaw.as_ref().map(|(m, _)| m))
             .filter(|m| m.id == id)
-            .max_by_key(|m| m.dbc_len)
-            .expect("wanted");
+            .max_by_key(|m| m.dbc_len);
+        let Some(need) = need else { return Ok(out) };
         let mut padded = [0u8; 64];
         let data = if data.len() >= need.dbc_len {
             data
@@ -407,7 +407,8 @@ impl CanDecoder {
                     (WheelUnit::Rate(a), WheelUnit::Rate(b)) => {
                         WheelSample::Rates { left_radps: left * a, right_radps: right * b }
                     }
-                    _ => unreachable!("checked at construction"),
+                    // Refused at construction.
+                    _ => return Ok(out),
                 };
                 out[0] = Some(Measurement::Wheels(sample));
             }

@@ -64,7 +64,7 @@ pub fn parse_seconds_ns(text: &str) -> Option<i64> {
 }
 
 fn hex_bytes(text: &str) -> Option<Vec<u8>> {
-    if text.len() % 2 != 0 || !text.bytes().all(|b| b.is_ascii_hexdigit()) {
+    if !text.len().is_multiple_of(2) || !text.bytes().all(|b| b.is_ascii_hexdigit()) {
         return None;
     }
     (0..text.len()).step_by(2).map(|i| u8::from_str_radix(&text[i..i + 2], 16).ok()).collect()
@@ -131,7 +131,7 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
         action: "open",
         source,
     })?;
-    let file_size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let file_size = file.metadata().map_or(0, |m| m.len());
     let name: Arc<str> = Arc::from(
         path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
     );
@@ -233,7 +233,10 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
                 ),
             });
         }
-        _ => per_bus.pop_first().expect("one interface"),
+        _ => match per_bus.pop_first() {
+            Some(one) => one,
+            None => return Err(Error::Format { file: path.to_path_buf(), what: "no interface".into() }),
+        },
     };
     skipped.extend(bus_skips);
     skipped.sort_by_key(|s| s.index);

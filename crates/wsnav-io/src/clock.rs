@@ -7,25 +7,30 @@
 //! is late); either way it is the shift that lines the two speeds up, so both parts are
 //! estimated together and cannot be told apart.
 //!
-//! Method. The wheel speed (mean of the two wheels, m/s, magnitude; rates and angles at the
-//! nominal radius) is kept in 10 ms bins; the GNSS speed is the magnitude of each velocity. Both
-//! are differentiated over the same window ([`OffsetOptions::window_s`], central differences),
-//! which removes what the offset cannot explain (the wheels' scale error from the nominal radius
-//! and any bias) and leaves the accelerations; the offset maximises the normalised correlation
-//! of the two accelerations:
-//! 1. coarse: both on a uniform grid (0.1 s, or coarser for long logs with wide search ranges),
-//!    every lag in the search range (the spans' overlap for two clocks, +-60 s on one clock);
-//! 2. fine: around the coarse peak, the correlation at every GNSS epoch with the wheel speed
-//!    interpolated at `epoch - offset`, lags 2 ms apart, and a parabola through the best three.
+//! Method. The wheel speed is the mean of the two wheels (magnitude; rates and angles at the
+//! nominal radius), kept as distance and compared as the distance over a centred 0.1 s window
+//! (quantised encoder angles need the window; a centred box delays nothing); the GNSS speed is
+//! the magnitude of each velocity.
+//! 1. coarse: the normalised correlation of the two accelerations (central differences over
+//!    [`OffsetOptions::window_s`], which ignore the wheels' scale error from the nominal radius),
+//!    both on a uniform grid (0.1 s, or coarser for long logs with wide search ranges), at every
+//!    lag in the search range (the spans' overlap for two clocks, +-60 s on one clock). Peaks
+//!    within 0.01 of the best are ties (a loop driven lap after lap at the same speeds): on one
+//!    clock the one nearest zero is taken (and the estimate says `ambiguous`), on two it is an
+//!    error;
+//! 2. fine: around the coarse peak, GNSS speed = scale x wheel speed at `epoch - offset`, by
+//!    least squares with a free scale at every GNSS epoch, lags 2 ms apart, and the vertex of a
+//!    parabola fitted to the mean squared residual within 60 ms of the best lag (the residual
+//!    ripples on the scale of the sample spacing).
 //!
 //! Confidence: a block jackknife (the fine step repeated with each tenth of the log left out)
-//! gives the 1-sigma of the offset; the peak correlation and the best correlation more than 2 s
-//! away from the peak (a drive that repeats its speed profile) are reported beside it.
+//! gives the 1-sigma of the offset; the residual, the scale, the peak acceleration correlation
+//! and the best correlation more than 2 s away from the peak are reported beside it.
 //!
 //! A log too short (overlap under [`OffsetOptions::min_overlap_s`]), too steady (GNSS
 //! acceleration with a standard deviation under 0.05 m/s^2: a drive at constant speed gives
-//! nothing to line up) or whose speeds do not match (peak correlation under 0.5) is an error
-//! ([`ClockError`]) that says which.
+//! nothing to line up), whose speeds do not match (peak correlation under 0.5) or, on two
+//! clocks, that fits two offsets alike, is an error ([`ClockError`]) that says which.
 
 use core::fmt;
 
@@ -51,6 +56,9 @@ const DISTANCE_STEP_NS: i64 = 10_000_000;
 const SPEED_WINDOW_S: f64 = 0.1;
 /// Samples further apart than this (ns) are a gap: no distance is counted across it.
 const GAP_NS: i64 = 500_000_000;
+
+/// (stamp ns, value) pairs.
+pub type Points = Vec<(i64, f64)>;
 
 /// Wheel and GNSS speed over a log, as the estimator takes them.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -126,7 +134,7 @@ impl SpeedSeries {
 
     /// The wheel speeds (stamp ns, m/s: distance over a centred 0.1 s window) and the GNSS
     /// speeds (stamp ns, m/s).
-    pub fn series(&self) -> (Vec<(i64, f64)>, &[(i64, f64)]) {
+    pub fn series(&self) -> (Points, &[(i64, f64)]) {
         let mut d = self.distance.clone();
         if let Some((t, ..)) = self.last
             && d.last().is_some_and(|&(tl, _)| tl < t)
@@ -431,8 +439,11 @@ fn fine_peak(
             (o, fine_cost(x, w, o, leave_out))
         })
         .collect();
-    let (i, &(o, (cost, scale, n))) =
-        vals.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0)).expect("at least one lag");
+    let Some((i, &(o, (cost, scale, n)))) =
+        vals.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0))
+    else {
+        return (center, f64::INFINITY, f64::NAN, 0);
+    };
     // Least-squares parabola c(d) = p0 + p1 d + p2 d^2 in d = lag - o.
     let near: Vec<(f64, f64)> = vals
         .iter()
@@ -553,12 +564,12 @@ pub fn estimate_offset(
     for j in lags.0..=lags.1 {
         // GNSS at wheel time t + o: cell k of the wheels against cell k + j of the GNSS.
         let mut c = Corr::default();
-        for k in 0..cells {
+        for (k, &a) in aw.iter().enumerate() {
             let kg = k as i64 + j;
             if kg < 0 || kg as usize >= cells {
                 continue;
             }
-            let (a, b) = (aw[k], ag[kg as usize]);
+            let b = ag[kg as usize];
             if a.is_finite() && b.is_finite() {
                 c.add(b, a);
             }
@@ -589,21 +600,20 @@ pub fn estimate_offset(
         .map(|i| scores[i])
         .collect();
     let (coarse, coarse_r) = if options.max_abs_offset_s.is_some() {
-        *peaks
+        peaks
             .iter()
+            .copied()
             .min_by(|a, b| (a.0 + base_s).abs().total_cmp(&(b.0 + base_s).abs()))
-            .expect("the best is a peak")
+            .unwrap_or((0.0, best_r))
     } else {
-        let distinct: Vec<&(f64, f64)> =
-            peaks.iter().filter(|p| peaks.iter().all(|q| q.1 <= p.1 || (q.0 - p.0).abs() <= 2.0)).collect();
-        let far: Vec<&(f64, f64)> = peaks.iter().filter(|p| (p.0 - distinct[0].0).abs() > 2.0 + h).collect();
-        if let Some(other) = far.first() {
+        let top = peaks.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((0.0, best_r));
+        if let Some(other) = peaks.iter().find(|p| (p.0 - top.0).abs() > 2.0 + h) {
             return Err(ClockError::Ambiguous {
-                offsets_s: [base_s + distinct[0].0, base_s + other.0],
-                correlation: distinct[0].1,
+                offsets_s: [base_s + top.0, base_s + other.0],
+                correlation: top.1,
             });
         }
-        *distinct[0]
+        top
     };
     let runner_up = scores
         .iter()

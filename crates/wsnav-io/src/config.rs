@@ -301,8 +301,8 @@ fn build(file: File) -> Result<RunConfig, String> {
     if let Some(c) = file.can {
         let yaw_rate_negate = match c.yaw_rate_sign {
             None => false,
-            Some(s) if s == 1.0 => false,
-            Some(s) if s == -1.0 => true,
+            Some(s) if (s - 1.0).abs() < 1e-12 => false,
+            Some(s) if (s + 1.0).abs() < 1e-12 => true,
             Some(s) => return Err(format!("can.yaw_rate_sign must be 1.0 or -1.0, not {s}")),
         };
         for (key, v) in [

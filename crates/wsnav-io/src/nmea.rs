@@ -450,7 +450,7 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
         action: "open",
         source,
     })?;
-    let file_size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let file_size = file.metadata().map_or(0, |m| m.len());
     let name: Arc<str> = Arc::from(
         path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
     );
@@ -485,7 +485,7 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
             },
         });
     }
-    let items = epochs_to_items(&mut r, options);
+    let items = epochs_to_items(&mut r, *options);
     let mut channels = Vec::new();
     let fix_topic = if r.used[0] { "GGA" } else { "RMC" };
     channels.push(ChannelSpec {
@@ -511,7 +511,7 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
 }
 
 /// Stamp the epochs (dates and midnight roll-overs) and turn them into measurements.
-fn epochs_to_items(r: &mut Reader, options: &NmeaOptions) -> Vec<SourceItem> {
+fn epochs_to_items(r: &mut Reader, options: NmeaOptions) -> Vec<SourceItem> {
     // Days relative to the first epoch, counting roll-overs.
     let mut day = 0i64;
     let mut prev: Option<i64> = None;

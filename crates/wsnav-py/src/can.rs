@@ -62,7 +62,7 @@ pub fn _read_can<'py>(
             match event? {
                 SourceEvent::Measurement(item) => streams.push(&item.measurement),
                 SourceEvent::Skipped(s) => {
-                    skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason))
+                    skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
                 }
             }
         }

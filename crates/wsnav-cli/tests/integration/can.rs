@@ -355,7 +355,7 @@ fn a_drive_across_utc_midnight_runs_as_the_same_drive() {
     let (out, csv) = run(&nmea, &temp_path("day.csv"));
     let (out_m, csv_m) = run(&path, &temp_path("midnight.csv"));
     assert!(out_m.contains("skipped messages: none"), "{out_m}");
-    assert_eq!(position_error(&out, 0), position_error(&out_m, 0));
+    assert!((position_error(&out, 0) - position_error(&out_m, 0)).abs() < 1e-9);
     let stamps = |c: &str| -> Vec<i64> {
         c.lines().skip(2).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
     };
