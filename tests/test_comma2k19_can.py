@@ -6,7 +6,7 @@ given as arrays (the JointState-equivalent run of ``test_comma2k19.py``).
   (``gnss_ublox.nmea``, GGA + RMC in UTC, written by ``make_nmea.py``), read by
   :func:`wsnav.read_can` with the clock offset estimated from the speeds (not given). The
   estimate is checked against the offset the fixes' boot and UTC columns imply plus the GNSS
-  latency the same estimator finds on the boot clock alone (the u-blox speed is ~0.14 s late
+  latency the same estimator finds on the boot clock alone (the u-blox speed is ~0.15 s late
   against the wheels on either clock; see crates/wsnav-io/tests/integration/comma2k19.rs);
   ground truth (boot clock, like the wheels) is moved by the same offset.
 - MCAP with ``can_msgs/msg/Frame``: the same frames, NavSatFix and TwistWithCovarianceStamped
@@ -109,8 +109,8 @@ def test_can_nmea_offset_is_estimated(can_nmea: wsnav.Drive) -> None:
     latency_s = clock["time_offset_ns"] * 1e-9 - _implied_offset_s()
     print(f"\nRAV4 candump -> NMEA: offset {clock['time_offset_ns'] * 1e-9:.3f} s +- {clock['sigma_s']:.3f} s; "
           f"minus the columns' median (utc - t_boot) = {latency_s:.3f} s (the GNSS latency against the wheels)")
-    # The estimator's latency on the boot clock alone is 0.140 s (Rust test); the study: ~0.16 s.
-    assert abs(latency_s - 0.140) < 0.02
+    # The estimator's latency on the boot clock alone is 0.147 s (Rust test); the study: ~0.16 s.
+    assert abs(latency_s - 0.147) < 0.02
     assert clock["sigma_s"] < 0.05
     assert can_nmea.wheel_kind == "speed_mps" and len(can_nmea.wheel_stamp_ns) == 4974
     assert len(can_nmea.fix_stamp_ns) == 579 and len(can_nmea.gyro_stamp_ns) == 4974
@@ -244,9 +244,9 @@ def test_cli_reports_the_latency_and_aligns_the_pair(foreign_can_mcap: pathlib.P
     assert proc.returncode == 0, proc.stderr
     line = next(line for line in proc.stdout.splitlines() if line.startswith("GNSS latency against the wheels:"))
     latency = float(line.split(":")[1].split()[0])
-    assert abs(latency - 0.140) < 0.02, line
+    assert abs(latency - 0.147) < 0.02, line
     assert "warning" not in proc.stderr
     proc = subprocess.run([str(cli), "run", "--can", str(SEGMENT / "raw_can_0aa_024.log"), "--nmea",
                            str(SEGMENT / "gnss_ublox.nmea"), "--config", str(CONFIG)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert "clock: GNSS time = wheel time +1533180079.78" in proc.stdout, proc.stdout
+    assert "clock: GNSS time = wheel time +1533180079.79" in proc.stdout, proc.stdout

@@ -15,6 +15,15 @@
 //!   `linear` (unindexed or damaged files) modules). [`source::open`] opens a log as a
 //!   `Box<dyn Source>`; a new input format is a new module implementing [`Source`] and one arm
 //!   there.
+//! - [`candump`] (candump logs) and [`nmea`] (NMEA 0183 files): text logs read whole into a
+//!   [`recording::Recording`]; [`recording::open_text_logs`] pairs a candump log with an NMEA
+//!   file on the NMEA clock (UTC) as one [`recording::RecordingSource`], the clock offset
+//!   estimated or given.
+//! - [`can`]: the `[can]` mapping resolved against a DBC (`can-dbc`) into a
+//!   [`can::CanDecoder`] (sans IO); it also decodes `can_msgs/msg/Frame` channels of MCAP logs.
+//! - [`clock`]: the clock offset (or GNSS latency) between wheels and GNSS, estimated by
+//!   cross-correlating their speeds (sans IO); [`aligned`]: an MCAP log with its wheels and
+//!   gyro moved onto its GNSS clock.
 //! - [`cdr`]: the CDR (XCDR1) reader and writer, little and big endian.
 //! - [`schema`]: the ROS 2 message definitions (`ros2msg`) as rosbag2 stores them.
 //! - [`decode`]: the one module that knows message layouts: CDR bytes to typed ROS messages,
