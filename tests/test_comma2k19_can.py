@@ -119,6 +119,16 @@ def test_can_nmea_offset_is_estimated(can_nmea: wsnav.Drive) -> None:
     assert 1_533_226_480 < can_nmea.wheel_stamp_ns[0] * 1e-9 < 1_533_226_500
 
 
+def test_a_candump_log_alone_reads_on_its_own_clock() -> None:
+    drive = wsnav.read_can(SEGMENT / "raw_can_0aa_024.log", config=CONFIG)
+    w = _load("wheel_speeds.csv")
+    assert drive.clock is None and len(drive.fix_stamp_ns) == 0 and len(drive.gyro_stamp_ns) == 4974
+    np.testing.assert_array_equal(drive.wheel_stamp_ns, _ns(w["t_boot_s"]))  # the boot clock, as logged
+    np.testing.assert_allclose(drive.wheel_right, w["rr_mps"], atol=1e-6)
+    with pytest.raises(wsnav.ConfigError, match=r"\[can\]"):
+        wsnav.read_can(SEGMENT / "raw_can_0aa_024.log")
+
+
 def test_can_nmea_outage_errors_match_the_array_run(rav4: wsnav.Drive, can_nmea: wsnav.Drive,  # noqa: F811
                                                       array_errors: dict) -> None:
     """CAN + NMEA against the arrays on the same timing, two ways.

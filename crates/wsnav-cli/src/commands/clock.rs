@@ -14,7 +14,8 @@ pub fn print_clock(o: &RunOutcome, input: &str) {
         let how = match (&a.estimate, a.given) {
             (Some(e), false) => format!("estimated from wheel and GNSS speed: {e}"),
             (Some(e), true) => format!("given by --time-offset; the speeds say {e}"),
-            (None, _) => "given by --time-offset".to_owned(),
+            (None, true) => "given by --time-offset; no estimate beside it".to_owned(),
+            (None, false) => "estimated".to_owned(),
         };
         println!(
             "clock: GNSS time = wheel time {:+.3} s ({how}); estimates are stamped on the GNSS clock",

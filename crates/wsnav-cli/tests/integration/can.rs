@@ -391,3 +391,38 @@ fn unknown_dbc_signals_and_units_are_configuration_errors_naming_them() {
         assert!(err.contains(want) && err.contains("toyota_2017_pt.dbc"), "{err}");
     }
 }
+
+/// A pair too short to align is an error that says so (and what to give instead); the offset
+/// given, the same pair runs.
+#[test]
+fn a_pair_too_short_to_align_says_so() {
+    let (can, nmea, config) =
+        (segment("raw_can_0aa_024.log"), segment("gnss_ublox.nmea"), segment("rav4.toml"));
+    let head = |from: &Path, to: &Path, n: usize| {
+        let text = std::fs::read_to_string(from).unwrap();
+        std::fs::write(to, text.lines().take(n).collect::<Vec<_>>().join("\n")).unwrap();
+    };
+    let (short_can, short_nmea) = (temp_path("short.log"), temp_path("short.nmea"));
+    head(&can, &short_can, 1200); // ~7 s
+    head(&nmea, &short_nmea, 140); // ~7 s
+    let o = cli(&["run", "--can", s(&short_can), "--nmea", s(&short_nmea), "--config", s(&config)]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("short.nmea: cannot put") && err.contains("too short") && err.contains("--time-offset"),
+        "{err}"
+    );
+    let o = cli(&[
+        "run",
+        "--can",
+        s(&short_can),
+        "--nmea",
+        s(&short_nmea),
+        "--config",
+        s(&config),
+        "--time-offset",
+        "1533180079.79",
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(text(&o).0.contains("given by --time-offset; no estimate beside it"), "{:?}", text(&o));
+}
