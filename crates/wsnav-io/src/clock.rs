@@ -46,14 +46,20 @@ const JACKKNIFE_BLOCKS: usize = 10;
 const MIN_ACCEL_STD: f64 = 0.05;
 /// Below this peak correlation, the speeds do not match.
 const MIN_PEAK: f64 = 0.5;
+/// Products the coarse search may take (lags x cells); a longer log or wider range gets a
+/// coarser grid.
+const COARSE_BUDGET: f64 = 1e7;
+/// GNSS epochs the fine search takes at most (every k-th beyond): 6000 give the offset of an
+/// hour-long log to a fraction of a millisecond.
+const FINE_EPOCHS: usize = 6000;
 /// Peaks within this of the best correlation are ties.
 const TIE: f64 = 0.01;
 
 /// The wheel distance is kept every this (ns) at least.
-const DISTANCE_STEP_NS: i64 = 10_000_000;
+const DISTANCE_STEP_NS: i64 = 20_000_000;
 /// The wheel speed compared is the distance over this window (s), centred: quantised encoder
 /// angles (a tick or none a millisecond) need it, and a centred box delays nothing.
-const SPEED_WINDOW_S: f64 = 0.1;
+const SPEED_WINDOW_S: f64 = 0.2;
 /// Samples further apart than this (ns) are a gap: no distance is counted across it.
 const GAP_NS: i64 = 500_000_000;
 
@@ -320,11 +326,18 @@ impl Rel {
             return None;
         }
         let mut i = (*hint).min(n - 2);
-        while i > 0 && self.t[i] > t {
+        // A few steps from the hint (sequential lookups), else a binary search.
+        let mut steps = 0;
+        while steps < 8 && i > 0 && self.t[i] > t {
             i -= 1;
+            steps += 1;
         }
-        while i + 2 < n && self.t[i + 1] < t {
+        while steps < 8 && i + 2 < n && self.t[i + 1] < t {
             i += 1;
+            steps += 1;
+        }
+        if self.t[i] > t || (i + 2 < n && self.t[i + 1] < t) {
+            i = self.t.partition_point(|&x| x < t).saturating_sub(1).min(n - 2);
         }
         *hint = i;
         let (ta, tb) = (self.t[i], self.t[i + 1]);
@@ -333,6 +346,36 @@ impl Rel {
         }
         let w = if tb > ta { (t - ta) / (tb - ta) } else { 0.0 };
         Some(self.v[i] + w * (self.v[i + 1] - self.v[i]))
+    }
+}
+
+/// A series resampled on a uniform grid (NaN in gaps), for O(1) lookups at any time.
+struct Uniform {
+    t0: f64,
+    dt: f64,
+    v: Vec<f64>,
+}
+
+impl Uniform {
+    fn new(s: &Rel, dt: f64, max_gap: f64) -> Self {
+        let (a, b) = s.span();
+        let n = ((b - a) / dt).floor() as usize + 1;
+        let mut hint = 0;
+        let v = (0..n).map(|k| s.at(a + k as f64 * dt, &mut hint, max_gap).unwrap_or(f64::NAN)).collect();
+        Self { t0: a, dt, v }
+    }
+
+    /// Linear interpolation at `t`; `None` outside or in a gap.
+    fn at(&self, t: f64) -> Option<f64> {
+        let x = (t - self.t0) / self.dt;
+        if x.is_nan() || x < 0.0 {
+            return None;
+        }
+        let k = x.floor() as usize;
+        let (a, b) = (*self.v.get(k)?, *self.v.get(k + 1)?);
+        let w = x - k as f64;
+        let v = a + w * (b - a);
+        v.is_finite().then_some(v)
     }
 }
 
@@ -401,14 +444,13 @@ fn gnss_accel(g: &Rel, half: f64) -> Vec<(f64, f64)> {
 /// The fit of GNSS speed = scale * wheel speed at relative offset `o` (GNSS relative time =
 /// wheel relative time + o) over the epochs `x` (skipping those in `leave_out`):
 /// (mean squared residual, scale, pairs).
-fn fine_cost(x: &[(f64, f64)], w: &Rel, o: f64, leave_out: Option<(usize, usize)>) -> (f64, f64, usize) {
+fn fine_cost(x: &[(f64, f64)], w: &Uniform, o: f64, leave_out: Option<(usize, usize)>) -> (f64, f64, usize) {
     let (mut sgw, mut sww, mut sgg, mut n) = (0.0, 0.0, 0.0, 0usize);
-    let mut hint = 0;
     for (i, &(u, g)) in x.iter().enumerate() {
         if leave_out.is_some_and(|(a, b)| i >= a && i < b) {
             continue;
         }
-        if let Some(v) = w.at(u - o, &mut hint, 0.3) {
+        if let Some(v) = w.at(u - o) {
             sgw += g * v;
             sww += v * v;
             sgg += g * g;
@@ -427,7 +469,7 @@ fn fine_cost(x: &[(f64, f64)], w: &Rel, o: f64, leave_out: Option<(usize, usize)
 /// ripples on the scale of the sample spacing). (offset, mean squared residual, scale, pairs).
 fn fine_peak(
     x: &[(f64, f64)],
-    w: &Rel,
+    w: &Uniform,
     center: f64,
     half_range: f64,
     leave_out: Option<(usize, usize)>,
@@ -502,6 +544,9 @@ pub fn estimate_offset(
     options: &OffsetOptions,
 ) -> Result<OffsetEstimate, ClockError> {
     let w = Rel::new(&wheels.series().0);
+    // The wheel speed on a 10 ms grid (it is a 0.1 s window already): the fine search looks it
+    // up at every GNSS epoch for every lag.
+    let wu = Uniform::new(&w, 0.01, 0.3);
     let g = Rel::new(gnss.series().1);
     if g.t.len() < 20 || w.t.len() < 20 {
         return Err(ClockError::TooShort {
@@ -551,7 +596,7 @@ pub fn estimate_offset(
     // Coarse: uniform grids on a common relative time line (wheel rel time).
     let range = hi - lo;
     let longest = (wb - wa).max(gb - ga);
-    let h = (range * longest / 4e7).sqrt().max(0.1);
+    let h = (range * longest / COARSE_BUDGET).sqrt().max(0.1);
     let m = ((half / h).round() as usize).max(1);
     let start = wa.min(ga - hi);
     let cells = (((wb.max(gb - lo)) - start) / h).ceil() as usize + 1;
@@ -624,12 +669,14 @@ pub fn estimate_offset(
         return Err(ClockError::NoMatch { correlation: coarse_r });
     }
     // Fine, around the coarse peak: the speeds themselves, with a free scale.
-    let speeds = gnss_speeds(&g);
-    let (o_rel, cost, scale, n) = fine_peak(&speeds, &w, coarse, FINE_HALF_S.max(1.5 * h), None);
+    let all = gnss_speeds(&g);
+    let stride = all.len().div_ceil(FINE_EPOCHS).max(1);
+    let speeds: Vec<(f64, f64)> = all.iter().copied().step_by(stride).collect();
+    let (o_rel, cost, scale, n) = fine_peak(&speeds, &wu, coarse, FINE_HALF_S.max(1.5 * h), None);
     // Jackknife over contiguous blocks of GNSS epochs.
     let block = speeds.len().div_ceil(JACKKNIFE_BLOCKS);
     let estimates: Vec<f64> = (0..JACKKNIFE_BLOCKS)
-        .map(|b| fine_peak(&speeds, &w, o_rel, 0.1, Some((b * block, (b + 1) * block))).0)
+        .map(|b| fine_peak(&speeds, &wu, o_rel, 0.1, Some((b * block, (b + 1) * block))).0)
         .collect();
     let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
     let k = estimates.len() as f64;

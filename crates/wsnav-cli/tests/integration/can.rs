@@ -199,7 +199,7 @@ fn gnss_in_gps_time_is_reported_loudly_and_corrected_on_request() {
         .and_then(|n| n.parse().ok())
         .unwrap_or(0);
     // Corrected: wheels moved onto the GNSS clock by the given 18 s (the as-recorded run), or by
-    // the estimate (which also takes out the slip's 21 ms).
+    // the estimate (which also takes out the slip's 20 ms).
     let corrected = |offset: &str| {
         let o = cli(&[
             "run",
