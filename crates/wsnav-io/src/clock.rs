@@ -259,6 +259,11 @@ pub enum ClockError {
         /// Over this long (s).
         duration_s: f64,
     },
+    /// The stamps jump or have long gaps (a clock reset): the span is mostly empty.
+    Gaps {
+        /// Which series and how much of its span holds data.
+        what: String,
+    },
     /// Two offsets far apart fit as well (a drive that repeats its speed profile).
     Ambiguous {
         /// The two offsets (s).
@@ -283,6 +288,7 @@ impl fmt::Display for ClockError {
                 f,
                 "the log is too steady to align wheel and GNSS speed: the speed barely changes (acceleration standard deviation {accel_std:.3} m/s^2 over {duration_s:.0} s; needs {MIN_ACCEL_STD} m/s^2)"
             ),
+            Self::Gaps { what } => write!(f, "the stamps jump or have long gaps ({what}): not aligned"),
             Self::Ambiguous { offsets_s, correlation } => write!(
                 f,
                 "wheel and GNSS speed line up equally well at offsets {:.3} s and {:.3} s (correlation {correlation:.3}): the drive repeats its speed profile",
@@ -555,6 +561,24 @@ pub fn estimate_offset(
     }
     let (wa, wb) = w.span();
     let (ga, gb) = g.span();
+    // Everything below allocates by span (grids): a span mostly empty (a clock that jumped) is
+    // refused rather than gridded.
+    for (name, rel, step) in [("wheel", &w, DISTANCE_STEP_NS as f64 * 1e-9), ("GNSS", &g, 0.0)] {
+        let (a, b) = rel.span();
+        let spacing = if step > 0.0 {
+            step
+        } else {
+            let mut d: Vec<f64> = rel.t.windows(2).map(|p| p[1] - p[0]).collect();
+            d.sort_by(f64::total_cmp);
+            d.get(d.len() / 2).copied().unwrap_or(0.0)
+        };
+        let covered = rel.t.len() as f64 * spacing;
+        if b - a > 4.0 * covered + 60.0 {
+            return Err(ClockError::Gaps {
+                what: format!("{name} stamps span {:.0} s, {covered:.0} s of it with data", b - a),
+            });
+        }
+    }
     let min_overlap =
         options.min_overlap_s.min(0.9 * (wb - wa)).min(0.9 * (gb - ga)).max(options.min_overlap_s.min(10.0));
     if (wb - wa) < min_overlap.max(10.0) || (gb - ga) < min_overlap.max(10.0) {
