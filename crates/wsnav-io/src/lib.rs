@@ -15,6 +15,15 @@
 //!   `linear` (unindexed or damaged files) modules). [`source::open`] opens a log as a
 //!   `Box<dyn Source>`; a new input format is a new module implementing [`Source`] and one arm
 //!   there.
+//! - [`candump`] (candump logs) and [`nmea`] (NMEA 0183 files): text logs read whole into a
+//!   [`recording::Recording`]; [`recording::open_text_logs`] pairs a candump log with an NMEA
+//!   file on the NMEA clock (UTC) as one [`recording::RecordingSource`], the clock offset
+//!   estimated or given.
+//! - [`can`]: the `[can]` mapping resolved against a DBC (`can-dbc`) into a
+//!   [`can::CanDecoder`] (sans IO); it also decodes `can_msgs/msg/Frame` channels of MCAP logs.
+//! - [`clock`]: the clock offset (or GNSS latency) between wheels and GNSS, estimated by
+//!   cross-correlating their speeds (sans IO); [`aligned`]: an MCAP log with its wheels and
+//!   gyro moved onto its GNSS clock.
 //! - [`cdr`]: the CDR (XCDR1) reader and writer, little and big endian.
 //! - [`schema`]: the ROS 2 message definitions (`ros2msg`) as rosbag2 stores them.
 //! - [`decode`]: the one module that knows message layouts: CDR bytes to typed ROS messages,
@@ -53,14 +62,20 @@
 use core::fmt;
 use std::path::PathBuf;
 
+pub mod aligned;
 pub mod calibration;
+pub mod can;
+pub mod candump;
 pub mod cdr;
 mod chunks;
+pub mod clock;
 pub mod config;
 pub mod csv;
 pub mod decode;
 pub mod foxglove;
 mod linear;
+pub mod nmea;
+pub mod recording;
 mod records;
 pub mod ros2_writer;
 pub mod schema;
@@ -140,6 +155,29 @@ pub enum Error {
         /// What is wrong.
         what: String,
     },
+    /// A DBC file cannot be used for the `[can]` mapping (it does not parse, a configured
+    /// signal is not in it, a unit is unknown).
+    Dbc {
+        /// The DBC file.
+        file: PathBuf,
+        /// What is wrong, naming the signal, message or unit.
+        what: String,
+    },
+    /// A text log (candump, NMEA) holds nothing of its format, or its frames are not where the
+    /// config says.
+    Format {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+    /// The streams of a log cannot be put on one clock (too short, too steady, ambiguous).
+    Unaligned {
+        /// The file (the GNSS one of a pair).
+        file: PathBuf,
+        /// Why, and what to do.
+        what: String,
+    },
     /// A measurement could not be written.
     Write {
         /// The file.
@@ -179,7 +217,10 @@ impl fmt::Display for Error {
             Self::UnsupportedChannel { file, sensor, topic, what } => {
                 write!(f, "{}: topic '{topic}' cannot be read as {sensor}: {what}", file.display())
             }
-            Self::Calibration { file, what } => write!(f, "{}: {what}", file.display()),
+            Self::Calibration { file, what }
+            | Self::Dbc { file, what }
+            | Self::Format { file, what }
+            | Self::Unaligned { file, what } => write!(f, "{}: {what}", file.display()),
             Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }

@@ -376,15 +376,7 @@ fn run_log(log: &Path, sim: &SimConfig, angle_wraps: bool) -> Ran {
         ..RunConfig::default()
     };
     config.topics.decode.angle_wraps = angle_wraps;
-    let spec = RunSpec {
-        log: log.to_path_buf(),
-        kinds: vec![FilterKind::Wheelspeed, FilterKind::Gyro],
-        config,
-        outage_s: None,
-        truth: None,
-        collect_series: false,
-        warm_start: Vec::new(),
-    };
+    let spec = RunSpec::mcap(log.to_path_buf(), vec![FilterKind::Wheelspeed, FilterKind::Gyro], config);
     let mut last: std::collections::HashMap<FilterKind, EstimateOut> = std::collections::HashMap::new();
     let mut in_order = true;
     let mut progress = |_: u64| -> Box<dyn Progress> { Box::new(NoProgress) };
@@ -433,6 +425,10 @@ fn reasons(o: &RunOutcome) -> BTreeMap<String, u64> {
     }
     for r in &o.diagnostics.refused_channels {
         add(format!("{} refused", r.topic), 1);
+    }
+    // The end-of-run latency estimate, warned about above 0.5 s (a clock error).
+    if let Some(Ok(e)) = &o.latency {
+        add("GNSS offset against the wheels over 0.5 s".into(), u64::from(e.offset_s().abs() > 0.5));
     }
     for f in &o.filters {
         let s = &f.summary;
@@ -587,11 +583,14 @@ fn random_faults_on_random_drives_end_within_the_bound_or_say_why() {
     run_cases("faults", false);
 }
 
-/// The same with the GNSS stamps 1-3 s late in every case. Nothing reads the offset yet: a
-/// consistent lag is neither gated nor refused, and the drive ends tens of metres off (31 m on
-/// seed 3247735261053554440 with 1.0 s) with a summary like the clean run's.
+/// The same with the GNSS stamps 1-3 s late in every case. A consistent lag is neither gated
+/// nor refused (the drive ends tens of metres off: 31 m on seed 3247735261053554440 with 1.0 s);
+/// the run's end-of-log latency estimate says so (`run --time-offset auto` corrects it) where
+/// the speed changes enough to align wheel and GNSS speed. Not on every random drive: seed
+/// 10224045801029982405 with 1.0 s ends 29 m off, and the estimate fails on the clean log too
+/// (best acceleration correlation 0.28, needs 0.5), which `run` prints on stdout only.
 #[test]
-#[ignore = "needs the clock-offset estimator (can-nmea branch, run --time-offset): GNSS 1-3 s late ends 20-46 m off, unreported"]
+#[ignore = "the speed cross-correlation cannot align every random 90 s drive (seed 10224045801029982405: correlation 0.28): GNSS 1 s late ends 29 m off, said on stdout only"]
 fn a_gnss_time_offset_is_reported_or_corrected() {
     run_cases("faults-offset", true);
 }

@@ -1,0 +1,795 @@
+//! The clock offset between the wheels and the GNSS, estimated by cross-correlating wheel speed
+//! with GNSS speed over the log (sans IO: series in, an [`OffsetEstimate`] out).
+//!
+//! Convention: `GNSS time = wheel time + offset`. Between a candump log (its own clock, often
+//! time since boot) and NMEA (UTC) the offset is mostly the difference of the clocks; on one
+//! clock (an MCAP log) it is the GNSS latency relative to the wheels (positive: the GNSS speed
+//! is late); either way it is the shift that lines the two speeds up, so both parts are
+//! estimated together and cannot be told apart.
+//!
+//! Method. The wheel speed is the mean of the two wheels (magnitude; rates and angles at the
+//! nominal radius), kept as distance and compared as the distance over a centred 0.1 s window
+//! (quantised encoder angles need the window; a centred box delays nothing); the GNSS speed is
+//! the magnitude of each velocity.
+//! 1. coarse: the normalised correlation of the two accelerations (central differences over
+//!    [`OffsetOptions::window_s`], which ignore the wheels' scale error from the nominal radius),
+//!    both on a uniform grid (0.1 s, or coarser for long logs with wide search ranges), at every
+//!    lag in the search range (the spans' overlap for two clocks, +-60 s on one clock). Peaks
+//!    within 0.01 of the best are ties (a loop driven lap after lap at the same speeds): on one
+//!    clock the one nearest zero is taken (and the estimate says `ambiguous`), on two it is an
+//!    error;
+//! 2. fine: around the coarse peak, GNSS speed = scale x wheel speed at `epoch - offset`, by
+//!    least squares with a free scale at every GNSS epoch, lags 2 ms apart, and the vertex of a
+//!    parabola fitted to the mean squared residual within 60 ms of the best lag (the residual
+//!    ripples on the scale of the sample spacing).
+//!
+//! Confidence: a block jackknife (the fine step repeated with each tenth of the log left out)
+//! gives the 1-sigma of the offset; the residual, the scale, the peak acceleration correlation
+//! and the best correlation more than 2 s away from the peak are reported beside it.
+//!
+//! A log too short (overlap under [`OffsetOptions::min_overlap_s`]), too steady (GNSS
+//! acceleration with a standard deviation under 0.05 m/s^2: a drive at constant speed gives
+//! nothing to line up), whose speeds do not match (peak correlation under 0.5) or, on two
+//! clocks, that fits two offsets alike, is an error ([`ClockError`]) that says which.
+
+use core::fmt;
+
+use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
+
+/// Lag step of the fine search (s).
+const FINE_STEP_S: f64 = 0.002;
+/// Half-width of the fine search around the coarse peak (s).
+const FINE_HALF_S: f64 = 0.25;
+/// Blocks of the jackknife.
+const JACKKNIFE_BLOCKS: usize = 10;
+/// Below this standard deviation of the GNSS acceleration (m/s^2), a log is too steady.
+const MIN_ACCEL_STD: f64 = 0.05;
+/// Below this peak correlation, the speeds do not match.
+const MIN_PEAK: f64 = 0.5;
+/// Products the coarse search may take (lags x cells); a longer log or wider range gets a
+/// coarser grid.
+const COARSE_BUDGET: f64 = 1e7;
+/// GNSS epochs the fine search takes at most (every k-th beyond): 6000 give the offset of an
+/// hour-long log to a fraction of a millisecond.
+const FINE_EPOCHS: usize = 6000;
+/// Peaks within this of the best correlation are ties.
+const TIE: f64 = 0.01;
+
+/// The wheel distance is kept every this (ns) at least.
+const DISTANCE_STEP_NS: i64 = 20_000_000;
+/// The wheel speed compared is the distance over this window (s), centred: quantised encoder
+/// angles (a tick or none a millisecond) need it, and a centred box delays nothing.
+const SPEED_WINDOW_S: f64 = 0.2;
+/// Samples further apart than this (ns) are a gap: no distance is counted across it.
+const GAP_NS: i64 = 500_000_000;
+
+/// (stamp ns, value) pairs.
+pub type Points = Vec<(i64, f64)>;
+
+/// Wheel and GNSS speed over a log, as the estimator takes them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SpeedSeries {
+    nominal_radius_m: f64,
+    /// Wheel distance (m, unsigned: the integral of the speed's magnitude): (stamp ns, m), at
+    /// least [`DISTANCE_STEP_NS`] apart.
+    distance: Vec<(i64, f64)>,
+    /// GNSS speed (m/s): (stamp ns, speed).
+    gnss: Vec<(i64, f64)>,
+    /// The latest wheel sample: (stamp, speed m/s or NaN, angles) and the distance at it.
+    last: Option<(i64, f64, f64, f64)>,
+    total_m: f64,
+}
+
+impl SpeedSeries {
+    /// An empty series; rates and angles are taken at `nominal_radius_m`.
+    pub fn new(nominal_radius_m: f64) -> Self {
+        Self { nominal_radius_m, ..Self::default() }
+    }
+
+    /// Add a measurement: wheel samples (as distance) and GNSS velocities (as speed) are kept,
+    /// the rest ignored; non-finite values are dropped. Measurements in stamp order.
+    pub fn push(&mut self, m: &Stamped<Measurement>) {
+        match m.value {
+            Measurement::Wheels(w) => {
+                let r = self.nominal_radius_m;
+                let (speed, left, right) = match w {
+                    WheelSample::Speeds { left_mps, right_mps } => {
+                        (f64::midpoint(left_mps, right_mps).abs(), 0.0, 0.0)
+                    }
+                    WheelSample::Rates { left_radps, right_radps } => {
+                        (f64::midpoint(left_radps, right_radps).abs() * r, 0.0, 0.0)
+                    }
+                    WheelSample::Angles { left_rad, right_rad } => (f64::NAN, left_rad, right_rad),
+                };
+                if !(left.is_finite() && right.is_finite()) || !(speed.is_finite() || speed.is_nan()) {
+                    return;
+                }
+                let t = m.stamp_ns;
+                if let Some((t0, v0, l0, r0)) = self.last {
+                    if t <= t0 {
+                        return;
+                    }
+                    if t - t0 < GAP_NS {
+                        let dt = (t - t0) as f64 * 1e-9;
+                        let step = if speed.is_nan() {
+                            (f64::midpoint(left - l0, right - r0) * r).abs()
+                        } else if v0.is_finite() {
+                            f64::midpoint(v0, speed) * dt
+                        } else {
+                            0.0
+                        };
+                        if step.is_finite() {
+                            self.total_m += step;
+                        }
+                    }
+                }
+                self.last = Some((t, speed, left, right));
+                if self.distance.last().is_none_or(|&(tl, _)| t - tl >= DISTANCE_STEP_NS) {
+                    self.distance.push((t, self.total_m));
+                }
+            }
+            Measurement::GnssVelocity(v) => self.push_gnss(m.stamp_ns, v.east_mps.hypot(v.north_mps)),
+            Measurement::GnssSpeed(v) => self.push_gnss(m.stamp_ns, v.speed_mps),
+            _ => {}
+        }
+    }
+
+    fn push_gnss(&mut self, stamp_ns: i64, speed_mps: f64) {
+        if speed_mps.is_finite() && self.gnss.last().is_none_or(|&(t, _)| stamp_ns > t) {
+            self.gnss.push((stamp_ns, speed_mps));
+        }
+    }
+
+    /// The wheel speeds (stamp ns, m/s: distance over a centred 0.1 s window) and the GNSS
+    /// speeds (stamp ns, m/s).
+    pub fn series(&self) -> (Points, &[(i64, f64)]) {
+        let mut d = self.distance.clone();
+        if let Some((t, ..)) = self.last
+            && d.last().is_some_and(|&(tl, _)| tl < t)
+        {
+            d.push((t, self.total_m));
+        }
+        let rel = Rel::new(&d);
+        let half = SPEED_WINDOW_S / 2.0;
+        let (mut h1, mut h2) = (0, 0);
+        let speeds = rel
+            .t
+            .iter()
+            .zip(&d)
+            .filter_map(|(&t, &(stamp, _))| {
+                let a = rel.at(t - half, &mut h1, GAP_NS as f64 * 1e-9)?;
+                let b = rel.at(t + half, &mut h2, GAP_NS as f64 * 1e-9)?;
+                Some((stamp, (b - a) / SPEED_WINDOW_S))
+            })
+            .collect();
+        (speeds, &self.gnss)
+    }
+}
+
+/// Where to search and what to require.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetOptions {
+    /// Search offsets within +-this (s) of zero; `None`: every offset at which the two series
+    /// overlap by at least `min_overlap_s` (two unrelated clocks).
+    pub max_abs_offset_s: Option<f64>,
+    /// The overlap needed (s).
+    pub min_overlap_s: f64,
+    /// The differentiation window (s).
+    pub window_s: f64,
+}
+
+impl OffsetOptions {
+    /// Two unrelated clocks (a candump log and NMEA): every overlapping offset.
+    pub fn two_clocks() -> Self {
+        Self { max_abs_offset_s: None, min_overlap_s: 20.0, window_s: 1.0 }
+    }
+
+    /// One clock (an MCAP log): the GNSS latency, or a clock error such as GPS time (18 s) for
+    /// UTC, within +-60 s.
+    pub fn one_clock() -> Self {
+        Self { max_abs_offset_s: Some(60.0), ..Self::two_clocks() }
+    }
+}
+
+/// The estimated offset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetEstimate {
+    /// GNSS time = wheel time + this (ns).
+    pub offset_ns: i64,
+    /// 1-sigma of the offset (s), from a block jackknife.
+    pub sigma_s: f64,
+    /// The normalised correlation of the accelerations at the offset (coarse grid).
+    pub correlation: f64,
+    /// The best correlation more than 2 s from the offset (near `correlation`: ambiguous).
+    pub runner_up: f64,
+    /// RMS of GNSS speed minus `scale` times wheel speed at the offset (m/s).
+    pub residual_mps: f64,
+    /// GNSS speed over wheel speed (1 when the nominal radius is the true one).
+    pub scale: f64,
+    /// GNSS epochs compared.
+    pub samples: usize,
+    /// Overlap of the two series at the offset (s).
+    pub overlap_s: f64,
+}
+
+impl OffsetEstimate {
+    /// True when an offset more than 2 s away fits about as well (within 0.01 of correlation).
+    pub fn ambiguous(&self) -> bool {
+        self.runner_up >= self.correlation - TIE
+    }
+
+    /// The offset in seconds.
+    pub fn offset_s(&self) -> f64 {
+        self.offset_ns as f64 * 1e-9
+    }
+}
+
+impl fmt::Display for OffsetEstimate {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{:.3} s +- {:.3} s (1 sigma; speed residual {:.3} m/s at scale {:.4}; acceleration correlation {:.2}, next best {:.2} more than 2 s away; {} GNSS epochs over {:.0} s)",
+            self.offset_s(),
+            self.sigma_s,
+            self.residual_mps,
+            self.scale,
+            self.correlation,
+            self.runner_up,
+            self.samples,
+            self.overlap_s
+        )?;
+        if self.ambiguous() {
+            f.write_str("; ambiguous: the speed profile repeats (laps?), the nearest to zero is taken")?;
+        }
+        Ok(())
+    }
+}
+
+/// Why no offset could be estimated.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ClockError {
+    /// Too little of the log to compare.
+    TooShort {
+        /// What there is (s of overlap, or epochs).
+        what: String,
+    },
+    /// The speed barely changes: nothing to line up.
+    TooSteady {
+        /// Standard deviation of the GNSS acceleration (m/s^2).
+        accel_std: f64,
+        /// Over this long (s).
+        duration_s: f64,
+    },
+    /// The stamps jump or have long gaps (a clock reset): the span is mostly empty.
+    Gaps {
+        /// Which series and how much of its span holds data.
+        what: String,
+    },
+    /// Two offsets far apart fit as well (a drive that repeats its speed profile).
+    Ambiguous {
+        /// The two offsets (s).
+        offsets_s: [f64; 2],
+        /// Their correlation.
+        correlation: f64,
+    },
+    /// No offset makes the speeds agree.
+    NoMatch {
+        /// The best correlation found.
+        correlation: f64,
+    },
+}
+
+impl fmt::Display for ClockError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::TooShort { what } => {
+                write!(f, "the log is too short to align wheel and GNSS speed ({what})")
+            }
+            Self::TooSteady { accel_std, duration_s } => write!(
+                f,
+                "the log is too steady to align wheel and GNSS speed: the speed barely changes (acceleration standard deviation {accel_std:.3} m/s^2 over {duration_s:.0} s; needs {MIN_ACCEL_STD} m/s^2)"
+            ),
+            Self::Gaps { what } => write!(f, "the stamps jump or have long gaps ({what}): not aligned"),
+            Self::Ambiguous { offsets_s, correlation } => write!(
+                f,
+                "wheel and GNSS speed line up equally well at offsets {:.3} s and {:.3} s (correlation {correlation:.3}): the drive repeats its speed profile",
+                offsets_s[0], offsets_s[1]
+            ),
+            Self::NoMatch { correlation } => write!(
+                f,
+                "wheel and GNSS speed do not line up at any offset (best correlation {correlation:.2}; needs {MIN_PEAK}): are they of the same drive?"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ClockError {}
+
+/// A series relative to its first stamp: (s, value).
+struct Rel {
+    t0_ns: i64,
+    t: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl Rel {
+    fn new(points: &[(i64, f64)]) -> Self {
+        let t0_ns = points.first().map_or(0, |p| p.0);
+        Self {
+            t0_ns,
+            t: points.iter().map(|p| (p.0 - t0_ns) as f64 * 1e-9).collect(),
+            v: points.iter().map(|p| p.1).collect(),
+        }
+    }
+
+    fn span(&self) -> (f64, f64) {
+        (self.t.first().copied().unwrap_or(0.0), self.t.last().copied().unwrap_or(0.0))
+    }
+
+    /// Linear interpolation at `t`, `None` outside or across a gap over `max_gap` s.
+    fn at(&self, t: f64, hint: &mut usize, max_gap: f64) -> Option<f64> {
+        let n = self.t.len();
+        if n < 2 || t < self.t[0] || t > self.t[n - 1] {
+            return None;
+        }
+        let mut i = (*hint).min(n - 2);
+        // A few steps from the hint (sequential lookups), else a binary search.
+        let mut steps = 0;
+        while steps < 8 && i > 0 && self.t[i] > t {
+            i -= 1;
+            steps += 1;
+        }
+        while steps < 8 && i + 2 < n && self.t[i + 1] < t {
+            i += 1;
+            steps += 1;
+        }
+        if self.t[i] > t || (i + 2 < n && self.t[i + 1] < t) {
+            i = self.t.partition_point(|&x| x < t).saturating_sub(1).min(n - 2);
+        }
+        *hint = i;
+        let (ta, tb) = (self.t[i], self.t[i + 1]);
+        if tb - ta > max_gap {
+            return None;
+        }
+        let w = if tb > ta { (t - ta) / (tb - ta) } else { 0.0 };
+        Some(self.v[i] + w * (self.v[i + 1] - self.v[i]))
+    }
+}
+
+/// A series resampled on a uniform grid (NaN in gaps), for O(1) lookups at any time.
+struct Uniform {
+    t0: f64,
+    dt: f64,
+    v: Vec<f64>,
+}
+
+impl Uniform {
+    fn new(s: &Rel, dt: f64, max_gap: f64) -> Self {
+        let (a, b) = s.span();
+        let n = ((b - a) / dt).floor() as usize + 1;
+        let mut hint = 0;
+        let v = (0..n).map(|k| s.at(a + k as f64 * dt, &mut hint, max_gap).unwrap_or(f64::NAN)).collect();
+        Self { t0: a, dt, v }
+    }
+
+    /// Linear interpolation at `t`; `None` outside or in a gap.
+    fn at(&self, t: f64) -> Option<f64> {
+        let x = (t - self.t0) / self.dt;
+        if x.is_nan() || x < 0.0 {
+            return None;
+        }
+        let k = x.floor() as usize;
+        let (a, b) = (*self.v.get(k)?, *self.v.get(k + 1)?);
+        let w = x - k as f64;
+        let v = a + w * (b - a);
+        v.is_finite().then_some(v)
+    }
+}
+
+/// Normalised correlation of paired samples.
+#[derive(Default)]
+struct Corr {
+    n: f64,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+}
+
+impl Corr {
+    fn add(&mut self, x: f64, y: f64) {
+        self.n += 1.0;
+        self.sx += x;
+        self.sy += y;
+        self.sxx += x * x;
+        self.syy += y * y;
+        self.sxy += x * y;
+    }
+
+    fn value(&self) -> f64 {
+        let vx = self.sxx - self.sx * self.sx / self.n;
+        let vy = self.syy - self.sy * self.sy / self.n;
+        let c = self.sxy - self.sx * self.sy / self.n;
+        if vx <= 0.0 || vy <= 0.0 { 0.0 } else { c / (vx * vy).sqrt() }
+    }
+}
+
+/// Acceleration of a series on a uniform grid of step `h` from `start` (s): central differences
+/// over `m` cells each side; NaN where the series has no value.
+fn grid_accel(s: &Rel, start: f64, h: f64, cells: usize, m: usize, max_gap: f64) -> Vec<f64> {
+    let mut hint = 0;
+    let speed: Vec<f64> =
+        (0..cells).map(|k| s.at(start + k as f64 * h, &mut hint, max_gap).unwrap_or(f64::NAN)).collect();
+    (0..cells)
+        .map(|k| {
+            if k < m || k + m >= cells {
+                return f64::NAN;
+            }
+            (speed[k + m] - speed[k - m]) / (2 * m) as f64 / h
+        })
+        .collect()
+}
+
+/// The GNSS epochs of the fine step: (epoch s, GNSS speed).
+fn gnss_speeds(g: &Rel) -> Vec<(f64, f64)> {
+    g.t.iter().copied().zip(g.v.iter().copied()).collect()
+}
+
+/// The GNSS accelerations over the window, at the epochs that have one: (epoch s, m/s^2).
+fn gnss_accel(g: &Rel, half: f64) -> Vec<(f64, f64)> {
+    let (mut h1, mut h2) = (0, 0);
+    let mut out = Vec::with_capacity(g.t.len());
+    for &u in &g.t {
+        if let (Some(a), Some(b)) = (g.at(u - half, &mut h1, 0.6), g.at(u + half, &mut h2, 0.6)) {
+            out.push((u, (b - a) / (2.0 * half)));
+        }
+    }
+    out
+}
+
+/// The fit of GNSS speed = scale * wheel speed at relative offset `o` (GNSS relative time =
+/// wheel relative time + o) over the epochs `x` (skipping those in `leave_out`):
+/// (mean squared residual, scale, pairs).
+fn fine_cost(x: &[(f64, f64)], w: &Uniform, o: f64, leave_out: Option<(usize, usize)>) -> (f64, f64, usize) {
+    let (mut sgw, mut sww, mut sgg, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for (i, &(u, g)) in x.iter().enumerate() {
+        if leave_out.is_some_and(|(a, b)| i >= a && i < b) {
+            continue;
+        }
+        if let Some(v) = w.at(u - o) {
+            sgw += g * v;
+            sww += v * v;
+            sgg += g * g;
+            n += 1;
+        }
+    }
+    if n < 3 || sww <= 0.0 {
+        return (f64::INFINITY, f64::NAN, n);
+    }
+    let scale = sgw / sww;
+    (((sgg - scale * sgw) / n as f64).max(0.0), scale, n)
+}
+
+/// The offset near `center` (s) that fits best: a scan 2 ms apart, then the vertex of a
+/// parabola fitted by least squares to the cost within 60 ms of the scan's best (the cost
+/// ripples on the scale of the sample spacing). (offset, mean squared residual, scale, pairs).
+fn fine_peak(
+    x: &[(f64, f64)],
+    w: &Uniform,
+    center: f64,
+    half_range: f64,
+    leave_out: Option<(usize, usize)>,
+) -> (f64, f64, f64, usize) {
+    let steps = (half_range / FINE_STEP_S).round() as i64;
+    let vals: Vec<(f64, (f64, f64, usize))> = (-steps..=steps)
+        .map(|k| {
+            let o = center + k as f64 * FINE_STEP_S;
+            (o, fine_cost(x, w, o, leave_out))
+        })
+        .collect();
+    let Some((i, &(o, (cost, scale, n)))) =
+        vals.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0))
+    else {
+        return (center, f64::INFINITY, f64::NAN, 0);
+    };
+    // Least-squares parabola c(d) = p0 + p1 d + p2 d^2 in d = lag - o.
+    let near: Vec<(f64, f64)> = vals
+        .iter()
+        .filter(|(l, c)| (l - o).abs() <= 0.06 + 1e-9 && c.0.is_finite())
+        .map(|(l, c)| (l - o, c.0))
+        .collect();
+    if near.len() < 5 || i == 0 || i + 1 == vals.len() {
+        return (o, cost, scale, n);
+    }
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for &(d, c) in &near {
+        let p = [1.0, d, d * d];
+        for a in 0..3 {
+            for b in 0..3 {
+                m[a][b] += p[a] * p[b];
+            }
+            r[a] += p[a] * c;
+        }
+    }
+    let Some([_, p1, p2]) = solve3(m, r) else { return (o, cost, scale, n) };
+    if p2 <= 0.0 {
+        return (o, cost, scale, n);
+    }
+    let d = (-p1 / (2.0 * p2)).clamp(-0.06, 0.06);
+    let (c, k, n) = fine_cost(x, w, o + d, leave_out);
+    (o + d, c, k, n)
+}
+
+/// Solve a 3x3 linear system (Cramer's rule); `None` when singular.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    if d.abs() < 1e-300 {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        let mut a = m;
+        for row in 0..3 {
+            a[row][c] = r[row];
+        }
+        *o = det(a) / d;
+    }
+    Some(out)
+}
+
+/// Estimate the offset between the wheel speeds of `wheels` and the GNSS speeds of `gnss`
+/// (the same series for a log on one clock); see the module docs.
+pub fn estimate_offset(
+    wheels: &SpeedSeries,
+    gnss: &SpeedSeries,
+    options: &OffsetOptions,
+) -> Result<OffsetEstimate, ClockError> {
+    let w = Rel::new(&wheels.series().0);
+    let g = Rel::new(gnss.series().1);
+    if g.t.len() < 20 || w.t.len() < 20 {
+        return Err(ClockError::TooShort {
+            what: format!("{} GNSS speeds, {} wheel speed bins", g.t.len(), w.t.len()),
+        });
+    }
+    let (wa, wb) = w.span();
+    let (ga, gb) = g.span();
+    // Everything below allocates by span (grids): a span mostly empty (a clock that jumped) is
+    // refused rather than gridded.
+    for (name, rel, step) in [("wheel", &w, DISTANCE_STEP_NS as f64 * 1e-9), ("GNSS", &g, 0.0)] {
+        let (a, b) = rel.span();
+        let spacing = if step > 0.0 {
+            step
+        } else {
+            let mut d: Vec<f64> = rel.t.windows(2).map(|p| p[1] - p[0]).collect();
+            d.sort_by(f64::total_cmp);
+            d.get(d.len() / 2).copied().unwrap_or(0.0)
+        };
+        let covered = rel.t.len() as f64 * spacing;
+        if b - a > 4.0 * covered + 60.0 {
+            return Err(ClockError::Gaps {
+                what: format!("{name} stamps span {:.0} s, {covered:.0} s of it with data", b - a),
+            });
+        }
+    }
+    // The wheel speed on a 10 ms grid (it is a 0.1 s window already): the fine search looks it
+    // up at every GNSS epoch for every lag.
+    let wu = Uniform::new(&w, 0.01, 0.3);
+    let min_overlap =
+        options.min_overlap_s.min(0.9 * (wb - wa)).min(0.9 * (gb - ga)).max(options.min_overlap_s.min(10.0));
+    if (wb - wa) < min_overlap.max(10.0) || (gb - ga) < min_overlap.max(10.0) {
+        return Err(ClockError::TooShort {
+            what: format!(
+                "{:.1} s of wheel speed, {:.1} s of GNSS speed; needs {:.0} s",
+                wb - wa,
+                gb - ga,
+                options.min_overlap_s
+            ),
+        });
+    }
+    // Offsets relative to the two t0s: GNSS rel = wheel rel + o_rel, o = base + o_rel.
+    let base_s = (g.t0_ns - w.t0_ns) as f64 * 1e-9;
+    let (lo, hi) = match options.max_abs_offset_s {
+        Some(m) => (-m - base_s, m - base_s),
+        None => (ga - wb + min_overlap, gb - wa - min_overlap),
+    };
+    let (lo, hi) = (lo.max(ga - wb + min_overlap), hi.min(gb - wa - min_overlap));
+    if lo > hi {
+        return Err(ClockError::TooShort {
+            what: format!("the series overlap by less than {min_overlap:.0} s at every offset searched"),
+        });
+    }
+    let half = options.window_s / 2.0;
+    let x = gnss_accel(&g, half);
+    let duration = gb - ga;
+    let accel_std = {
+        let n = x.len() as f64;
+        let mean = x.iter().map(|p| p.1).sum::<f64>() / n;
+        (x.iter().map(|p| (p.1 - mean).powi(2)).sum::<f64>() / n).sqrt()
+    };
+    if x.len() < 20 {
+        return Err(ClockError::TooShort { what: format!("{} GNSS epochs with neighbours", x.len()) });
+    }
+    if accel_std < MIN_ACCEL_STD {
+        return Err(ClockError::TooSteady { accel_std, duration_s: duration });
+    }
+    // Coarse: uniform grids on a common relative time line (wheel rel time).
+    let range = hi - lo;
+    let longest = (wb - wa).max(gb - ga);
+    let h = (range * longest / COARSE_BUDGET).sqrt().max(0.1);
+    let m = ((half / h).round() as usize).max(1);
+    let start = wa.min(ga - hi);
+    let cells = (((wb.max(gb - lo)) - start) / h).ceil() as usize + 1;
+    let aw = grid_accel(&w, start, h, cells, m, 0.3_f64.max(h));
+    let ag = grid_accel(&g, start, h, cells, m, 0.6_f64.max(h));
+    let min_pairs = (min_overlap / h) as usize / 2;
+    let mut best: Option<(f64, f64)> = None;
+    let mut scores: Vec<(f64, f64)> = Vec::new();
+    let lags = ((lo / h).floor() as i64, (hi / h).ceil() as i64);
+    for j in lags.0..=lags.1 {
+        // GNSS at wheel time t + o: cell k of the wheels against cell k + j of the GNSS.
+        let mut c = Corr::default();
+        for (k, &a) in aw.iter().enumerate() {
+            let kg = k as i64 + j;
+            if kg < 0 || kg as usize >= cells {
+                continue;
+            }
+            let b = ag[kg as usize];
+            if a.is_finite() && b.is_finite() {
+                c.add(b, a);
+            }
+        }
+        if (c.n as usize) < min_pairs {
+            continue;
+        }
+        let r = c.value();
+        let o = j as f64 * h;
+        scores.push((o, r));
+        if best.is_none_or(|(_, br)| r > br) {
+            best = Some((o, r));
+        }
+    }
+    let Some((_, best_r)) = best else {
+        return Err(ClockError::TooShort { what: "no offset leaves enough overlap".into() });
+    };
+    // Near ties (a drive that repeats its speed profile, laps of a loop): the local peaks within
+    // TIE of the best. On one clock the one nearest zero is taken (clock errors are small); on
+    // two, a tie is an error.
+    let peaks: Vec<(f64, f64)> = (0..scores.len())
+        .filter(|&i| {
+            let r = scores[i].1;
+            r >= best_r - TIE
+                && (i == 0 || scores[i - 1].1 <= r)
+                && (i + 1 == scores.len() || scores[i + 1].1 <= r)
+        })
+        .map(|i| scores[i])
+        .collect();
+    let (coarse, coarse_r) = if options.max_abs_offset_s.is_some() {
+        peaks
+            .iter()
+            .copied()
+            .min_by(|a, b| (a.0 + base_s).abs().total_cmp(&(b.0 + base_s).abs()))
+            .unwrap_or((0.0, best_r))
+    } else {
+        let top = peaks.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((0.0, best_r));
+        if let Some(other) = peaks.iter().find(|p| (p.0 - top.0).abs() > 2.0 + h) {
+            return Err(ClockError::Ambiguous {
+                offsets_s: [base_s + top.0, base_s + other.0],
+                correlation: top.1,
+            });
+        }
+        top
+    };
+    let runner_up = scores
+        .iter()
+        .filter(|(o, _)| (o - coarse).abs() > 2.0 + h)
+        .map(|s| s.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if coarse_r < MIN_PEAK {
+        return Err(ClockError::NoMatch { correlation: coarse_r });
+    }
+    // Fine, around the coarse peak: the speeds themselves, with a free scale.
+    let all = gnss_speeds(&g);
+    let stride = all.len().div_ceil(FINE_EPOCHS).max(1);
+    let speeds: Vec<(f64, f64)> = all.iter().copied().step_by(stride).collect();
+    let (o_rel, cost, scale, n) = fine_peak(&speeds, &wu, coarse, FINE_HALF_S.max(1.5 * h), None);
+    // Jackknife over contiguous blocks of GNSS epochs.
+    let block = speeds.len().div_ceil(JACKKNIFE_BLOCKS);
+    let estimates: Vec<f64> = (0..JACKKNIFE_BLOCKS)
+        .map(|b| fine_peak(&speeds, &wu, o_rel, 0.1, Some((b * block, (b + 1) * block))).0)
+        .collect();
+    let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
+    let k = estimates.len() as f64;
+    let sigma_s = ((k - 1.0) / k * estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>()).sqrt();
+    let offset_ns = (g.t0_ns - w.t0_ns).saturating_add((o_rel * 1e9).round() as i64);
+    let overlap_s = (wb + o_rel).min(gb) - (wa + o_rel).max(ga);
+    Ok(OffsetEstimate {
+        offset_ns,
+        sigma_s,
+        correlation: coarse_r,
+        runner_up: if runner_up.is_finite() { runner_up } else { 0.0 },
+        residual_mps: cost.sqrt(),
+        scale,
+        samples: n,
+        overlap_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wsnav_core::measurement::GnssVelocity;
+
+    /// A drive whose speed wanders (accelerations up to ~1 m/s^2).
+    fn speed(t: f64) -> f64 {
+        12.0 + 3.0 * (t / 7.0).sin() + 1.5 * (t / 2.3).sin() + 0.8 * (t / 1.1 + 1.0).sin()
+    }
+
+    fn series(
+        wheel_t0_ns: i64,
+        gnss_t0_ns: i64,
+        offset_s: f64,
+        duration_s: f64,
+        f: impl Fn(f64) -> f64,
+    ) -> (SpeedSeries, SpeedSeries) {
+        let mut w = SpeedSeries::new(0.3);
+        let mut rng = wsnav_core::rng::Rng::new(7);
+        for i in 0..(duration_s * 100.0) as i64 {
+            let t = i as f64 * 0.01;
+            let v = f(t) * 1.02; // a 2 % scale error
+            w.push(&Stamped {
+                stamp_ns: wheel_t0_ns + i * 10_000_000,
+                value: Measurement::Wheels(WheelSample::Speeds { left_mps: v, right_mps: v }),
+            });
+        }
+        let mut g = SpeedSeries::new(0.3);
+        for i in 0..(duration_s * 10.0) as i64 {
+            // GNSS epoch at GNSS time u sees the speed at wheel time u - offset.
+            let u = i as f64 * 0.1;
+            let v = f(u - offset_s) + 0.03 * rng.normal();
+            g.push(&Stamped {
+                stamp_ns: gnss_t0_ns + i * 100_000_000,
+                value: Measurement::GnssVelocity(GnssVelocity {
+                    east_mps: v,
+                    north_mps: 0.0,
+                    sigma_mps: f64::NAN,
+                }),
+            });
+        }
+        (w, g)
+    }
+
+    #[test]
+    fn two_clocks_are_aligned_to_milliseconds() {
+        // Wheel clock from boot, GNSS in UTC; the GNSS speed is 0.16 s late as well.
+        let (boot, utc) = (46_408_000_000_000_i64, 1_533_226_488_000_000_000_i64);
+        let (w, g) = series(boot, utc, 0.163, 120.0, speed);
+        let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap();
+        let want = utc - boot + 163_000_000;
+        assert!((e.offset_ns - want).abs() < 5_000_000, "{e} vs {want}");
+        assert!(e.sigma_s < 0.01 && e.correlation > 0.9, "{e}");
+    }
+
+    #[test]
+    fn gps_time_for_utc_on_one_clock_is_found() {
+        let (w, g) = series(1_000_000_000_000, 1_000_000_000_000, 18.0, 200.0, speed);
+        let e = estimate_offset(&w, &g, &OffsetOptions::one_clock()).unwrap();
+        assert!((e.offset_s() - 18.0).abs() < 0.005, "{e}");
+    }
+
+    #[test]
+    fn steady_or_short_logs_are_refused() {
+        let (w, g) = series(0, 0, 0.0, 120.0, |_| 15.0);
+        let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap_err();
+        assert!(e.to_string().contains("too steady"), "{e}");
+        let (w, g) = series(0, 0, 0.0, 5.0, speed);
+        let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap_err();
+        assert!(e.to_string().contains("too short"), "{e}");
+    }
+}
