@@ -34,7 +34,7 @@ def read_can(
     """
     from . import Drive, _config_dict
 
-    config_path = os.fspath(config) if isinstance(config, (str, os.PathLike)) else None
+    config_path = os.fsdecode(config) if isinstance(config, (str, bytes, os.PathLike)) else None
     cfg, origin = _config_dict(config)
     out = _wsnav._read_can(
         None if path is None else os.fspath(path),
