@@ -91,6 +91,7 @@ impl Sensor {
                 | (Self::GnssFix, MessageType::NavSatFix)
                 | (Self::GnssVelocity, MessageType::TwistWithCovarianceStamped | MessageType::TwistStamped)
                 | (Self::Imu, MessageType::Imu)
+                | (Self::Wheels | Self::Imu, MessageType::CanFrame)
         )
     }
 }
@@ -111,6 +112,9 @@ pub struct TopicConfig {
     /// Reorder window (ns of log time): a message leaves the buffer once this much log time has
     /// been read after it and no message with an earlier stamp is waiting. 0 disables reordering.
     pub reorder_window_ns: u64,
+    /// The `[can]` mapping: CAN frames (candump logs, `can_msgs/msg/Frame` channels) decoded
+    /// through a DBC.
+    pub can: Option<crate::can::CanConfig>,
 }
 
 impl Default for TopicConfig {
@@ -122,6 +126,7 @@ impl Default for TopicConfig {
             imu: None,
             decode: DecodeConfig::default(),
             reorder_window_ns: DEFAULT_REORDER_WINDOW_NS,
+            can: None,
         }
     }
 }
@@ -569,6 +574,8 @@ struct Sink {
     /// A channel found unreadable while reading (a GNSS velocity frame nobody named).
     fatal: Option<Error>,
     file: PathBuf,
+    /// The `[can]` DBC mapping, when a `can_msgs/msg/Frame` channel is read.
+    can: Option<crate::can::CanDecoder>,
 }
 
 /// The reorder buffer and what it hands out.
@@ -764,6 +771,63 @@ fn scan(info: &mut LogInfo) -> Result<BTreeMap<u16, String>> {
     Ok(layout_problems(&reader.channels, &reader.schemas))
 }
 
+/// With a `[can]` mapping and no wheel topic configured, the `can_msgs/msg/Frame` channel
+/// feeds the wheels, and the gyro when a yaw rate is mapped (a second entry for the channel):
+/// the channel named by `[can] bus` (a topic, starting with `/`), else the one such channel.
+fn map_can_channels(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
+    let Some(can) = &config.can else { return Ok(()) };
+    if config.wheels.is_some() {
+        return Ok(());
+    }
+    let is_can = |c: &ChannelInfo| c.message_type() == Some(MessageType::CanFrame);
+    let chosen = if let Some(topic) = can.bus.as_deref().filter(|b| b.starts_with('/')) {
+        let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {
+            return Err(Error::UnknownTopic {
+                file: info.file.clone(),
+                sensor: "can (bus)",
+                topic: topic.to_owned(),
+                available: info.channels.iter().map(|c| c.topic.clone()).collect(),
+            });
+        };
+        if !is_can(&info.channels[i]) || info.channels[i].message_encoding != MESSAGE_ENCODING {
+            return Err(Error::UnsupportedChannel {
+                file: info.file.clone(),
+                sensor: "can (bus)",
+                topic: topic.to_owned(),
+                what: format!(
+                    "message type '{}' is not can_msgs/msg/Frame in cdr",
+                    info.channels[i].schema_name
+                ),
+            });
+        }
+        i
+    } else {
+        let candidates: Vec<usize> = (0..info.channels.len())
+            .filter(|&i| is_can(&info.channels[i]) && info.channels[i].message_encoding == MESSAGE_ENCODING)
+            .collect();
+        let with_messages: Vec<usize> =
+            candidates.iter().copied().filter(|&i| info.channels[i].message_count != Some(0)).collect();
+        match (candidates.len(), with_messages.len()) {
+            (0, _) => return Ok(()),
+            (1, _) => candidates[0],
+            (_, 1) => with_messages[0],
+            _ => {
+                return Err(Error::AmbiguousSensor {
+                    file: info.file.clone(),
+                    sensor: "can (bus)",
+                    candidates: candidates.iter().map(|&i| info.channels[i].topic.clone()).collect(),
+                });
+            }
+        }
+    };
+    info.channels[chosen].sensor = Some(Sensor::Wheels);
+    if can.yaw_rate.is_some() && config.imu.is_none() {
+        let gyro = ChannelInfo { sensor: Some(Sensor::Imu), ..info.channels[chosen].clone() };
+        info.channels.push(gyro);
+    }
+    Ok(())
+}
+
 /// Choose the channel of each sensor; a channel whose schema layout is not the decoder's is an
 /// error when configured, and refused (not a candidate) when found by type.
 fn map_sensors(
@@ -772,7 +836,11 @@ fn map_sensors(
     layout: &BTreeMap<u16, String>,
 ) -> Result<Vec<RefusedChannel>> {
     let mut refused = Vec::new();
+    map_can_channels(info, config)?;
     for sensor in Sensor::ALL {
+        if info.channel_of(sensor).is_some() {
+            continue; // a CAN channel already feeds it
+        }
         let chosen = if let Some(topic) = config.topic(sensor) {
             let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {
                 return Err(Error::UnknownTopic {
@@ -812,7 +880,7 @@ fn map_sensors(
                     let c = &info.channels[i];
                     c.sensor.is_none()
                         && c.message_encoding == MESSAGE_ENCODING
-                        && c.message_type().is_some_and(|k| sensor.accepts(k))
+                        && c.message_type().is_some_and(|k| sensor.accepts(k) && k != MessageType::CanFrame)
                 })
                 .collect();
             candidates.retain(|&i| {
@@ -974,6 +1042,16 @@ impl McapSource {
             finished: false,
             fatal: None,
             file: path.to_path_buf(),
+            can: match &config.can {
+                Some(c)
+                    if info.channels.iter().any(|ch| {
+                        ch.sensor.is_some() && ch.message_type() == Some(MessageType::CanFrame)
+                    }) =>
+                {
+                    Some(crate::can::CanDecoder::new(c)?)
+                }
+                _ => None,
+            },
         };
         // With nothing to read, a damage the scan found is still the stream's end.
         let fatal = match (&reader, &info.scan_error) {
@@ -1042,6 +1120,11 @@ impl Reader {
 impl Sink {
     /// Decode one raw message and queue the result.
     fn accept(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) {
+        if matches!(self.slots.get(usize::from(channel_id)), Some(Some(s)) if s.kind == MessageType::CanFrame)
+        {
+            self.accept_can(channel_id, log_time_ns, data);
+            return;
+        }
         let Some(Some(slot)) = self.slots.get_mut(usize::from(channel_id)) else {
             return;
         };
@@ -1126,6 +1209,49 @@ impl Sink {
             .filter_map(|s| s.guard.held.front())
             .map(|i| i.log_time_ns)
             .fold(self.latest_log_time_ns, u64::min)
+    }
+
+    /// Decode one `can_msgs/msg/Frame` through the DBC mapping: up to two measurements (wheels,
+    /// gyro), each fed to its sensor.
+    fn accept_can(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) {
+        let (Some(Some(slot)), Some(decoder)) =
+            (self.slots.get_mut(usize::from(channel_id)), self.can.as_mut())
+        else {
+            return;
+        };
+        let index = slot.count;
+        slot.count += 1;
+        self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
+        self.reads += 1;
+        // The frame's stamp goes through the channel's guard once; its measurements share it.
+        let decoded = crate::decode::can_measurements(data, decoder).and_then(|(stamp_ns, measurements)| {
+            let stamp_ns = slot.guard.repair(stamp_ns, log_time_ns, index)?.unwrap_or(stamp_ns);
+            Ok((stamp_ns, measurements))
+        });
+        match decoded {
+            Ok((stamp_ns, measurements)) => {
+                for value in measurements.into_iter().flatten() {
+                    let sensor =
+                        if matches!(value, Measurement::Gyro { .. }) { Sensor::Imu } else { Sensor::Wheels };
+                    let item =
+                        SourceItem { sensor, index, log_time_ns, measurement: Stamped { stamp_ns, value } };
+                    match slot.guard.push(item, self.reads) {
+                        Some(item) => self.reorder.insert(&slot.topic, item),
+                        None => self.held += 1,
+                    }
+                }
+            }
+            Err(reason) => self.reorder.ready.push_back(SourceEvent::Skipped(Skipped {
+                sensor: slot.sensor,
+                topic: Arc::clone(&slot.topic),
+                index,
+                log_time_ns,
+                reason,
+            })),
+        }
+        if self.held > 0 {
+            self.decide(false);
+        }
     }
 
     /// The oldest pending measurement, once the reorder window has passed it.
