@@ -38,6 +38,7 @@
 //! must equal the corrected gyro's `(1/a) G - (b/a) T`; the difference is a measurement of zero.
 //! It calibrates the gyro against the wheels during GNSS outages too.
 
+mod adaptive;
 mod anchor;
 mod config;
 mod estimate;
@@ -178,6 +179,8 @@ pub struct Filter<const N: usize, M: Model> {
     /// began (or where it initialised), and how far each went: what a change of direction of
     /// unsigned wheels goes back to.
     segments: [Option<Segment<N>>; 2],
+    /// The wheel heading's process noise scale, matched to the course innovations.
+    heading_noise: adaptive::HeadingNoise,
     /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
     latency: latency::LatencyScan,
     latency_applied_s: f64,
@@ -224,6 +227,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             reversed_courses: 0,
             travel_since_standing_m: f64::INFINITY,
             segments: [None; 2],
+            heading_noise: adaptive::HeadingNoise::default(),
             latency: latency::LatencyScan::default(),
             latency_applied_s: 0.0,
             warm: None,
@@ -595,6 +599,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let standing = gyro.is_some_and(|g| g.angle_rad == 0.0 && g.bias_s == 0.0);
         if gyro_heading && standing {
             q[YAW] = 0.0;
+        }
+        if !gyro_heading {
+            q[YAW] *= self.heading_noise.scale();
         }
         q[YAW] += extra_yaw_variance;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {

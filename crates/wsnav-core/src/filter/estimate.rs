@@ -101,6 +101,9 @@ pub struct Stats {
     pub last_course_nis: f64,
     /// Latest yaw-window NIS (1 d.o.f.).
     pub last_yaw_nis: f64,
+    /// The factor on the wheel heading's tuned process variance, matched to the course
+    /// innovations (1: the tuned noise fits; see `adaptive`).
+    pub heading_noise_scale: f64,
 }
 
 impl Default for Stats {
@@ -127,19 +130,21 @@ impl Default for Stats {
             last_speed_nis: f64::NAN,
             last_course_nis: f64::NAN,
             last_yaw_nis: f64::NAN,
+            heading_noise_scale: 1.0,
         }
     }
 }
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 20] {
+    pub fn fields(&self) -> [(&'static str, f64); 22] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
             ("fixes_gated", self.fixes_gated as f64),
             ("velocities_used", self.velocities_used as f64),
             ("velocities_gated", self.velocities_gated as f64),
+            ("speeds_without_course", self.speeds_without_course as f64),
             ("yaw_windows_used", self.yaw_windows_used as f64),
             ("yaw_windows_gated", self.yaw_windows_gated as f64),
             ("reacquisitions", self.reacquisitions as f64),
@@ -155,6 +160,7 @@ impl Stats {
             ("last_speed_nis", self.last_speed_nis),
             ("last_course_nis", self.last_course_nis),
             ("last_yaw_nis", self.last_yaw_nis),
+            ("heading_noise_scale", self.heading_noise_scale),
         ]
     }
 }

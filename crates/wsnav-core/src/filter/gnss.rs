@@ -276,6 +276,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let reacquire =
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
         let u = observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Course, &mut self.stats)?;
+        self.heading_noise.observe(u.nis);
+        self.stats.heading_noise_scale = self.heading_noise.scale();
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 

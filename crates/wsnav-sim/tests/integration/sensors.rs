@@ -229,3 +229,30 @@ fn gnss_speeds_without_course_navigate_like_velocities() {
         assert!(worst < 0.5, "{}: {worst} m after the first quarter", kind.name());
     }
 }
+
+/// A random highway drive at 31.5 m/s whose tyres micro-slip (up to 0.3 % of speed on each
+/// wheel): the wheels' heading wanders ~0.15 rad between its 1 Hz fixes. With the tuned yaw
+/// noise alone the wheel-speed filter gated 38 of 90 fixes and ended 11 m off (72 m at worst
+/// in the second half) with GNSS throughout; with the yaw noise matched to the course
+/// innovations (`adaptive`) it ends 0.10 m off, 5.1 m at worst, 22 fixes gated.
+#[test]
+fn a_micro_slipping_highway_drive_stays_on_the_gnss() {
+    let mut config = SimConfig::random(441_258_805_518_314_117);
+    config.duration_s = 90.0;
+    let d = simulate(config).unwrap();
+    for kind in KINDS {
+        let (out, summary) = run(&d, &d.measurements, kind);
+        let end = error_m(&d, out.last().unwrap());
+        let late_worst = out.iter().skip(out.len() / 2).map(|o| error_m(&d, o)).fold(0.0, f64::max);
+        println!(
+            "{}: end {end:.2} m, worst in the second half {late_worst:.2} m; fixes used {}, gated {}; heading noise scale {:.0}",
+            kind.name(),
+            summary.fixes.used,
+            summary.fixes.gated,
+            summary.stats.heading_noise_scale
+        );
+        assert!(end < 1.0, "{}: {end} m", kind.name());
+        assert!(late_worst < 8.0, "{}: {late_worst} m", kind.name());
+        assert!(summary.fixes.gated < 30, "{}: {summary:?}", kind.name());
+    }
+}
