@@ -25,9 +25,10 @@ import json
 import math
 import os
 import warnings
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Literal, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _wsnav
 from ._wsnav import (
@@ -49,6 +50,9 @@ __version__: str = _wsnav.__version__
 
 __all__ = [
     "FILTERS",
+    "ConfigKey",
+    "FilterName",
+    "LogInfo",
     "SCENARIOS",
     "ConfigError",
     "Drive",
@@ -63,9 +67,14 @@ __all__ = [
     "WheelspeedFilter",
     "WsnavError",
     "WsnavWarning",
+    "config_keys",
+    "default_config",
+    "describe_config",
     "enu_from_ecef_vector",
     "enu_from_geodetic",
     "geodetic_from_ecef",
+    "geodetic_from_enu",
+    "info",
     "outage_metrics",
     "read_can",
     "read_mcap",
@@ -74,6 +83,11 @@ __all__ = [
 ]
 
 PathLike = Union[str, bytes, "os.PathLike[str]", "os.PathLike[bytes]"]
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+#: The filters ``run(filter=...)`` takes (``wsnav.FILTERS`` at run time).
+FilterName = Literal["wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"]
 ConfigLike = Union[None, PathLike, Mapping[str, Any]]
 CalibrationLike = Union[None, PathLike, Mapping[str, Any]]
 
@@ -223,6 +237,10 @@ class Drive:
     ``config`` is the configuration dict that fits the drive (the simulated car's, or the one
     the log was read with); :func:`run` lays its own ``config`` over it. ``skipped`` lists
     messages a log reader skipped; ``error`` says why reading stopped early, if it did.
+    ``topics`` (logs read with :func:`read_mcap`) says what was used, found by message type or
+    named in the config: the topic of each sensor (``wheels``, ``gnss_fix``, ``gnss_velocity``,
+    ``imu``; None when the log has none) and the joint names ``left_joint`` and
+    ``right_joint``; None for drives not read from a log.
 
     >>> import numpy as np, wsnav
     >>> t = np.arange(5) * 10_000_000
@@ -231,35 +249,36 @@ class Drive:
     ('angle_rad', 0, False)
     """
 
-    wheel_stamp_ns: np.ndarray
-    wheel_left: np.ndarray
-    wheel_right: np.ndarray
+    wheel_stamp_ns: IntArray
+    wheel_left: FloatArray
+    wheel_right: FloatArray
     wheel_kind: str
-    fix_stamp_ns: np.ndarray
-    fix_lat_deg: np.ndarray
-    fix_lon_deg: np.ndarray
-    fix_alt_m: np.ndarray
-    fix_sigma_east_m: np.ndarray
-    fix_sigma_north_m: np.ndarray
-    velocity_stamp_ns: np.ndarray
-    velocity_east_mps: np.ndarray
-    velocity_north_mps: np.ndarray
-    velocity_sigma_mps: np.ndarray
-    speed_stamp_ns: np.ndarray
-    speed_mps: np.ndarray
-    speed_sigma_mps: np.ndarray
-    gyro_stamp_ns: np.ndarray
-    gyro_yaw_rate_radps: np.ndarray
-    truth_stamp_ns: Optional[np.ndarray]
-    truth_east_m: Optional[np.ndarray]
-    truth_north_m: Optional[np.ndarray]
-    truth_yaw_rad: Optional[np.ndarray]
-    truth_speed_mps: Optional[np.ndarray]
+    fix_stamp_ns: IntArray
+    fix_lat_deg: FloatArray
+    fix_lon_deg: FloatArray
+    fix_alt_m: FloatArray
+    fix_sigma_east_m: FloatArray
+    fix_sigma_north_m: FloatArray
+    velocity_stamp_ns: IntArray
+    velocity_east_mps: FloatArray
+    velocity_north_mps: FloatArray
+    velocity_sigma_mps: FloatArray
+    speed_stamp_ns: IntArray
+    speed_mps: FloatArray
+    speed_sigma_mps: FloatArray
+    gyro_stamp_ns: IntArray
+    gyro_yaw_rate_radps: FloatArray
+    truth_stamp_ns: Optional[IntArray]
+    truth_east_m: Optional[FloatArray]
+    truth_north_m: Optional[FloatArray]
+    truth_yaw_rad: Optional[FloatArray]
+    truth_speed_mps: Optional[FloatArray]
     config: Dict[str, Any]
     vehicle_truth: Optional[Dict[str, Any]]
     skipped: List[str]
     error: Optional[str]
     clock: Optional[Dict[str, Any]]
+    topics: Optional[Dict[str, Optional[str]]]
 
     def __init__(self, arrays: Mapping[str, Any]) -> None:
         """Low level: use :meth:`from_arrays`, :func:`simulate` or :func:`read_mcap`."""
@@ -285,6 +304,7 @@ class Drive:
         self.skipped = list(arrays.get("skipped") or [])
         self.error = arrays.get("error")
         self.clock = arrays.get("clock")
+        self.topics = arrays.get("topics")
 
     @classmethod
     def from_arrays(
@@ -459,9 +479,9 @@ def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True)
 class ErrorSeries(NamedTuple):
     """Errors against the reference at each reference sample inside the outage."""
 
-    stamp_ns: np.ndarray
-    position_m: np.ndarray
-    heading_rad: np.ndarray
+    stamp_ns: IntArray
+    position_m: FloatArray
+    heading_rad: FloatArray
 
 
 class Result:
@@ -481,23 +501,23 @@ class Result:
     and ``loop_s`` (time of the Rust loop, s).
     """
 
-    stamp_ns: np.ndarray
-    lat_deg: np.ndarray
-    lon_deg: np.ndarray
-    east_m: np.ndarray
-    north_m: np.ndarray
-    yaw_rad: np.ndarray
-    speed_mps: np.ndarray
-    yaw_rate_radps: np.ndarray
-    radius_left_m: np.ndarray
-    radius_right_m: np.ndarray
-    gyro_scale: np.ndarray
-    gyro_bias_radps: np.ndarray
-    gnss_used: np.ndarray
-    state: np.ndarray
-    covariance_diagonal: np.ndarray
+    stamp_ns: IntArray
+    lat_deg: FloatArray
+    lon_deg: FloatArray
+    east_m: FloatArray
+    north_m: FloatArray
+    yaw_rad: FloatArray
+    speed_mps: FloatArray
+    yaw_rate_radps: FloatArray
+    radius_left_m: FloatArray
+    radius_right_m: FloatArray
+    gyro_scale: FloatArray
+    gyro_bias_radps: FloatArray
+    gnss_used: BoolArray
+    state: FloatArray
+    covariance_diagonal: FloatArray
     state_names: List[str]
-    filter: str
+    filter: FilterName
     metrics: Optional[Dict[str, float]]
     stats: Dict[str, Any]
     errors: ErrorSeries
@@ -524,6 +544,8 @@ class Result:
         self.origin = out["origin"]
         self.outage_ns = out["outage_ns"]
         self.loop_s = out["loop_s"]
+        # The ENU origin of east_m / north_m (the CSV's origin line): the first output's frame.
+        self._output_origin: Optional[Tuple[float, float, float]] = out.get("output_origin", self.origin)
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
@@ -531,6 +553,28 @@ class Result:
     def __repr__(self) -> str:
         m = "" if self.metrics is None else f", outage error {self.metrics['position_error_m']:.3f} m"
         return f"Result({self.filter}: {len(self)} estimates{m})"
+
+    def to_csv(self, path: PathLike) -> None:
+        """Write the estimates in exactly the CLI's CSV format (``wsnav-cli run --csv`` with one
+        filter): the ``# origin`` line, the header, one line per estimate. See
+        :func:`wsnav.export.to_csv`."""
+        from . import export
+
+        export.to_csv(self, path)
+
+    def to_geojson(self, path: PathLike) -> Dict[str, Any]:
+        """Write (and return) a GeoJSON FeatureCollection: the track as a LineString, the GNSS
+        outage as its own LineString feature. See :func:`wsnav.export.to_geojson`."""
+        from . import export
+
+        return export.to_geojson(self, path)
+
+    def to_kml(self, path: PathLike) -> None:
+        """Write a KML 2.2 document: the track and the GNSS outage as two placemarks. See
+        :func:`wsnav.export.to_kml`."""
+        from . import export
+
+        export.to_kml(self, path)
 
     def to_pandas(self) -> Any:
         """The estimates as a pandas DataFrame (state as ``state_<name>``, covariance diagonal
@@ -546,7 +590,7 @@ class Result:
         return pd.DataFrame(data)
 
 
-def _outage_arg(gnss_outage_s: Any) -> Optional[Tuple[float, float]]:
+def _outage_arg(gnss_outage_s: Any, span_s: float) -> Optional[Tuple[float, float]]:
     if gnss_outage_s is None:
         return None
     try:
@@ -557,7 +601,8 @@ def _outage_arg(gnss_outage_s: Any) -> Optional[Tuple[float, float]]:
     if math.copysign(1.0, start) < 0:
         raise InputError(
             f"gnss_outage_s {gnss_outage_s!r}: start cannot be negative: it counts seconds from the first stamp; "
-            "only end may count back from the last stamp (e.g. (150, -5) ends 5 s before the end)"
+            "only end may count back from the last stamp (e.g. (150, -5) ends 5 s before the end); "
+            f"the drive spans 0..{span_s:.1f} s from its first stamp"
         )
     return start, end
 
@@ -612,11 +657,11 @@ def _warn_about(result: "Result", drive: Drive) -> None:
 
 def run(
     drive: Drive,
-    filter: str = "wheelspeed",
+    filter: FilterName = "wheelspeed",
     config: ConfigLike = None,
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
-    reference: str = "auto",
+    reference: Literal["auto", "truth", "gnss"] = "auto",
     calibration: CalibrationLike = None,
 ) -> Result:
     """Run one filter (``wsnav.FILTERS``) over a drive, in Rust with the GIL released.
@@ -656,7 +701,7 @@ def run(
             filter,
             cfg,
             origin,
-            _outage_arg(gnss_outage_s),
+            _outage_arg(gnss_outage_s, drive.duration_s),
             None if output_rate_hz is None else float(output_rate_hz),
             reference,
             calibration_json,
@@ -687,34 +732,68 @@ def outage_metrics(
     ``heading_error_rad``, ``heading_error_rate_radps``, ``heading_error_pct``,
     ``heading_change_rad``, ``duration_s``, ``path_length_m``.
 
-    With a :class:`Result` (run with ``gnss_outage_s``), its table, computed in the run at every
-    wheel sample. With explicit arrays (estimates ``stamp_ns, east_m, north_m, yaw_rad,
-    speed_mps``; a reference ``reference_*``; ``outage_ns=(start_ns, end_ns)``), the core's
-    ``OutageTracker`` over them: estimates up to each reference stamp are pushed before it.
+    - ``outage_metrics(result)``: the result's own table (run with ``gnss_outage_s``), computed in
+      the run at every wheel sample against the run's ``reference``.
+    - ``outage_metrics(result, reference_stamp_ns=..., reference_east_m=..., reference_north_m=...,
+      reference_yaw_rad=...)``: the result's estimates scored against that reference (ground
+      truth, another filter, a survey), east and north in the frame of ``result.east_m`` /
+      ``result.north_m``; ``outage_ns`` defaults to the result's outage. The heading change
+      (the denominator of ``heading_error_pct``) is the reference's when it has yaw.
+    - Without a result: estimate arrays ``stamp_ns, east_m, north_m, yaw_rad, speed_mps``, a
+      reference ``reference_*`` and ``outage_ns=(start_ns, end_ns)``.
+
+    Either way, the core's ``OutageTracker`` over the arrays: estimates up to each reference
+    stamp are pushed before it. An argument that would be ignored (estimate arrays beside a
+    result, ``outage_ns`` with a result but no reference) is a ``TypeError``.
 
     >>> import wsnav
     >>> r = wsnav.run(wsnav.simulate(duration_s=40), gnss_outage_s=(20, -5))
     >>> round(wsnav.outage_metrics(r)["duration_s"], 6)
     15.0
     """
+    estimates = {"stamp_ns": stamp_ns, "east_m": east_m, "north_m": north_m, "yaw_rad": yaw_rad, "speed_mps": speed_mps}
+    references = {
+        "reference_stamp_ns": reference_stamp_ns, "reference_east_m": reference_east_m,
+        "reference_north_m": reference_north_m, "reference_yaw_rad": reference_yaw_rad,
+    }
+    given_refs = [k for k, v in references.items() if v is not None]
     if result is not None:
-        if result.metrics is None:
-            raise InputError("result has no outage metrics: run it with gnss_outage_s=(start, end) reaching the outage")
-        return dict(result.metrics)
+        if not isinstance(result, Result):
+            raise TypeError(f"outage_metrics: result must be a wsnav.Result, not {type(result).__name__}")
+        given = [k for k, v in estimates.items() if v is not None]
+        if given:
+            raise TypeError(
+                f"outage_metrics: {', '.join(given)} given with a result, whose estimates are scored: "
+                "pass either a result or estimate arrays"
+            )
+        if not given_refs:
+            if outage_ns is not None:
+                raise TypeError("outage_metrics: outage_ns with a result needs reference_* arrays to score against")
+            if result.metrics is None:
+                raise InputError("result has no outage metrics: run it with gnss_outage_s=(start, end) reaching the outage")
+            return dict(result.metrics)
+        estimates = {k: getattr(result, k) for k in estimates}
+        if outage_ns is None:
+            if result.outage_ns is None:
+                raise InputError("outage_metrics: the result had no outage: pass outage_ns=(start_ns, end_ns)")
+            outage_ns = result.outage_ns
     if outage_ns is None:
         raise InputError("outage_metrics needs a result, or arrays and outage_ns=(start_ns, end_ns)")
-    args = {
-        "stamp_ns": stamp_ns, "east_m": east_m, "north_m": north_m, "yaw_rad": yaw_rad, "speed_mps": speed_mps,
-        "reference_stamp_ns": reference_stamp_ns, "reference_east_m": reference_east_m,
-        "reference_north_m": reference_north_m,
-    }
+    args = {**estimates, **{k: v for k, v in references.items() if k != "reference_yaw_rad"}}
     for k, v in args.items():
         if v is None:
-            raise InputError(f"outage_metrics: {k} is required with explicit arrays")
+            raise InputError(f"outage_metrics: {k} is required " + ("with reference arrays" if result is not None else "with explicit arrays"))
     a = {k: _as_array(k, v, stamps=k.endswith("stamp_ns"), nan_ok=False) for k, v in args.items()}
     ref_yaw = np.full(a["reference_stamp_ns"].shape, np.nan) if reference_yaw_rad is None else _as_array(
         "reference_yaw_rad", reference_yaw_rad, stamps=False, nan_ok=True
     )
+    for group in ("", "reference_"):
+        n = a[f"{group}stamp_ns"].size
+        for k in [k for k in a if k.startswith(group) and (group or not k.startswith("reference_"))]:
+            if a[k].size != n:
+                raise InputError(f"outage_metrics: {k} has {a[k].size} values but {group}stamp_ns has {n}")
+    if ref_yaw.size != a["reference_stamp_ns"].size:
+        raise InputError(f"outage_metrics: reference_yaw_rad has {ref_yaw.size} values but reference_stamp_ns has {a['reference_stamp_ns'].size}")
     _check_sorted("stamp_ns", a["stamp_ns"])
     _check_sorted("reference_stamp_ns", a["reference_stamp_ns"])
     start_ns, end_ns = (int(x) for x in outage_ns)
@@ -728,52 +807,7 @@ def outage_metrics(
     return dict(out["metrics"])
 
 
-def geodetic_from_ecef(x_m: Any, y_m: Any, z_m: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """WGS-84 ``(lat_deg, lon_deg, alt_m)`` arrays of ECEF positions (m), by the core's geodesy.
-
-    >>> import wsnav
-    >>> lat, lon, alt = wsnav.geodetic_from_ecef([6378137.0], [0.0], [0.0])
-    >>> float(lat[0]), float(lon[0]), round(float(alt[0]), 9)
-    (0.0, 0.0, 0.0)
-    """
-    x, y, z = (_as_array(n, v, stamps=False, nan_ok=False) for n, v in (("x_m", x_m), ("y_m", y_m), ("z_m", z_m)))
-    lat, lon, alt = _wsnav._geodetic_from_ecef(x, y, z)
-    return lat, lon, alt
-
-
-def _origin(origin: Any) -> Tuple[float, float, float]:
-    try:
-        lat, lon, *alt = origin
-        return float(lat), float(lon), float(alt[0]) if alt else 0.0
-    except (TypeError, ValueError):
-        raise InputError(f"origin must be (lat_deg, lon_deg[, alt_m]), not {origin!r}") from None
-
-
-def enu_from_geodetic(
-    lat_deg: Any, lon_deg: Any, alt_m: Any, *, origin: Tuple[float, ...]
-) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(east_m, north_m, up_m)`` of geodetic points in the tangent frame at ``origin``
-    ``(lat_deg, lon_deg, alt_m)``, by the core's geodesy (the frame the filters use).
-
-    >>> import wsnav
-    >>> e, n, u = wsnav.enu_from_geodetic([45.001], [10.0], [0.0], origin=(45.0, 10.0, 0.0))
-    >>> round(float(n[0]), 2), abs(float(e[0])) < 1e-6
-    (111.13, True)
-    """
-    a, b, c = (_as_array(k, v, stamps=False, nan_ok=False) for k, v in (("lat_deg", lat_deg), ("lon_deg", lon_deg), ("alt_m", alt_m)))
-    o_lat, o_lon, o_alt = _origin(origin)
-    e, n, u = _wsnav._enu(a, b, c, o_lat, o_lon, o_alt, False)
-    return e, n, u
-
-
-def enu_from_ecef_vector(
-    x: Any, y: Any, z: Any, *, origin: Tuple[float, ...]
-) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ECEF vectors (e.g. velocities, m/s) rotated into the ENU frame at ``origin``."""
-    a, b, c = (_as_array(k, v, stamps=False, nan_ok=False) for k, v in (("x", x), ("y", y), ("z", z)))
-    o_lat, o_lon, o_alt = _origin(origin)
-    e, n, u = _wsnav._enu(a, b, c, o_lat, o_lon, o_alt, True)
-    return e, n, u
-
-
 from .can import read_can  # noqa: E402  (it builds on Drive and _config_dict above)
+from .config import ConfigKey, config_keys, default_config, describe_config  # noqa: E402
+from .geodesy import enu_from_ecef_vector, enu_from_geodetic, geodetic_from_ecef, geodetic_from_enu  # noqa: E402
+from .loginfo import LogInfo, info  # noqa: E402

@@ -52,13 +52,25 @@ fn type_name(value: &Bound<'_, PyAny>) -> String {
 }
 
 /// A TOML table from a Python dict with string keys; `prefix` is the dotted path for errors.
+///
+/// `None` means "not set" (as `wsnav.default_config()` gives the keys without a default), and a
+/// table whose keys are all `None` is not set either, so the default configuration reads back.
 pub fn table_from_dict(dict: &Bound<'_, PyDict>, prefix: &str) -> Result<toml::Table> {
     let mut table = toml::Table::new();
     for (k, v) in dict.iter() {
         let key: String = k.extract().map_err(|_| {
             BindingError::config(format!("config keys must be strings, not {}", type_name(&k)))
         })?;
+        if v.is_none() {
+            continue;
+        }
         let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        if let Ok(d) = v.cast::<PyDict>()
+            && !d.is_empty()
+            && d.values().iter().all(|x| x.is_none())
+        {
+            continue;
+        }
         table.insert(key, value_from_py(&v, &path)?);
     }
     Ok(table)
@@ -117,4 +129,41 @@ pub fn _load_config(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Bound<
 pub fn _check_config(config: &Bound<'_, PyDict>, origin: &str) -> PyResult<()> {
     run_config(Some(config), origin)?;
     Ok(())
+}
+
+/// Every key with its default (`None` where there is none), as nested dicts; see
+/// `wsnav.default_config`.
+#[pyfunction]
+#[pyo3(signature = (preset = "default"))]
+pub fn _default_config<'py>(py: Python<'py>, preset: &str) -> PyResult<Bound<'py, PyDict>> {
+    let defaults = config::defaults(preset).map_err(BindingError::config)?;
+    let out = PyDict::new(py);
+    for (table, _) in config::TABLES {
+        let t = PyDict::new(py);
+        for k in config::all_keys().iter().filter(|k| k.table == *table) {
+            match defaults.get(*table).and_then(|v| v.get(k.name)) {
+                Some(v) => t.set_item(k.name, py_from_value(py, v)?)?,
+                None => t.set_item(k.name, py.None())?,
+            }
+        }
+        out.set_item(*table, t)?;
+    }
+    Ok(out)
+}
+
+/// Every key as `(table, key, type, unit, description)`, in file order, and the tables with
+/// theirs.
+#[pyfunction]
+pub fn _config_keys() -> (
+    Vec<(&'static str, &'static str, &'static str, &'static str, &'static str)>,
+    Vec<(&'static str, &'static str)>,
+) {
+    let keys = config::all_keys().into_iter().map(|k| (k.table, k.name, k.kind, k.unit, k.doc)).collect();
+    (keys, config::TABLES.to_vec())
+}
+
+/// `docs/config.md` as the parser's source generates it.
+#[pyfunction]
+pub fn _config_markdown() -> String {
+    config::markdown()
 }

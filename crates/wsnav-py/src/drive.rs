@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 use wsnav_core::Tuning;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_io::{McapSource, SourceEvent};
+use wsnav_io::{McapSource, Sensor, SourceEvent};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{self as sim, Scenario, SimConfig};
 
@@ -570,8 +570,12 @@ pub fn _read_mcap<'py>(
     config_origin: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let run = run_config(config, config_origin)?;
-    let (streams, skipped, error) = py.detach(move || -> Result<_> {
+    let decode = run.topics.decode.clone();
+    let (streams, skipped, error, topics) = py.detach(move || -> Result<_> {
         let source = McapSource::open(&path, &run.topics)?;
+        // What auto-detection (or the config) chose: topic per sensor.
+        let topics: Vec<(&'static str, Option<String>)> =
+            Sensor::ALL.iter().map(|s| (s.name(), source.topic_of(*s).map(str::to_owned))).collect();
         let mut streams = OwnedStreams::default();
         let mut skipped = Vec::new();
         let mut error = None;
@@ -587,11 +591,77 @@ pub fn _read_mcap<'py>(
                 }
             }
         }
-        Ok((streams, skipped, error))
+        Ok((streams, skipped, error, topics))
     })?;
     let out = PyDict::new(py);
     streams.into_dict(&out)?;
     out.set_item("skipped", skipped)?;
     out.set_item("error", error)?;
+    let used = PyDict::new(py);
+    for (sensor, topic) in topics {
+        used.set_item(sensor, topic)?;
+    }
+    used.set_item("left_joint", &decode.left_joint)?;
+    used.set_item("right_joint", &decode.right_joint)?;
+    out.set_item("topics", used)?;
     Ok(out)
+}
+
+/// What `wsnav-cli info` prints, as a dict; see `wsnav.info`.
+#[pyfunction]
+#[pyo3(signature = (path, config, config_origin))]
+pub fn _info<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    config: Option<&Bound<'py, PyDict>>,
+    config_origin: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let run = run_config(config, config_origin)?;
+    // As the CLI: the sensor mapping needs an opened source; when that fails (ambiguous
+    // channels, say) the channels are still listed, with why.
+    let (info, problem) = py.detach(move || -> Result<_> {
+        match wsnav_io::source::open(&path, &run.topics) {
+            Ok(source) => Ok((source.info().clone(), None)),
+            Err(
+                e @ (wsnav_io::Error::AmbiguousSensor { .. }
+                | wsnav_io::Error::UnknownTopic { .. }
+                | wsnav_io::Error::UnsupportedChannel { .. }),
+            ) => Ok((wsnav_io::source::info(&path)?, Some(e.to_string()))),
+            Err(e) => Err(e.into()),
+        }
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("file", info.file.display().to_string())?;
+    d.set_item("size_bytes", info.file_size)?;
+    d.set_item("profile", info.profile.as_deref())?;
+    d.set_item("library", info.library.as_deref())?;
+    d.set_item("indexed", info.indexed)?;
+    d.set_item("summary_problem", info.summary_problem.as_deref())?;
+    d.set_item("compressions", info.compressions.clone())?;
+    d.set_item("message_count", info.message_count)?;
+    d.set_item("start_log_time_ns", info.start_log_time_ns)?;
+    d.set_item("end_log_time_ns", info.end_log_time_ns)?;
+    d.set_item("duration_s", info.duration_s())?;
+    let channels = pyo3::types::PyList::empty(py);
+    for c in &info.channels {
+        let ch = PyDict::new(py);
+        ch.set_item("id", c.id)?;
+        ch.set_item("topic", &c.topic)?;
+        ch.set_item("type", &c.schema_name)?;
+        ch.set_item("schema_encoding", &c.schema_encoding)?;
+        ch.set_item("encoding", &c.message_encoding)?;
+        ch.set_item("messages", c.message_count)?;
+        ch.set_item("first_log_time_ns", c.first_log_time_ns)?;
+        ch.set_item("last_log_time_ns", c.last_log_time_ns)?;
+        ch.set_item("rate_hz", c.rate_hz())?;
+        ch.set_item("sensor", c.sensor.map(Sensor::name))?;
+        channels.append(ch)?;
+    }
+    d.set_item("channels", channels)?;
+    let missing: Vec<&str> =
+        Sensor::ALL.iter().filter(|s| info.channel_of(**s).is_none()).map(|s| s.name()).collect();
+    d.set_item("sensors_without_channel", missing)?;
+    d.set_item("mapping_problem", problem)?;
+    d.set_item("scan_error", info.scan_error.as_deref())?;
+    Ok(d)
 }

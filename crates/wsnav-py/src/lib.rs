@@ -18,6 +18,7 @@ mod can;
 mod config;
 mod drive;
 mod error;
+mod export;
 mod run;
 mod streaming;
 
@@ -27,6 +28,12 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     m.add_function(wrap_pyfunction!(config::_load_config, m)?)?;
     m.add_function(wrap_pyfunction!(config::_check_config, m)?)?;
+    m.add_function(wrap_pyfunction!(config::_default_config, m)?)?;
+    m.add_function(wrap_pyfunction!(config::_config_keys, m)?)?;
+    m.add_function(wrap_pyfunction!(config::_config_markdown, m)?)?;
+    m.add_function(wrap_pyfunction!(drive::_info, m)?)?;
+    m.add_function(wrap_pyfunction!(export::_write_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(run::_geodetic_from_enu, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_read_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(can::_read_can, m)?)?;

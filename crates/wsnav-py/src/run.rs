@@ -148,6 +148,8 @@ struct RunOutput {
     null_island: (u64, Option<i64>),
     /// Refusals per kind besides those: how many, the first one's stamp and why.
     refused: [(u64, Option<(i64, wsnav_core::Error)>); 4],
+    /// The ENU origin of the first output (the CSV's origin line).
+    output_origin: Option<Geodetic>,
     elapsed_s: f64,
 }
 
@@ -197,9 +199,17 @@ fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> R
     let Some((start_s, end_s)) = gnss_outage_s else { return Ok(None) };
     let (first, last) =
         span.ok_or_else(|| BindingError::input("gnss_outage_s: the drive has no measurements"))?;
-    GnssOutage::within_log(first, last, start_s, end_s)
-        .map(Some)
-        .map_err(|e| BindingError::input(e.to_string()).context("gnss_outage_s"))
+    GnssOutage::within_log(first, last, start_s, end_s).map(Some).map_err(|e| {
+        let mut message = e.to_string();
+        if !message.contains("spans") {
+            // Every refusal names the drive's span, so the fix is plain.
+            let span_s = (last - first) as f64 * 1e-9;
+            message.push_str(&format!(
+                " ({start_s}, {end_s}) on a drive that spans 0..{span_s:.1} s from its first stamp"
+            ));
+        }
+        BindingError::input(message).context("gnss_outage_s")
+    })
 }
 
 fn output_config(
@@ -331,9 +341,11 @@ pub fn _run<'py>(
         let mut poses = poses.peekable();
         let mut null_island = (0, None);
         let mut refused = [(0, None); 4];
+        let mut output_origin = None;
         for m in s.merged() {
             let step = session.push_with_truth(&m, &mut poses, |e| errors.push(e));
             if let Some(o) = step.output {
+                output_origin.get_or_insert(o.origin);
                 columns.push(&o.estimate, &o.position, &o.state);
             }
             match step.refused {
@@ -356,6 +368,7 @@ pub fn _run<'py>(
             summary: session.summary(),
             null_island,
             refused,
+            output_origin,
             elapsed_s: start.elapsed().as_secs_f64(),
         }
     });
@@ -397,6 +410,7 @@ fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bou
     d.set_item("calibration", calibration)?;
     d.set_item("errors", errors_dict(py, &out.errors)?)?;
     d.set_item("origin", summary.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
+    d.set_item("output_origin", out.output_origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
     d.set_item("outage_ns", summary.outage.map(|o| (o.start_ns, o.end_ns)))?;
     d.set_item("loop_s", out.elapsed_s)?;
     Ok(d)
@@ -448,6 +462,7 @@ pub fn _study_reference<'py>(
             summary: r.summary,
             null_island: (0, None),
             refused: [(0, None); 4],
+            output_origin: config.origin,
             elapsed_s,
         })
     })?;
@@ -590,4 +605,33 @@ pub fn _enu<'py>(
     let n = PyArray1::from_iter(py, enu.iter().map(|v| v.y));
     let u = PyArray1::from_iter(py, enu.iter().map(|v| v.z));
     PyList::new(py, [e.into_any(), n.into_any(), u.into_any()])
+}
+
+/// Geodetic points (lat, lon, alt) of ENU coordinates in the tangent frame at an origin, by
+/// the core's geodesy.
+#[pyfunction]
+pub fn _geodetic_from_enu<'py>(
+    py: Python<'py>,
+    east_m: numpy::PyReadonlyArray1<'py, f64>,
+    north_m: numpy::PyReadonlyArray1<'py, f64>,
+    up_m: numpy::PyReadonlyArray1<'py, f64>,
+    origin_lat_deg: f64,
+    origin_lon_deg: f64,
+    origin_alt_m: f64,
+) -> PyResult<Bound<'py, PyList>> {
+    let origin = Geodetic { lat_deg: origin_lat_deg, lon_deg: origin_lon_deg, alt_m: origin_alt_m };
+    if !origin.is_valid() {
+        return Err(BindingError::input("origin is not a valid geodetic point").into());
+    }
+    let (e, n, u) = (slice(&east_m, "east_m")?, slice(&north_m, "north_m")?, slice(&up_m, "up_m")?);
+    if e.len() != n.len() || e.len() != u.len() {
+        return Err(BindingError::input("the three coordinate arrays must have the same length").into());
+    }
+    let frame = EnuFrame::new(origin);
+    let g: Vec<Geodetic> =
+        (0..e.len()).map(|i| frame.geodetic_from_enu(&Vector3::new(e[i], n[i], u[i]))).collect();
+    let lat = PyArray1::from_iter(py, g.iter().map(|p| p.lat_deg));
+    let lon = PyArray1::from_iter(py, g.iter().map(|p| p.lon_deg));
+    let alt = PyArray1::from_iter(py, g.iter().map(|p| p.alt_m));
+    PyList::new(py, [lat.into_any(), lon.into_any(), alt.into_any()])
 }

@@ -5,12 +5,13 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyTuple};
 use wsnav_core::filter::{Estimate, Gyro, GyroEquivalent, Model, Outcome, Wheelspeed, WheelspeedEquivalent};
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{GnssFix, GnssVelocity, WheelSample};
+use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::session::{AnyFilter, FilterKind};
 
-use crate::config::run_config;
+use crate::config::{dict_from_table, table_from_dict};
 use crate::error::{BindingError, Result};
 use crate::run::stats_dict;
 
@@ -47,20 +48,118 @@ pub fn estimate_dict<'py>(py: Python<'py>, f: &AnyFilter, e: &Estimate) -> PyRes
 }
 
 /// The shared body of the four streaming classes.
-#[derive(Debug)]
+///
+/// Copies (`copy.copy`, `copy.deepcopy`) clone the core filter. Pickles carry the configuration
+/// and every measurement pushed so far (`log`, 49 bytes each in the pickle), and unpickling
+/// replays them into a new filter: the core is deterministic, so the replayed filter is the
+/// same to the last bit (a test checks it), without a serialised form of the core's internals.
+#[derive(Clone, Debug)]
 struct Inner {
+    config: toml::Table,
     filter: AnyFilter,
+    log: Vec<Stamped<Measurement>>,
+}
+
+/// Bytes per logged measurement in a pickle: a tag, the stamp and five f64s.
+const RECORD: usize = 1 + 8 + 5 * 8;
+
+fn encode(m: &Stamped<Measurement>, out: &mut Vec<u8>) {
+    let (tag, v): (u8, [f64; 5]) = match m.value {
+        Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
+            (0, [left_rad, right_rad, 0.0, 0.0, 0.0])
+        }
+        Measurement::Wheels(WheelSample::Rates { left_radps, right_radps }) => {
+            (1, [left_radps, right_radps, 0.0, 0.0, 0.0])
+        }
+        Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }) => {
+            (2, [left_mps, right_mps, 0.0, 0.0, 0.0])
+        }
+        Measurement::GnssFix(f) => {
+            (3, [f.position.lat_deg, f.position.lon_deg, f.position.alt_m, f.sigma_east_m, f.sigma_north_m])
+        }
+        Measurement::GnssVelocity(g) => (4, [g.east_mps, g.north_mps, g.sigma_mps, 0.0, 0.0]),
+        Measurement::Gyro { yaw_rate_radps } => (5, [yaw_rate_radps, 0.0, 0.0, 0.0, 0.0]),
+        Measurement::GnssSpeed(s) => (6, [s.speed_mps, s.sigma_mps, 0.0, 0.0, 0.0]),
+    };
+    out.push(tag);
+    out.extend_from_slice(&m.stamp_ns.to_le_bytes());
+    for x in v {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+}
+
+fn decode(record: &[u8]) -> Option<Stamped<Measurement>> {
+    let stamp_ns = i64::from_le_bytes(record.get(1..9)?.try_into().ok()?);
+    let mut v = [0.0; 5];
+    for (i, x) in v.iter_mut().enumerate() {
+        *x = f64::from_le_bytes(record.get(9 + 8 * i..17 + 8 * i)?.try_into().ok()?);
+    }
+    let value = match record.first()? {
+        0 => Measurement::Wheels(WheelSample::Angles { left_rad: v[0], right_rad: v[1] }),
+        1 => Measurement::Wheels(WheelSample::Rates { left_radps: v[0], right_radps: v[1] }),
+        2 => Measurement::Wheels(WheelSample::Speeds { left_mps: v[0], right_mps: v[1] }),
+        3 => Measurement::GnssFix(GnssFix {
+            position: Geodetic { lat_deg: v[0], lon_deg: v[1], alt_m: v[2] },
+            sigma_east_m: v[3],
+            sigma_north_m: v[4],
+        }),
+        4 => Measurement::GnssVelocity(GnssVelocity { east_mps: v[0], north_mps: v[1], sigma_mps: v[2] }),
+        5 => Measurement::Gyro { yaw_rate_radps: v[0] },
+        6 => Measurement::GnssSpeed(GnssSpeed { speed_mps: v[0], sigma_mps: v[1] }),
+        _ => return None,
+    };
+    Some(Stamped { stamp_ns, value })
 }
 
 impl Inner {
     fn new(kind: FilterKind, config: Option<&Bound<'_, PyDict>>) -> Result<Self> {
-        let run = run_config(config, "config")?;
-        Ok(Self { filter: AnyFilter::new(kind, run.filter)? })
+        let table = match config {
+            Some(d) => table_from_dict(d, "")?,
+            None => toml::Table::new(),
+        };
+        Self::from_table(kind, table)
     }
 
-    fn push(&mut self, stamp_ns: i64, value: wsnav_core::measurement::Measurement) -> Result<&'static str> {
-        let m = wsnav_core::measurement::Stamped { stamp_ns, value };
+    fn from_table(kind: FilterKind, config: toml::Table) -> Result<Self> {
+        let run = wsnav_io::config::from_table(config.clone(), "config")?;
+        Ok(Self { config, filter: AnyFilter::new(kind, run.filter)?, log: Vec::new() })
+    }
+
+    fn push(&mut self, stamp_ns: i64, value: Measurement) -> Result<&'static str> {
+        let m = Stamped { stamp_ns, value };
+        // Logged before the push: a refused measurement is replayed (and refused) again, so the
+        // counters come back too.
+        self.log.push(m);
         Ok(outcome_name(self.filter.push(&m)?))
+    }
+
+    /// `(config, log bytes)` for `__setstate__`.
+    fn state_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.log.len() * RECORD);
+        for m in &self.log {
+            encode(m, &mut out);
+        }
+        out
+    }
+
+    fn restore(kind: FilterKind, config: toml::Table, log: &[u8]) -> Result<Self> {
+        if log.len() % RECORD != 0 {
+            return Err(BindingError::input(format!(
+                "filter state: {} bytes is not a whole number of {RECORD}-byte measurements",
+                log.len()
+            )));
+        }
+        let mut inner = Self::from_table(kind, config)?;
+        inner.log.reserve(log.len() / RECORD);
+        for (i, record) in log.chunks_exact(RECORD).enumerate() {
+            let m = decode(record).ok_or_else(|| {
+                BindingError::input(format!("filter state: measurement {i} has an unknown kind"))
+            })?;
+            inner.log.push(m);
+            // Refusals happened the first time too; they are part of the state.
+            let _ = inner.filter.push(&m);
+        }
+        Ok(inner)
     }
 
     fn state<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
@@ -95,48 +194,58 @@ macro_rules! streaming_filter {
             /// Cumulative rear wheel angles (rad, forward positive); returns the outcome.
             #[pyo3(signature = (stamp_ns, *, left_rad, right_rad))]
             fn push_wheels(&mut self, stamp_ns: i64, left_rad: f64, right_rad: f64) -> PyResult<&'static str> {
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }))?)
+                Ok(self.inner.push(stamp_ns, Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }))?)
             }
 
             /// Rear wheel angular rates (rad/s); returns the outcome.
             #[pyo3(signature = (stamp_ns, *, left_radps, right_radps))]
             fn push_wheel_rates(&mut self, stamp_ns: i64, left_radps: f64, right_radps: f64) -> PyResult<&'static str> {
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::Wheels(WheelSample::Rates { left_radps, right_radps }))?)
+                Ok(self.inner.push(stamp_ns, Measurement::Wheels(WheelSample::Rates { left_radps, right_radps }))?)
             }
 
             /// Rear wheel speeds over ground (m/s, e.g. from CAN), taken at the configured
             /// nominal radius `vehicle.wheel_radius_m`; returns the outcome.
             #[pyo3(signature = (stamp_ns, *, left_mps, right_mps))]
             fn push_wheel_speeds(&mut self, stamp_ns: i64, left_mps: f64, right_mps: f64) -> PyResult<&'static str> {
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }))?)
+                Ok(self.inner.push(stamp_ns, Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }))?)
             }
 
-            /// A GNSS fix (antenna position, WGS-84); NaN sigmas use the configured default.
-            #[pyo3(signature = (stamp_ns, *, lat_deg, lon_deg, alt_m=0.0, sigma_east_m=f64::NAN, sigma_north_m=f64::NAN))]
+            /// A GNSS fix (antenna position, WGS-84); None (or NaN) sigmas use the configured default.
+            #[pyo3(signature = (stamp_ns, *, lat_deg, lon_deg, alt_m=0.0, sigma_east_m=None, sigma_north_m=None))]
             fn push_gnss_fix(
                 &mut self,
                 stamp_ns: i64,
                 lat_deg: f64,
                 lon_deg: f64,
                 alt_m: f64,
-                sigma_east_m: f64,
-                sigma_north_m: f64,
+                sigma_east_m: Option<f64>,
+                sigma_north_m: Option<f64>,
             ) -> PyResult<&'static str> {
-                let fix = GnssFix { position: Geodetic { lat_deg, lon_deg, alt_m }, sigma_east_m, sigma_north_m };
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::GnssFix(fix))?)
+                let fix = GnssFix {
+                    position: Geodetic { lat_deg, lon_deg, alt_m },
+                    sigma_east_m: sigma_east_m.unwrap_or(f64::NAN),
+                    sigma_north_m: sigma_north_m.unwrap_or(f64::NAN),
+                };
+                Ok(self.inner.push(stamp_ns, Measurement::GnssFix(fix))?)
             }
 
-            /// A GNSS velocity (antenna, ENU, m/s); a NaN sigma uses the configured default.
-            #[pyo3(signature = (stamp_ns, *, east_mps, north_mps, sigma_mps=f64::NAN))]
-            fn push_gnss_velocity(&mut self, stamp_ns: i64, east_mps: f64, north_mps: f64, sigma_mps: f64) -> PyResult<&'static str> {
-                let v = GnssVelocity { east_mps, north_mps, sigma_mps };
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::GnssVelocity(v))?)
+            /// A GNSS velocity (antenna, ENU, m/s); a None (or NaN) sigma uses the configured default.
+            #[pyo3(signature = (stamp_ns, *, east_mps, north_mps, sigma_mps=None))]
+            fn push_gnss_velocity(
+                &mut self,
+                stamp_ns: i64,
+                east_mps: f64,
+                north_mps: f64,
+                sigma_mps: Option<f64>,
+            ) -> PyResult<&'static str> {
+                let v = GnssVelocity { east_mps, north_mps, sigma_mps: sigma_mps.unwrap_or(f64::NAN) };
+                Ok(self.inner.push(stamp_ns, Measurement::GnssVelocity(v))?)
             }
 
             /// A raw yaw gyro rate (rad/s, counter-clockwise positive); returns the outcome.
             #[pyo3(signature = (stamp_ns, *, yaw_rate_radps))]
             fn push_gyro(&mut self, stamp_ns: i64, yaw_rate_radps: f64) -> PyResult<&'static str> {
-                Ok(self.inner.push(stamp_ns, wsnav_core::measurement::Measurement::Gyro { yaw_rate_radps })?)
+                Ok(self.inner.push(stamp_ns, Measurement::Gyro { yaw_rate_radps })?)
             }
 
             /// The state vector (see `state_names`), or None before initialisation.
@@ -172,6 +281,46 @@ macro_rules! streaming_filter {
             #[getter]
             fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
                 stats_dict(py, self.inner.filter.stats())
+            }
+
+            fn __copy__(&self) -> Self {
+                Self { inner: self.inner.clone() }
+            }
+
+            #[pyo3(signature = (_memo=None))]
+            fn __deepcopy__(&self, _memo: Option<&Bound<'_, PyAny>>) -> Self {
+                Self { inner: self.inner.clone() }
+            }
+
+            /// Pickle support: the configuration and the measurements pushed so far, replayed
+            /// on unpickling (see the class docs).
+            fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+                let config = dict_from_table(py, &self.inner.config)?;
+                PyTuple::new(py, [config.into_any(), PyBytes::new(py, &self.inner.state_bytes()).into_any()])
+            }
+
+            fn __setstate__(&mut self, state: &Bound<'_, PyTuple>) -> PyResult<()> {
+                let bad = || BindingError::input("filter state must be (config dict, bytes) as __getstate__ gives it");
+                if state.len() != 2 {
+                    return Err(bad().into());
+                }
+                let config = state.get_item(0)?;
+                let config = config.cast::<PyDict>().map_err(|_| bad())?;
+                let log = state.get_item(1)?;
+                let log = log.cast::<PyBytes>().map_err(|_| bad())?;
+                self.inner = Inner::restore($kind, table_from_dict(config, "")?, log.as_bytes())?;
+                Ok(())
+            }
+
+            /// Pickles rebuild from the default constructor, then `__setstate__`.
+            fn __getnewargs__(&self) -> (Option<()>,) {
+                (None,)
+            }
+
+            /// Measurements pushed so far (what a pickle carries and replays).
+            #[getter]
+            fn measurement_count(&self) -> usize {
+                self.inner.log.len()
             }
 
             fn __repr__(&self) -> String {

@@ -1,0 +1,136 @@
+"""Export a run's estimates: the CLI's CSV, GeoJSON (geojson.io, QGIS) and KML 2.2 (Google Earth).
+
+The methods :meth:`wsnav.Result.to_csv`, :meth:`~wsnav.Result.to_geojson` and
+:meth:`~wsnav.Result.to_kml` call these.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import xml.etree.ElementTree as ET
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from . import _wsnav
+
+if TYPE_CHECKING:
+    from . import PathLike, Result
+
+__all__ = ["to_csv", "to_geojson", "to_kml", "KML_NAMESPACE"]
+
+KML_NAMESPACE = "http://www.opengis.net/kml/2.2"
+
+_MOTION = ("east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps", "radius_left_m", "radius_right_m", "gyro_scale", "gyro_bias_radps")
+
+
+def to_csv(result: "Result", path: "PathLike") -> None:
+    """Write the estimates as ``wsnav-cli run --csv`` does for one filter, byte for byte: the
+    ``# origin`` line, the header, one line per estimate (shortest round-trip numbers, empty
+    cells for NaN, ``gnss_used`` as 0/1, then ``var_<state>`` columns). The CLI's writer
+    (``wsnav_io::csv::EstimateCsv``) writes it."""
+    motion = np.column_stack([np.asarray(getattr(result, k), dtype=np.float64) for k in _MOTION]) if len(result) else np.zeros((0, 9))
+    position = np.column_stack([result.lat_deg, result.lon_deg]) if len(result) else np.zeros((0, 2))
+    _wsnav._write_csv(
+        os.fsdecode(path),
+        result.filter,
+        np.ascontiguousarray(result.stamp_ns, dtype=np.int64),
+        np.ascontiguousarray(position, dtype=np.float64),
+        np.ascontiguousarray(motion, dtype=np.float64),
+        np.ascontiguousarray(result.gnss_used, dtype=bool),
+        np.ascontiguousarray(result.covariance_diagonal, dtype=np.float64).reshape(len(result), len(result.state_names)),
+        result._output_origin,
+    )
+
+
+def _lines(result: "Result") -> Tuple[List[List[float]], Optional[List[List[float]]]]:
+    """``[lon, lat]`` of every estimate with a position, and of those inside the outage."""
+    ok = np.isfinite(result.lat_deg) & np.isfinite(result.lon_deg)
+    track = np.column_stack([result.lon_deg[ok], result.lat_deg[ok]]).tolist()
+    outage = None
+    if result.outage_ns is not None:
+        start, end = result.outage_ns
+        inside = ok & (result.stamp_ns >= start) & (result.stamp_ns <= end)
+        if np.count_nonzero(inside) >= 2:
+            outage = np.column_stack([result.lon_deg[inside], result.lat_deg[inside]]).tolist()
+    return track, outage
+
+
+def _metrics(result: "Result") -> Dict[str, float]:
+    return {k: float(v) for k, v in (result.metrics or {}).items()}
+
+
+def to_geojson(result: "Result", path: "PathLike") -> Dict[str, Any]:
+    """Write (and return) a GeoJSON FeatureCollection (RFC 7946, ``[lon, lat]``): the estimated
+    track as a LineString feature (``"part": "track"``), and the stretch driven without GNSS as
+    its own LineString feature (``"part": "gnss_outage"``, with the outage stamps and the
+    outage metrics as properties) when the run had an outage."""
+    track, outage = _lines(result)
+    if len(track) < 2:
+        raise _wsnav.InputError("to_geojson: fewer than two estimates with a position")
+    features: List[Dict[str, Any]] = [
+        {
+            "type": "Feature",
+            "geometry": {"type": "LineString", "coordinates": track},
+            "properties": {
+                "part": "track",
+                "filter": result.filter,
+                "start_ns": int(result.stamp_ns[0]),
+                "end_ns": int(result.stamp_ns[-1]),
+            },
+        }
+    ]
+    if outage is not None and result.outage_ns is not None:
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": outage},
+                "properties": {
+                    "part": "gnss_outage",
+                    "filter": result.filter,
+                    "start_ns": int(result.outage_ns[0]),
+                    "end_ns": int(result.outage_ns[1]),
+                    **_metrics(result),
+                },
+            }
+        )
+    doc = {"type": "FeatureCollection", "features": features}
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(doc, f, allow_nan=False)
+    return doc
+
+
+def to_kml(result: "Result", path: "PathLike") -> None:
+    """Write a KML 2.2 document (Google Earth): the estimated track as a LineString placemark
+    and the stretch driven without GNSS as a second placemark in a contrasting style."""
+    track, outage = _lines(result)
+    if len(track) < 2:
+        raise _wsnav.InputError("to_kml: fewer than two estimates with a position")
+    ET.register_namespace("", KML_NAMESPACE)
+    q = lambda tag: f"{{{KML_NAMESPACE}}}{tag}"  # noqa: E731
+    kml = ET.Element(q("kml"))
+    doc = ET.SubElement(kml, q("Document"))
+    ET.SubElement(doc, q("name")).text = f"wsnav {result.filter}"
+    for style_id, color in (("track", "ffff7f00"), ("gnss_outage", "ff0000ff")):  # aabbggrr
+        style = ET.SubElement(doc, q("Style"), id=style_id)
+        line = ET.SubElement(style, q("LineStyle"))
+        ET.SubElement(line, q("color")).text = color
+        ET.SubElement(line, q("width")).text = "3"
+
+    def placemark(name: str, description: str, style: str, coords: List[List[float]]) -> None:
+        pm = ET.SubElement(doc, q("Placemark"))
+        ET.SubElement(pm, q("name")).text = name
+        ET.SubElement(pm, q("description")).text = description
+        ET.SubElement(pm, q("styleUrl")).text = f"#{style}"
+        ls = ET.SubElement(pm, q("LineString"))
+        ET.SubElement(ls, q("tessellate")).text = "1"
+        ET.SubElement(ls, q("altitudeMode")).text = "clampToGround"
+        ET.SubElement(ls, q("coordinates")).text = " ".join(f"{lon!r},{lat!r},0" for lon, lat in coords)
+
+    placemark(f"{result.filter} track", f"{len(track)} estimates", "track", track)
+    if outage is not None:
+        m = _metrics(result)
+        what = f"GNSS removed; error at its end {m['position_error_m']:.2f} m" if "position_error_m" in m else "GNSS removed"
+        placemark("GNSS outage", what, "gnss_outage", outage)
+    ET.ElementTree(kml).write(os.fsdecode(path), encoding="UTF-8", xml_declaration=True)
