@@ -10,6 +10,8 @@ import pytest
 
 import wsnav
 import wsnav._wsnav
+import wsnav.config
+import wsnav.geodesy
 import wsnav.plot
 
 from conftest import ROOT
@@ -38,7 +40,7 @@ def test_readme_python_blocks_run(index: int, tmp_path, monkeypatch) -> None:
     exec(code, {"__name__": "__readme__"})  # noqa: S102 - the README's own examples
 
 
-@pytest.mark.parametrize("module", [wsnav, wsnav.plot, wsnav._wsnav], ids=lambda m: m.__name__)
+@pytest.mark.parametrize("module", [wsnav, wsnav.plot, wsnav._wsnav, wsnav.config, wsnav.geodesy], ids=lambda m: m.__name__)
 def test_docstring_examples(module) -> None:
     finder = doctest.DocTestFinder(exclude_empty=True)
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
