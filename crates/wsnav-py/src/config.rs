@@ -151,13 +151,12 @@ pub fn _default_config<'py>(py: Python<'py>, preset: &str) -> PyResult<Bound<'py
     Ok(out)
 }
 
-/// Every key as `(table, key, type, unit, description)`, in file order, and the tables with
-/// theirs.
+/// A key as `(table, key, type, unit, description)`.
+type KeyRow = (&'static str, &'static str, &'static str, &'static str, &'static str);
+
+/// Every key as a [`KeyRow`], in file order, and the tables with their descriptions.
 #[pyfunction]
-pub fn _config_keys() -> (
-    Vec<(&'static str, &'static str, &'static str, &'static str, &'static str)>,
-    Vec<(&'static str, &'static str)>,
-) {
+pub fn _config_keys() -> (Vec<KeyRow>, Vec<(&'static str, &'static str)>) {
     let keys = config::all_keys().into_iter().map(|k| (k.table, k.name, k.kind, k.unit, k.doc)).collect();
     (keys, config::TABLES.to_vec())
 }

@@ -204,9 +204,9 @@ fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> R
         if !message.contains("spans") {
             // Every refusal names the drive's span, so the fix is plain.
             let span_s = (last - first) as f64 * 1e-9;
-            message.push_str(&format!(
-                " ({start_s}, {end_s}) on a drive that spans 0..{span_s:.1} s from its first stamp"
-            ));
+            message = format!(
+                "{message} ({start_s}, {end_s}) on a drive that spans 0..{span_s:.1} s from its first stamp"
+            );
         }
         BindingError::input(message).context("gnss_outage_s")
     })

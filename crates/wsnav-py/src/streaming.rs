@@ -143,7 +143,7 @@ impl Inner {
     }
 
     fn restore(kind: FilterKind, config: toml::Table, log: &[u8]) -> Result<Self> {
-        if log.len() % RECORD != 0 {
+        if !log.len().is_multiple_of(RECORD) {
             return Err(BindingError::input(format!(
                 "filter state: {} bytes is not a whole number of {RECORD}-byte measurements",
                 log.len()
