@@ -31,6 +31,9 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _wsnav
+
+if TYPE_CHECKING:
+    import pandas as pd
 from ._wsnav import (
     FILTERS,
     SCENARIOS,
@@ -497,8 +500,11 @@ class Result:
     Island, ``null_island`` and ``null_island_first_stamp_ns``), ``errors`` (an
     :class:`ErrorSeries`), ``calibration`` (``{"pre_outage": ..., "final": ...}``: the radii and
     gyro calibration with covariances and 1-sigmas when the outage began and at the end, each a
-    dict that ``run(calibration=...)`` takes back, or None), ``origin`` (ENU origin lat, lon, alt)
-    and ``loop_s`` (time of the Rust loop, s).
+    dict that ``run(calibration=...)`` takes back, or None), ``origin`` (the filter's ENU origin
+    lat, lon, alt at the end: its frame moves with the car on long drives), ``output_origin`` (the
+    origin of the ``east_m`` / ``north_m`` columns: the configured origin or the first fix; the
+    CSV's origin line) and ``loop_s`` (time of the Rust loop, s). Export with :meth:`to_csv`,
+    :meth:`to_geojson`, :meth:`to_kml`.
     """
 
     stamp_ns: IntArray
@@ -523,6 +529,7 @@ class Result:
     errors: ErrorSeries
     calibration: Dict[str, Optional[Dict[str, Any]]]
     origin: Optional[Tuple[float, float, float]]
+    output_origin: Optional[Tuple[float, float, float]]
     outage_ns: Optional[Tuple[int, int]]
     loop_s: float
 
@@ -545,7 +552,7 @@ class Result:
         self.outage_ns = out["outage_ns"]
         self.loop_s = out["loop_s"]
         # The ENU origin of east_m / north_m (the CSV's origin line): the first output's frame.
-        self._output_origin: Optional[Tuple[float, float, float]] = out.get("output_origin", self.origin)
+        self.output_origin = out.get("output_origin", self.origin)
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
@@ -576,7 +583,7 @@ class Result:
 
         export.to_kml(self, path)
 
-    def to_pandas(self) -> Any:
+    def to_pandas(self) -> "pd.DataFrame":
         """The estimates as a pandas DataFrame (state as ``state_<name>``, covariance diagonal
         as ``var_<name>``). Needs pandas (``pip install pandas``)."""
         try:

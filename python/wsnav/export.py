@@ -40,7 +40,7 @@ def to_csv(result: "Result", path: "PathLike") -> None:
         np.ascontiguousarray(motion, dtype=np.float64),
         np.ascontiguousarray(result.gnss_used, dtype=bool),
         np.ascontiguousarray(result.covariance_diagonal, dtype=np.float64).reshape(len(result), len(result.state_names)),
-        result._output_origin,
+        result.output_origin,
     )
 
 
