@@ -503,7 +503,8 @@ class Result:
     dict that ``run(calibration=...)`` takes back, or None), ``origin`` (the filter's ENU origin
     lat, lon, alt at the end: its frame moves with the car on long drives), ``output_origin`` (the
     origin of the ``east_m`` / ``north_m`` columns: the configured origin or the first fix; the
-    CSV's origin line) and ``loop_s`` (time of the Rust loop, s). Export with :meth:`to_csv`,
+    CSV's origin line), ``reference`` (``"truth"`` or ``"gnss"``: what ``metrics`` and ``errors``
+    are against) and ``loop_s`` (time of the Rust loop, s). Export with :meth:`to_csv`,
     :meth:`to_geojson`, :meth:`to_kml`.
     """
 
@@ -530,6 +531,7 @@ class Result:
     calibration: Dict[str, Optional[Dict[str, Any]]]
     origin: Optional[Tuple[float, float, float]]
     output_origin: Optional[Tuple[float, float, float]]
+    reference: Literal["truth", "gnss"]
     outage_ns: Optional[Tuple[int, int]]
     loop_s: float
 
@@ -553,6 +555,8 @@ class Result:
         self.loop_s = out["loop_s"]
         # The ENU origin of east_m / north_m (the CSV's origin line): the first output's frame.
         self.output_origin = out.get("output_origin", self.origin)
+        # What the outage metrics and errors are against (run() sets it from its `reference`).
+        self.reference = "truth" if out.get("reference") == "truth" else "gnss"
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
@@ -715,6 +719,7 @@ def run(
             calibration_path,
         )
     )
+    result.reference = "truth" if reference == "truth" else "gnss"
     _warn_about(result, drive)
     return result
 
