@@ -117,7 +117,8 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
     snapshot_state = f.state.copy()
     deep, shallow = copy.deepcopy(f), copy.copy(f)
     pickled = pickle.loads(pickle.dumps(f))
-    for g in (deep, shallow, pickled):
+    every_protocol = [pickle.loads(pickle.dumps(f, protocol=p)) for p in range(pickle.HIGHEST_PROTOCOL + 1)]
+    for g in (deep, shallow, pickled, *every_protocol):
         assert type(g) is cls and g is not f
         assert np.array_equal(g.state, snapshot_state) and np.array_equal(g.covariance, f.covariance)
         assert g.stats == f.stats and g.measurement_count == f.measurement_count

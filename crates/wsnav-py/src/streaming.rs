@@ -312,9 +312,13 @@ macro_rules! streaming_filter {
                 Ok(())
             }
 
-            /// Pickles rebuild from the default constructor, then `__setstate__`.
-            fn __getnewargs__(&self) -> (Option<()>,) {
-                (None,)
+            /// Pickles (every protocol) rebuild from the default constructor, then `__setstate__`.
+            fn __reduce__<'py>(
+                slf: &Bound<'py, Self>,
+            ) -> PyResult<(Bound<'py, pyo3::types::PyType>, Bound<'py, PyTuple>, Bound<'py, PyTuple>)> {
+                let py = slf.py();
+                let state = slf.borrow().__getstate__(py)?;
+                Ok((slf.get_type(), PyTuple::empty(py), state))
             }
 
             /// Measurements pushed so far (what a pickle carries and replays).
