@@ -111,9 +111,9 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     mid, end = t0 + 8_000_000_000, t0 + 12_000_000_000
-    f = cls(config={"vehicle": {"track_m": 1.55}})
+    f = cls(config={"vehicle": {"track_m": 1.55}}, picklable=True)
     _feed(f, d, mid)
-    assert f.state is not None
+    assert f.state is not None and f.picklable
     snapshot_state = f.state.copy()
     deep, shallow = copy.deepcopy(f), copy.copy(f)
     pickled = pickle.loads(pickle.dumps(f))
@@ -132,11 +132,19 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
     assert np.array_equal(deep.state, f.state) and np.array_equal(pickled.state, f.state)
     assert np.array_equal(pickled.covariance, f.covariance)
     # The configuration travels with the pickle.
-    assert pickle.loads(pickle.dumps(cls(config={"vehicle": {"track_m": 1.55}}))).name == f.name
+    assert pickle.loads(pickle.dumps(cls(config={"vehicle": {"track_m": 1.55}}, picklable=True))).name == f.name
+    # Without picklable=True the filter keeps no log (a long stream stays flat): copies work,
+    # a pickle says what to do.
+    plain = cls()
+    _feed(plain, d, mid)
+    assert not plain.picklable and plain.measurement_count == every_protocol[0].measurement_count
+    assert np.array_equal(copy.deepcopy(plain).state, plain.state)
+    with pytest.raises(TypeError, match="picklable=True"):
+        pickle.dumps(plain)
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:
-    f = wsnav.GyroFilter()
+    f = wsnav.GyroFilter(picklable=True)
     f.push_wheels(0, left_rad=0.0, right_rad=0.0)
     with pytest.raises(wsnav.InputError):
         f.push_gyro(10, yaw_rate_radps=float("nan"))

@@ -53,11 +53,15 @@ pub fn estimate_dict<'py>(py: Python<'py>, f: &AnyFilter, e: &Estimate) -> PyRes
 /// and every measurement pushed so far (`log`, 49 bytes each in the pickle), and unpickling
 /// replays them into a new filter: the core is deterministic, so the replayed filter is the
 /// same to the last bit (a test checks it), without a serialised form of the core's internals.
+/// The log costs memory (about 56 bytes a measurement, 200 MB an hour of 1 kHz wheels), so a
+/// filter keeps it only when made `picklable=True` (or unpickled); a long-running stream
+/// without it stays flat.
 #[derive(Clone, Debug)]
 struct Inner {
     config: toml::Table,
     filter: AnyFilter,
-    log: Vec<Stamped<Measurement>>,
+    log: Option<Vec<Stamped<Measurement>>>,
+    pushed: usize,
 }
 
 /// Bytes per logged measurement in a pickle: a tag, the stamp and five f64s.
@@ -112,34 +116,39 @@ fn decode(record: &[u8]) -> Option<Stamped<Measurement>> {
 }
 
 impl Inner {
-    fn new(kind: FilterKind, config: Option<&Bound<'_, PyDict>>) -> Result<Self> {
+    fn new(kind: FilterKind, config: Option<&Bound<'_, PyDict>>, picklable: bool) -> Result<Self> {
         let table = match config {
             Some(d) => table_from_dict(d, "")?,
             None => toml::Table::new(),
         };
-        Self::from_table(kind, table)
+        Self::from_table(kind, table, picklable)
     }
 
-    fn from_table(kind: FilterKind, config: toml::Table) -> Result<Self> {
+    fn from_table(kind: FilterKind, config: toml::Table, picklable: bool) -> Result<Self> {
         let run = wsnav_io::config::from_table(config.clone(), "config")?;
-        Ok(Self { config, filter: AnyFilter::new(kind, run.filter)?, log: Vec::new() })
+        let log = picklable.then(Vec::new);
+        Ok(Self { config, filter: AnyFilter::new(kind, run.filter)?, log, pushed: 0 })
     }
 
     fn push(&mut self, stamp_ns: i64, value: Measurement) -> Result<&'static str> {
         let m = Stamped { stamp_ns, value };
         // Logged before the push: a refused measurement is replayed (and refused) again, so the
         // counters come back too.
-        self.log.push(m);
+        if let Some(log) = self.log.as_mut() {
+            log.push(m);
+        }
+        self.pushed += 1;
         Ok(outcome_name(self.filter.push(&m)?))
     }
 
-    /// `(config, log bytes)` for `__setstate__`.
-    fn state_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.log.len() * RECORD);
-        for m in &self.log {
+    /// The log's bytes for `__setstate__`; `None` when the filter keeps no log.
+    fn state_bytes(&self) -> Option<Vec<u8>> {
+        let log = self.log.as_ref()?;
+        let mut out = Vec::with_capacity(log.len() * RECORD);
+        for m in log {
             encode(m, &mut out);
         }
-        out
+        Some(out)
     }
 
     fn restore(kind: FilterKind, config: toml::Table, log: &[u8]) -> Result<Self> {
@@ -149,16 +158,18 @@ impl Inner {
                 log.len()
             )));
         }
-        let mut inner = Self::from_table(kind, config)?;
-        inner.log.reserve(log.len() / RECORD);
+        let mut inner = Self::from_table(kind, config, true)?;
+        let mut replayed = Vec::with_capacity(log.len() / RECORD);
         for (i, record) in log.chunks_exact(RECORD).enumerate() {
             let m = decode(record).ok_or_else(|| {
                 BindingError::input(format!("filter state: measurement {i} has an unknown kind"))
             })?;
-            inner.log.push(m);
+            replayed.push(m);
             // Refusals happened the first time too; they are part of the state.
             let _ = inner.filter.push(&m);
         }
+        inner.pushed = replayed.len();
+        inner.log = Some(replayed);
         Ok(inner)
     }
 
@@ -185,10 +196,12 @@ macro_rules! streaming_filter {
 
         #[pymethods]
         impl $name {
+            /// `picklable=True` keeps the measurements pushed, which a pickle replays (about 56
+            /// bytes each); copies work either way.
             #[new]
-            #[pyo3(signature = (config=None))]
-            fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-                Ok(Self { inner: Inner::new($kind, config)? })
+            #[pyo3(signature = (config=None, *, picklable=false))]
+            fn new(config: Option<&Bound<'_, PyDict>>, picklable: bool) -> PyResult<Self> {
+                Ok(Self { inner: Inner::new($kind, config, picklable)? })
             }
 
             /// Cumulative rear wheel angles (rad, forward positive); returns the outcome.
@@ -295,8 +308,14 @@ macro_rules! streaming_filter {
             /// Pickle support: the configuration and the measurements pushed so far, replayed
             /// on unpickling (see the class docs).
             fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+                let Some(log) = self.inner.state_bytes() else {
+                    return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                        "{} is pickled by replaying the measurements pushed, which it keeps only when made with picklable=True (copy.deepcopy works without)",
+                        stringify!($name)
+                    )));
+                };
                 let config = dict_from_table(py, &self.inner.config)?;
-                PyTuple::new(py, [config.into_any(), PyBytes::new(py, &self.inner.state_bytes()).into_any()])
+                PyTuple::new(py, [config.into_any(), PyBytes::new(py, &log).into_any()])
             }
 
             fn __setstate__(&mut self, state: &Bound<'_, PyTuple>) -> PyResult<()> {
@@ -321,10 +340,16 @@ macro_rules! streaming_filter {
                 Ok((slf.get_type(), PyTuple::empty(py), state))
             }
 
-            /// Measurements pushed so far (what a pickle carries and replays).
+            /// Measurements pushed so far (what a pickle of a `picklable` filter replays).
             #[getter]
             fn measurement_count(&self) -> usize {
-                self.inner.log.len()
+                self.inner.pushed
+            }
+
+            /// True when the filter keeps the measurements a pickle needs.
+            #[getter]
+            fn picklable(&self) -> bool {
+                self.inner.log.is_some()
             }
 
             fn __repr__(&self) -> String {
