@@ -4,6 +4,7 @@ use std::io::IsTerminal;
 
 pub mod clock;
 pub mod demo;
+pub mod fleet;
 pub mod info;
 pub mod run;
 pub mod simulate;

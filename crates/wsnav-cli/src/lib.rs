@@ -7,6 +7,7 @@
 //!
 //! Time is integer nanoseconds; the measurement time is the message's header stamp.
 
+pub mod fleet;
 pub mod pipeline;
 pub mod plot;
 pub mod report;

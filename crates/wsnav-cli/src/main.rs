@@ -51,6 +51,9 @@ enum Command {
 /// The exit code of an error: the first classified cause in its chain.
 fn exit_code(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
+        if let Some(f) = cause.downcast_ref::<commands::fleet::FleetFailed>() {
+            return f.code;
+        }
         if cause.is::<UsageError>() || cause.is::<wsnav_io::config::ConfigError>() {
             return 2;
         }

@@ -122,6 +122,17 @@ impl Ros2LogWriter {
         })
     }
 
+    /// Write an MCAP metadata record `name` with `entries` (indexed in the summary), e.g. the
+    /// `vehicle` record with its `id` that `wsnav-cli run --calibration-dir` reads.
+    pub fn write_metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> Result<()> {
+        let record = mcap::records::Metadata { name: name.to_owned(), metadata: entries.clone() };
+        self.writer.write_metadata(&record).map_err(|e| Error::Write {
+            file: self.file.clone(),
+            topic: None,
+            what: format!("metadata '{name}': {e}"),
+        })
+    }
+
     /// Write the summary and close the file.
     pub fn finish(mut self) -> Result<()> {
         self.writer.finish().map_err(|e| Error::Write {

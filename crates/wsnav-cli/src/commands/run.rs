@@ -14,10 +14,14 @@ use wsnav_io::{EstimateRecord, FoxgloveWriter};
 use super::{Context, InputError, UsageError, progress_bar};
 
 /// Arguments of `run`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct Args {
-    /// The ROS 2 MCAP log (or give --can and/or --nmea instead).
+    /// The ROS 2 MCAP log (or give --can and/or --nmea instead); a directory, or more logs
+    /// after it, run a fleet (needs --out-dir). A `<stem>.toml` beside a log is its config
+    /// and overrides --config.
     pub log: Option<PathBuf>,
+    #[command(flatten)]
+    pub fleet: super::fleet::FleetArgs,
     /// A candump log (`candump -l`), decoded through the config's [can] DBC mapping: rear
     /// wheels, and the car's yaw rate as the gyro.
     #[arg(long, value_name = "FILE.log")]
@@ -148,11 +152,52 @@ fn record(o: &EstimateOut) -> EstimateRecord {
     }
 }
 
+/// What the fleet (`run LOG... --out-dir OUT`) hands one log's run besides its arguments.
+#[derive(Debug, Default)]
+pub struct Preset {
+    /// The log's configuration, already loaded (and its vehicle id set).
+    pub config: Option<wsnav_io::config::RunConfig>,
+    /// The vehicle's calibrations by filter (a warm start from its previous drive); filters
+    /// without one start cold. Overrides --calibration-in.
+    pub warm_start: Option<Vec<(FilterKind, wsnav_core::Calibration)>>,
+}
+
+/// One log run: its outcome, what ran, and the filters.
+#[derive(Debug)]
+pub struct Executed {
+    /// What the pipeline gave.
+    pub outcome: RunOutcome,
+    /// What ran.
+    pub spec: RunSpec,
+    /// The filters, in output order.
+    pub kinds: Vec<FilterKind>,
+}
+
 /// Run the filters and write the outputs.
 pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
-    let mut config = match &args.config {
-        Some(p) => wsnav_io::config::load(p)?,
-        None => wsnav_io::config::RunConfig::default(),
+    if super::fleet::is_fleet(args) {
+        return super::fleet::run(ctx, args);
+    }
+    super::fleet::refuse_fleet_options(args)?;
+    let done = execute(ctx, args, Preset::default())?;
+    finish(done, args)
+}
+
+/// Run one log's filters and write its estimates (CSV, MCAP); the summary, report and
+/// calibrations are [`finish`]'s (or the fleet's).
+pub fn execute(ctx: Context, args: &Args, preset: Preset) -> anyhow::Result<Executed> {
+    let mut config = match preset.config {
+        Some(c) => c,
+        None => match super::fleet::config_path(args.log.as_deref(), args.config.as_deref()) {
+            Some(p) => {
+                if args.config.as_deref() != Some(p.as_path()) {
+                    let instead = if args.config.is_some() { ", instead of --config" } else { "" };
+                    eprintln!("config: {} (beside the log{instead})", p.display());
+                }
+                wsnav_io::config::load(&p)?
+            }
+            None => wsnav_io::config::RunConfig::default(),
+        },
     };
     if let Some(hz) = args.output_rate {
         if !(hz.is_finite() && hz > 0.0) {
@@ -204,8 +249,11 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             vec![FilterKind::Wheelspeed]
         }
     };
-    let warm_start = match &args.calibration_in {
-        Some(file) => kinds
+    let warm_start = match (preset.warm_start, &args.calibration_in) {
+        (Some(cals), _) => {
+            kinds.iter().map(|k| cals.iter().find(|(kind, _)| kind == k).map(|(_, c)| *c)).collect()
+        }
+        (None, Some(file)) => kinds
             .iter()
             .map(|&k| {
                 let path = calibration_path(file, k, &kinds);
@@ -214,7 +262,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?,
-        None => Vec::new(),
+        (None, None) => Vec::new(),
     };
     let spec = RunSpec {
         outage_s,
@@ -286,6 +334,12 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         Err(e) => return Err(e.into()),
     };
     closed?;
+    Ok(Executed { outcome, spec, kinds })
+}
+
+/// The summary on stdout, the report, the calibrations, and the exit for a log cut short.
+fn finish(done: Executed, args: &Args) -> anyhow::Result<()> {
+    let Executed { outcome, spec, kinds } = done;
     let input = spec.input_name();
     print_summary(&outcome, std::path::Path::new(&input), &spec);
     super::clock::print_clock(&outcome, &input);
@@ -320,7 +374,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
 }
 
 /// Each filter's calibration at the end of the log, one file per filter.
-fn write_calibrations(
+pub(crate) fn write_calibrations(
     file: &std::path::Path,
     outcome: &RunOutcome,
     kinds: &[FilterKind],
@@ -563,7 +617,7 @@ fn print_filter(f: &FilterOutcome, t0_ns: i64, spec: &RunSpec) {
     }
 }
 
-fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
+pub(crate) fn build_report(o: &RunOutcome, spec: &RunSpec, args: &Args) -> Report {
     let input = args.log.as_ref().or(args.can.as_ref()).or(args.nmea.as_ref()).cloned().unwrap_or_default();
     let title =
         input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned());

@@ -38,6 +38,25 @@ pub struct Args {
     /// GNSS fix and velocity rate (Hz, 1..=20).
     #[arg(long)]
     pub gnss_rate: Option<f64>,
+    /// True rear-left effective radius (m, 0.1..=1); default: the scenario's.
+    #[arg(long, value_name = "M")]
+    pub radius_left: Option<f64>,
+    /// True rear-right effective radius (m, 0.1..=1); default: the scenario's.
+    #[arg(long, value_name = "M")]
+    pub radius_right: Option<f64>,
+    /// True gyro scale factor a (r_meas = a r + b); default: the scenario's.
+    #[arg(long, value_name = "A")]
+    pub gyro_scale: Option<f64>,
+    /// True initial gyro bias b (rad/s); default: the scenario's.
+    #[arg(long, value_name = "RADPS", allow_hyphen_values = true)]
+    pub gyro_bias: Option<f64>,
+    /// Stamp of the first sample, seconds since the Unix epoch (default 1700000000).
+    #[arg(long, value_name = "S")]
+    pub start: Option<f64>,
+    /// Write the vehicle's id into the log's metadata (record `vehicle`, key `id`), where
+    /// `run --calibration-dir` finds it.
+    #[arg(long, value_name = "ID")]
+    pub vehicle_id: Option<String>,
 }
 
 /// The scenario by name, or a usage error listing the names.
@@ -63,12 +82,34 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     if let Some(r) = args.gnss_rate {
         config.gnss_rate_hz = r;
     }
+    if let Some(r) = args.radius_left {
+        config.vehicle.radius_left_m = r;
+    }
+    if let Some(r) = args.radius_right {
+        config.vehicle.radius_right_m = r;
+    }
+    if let Some(a) = args.gyro_scale {
+        config.gyro.scale = a;
+    }
+    if let Some(b) = args.gyro_bias {
+        config.gyro.bias_radps = b;
+    }
+    if let Some(s) = args.start {
+        if !(s.is_finite() && (0.0..4e9).contains(&s)) {
+            return Err(UsageError(format!("--start {s}: seconds since the Unix epoch, 0..4e9")).into());
+        }
+        config.start_ns = (s * 1e9).round() as i64;
+    }
     let frame = EnuFrame::new(config.origin);
     let expected =
         (config.duration_s * (config.wheel_rate_hz + config.gyro_rate_hz + 2.0 * config.gnss_rate_hz)) as u64;
     let sim =
         Simulator::new(config.clone()).map_err(|e| UsageError(format!("simulate {}: {e}", args.scenario)))?;
     let mut log = Ros2LogWriter::create(&args.out)?;
+    if let Some(id) = &args.vehicle_id {
+        wsnav_core::VehicleId::new(id).map_err(|e| UsageError(format!("--vehicle-id '{id}': {e}")))?;
+        log.write_metadata("vehicle", &std::collections::BTreeMap::from([("id".to_owned(), id.clone())]))?;
+    }
     let mut truth = match &args.truth {
         Some(p) => Some(TruthCsv::create(p, config.origin)?),
         None => None,
