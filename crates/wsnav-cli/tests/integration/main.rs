@@ -5,6 +5,7 @@
 mod can;
 mod cli;
 mod faults;
+mod fleet;
 mod hostile;
 mod silent;
 mod util;

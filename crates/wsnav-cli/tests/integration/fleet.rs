@@ -1,0 +1,323 @@
+//! `run LOG... | DIR --out-dir OUT`: per-log configs, a failing log among good ones, the
+//! summary's columns, per-vehicle warm starts in time order, and the same numbers on any
+//! number of jobs. Small simulated drives (30 s) keep it quick on two cores.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use crate::util::temp_path;
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A fresh directory for one test.
+fn dir(name: &str) -> PathBuf {
+    let d = temp_path(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Simulate a 30 s garage drive into `path` with `extra` simulate options.
+fn sim(path: &Path, seed: u64, extra: &[&str]) {
+    let seed = seed.to_string();
+    let mut args =
+        vec!["simulate", "--scenario", "garage", "--duration", "30", "--seed", &seed, "--out", s(path)];
+    args.extend_from_slice(extra);
+    let o = cli(&args);
+    assert!(o.status.success(), "simulate failed: {}", text(&o.stderr));
+}
+
+/// The summary CSV as rows of column -> value.
+fn summary(out: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
+    let body = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let mut lines = body.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_owned).collect();
+    let rows = lines
+        .map(|l| {
+            let fields = split_csv(l);
+            assert_eq!(fields.len(), header.len(), "{l}");
+            header.iter().cloned().zip(fields).collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Split one CSV line (quoted fields with doubled quotes).
+fn split_csv(line: &str) -> Vec<String> {
+    let (mut out, mut cur, mut quoted, mut chars) =
+        (Vec::new(), String::new(), false, line.chars().peekable());
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+fn num(row: &BTreeMap<String, String>, col: &str) -> f64 {
+    row[col].parse().unwrap_or_else(|_| panic!("{col} = '{}' is not a number", row[col]))
+}
+
+fn rows_of<'a>(rows: &'a [BTreeMap<String, String>], log: &str) -> Vec<&'a BTreeMap<String, String>> {
+    rows.iter().filter(|r| r["log"] == log).collect()
+}
+
+#[test]
+fn per_log_configs_override_the_fleet_config() {
+    let d = dir("fleet-configs");
+    let (a, b) = (d.join("logs/a.mcap"), d.join("logs/b.mcap"));
+    std::fs::create_dir_all(d.join("logs")).unwrap();
+    sim(&a, 1, &[]);
+    sim(&b, 2, &[]);
+    std::fs::write(d.join("logs/a.toml"), "[output]\nrate_hz = 2.0\n").unwrap();
+    let fleet_config = d.join("fleet.toml");
+    std::fs::write(&fleet_config, "[output]\nrate_hz = 5.0\n").unwrap();
+    let out = d.join("out");
+    let o = cli(&[
+        "run",
+        s(&d.join("logs")),
+        "--out-dir",
+        s(&out),
+        "--config",
+        s(&fleet_config),
+        "--filter",
+        "wheelspeed",
+        "--csv",
+        "est.csv",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (_, rows) = summary(&out);
+    let estimates = |log: &str| num(rows_of(&rows, log)[0], "estimates");
+    // 30 s at 2 Hz (a's own config) and at 5 Hz (--config).
+    assert!((estimates("a") - 60.0).abs() <= 2.0, "a: {}", estimates("a"));
+    assert!((estimates("b") - 150.0).abs() <= 2.0, "b: {}", estimates("b"));
+    assert!(out.join("a/est.csv").is_file() && out.join("b/est.csv").is_file());
+    // The same rule for one log, and it says so.
+    let one = cli(&["run", s(&a), "--config", s(&fleet_config), "--filter", "wheelspeed"]);
+    assert!(one.status.success());
+    assert!(
+        text(&one.stderr).contains("a.toml (beside the log, instead of --config)"),
+        "{}",
+        text(&one.stderr)
+    );
+    assert!(text(&one.stdout).contains("estimates: 60 per filter"), "{}", text(&one.stdout));
+}
+
+#[test]
+fn a_failing_log_does_not_stop_the_others() {
+    let d = dir("fleet-failing");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("good1.mcap"), 1, &[]);
+    sim(&logs.join("good2.mcap"), 2, &[]);
+    std::fs::write(logs.join("corrupt.mcap"), b"not an mcap file at all").unwrap();
+    // A log without GNSS: a missing sensor (exit 1).
+    let mut w = wsnav_io::Ros2LogWriter::create(logs.join("nognss.mcap")).unwrap();
+    for i in 0..100i64 {
+        let m = wsnav_core::measurement::Stamped {
+            stamp_ns: 1_700_000_000_000_000_000 + i * 1_000_000,
+            value: wsnav_core::measurement::Measurement::Wheels(
+                wsnav_core::measurement::WheelSample::Angles {
+                    left_rad: i as f64 * 0.01,
+                    right_rad: i as f64 * 0.01,
+                },
+            ),
+        };
+        w.write(&m).unwrap();
+    }
+    w.finish().unwrap();
+    let out = d.join("out");
+    let o = cli(&["run", s(&logs), "--out-dir", s(&out), "--jobs", "2", "--csv", "est.csv"]);
+    assert_eq!(o.status.code(), Some(3), "the worst code: {}", text(&o.stderr));
+    let (_, rows) = summary(&out);
+    for good in ["good1", "good2"] {
+        let r = rows_of(&rows, good);
+        assert_eq!(r.len(), 2, "wheelspeed and gyro rows");
+        assert!(r.iter().all(|r| r["status"] == "ok" && r["exit_code"] == "0"));
+        assert!(out.join(good).join("est.csv").is_file());
+    }
+    let corrupt = rows_of(&rows, "corrupt");
+    assert_eq!(
+        (corrupt.len(), corrupt[0]["status"].as_str(), corrupt[0]["exit_code"].as_str()),
+        (1, "failed", "3")
+    );
+    assert!(corrupt[0]["error"].contains("corrupt.mcap") && corrupt[0]["error"].contains("not an MCAP file"));
+    let nognss = rows_of(&rows, "nognss");
+    assert_eq!(nognss[0]["exit_code"], "1");
+    assert!(nognss[0]["error"].contains("no GNSS fix"), "{}", nognss[0]["error"]);
+    let stdout = text(&o.stdout);
+    assert!(stdout.contains("4 logs (2 ok, 2 failed)"), "{stdout}");
+    assert!(stdout.contains("failed: ") && stdout.contains("corrupt.mcap (exit 3)"), "{stdout}");
+}
+
+#[test]
+fn the_summary_columns() {
+    let d = dir("fleet-columns");
+    let log = d.join("drive.mcap");
+    sim(&log, 3, &["--radius-left", "0.3100", "--radius-right", "0.3125"]);
+    let out = d.join("out");
+    let o = cli(&[
+        "run",
+        s(&log),
+        "--out-dir",
+        s(&out),
+        "--gnss-outage",
+        "20:-3",
+        "--calibration-out",
+        "cal.json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (header, rows) = summary(&out);
+    let expected = "log,path,vehicle,filter,status,exit_code,error,warm_start,start_ns,duration_s,distance_m,messages,\
+        estimates,fixes_used,fixes_gated,fixes_withheld,fixes_ignored,fixes_refused,velocities_used,velocities_gated,\
+        reacquisitions,calibration_reopened,radius_left_m,radius_left_sigma_m,radius_right_m,radius_right_sigma_m,\
+        gyro_scale,gyro_scale_sigma,gyro_bias_radps,gyro_bias_sigma_radps,gnss_latency_s,gnss_latency_sigma_s,\
+        time_offset_s,outage_position_error_m,outage_position_error_rate_mps,outage_position_error_pct,\
+        outage_heading_error_rad,outage_heading_error_rate_radps,outage_heading_error_pct,outage_duration_s,\
+        outage_path_length_m,outage_heading_change_rad,wall_s";
+    assert_eq!(header.join(","), expected);
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        assert_eq!(r["status"], "ok");
+        assert!((num(r, "duration_s") - 30.0).abs() < 0.1);
+        assert!(num(r, "distance_m") > 100.0);
+        assert!(num(r, "fixes_used") > 100.0);
+        assert!(num(r, "fixes_withheld") > 0.0, "the outage withheld fixes");
+        assert!((num(r, "radius_left_m") - 0.3100).abs() < 2e-3, "{}", r["radius_left_m"]);
+        assert!((num(r, "radius_right_m") - 0.3125).abs() < 2e-3, "{}", r["radius_right_m"]);
+        assert!(num(r, "radius_left_sigma_m") > 0.0 && num(r, "radius_right_sigma_m") > 0.0);
+        assert!(num(r, "gnss_latency_s").abs() < 0.2 && num(r, "gnss_latency_sigma_s") >= 0.0);
+        assert!(r["time_offset_s"].is_empty(), "no --time-offset");
+        assert!(num(r, "outage_duration_s") > 5.0 && num(r, "outage_position_error_m") >= 0.0);
+        assert!(num(r, "wall_s") > 0.0);
+    }
+    let gyro = rows.iter().find(|r| r["filter"] == "gyro").unwrap();
+    assert!((num(gyro, "gyro_scale") - 1.0).abs() < 0.1 && num(gyro, "gyro_scale_sigma") > 0.0);
+    assert!(!gyro["gyro_bias_sigma_radps"].is_empty());
+    let wheel = rows.iter().find(|r| r["filter"] == "wheelspeed").unwrap();
+    assert!(wheel["gyro_scale"].is_empty());
+    // The calibrations the summary shows are those written.
+    let cal: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("drive/cal.wheelspeed.json")).unwrap())
+            .unwrap();
+    assert_eq!(cal["radius_left_m"].as_f64().unwrap(), num(wheel, "radius_left_m"));
+    // No outage asked: no outage columns.
+    let o = cli(&["run", s(&log), "--out-dir", s(&d.join("out2"))]);
+    assert!(o.status.success());
+    assert!(!summary(&d.join("out2")).0.iter().any(|c| c.starts_with("outage_")));
+}
+
+#[test]
+fn warm_starts_follow_each_vehicle_in_time_order() {
+    let d = dir("fleet-warm");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    // Vehicle A: names in the reverse of time order; vehicle B in its config.
+    sim(&logs.join("a3.mcap"), 1, &["--vehicle-id", "A", "--start", "1700000000"]);
+    sim(&logs.join("a2.mcap"), 2, &["--vehicle-id", "A", "--start", "1700001000"]);
+    sim(&logs.join("a1.mcap"), 3, &["--vehicle-id", "A", "--start", "1700002000"]);
+    sim(&logs.join("b1.mcap"), 4, &["--start", "1700000500"]);
+    sim(&logs.join("b2.mcap"), 5, &["--start", "1700000600"]);
+    for b in ["b1", "b2"] {
+        std::fs::write(logs.join(format!("{b}.toml")), "[vehicle]\nid = \"B\"\n").unwrap();
+    }
+    let (out, cal) = (d.join("out"), d.join("cal"));
+    let o = cli(&[
+        "run",
+        s(&logs),
+        "--out-dir",
+        s(&out),
+        "--jobs",
+        "2",
+        "--calibration-dir",
+        s(&cal),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (_, rows) = summary(&out);
+    let warm = |log: &str| rows_of(&rows, log)[0]["warm_start"].clone();
+    let vehicle = |log: &str| rows_of(&rows, log)[0]["vehicle"].clone();
+    assert_eq!([warm("a3"), warm("a2"), warm("a1")], [String::new(), "a3".into(), "a2".into()]);
+    assert_eq!([warm("b1"), warm("b2")], [String::new(), "b1".into()]);
+    assert_eq!([vehicle("a1"), vehicle("b2")], ["A".to_owned(), "B".to_owned()]);
+    // Rows in the order the logs were named (the directory's name order).
+    let order: Vec<&str> = rows.iter().map(|r| r["log"].as_str()).collect();
+    assert_eq!(order, ["a1", "a2", "a3", "b1", "b2"]);
+    // The directory holds each vehicle's latest calibration: a1's, the last drive of A.
+    let a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cal.join("A.wheelspeed.json")).unwrap()).unwrap();
+    assert_eq!(a["vehicle"], "A");
+    assert_eq!(a["radius_left_m"].as_f64().unwrap(), num(rows_of(&rows, "a1")[0], "radius_left_m"));
+    // The next night starts from the directory.
+    let o = cli(&[
+        "run",
+        s(&logs.join("a3.mcap")),
+        "--out-dir",
+        s(&d.join("out2")),
+        "--calibration-dir",
+        s(&cal),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (_, rows2) = summary(&d.join("out2"));
+    assert!(rows2[0]["warm_start"].ends_with("A.wheelspeed.json"), "{}", rows2[0]["warm_start"]);
+}
+
+#[test]
+fn the_same_numbers_on_one_job_or_two() {
+    let d = dir("fleet-jobs");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    for i in 0..4 {
+        sim(&logs.join(format!("d{i}.mcap")), i, &[]);
+    }
+    let run = |jobs: &str| {
+        let out = d.join(format!("out{jobs}"));
+        let o = cli(&["run", s(&logs), "--out-dir", s(&out), "--jobs", jobs]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let (_, mut rows) = summary(&out);
+        for r in &mut rows {
+            r.remove("wall_s");
+        }
+        rows
+    };
+    assert_eq!(run("1"), run("2"));
+}
+
+#[test]
+fn fleet_usage_errors() {
+    let d = dir("fleet-usage");
+    let log = d.join("x.mcap");
+    sim(&log, 1, &[]);
+    let two = cli(&["run", s(&log), s(&log)]);
+    assert_eq!(two.status.code(), Some(2));
+    assert!(text(&two.stderr).contains("--out-dir"), "{}", text(&two.stderr));
+    let jobs = cli(&["run", s(&log), "--jobs", "2"]);
+    assert_eq!(jobs.status.code(), Some(2));
+    let abs = cli(&["run", s(&log), "--out-dir", s(&d.join("o")), "--csv", "/tmp/x.csv"]);
+    assert_eq!(abs.status.code(), Some(2));
+    assert!(text(&abs.stderr).contains("inside each log's folder"), "{}", text(&abs.stderr));
+    let same = cli(&["run", s(&log), s(&log), "--out-dir", s(&d.join("o"))]);
+    assert_eq!(same.status.code(), Some(2));
+    assert!(text(&same.stderr).contains("same stem"), "{}", text(&same.stderr));
+}
