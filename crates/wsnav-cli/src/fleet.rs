@@ -2,6 +2,7 @@
 //! columns written to `OUT/summary.csv`; and the vehicle a log belongs to from its MCAP
 //! metadata. The scheduling (rayon) is the binary's (`commands/fleet.rs`).
 
+use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
@@ -379,6 +380,114 @@ impl<'a> Row<'a> {
             "wall_s" => Some(self.run.wall_s),
             _ => self.outage.iter().find(|(n, _)| n == name).map(|(_, x)| *x),
         }
+    }
+}
+
+impl Summary {
+    fn text_at(&self, name: &str, row: usize) -> Option<&str> {
+        match self.column(name).map(|c| &c.values) {
+            Some(Values::Text(v)) => v.get(row)?.as_deref(),
+            _ => None,
+        }
+    }
+
+    fn float_at(&self, name: &str, row: usize) -> Option<f64> {
+        match self.column(name).map(|c| &c.values) {
+            Some(Values::Float(v)) => v.get(row).copied().flatten(),
+            Some(Values::Int(v)) => v.get(row).copied().flatten().map(|x| x as f64),
+            _ => None,
+        }
+    }
+
+    /// One row per vehicle and filter over the logs that ran through, in time order: the
+    /// drives, the last drive's calibration, and the fleet's estimate, the mean of the drives'
+    /// final values since the last drive that reopened its calibration (a tyre changed: the
+    /// GNSS contradicted the warm start) with its standard error from their scatter
+    /// (`sd / sqrt(n)`, taking the drives' errors as independent; fewer than 2 drives: none).
+    #[must_use]
+    pub fn vehicles(&self) -> Summary {
+        let mut groups: BTreeMap<(String, String), Vec<usize>> = BTreeMap::new();
+        for r in 0..self.rows() {
+            if let (Some(v), Some(f), Some("ok")) =
+                (self.text_at("vehicle", r), self.text_at("filter", r), self.text_at("status", r))
+            {
+                groups.entry((v.to_owned(), f.to_owned())).or_default().push(r);
+            }
+        }
+        let mut t = Summary { with_outage: false, columns: Vec::new() };
+        let text = |t: &mut Summary, name: &str, v: Vec<Option<String>>| {
+            t.columns.push(Column { name: name.to_owned(), values: Values::Text(v) });
+        };
+        let mut keys = Vec::new();
+        let mut rows_of = Vec::new();
+        for ((v, f), mut rows) in groups {
+            rows.sort_by_key(|&r| {
+                (self.float_at("start_ns", r).map(|x| x as i64), self.text_at("log", r).map(str::to_owned))
+            });
+            keys.push((v, f));
+            rows_of.push(rows);
+        }
+        text(&mut t, "vehicle", keys.iter().map(|k| Some(k.0.clone())).collect());
+        text(&mut t, "filter", keys.iter().map(|k| Some(k.1.clone())).collect());
+        let ints = |f: &dyn Fn(&[usize]) -> i64| Values::Int(rows_of.iter().map(|r| Some(f(r))).collect());
+        let since_reopen = |rows: &[usize]| -> Vec<usize> {
+            let from =
+                rows.iter().rposition(|&r| self.float_at("calibration_reopened", r).unwrap_or(0.0) > 0.0);
+            rows[from.unwrap_or(0)..].to_vec()
+        };
+        t.columns.push(Column { name: "drives".into(), values: ints(&|r| r.len() as i64) });
+        t.columns
+            .push(Column { name: "drives_in_mean".into(), values: ints(&|r| since_reopen(r).len() as i64) });
+        let logs = |first: bool| -> Vec<Option<String>> {
+            rows_of
+                .iter()
+                .map(|r| {
+                    let at = if first { r.first() } else { r.last() };
+                    at.and_then(|&i| self.text_at("log", i)).map(str::to_owned)
+                })
+                .collect()
+        };
+        text(&mut t, "first_log", logs(true));
+        text(&mut t, "last_log", logs(false));
+        let mut floats = |name: &str, f: &dyn Fn(&[usize]) -> Option<f64>| {
+            let v = rows_of.iter().map(|r| f(r).filter(|x| x.is_finite())).collect();
+            t.columns.push(Column { name: name.to_owned(), values: Values::Float(v) });
+        };
+        floats("distance_m", &|r| Some(r.iter().filter_map(|&i| self.float_at("distance_m", i)).sum()));
+        floats("duration_s", &|r| Some(r.iter().filter_map(|&i| self.float_at("duration_s", i)).sum()));
+        for c in [
+            "radius_left_m",
+            "radius_left_sigma_m",
+            "radius_right_m",
+            "radius_right_sigma_m",
+            "gyro_scale",
+            "gyro_bias_radps",
+        ] {
+            floats(&format!("last_{c}"), &|r| r.last().and_then(|&i| self.float_at(c, i)));
+        }
+        for (c, mean, sem) in [
+            ("radius_left_m", "radius_left_mean_m", "radius_left_sem_m"),
+            ("radius_right_m", "radius_right_mean_m", "radius_right_sem_m"),
+            ("gyro_scale", "gyro_scale_mean", "gyro_scale_sem"),
+            ("gyro_bias_radps", "gyro_bias_mean_radps", "gyro_bias_sem_radps"),
+        ] {
+            let values = |r: &[usize]| -> Vec<f64> {
+                since_reopen(r).iter().filter_map(|&i| self.float_at(c, i)).collect()
+            };
+            floats(mean, &|r| {
+                let v = values(r);
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            });
+            floats(sem, &|r| {
+                let v = values(r);
+                let n = v.len() as f64;
+                (v.len() >= 2).then(|| {
+                    let m = v.iter().sum::<f64>() / n;
+                    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt()
+                })
+            });
+        }
+        t
     }
 }
 

@@ -255,6 +255,16 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         std::io::Write::flush(&mut f)
     };
     write().with_context(|| format!("cannot write {}", csv_path.display()))?;
+    let vehicles = summary.vehicles();
+    let vehicles_path = out_dir.join("vehicles.csv");
+    if vehicles.rows() > 0 {
+        let write = || -> std::io::Result<()> {
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&vehicles_path)?);
+            vehicles.write_csv(&mut f)?;
+            std::io::Write::flush(&mut f)
+        };
+        write().with_context(|| format!("cannot write {}", vehicles_path.display()))?;
+    }
     let wall = started.elapsed().as_secs_f64();
     let total_messages = messages.load(Ordering::Relaxed);
     let failed = failed.load(Ordering::Relaxed);
@@ -272,6 +282,9 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         log_s / wall.max(1e-9),
     );
     println!("summary: {} ({} rows)", csv_path.display(), summary.rows());
+    if vehicles.rows() > 0 {
+        println!("vehicles: {} ({} rows: per vehicle and filter)", vehicles_path.display(), vehicles.rows());
+    }
     for d in done.iter().filter(|d| d.error.is_some()) {
         if let Some((code, e)) = &d.error {
             println!("failed: {} (exit {code}): {e}", d.path.display());

@@ -218,7 +218,7 @@ fn the_summary_columns() {
     let cal: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("drive/cal.wheelspeed.json")).unwrap())
             .unwrap();
-    assert_eq!(cal["radius_left_m"].as_f64().unwrap(), num(wheel, "radius_left_m"));
+    assert_eq!(cal["radius_left_m"].as_f64().unwrap().to_bits(), num(wheel, "radius_left_m").to_bits());
     // No outage asked: no outage columns.
     let o = cli(&["run", s(&log), "--out-dir", s(&d.join("out2"))]);
     assert!(o.status.success());
@@ -266,7 +266,27 @@ fn warm_starts_follow_each_vehicle_in_time_order() {
     let a: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cal.join("A.wheelspeed.json")).unwrap()).unwrap();
     assert_eq!(a["vehicle"], "A");
-    assert_eq!(a["radius_left_m"].as_f64().unwrap(), num(rows_of(&rows, "a1")[0], "radius_left_m"));
+    assert_eq!(
+        a["radius_left_m"].as_f64().unwrap().to_bits(),
+        num(rows_of(&rows, "a1")[0], "radius_left_m").to_bits()
+    );
+    // Per vehicle: the drives and the mean of their final radii.
+    let body = std::fs::read_to_string(out.join("vehicles.csv")).unwrap();
+    let mut lines = body.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let vehicles: Vec<BTreeMap<&str, &str>> =
+        lines.map(|l| header.iter().copied().zip(l.split(',')).collect()).collect();
+    assert_eq!(vehicles.len(), 2);
+    assert_eq!(
+        (vehicles[0]["vehicle"], vehicles[0]["drives"], vehicles[0]["first_log"], vehicles[0]["last_log"]),
+        ("A", "3", "a3", "a1")
+    );
+    assert_eq!((vehicles[1]["vehicle"], vehicles[1]["drives"]), ("B", "2"));
+    let mean: f64 =
+        ["a1", "a2", "a3"].iter().map(|l| num(rows_of(&rows, l)[0], "radius_left_m")).sum::<f64>() / 3.0;
+    let got: f64 = vehicles[0]["radius_left_mean_m"].parse().unwrap();
+    assert!((got - mean).abs() < 1e-12, "{got} {mean}");
+    assert!(vehicles[0]["radius_left_sem_m"].parse::<f64>().unwrap() > 0.0);
     // The next night starts from the directory.
     let o = cli(&[
         "run",

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# The fleet benchmark of docs/fleet.md: LOGS simulated garage drives of DURATION s each (1 kHz
+# wheels, 100 Hz gyro, 10 Hz GNSS fix and velocity), `wsnav-cli run DIR --out-dir OUT
+# --filter both --csv estimates.csv` with `--jobs 2` against `--jobs 1` pinned to CPU 0
+# (`taskset -c 0`), in the same run.
+#
+# The two are interleaved (jobs 1 pinned, jobs 2; RUNS rounds), so that the drift of a shared
+# machine hits both alike; the speed-up is the median of the per-round ratios. Prints the
+# medians, the ratio, messages/s and the real-time factor per core, and the peak RSS of one job.
+#
+#   scripts/bench-fleet.sh                      # 20 logs of 300 s, 3 rounds
+#   LOGS=20 DURATION=600 RUNS=5 scripts/bench-fleet.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+LOGS=${LOGS:-20}
+DURATION=${DURATION:-300}
+RUNS=${RUNS:-3}
+DIR=target/bench/fleet-$LOGS-$DURATION
+mkdir -p "$DIR/logs"
+cargo build --release -q -p wsnav-cli --bin wsnav-cli
+CLI=$PWD/target/release/wsnav-cli
+for i in $(seq 1 "$LOGS"); do
+    log=$DIR/logs/drive$(printf %03d "$i").mcap
+    if [ ! -s "$log" ]; then
+        "$CLI" simulate --scenario garage --seed "$i" --duration "$DURATION" --out "$log" >/dev/null
+    fi
+done
+command -v taskset >/dev/null || { echo "taskset is needed (util-linux)" >&2; exit 1; }
+ONE="taskset -c 0 $CLI run $DIR/logs --out-dir $DIR/out1 --filter both --csv estimates.csv --jobs 1"
+TWO="$CLI run $DIR/logs --out-dir $DIR/out2 --filter both --csv estimates.csv --jobs 2"
+rss_kb=$(/usr/bin/time -f %M "$CLI" run "$DIR/logs/drive001.mcap" --filter both --csv "$DIR/one.csv" 2>&1 >/dev/null | tail -1)
+python3 - "$RUNS" "$LOGS" "$DURATION" "$rss_kb" "$ONE" "$TWO" "$DIR/out2/summary.csv" <<'PY'
+import csv, statistics, subprocess, sys, time
+
+runs, logs, duration, rss_kb = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+commands = {"jobs 1 (taskset -c 0)": sys.argv[5], "jobs 2": sys.argv[6]}
+
+def timed(command):
+    start = time.perf_counter()
+    subprocess.run(command, shell=True, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+for command in commands.values():  # warm-up: page cache, CPU frequency
+    timed(command)
+times = {name: [] for name in commands}
+for _ in range(runs):
+    for name, command in commands.items():
+        times[name].append(timed(command))
+one, two = (statistics.median(t) for t in times.values())
+ratio = statistics.median(a / b for a, b in zip(*times.values()))
+with open(sys.argv[7]) as f:
+    rows = [r for r in csv.DictReader(f) if r["filter"] == "wheelspeed"]
+messages = sum(int(r["messages"]) for r in rows)
+hours = logs * duration / 3600
+print(f"logs:                  {logs} x {duration:.0f} s ({messages} messages, {hours:.2f} h of driving)")
+print(f"rounds:                {runs} (interleaved)")
+for name, t in times.items():
+    print(f"{name + ':':22} {statistics.median(t):.3f} s (median; {', '.join(f'{x:.3f}' for x in t)})")
+print(f"speed-up:              {ratio:.2f}x (median of per-round ratios; goal >= 1.8x)")
+print(f"one core:              {messages / one:.0f} messages/s, {hours * 3600 / one:.0f}x real time, "
+      f"{one / hours * 1e3 / 3600:.3f} core-ms per second of driving")
+print(f"two jobs:              {messages / two:.0f} messages/s, {hours * 3600 / two:.0f}x real time")
+print(f"peak RSS of one log:   {rss_kb / 1024:.1f} MB")
+PY
