@@ -265,6 +265,24 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         };
         write().with_context(|| format!("cannot write {}", vehicles_path.display()))?;
     }
+    #[cfg(feature = "parquet")]
+    {
+        let metadata = vec![
+            ("wsnav.command".to_owned(), std::env::args().collect::<Vec<_>>().join(" ")),
+            ("wsnav.version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
+        ];
+        for (table, name) in [(&summary, "summary.parquet"), (&vehicles, "vehicles.parquet")] {
+            if table.rows() == 0 && name == "vehicles.parquet" {
+                continue;
+            }
+            let path = out_dir.join(name);
+            let file =
+                std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+            table
+                .write_parquet(file, &metadata)
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        }
+    }
     let wall = started.elapsed().as_secs_f64();
     let total_messages = messages.load(Ordering::Relaxed);
     let failed = failed.load(Ordering::Relaxed);
