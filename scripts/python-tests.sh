@@ -24,7 +24,7 @@ py="$venv/bin/python"
 
 echo "== installing build and test tools"
 "$py" -m pip install --quiet --disable-pip-version-check --upgrade pip
-"$py" -m pip install --quiet --disable-pip-version-check "maturin>=1.5,<2" numpy pytest mypy mcap-ros2-support pyarrow
+"$py" -m pip install --quiet --disable-pip-version-check "maturin>=1.5,<2" numpy pytest mypy mcap-ros2-support pyarrow "dask[distributed,dataframe]" pandas
 if [ "${WSNAV_PY_PLOT:-0}" = "1" ]; then
     "$py" -m pip install --quiet --disable-pip-version-check matplotlib pandas
 fi
