@@ -34,14 +34,16 @@ def main() -> None:
             subprocess.run([str(cli), "simulate", "--scenario", "garage", "--seed", str(i), "--duration", str(DURATION),
                             "--out", str(p)], check=True, stdout=subprocess.DEVNULL)
         paths.append(str(p))
-    clusters = {n: distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    clusters = {n: distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                            silence_logs=40)
                 for n in (1, 2)}
     clients = {n: distributed.Client(c) for n, c in clusters.items()}
 
     def timed(n: int) -> float:
         start = time.perf_counter()
         fleet = wsnav.dask.run_logs(paths, client=clients[n], filter="both")
-        rows = len(fleet.estimates.map_partitions(len).compute())
+        # On the client whose workers hold the partitions (two clients live side by side here).
+        rows = len(clients[n].compute(fleet.estimates.map_partitions(len)).result())
         assert rows == LOGS and (fleet.summary.status == "ok").all()
         return time.perf_counter() - start
 

@@ -299,7 +299,7 @@ fn an_unknown_message_type_on_a_configured_topic_is_a_usage_error_naming_topic_a
         log.writer.add_channel(schema, "/joint_states", "cdr", &std::collections::BTreeMap::new()).unwrap();
     log.write(id, 1, &[0, 1, 0, 0, 3, 0, 0, 0, b'h', b'i', 0]);
     log.finish();
-    let conf = temp_path("hostile-unknown-type.toml");
+    let conf = temp_path("hostile-unknown-type-config.toml"); // not <stem>.toml: that would be the log's own config
     std::fs::write(&conf, "[topics]\nwheels = \"/joint_states\"\n").unwrap();
     let o = cli(&["run", s(&path), "--filter", "wheelspeed", "--config", s(&conf)]);
     let (_, err) = text(&o);

@@ -404,7 +404,7 @@ fn an_imu_schema_in_another_field_order_is_refused_naming_both_fields() {
     ] {
         assert!(line.contains(needle), "missing {needle}: {line}");
     }
-    let conf = config("silent-imu-order.toml", "[topics]\nimu = \"/imu/data\"\n");
+    let conf = config("silent-imu-order-config.toml", "[topics]\nimu = \"/imu/data\"\n");
     let (code, _, err, _) = run(&path, &["--config", s(&conf)]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("/imu/data") && err.contains("'linear_acceleration.x:float64' in the log"), "{err}");
