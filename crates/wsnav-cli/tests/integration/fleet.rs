@@ -183,6 +183,10 @@ fn the_summary_columns() {
         "20:-3",
         "--calibration-out",
         "cal.json",
+        "--report",
+        "report",
+        "--out",
+        "est.mcap",
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let (header, rows) = summary(&out);
@@ -219,6 +223,12 @@ fn the_summary_columns() {
         serde_json::from_str(&std::fs::read_to_string(out.join("drive/cal.wheelspeed.json")).unwrap())
             .unwrap();
     assert_eq!(cal["radius_left_m"].as_f64().unwrap().to_bits(), num(wheel, "radius_left_m").to_bits());
+    // Every output option lands in the log's folder.
+    for f in
+        ["drive/report/table.json", "drive/report/trajectory.svg", "drive/est.mcap", "drive/cal.gyro.json"]
+    {
+        assert!(out.join(f).is_file(), "{f}");
+    }
     // No outage asked: no outage columns.
     let o = cli(&["run", s(&log), "--out-dir", s(&d.join("out2"))]);
     assert!(o.status.success());
