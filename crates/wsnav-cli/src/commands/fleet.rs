@@ -435,7 +435,7 @@ fn run_log(
         Ok(executed)
     })();
     match result {
-        Ok(executed) => {
+        Ok(mut executed) => {
             if let Err(e) = finish_log(&executed, args, out_dir, &stem) {
                 done.error = Some((crate::exit_code(&e), format!("{e:#}").replace('\n', " ")));
             } else if let (Some(v), Some(cal_dir)) = (&vehicle, args.fleet.calibration_dir.as_deref()) {
@@ -454,6 +454,14 @@ fn run_log(
                 if !cals.is_empty() {
                     *warm = Some((stem.clone(), cals));
                 }
+            }
+            // The series for the report are written: the summary keeps only the counts, so that
+            // a fleet's memory does not grow with its logs' lengths.
+            for f in &mut executed.outcome.filters {
+                f.estimates = Vec::new();
+                f.errors = Vec::new();
+                f.gnss_track = Vec::new();
+                f.truth_track = Vec::new();
             }
             done.executed = Some(executed);
         }
