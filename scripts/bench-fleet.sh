@@ -72,7 +72,7 @@ for name, t in times.items():
 print(f"speed-up:              {ratio:.2f}x (median of per-round ratios; goal >= 1.8x)")
 c1, c2 = statistics.median(cpu["jobs 1 (taskset -c 0)"]), statistics.median(cpu["jobs 2"])
 print(f"CPU per round:         jobs 2 {c2:.3f} s against jobs 1 {c1:.3f} s ({c2 / c1:.2f}x: the work added by running two at once)")
-print(f"CPU share had:         jobs 1 {c1 / one:.2f} of its one core, jobs 2 {c2 / two:.2f} of two cores (1.00 and 2.00 on an idle machine)")  # cores kept busy: CPU s / wall s
+print(f"cores kept busy:       jobs 1 {c1 / one:.2f}, jobs 2 {c2 / two:.2f} (CPU s / wall s; 1.00 and 2.00 on an idle machine)")
 print(f"per CPU-second:        {messages / c1:.0f} messages, {hours * 3600 / c1:.0f} s of driving (jobs 1); "
       f"{messages / c2:.0f} messages (jobs 2)")
 print(f"one core:              {messages / one:.0f} messages/s, {hours * 3600 / one:.0f}x real time, "
