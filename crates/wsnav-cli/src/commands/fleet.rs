@@ -290,7 +290,8 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         .iter()
         .filter_map(|d| d.executed.as_ref()?.outcome.span_ns)
         .map(|(a, b)| (b - a) as f64 * 1e-9)
-        .sum();
+        .sum::<f64>()
+        .max(0.0); // an empty sum is -0
     println!(
         "fleet: {} logs ({} ok, {failed} failed), {total_messages} messages, {:.0} s of logs in {wall:.2} s on {jobs} jobs ({:.0} messages/s, {:.0}x real time)",
         done.len(),
@@ -425,7 +426,8 @@ fn run_log(
         }
         let mut a = args.clone();
         a.log = Some(path.clone());
-        a.fleet = FleetArgs::default();
+        // Not a fleet any more; the calibration directory only names itself in errors.
+        a.fleet = FleetArgs { calibration_dir: args.fleet.calibration_dir.clone(), ..FleetArgs::default() };
         a.csv = inside(&dir, "--csv", args.csv.as_ref())?;
         a.out = inside(&dir, "--out", args.out.as_ref())?;
         a.report = inside(&dir, "--report", args.report.as_ref())?;

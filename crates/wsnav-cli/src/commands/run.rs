@@ -249,6 +249,7 @@ pub fn execute(ctx: Context, args: &Args, preset: Preset) -> anyhow::Result<Exec
             vec![FilterKind::Wheelspeed]
         }
     };
+    let warm_from_fleet = preset.warm_start.is_some();
     let warm_start = match (preset.warm_start, &args.calibration_in) {
         (Some(cals), _) => {
             kinds.iter().map(|k| cals.iter().find(|(kind, _)| kind == k).map(|(_, c)| *c)).collect()
@@ -326,6 +327,16 @@ pub fn execute(ctx: Context, args: &Args, preset: Preset) -> anyhow::Result<Exec
             return Err(InputError(anyhow::Error::new(e).context("--truth")).into());
         }
         Err(PipelineError::Config(what)) => return Err(UsageError(what).into()),
+        Err(e @ PipelineError::WarmStart { .. }) if warm_from_fleet => {
+            let dir = args
+                .fleet
+                .calibration_dir
+                .as_deref()
+                .map_or_else(String::new, |d| format!(" {}", d.display()));
+            return Err(
+                UsageError(format!("the vehicle's calibration in --calibration-dir{dir}: {e}")).into()
+            );
+        }
         Err(e @ PipelineError::WarmStart { kind, .. }) => {
             let file = args.calibration_in.as_deref().map(|f| calibration_path(f, kind, &kinds));
             let file = file.map_or_else(String::new, |f| format!("{}: ", f.display()));

@@ -351,3 +351,39 @@ fn fleet_usage_errors() {
     assert_eq!(same.status.code(), Some(2));
     assert!(text(&same.stderr).contains("same stem"), "{}", text(&same.stderr));
 }
+
+#[test]
+fn a_warm_start_of_another_vehicle_fails_that_log_naming_the_directory() {
+    let d = dir("fleet-refused-warm");
+    let log = d.join("x.mcap");
+    sim(&log, 1, &["--vehicle-id", "A"]);
+    let cal = d.join("cal");
+    let o = cli(&[
+        "run",
+        s(&log),
+        "--out-dir",
+        s(&d.join("out")),
+        "--calibration-dir",
+        s(&cal),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let file = cal.join("A.wheelspeed.json");
+    let json = std::fs::read_to_string(&file).unwrap().replace("\"A\"", "\"Z\"");
+    std::fs::write(&file, json).unwrap();
+    let o = cli(&[
+        "run",
+        s(&log),
+        "--out-dir",
+        s(&d.join("out2")),
+        "--calibration-dir",
+        s(&cal),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    let (_, rows) = summary(&d.join("out2"));
+    let e = &rows[0]["error"];
+    assert!(e.contains("--calibration-dir") && e.contains("'Z'") && e.contains("'A'"), "{e}");
+}
