@@ -175,9 +175,8 @@ pub struct Filter<const N: usize, M: Model> {
     reversed_courses: u32,
     /// Distance driven since the car last stood (m); infinite before it was seen standing.
     travel_since_standing_m: f64,
-    /// The filter where the current and the previous stretch of driving between standstills
-    /// began (or where it initialised), and how far each went: what a change of direction of
-    /// unsigned wheels goes back to.
+    /// The filter where the current and the previous stretch of driving between standstills began
+    /// (or where it initialised), and how far each went: what unsigned wheels reversing undo.
     segments: [Option<Segment<N>>; 2],
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,

@@ -1,0 +1,234 @@
+//! The filters a session runs, chosen by name at run time, and their state whatever its size.
+
+use crate::calibration::Calibration;
+use crate::error::Result;
+use crate::filter::{
+    Config, Estimate, GyroEquivalentFilter, GyroFilter, Model, Outcome, Stats, WheelspeedEquivalentFilter,
+    WheelspeedFilter,
+};
+use crate::geo::{EnuFrame, Geodetic};
+use crate::measurement::{Measurement, Stamped};
+
+/// Which filter to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FilterKind {
+    /// Wheel-speed heading, individual radii (paper section 4).
+    Wheelspeed,
+    /// Gyro heading with scale and bias, individual radii (paper section 5).
+    Gyro,
+    /// Wheel-speed heading, one equivalent radius (eq. 46 baseline).
+    WheelspeedEquivalent,
+    /// Gyro heading, one equivalent radius (eq. 46 baseline).
+    GyroEquivalent,
+}
+
+impl FilterKind {
+    /// All kinds, the paper's two first.
+    pub const ALL: [Self; 4] =
+        [Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
+
+    /// Name used on the command line and in Python.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Wheelspeed => crate::filter::Wheelspeed::NAME,
+            Self::Gyro => crate::filter::Gyro::NAME,
+            Self::WheelspeedEquivalent => crate::filter::WheelspeedEquivalent::NAME,
+            Self::GyroEquivalent => crate::filter::GyroEquivalent::NAME,
+        }
+    }
+
+    /// Parse [`FilterKind::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The filter's state names, in order ([`Model::STATE_NAMES`]).
+    pub const fn state_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Wheelspeed => crate::filter::Wheelspeed::STATE_NAMES,
+            Self::Gyro => crate::filter::Gyro::STATE_NAMES,
+            Self::WheelspeedEquivalent => crate::filter::WheelspeedEquivalent::STATE_NAMES,
+            Self::GyroEquivalent => crate::filter::GyroEquivalent::STATE_NAMES,
+        }
+    }
+
+    /// True for the kinds that need a gyro.
+    pub fn uses_gyro(self) -> bool {
+        matches!(self, Self::Gyro | Self::GyroEquivalent)
+    }
+}
+
+/// One of the four filters, chosen at run time.
+#[derive(Clone, Debug)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "no_std and allocation-free: no Box; a session holds one filter, a few kB at most (the smoother's tape sizes the EKFs by their states)"
+)]
+pub enum AnyFilter {
+    /// See [`WheelspeedFilter`].
+    Wheelspeed(WheelspeedFilter),
+    /// See [`GyroFilter`].
+    Gyro(GyroFilter),
+    /// See [`WheelspeedEquivalentFilter`].
+    WheelspeedEquivalent(WheelspeedEquivalentFilter),
+    /// See [`GyroEquivalentFilter`].
+    GyroEquivalent(GyroEquivalentFilter),
+}
+
+impl AnyFilter {
+    /// A new filter of `kind`.
+    pub fn new(kind: FilterKind, config: Config) -> Result<Self> {
+        Ok(match kind {
+            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::new(config)?),
+            FilterKind::Gyro => Self::Gyro(GyroFilter::new(config)?),
+            FilterKind::WheelspeedEquivalent => {
+                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?)
+            }
+            FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
+        })
+    }
+
+    /// A new filter of `kind` that starts from `calibration` (see
+    /// [`Filter::warm_start`](crate::filter::Filter::warm_start)).
+    pub fn warm_start(kind: FilterKind, config: Config, calibration: &Calibration) -> Result<Self> {
+        Ok(match kind {
+            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::warm_start(config, calibration)?),
+            FilterKind::Gyro => Self::Gyro(GyroFilter::warm_start(config, calibration)?),
+            FilterKind::WheelspeedEquivalent => {
+                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::warm_start(config, calibration)?)
+            }
+            FilterKind::GyroEquivalent => {
+                Self::GyroEquivalent(GyroEquivalentFilter::warm_start(config, calibration)?)
+            }
+        })
+    }
+
+    /// See [`Filter::calibration`](crate::filter::Filter::calibration).
+    pub fn calibration(&self) -> Option<Calibration> {
+        each!(self, f => f.calibration())
+    }
+
+    /// See [`Filter::gnss_velocity_latency_s`](crate::filter::Filter::gnss_velocity_latency_s).
+    pub fn gnss_velocity_latency_s(&self) -> (Option<f64>, f64) {
+        each!(self, f => f.gnss_velocity_latency_s())
+    }
+
+    /// Which filter this is.
+    pub fn kind(&self) -> FilterKind {
+        match self {
+            Self::Wheelspeed(_) => FilterKind::Wheelspeed,
+            Self::Gyro(_) => FilterKind::Gyro,
+            Self::WheelspeedEquivalent(_) => FilterKind::WheelspeedEquivalent,
+            Self::GyroEquivalent(_) => FilterKind::GyroEquivalent,
+        }
+    }
+
+    /// See [`Filter::push`](crate::filter::Filter::push).
+    pub fn push(&mut self, m: &Stamped<Measurement>) -> Result<Outcome> {
+        each!(self, f => f.push(m))
+    }
+
+    /// See [`Filter::estimate`](crate::filter::Filter::estimate).
+    pub fn estimate(&self) -> Option<Estimate> {
+        each!(self, f => f.estimate())
+    }
+
+    /// See [`Filter::frame`](crate::filter::Filter::frame).
+    pub fn frame(&self) -> Option<&EnuFrame> {
+        each!(self, f => f.frame())
+    }
+
+    /// See [`Filter::stats`](crate::filter::Filter::stats).
+    pub fn stats(&self) -> &Stats {
+        each!(self, f => f.stats())
+    }
+
+    /// See [`Filter::config`](crate::filter::Filter::config).
+    pub fn config(&self) -> &Config {
+        each!(self, f => f.config())
+    }
+
+    /// See [`Filter::wheel_sensor_stuck`](crate::filter::Filter::wheel_sensor_stuck).
+    pub fn wheel_sensor_stuck(&self) -> bool {
+        each!(self, f => f.wheel_sensor_stuck())
+    }
+
+    /// See [`Filter::reopen_radii`](crate::filter::Filter::reopen_radii).
+    pub fn reopen_radii(&mut self, variance_m2: [f64; 3]) -> Result<()> {
+        each!(self, f => f.reopen_radii(variance_m2))
+    }
+
+    /// The state and covariance diagonal of the initialised filter.
+    pub fn snapshot(&self) -> Option<StateSnapshot> {
+        self.with_state(|x, p| {
+            let n = x.len().min(STATE_CAPACITY);
+            let mut s =
+                StateSnapshot { len: n, state: [0.0; STATE_CAPACITY], variances: [0.0; STATE_CAPACITY] };
+            for i in 0..n {
+                s.state[i] = x[i];
+                s.variances[i] = p[i * x.len() + i];
+            }
+            s
+        })
+    }
+
+    /// `f(state, covariance)` of the initialised filter: the state in
+    /// [`FilterKind::state_names`] order and the `n x n` covariance, column-major (it is
+    /// symmetric, so row-major too), whatever the filter's size.
+    pub fn with_state<R>(&self, f: impl FnOnce(&[f64], &[f64]) -> R) -> Option<R> {
+        each!(self, filter => filter.ekf().map(|e| f(e.state().as_slice(), e.covariance().as_slice())))
+    }
+
+    /// Geodetic position of an estimate (see [`Filter::geodetic`](crate::filter::Filter::geodetic)).
+    pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
+        each!(self, f => f.geodetic(estimate))
+    }
+
+    /// Antenna position of an estimate (ENU, m).
+    pub fn antenna_position(&self, estimate: &Estimate) -> (f64, f64) {
+        each!(self, f => f.antenna_position(estimate))
+    }
+}
+
+/// The largest state of the filters [`AnyFilter`] can hold, from their models.
+pub const STATE_CAPACITY: usize = {
+    let mut max = 0;
+    let mut i = 0;
+    while i < FilterKind::ALL.len() {
+        let n = FilterKind::ALL[i].state_names().len();
+        if n > max {
+            max = n;
+        }
+        i += 1;
+    }
+    max
+};
+
+/// A filter's full state and covariance diagonal, whatever its size: what adapters export.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateSnapshot {
+    len: usize,
+    state: [f64; STATE_CAPACITY],
+    variances: [f64; STATE_CAPACITY],
+}
+
+impl StateSnapshot {
+    /// A snapshot of `state` and `variances` (the first [`STATE_CAPACITY`] of each).
+    pub fn from_slices(state: &[f64], variances: &[f64]) -> Self {
+        let len = state.len().min(variances.len()).min(STATE_CAPACITY);
+        let mut s = Self { len, state: [0.0; STATE_CAPACITY], variances: [0.0; STATE_CAPACITY] };
+        s.state[..len].copy_from_slice(&state[..len]);
+        s.variances[..len].copy_from_slice(&variances[..len]);
+        s
+    }
+
+    /// The state, in the estimate's `state_names` order.
+    pub fn state(&self) -> &[f64] {
+        &self.state[..self.len]
+    }
+
+    /// The covariance diagonal, same order.
+    pub fn variances(&self) -> &[f64] {
+        &self.variances[..self.len]
+    }
+}
