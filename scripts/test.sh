@@ -23,7 +23,8 @@ step "no_std proof: wsnav-core in a #![no_std] staticlib, built alone with panic
 CARGO_TARGET_DIR="$CARGO_TARGET_DIR/nostd" cargo build --manifest-path crates/nostd-check/Cargo.toml --release
 
 step "demo smoke run"
-cargo run --release --bin wsnav-cli -- demo > /dev/null
+# The binary the tests just built (cargo run would rebuild it with wsnav-cli's own feature set).
+"$CARGO_TARGET_DIR/release/wsnav-cli" demo > /dev/null
 
 step "Python"
 scripts/python-tests.sh
