@@ -34,7 +34,7 @@ def main() -> None:
             subprocess.run([str(cli), "simulate", "--scenario", "garage", "--seed", str(i), "--duration", str(DURATION),
                             "--out", str(p)], check=True, stdout=subprocess.DEVNULL)
         paths.append(str(p))
-    clusters = {n: distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    clusters = {n: distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                             silence_logs=40)
                 for n in (1, 2)}
     clients = {n: distributed.Client(c) for n, c in clusters.items()}

@@ -22,7 +22,10 @@ import os
 import pathlib
 import time
 import warnings
-from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+
+if TYPE_CHECKING:
+    from . import FilterName
 
 __all__ = ["FleetRun", "run_log", "run_logs", "SUMMARY_COLUMNS", "ESTIMATE_COLUMNS"]
 
@@ -81,18 +84,20 @@ def _config_for(path: str, config: Any) -> Any:
     return str(beside) if beside.is_file() else config
 
 
-def _filters(name: Optional[str], has_gyro: bool) -> Tuple[str, ...]:
+def _filters(name: Optional[str], has_gyro: bool) -> Tuple["FilterName", ...]:
     import wsnav
 
     if name is None:
         return ("wheelspeed", "gyro") if has_gyro else ("wheelspeed",)
     if name == "both":
         return ("wheelspeed", "gyro")
+    known: Tuple["FilterName", ...] = ("wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq")
     if name == "all":
-        return tuple(wsnav.FILTERS)
-    if name not in wsnav.FILTERS:
-        raise wsnav.InputError(f"filter must be one of {wsnav.FILTERS}, 'both' or 'all', not {name!r}")
-    return (name,)
+        return known
+    for k in known:
+        if name == k:
+            return (k,)
+    raise wsnav.InputError(f"filter must be one of {wsnav.FILTERS}, 'both' or 'all', not {name!r}")
 
 
 def _frame(log: str, filter: str, columns: Dict[str, Any]) -> Any:
