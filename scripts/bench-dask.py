@@ -1,9 +1,12 @@
 """The Dask benchmark of docs/fleet.md: LOGS simulated garage drives of DURATION s on a
 distributed.LocalCluster (processes, one thread each) of 1 and of 2 workers, interleaved over
 RUNS rounds, with wsnav.dask.run_logs(filter="both") computing every partition; the speed-up is
-the median of the per-round ratios.
+the median of the per-round ratios. Both read paths in the same run: run_logs' default
+(prefetch=False: chunks decompressed on the task's thread) and prefetch=True (read_mcap's
+default: a chunk thread per log, so one worker is ~1.25 cores).
 
     .venv/bin/python scripts/bench-dask.py            # 20 logs of 300 s (the CLI bench's logs), 3 rounds
+    WSNAV_CLI=/path/to/wsnav-cli .venv/bin/python scripts/bench-dask.py   # simulate the logs with that CLI
     LOGS=20 DURATION=300 RUNS=5 .venv/bin/python scripts/bench-dask.py
 """
 
@@ -24,7 +27,7 @@ LOGS, DURATION, RUNS = int(os.environ.get("LOGS", 20)), int(os.environ.get("DURA
 
 
 def main() -> None:
-    cli = ROOT / "target" / "release" / "wsnav-cli"
+    cli = pathlib.Path(os.environ.get("WSNAV_CLI", ROOT / "target" / "release" / "wsnav-cli"))
     logs = ROOT / "target" / "bench" / f"fleet-{LOGS}-{DURATION}" / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -39,27 +42,33 @@ def main() -> None:
                 for n in (1, 2)}
     clients = {n: distributed.Client(c) for n, c in clusters.items()}
 
-    def timed(n: int) -> float:
+    def timed(n: int, prefetch: bool) -> float:
         start = time.perf_counter()
-        fleet = wsnav.dask.run_logs(paths, client=clients[n], filter="both")
+        fleet = wsnav.dask.run_logs(paths, client=clients[n], filter="both", prefetch=prefetch)
         # On the client whose workers hold the partitions (two clients live side by side here).
         rows = len(clients[n].compute(fleet.estimates.map_partitions(len)).result())
         assert rows == LOGS and (fleet.summary.status == "ok").all()
         return time.perf_counter() - start
 
+    modes = (False, True)
     for n in clients:  # warm-up: imports on the workers, page cache
-        timed(n)
+        timed(n, False)
     load = os.getloadavg()[0]
-    times: dict = {1: [], 2: []}
+    times: dict = {(n, p): [] for p in modes for n in clients}
     for _ in range(RUNS):
-        for n in clients:
-            times[n].append(timed(n))
-    ratio = statistics.median(a / b for a, b in zip(times[1], times[2]))
+        for p in modes:
+            for n in clients:
+                times[(n, p)].append(timed(n, p))
     print(f"logs:        {LOGS} x {DURATION} s, filter both; {RUNS} rounds (interleaved); "
           f"load average {load:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} CPUs)")
-    for n, t in times.items():
-        print(f"{n} worker{'s' if n > 1 else ' '}:   {statistics.median(t):.3f} s (median; {', '.join(f'{x:.3f}' for x in t)})")
-    print(f"speed-up:    {ratio:.2f}x (median of per-round ratios; goal >= 1.6x)")
+    for p in modes:
+        label = "prefetch=False (run_logs' default)" if not p else "prefetch=True (a chunk thread per log)"
+        print(label)
+        for n in clients:
+            t = times[(n, p)]
+            print(f"  {n} worker{'s' if n > 1 else ' '}: {statistics.median(t):.3f} s (median; {', '.join(f'{x:.3f}' for x in t)})")
+        ratio = statistics.median(a / b for a, b in zip(times[(1, p)], times[(2, p)]))
+        print(f"  speed-up:  {ratio:.2f}x (median of per-round ratios; goal >= 1.6x)")
     for c in clients.values():
         c.close()
     for c in clusters.values():

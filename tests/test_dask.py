@@ -51,6 +51,8 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> list:
 
 
 def _cli() -> pathlib.Path:
+    if os.environ.get("WSNAV_CLI"):  # a CLI built elsewhere
+        return pathlib.Path(os.environ["WSNAV_CLI"])
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     if not target.is_absolute():
         target = ROOT / target

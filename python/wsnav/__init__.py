@@ -81,8 +81,10 @@ __all__ = [
     "outage_metrics",
     "read_can",
     "read_mcap",
+    "read_truth",
     "run",
     "simulate",
+    "Truth",
 ]
 
 PathLike = Union[str, bytes, "os.PathLike[str]", "os.PathLike[bytes]"]
@@ -431,6 +433,36 @@ class Drive:
             + f"{len(self.gyro_stamp_ns)} gyro, truth={self.has_truth})"
         )
 
+    def to_pandas(self, index: Optional[Literal["datetime"]] = "datetime") -> Dict[str, "pd.DataFrame"]:
+        """One DataFrame per stream: ``{"wheel": ..., "fix": ..., "velocity": ..., "speed": ...,
+        "gyro": ..., "truth": ...}`` (``truth`` only when the drive has it, with a simulated
+        drive's extra columns), each with ``stamp_ns``, ``t_s`` (seconds since the stream's
+        first sample) and the stream's columns by their attribute names (``wheel_left``,
+        ``fix_lat_deg``, ...). ``index="datetime"`` (default): a UTC ``DatetimeIndex`` named
+        ``time`` from ``stamp_ns``; ``None``: a ``RangeIndex``. Each frame's ``attrs`` has
+        ``stream`` and, for ``wheel``, ``wheel_kind``. Needs pandas."""
+        from ._pandas import frame, require
+
+        require("Drive.to_pandas()")
+        out: Dict[str, Any] = {}
+        for group, columns in _STREAMS.items():
+            stamps = getattr(self, f"{group}_stamp_ns")
+            if stamps is None:
+                continue
+            data: Dict[str, Any] = {"stamp_ns": stamps}
+            data.update({c: getattr(self, c) for c, *_ in columns})
+            if group == "truth":
+                for c in _SIM_TRUTH_EXTRA:
+                    v = getattr(self, c, None)
+                    if v is not None and len(v) == len(stamps):
+                        data[c] = v
+            df = frame(data, stamps, index, "Drive.to_pandas()")
+            df.attrs["stream"] = group
+            if group == "wheel":
+                df.attrs["wheel_kind"] = self.wheel_kind
+            out[group] = df
+        return out
+
 
 def simulate(
     scenario: str = "garage",
@@ -485,7 +517,7 @@ def simulate(
     )
 
 
-def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True) -> Drive:
+def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True, prefetch: bool = True) -> Drive:
     """Read a ROS 2 MCAP log into a drive with the CLI's decoder (``wsnav_io::McapSource``).
 
     ``config`` is a path to the CLI's TOML file or a dict with the same keys (``topics``,
@@ -493,11 +525,14 @@ def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True)
     ``drive.skipped``. A truncated or corrupt file raises :class:`McapError` unless
     ``strict=False``, which returns what was read before the damage with ``drive.error`` set.
     With ``input.wheel_velocity_unit = "mps"`` the wheels are kept as ``"speed_mps"``. ``path``
-    is what ``open()`` takes: ``str``, ``bytes`` or ``os.PathLike``.
+    is what ``open()`` takes: ``str``, ``bytes`` or ``os.PathLike``. ``prefetch`` (default
+    True) reads and decompresses the file's chunks ahead on a thread of their own, the fastest
+    for one log; ``prefetch=False`` does it inline on the calling thread, one thread per log, for
+    many logs read side by side (``wsnav.dask.run_logs`` does that): the same drive either way.
     """
     path = _path(path)
     cfg, origin = _config_dict(config)
-    out = _wsnav._read_mcap(path, cfg, origin)
+    out = _wsnav._read_mcap(path, cfg, origin, bool(prefetch))
     if out["error"] is not None and strict:
         raise McapError(f"{out['error']} (pass strict=False to keep the {len(out['wheel_stamp_ns'])} wheel samples read before it)")
     out["config"] = cfg
@@ -511,6 +546,17 @@ class ErrorSeries(NamedTuple):
     position_m: FloatArray
     heading_rad: FloatArray
 
+    def to_pandas(self, index: Optional[Literal["datetime"]] = "datetime") -> "pd.DataFrame":
+        """The errors as a DataFrame: ``stamp_ns``, ``t_s`` (seconds since the first error
+        sample), ``position_m``, ``heading_rad``; ``index="datetime"`` (default) a UTC
+        ``DatetimeIndex`` named ``time``, ``None`` a ``RangeIndex``. Needs pandas."""
+        from ._pandas import frame
+
+        return frame(
+            {"stamp_ns": self.stamp_ns, "position_m": self.position_m, "heading_rad": self.heading_rad},
+            self.stamp_ns, index, "ErrorSeries.to_pandas()",
+        )
+
 
 class Result:
     """What :func:`run` returns: estimates at the output rate as numpy arrays.
@@ -519,7 +565,13 @@ class Result:
     ``lon_deg``, ``east_m``, ``north_m``, ``yaw_rad``, ``speed_mps``, ``yaw_rate_radps``,
     ``radius_left_m``, ``radius_right_m``, ``gyro_scale``, ``gyro_bias_radps`` (NaN for filters
     without a gyro), ``gnss_used`` (bool), ``state`` and ``covariance_diagonal`` (n x k, in
-    ``state_names`` order). Also ``metrics`` (the paper's outage table, or None), ``stats``
+    ``state_names`` order). ``state_names`` is the core's state vector in the paper's order
+    (eq. 38: ``east_m, north_m, yaw_rad, radius_right_m, radius_left_m[, inv_gyro_scale,
+    gyro_bias_over_scale_radps]``): right radius before left, unlike the columns
+    ``radius_left_m, radius_right_m``. It stays so because ``state``, ``covariance_diagonal``,
+    the streaming filters' ``state`` and ``covariance`` and the CLI CSV's ``var_*`` columns all
+    follow it; take a state by name (``r.state[:, r.state_names.index("radius_left_m")]``, or
+    :meth:`to_pandas`'s named columns), not by position. Also ``metrics`` (the paper's outage table, or None), ``stats``
     (filter counters, GNSS withheld, measurements refused: in all, ``refused_by_kind`` with the
     count, first stamp and first error of each kind, and apart from those the fixes at Null
     Island, ``null_island`` and ``null_island_first_stamp_ns``), ``errors`` (an
@@ -566,6 +618,7 @@ class Result:
     output_origin: Optional[Tuple[float, float, float]]
     reference: Literal["truth", "gnss"]
     outage_ns: Optional[Tuple[int, int]]
+    config: Dict[str, Any]
     loop_s: float
     forward: Optional["Result"]
     events: List[Dict[str, Any]]
@@ -592,6 +645,8 @@ class Result:
         self.output_origin = out.get("output_origin", self.origin)
         # What the outage metrics and errors are against (run() sets it from its `reference`).
         self.reference = "truth" if out.get("reference") == "truth" else "gnss"
+        # The configuration the run used (run() sets it: drive.config with run's config over it).
+        self.config = dict(out.get("config") or {})
         self.events = list(out.get("events") or [])
         self.tyre_monitor = bool(out.get("tyre_monitor", False))
         forward = out.get("forward")
@@ -645,18 +700,35 @@ class Result:
 
         export.to_kml(self, path)
 
-    def to_pandas(self) -> "pd.DataFrame":
-        """The estimates as a pandas DataFrame (state as ``state_<name>``, covariance diagonal
-        as ``var_<name>``). Needs pandas (``pip install pandas``)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("Result.to_pandas() needs pandas: pip install pandas") from None
+    def to_pandas(self, index: Optional[Literal["datetime"]] = "datetime") -> "pd.DataFrame":
+        """The estimates as a pandas DataFrame. Needs pandas (``pip install pandas``).
+
+        ``index="datetime"`` (default): a UTC ``DatetimeIndex`` named ``time`` from
+        ``stamp_ns``; ``index=None``: a ``RangeIndex``. Columns: ``stamp_ns``, ``t_s`` (seconds
+        since the first estimate), the result's columns (``lat_deg`` ... ``gnss_used``), then the
+        states that are not already a column as ``state_<name>`` (``state_radius_m``,
+        ``state_inv_gyro_scale``, ...: ``east_m``, ``yaw_rad``, ``radius_left_m``, ... are there
+        once, under their own names), and the covariance diagonal as ``var_<name>`` for every
+        state. ``attrs``: ``filter``, ``origin`` and ``output_origin`` (``(lat, lon, alt)``: the
+        filter's ENU origin and that of ``east_m``/``north_m``), ``config`` (the run's
+        configuration), ``metrics`` (or None), ``reference`` (``"truth"`` or ``"gnss"``),
+        ``outage_ns`` and ``smoothed``.
+        """
+        from ._pandas import frame
+
         data: Dict[str, Any] = {k: getattr(self, k) for k in self._COLUMNS}
         for i, name in enumerate(self.state_names):
-            data[f"state_{name}"] = self.state[:, i]
+            if name not in data:
+                data[f"state_{name}"] = self.state[:, i]
+        for i, name in enumerate(self.state_names):
             data[f"var_{name}"] = self.covariance_diagonal[:, i]
-        return pd.DataFrame(data)
+        df = frame(data, self.stamp_ns, index, "Result.to_pandas()")
+        df.attrs.update(
+            filter=self.filter, origin=self.origin, output_origin=self.output_origin, config=self.config,
+            metrics=None if self.metrics is None else dict(self.metrics), reference=self.reference,
+            outage_ns=self.outage_ns, smoothed=self.smoothed,
+        )
+        return df
 
 
 def _outage_arg(gnss_outage_s: Any, span_s: float) -> Optional[Tuple[float, float]]:
@@ -724,6 +796,33 @@ def _warn_about(result: "Result", drive: Drive) -> None:
             _warn(f"{name}: {n} {what}")
 
 
+def _config_origin(cfg: Mapping[str, Any]) -> Optional[Tuple[float, float, float]]:
+    o = cfg.get("origin") or {}
+    if o.get("lat_deg") is None or o.get("lon_deg") is None:
+        return None
+    return float(o["lat_deg"]), float(o["lon_deg"]), float(o.get("alt_m") or 0.0)
+
+
+def _with_truth(drive: Drive, truth: "Truth", cfg: Mapping[str, Any]) -> Drive:
+    """``drive`` with ``truth`` as its ground truth, geodetic as the CLI's ``--truth`` pushes it
+    (altitude unknown: NaN)."""
+    lat, lon = truth.geodetic(_config_origin(cfg))
+    copy = Drive.__new__(Drive)
+    copy.__dict__.update(drive.__dict__)
+    n = len(truth)
+    copy.truth_stamp_ns = truth.stamp_ns
+    # east/north only satisfy the stream's shape: the run takes the geodetic columns.
+    copy.truth_east_m = truth.east_m if truth.east_m is not None else np.full(n, np.nan)
+    copy.truth_north_m = truth.north_m if truth.north_m is not None else np.full(n, np.nan)
+    copy.truth_yaw_rad = truth.yaw()
+    copy.truth_speed_mps = truth.speed_mps if truth.speed_mps is not None else np.full(n, np.nan)
+    for c in _SIM_TRUTH_EXTRA:
+        setattr(copy, c, None)
+    for c, v in (("truth_lat_deg", lat), ("truth_lon_deg", lon), ("truth_alt_m", np.full(n, np.nan))):
+        setattr(copy, c, v)
+    return copy
+
+
 def run(
     drive: Drive,
     filter: FilterName = "wheelspeed",
@@ -734,6 +833,7 @@ def run(
     calibration: CalibrationLike = None,
     smooth: bool = False,
     events: bool = False,
+    truth: Any = None,
 ) -> Result:
     """Run one filter (``wsnav.FILTERS``) over a drive, in Rust with the GIL released.
 
@@ -750,7 +850,12 @@ def run(
     arrays are smoothed and ``result.forward`` holds the forward pass (``metrics``, ``errors`` and
     ``calibration`` stay the forward pass's). ``events=True`` watches the rear radii for tyre
     events (a slow puncture, a tyre changed at a stop; ``result.events``), and reopens the radii
-    when it sees one, as the CLI's ``run --events`` does.
+    when it sees one, as the CLI's ``run --events`` does. ``truth`` scores the outage against
+    ground truth as the CLI's ``run --truth FILE`` does: a :class:`Truth`
+    (:func:`read_truth` reads the CLI's truth CSV), a pandas DataFrame or a dict of arrays with
+    ``stamp_ns`` and ``lat_deg``/``lon_deg`` (or ``east_m``/``north_m`` and an ``origin``),
+    ``yaw_rad`` optional; it replaces any truth the drive carries, and ``reference`` is then
+    ``"truth"`` (``reference="gnss"`` with it is a ``TypeError``: it would ignore the truth).
 
     A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
     a wheel stuck, a calibration reopened, the clock reset) warns with :class:`WsnavWarning`, one
@@ -766,10 +871,15 @@ def run(
         raise InputError(f"drive must be a wsnav.Drive, not {type(drive).__name__}")
     if filter not in FILTERS:
         raise InputError(f"filter must be one of {FILTERS}, not {filter!r}")
-    if reference == "auto":
-        reference = "truth" if drive.has_truth else "gnss"
     user, origin = _config_dict(config)
     cfg = _merge(drive.config, user)
+    if truth is not None:
+        if reference == "gnss":
+            raise TypeError("run: truth= given with reference='gnss', which would ignore it: drop one")
+        drive = _with_truth(drive, as_truth(truth), cfg)
+        reference = "truth"
+    if reference == "auto":
+        reference = "truth" if drive.has_truth else "gnss"
     calibration_json, calibration_path = _calibration_arg(calibration)
     result = Result(
         _wsnav._run(
@@ -787,8 +897,10 @@ def run(
         )
     )
     result.reference = "truth" if reference == "truth" else "gnss"
+    result.config = cfg
     if result.forward is not None:
         result.forward.reference = result.reference
+        result.forward.config = cfg
     _warn_about(result, drive)
     return result
 
@@ -806,6 +918,7 @@ def outage_metrics(
     reference_north_m: Any = None,
     reference_yaw_rad: Any = None,
     outage_ns: Optional[Tuple[int, int]] = None,
+    truth: Any = None,
 ) -> Dict[str, float]:
     """The paper's outage table (section 7) as a dict.
 
@@ -820,6 +933,9 @@ def outage_metrics(
       truth, another filter, a survey), east and north in the frame of ``result.east_m`` /
       ``result.north_m``; ``outage_ns`` defaults to the result's outage. The heading change
       (the denominator of ``heading_error_pct``) is the reference's when it has yaw.
+    - ``outage_metrics(result, truth=...)``: against ground truth (what ``run(truth=...)``
+      takes: a :class:`Truth`, a DataFrame or a dict), its positions brought into the frame of
+      ``result.east_m`` (``result.output_origin``); not with ``reference_*`` too.
     - Without a result: estimate arrays ``stamp_ns, east_m, north_m, yaw_rad, speed_mps``, a
       reference ``reference_*`` and ``outage_ns=(start_ns, end_ns)``.
 
@@ -838,6 +954,21 @@ def outage_metrics(
         "reference_north_m": reference_north_m, "reference_yaw_rad": reference_yaw_rad,
     }
     given_refs = [k for k, v in references.items() if v is not None]
+    if truth is not None:
+        if given_refs:
+            raise TypeError(f"outage_metrics: truth= and {', '.join(given_refs)} are two references: pass one")
+        if result is None or result.output_origin is None:
+            raise TypeError("outage_metrics: truth= scores a result (with estimates): pass the result too")
+        t = as_truth(truth)
+        lat, lon = t.geodetic(_config_origin(result.config))
+        # At the origin's altitude, as the CLI draws its truth track (the scoring is horizontal).
+        east, north, _ = enu_from_geodetic(lat, lon, np.full(lat.shape, result.output_origin[2]), origin=result.output_origin)
+        references = {
+            "reference_stamp_ns": t.stamp_ns, "reference_east_m": east, "reference_north_m": north,
+            "reference_yaw_rad": t.yaw(),
+        }
+        reference_yaw_rad = references["reference_yaw_rad"]
+        given_refs = list(references)
     if result is not None:
         if not isinstance(result, Result):
             raise TypeError(f"outage_metrics: result must be a wsnav.Result, not {type(result).__name__}")
@@ -892,3 +1023,4 @@ from .can import read_can  # noqa: E402  (it builds on Drive and _config_dict ab
 from .config import ConfigKey, config_keys, default_config, describe_config  # noqa: E402
 from .geodesy import enu_from_ecef_vector, enu_from_geodetic, geodetic_from_ecef, geodetic_from_enu  # noqa: E402
 from .loginfo import LogInfo, info  # noqa: E402
+from .truth import Truth, as_truth, read_truth  # noqa: E402

@@ -22,7 +22,7 @@ import os
 import pathlib
 import time
 import warnings
-from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union, cast
 
 __all__ = ["FleetRun", "run_log", "run_logs", "SUMMARY_COLUMNS", "ESTIMATE_COLUMNS"]
 
@@ -138,6 +138,7 @@ def run_log(
     config: Any = None,
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
+    prefetch: bool = False,
 ) -> Tuple[Any, List[Dict[str, Any]]]:
     """One log, where it is called (a Dask task): ``(estimates, summary rows)``.
 
@@ -146,7 +147,10 @@ def run_log(
     and one row with ``status = "failed"`` and the error: it never raises for its input.
     ``filter`` is a name of ``wsnav.FILTERS``, ``"both"``, ``"all"``, or None for the CLI's
     default (both when the log has a gyro). ``config`` is laid under a ``<stem>.toml`` beside
-    the log, which wins, as in the CLI.
+    the log, which wins, as in the CLI. ``prefetch=False`` (the default here) reads the log
+    with :func:`wsnav.read_mcap`'s ``prefetch=False``: its chunks decompressed on the task's own
+    thread, so that a task is one core and a worker's other logs do not compete with a reader
+    thread (the same drive, the same numbers; ``True`` is a single log's fastest way).
     """
     import numpy as np
     import pandas as pd
@@ -160,7 +164,7 @@ def run_log(
     frames = []
     rows: List[Dict[str, Any]] = []
     try:
-        drive = wsnav.read_mcap(path, _config_for(path, config))
+        drive = wsnav.read_mcap(path, _config_for(path, config), prefetch=prefetch)
         vehicle = (drive.config.get("vehicle") or {}).get("id") or None
         stamps = [s for s in (drive.wheel_stamp_ns, drive.fix_stamp_ns, drive.velocity_stamp_ns, drive.speed_stamp_ns,
                               drive.gyro_stamp_ns) if s.size]
@@ -169,7 +173,7 @@ def run_log(
         for name in _filters(filter, drive.gyro_stamp_ns.size > 0):
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", wsnav.WsnavWarning)
-                r = wsnav.run(drive, filter=name, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz)
+                r = wsnav.run(drive, filter=cast("wsnav.FilterName", name), gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz)
             frames.append(_frame(log, name, {c: getattr(r, c) for c in ESTIMATE_COLUMNS}))
             row = _row(log, path, name, outage)
             st = r.stats
@@ -234,6 +238,7 @@ def run_logs(
     config: Any = None,
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
+    prefetch: bool = False,
 ) -> FleetRun:
     """Run many logs on a Dask cluster: one task per log (:func:`run_log` on a worker).
 
@@ -251,7 +256,8 @@ def run_logs(
     import pandas as pd
 
     logs = _paths(paths)
-    kwargs = dict(filter=filter, config=config, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz)
+    kwargs = dict(filter=filter, config=config, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz,
+                  prefetch=prefetch)
     if client is None:
         from distributed import get_client
 

@@ -1,6 +1,7 @@
-//! The chunks of an indexed MCAP file, read ahead on their own thread.
+//! The chunks of an indexed MCAP file, read ahead on their own thread (or inline).
 //!
-//! A prefetch thread reads the chunks holding wanted channels in the order of their first log
+//! A prefetch thread (or, with [`ChunkReader::inline`], the caller's thread when the merge
+//! needs the next chunk) reads the chunks holding wanted channels in the order of their first log
 //! time (from the summary's chunk index), decompresses them (zstd, lz4 or none), checks each
 //! against the CRC-32 of its uncompressed records, and lists its messages of the wanted channels
 //! by log time. [`ChunkReader`], on the caller's thread, merges those lists: messages come out in
@@ -105,12 +106,75 @@ impl Chunk {
     }
 }
 
-/// Messages of the planned chunks in log-time order, decompressed ahead on a thread.
+/// Where the chunks come from: a prefetch thread, or loaded on the caller's thread.
+#[derive(Debug)]
+enum Feed {
+    Thread {
+        chunks: Option<Receiver<Result<Chunk>>>,
+        recycle: SyncSender<Vec<u8>>,
+        thread: Option<JoinHandle<()>>,
+    },
+    Inline {
+        plan: ChunkPlan,
+        /// Opened at the first chunk (so that an open error comes where the thread's would).
+        loader: Option<Loader>,
+        /// The next planned chunk to load.
+        next: usize,
+        /// An error was handed out: nothing more.
+        failed: bool,
+        /// Spent buffers to decompress into (at most [`AHEAD`] + 2, as the thread's queue).
+        spare: Vec<Vec<u8>>,
+    },
+}
+
+impl Feed {
+    /// The next chunk; `None` when every chunk was sent, or after an error.
+    fn recv(&mut self) -> Option<Result<Chunk>> {
+        match self {
+            Feed::Thread { chunks, .. } => chunks.as_ref()?.recv().ok(),
+            Feed::Inline { plan, loader, next, failed, spare } => {
+                if *failed || *next >= plan.chunks.len() {
+                    return None;
+                }
+                let l = match loader {
+                    Some(l) => l,
+                    None => match Loader::new(plan) {
+                        Ok(l) => loader.insert(l),
+                        Err(e) => {
+                            *failed = true;
+                            return Some(Err(e));
+                        }
+                    },
+                };
+                let chunk = l.load(plan, &plan.chunks[*next], spare.pop().unwrap_or_default());
+                *next += 1;
+                *failed = chunk.is_err();
+                Some(chunk)
+            }
+        }
+    }
+
+    /// Give back a spent buffer for reuse (dropped when enough are waiting).
+    fn recycle(&mut self, buffer: Vec<u8>) {
+        match self {
+            Feed::Thread { recycle, .. } => {
+                // A full recycle queue just drops the buffer.
+                let _ = recycle.try_send(buffer);
+            }
+            Feed::Inline { spare, .. } => {
+                if spare.len() < AHEAD + 2 {
+                    spare.push(buffer);
+                }
+            }
+        }
+    }
+}
+
+/// Messages of the planned chunks in log-time order, decompressed ahead on a thread (or
+/// inline).
 #[derive(Debug)]
 pub(crate) struct ChunkReader {
-    chunks: Option<Receiver<Result<Chunk>>>,
-    recycle: SyncSender<Vec<u8>>,
-    thread: Option<JoinHandle<()>>,
+    feed: Feed,
     /// Chunks being merged.
     active: Vec<Chunk>,
     /// The next chunk, received but not yet merged.
@@ -147,10 +211,22 @@ impl ChunkReader {
                 action: "start the chunk reader thread",
                 source,
             })?;
-        Ok(Self {
-            chunks: Some(rx),
-            recycle,
-            thread: Some(thread),
+        let feed = Feed::Thread { chunks: Some(rx), recycle, thread: Some(thread) };
+        Ok(Self::with_feed(feed, path, merge_limit, starts))
+    }
+
+    /// No thread: each chunk is read and decompressed on the caller's thread when the merge
+    /// needs it. The same messages in the same order, and the same errors, as [`spawn`](Self::spawn).
+    pub fn inline(plan: ChunkPlan) -> Self {
+        let (path, merge_limit) = (plan.path.clone(), plan.merge_limit);
+        let starts = plan.chunks.iter().map(|c| c.start_ns).collect();
+        let feed = Feed::Inline { plan, loader: None, next: 0, failed: false, spare: Vec::new() };
+        Self::with_feed(feed, path, merge_limit, starts)
+    }
+
+    fn with_feed(feed: Feed, path: PathBuf, merge_limit: usize, starts: Vec<u64>) -> Self {
+        Self {
+            feed,
             active: Vec::new(),
             next: None,
             exhausted: false,
@@ -162,7 +238,7 @@ impl ChunkReader {
             merge_limit,
             path,
             error: None,
-        })
+        }
     }
 
     /// The next message `(channel id, log time ns, data)`; `None` at the end or after a fatal
@@ -172,27 +248,26 @@ impl ChunkReader {
         loop {
             if self.exhausted {
                 self.exhausted = false;
-                let (recycle, held) = (&self.recycle, &mut self.held);
+                let (feed, held) = (&mut self.feed, &mut self.held);
                 self.active.retain_mut(|c| {
                     let live = c.next < c.messages.len();
                     if !live {
                         *held -= c.records.capacity();
-                        // A full recycle queue just drops the buffer.
-                        let _ = recycle.try_send(core::mem::take(&mut c.records));
+                        feed.recycle(core::mem::take(&mut c.records));
                     }
                     live
                 });
             }
             if self.next.is_none() && !self.ended {
-                match self.chunks.as_ref().map(Receiver::recv) {
-                    Some(Ok(Ok(chunk))) => {
+                match self.feed.recv() {
+                    Some(Ok(chunk)) => {
                         self.next = Some(chunk);
                         self.received += 1;
                     }
-                    Some(Ok(Err(e))) => {
+                    Some(Err(e)) => {
                         self.fail(e);
                     }
-                    Some(Err(_)) | None => {
+                    None => {
                         self.ended = true;
                         if self.received < self.starts.len() {
                             // Only a panic ends the thread early without an error (a bug).
@@ -275,10 +350,12 @@ impl ChunkReader {
 
 impl Drop for ChunkReader {
     fn drop(&mut self) {
-        // Closing the channel stops the thread at its next send.
-        drop(self.chunks.take());
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+        if let Feed::Thread { chunks, thread, .. } = &mut self.feed {
+            // Closing the channel stops the thread at its next send.
+            drop(chunks.take());
+            if let Some(t) = thread.take() {
+                let _ = t.join();
+            }
         }
     }
 }
@@ -293,7 +370,7 @@ fn prefetch(plan: &ChunkPlan, tx: &SyncSender<Result<Chunk>>, spent: &Receiver<V
         }
     };
     for planned in &plan.chunks {
-        let chunk = loader.load(planned, spent.try_recv().unwrap_or_default());
+        let chunk = loader.load(plan, planned, spent.try_recv().unwrap_or_default());
         let failed = chunk.is_err();
         if tx.send(chunk).is_err() || failed {
             return;
@@ -301,8 +378,7 @@ fn prefetch(plan: &ChunkPlan, tx: &SyncSender<Result<Chunk>>, spent: &Receiver<V
     }
 }
 
-struct Loader<'a> {
-    plan: &'a ChunkPlan,
+struct Loader {
     file: File,
     /// File size (bytes): no chunk lies past it.
     size: u64,
@@ -311,12 +387,17 @@ struct Loader<'a> {
     record: Vec<u8>,
 }
 
-impl<'a> Loader<'a> {
-    fn new(plan: &'a ChunkPlan) -> Result<Self> {
+impl core::fmt::Debug for Loader {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Loader").field("size", &self.size).finish_non_exhaustive()
+    }
+}
+
+impl Loader {
+    fn new(plan: &ChunkPlan) -> Result<Self> {
         let io = |action| move |source| Error::Io { file: plan.path.clone(), action, source };
         let file = File::open(&plan.path).map_err(io("open"))?;
         Ok(Self {
-            plan,
             size: file.metadata().map_err(io("stat"))?.len(),
             file,
             zstd: zstd::bulk::Decompressor::new().map_err(io("start a zstd decompressor for"))?,
@@ -325,11 +406,10 @@ impl<'a> Loader<'a> {
     }
 
     /// Read, decompress, check and index one chunk into `buffer` (a spent one or new).
-    fn load(&mut self, planned: &PlannedChunk, mut buffer: Vec<u8>) -> Result<Chunk> {
+    fn load(&mut self, plan: &ChunkPlan, planned: &PlannedChunk, mut buffer: Vec<u8>) -> Result<Chunk> {
         let offset = planned.offset;
-        let corrupt =
-            |what: String| Error::Corrupt { file: self.plan.path.clone(), offset: Some(offset), what };
-        let limit = self.plan.record_limit;
+        let corrupt = |what: String| Error::Corrupt { file: plan.path.clone(), offset: Some(offset), what };
+        let limit = plan.record_limit;
         let length = usize::try_from(planned.length).ok().filter(|&n| n <= limit).ok_or_else(|| {
             corrupt(format!(
                 "the chunk index gives a chunk of {} bytes, over the {limit}-byte limit",
@@ -352,7 +432,7 @@ impl<'a> Loader<'a> {
         let chunk = records::chunk_record(&self.record)
             .map_err(|what| corrupt(format!("bad chunk record: {what}")))?;
         decompress(&chunk, &mut self.zstd, &mut buffer, limit).map_err(corrupt)?;
-        let mut messages = index_messages(&buffer, &self.plan.wanted)
+        let mut messages = index_messages(&buffer, &plan.wanted)
             .map_err(|what| corrupt(format!("in the chunk's records: {what}")))?;
         if !messages.is_sorted_by_key(|m| m.log_time_ns) {
             messages.sort_by_key(|m| m.log_time_ns);
@@ -470,19 +550,28 @@ mod tests {
         summary: &records::Summary,
         merge_limit: usize,
     ) -> (usize, Option<Error>) {
-        let plan = ChunkPlan::new(
-            path.to_path_buf(),
-            &summary.chunk_indexes,
-            vec![false, true],
-            1 << 20,
-            merge_limit,
-        );
-        let mut reader = ChunkReader::spawn(plan).unwrap();
-        let mut n = 0;
-        while reader.next_message().is_some() {
-            n += 1;
+        let plan = |_| {
+            ChunkPlan::new(
+                path.to_path_buf(),
+                &summary.chunk_indexes,
+                vec![false, true],
+                1 << 20,
+                merge_limit,
+            )
+        };
+        let mut out = Vec::new();
+        for mut reader in [ChunkReader::spawn(plan(())).unwrap(), ChunkReader::inline(plan(()))] {
+            let mut n = 0;
+            while reader.next_message().is_some() {
+                n += 1;
+            }
+            out.push((n, reader.take_error()));
         }
-        (n, reader.take_error())
+        // The thread and the inline feed hand out the same messages and the same error.
+        let (inline, threaded) = (out.pop().unwrap(), out.pop().unwrap());
+        assert_eq!(inline.0, threaded.0);
+        assert_eq!(inline.1.as_ref().map(ToString::to_string), threaded.1.as_ref().map(ToString::to_string));
+        threaded
     }
 
     #[test]

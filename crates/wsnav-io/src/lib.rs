@@ -84,7 +84,7 @@ pub mod source;
 
 pub use foxglove::{EstimateRecord, FoxgloveWriter};
 pub use ros2_writer::Ros2LogWriter;
-pub use source::{McapSource, Sensor, Source, SourceEvent, TopicConfig};
+pub use source::{McapSource, OpenOptions, Sensor, Source, SourceEvent, TopicConfig};
 
 /// Result with this crate's [`Error`].
 pub type Result<T, E = Error> = core::result::Result<T, E>;

@@ -8,7 +8,8 @@
 //! implements [`Source`] and an arm in [`open`].
 //!
 //! How [`McapSource`] reads: files with a summary and chunk index are read through the index in log-time order, chunks
-//! decompressed and CRC-checked ahead on their own thread (`chunks`), a few in memory at a time
+//! decompressed and CRC-checked ahead on their own thread (`chunks`; or inline on the caller's
+//! thread, [`OpenOptions::prefetch`]), a few in memory at a time
 //! (more only where chunks overlap in time), so memory stays flat in log length. Files without a
 //! usable summary (unfinished or truncated recordings, a summary that fails its CRC) are scanned
 //! once at open to list their channels, then read linearly in file order (`linear`). Either way
@@ -329,7 +330,47 @@ pub struct Diagnostics {
 /// Every log is read as ROS 2 MCAP today ([`McapSource::open`], whose errors these are; a file
 /// that is not MCAP is [`Error::NotMcap`]). A new format adds its arm here.
 pub fn open(path: impl AsRef<Path>, config: &TopicConfig) -> Result<Box<dyn Source>> {
-    Ok(Box::new(McapSource::open(path, config)?))
+    open_with(path, config, &OpenOptions::default())
+}
+
+/// [`open`] with [`OpenOptions`].
+pub fn open_with(
+    path: impl AsRef<Path>,
+    config: &TopicConfig,
+    options: &OpenOptions,
+) -> Result<Box<dyn Source>> {
+    Ok(Box::new(McapSource::open_with(path, config, options)?))
+}
+
+/// How a log is read (not what is read: the events are the same with any options).
+#[derive(Clone, Debug)]
+#[non_exhaustive]
+pub struct OpenOptions {
+    /// Read and decompress an indexed file's chunks ahead on a thread of their own (the
+    /// default: a single log reads faster). `false` does it on the caller's thread, when the
+    /// next chunk is needed: one thread per log, for running many logs side by side on a pool
+    /// of workers, where that extra thread would only compete with the other logs' workers.
+    pub prefetch: bool,
+}
+
+impl Default for OpenOptions {
+    fn default() -> Self {
+        Self { prefetch: true }
+    }
+}
+
+impl OpenOptions {
+    /// The defaults (prefetch on).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Set [`prefetch`](Self::prefetch).
+    #[must_use]
+    pub fn prefetch(mut self, prefetch: bool) -> Self {
+        self.prefetch = prefetch;
+        self
+    }
 }
 
 #[derive(Debug)]
@@ -998,6 +1039,16 @@ impl McapSource {
     /// of the wrong type, or a sensor is ambiguous. A truncated file opens; iteration then yields
     /// what can be read and ends with the error.
     pub fn open(path: impl AsRef<Path>, config: &TopicConfig) -> Result<Self, SourceError> {
+        Self::open_with(path, config, &OpenOptions::default())
+    }
+
+    /// [`open`](Self::open) with [`OpenOptions`]: the same events, read with or without the
+    /// chunk prefetch thread.
+    pub fn open_with(
+        path: impl AsRef<Path>,
+        config: &TopicConfig,
+        options: &OpenOptions,
+    ) -> Result<Self, SourceError> {
         let path = path.as_ref();
         let (mut info, summary, layout) = open_inner(path)?;
         let refused = map_sensors(&mut info, config, &layout)?;
@@ -1020,7 +1071,11 @@ impl McapSource {
             let wanted: Vec<bool> = slots.iter().map(Option::is_some).collect();
             let plan =
                 ChunkPlan::new(path.to_path_buf(), &summary.chunk_indexes, wanted, RECORD_LIMIT, MERGE_LIMIT);
-            Reader::Indexed(Box::new(ChunkReader::spawn(plan)?))
+            Reader::Indexed(Box::new(if options.prefetch {
+                ChunkReader::spawn(plan)?
+            } else {
+                ChunkReader::inline(plan)
+            }))
         } else {
             Reader::Linear(Box::new(LinearReader::open(path, RECORD_LIMIT)?))
         };

@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 use wsnav_core::Tuning;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_io::{McapSource, Sensor, SourceEvent};
+use wsnav_io::{McapSource, OpenOptions, Sensor, SourceEvent};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{self as sim, Scenario, SimConfig};
 
@@ -582,17 +582,19 @@ pub fn _simulate<'py>(
 
 /// Read an MCAP log; see `wsnav.read_mcap`.
 #[pyfunction]
-#[pyo3(signature = (path, config, config_origin))]
+#[pyo3(signature = (path, config, config_origin, prefetch=true))]
 pub fn _read_mcap<'py>(
     py: Python<'py>,
     path: PathBuf,
     config: Option<&Bound<'py, PyDict>>,
     config_origin: &str,
+    prefetch: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let run = run_config(config, config_origin)?;
     let decode = run.topics.decode.clone();
     let (streams, skipped, error, topics) = py.detach(move || -> Result<_> {
-        let source = McapSource::open(&path, &run.topics)?;
+        let options = OpenOptions::new().prefetch(prefetch);
+        let source = McapSource::open_with(&path, &run.topics, &options)?;
         // What auto-detection (or the config) chose: topic per sensor.
         let topics: Vec<(&'static str, Option<String>)> =
             Sensor::ALL.iter().map(|s| (s.name(), source.topic_of(*s).map(str::to_owned))).collect();

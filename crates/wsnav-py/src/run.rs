@@ -295,17 +295,6 @@ pub fn _run<'py>(
         )
         .into());
     }
-    // Truth east/north are in the frame of the configured origin.
-    let truth_frame = match (truth, run.filter.origin) {
-        (Some(_), Some(o)) => Some(EnuFrame::new(o)),
-        (Some(_), None) if reference == Reference::Truth => {
-            return Err(BindingError::input(
-                "truth_east_m / truth_north_m need the ENU origin they are in: set config origin",
-            )
-            .into());
-        }
-        _ => None,
-    };
     let geodetic_cols = ["truth_lat_deg", "truth_lon_deg", "truth_alt_m"]
         .iter()
         .map(|k| optional_array::<f64>(streams, k))
@@ -314,6 +303,18 @@ pub fn _run<'py>(
         (Some((t, _)), [Some(a), Some(b), Some(c)]) => {
             let cols = [slice(a, "truth_lat_deg")?, slice(b, "truth_lon_deg")?, slice(c, "truth_alt_m")?];
             cols.iter().all(|c| c.len() == t.len()).then_some(cols)
+        }
+        _ => None,
+    };
+    // Truth east/north are in the frame of the configured origin.
+    // Geodetic truth (truth_lat_deg / _lon_deg / _alt_m beside them) needs no frame.
+    let truth_frame = match (truth, run.filter.origin) {
+        (Some(_), Some(o)) => Some(EnuFrame::new(o)),
+        (Some(_), None) if reference == Reference::Truth && geodetic_truth.is_none() => {
+            return Err(BindingError::input(
+                "truth_east_m / truth_north_m need the ENU origin they are in: set config origin",
+            )
+            .into());
         }
         _ => None,
     };
@@ -343,12 +344,16 @@ pub fn _run<'py>(
         let mut events = tyre_events.then(Vec::new);
         // Geodetic truth where the drive has it (simulated drives), else east/north in the
         // configured origin's frame.
-        let poses = truth.zip(truth_frame).into_iter().flat_map(move |((t, [e, n, y]), frame)| {
+        let usable = geodetic_truth.is_some() || truth_frame.is_some();
+        let poses = truth.filter(|_| usable).into_iter().flat_map(move |(t, [e, n, y])| {
             (0..t.len()).map(move |i| Truth {
                 stamp_ns: t[i],
-                position: match geodetic_truth {
-                    Some([lat, lon, alt]) => Geodetic { lat_deg: lat[i], lon_deg: lon[i], alt_m: alt[i] },
-                    None => frame.geodetic_from_enu(&Vector3::new(e[i], n[i], 0.0)),
+                position: match (geodetic_truth, &truth_frame) {
+                    (Some([lat, lon, alt]), _) => {
+                        Geodetic { lat_deg: lat[i], lon_deg: lon[i], alt_m: alt[i] }
+                    }
+                    (None, Some(frame)) => frame.geodetic_from_enu(&Vector3::new(e[i], n[i], 0.0)),
+                    (None, None) => Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: f64::NAN },
                 },
                 yaw_rad: y[i],
             })
