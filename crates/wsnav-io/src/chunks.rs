@@ -550,7 +550,7 @@ mod tests {
         summary: &records::Summary,
         merge_limit: usize,
     ) -> (usize, Option<Error>) {
-        let plan = |_| {
+        let plan = || {
             ChunkPlan::new(
                 path.to_path_buf(),
                 &summary.chunk_indexes,
@@ -560,7 +560,7 @@ mod tests {
             )
         };
         let mut out = Vec::new();
-        for mut reader in [ChunkReader::spawn(plan(())).unwrap(), ChunkReader::inline(plan(()))] {
+        for mut reader in [ChunkReader::spawn(plan()).unwrap(), ChunkReader::inline(plan())] {
             let mut n = 0;
             while reader.next_message().is_some() {
                 n += 1;
