@@ -26,6 +26,15 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 LOGS, DURATION, RUNS = int(os.environ.get("LOGS", 20)), int(os.environ.get("DURATION", 300)), int(os.environ.get("RUNS", 3))
 
 
+def cpu_stat() -> "tuple[int, int, int]":
+    """(idle, steal, total) jiffies of all CPUs from /proc/stat (Linux), zeros elsewhere."""
+    try:
+        v = [int(x) for x in pathlib.Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except OSError:
+        return 0, 0, 0
+    return v[3] + v[4], v[7] if len(v) > 7 else 0, sum(v[:8])
+
+
 def main() -> None:
     cli = pathlib.Path(os.environ.get("WSNAV_CLI", ROOT / "target" / "release" / "wsnav-cli"))
     logs = ROOT / "target" / "bench" / f"fleet-{LOGS}-{DURATION}" / "logs"
@@ -42,31 +51,46 @@ def main() -> None:
                 for n in (1, 2)}
     clients = {n: distributed.Client(c) for n, c in clusters.items()}
 
+    cpu: dict = {}
+
+    def worker_cpu(n: int) -> float:
+        """CPU seconds of the cluster's worker processes, all their threads."""
+        return sum(clients[n].run(time.process_time).values())
+
     def timed(n: int, prefetch: bool) -> float:
+        cpu0 = worker_cpu(n)
         start = time.perf_counter()
         fleet = wsnav.dask.run_logs(paths, client=clients[n], filter="both", prefetch=prefetch)
         # On the client whose workers hold the partitions (two clients live side by side here).
         rows = len(clients[n].compute(fleet.estimates.map_partitions(len)).result())
         assert rows == LOGS and (fleet.summary.status == "ok").all()
-        return time.perf_counter() - start
+        wall = time.perf_counter() - start
+        cpu.setdefault((n, prefetch), []).append(worker_cpu(n) - cpu0)
+        return wall
 
     modes = (False, True)
     for n in clients:  # warm-up: imports on the workers, page cache
         timed(n, False)
+    cpu.clear()
     load = os.getloadavg()[0]
+    stat0 = cpu_stat()
     times: dict = {(n, p): [] for p in modes for n in clients}
     for _ in range(RUNS):
         for p in modes:
             for n in clients:
                 times[(n, p)].append(timed(n, p))
+    idle, steal, total = (b - a for a, b in zip(stat0, cpu_stat()))
     print(f"logs:        {LOGS} x {DURATION} s, filter both; {RUNS} rounds (interleaved); "
-          f"load average {load:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} CPUs)")
+          f"load average {load:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} CPUs); "
+          f"during the rounds the CPUs were {100 * idle / max(total, 1):.0f} % idle, {100 * steal / max(total, 1):.0f} % stolen (hypervisor)")
     for p in modes:
         label = "prefetch=False (run_logs' default)" if not p else "prefetch=True (a chunk thread per log)"
         print(label)
         for n in clients:
             t = times[(n, p)]
-            print(f"  {n} worker{'s' if n > 1 else ' '}: {statistics.median(t):.3f} s (median; {', '.join(f'{x:.3f}' for x in t)})")
+            c = statistics.median(cpu[(n, p)])
+            print(f"  {n} worker{'s' if n > 1 else ' '}: {statistics.median(t):.3f} s (median; {', '.join(f'{x:.3f}' for x in t)}); "
+                  f"workers' CPU {c:.3f} s (median), {c / statistics.median(t) / n:.2f} cores per worker")
         ratio = statistics.median(a / b for a, b in zip(times[(1, p)], times[(2, p)]))
         print(f"  speed-up:  {ratio:.2f}x (median of per-round ratios; goal >= 1.6x)")
     for c in clients.values():
