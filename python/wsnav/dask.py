@@ -143,6 +143,7 @@ def run_log(
     config: Any = None,
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
+    prefetch: bool = False,
 ) -> Tuple[Any, List[Dict[str, Any]]]:
     """One log, where it is called (a Dask task): ``(estimates, summary rows)``.
 
@@ -151,7 +152,10 @@ def run_log(
     and one row with ``status = "failed"`` and the error: it never raises for its input.
     ``filter`` is a name of ``wsnav.FILTERS``, ``"both"``, ``"all"``, or None for the CLI's
     default (both when the log has a gyro). ``config`` is laid under a ``<stem>.toml`` beside
-    the log, which wins, as in the CLI.
+    the log, which wins, as in the CLI. ``prefetch=False`` (the default here) reads the log
+    with :func:`wsnav.read_mcap`'s ``prefetch=False``: its chunks decompressed on the task's own
+    thread, so that a task is one core and a worker's other logs do not compete with a reader
+    thread (the same drive, the same numbers; ``True`` is a single log's fastest way).
     """
     import numpy as np
     import pandas as pd
@@ -165,7 +169,7 @@ def run_log(
     frames = []
     rows: List[Dict[str, Any]] = []
     try:
-        drive = wsnav.read_mcap(path, _config_for(path, config))
+        drive = wsnav.read_mcap(path, _config_for(path, config), prefetch=prefetch)
         vehicle = (drive.config.get("vehicle") or {}).get("id") or None
         stamps = [s for s in (drive.wheel_stamp_ns, drive.fix_stamp_ns, drive.velocity_stamp_ns, drive.speed_stamp_ns,
                               drive.gyro_stamp_ns) if s.size]
@@ -239,6 +243,7 @@ def run_logs(
     config: Any = None,
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
+    prefetch: bool = False,
 ) -> FleetRun:
     """Run many logs on a Dask cluster: one task per log (:func:`run_log` on a worker).
 
@@ -256,7 +261,8 @@ def run_logs(
     import pandas as pd
 
     logs = _paths(paths)
-    kwargs = dict(filter=filter, config=config, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz)
+    kwargs = dict(filter=filter, config=config, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz,
+                  prefetch=prefetch)
     if client is None:
         from distributed import get_client
 
