@@ -633,6 +633,27 @@ pub fn _geodetic_from_ecef<'py>(
     PyList::new(py, [lat.into_any(), lon.into_any(), alt.into_any()])
 }
 
+/// The tangent frame at an origin given in degrees and metres, which must be a valid point.
+fn frame_at(lat_deg: f64, lon_deg: f64, alt_m: f64) -> Result<EnuFrame> {
+    let origin = Geodetic { lat_deg, lon_deg, alt_m };
+    if !origin.is_valid() {
+        return Err(BindingError::input("origin is not a valid geodetic point"));
+    }
+    Ok(EnuFrame::new(origin))
+}
+
+/// Three coordinate arrays as slices of one length.
+fn same_len3<'a>(
+    arrays: [(&'a numpy::PyReadonlyArray1<'_, f64>, &str); 3],
+) -> Result<(&'a [f64], &'a [f64], &'a [f64])> {
+    let [(a, an), (b, bn), (c, cn)] = arrays;
+    let (a, b, c) = (slice(a, an)?, slice(b, bn)?, slice(c, cn)?);
+    if a.len() != b.len() || a.len() != c.len() {
+        return Err(BindingError::input("the three coordinate arrays must have the same length"));
+    }
+    Ok((a, b, c))
+}
+
 /// ENU coordinates (m) of geodetic points in the tangent frame at an origin; with
 /// `vectors=True` the inputs are ECEF vectors (e.g. velocities) rotated into ENU instead.
 #[pyfunction]
@@ -648,15 +669,8 @@ pub fn _enu<'py>(
     origin_alt_m: f64,
     vectors: bool,
 ) -> PyResult<Bound<'py, PyList>> {
-    let origin = Geodetic { lat_deg: origin_lat_deg, lon_deg: origin_lon_deg, alt_m: origin_alt_m };
-    if !origin.is_valid() {
-        return Err(BindingError::input("origin is not a valid geodetic point").into());
-    }
-    let (a, b, c) = (slice(&a, "a")?, slice(&b, "b")?, slice(&c, "c")?);
-    if a.len() != b.len() || a.len() != c.len() {
-        return Err(BindingError::input("the three coordinate arrays must have the same length").into());
-    }
-    let frame = EnuFrame::new(origin);
+    let frame = frame_at(origin_lat_deg, origin_lon_deg, origin_alt_m)?;
+    let (a, b, c) = same_len3([(&a, "a"), (&b, "b"), (&c, "c")])?;
     let enu: Vec<Vector3<f64>> = (0..a.len())
         .map(|i| {
             if vectors {
@@ -684,15 +698,8 @@ pub fn _geodetic_from_enu<'py>(
     origin_lon_deg: f64,
     origin_alt_m: f64,
 ) -> PyResult<Bound<'py, PyList>> {
-    let origin = Geodetic { lat_deg: origin_lat_deg, lon_deg: origin_lon_deg, alt_m: origin_alt_m };
-    if !origin.is_valid() {
-        return Err(BindingError::input("origin is not a valid geodetic point").into());
-    }
-    let (e, n, u) = (slice(&east_m, "east_m")?, slice(&north_m, "north_m")?, slice(&up_m, "up_m")?);
-    if e.len() != n.len() || e.len() != u.len() {
-        return Err(BindingError::input("the three coordinate arrays must have the same length").into());
-    }
-    let frame = EnuFrame::new(origin);
+    let frame = frame_at(origin_lat_deg, origin_lon_deg, origin_alt_m)?;
+    let (e, n, u) = same_len3([(&east_m, "east_m"), (&north_m, "north_m"), (&up_m, "up_m")])?;
     let g: Vec<Geodetic> =
         (0..e.len()).map(|i| frame.geodetic_from_enu(&Vector3::new(e[i], n[i], u[i]))).collect();
     let lat = PyArray1::from_iter(py, g.iter().map(|p| p.lat_deg));

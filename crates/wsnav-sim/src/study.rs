@@ -172,30 +172,8 @@ pub fn run_with(
     options: SessionOptions,
 ) -> Result<StudyResult> {
     let mut session = Session::new(kind, *config, options)?;
-    let mut estimates = Vec::new();
-    let mut states = Vec::new();
-    let mut errors = Vec::new();
-    let mut truth = drive.truth.iter().map(truth_of).peekable();
-    for m in &drive.measurements {
-        let step = session.push_with_truth(m, &mut truth, |e| errors.push(e));
-        if let Some(o) = step.output {
-            estimates.push(o.estimate);
-            states.push(o.state);
-        }
-    }
-    let summary = session.summary();
-    Ok(StudyResult {
-        kind,
-        metrics: summary.metrics,
-        final_estimate: summary.last,
-        pre_outage_estimate: summary.pre_outage,
-        estimates,
-        states,
-        errors,
-        stats: summary.stats,
-        refused: summary.refused_total(),
-        summary,
-    })
+    let pushed = Pushed::drive(drive, &mut session);
+    Ok(pushed.result(kind, &session.summary()))
 }
 
 /// Run one filter over `drive` with `options`, smoothing enabled: the forward result and the
@@ -208,30 +186,45 @@ pub fn run_smoothed(
 ) -> Result<(StudyResult, Smoothed)> {
     let mut session = Session::new(kind, *config, options)?;
     session.enable_smoothing();
-    let mut estimates = Vec::new();
-    let mut states = Vec::new();
-    let mut errors = Vec::new();
-    let mut truth = drive.truth.iter().map(truth_of).peekable();
-    for m in &drive.measurements {
-        let step = session.push_with_truth(m, &mut truth, |e| errors.push(e));
-        if let Some(o) = step.output {
-            estimates.push(o.estimate);
-            states.push(o.state);
+    let pushed = Pushed::drive(drive, &mut session);
+    let smoothed = session.smooth()?;
+    Ok((pushed.result(kind, &session.summary()), smoothed))
+}
+
+/// What a session gave while `drive` was pushed through it: the outputs and the truth errors.
+struct Pushed {
+    estimates: Vec<Estimate>,
+    states: Vec<StateSnapshot>,
+    errors: Vec<PoseError>,
+}
+
+impl Pushed {
+    /// Push every measurement of `drive`, its truth interleaved, through `session`.
+    fn drive(drive: &Drive, session: &mut Session) -> Self {
+        let mut out = Self { estimates: Vec::new(), states: Vec::new(), errors: Vec::new() };
+        let mut truth = drive.truth.iter().map(truth_of).peekable();
+        for m in &drive.measurements {
+            let step = session.push_with_truth(m, &mut truth, |e| out.errors.push(e));
+            if let Some(o) = step.output {
+                out.estimates.push(o.estimate);
+                out.states.push(o.state);
+            }
+        }
+        out
+    }
+
+    fn result(self, kind: FilterKind, summary: &Summary) -> StudyResult {
+        StudyResult {
+            kind,
+            metrics: summary.metrics,
+            final_estimate: summary.last,
+            pre_outage_estimate: summary.pre_outage,
+            estimates: self.estimates,
+            states: self.states,
+            errors: self.errors,
+            stats: summary.stats,
+            refused: summary.refused_total(),
+            summary: *summary,
         }
     }
-    let smoothed = session.smooth()?;
-    let summary = session.summary();
-    let result = StudyResult {
-        kind,
-        metrics: summary.metrics,
-        final_estimate: summary.last,
-        pre_outage_estimate: summary.pre_outage,
-        estimates,
-        states,
-        errors,
-        stats: summary.stats,
-        refused: summary.refused_total(),
-        summary,
-    };
-    Ok((result, smoothed))
 }
