@@ -379,7 +379,7 @@ impl Uniform {
         if x.is_nan() || x < 0.0 {
             return None;
         }
-        let k = x.floor() as usize;
+        let k = x as usize; // x >= 0: the floor (without the libm call)
         let (a, b) = (*self.v.get(k)?, *self.v.get(k + 1)?);
         let w = x - k as f64;
         let v = a + w * (b - a);
@@ -449,59 +449,78 @@ fn gnss_accel(g: &Rel, half: f64) -> Vec<(f64, f64)> {
     out
 }
 
-/// The fit of GNSS speed = scale * wheel speed at relative offset `o` (GNSS relative time =
-/// wheel relative time + o) over the epochs `x` (skipping those in `leave_out`):
-/// (mean squared residual, scale, pairs).
-fn fine_cost(x: &[(f64, f64)], w: &Uniform, o: f64, leave_out: Option<(usize, usize)>) -> (f64, f64, usize) {
-    let (mut sgw, mut sww, mut sgg, mut n) = (0.0, 0.0, 0.0, 0usize);
-    for (i, &(u, g)) in x.iter().enumerate() {
-        if leave_out.is_some_and(|(a, b)| i >= a && i < b) {
-            continue;
-        }
-        if let Some(v) = w.at(u - o) {
-            sgw += g * v;
-            sww += v * v;
-            sgg += g * g;
-            n += 1;
-        }
-    }
-    if n < 3 || sww <= 0.0 {
-        return (f64::INFINITY, f64::NAN, n);
-    }
-    let scale = sgw / sww;
-    (((sgg - scale * sgw) / n as f64).max(0.0), scale, n)
+/// The sums of the fit of GNSS speed = scale * wheel speed over some epochs.
+#[derive(Clone, Copy, Default)]
+struct Fit {
+    sgw: f64,
+    sww: f64,
+    sgg: f64,
+    n: usize,
 }
 
-/// The offset near `center` (s) that fits best: a scan 2 ms apart, then the vertex of a
-/// parabola fitted by least squares to the cost within 60 ms of the scan's best (the cost
-/// ripples on the scale of the sample spacing). (offset, mean squared residual, scale, pairs).
-fn fine_peak(
-    x: &[(f64, f64)],
-    w: &Uniform,
-    center: f64,
-    half_range: f64,
-    leave_out: Option<(usize, usize)>,
-) -> (f64, f64, f64, usize) {
-    let steps = (half_range / FINE_STEP_S).round() as i64;
-    let vals: Vec<(f64, (f64, f64, usize))> = (-steps..=steps)
-        .map(|k| {
-            let o = center + k as f64 * FINE_STEP_S;
-            (o, fine_cost(x, w, o, leave_out))
-        })
-        .collect();
-    let Some((i, &(o, (cost, scale, n)))) =
-        vals.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0))
-    else {
-        return (center, f64::INFINITY, f64::NAN, 0);
-    };
+impl Fit {
+    fn add(&mut self, other: &Fit) {
+        self.sgw += other.sgw;
+        self.sww += other.sww;
+        self.sgg += other.sgg;
+        self.n += other.n;
+    }
+
+    /// (mean squared residual, scale, pairs).
+    fn cost(&self) -> (f64, f64, usize) {
+        if self.n < 3 || self.sww <= 0.0 {
+            return (f64::INFINITY, f64::NAN, self.n);
+        }
+        let scale = self.sgw / self.sww;
+        (((self.sgg - scale * self.sgw) / self.n as f64).max(0.0), scale, self.n)
+    }
+}
+
+/// The fit at relative offset `o` (GNSS relative time = wheel relative time + o) over the
+/// epochs `x`, summed per block of `block` epochs (one block: `block >= x.len()`).
+fn block_fits(x: &[(f64, f64)], w: &Uniform, o: f64, block: usize) -> [Fit; JACKKNIFE_BLOCKS] {
+    let mut fits = [Fit::default(); JACKKNIFE_BLOCKS];
+    for (fit, epochs) in fits.iter_mut().zip(x.chunks(block.max(1))) {
+        for &(u, g) in epochs {
+            if let Some(v) = w.at(u - o) {
+                fit.sgw += g * v;
+                fit.sww += v * v;
+                fit.sgg += g * g;
+                fit.n += 1;
+            }
+        }
+    }
+    fits
+}
+
+/// The fit over every epoch of `x` but block `leave_out` (of `block` epochs).
+fn fit_without(fits: &[Fit; JACKKNIFE_BLOCKS], leave_out: Option<usize>) -> Fit {
+    let mut sum = Fit::default();
+    for (b, f) in fits.iter().enumerate() {
+        if Some(b) != leave_out {
+            sum.add(f);
+        }
+    }
+    sum
+}
+
+/// The offset that fits best among `lags` (each with its cost, scale and pairs): the scan's
+/// best, then the vertex of a parabola fitted by least squares to the cost within 60 ms of it
+/// (the cost ripples on the scale of the sample spacing), its cost from `at`. (offset, mean
+/// squared residual, scale, pairs).
+fn fine_vertex(
+    lags: &[(f64, (f64, f64, usize))],
+    at: impl Fn(f64) -> (f64, f64, usize),
+) -> Option<(f64, f64, f64, usize)> {
+    let (i, &(o, (cost, scale, n))) = lags.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0))?;
     // Least-squares parabola c(d) = p0 + p1 d + p2 d^2 in d = lag - o.
-    let near: Vec<(f64, f64)> = vals
+    let near: Vec<(f64, f64)> = lags
         .iter()
         .filter(|(l, c)| (l - o).abs() <= 0.06 + 1e-9 && c.0.is_finite())
         .map(|(l, c)| (l - o, c.0))
         .collect();
-    if near.len() < 5 || i == 0 || i + 1 == vals.len() {
-        return (o, cost, scale, n);
+    if near.len() < 5 || i == 0 || i + 1 == lags.len() {
+        return Some((o, cost, scale, n));
     }
     let mut m = [[0.0f64; 3]; 3];
     let mut r = [0.0f64; 3];
@@ -514,13 +533,43 @@ fn fine_peak(
             r[a] += p[a] * c;
         }
     }
-    let Some([_, p1, p2]) = solve3(m, r) else { return (o, cost, scale, n) };
+    let Some([_, p1, p2]) = solve3(m, r) else { return Some((o, cost, scale, n)) };
     if p2 <= 0.0 {
-        return (o, cost, scale, n);
+        return Some((o, cost, scale, n));
     }
     let d = (-p1 / (2.0 * p2)).clamp(-0.06, 0.06);
-    let (c, k, n) = fine_cost(x, w, o + d, leave_out);
-    (o + d, c, k, n)
+    let (c, k, n) = at(o + d);
+    Some((o + d, c, k, n))
+}
+
+/// The lags of a scan 2 ms apart within `half_range` of `center` (s).
+fn fine_lags(center: f64, half_range: f64) -> impl Iterator<Item = f64> {
+    let steps = (half_range / FINE_STEP_S).round() as i64;
+    (-steps..=steps).map(move |k| center + k as f64 * FINE_STEP_S)
+}
+
+/// The offset near `center` (s) that fits best over every epoch: (offset, mean squared
+/// residual, scale, pairs).
+fn fine_peak(x: &[(f64, f64)], w: &Uniform, center: f64, half_range: f64) -> (f64, f64, f64, usize) {
+    let cost = |o: f64| block_fits(x, w, o, x.len())[0].cost();
+    let lags: Vec<(f64, (f64, f64, usize))> = fine_lags(center, half_range).map(|o| (o, cost(o))).collect();
+    fine_vertex(&lags, cost).unwrap_or((center, f64::INFINITY, f64::NAN, 0))
+}
+
+/// The block jackknife of the offset: per block of epochs left out, the best offset within
+/// `half_range` of `center`, the scan's sums taken once per lag for every block.
+fn jackknife(x: &[(f64, f64)], w: &Uniform, center: f64, half_range: f64) -> Vec<f64> {
+    let block = x.len().div_ceil(JACKKNIFE_BLOCKS);
+    let scan: Vec<(f64, [Fit; JACKKNIFE_BLOCKS])> =
+        fine_lags(center, half_range).map(|o| (o, block_fits(x, w, o, block))).collect();
+    (0..JACKKNIFE_BLOCKS)
+        .map(|b| {
+            let lags: Vec<(f64, (f64, f64, usize))> =
+                scan.iter().map(|(o, fits)| (*o, fit_without(fits, Some(b)).cost())).collect();
+            let at = |o: f64| fit_without(&block_fits(x, w, o, block), Some(b)).cost();
+            fine_vertex(&lags, at).map_or(center, |v| v.0)
+        })
+        .collect()
 }
 
 /// Solve a 3x3 linear system (Cramer's rule); `None` when singular.
@@ -635,12 +684,13 @@ pub fn estimate_offset(
     for j in lags.0..=lags.1 {
         // GNSS at wheel time t + o: cell k of the wheels against cell k + j of the GNSS.
         let mut c = Corr::default();
-        for (k, &a) in aw.iter().enumerate() {
-            let kg = k as i64 + j;
-            if kg < 0 || kg as usize >= cells {
-                continue;
-            }
-            let b = ag[kg as usize];
+        let shift = j.unsigned_abs() as usize;
+        let (wheel, gnss) = if j >= 0 {
+            (aw.get(..cells.saturating_sub(shift)), ag.get(shift..))
+        } else {
+            (aw.get(shift..), ag.get(..cells.saturating_sub(shift)))
+        };
+        for (&a, &b) in wheel.unwrap_or_default().iter().zip(gnss.unwrap_or_default()) {
             if a.is_finite() && b.is_finite() {
                 c.add(b, a);
             }
@@ -698,12 +748,9 @@ pub fn estimate_offset(
     let all = gnss_speeds(&g);
     let stride = all.len().div_ceil(FINE_EPOCHS).max(1);
     let speeds: Vec<(f64, f64)> = all.iter().copied().step_by(stride).collect();
-    let (o_rel, cost, scale, n) = fine_peak(&speeds, &wu, coarse, FINE_HALF_S.max(1.5 * h), None);
+    let (o_rel, cost, scale, n) = fine_peak(&speeds, &wu, coarse, FINE_HALF_S.max(1.5 * h));
     // Jackknife over contiguous blocks of GNSS epochs.
-    let block = speeds.len().div_ceil(JACKKNIFE_BLOCKS);
-    let estimates: Vec<f64> = (0..JACKKNIFE_BLOCKS)
-        .map(|b| fine_peak(&speeds, &wu, o_rel, 0.1, Some((b * block, (b + 1) * block))).0)
-        .collect();
+    let estimates = jackknife(&speeds, &wu, o_rel, 0.1);
     let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
     let k = estimates.len() as f64;
     let sigma_s = ((k - 1.0) / k * estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>()).sqrt();
