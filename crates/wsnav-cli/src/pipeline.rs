@@ -21,7 +21,7 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::Measurement;
 use wsnav_core::metrics::{GnssOutage, PoseError};
-use wsnav_core::session::{FilterKind, Output, Reference, Session, SessionOptions, Summary, Truth};
+use wsnav_core::session::{FilterKind, Output, Reference, Session, SessionOptions, Step, Summary, Truth};
 use wsnav_core::tyre::{TyreConfig, TyreEvent};
 use wsnav_core::{Calibration, Estimate};
 
@@ -334,6 +334,8 @@ type Batch = Arc<Vec<SourceItem>>;
 
 struct FilterThread {
     session: Session,
+    /// The step of the latest push (reused: written in place).
+    step: Step,
     /// Topic of each sensor (by [`sensor_slot`]), for warnings.
     topics: [String; 4],
     out: FilterOutcome,
@@ -363,7 +365,8 @@ struct FixHeights {
 impl FilterThread {
     fn push(&mut self, item: &SourceItem, sink: &mut Vec<EstimateOut>) {
         let m = &item.measurement;
-        let step = self.session.push(m);
+        self.session.push_into(m, &mut self.step);
+        let step = &self.step;
         self.out.events.extend(step.tyre_events.iter().copied());
         if self.smoothing
             && self.session.options().reference != Reference::Truth
@@ -645,6 +648,7 @@ pub fn run(
             None => None,
         };
         threads.push(FilterThread {
+            step: Step::default(),
             out: FilterOutcome {
                 summary: session.summary(),
                 refused: Default::default(),

@@ -88,7 +88,7 @@ pub struct Output {
 }
 
 /// What one push gave.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Step {
     /// The filter's outcome; `None` when the measurement was withheld (outage) or refused.
     pub outcome: Option<Outcome>,
@@ -338,16 +338,23 @@ impl Session {
     /// unchanged) and the run goes on with the next measurement.
     #[inline]
     pub fn push(&mut self, m: &Stamped<Measurement>) -> Step {
+        let mut step = Step::default();
+        self.push_into(m, &mut step);
+        step
+    }
+
+    /// [`Session::push`], the step written into `step` (every field): a loop that reuses one
+    /// step does not copy its ~600 bytes out at every measurement.
+    #[inline]
+    pub fn push_into(&mut self, m: &Stamped<Measurement>, step: &mut Step) {
         let is_fix = matches!(m.value, Measurement::GnssFix(_));
         let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_));
         let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
-        let mut step = Step {
-            outcome: None,
-            refused: None,
-            output: None,
-            error: None,
-            tyre_events: TyreEvents::default(),
-        };
+        step.outcome = None;
+        step.refused = None;
+        step.output = None;
+        step.error = None;
+        step.tyre_events.clear();
         if let Measurement::Gyro { yaw_rate_radps } = m.value
             && yaw_rate_radps.is_finite()
         {
@@ -378,8 +385,10 @@ impl Session {
                             _ => f.ignored += 1,
                         }
                     }
-                    if matches!(m.value, Measurement::Wheels(_)) {
-                        step.output = self.output_due(m.stamp_ns);
+                    // (Only a due output is written: the step's 330-byte field is left alone
+                    // at the other wheel samples.)
+                    if matches!(m.value, Measurement::Wheels(_)) && self.output_is_due(m.stamp_ns) {
+                        step.output = self.output_due();
                         #[cfg(feature = "alloc")]
                         if let (Some(s), Some(o)) = (self.smoother.as_mut(), step.output.as_ref()) {
                             each!(&mut self.filter, f => s.mark(f, o));
@@ -405,7 +414,6 @@ impl Session {
             self.summary.pre_outage = self.filter.estimate();
             self.summary.calibration_pre_outage = self.filter.calibration();
         }
-        step
     }
 
     /// Watch the rear radii for tyre events from here on ([`crate::tyre`]); each [`Step`] then
@@ -501,25 +509,27 @@ impl Session {
         }
     }
 
-    /// Push `m`, then every truth pose up to its stamp (truth after the measurement it is
-    /// compared with); `on_error` gets each error against truth inside the outage.
+    /// Push `m` ([`Session::push_into`] `step`), then every truth pose up to its stamp (truth
+    /// after the measurement it is compared with); `on_error` gets each error against truth
+    /// inside the outage.
     pub fn push_with_truth<I: Iterator<Item = Truth>>(
         &mut self,
         m: &Stamped<Measurement>,
+        step: &mut Step,
         truth: &mut core::iter::Peekable<I>,
         mut on_error: impl FnMut(PoseError),
-    ) -> Step {
-        let step = self.push(m);
+    ) {
+        self.push_into(m, step);
         while let Some(t) = truth.next_if(|t| t.stamp_ns <= m.stamp_ns) {
             if let Some(e) = self.push_truth(&t) {
                 on_error(e);
             }
         }
-        step
     }
 
-    /// The decimated output at a wheel sample, when one is due.
-    fn output_due(&mut self, stamp_ns: i64) -> Option<Output> {
+    /// An output is due at this wheel sample (the decimation grid).
+    #[inline]
+    fn output_is_due(&mut self, stamp_ns: i64) -> bool {
         let period = self.options.output_period_ns;
         // A clock that jumped back (the filter re-anchors too) restarts the output grid.
         if self
@@ -528,9 +538,12 @@ impl Session {
         {
             self.next_output_ns = None;
         }
-        if self.next_output_ns.is_some_and(|t| stamp_ns < t) {
-            return None;
-        }
+        self.next_output_ns.is_none_or(|t| stamp_ns >= t)
+    }
+
+    /// The decimated output at a wheel sample where one is due ([`Session::output_is_due`]).
+    fn output_due(&mut self) -> Option<Output> {
+        let period = self.options.output_period_ns;
         let mut estimate = self.filter.estimate()?;
         let filter_frame = *self.filter.frame()?;
         let frame = *self.output_frame.get_or_insert(filter_frame);

@@ -175,6 +175,13 @@ pub struct TyreEvents {
 }
 
 impl TyreEvents {
+    /// Empty again (writes nothing when already empty).
+    pub(crate) fn clear(&mut self) {
+        if self.len > 0 {
+            *self = Self::default();
+        }
+    }
+
     fn push(&mut self, e: TyreEvent) {
         if let Some(slot) = self.events.get_mut(self.len) {
             *slot = Some(e);

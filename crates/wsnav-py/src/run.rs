@@ -13,7 +13,7 @@ use wsnav_core::filter::{Estimate, Stats};
 use wsnav_core::geo::{self, EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
 use wsnav_core::session::{
-    FilterKind, MEASUREMENT_KINDS, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth,
+    FilterKind, MEASUREMENT_KINDS, Reference, Session, SessionOptions, StateSnapshot, Step, Summary, Truth,
 };
 use wsnav_core::tyre::{TyreConfig, TyreEvent};
 use wsnav_core::{Calibration, Tuning};
@@ -362,8 +362,9 @@ pub fn _run<'py>(
         let mut null_island = (0, None);
         let mut refused = [(0, None); 4];
         let mut output_origin = None;
+        let mut step = Step::default();
         for m in s.merged() {
-            let step = session.push_with_truth(&m, &mut poses, |e| errors.push(e));
+            session.push_with_truth(&m, &mut step, &mut poses, |e| errors.push(e));
             if let Some(o) = step.output {
                 output_origin.get_or_insert(o.origin);
                 columns.push(&o.estimate, &o.position, &o.state);

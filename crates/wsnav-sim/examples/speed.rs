@@ -1,7 +1,7 @@
 //! Filter throughput on a simulated garage drive (measurements per second), for timing and
 //! callgrind comparisons: `cargo run --release -p wsnav-sim --example speed -- FILTER [REPS]`.
 use wsnav_core::Tuning;
-use wsnav_core::session::{FilterKind, Session, SessionOptions};
+use wsnav_core::session::{FilterKind, Session, SessionOptions, Step};
 use wsnav_sim::study::filter_config_for;
 use wsnav_sim::{Scenario, SimConfig, simulate};
 fn main() {
@@ -15,8 +15,10 @@ fn main() {
     let t = std::time::Instant::now();
     for _ in 0..reps {
         let mut s = Session::new(kind, config, SessionOptions::default()).expect("valid config");
+        let mut step = Step::default();
         for m in &drive.measurements {
-            let _ = std::hint::black_box(s.push(m));
+            s.push_into(m, &mut step);
+            std::hint::black_box(&step);
         }
     }
     let rate = (drive.measurements.len() * reps) as f64 / t.elapsed().as_secs_f64() / 1e6;

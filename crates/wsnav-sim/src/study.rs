@@ -10,7 +10,9 @@ use wsnav_core::error::Result;
 use wsnav_core::filter::{Config, Estimate, Stats, Tuning, Vehicle};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, PoseError};
-use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, StateSnapshot, Summary, Truth};
+use wsnav_core::session::{
+    FilterKind, Reference, Session, SessionOptions, StateSnapshot, Step, Summary, Truth,
+};
 use wsnav_core::smoother::Smoothed;
 
 /// What one filter did over one drive.
@@ -203,8 +205,9 @@ impl Pushed {
     fn drive(drive: &Drive, session: &mut Session) -> Self {
         let mut out = Self { estimates: Vec::new(), states: Vec::new(), errors: Vec::new() };
         let mut truth = drive.truth.iter().map(truth_of).peekable();
+        let mut step = Step::default();
         for m in &drive.measurements {
-            let step = session.push_with_truth(m, &mut truth, |e| out.errors.push(e));
+            session.push_with_truth(m, &mut step, &mut truth, |e| out.errors.push(e));
             if let Some(o) = step.output {
                 out.estimates.push(o.estimate);
                 out.states.push(o.state);

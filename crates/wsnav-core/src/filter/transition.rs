@@ -20,7 +20,7 @@ pub(crate) const DEFERRED_STEPS: u32 = 16;
 /// The next state and the top three rows of the step's Jacobian. `moved` is false when neither
 /// wheel turned: then every term with the mid-step heading vanishes and the trigonometry is
 /// skipped.
-#[inline(always)]
+#[inline]
 pub(crate) fn step<const N: usize>(
     x: &SVector<f64, N>,
     ds: &Lin<N>,
@@ -52,7 +52,7 @@ pub(crate) fn step<const N: usize>(
 /// Diagonal of `Q dt` (eq. 34, 36). Position and wheel-speed heading errors grow with the
 /// distance travelled (`travel_m`; densities per square-root metre), so that standing still adds
 /// none; gyro heading, radii and gyro parameters with time.
-#[inline(always)]
+#[inline]
 pub(crate) fn process_noise<M: Model, const N: usize>(
     t: &Tuning,
     dt_s: f64,
@@ -95,7 +95,7 @@ impl<const N: usize> DeferredTransition<N> {
     }
 
     /// Compose with one more step `F` (given by its top rows) and its `Q`: `Phi = F Phi`.
-    #[inline(always)]
+    #[inline]
     pub fn then(&mut self, f: &SMatrix<f64, 3, N>, q: &SVector<f64, N>) {
         let a = self.top_rows;
         for j in 0..N {
