@@ -416,7 +416,7 @@ impl FilterThread {
             if self.smoothing {
                 self.held.push(output);
             } else {
-                sink.push(EstimateOut { kind: self.session.summary().kind, output, forward: None });
+                sink.push(EstimateOut { kind: self.session.filter().kind(), output, forward: None });
             }
         }
         if self.truth.is_some() {
@@ -475,7 +475,7 @@ impl FilterThread {
     /// The smoothed estimates beside the held forward ones (the forward ones alone when
     /// smoothing fails), and the errors inside the outage.
     fn smoothed(&mut self) -> Vec<EstimateOut> {
-        let kind = self.session.summary().kind;
+        let kind = self.session.filter().kind();
         let held = core::mem::take(&mut self.held);
         let smoothed = match self.session.smooth() {
             Ok(s) if s.outputs.len() == held.len() => s,
