@@ -290,31 +290,29 @@ impl ChunkReader {
                     best = Some((t, c.offset, i));
                 }
             }
-            // Chunks come by index start time, so nothing unread precedes `next.start_ns`.
-            if let Some(next) = self.next.take() {
-                match best {
-                    _ if next.messages.is_empty() => continue,
-                    Some((b, ..)) if next.start_ns > b => self.next = Some(next),
-                    _ if self.held + next.records.capacity() > self.merge_limit => {
-                        let what = format!(
-                            "chunks overlapping in time here hold over {} bytes decompressed; \
-                             wsnav does not read more than that at once",
-                            self.merge_limit
-                        );
-                        self.drop_active();
-                        self.fail(Error::Corrupt {
-                            file: self.path.clone(),
-                            offset: Some(next.offset),
-                            what,
-                        });
-                        return None;
-                    }
-                    _ => {
-                        self.held += next.records.capacity();
-                        self.active.push(next);
-                        continue;
-                    }
+            // Chunks come by index start time, so nothing unread precedes `next.start_ns`. (The
+            // waiting chunk is looked at in place, not moved out and back at every message.)
+            let next_waits = self
+                .next
+                .as_ref()
+                .is_some_and(|n| !n.messages.is_empty() && best.is_some_and(|(b, ..)| n.start_ns > b));
+            if !next_waits && let Some(next) = self.next.take() {
+                if next.messages.is_empty() {
+                    continue;
                 }
+                if self.held + next.records.capacity() > self.merge_limit {
+                    let what = format!(
+                        "chunks overlapping in time here hold over {} bytes decompressed; \
+                         wsnav does not read more than that at once",
+                        self.merge_limit
+                    );
+                    self.drop_active();
+                    self.fail(Error::Corrupt { file: self.path.clone(), offset: Some(next.offset), what });
+                    return None;
+                }
+                self.held += next.records.capacity();
+                self.active.push(next);
+                continue;
             }
             let (t, _, i) = best?;
             if self.cutoff_ns.is_some_and(|cut| t >= cut) {
