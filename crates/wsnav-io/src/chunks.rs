@@ -17,6 +17,7 @@ use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
+use crate::decompress::Decompressor;
 use crate::records::{self, Parse};
 use crate::{Error, Result};
 
@@ -382,7 +383,7 @@ struct Loader {
     file: File,
     /// File size (bytes): no chunk lies past it.
     size: u64,
-    zstd: zstd::bulk::Decompressor<'static>,
+    decompressor: Decompressor,
     /// The chunk record as read (reused).
     record: Vec<u8>,
 }
@@ -400,7 +401,7 @@ impl Loader {
         Ok(Self {
             size: file.metadata().map_err(io("stat"))?.len(),
             file,
-            zstd: zstd::bulk::Decompressor::new().map_err(io("start a zstd decompressor for"))?,
+            decompressor: Decompressor::new().map_err(io("start a zstd decompressor for"))?,
             record: Vec::new(),
         })
     }
@@ -431,7 +432,7 @@ impl Loader {
             })?;
         let chunk = records::chunk_record(&self.record)
             .map_err(|what| corrupt(format!("bad chunk record: {what}")))?;
-        decompress(&chunk, &mut self.zstd, &mut buffer, limit).map_err(corrupt)?;
+        self.decompressor.decompress(&chunk, &mut buffer, limit).map_err(corrupt)?;
         let mut messages = index_messages(&buffer, &plan.wanted)
             .map_err(|what| corrupt(format!("in the chunk's records: {what}")))?;
         if !messages.is_sorted_by_key(|m| m.log_time_ns) {
@@ -439,59 +440,6 @@ impl Loader {
         }
         Ok(Chunk { start_ns: planned.start_ns, offset, records: buffer, messages, next: 0 })
     }
-}
-
-/// Decompress a chunk's records into `out` and check them against the chunk's size and CRC-32.
-pub(crate) fn decompress(
-    chunk: &records::ChunkRecord<'_>,
-    zstd: &mut zstd::bulk::Decompressor<'static>,
-    out: &mut Vec<u8>,
-    limit: usize,
-) -> Parse<()> {
-    let size = usize::try_from(chunk.uncompressed_size).ok().filter(|&n| n <= limit).ok_or_else(|| {
-        format!("chunk of {} bytes uncompressed, over the {limit}-byte limit", chunk.uncompressed_size)
-    })?;
-    // A spent buffer much larger than this chunk is dropped, not kept alive in the merge.
-    if out.capacity() > 2 * size.max(1 << 20) {
-        *out = Vec::new();
-    }
-    out.clear();
-    out.reserve_exact(size);
-    match chunk.compression {
-        "" => out.extend_from_slice(chunk.records),
-        "zstd" => {
-            zstd.decompress_to_buffer(chunk.records, out)
-                .map_err(|e| format!("zstd chunk does not decompress to its {size} bytes: {e}"))?;
-        }
-        "lz4" => {
-            let decoder = lz4::Decoder::new(chunk.records)
-                .map_err(|e| format!("lz4 chunk does not decompress: {e}"))?;
-            decoder
-                .take(size as u64 + 1)
-                .read_to_end(out)
-                .map_err(|e| format!("lz4 chunk does not decompress: {e}"))?;
-        }
-        other => {
-            return Err(format!("unsupported chunk compression '{other}' (wsnav reads zstd, lz4 and none)"));
-        }
-    }
-    if out.len() != size {
-        return Err(format!(
-            "{} chunk decompresses to {} bytes, not the {size} its header gives",
-            chunk.compression,
-            out.len()
-        ));
-    }
-    if chunk.uncompressed_crc != 0 {
-        let crc = crc32fast::hash(out);
-        if crc != chunk.uncompressed_crc {
-            return Err(format!(
-                "chunk CRC mismatch: the records hash to {crc:#010x}, the chunk says {:#010x}",
-                chunk.uncompressed_crc
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// The messages of wanted channels in a chunk's records, in file order.
@@ -572,25 +520,6 @@ mod tests {
         assert_eq!(inline.0, threaded.0);
         assert_eq!(inline.1.as_ref().map(ToString::to_string), threaded.1.as_ref().map(ToString::to_string));
         threaded
-    }
-
-    #[test]
-    fn a_spent_buffer_far_larger_than_the_chunk_is_not_kept() {
-        let chunk = records::ChunkRecord {
-            uncompressed_size: 3,
-            uncompressed_crc: 0,
-            compression: "",
-            records: &[1, 2, 3],
-        };
-        let mut zstd = zstd::bulk::Decompressor::new().unwrap();
-        let mut big = Vec::with_capacity(100 << 20);
-        decompress(&chunk, &mut zstd, &mut big, 1 << 30).unwrap();
-        assert_eq!(big, [1, 2, 3]);
-        assert!(big.capacity() < 1 << 20, "{} bytes kept for 3", big.capacity());
-        // One of similar size is reused.
-        let mut similar = Vec::with_capacity(1000);
-        decompress(&chunk, &mut zstd, &mut similar, 1 << 30).unwrap();
-        assert_eq!(similar.capacity(), 1000);
     }
 
     #[test]

@@ -11,8 +11,8 @@
 //! - [`source`]: the [`Source`] trait, what every source yields ([`SourceEvent`]: a
 //!   [`wsnav_core::measurement::Stamped`] [`wsnav_core::measurement::Measurement`] in stamp
 //!   order, or a skipped message), and [`McapSource`], reading a ROS 2 MCAP log (through the
-//!   private `records` (MCAP record layouts), `chunks` (indexed reads on a prefetch thread) and
-//!   `linear` (unindexed or damaged files) modules). [`source::open`] opens a log as a
+//!   private `records` (MCAP record layouts), `chunks` (indexed reads on a prefetch thread),
+//!   `linear` (unindexed or damaged files) and `decompress` (zstd, lz4) modules). [`source::open`] opens a log as a
 //!   `Box<dyn Source>`; a new input format is a new module implementing [`Source`] and one arm
 //!   there.
 //! - [`candump`] (candump logs) and [`nmea`] (NMEA 0183 files): text logs read whole into a
@@ -32,9 +32,14 @@
 //!   "mps"`, speeds over ground in m/s).
 //!
 //! Sinks (logs out):
-//! - [`ros2_writer`]: [`Ros2LogWriter`], writing measurements as a ROS 2 MCAP log.
-//! - [`foxglove`]: [`FoxgloveWriter`], writing estimates as MCAP that Foxglove opens.
+//! - `ros2_writer` (feature `write`): `Ros2LogWriter`, writing measurements as a ROS 2 MCAP log.
+//! - `foxglove` (feature `write`): `FoxgloveWriter`, writing estimates as MCAP that Foxglove
+//!   opens.
 //! - [`csv`]: estimate and ground-truth CSV files.
+//!
+//! Features (both default): `write`, the two MCAP writers (the mcap crate); `zstd-c`, zstd
+//! chunks read through C libzstd, else through pure-Rust ruzstd (slower to decompress, nothing in
+//! C to compile: the Python wheel builds without either). LZ4 chunks are read with lz4_flex.
 //!
 //! Calibration files: [`calibration`], a vehicle's radii and gyro calibration as JSON.
 //!
@@ -72,17 +77,22 @@ pub mod clock;
 pub mod config;
 pub mod csv;
 pub mod decode;
+mod decompress;
 pub mod events;
+#[cfg(feature = "write")]
 pub mod foxglove;
 mod linear;
 pub mod nmea;
 pub mod recording;
 mod records;
+#[cfg(feature = "write")]
 pub mod ros2_writer;
 pub mod schema;
 pub mod source;
 
+#[cfg(feature = "write")]
 pub use foxglove::{EstimateRecord, FoxgloveWriter};
+#[cfg(feature = "write")]
 pub use ros2_writer::Ros2LogWriter;
 pub use source::{McapSource, OpenOptions, Sensor, Source, SourceEvent, TopicConfig};
 

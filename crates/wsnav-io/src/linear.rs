@@ -11,7 +11,7 @@ use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
-use crate::chunks::decompress;
+use crate::decompress::Decompressor;
 use crate::records::{self, Channel, Fields, Schema};
 use crate::{Error, Result};
 
@@ -23,7 +23,7 @@ pub(crate) struct LinearReader {
     /// File offset of the next record.
     pos: u64,
     record_limit: usize,
-    zstd: zstd::bulk::Decompressor<'static>,
+    decompressor: Decompressor,
     /// The current record's body.
     record: Vec<u8>,
     /// The current chunk's decompressed records.
@@ -64,7 +64,7 @@ impl LinearReader {
             size,
             pos: 8,
             record_limit,
-            zstd: zstd::bulk::Decompressor::new().map_err(io("start a zstd decompressor for"))?,
+            decompressor: Decompressor::new().map_err(io("start a zstd decompressor for"))?,
             record: Vec::new(),
             chunk: Vec::new(),
             messages: Vec::new(),
@@ -167,7 +167,7 @@ impl LinearReader {
             }
             records::OP_CHUNK => {
                 let chunk = records::chunk_body(&self.record).map_err(what)?;
-                decompress(&chunk, &mut self.zstd, &mut self.chunk, limit).map_err(what)?;
+                self.decompressor.decompress(&chunk, &mut self.chunk, limit).map_err(what)?;
                 let inner = core::mem::take(&mut self.chunk);
                 let r = self.chunk_records(&inner);
                 self.chunk = inner;
@@ -179,7 +179,7 @@ impl LinearReader {
                 self.done = true;
                 let mut magic = [0u8; 8];
                 let end = self.file.read_exact(&mut magic);
-                if end.is_err() || magic != mcap::MAGIC || self.size != self.pos + 8 {
+                if end.is_err() || magic != records::MAGIC || self.size != self.pos + 8 {
                     return Err(Error::Corrupt {
                         file: self.path.clone(),
                         offset: Some(self.pos),

@@ -4,6 +4,8 @@
 
 use std::collections::BTreeMap;
 
+/// The MCAP magic, at the start and at the end of a file.
+pub(crate) const MAGIC: [u8; 8] = *b"\x89MCAP0\r\n";
 /// Opcodes.
 pub(crate) const OP_HEADER: u8 = 0x01;
 pub(crate) const OP_FOOTER: u8 = 0x02;
@@ -172,7 +174,7 @@ pub(crate) fn for_each_message(records: &[u8], mut visit: impl FnMut(MessageAt))
 /// summary. `tail` is the last [`FOOTER_AND_MAGIC_LEN`] bytes of the file.
 pub(crate) fn footer(tail: &[u8]) -> Parse<Option<(u64, u32)>> {
     let (record, magic) = tail.split_at(tail.len().saturating_sub(8));
-    if magic != mcap::MAGIC {
+    if magic != MAGIC {
         return Err("the file does not end with the MCAP magic (unfinished or truncated?)".into());
     }
     let mut f = Fields::new(record);
@@ -348,6 +350,11 @@ mod tests {
         }
         w.finish().unwrap();
         w.into_inner().into_inner()
+    }
+
+    #[test]
+    fn the_magic_is_the_mcap_crates() {
+        assert_eq!(MAGIC, mcap::MAGIC);
     }
 
     #[test]

@@ -974,7 +974,7 @@ fn open_inner(path: &Path) -> Result<Opened> {
     }
     let mut magic = [0u8; 8];
     let n = file.read(&mut magic).map_err(io_err(path, "read"))?;
-    if n < 8 || magic != mcap::MAGIC {
+    if n < 8 || magic != records::MAGIC {
         return Err(not_mcap(format!("it starts with {:02x?}, not the MCAP magic", &magic[..n])));
     }
     let header = read_header_record(&mut file);
