@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test of the project, on a fresh machine: Rust (fmt, clippy, unit, integration, property
-# and doc tests, the no_std proof, a demo smoke run) then Python (a .venv with maturin, numpy,
+# and doc tests, wsnav-io's pure-Rust build, the no_std proof, a demo smoke run) then Python (a .venv with maturin, numpy,
 # pytest; the extension built into it; pytest). One shared cargo target directory, release
 # profile throughout, so everything is compiled once.
 set -euo pipefail
@@ -18,6 +18,13 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 
 step "cargo test (release)"
 cargo test --workspace --release
+
+step "wsnav-io without default features (no writers; zstd through ruzstd, not libzstd)"
+# Only wsnav-io (and wsnav-py, checked) recompile: the rest comes from the steps above.
+cargo clippy -p wsnav-io --no-default-features --lib --release -- -D warnings
+cargo clippy -p wsnav-io --no-default-features --all-targets --release -- -D warnings
+cargo clippy -p wsnav-py --no-default-features --release -- -D warnings
+cargo test -p wsnav-io --no-default-features --release
 
 step "no_std proof: wsnav-core in a #![no_std] staticlib, built alone with panic=abort"
 CARGO_TARGET_DIR="$CARGO_TARGET_DIR/nostd" cargo build --manifest-path crates/nostd-check/Cargo.toml --release
