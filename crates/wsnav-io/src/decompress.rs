@@ -2,10 +2,10 @@
 //! lz4 (LZ4 frames, as MCAP writers store them) and none, the records then checked against the
 //! chunk's uncompressed size and CRC-32.
 //!
-//! zstd goes through C libzstd (the `zstd` crate) with the `zstd-c` feature (the CLI: the
-//! fastest read), else through ruzstd, pure Rust, slower to decompress but with no C library to
-//! compile (the Python wheel's build). lz4 is always lz4_flex, pure Rust and as fast as the C
-//! liblz4 on MCAP chunks.
+//! zstd goes through C libzstd (the `zstd` crate) with the `zstd-c` feature (the CLI and the
+//! Python wheel: the fastest read), else through ruzstd: pure Rust, no C library to compile, but
+//! 4-6x slower to decompress (read_mcap 2.6x slower). lz4 is always lz4_flex, pure Rust and as
+//! fast as the C liblz4 on MCAP chunks (1.6-1.8 GB/s, one core).
 
 use std::io::Read;
 

@@ -37,9 +37,10 @@
 //!   opens.
 //! - [`csv`]: estimate and ground-truth CSV files.
 //!
-//! Features (both default): `write`, the two MCAP writers (the mcap crate); `zstd-c`, zstd
-//! chunks read through C libzstd, else through pure-Rust ruzstd (slower to decompress, nothing in
-//! C to compile: the Python wheel builds without either). LZ4 chunks are read with lz4_flex.
+//! Features (both default): `write`, the two MCAP writers (the mcap crate; the Python wheel
+//! builds without it); `zstd-c`, zstd chunks read through C libzstd, else through pure-Rust
+//! ruzstd (nothing in C to compile, 4-6x slower to decompress). LZ4 chunks are read with
+//! lz4_flex.
 //!
 //! Calibration files: [`calibration`], a vehicle's radii and gyro calibration as JSON.
 //!
