@@ -22,7 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from typing import Dict, List, Tuple
+from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
@@ -48,6 +48,9 @@ TUNING: Dict[str, float] = {
     "scalar_gate_nis": 1e12,
 }
 
+# A wheel-angle sample: (stamp_ns, left_rad, right_rad).
+Angles = Tuple[int, float, float]
+
 
 def wrap(a: float) -> float:
     a = math.fmod(a + math.pi, 2 * math.pi)
@@ -71,7 +74,8 @@ class NumpyWheelspeedFilter:
         self.wheels: Tuple[int, float, float] | None = None
         self.window: List[Tuple[int, float, float]] = []  # entries >= 10 ms apart, at most 32
         self.pending_fix: Tuple[int, np.ndarray, float] | None = None
-        self.speed_window: Dict[str, float] | None = None
+        self.speed_window: Dict[str, Any] | None = None
+        self.pending_speed: Tuple[Angles, float] | None = None
         self.out: List[Tuple[int, float, float, float, float, float]] = []
 
     # -- helpers mirroring the core's bookkeeping (rates over ~0.2 s of wheel travel)
@@ -137,6 +141,37 @@ class NumpyWheelspeedFilter:
         P = IKH @ self.P @ IKH.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
 
+    def _extend_speed_window(self, stamp_ns: int, speed_g: float) -> Tuple[Dict[str, Any], Angles] | None:
+        """The core's speed window, fed one epoch late: this epoch's angles and speed wait, the
+        previous epoch's extend the window; returns the closed window and its end."""
+        now = self._angles_at(stamp_ns)
+        if now is None:
+            return None
+        previous, self.pending_speed = self.pending_speed, (now, speed_g)
+        if previous is None or previous[0][0] >= stamp_ns:
+            return None
+        angles, speed = previous
+        t = self.t
+        w = self.speed_window
+        extended = False
+        if w is not None:
+            dt = (angles[0] - w["last_ns"]) * 1e-9
+            if 0 < dt <= t["speed_window_max_s"]:
+                w["dist"] += 0.5 * (w["last_v"] + speed) * dt
+                fin = w["last_w"] + 0.5 * dt
+                w["sum_w2"] += fin * fin
+                w["last_w"] = 0.5 * dt
+                w["last_ns"], w["last_v"] = angles[0], speed
+                extended = True
+        start = {"start": angles, "dist": 0.0, "last_ns": angles[0], "last_v": speed, "sum_w2": 0.0, "last_w": 0.0}
+        if w is not None and extended:
+            if (angles[0] - w["start"][0]) * 1e-9 < t["speed_window_s"]:
+                return None
+            self.speed_window = start
+            return w, angles
+        self.speed_window = start
+        return None
+
     # -- measurements
     def push_wheels(self, stamp_ns: int, left: float, right: float) -> None:
         if self.wheels is None:
@@ -201,31 +236,18 @@ class NumpyWheelspeedFilter:
         H = np.zeros((2, 5))
         H[0, 0] = H[1, 1] = 1.0
         H[0, 2], H[1, 2] = -speed * tau * s, speed * tau * c
+        # the extrapolation's speed depends on the radii too: speed = (w_r R_r + w_l R_l) / 2
+        rates = self._rates()
+        if rates is not None:
+            H[0, 3], H[0, 4] = 0.5 * rates[1] * tau * c, 0.5 * rates[0] * tau * c
+            H[1, 3], H[1, 4] = 0.5 * rates[1] * tau * s, 0.5 * rates[0] * tau * s
         self._update(enu - predicted, H, np.eye(2) * var)
 
     def push_velocity(self, stamp_ns: int, ve: float, vn: float, sigma_v: float) -> None:
         t = self.t
         speed_g = math.hypot(ve, vn)
         course_g = math.atan2(vn, ve)
-        now = self._angles_at(stamp_ns)
-        closed = None
-        w = self.speed_window
-        extended = False
-        if w is not None:
-            dt = (stamp_ns - w["last_ns"]) * 1e-9
-            if 0 < dt <= t["speed_window_max_s"]:
-                w["dist"] += 0.5 * (w["last_v"] + speed_g) * dt
-                fin = w["last_w"] + 0.5 * dt
-                w["sum_w2"] += fin * fin
-                w["last_w"] = 0.5 * dt
-                w["last_ns"], w["last_v"] = stamp_ns, speed_g
-                extended = True
-        start = (lambda a: {"start": a, "dist": 0.0, "last_ns": a[0], "last_v": speed_g, "sum_w2": 0.0, "last_w": 0.0})
-        if w is not None and now is not None and extended:
-            if (stamp_ns - w["start"][0]) * 1e-9 >= t["speed_window_s"]:
-                closed, self.speed_window = w, start(now)
-        else:
-            self.speed_window = None if now is None else start(now)
+        closed = self._extend_speed_window(stamp_ns, speed_g)
         if not self.ready:
             self._initialise(stamp_ns, speed_g, course_g, sigma_v)
             return
@@ -237,13 +259,18 @@ class NumpyWheelspeedFilter:
                 predicted = self.x[2] + yaw_rate * tau
                 H = np.zeros((1, 5))
                 H[0, 2] = 1.0
+                # the extrapolation's yaw rate depends on the radii: (w_r R_r - w_l R_l) / track
+                rates = self._rates()
+                if rates is not None:
+                    H[0, 3], H[0, 4] = tau * rates[1] / self.track, -tau * rates[0] / self.track
                 R = np.array([[t["gnss_course_sigma_rad"] ** 2 + (sigma_v / speed_g) ** 2]])
                 self._update(np.array([wrap(course_g - predicted)]), H, R)
-        if closed is not None and now is not None:
+        if closed is not None:
+            closed, end = closed
             a = closed["start"]
-            ts = (now[0] - a[0]) * 1e-9
+            ts = (end[0] - a[0]) * 1e-9
             rr, rl = self.x[3], self.x[4]
-            dl, dr = now[1] - a[1], now[2] - a[2]
+            dl, dr = end[1] - a[1], end[2] - a[2]
             z = closed["dist"] / ts
             v = 0.5 * (dr * rr + dl * rl) / ts
             if not (abs(v) < 0.2 and z < 0.2):
