@@ -179,7 +179,15 @@ def test_a_calibration_round_trips_into_a_warm_start(garage60: wsnav.Drive, tmp_
         assert key in final, key
     assert final["radius_left_sigma_m"] == pytest.approx(math.sqrt(final["radius_covariance_m2"][1][1]))
     assert final["gyro"]["scale"] == pytest.approx(1.01, abs=0.005)
-    assert final["gyro"]["inv_scale_sigma"] > 0
+    g = final["gyro"]
+    assert g["inv_scale_sigma"] > 0
+    # Scale and bias sigmas are the states' [1/a, b/a] covariance carried through a and b.
+    a, b, p = g["scale"], g["bias_radps"], g["state_covariance"]
+    assert g["scale_sigma"] == pytest.approx(a * a * math.sqrt(p[0][0]), rel=1e-9)
+    var_b = (a * b) ** 2 * p[0][0] + a * a * p[1][1] - 2 * a * a * b * p[0][1]
+    assert g["bias_sigma_radps"] == pytest.approx(math.sqrt(var_b), rel=1e-9)
+    # Learnt: well inside the initial sigmas (0.05 on 1/a, 0.02 rad/s on the bias).
+    assert 0 < g["scale_sigma"] < 0.01 and 0 < g["bias_sigma_radps"] < 0.002
     assert abs(final["radius_left_m"] - 0.315) < 2e-3
     # Warm: the next drive starts from it (a dict, or the JSON file the CLI writes).
     later = wsnav.simulate("garage", seed=9, duration_s=30)

@@ -576,7 +576,9 @@ class Result:
     count, first stamp and first error of each kind, and apart from those the fixes at Null
     Island, ``null_island`` and ``null_island_first_stamp_ns``), ``errors`` (an
     :class:`ErrorSeries`), ``calibration`` (``{"pre_outage": ..., "final": ...}``: the radii and
-    gyro calibration with covariances and 1-sigmas when the outage began and at the end, each a
+    gyro calibration with covariances and 1-sigmas when the outage began and at the end (the
+    gyro's ``scale_sigma`` and ``bias_sigma_radps`` to first order from the covariance of its
+    states ``[1/a, b/a]``, which ``state_covariance`` holds), each a
     dict that ``run(calibration=...)`` takes back, or None), ``origin`` (the filter's ENU origin
     lat, lon, alt at the end: its frame moves with the car on long drives), ``output_origin`` (the
     origin of the ``east_m`` / ``north_m`` columns: the configured origin or the first fix; the

@@ -16,7 +16,6 @@ pandas raises an ImportError that says what to install (``pip install "wsnav[das
 
 from __future__ import annotations
 
-import math
 import operator
 import os
 import pathlib
@@ -121,14 +120,6 @@ def _meta() -> Any:
     return _frame("", "", {c: np.zeros(0) for c in ESTIMATE_COLUMNS})
 
 
-def _gyro_sigmas(g: Dict[str, Any]) -> Tuple[float, float]:
-    """Sigmas of scale and bias from the covariance of ``[1/a, b/a]`` to first order (as the CLI)."""
-    a, b, p = g["scale"], g["bias_radps"], g["state_covariance"]
-    var_a = a ** 4 * p[0][0]
-    var_b = (b * a) ** 2 * p[0][0] + a * a * p[1][1] - 2.0 * b * a * a * p[0][1]
-    return math.sqrt(max(var_a, 0.0)), math.sqrt(max(var_b, 0.0))
-
-
 def _row(log: str, path: str, filter: Optional[str], outage: bool) -> Dict[str, Any]:
     row: Dict[str, Any] = {c: None for c in SUMMARY_COLUMNS}
     row.update(log=log, path=path, filter=filter, status="ok", warnings=0)
@@ -200,7 +191,7 @@ def run_log(
                 )
                 if final.get("gyro") is not None:
                     g = final["gyro"]
-                    sa, sb = _gyro_sigmas(g)
+                    sa, sb = g["scale_sigma"], g["bias_sigma_radps"]
                     row.update(gyro_scale=g["scale"], gyro_scale_sigma=sa, gyro_bias_radps=g["bias_radps"],
                                gyro_bias_sigma_radps=sb)
             if outage and r.metrics is not None:

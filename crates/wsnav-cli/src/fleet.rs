@@ -159,16 +159,6 @@ fn outage_names() -> Vec<String> {
     zero.fields().iter().map(|(n, _)| format!("outage_{n}")).collect()
 }
 
-/// Sigmas of a gyro calibration's scale and bias, from the covariance of the filter's states
-/// `[1/a, b/a]` to first order (a = 1/u, b = v/u).
-pub fn gyro_sigmas(g: &wsnav_core::calibration::GyroCalibration) -> (f64, f64) {
-    let (a, b) = (g.scale, g.bias_radps);
-    let p = g.state_covariance;
-    let var_a = a.powi(4) * p[0][0];
-    let var_b = (b * a).powi(2) * p[0][0] + a * a * p[1][1] - 2.0 * b * a * a * p[0][1];
-    (var_a.max(0.0).sqrt(), var_b.max(0.0).sqrt())
-}
-
 const TEXT: [&str; 7] = ["log", "path", "vehicle", "filter", "status", "error", "warm_start"];
 const INTS: [&str; 13] = [
     "exit_code",
@@ -372,8 +362,8 @@ impl<'a> Row<'a> {
             "radius_right_sigma_m" => c.map(|c| c.radius_covariance_m2[0][0].max(0.0).sqrt()),
             "gyro_scale" => gyro.map(|g| g.scale),
             "gyro_bias_radps" => gyro.map(|g| g.bias_radps),
-            "gyro_scale_sigma" => gyro.map(|g| gyro_sigmas(g).0),
-            "gyro_bias_sigma_radps" => gyro.map(|g| gyro_sigmas(g).1),
+            "gyro_scale_sigma" => gyro.map(|g| g.scale_and_bias_sigmas().0),
+            "gyro_bias_sigma_radps" => gyro.map(|g| g.scale_and_bias_sigmas().1),
             "gnss_latency_s" => latency.map(wsnav_io::clock::OffsetEstimate::offset_s),
             "gnss_latency_sigma_s" => latency.map(|l| l.sigma_s),
             "time_offset_s" => o.and_then(|o| o.alignment.as_ref()).map(|a| a.offset_ns as f64 * 1e-9),
@@ -618,18 +608,6 @@ mod tests {
     fn outage_columns_when_asked() {
         assert!(Summary::new(true).column("outage_position_error_m").is_some());
         assert!(Summary::new(false).column("outage_position_error_m").is_none());
-    }
-
-    #[test]
-    fn gyro_sigma_first_order() {
-        let g = wsnav_core::calibration::GyroCalibration {
-            scale: 2.0,
-            bias_radps: 0.0,
-            state_covariance: [[1e-6, 0.0], [0.0, 1e-8]],
-        };
-        let (sa, sb) = gyro_sigmas(&g);
-        assert!((sa - 4.0 * 1e-3).abs() < 1e-12);
-        assert!((sb - 2.0 * 1e-4).abs() < 1e-12);
     }
 
     #[test]

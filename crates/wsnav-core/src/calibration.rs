@@ -67,6 +67,19 @@ pub struct GyroCalibration {
     pub state_covariance: [[f64; 2]; 2],
 }
 
+impl GyroCalibration {
+    /// 1-sigmas of the scale `a` and the bias `b` (rad/s), from the covariance of the states
+    /// `[u, w] = [1/a, b/a]` to first order: `a = 1/u`, `b = w/u`, so `da/du = -a^2` and
+    /// `db/du = -a b`, `db/dw = a`.
+    pub fn scale_and_bias_sigmas(&self) -> (f64, f64) {
+        let (a, b) = (self.scale, self.bias_radps);
+        let p = self.state_covariance;
+        let var_a = a * a * a * a * p[0][0];
+        let var_b = (b * a) * (b * a) * p[0][0] + a * a * p[1][1] - 2.0 * b * a * a * p[0][1];
+        (libm::sqrt(var_a.max(0.0)), libm::sqrt(var_b.max(0.0)))
+    }
+}
+
 /// A vehicle's calibration; see the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -270,6 +283,23 @@ mod vehicle_id_text {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gyro_sigmas_are_the_states_covariance_carried_through_a_and_b() {
+        // u = 1/a, w = b/a with a correlated covariance: the first-order sigmas equal J P J^T
+        // with the Jacobian of (a, b) = (1/u, w/u) taken by central differences.
+        let (u, w) = (1.0 / 1.02, 0.003 / 1.02);
+        let p = [[4e-6, -1e-8], [-1e-8, 9e-10]];
+        let g = GyroCalibration { scale: 1.0 / u, bias_radps: w / u, state_covariance: p };
+        let h = 1e-7;
+        let ab = |u: f64, w: f64| [1.0 / u, w / u];
+        let (up, um, wp, wm) = (ab(u + h, w), ab(u - h, w), ab(u, w + h), ab(u, w - h));
+        let jac = |k: usize| [(up[k] - um[k]) / (2.0 * h), (wp[k] - wm[k]) / (2.0 * h)];
+        let var = |j: [f64; 2]| j[0] * j[0] * p[0][0] + 2.0 * j[0] * j[1] * p[0][1] + j[1] * j[1] * p[1][1];
+        let (sa, sb) = g.scale_and_bias_sigmas();
+        assert!((sa - libm::sqrt(var(jac(0)))).abs() < 1e-9 * sa, "{sa}");
+        assert!((sb - libm::sqrt(var(jac(1)))).abs() < 1e-6 * sb, "{sb}");
+    }
 
     fn sample() -> Calibration {
         Calibration {

@@ -179,6 +179,9 @@ fn calibration_dict<'py>(py: Python<'py>, c: Option<&Calibration>) -> PyResult<O
             gd.set_item("scale", g.scale)?;
             gd.set_item("bias_radps", g.bias_radps)?;
             gd.set_item("state_covariance", gc.iter().map(|r| r.to_vec()).collect::<Vec<_>>())?;
+            let (scale_sigma, bias_sigma_radps) = g.scale_and_bias_sigmas();
+            gd.set_item("scale_sigma", scale_sigma)?;
+            gd.set_item("bias_sigma_radps", bias_sigma_radps)?;
             gd.set_item("inv_scale_sigma", gc[0][0].max(0.0).sqrt())?;
             gd.set_item("bias_over_scale_sigma_radps", gc[1][1].max(0.0).sqrt())?;
             d.set_item("gyro", gd)?;
