@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Build the Python extension and run the Python test suite.
 #
-#   scripts/python-tests.sh            # creates .venv if missing; needs PyPI for maturin, numpy, pytest, mypy
-#   WSNAV_PY_PLOT=1 scripts/python-tests.sh   # also installs matplotlib and pandas (plot tests run instead of skipping)
+#   scripts/python-tests.sh            # creates .venv if missing; needs PyPI for maturin, numpy, pytest, mypy,
+#                                      # and the optional extras the tests exercise (pandas, matplotlib, ...)
 #
 # The extension is built with `maturin develop --release` into the shared cargo target dir
 # (CARGO_TARGET_DIR, default target/), so CI compiles the workspace once. Stubs are checked with
@@ -24,10 +24,7 @@ py="$venv/bin/python"
 
 echo "== installing build and test tools"
 "$py" -m pip install --quiet --disable-pip-version-check --upgrade pip
-"$py" -m pip install --quiet --disable-pip-version-check "maturin>=1.5,<2" numpy pytest mypy mcap-ros2-support pymap3d pyarrow "dask[distributed,dataframe]" pandas
-if [ "${WSNAV_PY_PLOT:-0}" = "1" ]; then
-    "$py" -m pip install --quiet --disable-pip-version-check matplotlib pandas
-fi
+"$py" -m pip install --quiet --disable-pip-version-check "maturin>=1.5,<2" numpy pytest mypy mcap-ros2-support pymap3d pyarrow "dask[distributed,dataframe]" pandas matplotlib
 
 echo "== building wsnav._wsnav (maturin develop --release, target dir $CARGO_TARGET_DIR)"
 # maturin develop installs into the environment named by VIRTUAL_ENV.

@@ -26,6 +26,13 @@ cargo clippy -p wsnav-io --no-default-features --all-targets --release -- -D war
 cargo clippy -p wsnav-py --no-default-features --release -- -D warnings
 cargo test -p wsnav-io --no-default-features --release
 
+step "the Python build compiles no CLI-only crate"
+cli_only=$(cargo tree -p wsnav-py -e normal,build --prefix none | awk '{print $1}' | sort -u | grep -E '^(clap|clap_builder|plotters|indicatif|wsnav-cli)$' || true)
+if [ -n "$cli_only" ]; then
+    echo "wsnav-py depends on CLI-only crates: $cli_only" >&2
+    exit 1
+fi
+
 step "no_std proof: wsnav-core in a #![no_std] staticlib, built alone with panic=abort"
 CARGO_TARGET_DIR="$CARGO_TARGET_DIR/nostd" cargo build --manifest-path crates/nostd-check/Cargo.toml --release
 
