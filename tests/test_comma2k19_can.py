@@ -129,6 +129,32 @@ def test_a_candump_log_alone_reads_on_its_own_clock() -> None:
         wsnav.read_can(SEGMENT / "raw_can_0aa_024.log")
 
 
+def test_a_candump_log_of_wheels_only_is_valid_input(can_nmea: wsnav.Drive, tmp_path: pathlib.Path) -> None:
+    """No `yaw_rate` in `[can]`: the wheels alone, on their own clock or aligned with the NMEA.
+    The wheel-speed filter runs as with the yaw-rate frames (it does not use them); the gyro
+    filter, with no gyro, says so."""
+    toml = CONFIG.read_text().replace('dbc = "toyota_2017_pt.dbc"', f'dbc = "{(SEGMENT / "toyota_2017_pt.dbc").as_posix()}"')
+    toml = "\n".join(line for line in toml.splitlines() if not line.startswith("yaw_rate"))
+    config = tmp_path / "wheels_only.toml"
+    config.write_text(toml)
+    alone = wsnav.read_can(SEGMENT / "raw_can_0aa_024.log", config=config)
+    w = _load("wheel_speeds.csv")
+    assert len(alone.gyro_stamp_ns) == 0 and len(alone.fix_stamp_ns) == 0
+    np.testing.assert_array_equal(alone.wheel_stamp_ns, _ns(w["t_boot_s"]))
+    np.testing.assert_allclose(alone.wheel_left, w["rl_mps"], atol=1e-6)
+    paired = wsnav.read_can(SEGMENT / "raw_can_0aa_024.log", config=config, nmea=SEGMENT / "gnss_ublox.nmea")
+    assert paired.clock is not None and can_nmea.clock is not None
+    assert paired.clock["time_offset_ns"] == can_nmea.clock["time_offset_ns"]  # estimated from the wheels
+    assert len(paired.gyro_stamp_ns) == 0
+    np.testing.assert_array_equal(paired.wheel_stamp_ns, can_nmea.wheel_stamp_ns)
+    ws = wsnav.run(paired, filter="wheelspeed", gnss_outage_s=OUTAGE).metrics
+    ws_with_yaw = wsnav.run(can_nmea, filter="wheelspeed", gnss_outage_s=OUTAGE).metrics
+    assert ws is not None and ws_with_yaw is not None
+    assert ws["position_error_m"] == pytest.approx(ws_with_yaw["position_error_m"], rel=1e-9)
+    with pytest.raises(wsnav.InputError, match="gyro"):
+        wsnav.run(paired, filter="gyro", gnss_outage_s=OUTAGE)
+
+
 def test_can_nmea_outage_errors_match_the_array_run(rav4: wsnav.Drive, can_nmea: wsnav.Drive,  # noqa: F811
                                                       array_errors: dict) -> None:
     """CAN + NMEA against the arrays on the same timing, two ways.

@@ -873,6 +873,10 @@ def run(
         raise InputError(f"drive must be a wsnav.Drive, not {type(drive).__name__}")
     if filter not in FILTERS:
         raise InputError(f"filter must be one of {FILTERS}, not {filter!r}")
+    if filter.startswith("gyro") and len(drive.gyro_stamp_ns) == 0:
+        # Without one, the gyro filter would run on the wheels' heading under its name.
+        raise InputError(f"filter={filter!r} needs gyro samples and the drive has none "
+                         "(no Imu topic, or no [can] yaw_rate): use 'wheelspeed'")
     user, origin = _config_dict(config)
     cfg = _merge(drive.config, user)
     if truth is not None:

@@ -693,6 +693,56 @@ mod tests {
     }
 
     #[test]
+    fn vtg_gives_the_velocity_of_an_epoch_without_an_rmc_one() {
+        let vtg = |course: &str, knots: &str, kmh: &str, mode: &str| {
+            sentence(&format!("GPVTG,{course},T,,M,{knots},N,{kmh},K,{mode}"))
+        };
+        let p = write(
+            "vtg.nmea",
+            &[
+                vtg("90.0", "19.4", "36.0", "A"), // before any epoch: no time to belong to
+                gga("163448.30", 1),
+                vtg("90.0", "19.4", "36.0", "A"), // km/h preferred: 10 m/s east
+                gga("163448.40", 1),
+                vtg("0.0", "10.0", "", "D"), // knots only: north
+                gga("163448.50", 1),
+                vtg("45.0", "10.0", "18.5", "N"), // mode N: no fix
+                gga("163448.60", 1),
+                vtg("45.0", "", "", "A"), // no speed at all
+                rmc("163448.70", "A", "020818"),
+                gga("163448.70", 1),
+                vtg("270.0", "5.0", "9.3", "A"), // an RMC velocity wins over the VTG
+            ],
+        );
+        let r = read(&p, &NmeaOptions::default()).unwrap();
+        let reasons: Vec<String> = r.skipped.iter().map(|s| s.reason.to_string()).collect();
+        assert_eq!(reasons.len(), 2, "{reasons:#?}");
+        assert!(reasons[0].contains("line 7: VTG: no fix (mode N)"), "{reasons:?}");
+        assert!(reasons[1].contains("line 9: VTG: no fix (no speed)"), "{reasons:?}");
+        let velocities: Vec<(i64, GnssVelocity)> = r
+            .items
+            .iter()
+            .filter_map(|i| match i.measurement.value {
+                Measurement::GnssVelocity(v) => Some((i.measurement.stamp_ns, v)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(velocities.len(), 3, "{velocities:?}");
+        let day = days_from_civil(2018, 8, 2) * DAY_NS;
+        let tod = |ms: i64| day + ((16 * 60 + 34) * 60 + 48) * 1_000_000_000 + ms * 1_000_000;
+        let (t, v) = velocities[0];
+        assert_eq!(t, tod(300));
+        assert!((v.east_mps - 10.0).abs() < 1e-12 && v.north_mps.abs() < 1e-12, "{v:?}");
+        let (t, v) = velocities[1];
+        assert_eq!(t, tod(400));
+        assert!(v.east_mps.abs() < 1e-12 && (v.north_mps - 10.0 * KNOT_MPS).abs() < 1e-12, "{v:?}");
+        let (t, v) = velocities[2];
+        assert_eq!(t, tod(700));
+        assert!((v.east_mps.hypot(v.north_mps) - 15.207 * KNOT_MPS).abs() < 1e-9, "RMC's, not VTG's: {v:?}");
+        assert_eq!(r.info.channel_of(Sensor::GnssVelocity).unwrap().topic, "nmea/RMC+VTG");
+    }
+
+    #[test]
     fn midnight_rolls_the_day_over() {
         let p = write(
             "midnight.nmea",
