@@ -641,6 +641,36 @@ BO_ 301 RIGHT_ONLY: 2 XXX
     }
 
     #[test]
+    fn unit_strings_of_the_dbc_scale_to_si() {
+        use core::f64::consts::PI;
+        // (unit, a value in it, that value in m/s or rad/s)
+        let speeds = [
+            ("km/h", 36.0, 10.0),
+            ("kph", 36.0, 10.0),
+            ("KM/H", 36.0, 10.0),
+            ("m/s", 10.0, 10.0),
+            ("mph", 100.0, 44.704),
+        ];
+        for (unit, value, si) in speeds {
+            let Some(WheelUnit::Speed(f)) = wheel_unit(unit) else { panic!("{unit}") };
+            assert!((value * f - si).abs() < 1e-12, "{unit}: {}", value * f);
+        }
+        let rates =
+            [("rpm", 60.0, 2.0 * PI), ("rad/s", 1.0, 1.0), ("deg/s", 180.0, PI), ("deg / s", 180.0, PI)];
+        for (unit, value, si) in rates {
+            let Some(WheelUnit::Rate(f)) = wheel_unit(unit) else { panic!("{unit}") };
+            assert!((value * f - si).abs() < 1e-12, "{unit}: {}", value * f);
+        }
+        for (unit, value, si) in [("rad/s", 0.5, 0.5), ("deg/s", 90.0, PI / 2.0), ("Deg/S", 90.0, PI / 2.0)] {
+            assert!((value * yaw_unit(unit).unwrap() - si).abs() < 1e-12, "{unit}");
+        }
+        for unit in ["", "m/s^2", "km", "furlong/fortnight"] {
+            assert_eq!(wheel_unit(unit), None, "{unit}");
+        }
+        assert_eq!(yaw_unit("km/h"), None);
+    }
+
+    #[test]
     fn unknown_signals_and_units_are_named() {
         let e = decoder(&config("WHEEL_SPEEDS.WHEEL_SPEED_XX", "WHEEL_SPEEDS.WHEEL_SPEED_RR")).unwrap_err();
         let text = e.to_string();

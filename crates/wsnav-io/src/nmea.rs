@@ -743,6 +743,15 @@ mod tests {
     }
 
     #[test]
+    fn without_an_rmc_date_epochs_are_stamped_on_1970_01_01() {
+        let p = write("nodate.nmea", &[gga("163448.30", 1), gga("163448.40", 1)]);
+        let r = read(&p, &NmeaOptions::default()).unwrap();
+        let stamps: Vec<i64> = r.items.iter().map(|i| i.measurement.stamp_ns).collect();
+        let tod = ((16 * 60 + 34) * 60 + 48) * 1_000_000_000;
+        assert_eq!(stamps, vec![tod + 300_000_000, tod + 400_000_000]);
+    }
+
+    #[test]
     fn midnight_rolls_the_day_over() {
         let p = write(
             "midnight.nmea",
