@@ -193,8 +193,12 @@ def test_can_nmea_outage_errors_match_the_array_run(rav4: wsnav.Drive, can_nmea:
         assert got[name] < 1.1 * array_errors[name]
 
 
+IMU_OFFSET_RADPS = 0.01
+
+
 def _write_foreign_mcap(path: pathlib.Path) -> None:
-    """The segment as a ROS 2 MCAP by mcap-ros2-support: can_msgs/msg/Frame + NavSatFix + Twist."""
+    """The segment as a ROS 2 MCAP by mcap-ros2-support: can_msgs/msg/Frame + NavSatFix + Twist,
+    and an Imu on /imu carrying the CAN yaw rate plus IMU_OFFSET_RADPS (to tell the two apart)."""
     writer_mod = pytest.importorskip("mcap_ros2.writer")
     sep = "\n" + "=" * 80 + "\n"
     header_deps = sep + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n" + sep + \
@@ -207,9 +211,15 @@ def _write_foreign_mcap(path: pathlib.Path) -> None:
                  "MSG: geometry_msgs/TwistWithCovariance\nTwist twist\nfloat64[36] covariance\n" + sep +
                  "MSG: geometry_msgs/Twist\nVector3 linear\nVector3 angular\n" + sep +
                  "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n")
+    imu_def = ("std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n"
+               "geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n"
+               "geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n" + header_deps + sep +
+               "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n" + sep +
+               "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n")
     with open(path, "wb") as f:
         w = writer_mod.Writer(f)
         frame_schema = w.register_msgdef("can_msgs/msg/Frame", frame_def)
+        imu_schema = w.register_msgdef("sensor_msgs/msg/Imu", imu_def)
         fix_schema = w.register_msgdef("sensor_msgs/msg/NavSatFix", fix_def)
         twist_schema = w.register_msgdef("geometry_msgs/msg/TwistWithCovarianceStamped", twist_def)
         events = []
@@ -222,6 +232,16 @@ def _write_foreign_mcap(path: pathlib.Path) -> None:
                 "header": {"stamp": {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}, "frame_id": iface},
                 "id": int(ident, 16), "is_rtr": False, "is_extended": False, "is_error": False,
                 "dlc": len(payload), "data": list(payload.ljust(8, b"\0")),
+            }))
+        k = _load("can_kinematics_0x24.csv")
+        for t, deg_s in zip(k["t_boot_s"], k["yaw_rate_deg_s"]):
+            t_ns = int(round(t * 1e6)) * 1000
+            vec = {"x": 0.0, "y": 0.0, "z": 0.0}
+            events.append((t_ns, 3, imu_schema, "/imu", {
+                "header": {"stamp": {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}, "frame_id": "imu"},
+                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}, "orientation_covariance": [-1.0] + [0.0] * 8,
+                "angular_velocity": {**vec, "z": math.radians(float(deg_s)) + IMU_OFFSET_RADPS},
+                "angular_velocity_covariance": [0.0] * 9, "linear_acceleration": vec, "linear_acceleration_covariance": [0.0] * 9,
             }))
         g = _load("gnss_ublox_fix.csv")
         for t, lat, lon, alt, speed, bearing in zip(g["t_boot_s"], g["lat_deg"], g["lon_deg"], g["alt_m"],
@@ -265,6 +285,28 @@ def test_mcap_with_can_msgs_frames_matches_the_array_run(rav4: wsnav.Drive, fore
     for name in FILTERS:
         print(f"\n{name}: MCAP can_msgs/Frame {got[name]:.3f} m, arrays {array_errors[name]:.3f} m")
         assert got[name] == pytest.approx(array_errors[name], rel=0.05)
+
+
+def test_can_yaw_rate_and_an_imu_in_one_mcap(foreign_can_mcap: pathlib.Path) -> None:
+    """With `[can] yaw_rate`, the CAN signal is the gyro and the log's Imu is left alone. For the
+    Imu instead, name it in `[topics] imu` and drop `yaw_rate`; both at once is a config error
+    (they would feed the one gyro, interleaved)."""
+    k = _load("can_kinematics_0x24.csv")
+    can_radps = np.radians(k["yaw_rate_deg_s"])
+    drive = wsnav.read_mcap(foreign_can_mcap, config=_config_for_mcap())
+    assert drive.topics["wheels"] == "/can/rx" and drive.topics["imu"] == "/can/rx", drive.topics
+    np.testing.assert_array_equal(drive.gyro_stamp_ns, _ns(k["t_boot_s"]))
+    np.testing.assert_allclose(drive.gyro_yaw_rate_radps, can_radps, atol=1e-9)
+    cfg = _config_for_mcap()
+    cfg["topics"] = {**cfg.get("topics", {}), "imu": "/imu"}
+    with pytest.raises(wsnav.ConfigError, match=r"can.yaw_rate = .* and topics.imu = \"/imu\" both give the gyro"):
+        wsnav.read_mcap(foreign_can_mcap, config=cfg)
+    cfg["can"] = {key: v for key, v in cfg["can"].items() if key not in ("yaw_rate", "yaw_rate_sign")}
+    drive = wsnav.read_mcap(foreign_can_mcap, config=cfg)
+    assert drive.topics["wheels"] == "/can/rx" and drive.topics["imu"] == "/imu", drive.topics
+    np.testing.assert_array_equal(drive.gyro_stamp_ns, _ns(k["t_boot_s"]))
+    np.testing.assert_allclose(drive.gyro_yaw_rate_radps, can_radps + IMU_OFFSET_RADPS, atol=1e-9)
+    assert len(drive.wheel_stamp_ns) == 4974
 
 
 def _config_for_mcap() -> dict:

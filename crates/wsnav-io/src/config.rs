@@ -359,6 +359,12 @@ fn build(file: File) -> Result<RunConfig, String> {
         if c.dbc.is_empty() {
             return Err("can.dbc must name a DBC file".into());
         }
+        if let (Some(yaw), Some(imu)) = (&c.yaw_rate, &out.topics.imu) {
+            // Both would feed the one gyro, interleaved.
+            return Err(format!(
+                "can.yaw_rate = {yaw:?} and topics.imu = {imu:?} both give the gyro: keep one"
+            ));
+        }
         out.topics.can = Some(crate::can::CanConfig {
             dbc: c.dbc.into(),
             bus: c.bus,
@@ -909,6 +915,8 @@ rate_hz = 20
         assert_eq!((c.bus.as_deref(), c.rear_left.as_str(), c.yaw_rate_negate), (Some("can0"), "W.RL", true));
         let e = parse(&text.replace("-1.0", "0.5"), "t").unwrap_err();
         assert!(e.to_string().contains("can.yaw_rate_sign"), "{e}");
+        let e = parse(&format!("[topics]\nimu = \"/imu\"\n{text}"), "t").unwrap_err();
+        assert!(e.to_string().contains("both give the gyro"), "{e}");
         let e = parse(&text.replace("W.RL", "RL"), "t").unwrap_err();
         assert!(e.to_string().contains("can.rear_left") && e.to_string().contains("MESSAGE.SIGNAL"), "{e}");
         let e = parse("[can]\ndbc = \"t.dbc\"\nrear_left = \"W.RL\"\n", "t").unwrap_err();

@@ -862,7 +862,7 @@ fn map_can_channels(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
         }
     };
     info.channels[chosen].sensor = Some(Sensor::Wheels);
-    if can.yaw_rate.is_some() && config.imu.is_none() {
+    if can.yaw_rate.is_some() {
         let gyro = ChannelInfo { sensor: Some(Sensor::Imu), ..info.channels[chosen].clone() };
         info.channels.push(gyro);
     }
