@@ -63,6 +63,22 @@ fn the_rav4_pair_runs_on_the_nmea_clock_with_the_offset_estimated() {
         .parse()
         .unwrap();
     assert!((1_533_226_488_000_000_000..1_533_226_490_000_000_000).contains(&first), "{first}");
+    // --gnss-outage counts from the first stamp on the GNSS clock (the first NMEA epoch, 81 ms
+    // before the first wheel frame once aligned): the fixes withheld are those 40-60 s after it
+    // (194; counted from the first wheel frame instead, 193).
+    let tod_ms: Vec<i64> = std::fs::read_to_string(&nmea)
+        .unwrap()
+        .lines()
+        .filter(|l| l.get(3..6) == Some("GGA"))
+        .map(|l| {
+            let t = l.split(',').nth(1).unwrap(); // hhmmss.sss
+            let part = |r: core::ops::Range<usize>| t[r].parse::<i64>().unwrap();
+            ((part(0..2) * 60 + part(2..4)) * 60 + part(4..6)) * 1000 + part(7..10)
+        })
+        .collect();
+    let withheld = tod_ms.iter().filter(|&&t| (40_000..60_000).contains(&(t - tod_ms[0]))).count();
+    assert_eq!(withheld, 194);
+    assert!(out.contains(&format!("withheld (outage) {withheld},")), "{out}");
     // The offset given: the same clock line says so, and the estimate beside it.
     let o = cli(&[
         "run",
