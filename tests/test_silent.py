@@ -169,10 +169,26 @@ def test_config_paths_take_bytes(tmp_path: pathlib.Path, short_drive: wsnav.Driv
 # ---- calibration (issue 9): warm starts ----
 
 
+def test_the_calibration_when_the_outage_ended(garage60: wsnav.Drive) -> None:
+    """Nothing measures the wheel-speed filter's radii inside an outage: at its end they are
+    the values it began with, their sigmas grown by the process noise; None when the drive ends
+    inside the outage."""
+    r = wsnav.run(garage60, filter="wheelspeed", gnss_outage_s=(30, 45))
+    pre, post, final = (r.calibration[k] for k in ("pre_outage", "post_outage", "final"))
+    assert pre is not None and post is not None and final is not None
+    assert r.outage_ns is not None and pre["stamp_ns"] < r.outage_ns[1] <= post["stamp_ns"] + 10_000_000
+    for side in ("left", "right"):
+        assert post[f"radius_{side}_m"] == pre[f"radius_{side}_m"]
+        assert post[f"radius_{side}_sigma_m"] > pre[f"radius_{side}_sigma_m"]
+    assert final["stamp_ns"] > post["stamp_ns"]
+    to_the_end = wsnav.run(garage60, filter="wheelspeed", gnss_outage_s=(30, garage60.duration_s + 10))
+    assert to_the_end.calibration["post_outage"] is None
+
+
 def test_a_calibration_round_trips_into_a_warm_start(garage60: wsnav.Drive, tmp_path: pathlib.Path) -> None:
     first = wsnav.run(garage60, filter="gyro", gnss_outage_s=(30, -5))
     cal = first.calibration
-    assert set(cal) == {"pre_outage", "final"}
+    assert set(cal) == {"pre_outage", "post_outage", "final"}
     final, pre = cal["final"], cal["pre_outage"]
     assert final is not None and pre is not None and pre["stamp_ns"] < final["stamp_ns"]
     for key in ("radius_left_m", "radius_right_m", "radius_left_sigma_m", "radius_right_sigma_m", "radius_covariance_m2", "vehicle"):

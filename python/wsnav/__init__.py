@@ -575,8 +575,9 @@ class Result:
     (filter counters, GNSS withheld, measurements refused: in all, ``refused_by_kind`` with the
     count, first stamp and first error of each kind, and apart from those the fixes at Null
     Island, ``null_island`` and ``null_island_first_stamp_ns``), ``errors`` (an
-    :class:`ErrorSeries`), ``calibration`` (``{"pre_outage": ..., "final": ...}``: the radii and
-    gyro calibration with covariances and 1-sigmas when the outage began and at the end (the
+    :class:`ErrorSeries`), ``calibration`` (``{"pre_outage": ..., "post_outage": ..., "final": ...}``: the
+    radii and gyro calibration with covariances and 1-sigmas when the outage began, when it
+    ended (None when the drive ends inside it) and at the end of the drive (the
     gyro's ``scale_sigma`` and ``bias_sigma_radps`` to first order from the covariance of its
     states ``[1/a, b/a]``, which ``state_covariance`` holds), each a
     dict that ``run(calibration=...)`` takes back, or None), ``origin`` (the filter's ENU origin

@@ -206,6 +206,9 @@ pub struct Summary {
     pub pre_outage: Option<Estimate>,
     /// The calibration when the outage began: what the outage is driven on.
     pub calibration_pre_outage: Option<Calibration>,
+    /// The calibration when the outage ended, before the first measurement after it (None while
+    /// it lasts, and when the drive ends inside it).
+    pub calibration_post_outage: Option<Calibration>,
     /// The latest calibration: what the next drive of this vehicle starts from.
     pub calibration: Option<Calibration>,
     /// The latest estimate.
@@ -295,6 +298,7 @@ impl Session {
                 metrics: None,
                 pre_outage: None,
                 calibration_pre_outage: None,
+                calibration_post_outage: None,
                 calibration: None,
                 last: None,
                 distance_m: 0.0,
@@ -350,6 +354,13 @@ impl Session {
         let is_fix = matches!(m.value, Measurement::GnssFix(_));
         let is_gnss = is_fix || matches!(m.value, Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_));
         let in_outage = self.options.outage.is_some_and(|o| o.contains(m.stamp_ns));
+        if let Some(o) = self.options.outage
+            && m.stamp_ns >= o.end_ns
+            && self.summary.calibration_post_outage.is_none()
+            && self.summary.pre_outage.is_some()
+        {
+            self.summary.calibration_post_outage = self.filter.calibration();
+        }
         step.outcome = None;
         step.refused = None;
         step.output = None;

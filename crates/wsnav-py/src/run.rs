@@ -473,6 +473,7 @@ fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bou
     d.set_item("stats", stats)?;
     let calibration = PyDict::new(py);
     calibration.set_item("pre_outage", calibration_dict(py, summary.calibration_pre_outage.as_ref())?)?;
+    calibration.set_item("post_outage", calibration_dict(py, summary.calibration_post_outage.as_ref())?)?;
     calibration.set_item("final", calibration_dict(py, summary.calibration.as_ref())?)?;
     d.set_item("calibration", calibration)?;
     d.set_item("errors", errors_dict(py, &out.errors)?)?;
