@@ -26,10 +26,10 @@ cargo clippy -p wsnav-io --no-default-features --all-targets --release -- -D war
 cargo clippy -p wsnav-py --no-default-features --release -- -D warnings
 cargo test -p wsnav-io --no-default-features --release
 
-step "the Python build compiles no CLI-only crate"
-cli_only=$(cargo tree -p wsnav-py -e normal,build --prefix none | awk '{print $1}' | sort -u | grep -E '^(clap|clap_builder|plotters|indicatif|wsnav-cli)$' || true)
+step "the Python build compiles no CLI-only crate (nor the mcap crate and its lz4)"
+cli_only=$(cargo tree -p wsnav-py -e normal,build --prefix none | awk '{print $1}' | sort -u | grep -E '^(clap|clap_builder|plotters|indicatif|wsnav-cli|mcap|lz4|lz4-sys|binrw)$' || true)
 if [ -n "$cli_only" ]; then
-    echo "wsnav-py depends on CLI-only crates: $cli_only" >&2
+    echo "wsnav-py builds crates the wheel does not need: $cli_only" >&2
     exit 1
 fi
 

@@ -144,3 +144,25 @@ class _no_fail:
 
     def __exit__(self, *exc: object) -> None:
         self._cm.__exit__(*exc)
+
+
+def test_a_log_without_a_gyro_runs_the_wheels_by_default_and_fails_whole_for_both(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: pathlib.Path) -> None:
+    """As the CLI: the default runs the wheel-speed filter alone; "both" is refused before any
+    filter runs (the CLI's "no IMU channel, needed by gyro")."""
+    from wsnav.dask import run_log
+
+    drive = wsnav.simulate("garage", seed=3, duration_s=30)
+    wheels_only = wsnav.Drive.from_arrays(
+        wheel_stamp_ns=drive.wheel_stamp_ns, wheel_left=drive.wheel_left, wheel_right=drive.wheel_right,
+        fix_stamp_ns=drive.fix_stamp_ns, fix_lat_deg=drive.fix_lat_deg, fix_lon_deg=drive.fix_lon_deg,
+        velocity_stamp_ns=drive.velocity_stamp_ns, velocity_east_mps=drive.velocity_east_mps,
+        velocity_north_mps=drive.velocity_north_mps, config=drive.config)
+    assert wheels_only.gyro_stamp_ns.size == 0
+    monkeypatch.setattr(wsnav, "read_mcap", lambda *args, **kwargs: wheels_only)
+    path = tmp_path / "wheels.mcap"
+    estimates, rows = run_log(path)
+    assert [r["filter"] for r in rows] == ["wheelspeed"] and rows[0]["status"] == "ok" and len(estimates) > 0
+    estimates, rows = run_log(path, filter="both")
+    assert len(rows) == 1 and rows[0]["status"] == "failed" and len(estimates) == 0
+    assert "['gyro'], which need a gyro, and the log has none" in rows[0]["error"], rows[0]["error"]

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     import pandas as pd
 from ._wsnav import (
     FILTERS,
+    GYRO_FILTERS,
     SCENARIOS,
     ConfigError,
     GyroEquivalentFilter,
@@ -53,6 +54,7 @@ __version__: str = _wsnav.__version__
 
 __all__ = [
     "FILTERS",
+    "GYRO_FILTERS",
     "ConfigKey",
     "FilterName",
     "LogInfo",
@@ -874,7 +876,7 @@ def run(
         raise InputError(f"drive must be a wsnav.Drive, not {type(drive).__name__}")
     if filter not in FILTERS:
         raise InputError(f"filter must be one of {FILTERS}, not {filter!r}")
-    if filter.startswith("gyro") and len(drive.gyro_stamp_ns) == 0:
+    if filter in GYRO_FILTERS and len(drive.gyro_stamp_ns) == 0:
         # Without one, the gyro filter would run on the wheels' heading under its name.
         raise InputError(f"filter={filter!r} needs gyro samples and the drive has none "
                          "(no Imu topic, or no [can] yaw_rate): use 'wheelspeed'")

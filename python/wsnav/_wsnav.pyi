@@ -9,6 +9,7 @@ import numpy.typing as npt
 __all__ = [
     "ConfigError",
     "FILTERS",
+    "GYRO_FILTERS",
     "GyroEquivalentFilter",
     "GyroFilter",
     "InputError",
@@ -40,6 +41,7 @@ __all__ = [
 
 __version__: str
 FILTERS: List[str]
+GYRO_FILTERS: List[str]
 SCENARIOS: List[str]
 
 class WsnavError(Exception): ...

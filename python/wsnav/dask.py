@@ -166,7 +166,12 @@ def run_log(
                               drive.gyro_stamp_ns) if s.size]
         first = min(int(s[0]) for s in stamps) if stamps else None
         last = max(int(s[-1]) for s in stamps) if stamps else None
-        for name in _filters(filter, drive.gyro_stamp_ns.size > 0):
+        names = _filters(filter, drive.gyro_stamp_ns.size > 0)
+        if drive.gyro_stamp_ns.size == 0 and any(n in wsnav.GYRO_FILTERS for n in names):
+            # Before any filter runs, as the CLI refuses it (nothing computed is thrown away).
+            raise wsnav.InputError(f"filter {filter!r} runs {[n for n in names if n in wsnav.GYRO_FILTERS]}, "
+                                   "which need a gyro, and the log has none")
+        for name in names:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", wsnav.WsnavWarning)
                 r = wsnav.run(drive, filter=name, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz)

@@ -396,8 +396,8 @@ impl Session {
                             _ => f.ignored += 1,
                         }
                     }
-                    // (Only a due output is written: the step's 330-byte field is left alone
-                    // at the other wheel samples.)
+                    // (The output is built only when due: at the other wheel samples only the
+                    // None written above touches the step's 330-byte field.)
                     if matches!(m.value, Measurement::Wheels(_)) && self.output_is_due(m.stamp_ns) {
                         step.output = self.output_due();
                         #[cfg(feature = "alloc")]
@@ -538,7 +538,8 @@ impl Session {
         }
     }
 
-    /// An output is due at this wheel sample (the decimation grid).
+    /// An output is due at this wheel sample (the decimation grid; a clock that jumped back
+    /// restarts the grid here).
     #[inline]
     fn output_is_due(&mut self, stamp_ns: i64) -> bool {
         let period = self.options.output_period_ns;

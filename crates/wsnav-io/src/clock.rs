@@ -477,8 +477,10 @@ impl Fit {
 }
 
 /// The fit at relative offset `o` (GNSS relative time = wheel relative time + o) over the
-/// epochs `x`, summed per block of `block` epochs (one block: `block >= x.len()`).
+/// epochs `x`, summed per block of `block` epochs (one block: `block >= x.len()`; at most
+/// [`JACKKNIFE_BLOCKS`] blocks).
 fn block_fits(x: &[(f64, f64)], w: &Uniform, o: f64, block: usize) -> [Fit; JACKKNIFE_BLOCKS] {
+    debug_assert!(x.len() <= block.max(1) * JACKKNIFE_BLOCKS, "epochs past the last block");
     let mut fits = [Fit::default(); JACKKNIFE_BLOCKS];
     for (fit, epochs) in fits.iter_mut().zip(x.chunks(block.max(1))) {
         for &(u, g) in epochs {
@@ -493,34 +495,30 @@ fn block_fits(x: &[(f64, f64)], w: &Uniform, o: f64, block: usize) -> [Fit; JACK
     fits
 }
 
-/// The fit over every epoch of `x` but block `leave_out` (of `block` epochs).
-fn fit_without(fits: &[Fit; JACKKNIFE_BLOCKS], leave_out: Option<usize>) -> Fit {
+/// The fit over every block but `leave_out`.
+fn fit_without(fits: &[Fit; JACKKNIFE_BLOCKS], leave_out: usize) -> Fit {
     let mut sum = Fit::default();
     for (b, f) in fits.iter().enumerate() {
-        if Some(b) != leave_out {
+        if b != leave_out {
             sum.add(f);
         }
     }
     sum
 }
 
-/// The offset that fits best among `lags` (each with its cost, scale and pairs): the scan's
-/// best, then the vertex of a parabola fitted by least squares to the cost within 60 ms of it
-/// (the cost ripples on the scale of the sample spacing), its cost from `at`. (offset, mean
-/// squared residual, scale, pairs).
-fn fine_vertex(
-    lags: &[(f64, (f64, f64, usize))],
-    at: impl Fn(f64) -> (f64, f64, usize),
-) -> Option<(f64, f64, f64, usize)> {
-    let (i, &(o, (cost, scale, n))) = lags.iter().enumerate().min_by(|a, b| a.1.1.0.total_cmp(&b.1.1.0))?;
+/// The offset that fits best among `lags` (each with its cost): the scan's best, then the
+/// vertex of a parabola fitted by least squares to the cost within 60 ms of it (the cost
+/// ripples on the scale of the sample spacing).
+fn fine_vertex(lags: &[(f64, f64)]) -> Option<f64> {
+    let (i, &(o, _)) = lags.iter().enumerate().min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
     // Least-squares parabola c(d) = p0 + p1 d + p2 d^2 in d = lag - o.
     let near: Vec<(f64, f64)> = lags
         .iter()
-        .filter(|(l, c)| (l - o).abs() <= 0.06 + 1e-9 && c.0.is_finite())
-        .map(|(l, c)| (l - o, c.0))
+        .filter(|(l, c)| (l - o).abs() <= 0.06 + 1e-9 && c.is_finite())
+        .map(|(l, c)| (l - o, *c))
         .collect();
     if near.len() < 5 || i == 0 || i + 1 == lags.len() {
-        return Some((o, cost, scale, n));
+        return Some(o);
     }
     let mut m = [[0.0f64; 3]; 3];
     let mut r = [0.0f64; 3];
@@ -533,13 +531,10 @@ fn fine_vertex(
             r[a] += p[a] * c;
         }
     }
-    let Some([_, p1, p2]) = solve3(m, r) else { return Some((o, cost, scale, n)) };
-    if p2 <= 0.0 {
-        return Some((o, cost, scale, n));
+    match solve3(m, r) {
+        Some([_, p1, p2]) if p2 > 0.0 => Some(o + (-p1 / (2.0 * p2)).clamp(-0.06, 0.06)),
+        _ => Some(o),
     }
-    let d = (-p1 / (2.0 * p2)).clamp(-0.06, 0.06);
-    let (c, k, n) = at(o + d);
-    Some((o + d, c, k, n))
 }
 
 /// The lags of a scan 2 ms apart within `half_range` of `center` (s).
@@ -552,8 +547,14 @@ fn fine_lags(center: f64, half_range: f64) -> impl Iterator<Item = f64> {
 /// residual, scale, pairs).
 fn fine_peak(x: &[(f64, f64)], w: &Uniform, center: f64, half_range: f64) -> (f64, f64, f64, usize) {
     let cost = |o: f64| block_fits(x, w, o, x.len())[0].cost();
-    let lags: Vec<(f64, (f64, f64, usize))> = fine_lags(center, half_range).map(|o| (o, cost(o))).collect();
-    fine_vertex(&lags, cost).unwrap_or((center, f64::INFINITY, f64::NAN, 0))
+    let lags: Vec<(f64, f64)> = fine_lags(center, half_range).map(|o| (o, cost(o).0)).collect();
+    match fine_vertex(&lags) {
+        Some(o) => {
+            let (c, k, n) = cost(o);
+            (o, c, k, n)
+        }
+        None => (center, f64::INFINITY, f64::NAN, 0),
+    }
 }
 
 /// The block jackknife of the offset: per block of epochs left out, the best offset within
@@ -564,10 +565,9 @@ fn jackknife(x: &[(f64, f64)], w: &Uniform, center: f64, half_range: f64) -> Vec
         fine_lags(center, half_range).map(|o| (o, block_fits(x, w, o, block))).collect();
     (0..JACKKNIFE_BLOCKS)
         .map(|b| {
-            let lags: Vec<(f64, (f64, f64, usize))> =
-                scan.iter().map(|(o, fits)| (*o, fit_without(fits, Some(b)).cost())).collect();
-            let at = |o: f64| fit_without(&block_fits(x, w, o, block), Some(b)).cost();
-            fine_vertex(&lags, at).map_or(center, |v| v.0)
+            let lags: Vec<(f64, f64)> =
+                scan.iter().map(|(o, fits)| (*o, fit_without(fits, b).cost().0)).collect();
+            fine_vertex(&lags).unwrap_or(center)
         })
         .collect()
 }

@@ -40,7 +40,8 @@ impl Decompressor {
     }
 
     /// Decompress a chunk's records into `out` (a spent buffer or new) and check them against
-    /// the chunk's size and CRC-32. Nothing over `limit` bytes is allocated.
+    /// the chunk's size and CRC-32. The output never takes over `limit` bytes (ruzstd also keeps
+    /// the window a frame declares, at most its default 128 MiB).
     pub fn decompress(&mut self, chunk: &ChunkRecord<'_>, out: &mut Vec<u8>, limit: usize) -> Parse<()> {
         let size =
             usize::try_from(chunk.uncompressed_size).ok().filter(|&n| n <= limit).ok_or_else(|| {
@@ -120,11 +121,12 @@ fn zstd_rust(
 ) -> Parse<()> {
     let failed =
         |e: &dyn core::fmt::Display| format!("zstd chunk does not decompress to its {size} bytes: {e}");
-    out.clear();
+    out.clear(); // (the tests pass spent buffers)
     out.resize(size, 0);
     let written = zstd.decode_all(input, out).map_err(|e| failed(&e))?;
     out.truncate(written);
-    // After decode_all these are the last frame's (a chunk is one frame).
+    // After decode_all these are the last frame's: MCAP writers put a chunk in one frame, and
+    // the chunk's CRC-32, when it has one, covers all of them.
     if let (Some(stored), Some(computed)) = (zstd.get_checksum_from_data(), zstd.get_calculated_checksum())
         && stored != computed
     {

@@ -820,6 +820,15 @@ fn map_can_channels(info: &mut LogInfo, config: &TopicConfig) -> Result<()> {
     if config.wheels.is_some() {
         return Ok(());
     }
+    if let (Some(yaw), Some(imu)) = (&can.yaw_rate, &config.imu) {
+        // Both would feed the one gyro, interleaved (the config parser refuses this too).
+        return Err(Error::UnsupportedChannel {
+            file: info.file.clone(),
+            sensor: "imu",
+            topic: imu.clone(),
+            what: format!("[can] yaw_rate = {yaw:?} gives the gyro too: keep one"),
+        });
+    }
     let is_can = |c: &ChannelInfo| c.message_type() == Some(MessageType::CanFrame);
     let chosen = if let Some(topic) = can.bus.as_deref().filter(|b| b.starts_with('/')) {
         let Some(i) = info.channels.iter().position(|c| c.topic == topic) else {

@@ -48,6 +48,9 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<streaming::GyroEquivalentFilter>()?;
     let names: Vec<&str> = wsnav_core::session::FilterKind::ALL.iter().map(|k| k.name()).collect();
     m.add("FILTERS", names)?;
+    let gyro: Vec<&str> =
+        wsnav_core::session::FilterKind::ALL.iter().filter(|k| k.uses_gyro()).map(|k| k.name()).collect();
+    m.add("GYRO_FILTERS", gyro)?;
     let scenarios: Vec<&str> = wsnav_sim::Scenario::ALL.iter().map(wsnav_sim::Scenario::name).collect();
     m.add("SCENARIOS", scenarios)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -175,6 +175,15 @@ fn can_msgs_frames_in_mcap_decode_as_the_candump_does() {
         can: Some(CanConfig { bus: Some("/can/rx".into()), pad_short_frames: false, ..rav4_can() }),
         ..wsnav_io::TopicConfig::default()
     };
+    // A CAN yaw rate and an IMU topic would both feed the gyro: refused, naming both.
+    let both = wsnav_io::TopicConfig { imu: Some("/imu".into()), ..config.clone() };
+    let e = wsnav_io::McapSource::open(&path, &both).map(|_| ()).unwrap_err().to_string();
+    assert!(
+        e.contains(
+            "topic '/imu' cannot be read as imu: [can] yaw_rate = \"KINEMATICS.YAW_RATE\" gives the gyro too"
+        ),
+        "{e}"
+    );
     let source = wsnav_io::McapSource::open(&path, &config).unwrap();
     assert_eq!(source.info().channel_of(Sensor::Wheels).unwrap().topic, "/can/rx");
     assert_eq!(source.info().channel_of(Sensor::Imu).unwrap().topic, "/can/rx");
@@ -223,4 +232,5 @@ fn candump_files_without_the_mapped_frames_are_errors_naming_what_they_have() {
     let others = "(1.000000) can0 123#00\n(1.010000) can0 456#0102\n";
     let e = read("others.log", others, None).unwrap_err();
     assert!(e.contains("no frame with the mapped identifiers") && e.contains("can0 (2 frames)"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }
