@@ -501,6 +501,17 @@ fn print_summary(o: &RunOutcome, log: &std::path::Path, spec: &RunSpec) {
         );
     }
     print_diagnostics(o, log);
+    // An IMU channel with no message passes the channel check: the gyro filters then ran on the
+    // wheels' heading alone.
+    if o.read.get(Sensor::Imu.name()).is_none_or(|&n| n == 0) {
+        for f in o.filters.iter().filter(|f| f.summary.kind.uses_gyro()) {
+            eprintln!(
+                "warning: {}: {} read no gyro sample: its heading is the wheels' alone",
+                log.display(),
+                f.summary.kind.name()
+            );
+        }
+    }
     let t0 = o.span_ns.map_or(0, |s| s.0);
     for f in &o.filters {
         print_filter(f, t0, spec);
