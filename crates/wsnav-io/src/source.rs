@@ -382,6 +382,36 @@ struct ChannelSlot {
     guard: StampGuard,
 }
 
+impl ChannelSlot {
+    /// Number the next message of this channel.
+    #[inline]
+    fn next_index(&mut self) -> u64 {
+        self.count += 1;
+        self.count - 1
+    }
+
+    /// Through the stamp guard into the reorder buffer (or held by the guard, counted in
+    /// `held`).
+    #[inline]
+    fn queue(&mut self, item: SourceItem, reads: u64, reorder: &mut Reorder, held: &mut usize) {
+        match self.guard.push(item, reads) {
+            Some(item) => reorder.insert(&self.topic, item),
+            None => *held += 1,
+        }
+    }
+
+    /// Message `index` skipped for `reason`, handed out at once.
+    fn skip(&self, index: u64, log_time_ns: u64, reason: DecodeError, reorder: &mut Reorder) {
+        reorder.ready.push_back(SourceEvent::Skipped(Skipped {
+            sensor: self.sensor,
+            topic: Arc::clone(&self.topic),
+            index,
+            log_time_ns,
+            reason,
+        }));
+    }
+}
+
 /// What the guard makes of one message's stamp before the reorder buffer.
 enum Decision {
     Accept(SourceItem),
@@ -1192,8 +1222,7 @@ impl Sink {
         let Some(Some(slot)) = self.slots.get_mut(usize::from(channel_id)) else {
             return;
         };
-        let index = slot.count;
-        slot.count += 1;
+        let index = slot.next_index();
         let sensor = slot.sensor;
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         self.reads += 1;
@@ -1206,10 +1235,7 @@ impl Sink {
         match decoded {
             Ok(measurement) => {
                 let item = SourceItem { sensor, index, log_time_ns, measurement };
-                match slot.guard.push(item, self.reads) {
-                    Some(item) => self.reorder.insert(&slot.topic, item),
-                    None => self.held += 1,
-                }
+                slot.queue(item, self.reads, &mut self.reorder, &mut self.held);
             }
             Err(DecodeError::UnknownVelocityFrame { frame }) => {
                 self.fatal = Some(Error::UnsupportedChannel {
@@ -1219,13 +1245,7 @@ impl Sink {
                     what: format!("message {index}: {}", velocity_frame_problem(&frame)),
                 });
             }
-            Err(reason) => self.reorder.ready.push_back(SourceEvent::Skipped(Skipped {
-                sensor,
-                topic: Arc::clone(&slot.topic),
-                index,
-                log_time_ns,
-                reason,
-            })),
+            Err(reason) => slot.skip(index, log_time_ns, reason, &mut self.reorder),
         }
         if self.held > 0 {
             self.decide(false);
@@ -1283,8 +1303,7 @@ impl Sink {
         else {
             return;
         };
-        let index = slot.count;
-        slot.count += 1;
+        let index = slot.next_index();
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         self.reads += 1;
         // The frame's stamp goes through the channel's guard once; its measurements share it.
@@ -1299,19 +1318,10 @@ impl Sink {
                         if matches!(value, Measurement::Gyro { .. }) { Sensor::Imu } else { Sensor::Wheels };
                     let item =
                         SourceItem { sensor, index, log_time_ns, measurement: Stamped { stamp_ns, value } };
-                    match slot.guard.push(item, self.reads) {
-                        Some(item) => self.reorder.insert(&slot.topic, item),
-                        None => self.held += 1,
-                    }
+                    slot.queue(item, self.reads, &mut self.reorder, &mut self.held);
                 }
             }
-            Err(reason) => self.reorder.ready.push_back(SourceEvent::Skipped(Skipped {
-                sensor: slot.sensor,
-                topic: Arc::clone(&slot.topic),
-                index,
-                log_time_ns,
-                reason,
-            })),
+            Err(reason) => slot.skip(index, log_time_ns, reason, &mut self.reorder),
         }
         if self.held > 0 {
             self.decide(false);
