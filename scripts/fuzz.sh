@@ -6,7 +6,7 @@
 #   LIBFUZZER_SECONDS=60 scripts/fuzz.sh   # also libFuzzer (cargo-fuzz + a nightly toolchain), 60 s per target
 #
 # Stage 1 (always; stable Rust): the proptest targets in crates/wsnav-io/tests/integration/fuzz/
-# (CDR decoders, McapSource over mutated logs) and crates/wsnav-core/tests/integration/fuzz.rs
+# (CDR decoders, McapSource over mutated logs, candump/NMEA/CAN text) and crates/wsnav-core/tests/integration/fuzz.rs
 # (the filters' push API) with PROPTEST_CASES=$CASES, under `timeout` ($TIMEOUT s, default 900).
 # `cargo test` runs the same targets with 64 cases.
 # Stage 2 (only with LIBFUZZER_SECONDS > 0, `cargo +nightly` and `cargo fuzz` on PATH): a

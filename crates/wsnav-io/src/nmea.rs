@@ -269,10 +269,12 @@ impl Reader {
         self.sentences += 1;
         let fields: Vec<&str> = body.split(',').collect();
         let tag = fields[0];
-        if tag.starts_with('P') || tag.len() != 5 {
+        // A talker (2 letters) and a sentence type (3): anything else (proprietary `P...`, a
+        // non-ASCII byte where a letter belongs) is a sentence this reader does not take.
+        let Some(kind) = tag.get(2..).filter(|_| tag.len() == 5 && tag.is_ascii() && !tag.starts_with('P'))
+        else {
             return;
-        }
-        let kind = &tag[2..];
+        };
         let malformed =
             |what: &str| NmeaError::Malformed { line, sentence: kind.to_owned(), what: what.to_owned() };
         let field = |i: usize| fields.get(i).copied().unwrap_or("");

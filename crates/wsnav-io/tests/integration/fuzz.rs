@@ -1,5 +1,6 @@
 //! Proptest-driven fuzzing (cargo-fuzz needs nightly plus libFuzzer; this runs on stable, in
-//! `cargo test`): the CDR decoders and `McapSource` over mutated logs. The filters' push API
+//! `cargo test`): the CDR decoders and `McapSource` over mutated logs, and the text inputs
+//! (candump, NMEA, CAN frames through a DBC). The filters' push API
 //! has its own target in `crates/wsnav-core/tests/integration/fuzz.rs`.
 //!
 //! The case count is `PROPTEST_CASES` (default 64, so `cargo test` stays fast); `scripts/fuzz.sh`
@@ -11,6 +12,7 @@ use proptest::test_runner::{Config, RngSeed};
 
 mod cdr;
 mod mcap;
+mod text;
 
 /// Cases per property: `PROPTEST_CASES`, default 64.
 pub fn cases() -> u32 {
