@@ -159,3 +159,62 @@ fn regression_a_non_ascii_talker_is_not_a_panic() {
         std::fs::remove_file(&path).unwrap();
     }
 }
+
+/// A DBC with the two wheel signals laid out as given: `(start, length, order @0/@1, signed,
+/// factor, offset)` each, the message `dlc` bytes long, the unit `unit`.
+fn wheel_dbc(dlc: u32, unit: &str, signals: [(u32, u32, u8, bool, &str, &str); 2]) -> String {
+    let sg = |name: &str, (start, len, order, signed, factor, offset): (u32, u32, u8, bool, &str, &str)| {
+        let sign = if signed { '-' } else { '+' };
+        format!(" SG_ {name} : {start}|{len}@{order}{sign} ({factor},{offset}) [0|0] \"{unit}\" XXX\n")
+    };
+    format!(
+        "VERSION \"\"\n\nBS_:\n\nBU_: XXX\n\nBO_ 170 WHEEL_SPEEDS: {dlc} XXX\n{}{}",
+        sg("WHEEL_SPEED_RL", signals[0]),
+        sg("WHEEL_SPEED_RR", signals[1])
+    )
+}
+
+fn signal() -> impl Strategy<Value = (u32, u32, u8, bool, &'static str, &'static str)> {
+    let number = prop::sample::select(vec!["1", "0.01", "-0.5", "0", "1e300", "-1e-300", "65535"]);
+    (0..80_u32, 0..70_u32, 0..2_u8, any::<bool>(), number.clone(), number)
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn dbc_signal_layouts_of_any_shape_resolve_or_are_refused(
+        dlc in 0..10_u32,
+        unit in prop::sample::select(vec!["km/h", "m/s", "rpm", "deg/s", "", "furlong"]),
+        left in signal(),
+        right in signal(),
+        frames in prop::collection::vec(prop::collection::vec(any::<u8>(), 0..10), 1..8),
+    ) {
+        let path = temp_file("layout.dbc", &wheel_dbc(dlc, unit, [left, right]));
+        let config = wsnav_io::can::CanConfig {
+            dbc: path.clone(),
+            yaw_rate: None,
+            ..crate::comma2k19::rav4_can()
+        };
+        if let Ok(mut decoder) = CanDecoder::new(&config) {
+            for data in &frames {
+                // A value, or a counted error (a short frame); never a panic. Values past f64
+                // (factor 1e300) are the filters' to refuse as non-finite.
+                let _ = decoder.decode(170, data);
+            }
+        }
+        std::fs::remove_file(&path).unwrap();
+    }
+}
+
+#[test]
+fn the_layout_dbc_of_the_fuzz_target_resolves_when_sane() {
+    let sane = (38, 15, 0, false, "0.01", "-67.67");
+    let path = temp_file("sane.dbc", &wheel_dbc(8, "km/h", [(54, 15, 0, false, "0.01", "-67.67"), sane]));
+    let config =
+        wsnav_io::can::CanConfig { dbc: path.clone(), yaw_rate: None, ..crate::comma2k19::rav4_can() };
+    let mut decoder = CanDecoder::new(&config).unwrap();
+    let [wheels, _] = decoder.decode(170, &[0x25, 0xB5, 0x25, 0xB5, 0x25, 0xA0, 0x25, 0x8D]).unwrap();
+    assert!(matches!(wheels, Some(Measurement::Wheels(WheelSample::Speeds { .. }))), "{wheels:?}");
+    std::fs::remove_file(&path).unwrap();
+}
