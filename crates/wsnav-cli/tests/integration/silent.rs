@@ -938,29 +938,11 @@ fn wrapped_angles_across_a_gap_keep_their_turns_undeclared() {
 #[test]
 fn an_imu_channel_without_messages_is_said_for_the_gyro_filter() {
     // The simulated drive with its IMU channel registered but none of its messages written.
-    let bytes = std::fs::read(&drive().0).unwrap();
-    let path = temp_path("silent-imu-empty.mcap");
-    let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-    let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
-    let mut channels = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        let schema = m.channel.schema.as_ref().unwrap();
-        let id = *channels.entry(m.channel.id).or_insert_with(|| {
-            let sid = w.add_schema(&schema.name, &schema.encoding, &schema.data).unwrap();
-            w.add_channel(sid, &m.channel.topic, &m.channel.message_encoding, &m.channel.metadata).unwrap()
-        });
-        if schema.name != "sensor_msgs/msg/Imu" {
-            let header = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: 0,
-                log_time: m.log_time,
-                publish_time: m.log_time,
-            };
-            w.write_to_known_channel(&header, &m.data).unwrap();
-        }
-    }
-    w.finish().unwrap();
+    let path =
+        edited(
+            "silent-imu-empty.mcap",
+            |m, _, _| if matches!(m, Msg::Imu(_)) { Edit::Drop } else { Edit::Keep },
+        );
     let (code, _, err, _) = run(&path, &[]);
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("gyro read no gyro sample: its heading is the wheels' alone"), "{err}");

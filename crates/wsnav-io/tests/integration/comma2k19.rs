@@ -204,17 +204,15 @@ fn can_msgs_frames_in_mcap_decode_as_the_candump_does() {
 
 #[test]
 fn candump_files_without_the_mapped_frames_are_errors_naming_what_they_have() {
-    let dir = std::env::temp_dir().join(format!("wsnav-candump-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let decoder = CanDecoder::new(&rav4_can()).unwrap();
     let read = |name: &str, text: &str, bus: Option<&str>| {
-        let path = dir.join(name);
+        let path = super::util::temp_path(name);
         std::fs::write(&path, text).unwrap();
         wsnav_io::candump::read(&path, &decoder, bus).map(|r| r.items.len()).map_err(|e| e.to_string())
     };
-    let e = read("empty.log", "", None).unwrap_err();
-    assert!(e.contains("empty.log") && e.contains("the file is empty"), "{e}");
-    let e = read("text.log", "hello\nworld\n", None).unwrap_err();
+    let e = read("candump-empty.log", "", None).unwrap_err();
+    assert!(e.contains("candump-empty.log") && e.contains("the file is empty"), "{e}");
+    let e = read("candump-text.log", "hello\nworld\n", None).unwrap_err();
     assert!(e.contains("no line is a candump frame (2; first: line 1"), "{e}");
     // The RAV4's first 200 lines, every other one moved to can1.
     let text = std::fs::read_to_string(segment("raw_can_0aa_024.log")).unwrap();
@@ -224,13 +222,12 @@ fn candump_files_without_the_mapped_frames_are_errors_naming_what_they_have() {
         .enumerate()
         .map(|(i, l)| if i % 2 == 0 { l.replacen(" can0 ", " can1 ", 1) } else { l.to_owned() } + "\n")
         .collect();
-    let e = read("two.log", &two_buses, None).unwrap_err();
+    let e = read("candump-two.log", &two_buses, None).unwrap_err();
     assert!(e.contains("are on interfaces [\"can0\", \"can1\"]: set [can] bus"), "{e}");
-    assert!(read("two.log", &two_buses, Some("can1")).unwrap() > 0);
-    let e = read("two.log", &two_buses, Some("can2")).unwrap_err();
+    assert!(read("candump-two.log", &two_buses, Some("can1")).unwrap() > 0);
+    let e = read("candump-two.log", &two_buses, Some("can2")).unwrap_err();
     assert!(e.contains("on interface can2; the log has: can0 (100 frames), can1 (100 frames)"), "{e}");
     let others = "(1.000000) can0 123#00\n(1.010000) can0 456#0102\n";
-    let e = read("others.log", others, None).unwrap_err();
+    let e = read("candump-others.log", others, None).unwrap_err();
     assert!(e.contains("no frame with the mapped identifiers") && e.contains("can0 (2 frames)"), "{e}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -69,7 +69,7 @@ fn line() -> impl Strategy<Value = String> {
 }
 
 fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
-    let path = std::env::temp_dir().join(format!("wsnav-fuzz-{}-{name}", std::process::id()));
+    let path = crate::util::temp_path(&format!("fuzz-{name}"));
     std::fs::write(&path, text).unwrap();
     path
 }
