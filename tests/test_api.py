@@ -194,7 +194,7 @@ def test_run_releases_the_gil() -> None:
 
 
 def test_streaming_filters_basics() -> None:
-    for cls, n in ((wsnav.WheelspeedFilter, 5), (wsnav.GyroFilter, 7), (wsnav.WheelspeedEquivalentFilter, 4), (wsnav.GyroEquivalentFilter, 6)):
+    for cls, n in ((wsnav.WheelspeedFilter, 6), (wsnav.GyroFilter, 7), (wsnav.WheelspeedEquivalentFilter, 4), (wsnav.GyroEquivalentFilter, 6)):
         f = cls()
         assert f.state is None and f.covariance is None and f.estimate() is None
         assert len(f.state_names) == n and f.name in wsnav.FILTERS

@@ -94,7 +94,7 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 #: The filters ``run(filter=...)`` takes (``wsnav.FILTERS`` at run time).
-FilterName = Literal["wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"]
+FilterName = Literal["fused", "wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"]
 ConfigLike = Union[None, PathLike, Mapping[str, Any]]
 CalibrationLike = Union[None, PathLike, Mapping[str, Any]]
 

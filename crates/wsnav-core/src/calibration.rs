@@ -3,8 +3,9 @@
 //! calibrating again from nominal values.
 //!
 //! Plain data, no allocation. [`Calibration::to_bytes`] / [`Calibration::from_bytes`] give a
-//! versioned, checksummed 131-byte encoding for firmware flash; the optional `serde` feature
-//! gives its JSON form.
+//! versioned, checksummed 147-byte encoding for firmware flash (version 2, with the effective
+//! track; the 131 bytes of version 1, without it, still decode); the optional `serde` feature
+//! gives its JSON form (whose `track` may be absent, as in files written before it existed).
 //!
 //! A warm start does not trust the calibration blindly: its covariance is inflated for the time
 //! since it was taken and for what changes between drives (tyre temperature and load, the gyro's
@@ -80,6 +81,16 @@ impl GyroCalibration {
     }
 }
 
+/// The effective rear track of a calibration (wheel-speed and fused filters).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct TrackCalibration {
+    /// The effective track (m): what the wheel difference's yaw rate divides by (eq. 26).
+    pub track_m: f64,
+    /// Its variance (m^2).
+    pub variance_m2: f64,
+}
+
 /// A vehicle's calibration; see the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -98,15 +109,23 @@ pub struct Calibration {
     pub radius_covariance_m2: [[f64; 2]; 2],
     /// The gyro's scale and bias, from a gyro filter.
     pub gyro: Option<GyroCalibration>,
+    /// The effective track, from a filter that learns it.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub track: Option<TrackCalibration>,
 }
 
 /// Encoding magic, then the version.
 const MAGIC: &[u8; 4] = b"WSNC";
-const VERSION: u8 = 1;
+const VERSION: u8 = 2;
+/// Flag bits of the encoding: a gyro part, a track part.
+const HAS_GYRO: u8 = 1;
+const HAS_TRACK: u8 = 2;
 
 impl Calibration {
-    /// Length of [`Calibration::to_bytes`].
-    pub const ENCODED_LEN: usize = 131;
+    /// Length of [`Calibration::to_bytes`] (version 2).
+    pub const ENCODED_LEN: usize = 147;
+    /// Length of the version 1 encoding (no track), which [`Calibration::from_bytes`] reads too.
+    pub const ENCODED_LEN_V1: usize = 131;
 
     /// Check that every value is finite and physical; the error names the field.
     pub fn validate(&self) -> Result<()> {
@@ -143,16 +162,27 @@ impl Calibration {
                 });
             }
         }
+        if let Some(t) = &self.track
+            && !(t.track_m.is_finite() && t.track_m > 0.1 && t.track_m < 10.0 && t.variance_m2 >= 0.0)
+        {
+            return Err(Error::InvalidConfig {
+                field: "calibration track",
+                reason: "must be in (0.1, 10) m with a non-negative variance",
+            });
+        }
         Ok(())
     }
 
-    /// The versioned byte encoding: magic `WSNC`, version, flags, the vehicle id, every value
-    /// little-endian, and a CRC-32 of all that.
+    /// The versioned byte encoding: magic `WSNC`, version (2), flags (bit 0 a gyro part, bit 1
+    /// a track part), the vehicle id, every value little-endian (radii, gyro, track: absent
+    /// parts as NaN), and a CRC-32 of all that.
     pub fn to_bytes(&self) -> [u8; Self::ENCODED_LEN] {
         let mut out = [0u8; Self::ENCODED_LEN];
         let mut w = Writer { out: &mut out, at: 0 };
         w.bytes(MAGIC);
-        w.bytes(&[VERSION, u8::from(self.gyro.is_some()), self.vehicle.len]);
+        let flags =
+            if self.gyro.is_some() { HAS_GYRO } else { 0 } | if self.track.is_some() { HAS_TRACK } else { 0 };
+        w.bytes(&[VERSION, flags, self.vehicle.len]);
         w.bytes(&self.vehicle.bytes);
         w.bytes(&self.stamp_ns.to_le_bytes());
         let c = &self.radius_covariance_m2;
@@ -168,25 +198,35 @@ impl Calibration {
         for v in [g.scale, g.bias_radps, c[0][0], c[0][1], c[1][1]] {
             w.bytes(&v.to_le_bytes());
         }
+        let t = self.track.unwrap_or(TrackCalibration { track_m: f64::NAN, variance_m2: f64::NAN });
+        for v in [t.track_m, t.variance_m2] {
+            w.bytes(&v.to_le_bytes());
+        }
         let crc = crc32(&w.out[..w.at]);
         w.bytes(&crc.to_le_bytes());
         out
     }
 
-    /// Decode [`Calibration::to_bytes`]: a wrong length, magic, version or checksum, or values
-    /// out of range, is an error that says which.
+    /// Decode [`Calibration::to_bytes`] (version 2) or a version 1 encoding (no track): a wrong
+    /// length, magic, version or checksum, or values out of range, is an error that says which.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         let bad = |reason| Error::InvalidConfig { field: "calibration bytes", reason };
-        if bytes.len() != Self::ENCODED_LEN {
-            return Err(bad("not 131 bytes long"));
-        }
-        if &bytes[..4] != MAGIC {
+        if bytes.len() < 5 || &bytes[..4] != MAGIC {
             return Err(bad("no WSNC magic"));
         }
-        if bytes[4] != VERSION {
-            return Err(bad("unknown version"));
+        let length = match bytes[4] {
+            1 => Self::ENCODED_LEN_V1,
+            VERSION => Self::ENCODED_LEN,
+            _ => return Err(bad("unknown version")),
+        };
+        if bytes.len() != length {
+            return Err(bad(if length == Self::ENCODED_LEN {
+                "not 147 bytes long (version 2)"
+            } else {
+                "not 131 bytes long (version 1)"
+            }));
         }
-        let (body, crc) = bytes.split_at(Self::ENCODED_LEN - 4);
+        let (body, crc) = bytes.split_at(length - 4);
         if crc32(body).to_le_bytes() != crc {
             return Err(bad("checksum mismatch"));
         }
@@ -200,11 +240,17 @@ impl Calibration {
         let mut f = || f64::from_le_bytes(r.take::<8>());
         let (radius_right_m, radius_left_m, rr, rl, ll) = (f(), f(), f(), f(), f());
         let (scale, bias_radps, ss, sb, bb) = (f(), f(), f(), f(), f());
-        let gyro = (bytes[5] & 1 == 1).then_some(GyroCalibration {
+        let gyro = (bytes[5] & HAS_GYRO != 0).then_some(GyroCalibration {
             scale,
             bias_radps,
             state_covariance: [[ss, sb], [sb, bb]],
         });
+        let track = if length == Self::ENCODED_LEN {
+            let (track_m, variance_m2) = (f(), f());
+            (bytes[5] & HAS_TRACK != 0).then_some(TrackCalibration { track_m, variance_m2 })
+        } else {
+            None
+        };
         let calibration = Self {
             vehicle,
             stamp_ns,
@@ -212,6 +258,7 @@ impl Calibration {
             radius_left_m,
             radius_covariance_m2: [[rr, rl], [rl, ll]],
             gyro,
+            track,
         };
         calibration.validate()?;
         Ok(calibration)
@@ -313,6 +360,7 @@ mod tests {
                 bias_radps: 0.004,
                 state_covariance: [[1e-6, 1e-9], [1e-9, 1e-8]],
             }),
+            track: Some(TrackCalibration { track_m: 1.5731, variance_m2: 4e-6 }),
         }
     }
 
@@ -322,7 +370,29 @@ mod tests {
         assert_eq!(Calibration::from_bytes(&c.to_bytes()).unwrap(), c);
         let no_gyro = Calibration { gyro: None, vehicle: VehicleId::default(), ..c };
         assert_eq!(Calibration::from_bytes(&no_gyro.to_bytes()).unwrap(), no_gyro);
+        let no_track = Calibration { track: None, ..c };
+        assert_eq!(Calibration::from_bytes(&no_track.to_bytes()).unwrap(), no_track);
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926); // the standard check value
+    }
+
+    #[test]
+    fn version_1_bytes_still_decode_without_a_track() {
+        // Version 1: the same layout without the track's 16 bytes (what firmware flashed before).
+        let c = Calibration { track: None, ..sample() };
+        let v2 = c.to_bytes();
+        let mut v1 = [0u8; Calibration::ENCODED_LEN_V1];
+        v1[..Calibration::ENCODED_LEN_V1 - 4].copy_from_slice(&v2[..Calibration::ENCODED_LEN_V1 - 4]);
+        v1[4] = 1;
+        let crc = crc32(&v1[..Calibration::ENCODED_LEN_V1 - 4]);
+        v1[Calibration::ENCODED_LEN_V1 - 4..].copy_from_slice(&crc.to_le_bytes());
+        assert_eq!(Calibration::from_bytes(&v1).unwrap(), c);
+        // A version 1 header on version 2 bytes (or the other way round) is refused, not misread.
+        let mut wrong = v2;
+        wrong[4] = 1;
+        assert!(Calibration::from_bytes(&wrong).is_err());
+        let mut wrong = v1;
+        wrong[4] = 2;
+        assert!(Calibration::from_bytes(&wrong).is_err());
     }
 
     #[test]
@@ -332,7 +402,8 @@ mod tests {
             Err(Error::InvalidConfig { reason, .. }) => reason,
             other => panic!("{other:?}"),
         };
-        assert_eq!(reason(&good[..100]), "not 131 bytes long");
+        assert_eq!(reason(&good[..100]), "not 147 bytes long (version 2)");
+        assert_eq!(reason(&good[..3]), "no WSNC magic");
         let mut b = good;
         b[0] = b'X';
         assert_eq!(reason(&b), "no WSNC magic");

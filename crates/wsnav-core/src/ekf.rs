@@ -97,7 +97,7 @@ impl<const N: usize> Ekf<N> {
     }
 
     /// Overwrite the state without touching the covariance (the mean of a time update whose
-    /// covariance part is applied later, see `predict_top_rows`).
+    /// covariance part is applied later, see `predict_rows`).
     pub fn set_state(&mut self, state: &SVector<f64, N>) -> Result<()> {
         if !all_finite(state) {
             return Err(Error::NonFinite { field: "state" });
@@ -205,28 +205,40 @@ impl<const N: usize> Ekf<N> {
         Ok(())
     }
 
-    /// Time update for a transition that is the identity except in its first `K` rows (the
-    /// navigation filters' case: only east, north and yaw depend on other states), with a
-    /// diagonal `Q`. Gives the same result as [`Ekf::predict`] at a fraction of the cost:
-    /// `P_tt = A F_t^T`, `P_tr = A_r`, `P_rr` unchanged, with `A = F_t P`.
-    pub fn predict_top_rows<const K: usize>(
+    /// Time update for a transition that is the identity except in the `K` rows `rows` (the
+    /// navigation filters' case: only east, north and yaw, and in the fused layout the
+    /// wheel-heading offset, depend on other states), with a diagonal `Q` plus, optionally, one
+    /// covariance `(i, j, q_ij)` between two states' noise. Gives the same result as
+    /// [`Ekf::predict`] at a fraction of the cost: with `F_s` those rows and `A = F_s P`,
+    /// `P_ss = A F_s^T`, `P_sr = A_r`, `P_rr` unchanged. `rows` must be distinct and below `N`.
+    pub fn predict_rows<const K: usize>(
         &mut self,
         next_state: &SVector<f64, N>,
-        top_rows: &SMatrix<f64, K, N>,
+        rows: &[usize; K],
+        transition_rows: &SMatrix<f64, K, N>,
         process_noise_diagonal: &SVector<f64, N>,
+        process_noise_covariance: Option<(usize, usize, f64)>,
     ) -> Result<()> {
-        if K > N {
-            return Err(Error::InvalidConfig { field: "predict_top_rows", reason: "K exceeds N" });
+        let distinct = rows.iter().enumerate().all(|(a, &i)| i < N && !rows[..a].contains(&i));
+        if !distinct {
+            return Err(Error::InvalidConfig {
+                field: "predict_rows",
+                reason: "rows must be distinct states",
+            });
         }
-        if !all_finite(next_state) || !all_finite(top_rows) || !all_finite(process_noise_diagonal) {
+        if !all_finite(next_state) || !all_finite(transition_rows) || !all_finite(process_noise_diagonal) {
             return Err(Error::NonFinite { field: "prediction" });
         }
-        let a = top_rows * self.covariance; // K x N
-        let top = a * top_rows.transpose(); // K x K
+        let a = transition_rows * self.covariance; // K x N
+        let block = a * transition_rows.transpose(); // K x K
+        let slot = |j: usize| rows.iter().position(|&i| i == j);
         let mut p = self.covariance;
-        for i in 0..K {
+        for (s, &i) in rows.iter().enumerate() {
             for j in 0..N {
-                let v = if j < K { top[(i, j)] } else { a[(i, j)] };
+                let v = match slot(j) {
+                    Some(t) => block[(s, t)],
+                    None => a[(s, j)],
+                };
                 p[(i, j)] = v;
                 p[(j, i)] = v;
             }
@@ -234,14 +246,21 @@ impl<const N: usize> Ekf<N> {
         for i in 0..N {
             p[(i, i)] += process_noise_diagonal[i];
         }
+        if let Some((i, j, q)) = process_noise_covariance.filter(|&(i, j, _)| i < N && j < N && i != j) {
+            if !q.is_finite() {
+                return Err(Error::NonFinite { field: "prediction" });
+            }
+            p[(i, j)] += q;
+            p[(j, i)] += q;
+        }
         symmetrise(&mut p);
         if !all_finite(&p) {
             return Err(Error::Numerical { step: "covariance prediction" });
         }
         self.record_motion(|link| {
-            let top = top_rows * *link;
-            for i in 0..K {
-                link.row_mut(i).copy_from(&top.row(i));
+            let moved = transition_rows * *link;
+            for (s, &i) in rows.iter().enumerate() {
+                link.row_mut(i).copy_from(&moved.row(s));
             }
         });
         self.state = *next_state;
@@ -364,9 +383,26 @@ mod tests {
         dense.predict(&x, &f, &Matrix5::from_diagonal(&q)).unwrap();
         let mut sparse = Ekf::new(Vector5::zeros(), p0).unwrap();
         let top: SMatrix<f64, 3, 5> = f.fixed_rows::<3>(0).into_owned();
-        sparse.predict_top_rows(&x, &top, &q).unwrap();
+        sparse.predict_rows(&x, &[0, 1, 2], &top, &q, None).unwrap();
         assert!((dense.covariance() - sparse.covariance()).norm() < 1e-12);
         assert_eq!(dense.state(), sparse.state());
+        // Rows anywhere (the fused layout's offset is the last state), with a noise covariance.
+        f[(4, 3)] = 0.2;
+        f[(4, 0)] = 0.0;
+        let mut q_full = Matrix5::from_diagonal(&q);
+        q_full[(2, 4)] = -5e-5;
+        q_full[(4, 2)] = -5e-5;
+        let mut dense = Ekf::new(Vector5::zeros(), p0).unwrap();
+        dense.predict(&x, &f, &q_full).unwrap();
+        let mut sparse = Ekf::new(Vector5::zeros(), p0).unwrap();
+        let mut rows = SMatrix::<f64, 4, 5>::zeros();
+        for (s, i) in [0, 1, 2, 4].into_iter().enumerate() {
+            rows.set_row(s, &f.row(i));
+        }
+        sparse.predict_rows(&x, &[0, 1, 2, 4], &rows, &q, Some((2, 4, -5e-5))).unwrap();
+        assert!((dense.covariance() - sparse.covariance()).norm() < 1e-12);
+        let twice = sparse.predict_rows(&x, &[0, 0, 2, 4], &rows, &q, None);
+        assert!(matches!(twice, Err(Error::InvalidConfig { .. })));
     }
 
     #[test]

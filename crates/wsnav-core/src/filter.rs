@@ -49,9 +49,11 @@ mod jacobians;
 mod latency;
 pub mod linear;
 pub mod model;
+mod noise;
 pub mod observation;
 pub(crate) mod transition;
 mod warm;
+mod wheel_noise;
 mod wheels;
 mod window;
 
@@ -60,9 +62,12 @@ use nalgebra::SVector;
 pub use config::{Config, Tuning, Vehicle};
 pub use estimate::{Estimate, Outcome, Stats};
 use model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
-pub use model::{Gyro, GyroEquivalent, Model, Wheelspeed, WheelspeedEquivalent};
+pub use model::{Fused, Gyro, GyroEquivalent, Model, Wheelspeed, WheelspeedEquivalent};
+pub use noise::GyroNoise;
 use observation::Motion;
 use transition::{DEFERRED_STEPS, DeferredTransition, flush};
+#[cfg(feature = "alloc")]
+pub(crate) use warm::calibration_of;
 use window::{Angles, RateWindow, SpeedWindow};
 
 use crate::calibration::Calibration;
@@ -71,14 +76,18 @@ use crate::error::{Error, Result};
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped, WheelSample};
 
-/// The paper's wheel-speed heading filter (section 4).
-pub type WheelspeedFilter = Filter<5, Wheelspeed>;
+/// The paper's wheel-speed heading filter (section 4), with the effective track learnt.
+pub type WheelspeedFilter = Filter<6, Wheelspeed>;
 /// The paper's gyro filter with scale and bias (section 5).
 pub type GyroFilter = Filter<7, Gyro>;
 /// Baseline: wheel-speed heading with one equivalent radius (eq. 46-47).
 pub type WheelspeedEquivalentFilter = Filter<4, WheelspeedEquivalent>;
 /// Baseline: gyro filter with one equivalent radius (eq. 46-47).
 pub type GyroEquivalentFilter = Filter<6, GyroEquivalent>;
+/// The fused filter (beyond the paper): heading from the gyro and the wheels together, each
+/// weighted by its learnt noise, with the radii, the gyro's scale and bias and the effective
+/// track ([`model::FusedHeading`]).
+pub type FusedFilter = Filter<9, Fused>;
 
 /// A gyro older than this no longer drives heading; the gyro models fall back to the wheels.
 const GYRO_STALE_NS: i64 = 500_000_000;
@@ -87,6 +96,10 @@ const GNSS_USED_NS: i64 = 1_000_000_000;
 /// A wheel clock that jumps back by more than this was reset (a new log, a device reboot): the
 /// filter re-anchors its clocks and keeps its state and calibration.
 const CLOCK_RESET_NS: i64 = 1_000_000_000;
+/// The least wheel heading noise the fused filter learns (rad/sqrt(m)): a perfect road.
+const MIN_WHEEL_HEADING_RAD_PER_SQRT_M: f64 = 1e-5;
+/// A GNSS course rate this old still gives the turn of the wheel yaw's partial in the track (ns).
+const TURN_FROM_COURSE_NS: i64 = 2_000_000_000;
 /// Wheels without a tick for this long mean the car is standing (ns).
 const STANDING_NS: i64 = 200_000_000;
 /// Over a wheel gap, position opens up as if the car drove this fast (m/s)...
@@ -168,9 +181,9 @@ pub struct Filter<const N: usize, M: Model> {
     last_velocity_ns: Option<i64>,
     gyro_health: health::GyroHealth,
     wheel_health: wheels::WheelHealth,
-    /// The latest GNSS course: its stamp, the course (rad) and the rate since the one before
-    /// (rad/s), for a wheel that has stuck where no gyro gives yaw.
-    course_rate: Option<(i64, f64, f64)>,
+    /// The GNSS course's rate: for a wheel that has stuck where no gyro gives yaw, and the turn
+    /// of the wheel yaw's partial in a learnt track.
+    course_rate: gnss::CourseRate,
     /// GNSS courses in a row that pointed opposite the predicted one.
     reversed_courses: u32,
     /// Distance driven since the car last stood (m); infinite before it was seen standing.
@@ -180,6 +193,14 @@ pub struct Filter<const N: usize, M: Model> {
     segments: [Option<Segment<N>>; 2],
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,
+    /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
+    wheel_noise: wheel_noise::WheelNoise,
+    /// What the wheels turned beyond the gyro since the start (rad), never corrected, and the
+    /// distance driven (m): [`wheel_noise`]'s samples.
+    wheels_beyond_gyro_rad: f64,
+    travelled_m: f64,
+    /// The gyro's white noise, learnt from its samples.
+    gyro_noise: noise::GyroNoiseSums,
     /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
     latency: latency::LatencyScan,
     latency_applied_s: f64,
@@ -222,11 +243,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
             last_velocity_ns: None,
             gyro_health: health::GyroHealth::default(),
             wheel_health: wheels::WheelHealth::default(),
-            course_rate: None,
+            course_rate: gnss::CourseRate::default(),
             reversed_courses: 0,
             travel_since_standing_m: f64::INFINITY,
             segments: [None; 2],
             heading_noise: adaptive::HeadingNoise::default(),
+            wheel_noise: wheel_noise::WheelNoise::default(),
+            wheels_beyond_gyro_rad: 0.0,
+            travelled_m: 0.0,
+            gyro_noise: noise::GyroNoiseSums::default(),
             latency: latency::LatencyScan::default(),
             latency_applied_s: 0.0,
             warm: None,
@@ -258,6 +283,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Counters and innovation statistics.
     pub fn stats(&self) -> &Stats {
         &self.stats
+    }
+
+    /// The gyro's white noise, learnt from the samples pushed (after ten evenly spaced ones).
+    pub fn gyro_noise(&self) -> Option<GyroNoise> {
+        self.gyro_noise.estimate()
     }
 
     /// The GNSS velocity's latency against the wheels (s), once the fit is clear, and what is
@@ -304,7 +334,17 @@ impl<const N: usize, M: Model> Filter<N, M> {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
             gyro_radps: gyro.map(|g| GyroTurn { angle_rad: g.held_radps, bias_s: 1.0 }),
             track_m,
+            turn_radps: self.turn_radps(),
         }
+    }
+
+    /// The yaw rate (rad/s) measured apart from the wheels, for the wheel yaw's partial in a
+    /// learnt track ([`model::wheel_yaw`]): the GNSS course's rate since the course before
+    /// (held between courses, as recent as [`TURN_FROM_COURSE_NS`]; gyro models take the
+    /// gyro's turn where they propagate).
+    fn turn_radps(&self) -> Option<f64> {
+        let now = self.time_ns()?;
+        self.course_rate.rate.filter(|(t, _)| now.saturating_sub(*t) <= TURN_FROM_COURSE_NS).map(|(_, r)| r)
     }
 
     /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window.
@@ -337,6 +377,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Err(Error::OutOfRange { field: "gyro yaw rate", value: yaw_rate_radps });
         }
         let wheel_ns = self.time_ns().unwrap_or(i64::MIN);
+        self.gyro_noise.push(stamp_ns, yaw_rate_radps);
         match self.gyro.as_mut() {
             None => {
                 self.gyro = Some(GyroClock {
@@ -481,11 +522,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
             let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(&x, M::HEADING, &g)).map_or_else(
                 || {
                     stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s;
-                    self.course_rate.map_or(0.0, |(_, _, rate)| rate * dt_s)
+                    self.course_rate.rate.map_or(0.0, |(_, rate)| rate * dt_s)
                 },
                 |y| y.value,
             );
-            let track = self.config.vehicle.track_m;
+            let track = model::track::<M, N>(&x, self.config.vehicle.track_m);
             turn = self.wheel_health.repair(&turn, model::radii::<M, N>(&x), track, d_yaw);
         }
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
@@ -556,7 +597,22 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 ekf.reset_block(&[YAW], opened)?;
             }
         }
+        // The wheels did not see the gap: their heading starts again from the filter's.
+        self.restart_wheel_heading_here()?;
         Ok(Outcome::Propagated)
+    }
+
+    /// The fused filter's wheel heading starts again from the filter's (after a gap, a change of
+    /// direction): see [`model::FusedHeading`].
+    fn restart_wheel_heading_here(&mut self) -> Result<()> {
+        let Some(i) = M::WHEEL_OFFSET else { return Ok(()) };
+        let level = self.wheel_level_variance();
+        if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
+            Self::restart_wheel_heading(ekf, i, level)?;
+            self.stats.wheel_heading_restarts += 1;
+        }
+        self.wheel_noise.break_chain();
+        Ok(())
     }
 
     /// The car sets off (or the filter initialises): a new stretch of driving begins here.
@@ -587,12 +643,27 @@ impl<const N: usize, M: Model> Filter<N, M> {
         extra_yaw_variance: f64,
     ) -> Result<()> {
         let track = self.config.vehicle.track_m;
+        let gyro_variance_per_s = self.gyro_heading_variance_per_s();
+        let wheel_variance_per_m = self.wheel_heading_variance_per_m();
+        let turn_radps = self.turn_radps();
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let x = *ekf.state();
         let ds = model::travel::<M, N>(&x, turn); // eq. 27 * dt
-        let (d_yaw, gyro_heading) = model::yaw::<M, N>(&x, turn, gyro.as_ref(), track); // eq. 26 or 39-41
+        let turned = turn_radps.map(|r| r * dt_s);
+        let (d_yaw, gyro_heading) = model::yaw::<M, N>(&x, turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
+        // Fused: the wheel-heading offset moves by what the wheels turned beyond the gyro (eq. 26
+        // minus eq. 39-41, the wheels' partial in the track at the gyro's turn); when the wheels
+        // drive heading, the two are one.
+        let offset = M::WHEEL_OFFSET.map(|i| {
+            let increment = if gyro_heading {
+                model::wheel_yaw::<M, N>(&x, turn, track, Some(d_yaw.value)) - d_yaw
+            } else {
+                linear::Lin::constant(0.0)
+            };
+            (i, increment)
+        });
         let moved = turn.left_rad != 0.0 || turn.right_rad != 0.0;
-        let (mut next, f) = transition::step(&x, &ds, &d_yaw, moved);
+        let (mut next, f) = transition::step(&x, &ds, &d_yaw, offset.as_ref().map(|(i, d)| (*i, d)), moved);
         let mut q = transition::process_noise::<M, N>(&self.config.tuning, dt_s, ds.value, gyro_heading);
         // Standing, the gyro's step is nothing (the car cannot turn): neither is its heading noise.
         let standing = gyro.is_some_and(|g| g.angle_rad == 0.0 && g.bias_s == 0.0);
@@ -602,17 +673,65 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if !gyro_heading {
             q[YAW] *= self.heading_noise.scale();
         }
+        let mut q_yaw_offset = 0.0;
+        if let Some((i, _)) = offset
+            && gyro_heading
+            && !standing
+        {
+            // psi takes the gyro's noise, psi_w = psi + d the wheels' (model::FusedHeading).
+            let q_gyro = gyro_variance_per_s * dt_s;
+            let q_wheels = wheel_variance_per_m.map_or_else(
+                || transition::wheel_heading_variance(&self.config.tuning, ds.value),
+                |q| q * ds.value.abs(),
+            );
+            q[YAW] = q_gyro;
+            q[i] = q_wheels + q_gyro;
+            q_yaw_offset = -q_gyro;
+        }
         q[YAW] += extra_yaw_variance;
         if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);
         }
         ekf.set_state(&next)?;
-        let deferred = self.deferred.get_or_insert_with(DeferredTransition::identity);
+        let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::identity(M::WHEEL_OFFSET));
         deferred.then(&f, &q);
+        if let Some((_, increment)) = &offset {
+            deferred.then_offset(&increment.grad, q_yaw_offset);
+            self.wheels_beyond_gyro_rad += increment.value;
+            self.travelled_m += ds.value.abs();
+        }
         if deferred.steps >= DEFERRED_STEPS {
             flush(&mut self.ekf, &mut self.deferred)?;
         }
         Ok(())
+    }
+
+    /// The fused filter's wheel heading noise (rad^2/m): learnt ([`wheel_noise`], with the
+    /// gyro's own angle random walk taken off) once enough driving was seen, times
+    /// [`Tuning::fused_wheel_noise_factor`], at least [`MIN_WHEEL_HEADING_RAD_PER_SQRT_M`] squared.
+    fn wheel_heading_variance_per_m(&self) -> Option<f64> {
+        let gyro = self
+            .gyro_random_walk_per_s()
+            .unwrap_or_else(|| sq(self.config.tuning.process_yaw_gyro_rad_per_sqrt_s));
+        let floor = sq(MIN_WHEEL_HEADING_RAD_PER_SQRT_M);
+        self.wheel_noise.variance_per_m(gyro, floor).map(|q| q * self.config.tuning.fused_wheel_noise_factor)
+    }
+
+    /// The angle random walk of the gyro's white noise learnt from its samples (rad^2/s), once
+    /// [`noise::SAMPLES_TO_TRUST`] were seen.
+    fn gyro_random_walk_per_s(&self) -> Option<f64> {
+        let n = self.gyro_noise.estimate().filter(|n| n.samples >= noise::SAMPLES_TO_TRUST)?;
+        Some(sq(n.noise_radps) / n.rate_hz)
+    }
+
+    /// The fused filter's gyro heading noise (rad^2/s): the learnt angle random walk
+    /// ([`Filter::gyro_random_walk_per_s`]) times [`Tuning::fused_gyro_noise_factor`], at least
+    /// the floor; the tuned [`Tuning::process_yaw_gyro_rad_per_sqrt_s`] before enough samples.
+    fn gyro_heading_variance_per_s(&self) -> f64 {
+        let t = &self.config.tuning;
+        self.gyro_random_walk_per_s().map_or(sq(t.process_yaw_gyro_rad_per_sqrt_s), |q| {
+            (q * t.fused_gyro_noise_factor).max(sq(t.fused_gyro_noise_floor_rad_per_sqrt_s))
+        })
     }
 
     /// The smoother's hook ([`crate::smoother`]): the EKF it records on, and the wheel steps whose
@@ -672,6 +791,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             radius_right_m,
             gyro_scale: scale_bias.map(|s| s.0),
             gyro_bias_radps: scale_bias.map(|s| s.1),
+            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], libm::sqrt(p[(i, i)]))),
             gnss_used: self.last_gnss_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= GNSS_USED_NS),
             sigma_east_north_m: [libm::sqrt(p[(EAST, EAST)]), libm::sqrt(p[(NORTH, NORTH)])],
             sigma_yaw_rad: libm::sqrt(p[(YAW, YAW)]),

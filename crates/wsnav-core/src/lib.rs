@@ -94,9 +94,9 @@ pub mod session;
 pub mod smoother;
 pub mod tyre;
 
-pub use calibration::{Calibration, GyroCalibration, VehicleId};
+pub use calibration::{Calibration, GyroCalibration, TrackCalibration, VehicleId};
 pub use error::{Error, Result};
 pub use filter::{
-    Config, Estimate, Filter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
+    Config, Estimate, Filter, FusedFilter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
     WheelspeedEquivalentFilter, WheelspeedFilter,
 };

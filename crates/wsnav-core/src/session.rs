@@ -10,13 +10,14 @@ use libm::{atan2, hypot};
 
 use crate::calibration::Calibration;
 use crate::error::{Error, Result};
+pub use crate::filter::GyroNoise;
 use crate::filter::{Config, Estimate, Outcome, Stats};
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped};
 use crate::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
 use crate::tyre::{RadiiSample, TyreConfig, TyreEvents, TyreMonitor};
 
-/// `match` over the four filters of an [`AnyFilter`], binding each as `$f`.
+/// `match` over the filters of an [`AnyFilter`], binding each as `$f`.
 macro_rules! each {
     ($self:expr, $f:ident => $body:expr) => {
         match $self {
@@ -24,6 +25,7 @@ macro_rules! each {
             AnyFilter::Gyro($f) => $body,
             AnyFilter::WheelspeedEquivalent($f) => $body,
             AnyFilter::GyroEquivalent($f) => $body,
+            AnyFilter::Fused($f) => $body,
         }
     };
 }
@@ -129,60 +131,6 @@ pub struct Refusals {
 /// The measurement kinds, in [`Measurement::rank`] order, as [`Summary::refused`] indexes them.
 pub const MEASUREMENT_KINDS: [&str; 4] = ["wheels", "gyro", "gnss_fix", "gnss_velocity"];
 
-/// A gyro's white noise, estimated from the log itself: the variance of second differences of
-/// consecutive samples is `6 sigma^2` (the signal's own curvature over two sample periods is far
-/// smaller), so no standstill is needed.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GyroNoise {
-    /// White noise per sample, 1-sigma (rad/s).
-    pub noise_radps: f64,
-    /// Mean sample rate (Hz).
-    pub rate_hz: f64,
-    /// Samples the estimate is over.
-    pub samples: u64,
-}
-
-impl GyroNoise {
-    /// Its angle random walk over `duration_s` ([`crate::analysis::angle_random_walk_rad`]).
-    pub fn angle_random_walk_rad(&self, duration_s: f64) -> f64 {
-        crate::analysis::angle_random_walk_rad(self.noise_radps, self.rate_hz, duration_s)
-    }
-}
-
-/// Streaming sums for [`GyroNoise`].
-#[derive(Clone, Copy, Debug, Default)]
-struct GyroNoiseSums {
-    /// The last two samples (stamp, rate).
-    last: [Option<(i64, f64)>; 2],
-    second_differences_sq: f64,
-    intervals_s: f64,
-    n: u64,
-}
-
-impl GyroNoiseSums {
-    fn push(&mut self, stamp_ns: i64, rate_radps: f64) {
-        if let [Some((t1, r1)), Some((t2, r2))] = self.last {
-            let (a, b) = (t2.saturating_sub(t1), stamp_ns.saturating_sub(t2));
-            // Evenly spaced samples only (within 20 %): gaps are no measure of noise.
-            if a > 0 && b > 0 && (a - b).abs() * 5 <= a {
-                let d = rate_radps - 2.0 * r2 + r1;
-                self.second_differences_sq += d * d;
-                self.intervals_s += b as f64 * 1e-9;
-                self.n += 1;
-            }
-        }
-        self.last = [self.last[1], Some((stamp_ns, rate_radps))];
-    }
-
-    fn estimate(&self) -> Option<GyroNoise> {
-        (self.n >= 10).then(|| GyroNoise {
-            noise_radps: libm::sqrt(self.second_differences_sq / self.n as f64 / 6.0),
-            rate_hz: self.n as f64 / self.intervals_s,
-            samples: self.n,
-        })
-    }
-}
-
 /// What a session did, at any moment.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Summary {
@@ -243,7 +191,6 @@ pub struct Session {
     /// The frame of the outputs' east and north: the filter's first (the configured origin or
     /// the first fix). The filter's own frame moves with the car on long drives.
     output_frame: Option<EnuFrame>,
-    gyro_noise: GyroNoiseSums,
     summary: Summary,
     /// The recorder of the forward pass, once smoothing is enabled.
     #[cfg(feature = "alloc")]
@@ -283,7 +230,6 @@ impl Session {
             last_course: None,
             last_output: None,
             output_frame: None,
-            gyro_noise: GyroNoiseSums::default(),
             #[cfg(feature = "alloc")]
             smoother: None,
             tyres: None,
@@ -332,7 +278,7 @@ impl Session {
             last: self.filter.estimate(),
             calibration: self.filter.calibration(),
             origin: self.filter.frame().map(EnuFrame::origin),
-            gyro_noise: self.gyro_noise.estimate(),
+            gyro_noise: self.filter.gyro_noise(),
             gnss_velocity_latency_s: self.filter.gnss_velocity_latency_s(),
             ..self.summary
         }
@@ -366,11 +312,6 @@ impl Session {
         step.output = None;
         step.error = None;
         step.tyre_events.clear();
-        if let Measurement::Gyro { yaw_rate_radps } = m.value
-            && yaw_rate_radps.is_finite()
-        {
-            self.gyro_noise.push(m.stamp_ns, yaw_rate_radps);
-        }
         if is_gnss && self.options.reference == Reference::Gnss {
             step.error = self.gnss_reference(m);
         }
@@ -513,7 +454,8 @@ impl Session {
         each!(&mut self.filter, f => s.observe(f, true));
         let vehicle = self.filter.config().vehicle.id;
         match self.filter {
-            AnyFilter::Wheelspeed(_) => s.smooth::<5, crate::filter::Wheelspeed>(vehicle),
+            AnyFilter::Wheelspeed(_) => s.smooth::<6, crate::filter::Wheelspeed>(vehicle),
+            AnyFilter::Fused(_) => s.smooth::<9, crate::filter::Fused>(vehicle),
             AnyFilter::Gyro(_) => s.smooth::<7, crate::filter::Gyro>(vehicle),
             AnyFilter::WheelspeedEquivalent(_) => s.smooth::<4, crate::filter::WheelspeedEquivalent>(vehicle),
             AnyFilter::GyroEquivalent(_) => s.smooth::<6, crate::filter::GyroEquivalent>(vehicle),

@@ -49,12 +49,12 @@ use nalgebra::{Cholesky, SMatrix, SVector};
 use crate::calibration::Calibration;
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
-use crate::filter::model::{Heading as _, YAW, radii_covariance};
+use crate::filter::model::{Heading as _, YAW};
 use crate::filter::transition::DeferredTransition;
 use crate::filter::{Filter, Model, wrap_angle};
 use crate::geo::{EnuFrame, Geodetic};
 use crate::session::{Output, StateSnapshot};
-use tape::{Moment, Tape, invert_top_rows};
+use tape::{Moment, Tape};
 
 /// What the smoother kept and what it did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -293,7 +293,7 @@ impl Smoother {
         let inverse = match pending {
             Some(d) => {
                 d.apply(&mut copy).ok()?;
-                Some(invert_top_rows(d.top_rows())?)
+                Some(d.inverse()?)
             }
             None => None,
         };
@@ -455,6 +455,8 @@ impl Smoother {
             estimate.gyro_bias_radps = scale_bias.map(|s| s.1);
             estimate.sigma_east_north_m = [libm::sqrt(p[(0, 0)].max(0.0)), libm::sqrt(p[(1, 1)].max(0.0))];
             estimate.sigma_yaw_rad = libm::sqrt(p[(YAW, YAW)].max(0.0));
+            estimate.track_and_sigma_m =
+                crate::filter::model::track_index::<M>().map(|i| (x[i], libm::sqrt(p[(i, i)].max(0.0))));
             let variances = SVector::<f64, N>::from_fn(|i, _| p[(i, i)]);
             outputs.push(Output {
                 estimate,
@@ -472,16 +474,8 @@ impl Smoother {
         }
         let calibration = sum.map(|(xs, ps)| {
             let k = moments.len() as f64;
-            let (x, p) = (xs / k, ps / k);
-            let ([radius_right_m, radius_left_m], radius_covariance_m2) = radii_covariance::<M, N>(&x, &p);
-            Calibration {
-                vehicle,
-                stamp_ns: self.marks.last().map_or(0, |m| m.output.estimate.stamp_ns),
-                radius_right_m,
-                radius_left_m,
-                radius_covariance_m2,
-                gyro: M::Heading::calibration(&x, &p, M::HEADING),
-            }
+            let stamp_ns = self.marks.last().map_or(0, |m| m.output.estimate.stamp_ns);
+            crate::filter::calibration_of::<M, N>(vehicle, stamp_ns, &(xs / k), &(ps / k))
         });
         Ok(Smoothed {
             outputs,

@@ -60,7 +60,7 @@ pub fn write(path: &Path, calibration: &Calibration) -> Result<(), Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wsnav_core::{GyroCalibration, VehicleId};
+    use wsnav_core::{GyroCalibration, TrackCalibration, VehicleId};
 
     fn sample() -> Calibration {
         Calibration {
@@ -74,6 +74,7 @@ mod tests {
                 bias_radps: 0.004,
                 state_covariance: [[1e-8, 0.0], [0.0, 1e-10]],
             }),
+            track: Some(TrackCalibration { track_m: 1.5731, variance_m2: 4e-6 }),
         }
     }
 
@@ -85,6 +86,16 @@ mod tests {
         let text = to_json(&c);
         assert!(text.contains("\"gyro\": null"), "{text}");
         assert_eq!(from_json(&text).unwrap(), c);
+    }
+
+    #[test]
+    fn a_calibration_written_before_the_track_still_loads() {
+        // What `run --calibration-out` wrote before the effective track was learnt: no "track".
+        let c = Calibration { track: None, ..sample() };
+        let text = to_json(&c);
+        assert!(!text.contains("track"), "{text}");
+        assert_eq!(from_json(&text).unwrap(), c);
+        assert!(to_json(&sample()).contains("\"track_m\": 1.5731"));
     }
 
     #[test]

@@ -67,6 +67,7 @@ pub fn _write_csv(
                 radius_right_m: m(6),
                 gyro_scale: opt(m(7)),
                 gyro_bias_radps: opt(m(8)),
+                track_and_sigma_m: None,
                 gnss_used: used[i],
                 sigma_east_north_m: [f64::NAN; 2],
                 sigma_yaw_rad: f64::NAN,

@@ -560,6 +560,9 @@ pub struct TruthSample {
     pub radius_left_m: f64,
     /// Momentary effective rear-right radius (m): road crown, puncture and tyre change included.
     pub radius_right_m: f64,
+    /// The gyro's bias at this instant (rad/s, `r_meas = a r + b`): its configured value plus
+    /// its random walk so far (what a dead reckoning "with the true gyro" starts from).
+    pub gyro_bias_radps: f64,
     /// Latitude of the rear-axle centre (deg, WGS-84). On the paper's tracks computed from the
     /// tangent-plane point (`east_m`, `north_m`, up 0), exactly (closed form, equal to
     /// [`EnuFrame::geodetic_from_east_north`] to 1e-12 deg and 0.1 um).
@@ -1012,6 +1015,7 @@ impl Simulator {
                     distance_m: s_m - self.s_start_m,
                     radius_left_m: self.node.radius_left_m,
                     radius_right_m: self.node.radius_right_m,
+                    gyro_bias_radps: self.gyro_bias_radps,
                     lat_deg: geo.lat_deg,
                     lon_deg: geo.lon_deg,
                     alt_m: geo.alt_m,
@@ -1042,6 +1046,7 @@ impl Simulator {
                     distance_m: s_m,
                     radius_left_m: self.node.radius_left_m,
                     radius_right_m: self.node.radius_right_m,
+                    gyro_bias_radps: self.gyro_bias_radps,
                     lat_deg: geo.lat_deg,
                     lon_deg: geo.lon_deg,
                     alt_m: geo.alt_m,
@@ -1262,6 +1267,7 @@ impl Drive {
             distance_m: lerp(a.distance_m, b.distance_m),
             radius_left_m: a.radius_left_m,
             radius_right_m: a.radius_right_m,
+            gyro_bias_radps: a.gyro_bias_radps,
             lat_deg: lerp(a.lat_deg, b.lat_deg),
             lon_deg: lerp(a.lon_deg, b.lon_deg),
             alt_m: lerp(a.alt_m, b.alt_m),
@@ -1599,7 +1605,11 @@ mod tests {
         c.gnss_rate_hz = 5.0;
         c.gyro_rate_hz = 200.0;
         let b = simulate(c).unwrap();
-        assert_eq!(a.truth, b.truth);
+        // (The gyro's bias walks per gyro sample: its truth follows the gyro's rate.)
+        let without_gyro = |d: &Drive| {
+            d.truth.iter().map(|t| TruthSample { gyro_bias_radps: 0.0, ..*t }).collect::<Vec<_>>()
+        };
+        assert_eq!(without_gyro(&a), without_gyro(&b));
         let wheels = |d: &Drive| {
             d.measurements.iter().filter(|m| matches!(m.value, M::Wheels(_))).copied().collect::<Vec<_>>()
         };

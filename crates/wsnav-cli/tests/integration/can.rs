@@ -238,7 +238,8 @@ fn gnss_in_gps_time_is_reported_loudly_and_corrected_on_request() {
         "position error after 45 s without GNSS: as recorded {good:.3} m; GNSS 18 s late {bad:.3} m ({gated} fixes gated); --time-offset 18 {given:.3} m; --time-offset auto {auto:.3} m"
     );
     assert!((given - good).abs() < 0.01 * good, "{good} {given}");
-    assert!((auto - good).abs() < 0.15 * good && bad > 3.0 * good, "{good} {auto} {bad}");
+    // The estimated offset also takes out the 20 ms of slip, so it may end closer than as recorded.
+    assert!(auto < 1.15 * good && bad > 3.0 * good, "{good} {auto} {bad}");
 }
 
 /// The count of a skip reason in the summary (`  TOPIC: N (REASON)`).

@@ -103,7 +103,7 @@ fn demo_prints_both_tables_beside_the_paper_and_writes_a_report() {
     ] {
         assert!(out.contains(needle), "missing '{needle}' in\n{out}");
     }
-    check_report(&dir, 4);
+    check_report(&dir, 5); // the fused filter, the paper's two, their equivalent-radius baselines
     let o = cli(&["demo", "--scenario", "nowhere"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("nowhere"), "{}", stderr(&o));

@@ -116,6 +116,8 @@ tuning! {
     process_yaw_gyro_rad_per_sqrt_s: "rad/sqrt(s)", 0.005, paper Some(0.02), range [0.0, 10.0];
     /// Random walk of each wheel radius.
     process_radius_m_per_sqrt_s: "m/sqrt(s)", 1.0e-6, paper Some(1.0e-6), range [0.0, 0.01];
+    /// Random walk of the effective track (wheel-speed and fused filters): tyre wear and load.
+    process_track_m_per_sqrt_s: "m/sqrt(s)", 1.0e-5, paper None, range [0.0, 0.01];
     /// Random walk of the inverse gyro scale `1/a`.
     /// Far lower than the paper's: a gyro's scale is a constant, and a wandering one costs heading in every turn.
     process_inv_gyro_scale_per_sqrt_s: "1/sqrt(s)", 1.0e-5, paper Some(5.0e-4), range [0.0, 1.0];
@@ -127,6 +129,9 @@ tuning! {
     initial_yaw_sigma_rad: "rad", 0.05, paper None, range [0.0, 3.2];
     /// Initial 1-sigma of each wheel radius around the nominal one.
     initial_radius_sigma_m: "m", 0.01, paper None, range [0.0, 0.1];
+    /// Initial 1-sigma of the effective track around the configured one (a spec sheet is cm off;
+    /// tyre scrub makes the effective track a few per cent under the geometric one).
+    initial_track_sigma_m: "m", 0.05, paper None, range [0.0, 1.0];
     /// Initial 1-sigma of `1/a`.
     initial_inv_gyro_scale_sigma: "1", 0.05, paper None, range [0.0, 0.5];
     /// Initial 1-sigma of `b/a`.
@@ -139,8 +144,17 @@ tuning! {
     speed_window_s: "s", 1.0, paper None, range [0.05, 60.0];
     /// Longest gap between two GNSS velocities inside a speed window.
     speed_window_max_s: "s", 1.05, paper None, range [0.05, 60.0];
-    /// Length of the gyro filter's wheel-differential yaw window.
+    /// Length of the gyro filter's wheel-differential yaw window (and the interval of the fused
+    /// filter's wheel-heading updates).
     yaw_window_s: "s", 0.5, paper None, range [0.01, 60.0];
+    /// Fused filter: the gyro's heading noise is its white noise learnt from the samples (second
+    /// differences), as an angle random walk, times this factor on the variance.
+    fused_gyro_noise_factor: "1", 1.0, paper None, range [0.1, 1e4];
+    /// Fused filter: the wheels' heading noise is the one learnt from how their heading and the
+    /// gyro's drift apart (per metre), times this factor on the variance.
+    fused_wheel_noise_factor: "1", 1.0, paper None, range [0.01, 1e4];
+    /// Fused filter: the least angle random walk the gyro is taken to have, however quiet.
+    fused_gyro_noise_floor_rad_per_sqrt_s: "rad/sqrt(s)", 2e-4, paper None, range [0.0, 1.0];
     /// Chi-square gate on position NIS (2 d.o.f.; 18.4 = 0.9999; infinite disables).
     position_gate_nis: "1", 18.4, paper None, range [1.0, f64::INFINITY];
     /// Chi-square gate on speed, course and yaw-window NIS (1 d.o.f.; 15.1 = 0.9999; infinite disables).
@@ -155,6 +169,8 @@ tuning! {
     warm_radius_sigma_m: "m", 3e-4, paper None, range [0.0, 0.1];
     /// Warm start: 1-sigma change of the radii's difference between drives.
     warm_differential_sigma_m: "m", 2e-5, paper None, range [0.0, 0.1];
+    /// Warm start: 1-sigma change of the effective track between drives (load, tyre pressure).
+    warm_track_sigma_m: "m", 0.005, paper None, range [0.0, 1.0];
     /// Warm start: 1-sigma change of `1/a` between drives.
     warm_inv_gyro_scale_sigma: "1", 1e-3, paper None, range [0.0, 0.5];
     /// Warm start: 1-sigma change of the gyro bias between power cycles.

@@ -101,6 +101,17 @@ pub struct Stats {
     pub last_course_nis: f64,
     /// Latest yaw-window NIS (1 d.o.f.).
     pub last_yaw_nis: f64,
+    /// Fused filter: wheel-heading updates applied (the wheels' heading taken as a heading).
+    pub wheel_heading_used: u64,
+    /// Fused filter: wheel-heading updates rejected by the gate (a bump, a slide)...
+    pub wheel_heading_gated: u64,
+    /// ...and the restarts of the wheel heading from the filter's they led to (or a gyro fault).
+    pub wheel_heading_restarts: u64,
+    /// Fused filter: latest wheel-heading NIS (1 d.o.f.).
+    pub last_wheel_heading_nis: f64,
+    /// Fused filter: the wheel heading's noise learnt from the wheels' and the gyro's headings
+    /// (rad/sqrt(m) driven; NaN until learnt).
+    pub wheel_heading_noise_rad_per_sqrt_m: f64,
     /// The factor on the wheel heading's tuned process variance, matched to the course
     /// innovations (1: the tuned noise fits; see `adaptive`).
     pub heading_noise_scale: f64,
@@ -130,6 +141,11 @@ impl Default for Stats {
             last_speed_nis: f64::NAN,
             last_course_nis: f64::NAN,
             last_yaw_nis: f64::NAN,
+            wheel_heading_used: 0,
+            wheel_heading_gated: 0,
+            wheel_heading_restarts: 0,
+            last_wheel_heading_nis: f64::NAN,
+            wheel_heading_noise_rad_per_sqrt_m: f64::NAN,
             heading_noise_scale: 1.0,
         }
     }
@@ -137,7 +153,7 @@ impl Default for Stats {
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 22] {
+    pub fn fields(&self) -> [(&'static str, f64); 27] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
@@ -160,6 +176,11 @@ impl Stats {
             ("last_speed_nis", self.last_speed_nis),
             ("last_course_nis", self.last_course_nis),
             ("last_yaw_nis", self.last_yaw_nis),
+            ("wheel_heading_used", self.wheel_heading_used as f64),
+            ("wheel_heading_gated", self.wheel_heading_gated as f64),
+            ("wheel_heading_restarts", self.wheel_heading_restarts as f64),
+            ("last_wheel_heading_nis", self.last_wheel_heading_nis),
+            ("wheel_heading_noise_rad_per_sqrt_m", self.wheel_heading_noise_rad_per_sqrt_m),
             ("heading_noise_scale", self.heading_noise_scale),
         ]
     }
@@ -189,6 +210,9 @@ pub struct Estimate {
     pub gyro_scale: Option<f64>,
     /// Gyro bias `b` of eq. 38 (rad/s, gyro models).
     pub gyro_bias_radps: Option<f64>,
+    /// The effective rear track and its 1-sigma (m), where the filter learns it (wheel-speed
+    /// and fused filters).
+    pub track_and_sigma_m: Option<(f64, f64)>,
     /// A GNSS update was accepted within the last second.
     pub gnss_used: bool,
     /// 1-sigma of east and north (m).

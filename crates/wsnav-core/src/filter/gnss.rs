@@ -50,6 +50,41 @@ struct ClosedWindow {
     end: Angles,
 }
 
+/// The GNSS course's rate, over a baseline of at least [`COURSE_RATE_BASELINE_NS`]: consecutive
+/// courses 50 ms apart differ by their noise (0.1-0.4 rad/s at 20 Hz), and their rate would
+/// correlate with the next course's innovation.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct CourseRate {
+    /// The course the rate is taken from: stamp (ns) and course (rad).
+    base: Option<(i64, f64)>,
+    /// The latest course's stamp (ns).
+    latest_ns: i64,
+    /// The latest rate (rad/s) and its stamp (ns).
+    pub rate: Option<(i64, f64)>,
+}
+
+/// Courses at least this far apart give [`CourseRate`] (ns).
+const COURSE_RATE_BASELINE_NS: i64 = 1_000_000_000;
+/// A gap between courses longer than this starts [`CourseRate`] again (ns).
+const COURSE_RATE_MAX_GAP_NS: i64 = 1_500_000_000;
+
+impl CourseRate {
+    fn push(&mut self, stamp_ns: i64, course_rad: f64) {
+        let gap = stamp_ns.saturating_sub(self.latest_ns);
+        self.latest_ns = stamp_ns;
+        match self.base {
+            Some((t, c)) if gap > 0 && gap <= COURSE_RATE_MAX_GAP_NS => {
+                let span = stamp_ns.saturating_sub(t);
+                if span >= COURSE_RATE_BASELINE_NS {
+                    self.rate = Some((stamp_ns, wrap_angle(course_rad - c) / ns_to_s(span)));
+                    self.base = Some((stamp_ns, course_rad));
+                }
+            }
+            _ => *self = Self { base: Some((stamp_ns, course_rad)), latest_ns: stamp_ns, rate: None },
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 pub(super) struct PendingFix {
     stamp_ns: i64,
@@ -186,13 +221,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let stamp_ns = stamp_ns.saturating_sub((latency_s * 1e9) as i64);
         let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
-        self.course_rate = course_g.map(|course_g| {
-            let rate = self.course_rate.map_or(0.0, |(t, c, _)| {
-                let dt = ns_to_s(stamp_ns.saturating_sub(t));
-                if dt > 0.0 && dt <= 1.5 { wrap_angle(course_g - c) / dt } else { 0.0 }
-            });
-            (stamp_ns, course_g, rate)
-        });
+        match course_g {
+            Some(c) => self.course_rate.push(stamp_ns, c),
+            None => self.course_rate = CourseRate::default(),
+        }
         let closed = self.extend_speed_window(stamp_ns, speed_g);
         if self.ekf.is_none() {
             return match course_g {
@@ -237,6 +269,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let gate = Some(tuning.scalar_gate_nis);
         let after_s = tuning.reacquire_after_s;
         let signed = self.wheel_health.signed;
+        let level = self.wheel_level_variance();
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         // Unsigned wheels (ABS tick counts, CAN speeds) cannot tell forward from backward: a
         // course that keeps pointing opposite the predicted one says the car changed direction.
@@ -266,6 +299,12 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 };
                 if let Some(s) = backwards {
                     ekf.restore_tail(&s.start, RADII);
+                }
+                if let Some(i) = M::WHEEL_OFFSET {
+                    // The wheels' heading turned the wrong way too: start it again from here.
+                    Self::restart_wheel_heading(ekf, i, level)?;
+                    self.stats.wheel_heading_restarts += 1;
+                    self.wheel_noise.break_chain();
                 }
                 self.reversed_courses = 0;
                 self.stats.direction_changes += 1;
@@ -356,6 +395,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
             gyro_radps: self.gyro_fresh(now).then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: 1.0 }),
             track_m: self.config.vehicle.track_m,
+            turn_radps: None,
         };
         let x = ekf.state();
         let (v, yaw_rate) = (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value);
@@ -389,7 +429,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if v.abs() < 0.2 && z < 0.2 {
             return Ok(Outcome::Unused);
         }
-        let (yaw, _) = super::model::yaw::<M, N>(x, &wheels, gyro.as_ref(), track_m);
+        let (yaw, _) = super::model::yaw::<M, N>(x, &wheels, gyro.as_ref(), track_m, None);
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
         let (rr, rl) = super::model::radii::<M, N>(x);

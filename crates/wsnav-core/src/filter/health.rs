@@ -4,11 +4,13 @@
 //! windows have agreed with the wheels for long enough, over enough turning.
 
 use super::model::{GyroTurn, Heading as _, Model, WheelTurn, wheel_yaw};
-use super::observation::{self, Kind, WheelGyroYaw};
+use super::observation::{self, Kind, WheelGyroYaw, WheelHeadingOffset};
 use super::transition::flush;
 use super::window::Angles;
 use super::{Filter, Outcome, ns_to_s, sq};
+use crate::ekf::{Ekf, Update};
 use crate::error::Result;
+use nalgebra::{SVector, Vector1};
 
 /// Two gated yaw windows this close together declare the gyro faulty (stuck, saturated).
 const GYRO_FAULT_NS: i64 = 1_500_000_000;
@@ -20,6 +22,8 @@ const GYRO_RECOVER_TURN_RAD: f64 = 0.3;
 const GYRO_RECOVER_MEAN_NIS: f64 = 2.0;
 /// One window this far off (NIS) declares the fault at once.
 const GYRO_FAULT_NIS: f64 = 50.0;
+/// The least 1-sigma of the fused filter's wheel-heading measurement (rad).
+const MIN_WHEEL_LEVEL_RAD: f64 = 1e-4;
 
 /// Whether the gyro's yaw agrees with the wheels'.
 #[derive(Clone, Copy, Debug, Default)]
@@ -88,6 +92,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(None);
         }
         self.yaw_anchor = Some(now);
+        let level = self.wheel_level_variance();
+        // A still window measures the bias to the gyro's own noise: the learnt one in the fused
+        // filter, the tuned heading density in the paper's.
+        let still_variance_per_s = if M::WHEEL_OFFSET.is_some() {
+            self.gyro_heading_variance_per_s()
+        } else {
+            sq(tuning.process_yaw_gyro_rad_per_sqrt_s)
+        };
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(None) };
         let wheels = WheelTurn {
             left_rad: now.left_rad - anchor.left_rad,
@@ -95,8 +107,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         };
         let (rr, rl) = super::model::radii::<M, N>(ekf.state());
         let r_mean = 0.5 * (rr + rl);
+        let track_now = super::model::track::<M, N>(ekf.state(), track_m);
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
-        let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_m);
+        let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_now);
         let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
         let still = wheels.left_rad == 0.0 && wheels.right_rad == 0.0;
         let observation = if still {
@@ -112,7 +125,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 gyro: still_gyro,
                 gyro_offset_rad: yaw(&measured) - yaw(&still_gyro),
                 track_m,
-                variance_rad2: sq(tuning.process_yaw_gyro_rad_per_sqrt_s) * t_s,
+                variance_rad2: still_variance_per_s * t_s,
                 model: self.model,
             }
         } else {
@@ -125,18 +138,24 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 model: self.model,
             }
         };
+        let gate = tuning.scalar_gate_nis;
         if self.gyro_health.faulty {
-            let (innovation, h) = observation::linearise(ekf.state(), &observation);
-            let noise = <WheelGyroYaw<M> as observation::Observation<N, 1>>::noise(&observation);
-            let nis = ekf.nis(&innovation, &h, &noise)?;
+            let nis = Self::window_nis(ekf, &observation)?;
             self.stats.last_yaw_nis = nis;
-            let wheel_turn = wheel_yaw::<M, N>(ekf.state(), &wheels, track_m).value;
-            let gate = tuning.scalar_gate_nis;
+            let wheel_turn = wheel_yaw::<M, N>(ekf.state(), &wheels, track_m, None).value;
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
         }
-        let gate = Some(tuning.scalar_gate_nis);
-        let u = observation::apply(ekf, &observation, gate, None, Kind::YawWindow, &mut self.stats)?;
+        let fused = M::WHEEL_OFFSET.filter(|_| !still);
+        let u = if fused.is_some() {
+            // The fused filter takes the wheels' heading as a heading (`wheel_heading_update`),
+            // not as eq. 43's calibration; the window's NIS still watches the gyro's health.
+            let nis = Self::window_nis(ekf, &observation)?;
+            self.stats.last_yaw_nis = nis;
+            Update { innovation: Vector1::zeros(), nis, accepted: nis <= gate }
+        } else {
+            observation::apply(ekf, &observation, Some(gate), None, Kind::YawWindow, &mut self.stats)?
+        };
         if !u.accepted {
             // Two gated windows close together, or one far off, declare the fault.
             let health = &mut self.gyro_health;
@@ -147,9 +166,67 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 self.stats.gyro_faults += 1;
                 // The gyro calibration may have been dragged before the fault showed: reopen it.
                 M::Heading::reopen(ekf, M::HEADING, tuning)?;
+                if let Some(i) = fused {
+                    // And the offset the faulty gyro ran up is no measure of the wheels.
+                    Self::restart_wheel_heading(ekf, i, level)?;
+                    self.wheel_noise.break_chain();
+                }
+                return Ok(Some(Outcome::Gated { nis: u.nis }));
             }
+        }
+        if let Some(i) = fused {
+            return self.wheel_heading_update(i, now.stamp_ns).map(Some);
         }
         self.watch(Kind::YawWindow, u.nis)?;
         Ok(Some(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } }))
+    }
+
+    /// The NIS of an eq. 43 window, not applied.
+    fn window_nis(ekf: &Ekf<N>, observation: &WheelGyroYaw<M>) -> Result<f64> {
+        let (innovation, h) = observation::linearise(ekf.state(), observation);
+        let noise = <WheelGyroYaw<M> as observation::Observation<N, 1>>::noise(observation);
+        ekf.nis(&innovation, &h, &noise)
+    }
+
+    /// The fused filter's wheel heading (`model::FusedHeading`): the offset `d = psi_w - psi`
+    /// is a measurement of zero, up to the wheels' quantisation now. An offset the gate rejects
+    /// (a bump, a slide: the wheels' heading jumped) restarts the wheel heading from the filter's.
+    fn wheel_heading_update(&mut self, offset: usize, stamp_ns: i64) -> Result<Outcome> {
+        let level = self.wheel_level_variance();
+        self.wheel_noise.push(self.wheels_beyond_gyro_rad, self.travelled_m, ns_to_s(stamp_ns));
+        let density = self.wheel_heading_variance_per_m();
+        self.stats.wheel_heading_noise_rad_per_sqrt_m = density.map_or(f64::NAN, libm::sqrt);
+        let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
+        let gate = Some(self.config.tuning.scalar_gate_nis);
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
+        let u = observation::apply(ekf, &observation, gate, None, Kind::WheelHeading, &mut self.stats)?;
+        if !u.accepted {
+            Self::restart_wheel_heading(ekf, offset, level)?;
+            self.stats.wheel_heading_restarts += 1;
+        }
+        self.watch(Kind::YawWindow, u.nis)?;
+        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+    }
+
+    /// The wheels' heading starts again from the filter's: no offset, uncertain by the wheels'
+    /// quantisation at the restart, uncorrelated with the rest.
+    pub(super) fn restart_wheel_heading(ekf: &mut Ekf<N>, offset: usize, level_rad2: f64) -> Result<()> {
+        ekf.set_state_element(offset, 0.0)?;
+        ekf.reset_block(&[offset], level_rad2)
+    }
+
+    /// The variance of the wheels' heading at one instant from their quantisation (rad^2): each
+    /// wheel's angle is within a tick (uniform, `tick^2 / 12`), through eq. 26 at the current
+    /// radii and track; at least [`MIN_WHEEL_LEVEL_RAD`] squared (wheel speeds have no ticks).
+    pub(super) fn wheel_level_variance(&self) -> f64 {
+        self.ekf.as_ref().map_or(sq(MIN_WHEEL_LEVEL_RAD), |e| self.wheel_level_variance_at(e.state()))
+    }
+
+    /// [`Filter::wheel_level_variance`] at the state `x`.
+    pub(super) fn wheel_level_variance_at(&self, x: &SVector<f64, N>) -> f64 {
+        let t = &self.config.tuning;
+        let (rr, rl) = super::model::radii::<M, N>(x);
+        let track = super::model::track::<M, N>(x, self.config.vehicle.track_m);
+        ((sq(rr) + sq(rl)) * sq(t.wheel_tick_rad) / 12.0 / sq(track)).max(sq(MIN_WHEEL_LEVEL_RAD))
     }
 }

@@ -6,9 +6,11 @@ use nalgebra::SVector;
 
 use super::linear::Lin;
 use super::model::{self, GyroTurn, Model, RADII, WheelTurn};
-use super::observation::{GnssCourse, GnssPosition, GnssSpeed, Motion, Observation, WheelGyroYaw};
+use super::observation::{
+    GnssCourse, GnssPosition, GnssSpeed, Motion, Observation, WheelGyroYaw, WheelHeadingOffset,
+};
 use super::transition;
-use super::{Gyro, GyroEquivalent, Wheelspeed, WheelspeedEquivalent};
+use super::{Fused, Gyro, GyroEquivalent, Wheelspeed, WheelspeedEquivalent};
 use crate::rng::Rng;
 
 const TRIALS: usize = 200;
@@ -50,9 +52,15 @@ fn random_state<M: Model, const N: usize>(rng: &mut Rng) -> SVector<f64, N> {
     for i in RADII..M::HEADING {
         x[i] = rng.uniform_in(0.28, 0.34);
     }
+    if let Some(i) = model::track_index::<M>() {
+        x[i] = rng.uniform_in(1.4, 1.7);
+    }
     if N > M::HEADING {
         x[M::HEADING] = rng.uniform_in(0.95, 1.05);
         x[M::HEADING + 1] = rng.uniform_in(-0.02, 0.02);
+    }
+    if let Some(i) = M::WHEEL_OFFSET {
+        x[i] = rng.uniform_in(-0.05, 0.05);
     }
     x
 }
@@ -66,6 +74,7 @@ fn random_motion(rng: &mut Rng, gyro: bool) -> Motion {
         },
         gyro_radps: gyro.then(|| GyroTurn { angle_rad: rng.uniform_in(-1.0, 1.0), bias_s: 1.0 }),
         track_m: rng.uniform_in(1.4, 1.7),
+        turn_radps: None,
     }
 }
 
@@ -92,20 +101,36 @@ fn all_jacobians<M: Model, const N: usize>(seed: u64) {
         let g = GyroTurn { angle_rad: rng.uniform_in(-0.05, 0.05), bias_s: t };
         let gyro_turn = gyro.then_some(g);
         let track = motion.track_m;
+        // The fused layout's offset row: the wheels' turn beyond the gyro's (its own partials,
+        // `turned = None`: the filter takes the track's at the gyro's turn, tested below).
+        let increment = |x: &SVector<f64, N>, d_yaw: &Lin<N>, gyro_heading: bool| {
+            M::WHEEL_OFFSET
+                .filter(|_| gyro_heading)
+                .map(|i| (i, model::wheel_yaw::<M, N>(x, &turn, track, None) - *d_yaw))
+        };
         let next = |x: &SVector<f64, N>| {
             let ds = model::travel::<M, N>(x, &turn);
-            let (d_yaw, _) = model::yaw::<M, N>(x, &turn, gyro_turn.as_ref(), track);
-            transition::step(x, &ds, &d_yaw, true)
+            let (d_yaw, gyro_heading) = model::yaw::<M, N>(x, &turn, gyro_turn.as_ref(), track, None);
+            let offset = increment(x, &d_yaw, gyro_heading);
+            let (next, f) = transition::step(x, &ds, &d_yaw, offset.as_ref().map(|(i, d)| (*i, d)), true);
+            (next, f, offset)
         };
-        let (_, f_at) = next(&x);
-        for row in 0..3 {
+        let (_, f_at, offset_at) = next(&x);
+        // F's top rows, and the offset's (the identity plus the increment's gradient).
+        let offset_row = offset_at.map(|(i, d)| {
+            let mut row = d.grad;
+            row[i] += 1.0;
+            (i, row)
+        });
+        let top = (0..3).map(|row| (row, f_at.row(row).transpose()));
+        for (row, analytic_row) in top.chain(offset_row) {
             for j in 0..N {
                 let step = 1e-5 * x[j].abs().max(0.1);
                 let (mut up, mut down) = (x, x);
                 up[j] += step;
                 down[j] -= step;
                 let numeric = (next(&up).0[row] - next(&down).0[row]) / (2.0 * step);
-                let analytic = f_at[(row, j)];
+                let analytic = analytic_row[j];
                 let tol = tolerance(numeric, analytic, next(&x).0[row], step);
                 assert!((numeric - analytic).abs() <= tol, "{name} F[{row},{j}] = {analytic} vs {numeric}");
             }
@@ -152,23 +177,53 @@ fn all_jacobians<M: Model, const N: usize>(seed: u64) {
             model: M::default(),
         };
         check((name, "wheel-gyro yaw"), &x, |x| yaw_window.predict(x));
+        if let Some(index) = M::WHEEL_OFFSET {
+            let offset = WheelHeadingOffset { index, variance_rad2: 1e-5, model: M::default() };
+            check((name, "wheel-heading offset"), &x, |x| offset.predict(x));
+        }
     }
 }
 
 #[test]
 fn every_jacobian_of_every_model_matches_central_differences() {
-    all_jacobians::<Wheelspeed, 5>(1);
+    all_jacobians::<Wheelspeed, 6>(1);
     all_jacobians::<WheelspeedEquivalent, 4>(2);
     all_jacobians::<Gyro, 7>(3);
     all_jacobians::<GyroEquivalent, 6>(4);
+    all_jacobians::<Fused, 9>(5);
+}
+
+#[test]
+fn the_track_partial_is_taken_at_the_turn_given() {
+    // On a straight (the car did not turn) the wheels' difference still turns while their radii
+    // are wrong; the track's partial is taken at the turn measured apart from them (0 here), and
+    // the value and every other partial are the wheels' own.
+    let x = SVector::<f64, 6>::from_column_slice(&[0.0, 0.0, 0.2, 0.312, 0.309, 1.55]);
+    let turn = WheelTurn { left_rad: 3.0, right_rad: 3.0 };
+    let own = model::wheel_yaw::<Wheelspeed, 6>(&x, &turn, 1.6, None);
+    let at_zero = model::wheel_yaw::<Wheelspeed, 6>(&x, &turn, 1.6, Some(0.0));
+    assert!(own.grad[5].abs() > 1e-3, "{:?}", own.grad);
+    assert_eq!(at_zero.grad[5].to_bits(), 0.0_f64.to_bits());
+    assert_eq!(at_zero.value.to_bits(), own.value.to_bits());
+    assert_eq!(at_zero.grad.rows(0, 5), own.grad.rows(0, 5));
+    let turned = model::wheel_yaw::<Wheelspeed, 6>(&x, &turn, 1.6, Some(0.1));
+    assert!((turned.grad[5] + 0.1 / 1.55).abs() < 1e-15);
+    // A part without a learnt track ignores it.
+    let y = SVector::<f64, 7>::from_column_slice(&[0.0, 0.0, 0.2, 0.312, 0.309, 1.0, 0.0]);
+    let gyro = model::wheel_yaw::<Gyro, 7>(&y, &turn, 1.6, Some(0.1));
+    assert_eq!(gyro, model::wheel_yaw::<Gyro, 7>(&y, &turn, 1.6, None));
 }
 
 #[test]
 fn the_lever_arm_course_term_moves_with_the_radii_and_the_gyro() {
     // The partials that were once missing: course against the radii (wheel heading) and against
     // the gyro states (gyro heading), with the antenna ahead of the axle.
-    let motion =
-        Motion { wheel_radps: WheelTurn { left_rad: 30.0, right_rad: 33.0 }, gyro_radps: None, track_m: 1.6 };
+    let motion = Motion {
+        wheel_radps: WheelTurn { left_rad: 30.0, right_rad: 33.0 },
+        gyro_radps: None,
+        track_m: 1.6,
+        turn_radps: None,
+    };
     let course = GnssCourse {
         course_rad: 0.0,
         variance_rad2: 1.0,
@@ -177,7 +232,7 @@ fn the_lever_arm_course_term_moves_with_the_radii_and_the_gyro() {
         lever_arm_m: [1.5, 0.0],
         model: Wheelspeed,
     };
-    let x = SVector::<f64, 5>::new(0.0, 0.0, 0.1, 0.31, 0.31);
+    let x = SVector::<f64, 6>::from_column_slice(&[0.0, 0.0, 0.1, 0.31, 0.31, 1.6]);
     let [h] = course.predict(&x);
     assert!(h.grad[3] > 0.1 && h.grad[4] < -0.1, "{:?}", h.grad);
     let motion = Motion { gyro_radps: Some(GyroTurn { angle_rad: 0.5, bias_s: 1.0 }), ..motion };

@@ -6,7 +6,7 @@
 //! partials because they were written by hand). The tests compare each gradient with central
 //! differences.
 
-use core::ops::{Add, AddAssign, Mul, Neg, Sub};
+use core::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
 use libm::{atan2, cos, hypot, sin};
 use nalgebra::SVector;
@@ -78,6 +78,21 @@ impl<const N: usize> Lin<N> {
     /// `self / divisor` for a divisor that does not depend on the state.
     pub fn over(self, divisor: f64) -> Self {
         Self { value: self.value / divisor, grad: self.grad / divisor }
+    }
+}
+
+impl<const N: usize> Div for Lin<N> {
+    type Output = Self;
+    /// `self / divisor` for a divisor that depends on the state (quotient rule); a zero
+    /// divisor gives 0, as [`Lin::atan2`] does at the origin (never reached: a track is
+    /// validated positive).
+    fn div(self, divisor: Self) -> Self {
+        let d = divisor.value;
+        if d == 0.0 {
+            return Self::constant(0.0);
+        }
+        let value = self.value / d;
+        Self { value, grad: (self.grad - divisor.grad * value) / d }
     }
 }
 
@@ -158,7 +173,8 @@ mod tests {
         let x = Vector3::new(0.7, -1.3, 2.1);
         check(&x, |x| {
             let (a, b, c) = (Lin::state(x, 0), Lin::state(x, 1), Lin::state(x, 2));
-            (a * b + c.sin() - (a * 2.0).cos() + b.atan2(c + 1.0) + a.hypot(c) - b.over(3.0)) * c
+            (a * b + c.sin() - (a * 2.0).cos() + b.atan2(c + 1.0) + a.hypot(c) - b.over(3.0) + a / (c + 4.0))
+                * c
         });
     }
 

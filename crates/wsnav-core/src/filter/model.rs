@@ -56,6 +56,13 @@ pub trait Radii: Copy + core::fmt::Debug + Default + 'static {
     fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
     /// The left radius (m) as a linear form of the state.
     fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
+    /// True when the part learns the effective track (a state after the radii).
+    const TRACK: bool = false;
+    /// The effective rear track (m) as a linear form of the state: the learnt one, or the
+    /// configured `configured_m` for parts that do not learn it.
+    fn track<const N: usize>(_x: &SVector<f64, N>, configured_m: f64) -> Lin<N> {
+        Lin::constant(configured_m)
+    }
     /// Set the part's states from radii `[right, left]` with covariance `p2` (m^2).
     fn set<const N: usize>(
         x: &mut SVector<f64, N>,
@@ -103,6 +110,41 @@ impl Radii for Individual {
     }
 }
 
+/// Two individual radii and the effective track, `[R_r, R_l, tw]` (beyond the paper: a
+/// spec-sheet track is centimetres off, and tyre scrub makes the track the wheel difference
+/// implies differ from the geometric one; the GNSS course rate in turns observes it).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct IndividualTrack;
+/// Index of the effective track within [`IndividualTrack`] (from [`RADII`]).
+const TRACK_IN_RADII: usize = 2;
+impl Radii for IndividualTrack {
+    const LEN: usize = 3;
+    const INDIVIDUAL: bool = true;
+    const TRACK: bool = true;
+    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+        Lin::state(x, RADII)
+    }
+    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+        Lin::state(x, RADII + 1)
+    }
+    fn track<const N: usize>(x: &SVector<f64, N>, _configured_m: f64) -> Lin<N> {
+        Lin::state(x, RADII + TRACK_IN_RADII)
+    }
+    fn set<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        radii: [f64; 2],
+        p2: [[f64; 2]; 2],
+    ) {
+        Individual::set(x, p, radii, p2);
+    }
+}
+
+/// Index of the effective track in a layout whose radii part learns it.
+pub const fn track_index<M: Model>() -> Option<usize> {
+    if M::Radii::TRACK { Some(RADII + TRACK_IN_RADII) } else { None }
+}
+
 /// One equivalent radius `[R]` for both wheels (eq. 46-47 baseline).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Equivalent;
@@ -131,6 +173,9 @@ impl Radii for Equivalent {
 pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
     /// States of this part.
     const LEN: usize;
+    /// True when the part's last state is the wheel-heading offset of the fused model (see
+    /// [`FusedHeading`]).
+    const WHEEL_OFFSET: bool = false;
     /// The yaw of a gyro turn (rad, eq. 39-41) with this part's states at `at`; `None` when the
     /// part has no gyro, so the wheels drive heading.
     fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>>;
@@ -257,6 +302,66 @@ impl Heading for GyroHeading {
     }
 }
 
+/// The fused model's heading part: the gyro's `[1/a, b/a]` (eq. 38-41) and the wheel-heading
+/// offset `d = psi_w - psi` (rad): the heading the wheel difference alone would give (eq. 26,
+/// integrated from the same start) minus the filter's heading, which the gyro drives.
+///
+/// Two heading sources, each a random walk of its own about the true heading (the gyro's angle
+/// random walk; the wheels' slip, bumps and road), tied by one measurement: `d = 0` up to the
+/// wheels' quantisation, which does not accumulate (paper section 3: the integrated wheel
+/// angle is within a tick of the truth, however long the drive). So the update weights the two
+/// by their noise, and the wheels, whose error is bounded, hold the heading over long outages
+/// where a gyro's random walk grows, while the gyro carries it through bumps and turns. With `psi`
+/// driven by the gyro (noise `q_g`) and `psi_w` by the wheels (noise `q_w`), `d` takes
+/// `q_w + q_g` with a covariance `-q_g` to `psi` (see `transition`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FusedHeading;
+impl Heading for FusedHeading {
+    const LEN: usize = 3;
+    const WHEEL_OFFSET: bool = true;
+    fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>> {
+        GyroHeading::gyro_yaw(x, at, gyro)
+    }
+    fn initialise<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        at: usize,
+        t: &Tuning,
+    ) {
+        GyroHeading::initialise(x, p, at, t);
+        // The wheels start from the filter's heading: no offset, and no uncertainty in it
+        // beyond the first wheel sample's quantisation (added where the filter knows its tick).
+        x[at + 2] = 0.0;
+        p[(at + 2, at + 2)] = 0.0;
+    }
+    fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64) {
+        // The offset's noise is the transition's (it depends on which source drives heading).
+        GyroHeading::process_noise(q, at, t, dt_s);
+    }
+    fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()> {
+        GyroHeading::reopen(ekf, at, t)
+    }
+    fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)> {
+        GyroHeading::scale_and_bias(x, at)
+    }
+    fn calibration<const N: usize>(
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        at: usize,
+    ) -> Option<GyroCalibration> {
+        GyroHeading::calibration(x, p, at)
+    }
+    fn warm<const N: usize>(
+        x: &mut SVector<f64, N>,
+        p: &mut SMatrix<f64, N, N>,
+        at: usize,
+        calibration: &GyroCalibration,
+        inflation: [f64; 2],
+    ) {
+        GyroHeading::warm(x, p, at, calibration, inflation);
+    }
+}
+
 /// A state layout: the pose, a [`Radii`] part and a [`Heading`] part. `N` of
 /// [`Filter`](super::Filter) must equal [`Model::STATES`]; the filter checks this at compile time.
 pub trait Model: Copy + core::fmt::Debug + Default + 'static {
@@ -276,17 +381,43 @@ pub trait Model: Copy + core::fmt::Debug + Default + 'static {
     /// to calibrate, and the radii part tells the two wheels apart (with one equivalent radius
     /// the wheel difference carries no usable yaw: section 5, such systems use the gyro alone).
     const WHEELS_CALIBRATE_HEADING: bool = Self::Radii::INDIVIDUAL && Self::Heading::LEN > 0;
+    /// Index of the wheel-heading offset, in the fused layout ([`FusedHeading`]).
+    const WHEEL_OFFSET: Option<usize> =
+        if Self::Heading::WHEEL_OFFSET { Some(Self::HEADING + Self::Heading::LEN - 1) } else { None };
 }
 
-/// Wheel-speed heading filter, paper section 4, eq. 19-27: `[E, N, yaw, R_r, R_l]`.
+/// Wheel-speed heading filter, paper section 4, eq. 19-27, with the effective track learnt:
+/// `[E, N, yaw, R_r, R_l, tw]`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Wheelspeed;
 impl Model for Wheelspeed {
-    type Radii = Individual;
+    type Radii = IndividualTrack;
     type Heading = WheelHeading;
     const NAME: &'static str = "wheelspeed";
     const STATE_NAMES: &'static [&'static str] =
-        &["east_m", "north_m", "yaw_rad", "radius_right_m", "radius_left_m"];
+        &["east_m", "north_m", "yaw_rad", "radius_right_m", "radius_left_m", "track_m"];
+}
+
+/// The fused filter (beyond the paper): heading from the gyro and the wheel difference
+/// together, each weighted by its own noise ([`FusedHeading`]), the effective track learnt:
+/// `[E, N, yaw, R_r, R_l, tw, 1/a, b/a, d]`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Fused;
+impl Model for Fused {
+    type Radii = IndividualTrack;
+    type Heading = FusedHeading;
+    const NAME: &'static str = "fused";
+    const STATE_NAMES: &'static [&'static str] = &[
+        "east_m",
+        "north_m",
+        "yaw_rad",
+        "radius_right_m",
+        "radius_left_m",
+        "track_m",
+        "inv_gyro_scale",
+        "gyro_bias_over_scale_radps",
+        "wheel_yaw_offset_rad",
+    ];
 }
 
 /// Wheel-speed heading with one equivalent radius (eq. 46-47 baseline): `[E, N, yaw, R]`.
@@ -333,6 +464,11 @@ pub fn radii<M: Model, const N: usize>(x: &SVector<f64, N>) -> (f64, f64) {
     (M::Radii::right(x).value, M::Radii::left(x).value)
 }
 
+/// The effective track (m): the learnt one, or `configured_m` where the model does not learn it.
+pub fn track<M: Model, const N: usize>(x: &SVector<f64, N>, configured_m: f64) -> f64 {
+    M::Radii::track(x, configured_m).value
+}
+
 /// Rear-axle travel of a wheel turn, `(d_theta_r R_r + d_theta_l R_l) / 2` (eq. 27 times dt);
 /// for wheel rates, the rear-axle speed.
 pub fn travel<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn) -> Lin<N> {
@@ -340,21 +476,45 @@ pub fn travel<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn) -> L
 }
 
 /// Yaw of a wheel turn from the wheel difference, `(d_theta_r R_r - d_theta_l R_l) / tw`
-/// (eq. 26 times dt); for wheel rates, the wheels' yaw rate (eq. 3).
-pub fn wheel_yaw<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn, track_m: f64) -> Lin<N> {
-    (M::Radii::right(x) * w.right_rad - M::Radii::left(x) * w.left_rad).over(track_m)
+/// (eq. 26 times dt); for wheel rates, the wheels' yaw rate (eq. 3). `track_m` is the configured
+/// track, which a radii part that learns it ignores.
+///
+/// With a learnt track, `turned_rad` (when given) is the turn the partial in the track is taken
+/// at, `-turned / tw`, in place of the wheels' own: a turn measured by something that does not
+/// depend on the radii (the gyro's, the GNSS course's). While the radii's difference is still
+/// wrong the wheels turn on every straight, and a partial taken there would tie the track to
+/// turns never driven: every later course or wheel-heading innovation would move it (on a
+/// straight highway it ran 20 % off). The value is the wheels' either way.
+pub fn wheel_yaw<M: Model, const N: usize>(
+    x: &SVector<f64, N>,
+    w: &WheelTurn,
+    track_m: f64,
+    turned_rad: Option<f64>,
+) -> Lin<N> {
+    let difference = M::Radii::right(x) * w.right_rad - M::Radii::left(x) * w.left_rad;
+    if !M::Radii::TRACK {
+        return difference.over(track_m);
+    }
+    let track = M::Radii::track(x, track_m);
+    let mut yaw = difference / track;
+    if let (Some(turned), Some(i)) = (turned_rad, track_index::<M>()) {
+        yaw.grad[i] = -turned / track.value;
+    }
+    yaw
 }
 
-/// The yaw of an interval: the gyro part's when it has a gyro turn to give, else the wheels'.
-/// The flag says which one it was (the yaw's process noise depends on it).
+/// The yaw of an interval: the gyro part's when it has a gyro turn to give, else the wheels'
+/// (with `turned_rad` as in [`wheel_yaw`]). The flag says which one it was (the yaw's process
+/// noise depends on it).
 pub fn yaw<M: Model, const N: usize>(
     x: &SVector<f64, N>,
     w: &WheelTurn,
     gyro: Option<&GyroTurn>,
     track_m: f64,
+    turned_rad: Option<f64>,
 ) -> (Lin<N>, bool) {
     match gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, g)) {
         Some(y) => (y, true),
-        None => (wheel_yaw::<M, N>(x, w, track_m), false),
+        None => (wheel_yaw::<M, N>(x, w, track_m, turned_rad), false),
     }
 }

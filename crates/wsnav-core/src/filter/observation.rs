@@ -36,6 +36,7 @@ pub(crate) enum Kind {
     Course,
     Speed,
     YawWindow,
+    WheelHeading,
 }
 
 /// Re-acquisition: after measurements of one kind were gated for `after_s`, the states `reset`
@@ -84,6 +85,10 @@ pub(crate) fn apply<O: Observation<N, M>, const N: usize, const M: usize>(
         Kind::YawWindow => {
             (&mut stats.last_yaw_nis, Some((&mut stats.yaw_windows_used, &mut stats.yaw_windows_gated)))
         }
+        Kind::WheelHeading => (
+            &mut stats.last_wheel_heading_nis,
+            Some((&mut stats.wheel_heading_used, &mut stats.wheel_heading_gated)),
+        ),
     };
     *last_nis = u.nis;
     if let Some((used, gated)) = counters {
@@ -113,6 +118,9 @@ pub struct Motion {
     pub gyro_radps: Option<GyroTurn>,
     /// Rear track (m).
     pub track_m: f64,
+    /// The yaw rate (rad/s) measured apart from the wheels (the gyro's, the GNSS course's), at
+    /// which the wheel yaw rate's partial in a learnt track is taken ([`model::wheel_yaw`]).
+    pub turn_radps: Option<f64>,
 }
 
 impl Motion {
@@ -123,7 +131,7 @@ impl Motion {
 
     /// Yaw rate (rad/s): the corrected gyro (eq. 39) or the wheel difference (eq. 26).
     pub fn yaw_rate<M: Model, const N: usize>(&self, x: &SVector<f64, N>) -> Lin<N> {
-        model::yaw::<M, N>(x, &self.wheel_radps, self.gyro_radps.as_ref(), self.track_m).0
+        model::yaw::<M, N>(x, &self.wheel_radps, self.gyro_radps.as_ref(), self.track_m, self.turn_radps).0
     }
 }
 
@@ -274,9 +282,34 @@ pub struct WheelGyroYaw<M> {
 
 impl<M: Model, const N: usize> Observation<N, 1> for WheelGyroYaw<M> {
     fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
-        let wheel = model::wheel_yaw::<M, N>(x, &self.wheels, self.track_m);
+        let wheel = model::wheel_yaw::<M, N>(x, &self.wheels, self.track_m, None);
         let gyro = M::Heading::gyro_yaw(x, M::HEADING, &self.gyro).unwrap_or(wheel) + self.gyro_offset_rad;
         [wheel - gyro]
+    }
+    fn measured(&self) -> SVector<f64, 1> {
+        Vector1::zeros()
+    }
+    fn noise(&self) -> SMatrix<f64, 1, 1> {
+        SMatrix::from_element(self.variance_rad2)
+    }
+}
+
+/// The fused filter's wheel heading ([`model::FusedHeading`]): the offset `d = psi_w - psi`
+/// between the heading the wheels integrated and the filter's is a measurement of zero, noisy by
+/// the wheels' quantisation at this instant alone (it does not accumulate).
+#[derive(Clone, Copy, Debug)]
+pub struct WheelHeadingOffset<M> {
+    /// Index of the offset in the state.
+    pub index: usize,
+    /// The wheels' heading variance from their quantisation (rad^2).
+    pub variance_rad2: f64,
+    /// The state layout.
+    pub model: M,
+}
+
+impl<M: Model, const N: usize> Observation<N, 1> for WheelHeadingOffset<M> {
+    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
+        [Lin::state(x, self.index)]
     }
     fn measured(&self) -> SVector<f64, 1> {
         Vector1::zeros()

@@ -4,13 +4,14 @@
 //! With `ds` the rear-axle travel and `d_yaw` the yaw change of the step (both linear forms of
 //! the state, from the model's parts), position advances along the mid-step yaw:
 //! `E += ds cos(yaw + d_yaw / 2)`, `N += ds sin(yaw + d_yaw / 2)`, `yaw += d_yaw`. The
-//! transition `F` is the identity but for these three rows.
+//! transition `F` is the identity but for these three rows, and, in the fused layout, the row
+//! of the wheel-heading offset `d += d_yaw_wheels - d_yaw` ([`super::model::FusedHeading`]).
 
 use nalgebra::{SMatrix, SVector};
 
 use super::config::Tuning;
 use super::linear::Lin;
-use super::model::{EAST, Heading as _, Model, NORTH, RADII, Radii as _, YAW};
+use super::model::{EAST, Heading as _, Model, NORTH, RADII, Radii as _, YAW, track_index};
 use crate::ekf::Ekf;
 use crate::error::Result;
 
@@ -19,12 +20,14 @@ pub(crate) const DEFERRED_STEPS: u32 = 16;
 
 /// The next state and the top three rows of the step's Jacobian. `moved` is false when neither
 /// wheel turned: then every term with the mid-step heading vanishes and the trigonometry is
-/// skipped.
+/// skipped. `offset` is the fused layout's wheel-heading offset and its increment over the step
+/// (the row of `F` it adds is the identity plus the increment's gradient).
 #[inline]
 pub(crate) fn step<const N: usize>(
     x: &SVector<f64, N>,
     ds: &Lin<N>,
     d_yaw: &Lin<N>,
+    offset: Option<(usize, &Lin<N>)>,
     moved: bool,
 ) -> (SVector<f64, N>, SMatrix<f64, 3, N>) {
     let yaw_mid = x[YAW] + 0.5 * d_yaw.value;
@@ -33,6 +36,9 @@ pub(crate) fn step<const N: usize>(
     next[EAST] += ds.value * c;
     next[NORTH] += ds.value * s;
     next[YAW] += d_yaw.value;
+    if let Some((i, d)) = offset {
+        next[i] += d.value;
+    }
     // F = d next / d x: d(ds cos(yaw_mid)) = cos d(ds) - ds sin (d yaw + d(d_yaw) / 2), etc.
     let mut f = SMatrix::<f64, 3, N>::zeros();
     f[(EAST, EAST)] = 1.0;
@@ -66,32 +72,71 @@ pub(crate) fn process_noise<M: Model, const N: usize>(
     q[YAW] = if gyro_heading {
         t.process_yaw_gyro_rad_per_sqrt_s * t.process_yaw_gyro_rad_per_sqrt_s * dt_s
     } else {
-        t.process_yaw_wheelspeed_rad_per_sqrt_m * t.process_yaw_wheelspeed_rad_per_sqrt_m * travel_m
+        wheel_heading_variance(t, travel_m)
     };
     for i in RADII..RADII + M::Radii::LEN {
         q[i] = t.process_radius_m_per_sqrt_s * t.process_radius_m_per_sqrt_s * dt_s;
+    }
+    if let Some(i) = track_index::<M>() {
+        q[i] = t.process_track_m_per_sqrt_s * t.process_track_m_per_sqrt_s * dt_s;
     }
     M::Heading::process_noise(&mut q, M::HEADING, t, dt_s);
     q
 }
 
+/// The wheel heading's process variance over `travel_m` of driving (rad^2), before any adaptive
+/// scale: the tuned density per square-root metre.
+#[inline]
+pub(crate) fn wheel_heading_variance(t: &Tuning, travel_m: f64) -> f64 {
+    t.process_yaw_wheelspeed_rad_per_sqrt_m * t.process_yaw_wheelspeed_rad_per_sqrt_m * travel_m.abs()
+}
+
 /// The covariance part of several wheel steps, applied at once: the composite transition
 /// (identity but for its east, north and yaw rows, a form that products keep) and the summed
 /// process noise. The mean is propagated at every step; this only batches the `P` algebra.
+///
+/// In the fused layout the offset's row is carried too (`offset_row`, its index `offset`), and
+/// the covariance of the yaw's and the offset's process noise (`process_noise_yaw_offset`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct DeferredTransition<const N: usize> {
     top_rows: SMatrix<f64, 3, N>,
+    offset: Option<usize>,
+    offset_row: SVector<f64, N>,
     process_noise: SVector<f64, N>,
+    process_noise_yaw_offset: f64,
     pub steps: u32,
 }
 
 impl<const N: usize> DeferredTransition<N> {
-    pub fn identity() -> Self {
+    /// No steps yet, for a layout whose wheel-heading offset (if any) is at `offset`.
+    pub fn identity(offset: Option<usize>) -> Self {
         let mut top_rows = SMatrix::zeros();
         for i in 0..3 {
             top_rows[(i, i)] = 1.0;
         }
-        Self { top_rows, process_noise: SVector::zeros(), steps: 0 }
+        let mut offset_row = SVector::zeros();
+        if let Some(i) = offset {
+            offset_row[i] = 1.0;
+        }
+        Self {
+            top_rows,
+            offset,
+            offset_row,
+            process_noise: SVector::zeros(),
+            process_noise_yaw_offset: 0.0,
+            steps: 0,
+        }
+    }
+
+    /// Compose with the fused layout's offset increment of one step (its gradient; the row of
+    /// `F` is the identity plus it, and no other row of `F` depends on the offset) and the
+    /// covariance of the step's yaw and offset noise. Call with [`DeferredTransition::then`].
+    #[inline]
+    pub fn then_offset(&mut self, increment_grad: &SVector<f64, N>, q_yaw_offset: f64) {
+        // Phi' = F Phi: the offset row gains the increment's gradient, which is zero on the
+        // pose and the offset, whose rows of Phi are the only ones not of the identity.
+        self.offset_row += increment_grad;
+        self.process_noise_yaw_offset += q_yaw_offset;
     }
 
     /// Compose with one more step `F` (given by its top rows) and its `Q`: `Phi = F Phi`.
@@ -114,16 +159,32 @@ impl<const N: usize> DeferredTransition<N> {
         self.steps += 1;
     }
 
-    /// The composite transition's east, north and yaw rows (the rest is the identity).
+    /// The composite transition as a whole matrix, and its inverse (the smoother's).
     #[cfg(feature = "alloc")]
-    pub fn top_rows(&self) -> &SMatrix<f64, 3, N> {
-        &self.top_rows
+    pub fn inverse(&self) -> Option<SMatrix<f64, N, N>> {
+        let mut phi = SMatrix::<f64, N, N>::identity();
+        for i in 0..3 {
+            phi.set_row(i, &self.top_rows.row(i));
+        }
+        if let Some(d) = self.offset {
+            phi.set_row(d, &self.offset_row.transpose());
+        }
+        phi.try_inverse().filter(|inv| inv.iter().all(|v| v.is_finite()))
     }
 
     /// Apply to `ekf` (whose mean already is the propagated one).
     pub fn apply(&self, ekf: &mut Ekf<N>) -> Result<()> {
         let x = *ekf.state();
-        ekf.predict_top_rows(&x, &self.top_rows, &self.process_noise)
+        match self.offset {
+            None => ekf.predict_rows(&x, &[EAST, NORTH, YAW], &self.top_rows, &self.process_noise, None),
+            Some(d) => {
+                let mut rows = SMatrix::<f64, 4, N>::zeros();
+                rows.fixed_rows_mut::<3>(0).copy_from(&self.top_rows);
+                rows.set_row(3, &self.offset_row.transpose());
+                let cross = Some((YAW, d, self.process_noise_yaw_offset));
+                ekf.predict_rows(&x, &[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)
+            }
+        }
     }
 }
 

@@ -19,7 +19,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::model::{Heading as _, Model, RADII, Radii as _, radii_covariance};
+use super::model::{self, Heading as _, Model, RADII, Radii as _, radii_covariance};
 use super::observation::Kind;
 use super::{Filter, ns_to_s, sq};
 use crate::calibration::Calibration;
@@ -46,6 +46,27 @@ pub(super) struct Watch {
     confirmed: [u32; 2],
 }
 
+/// The calibration of `vehicle` in the state `x` with covariance `p` of layout `M`, taken at
+/// `stamp_ns`: the radii, the gyro states and the track with their covariances.
+pub(crate) fn calibration_of<M: Model, const N: usize>(
+    vehicle: crate::calibration::VehicleId,
+    stamp_ns: i64,
+    x: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+) -> Calibration {
+    let ([radius_right_m, radius_left_m], radius_covariance_m2) = radii_covariance::<M, N>(x, p);
+    Calibration {
+        vehicle,
+        stamp_ns,
+        radius_right_m,
+        radius_left_m,
+        radius_covariance_m2,
+        gyro: M::Heading::calibration(x, p, M::HEADING),
+        track: model::track_index::<M>()
+            .map(|i| crate::calibration::TrackCalibration { track_m: x[i], variance_m2: p[(i, i)] }),
+    }
+}
+
 impl<const N: usize, M: Model> Filter<N, M> {
     /// A filter that starts from `calibration` instead of the nominal radii and a unit gyro. A
     /// calibration of another vehicle (both ids given and different) is refused.
@@ -61,19 +82,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
         Ok(filter)
     }
 
-    /// The calibration now: radii and gyro states with their covariance, for this vehicle.
+    /// The calibration now: radii, gyro states and track with their covariance, for this vehicle.
     pub fn calibration(&self) -> Option<Calibration> {
         let ekf = self.ekf()?;
-        let (x, p) = (ekf.state(), ekf.covariance());
-        let ([radius_right_m, radius_left_m], radius_covariance_m2) = radii_covariance::<M, N>(x, p);
-        Some(Calibration {
-            vehicle: self.config.vehicle.id,
-            stamp_ns: self.time_ns()?,
-            radius_right_m,
-            radius_left_m,
-            radius_covariance_m2,
-            gyro: M::Heading::calibration(x, p, M::HEADING),
-        })
+        Some(calibration_of::<M, N>(self.config.vehicle.id, self.time_ns()?, ekf.state(), ekf.covariance()))
     }
 
     /// The initial radii and gyro states: the warm start's, inflated, or the nominal ones.
@@ -85,12 +97,26 @@ impl<const N: usize, M: Model> Filter<N, M> {
     ) {
         let t = &self.config.tuning;
         let cold_radius = sq(t.initial_radius_sigma_m);
-        for i in RADII..M::HEADING {
+        for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
             x[i] = self.config.vehicle.wheel_radius_m;
             p[(i, i)] = cold_radius;
         }
+        let track = model::track_index::<M>();
+        if let Some(i) = track {
+            // The configured track is the prior of the effective one.
+            x[i] = self.config.vehicle.track_m;
+            p[(i, i)] = sq(t.initial_track_sigma_m);
+        }
         M::Heading::initialise(x, p, M::HEADING, t);
+        if let Some(i) = M::WHEEL_OFFSET {
+            // The wheels' heading starts from the filter's, uncertain by their quantisation now.
+            p[(i, i)] = self.wheel_level_variance_at(x);
+        }
         let Some(c) = self.warm else { return };
+        if let (Some(i), Some(tc)) = (track, c.track) {
+            x[i] = tc.track_m;
+            p[(i, i)] = (tc.variance_m2 + sq(t.warm_track_sigma_m)).min(sq(t.initial_track_sigma_m));
+        }
         let elapsed_s = ns_to_s(stamp_ns.saturating_sub(c.stamp_ns));
         let elapsed_s = if (0.0..MAX_ELAPSED_S).contains(&elapsed_s) { elapsed_s } else { 0.0 };
         // Both radii together (c) and their difference (d): R_r = c + d/2, R_l = c - d/2.
@@ -140,7 +166,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     pub(super) fn watch(&mut self, kind: Kind, nis: f64) -> Result<()> {
         let slot = match kind {
             Kind::Speed => 0,
-            Kind::YawWindow => 1,
+            Kind::YawWindow | Kind::WheelHeading => 1,
             Kind::Position | Kind::Course => return Ok(()),
         };
         let w = &mut self.watch;

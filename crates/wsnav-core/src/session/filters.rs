@@ -3,8 +3,8 @@
 use crate::calibration::Calibration;
 use crate::error::Result;
 use crate::filter::{
-    Config, Estimate, GyroEquivalentFilter, GyroFilter, Model, Outcome, Stats, WheelspeedEquivalentFilter,
-    WheelspeedFilter,
+    Config, Estimate, FusedFilter, GyroEquivalentFilter, GyroFilter, Model, Outcome, Stats,
+    WheelspeedEquivalentFilter, WheelspeedFilter,
 };
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped};
@@ -20,12 +20,19 @@ pub enum FilterKind {
     WheelspeedEquivalent,
     /// Gyro heading, one equivalent radius (eq. 46 baseline).
     GyroEquivalent,
+    /// Heading from the gyro and the wheels together, each weighted by its learnt noise, with
+    /// the radii, the gyro's scale and bias and the effective track (beyond the paper). Without
+    /// gyro samples it is the wheel-speed filter with the effective track.
+    Fused,
 }
 
 impl FilterKind {
-    /// All kinds, the paper's two first.
-    pub const ALL: [Self; 4] =
-        [Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
+    /// All kinds: the fused filter, the paper's two, their baselines.
+    pub const ALL: [Self; 5] =
+        [Self::Fused, Self::Wheelspeed, Self::Gyro, Self::WheelspeedEquivalent, Self::GyroEquivalent];
+
+    /// The paper's two filters (section 4 and 5), what `both` names.
+    pub const PAPER: [Self; 2] = [Self::Wheelspeed, Self::Gyro];
 
     /// Name used on the command line and in Python.
     pub fn name(self) -> &'static str {
@@ -34,6 +41,7 @@ impl FilterKind {
             Self::Gyro => crate::filter::Gyro::NAME,
             Self::WheelspeedEquivalent => crate::filter::WheelspeedEquivalent::NAME,
             Self::GyroEquivalent => crate::filter::GyroEquivalent::NAME,
+            Self::Fused => crate::filter::Fused::NAME,
         }
     }
 
@@ -49,12 +57,19 @@ impl FilterKind {
             Self::Gyro => crate::filter::Gyro::STATE_NAMES,
             Self::WheelspeedEquivalent => crate::filter::WheelspeedEquivalent::STATE_NAMES,
             Self::GyroEquivalent => crate::filter::GyroEquivalent::STATE_NAMES,
+            Self::Fused => crate::filter::Fused::STATE_NAMES,
         }
     }
 
-    /// True for the kinds that need a gyro.
+    /// True for the kinds that need a gyro (the fused filter uses one where it is, and runs
+    /// on the wheels alone without).
     pub fn uses_gyro(self) -> bool {
         matches!(self, Self::Gyro | Self::GyroEquivalent)
+    }
+
+    /// True for the kinds that take a gyro's samples into their heading when there are any.
+    pub fn takes_gyro(self) -> bool {
+        self.uses_gyro() || self == Self::Fused
     }
 }
 
@@ -73,6 +88,8 @@ pub enum AnyFilter {
     WheelspeedEquivalent(WheelspeedEquivalentFilter),
     /// See [`GyroEquivalentFilter`].
     GyroEquivalent(GyroEquivalentFilter),
+    /// See [`FusedFilter`].
+    Fused(FusedFilter),
 }
 
 impl AnyFilter {
@@ -85,6 +102,7 @@ impl AnyFilter {
                 Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?)
             }
             FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
+            FilterKind::Fused => Self::Fused(FusedFilter::new(config)?),
         })
     }
 
@@ -100,6 +118,7 @@ impl AnyFilter {
             FilterKind::GyroEquivalent => {
                 Self::GyroEquivalent(GyroEquivalentFilter::warm_start(config, calibration)?)
             }
+            FilterKind::Fused => Self::Fused(FusedFilter::warm_start(config, calibration)?),
         })
     }
 
@@ -120,6 +139,7 @@ impl AnyFilter {
             Self::Gyro(_) => FilterKind::Gyro,
             Self::WheelspeedEquivalent(_) => FilterKind::WheelspeedEquivalent,
             Self::GyroEquivalent(_) => FilterKind::GyroEquivalent,
+            Self::Fused(_) => FilterKind::Fused,
         }
     }
 
@@ -136,6 +156,11 @@ impl AnyFilter {
     /// See [`Filter::frame`](crate::filter::Filter::frame).
     pub fn frame(&self) -> Option<&EnuFrame> {
         each!(self, f => f.frame())
+    }
+
+    /// See [`Filter::gyro_noise`](crate::filter::Filter::gyro_noise).
+    pub fn gyro_noise(&self) -> Option<crate::filter::GyroNoise> {
+        each!(self, f => f.gyro_noise())
     }
 
     /// See [`Filter::stats`](crate::filter::Filter::stats).

@@ -82,41 +82,10 @@ impl<const N: usize> Tape<N> {
     }
 }
 
-/// The inverse of a transition that is the identity but for its top three rows, whose left
-/// 3 x 3 block is invertible (a batch of wheel steps: `[[1, 0, a], [0, 1, b], [0, 0, 1]]`).
-pub(crate) fn invert_top_rows<const N: usize>(top_rows: &SMatrix<f64, 3, N>) -> Option<SMatrix<f64, N, N>> {
-    let t = top_rows.fixed_view::<3, 3>(0, 0).into_owned();
-    let t_inv = t.try_inverse()?;
-    let mut inv = SMatrix::<f64, N, N>::identity();
-    for i in 0..3 {
-        for j in 0..N {
-            inv[(i, j)] = if j < 3 {
-                t_inv[(i, j)]
-            } else {
-                -(0..3).map(|k| t_inv[(i, k)] * top_rows[(k, j)]).sum::<f64>()
-            };
-        }
-    }
-    inv.iter().all(|v| v.is_finite()).then_some(inv)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::{Matrix5, Vector5};
-
-    #[test]
-    fn top_rows_invert() {
-        let mut f = Matrix5::identity();
-        f[(0, 2)] = -0.3;
-        f[(1, 2)] = 0.7;
-        f[(0, 3)] = 0.01;
-        f[(2, 4)] = -0.02;
-        f[(1, 4)] = 0.5;
-        let top: SMatrix<f64, 3, 5> = f.fixed_rows::<3>(0).into_owned();
-        let inv = invert_top_rows(&top).unwrap();
-        assert!((inv * f - Matrix5::identity()).norm() < 1e-14);
-    }
 
     #[test]
     fn a_run_is_the_updates_between_other_steps() {

@@ -13,10 +13,10 @@ fn study(
     sim: SimConfig,
     outage_s: (f64, f64),
     kinds: &[FilterKind],
-    tuning: Tuning,
+    tuning: &Tuning,
 ) -> (Drive, Vec<StudyResult>) {
     let drive = simulate(sim).expect("valid scenario");
-    let config = filter_config_for(&drive.config, tuning);
+    let config = filter_config_for(&drive.config, *tuning);
     let outage = outage_for(&drive, outage_s.0, outage_s.1).expect("outage inside the drive");
     let results = run_study(&drive, kinds, &config, Some(outage), 1_000_000_000).expect("valid config");
     (drive, results)
@@ -24,7 +24,7 @@ fn study(
 
 fn paper(scenario: Scenario, seed: u64, kinds: &[FilterKind]) -> (Drive, Vec<StudyResult>) {
     let (sim, outage) = paper_protocol(scenario, seed);
-    study(sim, outage, kinds, Tuning::default())
+    study(sim, outage, kinds, &Tuning::default())
 }
 
 fn metrics(r: &StudyResult) -> OutageMetrics {
@@ -53,7 +53,7 @@ fn calibration_converges_on_the_garage_loop() {
         // A constant gyro bias, so that "the" bias is defined to compare against.
         sim.gyro.bias_walk_radps_per_sqrt_s = 0.0;
         let (drive, results) =
-            study(sim, outage, &[FilterKind::Wheelspeed, FilterKind::Gyro], Tuning::default());
+            study(sim, outage, &[FilterKind::Wheelspeed, FilterKind::Gyro], &Tuning::default());
         let truth = drive.config.vehicle;
         let true_differential = truth.radius_right_m - truth.radius_left_m;
         for r in &results {
@@ -211,7 +211,7 @@ fn the_gyro_filter_heading_is_within_twice_its_angle_random_walk() {
                 sim.gyro.bias_radps = 0.02;
                 sim.gyro.scale = 0.97;
             }
-            let (_, results) = study(sim, outage, &[FilterKind::Gyro], Tuning::default());
+            let (_, results) = study(sim, outage, &[FilterKind::Gyro], &Tuning::default());
             let r = &results[0];
             let m = metrics(r);
             let g = r.summary.gyro_noise.expect("a gyro in the log");

@@ -21,10 +21,10 @@ fn options(outage: Option<GnssOutage>) -> SessionOptions {
 fn smooth(
     drive: &Drive,
     kind: FilterKind,
-    tuning: Tuning,
+    tuning: &Tuning,
     outage: Option<GnssOutage>,
 ) -> (StudyResult, Smoothed) {
-    let config = filter_config_for(&drive.config, tuning);
+    let config = filter_config_for(&drive.config, *tuning);
     run_smoothed(drive, kind, &config, options(outage)).unwrap()
 }
 
@@ -66,7 +66,7 @@ fn a_two_minute_gap_is_bridged_from_both_sides() {
         let (mut forward, mut smoothed) = (0.0, 0.0);
         for seed in 1..=6 {
             let drive = garage_gap(seed);
-            let (r, s) = smooth(&drive, kind, Tuning::default(), None);
+            let (r, s) = smooth(&drive, kind, &Tuning::default(), None);
             assert_eq!(s.outputs.len(), s.forward.len());
             assert_eq!(s.outputs.len(), r.estimates.len());
             assert_eq!(s.stats.breaks, 0);
@@ -103,7 +103,7 @@ fn where_the_errors_are_the_calibration_the_gap_shrinks_five_fold_and_more() {
     sim.gyro.bias_walk_radps_per_sqrt_s = 0.0;
     let drive = simulate(sim).unwrap();
     for kind in KINDS {
-        let (_, s) = smooth(&drive, kind, Tuning::default(), None);
+        let (_, s) = smooth(&drive, kind, &Tuning::default(), None);
         let (f, m) = worst_in(&drive, &s, 55.0, 175.0);
         println!("{}: worst in the gap forward {f:.3} m, smoothed {m:.3} m ({:.1}x)", kind.name(), f / m);
         assert!(f / m > 5.0, "{}: {f} / {m}", kind.name());
@@ -114,7 +114,7 @@ fn where_the_errors_are_the_calibration_the_gap_shrinks_five_fold_and_more() {
 fn the_smoothed_end_is_the_forward_end_and_never_less_certain() {
     let drive = garage_gap(2);
     for kind in KINDS {
-        let (_, s) = smooth(&drive, kind, Tuning::default(), None);
+        let (_, s) = smooth(&drive, kind, &Tuning::default(), None);
         let (f, m) = (s.forward.last().unwrap(), s.outputs.last().unwrap());
         assert!((f.estimate.east_m - m.estimate.east_m).abs() < 1e-9);
         assert!((f.estimate.north_m - m.estimate.north_m).abs() < 1e-9);
@@ -146,7 +146,7 @@ fn the_smoothed_end_is_the_forward_end_and_never_less_certain() {
 }
 
 /// Mean NEES of `[east, north, yaw]` over `seeds` at epochs every 10 s (index k: k * 10 s).
-fn smoothed_nees(kind: FilterKind, tuning: Tuning, matched_sensors: bool, seeds: u64) -> Vec<f64> {
+fn smoothed_nees(kind: FilterKind, tuning: &Tuning, matched_sensors: bool, seeds: u64) -> Vec<f64> {
     let mut sums = vec![0.0; 24];
     for seed in 1..=seeds {
         let mut sim = SimConfig::new(Scenario::Garage, seed);
@@ -201,7 +201,7 @@ fn smoothed_covariances_are_consistent_where_the_model_is() {
         ..d
     };
     for kind in KINDS {
-        let nees = smoothed_nees(kind, matched, true, 20);
+        let nees = smoothed_nees(kind, &matched, true, 20);
         println!(
             "{} smoothed mean NEES every 10 s: {:?}",
             kind.name(),
@@ -225,7 +225,7 @@ fn frame_moves_inside_the_gap_are_carried_back() {
     sim.gnss_outages_s = vec![(200.0, 320.0)];
     let drive = simulate(sim).unwrap();
     for kind in KINDS {
-        let (r, s) = smooth(&drive, kind, Tuning::default(), None);
+        let (r, s) = smooth(&drive, kind, &Tuning::default(), None);
         assert!(r.stats.frame_moves >= 4, "{:?}", r.stats);
         assert_eq!(s.stats.breaks, 0);
         let (f, m) = worst_in(&drive, &s, 200.0, 320.0);
@@ -258,8 +258,8 @@ fn a_reset_breaks_the_interval_for_the_reset_states_only() {
     let mut head = drive.clone();
     head.measurements.retain(|m| m.stamp_ns < gap_from);
     for kind in KINDS {
-        let (r, whole) = smooth(&drive, kind, Tuning::default(), None);
-        let (_, before) = smooth(&head, kind, Tuning::default(), None);
+        let (r, whole) = smooth(&drive, kind, &Tuning::default(), None);
+        let (_, before) = smooth(&head, kind, &Tuning::default(), None);
         assert_eq!(whole.stats.breaks, 0, "{:?}", r.stats);
         let n = before.outputs.len() - 20;
         let (a, b) = (&whole.outputs[n], &before.outputs[n]);
