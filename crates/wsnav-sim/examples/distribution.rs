@@ -35,7 +35,7 @@ struct Score {
 /// The one place that uses the study API: run [`KINDS`] over `drive` with GNSS cut from
 /// `start_s` to `end_s` (from the drive's start), scored against the truth.
 fn score(drive: &Drive, start_s: f64, end_s: f64) -> Result<Vec<Score>, String> {
-    let config = filter_config_for(&drive.config, Tuning::default());
+    let config = filter_config_for(&drive.config, tuning());
     let outage = outage_for(drive, start_s, end_s).map_err(|e| e.to_string())?;
     let results =
         run_study(drive, &KINDS, &config, Some(outage), 1_000_000_000).map_err(|e| e.to_string())?;
@@ -207,4 +207,16 @@ fn main() {
         }
         println!();
     }
+}
+
+/// Tuning overrides from `TUNE="name=value,..."` (experiments).
+fn tuning() -> Tuning {
+    let mut t = Tuning::default();
+    if let Ok(spec) = std::env::var("TUNE") {
+        for kv in spec.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').expect("name=value");
+            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
+        }
+    }
+    t
 }

@@ -17,6 +17,8 @@ use crate::{DrivingStyle, GnssJump, Route, RouteFamily, Scenario, SimConfig, per
 const CONFIG_STREAM: u64 = 100;
 /// Stream of the route draws.
 const ROUTE_STREAM: u64 = 101;
+/// Stream of [`SimConfig::random_wide`]'s sensor draws.
+const WIDE_STREAM: u64 = 102;
 
 /// One of `items`, uniformly.
 fn pick<T: Copy>(rng: &mut Rng, items: &[T]) -> T {
@@ -198,6 +200,32 @@ impl SimConfig {
         let top_mps = if family == RouteFamily::Highway { 33.0 } else { cruise };
         let length_m = route_length_m(c.duration_s, top_mps);
         c.route = Some(Route::generate(family, stream_seed(seed, ROUTE_STREAM), length_m));
+        c
+    }
+
+    /// [`SimConfig::random`] with the sensor ranges of the fused-filter study widened to those
+    /// of an independent check (the routes, GNSS, lever arms and surfaces are `random`'s):
+    /// - gyro noise 0.005-0.03 rad/s per sample at 100 Hz (log-uniform, whatever the grade),
+    ///   bias uniform within +-0.02 rad/s, scale uniform in 0.97-1.03, bias walk
+    ///   1e-5-1e-4 rad/s/sqrt(s) (log-uniform);
+    /// - 48, 60, 80, 96 or 100 ticks per revolution, read at 100 Hz or 1 kHz (or at `random`'s
+    ///   50-1000 Hz with 100 or 2000 ticks in a fifth of the drives).
+    ///
+    /// Draws on a stream of its own: the drive's route and noise are `random(seed)`'s.
+    pub fn random_wide(seed: u64) -> Self {
+        let mut c = Self::random(seed);
+        let mut rng = Rng::new(stream_seed(seed, WIDE_STREAM));
+        c.gyro_rate_hz = pick(&mut rng, &[50.0, 100.0, 200.0]);
+        let at_100_hz = log_uniform(&mut rng, 0.005, 0.03);
+        let y = &mut c.gyro;
+        y.noise_radps = at_100_hz * sqrt(c.gyro_rate_hz / 100.0);
+        y.bias_radps = rng.uniform_in(-0.02, 0.02);
+        y.scale = rng.uniform_in(0.97, 1.03);
+        y.bias_walk_radps_per_sqrt_s = log_uniform(&mut rng, 1e-5, 1e-4);
+        if rng.uniform() < 0.8 {
+            c.ticks_per_rev = pick(&mut rng, &[48, 60, 80, 96, 100]);
+            c.wheel_rate_hz = pick(&mut rng, &[100.0, 1000.0]);
+        }
         c
     }
 

@@ -231,3 +231,80 @@ impl Pushed {
         }
     }
 }
+
+/// What a dead-reckoning oracle drives on ([`dead_reckoning`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Oracle {
+    /// Heading from the wheel difference with the true radii and track (eq. 26).
+    Wheels,
+    /// Heading from the gyro with its true scale and bias (eq. 39), distance from the wheels.
+    Gyro,
+}
+
+/// How far a dead reckoning got from the truth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeadReckoned {
+    /// Position error at the end (m).
+    pub position_error_m: f64,
+    /// Heading error at the end (rad).
+    pub heading_error_rad: f64,
+    /// Path length driven (m).
+    pub path_m: f64,
+}
+
+impl DeadReckoned {
+    /// Position error as % of the path.
+    pub fn position_error_pct(&self) -> f64 {
+        100.0 * self.position_error_m / self.path_m.max(1e-9)
+    }
+}
+
+/// The best a single sensor can do without GNSS from `start_ns` to `end_ns`: dead reckoning
+/// from the true pose at `start_ns` on the drive's own (quantised) wheel angles and gyro samples,
+/// with the true radii, track and gyro scale and bias of that instant (nothing to learn), in the
+/// tangent plane at the start. The oracle a fused filter is measured against.
+pub fn dead_reckoning(drive: &Drive, start_ns: i64, end_ns: i64, source: Oracle) -> Option<DeadReckoned> {
+    use wsnav_core::geo::EnuFrame;
+    use wsnav_core::measurement::{Measurement, WheelSample};
+    let t0 = drive.truth_at(start_ns)?;
+    let t1 = drive.truth_at(end_ns)?;
+    let frame = EnuFrame::new(Geodetic { lat_deg: t0.lat_deg, lon_deg: t0.lon_deg, alt_m: t0.alt_m });
+    let (rl, rr, track) = (t0.radius_left_m, t0.radius_right_m, drive.config.vehicle.track_m);
+    let (scale, bias) = (drive.config.gyro.scale, t0.gyro_bias_radps);
+    let (mut east, mut north, mut yaw) = (0.0, 0.0, t0.yaw_rad);
+    // The corrected gyro's yaw integrated up to `gyro_ns` (zero-order hold, as the filters).
+    let (mut held_radps, mut gyro_ns, mut gyro_rad) = (None::<f64>, start_ns, 0.0);
+    let mut last: Option<(f64, f64, f64)> = None; // wheel angles and the gyro integral there
+    for m in drive.measurements.iter().filter(|m| m.stamp_ns >= start_ns && m.stamp_ns <= end_ns) {
+        if let Some(r) = held_radps {
+            gyro_rad += r * (m.stamp_ns - gyro_ns) as f64 * 1e-9;
+        }
+        gyro_ns = m.stamp_ns;
+        match m.value {
+            Measurement::Gyro { yaw_rate_radps } => held_radps = Some((yaw_rate_radps - bias) / scale),
+            Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
+                if let Some((l0, r0, g0)) = last {
+                    let (dl, dr) = ((left_rad - l0) * rl, (right_rad - r0) * rr);
+                    let ds = 0.5 * (dl + dr);
+                    let d_yaw = match source {
+                        Oracle::Wheels => (dr - dl) / track,
+                        Oracle::Gyro => gyro_rad - g0,
+                    };
+                    let mid = yaw + 0.5 * d_yaw;
+                    east += ds * mid.cos();
+                    north += ds * mid.sin();
+                    yaw += d_yaw;
+                }
+                last = Some((left_rad, right_rad, gyro_rad));
+            }
+            _ => {}
+        }
+    }
+    let end =
+        frame.enu_from_geodetic(&Geodetic { lat_deg: t1.lat_deg, lon_deg: t1.lon_deg, alt_m: t0.alt_m });
+    Some(DeadReckoned {
+        position_error_m: libm::hypot(east - end.x, north - end.y),
+        heading_error_rad: wsnav_core::filter::wrap_angle(yaw - t1.yaw_rad).abs(),
+        path_m: t1.distance_m - t0.distance_m,
+    })
+}

@@ -1,0 +1,344 @@
+//! The fused filter against the paper's two and against single-sensor oracles, over randomised
+//! drives with the widened sensor ranges of [`SimConfig::random_wide`]: GNSS is cut after
+//! 120 s of calibration for 300-1200 m of driving (drawn per drive) and the filters are scored
+//! against the truth at the end of the outage. Printed: for each filter (and for the
+//! configurations a user gets wrong: the track from a spec sheet, rounded to 5 cm, and an
+//! effective track 4-8 % under the configured one, as tyre scrub makes it) the median, p90 and
+//! max of the % position error; the better of the paper's two chosen per drive after the fact;
+//! and dead reckoning from the true state at the outage start on each sensor alone.
+//!
+//! `cargo run --release -p wsnav-sim --example fusion -- FIRST_SEED COUNT [-v] [--without EFFECTS]`
+//!
+//! With `-v`, one line per drive. `--without slip,bumps,crown,jumps,gyro-noise,quantisation`
+//! takes those effects out of every drive (micro-slip, bumps, road crown, GNSS multipath jumps,
+//! nine tenths of the gyro noise, coarse encoders: 2000 ticks), to see what limits each filter.
+//! `TUNE="name=value,..."` sets tuning fields for every filter (experiments).
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use wsnav_core::Tuning;
+use wsnav_core::rng::Rng;
+use wsnav_core::session::FilterKind;
+use wsnav_sim::study::{DeadReckoned, Oracle, dead_reckoning, filter_config_for, outage_for, run_study};
+use wsnav_sim::{Drive, SimConfig, simulate};
+
+/// Calibration before the outage (s).
+const CALIBRATION_S: f64 = 120.0;
+/// GNSS back before the drive ends (s).
+const REACQUIRED_S: f64 = 5.0;
+
+/// The rows of the table, in order.
+const ROWS: [&str; 11] = [
+    "wheelspeed",
+    "gyro",
+    "fused",
+    "better of wheelspeed and gyro (per drive)",
+    "dead reckoning, true wheels",
+    "dead reckoning, true gyro",
+    "better of the two dead reckonings",
+    "wheelspeed, spec-sheet track (5 cm)",
+    "fused, spec-sheet track (5 cm)",
+    "wheelspeed, track 4-8 % off",
+    "fused, track 4-8 % off",
+];
+
+/// One drive's set-up and its % errors, one per [`ROWS`] entry (NaN where a run failed).
+struct Row {
+    seed: u64,
+    family: &'static str,
+    gyro_noise_at_100_hz: f64,
+    micro_slip: f64,
+    ticks: u32,
+    wheel_hz: f64,
+    path_m: f64,
+    pct: [f64; ROWS.len()],
+    /// Heading error at the end of the outage (rad), per row.
+    heading: [f64; ROWS.len()],
+    failure: Option<String>,
+}
+
+/// The outage's end: the first truth sample `length_m` past the start, if the drive gets there
+/// with [`REACQUIRED_S`] to spare.
+fn outage_end_s(drive: &Drive, length_m: f64) -> Option<f64> {
+    let start_ns = drive.config.start_ns + (CALIBRATION_S * 1e9) as i64;
+    let d0 = drive.truth_at(start_ns)?.distance_m;
+    let end = drive.truth.iter().find(|t| t.stamp_ns > start_ns && t.distance_m - d0 >= length_m)?;
+    let end_s = (end.stamp_ns - drive.config.start_ns) as f64 * 1e-9;
+    (end_s + REACQUIRED_S <= drive.config.duration_s).then_some(end_s)
+}
+
+/// The three filters' % errors on `drive` with the track configured as `track_m`.
+fn filters(drive: &Drive, end_s: f64, track_m: f64, kinds: &[FilterKind]) -> Result<Vec<(f64, f64)>, String> {
+    let mut config = filter_config_for(&drive.config, tuning());
+    config.vehicle.track_m = track_m;
+    let outage = outage_for(drive, CALIBRATION_S, end_s).map_err(|e| e.to_string())?;
+    let results = run_study(drive, kinds, &config, Some(outage), 1_000_000_000).map_err(|e| e.to_string())?;
+    if std::env::var("TRACKS").is_ok() {
+        for r in &results {
+            if let Some((t, sigma)) = r.pre_outage_estimate.and_then(|e| e.track_and_sigma_m) {
+                let truth = drive.config.vehicle.track_m;
+                eprintln!(
+                    "track {} seed {} err% {:.3} sigma% {:.3} z {:.2}",
+                    r.kind.name(),
+                    drive.config.seed,
+                    100.0 * (t - truth) / truth,
+                    100.0 * sigma / truth,
+                    (t - truth) / sigma
+                );
+            }
+        }
+    }
+    results
+        .iter()
+        .map(|r| {
+            r.metrics
+                .map(|m| (m.position_error_pct, m.heading_error_rad))
+                .ok_or_else(|| format!("{}: no outage table", r.kind.name()))
+        })
+        .collect()
+}
+
+fn run(seed: u64, without: Without) -> Row {
+    let mut config = SimConfig::random_wide(seed);
+    without.apply(&mut config);
+    let family = config.route.as_ref().map_or("paper", |r| r.family.name());
+    let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+    let mut row = Row {
+        seed,
+        family,
+        gyro_noise_at_100_hz: config.gyro.noise_radps * (100.0 / config.gyro_rate_hz).sqrt(),
+        micro_slip: config.surface.micro_slip,
+        ticks: config.ticks_per_rev,
+        wheel_hz: config.wheel_rate_hz,
+        path_m: 0.0,
+        pct: [f64::NAN; ROWS.len()],
+        heading: [f64::NAN; ROWS.len()],
+        failure: None,
+    };
+    // Long enough for the outage: stretch the drive (its route regenerated) until it is.
+    let mut drive = None;
+    for _ in 0..4 {
+        let d = match simulate(config.clone()) {
+            Ok(d) => d,
+            Err(e) => {
+                row.failure = Some(e.to_string());
+                return row;
+            }
+        };
+        if let Some(end_s) = outage_end_s(&d, length_m) {
+            drive = Some((d, end_s));
+            break;
+        }
+        let duration = config.duration_s * 1.6;
+        config.stretch(duration);
+        without.apply(&mut config);
+    }
+    let Some((drive, end_s)) = drive else {
+        row.failure = Some(format!("the drive never covers {length_m:.0} m after {CALIBRATION_S} s"));
+        return row;
+    };
+    let track = drive.config.vehicle.track_m;
+    let spec_sheet = (track / 0.05).round() * 0.05;
+    let scrub = 1.0 + Rng::new(seed ^ 0x5c2b).uniform_in(0.04, 0.08);
+    let start_ns = drive.config.start_ns + (CALIBRATION_S * 1e9) as i64;
+    let end_ns = drive.config.start_ns + (end_s * 1e9) as i64;
+    let oracle = |source| dead_reckoning(&drive, start_ns, end_ns, source);
+    let (wheels, gyro) = (oracle(Oracle::Wheels), oracle(Oracle::Gyro));
+    row.path_m = wheels.map_or(f64::NAN, |d| d.path_m);
+    let pct = |d: Option<DeadReckoned>| d.map_or(f64::NAN, |d| d.position_error_pct());
+    row.pct[4] = pct(wheels);
+    row.pct[5] = pct(gyro);
+    row.pct[6] = row.pct[4].min(row.pct[5]);
+    let heading = |d: Option<DeadReckoned>| d.map_or(f64::NAN, |d| d.heading_error_rad);
+    row.heading[4] = heading(wheels);
+    row.heading[5] = heading(gyro);
+    row.heading[6] = row.heading[4].min(row.heading[5]);
+    let both = [FilterKind::Wheelspeed, FilterKind::Gyro, FilterKind::Fused];
+    let pair = [FilterKind::Wheelspeed, FilterKind::Fused];
+    let runs = [
+        (track, &both[..], [0, 1, 2]),
+        (spec_sheet, &pair[..], [7, 8, 8]),
+        (track * scrub, &pair[..], [9, 10, 10]),
+    ];
+    for (track_m, kinds, slots) in runs {
+        match filters(&drive, end_s, track_m, kinds) {
+            Ok(pcts) => {
+                for (slot, (p, h)) in slots.iter().zip(pcts) {
+                    row.pct[*slot] = p;
+                    row.heading[*slot] = h.abs();
+                }
+            }
+            Err(e) => row.failure = Some(e),
+        }
+    }
+    row.pct[3] = row.pct[0].min(row.pct[1]);
+    row.heading[3] = row.heading[0].min(row.heading[1]);
+    row
+}
+
+fn percentile(values: &mut [f64], p: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let rank = p * (values.len() - 1) as f64;
+    let (lo, hi) = (rank.floor() as usize, rank.ceil() as usize);
+    values[lo] + (rank - lo as f64) * (values[hi] - values[lo])
+}
+
+/// The effects `--without` takes out of every drive.
+#[derive(Clone, Copy, Debug, Default)]
+#[allow(clippy::struct_excessive_bools)] // one flag per effect
+struct Without {
+    slip: bool,
+    bumps: bool,
+    crown: bool,
+    jumps: bool,
+    gyro_noise: bool,
+    quantisation: bool,
+}
+
+impl Without {
+    fn parse(list: &str) -> Self {
+        let mut w = Self::default();
+        for effect in list.split(',').filter(|e| !e.is_empty()) {
+            match effect {
+                "slip" => w.slip = true,
+                "bumps" => w.bumps = true,
+                "crown" => w.crown = true,
+                "jumps" => w.jumps = true,
+                "gyro-noise" => w.gyro_noise = true,
+                "quantisation" => w.quantisation = true,
+                other => panic!("--without: unknown effect {other:?}"),
+            }
+        }
+        w
+    }
+
+    fn apply(self, c: &mut SimConfig) {
+        if self.slip {
+            c.surface.micro_slip = 1e-6;
+        }
+        if self.bumps {
+            c.surface.bump_extra_left_m = 0.0;
+            c.surface.bump_extra_right_m = 0.0;
+            c.surface.bump_extra_sigma_m = 0.0;
+        }
+        if self.crown {
+            c.surface.crown_radius_offset_m = [0.0, 0.0];
+        }
+        if self.jumps {
+            c.gnss_jumps.clear();
+        }
+        if self.gyro_noise {
+            c.gyro.noise_radps *= 0.1;
+        }
+        if self.quantisation {
+            c.ticks_per_rev = 2000;
+        }
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let first: u64 = args.next().map_or(1, |s| s.parse().expect("FIRST_SEED"));
+    let count: u64 = args.next().map_or(100, |s| s.parse().expect("COUNT"));
+    let (mut verbose, mut without) = (false, Without::default());
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "-v" => verbose = true,
+            "--without" => without = Without::parse(&args.next().expect("--without EFFECTS")),
+            other => panic!("unknown argument {other:?}"),
+        }
+    }
+    let start = std::time::Instant::now();
+    let next = AtomicU64::new(first);
+    let rows = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..std::thread::available_parallelism().map_or(2, std::num::NonZero::get) {
+            scope.spawn(|| {
+                loop {
+                    let seed = next.fetch_add(1, Ordering::Relaxed);
+                    if seed >= first + count {
+                        break;
+                    }
+                    let row = run(seed, without);
+                    rows.lock().expect("no panics while holding it").push(row);
+                }
+            });
+        }
+    });
+    let mut rows = rows.into_inner().expect("threads done");
+    rows.sort_by_key(|r| r.seed);
+    let scored: Vec<&Row> = rows.iter().filter(|r| r.failure.is_none()).collect();
+    println!(
+        "{count} random drives (SimConfig::random_wide) from seed {first}: GNSS cut after {CALIBRATION_S:.0} s for 300-1200 m, \
+         back for the last {REACQUIRED_S:.0} s, scored against the truth at the end of the outage; {} scored, {:.0} s",
+        scored.len(),
+        start.elapsed().as_secs_f64()
+    );
+    println!();
+    println!(
+        "| at the end of the outage | % of distance: median | p90 | max | heading (mrad): median | p90 | max |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for (i, name) in ROWS.iter().enumerate() {
+        let stats = |f: &dyn Fn(&Row) -> f64| {
+            let mut v: Vec<f64> = scored.iter().map(|r| f(r)).filter(|p| p.is_finite()).collect();
+            let max = v.iter().copied().fold(f64::NAN, f64::max);
+            (percentile(&mut v, 0.5), percentile(&mut v, 0.9), max)
+        };
+        let (p50, p90, max) = stats(&|r| r.pct[i]);
+        let (h50, h90, hmax) = stats(&|r| 1e3 * r.heading[i]);
+        println!("| {name} | {p50:.2} | {p90:.2} | {max:.2} | {h50:.1} | {h90:.1} | {hmax:.1} |");
+    }
+    let ratios: Vec<f64> = scored.iter().map(|r| r.pct[2] / r.pct[3].max(1e-9)).collect();
+    let within = ratios.iter().filter(|q| **q <= 1.1).count();
+    let worst = scored.iter().zip(&ratios).max_by(|a, b| a.1.total_cmp(b.1));
+    println!();
+    println!(
+        "fused within 1.1x of the better of the paper's two on {within} of {} drives{}",
+        ratios.len(),
+        worst.map_or(String::new(), |(r, q)| format!("; worst {q:.2}x (seed {})", r.seed))
+    );
+    for r in rows.iter().filter(|r| r.failure.is_some()) {
+        println!("seed {} failed: {}", r.seed, r.failure.as_deref().unwrap_or(""));
+    }
+    if verbose {
+        println!();
+        print!(
+            "{:>6} {:13} {:>7} {:>7} {:>5} {:>5} {:>6}",
+            "seed", "family", "gyro", "slip", "ticks", "Hz", "path"
+        );
+        for i in 0..ROWS.len() {
+            print!(" {:>6}", format!("r{i}"));
+        }
+        println!();
+        for r in &scored {
+            print!(
+                "{:>6} {:13} {:>7.4} {:>7.5} {:>5} {:>5.0} {:>6.0}",
+                r.seed, r.family, r.gyro_noise_at_100_hz, r.micro_slip, r.ticks, r.wheel_hz, r.path_m
+            );
+            for p in r.pct {
+                print!(" {p:>6.2}");
+            }
+            print!("  heading mrad:");
+            for h in r.heading.iter().take(7) {
+                print!(" {:>5.1}", 1e3 * h);
+            }
+            println!();
+        }
+    }
+}
+
+/// Tuning overrides from `TUNE="name=value,..."` (experiments).
+fn tuning() -> Tuning {
+    let mut t = Tuning::default();
+    if let Ok(spec) = std::env::var("TUNE") {
+        for kv in spec.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').expect("name=value");
+            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
+        }
+    }
+    t
+}
