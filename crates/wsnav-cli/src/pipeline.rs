@@ -27,9 +27,9 @@ use wsnav_core::{Calibration, Estimate};
 
 use wsnav_io::clock::{ClockError, OffsetEstimate, OffsetOptions, SpeedSeries, estimate_offset};
 use wsnav_io::config::RunConfig;
-use wsnav_io::csv::{TruthReader, TruthRow};
 use wsnav_io::recording::{Alignment, TimeOffset};
 use wsnav_io::source::{Diagnostics, LogInfo, Sensor, SourceItem};
+use wsnav_io::truth::{TruthReader, TruthRow};
 use wsnav_io::{Error, Source, SourceEvent};
 
 /// Measurements per batch handed from the reader to the filters.
@@ -644,7 +644,9 @@ pub fn run(
             session.enable_tyre_monitor(TyreConfig::default());
         }
         let truth = match &spec.truth {
-            Some(p) => Some(TruthReader::open(p).map_err(PipelineError::Truth)?.peekable()),
+            Some(p) => Some(
+                TruthReader::open(p, spec.config.filter.origin).map_err(PipelineError::Truth)?.peekable(),
+            ),
             None => None,
         };
         threads.push(FilterThread {

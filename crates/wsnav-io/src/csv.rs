@@ -1,20 +1,18 @@
-//! CSV files of the CLI: estimates out (`run --csv`), ground truth out (`simulate --truth`) and
-//! ground truth back in (`run --truth`).
+//! The estimate CSV (`run --csv`, Python's `Result.to_csv`); ground truth is [`crate::truth`]'s.
 //!
-//! Both files start with one comment line `# origin lat_deg=.. lon_deg=.. alt_m=..` naming the
+//! Estimate and truth files start with one comment line `# origin lat_deg=.. lon_deg=.. alt_m=..` naming the
 //! ENU origin of their `east_m`/`north_m` columns, then a header row. Numbers are written in the
 //! shortest form that reads back to the same f64 (zmij; an exponent for very large or small
 //! values, `1e-7`); non-finite values as empty fields.
 
 use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use wsnav_core::Estimate;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::session::FilterKind;
-use wsnav_sim::TruthSample;
 
 use crate::Error;
 
@@ -35,26 +33,11 @@ pub const ESTIMATE_COLUMNS: [&str; 13] = [
     "gyro_bias_radps",
 ];
 
-/// The truth CSV columns, in order.
-pub const TRUTH_COLUMNS: [&str; 11] = [
-    "stamp_ns",
-    "lat_deg",
-    "lon_deg",
-    "east_m",
-    "north_m",
-    "yaw_rad",
-    "speed_mps",
-    "yaw_rate_radps",
-    "distance_m",
-    "radius_left_m",
-    "radius_right_m",
-];
-
-fn write_err(file: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+pub(crate) fn write_err(file: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     move |source| Error::Io { file: file.to_path_buf(), action: "write", source }
 }
 
-fn origin_line(origin: Option<Geodetic>) -> String {
+pub(crate) fn origin_line(origin: Option<Geodetic>) -> String {
     match origin {
         Some(o) => format!("# origin lat_deg={} lon_deg={} alt_m={}\n", o.lat_deg, o.lon_deg, o.alt_m),
         None => "# origin unknown (no filter initialised)\n".to_owned(),
@@ -251,199 +234,5 @@ impl EstimateCsv {
             self.start(None)?;
         }
         self.out.flush().map_err(write_err(&self.file))
-    }
-}
-
-/// Writes the simulator's ground truth.
-#[derive(Debug)]
-pub struct TruthCsv {
-    file: PathBuf,
-    out: BufWriter<File>,
-    line: String,
-}
-
-impl TruthCsv {
-    /// Create `path`; `origin` is the ENU origin of the truth's east/north.
-    pub fn create(path: &Path, origin: Geodetic) -> Result<Self, Error> {
-        let f = File::create(path).map_err(|source| Error::Io {
-            file: path.to_path_buf(),
-            action: "create",
-            source,
-        })?;
-        let mut out = BufWriter::with_capacity(1 << 16, f);
-        let head = origin_line(Some(origin)) + &TRUTH_COLUMNS.join(",") + "\n";
-        out.write_all(head.as_bytes()).map_err(write_err(path))?;
-        Ok(Self { file: path.to_path_buf(), out, line: String::with_capacity(256) })
-    }
-
-    /// Write one truth sample at geodetic `position`.
-    pub fn write(&mut self, t: &TruthSample, position: &Geodetic) -> Result<(), Error> {
-        let mut line = core::mem::take(&mut self.line);
-        line.clear();
-        let _ = write!(line, "{}", t.stamp_ns);
-        for v in [
-            position.lat_deg,
-            position.lon_deg,
-            t.east_m,
-            t.north_m,
-            t.yaw_rad,
-            t.speed_mps,
-            t.yaw_rate_radps,
-            t.distance_m,
-            t.radius_left_m,
-            t.radius_right_m,
-        ] {
-            num(&mut line, v);
-        }
-        line.push('\n');
-        let r = self.out.write_all(line.as_bytes()).map_err(write_err(&self.file));
-        self.line = line;
-        r
-    }
-
-    /// Flush and close.
-    pub fn finish(mut self) -> Result<(), Error> {
-        self.out.flush().map_err(write_err(&self.file))
-    }
-}
-
-/// One row of a truth CSV.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TruthRow {
-    /// Time (ns).
-    pub stamp_ns: i64,
-    /// Latitude of the rear-axle centre (deg).
-    pub lat_deg: f64,
-    /// Longitude (deg).
-    pub lon_deg: f64,
-    /// Yaw (rad, counter-clockwise from east).
-    pub yaw_rad: f64,
-    /// Speed (m/s).
-    pub speed_mps: f64,
-    /// Distance driven since the start (m).
-    pub distance_m: f64,
-    /// True left rear radius (m).
-    pub radius_left_m: f64,
-    /// True right rear radius (m).
-    pub radius_right_m: f64,
-}
-
-/// Streams a truth CSV as `simulate` writes it (columns found by header name).
-#[derive(Debug)]
-pub struct TruthReader {
-    file: PathBuf,
-    lines: std::io::Lines<BufReader<File>>,
-    /// Column index of stamp, lat, lon, yaw, speed, distance, radius left, radius right.
-    columns: [Option<usize>; 8],
-    line_no: usize,
-    /// The origin from the comment line, if any.
-    pub origin: Option<Geodetic>,
-}
-
-impl TruthReader {
-    /// Open `path` and read its header.
-    pub fn open(path: &Path) -> Result<Self, Error> {
-        let f = File::open(path).map_err(|source| Error::Io {
-            file: path.to_path_buf(),
-            action: "open",
-            source,
-        })?;
-        let mut lines = BufReader::new(f).lines();
-        let bad = |what: String| Error::Corrupt { file: path.to_path_buf(), offset: None, what };
-        let mut origin = None;
-        let mut line_no = 0;
-        let header = loop {
-            line_no += 1;
-            let Some(line) = lines.next() else {
-                return Err(bad("no header row".into()));
-            };
-            let line =
-                line.map_err(|source| Error::Io { file: path.to_path_buf(), action: "read", source })?;
-            if let Some(comment) = line.strip_prefix('#') {
-                origin = origin.or_else(|| parse_origin(comment));
-                continue;
-            }
-            break line;
-        };
-        let names: Vec<&str> = header.split(',').map(str::trim).collect();
-        let find = |n: &str| names.iter().position(|c| *c == n);
-        let columns = [
-            find("stamp_ns"),
-            find("lat_deg"),
-            find("lon_deg"),
-            find("yaw_rad"),
-            find("speed_mps"),
-            find("distance_m"),
-            find("radius_left_m"),
-            find("radius_right_m"),
-        ];
-        for (i, n) in ["stamp_ns", "lat_deg", "lon_deg", "yaw_rad"].iter().enumerate() {
-            if columns[i].is_none() {
-                return Err(bad(format!("the header has no '{n}' column")));
-            }
-        }
-        Ok(Self { file: path.to_path_buf(), lines, columns, line_no, origin })
-    }
-}
-
-fn parse_origin(comment: &str) -> Option<Geodetic> {
-    let mut g = Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: 0.0 };
-    for word in comment.split_whitespace() {
-        let (k, v) = word.split_once('=')?;
-        let v: f64 = v.parse().ok()?;
-        match k {
-            "lat_deg" => g.lat_deg = v,
-            "lon_deg" => g.lon_deg = v,
-            "alt_m" => g.alt_m = v,
-            _ => {}
-        }
-    }
-    (g.lat_deg.is_finite() && g.lon_deg.is_finite()).then_some(g)
-}
-
-impl Iterator for TruthReader {
-    type Item = Result<TruthRow, Error>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            self.line_no += 1;
-            let line = match self.lines.next()? {
-                Ok(l) => l,
-                Err(source) => {
-                    return Some(Err(Error::Io { file: self.file.clone(), action: "read", source }));
-                }
-            };
-            if line.trim().is_empty() || line.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<&str> = line.split(',').collect();
-            let get = |i: usize| -> Option<f64> {
-                let idx = self.columns[i]?;
-                let s = fields.get(idx)?.trim();
-                if s.is_empty() { Some(f64::NAN) } else { s.parse().ok() }
-            };
-            let stamp =
-                self.columns[0].and_then(|i| fields.get(i)).and_then(|s| s.trim().parse::<i64>().ok());
-            let (Some(stamp_ns), Some(lat_deg), Some(lon_deg), Some(yaw_rad)) =
-                (stamp, get(1), get(2), get(3))
-            else {
-                return Some(Err(Error::Corrupt {
-                    file: self.file.clone(),
-                    offset: None,
-                    what: format!("line {}: cannot parse '{line}'", self.line_no),
-                }));
-            };
-            let opt = |i: usize| get(i).unwrap_or(f64::NAN);
-            return Some(Ok(TruthRow {
-                stamp_ns,
-                lat_deg,
-                lon_deg,
-                yaw_rad,
-                speed_mps: opt(4),
-                distance_m: opt(5),
-                radius_left_m: opt(6),
-                radius_right_m: opt(7),
-            }));
-        }
     }
 }

@@ -35,7 +35,8 @@
 //! - `ros2_writer` (feature `write`): `Ros2LogWriter`, writing measurements as a ROS 2 MCAP log.
 //! - `foxglove` (feature `write`): `FoxgloveWriter`, writing estimates as MCAP that Foxglove
 //!   opens.
-//! - [`csv`]: estimate and ground-truth CSV files.
+//! - [`csv`]: the estimate CSV file; [`truth`]: ground-truth CSV files, written and read (the
+//!   one parser of truth files, for the CLI and Python).
 //!
 //! Features (both default): `write`, the two MCAP writers (the mcap crate; the Python wheel
 //! builds without it); `zstd-c`, zstd chunks read through C libzstd, else through pure-Rust
@@ -90,6 +91,7 @@ mod records;
 pub mod ros2_writer;
 pub mod schema;
 pub mod source;
+pub mod truth;
 
 #[cfg(feature = "write")]
 pub use foxglove::{EstimateRecord, FoxgloveWriter};
@@ -190,6 +192,13 @@ pub enum Error {
         /// Why, and what to do.
         what: String,
     },
+    /// A ground-truth file cannot be read: what is missing or wrong ([`truth::TruthProblem`]).
+    Truth {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        problem: truth::TruthProblem,
+    },
     /// A measurement could not be written.
     Write {
         /// The file.
@@ -233,6 +242,7 @@ impl fmt::Display for Error {
             | Self::Dbc { file, what }
             | Self::Format { file, what }
             | Self::Unaligned { file, what } => write!(f, "{}: {what}", file.display()),
+            Self::Truth { file, problem } => write!(f, "{}: truth: {problem}", file.display()),
             Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }

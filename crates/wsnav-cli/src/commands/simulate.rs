@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use wsnav_core::geo::EnuFrame;
 use wsnav_io::Ros2LogWriter;
-use wsnav_io::csv::TruthCsv;
+use wsnav_io::truth::{TruthCsv, TruthRow};
 use wsnav_sim::{Puncture, RearWheel, Scenario, SimConfig, SimEvent, Simulator, TyreChange};
 
 use super::{Context, UsageError, progress_bar};
@@ -150,7 +150,14 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         log.write_metadata("vehicle", &std::collections::BTreeMap::from([("id".to_owned(), id.clone())]))?;
     }
     let mut truth = match &args.truth {
-        Some(p) => Some(TruthCsv::create(p, config.origin)?),
+        Some(p) => {
+            let file = std::fs::File::create(p).map_err(|source| wsnav_io::Error::Io {
+                file: p.clone(),
+                action: "create",
+                source,
+            })?;
+            Some(TruthCsv::new(p, file, config.origin)?)
+        }
         None => None,
     };
     let mut bar = progress_bar(ctx, expected);
@@ -167,7 +174,20 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             SimEvent::Truth(t) => {
                 if let Some(csv) = truth.as_mut() {
                     let p = frame.geodetic_from_east_north(t.east_m, t.north_m);
-                    csv.write(&t, &p)?;
+                    csv.write(&TruthRow {
+                        stamp_ns: t.stamp_ns,
+                        lat_deg: p.lat_deg,
+                        lon_deg: p.lon_deg,
+                        alt_m: f64::NAN,
+                        east_m: t.east_m,
+                        north_m: t.north_m,
+                        yaw_rad: t.yaw_rad,
+                        speed_mps: t.speed_mps,
+                        yaw_rate_radps: t.yaw_rate_radps,
+                        distance_m: t.distance_m,
+                        radius_left_m: t.radius_left_m,
+                        radius_right_m: t.radius_right_m,
+                    })?;
                     truth_rows += 1;
                 }
             }
