@@ -1,4 +1,4 @@
-//! The `wsnav-cli run` pipeline on a small simulated log (60 s of the garage drive: 1 kHz
+//! The `wsnav-cli run` engine (`wsnav_run::run`) on a small simulated log (60 s of the garage drive: 1 kHz
 //! wheels, 100 Hz gyro, 10 Hz GNSS, ~67 k messages), against the floor of decompressing and
 //! visiting every message with the mcap crate alone, in the same run:
 //! `cargo bench -p wsnav-cli --bench pipeline`. The 1-hour end-to-end figures come from
@@ -8,10 +8,10 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use wsnav_cli::pipeline::{self, NoProgress, Progress, RunSpec};
 use wsnav_core::session::FilterKind;
 use wsnav_io::config::RunConfig;
 use wsnav_io::{McapSource, Ros2LogWriter, SourceEvent, TopicConfig};
+use wsnav_run::{FilterChoice, Input, NoProgress, OutageSpec, RunSpec, Sink, SinkEstimate};
 use wsnav_sim::{Scenario, SimConfig, SimEvent, Simulator};
 
 fn write_log(path: &Path) -> u64 {
@@ -27,6 +27,16 @@ fn write_log(path: &Path) -> u64 {
     }
     w.finish().expect("finish");
     n
+}
+
+/// Counts the estimates.
+struct Count(u64);
+
+impl Sink for Count {
+    fn estimate(&mut self, _e: &SinkEstimate<'_>) -> Result<(), wsnav_run::sink::SinkError> {
+        self.0 += 1;
+        Ok(())
+    }
 }
 
 fn pipeline(c: &mut Criterion) {
@@ -50,20 +60,14 @@ fn pipeline(c: &mut Criterion) {
         ("run --filter wheelspeed", vec![FilterKind::Wheelspeed]),
         ("run --filter both", vec![FilterKind::Wheelspeed, FilterKind::Gyro]),
     ] {
-        let spec = RunSpec {
-            outage_s: Some((30.0, -5.0)),
-            ..RunSpec::mcap(log.clone(), kinds, RunConfig::default())
-        };
+        let mut spec = RunSpec::new(Input::Log(log.clone()), RunConfig::default());
+        spec.outage = Some(OutageSpec::new(30.0, -5.0).expect("a window"));
+        spec.filters = FilterChoice::Kinds(kinds);
         group.bench_function(name, |b| {
             b.iter(|| {
-                let mut estimates = 0u64;
-                let mut progress = |_: u64| -> Box<dyn Progress> { Box::new(NoProgress) };
-                let outcome = pipeline::run(&spec, &mut progress, &mut |_| {
-                    estimates += 1;
-                    Ok(())
-                })
-                .expect("run");
-                black_box((outcome.filters.len(), estimates))
+                let mut count = Count(0);
+                let report = wsnav_run::run(&spec, &mut [&mut count], &mut NoProgress).expect("run");
+                black_box((report.filters.len(), count.0))
             });
         });
     }

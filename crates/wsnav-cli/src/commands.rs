@@ -2,7 +2,6 @@
 
 use std::io::IsTerminal;
 
-pub mod clock;
 pub mod demo;
 pub mod fleet;
 pub mod info;
@@ -47,25 +46,41 @@ impl core::fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
-/// A progress bar on stderr for `total` messages when `ctx.progress` and the run is long.
-pub fn progress_bar(ctx: Context, total: u64) -> Box<dyn wsnav_cli::pipeline::Progress> {
-    struct Bar(indicatif::ProgressBar);
-    impl wsnav_cli::pipeline::Progress for Bar {
+/// A progress bar on stderr for the run's messages when `ctx.progress` and the run is long.
+pub fn progress_bar(ctx: Context) -> Box<dyn wsnav_run::Progress> {
+    #[derive(Debug)]
+    struct Bar(Option<indicatif::ProgressBar>, bool);
+    impl wsnav_run::Progress for Bar {
+        fn start(&mut self, total: u64) {
+            if !self.1 || total < 200_000 {
+                return;
+            }
+            let bar = indicatif::ProgressBar::with_draw_target(
+                Some(total),
+                indicatif::ProgressDrawTarget::stderr(),
+            );
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} messages ({per_sec}, {eta})",
+            ) {
+                bar.set_style(style.progress_chars("=> "));
+            }
+            self.0 = Some(bar);
+        }
         fn update(&mut self, read: u64) {
-            self.0.set_position(read);
+            if let Some(b) = &self.0 {
+                b.set_position(read);
+            }
         }
         fn finish(&mut self) {
-            self.0.finish_and_clear();
+            if let Some(b) = &self.0 {
+                b.finish_and_clear();
+            }
         }
     }
-    if !ctx.progress || total < 200_000 {
-        return Box::new(wsnav_cli::pipeline::NoProgress);
-    }
-    let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::stderr());
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:40}] {pos}/{len} messages ({per_sec}, {eta})",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    Box::new(Bar(bar))
+    Box::new(Bar(None, ctx.progress))
+}
+
+/// `run`: one log, or a fleet (a directory, several logs, `--out-dir`).
+pub fn run_or_fleet(ctx: Context, args: &run::Args) -> anyhow::Result<()> {
+    if fleet::is_fleet(args) { fleet::run(ctx, args) } else { run::run(ctx, args) }
 }

@@ -57,6 +57,16 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         if cause.is::<UsageError>() || cause.is::<wsnav_io::config::ConfigError>() {
             return 2;
         }
+        if let Some(e) = cause.downcast_ref::<wsnav_run::RunError>() {
+            return match e.class() {
+                wsnav_run::ErrorClass::Usage => 2,
+                wsnav_run::ErrorClass::Input => 3,
+                wsnav_run::ErrorClass::Runtime => 1,
+            };
+        }
+        if let Some(e) = cause.downcast_ref::<wsnav_run::output::OutputError>() {
+            return if e.class() == wsnav_run::ErrorClass::Usage { 2 } else { 1 };
+        }
         if cause.is::<InputError>() {
             return 3;
         }
@@ -100,7 +110,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(args) => commands::demo::run(ctx, &args),
         Command::Simulate(args) => commands::simulate::run(ctx, &args),
-        Command::Run(args) => commands::run::run(ctx, &args),
+        Command::Run(args) => commands::run_or_fleet(ctx, &args),
         Command::Info(args) => commands::info::run(ctx, &args),
     };
     match result {

@@ -53,13 +53,43 @@ fn range(values: impl Iterator<Item = f64>) -> Range<f64> {
     (lo - pad)..(hi + pad)
 }
 
+/// The files of a report directory ([`write_report`]), in the order they are written.
+pub const REPORT_FILES: [&str; 6] =
+    ["table.md", "table.json", "trajectory.svg", "error_growth.svg", "heading_error.svg", "calibration.svg"];
+
+/// Write `table.md`, `table.json` and the SVG plots into `dir` (created if needed), each file
+/// staged and renamed into place ([`wsnav_run::output`]). Returns the files written.
+pub fn write_report(
+    report: &Report,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, wsnav_run::output::OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| wsnav_run::output::OutputError::Io {
+        file: dir.to_path_buf(),
+        action: "create",
+        source,
+    })?;
+    let mut written = Vec::new();
+    let mut put = |name: &str, text: String| -> Result<(), wsnav_run::output::OutputError> {
+        let path = dir.join(name);
+        wsnav_run::output::write_file(&path, text.as_bytes())?;
+        written.push(path);
+        Ok(())
+    };
+    put(REPORT_FILES[0], report.table_markdown())?;
+    put(REPORT_FILES[1], serde_json::to_string_pretty(&report.table_json()).unwrap_or_default() + "\n")?;
+    for (name, svg) in all(report) {
+        put(name, svg)?;
+    }
+    Ok(written)
+}
+
 /// All plots: (file name, SVG text). A plot that cannot be drawn becomes an SVG saying why.
 pub fn all(report: &Report) -> Vec<(&'static str, String)> {
     let plots: [(&'static str, Draw); 4] = [
-        ("trajectory.svg", trajectory),
-        ("error_growth.svg", error_growth),
-        ("heading_error.svg", heading_error),
-        ("calibration.svg", calibration),
+        (REPORT_FILES[2], trajectory),
+        (REPORT_FILES[3], error_growth),
+        (REPORT_FILES[4], heading_error),
+        (REPORT_FILES[5], calibration),
     ];
     plots
         .into_iter()

@@ -1,15 +1,12 @@
 //! The paper's table (section 7) for each filter, beside the paper's own numbers, as text,
-//! Markdown and JSON; and the report directory (`--report DIR`) with the plots of [`crate::plot`].
+//! Markdown and JSON; [`crate::plot`] draws it and writes the report directory (`--report DIR`).
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use serde_json::{Value, json};
 use wsnav_core::Estimate;
 use wsnav_core::metrics::{OutageMetrics, PoseError};
 use wsnav_core::session::FilterKind;
-
-use wsnav_io::Error;
 
 pub use wsnav_sim::study::PaperRow;
 
@@ -391,33 +388,6 @@ impl Report {
                 _ => Value::Null,
             },
         })
-    }
-
-    /// Write `table.md`, `table.json` and the SVG plots into `dir` (created if needed).
-    /// Returns the files written.
-    pub fn write_dir(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>, Error> {
-        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-            file: dir.to_path_buf(),
-            action: "create",
-            source,
-        })?;
-        let mut written = Vec::new();
-        let mut put = |name: &str, text: String| -> Result<(), Error> {
-            let path = dir.join(name);
-            std::fs::write(&path, text).map_err(|source| Error::Io {
-                file: path.clone(),
-                action: "write",
-                source,
-            })?;
-            written.push(path);
-            Ok(())
-        };
-        put("table.md", self.table_markdown())?;
-        put("table.json", serde_json::to_string_pretty(&self.table_json()).unwrap_or_default() + "\n")?;
-        for (name, svg) in crate::plot::all(self) {
-            put(name, svg)?;
-        }
-        Ok(written)
     }
 }
 

@@ -162,7 +162,7 @@ pub fn open_aligned(
 }
 
 /// A boxed source is a source (what [`crate::source::open`] returns can be wrapped).
-impl Source for Box<dyn Source> {
+impl<S: Source + ?Sized> Source for Box<S> {
     fn info(&self) -> &LogInfo {
         (**self).info()
     }

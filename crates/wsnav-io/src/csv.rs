@@ -10,9 +10,8 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use wsnav_core::Estimate;
 use wsnav_core::geo::Geodetic;
-use wsnav_core::session::FilterKind;
+use wsnav_core::session::{FilterKind, Output};
 
 use crate::Error;
 
@@ -53,12 +52,19 @@ fn num(out: &mut String, v: f64) {
 
 /// Writes one line per estimate; the header is written with the first row (when the ENU origin
 /// is known) or at [`EstimateCsv::finish`].
+///
+/// Columns: [`ESTIMATE_COLUMNS`], then the covariance diagonal as `var_<state>` for the union of
+/// the filters' states (first-seen order; empty where a filter has no such state), in a smoothed
+/// file the same again with a `fwd_` prefix for the forward estimate of the epoch, and with more
+/// than one filter a `filter` column.
 #[derive(Debug)]
-pub struct EstimateCsv {
+pub struct EstimateCsv<W: Write = File> {
     file: PathBuf,
-    out: BufWriter<File>,
+    out: BufWriter<W>,
     /// Covariance columns `var_<state>`: the union of the kinds' states, in first-seen order.
     variances: Vec<&'static str>,
+    /// Per kind, for each covariance column, the state index that fills it.
+    index: Vec<(FilterKind, Vec<Option<usize>>)>,
     with_filter: bool,
     /// Smoothed rows: the forward estimate beside each, in `fwd_` columns.
     with_forward: bool,
@@ -66,26 +72,23 @@ pub struct EstimateCsv {
     line: String,
 }
 
-/// One row's estimate: the estimate, its geodetic position and its covariance diagonal (in
-/// `estimate.state_names` order).
-#[derive(Clone, Copy, Debug)]
-pub struct Row<'a> {
-    /// The estimate.
-    pub estimate: &'a Estimate,
-    /// Its geodetic position.
-    pub position: &'a Geodetic,
-    /// Its covariance diagonal.
-    pub covariance_diagonal: &'a [f64],
-}
-
-impl EstimateCsv {
-    /// Create `path` for estimates of `kinds`; a `filter` column is added for more than one kind.
-    pub fn create(path: &Path, kinds: &[FilterKind]) -> Result<Self, Error> {
+impl EstimateCsv<File> {
+    /// Create (truncate) `path` for estimates of `kinds` (see [`EstimateCsv::new`]).
+    pub fn create(path: &Path, kinds: &[FilterKind], smoothed: bool) -> Result<Self, Error> {
         let f = File::create(path).map_err(|source| Error::Io {
             file: path.to_path_buf(),
             action: "create",
             source,
         })?;
+        Ok(Self::new(path, f, kinds, smoothed))
+    }
+}
+
+impl<W: Write> EstimateCsv<W> {
+    /// Write estimates of `kinds` into `out` (named `file` in errors); a `filter` column is added
+    /// for more than one kind; `smoothed` adds the forward estimate's `fwd_` columns after the
+    /// others (but `filter`), rows written with [`EstimateCsv::write`]'s `forward`.
+    pub fn new(file: &Path, out: W, kinds: &[FilterKind], smoothed: bool) -> Self {
         let mut variances: Vec<&'static str> = Vec::new();
         for &kind in kinds {
             for name in kind.state_names() {
@@ -94,25 +97,20 @@ impl EstimateCsv {
                 }
             }
         }
-        Ok(Self {
-            file: path.to_path_buf(),
-            out: BufWriter::with_capacity(1 << 16, f),
+        let index = kinds
+            .iter()
+            .map(|&k| (k, variances.iter().map(|v| k.state_names().iter().position(|s| s == v)).collect()))
+            .collect();
+        Self {
+            file: file.to_path_buf(),
+            out: BufWriter::with_capacity(1 << 16, out),
             variances,
+            index,
             with_filter: kinds.len() > 1,
-            with_forward: false,
+            with_forward: smoothed,
             started: false,
             line: String::with_capacity(512),
-        })
-    }
-
-    /// Create `path` for smoothed estimates of `kinds` with the forward ones beside them: after
-    /// the columns of [`EstimateCsv::create`] (but `filter`), the same columns but `stamp_ns`
-    /// again with a `fwd_` prefix (`fwd_east_m`, ..., `fwd_var_yaw`), then `filter`. Rows are
-    /// written with [`EstimateCsv::write_smoothed`].
-    pub fn create_smoothed(path: &Path, kinds: &[FilterKind]) -> Result<Self, Error> {
-        let mut csv = Self::create(path, kinds)?;
-        csv.with_forward = true;
-        Ok(csv)
+        }
     }
 
     fn start(&mut self, origin: Option<Geodetic>) -> Result<(), Error> {
@@ -140,33 +138,8 @@ impl EstimateCsv {
         self.out.write_all(head.as_bytes()).map_err(write_err(&self.file))
     }
 
-    /// Write one estimate of `kind` at `position` (the estimate's geodetic position) in the frame
-    /// at `origin`, with its covariance diagonal (in `estimate.state_names` order).
-    pub fn write(
-        &mut self,
-        kind: FilterKind,
-        estimate: &Estimate,
-        position: &Geodetic,
-        origin: Geodetic,
-        covariance_diagonal: &[f64],
-    ) -> Result<(), Error> {
-        self.write_row(kind, origin, &Row { estimate, position, covariance_diagonal }, None)
-    }
-
-    /// Write one smoothed estimate of `kind` with the forward one of the same epoch (a file made
-    /// by [`EstimateCsv::create_smoothed`]).
-    pub fn write_smoothed(
-        &mut self,
-        kind: FilterKind,
-        origin: Geodetic,
-        smoothed: &Row<'_>,
-        forward: &Row<'_>,
-    ) -> Result<(), Error> {
-        self.write_row(kind, origin, smoothed, Some(forward))
-    }
-
-    fn fields(&self, line: &mut String, row: &Row<'_>) {
-        let (e, position) = (row.estimate, row.position);
+    fn fields(line: &mut String, index: &[Option<usize>], o: &Output) {
+        let (e, position) = (&o.estimate, &o.position);
         for v in [
             position.lat_deg,
             position.lon_deg,
@@ -183,34 +156,38 @@ impl EstimateCsv {
         line.push_str(if e.gnss_used { ",1" } else { ",0" });
         num(line, e.gyro_scale.unwrap_or(f64::NAN));
         num(line, e.gyro_bias_radps.unwrap_or(f64::NAN));
-        for v in &self.variances {
-            let value = e
-                .state_names
-                .iter()
-                .position(|s| s == v)
-                .and_then(|i| row.covariance_diagonal.get(i).copied())
-                .unwrap_or(f64::NAN);
-            num(line, value);
+        let variances = o.state.variances();
+        for i in index {
+            num(line, i.and_then(|i| variances.get(i).copied()).unwrap_or(f64::NAN));
         }
     }
 
-    fn write_row(
+    /// Write one estimate of `kind` (its east/north in the frame at `output.origin`, which the
+    /// first row's origin line names); in a smoothed file, `forward` is the forward estimate of
+    /// the same epoch (empty fields without one).
+    pub fn write(
         &mut self,
         kind: FilterKind,
-        origin: Geodetic,
-        row: &Row<'_>,
-        forward: Option<&Row<'_>>,
+        output: &Output,
+        forward: Option<&Output>,
     ) -> Result<(), Error> {
         if !self.started {
-            self.start(Some(origin))?;
+            self.start(Some(output.origin))?;
         }
+        let Some(k) = self.index.iter().position(|(k, _)| *k == kind) else {
+            return Err(Error::Write {
+                file: self.file.clone(),
+                topic: None,
+                what: format!("an estimate of {}, which the file has no columns for", kind.name()),
+            });
+        };
         let mut line = core::mem::take(&mut self.line);
         line.clear();
-        let _ = write!(line, "{}", row.estimate.stamp_ns);
-        self.fields(&mut line, row);
+        let _ = write!(line, "{}", output.estimate.stamp_ns);
+        Self::fields(&mut line, &self.index[k].1, output);
         if self.with_forward {
             match forward {
-                Some(f) => self.fields(&mut line, f),
+                Some(f) => Self::fields(&mut line, &self.index[k].1, f),
                 None => {
                     for _ in 0..ESTIMATE_COLUMNS.len() - 1 + self.variances.len() {
                         line.push(',');
@@ -228,11 +205,12 @@ impl EstimateCsv {
         r
     }
 
-    /// Flush and close (writing the header if no row came).
-    pub fn finish(mut self) -> Result<(), Error> {
+    /// Flush (writing the header if no row came); the writer back.
+    pub fn finish(mut self) -> Result<W, Error> {
         if !self.started {
             self.start(None)?;
         }
-        self.out.flush().map_err(write_err(&self.file))
+        let file = self.file;
+        self.out.into_inner().map_err(|e| Error::Io { file, action: "write", source: e.into_error() })
     }
 }

@@ -54,12 +54,12 @@ pub fn event_text(filter: &str, event: &TyreEvent) -> String {
 
 /// Writes events as JSON lines.
 #[derive(Debug)]
-pub struct EventsWriter {
+pub struct EventsWriter<W: Write = File> {
     file: PathBuf,
-    out: BufWriter<File>,
+    out: BufWriter<W>,
 }
 
-impl EventsWriter {
+impl EventsWriter<File> {
     /// Create (truncate) `path`.
     pub fn create(path: &Path) -> Result<Self, Error> {
         let f = File::create(path).map_err(|source| Error::Io {
@@ -67,7 +67,14 @@ impl EventsWriter {
             action: "create",
             source,
         })?;
-        Ok(Self { file: path.to_path_buf(), out: BufWriter::new(f) })
+        Ok(Self::new(path, f))
+    }
+}
+
+impl<W: Write> EventsWriter<W> {
+    /// Write into `out`, named `file` in errors.
+    pub fn new(file: &Path, out: W) -> Self {
+        Self { file: file.to_path_buf(), out: BufWriter::new(out) }
     }
 
     /// Write one event of `filter`.
@@ -81,9 +88,10 @@ impl EventsWriter {
         })
     }
 
-    /// Flush and close.
-    pub fn finish(mut self) -> Result<(), Error> {
-        self.out.flush().map_err(|source| Error::Io { file: self.file.clone(), action: "write", source })
+    /// Flush; the writer back.
+    pub fn finish(self) -> Result<W, Error> {
+        let file = self.file;
+        self.out.into_inner().map_err(|e| Error::Io { file, action: "write", source: e.into_error() })
     }
 }
 

@@ -10,14 +10,17 @@
 //! leaves under `/wsnav/<f>/forward/` ([`FoxgloveWriter::write_forward`]). Tyre events are
 //! `foxglove.Log` messages on `/wsnav/events` ([`FoxgloveWriter::write_log`]).
 //!
-//! The writer takes plain [`EstimateRecord`]s, so it does not depend on filter internals.
+//! The writer takes the session's [`Output`] as it is: no copy, no allocation per estimate (the
+//! JSON is written from borrowed fields).
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
 use serde_json::{Value, json};
+use wsnav_core::session::Output;
 
 use crate::{Error, Result};
 
@@ -42,50 +45,96 @@ pub enum LogLevel {
     Warning,
 }
 
-/// One estimate, as the command code fills it. Non-finite numbers are written as JSON `null`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EstimateRecord {
-    /// Estimate time (ns).
-    pub stamp_ns: i64,
-    /// Latitude of the estimated point (deg).
-    pub lat_deg: f64,
-    /// Longitude (deg).
-    pub lon_deg: f64,
-    /// Height above the ellipsoid (m).
-    pub alt_m: f64,
-    /// East of the ENU origin (m).
-    pub east_m: f64,
-    /// North of the ENU origin (m).
-    pub north_m: f64,
-    /// Yaw (rad, counter-clockwise from east).
-    pub yaw_rad: f64,
-    /// Speed (m/s), NaN when not estimated.
-    pub speed_mps: f64,
-    /// Yaw rate (rad/s), NaN when not estimated.
-    pub yaw_rate_radps: f64,
-    /// Full filter state.
-    pub state: Vec<f64>,
-    /// Names of the state entries.
-    pub state_names: Vec<String>,
-    /// Covariance diagonal, same order as `state`.
-    pub covariance_diagonal: Vec<f64>,
-    /// A GNSS measurement updated the filter since the previous record.
-    pub gnss_used: bool,
-    /// NIS of the last GNSS update, if any.
-    pub nis: Option<f64>,
-    /// 1-sigma east/north position error (m) for the map panel, NaN when unknown.
-    pub sigma_east_m: f64,
-    /// 1-sigma north position error (m), NaN when unknown.
-    pub sigma_north_m: f64,
-}
-
-fn num(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
-}
-
 fn timestamp(stamp_ns: i64) -> Value {
     let ns = stamp_ns.max(0);
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+/// A finite number, or JSON `null`.
+fn fin(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// `{"sec", "nsec"}` of a stamp (negative stamps as 0).
+#[derive(Clone, Copy, Serialize)]
+struct Stamp {
+    sec: i64,
+    nsec: i64,
+}
+
+impl Stamp {
+    fn of(stamp_ns: i64) -> Self {
+        let ns = stamp_ns.max(0);
+        Self { sec: ns / 1_000_000_000, nsec: ns % 1_000_000_000 }
+    }
+}
+
+/// Numbers, non-finite ones as `null`.
+struct Finite<'a>(&'a [f64]);
+
+impl Serialize for Finite<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> core::result::Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter().map(|&v| fin(v)))
+    }
+}
+
+#[derive(Serialize)]
+struct LocationFix {
+    timestamp: Stamp,
+    frame_id: &'static str,
+    latitude: Option<f64>,
+    longitude: Option<f64>,
+    altitude: Option<f64>,
+    position_covariance: [f64; 9],
+    position_covariance_type: u8,
+}
+
+#[derive(Serialize)]
+struct Xyz {
+    x: Option<f64>,
+    y: Option<f64>,
+    z: f64,
+}
+
+#[derive(Serialize)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: Option<f64>,
+    w: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Pose {
+    position: Xyz,
+    orientation: Quaternion,
+}
+
+#[derive(Serialize)]
+struct PoseInFrame {
+    timestamp: Stamp,
+    frame_id: &'static str,
+    pose: Pose,
+}
+
+#[derive(Serialize)]
+struct EstimateJson<'a> {
+    timestamp: Stamp,
+    stamp_ns: i64,
+    filter: &'a str,
+    lat_deg: Option<f64>,
+    lon_deg: Option<f64>,
+    alt_m: Option<f64>,
+    east_m: Option<f64>,
+    north_m: Option<f64>,
+    yaw_rad: Option<f64>,
+    speed_mps: Option<f64>,
+    yaw_rate_radps: Option<f64>,
+    state_names: &'a [&'a str],
+    state: Finite<'a>,
+    covariance_diagonal: Finite<'a>,
+    gnss_used: bool,
+    nis: Option<f64>,
 }
 
 /// Writes estimates of one or more filters to a Foxglove MCAP file (zstd chunks, JSON).
@@ -110,12 +159,18 @@ impl FoxgloveWriter {
     /// Create (truncate) `path`.
     pub fn create(path: impl AsRef<Path>) -> Result<Self> {
         let file = path.as_ref().to_path_buf();
-        let err = |e: mcap::McapError| Error::Write { file: file.clone(), topic: None, what: e.to_string() };
         let f = File::create(&file).map_err(|source| Error::Io {
             file: file.clone(),
             action: "create",
             source,
         })?;
+        Self::new(&file, f)
+    }
+
+    /// Write into `f` (named `file` in errors).
+    pub fn new(file: &Path, f: File) -> Result<Self> {
+        let file = file.to_path_buf();
+        let err = |e: mcap::McapError| Error::Write { file: file.clone(), topic: None, what: e.to_string() };
         let mut writer = mcap::WriteOptions::new()
             .profile("")
             .library(concat!("wsnav-io/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))
@@ -158,14 +213,15 @@ impl FoxgloveWriter {
 
     /// Write one estimate of `filter` (a topic-safe name such as `wheelspeed` or `gyro`) on its
     /// three channels.
-    pub fn write(&mut self, filter: &str, r: &EstimateRecord) -> Result<()> {
-        self.write_on(filter, filter, r)
+    pub fn write(&mut self, filter: &str, o: &Output) -> Result<()> {
+        self.write_on(filter, filter, o)
     }
 
     /// Write one forward-pass estimate of `filter` beside the smoothed ones: on
     /// `/wsnav/<filter>/forward/{location,pose,estimate}`.
-    pub fn write_forward(&mut self, filter: &str, r: &EstimateRecord) -> Result<()> {
-        self.write_on(&format!("{filter}/forward"), filter, r)
+    pub fn write_forward(&mut self, filter: &str, o: &Output) -> Result<()> {
+        let key = format!("{filter}/forward");
+        self.write_on(&key, filter, o)
     }
 
     /// Write a `foxglove.Log` message on `/wsnav/events` (`name` the process or filter).
@@ -209,62 +265,63 @@ impl FoxgloveWriter {
         self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| write_err(&self.file, &e))
     }
 
-    fn write_on(&mut self, key: &str, filter: &str, r: &EstimateRecord) -> Result<()> {
+    fn write_on(&mut self, key: &str, filter: &str, o: &Output) -> Result<()> {
         let ids = self.channels_of(key)?;
-        let t = timestamp(r.stamp_ns);
-        let log_time = u64::try_from(r.stamp_ns).unwrap_or(0);
+        let (e, p) = (&o.estimate, &o.position);
+        let t = Stamp::of(e.stamp_ns);
+        let log_time = u64::try_from(e.stamp_ns).unwrap_or(0);
         let var = |s: f64| if s.is_finite() && s > 0.0 { s * s } else { 0.0 };
-        let (ve, vn) = (var(r.sigma_east_m), var(r.sigma_north_m));
-        let cov_type = if ve > 0.0 && vn > 0.0 { 2 } else { 0 };
-        let location = json!({
-            "timestamp": t,
-            "frame_id": "enu",
-            "latitude": num(r.lat_deg),
-            "longitude": num(r.lon_deg),
-            "altitude": num(r.alt_m),
-            "position_covariance": [ve, 0.0, 0.0, 0.0, vn, 0.0, 0.0, 0.0, 4.0 * ve.max(vn)],
-            "position_covariance_type": cov_type,
-        });
-        let half = r.yaw_rad / 2.0;
-        let pose = json!({
-            "timestamp": t,
-            "frame_id": "enu",
-            "pose": {
-                "position": {"x": num(r.east_m), "y": num(r.north_m), "z": 0.0},
-                "orientation": {"x": 0.0, "y": 0.0, "z": num(half.sin()), "w": num(half.cos())},
+        let (ve, vn) = (var(e.sigma_east_north_m[0]), var(e.sigma_east_north_m[1]));
+        let half = e.yaw_rad / 2.0;
+        let location = LocationFix {
+            timestamp: t,
+            frame_id: "enu",
+            latitude: fin(p.lat_deg),
+            longitude: fin(p.lon_deg),
+            altitude: fin(p.alt_m),
+            position_covariance: [ve, 0.0, 0.0, 0.0, vn, 0.0, 0.0, 0.0, 4.0 * ve.max(vn)],
+            position_covariance_type: if ve > 0.0 && vn > 0.0 { 2 } else { 0 },
+        };
+        let pose = PoseInFrame {
+            timestamp: t,
+            frame_id: "enu",
+            pose: Pose {
+                position: Xyz { x: fin(e.east_m), y: fin(e.north_m), z: 0.0 },
+                orientation: Quaternion { x: 0.0, y: 0.0, z: fin(half.sin()), w: fin(half.cos()) },
             },
-        });
-        let estimate = json!({
-            "timestamp": t,
-            "stamp_ns": r.stamp_ns,
-            "filter": filter,
-            "lat_deg": num(r.lat_deg),
-            "lon_deg": num(r.lon_deg),
-            "alt_m": num(r.alt_m),
-            "east_m": num(r.east_m),
-            "north_m": num(r.north_m),
-            "yaw_rad": num(r.yaw_rad),
-            "speed_mps": num(r.speed_mps),
-            "yaw_rate_radps": num(r.yaw_rate_radps),
-            "state_names": r.state_names,
-            "state": r.state.iter().copied().map(num).collect::<Vec<_>>(),
-            "covariance_diagonal": r.covariance_diagonal.iter().copied().map(num).collect::<Vec<_>>(),
-            "gnss_used": r.gnss_used,
-            "nis": r.nis.map_or(Value::Null, num),
-        });
-        for (i, value) in [location, pose, estimate].iter().enumerate() {
+        };
+        let estimate = EstimateJson {
+            timestamp: t,
+            stamp_ns: e.stamp_ns,
+            filter,
+            lat_deg: fin(p.lat_deg),
+            lon_deg: fin(p.lon_deg),
+            alt_m: fin(p.alt_m),
+            east_m: fin(e.east_m),
+            north_m: fin(e.north_m),
+            yaw_rad: fin(e.yaw_rad),
+            speed_mps: fin(e.speed_mps),
+            yaw_rate_radps: fin(e.yaw_rate_radps),
+            state_names: e.state_names,
+            state: Finite(o.state.state()),
+            covariance_diagonal: Finite(o.state.variances()),
+            gnss_used: e.gnss_used,
+            nis: o.nis.and_then(fin),
+        };
+        for (i, &channel_id) in ids.iter().enumerate() {
             self.buf.clear();
-            serde_json::to_writer(&mut self.buf, value).map_err(|e| Error::Write {
+            let written = match i {
+                0 => serde_json::to_writer(&mut self.buf, &location),
+                1 => serde_json::to_writer(&mut self.buf, &pose),
+                _ => serde_json::to_writer(&mut self.buf, &estimate),
+            };
+            written.map_err(|e| Error::Write {
                 file: self.file.clone(),
                 topic: Some(format!("/wsnav/{filter}")),
                 what: e.to_string(),
             })?;
-            let header = mcap::records::MessageHeader {
-                channel_id: ids[i],
-                sequence: 0,
-                log_time,
-                publish_time: log_time,
-            };
+            let header =
+                mcap::records::MessageHeader { channel_id, sequence: 0, log_time, publish_time: log_time };
             self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| Error::Write {
                 file: self.file.clone(),
                 topic: Some(format!("/wsnav/{filter}")),

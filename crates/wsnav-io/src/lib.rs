@@ -43,6 +43,8 @@
 //! ruzstd (nothing in C to compile, 4-6x slower to decompress). LZ4 chunks are read with
 //! lz4_flex.
 //!
+//! Metadata: [`metadata`], the vehicle a log belongs to (its MCAP metadata record).
+//!
 //! Calibration files: [`calibration`], a vehicle's radii and gyro calibration as JSON.
 //!
 //! Configuration: [`config`], the TOML file (vehicle, topics, joints, input units, tuning,
@@ -84,6 +86,7 @@ pub mod events;
 #[cfg(feature = "write")]
 pub mod foxglove;
 mod linear;
+pub mod metadata;
 pub mod nmea;
 pub mod recording;
 mod records;
@@ -94,7 +97,7 @@ pub mod source;
 pub mod truth;
 
 #[cfg(feature = "write")]
-pub use foxglove::{EstimateRecord, FoxgloveWriter};
+pub use foxglove::FoxgloveWriter;
 #[cfg(feature = "write")]
 pub use ros2_writer::Ros2LogWriter;
 pub use source::{McapSource, OpenOptions, Sensor, Source, SourceEvent, TopicConfig};
@@ -251,11 +254,7 @@ impl fmt::Display for Error {
     }
 }
 
-impl std::error::Error for Error {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Io { source, .. } => Some(source),
-            _ => None,
-        }
-    }
-}
+/// The operating system's message is part of [`Error::Io`]'s text, so it is no cause beside it
+/// (a chain printer such as anyhow's `{:#}` would say it twice); match the variant for its
+/// `source`.
+impl std::error::Error for Error {}

@@ -77,11 +77,18 @@ pub fn _write_csv(
         })
         .collect();
     py.detach(move || -> Result<()> {
-        let mut csv = EstimateCsv::create(&path, &[kind])?;
+        let mut csv = EstimateCsv::create(&path, &[kind], false)?;
         if !rows.is_empty() {
             let origin = origin.ok_or_else(|| BindingError::input("estimates without an origin"))?;
             for (e, p, c) in &rows {
-                csv.write(kind, e, p, origin, c)?;
+                let output = wsnav_core::session::Output {
+                    estimate: *e,
+                    position: *p,
+                    origin,
+                    nis: None,
+                    state: wsnav_core::session::StateSnapshot::from_slices(c, c),
+                };
+                csv.write(kind, &output, None)?;
             }
         }
         csv.finish()?;

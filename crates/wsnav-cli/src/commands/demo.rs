@@ -106,7 +106,7 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
             40,
         );
         report.white_noise_label = white_noise_label(sim.ticks_per_rev, sim.wheel_rate_hz);
-        let files = report.write_dir(dir)?;
+        let files = wsnav_cli::plot::write_report(&report, dir)?;
         eprintln!("report: {} files in {}", files.len(), dir.display());
     }
     Ok(())

@@ -160,7 +160,8 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let mut bar = progress_bar(ctx, expected);
+    let mut bar = progress_bar(ctx);
+    bar.start(expected);
     let (mut messages, mut truth_rows) = (0u64, 0u64);
     for event in sim {
         match event {

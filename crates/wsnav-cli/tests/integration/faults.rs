@@ -1,6 +1,6 @@
 //! Issue 12's property: random subsets of the hostile-input faults on random simulated drives,
 //! through the path the CLI runs (a ROS 2 MCAP log written here, read by `wsnav-io`'s source,
-//! filtered by `wsnav_cli::pipeline::run`). Every run either ends within its stated error bound
+//! filtered by `wsnav_run::run`, the CLI's engine). Every run either ends within its stated error bound
 //! or its summary reports why (a counted reason or a warning), and some things hold always.
 //!
 //! Each case: a drive from [`SimConfig::random`] cut to 90 s (no GNSS outages: GNSS is on at the
@@ -41,11 +41,11 @@ use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
-use wsnav_cli::pipeline::{self, EstimateOut, NoProgress, Progress, RunOutcome, RunSpec};
 use wsnav_core::Tuning;
 use wsnav_core::geo::{EnuFrame, Geodetic};
 use wsnav_core::measurement::{Measurement, Stamped, WheelSample};
 use wsnav_core::session::FilterKind;
+use wsnav_core::session::Output;
 use wsnav_io::cdr::Endian;
 use wsnav_io::config::RunConfig;
 use wsnav_io::decode::{
@@ -53,6 +53,7 @@ use wsnav_io::decode::{
     TwistWithCovarianceStamped, Vector3,
 };
 use wsnav_io::schema::MessageType;
+use wsnav_run::{Input, NoProgress, RunReport as RunOutcome, RunSpec, Sink, SinkEstimate};
 use wsnav_sim::{SimConfig, simulate};
 
 use crate::util::temp_path;
@@ -366,8 +367,24 @@ fn apply(faults: &Faults, messages: &mut Vec<Message>, seed: u64) -> Applied {
 /// came in stamp order.
 struct Ran {
     outcome: RunOutcome,
-    last: std::collections::HashMap<FilterKind, EstimateOut>,
+    last: std::collections::HashMap<FilterKind, Output>,
     in_order: bool,
+}
+
+/// Keeps each filter's last estimate and checks their order.
+struct Last {
+    last: std::collections::HashMap<FilterKind, Output>,
+    in_order: bool,
+}
+
+impl Sink for Last {
+    fn estimate(&mut self, e: &SinkEstimate<'_>) -> Result<(), wsnav_run::sink::SinkError> {
+        if let Some(prev) = self.last.get(&e.kind) {
+            self.in_order &= prev.estimate.stamp_ns <= e.output.estimate.stamp_ns;
+        }
+        self.last.insert(e.kind, *e.output);
+        Ok(())
+    }
 }
 
 fn run_log(log: &Path, sim: &SimConfig, angle_wraps: bool) -> Ran {
@@ -376,19 +393,11 @@ fn run_log(log: &Path, sim: &SimConfig, angle_wraps: bool) -> Ran {
         ..RunConfig::default()
     };
     config.topics.decode.angle_wraps = angle_wraps;
-    let spec = RunSpec::mcap(log.to_path_buf(), vec![FilterKind::Wheelspeed, FilterKind::Gyro], config);
-    let mut last: std::collections::HashMap<FilterKind, EstimateOut> = std::collections::HashMap::new();
-    let mut in_order = true;
-    let mut progress = |_: u64| -> Box<dyn Progress> { Box::new(NoProgress) };
-    let outcome = pipeline::run(&spec, &mut progress, &mut |o| {
-        if let Some(prev) = last.get(&o.kind) {
-            in_order &= prev.output.estimate.stamp_ns <= o.output.estimate.stamp_ns;
-        }
-        last.insert(o.kind, *o);
-        Ok(())
-    })
-    .expect("the run starts");
-    Ran { outcome, last, in_order }
+    let mut spec = RunSpec::new(Input::Log(log.to_path_buf()), config);
+    spec.filters = wsnav_run::FilterChoice::Kinds(vec![FilterKind::Wheelspeed, FilterKind::Gyro]);
+    let mut sink = Last { last: std::collections::HashMap::new(), in_order: true };
+    let outcome = wsnav_run::run(&spec, &mut [&mut sink], &mut NoProgress).expect("the run starts");
+    Ran { outcome, last: sink.last, in_order: sink.in_order }
 }
 
 /// The end error (m) of each filter against the truth at its last estimate's stamp; infinite
@@ -398,10 +407,9 @@ fn end_errors(ran: &Ran, drive: &wsnav_sim::Drive) -> Vec<(FilterKind, f64)> {
         .into_iter()
         .map(|k| {
             let e = ran.last.get(&k).and_then(|o| {
-                let truth = drive.truth_at(o.output.estimate.stamp_ns)?;
+                let truth = drive.truth_at(o.estimate.stamp_ns)?;
                 let at = Geodetic { lat_deg: truth.lat_deg, lon_deg: truth.lon_deg, alt_m: truth.alt_m };
-                let p = EnuFrame::new(at)
-                    .enu_from_geodetic(&Geodetic { alt_m: truth.alt_m, ..o.output.position });
+                let p = EnuFrame::new(at).enu_from_geodetic(&Geodetic { alt_m: truth.alt_m, ..o.position });
                 Some(p.x.hypot(p.y))
             });
             (k, e.unwrap_or(f64::INFINITY))

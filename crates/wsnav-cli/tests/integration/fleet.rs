@@ -110,19 +110,29 @@ fn per_log_configs_override_the_fleet_config() {
     assert!(out.join("a/tyres.jsonl").is_file() && out.join("b/tyres.jsonl").is_file());
     let (_, rows) = summary(&out);
     let estimates = |log: &str| num(rows_of(&rows, log)[0], "estimates");
-    // 30 s at 2 Hz (a's own config) and at 5 Hz (--config).
-    assert!((estimates("a") - 60.0).abs() <= 2.0, "a: {}", estimates("a"));
+    // --config given: it wins over a.toml beside a (5 Hz for both, 30 s), which is named.
+    assert!((estimates("a") - 150.0).abs() <= 2.0, "a: {}", estimates("a"));
     assert!((estimates("b") - 150.0).abs() <= 2.0, "b: {}", estimates("b"));
     assert!(out.join("a/est.csv").is_file() && out.join("b/est.csv").is_file());
-    // The same rule for one log, and it says so.
+    // Without --config, a's own file configures it (2 Hz).
+    let out2 = d.join("out2");
+    let o = cli(&["run", s(&d.join("logs")), "--out-dir", s(&out2), "--filter", "wheelspeed"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (_, rows) = summary(&out2);
+    assert!((num(rows_of(&rows, "a")[0], "estimates") - 60.0).abs() <= 2.0);
+    assert!((num(rows_of(&rows, "b")[0], "estimates") - 300.0).abs() <= 2.0);
+    // The same rule for one log: what the user typed beats the file beside, which is named.
     let one = cli(&["run", s(&a), "--config", s(&fleet_config), "--filter", "wheelspeed"]);
     assert!(one.status.success());
+    let err = text(&one.stderr);
     assert!(
-        text(&one.stderr).contains("a.toml (beside the log, instead of --config)"),
-        "{}",
-        text(&one.stderr)
+        err.contains("a.toml (beside the log) is not used: --config") && err.contains("fleet.toml"),
+        "{err}"
     );
-    assert!(text(&one.stdout).contains("estimates: 60 per filter"), "{}", text(&one.stdout));
+    assert!(text(&one.stdout).contains("estimates: 150 per filter"), "{}", text(&one.stdout));
+    let alone = cli(&["run", s(&a), "--filter", "wheelspeed"]);
+    assert!(text(&alone.stdout).contains("estimates: 60 per filter"), "{}", text(&alone.stdout));
+    assert!(text(&alone.stdout).contains("a.toml (beside the log)"), "{}", text(&alone.stdout));
 }
 
 #[test]
@@ -194,7 +204,8 @@ fn the_summary_columns() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let (header, rows) = summary(&out);
-    let expected = "log,path,vehicle,filter,status,exit_code,error,warm_start,start_ns,duration_s,distance_m,messages,\
+    let expected = "log,folder,path,vehicle,filter,status,exit_code,error,warnings,warm_start,start_ns,duration_s,\
+        distance_m,messages,\
         estimates,fixes_used,fixes_gated,fixes_withheld,fixes_ignored,fixes_refused,velocities_used,velocities_gated,\
         reacquisitions,calibration_reopened,radius_left_m,radius_left_sigma_m,radius_right_m,radius_right_sigma_m,\
         gyro_scale,gyro_scale_sigma,gyro_bias_radps,gyro_bias_sigma_radps,gnss_latency_s,gnss_latency_sigma_s,\
@@ -351,9 +362,14 @@ fn fleet_usage_errors() {
     let abs = cli(&["run", s(&log), "--out-dir", s(&d.join("o")), "--csv", "/tmp/x.csv"]);
     assert_eq!(abs.status.code(), Some(2));
     assert!(text(&abs.stderr).contains("inside each log's folder"), "{}", text(&abs.stderr));
-    let same = cli(&["run", s(&log), s(&log), "--out-dir", s(&d.join("o"))]);
-    assert_eq!(same.status.code(), Some(2));
-    assert!(text(&same.stderr).contains("same stem"), "{}", text(&same.stderr));
+    // The same log twice: counted once, the second row says so.
+    let same = cli(&["run", s(&log), s(&log), "--out-dir", s(&d.join("o")), "--filter", "wheelspeed"]);
+    assert_eq!(same.status.code(), Some(0), "{}", text(&same.stderr));
+    assert!(text(&same.stdout).contains("(1 ok, 0 failed, 1 duplicate)"), "{}", text(&same.stdout));
+    let (_, rows) = summary(&d.join("o"));
+    assert_eq!(rows.len(), 2);
+    assert_eq!((rows[0]["status"].as_str(), rows[1]["status"].as_str()), ("ok", "duplicate"));
+    assert_eq!((rows[0]["folder"].as_str(), rows[1]["folder"].as_str()), ("x", "x~2"));
 }
 
 #[test]

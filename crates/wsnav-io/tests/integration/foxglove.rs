@@ -1,4 +1,7 @@
-use wsnav_io::{EstimateRecord, FoxgloveWriter};
+use wsnav_core::Estimate;
+use wsnav_core::geo::Geodetic;
+use wsnav_core::session::{Output, StateSnapshot};
+use wsnav_io::FoxgloveWriter;
 
 use crate::util::temp_path;
 
@@ -7,25 +10,29 @@ fn estimates_are_written_as_foxglove_json_channels() {
     let path = temp_path("estimates.mcap");
     let mut w = FoxgloveWriter::create(&path).unwrap();
     for i in 0..10_i64 {
-        let r = EstimateRecord {
-            stamp_ns: 1_000_000_000 + i * 100_000_000,
-            lat_deg: 37.0,
-            lon_deg: -122.0,
-            alt_m: 3.0,
-            east_m: i as f64,
-            north_m: 0.0,
-            yaw_rad: core::f64::consts::FRAC_PI_2,
-            speed_mps: 10.0,
-            yaw_rate_radps: f64::NAN,
-            state: vec![i as f64, 0.0, 1.0, 0.3, 0.3],
-            state_names: ["east_m", "north_m", "yaw_rad", "radius_right_m", "radius_left_m"]
-                .map(String::from)
-                .to_vec(),
-            covariance_diagonal: vec![1.0; 5],
-            gnss_used: i % 2 == 0,
+        let names: &'static [&'static str] =
+            &["east_m", "north_m", "yaw_rad", "radius_right_m", "radius_left_m"];
+        let r = Output {
+            estimate: Estimate {
+                stamp_ns: 1_000_000_000 + i * 100_000_000,
+                east_m: i as f64,
+                north_m: 0.0,
+                yaw_rad: core::f64::consts::FRAC_PI_2,
+                speed_mps: 10.0,
+                yaw_rate_radps: f64::NAN,
+                radius_left_m: 0.3,
+                radius_right_m: 0.3,
+                gyro_scale: None,
+                gyro_bias_radps: None,
+                gnss_used: i % 2 == 0,
+                sigma_east_north_m: [2.0, 2.0],
+                sigma_yaw_rad: 0.1,
+                state_names: names,
+            },
+            position: Geodetic { lat_deg: 37.0, lon_deg: -122.0, alt_m: 3.0 },
+            origin: Geodetic { lat_deg: 37.0, lon_deg: -122.0, alt_m: 3.0 },
             nis: (i % 2 == 0).then_some(1.5),
-            sigma_east_m: 2.0,
-            sigma_north_m: 2.0,
+            state: StateSnapshot::from_slices(&[i as f64, 0.0, 1.0, 0.3, 0.3], &[1.0; 5]),
         };
         w.write("wheelspeed", &r).unwrap();
     }
