@@ -20,9 +20,9 @@ use std::sync::Arc;
 use wsnav_core::measurement::Stamped;
 
 use crate::can::{CanDecoder, CanError, EXTENDED_FLAG, format_id};
-use crate::decode::DecodeError;
+use crate::event::{Sensor, Skipped, SourceItem};
+use crate::reason::DecodeError;
 use crate::recording::{ChannelSpec, Recording, sensor_of};
-use crate::source::{Sensor, Skipped, SourceItem};
 use crate::{Error, Result};
 
 /// One parsed candump line.

@@ -16,7 +16,7 @@
 //!   `Box<dyn Source>`; a new input format is a new module implementing [`Source`] and one arm
 //!   there.
 //! - [`candump`] (candump logs) and [`nmea`] (NMEA 0183 files): text logs read whole into a
-//!   [`recording::Recording`]; [`recording::open_text_logs`] pairs a candump log with an NMEA
+//!   [`recording::Recording`]; [`text_logs::open_text_logs`] pairs a candump log with an NMEA
 //!   file on the NMEA clock (UTC) as one [`recording::RecordingSource`], the clock offset
 //!   estimated or given.
 //! - [`can`]: the `[can]` mapping resolved against a DBC (`can-dbc`) into a
@@ -82,18 +82,21 @@ pub mod config;
 pub mod csv;
 pub mod decode;
 mod decompress;
+pub mod event;
 pub mod events;
 #[cfg(feature = "write")]
 pub mod foxglove;
 mod linear;
 pub mod metadata;
 pub mod nmea;
+pub mod reason;
 pub mod recording;
 mod records;
 #[cfg(feature = "write")]
 pub mod ros2_writer;
 pub mod schema;
 pub mod source;
+pub mod text_logs;
 pub mod truth;
 
 #[cfg(feature = "write")]

@@ -27,7 +27,6 @@
 //! sentence, and no-fix sentences are counted and skipped ([`NmeaError`] in
 //! [`Recording::skipped`]); a file with no sentence at all is an [`Error::Format`].
 
-use core::fmt;
 use std::io::BufRead;
 use std::path::Path;
 use std::sync::Arc;
@@ -35,9 +34,10 @@ use std::sync::Arc;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped};
 
-use crate::decode::DecodeError;
+use crate::event::{Sensor, Skipped, SourceItem};
+use crate::reason::DecodeError;
+pub use crate::reason::NmeaError;
 use crate::recording::{ChannelSpec, Recording};
-use crate::source::{Sensor, Skipped, SourceItem};
 use crate::{Error, Result};
 
 const DAY_NS: i64 = 86_400_000_000_000;
@@ -56,71 +56,6 @@ impl Default for NmeaOptions {
         Self { hdop_sigma_m: 1.0 }
     }
 }
-
-/// Why one NMEA line gave no measurement (recoverable: counted and skipped).
-#[derive(Clone, Debug, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum NmeaError {
-    /// The checksum after `*` is not the XOR of the sentence.
-    Checksum {
-        /// Line number (1-based).
-        line: u64,
-        /// The checksum written.
-        written: String,
-        /// The checksum of the text.
-        computed: u8,
-    },
-    /// The line is not an NMEA sentence.
-    NotSentence {
-        /// Line number (1-based).
-        line: u64,
-    },
-    /// A field cannot be read.
-    Malformed {
-        /// Line number (1-based).
-        line: u64,
-        /// The sentence type (`GGA`).
-        sentence: String,
-        /// What is wrong.
-        what: String,
-    },
-    /// The receiver had no fix (`GGA` quality 0, `RMC` status V, `VTG` mode N, `GSA` fix type 1).
-    NoFix {
-        /// Line number (1-based).
-        line: u64,
-        /// The sentence type.
-        sentence: String,
-        /// What it said.
-        what: String,
-    },
-}
-
-impl NmeaError {
-    /// A short name for the reason, for counting skips by reason.
-    pub fn summary(&self) -> &'static str {
-        match self {
-            Self::Checksum { .. } => "NMEA checksum mismatch",
-            Self::NotSentence { .. } => "not an NMEA sentence",
-            Self::Malformed { .. } => "malformed NMEA sentence",
-            Self::NoFix { .. } => "no fix (NMEA)",
-        }
-    }
-}
-
-impl fmt::Display for NmeaError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Checksum { line, written, computed } => {
-                write!(f, "line {line}: checksum *{written} does not match the sentence's {computed:02X}")
-            }
-            Self::NotSentence { line } => write!(f, "line {line}: not an NMEA sentence (no '$')"),
-            Self::Malformed { line, sentence, what } => write!(f, "line {line}: {sentence}: {what}"),
-            Self::NoFix { line, sentence, what } => write!(f, "line {line}: {sentence}: no fix ({what})"),
-        }
-    }
-}
-
-impl std::error::Error for NmeaError {}
 
 /// The NMEA checksum of a sentence body (the text between `$` and `*`).
 pub fn checksum(body: &str) -> u8 {

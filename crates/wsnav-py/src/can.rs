@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use wsnav_io::SourceEvent;
-use wsnav_io::recording::{TimeOffset, open_text_logs};
+use wsnav_io::recording::TimeOffset;
+use wsnav_io::text_logs::open_text_logs;
 
 use crate::config::run_config;
 use crate::drive::OwnedStreams;

@@ -112,7 +112,7 @@ pub fn open_input(spec: &RunSpec) -> Result<Opened<'static>, RunError> {
                     "--time-offset with text logs needs both --can and --nmea (two clocks)".into(),
                 ));
             }
-            let (source, alignment) = wsnav_io::recording::open_text_logs(
+            let (source, alignment) = wsnav_io::text_logs::open_text_logs(
                 can.as_deref(),
                 nmea.as_deref(),
                 &spec.config.topics,
