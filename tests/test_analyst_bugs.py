@@ -77,8 +77,11 @@ def test_refused_measurements_warn_with_count_and_first_stamp(short_drive: wsnav
     messages = [str(w.message) for w in caught if issubclass(w.category, wsnav.WsnavWarning)]
     fix = [m for m in messages if "gnss_fix measurements refused" in m]
     gyro = [m for m in messages if "gyro measurements refused" in m]
-    assert len(fix) == 1 and fix[0].startswith("gyro: 3 gnss_fix") and f"first at {d.fix_stamp_ns[5]} ns" in fix[0], messages
-    assert len(gyro) == 1 and "1 gyro" in gyro[0] and f"first at {d.gyro_stamp_ns[100]} ns" in gyro[0], messages
+    # The CLI's warning lines, word for word: the stream, the index, seconds from the first stamp.
+    t0 = min(int(s[0]) for s in (d.wheel_stamp_ns, d.fix_stamp_ns, d.gyro_stamp_ns))
+    at = lambda stamp: f"{(int(stamp) - t0) * 1e-9:.3f} s"  # noqa: E731
+    assert len(fix) == 1 and fix[0].startswith("gyro: 3 gnss_fix") and f"first fix message 5 at {at(d.fix_stamp_ns[5])}" in fix[0], messages
+    assert len(gyro) == 1 and "1 gyro" in gyro[0] and f"first gyro message 100 at {at(d.gyro_stamp_ns[100])}" in gyro[0], messages
     assert r.stats["refused"] == 4
 
 

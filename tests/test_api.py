@@ -160,11 +160,11 @@ def test_read_mcap() -> None:
     assert d.error is None and not d.has_truth
     for s in (d.wheel_stamp_ns, d.fix_stamp_ns, d.velocity_stamp_ns, d.gyro_stamp_ns):
         assert np.all(np.diff(s) >= 0)
-    r = wsnav.run(d)
+    r = wsnav.run(d, filter="wheelspeed")
     assert len(r) == 10 and r.stats["fixes_used"] > 0
     d2 = wsnav.read_mcap(str(DATA / "ros2_foreign_zstd.mcap"), config={"output": {"rate_hz": 20}})
     assert d2.config == {"output": {"rate_hz": 20}}
-    assert len(wsnav.run(d2)) == 20
+    assert len(wsnav.run(d2, filter="wheelspeed")) == 20
 
 
 def test_run_releases_the_gil() -> None:

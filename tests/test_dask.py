@@ -82,7 +82,7 @@ def test_run_logs_on_a_local_cluster(logs: list, client) -> None:
     assert est.npartitions == len(logs)
     assert list(est.columns) == ["log", "filter", *wsnav.dask.ESTIMATE_COLUMNS]
     s = fleet.summary
-    assert list(s.columns[: len(wsnav.dask.SUMMARY_COLUMNS)]) == list(wsnav.dask.SUMMARY_COLUMNS)
+    assert list(s.columns) == list(wsnav.dask.summary_columns(outage=True))
     assert len(s) == 3 * 2 + 1
     broken = s[s.log == "broken"].iloc[0]
     assert broken.status == "failed" and "broken.mcap" in broken.error
@@ -146,23 +146,37 @@ class _no_fail:
         self._cm.__exit__(*exc)
 
 
-def test_a_log_without_a_gyro_runs_the_wheels_by_default_and_fails_whole_for_both(
-        monkeypatch: pytest.MonkeyPatch, tmp_path: pathlib.Path) -> None:
+def _without_imu(src: pathlib.Path, dst: pathlib.Path) -> None:
+    """A copy of an MCAP log without its Imu channel (schemas, channels, messages copied)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        reader = make_reader(f)
+        w = Writer(out)
+        w.start(profile="ros2", library="test")
+        schemas, channels = {}, {}
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.name == "sensor_msgs/msg/Imu":
+                continue
+            if channel.id not in channels:
+                if schema.id not in schemas:
+                    schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, schemas[schema.id])
+            w.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        w.finish()
+
+
+def test_a_log_without_a_gyro_runs_the_wheels_by_default_and_fails_whole_for_both(tmp_path: pathlib.Path) -> None:
     """As the CLI: the default runs the wheel-speed filter alone; "both" is refused before any
-    filter runs (the CLI's "no IMU channel, needed by gyro")."""
+    filter runs (the CLI's "no IMU channel, needed by gyro"), with the CLI's exit code."""
     from wsnav.dask import run_log
 
-    drive = wsnav.simulate("garage", seed=3, duration_s=30)
-    wheels_only = wsnav.Drive.from_arrays(
-        wheel_stamp_ns=drive.wheel_stamp_ns, wheel_left=drive.wheel_left, wheel_right=drive.wheel_right,
-        fix_stamp_ns=drive.fix_stamp_ns, fix_lat_deg=drive.fix_lat_deg, fix_lon_deg=drive.fix_lon_deg,
-        velocity_stamp_ns=drive.velocity_stamp_ns, velocity_east_mps=drive.velocity_east_mps,
-        velocity_north_mps=drive.velocity_north_mps, config=drive.config)
-    assert wheels_only.gyro_stamp_ns.size == 0
-    monkeypatch.setattr(wsnav, "read_mcap", lambda *args, **kwargs: wheels_only)
+    pytest.importorskip("mcap")
     path = tmp_path / "wheels.mcap"
+    _without_imu(ROOT / "tests" / "data" / "ros2_foreign_zstd.mcap", path)
     estimates, rows = run_log(path)
     assert [r["filter"] for r in rows] == ["wheelspeed"] and rows[0]["status"] == "ok" and len(estimates) > 0
     estimates, rows = run_log(path, filter="both")
     assert len(rows) == 1 and rows[0]["status"] == "failed" and len(estimates) == 0
-    assert "['gyro'], which need a gyro, and the log has none" in rows[0]["error"], rows[0]["error"]
+    assert "needed by gyro" in rows[0]["error"] and rows[0]["exit_code"] == 1, rows[0]

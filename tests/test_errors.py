@@ -102,7 +102,7 @@ def test_bad_config_file(tmp_path: pathlib.Path, short_drive: wsnav.Drive) -> No
 
 
 def test_bad_run_arguments(short_drive: wsnav.Drive) -> None:
-    with pytest.raises(wsnav.InputError, match="filter must be one of"):
+    with pytest.raises(wsnav.InputError, match="unknown filter 'kalman'; one of: wheelspeed"):
         wsnav.run(short_drive, filter="kalman")
     # An outage outside the drive (20 s) names the span; a negative start says why it is refused.
     with pytest.raises(wsnav.InputError, match=r"1000.0..2000.0 s is outside the log, which spans 0..20.0 s"):
@@ -128,7 +128,7 @@ def test_bad_run_arguments(short_drive: wsnav.Drive) -> None:
 
 
 def test_bad_simulate_arguments() -> None:
-    with pytest.raises(wsnav.InputError, match="scenario must be one of"):
+    with pytest.raises(wsnav.InputError, match="unknown scenario 'moon'; one of: garage"):
         wsnav.simulate("moon")
     with pytest.raises(wsnav.InputError, match="duration"):
         wsnav.simulate(duration_s=-1)
@@ -187,7 +187,7 @@ def test_batch_run_counts_refused_measurements(short_drive: wsnav.Drive) -> None
         config=d.config,
     )
     with pytest.warns(wsnav.WsnavWarning) as caught:
-        r = wsnav.run(bad)
+        r = wsnav.run(bad, filter="wheelspeed")
     assert r.stats["refused"] == 2
     assert "wheel angle step" in r.stats["first_refusal"]
     assert r.stats["refused_by_kind"]["wheels"]["count"] == 1
@@ -195,16 +195,18 @@ def test_batch_run_counts_refused_measurements(short_drive: wsnav.Drive) -> None
     assert r.stats["refused_by_kind"]["gnss_fix"]["count"] == 0  # Null Island apart:
     assert r.stats["null_island"] == 1 and r.stats["null_island_first_stamp_ns"] == d.fix_stamp_ns[100]
     messages = [str(w.message) for w in caught]
-    assert any("1 wheels measurements refused; first at" in m and "(10.000 s): wheel angle step" in m for m in messages), messages
+    assert any("1 wheels measurements refused; first wheel message 10000 at 10.000 s: wheel angle step" in m
+               for m in messages), messages
     assert any("1 GNSS fixes at latitude 0, longitude 0 exactly refused" in m for m in messages), messages
     assert len(r) == 200
 
 
 def test_mcap_errors(tmp_path: pathlib.Path) -> None:
-    with pytest.raises(wsnav.McapError, match="missing.mcap"):
+    # A file the OS refuses is Python's own OSError for its errno, the file named once.
+    with pytest.raises(FileNotFoundError, match="missing.mcap") as e:
         wsnav.read_mcap(tmp_path / "missing.mcap")
-    with pytest.raises(OSError):
-        wsnav.read_mcap(tmp_path / "missing.mcap")
+    assert e.value.filename == str(tmp_path / "missing.mcap") and e.value.errno == 2
+    assert str(e.value).count("missing.mcap") == 1 and str(e.value).count("No such file") == 1, str(e.value)
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"this is not an mcap file at all")
     with pytest.raises(wsnav.McapError, match="not an MCAP file"):

@@ -54,12 +54,16 @@ def test_to_csv_on_the_foreign_log_and_without_estimates(cli: pathlib.Path, tmp_
     proc = subprocess.run([str(cli), "run", str(log), "--filter", "wheelspeed", "--csv", str(theirs)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     ours = tmp_path / "python.csv"
-    wsnav.run(wsnav.read_mcap(log), reference="gnss").to_csv(ours)
+    wsnav.run(wsnav.read_mcap(log), filter="wheelspeed", reference="gnss").to_csv(ours)
     assert theirs.read_bytes() == ours.read_bytes()
-    # No estimate (no GNSS): the header with an unknown origin, as the CLI writes it.
-    d = wsnav.Drive.from_arrays(wheel_stamp_ns=np.arange(10) * 10_000_000, wheel_left=np.zeros(10), wheel_right=np.zeros(10))
+    # No estimate (GNSS withheld over the whole drive): the header with an unknown origin, as
+    # the CLI writes it, and a warning that says why.
+    d = wsnav.simulate(duration_s=10)
     empty = tmp_path / "empty.csv"
-    wsnav.run(d).to_csv(empty)
+    with pytest.warns(wsnav.WsnavWarning, match="no estimates: the GNSS outage .* covers the whole log"):
+        r = wsnav.run(d, filter="wheelspeed", gnss_outage_s=(0, 100))
+    assert len(r) == 0
+    r.to_csv(empty)
     assert empty.read_text().splitlines()[0] == "# origin unknown (no filter initialised)"
 
 

@@ -96,8 +96,8 @@ def test_not_mcap_raises_mcap_error_naming_the_file(tmp_path: pathlib.Path, name
         wsnav.read_mcap(p, strict=False)
 
 
-def test_a_directory_is_an_mcap_error(tmp_path: pathlib.Path) -> None:
-    with pytest.raises(wsnav.McapError):
+def test_a_directory_is_an_os_error(tmp_path: pathlib.Path) -> None:
+    with pytest.raises(IsADirectoryError):
         wsnav.read_mcap(tmp_path)
 
 

@@ -135,7 +135,7 @@ def test_cli_run_matches_python_on_a_foreign_log(cli: pathlib.Path, tmp_path: pa
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     table = _read_cli_csv(out)
-    result = wsnav.run(wsnav.read_mcap(log), reference="gnss")
+    result = wsnav.run(wsnav.read_mcap(log), filter="wheelspeed", reference="gnss")
     assert len(table["stamp_ns"]) == len(result) > 0
     for name in CLI_COLUMNS[1:]:
         np.testing.assert_allclose(np.array(table[name], dtype=float), getattr(result, name), rtol=0, atol=TOL, err_msg=name)

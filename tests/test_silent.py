@@ -222,16 +222,19 @@ def test_another_vehicles_calibration_is_refused_naming_both(short_drive: wsnav.
     cfg = {"vehicle": {"id": "car-A"}}
     cal = wsnav.run(short_drive, filter="wheelspeed", config=cfg).calibration["final"]
     assert cal is not None and cal["vehicle"] == "car-A"
-    with pytest.raises(wsnav.ConfigError, match="calibration of vehicle 'car-A' \\(config vehicle.id 'car-B'\\).*another vehicle"):
+    with pytest.raises(wsnav.ConfigError, match="calibration of vehicle 'car-A' \\(this run's vehicle.id: 'car-B'\\).*another vehicle"):
         wsnav.run(short_drive, filter="wheelspeed", config={"vehicle": {"id": "car-B"}}, calibration=cal)
 
 
-def test_a_bad_calibration_is_an_input_error_naming_it(short_drive: wsnav.Drive, tmp_path: pathlib.Path) -> None:
+def test_a_bad_calibration_is_a_calibration_error_naming_it(short_drive: wsnav.Drive, tmp_path: pathlib.Path) -> None:
     p = tmp_path / "bad.json"
     p.write_text("{\"radius_left_m\": 1}")
-    with pytest.raises(wsnav.InputError, match="bad.json: not a wsnav calibration"):
+    with pytest.raises(wsnav.CalibrationError, match="bad.json: not a wsnav calibration"):
         wsnav.run(short_drive, calibration=p)
-    with pytest.raises(wsnav.InputError, match="calibration radius"):
+    assert issubclass(wsnav.CalibrationError, ValueError) and not issubclass(wsnav.CalibrationError, wsnav.McapError)
+    with pytest.raises(FileNotFoundError, match="missing.json"):
+        wsnav.run(short_drive, calibration=tmp_path / "missing.json")
+    with pytest.raises(wsnav.CalibrationError, match="calibration radius"):
         wsnav.run(short_drive, calibration={
             "vehicle": "", "stamp_ns": 0, "radius_right_m": 5.0, "radius_left_m": 0.3,
             "radius_covariance_m2": [[0, 0], [0, 0]], "gyro": None,

@@ -19,7 +19,7 @@ def gap_drive() -> wsnav.Drive:
 @pytest.fixture(scope="module")
 def punctured() -> wsnav.Drive:
     # Half a millimetre off the left rear tyre from 300 s to 360 s.
-    return wsnav.simulate("garage", seed=3, duration_s=480, puncture=("left", 300.0, 60.0, 0.5e-3))
+    return wsnav.simulate("garage", seed=3, duration_s=480, puncture=("left", 300.0, 60.0, 0.5))
 
 
 def test_smoothed_arrays_with_the_forward_pass_beside_them(gap_drive: wsnav.Drive) -> None:
@@ -88,4 +88,4 @@ def test_bad_puncture_arguments_are_input_errors() -> None:
     with pytest.raises(wsnav.InputError, match="puncture"):
         wsnav.simulate("garage", duration_s=5, puncture=("left", 1.0))
     with pytest.raises(wsnav.InputError):
-        wsnav.simulate("garage", duration_s=5, puncture=("left", 1.0, 1.0, 1.0))
+        wsnav.simulate("garage", duration_s=5, puncture=("left", 1.0, 1.0, 100.0))  # 100 mm: out of range

@@ -116,16 +116,20 @@ def test_outage_metrics_against_truth(sim) -> None:
 
 def test_bad_truth_files_say_where(tmp_path: pathlib.Path) -> None:
     p = tmp_path / "t.csv"
+    # No yaw: read, the heading simply not scored.
     p.write_text("stamp_ns,lat_deg,lon_deg\n1,2,3\n")
-    with pytest.raises(wsnav.InputError, match="no 'yaw_rad' column"):
+    t = wsnav.read_truth(p)
+    assert t.yaw_rad is None and "no yaw" in t.layout
+    p.write_text("stamp_ns,yaw_rad\n1,2\n")
+    with pytest.raises(wsnav.TruthError, match=r"t\.csv: truth: no position columns .*the header has: stamp_ns, yaw_rad"):
         wsnav.read_truth(p)
     p.write_text("# origin lat_deg=1 lon_deg=2 alt_m=0\nstamp_ns,lat_deg,lon_deg,yaw_rad\n1,2,3,0\n2,x,3,0\n")
-    with pytest.raises(wsnav.InputError, match=r"t\.csv:4"):
+    with pytest.raises(wsnav.TruthError, match=r"t\.csv: truth: line 4: column 'lat_deg'"):
         wsnav.read_truth(p)
     p.write_text("stamp_ns,lat_deg,lon_deg,yaw_rad\n5,2,3,0\n4,2,3,0\n")
-    with pytest.raises(wsnav.InputError, match="goes back"):
+    with pytest.raises(wsnav.TruthError, match="before the previous row"):
         wsnav.read_truth(p)
-    with pytest.raises(wsnav.InputError, match="cannot open"):
+    with pytest.raises(FileNotFoundError, match="cannot open"):
         wsnav.read_truth(tmp_path / "missing.csv")
     with pytest.raises(wsnav.InputError, match="read_truth"):
         wsnav.run(wsnav.simulate(duration_s=5), truth=str(p))

@@ -58,8 +58,9 @@ def test_a_wrong_filter_name_is_a_type_error_for_mypy(tmp_path) -> None:
 
 def test_filter_is_a_literal_of_every_filter_and_arrays_are_ndarrays() -> None:
     hints = typing.get_type_hints(wsnav.run)
-    assert typing.get_origin(hints["filter"]) is typing.Literal
-    assert set(typing.get_args(hints["filter"])) == set(wsnav.FILTERS)
+    literal = [a for a in typing.get_args(hints["filter"]) if a is not type(None)]
+    assert len(literal) == 1 and typing.get_origin(literal[0]) is typing.Literal
+    assert set(typing.get_args(literal[0])) == set(wsnav.FILTERS) | {"both", "all"}
     r_hints = typing.get_type_hints(wsnav.Result)
     assert r_hints["east_m"] == wsnav.FloatArray and r_hints["stamp_ns"] == wsnav.IntArray
     assert typing.get_args(typing.get_args(wsnav.FloatArray)[1])[0] is np.float64

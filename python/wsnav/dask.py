@@ -7,9 +7,14 @@
 >>> fleet.summary[["log", "filter", "radius_left_m", "radius_left_sigma_m"]]  # doctest: +SKIP
 >>> fleet.estimates.groupby("log").speed_mps.mean().compute()   # doctest: +SKIP
 
-Each task reads its log on the worker (:func:`wsnav.read_mcap`) and runs the filters there
-(:func:`wsnav.run`, the GIL released): a worker is handed a path, never the data, so **the
-paths must be visible to the workers** (a shared file system, or a path each node has). The
+Each task runs its log on the worker through the run engine of ``wsnav-cli run`` (the GIL
+released): a worker is handed a path, never the data, so **the paths must be visible to the
+workers** (a shared file system, or a path each node has). The fleet's rules are the CLI's:
+the same logs of a directory (a link that cannot be opened is a failed row, not a missing
+one), identical drives counted once (a ``duplicate`` row), each log's config by the one
+precedence rule (``config`` given wins over a ``<stem>.toml`` beside the log), the vehicle
+from its metadata; and the summary is the CLI's ``OUT/summary.csv``, row for row:
+:meth:`FleetRun.summary_csv` is its bytes (but ``wall_s``). The
 module imports without Dask; using it without ``dask[distributed]``, ``dask[dataframe]`` and
 pandas raises an ImportError that says what to install (``pip install "wsnav[dask]"``).
 """
@@ -19,14 +24,12 @@ from __future__ import annotations
 import operator
 import os
 import pathlib
-import time
-import warnings
 from typing import TYPE_CHECKING, Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 if TYPE_CHECKING:
-    from . import FilterName
+    pass
 
-__all__ = ["FleetRun", "run_log", "run_logs", "SUMMARY_COLUMNS", "ESTIMATE_COLUMNS"]
+__all__ = ["FleetRun", "run_log", "run_logs", "summary_columns", "ESTIMATE_COLUMNS", "SUMMARY_COLUMNS"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -36,31 +39,41 @@ ESTIMATE_COLUMNS = (
     "radius_left_m", "radius_right_m", "gyro_scale", "gyro_bias_radps", "gnss_used",
 )
 
-_OUTAGE = (
-    "position_error_m", "position_error_rate_mps", "position_error_pct", "heading_error_rad",
-    "heading_error_rate_radps", "heading_error_pct", "duration_s", "path_length_m", "heading_change_rad",
-)
 
-#: Columns of the summary (``outage_*`` only when an outage was asked for), as the CLI's
-#: ``OUT/summary.csv`` names them; no GNSS latency (the CLI's own estimate is not in Python).
-SUMMARY_COLUMNS = (
-    "log", "path", "vehicle", "filter", "status", "error", "start_ns", "duration_s", "distance_m", "estimates",
-    "fixes_used", "fixes_gated", "velocities_used", "velocities_gated", "reacquisitions", "calibration_reopened",
-    "radius_left_m", "radius_left_sigma_m", "radius_right_m", "radius_right_sigma_m",
-    "gyro_scale", "gyro_scale_sigma", "gyro_bias_radps", "gyro_bias_sigma_radps", "warnings", "wall_s",
-)
+def summary_columns(outage: bool = False) -> Tuple[str, ...]:
+    """The summary's columns, the CLI's ``OUT/summary.csv`` header (``outage_*`` with an outage)."""
+    from . import _wsnav
+
+    return tuple(_wsnav._summary_header(outage).split(","))
+
+
+#: The summary's columns without an outage (see :func:`summary_columns`).
+SUMMARY_COLUMNS = summary_columns(False)
 
 
 class FleetRun(NamedTuple):
     """What :func:`run_logs` returns."""
 
     #: The estimates: a ``dask.dataframe.DataFrame``, one partition per log (in the order of
-    #: the paths), columns ``log``, ``filter`` and :data:`ESTIMATE_COLUMNS`; lazily kept on the
-    #: workers until computed. A failed log's partition is empty.
+    #: the logs), columns ``log``, ``filter`` and :data:`ESTIMATE_COLUMNS`; lazily kept on the
+    #: workers until computed. A failed or duplicate log's partition is empty.
     estimates: Any
     #: The summary: a ``pandas.DataFrame``, one row per log and filter (one row for a log that
-    #: failed, with ``status == "failed"`` and its ``error``).
+    #: failed, with ``status == "failed"`` and its ``error``, or that is a duplicate).
     summary: Any
+    #: The summary's CSV lines (no header), the CLI's bytes.
+    csv_lines: Tuple[str, ...] = ()
+    #: With the outage columns.
+    outage: bool = False
+
+    def summary_csv(self) -> str:
+        """The summary as CSV: the bytes the CLI writes to ``OUT/summary.csv`` for the same logs
+        and options (but ``wall_s``, each run's own)."""
+        return ",".join(summary_columns(self.outage)) + "\n" + "".join(self.csv_lines)
+
+    def write_summary(self, path: PathLike) -> None:
+        """Write :meth:`summary_csv` to ``path``."""
+        pathlib.Path(path).write_text(self.summary_csv(), encoding="utf-8")
 
 
 def _require() -> None:
@@ -75,28 +88,6 @@ def _require() -> None:
             f"wsnav.dask needs dask[distributed], dask[dataframe] and pandas ({', '.join(missing)} not importable): "
             'pip install "wsnav[dask]"'
         )
-
-
-def _config_for(path: str, config: Any) -> Any:
-    """The CLI's rule: ``<stem>.toml`` beside the log overrides ``config``."""
-    beside = pathlib.Path(path).with_suffix(".toml")
-    return str(beside) if beside.is_file() else config
-
-
-def _filters(name: Optional[str], has_gyro: bool) -> Tuple["FilterName", ...]:
-    import wsnav
-
-    if name is None:
-        return ("wheelspeed", "gyro") if has_gyro else ("wheelspeed",)
-    if name == "both":
-        return ("wheelspeed", "gyro")
-    known: Tuple["FilterName", ...] = ("wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq")
-    if name == "all":
-        return known
-    for k in known:
-        if name == k:
-            return (k,)
-    raise wsnav.InputError(f"filter must be one of {wsnav.FILTERS}, 'both' or 'all', not {name!r}")
 
 
 def _frame(log: str, filter: str, columns: Dict[str, Any]) -> Any:
@@ -120,12 +111,12 @@ def _meta() -> Any:
     return _frame("", "", {c: np.zeros(0) for c in ESTIMATE_COLUMNS})
 
 
-def _row(log: str, path: str, filter: Optional[str], outage: bool) -> Dict[str, Any]:
-    row: Dict[str, Any] = {c: None for c in SUMMARY_COLUMNS}
-    row.update(log=log, path=path, filter=filter, status="ok", warnings=0)
-    if outage:
-        row.update({f"outage_{m}": None for m in _OUTAGE})
-    return row
+def _rows(summary: Dict[str, Any]) -> List[Dict[str, Any]]:
+    rows = [dict(zip(summary["columns"], row)) for row in summary["rows"]]
+    lines = summary["csv"].splitlines(keepends=True)
+    for row, line in zip(rows, lines):
+        row["_csv"] = line
+    return rows
 
 
 def run_log(
@@ -135,101 +126,53 @@ def run_log(
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
     prefetch: bool = False,
+    *,
+    stem: Optional[str] = None,
+    folder: Optional[str] = None,
 ) -> Tuple[Any, List[Dict[str, Any]]]:
     """One log, where it is called (a Dask task): ``(estimates, summary rows)``.
 
     The estimates are a pandas DataFrame (``log``, ``filter``, :data:`ESTIMATE_COLUMNS`), the
-    rows dicts of :data:`SUMMARY_COLUMNS`. A log that cannot be read or run gives no estimates
-    and one row with ``status = "failed"`` and the error: it never raises for its input.
-    ``filter`` is a name of ``wsnav.FILTERS``, ``"both"``, ``"all"``, or None for the CLI's
-    default (both when the log has a gyro). ``config`` is laid under a ``<stem>.toml`` beside
-    the log, which wins, as in the CLI. ``prefetch=False`` (the default here) reads the log
-    with :func:`wsnav.read_mcap`'s ``prefetch=False``: its chunks decompressed on the task's own
-    thread, so that a task is one core and a worker's other logs do not compete with a reader
-    thread (the same drive, the same numbers; ``True`` is a single log's fastest way).
+    rows dicts of :func:`summary_columns` (and ``_csv``, the row's line of the CLI's
+    ``summary.csv``). A log that cannot be read or run gives no estimates and one row with
+    ``status = "failed"``, its ``exit_code`` and the error: it never raises for its input.
+    ``filter`` is a name of ``wsnav.FILTERS``, ``"both"``, ``"all"``, or None for the default
+    (the CLI's). ``config`` (a dict or a TOML path) wins over a ``<stem>.toml`` beside the log,
+    as in the CLI. ``prefetch=False`` (the default here) reads the log's chunks on the task's
+    own thread, so that a task is one core (the same drive, the same numbers).
     """
-    import numpy as np
+    from . import _config_dict, _path, _wsnav
+
+    path = os.fspath(path)
+    stem = stem if stem is not None else _wsnav._fleet_logs([path])[0][1]
+    folder = folder if folder is not None else _wsnav._fleet_logs([path])[0][2]
+    kwargs: Dict[str, Any] = {}
+    if isinstance(config, (str, bytes, os.PathLike)):
+        kwargs["config_path"] = _path(config)
+    elif config is not None:
+        cfg, origin = _config_dict(config)
+        kwargs.update(config=cfg, config_origin=origin)
+    result, summary = _wsnav._run_log(
+        path, stem, folder, filter=filter,
+        gnss_outage_s=None if gnss_outage_s is None else (float(gnss_outage_s[0]), float(gnss_outage_s[1])),
+        output_rate_hz=output_rate_hz, prefetch=prefetch, **kwargs,
+    )
+    frames = [] if result is None else [_frame(stem, f["filter"], f) for f in result["filters"]]
     import pandas as pd
 
-    import wsnav
-
-    start = time.perf_counter()
-    path = os.fspath(path)
-    log = pathlib.Path(path).stem
-    outage = gnss_outage_s is not None
-    frames = []
-    rows: List[Dict[str, Any]] = []
-    try:
-        drive = wsnav.read_mcap(path, _config_for(path, config), prefetch=prefetch)
-        vehicle = (drive.config.get("vehicle") or {}).get("id") or None
-        stamps = [s for s in (drive.wheel_stamp_ns, drive.fix_stamp_ns, drive.velocity_stamp_ns, drive.speed_stamp_ns,
-                              drive.gyro_stamp_ns) if s.size]
-        first = min(int(s[0]) for s in stamps) if stamps else None
-        last = max(int(s[-1]) for s in stamps) if stamps else None
-        names = _filters(filter, drive.gyro_stamp_ns.size > 0)
-        if drive.gyro_stamp_ns.size == 0 and any(n in wsnav.GYRO_FILTERS for n in names):
-            # Before any filter runs, as the CLI refuses it (nothing computed is thrown away).
-            raise wsnav.InputError(f"filter {filter!r} runs {[n for n in names if n in wsnav.GYRO_FILTERS]}, "
-                                   "which need a gyro, and the log has none")
-        for name in names:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always", wsnav.WsnavWarning)
-                r = wsnav.run(drive, filter=name, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz)
-            frames.append(_frame(log, name, {c: getattr(r, c) for c in ESTIMATE_COLUMNS}))
-            row = _row(log, path, name, outage)
-            st = r.stats
-            row.update(
-                vehicle=vehicle,
-                start_ns=first,
-                duration_s=None if first is None or last is None else (last - first) * 1e-9,
-                distance_m=float(np.sum(np.hypot(np.diff(r.east_m), np.diff(r.north_m)))) if len(r) > 1 else 0.0,
-                estimates=len(r),
-                warnings=len(caught),
-                **{k: int(st[k]) for k in ("fixes_used", "fixes_gated", "velocities_used", "velocities_gated",
-                                            "reacquisitions", "calibration_reopened")},
-            )
-            final = r.calibration.get("final")
-            if final is not None:
-                row.update(
-                    radius_left_m=final["radius_left_m"], radius_left_sigma_m=final["radius_left_sigma_m"],
-                    radius_right_m=final["radius_right_m"], radius_right_sigma_m=final["radius_right_sigma_m"],
-                )
-                if final.get("gyro") is not None:
-                    g = final["gyro"]
-                    sa, sb = g["scale_sigma"], g["bias_sigma_radps"]
-                    row.update(gyro_scale=g["scale"], gyro_scale_sigma=sa, gyro_bias_radps=g["bias_radps"],
-                               gyro_bias_sigma_radps=sb)
-            if outage and r.metrics is not None:
-                row.update({f"outage_{m}": r.metrics[m] for m in _OUTAGE})
-            rows.append(row)
-    except Exception as e:  # noqa: BLE001 - a bad log is a row of the summary, not the end of the fleet
-        frames = []
-        row = _row(log, path, None, outage)
-        row.update(status="failed", error=f"{type(e).__name__}: {e}")
-        rows = [row]
-    wall = time.perf_counter() - start
-    for row in rows:
-        row["wall_s"] = wall
     estimates = pd.concat(frames, ignore_index=True) if frames else _meta()
-    return estimates, rows
+    return estimates, _rows(summary)
 
 
-def _paths(paths: Union[PathLike, Sequence[PathLike]]) -> List[str]:
+def _logs(paths: Union[PathLike, Sequence[PathLike]]) -> List[Tuple[str, str, str, Optional[str]]]:
+    from . import _wsnav
+
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
-    out: List[str] = []
-    for p in paths:
-        p = os.fspath(p)
-        if os.path.isdir(p):
-            found = sorted(str(f) for f in pathlib.Path(p).glob("*.mcap") if f.is_file())
-            if not found:
-                raise ValueError(f"{p}: no *.mcap logs in this directory")
-            out.extend(found)
-        else:
-            out.append(p)
-    if not out:
+    given = [os.fspath(p) for p in paths]
+    if not given:
         raise ValueError("run_logs: no paths")
-    return out
+    return _wsnav._fleet_logs(given)
 
 
 def run_logs(
@@ -243,22 +186,26 @@ def run_logs(
 ) -> FleetRun:
     """Run many logs on a Dask cluster: one task per log (:func:`run_log` on a worker).
 
-    ``paths``: log paths, or directories of ``*.mcap`` logs (their files in name order), as the
-    workers see them. ``client``: a ``distributed.Client``; None takes the current one
+    ``paths``: log paths, or directories of ``*.mcap`` logs (their entries in name order), as
+    the workers see them. ``client``: a ``distributed.Client``; None takes the current one
     (``distributed.get_client()``), and without one runs the logs on local threads. The other
     arguments are :func:`run_log`'s. Returns a :class:`FleetRun`: the estimates as a
     ``dask.dataframe`` (one partition per log, kept on the workers) and the summary as pandas
     (the tasks have run when this returns). A failing log is a ``failed`` row, never an
-    exception.
+    exception; a log with the content of an earlier one is a ``duplicate`` row, not run.
     """
     _require()
     import dask
     import dask.dataframe as dd
     import pandas as pd
 
-    logs = _paths(paths)
+    from . import _wsnav
+
+    logs = _logs(paths)
+    outage = gnss_outage_s is not None
     kwargs = dict(filter=filter, config=config, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz,
                   prefetch=prefetch)
+    todo = [(p, stem, folder) for p, stem, folder, dup in logs if dup is None]
     if client is None:
         from distributed import get_client
 
@@ -268,14 +215,26 @@ def run_logs(
             client = None
     if client is not None:
         # pure=False: a log may change on disk between two calls with the same path.
-        futures = client.map(run_log, logs, pure=False, **kwargs)
+        futures = [client.submit(run_log, p, stem=stem, folder=folder, pure=False, **kwargs) for p, stem, folder in todo]
         parts = client.map(operator.itemgetter(0), futures, pure=False)
-        rows = client.gather(client.map(operator.itemgetter(1), futures, pure=False))
-        estimates = dd.from_delayed(parts, meta=_meta(), verify_meta=False)
+        done_rows = client.gather(client.map(operator.itemgetter(1), futures, pure=False))
+        part_of = dict(zip([t[0] for t in todo], parts))
     else:
-        done = dask.compute(*[dask.delayed(run_log)(p, **kwargs) for p in logs], scheduler="threads")
-        rows = [r for _, r in done]
-        estimates = dd.from_delayed([dask.delayed(e) for e, _ in done], meta=_meta(), verify_meta=False)
-    flat = [row for log_rows in rows for row in log_rows]
-    columns = list(SUMMARY_COLUMNS) + ([f"outage_{m}" for m in _OUTAGE] if gnss_outage_s is not None else [])
-    return FleetRun(estimates=estimates, summary=pd.DataFrame(flat, columns=columns))
+        done = dask.compute(*[dask.delayed(run_log)(p, stem=stem, folder=folder, **kwargs) for p, stem, folder in todo],
+                            scheduler="threads")
+        done_rows = [r for _, r in done]
+        part_of = {t[0]: dask.delayed(e) for t, (e, _) in zip(todo, done)}
+    rows_of = dict(zip([t[0] for t in todo], done_rows))
+    rows: List[Dict[str, Any]] = []
+    partitions = []
+    for p, stem, folder, dup in logs:
+        if dup is None:
+            rows.extend(rows_of[p])
+            partitions.append(part_of[p])
+        else:
+            rows.extend(_rows(_wsnav._duplicate_rows(p, stem, folder, dup, outage)))
+            partitions.append(dask.delayed(_meta)())
+    estimates = dd.from_delayed(partitions, meta=_meta(), verify_meta=False)
+    lines = tuple(r.pop("_csv") for r in rows)
+    return FleetRun(estimates=estimates, summary=pd.DataFrame(rows, columns=list(summary_columns(outage))),
+                    csv_lines=lines, outage=outage)

@@ -22,26 +22,18 @@ __all__ = ["to_csv", "to_geojson", "to_kml", "KML_NAMESPACE"]
 
 KML_NAMESPACE = "http://www.opengis.net/kml/2.2"
 
-_MOTION = ("east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps", "radius_left_m", "radius_right_m", "gyro_scale", "gyro_bias_radps")
-
-
-def to_csv(result: "Result", path: "PathLike") -> None:
-    """Write the estimates as ``wsnav-cli run --csv`` does for one filter, byte for byte: the
+def to_csv(result: "Result", path: "PathLike", *, filters: Optional[List[str]] = None) -> None:
+    """Write the estimates as ``wsnav-cli run --csv`` does for the same run, byte for byte: the
     ``# origin`` line, the header, one line per estimate (shortest round-trip numbers, empty
-    cells for NaN, ``gnss_used`` as 0/1, then ``var_<state>`` columns). The CLI's writer
-    (``wsnav_io::csv::EstimateCsv``) writes it."""
-    motion = np.column_stack([np.asarray(getattr(result, k), dtype=np.float64) for k in _MOTION]) if len(result) else np.zeros((0, 9))
-    position = np.column_stack([result.lat_deg, result.lon_deg]) if len(result) else np.zeros((0, 2))
-    _wsnav._write_csv(
-        os.fsdecode(path),
-        result.filter,
-        np.ascontiguousarray(result.stamp_ns, dtype=np.int64),
-        np.ascontiguousarray(position, dtype=np.float64),
-        np.ascontiguousarray(motion, dtype=np.float64),
-        np.ascontiguousarray(result.gnss_used, dtype=bool),
-        np.ascontiguousarray(result.covariance_diagonal, dtype=np.float64).reshape(len(result), len(result.state_names)),
-        result.output_origin,
-    )
+    cells for NaN, ``gnss_used`` as 0/1, the ``var_<state>`` columns; in a smoothed run the
+    forward pass's ``fwd_`` columns; with several filters their rows by stamp and a ``filter``
+    column). ``filters`` writes those of the run's filters only. The CLI's writer writes it,
+    through a temporary file renamed into place."""
+    names = list(result.results) if filters is None else list(filters)
+    for n in names:
+        if n not in result.results:
+            raise _wsnav.InputError(f"to_csv: filter {n!r} is not one of the run's ({list(result.results)})")
+    _wsnav._write_csv(os.fsdecode(path), [result.results[n]._csv_columns() for n in names])
 
 
 def _lines(result: "Result") -> Tuple[List[List[float]], Optional[List[List[float]]]]:

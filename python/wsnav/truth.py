@@ -1,7 +1,7 @@
 """Ground truth: the CSV that ``wsnav-cli simulate --truth`` writes, and any table like it.
 
-:func:`read_truth` reads the CLI's truth CSV (its ``# origin`` line, then ``stamp_ns, lat_deg,
-lon_deg, east_m, north_m, yaw_rad, speed_mps, ...``) into a :class:`Truth`.
+:func:`read_truth` reads a truth CSV with the CLI's parser (the CLI's own truth file, and the
+common shapes of others) into a :class:`Truth`.
 ``wsnav.run(drive, truth=...)`` and ``wsnav.outage_metrics(result, truth=...)`` take a
 :class:`Truth`, a pandas DataFrame or a dict of arrays with ``stamp_ns`` and either
 ``lat_deg``/``lon_deg`` or ``east_m``/``north_m`` (ENU at ``origin``: a ``(lat, lon, alt)``
@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
+from . import _wsnav
 from ._wsnav import InputError
 
 if TYPE_CHECKING:
@@ -47,6 +48,8 @@ class Truth:
     radius_left_m: Optional[FloatArray]
     radius_right_m: Optional[FloatArray]
     origin: Optional[Tuple[float, float, float]]
+    #: Which columns a file was read from (``read_truth``), else empty.
+    layout: str = ""
 
     COLUMNS = (
         "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps", "distance_m",
@@ -114,72 +117,24 @@ class Truth:
         return df
 
 
-def _parse_origin(comment: str) -> Optional[Tuple[float, float, float]]:
-    values: Dict[str, float] = {}
-    for word in comment.split():
-        if "=" not in word:
-            return None
-        k, v = word.split("=", 1)
-        try:
-            values[k] = float(v)
-        except ValueError:
-            return None
-    if "lat_deg" not in values or "lon_deg" not in values:
-        return None
-    return values["lat_deg"], values["lon_deg"], values.get("alt_m", 0.0)
-
-
-def read_truth(path: Any) -> Truth:
-    """Read the truth CSV that ``wsnav-cli simulate --truth FILE`` writes (the file
-    ``wsnav-cli run --truth`` takes): comment lines (``# origin lat_deg=... lon_deg=...
-    alt_m=...``), a header naming ``stamp_ns``, ``lat_deg``, ``lon_deg`` and ``yaw_rad`` (as the
-    CLI requires) and more, one row per sample; empty fields are NaN. A missing required column
-    or a row that does not parse is an :class:`InputError` naming the file and line.
+def read_truth(path: Any, origin: Optional[Tuple[float, float, float]] = None) -> Truth:
+    """Read a ground-truth CSV with the CLI's parser (``wsnav-cli run --truth`` reads it so too):
+    the file ``wsnav-cli simulate --truth FILE`` writes, and the common shapes of a truth file
+    from elsewhere. Time as integer ns (``stamp_ns``, ``t_ns``, ...) or seconds (``t_unix``,
+    ``time_s``, ...; a bare ``time`` or ``timestamp`` by its first value), position as
+    ``lat_deg``/``lon_deg`` (or ``lat``/``lon``, ``latitude``/``longitude``) or as
+    ``east_m``/``north_m`` in the frame of the file's ``# origin`` line (else of ``origin``),
+    yaw (``yaw_rad``, ``yaw``, ``yaw_deg``) optional; empty fields are NaN. ``truth.layout``
+    says which columns were used. A file that lacks a time or a position column, or a row that
+    does not parse, is a :class:`wsnav.TruthError` naming the file, the line and what is
+    missing; a file that cannot be opened is Python's ``OSError`` (``FileNotFoundError``, ...).
     """
     p = os.fsdecode(os.fspath(path))
-    origin = None
-    header: Optional[List[str]] = None
-    rows: List[List[str]] = []
-    first_row_line = 0
-    try:
-        f = open(p, encoding="utf-8")
-    except OSError as e:
-        raise InputError(f"{p}: cannot open the truth file: {e.strerror or e}") from None
-    with f:
-        for line_no, line in enumerate(f, 1):
-            line = line.rstrip("\r\n")
-            if header is None:
-                if line.startswith("#"):
-                    origin = origin or _parse_origin(line[1:].strip().removeprefix("origin").strip())
-                    continue
-                header = [h.strip() for h in line.split(",")]
-                first_row_line = line_no + 1
-                continue
-            if line.strip():
-                rows.append(line.split(","))
-    if header is None:
-        raise InputError(f"{p}: no header row (a truth CSV as `wsnav-cli simulate --truth` writes)")
-    for need in ("stamp_ns", "lat_deg", "lon_deg", "yaw_rad"):
-        if need not in header:
-            raise InputError(f"{p}: the header has no '{need}' column (it has {', '.join(header)})")
-    idx = {h: i for i, h in enumerate(header)}
-    stamps = np.empty(len(rows), dtype=np.int64)
-    cols = {c: np.full(len(rows), np.nan) for c in Truth.COLUMNS if c in idx}
-    for r, fields in enumerate(rows):
-        if len(fields) != len(header):
-            raise InputError(f"{p}:{first_row_line + r}: {len(fields)} fields, the header has {len(header)}")
-        try:
-            stamps[r] = int(fields[idx["stamp_ns"]])
-            for c, arr in cols.items():
-                v = fields[idx[c]].strip()
-                if v:
-                    arr[r] = float(v)
-        except ValueError as e:
-            raise InputError(f"{p}:{first_row_line + r}: {e}") from None
-    try:
-        return Truth(stamps, cols, origin)
-    except InputError as e:
-        raise InputError(f"{p}: {e}") from None
+    out = _wsnav._read_truth(p, origin)
+    columns = {c: out.get(c) for c in Truth.COLUMNS}
+    t = Truth(out["stamp_ns"], columns, out["origin"])
+    t.layout = str(out["layout"])
+    return t
 
 
 def as_truth(truth: Any) -> Truth:

@@ -58,11 +58,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
             return 2;
         }
         if let Some(e) = cause.downcast_ref::<wsnav_run::RunError>() {
-            return match e.class() {
-                wsnav_run::ErrorClass::Usage => 2,
-                wsnav_run::ErrorClass::Input => 3,
-                wsnav_run::ErrorClass::Runtime => 1,
-            };
+            return e.class().exit_code();
         }
         if let Some(e) = cause.downcast_ref::<wsnav_run::output::OutputError>() {
             return if e.class() == wsnav_run::ErrorClass::Usage { 2 } else { 1 };

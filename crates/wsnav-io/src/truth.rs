@@ -137,6 +137,15 @@ pub enum TruthProblem {
         /// The text.
         value: String,
     },
+    /// A row stamped before the row above it (a truth file is in time order).
+    Backwards {
+        /// The line (1-based).
+        line: usize,
+        /// Its stamp (ns).
+        stamp_ns: i64,
+        /// The previous row's (ns).
+        previous_ns: i64,
+    },
     /// A row with fewer fields than the header names.
     ShortRow {
         /// The line (1-based).
@@ -175,6 +184,10 @@ impl core::fmt::Display for TruthProblem {
             Self::BadField { line, column, value } => {
                 write!(f, "line {line}: column '{column}': cannot read {value:?} as a number")
             }
+            Self::Backwards { line, stamp_ns, previous_ns } => write!(
+                f,
+                "line {line}: stamp {stamp_ns} ns is before the previous row's {previous_ns} ns (the rows must be in time order)"
+            ),
             Self::ShortRow { line, found, expected } => {
                 write!(f, "line {line}: {found} fields, the header has {expected}")
             }
@@ -255,6 +268,8 @@ pub struct TruthReader {
     line_no: usize,
     /// A first data row read while finding the time unit.
     pending: Option<String>,
+    /// The stamp of the last row read.
+    last_ns: Option<i64>,
     /// The `# origin` line's origin, if any.
     pub origin: Option<Geodetic>,
     /// Which columns are read.
@@ -441,6 +456,7 @@ impl TruthReader {
             columns: Columns { time, unit, position, yaw, extras, names },
             line_no,
             pending,
+            last_ns: None,
             origin: file_origin,
             layout,
         })
@@ -536,9 +552,16 @@ impl Iterator for TruthReader {
             if line.trim().is_empty() || line.starts_with('#') {
                 continue;
             }
-            return Some(
-                self.row(&line).map_err(|problem| Error::Truth { file: self.file.clone(), problem }),
-            );
+            let row = self.row(&line).and_then(|r| match self.last_ns {
+                Some(previous_ns) if r.stamp_ns < previous_ns => {
+                    Err(TruthProblem::Backwards { line: self.line_no, stamp_ns: r.stamp_ns, previous_ns })
+                }
+                _ => Ok(r),
+            });
+            if let Ok(r) = &row {
+                self.last_ns = Some(r.stamp_ns);
+            }
+            return Some(row.map_err(|problem| Error::Truth { file: self.file.clone(), problem }));
         }
     }
 }
@@ -681,6 +704,8 @@ mod tests {
         assert!(e.contains("no position columns") && e.contains("stamp_ns, yaw_rad"), "{e}");
         let e = read("stamp_ns,lat_deg,lon_deg\n1,2\n", None).unwrap_err().to_string();
         assert!(e.contains("line 2: 2 fields, the header has 3"), "{e}");
+        let e = read("stamp_ns,lat_deg,lon_deg\n5,2,3\n4,2,3\n", None).unwrap_err().to_string();
+        assert!(e.contains("line 3: stamp 4 ns is before the previous row's 5 ns"), "{e}");
         let e = read("stamp_ns,lat_deg,lon_deg\n1.5,2,3\n", None).unwrap_err().to_string();
         assert!(e.contains("line 2") && e.contains("'stamp_ns'") && e.contains("\"1.5\""), "{e}");
     }

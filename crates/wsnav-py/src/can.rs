@@ -7,12 +7,11 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use wsnav_io::SourceEvent;
 use wsnav_io::recording::TimeOffset;
 use wsnav_io::text_logs::open_text_logs;
 
 use crate::config::run_config;
-use crate::drive::OwnedStreams;
+use crate::drive::streams_into_dict;
 use crate::error::{BindingError, Result};
 
 /// Read a candump log and/or an NMEA file; see `wsnav.read_can`.
@@ -48,7 +47,7 @@ pub fn _read_can<'py>(
         Some(s) if s.is_finite() => TimeOffset::Fixed((s * 1e9).round() as i64),
         Some(s) => return Err(BindingError::config(format!("time_offset_s must be finite, not {s}")).into()),
     };
-    let (streams, skipped, alignment) = py.detach(move || -> Result<_> {
+    let (streams, skipped, alignment, end_ns) = py.detach(move || -> Result<_> {
         let (source, alignment) = open_text_logs(
             can.as_deref(),
             nmea.as_deref(),
@@ -57,22 +56,17 @@ pub fn _read_can<'py>(
             run.filter.vehicle.wheel_radius_m,
             run.filter.tuning.gnss_position_sigma_m,
         )?;
-        let mut streams = OwnedStreams::default();
-        let mut skipped = Vec::new();
-        for event in source {
-            match event? {
-                SourceEvent::Measurement(item) => streams.push(&item.measurement),
-                SourceEvent::Skipped(s) => {
-                    skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
-                }
-            }
+        let read = wsnav_run::memory::read_into(Box::new(source));
+        if let Some(e) = read.error {
+            return Err(e.into());
         }
-        Ok((streams, skipped, alignment))
+        Ok((read.streams, read.skipped, alignment, read.end_ns))
     })?;
     let out = PyDict::new(py);
-    streams.into_dict(&out)?;
+    streams_into_dict(streams, &out)?;
     out.set_item("skipped", skipped)?;
     out.set_item("error", py.None())?;
+    out.set_item("log_end_ns", end_ns)?;
     if let Some(a) = alignment {
         let clock = PyDict::new(py);
         clock.set_item("time_offset_ns", a.offset_ns)?;

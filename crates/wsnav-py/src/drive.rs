@@ -1,5 +1,6 @@
 //! Drives as numpy arrays per sensor stream: from the simulator, from MCAP logs (`wsnav-io`'s
-//! `McapSource`, the one decoder), and back to one stamp-ordered measurement stream.
+//! `McapSource`, the one decoder), and back to the engine's in-memory source
+//! (`wsnav_run::memory`).
 
 use std::path::PathBuf;
 
@@ -7,327 +8,49 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use wsnav_core::Tuning;
-use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_io::{McapSource, OpenOptions, Sensor, SourceEvent};
+use wsnav_io::{OpenOptions, Sensor};
+pub use wsnav_run::memory::OwnedStreams;
+use wsnav_run::memory::{Streams, WheelKind};
+use wsnav_sim as sim;
 use wsnav_sim::study::filter_config_for;
-use wsnav_sim::{self as sim, Scenario, SimConfig};
 
 use crate::config::run_config;
 use crate::error::{BindingError, Kind, Result};
 
-/// What the two wheel columns hold.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum WheelKind {
-    /// Cumulative angles (rad).
-    Angle,
-    /// Angular rates (rad/s).
-    Rate,
-    /// Speeds over ground (m/s), divided by the nominal radius at run time
-    /// ([`WheelSample::Speeds`]).
-    SpeedMps,
-}
-
-impl WheelKind {
-    /// The Python spelling.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Angle => "angle_rad",
-            Self::Rate => "rate_radps",
-            Self::SpeedMps => "speed_mps",
-        }
+/// Move `streams` into `dict` as numpy arrays (the keys `wsnav.Drive` takes).
+pub fn streams_into_dict(streams: OwnedStreams, dict: &Bound<'_, PyDict>) -> PyResult<()> {
+    let py = dict.py();
+    let kind = streams.wheel_kind().map_err(BindingError::from)?;
+    dict.set_item("wheel_kind", kind.name())?;
+    let ints = [
+        ("wheel_stamp_ns", streams.wheel_stamp_ns),
+        ("fix_stamp_ns", streams.fix_stamp_ns),
+        ("velocity_stamp_ns", streams.velocity_stamp_ns),
+        ("speed_stamp_ns", streams.speed_stamp_ns),
+        ("gyro_stamp_ns", streams.gyro_stamp_ns),
+    ];
+    for (k, v) in ints {
+        dict.set_item(k, PyArray1::from_vec(py, v))?;
     }
-
-    /// Parse [`WheelKind::name`].
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "angle_rad" => Ok(Self::Angle),
-            "rate_radps" => Ok(Self::Rate),
-            "speed_mps" => Ok(Self::SpeedMps),
-            _ => Err(BindingError::input(format!(
-                "wheel_kind must be \"angle_rad\", \"rate_radps\" or \"speed_mps\", not {name:?}"
-            ))),
-        }
-    }
-}
-
-/// Borrowed sensor streams, each sorted by stamp (checked on the Python side).
-#[derive(Clone, Copy, Debug)]
-pub struct Streams<'a> {
-    pub wheel_stamp_ns: &'a [i64],
-    pub wheel_left: &'a [f64],
-    pub wheel_right: &'a [f64],
-    pub wheel_kind: WheelKind,
-    pub fix_stamp_ns: &'a [i64],
-    pub fix_lat_deg: &'a [f64],
-    pub fix_lon_deg: &'a [f64],
-    pub fix_alt_m: &'a [f64],
-    pub fix_sigma_east_m: &'a [f64],
-    pub fix_sigma_north_m: &'a [f64],
-    pub velocity_stamp_ns: &'a [i64],
-    pub velocity_east_mps: &'a [f64],
-    pub velocity_north_mps: &'a [f64],
-    pub velocity_sigma_mps: &'a [f64],
-    /// GNSS speeds without a course (a body-frame velocity's magnitude).
-    pub speed_stamp_ns: &'a [i64],
-    pub speed_mps: &'a [f64],
-    pub speed_sigma_mps: &'a [f64],
-    pub gyro_stamp_ns: &'a [i64],
-    pub gyro_yaw_rate_radps: &'a [f64],
-}
-
-/// Stream indices in the tie order of equal stamps (the simulator's emission order).
-const WHEELS: usize = 0;
-const GYRO: usize = 1;
-const FIX: usize = 2;
-const VELOCITY: usize = 3;
-const SPEED: usize = 4;
-const STREAMS: usize = 5;
-
-fn same_len(name: &str, stamps: usize, columns: &[(&str, usize)]) -> Result<()> {
-    for (column, len) in columns {
-        if *len != stamps {
-            return Err(BindingError::input(format!(
-                "{column} has {len} values but {name}_stamp_ns has {stamps}"
-            )));
-        }
+    let floats = [
+        ("wheel_left", streams.wheel_left),
+        ("wheel_right", streams.wheel_right),
+        ("fix_lat_deg", streams.fix_lat_deg),
+        ("fix_lon_deg", streams.fix_lon_deg),
+        ("fix_alt_m", streams.fix_alt_m),
+        ("fix_sigma_east_m", streams.fix_sigma_east_m),
+        ("fix_sigma_north_m", streams.fix_sigma_north_m),
+        ("velocity_east_mps", streams.velocity_east_mps),
+        ("velocity_north_mps", streams.velocity_north_mps),
+        ("velocity_sigma_mps", streams.velocity_sigma_mps),
+        ("speed_mps", streams.speed_mps),
+        ("speed_sigma_mps", streams.speed_sigma_mps),
+        ("gyro_yaw_rate_radps", streams.gyro_yaw_rate_radps),
+    ];
+    for (k, v) in floats {
+        dict.set_item(k, PyArray1::from_vec(py, v))?;
     }
     Ok(())
-}
-
-impl Streams<'_> {
-    /// Check that every column has its stream's length.
-    pub fn validate(&self) -> Result<()> {
-        same_len(
-            "wheel",
-            self.wheel_stamp_ns.len(),
-            &[("wheel_left", self.wheel_left.len()), ("wheel_right", self.wheel_right.len())],
-        )?;
-        same_len(
-            "fix",
-            self.fix_stamp_ns.len(),
-            &[
-                ("fix_lat_deg", self.fix_lat_deg.len()),
-                ("fix_lon_deg", self.fix_lon_deg.len()),
-                ("fix_alt_m", self.fix_alt_m.len()),
-                ("fix_sigma_east_m", self.fix_sigma_east_m.len()),
-                ("fix_sigma_north_m", self.fix_sigma_north_m.len()),
-            ],
-        )?;
-        same_len(
-            "velocity",
-            self.velocity_stamp_ns.len(),
-            &[
-                ("velocity_east_mps", self.velocity_east_mps.len()),
-                ("velocity_north_mps", self.velocity_north_mps.len()),
-                ("velocity_sigma_mps", self.velocity_sigma_mps.len()),
-            ],
-        )?;
-        same_len(
-            "speed",
-            self.speed_stamp_ns.len(),
-            &[("speed_mps", self.speed_mps.len()), ("speed_sigma_mps", self.speed_sigma_mps.len())],
-        )?;
-        same_len("gyro", self.gyro_stamp_ns.len(), &[("gyro_yaw_rate_radps", self.gyro_yaw_rate_radps.len())])
-    }
-
-    fn stamps(&self, stream: usize) -> &[i64] {
-        match stream {
-            WHEELS => self.wheel_stamp_ns,
-            GYRO => self.gyro_stamp_ns,
-            FIX => self.fix_stamp_ns,
-            VELOCITY => self.velocity_stamp_ns,
-            SPEED => self.speed_stamp_ns,
-            _ => &[],
-        }
-    }
-
-    /// Earliest and latest sensor stamps (ns), as the CLI's `--gnss-outage` counts from.
-    pub fn span(&self) -> Option<(i64, i64)> {
-        let firsts = (0..STREAMS).filter_map(|s| self.stamps(s).first().copied());
-        let lasts = (0..STREAMS).filter_map(|s| self.stamps(s).last().copied());
-        Some((firsts.min()?, lasts.max()?))
-    }
-
-    fn measurement(&self, stream: usize, i: usize) -> Stamped<Measurement> {
-        let value = match stream {
-            WHEELS => {
-                let (l, r) = (self.wheel_left[i], self.wheel_right[i]);
-                Measurement::Wheels(match self.wheel_kind {
-                    WheelKind::Angle => WheelSample::Angles { left_rad: l, right_rad: r },
-                    WheelKind::Rate => WheelSample::Rates { left_radps: l, right_radps: r },
-                    WheelKind::SpeedMps => WheelSample::Speeds { left_mps: l, right_mps: r },
-                })
-            }
-            GYRO => Measurement::Gyro { yaw_rate_radps: self.gyro_yaw_rate_radps[i] },
-            FIX => Measurement::GnssFix(GnssFix {
-                position: Geodetic {
-                    lat_deg: self.fix_lat_deg[i],
-                    lon_deg: self.fix_lon_deg[i],
-                    alt_m: self.fix_alt_m[i],
-                },
-                sigma_east_m: self.fix_sigma_east_m[i],
-                sigma_north_m: self.fix_sigma_north_m[i],
-            }),
-            VELOCITY => Measurement::GnssVelocity(GnssVelocity {
-                east_mps: self.velocity_east_mps[i],
-                north_mps: self.velocity_north_mps[i],
-                sigma_mps: self.velocity_sigma_mps[i],
-            }),
-            _ => Measurement::GnssSpeed(GnssSpeed {
-                speed_mps: self.speed_mps[i],
-                sigma_mps: self.speed_sigma_mps[i],
-            }),
-        };
-        Stamped { stamp_ns: self.stamps(stream)[i], value }
-    }
-
-    /// All measurements merged by stamp; equal stamps in the order wheels, gyro, fix, velocity.
-    /// Call [`Streams::validate`] first.
-    pub fn merged(&self) -> Merged<'_> {
-        Merged { streams: *self, next: [0; STREAMS] }
-    }
-}
-
-/// See [`Streams::merged`].
-#[derive(Debug)]
-pub struct Merged<'a> {
-    streams: Streams<'a>,
-    next: [usize; STREAMS],
-}
-
-impl Iterator for Merged<'_> {
-    type Item = Stamped<Measurement>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        let mut best: Option<(i64, usize)> = None;
-        for stream in 0..STREAMS {
-            if let Some(&t) = self.streams.stamps(stream).get(self.next[stream])
-                && best.is_none_or(|(bt, _)| t < bt)
-            {
-                best = Some((t, stream));
-            }
-        }
-        let (_, stream) = best?;
-        let m = self.streams.measurement(stream, self.next[stream]);
-        self.next[stream] += 1;
-        Some(m)
-    }
-}
-
-/// Streams in owned vectors, as read or simulated.
-#[derive(Clone, Debug, Default)]
-pub struct OwnedStreams {
-    pub wheel_stamp_ns: Vec<i64>,
-    pub wheel_left: Vec<f64>,
-    pub wheel_right: Vec<f64>,
-    pub wheel_kinds: [bool; 3],
-    pub fix_stamp_ns: Vec<i64>,
-    pub fix_lat_deg: Vec<f64>,
-    pub fix_lon_deg: Vec<f64>,
-    pub fix_alt_m: Vec<f64>,
-    pub fix_sigma_east_m: Vec<f64>,
-    pub fix_sigma_north_m: Vec<f64>,
-    pub velocity_stamp_ns: Vec<i64>,
-    pub velocity_east_mps: Vec<f64>,
-    pub velocity_north_mps: Vec<f64>,
-    pub velocity_sigma_mps: Vec<f64>,
-    pub speed_stamp_ns: Vec<i64>,
-    pub speed_mps: Vec<f64>,
-    pub speed_sigma_mps: Vec<f64>,
-    pub gyro_stamp_ns: Vec<i64>,
-    pub gyro_yaw_rate_radps: Vec<f64>,
-}
-
-impl OwnedStreams {
-    /// Append a measurement to its stream; the wheel kind is the sample's.
-    pub fn push(&mut self, m: &Stamped<Measurement>) {
-        match m.value {
-            Measurement::Wheels(w) => {
-                self.wheel_stamp_ns.push(m.stamp_ns);
-                let (l, r, kind) = match w {
-                    WheelSample::Angles { left_rad, right_rad } => (left_rad, right_rad, 0),
-                    WheelSample::Rates { left_radps, right_radps } => (left_radps, right_radps, 1),
-                    WheelSample::Speeds { left_mps, right_mps } => (left_mps, right_mps, 2),
-                };
-                self.wheel_left.push(l);
-                self.wheel_right.push(r);
-                self.wheel_kinds[kind] = true;
-            }
-            Measurement::Gyro { yaw_rate_radps } => {
-                self.gyro_stamp_ns.push(m.stamp_ns);
-                self.gyro_yaw_rate_radps.push(yaw_rate_radps);
-            }
-            Measurement::GnssFix(f) => {
-                self.fix_stamp_ns.push(m.stamp_ns);
-                self.fix_lat_deg.push(f.position.lat_deg);
-                self.fix_lon_deg.push(f.position.lon_deg);
-                self.fix_alt_m.push(f.position.alt_m);
-                self.fix_sigma_east_m.push(f.sigma_east_m);
-                self.fix_sigma_north_m.push(f.sigma_north_m);
-            }
-            Measurement::GnssVelocity(v) => {
-                self.velocity_stamp_ns.push(m.stamp_ns);
-                self.velocity_east_mps.push(v.east_mps);
-                self.velocity_north_mps.push(v.north_mps);
-                self.velocity_sigma_mps.push(v.sigma_mps);
-            }
-            Measurement::GnssSpeed(v) => {
-                self.speed_stamp_ns.push(m.stamp_ns);
-                self.speed_mps.push(v.speed_mps);
-                self.speed_sigma_mps.push(v.sigma_mps);
-            }
-        }
-    }
-
-    /// The one wheel kind of the stream.
-    pub fn wheel_kind(&self) -> Result<WheelKind> {
-        match self.wheel_kinds {
-            [_, false, false] => Ok(WheelKind::Angle),
-            [false, true, false] => Ok(WheelKind::Rate),
-            [false, false, true] => Ok(WheelKind::SpeedMps),
-            _ => Err(BindingError {
-                kind: Kind::Mcap,
-                message: "wheel samples mix positions and velocities; set input.wheel_field".into(),
-            }),
-        }
-    }
-
-    /// Move the streams into `dict` as numpy arrays.
-    pub fn into_dict(self, dict: &Bound<'_, PyDict>) -> PyResult<()> {
-        let py = dict.py();
-        let kind = self.wheel_kind()?;
-        dict.set_item("wheel_kind", kind.name())?;
-        let ints = [
-            ("wheel_stamp_ns", self.wheel_stamp_ns),
-            ("fix_stamp_ns", self.fix_stamp_ns),
-            ("velocity_stamp_ns", self.velocity_stamp_ns),
-            ("speed_stamp_ns", self.speed_stamp_ns),
-            ("gyro_stamp_ns", self.gyro_stamp_ns),
-        ];
-        for (k, v) in ints {
-            dict.set_item(k, PyArray1::from_vec(py, v))?;
-        }
-        let floats = [
-            ("wheel_left", self.wheel_left),
-            ("wheel_right", self.wheel_right),
-            ("fix_lat_deg", self.fix_lat_deg),
-            ("fix_lon_deg", self.fix_lon_deg),
-            ("fix_alt_m", self.fix_alt_m),
-            ("fix_sigma_east_m", self.fix_sigma_east_m),
-            ("fix_sigma_north_m", self.fix_sigma_north_m),
-            ("velocity_east_mps", self.velocity_east_mps),
-            ("velocity_north_mps", self.velocity_north_mps),
-            ("velocity_sigma_mps", self.velocity_sigma_mps),
-            ("speed_mps", self.speed_mps),
-            ("speed_sigma_mps", self.speed_sigma_mps),
-            ("gyro_yaw_rate_radps", self.gyro_yaw_rate_radps),
-        ];
-        for (k, v) in floats {
-            dict.set_item(k, PyArray1::from_vec(py, v))?;
-        }
-        Ok(())
-    }
 }
 
 /// Numpy arrays taken from a dict; kept alive while their slices are used.
@@ -392,7 +115,7 @@ fn stream_array<'py, T: numpy::Element>(
 }
 
 impl<'py> Held<'py> {
-    /// Take the stream arrays out of `dict` (keys as [`OwnedStreams::into_dict`] writes them).
+    /// Take the stream arrays out of `dict` (keys as [`streams_into_dict`] writes them).
     pub fn from_dict(dict: &Bound<'py, PyDict>) -> Result<Self> {
         let kind: String = dict
             .get_item("wheel_kind")
@@ -446,41 +169,13 @@ impl<'py> Held<'py> {
     }
 }
 
-/// The simulator configuration of the Python arguments (`None`: the scenario's default).
-pub fn sim_config(
-    scenario: &str,
-    seed: u64,
-    duration_s: Option<f64>,
-    wheel_rate_hz: Option<f64>,
-    ticks_per_rev: Option<u32>,
-    gnss_rate_hz: Option<f64>,
-) -> Result<SimConfig> {
-    let names: Vec<&str> = Scenario::ALL.iter().map(Scenario::name).collect();
-    let scenario = Scenario::from_name(scenario)
-        .ok_or_else(|| BindingError::input(format!("scenario must be one of {names:?}, not {scenario:?}")))?;
-    let mut c = SimConfig::new(scenario, seed);
-    if let Some(d) = duration_s {
-        c.duration_s = d;
-    }
-    if let Some(r) = wheel_rate_hz {
-        c.wheel_rate_hz = r;
-    }
-    if let Some(t) = ticks_per_rev {
-        c.ticks_per_rev = t;
-    }
-    if let Some(r) = gnss_rate_hz {
-        c.gnss_rate_hz = r;
-    }
-    c.validate().map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
-    Ok(c)
-}
-
 /// A truth column: its key and its field.
 type Column = (&'static str, fn(&sim::TruthSample) -> f64);
 
-/// Simulate a drive; see `wsnav.simulate`.
+/// Simulate a drive; see `wsnav.simulate` (the options are the CLI's `simulate`'s,
+/// [`wsnav_run::simulate::SimOptions`]).
 #[pyfunction]
-#[pyo3(signature = (scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz, puncture=None, tyre_change=None))]
+#[pyo3(signature = (scenario, seed, duration_s=None, wheel_rate_hz=None, ticks_per_rev=None, gnss_rate_hz=None, puncture=None, tyre_change=None, radius_left_m=None, radius_right_m=None, gyro_scale=None, gyro_bias_radps=None, start_s=None, vehicle_id=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _simulate<'py>(
     py: Python<'py>,
@@ -490,30 +185,34 @@ pub fn _simulate<'py>(
     wheel_rate_hz: Option<f64>,
     ticks_per_rev: Option<u32>,
     gnss_rate_hz: Option<f64>,
-    puncture: Option<(String, f64, f64, f64)>,
-    tyre_change: Option<(String, f64, f64)>,
+    puncture: Option<String>,
+    tyre_change: Option<String>,
+    radius_left_m: Option<f64>,
+    radius_right_m: Option<f64>,
+    gyro_scale: Option<f64>,
+    gyro_bias_radps: Option<f64>,
+    start_s: Option<f64>,
+    vehicle_id: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut config = sim_config(scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz)?;
-    let wheel = |name: &str, what: &str| match name {
-        "left" => Ok(sim::RearWheel::Left),
-        "right" => Ok(sim::RearWheel::Right),
-        "both" => Ok(sim::RearWheel::Both),
-        _ => Err(BindingError::input(format!(
-            "{what}: wheel must be \"left\", \"right\" or \"both\", not {name:?}"
-        ))),
+    let options = wsnav_run::simulate::SimOptions {
+        scenario: scenario.to_owned(),
+        seed,
+        duration_s,
+        wheel_rate_hz,
+        ticks_per_rev,
+        gnss_rate_hz,
+        puncture,
+        tyre_change,
+        radius_left_m,
+        radius_right_m,
+        gyro_scale,
+        gyro_bias_radps,
+        start_s,
+        vehicle_id: vehicle_id.clone(),
     };
-    if let Some((w, start_s, duration_s, drop_m)) = puncture {
-        let wheel = wheel(&w, "puncture")?;
-        config.tyres.puncture = Some(sim::Puncture { wheel, start_s, duration_s, drop_m });
-    }
-    if let Some((w, at_s, step_m)) = tyre_change {
-        let wheel = wheel(&w, "tyre_change")?;
-        config.tyres.change = Some(sim::TyreChange { wheel, at_s, step_m });
-    }
-    config.validate().map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
+    let config = options.config().map_err(BindingError::from)?;
     let (streams, drive) = py.detach(move || -> Result<_> {
-        let drive =
-            sim::simulate(config).map_err(|e| BindingError { kind: Kind::Input, message: e.to_string() })?;
+        let drive = sim::simulate(config).map_err(|e| BindingError::new(Kind::Input, e.to_string()))?;
         let mut streams = OwnedStreams::default();
         for m in &drive.measurements {
             streams.push(m);
@@ -521,7 +220,7 @@ pub fn _simulate<'py>(
         Ok((streams, drive))
     })?;
     let out = PyDict::new(py);
-    streams.into_dict(&out)?;
+    streams_into_dict(streams, &out)?;
     let t = &drive.truth;
     out.set_item("truth_stamp_ns", PyArray1::from_iter(py, t.iter().map(|s| s.stamp_ns)))?;
     let columns: [Column; 11] = [
@@ -543,6 +242,9 @@ pub fn _simulate<'py>(
     // The configuration a user of this simulated car would write (core's choice).
     let fc = filter_config_for(&drive.config, Tuning::default());
     let vehicle = PyDict::new(py);
+    if let Some(id) = &vehicle_id {
+        vehicle.set_item("id", id)?;
+    }
     vehicle.set_item("track_m", fc.vehicle.track_m)?;
     vehicle.set_item("wheel_radius_m", fc.vehicle.wheel_radius_m)?;
     vehicle.set_item("antenna_m", fc.vehicle.antenna_m.to_vec())?;
@@ -576,6 +278,8 @@ pub fn _simulate<'py>(
     truth.set_item("origin_lat_deg", c.origin.lat_deg)?;
     truth.set_item("origin_lon_deg", c.origin.lon_deg)?;
     truth.set_item("origin_alt_m", c.origin.alt_m)?;
+    truth.set_item("start_ns", c.start_ns)?;
+    truth.set_item("vehicle_id", vehicle_id)?;
     out.set_item("vehicle_truth", truth)?;
     Ok(out)
 }
@@ -592,33 +296,21 @@ pub fn _read_mcap<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let run = run_config(config, config_origin)?;
     let decode = run.topics.decode.clone();
-    let (streams, skipped, error, topics) = py.detach(move || -> Result<_> {
+    let (read, topics) = py.detach(move || -> Result<_> {
         let options = OpenOptions::new().prefetch(prefetch);
-        let source = McapSource::open_with(&path, &run.topics, &options)?;
+        let source = wsnav_io::source::open_with(&path, &run.topics, &options)?;
         // What auto-detection (or the config) chose: topic per sensor.
-        let topics: Vec<(&'static str, Option<String>)> =
-            Sensor::ALL.iter().map(|s| (s.name(), source.topic_of(*s).map(str::to_owned))).collect();
-        let mut streams = OwnedStreams::default();
-        let mut skipped = Vec::new();
-        let mut error = None;
-        for event in source {
-            match event {
-                Ok(SourceEvent::Measurement(item)) => streams.push(&item.measurement),
-                Ok(SourceEvent::Skipped(s)) => {
-                    skipped.push(format!("{} message {}: {}", s.topic, s.index, s.reason));
-                }
-                Err(e) => {
-                    error = Some(e.to_string());
-                    break;
-                }
-            }
-        }
-        Ok((streams, skipped, error, topics))
+        let topics: Vec<(&'static str, Option<String>)> = Sensor::ALL
+            .iter()
+            .map(|s| (s.name(), source.info().channel_of(*s).map(|c| c.topic.clone())))
+            .collect();
+        Ok((wsnav_run::memory::read_into(source), topics))
     })?;
     let out = PyDict::new(py);
-    streams.into_dict(&out)?;
-    out.set_item("skipped", skipped)?;
-    out.set_item("error", error)?;
+    streams_into_dict(read.streams, &out)?;
+    out.set_item("skipped", read.skipped)?;
+    out.set_item("error", read.error.map(|e| e.to_string()))?;
+    out.set_item("log_end_ns", read.end_ns)?;
     let used = PyDict::new(py);
     for (sensor, topic) in topics {
         used.set_item(sensor, topic)?;

@@ -1,97 +1,133 @@
-//! Export of run results in the CLI's formats, through `wsnav-io`'s writers (the CLI's own code),
-//! so that a CSV written from Python is the one `wsnav-cli run --csv` writes, byte for byte.
+//! Export of run results in the CLI's formats, through the engine's writers (the CLI's own
+//! code, `wsnav_run::sink::columns::write_csv`), so that a CSV written from Python is the one
+//! `wsnav-cli run --csv` writes, byte for byte, staged and renamed into place as every output.
 
 use std::path::PathBuf;
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use wsnav_core::Estimate;
+use pyo3::types::{PyDict, PyList};
 use wsnav_core::geo::Geodetic;
-use wsnav_io::csv::EstimateCsv;
+use wsnav_run::sink::columns::{Columns, FilterColumns};
 
 use crate::error::{BindingError, Result};
 use crate::run::filter_kind;
 
-fn slice<'a, T: numpy::Element>(a: &'a PyReadonlyArray1<'_, T>, key: &str) -> Result<&'a [T]> {
-    a.as_slice().map_err(|e| BindingError::input(format!("{key}: {e}")))
+fn floats(d: &Bound<'_, PyDict>, key: &str, n: usize) -> Result<Vec<f64>> {
+    match d.get_item(key).map_err(|e| BindingError::input(e.to_string()))? {
+        Some(v) if !v.is_none() => {
+            let a: PyReadonlyArray1<'_, f64> =
+                v.extract().map_err(|_| BindingError::input(format!("{key} must be a float64 array")))?;
+            let s = a.as_slice().map_err(|e| BindingError::input(format!("{key}: {e}")))?;
+            if s.len() != n {
+                return Err(BindingError::input(format!(
+                    "{key} has {} values but stamp_ns has {n}",
+                    s.len()
+                )));
+            }
+            Ok(s.to_vec())
+        }
+        _ => Ok(vec![f64::NAN; n]),
+    }
 }
 
-/// Write a result's estimates as the CLI's `--csv` (one filter: no `filter` column). The
-/// arrays are the result's columns; `origin` the ENU origin of its east/north (the origin line).
-#[pyfunction]
-#[pyo3(signature = (path, filter, stamp_ns, position, motion, gnss_used, covariance_diagonal, origin))]
-#[allow(clippy::too_many_arguments)]
-pub fn _write_csv(
-    py: Python<'_>,
-    path: PathBuf,
-    filter: &str,
-    stamp_ns: PyReadonlyArray1<'_, i64>,
-    position: PyReadonlyArray2<'_, f64>,
-    motion: PyReadonlyArray2<'_, f64>,
-    gnss_used: PyReadonlyArray1<'_, bool>,
-    covariance_diagonal: PyReadonlyArray2<'_, f64>,
-    origin: Option<(f64, f64, f64)>,
-) -> PyResult<()> {
-    let kind = filter_kind(filter)?;
-    let stamps = slice(&stamp_ns, "stamp_ns")?;
-    let used = slice(&gnss_used, "gnss_used")?;
-    let n = stamps.len();
-    let position = position.as_array();
-    let motion = motion.as_array();
-    let cov = covariance_diagonal.as_array();
-    let names = kind.state_names();
-    if position.shape() != [n, 2]
-        || motion.shape() != [n, 9]
-        || used.len() != n
-        || cov.shape() != [n, names.len()]
-    {
-        return Err(BindingError::input(format!(
-            "the columns must have {n} rows (position n x 2, motion n x 9, covariance n x {})",
-            names.len()
-        ))
-        .into());
-    }
-    let origin = origin.map(|(lat_deg, lon_deg, alt_m)| Geodetic { lat_deg, lon_deg, alt_m });
-    let rows: Vec<(Estimate, Geodetic, Vec<f64>)> = (0..n)
-        .map(|i| {
-            let m = |j: usize| motion[[i, j]];
-            let opt = |v: f64| (!v.is_nan()).then_some(v);
-            let estimate = Estimate {
-                stamp_ns: stamps[i],
-                east_m: m(0),
-                north_m: m(1),
-                yaw_rad: m(2),
-                speed_mps: m(3),
-                yaw_rate_radps: m(4),
-                radius_left_m: m(5),
-                radius_right_m: m(6),
-                gyro_scale: opt(m(7)),
-                gyro_bias_radps: opt(m(8)),
-                gnss_used: used[i],
-                sigma_east_north_m: [f64::NAN; 2],
-                sigma_yaw_rad: f64::NAN,
-                state_names: names,
-            };
-            let p = Geodetic { lat_deg: position[[i, 0]], lon_deg: position[[i, 1]], alt_m: 0.0 };
-            (estimate, p, cov.row(i).to_vec())
-        })
-        .collect();
-    py.detach(move || -> Result<()> {
-        let mut csv = EstimateCsv::create(&path, &[kind], false)?;
-        if !rows.is_empty() {
-            let origin = origin.ok_or_else(|| BindingError::input("estimates without an origin"))?;
-            for (e, p, c) in &rows {
-                let output = wsnav_core::session::Output {
-                    estimate: *e,
-                    position: *p,
-                    origin,
-                    nis: None,
-                    state: wsnav_core::session::StateSnapshot::from_slices(c, c),
-                };
-                csv.write(kind, &output, None)?;
+fn matrix(d: &Bound<'_, PyDict>, key: &str, n: usize, k: usize) -> Result<Vec<f64>> {
+    match d.get_item(key).map_err(|e| BindingError::input(e.to_string()))? {
+        Some(v) if !v.is_none() => {
+            let a: PyReadonlyArray2<'_, f64> =
+                v.extract().map_err(|_| BindingError::input(format!("{key} must be a 2-D float64 array")))?;
+            if a.shape() != [n, k] {
+                return Err(BindingError::input(format!("{key} must be {n} x {k}, not {:?}", a.shape())));
             }
+            Ok(a.as_array().iter().copied().collect())
         }
-        csv.finish()?;
+        _ => Ok(vec![f64::NAN; n * k]),
+    }
+}
+
+/// A result's columns (the keys of `wsnav.Result`) as the engine's.
+fn columns_of(d: &Bound<'_, PyDict>, states: usize) -> Result<Columns> {
+    let stamps: PyReadonlyArray1<'_, i64> = d
+        .get_item("stamp_ns")
+        .ok()
+        .flatten()
+        .ok_or_else(|| BindingError::input("no stamp_ns"))?
+        .extract()
+        .map_err(|_| BindingError::input("stamp_ns must be an int64 array"))?;
+    let stamp_ns = stamps.as_slice().map_err(|e| BindingError::input(format!("stamp_ns: {e}")))?.to_vec();
+    let n = stamp_ns.len();
+    let used: PyReadonlyArray1<'_, bool> = d
+        .get_item("gnss_used")
+        .ok()
+        .flatten()
+        .ok_or_else(|| BindingError::input("no gnss_used"))?
+        .extract()
+        .map_err(|_| BindingError::input("gnss_used must be a bool array"))?;
+    let gnss_used = used.as_slice().map_err(|e| BindingError::input(format!("gnss_used: {e}")))?.to_vec();
+    if gnss_used.len() != n {
+        return Err(BindingError::input("gnss_used and stamp_ns differ in length"));
+    }
+    let sigmas = matrix(d, "sigma_east_north_m", n, 2)?;
+    Ok(Columns {
+        stamp_ns,
+        lat_deg: floats(d, "lat_deg", n)?,
+        lon_deg: floats(d, "lon_deg", n)?,
+        alt_m: floats(d, "alt_m", n)?,
+        east_m: floats(d, "east_m", n)?,
+        north_m: floats(d, "north_m", n)?,
+        yaw_rad: floats(d, "yaw_rad", n)?,
+        speed_mps: floats(d, "speed_mps", n)?,
+        yaw_rate_radps: floats(d, "yaw_rate_radps", n)?,
+        radius_left_m: floats(d, "radius_left_m", n)?,
+        radius_right_m: floats(d, "radius_right_m", n)?,
+        gyro_scale: floats(d, "gyro_scale", n)?,
+        gyro_bias_radps: floats(d, "gyro_bias_radps", n)?,
+        gnss_used,
+        sigma_east_north_m: sigmas.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        sigma_yaw_rad: floats(d, "sigma_yaw_rad", n)?,
+        nis: floats(d, "nis", n)?,
+        state: matrix(d, "state", n, states)?,
+        covariance_diagonal: matrix(d, "covariance_diagonal", n, states)?,
+    })
+}
+
+/// Write results' estimates as the CLI's `--csv`: `filters` are dicts of each filter's columns
+/// (a `wsnav.Result`'s), with `filter`, `output_origin` and `forward` (a smoothed run's forward
+/// columns, or None); with several, the rows in the CLI's order and a `filter` column.
+#[pyfunction]
+pub fn _write_csv(py: Python<'_>, path: PathBuf, filters: &Bound<'_, PyList>) -> PyResult<()> {
+    let mut out = Vec::new();
+    for item in filters.iter() {
+        let d = item.cast::<PyDict>().map_err(|_| BindingError::input("each filter must be a dict"))?;
+        let name: String = d
+            .get_item("filter")?
+            .ok_or_else(|| BindingError::input("no filter name"))?
+            .extract()
+            .map_err(|_| BindingError::input("filter must be a name"))?;
+        let kind = filter_kind(&name)?;
+        let states = kind.state_names().len();
+        let origin: Option<(f64, f64, f64)> =
+            d.get_item("output_origin")?.map(|o| o.extract()).transpose()?.flatten();
+        let forward = match d.get_item("forward")? {
+            Some(f) if !f.is_none() => {
+                let f =
+                    f.cast::<PyDict>().map_err(|_| BindingError::input("forward must be a dict"))?.clone();
+                Some(columns_of(&f, states)?)
+            }
+            _ => None,
+        };
+        out.push(FilterColumns {
+            kind,
+            columns: columns_of(d, states)?,
+            forward,
+            origin: origin.map(|(lat_deg, lon_deg, alt_m)| Geodetic { lat_deg, lon_deg, alt_m }),
+            errors: Vec::new(),
+            events: Vec::new(),
+        });
+    }
+    py.detach(move || -> Result<()> {
+        let refs: Vec<&FilterColumns> = out.iter().collect();
+        wsnav_run::sink::columns::write_csv(&path, &refs)?;
         Ok(())
     })?;
     Ok(())

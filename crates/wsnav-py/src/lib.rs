@@ -19,8 +19,11 @@ mod config;
 mod drive;
 mod error;
 mod export;
+mod fleet;
+mod geo;
 mod run;
 mod streaming;
+mod truth;
 
 /// The extension module.
 #[pymodule]
@@ -33,15 +36,26 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(config::_config_markdown, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_info, m)?)?;
     m.add_function(wrap_pyfunction!(export::_write_csv, m)?)?;
-    m.add_function(wrap_pyfunction!(run::_geodetic_from_enu, m)?)?;
+    m.add_function(wrap_pyfunction!(geo::_geodetic_from_enu, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_read_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(can::_read_can, m)?)?;
     m.add_function(wrap_pyfunction!(run::_run, m)?)?;
     m.add_function(wrap_pyfunction!(run::_study_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(truth::_read_truth, m)?)?;
+    m.add_function(wrap_pyfunction!(truth::_beside, m)?)?;
+    m.add_function(wrap_pyfunction!(truth::_run_options, m)?)?;
+    m.add_function(wrap_pyfunction!(truth::_simulate_options, m)?)?;
+    m.add_function(wrap_pyfunction!(truth::_default_filters, m)?)?;
+    m.add_function(wrap_pyfunction!(truth::_filters_of, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::_fleet_logs, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::_summary_header, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::_duplicate_rows, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::_run_log, m)?)?;
     m.add_function(wrap_pyfunction!(run::_outage_metrics, m)?)?;
-    m.add_function(wrap_pyfunction!(run::_geodetic_from_ecef, m)?)?;
-    m.add_function(wrap_pyfunction!(run::_enu, m)?)?;
+    m.add_function(wrap_pyfunction!(geo::_geodetic_from_ecef, m)?)?;
+    m.add_function(wrap_pyfunction!(geo::_enu, m)?)?;
+    m.add_class::<streaming::StreamingFilter>()?;
     m.add_class::<streaming::WheelspeedFilter>()?;
     m.add_class::<streaming::GyroFilter>()?;
     m.add_class::<streaming::WheelspeedEquivalentFilter>()?;

@@ -1,111 +1,75 @@
-//! The batch loop: a drive through `wsnav_core::session::Session` with the GIL released, and the
+//! `wsnav.run`: a [`wsnav_run::RunSpec`] built from the Python arguments and run by the engine
+//! (the CLI's), with the GIL released; its columns, report and warnings back as dicts. And the
 //! reference loop (`wsnav_sim::study::run_study`) the tests and benchmarks compare it with.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::Vector3;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use wsnav_core::filter::{Estimate, Stats};
-use wsnav_core::geo::{self, EnuFrame, Geodetic};
+use wsnav_core::filter::Stats;
+use wsnav_core::geo::{EnuFrame, Geodetic};
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
-use wsnav_core::session::{
-    FilterKind, MEASUREMENT_KINDS, Reference, Session, SessionOptions, StateSnapshot, Step, Summary, Truth,
-};
-use wsnav_core::tyre::{TyreConfig, TyreEvent};
+use wsnav_core::session::{FilterKind, MEASUREMENT_KINDS, Output, Summary};
+use wsnav_core::tyre::TyreEvent;
 use wsnav_core::{Calibration, Tuning};
-use wsnav_io::config::RunConfig;
+use wsnav_io::truth::TruthRow;
+use wsnav_run::sink::columns::{Columns, ColumnsSink, FilterColumns};
+use wsnav_run::spec::{ConfigSource, FilterChoice, OutageSpec, TruthInput, WarmStart, resolve_config};
+use wsnav_run::{FilterReport, Input, NoProgress, Opened, RunReport, RunSpec};
 use wsnav_sim::study::{self, filter_config_for};
 
 use crate::config::run_config;
-use crate::drive::{Held, optional_array, sim_config};
+use crate::drive::{Held, optional_array};
 use crate::error::{BindingError, Result};
 
 /// The filter kind of a Python name.
 pub fn filter_kind(name: &str) -> Result<FilterKind> {
     FilterKind::from_name(name).ok_or_else(|| {
         let names: Vec<&str> = FilterKind::ALL.iter().map(|k| k.name()).collect();
-        BindingError::input(format!("filter must be one of {names:?}, not {name:?}"))
+        BindingError::input(format!("filter must be one of {names:?}, 'both' or 'all', not {name:?}"))
     })
 }
 
-/// Estimates as columns.
-#[derive(Debug, Default)]
-pub struct Columns {
-    stamp_ns: Vec<i64>,
-    lat_deg: Vec<f64>,
-    lon_deg: Vec<f64>,
-    east_m: Vec<f64>,
-    north_m: Vec<f64>,
-    yaw_rad: Vec<f64>,
-    speed_mps: Vec<f64>,
-    yaw_rate_radps: Vec<f64>,
-    radius_left_m: Vec<f64>,
-    radius_right_m: Vec<f64>,
-    gyro_scale: Vec<f64>,
-    gyro_bias_radps: Vec<f64>,
-    gnss_used: Vec<bool>,
-    state: Vec<f64>,
-    covariance_diagonal: Vec<f64>,
-    state_len: usize,
-    state_names: &'static [&'static str],
-}
-
-impl Columns {
-    /// Append an estimate with its geodetic position and full state.
-    pub fn push(&mut self, e: &Estimate, position: &Geodetic, state: &StateSnapshot) {
-        self.stamp_ns.push(e.stamp_ns);
-        self.lat_deg.push(position.lat_deg);
-        self.lon_deg.push(position.lon_deg);
-        self.east_m.push(e.east_m);
-        self.north_m.push(e.north_m);
-        self.yaw_rad.push(e.yaw_rad);
-        self.speed_mps.push(e.speed_mps);
-        self.yaw_rate_radps.push(e.yaw_rate_radps);
-        self.radius_left_m.push(e.radius_left_m);
-        self.radius_right_m.push(e.radius_right_m);
-        self.gyro_scale.push(e.gyro_scale.unwrap_or(f64::NAN));
-        self.gyro_bias_radps.push(e.gyro_bias_radps.unwrap_or(f64::NAN));
-        self.gnss_used.push(e.gnss_used);
-        self.state_len = state.state().len();
-        self.state_names = e.state_names;
-        self.state.extend_from_slice(state.state());
-        self.covariance_diagonal.extend_from_slice(state.variances());
+/// Columns as numpy arrays in `out`.
+fn columns_into(c: Columns, kind: FilterKind, out: &Bound<'_, PyDict>) -> PyResult<()> {
+    let py = out.py();
+    let n = c.len();
+    let names = kind.state_names();
+    out.set_item("stamp_ns", PyArray1::from_vec(py, c.stamp_ns))?;
+    let floats = [
+        ("lat_deg", c.lat_deg),
+        ("lon_deg", c.lon_deg),
+        ("alt_m", c.alt_m),
+        ("east_m", c.east_m),
+        ("north_m", c.north_m),
+        ("yaw_rad", c.yaw_rad),
+        ("speed_mps", c.speed_mps),
+        ("yaw_rate_radps", c.yaw_rate_radps),
+        ("radius_left_m", c.radius_left_m),
+        ("radius_right_m", c.radius_right_m),
+        ("gyro_scale", c.gyro_scale),
+        ("gyro_bias_radps", c.gyro_bias_radps),
+        ("sigma_yaw_rad", c.sigma_yaw_rad),
+        ("nis", c.nis),
+    ];
+    for (k, v) in floats {
+        out.set_item(k, PyArray1::from_vec(py, v))?;
     }
-
-    fn into_dict(self, out: &Bound<'_, PyDict>, state_len: usize, state_names: &[&str]) -> PyResult<()> {
-        let py = out.py();
-        let n = self.stamp_ns.len();
-        out.set_item("stamp_ns", PyArray1::from_vec(py, self.stamp_ns))?;
-        let floats = [
-            ("lat_deg", self.lat_deg),
-            ("lon_deg", self.lon_deg),
-            ("east_m", self.east_m),
-            ("north_m", self.north_m),
-            ("yaw_rad", self.yaw_rad),
-            ("speed_mps", self.speed_mps),
-            ("yaw_rate_radps", self.yaw_rate_radps),
-            ("radius_left_m", self.radius_left_m),
-            ("radius_right_m", self.radius_right_m),
-            ("gyro_scale", self.gyro_scale),
-            ("gyro_bias_radps", self.gyro_bias_radps),
-        ];
-        for (k, v) in floats {
-            out.set_item(k, PyArray1::from_vec(py, v))?;
-        }
-        out.set_item("gnss_used", PyArray1::from_vec(py, self.gnss_used))?;
-        let matrix = |v: Vec<f64>| {
-            Array2::from_shape_vec((n, state_len), v)
-                .map_err(|e| BindingError { kind: crate::error::Kind::Numerical, message: e.to_string() })
-        };
-        out.set_item("state", matrix(self.state)?.into_pyarray(py))?;
-        out.set_item("covariance_diagonal", matrix(self.covariance_diagonal)?.into_pyarray(py))?;
-        out.set_item("state_names", state_names.to_vec())?;
-        Ok(())
-    }
+    out.set_item("gnss_used", PyArray1::from_vec(py, c.gnss_used))?;
+    let sigmas: Vec<f64> = c.sigma_east_north_m.iter().flatten().copied().collect();
+    let matrix = |v: Vec<f64>, k: usize| {
+        Array2::from_shape_vec((n, k), v)
+            .map_err(|e| BindingError::new(crate::error::Kind::Numerical, e.to_string()))
+    };
+    out.set_item("sigma_east_north_m", matrix(sigmas, 2)?.into_pyarray(py))?;
+    out.set_item("state", matrix(c.state, names.len())?.into_pyarray(py))?;
+    out.set_item("covariance_diagonal", matrix(c.covariance_diagonal, names.len())?.into_pyarray(py))?;
+    out.set_item("state_names", names.to_vec())?;
+    Ok(())
 }
 
 /// The paper's table as a dict (None when the outage was never seen).
@@ -140,25 +104,6 @@ fn errors_dict<'py>(py: Python<'py>, errors: &[PoseError]) -> PyResult<Bound<'py
     Ok(d)
 }
 
-struct RunOutput {
-    columns: Columns,
-    /// In a smoothed run, the forward pass's columns (`columns` are then the smoothed ones), or
-    /// why smoothing failed.
-    forward: Option<std::result::Result<Columns, wsnav_core::Error>>,
-    /// Tyre events (with `tyre_events`).
-    events: Option<Vec<TyreEvent>>,
-    errors: Vec<PoseError>,
-    summary: Summary,
-    /// GNSS fixes refused at latitude 0, longitude 0 exactly (counted in `summary.refused` too):
-    /// how many, and the first one's stamp.
-    null_island: (u64, Option<i64>),
-    /// Refusals per kind besides those: how many, the first one's stamp and why.
-    refused: [(u64, Option<(i64, wsnav_core::Error)>); 4],
-    /// The ENU origin of the first output (the CSV's origin line).
-    output_origin: Option<Geodetic>,
-    elapsed_s: f64,
-}
-
 /// A calibration as a dict: the fields of its JSON form (`wsnav_io::calibration`), so that it
 /// can be handed back to `run(calibration=...)`, and the 1-sigma of each state beside them.
 fn calibration_dict<'py>(py: Python<'py>, c: Option<&Calibration>) -> PyResult<Option<Bound<'py, PyDict>>> {
@@ -191,229 +136,6 @@ fn calibration_dict<'py>(py: Python<'py>, c: Option<&Calibration>) -> PyResult<O
     Ok(Some(d))
 }
 
-/// The calibration a run starts from: JSON text (a dict from Python) or a file.
-fn warm_start(json: Option<&str>, path: Option<PathBuf>) -> Result<Option<Calibration>> {
-    match (json, path) {
-        (Some(text), _) => wsnav_io::calibration::from_json(text)
-            .map(Some)
-            .map_err(|e| BindingError::input(format!("calibration: {e}"))),
-        (None, Some(p)) => wsnav_io::calibration::read(&p)
-            .map(Some)
-            .map_err(|e| BindingError::input(format!("calibration: {e}"))),
-        (None, None) => Ok(None),
-    }
-}
-
-fn outage_from(span: Option<(i64, i64)>, gnss_outage_s: Option<(f64, f64)>) -> Result<Option<GnssOutage>> {
-    let Some((start_s, end_s)) = gnss_outage_s else { return Ok(None) };
-    let (first, last) =
-        span.ok_or_else(|| BindingError::input("gnss_outage_s: the drive has no measurements"))?;
-    GnssOutage::within_log(first, last, start_s, end_s).map(Some).map_err(|e| {
-        let mut message = e.to_string();
-        if !message.contains("spans") {
-            // Every refusal names the drive's span, so the fix is plain.
-            let span_s = (last - first) as f64 * 1e-9;
-            message = format!(
-                "{message} ({start_s}, {end_s}) on a drive that spans 0..{span_s:.1} s from its first stamp"
-            );
-        }
-        BindingError::input(message).context("gnss_outage_s")
-    })
-}
-
-fn output_config(
-    config: Option<&Bound<'_, PyDict>>,
-    origin: &str,
-    output_rate_hz: Option<f64>,
-) -> Result<RunConfig> {
-    let mut run = run_config(config, origin)?;
-    if let Some(r) = output_rate_hz {
-        if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
-            return Err(BindingError::input(format!("output_rate_hz must be in (0, 10000], not {r}")));
-        }
-        run.output_rate_hz = r;
-    }
-    Ok(run)
-}
-
-/// Run a filter over a drive's streams; see `wsnav.run`.
-#[pyfunction]
-#[pyo3(signature = (streams, filter, config, config_origin, gnss_outage_s, output_rate_hz, reference, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false))]
-#[allow(clippy::too_many_arguments)]
-pub fn _run<'py>(
-    py: Python<'py>,
-    streams: &Bound<'py, PyDict>,
-    filter: &str,
-    config: Option<&Bound<'py, PyDict>>,
-    config_origin: &str,
-    gnss_outage_s: Option<(f64, f64)>,
-    output_rate_hz: Option<f64>,
-    reference: &str,
-    calibration_json: Option<&str>,
-    calibration_path: Option<PathBuf>,
-    smooth: bool,
-    tyre_events: bool,
-) -> PyResult<Bound<'py, PyDict>> {
-    let kind = filter_kind(filter)?;
-    let run = output_config(config, config_origin, output_rate_hz)?;
-    let warm = warm_start(calibration_json, calibration_path)?;
-    let held = Held::from_dict(streams)?;
-    let s = held.streams()?;
-    let truth_stamp = optional_array::<i64>(streams, "truth_stamp_ns")?;
-    let truth_cols = ["truth_east_m", "truth_north_m", "truth_yaw_rad"]
-        .iter()
-        .map(|k| optional_array::<f64>(streams, k))
-        .collect::<Result<Vec<_>>>()?;
-    let reference = match reference {
-        "gnss" => Reference::Gnss,
-        "truth" => Reference::Truth,
-        _ => {
-            return Err(BindingError::input(format!(
-                "reference must be \"gnss\" or \"truth\", not {reference:?}"
-            ))
-            .into());
-        }
-    };
-    let truth: Option<(&[i64], [&[f64]; 3])> = match (&truth_stamp, &truth_cols[..]) {
-        (Some(t), [Some(e), Some(n), Some(y)]) => {
-            let t = t.as_slice().map_err(|e| BindingError::input(e.to_string()))?;
-            let cols = [slice(e, "truth_east_m")?, slice(n, "truth_north_m")?, slice(y, "truth_yaw_rad")?];
-            for (k, c) in ["truth_east_m", "truth_north_m", "truth_yaw_rad"].iter().zip(cols) {
-                if c.len() != t.len() {
-                    return Err(BindingError::input(format!(
-                        "{k} has {} values but truth_stamp_ns has {}",
-                        c.len(),
-                        t.len()
-                    ))
-                    .into());
-                }
-            }
-            Some((t, cols))
-        }
-        _ => None,
-    };
-    if reference == Reference::Truth && truth.is_none() {
-        return Err(BindingError::input(
-            "reference=\"truth\" needs truth_stamp_ns, truth_east_m, truth_north_m and truth_yaw_rad",
-        )
-        .into());
-    }
-    let geodetic_cols = ["truth_lat_deg", "truth_lon_deg", "truth_alt_m"]
-        .iter()
-        .map(|k| optional_array::<f64>(streams, k))
-        .collect::<Result<Vec<_>>>()?;
-    let geodetic_truth: Option<[&[f64]; 3]> = match (truth, &geodetic_cols[..]) {
-        (Some((t, _)), [Some(a), Some(b), Some(c)]) => {
-            let cols = [slice(a, "truth_lat_deg")?, slice(b, "truth_lon_deg")?, slice(c, "truth_alt_m")?];
-            cols.iter().all(|c| c.len() == t.len()).then_some(cols)
-        }
-        _ => None,
-    };
-    // Truth east/north are in the frame of the configured origin.
-    // Geodetic truth (truth_lat_deg / _lon_deg / _alt_m beside them) needs no frame.
-    let truth_frame = match (truth, run.filter.origin) {
-        (Some(_), Some(o)) => Some(EnuFrame::new(o)),
-        (Some(_), None) if reference == Reference::Truth && geodetic_truth.is_none() => {
-            return Err(BindingError::input(
-                "truth_east_m / truth_north_m need the ENU origin they are in: set config origin",
-            )
-            .into());
-        }
-        _ => None,
-    };
-    let outage = outage_from(s.span(), gnss_outage_s)?;
-    let options =
-        SessionOptions { outage, output_period_ns: run.output_period_ns(), reference, warm_start: warm };
-    let mut session = Session::new(kind, run.filter, options).map_err(|e| {
-        let e = BindingError::from(e);
-        match warm {
-            Some(c) => e.context(&format!(
-                "calibration of vehicle '{}' (config vehicle.id '{}')",
-                c.vehicle, run.filter.vehicle.id
-            )),
-            None => e,
-        }
-    })?;
-    if smooth {
-        session.enable_smoothing();
-    }
-    if tyre_events {
-        session.enable_tyre_monitor(TyreConfig::default());
-    }
-    let out = py.detach(move || {
-        let start = Instant::now();
-        let mut columns = Columns::default();
-        let mut errors = Vec::new();
-        let mut events = tyre_events.then(Vec::new);
-        // Geodetic truth where the drive has it (simulated drives), else east/north in the
-        // configured origin's frame.
-        let usable = geodetic_truth.is_some() || truth_frame.is_some();
-        let poses = truth.filter(|_| usable).into_iter().flat_map(move |(t, [e, n, y])| {
-            (0..t.len()).map(move |i| Truth {
-                stamp_ns: t[i],
-                position: match (geodetic_truth, &truth_frame) {
-                    (Some([lat, lon, alt]), _) => {
-                        Geodetic { lat_deg: lat[i], lon_deg: lon[i], alt_m: alt[i] }
-                    }
-                    (None, Some(frame)) => frame.geodetic_from_enu(&Vector3::new(e[i], n[i], 0.0)),
-                    (None, None) => Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: f64::NAN },
-                },
-                yaw_rad: y[i],
-            })
-        });
-        let mut poses = poses.peekable();
-        let mut null_island = (0, None);
-        let mut refused = [(0, None); 4];
-        let mut output_origin = None;
-        let mut step = Step::default();
-        for m in s.merged() {
-            session.push_with_truth(&m, &mut step, &mut poses, |e| errors.push(e));
-            if let Some(o) = step.output {
-                output_origin.get_or_insert(o.origin);
-                columns.push(&o.estimate, &o.position, &o.state);
-            }
-            if let Some(events) = events.as_mut() {
-                events.extend(step.tyre_events.iter().copied());
-            }
-            match step.refused {
-                Some(wsnav_core::Error::NullIsland) => {
-                    null_island.0 += 1;
-                    null_island.1.get_or_insert(m.stamp_ns);
-                }
-                Some(e) => {
-                    let r = &mut refused[usize::from(m.value.rank())];
-                    r.0 += 1;
-                    r.1.get_or_insert((m.stamp_ns, e));
-                }
-                None => {}
-            }
-            errors.extend(step.error);
-        }
-        let forward = smooth.then(|| {
-            session.smooth().map(|s| {
-                let mut smoothed = Columns::default();
-                for o in &s.outputs {
-                    smoothed.push(&o.estimate, &o.position, &o.state);
-                }
-                core::mem::replace(&mut columns, smoothed)
-            })
-        });
-        RunOutput {
-            columns,
-            forward,
-            events,
-            errors,
-            summary: session.summary(),
-            null_island,
-            refused,
-            output_origin,
-            elapsed_s: start.elapsed().as_secs_f64(),
-        }
-    });
-    drop(held);
-    result_dict(py, kind, out)
-}
-
 /// A tyre event as a dict: the fields of `run --events` (`wsnav_io::events`).
 fn event_dict<'py>(py: Python<'py>, filter: &str, e: &TyreEvent) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -428,28 +150,8 @@ fn event_dict<'py>(py: Python<'py>, filter: &str, e: &TyreEvent) -> PyResult<Bou
     Ok(d)
 }
 
-fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bound<'_, PyDict>> {
-    let d = PyDict::new(py);
-    let names = kind.state_names();
-    out.columns.into_dict(&d, names.len(), names)?;
-    match out.forward {
-        Some(Ok(forward)) => {
-            let f = PyDict::new(py);
-            forward.into_dict(&f, names.len(), names)?;
-            d.set_item("forward", f)?;
-        }
-        Some(Err(e)) => return Err(BindingError::from(e).context("smoothing").into()),
-        None => d.set_item("forward", py.None())?,
-    }
-    let events = PyList::empty(py);
-    for e in out.events.iter().flatten() {
-        events.append(event_dict(py, kind.name(), e)?)?;
-    }
-    d.set_item("events", events)?;
-    d.set_item("tyre_monitor", out.events.is_some())?;
-    let summary = &out.summary;
-    d.set_item("filter", kind.name())?;
-    d.set_item("metrics", metrics_dict(py, summary.metrics)?)?;
+/// A session's counters beside the filter's: withheld, estimates, refused, latency.
+fn summary_stats<'py>(py: Python<'py>, summary: &Summary) -> PyResult<Bound<'py, PyDict>> {
     let stats = stats_dict(py, &summary.stats)?;
     stats.set_item("gnss_withheld", summary.gnss_withheld)?;
     stats.set_item("estimates", summary.estimates)?;
@@ -459,29 +161,280 @@ fn result_dict(py: Python<'_>, kind: FilterKind, out: RunOutput) -> PyResult<Bou
     stats.set_item("gnss_velocity_latency_applied_s", latency_applied)?;
     let first = summary.refused.iter().filter_map(|r| r.first).min_by_key(|(t, _)| *t);
     stats.set_item("first_refusal", first.map(|(t, e)| format!("measurement at {t} ns: {e}")))?;
+    Ok(stats)
+}
+
+/// A filter's counters beside the session's: refusals by kind, Null Island.
+fn stats_of<'py>(py: Python<'py>, f: &FilterReport) -> PyResult<Bound<'py, PyDict>> {
+    let stats = summary_stats(py, &f.summary)?;
     let by_kind = PyDict::new(py);
-    for (name, (count, first)) in MEASUREMENT_KINDS.iter().zip(&out.refused) {
+    for (name, r) in MEASUREMENT_KINDS.iter().zip(&f.refused) {
         let k = PyDict::new(py);
-        k.set_item("count", count)?;
-        k.set_item("first_stamp_ns", first.map(|(t, _)| t))?;
-        k.set_item("first_error", first.map(|(_, e)| e.to_string()))?;
+        k.set_item("count", r.count)?;
+        k.set_item("first_stamp_ns", r.first.as_ref().map(|(t, ..)| *t))?;
+        k.set_item("first_error", r.first.as_ref().map(|(_, _, why)| why.clone()))?;
         by_kind.set_item(*name, k)?;
     }
     stats.set_item("refused_by_kind", by_kind)?;
-    stats.set_item("null_island", out.null_island.0)?;
-    stats.set_item("null_island_first_stamp_ns", out.null_island.1)?;
+    stats.set_item("null_island", f.null_island.count)?;
+    stats.set_item("null_island_first_stamp_ns", f.null_island.first.as_ref().map(|(t, ..)| *t))?;
+    Ok(stats)
+}
+
+/// One filter's result as the dict `wsnav.Result` is built from.
+fn filter_dict<'py>(
+    py: Python<'py>,
+    summary: &Summary,
+    stats: Bound<'py, PyDict>,
+    columns: FilterColumns,
+    tyre_monitor: bool,
+    smoothing_failed: Option<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let kind = columns.kind;
+    let d = PyDict::new(py);
+    columns_into(columns.columns, kind, &d)?;
+    match columns.forward {
+        Some(forward) => {
+            let f = PyDict::new(py);
+            columns_into(forward, kind, &f)?;
+            d.set_item("forward", f)?;
+        }
+        None => d.set_item("forward", py.None())?,
+    }
+    d.set_item("smoothing_failed", smoothing_failed)?;
+    let events = PyList::empty(py);
+    for e in &columns.events {
+        events.append(event_dict(py, kind.name(), e)?)?;
+    }
+    d.set_item("events", events)?;
+    d.set_item("tyre_monitor", tyre_monitor)?;
+    d.set_item("filter", kind.name())?;
+    d.set_item("metrics", metrics_dict(py, summary.metrics)?)?;
     d.set_item("stats", stats)?;
     let calibration = PyDict::new(py);
     calibration.set_item("pre_outage", calibration_dict(py, summary.calibration_pre_outage.as_ref())?)?;
     calibration.set_item("post_outage", calibration_dict(py, summary.calibration_post_outage.as_ref())?)?;
     calibration.set_item("final", calibration_dict(py, summary.calibration.as_ref())?)?;
     d.set_item("calibration", calibration)?;
-    d.set_item("errors", errors_dict(py, &out.errors)?)?;
+    d.set_item("errors", errors_dict(py, &columns.errors)?)?;
     d.set_item("origin", summary.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
-    d.set_item("output_origin", out.output_origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
+    d.set_item("output_origin", columns.origin.map(|o| (o.lat_deg, o.lon_deg, o.alt_m)))?;
     d.set_item("outage_ns", summary.outage.map(|o| (o.start_ns, o.end_ns)))?;
-    d.set_item("loop_s", out.elapsed_s)?;
     Ok(d)
+}
+
+/// The run's report as the dict `wsnav.run` reads: per filter, then what the run said.
+pub(crate) fn report_dict<'py>(
+    py: Python<'py>,
+    report: &RunReport,
+    columns: ColumnsSink,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let filters = PyList::empty(py);
+    let mut columns = columns.filters;
+    for f in &report.filters {
+        let i = columns.iter().position(|c| c.kind == f.kind());
+        let c = match i {
+            Some(i) => columns.remove(i),
+            None => FilterColumns {
+                kind: f.kind(),
+                columns: Columns::default(),
+                forward: None,
+                origin: None,
+                errors: Vec::new(),
+                events: Vec::new(),
+            },
+        };
+        let failed = f.smoothing.as_ref().and_then(|s| s.failure.as_ref()).map(ToString::to_string);
+        filters.append(filter_dict(py, &f.summary, stats_of(py, f)?, c, report.tyre_events, failed)?)?;
+    }
+    d.set_item("filters", filters)?;
+    let warnings: Vec<String> = report.warnings().iter().map(ToString::to_string).collect();
+    d.set_item("warnings", warnings)?;
+    d.set_item("summary", report.summary_text())?;
+    d.set_item("nothing", report.nothing_estimated())?;
+    d.set_item("fatal", report.fatal.as_ref().map(ToString::to_string))?;
+    d.set_item("input", &report.input)?;
+    d.set_item("span_ns", report.span_ns)?;
+    d.set_item("loop_s", report.elapsed_s)?;
+    let read = PyDict::new(py);
+    for (k, v) in &report.read {
+        read.set_item(*k, v)?;
+    }
+    d.set_item("read", read)?;
+    let written: Vec<String> = report.written.iter().map(|(_, p, _)| p.display().to_string()).collect();
+    d.set_item("written", written)?;
+    Ok(d)
+}
+
+/// Truth rows from a dict of arrays (`stamp_ns`, `lat_deg`, `lon_deg`, `yaw_rad`; `alt_m`
+/// optional).
+fn truth_rows(d: &Bound<'_, PyDict>) -> Result<Arc<[TruthRow]>> {
+    let t = optional_array::<i64>(d, "stamp_ns")?.ok_or_else(|| BindingError::input("truth: no stamp_ns"))?;
+    let t = t.as_slice().map_err(|e| BindingError::input(format!("truth stamp_ns: {e}")))?;
+    let column = |k: &str| -> Result<Vec<f64>> {
+        match optional_array::<f64>(d, k)? {
+            Some(a) => {
+                let v = a.as_slice().map_err(|e| BindingError::input(format!("truth {k}: {e}")))?.to_vec();
+                if v.len() != t.len() {
+                    return Err(BindingError::input(format!(
+                        "truth {k} has {} values but stamp_ns has {}",
+                        v.len(),
+                        t.len()
+                    )));
+                }
+                Ok(v)
+            }
+            None => Ok(vec![f64::NAN; t.len()]),
+        }
+    };
+    let (lat, lon, alt, yaw) = (column("lat_deg")?, column("lon_deg")?, column("alt_m")?, column("yaw_rad")?);
+    Ok(t.iter()
+        .enumerate()
+        .map(|(i, &stamp_ns)| TruthRow {
+            lat_deg: lat[i],
+            lon_deg: lon[i],
+            alt_m: alt[i],
+            yaw_rad: yaw[i],
+            ..TruthRow::at(stamp_ns)
+        })
+        .collect())
+}
+
+/// Run the engine; see `wsnav.run`. The input is a drive's streams (`streams`), an MCAP log
+/// (`log`) or text logs (`can`, `nmea`). `config` is laid over nothing: it is the explicit
+/// configuration (a dict) and `config_path` a file, either of which beats a `<stem>.toml`
+/// beside a log.
+#[pyfunction]
+#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive"))]
+#[allow(clippy::too_many_arguments)]
+pub fn _run<'py>(
+    py: Python<'py>,
+    streams: Option<&Bound<'py, PyDict>>,
+    log: Option<PathBuf>,
+    can: Option<PathBuf>,
+    nmea: Option<PathBuf>,
+    filter: Option<&str>,
+    config: Option<&Bound<'py, PyDict>>,
+    config_origin: &str,
+    config_path: Option<PathBuf>,
+    gnss_outage_s: Option<(f64, f64)>,
+    output_rate_hz: Option<f64>,
+    truth: Option<&Bound<'py, PyDict>>,
+    calibration_json: Option<&str>,
+    calibration_path: Option<PathBuf>,
+    smooth: bool,
+    tyre_events: bool,
+    time_offset_s: Option<&Bound<'py, PyAny>>,
+    csv: Option<PathBuf>,
+    events_path: Option<PathBuf>,
+    prefetch: bool,
+    end_ns: Option<i64>,
+    name: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let input = match (&streams, log, can, nmea) {
+        (Some(_), None, None, None) => Input::Memory { name: name.to_owned() },
+        (None, Some(l), None, None) => Input::Log(l),
+        (None, None, can, nmea) if can.is_some() || nmea.is_some() => Input::TextLogs { can, nmea },
+        _ => return Err(BindingError::input("run: give one input: a drive, a log, or can/nmea files").into()),
+    };
+    let explicit = match (config, config_path) {
+        (_, Some(p)) => Some(ConfigSource::File(p)),
+        (Some(d), None) => Some(ConfigSource::Given {
+            config: Box::new(run_config(Some(d), config_origin)?),
+            name: config_origin.into(),
+        }),
+        (None, None) => None,
+    };
+    let (run_config, note) = resolve_config(input.log(), explicit.as_ref()).map_err(BindingError::from)?;
+    let mut spec = RunSpec::new(input, run_config);
+    spec.config_source = note;
+    if let Some(hz) = output_rate_hz {
+        spec.set_output_rate_hz(hz).map_err(|e| BindingError::input(format!("output_rate_hz: {e}")))?;
+    }
+    spec.filters = match filter {
+        Some(f) => FilterChoice::parse(f)
+            .map_err(|_| filter_kind(f).err().unwrap_or_else(|| BindingError::input(f)))?,
+        None => FilterChoice::Default,
+    };
+    spec.outage =
+        gnss_outage_s.map(|(a, b)| OutageSpec::new(a, b)).transpose().map_err(BindingError::from)?;
+    spec.truth = truth.map(truth_rows).transpose()?.map(TruthInput::Rows);
+    spec.warm_start = match (calibration_json, calibration_path) {
+        (Some(text), _) => {
+            let c = wsnav_io::calibration::from_json(text).map_err(|e| {
+                BindingError::new(crate::error::Kind::Calibration, format!("calibration: {e}"))
+            })?;
+            WarmStart::Given {
+                calibrations: FilterKind::ALL.map(|k| (k, c)).to_vec(),
+                from: "calibration".into(),
+            }
+        }
+        (None, Some(p)) => {
+            let c =
+                wsnav_io::calibration::read(&p).map_err(|e| BindingError::from(e).context("calibration"))?;
+            WarmStart::Given {
+                calibrations: FilterKind::ALL.map(|k| (k, c)).to_vec(),
+                from: format!("calibration {}", p.display()),
+            }
+        }
+        (None, None) => WarmStart::None,
+    };
+    spec.smooth = smooth;
+    spec.tyre_events = tyre_events;
+    spec.time_offset = match time_offset_s {
+        None => None,
+        Some(v) if v.is_none() => None,
+        Some(v) => Some(
+            match v.extract::<String>() {
+                Ok(text) => wsnav_run::spec::parse_time_offset(&text),
+                Err(_) => wsnav_run::spec::time_offset_s(
+                    v.extract::<f64>()
+                        .map_err(|_| BindingError::input("time_offset_s must be seconds or \"auto\""))?,
+                ),
+            }
+            .map_err(|e| BindingError::input(e.to_string()))?,
+        ),
+    };
+    spec.outputs.csv = csv;
+    spec.outputs.events = events_path;
+    spec.prefetch = prefetch;
+    let held = streams.map(Held::from_dict).transpose()?;
+    let spec = &spec;
+    let out = if let Some(held) = &held {
+        let s = held.streams()?;
+        py.detach(move || -> Result<_> {
+            let mut columns = ColumnsSink::default();
+            let source = s.source(name)?;
+            let opened = Opened { source: Box::new(source), alignment: None, end_ns };
+            let report = wsnav_run::run_source(spec, opened, &mut [&mut columns], &mut NoProgress)?;
+            Ok((report, columns))
+        })?
+    } else {
+        py.detach(move || -> Result<_> {
+            let mut columns = ColumnsSink::default();
+            let report = wsnav_run::run(spec, &mut [&mut columns], &mut NoProgress)?;
+            Ok((report, columns))
+        })?
+    };
+    drop(held);
+    let (report, columns) = out;
+    if let Some(e) = report.output_errors.first() {
+        return Err(BindingError::from(clone_io(e)).into());
+    }
+    report_dict(py, &report, columns)
+}
+
+/// A wsnav-io error again (it is not `Clone`: its OS error is not): the same kind and text.
+fn clone_io(e: &wsnav_io::Error) -> wsnav_io::Error {
+    match e {
+        wsnav_io::Error::Io { file, action, source } => wsnav_io::Error::Io {
+            file: file.clone(),
+            action,
+            source: std::io::Error::new(source.kind(), source.to_string()),
+        },
+        other => wsnav_io::Error::Write { file: PathBuf::new(), topic: None, what: other.to_string() },
+    }
 }
 
 /// The same drive through `wsnav_sim::study::run_study` alone (simulated in Rust, scored
@@ -499,9 +452,15 @@ pub fn _study_reference<'py>(
     output_rate_hz: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let kind = filter_kind(filter)?;
-    let sim = sim_config(scenario, seed, duration_s, None, None, None)?;
-    let run = output_config(None, "reference", Some(output_rate_hz))?;
-    let result = py.detach(move || -> Result<_> {
+    let sim =
+        wsnav_run::simulate::SimOptions { scenario: scenario.into(), seed, duration_s, ..Default::default() }
+            .config()
+            .map_err(BindingError::from)?;
+    if !(output_rate_hz.is_finite() && output_rate_hz > 0.0) {
+        return Err(BindingError::input("output_rate_hz must be positive").into());
+    }
+    let period_ns = (1e9 / output_rate_hz) as i64;
+    let (summary, columns, elapsed_s) = py.detach(move || -> Result<_> {
         let drive = wsnav_sim::simulate(sim).map_err(BindingError::from)?;
         let config = filter_config_for(&drive.config, Tuning::default());
         let outage = match gnss_outage_s {
@@ -512,31 +471,31 @@ pub fn _study_reference<'py>(
             None => None,
         };
         let start = Instant::now();
-        let mut results = study::run_study(&drive, &[kind], &config, outage, run.output_period_ns())?;
+        let mut results = study::run_study(&drive, &[kind], &config, outage, period_ns)?;
         let elapsed_s = start.elapsed().as_secs_f64();
         let r = results.pop().ok_or_else(|| BindingError::input("no result"))?;
+        let origin =
+            config.origin.unwrap_or(Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: f64::NAN });
         let frame = config.origin.map(EnuFrame::new);
         let mut columns = Columns::default();
         for (e, state) in r.estimates.iter().zip(&r.states) {
-            let position = frame
-                .map_or(Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: f64::NAN }, |f| {
-                    f.geodetic_from_east_north(e.east_m, e.north_m)
-                });
-            columns.push(e, &position, state);
+            let position = frame.map_or(origin, |f| f.geodetic_from_east_north(e.east_m, e.north_m));
+            columns.push(&Output { estimate: *e, position, origin, nis: None, state: *state });
         }
-        Ok(RunOutput {
+        let c = FilterColumns {
+            kind,
             columns,
             forward: None,
-            events: None,
+            origin: config.origin,
             errors: r.errors,
-            summary: r.summary,
-            null_island: (0, None),
-            refused: [(0, None); 4],
-            output_origin: config.origin,
-            elapsed_s,
-        })
+            events: Vec::new(),
+        };
+        Ok((r.summary, c, elapsed_s))
     })?;
-    result_dict(py, kind, result)
+    let stats = summary_stats(py, &summary)?;
+    let d = filter_dict(py, &summary, stats, columns, false, None)?;
+    d.set_item("loop_s", elapsed_s)?;
+    Ok(d)
 }
 
 fn slice<'a>(a: &'a numpy::PyReadonlyArray1<'_, f64>, key: &str) -> Result<&'a [f64]> {
@@ -616,99 +575,4 @@ pub fn _outage_metrics<'py>(
     d.set_item("metrics", metrics_dict(py, tracker.metrics())?)?;
     d.set_item("errors", errors_dict(py, &errors)?)?;
     Ok(d)
-}
-
-/// WGS-84 geodetic coordinates of ECEF positions (m), through `wsnav_core::geo`.
-#[pyfunction]
-pub fn _geodetic_from_ecef<'py>(
-    py: Python<'py>,
-    x_m: numpy::PyReadonlyArray1<'py, f64>,
-    y_m: numpy::PyReadonlyArray1<'py, f64>,
-    z_m: numpy::PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyList>> {
-    let (x, y, z) = (slice(&x_m, "x_m")?, slice(&y_m, "y_m")?, slice(&z_m, "z_m")?);
-    if x.len() != y.len() || x.len() != z.len() {
-        return Err(BindingError::input("x_m, y_m and z_m must have the same length").into());
-    }
-    let g: Vec<Geodetic> =
-        (0..x.len()).map(|i| geo::geodetic_from_ecef(&Vector3::new(x[i], y[i], z[i]))).collect();
-    let lat = PyArray1::from_iter(py, g.iter().map(|p| p.lat_deg));
-    let lon = PyArray1::from_iter(py, g.iter().map(|p| p.lon_deg));
-    let alt = PyArray1::from_iter(py, g.iter().map(|p| p.alt_m));
-    PyList::new(py, [lat.into_any(), lon.into_any(), alt.into_any()])
-}
-
-/// The tangent frame at an origin given in degrees and metres, which must be a valid point.
-fn frame_at(lat_deg: f64, lon_deg: f64, alt_m: f64) -> Result<EnuFrame> {
-    let origin = Geodetic { lat_deg, lon_deg, alt_m };
-    if !origin.is_valid() {
-        return Err(BindingError::input("origin is not a valid geodetic point"));
-    }
-    Ok(EnuFrame::new(origin))
-}
-
-/// Three coordinate arrays as slices of one length.
-fn same_len3<'a>(
-    arrays: [(&'a numpy::PyReadonlyArray1<'_, f64>, &str); 3],
-) -> Result<(&'a [f64], &'a [f64], &'a [f64])> {
-    let [(a, an), (b, bn), (c, cn)] = arrays;
-    let (a, b, c) = (slice(a, an)?, slice(b, bn)?, slice(c, cn)?);
-    if a.len() != b.len() || a.len() != c.len() {
-        return Err(BindingError::input("the three coordinate arrays must have the same length"));
-    }
-    Ok((a, b, c))
-}
-
-/// ENU coordinates (m) of geodetic points in the tangent frame at an origin; with
-/// `vectors=True` the inputs are ECEF vectors (e.g. velocities) rotated into ENU instead.
-#[pyfunction]
-#[pyo3(signature = (a, b, c, origin_lat_deg, origin_lon_deg, origin_alt_m, vectors=false))]
-#[allow(clippy::too_many_arguments)]
-pub fn _enu<'py>(
-    py: Python<'py>,
-    a: numpy::PyReadonlyArray1<'py, f64>,
-    b: numpy::PyReadonlyArray1<'py, f64>,
-    c: numpy::PyReadonlyArray1<'py, f64>,
-    origin_lat_deg: f64,
-    origin_lon_deg: f64,
-    origin_alt_m: f64,
-    vectors: bool,
-) -> PyResult<Bound<'py, PyList>> {
-    let frame = frame_at(origin_lat_deg, origin_lon_deg, origin_alt_m)?;
-    let (a, b, c) = same_len3([(&a, "a"), (&b, "b"), (&c, "c")])?;
-    let enu: Vec<Vector3<f64>> = (0..a.len())
-        .map(|i| {
-            if vectors {
-                frame.enu_from_ecef_vector(&Vector3::new(a[i], b[i], c[i]))
-            } else {
-                frame.enu_from_geodetic(&Geodetic { lat_deg: a[i], lon_deg: b[i], alt_m: c[i] })
-            }
-        })
-        .collect();
-    let e = PyArray1::from_iter(py, enu.iter().map(|v| v.x));
-    let n = PyArray1::from_iter(py, enu.iter().map(|v| v.y));
-    let u = PyArray1::from_iter(py, enu.iter().map(|v| v.z));
-    PyList::new(py, [e.into_any(), n.into_any(), u.into_any()])
-}
-
-/// Geodetic points (lat, lon, alt) of ENU coordinates in the tangent frame at an origin, by
-/// the core's geodesy.
-#[pyfunction]
-pub fn _geodetic_from_enu<'py>(
-    py: Python<'py>,
-    east_m: numpy::PyReadonlyArray1<'py, f64>,
-    north_m: numpy::PyReadonlyArray1<'py, f64>,
-    up_m: numpy::PyReadonlyArray1<'py, f64>,
-    origin_lat_deg: f64,
-    origin_lon_deg: f64,
-    origin_alt_m: f64,
-) -> PyResult<Bound<'py, PyList>> {
-    let frame = frame_at(origin_lat_deg, origin_lon_deg, origin_alt_m)?;
-    let (e, n, u) = same_len3([(&east_m, "east_m"), (&north_m, "north_m"), (&up_m, "up_m")])?;
-    let g: Vec<Geodetic> =
-        (0..e.len()).map(|i| frame.geodetic_from_enu(&Vector3::new(e[i], n[i], u[i]))).collect();
-    let lat = PyArray1::from_iter(py, g.iter().map(|p| p.lat_deg));
-    let lon = PyArray1::from_iter(py, g.iter().map(|p| p.lon_deg));
-    let alt = PyArray1::from_iter(py, g.iter().map(|p| p.alt_m));
-    PyList::new(py, [lat.into_any(), lon.into_any(), alt.into_any()])
 }

@@ -256,7 +256,7 @@ fn warm_starts(spec: &RunSpec, kinds: &[FilterKind]) -> Result<(Vec<Option<Calib
                 let c = wsnav_io::calibration::read(&path).map_err(|error| RunError::Calibration {
                     option: "--calibration-in".into(),
                     kind: k,
-                    error,
+                    error: Box::new(error),
                 })?;
                 out.push(Some(c));
             }
@@ -452,13 +452,19 @@ pub fn run_source(
         (Some(o), Some(first)) => {
             let start = first.measurement.stamp_ns;
             let end = end_ns.unwrap_or_else(|| log_end_ns(&info, first));
+            let span =
+                || format!("the log spans 0..{:.1} s from its first stamp", (end - start) as f64 * 1e-9);
+            if let Some(why) = o.negative_start() {
+                return Err(RunError::Outage {
+                    start_s: o.start_s,
+                    end_s: o.end_s,
+                    why: format!("{why}; {}", span()),
+                });
+            }
             Some(GnssOutage::within_log(start, end, o.start_s, o.end_s).map_err(|e| {
                 let mut why = e.to_string();
                 if !why.contains("spans") {
-                    why = format!(
-                        "{why} (the log spans 0..{:.1} s from its first stamp)",
-                        (end - start) as f64 * 1e-9
-                    );
+                    why = format!("{why} ({})", span());
                 }
                 RunError::Outage { start_s: o.start_s, end_s: o.end_s, why }
             })?)

@@ -116,12 +116,23 @@ pub enum RunError {
         /// The filter it is for.
         kind: FilterKind,
         /// Why.
-        error: wsnav_io::Error,
+        error: Box<wsnav_io::Error>,
     },
     /// The outputs clash with the inputs or each other, or cannot be opened: nothing written.
     Output(OutputError),
     /// An output failed while being written (the file it was to replace is untouched).
     Sink(wsnav_io::Error),
+}
+
+impl ErrorClass {
+    /// The CLI's exit code of the class (2 usage, 3 input, 1 the rest).
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Self::Usage => 2,
+            Self::Input => 3,
+            Self::Runtime => 1,
+        }
+    }
 }
 
 impl RunError {
@@ -134,7 +145,8 @@ impl RunError {
             | Self::WarmStart { .. }
             | Self::Filter { .. } => ErrorClass::Usage,
             Self::Output(e) => e.class(),
-            Self::Source(e) | Self::Truth(e) | Self::Calibration { error: e, .. } => io_class(e),
+            Self::Source(e) | Self::Truth(e) => io_class(e),
+            Self::Calibration { error, .. } => io_class(error),
             Self::MissingSensor(_) | Self::Sink(_) => ErrorClass::Runtime,
         }
     }
@@ -188,9 +200,8 @@ impl core::fmt::Display for RunError {
 impl std::error::Error for RunError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Self::Source(e) | Self::Truth(e) | Self::Sink(e) | Self::Calibration { error: e, .. } => {
-                e.source()
-            }
+            Self::Source(e) | Self::Truth(e) | Self::Sink(e) => e.source(),
+            Self::Calibration { error, .. } => error.source(),
             Self::Output(e) => e.source(),
             _ => None,
         }

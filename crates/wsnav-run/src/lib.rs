@@ -17,6 +17,7 @@
 //!   renamed into place.
 //! - [`memory`]: measurements held in memory (Python's drives) as a source.
 //! - [`fleet`]: many logs: which, their folders, identical drives, vehicles, the summary.
+//! - `simulate` (feature `sim`): the simulator's options as every face takes them.
 //! - [`error`]: [`RunError`], one typed error for every face.
 //!
 //! Time is integer nanoseconds; a measurement's time is its header stamp.
@@ -38,6 +39,8 @@ pub mod fleet;
 pub mod memory;
 pub mod output;
 pub mod report;
+#[cfg(feature = "sim")]
+pub mod simulate;
 pub mod sink;
 pub mod spec;
 pub mod warning;

@@ -422,6 +422,33 @@ impl RunReport {
         self.read.get(sensor.name()).is_none_or(|&n| n == 0)
     }
 
+    /// How the run ended for its caller: `Ok`, or the class and line of a failure at its end
+    /// (an output that could not be written, a log cut short by damage: what was read before is
+    /// written; no estimate at all). The CLI exits with it, the fleet's summary rows say it.
+    pub fn end(&self, spec: &RunSpec) -> Result<(), (crate::ErrorClass, String)> {
+        use crate::ErrorClass;
+        if let Some(e) = self.output_errors.first() {
+            return Err((ErrorClass::Runtime, e.to_string()));
+        }
+        if let Some(e) = &self.fatal {
+            if matches!(e, wsnav_io::Error::UnsupportedChannel { .. }) {
+                // A channel the decoder cannot read as its sensor (a GNSS velocity frame nobody
+                // named): a configuration matter, not a damaged file.
+                return Err((ErrorClass::Usage, e.to_string()));
+            }
+            let what = if spec.outputs.csv.is_some() || spec.outputs.foxglove.is_some() {
+                "; the outputs hold what was read before"
+            } else {
+                ""
+            };
+            return Err((ErrorClass::Input, format!("reading stopped early{what}: {e}")));
+        }
+        if let Some(why) = self.nothing_estimated() {
+            return Err((ErrorClass::Runtime, format!("{}: no estimates: {why}", self.input)));
+        }
+        Ok(())
+    }
+
     /// The refusal kinds, named.
     pub(crate) fn refusal_kinds() -> [&'static str; 4] {
         MEASUREMENT_KINDS

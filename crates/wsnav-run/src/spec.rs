@@ -95,20 +95,25 @@ pub struct OutageSpec {
 }
 
 impl OutageSpec {
-    /// A window, refused when `start_s` is negative (-0 too) or either is not finite.
+    /// A window, refused when either is not finite. (A negative start, -0 too, is refused
+    /// when the log's span is known: [`crate::engine`] names it then.)
     pub fn new(start_s: f64, end_s: f64) -> Result<Self, RunError> {
         if !(start_s.is_finite() && end_s.is_finite()) {
-            return Err(RunError::Usage(format!(
-                "--gnss-outage {start_s}:{end_s}: expected START:END in seconds, e.g. 150:-5"
-            )));
-        }
-        if start_s.is_sign_negative() {
-            return Err(RunError::Usage(format!(
-                "--gnss-outage {start_s}:{end_s}: START cannot be negative: START counts seconds from the first stamp \
-                 of the log; only END may count back from its end (e.g. 150:-5 ends 5 s before the end)"
-            )));
+            return Err(RunError::Outage {
+                start_s,
+                end_s,
+                why: "expected a start and an end in seconds, e.g. 150:-5".into(),
+            });
         }
         Ok(Self { start_s, end_s })
+    }
+
+    /// Why the window cannot be used before the log is read, if it cannot.
+    pub(crate) fn negative_start(&self) -> Option<&'static str> {
+        self.start_s.is_sign_negative().then_some(
+            "the start cannot be negative: it counts seconds from the first stamp of the log; only the end may \
+             count back from its end (e.g. 150:-5 ends 5 s before the end)",
+        )
     }
 
     /// Parse `START:END` (the CLI's `--gnss-outage`).
@@ -472,8 +477,7 @@ mod tests {
     fn outage_windows() {
         assert_eq!(OutageSpec::parse("150:-5").unwrap(), OutageSpec { start_s: 150.0, end_s: -5.0 });
         for bad in ["-10:20", "-0:-5", "-0.5:30"] {
-            let e = OutageSpec::parse(bad).unwrap_err().to_string();
-            assert!(e.contains(&format!("'{bad}'")) && e.contains("START cannot be negative"), "{e}");
+            assert!(OutageSpec::parse(bad).unwrap().negative_start().is_some(), "{bad}");
         }
         assert!(OutageSpec::parse("1").unwrap_err().to_string().contains("expected START:END"));
         assert!(OutageSpec::new(f64::NAN, 1.0).is_err());

@@ -307,7 +307,7 @@ impl fmt::Display for Warning {
                 write!(f, "{}: no estimates for the last {gap_s:.1} s of the log: {why}", filter.name())
             }
             Self::TruthUnused { rows, what } => {
-                write!(f, "--truth: {rows} rows read, {what}: nothing scored against it")
+                write!(f, "truth: {rows} rows read, {what}: nothing scored against it")
             }
         }
     }
@@ -354,7 +354,11 @@ impl RunReport {
         {
             w.push(Warning::GnssOffset { input, offset_s: e.offset_s() });
         }
-        if self.truth && self.outage.is_some() && self.filters.iter().all(|f| f.summary.metrics.is_none()) {
+        if self.truth
+            && self.outage.is_some()
+            && self.filters.iter().any(|f| f.first_output.is_some())
+            && self.filters.iter().all(|f| f.summary.metrics.is_none())
+        {
             let rows = self.filters.first().map_or(0, |f| f.truth_rows);
             let what = if rows == 0 {
                 "none at or before the log's last stamp (another clock? seconds against nanoseconds?)"

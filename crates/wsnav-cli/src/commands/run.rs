@@ -192,26 +192,11 @@ pub fn finish(report: &RunReport, spec: &RunSpec, args: &Args, print: bool) -> a
             }
         }
     }
-    if let Some(e) = report.output_errors.first() {
-        return Err(anyhow::Error::msg(e.to_string()));
-    }
-    if let Some(e) = &report.fatal {
-        if matches!(e, wsnav_io::Error::UnsupportedChannel { .. }) {
-            // A channel the decoder cannot read as its sensor (a GNSS velocity frame nobody
-            // named): a configuration matter, not a damaged file.
-            return Err(UsageError(e.to_string()).into());
-        }
-        let what = if spec.outputs.csv.is_some() || spec.outputs.foxglove.is_some() {
-            "; the outputs hold what was read before"
-        } else {
-            ""
-        };
-        return Err(InputError(anyhow::anyhow!("reading stopped early{what}: {e}")).into());
-    }
-    if let Some(why) = report.nothing_estimated() {
-        return Err(anyhow::anyhow!("{}: no estimates: {why}", report.input));
-    }
-    Ok(())
+    report.end(spec).map_err(|(class, line)| match class {
+        wsnav_run::ErrorClass::Usage => UsageError(line).into(),
+        wsnav_run::ErrorClass::Input => InputError(anyhow::Error::msg(line)).into(),
+        wsnav_run::ErrorClass::Runtime => anyhow::Error::msg(line),
+    })
 }
 
 /// The report (table and plots) of a run.

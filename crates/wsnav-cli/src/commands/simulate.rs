@@ -6,7 +6,8 @@ use anyhow::Context as _;
 use wsnav_core::geo::EnuFrame;
 use wsnav_io::Ros2LogWriter;
 use wsnav_io::truth::{TruthCsv, TruthRow};
-use wsnav_sim::{Puncture, RearWheel, Scenario, SimConfig, SimEvent, Simulator, TyreChange};
+use wsnav_run::simulate::SimOptions;
+use wsnav_sim::{Scenario, SimEvent, Simulator};
 
 use super::{Context, UsageError, progress_bar};
 
@@ -67,78 +68,30 @@ pub struct Args {
     pub vehicle_id: Option<String>,
 }
 
-/// `WHEEL:numbers...` of `--puncture` / `--tyre-change`.
-fn wheel_and_numbers(option: &str, text: &str, count: usize) -> anyhow::Result<(RearWheel, Vec<f64>)> {
-    let bad = || {
-        UsageError(format!(
-            "--{option} '{text}': expected left|right|both followed by {count} numbers, ':'-separated"
-        ))
-    };
-    let mut parts = text.split(':');
-    let wheel = match parts.next().map(str::trim) {
-        Some("left") => RearWheel::Left,
-        Some("right") => RearWheel::Right,
-        Some("both") => RearWheel::Both,
-        _ => return Err(bad().into()),
-    };
-    let numbers: Vec<f64> =
-        parts.map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
-    if numbers.len() != count || !numbers.iter().all(|v| v.is_finite()) {
-        return Err(bad().into());
-    }
-    Ok((wheel, numbers))
-}
-
 /// The scenario by name, or a usage error listing the names.
 pub fn scenario(name: &str) -> anyhow::Result<Scenario> {
-    Scenario::from_name(name).ok_or_else(|| {
-        let names: Vec<&str> = Scenario::ALL.iter().map(Scenario::name).collect();
-        UsageError(format!("unknown scenario '{name}'; one of: {}", names.join(", "))).into()
-    })
+    Ok(wsnav_run::simulate::scenario(name)?)
 }
 
 /// Write the log (and truth).
 pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
-    let mut config = SimConfig::new(scenario(&args.scenario)?, args.seed);
-    if let Some(d) = args.duration {
-        config.duration_s = d;
-    }
-    if let Some(r) = args.wheel_rate {
-        config.wheel_rate_hz = r;
-    }
-    if let Some(t) = args.ticks {
-        config.ticks_per_rev = t;
-    }
-    if let Some(r) = args.gnss_rate {
-        config.gnss_rate_hz = r;
-    }
-    if let Some(text) = &args.puncture {
-        let (wheel, v) = wheel_and_numbers("puncture", text, 3)?;
-        config.tyres.puncture =
-            Some(Puncture { wheel, start_s: v[0], duration_s: v[1], drop_m: v[2] * 1e-3 });
-    }
-    if let Some(text) = &args.tyre_change {
-        let (wheel, v) = wheel_and_numbers("tyre-change", text, 2)?;
-        config.tyres.change = Some(TyreChange { wheel, at_s: v[0], step_m: v[1] * 1e-3 });
-    }
-    if let Some(r) = args.radius_left {
-        config.vehicle.radius_left_m = r;
-    }
-    if let Some(r) = args.radius_right {
-        config.vehicle.radius_right_m = r;
-    }
-    if let Some(a) = args.gyro_scale {
-        config.gyro.scale = a;
-    }
-    if let Some(b) = args.gyro_bias {
-        config.gyro.bias_radps = b;
-    }
-    if let Some(s) = args.start {
-        if !(s.is_finite() && (0.0..4e9).contains(&s)) {
-            return Err(UsageError(format!("--start {s}: seconds since the Unix epoch, 0..4e9")).into());
-        }
-        config.start_ns = (s * 1e9).round() as i64;
-    }
+    let options = SimOptions {
+        scenario: args.scenario.clone(),
+        seed: args.seed,
+        duration_s: args.duration,
+        wheel_rate_hz: args.wheel_rate,
+        ticks_per_rev: args.ticks,
+        gnss_rate_hz: args.gnss_rate,
+        puncture: args.puncture.clone(),
+        tyre_change: args.tyre_change.clone(),
+        radius_left_m: args.radius_left,
+        radius_right_m: args.radius_right,
+        gyro_scale: args.gyro_scale,
+        gyro_bias_radps: args.gyro_bias,
+        start_s: args.start,
+        vehicle_id: args.vehicle_id.clone(),
+    };
+    let config = options.config()?;
     let frame = EnuFrame::new(config.origin);
     let expected =
         (config.duration_s * (config.wheel_rate_hz + config.gyro_rate_hz + 2.0 * config.gnss_rate_hz)) as u64;
@@ -146,7 +99,6 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         Simulator::new(config.clone()).map_err(|e| UsageError(format!("simulate {}: {e}", args.scenario)))?;
     let mut log = Ros2LogWriter::create(&args.out)?;
     if let Some(id) = &args.vehicle_id {
-        wsnav_core::VehicleId::new(id).map_err(|e| UsageError(format!("--vehicle-id '{id}': {e}")))?;
         log.write_metadata("vehicle", &std::collections::BTreeMap::from([("id".to_owned(), id.clone())]))?;
     }
     let mut truth = match &args.truth {

@@ -472,7 +472,12 @@ fn a_negative_outage_start_is_explained_and_minus_zero_is_no_exception() {
     for window in ["-10:20", "-0:-5", "-0.5:30"] {
         let (code, _, err, _) = run(&drive().0, &["--gnss-outage", window]);
         assert_eq!(code, Some(2), "{window}: {err}");
-        assert!(err.contains("START cannot be negative") && err.contains("only END may count back"), "{err}");
+        assert!(
+            err.contains("start cannot be negative") && err.contains("only the end may count back"),
+            "{err}"
+        );
+        // The log's span is named (issue 21: it was not, beside Python's).
+        assert!(err.contains("the log spans 0..60.0 s"), "{err}");
     }
 }
 

@@ -198,7 +198,8 @@ impl FilterThread {
             };
             self.report.truth_rows += 1;
             self.report.truth_last = Some(row);
-            let position = Geodetic { lat_deg: row.lat_deg, lon_deg: row.lon_deg, alt_m: f64::NAN };
+            // A truth file without heights (NaN) is scored at the origin's height.
+            let position = row.position();
             if self.smoothing && self.outage.is_some_and(|o| o.contains(row.stamp_ns)) {
                 self.references.push((row.stamp_ns, position, row.yaw_rad));
             }
