@@ -52,6 +52,12 @@ impl Ros2LogWriter {
             action: "create",
             source,
         })?;
+        Self::new(&file, f)
+    }
+
+    /// Write into `f` (named `file` in errors) and write the MCAP header.
+    pub fn new(file: &Path, f: File) -> Result<Self> {
+        let file = file.to_path_buf();
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("wsnav-io/", env!("CARGO_PKG_VERSION"), "; mcap-rust"))

@@ -97,20 +97,22 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         (config.duration_s * (config.wheel_rate_hz + config.gyro_rate_hz + 2.0 * config.gnss_rate_hz)) as u64;
     let sim =
         Simulator::new(config.clone()).map_err(|e| UsageError(format!("simulate {}: {e}", args.scenario)))?;
-    let mut log = Ros2LogWriter::create(&args.out)?;
+    // Outputs that never destroy data: checked against each other, staged, renamed into place.
+    let mut plan = wsnav_run::output::OutputPlan::new();
+    plan.output("--out", &args.out);
+    if let Some(t) = &args.truth {
+        plan.output("--truth", t);
+    }
+    plan.check()?;
+    let staged_log = wsnav_run::output::Staged::create(&args.out)?;
+    let mut log = Ros2LogWriter::new(&args.out, staged_log.file()?)?;
     if let Some(id) = &args.vehicle_id {
         log.write_metadata("vehicle", &std::collections::BTreeMap::from([("id".to_owned(), id.clone())]))?;
     }
-    let mut truth = match &args.truth {
-        Some(p) => {
-            let file = std::fs::File::create(p).map_err(|source| wsnav_io::Error::Io {
-                file: p.clone(),
-                action: "create",
-                source,
-            })?;
-            Some(TruthCsv::new(p, file, config.origin)?)
-        }
-        None => None,
+    let staged_truth = args.truth.as_ref().map(|p| wsnav_run::output::Staged::create(p)).transpose()?;
+    let mut truth = match (&args.truth, &staged_truth) {
+        (Some(p), Some(s)) => Some(TruthCsv::new(p, s.file()?, config.origin)?),
+        _ => None,
     };
     let mut bar = progress_bar(ctx);
     bar.start(expected);
@@ -148,8 +150,10 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     }
     bar.finish();
     log.finish().context("cannot finish the log")?;
-    if let Some(csv) = truth {
+    staged_log.commit()?;
+    if let (Some(csv), Some(staged)) = (truth, staged_truth) {
         csv.finish()?;
+        staged.commit()?;
     }
     println!(
         "{}: {} messages, {:.1} s of the {} scenario (seed {})",

@@ -2,4 +2,5 @@
 //! files (the engine's order, its outputs, what it says when nothing comes out).
 
 mod engine;
+mod golden;
 mod util;
