@@ -407,3 +407,184 @@ fn a_warm_start_of_another_vehicle_fails_that_log_naming_the_directory() {
     let e = &rows[0]["error"];
     assert!(e.contains("--calibration-dir") && e.contains("'Z'") && e.contains("'A'"), "{e}");
 }
+
+// ---- issue 21: a fleet that never destroys or hides data ----
+
+#[test]
+fn stems_that_are_no_folder_names_stay_inside_out_dir() {
+    let d = dir("fleet-odd-stems");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    for (seed, name) in ["...mcap", "..mcap", "a b.mcap", "a_b.mcap"].iter().enumerate() {
+        sim(&logs.join(name), seed as u64 + 1, &[]);
+    }
+    let out = d.join("out");
+    let o = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed", "--csv", "summary.csv"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // Nothing beside OUT, and OUT/summary.csv is the fleet's, not a log's estimates.
+    let beside: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside.len(), 2, "{beside:?}");
+    let (header, rows) = summary(&out);
+    assert_eq!(header[..2], ["log".to_owned(), "folder".to_owned()]);
+    assert_eq!(rows.len(), 4);
+    let folders: std::collections::BTreeSet<&str> = rows.iter().map(|r| r["folder"].as_str()).collect();
+    assert_eq!(folders.len(), 4, "{folders:?}");
+    for r in &rows {
+        let f = &r["folder"];
+        assert!(!f.starts_with('.') && !f.is_empty(), "{f}");
+        assert!(out.join(f).join("summary.csv").is_file(), "{f}: its estimates");
+    }
+    // The renamed folders are said on stdout.
+    assert!(
+        text(&o.stdout).contains("folder: ") && text(&o.stdout).contains("not a safe folder name"),
+        "{}",
+        text(&o.stdout)
+    );
+}
+
+#[test]
+fn the_calibrations_of_car_slash_1_and_car_1_are_two_files() {
+    let d = dir("fleet-ids");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("a.mcap"), 1, &["--vehicle-id", "car/1"]);
+    sim(&logs.join("b.mcap"), 2, &["--vehicle-id", "car_1"]);
+    let cal = d.join("cal");
+    let o = cli(&[
+        "run",
+        s(&logs),
+        "--out-dir",
+        s(&d.join("out")),
+        "--calibration-dir",
+        s(&cal),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let files: Vec<String> = std::fs::read_dir(&cal)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(files.len(), 2, "{files:?}");
+    let car1 = std::fs::read_to_string(cal.join("car_1.wheelspeed.json")).unwrap();
+    assert!(car1.contains("\"car_1\""), "{car1}");
+    let other = files.iter().find(|f| f.as_str() != "car_1.wheelspeed.json").unwrap();
+    assert!(other.starts_with("car_1~"), "{other}");
+    assert!(std::fs::read_to_string(cal.join(other)).unwrap().contains("\"car/1\""));
+}
+
+#[cfg(unix)]
+#[test]
+fn a_log_that_cannot_be_opened_is_a_failed_row_not_a_missing_one() {
+    let d = dir("fleet-links");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("good.mcap"), 1, &[]);
+    std::os::unix::fs::symlink(logs.join("nowhere.mcap"), logs.join("dangling.mcap")).unwrap();
+    std::os::unix::fs::symlink(logs.join("loop.mcap"), logs.join("loop.mcap")).unwrap();
+    let out = d.join("out");
+    let o = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("3 logs (1 ok, 2 failed)"), "{}", text(&o.stdout));
+    let (_, rows) = summary(&out);
+    for stem in ["dangling", "loop"] {
+        let r = rows_of(&rows, stem);
+        assert_eq!((r.len(), r[0]["status"].as_str()), (1, "failed"), "{stem}");
+        assert!(r[0]["error"].contains(&format!("{stem}.mcap")), "{}", r[0]["error"]);
+    }
+}
+
+#[test]
+fn the_same_drive_twice_is_counted_once() {
+    let d = dir("fleet-duplicate");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("monday.mcap"), 1, &["--vehicle-id", "V"]);
+    std::fs::copy(logs.join("monday.mcap"), logs.join("tuesday.mcap")).unwrap();
+    let out = d.join("out");
+    let o = cli(&[
+        "run",
+        s(&logs),
+        "--out-dir",
+        s(&out),
+        "--calibration-dir",
+        s(&d.join("cal")),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("(1 ok, 0 failed, 1 duplicate)"), "{}", text(&o.stdout));
+    let (_, rows) = summary(&out);
+    let dup = rows_of(&rows, "tuesday");
+    assert_eq!(dup[0]["status"], "duplicate");
+    assert!(dup[0]["error"].contains("monday.mcap"), "{}", dup[0]["error"]);
+    let vehicles = std::fs::read_to_string(out.join("vehicles.csv")).unwrap();
+    let (h, r) = {
+        let mut l = vehicles.lines();
+        (l.next().unwrap().to_owned(), l.next().unwrap().to_owned())
+    };
+    let col = h.split(',').position(|c| c == "drives").unwrap();
+    assert_eq!(r.split(',').nth(col), Some("1"), "{vehicles}");
+    let ok = rows_of(&rows, "monday");
+    let dist = h.split(',').position(|c| c == "distance_m").unwrap();
+    assert_eq!(r.split(',').nth(dist).unwrap().parse::<f64>().unwrap(), num(ok[0], "distance_m"));
+}
+
+#[test]
+fn a_second_run_into_the_same_out_dir_is_refused_or_replaces_the_whole_set() {
+    let d = dir("fleet-rerun");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("a.mcap"), 1, &["--vehicle-id", "V"]);
+    let out = d.join("out");
+    let first = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed"]);
+    assert!(first.status.success(), "{}", text(&first.stderr));
+    // The vehicle comes from the metadata without --calibration-dir too.
+    let (_, rows) = summary(&out);
+    assert_eq!(rows[0]["vehicle"], "V");
+    assert!(out.join("vehicles.csv").is_file());
+    let again = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed"]);
+    assert_eq!(again.status.code(), Some(2), "{}", text(&again.stderr));
+    assert!(text(&again.stderr).contains("--replace"), "{}", text(&again.stderr));
+    // Another night, another log without a vehicle: with --replace, no vehicles.csv of the first.
+    std::fs::remove_file(logs.join("a.mcap")).unwrap();
+    sim(&logs.join("b.mcap"), 2, &[]);
+    let replaced = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed", "--replace"]);
+    assert!(replaced.status.success(), "{}", text(&replaced.stderr));
+    let (_, rows) = summary(&out);
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["log"], "b");
+    assert!(!out.join("vehicles.csv").exists() && !out.join("a").exists(), "a mix of two nights");
+}
+
+#[test]
+fn the_warm_start_named_is_the_file_each_filter_started_from() {
+    let d = dir("fleet-warm-names");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("a.mcap"), 1, &["--vehicle-id", "W"]);
+    let cal = d.join("cal");
+    let run = |out: &str| {
+        let o = cli(&[
+            "run",
+            s(&logs),
+            "--out-dir",
+            s(&d.join(out)),
+            "--calibration-dir",
+            s(&cal),
+            "--filter",
+            "both",
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        summary(&d.join(out)).1
+    };
+    run("out1");
+    std::fs::remove_file(cal.join("W.gyro.json")).unwrap();
+    let rows = run("out2");
+    let of = |f: &str| rows.iter().find(|r| r["filter"] == f).unwrap()["warm_start"].clone();
+    assert!(of("wheelspeed").ends_with("W.wheelspeed.json"), "{}", of("wheelspeed"));
+    assert_eq!(of("gyro"), "", "the gyro filter started cold");
+}

@@ -7,6 +7,7 @@ mod cli;
 mod faults;
 mod fleet;
 mod hostile;
+mod outputs;
 mod silent;
 mod smooth_events;
 mod util;
