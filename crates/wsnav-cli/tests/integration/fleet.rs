@@ -530,7 +530,8 @@ fn the_same_drive_twice_is_counted_once() {
     assert_eq!(r.split(',').nth(col), Some("1"), "{vehicles}");
     let ok = rows_of(&rows, "monday");
     let dist = h.split(',').position(|c| c == "distance_m").unwrap();
-    assert_eq!(r.split(',').nth(dist).unwrap().parse::<f64>().unwrap(), num(ok[0], "distance_m"));
+    // The same text: the one drive's distance, not doubled.
+    assert_eq!(r.split(',').nth(dist).unwrap(), ok[0]["distance_m"], "{vehicles}");
 }
 
 #[test]
