@@ -1,11 +1,12 @@
 //! Configuration: Python dicts <-> TOML tables, read by `wsnav_io::config` (the parser the CLI
 //! uses too, so a dict takes exactly the keys of the CLI's TOML file).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use wsnav_io::config::{self, RunConfig};
+use wsnav_run::spec::ConfigSource;
 
 use crate::error::{BindingError, Result};
 
@@ -109,6 +110,22 @@ pub fn run_config(dict: Option<&Bound<'_, PyDict>>, origin: &str) -> Result<RunC
         None => Ok(RunConfig::default()),
         Some(d) => Ok(config::from_table(table_from_dict(d, "")?, origin)?),
     }
+}
+
+/// The explicit configuration of a run, if any: a file (`config_path`, which wins) or a dict
+/// named `origin` in messages. `None` lets the engine's one precedence rule look beside the log.
+pub fn explicit_config(
+    dict: Option<&Bound<'_, PyDict>>,
+    origin: &str,
+    path: Option<PathBuf>,
+) -> Result<Option<ConfigSource>> {
+    Ok(match (dict, path) {
+        (_, Some(p)) => Some(ConfigSource::File(p)),
+        (Some(d), None) => {
+            Some(ConfigSource::Given { config: Box::new(run_config(Some(d), origin)?), name: origin.into() })
+        }
+        (None, None) => None,
+    })
 }
 
 /// Read the CLI's TOML configuration file as a dict (checked with the CLI's parser first, so

@@ -9,10 +9,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use wsnav_run::fleet::{LogRun, LogStatus, Summary, Values, vehicle_of};
 use wsnav_run::sink::columns::ColumnsSink;
-use wsnav_run::spec::{ConfigSource, FilterChoice, OutageSpec, resolve_config};
+use wsnav_run::spec::{FilterChoice, OutageSpec, resolve_config};
 use wsnav_run::{Input, NoProgress, RunSpec};
 
-use crate::config::run_config;
+use crate::config::explicit_config;
 use crate::error::BindingError;
 
 /// A log of a fleet: `(path, stem, folder, path of the earlier log with the same content or None)`.
@@ -118,14 +118,7 @@ pub fn _run_log<'py>(
     prefetch: bool,
 ) -> PyResult<(Option<Bound<'py, PyDict>>, Bound<'py, PyDict>)> {
     let started = Instant::now();
-    let explicit = match (config, config_path) {
-        (_, Some(p)) => Some(ConfigSource::File(p)),
-        (Some(d), None) => Some(ConfigSource::Given {
-            config: Box::new(run_config(Some(d), config_origin)?),
-            name: config_origin.into(),
-        }),
-        (None, None) => None,
-    };
+    let explicit = explicit_config(config, config_origin, config_path)?;
     let with_outage = gnss_outage_s.is_some();
     let filter = filter.map(str::to_owned);
     let (vehicle, outcome) = py.detach(move || {

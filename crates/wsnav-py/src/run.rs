@@ -18,11 +18,11 @@ use wsnav_core::tyre::TyreEvent;
 use wsnav_core::{Calibration, Tuning};
 use wsnav_io::truth::TruthRow;
 use wsnav_run::sink::columns::{Columns, ColumnsSink, FilterColumns};
-use wsnav_run::spec::{ConfigSource, FilterChoice, OutageSpec, TruthInput, WarmStart, resolve_config};
+use wsnav_run::spec::{FilterChoice, OutageSpec, TruthInput, WarmStart, resolve_config};
 use wsnav_run::{FilterReport, Input, NoProgress, Opened, RunReport, RunSpec};
 use wsnav_sim::study::{self, filter_config_for};
 
-use crate::config::run_config;
+use crate::config::explicit_config;
 use crate::drive::{Held, optional_array};
 use crate::error::{BindingError, Result};
 
@@ -338,14 +338,7 @@ pub fn _run<'py>(
         (None, None, can, nmea) if can.is_some() || nmea.is_some() => Input::TextLogs { can, nmea },
         _ => return Err(BindingError::input("run: give one input: a drive, a log, or can/nmea files").into()),
     };
-    let explicit = match (config, config_path) {
-        (_, Some(p)) => Some(ConfigSource::File(p)),
-        (Some(d), None) => Some(ConfigSource::Given {
-            config: Box::new(run_config(Some(d), config_origin)?),
-            name: config_origin.into(),
-        }),
-        (None, None) => None,
-    };
+    let explicit = explicit_config(config, config_origin, config_path)?;
     let (run_config, note) = resolve_config(input.log(), explicit.as_ref()).map_err(BindingError::from)?;
     let mut spec = RunSpec::new(input, run_config);
     spec.config_source = note;
