@@ -23,7 +23,7 @@ from . import Drive, Result, enu_from_geodetic
 __all__ = ["convergence", "outage_error", "trajectory"]
 
 #: One colour per filter, the same in every plot.
-COLORS: Dict[str, str] = {"wheelspeed": "C0", "gyro": "C3", "wheelspeed-eq": "C2", "gyro-eq": "C4"}
+COLORS: Dict[str, str] = {"fused": "C1", "wheelspeed": "C0", "gyro": "C3", "wheelspeed-eq": "C2", "gyro-eq": "C4"}
 TRUTH_COLOR = "k"
 GNSS_COLOR = "0.55"
 OUTAGE_SHADE = "0.92"

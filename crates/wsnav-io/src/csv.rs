@@ -1,25 +1,22 @@
-//! CSV files of the CLI: estimates out (`run --csv`), ground truth out (`simulate --truth`) and
-//! ground truth back in (`run --truth`).
+//! The estimate CSV (`run --csv`, Python's `Result.to_csv`); ground truth is [`crate::truth`]'s.
 //!
-//! Both files start with one comment line `# origin lat_deg=.. lon_deg=.. alt_m=..` naming the
+//! Estimate and truth files start with one comment line `# origin lat_deg=.. lon_deg=.. alt_m=..` naming the
 //! ENU origin of their `east_m`/`north_m` columns, then a header row. Numbers are written in the
 //! shortest form that reads back to the same f64 (zmij; an exponent for very large or small
 //! values, `1e-7`); non-finite values as empty fields.
 
 use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use wsnav_core::Estimate;
 use wsnav_core::geo::Geodetic;
-use wsnav_core::session::FilterKind;
-use wsnav_sim::TruthSample;
+use wsnav_core::session::{FilterKind, Output};
 
 use crate::Error;
 
 /// The leading columns of the estimate CSV, in order.
-pub const ESTIMATE_COLUMNS: [&str; 13] = [
+pub const ESTIMATE_COLUMNS: [&str; 14] = [
     "stamp_ns",
     "lat_deg",
     "lon_deg",
@@ -33,28 +30,14 @@ pub const ESTIMATE_COLUMNS: [&str; 13] = [
     "gnss_used",
     "gyro_scale",
     "gyro_bias_radps",
+    "track_m",
 ];
 
-/// The truth CSV columns, in order.
-pub const TRUTH_COLUMNS: [&str; 11] = [
-    "stamp_ns",
-    "lat_deg",
-    "lon_deg",
-    "east_m",
-    "north_m",
-    "yaw_rad",
-    "speed_mps",
-    "yaw_rate_radps",
-    "distance_m",
-    "radius_left_m",
-    "radius_right_m",
-];
-
-fn write_err(file: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+pub(crate) fn write_err(file: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     move |source| Error::Io { file: file.to_path_buf(), action: "write", source }
 }
 
-fn origin_line(origin: Option<Geodetic>) -> String {
+pub(crate) fn origin_line(origin: Option<Geodetic>) -> String {
     match origin {
         Some(o) => format!("# origin lat_deg={} lon_deg={} alt_m={}\n", o.lat_deg, o.lon_deg, o.alt_m),
         None => "# origin unknown (no filter initialised)\n".to_owned(),
@@ -70,12 +53,19 @@ fn num(out: &mut String, v: f64) {
 
 /// Writes one line per estimate; the header is written with the first row (when the ENU origin
 /// is known) or at [`EstimateCsv::finish`].
+///
+/// Columns: [`ESTIMATE_COLUMNS`], then the covariance diagonal as `var_<state>` for the union of
+/// the filters' states (first-seen order; empty where a filter has no such state), in a smoothed
+/// file the same again with a `fwd_` prefix for the forward estimate of the epoch, and with more
+/// than one filter a `filter` column.
 #[derive(Debug)]
-pub struct EstimateCsv {
+pub struct EstimateCsv<W: Write = File> {
     file: PathBuf,
-    out: BufWriter<File>,
+    out: BufWriter<W>,
     /// Covariance columns `var_<state>`: the union of the kinds' states, in first-seen order.
     variances: Vec<&'static str>,
+    /// Per kind, for each covariance column, the state index that fills it.
+    index: Vec<(FilterKind, Vec<Option<usize>>)>,
     with_filter: bool,
     /// Smoothed rows: the forward estimate beside each, in `fwd_` columns.
     with_forward: bool,
@@ -83,26 +73,23 @@ pub struct EstimateCsv {
     line: String,
 }
 
-/// One row's estimate: the estimate, its geodetic position and its covariance diagonal (in
-/// `estimate.state_names` order).
-#[derive(Clone, Copy, Debug)]
-pub struct Row<'a> {
-    /// The estimate.
-    pub estimate: &'a Estimate,
-    /// Its geodetic position.
-    pub position: &'a Geodetic,
-    /// Its covariance diagonal.
-    pub covariance_diagonal: &'a [f64],
-}
-
-impl EstimateCsv {
-    /// Create `path` for estimates of `kinds`; a `filter` column is added for more than one kind.
-    pub fn create(path: &Path, kinds: &[FilterKind]) -> Result<Self, Error> {
+impl EstimateCsv<File> {
+    /// Create (truncate) `path` for estimates of `kinds` (see [`EstimateCsv::new`]).
+    pub fn create(path: &Path, kinds: &[FilterKind], smoothed: bool) -> Result<Self, Error> {
         let f = File::create(path).map_err(|source| Error::Io {
             file: path.to_path_buf(),
             action: "create",
             source,
         })?;
+        Ok(Self::new(path, f, kinds, smoothed))
+    }
+}
+
+impl<W: Write> EstimateCsv<W> {
+    /// Write estimates of `kinds` into `out` (named `file` in errors); a `filter` column is added
+    /// for more than one kind; `smoothed` adds the forward estimate's `fwd_` columns after the
+    /// others (but `filter`), rows written with [`EstimateCsv::write`]'s `forward`.
+    pub fn new(file: &Path, out: W, kinds: &[FilterKind], smoothed: bool) -> Self {
         let mut variances: Vec<&'static str> = Vec::new();
         for &kind in kinds {
             for name in kind.state_names() {
@@ -111,25 +98,20 @@ impl EstimateCsv {
                 }
             }
         }
-        Ok(Self {
-            file: path.to_path_buf(),
-            out: BufWriter::with_capacity(1 << 16, f),
+        let index = kinds
+            .iter()
+            .map(|&k| (k, variances.iter().map(|v| k.state_names().iter().position(|s| s == v)).collect()))
+            .collect();
+        Self {
+            file: file.to_path_buf(),
+            out: BufWriter::with_capacity(1 << 16, out),
             variances,
+            index,
             with_filter: kinds.len() > 1,
-            with_forward: false,
+            with_forward: smoothed,
             started: false,
             line: String::with_capacity(512),
-        })
-    }
-
-    /// Create `path` for smoothed estimates of `kinds` with the forward ones beside them: after
-    /// the columns of [`EstimateCsv::create`] (but `filter`), the same columns but `stamp_ns`
-    /// again with a `fwd_` prefix (`fwd_east_m`, ..., `fwd_var_yaw`), then `filter`. Rows are
-    /// written with [`EstimateCsv::write_smoothed`].
-    pub fn create_smoothed(path: &Path, kinds: &[FilterKind]) -> Result<Self, Error> {
-        let mut csv = Self::create(path, kinds)?;
-        csv.with_forward = true;
-        Ok(csv)
+        }
     }
 
     fn start(&mut self, origin: Option<Geodetic>) -> Result<(), Error> {
@@ -157,33 +139,8 @@ impl EstimateCsv {
         self.out.write_all(head.as_bytes()).map_err(write_err(&self.file))
     }
 
-    /// Write one estimate of `kind` at `position` (the estimate's geodetic position) in the frame
-    /// at `origin`, with its covariance diagonal (in `estimate.state_names` order).
-    pub fn write(
-        &mut self,
-        kind: FilterKind,
-        estimate: &Estimate,
-        position: &Geodetic,
-        origin: Geodetic,
-        covariance_diagonal: &[f64],
-    ) -> Result<(), Error> {
-        self.write_row(kind, origin, &Row { estimate, position, covariance_diagonal }, None)
-    }
-
-    /// Write one smoothed estimate of `kind` with the forward one of the same epoch (a file made
-    /// by [`EstimateCsv::create_smoothed`]).
-    pub fn write_smoothed(
-        &mut self,
-        kind: FilterKind,
-        origin: Geodetic,
-        smoothed: &Row<'_>,
-        forward: &Row<'_>,
-    ) -> Result<(), Error> {
-        self.write_row(kind, origin, smoothed, Some(forward))
-    }
-
-    fn fields(&self, line: &mut String, row: &Row<'_>) {
-        let (e, position) = (row.estimate, row.position);
+    fn fields(line: &mut String, index: &[Option<usize>], o: &Output) {
+        let (e, position) = (&o.estimate, &o.position);
         for v in [
             position.lat_deg,
             position.lon_deg,
@@ -200,34 +157,39 @@ impl EstimateCsv {
         line.push_str(if e.gnss_used { ",1" } else { ",0" });
         num(line, e.gyro_scale.unwrap_or(f64::NAN));
         num(line, e.gyro_bias_radps.unwrap_or(f64::NAN));
-        for v in &self.variances {
-            let value = e
-                .state_names
-                .iter()
-                .position(|s| s == v)
-                .and_then(|i| row.covariance_diagonal.get(i).copied())
-                .unwrap_or(f64::NAN);
-            num(line, value);
+        num(line, e.track_and_sigma_m.map_or(f64::NAN, |t| t.0));
+        let variances = o.state.variances();
+        for i in index {
+            num(line, i.and_then(|i| variances.get(i).copied()).unwrap_or(f64::NAN));
         }
     }
 
-    fn write_row(
+    /// Write one estimate of `kind` (its east/north in the frame at `output.origin`, which the
+    /// first row's origin line names); in a smoothed file, `forward` is the forward estimate of
+    /// the same epoch (empty fields without one).
+    pub fn write(
         &mut self,
         kind: FilterKind,
-        origin: Geodetic,
-        row: &Row<'_>,
-        forward: Option<&Row<'_>>,
+        output: &Output,
+        forward: Option<&Output>,
     ) -> Result<(), Error> {
         if !self.started {
-            self.start(Some(origin))?;
+            self.start(Some(output.origin))?;
         }
+        let Some(k) = self.index.iter().position(|(k, _)| *k == kind) else {
+            return Err(Error::Write {
+                file: self.file.clone(),
+                topic: None,
+                what: format!("an estimate of {}, which the file has no columns for", kind.name()),
+            });
+        };
         let mut line = core::mem::take(&mut self.line);
         line.clear();
-        let _ = write!(line, "{}", row.estimate.stamp_ns);
-        self.fields(&mut line, row);
+        let _ = write!(line, "{}", output.estimate.stamp_ns);
+        Self::fields(&mut line, &self.index[k].1, output);
         if self.with_forward {
             match forward {
-                Some(f) => self.fields(&mut line, f),
+                Some(f) => Self::fields(&mut line, &self.index[k].1, f),
                 None => {
                     for _ in 0..ESTIMATE_COLUMNS.len() - 1 + self.variances.len() {
                         line.push(',');
@@ -245,205 +207,12 @@ impl EstimateCsv {
         r
     }
 
-    /// Flush and close (writing the header if no row came).
-    pub fn finish(mut self) -> Result<(), Error> {
+    /// Flush (writing the header if no row came); the writer back.
+    pub fn finish(mut self) -> Result<W, Error> {
         if !self.started {
             self.start(None)?;
         }
-        self.out.flush().map_err(write_err(&self.file))
-    }
-}
-
-/// Writes the simulator's ground truth.
-#[derive(Debug)]
-pub struct TruthCsv {
-    file: PathBuf,
-    out: BufWriter<File>,
-    line: String,
-}
-
-impl TruthCsv {
-    /// Create `path`; `origin` is the ENU origin of the truth's east/north.
-    pub fn create(path: &Path, origin: Geodetic) -> Result<Self, Error> {
-        let f = File::create(path).map_err(|source| Error::Io {
-            file: path.to_path_buf(),
-            action: "create",
-            source,
-        })?;
-        let mut out = BufWriter::with_capacity(1 << 16, f);
-        let head = origin_line(Some(origin)) + &TRUTH_COLUMNS.join(",") + "\n";
-        out.write_all(head.as_bytes()).map_err(write_err(path))?;
-        Ok(Self { file: path.to_path_buf(), out, line: String::with_capacity(256) })
-    }
-
-    /// Write one truth sample at geodetic `position`.
-    pub fn write(&mut self, t: &TruthSample, position: &Geodetic) -> Result<(), Error> {
-        let mut line = core::mem::take(&mut self.line);
-        line.clear();
-        let _ = write!(line, "{}", t.stamp_ns);
-        for v in [
-            position.lat_deg,
-            position.lon_deg,
-            t.east_m,
-            t.north_m,
-            t.yaw_rad,
-            t.speed_mps,
-            t.yaw_rate_radps,
-            t.distance_m,
-            t.radius_left_m,
-            t.radius_right_m,
-        ] {
-            num(&mut line, v);
-        }
-        line.push('\n');
-        let r = self.out.write_all(line.as_bytes()).map_err(write_err(&self.file));
-        self.line = line;
-        r
-    }
-
-    /// Flush and close.
-    pub fn finish(mut self) -> Result<(), Error> {
-        self.out.flush().map_err(write_err(&self.file))
-    }
-}
-
-/// One row of a truth CSV.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TruthRow {
-    /// Time (ns).
-    pub stamp_ns: i64,
-    /// Latitude of the rear-axle centre (deg).
-    pub lat_deg: f64,
-    /// Longitude (deg).
-    pub lon_deg: f64,
-    /// Yaw (rad, counter-clockwise from east).
-    pub yaw_rad: f64,
-    /// Speed (m/s).
-    pub speed_mps: f64,
-    /// Distance driven since the start (m).
-    pub distance_m: f64,
-    /// True left rear radius (m).
-    pub radius_left_m: f64,
-    /// True right rear radius (m).
-    pub radius_right_m: f64,
-}
-
-/// Streams a truth CSV as `simulate` writes it (columns found by header name).
-#[derive(Debug)]
-pub struct TruthReader {
-    file: PathBuf,
-    lines: std::io::Lines<BufReader<File>>,
-    /// Column index of stamp, lat, lon, yaw, speed, distance, radius left, radius right.
-    columns: [Option<usize>; 8],
-    line_no: usize,
-    /// The origin from the comment line, if any.
-    pub origin: Option<Geodetic>,
-}
-
-impl TruthReader {
-    /// Open `path` and read its header.
-    pub fn open(path: &Path) -> Result<Self, Error> {
-        let f = File::open(path).map_err(|source| Error::Io {
-            file: path.to_path_buf(),
-            action: "open",
-            source,
-        })?;
-        let mut lines = BufReader::new(f).lines();
-        let bad = |what: String| Error::Corrupt { file: path.to_path_buf(), offset: None, what };
-        let mut origin = None;
-        let mut line_no = 0;
-        let header = loop {
-            line_no += 1;
-            let Some(line) = lines.next() else {
-                return Err(bad("no header row".into()));
-            };
-            let line =
-                line.map_err(|source| Error::Io { file: path.to_path_buf(), action: "read", source })?;
-            if let Some(comment) = line.strip_prefix('#') {
-                origin = origin.or_else(|| parse_origin(comment));
-                continue;
-            }
-            break line;
-        };
-        let names: Vec<&str> = header.split(',').map(str::trim).collect();
-        let find = |n: &str| names.iter().position(|c| *c == n);
-        let columns = [
-            find("stamp_ns"),
-            find("lat_deg"),
-            find("lon_deg"),
-            find("yaw_rad"),
-            find("speed_mps"),
-            find("distance_m"),
-            find("radius_left_m"),
-            find("radius_right_m"),
-        ];
-        for (i, n) in ["stamp_ns", "lat_deg", "lon_deg", "yaw_rad"].iter().enumerate() {
-            if columns[i].is_none() {
-                return Err(bad(format!("the header has no '{n}' column")));
-            }
-        }
-        Ok(Self { file: path.to_path_buf(), lines, columns, line_no, origin })
-    }
-}
-
-fn parse_origin(comment: &str) -> Option<Geodetic> {
-    let mut g = Geodetic { lat_deg: f64::NAN, lon_deg: f64::NAN, alt_m: 0.0 };
-    for word in comment.split_whitespace() {
-        let (k, v) = word.split_once('=')?;
-        let v: f64 = v.parse().ok()?;
-        match k {
-            "lat_deg" => g.lat_deg = v,
-            "lon_deg" => g.lon_deg = v,
-            "alt_m" => g.alt_m = v,
-            _ => {}
-        }
-    }
-    (g.lat_deg.is_finite() && g.lon_deg.is_finite()).then_some(g)
-}
-
-impl Iterator for TruthReader {
-    type Item = Result<TruthRow, Error>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            self.line_no += 1;
-            let line = match self.lines.next()? {
-                Ok(l) => l,
-                Err(source) => {
-                    return Some(Err(Error::Io { file: self.file.clone(), action: "read", source }));
-                }
-            };
-            if line.trim().is_empty() || line.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<&str> = line.split(',').collect();
-            let get = |i: usize| -> Option<f64> {
-                let idx = self.columns[i]?;
-                let s = fields.get(idx)?.trim();
-                if s.is_empty() { Some(f64::NAN) } else { s.parse().ok() }
-            };
-            let stamp =
-                self.columns[0].and_then(|i| fields.get(i)).and_then(|s| s.trim().parse::<i64>().ok());
-            let (Some(stamp_ns), Some(lat_deg), Some(lon_deg), Some(yaw_rad)) =
-                (stamp, get(1), get(2), get(3))
-            else {
-                return Some(Err(Error::Corrupt {
-                    file: self.file.clone(),
-                    offset: None,
-                    what: format!("line {}: cannot parse '{line}'", self.line_no),
-                }));
-            };
-            let opt = |i: usize| get(i).unwrap_or(f64::NAN);
-            return Some(Ok(TruthRow {
-                stamp_ns,
-                lat_deg,
-                lon_deg,
-                yaw_rad,
-                speed_mps: opt(4),
-                distance_m: opt(5),
-                radius_left_m: opt(6),
-                radius_right_m: opt(7),
-            }));
-        }
+        let file = self.file;
+        self.out.into_inner().map_err(|e| Error::Io { file, action: "write", source: e.into_error() })
     }
 }

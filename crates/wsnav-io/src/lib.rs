@@ -16,7 +16,7 @@
 //!   `Box<dyn Source>`; a new input format is a new module implementing [`Source`] and one arm
 //!   there.
 //! - [`candump`] (candump logs) and [`nmea`] (NMEA 0183 files): text logs read whole into a
-//!   [`recording::Recording`]; [`recording::open_text_logs`] pairs a candump log with an NMEA
+//!   [`recording::Recording`]; [`text_logs::open_text_logs`] pairs a candump log with an NMEA
 //!   file on the NMEA clock (UTC) as one [`recording::RecordingSource`], the clock offset
 //!   estimated or given.
 //! - [`can`]: the `[can]` mapping resolved against a DBC (`can-dbc`) into a
@@ -35,12 +35,15 @@
 //! - `ros2_writer` (feature `write`): `Ros2LogWriter`, writing measurements as a ROS 2 MCAP log.
 //! - `foxglove` (feature `write`): `FoxgloveWriter`, writing estimates as MCAP that Foxglove
 //!   opens.
-//! - [`csv`]: estimate and ground-truth CSV files.
+//! - [`csv`]: the estimate CSV file; [`truth`]: ground-truth CSV files, written and read (the
+//!   one parser of truth files, for the CLI and Python).
 //!
 //! Features (both default): `write`, the two MCAP writers (the mcap crate; the Python wheel
 //! builds without it); `zstd-c`, zstd chunks read through C libzstd, else through pure-Rust
 //! ruzstd (nothing in C to compile, 4-6x slower to decompress). LZ4 chunks are read with
 //! lz4_flex.
+//!
+//! Metadata: [`metadata`], the vehicle a log belongs to (its MCAP metadata record).
 //!
 //! Calibration files: [`calibration`], a vehicle's radii and gyro calibration as JSON.
 //!
@@ -79,20 +82,25 @@ pub mod config;
 pub mod csv;
 pub mod decode;
 mod decompress;
+pub mod event;
 pub mod events;
 #[cfg(feature = "write")]
 pub mod foxglove;
 mod linear;
+pub mod metadata;
 pub mod nmea;
+pub mod reason;
 pub mod recording;
 mod records;
 #[cfg(feature = "write")]
 pub mod ros2_writer;
 pub mod schema;
 pub mod source;
+pub mod text_logs;
+pub mod truth;
 
 #[cfg(feature = "write")]
-pub use foxglove::{EstimateRecord, FoxgloveWriter};
+pub use foxglove::FoxgloveWriter;
 #[cfg(feature = "write")]
 pub use ros2_writer::Ros2LogWriter;
 pub use source::{McapSource, OpenOptions, Sensor, Source, SourceEvent, TopicConfig};
@@ -190,6 +198,13 @@ pub enum Error {
         /// Why, and what to do.
         what: String,
     },
+    /// A ground-truth file cannot be read: what is missing or wrong ([`truth::TruthProblem`]).
+    Truth {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong.
+        problem: truth::TruthProblem,
+    },
     /// A measurement could not be written.
     Write {
         /// The file.
@@ -233,6 +248,7 @@ impl fmt::Display for Error {
             | Self::Dbc { file, what }
             | Self::Format { file, what }
             | Self::Unaligned { file, what } => write!(f, "{}: {what}", file.display()),
+            Self::Truth { file, problem } => write!(f, "{}: truth: {problem}", file.display()),
             Self::Write { file, topic: Some(t), what } => {
                 write!(f, "{}: cannot write {t}: {what}", file.display())
             }
@@ -241,11 +257,7 @@ impl fmt::Display for Error {
     }
 }
 
-impl std::error::Error for Error {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Io { source, .. } => Some(source),
-            _ => None,
-        }
-    }
-}
+/// The operating system's message is part of [`Error::Io`]'s text, so it is no cause beside it
+/// (a chain printer such as anyhow's `{:#}` would say it twice); match the variant for its
+/// `source`.
+impl std::error::Error for Error {}

@@ -50,7 +50,11 @@ fn the_rav4_pair_runs_on_the_nmea_clock_with_the_offset_estimated() {
     let (out, err) = text(&o);
     assert!(o.status.success(), "{out}\n{err}");
     assert!(out.contains("clock: GNSS time = wheel time +1533180079.79"), "{out}");
-    assert!(out.contains("gyro: GNSS fixes used"), "default filters: both with a CAN yaw rate\n{out}");
+    assert!(
+        out.contains("fused: GNSS fixes used"),
+        "default filter: fused, with the CAN yaw rate as its gyro\n{out}"
+    );
+    assert!(!err.contains("no gyro samples"), "{err}");
     // Estimates stamped in UTC (2018-08-02T16:14:48Z onwards).
     let first: i64 = std::fs::read_to_string(&csv)
         .unwrap()

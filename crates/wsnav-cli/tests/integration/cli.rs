@@ -270,11 +270,11 @@ fn run_against_truth_and_default_filters() {
     assert!(out.contains("against truth"), "{out}");
     assert!(out.contains("(15.0 s)"), "{out}");
     assert!(out.contains("truth: radius left"), "{out}");
-    // Default: both paper filters when there is an IMU.
-    assert!(out.contains("wheelspeed:") && out.contains("gyro:"), "{out}");
+    // Default: the fused filter alone.
+    assert!(out.contains("fused:") && !out.contains("wheelspeed:") && !out.contains("gyro:"), "{out}");
     let metric = out.lines().find(|l| l.starts_with("Position Error (m)")).unwrap();
     let values: Vec<f64> = metric.split_whitespace().filter_map(|v| v.parse().ok()).collect();
-    assert_eq!(values.len(), 2, "{metric}");
+    assert_eq!(values.len(), 1, "{metric}");
     assert!(values.iter().all(|v| *v < 20.0), "{metric}");
     let o = cli(&["run", s(log), "--truth", "/nonexistent/truth.csv", "--gnss-outage", "1:2"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));

@@ -110,19 +110,29 @@ fn per_log_configs_override_the_fleet_config() {
     assert!(out.join("a/tyres.jsonl").is_file() && out.join("b/tyres.jsonl").is_file());
     let (_, rows) = summary(&out);
     let estimates = |log: &str| num(rows_of(&rows, log)[0], "estimates");
-    // 30 s at 2 Hz (a's own config) and at 5 Hz (--config).
-    assert!((estimates("a") - 60.0).abs() <= 2.0, "a: {}", estimates("a"));
+    // --config given: it wins over a.toml beside a (5 Hz for both, 30 s), which is named.
+    assert!((estimates("a") - 150.0).abs() <= 2.0, "a: {}", estimates("a"));
     assert!((estimates("b") - 150.0).abs() <= 2.0, "b: {}", estimates("b"));
     assert!(out.join("a/est.csv").is_file() && out.join("b/est.csv").is_file());
-    // The same rule for one log, and it says so.
+    // Without --config, a's own file configures it (2 Hz).
+    let out2 = d.join("out2");
+    let o = cli(&["run", s(&d.join("logs")), "--out-dir", s(&out2), "--filter", "wheelspeed"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (_, rows) = summary(&out2);
+    assert!((num(rows_of(&rows, "a")[0], "estimates") - 60.0).abs() <= 2.0);
+    assert!((num(rows_of(&rows, "b")[0], "estimates") - 300.0).abs() <= 2.0);
+    // The same rule for one log: what the user typed beats the file beside, which is named.
     let one = cli(&["run", s(&a), "--config", s(&fleet_config), "--filter", "wheelspeed"]);
     assert!(one.status.success());
+    let err = text(&one.stderr);
     assert!(
-        text(&one.stderr).contains("a.toml (beside the log, instead of --config)"),
-        "{}",
-        text(&one.stderr)
+        err.contains("a.toml (beside the log) is not used: --config") && err.contains("fleet.toml"),
+        "{err}"
     );
-    assert!(text(&one.stdout).contains("estimates: 60 per filter"), "{}", text(&one.stdout));
+    assert!(text(&one.stdout).contains("estimates: 150 per filter"), "{}", text(&one.stdout));
+    let alone = cli(&["run", s(&a), "--filter", "wheelspeed"]);
+    assert!(text(&alone.stdout).contains("estimates: 60 per filter"), "{}", text(&alone.stdout));
+    assert!(text(&alone.stdout).contains("a.toml (beside the log)"), "{}", text(&alone.stdout));
 }
 
 #[test]
@@ -154,7 +164,7 @@ fn a_failing_log_does_not_stop_the_others() {
     let (_, rows) = summary(&out);
     for good in ["good1", "good2"] {
         let r = rows_of(&rows, good);
-        assert_eq!(r.len(), 2, "wheelspeed and gyro rows");
+        assert_eq!(r.len(), 1, "the default: a fused row");
         assert!(r.iter().all(|r| r["status"] == "ok" && r["exit_code"] == "0"));
         assert!(out.join(good).join("est.csv").is_file());
     }
@@ -183,6 +193,8 @@ fn the_summary_columns() {
         s(&log),
         "--out-dir",
         s(&out),
+        "--filter",
+        "both",
         "--gnss-outage",
         "20:-3",
         "--calibration-out",
@@ -194,10 +206,11 @@ fn the_summary_columns() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let (header, rows) = summary(&out);
-    let expected = "log,path,vehicle,filter,status,exit_code,error,warm_start,start_ns,duration_s,distance_m,messages,\
+    let expected = "log,folder,path,vehicle,filter,status,exit_code,error,warnings,warm_start,start_ns,duration_s,\
+        distance_m,messages,\
         estimates,fixes_used,fixes_gated,fixes_withheld,fixes_ignored,fixes_refused,velocities_used,velocities_gated,\
         reacquisitions,calibration_reopened,radius_left_m,radius_left_sigma_m,radius_right_m,radius_right_sigma_m,\
-        gyro_scale,gyro_scale_sigma,gyro_bias_radps,gyro_bias_sigma_radps,gnss_latency_s,gnss_latency_sigma_s,\
+        gyro_scale,gyro_scale_sigma,gyro_bias_radps,gyro_bias_sigma_radps,track_m,track_sigma_m,gnss_latency_s,gnss_latency_sigma_s,\
         time_offset_s,outage_position_error_m,outage_position_error_rate_mps,outage_position_error_pct,\
         outage_heading_error_rad,outage_heading_error_rate_radps,outage_heading_error_pct,outage_duration_s,\
         outage_path_length_m,outage_heading_change_rad,wall_s";
@@ -222,6 +235,13 @@ fn the_summary_columns() {
     assert!(!gyro["gyro_bias_sigma_radps"].is_empty());
     let wheel = rows.iter().find(|r| r["filter"] == "wheelspeed").unwrap();
     assert!(wheel["gyro_scale"].is_empty());
+    // The wheel-speed filter learns the effective track (simulated at 1.6 m); the gyro filter's is the config's.
+    assert!(
+        (num(wheel, "track_m") - 1.6).abs() < 0.05 && num(wheel, "track_sigma_m") > 0.0,
+        "{}",
+        wheel["track_m"]
+    );
+    assert!(gyro["track_m"].is_empty());
     // The calibrations the summary shows are those written.
     let cal: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("drive/cal.wheelspeed.json")).unwrap())
@@ -351,9 +371,14 @@ fn fleet_usage_errors() {
     let abs = cli(&["run", s(&log), "--out-dir", s(&d.join("o")), "--csv", "/tmp/x.csv"]);
     assert_eq!(abs.status.code(), Some(2));
     assert!(text(&abs.stderr).contains("inside each log's folder"), "{}", text(&abs.stderr));
-    let same = cli(&["run", s(&log), s(&log), "--out-dir", s(&d.join("o"))]);
-    assert_eq!(same.status.code(), Some(2));
-    assert!(text(&same.stderr).contains("same stem"), "{}", text(&same.stderr));
+    // The same log twice: counted once, the second row says so.
+    let same = cli(&["run", s(&log), s(&log), "--out-dir", s(&d.join("o")), "--filter", "wheelspeed"]);
+    assert_eq!(same.status.code(), Some(0), "{}", text(&same.stderr));
+    assert!(text(&same.stdout).contains("(1 ok, 0 failed, 1 duplicate)"), "{}", text(&same.stdout));
+    let (_, rows) = summary(&d.join("o"));
+    assert_eq!(rows.len(), 2);
+    assert_eq!((rows[0]["status"].as_str(), rows[1]["status"].as_str()), ("ok", "duplicate"));
+    assert_eq!((rows[0]["folder"].as_str(), rows[1]["folder"].as_str()), ("x", "x~2"));
 }
 
 #[test]
@@ -390,4 +415,186 @@ fn a_warm_start_of_another_vehicle_fails_that_log_naming_the_directory() {
     let (_, rows) = summary(&d.join("out2"));
     let e = &rows[0]["error"];
     assert!(e.contains("--calibration-dir") && e.contains("'Z'") && e.contains("'A'"), "{e}");
+}
+
+// ---- issue 21: a fleet that never destroys or hides data ----
+
+#[test]
+fn stems_that_are_no_folder_names_stay_inside_out_dir() {
+    let d = dir("fleet-odd-stems");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    for (seed, name) in ["...mcap", "..mcap", "a b.mcap", "a_b.mcap"].iter().enumerate() {
+        sim(&logs.join(name), seed as u64 + 1, &[]);
+    }
+    let out = d.join("out");
+    let o = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed", "--csv", "summary.csv"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // Nothing beside OUT, and OUT/summary.csv is the fleet's, not a log's estimates.
+    let beside: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside.len(), 2, "{beside:?}");
+    let (header, rows) = summary(&out);
+    assert_eq!(header[..2], ["log".to_owned(), "folder".to_owned()]);
+    assert_eq!(rows.len(), 4);
+    let folders: std::collections::BTreeSet<&str> = rows.iter().map(|r| r["folder"].as_str()).collect();
+    assert_eq!(folders.len(), 4, "{folders:?}");
+    for r in &rows {
+        let f = &r["folder"];
+        assert!(!f.starts_with('.') && !f.is_empty(), "{f}");
+        assert!(out.join(f).join("summary.csv").is_file(), "{f}: its estimates");
+    }
+    // The renamed folders are said on stdout.
+    assert!(
+        text(&o.stdout).contains("folder: ") && text(&o.stdout).contains("not a safe folder name"),
+        "{}",
+        text(&o.stdout)
+    );
+}
+
+#[test]
+fn the_calibrations_of_car_slash_1_and_car_1_are_two_files() {
+    let d = dir("fleet-ids");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("a.mcap"), 1, &["--vehicle-id", "car/1"]);
+    sim(&logs.join("b.mcap"), 2, &["--vehicle-id", "car_1"]);
+    let cal = d.join("cal");
+    let o = cli(&[
+        "run",
+        s(&logs),
+        "--out-dir",
+        s(&d.join("out")),
+        "--calibration-dir",
+        s(&cal),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let files: Vec<String> = std::fs::read_dir(&cal)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(files.len(), 2, "{files:?}");
+    let car1 = std::fs::read_to_string(cal.join("car_1.wheelspeed.json")).unwrap();
+    assert!(car1.contains("\"car_1\""), "{car1}");
+    let other = files.iter().find(|f| f.as_str() != "car_1.wheelspeed.json").unwrap();
+    assert!(other.starts_with("car_1~"), "{other}");
+    assert!(std::fs::read_to_string(cal.join(other)).unwrap().contains("\"car/1\""));
+}
+
+#[cfg(unix)]
+#[test]
+fn a_log_that_cannot_be_opened_is_a_failed_row_not_a_missing_one() {
+    let d = dir("fleet-links");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("good.mcap"), 1, &[]);
+    std::os::unix::fs::symlink(logs.join("nowhere.mcap"), logs.join("dangling.mcap")).unwrap();
+    std::os::unix::fs::symlink(logs.join("loop.mcap"), logs.join("loop.mcap")).unwrap();
+    let out = d.join("out");
+    let o = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("3 logs (1 ok, 2 failed)"), "{}", text(&o.stdout));
+    let (_, rows) = summary(&out);
+    for stem in ["dangling", "loop"] {
+        let r = rows_of(&rows, stem);
+        assert_eq!((r.len(), r[0]["status"].as_str()), (1, "failed"), "{stem}");
+        assert!(r[0]["error"].contains(&format!("{stem}.mcap")), "{}", r[0]["error"]);
+    }
+}
+
+#[test]
+fn the_same_drive_twice_is_counted_once() {
+    let d = dir("fleet-duplicate");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("monday.mcap"), 1, &["--vehicle-id", "V"]);
+    std::fs::copy(logs.join("monday.mcap"), logs.join("tuesday.mcap")).unwrap();
+    let out = d.join("out");
+    let o = cli(&[
+        "run",
+        s(&logs),
+        "--out-dir",
+        s(&out),
+        "--calibration-dir",
+        s(&d.join("cal")),
+        "--filter",
+        "wheelspeed",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("(1 ok, 0 failed, 1 duplicate)"), "{}", text(&o.stdout));
+    let (_, rows) = summary(&out);
+    let dup = rows_of(&rows, "tuesday");
+    assert_eq!(dup[0]["status"], "duplicate");
+    assert!(dup[0]["error"].contains("monday.mcap"), "{}", dup[0]["error"]);
+    let vehicles = std::fs::read_to_string(out.join("vehicles.csv")).unwrap();
+    let (h, r) = {
+        let mut l = vehicles.lines();
+        (l.next().unwrap().to_owned(), l.next().unwrap().to_owned())
+    };
+    let col = h.split(',').position(|c| c == "drives").unwrap();
+    assert_eq!(r.split(',').nth(col), Some("1"), "{vehicles}");
+    let ok = rows_of(&rows, "monday");
+    let dist = h.split(',').position(|c| c == "distance_m").unwrap();
+    // The same text: the one drive's distance, not doubled.
+    assert_eq!(r.split(',').nth(dist).unwrap(), ok[0]["distance_m"], "{vehicles}");
+}
+
+#[test]
+fn a_second_run_into_the_same_out_dir_is_refused_or_replaces_the_whole_set() {
+    let d = dir("fleet-rerun");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("a.mcap"), 1, &["--vehicle-id", "V"]);
+    let out = d.join("out");
+    let first = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed"]);
+    assert!(first.status.success(), "{}", text(&first.stderr));
+    // The vehicle comes from the metadata without --calibration-dir too.
+    let (_, rows) = summary(&out);
+    assert_eq!(rows[0]["vehicle"], "V");
+    assert!(out.join("vehicles.csv").is_file());
+    let again = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed"]);
+    assert_eq!(again.status.code(), Some(2), "{}", text(&again.stderr));
+    assert!(text(&again.stderr).contains("--replace"), "{}", text(&again.stderr));
+    // Another night, another log without a vehicle: with --replace, no vehicles.csv of the first.
+    std::fs::remove_file(logs.join("a.mcap")).unwrap();
+    sim(&logs.join("b.mcap"), 2, &[]);
+    let replaced = cli(&["run", s(&logs), "--out-dir", s(&out), "--filter", "wheelspeed", "--replace"]);
+    assert!(replaced.status.success(), "{}", text(&replaced.stderr));
+    let (_, rows) = summary(&out);
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["log"], "b");
+    assert!(!out.join("vehicles.csv").exists() && !out.join("a").exists(), "a mix of two nights");
+}
+
+#[test]
+fn the_warm_start_named_is_the_file_each_filter_started_from() {
+    let d = dir("fleet-warm-names");
+    let logs = d.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    sim(&logs.join("a.mcap"), 1, &["--vehicle-id", "W"]);
+    let cal = d.join("cal");
+    let run = |out: &str| {
+        let o = cli(&[
+            "run",
+            s(&logs),
+            "--out-dir",
+            s(&d.join(out)),
+            "--calibration-dir",
+            s(&cal),
+            "--filter",
+            "both",
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        summary(&d.join(out)).1
+    };
+    run("out1");
+    std::fs::remove_file(cal.join("W.gyro.json")).unwrap();
+    let rows = run("out2");
+    let of = |f: &str| rows.iter().find(|r| r["filter"] == f).unwrap()["warm_start"].clone();
+    assert!(of("wheelspeed").ends_with("W.wheelspeed.json"), "{}", of("wheelspeed"));
+    assert_eq!(of("gyro"), "", "the gyro filter started cold");
 }

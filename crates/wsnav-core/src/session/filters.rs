@@ -256,4 +256,11 @@ impl StateSnapshot {
     pub fn variances(&self) -> &[f64] {
         &self.variances[..self.len]
     }
+
+    /// The state called `name` in `names` (the filter's [`FilterKind::state_names`]) and its
+    /// 1-sigma, if the filter has it (`"track_m"`: the effective track).
+    pub fn named(&self, names: &[&str], name: &str) -> Option<(f64, f64)> {
+        let i = names.iter().position(|n| *n == name).filter(|&i| i < self.len)?;
+        Some((self.state[i], libm::sqrt(self.variances[i].max(0.0))))
+    }
 }
