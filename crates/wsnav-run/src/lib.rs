@@ -18,6 +18,7 @@
 //! - [`memory`]: measurements held in memory (Python's drives) as a source.
 //! - [`fleet`]: many logs: which, their folders, identical drives, vehicles, the summary.
 //! - `simulate` (feature `sim`): the simulator's options as every face takes them.
+//! - [`verdict`]: which filter to trust, in one sentence backed by its numbers.
 //! - [`error`]: [`RunError`], one typed error for every face.
 //!
 //! Time is integer nanoseconds; a measurement's time is its header stamp.
@@ -43,6 +44,7 @@ pub mod report;
 pub mod simulate;
 pub mod sink;
 pub mod spec;
+pub mod verdict;
 pub mod warning;
 
 pub use engine::{NoProgress, Opened, Progress, open_input, run, run_source};
@@ -50,4 +52,5 @@ pub use error::{ErrorClass, RunError};
 pub use report::{FilterReport, RunReport};
 pub use sink::{Sink, SinkEstimate};
 pub use spec::{FilterChoice, Input, OutageSpec, RunSpec};
+pub use verdict::Verdict;
 pub use warning::Warning;

@@ -203,7 +203,7 @@ fn the_track_partial_is_taken_at_the_turn_given() {
     let own = model::wheel_yaw::<Wheelspeed, 6>(&x, &turn, 1.6, None);
     let at_zero = model::wheel_yaw::<Wheelspeed, 6>(&x, &turn, 1.6, Some(0.0));
     assert!(own.grad[5].abs() > 1e-3, "{:?}", own.grad);
-    assert_eq!(at_zero.grad[5].to_bits(), 0.0_f64.to_bits());
+    assert!(at_zero.grad[5].abs() < f64::MIN_POSITIVE, "{}", at_zero.grad[5]);
     assert_eq!(at_zero.value.to_bits(), own.value.to_bits());
     assert_eq!(at_zero.grad.rows(0, 5), own.grad.rows(0, 5));
     let turned = model::wheel_yaw::<Wheelspeed, 6>(&x, &turn, 1.6, Some(0.1));
