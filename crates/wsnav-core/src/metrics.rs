@@ -234,6 +234,99 @@ impl OutageTracker {
     }
 }
 
+/// Accuracy while GNSS is used: the error of the estimate against every ground-truth sample
+/// outside the outage (the whole drive when there is none), each error as the outage table
+/// computes it (the latest estimate carried along its heading to the sample's time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AidedAccuracy {
+    /// Truth samples compared.
+    pub samples: u64,
+    /// Root mean square of the horizontal position error (m).
+    pub position_rms_m: f64,
+    /// Largest horizontal position error (m).
+    pub position_max_m: f64,
+    /// Root mean square of the heading error (rad); NaN when the truth has no yaw.
+    pub heading_rms_rad: f64,
+    /// Largest absolute heading error (rad); NaN when the truth has no yaw.
+    pub heading_max_rad: f64,
+}
+
+/// Streaming computation of [`AidedAccuracy`]: estimates and ground-truth poses in stamp order,
+/// those inside `outage` left to the [`OutageTracker`].
+#[derive(Clone, Copy, Debug)]
+pub struct AccuracyTracker {
+    outage: Option<GnssOutage>,
+    /// The outage tracker's error over a window that holds every stamp: one formula for both.
+    errors: OutageTracker,
+    samples: u64,
+    position_sum_sq: f64,
+    position_max: f64,
+    headings: u64,
+    heading_sum_sq: f64,
+    heading_max: f64,
+}
+
+impl AccuracyTracker {
+    /// A tracker of the samples outside `outage` (all of them with None).
+    pub fn new(outage: Option<GnssOutage>) -> Self {
+        Self {
+            outage,
+            errors: OutageTracker::new(GnssOutage { start_ns: i64::MIN, end_ns: i64::MAX }),
+            samples: 0,
+            position_sum_sq: 0.0,
+            position_max: 0.0,
+            headings: 0,
+            heading_sum_sq: 0.0,
+            heading_max: 0.0,
+        }
+    }
+
+    /// Record the latest estimate (pose and speed, m/s). Only the newest is kept.
+    pub fn push_estimate(&mut self, pose: Pose, speed_mps: f64) {
+        self.errors.push_estimate(pose, speed_mps);
+    }
+
+    /// Record a ground-truth pose; outside the outage, returns the estimate's error against it
+    /// (None inside the outage, before the first estimate, and for a non-finite position).
+    pub fn push_reference(&mut self, reference: Pose) -> Option<PoseError> {
+        if self.outage.is_some_and(|o| o.contains(reference.stamp_ns)) {
+            return None;
+        }
+        let e = self.errors.push_reference(reference)?;
+        if !e.position_m.is_finite() {
+            return None;
+        }
+        self.samples += 1;
+        self.position_sum_sq += e.position_m * e.position_m;
+        self.position_max = self.position_max.max(e.position_m);
+        if e.heading_rad.is_finite() {
+            self.headings += 1;
+            self.heading_sum_sq += e.heading_rad * e.heading_rad;
+            self.heading_max = self.heading_max.max(e.heading_rad.abs());
+        }
+        Some(e)
+    }
+
+    /// The accuracy so far, once a sample met an estimate.
+    pub fn accuracy(&self) -> Option<AidedAccuracy> {
+        if self.samples == 0 {
+            return None;
+        }
+        let (heading_rms_rad, heading_max_rad) = if self.headings > 0 {
+            (libm::sqrt(self.heading_sum_sq / self.headings as f64), self.heading_max)
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        Some(AidedAccuracy {
+            samples: self.samples,
+            position_rms_m: libm::sqrt(self.position_sum_sq / self.samples as f64),
+            position_max_m: self.position_max,
+            heading_rms_rad,
+            heading_max_rad,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -279,5 +372,35 @@ mod tests {
         }
         // A negative end before the log's start: outside too.
         assert!(GnssOutage::within_log(0, 60 * s, 0.0, -70.0).is_err());
+    }
+
+    #[test]
+    fn aided_accuracy_leaves_the_outage_out() {
+        let outage = GnssOutage { start_ns: 10_000_000_000, end_ns: 20_000_000_000 };
+        let mut a = AccuracyTracker::new(Some(outage));
+        assert!(a.accuracy().is_none());
+        for k in 0..30 {
+            let stamp_ns = k * 1_000_000_000;
+            // 3 m off inside the outage, 1 m (and 0.02 rad) off outside it; the second half 2 m.
+            let off = if outage.contains(stamp_ns) {
+                3.0
+            } else if k < 10 {
+                1.0
+            } else {
+                2.0
+            };
+            a.push_estimate(Pose { stamp_ns, east_m: 0.0, north_m: off, yaw_rad: 0.02 }, 0.0);
+            let e = a.push_reference(Pose { stamp_ns, east_m: 0.0, north_m: 0.0, yaw_rad: 0.0 });
+            assert_eq!(e.is_some(), !outage.contains(stamp_ns));
+        }
+        let acc = a.accuracy().unwrap();
+        assert_eq!(acc.samples, 20);
+        assert!((acc.position_rms_m - (2.5f64).sqrt()).abs() < 1e-12, "{acc:?}");
+        assert!((acc.position_max_m - 2.0).abs() < 1e-12 && (acc.heading_max_rad - 0.02).abs() < 1e-12);
+        // Without yaw in the truth: no heading figures.
+        let mut b = AccuracyTracker::new(None);
+        b.push_estimate(Pose { stamp_ns: 0, east_m: 1.0, north_m: 0.0, yaw_rad: 0.0 }, 0.0);
+        b.push_reference(Pose { stamp_ns: 0, east_m: 0.0, north_m: 0.0, yaw_rad: f64::NAN });
+        assert!(b.accuracy().unwrap().heading_rms_rad.is_nan());
     }
 }

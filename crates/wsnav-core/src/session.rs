@@ -14,7 +14,9 @@ pub use crate::filter::GyroNoise;
 use crate::filter::{Config, Estimate, Outcome, Stats};
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped};
-use crate::metrics::{GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError};
+use crate::metrics::{
+    AccuracyTracker, AidedAccuracy, GnssOutage, OutageMetrics, OutageTracker, Pose, PoseError,
+};
 use crate::tyre::{RadiiSample, TyreConfig, TyreEvents, TyreMonitor};
 
 /// `match` over the filters of an [`AnyFilter`], binding each as `$f`.
@@ -150,6 +152,9 @@ pub struct Summary {
     pub outage: Option<GnssOutage>,
     /// The outage table, once the outage has been seen.
     pub metrics: Option<OutageMetrics>,
+    /// Accuracy against ground truth while GNSS was used (outside the outage), with the truth
+    /// as the reference ([`Reference::Truth`]) once a truth sample met an estimate.
+    pub accuracy: Option<AidedAccuracy>,
     /// The estimate when the outage began.
     pub pre_outage: Option<Estimate>,
     /// The calibration when the outage began: what the outage is driven on.
@@ -185,6 +190,8 @@ pub struct Session {
     filter: AnyFilter,
     options: SessionOptions,
     tracker: Option<OutageTracker>,
+    /// With truth as the reference: the errors outside the outage.
+    accuracy: Option<AccuracyTracker>,
     next_output_ns: Option<i64>,
     last_course: Option<(i64, f64)>,
     last_output: Option<(f64, f64)>,
@@ -226,6 +233,7 @@ impl Session {
             filter,
             options,
             tracker: options.outage.map(OutageTracker::new),
+            accuracy: (options.reference == Reference::Truth).then(|| AccuracyTracker::new(options.outage)),
             next_output_ns: None,
             last_course: None,
             last_output: None,
@@ -242,6 +250,7 @@ impl Session {
                 refused: [Refusals::default(); 4],
                 outage: options.outage,
                 metrics: None,
+                accuracy: None,
                 pre_outage: None,
                 calibration_pre_outage: None,
                 calibration_post_outage: None,
@@ -275,6 +284,7 @@ impl Session {
         Summary {
             stats: *self.filter.stats(),
             metrics: self.tracker.as_ref().and_then(OutageTracker::metrics),
+            accuracy: self.accuracy.as_ref().and_then(AccuracyTracker::accuracy),
             last: self.filter.estimate(),
             calibration: self.filter.calibration(),
             origin: self.filter.frame().map(EnuFrame::origin),
@@ -534,15 +544,21 @@ impl Session {
 
     /// Hand the tracker the current estimate, in the reference's point (antenna for GNSS).
     fn track_estimate(&mut self) {
-        let (Some(tracker), Some(estimate)) = (self.tracker.as_mut(), self.filter.estimate()) else {
+        let Some(estimate) = self.filter.estimate() else { return };
+        if self.tracker.is_none() && self.accuracy.is_none() {
             return;
-        };
+        }
         let (east_m, north_m) = match self.options.reference {
             Reference::Gnss => self.filter.antenna_position(&estimate),
             Reference::Truth => (estimate.east_m, estimate.north_m),
         };
         let pose = Pose { stamp_ns: estimate.stamp_ns, east_m, north_m, yaw_rad: estimate.yaw_rad };
-        tracker.push_estimate(pose, estimate.speed_mps);
+        if let Some(tracker) = self.tracker.as_mut() {
+            tracker.push_estimate(pose, estimate.speed_mps);
+        }
+        if let Some(accuracy) = self.accuracy.as_mut() {
+            accuracy.push_estimate(pose, estimate.speed_mps);
+        }
     }
 
     /// GNSS as the outage reference: fixes give the antenna position, velocities the course.
@@ -578,21 +594,28 @@ impl Session {
     }
 
     /// Push a ground-truth pose of the rear-axle centre (used when the reference is
-    /// [`Reference::Truth`]); returns the error when inside the outage.
+    /// [`Reference::Truth`]); returns the error when inside the outage. Outside it, the error
+    /// goes into the accuracy while GNSS is used ([`Summary::accuracy`]).
     pub fn push_truth(&mut self, truth: &Truth) -> Option<PoseError> {
         if self.options.reference != Reference::Truth
-            || !self.options.outage.is_some_and(|o| o.contains(truth.stamp_ns))
             || !truth.position.lat_deg.is_finite()
             || !truth.position.lon_deg.is_finite()
         {
             return None;
         }
+        let inside = self.options.outage.is_some_and(|o| o.contains(truth.stamp_ns));
         self.track_estimate();
         let frame = self.filter.frame()?;
         let alt_m =
             if truth.position.alt_m.is_finite() { truth.position.alt_m } else { frame.origin().alt_m };
         let enu = frame.enu_from_geodetic(&Geodetic { alt_m, ..truth.position });
         let pose = Pose { stamp_ns: truth.stamp_ns, east_m: enu.x, north_m: enu.y, yaw_rad: truth.yaw_rad };
+        if !inside {
+            if let Some(a) = self.accuracy.as_mut() {
+                a.push_reference(pose);
+            }
+            return None;
+        }
         self.tracker.as_mut()?.push_reference(pose)
     }
 }

@@ -233,6 +233,20 @@ impl RunReport {
         self.read.values().sum()
     }
 
+    /// Which filter to use, by [`crate::verdict::of_run`] (None without an outage or truth).
+    pub fn verdict(&self) -> Option<crate::Verdict> {
+        let figures: Vec<crate::verdict::RunFigures> = self
+            .filters
+            .iter()
+            .map(|f| crate::verdict::RunFigures {
+                kind: f.kind(),
+                metrics: f.summary.metrics,
+                accuracy: f.summary.accuracy,
+            })
+            .collect();
+        crate::verdict::of_run(&figures, self.truth)
+    }
+
     /// The filter of `kind`.
     pub fn filter(&self, kind: FilterKind) -> Option<&FilterReport> {
         self.filters.iter().find(|f| f.kind() == kind)

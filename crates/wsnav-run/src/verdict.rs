@@ -10,6 +10,7 @@
 
 use core::fmt;
 
+use wsnav_core::metrics::{AidedAccuracy, OutageMetrics};
 use wsnav_core::session::FilterKind;
 
 /// Another filter replaces the fused one only when its figure is lower by more than this
@@ -73,6 +74,55 @@ impl Verdict {
         self.ranked.iter().find(|s| s.kind == kind).map(|s| s.value)
     }
 }
+
+/// What one filter of a run gives its verdict: its outage table and its accuracy while GNSS was
+/// used (against ground truth).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunFigures {
+    /// The filter.
+    pub kind: FilterKind,
+    /// Its outage table (with an outage).
+    pub metrics: Option<OutageMetrics>,
+    /// Its accuracy against ground truth outside the outage (with truth).
+    pub accuracy: Option<AidedAccuracy>,
+}
+
+/// The verdict of one run (the report, `demo`, Python's `Result.verdict`, each log of a fleet):
+/// with an outage, by the position error at its end against the run's reference (ground truth
+/// with `truth`, else the withheld GNSS fixes); without one, by the RMS position error against
+/// ground truth while GNSS was used; None without an outage or truth (nothing tells the
+/// filters apart: with GNSS they all follow it).
+pub fn of_run(filters: &[RunFigures], truth: bool) -> Option<Verdict> {
+    let reference = if truth { "against ground truth" } else { "against the withheld GNSS fixes" };
+    if let Some(m) = filters.iter().find_map(|f| f.metrics) {
+        let scores: Vec<Score> = filters
+            .iter()
+            .map(|f| Score { kind: f.kind, value: f.metrics.map_or(f64::NAN, |m| m.position_error_m) })
+            .collect();
+        let figure = format!(
+            "position error at the end of the {:.0} s outage ({:.0} m driven without GNSS),",
+            m.duration_s, m.path_length_m
+        );
+        return Verdict::new(&scores, &figure, " m", reference);
+    }
+    if !truth {
+        return None;
+    }
+    let scores: Vec<Score> = filters
+        .iter()
+        .map(|f| Score { kind: f.kind, value: f.accuracy.map_or(f64::NAN, |a| a.position_rms_m) })
+        .collect();
+    Verdict::new(
+        &scores,
+        "RMS position error while GNSS was used (no outage was asked for),",
+        " m",
+        reference,
+    )
+}
+
+/// Why a run has no verdict, for the places that show one.
+pub const NO_VERDICT: &str = "no verdict: with GNSS every filter follows it, so only an outage tells them apart: \
+     give a GNSS outage (--gnss-outage START:END, Python gnss_outage_s=(start, end)), and ground truth where there is one";
 
 /// A number as the verdict prints it: three significant digits.
 fn number(v: f64) -> String {
@@ -188,5 +238,43 @@ mod tests {
         assert!(v.to_string().ends_with("; fused none."), "{v}");
         assert!(Verdict::new(&[score(FilterKind::Fused, f64::NAN)], "P50", " m", "x").is_none());
         assert!(Verdict::new(&[], "P50", " m", "x").is_none());
+    }
+
+    #[test]
+    fn a_run_is_judged_by_its_outage_else_by_its_accuracy_against_truth() {
+        let m = |e: f64| OutageMetrics {
+            duration_s: 165.0,
+            path_length_m: 1416.0,
+            heading_change_rad: 10.0,
+            position_error_m: e,
+            position_error_rate_mps: e / 165.0,
+            position_error_pct: 100.0 * e / 1416.0,
+            heading_error_rad: 0.01,
+            heading_error_rate_radps: 0.01 / 165.0,
+            heading_error_pct: 0.1,
+        };
+        let acc = |rms: f64| AidedAccuracy {
+            samples: 10,
+            position_rms_m: rms,
+            position_max_m: 2.0 * rms,
+            heading_rms_rad: f64::NAN,
+            heading_max_rad: f64::NAN,
+        };
+        let run = [
+            RunFigures { kind: FilterKind::Fused, metrics: Some(m(0.70)), accuracy: Some(acc(0.3)) },
+            RunFigures { kind: FilterKind::Wheelspeed, metrics: Some(m(1.11)), accuracy: Some(acc(0.1)) },
+        ];
+        let v = of_run(&run, true).unwrap();
+        assert_eq!(v.kind, FilterKind::Fused);
+        assert_eq!(
+            v.to_string(),
+            "use fused: position error at the end of the 165 s outage (1416 m driven without GNSS), 0.700 m \
+             against ground truth; wheelspeed 1.11 m."
+        );
+        let aided: Vec<RunFigures> = run.iter().map(|f| RunFigures { metrics: None, ..*f }).collect();
+        let v = of_run(&aided, true).unwrap();
+        assert_eq!(v.kind, FilterKind::Wheelspeed, "{v}");
+        assert!(v.to_string().contains("RMS position error while GNSS was used"), "{v}");
+        assert!(of_run(&aided, false).is_none());
     }
 }
