@@ -118,7 +118,7 @@ def test_the_same_numbers_as_the_cli(logs: list, client, tmp_path: pathlib.Path)
     out = tmp_path / "est.csv"
     subprocess.run([str(cli), "run", str(logs[1]), "--filter", "wheelspeed", "--csv", str(out)], check=True,
                    capture_output=True, timeout=120)
-    cli_est = pd.read_csv(out, comment="#")
+    cli_est = pd.read_csv(out)
     fleet = wsnav.dask.run_logs([logs[1]], client=client, filter="wheelspeed")
     mine = fleet.estimates.compute()
     np.testing.assert_array_equal(mine.stamp_ns.to_numpy(), cli_est.stamp_ns.to_numpy())

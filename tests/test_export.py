@@ -41,9 +41,9 @@ def test_to_csv_is_the_cli_csv_byte_for_byte(cli: pathlib.Path, tmp_path: pathli
     ours = tmp_path / "python.csv"
     result.to_csv(ours)
     a, b = theirs.read_text().splitlines(), ours.read_text().splitlines()
-    assert a[0].startswith("# origin lat_deg=") and a[0] == b[0]
-    assert a[1] == b[1] and a[1].startswith("stamp_ns,lat_deg,lon_deg,east_m,north_m")
-    assert len(a) == len(b) == len(result) + 2
+    assert a[0] == b[0] and a[0].startswith("stamp_ns,time_utc,lat_deg,lon_deg,east_m,north_m")
+    assert a[0].endswith(",origin_lat_deg,origin_lon_deg,origin_alt_m")
+    assert len(a) == len(b) == len(result) + 1
     for i, (x, y) in enumerate(zip(a, b)):
         assert x == y, f"line {i + 1} differs:\n cli    {x}\n python {y}"
 
@@ -64,7 +64,7 @@ def test_to_csv_on_the_foreign_log_and_without_estimates(cli: pathlib.Path, tmp_
         r = wsnav.run(d, filter="wheelspeed", gnss_outage_s=(0, 100))
     assert len(r) == 0
     r.to_csv(empty)
-    assert empty.read_text().splitlines()[0] == "# origin unknown (no filter initialised)"
+    assert empty.read_text().splitlines() == [theirs.read_text().splitlines()[0]]  # the header alone
 
 
 def test_to_geojson_is_a_linestring_with_the_outage_its_own_feature(garage60: wsnav.Drive, tmp_path: pathlib.Path) -> None:

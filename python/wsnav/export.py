@@ -24,10 +24,11 @@ KML_NAMESPACE = "http://www.opengis.net/kml/2.2"
 
 def to_csv(result: "Result", path: "PathLike", *, filters: Optional[List[str]] = None) -> None:
     """Write the estimates as ``wsnav-cli run --csv`` does for the same run, byte for byte: the
-    ``# origin`` line, the header, one line per estimate (shortest round-trip numbers, empty
-    cells for NaN, ``gnss_used`` as 0/1, the ``var_<state>`` columns; in a smoothed run the
-    forward pass's ``fwd_`` columns; with several filters their rows by stamp and a ``filter``
-    column). ``filters`` writes those of the run's filters only. The CLI's writer writes it,
+    header, one line per estimate (``stamp_ns`` and ``time_utc``, ISO 8601 UTC; shortest
+    round-trip numbers, empty cells for NaN, ``gnss_used`` as 0/1, the ``var_<state>`` columns;
+    in a smoothed run the forward pass's ``fwd_`` columns; the ENU origin of ``east_m``/``north_m``
+    in ``origin_lat_deg``, ``origin_lon_deg``, ``origin_alt_m``; with several filters their rows by
+    stamp and a ``filter`` column): ``pandas.read_csv(path)`` reads it as it is. ``filters`` writes those of the run's filters only. The CLI's writer writes it,
     through a temporary file renamed into place."""
     names = list(result.results) if filters is None else list(filters)
     for n in names:

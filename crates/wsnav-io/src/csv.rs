@@ -1,9 +1,15 @@
-//! The estimate CSV (`run --csv`, Python's `Result.to_csv`); ground truth is [`crate::truth`]'s.
+//! The estimate CSV (`run --csv`, Python's `Result.to_csv`) and the column layout the other
+//! table outputs share (the CLI's `run --parquet`, Python's `Result.to_parquet`); ground truth
+//! is [`crate::truth`]'s.
 //!
-//! Estimate and truth files start with one comment line `# origin lat_deg=.. lon_deg=.. alt_m=..` naming the
-//! ENU origin of their `east_m`/`north_m` columns, then a header row. Numbers are written in the
-//! shortest form that reads back to the same f64 (zmij; an exponent for very large or small
-//! values, `1e-7`); non-finite values as empty fields.
+//! An estimate file is a header row, then one line per estimate: it reads with a plain
+//! `pandas.read_csv("estimates.csv")`. Beside `stamp_ns` (integer nanoseconds), `time_utc` is the
+//! same instant in ISO 8601 UTC to the millisecond (`2023-11-14T22:13:20.100Z`, truncated); the
+//! ENU origin of the `east_m`/`north_m` columns is in every row (`origin_lat_deg`,
+//! `origin_lon_deg`, `origin_alt_m`). Numbers are written in the shortest form that reads back
+//! to the same f64 (zmij; an exponent for very large or small values, `1e-7`); non-finite values
+//! as empty fields. Truth files written by `simulate` still start with a `# origin` line (see
+//! [`crate::truth`]).
 
 use std::fmt::Write as _;
 use std::fs::File;
@@ -16,8 +22,9 @@ use wsnav_core::session::{FilterKind, Output};
 use crate::Error;
 
 /// The leading columns of the estimate CSV, in order.
-pub const ESTIMATE_COLUMNS: [&str; 14] = [
+pub const ESTIMATE_COLUMNS: [&str; 15] = [
     "stamp_ns",
+    "time_utc",
     "lat_deg",
     "lon_deg",
     "east_m",
@@ -33,6 +40,195 @@ pub const ESTIMATE_COLUMNS: [&str; 14] = [
     "track_m",
 ];
 
+/// The columns of one estimate's values (after `stamp_ns` and `time_utc`), which a smoothed file
+/// repeats with a `fwd_` prefix for the forward estimate.
+const VALUE_COLUMNS: core::ops::Range<usize> = 2..ESTIMATE_COLUMNS.len();
+
+/// The origin columns, after the values (and the forward ones).
+pub const ORIGIN_COLUMNS: [&str; 3] = ["origin_lat_deg", "origin_lon_deg", "origin_alt_m"];
+
+/// The type of a column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CellType {
+    /// Integer nanoseconds (`stamp_ns`).
+    Stamp,
+    /// The stamp as ISO 8601 UTC (`time_utc`): text in the CSV, a UTC timestamp in Parquet.
+    Time,
+    /// A float (empty when not finite).
+    Float,
+    /// 0 or 1 (`gnss_used`).
+    Bool,
+    /// Text (`filter`).
+    Text,
+}
+
+/// One cell of a row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Cell {
+    /// `stamp_ns`.
+    Stamp(i64),
+    /// `time_utc` (its stamp, ns).
+    Time(i64),
+    /// A float; NaN for an empty cell.
+    Float(f64),
+    /// A flag.
+    Bool(Option<bool>),
+    /// A filter's name.
+    Text(&'static str),
+}
+
+/// `stamp_ns` as ISO 8601 UTC to the millisecond, truncated: `2023-11-14T22:13:20.100Z`.
+pub fn iso_utc(stamp_ns: i64) -> String {
+    let ms = stamp_ns.div_euclid(1_000_000);
+    let (secs, milli) = (ms.div_euclid(1000), ms.rem_euclid(1000));
+    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{milli:03}Z",
+        sod / 3600,
+        sod % 3600 / 60,
+        sod % 60
+    )
+}
+
+/// The columns of an estimate table (CSV, Parquet) for estimates of some filters: their names
+/// and types, and each row's cells ([`EstimateLayout::row`]).
+///
+/// Columns: [`ESTIMATE_COLUMNS`], then the covariance diagonal as `var_<state>` for the union of
+/// the filters' states (first-seen order; empty where a filter has no such state), in a smoothed
+/// table the values and variances again with a `fwd_` prefix for the forward estimate of the
+/// epoch, then [`ORIGIN_COLUMNS`], and with more than one filter a `filter` column.
+#[derive(Clone, Debug)]
+pub struct EstimateLayout {
+    /// Covariance columns `var_<state>`: the union of the kinds' states, in first-seen order.
+    variances: Vec<&'static str>,
+    /// Per kind, for each covariance column, the state index that fills it.
+    index: Vec<(FilterKind, Vec<Option<usize>>)>,
+    with_filter: bool,
+    with_forward: bool,
+}
+
+impl EstimateLayout {
+    /// The layout for estimates of `kinds` (a `filter` column for more than one); `smoothed`
+    /// adds the forward estimate's `fwd_` columns.
+    pub fn new(kinds: &[FilterKind], smoothed: bool) -> Self {
+        let mut variances: Vec<&'static str> = Vec::new();
+        for &kind in kinds {
+            for name in kind.state_names() {
+                if !variances.contains(name) {
+                    variances.push(name);
+                }
+            }
+        }
+        let index = kinds
+            .iter()
+            .map(|&k| (k, variances.iter().map(|v| k.state_names().iter().position(|s| s == v)).collect()))
+            .collect();
+        Self { variances, index, with_filter: kinds.len() > 1, with_forward: smoothed }
+    }
+
+    /// The columns, names and types, in order.
+    pub fn columns(&self) -> Vec<(String, CellType)> {
+        let ty = |c: &str| match c {
+            "stamp_ns" => CellType::Stamp,
+            "time_utc" => CellType::Time,
+            "gnss_used" => CellType::Bool,
+            _ => CellType::Float,
+        };
+        let mut out: Vec<(String, CellType)> = ESTIMATE_COLUMNS.iter().map(|c| ((*c).to_owned(), ty(c))).collect();
+        out.extend(self.variances.iter().map(|v| (format!("var_{v}"), CellType::Float)));
+        if self.with_forward {
+            for c in &ESTIMATE_COLUMNS[VALUE_COLUMNS] {
+                out.push((format!("fwd_{c}"), ty(c)));
+            }
+            out.extend(self.variances.iter().map(|v| (format!("fwd_var_{v}"), CellType::Float)));
+        }
+        out.extend(ORIGIN_COLUMNS.iter().map(|c| ((*c).to_owned(), CellType::Float)));
+        if self.with_filter {
+            out.push(("filter".to_owned(), CellType::Text));
+        }
+        out
+    }
+
+    /// The header row (without its line break).
+    pub fn header(&self) -> String {
+        self.columns().into_iter().map(|(n, _)| n).collect::<Vec<_>>().join(",")
+    }
+
+    fn values(index: &[Option<usize>], o: Option<&Output>, cell: &mut impl FnMut(Cell)) {
+        let Some(o) = o else {
+            for _ in VALUE_COLUMNS {
+                cell(Cell::Float(f64::NAN));
+            }
+            for _ in index {
+                cell(Cell::Float(f64::NAN));
+            }
+            return;
+        };
+        let (e, position) = (&o.estimate, &o.position);
+        for v in [
+            position.lat_deg,
+            position.lon_deg,
+            e.east_m,
+            e.north_m,
+            e.yaw_rad,
+            e.speed_mps,
+            e.yaw_rate_radps,
+            e.radius_left_m,
+            e.radius_right_m,
+        ] {
+            cell(Cell::Float(v));
+        }
+        cell(Cell::Bool(Some(e.gnss_used)));
+        cell(Cell::Float(e.gyro_scale.unwrap_or(f64::NAN)));
+        cell(Cell::Float(e.gyro_bias_radps.unwrap_or(f64::NAN)));
+        cell(Cell::Float(e.track_and_sigma_m.map_or(f64::NAN, |t| t.0)));
+        let variances = o.state.variances();
+        for i in index {
+            cell(Cell::Float(i.and_then(|i| variances.get(i).copied()).unwrap_or(f64::NAN)));
+        }
+    }
+
+    /// The cells of one estimate of `kind`, in column order, handed to `cell`; in a smoothed
+    /// table, `forward` is the forward estimate of the same epoch (empty cells without one).
+    /// False (and no cell) for a kind the layout has no columns for.
+    pub fn row(
+        &self,
+        kind: FilterKind,
+        output: &Output,
+        forward: Option<&Output>,
+        mut cell: impl FnMut(Cell),
+    ) -> bool {
+        let Some((_, index)) = self.index.iter().find(|(k, _)| *k == kind) else {
+            return false;
+        };
+        let stamp_ns = output.estimate.stamp_ns;
+        cell(Cell::Stamp(stamp_ns));
+        cell(Cell::Time(stamp_ns));
+        Self::values(index, Some(output), &mut cell);
+        if self.with_forward {
+            Self::values(index, forward, &mut cell);
+        }
+        let o = output.origin;
+        for v in [o.lat_deg, o.lon_deg, o.alt_m] {
+            cell(Cell::Float(v));
+        }
+        if self.with_filter {
+            cell(Cell::Text(kind.name()));
+        }
+        true
+    }
+}
+
 pub(crate) fn write_err(file: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     move |source| Error::Io { file: file.to_path_buf(), action: "write", source }
 }
@@ -45,30 +241,18 @@ pub(crate) fn origin_line(origin: Option<Geodetic>) -> String {
 }
 
 fn num(out: &mut String, v: f64) {
-    out.push(',');
     if v.is_finite() {
         out.push_str(zmij::Buffer::new().format_finite(v));
     }
 }
 
-/// Writes one line per estimate; the header is written with the first row (when the ENU origin
-/// is known) or at [`EstimateCsv::finish`].
-///
-/// Columns: [`ESTIMATE_COLUMNS`], then the covariance diagonal as `var_<state>` for the union of
-/// the filters' states (first-seen order; empty where a filter has no such state), in a smoothed
-/// file the same again with a `fwd_` prefix for the forward estimate of the epoch, and with more
-/// than one filter a `filter` column.
+/// Writes one line per estimate, the columns of an [`EstimateLayout`]; the header is written
+/// with the first row, or at [`EstimateCsv::finish`] when no row came.
 #[derive(Debug)]
 pub struct EstimateCsv<W: Write = File> {
     file: PathBuf,
     out: BufWriter<W>,
-    /// Covariance columns `var_<state>`: the union of the kinds' states, in first-seen order.
-    variances: Vec<&'static str>,
-    /// Per kind, for each covariance column, the state index that fills it.
-    index: Vec<(FilterKind, Vec<Option<usize>>)>,
-    with_filter: bool,
-    /// Smoothed rows: the forward estimate beside each, in `fwd_` columns.
-    with_forward: bool,
+    layout: EstimateLayout,
     started: bool,
     line: String,
 }
@@ -88,85 +272,26 @@ impl EstimateCsv<File> {
 impl<W: Write> EstimateCsv<W> {
     /// Write estimates of `kinds` into `out` (named `file` in errors); a `filter` column is added
     /// for more than one kind; `smoothed` adds the forward estimate's `fwd_` columns after the
-    /// others (but `filter`), rows written with [`EstimateCsv::write`]'s `forward`.
+    /// variances, rows written with [`EstimateCsv::write`]'s `forward`.
     pub fn new(file: &Path, out: W, kinds: &[FilterKind], smoothed: bool) -> Self {
-        let mut variances: Vec<&'static str> = Vec::new();
-        for &kind in kinds {
-            for name in kind.state_names() {
-                if !variances.contains(name) {
-                    variances.push(name);
-                }
-            }
-        }
-        let index = kinds
-            .iter()
-            .map(|&k| (k, variances.iter().map(|v| k.state_names().iter().position(|s| s == v)).collect()))
-            .collect();
         Self {
             file: file.to_path_buf(),
             out: BufWriter::with_capacity(1 << 16, out),
-            variances,
-            index,
-            with_filter: kinds.len() > 1,
-            with_forward: smoothed,
+            layout: EstimateLayout::new(kinds, smoothed),
             started: false,
             line: String::with_capacity(512),
         }
     }
 
-    fn start(&mut self, origin: Option<Geodetic>) -> Result<(), Error> {
+    fn start(&mut self) -> Result<(), Error> {
         self.started = true;
-        let mut head = origin_line(origin);
-        head.push_str(&ESTIMATE_COLUMNS.join(","));
-        for v in &self.variances {
-            head.push_str(",var_");
-            head.push_str(v);
-        }
-        if self.with_forward {
-            for c in &ESTIMATE_COLUMNS[1..] {
-                head.push_str(",fwd_");
-                head.push_str(c);
-            }
-            for v in &self.variances {
-                head.push_str(",fwd_var_");
-                head.push_str(v);
-            }
-        }
-        if self.with_filter {
-            head.push_str(",filter");
-        }
-        head.push('\n');
+        let head = self.layout.header() + "\n";
         self.out.write_all(head.as_bytes()).map_err(write_err(&self.file))
     }
 
-    fn fields(line: &mut String, index: &[Option<usize>], o: &Output) {
-        let (e, position) = (&o.estimate, &o.position);
-        for v in [
-            position.lat_deg,
-            position.lon_deg,
-            e.east_m,
-            e.north_m,
-            e.yaw_rad,
-            e.speed_mps,
-            e.yaw_rate_radps,
-            e.radius_left_m,
-            e.radius_right_m,
-        ] {
-            num(line, v);
-        }
-        line.push_str(if e.gnss_used { ",1" } else { ",0" });
-        num(line, e.gyro_scale.unwrap_or(f64::NAN));
-        num(line, e.gyro_bias_radps.unwrap_or(f64::NAN));
-        num(line, e.track_and_sigma_m.map_or(f64::NAN, |t| t.0));
-        let variances = o.state.variances();
-        for i in index {
-            num(line, i.and_then(|i| variances.get(i).copied()).unwrap_or(f64::NAN));
-        }
-    }
-
     /// Write one estimate of `kind` (its east/north in the frame at `output.origin`, which the
-    /// first row's origin line names); in a smoothed file, `forward` is the forward estimate of
-    /// the same epoch (empty fields without one).
+    /// row's origin columns name); in a smoothed file, `forward` is the forward estimate of the
+    /// same epoch (empty fields without one).
     pub fn write(
         &mut self,
         kind: FilterKind,
@@ -174,32 +299,34 @@ impl<W: Write> EstimateCsv<W> {
         forward: Option<&Output>,
     ) -> Result<(), Error> {
         if !self.started {
-            self.start(Some(output.origin))?;
+            self.start()?;
         }
-        let Some(k) = self.index.iter().position(|(k, _)| *k == kind) else {
+        let mut line = core::mem::take(&mut self.line);
+        line.clear();
+        let mut first = true;
+        let known = self.layout.row(kind, output, forward, |c| {
+            if !first {
+                line.push(',');
+            }
+            first = false;
+            match c {
+                Cell::Stamp(t) => {
+                    let _ = write!(line, "{t}");
+                }
+                Cell::Time(t) => line.push_str(&iso_utc(t)),
+                Cell::Float(v) => num(&mut line, v),
+                Cell::Bool(Some(b)) => line.push(if b { '1' } else { '0' }),
+                Cell::Bool(None) => {}
+                Cell::Text(t) => line.push_str(t),
+            }
+        });
+        if !known {
+            self.line = line;
             return Err(Error::Write {
                 file: self.file.clone(),
                 topic: None,
                 what: format!("an estimate of {}, which the file has no columns for", kind.name()),
             });
-        };
-        let mut line = core::mem::take(&mut self.line);
-        line.clear();
-        let _ = write!(line, "{}", output.estimate.stamp_ns);
-        Self::fields(&mut line, &self.index[k].1, output);
-        if self.with_forward {
-            match forward {
-                Some(f) => Self::fields(&mut line, &self.index[k].1, f),
-                None => {
-                    for _ in 0..ESTIMATE_COLUMNS.len() - 1 + self.variances.len() {
-                        line.push(',');
-                    }
-                }
-            }
-        }
-        if self.with_filter {
-            line.push(',');
-            line.push_str(kind.name());
         }
         line.push('\n');
         let r = self.out.write_all(line.as_bytes()).map_err(write_err(&self.file));
@@ -210,9 +337,24 @@ impl<W: Write> EstimateCsv<W> {
     /// Flush (writing the header if no row came); the writer back.
     pub fn finish(mut self) -> Result<W, Error> {
         if !self.started {
-            self.start(None)?;
+            self.start()?;
         }
         let file = self.file;
         self.out.into_inner().map_err(|e| Error::Io { file, action: "write", source: e.into_error() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iso_utc_is_the_civil_time_to_the_millisecond() {
+        assert_eq!(iso_utc(0), "1970-01-01T00:00:00.000Z");
+        assert_eq!(iso_utc(1_700_000_000_100_999_999), "2023-11-14T22:13:20.100Z");
+        // Leap day, and the millisecond truncated (not rounded), before 1970 too.
+        assert_eq!(iso_utc(951_782_400_000_000_000), "2000-02-29T00:00:00.000Z");
+        assert_eq!(iso_utc(-1), "1969-12-31T23:59:59.999Z");
+        assert_eq!(iso_utc(1_533_180_079_795_000_000), "2018-08-02T03:21:19.795Z");
     }
 }

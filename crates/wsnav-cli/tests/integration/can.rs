@@ -378,7 +378,7 @@ fn a_drive_across_utc_midnight_runs_as_the_same_drive() {
     assert!(out_m.contains("skipped messages: none"), "{out_m}");
     assert!((position_error(&out, 0) - position_error(&out_m, 0)).abs() < 1e-9);
     let stamps = |c: &str| -> Vec<i64> {
-        c.lines().skip(2).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+        c.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
     };
     let (a, b) = (stamps(&csv), stamps(&csv_m));
     assert_eq!(a.len(), b.len());

@@ -54,10 +54,11 @@ fn drive() -> &'static (PathBuf, PathBuf) {
     })
 }
 
+/// A CSV's leading `#` line (truth files; empty for estimates, which have none), header and rows.
 fn read_csv(path: &Path) -> (String, Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let comment = lines.next().unwrap().to_owned();
+    let mut lines = text.lines().peekable();
+    let comment = lines.next_if(|l| l.starts_with('#')).unwrap_or_default().to_owned();
     let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_owned).collect();
     let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
     (comment, header, rows)
@@ -197,7 +198,7 @@ fn simulate_writes_a_ros2_log_and_truth() {
 }
 
 #[test]
-fn run_each_filter_writes_csv_with_origin_line() {
+fn run_each_filter_writes_csv_with_origin_columns() {
     let (log, _) = drive();
     for filter in ["wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"] {
         let csv = temp_path(&format!("run-{filter}.csv"));
@@ -205,11 +206,16 @@ fn run_each_filter_writes_csv_with_origin_line() {
         assert!(out.contains("GNSS fixes used"), "{out}");
         assert!(out.contains("final: radius left"), "{out}");
         let (comment, header, rows) = read_csv(&csv);
-        assert!(comment.starts_with("# origin lat_deg="), "{comment}");
+        assert!(comment.is_empty(), "an estimate CSV has no comment line: {comment}");
         assert_eq!(
             &header[..11],
             wsnav_io::csv::ESTIMATE_COLUMNS[..11].iter().map(|c| (*c).to_owned()).collect::<Vec<_>>()
         );
+        // The origin in every row, the same in all; the time readable beside the stamp.
+        let origin = header.iter().position(|h| h == "origin_lat_deg").unwrap();
+        assert!(rows.iter().all(|r| r[origin] == rows[0][origin] && r[origin].starts_with("37.")), "{:?}", rows[0]);
+        assert_eq!(header[1], "time_utc");
+        assert!(rows[0][1].starts_with("2023-11-14T22:13:2") && rows[0][1].ends_with('Z'), "{:?}", rows[0]);
         assert!(header.contains(&"gyro_scale".to_owned()) && header.contains(&"var_east_m".to_owned()));
         assert!(!header.contains(&"filter".to_owned()));
         // 5 Hz over ~40 s.
@@ -354,8 +360,8 @@ fn a_truncated_log_still_writes_the_csv_and_exits_3() {
     let error_lines: Vec<&str> = err.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(error_lines.len(), 1, "{err}");
     assert!(error_lines[0].contains("truncated.mcap"), "{err}");
-    let (comment, _, rows) = read_csv(&csv);
-    assert!(comment.starts_with("# origin"), "{comment}");
+    let (_, header, rows) = read_csv(&csv);
+    assert!(header.contains(&"origin_lat_deg".to_owned()), "{header:?}");
     assert!(rows.len() > 50, "{} rows", rows.len());
     // Not MCAP at all.
     let junk = temp_path("junk.mcap");
@@ -389,8 +395,8 @@ fn info_and_run_on_the_foreign_fixture() {
         let csv = temp_path(&format!("{name}.csv"));
         let out = ok(&["run", &path, "--filter", "both", "--csv", s(&csv)]);
         assert!(out.contains("no fix"), "the no-fix message is reported as skipped:\n{out}");
-        let (comment, _, rows) = read_csv(&csv);
-        assert!(comment.starts_with("# origin"), "{comment}");
+        let (_, header, rows) = read_csv(&csv);
+        assert!(header.contains(&"origin_lat_deg".to_owned()), "{header:?}");
         assert!(!rows.is_empty());
     }
 }

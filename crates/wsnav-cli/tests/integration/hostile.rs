@@ -183,7 +183,7 @@ pub(crate) fn run(log: &Path, extra: &[&str]) -> (Option<i32>, String, String, V
     let o = cli(&args);
     let (out, err) = text(&o);
     let rows = std::fs::read_to_string(&csv)
-        .map(|t| t.lines().skip(2).map(|l| l.split(',').map(str::to_owned).collect()).collect())
+        .map(|t| t.lines().skip(1).map(|l| l.split(',').map(str::to_owned).collect()).collect())
         .unwrap_or_default();
     (o.status.code(), out, err, rows)
 }
@@ -192,10 +192,11 @@ pub(crate) fn column(rows: &[Vec<String>], header_index: usize) -> Vec<f64> {
     rows.iter().map(|r| r[header_index].parse().unwrap_or(f64::NAN)).collect()
 }
 
-/// East and north are columns 3 and 4; every written position is finite.
+/// Latitude, longitude, east and north are columns 2 to 5 (after `stamp_ns` and `time_utc`);
+/// every written position is finite.
 pub(crate) fn assert_positions_finite(rows: &[Vec<String>], what: &str) {
     assert!(!rows.is_empty(), "{what}: no estimates written");
-    for c in [1, 2, 3, 4] {
+    for c in [2, 3, 4, 5] {
         assert!(column(rows, c).iter().all(|v| v.is_finite()), "{what}: column {c} not finite");
     }
 }
@@ -509,7 +510,7 @@ fn time_backwards_duplicates_gaps_and_clock_jumps_never_break_the_run() {
 
 pub(crate) fn csv_header(log: &Path) -> Vec<String> {
     let t = std::fs::read_to_string(log.with_extension("csv")).unwrap();
-    t.lines().nth(1).unwrap().split(',').map(str::to_owned).collect()
+    t.lines().next().unwrap().split(',').map(str::to_owned).collect()
 }
 
 /// Truth position (lat, lon) at the row whose stamp is nearest `stamp_ns`.
@@ -568,7 +569,7 @@ fn gnss_jumps_of_10_to_100_m_are_gated_and_leave_the_estimate_within_1_m() {
                 .filter(|r| r[filter_col] == filter)
                 .min_by_key(|r| (r[0].parse::<i64>().unwrap() - after).abs())
                 .unwrap();
-            let est = (row[1].parse().unwrap(), row[2].parse().unwrap());
+            let est = (row[2].parse().unwrap(), row[3].parse().unwrap());
             let error = metres_between(est, truth_at(row[0].parse().unwrap()));
             assert!(error < 1.0, "{jump_m} m jump: {filter} is {error:.2} m off 10 s after it");
         }
@@ -624,7 +625,7 @@ fn stalled_or_wrapping_wheels_and_a_stuck_gyro_never_break_the_run() {
         assert_positions_finite(&rows, name);
         let last = rows.iter().rev().find(|r| r.last().unwrap() == "gyro").unwrap();
         let error = metres_between(
-            (last[1].parse().unwrap(), last[2].parse().unwrap()),
+            (last[2].parse().unwrap(), last[3].parse().unwrap()),
             truth_at(last[0].parse().unwrap()),
         );
         assert!(error < 5.0, "{name}: the gyro filter ends {error:.1} m off with GNSS present");
@@ -675,7 +676,7 @@ fn standing_still_for_minutes_does_not_drift() {
                     let t = (r[0].parse::<i64>().unwrap() - start) as f64 * 1e-9;
                     t > stop_s + 2.0 && t < stop_s + 169.0
                 })
-                .map(|r| (r[3].parse().unwrap(), r[4].parse().unwrap()))
+                .map(|r| (r[4].parse().unwrap(), r[5].parse().unwrap()))
                 .collect();
             assert!(during.len() > 1000, "{filter}: {} estimates while stopped", during.len());
             let (e0, n0) = during[0];

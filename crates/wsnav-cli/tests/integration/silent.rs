@@ -63,7 +63,7 @@ fn error_m(row: &[String], truth: &[(i64, f64, f64)]) -> f64 {
     let t: i64 = row[0].parse().unwrap();
     let i = truth.partition_point(|r| r.0 < t).min(truth.len() - 1);
     let j = if i > 0 && (truth[i - 1].0 - t).abs() < (truth[i].0 - t).abs() { i - 1 } else { i };
-    let est = (row[1].parse().unwrap_or(f64::NAN), row[2].parse().unwrap_or(f64::NAN));
+    let est = (row[2].parse().unwrap_or(f64::NAN), row[3].parse().unwrap_or(f64::NAN));
     metres_between(est, (truth[j].1, truth[j].2))
 }
 
@@ -498,7 +498,7 @@ fn a_tuning_value_out_of_bounds_is_an_error_naming_its_range() {
     let conf = config("silent-tuning-max.toml", &text);
     let (code, _, err, rows) = run(&drive().0, &["--config", s(&conf)]);
     assert_eq!(code, Some(0), "{text}{err}");
-    for c in [8, 9] {
+    for c in [9, 10] {
         let radii = column(&rows, c);
         assert!(
             radii.iter().all(|r| r.is_finite() && *r > 0.0),
@@ -546,9 +546,9 @@ fn fixes_without_altitude_are_used_and_the_outputs_say_the_height_is_unknown() {
     let (code, out, err, rows) = run(&path, &["--out", s(&fox)]);
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(number_after(filter_line(&out, "gyro"), "refused "), 0, "{out}");
-    let head = std::fs::read_to_string(path.with_extension("csv")).unwrap();
-    let origin = head.lines().next().unwrap();
-    assert!(origin.ends_with("alt_m=NaN"), "{origin}");
+    let header = csv_header(&path);
+    let alt = header.iter().position(|h| h == "origin_alt_m").unwrap();
+    assert!(rows.iter().all(|r| r[alt].is_empty()), "the origin's height is unknown: {:?}", rows[0]);
     let last = rows_of(&rows, &path, "gyro").last().copied().unwrap().clone();
     assert!(error_m(&last, &truth(&drive().1)) < 0.5);
     let bytes = std::fs::read(&fox).unwrap();
@@ -594,8 +594,8 @@ fn wrapped_wheel_angles_are_unwrapped_and_named() {
     for r in [&rows, &explicit] {
         let (a, b) = (r.last().unwrap(), plain.last().unwrap());
         let d = metres_between(
-            (a[1].parse().unwrap(), a[2].parse().unwrap()),
-            (b[1].parse().unwrap(), b[2].parse().unwrap()),
+            (a[2].parse().unwrap(), a[3].parse().unwrap()),
+            (b[2].parse().unwrap(), b[3].parse().unwrap()),
         );
         assert!(d < 0.01, "{d} m from the unwrapped log's end");
     }
@@ -623,7 +623,7 @@ fn a_stuck_wheel_is_named() {
 /// says so on its summary, and the estimates stay on truth.
 #[test]
 fn a_long_drive_moves_the_plane_and_says_so() {
-    let (log, truth_csv) = (temp_path("silent-highway.mcap"), temp_path("silent-highway.csv"));
+    let (log, truth_csv) = (temp_path("silent-highway.mcap"), temp_path("silent-highway-truth.csv"));
     let o = cli(&[
         "simulate",
         "--scenario",
@@ -661,7 +661,7 @@ fn run_one(log: &Path, filter: &str, extra: &[&str]) -> (Option<i32>, String, BT
     let o = cli(&args);
     let (_, err) = text(&o);
     let body = std::fs::read_to_string(&csv).unwrap_or_default();
-    let mut lines = body.lines().skip(1);
+    let mut lines = body.lines();
     let first = match (lines.next(), lines.next()) {
         (Some(h), Some(r)) => {
             h.split(',').map(str::to_owned).zip(r.split(',').map(|v| v.parse().unwrap_or(f64::NAN))).collect()
@@ -785,7 +785,7 @@ fn a_calibration_the_drive_contradicts_is_reopened_and_named() {
 fn reversing() -> &'static (PathBuf, PathBuf) {
     static DRIVE: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
     DRIVE.get_or_init(|| {
-        let (log, truth_csv) = (temp_path("silent-reversing.mcap"), temp_path("silent-reversing.csv"));
+        let (log, truth_csv) = (temp_path("silent-reversing.mcap"), temp_path("silent-reversing-truth.csv"));
         let o = cli(&[
             "simulate",
             "--scenario",
@@ -902,8 +902,8 @@ fn wrapped_angles_across_a_gap_keep_their_turns_when_declared() {
     assert_eq!(code, Some(0), "{err}");
     let (a, b) = (rows.last().unwrap(), plain.last().unwrap());
     let d = metres_between(
-        (a[1].parse().unwrap(), a[2].parse().unwrap()),
-        (b[1].parse().unwrap(), b[2].parse().unwrap()),
+        (a[2].parse().unwrap(), a[3].parse().unwrap()),
+        (b[2].parse().unwrap(), b[3].parse().unwrap()),
     );
     assert!(d < 0.01, "{d} m from the unwrapped log's end");
 }
@@ -933,8 +933,8 @@ fn wrapped_angles_across_a_gap_keep_their_turns_undeclared() {
     assert_eq!(code, Some(0), "{err}");
     for (a, b) in rows.iter().zip(&plain) {
         let d = metres_between(
-            (a[1].parse().unwrap(), a[2].parse().unwrap()),
-            (b[1].parse().unwrap(), b[2].parse().unwrap()),
+            (a[2].parse().unwrap(), a[3].parse().unwrap()),
+            (b[2].parse().unwrap(), b[3].parse().unwrap()),
         );
         assert!(d < 0.05, "{d} m from the unwrapped log's at {}", a[0]);
     }

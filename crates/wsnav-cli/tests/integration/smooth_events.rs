@@ -42,7 +42,7 @@ fn gap_drive() -> &'static (std::path::PathBuf, std::path::PathBuf) {
 /// Rows of a CSV (after its origin line) as a header and string fields.
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().skip(1);
+    let mut lines = text.lines();
     let header = lines.next().unwrap().split(',').map(str::to_owned).collect();
     (header, lines.map(|l| l.split(',').map(str::to_owned).collect()).collect())
 }
@@ -73,12 +73,16 @@ fn smoothing_writes_the_smoothed_estimates_with_the_forward_ones_beside_them() {
     let (fh, forward_rows) = read_csv(&plain);
     let (sh, rows) = read_csv(&smooth);
     assert_eq!(rows.len(), forward_rows.len());
-    // The header: the plain columns, then fwd_ of each but the stamp, then the filter.
-    assert_eq!(sh[..fh.len() - 1], fh[..fh.len() - 1]);
+    // The header: the plain columns, then fwd_ of each value (not the stamp, the time or the
+    // origin), then the origin and the filter.
+    let values = fh.iter().position(|c| c == "origin_lat_deg").unwrap();
+    assert_eq!(sh[..values], fh[..values]);
+    assert_eq!(sh[sh.len() - 4..], fh[fh.len() - 4..]);
     assert_eq!(sh.last().unwrap(), "filter");
-    for c in &fh[1..fh.len() - 1] {
+    for c in &fh[2..values] {
         assert!(sh.contains(&format!("fwd_{c}")), "fwd_{c} missing: {sh:?}");
     }
+    assert_eq!(sh.len(), fh.len() + values - 2);
     // The fwd_ columns are the forward run's, digit for digit (recording changes nothing), and the
     // smoothed ones differ inside the outage.
     let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap();

@@ -32,7 +32,7 @@ fn the_csv_of_columns_is_the_csv_sinks_byte_for_byte() {
         // Rows by stamp, equal stamps in filter order.
         let text = String::from_utf8(a).unwrap();
         let stamps: Vec<i64> =
-            text.lines().skip(2).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+            text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
         assert!(stamps.windows(2).all(|w| w[0] <= w[1]), "{filters}: rows out of stamp order");
     }
 }
