@@ -152,8 +152,9 @@ pub struct Summary {
     pub outage: Option<GnssOutage>,
     /// The outage table, once the outage has been seen.
     pub metrics: Option<OutageMetrics>,
-    /// Accuracy against ground truth while GNSS was used (outside the outage), with the truth
-    /// as the reference ([`Reference::Truth`]) once a truth sample met an estimate.
+    /// Accuracy against ground truth while GNSS was used (outside the outage; after it, from the
+    /// first fix used again), with the truth as the reference ([`Reference::Truth`]) once a truth
+    /// sample met an estimate.
     pub accuracy: Option<AidedAccuracy>,
     /// The estimate when the outage began.
     pub pre_outage: Option<Estimate>,
@@ -192,6 +193,8 @@ pub struct Session {
     tracker: Option<OutageTracker>,
     /// With truth as the reference: the errors outside the outage.
     accuracy: Option<AccuracyTracker>,
+    /// A GNSS fix was used after the outage ended (GNSS is back in the estimate).
+    reacquired: bool,
     next_output_ns: Option<i64>,
     last_course: Option<(i64, f64)>,
     last_output: Option<(f64, f64)>,
@@ -234,6 +237,7 @@ impl Session {
             options,
             tracker: options.outage.map(OutageTracker::new),
             accuracy: (options.reference == Reference::Truth).then(|| AccuracyTracker::new(options.outage)),
+            reacquired: false,
             next_output_ns: None,
             last_course: None,
             last_output: None,
@@ -342,7 +346,11 @@ impl Session {
                     if is_fix {
                         let f = &mut self.summary.fixes;
                         match outcome {
-                            Outcome::Accepted { .. } | Outcome::Initialised => f.used += 1,
+                            Outcome::Accepted { .. } | Outcome::Initialised => {
+                                f.used += 1;
+                                self.reacquired |=
+                                    self.options.outage.is_some_and(|o| m.stamp_ns >= o.end_ns);
+                            }
                             Outcome::Gated { .. } => f.gated += 1,
                             _ => f.ignored += 1,
                         }
@@ -594,8 +602,9 @@ impl Session {
     }
 
     /// Push a ground-truth pose of the rear-axle centre (used when the reference is
-    /// [`Reference::Truth`]); returns the error when inside the outage. Outside it, the error
-    /// goes into the accuracy while GNSS is used ([`Summary::accuracy`]).
+    /// [`Reference::Truth`]); returns the error when inside the outage. Outside it (after the
+    /// outage, once a fix was used again), the error goes into the accuracy while GNSS is used
+    /// ([`Summary::accuracy`]).
     pub fn push_truth(&mut self, truth: &Truth) -> Option<PoseError> {
         if self.options.reference != Reference::Truth
             || !truth.position.lat_deg.is_finite()
@@ -611,7 +620,10 @@ impl Session {
         let enu = frame.enu_from_geodetic(&Geodetic { alt_m, ..truth.position });
         let pose = Pose { stamp_ns: truth.stamp_ns, east_m: enu.x, north_m: enu.y, yaw_rad: truth.yaw_rad };
         if !inside {
-            if let Some(a) = self.accuracy.as_mut() {
+            // After the outage, from the first fix used again: until then the estimate is
+            // still the outage's.
+            let back = self.reacquired || self.options.outage.is_none_or(|o| truth.stamp_ns < o.end_ns);
+            if let Some(a) = self.accuracy.as_mut().filter(|_| back) {
                 a.push_reference(pose);
             }
             return None;
