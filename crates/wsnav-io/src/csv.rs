@@ -144,7 +144,8 @@ impl EstimateLayout {
             "gnss_used" => CellType::Bool,
             _ => CellType::Float,
         };
-        let mut out: Vec<(String, CellType)> = ESTIMATE_COLUMNS.iter().map(|c| ((*c).to_owned(), ty(c))).collect();
+        let mut out: Vec<(String, CellType)> =
+            ESTIMATE_COLUMNS.iter().map(|c| ((*c).to_owned(), ty(c))).collect();
         out.extend(self.variances.iter().map(|v| (format!("var_{v}"), CellType::Float)));
         if self.with_forward {
             for c in &ESTIMATE_COLUMNS[VALUE_COLUMNS] {
@@ -226,6 +227,78 @@ impl EstimateLayout {
             cell(Cell::Text(kind.name()));
         }
         true
+    }
+}
+
+/// A column of an [`EstimateTable`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum ColumnData {
+    /// Integer nanoseconds (`stamp_ns`, and `time_utc` as the same stamps).
+    Stamps(Vec<i64>),
+    /// Floats, NaN for an empty cell.
+    Floats(Vec<f64>),
+    /// Flags, None for an empty cell.
+    Flags(Vec<Option<bool>>),
+    /// Text (`filter`).
+    Texts(Vec<&'static str>),
+}
+
+/// Estimates as typed columns, the CSV's columns in the CSV's order ([`EstimateLayout`]): what the
+/// CLI's `run --parquet` and Python's `Result.to_parquet` write.
+#[derive(Clone, Debug)]
+pub struct EstimateTable {
+    layout: EstimateLayout,
+    /// `(name, type, values)` per column.
+    pub columns: Vec<(String, CellType, ColumnData)>,
+}
+
+impl EstimateTable {
+    /// An empty table for estimates of `kinds` (see [`EstimateLayout::new`]).
+    pub fn new(kinds: &[FilterKind], smoothed: bool) -> Self {
+        let layout = EstimateLayout::new(kinds, smoothed);
+        let columns = layout
+            .columns()
+            .into_iter()
+            .map(|(name, ty)| {
+                let data = match ty {
+                    CellType::Stamp | CellType::Time => ColumnData::Stamps(Vec::new()),
+                    CellType::Float => ColumnData::Floats(Vec::new()),
+                    CellType::Bool => ColumnData::Flags(Vec::new()),
+                    CellType::Text => ColumnData::Texts(Vec::new()),
+                };
+                (name, ty, data)
+            })
+            .collect();
+        Self { layout, columns }
+    }
+
+    /// Rows.
+    pub fn rows(&self) -> usize {
+        match self.columns.first().map(|c| &c.2) {
+            Some(ColumnData::Stamps(v)) => v.len(),
+            _ => 0,
+        }
+    }
+
+    /// Add one estimate (as [`EstimateCsv::write`] writes a row); false for a kind the table has
+    /// no columns for.
+    pub fn push(&mut self, kind: FilterKind, output: &Output, forward: Option<&Output>) -> bool {
+        let mut i = 0;
+        let columns = &mut self.columns;
+        self.layout.row(kind, output, forward, |c| {
+            if let Some((_, _, data)) = columns.get_mut(i) {
+                match (data, c) {
+                    (ColumnData::Stamps(v), Cell::Stamp(t) | Cell::Time(t)) => v.push(t),
+                    (ColumnData::Floats(v), Cell::Float(x)) => v.push(x),
+                    (ColumnData::Flags(v), Cell::Bool(b)) => v.push(b),
+                    (ColumnData::Flags(v), Cell::Float(_)) => v.push(None),
+                    (ColumnData::Texts(v), Cell::Text(t)) => v.push(t),
+                    (ColumnData::Floats(v), _) => v.push(f64::NAN),
+                    _ => {}
+                }
+            }
+            i += 1;
+        })
     }
 }
 
@@ -347,6 +420,22 @@ impl<W: Write> EstimateCsv<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_table_has_the_csv_columns_and_types() {
+        let table = EstimateTable::new(&[FilterKind::Fused, FilterKind::Gyro], true);
+        let names: Vec<&str> = table.columns.iter().map(|c| c.0.as_str()).collect();
+        let layout = EstimateLayout::new(&[FilterKind::Fused, FilterKind::Gyro], true);
+        assert_eq!(names.join(","), layout.header());
+        assert_eq!(names[..2], ["stamp_ns", "time_utc"]);
+        assert!(names.contains(&"fwd_gnss_used") && names.last() == Some(&"filter"));
+        let ty = |n: &str| table.columns.iter().find(|c| c.0 == n).unwrap().1;
+        assert_eq!(
+            (ty("time_utc"), ty("gnss_used"), ty("fwd_gnss_used")),
+            (CellType::Time, CellType::Bool, CellType::Bool)
+        );
+        assert_eq!(table.rows(), 0);
+    }
 
     #[test]
     fn iso_utc_is_the_civil_time_to_the_millisecond() {

@@ -39,6 +39,9 @@ pub struct Series {
     pub gnss_track: Vec<(f64, f64)>,
     /// Truth in the output frame (with a truth file), points 0.5 m apart.
     pub truth_track: Vec<(f64, f64)>,
+    /// The truth's rear radii over time, `(stamp_ns, left, right)` (m), every 0.5 s, when the
+    /// truth has them (a simulated drive's truth file).
+    pub truth_radii: Vec<(i64, f64, f64)>,
 }
 
 /// Why smoothing gave nothing (the forward estimates were written instead).

@@ -208,6 +208,12 @@ impl FilterThread {
                 if series.truth_track.last().is_none_or(|&(e, n)| (e - p.x).hypot(n - p.y) >= 0.5) {
                     series.truth_track.push((p.x, p.y));
                 }
+                if row.radius_left_m.is_finite()
+                    && row.radius_right_m.is_finite()
+                    && series.truth_radii.last().is_none_or(|r| row.stamp_ns - r.0 >= 500_000_000)
+                {
+                    series.truth_radii.push((row.stamp_ns, row.radius_left_m, row.radius_right_m));
+                }
             }
             if let Some(e) =
                 self.session.push_truth(&Truth { stamp_ns: row.stamp_ns, position, yaw_rad: row.yaw_rad })

@@ -8,7 +8,7 @@ use wsnav_core::geo::Geodetic;
 use wsnav_core::metrics::PoseError;
 use wsnav_core::session::{FilterKind, Output, StateSnapshot};
 use wsnav_core::tyre::TyreEvent;
-use wsnav_io::csv::EstimateCsv;
+use wsnav_io::csv::{EstimateCsv, EstimateTable};
 
 use crate::output::{OutputError, Staged};
 use crate::sink::{Sink, SinkError, SinkEstimate, staged_error};
@@ -222,15 +222,14 @@ pub fn merged_order(stamps: &[&[i64]]) -> Vec<(usize, usize)> {
     out
 }
 
-/// Write filters' columns as the CLI's `--csv` (the same bytes for the same estimates): the
-/// rows of all filters in [`merged_order`], through a staged file.
-pub fn write_csv(path: &Path, filters: &[&FilterColumns]) -> Result<(), SinkError> {
-    let kinds: Vec<FilterKind> = filters.iter().map(|f| f.kind).collect();
-    let smoothed = filters.iter().any(|f| f.forward.is_some());
-    let staged = Staged::create(path).map_err(staged_error)?;
-    let mut csv = EstimateCsv::new(path, staged.file().map_err(staged_error)?, &kinds, smoothed);
+/// Each row of `filters` in [`merged_order`]: `(kind, output, forward)` handed to `row`.
+fn for_each_row(
+    path: &Path,
+    filters: &[&FilterColumns],
+    mut row: impl FnMut(FilterKind, &Output, Option<&Output>) -> Result<(), SinkError>,
+) -> Result<(), SinkError> {
     let stamps: Vec<&[i64]> = filters.iter().map(|f| f.columns.stamp_ns.as_slice()).collect();
-    for (fi, row) in merged_order(&stamps) {
+    for (fi, i) in merged_order(&stamps) {
         let f = filters[fi];
         let origin = f.origin.ok_or_else(|| SinkError::Write {
             file: path.to_path_buf(),
@@ -240,15 +239,39 @@ pub fn write_csv(path: &Path, filters: &[&FilterColumns]) -> Result<(), SinkErro
         let bad = || SinkError::Write {
             file: path.to_path_buf(),
             topic: None,
-            what: format!("{}: row {row} is incomplete (columns of different lengths)", f.kind.name()),
+            what: format!("{}: row {i} is incomplete (columns of different lengths)", f.kind.name()),
         };
-        let output = f.columns.output(f.kind, origin, row).ok_or_else(bad)?;
+        let output = f.columns.output(f.kind, origin, i).ok_or_else(bad)?;
         let forward = match &f.forward {
-            Some(c) => Some(c.output(f.kind, origin, row).ok_or_else(bad)?),
+            Some(c) => Some(c.output(f.kind, origin, i).ok_or_else(bad)?),
             None => None,
         };
-        csv.write(f.kind, &output, forward.as_ref())?;
+        row(f.kind, &output, forward.as_ref())?;
     }
+    Ok(())
+}
+
+/// Write filters' columns as the CLI's `--csv` (the same bytes for the same estimates): the
+/// rows of all filters in [`merged_order`], through a staged file.
+pub fn write_csv(path: &Path, filters: &[&FilterColumns]) -> Result<(), SinkError> {
+    let kinds: Vec<FilterKind> = filters.iter().map(|f| f.kind).collect();
+    let smoothed = filters.iter().any(|f| f.forward.is_some());
+    let staged = Staged::create(path).map_err(staged_error)?;
+    let mut csv = EstimateCsv::new(path, staged.file().map_err(staged_error)?, &kinds, smoothed);
+    for_each_row(path, filters, |kind, output, forward| csv.write(kind, output, forward))?;
     csv.finish()?;
     staged.commit().map_err(|e: OutputError| staged_error(e))
+}
+
+/// Filters' columns as the CSV's typed table ([`EstimateTable`]: the columns `run --parquet`
+/// writes), the rows in [`merged_order`].
+pub fn estimate_table(filters: &[&FilterColumns]) -> Result<EstimateTable, SinkError> {
+    let kinds: Vec<FilterKind> = filters.iter().map(|f| f.kind).collect();
+    let smoothed = filters.iter().any(|f| f.forward.is_some());
+    let mut table = EstimateTable::new(&kinds, smoothed);
+    for_each_row(Path::new("table"), filters, |kind, output, forward| {
+        table.push(kind, output, forward);
+        Ok(())
+    })?;
+    Ok(table)
 }
