@@ -14,6 +14,7 @@ use wsnav_core::session::FilterKind;
 
 use crate::error::RunError;
 use crate::report::{FilterReport, RunReport};
+use crate::verdict::{Score, Verdict};
 
 /// How one log of a fleet ended.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -113,7 +114,8 @@ fn outage_names() -> Vec<String> {
 }
 
 const TEXT: [&str; 8] = ["log", "folder", "path", "vehicle", "filter", "status", "error", "warm_start"];
-const INTS: [&str; 14] = [
+const INTS: [&str; 15] = [
+    "recommended",
     "exit_code",
     "warnings",
     "start_ns",
@@ -167,11 +169,13 @@ impl Summary {
         ] {
             names.push((n.to_owned(), kind_of(n)));
         }
-        for n in FLOATS[..2].iter().chain(&INTS[3..]).chain(&FLOATS[2..]) {
+        for n in FLOATS[..2].iter().chain(&INTS[4..]).chain(&FLOATS[2..]) {
             names.push(((*n).to_owned(), kind_of(n)));
         }
         if with_outage {
             names.extend(outage_names().into_iter().map(|n| (n, 2)));
+            // 1 on the row of the filter the log's verdict recommends (by the outage's error).
+            names.push(("recommended".to_owned(), 1));
         }
         names.push(("wall_s".to_owned(), 2));
         let columns = names
@@ -204,8 +208,10 @@ impl Summary {
             Some(o) if !o.filters.is_empty() => o.filters.iter().map(Some).collect(),
             _ => vec![None],
         };
+        let verdict = run.report.and_then(RunReport::verdict).map(|v| v.kind);
         for f in filters {
-            let row = Row::of(run, f, self.with_outage);
+            let mut row = Row::of(run, f, self.with_outage);
+            row.recommended = verdict.map(|k| f.is_some_and(|f| f.kind() == k));
             for c in &mut self.columns {
                 match &mut c.values {
                     Values::Text(v) => v.push(row.text(&c.name)),
@@ -257,6 +263,8 @@ struct Row<'a> {
     run: &'a LogRun<'a>,
     filter: Option<&'a FilterReport>,
     outage: Vec<(String, f64)>,
+    /// This row's filter is the log's verdict (None: the log has none).
+    recommended: Option<bool>,
 }
 
 impl<'a> Row<'a> {
@@ -265,7 +273,7 @@ impl<'a> Row<'a> {
             (true, Some(m)) => m.fields().iter().map(|(n, x)| (format!("outage_{n}"), *x)).collect(),
             _ => Vec::new(),
         };
-        Self { run, filter, outage }
+        Self { run, filter, outage, recommended: None }
     }
 
     fn calibration(&self) -> Option<&Calibration> {
@@ -313,6 +321,7 @@ impl<'a> Row<'a> {
                 _ => 0,
             })),
             "warnings" => n(self.run.warnings as u64),
+            "recommended" => self.recommended.map(i64::from),
             "start_ns" => o.and_then(|o| o.span_ns).map(|s| s.0),
             "messages" => o.and_then(|o| n(o.read.values().sum())),
             "estimates" => s.and_then(|s| n(s.estimates)),
@@ -359,14 +368,16 @@ impl<'a> Row<'a> {
 }
 
 impl Summary {
-    fn text_at(&self, name: &str, row: usize) -> Option<&str> {
+    /// The text of column `name` at `row` (None: empty, or not a text column).
+    pub fn text_at(&self, name: &str, row: usize) -> Option<&str> {
         match self.column(name).map(|c| &c.values) {
             Some(Values::Text(v)) => v.get(row)?.as_deref(),
             _ => None,
         }
     }
 
-    fn float_at(&self, name: &str, row: usize) -> Option<f64> {
+    /// The number of column `name` at `row` (integers as floats; None: empty, or text).
+    pub fn float_at(&self, name: &str, row: usize) -> Option<f64> {
         match self.column(name).map(|c| &c.values) {
             Some(Values::Float(v)) => v.get(row).copied().flatten(),
             Some(Values::Int(v)) => v.get(row).copied().flatten().map(|x| x as f64),
@@ -462,8 +473,141 @@ impl Summary {
                 })
             });
         }
+        if self.with_outage {
+            let verdicts = self.vehicle_verdicts();
+            let medians: Vec<Option<f64>> = keys
+                .iter()
+                .map(|(v, f)| {
+                    let verdict =
+                        verdicts.iter().find(|(name, _)| name == v).and_then(|(_, x)| x.as_ref())?;
+                    verdict.value_of(FilterKind::from_name(f)?).filter(|x| x.is_finite())
+                })
+                .collect();
+            let recommended: Vec<Option<i64>> = keys
+                .iter()
+                .map(|(v, f)| {
+                    let verdict =
+                        verdicts.iter().find(|(name, _)| name == v).and_then(|(_, x)| x.as_ref())?;
+                    Some(i64::from(verdict.kind.name() == f))
+                })
+                .collect();
+            t.columns.push(Column {
+                name: "outage_position_error_pct_median".into(),
+                values: Values::Float(medians),
+            });
+            t.columns.push(Column { name: "recommended".into(), values: Values::Int(recommended) });
+        }
         t
     }
+
+    /// Each vehicle's verdict (by name), by the median over its drives that ran through of each
+    /// filter's outage error (% of the distance driven without GNSS); None for a vehicle without
+    /// an outage figure, and for every vehicle without an outage.
+    pub fn vehicle_verdicts(&self) -> Vec<(String, Option<Verdict>)> {
+        let mut groups: BTreeMap<String, Vec<(String, Vec<f64>)>> = BTreeMap::new();
+        for r in 0..self.rows() {
+            let (Some(v), Some(f), Some("ok")) =
+                (self.text_at("vehicle", r), self.text_at("filter", r), self.text_at("status", r))
+            else {
+                continue;
+            };
+            let filters = groups.entry(v.to_owned()).or_default();
+            let i = filters.iter().position(|(name, _)| name == f).unwrap_or_else(|| {
+                filters.push((f.to_owned(), Vec::new()));
+                filters.len() - 1
+            });
+            if let Some(x) = self.float_at("outage_position_error_pct", r) {
+                filters[i].1.push(x);
+            }
+        }
+        groups
+            .into_iter()
+            .map(|(v, filters)| {
+                let scores: Vec<Score> = filters
+                    .into_iter()
+                    .filter_map(|(f, x)| {
+                        Some(Score { kind: FilterKind::from_name(&f)?, value: median(x).unwrap_or(f64::NAN) })
+                    })
+                    .collect();
+                let verdict = if self.with_outage {
+                    Verdict::new(&scores, VEHICLE_FIGURE, " %", FLEET_REFERENCE)
+                } else {
+                    None
+                };
+                (v, verdict)
+            })
+            .collect()
+    }
+
+    /// The verdict of each log (in the summary's order), by its outage's error at the end against
+    /// the withheld GNSS fixes ([`crate::verdict::of_run`]): `(log, filter recommended or None)`.
+    pub fn log_verdicts(&self) -> Vec<(String, Option<FilterKind>)> {
+        let mut out: Vec<(String, Option<FilterKind>)> = Vec::new();
+        for r in 0..self.rows() {
+            let Some(log) = self.text_at("log", r) else { continue };
+            if out.last().is_none_or(|(l, _)| l != log) {
+                out.push((log.to_owned(), None));
+            }
+            if self.float_at("recommended", r) == Some(1.0)
+                && let (Some(last), Some(f)) = (out.last_mut(), self.text_at("filter", r))
+            {
+                last.1 = FilterKind::from_name(f);
+            }
+        }
+        out
+    }
+
+    /// The verdict over a set of this summary's rows (the whole fleet: every log that ran), by
+    /// the median of each filter's outage error (% of distance); None without an outage.
+    pub fn verdict(&self) -> Option<Verdict> {
+        if !self.with_outage {
+            return None;
+        }
+        let mut by_filter: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+        let mut order: Vec<String> = Vec::new();
+        let mut logs = std::collections::BTreeSet::new();
+        for r in 0..self.rows() {
+            let (Some(f), Some("ok")) = (self.text_at("filter", r), self.text_at("status", r)) else {
+                continue;
+            };
+            if !order.iter().any(|o| o == f) {
+                order.push(f.to_owned());
+            }
+            if let Some(x) = self.float_at("outage_position_error_pct", r) {
+                by_filter.entry(f.to_owned()).or_default().push(x);
+                logs.insert(self.text_at("log", r).unwrap_or_default().to_owned());
+            }
+        }
+        let scores: Vec<Score> = order
+            .iter()
+            .filter_map(|f| {
+                let value = median(by_filter.get(f).cloned().unwrap_or_default()).unwrap_or(f64::NAN);
+                Some(Score { kind: FilterKind::from_name(f)?, value })
+            })
+            .collect();
+        let figure = format!(
+            "median over {} logs of the position error at the outage's end, % of the distance driven without GNSS,",
+            logs.len()
+        );
+        Verdict::new(&scores, &figure, " %", FLEET_REFERENCE)
+    }
+}
+
+/// What a vehicle's verdict ranks (`vehicles.csv`'s `recommended`).
+pub const VEHICLE_FIGURE: &str = "median over its drives of the position error at the outage's end, % of the distance driven without GNSS,";
+
+/// What a fleet's figures are scored against (a fleet has no truth file).
+pub const FLEET_REFERENCE: &str = "against the withheld GNSS fixes";
+
+/// The median of `v` (None when empty).
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
 }
 
 /// The logs a fleet runs: files as given; a directory's entries named `*.mcap` in name order

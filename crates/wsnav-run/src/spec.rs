@@ -433,7 +433,7 @@ pub struct RunOption {
 
 /// The options every face takes, in one table: the CLI's flags and Python's keywords are
 /// checked against it (a test), so that they share names, units and defaults.
-pub const OPTIONS: [RunOption; 10] = [
+pub const OPTIONS: [RunOption; 12] = [
     RunOption { spec: "filters", cli: "--filter", python: "filter", unit: "", default: "default" },
     RunOption { spec: "config", cli: "--config", python: "config", unit: "", default: "-" },
     RunOption { spec: "outage", cli: "--gnss-outage", python: "gnss_outage_s", unit: "s", default: "-" },
@@ -450,6 +450,14 @@ pub const OPTIONS: [RunOption; 10] = [
     RunOption { spec: "smooth", cli: "--smooth", python: "smooth", unit: "", default: "false" },
     RunOption { spec: "tyre_events", cli: "--events", python: "events", unit: "", default: "false" },
     RunOption { spec: "outputs.csv", cli: "--csv", python: "csv", unit: "", default: "-" },
+    RunOption {
+        spec: "outputs.others (parquet)",
+        cli: "--parquet",
+        python: "parquet",
+        unit: "",
+        default: "-",
+    },
+    RunOption { spec: "collect_series (report)", cli: "--report", python: "report", unit: "", default: "-" },
 ];
 
 #[cfg(test)]

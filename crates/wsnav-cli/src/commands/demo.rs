@@ -4,7 +4,9 @@
 
 use std::path::PathBuf;
 
-use wsnav_cli::report::{Calibration, FilterReport, Report, paper_numbers, white_noise_sigma};
+use wsnav_cli::report::{
+    Calibration, FilterReport, Report, paper_numbers, white_noise_label, white_noise_sigma,
+};
 use wsnav_core::Tuning;
 use wsnav_core::geo::EnuFrame;
 use wsnav_core::measurement::Measurement;
@@ -28,7 +30,8 @@ pub struct Args {
     /// scenario's (a quicker look, not the paper's protocol).
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
-    /// Write the table (Markdown, JSON) and SVG plots into this directory.
+    /// Write the report into this directory: index.html (the verdict, the table and every plot
+    /// on one page, for a browser), table.md, table.json and one SVG per plot.
     #[arg(long)]
     pub report: Option<PathBuf>,
 }
@@ -53,12 +56,24 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
         title: format!("{} (seed {})", scenario.name(), args.seed),
         reference: "truth".to_owned(),
         outage_ns: Some((outage.start_ns, outage.end_ns)),
+        t0_ns: drive.measurements.first().map(|m| m.stamp_ns),
         truth_calibration: Some(Calibration {
             radius_left_m: sim.vehicle.radius_left_m,
             radius_right_m: sim.vehicle.radius_right_m,
             gyro_scale: Some(sim.gyro.scale),
             gyro_bias_radps: Some(sim.gyro.bias_radps),
         }),
+        lead: vec![
+            format!(
+                "the simulated {} drive (seed {}), {:.0} s, {:.0} m; the paper's protocol: calibrated with GNSS for {start_s:.0} s, then GNSS removed in software until {:.0} s before the end",
+                scenario.name(),
+                args.seed,
+                drive.duration_s(),
+                drive.distance_m(),
+                -end_s
+            ),
+            "every filter, scored against the simulator's ground truth".to_owned(),
+        ],
         ..Report::default()
     };
     for r in results {
@@ -67,16 +82,14 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
             report.outage_summary = r.metrics.map(|m| (m.duration_s, m.path_length_m));
         }
         report.filters.push(FilterReport {
-            kind: r.kind,
             metrics: r.metrics,
+            accuracy: r.summary.accuracy,
             paper: paper_numbers(scenario.name(), r.kind),
             calibration_at_outage: r.pre_outage_estimate.as_ref().map(Calibration::of),
             calibration_final: r.final_estimate.as_ref().map(Calibration::of),
             estimates: if collect { r.estimates } else { Vec::new() },
             errors: if collect { r.errors } else { Vec::new() },
-            smoothed_errors: Vec::new(),
-            forward_errors: Vec::new(),
-            events: Vec::new(),
+            ..FilterReport::new(r.kind)
         });
     }
     print!("{}", report.table_text());
@@ -87,6 +100,13 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
             if let Measurement::GnssFix(f) = m.value {
                 let p = frame.enu_from_geodetic(&f.position);
                 report.gnss_track.push((p.x, p.y));
+            }
+        }
+        let mut last_ns = i64::MIN;
+        for t in &drive.truth {
+            if t.stamp_ns - last_ns >= 500_000_000 {
+                report.truth_radii.push((t.stamp_ns, t.radius_left_m, t.radius_right_m));
+                last_ns = t.stamp_ns;
             }
         }
         report.truth_track = drive
@@ -107,12 +127,12 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
         );
         report.white_noise_label = white_noise_label(sim.ticks_per_rev, sim.wheel_rate_hz);
         let files = wsnav_cli::plot::write_report(&report, dir)?;
-        eprintln!("report: {} files in {}", files.len(), dir.display());
+        eprintln!(
+            "report: {} files in {} (open {} in a browser)",
+            files.len(),
+            dir.display(),
+            dir.join("index.html").display()
+        );
     }
     Ok(())
-}
-
-/// The legend of the white-noise curve.
-pub fn white_noise_label(ticks_per_rev: u32, rate_hz: f64) -> String {
-    format!("white-noise 1-sigma, eq. 15 ({ticks_per_rev} ticks/rev at {rate_hz:.0} Hz)")
 }

@@ -156,9 +156,12 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
     };
-    for (option, file) in [("--csv", &args.csv), ("--out", &args.out), ("--report", &args.report)]
-        .into_iter()
-        .chain([("--calibration-out", &args.calibration_out), ("--events", &args.events)])
+    for (option, file) in
+        [("--csv", &args.csv), ("--out", &args.out), ("--report", &args.report)].into_iter().chain([
+            ("--calibration-out", &args.calibration_out),
+            ("--events", &args.events),
+            ("--parquet", &args.parquet),
+        ])
     {
         inside(Path::new("."), option, file.as_ref())?;
     }
@@ -277,6 +280,10 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     if vehicles.rows() > 0 {
         write("vehicles.csv", &vehicles.csv_bytes())?;
     }
+    let title = out_dir
+        .file_name()
+        .map_or_else(|| out_dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+    write("index.html", wsnav_cli::report::fleet_page(&summary, &vehicles, &title).render().as_bytes())?;
     #[cfg(feature = "parquet")]
     {
         let metadata = vec![
@@ -330,6 +337,18 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
             vehicles.rows()
         );
     }
+    match summary.verdict() {
+        Some(v) => println!("verdict: {v}"),
+        None => {
+            println!("verdict: none (give --gnss-outage START:END: only an outage tells the filters apart)")
+        }
+    }
+    for (vehicle, v) in summary.vehicle_verdicts() {
+        if let Some(v) = v {
+            println!("  {vehicle}: {v}");
+        }
+    }
+    println!("report: {} (open it in a browser)", out_dir.join("index.html").display());
     for d in &done {
         if d.plan.folder != d.plan.stem {
             println!(
@@ -494,9 +513,12 @@ fn run_log(args: &Args, out_dir: &Path, plan: Plan, warm: &mut Option<WarmChain>
         a.report = inside(&dir, "--report", args.report.as_ref())?;
         a.calibration_out = inside(&dir, "--calibration-out", args.calibration_out.as_ref())?;
         a.events = inside(&dir, "--events", args.events.as_ref())?;
+        a.parquet = inside(&dir, "--parquet", args.parquet.as_ref())?;
         let spec =
             super::run::spec_of(&a, Preset { config: Some((config, note)), warm_start, inline: true })?;
-        let report = super::run::execute(Context { progress: false }, &spec)?;
+        let mut tables = super::run::Tables::of(&a);
+        let report = super::run::execute(Context { progress: false }, &spec, &mut tables)?;
+        tables.write(&a, &spec, &report)?;
         Ok((spec, a, report))
     })();
     match result {

@@ -7,8 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use wsnav_cli::report::{Calibration, FilterReport, Report, white_noise_sigma};
-use wsnav_io::source::Sensor;
+use wsnav_cli::report::Report;
 use wsnav_run::spec::{ConfigSource, FilterChoice, OutageSpec, WarmStart, parse_time_offset, resolve_config};
 use wsnav_run::{Input, RunReport, RunSpec};
 
@@ -40,21 +39,27 @@ pub struct Args {
     /// separated by commas; default: both when the log has a gyro, else wheelspeed.
     #[arg(long)]
     pub filter: Option<String>,
-    /// Vehicle, topic and tuning configuration (TOML; keys in docs/config.md); wins over a
-    /// `<stem>.toml` beside the log.
+    /// Vehicle, topic and tuning configuration (TOML): every key, its unit and default are in
+    /// docs/config.md. Wins over a `<stem>.toml` beside the log.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Remove GNSS from START to END seconds after the first sensor header stamp; a negative
     /// END counts back from the end of the log (e.g. 150:-5).
     #[arg(long, value_name = "START:END", allow_hyphen_values = true)]
     pub gnss_outage: Option<String>,
-    /// Write estimates as CSV (ENU origin on the leading `#` line).
+    /// Write estimates as CSV (a header row, then one row per estimate: stamp_ns, time_utc,
+    /// ..., the ENU origin in origin_lat_deg/origin_lon_deg/origin_alt_m; see docs/cli.md).
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Write estimates as Parquet: the CSV's columns, typed (time_utc a UTC timestamp,
+    /// gnss_used boolean, empty cells null); pandas.read_parquet reads it.
+    #[arg(long, value_name = "FILE.parquet")]
+    pub parquet: Option<PathBuf>,
     /// Write estimates as MCAP for Foxglove (LocationFix, PoseInFrame, wsnav estimate).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Write the table (Markdown, JSON) and SVG plots into this directory.
+    /// Write the report into this directory: index.html (the verdict, the table and every plot
+    /// on one page, for a browser), table.md, table.json and one SVG per plot.
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Ground truth CSV (as `simulate --truth` writes it, or any with a time and a position
@@ -140,6 +145,14 @@ pub fn spec_of(args: &Args, preset: Preset) -> anyhow::Result<RunSpec> {
     spec.outputs.foxglove.clone_from(&args.out);
     spec.outputs.events.clone_from(&args.events);
     spec.outputs.calibration.clone_from(&args.calibration_out);
+    if let Some(p) = &args.parquet {
+        if cfg!(not(feature = "parquet")) {
+            return Err(
+                UsageError("--parquet: this wsnav-cli was built without the parquet feature".into()).into()
+            );
+        }
+        spec.outputs.others.push(("--parquet".to_owned(), p.clone()));
+    }
     if let Some(dir) = &args.report {
         for name in wsnav_cli::plot::REPORT_FILES {
             spec.outputs.others.push(("--report".to_owned(), dir.join(name)));
@@ -152,14 +165,61 @@ pub fn spec_of(args: &Args, preset: Preset) -> anyhow::Result<RunSpec> {
 pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     super::fleet::refuse_fleet_options(args)?;
     let spec = spec_of(args, Preset::default())?;
-    let report = execute(ctx, &spec)?;
+    let mut tables = Tables::of(args);
+    let report = execute(ctx, &spec, &mut tables)?;
+    tables.write(args, &spec, &report)?;
     finish(&report, &spec, args, true)
 }
 
-/// Run a spec through the engine, with a progress bar on a terminal.
-pub fn execute(ctx: Context, spec: &RunSpec) -> anyhow::Result<RunReport> {
+/// The outputs the CLI writes itself from the run's estimates (`--parquet`).
+#[derive(Debug, Default)]
+pub struct Tables {
+    #[cfg(feature = "parquet")]
+    parquet: Option<wsnav_cli::parquet::ParquetSink>,
+}
+
+impl Tables {
+    /// The sinks `args` asks for.
+    pub fn of(args: &Args) -> Self {
+        #[cfg(feature = "parquet")]
+        {
+            Self { parquet: args.parquet.as_ref().map(|_| wsnav_cli::parquet::ParquetSink::default()) }
+        }
+        #[cfg(not(feature = "parquet"))]
+        {
+            let _ = args;
+            Self {}
+        }
+    }
+
+    fn sinks(&mut self) -> Vec<&mut dyn wsnav_run::Sink> {
+        let mut out: Vec<&mut dyn wsnav_run::Sink> = Vec::new();
+        #[cfg(feature = "parquet")]
+        if let Some(p) = self.parquet.as_mut() {
+            out.push(p);
+        }
+        out
+    }
+
+    /// Write them after the run (not when it estimated nothing, as the CSV is not).
+    pub fn write(&self, args: &Args, spec: &RunSpec, report: &RunReport) -> anyhow::Result<()> {
+        #[cfg(feature = "parquet")]
+        if let (Some(sink), Some(path)) = (&self.parquet, &args.parquet)
+            && report.nothing_estimated().is_none()
+        {
+            sink.write(path, spec)?;
+        }
+        #[cfg(not(feature = "parquet"))]
+        let _ = (args, spec, report);
+        Ok(())
+    }
+}
+
+/// Run a spec through the engine, with a progress bar on a terminal, `tables` among its sinks.
+pub fn execute(ctx: Context, spec: &RunSpec, tables: &mut Tables) -> anyhow::Result<RunReport> {
     let mut bar = progress_bar(ctx);
-    Ok(wsnav_run::run(spec, &mut [], &mut *bar)?)
+    let mut sinks = tables.sinks();
+    Ok(wsnav_run::run(spec, &mut sinks, &mut *bar)?)
 }
 
 /// After a run: the summary (stdout, when `print`), the warnings (stderr), the table, the report
@@ -174,7 +234,9 @@ pub fn finish(report: &RunReport, spec: &RunSpec, args: &Args, print: bool) -> a
     }
     let table =
         build_report(report, spec, args.log.as_deref().or(args.can.as_deref()).or(args.nmea.as_deref()));
-    if print && !table.filters.iter().all(|f| f.metrics.is_none()) {
+    // The table when there is one (an outage, or truth); a run without either says so in its
+    // report directory, not on every plain run's stdout.
+    if print && table.no_table_text().is_none() {
         println!();
         print!("{}", table.table_text());
     }
@@ -182,7 +244,12 @@ pub fn finish(report: &RunReport, spec: &RunSpec, args: &Args, print: bool) -> a
         let files = wsnav_cli::plot::write_report(&table, dir)
             .with_context(|| format!("cannot write the report into {}", dir.display()))?;
         if print {
-            eprintln!("report: {} files in {}", files.len(), dir.display());
+            eprintln!(
+                "report: {} files in {} (open {} in a browser)",
+                files.len(),
+                dir.display(),
+                dir.join("index.html").display()
+            );
         }
     }
     if print {
@@ -199,70 +266,8 @@ pub fn finish(report: &RunReport, spec: &RunSpec, args: &Args, print: bool) -> a
     })
 }
 
-/// The report (table and plots) of a run.
+/// The report (verdict, table and plots) of a run.
 pub fn build_report(o: &RunReport, spec: &RunSpec, input: Option<&Path>) -> Report {
     let input = input.map(Path::to_path_buf).unwrap_or_default();
-    let title =
-        input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned());
-    let mut report = Report {
-        title,
-        reference: if spec.truth.is_some() { "truth" } else { "GNSS" }.to_owned(),
-        outage_ns: o.outage.map(|w| (w.start_ns, w.end_ns)),
-        ..Report::default()
-    };
-    for f in &o.filters {
-        let s = &f.summary;
-        report.gyro_noise = report.gyro_noise.or(s.gyro_noise);
-        if report.outage_summary.is_none() {
-            report.outage_summary = s.metrics.map(|m| (m.duration_s, m.path_length_m));
-        }
-        if report.truth_calibration.is_none() {
-            report.truth_calibration =
-                f.truth_last.filter(|t| t.radius_left_m.is_finite()).map(|t| Calibration {
-                    radius_left_m: t.radius_left_m,
-                    radius_right_m: t.radius_right_m,
-                    gyro_scale: None,
-                    gyro_bias_radps: None,
-                });
-        }
-        let series = f.series.clone().unwrap_or_default();
-        let smoothed = f.smoothing.as_ref().and_then(|s| s.errors.clone()).unwrap_or_default();
-        report.filters.push(FilterReport {
-            kind: s.kind,
-            metrics: s.metrics,
-            paper: None,
-            calibration_at_outage: s.pre_outage.as_ref().map(Calibration::of),
-            calibration_final: s.last.as_ref().map(Calibration::of),
-            estimates: series.estimates,
-            errors: series.errors,
-            smoothed_errors: smoothed.0,
-            forward_errors: smoothed.1,
-            events: f.events.iter().map(|e| wsnav_io::events::event_text(s.kind.name(), e)).collect(),
-        });
-    }
-    if let Some(f) = o.filters.first() {
-        if let Some(series) = &f.series {
-            report.gnss_track.clone_from(&series.gnss_track);
-            report.truth_track.clone_from(&series.truth_track);
-        }
-        let rate = o.info.channel_of(Sensor::Wheels).and_then(wsnav_io::source::ChannelInfo::rate_hz);
-        if let (Some(outage), Some(rate), Some((a, b))) = (o.outage, rate, o.span_ns) {
-            let duration_s = (b - a) as f64 * 1e-9;
-            let vehicle = &spec.config.filter.vehicle;
-            let mean_radps = f.summary.distance_m / duration_s / vehicle.wheel_radius_m;
-            let tick = spec.config.filter.tuning.wheel_tick_rad;
-            report.white_noise_sigma = white_noise_sigma(
-                tick,
-                rate,
-                mean_radps,
-                vehicle.wheel_radius_m,
-                vehicle.track_m,
-                outage.duration_s(),
-                40,
-            );
-            let ticks = (core::f64::consts::TAU / tick).round() as u32;
-            report.white_noise_label = super::demo::white_noise_label(ticks, rate);
-        }
-    }
-    report
+    Report::from_run(o, spec, &wsnav_cli::report::title_of(&input))
 }

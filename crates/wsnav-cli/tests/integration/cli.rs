@@ -123,6 +123,22 @@ fn check_report(dir: &Path, filters: usize) {
         serde_json::from_str(&std::fs::read_to_string(dir.join("table.json")).unwrap()).unwrap();
     assert_eq!(json["filters"].as_array().unwrap().len(), filters);
     assert!(json["filters"][0]["metrics"]["position_error_m"].is_number(), "{json}");
+    assert!(json["verdict"]["filter"].is_string(), "a verdict: {json}");
+    assert!(md.contains("**Verdict:** use "), "{md}");
+    // One self-contained page: every chart inline, nothing fetched, no script.
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    for id in ["verdict", "results", "trajectory", "outage", "calibration", "tyres"] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "index.html has no #{id}");
+    }
+    assert!(html.matches("<svg").count() >= 6, "the charts are inline");
+    let outside = html.replace("xmlns=\"http://www.w3.org/2000/svg\"", "").replace("url(#", "");
+    for bad in ["<script", "<link", "src=", "http://", "https://", "url("] {
+        assert!(!outside.contains(bad), "index.html has '{bad}'");
+    }
+    for term in ["Position Error (m)", "% Error (heading)", "path length"] {
+        assert!(html.contains(term), "index.html does not define '{term}'");
+    }
 }
 
 #[test]
@@ -213,7 +229,11 @@ fn run_each_filter_writes_csv_with_origin_columns() {
         );
         // The origin in every row, the same in all; the time readable beside the stamp.
         let origin = header.iter().position(|h| h == "origin_lat_deg").unwrap();
-        assert!(rows.iter().all(|r| r[origin] == rows[0][origin] && r[origin].starts_with("37.")), "{:?}", rows[0]);
+        assert!(
+            rows.iter().all(|r| r[origin] == rows[0][origin] && r[origin].starts_with("37.")),
+            "{:?}",
+            rows[0]
+        );
         assert_eq!(header[1], "time_utc");
         assert!(rows[0][1].starts_with("2023-11-14T22:13:2") && rows[0][1].ends_with('Z'), "{:?}", rows[0]);
         assert!(header.contains(&"gyro_scale".to_owned()) && header.contains(&"var_east_m".to_owned()));
@@ -267,6 +287,29 @@ fn run_both_with_outputs_outage_and_report() {
     assert!(topics.iter().any(|t| t.contains("wheelspeed")) && topics.iter().any(|t| t.contains("gyro")));
     assert!(summary.stats.unwrap().message_count > 500);
     check_report(&dir, 2);
+}
+
+#[test]
+fn run_parquet_writes_the_csv_columns_typed() {
+    let (log, _) = drive();
+    let (csv, pq) = (temp_path("pq.csv"), temp_path("pq.parquet"));
+    ok(&["run", s(log), "--filter", "both", "--gnss-outage", "20:-5", "--csv", s(&csv), "--parquet", s(&pq)]);
+    let bytes = std::fs::read(&pq).unwrap();
+    assert!(bytes.starts_with(b"PAR1") && bytes.ends_with(b"PAR1"), "a Parquet file");
+    // The column names are in the footer's schema, in the CSV's order (tests/test_export.py
+    // reads the values back with pyarrow against the CSV and Result.to_parquet).
+    let (_, header, _) = read_csv(&csv);
+    let text = String::from_utf8_lossy(&bytes);
+    let mut at = 0;
+    for name in &header {
+        let found = text[at..].find(name.as_str()).unwrap_or_else(|| panic!("no column {name} in order"));
+        at += found + name.len();
+    }
+    // Without the estimates (GNSS withheld everywhere) no file, as for the CSV.
+    let none = temp_path("none.parquet");
+    let o = cli(&["run", s(log), "--gnss-outage", "0:-0.001", "--parquet", s(&none)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!none.exists());
 }
 
 #[test]

@@ -213,9 +213,10 @@ fn the_summary_columns() {
         gyro_scale,gyro_scale_sigma,gyro_bias_radps,gyro_bias_sigma_radps,track_m,track_sigma_m,gnss_latency_s,gnss_latency_sigma_s,\
         time_offset_s,outage_position_error_m,outage_position_error_rate_mps,outage_position_error_pct,\
         outage_heading_error_rad,outage_heading_error_rate_radps,outage_heading_error_pct,outage_duration_s,\
-        outage_path_length_m,outage_heading_change_rad,wall_s";
+        outage_path_length_m,outage_heading_change_rad,recommended,wall_s";
     assert_eq!(header.join(","), expected);
     assert_eq!(rows.len(), 2);
+    assert_eq!(rows.iter().filter(|r| r["recommended"] == "1").count(), 1, "one filter recommended per log");
     for r in &rows {
         assert_eq!(r["status"], "ok");
         assert!((num(r, "duration_s") - 30.0).abs() < 0.1);
