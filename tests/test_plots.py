@@ -80,7 +80,7 @@ def test_trajectory_two_filters_share_gnss_and_truth_and_show_the_error(garage: 
     plt.close(fig)
 
 
-def test_a_long_straight_drive_is_not_a_hairline() -> None:
+def test_a_long_straight_drive_keeps_equal_scales_and_shows_its_error_below() -> None:
     n = 6000  # 60 s at 100 Hz, 10 m/s due east
     t = np.arange(n, dtype=np.int64) * 10_000_000
     angle = np.arange(n) * 0.1 / 0.31
@@ -93,9 +93,13 @@ def test_a_long_straight_drive_is_not_a_hairline() -> None:
         fix_stamp_ns=t[k], fix_lat_deg=np.full(k.size, lat0), fix_lon_deg=lon,
         velocity_stamp_ns=t[k], velocity_east_mps=np.full(k.size, 10.0), velocity_north_mps=np.zeros(k.size),
     )
-    r = wsnav.run(d, gnss_outage_s=(30, -5))
+    r = wsnav.run(d, filter="wheelspeed", gnss_outage_s=(30, -5))
     fig = wsnav.plot.trajectory(r, d)
-    assert fig.axes[0].get_aspect() == "auto"
+    # A metre is a metre on both axes (else a lateral error looks 25x larger on a slide); the
+    # error panel below says how large the error is.
+    track, err = fig.axes
+    assert track.get_aspect() == 1.0
+    assert [line.get_label() for line in err.get_lines()] == [r.filter]
     plt.close(fig)
 
 

@@ -67,10 +67,15 @@ def test_events_to_pandas(punctured: wsnav.Drive) -> None:
     pd = pytest.importorskip("pandas")
     r = wsnav.run(punctured, filter="gyro", events=True)
     df = r.events_to_pandas()
-    assert isinstance(df, pd.DataFrame) and len(df) == len(r.events)
-    assert list(df.columns) == ["stamp_ns", "kind", "wheel", "radius_change_m", "sigma_m", "baseline_radius_m", "filter"]
+    assert isinstance(df, pd.DataFrame) and len(df) == len(r.events) > 0
+    assert list(df.columns) == ["stamp_ns", "t_s", "kind", "wheel", "radius_change_m", "sigma_m", "baseline_radius_m", "filter"]
+    # The UTC DatetimeIndex of every other frame.
+    assert isinstance(df.index, pd.DatetimeIndex) and str(df.index.tz) == "UTC" and df.index.name == "time"
+    assert (df.index.asi8 == df["stamp_ns"].to_numpy()).all()
+    flat = r.events_to_pandas(index=None)
+    assert isinstance(flat.index, pd.RangeIndex) and len(flat) == len(df)
     empty = wsnav.run(punctured, filter="gyro").events_to_pandas()
-    assert len(empty) == 0 and "kind" in empty.columns
+    assert len(empty) == 0 and "kind" in empty.columns and isinstance(empty.index, pd.DatetimeIndex)
 
 
 def test_events_to_pandas_without_pandas_says_what_to_install(

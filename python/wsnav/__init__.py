@@ -36,7 +36,7 @@ from ._drive import (
     read_mcap,
     simulate,
 )
-from ._result import ErrorSeries, Result
+from ._result import ErrorSeries, Result, Verdict
 from ._run import FilterOption, run
 from ._wsnav import (
     FILTERS,
@@ -99,6 +99,7 @@ __all__ = [
     "TextLogError",
     "Truth",
     "TruthError",
+    "Verdict",
     "WheelspeedEquivalentFilter",
     "WheelspeedFilter",
     "WsnavError",
@@ -119,3 +120,12 @@ __all__ = [
     "run",
     "simulate",
 ]
+
+# The public submodules (imported on first use: ``import wsnav.plot``).
+_SUBMODULES = ["can", "config", "dask", "export", "geodesy", "loginfo", "plot", "truth"]
+
+
+def __dir__() -> list:
+    """The public API only (``__all__``, the submodules, ``__version__``): no helpers, no
+    imported names."""
+    return sorted([*__all__, *_SUBMODULES, "__version__"])

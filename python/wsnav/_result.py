@@ -14,12 +14,40 @@ from ._drive import BoolArray, FilterName, FloatArray, IntArray, PathLike
 if TYPE_CHECKING:
     import pandas as pd
 
+class Verdict(NamedTuple):
+    """Which filter to use on this drive, and why: ``filter`` (None when nothing tells the
+    filters apart: no outage and no truth), ``text`` (one sentence backed by the numbers, as the
+    CLI prints it after ``verdict:``) and ``scores`` (each filter's figure, lower is better: the
+    position error at the outage's end, m, against the run's reference; without an outage, the
+    RMS error against truth while GNSS was used). The fused filter is kept unless another beats
+    it by more than 10 %. ``str(verdict)`` is the sentence."""
+
+    filter: Optional[str]
+    text: str
+    scores: Dict[str, float]
+
+    def __str__(self) -> str:
+        return self.text
+
+    def __repr__(self) -> str:
+        return f"Verdict({self.text!r})"
+
+
 class ErrorSeries(NamedTuple):
     """Errors against the reference at each reference sample inside the outage."""
 
     stamp_ns: IntArray
     position_m: FloatArray
     heading_rad: FloatArray
+
+    def __repr__(self) -> str:
+        n = len(self.stamp_ns)
+        if n == 0:
+            return "ErrorSeries(0 samples)"
+        span = (int(self.stamp_ns[-1]) - int(self.stamp_ns[0])) * 1e-9
+        finite = self.position_m[np.isfinite(self.position_m)]
+        peak = f", peak {float(finite.max()):.3f} m, last {float(self.position_m[-1]):.3f} m" if finite.size else ""
+        return f"ErrorSeries({n} samples over {span:.1f} s{peak})"
 
     def to_pandas(self, index: Optional[Literal["datetime"]] = "datetime") -> "pd.DataFrame":
         """The errors as a DataFrame: ``stamp_ns``, ``t_s`` (seconds since the first error
@@ -140,22 +168,30 @@ class Result:
         self.summary: str = str(run.get("summary") or "")
         #: Every filter of the run by name, in output order (this one among them).
         self.results: Dict[str, "Result"] = {self.filter: self}
+        verdict: Tuple[Optional[str], str, Dict[str, float]] = run.get("verdict") or (None, "", {})
+        #: Which filter of the run to use, and why (:class:`Verdict`); the same for every
+        #: filter's result of one run.
+        self.verdict = Verdict(verdict[0], str(verdict[1]), dict(verdict[2]))
 
     @property
     def smoothed(self) -> bool:
         """True when the columns are smoothed (``run(..., smooth=True)``)."""
         return self.forward is not None
 
-    def events_to_pandas(self) -> Any:
+    def events_to_pandas(self, index: Optional[Literal["datetime"]] = "datetime") -> Any:
         """The tyre events as a pandas DataFrame, one row per event, the columns of
-        :attr:`events` (empty, with those columns, when there were none). Needs pandas
+        :attr:`events` (empty, with those columns, when there were none), indexed as every other
+        frame: ``index="datetime"`` (default) a UTC ``DatetimeIndex`` named ``time`` from
+        ``stamp_ns`` (and a ``t_s`` column after it), ``None`` a ``RangeIndex``. Needs pandas
         (``pip install pandas``)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("Result.events_to_pandas() needs pandas: pip install pandas") from None
+        from ._pandas import frame
+
         columns = ["stamp_ns", "kind", "wheel", "radius_change_m", "sigma_m", "baseline_radius_m", "filter"]
-        return pd.DataFrame(self.events, columns=columns)
+        data: Dict[str, Any] = {c: [e.get(c) for e in self.events] for c in columns}
+        data["stamp_ns"] = np.asarray(data["stamp_ns"], dtype=np.int64)
+        for c in ("radius_change_m", "sigma_m", "baseline_radius_m"):
+            data[c] = np.asarray([np.nan if v is None else v for v in data[c]], dtype=float)
+        return frame(data, data["stamp_ns"], index, "Result.events_to_pandas()")
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
@@ -182,7 +218,8 @@ class Result:
 
     def __repr__(self) -> str:
         m = "" if self.metrics is None else f", outage error {self.metrics['position_error_m']:.3f} m"
-        return f"Result({self.filter}: {len(self)} estimates{m})"
+        v = "" if self.verdict.filter is None else f"; the run's verdict: use {self.verdict.filter}"
+        return f"Result({self.filter}: {len(self)} estimates{m}{v})"
 
     def to_csv(self, path: PathLike, *, filters: Optional[List[str]] = None) -> None:
         """Write the estimates in exactly the CLI's CSV format: the CSV ``wsnav-cli run --csv``
@@ -192,6 +229,15 @@ class Result:
         from . import export
 
         export.to_csv(self, path, filters=filters)
+
+    def to_parquet(self, path: PathLike, *, filters: Optional[List[str]] = None) -> None:
+        """Write the estimates as ``wsnav-cli run --parquet`` does: the CSV's columns in its order
+        and rows, typed (``stamp_ns`` int64, ``time_utc`` timestamp[ns, UTC], ``gnss_used``
+        bool, ``filter`` string, the rest float64, empty cells null). Needs pyarrow
+        (``pip install ".[pandas]"``). See :func:`wsnav.export.to_parquet`."""
+        from . import export
+
+        export.to_parquet(self, path, filters=filters)
 
     def to_geojson(self, path: PathLike) -> Dict[str, Any]:
         """Write (and return) a GeoJSON FeatureCollection: the track as a LineString, the GNSS

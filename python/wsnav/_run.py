@@ -101,6 +101,7 @@ def _results(out: Mapping[str, Any], cfg: Mapping[str, Any], reference: str) -> 
         if r.forward is not None:
             r.forward.reference = r.reference
             r.forward.config = r.config
+            r.forward.verdict = r.verdict
         results[r.filter] = r
     if not results:
         raise InputError(f"{out['input']}: the run ran no filter")
@@ -123,6 +124,8 @@ def run(
     *,
     time_offset_s: Union[None, float, Literal["auto"]] = None,
     csv: Optional[PathLike] = None,
+    parquet: Optional[PathLike] = None,
+    report: Optional[PathLike] = None,
     prefetch: bool = True,
 ) -> Result:
     """Run filters over a drive or an MCAP log, in Rust with the GIL released: the run engine
@@ -154,7 +157,11 @@ def run(
     ``origin``), ``yaw_rad`` optional; ``reference`` is then ``"truth"``. ``time_offset_s``:
     GNSS time minus wheel time (seconds, or ``"auto"``), as ``--time-offset``. ``csv`` writes
     the estimates as ``--csv`` does (through a temporary file renamed into place; an output that
-    is one of the inputs is refused before anything is written).
+    is one of the inputs is refused before anything is written); ``parquet`` writes them as
+    ``--parquet`` does (:meth:`Result.to_parquet`, needs pyarrow). ``report`` writes the report
+    directory ``--report DIR`` writes, from the same code: ``index.html`` (the verdict, the table
+    with its definitions, every plot, for a browser), ``table.md``, ``table.json`` and an SVG per
+    plot. ``result.verdict`` says which filter to use and why.
 
     A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
     a wheel stuck, a calibration reopened, no estimates for part of the log) warns with
@@ -186,6 +193,8 @@ def run(
         tyre_events=bool(events),
         time_offset_s=time_offset_s,
         csv=None if csv is None else _path(csv),
+        parquet=None if parquet is None else _path(parquet),
+        report=None if report is None else _path(report),
         events_path=_path(events) if isinstance(events, (str, bytes, os.PathLike)) else None,
         prefetch=bool(prefetch),
     )
@@ -228,4 +237,6 @@ def run(
     result = _results(out, cfg, used)
     for w in out["warnings"]:
         warnings.warn(w, WsnavWarning, stacklevel=2)
+    if parquet is not None and len(result):
+        result.to_parquet(parquet)
     return result

@@ -53,12 +53,15 @@ __all__ = [
     "_study_reference",
     "_summary_header",
     "_write_csv",
+    "_estimate_table",
+    "_FILTER_STYLES",
 ]
 
 __version__: str
 FILTERS: List[str]
 GYRO_FILTERS: List[str]
 SCENARIOS: List[str]
+_FILTER_STYLES: List[Tuple[str, str, Optional[str]]]
 
 class WsnavError(Exception): ...
 class InputError(WsnavError, ValueError): ...
@@ -80,6 +83,7 @@ def _config_keys() -> Tuple[List[Tuple[str, str, str, str, str]], List[Tuple[str
 def _config_markdown() -> str: ...
 def _info(path: str, config: Optional[Dict[str, Any]], config_origin: str) -> Dict[str, Any]: ...
 def _write_csv(path: str, filters: List[Dict[str, Any]]) -> None: ...
+def _estimate_table(filters: List[Dict[str, Any]]) -> List[Tuple[str, str, Any]]: ...
 def _geodetic_from_enu(
     east_m: npt.NDArray[np.float64],
     north_m: npt.NDArray[np.float64],
@@ -136,6 +140,8 @@ def _run(
     prefetch: bool = True,
     end_ns: Optional[int] = None,
     name: str = "drive",
+    report: Optional[str] = None,
+    parquet: Optional[str] = None,
 ) -> Dict[str, Any]: ...
 def _study_reference(
     scenario: str = "garage",

@@ -18,7 +18,7 @@ from . import _wsnav
 if TYPE_CHECKING:
     from . import PathLike, Result
 
-__all__ = ["to_csv", "to_geojson", "to_kml", "KML_NAMESPACE"]
+__all__ = ["to_csv", "to_parquet", "to_geojson", "to_kml", "KML_NAMESPACE"]
 
 KML_NAMESPACE = "http://www.opengis.net/kml/2.2"
 
@@ -35,6 +35,48 @@ def to_csv(result: "Result", path: "PathLike", *, filters: Optional[List[str]] =
         if n not in result.results:
             raise _wsnav.InputError(f"to_csv: filter {n!r} is not one of the run's ({list(result.results)})")
     _wsnav._write_csv(os.fsdecode(path), [result.results[n]._csv_columns() for n in names])
+
+
+def to_parquet(result: "Result", path: "PathLike", *, filters: Optional[List[str]] = None) -> None:
+    """Write the estimates as ``wsnav-cli run --parquet`` does: the columns of :func:`to_csv`
+    (the engine's one layout) in its row order, typed: ``stamp_ns`` int64, ``time_utc``
+    timestamp[ns, UTC] (the full stamp), ``gnss_used`` (and ``fwd_gnss_used``) bool, ``filter``
+    string, the rest float64, empty cells null. Needs pyarrow (``pip install ".[pandas]"``);
+    ``pandas.read_parquet(path)`` reads it."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ImportError('to_parquet needs pyarrow: pip install ".[pandas]" (or pip install pyarrow)') from None
+    names = list(result.results) if filters is None else list(filters)
+    for n in names:
+        if n not in result.results:
+            raise _wsnav.InputError(f"to_parquet: filter {n!r} is not one of the run's ({list(result.results)})")
+    columns = _wsnav._estimate_table([result.results[n]._csv_columns() for n in names])
+    arrays = []
+    for name, kind, values in columns:
+        if kind == "stamp":
+            arrays.append(pa.array(values, type=pa.int64()))
+        elif kind == "time":
+            arrays.append(pa.array(values, type=pa.timestamp("ns", tz="UTC")))
+        elif kind == "bool":
+            v = np.asarray(values)
+            arrays.append(pa.array(v == 1.0, mask=~np.isfinite(v), type=pa.bool_()))
+        elif kind == "text":
+            arrays.append(pa.array(values, type=pa.string()))
+        else:
+            v = np.asarray(values, dtype=np.float64)
+            arrays.append(pa.array(v, mask=~np.isfinite(v), type=pa.float64()))
+    table = pa.Table.from_arrays(arrays, names=[c[0] for c in columns])
+    table = table.replace_schema_metadata({"wsnav.command": "wsnav.Result.to_parquet", "wsnav.version": _wsnav.__version__})
+    target = os.fsdecode(path)
+    tmp = f"{target}.wsnav-tmp-{os.getpid()}"
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
 
 def _lines(result: "Result") -> Tuple[List[List[float]], Optional[List[List[float]]]]:

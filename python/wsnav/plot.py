@@ -18,12 +18,13 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from . import Drive, Result, enu_from_geodetic
+from . import Drive, Result, _wsnav, enu_from_geodetic
 
 __all__ = ["convergence", "outage_error", "trajectory"]
 
-#: One colour per filter, the same in every plot.
-COLORS: Dict[str, str] = {"fused": "C1", "wheelspeed": "C0", "gyro": "C3", "wheelspeed-eq": "C2", "gyro-eq": "C4"}
+#: One colour per filter, the same in every plot and in the HTML report's charts
+#: (``wsnav_report::plot::FILTER_STYLES``, the one table both draw from).
+COLORS: Dict[str, str] = {name: color for name, color, _ in _wsnav._FILTER_STYLES}
 TRUTH_COLOR = "k"
 GNSS_COLOR = "0.55"
 OUTAGE_SHADE = "0.92"
@@ -102,8 +103,9 @@ def trajectory(result: Result, drive: Optional[Drive] = None, *, ax: Any = None,
     Several filters on one plot: ``fig = trajectory(r1, drive)``, then
     ``trajectory(r2, drive, ax=fig.axes[0])``: the fixes and the truth are drawn once, each
     filter in its colour (``wsnav.plot.COLORS``), and its error joins the error panel. The
-    aspect is equal (true shape) unless the track is more than 4 times longer one way than the
-    other, where equal axes would draw a hairline.
+    aspect is always equal (a metre is a metre on both axes, as in the HTML report), so that a
+    lateral error is not drawn 25 times larger on a long straight road; the error panel shows
+    the error's size over time.
     """
     plt = _pyplot()
     err_ax = None
@@ -133,17 +135,7 @@ def trajectory(result: Result, drive: Optional[Drive] = None, *, ax: Any = None,
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
     ax.set_title("trajectory")
-    xs = [line.get_xdata() for line in ax.get_lines()]
-    ys = [line.get_ydata() for line in ax.get_lines()]
-    x = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in xs])
-    y = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in ys])
-    w, h = float(np.nanmax(x) - np.nanmin(x)), float(np.nanmax(y) - np.nanmin(y))
-    if min(w, h) > 0 and max(w, h) / min(w, h) <= 4.0:
-        ax.set_aspect("equal", adjustable="datalim")
-    else:
-        # Long and straight: each axis on its own scale (the tick labels say it), so the
-        # cross-track deviation shows instead of a hairline in a sliver of a box.
-        ax.set_aspect("auto")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", borderaxespad=0.0)
     if err_ax is not None:
         outage_error(result, ax=err_ax)

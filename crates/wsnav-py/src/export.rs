@@ -91,11 +91,8 @@ fn columns_of(d: &Bound<'_, PyDict>, states: usize) -> Result<Columns> {
     })
 }
 
-/// Write results' estimates as the CLI's `--csv`: `filters` are dicts of each filter's columns
-/// (a `wsnav.Result`'s), with `filter`, `output_origin` and `forward` (a smoothed run's forward
-/// columns, or None); with several, the rows in the CLI's order and a `filter` column.
-#[pyfunction]
-pub fn _write_csv(py: Python<'_>, path: PathBuf, filters: &Bound<'_, PyList>) -> PyResult<()> {
+/// The filters' columns as the engine's, from the dicts of `wsnav.Result`s.
+fn filter_columns(filters: &Bound<'_, PyList>) -> PyResult<Vec<FilterColumns>> {
     let mut out = Vec::new();
     for item in filters.iter() {
         let d = item.cast::<PyDict>().map_err(|_| BindingError::input("each filter must be a dict"))?;
@@ -125,10 +122,51 @@ pub fn _write_csv(py: Python<'_>, path: PathBuf, filters: &Bound<'_, PyList>) ->
             events: Vec::new(),
         });
     }
+    Ok(out)
+}
+
+/// Write results' estimates as the CLI's `--csv`: `filters` are dicts of each filter's columns
+/// (a `wsnav.Result`'s), with `filter`, `output_origin` and `forward` (a smoothed run's forward
+/// columns, or None); with several, the rows in the CLI's order and a `filter` column.
+#[pyfunction]
+pub fn _write_csv(py: Python<'_>, path: PathBuf, filters: &Bound<'_, PyList>) -> PyResult<()> {
+    let out = filter_columns(filters)?;
     py.detach(move || -> Result<()> {
         let refs: Vec<&FilterColumns> = out.iter().collect();
         wsnav_run::sink::columns::write_csv(&path, &refs)?;
         Ok(())
     })?;
     Ok(())
+}
+
+/// The estimates as the CSV's typed columns (what `run --parquet` writes): a list of `(name,
+/// type, array)`, the type one of `"stamp"` (int64 ns), `"time"` (the same stamps, a UTC time),
+/// `"float"` (NaN empty), `"bool"` (a float array: 1, 0, NaN empty) and `"text"` (a list of str).
+#[pyfunction]
+pub fn _estimate_table<'py>(py: Python<'py>, filters: &Bound<'py, PyList>) -> PyResult<Bound<'py, PyList>> {
+    use numpy::PyArray1;
+    use wsnav_io::csv::{CellType, ColumnData};
+    let out = filter_columns(filters)?;
+    let refs: Vec<&FilterColumns> = out.iter().collect();
+    let table = wsnav_run::sink::columns::estimate_table(&refs).map_err(BindingError::from)?;
+    let list = PyList::empty(py);
+    for (name, ty, data) in table.columns {
+        let ty_name = match ty {
+            CellType::Stamp => "stamp",
+            CellType::Time => "time",
+            CellType::Float => "float",
+            CellType::Bool => "bool",
+            CellType::Text => "text",
+        };
+        let values: Bound<'py, PyAny> = match data {
+            ColumnData::Stamps(v) => PyArray1::from_vec(py, v).into_any(),
+            ColumnData::Floats(v) => PyArray1::from_vec(py, v).into_any(),
+            ColumnData::Flags(v) => {
+                PyArray1::from_iter(py, v.iter().map(|b| b.map_or(f64::NAN, f64::from))).into_any()
+            }
+            ColumnData::Texts(v) => PyList::new(py, v)?.into_any(),
+        };
+        list.append((name, ty_name, values))?;
+    }
+    Ok(list)
 }

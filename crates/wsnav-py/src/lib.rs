@@ -36,6 +36,7 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(config::_config_markdown, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_info, m)?)?;
     m.add_function(wrap_pyfunction!(export::_write_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(export::_estimate_table, m)?)?;
     m.add_function(wrap_pyfunction!(geo::_geodetic_from_enu, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(drive::_read_mcap, m)?)?;
@@ -67,6 +68,9 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GYRO_FILTERS", gyro)?;
     let scenarios: Vec<&str> = wsnav_sim::Scenario::ALL.iter().map(wsnav_sim::Scenario::name).collect();
     m.add("SCENARIOS", scenarios)?;
+    let styles: Vec<(&str, &str, Option<&str>)> =
+        wsnav_report::plot::FILTER_STYLES.iter().map(|(k, c, d)| (k.name(), *c, *d)).collect();
+    m.add("_FILTER_STYLES", styles)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -252,6 +252,16 @@ pub(crate) fn report_dict<'py>(
     let warnings: Vec<String> = report.warnings().iter().map(ToString::to_string).collect();
     d.set_item("warnings", warnings)?;
     d.set_item("summary", report.summary_text())?;
+    match report.verdict() {
+        Some(v) => {
+            let scores = PyDict::new(py);
+            for s in &v.ranked {
+                scores.set_item(s.kind.name(), s.value)?;
+            }
+            d.set_item("verdict", (Some(v.kind.name()), v.to_string(), scores))?;
+        }
+        None => d.set_item("verdict", (None::<&str>, wsnav_run::verdict::NO_VERDICT, PyDict::new(py)))?,
+    }
     d.set_item("nothing", report.nothing_estimated())?;
     d.set_item("fatal", report.fatal.as_ref().map(ToString::to_string))?;
     d.set_item("input", &report.input)?;
@@ -306,7 +316,7 @@ fn truth_rows(d: &Bound<'_, PyDict>) -> Result<Arc<[TruthRow]>> {
 /// configuration (a dict) and `config_path` a file, either of which beats a `<stem>.toml`
 /// beside a log.
 #[pyfunction]
-#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive"))]
+#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive", report=None, parquet=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run<'py>(
     py: Python<'py>,
@@ -331,6 +341,8 @@ pub fn _run<'py>(
     prefetch: bool,
     end_ns: Option<i64>,
     name: &str,
+    report: Option<PathBuf>,
+    parquet: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let input = match (&streams, log, can, nmea) {
         (Some(_), None, None, None) => Input::Memory { name: name.to_owned() },
@@ -392,6 +404,16 @@ pub fn _run<'py>(
     spec.outputs.csv = csv;
     spec.outputs.events = events_path;
     spec.prefetch = prefetch;
+    if let Some(p) = parquet {
+        // Written by Python (pyarrow) after the run; checked against the inputs here.
+        spec.outputs.others.push(("parquet".to_owned(), p));
+    }
+    if let Some(dir) = &report {
+        spec.collect_series = true;
+        for file in wsnav_report::plot::REPORT_FILES {
+            spec.outputs.others.push(("report".to_owned(), dir.join(file)));
+        }
+    }
     let held = streams.map(Held::from_dict).transpose()?;
     let spec = &spec;
     let out = if let Some(held) = &held {
@@ -411,11 +433,19 @@ pub fn _run<'py>(
         })?
     };
     drop(held);
-    let (report, columns) = out;
-    if let Some(e) = report.output_errors.first() {
+    let (run, columns) = out;
+    if let Some(e) = run.output_errors.first() {
         return Err(BindingError::from(clone_io(e)).into());
     }
-    report_dict(py, &report, columns)
+    if let Some(dir) = &report {
+        let title = match &spec.input {
+            Input::Log(p) => wsnav_report::report::title_of(p),
+            _ => run.input.clone(),
+        };
+        let page = wsnav_report::report::Report::from_run(&run, spec, &title);
+        py.detach(|| wsnav_report::plot::write_report(&page, dir)).map_err(BindingError::from)?;
+    }
+    report_dict(py, &run, columns)
 }
 
 /// A wsnav-io error again (it is not `Clone`: its OS error is not): the same kind and text.
