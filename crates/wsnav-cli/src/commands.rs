@@ -7,6 +7,7 @@ pub mod fleet;
 pub mod info;
 pub mod run;
 pub mod simulate;
+pub mod sweep;
 
 /// What every command gets besides its arguments.
 #[derive(Clone, Copy, Debug)]

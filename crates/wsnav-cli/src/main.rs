@@ -43,6 +43,11 @@ enum Command {
     /// Run the filters over a ROS 2 MCAP log.
     #[command(after_help = EXIT_CODES)]
     Run(commands::run::Args),
+    /// How far off the estimate gets after N seconds without GNSS, on this car: software outages
+    /// of each length slid across a log, scored against the fixes they withheld (or a truth
+    /// file), P50 / P80 / max per filter, and the filter to use.
+    #[command(after_help = EXIT_CODES)]
+    Sweep(commands::sweep::Args),
     /// Channels, message types, counts, rates, time span and sensor mapping of a log.
     #[command(after_help = EXIT_CODES)]
     Info(commands::info::Args),
@@ -107,6 +112,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => commands::demo::run(ctx, &args),
         Command::Simulate(args) => commands::simulate::run(ctx, &args),
         Command::Run(args) => commands::run_or_fleet(ctx, &args),
+        Command::Sweep(args) => commands::sweep::run(ctx, &args),
         Command::Info(args) => commands::info::run(ctx, &args),
     };
     match result {

@@ -96,6 +96,9 @@ pub struct PoseError {
     pub position_m: f64,
     /// Heading error, estimate minus reference, wrapped (rad); NaN when the reference has none.
     pub heading_rad: f64,
+    /// The error as a vector, estimate minus reference, `[east, north]` (m) in the frame both are
+    /// compared in: how it grew since the outage began is the difference of two of these.
+    pub offset_m: [f64; 2],
 }
 
 /// The paper's table for one filter and one outage (section 7).
@@ -202,10 +205,12 @@ impl OutageTracker {
         let east = estimate.east_m + speed * tau * cos(estimate.yaw_rad);
         let north = estimate.north_m + speed * tau * sin(estimate.yaw_rad);
         let heading_rad = wrap_angle(estimate.yaw_rad - reference.yaw_rad);
+        let offset_m = [east - reference.east_m, north - reference.north_m];
         let error = PoseError {
             stamp_ns: reference.stamp_ns,
-            position_m: hypot(east - reference.east_m, north - reference.north_m),
+            position_m: hypot(offset_m[0], offset_m[1]),
             heading_rad,
+            offset_m,
         };
         if heading_rad.is_finite() {
             self.last_heading_error_rad = heading_rad;

@@ -18,6 +18,7 @@
 //! - [`memory`]: measurements held in memory (Python's drives) as a source.
 //! - [`fleet`]: many logs: which, their folders, identical drives, vehicles, the summary.
 //! - `simulate` (feature `sim`): the simulator's options as every face takes them.
+//! - [`sweep`]: software outages of several lengths slid across one log, scored, on all cores.
 //! - [`verdict`]: which filter to trust, in one sentence backed by its numbers.
 //! - [`error`]: [`RunError`], one typed error for every face.
 //!
@@ -44,6 +45,7 @@ pub mod report;
 pub mod simulate;
 pub mod sink;
 pub mod spec;
+pub mod sweep;
 pub mod verdict;
 pub mod warning;
 

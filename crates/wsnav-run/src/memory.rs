@@ -352,6 +352,31 @@ impl OwnedStreams {
         }
     }
 
+    /// The streams as slices, the wheels of `wheel_kind` ([`OwnedStreams::wheel_kind`]).
+    pub fn streams(&self, wheel_kind: WheelKind) -> Streams<'_> {
+        Streams {
+            wheel_stamp_ns: &self.wheel_stamp_ns,
+            wheel_left: &self.wheel_left,
+            wheel_right: &self.wheel_right,
+            wheel_kind,
+            fix_stamp_ns: &self.fix_stamp_ns,
+            fix_lat_deg: &self.fix_lat_deg,
+            fix_lon_deg: &self.fix_lon_deg,
+            fix_alt_m: &self.fix_alt_m,
+            fix_sigma_east_m: &self.fix_sigma_east_m,
+            fix_sigma_north_m: &self.fix_sigma_north_m,
+            velocity_stamp_ns: &self.velocity_stamp_ns,
+            velocity_east_mps: &self.velocity_east_mps,
+            velocity_north_mps: &self.velocity_north_mps,
+            velocity_sigma_mps: &self.velocity_sigma_mps,
+            speed_stamp_ns: &self.speed_stamp_ns,
+            speed_mps: &self.speed_mps,
+            speed_sigma_mps: &self.speed_sigma_mps,
+            gyro_stamp_ns: &self.gyro_stamp_ns,
+            gyro_yaw_rate_radps: &self.gyro_yaw_rate_radps,
+        }
+    }
+
     /// The one wheel kind of the stream (angles when there are no wheels).
     pub fn wheel_kind(&self) -> Result<WheelKind, RunError> {
         match self.wheel_kinds {

@@ -36,8 +36,9 @@ pub struct Args {
     /// gyro onto the GNSS clock (e.g. GNSS stamped in GPS time, 18 s ahead).
     #[arg(long, value_name = "S|auto", allow_hyphen_values = true)]
     pub time_offset: Option<String>,
-    /// wheelspeed, gyro, wheelspeed-eq, gyro-eq, both (wheelspeed and gyro), all, or several
-    /// separated by commas; default: both when the log has a gyro, else wheelspeed.
+    /// fused, wheelspeed, gyro, wheelspeed-eq, gyro-eq, both (wheelspeed and gyro), all, or
+    /// several separated by commas; default: fused (without gyro samples, the wheel-speed
+    /// filter with the effective track).
     #[arg(long)]
     pub filter: Option<String>,
     /// Vehicle, topic and tuning configuration (TOML; keys in docs/config.md); wins over a

@@ -10,4 +10,5 @@ mod hostile;
 mod outputs;
 mod silent;
 mod smooth_events;
+mod sweep;
 mod util;

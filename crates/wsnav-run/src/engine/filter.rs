@@ -319,6 +319,7 @@ fn errors_against<'a>(
             stamp_ns: t,
             position_m: (e - east).hypot(n - north),
             heading_rad: wsnav_core::filter::wrap_angle(near.yaw_rad - yaw),
+            offset_m: [e - east, n - north],
         });
     }
     errors
