@@ -10,9 +10,16 @@
 //! | time | `stamp_ns`, `t_ns`, `time_ns`, `timestamp_ns` | integer ns |
 //! | | `t_unix`, `unix_s`, `time_s`, `t_s`, `stamp_s`, `timestamp_s` | seconds (Unix time, or the log's clock) |
 //! | | `time`, `timestamp`, `stamp`, `t` | ns when the first value is an integer of 1e17 or more, seconds when below 1e11; else refused as ambiguous |
+//! | | else `gps_week` + `gps_tow_s` (or `gps_tow`) | GPS week and time of week (s), taken to UTC (the leap seconds of the date) |
 //! | position | `lat_deg` + `lon_deg`, `lat` + `lon`, `latitude` + `longitude` (`alt_m`, `alt`, `altitude`, `height_m` optional) | deg, m |
 //! | | else `east_m` + `north_m`, `east` + `north` in the ENU frame of the `# origin` line, else of the origin the caller gives (the run's configured origin) | m |
+//! | | else `ecef_x_m` + `ecef_y_m` + `ecef_z_m` (WGS-84 ECEF) | m |
 //! | yaw (optional) | `yaw_rad`, `yaw`; `yaw_deg` | rad (deg), counter-clockwise from east |
+//! | | else the course of `ecef_vx_mps` + `ecef_vy_mps` + `ecef_vz_mps` (ECEF velocity) above 1 m/s, which also gives the speed | rad |
+//!
+//! The last rows are the shape of comma2k19's post-processed pose (`global_pose`, as
+//! `ground_truth_pose.csv` in tests/data/comma2k19): `--truth ground_truth_pose.csv` scores a
+//! run of that segment against its own ground truth, in UTC like the estimates.
 //!
 //! Besides those, `speed_mps`, `yaw_rate_radps`, `distance_m`, `radius_left_m` and
 //! `radius_right_m` are read when present. Empty fields are NaN (unknown); a time that is
@@ -202,6 +209,37 @@ pub enum TimeUnit {
     Nanoseconds,
     /// Seconds (a decimal number).
     Seconds,
+    /// GPS week and time of week (two columns), to UTC.
+    GpsWeekTow,
+}
+
+/// The GPS epoch (1980-01-06T00:00:00Z) in Unix seconds.
+const GPS_EPOCH_UNIX_S: i64 = 315_964_800;
+
+/// GPS minus UTC (the leap seconds since the GPS epoch) at a GPS time (s since the GPS epoch):
+/// the IERS table from 1999 (13 s) on, 18 s since 2017-01-01.
+fn gps_leap_seconds(gps_s: i64) -> i64 {
+    // The GPS time (s since the GPS epoch) at which each step took effect, and GPS - UTC after it.
+    const STEPS: [(i64, i64); 6] = [
+        (820_108_813, 14),   // 2006-01-01
+        (914_803_214, 15),   // 2009-01-01
+        (1_025_136_015, 16), // 2012-07-01
+        (1_119_744_016, 17), // 2015-07-01
+        (1_167_264_017, 18), // 2017-01-01
+        (i64::MAX, 18),
+    ];
+    STEPS.iter().rev().find(|(at, _)| gps_s >= *at).map_or(13, |(_, leap)| *leap)
+}
+
+/// Unix time (ns) of GPS `week` and time of week `tow_s`.
+fn unix_ns_of_gps(week: f64, tow_s: f64) -> Option<i64> {
+    if !(week.is_finite() && tow_s.is_finite() && week >= 0.0 && (0.0..=604_800.0).contains(&tow_s)) {
+        return None;
+    }
+    let whole = tow_s.floor();
+    let gps_s = (week as i64).checked_mul(604_800)?.checked_add(whole as i64)?;
+    let unix_s = gps_s.checked_add(GPS_EPOCH_UNIX_S)?.checked_sub(gps_leap_seconds(gps_s))?;
+    unix_s.checked_mul(1_000_000_000)?.checked_add(((tow_s - whole) * 1e9).round() as i64)
 }
 
 /// The columns a truth file was read from, for the message that says so.
@@ -224,6 +262,7 @@ impl core::fmt::Display for TruthLayout {
         let unit = match self.time.1 {
             TimeUnit::Nanoseconds => "ns",
             TimeUnit::Seconds => "s",
+            TimeUnit::GpsWeekTow => "GPS week and time of week, to UTC",
         };
         write!(f, "time '{}' ({unit}), position '{}'", self.time.0, self.position.join("', '"))?;
         if let Some(o) = self.enu_origin {
@@ -242,6 +281,10 @@ impl core::fmt::Display for TruthLayout {
 struct Columns {
     time: usize,
     unit: TimeUnit,
+    /// The time of week's column, with [`TimeUnit::GpsWeekTow`] (`time` is the week's).
+    tow: Option<usize>,
+    /// ECEF velocity columns, which give the yaw and speed when no yaw column does.
+    ecef_velocity: Option<[usize; 3]>,
     position: Position,
     yaw: Option<(usize, bool)>,
     /// speed, yaw rate, distance, radius left, radius right
@@ -253,7 +296,11 @@ struct Columns {
 enum Position {
     Geodetic { lat: usize, lon: usize, alt: Option<usize>, east_north: Option<(usize, usize)> },
     Enu { east: usize, north: usize, frame: EnuFrame },
+    Ecef { x: usize, y: usize, z: usize },
 }
+
+/// Below this speed (m/s) an ECEF velocity gives no yaw.
+const MIN_COURSE_SPEED_MPS: f64 = 1.0;
 
 const NS_NAMES: [&str; 4] = ["stamp_ns", "t_ns", "time_ns", "timestamp_ns"];
 const S_NAMES: [&str; 6] = ["t_unix", "unix_s", "time_s", "t_s", "stamp_s", "timestamp_s"];
@@ -373,10 +420,13 @@ impl TruthReader {
         let names: Vec<String> =
             header.trim_start_matches('\u{feff}').split(',').map(|s| s.trim().to_owned()).collect();
         let mut pending = None;
+        let week_tow = find(&names, &["gps_week"]).zip(find(&names, &["gps_tow_s", "gps_tow"]));
         let (time, unit) = if let Some(i) = find(&names, &NS_NAMES) {
             (i, TimeUnit::Nanoseconds)
         } else if let Some(i) = find(&names, &S_NAMES) {
             (i, TimeUnit::Seconds)
+        } else if let Some((week, _)) = week_tow {
+            (week, TimeUnit::GpsWeekTow)
         } else if let Some(i) = find(&names, &BARE_NAMES) {
             // The unit from the first value.
             let first = loop {
@@ -419,8 +469,23 @@ impl TruthReader {
         let alt = find(&names, &["alt_m", "alt", "altitude", "height_m"]);
         let east = find(&names, &["east_m", "east"]);
         let north = find(&names, &["north_m", "north"]);
+        let ecef = [find(&names, &["ecef_x_m"]), find(&names, &["ecef_y_m"]), find(&names, &["ecef_z_m"])];
+        let ecef_velocity = match [
+            find(&names, &["ecef_vx_mps"]),
+            find(&names, &["ecef_vy_mps"]),
+            find(&names, &["ecef_vz_mps"]),
+        ] {
+            [Some(x), Some(y), Some(z)] => Some([x, y, z]),
+            _ => None,
+        };
         let enu_origin = file_origin.or(origin);
         let (position, used, frame_origin) = match (lat, lon, east, north) {
+            (None, _, None, _) | (_, None, _, None) | (None, _, _, None) | (_, None, None, _)
+                if ecef.iter().all(Option::is_some) =>
+            {
+                let [x, y, z] = ecef.map(Option::unwrap_or_default);
+                (Position::Ecef { x, y, z }, vec![names[x].clone(), names[y].clone(), names[z].clone()], None)
+            }
             (Some(lat), Some(lon), ..) => {
                 let mut used = vec![names[lat].clone(), names[lon].clone()];
                 used.extend(alt.map(|a| names[a].clone()));
@@ -442,18 +507,27 @@ impl TruthReader {
         let yaw = find(&names, &["yaw_rad", "yaw"])
             .map(|i| (i, false))
             .or_else(|| find(&names, &["yaw_deg"]).map(|i| (i, true)));
+        let ecef_velocity = ecef_velocity.filter(|_| yaw.is_none());
         let extras = EXTRAS.map(|e| find(&names, &[e]));
+        let tow = week_tow.filter(|_| unit == TimeUnit::GpsWeekTow).map(|(_, tow)| tow);
+        let time_name = match tow {
+            Some(tow) => format!("{}' + '{}", names[time], names[tow]),
+            None => names[time].clone(),
+        };
         let layout = TruthLayout {
-            time: (names[time].clone(), unit),
+            time: (time_name, unit),
             position: used,
             enu_origin: frame_origin,
-            yaw: yaw.map(|(i, deg)| (names[i].clone(), deg)),
+            yaw: yaw.map(|(i, deg)| (names[i].clone(), deg)).or_else(|| {
+                ecef_velocity
+                    .map(|v| (format!("course of {}", v.map(|i| names[i].as_str()).join(", ")), false))
+            }),
             extras: extras.iter().flatten().map(|&i| names[i].clone()).collect(),
         };
         Ok(Self {
             file: name.to_path_buf(),
             lines,
-            columns: Columns { time, unit, position, yaw, extras, names },
+            columns: Columns { time, unit, tow, ecef_velocity, position, yaw, extras, names },
             line_no,
             pending,
             last_ns: None,
@@ -496,6 +570,10 @@ impl TruthReader {
         let stamp_ns = match c.unit {
             TimeUnit::Nanoseconds => fields[c.time].parse::<i64>().map_err(|_| bad(c.time))?,
             TimeUnit::Seconds => seconds_to_ns(fields[c.time]).ok_or_else(|| bad(c.time))?,
+            TimeUnit::GpsWeekTow => {
+                let tow = c.tow.unwrap_or(c.time);
+                unix_ns_of_gps(num(c.time)?, num(tow)?).ok_or_else(|| bad(tow))?
+            }
         };
         let mut row = TruthRow::at(stamp_ns);
         match &c.position {
@@ -517,13 +595,33 @@ impl TruthReader {
                 row.lat_deg = g.lat_deg;
                 row.lon_deg = g.lon_deg;
             }
+            Position::Ecef { x, y, z } => {
+                let ecef = nalgebra::Vector3::new(num(*x)?, num(*y)?, num(*z)?);
+                let g = wsnav_core::geo::geodetic_from_ecef(&ecef);
+                (row.lat_deg, row.lon_deg, row.alt_m) = (g.lat_deg, g.lon_deg, g.alt_m);
+            }
+        }
+        if let Some([vx, vy, vz]) = c.ecef_velocity {
+            // The course over ground in the local ENU of the point, and the horizontal speed.
+            let v = nalgebra::Vector3::new(num(vx)?, num(vy)?, num(vz)?);
+            let here = Geodetic { lat_deg: row.lat_deg, lon_deg: row.lon_deg, alt_m: 0.0 };
+            if here.is_valid() {
+                let enu = EnuFrame::new(here).enu_from_ecef_vector(&v);
+                let speed = enu.x.hypot(enu.y);
+                row.speed_mps = speed;
+                if speed >= MIN_COURSE_SPEED_MPS {
+                    row.yaw_rad = enu.y.atan2(enu.x);
+                }
+            }
         }
         if let Some((i, deg)) = c.yaw {
             let y = num(i)?;
             row.yaw_rad = if deg { y.to_radians() } else { y };
         }
         let extra = |k: usize| c.extras[k].map_or(Ok(f64::NAN), num);
-        row.speed_mps = extra(0)?;
+        if c.extras[0].is_some() || c.ecef_velocity.is_none() {
+            row.speed_mps = extra(0)?;
+        }
         row.yaw_rate_radps = extra(1)?;
         row.distance_m = extra(2)?;
         row.radius_left_m = extra(3)?;
@@ -676,6 +774,44 @@ mod tests {
         assert_eq!((l.time.1, r[0].stamp_ns), (TimeUnit::Nanoseconds, 1_700_000_000_000_000_000));
         let e = read("time,lat,lon\n1700000000000,1,2\n", None).unwrap_err().to_string();
         assert!(e.contains("t.csv") && e.contains("cannot tell seconds from nanoseconds"), "{e}");
+    }
+
+    #[test]
+    fn ecef_and_gps_time_are_comma2k19s_pose() {
+        // The first row of tests/data/comma2k19/ground_truth_pose.csv (GPS week 2012, 2018-08-02).
+        let text = "t_boot_s,gps_week,gps_tow_s,ecef_x_m,ecef_y_m,ecef_z_m,ecef_vx_mps,ecef_vy_mps,ecef_vz_mps,q_w\n\
+                    46408.547498,2012,404106.397000,-2712087.5168,-4261670.0560,3881014.4539,2.90472,4.01603,6.20556,0.2\n";
+        let (layout, rows) = read(text, None).unwrap();
+        assert_eq!(layout.time.1, TimeUnit::GpsWeekTow);
+        assert!(
+            layout.to_string().starts_with(
+                "time 'gps_week' + 'gps_tow_s' (GPS week and time of week, to UTC), position 'ecef_x_m'"
+            ),
+            "{layout}"
+        );
+        // GPS epoch + 2012 weeks + TOW - 18 leap seconds.
+        assert_eq!(
+            rows[0].stamp_ns,
+            (315_964_800 + 2012 * 604_800 + 404_106 - 18) * 1_000_000_000 + 397_000_000
+        );
+        let r = rows[0];
+        let back = wsnav_core::geo::ecef_from_geodetic(&r.position());
+        assert!(
+            (back - nalgebra::Vector3::new(-2_712_087.516_8, -4_261_670.056_0, 3_881_014.453_9)).norm()
+                < 1e-3,
+            "{r:?}"
+        );
+        // The course of the ECEF velocity in the local ENU (north-north-west on the I-280 ramp).
+        let v = EnuFrame::new(Geodetic { alt_m: 0.0, ..r.position() })
+            .enu_from_ecef_vector(&nalgebra::Vector3::new(2.90472, 4.01603, 6.20556));
+        assert!((r.yaw_rad - v.y.atan2(v.x)).abs() < 1e-12 && (r.speed_mps - v.x.hypot(v.y)).abs() < 1e-12);
+        assert!(r.speed_mps > 7.0 && r.yaw_rad > 1.5, "{r:?}");
+        // Leap seconds by date, and a time of week out of range is an error naming the column.
+        assert_eq!(gps_leap_seconds(0), 13);
+        assert_eq!(gps_leap_seconds(1_167_264_016), 17);
+        assert_eq!(gps_leap_seconds(1_167_264_017), 18);
+        let e = read("gps_week,gps_tow_s,ecef_x_m,ecef_y_m,ecef_z_m\n2012,700000,1,2,3\n", None).unwrap_err();
+        assert!(e.to_string().contains("gps_tow_s"), "{e}");
     }
 
     #[test]
