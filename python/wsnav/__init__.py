@@ -45,6 +45,7 @@ from ._wsnav import (
     CalibrationError,
     ConfigError,
     DbcError,
+    FusedFilter,
     GyroEquivalentFilter,
     GyroFilter,
     InputError,
@@ -67,6 +68,7 @@ from .can import read_can  # noqa: E402  (it builds on Drive and _config_dict ab
 from .config import ConfigKey, config_keys, default_config, describe_config  # noqa: E402
 from .geodesy import enu_from_ecef_vector, enu_from_geodetic, geodetic_from_ecef, geodetic_from_enu  # noqa: E402
 from .loginfo import LogInfo, info  # noqa: E402
+from ._sweep import SweepResult, sweep  # noqa: E402  (it builds on the run module)
 from .truth import Truth, as_truth, read_truth  # noqa: E402
 
 __all__ = [
@@ -85,6 +87,7 @@ __all__ = [
     "FilterName",
     "FilterOption",
     "FloatArray",
+    "FusedFilter",
     "GyroEquivalentFilter",
     "GyroFilter",
     "InputError",
@@ -96,6 +99,7 @@ __all__ = [
     "PathLike",
     "Result",
     "StreamingFilter",
+    "SweepResult",
     "TextLogError",
     "Truth",
     "TruthError",
@@ -118,4 +122,5 @@ __all__ = [
     "read_truth",
     "run",
     "simulate",
+    "sweep",
 ]

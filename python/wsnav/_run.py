@@ -130,9 +130,10 @@ def run(
 
     ``drive`` is a :class:`Drive` or the path of an MCAP log (read by the engine as the CLI reads
     it: ``wsnav.run("drive.mcap")`` gives the CLI's numbers byte for byte). ``filter``: a name of
-    ``wsnav.FILTERS``, ``"both"`` (the paper's two), ``"all"``, or None for the default (the
-    paper's two where there is a gyro, the wheel-speed filter where there is none); the result
-    is the first filter's, the others in ``result.results`` (``result["gyro"]``).
+    ``wsnav.FILTERS``, ``"both"`` (the paper's two), ``"all"``, or None for the default: the
+    fused filter (the gyro and the wheels together; without gyro samples, the wheel-speed filter
+    with the effective track, and a warning says so); the result is the first filter's, the
+    others in ``result.results`` (``result["gyro"]``).
 
     ``config`` (a dict or a path to the CLI's TOML file): with a drive, laid over
     ``drive.config`` section by section; with a log, it wins over a ``<stem>.toml`` beside the

@@ -13,6 +13,7 @@ __all__ = [
     "FILTERS",
     "GYRO_FILTERS",
     "GyroEquivalentFilter",
+    "FusedFilter",
     "GyroFilter",
     "InputError",
     "McapError",
@@ -51,6 +52,7 @@ __all__ = [
     "_simulate",
     "_simulate_options",
     "_study_reference",
+    "_sweep",
     "_summary_header",
     "_write_csv",
 ]
@@ -137,6 +139,24 @@ def _run(
     end_ns: Optional[int] = None,
     name: str = "drive",
 ) -> Dict[str, Any]: ...
+def _sweep(
+    *,
+    streams: Optional[Dict[str, Any]] = None,
+    log: Optional[str] = None,
+    can: Optional[str] = None,
+    nmea: Optional[str] = None,
+    filter: Optional[str] = None,
+    config: Optional[Dict[str, Any]] = None,
+    config_origin: str = "config",
+    config_path: Optional[str] = None,
+    truth: Optional[Dict[str, Any]] = None,
+    time_offset_s: Union[None, float, str] = None,
+    lengths_s: Optional[List[float]] = None,
+    step_s: float = 20.0,
+    warmup_s: float = 30.0,
+    jobs: Optional[int] = None,
+    name: str = "drive",
+) -> Dict[str, str]: ...
 def _study_reference(
     scenario: str = "garage",
     seed: int = 0,
@@ -234,6 +254,10 @@ class StreamingFilter:
     def __getstate__(self) -> Tuple[Dict[str, Any], bytes]: ...
     def __setstate__(self, state: Tuple[Dict[str, Any], bytes]) -> None: ...
     def __reduce__(self) -> Tuple[type, Tuple[str, ...], Tuple[Dict[str, Any], bytes]]: ...
+
+@final
+class FusedFilter(StreamingFilter):
+    def __new__(cls, config: Optional[Dict[str, Any]] = None, *, picklable: bool = False) -> Self: ...
 
 @final
 class WheelspeedFilter(StreamingFilter):

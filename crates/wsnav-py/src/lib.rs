@@ -23,6 +23,7 @@ mod fleet;
 mod geo;
 mod run;
 mod streaming;
+mod sweep;
 mod truth;
 
 /// The extension module.
@@ -41,6 +42,7 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(drive::_read_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(can::_read_can, m)?)?;
     m.add_function(wrap_pyfunction!(run::_run, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::_sweep, m)?)?;
     m.add_function(wrap_pyfunction!(run::_study_reference, m)?)?;
     m.add_function(wrap_pyfunction!(truth::_read_truth, m)?)?;
     m.add_function(wrap_pyfunction!(truth::_beside, m)?)?;
@@ -57,6 +59,7 @@ fn _wsnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(geo::_enu, m)?)?;
     m.add_class::<streaming::StreamingFilter>()?;
     m.add_class::<streaming::WheelspeedFilter>()?;
+    m.add_class::<streaming::FusedFilter>()?;
     m.add_class::<streaming::GyroFilter>()?;
     m.add_class::<streaming::WheelspeedEquivalentFilter>()?;
     m.add_class::<streaming::GyroEquivalentFilter>()?;

@@ -332,27 +332,20 @@ pub fn _run<'py>(
     end_ns: Option<i64>,
     name: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let input = match (&streams, log, can, nmea) {
-        (Some(_), None, None, None) => Input::Memory { name: name.to_owned() },
-        (None, Some(l), None, None) => Input::Log(l),
-        (None, None, can, nmea) if can.is_some() || nmea.is_some() => Input::TextLogs { can, nmea },
-        _ => return Err(BindingError::input("run: give one input: a drive, a log, or can/nmea files").into()),
-    };
-    let explicit = explicit_config(config, config_origin, config_path)?;
-    let (run_config, note) = resolve_config(input.log(), explicit.as_ref()).map_err(BindingError::from)?;
-    let mut spec = RunSpec::new(input, run_config);
-    spec.config_source = note;
+    let mut spec = input_spec(
+        streams.is_some(),
+        (log, can, nmea),
+        filter,
+        (config, config_origin, config_path),
+        truth,
+        time_offset_s,
+        name,
+    )?;
     if let Some(hz) = output_rate_hz {
         spec.set_output_rate_hz(hz).map_err(|e| BindingError::input(format!("output_rate_hz: {e}")))?;
     }
-    spec.filters = match filter {
-        Some(f) => FilterChoice::parse(f)
-            .map_err(|_| filter_kind(f).err().unwrap_or_else(|| BindingError::input(f)))?,
-        None => FilterChoice::Default,
-    };
     spec.outage =
         gnss_outage_s.map(|(a, b)| OutageSpec::new(a, b)).transpose().map_err(BindingError::from)?;
-    spec.truth = truth.map(truth_rows).transpose()?.map(TruthInput::Rows);
     spec.warm_start = match (calibration_json, calibration_path) {
         (Some(text), _) => {
             let c = wsnav_io::calibration::from_json(text).map_err(|e| {
@@ -375,20 +368,6 @@ pub fn _run<'py>(
     };
     spec.smooth = smooth;
     spec.tyre_events = tyre_events;
-    spec.time_offset = match time_offset_s {
-        None => None,
-        Some(v) if v.is_none() => None,
-        Some(v) => Some(
-            match v.extract::<String>() {
-                Ok(text) => wsnav_run::spec::parse_time_offset(&text),
-                Err(_) => wsnav_run::spec::time_offset_s(
-                    v.extract::<f64>()
-                        .map_err(|_| BindingError::input("time_offset_s must be seconds or \"auto\""))?,
-                ),
-            }
-            .map_err(|e| BindingError::input(e.to_string()))?,
-        ),
-    };
     spec.outputs.csv = csv;
     spec.outputs.events = events_path;
     spec.prefetch = prefetch;
@@ -416,6 +395,52 @@ pub fn _run<'py>(
         return Err(BindingError::from(clone_io(e)).into());
     }
     report_dict(py, &report, columns)
+}
+
+/// The part of a spec every binding builds the same way: the input (a drive's streams, a log, or
+/// candump/NMEA files), the filters, the configuration with its one precedence rule, the truth
+/// and the time offset.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn input_spec(
+    has_streams: bool,
+    (log, can, nmea): (Option<PathBuf>, Option<PathBuf>, Option<PathBuf>),
+    filter: Option<&str>,
+    (config, config_origin, config_path): (Option<&Bound<'_, PyDict>>, &str, Option<PathBuf>),
+    truth: Option<&Bound<'_, PyDict>>,
+    time_offset_s: Option<&Bound<'_, PyAny>>,
+    name: &str,
+) -> PyResult<RunSpec> {
+    let input = match (has_streams, log, can, nmea) {
+        (true, None, None, None) => Input::Memory { name: name.to_owned() },
+        (false, Some(l), None, None) => Input::Log(l),
+        (false, None, can, nmea) if can.is_some() || nmea.is_some() => Input::TextLogs { can, nmea },
+        _ => return Err(BindingError::input("give one input: a drive, a log, or can/nmea files").into()),
+    };
+    let explicit = explicit_config(config, config_origin, config_path)?;
+    let (run_config, note) = resolve_config(input.log(), explicit.as_ref()).map_err(BindingError::from)?;
+    let mut spec = RunSpec::new(input, run_config);
+    spec.config_source = note;
+    spec.filters = match filter {
+        Some(f) => FilterChoice::parse(f)
+            .map_err(|_| filter_kind(f).err().unwrap_or_else(|| BindingError::input(f)))?,
+        None => FilterChoice::Default,
+    };
+    spec.truth = truth.map(truth_rows).transpose()?.map(TruthInput::Rows);
+    spec.time_offset = match time_offset_s {
+        None => None,
+        Some(v) if v.is_none() => None,
+        Some(v) => Some(
+            match v.extract::<String>() {
+                Ok(text) => wsnav_run::spec::parse_time_offset(&text),
+                Err(_) => wsnav_run::spec::time_offset_s(
+                    v.extract::<f64>()
+                        .map_err(|_| BindingError::input("time_offset_s must be seconds or \"auto\""))?,
+                ),
+            }
+            .map_err(|e| BindingError::input(e.to_string()))?,
+        ),
+    };
+    Ok(spec)
 }
 
 /// A wsnav-io error again (it is not `Clone`: its OS error is not): the same kind and text.

@@ -438,6 +438,15 @@ macro_rules! streaming_filter {
 }
 
 streaming_filter!(
+    FusedFilter,
+    FilterKind::Fused,
+    "The fused filter: heading from the gyro and the wheel difference together, each weighted by \
+     its learnt noise, with the radii, the gyro's scale and bias and the effective track; one \
+     measurement at a time. Without gyro samples it is the wheel-speed filter with the effective track.\n\n\
+     >>> import wsnav\n>>> f = wsnav.FusedFilter()\n>>> print(*f.state_names[-4:])\n\
+     track_m inv_gyro_scale gyro_bias_over_scale_radps wheel_yaw_offset_rad\n"
+);
+streaming_filter!(
     WheelspeedFilter,
     FilterKind::Wheelspeed,
     "The paper's wheel-speed heading filter (section 4), one measurement at a time.\n\n\
