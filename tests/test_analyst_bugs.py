@@ -32,8 +32,9 @@ def test_outage_metrics_scores_a_result_against_the_reference_given(garage60: ws
         assert same[k] == pytest.approx(v, rel=1e-6, abs=1e-6), k
     # A reference 10 m east: the arrays are used, not the result's own table.
     shifted = wsnav.outage_metrics(r, **_truth_reference(garage60, 10.0))
+    # (|e + 10 m| is within |e| of 10 m, whichever way the run's own error e points.)
     assert shifted["position_error_m"] == pytest.approx(10.0, abs=own["position_error_m"] + 0.01)
-    assert shifted["position_error_m"] > own["position_error_m"] + 9.0
+    assert shifted["position_error_m"] > 10.0 - own["position_error_m"] - 0.01 > own["position_error_m"] + 8.0
     assert shifted["heading_error_rad"] == pytest.approx(own["heading_error_rad"])
     # A shorter window by outage_ns: the duration follows it.
     start, end = r.outage_ns or (0, 0)

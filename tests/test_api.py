@@ -97,7 +97,7 @@ def test_wheel_speeds_in_mps_match_rates(short_drive: wsnav.Drive) -> None:
     cfg = {"vehicle": dict(d.config["vehicle"], wheel_radius_m=0.25), "origin": d.config["origin"]}
     as_rates = wsnav.Drive.from_arrays(wheel_stamp_ns=t, wheel_left=rate, wheel_right=rate, wheel_kind="rate_radps", config=cfg, **kw)
     as_speeds = wsnav.Drive.from_arrays(wheel_stamp_ns=t, wheel_left=rate * 0.25, wheel_right=rate * 0.25, wheel_kind="speed_mps", config=cfg, **kw)
-    a, b = wsnav.run(as_rates), wsnav.run(as_speeds)
+    a, b = wsnav.run(as_rates, filter="wheelspeed"), wsnav.run(as_speeds, filter="wheelspeed")
     assert len(a) == len(b) > 0
     np.testing.assert_allclose(a.east_m, b.east_m, atol=1e-6)
 
@@ -194,7 +194,7 @@ def test_run_releases_the_gil() -> None:
 
 
 def test_streaming_filters_basics() -> None:
-    for cls, n in ((wsnav.WheelspeedFilter, 6), (wsnav.GyroFilter, 7), (wsnav.WheelspeedEquivalentFilter, 4), (wsnav.GyroEquivalentFilter, 6)):
+    for cls, n in ((wsnav.FusedFilter, 9), (wsnav.WheelspeedFilter, 6), (wsnav.GyroFilter, 7), (wsnav.WheelspeedEquivalentFilter, 4), (wsnav.GyroEquivalentFilter, 6)):
         f = cls()
         assert f.state is None and f.covariance is None and f.estimate() is None
         assert len(f.state_names) == n and f.name in wsnav.FILTERS

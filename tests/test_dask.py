@@ -168,15 +168,17 @@ def _without_imu(src: pathlib.Path, dst: pathlib.Path) -> None:
 
 
 def test_a_log_without_a_gyro_runs_the_wheels_by_default_and_fails_whole_for_both(tmp_path: pathlib.Path) -> None:
-    """As the CLI: the default runs the wheel-speed filter alone; "both" is refused before any
-    filter runs (the CLI's "no IMU channel, needed by gyro"), with the CLI's exit code."""
+    """As the CLI: the default runs the fused filter, which without a gyro is the wheel-speed
+    filter with the effective track (and says so); "both" is refused before any filter runs (the
+    CLI's "no IMU channel, needed by gyro"), with the CLI's exit code."""
     from wsnav.dask import run_log
 
     pytest.importorskip("mcap")
     path = tmp_path / "wheels.mcap"
     _without_imu(ROOT / "tests" / "data" / "ros2_foreign_zstd.mcap", path)
     estimates, rows = run_log(path)
-    assert [r["filter"] for r in rows] == ["wheelspeed"] and rows[0]["status"] == "ok" and len(estimates) > 0
+    assert [r["filter"] for r in rows] == ["fused"] and rows[0]["status"] == "ok" and len(estimates) > 0
+    assert rows[0]["warnings"] >= 1, rows[0]  # the count; the CLI's warning line says "fused is the wheel-speed filter..."
     estimates, rows = run_log(path, filter="both")
     assert len(rows) == 1 and rows[0]["status"] == "failed" and len(estimates) == 0
     assert "needed by gyro" in rows[0]["error"] and rows[0]["exit_code"] == 1, rows[0]

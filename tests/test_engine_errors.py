@@ -61,7 +61,7 @@ def test_an_unwritable_output_is_an_os_error_and_an_input_is_never_an_output(
 
 
 def test_the_streaming_classes_share_one_base_with_push_gnss_speed(short_drive: wsnav.Drive) -> None:
-    classes = (wsnav.WheelspeedFilter, wsnav.GyroFilter, wsnav.WheelspeedEquivalentFilter, wsnav.GyroEquivalentFilter)
+    classes = (wsnav.FusedFilter, wsnav.WheelspeedFilter, wsnav.GyroFilter, wsnav.WheelspeedEquivalentFilter, wsnav.GyroEquivalentFilter)
     for cls, name in zip(classes, wsnav.FILTERS):
         f = cls()
         assert isinstance(f, wsnav.StreamingFilter) and f.name == name

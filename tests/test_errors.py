@@ -102,7 +102,7 @@ def test_bad_config_file(tmp_path: pathlib.Path, short_drive: wsnav.Drive) -> No
 
 
 def test_bad_run_arguments(short_drive: wsnav.Drive) -> None:
-    with pytest.raises(wsnav.InputError, match="unknown filter 'kalman'; one of: wheelspeed"):
+    with pytest.raises(wsnav.InputError, match="unknown filter 'kalman'; one of: fused, wheelspeed"):
         wsnav.run(short_drive, filter="kalman")
     # An outage outside the drive (20 s) names the span; a negative start says why it is refused.
     with pytest.raises(wsnav.InputError, match=r"1000.0..2000.0 s is outside the log, which spans 0..20.0 s"):

@@ -85,7 +85,7 @@ def test_the_default_filters_are_the_engines_everywhere(tmp_path: pathlib.Path) 
                    capture_output=True)
     out = subprocess.run([str(cli), "run", str(log)], capture_output=True, text=True, check=True).stdout
     assert [line.split(":")[0] for line in out.splitlines() if ": GNSS fixes used" in line] == with_gyro
-    assert without == ["wheelspeed"]
+    assert with_gyro == ["fused"] and without == ["fused"]
 
 
 def test_a_puncture_is_in_millimetres_in_both_faces(tmp_path: pathlib.Path) -> None:
@@ -171,14 +171,14 @@ def test_the_cli_fleet_and_dask_give_the_same_summary(fleet: pathlib.Path, tmp_p
 
     cli_rows = without_wall((out / "summary.csv").read_text())
     dask_rows = without_wall(run.summary_csv())
-    assert len(cli_rows) == 1 + 4 * 2, cli_rows
+    assert len(cli_rows) == 1 + 4 * 1, cli_rows  # the default: the fused filter alone
     assert cli_rows == dask_rows
     assert list(run.summary.columns) == (out / "summary.csv").read_text().splitlines()[0].split(",")
     est = run.estimates.compute()
     for name in ("garage", "rav4"):
-        mine = est[(est["log"] == name) & (est["filter"] == "gyro")]
+        mine = est[(est["log"] == name) & (est["filter"] == "fused")]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", wsnav.WsnavWarning)
-            r = wsnav.run(fleet / f"{name}.mcap", gnss_outage_s=OUTAGE, output_rate_hz=RATE_HZ)["gyro"]
+            r = wsnav.run(fleet / f"{name}.mcap", gnss_outage_s=OUTAGE, output_rate_hz=RATE_HZ)["fused"]
         np.testing.assert_array_equal(mine.stamp_ns.to_numpy(), r.stamp_ns)
         np.testing.assert_array_equal(mine.lat_deg.to_numpy(), r.lat_deg)

@@ -56,7 +56,7 @@ def test_summary_parquet_reads_back_typed(fleet: pathlib.Path) -> None:
     table = pq.read_table(fleet / "summary.parquet")
     rows = _csv(fleet / "summary.csv")
     assert table.column_names == list(rows[0].keys())
-    assert table.num_rows == len(rows) == 7  # 3 logs x 2 filters, and the broken log's one row
+    assert table.num_rows == len(rows) == 4  # 3 logs x the default (fused) filter, and the broken log's one row
     schema = table.schema
     assert schema.field("log").type == pa.string()
     assert schema.field("start_ns").type == pa.timestamp("ns", tz="UTC")
@@ -91,6 +91,6 @@ def test_vehicles_parquet(fleet: pathlib.Path) -> None:
     assert [(r["vehicle"], r["filter"], r["drives"]) for r in table] == [
         (r["vehicle"], r["filter"], int(r["drives"])) for r in rows
     ]
-    a = [r for r in table if r["vehicle"] == "A" and r["filter"] == "wheelspeed"][0]
+    a = [r for r in table if r["vehicle"] == "A" and r["filter"] == "fused"][0]
     assert a["drives"] == 2 and (a["first_log"], a["last_log"]) == ("d0", "d1")
     assert abs(a["radius_left_mean_m"] - 0.3150) < 2e-3

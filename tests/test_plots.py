@@ -93,7 +93,7 @@ def test_a_long_straight_drive_is_not_a_hairline() -> None:
         fix_stamp_ns=t[k], fix_lat_deg=np.full(k.size, lat0), fix_lon_deg=lon,
         velocity_stamp_ns=t[k], velocity_east_mps=np.full(k.size, 10.0), velocity_north_mps=np.zeros(k.size),
     )
-    r = wsnav.run(d, gnss_outage_s=(30, -5))
+    r = wsnav.run(d, filter="wheelspeed", gnss_outage_s=(30, -5))
     fig = wsnav.plot.trajectory(r, d)
     assert fig.axes[0].get_aspect() == "auto"
     plt.close(fig)

@@ -37,10 +37,13 @@ def test_python_run_matches_core_run_study(garage60: wsnav.Drive, filter_name: s
     assert result.stats["gnss_withheld"] == ref["stats"]["gnss_withheld"] > 0
 
 
-def test_streaming_class_matches_run(short_drive: wsnav.Drive) -> None:
-    """A hand-written loop over `WheelspeedFilter` ends in the state `wsnav.run` ends in."""
+@pytest.mark.parametrize("cls,filter_name", [(wsnav.WheelspeedFilter, "wheelspeed"), (wsnav.GyroFilter, "gyro"),
+                                             (wsnav.FusedFilter, "fused")])
+def test_streaming_class_matches_run(short_drive: wsnav.Drive, cls: type, filter_name: str) -> None:
+    """A hand-written loop over a streaming class ends in the state `wsnav.run` ends in."""
     d = short_drive
-    f = wsnav.WheelspeedFilter(config=d.config)
+    assert len(d.gyro_stamp_ns) > 0
+    f = cls(config=d.config)
     events = (
         [(t, 0, i) for i, t in enumerate(d.wheel_stamp_ns)]
         + [(t, 1, i) for i, t in enumerate(d.gyro_stamp_ns)]
@@ -62,7 +65,7 @@ def test_streaming_class_matches_run(short_drive: wsnav.Drive) -> None:
             outcomes.add(f.push_gnss_velocity(t, east_mps=float(d.velocity_east_mps[i]), north_mps=float(d.velocity_north_mps[i]),
                                               sigma_mps=float(d.velocity_sigma_mps[i])))
     assert {"propagated", "accepted", "initialised"} <= outcomes
-    result = wsnav.run(d, output_rate_hz=10_000)
+    result = wsnav.run(d, filter=filter_name, output_rate_hz=10_000)
     assert f.state is not None and f.covariance is not None
     np.testing.assert_allclose(f.state, result.state[-1], rtol=0, atol=TOL)
     np.testing.assert_allclose(np.diag(f.covariance), result.covariance_diagonal[-1], rtol=0, atol=TOL)

@@ -51,7 +51,7 @@ def test_a_wrong_filter_name_is_a_type_error_for_mypy(tmp_path) -> None:
                           capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 1
     lines = proc.stdout.splitlines()
-    assert any("wrong.py:2:" in x and "Literal['gyroo']" in x and "Literal['wheelspeed', 'gyro'" in x for x in lines), proc.stdout
+    assert any("wrong.py:2:" in x and "Literal['gyroo']" in x and "Literal['fused', 'wheelspeed', 'gyro'" in x for x in lines), proc.stdout
     assert any("wrong.py:3:" in x and "dtype[float64]" in x for x in lines), proc.stdout
     assert any("wrong.py:4:" in x and "not indexable" in x for x in lines), proc.stdout
 

@@ -21,7 +21,7 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
     sim.gnss_outages_s = (1..30).map(|k| (f64::from(k) * 1200.0, f64::from(k) * 1200.0 + 120.0)).collect();
     sim.gnss_outages_s.push((20_000.0, 20_600.0));
     let config = filter_config_for(&sim, Tuning::default());
-    for kind in [FilterKind::Wheelspeed, FilterKind::Gyro] {
+    for kind in [FilterKind::Wheelspeed, FilterKind::Gyro, FilterKind::Fused] {
         let mut runner = Session::new(
             kind,
             config,
@@ -40,11 +40,11 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
                     let _ = runner.push(&m);
                 }
                 SimEvent::Truth(t) if (t.stamp_ns - sim.start_ns) % (60 * S) == 0 => {
-                    // Unused rows of the 7 x 7 are the identity, so the smallest eigenvalue is the filter's.
+                    // Unused rows of the 9 x 9 are the identity, so the smallest eigenvalue is the filter's.
                     let Some((p, n)) = runner.filter().with_state(|x, p| {
                         let n = x.len();
                         (
-                            SMatrix::<f64, 7, 7>::from_fn(|i, j| {
+                            SMatrix::<f64, 9, 9>::from_fn(|i, j| {
                                 if i < n && j < n { p[i + j * n] } else { f64::from(u8::from(i == j)) }
                             }),
                             n,
@@ -69,8 +69,9 @@ fn ten_hours_with_gnss_coming_and_going_keep_the_covariance_positive_definite() 
         assert!(checks >= 590);
         assert!(worst_eigen > 0.0, "{}: {worst_eigen}", kind.name());
         // The worst moment is the end of the 10-minute outage (~7 km dead-reckoned): within the
-        // paper's commercial-loop error rates (4.6 % wheel-speed heading, 2.3 % gyro).
-        let bound = if kind == FilterKind::Gyro { 0.023 } else { 0.046 } * 600.0 * 12.0;
+        // paper's commercial-loop error rates (4.6 % wheel-speed heading, 2.3 % gyro; the fused
+        // filter has the gyro, so the gyro's).
+        let bound = if kind == FilterKind::Wheelspeed { 0.046 } else { 0.023 } * 600.0 * 12.0;
         assert!(worst_error < bound, "{}: {worst_error} m (bound {bound} m)", kind.name());
     }
 }
@@ -123,7 +124,7 @@ fn nees_is_not_overconfident_over_monte_carlo_runs() {
     // 20 runs x 3 d.o.f.: 20 * mean NEES ~ chi2(60); its 97.5 % quantile is 83.3, so a mean
     // above 4.17 would show overconfidence (two-sided 95 %: [2.02, 4.17]).
     const UPPER: f64 = 83.30 / 20.0;
-    for kind in [FilterKind::Wheelspeed, FilterKind::Gyro] {
+    for kind in [FilterKind::Wheelspeed, FilterKind::Gyro, FilterKind::Fused] {
         let nees = mean_nees(kind, 20);
         println!("{} mean NEES every 10 s (GNSS cut 120-180 s): {nees:?}", kind.name());
         for &(t, v) in &nees {
