@@ -241,3 +241,22 @@ def test_a_bad_calibration_is_a_calibration_error_naming_it(short_drive: wsnav.D
         })
     with pytest.raises(wsnav.InputError, match="calibration must be a dict"):
         wsnav.run(short_drive, calibration=3)  # type: ignore[arg-type]
+
+
+def test_the_learnt_track_is_in_the_calibration_and_warm_starts_the_next_drive(short_drive: wsnav.Drive) -> None:
+    # The fused filter learns the effective track: the calibration carries it (the CLI's JSON
+    # "track" part), a gyro filter's has none, and a warm start begins from it.
+    r = wsnav.run(short_drive, filter="fused")
+    final = r.calibration["final"]
+    assert final is not None and final["track"] is not None
+    t = final["track"]
+    assert t["track_m"] == pytest.approx(float(r.track_m[-1]), abs=1e-12)
+    assert t["track_sigma_m"] == pytest.approx(math.sqrt(t["variance_m2"]))
+    assert wsnav.run(short_drive, filter="gyro").calibration["final"]["track"] is None
+    later = wsnav.simulate("garage", seed=9, duration_s=30)
+    warm = wsnav.run(later, filter="fused", calibration=final)
+    cold = wsnav.run(later, filter="fused")
+    i = warm.state_names.index("track_m")
+    assert warm.state[0, i] == pytest.approx(t["track_m"], abs=1e-6)
+    assert cold.state[0, i] == pytest.approx(later.config["vehicle"]["track_m"], abs=1e-6)
+    assert warm.covariance_diagonal[0, i] < cold.covariance_diagonal[0, i]

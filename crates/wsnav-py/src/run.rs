@@ -133,6 +133,16 @@ fn calibration_dict<'py>(py: Python<'py>, c: Option<&Calibration>) -> PyResult<O
         }
         None => d.set_item("gyro", py.None())?,
     }
+    match &c.track {
+        Some(t) => {
+            let td = PyDict::new(py);
+            td.set_item("track_m", t.track_m)?;
+            td.set_item("variance_m2", t.variance_m2)?;
+            td.set_item("track_sigma_m", t.variance_m2.max(0.0).sqrt())?;
+            d.set_item("track", td)?;
+        }
+        None => d.set_item("track", py.None())?,
+    }
     Ok(Some(d))
 }
 
