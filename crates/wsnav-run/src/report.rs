@@ -327,6 +327,9 @@ impl RunReport {
                 if let (Some(a), Some(b)) = (e.gyro_scale, e.gyro_bias_radps) {
                     let _ = write!(out, ", gyro scale {a:.4}, bias {b:.5} rad/s");
                 }
+                if let Some((track_m, sigma_m)) = e.track_and_sigma_m {
+                    let _ = write!(out, ", effective track {track_m:.3} m +- {sigma_m:.3} m");
+                }
                 out.push('\n');
             }
             None => out.push_str("  never initialised (no GNSS fix and course)\n"),

@@ -197,6 +197,16 @@ fn simulate_writes_a_ros2_log_and_truth() {
 }
 
 #[test]
+fn the_summary_gives_the_learnt_effective_track_of_the_filters_that_learn_it() {
+    let (log, _) = drive();
+    for (filter, learns) in [("fused", true), ("wheelspeed", true), ("gyro", false)] {
+        let out = ok(&["run", s(log), "--filter", filter]);
+        let line = out.lines().find(|l| l.contains("final: radius left")).unwrap_or_else(|| panic!("{out}"));
+        assert_eq!(line.contains("effective track 1."), learns, "{filter}: {line}");
+    }
+}
+
+#[test]
 fn run_each_filter_writes_csv_with_origin_line() {
     let (log, _) = drive();
     for filter in ["wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"] {
