@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from typing import TYPE_CHECKING, Any, Dict, List, Literal, Mapping, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Literal, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -126,6 +126,7 @@ def run(
     csv: Optional[PathLike] = None,
     parquet: Optional[PathLike] = None,
     report: Optional[PathLike] = None,
+    sweep: Optional[Sequence[float]] = None,
     prefetch: bool = True,
 ) -> Result:
     """Run filters over a drive or an MCAP log, in Rust with the GIL released: the run engine
@@ -133,9 +134,10 @@ def run(
 
     ``drive`` is a :class:`Drive` or the path of an MCAP log (read by the engine as the CLI reads
     it: ``wsnav.run("drive.mcap")`` gives the CLI's numbers byte for byte). ``filter``: a name of
-    ``wsnav.FILTERS``, ``"both"`` (the paper's two), ``"all"``, or None for the default (the
-    paper's two where there is a gyro, the wheel-speed filter where there is none); the result
-    is the first filter's, the others in ``result.results`` (``result["gyro"]``).
+    ``wsnav.FILTERS``, ``"both"`` (the paper's two), ``"all"``, or None for the default: the
+    fused filter (the gyro and the wheels together; without gyro samples, the wheel-speed filter
+    with the effective track, and a warning says so); the result is the first filter's, the
+    others in ``result.results`` (``result["gyro"]``).
 
     ``config`` (a dict or a path to the CLI's TOML file): with a drive, laid over
     ``drive.config`` section by section; with a log, it wins over a ``<stem>.toml`` beside the
@@ -161,7 +163,10 @@ def run(
     ``--parquet`` does (:meth:`Result.to_parquet`, needs pyarrow). ``report`` writes the report
     directory ``--report DIR`` writes, from the same code: ``index.html`` (the verdict, the table
     with its definitions, every plot, for a browser), ``table.md``, ``table.json`` and an SVG per
-    plot. ``result.verdict`` says which filter to use and why.
+    plot. ``sweep`` (outage lengths in seconds, with ``report``) also runs the outage sweep of
+    :func:`wsnav.sweep` over the same input and puts its tables and plot on the report's page
+    (the CLI's ``--sweep``); ``result.sweep`` is then its :class:`SweepResult`.
+    ``result.verdict`` says which filter to use and why.
 
     A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
     a wheel stuck, a calibration reopened, no estimates for part of the log) warns with
@@ -195,6 +200,7 @@ def run(
         csv=None if csv is None else _path(csv),
         parquet=None if parquet is None else _path(parquet),
         report=None if report is None else _path(report),
+        sweep_s=None if sweep is None else [float(x) for x in sweep],
         events_path=_path(events) if isinstance(events, (str, bytes, os.PathLike)) else None,
         prefetch=bool(prefetch),
     )
@@ -237,6 +243,12 @@ def run(
     result = _results(out, cfg, used)
     for w in out["warnings"]:
         warnings.warn(w, WsnavWarning, stacklevel=2)
+    if "sweep_json" in out:
+        from ._sweep import SweepResult
+
+        swept = SweepResult({"json": out["sweep_json"], "table": out["sweep_table"]})
+        for r in result.results.values():
+            r.sweep = swept
     if parquet is not None and len(result):
         result.to_parquet(parquet)
     return result

@@ -133,6 +133,16 @@ fn calibration_dict<'py>(py: Python<'py>, c: Option<&Calibration>) -> PyResult<O
         }
         None => d.set_item("gyro", py.None())?,
     }
+    match &c.track {
+        Some(t) => {
+            let td = PyDict::new(py);
+            td.set_item("track_m", t.track_m)?;
+            td.set_item("variance_m2", t.variance_m2)?;
+            td.set_item("track_sigma_m", t.variance_m2.max(0.0).sqrt())?;
+            d.set_item("track", td)?;
+        }
+        None => d.set_item("track", py.None())?,
+    }
     Ok(Some(d))
 }
 
@@ -316,7 +326,7 @@ fn truth_rows(d: &Bound<'_, PyDict>) -> Result<Arc<[TruthRow]>> {
 /// configuration (a dict) and `config_path` a file, either of which beats a `<stem>.toml`
 /// beside a log.
 #[pyfunction]
-#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive", report=None, parquet=None))]
+#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive", report=None, parquet=None, sweep_s=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run<'py>(
     py: Python<'py>,
@@ -343,28 +353,41 @@ pub fn _run<'py>(
     name: &str,
     report: Option<PathBuf>,
     parquet: Option<PathBuf>,
+    sweep_s: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let input = match (&streams, log, can, nmea) {
-        (Some(_), None, None, None) => Input::Memory { name: name.to_owned() },
-        (None, Some(l), None, None) => Input::Log(l),
-        (None, None, can, nmea) if can.is_some() || nmea.is_some() => Input::TextLogs { can, nmea },
-        _ => return Err(BindingError::input("run: give one input: a drive, a log, or can/nmea files").into()),
+    let sweep = match (sweep_s, &report) {
+        (None, _) => None,
+        (Some(_), None) => {
+            return Err(BindingError::input(
+                "sweep= puts the outage sweep on the report's page: give report= too (or call wsnav.sweep)",
+            )
+            .into());
+        }
+        (Some(lengths_s), Some(_)) => {
+            let s = wsnav_run::sweep::SweepSpec {
+                lengths_s,
+                jobs: std::thread::available_parallelism().map_or(2, std::num::NonZero::get),
+                ..wsnav_run::sweep::SweepSpec::default()
+            };
+            s.validate()
+                .map_err(|e| BindingError::input(e.to_string().replace("sweep: --outage", "sweep=")))?;
+            Some(s)
+        }
     };
-    let explicit = explicit_config(config, config_origin, config_path)?;
-    let (run_config, note) = resolve_config(input.log(), explicit.as_ref()).map_err(BindingError::from)?;
-    let mut spec = RunSpec::new(input, run_config);
-    spec.config_source = note;
+    let mut spec = input_spec(
+        streams.is_some(),
+        (log, can, nmea),
+        filter,
+        (config, config_origin, config_path),
+        truth,
+        time_offset_s,
+        name,
+    )?;
     if let Some(hz) = output_rate_hz {
         spec.set_output_rate_hz(hz).map_err(|e| BindingError::input(format!("output_rate_hz: {e}")))?;
     }
-    spec.filters = match filter {
-        Some(f) => FilterChoice::parse(f)
-            .map_err(|_| filter_kind(f).err().unwrap_or_else(|| BindingError::input(f)))?,
-        None => FilterChoice::Default,
-    };
     spec.outage =
         gnss_outage_s.map(|(a, b)| OutageSpec::new(a, b)).transpose().map_err(BindingError::from)?;
-    spec.truth = truth.map(truth_rows).transpose()?.map(TruthInput::Rows);
     spec.warm_start = match (calibration_json, calibration_path) {
         (Some(text), _) => {
             let c = wsnav_io::calibration::from_json(text).map_err(|e| {
@@ -387,6 +410,114 @@ pub fn _run<'py>(
     };
     spec.smooth = smooth;
     spec.tyre_events = tyre_events;
+    spec.outputs.csv = csv;
+    spec.outputs.events = events_path;
+    spec.prefetch = prefetch;
+    if let Some(p) = parquet {
+        // Written by Python (pyarrow) after the run; checked against the inputs here.
+        spec.outputs.others.push(("parquet".to_owned(), p));
+    }
+    if let Some(dir) = &report {
+        spec.collect_series = true;
+        for file in wsnav_report::plot::REPORT_FILES {
+            spec.outputs.others.push(("report".to_owned(), dir.join(file)));
+        }
+        if sweep.is_some() {
+            for file in wsnav_report::sweep::SECTION_FILES {
+                spec.outputs.others.push(("report".to_owned(), dir.join(file)));
+            }
+        }
+    }
+    let held = streams.map(Held::from_dict).transpose()?;
+    let spec = &spec;
+    let sweep = sweep.as_ref();
+    // The sweep after the run, over the same input (not when the run estimated nothing).
+    let wanted = |run: &wsnav_run::RunReport| {
+        sweep.filter(|_| run.nothing_estimated().is_none() && run.output_errors.is_empty())
+    };
+    let out = if let Some(held) = &held {
+        let s = held.streams()?;
+        py.detach(move || -> Result<_> {
+            let mut columns = ColumnsSink::default();
+            let opened = Opened { source: Box::new(s.source(name)?), alignment: None, end_ns };
+            let report = wsnav_run::run_source(spec, opened, &mut [&mut columns], &mut NoProgress)?;
+            let swept = match wanted(&report) {
+                Some(sw) => {
+                    let opened = Opened { source: Box::new(s.source(name)?), alignment: None, end_ns };
+                    Some(wsnav_run::sweep::sweep_opened(spec, opened, sw)?)
+                }
+                None => None,
+            };
+            Ok((report, columns, swept))
+        })?
+    } else {
+        py.detach(move || -> Result<_> {
+            let mut columns = ColumnsSink::default();
+            let report = wsnav_run::run(spec, &mut [&mut columns], &mut NoProgress)?;
+            let swept = wanted(&report).map(|sw| wsnav_run::sweep::sweep(spec, sw)).transpose()?;
+            Ok((report, columns, swept))
+        })?
+    };
+    drop(held);
+    let (run, columns, swept) = out;
+    if let Some(e) = run.output_errors.first() {
+        return Err(BindingError::from(clone_io(e)).into());
+    }
+    if let Some(dir) = &report {
+        let title = match &spec.input {
+            Input::Log(p) => wsnav_report::report::title_of(p),
+            _ => run.input.clone(),
+        };
+        let mut page = wsnav_report::report::Report::from_run(&run, spec, &title);
+        if let Some(s) = &swept {
+            page.sections.push(wsnav_report::sweep::section(s));
+        }
+        py.detach(|| -> std::result::Result<(), wsnav_run::output::OutputError> {
+            wsnav_report::plot::write_report(&page, dir)?;
+            if let Some(s) = &swept {
+                wsnav_report::sweep::write_files(s, dir)?;
+            }
+            Ok(())
+        })
+        .map_err(BindingError::from)?;
+    }
+    let d = report_dict(py, &run, columns)?;
+    if let Some(s) = &swept {
+        d.set_item("sweep_json", s.to_json_text())?;
+        d.set_item("sweep_table", s.table())?;
+    }
+    Ok(d)
+}
+
+/// The part of a spec every binding builds the same way: the input (a drive's streams, a log, or
+/// candump/NMEA files), the filters, the configuration with its one precedence rule, the truth
+/// and the time offset.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn input_spec(
+    has_streams: bool,
+    (log, can, nmea): (Option<PathBuf>, Option<PathBuf>, Option<PathBuf>),
+    filter: Option<&str>,
+    (config, config_origin, config_path): (Option<&Bound<'_, PyDict>>, &str, Option<PathBuf>),
+    truth: Option<&Bound<'_, PyDict>>,
+    time_offset_s: Option<&Bound<'_, PyAny>>,
+    name: &str,
+) -> PyResult<RunSpec> {
+    let input = match (has_streams, log, can, nmea) {
+        (true, None, None, None) => Input::Memory { name: name.to_owned() },
+        (false, Some(l), None, None) => Input::Log(l),
+        (false, None, can, nmea) if can.is_some() || nmea.is_some() => Input::TextLogs { can, nmea },
+        _ => return Err(BindingError::input("give one input: a drive, a log, or can/nmea files").into()),
+    };
+    let explicit = explicit_config(config, config_origin, config_path)?;
+    let (run_config, note) = resolve_config(input.log(), explicit.as_ref()).map_err(BindingError::from)?;
+    let mut spec = RunSpec::new(input, run_config);
+    spec.config_source = note;
+    spec.filters = match filter {
+        Some(f) => FilterChoice::parse(f)
+            .map_err(|_| filter_kind(f).err().unwrap_or_else(|| BindingError::input(f)))?,
+        None => FilterChoice::Default,
+    };
+    spec.truth = truth.map(truth_rows).transpose()?.map(TruthInput::Rows);
     spec.time_offset = match time_offset_s {
         None => None,
         Some(v) if v.is_none() => None,
@@ -401,51 +532,7 @@ pub fn _run<'py>(
             .map_err(|e| BindingError::input(e.to_string()))?,
         ),
     };
-    spec.outputs.csv = csv;
-    spec.outputs.events = events_path;
-    spec.prefetch = prefetch;
-    if let Some(p) = parquet {
-        // Written by Python (pyarrow) after the run; checked against the inputs here.
-        spec.outputs.others.push(("parquet".to_owned(), p));
-    }
-    if let Some(dir) = &report {
-        spec.collect_series = true;
-        for file in wsnav_report::plot::REPORT_FILES {
-            spec.outputs.others.push(("report".to_owned(), dir.join(file)));
-        }
-    }
-    let held = streams.map(Held::from_dict).transpose()?;
-    let spec = &spec;
-    let out = if let Some(held) = &held {
-        let s = held.streams()?;
-        py.detach(move || -> Result<_> {
-            let mut columns = ColumnsSink::default();
-            let source = s.source(name)?;
-            let opened = Opened { source: Box::new(source), alignment: None, end_ns };
-            let report = wsnav_run::run_source(spec, opened, &mut [&mut columns], &mut NoProgress)?;
-            Ok((report, columns))
-        })?
-    } else {
-        py.detach(move || -> Result<_> {
-            let mut columns = ColumnsSink::default();
-            let report = wsnav_run::run(spec, &mut [&mut columns], &mut NoProgress)?;
-            Ok((report, columns))
-        })?
-    };
-    drop(held);
-    let (run, columns) = out;
-    if let Some(e) = run.output_errors.first() {
-        return Err(BindingError::from(clone_io(e)).into());
-    }
-    if let Some(dir) = &report {
-        let title = match &spec.input {
-            Input::Log(p) => wsnav_report::report::title_of(p),
-            _ => run.input.clone(),
-        };
-        let page = wsnav_report::report::Report::from_run(&run, spec, &title);
-        py.detach(|| wsnav_report::plot::write_report(&page, dir)).map_err(BindingError::from)?;
-    }
-    report_dict(py, &run, columns)
+    Ok(spec)
 }
 
 /// A wsnav-io error again (it is not `Clone`: its OS error is not): the same kind and text.

@@ -9,6 +9,8 @@
 //!   per chart).
 //! - [`fleet`]: the fleet's page (a row per log and per vehicle, the verdicts, radius trends,
 //!   the error distribution per filter).
+//! - [`sweep`]: the outage sweep's tables, chart and verdict, as a section of the run's page or
+//!   a page of its own.
 //! - [`html`]: one self-contained page of sections (title, text, tables, SVG): no script, no
 //!   network; other commands add their sections ([`html::Section`]).
 //! - [`svg`]: a small SVG chart (lines, points, markers, shaded spans, equal aspect).
@@ -21,3 +23,4 @@ pub mod html;
 pub mod plot;
 pub mod report;
 pub mod svg;
+pub mod sweep;

@@ -433,7 +433,7 @@ pub struct RunOption {
 
 /// The options every face takes, in one table: the CLI's flags and Python's keywords are
 /// checked against it (a test), so that they share names, units and defaults.
-pub const OPTIONS: [RunOption; 12] = [
+pub const OPTIONS: [RunOption; 13] = [
     RunOption { spec: "filters", cli: "--filter", python: "filter", unit: "", default: "default" },
     RunOption { spec: "config", cli: "--config", python: "config", unit: "", default: "-" },
     RunOption { spec: "outage", cli: "--gnss-outage", python: "gnss_outage_s", unit: "s", default: "-" },
@@ -458,6 +458,7 @@ pub const OPTIONS: [RunOption; 12] = [
         default: "-",
     },
     RunOption { spec: "collect_series (report)", cli: "--report", python: "report", unit: "", default: "-" },
+    RunOption { spec: "sweep (report)", cli: "--sweep", python: "sweep", unit: "s", default: "-" },
 ];
 
 #[cfg(test)]

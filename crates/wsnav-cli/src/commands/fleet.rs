@@ -151,6 +151,9 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     if args.truth.is_some() {
         return Err(UsageError("--truth is one log's ground truth: not with --out-dir".into()).into());
     }
+    if args.sweep.is_some() {
+        return Err(UsageError("--sweep is for one log: run wsnav-cli sweep LOG for each".into()).into());
+    }
     let jobs = match args.fleet.jobs {
         Some(0) => return Err(UsageError("--jobs 0: at least 1".into()).into()),
         Some(n) => n,
@@ -340,7 +343,7 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     match summary.verdict() {
         Some(v) => println!("verdict: {v}"),
         None => {
-            println!("verdict: none (give --gnss-outage START:END: only an outage tells the filters apart)")
+            println!("verdict: none (give --gnss-outage START:END: only an outage tells the filters apart)");
         }
     }
     for (vehicle, v) in summary.vehicle_verdicts() {
@@ -525,7 +528,7 @@ fn run_log(args: &Args, out_dir: &Path, plan: Plan, warm: &mut Option<WarmChain>
         Ok((spec, a, mut report)) => {
             done.warnings = report.warnings().len();
             // The report directory and the end of a log cut short, as `run` does them.
-            if let Err(e) = super::run::finish(&report, &spec, &a, false) {
+            if let Err(e) = super::run::finish(&report, &spec, &a, false, None) {
                 done.status = LogStatus::Failed {
                     code: crate::exit_code(&e),
                     error: format!("{e:#}").replace('\n', " "),

@@ -35,8 +35,9 @@ pub struct Args {
     /// gyro onto the GNSS clock (e.g. GNSS stamped in GPS time, 18 s ahead).
     #[arg(long, value_name = "S|auto", allow_hyphen_values = true)]
     pub time_offset: Option<String>,
-    /// wheelspeed, gyro, wheelspeed-eq, gyro-eq, both (wheelspeed and gyro), all, or several
-    /// separated by commas; default: both when the log has a gyro, else wheelspeed.
+    /// fused, wheelspeed, gyro, wheelspeed-eq, gyro-eq, both (wheelspeed and gyro), all, or
+    /// several separated by commas; default: fused (without gyro samples, the wheel-speed
+    /// filter with the effective track).
     #[arg(long)]
     pub filter: Option<String>,
     /// Vehicle, topic and tuning configuration (TOML): every key, its unit and default are in
@@ -62,6 +63,11 @@ pub struct Args {
     /// on one page, for a browser), table.md, table.json and one SVG per plot.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// With --report: also run the outage sweep over the log (outages of these lengths in
+    /// seconds, every 20 s after 30 s, as `wsnav-cli sweep --outage`) and put its table and plot
+    /// on the report's page (and sweep.svg, sweep.md beside it).
+    #[arg(long, value_name = "S,S,...")]
+    pub sweep: Option<String>,
     /// Ground truth CSV (as `simulate --truth` writes it, or any with a time and a position
     /// column: see docs/cli.md): the outage reference instead of GNSS.
     #[arg(long)]
@@ -157,18 +163,57 @@ pub fn spec_of(args: &Args, preset: Preset) -> anyhow::Result<RunSpec> {
         for name in wsnav_cli::plot::REPORT_FILES {
             spec.outputs.others.push(("--report".to_owned(), dir.join(name)));
         }
+        if args.sweep.is_some() {
+            for name in wsnav_report::sweep::SECTION_FILES {
+                spec.outputs.others.push(("--report".to_owned(), dir.join(name)));
+            }
+        }
     }
     Ok(spec)
+}
+
+/// The sweep `--sweep` asks for (None without it); a usage error without --report or with
+/// lengths that are not seconds.
+pub fn sweep_of(args: &Args) -> anyhow::Result<Option<wsnav_run::sweep::SweepSpec>> {
+    let Some(text) = &args.sweep else { return Ok(None) };
+    if args.report.is_none() {
+        return Err(UsageError(
+            "--sweep puts the outage sweep on the report's page: give --report DIR too (or run wsnav-cli sweep for the table alone)"
+                .into(),
+        )
+        .into());
+    }
+    let lengths_s =
+        text.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<Vec<f64>, _>>().map_err(|_| {
+            UsageError(format!("--sweep '{text}': expected outage lengths in seconds, e.g. 10,30,60,120"))
+        })?;
+    let sweep = wsnav_run::sweep::SweepSpec {
+        lengths_s,
+        jobs: std::thread::available_parallelism().map_or(2, std::num::NonZero::get),
+        ..wsnav_run::sweep::SweepSpec::default()
+    };
+    sweep.validate().map_err(|e| UsageError(e.to_string().replace("--outage", "--sweep")))?;
+    Ok(Some(sweep))
 }
 
 /// Run one log.
 pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
     super::fleet::refuse_fleet_options(args)?;
     let spec = spec_of(args, Preset::default())?;
+    let sweep = sweep_of(args)?;
     let mut tables = Tables::of(args);
     let report = execute(ctx, &spec, &mut tables)?;
     tables.write(args, &spec, &report)?;
-    finish(&report, &spec, args, true)
+    // The sweep after the run (whose outputs are checked and written first), over the same
+    // input, filters, config and truth; not when the run estimated nothing.
+    let sweep = match sweep {
+        Some(s) if report.nothing_estimated().is_none() => {
+            eprintln!("sweep: outages of {} s across the log ...", args.sweep.as_deref().unwrap_or_default());
+            Some(wsnav_run::sweep::sweep(&spec, &s)?)
+        }
+        _ => None,
+    };
+    finish(&report, &spec, args, true, sweep.as_ref())
 }
 
 /// The outputs the CLI writes itself from the run's estimates (`--parquet`).
@@ -225,24 +270,43 @@ pub fn execute(ctx: Context, spec: &RunSpec, tables: &mut Tables) -> anyhow::Res
 /// After a run: the summary (stdout, when `print`), the warnings (stderr), the table, the report
 /// directory, and the exit for a run that failed at its end (an output, nothing estimated, a log
 /// cut short).
-pub fn finish(report: &RunReport, spec: &RunSpec, args: &Args, print: bool) -> anyhow::Result<()> {
+pub fn finish(
+    report: &RunReport,
+    spec: &RunSpec,
+    args: &Args,
+    print: bool,
+    sweep: Option<&wsnav_run::sweep::SweepReport>,
+) -> anyhow::Result<()> {
     if print {
         print!("{}", report.summary_text());
         for w in report.warnings() {
             eprintln!("warning: {w}");
         }
     }
-    let table =
+    let mut table =
         build_report(report, spec, args.log.as_deref().or(args.can.as_deref()).or(args.nmea.as_deref()));
+    if let Some(s) = sweep {
+        table.sections.push(wsnav_report::sweep::section(s));
+    }
     // The table when there is one (an outage, or truth); a run without either says so in its
     // report directory, not on every plain run's stdout.
     if print && table.no_table_text().is_none() {
         println!();
         print!("{}", table.table_text());
     }
+    if let (Some(s), true) = (sweep, print) {
+        println!();
+        print!("{}", s.table());
+    }
     if let Some(dir) = &args.report {
-        let files = wsnav_cli::plot::write_report(&table, dir)
+        let mut files = wsnav_cli::plot::write_report(&table, dir)
             .with_context(|| format!("cannot write the report into {}", dir.display()))?;
+        if let Some(s) = sweep {
+            files.extend(
+                wsnav_report::sweep::write_files(s, dir)
+                    .with_context(|| format!("cannot write the sweep into {}", dir.display()))?,
+            );
+        }
         if print {
             eprintln!(
                 "report: {} files in {} (open {} in a browser)",
