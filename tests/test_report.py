@@ -145,3 +145,27 @@ def test_dir_wsnav_is_the_public_api() -> None:
     for public in ("run", "simulate", "Result", "Verdict", "ErrorSeries", "read_mcap", "plot", "export", "__version__"):
         assert public in names, public
     assert set(wsnav.__all__) <= set(names)
+
+
+def test_run_with_sweep_s_puts_the_sweep_on_the_report_page(garage60: wsnav.Drive, tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "report"
+    r = wsnav.run(garage60, filter="fused,gyro", gnss_outage_s=(30, -5), report=out, sweep_s=(10,))
+    assert r.sweep is not None and r.sweep.stats[0]["length_s"] == 10 and r.sweep.stats[0]["outages"] == 1
+    assert r.results["gyro"].sweep is r.sweep
+    html = (out / "index.html").read_text(encoding="utf-8")
+    assert 'id="sweep"' in html and "10 s outages (1 of them)" in html
+    assert (out / "sweep.svg").exists() and (out / "sweep.md").exists()
+    assert wsnav.run(garage60, filter="gyro").sweep is None
+    with pytest.raises(wsnav.InputError, match="report="):
+        wsnav.run(garage60, filter="gyro", sweep_s=(10,))
+    with pytest.raises(wsnav.InputError, match="sweep_s="):
+        wsnav.run(garage60, filter="gyro", report=tmp_path / "r2", sweep_s=(-1,))
+
+
+def test_sweep_report_writes_its_own_page(garage60: wsnav.Drive, tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "sweep"
+    s = wsnav.sweep(garage60, outage_s=(10,), step_s=5, report=out)
+    assert sorted(p.name for p in out.iterdir()) == ["index.html", "sweep.md", "sweep.svg"]
+    html = (out / "index.html").read_text(encoding="utf-8")
+    assert 'id="sweep"' in html and "<script" not in html
+    assert (s.verdict or "no verdict").split(":")[0] in html

@@ -172,7 +172,7 @@ class Result:
         #: Which filter of the run to use, and why (:class:`Verdict`); the same for every
         #: filter's result of one run.
         self.verdict = Verdict(verdict[0], str(verdict[1]), dict(verdict[2]))
-        #: With ``run(..., report=DIR, sweep=[...])``: the outage sweep (a ``SweepResult``).
+        #: With ``run(..., report=DIR, sweep_s=[...])``: the outage sweep (a ``SweepResult``).
         self.sweep: Any = None
 
     @property

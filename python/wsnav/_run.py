@@ -126,7 +126,7 @@ def run(
     csv: Optional[PathLike] = None,
     parquet: Optional[PathLike] = None,
     report: Optional[PathLike] = None,
-    sweep: Optional[Sequence[float]] = None,
+    sweep_s: Optional[Sequence[float]] = None,
     prefetch: bool = True,
 ) -> Result:
     """Run filters over a drive or an MCAP log, in Rust with the GIL released: the run engine
@@ -163,7 +163,7 @@ def run(
     ``--parquet`` does (:meth:`Result.to_parquet`, needs pyarrow). ``report`` writes the report
     directory ``--report DIR`` writes, from the same code: ``index.html`` (the verdict, the table
     with its definitions, every plot, for a browser), ``table.md``, ``table.json`` and an SVG per
-    plot. ``sweep`` (outage lengths in seconds, with ``report``) also runs the outage sweep of
+    plot. ``sweep_s`` (outage lengths in seconds, with ``report``) also runs the outage sweep of
     :func:`wsnav.sweep` over the same input and puts its tables and plot on the report's page
     (the CLI's ``--sweep``); ``result.sweep`` is then its :class:`SweepResult`.
     ``result.verdict`` says which filter to use and why.
@@ -200,7 +200,7 @@ def run(
         csv=None if csv is None else _path(csv),
         parquet=None if parquet is None else _path(parquet),
         report=None if report is None else _path(report),
-        sweep_s=None if sweep is None else [float(x) for x in sweep],
+        sweep_s=None if sweep_s is None else [float(x) for x in sweep_s],
         events_path=_path(events) if isinstance(events, (str, bytes, os.PathLike)) else None,
         prefetch=bool(prefetch),
     )

@@ -359,7 +359,7 @@ pub fn _run<'py>(
         (None, _) => None,
         (Some(_), None) => {
             return Err(BindingError::input(
-                "sweep= puts the outage sweep on the report's page: give report= too (or call wsnav.sweep)",
+                "sweep_s= puts the outage sweep on the report's page: give report= too (or call wsnav.sweep)",
             )
             .into());
         }
@@ -370,7 +370,7 @@ pub fn _run<'py>(
                 ..wsnav_run::sweep::SweepSpec::default()
             };
             s.validate()
-                .map_err(|e| BindingError::input(e.to_string().replace("sweep: --outage", "sweep=")))?;
+                .map_err(|e| BindingError::input(e.to_string().replace("sweep: --outage", "sweep_s=")))?;
             Some(s)
         }
     };

@@ -2,7 +2,7 @@
 //! per filter, P50 / P80 / max of the error's growth since the cut at each time into the outage
 //! and at its end), its chart, its verdict and what each figure is. One implementation for
 //! `wsnav-cli sweep --report DIR`, `wsnav-cli run --report DIR --sweep ...` (a section of the
-//! run's page) and Python's `wsnav.sweep(..., report=DIR)` / `wsnav.run(..., sweep=...)`.
+//! run's page) and Python's `wsnav.sweep(..., report=DIR)` / `wsnav.run(..., report=DIR, sweep_s=[...])`.
 //!
 //! - [`section`]: the sweep as one section of a page (the run report's, or its own);
 //! - [`page`]: the sweep's own page;

@@ -458,7 +458,7 @@ pub const OPTIONS: [RunOption; 13] = [
         default: "-",
     },
     RunOption { spec: "collect_series (report)", cli: "--report", python: "report", unit: "", default: "-" },
-    RunOption { spec: "sweep (report)", cli: "--sweep", python: "sweep", unit: "s", default: "-" },
+    RunOption { spec: "sweep (report)", cli: "--sweep", python: "sweep_s", unit: "s", default: "-" },
 ];
 
 #[cfg(test)]
