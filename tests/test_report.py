@@ -169,3 +169,14 @@ def test_sweep_report_writes_its_own_page(garage60: wsnav.Drive, tmp_path: pathl
     html = (out / "index.html").read_text(encoding="utf-8")
     assert 'id="sweep"' in html and "<script" not in html
     assert (s.verdict or "no verdict").split(":")[0] in html
+
+
+def test_the_first_rav4_estimate_has_the_wheels_speed() -> None:
+    # The filter starts from a fix three wheel-speed samples in, before its rate window spans
+    # 50 ms: the first estimate reports the latest wheel speeds, not a car standing still.
+    from conftest import DATA
+
+    d = DATA / "comma2k19"
+    drive = wsnav.read_can(d / "raw_can_0aa_024.log", config=d / "rav4.toml", nmea=d / "gnss_ublox.nmea")
+    r = wsnav.run(drive, filter="gyro")
+    assert 7.5 < r.speed_mps[0] < 8.5 and abs(r.speed_mps[1] - r.speed_mps[0]) < 0.5, r.speed_mps[:3]

@@ -326,8 +326,13 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// The motion the extrapolating GNSS models hold fixed: the wheel rates over the rate window
     /// and the latest raw gyro rate while it drives heading (nothing before the window has rates).
     fn motion(&self) -> Motion {
+        self.motion_at(self.window.rates())
+    }
+
+    /// [`Self::motion`] from these wheel rates.
+    fn motion_at(&self, rates: Option<window::Rates>) -> Motion {
         let track_m = self.config.vehicle.track_m;
-        let Some(r) = self.window.rates() else { return Motion { track_m, ..Motion::default() } };
+        let Some(r) = rates else { return Motion { track_m, ..Motion::default() } };
         let now = self.time_ns().unwrap_or(0);
         let gyro = self.gyro.filter(|_| self.gyro_fresh(now));
         Motion {
@@ -351,6 +356,26 @@ impl<const N: usize, M: Model> Filter<N, M> {
     fn speed_and_yaw_rate(&self) -> (f64, f64) {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
         let motion = self.motion();
+        let x = ekf.state();
+        (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
+    }
+
+    /// The speed and yaw rate an estimate reports: [`Self::speed_and_yaw_rate`], but in the first
+    /// samples of a rate sensor (wheel speeds or rates, before the window spans its minimum: the
+    /// filter starts from a fix a few samples in) from the latest sample's rates, so that the
+    /// first estimate does not say the car stands while its wheels read 8 m/s. Encoder angles
+    /// have no rate in a sample or two (a tick is all of it): there the window's span is waited
+    /// for. Only what is reported; the propagation keeps its span.
+    fn reported_speed_and_yaw_rate(&self) -> (f64, f64) {
+        let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
+        let rates = match (self.window.rates(), self.last_rates) {
+            (Some(r), _) => Some(r),
+            (None, Some((left_radps, right_radps))) => {
+                Some(window::Rates { left_radps, right_radps, gyro_radps: 0.0 })
+            }
+            (None, None) => None,
+        };
+        let motion = self.motion_at(rates);
         let x = ekf.state();
         (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
     }
@@ -777,7 +802,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let stamp_ns = self.time_ns()?;
         let x = ekf.state();
         let p = ekf.covariance();
-        let (speed_mps, yaw_rate_radps) = self.speed_and_yaw_rate();
+        let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();
         let (radius_right_m, radius_left_m) = model::radii::<M, N>(x);
         let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
         Some(Estimate {

@@ -54,6 +54,9 @@ const COARSE_BUDGET: f64 = 1e7;
 const FINE_EPOCHS: usize = 6000;
 /// Peaks within this of the best correlation are ties.
 const TIE: f64 = 0.01;
+/// On one clock, a tie whose nearest-zero peak is within this (s) of zero is a GNSS latency, the
+/// others a lap away: not a doubt worth saying (a loop driven lap after lap, a simulated drive).
+const PLAUSIBLE_LATENCY_S: f64 = 1.0;
 
 /// The wheel distance is kept every this (ns) at least.
 const DISTANCE_STEP_NS: i64 = 20_000_000;
@@ -218,6 +221,13 @@ impl OffsetEstimate {
         self.runner_up >= self.correlation - TIE
     }
 
+    /// True when [`Self::ambiguous`] and the offset taken is no plausible GNSS latency (more
+    /// than a second from zero): the others may be the right one. Laps of a loop on one clock
+    /// tie at whole laps from a latency near zero, which is then not in doubt.
+    pub fn in_doubt(&self) -> bool {
+        self.ambiguous() && self.offset_s().abs() > PLAUSIBLE_LATENCY_S
+    }
+
     /// The offset in seconds.
     pub fn offset_s(&self) -> f64 {
         self.offset_ns as f64 * 1e-9
@@ -238,8 +248,10 @@ impl fmt::Display for OffsetEstimate {
             self.samples,
             self.overlap_s
         )?;
-        if self.ambiguous() {
+        if self.in_doubt() {
             f.write_str("; ambiguous: the speed profile repeats (laps?), the nearest to zero is taken")?;
+        } else if self.ambiguous() {
+            f.write_str("; the laps repeat the speed profile: the peak nearest zero is the latency")?;
         }
         Ok(())
     }
@@ -771,6 +783,26 @@ pub fn estimate_offset(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn laps_tied_near_zero_are_said_quietly_far_from_zero_in_doubt() {
+        let e = |offset_s: f64| OffsetEstimate {
+            offset_ns: (offset_s * 1e9) as i64,
+            sigma_s: 0.001,
+            correlation: 1.0,
+            runner_up: 1.0,
+            residual_mps: 0.03,
+            scale: 1.0,
+            samples: 100,
+            overlap_s: 200.0,
+        };
+        let near = e(0.12).to_string();
+        assert!(e(0.12).ambiguous() && !e(0.12).in_doubt());
+        assert!(!near.contains("ambiguous") && near.contains("laps repeat"), "{near}");
+        assert!(e(18.0).in_doubt() && e(18.0).to_string().contains("ambiguous"));
+        let clear = OffsetEstimate { runner_up: 0.5, ..e(0.12) };
+        assert!(!clear.to_string().contains("laps"));
+    }
     use wsnav_core::measurement::GnssVelocity;
 
     /// A drive whose speed wanders (accelerations up to ~1 m/s^2).
