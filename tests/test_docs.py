@@ -60,8 +60,8 @@ def test_docstring_examples(module) -> None:
 
 def test_docs_python_md_walkthrough_runs(tmp_path, monkeypatch) -> None:
     """docs/python.md's blocks, in order, in one namespace, from a scratch folder that sees the
-    repository's tests/ (the files it writes land there). A block that needs matplotlib is
-    skipped where it is not installed; the others still run."""
+    repository's tests/ (the files it writes land there). A block that needs matplotlib (or
+    pandas and pyarrow) is skipped where it is not installed; the others still run."""
     text = (ROOT / "docs" / "python.md").read_text(encoding="utf-8")
     blocks = re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
     assert len(blocks) >= 6
@@ -72,12 +72,18 @@ def test_docs_python_md_walkthrough_runs(tmp_path, monkeypatch) -> None:
         have_plot = True
     except ImportError:
         have_plot = False
+    try:
+        import pandas  # noqa: F401
+        import pyarrow  # noqa: F401
+        have_tables = True
+    except ImportError:
+        have_tables = False
     namespace: dict = {"__name__": "__docs__"}
     ran = 0
     for i, block in enumerate(blocks):
-        if "matplotlib" in block and not have_plot:
+        if ("matplotlib" in block and not have_plot) or ("import pandas" in block and not have_tables):
             continue
         exec(compile(block, f"docs/python.md python block {i + 1}", "exec"), namespace)  # noqa: S102
         ran += 1
-    assert ran >= len(blocks) - 1
+    assert ran >= len(blocks) - 2
     assert (tmp_path / "gyro.kml").exists() and (tmp_path / "gyro.geojson").exists()

@@ -2,24 +2,31 @@
 //! the paper's protocol (150 s of calibration, then GNSS removed until 5 s before the end), mean
 //! over seeds, beside the paper.
 //!
-//! `cargo run --release -p wsnav-sim --example results -- [seeds] [preset]`
+//! `cargo run --release -p wsnav-sim --example results -- [seeds] [paper] [--wide]`: `paper` runs
+//! the paper's tuning; `--wide` prints one row per scenario, a column per filter (the README's
+//! table), instead of a row per scenario and filter.
 use wsnav_core::Tuning;
 use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study};
 use wsnav_sim::{Scenario, simulate};
 
 fn main() {
-    let seeds: u64 = std::env::args().nth(1).map_or(5, |s| s.parse().expect("seed count"));
-    let tuning = match std::env::args().nth(2).as_deref() {
-        Some("paper") => Tuning::paper(),
-        _ => Tuning::default(),
-    };
-    println!(
-        "| scenario | filter | position error (m) | % of distance | heading error (rad) | paper: position (m) | paper: % | paper: heading (rad) |"
-    );
-    println!("|---|---|---|---|---|---|---|---|");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let seeds: u64 = args.first().map_or(5, |s| s.parse().expect("seed count"));
+    let tuning = if args.iter().any(|a| a == "paper") { Tuning::paper() } else { Tuning::default() };
+    let wide = args.iter().any(|a| a == "--wide");
+    if wide {
+        let names: Vec<&str> = FilterKind::ALL.iter().map(|k| k.name()).collect();
+        println!("| scenario | {} | paper: ABS | paper: gyro |", names.join(" | "));
+        println!("|---|{}---|---|", "---|".repeat(names.len()));
+    } else {
+        println!(
+            "| scenario | filter | position error (m) | % of distance | heading error (rad) | paper: position (m) | paper: % | paper: heading (rad) |"
+        );
+        println!("|---|---|---|---|---|---|---|---|");
+    }
     for scenario in Scenario::PAPER {
-        let mut sums = [[0.0_f64; 3]; 4];
+        let mut sums = [[0.0_f64; 3]; FilterKind::ALL.len()];
         for seed in 1..=seeds {
             let (sim, (start, end)) = paper_protocol(scenario, seed);
             let drive = simulate(sim).expect("valid scenario");
@@ -35,6 +42,18 @@ fn main() {
             }
         }
         let paper = paper_table(scenario);
+        if wide {
+            let cells: Vec<String> =
+                sums.iter().map(|[p, pct, _]| format!("{p:.2} m ({pct:.3} %)")).collect();
+            let (abs, gyro) = paper.map_or((String::new(), String::new()), |(a, g)| {
+                (
+                    format!("{} m ({} %)", a.position_error_m, a.position_error_pct),
+                    format!("{} m ({} %)", g.position_error_m, g.position_error_pct),
+                )
+            });
+            println!("| {} | {} | {abs} | {gyro} |", scenario.name(), cells.join(" | "));
+            continue;
+        }
         for (kind, sum) in FilterKind::ALL.iter().zip(sums) {
             let published = match (kind, paper) {
                 (FilterKind::Wheelspeed, Some((abs, _))) => Some(abs),

@@ -13,7 +13,7 @@ use super::Context;
 pub struct Args {
     /// The MCAP log.
     pub log: PathBuf,
-    /// A vehicle/topic configuration (TOML) whose [topics] decide the sensor mapping.
+    /// A vehicle/topic configuration (TOML) whose [topics] decide the sensor mapping (every key: docs/config.md).
     #[arg(long)]
     pub config: Option<PathBuf>,
 }

@@ -74,6 +74,12 @@ fn help_lists_commands_and_exit_codes() {
         let h = ok(&[c, "--help"]);
         assert!(h.contains("Exit codes") && h.contains("Usage"), "{c}: {h}");
     }
+    // --config sends the reader to the page that lists the keys.
+    for c in ["run", "sweep", "info"] {
+        let h = ok(&[c, "--help"]);
+        let line = h.lines().skip_while(|l| !l.contains("--config")).take(3).collect::<String>();
+        assert!(line.contains("docs/config.md"), "{c} --config: {line}");
+    }
     let o = cli(&["run"]);
     assert_eq!(o.status.code(), Some(2), "missing LOG is a usage error");
     let o = cli(&["bogus"]);
