@@ -110,14 +110,14 @@ def _feed(f, d: wsnav.Drive, until_ns: int, since_ns: int = -1) -> None:
             f.push_gnss_velocity(t, east_mps=float(d.velocity_east_mps[i]), north_mps=float(d.velocity_north_mps[i]))
 
 
-@pytest.mark.parametrize("cls", [wsnav.WheelspeedFilter, wsnav.GyroFilter, wsnav.WheelspeedEquivalentFilter, wsnav.GyroEquivalentFilter])
+@pytest.mark.parametrize("cls", [wsnav.FusedFilter, wsnav.WheelspeedFilter, wsnav.GyroFilter, wsnav.WheelspeedEquivalentFilter, wsnav.GyroEquivalentFilter])
 def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls) -> None:
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     mid, end = t0 + 8_000_000_000, t0 + 12_000_000_000
-    f = cls(config={"vehicle": {"track_m": 1.55}}, picklable=True)
+    f = cls(config={"vehicle": {"track_m": 1.55}})
     _feed(f, d, mid)
-    assert f.state is not None and f.picklable
+    assert f.state is not None
     snapshot_state = f.state.copy()
     deep, shallow = copy.deepcopy(f), copy.copy(f)
     pickled = pickle.loads(pickle.dumps(f))
@@ -136,30 +136,34 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
     assert np.array_equal(deep.state, f.state) and np.array_equal(pickled.state, f.state)
     assert np.array_equal(pickled.covariance, f.covariance)
     # The configuration travels with the pickle.
-    assert pickle.loads(pickle.dumps(cls(config={"vehicle": {"track_m": 1.55}}, picklable=True))).name == f.name
-    # Without picklable=True the filter keeps no log (a long stream stays flat): copies work,
-    # a pickle says what to do.
-    plain = cls()
-    _feed(plain, d, mid)
-    assert not plain.picklable and plain.measurement_count == every_protocol[0].measurement_count
-    assert np.array_equal(copy.deepcopy(plain).state, plain.state)
-    with pytest.raises(TypeError, match="picklable=True"):
-        pickle.dumps(plain)
+    assert pickle.loads(pickle.dumps(cls(config={"vehicle": {"track_m": 1.55}}))).name == f.name
+    # A pickle is the filter's snapshot: a few KiB however long the stream (not a replay log).
+    short = len(pickle.dumps(f))
+    _feed(f, d, t0 + 30_000_000_000, end)
+    assert f.measurement_count > 20_000
+    assert len(pickle.dumps(f)) <= 8 * 1024 + 512 and abs(len(pickle.dumps(f)) - short) < 2048
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:
-    f = wsnav.GyroFilter(picklable=True)
+    f = wsnav.GyroFilter()
     f.push_wheels(0, left_rad=0.0, right_rad=0.0)
     with pytest.raises(wsnav.InputError):
         f.push_gyro(10, yaw_rate_radps=float("nan"))
     g = pickle.loads(pickle.dumps(f))
     assert g.stats == f.stats and g.measurement_count == 2
     bad = wsnav.GyroFilter()
-    with pytest.raises(wsnav.InputError, match="whole number"):
-        bad.__setstate__(({}, b"\x00" * 7))
-    with pytest.raises(wsnav.InputError, match="unknown kind"):
-        bad.__setstate__(({}, b"\x09" + b"\x00" * 48))
-    with pytest.raises(wsnav.InputError, match="config dict, bytes"):
+    state = f.__getstate__()
+    with pytest.raises(wsnav.InputError, match="not a wsnav snapshot"):
+        bad.__setstate__((state[0], b"\x00" * 7, 2))
+    damaged = bytearray(state[1])
+    damaged[len(damaged) // 2] ^= 1
+    with pytest.raises(wsnav.InputError, match="damaged"):
+        bad.__setstate__((state[0], bytes(damaged), 2))
+    with pytest.raises(wsnav.InputError, match="another configuration"):
+        bad.__setstate__(({"vehicle": {"track_m": 1.7}}, state[1], 2))
+    with pytest.raises(wsnav.InputError, match="snapshot of the gyro filter, not of the wheelspeed filter"):
+        wsnav.WheelspeedFilter().__setstate__(state)
+    with pytest.raises(wsnav.InputError, match="config dict, snapshot bytes, count"):
         bad.__setstate__((1, 2))  # type: ignore[arg-type]
     with pytest.raises(wsnav.ConfigError):
-        bad.__setstate__(({"vehicle": {"track": 1.0}}, b""))
+        bad.__setstate__(({"vehicle": {"track": 1.0}}, state[1], 2))

@@ -67,7 +67,7 @@ def test_the_streaming_classes_share_one_base_with_push_gnss_speed(short_drive: 
         assert isinstance(f, wsnav.StreamingFilter) and f.name == name
         assert wsnav.StreamingFilter(name).name == name
     d = short_drive
-    f = wsnav.GyroFilter(config=d.config, picklable=True)
+    f = wsnav.GyroFilter(config=d.config)
     outcomes = set()
     for i in range(2000):
         f.push_wheels(int(d.wheel_stamp_ns[i]), left_rad=float(d.wheel_left[i]), right_rad=float(d.wheel_right[i]))
@@ -81,7 +81,7 @@ def test_the_streaming_classes_share_one_base_with_push_gnss_speed(short_drive: 
     for clone in (copy.copy(f), copy.deepcopy(f), pickle.loads(pickle.dumps(f))):
         assert type(clone) is wsnav.GyroFilter
         np.testing.assert_array_equal(clone.state, f.state)
-    base = wsnav.StreamingFilter("wheelspeed", picklable=True)
+    base = wsnav.StreamingFilter("wheelspeed")
     assert type(pickle.loads(pickle.dumps(base))) is wsnav.StreamingFilter
 
 

@@ -10,6 +10,7 @@ use crate::rng::Rng;
 
 /// Inputs of the quantisation study (paper Fig. 3-5).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct QuantisationStudy {
     /// Mean wheel rate (rad/s). Paper: 24.
     pub mean_radps: f64,
@@ -43,6 +44,7 @@ impl Default for QuantisationStudy {
 
 /// Results of [`quantisation_study`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct QuantisationResult {
     /// One encoder tick (rad).
     pub tick_rad: f64,

@@ -93,10 +93,9 @@ pub struct TrackCalibration {
 
 /// A vehicle's calibration; see the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
 pub struct Calibration {
     /// The vehicle it belongs to.
-    #[cfg_attr(feature = "serde", serde(with = "vehicle_id_text"))]
     pub vehicle: VehicleId,
     /// When it was taken (ns, the stamp of the estimate it came from).
     pub stamp_ns: i64,
@@ -110,8 +109,32 @@ pub struct Calibration {
     /// The gyro's scale and bias, from a gyro filter.
     pub gyro: Option<GyroCalibration>,
     /// The effective track, from a filter that learns it.
-    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    #[cfg_attr(feature = "serde", serde(default))]
     pub track: Option<TrackCalibration>,
+}
+
+/// As the derived form, except that a text form (JSON) leaves out a missing track, as the
+/// calibration files written before the track was learnt do; a binary form (a snapshot) keeps
+/// every field, since it cannot tell a field left out.
+#[cfg(feature = "serde")]
+impl serde::Serialize for Calibration {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> core::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let skip_track = s.is_human_readable() && self.track.is_none();
+        let mut st = s.serialize_struct("Calibration", if skip_track { 6 } else { 7 })?;
+        st.serialize_field("vehicle", &self.vehicle)?;
+        st.serialize_field("stamp_ns", &self.stamp_ns)?;
+        st.serialize_field("radius_right_m", &self.radius_right_m)?;
+        st.serialize_field("radius_left_m", &self.radius_left_m)?;
+        st.serialize_field("radius_covariance_m2", &self.radius_covariance_m2)?;
+        st.serialize_field("gyro", &self.gyro)?;
+        if skip_track {
+            st.skip_field("track")?;
+        } else {
+            st.serialize_field("track", &self.track)?;
+        }
+        st.end()
+    }
 }
 
 /// Encoding magic, then the version.
@@ -293,7 +316,7 @@ impl Reader<'_> {
 }
 
 /// CRC-32 (IEEE 802.3, reflected, as zlib), bitwise: no table, no allocation.
-fn crc32(data: &[u8]) -> u32 {
+pub(crate) fn crc32(data: &[u8]) -> u32 {
     let mut crc = !0u32;
     for &b in data {
         crc ^= u32::from(b);
@@ -304,22 +327,24 @@ fn crc32(data: &[u8]) -> u32 {
     !crc
 }
 
+/// A vehicle id as its text.
 #[cfg(feature = "serde")]
-mod vehicle_id_text {
-    use super::VehicleId;
-
-    pub fn serialize<S: serde::Serializer>(id: &VehicleId, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(id.as_str())
+impl serde::Serialize for VehicleId {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> core::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
     }
+}
 
-    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<VehicleId, D::Error> {
+#[cfg(feature = "serde")]
+impl<'de> serde::Deserialize<'de> for VehicleId {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> core::result::Result<VehicleId, D::Error> {
         struct Visitor;
         impl serde::de::Visitor<'_> for Visitor {
             type Value = VehicleId;
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 f.write_str("a vehicle id of at most 32 bytes")
             }
-            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<VehicleId, E> {
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> core::result::Result<VehicleId, E> {
                 VehicleId::new(v).map_err(E::custom)
             }
         }

@@ -16,6 +16,7 @@ use crate::smoother::tape::Tape;
 
 /// The outcome of a measurement update.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Update<const M: usize> {
     /// Innovation `y - h(x)` as passed in.
     pub innovation: SVector<f64, M>,
@@ -34,6 +35,67 @@ pub struct Ekf<const N: usize> {
     /// What a fixed-interval smoother needs of every step (only while one records this filter).
     #[cfg(feature = "alloc")]
     pub(crate) tape: Option<Tape<N>>,
+}
+
+/// An EKF as its state and the upper triangle of `P`, row by row (`P` is exactly symmetric:
+/// re-symmetrised after every step), without a smoother's tape.
+#[cfg(feature = "serde")]
+impl<const N: usize> serde::Serialize for Ekf<N> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> core::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let mut t = s.serialize_tuple(N + N * (N + 1) / 2)?;
+        for v in self.state.iter() {
+            t.serialize_element(v)?;
+        }
+        for i in 0..N {
+            for j in i..N {
+                t.serialize_element(&self.covariance[(i, j)])?;
+            }
+        }
+        t.end()
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de, const N: usize> serde::Deserialize<'de> for Ekf<N> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> core::result::Result<Self, D::Error> {
+        struct Visitor<const N: usize>;
+        impl<'de, const N: usize> serde::de::Visitor<'de> for Visitor<N> {
+            type Value = Ekf<N>;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                write!(f, "an EKF of {N} states: the state and the covariance's upper triangle")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> core::result::Result<Ekf<N>, A::Error> {
+                let mut next = |at: usize| {
+                    seq.next_element::<f64>()?.ok_or_else(|| serde::de::Error::invalid_length(at, &self))
+                };
+                let mut state = SVector::<f64, N>::zeros();
+                let mut covariance = SMatrix::<f64, N, N>::zeros();
+                for i in 0..N {
+                    state[i] = next(i)?;
+                }
+                let mut at = N;
+                for i in 0..N {
+                    for j in i..N {
+                        let v = next(at)?;
+                        covariance[(i, j)] = v;
+                        covariance[(j, i)] = v;
+                        at += 1;
+                    }
+                }
+                Ok(Ekf {
+                    state,
+                    covariance,
+                    #[cfg(feature = "alloc")]
+                    tape: None,
+                })
+            }
+        }
+        d.deserialize_tuple(N + N * (N + 1) / 2, Visitor::<N>)
+    }
 }
 
 fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {

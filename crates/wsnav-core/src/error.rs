@@ -62,6 +62,15 @@ pub enum Error {
         /// Why it is invalid.
         reason: &'static str,
     },
+    /// A snapshot that cannot be restored here ([`crate::snapshot`]): not one, another format
+    /// version, damaged, another vehicle's or configuration's; or a buffer too small for one.
+    Snapshot {
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// The reason of a measurement refused before a snapshot: a restored session keeps the
+    /// first refusal's stamp and the counts, not its text.
+    RefusedBeforeSnapshot,
 }
 
 impl fmt::Display for Error {
@@ -85,6 +94,10 @@ impl fmt::Display for Error {
                 write!(f, "{field} = {value} {unit} is outside its range {min} ..= {max} {unit}")
             }
             Self::InvalidConfig { field, reason } => write!(f, "invalid {field}: {reason}"),
+            Self::Snapshot { reason } => write!(f, "snapshot: {reason}"),
+            Self::RefusedBeforeSnapshot => {
+                f.write_str("refused before the snapshot this session was restored from")
+            }
         }
     }
 }

@@ -123,6 +123,7 @@ pub fn wrap_angle(angle_rad: f64) -> f64 {
 }
 
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct GyroClock {
     /// Latest raw gyro rate (rad/s), held until the next sample.
     held_radps: f64,
@@ -142,6 +143,7 @@ impl GyroClock {
 
 /// A stretch of driving between standstills: the filter where it began, and its length.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Segment<const N: usize> {
     start: Ekf<N>,
     travel_m: f64,
@@ -150,6 +152,7 @@ struct Segment<const N: usize> {
 /// A navigation filter over the state layout `M` with `N = M::STATES` states. See the module
 /// docs for the models; push measurements in time order, read [`Filter::estimate`].
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Filter<const N: usize, M: Model> {
     config: Config,
     ekf: Option<Ekf<N>>,
@@ -264,6 +267,31 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// The configuration.
     pub fn config(&self) -> &Config {
         &self.config
+    }
+
+    /// Writes this filter's snapshot into `buf` and returns its length (see
+    /// [`crate::snapshot`]): [`Filter::restore`] continues it bit for bit.
+    #[cfg(feature = "serde")]
+    pub fn snapshot(&self, buf: &mut [u8]) -> Result<usize>
+    where
+        Self: serde::Serialize,
+    {
+        crate::snapshot::encode(self, false, Self::kind(), &self.config, buf)
+    }
+
+    /// The filter a [`Filter::snapshot`] was taken of, for the vehicle and configuration
+    /// `config`; anything else is an [`Error::Snapshot`](crate::Error::Snapshot) naming why.
+    #[cfg(feature = "serde")]
+    pub fn restore(bytes: &[u8], config: &Config) -> Result<Self>
+    where
+        Self: serde::de::DeserializeOwned,
+    {
+        crate::snapshot::decode(bytes, false, Self::kind(), config)
+    }
+
+    #[cfg(feature = "serde")]
+    fn kind() -> crate::session::FilterKind {
+        crate::session::FilterKind::from_name(M::NAME).unwrap_or(crate::session::FilterKind::Fused)
     }
 
     /// The ENU frame (set by the configured origin or the first accepted fix).

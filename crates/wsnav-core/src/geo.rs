@@ -17,6 +17,7 @@ pub const WGS84_E2: f64 = WGS84_F * (2.0 - WGS84_F);
 
 /// A point on or near the WGS-84 ellipsoid.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Geodetic {
     /// Latitude (degrees, north positive).
     pub lat_deg: f64,
@@ -70,6 +71,7 @@ pub fn geodetic_from_ecef(ecef_m: &Vector3<f64>) -> Geodetic {
 
 /// A local east-north-up tangent frame at an origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct EnuFrame {
     origin: Geodetic,
     origin_ecef_m: Vector3<f64>,

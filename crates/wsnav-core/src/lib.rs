@@ -92,6 +92,8 @@ pub mod rng;
 pub mod session;
 #[cfg(feature = "alloc")]
 pub mod smoother;
+#[cfg(feature = "serde")]
+pub mod snapshot;
 pub mod tyre;
 
 pub use calibration::{Calibration, GyroCalibration, TrackCalibration, VehicleId};

@@ -8,6 +8,7 @@ use crate::geo::Geodetic;
 
 /// A value with its measurement time.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Stamped<T> {
     /// Measurement time (ns); the message's header stamp.
     pub stamp_ns: i64,
@@ -17,6 +18,7 @@ pub struct Stamped<T> {
 
 /// One sample of the two rear (undriven) wheels.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum WheelSample {
     /// Cumulative wheel angles (rad, forward positive), typically quantised encoder counts.
     Angles {
@@ -70,6 +72,7 @@ impl WheelSample {
 
 /// A GNSS position fix (antenna position).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssFix {
     /// Antenna position on WGS-84.
     pub position: Geodetic,
@@ -81,6 +84,7 @@ pub struct GnssFix {
 
 /// A GNSS velocity (antenna velocity over ground, ENU).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssVelocity {
     /// East velocity (m/s).
     pub east_mps: f64,
@@ -94,6 +98,7 @@ pub struct GnssVelocity {
 /// frame (`frame_id = base_link`), whose magnitude is the speed and whose direction says nothing
 /// about heading.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssSpeed {
     /// Speed over ground (m/s, >= 0).
     pub speed_mps: f64,
@@ -106,6 +111,7 @@ pub struct GnssSpeed {
 /// Streams merge by stamp; equal stamps go in [`Measurement::rank`] order (wheels, gyro, fix,
 /// velocity), the order the simulator emits, so every adapter feeds the filters identically.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Measurement {
     /// Rear wheel encoders.
     Wheels(WheelSample),

@@ -17,6 +17,7 @@ use crate::filter::wrap_angle;
 
 /// A GNSS outage window `[start_ns, end_ns)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssOutage {
     /// First stamp without GNSS (ns).
     pub start_ns: i64,
@@ -76,6 +77,7 @@ impl GnssOutage {
 
 /// A planar pose in the ENU frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Pose {
     /// Time (ns).
     pub stamp_ns: i64,
@@ -89,6 +91,7 @@ pub struct Pose {
 
 /// The error of an estimate against a reference pose at the reference's time.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PoseError {
     /// Time (ns).
     pub stamp_ns: i64,
@@ -103,6 +106,7 @@ pub struct PoseError {
 
 /// The paper's table for one filter and one outage (section 7).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct OutageMetrics {
     /// Outage duration (s).
     pub duration_s: f64,
@@ -143,6 +147,7 @@ impl OutageMetrics {
 
 /// Streaming computation of [`OutageMetrics`]; see the module docs.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct OutageTracker {
     outage: GnssOutage,
     estimate: Option<(Pose, f64)>,

@@ -6,6 +6,7 @@ use libm::{cos, log, sqrt};
 
 /// Seeded generator; see the module docs.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Rng {
     s: [u64; 4],
     spare_normal: Option<f64>,

@@ -35,6 +35,7 @@ pub use filters::{AnyFilter, FilterKind, STATE_CAPACITY, StateSnapshot};
 
 /// Where the outage metrics get their reference from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Reference {
     /// GNSS itself, as in the paper: the fixes and courses the outage removes from the filter.
     Gnss,
@@ -44,6 +45,7 @@ pub enum Reference {
 
 /// Options of a session.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SessionOptions {
     /// GNSS removed in software inside this window (see [`GnssOutage::within_log`]).
     pub outage: Option<GnssOutage>,
@@ -63,6 +65,7 @@ impl Default for SessionOptions {
 
 /// A ground-truth pose of the rear-axle centre.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Truth {
     /// Time (ns).
     pub stamp_ns: i64,
@@ -74,6 +77,7 @@ pub struct Truth {
 
 /// An estimate ready for output.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Output {
     /// The estimate, its east and north in the output frame (the tangent plane at `origin`).
     pub estimate: Estimate,
@@ -106,6 +110,7 @@ pub struct Step {
 
 /// What happened to the GNSS fixes a filter saw.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FixCounts {
     /// Applied.
     pub used: u64,
@@ -121,10 +126,12 @@ pub struct FixCounts {
 
 /// Refused measurements of one kind: how many, and the first one.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Refusals {
     /// How many were refused.
     pub count: u64,
     /// The first refused measurement's stamp (ns) and why.
+    #[cfg_attr(feature = "serde", serde(with = "crate::snapshot::first_refusal"))]
     pub first: Option<(i64, Error)>,
 }
 
@@ -133,6 +140,7 @@ pub const MEASUREMENT_KINDS: [&str; 4] = ["wheels", "gyro", "gnss_fix", "gnss_ve
 
 /// What a session did, at any moment.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Summary {
     /// The filter.
     pub kind: FilterKind,
@@ -181,6 +189,7 @@ impl Summary {
 
 /// A filter in its loop; see the module docs.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Session {
     filter: AnyFilter,
     options: SessionOptions,
@@ -194,6 +203,7 @@ pub struct Session {
     summary: Summary,
     /// The recorder of the forward pass, once smoothing is enabled.
     #[cfg(feature = "alloc")]
+    #[cfg_attr(feature = "serde", serde(skip))]
     smoother: Option<crate::smoother::Smoother>,
     /// The tyre monitor and its feed, once enabled.
     tyres: Option<TyreWatch>,
@@ -201,6 +211,7 @@ pub struct Session {
 
 /// A tyre monitor and what the session keeps to feed it.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct TyreWatch {
     monitor: TyreMonitor,
     last_feed_ns: Option<i64>,
@@ -258,6 +269,28 @@ impl Session {
     /// The filter.
     pub fn filter(&self) -> &AnyFilter {
         &self.filter
+    }
+
+    /// Writes this session's snapshot into `buf` (see [`crate::snapshot`]; a buffer of
+    /// [`crate::snapshot::CAPACITY`] bytes always suffices) and returns its length: its whole
+    /// state, so that [`Session::restore`] continues it bit for bit. A session recording a
+    /// smoother is refused (its tape is the whole drive).
+    #[cfg(feature = "serde")]
+    pub fn snapshot(&self, buf: &mut [u8]) -> Result<usize> {
+        #[cfg(feature = "alloc")]
+        if self.smoother.is_some() {
+            return Err(Error::Snapshot { reason: "a session recording a smoother cannot be snapshotted" });
+        }
+        crate::snapshot::encode(self, true, self.filter.kind(), self.filter.config(), buf)
+    }
+
+    /// The session a [`Session::snapshot`] was taken of, for the vehicle and configuration
+    /// `config` (a snapshot of another vehicle or configuration, another format version or a
+    /// damaged one is an [`Error::Snapshot`] naming which).
+    #[cfg(feature = "serde")]
+    pub fn restore(bytes: &[u8], config: &Config) -> Result<Self> {
+        let kind = crate::snapshot::peek(bytes)?.kind;
+        crate::snapshot::decode(bytes, true, kind, config)
     }
 
     /// The frame of the outputs' east and north, once there was an output.
@@ -501,7 +534,7 @@ impl Session {
         let mut estimate = self.filter.estimate()?;
         let filter_frame = *self.filter.frame()?;
         let frame = *self.output_frame.get_or_insert(filter_frame);
-        let state = self.filter.snapshot()?;
+        let state = self.filter.state_summary()?;
         let position = self.filter.geodetic(&estimate)?;
         if filter_frame != frame {
             let enu = frame.enu_from_geodetic(&position);

@@ -91,6 +91,7 @@ pub const SAMPLES_PER_S: f64 = 2.0;
 
 /// A rear wheel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Wheel {
     /// Rear left.
     RearLeft,
@@ -110,6 +111,7 @@ impl Wheel {
 
 /// What a tyre event says.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum TyreEventKind {
     /// A lasting drop of a radius from its baseline (or from its last level): a deflating tyre.
     RadiusDrop,
@@ -137,6 +139,7 @@ impl TyreEventKind {
 
 /// One tyre event.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TyreEvent {
     /// Filter time of the reading that made it (ns).
     pub stamp_ns: i64,
@@ -169,6 +172,7 @@ impl TyreEvent {
 
 /// The events of one reading (at most four).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TyreEvents {
     len: usize,
     events: [Option<TyreEvent>; 4],
@@ -208,6 +212,7 @@ impl TyreEvents {
 /// The monitor's settings. Units in the names; [`TyreConfig::default`] is what the simulated
 /// goals were met with.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TyreConfig {
     /// The smallest drop per wheel the test is designed for (m): drops under half of it are
     /// not pursued.
@@ -256,6 +261,7 @@ impl Default for TyreConfig {
 /// One reading of the filter, for [`TyreMonitor::push`] (its flags are the filter's, each
 /// independent of the others).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[allow(clippy::struct_excessive_bools)]
 pub struct RadiiSample {
     /// Filter time (ns).
@@ -282,6 +288,7 @@ pub struct RadiiSample {
 /// What a reading gives: events, and the radius variance to reopen (m^2, added along
 /// `[right, left]` and along both together).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TyreUpdate {
     /// Events of this reading.
     pub events: TyreEvents,
@@ -386,6 +393,7 @@ const OBSERVABLE_AGAIN_S: f64 = 5.0;
 
 /// One block of the scale's learning: per axis, the summed innovations and information.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Block {
     z: V2,
     info: V2,
@@ -394,6 +402,7 @@ struct Block {
 
 /// Running information sums (in the (mean, difference) basis, relative to the level).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Sums {
     info: M2,
     vector: V2,
@@ -422,6 +431,7 @@ impl Sums {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 enum Phase {
     /// Waiting for the filter to calibrate: observable driving so far (s), and the filter's
     /// radii (mean, difference) when that began.
@@ -435,6 +445,7 @@ enum Phase {
 
 /// An alarm waiting to be reported.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Alarm {
     /// Evidence since the alarm's CUSUM last started.
     sums: Sums,

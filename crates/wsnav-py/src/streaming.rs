@@ -42,7 +42,7 @@ pub fn estimate_dict<'py>(py: Python<'py>, f: &AnyFilter, e: &Estimate) -> PyRes
     d.set_item("gyro_bias_radps", e.gyro_bias_radps)?;
     d.set_item("gnss_used", e.gnss_used)?;
     d.set_item("state_names", e.state_names.to_vec())?;
-    let snapshot = f.snapshot();
+    let snapshot = f.state_summary();
     d.set_item("state", PyArray1::from_slice(py, snapshot.as_ref().map_or(&[][..], |s| s.state())))?;
     d.set_item(
         "covariance_diagonal",
@@ -54,127 +54,57 @@ pub fn estimate_dict<'py>(py: Python<'py>, f: &AnyFilter, e: &Estimate) -> PyRes
 /// The shared body of the streaming classes.
 ///
 /// Copies (`copy.copy`, `copy.deepcopy`) clone the core filter. Pickles carry the configuration
-/// and every measurement pushed so far (`log`, 49 bytes each in the pickle), and unpickling
-/// replays them into a new filter: the core is deterministic, so the replayed filter is the
-/// same to the last bit (a test checks it), without a serialised form of the core's internals.
-/// The log costs memory (about 56 bytes a measurement, 200 MB an hour of 1 kHz wheels), so a
-/// filter keeps it only when made `picklable=True` (or unpickled); a long-running stream
-/// without it stays flat.
+/// and the core filter's snapshot (`wsnav_core::snapshot`: its whole state, 6.5-8 KiB whatever
+/// the drive's length), and unpickling restores it: the restored filter continues to the last
+/// bit as the original would have (tested), and the snapshot refuses a configuration other
+/// than the one it was taken with.
 #[derive(Clone, Debug)]
 struct Inner {
     config: toml::Table,
     filter: AnyFilter,
-    log: Option<Vec<Stamped<Measurement>>>,
     pushed: usize,
 }
 
-/// Bytes per logged measurement in a pickle: a tag, the stamp and five f64s.
-const RECORD: usize = 1 + 8 + 5 * 8;
-
-fn encode(m: &Stamped<Measurement>, out: &mut Vec<u8>) {
-    let (tag, v): (u8, [f64; 5]) = match m.value {
-        Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) => {
-            (0, [left_rad, right_rad, 0.0, 0.0, 0.0])
-        }
-        Measurement::Wheels(WheelSample::Rates { left_radps, right_radps }) => {
-            (1, [left_radps, right_radps, 0.0, 0.0, 0.0])
-        }
-        Measurement::Wheels(WheelSample::Speeds { left_mps, right_mps }) => {
-            (2, [left_mps, right_mps, 0.0, 0.0, 0.0])
-        }
-        Measurement::GnssFix(f) => {
-            (3, [f.position.lat_deg, f.position.lon_deg, f.position.alt_m, f.sigma_east_m, f.sigma_north_m])
-        }
-        Measurement::GnssVelocity(g) => (4, [g.east_mps, g.north_mps, g.sigma_mps, 0.0, 0.0]),
-        Measurement::Gyro { yaw_rate_radps } => (5, [yaw_rate_radps, 0.0, 0.0, 0.0, 0.0]),
-        Measurement::GnssSpeed(s) => (6, [s.speed_mps, s.sigma_mps, 0.0, 0.0, 0.0]),
-    };
-    out.push(tag);
-    out.extend_from_slice(&m.stamp_ns.to_le_bytes());
-    for x in v {
-        out.extend_from_slice(&x.to_le_bytes());
-    }
-}
-
-fn decode(record: &[u8]) -> Option<Stamped<Measurement>> {
-    let stamp_ns = i64::from_le_bytes(record.get(1..9)?.try_into().ok()?);
-    let mut v = [0.0; 5];
-    for (i, x) in v.iter_mut().enumerate() {
-        *x = f64::from_le_bytes(record.get(9 + 8 * i..17 + 8 * i)?.try_into().ok()?);
-    }
-    let value = match record.first()? {
-        0 => Measurement::Wheels(WheelSample::Angles { left_rad: v[0], right_rad: v[1] }),
-        1 => Measurement::Wheels(WheelSample::Rates { left_radps: v[0], right_radps: v[1] }),
-        2 => Measurement::Wheels(WheelSample::Speeds { left_mps: v[0], right_mps: v[1] }),
-        3 => Measurement::GnssFix(GnssFix {
-            position: Geodetic { lat_deg: v[0], lon_deg: v[1], alt_m: v[2] },
-            sigma_east_m: v[3],
-            sigma_north_m: v[4],
-        }),
-        4 => Measurement::GnssVelocity(GnssVelocity { east_mps: v[0], north_mps: v[1], sigma_mps: v[2] }),
-        5 => Measurement::Gyro { yaw_rate_radps: v[0] },
-        6 => Measurement::GnssSpeed(GnssSpeed { speed_mps: v[0], sigma_mps: v[1] }),
-        _ => return None,
-    };
-    Some(Stamped { stamp_ns, value })
-}
-
 impl Inner {
-    fn new(kind: FilterKind, config: Option<&Bound<'_, PyDict>>, picklable: bool) -> Result<Self> {
+    fn new(kind: FilterKind, config: Option<&Bound<'_, PyDict>>) -> Result<Self> {
         let table = match config {
             Some(d) => table_from_dict(d, "")?,
             None => toml::Table::new(),
         };
-        Self::from_table(kind, table, picklable)
+        Self::from_table(kind, table)
     }
 
-    fn from_table(kind: FilterKind, config: toml::Table, picklable: bool) -> Result<Self> {
+    fn from_table(kind: FilterKind, config: toml::Table) -> Result<Self> {
         let run = wsnav_io::config::from_table(config.clone(), "config")?;
-        let log = picklable.then(Vec::new);
-        Ok(Self { config, filter: AnyFilter::new(kind, run.filter)?, log, pushed: 0 })
+        Ok(Self { config, filter: AnyFilter::new(kind, run.filter)?, pushed: 0 })
     }
 
     fn push(&mut self, stamp_ns: i64, value: Measurement) -> Result<&'static str> {
         let m = Stamped { stamp_ns, value };
-        // Logged before the push: a refused measurement is replayed (and refused) again, so the
-        // counters come back too.
-        if let Some(log) = self.log.as_mut() {
-            log.push(m);
-        }
         self.pushed += 1;
         Ok(outcome_name(self.filter.push(&m)?))
     }
 
-    /// The log's bytes for `__setstate__`; `None` when the filter keeps no log.
-    fn state_bytes(&self) -> Option<Vec<u8>> {
-        let log = self.log.as_ref()?;
-        let mut out = Vec::with_capacity(log.len() * RECORD);
-        for m in log {
-            encode(m, &mut out);
-        }
-        Some(out)
+    /// The filter's snapshot, for `__getstate__`.
+    fn snapshot_bytes(&self) -> Result<Vec<u8>> {
+        let mut buf = vec![0; wsnav_core::snapshot::CAPACITY];
+        let len = self.filter.snapshot(&mut buf)?;
+        buf.truncate(len);
+        Ok(buf)
     }
 
-    fn restore(kind: FilterKind, config: toml::Table, log: &[u8]) -> Result<Self> {
-        if !log.len().is_multiple_of(RECORD) {
+    /// The filter of `kind` a snapshot was taken of, under `config`.
+    fn restore(kind: FilterKind, config: toml::Table, snapshot: &[u8], pushed: usize) -> Result<Self> {
+        let run = wsnav_io::config::from_table(config.clone(), "config")?;
+        let filter = AnyFilter::restore(snapshot, &run.filter)?;
+        if filter.kind() != kind {
             return Err(BindingError::input(format!(
-                "filter state: {} bytes is not a whole number of {RECORD}-byte measurements",
-                log.len()
+                "filter state: a snapshot of the {} filter, not of the {} filter",
+                filter.kind().name(),
+                kind.name()
             )));
         }
-        let mut inner = Self::from_table(kind, config, true)?;
-        let mut replayed = Vec::with_capacity(log.len() / RECORD);
-        for (i, record) in log.chunks_exact(RECORD).enumerate() {
-            let m = decode(record).ok_or_else(|| {
-                BindingError::input(format!("filter state: measurement {i} has an unknown kind"))
-            })?;
-            replayed.push(m);
-            // Refusals happened the first time too; they are part of the state.
-            let _ = inner.filter.push(&m);
-        }
-        inner.pushed = replayed.len();
-        inner.log = Some(replayed);
-        Ok(inner)
+        Ok(Self { config, filter, pushed })
     }
 
     fn state<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
@@ -198,8 +128,8 @@ pub struct StreamingFilter {
 }
 
 impl StreamingFilter {
-    fn of(kind: FilterKind, config: Option<&Bound<'_, PyDict>>, picklable: bool) -> PyResult<Self> {
-        Ok(Self { inner: Inner::new(kind, config, picklable)? })
+    fn of(kind: FilterKind, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        Ok(Self { inner: Inner::new(kind, config)? })
     }
 }
 
@@ -217,12 +147,12 @@ fn same_class<'py>(slf: &Bound<'py, StreamingFilter>, inner: Inner) -> PyResult<
 
 #[pymethods]
 impl StreamingFilter {
-    /// A filter of kind `filter` (`wsnav.FILTERS`). `picklable=True` keeps the measurements
-    /// pushed, which a pickle replays (about 56 bytes each); copies work either way.
+    /// A filter of kind `filter` (`wsnav.FILTERS`). Copies and pickles work (a pickle is the
+    /// filter's snapshot, a few KiB).
     #[new]
-    #[pyo3(signature = (filter, config=None, *, picklable=false))]
-    fn new(filter: &str, config: Option<&Bound<'_, PyDict>>, picklable: bool) -> PyResult<Self> {
-        Self::of(crate::run::filter_kind(filter)?, config, picklable)
+    #[pyo3(signature = (filter, config=None))]
+    fn new(filter: &str, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        Self::of(crate::run::filter_kind(filter)?, config)
     }
 
     /// Cumulative rear wheel angles (rad, forward positive); returns the outcome.
@@ -349,33 +279,43 @@ impl StreamingFilter {
         same_class(slf, inner)
     }
 
-    /// Pickle support: the configuration and the measurements pushed so far, replayed on
-    /// unpickling (see the class docs).
+    /// Pickle support: the configuration, the filter's snapshot and the count of measurements
+    /// pushed (see the class docs).
     fn __getstate__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let this = slf.borrow();
-        let Some(log) = this.inner.state_bytes() else {
-            let name = slf.get_type().name().map_or_else(|_| "StreamingFilter".to_owned(), |n| n.to_string());
-            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
-                "{name} is pickled by replaying the measurements pushed, which it keeps only when made with \
-                 picklable=True (copy.deepcopy works without)"
-            )));
-        };
+        let snapshot = this.inner.snapshot_bytes()?;
         let config = dict_from_table(py, &this.inner.config)?;
-        PyTuple::new(py, [config.into_any(), PyBytes::new(py, &log).into_any()])
+        PyTuple::new(
+            py,
+            [
+                config.into_any(),
+                PyBytes::new(py, &snapshot).into_any(),
+                this.inner.pushed.into_pyobject(py)?.into_any(),
+            ],
+        )
     }
 
     fn __setstate__(&mut self, state: &Bound<'_, PyTuple>) -> PyResult<()> {
-        let bad =
-            || BindingError::input("filter state must be (config dict, bytes) as __getstate__ gives it");
-        if state.len() != 2 {
+        let bad = || {
+            BindingError::input(
+                "filter state must be (config dict, snapshot bytes, count) as __getstate__ gives it",
+            )
+        };
+        if state.len() != 3 {
             return Err(bad().into());
         }
         let config = state.get_item(0)?;
         let config = config.cast::<PyDict>().map_err(|_| bad())?;
-        let log = state.get_item(1)?;
-        let log = log.cast::<PyBytes>().map_err(|_| bad())?;
-        self.inner = Inner::restore(self.inner.filter.kind(), table_from_dict(config, "")?, log.as_bytes())?;
+        let snapshot = state.get_item(1)?;
+        let snapshot = snapshot.cast::<PyBytes>().map_err(|_| bad())?;
+        let pushed: usize = state.get_item(2)?.extract().map_err(|_| bad())?;
+        self.inner = Inner::restore(
+            self.inner.filter.kind(),
+            table_from_dict(config, "")?,
+            snapshot.as_bytes(),
+            pushed,
+        )?;
         Ok(())
     }
 
@@ -394,16 +334,10 @@ impl StreamingFilter {
         Ok((ty, args, state))
     }
 
-    /// Measurements pushed so far (what a pickle of a `picklable` filter replays).
+    /// Measurements pushed so far (refused ones too).
     #[getter]
     fn measurement_count(&self) -> usize {
         self.inner.pushed
-    }
-
-    /// True when the filter keeps the measurements a pickle needs.
-    #[getter]
-    fn picklable(&self) -> bool {
-        self.inner.log.is_some()
     }
 
     fn __repr__(slf: &Bound<'_, Self>) -> String {
@@ -423,15 +357,11 @@ macro_rules! streaming_filter {
 
         #[pymethods]
         impl $name {
-            /// `picklable=True` keeps the measurements pushed, which a pickle replays.
+            /// A filter with `config` (a dict of the CLI's TOML tables).
             #[new]
-            #[pyo3(signature = (config=None, *, picklable=false))]
-            fn new(
-                config: Option<&Bound<'_, PyDict>>,
-                picklable: bool,
-            ) -> PyResult<PyClassInitializer<Self>> {
-                Ok(PyClassInitializer::from(StreamingFilter::of($kind, config, picklable)?)
-                    .add_subclass(Self))
+            #[pyo3(signature = (config=None))]
+            fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<PyClassInitializer<Self>> {
+                Ok(PyClassInitializer::from(StreamingFilter::of($kind, config)?).add_subclass(Self))
             }
         }
     };

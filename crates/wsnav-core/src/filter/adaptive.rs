@@ -30,6 +30,7 @@ const MAX_SCALE: f64 = 900.0;
 
 /// The variance scale of the wheel heading's process noise; see the module docs.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct HeadingNoise {
     scale: f64,
     mean_nis: f64,

@@ -8,6 +8,7 @@ use crate::geo::Geodetic;
 
 /// Vehicle geometry.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Vehicle {
     /// Rear track width `tw_r` (m).
     pub track_m: f64,
@@ -29,6 +30,7 @@ impl Default for Vehicle {
 /// One tuning value, for adapters that parse, document or validate tuning by name: its name,
 /// unit, one-line description, the paper's value where the paper gives one, and its valid range.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TuningField {
     /// The field's name, as in config files (`tuning.<name>`).
     pub name: &'static str,
@@ -52,6 +54,7 @@ macro_rules! tuning {
         /// per-second density at its ~10 m/s divided by sqrt(10)). Every field is listed with its
         /// unit, description and range in [`Tuning::FIELDS`].
         #[derive(Clone, Copy, Debug, PartialEq)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
         pub struct Tuning {
             $( $(#[doc = $doc])+ pub $name: f64, )+
         }
@@ -213,6 +216,7 @@ impl Default for Tuning {
 
 /// Everything a filter needs besides its measurements.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Config {
     /// Vehicle geometry.
     pub vehicle: Vehicle,

@@ -2,6 +2,7 @@
 
 /// What a push did.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Outcome {
     /// The state was propagated (wheel sample) or the input was recorded (gyro).
     Propagated,
@@ -58,6 +59,7 @@ impl Outcome {
 /// Counters and the latest innovation statistics. The `last_*_nis` are NaN until the first
 /// update of their kind.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Stats {
     /// Wheel samples propagated.
     pub wheel_samples: u64,
@@ -189,6 +191,7 @@ impl Stats {
 /// One estimate of the rear-axle centre, in the filter's ENU frame. The full state and its
 /// covariance are [`Filter::ekf`](super::Filter::ekf)'s.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Estimate {
     /// Time of the last wheel sample (ns).
     pub stamp_ns: i64,
@@ -220,5 +223,6 @@ pub struct Estimate {
     /// 1-sigma of yaw (rad).
     pub sigma_yaw_rad: f64,
     /// State names, in order ([`Model::STATE_NAMES`](super::Model::STATE_NAMES)).
+    #[cfg_attr(feature = "serde", serde(with = "crate::snapshot::state_names"))]
     pub state_names: &'static [&'static str],
 }

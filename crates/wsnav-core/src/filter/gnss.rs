@@ -39,6 +39,7 @@ const PENDING_FIX_NS: i64 = 2_000_000_000;
 /// The latest GNSS speed sample, fed to the speed window at the next epoch (one epoch late, so
 /// that wheel rates centred on it exist).
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct PendingSpeed {
     angles: Angles,
     speed_mps: f64,
@@ -54,6 +55,7 @@ struct ClosedWindow {
 /// courses 50 ms apart differ by their noise (0.1-0.4 rad/s at 20 Hz), and their rate would
 /// correlate with the next course's innovation.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct CourseRate {
     /// The course the rate is taken from: stamp (ns) and course (rad).
     base: Option<(i64, f64)>,
@@ -86,6 +88,7 @@ impl CourseRate {
 }
 
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct PendingFix {
     stamp_ns: i64,
     antenna_enu_m: Vector2<f64>,

@@ -27,6 +27,7 @@ const MIN_WHEEL_LEVEL_RAD: f64 = 1e-4;
 
 /// Whether the gyro's yaw agrees with the wheels'.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct GyroHealth {
     pub faulty: bool,
     /// Start of the current run of gated (healthy) or consistent (faulty) windows.

@@ -37,9 +37,12 @@ const FORGETTING: f64 = 0.9995;
 
 /// The scan; see the module docs.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct LatencyScan {
     zz: f64,
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     zv: [f64; LAGS],
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     vv: [f64; LAGS],
     /// Velocities whose speed differed from the previous one's (the scan needs change).
     samples: u32,

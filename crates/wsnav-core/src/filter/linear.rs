@@ -13,6 +13,7 @@ use nalgebra::SVector;
 
 /// A value and its partial derivatives with respect to the `N` states.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[must_use]
 pub struct Lin<const N: usize> {
     /// The value.

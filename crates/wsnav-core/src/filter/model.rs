@@ -29,6 +29,7 @@ pub const RADII: usize = 3;
 
 /// Wheel-angle increments over an interval (rad), or wheel rates (rad/s) for an interval of 1 s.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct WheelTurn {
     /// Rear-left angle increment (rad).
     pub left_rad: f64,
@@ -38,6 +39,7 @@ pub struct WheelTurn {
 
 /// The raw gyro over an interval: its integral (rad) and the interval (s) the bias acts over.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GyroTurn {
     /// Integral of the raw gyro rate over the interval (rad).
     pub angle_rad: f64,
@@ -84,6 +86,7 @@ pub fn radii_covariance<M: Model, const N: usize>(
 
 /// Two individual radii `[R_r, R_l]` (paper section 4).
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Individual;
 impl Radii for Individual {
     const LEN: usize = 2;
@@ -114,6 +117,7 @@ impl Radii for Individual {
 /// spec-sheet track is centimetres off, and tyre scrub makes the track the wheel difference
 /// implies differ from the geometric one; the GNSS course rate in turns observes it).
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct IndividualTrack;
 /// Index of the effective track within [`IndividualTrack`] (from [`RADII`]).
 const TRACK_IN_RADII: usize = 2;
@@ -147,6 +151,7 @@ pub const fn track_index<M: Model>() -> Option<usize> {
 
 /// One equivalent radius `[R]` for both wheels (eq. 46-47 baseline).
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Equivalent;
 impl Radii for Equivalent {
     const LEN: usize = 1;
@@ -211,6 +216,7 @@ pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
 
 /// Heading from the wheel difference alone (paper section 4): no states.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct WheelHeading;
 impl Heading for WheelHeading {
     const LEN: usize = 0;
@@ -245,6 +251,7 @@ impl Heading for WheelHeading {
 
 /// A yaw gyro with scale and bias, `[1/a, b/a]` (paper section 5, `r_meas = a r + b`).
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GyroHeading;
 impl Heading for GyroHeading {
     const LEN: usize = 2;
@@ -315,6 +322,7 @@ impl Heading for GyroHeading {
 /// driven by the gyro (noise `q_g`) and `psi_w` by the wheels (noise `q_w`), `d` takes
 /// `q_w + q_g` with a covariance `-q_g` to `psi` (see `transition`).
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FusedHeading;
 impl Heading for FusedHeading {
     const LEN: usize = 3;
@@ -389,6 +397,7 @@ pub trait Model: Copy + core::fmt::Debug + Default + 'static {
 /// Wheel-speed heading filter, paper section 4, eq. 19-27, with the effective track learnt:
 /// `[E, N, yaw, R_r, R_l, tw]`.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Wheelspeed;
 impl Model for Wheelspeed {
     type Radii = IndividualTrack;
@@ -402,6 +411,7 @@ impl Model for Wheelspeed {
 /// together, each weighted by its own noise ([`FusedHeading`]), the effective track learnt:
 /// `[E, N, yaw, R_r, R_l, tw, 1/a, b/a, d]`.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Fused;
 impl Model for Fused {
     type Radii = IndividualTrack;
@@ -422,6 +432,7 @@ impl Model for Fused {
 
 /// Wheel-speed heading with one equivalent radius (eq. 46-47 baseline): `[E, N, yaw, R]`.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct WheelspeedEquivalent;
 impl Model for WheelspeedEquivalent {
     type Radii = Equivalent;
@@ -432,6 +443,7 @@ impl Model for WheelspeedEquivalent {
 
 /// Gyro filter, paper section 5, eq. 38-45: `[E, N, yaw, R_r, R_l, 1/a, b/a]`.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Gyro;
 impl Model for Gyro {
     type Radii = Individual;
@@ -450,6 +462,7 @@ impl Model for Gyro {
 
 /// Gyro filter with one equivalent radius (eq. 46-47 baseline): `[E, N, yaw, R, 1/a, b/a]`.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GyroEquivalent;
 impl Model for GyroEquivalent {
     type Radii = Equivalent;

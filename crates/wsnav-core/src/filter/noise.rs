@@ -5,6 +5,7 @@
 /// consecutive samples is `6 sigma^2` (the signal's own curvature over two sample periods is far
 /// smaller), so no standstill is needed.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GyroNoise {
     /// White noise per sample, 1-sigma (rad/s).
     pub noise_radps: f64,
@@ -26,6 +27,7 @@ pub(crate) const SAMPLES_TO_TRUST: u64 = 200;
 
 /// Streaming sums for [`GyroNoise`].
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct GyroNoiseSums {
     /// The last two samples (stamp, rate).
     last: [Option<(i64, f64)>; 2],

@@ -31,6 +31,7 @@ pub trait Observation<const N: usize, const M: usize> {
 
 /// Which statistics an update feeds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) enum Kind {
     Position,
     Course,
@@ -111,6 +112,7 @@ pub(crate) fn linearise<O: Observation<N, M>, const N: usize, const M: usize>(
 /// The motion the extrapolating models need, held fixed while linearising: the wheel rates
 /// over the rate window (rad/s) and, when the gyro drives heading, its latest raw rate (rad/s).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Motion {
     /// Wheel rates (rad/s), as a turn over one second.
     pub wheel_radps: WheelTurn,
@@ -144,6 +146,7 @@ fn antenna_offset<const N: usize>(yaw: Lin<N>, [lx, ly]: [f64; 2]) -> (Lin<N>, L
 /// GNSS antenna position (paper eq. 21 with the lever arm of section 2.2): the rear-axle centre
 /// extrapolated by `tau_s` along its path, plus the lever arm at the yaw of the fix time.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssPosition<M> {
     /// Antenna position of the fix (ENU, m).
     pub antenna_enu_m: Vector2<f64>,
@@ -180,6 +183,7 @@ impl<M: Model, const N: usize> Observation<N, 2> for GnssPosition<M> {
 /// GNSS course over ground (eq. 21): the antenna's course `yaw + atan2(r lx, V - r ly)`
 /// (section 2.2), extrapolated by `tau_s`.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssCourse<M> {
     /// Measured course, counter-clockwise from east (rad).
     pub course_rad: f64,
@@ -225,6 +229,7 @@ impl<M: Model, const N: usize> Observation<N, 1> for GnssCourse<M> {
 /// ~100 um of differential radius and 0.3 rad of heading over a 215 s outage. And evaluating
 /// `|v_ant|` at the window's mean `v` and `r` under-predicts the mean of `|v_ant|` in turns.)
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GnssSpeed<M> {
     /// Mean GNSS speed over the window (m/s).
     pub speed_mps: f64,
@@ -262,6 +267,7 @@ impl<M: Model, const N: usize> Observation<N, 1> for GnssSpeed<M> {
 /// `(d_theta_r R_r - d_theta_l R_l) / tw` minus the corrected gyro's `(1/a) G - (b/a) T` is a
 /// measurement of zero.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct WheelGyroYaw<M> {
     /// Wheel turn over the window (rad).
     pub wheels: WheelTurn,
@@ -298,6 +304,7 @@ impl<M: Model, const N: usize> Observation<N, 1> for WheelGyroYaw<M> {
 /// between the heading the wheels integrated and the filter's is a measurement of zero, noisy by
 /// the wheels' quantisation at this instant alone (it does not accumulate).
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct WheelHeadingOffset<M> {
     /// Index of the offset in the state.
     pub index: usize,

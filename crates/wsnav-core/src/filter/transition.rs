@@ -98,6 +98,7 @@ pub(crate) fn wheel_heading_variance(t: &Tuning, travel_m: f64) -> f64 {
 /// In the fused layout the offset's row is carried too (`offset_row`, its index `offset`), and
 /// the covariance of the yaw's and the offset's process noise (`process_noise_yaw_offset`).
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct DeferredTransition<const N: usize> {
     top_rows: SMatrix<f64, 3, N>,
     offset: Option<usize>,

@@ -38,6 +38,7 @@ const MAX_ELAPSED_S: f64 = 10.0 * 365.25 * 86_400.0;
 /// Running NIS blocks of the updates that calibrate, speed (the radii) and the eq. 43 yaw
 /// window (the gyro), while a warm start's calibration is unconfirmed.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct Watch {
     armed: bool,
     /// (sum of NIS, updates) of the current block: speed, yaw window.

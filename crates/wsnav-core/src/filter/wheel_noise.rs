@@ -31,6 +31,7 @@ const CAP: f64 = 25.0;
 /// One sample of the difference: `D` (rad), the distance driven (m) and the time (s) since
 /// the filter started.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Sample {
     difference_rad: f64,
     distance_m: f64,
@@ -39,6 +40,7 @@ struct Sample {
 
 /// Running means over the sample pairs of one lag.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Lag {
     squared_rad2: f64,
     distance_m: f64,
@@ -57,6 +59,7 @@ impl Lag {
 
 /// The learner; see the module docs.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct WheelNoise {
     samples: [Sample; LONG],
     len: usize,

@@ -28,6 +28,7 @@ pub(crate) const STUCK_YAW_RAD_PER_SQRT_S: f64 = 0.1;
 
 /// What each wheel's sensor is doing. Index 0 is left, 1 right.
 #[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct WheelHealth {
     /// Whole turns added to each wheel's raw angle (rad).
     pub offset_rad: [f64; 2],

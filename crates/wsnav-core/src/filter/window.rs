@@ -15,6 +15,7 @@ const LEN: usize = 100;
 
 /// Cumulative angles at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct Angles {
     pub stamp_ns: i64,
     pub left_rad: f64,
@@ -24,11 +25,54 @@ pub(crate) struct Angles {
 
 /// Ring buffer of [`Angles`], decimated to [`SPACING_NS`].
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct RateWindow {
+    #[cfg_attr(feature = "serde", serde(with = "delta_stamps"))]
     entries: [Angles; LEN],
     len: usize,
     head: usize,
     latest: Option<Angles>,
+}
+
+/// The window's entries in a snapshot, each stamp as its difference from the one before (a
+/// varint of a few bytes instead of nine; wrapping, so exact for any stamps).
+#[cfg(feature = "serde")]
+mod delta_stamps {
+    use super::{Angles, LEN};
+    use serde::de::{Error, SeqAccess, Visitor};
+    use serde::ser::SerializeTuple;
+
+    pub fn serialize<S: serde::Serializer>(entries: &[Angles; LEN], s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(LEN)?;
+        let mut previous = 0i64;
+        for a in entries {
+            t.serialize_element(&(a.stamp_ns.wrapping_sub(previous), a.left_rad, a.right_rad, a.gyro_rad))?;
+            previous = a.stamp_ns;
+        }
+        t.end()
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[Angles; LEN], D::Error> {
+        struct Entries;
+        impl<'de> Visitor<'de> for Entries {
+            type Value = [Angles; LEN];
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                write!(f, "{LEN} window entries")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[Angles; LEN], A::Error> {
+                let mut out = [Angles::default(); LEN];
+                let mut previous = 0i64;
+                for (i, a) in out.iter_mut().enumerate() {
+                    let (delta, left_rad, right_rad, gyro_rad): (i64, f64, f64, f64) =
+                        seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i, &self))?;
+                    previous = previous.wrapping_add(delta);
+                    *a = Angles { stamp_ns: previous, left_rad, right_rad, gyro_rad };
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_tuple(LEN, Entries)
+    }
 }
 
 impl Default for RateWindow {
@@ -39,6 +83,7 @@ impl Default for RateWindow {
 
 /// Rates over the window.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[allow(clippy::struct_field_names)] // the units are the names' point
 pub(crate) struct Rates {
     pub left_radps: f64,
@@ -154,6 +199,7 @@ impl RateWindow {
 /// A speed window in progress: wheel angles at its start, the GNSS speed integrated since, and
 /// the lever arm's excess of antenna speed over along-track speed integrated the same way.
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct SpeedWindow {
     pub start: Angles,
     /// Trapezoid integral of the GNSS speed since `start` (m).

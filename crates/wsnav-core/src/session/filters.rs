@@ -11,6 +11,7 @@ use crate::measurement::{Measurement, Stamped};
 
 /// Which filter to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum FilterKind {
     /// Wheel-speed heading, individual radii (paper section 4).
     Wheelspeed,
@@ -73,8 +74,9 @@ impl FilterKind {
     }
 }
 
-/// One of the four filters, chosen at run time.
+/// One of the five filters, chosen at run time.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[expect(
     clippy::large_enum_variant,
     reason = "no_std and allocation-free: no Box; a session holds one filter, a few kB at most (the smoother's tape sizes the EKFs by their states)"
@@ -119,6 +121,28 @@ impl AnyFilter {
                 Self::GyroEquivalent(GyroEquivalentFilter::warm_start(config, calibration)?)
             }
             FilterKind::Fused => Self::Fused(FusedFilter::warm_start(config, calibration)?),
+        })
+    }
+
+    /// See [`Filter::snapshot`](crate::filter::Filter::snapshot): the same bytes as the
+    /// filter's own.
+    #[cfg(feature = "serde")]
+    pub fn snapshot(&self, buf: &mut [u8]) -> Result<usize> {
+        each!(self, f => f.snapshot(buf))
+    }
+
+    /// The filter of whichever kind a [`Filter::snapshot`](crate::filter::Filter::snapshot)
+    /// (or [`AnyFilter::snapshot`]) was taken of, for `config`.
+    #[cfg(feature = "serde")]
+    pub fn restore(bytes: &[u8], config: &Config) -> Result<Self> {
+        Ok(match crate::snapshot::peek(bytes)?.kind {
+            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::restore(bytes, config)?),
+            FilterKind::Gyro => Self::Gyro(GyroFilter::restore(bytes, config)?),
+            FilterKind::WheelspeedEquivalent => {
+                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::restore(bytes, config)?)
+            }
+            FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::restore(bytes, config)?),
+            FilterKind::Fused => Self::Fused(FusedFilter::restore(bytes, config)?),
         })
     }
 
@@ -184,7 +208,7 @@ impl AnyFilter {
     }
 
     /// The state and covariance diagonal of the initialised filter.
-    pub fn snapshot(&self) -> Option<StateSnapshot> {
+    pub fn state_summary(&self) -> Option<StateSnapshot> {
         self.with_state(|x, p| {
             let n = x.len().min(STATE_CAPACITY);
             let mut s =
@@ -231,6 +255,7 @@ pub const STATE_CAPACITY: usize = {
 
 /// A filter's full state and covariance diagonal, whatever its size: what adapters export.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct StateSnapshot {
     len: usize,
     state: [f64; STATE_CAPACITY],

@@ -10,6 +10,7 @@ use super::{
 
 /// The tyre monitor; see the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TyreMonitor {
     config: TyreConfig,
     /// Radius random walk variance rate per radius (m^2/s).

@@ -10,5 +10,6 @@ mod routes;
 mod scenarios;
 mod sensors;
 mod smoother;
+mod snapshot;
 mod tyre;
 mod warm;

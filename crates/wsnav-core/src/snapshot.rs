@@ -1,0 +1,234 @@
+//! Snapshots of a running filter or session (feature `serde`): the whole state (the EKF's state
+//! and covariance, the wheel history and rate windows, gates, learnt noises, latency scan, tyre
+//! monitor, statistics), so that a service keeps a vehicle's place in its drive across restarts
+//! and a restored filter continues **bit for bit** as the original would have.
+//!
+//! Every state type implements serde's `Serialize` and `Deserialize`; this module adds the
+//! compact byte form, written into a caller's buffer (no allocator):
+//!
+//! | bytes | what |
+//! |---|---|
+//! | 4 | magic `WSNS` |
+//! | 1 | format version ([`VERSION`]) |
+//! | 1 | what: 0 a [`Session`](crate::session::Session), 1 a bare [`Filter`](crate::Filter) |
+//! | 1 | the filter kind (its index in [`FilterKind::ALL`]) |
+//! | 8 | the configuration's hash (FNV-1a 64 of its postcard encoding), little-endian |
+//! | 1 + n | the vehicle id: its length, then its bytes |
+//! | 4 | the body's length, little-endian |
+//! | body | the state, postcard (varint integers, floats as their 8 bytes: exact) |
+//! | 4 | CRC-32 of everything before it |
+//!
+//! Restoring checks each in turn and refuses with [`Error::Snapshot`] naming what differs: not a
+//! snapshot, another format version (never misread), damaged, another vehicle's, taken with
+//! another configuration, another filter kind. A session recording a smoother (`alloc`) cannot
+//! be snapshotted (the smoother's tape is the whole drive). One thing is not kept: the reason
+//! of the first refused measurement of each kind (a static text); the restored summary keeps
+//! its stamp and the counts, with [`Error::RefusedBeforeSnapshot`] as the reason.
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::error::{Error, Result};
+use crate::filter::Config;
+use crate::session::FilterKind;
+
+/// The byte form's version; restoring another is refused.
+pub const VERSION: u8 = 1;
+/// The byte form's first four bytes.
+pub const MAGIC: &[u8; 4] = b"WSNS";
+/// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
+/// window full). A session's is 6.5-8 KiB after a long drive.
+pub const CAPACITY: usize = 16 * 1024;
+
+const WHAT_SESSION: u8 = 0;
+const WHAT_FILTER: u8 = 1;
+/// Magic, version, what, kind, hash.
+const FIXED_HEAD: usize = 4 + 1 + 1 + 1 + 8;
+
+/// What a snapshot's header says, read without restoring it ([`peek`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Header {
+    /// The filter kind.
+    pub kind: FilterKind,
+    /// A session's snapshot (else a bare filter's).
+    pub session: bool,
+    /// The configuration's hash ([`config_hash`]).
+    pub config_hash: u64,
+    /// The vehicle.
+    pub vehicle: crate::VehicleId,
+}
+
+/// FNV-1a 64 of a configuration's encoding: what a snapshot is tied to.
+pub fn config_hash(config: &Config) -> u64 {
+    postcard::serialize_with_flavor(config, Fnv(0xcbf2_9ce4_8422_2325)).unwrap_or(0)
+}
+
+/// Reads a snapshot's header (and checks its magic, version and CRC).
+pub fn peek(bytes: &[u8]) -> Result<Header> {
+    let (header, _) = split(bytes)?;
+    Ok(header)
+}
+
+/// Writes `value`'s snapshot into `buf`; returns its length.
+pub(crate) fn encode<T: Serialize>(
+    value: &T,
+    session: bool,
+    kind: FilterKind,
+    config: &Config,
+    buf: &mut [u8],
+) -> Result<usize> {
+    let too_small =
+        Error::Snapshot { reason: "the buffer is too small (snapshot::CAPACITY bytes always suffice)" };
+    let id = config.vehicle.id.as_str().as_bytes();
+    let head = FIXED_HEAD + 1 + id.len() + 4;
+    if buf.len() < head + 4 {
+        return Err(too_small);
+    }
+    buf[..4].copy_from_slice(MAGIC);
+    buf[4] = VERSION;
+    buf[5] = if session { WHAT_SESSION } else { WHAT_FILTER };
+    buf[6] = kind_index(kind);
+    buf[7..15].copy_from_slice(&config_hash(config).to_le_bytes());
+    buf[15] = id.len() as u8;
+    buf[16..16 + id.len()].copy_from_slice(id);
+    let body_at = head;
+    let body_len = {
+        let room = buf.len() - body_at - 4;
+        let body = postcard::to_slice(value, &mut buf[body_at..body_at + room]).map_err(|e| match e {
+            postcard::Error::SerializeBufferFull => too_small,
+            _ => Error::Snapshot { reason: "the state could not be encoded" },
+        })?;
+        body.len()
+    };
+    let len_u32 = u32::try_from(body_len).map_err(|_| too_small)?;
+    buf[body_at - 4..body_at].copy_from_slice(&len_u32.to_le_bytes());
+    let end = body_at + body_len;
+    let crc = crate::calibration::crc32(&buf[..end]);
+    buf[end..end + 4].copy_from_slice(&crc.to_le_bytes());
+    Ok(end + 4)
+}
+
+/// Restores a `T` from `bytes`, checking that it is a snapshot of this kind, of `config`'s
+/// vehicle and of `config` itself.
+pub(crate) fn decode<T: DeserializeOwned>(
+    bytes: &[u8],
+    session: bool,
+    kind: FilterKind,
+    config: &Config,
+) -> Result<T> {
+    let (header, body) = split(bytes)?;
+    if header.session != session {
+        return Err(Error::Snapshot {
+            reason: if session {
+                "a bare filter's snapshot, not a session's"
+            } else {
+                "a session's snapshot, not a bare filter's"
+            },
+        });
+    }
+    if header.vehicle != config.vehicle.id {
+        return Err(Error::Snapshot {
+            reason: "another vehicle's (its vehicle id differs from the configuration's)",
+        });
+    }
+    if header.config_hash != config_hash(config) {
+        return Err(Error::Snapshot {
+            reason: "taken with another configuration (vehicle geometry, tuning or origin differ)",
+        });
+    }
+    if header.kind != kind {
+        return Err(Error::Snapshot { reason: "a snapshot of another filter kind" });
+    }
+    postcard::from_bytes(body).map_err(|_| Error::Snapshot { reason: "its state does not decode (damaged)" })
+}
+
+/// The header and the body of a checked snapshot.
+fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
+    let bad = |reason| Error::Snapshot { reason };
+    if bytes.len() < 4 || &bytes[..4] != MAGIC {
+        return Err(bad("not a wsnav snapshot (no WSNS magic)"));
+    }
+    if bytes.len() < FIXED_HEAD + 1 {
+        return Err(bad("truncated"));
+    }
+    if bytes[4] != VERSION {
+        return Err(bad("another snapshot format version (this build reads version 1 only)"));
+    }
+    let id_len = usize::from(bytes[15]);
+    let body_at = FIXED_HEAD + 1 + id_len + 4;
+    if bytes.len() < body_at + 4 {
+        return Err(bad("truncated"));
+    }
+    let mut len = [0; 4];
+    len.copy_from_slice(&bytes[body_at - 4..body_at]);
+    let body_len = u32::from_le_bytes(len) as usize;
+    let end = body_at
+        .checked_add(body_len)
+        .filter(|&e| e + 4 == bytes.len())
+        .ok_or(bad("truncated, or trailing bytes"))?;
+    let mut crc = [0; 4];
+    crc.copy_from_slice(&bytes[end..end + 4]);
+    if u32::from_le_bytes(crc) != crate::calibration::crc32(&bytes[..end]) {
+        return Err(bad("damaged (its CRC-32 does not match)"));
+    }
+    let kind = *FilterKind::ALL.get(usize::from(bytes[6])).ok_or(bad("an unknown filter kind"))?;
+    let session = match bytes[5] {
+        WHAT_SESSION => true,
+        WHAT_FILTER => false,
+        _ => return Err(bad("neither a session's nor a filter's")),
+    };
+    let mut hash = [0; 8];
+    hash.copy_from_slice(&bytes[7..15]);
+    let id = core::str::from_utf8(&bytes[16..16 + id_len]).map_err(|_| bad("its vehicle id is not UTF-8"))?;
+    let vehicle = crate::VehicleId::new(id).map_err(|_| bad("its vehicle id is too long"))?;
+    Ok((Header { kind, session, config_hash: u64::from_le_bytes(hash), vehicle }, &bytes[body_at..end]))
+}
+
+fn kind_index(kind: FilterKind) -> u8 {
+    FilterKind::ALL.iter().position(|k| *k == kind).unwrap_or(0) as u8
+}
+
+/// A postcard flavor that hashes the bytes instead of storing them (FNV-1a 64).
+struct Fnv(u64);
+impl postcard::ser_flavors::Flavor for Fnv {
+    type Output = u64;
+    fn try_push(&mut self, data: u8) -> postcard::Result<()> {
+        self.0 = (self.0 ^ u64::from(data)).wrapping_mul(0x0000_0100_0000_01b3);
+        Ok(())
+    }
+    fn finalize(self) -> postcard::Result<u64> {
+        Ok(self.0)
+    }
+}
+
+/// `Estimate::state_names` as the index of its model's names.
+pub(crate) mod state_names {
+    use crate::session::FilterKind;
+
+    pub fn serialize<S: serde::Serializer>(names: &&'static [&'static str], s: S) -> Result<S::Ok, S::Error> {
+        let i = FilterKind::ALL
+            .iter()
+            .position(|k| core::ptr::eq(k.state_names(), *names) || k.state_names() == *names);
+        s.serialize_u8(i.map_or(u8::MAX, |i| i as u8))
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<&'static [&'static str], D::Error> {
+        let i: u8 = serde::Deserialize::deserialize(d)?;
+        Ok(FilterKind::ALL.get(usize::from(i)).map_or(&[], |k| k.state_names()))
+    }
+}
+
+/// A summary's first refusal: its stamp kept, its reason not (a static text).
+pub(crate) mod first_refusal {
+    use crate::error::Error;
+
+    #[expect(clippy::ref_option, reason = "serde's `with` hands the field by reference")]
+    pub fn serialize<S: serde::Serializer>(first: &Option<(i64, Error)>, s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&first.map(|(t, _)| t), s)
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<(i64, Error)>, D::Error> {
+        let t: Option<i64> = serde::Deserialize::deserialize(d)?;
+        Ok(t.map(|t| (t, Error::RefusedBeforeSnapshot)))
+    }
+}
