@@ -1,0 +1,292 @@
+//! The firmware example's target-independent part: the embedded drive ([`DRIVE`], [`drive`]),
+//! its replay through the fused filter and the paper's gyro filter with a per-measurement
+//! instruction count ([`replay`]), and the report both the firmware (under QEMU) and the host
+//! print ([`write_report`]), whose `state` lines are compared bit for bit.
+#![no_std]
+#![deny(missing_docs)]
+
+pub mod drive;
+
+use core::fmt::{self, Write};
+
+use wsnav_core::measurement::{Measurement, Stamped};
+use wsnav_core::{Config, Estimate, Filter, FusedFilter, GyroFilter, Outcome};
+
+use drive::{Drive, DriveError};
+
+/// The drive both builds replay: `drive.bin`, written by `wsnav-firmware-host write`.
+pub static DRIVE: &[u8] = include_bytes!("../drive.bin");
+
+/// A clock the replay reads around each push. The firmware's counts instructions (QEMU's
+/// `-icount shift=0` with a timer); the host's counts nothing.
+pub trait Clock {
+    /// A reading, to hand back to [`Clock::since`].
+    fn start(&mut self) -> u32;
+    /// Instructions since `start`, less the clock's own cost.
+    fn since(&mut self, start: u32) -> u32;
+}
+
+/// A clock that counts nothing (the host replay).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoClock;
+
+impl Clock for NoClock {
+    fn start(&mut self) -> u32 {
+        0
+    }
+    fn since(&mut self, _: u32) -> u32 {
+        0
+    }
+}
+
+/// The kinds of measurement a drive has, in [`Cost`]'s order.
+pub const KINDS: [&str; 4] = ["wheels", "gyro", "fix", "velocity"];
+
+fn kind(m: &Measurement) -> usize {
+    match m {
+        Measurement::Wheels(_) => 0,
+        Measurement::Gyro { .. } => 1,
+        Measurement::GnssFix(_) => 2,
+        Measurement::GnssVelocity(_) | Measurement::GnssSpeed(_) => 3,
+    }
+}
+
+/// Instructions per push of one kind of measurement into one filter.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Cost {
+    /// Pushes timed.
+    pub count: u32,
+    /// Their instructions, summed.
+    pub total: u64,
+    /// The most one took.
+    pub max: u32,
+}
+
+impl Cost {
+    fn add(&mut self, instructions: u32) {
+        self.count += 1;
+        self.total += u64::from(instructions);
+        self.max = self.max.max(instructions);
+    }
+
+    /// Mean instructions per push (rounded), 0 when none was timed.
+    pub fn mean(&self) -> u64 {
+        if self.count == 0 { 0 } else { (self.total + u64::from(self.count) / 2) / u64::from(self.count) }
+    }
+}
+
+/// What one filter did over the drive.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Run {
+    /// Pushes per outcome: propagated, waiting, initialised, accepted, gated, unused.
+    pub outcomes: [u32; 6],
+    /// Pushes refused with an error.
+    pub errors: u32,
+    /// Instructions per push, by [`KINDS`].
+    pub cost: [Cost; 4],
+}
+
+impl Run {
+    fn push<const N: usize, M: wsnav_core::filter::Model>(
+        &mut self,
+        filter: &mut Filter<N, M>,
+        m: &Stamped<Measurement>,
+        clock: &mut impl Clock,
+    ) {
+        let t = clock.start();
+        let outcome = filter.push(m);
+        let instructions = clock.since(t);
+        self.cost[kind(&m.value)].add(instructions);
+        match outcome {
+            Ok(o) => {
+                self.outcomes[match o {
+                    Outcome::Propagated => 0,
+                    Outcome::Waiting => 1,
+                    Outcome::Initialised => 2,
+                    Outcome::Accepted { .. } => 3,
+                    Outcome::Gated { .. } => 4,
+                    Outcome::Unused => 5,
+                }] += 1;
+            }
+            Err(_) => self.errors += 1,
+        }
+    }
+}
+
+/// The replay's result.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// Measurements per [`KINDS`].
+    pub measurements: [u32; 4],
+    /// First and last stamp (ns).
+    pub span_ns: (i64, i64),
+    /// The fused filter at the end.
+    pub fused: FusedFilter,
+    /// The paper's gyro filter at the end.
+    pub gyro: GyroFilter,
+    /// What the fused filter did.
+    pub fused_run: Run,
+    /// What the gyro filter did.
+    pub gyro_run: Run,
+}
+
+/// Replays `bytes` (a drive file) through a fused filter and a gyro filter, each push timed
+/// with `clock`.
+pub fn replay(bytes: &[u8], clock: &mut impl Clock) -> Result<Report, ReplayError> {
+    let drive = Drive::parse(bytes).map_err(ReplayError::Drive)?;
+    let config: Config = drive.header.config();
+    let mut fused = FusedFilter::new(config).map_err(ReplayError::Filter)?;
+    let mut gyro = GyroFilter::new(config).map_err(ReplayError::Filter)?;
+    let (mut fused_run, mut gyro_run) = (Run::default(), Run::default());
+    let mut measurements = [0_u32; 4];
+    let mut span_ns = (i64::MAX, i64::MIN);
+    for m in drive.measurements() {
+        let m = m.map_err(ReplayError::Drive)?;
+        measurements[kind(&m.value)] += 1;
+        span_ns = (span_ns.0.min(m.stamp_ns), span_ns.1.max(m.stamp_ns));
+        fused_run.push(&mut fused, &m, clock);
+        gyro_run.push(&mut gyro, &m, clock);
+    }
+    if measurements.iter().sum::<u32>() != drive.header.records {
+        return Err(ReplayError::Count);
+    }
+    Ok(Report { measurements, span_ns, fused, gyro, fused_run, gyro_run })
+}
+
+/// Why a replay did not run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ReplayError {
+    /// The drive file did not decode.
+    Drive(DriveError),
+    /// The filters refused its configuration.
+    Filter(wsnav_core::Error),
+    /// It held another number of records than its header says.
+    Count,
+}
+
+impl ReplayError {
+    /// What went wrong, without the values (whose formatting would pull core's float
+    /// formatting into the firmware image).
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Self::Drive(DriveError::Magic) => "drive: not a drive file",
+            Self::Drive(DriveError::Truncated) => "drive: truncated",
+            Self::Drive(DriveError::Tag(_)) => "drive: unknown record tag",
+            Self::Drive(DriveError::Varint) => "drive: varint too long",
+            Self::Filter(_) => "the filters refused the drive's configuration",
+            Self::Count => "drive: record count differs from the header's",
+        }
+    }
+}
+
+/// `x` in decimal with `decimals` places, without core's float formatting (which would add
+/// several KiB to the image): the exact value is in the hex bits beside it.
+fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
+    if !x.is_finite() {
+        return w.write_str(if x.is_nan() {
+            "NaN"
+        } else if x > 0.0 {
+            "inf"
+        } else {
+            "-inf"
+        });
+    }
+    let scale = 10_u64.pow(decimals);
+    let scaled = x.abs() * scale as f64 + 0.5;
+    if scaled >= 1.8e19 {
+        return w.write_str("out-of-range");
+    }
+    let n = scaled as u64;
+    let sign = if x < 0.0 && n > 0 { "-" } else { "" };
+    write!(w, "{sign}{}.{:0width$}", n / scale, n % scale, width = decimals as usize)
+}
+
+/// One `state` line: the filter, the name, the value in decimal and its bits.
+fn state_line(w: &mut impl Write, filter: &str, name: &str, x: f64) -> fmt::Result {
+    write!(w, "state {filter} {name} ")?;
+    decimal(w, x, 9)?;
+    writeln!(w, " {:016x}", x.to_bits())
+}
+
+/// The final state of one filter: the estimate, the EKF state vector, and a checksum of the
+/// covariance's bits (FNV-1a over its entries, column-major).
+fn write_filter<const N: usize, M: wsnav_core::filter::Model>(
+    w: &mut impl Write,
+    name: &str,
+    filter: &Filter<N, M>,
+) -> fmt::Result {
+    let Some(e): Option<Estimate> = filter.estimate() else {
+        return writeln!(w, "state {name} not initialised");
+    };
+    writeln!(w, "state {name} stamp_ns {}", e.stamp_ns)?;
+    for (field, x) in [
+        ("east_m", e.east_m),
+        ("north_m", e.north_m),
+        ("yaw_rad", e.yaw_rad),
+        ("speed_mps", e.speed_mps),
+        ("yaw_rate_radps", e.yaw_rate_radps),
+        ("radius_left_m", e.radius_left_m),
+        ("radius_right_m", e.radius_right_m),
+        ("sigma_east_m", e.sigma_east_north_m[0]),
+        ("sigma_north_m", e.sigma_east_north_m[1]),
+        ("sigma_yaw_rad", e.sigma_yaw_rad),
+    ] {
+        state_line(w, name, field, x)?;
+    }
+    if let Some(ekf) = filter.ekf() {
+        for (i, x) in ekf.state().iter().enumerate() {
+            let label = e.state_names.get(i).copied().unwrap_or("?");
+            write!(w, "state {name} x[{i}] {label} ")?;
+            decimal(w, *x, 9)?;
+            writeln!(w, " {:016x}", x.to_bits())?;
+        }
+        let mut hash = 0xcbf2_9ce4_8422_2325_u64;
+        for x in ekf.covariance().iter() {
+            for byte in x.to_bits().to_le_bytes() {
+                hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        writeln!(w, "state {name} covariance_fnv1a {hash:016x}")?;
+    }
+    Ok(())
+}
+
+/// The report: the drive, each filter's outcomes, its final state (`state` lines, the same on
+/// every target that computes the same bits) and, with `costs`, the instructions per push and the
+/// RAM of each filter on this target.
+pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result {
+    let [wheels, gyro, fix, velocity] = r.measurements;
+    write!(w, "drive: {} B, ", DRIVE.len())?;
+    decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
+    writeln!(w, " s: {wheels} wheel, {gyro} gyro, {fix} fix, {velocity} velocity samples")?;
+    for (name, run) in [("fused", &r.fused_run), ("gyro", &r.gyro_run)] {
+        let [p, wt, i, a, g, u] = run.outcomes;
+        writeln!(
+            w,
+            "state {name} outcomes propagated {p} waiting {wt} initialised {i} accepted {a} gated {g} unused {u} errors {}",
+            run.errors
+        )?;
+    }
+    write_filter(w, "fused", &r.fused)?;
+    write_filter(w, "gyro", &r.gyro)?;
+    if costs {
+        for (name, run) in [("fused", &r.fused_run), ("gyro", &r.gyro_run)] {
+            for (kind, c) in KINDS.iter().zip(&run.cost) {
+                writeln!(
+                    w,
+                    "cost {name} {kind} count {} mean {} max {} instructions",
+                    c.count,
+                    c.mean(),
+                    c.max
+                )?;
+            }
+        }
+        writeln!(
+            w,
+            "ram fused {} B, gyro {} B (core::mem::size_of)",
+            core::mem::size_of::<FusedFilter>(),
+            core::mem::size_of::<GyroFilter>()
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! The filters as Cortex-M4F firmware (thumbv7em-none-eabihf), run under QEMU's mps2-an386:
+//! replays the embedded drive ([`wsnav_firmware::DRIVE`]) through the fused filter and the
+//! paper's gyro filter, times every push, and prints the report over semihosting, then exits
+//! QEMU (`-semihosting-config enable=on,target=native`).
+//!
+//! Instructions are counted with SysTick on the processor clock: QEMU's `-icount shift=0` makes
+//! each instruction one nanosecond of virtual time, and the MPS2 board's processor clock is
+//! 25 MHz, so one SysTick count is 40 instructions. A known loop (`spin`) checks that ratio, and
+//! the mean cost of reading the clock is measured and subtracted. (The DWT cycle counter is not
+//! modelled by QEMU 7.2: its registers read as zero; build with `--features dwt` to see it.)
+#![no_std]
+#![no_main]
+// The calibration loop's inline assembly and cortex-m-rt's HardFault handler.
+#![allow(unsafe_code)]
+
+use core::fmt::{self, Write};
+use core::panic::PanicInfo;
+
+use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::{ExceptionFrame, entry, exception};
+use cortex_m_semihosting::{debug, hio};
+
+use wsnav_firmware::{Clock, DRIVE, replay, write_report};
+
+/// Virtual nanoseconds (= instructions under `-icount shift=0`) per SysTick count at the MPS2's
+/// 25 MHz processor clock.
+const NS_PER_TICK: u32 = 40;
+/// SysTick is a 24-bit down-counter.
+const SYST_MASK: u32 = 0x00ff_ffff;
+/// Iterations of the calibration loop (two instructions each).
+const SPIN: u32 = 50_000;
+
+/// Instructions from `SysTick`, less the mean cost of the two reads.
+struct SysTickClock {
+    overhead: u32,
+}
+
+impl Clock for SysTickClock {
+    #[inline]
+    fn start(&mut self) -> u32 {
+        SYST::get_current()
+    }
+
+    #[inline]
+    fn since(&mut self, start: u32) -> u32 {
+        let ticks = start.wrapping_sub(SYST::get_current()) & SYST_MASK;
+        (ticks * NS_PER_TICK).saturating_sub(self.overhead)
+    }
+}
+
+/// `n` iterations of `subs; bne`: 2 n instructions (plus the two of the set-up).
+#[inline(never)]
+fn spin(n: u32) {
+    // SAFETY: a register-only loop; it touches no memory and no stack.
+    unsafe {
+        core::arch::asm!("1:", "subs {0}, #1", "bne 1b", inout(reg) n => _, options(nomem, nostack));
+    }
+}
+
+/// Output collected in RAM and written with one semihosting call.
+struct Buffer {
+    bytes: [u8; 16 * 1024],
+    len: usize,
+}
+
+impl Write for Buffer {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        let end = self.len + s.len();
+        self.bytes.get_mut(self.len..end).ok_or(fmt::Error)?.copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
+    }
+}
+
+#[cfg(feature = "dwt")]
+fn dwt_probe(out: &mut Buffer, cp: &mut cortex_m::Peripherals) -> fmt::Result {
+    use cortex_m::peripheral::DWT;
+    cp.DCB.enable_trace();
+    cp.DWT.enable_cycle_counter();
+    let before = DWT::cycle_count();
+    spin(SPIN);
+    let after = DWT::cycle_count();
+    writeln!(
+        out,
+        "dwt: has cycle counter {}, enabled {}, CYCCNT over the {}-instruction loop: {}",
+        DWT::has_cycle_counter(),
+        DWT::cycle_counter_enabled(),
+        2 * SPIN,
+        after.wrapping_sub(before)
+    )
+}
+
+fn run(out: &mut Buffer) -> fmt::Result {
+    let Some(mut cp) = cortex_m::Peripherals::take() else { return writeln!(out, "no peripherals") };
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(SYST_MASK);
+    cp.SYST.clear_current();
+    cp.SYST.enable_counter();
+    #[cfg(feature = "dwt")]
+    dwt_probe(out, &mut cp)?;
+
+    let mut clock = SysTickClock { overhead: 0 };
+    let reads = 4096_u32;
+    let mut sum = 0_u64;
+    for _ in 0..reads {
+        let t = clock.start();
+        sum += u64::from(clock.since(t));
+    }
+    clock.overhead = ((sum + u64::from(reads / 2)) / u64::from(reads)) as u32;
+    let t = clock.start();
+    spin(SPIN);
+    let measured = clock.since(t);
+    writeln!(
+        out,
+        "clock: SysTick at the 25 MHz processor clock, {NS_PER_TICK} instructions a count; reading it costs {} instructions (subtracted); a {}-instruction loop measured {measured}",
+        clock.overhead,
+        2 * SPIN + 2
+    )?;
+
+    match replay(DRIVE, &mut clock) {
+        Ok(report) => write_report(out, &report, true),
+        Err(e) => writeln!(out, "replay failed: {}", e.describe()),
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let mut out = Buffer { bytes: [0; 16 * 1024], len: 0 };
+    let ok = run(&mut out).is_ok();
+    if let Ok(mut stdout) = hio::hstdout() {
+        let _ = stdout.write_all(&out.bytes[..out.len]);
+        if !ok {
+            let _ = stdout.write_str("output truncated\n");
+        }
+    }
+    debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[panic_handler]
+fn panic(info: &PanicInfo<'_>) -> ! {
+    if let Ok(mut stderr) = hio::hstderr() {
+        let _ = writeln!(stderr, "panic: {info}");
+    }
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[exception]
+unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
+    if let Ok(mut stderr) = hio::hstderr() {
+        let _ = writeln!(stderr, "hard fault at pc {:#010x}", frame.pc());
+    }
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
