@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The filters as Cortex-M4F firmware, run and measured under QEMU (docs/firmware.md):
-# builds examples/firmware for thumbv7em-none-eabihf, runs it on QEMU's mps2-an386 (a Cortex-M4
-# with FPU) with -icount shift=0 (one instruction = one virtual nanosecond, read through SysTick),
-# runs the same replay on the host, compares the final states bit for bit, and reports the flash
-# size of the image, the RAM of one filter, the soft-double routines linked and the instructions
-# per wheel step and per GNSS update. Its last line:
+# builds examples/firmware's two images for thumbv7em-none-eabihf (the fused and the paper's
+# gyro filter; the fused filter alone), runs each on QEMU's mps2-an386 (a Cortex-M4 with FPU)
+# with -icount shift=0 (one instruction = one virtual nanosecond, read through SysTick), runs the
+# same replays on the host, compares the final states bit for bit, and reports the flash size of
+# the images, the RAM of one filter, the soft-double routines linked and the instructions per
+# wheel step and per GNSS update. Its last line, for the image of the fused filter alone:
 #   embedded: fused f64: flash N B, state N B, N instructions per wheel step, N per GNSS update, QEMU matches host
 # ("QEMU matches host" only when it does). Where the target or QEMU cannot be had, it says so and
 # exits 0. It exits 1 when a build or the QEMU run fails or the states differ.
@@ -44,77 +45,97 @@ OBJDUMP=$(command -v llvm-objdump || ls /usr/bin/llvm-objdump-* 2> /dev/null | h
 echo "rustc $(rustc --version | cut -d' ' -f2), $(qemu-system-arm --version | head -1)"
 
 step "build the firmware ($TARGET, release: opt-level 3, fat LTO, one codegen unit)"
+# Two images: wsnav-firmware (the fused and the paper's gyro filter) and wsnav-firmware-fused
+# (the fused filter alone, the image the flash goal is about).
 cargo build --release --manifest-path "$MANIFEST" --target "$TARGET"
-ELF="$CARGO_TARGET_DIR/$TARGET/release/wsnav-firmware"
+BIN="$CARGO_TARGET_DIR/$TARGET/release"
 
-step "build and run the same replay on the host"
+step "build the same replay for the host"
 cargo build --profile host --manifest-path "$MANIFEST" -p wsnav-firmware-host
-"$CARGO_TARGET_DIR/host/wsnav-firmware-host" > "$OUT/host.txt"
+HOST="$CARGO_TARGET_DIR/host/wsnav-firmware-host"
 
-step "run it under QEMU (mps2-an386, -icount shift=0)"
-set +e
-timeout 120 qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic -monitor none -serial none \
-    -semihosting-config enable=on,target=native -icount shift=0 -kernel "$ELF" \
-    > "$OUT/qemu.txt" 2> "$OUT/qemu.err"
-rc=$?
-set -e
-cat "$OUT/qemu.txt"
-if [ "$rc" != 0 ]; then
-    cat "$OUT/qemu.err" >&2
-    echo "embedded: the QEMU run failed (exit $rc)" >&2
-    exit 1
-fi
+matches=", QEMU matches host"
+# run IMAGE [HOST ARGS]: the image under QEMU and the replay on the host, their states compared.
+run() {
+    local image=$1
+    shift
+    "$HOST" "$@" > "$OUT/$image.host.txt"
+    step "$image under QEMU (mps2-an386, -icount shift=0)"
+    local rc=0
+    timeout 120 qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic -monitor none -serial none \
+        -semihosting-config enable=on,target=native -icount shift=0 -kernel "$BIN/$image" \
+        > "$OUT/$image.txt" 2> "$OUT/$image.err" || rc=$?
+    cat "$OUT/$image.txt"
+    if [ "$rc" != 0 ]; then
+        cat "$OUT/$image.err" >&2
+        echo "embedded: the QEMU run of $image failed (exit $rc)" >&2
+        exit 1
+    fi
+    grep '^state ' "$OUT/$image.txt" > "$OUT/$image.state" || true
+    grep '^state ' "$OUT/$image.host.txt" > "$OUT/$image.host.state" || true
+    if [ -s "$OUT/$image.host.state" ] && cmp -s "$OUT/$image.state" "$OUT/$image.host.state"; then
+        echo "QEMU against the host: the $(wc -l < "$OUT/$image.state") state lines (every estimate field, the EKF state vector and the covariance's checksum, as f64 bits) are identical"
+    else
+        echo "QEMU against the host: the final states differ (< QEMU, > host):"
+        diff "$OUT/$image.state" "$OUT/$image.host.state" || true
+        matches=""
+    fi
+    # "a 100002-instruction loop measured N": the clock's scale, checked to one SysTick count (40).
+    local expected measured
+    read -r expected measured < <(sed -n 's/.*a \([0-9]*\)-instruction loop measured \([0-9]*\).*/\1 \2/p' "$OUT/$image.txt")
+    if [ $((measured - expected)) -gt 40 ] || [ $((expected - measured)) -gt 40 ]; then
+        echo "the calibration loop of $expected instructions measured $measured: the clock is not counting instructions" >&2
+        exit 1
+    fi
+}
+run wsnav-firmware
+run wsnav-firmware-fused --fused-only
 
-step "QEMU against the host"
-grep '^state ' "$OUT/qemu.txt" > "$OUT/qemu.state" || true
-grep '^state ' "$OUT/host.txt" > "$OUT/host.state" || true
-matches=""
-if [ -s "$OUT/host.state" ] && cmp -s "$OUT/qemu.state" "$OUT/host.state"; then
-    echo "the $(wc -l < "$OUT/host.state") state lines (every estimate field, the EKF state vector and the covariance's checksum, as f64 bits) are identical"
-    matches=", QEMU matches host"
-else
-    echo "the final states differ (< QEMU, > host):"
-    diff "$OUT/qemu.state" "$OUT/host.state" || true
-fi
-
-step "instructions"
-# "a 100002-instruction loop measured N": the clock's scale, checked to one SysTick count (40).
-read -r loop_expected loop_measured < <(sed -n 's/.*a \([0-9]*\)-instruction loop measured \([0-9]*\).*/\1 \2/p' "$OUT/qemu.txt")
-if [ $((loop_measured - loop_expected)) -gt 40 ] || [ $((loop_expected - loop_measured)) -gt 40 ]; then
-    echo "the calibration loop of $loop_expected instructions measured $loop_measured: the clock is not counting instructions" >&2
-    exit 1
-fi
-echo "calibration: a $loop_expected-instruction loop measured $loop_measured (one SysTick count is 40 instructions)"
-cost() { awk -v f="$1" -v k="$2" -v c="$3" '$1 == "cost" && $2 == f && $3 == k { print $c }' "$OUT/qemu.txt"; }
-for f in fused gyro; do
-    for k in wheels gyro fix velocity; do
-        printf '%-5s %-8s push: mean %8s, max %8s instructions (%s pushes)\n' "$f" "$k" "$(cost $f $k 7)" "$(cost $f $k 9)" "$(cost $f $k 5)"
+step "instructions (mean, min and max per push, from SysTick under -icount shift=0)"
+# cost IMAGE FILTER KIND FIELD: from "cost FILTER KIND count N mean N min N max N instructions".
+cost() { awk -v f="$2" -v k="$3" -v c="$4" '$1 == "cost" && $2 == f && $3 == k { print $c }' "$OUT/$1.txt"; }
+for image in wsnav-firmware wsnav-firmware-fused; do
+    for f in fused gyro; do
+        for k in wheels gyro fix velocity; do
+            [ -n "$(cost $image $f $k 5)" ] || continue
+            printf '%-20s %-5s %-8s push: mean %7s, min %7s, max %7s instructions (%s pushes)\n' "$image" "$f" "$k" \
+                "$(cost $image $f $k 7)" "$(cost $image $f $k 9)" "$(cost $image $f $k 11)" "$(cost $image $f $k 5)"
+        done
     done
 done
-wheel_step=$(cost fused wheels 7)
-gnss_update=$(($(cost fused fix 7) + $(cost fused velocity 7)))
-echo "fused: $wheel_step instructions per wheel step (mean, every 16th step also propagates the covariance), $gnss_update per GNSS update (one epoch: the fix's $(cost fused fix 7) and the velocity's $(cost fused velocity 7), means)"
+wheel_step=$(cost wsnav-firmware-fused fused wheels 7)
+fix=$(cost wsnav-firmware-fused fused fix 7)
+velocity=$(cost wsnav-firmware-fused fused velocity 7)
+gnss_update=$((fix + velocity))
+echo "fused filter alone: $wheel_step instructions per wheel step (mean; every 16th step also propagates the covariance), $gnss_update per GNSS update (one epoch: the fix's $fix and the velocity's $velocity, means)"
 
 step "flash and RAM"
 flash=""
-if [ -n "$SIZE" ]; then
-    "$SIZE" -A "$ELF" | awk '$1 ~ /^\.(vector_table|text|rodata|data|bss|uninit)$/'
+drive=$(stat -c %s examples/firmware/drive.bin)
+for image in wsnav-firmware wsnav-firmware-fused; do
+    [ -n "$SIZE" ] || break
+    echo "$image:"
+    "$SIZE" -A "$BIN/$image" | awk '$1 ~ /^\.(vector_table|text|rodata|data|bss|uninit)$/ { print "  " $0 }'
     # What is written to flash: the vector table, code, read-only data and .data's initial values.
-    flash=$("$SIZE" -A "$ELF" | awk '$1 ~ /^\.(vector_table|text|rodata|data)$/ { s += $2 } END { print s }')
-    drive=$(stat -c %s examples/firmware/drive.bin)
-    echo "flash: $flash B, of which the embedded drive is $drive B (the rest: $((flash - drive)) B)"
-else
-    echo "no llvm-size: flash not measured"
-fi
-state=$(sed -n 's/^ram fused \([0-9]*\) B, gyro \([0-9]*\) B.*/\1/p' "$OUT/qemu.txt")
-gyro_state=$(sed -n 's/^ram fused \([0-9]*\) B, gyro \([0-9]*\) B.*/\2/p' "$OUT/qemu.txt")
+    bytes=$("$SIZE" -A "$BIN/$image" | awk '$1 ~ /^\.(vector_table|text|rodata|data)$/ { s += $2 } END { print s }')
+    echo "  flash: $bytes B, of which the embedded drive is $drive B (the rest: $((bytes - drive)) B)"
+    flash=$bytes
+done
+[ -n "$SIZE" ] || echo "no llvm-size: flash not measured"
+state=$(sed -n 's/^ram fused \([0-9]*\) B, gyro \([0-9]*\) B.*/\1/p' "$OUT/wsnav-firmware.txt")
+gyro_state=$(sed -n 's/^ram fused \([0-9]*\) B, gyro \([0-9]*\) B.*/\2/p' "$OUT/wsnav-firmware.txt")
 echo "RAM of one filter on $TARGET (core::mem::size_of): FusedFilter $state B, GyroFilter $gyro_state B"
+for image in wsnav-firmware wsnav-firmware-fused; do
+    echo "$image: $(grep '^stack: ' "$OUT/$image.txt")"
+done
+ELF="$BIN/wsnav-firmware-fused"
 
 step "soft-double routines linked (the Cortex-M4F's FPU is single precision)"
 if [ -n "$NM" ]; then
     # Defined symbols: __aeabi_d* (add, sub, mul, div, compare, to-integer, to-float), the integer
     # to double conversions and compiler_builtins' __adddf3-style names (mangled, name last).
     soft_re='(__aeabi_d[a-z0-9]+|__aeabi_[a-z]+2d|_*(add|sub|mul|div)df3|_*(eq|ne|lt|le|gt|ge|un)df2|_*(fix|fixuns)dfsi|_*(float|floatun)sidf|_*extendsfdf2|_*truncdfsf2)$'
+    echo "in wsnav-firmware-fused:"
     "$NM" "$ELF" | awk '$2 ~ /^[tT]$/ { print $3 }' | grep -E "$soft_re" | sed -E 's/.*[0-9](_*[a-z]+df3)$/\1/' | sort -u > "$OUT/softdouble.txt" || true
     echo "$(wc -l < "$OUT/softdouble.txt") routines: $(tr '\n' ' ' < "$OUT/softdouble.txt")"
     if [ -n "$OBJDUMP" ]; then
@@ -125,6 +146,6 @@ fi
 
 elapsed=$((SECONDS - started))
 echo
-echo "embedded.sh took ${elapsed} s"
+echo "embedded.sh took ${elapsed} s (the last line: the fused filter alone, wsnav-firmware-fused)"
 echo "embedded: fused f64: flash ${flash:-?} B, state ${state:-?} B, ${wheel_step:-?} instructions per wheel step, ${gnss_update:-?} per GNSS update${matches}"
 [ -n "$matches" ] || exit 1

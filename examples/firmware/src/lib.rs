@@ -58,12 +58,15 @@ pub struct Cost {
     pub count: u32,
     /// Their instructions, summed.
     pub total: u64,
+    /// The least one took.
+    pub min: u32,
     /// The most one took.
     pub max: u32,
 }
 
 impl Cost {
     fn add(&mut self, instructions: u32) {
+        self.min = if self.count == 0 { instructions } else { self.min.min(instructions) };
         self.count += 1;
         self.total += u64::from(instructions);
         self.max = self.max.max(instructions);
@@ -122,22 +125,25 @@ pub struct Report {
     pub span_ns: (i64, i64),
     /// The fused filter at the end.
     pub fused: FusedFilter,
-    /// The paper's gyro filter at the end.
-    pub gyro: GyroFilter,
     /// What the fused filter did.
     pub fused_run: Run,
-    /// What the gyro filter did.
-    pub gyro_run: Run,
+    /// The paper's gyro filter at the end and what it did, when it ran.
+    pub gyro: Option<(GyroFilter, Run)>,
 }
 
-/// Replays `bytes` (a drive file) through a fused filter and a gyro filter, each push timed
-/// with `clock`.
-pub fn replay(bytes: &[u8], clock: &mut impl Clock) -> Result<Report, ReplayError> {
+/// Replays `bytes` (a drive file) through a fused filter and, with `GYRO`, the paper's gyro
+/// filter, each push timed with `clock`. (A constant, so that an image without the gyro filter
+/// has none of its code.)
+pub fn replay<const GYRO: bool>(bytes: &[u8], clock: &mut impl Clock) -> Result<Report, ReplayError> {
     let drive = Drive::parse(bytes).map_err(ReplayError::Drive)?;
     let config: Config = drive.header.config();
     let mut fused = FusedFilter::new(config).map_err(ReplayError::Filter)?;
-    let mut gyro = GyroFilter::new(config).map_err(ReplayError::Filter)?;
-    let (mut fused_run, mut gyro_run) = (Run::default(), Run::default());
+    let mut fused_run = Run::default();
+    let mut gyro = if GYRO {
+        Some((GyroFilter::new(config).map_err(ReplayError::Filter)?, Run::default()))
+    } else {
+        None
+    };
     let mut measurements = [0_u32; 4];
     let mut span_ns = (i64::MAX, i64::MIN);
     for m in drive.measurements() {
@@ -145,12 +151,14 @@ pub fn replay(bytes: &[u8], clock: &mut impl Clock) -> Result<Report, ReplayErro
         measurements[kind(&m.value)] += 1;
         span_ns = (span_ns.0.min(m.stamp_ns), span_ns.1.max(m.stamp_ns));
         fused_run.push(&mut fused, &m, clock);
-        gyro_run.push(&mut gyro, &m, clock);
+        if let Some((filter, run)) = gyro.as_mut() {
+            run.push(filter, &m, clock);
+        }
     }
     if measurements.iter().sum::<u32>() != drive.header.records {
         return Err(ReplayError::Count);
     }
-    Ok(Report { measurements, span_ns, fused, gyro, fused_run, gyro_run })
+    Ok(Report { measurements, span_ns, fused, fused_run, gyro })
 }
 
 /// Why a replay did not run.
@@ -256,10 +264,13 @@ fn write_filter<const N: usize, M: wsnav_core::filter::Model>(
 /// RAM of each filter on this target.
 pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result {
     let [wheels, gyro, fix, velocity] = r.measurements;
+    let filters = if r.gyro.is_some() { "the fused and the gyro filter" } else { "the fused filter" };
+    writeln!(w, "image: {filters}")?;
     write!(w, "drive: {} B, ", DRIVE.len())?;
     decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
     writeln!(w, " s: {wheels} wheel, {gyro} gyro, {fix} fix, {velocity} velocity samples")?;
-    for (name, run) in [("fused", &r.fused_run), ("gyro", &r.gyro_run)] {
+    let runs = [Some(("fused", &r.fused_run)), r.gyro.as_ref().map(|(_, run)| ("gyro", run))];
+    for (name, run) in runs.iter().flatten() {
         let [p, wt, i, a, g, u] = run.outcomes;
         writeln!(
             w,
@@ -268,15 +279,18 @@ pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result 
         )?;
     }
     write_filter(w, "fused", &r.fused)?;
-    write_filter(w, "gyro", &r.gyro)?;
+    if let Some((filter, _)) = &r.gyro {
+        write_filter(w, "gyro", filter)?;
+    }
     if costs {
-        for (name, run) in [("fused", &r.fused_run), ("gyro", &r.gyro_run)] {
+        for (name, run) in runs.iter().flatten() {
             for (kind, c) in KINDS.iter().zip(&run.cost) {
                 writeln!(
                     w,
-                    "cost {name} {kind} count {} mean {} max {} instructions",
+                    "cost {name} {kind} count {} mean {} min {} max {} instructions",
                     c.count,
                     c.mean(),
+                    c.min,
                     c.max
                 )?;
             }

@@ -1,6 +1,7 @@
 //! The firmware's replay on the host: `wsnav-firmware-host` prints the same report as the
 //! firmware (its `state` lines are what scripts/embedded.sh compares with QEMU's), from the same
-//! embedded bytes and the same code ([`wsnav_firmware::replay`]), without instruction counts.
+//! embedded bytes and the same code ([`wsnav_firmware::replay`]), without instruction counts;
+//! with `--fused-only`, the report of the `wsnav-firmware-fused` image.
 //!
 //! `wsnav-firmware-host write PATH` (with `--features write`) simulates the drive and writes it
 //! in drive.bin's format ([`wsnav_firmware::drive`]): the garage loop (seed 1), 5 s from 60 s
@@ -13,8 +14,15 @@ mod write;
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
-        [] => {
-            let report = match wsnav_firmware::replay(wsnav_firmware::DRIVE, &mut wsnav_firmware::NoClock) {
+        [] | ["--fused-only"] => {
+            let drive = wsnav_firmware::DRIVE;
+            let clock = &mut wsnav_firmware::NoClock;
+            let replayed = if args.is_empty() {
+                wsnav_firmware::replay::<true>(drive, clock)
+            } else {
+                wsnav_firmware::replay::<false>(drive, clock)
+            };
+            let report = match replayed {
                 Ok(r) => r,
                 Err(e) => {
                     eprintln!("wsnav-firmware-host: replay failed: {e:?}");
@@ -38,7 +46,9 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: wsnav-firmware-host [write PATH]  (write needs --features write)");
+            eprintln!(
+                "usage: wsnav-firmware-host [--fused-only | write PATH]  (write needs --features write)"
+            );
             ExitCode::from(2)
         }
     }
