@@ -136,7 +136,7 @@ if [ -n "$NM" ]; then
     # to double conversions and compiler_builtins' __adddf3-style names (mangled, name last).
     soft_re='(__aeabi_d[a-z0-9]+|__aeabi_[a-z]+2d|_*(add|sub|mul|div)df3|_*(eq|ne|lt|le|gt|ge|un)df2|_*(fix|fixuns)dfsi|_*(float|floatun)sidf|_*extendsfdf2|_*truncdfsf2)$'
     echo "in wsnav-firmware-fused:"
-    "$NM" "$ELF" | awk '$2 ~ /^[tT]$/ { print $3 }' | grep -E "$soft_re" | sed -E 's/.*[0-9](_*[a-z]+df3)$/\1/' | sort -u > "$OUT/softdouble.txt" || true
+    "$NM" "$ELF" | awk '$2 ~ /^[tT]$/ { print $3 }' | grep -E "$soft_re" | sed -E 's/.*[0-9]_(_*[a-z]+df3)$/\1/' | sort -u > "$OUT/softdouble.txt" || true
     echo "$(wc -l < "$OUT/softdouble.txt") routines: $(tr '\n' ' ' < "$OUT/softdouble.txt")"
     if [ -n "$OBJDUMP" ]; then
         calls=$("$OBJDUMP" -d "$ELF" | grep -E $'\tb(l|\.w)?\t' | grep -cE "<(__aeabi_d[a-z0-9]+|__aeabi_[a-z]+2d|[^>]*(add|sub|mul|div)df3)>" || true)

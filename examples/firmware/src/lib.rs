@@ -260,7 +260,7 @@ fn write_filter<const N: usize, M: wsnav_core::filter::Model>(
 }
 
 /// The report: the drive, each filter's outcomes, its final state (`state` lines, the same on
-/// every target that computes the same bits) and, with `costs`, the instructions per push and the
+/// every target that computes the same bits), with `costs` the instructions per push, and the
 /// RAM of each filter on this target.
 pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result {
     let [wheels, gyro, fix, velocity] = r.measurements;
@@ -295,12 +295,12 @@ pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result 
                 )?;
             }
         }
-        writeln!(
-            w,
-            "ram fused {} B, gyro {} B (core::mem::size_of)",
-            core::mem::size_of::<FusedFilter>(),
-            core::mem::size_of::<GyroFilter>()
-        )?;
     }
+    writeln!(
+        w,
+        "ram fused {} B, gyro {} B (core::mem::size_of)",
+        core::mem::size_of::<FusedFilter>(),
+        core::mem::size_of::<GyroFilter>()
+    )?;
     Ok(())
 }
