@@ -81,9 +81,9 @@ run() {
         matches=""
     fi
     # "a 100002-instruction loop measured N": the clock's scale, checked to one SysTick count (40).
-    local expected measured
-    read -r expected measured < <(sed -n 's/.*a \([0-9]*\)-instruction loop measured \([0-9]*\).*/\1 \2/p' "$OUT/$image.txt")
-    if [ $((measured - expected)) -gt 40 ] || [ $((expected - measured)) -gt 40 ]; then
+    local expected="" measured=""
+    read -r expected measured < <(sed -n 's/.*a \([0-9]*\)-instruction loop measured \([0-9]*\).*/\1 \2/p' "$OUT/$image.txt") || true
+    if [ -z "$measured" ] || [ $((measured - expected)) -gt 40 ] || [ $((expected - measured)) -gt 40 ]; then
         echo "the calibration loop of $expected instructions measured $measured: the clock is not counting instructions" >&2
         exit 1
     fi
