@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test of the project, on a fresh machine: Rust (fmt, clippy, unit, integration, property
-# and doc tests, wsnav-io's pure-Rust build, the no_std proof, a demo smoke run) then Python (a .venv with maturin, numpy,
+# and doc tests, wsnav-io's pure-Rust build, the no_std proof, a demo smoke run, the firmware under QEMU) then Python (a .venv with maturin, numpy,
 # pytest; the extension built into it; pytest). One shared cargo target directory, release
 # profile throughout, so everything is compiled once.
 set -euo pipefail
@@ -39,6 +39,9 @@ CARGO_TARGET_DIR="$CARGO_TARGET_DIR/nostd" cargo build --manifest-path crates/no
 step "demo smoke run"
 # The binary the tests just built (cargo run would rebuild it with wsnav-cli's own feature set).
 "$CARGO_TARGET_DIR/release/wsnav-cli" demo > /dev/null
+
+step "firmware: the filters on a Cortex-M4F under QEMU (skips with a message where the target or qemu cannot be had)"
+scripts/embedded.sh
 
 step "Python"
 scripts/python-tests.sh
