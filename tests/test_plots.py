@@ -80,7 +80,7 @@ def test_trajectory_two_filters_share_gnss_and_truth_and_show_the_error(garage: 
     plt.close(fig)
 
 
-def test_a_long_straight_drive_is_not_a_hairline() -> None:
+def test_a_long_straight_drive_keeps_equal_scales_and_shows_its_error_below() -> None:
     n = 6000  # 60 s at 100 Hz, 10 m/s due east
     t = np.arange(n, dtype=np.int64) * 10_000_000
     angle = np.arange(n) * 0.1 / 0.31
@@ -95,7 +95,11 @@ def test_a_long_straight_drive_is_not_a_hairline() -> None:
     )
     r = wsnav.run(d, filter="wheelspeed", gnss_outage_s=(30, -5))
     fig = wsnav.plot.trajectory(r, d)
-    assert fig.axes[0].get_aspect() == "auto"
+    # A metre is a metre on both axes (else a lateral error looks 25x larger on a slide); the
+    # error panel below says how large the error is.
+    track, err = fig.axes
+    assert track.get_aspect() == 1.0
+    assert [line.get_label() for line in err.get_lines()] == [r.filter]
     plt.close(fig)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from typing import TYPE_CHECKING, Any, Dict, List, Literal, Mapping, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Literal, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -101,6 +101,7 @@ def _results(out: Mapping[str, Any], cfg: Mapping[str, Any], reference: str) -> 
         if r.forward is not None:
             r.forward.reference = r.reference
             r.forward.config = r.config
+            r.forward.verdict = r.verdict
         results[r.filter] = r
     if not results:
         raise InputError(f"{out['input']}: the run ran no filter")
@@ -123,6 +124,9 @@ def run(
     *,
     time_offset_s: Union[None, float, Literal["auto"]] = None,
     csv: Optional[PathLike] = None,
+    parquet: Optional[PathLike] = None,
+    report: Optional[PathLike] = None,
+    sweep_s: Optional[Sequence[float]] = None,
     prefetch: bool = True,
 ) -> Result:
     """Run filters over a drive or an MCAP log, in Rust with the GIL released: the run engine
@@ -155,7 +159,14 @@ def run(
     ``origin``), ``yaw_rad`` optional; ``reference`` is then ``"truth"``. ``time_offset_s``:
     GNSS time minus wheel time (seconds, or ``"auto"``), as ``--time-offset``. ``csv`` writes
     the estimates as ``--csv`` does (through a temporary file renamed into place; an output that
-    is one of the inputs is refused before anything is written).
+    is one of the inputs is refused before anything is written); ``parquet`` writes them as
+    ``--parquet`` does (:meth:`Result.to_parquet`, needs pyarrow). ``report`` writes the report
+    directory ``--report DIR`` writes, from the same code: ``index.html`` (the verdict, the table
+    with its definitions, every plot, for a browser), ``table.md``, ``table.json`` and an SVG per
+    plot. ``sweep_s`` (outage lengths in seconds, with ``report``) also runs the outage sweep of
+    :func:`wsnav.sweep` over the same input and puts its tables and plot on the report's page
+    (the CLI's ``--sweep``); ``result.sweep`` is then its :class:`SweepResult`.
+    ``result.verdict`` says which filter to use and why.
 
     A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
     a wheel stuck, a calibration reopened, no estimates for part of the log) warns with
@@ -187,6 +198,9 @@ def run(
         tyre_events=bool(events),
         time_offset_s=time_offset_s,
         csv=None if csv is None else _path(csv),
+        parquet=None if parquet is None else _path(parquet),
+        report=None if report is None else _path(report),
+        sweep_s=None if sweep_s is None else [float(x) for x in sweep_s],
         events_path=_path(events) if isinstance(events, (str, bytes, os.PathLike)) else None,
         prefetch=bool(prefetch),
     )
@@ -229,4 +243,12 @@ def run(
     result = _results(out, cfg, used)
     for w in out["warnings"]:
         warnings.warn(w, WsnavWarning, stacklevel=2)
+    if "sweep_json" in out:
+        from ._sweep import SweepResult
+
+        swept = SweepResult({"json": out["sweep_json"], "table": out["sweep_table"]})
+        for r in result.results.values():
+            r.sweep = swept
+    if parquet is not None and len(result):
+        result.to_parquet(parquet)
     return result

@@ -90,6 +90,7 @@ def sweep(
     *,
     time_offset_s: Union[None, float, str] = None,
     jobs: Optional[int] = None,
+    report: Optional[PathLike] = None,
 ) -> SweepResult:
     """Slide software GNSS outages of each length in ``outage_s`` (s) across ``drive`` (a
     :class:`Drive` or the path of an MCAP log), every ``step_s`` where one fits after
@@ -102,6 +103,8 @@ def sweep(
     Positions are compared in one frame, never re-aligned per outage; beside each error is its
     growth since the cut (the error at the cut is an offset the outage did not cause), and the
     verdict ranks the filters by the P80 of that growth at the end of the longest outages.
+    ``report`` writes the CLI's ``sweep --report DIR``: ``index.html`` (the verdict, the tables
+    and the plot on one page), ``sweep.svg`` and ``sweep.md``.
 
     >>> import wsnav
     >>> s = wsnav.sweep(wsnav.simulate(duration_s=120), outage_s=(10, 30), step_s=20)
@@ -120,6 +123,7 @@ def sweep(
         step_s=float(step_s),
         warmup_s=float(warmup_s),
         jobs=None if jobs is None else int(jobs),
+        report=None if report is None else _path(report),
     )
     user, origin = _config_dict(config)
     if is_log:

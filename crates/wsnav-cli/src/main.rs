@@ -32,6 +32,8 @@ struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
+// Parsed once per process: the size of `run`'s arguments costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 enum Command {
     /// The built-in default: simulate the garage drive, run the filters through a GNSS outage,
     /// print the paper's table beside the paper's numbers.

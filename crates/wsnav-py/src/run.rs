@@ -262,6 +262,16 @@ pub(crate) fn report_dict<'py>(
     let warnings: Vec<String> = report.warnings().iter().map(ToString::to_string).collect();
     d.set_item("warnings", warnings)?;
     d.set_item("summary", report.summary_text())?;
+    match report.verdict() {
+        Some(v) => {
+            let scores = PyDict::new(py);
+            for s in &v.ranked {
+                scores.set_item(s.kind.name(), s.value)?;
+            }
+            d.set_item("verdict", (Some(v.kind.name()), v.to_string(), scores))?;
+        }
+        None => d.set_item("verdict", (None::<&str>, wsnav_run::verdict::NO_VERDICT, PyDict::new(py)))?,
+    }
     d.set_item("nothing", report.nothing_estimated())?;
     d.set_item("fatal", report.fatal.as_ref().map(ToString::to_string))?;
     d.set_item("input", &report.input)?;
@@ -316,7 +326,7 @@ fn truth_rows(d: &Bound<'_, PyDict>) -> Result<Arc<[TruthRow]>> {
 /// configuration (a dict) and `config_path` a file, either of which beats a `<stem>.toml`
 /// beside a log.
 #[pyfunction]
-#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive"))]
+#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive", report=None, parquet=None, sweep_s=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run<'py>(
     py: Python<'py>,
@@ -341,7 +351,29 @@ pub fn _run<'py>(
     prefetch: bool,
     end_ns: Option<i64>,
     name: &str,
+    report: Option<PathBuf>,
+    parquet: Option<PathBuf>,
+    sweep_s: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let sweep = match (sweep_s, &report) {
+        (None, _) => None,
+        (Some(_), None) => {
+            return Err(BindingError::input(
+                "sweep_s= puts the outage sweep on the report's page: give report= too (or call wsnav.sweep)",
+            )
+            .into());
+        }
+        (Some(lengths_s), Some(_)) => {
+            let s = wsnav_run::sweep::SweepSpec {
+                lengths_s,
+                jobs: std::thread::available_parallelism().map_or(2, std::num::NonZero::get),
+                ..wsnav_run::sweep::SweepSpec::default()
+            };
+            s.validate()
+                .map_err(|e| BindingError::input(e.to_string().replace("sweep: --outage", "sweep_s=")))?;
+            Some(s)
+        }
+    };
     let mut spec = input_spec(
         streams.is_some(),
         (log, can, nmea),
@@ -381,30 +413,80 @@ pub fn _run<'py>(
     spec.outputs.csv = csv;
     spec.outputs.events = events_path;
     spec.prefetch = prefetch;
+    if let Some(p) = parquet {
+        // Written by Python (pyarrow) after the run; checked against the inputs here.
+        spec.outputs.others.push(("parquet".to_owned(), p));
+    }
+    if let Some(dir) = &report {
+        spec.collect_series = true;
+        for file in wsnav_report::plot::REPORT_FILES {
+            spec.outputs.others.push(("report".to_owned(), dir.join(file)));
+        }
+        if sweep.is_some() {
+            for file in wsnav_report::sweep::SECTION_FILES {
+                spec.outputs.others.push(("report".to_owned(), dir.join(file)));
+            }
+        }
+    }
     let held = streams.map(Held::from_dict).transpose()?;
     let spec = &spec;
+    let sweep = sweep.as_ref();
+    // The sweep after the run, over the same input (not when the run estimated nothing).
+    let wanted = |run: &wsnav_run::RunReport| {
+        sweep.filter(|_| run.nothing_estimated().is_none() && run.output_errors.is_empty())
+    };
     let out = if let Some(held) = &held {
         let s = held.streams()?;
         py.detach(move || -> Result<_> {
             let mut columns = ColumnsSink::default();
-            let source = s.source(name)?;
-            let opened = Opened { source: Box::new(source), alignment: None, end_ns };
+            let opened = Opened { source: Box::new(s.source(name)?), alignment: None, end_ns };
             let report = wsnav_run::run_source(spec, opened, &mut [&mut columns], &mut NoProgress)?;
-            Ok((report, columns))
+            let swept = match wanted(&report) {
+                Some(sw) => {
+                    let opened = Opened { source: Box::new(s.source(name)?), alignment: None, end_ns };
+                    Some(wsnav_run::sweep::sweep_opened(spec, opened, sw)?)
+                }
+                None => None,
+            };
+            Ok((report, columns, swept))
         })?
     } else {
         py.detach(move || -> Result<_> {
             let mut columns = ColumnsSink::default();
             let report = wsnav_run::run(spec, &mut [&mut columns], &mut NoProgress)?;
-            Ok((report, columns))
+            let swept = wanted(&report).map(|sw| wsnav_run::sweep::sweep(spec, sw)).transpose()?;
+            Ok((report, columns, swept))
         })?
     };
     drop(held);
-    let (report, columns) = out;
-    if let Some(e) = report.output_errors.first() {
+    let (run, columns, swept) = out;
+    if let Some(e) = run.output_errors.first() {
         return Err(BindingError::from(clone_io(e)).into());
     }
-    report_dict(py, &report, columns)
+    if let Some(dir) = &report {
+        let title = match &spec.input {
+            Input::Log(p) => wsnav_report::report::title_of(p),
+            _ => run.input.clone(),
+        };
+        let mut page = wsnav_report::report::Report::from_run(&run, spec, &title);
+        if let Some(s) = &swept {
+            page.sections.push(wsnav_report::sweep::section(s));
+        }
+        py.detach(|| -> std::result::Result<(), wsnav_run::output::OutputError> {
+            wsnav_report::plot::write_report(&page, dir)?;
+            if let Some(s) = &swept {
+                wsnav_report::sweep::write_files(s, dir)?;
+            }
+            Ok(())
+        })
+        .map_err(BindingError::from)?;
+    }
+    let d = report_dict(py, &run, columns)?;
+    if let Some(s) = &swept {
+        d.set_item("sweep_json", s.to_json_text())?;
+        d.set_item("sweep_table", s.table())?;
+    }
+    Ok(d)
 }
 
 /// The part of a spec every binding builds the same way: the input (a drive's streams, a log, or

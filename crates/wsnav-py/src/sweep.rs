@@ -9,13 +9,13 @@ use wsnav_run::Opened;
 use wsnav_run::sweep::SweepSpec;
 
 use crate::drive::Held;
-use crate::error::Result;
+use crate::error::{BindingError, Result};
 use crate::run::input_spec;
 
 /// Sweep software outages across a drive or a log; see `wsnav.sweep`. Returns
 /// `{"json": <the CLI's --json>, "table": <the CLI's stdout>}`.
 #[pyfunction]
-#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, truth=None, time_offset_s=None, lengths_s=None, step_s=20.0, warmup_s=30.0, jobs=None, name="drive"))]
+#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, truth=None, time_offset_s=None, lengths_s=None, step_s=20.0, warmup_s=30.0, jobs=None, name="drive", report=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn _sweep<'py>(
     py: Python<'py>,
@@ -34,6 +34,7 @@ pub fn _sweep<'py>(
     warmup_s: f64,
     jobs: Option<usize>,
     name: &str,
+    report: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let spec = input_spec(
         streams.is_some(),
@@ -50,9 +51,20 @@ pub fn _sweep<'py>(
         warmup_s,
         jobs: jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, std::num::NonZero::get)),
     };
+    // The report's files checked against the inputs before the sweep runs.
+    if let Some(dir) = &report {
+        let mut plan = wsnav_run::output::OutputPlan::new();
+        for (option, path) in spec.input.files() {
+            plan.input(option, path);
+        }
+        for name in wsnav_report::sweep::SWEEP_FILES {
+            plan.output("report", &dir.join(name));
+        }
+        plan.check().map_err(BindingError::from)?;
+    }
     let held = streams.map(Held::from_dict).transpose()?;
     let spec = &spec;
-    let report = match &held {
+    let swept = match &held {
         Some(held) => {
             let s = held.streams()?;
             py.detach(move || -> Result<_> {
@@ -63,8 +75,11 @@ pub fn _sweep<'py>(
         None => py.detach(move || -> Result<_> { Ok(wsnav_run::sweep::sweep(spec, &sweep)?) })?,
     };
     drop(held);
+    if let Some(dir) = &report {
+        py.detach(|| wsnav_report::sweep::write_report(&swept, dir)).map_err(BindingError::from)?;
+    }
     let d = PyDict::new(py);
-    d.set_item("json", report.to_json_text())?;
-    d.set_item("table", report.table())?;
+    d.set_item("json", swept.to_json_text())?;
+    d.set_item("table", swept.table())?;
     Ok(d)
 }

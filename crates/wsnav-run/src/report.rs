@@ -39,6 +39,9 @@ pub struct Series {
     pub gnss_track: Vec<(f64, f64)>,
     /// Truth in the output frame (with a truth file), points 0.5 m apart.
     pub truth_track: Vec<(f64, f64)>,
+    /// The truth's rear radii over time, `(stamp_ns, left, right)` (m), every 0.5 s, when the
+    /// truth has them (a simulated drive's truth file).
+    pub truth_radii: Vec<(i64, f64, f64)>,
 }
 
 /// Why smoothing gave nothing (the forward estimates were written instead).
@@ -231,6 +234,20 @@ impl RunReport {
     /// Messages read.
     pub fn messages(&self) -> u64 {
         self.read.values().sum()
+    }
+
+    /// Which filter to use, by [`crate::verdict::of_run`] (None without an outage or truth).
+    pub fn verdict(&self) -> Option<crate::Verdict> {
+        let figures: Vec<crate::verdict::RunFigures> = self
+            .filters
+            .iter()
+            .map(|f| crate::verdict::RunFigures {
+                kind: f.kind(),
+                metrics: f.summary.metrics,
+                accuracy: f.summary.accuracy,
+            })
+            .collect();
+        crate::verdict::of_run(&figures, self.truth)
     }
 
     /// The filter of `kind`.

@@ -54,10 +54,11 @@ fn drive() -> &'static (PathBuf, PathBuf) {
     })
 }
 
+/// A CSV's leading `#` line (truth files; empty for estimates, which have none), header and rows.
 fn read_csv(path: &Path) -> (String, Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let comment = lines.next().unwrap().to_owned();
+    let mut lines = text.lines().peekable();
+    let comment = lines.next_if(|l| l.starts_with('#')).unwrap_or_default().to_owned();
     let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_owned).collect();
     let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
     (comment, header, rows)
@@ -72,6 +73,12 @@ fn help_lists_commands_and_exit_codes() {
     for c in ["demo", "simulate", "run", "info"] {
         let h = ok(&[c, "--help"]);
         assert!(h.contains("Exit codes") && h.contains("Usage"), "{c}: {h}");
+    }
+    // --config sends the reader to the page that lists the keys.
+    for c in ["run", "sweep", "info"] {
+        let h = ok(&[c, "--help"]);
+        let line = h.lines().skip_while(|l| !l.contains("--config")).take(3).collect::<String>();
+        assert!(line.contains("docs/config.md"), "{c} --config: {line}");
     }
     let o = cli(&["run"]);
     assert_eq!(o.status.code(), Some(2), "missing LOG is a usage error");
@@ -122,6 +129,22 @@ fn check_report(dir: &Path, filters: usize) {
         serde_json::from_str(&std::fs::read_to_string(dir.join("table.json")).unwrap()).unwrap();
     assert_eq!(json["filters"].as_array().unwrap().len(), filters);
     assert!(json["filters"][0]["metrics"]["position_error_m"].is_number(), "{json}");
+    assert!(json["verdict"]["filter"].is_string(), "a verdict: {json}");
+    assert!(md.contains("**Verdict:** use "), "{md}");
+    // One self-contained page: every chart inline, nothing fetched, no script.
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    for id in ["verdict", "results", "trajectory", "outage", "calibration", "tyres"] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "index.html has no #{id}");
+    }
+    assert!(html.matches("<svg").count() >= 6, "the charts are inline");
+    let outside = html.replace("xmlns=\"http://www.w3.org/2000/svg\"", "").replace("url(#", "");
+    for bad in ["<script", "<link", "src=", "http://", "https://", "url("] {
+        assert!(!outside.contains(bad), "index.html has '{bad}'");
+    }
+    for term in ["Position Error (m)", "% Error (heading)", "path length"] {
+        assert!(html.contains(term), "index.html does not define '{term}'");
+    }
 }
 
 #[test]
@@ -207,7 +230,7 @@ fn the_summary_gives_the_learnt_effective_track_of_the_filters_that_learn_it() {
 }
 
 #[test]
-fn run_each_filter_writes_csv_with_origin_line() {
+fn run_each_filter_writes_csv_with_origin_columns() {
     let (log, _) = drive();
     for filter in ["wheelspeed", "gyro", "wheelspeed-eq", "gyro-eq"] {
         let csv = temp_path(&format!("run-{filter}.csv"));
@@ -215,11 +238,20 @@ fn run_each_filter_writes_csv_with_origin_line() {
         assert!(out.contains("GNSS fixes used"), "{out}");
         assert!(out.contains("final: radius left"), "{out}");
         let (comment, header, rows) = read_csv(&csv);
-        assert!(comment.starts_with("# origin lat_deg="), "{comment}");
+        assert!(comment.is_empty(), "an estimate CSV has no comment line: {comment}");
         assert_eq!(
             &header[..11],
             wsnav_io::csv::ESTIMATE_COLUMNS[..11].iter().map(|c| (*c).to_owned()).collect::<Vec<_>>()
         );
+        // The origin in every row, the same in all; the time readable beside the stamp.
+        let origin = header.iter().position(|h| h == "origin_lat_deg").unwrap();
+        assert!(
+            rows.iter().all(|r| r[origin] == rows[0][origin] && r[origin].starts_with("37.")),
+            "{:?}",
+            rows[0]
+        );
+        assert_eq!(header[1], "time_utc");
+        assert!(rows[0][1].starts_with("2023-11-14T22:13:2") && rows[0][1].ends_with('Z'), "{:?}", rows[0]);
         assert!(header.contains(&"gyro_scale".to_owned()) && header.contains(&"var_east_m".to_owned()));
         assert!(!header.contains(&"filter".to_owned()));
         // 5 Hz over ~40 s.
@@ -271,6 +303,29 @@ fn run_both_with_outputs_outage_and_report() {
     assert!(topics.iter().any(|t| t.contains("wheelspeed")) && topics.iter().any(|t| t.contains("gyro")));
     assert!(summary.stats.unwrap().message_count > 500);
     check_report(&dir, 2);
+}
+
+#[test]
+fn run_parquet_writes_the_csv_columns_typed() {
+    let (log, _) = drive();
+    let (csv, pq) = (temp_path("pq.csv"), temp_path("pq.parquet"));
+    ok(&["run", s(log), "--filter", "both", "--gnss-outage", "20:-5", "--csv", s(&csv), "--parquet", s(&pq)]);
+    let bytes = std::fs::read(&pq).unwrap();
+    assert!(bytes.starts_with(b"PAR1") && bytes.ends_with(b"PAR1"), "a Parquet file");
+    // The column names are in the footer's schema, in the CSV's order (tests/test_export.py
+    // reads the values back with pyarrow against the CSV and Result.to_parquet).
+    let (_, header, _) = read_csv(&csv);
+    let text = String::from_utf8_lossy(&bytes);
+    let mut at = 0;
+    for name in &header {
+        let found = text[at..].find(name.as_str()).unwrap_or_else(|| panic!("no column {name} in order"));
+        at += found + name.len();
+    }
+    // Without the estimates (GNSS withheld everywhere) no file, as for the CSV.
+    let none = temp_path("none.parquet");
+    let o = cli(&["run", s(log), "--gnss-outage", "0:-0.001", "--parquet", s(&none)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!none.exists());
 }
 
 #[test]
@@ -364,8 +419,8 @@ fn a_truncated_log_still_writes_the_csv_and_exits_3() {
     let error_lines: Vec<&str> = err.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(error_lines.len(), 1, "{err}");
     assert!(error_lines[0].contains("truncated.mcap"), "{err}");
-    let (comment, _, rows) = read_csv(&csv);
-    assert!(comment.starts_with("# origin"), "{comment}");
+    let (_, header, rows) = read_csv(&csv);
+    assert!(header.contains(&"origin_lat_deg".to_owned()), "{header:?}");
     assert!(rows.len() > 50, "{} rows", rows.len());
     // Not MCAP at all.
     let junk = temp_path("junk.mcap");
@@ -399,8 +454,8 @@ fn info_and_run_on_the_foreign_fixture() {
         let csv = temp_path(&format!("{name}.csv"));
         let out = ok(&["run", &path, "--filter", "both", "--csv", s(&csv)]);
         assert!(out.contains("no fix"), "the no-fix message is reported as skipped:\n{out}");
-        let (comment, _, rows) = read_csv(&csv);
-        assert!(comment.starts_with("# origin"), "{comment}");
+        let (_, header, rows) = read_csv(&csv);
+        assert!(header.contains(&"origin_lat_deg".to_owned()), "{header:?}");
         assert!(!rows.is_empty());
     }
 }

@@ -76,6 +76,56 @@ fn the_rav4_sweep_prints_p50_p80_and_max_per_filter_and_a_verdict() {
         "sweep.svg draws nothing"
     );
     assert!(std::fs::read_to_string(report.join("sweep.md")).unwrap().contains("| fused |"));
+    // The page: the verdict, a table per length (the verdict's filter emphasised), the plot.
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.contains("id=\"sweep\""));
+    assert_eq!(html.matches("<table>").count(), 2, "a table per length");
+    assert!(html.contains("class=\"chosen\"") && html.contains("<svg"));
+    assert!(html.contains(j["verdict"]["text"].as_str().unwrap().split(':').next().unwrap()));
+}
+
+#[test]
+fn run_sweep_puts_the_sweep_on_the_run_reports_page() {
+    let report = temp_path("rav4-run-sweep-report");
+    let (can, nmea, config) =
+        (segment("raw_can_0aa_024.log"), segment("gnss_ublox.nmea"), segment("rav4.toml"));
+    let o = Command::new(env!("CARGO_BIN_EXE_wsnav-cli"))
+        .args(["run", "--can", &can, "--nmea", &nmea, "--config", &config, "--gnss-outage", "40:55"])
+        .args(["--filter", "fused,both", "--report", s(&report), "--sweep", "10"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("outage sweep of") && out.contains("10 s outages ("), "{out}");
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    for id in ["verdict", "results", "trajectory", "sweep"] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "no #{id}");
+    }
+    assert!(report.join("sweep.svg").exists() && report.join("sweep.md").exists());
+    // --sweep needs --report; not in a fleet.
+    let o = Command::new(env!("CARGO_BIN_EXE_wsnav-cli"))
+        .args(["run", "--can", &can, "--nmea", &nmea, "--config", &config, "--sweep", "10"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--report"));
+    let o = Command::new(env!("CARGO_BIN_EXE_wsnav-cli"))
+        .args([
+            "run",
+            "--can",
+            &can,
+            "--nmea",
+            &nmea,
+            "--config",
+            &config,
+            "--report",
+            s(&report),
+            "--sweep",
+            "x",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
