@@ -408,6 +408,26 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
         line += 1;
         r.line(&String::from_utf8_lossy(&buf), line);
     }
+    finish(r, path, file_size, *options)
+}
+
+/// [`read`] of text already in memory (a service's message: whole epochs of sentences); `name`
+/// names it in the skipped lines and errors.
+pub fn read_text(text: &str, name: &str, options: &NmeaOptions) -> Result<Recording> {
+    let mut r = Reader {
+        name: Arc::from(name),
+        epochs: Vec::new(),
+        skipped: Vec::new(),
+        sentences: 0,
+        used: [false; 4],
+    };
+    for (i, l) in text.lines().enumerate() {
+        r.line(l, i as u64 + 1);
+    }
+    finish(r, Path::new(name), text.len() as u64, *options)
+}
+
+fn finish(mut r: Reader, path: &Path, file_size: u64, options: NmeaOptions) -> Result<Recording> {
     if r.sentences == 0 {
         return Err(Error::Format {
             file: path.to_path_buf(),
@@ -422,7 +442,7 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
             },
         });
     }
-    let items = epochs_to_items(&mut r, *options);
+    let items = epochs_to_items(&mut r, options);
     let mut channels = Vec::new();
     let fix_topic = if r.used[0] { "GGA" } else { "RMC" };
     channels.push(ChannelSpec {

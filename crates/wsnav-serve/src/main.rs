@@ -1,0 +1,52 @@
+//! `wsnav-serve --broker mqtt://127.0.0.1:1883 --store state.db [--config service.toml]`: the
+//! service (docs/service.md). SIGTERM or Ctrl-C: every vehicle snapshotted, then exit 0.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Parser;
+use wsnav_serve::config::ServiceConfig;
+use wsnav_serve::store::SqliteStore;
+
+/// wsnav as a telematics service: one filter per vehicle over MQTT, state in SQLite.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// The MQTT broker (default: [service] broker, else mqtt://127.0.0.1:1883).
+    #[arg(long)]
+    broker: Option<String>,
+    /// The SQLite state store (created if missing; default: [service] store, else state.db).
+    #[arg(long)]
+    store: Option<PathBuf>,
+    /// The configuration: a wsnav config TOML with a [service] table (docs/service.md).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let mut config = match &args.config {
+        Some(p) => ServiceConfig::load(p)?,
+        None => ServiceConfig::default_config(),
+    };
+    if let Some(b) = args.broker {
+        config.service.broker = b;
+    }
+    if let Some(s) = args.store {
+        config.service.store = s;
+    }
+    let store = SqliteStore::open(&config.service.store)?;
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    runtime.block_on(async {
+        let stop = async {
+            let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+                .expect("a SIGTERM handler");
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = tokio::signal::ctrl_c() => {}
+            }
+        };
+        wsnav_serve::service::run(config, Box::new(store), stop).await
+    })?;
+    Ok(())
+}

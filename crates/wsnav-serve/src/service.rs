@@ -1,0 +1,562 @@
+//! The service: one MQTT connection (QoS 1, a persistent session, manual acknowledgements), the
+//! vehicles spread over shard tasks by a hash of their id, a [`Store`] written every
+//! `snapshot_interval_s` and at shutdown.
+//!
+//! The guarantee, and how it is kept: a batch is acknowledged to the broker only once a snapshot
+//! containing it is committed to the store **and** every estimate and event it gave has been
+//! acknowledged by the broker. Until then the broker holds it, and redelivers it to the next
+//! connection of this client id after a crash. After a restart each vehicle is restored from its
+//! snapshot, whose `last_seq` says which batches it already contains: those are skipped
+//! (acknowledged without being applied). So every batch is applied exactly once to the state
+//! that survives; the estimates of the batches between the last commit and a crash are
+//! published again, identical (the restored session continues bit for bit).
+
+use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use rumqttc::{AsyncClient, Event, EventLoop, MqttOptions, Packet, Publish, QoS};
+use tokio::sync::mpsc;
+use wsnav_core::snapshot;
+
+use crate::config::{ServiceConfig, broker_address};
+use crate::payload::{self, event_json};
+use crate::store::{Store, VehicleRecord};
+use crate::vehicle::{Applied, Opened, Out, Template, Vehicle};
+
+/// The health topic.
+pub const HEALTH_TOPIC: &str = "wsnav/health";
+
+/// Counters, shared by the tasks.
+#[derive(Debug, Default)]
+pub struct Metrics {
+    /// Messages received on `wsnav/+/in`.
+    pub messages_in: AtomicU64,
+    /// Batches applied.
+    pub applied: AtomicU64,
+    /// Batches skipped: already applied (redelivered after a restart, or sent twice).
+    pub duplicates: AtomicU64,
+    /// Batches whose sequence number jumped (a gap: batches missing or reordered upstream).
+    pub gaps: AtomicU64,
+    /// Payloads dropped as malformed.
+    pub malformed: AtomicU64,
+    /// Text lines (candump, NMEA) that gave nothing.
+    pub bad_lines: AtomicU64,
+    /// Estimates published.
+    pub estimates_out: AtomicU64,
+    /// Tyre events published.
+    pub events_out: AtomicU64,
+    /// QoS 1 messages handed to the client, and the broker's acknowledgements of them.
+    pub published: AtomicU64,
+    /// The broker's PUBACKs.
+    pub broker_acks: AtomicU64,
+    /// Vehicles opened from a snapshot, warm, cold.
+    pub restored: AtomicU64,
+    /// Opened warm.
+    pub warm: AtomicU64,
+    /// Opened cold.
+    pub cold: AtomicU64,
+    /// Vehicles dropped from memory after being idle.
+    pub evicted: AtomicU64,
+    /// Store transactions committed, and records written.
+    pub commits: AtomicU64,
+    /// Records written.
+    pub records_written: AtomicU64,
+    /// Store errors.
+    pub store_errors: AtomicU64,
+    /// Batches received and not yet acknowledged.
+    pub unacked: AtomicU64,
+    /// Reconnections to the broker.
+    pub reconnects: AtomicU64,
+    /// Vehicles in memory.
+    pub vehicles: AtomicUsize,
+    /// Publication-to-application lags (µs) since the last health report.
+    lags_us: Mutex<Vec<u32>>,
+}
+
+/// What the tasks share.
+struct Shared {
+    template: Template,
+    config: ServiceConfig,
+    client: AsyncClient,
+    store: Arc<Mutex<Box<dyn Store>>>,
+    metrics: Arc<Metrics>,
+}
+
+/// The vehicle id of a `wsnav/<vehicle>/in` topic.
+pub fn vehicle_of(topic: &str) -> Option<&str> {
+    let rest = topic.strip_prefix("wsnav/")?;
+    let (vehicle, tail) = rest.split_once('/')?;
+    (tail == "in" && !vehicle.is_empty()).then_some(vehicle)
+}
+
+fn now_unix_ns() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
+}
+
+/// The resident memory of this process (KiB), from /proc (Linux); 0 elsewhere.
+pub fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+fn shard_of(vehicle: &str, shards: usize) -> usize {
+    // FNV-1a: the same vehicle always goes to the same shard.
+    let h = vehicle
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
+    (h % shards as u64) as usize
+}
+
+/// Runs the service until `stop` resolves (SIGTERM), then snapshots every vehicle, acknowledges
+/// what is committed and disconnects.
+pub async fn run(
+    config: ServiceConfig,
+    store: Box<dyn Store>,
+    stop: impl std::future::Future<Output = ()> + Send,
+) -> Result<Arc<Metrics>> {
+    let template = Template::new(&config)?;
+    let (host, port) = broker_address(&config.service.broker)?;
+    let mut options = MqttOptions::new(config.service.client_id.clone(), host, port);
+    options
+        .set_clean_session(false)
+        .set_manual_acks(true)
+        .set_keep_alive(Duration::from_secs(10))
+        .set_inflight(1000)
+        .set_max_packet_size(1 << 20, 1 << 20);
+    let (client, eventloop) = AsyncClient::new(options, 10_000);
+    let metrics = Arc::new(Metrics::default());
+    let shared = Arc::new(Shared {
+        template,
+        config: config.clone(),
+        client: client.clone(),
+        store: Arc::new(Mutex::new(store)),
+        metrics: Arc::clone(&metrics),
+    });
+    let filter = if config.service.shared_group.is_empty() {
+        "wsnav/+/in".to_owned()
+    } else {
+        format!("$share/{}/wsnav/+/in", config.service.shared_group)
+    };
+    let mut senders = Vec::new();
+    let mut shards = Vec::new();
+    for i in 0..config.service.shards {
+        let (tx, rx) = mpsc::unbounded_channel();
+        senders.push(tx);
+        let s = Shard::new(Arc::clone(&shared));
+        shards.push(tokio::spawn(async move { s.run(rx, i).await }));
+    }
+    let stopping = Arc::new(AtomicBool::new(false));
+    let net = tokio::spawn(network(
+        eventloop,
+        client.clone(),
+        senders,
+        filter,
+        Arc::clone(&metrics),
+        Arc::clone(&stopping),
+    ));
+    let health = tokio::spawn(health(Arc::clone(&shared)));
+    eprintln!(
+        "wsnav-serve: filter {} for every vehicle, broker {}, store {}, snapshots every {} s",
+        config.kind.name(),
+        config.service.broker,
+        config.service.store.display(),
+        config.service.snapshot_interval_s
+    );
+    stop.await;
+    eprintln!("wsnav-serve: stopping: snapshotting every vehicle");
+    stopping.store(true, Relaxed);
+    for s in shards {
+        s.await.context("a shard task")??;
+    }
+    health.abort();
+    let _ = client.disconnect().await;
+    let _ = tokio::time::timeout(Duration::from_secs(5), net).await;
+    report(&metrics, "stopped");
+    Ok(metrics)
+}
+
+/// The MQTT event loop: publishes to the shards, PUBACKs counted, reconnection.
+async fn network(
+    mut eventloop: EventLoop,
+    client: AsyncClient,
+    senders: Vec<mpsc::UnboundedSender<Publish>>,
+    filter: String,
+    metrics: Arc<Metrics>,
+    stopping: Arc<AtomicBool>,
+) {
+    let mut senders = Some(senders);
+    let mut connected_once = false;
+    loop {
+        if stopping.load(Relaxed) {
+            // The shards see their channel close, flush, acknowledge and return.
+            senders = None;
+        }
+        let event = tokio::time::timeout(Duration::from_millis(200), eventloop.poll()).await;
+        let Ok(event) = event else { continue };
+        match event {
+            Ok(Event::Incoming(Packet::Publish(p))) => {
+                let Some(tx) = senders.as_ref() else { continue }; // stopping: left unacked, redelivered
+                metrics.messages_in.fetch_add(1, Relaxed);
+                metrics.unacked.fetch_add(1, Relaxed);
+                let topic = p.topic.clone();
+                let shard = vehicle_of(&topic).map_or(0, |v| shard_of(v, tx.len()));
+                let _ = tx[shard].send(p);
+            }
+            Ok(Event::Incoming(Packet::PubAck(_))) => {
+                metrics.broker_acks.fetch_add(1, Relaxed);
+            }
+            Ok(Event::Incoming(Packet::ConnAck(c))) => {
+                if connected_once {
+                    metrics.reconnects.fetch_add(1, Relaxed);
+                }
+                connected_once = true;
+                eprintln!("wsnav-serve: connected (session present: {})", c.session_present);
+                let (client, filter) = (client.clone(), filter.clone());
+                tokio::spawn(async move {
+                    if let Err(e) = client.subscribe(filter, QoS::AtLeastOnce).await {
+                        eprintln!("wsnav-serve: subscribe: {e}");
+                    }
+                });
+            }
+            Ok(Event::Outgoing(rumqttc::Outgoing::Disconnect)) => break,
+            Ok(_) => {}
+            Err(e) => {
+                if stopping.load(Relaxed)
+                    && senders.is_none()
+                    && matches!(e, rumqttc::ConnectionError::RequestsDone)
+                {
+                    break;
+                }
+                eprintln!("wsnav-serve: broker: {e}; reconnecting");
+                tokio::time::sleep(Duration::from_millis(500)).await;
+            }
+        }
+    }
+}
+
+struct Held {
+    vehicle: Vehicle,
+    last_seen: Instant,
+}
+
+/// Acknowledgements waiting for their snapshot's commit and their outputs' PUBACKs.
+struct AckGroup {
+    /// `Metrics::published` when the group was closed: the broker must have acknowledged this
+    /// many of our messages first.
+    published: u64,
+    publishes: Vec<Publish>,
+}
+
+struct Shard {
+    shared: Arc<Shared>,
+    vehicles: HashMap<String, Held>,
+    /// Received since the last commit.
+    pending: Vec<Publish>,
+    groups: VecDeque<AckGroup>,
+    outs: Vec<Out>,
+    buf: Box<[u8; snapshot::CAPACITY]>,
+    counted: usize,
+}
+
+impl Shard {
+    fn new(shared: Arc<Shared>) -> Self {
+        Self {
+            shared,
+            vehicles: HashMap::new(),
+            pending: Vec::new(),
+            groups: VecDeque::new(),
+            outs: Vec::new(),
+            buf: Box::new([0; snapshot::CAPACITY]),
+            counted: 0,
+        }
+    }
+
+    async fn run(mut self, mut rx: mpsc::UnboundedReceiver<Publish>, index: usize) -> Result<()> {
+        let period = Duration::from_secs_f64(self.shared.config.service.snapshot_interval_s);
+        // Shards write in turn, not all at once.
+        let offset = period.mul_f64(index as f64 / self.shared.config.service.shards as f64);
+        let mut flush = tokio::time::interval_at(tokio::time::Instant::now() + period + offset, period);
+        let mut acks = tokio::time::interval(Duration::from_millis(20));
+        loop {
+            tokio::select! {
+                p = rx.recv() => match p {
+                    Some(p) => self.handle(p).await,
+                    None => break,
+                },
+                _ = flush.tick() => self.flush(false).await,
+                _ = acks.tick() => self.release(false).await,
+            }
+        }
+        self.flush(true).await;
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !self.groups.is_empty() && Instant::now() < deadline {
+            self.release(false).await;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        if !self.groups.is_empty() {
+            eprintln!(
+                "wsnav-serve: stopping: the broker did not acknowledge every estimate; their batches stay unacknowledged (redelivered)"
+            );
+        }
+        Ok(())
+    }
+
+    async fn handle(&mut self, mut p: Publish) {
+        let m = Arc::clone(&self.shared.metrics);
+        let topic = p.topic.clone();
+        let Some(id) = vehicle_of(&topic) else {
+            m.malformed.fetch_add(1, Relaxed);
+            eprintln!("wsnav-serve: topic {topic}: not wsnav/<vehicle>/in; dropped");
+            self.done(p);
+            return;
+        };
+        let batch = match payload::decode(&p.payload) {
+            Ok(b) => b,
+            Err(e) => {
+                m.malformed.fetch_add(1, Relaxed);
+                eprintln!(
+                    "wsnav-serve: vehicle {id}: malformed payload ({} bytes) dropped: {e}",
+                    p.payload.len()
+                );
+                self.done(p);
+                return;
+            }
+        };
+        p.payload.clear(); // only the packet id is needed to acknowledge it
+        if !self.vehicles.contains_key(id)
+            && let Err(e) = self.open(id, batch.drive)
+        {
+            m.malformed.fetch_add(1, Relaxed);
+            eprintln!("wsnav-serve: vehicle {id}: cannot open ({e:#}); dropped");
+            self.done(p);
+            return;
+        }
+        let held = self.vehicles.get_mut(id).expect("opened");
+        held.last_seen = Instant::now();
+        let last = held.vehicle.last_seq;
+        self.outs.clear();
+        match held.vehicle.apply(&batch, &self.shared.template, &mut self.outs) {
+            Ok(Applied::Duplicate) => {
+                m.duplicates.fetch_add(1, Relaxed);
+            }
+            Ok(Applied::Applied { bad_lines, .. }) => {
+                m.applied.fetch_add(1, Relaxed);
+                m.bad_lines.fetch_add(bad_lines as u64, Relaxed);
+                if last != 0 && batch.seq != last + 1 {
+                    m.gaps.fetch_add(1, Relaxed);
+                }
+                if batch.sent_ns > 0 {
+                    let lag = (now_unix_ns() - batch.sent_ns).clamp(0, i64::from(u32::MAX) * 1000) / 1000;
+                    if let Ok(mut l) = m.lags_us.lock() {
+                        l.push(lag as u32);
+                    }
+                }
+                for out in self.outs.drain(..) {
+                    let (topic, body) = match out {
+                        Out::Estimate(e) => {
+                            m.estimates_out.fetch_add(1, Relaxed);
+                            (format!("wsnav/{id}/estimate"), e.to_json())
+                        }
+                        Out::Event(e) => {
+                            m.events_out.fetch_add(1, Relaxed);
+                            (format!("wsnav/{id}/events"), event_json(&e, batch.seq))
+                        }
+                    };
+                    if self.shared.client.publish(topic, QoS::AtLeastOnce, false, body).await.is_ok() {
+                        m.published.fetch_add(1, Relaxed);
+                    }
+                }
+            }
+            Err(e) => {
+                m.malformed.fetch_add(1, Relaxed);
+                eprintln!("wsnav-serve: vehicle {id}: batch {} dropped: {e}", batch.seq);
+            }
+        }
+        self.done(p);
+    }
+
+    /// `p` is dealt with: acknowledged after the next commit.
+    fn done(&mut self, p: Publish) {
+        self.pending.push(p);
+    }
+
+    fn open(&mut self, id: &str, drive: u32) -> Result<()> {
+        let store = Arc::clone(&self.shared.store);
+        let record = tokio::task::block_in_place(|| store.lock().expect("store lock").load(id))?;
+        let (vehicle, opened) = self.shared.template.open(id, record, drive)?;
+        let m = &self.shared.metrics;
+        match opened {
+            Opened::Restored => m.restored.fetch_add(1, Relaxed),
+            Opened::Warm => m.warm.fetch_add(1, Relaxed),
+            Opened::Cold => m.cold.fetch_add(1, Relaxed),
+            Opened::RefusedSnapshot(why) => {
+                eprintln!("wsnav-serve: vehicle {id}: snapshot refused ({why}); a new session");
+                m.cold.fetch_add(1, Relaxed)
+            }
+        };
+        self.vehicles.insert(id.to_owned(), Held { vehicle, last_seen: Instant::now() });
+        self.count();
+        Ok(())
+    }
+
+    fn count(&mut self) {
+        let n = self.vehicles.len();
+        let m = &self.shared.metrics.vehicles;
+        if n >= self.counted {
+            m.fetch_add(n - self.counted, Relaxed);
+        } else {
+            m.fetch_sub(self.counted - n, Relaxed);
+        }
+        self.counted = n;
+    }
+
+    /// Snapshots the changed vehicles in one transaction, drops the idle ones, and closes an
+    /// acknowledgement group.
+    async fn flush(&mut self, all: bool) {
+        let idle = Duration::from_secs_f64(self.shared.config.service.idle_after_s);
+        let now = Instant::now();
+        let mut records: Vec<(String, VehicleRecord)> = Vec::new();
+        let mut evict = Vec::new();
+        for (id, h) in &mut self.vehicles {
+            if h.vehicle.dirty {
+                match h.vehicle.record(&mut self.buf) {
+                    Ok(r) => records.push((id.clone(), r)),
+                    Err(e) => eprintln!("wsnav-serve: {e:#}"),
+                }
+            }
+            if !all && now.duration_since(h.last_seen) > idle {
+                evict.push(id.clone());
+            }
+        }
+        let m = Arc::clone(&self.shared.metrics);
+        if !records.is_empty() {
+            let store = Arc::clone(&self.shared.store);
+            let saved = tokio::task::block_in_place(|| store.lock().expect("store lock").save(&records));
+            if let Err(e) = saved {
+                // Nothing acknowledged: the batches stay with the broker; the next flush retries.
+                m.store_errors.fetch_add(1, Relaxed);
+                eprintln!("wsnav-serve: store: {e:#}; retrying at the next flush");
+                return;
+            }
+            m.commits.fetch_add(1, Relaxed);
+            m.records_written.fetch_add(records.len() as u64, Relaxed);
+            for (id, _) in &records {
+                if let Some(h) = self.vehicles.get_mut(id) {
+                    h.vehicle.dirty = false;
+                }
+            }
+        }
+        for id in evict {
+            self.vehicles.remove(&id);
+            m.evicted.fetch_add(1, Relaxed);
+        }
+        self.count();
+        if !self.pending.is_empty() {
+            self.groups.push_back(AckGroup {
+                published: m.published.load(Relaxed),
+                publishes: std::mem::take(&mut self.pending),
+            });
+        }
+        self.release(false).await;
+    }
+
+    /// Acknowledges the groups whose outputs the broker has acknowledged.
+    async fn release(&mut self, _force: bool) {
+        let m = Arc::clone(&self.shared.metrics);
+        while let Some(g) = self.groups.front() {
+            if m.broker_acks.load(Relaxed) < g.published {
+                break;
+            }
+            let g = self.groups.pop_front().expect("a group");
+            for p in &g.publishes {
+                let _ = self.shared.client.ack(p).await;
+            }
+            m.unacked.fetch_sub(g.publishes.len() as u64, Relaxed);
+        }
+    }
+}
+
+fn percentile(sorted: &[u32], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    f64::from(sorted[i]) / 1000.0
+}
+
+/// The health report (the metrics line on stderr, and JSON on [`HEALTH_TOPIC`]).
+fn health_json(m: &Metrics, per_s: f64, lags: &mut [u32]) -> String {
+    lags.sort_unstable();
+    let p50 = percentile(lags, 0.5);
+    let p99 = percentile(lags, 0.99);
+    let f = |x: f64| if x.is_finite() { format!("{x:.1}") } else { "null".into() };
+    format!(
+        "{{\"vehicles\":{},\"messages_in\":{},\"messages_per_s\":{per_s:.0},\"applied\":{},\"duplicates\":{},\"gaps\":{},\"malformed\":{},\"bad_lines\":{},\"estimates_out\":{},\"events_out\":{},\"lag_p50_ms\":{},\"lag_p99_ms\":{},\"restored\":{},\"warm\":{},\"cold\":{},\"evicted\":{},\"commits\":{},\"store_errors\":{},\"unacked\":{},\"reconnects\":{},\"rss_kib\":{}}}",
+        m.vehicles.load(Relaxed),
+        m.messages_in.load(Relaxed),
+        m.applied.load(Relaxed),
+        m.duplicates.load(Relaxed),
+        m.gaps.load(Relaxed),
+        m.malformed.load(Relaxed),
+        m.bad_lines.load(Relaxed),
+        m.estimates_out.load(Relaxed),
+        m.events_out.load(Relaxed),
+        f(p50),
+        f(p99),
+        m.restored.load(Relaxed),
+        m.warm.load(Relaxed),
+        m.cold.load(Relaxed),
+        m.evicted.load(Relaxed),
+        m.commits.load(Relaxed),
+        m.store_errors.load(Relaxed),
+        m.unacked.load(Relaxed),
+        m.reconnects.load(Relaxed),
+        rss_kib(),
+    )
+}
+
+fn report(m: &Metrics, what: &str) {
+    let mut lags = m.lags_us.lock().map(|mut l| std::mem::take(&mut *l)).unwrap_or_default();
+    eprintln!("wsnav-serve: {what} {}", health_json(m, 0.0, &mut lags));
+}
+
+async fn health(shared: Arc<Shared>) {
+    let period = Duration::from_secs_f64(shared.config.service.health_interval_s);
+    let mut tick = tokio::time::interval(period);
+    tick.tick().await;
+    let mut last = (Instant::now(), 0u64);
+    loop {
+        tick.tick().await;
+        let m = &shared.metrics;
+        let n = m.messages_in.load(Relaxed);
+        let per_s = (n - last.1) as f64 / last.0.elapsed().as_secs_f64();
+        last = (Instant::now(), n);
+        let mut lags = m.lags_us.lock().map(|mut l| std::mem::take(&mut *l)).unwrap_or_default();
+        let json = health_json(m, per_s, &mut lags);
+        eprintln!("wsnav-serve: health {json}");
+        let _ = shared.client.try_publish(HEALTH_TOPIC, QoS::AtMostOnce, false, json);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topics_name_their_vehicle() {
+        assert_eq!(vehicle_of("wsnav/car-1/in"), Some("car-1"));
+        assert_eq!(vehicle_of("wsnav/car-1/estimate"), None);
+        assert_eq!(vehicle_of("wsnav//in"), None);
+        assert_eq!(vehicle_of("other/car/in"), None);
+        assert_eq!(shard_of("car-1", 4), shard_of("car-1", 4));
+    }
+}

@@ -1,0 +1,244 @@
+//! One vehicle's session and its place in the stream: opened from its stored record (restored
+//! from the snapshot, warm from the calibration, or cold), batches applied once each in
+//! sequence order, and the record written back. Sans IO: the service and the load generator's
+//! reference run share it, so both push exactly the same measurements.
+
+use anyhow::{Context, Result};
+use wsnav_core::calibration::Calibration;
+use wsnav_core::filter::Config;
+use wsnav_core::measurement::{Measurement, Stamped};
+use wsnav_core::session::{FilterKind, Session, SessionOptions, Step};
+use wsnav_core::tyre::{TyreConfig, TyreEvent};
+use wsnav_core::{VehicleId, snapshot};
+use wsnav_io::can::CanDecoder;
+use wsnav_io::nmea::NmeaOptions;
+
+use crate::config::ServiceConfig;
+use crate::payload::{Batch, Body, EstimateMsg, Malformed};
+use crate::store::VehicleRecord;
+
+/// What every vehicle's session is made from.
+#[derive(Clone, Debug)]
+pub struct Template {
+    config: Config,
+    kind: FilterKind,
+    options: SessionOptions,
+    tyre_monitor: bool,
+    can: Option<CanDecoder>,
+    can_bus: Option<String>,
+    nmea: NmeaOptions,
+}
+
+impl Template {
+    /// The template of a service configuration (reads the DBC of `[can]`, if any).
+    pub fn new(config: &ServiceConfig) -> Result<Self> {
+        let can = match &config.run.topics.can {
+            Some(c) => Some(CanDecoder::new(c).map_err(|e| anyhow::anyhow!("{e}"))?),
+            None => None,
+        };
+        Ok(Self {
+            config: config.run.filter,
+            kind: config.kind,
+            options: SessionOptions {
+                output_period_ns: config.run.output_period_ns(),
+                ..SessionOptions::default()
+            },
+            tyre_monitor: config.service.tyre_monitor,
+            can,
+            can_bus: config.run.topics.can.as_ref().and_then(|c| c.bus.clone()),
+            nmea: NmeaOptions { hdop_sigma_m: config.run.filter.tuning.gnss_position_sigma_m },
+        })
+    }
+
+    /// The filter configuration of vehicle `id`.
+    pub fn config_for(&self, id: &str) -> Result<Config> {
+        let mut c = self.config;
+        c.vehicle.id = VehicleId::new(id).map_err(|e| anyhow::anyhow!("vehicle id '{id}': {e}"))?;
+        Ok(c)
+    }
+
+    fn session(&self, config: &Config, calibration: Option<Calibration>) -> Result<Session> {
+        let options = SessionOptions { warm_start: calibration, ..self.options };
+        let mut s = Session::new(self.kind, *config, options).map_err(|e| anyhow::anyhow!("{e}"))?;
+        if self.tyre_monitor {
+            s.enable_tyre_monitor(TyreConfig::default());
+        }
+        Ok(s)
+    }
+
+    /// Opens vehicle `id` for a batch of drive `drive`, from its stored record: the snapshot when
+    /// it is of this drive (the drive goes on where it was), else a new session warm from the
+    /// stored calibration, else cold.
+    pub fn open(&self, id: &str, record: Option<VehicleRecord>, drive: u32) -> Result<(Vehicle, Opened)> {
+        let config = self.config_for(id)?;
+        let record = record.unwrap_or_default();
+        let calibration = record.calibration.as_deref().and_then(|b| Calibration::from_bytes(b).ok());
+        let mut opened = if calibration.is_some() { Opened::Warm } else { Opened::Cold };
+        let mut session = None;
+        if let Some(snap) = record.snapshot.as_deref().filter(|_| record.drive == drive) {
+            match Session::restore(snap, &config) {
+                Ok(s) => {
+                    session = Some(s);
+                    opened = Opened::Restored;
+                }
+                Err(e) => opened = Opened::RefusedSnapshot(e.to_string()),
+            }
+        }
+        let session = match session {
+            Some(s) => s,
+            None => self.session(&config, calibration).with_context(|| format!("vehicle {id}"))?,
+        };
+        let vehicle = Vehicle {
+            id: id.to_owned(),
+            session,
+            drive,
+            last_seq: record.last_seq,
+            can: self.can.clone(),
+            dirty: false,
+            step: Step::default(),
+        };
+        Ok((vehicle, opened))
+    }
+}
+
+/// How a vehicle was opened.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Opened {
+    /// From its snapshot: the drive continues.
+    Restored,
+    /// A new session from its stored calibration.
+    Warm,
+    /// A new session from the nominal values.
+    Cold,
+    /// Its snapshot was refused (the configuration changed, say); a new session, warm if it had
+    /// a calibration.
+    RefusedSnapshot(String),
+}
+
+/// What a batch gave.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Out {
+    /// An estimate.
+    Estimate(EstimateMsg),
+    /// A tyre event.
+    Event(TyreEvent),
+}
+
+/// What became of a batch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Applied {
+    /// Applied: its measurements pushed (`bad_lines` text lines that did not decode).
+    Applied {
+        /// Measurements pushed.
+        measurements: usize,
+        /// Text lines that gave nothing (bad lines, unmapped frames are not counted).
+        bad_lines: usize,
+    },
+    /// Its sequence number is not above the last applied: already in the session, skipped.
+    Duplicate,
+}
+
+/// A vehicle in memory.
+#[derive(Debug)]
+pub struct Vehicle {
+    /// Its id.
+    pub id: String,
+    /// Its session.
+    pub session: Session,
+    /// The drive the session belongs to.
+    pub drive: u32,
+    /// The last batch applied.
+    pub last_seq: u64,
+    can: Option<CanDecoder>,
+    /// Changed since its record was last written.
+    pub dirty: bool,
+    step: Step,
+}
+
+impl Vehicle {
+    /// Applies `batch` (once: a batch at or below the last sequence number is a
+    /// [`Applied::Duplicate`]), its estimates and tyre events appended to `out`.
+    pub fn apply(
+        &mut self,
+        batch: &Batch,
+        template: &Template,
+        out: &mut Vec<Out>,
+    ) -> Result<Applied, Malformed> {
+        if batch.seq <= self.last_seq {
+            return Ok(Applied::Duplicate);
+        }
+        let mut bad_lines = 0;
+        let decoded;
+        let measurements: &[Stamped<Measurement>] = match &batch.body {
+            Body::Samples(s) => s,
+            Body::Candump(text) => {
+                let Some(can) = self.can.as_mut() else {
+                    return Err(Malformed("candump lines, but the service has no [can] mapping".into()));
+                };
+                let mut ms = Vec::new();
+                for line in text.lines() {
+                    match wsnav_io::candump::parse_line(line) {
+                        Ok(Some(f))
+                            if !f.remote && template.can_bus.as_deref().is_none_or(|b| b == f.interface) =>
+                        {
+                            match can.decode(f.id, &f.data) {
+                                Ok(found) => {
+                                    ms.extend(
+                                        found
+                                            .into_iter()
+                                            .flatten()
+                                            .map(|value| Stamped { stamp_ns: f.stamp_ns, value }),
+                                    );
+                                }
+                                Err(_) => bad_lines += 1,
+                            }
+                        }
+                        Ok(_) => {}
+                        Err(_) => bad_lines += 1,
+                    }
+                }
+                if ms.is_empty() && bad_lines > 0 {
+                    return Err(Malformed(format!("none of the candump lines decodes ({bad_lines} bad)")));
+                }
+                decoded = ms;
+                &decoded
+            }
+            Body::Nmea(text) => {
+                let rec = wsnav_io::nmea::read_text(text, "nmea", &template.nmea)
+                    .map_err(|e| Malformed(format!("NMEA: {e}")))?;
+                bad_lines = rec.skipped.len();
+                decoded = rec.items.into_iter().map(|i| i.measurement).collect();
+                &decoded
+            }
+        };
+        if batch.drive != self.drive {
+            // A new drive: a new session, warm from what the last one learnt.
+            let calibration = self.session.filter().calibration();
+            let config = *self.session.filter().config();
+            self.session = template.session(&config, calibration).map_err(|e| Malformed(e.to_string()))?;
+            self.drive = batch.drive;
+        }
+        for m in measurements {
+            self.session.push_into(m, &mut self.step);
+            if let Some(o) = &self.step.output {
+                out.push(Out::Estimate(EstimateMsg::of(o, batch.seq, batch.sent_ns)));
+            }
+            out.extend(self.step.tyre_events.iter().map(|e| Out::Event(*e)));
+        }
+        self.last_seq = batch.seq;
+        self.dirty = true;
+        Ok(Applied::Applied { measurements: measurements.len(), bad_lines })
+    }
+
+    /// The record to store: the snapshot, the calibration, the place in the stream.
+    pub fn record(&self, buf: &mut [u8; snapshot::CAPACITY]) -> Result<VehicleRecord> {
+        let n =
+            self.session.snapshot(buf).map_err(|e| anyhow::anyhow!("vehicle {}: snapshot: {e}", self.id))?;
+        Ok(VehicleRecord {
+            drive: self.drive,
+            last_seq: self.last_seq,
+            snapshot: Some(buf[..n].to_vec()),
+            calibration: self.session.filter().calibration().map(|c| c.to_bytes().to_vec()),
+        })
+    }
+}
