@@ -23,7 +23,7 @@ use wsnav_core::snapshot;
 
 use crate::config::{ServiceConfig, broker_address};
 use crate::payload::{self, event_json};
-use crate::store::{Store, VehicleRecord};
+use crate::store::Store;
 use crate::vehicle::{Applied, Opened, Out, Template, Vehicle};
 
 /// The health topic.
@@ -331,7 +331,9 @@ impl Shard {
                 return;
             }
         };
-        p.payload.clear(); // only the packet id is needed to acknowledge it
+        // Only the packet id is needed to acknowledge it (and the payload would keep the
+        // client's read buffer alive).
+        drop(std::mem::take(&mut p.payload));
         if !self.vehicles.contains_key(id)
             && let Err(e) = self.open(id, batch.drive)
         {
@@ -424,34 +426,43 @@ impl Shard {
     async fn flush(&mut self, all: bool) {
         let idle = Duration::from_secs_f64(self.shared.config.service.idle_after_s);
         let now = Instant::now();
-        let mut records: Vec<(String, VehicleRecord)> = Vec::new();
-        let mut evict = Vec::new();
-        for (id, h) in &mut self.vehicles {
-            if h.vehicle.dirty {
-                match h.vehicle.record(&mut self.buf) {
-                    Ok(r) => records.push((id.clone(), r)),
-                    Err(e) => eprintln!("wsnav-serve: {e:#}"),
-                }
-            }
-            if !all && now.duration_since(h.last_seen) > idle {
-                evict.push(id.clone());
-            }
-        }
+        let evict: Vec<String> = if all {
+            Vec::new()
+        } else {
+            self.vehicles
+                .iter()
+                .filter(|(_, h)| now.duration_since(h.last_seen) > idle)
+                .map(|(id, _)| id.clone())
+                .collect()
+        };
         let m = Arc::clone(&self.shared.metrics);
-        if !records.is_empty() {
+        if self.vehicles.values().any(|h| h.vehicle.dirty) {
             let store = Arc::clone(&self.shared.store);
-            let saved = tokio::task::block_in_place(|| store.lock().expect("store lock").save(&records));
-            if let Err(e) = saved {
-                // Nothing acknowledged: the batches stay with the broker; the next flush retries.
-                m.store_errors.fetch_add(1, Relaxed);
-                eprintln!("wsnav-serve: store: {e:#}; retrying at the next flush");
-                return;
-            }
-            m.commits.fetch_add(1, Relaxed);
-            m.records_written.fetch_add(records.len() as u64, Relaxed);
-            for (id, _) in &records {
-                if let Some(h) = self.vehicles.get_mut(id) {
-                    h.vehicle.dirty = false;
+            let buf = &mut self.buf;
+            // One snapshot at a time, written as it is taken, all in one transaction.
+            let mut records = self.vehicles.iter().filter(|(_, h)| h.vehicle.dirty).filter_map(|(id, h)| {
+                match h.vehicle.record(buf) {
+                    Ok(r) => Some((id.clone(), r)),
+                    Err(e) => {
+                        eprintln!("wsnav-serve: {e:#}");
+                        None
+                    }
+                }
+            });
+            let saved = tokio::task::block_in_place(|| store.lock().expect("store lock").save(&mut records));
+            match saved {
+                Ok(n) => {
+                    m.commits.fetch_add(1, Relaxed);
+                    m.records_written.fetch_add(n as u64, Relaxed);
+                    for h in self.vehicles.values_mut() {
+                        h.vehicle.dirty = false;
+                    }
+                }
+                Err(e) => {
+                    // Nothing acknowledged: the batches stay with the broker; the next flush retries.
+                    m.store_errors.fetch_add(1, Relaxed);
+                    eprintln!("wsnav-serve: store: {e:#}; retrying at the next flush");
+                    return;
                 }
             }
         }

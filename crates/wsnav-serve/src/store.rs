@@ -24,8 +24,9 @@ pub struct VehicleRecord {
 pub trait Store: Send {
     /// The record of `vehicle`, if there is one.
     fn load(&mut self, vehicle: &str) -> Result<Option<VehicleRecord>>;
-    /// Writes `records` in one transaction: all of them or none.
-    fn save(&mut self, records: &[(String, VehicleRecord)]) -> Result<()>;
+    /// Writes `records` in one transaction (all of them or none); returns how many. An
+    /// iterator, so that a thousand snapshots are not all in memory at once.
+    fn save(&mut self, records: &mut dyn Iterator<Item = (String, VehicleRecord)>) -> Result<usize>;
     /// Every vehicle with a record.
     fn vehicles(&mut self) -> Result<Vec<String>>;
 }
@@ -75,11 +76,12 @@ impl Store for SqliteStore {
         }))
     }
 
-    fn save(&mut self, records: &[(String, VehicleRecord)]) -> Result<()> {
+    fn save(&mut self, records: &mut dyn Iterator<Item = (String, VehicleRecord)>) -> Result<usize> {
         let now_ms = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_millis() as i64);
         let tx = self.conn.transaction()?;
+        let mut n = 0;
         {
             let mut stmt = tx.prepare_cached(
                 "INSERT INTO vehicles (id, drive, last_seq, snapshot, calibration, updated_unix_ms)
@@ -89,8 +91,9 @@ impl Store for SqliteStore {
                    updated_unix_ms = excluded.updated_unix_ms",
             )?;
             for (id, r) in records {
+                n += 1;
                 stmt.execute(rusqlite::params![
-                    id,
+                    &id,
                     r.drive,
                     r.last_seq as i64,
                     r.snapshot.as_deref(),
@@ -100,7 +103,7 @@ impl Store for SqliteStore {
             }
         }
         tx.commit()?;
-        Ok(())
+        Ok(n)
     }
 
     fn vehicles(&mut self) -> Result<Vec<String>> {
@@ -123,10 +126,11 @@ mod tests {
         let mut s = SqliteStore::open(&path).unwrap();
         assert_eq!(s.load("a").unwrap(), None);
         let r = VehicleRecord { drive: 1, last_seq: 5, snapshot: Some(vec![1, 2, 3]), calibration: None };
-        s.save(&[("a".into(), r.clone())]).unwrap();
+        assert_eq!(s.save(&mut [("a".to_owned(), r.clone())].into_iter()).unwrap(), 1);
         assert_eq!(s.load("a").unwrap(), Some(r));
         let r2 = VehicleRecord { drive: 2, last_seq: 9, snapshot: None, calibration: Some(vec![4]) };
-        s.save(&[("a".into(), r2.clone()), ("b".into(), VehicleRecord::default())]).unwrap();
+        s.save(&mut [("a".to_owned(), r2.clone()), ("b".to_owned(), VehicleRecord::default())].into_iter())
+            .unwrap();
         drop(s);
         let mut s = SqliteStore::open(&path).unwrap();
         assert_eq!(s.load("a").unwrap(), Some(r2));

@@ -50,14 +50,18 @@ struct Args {
     /// Skip the faults run.
     #[arg(long)]
     no_faults: bool,
+    /// Distinct simulated drives, shared round-robin by the vehicles (each vehicle still has its
+    /// own session, topic and sequence numbers); 0: one for each vehicle.
+    #[arg(long, default_value_t = 100)]
+    distinct_drives: usize,
 }
 
-/// One vehicle's expected stream.
+/// One vehicle's stream and what it must give (shared by the vehicles driving the same drive).
 struct Car {
     id: String,
-    payloads: Vec<Vec<u8>>,
-    expected: Vec<EstimateMsg>,
-    summary: String,
+    payloads: Arc<Vec<Vec<u8>>>,
+    expected: Arc<Vec<EstimateMsg>>,
+    summary: Arc<String>,
 }
 
 #[derive(Default)]
@@ -83,6 +87,9 @@ struct RunResult {
     wall_s: f64,
 }
 
+/// Publication slices of a batch period.
+const SLICES: usize = 10;
+
 fn now_unix_ns() -> i64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
 }
@@ -101,12 +108,15 @@ fn main() -> Result<()> {
     let template = Template::new(&config)?;
 
     let t = Instant::now();
-    let cars = prepare(&template, args.vehicles, args.seconds);
+    let distinct =
+        if args.distinct_drives == 0 { args.vehicles } else { args.distinct_drives.min(args.vehicles) };
+    let cars = prepare(&template, args.vehicles, distinct, args.seconds);
     let samples: usize = cars.iter().map(|c| c.payloads.iter().map(Vec::len).sum::<usize>()).sum();
     println!(
-        "load: {} vehicles x {} s simulated, batches and reference estimates in {:.1} s ({} batches a vehicle, {:.0} bytes a batch)",
+        "load: {} vehicles x {} s ({} distinct simulated drives), batches and reference estimates in {:.1} s ({} batches a vehicle, {:.0} bytes a batch)",
         args.vehicles,
         args.seconds,
+        distinct,
         t.elapsed().as_secs_f64(),
         cars[0].payloads.len(),
         samples as f64 / (cars.len() * cars[0].payloads.len()) as f64
@@ -203,15 +213,17 @@ fn print_run(r: &RunResult, cars: &[Car]) {
     );
 }
 
-fn prepare(template: &Template, vehicles: usize, seconds: f64) -> Vec<Car> {
+type Prepared = (Arc<Vec<Vec<u8>>>, Arc<Vec<EstimateMsg>>, Arc<String>);
+
+fn prepare(template: &Template, vehicles: usize, distinct: usize, seconds: f64) -> Vec<Car> {
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let cars: Mutex<Vec<Option<Car>>> = Mutex::new((0..vehicles).map(|_| None).collect());
+    let drives: Mutex<Vec<Option<Prepared>>> = Mutex::new((0..distinct).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..2 {
             s.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Relaxed);
-                    if i >= vehicles {
+                    if i >= distinct {
                         break;
                     }
                     let id = fleet::vehicle_id(i);
@@ -223,13 +235,27 @@ fn prepare(template: &Template, vehicles: usize, seconds: f64) -> Vec<Car> {
                     let n = v.session.snapshot(&mut buf).expect("a snapshot");
                     let restored =
                         Session::restore(&buf[..n], v.session.filter().config()).expect("restored");
-                    let summary = format!("{:?}", restored.summary());
-                    cars.lock().expect("lock")[i] = Some(Car { id, payloads, expected, summary });
+                    // (The vehicle id in it left out: the vehicles sharing this drive have their own.)
+                    let summary = format!("{:?}", restored.summary()).replace(&format!("{id:?}"), "ID");
+                    drives.lock().expect("lock")[i] =
+                        Some((Arc::new(payloads), Arc::new(expected), Arc::new(summary)));
                 }
             });
         }
     });
-    cars.into_inner().expect("lock").into_iter().map(|c| c.expect("prepared")).collect()
+    let drives: Vec<Prepared> =
+        drives.into_inner().expect("lock").into_iter().map(|d| d.expect("prepared")).collect();
+    (0..vehicles)
+        .map(|i| {
+            let (payloads, expected, summary) = &drives[i % distinct];
+            Car {
+                id: fleet::vehicle_id(i),
+                payloads: Arc::clone(payloads),
+                expected: Arc::clone(expected),
+                summary: Arc::clone(summary),
+            }
+        })
+        .collect()
 }
 
 async fn run(
@@ -326,11 +352,10 @@ async fn run(
     let start = Instant::now();
     let mut messages_in = 0u64;
     let mut fault_threads = Vec::new();
+    // Each vehicle publishes at its own phase of the 100 ms batch period (a fleet's vehicles are
+    // not synchronised), in ten slices a period.
+    let per_slice = cars.len().div_ceil(SLICES);
     for k in 0..batches {
-        if args.speed > 0.0 {
-            let due = start + Duration::from_secs_f64(k as f64 * 0.1 / args.speed);
-            tokio::time::sleep_until(due.into()).await;
-        }
         if faults && k == batches / 3 {
             let (service, url, store, log, bin, cfg) = (
                 Arc::clone(&service),
@@ -358,25 +383,36 @@ async fn run(
                 broker.lock().expect("lock").restart()
             }));
         }
-        for car in cars {
-            let mut p = car.payloads[k].clone();
-            payload::set_sent_ns(&mut p, now_unix_ns());
-            client.publish(format!("wsnav/{}/in", car.id), QoS::AtLeastOnce, false, p).await?;
-            messages_in += 1;
+        for (slice, chunk) in cars.chunks(per_slice).enumerate() {
+            if args.speed > 0.0 {
+                let at = (k as f64 + slice as f64 / SLICES as f64) * 0.1 / args.speed;
+                tokio::time::sleep_until((start + Duration::from_secs_f64(at)).into()).await;
+            }
+            for car in chunk {
+                let mut p = car.payloads[k].clone();
+                payload::set_sent_ns(&mut p, now_unix_ns());
+                client.publish(format!("wsnav/{}/in", car.id), QoS::AtLeastOnce, false, p).await?;
+                messages_in += 1;
+            }
         }
     }
     let published_s = start.elapsed().as_secs_f64();
     for t in fault_threads {
         t.join().expect("a fault thread")?;
     }
-    // Everything in (or the deadline): every expected estimate received.
+    // Everything in: every expected estimate received, or none more for 20 s (what is
+    // missing then is lost), or 5 minutes.
     let expected: usize = cars.iter().map(|c| c.expected.len()).sum();
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_secs(300);
     let mut rss_kib = 0;
+    let mut last = (0, Instant::now());
     loop {
         let got: usize = received.lock().expect("lock").estimates.iter().map(HashMap::len).sum();
         rss_kib = rss_kib.max(service.lock().expect("lock").as_ref().map_or(0, ServiceProcess::rss_kib));
-        if got >= expected || Instant::now() > deadline {
+        if got != last.0 {
+            last = (got, Instant::now());
+        }
+        if got >= expected || Instant::now() > deadline || last.1.elapsed() > Duration::from_secs(20) {
             break;
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
@@ -407,9 +443,9 @@ async fn run(
             let mut c = template_config;
             c.vehicle.id = wsnav_core::VehicleId::new(&car.id).expect("an id");
             r.last_seq == car.payloads.len() as u64
-                && r.snapshot
-                    .and_then(|s| Session::restore(&s, &c).ok())
-                    .is_some_and(|s| format!("{:?}", s.summary()) == car.summary)
+                && r.snapshot.and_then(|s| Session::restore(&s, &c).ok()).is_some_and(|s| {
+                    format!("{:?}", s.summary()).replace(&format!("{:?}", car.id), "ID") == *car.summary
+                })
         });
         store_mismatch += usize::from(!ok);
     }
