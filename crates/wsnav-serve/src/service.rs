@@ -12,7 +12,7 @@
 //! published again, identical (the restored session continues bit for bit).
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::Relaxed};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -118,6 +118,9 @@ fn shard_of(vehicle: &str, shards: usize) -> usize {
 
 /// Runs the service until `stop` resolves (SIGTERM), then snapshots every vehicle, acknowledges
 /// what is committed and disconnects.
+///
+/// # Panics
+/// When a lock is poisoned (a task panicked).
 pub async fn run(
     config: ServiceConfig,
     store: Box<dyn Store>,
@@ -154,15 +157,10 @@ pub async fn run(
         let s = Shard::new(Arc::clone(&shared));
         shards.push(tokio::spawn(async move { s.run(rx, i).await }));
     }
-    let stopping = Arc::new(AtomicBool::new(false));
-    let net = tokio::spawn(network(
-        eventloop,
-        client.clone(),
-        senders,
-        filter,
-        Arc::clone(&metrics),
-        Arc::clone(&stopping),
-    ));
+    // The shards' inboxes; taken away at shutdown (the shards see their channel close).
+    let senders = Arc::new(Mutex::new(Some(senders)));
+    let net =
+        tokio::spawn(network(eventloop, client.clone(), Arc::clone(&senders), filter, Arc::clone(&metrics)));
     let health = tokio::spawn(health(Arc::clone(&shared)));
     eprintln!(
         "wsnav-serve: filter {} for every vehicle, broker {}, store {}, snapshots every {} s",
@@ -173,7 +171,7 @@ pub async fn run(
     );
     stop.await;
     eprintln!("wsnav-serve: stopping: snapshotting every vehicle");
-    stopping.store(true, Relaxed);
+    senders.lock().expect("senders lock").take();
     for s in shards {
         s.await.context("a shard task")??;
     }
@@ -184,31 +182,27 @@ pub async fn run(
     Ok(metrics)
 }
 
-/// The MQTT event loop: publishes to the shards, PUBACKs counted, reconnection.
+type Inboxes = Arc<Mutex<Option<Vec<mpsc::UnboundedSender<Publish>>>>>;
+
+/// The MQTT event loop: publishes to the shards, PUBACKs counted, reconnection. `poll` is never
+/// cancelled (a poll dropped half-way can lose a packet it had taken on): the loop ends on our
+/// own DISCONNECT.
 async fn network(
     mut eventloop: EventLoop,
     client: AsyncClient,
-    senders: Vec<mpsc::UnboundedSender<Publish>>,
+    senders: Inboxes,
     filter: String,
     metrics: Arc<Metrics>,
-    stopping: Arc<AtomicBool>,
 ) {
-    let mut senders = Some(senders);
     let mut connected_once = false;
     loop {
-        if stopping.load(Relaxed) {
-            // The shards see their channel close, flush, acknowledge and return.
-            senders = None;
-        }
-        let event = tokio::time::timeout(Duration::from_millis(200), eventloop.poll()).await;
-        let Ok(event) = event else { continue };
-        match event {
+        match eventloop.poll().await {
             Ok(Event::Incoming(Packet::Publish(p))) => {
-                let Some(tx) = senders.as_ref() else { continue }; // stopping: left unacked, redelivered
+                let guard = senders.lock().expect("senders lock");
+                let Some(tx) = guard.as_ref() else { continue }; // stopping: left unacked, redelivered
                 metrics.messages_in.fetch_add(1, Relaxed);
                 metrics.unacked.fetch_add(1, Relaxed);
-                let topic = p.topic.clone();
-                let shard = vehicle_of(&topic).map_or(0, |v| shard_of(v, tx.len()));
+                let shard = vehicle_of(&p.topic).map_or(0, |v| shard_of(v, tx.len()));
                 let _ = tx[shard].send(p);
             }
             Ok(Event::Incoming(Packet::PubAck(_))) => {
@@ -230,10 +224,7 @@ async fn network(
             Ok(Event::Outgoing(rumqttc::Outgoing::Disconnect)) => break,
             Ok(_) => {}
             Err(e) => {
-                if stopping.load(Relaxed)
-                    && senders.is_none()
-                    && matches!(e, rumqttc::ConnectionError::RequestsDone)
-                {
+                if matches!(e, rumqttc::ConnectionError::RequestsDone) {
                     break;
                 }
                 eprintln!("wsnav-serve: broker: {e}; reconnecting");

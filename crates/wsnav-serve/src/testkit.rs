@@ -206,7 +206,7 @@ pub mod fleet {
     use crate::payload::{self, EstimateMsg};
     use crate::vehicle::{Out, Template, Vehicle};
 
-    /// Batches are this long (ns of drive time).
+    /// Batches are this long (ns of drive time) unless said otherwise.
     pub const BATCH_NS: i64 = 100_000_000;
 
     /// The vehicle id of fleet member `i`.
@@ -227,10 +227,15 @@ pub mod fleet {
     /// The service configuration for this car: `[service]` with `service`'s lines, the car's
     /// geometry, 10 estimates a second.
     pub fn config_toml(service: &str) -> String {
+        config_toml_at(service, 10.0)
+    }
+
+    /// [`config_toml`] with `rate_hz` estimates a second.
+    pub fn config_toml_at(service: &str, rate_hz: f64) -> String {
         let c = sim(0, 10.0);
         format!(
             "[service]\n{service}\n[vehicle]\ntrack_m = {}\nwheel_radius_m = 0.31\nantenna_m = [{}, {}]\n\
-             [input]\nticks_per_rev = {}\n[output]\nrate_hz = 10.0\n",
+             [input]\nticks_per_rev = {}\n[output]\nrate_hz = {rate_hz:?}\n",
             c.vehicle.track_m, c.vehicle.antenna_m[0], c.vehicle.antenna_m[1], c.ticks_per_rev
         )
     }
@@ -240,13 +245,21 @@ pub mod fleet {
     /// # Panics
     /// When `seconds` is not a valid drive length.
     pub fn batches(i: usize, seconds: f64) -> Vec<Vec<Stamped<Measurement>>> {
+        batches_of(i, seconds, BATCH_NS)
+    }
+
+    /// [`batches`] of `batch_ns`.
+    ///
+    /// # Panics
+    /// When `seconds` is not a valid drive length.
+    pub fn batches_of(i: usize, seconds: f64, batch_ns: i64) -> Vec<Vec<Stamped<Measurement>>> {
         let sim = Simulator::new(sim(1000 + i as u64, seconds)).expect("a valid drive");
         let mut out: Vec<Vec<Stamped<Measurement>>> = Vec::new();
         let mut start = None;
         for e in sim {
             let SimEvent::Measurement(m) = e else { continue };
             let t0 = *start.get_or_insert(m.stamp_ns);
-            let k = ((m.stamp_ns - t0) / BATCH_NS) as usize;
+            let k = ((m.stamp_ns - t0) / batch_ns) as usize;
             while out.len() <= k {
                 out.push(Vec::new());
             }

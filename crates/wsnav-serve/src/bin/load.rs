@@ -50,6 +50,12 @@ struct Args {
     /// Skip the faults run.
     #[arg(long)]
     no_faults: bool,
+    /// Batch length (ms of drive time): how often each vehicle publishes.
+    #[arg(long, default_value_t = 100)]
+    batch_ms: u32,
+    /// Estimates a second per vehicle (the service's [output] rate_hz).
+    #[arg(long, default_value_t = 10.0)]
+    estimate_hz: f64,
     /// Distinct simulated drives, shared round-robin by the vehicles (each vehicle still has its
     /// own session, topic and sequence numbers); 0: one for each vehicle.
     #[arg(long, default_value_t = 100)]
@@ -100,8 +106,9 @@ fn main() -> Result<()> {
     let config_path = args.dir.join("service.toml");
     std::fs::write(
         &config_path,
-        fleet::config_toml(
+        fleet::config_toml_at(
             "snapshot_interval_s = 1.0\nhealth_interval_s = 5.0\nidle_after_s = 300.0\nshards = 2",
+            args.estimate_hz,
         ),
     )?;
     let config = ServiceConfig::load(&config_path)?;
@@ -110,7 +117,8 @@ fn main() -> Result<()> {
     let t = Instant::now();
     let distinct =
         if args.distinct_drives == 0 { args.vehicles } else { args.distinct_drives.min(args.vehicles) };
-    let cars = prepare(&template, args.vehicles, distinct, args.seconds);
+    let batch_ns = i64::from(args.batch_ms) * 1_000_000;
+    let cars = prepare(&template, args.vehicles, distinct, args.seconds, batch_ns);
     let samples: usize = cars.iter().map(|c| c.payloads.iter().map(Vec::len).sum::<usize>()).sum();
     println!(
         "load: {} vehicles x {} s ({} distinct simulated drives), batches and reference estimates in {:.1} s ({} batches a vehicle, {:.0} bytes a batch)",
@@ -215,7 +223,7 @@ fn print_run(r: &RunResult, cars: &[Car]) {
 
 type Prepared = (Arc<Vec<Vec<u8>>>, Arc<Vec<EstimateMsg>>, Arc<String>);
 
-fn prepare(template: &Template, vehicles: usize, distinct: usize, seconds: f64) -> Vec<Car> {
+fn prepare(template: &Template, vehicles: usize, distinct: usize, seconds: f64, batch_ns: i64) -> Vec<Car> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let drives: Mutex<Vec<Option<Prepared>>> = Mutex::new((0..distinct).map(|_| None).collect());
     std::thread::scope(|s| {
@@ -227,7 +235,7 @@ fn prepare(template: &Template, vehicles: usize, distinct: usize, seconds: f64) 
                         break;
                     }
                     let id = fleet::vehicle_id(i);
-                    let payloads = fleet::payloads(&fleet::batches(i, seconds));
+                    let payloads = fleet::payloads(&fleet::batches_of(i, seconds, batch_ns));
                     let (expected, v) = fleet::reference(template, &id, &payloads);
                     // Through a snapshot, as the store will give it back (a refusal's reason
                     // is not kept in a snapshot).
@@ -300,10 +308,15 @@ async fn run(
         let (received, done, connected, client) =
             (Arc::clone(&received), Arc::clone(&done), Arc::clone(&connected), client.clone());
         tokio::spawn(async move {
-            while !done.load(Relaxed) {
-                let Ok(ev) = tokio::time::timeout(Duration::from_millis(200), eventloop.poll()).await else {
-                    continue;
-                };
+            // `poll` is never cancelled (a poll dropped half-way can lose a packet): the loop
+            // ends on our own DISCONNECT.
+            loop {
+                let ev = eventloop.poll().await;
+                if matches!(ev, Ok(Event::Outgoing(rumqttc::Outgoing::Disconnect)))
+                    || done.load(Relaxed) && ev.is_err()
+                {
+                    break;
+                }
                 match ev {
                     Ok(Event::Incoming(Packet::ConnAck(_))) => {
                         let c = client.clone();
@@ -385,7 +398,8 @@ async fn run(
         }
         for (slice, chunk) in cars.chunks(per_slice).enumerate() {
             if args.speed > 0.0 {
-                let at = (k as f64 + slice as f64 / SLICES as f64) * 0.1 / args.speed;
+                let at =
+                    (k as f64 + slice as f64 / SLICES as f64) * f64::from(args.batch_ms) * 1e-3 / args.speed;
                 tokio::time::sleep_until((start + Duration::from_secs_f64(at)).into()).await;
             }
             for car in chunk {
@@ -430,7 +444,7 @@ async fn run(
     }
     done.store(true, Relaxed);
     let _ = client.disconnect().await;
-    let _ = rx_task.await;
+    let _ = tokio::time::timeout(Duration::from_secs(5), rx_task).await;
     broker.lock().expect("lock").stop();
 
     // The store: every vehicle's snapshot holds every batch exactly once.
