@@ -11,7 +11,7 @@
 //! that survives; the estimates of the batches between the last commit and a crash are
 //! published again, identical (the restored session continues bit for bit).
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -209,11 +209,18 @@ async fn network(
                 metrics.broker_acks.fetch_add(1, Relaxed);
             }
             Ok(Event::Incoming(Packet::ConnAck(c))) => {
+                let connected_once_before = connected_once;
                 if connected_once {
                     metrics.reconnects.fetch_add(1, Relaxed);
                 }
                 connected_once = true;
                 eprintln!("wsnav-serve: connected (session present: {})", c.session_present);
+                if !c.session_present && connected_once_before {
+                    // The broker lost our session, and with it the estimates it had not
+                    // acknowledged: they are gone; stop waiting for their acknowledgements.
+                    eprintln!("wsnav-serve: the broker lost the session: unacknowledged estimates are lost");
+                    metrics.broker_acks.store(metrics.published.load(Relaxed), Relaxed);
+                }
                 let (client, filter) = (client.clone(), filter.clone());
                 tokio::spawn(async move {
                     if let Err(e) = client.subscribe(filter, QoS::AtLeastOnce).await {
@@ -239,20 +246,11 @@ struct Held {
     last_seen: Instant,
 }
 
-/// Acknowledgements waiting for their snapshot's commit and their outputs' PUBACKs.
-struct AckGroup {
-    /// `Metrics::published` when the group was closed: the broker must have acknowledged this
-    /// many of our messages first.
-    published: u64,
-    publishes: Vec<Publish>,
-}
-
 struct Shard {
     shared: Arc<Shared>,
     vehicles: HashMap<String, Held>,
     /// Received since the last commit.
     pending: Vec<Publish>,
-    groups: VecDeque<AckGroup>,
     outs: Vec<Out>,
     buf: Box<[u8; snapshot::CAPACITY]>,
     counted: usize,
@@ -264,7 +262,6 @@ impl Shard {
             shared,
             vehicles: HashMap::new(),
             pending: Vec::new(),
-            groups: VecDeque::new(),
             outs: Vec::new(),
             buf: Box::new([0; snapshot::CAPACITY]),
             counted: 0,
@@ -276,26 +273,18 @@ impl Shard {
         // Shards write in turn, not all at once.
         let offset = period.mul_f64(index as f64 / self.shared.config.service.shards as f64);
         let mut flush = tokio::time::interval_at(tokio::time::Instant::now() + period + offset, period);
-        let mut acks = tokio::time::interval(Duration::from_millis(20));
         loop {
             tokio::select! {
                 p = rx.recv() => match p {
                     Some(p) => self.handle(p).await,
                     None => break,
                 },
-                _ = flush.tick() => self.flush(false).await,
-                _ = acks.tick() => self.release(false).await,
+                _ = flush.tick() => { self.flush(false, Duration::from_secs(2)).await; }
             }
         }
-        self.flush(true).await;
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while !self.groups.is_empty() && Instant::now() < deadline {
-            self.release(false).await;
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-        if !self.groups.is_empty() {
+        if !self.flush(true, Duration::from_secs(10)).await {
             eprintln!(
-                "wsnav-serve: stopping: the broker did not acknowledge every estimate; their batches stay unacknowledged (redelivered)"
+                "wsnav-serve: stopping: the broker did not acknowledge every estimate; the last batches stay unacknowledged (redelivered, applied again)"
             );
         }
         Ok(())
@@ -412,9 +401,26 @@ impl Shard {
         self.counted = n;
     }
 
-    /// Snapshots the changed vehicles in one transaction, drops the idle ones, and closes an
-    /// acknowledgement group.
-    async fn flush(&mut self, all: bool) {
+    /// Snapshots the changed vehicles in one transaction, acknowledges the batches received
+    /// since the last one and drops the idle vehicles; false when it could not (the broker has not
+    /// acknowledged every estimate within `wait`, or the store failed): the next flush retries.
+    ///
+    /// First every estimate and event published so far must be acknowledged by the broker
+    /// (while the shard applies nothing): a snapshot must not hold a batch whose outputs could
+    /// still be lost, for after a crash that batch is skipped, not applied again.
+    async fn flush(&mut self, all: bool, wait: Duration) -> bool {
+        let m = Arc::clone(&self.shared.metrics);
+        let target = m.published.load(Relaxed);
+        let deadline = Instant::now() + wait;
+        while m.broker_acks.load(Relaxed) < target {
+            if Instant::now() > deadline {
+                eprintln!(
+                    "wsnav-serve: the broker has not acknowledged every estimate within {wait:?}; snapshot postponed"
+                );
+                return false;
+            }
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
         let idle = Duration::from_secs_f64(self.shared.config.service.idle_after_s);
         let now = Instant::now();
         let evict: Vec<String> = if all {
@@ -426,7 +432,6 @@ impl Shard {
                 .map(|(id, _)| id.clone())
                 .collect()
         };
-        let m = Arc::clone(&self.shared.metrics);
         if self.vehicles.values().any(|h| h.vehicle.dirty) {
             let store = Arc::clone(&self.shared.store);
             let buf = &mut self.buf;
@@ -453,7 +458,7 @@ impl Shard {
                     // Nothing acknowledged: the batches stay with the broker; the next flush retries.
                     m.store_errors.fetch_add(1, Relaxed);
                     eprintln!("wsnav-serve: store: {e:#}; retrying at the next flush");
-                    return;
+                    return false;
                 }
             }
         }
@@ -462,28 +467,13 @@ impl Shard {
             m.evicted.fetch_add(1, Relaxed);
         }
         self.count();
-        if !self.pending.is_empty() {
-            self.groups.push_back(AckGroup {
-                published: m.published.load(Relaxed),
-                publishes: std::mem::take(&mut self.pending),
-            });
+        // Committed, outputs at the broker: the batches can go.
+        let pending = std::mem::take(&mut self.pending);
+        for p in &pending {
+            let _ = self.shared.client.ack(p).await;
         }
-        self.release(false).await;
-    }
-
-    /// Acknowledges the groups whose outputs the broker has acknowledged.
-    async fn release(&mut self, _force: bool) {
-        let m = Arc::clone(&self.shared.metrics);
-        while let Some(g) = self.groups.front() {
-            if m.broker_acks.load(Relaxed) < g.published {
-                break;
-            }
-            let g = self.groups.pop_front().expect("a group");
-            for p in &g.publishes {
-                let _ = self.shared.client.ack(p).await;
-            }
-            m.unacked.fetch_sub(g.publishes.len() as u64, Relaxed);
-        }
+        m.unacked.fetch_sub(pending.len() as u64, Relaxed);
+        true
     }
 }
 

@@ -242,16 +242,3 @@ impl Vehicle {
         })
     }
 }
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn sizes() {
-        eprintln!(
-            "Session {} Vehicle {} Step {}",
-            size_of::<wsnav_core::session::Session>(),
-            size_of::<super::Vehicle>(),
-            size_of::<wsnav_core::session::Step>()
-        );
-    }
-}
