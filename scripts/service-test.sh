@@ -4,7 +4,14 @@
 # and a run with the service killed by SIGKILL and the broker restarted mid-stream (estimates
 # compared with the clean run's). All traffic on 127.0.0.1; bounded in count and time.
 #
-#   scripts/service-test.sh [VEHICLES [SECONDS]]     defaults: 1000 vehicles, 60 s of drive time
+#   scripts/service-test.sh [VEHICLES [SECONDS [LOAD OPTIONS...]]]
+#
+# Defaults: 1000 vehicles, 60 s of drive time, each vehicle publishing a batch a second (100 Hz
+# wheels, 50 Hz gyro, 10 Hz GNSS: 1.6 kB), one estimate a second. Load options (see
+# wsnav-serve-load --help): --batch-ms 100 --estimate-hz 10 for ten batches and ten estimates a
+# second per vehicle (20,000 messages a second at 1,000 vehicles: more than this 2-core machine
+# carries in real time), --speed 0 for as fast as it goes, --distinct-drives 0 for a simulated
+# drive per vehicle.
 #
 # Prints one last line:
 #   service: V vehicles, M messages in, E estimates out, lost L, p99 lag N ms, N KiB per vehicle, resumed after kill -9: max difference X m
@@ -15,6 +22,9 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 vehicles="${1:-1000}"
 seconds="${2:-60}"
+shift $(( $# < 2 ? $# : 2 ))
+load_options=("$@")
+[ ${#load_options[@]} -eq 0 ] && load_options=(--batch-ms 1000 --estimate-hz 1)
 
 mosquitto="${WSNAV_MOSQUITTO:-$(command -v mosquitto || true)}"
 [ -z "$mosquitto" ] && [ -x /usr/sbin/mosquitto ] && mosquitto=/usr/sbin/mosquitto
@@ -41,7 +51,7 @@ trap 'rm -rf "$dir"' EXIT
 start=$(date +%s)
 set +e
 timeout 600 "$CARGO_TARGET_DIR/release/wsnav-serve-load" \
-    --vehicles "$vehicles" --seconds "$seconds" --dir "$dir" \
+    --vehicles "$vehicles" --seconds "$seconds" --dir "$dir" "${load_options[@]}" \
     --mosquitto "$mosquitto" --service "$CARGO_TARGET_DIR/release/wsnav-serve" | tee "$dir/load.out"
 status=${PIPESTATUS[0]}
 set -e

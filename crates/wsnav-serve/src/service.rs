@@ -279,7 +279,7 @@ impl Shard {
                     Some(p) => self.handle(p).await,
                     None => break,
                 },
-                _ = flush.tick() => { self.flush(false, Duration::from_secs(2)).await; }
+                _ = flush.tick() => { self.flush(false, Duration::from_secs(30)).await; }
             }
         }
         if !self.flush(true, Duration::from_secs(10)).await {

@@ -107,7 +107,7 @@ fn main() -> Result<()> {
     std::fs::write(
         &config_path,
         fleet::config_toml_at(
-            "snapshot_interval_s = 1.0\nhealth_interval_s = 5.0\nidle_after_s = 300.0\nshards = 2",
+            "snapshot_interval_s = 1.0\nhealth_interval_s = 5.0\nidle_after_s = 300.0\nshards = 4",
             args.estimate_hz,
         ),
     )?;
