@@ -13,7 +13,7 @@
 //! snapshot_interval_s = 1.0         # snapshots written (and batches acknowledged) this often
 //! idle_after_s = 300.0              # a vehicle silent this long is snapshotted and dropped
 //! health_interval_s = 10.0          # the metrics line and the wsnav/health message
-//! shards = 2                        # tasks the vehicles are spread over
+//! shards = 4                        # tasks the vehicles are spread over
 //! [output]
 //! rate_hz = 10.0                    # estimates per second per vehicle
 //! ```
@@ -75,7 +75,7 @@ impl Default for ServiceTable {
             snapshot_interval_s: 1.0,
             idle_after_s: 300.0,
             health_interval_s: 10.0,
-            shards: 2,
+            shards: 4,
         }
     }
 }

@@ -9,11 +9,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 
-/// The mosquitto binary: `$WSNAV_MOSQUITTO`, else `mosquitto` on the PATH, else
-/// /usr/sbin/mosquitto (Debian's package puts it there, outside a user's PATH).
+/// The mosquitto binary: `$WSNAV_MOSQUITTO` (when set, that file or none), else `mosquitto` on
+/// the PATH, else /usr/sbin/mosquitto (Debian's package puts it there, outside a user's PATH).
 pub fn find_mosquitto() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("WSNAV_MOSQUITTO") {
-        return Some(PathBuf::from(p));
+        return Some(PathBuf::from(p)).filter(|p| p.is_file());
     }
     let on_path = std::env::var_os("PATH")
         .and_then(|paths| std::env::split_paths(&paths).map(|d| d.join("mosquitto")).find(|p| p.is_file()));
