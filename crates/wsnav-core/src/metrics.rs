@@ -248,6 +248,7 @@ impl OutageTracker {
 /// outside the outage (the whole drive when there is none), each error as the outage table
 /// computes it (the latest estimate carried along its heading to the sample's time).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AidedAccuracy {
     /// Truth samples compared.
     pub samples: u64,
@@ -264,6 +265,7 @@ pub struct AidedAccuracy {
 /// Streaming computation of [`AidedAccuracy`]: estimates and ground-truth poses in stamp order,
 /// those inside `outage` left to the [`OutageTracker`].
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AccuracyTracker {
     outage: Option<GnssOutage>,
     /// The outage tracker's error over a window that holds every stamp: one formula for both.
