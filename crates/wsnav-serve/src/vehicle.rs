@@ -242,3 +242,49 @@ impl Vehicle {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::payload::{self, Body};
+
+    /// The comma2k19 RAV4 segment's CAN frames and NMEA sentences, as text batches through
+    /// wsnav-io's decoders (its `[can]` DBC mapping, its NMEA reader).
+    #[test]
+    fn candump_lines_and_nmea_sentences_are_decoded() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19");
+        let text = std::fs::read_to_string(dir.join("rav4.toml")).unwrap();
+        let config = ServiceConfig::parse(&text, "rav4.toml", Some(&dir)).unwrap();
+        let template = Template::new(&config).unwrap();
+        let (mut v, opened) = template.open("rav4", None, 0).unwrap();
+        assert_eq!(opened, Opened::Cold);
+        let mut can = String::new();
+        for l in std::fs::read_to_string(dir.join("raw_can_0aa_024.log")).unwrap().lines().take(200) {
+            can.push_str(l);
+            can.push_str("\nnot a frame\n");
+        }
+        let nmea = std::fs::read_to_string(dir.join("gnss_ublox.nmea"))
+            .unwrap()
+            .lines()
+            .take(20)
+            .collect::<Vec<_>>()
+            .join("\n");
+        let mut outs = Vec::new();
+        let b = payload::decode(&payload::encode_text(1, 1, 0, 0, &can)).unwrap();
+        assert!(matches!(b.body, Body::Candump(_)));
+        let Applied::Applied { measurements, bad_lines } = v.apply(&b, &template, &mut outs).unwrap() else {
+            panic!("applied")
+        };
+        assert!(measurements > 100, "{measurements} wheel and yaw-rate samples from 200 frames");
+        assert_eq!(bad_lines, 200);
+        let b = payload::decode(&payload::encode_text(2, 2, 0, 0, &nmea)).unwrap();
+        let Applied::Applied { measurements, .. } = v.apply(&b, &template, &mut outs).unwrap() else {
+            panic!("applied")
+        };
+        assert_eq!(measurements, 20, "a fix and a velocity from each of 10 epochs");
+        assert_eq!(v.session.summary().refused_total(), 0);
+        let junk = payload::decode(&payload::encode_text(1, 3, 0, 0, "nothing here\n")).unwrap();
+        assert!(v.apply(&junk, &template, &mut outs).unwrap_err().0.contains("none of the candump lines"));
+        assert_eq!(v.apply(&b, &template, &mut outs), Ok(Applied::Duplicate));
+    }
+}
