@@ -32,6 +32,10 @@ impl Drop for Setup {
 }
 
 fn setup(name: &str) -> Option<Setup> {
+    setup_with(name, "")
+}
+
+fn setup_with(name: &str, extra: &str) -> Option<Setup> {
     let Some(bin) = find_mosquitto() else {
         eprintln!("skipped: mosquitto is not installed (apt-get install mosquitto)");
         return None;
@@ -43,7 +47,9 @@ fn setup(name: &str) -> Option<Setup> {
     let config = dir.join("service.toml");
     std::fs::write(
         &config,
-        fleet::config_toml("snapshot_interval_s = 0.3\nhealth_interval_s = 0.3\nshards = 2"),
+        fleet::config_toml(&format!(
+            "snapshot_interval_s = 0.3\nhealth_interval_s = 0.3\nshards = 2\n{extra}"
+        )),
     )
     .unwrap();
     let template = Template::new(&ServiceConfig::load(&config).unwrap()).unwrap();
@@ -280,4 +286,33 @@ fn a_restart_restores_from_the_store_and_skips_applied_batches() {
         }
     }
     assert_same(&got, &expected, "after kill -9 the drive continues exactly");
+}
+
+#[test]
+fn an_idle_vehicle_is_dropped_and_restored_from_the_store() {
+    let Some(s) = setup_with("idle", "idle_after_s = 0.5") else { return };
+    let _service = s.service();
+    let peer = Peer::connect(s.broker.port, "t-idle");
+    let payloads = drive(5, 6.0);
+    let (expected, _) = fleet::reference(&s.template, "car-5", &payloads);
+    let seqs_below = |n: u64| expected.iter().filter(|e| e.seq <= n).count();
+    for p in &payloads[..30] {
+        peer.publish("car-5", p.clone());
+    }
+    peer.wait("the first 30 batches' estimates", 30, |g| {
+        g.estimates.get("car-5").is_some_and(|e| e.len() >= seqs_below(30))
+    });
+    peer.wait("the vehicle dropped", 10, |g| {
+        g.health
+            .as_ref()
+            .is_some_and(|h| h["evicted"].as_u64() == Some(1) && h["vehicles"].as_u64() == Some(0))
+    });
+    for p in &payloads[30..] {
+        peer.publish("car-5", p.clone());
+    }
+    peer.wait("every estimate", 30, |g| g.estimates.get("car-5").is_some_and(|e| e.len() >= expected.len()));
+    assert_same(&peer.estimates("car-5"), &expected, "a vehicle dropped from memory continues exactly");
+    peer.wait("the health report", 10, |g| {
+        g.health.as_ref().is_some_and(|h| h["restored"].as_u64() == Some(1))
+    });
 }
