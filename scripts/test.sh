@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test of the project, on a fresh machine: Rust (fmt, clippy, unit, integration, property
-# and doc tests, wsnav-io's pure-Rust build, the no_std proof, a demo smoke run, the firmware under QEMU) then Python (a .venv with maturin, numpy,
+# and doc tests, wsnav-io's pure-Rust build, the no_std proof, a demo smoke run, the firmware under QEMU, the MQTT service's load test) then Python (a .venv with maturin, numpy,
 # pytest; the extension built into it; pytest). One shared cargo target directory, release
 # profile throughout, so everything is compiled once.
 set -euo pipefail
@@ -42,6 +42,9 @@ step "demo smoke run"
 
 step "firmware: the filters on a Cortex-M4F under QEMU (skips with a message where the target or qemu cannot be had)"
 scripts/embedded.sh
+
+step "the service under load and faults: mosquitto on 127.0.0.1, 1,000 vehicles, kill -9, a broker restart (skips with a message without mosquitto)"
+scripts/service-test.sh
 
 step "Python"
 scripts/python-tests.sh
