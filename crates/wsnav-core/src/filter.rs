@@ -42,6 +42,7 @@ mod adaptive;
 mod anchor;
 mod config;
 mod estimate;
+mod follow;
 mod gnss;
 mod health;
 #[cfg(test)]

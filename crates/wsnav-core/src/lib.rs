@@ -82,6 +82,7 @@ extern crate std;
 
 pub mod analysis;
 pub mod calibration;
+pub mod check;
 pub mod ekf;
 pub mod error;
 pub mod filter;

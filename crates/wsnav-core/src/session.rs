@@ -9,6 +9,7 @@
 use libm::{atan2, hypot};
 
 use crate::calibration::Calibration;
+use crate::check::{Claims, ConfigCheck, Finding, Findings, Severity, WheelKind};
 use crate::error::{Error, Result};
 pub use crate::filter::GyroNoise;
 use crate::filter::{Config, Estimate, Outcome, Stats};
@@ -170,6 +171,10 @@ pub struct Summary {
     /// The GNSS velocity's latency against the wheels (s), once clear, and what the filter takes
     /// off velocity stamps.
     pub gnss_velocity_latency_s: (Option<f64>, f64),
+    /// What the configuration check found ([`crate::check`]), in the order found.
+    pub findings: Findings,
+    /// The check's latest estimates of the configured quantities.
+    pub check: crate::check::Latest,
 }
 
 impl Summary {
@@ -197,6 +202,8 @@ pub struct Session {
     smoother: Option<crate::smoother::Smoother>,
     /// The tyre monitor and its feed, once enabled.
     tyres: Option<TyreWatch>,
+    /// The configuration check.
+    check: ConfigCheck,
 }
 
 /// A tyre monitor and what the session keeps to feed it.
@@ -222,7 +229,14 @@ impl Session {
             Some(c) => AnyFilter::warm_start(kind, config, c)?,
             None => AnyFilter::new(kind, config)?,
         };
+        let claims = Claims {
+            wheel_radius_m: config.vehicle.wheel_radius_m,
+            track_m: config.vehicle.track_m,
+            antenna_m: config.vehicle.antenna_m,
+            warm: options.warm_start,
+        };
         Ok(Self {
+            check: ConfigCheck::new(claims),
             filter,
             options,
             tracker: options.outage.map(OutageTracker::new),
@@ -251,6 +265,8 @@ impl Session {
                 origin: None,
                 gyro_noise: None,
                 gnss_velocity_latency_s: (None, 0.0),
+                findings: Findings::default(),
+                check: crate::check::Latest::default(),
             },
         })
     }
@@ -280,6 +296,7 @@ impl Session {
             origin: self.filter.frame().map(EnuFrame::origin),
             gyro_noise: self.filter.gyro_noise(),
             gnss_velocity_latency_s: self.filter.gnss_velocity_latency_s(),
+            check: *self.check.latest(),
             ..self.summary
         }
     }
@@ -329,6 +346,7 @@ impl Session {
             match pushed {
                 Ok(outcome) => {
                     step.outcome = Some(outcome);
+                    self.feed_check(m);
                     if is_fix {
                         let f = &mut self.summary.fixes;
                         match outcome {
@@ -365,6 +383,75 @@ impl Session {
         {
             self.summary.pre_outage = self.filter.estimate();
             self.summary.calibration_pre_outage = self.filter.calibration();
+        }
+    }
+
+    /// The first finding of the configuration check that says the configuration cannot be
+    /// this car's ([`Severity::Error`]): a run should stop here and say so.
+    pub fn misconfigured(&self) -> Option<Finding> {
+        self.summary.findings.error()
+    }
+
+    /// The configuration check.
+    pub fn config_check(&self) -> &ConfigCheck {
+        &self.check
+    }
+
+    /// The configuration check's findings so far.
+    pub fn findings(&self) -> &Findings {
+        &self.summary.findings
+    }
+
+    /// Hand the configuration check what it compares (see [`crate::check`]) and act on its
+    /// findings: the filter follows the data where the configuration was implausible, and drops
+    /// a warm start's calibration that disagrees with the data.
+    fn feed_check(&mut self, m: &Stamped<Measurement>) {
+        let found = match m.value {
+            Measurement::Wheels(w) => {
+                self.check.note_wheels(match w {
+                    crate::measurement::WheelSample::Angles { .. } => WheelKind::Angles,
+                    crate::measurement::WheelSample::Rates { .. } => WheelKind::Rates,
+                    crate::measurement::WheelSample::Speeds { .. } => WheelKind::Speeds,
+                });
+                return;
+            }
+            Measurement::GnssVelocity(v) => {
+                let speed = hypot(v.east_mps, v.north_mps);
+                let min = self.filter.config().tuning.course_min_speed_mps;
+                let course = (speed >= min).then(|| atan2(v.north_mps, v.east_mps));
+                let angles = self.filter.wheel_angles_at(m.stamp_ns);
+                let yaw_rate = self.filter.estimate().map_or(0.0, |e| e.yaw_rate_radps);
+                self.check.push_velocity(m.stamp_ns, speed, course, angles, yaw_rate)
+            }
+            Measurement::GnssSpeed(v) => {
+                let angles = self.filter.wheel_angles_at(m.stamp_ns);
+                self.check.push_velocity(m.stamp_ns, v.speed_mps, None, angles, 0.0)
+            }
+            Measurement::GnssFix(f) => {
+                let mut found = Findings::default();
+                if let Some(x) = self.check.push_fix(m.stamp_ns, f.position.lat_deg, f.position.lon_deg) {
+                    found = Findings::of(x);
+                }
+                found
+            }
+            Measurement::Gyro { .. } => return,
+        };
+        for f in found.iter() {
+            self.summary.findings.push(*f);
+            // A refusal here (a non-finite state) leaves the filter as it was.
+            let _ = match *f {
+                Finding::SpeedScale { severity: Severity::Warning, scale, wheel_radius_m, .. } => {
+                    self.filter.follow_mean_radius(scale * wheel_radius_m)
+                }
+                Finding::Track { severity: Severity::Warning, data_m, .. } => {
+                    self.filter.follow_track(data_m)
+                }
+                Finding::GyroScale { severity: Severity::Warning, scale, .. } => {
+                    self.filter.follow_gyro_scale(scale)
+                }
+                Finding::WarmStart { .. } => self.filter.drop_calibration(),
+                _ => Ok(()),
+            };
         }
     }
 

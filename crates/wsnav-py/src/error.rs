@@ -268,6 +268,10 @@ impl From<wsnav_run::RunError> for BindingError {
                 Self::new(kind, e.to_string())
             }
             R::WarmStart(_) => Self::new(Kind::Config, e.to_string()),
+            R::Misconfigured(ref m) => {
+                let key = m.key.clone();
+                Self { about: Some(key), ..Self::new(Kind::Config, e.to_string()) }
+            }
             // In Python's words: the keyword, a tuple.
             R::Outage { start_s, end_s, why } => {
                 Self::input(format!("gnss_outage_s ({start_s}, {end_s}): {why}"))

@@ -664,6 +664,9 @@ pub fn run_source(
     report.fatal = fatal;
     report.latency = latency;
     report.elapsed_s = started.elapsed().as_secs_f64();
+    if let Some(m) = misconfigured(&report) {
+        return Err(RunError::Misconfigured(Box::new(m)));
+    }
     // The end: each sink finishes; the files of those that did are renamed into place.
     for s in sinks.iter_mut() {
         if let Err(e) = s.finish(&report) {
@@ -684,6 +687,23 @@ pub fn run_source(
         }
     }
     Ok(report)
+}
+
+/// The first filter's finding that the configuration cannot be this car's, in words.
+fn misconfigured(report: &RunReport) -> Option<crate::error::Misconfigured> {
+    let t0 = report.span_ns.map_or(0, |s| s.0);
+    report.filters.iter().find_map(|f| {
+        let finding = f.summary.findings.error()?;
+        let d = crate::finding::Described { finding: &finding, wiring: &report.wiring };
+        Some(crate::error::Misconfigured {
+            input: report.input.clone(),
+            filter: f.kind(),
+            finding,
+            key: d.key(),
+            text: d.to_string(),
+            at_s: crate::report::secs(f.misconfigured_at_ns.unwrap_or(t0), t0),
+        })
+    })
 }
 
 /// Receive what the filters emit, round robin in filter order (a fixed order: the result does

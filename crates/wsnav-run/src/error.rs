@@ -77,6 +77,24 @@ pub struct WarmStartRefused {
     pub error: wsnav_core::Error,
 }
 
+/// The data contradict the configuration so plainly that the run stopped: the configuration
+/// check's finding ([`wsnav_core::check`], [`crate::finding`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Misconfigured {
+    /// The input.
+    pub input: String,
+    /// The filter whose check found it.
+    pub filter: FilterKind,
+    /// What was found.
+    pub finding: wsnav_core::check::Finding,
+    /// The key (or Python argument) to fix first.
+    pub key: String,
+    /// The finding in words, naming the key and the value the data imply.
+    pub text: String,
+    /// Seconds from the first stamp at which it was found.
+    pub at_s: f64,
+}
+
 /// Why a run failed.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -122,6 +140,9 @@ pub enum RunError {
     Output(OutputError),
     /// An output failed while being written (the file it was to replace is untouched).
     Sink(wsnav_io::Error),
+    /// The data contradict the configuration (wheels exchanged, a wrong unit or track): the
+    /// run stopped, nothing written.
+    Misconfigured(Box<Misconfigured>),
 }
 
 impl ErrorClass {
@@ -143,6 +164,7 @@ impl RunError {
             | Self::Config(_)
             | Self::Outage { .. }
             | Self::WarmStart { .. }
+            | Self::Misconfigured(_)
             | Self::Filter { .. } => ErrorClass::Usage,
             Self::Output(e) => e.class(),
             Self::Source(e) | Self::Truth(e) => io_class(e),
@@ -191,6 +213,14 @@ impl core::fmt::Display for RunError {
             ),
             Self::Filter { kind, error } => write!(f, "filter {}: {error}", kind.name()),
             Self::Output(e) => e.fmt(f),
+            Self::Misconfigured(m) => write!(
+                f,
+                "{}: the configuration does not fit this drive (the {} filter's check, {:.1} s in; nothing written): {}",
+                m.input,
+                m.filter.name(),
+                m.at_s,
+                m.text
+            ),
         }
     }
 }

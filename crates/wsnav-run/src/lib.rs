@@ -36,6 +36,7 @@
 
 pub mod engine;
 pub mod error;
+pub mod finding;
 pub mod fleet;
 pub mod memory;
 pub mod output;

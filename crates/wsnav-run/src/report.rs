@@ -110,6 +110,9 @@ pub struct FilterReport {
     /// The plots' series (with [`RunSpec::collect_series`]); the estimates and errors are the
     /// [`crate::sink::series::SeriesSink`]'s, filled in by the engine.
     pub series: Option<Series>,
+    /// When the configuration check found the configuration impossible (its stamp, ns): the
+    /// filter stopped there ([`crate::RunError::Misconfigured`]).
+    pub misconfigured_at_ns: Option<i64>,
 }
 
 impl FilterReport {
@@ -126,6 +129,7 @@ impl FilterReport {
             last_output: None,
             output_origin: None,
             series: collect.then(Series::default),
+            misconfigured_at_ns: None,
         }
     }
 
@@ -181,6 +185,9 @@ pub struct RunReport {
     pub truth: bool,
     /// True when wheel angle wraps are declared (`[joints] angle_wraps`).
     pub angle_wraps_declared: bool,
+    /// Where the wheels, gyro and GNSS came from, for naming keys in the configuration check's
+    /// findings.
+    pub wiring: crate::finding::Wiring,
     /// The files written, renamed into place: the option that named each, and the filter of a
     /// calibration file.
     pub written: Vec<(&'static str, PathBuf, Option<FilterKind>)>,
@@ -189,6 +196,25 @@ pub struct RunReport {
     pub output_errors: Vec<wsnav_io::Error>,
     /// Wall time of the run (s).
     pub elapsed_s: f64,
+}
+
+/// The configuration check's estimates, in one line (None before it had enough driving).
+fn check_line(c: &wsnav_core::check::Latest) -> Option<String> {
+    let (scale, sigma) = c.speed_scale?;
+    let mut parts = vec![format!("GNSS/wheel speed {scale:.4} +- {sigma:.4}")];
+    if let Some((k, s)) = c.track_ratio {
+        parts.push(format!("effective/configured track {k:.3} +- {s:.3}"));
+    }
+    if let Some((d, s)) = c.differential {
+        parts.push(format!("radius difference {:.3} % +- {:.3}", d * 100.0, s * 100.0));
+    }
+    if let Some((a, s)) = c.gyro_scale {
+        parts.push(format!("gyro scale {a:.3} +- {s:.3}"));
+    }
+    if let Some(p) = c.position_scale {
+        parts.push(format!("GNSS position/speed {p:.3}"));
+    }
+    Some(format!("{} ({} samples)", parts.join(", "), c.blocks))
 }
 
 /// Seconds from `t0_ns`.
@@ -217,6 +243,7 @@ impl RunReport {
             tyre_events: spec.tyre_events,
             truth: spec.truth.is_some(),
             angle_wraps_declared: spec.config.topics.decode.angle_wraps,
+            wiring: crate::finding::Wiring::of(spec),
             written: Vec::new(),
             output_errors: Vec::new(),
             elapsed_s: 0.0,
@@ -330,6 +357,9 @@ impl RunReport {
                 out.push('\n');
             }
             None => out.push_str("  never initialised (no GNSS fix and course)\n"),
+        }
+        if let Some(line) = check_line(&s.check) {
+            let _ = writeln!(out, "  configuration check: {line}");
         }
         if let Some(sm) = f.smoothing.as_ref().filter(|s| s.failure.is_none()) {
             out.push_str("  smoothed");

@@ -188,6 +188,14 @@ pub enum Warning {
         /// Why.
         why: String,
     },
+    /// The configuration check found a configured value implausible (the filter followed the
+    /// data), or a warm start's calibration disagreeing (dropped): [`crate::finding`].
+    Check {
+        /// The filter.
+        filter: FilterKind,
+        /// The finding in words.
+        text: String,
+    },
     /// The truth file has no row inside the log (or none inside the outage).
     TruthUnused {
         /// Rows read.
@@ -316,6 +324,7 @@ impl fmt::Display for Warning {
             Self::Uncovered { filter, gap_s, at_start: false, why } => {
                 write!(f, "{}: no estimates for the last {gap_s:.1} s of the log: {why}", filter.name())
             }
+            Self::Check { filter, text } => write!(f, "{}: {text}", filter.name()),
             Self::TruthUnused { rows, what } => {
                 write!(f, "truth: {rows} rows read, {what}: nothing scored against it")
             }
@@ -450,6 +459,12 @@ impl RunReport {
                     first: Self::first_text(r, t0),
                 });
             }
+        }
+        for finding in
+            f.summary.findings.iter().filter(|x| x.severity() == wsnav_core::check::Severity::Warning)
+        {
+            let text = crate::finding::Described { finding, wiring: &self.wiring }.to_string();
+            w.push(Warning::Check { filter: kind, text });
         }
         let st = &f.summary.stats;
         for (counter, count) in [

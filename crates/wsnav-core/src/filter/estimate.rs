@@ -93,6 +93,15 @@ pub struct Stats {
     pub wheel_stuck: u64,
     /// Times unsigned wheels were found to drive the other way (the GNSS course turned round).
     pub direction_changes: u64,
+    /// Times the filter took a value from the configuration check where the configuration was
+    /// implausible (a radius, a track, a gyro scale: [`crate::check`]).
+    pub followed_data: u64,
+    /// Times a warm start's calibration was dropped for the cold start (it disagreed with the
+    /// GNSS: another car's).
+    pub calibration_dropped: u64,
+    /// Times the radii were reopened after a standstill because the innovations said they had
+    /// stepped (a tyre changed).
+    pub radius_steps: u64,
     /// Latest position NIS (2 d.o.f.).
     pub last_position_nis: f64,
     /// Latest speed NIS (1 d.o.f.).
@@ -137,6 +146,9 @@ impl Default for Stats {
             wheel_wraps: 0,
             wheel_stuck: 0,
             direction_changes: 0,
+            followed_data: 0,
+            calibration_dropped: 0,
+            radius_steps: 0,
             last_position_nis: f64::NAN,
             last_speed_nis: f64::NAN,
             last_course_nis: f64::NAN,
@@ -153,7 +165,7 @@ impl Default for Stats {
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 27] {
+    pub fn fields(&self) -> [(&'static str, f64); 30] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
@@ -172,6 +184,9 @@ impl Stats {
             ("wheel_wraps", self.wheel_wraps as f64),
             ("wheel_stuck", self.wheel_stuck as f64),
             ("direction_changes", self.direction_changes as f64),
+            ("followed_data", self.followed_data as f64),
+            ("calibration_dropped", self.calibration_dropped as f64),
+            ("radius_steps", self.radius_steps as f64),
             ("last_position_nis", self.last_position_nis),
             ("last_speed_nis", self.last_speed_nis),
             ("last_course_nis", self.last_course_nis),

@@ -178,6 +178,31 @@ impl AnyFilter {
         each!(self, f => f.wheel_sensor_stuck())
     }
 
+    /// See [`Filter::wheel_angles_at`](crate::filter::Filter::wheel_angles_at).
+    pub fn wheel_angles_at(&self, stamp_ns: i64) -> Option<crate::check::WheelAngles> {
+        each!(self, f => f.wheel_angles_at(stamp_ns))
+    }
+
+    /// See [`Filter::follow_mean_radius`](crate::filter::Filter::follow_mean_radius).
+    pub fn follow_mean_radius(&mut self, mean_m: f64) -> Result<()> {
+        each!(self, f => f.follow_mean_radius(mean_m))
+    }
+
+    /// See [`Filter::follow_track`](crate::filter::Filter::follow_track).
+    pub fn follow_track(&mut self, track_m: f64) -> Result<()> {
+        each!(self, f => f.follow_track(track_m))
+    }
+
+    /// See [`Filter::follow_gyro_scale`](crate::filter::Filter::follow_gyro_scale).
+    pub fn follow_gyro_scale(&mut self, scale: f64) -> Result<()> {
+        each!(self, f => f.follow_gyro_scale(scale))
+    }
+
+    /// See [`Filter::drop_calibration`](crate::filter::Filter::drop_calibration).
+    pub fn drop_calibration(&mut self) -> Result<()> {
+        each!(self, f => f.drop_calibration())
+    }
+
     /// See [`Filter::reopen_radii`](crate::filter::Filter::reopen_radii).
     pub fn reopen_radii(&mut self, variance_m2: [f64; 3]) -> Result<()> {
         each!(self, f => f.reopen_radii(variance_m2))

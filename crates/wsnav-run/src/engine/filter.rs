@@ -118,8 +118,15 @@ impl FilterThread {
     }
 
     pub(crate) fn push(&mut self, item: &SourceItem, out: &mut Vec<Emitted>) {
+        if self.report.misconfigured_at_ns.is_some() {
+            // The configuration check found the configuration impossible: the run stops.
+            return;
+        }
         let m = &item.measurement;
         self.session.push_into(m, &mut self.step);
+        if self.session.misconfigured().is_some() {
+            self.report.misconfigured_at_ns = Some(m.stamp_ns);
+        }
         let step = &self.step;
         for e in step.tyre_events.iter() {
             self.report.events.push(*e);

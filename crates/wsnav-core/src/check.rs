@@ -1,0 +1,1049 @@
+//! The configuration check: what the data say about the configuration, compared with what it
+//! claims (sans IO, no allocation; the [`Session`](crate::session::Session) feeds it).
+//!
+//! A misconfigured car (the rear wheels exchanged, a wheel speed in km/h read as m/s, a track
+//! 40 % off, a gyro in deg/s or turning the wrong way, latitudes in radians, another car's
+//! calibration) gives a filter that gates most of its GNSS and ends far off, while every
+//! measurement on its own looks fine. The data reveal each of these plainly once the car has
+//! driven a little with GNSS: the check compares, block by block (about a second of driving at
+//! [`MIN_SPEED_MPS`] or faster, between two GNSS velocity epochs),
+//! - the wheel travel at the configured radius with the GNSS distance: their ratio is the *speed
+//!   scale* `s` (the effective radius over `vehicle.wheel_radius_m`; 1/3.6 for km/h read as m/s);
+//! - the wheel-difference yaw at the configured radius and track, `psi_w`, with the GNSS course
+//!   change `psi_c` and the wheel travel `d`: `psi_w = k psi_c + beta d` by a robust least-squares
+//!   fit, where `k s` is the effective track over the configured one (negative: the wheels are
+//!   exchanged; near zero: they are one wheel twice) and `-beta tw` the radii's relative
+//!   difference (`(R_r - R_l) / R`, eq. 26 with unequal radii);
+//! - the raw gyro integral `psi_g` with the course change and the time `T`: `psi_g = a psi_c + b T`,
+//!   `a` the gyro's scale (negative: it turns the wrong way; 57.3: deg/s read as rad/s);
+//! - the displacement between GNSS fixes five seconds or more apart with the GNSS distance over
+//!   the same time (0.017: latitude and longitude in radians).
+//!
+//! The fits are robust: a block whose speed ratio is far from the median (a GNSS velocity
+//! disturbed by multipath) is left out, and the yaw fits reweight large residuals (Huber), so
+//! that a few seconds of a jumping GNSS course do not bias them. Each quantity is judged once
+//! it is known well enough, with a margin of [`MARGIN_SIGMAS`] of its own uncertainty from each
+//! threshold, and then no more: a [`Finding`] per quantity at most. The thresholds come from the
+//! distributions measured over correct setups (the paper's scenarios, `SimConfig::random` and
+//! `random_wide` drives, the RAV4; `crates/wsnav-sim/examples/selfcheck.rs`), beyond their
+//! extremes: see each constant.
+//!
+//! Physically impossible values are [`Severity::Error`] (the run stops, naming the key and the
+//! value the data imply); implausible ones [`Severity::Warning`], and the session makes the
+//! filter follow the data. A warm start's calibration is compared with the same data
+//! ([`Finding::WarmStart`]); the session drops one that disagrees.
+//!
+//! What it cannot tell: the front wheels mapped as the rear ones (their difference gives the
+//! yaw rate as well, and their mean speed exceeds the rear axle's only in tight turns), and a
+//! check needs a turn for the yaw quantities: on a straight highway only the speed scale and the
+//! position scale are judged.
+
+use libm::{fabs, sqrt};
+
+use crate::calibration::Calibration;
+use crate::filter::wrap_angle;
+
+/// Blocks are taken at this speed or faster (m/s): slower, the GNSS course is noise.
+pub const MIN_SPEED_MPS: f64 = 3.0;
+/// A block spans at least this long (s).
+pub const BLOCK_S: f64 = 1.0;
+/// Driving (blocks) before anything is judged (s).
+pub const MIN_DRIVING_S: f64 = 30.0;
+/// A quantity is judged once it lies this many of its sigmas beyond a threshold (or inside the
+/// band, when it is fine).
+pub const MARGIN_SIGMAS: f64 = 4.0;
+/// Speed scales outside `[1/x, x]` are implausible (a warning; the filter takes the data's
+/// radius). Correct setups measured: 0.95-1.04 (nominal radius 0.31 m against 0.30-0.32 m
+/// tyres), 0.89 with a spare tyre 5 cm smaller (the mean of the two radii); the RAV4's CAN
+/// speeds 1.00.
+pub const SPEED_SCALE_WARN: f64 = 1.18;
+/// Speed scales outside `[1/x, x]` are impossible for the configured wheels (an error):
+/// 1.609 (mph read as km/h) and beyond, 3.6 (km/h read as m/s), 9.55 (rpm as rad/s).
+pub const SPEED_SCALE_ERROR: f64 = 1.5;
+/// Effective tracks more than this fraction from the configured one are implausible (a
+/// warning naming both; the filter takes the data's). Correct setups measured: within 4 %.
+pub const TRACK_WARN: f64 = 0.10;
+/// Effective tracks more than this fraction from the configured one are impossible (an error).
+pub const TRACK_ERROR: f64 = 0.25;
+/// A wheel yaw rate below this fraction of the GNSS course rate (or negative) is no rear
+/// axle's: the wheels are exchanged (negative) or one wheel twice (near zero).
+pub const MIN_WHEEL_YAW_RATIO: f64 = 0.3;
+/// Gyro scales more than this fraction from 1 are implausible (a warning; the filter takes the
+/// data's). Correct setups measured: within 3.5 % (cheap MEMS gyros of 3 %).
+pub const GYRO_SCALE_WARN: f64 = 0.10;
+/// Gyro scales outside `[1/x, x]` (or negative) are impossible (an error): deg/s read as rad/s
+/// is 57.3, rad/s as deg/s 0.017.
+pub const GYRO_SCALE_ERROR: f64 = 1.5;
+/// GNSS positions that move less than this fraction of the GNSS distance, or more than its
+/// inverse, are impossible (latitude and longitude in radians: 0.017). Correct setups: 0.9-1.05.
+pub const POSITION_SCALE_ERROR: f64 = 0.5;
+/// A warm start's radii whose mean differs from the data's by more than this fraction (and by
+/// [`MARGIN_SIGMAS`]) are another car's (tyres change by a few tenths of a per cent between
+/// drives).
+pub const WARM_SCALE_TOLERANCE: f64 = 0.01;
+/// A warm start's relative radius difference `(R_r - R_l) / R` that differs from the data's by
+/// more than this (and by [`MARGIN_SIGMAS`]) is another car's.
+pub const WARM_DIFFERENTIAL_TOLERANCE: f64 = 0.001;
+/// A warm start's gyro scale that differs from the data's by more than this fraction (and by
+/// [`MARGIN_SIGMAS`]) is another gyro's.
+pub const WARM_GYRO_TOLERANCE: f64 = 0.02;
+
+/// Blocks kept for the fits: two minutes of driving; beyond, a new block with more turn
+/// replaces the one with the least.
+const CAPACITY: usize = 128;
+/// Epochs further apart than this (ns) end a block.
+const MAX_EPOCH_GAP_NS: i64 = 1_500_000_000;
+/// Wheel angles older than this at a GNSS epoch (ns) are no measurement of it.
+const STALE_WHEELS_NS: i64 = 300_000_000;
+/// Fix pairs at least this far apart in time (ns) give a position-scale sample...
+const FIX_SPAN_NS: i64 = 5_000_000_000;
+/// ...when the GNSS distance between them is at least this (m).
+const FIX_MIN_DISTANCE_M: f64 = 15.0;
+/// Position-scale samples before it is judged.
+const FIX_SAMPLES: usize = 8;
+/// Blocks whose speed ratio is this many robust sigmas from the median are GNSS trouble.
+const SPEED_OUTLIER_SIGMAS: f64 = 6.0;
+/// Huber's constant (robust sigmas).
+const HUBER: f64 = 2.0;
+/// Rows kept between two evaluations.
+const EVALUATE_EVERY: u32 = 5;
+/// A course step faster than this (rad/s, plus 0.5 rad) is a GNSS glitch, not a turn.
+const MAX_YAW_RATE_RADPS: f64 = 1.5;
+/// Rows a fit needs.
+const MIN_FIT_ROWS: usize = 20;
+/// The course sums must spread this much (RMS about each stretch's mean, rad) before a yaw fit
+/// is taken: a turn.
+const MIN_TURN_SPREAD_RAD: f64 = 0.05;
+/// A stretch is fitted in pieces of at most this long (s), each with its own constant and its
+/// own rate of the radii's difference (or the gyro's bias).
+const PIECE_S: f64 = 20.0;
+/// Groups of the jackknife.
+const JACKKNIFE_GROUPS: usize = 8;
+/// Reweighting iterations.
+const IRLS_ITERATIONS: usize = 5;
+
+/// What a wheel sample carried, for naming the key a finding is about.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WheelKind {
+    /// Nothing yet.
+    #[default]
+    Unknown,
+    /// Cumulative angles (rad).
+    Angles,
+    /// Rates (rad/s).
+    Rates,
+    /// Speeds over ground (m/s), taken at the nominal radius.
+    Speeds,
+}
+
+/// How sure a finding is that the configuration is wrong.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Severity {
+    /// Implausible: the run goes on, the filter follows the data.
+    Warning,
+    /// Physically impossible: the run stops.
+    Error,
+}
+
+/// What the data say about one configured quantity. Ratios are data over configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Finding {
+    /// The GNSS distance over the wheel travel at the configured radius (the effective radius
+    /// over `vehicle.wheel_radius_m`; for wheel speeds in m/s, their scale error).
+    SpeedScale {
+        /// Implausible or impossible.
+        severity: Severity,
+        /// The scale.
+        scale: f64,
+        /// Its 1-sigma.
+        sigma: f64,
+        /// The configured radius (m).
+        wheel_radius_m: f64,
+        /// What the wheel samples were.
+        wheels: WheelKind,
+    },
+    /// The wheel yaw rate (configured radius and track) is `ratio` times the GNSS course rate:
+    /// negative, the rear wheels are exchanged; near zero, one wheel is read twice.
+    WheelYaw {
+        /// The ratio (at the data's radius: the effective track over the configured one).
+        ratio: f64,
+        /// Its 1-sigma.
+        sigma: f64,
+    },
+    /// The effective track the wheels imply is far from the configured one.
+    Track {
+        /// Implausible or impossible.
+        severity: Severity,
+        /// The configured track (m).
+        configured_m: f64,
+        /// The effective track the data imply (m).
+        data_m: f64,
+        /// Its 1-sigma (m).
+        sigma_m: f64,
+    },
+    /// The gyro's integral is `scale` times the GNSS course change (its scale `a`; negative:
+    /// it turns the other way).
+    GyroScale {
+        /// Implausible or impossible.
+        severity: Severity,
+        /// The scale.
+        scale: f64,
+        /// Its 1-sigma.
+        sigma: f64,
+    },
+    /// GNSS positions move `ratio` times the GNSS distance (0.017: latitude and longitude in
+    /// radians).
+    PositionScale {
+        /// The ratio (median over fix pairs).
+        ratio: f64,
+    },
+    /// The warm start's calibration disagrees with the data: another car's, or tyres changed.
+    WarmStart {
+        /// Which part.
+        part: WarmPart,
+        /// The calibration's value.
+        calibration: f64,
+        /// The data's.
+        data: f64,
+        /// The data's 1-sigma.
+        sigma: f64,
+    },
+}
+
+/// The part of a calibration that disagrees with the data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WarmPart {
+    /// The mean radius (m).
+    MeanRadius,
+    /// The relative radius difference `(R_r - R_l) / R`.
+    Differential,
+    /// The gyro scale.
+    GyroScale,
+}
+
+impl Finding {
+    /// Its severity (a disagreeing warm start is dropped: a warning).
+    pub fn severity(&self) -> Severity {
+        match self {
+            Self::SpeedScale { severity, .. }
+            | Self::Track { severity, .. }
+            | Self::GyroScale { severity, .. } => *severity,
+            Self::WheelYaw { .. } | Self::PositionScale { .. } => Severity::Error,
+            Self::WarmStart { .. } => Severity::Warning,
+        }
+    }
+}
+
+/// The findings of a check (at most one per quantity).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Findings {
+    len: usize,
+    items: [Option<Finding>; 8],
+}
+
+impl Findings {
+    /// One finding.
+    pub fn of(f: Finding) -> Self {
+        let mut all = Self::default();
+        all.push(f);
+        all
+    }
+
+    /// Add one (beyond eight, dropped).
+    pub fn push(&mut self, f: Finding) {
+        if let Some(slot) = self.items.get_mut(self.len) {
+            *slot = Some(f);
+            self.len += 1;
+        }
+    }
+
+    /// The findings, in the order they were made.
+    pub fn iter(&self) -> impl Iterator<Item = &Finding> {
+        self.items.iter().take(self.len).flatten()
+    }
+
+    /// No finding.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The first finding of [`Severity::Error`].
+    pub fn error(&self) -> Option<Finding> {
+        self.iter().find(|f| f.severity() == Severity::Error).copied()
+    }
+}
+
+/// The filter's cumulative rear wheel angles (at the nominal radius for wheel speeds) and raw
+/// gyro integral at a GNSS epoch.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WheelAngles {
+    /// The stamp of the wheel sample they come from (ns).
+    pub wheel_stamp_ns: i64,
+    /// Rear-left (rad).
+    pub left_rad: f64,
+    /// Rear-right (rad).
+    pub right_rad: f64,
+    /// The raw gyro integral (rad), while a gyro is being read.
+    pub gyro_rad: Option<f64>,
+}
+
+/// What the configuration claims.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Claims {
+    /// `vehicle.wheel_radius_m` (m).
+    pub wheel_radius_m: f64,
+    /// `vehicle.track_m` (m).
+    pub track_m: f64,
+    /// `vehicle.antenna_m` (m): the GNSS course is the antenna's, `yaw + atan2(r lx, v - r ly)`
+    /// (section 2.2), which the check takes off.
+    pub antenna_m: [f64; 2],
+    /// The warm start's calibration.
+    pub warm: Option<Calibration>,
+}
+
+/// One GNSS velocity epoch with the wheels at it.
+#[derive(Clone, Copy, Debug)]
+struct Epoch {
+    stamp_ns: i64,
+    speed_mps: f64,
+    course_rad: Option<f64>,
+    angles: WheelAngles,
+}
+
+/// The running sums of a stretch of driving since it began (a segment: driving at
+/// [`MIN_SPEED_MPS`] or faster with GNSS, without a gap), sampled at one epoch: wheel travel at
+/// the configured radius (m), GNSS distance (m), wheel yaw at the configured radius and track
+/// (rad), course change (rad; NaN without courses), raw gyro integral (rad; NaN without a
+/// gyro), time (s).
+///
+/// The fits regress these levels, not their increments: the course's noise (and the wheels'
+/// quantisation) is that of the two ends alone, however long the stretch, while the turn
+/// grows; increments over a second would carry the whole noise of two epochs each, and with
+/// little turning bias the slopes toward zero (errors in the regressor).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Row {
+    /// The stretch, and the piece of it (see [`levels_fit`]).
+    stretch: u32,
+    segment: u32,
+    wheel_m: f64,
+    gnss_m: f64,
+    wheel_yaw_rad: f64,
+    course_rad: f64,
+    gyro_rad: f64,
+    time_s: f64,
+}
+
+/// The stretch being driven: its last epoch, its sums, and when a row was last kept.
+#[derive(Clone, Copy, Debug)]
+struct Stretch {
+    last: Epoch,
+    sums: Row,
+    row_at_s: f64,
+    piece_at_s: f64,
+}
+
+/// A robust two-parameter fit `y = p0 x0 + p1 x1` and its covariance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Fit {
+    p: [f64; 2],
+    cov: [[f64; 2]; 2],
+}
+
+/// What is judged, once each.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[allow(clippy::struct_excessive_bools, reason = "one flag per quantity judged")]
+struct Judged {
+    speed: bool,
+    yaw: bool,
+    gyro: bool,
+    position: bool,
+    warm_scale: bool,
+    warm_differential: bool,
+    warm_gyro: bool,
+}
+
+/// The configuration check; see the module docs.
+#[derive(Clone, Debug)]
+pub struct ConfigCheck {
+    claims: Claims,
+    wheels: WheelKind,
+    stretch: Option<Stretch>,
+    segments: u32,
+    rows: [Row; CAPACITY],
+    len: usize,
+    /// Rows are kept this far apart (s): [`BLOCK_S`], doubled each time the store fills up.
+    spacing_s: f64,
+    kept: u32,
+    driving_s: f64,
+    /// The running GNSS distance (m) and the last velocity epoch's stamp and speed, for the
+    /// position scale.
+    gnss_distance_m: f64,
+    last_velocity: Option<(i64, f64)>,
+    /// The last fix kept: stamp, latitude, longitude (deg), GNSS distance then.
+    fix: Option<(i64, f64, f64, f64)>,
+    position_ratios: [f64; FIX_SAMPLES],
+    position_len: usize,
+    judged: Judged,
+    findings: Findings,
+    /// The latest estimates: speed scale, its sigma; the effective track ratio and the relative
+    /// radius difference; the gyro scale.
+    latest: Latest,
+}
+
+/// The check's latest estimates, for reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Latest {
+    /// Blocks of driving gathered.
+    pub blocks: usize,
+    /// GNSS distance over wheel travel at the configured radius, and its 1-sigma.
+    pub speed_scale: Option<(f64, f64)>,
+    /// The wheel yaw over the course change at the data's radius (the effective track over the
+    /// configured one), and its 1-sigma.
+    pub track_ratio: Option<(f64, f64)>,
+    /// The relative radius difference `(R_r - R_l) / R`, and its 1-sigma.
+    pub differential: Option<(f64, f64)>,
+    /// The gyro scale, and its 1-sigma.
+    pub gyro_scale: Option<(f64, f64)>,
+    /// The median GNSS displacement over GNSS distance.
+    pub position_scale: Option<f64>,
+}
+
+impl ConfigCheck {
+    /// A check of `claims`.
+    pub fn new(claims: Claims) -> Self {
+        Self {
+            claims,
+            wheels: WheelKind::Unknown,
+            stretch: None,
+            segments: 0,
+            rows: [Row::default(); CAPACITY],
+            len: 0,
+            spacing_s: BLOCK_S,
+            kept: 0,
+            driving_s: 0.0,
+            gnss_distance_m: 0.0,
+            last_velocity: None,
+            fix: None,
+            position_ratios: [0.0; FIX_SAMPLES],
+            position_len: 0,
+            judged: Judged::default(),
+            findings: Findings::default(),
+            latest: Latest::default(),
+        }
+    }
+
+    /// What was found so far.
+    pub fn findings(&self) -> &Findings {
+        &self.findings
+    }
+
+    /// The latest estimates.
+    pub fn latest(&self) -> &Latest {
+        &self.latest
+    }
+
+    /// The rows gathered, for studies: `[segment, wheel travel at the configured radius (m),
+    /// GNSS distance (m), wheel yaw at the configured radius and track (rad), course change
+    /// (rad, NaN without courses), raw gyro integral (rad, NaN without a gyro), time (s)]`,
+    /// each the sum since its segment (a stretch of driving) began.
+    pub fn blocks_gathered(&self) -> impl Iterator<Item = [f64; 7]> + '_ {
+        self.rows().iter().map(|b| {
+            [f64::from(b.segment), b.wheel_m, b.gnss_m, b.wheel_yaw_rad, b.course_rad, b.gyro_rad, b.time_s]
+        })
+    }
+
+    /// The kind of the wheel samples (for naming keys).
+    pub fn note_wheels(&mut self, kind: WheelKind) {
+        self.wheels = kind;
+    }
+
+    /// A GNSS fix (antenna position): for the position scale.
+    pub fn push_fix(&mut self, stamp_ns: i64, lat_deg: f64, lon_deg: f64) -> Option<Finding> {
+        if self.judged.position || !(lat_deg.is_finite() && lon_deg.is_finite()) {
+            return None;
+        }
+        let recent =
+            self.last_velocity.is_some_and(|(t, _)| stamp_ns.saturating_sub(t).abs() <= MAX_EPOCH_GAP_NS);
+        if !recent {
+            self.fix = None;
+            return None;
+        }
+        let Some((t, lat0, lon0, d0)) = self.fix else {
+            self.fix = Some((stamp_ns, lat_deg, lon_deg, self.gnss_distance_m));
+            return None;
+        };
+        if stamp_ns.saturating_sub(t) < FIX_SPAN_NS {
+            return None;
+        }
+        self.fix = Some((stamp_ns, lat_deg, lon_deg, self.gnss_distance_m));
+        let travelled_m = self.gnss_distance_m - d0;
+        if travelled_m < FIX_MIN_DISTANCE_M {
+            return None;
+        }
+        // A local flat approximation is ample for a ratio judged against 0.5.
+        const M_PER_DEG: f64 = 111_195.0;
+        let north_m = (lat_deg - lat0) * M_PER_DEG;
+        let east_m =
+            wrap_angle((lon_deg - lon0).to_radians()).to_degrees() * M_PER_DEG * libm::cos(lat0.to_radians());
+        let ratio = libm::hypot(east_m, north_m) / travelled_m;
+        if let Some(slot) = self.position_ratios.get_mut(self.position_len) {
+            *slot = ratio;
+            self.position_len += 1;
+        }
+        if self.position_len < FIX_SAMPLES {
+            return None;
+        }
+        self.judged.position = true;
+        let mut r = self.position_ratios;
+        let median = median(&mut r);
+        self.latest.position_scale = Some(median);
+        if median < POSITION_SCALE_ERROR || median > 1.0 / POSITION_SCALE_ERROR {
+            let f = Finding::PositionScale { ratio: median };
+            self.findings.push(f);
+            return Some(f);
+        }
+        None
+    }
+
+    /// A GNSS velocity (or speed) epoch, with the filter's wheel angles and yaw rate (rad/s)
+    /// at its stamp; the findings it completed.
+    pub fn push_velocity(
+        &mut self,
+        stamp_ns: i64,
+        speed_mps: f64,
+        course_rad: Option<f64>,
+        angles: Option<WheelAngles>,
+        yaw_rate_radps: f64,
+    ) -> Findings {
+        let mut out = Findings::default();
+        if !speed_mps.is_finite() {
+            return out;
+        }
+        if let Some((t, v)) = self.last_velocity
+            && stamp_ns > t
+            && stamp_ns.saturating_sub(t) <= MAX_EPOCH_GAP_NS
+        {
+            self.gnss_distance_m += 0.5 * (v + speed_mps) * (stamp_ns - t) as f64 * 1e-9;
+        }
+        self.last_velocity = Some((stamp_ns, speed_mps));
+        let valid = speed_mps >= MIN_SPEED_MPS
+            && angles.is_some_and(|a| {
+                stamp_ns.saturating_sub(a.wheel_stamp_ns) <= STALE_WHEELS_NS
+                    && a.left_rad.is_finite()
+                    && a.right_rad.is_finite()
+            });
+        let Some(angles) = angles.filter(|_| valid) else {
+            self.stretch = None;
+            return out;
+        };
+        // The rear axle's course: the antenna's less the lever arm's share (section 2.2).
+        let [lx, ly] = self.claims.antenna_m;
+        let r = if yaw_rate_radps.is_finite() { yaw_rate_radps } else { 0.0 };
+        let course_rad =
+            course_rad.filter(|c| c.is_finite()).map(|c| c - libm::atan2(r * lx, speed_mps - r * ly));
+        // And its speed: the antenna's is |(v - r ly, r lx)|.
+        let along = speed_mps * speed_mps - (r * lx) * (r * lx);
+        let speed_mps = if along > 0.0 { sqrt(along) + r * ly } else { speed_mps };
+        let epoch = Epoch { stamp_ns, speed_mps, course_rad, angles };
+        let Some(mut stretch) = self.stretch.filter(|s| {
+            stamp_ns > s.last.stamp_ns && stamp_ns.saturating_sub(s.last.stamp_ns) <= MAX_EPOCH_GAP_NS
+        }) else {
+            self.begin(epoch);
+            return out;
+        };
+        let last = stretch.last;
+        let dt_s = (stamp_ns - last.stamp_ns) as f64 * 1e-9;
+        let (a, b) = (last.angles, epoch.angles);
+        let (dl, dr) = (b.left_rad - a.left_rad, b.right_rad - a.right_rad);
+        let r = self.claims.wheel_radius_m;
+        let wheel_m = 0.5 * (dl + dr) * r;
+        let course = match (last.course_rad, epoch.course_rad) {
+            (Some(c0), Some(c1)) if stretch.sums.course_rad.is_finite() => wrap_angle(c1 - c0),
+            _ => f64::NAN,
+        };
+        // Reversing (signed wheels), or a course step no car turns (a GNSS glitch that would
+        // wrap): the stretch ends here.
+        if wheel_m < 0.0 || fabs(course) > MAX_YAW_RATE_RADPS * dt_s + 0.5 {
+            self.begin(epoch);
+            return out;
+        }
+        let gyro = match (a.gyro_rad, b.gyro_rad) {
+            (Some(g0), Some(g1)) => g1 - g0,
+            _ => f64::NAN,
+        };
+        let s = &mut stretch.sums;
+        s.wheel_m += wheel_m;
+        s.gnss_m += 0.5 * (last.speed_mps + speed_mps) * dt_s;
+        s.wheel_yaw_rad += (dr - dl) * r / self.claims.track_m;
+        s.course_rad += course;
+        s.gyro_rad += gyro;
+        s.time_s += dt_s;
+        self.driving_s += dt_s;
+        stretch.last = epoch;
+        let keep = s.time_s - stretch.row_at_s >= self.spacing_s;
+        if keep {
+            stretch.row_at_s = s.time_s;
+            if s.time_s - stretch.piece_at_s >= PIECE_S {
+                // A new piece of the stretch: its rows get their own constant and slope.
+                stretch.piece_at_s = s.time_s;
+                self.segments = self.segments.wrapping_add(1);
+                s.segment = self.segments;
+            }
+            self.keep(*s);
+        }
+        self.stretch = Some(stretch);
+        if keep {
+            self.kept += 1;
+            if self.kept.is_multiple_of(EVALUATE_EVERY) {
+                self.evaluate(&mut out);
+            }
+        }
+        out
+    }
+
+    /// A new stretch begins at `epoch`: its first row, all sums zero.
+    fn begin(&mut self, epoch: Epoch) {
+        self.segments = self.segments.wrapping_add(1);
+        let sums = Row {
+            stretch: self.segments,
+            segment: self.segments,
+            course_rad: if epoch.course_rad.is_some() { 0.0 } else { f64::NAN },
+            gyro_rad: if epoch.angles.gyro_rad.is_some() { 0.0 } else { f64::NAN },
+            ..Row::default()
+        };
+        self.stretch = Some(Stretch { last: epoch, sums, row_at_s: 0.0, piece_at_s: 0.0 });
+        self.keep(sums);
+    }
+
+    /// Keep a row; when the store is full, every second row goes and rows are kept half as
+    /// often from then on (the drive so far stays evenly covered).
+    fn keep(&mut self, row: Row) {
+        if self.len == CAPACITY {
+            for i in 0..CAPACITY / 2 {
+                self.rows[i] = self.rows[2 * i + 1];
+            }
+            self.len = CAPACITY / 2;
+            self.spacing_s *= 2.0;
+        }
+        self.rows[self.len] = row;
+        self.len += 1;
+    }
+
+    /// The rows kept so far.
+    fn rows(&self) -> &[Row] {
+        &self.rows[..self.len]
+    }
+
+    /// The speed scale over the increments between consecutive rows of a stretch: the ratio of
+    /// their sums, increments whose ratio is far from the median left out (GNSS velocity
+    /// trouble), and its sigma.
+    fn speed_scale(&self) -> Option<(f64, f64)> {
+        let mut ratios = [0.0; CAPACITY];
+        let mut pairs = [(0.0, 0.0); CAPACITY];
+        let mut n = 0;
+        for w in self.rows().windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let (dw, dg) = (b.wheel_m - a.wheel_m, b.gnss_m - a.gnss_m);
+            if a.stretch == b.stretch && dw > 0.0 {
+                ratios[n] = dg / dw;
+                pairs[n] = (dw, dg);
+                n += 1;
+            }
+        }
+        if n < 10 {
+            return None;
+        }
+        let mut sorted = ratios;
+        let med = median(&mut sorted[..n]);
+        let mut dev = [0.0; CAPACITY];
+        for (d, r) in dev.iter_mut().zip(&ratios[..n]) {
+            *d = fabs(r - med);
+        }
+        let spread = (median(&mut dev[..n]) * 1.4826).max(1e-4 * fabs(med));
+        let (mut sg, mut sw, mut count) = (0.0, 0.0, 0.0);
+        let inlier = |r: f64| fabs(r - med) <= SPEED_OUTLIER_SIGMAS * spread;
+        for (r, (dw, dg)) in ratios[..n].iter().zip(&pairs[..n]) {
+            if inlier(*r) {
+                sg += dg;
+                sw += dw;
+                count += 1.0;
+            }
+        }
+        if count < 5.0 || sw <= 0.0 {
+            return None;
+        }
+        let scale = sg / sw;
+        // The ratio of sums: var = sum e^2 / (sum w)^2 with e = g - s w.
+        let mut e2 = 0.0;
+        for (r, (dw, dg)) in ratios[..n].iter().zip(&pairs[..n]) {
+            if inlier(*r) {
+                e2 += (dg - scale * dw) * (dg - scale * dw);
+            }
+        }
+        let sigma = sqrt(e2 * count / (count - 1.0).max(1.0)) / sw;
+        Some((scale, sigma.max(1e-4 * scale)))
+    }
+
+    /// Judge what can be judged now.
+    fn evaluate(&mut self, out: &mut Findings) {
+        if self.driving_s < MIN_DRIVING_S {
+            return;
+        }
+        let Some((scale, scale_sigma)) = self.speed_scale() else { return };
+        self.latest.blocks = self.len;
+        self.latest.speed_scale = Some((scale, scale_sigma));
+        let mut found = |f: Finding, all: &mut Findings| {
+            all.push(f);
+            out.push(f);
+        };
+        if !self.judged.speed {
+            self.judged.speed = true;
+            let far = |limit: f64| scale > limit || scale < 1.0 / limit;
+            let severity = if far(SPEED_SCALE_ERROR) {
+                Some(Severity::Error)
+            } else if far(SPEED_SCALE_WARN) {
+                Some(Severity::Warning)
+            } else {
+                None
+            };
+            if let Some(severity) = severity {
+                let f = Finding::SpeedScale {
+                    severity,
+                    scale,
+                    sigma: scale_sigma,
+                    wheel_radius_m: self.claims.wheel_radius_m,
+                    wheels: self.wheels,
+                };
+                found(f, &mut self.findings);
+                if severity == Severity::Error {
+                    // The rest of the check is no longer about this configuration.
+                    self.judged = all_judged();
+                    return;
+                }
+            }
+        }
+        if let Some(c) = self.claims.warm
+            && !self.judged.warm_scale
+        {
+            let mean_m = 0.5 * (c.radius_right_m + c.radius_left_m);
+            let calibration = mean_m / self.claims.wheel_radius_m;
+            let tolerance = (WARM_SCALE_TOLERANCE * scale).max(MARGIN_SIGMAS * scale_sigma);
+            self.judged.warm_scale = true;
+            if fabs(calibration - scale) > tolerance {
+                let f = Finding::WarmStart {
+                    part: WarmPart::MeanRadius,
+                    calibration: mean_m,
+                    data: scale * self.claims.wheel_radius_m,
+                    sigma: scale_sigma * self.claims.wheel_radius_m,
+                };
+                found(f, &mut self.findings);
+                // Dropped: the rest of the calibration goes with it.
+                self.judged.warm_differential = true;
+                self.judged.warm_gyro = true;
+            }
+        }
+        // Wheel yaw = k course + beta travel (+ each stretch's own start).
+        let yaw = levels_fit(self.rows(), |b| {
+            b.course_rad.is_finite().then_some(([b.course_rad, b.wheel_m], b.wheel_yaw_rad))
+        });
+        if let Some(fit) = yaw {
+            let (k, k_sigma) = (fit.p[0] * scale, sqrt(fit.cov[0][0].max(0.0)) * scale);
+            let tw = self.claims.track_m;
+            let differential = (-fit.p[1] * tw, sqrt(fit.cov[1][1].max(0.0)) * tw);
+            self.latest.track_ratio = Some((k, k_sigma));
+            self.latest.differential = Some(differential);
+            if !self.judged.yaw {
+                self.judge_yaw(k, k_sigma, &mut found);
+            }
+            if let Some(c) = self.claims.warm
+                && !self.judged.warm_differential
+                && self.judged.yaw
+            {
+                let mean_m = 0.5 * (c.radius_right_m + c.radius_left_m);
+                let calibration = (c.radius_right_m - c.radius_left_m) / mean_m;
+                let tolerance = WARM_DIFFERENTIAL_TOLERANCE.max(MARGIN_SIGMAS * differential.1);
+                if fabs(calibration - differential.0) > tolerance {
+                    self.judged.warm_differential = true;
+                    self.judged.warm_gyro = true;
+                    found(
+                        Finding::WarmStart {
+                            part: WarmPart::Differential,
+                            calibration,
+                            data: differential.0,
+                            sigma: differential.1,
+                        },
+                        &mut self.findings,
+                    );
+                } else if differential.1 * MARGIN_SIGMAS < WARM_DIFFERENTIAL_TOLERANCE {
+                    self.judged.warm_differential = true;
+                }
+            }
+        }
+        // Gyro integral = a course + b time (+ each stretch's own start).
+        let gyro = levels_fit(self.rows(), |b| {
+            (b.course_rad.is_finite() && b.gyro_rad.is_finite())
+                .then_some(([b.course_rad, b.time_s], b.gyro_rad))
+        });
+        if let Some(fit) = gyro {
+            let (a, a_sigma) = (fit.p[0], sqrt(fit.cov[0][0].max(0.0)));
+            self.latest.gyro_scale = Some((a, a_sigma));
+            if !self.judged.gyro {
+                self.judge_gyro(a, a_sigma, &mut found);
+            }
+            if let Some(g) = self.claims.warm.and_then(|c| c.gyro)
+                && !self.judged.warm_gyro
+                && self.judged.gyro
+            {
+                let tolerance = (WARM_GYRO_TOLERANCE * fabs(a)).max(MARGIN_SIGMAS * a_sigma);
+                if fabs(g.scale - a) > tolerance {
+                    self.judged.warm_gyro = true;
+                    found(
+                        Finding::WarmStart {
+                            part: WarmPart::GyroScale,
+                            calibration: g.scale,
+                            data: a,
+                            sigma: a_sigma,
+                        },
+                        &mut self.findings,
+                    );
+                } else if a_sigma * MARGIN_SIGMAS < WARM_GYRO_TOLERANCE {
+                    self.judged.warm_gyro = true;
+                }
+            }
+        }
+    }
+
+    /// The wheels' yaw over the course's, `k` (at the data's radius) with its sigma.
+    fn judge_yaw(&mut self, k: f64, sigma: f64, found: &mut impl FnMut(Finding, &mut Findings)) {
+        let m = MARGIN_SIGMAS * sigma;
+        if k + m < MIN_WHEEL_YAW_RATIO {
+            self.judged.yaw = true;
+            found(Finding::WheelYaw { ratio: k, sigma }, &mut self.findings);
+            return;
+        }
+        if k - m < MIN_WHEEL_YAW_RATIO {
+            return; // not yet clear
+        }
+        // The configured track over the data's: 1/k.
+        let (lo, hi) = (1.0 / (k + m), 1.0 / (k - m));
+        let beyond = |limit: f64| lo > 1.0 + limit || hi < 1.0 - limit;
+        let inside = |limit: f64| lo >= 1.0 - limit && hi <= 1.0 + limit;
+        let severity = if beyond(TRACK_ERROR) {
+            Severity::Error
+        } else if beyond(TRACK_WARN) {
+            Severity::Warning
+        } else {
+            if inside(TRACK_WARN) {
+                self.judged.yaw = true;
+            }
+            return;
+        };
+        self.judged.yaw = true;
+        let tw = self.claims.track_m;
+        found(
+            Finding::Track { severity, configured_m: tw, data_m: k * tw, sigma_m: sigma * tw },
+            &mut self.findings,
+        );
+    }
+
+    /// The gyro's scale `a` with its sigma.
+    fn judge_gyro(&mut self, a: f64, sigma: f64, found: &mut impl FnMut(Finding, &mut Findings)) {
+        let m = MARGIN_SIGMAS * sigma;
+        let (lo, hi) = (a - m, a + m);
+        let severity = if hi < 1.0 / GYRO_SCALE_ERROR || lo > GYRO_SCALE_ERROR {
+            Severity::Error
+        } else if hi < 1.0 - GYRO_SCALE_WARN || lo > 1.0 + GYRO_SCALE_WARN {
+            Severity::Warning
+        } else {
+            if lo >= 1.0 - GYRO_SCALE_WARN && hi <= 1.0 + GYRO_SCALE_WARN {
+                self.judged.gyro = true;
+            }
+            return;
+        };
+        self.judged.gyro = true;
+        found(Finding::GyroScale { severity, scale: a, sigma }, &mut self.findings);
+    }
+}
+
+/// Everything judged.
+const fn all_judged() -> Judged {
+    Judged {
+        speed: true,
+        yaw: true,
+        gyro: true,
+        position: true,
+        warm_scale: true,
+        warm_differential: true,
+        warm_gyro: true,
+    }
+}
+
+/// The median of `v` (sorted in place; insertion sort: `v` is short).
+fn median(v: &mut [f64]) -> f64 {
+    for i in 1..v.len() {
+        let mut j = i;
+        while j > 0 && v[j - 1] > v[j] {
+            v.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// Rows of a levels fit: the regressors, the regressand and the piece.
+type Rows = [([f64; 2], f64, u32); CAPACITY];
+
+/// `y = p0 x0 + p1_piece x1 + c_piece` over the rows that `row` takes: each piece of a stretch
+/// (at most [`PIECE_S`] long) with its own constant (its sums start where it began) and its
+/// own slope in `x1` (the radii's difference drifts with the road's crown and the tyres'
+/// temperature, the gyro's bias walks), `p0` common. Fitted by [`irls`]; `p1` is the common
+/// slope given `p0`, for the radii's mean difference. The covariance of `p` comes from a
+/// jackknife over [`JACKKNIFE_GROUPS`] contiguous groups of rows (the residuals of levels are
+/// correlated along a stretch: the wheels' slip and bumps random-walk their yaw). `None` with
+/// too few rows, too little turn (the spread of `x0` beyond each piece's line in `x1`), or a
+/// singular fit.
+fn levels_fit(rows: &[Row], row: impl Fn(&Row) -> Option<([f64; 2], f64)>) -> Option<Fit> {
+    let mut taken: Rows = [([0.0; 2], 0.0, 0); CAPACITY];
+    let mut n = 0;
+    for r in rows {
+        if let Some((x, y)) = row(r) {
+            taken[n] = (x, y, r.segment);
+            n += 1;
+        }
+    }
+    if n < MIN_FIT_ROWS {
+        return None;
+    }
+    let all = [true; CAPACITY];
+    let (p, spread) = irls(&taken[..n], &all[..n])?;
+    if spread < MIN_TURN_SPREAD_RAD {
+        return None;
+    }
+    let mut estimates = [[0.0; 2]; JACKKNIFE_GROUPS];
+    for (g, e) in estimates.iter_mut().enumerate() {
+        let mut keep = [false; CAPACITY];
+        for (i, k) in keep[..n].iter_mut().enumerate() {
+            *k = i * JACKKNIFE_GROUPS / n != g;
+        }
+        *e = irls(&taken[..n], &keep[..n])?.0;
+    }
+    let k = JACKKNIFE_GROUPS as f64;
+    let mean =
+        [estimates.iter().map(|e| e[0]).sum::<f64>() / k, estimates.iter().map(|e| e[1]).sum::<f64>() / k];
+    let mut cov = [[0.0; 2]; 2];
+    for e in &estimates {
+        for i in 0..2 {
+            for j in 0..2 {
+                cov[i][j] += (k - 1.0) / k * (e[i] - mean[i]) * (e[j] - mean[j]);
+            }
+        }
+    }
+    Some(Fit { p, cov })
+}
+
+/// Per piece (rows of a piece are contiguous), the weighted least-squares line of `value(row)`
+/// in `x1`: each row's residual from its piece's line into `out`.
+fn detrend(rows: &[([f64; 2], f64, u32)], weights: &[f64], value: impl Fn(usize) -> f64, out: &mut [f64]) {
+    let n = rows.len();
+    let mut i = 0;
+    while i < n {
+        let piece = rows[i].2;
+        let mut j = i;
+        let (mut sw, mut sx, mut sv) = (0.0, 0.0, 0.0);
+        while j < n && rows[j].2 == piece {
+            let w = weights[j];
+            sw += w;
+            sx += w * rows[j].0[1];
+            sv += w * value(j);
+            j += 1;
+        }
+        let (mx, mv) = if sw > 0.0 { (sx / sw, sv / sw) } else { (0.0, 0.0) };
+        let (mut sxx, mut sxv) = (0.0, 0.0);
+        for k in i..j {
+            let dx = rows[k].0[1] - mx;
+            sxx += weights[k] * dx * dx;
+            sxv += weights[k] * dx * (value(k) - mv);
+        }
+        let slope = if sxx > 1e-12 * (1.0 + mx * mx) * sw.max(1e-300) { sxv / sxx } else { 0.0 };
+        for k in i..j {
+            out[k] = if sw > 0.0 { value(k) - mv - slope * (rows[k].0[1] - mx) } else { 0.0 };
+        }
+        i = j;
+    }
+}
+
+/// The fit of [`levels_fit`] over the rows that `keep` says, iteratively reweighted with Huber
+/// weights at [`HUBER`] robust sigmas (the residuals' MAD): `p`, and the RMS spread of `x0`
+/// about each piece's line in `x1` (how much the pieces turned beyond a constant curvature).
+fn irls(rows: &[([f64; 2], f64, u32)], keep: &[bool]) -> Option<([f64; 2], f64)> {
+    let n = rows.len();
+    let mut weights = [0.0; CAPACITY];
+    for (w, k) in weights.iter_mut().zip(keep) {
+        *w = if *k { 1.0 } else { 0.0 };
+    }
+    let (mut x0, mut y) = ([0.0; CAPACITY], [0.0; CAPACITY]);
+    let mut k = 0.0;
+    let mut spread = 0.0;
+    for _ in 0..IRLS_ITERATIONS {
+        detrend(rows, &weights[..n], |i| rows[i].0[0], &mut x0[..n]);
+        detrend(rows, &weights[..n], |i| rows[i].1, &mut y[..n]);
+        let (mut sxx, mut sxy, mut sw) = (0.0, 0.0, 0.0);
+        for i in 0..n {
+            sxx += weights[i] * x0[i] * x0[i];
+            sxy += weights[i] * x0[i] * y[i];
+            sw += weights[i];
+        }
+        if !(sxx > 0.0 && sw > 0.0) {
+            return None;
+        }
+        k = sxy / sxx;
+        spread = sqrt(sxx / sw);
+        let mut res = [0.0; CAPACITY];
+        let mut m = 0;
+        for i in 0..n {
+            if weights[i] > 0.0 {
+                res[m] = fabs(y[i] - k * x0[i]);
+                m += 1;
+            }
+        }
+        let sigma = (median(&mut res[..m]) * 1.4826).max(1e-12);
+        for i in 0..n {
+            if keep[i] {
+                let e = fabs(y[i] - k * x0[i]);
+                weights[i] = if e <= HUBER * sigma { 1.0 } else { HUBER * sigma / e };
+            }
+        }
+    }
+    // The common slope in x1 given k: y - k x0 against x1, each piece with its own constant.
+    let mut z = [0.0; CAPACITY];
+    for i in 0..n {
+        z[i] = rows[i].1 - k * rows[i].0[0];
+    }
+    let mut i = 0;
+    let (mut sxx, mut sxz) = (0.0, 0.0);
+    while i < n {
+        let piece = rows[i].2;
+        let mut j = i;
+        let (mut sw, mut sx, mut sz) = (0.0, 0.0, 0.0);
+        while j < n && rows[j].2 == piece {
+            sw += weights[j];
+            sx += weights[j] * rows[j].0[1];
+            sz += weights[j] * z[j];
+            j += 1;
+        }
+        if sw > 0.0 {
+            for q in i..j {
+                let dx = rows[q].0[1] - sx / sw;
+                sxx += weights[q] * dx * dx;
+                sxz += weights[q] * dx * (z[q] - sz / sw);
+            }
+        }
+        i = j;
+    }
+    let slope = if sxx > 0.0 { sxz / sxx } else { f64::NAN };
+    Some(([k, slope], spread))
+}
