@@ -273,8 +273,8 @@ impl Findings {
     }
 }
 
-/// The filter's cumulative rear wheel angles (at the nominal radius for wheel speeds) and raw
-/// gyro integral at a GNSS epoch.
+/// The filter's cumulative rear wheel angles (at the nominal radius for wheel speeds) at a GNSS
+/// epoch.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WheelAngles {
     /// The stamp of the wheel sample they come from (ns).
@@ -283,9 +283,19 @@ pub struct WheelAngles {
     pub left_rad: f64,
     /// Rear-right (rad).
     pub right_rad: f64,
-    /// The raw gyro integral (rad), while a gyro is being read.
-    pub gyro_rad: Option<f64>,
 }
+
+/// The raw gyro's integral, kept by the check itself: every sample counts, also those a filter
+/// refuses (a gyro in deg/s reads beyond the filters' 20 rad/s in turns).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct GyroIntegral {
+    /// The last sample's stamp (ns) and rate (rad/s), held until the next.
+    last: Option<(i64, f64)>,
+    angle_rad: f64,
+}
+
+/// A gyro silent for longer than this (ns) is not being read.
+const GYRO_STALE_NS: i64 = 500_000_000;
 
 /// What the configuration claims.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -308,6 +318,7 @@ struct Epoch {
     speed_mps: f64,
     course_rad: Option<f64>,
     angles: WheelAngles,
+    gyro_rad: Option<f64>,
 }
 
 /// The running sums of a stretch of driving since it began (a segment: driving at
@@ -367,6 +378,7 @@ struct Judged {
 pub struct ConfigCheck {
     claims: Claims,
     wheels: WheelKind,
+    gyro: GyroIntegral,
     stretch: Option<Stretch>,
     segments: u32,
     rows: [Row; CAPACITY],
@@ -414,6 +426,7 @@ impl ConfigCheck {
         Self {
             claims,
             wheels: WheelKind::Unknown,
+            gyro: GyroIntegral::default(),
             stretch: None,
             segments: 0,
             rows: [Row::default(); CAPACITY],
@@ -455,6 +468,31 @@ impl ConfigCheck {
     /// The kind of the wheel samples (for naming keys).
     pub fn note_wheels(&mut self, kind: WheelKind) {
         self.wheels = kind;
+    }
+
+    /// A raw gyro sample (rad/s, counter-clockwise positive): integrated, the rate held until
+    /// the next sample. Non-finite samples are ignored; a clock that jumps back restarts it.
+    pub fn push_gyro(&mut self, stamp_ns: i64, yaw_rate_radps: f64) {
+        if !yaw_rate_radps.is_finite() {
+            return;
+        }
+        let g = &mut self.gyro;
+        if let Some((t, r)) = g.last
+            && stamp_ns > t
+            && stamp_ns - t <= GYRO_STALE_NS
+        {
+            g.angle_rad += r * (stamp_ns - t) as f64 * 1e-9;
+        }
+        if g.last.is_none_or(|(t, _)| stamp_ns >= t || t - stamp_ns > GYRO_STALE_NS) {
+            g.last = Some((stamp_ns, yaw_rate_radps));
+        }
+    }
+
+    /// The gyro integral at `stamp_ns`, while the gyro is being read.
+    fn gyro_at(&self, stamp_ns: i64) -> Option<f64> {
+        let (t, r) = self.gyro.last?;
+        let ahead = stamp_ns.saturating_sub(t);
+        (ahead.abs() <= GYRO_STALE_NS).then(|| self.gyro.angle_rad + r * ahead as f64 * 1e-9)
     }
 
     /// A GNSS fix (antenna position): for the position scale.
@@ -544,7 +582,7 @@ impl ConfigCheck {
         // And its speed: the antenna's is |(v - r ly, r lx)|.
         let along = speed_mps * speed_mps - (r * lx) * (r * lx);
         let speed_mps = if along > 0.0 { sqrt(along) + r * ly } else { speed_mps };
-        let epoch = Epoch { stamp_ns, speed_mps, course_rad, angles };
+        let epoch = Epoch { stamp_ns, speed_mps, course_rad, angles, gyro_rad: self.gyro_at(stamp_ns) };
         let Some(mut stretch) = self.stretch.filter(|s| {
             stamp_ns > s.last.stamp_ns && stamp_ns.saturating_sub(s.last.stamp_ns) <= MAX_EPOCH_GAP_NS
         }) else {
@@ -567,7 +605,7 @@ impl ConfigCheck {
             self.begin(epoch);
             return out;
         }
-        let gyro = match (a.gyro_rad, b.gyro_rad) {
+        let gyro = match (last.gyro_rad, epoch.gyro_rad) {
             (Some(g0), Some(g1)) => g1 - g0,
             _ => f64::NAN,
         };
@@ -608,7 +646,7 @@ impl ConfigCheck {
             stretch: self.segments,
             segment: self.segments,
             course_rad: if epoch.course_rad.is_some() { 0.0 } else { f64::NAN },
-            gyro_rad: if epoch.angles.gyro_rad.is_some() { 0.0 } else { f64::NAN },
+            gyro_rad: if epoch.gyro_rad.is_some() { 0.0 } else { f64::NAN },
             ..Row::default()
         };
         self.stretch = Some(Stretch { last: epoch, sums, row_at_s: 0.0, piece_at_s: 0.0 });

@@ -338,6 +338,10 @@ impl Session {
                 self.summary.fixes.withheld += 1;
             }
         } else {
+            if let Measurement::Gyro { yaw_rate_radps } = m.value {
+                // Every gyro sample, also one the filter refuses (see `check`).
+                self.check.push_gyro(m.stamp_ns, yaw_rate_radps);
+            }
             let pushed = self.filter.push(m);
             #[cfg(feature = "alloc")]
             if let Some(s) = self.smoother.as_mut() {
@@ -449,7 +453,20 @@ impl Session {
                 Finding::GyroScale { severity: Severity::Warning, scale, .. } => {
                     self.filter.follow_gyro_scale(scale)
                 }
-                Finding::WarmStart { .. } => self.filter.drop_calibration(),
+                Finding::WarmStart { .. } => {
+                    let dropped = self.filter.drop_calibration();
+                    // The radii from the first stretch of driving, which the check has already.
+                    let latest = *self.check.latest();
+                    let radius = self.filter.config().vehicle.wheel_radius_m;
+                    match (dropped, latest.speed_scale, latest.differential) {
+                        (Ok(()), Some((scale, _)), Some((difference, _))) => self.filter.restart_radii(
+                            scale * radius,
+                            difference,
+                            self.filter.config().tuning.initial_radius_sigma_m,
+                        ),
+                        (r, ..) => r,
+                    }
+                }
                 _ => Ok(()),
             };
         }

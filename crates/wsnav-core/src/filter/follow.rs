@@ -14,18 +14,12 @@ const DROPPED_POSE_M2: f64 = 100.0;
 const DROPPED_YAW_RAD2: f64 = 0.1;
 
 impl<const N: usize, M: Model> Filter<N, M> {
-    /// The cumulative rear wheel angles (rad; wheel speeds at the nominal radius) and, while a
-    /// gyro is read, the raw gyro integral (rad), extrapolated from the last wheel sample to
-    /// `stamp_ns`: what the configuration check compares with GNSS.
+    /// The cumulative rear wheel angles (rad; wheel speeds at the nominal radius), extrapolated
+    /// from the last wheel sample to `stamp_ns`: what the configuration check compares with GNSS.
     pub fn wheel_angles_at(&self, stamp_ns: i64) -> Option<WheelAngles> {
         let w = self.wheels?;
         let a = self.angles_at(stamp_ns)?;
-        Some(WheelAngles {
-            wheel_stamp_ns: w.stamp_ns,
-            left_rad: a.left_rad,
-            right_rad: a.right_rad,
-            gyro_rad: self.gyro_recent(stamp_ns).then_some(a.gyro_rad),
-        })
+        Some(WheelAngles { wheel_stamp_ns: w.stamp_ns, left_rad: a.left_rad, right_rad: a.right_rad })
     }
 
     /// Take the mean rear radius (m) the data imply, keeping the radii's difference, at the
@@ -48,6 +42,28 @@ impl<const N: usize, M: Model> Filter<N, M> {
             ekf.reset_block(&[i], cold)?;
         }
         self.stats.followed_data += 1;
+        Ok(())
+    }
+
+    /// Start the radii again from the data's mean radius (m) and relative difference
+    /// `(R_r - R_l) / R`, at `sigma_m` per radius, uncorrelated (after a dropped calibration:
+    /// the configuration check has both from the first stretch of driving).
+    pub fn restart_radii(&mut self, mean_m: f64, difference: f64, sigma_m: f64) -> Result<()> {
+        if !(mean_m.is_finite() && mean_m > 0.0 && difference.is_finite() && sigma_m.is_finite()) {
+            return Ok(());
+        }
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        let mut x = *ekf.state();
+        if M::Radii::INDIVIDUAL {
+            x[RADII] = mean_m * (1.0 + 0.5 * difference);
+            x[RADII + 1] = mean_m * (1.0 - 0.5 * difference);
+        } else {
+            x[RADII] = mean_m;
+        }
+        ekf.set_state(&x)?;
+        for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
+            ekf.reset_block(&[i], sq(sigma_m))?;
+        }
         Ok(())
     }
 

@@ -198,6 +198,11 @@ impl AnyFilter {
         each!(self, f => f.follow_gyro_scale(scale))
     }
 
+    /// See [`Filter::restart_radii`](crate::filter::Filter::restart_radii).
+    pub fn restart_radii(&mut self, mean_m: f64, difference: f64, sigma_m: f64) -> Result<()> {
+        each!(self, f => f.restart_radii(mean_m, difference, sigma_m))
+    }
+
     /// See [`Filter::drop_calibration`](crate::filter::Filter::drop_calibration).
     pub fn drop_calibration(&mut self) -> Result<()> {
         each!(self, f => f.drop_calibration())

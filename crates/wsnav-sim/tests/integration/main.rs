@@ -8,6 +8,7 @@ mod hostile;
 mod paper_bits;
 mod routes;
 mod scenarios;
+mod selfcheck;
 mod sensors;
 mod smoother;
 mod tyre;
