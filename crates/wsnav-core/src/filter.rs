@@ -52,6 +52,7 @@ pub mod linear;
 pub mod model;
 mod noise;
 pub mod observation;
+mod step;
 pub(crate) mod transition;
 mod warm;
 mod wheel_noise;
@@ -208,6 +209,8 @@ pub struct Filter<const N: usize, M: Model> {
     /// The calibration to start from, instead of the nominal values.
     warm: Option<Calibration>,
     watch: warm::Watch,
+    /// The first stretch after a standstill, watched for a radius step (a tyre changed).
+    step_watch: step::StepWatch,
     stats: Stats,
     model: M,
 }
@@ -257,6 +260,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             latency_applied_s: 0.0,
             warm: None,
             watch: warm::Watch::default(),
+            step_watch: step::StepWatch::default(),
             stats: Stats::default(),
             model: M::default(),
         })
@@ -545,6 +549,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
         // whatever the gyro's residual bias says.
         if d_left != 0.0 || d_right != 0.0 {
+            let stood_ns = stamp_ns.saturating_sub(self.last_motion_ns);
+            if stood_ns >= step::STEP_STOP_NS {
+                self.step_watch.set_off(stood_ns);
+            }
             self.last_motion_ns = stamp_ns;
         }
         let standing = stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;

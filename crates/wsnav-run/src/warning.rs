@@ -32,6 +32,8 @@ pub enum Counter {
     GyroFaults,
     /// The wheel clock jumped back.
     ClockResets,
+    /// The radii stepped across a standstill (a tyre changed) and were learnt again.
+    RadiusSteps,
 }
 
 /// One warning of a run. Inputs and filters are named in the variants, so that the text says
@@ -291,6 +293,11 @@ impl fmt::Display for Warning {
                         "{name}: the gyro disagreed with the wheels and was declared faulty {count} times; the wheels \
                          took over"
                     ),
+                    Counter::RadiusSteps => write!(
+                        f,
+                        "{name}: the radii stepped across a standstill {count} times (the GNSS contradicted them for 15 s \
+                         and more after the car stood: a tyre changed?); they were learnt again from the GNSS"
+                    ),
                     Counter::ClockResets => {
                         write!(
                             f,
@@ -474,6 +481,7 @@ impl RunReport {
             (Counter::CalibrationReopened, st.calibration_reopened),
             (Counter::GyroFaults, st.gyro_faults),
             (Counter::ClockResets, st.clock_resets),
+            (Counter::RadiusSteps, st.radius_steps),
         ] {
             if count > 0 {
                 w.push(Warning::Count { filter: kind, counter, count });

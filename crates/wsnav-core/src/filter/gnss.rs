@@ -315,6 +315,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let reacquire =
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
         let u = observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Course, &mut self.stats)?;
+        if innovation[0].abs() <= REVERSED_COURSE_RAD {
+            // (A course pointing the other way is a change of direction, not a radius.)
+            self.watch_step(Kind::Course, u.nis, stamp_ns)?;
+        }
         self.heading_noise.observe(u.nis);
         self.stats.heading_noise_scale = self.heading_noise.scale();
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })

@@ -164,6 +164,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Record an update's NIS while a warm start's calibration is unconfirmed; reopen all of it
     /// when a block's mean NIS is too large.
     pub(super) fn watch(&mut self, kind: Kind, nis: f64) -> Result<()> {
+        if let Some(t) = self.time_ns() {
+            self.watch_step(kind, nis, t)?;
+        }
         let slot = match kind {
             Kind::Speed => 0,
             Kind::YawWindow | Kind::WheelHeading => 1,

@@ -333,3 +333,75 @@ fn the_real_rav4_segment_raises_no_alert() {
         assert!(alerts(&events).is_empty(), "{}: {events:?}", kind.name());
     }
 }
+
+/// Issue 20: a tyre changed at a stop for one 2 % larger (+6.3 mm on the right): beyond the
+/// filter's gate on the GNSS speed, so its radius stayed 6 mm off for as long as one drove. The
+/// innovations after the standstill reopen the radii: the radius is back within half a
+/// millimetre within a minute of driving, the monitor says `tyre_changed` for the right wheel,
+/// and a later outage ends as close as the same drive's without the change.
+#[test]
+fn a_tyre_two_per_cent_larger_after_a_stop_is_taken_within_a_minute() {
+    let make = |step_m: f64| {
+        let mut sim = SimConfig::new(Scenario::StopAndGo, 3);
+        sim.duration_s = 1100.0;
+        if step_m > 0.0 {
+            sim.tyres.change = Some(TyreChange { wheel: RearWheel::Right, at_s: 750.0, step_m });
+        }
+        simulate(sim).unwrap()
+    };
+    let (changed, unchanged) = (make(0.02 * 0.3162), make(0.0));
+    let config = filter_config_for(&changed.config, Tuning::default());
+    for kind in [FilterKind::Fused, FilterKind::Wheelspeed, FilterKind::Gyro] {
+        let outage = wsnav_sim::study::outage_for(&changed, 900.0, -5.0).unwrap();
+        let options = SessionOptions { outage: Some(outage), ..options() };
+        let mut results = Vec::new();
+        for drive in [&changed, &unchanged] {
+            let mut session = Session::new(kind, config, options).unwrap();
+            session.enable_tyre_monitor(TyreConfig::default());
+            let (mut events, mut driven_s, mut off_after_minute) = (Vec::new(), 0.0, f64::NAN);
+            let mut truth = drive.truth.iter().peekable();
+            let mut last_ns = 0;
+            for m in &drive.measurements {
+                let step = session.push(m);
+                events.extend(step.tyre_events.iter().copied());
+                while let Some(t) = truth.next_if(|t| t.stamp_ns <= m.stamp_ns) {
+                    session.push_truth(&wsnav_sim::study::truth_of(t));
+                    let t_s = seconds(drive, t.stamp_ns);
+                    if t_s > 755.0 && t.speed_mps > 1.0 {
+                        driven_s += (t.stamp_ns - last_ns) as f64 * 1e-9;
+                    }
+                    last_ns = t.stamp_ns;
+                    if driven_s >= 60.0 && off_after_minute.is_nan() {
+                        let c = session.summary().calibration.unwrap();
+                        off_after_minute = c.radius_right_m - t.radius_right_m;
+                        println!(
+                            "{}: after a minute of driving ({t_s:.0} s) the right radius is {:+.3} mm off",
+                            kind.name(),
+                            off_after_minute * 1e3
+                        );
+                    }
+                }
+            }
+            let m = session.summary().metrics.unwrap();
+            results.push((m, events, off_after_minute, session.summary().stats.radius_steps));
+        }
+        let ((with, events, off, steps), (without, quiet, _, steps_without)) = (&results[0], &results[1]);
+        println!(
+            "{}: outage {:.2} m ({:.3} %) with the change, {:.2} m without; {steps} radius steps; {:?}",
+            kind.name(),
+            with.position_error_m,
+            with.position_error_pct,
+            without.position_error_m,
+            alerts(events)
+        );
+        assert_eq!((*steps, *steps_without), (1, 0), "{}", kind.name());
+        assert!(off.abs() < 0.5e-3, "{}: {off}", kind.name());
+        let alerts_of = alerts;
+        let alerts = alerts_of(events);
+        assert_eq!(alerts.len(), 1, "{}: {alerts:?}", kind.name());
+        assert_eq!((alerts[0].kind, alerts[0].wheel), (TyreEventKind::TyreChanged, Some(Wheel::RearRight)));
+        assert!((alerts[0].size_m - 0.02 * 0.3162).abs() < 0.5e-3, "{}", alerts[0].size_m);
+        assert!(alerts_of(quiet).is_empty(), "{}: {quiet:?}", kind.name());
+        assert!(with.position_error_m < 1.5 * without.position_error_m + 2.0, "{}", kind.name());
+    }
+}

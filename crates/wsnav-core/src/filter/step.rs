@@ -1,0 +1,118 @@
+//! A radius step across a standstill (a tyre changed, a wheel swapped): after the car stood for
+//! [`STEP_STOP_NS`] or longer, the innovations of its next [`STEP_WATCH_WINDOWS`] GNSS speed
+//! windows (two minutes of driving) are watched, and a lasting inconsistency reopens the radii to the cold-start uncertainty, so that
+//! the filter takes the new radius within a minute instead of never.
+//!
+//! Why: a calibrated filter's radii are sure to a few hundredths of a millimetre, so a tyre 2 %
+//! larger (6 mm) puts every GNSS speed window and course (or the gyro's yaw window) beyond the
+//! gate: gated, they teach the filter nothing, and the radius stays 6 mm off for as long as one
+//! drives. Per kind (the speed windows: the mean radius; the heading updates: the radii's
+//! difference), blocks of at least [`STEP_BLOCK_UPDATES`] updates spanning [`STEP_BLOCK_S`]
+//! keep their mean NIS (gated ones included): a consistent filter's is about 1; above
+//! [`STEP_MEAN_NIS`] ([`super::warm::WATCH_MEAN_NIS`]) in [`STEP_BLOCKS`] blocks in a row
+//! (15 s or more: a GNSS multipath episode lasts seconds) the radii have stepped. Consistent
+//! blocks of both kinds end the watch early.
+
+use super::model::{Model, RADII, Radii as _};
+use super::observation::Kind;
+use super::transition::flush;
+use super::{Filter, sq};
+use crate::error::Result;
+
+/// A standstill at least this long (ns) may have been a tyre change.
+pub(super) const STEP_STOP_NS: i64 = 2_000_000_000;
+/// Speed windows after it that are watched (one a second of driving with GNSS: two minutes).
+const STEP_WATCH_WINDOWS: u32 = 120;
+/// Updates per block, at least...
+const STEP_BLOCK_UPDATES: u32 = 8;
+/// ...over at least this long (s).
+const STEP_BLOCK_S: f64 = 5.0;
+/// A block whose mean NIS exceeds this is inconsistent.
+const STEP_MEAN_NIS: f64 = super::warm::WATCH_MEAN_NIS;
+/// Inconsistent blocks in a row of one kind that make a step.
+const STEP_BLOCKS: u32 = 3;
+/// Consistent blocks of each kind that end the watch.
+const STEP_CONFIRMING: u32 = 2;
+
+/// One kind's block.
+#[derive(Clone, Copy, Debug, Default)]
+struct Block {
+    sum: f64,
+    updates: u32,
+    since_ns: Option<i64>,
+    bad_in_row: u32,
+    good: u32,
+}
+
+/// The watch of the first stretch after a standstill; see the module docs.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct StepWatch {
+    /// Armed: the car set off after a long standstill; the speed windows since.
+    armed: Option<u32>,
+    /// Speed windows; heading updates (course, yaw window, wheel heading).
+    blocks: [Block; 2],
+}
+
+impl StepWatch {
+    /// The car sets off at `stamp_ns` after standing `stood_ns`.
+    /// (A watch under way goes on: in stop-and-go traffic the stretches between stops are
+    /// shorter than the evidence a step needs.)
+    pub(super) fn set_off(&mut self, stood_ns: i64) {
+        if stood_ns >= STEP_STOP_NS {
+            match self.armed.as_mut() {
+                Some(windows) => *windows = 0,
+                None => *self = Self { armed: Some(0), ..Self::default() },
+            }
+        }
+    }
+}
+
+impl<const N: usize, M: Model> Filter<N, M> {
+    /// Record an update's NIS while the first stretch after a standstill is watched; reopen
+    /// the radii when one kind has been inconsistent for [`STEP_BLOCKS`] blocks in a row.
+    pub(super) fn watch_step(&mut self, kind: Kind, nis: f64, stamp_ns: i64) -> Result<()> {
+        let slot = match kind {
+            Kind::Speed => 0,
+            Kind::Course | Kind::YawWindow | Kind::WheelHeading => 1,
+            Kind::Position => return Ok(()),
+        };
+        let w = &mut self.step_watch;
+        let Some(windows) = w.armed.as_mut() else { return Ok(()) };
+        if slot == 0 {
+            *windows += 1;
+            if *windows > STEP_WATCH_WINDOWS {
+                w.armed = None;
+                return Ok(());
+            }
+        }
+        let b = &mut w.blocks[slot];
+        b.sum += if nis.is_finite() { nis } else { 0.0 };
+        b.updates += 1;
+        let since = *b.since_ns.get_or_insert(stamp_ns);
+        if b.updates < STEP_BLOCK_UPDATES || super::ns_to_s(stamp_ns.saturating_sub(since)) < STEP_BLOCK_S {
+            return Ok(());
+        }
+        let mean = b.sum / f64::from(b.updates);
+        (b.sum, b.updates, b.since_ns) = (0.0, 0, None);
+        if mean <= STEP_MEAN_NIS {
+            b.bad_in_row = 0;
+            b.good += 1;
+            if w.blocks.iter().all(|b| b.good >= STEP_CONFIRMING) {
+                w.armed = None;
+            }
+            return Ok(());
+        }
+        b.bad_in_row += 1;
+        if b.bad_in_row < STEP_BLOCKS {
+            return Ok(());
+        }
+        *w = StepWatch::default();
+        let cold = sq(self.config.tuning.initial_radius_sigma_m);
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
+            ekf.reset_block(&[i], cold)?;
+        }
+        self.stats.radius_steps += 1;
+        Ok(())
+    }
+}
