@@ -4,13 +4,14 @@
 from __future__ import annotations
 
 import os
+import warnings
 from typing import TYPE_CHECKING, Any, Dict, List, Literal, Mapping, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
 
 from . import _wsnav
-from ._wsnav import ConfigError, InputError, McapError
+from ._wsnav import ConfigError, InputError, McapError, WsnavWarning
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -456,13 +457,15 @@ def simulate(
     seed = int(seed)
     if seed < 0:
         raise InputError(f"seed must be non-negative, not {seed}")
-    return Drive(
-        _wsnav._simulate(
-            scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz,
-            _wheel_numbers(puncture, 3, "puncture"), _wheel_numbers(tyre_change, 2, "tyre_change"),
-            radius_left_m, radius_right_m, gyro_scale, gyro_bias_radps, start_s, vehicle_id,
-        )
+    arrays = _wsnav._simulate(
+        scenario, seed, duration_s, wheel_rate_hz, ticks_per_rev, gnss_rate_hz,
+        _wheel_numbers(puncture, 3, "puncture"), _wheel_numbers(tyre_change, 2, "tyre_change"),
+        radius_left_m, radius_right_m, gyro_scale, gyro_bias_radps, start_s, vehicle_id,
     )
+    # An event asked for outside the drive (a puncture after its end): said, as the CLI does.
+    for w in arrays.pop("warnings", None) or []:
+        warnings.warn(f"simulate {scenario}: {w}", WsnavWarning, stacklevel=2)
+    return Drive(arrays)
 
 
 def read_mcap(path: PathLike, config: ConfigLike = None, *, strict: bool = True, prefetch: bool = True) -> Drive:

@@ -100,6 +100,7 @@ class Result:
     loop_s: float
     forward: Optional["Result"]
     events: List[Dict[str, Any]]
+    tyre_monitor: Optional[Dict[str, Any]]
 
     _COLUMNS = (
         "stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps",
@@ -127,7 +128,11 @@ class Result:
         # The configuration the run used (run() sets it: drive.config with run's config over it).
         self.config = dict(out.get("config") or {})
         self.events = list(out.get("events") or [])
-        self.tyre_monitor = bool(out.get("tyre_monitor", False))
+        #: With ``tyre_events=True``: the tyre monitor at the end of the drive,
+        #: ``{"state": "learning", "since_ns": None}`` while it still learns its baseline (3-6
+        #: minutes of driving with GNSS; nothing can be reported before) or ``{"state":
+        #: "watching", "since_ns": stamp}`` once it watches; ``None`` without the monitor.
+        self.tyre_monitor: Optional[Dict[str, Any]] = out.get("tyre_monitor")
         forward = out.get("forward")
         if forward is not None:
             self.forward = Result({**out, **forward, "forward": None})

@@ -211,6 +211,7 @@ pub fn _simulate<'py>(
         vehicle_id: vehicle_id.clone(),
     };
     let config = options.config().map_err(BindingError::from)?;
+    let warnings = wsnav_run::simulate::SimOptions::warnings(&config);
     let (streams, drive) = py.detach(move || -> Result<_> {
         let drive = sim::simulate(config).map_err(|e| BindingError::new(Kind::Input, e.to_string()))?;
         let mut streams = OwnedStreams::default();
@@ -221,6 +222,7 @@ pub fn _simulate<'py>(
     })?;
     let out = PyDict::new(py);
     streams_into_dict(streams, &out)?;
+    out.set_item("warnings", warnings)?;
     let t = &drive.truth;
     out.set_item("truth_stamp_ns", PyArray1::from_iter(py, t.iter().map(|s| s.stamp_ns)))?;
     let columns: [Column; 11] = [

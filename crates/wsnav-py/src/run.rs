@@ -187,7 +187,7 @@ fn filter_dict<'py>(
     summary: &Summary,
     stats: Bound<'py, PyDict>,
     columns: FilterColumns,
-    tyre_monitor: bool,
+    tyre_monitor: Option<Option<i64>>,
     smoothing_failed: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let kind = columns.kind;
@@ -207,7 +207,16 @@ fn filter_dict<'py>(
         events.append(event_dict(py, kind.name(), e)?)?;
     }
     d.set_item("events", events)?;
-    d.set_item("tyre_monitor", tyre_monitor)?;
+    // None without the monitor; else learning (since None) or watching since a stamp.
+    match tyre_monitor {
+        Some(since) => {
+            let m = PyDict::new(py);
+            m.set_item("state", if since.is_some() { "watching" } else { "learning" })?;
+            m.set_item("since_ns", since)?;
+            d.set_item("tyre_monitor", m)?;
+        }
+        None => d.set_item("tyre_monitor", py.None())?,
+    }
     d.set_item("filter", kind.name())?;
     d.set_item("metrics", metrics_dict(py, summary.metrics)?)?;
     d.set_item("stats", stats)?;
@@ -246,7 +255,8 @@ pub(crate) fn report_dict<'py>(
             },
         };
         let failed = f.smoothing.as_ref().and_then(|s| s.failure.as_ref()).map(ToString::to_string);
-        filters.append(filter_dict(py, &f.summary, stats_of(py, f)?, c, report.tyre_events, failed)?)?;
+        let monitor = if report.tyre_events { Some(f.tyre_monitor.flatten()) } else { None };
+        filters.append(filter_dict(py, &f.summary, stats_of(py, f)?, c, monitor, failed)?)?;
     }
     d.set_item("filters", filters)?;
     let warnings: Vec<String> = report.warnings().iter().map(ToString::to_string).collect();
@@ -486,7 +496,7 @@ pub fn _study_reference<'py>(
         Ok((r.summary, c, elapsed_s))
     })?;
     let stats = summary_stats(py, &summary)?;
-    let d = filter_dict(py, &summary, stats, columns, false, None)?;
+    let d = filter_dict(py, &summary, stats, columns, None, None)?;
     d.set_item("loop_s", elapsed_s)?;
     Ok(d)
 }

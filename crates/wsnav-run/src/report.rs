@@ -113,6 +113,9 @@ pub struct FilterReport {
     /// When the configuration check found the configuration impossible (its stamp, ns): the
     /// filter stopped there ([`crate::RunError::Misconfigured`]).
     pub misconfigured_at_ns: Option<i64>,
+    /// With tyre events: the monitor at the end of the run, `Some(since_ns)` once it watches
+    /// (its baseline learnt), `None` while it still learns.
+    pub tyre_monitor: Option<Option<i64>>,
 }
 
 impl FilterReport {
@@ -130,6 +133,7 @@ impl FilterReport {
             output_origin: None,
             series: collect.then(Series::default),
             misconfigured_at_ns: None,
+            tyre_monitor: None,
         }
     }
 

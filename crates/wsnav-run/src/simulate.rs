@@ -141,6 +141,35 @@ impl SimOptions {
     }
 }
 
+impl SimOptions {
+    /// What the drive of `config` will not have although it was asked for: a puncture or a tyre
+    /// change after its end (the CLI's `simulate` and Python's `wsnav.simulate` warn).
+    pub fn warnings(config: &SimConfig) -> Vec<String> {
+        let end = config.duration_s;
+        let mut out = Vec::new();
+        if let Some(p) = config.tyres.puncture
+            && p.start_s >= end
+        {
+            out.push(format!(
+                "the puncture starts at {:.0} s, after the drive ends ({end:.0} s): the drive has none; give a longer \
+                 duration (--duration, duration_s) of at least {:.0} s",
+                p.start_s,
+                p.start_s + p.duration_s + 120.0
+            ));
+        }
+        if let Some(c) = config.tyres.change
+            && c.at_s >= end
+        {
+            out.push(format!(
+                "the tyre change is at the first standstill from {:.0} s on, after the drive ends ({end:.0} s): the \
+                 drive has none; give a longer duration (--duration, duration_s)",
+                c.at_s
+            ));
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,6 +17,9 @@ pub const LOUD_OFFSET_S: f64 = 0.5;
 /// log are named: the run covers less than it was asked to.
 pub const UNCOVERED_S: f64 = 5.0;
 
+/// Fixes (used or gated) before "most were gated" is said.
+pub const MIN_FIXES_JUDGED: u64 = 20;
+
 /// A filter's counter that says the run is not what it seems.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Counter {
@@ -198,6 +201,22 @@ pub enum Warning {
         /// The finding in words.
         text: String,
     },
+    /// Most GNSS fixes were gated: the filter's model and the GNSS disagree.
+    MostFixesGated {
+        /// The filter.
+        filter: FilterKind,
+        /// Gated fixes.
+        gated: u64,
+        /// Fixes used or gated.
+        seen: u64,
+    },
+    /// Tyre events were asked for, and the monitor never left its learning phase.
+    TyreMonitorLearning {
+        /// The filter.
+        filter: FilterKind,
+        /// Seconds of log it ran over.
+        duration_s: f64,
+    },
     /// The truth file has no row inside the log (or none inside the outage).
     TruthUnused {
         /// Rows read.
@@ -332,6 +351,18 @@ impl fmt::Display for Warning {
                 write!(f, "{}: no estimates for the last {gap_s:.1} s of the log: {why}", filter.name())
             }
             Self::Check { filter, text } => write!(f, "{}: {text}", filter.name()),
+            Self::MostFixesGated { filter, gated, seen } => write!(
+                f,
+                "{}: {gated} of {seen} GNSS fixes were gated: the filter's model and the GNSS disagree (a wrong time \
+                 offset, lever arm, wheel mapping or unit?), so the estimates do not follow the GNSS",
+                filter.name()
+            ),
+            Self::TyreMonitorLearning { filter, duration_s } => write!(
+                f,
+                "{}: the tyre monitor was still learning its baseline at the end of the drive ({duration_s:.0} s; it \
+                 watches after 3-6 minutes of driving with GNSS): no tyre event could be raised on this drive",
+                filter.name()
+            ),
             Self::TruthUnused { rows, what } => {
                 write!(f, "truth: {rows} rows read, {what}: nothing scored against it")
             }
@@ -486,6 +517,17 @@ impl RunReport {
             if count > 0 {
                 w.push(Warning::Count { filter: kind, counter, count });
             }
+        }
+        let x = &f.summary.fixes;
+        let seen = x.used + x.gated;
+        if seen >= MIN_FIXES_JUDGED && 2 * x.gated > seen {
+            w.push(Warning::MostFixesGated { filter: kind, gated: x.gated, seen });
+        }
+        if self.tyre_events && f.tyre_monitor == Some(None) && f.first_output.is_some() {
+            w.push(Warning::TyreMonitorLearning {
+                filter: kind,
+                duration_s: self.duration_s().unwrap_or(0.0),
+            });
         }
         self.coverage_warnings(w, f, t0);
     }

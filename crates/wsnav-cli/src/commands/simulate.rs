@@ -92,6 +92,9 @@ pub fn run(ctx: Context, args: &Args) -> anyhow::Result<()> {
         vehicle_id: args.vehicle_id.clone(),
     };
     let config = options.config()?;
+    for w in SimOptions::warnings(&config) {
+        eprintln!("warning: simulate {}: {w}", args.scenario);
+    }
     let frame = EnuFrame::new(config.origin);
     let expected =
         (config.duration_s * (config.wheel_rate_hz + config.gyro_rate_hz + 2.0 * config.gnss_rate_hz)) as u64;

@@ -51,6 +51,8 @@ pub struct TyreMonitor {
     /// alarms dropped silently (their evidence moved no wheel, or did not earn the threshold).
     filter_alarms: u32,
     cancelled: u32,
+    /// Filter time (ns) at which it began watching (its baseline learnt).
+    watching_since_ns: Option<i64>,
 }
 
 impl TyreMonitor {
@@ -84,6 +86,7 @@ impl TyreMonitor {
             rebaselined: 0,
             filter_alarms: 0,
             cancelled: 0,
+            watching_since_ns: None,
         }
     }
 
@@ -132,6 +135,12 @@ impl TyreMonitor {
     /// Watching (the baseline is learnt).
     pub fn watching(&self) -> bool {
         self.phase == Phase::Watching
+    }
+
+    /// Since when it watches (filter time, ns); `None` while it still learns its baseline
+    /// (3-6 minutes of driving with GNSS: nothing can be reported before).
+    pub fn watching_since_ns(&self) -> Option<i64> {
+        self.watching_since_ns.filter(|_| self.watching())
     }
 
     fn level_cd(&self) -> V2 {
@@ -280,6 +289,7 @@ impl TyreMonitor {
                     let b = self.baseline;
                     self.level_m = [b[0] + 0.5 * b[1], b[0] - 0.5 * b[1]];
                     self.phase = Phase::Watching;
+                    self.watching_since_ns = Some(s.stamp_ns);
                 }
             }
             Phase::Watching => {

@@ -237,6 +237,8 @@ impl FilterThread {
             self.smoothed(&mut tail);
         }
         self.report.summary = self.session.summary();
+        self.report.tyre_monitor =
+            self.session.tyre_monitor().map(wsnav_core::tyre::TyreMonitor::watching_since_ns);
         (Ok(self.report), tail)
     }
 
