@@ -79,6 +79,17 @@ pub enum CanError {
         /// What is wrong.
         what: String,
     },
+    /// A CAN FD frame (`ID##...` in candump) with the identifier of a mapped classic-CAN
+    /// message (8 data bytes or fewer in the DBC): another message on another bus sharing the
+    /// identifier, not decoded as this one.
+    FdFrame {
+        /// The message name.
+        message: String,
+        /// The frame's identifier.
+        id: u32,
+        /// Data bytes in the frame.
+        len: usize,
+    },
     /// A `can_msgs/msg/Frame` whose `dlc` exceeds its 8 data bytes, or an error/remote frame
     /// with a mapped identifier.
     BadFrame {
@@ -95,6 +106,7 @@ impl CanError {
         match self {
             Self::ShortFrame { .. } => "CAN frame shorter than its DBC length",
             Self::BadLine { .. } => "broken candump line",
+            Self::FdFrame { .. } => "CAN FD frame on a classic-CAN message",
             Self::BadFrame { .. } => "bad CAN frame",
         }
     }
@@ -109,6 +121,12 @@ impl fmt::Display for CanError {
                 format_id(*id)
             ),
             Self::BadLine { line, what } => write!(f, "line {line}: {what}"),
+            Self::FdFrame { message, id, len } => write!(
+                f,
+                "CAN frame {} is a CAN FD frame ({len} data bytes) but {message} is a classic-CAN message in the DBC: \
+                 not decoded as it (another bus's frame with the same identifier?)",
+                format_id(*id)
+            ),
             Self::BadFrame { id, what } => write!(f, "CAN frame {}: {what}", format_id(*id)),
         }
     }
@@ -351,6 +369,16 @@ impl CanDecoder {
     /// True when frames with identifier `id` feed a measurement.
     pub fn wants(&self, id: u32) -> bool {
         id == self.left.id || id == self.right.id || self.yaw.as_ref().is_some_and(|(m, _)| m.id == id)
+    }
+
+    /// The mapped message of identifier `id` when the DBC makes it classic CAN (8 data bytes or
+    /// fewer): a CAN FD frame with that identifier is not it.
+    pub fn classic_message(&self, id: u32) -> Option<&str> {
+        [&self.left, &self.right]
+            .into_iter()
+            .chain(self.yaw.as_ref().map(|(m, _)| m))
+            .find(|m| m.id == id && m.dbc_len <= 8)
+            .map(|m| m.message.as_str())
     }
 
     /// True when the yaw rate is mapped.

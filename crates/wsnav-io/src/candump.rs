@@ -4,7 +4,9 @@
 //! seconds in parentheses, taken exactly to the nanosecond; often time since boot).
 //!
 //! Identifiers of 3 hex digits are standard (11-bit), of 8 digits extended (29-bit); `ID#R` is a
-//! remote frame (no data, ignored), `ID##F<data>` a CAN FD frame (flags nibble, then data). A
+//! remote frame (no data, ignored), `ID##F<data>` a CAN FD frame (flags nibble, then data): one
+//! with the identifier of a mapped classic-CAN message (8 bytes or fewer in the DBC) is another
+//! bus's message, counted and skipped ([`CanError::FdFrame`]), not decoded as it. A
 //! line that is none of these is counted and skipped ([`CanError::BadLine`]), and so is a mapped
 //! frame shorter than its DBC length ([`CanError::ShortFrame`]); the reading goes on. Blank
 //! lines are ignored.
@@ -36,6 +38,8 @@ pub struct CandumpFrame<'a> {
     pub id: u32,
     /// A remote (RTR) frame: no data.
     pub remote: bool,
+    /// A CAN FD frame (`ID##F<data>`).
+    pub fd: bool,
     /// The data bytes (up to 8, or 64 for CAN FD).
     pub data: Vec<u8>,
 }
@@ -101,6 +105,7 @@ pub fn parse_line(line: &str) -> Result<Option<CandumpFrame<'_>>, String> {
         _ => None,
     }
     .ok_or_else(|| format!("identifier '{id_text}' is not 3 (standard) or 8 (extended) hex digits"))?;
+    let fd_frame = rest.starts_with('#');
     let (remote, data) = if let Some(fd) = rest.strip_prefix('#') {
         // CAN FD: one hex digit of flags, then the data.
         let mut chars = fd.chars();
@@ -115,7 +120,7 @@ pub fn parse_line(line: &str) -> Result<Option<CandumpFrame<'_>>, String> {
         let data = hex_bytes(rest).filter(|d| d.len() <= 8);
         (false, data.ok_or_else(|| format!("data '{rest}' is not up to 8 hex bytes"))?)
     };
-    Ok(Some(CandumpFrame { stamp_ns, interface, id, remote, data }))
+    Ok(Some(CandumpFrame { stamp_ns, interface, id, remote, fd: fd_frame, data }))
 }
 
 /// Read a candump log through `decoder`: the mapped frames of interface `bus` (or, when `None`,
@@ -144,6 +149,10 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
     let mut interfaces: BTreeMap<String, u64> = BTreeMap::new();
     let mut line = String::new();
     let mut line_no = 0u64;
+    // The clock in file order: a stamp more than this before the previous one is a reset.
+    const RESET_NS: i64 = 1_000_000_000;
+    let mut previous_ns: Option<i64> = None;
+    let mut clock_jumps = Vec::new();
     loop {
         line.clear();
         let n = reader.read_line(&mut line).map_err(|source| Error::Io {
@@ -170,6 +179,16 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
             }
         };
         frames += 1;
+        if let Some(p) = previous_ns
+            && frame.stamp_ns < p.saturating_sub(RESET_NS)
+        {
+            clock_jumps.push(crate::event::ClockJump {
+                topic: name.to_string(),
+                line: line_no,
+                back_ns: p.saturating_sub(frame.stamp_ns),
+            });
+        }
+        previous_ns = Some(frame.stamp_ns);
         *interfaces.entry(frame.interface.to_owned()).or_default() += 1;
         if !decoder.wants(frame.id) || bus.is_some_and(|b| b != frame.interface) {
             continue;
@@ -185,6 +204,14 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
             reason: DecodeError::Can(reason),
         };
         if frame.remote {
+            continue;
+        }
+        if frame.fd
+            && let Some(message) = entry.0.classic_message(frame.id)
+        {
+            let reason =
+                CanError::FdFrame { message: message.to_owned(), id: frame.id, len: frame.data.len() };
+            entry.2.push(skip(reason));
             continue;
         }
         match entry.0.decode(frame.id, &frame.data) {
@@ -249,7 +276,9 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
     };
     let mut channels = vec![spec(Sensor::Wheels, wheels_message)];
     channels.extend(yaw_message.map(|m| spec(Sensor::Imu, m)));
-    Ok(Recording::new(path, file_size, "candump", items, skipped, &channels))
+    let mut recording = Recording::new(path, file_size, "candump", items, skipped, &channels);
+    recording.clock_jumps = clock_jumps;
+    Ok(recording)
 }
 
 #[cfg(test)]

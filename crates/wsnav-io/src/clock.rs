@@ -54,6 +54,13 @@ const COARSE_BUDGET: f64 = 1e7;
 const FINE_EPOCHS: usize = 6000;
 /// Peaks within this of the best correlation are ties.
 const TIE: f64 = 0.01;
+/// On two clocks, a fit whose residual exceeds this (m/s) plus [`POOR_FIT_NOISES`] times the
+/// GNSS speed's own noise is refused: the lever arm in turns and wheel slip leave a tenth or two
+/// of a m/s, a wrong offset metres per second (the RAV4 pair: 0.066 m/s aligned, 1.9 m/s at an
+/// offset 34 s wrong).
+const POOR_FIT_MPS: f64 = 0.3;
+/// See [`POOR_FIT_MPS`].
+const POOR_FIT_NOISES: f64 = 5.0;
 
 /// The wheel distance is kept every this (ns) at least.
 const DISTANCE_STEP_NS: i64 = 20_000_000;
@@ -273,6 +280,18 @@ pub enum ClockError {
         /// Their correlation.
         correlation: f64,
     },
+    /// The best offset leaves the speeds far apart (two clocks): the true one is not among those
+    /// searched (the logs overlap by less than needed) or the logs are of different drives.
+    PoorFit {
+        /// RMS of GNSS speed minus scaled wheel speed at the best offset (m/s).
+        residual_mps: f64,
+        /// The GNSS speed's own noise (m/s), from its second differences.
+        noise_mps: f64,
+        /// The best offset (s).
+        offset_s: f64,
+        /// The overlap at it (s).
+        overlap_s: f64,
+    },
     /// No offset makes the speeds agree.
     NoMatch {
         /// The best correlation found.
@@ -295,6 +314,12 @@ impl fmt::Display for ClockError {
                 f,
                 "wheel and GNSS speed line up equally well at offsets {:.3} s and {:.3} s (correlation {correlation:.3}): the drive repeats its speed profile",
                 offsets_s[0], offsets_s[1]
+            ),
+            Self::PoorFit { residual_mps, noise_mps, offset_s, overlap_s } => write!(
+                f,
+                "wheel and GNSS speed do not line up: the best offset ({offset_s:.3} s, {overlap_s:.0} s of overlap) \
+                 leaves them {residual_mps:.2} m/s apart (RMS; the GNSS speed's noise is {noise_mps:.2} m/s): the logs \
+                 overlap by less than the 20 s needed, or are not of the same drive"
             ),
             Self::NoMatch { correlation } => write!(
                 f,
@@ -437,12 +462,25 @@ fn gnss_speeds(g: &Rel) -> Vec<(f64, f64)> {
     g.t.iter().copied().zip(g.v.iter().copied()).collect()
 }
 
+/// The white noise of GNSS speeds (m/s): the RMS of their second differences over sqrt(6)
+/// (a smooth speed's second difference is its acceleration's change, small at 1-20 Hz).
+fn speed_noise(speeds: &[(f64, f64)]) -> f64 {
+    let d2: Vec<f64> = speeds.windows(3).map(|w| w[2].1 - 2.0 * w[1].1 + w[0].1).collect();
+    if d2.is_empty() {
+        return 0.0;
+    }
+    let mut sorted: Vec<f64> = d2.iter().map(|d| d.abs()).collect();
+    sorted.sort_by(f64::total_cmp);
+    // Robust: the median absolute second difference (1.4826 MAD), over sqrt(6).
+    1.4826 * sorted[sorted.len() / 2] / 6f64.sqrt()
+}
+
 /// The GNSS accelerations over the window, at the epochs that have one: (epoch s, m/s^2).
-fn gnss_accel(g: &Rel, half: f64) -> Vec<(f64, f64)> {
+fn gnss_accel(g: &Rel, half: f64, max_gap: f64) -> Vec<(f64, f64)> {
     let (mut h1, mut h2) = (0, 0);
     let mut out = Vec::with_capacity(g.t.len());
     for &u in &g.t {
-        if let (Some(a), Some(b)) = (g.at(u - half, &mut h1, 0.6), g.at(u + half, &mut h2, 0.6)) {
+        if let (Some(a), Some(b)) = (g.at(u - half, &mut h1, max_gap), g.at(u + half, &mut h2, max_gap)) {
             out.push((u, (b - a) / (2.0 * half)));
         }
     }
@@ -630,8 +668,13 @@ pub fn estimate_offset(
     // The wheel speed on a 10 ms grid (it is a 0.1 s window already): the fine search looks it
     // up at every GNSS epoch for every lag.
     let wu = Uniform::new(&w, 0.01, 0.3);
-    let min_overlap =
-        options.min_overlap_s.min(0.9 * (wb - wa)).min(0.9 * (gb - ga)).max(options.min_overlap_s.min(10.0));
+    // On one clock a short log is aligned on what it has (the search is +-60 s); two unrelated
+    // clocks need the whole overlap: over less, wrong offsets fit about as well.
+    let min_overlap = if options.max_abs_offset_s.is_some() {
+        options.min_overlap_s.min(0.9 * (wb - wa)).min(0.9 * (gb - ga)).max(options.min_overlap_s.min(10.0))
+    } else {
+        options.min_overlap_s
+    };
     if (wb - wa) < min_overlap.max(10.0) || (gb - ga) < min_overlap.max(10.0) {
         return Err(ClockError::TooShort {
             what: format!(
@@ -654,8 +697,16 @@ pub fn estimate_offset(
             what: format!("the series overlap by less than {min_overlap:.0} s at every offset searched"),
         });
     }
-    let half = options.window_s / 2.0;
-    let x = gnss_accel(&g, half);
+    // GNSS at 1-2 Hz: samples a second apart are neighbours, and the accelerations are taken
+    // over two of them (coarser: the jackknife's sigma says how much).
+    let spacing = {
+        let mut d: Vec<f64> = g.t.windows(2).map(|p| p[1] - p[0]).collect();
+        d.sort_by(f64::total_cmp);
+        d.get(d.len() / 2).copied().unwrap_or(0.1)
+    };
+    let gnss_gap = 0.6_f64.max(1.5 * spacing);
+    let half = (options.window_s / 2.0).max(spacing);
+    let x = gnss_accel(&g, half, gnss_gap);
     let duration = gb - ga;
     let accel_std = {
         let n = x.len() as f64;
@@ -676,7 +727,7 @@ pub fn estimate_offset(
     let start = wa.min(ga - hi);
     let cells = (((wb.max(gb - lo)) - start) / h).ceil() as usize + 1;
     let aw = grid_accel(&w, start, h, cells, m, 0.3_f64.max(h));
-    let ag = grid_accel(&g, start, h, cells, m, 0.6_f64.max(h));
+    let ag = grid_accel(&g, start, h, cells, m, gnss_gap.max(h));
     let min_pairs = (min_overlap / h) as usize / 2;
     let mut best: Option<(f64, f64)> = None;
     let mut scores: Vec<(f64, f64)> = Vec::new();
@@ -756,6 +807,18 @@ pub fn estimate_offset(
     let sigma_s = ((k - 1.0) / k * estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>()).sqrt();
     let offset_ns = (g.t0_ns - w.t0_ns).saturating_add((o_rel * 1e9).round() as i64);
     let overlap_s = (wb + o_rel).min(gb) - (wa + o_rel).max(ga);
+    // Two clocks: the speeds must then agree to their noise. An offset that only lines up part
+    // of the speed profile (the true one leaves less overlap than needed, and is not searched)
+    // fits with a residual of metres per second.
+    let noise = speed_noise(&all);
+    if options.max_abs_offset_s.is_none() && cost.sqrt() > POOR_FIT_MPS + POOR_FIT_NOISES * noise {
+        return Err(ClockError::PoorFit {
+            residual_mps: cost.sqrt(),
+            noise_mps: noise,
+            offset_s: (offset_ns as f64) * 1e-9,
+            overlap_s,
+        });
+    }
     Ok(OffsetEstimate {
         offset_ns,
         sigma_s,

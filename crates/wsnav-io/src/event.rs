@@ -219,10 +219,38 @@ pub struct RebuiltStamps {
     pub longest_frozen_ns: i64,
 }
 
+/// A log's own clock jumping back (a device rebooted mid-log: its boot clock started again).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ClockJump {
+    /// The file (or topic).
+    pub topic: String,
+    /// The line (1-based) or message index where the clock went back.
+    pub line: u64,
+    /// How far it went back (ns).
+    pub back_ns: i64,
+}
+
+/// Dates of a text log corrected: a GPS receiver's week counter that rolled over (1024 weeks
+/// early).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DateCorrection {
+    /// The file.
+    pub topic: String,
+    /// The first date as written (days since 1970-01-01).
+    pub written_days: i64,
+    /// As corrected.
+    pub corrected_days: i64,
+}
+
 /// See [`Source::diagnostics`].
 #[derive(Clone, Debug, Default, PartialEq)]
 #[non_exhaustive]
 pub struct Diagnostics {
+    /// Where a text log's own clock jumped back (read in file order): the stamps after it are
+    /// on another clock than those before.
+    pub clock_jumps: Vec<ClockJump>,
+    /// Dates corrected for a GPS week rollover.
+    pub date_corrections: Vec<DateCorrection>,
     /// Channels refused as a sensor (a schema whose field layout is not the one decoded).
     pub refused_channels: Vec<RefusedChannel>,
     /// Channels whose frozen stamps were rebuilt from log times.

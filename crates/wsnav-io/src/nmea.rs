@@ -78,6 +78,26 @@ pub fn days_from_civil(year: i64, month: u32, day: u32) -> i64 {
     era * 146_097 + doe - 719_468
 }
 
+/// The civil date `YYYY-MM-DD` of a day count since 1970-01-01 (H. Hinnant's algorithm).
+pub fn civil_date(days: i64) -> String {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+/// GPS receivers whose week counter rolled over (10 bits: 1024 weeks) give dates 1024 weeks
+/// early; dates before this day (2010-01-01) are taken as such and moved 1024 weeks on.
+pub const ROLLOVER_BEFORE_DAYS: i64 = 14_610;
+/// 1024 weeks in days.
+pub const ROLLOVER_DAYS: i64 = 7168;
+
 /// `hhmmss.sss` as ns since midnight.
 fn time_of_day_ns(text: &str) -> Option<i64> {
     let (hms, frac) = text.split_once('.').unwrap_or((text, ""));
@@ -130,8 +150,9 @@ fn number(text: &str) -> Option<f64> {
 #[derive(Clone, Debug, Default)]
 struct Epoch {
     tod_ns: i64,
-    /// Days since 1970-01-01 from this epoch's `RMC`.
+    /// Days since 1970-01-01 from this epoch's `RMC`, and its line.
     date_days: Option<i64>,
+    date_line: u64,
     /// Position (lat, lon, height), from `GGA`, and its line.
     gga: Option<(Geodetic, u64)>,
     /// Position from a valid `RMC` (no height), and its line.
@@ -149,6 +170,8 @@ struct Epoch {
 }
 
 struct Reader {
+    /// Dates corrected for a GPS week rollover: (written, corrected) of the first.
+    rollover: Option<(i64, i64)>,
     name: Arc<str>,
     epochs: Vec<Epoch>,
     skipped: Vec<Skipped>,
@@ -300,6 +323,7 @@ impl Reader {
                 let e = self.epoch_at(tod);
                 if date_days.is_some() {
                     e.date_days = date_days;
+                    e.date_line = line;
                 }
                 if field(2) != "A" || field(12).starts_with('N') {
                     return self.skip(
@@ -391,7 +415,14 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
     let name: Arc<str> = Arc::from(
         path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
     );
-    let mut r = Reader { name, epochs: Vec::new(), skipped: Vec::new(), sentences: 0, used: [false; 4] };
+    let mut r = Reader {
+        rollover: None,
+        name,
+        epochs: Vec::new(),
+        skipped: Vec::new(),
+        sentences: 0,
+        used: [false; 4],
+    };
     let mut reader = std::io::BufReader::new(file);
     let mut buf = Vec::new();
     let mut line = 0u64;
@@ -423,6 +454,7 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
         });
     }
     let items = epochs_to_items(&mut r, *options);
+    let rollover = r.rollover;
     let mut channels = Vec::new();
     let fix_topic = if r.used[0] { "GGA" } else { "RMC" };
     channels.push(ChannelSpec {
@@ -444,7 +476,68 @@ pub fn read(path: &Path, options: &NmeaOptions) -> Result<Recording> {
     });
     let mut skipped = r.skipped;
     skipped.sort_by_key(|s| s.index);
-    Ok(Recording::new(path, file_size, "nmea0183", items, skipped, &channels))
+    let mut recording = Recording::new(path, file_size, "nmea0183", items, skipped, &channels);
+    if let Some((written_days, corrected_days)) = rollover {
+        recording.date_corrections.push(crate::event::DateCorrection {
+            topic: r.name.to_string(),
+            written_days,
+            corrected_days,
+        });
+    }
+    Ok(recording)
+}
+
+/// A date unlike those before and after it (which agree), relative to the day count `rel`
+/// (midnight roll-overs), is a corrupt sentence: its `RMC` is dropped from its epoch (counted).
+fn skip_lone_dates(r: &mut Reader, rel: &[i64]) {
+    let dated: Vec<(usize, i64)> =
+        r.epochs.iter().enumerate().filter_map(|(i, e)| e.date_days.map(|d| (i, d - rel[i]))).collect();
+    let mut bad = Vec::new();
+    for k in 0..dated.len() {
+        let base = dated[k].1;
+        let at = |j: Option<usize>| j.and_then(|j| dated.get(j)).map(|d| d.1);
+        let (p1, p2, n1, n2) = (at(k.checked_sub(1)), at(k.checked_sub(2)), at(Some(k + 1)), at(Some(k + 2)));
+        let around = match (p1, n1) {
+            (Some(p), Some(n)) if p == n => Some(p),
+            (None, Some(n)) if n2 == Some(n) => Some(n),
+            (Some(p), None) if p2 == Some(p) => Some(p),
+            _ => None,
+        };
+        if let Some(a) = around
+            && a != base
+        {
+            bad.push((dated[k].0, base, a));
+        }
+    }
+    for (i, base, around) in bad {
+        let e = &mut r.epochs[i];
+        let line = e.date_line;
+        (e.date_days, e.rmc_velocity, e.rmc_position) = (None, None, None);
+        r.skip(
+            Sensor::GnssVelocity,
+            line,
+            NmeaError::BadDate { line, date_days: base + rel[i], around_days: around + rel[i] },
+        );
+    }
+}
+
+/// Dates before [`ROLLOVER_BEFORE_DAYS`] (2010) are a GPS week rollover: moved 1024 weeks on
+/// (noted in `r.rollover` for the run to say).
+fn correct_week_rollover(r: &mut Reader, rel: &[i64]) {
+    let Some(first) = r.epochs.iter().zip(rel).find_map(|(e, d)| e.date_days.map(|x| x + d)) else { return };
+    if first >= ROLLOVER_BEFORE_DAYS {
+        return;
+    }
+    let mut shift = 0;
+    while first + shift < ROLLOVER_BEFORE_DAYS {
+        shift += ROLLOVER_DAYS;
+    }
+    for e in &mut r.epochs {
+        if let Some(d) = e.date_days.as_mut() {
+            *d += shift;
+        }
+    }
+    r.rollover = Some((first, first + shift));
 }
 
 /// Stamp the epochs (dates and midnight roll-overs) and turn them into measurements.
@@ -464,6 +557,8 @@ fn epochs_to_items(r: &mut Reader, options: NmeaOptions) -> Vec<SourceItem> {
         prev = Some(e.tod_ns);
         rel.push(day);
     }
+    skip_lone_dates(r, &rel);
+    correct_week_rollover(r, &rel);
     // The date: of the nearest RMC before, else of the first one; none: 1970-01-01.
     let first_base = r.epochs.iter().zip(&rel).find_map(|(e, d)| e.date_days.map(|x| x - d)).unwrap_or(0);
     let mut base = first_base;

@@ -183,6 +183,16 @@ pub enum NmeaError {
         /// What is wrong.
         what: String,
     },
+    /// An `RMC` date unlike the dates of the `RMC`s before and after it (which agree): a
+    /// corrupt sentence; the epoch's `RMC` is skipped, the date of the others kept.
+    BadDate {
+        /// Line number (1-based).
+        line: u64,
+        /// The date written (days since 1970-01-01).
+        date_days: i64,
+        /// The date of the sentences around it (days since 1970-01-01).
+        around_days: i64,
+    },
     /// The receiver had no fix (`GGA` quality 0, `RMC` status V, `VTG` mode N, `GSA` fix type 1).
     NoFix {
         /// Line number (1-based).
@@ -202,6 +212,7 @@ impl NmeaError {
             Self::NotSentence { .. } => "not an NMEA sentence",
             Self::Malformed { .. } => "malformed NMEA sentence",
             Self::NoFix { .. } => "no fix (NMEA)",
+            Self::BadDate { .. } => "RMC date unlike its neighbours'",
         }
     }
 }
@@ -215,6 +226,12 @@ impl fmt::Display for NmeaError {
             Self::NotSentence { line } => write!(f, "line {line}: not an NMEA sentence (no '$')"),
             Self::Malformed { line, sentence, what } => write!(f, "line {line}: {sentence}: {what}"),
             Self::NoFix { line, sentence, what } => write!(f, "line {line}: {sentence}: no fix ({what})"),
+            Self::BadDate { line, date_days, around_days } => write!(
+                f,
+                "line {line}: RMC: date {} unlike the dates before and after it ({}): a corrupt sentence, skipped",
+                crate::nmea::civil_date(*date_days),
+                crate::nmea::civil_date(*around_days)
+            ),
         }
     }
 }

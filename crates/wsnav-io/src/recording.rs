@@ -10,7 +10,9 @@ use std::path::Path;
 use wsnav_core::measurement::Measurement;
 
 use crate::clock::{self, OffsetEstimate};
-use crate::event::{ChannelInfo, LogInfo, Sensor, Skipped, SourceEvent, SourceItem};
+use crate::event::{
+    ChannelInfo, ClockJump, DateCorrection, Diagnostics, LogInfo, Sensor, Skipped, SourceEvent, SourceItem,
+};
 use crate::{Error, Result, Source};
 
 /// The sensor a measurement feeds.
@@ -46,6 +48,10 @@ pub struct Recording {
     pub items: Vec<SourceItem>,
     /// Lines or frames that gave no measurement, in file order.
     pub skipped: Vec<Skipped>,
+    /// Where the file's own clock jumped back, in file order.
+    pub clock_jumps: Vec<ClockJump>,
+    /// Dates corrected (a GPS week rollover).
+    pub date_corrections: Vec<DateCorrection>,
 }
 
 impl Recording {
@@ -98,7 +104,8 @@ impl Recording {
         for (i, c) in info.channels.iter_mut().enumerate() {
             c.id = i as u16;
         }
-        let mut recording = Self { info, items, skipped };
+        let mut recording =
+            Self { info, items, skipped, clock_jumps: Vec::new(), date_corrections: Vec::new() };
         recording.refresh_info();
         recording
     }
@@ -151,6 +158,8 @@ impl Recording {
         // A stable sort keeps self's items before other's at equal (stamp, rank).
         self.items.sort_by_key(|i| (i.measurement.stamp_ns, i.measurement.value.rank()));
         self.skipped.extend(other.skipped);
+        self.clock_jumps.extend(other.clock_jumps);
+        self.date_corrections.extend(other.date_corrections);
         self.refresh_info();
         self
     }
@@ -166,7 +175,13 @@ impl Recording {
 
     /// This recording as a [`Source`].
     pub fn into_source(self) -> RecordingSource {
-        RecordingSource { info: self.info, skipped: self.skipped.into_iter(), items: self.items.into_iter() }
+        RecordingSource {
+            info: self.info,
+            skipped: self.skipped.into_iter(),
+            items: self.items.into_iter(),
+            clock_jumps: self.clock_jumps,
+            date_corrections: self.date_corrections,
+        }
     }
 }
 
@@ -176,11 +191,21 @@ pub struct RecordingSource {
     info: LogInfo,
     skipped: std::vec::IntoIter<Skipped>,
     items: std::vec::IntoIter<SourceItem>,
+    clock_jumps: Vec<ClockJump>,
+    date_corrections: Vec<DateCorrection>,
 }
 
 impl Source for RecordingSource {
     fn info(&self) -> &LogInfo {
         &self.info
+    }
+
+    fn diagnostics(&self) -> Diagnostics {
+        Diagnostics {
+            clock_jumps: self.clock_jumps.clone(),
+            date_corrections: self.date_corrections.clone(),
+            ..Diagnostics::default()
+        }
     }
 }
 

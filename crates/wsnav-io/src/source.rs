@@ -811,6 +811,8 @@ impl Source for McapSource {
             })
             .collect();
         Diagnostics {
+            clock_jumps: Vec::new(),
+            date_corrections: Vec::new(),
             refused_channels: self.refused.clone(),
             rebuilt_stamps,
             reorder_window_ns: self.sink.reorder.window_ns,

@@ -51,20 +51,60 @@ pub fn open_text_logs(
                 &n.speed_series(nominal_radius_m),
                 &OffsetOptions::two_clocks(),
             );
+            let jumps: Vec<String> = c
+                .clock_jumps
+                .iter()
+                .map(|j| format!("line {} ({:.1} s back)", j.line, j.back_ns as f64 * 1e-9))
+                .collect();
             let (offset_ns, estimate, given) = match (offset, estimate) {
                 (TimeOffset::Fixed(ns), e) => (ns, e.ok(), true),
                 (TimeOffset::Auto, Ok(e)) => (e.offset_ns, Some(e), false),
                 (TimeOffset::Auto, Err(e)) => {
+                    let advice = if jumps.is_empty() {
+                        "give the offset with --time-offset SECONDS (GNSS time minus candump time)".to_owned()
+                    } else {
+                        // One offset cannot put two clocks on the GNSS's.
+                        format!(
+                            "{}'s own clock jumps back at {} (a device reboot?): split it there and run each part",
+                            c.info.file.display(),
+                            jumps.join(", ")
+                        )
+                    };
                     return Err(Error::Unaligned {
                         file: n.info.file.clone(),
                         what: format!(
-                            "cannot put {} on this file's clock: {e}; give the offset with --time-offset SECONDS (GNSS time minus candump time)",
+                            "cannot put {} on this file's clock: {e}; {advice}",
                             c.info.file.display()
                         ),
                     });
                 }
             };
             c.shift(offset_ns);
+            let span = |r: &crate::recording::Recording| {
+                Some((r.items.first()?.measurement.stamp_ns, r.items.last()?.measurement.stamp_ns))
+            };
+            if given
+                && let (Some((a0, a1)), Some((b0, b1))) = (span(&c), span(&n))
+                && (a1 <= b0 || b1 <= a0)
+            {
+                let s = |ns: i64| ns as f64 * 1e-9;
+                return Err(Error::Unaligned {
+                    file: n.info.file.clone(),
+                    what: format!(
+                        "--time-offset {:.3} puts {} at {:.1} .. {:.1} s on the GNSS clock, and this file spans {:.1} .. \
+                         {:.1} s: the streams do not overlap{}",
+                        s(offset_ns),
+                        c.info.file.display(),
+                        s(a0),
+                        s(a1),
+                        s(b0),
+                        s(b1),
+                        estimate
+                            .map(|e| format!("; the speeds say {:.3} s", e.offset_s()))
+                            .unwrap_or_default()
+                    ),
+                });
+            }
             Ok((c.merge(n).into_source(), Some(Alignment { offset_ns, estimate, given })))
         }
         (Some(c), None) => Ok((c.into_source(), None)),

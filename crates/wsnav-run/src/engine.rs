@@ -428,7 +428,8 @@ pub fn run_source(
     check_sensors(&info, &source.diagnostics(), &kinds)?;
     plan(spec, &kinds, &info).check()?;
     let (warm, warm_from) = warm_starts(spec, &kinds)?;
-    let mut speeds = (alignment.is_none() && matches!(spec.input, Input::Log(_)))
+    // The GNSS latency on the log's one clock (after a given offset: what is left of it).
+    let mut speeds = matches!(spec.input, Input::Log(_))
         .then(|| SpeedSeries::new(spec.config.filter.vehicle.wheel_radius_m));
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
     let mut skipped_first = Vec::new();

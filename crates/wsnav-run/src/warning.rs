@@ -17,6 +17,9 @@ pub const LOUD_OFFSET_S: f64 = 0.5;
 /// log are named: the run covers less than it was asked to.
 pub const UNCOVERED_S: f64 = 5.0;
 
+/// A given time offset this far (s) from the speeds' estimate (and 5 of its sigmas) is named.
+pub const FAR_OFFSET_S: f64 = 0.25;
+
 /// Fixes (used or gated) before "most were gated" is said.
 pub const MIN_FIXES_JUDGED: u64 = 20;
 
@@ -201,6 +204,31 @@ pub enum Warning {
         /// The finding in words.
         text: String,
     },
+    /// A text log's own clock jumped back (a reboot): its parts are on two clocks.
+    ClockJumped {
+        /// The file.
+        input: String,
+        /// Where (`line N (61.2 s back)`), in file order.
+        at: Vec<String>,
+    },
+    /// NMEA dates corrected for a GPS week rollover.
+    WeekRollover {
+        /// The file.
+        input: String,
+        /// The first date as written, `YYYY-MM-DD`.
+        written: String,
+        /// As corrected.
+        corrected: String,
+    },
+    /// A given time offset far from the one the speeds say.
+    TimeOffsetFar {
+        /// The offset given (s).
+        given_s: f64,
+        /// The offset the speeds say (s), and its 1-sigma.
+        estimate_s: f64,
+        /// Its 1-sigma (s).
+        sigma_s: f64,
+    },
     /// Most GNSS fixes were gated: the filter's model and the GNSS disagree.
     MostFixesGated {
         /// The filter.
@@ -351,6 +379,25 @@ impl fmt::Display for Warning {
                 write!(f, "{}: no estimates for the last {gap_s:.1} s of the log: {why}", filter.name())
             }
             Self::Check { filter, text } => write!(f, "{}: {text}", filter.name()),
+            Self::ClockJumped { input, at } => write!(
+                f,
+                "{input}: the log's own clock jumps back at {} (a device reboot?): the stamps after it are on another \
+                 clock, which one time offset cannot put on the GNSS's; only the part that meets the GNSS is estimated: \
+                 split the log there and run each part",
+                at.join(", ")
+            ),
+            Self::WeekRollover { input, written, corrected } => write!(
+                f,
+                "{input}: the NMEA dates begin on {written}, before 2010: taken as a GPS week rollover (a receiver's \
+                 10-bit week counter, 1024 weeks early) and stamped from {corrected} on"
+            ),
+            Self::TimeOffsetFar { given_s, estimate_s, sigma_s } => write!(
+                f,
+                "--time-offset {given_s:.3} is {:.3} s from the offset the wheel and GNSS speeds say ({estimate_s:.3} s +- \
+                 {sigma_s:.3} s): fixes are compared with wheel data from another moment (expect gated fixes and large \
+                 errors); rerun without --time-offset (the estimate is used) or with --time-offset {estimate_s:.3}",
+                (given_s - estimate_s).abs()
+            ),
             Self::MostFixesGated { filter, gated, seen } => write!(
                 f,
                 "{}: {gated} of {seen} GNSS fixes were gated: the filter's model and the GNSS disagree (a wrong time \
@@ -409,10 +456,28 @@ impl RunReport {
         for f in &self.filters {
             self.filter_warnings(&mut w, f, t0);
         }
-        if let Some(Ok(e)) = &self.latency
-            && e.offset_s().abs() > LOUD_OFFSET_S
-        {
-            w.push(Warning::GnssOffset { input, offset_s: e.offset_s() });
+        match (&self.alignment, &self.latency) {
+            // A given offset: what the speeds say beside it (text logs), or what is left after it
+            // (an MCAP log moved onto its GNSS clock).
+            (Some(a), latency) if a.given => {
+                let estimate = match (&a.estimate, latency) {
+                    (Some(e), _) => Some((e.offset_s(), e.sigma_s, e.ambiguous())),
+                    (None, Some(Ok(e))) => {
+                        Some((a.offset_ns as f64 * 1e-9 + e.offset_s(), e.sigma_s, e.ambiguous()))
+                    }
+                    _ => None,
+                };
+                let given_s = a.offset_ns as f64 * 1e-9;
+                if let Some((estimate_s, sigma_s, false)) = estimate
+                    && (given_s - estimate_s).abs() > FAR_OFFSET_S.max(5.0 * sigma_s)
+                {
+                    w.push(Warning::TimeOffsetFar { given_s, estimate_s, sigma_s });
+                }
+            }
+            (_, Some(Ok(e))) if e.offset_s().abs() > LOUD_OFFSET_S => {
+                w.push(Warning::GnssOffset { input: input.clone(), offset_s: e.offset_s() });
+            }
+            _ => {}
         }
         if self.truth
             && self.outage.is_some()
@@ -462,6 +527,26 @@ impl RunReport {
                 ),
                 window_s: d.reorder_window_ns as f64 * 1e-9,
                 needed_s: (needed as f64 * 1e-9 * 1.1).max(0.1).ceil(),
+            });
+        }
+        if !d.clock_jumps.is_empty() {
+            let mut by_file: Vec<(String, Vec<String>)> = Vec::new();
+            for j in &d.clock_jumps {
+                let at = format!("line {} ({:.1} s back)", j.line, j.back_ns as f64 * 1e-9);
+                match by_file.iter_mut().find(|(f, _)| *f == j.topic) {
+                    Some((_, v)) => v.push(at),
+                    None => by_file.push((j.topic.clone(), vec![at])),
+                }
+            }
+            for (input, at) in by_file {
+                w.push(Warning::ClockJumped { input, at });
+            }
+        }
+        for c in &d.date_corrections {
+            w.push(Warning::WeekRollover {
+                input: c.topic.clone(),
+                written: wsnav_io::nmea::civil_date(c.written_days),
+                corrected: wsnav_io::nmea::civil_date(c.corrected_days),
             });
         }
         let stray = count(DecodeError::StrayStamp { stamp_ns: 0, around_ns: 0 }.summary());
