@@ -384,17 +384,17 @@ impl CanFrame {
 }
 
 /// Decode a `can_msgs/msg/Frame` payload through a [`crate::can::CanDecoder`]: its header
-/// stamp and up to two measurements (none for frames the decoder does not read, remote and error
-/// frames). A `dlc` over 8 is an error.
+/// stamp, its identifier (bit 31 set for an extended one) and up to two measurements (none for
+/// frames the decoder does not read, remote and error frames). A `dlc` over 8 is an error.
 pub fn can_measurements(
     payload: &[u8],
     decoder: &mut crate::can::CanDecoder,
-) -> Result<(i64, [Option<Measurement>; 2]), DecodeError> {
+) -> Result<(i64, u32, [Option<Measurement>; 2]), DecodeError> {
     let f = CanFrame::decode(payload)?;
     let stamp = stamp_ns(f.header.stamp)?;
     let id = if f.is_extended { (f.id & 0x1FFF_FFFF) | crate::can::EXTENDED_FLAG } else { f.id };
     if f.is_rtr || f.is_error || !decoder.wants(id) {
-        return Ok((stamp, [None, None]));
+        return Ok((stamp, id, [None, None]));
     }
     if f.dlc > 8 {
         return Err(DecodeError::Can(crate::can::CanError::BadFrame {
@@ -402,7 +402,7 @@ pub fn can_measurements(
             what: format!("dlc {} is over the 8 data bytes of can_msgs/msg/Frame", f.dlc),
         }));
     }
-    Ok((stamp, decoder.decode(id, &f.data[..usize::from(f.dlc)])?))
+    Ok((stamp, id, decoder.decode(id, &f.data[..usize::from(f.dlc)])?))
 }
 
 impl From<crate::can::CanError> for DecodeError {

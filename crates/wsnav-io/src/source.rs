@@ -165,6 +165,10 @@ struct ChannelSlot {
     topic: Arc<str>,
     count: u64,
     guard: StampGuard,
+    /// A CAN channel's frozen-stamp judgement, per frame identifier: a bus logger stamps frames
+    /// in bursts (several identifiers, one stamp), which is no frozen clock; a stamp repeated
+    /// by one identifier's frames is.
+    can_guards: std::collections::BTreeMap<u32, StampGuard>,
 }
 
 impl ChannelSlot {
@@ -488,6 +492,7 @@ impl McapSource {
                     topic: Arc::from(c.topic.as_str()),
                     count: 0,
                     guard: StampGuard::default(),
+                    can_guards: std::collections::BTreeMap::new(),
                 });
             }
         }
@@ -693,11 +698,17 @@ impl Sink {
         let index = slot.next_index();
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         self.reads += 1;
-        // The frame's stamp goes through the channel's guard once; its measurements share it.
-        let decoded = crate::decode::can_measurements(data, decoder).and_then(|(stamp_ns, measurements)| {
-            let stamp_ns = slot.guard.repair(stamp_ns, log_time_ns, index)?.unwrap_or(stamp_ns);
-            Ok((stamp_ns, measurements))
-        });
+        // The frame's stamp goes through its identifier's guard once (frames the decoder does not
+        // read need none); its measurements share it.
+        let decoded =
+            crate::decode::can_measurements(data, decoder).and_then(|(stamp_ns, id, measurements)| {
+                if measurements.iter().all(Option::is_none) {
+                    return Ok((stamp_ns, measurements));
+                }
+                let guard = slot.can_guards.entry(id).or_default();
+                let stamp_ns = guard.repair(stamp_ns, log_time_ns, index)?.unwrap_or(stamp_ns);
+                Ok((stamp_ns, measurements))
+            });
         match decoded {
             Ok((stamp_ns, measurements)) => {
                 for value in measurements.into_iter().flatten() {
@@ -802,12 +813,18 @@ impl Source for McapSource {
             .slots
             .iter()
             .flatten()
-            .filter(|s| s.guard.rebuilt > 0)
-            .map(|s| RebuiltStamps {
-                topic: s.topic.to_string(),
-                count: s.guard.rebuilt,
-                first_index: s.guard.first_rebuilt,
-                longest_frozen_ns: s.guard.longest_frozen_ns,
+            .flat_map(|s| {
+                // A CAN channel's guards are per identifier: one line for the channel.
+                let guards = core::iter::once(&s.guard).chain(s.can_guards.values());
+                let rebuilt: u64 = guards.clone().map(|g| g.rebuilt).sum();
+                let first = guards.clone().filter(|g| g.rebuilt > 0).map(|g| g.first_rebuilt).min();
+                let longest = guards.map(|g| g.longest_frozen_ns).max().unwrap_or(0);
+                (rebuilt > 0).then(|| RebuiltStamps {
+                    topic: s.topic.to_string(),
+                    count: rebuilt,
+                    first_index: first.unwrap_or(0),
+                    longest_frozen_ns: longest,
+                })
             })
             .collect();
         Diagnostics {

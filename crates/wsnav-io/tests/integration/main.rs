@@ -1,6 +1,7 @@
 //! wsnav-io integration tests: one binary, one module per area. The tests that run the
 //! `wsnav-cli` binary are in `crates/wsnav-cli/tests/integration/`.
 
+mod bursts;
 mod chunks;
 mod comma2k19;
 mod corrupt;
