@@ -95,6 +95,8 @@ const CAPACITY: usize = 128;
 const MAX_EPOCH_GAP_NS: i64 = 1_500_000_000;
 /// Wheel angles older than this at a GNSS epoch (ns) are no measurement of it.
 const STALE_WHEELS_NS: i64 = 300_000_000;
+/// Metres per degree of latitude (and of longitude on the equator), for the position scale.
+const M_PER_DEG: f64 = 111_195.0;
 /// Fix pairs at least this far apart in time (ns) give a position-scale sample...
 const FIX_SPAN_NS: i64 = 5_000_000_000;
 /// ...when the GNSS distance between them is at least this (m).
@@ -492,7 +494,7 @@ impl ConfigCheck {
     fn gyro_at(&self, stamp_ns: i64) -> Option<f64> {
         let (t, r) = self.gyro.last?;
         let ahead = stamp_ns.saturating_sub(t);
-        (ahead.abs() <= GYRO_STALE_NS).then(|| self.gyro.angle_rad + r * ahead as f64 * 1e-9)
+        (ahead.abs() <= GYRO_STALE_NS).then_some(self.gyro.angle_rad + r * ahead as f64 * 1e-9)
     }
 
     /// A GNSS fix (antenna position): for the position scale.
@@ -519,7 +521,6 @@ impl ConfigCheck {
             return None;
         }
         // A local flat approximation is ample for a ratio judged against 0.5.
-        const M_PER_DEG: f64 = 111_195.0;
         let north_m = (lat_deg - lat0) * M_PER_DEG;
         let east_m =
             wrap_angle((lon_deg - lon0).to_radians()).to_degrees() * M_PER_DEG * libm::cos(lat0.to_radians());
@@ -535,7 +536,7 @@ impl ConfigCheck {
         let mut r = self.position_ratios;
         let median = median(&mut r);
         self.latest.position_scale = Some(median);
-        if median < POSITION_SCALE_ERROR || median > 1.0 / POSITION_SCALE_ERROR {
+        if !(POSITION_SCALE_ERROR..=1.0 / POSITION_SCALE_ERROR).contains(&median) {
             let f = Finding::PositionScale { ratio: median };
             self.findings.push(f);
             return Some(f);

@@ -123,6 +123,9 @@ pub fn parse_line(line: &str) -> Result<Option<CandumpFrame<'_>>, String> {
     Ok(Some(CandumpFrame { stamp_ns, interface, id, remote, fd: fd_frame, data }))
 }
 
+/// The clock in file order: a stamp more than this before the previous one is a reset.
+const RESET_NS: i64 = 1_000_000_000;
+
 /// Read a candump log through `decoder`: the mapped frames of interface `bus` (or, when `None`,
 /// of the one interface that carries them) as measurements on the log's clock.
 ///
@@ -149,8 +152,6 @@ pub fn read(path: &Path, decoder: &CanDecoder, bus: Option<&str>) -> Result<Reco
     let mut interfaces: BTreeMap<String, u64> = BTreeMap::new();
     let mut line = String::new();
     let mut line_no = 0u64;
-    // The clock in file order: a stamp more than this before the previous one is a reset.
-    const RESET_NS: i64 = 1_000_000_000;
     let mut previous_ns: Option<i64> = None;
     let mut clock_jumps = Vec::new();
     loop {

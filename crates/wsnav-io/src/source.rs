@@ -813,7 +813,7 @@ impl Source for McapSource {
             .slots
             .iter()
             .flatten()
-            .flat_map(|s| {
+            .filter_map(|s| {
                 // A CAN channel's guards are per identifier: one line for the channel.
                 let guards = core::iter::once(&s.guard).chain(s.can_guards.values());
                 let rebuilt: u64 = guards.clone().map(|g| g.rebuilt).sum();

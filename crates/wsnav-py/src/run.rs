@@ -182,6 +182,10 @@ fn stats_of<'py>(py: Python<'py>, f: &FilterReport) -> PyResult<Bound<'py, PyDic
 }
 
 /// One filter's result as the dict `wsnav.Result` is built from.
+#[allow(
+    clippy::option_option,
+    reason = "the report's tyre_monitor: none, learning, or watching since a stamp"
+)]
 fn filter_dict<'py>(
     py: Python<'py>,
     summary: &Summary,

@@ -92,7 +92,7 @@ fn main() {
     }
     let next = AtomicU64::new(0);
     let rows = Mutex::new(Vec::new());
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(2);
+    let threads = std::thread::available_parallelism().map_or(2, std::num::NonZero::get).min(2);
     std::thread::scope(|scope| {
         for _ in 0..threads {
             scope.spawn(|| {
