@@ -60,11 +60,24 @@ pub const SPEED_SCALE_WARN: f64 = 1.18;
 /// Speed scales outside `[1/x, x]` are impossible for the configured wheels (an error):
 /// 1.609 (mph read as km/h) and beyond, 3.6 (km/h read as m/s), 9.55 (rpm as rad/s).
 pub const SPEED_SCALE_ERROR: f64 = 1.5;
-/// Effective tracks more than this fraction from the configured one are implausible (a
-/// warning naming both; the filter takes the data's). Correct setups measured: within 4 %.
-pub const TRACK_WARN: f64 = 0.10;
-/// Effective tracks more than this fraction from the configured one are impossible (an error).
-pub const TRACK_ERROR: f64 = 0.25;
+/// An effective track more than this fraction above the configured one is implausible (a
+/// warning naming both; the filter takes the data's): tyre scrub makes the effective track
+/// *smaller* than the geometric one, never larger. Correct simulated setups (the configured
+/// track the simulated one): track ratios 0.936-1.027 (61 drives with a turn, the `selfcheck`
+/// example, seeds 0-29 at 120 s).
+pub const TRACK_WARN_OVER: f64 = 0.10;
+/// An effective track more than this fraction under the configured one is implausible (a
+/// warning). Real cars' effective tracks are 4-10 % under their spec sheet's (1.35-1.44 m
+/// against 1.50 m: the contact patches scrub), and the check's own estimate scatters down to
+/// 0.936 on correct simulated setups: together 0.84. A 10 % band would warn on correct setups;
+/// 20 % leaves a margin beyond both.
+pub const TRACK_WARN_UNDER: f64 = 0.20;
+/// An effective track more than this fraction above the configured one is impossible (an
+/// error): `track_m = 1.0` on a 1.6 m car is +60 %.
+pub const TRACK_ERROR_OVER: f64 = 0.30;
+/// An effective track more than this fraction under the configured one is impossible (an
+/// error): three times the largest tyre scrub.
+pub const TRACK_ERROR_UNDER: f64 = 0.30;
 /// A wheel yaw rate below this fraction of the GNSS course rate (or negative) is no rear
 /// axle's: the wheels are exchanged (negative) or one wheel twice (near zero).
 pub const MIN_WHEEL_YAW_RATIO: f64 = 0.3;
@@ -863,16 +876,16 @@ impl ConfigCheck {
         if k - m < MIN_WHEEL_YAW_RATIO {
             return; // not yet clear
         }
-        // The configured track over the data's: 1/k.
-        let (lo, hi) = (1.0 / (k + m), 1.0 / (k - m));
-        let beyond = |limit: f64| lo > 1.0 + limit || hi < 1.0 - limit;
-        let inside = |limit: f64| lo >= 1.0 - limit && hi <= 1.0 + limit;
-        let severity = if beyond(TRACK_ERROR) {
+        // The effective track over the configured one, k, against an asymmetric band: tyre
+        // scrub makes the effective track up to 10 % smaller than the geometric one.
+        let (lo, hi) = (k - m, k + m);
+        let beyond = |under: f64, over: f64| lo > 1.0 + over || hi < 1.0 - under;
+        let severity = if beyond(TRACK_ERROR_UNDER, TRACK_ERROR_OVER) {
             Severity::Error
-        } else if beyond(TRACK_WARN) {
+        } else if beyond(TRACK_WARN_UNDER, TRACK_WARN_OVER) {
             Severity::Warning
         } else {
-            if inside(TRACK_WARN) {
+            if lo >= 1.0 - TRACK_WARN_UNDER && hi <= 1.0 + TRACK_WARN_OVER {
                 self.judged.yaw = true;
             }
             return;

@@ -123,7 +123,7 @@ fn a_track_far_from_the_cars_is_an_error_and_one_a_little_off_is_followed() {
         panic!("{:?}", findings(&s))
     };
     println!("track 1.0: the data say {data_m:.3} +- {sigma_m:.3} m");
-    assert!(configured_m == 1.0 && (data_m - 1.6).abs() < 0.05, "{data_m}");
+    assert!((configured_m - 1.0).abs() < 1e-12 && (data_m - 1.6).abs() < 0.05, "{data_m}");
     // 15 % under the car's: a warning, and the filter takes the data's track.
     config.vehicle.track_m = 1.36;
     for kind in [FilterKind::Fused, FilterKind::Wheelspeed] {
@@ -337,4 +337,41 @@ fn no_false_alarm_on_400_random_drives() {
         handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
     });
     assert!(raised.is_empty(), "{raised:#?}");
+}
+
+/// Real cars' effective tracks are 4-10 % under their spec sheet's (tyre scrub): a configured
+/// track that much above the car's raises nothing (down to 0.85: the largest scrub and the
+/// check's own scatter together); 22 % under or 12 % over is a warning the filter follows.
+#[test]
+fn a_spec_sheet_track_above_the_effective_one_raises_nothing() {
+    let d = drive(Scenario::Garage, 12, 120.0);
+    let base = filter_config_for(&d.config, Tuning::default());
+    let truth_m = d.config.vehicle.track_m;
+    for kind in [FilterKind::Fused, FilterKind::Wheelspeed] {
+        for effective_over_nominal in [0.96, 0.93, 0.90, 0.85] {
+            let mut config = base;
+            config.vehicle.track_m = truth_m / effective_over_nominal;
+            let s = run(&d.measurements, kind, &config);
+            let f = findings(&s);
+            println!(
+                "{} at {effective_over_nominal}: {:?} {f:?}",
+                kind.name(),
+                s.summary().check.track_ratio
+            );
+            assert!(f.is_empty(), "{} at {effective_over_nominal}: {f:?}", kind.name());
+            let (ratio, _) = s.summary().check.track_ratio.unwrap();
+            assert!((ratio - effective_over_nominal).abs() < 0.01, "{ratio}");
+        }
+        for effective_over_nominal in [0.78, 1.12] {
+            let mut config = base;
+            config.vehicle.track_m = truth_m / effective_over_nominal;
+            let s = run(&d.measurements, kind, &config);
+            let f = findings(&s);
+            assert!(
+                matches!(f[..], [Finding::Track { severity: Severity::Warning, data_m, .. }] if (data_m - truth_m).abs() < 0.03),
+                "{} at {effective_over_nominal}: {f:?}",
+                kind.name()
+            );
+        }
+    }
 }
