@@ -8,6 +8,7 @@ mod faults;
 mod fleet;
 mod hostile;
 mod outputs;
+mod selfcheck;
 mod silent;
 mod smooth_events;
 mod util;
