@@ -11,4 +11,5 @@ mod outputs;
 mod selfcheck;
 mod silent;
 mod smooth_events;
+mod sweep;
 mod util;
