@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Union
 
 from . import _wsnav
 from ._drive import ConfigLike, Drive, PathLike, _config_dict, _merge, _path
 from ._run import _drive_truth, _truth_rows
-from ._wsnav import InputError
+from ._wsnav import InputError, WsnavWarning
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -30,7 +31,9 @@ class SweepResult:
     ``reference`` ``"withheld_gnss"`` or ``"truth"``; ``stats`` per outage length and filter the
     P50 / P80 / max of the error and of its growth since the cut at 10/30/60/120 s into the
     outage (m), and at its end (% of the distance driven); ``outages`` every outage's scores;
-    ``json`` the whole report as a dict.
+    ``warnings`` the warnings of one run over the whole drive with GNSS throughout (the
+    configuration check's among them: the CLI's ``warning:`` lines, also warned as
+    :class:`WsnavWarning`); ``json`` the whole report as a dict.
     """
 
     def __init__(self, out: Dict[str, Any]) -> None:
@@ -42,6 +45,7 @@ class SweepResult:
         self.reference: str = self.json["reference"]
         self.stats: List[Dict[str, Any]] = self.json["stats"]
         self.outages: List[Dict[str, Any]] = self.json["outages"]
+        self.warnings: List[str] = list(self.json.get("warnings", []))
 
     def __repr__(self) -> str:
         lengths = ", ".join(f"{s['length_s']:g} s x {s['outages']}" for s in self.stats)
@@ -143,4 +147,7 @@ def sweep(
         else:
             truth_rows = _drive_truth(drive, cfg) if drive.has_truth else None
         out = _wsnav._sweep(streams=drive._streams(), config=cfg, config_origin=origin, truth=truth_rows, **kwargs)
-    return SweepResult(out)
+    result = SweepResult(out)
+    for w in result.warnings:
+        warnings.warn(w, WsnavWarning, stacklevel=2)
+    return result

@@ -47,6 +47,9 @@ pub enum Wiring {
 impl Wiring {
     /// The wiring of `spec`'s input.
     pub fn of(spec: &RunSpec) -> Self {
+        if let Some(w) = &spec.wiring {
+            return w.clone();
+        }
         if matches!(spec.input, Input::Memory { .. }) {
             return Self::Arrays;
         }

@@ -300,6 +300,10 @@ pub struct RunSpec {
     /// Read an MCAP log's chunks on a thread of their own (the default; the fleet and Dask read
     /// inline, one thread per log).
     pub prefetch: bool,
+    /// Where the wheels, gyro and GNSS came from, when the input is a copy in memory of a log
+    /// read through the config (the sweep): the configuration check's findings then name the
+    /// config's keys, not a drive's arrays. `None`: from `input`.
+    pub wiring: Option<crate::finding::Wiring>,
 }
 
 impl RunSpec {
@@ -319,6 +323,7 @@ impl RunSpec {
             tyre_events: false,
             outputs: Outputs::default(),
             prefetch: true,
+            wiring: None,
         }
     }
 

@@ -235,6 +235,9 @@ pub struct SweepReport {
     pub verdict: Option<Verdict>,
     /// Lengths that do not fit the log after the warm-up.
     pub too_long: Vec<f64>,
+    /// The warnings of one run over the whole log with GNSS throughout (the configuration
+    /// check's among them), as `run` words them.
+    pub warnings: Vec<String>,
 }
 
 /// Collects each filter's errors against the reference.
@@ -288,6 +291,7 @@ pub fn sweep_opened(spec: &RunSpec, opened: Opened<'_>, sweep: &SweepSpec) -> Re
         return Err(RunError::Source(e));
     }
     let streams = read.streams;
+    let alignment = opened.alignment;
     let span = streams_span(&streams).ok_or_else(|| RunError::Usage(format!("{name}: no measurements")))?;
     let end_ns = read.end_ns.unwrap_or(span.1).max(span.1);
     let log_s = (end_ns - span.0) as f64 * 1e-9;
@@ -315,6 +319,7 @@ pub fn sweep_opened(spec: &RunSpec, opened: Opened<'_>, sweep: &SweepSpec) -> Re
         }
     }
     let mut base = spec.clone();
+    base.wiring = Some(crate::finding::Wiring::of(spec));
     base.input = Input::Memory { name: name.clone() };
     base.truth = truth;
     base.outputs = crate::spec::Outputs::default();
@@ -322,6 +327,15 @@ pub fn sweep_opened(spec: &RunSpec, opened: Opened<'_>, sweep: &SweepSpec) -> Re
     base.smooth = false;
     base.time_offset = None;
     let wheel_kind = streams.wheel_kind()?;
+    // The whole log once with GNSS throughout: the configuration check judges the setup as
+    // `run` does (an impossible one stops the sweep with its error; its warnings and the run's
+    // others go with the report), before any outage is scored on it.
+    let warnings = {
+        let source = streams.streams(wheel_kind).source(&name)?;
+        let opened = Opened { source: Box::new(source), alignment, end_ns: Some(end_ns) };
+        let whole = crate::engine::run_source(&base, opened, &mut [], &mut NoProgress)?;
+        whole.warnings().iter().map(ToString::to_string).collect()
+    };
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, Outage, Vec<FilterKind>)>> = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
@@ -379,6 +393,7 @@ pub fn sweep_opened(spec: &RunSpec, opened: Opened<'_>, sweep: &SweepSpec) -> Re
         lengths,
         verdict,
         too_long,
+        warnings,
     })
 }
 
@@ -560,6 +575,7 @@ impl SweepReport {
             "checkpoints_s": CHECKPOINTS_S,
             "filters": self.kinds.iter().map(|k| k.name()).collect::<Vec<_>>(),
             "too_long_s": self.too_long,
+            "warnings": self.warnings,
             "stats": self.lengths.iter().map(|l| json!({
                 "length_s": l.length_s,
                 "outages": l.outages,

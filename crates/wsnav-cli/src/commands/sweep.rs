@@ -108,6 +108,9 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
     };
     let report = wsnav_run::sweep::sweep(&spec, &sweep)?;
     print!("{}", report.table());
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
     if let Some(path) = &args.json {
         wsnav_run::output::write_file(path, report.to_json_text().as_bytes())?;
         eprintln!("sweep: {}", path.display());

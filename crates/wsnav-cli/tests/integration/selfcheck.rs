@@ -757,3 +757,40 @@ fn a_tyre_monitor_still_learning_and_a_puncture_after_the_drive_are_said() {
     assert!(o.status.success(), "{err}");
     warning(&err, &["the puncture starts at 120 s, after the drive ends (90 s): the drive has none"]);
 }
+
+/// The sweep runs the whole log once with GNSS throughout before its outages: the configuration
+/// check stops it with `run`'s error (naming the config's keys, though the outages run on a copy
+/// in memory) and its warnings are said.
+#[test]
+fn the_sweep_is_checked_as_run_is() {
+    let car = garage_on_can();
+    let sweep = |name: &str, edit: &dyn Fn(&str) -> String| {
+        let c = config(name, &edit(&car.config));
+        let o = cli(&[
+            "sweep",
+            "--can",
+            s(&car.can),
+            "--nmea",
+            s(&car.nmea),
+            "--config",
+            s(&c),
+            "--outage",
+            "10",
+            "--jobs",
+            "2",
+        ]);
+        let (out, err) = text(&o);
+        (o.status.code(), out, err)
+    };
+    let (code, out, err) = sweep("sc-sweep-right.toml", &str::to_owned);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("10 s outages"), "{out}");
+    assert!(!err.contains("track") && !err.contains("exchanged"), "{err}");
+    let (code, _, err) = sweep("sc-sweep-swapped.toml", &|t| exchange(t, "WHEEL_SPEED_RL", "WHEEL_SPEED_RR"));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("rear_left and rear_right look exchanged"), "{err}");
+    assert!(err.contains("exchange [can] rear_left = \"WHEEL_SPEEDS.WHEEL_SPEED_RR\""), "{err}");
+    let (code, _, err) = sweep("sc-sweep-track.toml", &|t| t.replacen("track_m = 1.6", "track_m = 1.36", 1));
+    assert_eq!(code, Some(0), "{err}");
+    warning(&err, &["vehicle.track_m = 1.36 m, but the wheels imply an effective track of 1.60 m"]);
+}
