@@ -36,7 +36,11 @@
 //! What it cannot tell: the front wheels mapped as the rear ones (their difference gives the
 //! yaw rate as well, and their mean speed exceeds the rear axle's only in tight turns), and a
 //! check needs a turn for the yaw quantities: on a straight highway only the speed scale and the
-//! position scale are judged.
+//! position scale are judged. A turn is one the sensor follows (the squared correlation of its
+//! levels with the course's at least `MIN_FIT_R2`), or one of a large spread, or one the other
+//! sensor confirms: the GNSS course's noise alone (0.06 rad in stop-and-go on a straight road)
+//! attenuates a slope toward zero, which would read as one wheel twice or a dead gyro. Wheels
+//! that turn apart by more than any axle does (a sensor stuck, or catching up) end a stretch.
 
 use libm::{fabs, sqrt};
 
@@ -124,8 +128,30 @@ const HUBER: f64 = 2.0;
 const EVALUATE_EVERY: u32 = 5;
 /// A course step faster than this (rad/s, plus 0.5 rad) is a GNSS glitch, not a turn.
 const MAX_YAW_RATE_RADPS: f64 = 1.5;
+/// Rear wheels turn apart by at most this fraction of their summed turns between two epochs:
+/// in the tightest turn a car drives, the inner wheel still turns 70 % as far as the outer
+/// (0.18). Beyond, a sensor is stuck or catches up after sticking (the filter rebuilds such a
+/// wheel's turn; the check leaves the stretch), whatever the track, radius or unit configured.
+const MAX_WHEELS_APART: f64 = 0.5;
+/// ...beyond the encoders' quantisation (rad, three ticks at 100 ticks/rev).
+const WHEEL_SLACK_RAD: f64 = 0.2;
 /// Rows a fit needs.
 const MIN_FIT_ROWS: usize = 20;
+/// A yaw fit is judged when the sensor follows the course this closely (the squared
+/// correlation of their levels beyond each piece's line): the course is then a turn, not the
+/// GNSS velocity's noise. With the noise in the course, the slope is attenuated by about this
+/// factor, so it bounds the bias toward zero (5 %, within the gyro's 10 % band).
+const MIN_FIT_R2: f64 = 0.95;
+/// ...or when the course spreads this much (RMS about each piece's line, rad): a course noise
+/// of 0.1 rad (multipath, speeds near [`MIN_SPEED_MPS`]) then attenuates the slope by 4 %.
+/// Below, a sensor that does not follow the course (one wheel read twice, a gyro that does not
+/// turn) is judged only when the other sensor follows it (see [`ConfigCheck::evaluate`]): on a
+/// straight road in stop-and-go traffic the course's noise spreads 0.06 rad with neither the
+/// wheels nor the gyro turning, and a slope of zero is no finding there.
+const SOLE_TURN_SPREAD_RAD: f64 = 0.5;
+/// A sensor whose ratio to the course is this far from 1 in magnitude (and that follows it,
+/// [`MIN_FIT_R2`]) confirms that the course turned.
+const CONFIRMING_RATIO: (f64, f64) = (0.7, 1.4);
 /// The course sums must spread this much (RMS about each stretch's mean, rad) before a yaw fit
 /// is taken: a turn.
 const MIN_TURN_SPREAD_RAD: f64 = 0.05;
@@ -373,6 +399,22 @@ struct Stretch {
 struct Fit {
     p: [f64; 2],
     cov: [[f64; 2]; 2],
+    /// The squared correlation of the sensor's levels with the course's (beyond each piece's
+    /// line), and the course's RMS spread (rad).
+    r2: f64,
+    spread: f64,
+}
+
+impl Fit {
+    /// The course is a turn by this fit alone.
+    fn sees_a_turn(&self) -> bool {
+        self.r2 >= MIN_FIT_R2 || self.spread >= SOLE_TURN_SPREAD_RAD
+    }
+
+    /// The sensor follows the course at `ratio` (its scale): the course turned.
+    fn confirms(&self, ratio: f64) -> bool {
+        self.r2 >= MIN_FIT_R2 && fabs(ratio) >= CONFIRMING_RATIO.0 && fabs(ratio) <= CONFIRMING_RATIO.1
+    }
 }
 
 /// What is judged, once each.
@@ -431,6 +473,9 @@ pub struct Latest {
     pub differential: Option<(f64, f64)>,
     /// The gyro scale, and its 1-sigma.
     pub gyro_scale: Option<(f64, f64)>,
+    /// The wheel yaw fit's and the gyro fit's squared correlation with the course and the
+    /// course's spread (rad): how clearly the drive turned (see `MIN_FIT_R2`).
+    pub fit_quality: [Option<(f64, f64)>; 2],
     /// The median GNSS displacement over GNSS distance.
     pub position_scale: Option<f64>,
 }
@@ -613,9 +658,11 @@ impl ConfigCheck {
             (Some(c0), Some(c1)) if stretch.sums.course_rad.is_finite() => wrap_angle(c1 - c0),
             _ => f64::NAN,
         };
-        // Reversing (signed wheels), or a course step no car turns (a GNSS glitch that would
-        // wrap): the stretch ends here.
-        if wheel_m < 0.0 || fabs(course) > MAX_YAW_RATE_RADPS * dt_s + 0.5 {
+        // Reversing (signed wheels), a course step no car turns (a GNSS glitch that would
+        // wrap), or wheels no axle turns (a sensor stuck, or one catching up after it): the
+        // stretch ends here.
+        let apart = fabs(dr - dl) > MAX_WHEELS_APART * (fabs(dl) + fabs(dr)) + WHEEL_SLACK_RAD;
+        if wheel_m < 0.0 || fabs(course) > MAX_YAW_RATE_RADPS * dt_s + 0.5 || apart {
             self.begin(epoch);
             return out;
         }
@@ -798,13 +845,24 @@ impl ConfigCheck {
         let yaw = levels_fit(self.rows(), |b| {
             b.course_rad.is_finite().then_some(([b.course_rad, b.wheel_m], b.wheel_yaw_rad))
         });
+        // Gyro integral = a course + b time (+ each stretch's own start).
+        let gyro = levels_fit(self.rows(), |b| {
+            (b.course_rad.is_finite() && b.gyro_rad.is_finite())
+                .then_some(([b.course_rad, b.time_s], b.gyro_rad))
+        });
+        self.latest.fit_quality = [yaw.map(|f| (f.r2, f.spread)), gyro.map(|f| (f.r2, f.spread))];
+        // Whether the course turned: by a fit alone, or confirmed by the other sensor (one
+        // that does not follow the course is then the suspect, not the course).
+        let yaw_turned = yaw.is_some_and(|f| f.sees_a_turn() || gyro.is_some_and(|g| g.confirms(g.p[0])));
+        let gyro_turned =
+            gyro.is_some_and(|f| f.sees_a_turn() || yaw.is_some_and(|y| y.confirms(y.p[0] * scale)));
         if let Some(fit) = yaw {
             let (k, k_sigma) = (fit.p[0] * scale, sqrt(fit.cov[0][0].max(0.0)) * scale);
             let tw = self.claims.track_m;
             let differential = (-fit.p[1] * tw, sqrt(fit.cov[1][1].max(0.0)) * tw);
             self.latest.track_ratio = Some((k, k_sigma));
             self.latest.differential = Some(differential);
-            if !self.judged.yaw {
+            if !self.judged.yaw && yaw_turned {
                 self.judge_yaw(k, k_sigma, &mut found);
             }
             if let Some(c) = self.claims.warm
@@ -831,15 +889,10 @@ impl ConfigCheck {
                 }
             }
         }
-        // Gyro integral = a course + b time (+ each stretch's own start).
-        let gyro = levels_fit(self.rows(), |b| {
-            (b.course_rad.is_finite() && b.gyro_rad.is_finite())
-                .then_some(([b.course_rad, b.time_s], b.gyro_rad))
-        });
         if let Some(fit) = gyro {
             let (a, a_sigma) = (fit.p[0], sqrt(fit.cov[0][0].max(0.0)));
             self.latest.gyro_scale = Some((a, a_sigma));
-            if !self.judged.gyro {
+            if !self.judged.gyro && gyro_turned {
                 self.judge_gyro(a, a_sigma, &mut found);
             }
             if let Some(g) = self.claims.warm.and_then(|c| c.gyro)
@@ -971,7 +1024,7 @@ fn levels_fit(rows: &[Row], row: impl Fn(&Row) -> Option<([f64; 2], f64)>) -> Op
         return None;
     }
     let all = [true; CAPACITY];
-    let (p, spread) = irls(&taken[..n], &all[..n])?;
+    let (p, spread, r2) = irls(&taken[..n], &all[..n])?;
     if spread < MIN_TURN_SPREAD_RAD {
         return None;
     }
@@ -994,7 +1047,7 @@ fn levels_fit(rows: &[Row], row: impl Fn(&Row) -> Option<([f64; 2], f64)>) -> Op
             }
         }
     }
-    Some(Fit { p, cov })
+    Some(Fit { p, cov, r2, spread })
 }
 
 /// Per piece (rows of a piece are contiguous), the weighted least-squares line of `value(row)`
@@ -1029,9 +1082,10 @@ fn detrend(rows: &[([f64; 2], f64, u32)], weights: &[f64], value: impl Fn(usize)
 }
 
 /// The fit of [`levels_fit`] over the rows that `keep` says, iteratively reweighted with Huber
-/// weights at [`HUBER`] robust sigmas (the residuals' MAD): `p`, and the RMS spread of `x0`
-/// about each piece's line in `x1` (how much the pieces turned beyond a constant curvature).
-fn irls(rows: &[([f64; 2], f64, u32)], keep: &[bool]) -> Option<([f64; 2], f64)> {
+/// weights at [`HUBER`] robust sigmas (the residuals' MAD): `p`, the RMS spread of `x0`
+/// about each piece's line in `x1` (how much the pieces turned beyond a constant curvature),
+/// and the weighted squared correlation of `x0` and `y` beyond those lines.
+fn irls(rows: &[([f64; 2], f64, u32)], keep: &[bool]) -> Option<([f64; 2], f64, f64)> {
     let n = rows.len();
     let mut weights = [0.0; CAPACITY];
     for (w, k) in weights.iter_mut().zip(keep) {
@@ -1040,13 +1094,15 @@ fn irls(rows: &[([f64; 2], f64, u32)], keep: &[bool]) -> Option<([f64; 2], f64)>
     let (mut x0, mut y) = ([0.0; CAPACITY], [0.0; CAPACITY]);
     let mut k = 0.0;
     let mut spread = 0.0;
+    let mut r2 = 0.0;
     for _ in 0..IRLS_ITERATIONS {
         detrend(rows, &weights[..n], |i| rows[i].0[0], &mut x0[..n]);
         detrend(rows, &weights[..n], |i| rows[i].1, &mut y[..n]);
-        let (mut sxx, mut sxy, mut sw) = (0.0, 0.0, 0.0);
+        let (mut sxx, mut sxy, mut syy, mut sw) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..n {
             sxx += weights[i] * x0[i] * x0[i];
             sxy += weights[i] * x0[i] * y[i];
+            syy += weights[i] * y[i] * y[i];
             sw += weights[i];
         }
         if !(sxx > 0.0 && sw > 0.0) {
@@ -1054,6 +1110,7 @@ fn irls(rows: &[([f64; 2], f64, u32)], keep: &[bool]) -> Option<([f64; 2], f64)>
         }
         k = sxy / sxx;
         spread = sqrt(sxx / sw);
+        r2 = if syy > 0.0 { sxy * sxy / (sxx * syy) } else { 0.0 };
         let mut res = [0.0; CAPACITY];
         let mut m = 0;
         for i in 0..n {
@@ -1097,5 +1154,5 @@ fn irls(rows: &[([f64; 2], f64, u32)], keep: &[bool]) -> Option<([f64; 2], f64)>
         i = j;
     }
     let slope = if sxx > 0.0 { sxz / sxx } else { f64::NAN };
-    Some(([k, slope], spread))
+    Some(([k, slope], spread, r2))
 }

@@ -122,6 +122,14 @@ fn main() {
     println!("gyro scale:      {}", quantiles(pick(&|l| l.gyro_scale.map(|s| s.0))));
     println!("  sigma:         {}", quantiles(pick(&|l| l.gyro_scale.map(|s| s.1))));
     println!("position scale:  {}", quantiles(pick(&|l| l.position_scale)));
+    for (i, name) in ["wheel yaw", "gyro"].iter().enumerate() {
+        println!(
+            "{name} fit r2:{}{}",
+            " ".repeat(9 - name.len()),
+            quantiles(pick(&|l| l.fit_quality[i].map(|q| q.0)))
+        );
+        println!("  course spread: {}", quantiles(pick(&|l| l.fit_quality[i].map(|q| q.1))));
+    }
     let mut alarms = 0;
     for r in &rows {
         if verbose {

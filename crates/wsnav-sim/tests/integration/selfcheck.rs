@@ -375,3 +375,65 @@ fn a_spec_sheet_track_above_the_effective_one_raises_nothing() {
         }
     }
 }
+
+/// Two correct setups that once stopped the run (the CLI's fault property found them): stop
+/// and go on a straight road, where the GNSS course's noise spreads 0.06 rad while neither the
+/// wheels nor the gyro turn (their slopes of zero are no exchanged wheels and no dead gyro: the
+/// fits are judged only where the sensor follows the course, r2 >= 0.95, or the course spreads
+/// 0.5 rad, or the other sensor confirms the turn), and a wheel sensor stuck for 6 s that then
+/// catches up at once. Here the filter rebuilds the stuck wheel and the levels fit absorbs the
+/// catch-up; through the MCAP reader, with a frozen block before it, the catch-up read as a
+/// wheel yaw 24 times the course's, which the check now leaves out (wheels turning apart by more
+/// than half their summed turns end a stretch): `cli/faults`
+/// `random_faults_on_random_drives_end_within_the_bound_or_say_why` holds that case.
+#[test]
+fn a_straight_stop_and_go_and_a_stuck_wheel_raise_nothing() {
+    let mut sim = SimConfig::random(14_378_647_642_854_464_369);
+    sim.duration_s = 90.0;
+    sim.gnss_outages_s.clear();
+    let d = simulate(sim).unwrap();
+    let config = filter_config_for(&d.config, Tuning::default());
+    for kind in [FilterKind::Fused, FilterKind::Wheelspeed, FilterKind::Gyro] {
+        let s = run(&d.measurements, kind, &config);
+        let f = findings(&s);
+        let q = s.summary().check.fit_quality;
+        println!("straight stop-and-go, {}: fit r2 and spread {q:?}", kind.name());
+        assert!(f.is_empty(), "{}: {f:?}", kind.name());
+    }
+    let mut sim = SimConfig::random(14_842_474_986_172_350_316);
+    sim.duration_s = 90.0;
+    sim.gnss_outages_s.clear();
+    let d = simulate(sim).unwrap();
+    let config = filter_config_for(&d.config, Tuning::default());
+    let t0 = d.measurements[0].stamp_ns;
+    let (from, to) = (t0 + 51_300_000_000, t0 + 57_000_000_000);
+    // Held, then 20 s of turns more at once (what the frozen block and the stuck sensor of the
+    // property's case gave through the MCAP reader: 227 rad in one sample).
+    let mut held = None;
+    let stuck: Vec<Stamped<Measurement>> = d
+        .measurements
+        .iter()
+        .map(|m| match m.value {
+            Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }) if m.stamp_ns >= from => {
+                let right_rad =
+                    if m.stamp_ns < to { *held.get_or_insert(right_rad) } else { right_rad + 120.0 };
+                Stamped {
+                    stamp_ns: m.stamp_ns,
+                    value: Measurement::Wheels(WheelSample::Angles { left_rad, right_rad }),
+                }
+            }
+            _ => *m,
+        })
+        .collect();
+    for kind in [FilterKind::Fused, FilterKind::Wheelspeed, FilterKind::Gyro] {
+        let s = run(&stuck, kind, &config);
+        assert!(s.summary().stats.wheel_stuck > 0, "{}: the stuck wheel unnoticed", kind.name());
+        let f = findings(&s);
+        assert!(f.is_empty(), "{} with a stuck wheel: {f:?}", kind.name());
+        assert!(
+            s.summary().check.track_ratio.is_some_and(|(k, _)| (k - 1.0).abs() < 0.05),
+            "{:?}",
+            s.summary().check
+        );
+    }
+}
