@@ -86,6 +86,9 @@ def test_config_overlays_the_drive_config(short_drive: wsnav.Drive, tmp_path) ->
     assert from_file.origin == base.origin
 
 
+# np.gradient of 100-tick encoder angles at 1 kHz is far noisier than the model's wheels: half
+# the fixes are gated, as the run rightly warns (issue 20); this test is about the arithmetic.
+@pytest.mark.filterwarnings("ignore:.*GNSS fixes were gated:wsnav.WsnavWarning")
 def test_wheel_speeds_in_mps_match_rates(short_drive: wsnav.Drive) -> None:
     """`speed_mps` wheels are divided by the configured nominal radius: the same as rates."""
     d = short_drive
