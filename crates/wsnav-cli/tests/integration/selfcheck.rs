@@ -164,6 +164,10 @@ fn can_fd_frames_on_a_classic_can_signal_are_skipped_and_counted() {
     let clean_csv = temp_path("sc-fd-clean.csv");
     let (code, _, err) = run_pair(&can, &nmea, &config, &["--csv", s(&clean_csv)]);
     assert_eq!(code, Some(0), "{err}");
+    // The RAV4's correct setup: no warning, every filter.
+    let (code, _, all) = run_pair(&can, &nmea, &config, &["--filter", "all"]);
+    assert_eq!(code, Some(0), "{all}");
+    assert!(!err.contains("warning") && !all.contains("warning"), "{err}{all}");
     // Another bus's CAN FD frames with the wheel speeds' identifier, 12 bytes of other data: read
     // as WHEEL_SPEEDS they gave -67 km/h.
     let mut l = lines(&can);
