@@ -17,6 +17,12 @@ pub const LOUD_OFFSET_S: f64 = 0.5;
 /// log are named: the run covers less than it was asked to.
 pub const UNCOVERED_S: f64 = 5.0;
 
+/// A given time offset this far (s) from the speeds' estimate (and 5 of its sigmas) is named.
+pub const FAR_OFFSET_S: f64 = 0.25;
+
+/// Fixes (used or gated) before "most were gated" is said.
+pub const MIN_FIXES_JUDGED: u64 = 20;
+
 /// A filter's counter that says the run is not what it seems.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Counter {
@@ -32,6 +38,8 @@ pub enum Counter {
     GyroFaults,
     /// The wheel clock jumped back.
     ClockResets,
+    /// The radii stepped across a standstill (a tyre changed) and were learnt again.
+    RadiusSteps,
 }
 
 /// One warning of a run. Inputs and filters are named in the variants, so that the text says
@@ -188,6 +196,55 @@ pub enum Warning {
         /// Why.
         why: String,
     },
+    /// The configuration check found a configured value implausible (the filter followed the
+    /// data), or a warm start's calibration disagreeing (dropped): [`crate::finding`].
+    Check {
+        /// The filter.
+        filter: FilterKind,
+        /// The finding in words.
+        text: String,
+    },
+    /// A text log's own clock jumped back (a reboot): its parts are on two clocks.
+    ClockJumped {
+        /// The file.
+        input: String,
+        /// Where (`line N (61.2 s back)`), in file order.
+        at: Vec<String>,
+    },
+    /// NMEA dates corrected for a GPS week rollover.
+    WeekRollover {
+        /// The file.
+        input: String,
+        /// The first date as written, `YYYY-MM-DD`.
+        written: String,
+        /// As corrected.
+        corrected: String,
+    },
+    /// A given time offset far from the one the speeds say.
+    TimeOffsetFar {
+        /// The offset given (s).
+        given_s: f64,
+        /// The offset the speeds say (s), and its 1-sigma.
+        estimate_s: f64,
+        /// Its 1-sigma (s).
+        sigma_s: f64,
+    },
+    /// Most GNSS fixes were gated: the filter's model and the GNSS disagree.
+    MostFixesGated {
+        /// The filter.
+        filter: FilterKind,
+        /// Gated fixes.
+        gated: u64,
+        /// Fixes used or gated.
+        seen: u64,
+    },
+    /// Tyre events were asked for, and the monitor never left its learning phase.
+    TyreMonitorLearning {
+        /// The filter.
+        filter: FilterKind,
+        /// Seconds of log it ran over.
+        duration_s: f64,
+    },
     /// The truth file has no row inside the log (or none inside the outage).
     TruthUnused {
         /// Rows read.
@@ -283,6 +340,11 @@ impl fmt::Display for Warning {
                         "{name}: the gyro disagreed with the wheels and was declared faulty {count} times; the wheels \
                          took over"
                     ),
+                    Counter::RadiusSteps => write!(
+                        f,
+                        "{name}: the radii stepped across a standstill {count} times (the GNSS contradicted them for 15 s \
+                         and more after the car stood: a tyre changed?); they were learnt again from the GNSS"
+                    ),
                     Counter::ClockResets => {
                         write!(
                             f,
@@ -316,6 +378,38 @@ impl fmt::Display for Warning {
             Self::Uncovered { filter, gap_s, at_start: false, why } => {
                 write!(f, "{}: no estimates for the last {gap_s:.1} s of the log: {why}", filter.name())
             }
+            Self::Check { filter, text } => write!(f, "{}: {text}", filter.name()),
+            Self::ClockJumped { input, at } => write!(
+                f,
+                "{input}: the log's own clock jumps back at {} (a device reboot?): the stamps after it are on another \
+                 clock, which one time offset cannot put on the GNSS's; only the part that meets the GNSS is estimated: \
+                 split the log there and run each part",
+                at.join(", ")
+            ),
+            Self::WeekRollover { input, written, corrected } => write!(
+                f,
+                "{input}: the NMEA dates begin on {written}, before 2010: taken as a GPS week rollover (a receiver's \
+                 10-bit week counter, 1024 weeks early) and stamped from {corrected} on"
+            ),
+            Self::TimeOffsetFar { given_s, estimate_s, sigma_s } => write!(
+                f,
+                "--time-offset {given_s:.3} is {:.3} s from the offset the wheel and GNSS speeds say ({estimate_s:.3} s +- \
+                 {sigma_s:.3} s): fixes are compared with wheel data from another moment (expect gated fixes and large \
+                 errors); rerun without --time-offset (the estimate is used) or with --time-offset {estimate_s:.3}",
+                (given_s - estimate_s).abs()
+            ),
+            Self::MostFixesGated { filter, gated, seen } => write!(
+                f,
+                "{}: {gated} of {seen} GNSS fixes were gated: the filter's model and the GNSS disagree (a wrong time \
+                 offset, lever arm, wheel mapping or unit?), so the estimates do not follow the GNSS",
+                filter.name()
+            ),
+            Self::TyreMonitorLearning { filter, duration_s } => write!(
+                f,
+                "{}: the tyre monitor was still learning its baseline at the end of the drive ({duration_s:.0} s; it \
+                 watches after 3-6 minutes of driving with GNSS): no tyre event could be raised on this drive",
+                filter.name()
+            ),
             Self::TruthUnused { rows, what } => {
                 write!(f, "truth: {rows} rows read, {what}: nothing scored against it")
             }
@@ -362,10 +456,28 @@ impl RunReport {
         for f in &self.filters {
             self.filter_warnings(&mut w, f, t0);
         }
-        if let Some(Ok(e)) = &self.latency
-            && e.offset_s().abs() > LOUD_OFFSET_S
-        {
-            w.push(Warning::GnssOffset { input, offset_s: e.offset_s() });
+        match (&self.alignment, &self.latency) {
+            // A given offset: what the speeds say beside it (text logs), or what is left after it
+            // (an MCAP log moved onto its GNSS clock).
+            (Some(a), latency) if a.given => {
+                let estimate = match (&a.estimate, latency) {
+                    (Some(e), _) => Some((e.offset_s(), e.sigma_s, e.ambiguous())),
+                    (None, Some(Ok(e))) => {
+                        Some((a.offset_ns as f64 * 1e-9 + e.offset_s(), e.sigma_s, e.ambiguous()))
+                    }
+                    _ => None,
+                };
+                let given_s = a.offset_ns as f64 * 1e-9;
+                if let Some((estimate_s, sigma_s, false)) = estimate
+                    && (given_s - estimate_s).abs() > FAR_OFFSET_S.max(5.0 * sigma_s)
+                {
+                    w.push(Warning::TimeOffsetFar { given_s, estimate_s, sigma_s });
+                }
+            }
+            (_, Some(Ok(e))) if e.offset_s().abs() > LOUD_OFFSET_S => {
+                w.push(Warning::GnssOffset { input: input.clone(), offset_s: e.offset_s() });
+            }
+            _ => {}
         }
         if self.truth
             && self.outage.is_some()
@@ -417,6 +529,26 @@ impl RunReport {
                 needed_s: (needed as f64 * 1e-9 * 1.1).max(0.1).ceil(),
             });
         }
+        if !d.clock_jumps.is_empty() {
+            let mut by_file: Vec<(String, Vec<String>)> = Vec::new();
+            for j in &d.clock_jumps {
+                let at = format!("line {} ({:.1} s back)", j.line, j.back_ns as f64 * 1e-9);
+                match by_file.iter_mut().find(|(f, _)| *f == j.topic) {
+                    Some((_, v)) => v.push(at),
+                    None => by_file.push((j.topic.clone(), vec![at])),
+                }
+            }
+            for (input, at) in by_file {
+                w.push(Warning::ClockJumped { input, at });
+            }
+        }
+        for c in &d.date_corrections {
+            w.push(Warning::WeekRollover {
+                input: c.topic.clone(),
+                written: wsnav_io::nmea::civil_date(c.written_days),
+                corrected: wsnav_io::nmea::civil_date(c.corrected_days),
+            });
+        }
         let stray = count(DecodeError::StrayStamp { stamp_ns: 0, around_ns: 0 }.summary());
         if stray > 0 {
             w.push(Warning::StrayStamps { input: input.clone(), count: stray });
@@ -451,6 +583,12 @@ impl RunReport {
                 });
             }
         }
+        for finding in
+            f.summary.findings.iter().filter(|x| x.severity() == wsnav_core::check::Severity::Warning)
+        {
+            let text = crate::finding::Described { finding, wiring: &self.wiring }.to_string();
+            w.push(Warning::Check { filter: kind, text });
+        }
         let st = &f.summary.stats;
         for (counter, count) in [
             (Counter::WheelWraps, if self.angle_wraps_declared { 0 } else { st.wheel_wraps }),
@@ -459,10 +597,22 @@ impl RunReport {
             (Counter::CalibrationReopened, st.calibration_reopened),
             (Counter::GyroFaults, st.gyro_faults),
             (Counter::ClockResets, st.clock_resets),
+            (Counter::RadiusSteps, st.radius_steps),
         ] {
             if count > 0 {
                 w.push(Warning::Count { filter: kind, counter, count });
             }
+        }
+        let x = &f.summary.fixes;
+        let seen = x.used + x.gated;
+        if seen >= MIN_FIXES_JUDGED && 2 * x.gated > seen {
+            w.push(Warning::MostFixesGated { filter: kind, gated: x.gated, seen });
+        }
+        if self.tyre_events && f.tyre_monitor == Some(None) && f.first_output.is_some() {
+            w.push(Warning::TyreMonitorLearning {
+                filter: kind,
+                duration_s: self.duration_s().unwrap_or(0.0),
+            });
         }
         self.coverage_warnings(w, f, t0);
     }
