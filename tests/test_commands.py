@@ -29,6 +29,14 @@ NOT_RUN = {
     'pip install': "installs into the environment; scripts/python-tests.sh builds the same package",
     "cargo run --release -p wsnav-sim --example fusion": "200 random drives: minutes (docs/fused.md gives its numbers)",
     "cargo run --release -p wsnav-sim --example distribution": "100 random drives: minutes (docs/results.md gives its numbers)",
+    "rustup target add": "installs a compiler target (network)",
+    "apt-get install": "installs Debian packages (root, network)",
+    "scripts/embedded.sh": "the firmware under QEMU, 2-3 minutes: scripts/test.sh runs it",
+    "qemu-system-arm": "scripts/embedded.sh runs the firmware in QEMU and checks it",
+    "cargo build --release --manifest-path examples/firmware/Cargo.toml": "the firmware build: scripts/embedded.sh does it",
+    "cargo run --release --manifest-path examples/firmware/Cargo.toml": "the firmware's host run: scripts/embedded.sh does it",
+    "cargo build --release -p wsnav-serve": "cargo test builds it",
+    "target/release/wsnav-serve": "a long-running service that needs a broker: its tests and scripts/service-test.sh start one",
 }
 
 SHIMS = r"""
@@ -80,7 +88,8 @@ def test_the_commands_of_each_page_run(name: str, cli: pathlib.Path, tmp_path: p
         "WSNAV_TARGET": str(cli.parent.parent),
     }
     for i, block in enumerate(_blocks(name)):
-        script = block
+        # A command continued over lines is one line (as bash reads it).
+        script = block.replace("\\\n", " ")
         for command in NOT_RUN:
             if not command.startswith(("cargo", "pip")):
                 script = "\n".join(f"not_run {line!r}" if line.strip().startswith(command) else line for line in script.split("\n"))
