@@ -117,7 +117,5 @@ def test_the_install_path_is_the_cli() -> None:
 
 def test_user_docs_name_no_issue_numbers() -> None:
     for name in ["README.md", "ARCHITECTURE.md", *DOCS]:
-        if name == "docs/hostile-input.md":
-            continue  # another change rewrites it
         text = (ROOT / name).read_text(encoding="utf-8")
         assert not re.search(r"\b[Ii]ssues? \d+", text), f"{name} names an issue number"
