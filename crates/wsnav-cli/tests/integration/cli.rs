@@ -77,7 +77,8 @@ fn help_lists_commands_and_exit_codes() {
     // --config sends the reader to the page that lists the keys.
     for c in ["run", "sweep", "info"] {
         let h = ok(&[c, "--help"]);
-        let line = h.lines().skip_while(|l| !l.contains("--config")).take(3).collect::<String>();
+        let line =
+            h.lines().skip_while(|l| !l.trim_start().starts_with("--config")).take(3).collect::<String>();
         assert!(line.contains("docs/config.md"), "{c} --config: {line}");
     }
     let o = cli(&["run"]);

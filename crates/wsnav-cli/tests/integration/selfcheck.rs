@@ -75,8 +75,13 @@ fn clock_offset(out: &str) -> f64 {
 /// The last CSV row's (lat, lon).
 fn last_position(csv: &Path) -> (f64, f64) {
     let t = std::fs::read_to_string(csv).unwrap();
-    let v: Vec<f64> = t.lines().last().unwrap().split(',').take(3).map(|x| x.parse().unwrap()).collect();
-    (v[1], v[2])
+    let header: Vec<&str> = t.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = t.lines().last().unwrap().split(',').collect();
+    let column = |name: &str| -> f64 {
+        let i = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} in {header:?}"));
+        row[i].parse().unwrap()
+    };
+    (column("lat_deg"), column("lon_deg"))
 }
 
 fn metres(a: (f64, f64), b: (f64, f64)) -> f64 {
