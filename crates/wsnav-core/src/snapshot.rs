@@ -37,7 +37,8 @@ pub const VERSION: u8 = 1;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
-/// window full). A session's is 6.5-8 KiB after a long drive.
+/// window full). A filter's is 6.5-8 KiB after a long drive; a session's up to 14 KiB (the
+/// configuration check's fit rows).
 pub const CAPACITY: usize = 16 * 1024;
 
 const WHAT_SESSION: u8 = 0;

@@ -78,7 +78,7 @@ proptest! {
 }
 
 #[test]
-fn every_kind_fits_the_capacity_after_a_long_drive_and_a_snapshot_is_a_few_kib() {
+fn every_kind_fits_the_capacity_after_a_long_drive() {
     let drive = drive(7, 300.0);
     for kind in FilterKind::ALL {
         let mut s = session(&drive, kind);
@@ -92,7 +92,8 @@ fn every_kind_fits_the_capacity_after_a_long_drive_and_a_snapshot_is_a_few_kib()
             }
         }
         println!("{}: longest snapshot {longest} B", kind.name());
-        assert!(longest <= 8 * 1024, "{}: {longest} B", kind.name());
+        // The filter's state is 6.5-8 KiB; the session adds the configuration check's fit rows.
+        assert!(longest <= 14 * 1024, "{}: {longest} B", kind.name());
     }
 }
 
