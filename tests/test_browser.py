@@ -41,7 +41,9 @@ def browser():
 def run_report(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
     out = tmp_path_factory.mktemp("report")
     drive = wsnav.simulate("garage", seed=3, duration_s=240)
-    wsnav.run(drive, filter="fused,wheelspeed,gyro", gnss_outage_s=(120, 180), events=True, report=out, sweep_s=(10, 30, 60))
+    # 240 s is shorter than the tyre monitor's learning phase: the run says so.
+    with pytest.warns(wsnav.WsnavWarning, match="tyre monitor was still learning"):
+        wsnav.run(drive, filter="fused,wheelspeed,gyro", gnss_outage_s=(120, 180), events=True, report=out, sweep_s=(10, 30, 60))
     return out / "index.html"
 
 
