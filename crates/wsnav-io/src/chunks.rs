@@ -1,12 +1,16 @@
 //! The chunks of an indexed MCAP file, read ahead on their own thread (or inline).
 //!
-//! A prefetch thread (or, with [`ChunkReader::inline`], the caller's thread when the merge
-//! needs the next chunk) reads the chunks holding wanted channels in the order of their first log
-//! time (from the summary's chunk index), decompresses them (zstd, lz4 or none), checks each
-//! against the CRC-32 of its uncompressed records, and lists its messages of the wanted channels
-//! by log time. [`ChunkReader`], on the caller's thread, merges those lists: messages come out in
-//! log-time order even across chunks that overlap in time, and a chunk is held only while it
-//! still has messages. Memory: the chunks in flight ([`AHEAD`]) plus the overlapping ones.
+//! Prefetch threads (or, with [`ChunkReader::inline`], the caller's thread when the merge needs
+//! the next chunk) read the chunks holding wanted channels in the order of their first log time
+//! (from the summary's chunk index), decompress them (zstd, lz4 or none), check each against the
+//! CRC-32 of its uncompressed records, and list its messages of the wanted channels by log time.
+//! With more than one core there are up to [`WORKERS`] such threads, chunk `i` of the plan going
+//! to worker `i mod n`, each with its own bounded queue; the chunks are taken from the queues in
+//! plan order, so the result (messages, errors and where they cut the log) does not depend on
+//! how many workers there are. [`ChunkReader`], on the caller's thread, merges those lists:
+//! messages come out in log-time order even across chunks that overlap in time, and a chunk is
+//! held only while it still has messages. Memory: the chunks in flight (queued, [`AHEAD`] in all,
+//! plus one being decompressed per worker) plus the overlapping ones.
 //!
 //! The mcap crate's own indexed reader checks no chunk CRC; this one does, so a flipped byte in
 //! a compressed chunk is a corrupt file rather than silently changed measurements.
@@ -15,14 +19,22 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use crate::decompress::Decompressor;
 use crate::records::{self, Parse};
 use crate::{Error, Result};
 
-/// Chunks decompressed ahead of the reader.
+/// Chunks decompressed ahead of the reader, queued (over all workers).
 const AHEAD: usize = 2;
+
+/// Decompression threads at most (fewer on fewer cores, or for fewer chunks): on two cores the
+/// reading then keeps up with the filters instead of adding to them.
+const WORKERS: usize = 2;
+
+/// Spent buffers waiting for reuse, shared by the workers.
+type Spare = Arc<Mutex<Vec<Vec<u8>>>>;
 
 /// One chunk to read, from the summary's chunk index.
 #[derive(Clone, Debug)]
@@ -107,13 +119,17 @@ impl Chunk {
     }
 }
 
-/// Where the chunks come from: a prefetch thread, or loaded on the caller's thread.
+/// Where the chunks come from: prefetch threads, or loaded on the caller's thread.
 #[derive(Debug)]
 enum Feed {
-    Thread {
-        chunks: Option<Receiver<Result<Chunk>>>,
-        recycle: SyncSender<Vec<u8>>,
-        thread: Option<JoinHandle<()>>,
+    Threads {
+        /// Worker `w`'s chunks (plan indexes `w`, `w + n`, ...), in plan order.
+        chunks: Vec<Receiver<Result<Chunk>>>,
+        /// Plan index of the next chunk to take.
+        next: usize,
+        /// Spent buffers to decompress into (at most [`AHEAD`] + 2).
+        spare: Spare,
+        threads: Vec<JoinHandle<()>>,
     },
     Inline {
         plan: ChunkPlan,
@@ -132,7 +148,11 @@ impl Feed {
     /// The next chunk; `None` when every chunk was sent, or after an error.
     fn recv(&mut self) -> Option<Result<Chunk>> {
         match self {
-            Feed::Thread { chunks, .. } => chunks.as_ref()?.recv().ok(),
+            Feed::Threads { chunks, next, .. } => {
+                let chunk = chunks.get(*next % chunks.len().max(1))?.recv().ok()?;
+                *next += 1;
+                Some(chunk)
+            }
             Feed::Inline { plan, loader, next, failed, spare } => {
                 if *failed || *next >= plan.chunks.len() {
                     return None;
@@ -158,9 +178,13 @@ impl Feed {
     /// Give back a spent buffer for reuse (dropped when enough are waiting).
     fn recycle(&mut self, buffer: Vec<u8>) {
         match self {
-            Feed::Thread { recycle, .. } => {
-                // A full recycle queue just drops the buffer.
-                let _ = recycle.try_send(buffer);
+            Feed::Threads { spare, .. } => {
+                // Enough waiting (or a worker panicked holding the lock): the buffer is dropped.
+                if let Ok(mut spare) = spare.lock()
+                    && spare.len() < AHEAD + 2
+                {
+                    spare.push(buffer);
+                }
             }
             Feed::Inline { spare, .. } => {
                 if spare.len() < AHEAD + 2 {
@@ -198,21 +222,49 @@ pub(crate) struct ChunkReader {
 }
 
 impl ChunkReader {
-    /// Start the prefetch thread.
+    /// Start the prefetch threads: one per core up to [`WORKERS`], and no more than chunks.
     pub fn spawn(plan: ChunkPlan) -> Result<Self> {
+        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+        Self::spawn_workers(plan, cores.min(WORKERS))
+    }
+
+    /// Start `workers` prefetch threads (at least one; no more than chunks).
+    fn spawn_workers(plan: ChunkPlan, workers: usize) -> Result<Self> {
         let (path, merge_limit) = (plan.path.clone(), plan.merge_limit);
         let starts = plan.chunks.iter().map(|c| c.start_ns).collect();
-        let (tx, rx) = sync_channel(AHEAD);
-        let (recycle, spent) = sync_channel(AHEAD + 2);
-        let thread = std::thread::Builder::new()
-            .name("mcap-chunks".into())
-            .spawn(move || prefetch(&plan, &tx, &spent))
-            .map_err(|source| Error::Io {
-                file: path.clone(),
-                action: "start the chunk reader thread",
-                source,
-            })?;
-        let feed = Feed::Thread { chunks: Some(rx), recycle, thread: Some(thread) };
+        let n = workers.min(plan.chunks.len()).max(1);
+        let plan = Arc::new(plan);
+        let spare: Spare = Arc::default();
+        let mut chunks = Vec::with_capacity(n);
+        let mut threads = Vec::with_capacity(n);
+        for w in 0..n {
+            let (tx, rx) = sync_channel((AHEAD / n).max(1));
+            let (plan, spare) = (Arc::clone(&plan), Arc::clone(&spare));
+            let name = if n == 1 { "mcap-chunks".to_string() } else { format!("mcap-chunks-{w}") };
+            let spawned = std::thread::Builder::new()
+                .name(name)
+                .spawn(move || prefetch(&plan, w, n, &tx, &spare))
+                .map_err(|source| Error::Io {
+                    file: path.clone(),
+                    action: "start the chunk reader thread",
+                    source,
+                });
+            match spawned {
+                Ok(t) => {
+                    chunks.push(rx);
+                    threads.push(t);
+                }
+                Err(e) => {
+                    // The workers started stop at their first send (their queues are closed).
+                    drop(chunks);
+                    for t in threads {
+                        let _ = t.join();
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        let feed = Feed::Threads { chunks, next: 0, spare, threads };
         Ok(Self::with_feed(feed, path, merge_limit, starts))
     }
 
@@ -349,18 +401,19 @@ impl ChunkReader {
 
 impl Drop for ChunkReader {
     fn drop(&mut self) {
-        if let Feed::Thread { chunks, thread, .. } = &mut self.feed {
-            // Closing the channel stops the thread at its next send.
-            drop(chunks.take());
-            if let Some(t) = thread.take() {
+        if let Feed::Threads { chunks, threads, .. } = &mut self.feed {
+            // Closing the queues stops each thread at its next send.
+            chunks.clear();
+            for t in threads.drain(..) {
                 let _ = t.join();
             }
         }
     }
 }
 
-/// The prefetch thread: every planned chunk, or the first error.
-fn prefetch(plan: &ChunkPlan, tx: &SyncSender<Result<Chunk>>, spent: &Receiver<Vec<u8>>) {
+/// Prefetch worker `first` of `step`: planned chunks `first`, `first + step`, ..., or the first
+/// error.
+fn prefetch(plan: &ChunkPlan, first: usize, step: usize, tx: &SyncSender<Result<Chunk>>, spare: &Spare) {
     let mut loader = match Loader::new(plan) {
         Ok(l) => l,
         Err(e) => {
@@ -368,8 +421,9 @@ fn prefetch(plan: &ChunkPlan, tx: &SyncSender<Result<Chunk>>, spent: &Receiver<V
             return;
         }
     };
-    for planned in &plan.chunks {
-        let chunk = loader.load(plan, planned, spent.try_recv().unwrap_or_default());
+    for planned in plan.chunks.iter().skip(first).step_by(step) {
+        let buffer = spare.lock().ok().and_then(|mut s| s.pop()).unwrap_or_default();
+        let chunk = loader.load(plan, planned, buffer);
         let failed = chunk.is_err();
         if tx.send(chunk).is_err() || failed {
             return;
@@ -463,14 +517,19 @@ mod tests {
 
     /// Four uncompressed chunks that all span 0..=1 ns, each with two 1 kB messages.
     fn overlapping_log() -> (PathBuf, records::Summary) {
-        let path = std::env::temp_dir().join(format!("wsnav-chunks-unit-{}.mcap", std::process::id()));
+        log("overlapping", 4, |_| [0, 1])
+    }
+
+    /// `chunks` uncompressed chunks, chunk `k` with two 1 kB messages at `times(k)` ns.
+    fn log(name: &str, chunks: u64, times: impl Fn(u64) -> [u64; 2]) -> (PathBuf, records::Summary) {
+        let path = std::env::temp_dir().join(format!("wsnav-chunks-unit-{name}-{}.mcap", std::process::id()));
         let mut w = mcap::WriteOptions::new()
             .compression(None)
             .create(std::io::BufWriter::new(File::create(&path).unwrap()))
             .unwrap();
         let ch = w.add_channel(0, "/t", "cdr", &std::collections::BTreeMap::new()).unwrap();
-        for _ in 0..4 {
-            for t in [0, 1] {
+        for k in 0..chunks {
+            for t in times(k) {
                 let header = mcap::records::MessageHeader {
                     channel_id: ch,
                     sequence: 0,
@@ -495,7 +554,7 @@ mod tests {
         path: &std::path::Path,
         summary: &records::Summary,
         merge_limit: usize,
-    ) -> (usize, Option<Error>) {
+    ) -> (usize, Option<String>) {
         let plan = || {
             ChunkPlan::new(
                 path.to_path_buf(),
@@ -506,18 +565,26 @@ mod tests {
             )
         };
         let mut out = Vec::new();
-        for mut reader in [ChunkReader::spawn(plan()).unwrap(), ChunkReader::inline(plan())] {
-            let mut n = 0;
-            while reader.next_message().is_some() {
-                n += 1;
+        let readers = [
+            ChunkReader::inline(plan()),
+            ChunkReader::spawn(plan()).unwrap(),
+            ChunkReader::spawn_workers(plan(), 1).unwrap(),
+            ChunkReader::spawn_workers(plan(), 2).unwrap(),
+            ChunkReader::spawn_workers(plan(), 3).unwrap(),
+        ];
+        for mut reader in readers {
+            let mut times = Vec::new();
+            while let Some((_, t, _)) = reader.next_message() {
+                times.push(t);
             }
-            out.push((n, reader.take_error()));
+            out.push((times, reader.take_error().map(|e| e.to_string())));
         }
-        // The thread and the inline feed hand out the same messages and the same error.
-        let (inline, threaded) = (out.pop().unwrap(), out.pop().unwrap());
-        assert_eq!(inline.0, threaded.0);
-        assert_eq!(inline.1.as_ref().map(ToString::to_string), threaded.1.as_ref().map(ToString::to_string));
-        threaded
+        // The inline feed and any number of threads hand out the same messages and the same error.
+        for other in &out[1..] {
+            assert_eq!(other, &out[0]);
+        }
+        let (times, error) = out.swap_remove(0);
+        (times.len(), error)
     }
 
     #[test]
@@ -529,9 +596,27 @@ mod tests {
         // Two chunks fit in 5 kB, the third does not; nothing at or after its start (0 ns) is
         // handed out.
         let (n, error) = read_all(&path, &summary, 5000);
-        let text = error.expect("over the merge limit").to_string();
+        let text = error.expect("over the merge limit");
         assert!(text.contains("overlapping in time") && text.contains("5000 bytes"), "{text}");
         assert_eq!(n, 0);
+        let _ = std::fs::remove_file(path);
+    }
+
+    #[test]
+    fn a_damaged_chunk_cuts_the_log_at_its_start_whatever_the_workers() {
+        // Seven chunks in sequence (chunk k at 10k and 10k + 1 ns), the fifth with a flipped byte.
+        let (path, summary) = log("damaged", 7, |k| [10 * k, 10 * k + 1]);
+        let (n, error) = read_all(&path, &summary, 1 << 20);
+        assert_eq!((n, error), (14, None));
+        let mut bytes = std::fs::read(&path).unwrap();
+        let at = usize::try_from(summary.chunk_indexes[4].chunk_start_offset).unwrap() + 200;
+        bytes[at] ^= 0x40;
+        std::fs::write(&path, &bytes).unwrap();
+        let (n, error) = read_all(&path, &summary, 1 << 20);
+        let text = error.expect("a damaged chunk");
+        assert!(text.contains("CRC") || text.contains("crc"), "{text}");
+        // The four chunks before it, nothing from it or after.
+        assert_eq!(n, 8);
         let _ = std::fs::remove_file(path);
     }
 }
