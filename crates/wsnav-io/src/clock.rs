@@ -21,7 +21,9 @@
 //! 2. fine: around the coarse peak, GNSS speed = scale x wheel speed at `epoch - offset`, by
 //!    least squares with a free scale at every GNSS epoch, lags 2 ms apart, and the vertex of a
 //!    parabola fitted to the mean squared residual within 60 ms of the best lag (the residual
-//!    ripples on the scale of the sample spacing).
+//!    ripples on the scale of the sample spacing). Only every fourth lag is scanned first, then
+//!    every lag within 0.1 s of the best of those (the whole range if the best lands near that
+//!    window's edge): the same best lag and parabola at about half the cost.
 //!
 //! Confidence: a block jackknife (the fine step repeated with each tenth of the log left out)
 //! gives the 1-sigma of the offset; the residual, the scale, the peak acceleration correlation
@@ -593,11 +595,56 @@ fn fine_lags(center: f64, half_range: f64) -> impl Iterator<Item = f64> {
     (-steps..=steps).map(move |k| center + k as f64 * FINE_STEP_S)
 }
 
+/// The fine scan's lags first looked at: every this many (8 ms; not a divisor of the wheel
+/// grid's 10 ms, so that the cost's ripple is not sampled at one phase only).
+const SCOUT_STRIDE: usize = 4;
+/// Around the scouts' best, the lags taken within this (s): the scan's best must then lie
+/// [`SCOUT_SLACK_S`] or less from it, with every lag of its parabola (60 ms) taken.
+const SCOUT_WINDOW_S: f64 = 0.1;
+/// See [`SCOUT_WINDOW_S`].
+const SCOUT_SLACK_S: f64 = SCOUT_WINDOW_S - 0.06 - 1e-6;
+
+/// The costs of the fine scan at `lags`: every [`SCOUT_STRIDE`]-th lag, then every lag within
+/// [`SCOUT_WINDOW_S`] of the best of those; NaN for the lags not taken. The scan's best and its
+/// parabola then come out as over every lag (the cost is smooth on the scale of the stride: its
+/// ripple is that of the 10 ms wheel grid, its well the width of the GNSS speed's changes), at
+/// about half the cost; when the best lands near the window's edge, every lag is taken.
+fn fine_costs(lags: &[f64], cost: impl Fn(f64) -> f64) -> Vec<f64> {
+    let mut costs = vec![f64::NAN; lags.len()];
+    let best = |costs: &[f64]| {
+        costs
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| !c.is_nan())
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(i, _)| i)
+    };
+    for i in (0..lags.len()).step_by(SCOUT_STRIDE).chain(lags.len().checked_sub(1)) {
+        costs[i] = cost(lags[i]);
+    }
+    let Some(scout) = best(&costs) else { return costs };
+    for (i, &o) in lags.iter().enumerate() {
+        if costs[i].is_nan() && (o - lags[scout]).abs() <= SCOUT_WINDOW_S + 1e-9 {
+            costs[i] = cost(o);
+        }
+    }
+    if best(&costs).is_none_or(|i| (lags[i] - lags[scout]).abs() > SCOUT_SLACK_S) {
+        for (i, &o) in lags.iter().enumerate() {
+            if costs[i].is_nan() {
+                costs[i] = cost(o);
+            }
+        }
+    }
+    costs
+}
+
 /// The offset near `center` (s) that fits best over every epoch: (offset, mean squared
 /// residual, scale, pairs).
 fn fine_peak(x: &[(f64, f64)], w: &Uniform, center: f64, half_range: f64) -> (f64, f64, f64, usize) {
     let cost = |o: f64| block_fits(x, w, o, x.len())[0].cost();
-    let lags: Vec<(f64, f64)> = fine_lags(center, half_range).map(|o| (o, cost(o).0)).collect();
+    let lags: Vec<f64> = fine_lags(center, half_range).collect();
+    let costs = fine_costs(&lags, |o| cost(o).0);
+    let lags: Vec<(f64, f64)> = lags.into_iter().zip(costs).collect();
     match fine_vertex(&lags) {
         Some(o) => {
             let (c, k, n) = cost(o);
@@ -651,7 +698,7 @@ pub fn estimate_offset(
     options: &OffsetOptions,
 ) -> Result<OffsetEstimate, ClockError> {
     let w = Rel::new(&wheels.series().0);
-    let g = Rel::new(gnss.series().1);
+    let g = Rel::new(&gnss.gnss);
     if g.t.len() < 20 || w.t.len() < 20 {
         return Err(ClockError::TooShort {
             what: format!("{} GNSS speeds, {} wheel speed bins", g.t.len(), w.t.len()),
@@ -933,5 +980,35 @@ mod tests {
         let (w, g) = series(0, 0, 0.0, 5.0, speed);
         let e = estimate_offset(&w, &g, &OffsetOptions::two_clocks()).unwrap_err();
         assert!(e.to_string().contains("too short"), "{e}");
+    }
+
+    #[test]
+    fn the_scouted_fine_scan_finds_what_the_full_scan_finds() {
+        // The scan over every 2 ms lag, as fine_peak did before it scouted.
+        let full = |x: &[(f64, f64)], w: &Uniform, center: f64, half_range: f64| {
+            let cost = |o: f64| block_fits(x, w, o, x.len())[0].cost();
+            let lags: Vec<(f64, f64)> = fine_lags(center, half_range).map(|o| (o, cost(o).0)).collect();
+            let o = fine_vertex(&lags).unwrap();
+            let (c, k, n) = cost(o);
+            (o, c, k, n)
+        };
+        for (k, offset_s) in [0.0, 0.037, -0.081, 0.163, 0.5].into_iter().enumerate() {
+            let wobble = move |t: f64| speed(t) + 0.4 * (t / (0.7 + 0.1 * k as f64)).sin();
+            let (w, g) = series(0, 0, offset_s, 150.0, wobble);
+            let wheels = Rel::new(&w.series().0);
+            let wu = Uniform::new(&wheels, 0.01, 0.3);
+            let gnss = Rel::new(&g.gnss);
+            let x = gnss_speeds(&gnss);
+            // Relative offsets (the wheel speeds start half a window late); the coarse peak is
+            // within a grid step (0.1 s) of the offset, either side.
+            let o_rel = offset_s - (gnss.t0_ns - wheels.t0_ns) as f64 * 1e-9;
+            for center in [o_rel - 0.09, o_rel, o_rel + 0.07] {
+                for half in [FINE_HALF_S, 0.4] {
+                    let (a, b) = (fine_peak(&x, &wu, center, half), full(&x, &wu, center, half));
+                    assert_eq!(a, b, "offset {offset_s} s, centre {center} s, half range {half} s");
+                    assert!((a.0 - o_rel).abs() < 0.005, "{a:?} vs {o_rel}");
+                }
+            }
+        }
     }
 }
