@@ -11,37 +11,45 @@
 use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::error::{Error, Result};
+use crate::real::Real;
 #[cfg(feature = "alloc")]
 use crate::smoother::tape::Tape;
 
 /// The outcome of a measurement update.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Update<const M: usize> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct Update<const M: usize, S = f64> {
     /// Innovation `y - h(x)` as passed in.
-    pub innovation: SVector<f64, M>,
+    pub innovation: SVector<S, M>,
     /// Normalised innovation squared `y^T S^-1 y` (chi-square with `M` degrees of freedom when
     /// the filter is consistent).
-    pub nis: f64,
+    pub nis: S,
     /// False when the chi-square gate rejected the measurement (the state is then unchanged).
     pub accepted: bool,
 }
 
 /// Extended Kalman filter state: estimate and covariance. See the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Ekf<const N: usize> {
-    state: SVector<f64, N>,
-    covariance: SMatrix<f64, N, N>,
+pub struct Ekf<const N: usize, S = f64> {
+    state: SVector<S, N>,
+    covariance: SMatrix<S, N, N>,
     /// What a fixed-interval smoother needs of every step (only while one records this filter).
     #[cfg(feature = "alloc")]
-    pub(crate) tape: Option<Tape<N>>,
+    pub(crate) tape: Option<Tape<N, S>>,
 }
 
 /// An EKF as its state and the upper triangle of `P`, row by row (`P` is exactly symmetric:
 /// re-symmetrised after every step), without a smoother's tape.
 #[cfg(feature = "serde")]
-impl<const N: usize> serde::Serialize for Ekf<N> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> core::result::Result<S::Ok, S::Error> {
+impl<const N: usize, S: Real + serde::Serialize> serde::Serialize for Ekf<N, S> {
+    fn serialize<Z: serde::Serializer>(&self, s: Z) -> core::result::Result<Z::Ok, Z::Error> {
         use serde::ser::SerializeTuple;
         let mut t = s.serialize_tuple(N + N * (N + 1) / 2)?;
         for v in self.state.iter() {
@@ -57,23 +65,23 @@ impl<const N: usize> serde::Serialize for Ekf<N> {
 }
 
 #[cfg(feature = "serde")]
-impl<'de, const N: usize> serde::Deserialize<'de> for Ekf<N> {
+impl<'de, const N: usize, S: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Ekf<N, S> {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> core::result::Result<Self, D::Error> {
-        struct Visitor<const N: usize>;
-        impl<'de, const N: usize> serde::de::Visitor<'de> for Visitor<N> {
-            type Value = Ekf<N>;
+        struct Visitor<const N: usize, S>(core::marker::PhantomData<S>);
+        impl<'de, const N: usize, S: Real + serde::Deserialize<'de>> serde::de::Visitor<'de> for Visitor<N, S> {
+            type Value = Ekf<N, S>;
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 write!(f, "an EKF of {N} states: the state and the covariance's upper triangle")
             }
             fn visit_seq<A: serde::de::SeqAccess<'de>>(
                 self,
                 mut seq: A,
-            ) -> core::result::Result<Ekf<N>, A::Error> {
+            ) -> core::result::Result<Ekf<N, S>, A::Error> {
                 let mut next = |at: usize| {
-                    seq.next_element::<f64>()?.ok_or_else(|| serde::de::Error::invalid_length(at, &self))
+                    seq.next_element::<S>()?.ok_or_else(|| serde::de::Error::invalid_length(at, &self))
                 };
-                let mut state = SVector::<f64, N>::zeros();
-                let mut covariance = SMatrix::<f64, N, N>::zeros();
+                let mut state = SVector::<S, N>::zeros();
+                let mut covariance = SMatrix::<S, N, N>::zeros();
                 for i in 0..N {
                     state[i] = next(i)?;
                 }
@@ -94,30 +102,30 @@ impl<'de, const N: usize> serde::Deserialize<'de> for Ekf<N> {
                 })
             }
         }
-        d.deserialize_tuple(N + N * (N + 1) / 2, Visitor::<N>)
+        d.deserialize_tuple(N + N * (N + 1) / 2, Visitor::<N, S>(core::marker::PhantomData))
     }
 }
 
-fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
-    m.iter().all(|v| v.is_finite())
+fn all_finite<const R: usize, const C: usize, S: Real>(m: &SMatrix<S, R, C>) -> bool {
+    m.iter().all(|&v| v.is_finite())
 }
 
-fn symmetrise<const N: usize>(m: &mut SMatrix<f64, N, N>) {
+fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
     for i in 0..N {
         for j in (i + 1)..N {
-            let mean = 0.5 * (m[(i, j)] + m[(j, i)]);
+            let mean = S::of(0.5) * (m[(i, j)] + m[(j, i)]);
             m[(i, j)] = mean;
             m[(j, i)] = mean;
         }
     }
 }
 
-impl<const N: usize> Ekf<N> {
+impl<const N: usize, S: Real> Ekf<N, S> {
     /// Smoother hook: a step that is not a measurement update is about to change the filter, and
     /// `link` is its Jacobian's effect on the tape's running product (see `smoother::tape`).
     #[cfg(feature = "alloc")]
     #[inline]
-    fn record_motion(&mut self, link: impl FnOnce(&mut SMatrix<f64, N, N>)) {
+    fn record_motion(&mut self, link: impl FnOnce(&mut SMatrix<S, N, N>)) {
         if let Some(tape) = self.tape.as_mut() {
             tape.before_motion(&self.state, &self.covariance);
             link(&mut tape.link);
@@ -128,14 +136,14 @@ impl<const N: usize> Ekf<N> {
     #[cfg(not(feature = "alloc"))]
     #[inline]
     #[expect(clippy::unused_self, reason = "the same call as with the smoother's tape")]
-    fn record_motion(&mut self, _link: impl FnOnce(&mut SMatrix<f64, N, N>)) {}
+    fn record_motion(&mut self, _link: impl FnOnce(&mut SMatrix<S, N, N>)) {}
 
     /// A filter at `state` with `covariance` (symmetrised). Non-finite input is an error.
-    pub fn new(state: SVector<f64, N>, covariance: SMatrix<f64, N, N>) -> Result<Self> {
+    pub fn new(state: SVector<S, N>, covariance: SMatrix<S, N, N>) -> Result<Self> {
         if !all_finite(&state) {
             return Err(Error::NonFinite { field: "initial state" });
         }
-        if !all_finite(&covariance) || (0..N).any(|i| covariance[(i, i)] < 0.0) {
+        if !all_finite(&covariance) || (0..N).any(|i| covariance[(i, i)] < S::zero()) {
             return Err(Error::NonFinite { field: "initial covariance" });
         }
         let mut covariance = covariance;
@@ -149,18 +157,18 @@ impl<const N: usize> Ekf<N> {
     }
 
     /// The state estimate `x`.
-    pub fn state(&self) -> &SVector<f64, N> {
+    pub fn state(&self) -> &SVector<S, N> {
         &self.state
     }
 
     /// The state covariance `P`.
-    pub fn covariance(&self) -> &SMatrix<f64, N, N> {
+    pub fn covariance(&self) -> &SMatrix<S, N, N> {
         &self.covariance
     }
 
     /// Overwrite the state without touching the covariance (the mean of a time update whose
     /// covariance part is applied later, see `predict_rows`).
-    pub fn set_state(&mut self, state: &SVector<f64, N>) -> Result<()> {
+    pub fn set_state(&mut self, state: &SVector<S, N>) -> Result<()> {
         if !all_finite(state) {
             return Err(Error::NonFinite { field: "state" });
         }
@@ -170,7 +178,7 @@ impl<const N: usize> Ekf<N> {
     }
 
     /// Overwrite part of the state without touching the covariance (e.g. wrapping an angle).
-    pub fn set_state_element(&mut self, index: usize, value: f64) -> Result<()> {
+    pub fn set_state_element(&mut self, index: usize, value: S) -> Result<()> {
         if !value.is_finite() {
             return Err(Error::NonFinite { field: "state element" });
         }
@@ -183,20 +191,20 @@ impl<const N: usize> Ekf<N> {
 
     /// Replace the covariance of the states `indices` by `variance` on the diagonal, with their
     /// correlations removed: used to re-acquire after the gate has rejected GNSS for too long.
-    pub fn reset_block(&mut self, indices: &[usize], variance: f64) -> Result<()> {
-        if !(variance.is_finite() && variance >= 0.0) {
-            return Err(Error::OutOfRange { field: "reset variance", value: variance });
+    pub fn reset_block(&mut self, indices: &[usize], variance: S) -> Result<()> {
+        if !(variance.is_finite() && variance >= S::zero()) {
+            return Err(Error::OutOfRange { field: "reset variance", value: variance.to_f64() });
         }
         // The reset states' errors become new, independent ones: rows of the Jacobian vanish.
         self.record_motion(|link| {
             for &i in indices.iter().filter(|&&i| i < N) {
-                link.row_mut(i).fill(0.0);
+                link.row_mut(i).fill(S::zero());
             }
         });
         for &i in indices.iter().filter(|&&i| i < N) {
             for j in 0..N {
-                self.covariance[(i, j)] = 0.0;
-                self.covariance[(j, i)] = 0.0;
+                self.covariance[(i, j)] = S::zero();
+                self.covariance[(j, i)] = S::zero();
             }
             self.covariance[(i, i)] = variance;
         }
@@ -210,7 +218,7 @@ impl<const N: usize> Ekf<N> {
         for i in from..N {
             self.state[i] = earlier.state[i];
             for j in 0..N {
-                let p = if j >= from { earlier.covariance[(i, j)] } else { 0.0 };
+                let p = if j >= from { earlier.covariance[(i, j)] } else { S::zero() };
                 self.covariance[(i, j)] = p;
                 self.covariance[(j, i)] = p;
             }
@@ -219,7 +227,7 @@ impl<const N: usize> Ekf<N> {
 
     /// Re-express the filter in other coordinates: `x = new_state`, `P = J P J^T` with `J` the
     /// Jacobian of the change of coordinates (e.g. moving the ENU frame's origin).
-    pub fn transform(&mut self, new_state: &SVector<f64, N>, jacobian: &SMatrix<f64, N, N>) -> Result<()> {
+    pub fn transform(&mut self, new_state: &SVector<S, N>, jacobian: &SMatrix<S, N, N>) -> Result<()> {
         if !all_finite(new_state) || !all_finite(jacobian) {
             return Err(Error::NonFinite { field: "change of coordinates" });
         }
@@ -236,9 +244,9 @@ impl<const N: usize> Ekf<N> {
 
     /// Add `variance` along `direction`, `P += variance d d^T`: uncertainty added to one
     /// combination of states (e.g. both radii together) while every other is kept.
-    pub fn inflate(&mut self, direction: &SVector<f64, N>, variance: f64) -> Result<()> {
-        if !(variance.is_finite() && variance >= 0.0 && all_finite(direction)) {
-            return Err(Error::OutOfRange { field: "inflation variance", value: variance });
+    pub fn inflate(&mut self, direction: &SVector<S, N>, variance: S) -> Result<()> {
+        if !(variance.is_finite() && variance >= S::zero() && all_finite(direction)) {
+            return Err(Error::OutOfRange { field: "inflation variance", value: variance.to_f64() });
         }
         self.record_motion(|_| {});
         self.covariance += direction * direction.transpose() * variance;
@@ -249,9 +257,9 @@ impl<const N: usize> Ekf<N> {
     /// Time update: `x = next_state`, `P = F P F^T + Q` (paper eq. 32-35 in discrete form).
     pub fn predict(
         &mut self,
-        next_state: &SVector<f64, N>,
-        transition: &SMatrix<f64, N, N>,
-        process_noise: &SMatrix<f64, N, N>,
+        next_state: &SVector<S, N>,
+        transition: &SMatrix<S, N, N>,
+        process_noise: &SMatrix<S, N, N>,
     ) -> Result<()> {
         if !all_finite(next_state) || !all_finite(transition) || !all_finite(process_noise) {
             return Err(Error::NonFinite { field: "prediction" });
@@ -275,11 +283,11 @@ impl<const N: usize> Ekf<N> {
     /// `P_ss = A F_s^T`, `P_sr = A_r`, `P_rr` unchanged. `rows` must be distinct and below `N`.
     pub fn predict_rows<const K: usize>(
         &mut self,
-        next_state: &SVector<f64, N>,
+        next_state: &SVector<S, N>,
         rows: &[usize; K],
-        transition_rows: &SMatrix<f64, K, N>,
-        process_noise_diagonal: &SVector<f64, N>,
-        process_noise_covariance: Option<(usize, usize, f64)>,
+        transition_rows: &SMatrix<S, K, N>,
+        process_noise_diagonal: &SVector<S, N>,
+        process_noise_covariance: Option<(usize, usize, S)>,
     ) -> Result<()> {
         let distinct = rows.iter().enumerate().all(|(a, &i)| i < N && !rows[..a].contains(&i));
         if !distinct {
@@ -333,10 +341,10 @@ impl<const N: usize> Ekf<N> {
     /// The NIS `y^T S^-1 y` a measurement would have, without applying it.
     pub fn nis<const M: usize>(
         &self,
-        innovation: &SVector<f64, M>,
-        jacobian: &SMatrix<f64, M, N>,
-        noise: &SMatrix<f64, M, M>,
-    ) -> Result<f64> {
+        innovation: &SVector<S, M>,
+        jacobian: &SMatrix<S, M, N>,
+        noise: &SMatrix<S, M, M>,
+    ) -> Result<S> {
         if !all_finite(innovation) || !all_finite(jacobian) || !all_finite(noise) {
             return Err(Error::NonFinite { field: "measurement" });
         }
@@ -351,11 +359,11 @@ impl<const N: usize> Ekf<N> {
     /// is rejected: the result says so and the filter is unchanged.
     pub fn update<const M: usize>(
         &mut self,
-        innovation: &SVector<f64, M>,
-        jacobian: &SMatrix<f64, M, N>,
-        noise: &SMatrix<f64, M, M>,
-        gate: Option<f64>,
-    ) -> Result<Update<M>> {
+        innovation: &SVector<S, M>,
+        jacobian: &SMatrix<S, M, N>,
+        noise: &SMatrix<S, M, M>,
+        gate: Option<S>,
+    ) -> Result<Update<M, S>> {
         if !all_finite(innovation) || !all_finite(jacobian) || !all_finite(noise) {
             return Err(Error::NonFinite { field: "measurement" });
         }
@@ -375,7 +383,7 @@ impl<const N: usize> Ekf<N> {
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric (eq. 29).
         let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
         let state = self.state + k * innovation; // eq. 30
-        let i_kh = SMatrix::<f64, N, N>::identity() - k * h;
+        let i_kh = SMatrix::<S, N, N>::identity() - k * h;
         let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
         symmetrise(&mut p_new);
         if !all_finite(&state) || !all_finite(&p_new) {
@@ -394,85 +402,156 @@ impl<const N: usize> Ekf<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Matrix1, Matrix2, RowVector2, Vector1, Vector2};
+    use nalgebra::{Matrix1, Matrix2, Matrix5, RowVector2, Vector1, Vector2, Vector5};
 
-    #[test]
-    fn scalar_update_matches_closed_form() {
-        let mut ekf = Ekf::new(Vector1::new(1.0), Matrix1::new(4.0)).unwrap();
-        let u = ekf.update(&Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0), None).unwrap();
-        // K = 4 / 5; x = 1 + 0.8 * 2; P = 4 * 1 / 5.
-        assert!((ekf.state()[0] - 2.6).abs() < 1e-12);
-        assert!((ekf.covariance()[(0, 0)] - 0.8).abs() < 1e-12);
-        assert!((u.nis - 4.0 / 5.0).abs() < 1e-12 && u.accepted);
+    /// Each test is a function generic over the scalar, run once in `f64` and once in `f32`.
+    macro_rules! for_both_scalars {
+        ($($name:ident),* $(,)?) => {
+            mod f64_runs { $(#[test] fn $name() { super::$name::<f64>(); })* }
+            mod f32_runs { $(#[test] fn $name() { super::$name::<f32>(); })* }
+        };
+    }
+    for_both_scalars!(
+        scalar_update_matches_closed_form,
+        gate_rejects_without_touching_state,
+        singular_innovation_covariance_is_an_error_not_a_panic,
+        sparse_predict_matches_dense,
+        predict_propagates_covariance,
+        long_random_run_stays_symmetric_positive_definite,
+    );
+
+    /// A tolerance for values of order one: `1e-12` in `f64`, a few `f32` ulps in `f32`.
+    fn tolerance<S: Real>() -> S {
+        S::of(1e-12).max(S::of(2e-6))
     }
 
-    #[test]
-    fn gate_rejects_without_touching_state() {
-        let mut ekf = Ekf::new(Vector2::zeros(), Matrix2::identity()).unwrap();
+    fn v<S: Real>(value: f64) -> S {
+        S::of(value)
+    }
+
+    fn scalar_update_matches_closed_form<S: Real>() {
+        let mut ekf = Ekf::new(Vector1::new(v::<S>(1.0)), Matrix1::new(v(4.0))).unwrap();
+        let u =
+            ekf.update(&Vector1::new(v(2.0)), &Matrix1::new(v(1.0)), &Matrix1::new(v(1.0)), None).unwrap();
+        // K = 4 / 5; x = 1 + 0.8 * 2; P = 4 * 1 / 5.
+        assert!((ekf.state()[0] - v(2.6)).abs() < tolerance());
+        assert!((ekf.covariance()[(0, 0)] - v(0.8)).abs() < tolerance());
+        assert!((u.nis - v(4.0 / 5.0)).abs() < tolerance() && u.accepted);
+    }
+
+    fn gate_rejects_without_touching_state<S: Real>() {
+        let mut ekf = Ekf::<2, S>::new(Vector2::zeros(), Matrix2::identity()).unwrap();
         let before = ekf;
         let u = ekf
-            .update(&Vector1::new(100.0), &RowVector2::new(1.0, 0.0), &Matrix1::new(1.0), Some(10.0))
+            .update(
+                &Vector1::new(v(100.0)),
+                &RowVector2::new(v(1.0), v(0.0)),
+                &Matrix1::new(v(1.0)),
+                Some(v(10.0)),
+            )
             .unwrap();
-        assert!(!u.accepted && u.nis > 10.0);
+        assert!(!u.accepted && u.nis > v(10.0));
         assert_eq!(ekf, before);
     }
 
-    #[test]
-    fn singular_innovation_covariance_is_an_error_not_a_panic() {
-        let mut ekf = Ekf::new(Vector2::zeros(), Matrix2::zeros()).unwrap();
+    fn singular_innovation_covariance_is_an_error_not_a_panic<S: Real>() {
+        let mut ekf = Ekf::<2, S>::new(Vector2::zeros(), Matrix2::zeros()).unwrap();
         let before = ekf;
-        let r = ekf.update(&Vector1::new(1.0), &RowVector2::new(1.0, 0.0), &Matrix1::new(0.0), None);
+        let h = RowVector2::new(v(1.0), v(0.0));
+        let r = ekf.update(&Vector1::new(v(1.0)), &h, &Matrix1::new(v(0.0)), None);
         assert!(matches!(r, Err(Error::Numerical { .. })));
         assert_eq!(ekf, before);
-        let nan = ekf.update(&Vector1::new(f64::NAN), &RowVector2::new(1.0, 0.0), &Matrix1::new(1.0), None);
+        let nan = ekf.update(&Vector1::new(v(f64::NAN)), &h, &Matrix1::new(v(1.0)), None);
         assert!(matches!(nan, Err(Error::NonFinite { .. })));
         assert_eq!(ekf, before);
     }
 
-    #[test]
-    fn sparse_predict_matches_dense() {
-        use nalgebra::{Matrix5, Vector5};
-        let l = Matrix5::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.1 + if i == j { 1.0 } else { 0.0 });
+    fn sparse_predict_matches_dense<S: Real>() {
+        let l = Matrix5::<S>::from_fn(|i, j| {
+            v(((i * 7 + j * 3) % 5) as f64 * 0.1 + if i == j { 1.0 } else { 0.0 })
+        });
         let p0 = l * l.transpose();
-        let mut f = Matrix5::identity();
-        f[(0, 2)] = -0.3;
-        f[(1, 2)] = 0.7;
-        f[(0, 3)] = 0.01;
-        f[(2, 4)] = -0.02;
-        let q = Vector5::new(1e-3, 1e-3, 2e-4, 1e-9, 1e-9);
-        let x = Vector5::new(1.0, 2.0, 0.3, 0.31, 0.32);
+        let mut f = Matrix5::<S>::identity();
+        f[(0, 2)] = v(-0.3);
+        f[(1, 2)] = v(0.7);
+        f[(0, 3)] = v(0.01);
+        f[(2, 4)] = v(-0.02);
+        let q = Vector5::new(v(1e-3), v(1e-3), v(2e-4), v(1e-9), v(1e-9));
+        let x = Vector5::new(v(1.0), v(2.0), v(0.3), v(0.31), v(0.32));
         let mut dense = Ekf::new(Vector5::zeros(), p0).unwrap();
         dense.predict(&x, &f, &Matrix5::from_diagonal(&q)).unwrap();
         let mut sparse = Ekf::new(Vector5::zeros(), p0).unwrap();
-        let top: SMatrix<f64, 3, 5> = f.fixed_rows::<3>(0).into_owned();
+        let top: SMatrix<S, 3, 5> = f.fixed_rows::<3>(0).into_owned();
         sparse.predict_rows(&x, &[0, 1, 2], &top, &q, None).unwrap();
-        assert!((dense.covariance() - sparse.covariance()).norm() < 1e-12);
+        assert!((dense.covariance() - sparse.covariance()).norm() < tolerance());
         assert_eq!(dense.state(), sparse.state());
         // Rows anywhere (the fused layout's offset is the last state), with a noise covariance.
-        f[(4, 3)] = 0.2;
-        f[(4, 0)] = 0.0;
+        f[(4, 3)] = v(0.2);
+        f[(4, 0)] = v(0.0);
         let mut q_full = Matrix5::from_diagonal(&q);
-        q_full[(2, 4)] = -5e-5;
-        q_full[(4, 2)] = -5e-5;
+        q_full[(2, 4)] = v(-5e-5);
+        q_full[(4, 2)] = v(-5e-5);
         let mut dense = Ekf::new(Vector5::zeros(), p0).unwrap();
         dense.predict(&x, &f, &q_full).unwrap();
         let mut sparse = Ekf::new(Vector5::zeros(), p0).unwrap();
-        let mut rows = SMatrix::<f64, 4, 5>::zeros();
+        let mut rows = SMatrix::<S, 4, 5>::zeros();
         for (s, i) in [0, 1, 2, 4].into_iter().enumerate() {
             rows.set_row(s, &f.row(i));
         }
-        sparse.predict_rows(&x, &[0, 1, 2, 4], &rows, &q, Some((2, 4, -5e-5))).unwrap();
-        assert!((dense.covariance() - sparse.covariance()).norm() < 1e-12);
+        sparse.predict_rows(&x, &[0, 1, 2, 4], &rows, &q, Some((2, 4, v(-5e-5)))).unwrap();
+        assert!((dense.covariance() - sparse.covariance()).norm() < tolerance());
         let twice = sparse.predict_rows(&x, &[0, 0, 2, 4], &rows, &q, None);
         assert!(matches!(twice, Err(Error::InvalidConfig { .. })));
     }
 
-    #[test]
-    fn predict_propagates_covariance() {
-        let mut ekf = Ekf::new(Vector2::new(0.0, 1.0), Matrix2::identity()).unwrap();
-        let f = Matrix2::new(1.0, 0.5, 0.0, 1.0);
-        ekf.predict(&Vector2::new(0.5, 1.0), &f, &Matrix2::from_diagonal_element(0.1)).unwrap();
-        let expected = f * f.transpose() + Matrix2::from_diagonal_element(0.1);
-        assert!((ekf.covariance() - expected).norm() < 1e-12);
+    fn predict_propagates_covariance<S: Real>() {
+        let mut ekf = Ekf::new(Vector2::new(v::<S>(0.0), v(1.0)), Matrix2::identity()).unwrap();
+        let f = Matrix2::new(v(1.0), v(0.5), v(0.0), v(1.0));
+        ekf.predict(&Vector2::new(v(0.5), v(1.0)), &f, &Matrix2::from_diagonal_element(v(0.1))).unwrap();
+        let expected = f * f.transpose() + Matrix2::from_diagonal_element(v(0.1));
+        assert!((ekf.covariance() - expected).norm() < tolerance());
+    }
+
+    /// A navigation-like filter (position, yaw, two slowly varying parameters) over 20,000
+    /// steps of random motion and precise position fixes: the Joseph form keeps `P` exactly
+    /// symmetric and positive definite in either scalar, with no floor or repair.
+    fn long_random_run_stays_symmetric_positive_definite<S: Real>() {
+        let mut rng = crate::rng::Rng::new(7);
+        let x0 = Vector5::new(v(0.0), v(0.0), v(0.0), v(0.3), v(0.3));
+        let p0 = Matrix5::from_diagonal(&Vector5::new(v(1e2), v(1e2), v(1.0), v(1e-4), v(1e-4)));
+        let mut ekf = Ekf::<5, S>::new(x0, p0).unwrap();
+        let q = Vector5::new(v(1e-6), v(1e-6), v(1e-7), v(1e-12), v(1e-12));
+        for k in 0..20_000 {
+            let x = *ekf.state();
+            let (dt, w_right, w_left) = (v::<S>(1e-3), v::<S>(30.0 + 5.0 * rng.normal()), v::<S>(30.0));
+            let speed = (w_right * x[3] + w_left * x[4]) * v(0.5);
+            let (sin, cos) = (x[2].sin(), x[2].cos());
+            let mut rows = SMatrix::<S, 3, 5>::zeros();
+            rows[(0, 0)] = v(1.0);
+            rows[(1, 1)] = v(1.0);
+            rows[(2, 2)] = v(1.0);
+            rows[(0, 2)] = -speed * sin * dt;
+            rows[(1, 2)] = speed * cos * dt;
+            rows[(0, 3)] = w_right * cos * dt * v(0.5);
+            rows[(0, 4)] = w_left * cos * dt * v(0.5);
+            rows[(1, 3)] = w_right * sin * dt * v(0.5);
+            rows[(1, 4)] = w_left * sin * dt * v(0.5);
+            rows[(2, 3)] = w_right * dt / v(1.5);
+            rows[(2, 4)] = -w_left * dt / v(1.5);
+            let mut next = x;
+            next[0] += speed * cos * dt;
+            next[1] += speed * sin * dt;
+            next[2] += (w_right * x[3] - w_left * x[4]) * dt / v(1.5);
+            ekf.predict_rows(&next, &[0, 1, 2], &rows, &q, None).unwrap();
+            if k % 100 == 0 {
+                let h = SMatrix::<S, 2, 5>::from_fn(|i, j| if i == j { v(1.0) } else { v(0.0) });
+                let y = Vector2::new(v(0.02 * rng.normal()), v(0.02 * rng.normal()));
+                let noise = Matrix2::from_diagonal_element(v(4e-4));
+                ekf.update(&y, &h, &noise, None).unwrap();
+                let p = ekf.covariance();
+                assert_eq!(*p, p.transpose());
+                assert!(Cholesky::new(*p).is_some(), "P not positive definite at step {k}");
+            }
+        }
     }
 }

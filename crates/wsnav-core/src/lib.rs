@@ -31,7 +31,8 @@
 //!   rates (rad/s) or speeds over ground (m/s, as CAN gives them), [`measurement::WheelSample`].
 //!
 //! # Modules
-//! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
+//! [`ekf`] (the generic EKF), [`real`] (the scalar: `f64`, or `f32` for a single-precision
+//! FPU), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
 //! [`geo`] (geodesy), [`metrics`] (the paper's outage table), [`analysis`] (the paper's side
 //! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`session`] (the one run loop), [`rng`]
 //! (portable seeded noise), [`tyre`] (tyre alerts from the radii), `smoother` (with `alloc`:
@@ -89,6 +90,7 @@ pub mod filter;
 pub mod geo;
 pub mod measurement;
 pub mod metrics;
+pub mod real;
 pub mod rng;
 pub mod session;
 #[cfg(feature = "alloc")]
@@ -103,3 +105,4 @@ pub use filter::{
     Config, Estimate, Filter, FusedFilter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
     WheelspeedEquivalentFilter, WheelspeedFilter,
 };
+pub use real::Real;

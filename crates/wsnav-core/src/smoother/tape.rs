@@ -12,36 +12,38 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::real::Real;
+
 /// A state and its covariance.
-pub(crate) type Moment<const N: usize> = (SVector<f64, N>, SMatrix<f64, N, N>);
+pub(crate) type Moment<const N: usize, S = f64> = (SVector<S, N>, SMatrix<S, N, N>);
 
 /// A run of measurement updates: the moment before the first (the prior, and the steps since the
 /// last node that led to it), and after the last, once a step of another kind followed.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Run<const N: usize> {
-    pub prior: Moment<N>,
+pub(crate) struct Run<const N: usize, S = f64> {
+    pub prior: Moment<N, S>,
     /// The Jacobian of the prior with respect to the last node's posterior.
-    pub link: SMatrix<f64, N, N>,
+    pub link: SMatrix<S, N, N>,
     /// The posterior, taken when a step of another kind follows the run; `None` while the
     /// filter's own state still is the posterior.
-    pub posterior: Option<Moment<N>>,
+    pub posterior: Option<Moment<N, S>>,
 }
 
 /// The recording hooks of one EKF; see the module docs.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Tape<const N: usize> {
+pub(crate) struct Tape<const N: usize, S = f64> {
     /// The Jacobian of the current state with respect to the last node's posterior (or to the
     /// run's posterior, once a run has ended).
-    pub link: SMatrix<f64, N, N>,
+    pub link: SMatrix<S, N, N>,
     /// The run of updates since the last node, if any.
-    pub run: Option<Run<N>>,
+    pub run: Option<Run<N, S>>,
     /// An ended run not yet taken, when another has begun since.
-    pub done: Option<Run<N>>,
+    pub done: Option<Run<N, S>>,
     /// A third run began before the first was taken: the node then breaks the chain.
     pub overrun: bool,
 }
 
-impl<const N: usize> Tape<N> {
+impl<const N: usize, S: Real> Tape<N, S> {
     /// A tape whose last node is the filter's current state.
     pub fn new() -> Self {
         Self { link: SMatrix::identity(), run: None, done: None, overrun: false }
@@ -50,7 +52,7 @@ impl<const N: usize> Tape<N> {
     /// A step of another kind than an update is about to change the moment `(x, p)`: it ends
     /// a run of updates.
     #[inline]
-    pub fn before_motion(&mut self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) {
+    pub fn before_motion(&mut self, x: &SVector<S, N>, p: &SMatrix<S, N, N>) {
         if let Some(run) = self.run.as_mut()
             && run.posterior.is_none()
         {
@@ -60,7 +62,7 @@ impl<const N: usize> Tape<N> {
     }
 
     /// A measurement update is about to be applied to the moment `(x, p)`.
-    pub fn before_update(&mut self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) {
+    pub fn before_update(&mut self, x: &SVector<S, N>, p: &SMatrix<S, N, N>) {
         match self.run.as_mut() {
             None => {
                 self.run = Some(Run { prior: (*x, *p), link: self.link, posterior: None });
