@@ -525,7 +525,7 @@ mod tests {
             let x = *ekf.state();
             let (dt, w_right, w_left) = (v::<S>(1e-3), v::<S>(30.0 + 5.0 * rng.normal()), v::<S>(30.0));
             let speed = (w_right * x[3] + w_left * x[4]) * v(0.5);
-            let (sin, cos) = (x[2].sin(), x[2].cos());
+            let (sin, cos) = crate::real::sin_cos(x[2]);
             let mut rows = SMatrix::<S, 3, 5>::zeros();
             rows[(0, 0)] = v(1.0);
             rows[(1, 1)] = v(1.0);

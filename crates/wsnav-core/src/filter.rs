@@ -77,6 +77,7 @@ use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped, WheelSample};
+use crate::real::{self, Real};
 
 /// The paper's wheel-speed heading filter (section 4), with the effective track learnt.
 pub type WheelspeedFilter = Filter<6, Wheelspeed>;
@@ -118,10 +119,11 @@ fn ns_to_s(ns: i64) -> f64 {
 }
 
 /// Wrap an angle to (-pi, pi].
-pub fn wrap_angle(angle_rad: f64) -> f64 {
+pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
     use core::f64::consts::{PI, TAU};
-    let a = libm::fmod(angle_rad + PI, TAU);
-    if a <= 0.0 { a + PI } else { a - PI }
+    let (pi, tau) = (S::of(PI), S::of(TAU));
+    let a = real::fmod(angle_rad + pi, tau);
+    if a <= S::zero() { a + pi } else { a - pi }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -584,8 +586,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
                 },
                 |y| y.value,
             );
-            let track = model::track::<M, N>(&x, self.config.vehicle.track_m);
-            turn = self.wheel_health.repair(&turn, model::radii::<M, N>(&x), track, d_yaw);
+            let track = model::track::<M, N, _>(&x, self.config.vehicle.track_m);
+            turn = self.wheel_health.repair(&turn, model::radii::<M, N, _>(&x), track, d_yaw);
         }
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
         let angles = (prev.left_rad + d_left, prev.right_rad + d_right);
@@ -710,15 +712,15 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let turn_radps = self.turn_radps();
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let x = *ekf.state();
-        let ds = model::travel::<M, N>(&x, turn); // eq. 27 * dt
+        let ds = model::travel::<M, N, _>(&x, turn); // eq. 27 * dt
         let turned = turn_radps.map(|r| r * dt_s);
-        let (d_yaw, gyro_heading) = model::yaw::<M, N>(&x, turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
+        let (d_yaw, gyro_heading) = model::yaw::<M, N, _>(&x, turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
         // Fused: the wheel-heading offset moves by what the wheels turned beyond the gyro (eq. 26
         // minus eq. 39-41, the wheels' partial in the track at the gyro's turn); when the wheels
         // drive heading, the two are one.
         let offset = M::WHEEL_OFFSET.map(|i| {
             let increment = if gyro_heading {
-                model::wheel_yaw::<M, N>(&x, turn, track, Some(d_yaw.value)) - d_yaw
+                model::wheel_yaw::<M, N, _>(&x, turn, track, Some(d_yaw.value)) - d_yaw
             } else {
                 linear::Lin::constant(0.0)
             };
@@ -726,7 +728,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         });
         let moved = turn.left_rad != 0.0 || turn.right_rad != 0.0;
         let (mut next, f) = transition::step(&x, &ds, &d_yaw, offset.as_ref().map(|(i, d)| (*i, d)), moved);
-        let mut q = transition::process_noise::<M, N>(&self.config.tuning, dt_s, ds.value, gyro_heading);
+        let mut q = transition::process_noise::<M, N, _>(&self.config.tuning, dt_s, ds.value, gyro_heading);
         // Standing, the gyro's step is nothing (the car cannot turn): neither is its heading noise.
         let standing = gyro.is_some_and(|g| g.angle_rad == 0.0 && g.bias_s == 0.0);
         if gyro_heading && standing {
@@ -840,7 +842,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let x = ekf.state();
         let p = ekf.covariance();
         let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();
-        let (radius_right_m, radius_left_m) = model::radii::<M, N>(x);
+        let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
         let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
         Some(Estimate {
             stamp_ns,

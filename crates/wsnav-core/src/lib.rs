@@ -13,7 +13,9 @@
 //! | [`GyroFilter`] | section 5, eq. 38-45 | adds `[1/a, b/a]` (gyro scale and bias, `r_meas = a r + b`) |
 //! | [`WheelspeedEquivalentFilter`], [`GyroEquivalentFilter`] | eq. 46-47 baselines | one equivalent radius |
 //!
-//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`].
+//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`]. The EKF,
+//! the models, their Jacobians and the observations are generic over the scalar too ([`Real`]:
+//! `f64`, the default, or `f32`); the filters themselves run in `f64`.
 //! Notation, defined once: `N` is the state size, `M` a measurement size (the EKF's
 //! `update::<M>`); the state layout is a [`filter::Model`]. The [`session`] picks a filter by name
 //! at run time and is the one run loop every adapter drives.

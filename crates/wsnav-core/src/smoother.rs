@@ -443,7 +443,7 @@ impl Smoother {
                 }
                 _ => (x[0], x[1]),
             };
-            let (radius_right_m, radius_left_m) = crate::filter::model::radii::<M, N>(x);
+            let (radius_right_m, radius_left_m) = crate::filter::model::radii::<M, N, _>(x);
             let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
             let mut estimate = mark.output.estimate;
             estimate.east_m = east_m;
@@ -475,7 +475,7 @@ impl Smoother {
         let calibration = sum.map(|(xs, ps)| {
             let k = moments.len() as f64;
             let stamp_ns = self.marks.last().map_or(0, |m| m.output.estimate.stamp_ns);
-            crate::filter::calibration_of::<M, N>(vehicle, stamp_ns, &(xs / k), &(ps / k))
+            crate::filter::calibration_of::<M, N, _>(vehicle, stamp_ns, &(xs / k), &(ps / k))
         });
         Ok(Smoothed {
             outputs,

@@ -31,7 +31,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
         let mut x = *ekf.state();
-        let (r, l) = model::radii::<M, N>(&x);
+        let (r, l) = model::radii::<M, N, _>(&x);
         let shift = mean_m - 0.5 * (r + l);
         let len = if M::Radii::INDIVIDUAL { 2 } else { 1 };
         for i in RADII..RADII + len {

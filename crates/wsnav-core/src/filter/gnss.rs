@@ -432,14 +432,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let x = ekf.state();
         let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
-        let v = super::model::travel::<M, N>(x, &wheels).value / t_s; // mean rear-axle speed
+        let v = super::model::travel::<M, N, _>(x, &wheels).value / t_s; // mean rear-axle speed
         if v.abs() < 0.2 && z < 0.2 {
             return Ok(Outcome::Unused);
         }
-        let (yaw, _) = super::model::yaw::<M, N>(x, &wheels, gyro.as_ref(), track_m, None);
+        let (yaw, _) = super::model::yaw::<M, N, _>(x, &wheels, gyro.as_ref(), track_m, None);
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
-        let (rr, rl) = super::model::radii::<M, N>(x);
+        let (rr, rl) = super::model::radii::<M, N, _>(x);
         let r_mean = 0.5 * (rr + rl);
         let quantisation = sq(tuning.wheel_tick_rad) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
         let observation = GnssSpeed {

@@ -106,9 +106,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             left_rad: now.left_rad - anchor.left_rad,
             right_rad: now.right_rad - anchor.right_rad,
         };
-        let (rr, rl) = super::model::radii::<M, N>(ekf.state());
+        let (rr, rl) = super::model::radii::<M, N, _>(ekf.state());
         let r_mean = 0.5 * (rr + rl);
-        let track_now = super::model::track::<M, N>(ekf.state(), track_m);
+        let track_now = super::model::track::<M, N, _>(ekf.state(), track_m);
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
         let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_now);
         let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
@@ -143,7 +143,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
             self.stats.last_yaw_nis = nis;
-            let wheel_turn = wheel_yaw::<M, N>(ekf.state(), &wheels, track_m, None).value;
+            let wheel_turn = wheel_yaw::<M, N, _>(ekf.state(), &wheels, track_m, None).value;
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
         }
@@ -226,8 +226,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// [`Filter::wheel_level_variance`] at the state `x`.
     pub(super) fn wheel_level_variance_at(&self, x: &SVector<f64, N>) -> f64 {
         let t = &self.config.tuning;
-        let (rr, rl) = super::model::radii::<M, N>(x);
-        let track = super::model::track::<M, N>(x, self.config.vehicle.track_m);
+        let (rr, rl) = super::model::radii::<M, N, _>(x);
+        let track = super::model::track::<M, N, _>(x, self.config.vehicle.track_m);
         ((sq(rr) + sq(rl)) * sq(t.wheel_tick_rad) / 12.0 / sq(track)).max(sq(MIN_WHEEL_LEVEL_RAD))
     }
 }

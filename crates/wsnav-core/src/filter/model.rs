@@ -17,6 +17,7 @@ use super::linear::Lin;
 use crate::calibration::GyroCalibration;
 use crate::ekf::Ekf;
 use crate::error::Result;
+use crate::real::Real;
 
 /// Index of east (m) in every layout.
 pub const EAST: usize = 0;
@@ -27,24 +28,30 @@ pub const YAW: usize = 2;
 /// First index of the radii part in every layout.
 pub const RADII: usize = 3;
 
+/// The variance `sigma^2` of a tuned standard deviation, squared in the filter's scalar.
+pub(crate) fn variance<S: Real>(sigma: f64) -> S {
+    let sigma = S::of(sigma);
+    sigma * sigma
+}
+
 /// Wheel-angle increments over an interval (rad), or wheel rates (rad/s) for an interval of 1 s.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct WheelTurn {
+pub struct WheelTurn<S = f64> {
     /// Rear-left angle increment (rad).
-    pub left_rad: f64,
+    pub left_rad: S,
     /// Rear-right angle increment (rad).
-    pub right_rad: f64,
+    pub right_rad: S,
 }
 
 /// The raw gyro over an interval: its integral (rad) and the interval (s) the bias acts over.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct GyroTurn {
+pub struct GyroTurn<S = f64> {
     /// Integral of the raw gyro rate over the interval (rad).
-    pub angle_rad: f64,
+    pub angle_rad: S,
     /// Duration over which the bias acts (s); 0 while standing, where the car cannot turn.
-    pub bias_s: f64,
+    pub bias_s: S,
 }
 
 /// The rear radii.
@@ -55,32 +62,32 @@ pub trait Radii: Copy + core::fmt::Debug + Default + 'static {
     /// their difference (the eq. 43 wheel-versus-gyro measurement needs it).
     const INDIVIDUAL: bool;
     /// The right radius (m) as a linear form of the state.
-    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
+    fn right<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S>;
     /// The left radius (m) as a linear form of the state.
-    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N>;
+    fn left<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S>;
     /// True when the part learns the effective track (a state after the radii).
     const TRACK: bool = false;
     /// The effective rear track (m) as a linear form of the state: the learnt one, or the
     /// configured `configured_m` for parts that do not learn it.
-    fn track<const N: usize>(_x: &SVector<f64, N>, configured_m: f64) -> Lin<N> {
+    fn track<const N: usize, S: Real>(_x: &SVector<S, N>, configured_m: S) -> Lin<N, S> {
         Lin::constant(configured_m)
     }
     /// Set the part's states from radii `[right, left]` with covariance `p2` (m^2).
-    fn set<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
-        radii: [f64; 2],
-        p2: [[f64; 2]; 2],
+    fn set<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
+        radii: [S; 2],
+        p2: [[S; 2]; 2],
     );
 }
 
 /// The rear radii `[right, left]` and their covariance (m, m^2), whatever the radii part.
-pub fn radii_covariance<M: Model, const N: usize>(
-    x: &SVector<f64, N>,
-    p: &SMatrix<f64, N, N>,
-) -> ([f64; 2], [[f64; 2]; 2]) {
+pub fn radii_covariance<M: Model, const N: usize, S: Real>(
+    x: &SVector<S, N>,
+    p: &SMatrix<S, N, N>,
+) -> ([S; 2], [[S; 2]; 2]) {
     let (r, l) = (M::Radii::right(x), M::Radii::left(x));
-    let cov = |a: &Lin<N>, b: &Lin<N>| (a.grad.transpose() * p * b.grad)[(0, 0)];
+    let cov = |a: &Lin<N, S>, b: &Lin<N, S>| (a.grad.transpose() * p * b.grad)[(0, 0)];
     ([r.value, l.value], [[cov(&r, &r), cov(&r, &l)], [cov(&l, &r), cov(&l, &l)]])
 }
 
@@ -91,17 +98,17 @@ pub struct Individual;
 impl Radii for Individual {
     const LEN: usize = 2;
     const INDIVIDUAL: bool = true;
-    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+    fn right<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S> {
         Lin::state(x, RADII)
     }
-    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+    fn left<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S> {
         Lin::state(x, RADII + 1)
     }
-    fn set<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
-        radii: [f64; 2],
-        p2: [[f64; 2]; 2],
+    fn set<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
+        radii: [S; 2],
+        p2: [[S; 2]; 2],
     ) {
         x[RADII] = radii[0];
         x[RADII + 1] = radii[1];
@@ -125,20 +132,20 @@ impl Radii for IndividualTrack {
     const LEN: usize = 3;
     const INDIVIDUAL: bool = true;
     const TRACK: bool = true;
-    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+    fn right<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S> {
         Lin::state(x, RADII)
     }
-    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+    fn left<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S> {
         Lin::state(x, RADII + 1)
     }
-    fn track<const N: usize>(x: &SVector<f64, N>, _configured_m: f64) -> Lin<N> {
+    fn track<const N: usize, S: Real>(x: &SVector<S, N>, _configured_m: S) -> Lin<N, S> {
         Lin::state(x, RADII + TRACK_IN_RADII)
     }
-    fn set<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
-        radii: [f64; 2],
-        p2: [[f64; 2]; 2],
+    fn set<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
+        radii: [S; 2],
+        p2: [[S; 2]; 2],
     ) {
         Individual::set(x, p, radii, p2);
     }
@@ -156,21 +163,21 @@ pub struct Equivalent;
 impl Radii for Equivalent {
     const LEN: usize = 1;
     const INDIVIDUAL: bool = false;
-    fn right<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+    fn right<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S> {
         Lin::state(x, RADII)
     }
-    fn left<const N: usize>(x: &SVector<f64, N>) -> Lin<N> {
+    fn left<const N: usize, S: Real>(x: &SVector<S, N>) -> Lin<N, S> {
         Lin::state(x, RADII)
     }
-    fn set<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
-        radii: [f64; 2],
-        p2: [[f64; 2]; 2],
+    fn set<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
+        radii: [S; 2],
+        p2: [[S; 2]; 2],
     ) {
         // The mean of the two, with the variance of that mean.
-        x[RADII] = 0.5 * (radii[0] + radii[1]);
-        p[(RADII, RADII)] = 0.25 * (p2[0][0] + p2[0][1] + p2[1][0] + p2[1][1]);
+        x[RADII] = S::of(0.5) * (radii[0] + radii[1]);
+        p[(RADII, RADII)] = S::of(0.25) * (p2[0][0] + p2[0][1] + p2[1][0] + p2[1][1]);
     }
 }
 
@@ -183,34 +190,43 @@ pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
     const WHEEL_OFFSET: bool = false;
     /// The yaw of a gyro turn (rad, eq. 39-41) with this part's states at `at`; `None` when the
     /// part has no gyro, so the wheels drive heading.
-    fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>>;
+    fn gyro_yaw<const N: usize, S: Real>(
+        x: &SVector<S, N>,
+        at: usize,
+        gyro: &GyroTurn<S>,
+    ) -> Option<Lin<N, S>>;
     /// Initial state and variance of the part's states.
-    fn initialise<const N: usize>(x: &mut SVector<f64, N>, p: &mut SMatrix<f64, N, N>, at: usize, t: &Tuning);
+    fn initialise<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
+        at: usize,
+        t: &Tuning,
+    );
     /// Process noise of the part's states over `dt_s` (paper eq. 34, 36).
-    fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64);
+    fn process_noise<const N: usize, S: Real>(q: &mut SVector<S, N>, at: usize, t: &Tuning, dt_s: S);
     /// Reopen the part's states to their initial variances, uncorrelated (after a gyro fault,
     /// when the calibration may have been dragged before the fault showed).
-    fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()>;
+    fn reopen<const N: usize, S: Real>(ekf: &mut Ekf<N, S>, at: usize, t: &Tuning) -> Result<()>;
     /// Gyro scale `a` and bias `b` (rad/s) of eq. 38, for the gyro part.
-    fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)>;
+    fn scale_and_bias<const N: usize, S: Real>(x: &SVector<S, N>, at: usize) -> Option<(S, S)>;
     /// The raw gyro integral (rad) a still car gives over `t_s`, `b t`, for the gyro part.
-    fn still_angle_rad<const N: usize>(x: &SVector<f64, N>, at: usize, t_s: f64) -> Option<f64> {
+    fn still_angle_rad<const N: usize, S: Real>(x: &SVector<S, N>, at: usize, t_s: S) -> Option<S> {
         Self::scale_and_bias(x, at).map(|(_, bias)| bias * t_s)
     }
     /// The part's calibration, for the gyro part.
-    fn calibration<const N: usize>(
-        x: &SVector<f64, N>,
-        p: &SMatrix<f64, N, N>,
+    fn calibration<const N: usize, S: Real>(
+        x: &SVector<S, N>,
+        p: &SMatrix<S, N, N>,
         at: usize,
     ) -> Option<GyroCalibration>;
     /// Start the part's states from a calibration, its covariance plus `inflation` on the
     /// diagonal (in the part's state units squared).
-    fn warm<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
+    fn warm<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
         at: usize,
         calibration: &GyroCalibration,
-        inflation: [f64; 2],
+        inflation: [S; 2],
     );
 }
 
@@ -220,31 +236,36 @@ pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
 pub struct WheelHeading;
 impl Heading for WheelHeading {
     const LEN: usize = 0;
-    fn gyro_yaw<const N: usize>(_: &SVector<f64, N>, _: usize, _: &GyroTurn) -> Option<Lin<N>> {
+    fn gyro_yaw<const N: usize, S: Real>(_: &SVector<S, N>, _: usize, _: &GyroTurn<S>) -> Option<Lin<N, S>> {
         None
     }
-    fn initialise<const N: usize>(_: &mut SVector<f64, N>, _: &mut SMatrix<f64, N, N>, _: usize, _: &Tuning) {
+    fn initialise<const N: usize, S: Real>(
+        _: &mut SVector<S, N>,
+        _: &mut SMatrix<S, N, N>,
+        _: usize,
+        _: &Tuning,
+    ) {
     }
-    fn process_noise<const N: usize>(_: &mut SVector<f64, N>, _: usize, _: &Tuning, _: f64) {}
-    fn reopen<const N: usize>(_: &mut Ekf<N>, _: usize, _: &Tuning) -> Result<()> {
+    fn process_noise<const N: usize, S: Real>(_: &mut SVector<S, N>, _: usize, _: &Tuning, _: S) {}
+    fn reopen<const N: usize, S: Real>(_: &mut Ekf<N, S>, _: usize, _: &Tuning) -> Result<()> {
         Ok(())
     }
-    fn scale_and_bias<const N: usize>(_: &SVector<f64, N>, _: usize) -> Option<(f64, f64)> {
+    fn scale_and_bias<const N: usize, S: Real>(_: &SVector<S, N>, _: usize) -> Option<(S, S)> {
         None
     }
-    fn calibration<const N: usize>(
-        _: &SVector<f64, N>,
-        _: &SMatrix<f64, N, N>,
+    fn calibration<const N: usize, S: Real>(
+        _: &SVector<S, N>,
+        _: &SMatrix<S, N, N>,
         _: usize,
     ) -> Option<GyroCalibration> {
         None
     }
-    fn warm<const N: usize>(
-        _: &mut SVector<f64, N>,
-        _: &mut SMatrix<f64, N, N>,
+    fn warm<const N: usize, S: Real>(
+        _: &mut SVector<S, N>,
+        _: &mut SMatrix<S, N, N>,
         _: usize,
         _: &GyroCalibration,
-        _: [f64; 2],
+        _: [S; 2],
     ) {
     }
 }
@@ -255,54 +276,60 @@ impl Heading for WheelHeading {
 pub struct GyroHeading;
 impl Heading for GyroHeading {
     const LEN: usize = 2;
-    fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>> {
+    fn gyro_yaw<const N: usize, S: Real>(
+        x: &SVector<S, N>,
+        at: usize,
+        gyro: &GyroTurn<S>,
+    ) -> Option<Lin<N, S>> {
         // eq. 39-41: psi' = (1/a) r_meas - b/a, integrated over the turn.
         Some(Lin::state(x, at) * gyro.angle_rad - Lin::state(x, at + 1) * gyro.bias_s)
     }
-    fn initialise<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
+    fn initialise<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
         at: usize,
         t: &Tuning,
     ) {
-        x[at] = 1.0;
-        x[at + 1] = 0.0;
-        p[(at, at)] = t.initial_inv_gyro_scale_sigma * t.initial_inv_gyro_scale_sigma;
-        p[(at + 1, at + 1)] = t.initial_gyro_bias_sigma_radps * t.initial_gyro_bias_sigma_radps;
+        x[at] = S::one();
+        x[at + 1] = S::zero();
+        p[(at, at)] = variance(t.initial_inv_gyro_scale_sigma);
+        p[(at + 1, at + 1)] = variance(t.initial_gyro_bias_sigma_radps);
     }
-    fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64) {
-        q[at] = t.process_inv_gyro_scale_per_sqrt_s * t.process_inv_gyro_scale_per_sqrt_s * dt_s;
-        q[at + 1] = t.process_gyro_bias_radps_per_sqrt_s * t.process_gyro_bias_radps_per_sqrt_s * dt_s;
+    fn process_noise<const N: usize, S: Real>(q: &mut SVector<S, N>, at: usize, t: &Tuning, dt_s: S) {
+        q[at] = variance::<S>(t.process_inv_gyro_scale_per_sqrt_s) * dt_s;
+        q[at + 1] = variance::<S>(t.process_gyro_bias_radps_per_sqrt_s) * dt_s;
     }
-    fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()> {
-        ekf.reset_block(&[at], t.initial_inv_gyro_scale_sigma * t.initial_inv_gyro_scale_sigma)?;
-        ekf.reset_block(&[at + 1], t.initial_gyro_bias_sigma_radps * t.initial_gyro_bias_sigma_radps)
+    fn reopen<const N: usize, S: Real>(ekf: &mut Ekf<N, S>, at: usize, t: &Tuning) -> Result<()> {
+        ekf.reset_block(&[at], variance(t.initial_inv_gyro_scale_sigma))?;
+        ekf.reset_block(&[at + 1], variance(t.initial_gyro_bias_sigma_radps))
     }
-    fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)> {
+    fn scale_and_bias<const N: usize, S: Real>(x: &SVector<S, N>, at: usize) -> Option<(S, S)> {
         let inv_a = x[at];
-        Some((1.0 / inv_a, x[at + 1] / inv_a))
+        Some((S::one() / inv_a, x[at + 1] / inv_a))
     }
-    fn calibration<const N: usize>(
-        x: &SVector<f64, N>,
-        p: &SMatrix<f64, N, N>,
+    fn calibration<const N: usize, S: Real>(
+        x: &SVector<S, N>,
+        p: &SMatrix<S, N, N>,
         at: usize,
     ) -> Option<GyroCalibration> {
         let (scale, bias_radps) = Self::scale_and_bias(x, at)?;
-        let state_covariance = [[p[(at, at)], p[(at, at + 1)]], [p[(at + 1, at)], p[(at + 1, at + 1)]]];
-        Some(GyroCalibration { scale, bias_radps, state_covariance })
+        let p = |i: usize, j: usize| p[(at + i, at + j)].to_f64();
+        let state_covariance = [[p(0, 0), p(0, 1)], [p(1, 0), p(1, 1)]];
+        Some(GyroCalibration { scale: scale.to_f64(), bias_radps: bias_radps.to_f64(), state_covariance })
     }
-    fn warm<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
+    fn warm<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
         at: usize,
         calibration: &GyroCalibration,
-        inflation: [f64; 2],
+        inflation: [S; 2],
     ) {
-        x[at] = 1.0 / calibration.scale;
-        x[at + 1] = calibration.bias_radps / calibration.scale;
+        let scale = S::of(calibration.scale);
+        x[at] = S::one() / scale;
+        x[at + 1] = S::of(calibration.bias_radps) / scale;
         for i in 0..2 {
             for j in 0..2 {
-                p[(at + i, at + j)] = calibration.state_covariance[i][j];
+                p[(at + i, at + j)] = S::of(calibration.state_covariance[i][j]);
             }
             p[(at + i, at + i)] += inflation[i];
         }
@@ -327,44 +354,48 @@ pub struct FusedHeading;
 impl Heading for FusedHeading {
     const LEN: usize = 3;
     const WHEEL_OFFSET: bool = true;
-    fn gyro_yaw<const N: usize>(x: &SVector<f64, N>, at: usize, gyro: &GyroTurn) -> Option<Lin<N>> {
+    fn gyro_yaw<const N: usize, S: Real>(
+        x: &SVector<S, N>,
+        at: usize,
+        gyro: &GyroTurn<S>,
+    ) -> Option<Lin<N, S>> {
         GyroHeading::gyro_yaw(x, at, gyro)
     }
-    fn initialise<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
+    fn initialise<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
         at: usize,
         t: &Tuning,
     ) {
         GyroHeading::initialise(x, p, at, t);
         // The wheels start from the filter's heading: no offset, and no uncertainty in it
         // beyond the first wheel sample's quantisation (added where the filter knows its tick).
-        x[at + 2] = 0.0;
-        p[(at + 2, at + 2)] = 0.0;
+        x[at + 2] = S::zero();
+        p[(at + 2, at + 2)] = S::zero();
     }
-    fn process_noise<const N: usize>(q: &mut SVector<f64, N>, at: usize, t: &Tuning, dt_s: f64) {
+    fn process_noise<const N: usize, S: Real>(q: &mut SVector<S, N>, at: usize, t: &Tuning, dt_s: S) {
         // The offset's noise is the transition's (it depends on which source drives heading).
         GyroHeading::process_noise(q, at, t, dt_s);
     }
-    fn reopen<const N: usize>(ekf: &mut Ekf<N>, at: usize, t: &Tuning) -> Result<()> {
+    fn reopen<const N: usize, S: Real>(ekf: &mut Ekf<N, S>, at: usize, t: &Tuning) -> Result<()> {
         GyroHeading::reopen(ekf, at, t)
     }
-    fn scale_and_bias<const N: usize>(x: &SVector<f64, N>, at: usize) -> Option<(f64, f64)> {
+    fn scale_and_bias<const N: usize, S: Real>(x: &SVector<S, N>, at: usize) -> Option<(S, S)> {
         GyroHeading::scale_and_bias(x, at)
     }
-    fn calibration<const N: usize>(
-        x: &SVector<f64, N>,
-        p: &SMatrix<f64, N, N>,
+    fn calibration<const N: usize, S: Real>(
+        x: &SVector<S, N>,
+        p: &SMatrix<S, N, N>,
         at: usize,
     ) -> Option<GyroCalibration> {
         GyroHeading::calibration(x, p, at)
     }
-    fn warm<const N: usize>(
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
+    fn warm<const N: usize, S: Real>(
+        x: &mut SVector<S, N>,
+        p: &mut SMatrix<S, N, N>,
         at: usize,
         calibration: &GyroCalibration,
-        inflation: [f64; 2],
+        inflation: [S; 2],
     ) {
         GyroHeading::warm(x, p, at, calibration, inflation);
     }
@@ -473,19 +504,19 @@ impl Model for GyroEquivalent {
 }
 
 /// The rear radii `(right, left)` (m) of a state.
-pub fn radii<M: Model, const N: usize>(x: &SVector<f64, N>) -> (f64, f64) {
+pub fn radii<M: Model, const N: usize, S: Real>(x: &SVector<S, N>) -> (S, S) {
     (M::Radii::right(x).value, M::Radii::left(x).value)
 }
 
 /// The effective track (m): the learnt one, or `configured_m` where the model does not learn it.
-pub fn track<M: Model, const N: usize>(x: &SVector<f64, N>, configured_m: f64) -> f64 {
+pub fn track<M: Model, const N: usize, S: Real>(x: &SVector<S, N>, configured_m: S) -> S {
     M::Radii::track(x, configured_m).value
 }
 
 /// Rear-axle travel of a wheel turn, `(d_theta_r R_r + d_theta_l R_l) / 2` (eq. 27 times dt);
 /// for wheel rates, the rear-axle speed.
-pub fn travel<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn) -> Lin<N> {
-    (M::Radii::right(x) * w.right_rad + M::Radii::left(x) * w.left_rad) * 0.5
+pub fn travel<M: Model, const N: usize, S: Real>(x: &SVector<S, N>, w: &WheelTurn<S>) -> Lin<N, S> {
+    (M::Radii::right(x) * w.right_rad + M::Radii::left(x) * w.left_rad) * S::of(0.5)
 }
 
 /// Yaw of a wheel turn from the wheel difference, `(d_theta_r R_r - d_theta_l R_l) / tw`
@@ -498,12 +529,12 @@ pub fn travel<M: Model, const N: usize>(x: &SVector<f64, N>, w: &WheelTurn) -> L
 /// wrong the wheels turn on every straight, and a partial taken there would tie the track to
 /// turns never driven: every later course or wheel-heading innovation would move it (on a
 /// straight highway it ran 20 % off). The value is the wheels' either way.
-pub fn wheel_yaw<M: Model, const N: usize>(
-    x: &SVector<f64, N>,
-    w: &WheelTurn,
-    track_m: f64,
-    turned_rad: Option<f64>,
-) -> Lin<N> {
+pub fn wheel_yaw<M: Model, const N: usize, S: Real>(
+    x: &SVector<S, N>,
+    w: &WheelTurn<S>,
+    track_m: S,
+    turned_rad: Option<S>,
+) -> Lin<N, S> {
     let difference = M::Radii::right(x) * w.right_rad - M::Radii::left(x) * w.left_rad;
     if !M::Radii::TRACK {
         return difference.over(track_m);
@@ -519,15 +550,15 @@ pub fn wheel_yaw<M: Model, const N: usize>(
 /// The yaw of an interval: the gyro part's when it has a gyro turn to give, else the wheels'
 /// (with `turned_rad` as in [`wheel_yaw`]). The flag says which one it was (the yaw's process
 /// noise depends on it).
-pub fn yaw<M: Model, const N: usize>(
-    x: &SVector<f64, N>,
-    w: &WheelTurn,
-    gyro: Option<&GyroTurn>,
-    track_m: f64,
-    turned_rad: Option<f64>,
-) -> (Lin<N>, bool) {
+pub fn yaw<M: Model, const N: usize, S: Real>(
+    x: &SVector<S, N>,
+    w: &WheelTurn<S>,
+    gyro: Option<&GyroTurn<S>>,
+    track_m: S,
+    turned_rad: Option<S>,
+) -> (Lin<N, S>, bool) {
     match gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, g)) {
         Some(y) => (y, true),
-        None => (wheel_yaw::<M, N>(x, w, track_m, turned_rad), false),
+        None => (wheel_yaw::<M, N, S>(x, w, track_m, turned_rad), false),
     }
 }

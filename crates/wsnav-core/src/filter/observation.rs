@@ -14,17 +14,18 @@ use super::model::{self, EAST, GyroTurn, Heading as _, Model, NORTH, WheelTurn, 
 use super::{Stats, wrap_angle};
 use crate::ekf::{Ekf, Update};
 use crate::error::Result;
+use crate::real::Real;
 
 /// A measurement model of size `M` over `N` states.
-pub trait Observation<const N: usize, const M: usize> {
+pub trait Observation<const N: usize, const M: usize, S: Real = f64> {
     /// The predicted measurement `h(x)`, each component with its gradient (a row of `H`).
-    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; M];
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; M];
     /// The measured value `z`.
-    fn measured(&self) -> SVector<f64, M>;
+    fn measured(&self) -> SVector<S, M>;
     /// The measurement noise covariance `R`.
-    fn noise(&self) -> SMatrix<f64, M, M>;
+    fn noise(&self) -> SMatrix<S, M, M>;
     /// The innovation `z - h(x)` (angles override this to wrap).
-    fn innovation(&self, predicted: &SVector<f64, M>) -> SVector<f64, M> {
+    fn innovation(&self, predicted: &SVector<S, M>) -> SVector<S, M> {
         self.measured() - predicted
     }
 }
@@ -52,14 +53,14 @@ pub(crate) struct Reacquire<'a> {
 
 /// Predict, gate and update (paper eq. 28-31); see the module docs. `gate = None` takes the
 /// measurement whatever its NIS.
-pub(crate) fn apply<O: Observation<N, M>, const N: usize, const M: usize>(
-    ekf: &mut Ekf<N>,
+pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
+    ekf: &mut Ekf<N, S>,
     observation: &O,
-    gate: Option<f64>,
+    gate: Option<S>,
     reacquire: Option<Reacquire<'_>>,
     kind: Kind,
     stats: &mut Stats,
-) -> Result<Update<M>> {
+) -> Result<Update<M, S>> {
     let (innovation, h) = linearise(ekf.state(), observation);
     let noise = observation.noise();
     let mut u = ekf.update(&innovation, &h, &noise, gate)?;
@@ -69,7 +70,7 @@ pub(crate) fn apply<O: Observation<N, M>, const N: usize, const M: usize>(
         } else {
             let since = *r.gated_since_ns.get_or_insert(r.stamp_ns);
             if r.stamp_ns.saturating_sub(since) as f64 * 1e-9 >= r.after_s {
-                let worst_noise = (0..M).map(|i| noise[(i, i)]).fold(0.0, f64::max);
+                let worst_noise = (0..M).map(|i| noise[(i, i)]).fold(S::zero(), S::max);
                 ekf.reset_block(r.reset, innovation.norm_squared() + worst_noise)?;
                 u = ekf.update(&innovation, &h, &noise, None)?;
                 *r.gated_since_ns = None;
@@ -91,7 +92,7 @@ pub(crate) fn apply<O: Observation<N, M>, const N: usize, const M: usize>(
             Some((&mut stats.wheel_heading_used, &mut stats.wheel_heading_gated)),
         ),
     };
-    *last_nis = u.nis;
+    *last_nis = u.nis.to_f64();
     if let Some((used, gated)) = counters {
         *if u.accepted { used } else { gated } += 1;
     }
@@ -99,13 +100,13 @@ pub(crate) fn apply<O: Observation<N, M>, const N: usize, const M: usize>(
 }
 
 /// The innovation and `H` of `observation` at `x`.
-pub(crate) fn linearise<O: Observation<N, M>, const N: usize, const M: usize>(
-    x: &SVector<f64, N>,
+pub(crate) fn linearise<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
+    x: &SVector<S, N>,
     observation: &O,
-) -> (SVector<f64, M>, SMatrix<f64, M, N>) {
+) -> (SVector<S, M>, SMatrix<S, M, N>) {
     let rows = observation.predict(x);
-    let predicted = SVector::<f64, M>::from_fn(|i, _| rows[i].value);
-    let h = SMatrix::<f64, M, N>::from_fn(|i, j| rows[i].grad[j]);
+    let predicted = SVector::<S, M>::from_fn(|i, _| rows[i].value);
+    let h = SMatrix::<S, M, N>::from_fn(|i, j| rows[i].grad[j]);
     (observation.innovation(&predicted), h)
 }
 
@@ -113,32 +114,32 @@ pub(crate) fn linearise<O: Observation<N, M>, const N: usize, const M: usize>(
 /// over the rate window (rad/s) and, when the gyro drives heading, its latest raw rate (rad/s).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Motion {
+pub struct Motion<S = f64> {
     /// Wheel rates (rad/s), as a turn over one second.
-    pub wheel_radps: WheelTurn,
+    pub wheel_radps: WheelTurn<S>,
     /// The raw gyro rate as a turn over one second, when the gyro drives heading.
-    pub gyro_radps: Option<GyroTurn>,
+    pub gyro_radps: Option<GyroTurn<S>>,
     /// Rear track (m).
-    pub track_m: f64,
+    pub track_m: S,
     /// The yaw rate (rad/s) measured apart from the wheels (the gyro's, the GNSS course's), at
     /// which the wheel yaw rate's partial in a learnt track is taken ([`model::wheel_yaw`]).
-    pub turn_radps: Option<f64>,
+    pub turn_radps: Option<S>,
 }
 
-impl Motion {
+impl<S: Real> Motion<S> {
     /// Rear-axle speed (m/s, eq. 27).
-    pub fn speed<M: Model, const N: usize>(&self, x: &SVector<f64, N>) -> Lin<N> {
-        model::travel::<M, N>(x, &self.wheel_radps)
+    pub fn speed<M: Model, const N: usize>(&self, x: &SVector<S, N>) -> Lin<N, S> {
+        model::travel::<M, N, S>(x, &self.wheel_radps)
     }
 
     /// Yaw rate (rad/s): the corrected gyro (eq. 39) or the wheel difference (eq. 26).
-    pub fn yaw_rate<M: Model, const N: usize>(&self, x: &SVector<f64, N>) -> Lin<N> {
-        model::yaw::<M, N>(x, &self.wheel_radps, self.gyro_radps.as_ref(), self.track_m, self.turn_radps).0
+    pub fn yaw_rate<M: Model, const N: usize>(&self, x: &SVector<S, N>) -> Lin<N, S> {
+        model::yaw::<M, N, S>(x, &self.wheel_radps, self.gyro_radps.as_ref(), self.track_m, self.turn_radps).0
     }
 }
 
 /// The antenna `R(yaw) [lx, ly]` from the rear-axle centre at `yaw` (ENU, m).
-fn antenna_offset<const N: usize>(yaw: Lin<N>, [lx, ly]: [f64; 2]) -> (Lin<N>, Lin<N>) {
+fn antenna_offset<const N: usize, S: Real>(yaw: Lin<N, S>, [lx, ly]: [S; 2]) -> (Lin<N, S>, Lin<N, S>) {
     let (s, c) = (yaw.sin(), yaw.cos());
     (c * lx - s * ly, s * lx + c * ly)
 }
@@ -147,23 +148,30 @@ fn antenna_offset<const N: usize>(yaw: Lin<N>, [lx, ly]: [f64; 2]) -> (Lin<N>, L
 /// extrapolated by `tau_s` along its path, plus the lever arm at the yaw of the fix time.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct GnssPosition<M> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+    ))
+)]
+pub struct GnssPosition<M, S = f64> {
     /// Antenna position of the fix (ENU, m).
-    pub antenna_enu_m: Vector2<f64>,
+    pub antenna_enu_m: Vector2<S>,
     /// East and north variances (m^2).
-    pub variance_m2: Vector2<f64>,
+    pub variance_m2: Vector2<S>,
     /// Fix time minus filter time (s).
-    pub tau_s: f64,
+    pub tau_s: S,
     /// Motion over the extrapolation.
-    pub motion: Motion,
+    pub motion: Motion<S>,
     /// Antenna lever arm `[x forward, y left]` (m).
-    pub lever_arm_m: [f64; 2],
+    pub lever_arm_m: [S; 2],
     /// The state layout.
     pub model: M,
 }
 
-impl<M: Model, const N: usize> Observation<N, 2> for GnssPosition<M> {
-    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 2] {
+impl<M: Model, const N: usize, S: Real> Observation<N, 2, S> for GnssPosition<M, S> {
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 2] {
         let tau = self.tau_s;
         let speed = self.motion.speed::<M, N>(x);
         let yaw = Lin::state(x, YAW);
@@ -172,10 +180,10 @@ impl<M: Model, const N: usize> Observation<N, 2> for GnssPosition<M> {
         let ahead = speed * tau;
         [Lin::state(x, EAST) + ahead * yaw.cos() + ae, Lin::state(x, NORTH) + ahead * yaw.sin() + an]
     }
-    fn measured(&self) -> SVector<f64, 2> {
+    fn measured(&self) -> SVector<S, 2> {
         self.antenna_enu_m
     }
-    fn noise(&self) -> SMatrix<f64, 2, 2> {
+    fn noise(&self) -> SMatrix<S, 2, 2> {
         SMatrix::from_diagonal(&self.variance_m2)
     }
 }
@@ -184,35 +192,42 @@ impl<M: Model, const N: usize> Observation<N, 2> for GnssPosition<M> {
 /// (section 2.2), extrapolated by `tau_s`.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct GnssCourse<M> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+    ))
+)]
+pub struct GnssCourse<M, S = f64> {
     /// Measured course, counter-clockwise from east (rad).
-    pub course_rad: f64,
+    pub course_rad: S,
     /// Its variance (rad^2).
-    pub variance_rad2: f64,
+    pub variance_rad2: S,
     /// Fix time minus filter time (s).
-    pub tau_s: f64,
+    pub tau_s: S,
     /// Motion at the fix.
-    pub motion: Motion,
+    pub motion: Motion<S>,
     /// Antenna lever arm `[x forward, y left]` (m).
-    pub lever_arm_m: [f64; 2],
+    pub lever_arm_m: [S; 2],
     /// The state layout.
     pub model: M,
 }
 
-impl<M: Model, const N: usize> Observation<N, 1> for GnssCourse<M> {
-    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
+impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for GnssCourse<M, S> {
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
         let [lx, ly] = self.lever_arm_m;
         let speed = self.motion.speed::<M, N>(x);
         let r = self.motion.yaw_rate::<M, N>(x);
         [Lin::state(x, YAW) + r * self.tau_s + (r * lx).atan2(speed - r * ly)]
     }
-    fn measured(&self) -> SVector<f64, 1> {
+    fn measured(&self) -> SVector<S, 1> {
         Vector1::new(self.course_rad)
     }
-    fn noise(&self) -> SMatrix<f64, 1, 1> {
+    fn noise(&self) -> SMatrix<S, 1, 1> {
         SMatrix::from_element(self.variance_rad2)
     }
-    fn innovation(&self, predicted: &SVector<f64, 1>) -> SVector<f64, 1> {
+    fn innovation(&self, predicted: &SVector<S, 1>) -> SVector<S, 1> {
         Vector1::new(wrap_angle(self.course_rad - predicted[0]))
     }
 }
@@ -230,35 +245,42 @@ impl<M: Model, const N: usize> Observation<N, 1> for GnssCourse<M> {
 /// `|v_ant|` at the window's mean `v` and `r` under-predicts the mean of `|v_ant|` in turns.)
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct GnssSpeed<M> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+    ))
+)]
+pub struct GnssSpeed<M, S = f64> {
     /// Mean GNSS speed over the window (m/s).
-    pub speed_mps: f64,
+    pub speed_mps: S,
     /// Its variance (m^2/s^2).
-    pub variance_m2ps2: f64,
+    pub variance_m2ps2: S,
     /// Wheel turn over the window (rad).
-    pub wheels: WheelTurn,
+    pub wheels: WheelTurn<S>,
     /// Window length (s).
-    pub window_s: f64,
+    pub window_s: S,
     /// Mean yaw rate over the window, held (rad/s).
-    pub yaw_rate_radps: f64,
+    pub yaw_rate_radps: S,
     /// Mean excess of antenna speed over along-track speed, held (m/s).
-    pub excess_mps: f64,
+    pub excess_mps: S,
     /// Antenna lever arm `[x forward, y left]` (m).
-    pub lever_arm_m: [f64; 2],
+    pub lever_arm_m: [S; 2],
     /// The state layout.
     pub model: M,
 }
 
-impl<M: Model, const N: usize> Observation<N, 1> for GnssSpeed<M> {
-    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
-        let along = model::travel::<M, N>(x, &self.wheels).over(self.window_s)
+impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for GnssSpeed<M, S> {
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
+        let along = model::travel::<M, N, S>(x, &self.wheels).over(self.window_s)
             + -self.yaw_rate_radps * self.lever_arm_m[1];
         [along.abs() + self.excess_mps]
     }
-    fn measured(&self) -> SVector<f64, 1> {
+    fn measured(&self) -> SVector<S, 1> {
         Vector1::new(self.speed_mps)
     }
-    fn noise(&self) -> SMatrix<f64, 1, 1> {
+    fn noise(&self) -> SMatrix<S, 1, 1> {
         SMatrix::from_element(self.variance_m2ps2)
     }
 }
@@ -268,34 +290,41 @@ impl<M: Model, const N: usize> Observation<N, 1> for GnssSpeed<M> {
 /// measurement of zero.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct WheelGyroYaw<M> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+    ))
+)]
+pub struct WheelGyroYaw<M, S = f64> {
     /// Wheel turn over the window (rad).
-    pub wheels: WheelTurn,
+    pub wheels: WheelTurn<S>,
     /// Gyro turn over the window, as the model's partials take it (see `gyro_offset_rad`).
-    pub gyro: GyroTurn,
+    pub gyro: GyroTurn<S>,
     /// What the measured gyro integral adds beyond `gyro`, held: `(1/a) (G - G_model)` (rad).
     /// Zero but for a still window, whose model integral is the one a still gyro gives, so that
     /// the scale's partial does not carry the window's own gyro noise (which is in the
     /// innovation too, and would bias `1/a`).
-    pub gyro_offset_rad: f64,
+    pub gyro_offset_rad: S,
     /// Rear track (m).
-    pub track_m: f64,
+    pub track_m: S,
     /// Variance of the difference (rad^2).
-    pub variance_rad2: f64,
+    pub variance_rad2: S,
     /// The state layout.
     pub model: M,
 }
 
-impl<M: Model, const N: usize> Observation<N, 1> for WheelGyroYaw<M> {
-    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
-        let wheel = model::wheel_yaw::<M, N>(x, &self.wheels, self.track_m, None);
+impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for WheelGyroYaw<M, S> {
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
+        let wheel = model::wheel_yaw::<M, N, S>(x, &self.wheels, self.track_m, None);
         let gyro = M::Heading::gyro_yaw(x, M::HEADING, &self.gyro).unwrap_or(wheel) + self.gyro_offset_rad;
         [wheel - gyro]
     }
-    fn measured(&self) -> SVector<f64, 1> {
+    fn measured(&self) -> SVector<S, 1> {
         Vector1::zeros()
     }
-    fn noise(&self) -> SMatrix<f64, 1, 1> {
+    fn noise(&self) -> SMatrix<S, 1, 1> {
         SMatrix::from_element(self.variance_rad2)
     }
 }
@@ -305,23 +334,30 @@ impl<M: Model, const N: usize> Observation<N, 1> for WheelGyroYaw<M> {
 /// the wheels' quantisation at this instant alone (it does not accumulate).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct WheelHeadingOffset<M> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+    ))
+)]
+pub struct WheelHeadingOffset<M, S = f64> {
     /// Index of the offset in the state.
     pub index: usize,
     /// The wheels' heading variance from their quantisation (rad^2).
-    pub variance_rad2: f64,
+    pub variance_rad2: S,
     /// The state layout.
     pub model: M,
 }
 
-impl<M: Model, const N: usize> Observation<N, 1> for WheelHeadingOffset<M> {
-    fn predict(&self, x: &SVector<f64, N>) -> [Lin<N>; 1] {
+impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for WheelHeadingOffset<M, S> {
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
         [Lin::state(x, self.index)]
     }
-    fn measured(&self) -> SVector<f64, 1> {
+    fn measured(&self) -> SVector<S, 1> {
         Vector1::zeros()
     }
-    fn noise(&self) -> SMatrix<f64, 1, 1> {
+    fn noise(&self) -> SMatrix<S, 1, 1> {
         SMatrix::from_element(self.variance_rad2)
     }
 }

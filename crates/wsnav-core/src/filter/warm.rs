@@ -24,6 +24,7 @@ use super::observation::Kind;
 use super::{Filter, ns_to_s, sq};
 use crate::calibration::Calibration;
 use crate::error::{Error, Result};
+use crate::real::Real;
 
 /// Updates per block of the watch.
 pub(crate) const WATCH_UPDATES: u32 = 8;
@@ -49,22 +50,24 @@ pub(super) struct Watch {
 
 /// The calibration of `vehicle` in the state `x` with covariance `p` of layout `M`, taken at
 /// `stamp_ns`: the radii, the gyro states and the track with their covariances.
-pub(crate) fn calibration_of<M: Model, const N: usize>(
+pub(crate) fn calibration_of<M: Model, const N: usize, S: Real>(
     vehicle: crate::calibration::VehicleId,
     stamp_ns: i64,
-    x: &SVector<f64, N>,
-    p: &SMatrix<f64, N, N>,
+    x: &SVector<S, N>,
+    p: &SMatrix<S, N, N>,
 ) -> Calibration {
-    let ([radius_right_m, radius_left_m], radius_covariance_m2) = radii_covariance::<M, N>(x, p);
+    let ([right, left], c) = radii_covariance::<M, N, _>(x, p);
     Calibration {
         vehicle,
         stamp_ns,
-        radius_right_m,
-        radius_left_m,
-        radius_covariance_m2,
+        radius_right_m: right.to_f64(),
+        radius_left_m: left.to_f64(),
+        radius_covariance_m2: c.map(|row| row.map(Real::to_f64)),
         gyro: M::Heading::calibration(x, p, M::HEADING),
-        track: model::track_index::<M>()
-            .map(|i| crate::calibration::TrackCalibration { track_m: x[i], variance_m2: p[(i, i)] }),
+        track: model::track_index::<M>().map(|i| crate::calibration::TrackCalibration {
+            track_m: x[i].to_f64(),
+            variance_m2: p[(i, i)].to_f64(),
+        }),
     }
 }
 
@@ -86,7 +89,12 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// The calibration now: radii, gyro states and track with their covariance, for this vehicle.
     pub fn calibration(&self) -> Option<Calibration> {
         let ekf = self.ekf()?;
-        Some(calibration_of::<M, N>(self.config.vehicle.id, self.time_ns()?, ekf.state(), ekf.covariance()))
+        Some(calibration_of::<M, N, _>(
+            self.config.vehicle.id,
+            self.time_ns()?,
+            ekf.state(),
+            ekf.covariance(),
+        ))
     }
 
     /// The initial radii and gyro states: the warm start's, inflated, or the nominal ones.

@@ -2,11 +2,11 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, SymmetricEigen};
 use proptest::prelude::*;
-use wsnav_core::Config;
 use wsnav_core::ekf::Ekf;
 use wsnav_core::geo::{EnuFrame, Geodetic};
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_core::session::{AnyFilter, FilterKind};
+use wsnav_core::{Config, Real};
 
 const ORIGIN: Geodetic = Geodetic { lat_deg: 37.4275, lon_deg: -122.1697, alt_m: 30.0 };
 
@@ -29,6 +29,27 @@ prop_compose! {
     }
 }
 
+/// One update of an EKF in `S` from `p` (given in f64), with `tolerance` the relative rounding
+/// the scalar allows: the trace does not grow, `P` stays exactly symmetric and positive.
+fn update_keeps_p_positive<S: Real>(
+    p: &SMatrix<f64, 5, 5>,
+    h: &[f64],
+    r: &[f64],
+    y: &[f64],
+    tolerance: f64,
+) -> Result<(), TestCaseError> {
+    let mut ekf = Ekf::new(SVector::<S, 5>::zeros(), p.map(S::of)).unwrap();
+    let h = SMatrix::<S, 2, 5>::from_iterator(h.iter().map(|&v| S::of(v)));
+    let r = Matrix2::new(S::of(r[0]), S::zero(), S::zero(), S::of(r[1]));
+    let before = ekf.covariance().trace().to_f64();
+    ekf.update(&SVector::<S, 2>::new(S::of(y[0]), S::of(y[1])), &h, &r, None).unwrap();
+    let after = ekf.covariance().map(Real::to_f64);
+    prop_assert!(after.trace() <= before * (1.0 + tolerance));
+    prop_assert!(is_symmetric(&after));
+    prop_assert!(min_eigenvalue5(&after) >= -tolerance * before);
+    Ok(())
+}
+
 proptest! {
     #[test]
     fn an_update_never_increases_the_trace_and_keeps_p_positive(
@@ -37,15 +58,9 @@ proptest! {
         r in proptest::collection::vec(1e-4..1.0f64, 2),
         y in proptest::collection::vec(-5.0..5.0f64, 2),
     ) {
-        let mut ekf = Ekf::new(SVector::<f64, 5>::zeros(), p).unwrap();
-        let h = SMatrix::<f64, 2, 5>::from_iterator(h);
-        let r = Matrix2::new(r[0], 0.0, 0.0, r[1]);
-        let before = ekf.covariance().trace();
-        ekf.update(&SVector::<f64, 2>::new(y[0], y[1]), &h, &r, None).unwrap();
-        let after = ekf.covariance();
-        prop_assert!(after.trace() <= before * (1.0 + 1e-12));
-        prop_assert!(is_symmetric(after));
-        prop_assert!(min_eigenvalue5(after) >= -1e-12 * before);
+        update_keeps_p_positive::<f64>(&p, &h, &r, &y, 1e-12)?;
+        // f32 (epsilon 1.2e-7): the Joseph form keeps P positive to within rounding of its trace.
+        update_keeps_p_positive::<f32>(&p, &h, &r, &y, 1e-5)?;
     }
 }
 
