@@ -114,6 +114,14 @@ fn sq(x: f64) -> f64 {
     x * x
 }
 
+/// A vector or matrix of the filter's scalar in `f64` (exact): where the filter reasons about its
+/// state away from the time and measurement updates.
+pub(crate) fn in_f64<const R: usize, const C: usize, S: Real>(
+    m: &nalgebra::SMatrix<S, R, C>,
+) -> nalgebra::SMatrix<f64, R, C> {
+    m.map(Real::to_f64)
+}
+
 fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
@@ -148,20 +156,37 @@ impl GyroClock {
 /// A stretch of driving between standstills: the filter where it began, and its length.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct Segment<const N: usize> {
-    start: Ekf<N>,
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+struct Segment<const N: usize, S = f64> {
+    start: Ekf<N, S>,
     travel_m: f64,
 }
 
 /// A navigation filter over the state layout `M` with `N = M::STATES` states. See the module
 /// docs for the models; push measurements in time order, read [`Filter::estimate`].
+///
+/// `S` is the scalar the EKF and the models compute in (`f64`, or `f32` for a single-precision
+/// FPU); measurements, configuration and estimates are `f64` at its edges.
 #[derive(Clone, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Filter<const N: usize, M: Model> {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+    ))
+)]
+pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     config: Config,
-    ekf: Option<Ekf<N>>,
+    ekf: Option<Ekf<N, S>>,
     /// Covariance propagation not yet applied to `ekf`; flushed before anything reads `P`.
-    deferred: Option<DeferredTransition<N>>,
+    deferred: Option<DeferredTransition<N, S>>,
     frame: Option<EnuFrame>,
     /// Height of the latest fix in the frame (m): where outputs are placed on the map.
     up_m: f64,
@@ -197,7 +222,7 @@ pub struct Filter<const N: usize, M: Model> {
     travel_since_standing_m: f64,
     /// The filter where the current and the previous stretch of driving between standstills began
     /// (or where it initialised), and how far each went: what unsigned wheels reversing undo.
-    segments: [Option<Segment<N>>; 2],
+    segments: [Option<Segment<N, S>>; 2],
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,
     /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
@@ -220,7 +245,7 @@ pub struct Filter<const N: usize, M: Model> {
     model: M,
 }
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// A filter with `config`; it initialises itself on the first GNSS fix and course.
     pub fn new(config: Config) -> Result<Self> {
         const {
@@ -307,7 +332,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     }
 
     /// The underlying EKF, once initialised, with all pending time updates applied.
-    pub fn ekf(&self) -> Option<Ekf<N>> {
+    pub fn ekf(&self) -> Option<Ekf<N, S>> {
         let mut ekf = self.ekf?;
         if let Some(d) = self.deferred {
             d.apply(&mut ekf).ok()?;
@@ -390,9 +415,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window.
     fn speed_and_yaw_rate(&self) -> (f64, f64) {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
-        let motion = self.motion();
+        let motion = self.motion().to_scalar::<S>();
         let x = ekf.state();
-        (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
+        (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
     }
 
     /// The speed and yaw rate an estimate reports: [`Self::speed_and_yaw_rate`], but in the first
@@ -410,9 +435,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             }
             (None, None) => None,
         };
-        let motion = self.motion_at(rates);
+        let motion = self.motion_at(rates).to_scalar::<S>();
         let x = ekf.state();
-        (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
+        (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
     }
 
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
@@ -575,7 +600,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let d_gyro = g_now - prev.gyro_rad;
         let mut stuck_yaw_noise = 0.0;
         if self.wheel_health.any_stuck()
-            && let Some(x) = self.ekf.as_ref().map(|e| *e.state())
+            && let Some(x) = self.ekf.as_ref().map(|e| in_f64(e.state()))
         {
             let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
@@ -647,18 +672,18 @@ impl<const N: usize, M: Model> Filter<N, M> {
     fn bridge_gap(&mut self, at: Angles, dt_s: f64, gyro: Option<GyroTurn>) -> Result<Outcome> {
         self.rebase_wheels(at);
         let gyro_heading = self.ekf.as_ref().is_some_and(|e| {
-            gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(e.state(), M::HEADING, g)).is_some()
+            gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(&in_f64(e.state()), M::HEADING, g)).is_some()
         });
         if self.ekf.is_some() {
             self.propagate(&WheelTurn::default(), dt_s, gyro, 0.0)?;
         }
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             let p = ekf.covariance();
-            let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]), p[(YAW, YAW)]);
-            ekf.reset_block(&[EAST, NORTH], pos + sq(dt_s * GAP_SPEED_MPS))?;
+            let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]).to_f64(), p[(YAW, YAW)].to_f64());
+            ekf.reset_block(&[EAST, NORTH], S::of(pos + sq(dt_s * GAP_SPEED_MPS)))?;
             if !gyro_heading {
                 let opened = (yaw + sq(dt_s * GAP_YAW_RATE_RADPS)).min(sq(core::f64::consts::PI));
-                ekf.reset_block(&[YAW], opened)?;
+                ekf.reset_block(&[YAW], S::of(opened))?;
             }
         }
         // The wheels did not see the gap: their heading starts again from the filter's.
@@ -706,44 +731,46 @@ impl<const N: usize, M: Model> Filter<N, M> {
         gyro: Option<GyroTurn>,
         extra_yaw_variance: f64,
     ) -> Result<()> {
-        let track = self.config.vehicle.track_m;
-        let gyro_variance_per_s = self.gyro_heading_variance_per_s();
-        let wheel_variance_per_m = self.wheel_heading_variance_per_m();
-        let turn_radps = self.turn_radps();
+        let track = S::of(self.config.vehicle.track_m);
+        let gyro_variance_per_s = S::of(self.gyro_heading_variance_per_s());
+        let wheel_variance_per_m = self.wheel_heading_variance_per_m().map(S::of);
+        let turn_radps = self.turn_radps().map(S::of);
+        let heading_noise_scale = S::of(self.heading_noise.scale());
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
+        let (turn, gyro, dt) = (turn.to_scalar::<S>(), gyro.map(|g| g.to_scalar::<S>()), S::of(dt_s));
         let x = *ekf.state();
-        let ds = model::travel::<M, N, _>(&x, turn); // eq. 27 * dt
-        let turned = turn_radps.map(|r| r * dt_s);
-        let (d_yaw, gyro_heading) = model::yaw::<M, N, _>(&x, turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
+        let ds = model::travel::<M, N, _>(&x, &turn); // eq. 27 * dt
+        let turned = turn_radps.map(|r| r * dt);
+        let (d_yaw, gyro_heading) = model::yaw::<M, N, _>(&x, &turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
         // Fused: the wheel-heading offset moves by what the wheels turned beyond the gyro (eq. 26
         // minus eq. 39-41, the wheels' partial in the track at the gyro's turn); when the wheels
         // drive heading, the two are one.
         let offset = M::WHEEL_OFFSET.map(|i| {
             let increment = if gyro_heading {
-                model::wheel_yaw::<M, N, _>(&x, turn, track, Some(d_yaw.value)) - d_yaw
+                model::wheel_yaw::<M, N, _>(&x, &turn, track, Some(d_yaw.value)) - d_yaw
             } else {
-                linear::Lin::constant(0.0)
+                linear::Lin::constant(S::zero())
             };
             (i, increment)
         });
-        let moved = turn.left_rad != 0.0 || turn.right_rad != 0.0;
+        let moved = turn.left_rad != S::zero() || turn.right_rad != S::zero();
         let (mut next, f) = transition::step(&x, &ds, &d_yaw, offset.as_ref().map(|(i, d)| (*i, d)), moved);
-        let mut q = transition::process_noise::<M, N, _>(&self.config.tuning, dt_s, ds.value, gyro_heading);
+        let mut q = transition::process_noise::<M, N, _>(&self.config.tuning, dt, ds.value, gyro_heading);
         // Standing, the gyro's step is nothing (the car cannot turn): neither is its heading noise.
-        let standing = gyro.is_some_and(|g| g.angle_rad == 0.0 && g.bias_s == 0.0);
+        let standing = gyro.is_some_and(|g| g.angle_rad == S::zero() && g.bias_s == S::zero());
         if gyro_heading && standing {
-            q[YAW] = 0.0;
+            q[YAW] = S::zero();
         }
         if !gyro_heading {
-            q[YAW] *= self.heading_noise.scale();
+            q[YAW] *= heading_noise_scale;
         }
-        let mut q_yaw_offset = 0.0;
+        let mut q_yaw_offset = S::zero();
         if let Some((i, _)) = offset
             && gyro_heading
             && !standing
         {
             // psi takes the gyro's noise, psi_w = psi + d the wheels' (model::FusedHeading).
-            let q_gyro = gyro_variance_per_s * dt_s;
+            let q_gyro = gyro_variance_per_s * dt;
             let q_wheels = wheel_variance_per_m.map_or_else(
                 || transition::wheel_heading_variance(&self.config.tuning, ds.value),
                 |q| q * ds.value.abs(),
@@ -752,8 +779,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             q[i] = q_wheels + q_gyro;
             q_yaw_offset = -q_gyro;
         }
-        q[YAW] += extra_yaw_variance;
-        if !(-core::f64::consts::PI..=core::f64::consts::PI).contains(&next[YAW]) {
+        q[YAW] += S::of(extra_yaw_variance);
+        let pi = S::of(core::f64::consts::PI);
+        if !(-pi..=pi).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);
         }
         ekf.set_state(&next)?;
@@ -761,8 +789,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         deferred.then(&f, &q);
         if let Some((_, increment)) = &offset {
             deferred.then_offset(&increment.grad, q_yaw_offset);
-            self.wheels_beyond_gyro_rad += increment.value;
-            self.travelled_m += ds.value.abs();
+            self.wheels_beyond_gyro_rad += increment.value.to_f64();
+            self.travelled_m += ds.value.abs().to_f64();
         }
         if deferred.steps >= DEFERRED_STEPS {
             flush(&mut self.ekf, &mut self.deferred)?;
@@ -801,7 +829,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     /// The smoother's hook ([`crate::smoother`]): the EKF it records on, and the wheel steps whose
     /// covariance part is still pending.
     #[cfg(feature = "alloc")]
-    pub(crate) fn tape_parts(&mut self) -> Option<(&mut Ekf<N>, Option<DeferredTransition<N>>)> {
+    pub(crate) fn tape_parts(&mut self) -> Option<(&mut Ekf<N, S>, Option<DeferredTransition<N, S>>)> {
         let deferred = self.deferred;
         Some((self.ekf.as_mut()?, deferred))
     }
@@ -818,7 +846,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     pub fn reopen_radii(&mut self, variance_m2: [f64; 3]) -> Result<()> {
         use model::Radii as _;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        let x = *ekf.state();
+        let x = in_f64(ekf.state());
         let (right, left) = (M::Radii::right(&x).grad, M::Radii::left(&x).grad);
         let along = |r: f64, l: f64| {
             if M::Radii::INDIVIDUAL { right * r + left * l } else { right * (0.5 * (r + l)) }
@@ -829,7 +857,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             (along(1.0, 1.0), variance_m2[2]),
         ] {
             if v > 0.0 {
-                ekf.inflate(&direction, v)?;
+                ekf.inflate(&direction.map(S::of), S::of(v))?;
             }
         }
         Ok(())
@@ -839,8 +867,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     pub fn estimate(&self) -> Option<Estimate> {
         let ekf = self.ekf()?;
         let stamp_ns = self.time_ns()?;
-        let x = ekf.state();
-        let p = ekf.covariance();
+        let (x, p) = (&in_f64(ekf.state()), &in_f64(ekf.covariance()));
         let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();
         let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
         let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
@@ -864,7 +891,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
     }
 
     /// The state vector, in [`Model::STATE_NAMES`] order, once initialised.
-    pub fn state(&self) -> Option<&SVector<f64, N>> {
+    pub fn state(&self) -> Option<&SVector<S, N>> {
         self.ekf.as_ref().map(Ekf::state)
     }
 

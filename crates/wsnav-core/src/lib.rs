@@ -13,9 +13,14 @@
 //! | [`GyroFilter`] | section 5, eq. 38-45 | adds `[1/a, b/a]` (gyro scale and bias, `r_meas = a r + b`) |
 //! | [`WheelspeedEquivalentFilter`], [`GyroEquivalentFilter`] | eq. 46-47 baselines | one equivalent radius |
 //!
-//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`]. The EKF,
-//! the models, their Jacobians and the observations are generic over the scalar too ([`Real`]:
-//! `f64`, the default, or `f32`); the filters themselves run in `f64`.
+//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`]. Both
+//! are generic over the scalar too, `Filter<N, M, S>` and `Ekf<N, S>` ([`Real`]: `f64`, the
+//! default, or `f32` for a single-precision FPU): the EKF, the models, their Jacobians and the
+//! observations compute in `S`; measurements, configuration, geodesy and estimates stay `f64` at
+//! the filter's edges (a degree of latitude in `f32` is a metre), and the position is an offset
+//! in an ENU frame that moves with the car (every 2 km, on a fix), so `f32` resolves it to a
+//! quarter of a millimetre however far the drive (an outage's dead reckoning moves away from
+//! the frame's origin until the next fix).
 //! Notation, defined once: `N` is the state size, `M` a measurement size (the EKF's
 //! `update::<M>`); the state layout is a [`filter::Model`]. The [`session`] picks a filter by name
 //! at run time and is the one run loop every adapter drives.

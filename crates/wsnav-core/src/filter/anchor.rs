@@ -11,27 +11,30 @@ use nalgebra::{SMatrix, Vector3};
 
 use super::model::{EAST, Model, NORTH, YAW};
 use super::transition::flush;
-use super::{Filter, wrap_angle};
+use super::{Filter, in_f64, wrap_angle};
 use crate::error::Result;
 use crate::geo::{EnuFrame, Geodetic};
+use crate::real::Real;
 
 /// The frame moves once the car is this far from its origin (m): the plane's error at 2 km is
 /// a tenth of a millimetre.
 pub(crate) const REANCHOR_M: f64 = 2_000.0;
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Move the origin to `fix` (the latest fix, `fix_up_m` its height in the current frame)
     /// when the car is far from the current origin.
     pub(super) fn reanchor_near(&mut self, fix: &Geodetic, fix_up_m: f64) -> Result<()> {
         let Some(old) = self.frame else { return Ok(()) };
-        let far =
-            self.ekf.as_ref().is_some_and(|e| libm::hypot(e.state()[EAST], e.state()[NORTH]) > REANCHOR_M);
+        let far = self
+            .ekf
+            .as_ref()
+            .is_some_and(|e| libm::hypot(e.state()[EAST].to_f64(), e.state()[NORTH].to_f64()) > REANCHOR_M);
         if !far {
             return Ok(());
         }
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
         let new = EnuFrame::new(*fix);
-        let x = *ekf.state();
+        let x = in_f64(ekf.state());
         // New ENU of an old ENU vector (a position) and of an old ENU direction.
         let position =
             |e: f64, n: f64| new.enu_from_geodetic(&old.geodetic_from_enu(&Vector3::new(e, n, fix_up_m)));
@@ -52,7 +55,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         j[(NORTH, EAST)] = east.y;
         j[(EAST, NORTH)] = north.x;
         j[(NORTH, NORTH)] = north.y;
-        ekf.transform(&next, &j)?;
+        ekf.transform(&next.map(S::of), &j.map(S::of))?;
         self.frame = Some(new);
         self.stats.frame_moves += 1;
         Ok(())

@@ -4,16 +4,17 @@
 
 use super::model::{self, Heading as _, Model, RADII, Radii as _};
 use super::transition::flush;
-use super::{EAST, Filter, NORTH, YAW, sq};
+use super::{EAST, Filter, NORTH, YAW, in_f64, sq};
 use crate::check::WheelAngles;
 use crate::error::Result;
+use crate::real::Real;
 
 /// Position variance (m^2) and yaw variance (rad^2) a dropped calibration reopens the pose by:
 /// the next GNSS fix and course are taken whatever the old calibration made of the pose.
 const DROPPED_POSE_M2: f64 = 100.0;
 const DROPPED_YAW_RAD2: f64 = 0.1;
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// The cumulative rear wheel angles (rad; wheel speeds at the nominal radius), extrapolated
     /// from the last wheel sample to `stamp_ns`: what the configuration check compares with GNSS.
     pub fn wheel_angles_at(&self, stamp_ns: i64) -> Option<WheelAngles> {
@@ -30,16 +31,16 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(());
         }
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        let mut x = *ekf.state();
+        let mut x = in_f64(ekf.state());
         let (r, l) = model::radii::<M, N, _>(&x);
         let shift = mean_m - 0.5 * (r + l);
         let len = if M::Radii::INDIVIDUAL { 2 } else { 1 };
         for i in RADII..RADII + len {
             x[i] += shift;
         }
-        ekf.set_state(&x)?;
+        ekf.set_state(&x.map(S::of))?;
         for i in RADII..RADII + len {
-            ekf.reset_block(&[i], cold)?;
+            ekf.reset_block(&[i], S::of(cold))?;
         }
         self.stats.followed_data += 1;
         Ok(())
@@ -53,16 +54,16 @@ impl<const N: usize, M: Model> Filter<N, M> {
             return Ok(());
         }
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        let mut x = *ekf.state();
+        let mut x = in_f64(ekf.state());
         if M::Radii::INDIVIDUAL {
             x[RADII] = mean_m * (1.0 + 0.5 * difference);
             x[RADII + 1] = mean_m * (1.0 - 0.5 * difference);
         } else {
             x[RADII] = mean_m;
         }
-        ekf.set_state(&x)?;
+        ekf.set_state(&x.map(S::of))?;
         for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
-            ekf.reset_block(&[i], sq(sigma_m))?;
+            ekf.reset_block(&[i], S::of(sq(sigma_m)))?;
         }
         Ok(())
     }
@@ -76,8 +77,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let cold = sq(self.config.tuning.initial_track_sigma_m);
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        ekf.set_state_element(i, track_m)?;
-        ekf.reset_block(&[i], cold)?;
+        ekf.set_state_element(i, S::of(track_m))?;
+        ekf.reset_block(&[i], S::of(cold))?;
         self.stats.followed_data += 1;
         Ok(())
     }
@@ -92,9 +93,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
         let at = M::HEADING;
         // Keep the bias b: the states are [1/a, b/a].
-        let bias = M::Heading::scale_and_bias(ekf.state(), at).map_or(0.0, |(_, b)| b);
-        ekf.set_state_element(at, 1.0 / scale)?;
-        ekf.set_state_element(at + 1, bias / scale)?;
+        let bias = M::Heading::scale_and_bias(&in_f64(ekf.state()), at).map_or(0.0, |(_, b)| b);
+        ekf.set_state_element(at, S::of(1.0 / scale))?;
+        ekf.set_state_element(at + 1, S::of(bias / scale))?;
         M::Heading::reopen(ekf, at, &t)?;
         self.stats.followed_data += 1;
         Ok(())
@@ -108,8 +109,8 @@ impl<const N: usize, M: Model> Filter<N, M> {
         self.watch = super::warm::Watch::default();
         let stamp_ns = self.time_ns().unwrap_or(0);
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        let mut x = *ekf.state();
-        let mut p = *ekf.covariance();
+        let mut x = in_f64(ekf.state());
+        let mut p = in_f64(ekf.covariance());
         // The cold values from the configuration (no warm start any more).
         let mut cold_x = x;
         let mut cold_p = p;
@@ -119,14 +120,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         for i in RADII..heading_end {
             x[i] = cold_x[i];
         }
-        ekf.set_state(&x)?;
+        ekf.set_state(&x.map(S::of))?;
         for i in RADII..heading_end {
-            ekf.reset_block(&[i], cold_p[(i, i)])?;
+            ekf.reset_block(&[i], S::of(cold_p[(i, i)]))?;
         }
-        p = *ekf.covariance();
+        p = in_f64(ekf.covariance());
         let pos = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + DROPPED_POSE_M2;
-        ekf.reset_block(&[EAST, NORTH], pos)?;
-        ekf.reset_block(&[YAW], p[(YAW, YAW)] + DROPPED_YAW_RAD2)?;
+        ekf.reset_block(&[EAST, NORTH], S::of(pos))?;
+        ekf.reset_block(&[YAW], S::of(p[(YAW, YAW)] + DROPPED_YAW_RAD2))?;
         self.stats.calibration_dropped += 1;
         Ok(())
     }

@@ -8,11 +8,12 @@ use super::model::{EAST, GyroTurn, NORTH, RADII, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, latency, ns_to_s, sq, wrap_angle};
+use super::{Filter, Model, Outcome, in_f64, latency, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
 use crate::measurement::{self, GnssFix, GnssVelocity};
+use crate::real::Real;
 
 /// GNSS older than the last wheel sample by more than this is refused.
 const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
@@ -95,7 +96,7 @@ pub(super) struct PendingFix {
     variance_m2: Vector2<f64>,
 }
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     fn check_gnss_time(&self, stamp_ns: i64) -> Result<()> {
         match self.time_ns() {
             Some(t) if stamp_ns < t.saturating_sub(MAX_GNSS_LATENCY_NS) => {
@@ -159,8 +160,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let reacquire =
             Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
-        let u =
-            observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Position, &mut self.stats)?;
+        let u = observation::apply(
+            ekf,
+            &observation.to_scalar(),
+            gate.map(S::of),
+            Some(reacquire),
+            Kind::Position,
+            &mut self.stats,
+        )?;
         if u.accepted {
             self.last_gnss_ns = Some(stamp_ns);
             Ok(Outcome::Accepted { nis: u.nis })
@@ -277,7 +284,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         // Unsigned wheels (ABS tick counts, CAN speeds) cannot tell forward from backward: a
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
-        let (innovation, _) = observation::linearise(ekf.state(), &observation);
+        let (innovation, _) = observation::linearise(&in_f64(ekf.state()), &observation);
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
         if !signed
@@ -287,13 +294,13 @@ impl<const N: usize, M: Model> Filter<N, M> {
         {
             self.reversed_courses += 1;
             if self.reversed_courses >= REVERSED_COURSES {
-                let mut x = *ekf.state();
+                let mut x = in_f64(ekf.state());
                 x[YAW] = wrap_angle(x[YAW] + core::f64::consts::PI);
-                ekf.set_state(&x)?;
+                ekf.set_state(&x.map(S::of))?;
                 // Since it last stood, the car went the other way than the filter took it.
-                let p = ekf.covariance();
+                let p = in_f64(ekf.covariance());
                 let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + sq(2.0 * self.travel_since_standing_m);
-                ekf.reset_block(&[EAST, NORTH], opened)?;
+                ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
                 let backwards = match self.segments {
@@ -317,7 +324,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         }
         let reacquire =
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
-        let u = observation::apply(ekf, &observation, gate, Some(reacquire), Kind::Course, &mut self.stats)?;
+        let u = observation::apply(
+            ekf,
+            &observation.to_scalar(),
+            gate.map(S::of),
+            Some(reacquire),
+            Kind::Course,
+            &mut self.stats,
+        )?;
         if innovation[0].abs() <= REVERSED_COURSE_RAD {
             // (A course pointing the other way is a change of direction, not a radius.)
             self.watch_step(Kind::Course, u.nis, stamp_ns)?;
@@ -404,7 +418,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             track_m: self.config.vehicle.track_m,
             turn_radps: None,
         };
-        let x = ekf.state();
+        let x = &in_f64(ekf.state());
         let (v, yaw_rate) = (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value);
         let along = v - yaw_rate * ly;
         libm::hypot(along, yaw_rate * lx) - along.abs()
@@ -430,7 +444,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         };
         let track_m = self.config.vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let x = ekf.state();
+        let x = &in_f64(ekf.state());
         let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
         let v = super::model::travel::<M, N, _>(x, &wheels).value / t_s; // mean rear-axle speed
         if v.abs() < 0.2 && z < 0.2 {
@@ -453,7 +467,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
-        let u = observation::apply(ekf, &observation, gate, None, Kind::Speed, &mut self.stats)?;
+        let u = observation::apply(
+            ekf,
+            &observation.to_scalar(),
+            gate.map(S::of),
+            None,
+            Kind::Speed,
+            &mut self.stats,
+        )?;
         self.watch(Kind::Speed, u.nis)?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
@@ -524,7 +545,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         p[(YAW, YAW)] =
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         self.initial_calibration(&mut x, &mut p, stamp_ns);
-        let ekf = Ekf::new(x, p)?;
+        let ekf = Ekf::new(x.map(S::of), p.map(S::of))?;
         self.ekf = Some(ekf);
         self.segments = [Some(super::Segment { start: ekf, travel_m: 0.0 }), None];
         self.pending_fix = None;

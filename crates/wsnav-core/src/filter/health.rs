@@ -7,9 +7,10 @@ use super::model::{GyroTurn, Heading as _, Model, WheelTurn, wheel_yaw};
 use super::observation::{self, Kind, WheelGyroYaw, WheelHeadingOffset};
 use super::transition::flush;
 use super::window::Angles;
-use super::{Filter, Outcome, ns_to_s, sq};
+use super::{Filter, Outcome, in_f64, ns_to_s, sq};
 use crate::ekf::{Ekf, Update};
 use crate::error::Result;
+use crate::real::Real;
 use nalgebra::{SVector, Vector1};
 
 /// Two gated yaw windows this close together declare the gyro faulty (stuck, saturated).
@@ -66,7 +67,7 @@ impl GyroHealth {
     }
 }
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// The wheel-differential yaw over a window is a measurement of the corrected gyro's yaw over
     /// the same window (eq. 43, 45), for models where [`Model::WHEELS_CALIBRATE_HEADING`].
     ///
@@ -106,9 +107,9 @@ impl<const N: usize, M: Model> Filter<N, M> {
             left_rad: now.left_rad - anchor.left_rad,
             right_rad: now.right_rad - anchor.right_rad,
         };
-        let (rr, rl) = super::model::radii::<M, N, _>(ekf.state());
+        let (rr, rl) = super::model::radii::<M, N, _>(&in_f64(ekf.state()));
         let r_mean = 0.5 * (rr + rl);
-        let track_now = super::model::track::<M, N, _>(ekf.state(), track_m);
+        let track_now = super::model::track::<M, N, _>(&in_f64(ekf.state()), track_m);
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
         let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_now);
         let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
@@ -117,7 +118,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
             // No tick on either wheel: the car did not turn, exactly. The window is a clean
             // measurement of the bias, good to the gyro's own angle random walk (no bumps, no
             // quantisation). Its model integral is a still gyro's, `(b/a) / (1/a) T`.
-            let x = ekf.state();
+            let x = &in_f64(ekf.state());
             let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, t_s).unwrap_or(measured.angle_rad);
             let still_gyro = GyroTurn { angle_rad, bias_s: t_s };
             let yaw = |g: &GyroTurn| M::Heading::gyro_yaw(x, M::HEADING, g).map_or(0.0, |y| y.value);
@@ -143,7 +144,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
             self.stats.last_yaw_nis = nis;
-            let wheel_turn = wheel_yaw::<M, N, _>(ekf.state(), &wheels, track_m, None).value;
+            let wheel_turn = wheel_yaw::<M, N, _>(&in_f64(ekf.state()), &wheels, track_m, None).value;
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
         }
@@ -155,7 +156,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
             self.stats.last_yaw_nis = nis;
             Update { innovation: Vector1::zeros(), nis, accepted: nis <= gate }
         } else {
-            observation::apply(ekf, &observation, Some(gate), None, Kind::YawWindow, &mut self.stats)?
+            observation::apply(
+                ekf,
+                &observation.to_scalar(),
+                Some(S::of(gate)),
+                None,
+                Kind::YawWindow,
+                &mut self.stats,
+            )?
         };
         if !u.accepted {
             // Two gated windows close together, or one far off, declare the fault.
@@ -183,10 +191,11 @@ impl<const N: usize, M: Model> Filter<N, M> {
     }
 
     /// The NIS of an eq. 43 window, not applied.
-    fn window_nis(ekf: &Ekf<N>, observation: &WheelGyroYaw<M>) -> Result<f64> {
-        let (innovation, h) = observation::linearise(ekf.state(), observation);
-        let noise = <WheelGyroYaw<M> as observation::Observation<N, 1>>::noise(observation);
-        ekf.nis(&innovation, &h, &noise)
+    fn window_nis(ekf: &Ekf<N, S>, observation: &WheelGyroYaw<M>) -> Result<f64> {
+        let observation = observation.to_scalar::<S>();
+        let (innovation, h) = observation::linearise(ekf.state(), &observation);
+        let noise = <WheelGyroYaw<M, S> as observation::Observation<N, 1, S>>::noise(&observation);
+        ekf.nis(&innovation, &h, &noise).map(Real::to_f64)
     }
 
     /// The fused filter's wheel heading (`model::FusedHeading`): the offset `d = psi_w - psi`
@@ -200,7 +209,14 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
         let gate = Some(self.config.tuning.scalar_gate_nis);
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let u = observation::apply(ekf, &observation, gate, None, Kind::WheelHeading, &mut self.stats)?;
+        let u = observation::apply(
+            ekf,
+            &observation.to_scalar(),
+            gate.map(S::of),
+            None,
+            Kind::WheelHeading,
+            &mut self.stats,
+        )?;
         if !u.accepted {
             Self::restart_wheel_heading(ekf, offset, level)?;
             self.stats.wheel_heading_restarts += 1;
@@ -211,16 +227,18 @@ impl<const N: usize, M: Model> Filter<N, M> {
 
     /// The wheels' heading starts again from the filter's: no offset, uncertain by the wheels'
     /// quantisation at the restart, uncorrelated with the rest.
-    pub(super) fn restart_wheel_heading(ekf: &mut Ekf<N>, offset: usize, level_rad2: f64) -> Result<()> {
-        ekf.set_state_element(offset, 0.0)?;
-        ekf.reset_block(&[offset], level_rad2)
+    pub(super) fn restart_wheel_heading(ekf: &mut Ekf<N, S>, offset: usize, level_rad2: f64) -> Result<()> {
+        ekf.set_state_element(offset, S::zero())?;
+        ekf.reset_block(&[offset], S::of(level_rad2))
     }
 
     /// The variance of the wheels' heading at one instant from their quantisation (rad^2): each
     /// wheel's angle is within a tick (uniform, `tick^2 / 12`), through eq. 26 at the current
     /// radii and track; at least [`MIN_WHEEL_LEVEL_RAD`] squared (wheel speeds have no ticks).
     pub(super) fn wheel_level_variance(&self) -> f64 {
-        self.ekf.as_ref().map_or(sq(MIN_WHEEL_LEVEL_RAD), |e| self.wheel_level_variance_at(e.state()))
+        self.ekf
+            .as_ref()
+            .map_or(sq(MIN_WHEEL_LEVEL_RAD), |e| self.wheel_level_variance_at(&in_f64(e.state())))
     }
 
     /// [`Filter::wheel_level_variance`] at the state `x`.

@@ -54,6 +54,20 @@ pub struct GyroTurn<S = f64> {
     pub bias_s: S,
 }
 
+impl WheelTurn {
+    /// This turn in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> WheelTurn<S> {
+        WheelTurn { left_rad: S::of(self.left_rad), right_rad: S::of(self.right_rad) }
+    }
+}
+
+impl GyroTurn {
+    /// This turn in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> GyroTurn<S> {
+        GyroTurn { angle_rad: S::of(self.angle_rad), bias_s: S::of(self.bias_s) }
+    }
+}
+
 /// The rear radii.
 pub trait Radii: Copy + core::fmt::Debug + Default + 'static {
     /// States of this part.

@@ -52,7 +52,7 @@ pub(crate) struct Reacquire<'a> {
 }
 
 /// Predict, gate and update (paper eq. 28-31); see the module docs. `gate = None` takes the
-/// measurement whatever its NIS.
+/// measurement whatever its NIS. The result is reported in `f64`.
 pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
     ekf: &mut Ekf<N, S>,
     observation: &O,
@@ -60,7 +60,7 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     reacquire: Option<Reacquire<'_>>,
     kind: Kind,
     stats: &mut Stats,
-) -> Result<Update<M, S>> {
+) -> Result<Update<M>> {
     let (innovation, h) = linearise(ekf.state(), observation);
     let noise = observation.noise();
     let mut u = ekf.update(&innovation, &h, &noise, gate)?;
@@ -96,7 +96,7 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     if let Some((used, gated)) = counters {
         *if u.accepted { used } else { gated } += 1;
     }
-    Ok(u)
+    Ok(Update { innovation: u.innovation.map(Real::to_f64), nis: u.nis.to_f64(), accepted: u.accepted })
 }
 
 /// The innovation and `H` of `observation` at `x`.
@@ -124,6 +124,18 @@ pub struct Motion<S = f64> {
     /// The yaw rate (rad/s) measured apart from the wheels (the gyro's, the GNSS course's), at
     /// which the wheel yaw rate's partial in a learnt track is taken ([`model::wheel_yaw`]).
     pub turn_radps: Option<S>,
+}
+
+impl Motion {
+    /// This motion in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> Motion<S> {
+        Motion {
+            wheel_radps: self.wheel_radps.to_scalar(),
+            gyro_radps: self.gyro_radps.map(|g| g.to_scalar()),
+            track_m: S::of(self.track_m),
+            turn_radps: self.turn_radps.map(S::of),
+        }
+    }
 }
 
 impl<S: Real> Motion<S> {
@@ -170,6 +182,20 @@ pub struct GnssPosition<M, S = f64> {
     pub model: M,
 }
 
+impl<M: Copy> GnssPosition<M> {
+    /// This measurement in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> GnssPosition<M, S> {
+        GnssPosition {
+            antenna_enu_m: self.antenna_enu_m.map(S::of),
+            variance_m2: self.variance_m2.map(S::of),
+            tau_s: S::of(self.tau_s),
+            motion: self.motion.to_scalar(),
+            lever_arm_m: self.lever_arm_m.map(S::of),
+            model: self.model,
+        }
+    }
+}
+
 impl<M: Model, const N: usize, S: Real> Observation<N, 2, S> for GnssPosition<M, S> {
     fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 2] {
         let tau = self.tau_s;
@@ -212,6 +238,20 @@ pub struct GnssCourse<M, S = f64> {
     pub lever_arm_m: [S; 2],
     /// The state layout.
     pub model: M,
+}
+
+impl<M: Copy> GnssCourse<M> {
+    /// This measurement in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> GnssCourse<M, S> {
+        GnssCourse {
+            course_rad: S::of(self.course_rad),
+            variance_rad2: S::of(self.variance_rad2),
+            tau_s: S::of(self.tau_s),
+            motion: self.motion.to_scalar(),
+            lever_arm_m: self.lever_arm_m.map(S::of),
+            model: self.model,
+        }
+    }
 }
 
 impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for GnssCourse<M, S> {
@@ -271,6 +311,22 @@ pub struct GnssSpeed<M, S = f64> {
     pub model: M,
 }
 
+impl<M: Copy> GnssSpeed<M> {
+    /// This measurement in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> GnssSpeed<M, S> {
+        GnssSpeed {
+            speed_mps: S::of(self.speed_mps),
+            variance_m2ps2: S::of(self.variance_m2ps2),
+            wheels: self.wheels.to_scalar(),
+            window_s: S::of(self.window_s),
+            yaw_rate_radps: S::of(self.yaw_rate_radps),
+            excess_mps: S::of(self.excess_mps),
+            lever_arm_m: self.lever_arm_m.map(S::of),
+            model: self.model,
+        }
+    }
+}
+
 impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for GnssSpeed<M, S> {
     fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
         let along = model::travel::<M, N, S>(x, &self.wheels).over(self.window_s)
@@ -315,6 +371,20 @@ pub struct WheelGyroYaw<M, S = f64> {
     pub model: M,
 }
 
+impl<M: Copy> WheelGyroYaw<M> {
+    /// This measurement in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> WheelGyroYaw<M, S> {
+        WheelGyroYaw {
+            wheels: self.wheels.to_scalar(),
+            gyro: self.gyro.to_scalar(),
+            gyro_offset_rad: S::of(self.gyro_offset_rad),
+            track_m: S::of(self.track_m),
+            variance_rad2: S::of(self.variance_rad2),
+            model: self.model,
+        }
+    }
+}
+
 impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for WheelGyroYaw<M, S> {
     fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
         let wheel = model::wheel_yaw::<M, N, S>(x, &self.wheels, self.track_m, None);
@@ -348,6 +418,13 @@ pub struct WheelHeadingOffset<M, S = f64> {
     pub variance_rad2: S,
     /// The state layout.
     pub model: M,
+}
+
+impl<M: Copy> WheelHeadingOffset<M> {
+    /// This measurement in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> WheelHeadingOffset<M, S> {
+        WheelHeadingOffset { index: self.index, variance_rad2: S::of(self.variance_rad2), model: self.model }
+    }
 }
 
 impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for WheelHeadingOffset<M, S> {

@@ -18,6 +18,7 @@ use super::observation::Kind;
 use super::transition::flush;
 use super::{Filter, sq};
 use crate::error::Result;
+use crate::real::Real;
 
 /// A standstill at least this long (ns) may have been a tyre change.
 pub(super) const STEP_STOP_NS: i64 = 2_000_000_000;
@@ -69,7 +70,7 @@ impl StepWatch {
     }
 }
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Record an update's NIS while the first stretch after a standstill is watched; reopen
     /// the radii when one kind has been inconsistent for [`STEP_BLOCKS`] blocks in a row.
     pub(super) fn watch_step(&mut self, kind: Kind, nis: f64, stamp_ns: i64) -> Result<()> {
@@ -112,7 +113,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let cold = sq(self.config.tuning.initial_radius_sigma_m);
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
         for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
-            ekf.reset_block(&[i], cold)?;
+            ekf.reset_block(&[i], S::of(cold))?;
         }
         self.stats.radius_steps += 1;
         Ok(())

@@ -21,7 +21,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::model::{self, Heading as _, Model, RADII, Radii as _, radii_covariance};
 use super::observation::Kind;
-use super::{Filter, ns_to_s, sq};
+use super::{Filter, in_f64, ns_to_s, sq};
 use crate::calibration::Calibration;
 use crate::error::{Error, Result};
 use crate::real::Real;
@@ -71,7 +71,7 @@ pub(crate) fn calibration_of<M: Model, const N: usize, S: Real>(
     }
 }
 
-impl<const N: usize, M: Model> Filter<N, M> {
+impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// A filter that starts from `calibration` instead of the nominal radii and a unit gyro. A
     /// calibration of another vehicle (both ids given and different) is refused.
     pub fn warm_start(config: super::Config, calibration: &Calibration) -> Result<Self> {
@@ -163,10 +163,10 @@ impl<const N: usize, M: Model> Filter<N, M> {
     pub(super) fn reopen_radius_scale(&mut self) -> Result<()> {
         let variance = sq(self.config.tuning.initial_radius_sigma_m);
         let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        let x = *ekf.state();
+        let x = in_f64(ekf.state());
         let common = (M::Radii::right(&x) + M::Radii::left(&x)) * 0.5;
         // Not counted as a reopened calibration: the latency that caused it is reported itself.
-        ekf.inflate(&(common.grad / common.grad.norm_squared()), variance)?;
+        ekf.inflate(&(common.grad / common.grad.norm_squared()).map(S::of), S::of(variance))?;
         Ok(())
     }
 
@@ -201,7 +201,7 @@ impl<const N: usize, M: Model> Filter<N, M> {
         let t = self.config.tuning;
         let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
         for i in RADII..M::HEADING {
-            ekf.reset_block(&[i], sq(t.initial_radius_sigma_m))?;
+            ekf.reset_block(&[i], S::of(sq(t.initial_radius_sigma_m)))?;
         }
         M::Heading::reopen(ekf, M::HEADING, &t)?;
         self.stats.calibration_reopened += 1;

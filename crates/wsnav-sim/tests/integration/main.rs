@@ -7,6 +7,7 @@ mod geometry;
 mod hostile;
 mod paper_bits;
 mod routes;
+mod scalar;
 mod scenarios;
 mod selfcheck;
 mod sensors;
