@@ -128,6 +128,7 @@ def run(
     report: Optional[PathLike] = None,
     sweep_s: Optional[Sequence[float]] = None,
     prefetch: bool = True,
+    scalar: Literal["f64", "f32"] = "f64",
 ) -> Result:
     """Run filters over a drive or an MCAP log, in Rust with the GIL released: the run engine
     of ``wsnav-cli run`` (the same defaults, options, warnings and numbers).
@@ -166,7 +167,9 @@ def run(
     plot. ``sweep_s`` (outage lengths in seconds, with ``report``) also runs the outage sweep of
     :func:`wsnav.sweep` over the same input and puts its tables and plot on the report's page
     (the CLI's ``--sweep``); ``result.sweep`` is then its :class:`SweepResult`.
-    ``result.verdict`` says which filter to use and why.
+    ``result.verdict`` says which filter to use and why. ``scalar="f32"`` runs the filters in
+    single precision, as on a single-precision FPU (the CLI's ``--scalar f32``; measurements and
+    results stay float64; not with ``smooth``), so that the accuracy cost of f32 is measured.
 
     A run that goes on but is not what it seems (measurements refused, wheel angles unwrapped,
     a wheel stuck, a calibration reopened, no estimates for part of the log) warns with
@@ -203,6 +206,7 @@ def run(
         sweep_s=None if sweep_s is None else [float(x) for x in sweep_s],
         events_path=_path(events) if isinstance(events, (str, bytes, os.PathLike)) else None,
         prefetch=bool(prefetch),
+        scalar=str(scalar),
     )
     if is_log:
         log = _path(drive)

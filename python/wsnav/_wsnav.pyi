@@ -145,6 +145,7 @@ def _run(
     report: Optional[str] = None,
     parquet: Optional[str] = None,
     sweep_s: Optional[List[float]] = None,
+    scalar: str = "f64",
 ) -> Dict[str, Any]: ...
 def _sweep(
     *,

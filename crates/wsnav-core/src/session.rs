@@ -29,12 +29,32 @@ macro_rules! each {
             AnyFilter::WheelspeedEquivalent($f) => $body,
             AnyFilter::GyroEquivalent($f) => $body,
             AnyFilter::Fused($f) => $body,
+            AnyFilter::WheelspeedF32($f) => $body,
+            AnyFilter::GyroF32($f) => $body,
+            AnyFilter::WheelspeedEquivalentF32($f) => $body,
+            AnyFilter::GyroEquivalentF32($f) => $body,
+            AnyFilter::FusedF32($f) => $body,
+        }
+    };
+}
+
+/// [`each!`] over the `f64` filters only (what the smoother records), `$other` for the `f32` ones.
+#[cfg(feature = "alloc")]
+macro_rules! each_f64 {
+    ($self:expr, $f:ident => $body:expr, _ => $other:expr) => {
+        match $self {
+            AnyFilter::Wheelspeed($f) => $body,
+            AnyFilter::Gyro($f) => $body,
+            AnyFilter::WheelspeedEquivalent($f) => $body,
+            AnyFilter::GyroEquivalent($f) => $body,
+            AnyFilter::Fused($f) => $body,
+            _ => $other,
         }
     };
 }
 
 mod filters;
-pub use filters::{AnyFilter, FilterKind, STATE_CAPACITY, StateSnapshot};
+pub use filters::{AnyFilter, FilterKind, STATE_CAPACITY, Scalar, StateSnapshot};
 
 /// Where the outage metrics get their reference from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -243,12 +263,17 @@ struct TyreWatch {
 impl Session {
     /// A session for a new filter of `kind`.
     pub fn new(kind: FilterKind, config: Config, options: SessionOptions) -> Result<Self> {
+        Self::new_in(kind, Scalar::F64, config, options)
+    }
+
+    /// A session for a new filter of `kind` computing in `scalar`.
+    pub fn new_in(kind: FilterKind, scalar: Scalar, config: Config, options: SessionOptions) -> Result<Self> {
         if options.output_period_ns < 0 {
             return Err(Error::InvalidConfig { field: "output period", reason: "must be non-negative" });
         }
         let filter = match &options.warm_start {
-            Some(c) => AnyFilter::warm_start(kind, config, c)?,
-            None => AnyFilter::new(kind, config)?,
+            Some(c) => AnyFilter::warm_start_in(kind, scalar, config, c)?,
+            None => AnyFilter::new_in(kind, scalar, config)?,
         };
         let claims = Claims {
             wheel_radius_m: config.vehicle.wheel_radius_m,
@@ -392,7 +417,7 @@ impl Session {
             let pushed = self.filter.push(m);
             #[cfg(feature = "alloc")]
             if let Some(s) = self.smoother.as_mut() {
-                each!(&mut self.filter, f => s.observe(f, false));
+                each_f64!(&mut self.filter, f => s.observe(f, false), _ => {});
             }
             match pushed {
                 Ok(outcome) => {
@@ -416,7 +441,7 @@ impl Session {
                         step.output = self.output_due();
                         #[cfg(feature = "alloc")]
                         if let (Some(s), Some(o)) = (self.smoother.as_mut(), step.output.as_ref()) {
-                            each!(&mut self.filter, f => s.mark(f, o));
+                            each_f64!(&mut self.filter, f => s.mark(f, o), _ => {});
                         }
                     }
                 }
@@ -606,7 +631,7 @@ impl Session {
         let Some(s) = self.smoother.as_mut() else {
             return Err(Error::InvalidConfig { field: "smoothing", reason: "not enabled before the pushes" });
         };
-        each!(&mut self.filter, f => s.observe(f, true));
+        each_f64!(&mut self.filter, f => s.observe(f, true), _ => {});
         let vehicle = self.filter.config().vehicle.id;
         match self.filter {
             AnyFilter::Wheelspeed(_) => s.smooth::<6, crate::filter::Wheelspeed>(vehicle),
@@ -614,6 +639,7 @@ impl Session {
             AnyFilter::Gyro(_) => s.smooth::<7, crate::filter::Gyro>(vehicle),
             AnyFilter::WheelspeedEquivalent(_) => s.smooth::<4, crate::filter::WheelspeedEquivalent>(vehicle),
             AnyFilter::GyroEquivalent(_) => s.smooth::<6, crate::filter::GyroEquivalent>(vehicle),
+            _ => Err(Error::InvalidConfig { field: "smoothing", reason: "the smoother runs in f64 only" }),
         }
     }
 

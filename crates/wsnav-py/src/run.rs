@@ -340,7 +340,7 @@ fn truth_rows(d: &Bound<'_, PyDict>) -> Result<Arc<[TruthRow]>> {
 /// configuration (a dict) and `config_path` a file, either of which beats a `<stem>.toml`
 /// beside a log.
 #[pyfunction]
-#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive", report=None, parquet=None, sweep_s=None))]
+#[pyo3(signature = (*, streams=None, log=None, can=None, nmea=None, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, truth=None, calibration_json=None, calibration_path=None, smooth=false, tyre_events=false, time_offset_s=None, csv=None, events_path=None, prefetch=true, end_ns=None, name="drive", report=None, parquet=None, sweep_s=None, scalar="f64"))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run<'py>(
     py: Python<'py>,
@@ -368,7 +368,10 @@ pub fn _run<'py>(
     report: Option<PathBuf>,
     parquet: Option<PathBuf>,
     sweep_s: Option<Vec<f64>>,
+    scalar: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let scalar = wsnav_core::session::Scalar::from_name(scalar)
+        .ok_or_else(|| BindingError::input(format!("scalar must be \"f64\" or \"f32\", not {scalar:?}")))?;
     let sweep = match (sweep_s, &report) {
         (None, _) => None,
         (Some(_), None) => {
@@ -423,6 +426,7 @@ pub fn _run<'py>(
         (None, None) => WarmStart::None,
     };
     spec.smooth = smooth;
+    spec.scalar = scalar;
     spec.tyre_events = tyre_events;
     spec.outputs.csv = csv;
     spec.outputs.events = events_path;

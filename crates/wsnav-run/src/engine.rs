@@ -472,6 +472,9 @@ pub fn run_source(
         }
         _ => None,
     };
+    if spec.smooth && spec.scalar != wsnav_core::session::Scalar::F64 {
+        return Err(RunError::Usage(format!("smoothing runs in f64 only, not in {}", spec.scalar.name())));
+    }
     let reference = if spec.truth.is_some() { Reference::Truth } else { Reference::Gnss };
     let options = SessionOptions {
         outage,
@@ -484,17 +487,18 @@ pub fn run_source(
     let mut threads = Vec::new();
     for (i, &kind) in kinds.iter().enumerate() {
         let warm_start = warm.get(i).copied().flatten();
-        let mut session = Session::new(kind, spec.config.filter, SessionOptions { warm_start, ..options })
-            .map_err(|error| match warm_start {
-                Some(c) => RunError::WarmStart(Box::new(crate::error::WarmStartRefused {
-                    from: warm_from.clone(),
-                    kind,
-                    calibration_vehicle: c.vehicle.to_string(),
-                    vehicle: spec.config.filter.vehicle.id.to_string(),
-                    error,
-                })),
-                None => RunError::Filter { kind, error },
-            })?;
+        let mut session =
+            Session::new_in(kind, spec.scalar, spec.config.filter, SessionOptions { warm_start, ..options })
+                .map_err(|error| match warm_start {
+                    Some(c) => RunError::WarmStart(Box::new(crate::error::WarmStartRefused {
+                        from: warm_from.clone(),
+                        kind,
+                        calibration_vehicle: c.vehicle.to_string(),
+                        vehicle: spec.config.filter.vehicle.id.to_string(),
+                        error,
+                    })),
+                    None => RunError::Filter { kind, error },
+                })?;
         if spec.smooth {
             session.enable_smoothing();
         }

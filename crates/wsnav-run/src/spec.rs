@@ -295,6 +295,8 @@ pub struct RunSpec {
     pub smooth: bool,
     /// Watch the rear radii for tyre events.
     pub tyre_events: bool,
+    /// The scalar the filters compute in (`f32`: as on a single-precision FPU; not with `smooth`).
+    pub scalar: wsnav_core::session::Scalar,
     /// The files written.
     pub outputs: Outputs,
     /// Read an MCAP log's chunks on a thread of their own (the default; the fleet and Dask read
@@ -321,6 +323,7 @@ impl RunSpec {
             time_offset: None,
             smooth: false,
             tyre_events: false,
+            scalar: wsnav_core::session::Scalar::F64,
             outputs: Outputs::default(),
             prefetch: true,
             wiring: None,
@@ -438,7 +441,7 @@ pub struct RunOption {
 
 /// The options every face takes, in one table: the CLI's flags and Python's keywords are
 /// checked against it (a test), so that they share names, units and defaults.
-pub const OPTIONS: [RunOption; 13] = [
+pub const OPTIONS: [RunOption; 14] = [
     RunOption { spec: "filters", cli: "--filter", python: "filter", unit: "", default: "default" },
     RunOption { spec: "config", cli: "--config", python: "config", unit: "", default: "-" },
     RunOption { spec: "outage", cli: "--gnss-outage", python: "gnss_outage_s", unit: "s", default: "-" },
@@ -454,6 +457,7 @@ pub const OPTIONS: [RunOption; 13] = [
     RunOption { spec: "time_offset", cli: "--time-offset", python: "time_offset_s", unit: "s", default: "-" },
     RunOption { spec: "smooth", cli: "--smooth", python: "smooth", unit: "", default: "false" },
     RunOption { spec: "tyre_events", cli: "--events", python: "events", unit: "", default: "false" },
+    RunOption { spec: "scalar", cli: "--scalar", python: "scalar", unit: "", default: "f64" },
     RunOption { spec: "outputs.csv", cli: "--csv", python: "csv", unit: "", default: "-" },
     RunOption {
         spec: "outputs.others (parquet)",

@@ -88,6 +88,10 @@ pub struct Args {
     /// /wsnav/<filter>/forward/...); the calibration out is the smoothed drive's.
     #[arg(long)]
     pub smooth: bool,
+    /// The scalar the filters compute in: f64 (the default) or f32 (as on a single-precision
+    /// FPU such as a Cortex-M4F's; measurements and outputs stay f64; not with --smooth).
+    #[arg(long, value_name = "f64|f32")]
+    pub scalar: Option<String>,
     /// Watch the rear radii for tyre events and write them, one JSON object per line (see
     /// docs/cli.md); also in the summary, the report and the MCAP (/wsnav/events).
     #[arg(long, value_name = "FILE.jsonl")]
@@ -140,6 +144,10 @@ pub fn spec_of(args: &Args, preset: Preset) -> anyhow::Result<RunSpec> {
     spec.truth = args.truth.clone().map(wsnav_run::spec::TruthInput::File);
     spec.collect_series = args.report.is_some();
     spec.smooth = args.smooth;
+    if let Some(name) = &args.scalar {
+        spec.scalar = wsnav_core::session::Scalar::from_name(name)
+            .ok_or_else(|| UsageError(format!("--scalar {name}: give f64 or f32")))?;
+    }
     spec.tyre_events = args.events.is_some();
     spec.warm_start = match (preset.warm_start, &args.calibration_in) {
         (Some(w), _) => w,

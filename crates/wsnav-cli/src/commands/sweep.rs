@@ -80,6 +80,7 @@ pub fn run(_ctx: Context, args: &Args) -> anyhow::Result<()> {
         calibration_in: None,
         calibration_out: None,
         smooth: false,
+        scalar: None,
         events: None,
     };
     let spec = spec_of(&run_args, Preset::default())?;

@@ -1,10 +1,12 @@
 //! The filters a session runs, chosen by name at run time, and their state whatever its size.
 
 use crate::calibration::Calibration;
+use crate::error::Error;
 use crate::error::Result;
 use crate::filter::{
-    Config, Estimate, FusedFilter, GyroEquivalentFilter, GyroFilter, Model, Outcome, Stats,
-    WheelspeedEquivalentFilter, WheelspeedFilter,
+    Config, Estimate, Filter, Fused, FusedFilter, Gyro, GyroEquivalent, GyroEquivalentFilter, GyroFilter,
+    Model, Outcome, Stats, Wheelspeed, WheelspeedEquivalent, WheelspeedEquivalentFilter, WheelspeedFilter,
+    in_f64,
 };
 use crate::geo::{EnuFrame, Geodetic};
 use crate::measurement::{Measurement, Stamped};
@@ -74,7 +76,37 @@ impl FilterKind {
     }
 }
 
-/// One of the five filters, chosen at run time.
+/// The scalar a filter computes in (see [`crate::real`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Scalar {
+    /// Double precision, the default.
+    #[default]
+    F64,
+    /// Single precision (a single-precision FPU's): measurements, configuration and estimates
+    /// stay `f64`; snapshots and the smoother are for `f64` filters only.
+    F32,
+}
+
+impl Scalar {
+    /// Both, the default first.
+    pub const ALL: [Self; 2] = [Self::F64, Self::F32];
+
+    /// Name used on the command line and in Python: `"f64"`, `"f32"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::F64 => "f64",
+            Self::F32 => "f32",
+        }
+    }
+
+    /// Parse [`Scalar::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
+/// One of the five filters, in one of the two scalars, chosen at run time.
 #[derive(Clone, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[expect(
@@ -92,6 +124,16 @@ pub enum AnyFilter {
     GyroEquivalent(GyroEquivalentFilter),
     /// See [`FusedFilter`].
     Fused(FusedFilter),
+    /// [`WheelspeedFilter`] in `f32`.
+    WheelspeedF32(Filter<6, Wheelspeed, f32>),
+    /// [`GyroFilter`] in `f32`.
+    GyroF32(Filter<7, Gyro, f32>),
+    /// [`WheelspeedEquivalentFilter`] in `f32`.
+    WheelspeedEquivalentF32(Filter<4, WheelspeedEquivalent, f32>),
+    /// [`GyroEquivalentFilter`] in `f32`.
+    GyroEquivalentF32(Filter<6, GyroEquivalent, f32>),
+    /// [`FusedFilter`] in `f32`.
+    FusedF32(Filter<9, Fused, f32>),
 }
 
 impl AnyFilter {
@@ -105,6 +147,42 @@ impl AnyFilter {
             }
             FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
             FilterKind::Fused => Self::Fused(FusedFilter::new(config)?),
+        })
+    }
+
+    /// A new filter of `kind` computing in `scalar`.
+    pub fn new_in(kind: FilterKind, scalar: Scalar, config: Config) -> Result<Self> {
+        Ok(match (scalar, kind) {
+            (Scalar::F64, _) => Self::new(kind, config)?,
+            (Scalar::F32, FilterKind::Wheelspeed) => Self::WheelspeedF32(Filter::new(config)?),
+            (Scalar::F32, FilterKind::Gyro) => Self::GyroF32(Filter::new(config)?),
+            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
+                Self::WheelspeedEquivalentF32(Filter::new(config)?)
+            }
+            (Scalar::F32, FilterKind::GyroEquivalent) => Self::GyroEquivalentF32(Filter::new(config)?),
+            (Scalar::F32, FilterKind::Fused) => Self::FusedF32(Filter::new(config)?),
+        })
+    }
+
+    /// [`AnyFilter::warm_start`] computing in `scalar`.
+    pub fn warm_start_in(
+        kind: FilterKind,
+        scalar: Scalar,
+        config: Config,
+        calibration: &Calibration,
+    ) -> Result<Self> {
+        let c = calibration;
+        Ok(match (scalar, kind) {
+            (Scalar::F64, _) => Self::warm_start(kind, config, c)?,
+            (Scalar::F32, FilterKind::Wheelspeed) => Self::WheelspeedF32(Filter::warm_start(config, c)?),
+            (Scalar::F32, FilterKind::Gyro) => Self::GyroF32(Filter::warm_start(config, c)?),
+            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
+                Self::WheelspeedEquivalentF32(Filter::warm_start(config, c)?)
+            }
+            (Scalar::F32, FilterKind::GyroEquivalent) => {
+                Self::GyroEquivalentF32(Filter::warm_start(config, c)?)
+            }
+            (Scalar::F32, FilterKind::Fused) => Self::FusedF32(Filter::warm_start(config, c)?),
         })
     }
 
@@ -128,6 +206,9 @@ impl AnyFilter {
     /// filter's own.
     #[cfg(feature = "serde")]
     pub fn snapshot(&self, buf: &mut [u8]) -> Result<usize> {
+        if self.scalar() != Scalar::F64 {
+            return Err(Error::Snapshot { reason: "snapshots are of f64 filters only" });
+        }
         each!(self, f => f.snapshot(buf))
     }
 
@@ -159,11 +240,25 @@ impl AnyFilter {
     /// Which filter this is.
     pub fn kind(&self) -> FilterKind {
         match self {
-            Self::Wheelspeed(_) => FilterKind::Wheelspeed,
-            Self::Gyro(_) => FilterKind::Gyro,
-            Self::WheelspeedEquivalent(_) => FilterKind::WheelspeedEquivalent,
-            Self::GyroEquivalent(_) => FilterKind::GyroEquivalent,
-            Self::Fused(_) => FilterKind::Fused,
+            Self::Wheelspeed(_) | Self::WheelspeedF32(_) => FilterKind::Wheelspeed,
+            Self::Gyro(_) | Self::GyroF32(_) => FilterKind::Gyro,
+            Self::WheelspeedEquivalent(_) | Self::WheelspeedEquivalentF32(_) => {
+                FilterKind::WheelspeedEquivalent
+            }
+            Self::GyroEquivalent(_) | Self::GyroEquivalentF32(_) => FilterKind::GyroEquivalent,
+            Self::Fused(_) | Self::FusedF32(_) => FilterKind::Fused,
+        }
+    }
+
+    /// The scalar this filter computes in.
+    pub fn scalar(&self) -> Scalar {
+        match self {
+            Self::Wheelspeed(_)
+            | Self::Gyro(_)
+            | Self::WheelspeedEquivalent(_)
+            | Self::GyroEquivalent(_)
+            | Self::Fused(_) => Scalar::F64,
+            _ => Scalar::F32,
         }
     }
 
@@ -255,7 +350,7 @@ impl AnyFilter {
     /// [`FilterKind::state_names`] order and the `n x n` covariance, column-major (it is
     /// symmetric, so row-major too), whatever the filter's size.
     pub fn with_state<R>(&self, f: impl FnOnce(&[f64], &[f64]) -> R) -> Option<R> {
-        each!(self, filter => filter.ekf().map(|e| f(e.state().as_slice(), e.covariance().as_slice())))
+        each!(self, filter => filter.ekf().map(|e| f(in_f64(e.state()).as_slice(), in_f64(e.covariance()).as_slice())))
     }
 
     /// Geodetic position of an estimate (see [`Filter::geodetic`](crate::filter::Filter::geodetic)).

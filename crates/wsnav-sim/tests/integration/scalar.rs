@@ -117,3 +117,26 @@ fn a_100_km_drive_in_f32_moves_with_f64_to_the_millimetre() {
     assert!(steps > 1_000_000);
     assert!(worst_step_m < 0.01, "{worst_step_m} m");
 }
+
+#[test]
+fn a_session_chooses_its_scalar_at_run_time() {
+    use wsnav_core::session::{FilterKind, Reference, Scalar, Session, SessionOptions};
+    let drive = simulate(SimConfig::random(5)).unwrap();
+    let config = filter_config_for(&drive.config, Tuning::default());
+    let options =
+        SessionOptions { outage: None, output_period_ns: 0, reference: Reference::Gnss, warm_start: None };
+    let run = |scalar: Scalar| {
+        let mut session = Session::new_in(FilterKind::Fused, scalar, config, options).unwrap();
+        assert_eq!(session.filter().scalar(), scalar);
+        for m in &drive.measurements {
+            session.push(m);
+        }
+        let e = session.filter().estimate().unwrap();
+        (e.east_m, e.north_m, session.summary().estimates)
+    };
+    let (a, b) = (run(Scalar::F64), run(Scalar::F32));
+    assert_eq!(a.2, b.2);
+    assert!(f64::hypot(a.0 - b.0, a.1 - b.1) < 0.05, "{a:?} against {b:?}");
+    assert_eq!(Scalar::from_name("f32"), Some(Scalar::F32));
+    assert_eq!(Scalar::from_name("f16"), None);
+}
