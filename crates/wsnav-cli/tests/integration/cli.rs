@@ -545,3 +545,33 @@ fn wheel_speeds_in_mps_give_the_estimates_of_rates_at_the_nominal_radius() {
     assert!((last - 10.0).abs() < 0.1, "speed {last}");
     assert!(outputs[0] == outputs[1], "the m/s log's estimates differ from the rad/s log's");
 }
+
+#[test]
+fn run_scalar_f32_runs_the_filters_in_single_precision() {
+    // The same log in both scalars: the same estimates to within f32's rounding, the same rows;
+    // an unknown scalar and smoothing in f32 are usage errors.
+    let (log, _) = drive();
+    let (a, b) = (temp_path("cli-scalar-f64.csv"), temp_path("cli-scalar-f32.csv"));
+    ok(&["run", s(log), "--csv", s(&a)]);
+    ok(&["run", s(log), "--scalar", "f32", "--csv", s(&b)]);
+    let ((_, header, rows64), (_, _, rows32)) = (read_csv(&a), read_csv(&b));
+    assert_eq!(rows64.len(), rows32.len());
+    let column = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (east, north) = (column("east_m"), column("north_m"));
+    let worst = rows64
+        .iter()
+        .zip(&rows32)
+        .map(|(p, q)| {
+            let at = |r: &Vec<String>, i: usize| r[i].parse::<f64>().unwrap();
+            f64::hypot(at(p, east) - at(q, east), at(p, north) - at(q, north))
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 0.05, "f32 {worst} m from f64");
+    for (args, says) in [
+        (&["--scalar", "f16"][..], "--scalar f16: give f64 or f32"),
+        (&["--scalar", "f32", "--smooth"][..], "smoothing runs in f64 only"),
+    ] {
+        let o = cli(&[&["run", s(log)][..], args].concat());
+        assert!(!o.status.success() && stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+    }
+}
