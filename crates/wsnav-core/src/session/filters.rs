@@ -1,7 +1,6 @@
 //! The filters a session runs, chosen by name at run time, and their state whatever its size.
 
 use crate::calibration::Calibration;
-use crate::error::Error;
 use crate::error::Result;
 use crate::filter::{
     Config, Estimate, Filter, Fused, FusedFilter, Gyro, GyroEquivalent, GyroEquivalentFilter, GyroFilter,
@@ -207,7 +206,7 @@ impl AnyFilter {
     #[cfg(feature = "serde")]
     pub fn snapshot(&self, buf: &mut [u8]) -> Result<usize> {
         if self.scalar() != Scalar::F64 {
-            return Err(Error::Snapshot { reason: "snapshots are of f64 filters only" });
+            return Err(crate::Error::Snapshot { reason: "snapshots are of f64 filters only" });
         }
         each!(self, f => f.snapshot(buf))
     }

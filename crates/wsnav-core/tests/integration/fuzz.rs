@@ -1,7 +1,7 @@
 //! The filters' push API (`AnyFilter`) under arbitrary sequences of arbitrary values: NaN, inf,
 //! subnormal and huge values in every field, arbitrary stamps (i64::MIN..=i64::MAX, backwards,
-//! duplicated, years apart). The filters never panic, and whatever they accept leaves the
-//! covariance and the state finite.
+//! duplicated, years apart), in f64 and in f32. The filters never panic, and whatever they
+//! accept leaves the covariance and the state finite.
 //!
 //! Unlike the property tests in `properties.rs` (bounded, plausible inputs), the values here
 //! are unrestricted; plausible values are mixed in so the filters initialise and get deep.
@@ -15,7 +15,7 @@ use proptest::test_runner::RngSeed;
 use wsnav_core::filter::Config;
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_core::session::{AnyFilter, FilterKind};
+use wsnav_core::session::{AnyFilter, FilterKind, Scalar};
 
 /// Cases per property: `PROPTEST_CASES`, default 64.
 fn cases() -> u32 {
@@ -128,9 +128,9 @@ struct Harness {
 }
 
 impl Harness {
-    fn new(kind: FilterKind) -> Self {
+    fn new(kind: FilterKind, scalar: Scalar) -> Self {
         Self {
-            filter: AnyFilter::new(kind, Config::default()).unwrap(),
+            filter: AnyFilter::new_in(kind, scalar, Config::default()).unwrap(),
             stamp_ns: 0,
             left_rad: 0.0,
             right_rad: 0.0,
@@ -192,8 +192,8 @@ impl Harness {
     }
 }
 
-fn run(kind: FilterKind, ops: &[Op]) -> Result<(), TestCaseError> {
-    let mut h = Harness::new(kind);
+fn run(kind: FilterKind, scalar: Scalar, ops: &[Op]) -> Result<(), TestCaseError> {
+    let mut h = Harness::new(kind, scalar);
     for (i, op) in ops.iter().enumerate() {
         h.apply(*op);
         h.check(i, op)?;
@@ -207,9 +207,10 @@ proptest! {
     #[test]
     fn arbitrary_pushes_never_panic_and_keep_the_covariance_finite(
         kind in prop::sample::select(FilterKind::ALL.to_vec()),
+        scalar in prop::sample::select(Scalar::ALL.to_vec()),
         ops in prop::collection::vec(op(), 1..400),
     ) {
-        run(kind, &ops)?;
+        run(kind, scalar, &ops)?;
     }
 }
 
@@ -234,15 +235,16 @@ proptest! {
     #[test]
     fn arbitrary_pushes_into_an_initialised_filter(
         kind in prop::sample::select(FilterKind::ALL.to_vec()),
+        scalar in prop::sample::select(Scalar::ALL.to_vec()),
         tail in prop::collection::vec(op(), 1..300),
     ) {
-        run(kind, &initialised_then(&tail))?;
+        run(kind, scalar, &initialised_then(&tail))?;
     }
 }
 
 #[test]
 fn extreme_values_in_every_field_of_an_initialised_filter() {
-    for kind in FilterKind::ALL {
+    for (kind, scalar) in FilterKind::ALL.into_iter().flat_map(|k| Scalar::ALL.map(|s| (k, s))) {
         for v in SPECIAL_F64 {
             let t = Stamp::Delta(10_000_000);
             let tail = [
@@ -261,7 +263,7 @@ fn extreme_values_in_every_field_of_an_initialised_filter() {
                 Op::Velocity(t, 10.0, 0.0, v),
                 Op::Angles(t, 0.33, 0.33),
             ];
-            run(kind, &initialised_then(&tail)).unwrap();
+            run(kind, scalar, &initialised_then(&tail)).unwrap();
         }
     }
 }
