@@ -13,7 +13,14 @@
 //! | [`GyroFilter`] | section 5, eq. 38-45 | adds `[1/a, b/a]` (gyro scale and bias, `r_meas = a r + b`) |
 //! | [`WheelspeedEquivalentFilter`], [`GyroEquivalentFilter`] | eq. 46-47 baselines | one equivalent radius |
 //!
-//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`].
+//! All four are one generic [`Filter<N, M>`](Filter) on the const-generic [`ekf::Ekf<N>`]. Both
+//! are generic over the scalar too, `Filter<N, M, S>` and `Ekf<N, S>` ([`Real`]: `f64`, the
+//! default, or `f32` for a single-precision FPU): the EKF, the models, their Jacobians and the
+//! observations compute in `S`; measurements, configuration, geodesy and estimates stay `f64` at
+//! the filter's edges (a degree of latitude in `f32` is a metre), and the position is an offset
+//! in an ENU frame that moves with the car (every 2 km, on a fix), so `f32` resolves it to a
+//! quarter of a millimetre however far the drive (an outage's dead reckoning moves away from
+//! the frame's origin until the next fix).
 //! Notation, defined once: `N` is the state size, `M` a measurement size (the EKF's
 //! `update::<M>`); the state layout is a [`filter::Model`]. The [`session`] picks a filter by name
 //! at run time and is the one run loop every adapter drives.
@@ -31,7 +38,8 @@
 //!   rates (rad/s) or speeds over ground (m/s, as CAN gives them), [`measurement::WheelSample`].
 //!
 //! # Modules
-//! [`ekf`] (the generic EKF), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
+//! [`ekf`] (the generic EKF), [`real`] (the scalar: `f64`, or `f32` for a single-precision
+//! FPU), [`filter`] (models, tuning, estimates), [`measurement`] (inputs),
 //! [`geo`] (geodesy), [`metrics`] (the paper's outage table), [`analysis`] (the paper's side
 //! analyses: quantisation, eq. 37, eq. 46-47, eq. 5-6), [`session`] (the one run loop), [`rng`]
 //! (portable seeded noise), [`tyre`] (tyre alerts from the radii), `smoother` (with `alloc`:
@@ -89,6 +97,7 @@ pub mod filter;
 pub mod geo;
 pub mod measurement;
 pub mod metrics;
+pub mod real;
 pub mod rng;
 pub mod session;
 #[cfg(feature = "alloc")]
@@ -103,3 +112,4 @@ pub use filter::{
     Config, Estimate, Filter, FusedFilter, GyroEquivalentFilter, GyroFilter, Outcome, Tuning, Vehicle,
     WheelspeedEquivalentFilter, WheelspeedFilter,
 };
+pub use real::Real;
