@@ -18,6 +18,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{ExceptionFrame, exception};
 use cortex_m_semihosting::{debug, hio};
 
+use wsnav_core::Real;
 use wsnav_firmware::{Clock, DRIVE, replay, write_report};
 
 /// Virtual nanoseconds (= instructions under `-icount shift=0`) per SysTick count at the MPS2's
@@ -169,7 +170,7 @@ fn print_trace<const GYRO: bool>(log: &[u32]) -> fmt::Result {
     Ok(())
 }
 
-fn run<const GYRO: bool>(out: &mut Buffer) -> fmt::Result {
+fn run<const GYRO: bool, S: Real>(out: &mut Buffer) -> fmt::Result {
     let Some(mut cp) = cortex_m::Peripherals::take() else { return writeln!(out, "no peripherals") };
     cp.SYST.set_clock_source(SystClkSource::Core);
     cp.SYST.set_reload(SYST_MASK);
@@ -202,7 +203,7 @@ fn run<const GYRO: bool>(out: &mut Buffer) -> fmt::Result {
     #[cfg(feature = "trace")]
     let mut clock = Tracing { clock, log: &mut log, len: 0 };
     let top = paint_stack();
-    let result = replay::<GYRO>(DRIVE, &mut clock);
+    let result = replay::<GYRO, S>(DRIVE, &mut clock);
     let stack = stack_used(top);
     #[cfg(feature = "trace")]
     print_trace::<GYRO>(&clock.log[..clock.len])?;
@@ -215,10 +216,11 @@ fn run<const GYRO: bool>(out: &mut Buffer) -> fmt::Result {
     }
 }
 
-/// Replays the drive (through the gyro filter too with `GYRO`), prints the report and exits QEMU.
-pub fn main<const GYRO: bool>() -> ! {
+/// Replays the drive in the scalar `S` (through the gyro filter too with `GYRO`), prints the
+/// report and exits QEMU.
+pub fn main<const GYRO: bool, S: Real>() -> ! {
     let mut out = Buffer { bytes: [0; 16 * 1024], len: 0 };
-    let ok = run::<GYRO>(&mut out).is_ok();
+    let ok = run::<GYRO, S>(&mut out).is_ok();
     if let Ok(mut stdout) = hio::hstdout() {
         let _ = stdout.write_all(&out.bytes[..out.len]);
         if !ok {

@@ -1,7 +1,8 @@
 //! The firmware example's target-independent part: the embedded drive ([`DRIVE`], [`drive`]),
-//! its replay through the fused filter and the paper's gyro filter with a per-measurement
-//! instruction count ([`replay`]), and the report both the firmware (under QEMU) and the host
-//! print ([`write_report`]), whose `state` lines are compared bit for bit.
+//! its replay through the fused filter and the paper's gyro filter in the scalar `S` (`f64` or
+//! `f32`) with a per-measurement instruction count ([`replay`]), and the report both the
+//! firmware (under QEMU) and the host print ([`write_report`]), whose `state` lines are compared
+//! bit for bit.
 #![no_std]
 #![deny(missing_docs)]
 
@@ -9,8 +10,9 @@ pub mod drive;
 
 use core::fmt::{self, Write};
 
+use wsnav_core::filter::{Fused, Gyro, Model};
 use wsnav_core::measurement::{Measurement, Stamped};
-use wsnav_core::{Config, Estimate, Filter, FusedFilter, GyroFilter, Outcome};
+use wsnav_core::{Config, Estimate, Filter, Outcome, Real};
 
 use drive::{Drive, DriveError};
 
@@ -90,9 +92,9 @@ pub struct Run {
 }
 
 impl Run {
-    fn push<const N: usize, M: wsnav_core::filter::Model>(
+    fn push<const N: usize, M: Model, S: Real>(
         &mut self,
-        filter: &mut Filter<N, M>,
+        filter: &mut Filter<N, M, S>,
         m: &Stamped<Measurement>,
         clock: &mut impl Clock,
     ) {
@@ -116,31 +118,34 @@ impl Run {
     }
 }
 
-/// The replay's result.
+/// The replay's result, its filters computing in `S`.
 #[derive(Clone, Debug)]
-pub struct Report {
+pub struct Report<S: Real = f64> {
     /// Measurements per [`KINDS`].
     pub measurements: [u32; 4],
     /// First and last stamp (ns).
     pub span_ns: (i64, i64),
     /// The fused filter at the end.
-    pub fused: FusedFilter,
+    pub fused: Filter<9, Fused, S>,
     /// What the fused filter did.
     pub fused_run: Run,
     /// The paper's gyro filter at the end and what it did, when it ran.
-    pub gyro: Option<(GyroFilter, Run)>,
+    pub gyro: Option<(Filter<7, Gyro, S>, Run)>,
 }
 
 /// Replays `bytes` (a drive file) through a fused filter and, with `GYRO`, the paper's gyro
-/// filter, each push timed with `clock`. (A constant, so that an image without the gyro filter
-/// has none of its code.)
-pub fn replay<const GYRO: bool>(bytes: &[u8], clock: &mut impl Clock) -> Result<Report, ReplayError> {
+/// filter, both computing in `S`, each push timed with `clock`. (A constant, so that an image
+/// without the gyro filter has none of its code.)
+pub fn replay<const GYRO: bool, S: Real>(
+    bytes: &[u8],
+    clock: &mut impl Clock,
+) -> Result<Report<S>, ReplayError> {
     let drive = Drive::parse(bytes).map_err(ReplayError::Drive)?;
     let config: Config = drive.header.config();
-    let mut fused = FusedFilter::new(config).map_err(ReplayError::Filter)?;
+    let mut fused = Filter::<9, Fused, S>::new(config).map_err(ReplayError::Filter)?;
     let mut fused_run = Run::default();
     let mut gyro = if GYRO {
-        Some((GyroFilter::new(config).map_err(ReplayError::Filter)?, Run::default()))
+        Some((Filter::<7, Gyro, S>::new(config).map_err(ReplayError::Filter)?, Run::default()))
     } else {
         None
     };
@@ -210,18 +215,19 @@ fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
 }
 
 /// One `state` line: the filter, the name, the value in decimal and its bits.
-fn state_line(w: &mut impl Write, filter: &str, name: &str, x: f64) -> fmt::Result {
+fn state_line(w: &mut impl Write, filter: &str, name: &dyn fmt::Display, x: f64) -> fmt::Result {
     write!(w, "state {filter} {name} ")?;
     decimal(w, x, 9)?;
     writeln!(w, " {:016x}", x.to_bits())
 }
 
 /// The final state of one filter: the estimate, the EKF state vector, and a checksum of the
-/// covariance's bits (FNV-1a over its entries, column-major).
-fn write_filter<const N: usize, M: wsnav_core::filter::Model>(
+/// covariance's bits (FNV-1a over its entries, column-major). Values in `S` are printed as the
+/// f64 they widen to (exactly, for f32), so that both scalars print the same form.
+fn write_filter<const N: usize, M: Model, S: Real>(
     w: &mut impl Write,
     name: &str,
-    filter: &Filter<N, M>,
+    filter: &Filter<N, M, S>,
 ) -> fmt::Result {
     let Some(e): Option<Estimate> = filter.estimate() else {
         return writeln!(w, "state {name} not initialised");
@@ -239,18 +245,16 @@ fn write_filter<const N: usize, M: wsnav_core::filter::Model>(
         ("sigma_north_m", e.sigma_east_north_m[1]),
         ("sigma_yaw_rad", e.sigma_yaw_rad),
     ] {
-        state_line(w, name, field, x)?;
+        state_line(w, name, &field, x)?;
     }
     if let Some(ekf) = filter.ekf() {
         for (i, x) in ekf.state().iter().enumerate() {
             let label = e.state_names.get(i).copied().unwrap_or("?");
-            write!(w, "state {name} x[{i}] {label} ")?;
-            decimal(w, *x, 9)?;
-            writeln!(w, " {:016x}", x.to_bits())?;
+            state_line(w, name, &format_args!("x[{i}] {label}"), x.to_f64())?;
         }
         let mut hash = 0xcbf2_9ce4_8422_2325_u64;
         for x in ekf.covariance().iter() {
-            for byte in x.to_bits().to_le_bytes() {
+            for byte in x.to_f64().to_bits().to_le_bytes() {
                 hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
             }
         }
@@ -262,10 +266,10 @@ fn write_filter<const N: usize, M: wsnav_core::filter::Model>(
 /// The report: the drive, each filter's outcomes, its final state (`state` lines, the same on
 /// every target that computes the same bits), with `costs` the instructions per push, and the
 /// RAM of each filter on this target.
-pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result {
+pub fn write_report<S: Real>(w: &mut impl Write, r: &Report<S>, costs: bool) -> fmt::Result {
     let [wheels, gyro, fix, velocity] = r.measurements;
     let filters = if r.gyro.is_some() { "the fused and the gyro filter" } else { "the fused filter" };
-    writeln!(w, "image: {filters}")?;
+    writeln!(w, "image: {filters}, in {}", scalar_name::<S>())?;
     write!(w, "drive: {} B, ", DRIVE.len())?;
     decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
     writeln!(w, " s: {wheels} wheel, {gyro} gyro, {fix} fix, {velocity} velocity samples")?;
@@ -299,8 +303,13 @@ pub fn write_report(w: &mut impl Write, r: &Report, costs: bool) -> fmt::Result 
     writeln!(
         w,
         "ram fused {} B, gyro {} B (core::mem::size_of)",
-        core::mem::size_of::<FusedFilter>(),
-        core::mem::size_of::<GyroFilter>()
+        core::mem::size_of::<Filter<9, Fused, S>>(),
+        core::mem::size_of::<Filter<7, Gyro, S>>()
     )?;
     Ok(())
+}
+
+/// `f32` or `f64`: the scalar's name, by its size.
+pub fn scalar_name<S: Real>() -> &'static str {
+    if core::mem::size_of::<S>() == 4 { "f32" } else { "f64" }
 }

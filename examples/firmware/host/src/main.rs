@@ -1,7 +1,8 @@
 //! The firmware's replay on the host: `wsnav-firmware-host` prints the same report as the
 //! firmware (its `state` lines are what scripts/embedded.sh compares with QEMU's), from the same
 //! embedded bytes and the same code ([`wsnav_firmware::replay`]), without instruction counts;
-//! with `--fused-only`, the report of the `wsnav-firmware-fused` image.
+//! with `--fused-only`, the report of the `wsnav-firmware-fused` image; with `--f32`, the
+//! filters in f32 (the `-f32` images).
 //!
 //! `wsnav-firmware-host write PATH` (with `--features write`) simulates the drive and writes it
 //! in drive.bin's format ([`wsnav_firmware::drive`]): the garage loop (seed 1), 5 s from 60 s
@@ -14,26 +15,10 @@ mod write;
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
-        [] | ["--fused-only"] => {
-            let drive = wsnav_firmware::DRIVE;
-            let clock = &mut wsnav_firmware::NoClock;
-            let replayed = if args.is_empty() {
-                wsnav_firmware::replay::<true>(drive, clock)
-            } else {
-                wsnav_firmware::replay::<false>(drive, clock)
-            };
-            let report = match replayed {
-                Ok(r) => r,
-                Err(e) => {
-                    eprintln!("wsnav-firmware-host: replay failed: {e:?}");
-                    return ExitCode::FAILURE;
-                }
-            };
-            let mut out = String::new();
-            wsnav_firmware::write_report(&mut out, &report, false).expect("a String takes any text");
-            print!("{out}");
-            ExitCode::SUCCESS
-        }
+        [] => replay::<true, f64>(),
+        ["--fused-only"] => replay::<false, f64>(),
+        ["--f32"] => replay::<true, f32>(),
+        ["--fused-only", "--f32"] | ["--f32", "--fused-only"] => replay::<false, f32>(),
         #[cfg(feature = "write")]
         ["write", path] => match write::write(path) {
             Ok(len) => {
@@ -47,9 +32,25 @@ fn main() -> ExitCode {
         },
         _ => {
             eprintln!(
-                "usage: wsnav-firmware-host [--fused-only | write PATH]  (write needs --features write)"
+                "usage: wsnav-firmware-host [--fused-only] [--f32] | write PATH  (write needs --features write)"
             );
             ExitCode::from(2)
         }
     }
+}
+
+/// The firmware's replay on the host, its report on stdout.
+fn replay<const GYRO: bool, S: wsnav_core::Real>() -> ExitCode {
+    let report = match wsnav_firmware::replay::<GYRO, S>(wsnav_firmware::DRIVE, &mut wsnav_firmware::NoClock)
+    {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("wsnav-firmware-host: replay failed: {e:?}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut out = String::new();
+    wsnav_firmware::write_report(&mut out, &report, false).expect("a String takes any text");
+    print!("{out}");
+    ExitCode::SUCCESS
 }
