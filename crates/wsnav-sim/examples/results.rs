@@ -2,12 +2,13 @@
 //! the paper's protocol (150 s of calibration, then GNSS removed until 5 s before the end), mean
 //! over seeds, beside the paper.
 //!
-//! `cargo run --release -p wsnav-sim --example results -- [seeds] [paper] [--wide]`: `paper` runs
-//! the paper's tuning; `--wide` prints one row per scenario, a column per filter (the README's
-//! table), instead of a row per scenario and filter.
+//! `cargo run --release -p wsnav-sim --example results -- [seeds] [paper] [--wide] [--scalar f32]`:
+//! `paper` runs the paper's tuning; `--wide` prints one row per scenario, a column per filter (the
+//! README's table), instead of a row per scenario and filter; `--scalar f32` runs the filters in
+//! single precision.
 use wsnav_core::Tuning;
-use wsnav_core::session::FilterKind;
-use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study};
+use wsnav_core::session::{FilterKind, Scalar};
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study_in};
 use wsnav_sim::{Scenario, simulate};
 
 fn main() {
@@ -15,6 +16,9 @@ fn main() {
     let seeds: u64 = args.first().map_or(5, |s| s.parse().expect("seed count"));
     let tuning = if args.iter().any(|a| a == "paper") { Tuning::paper() } else { Tuning::default() };
     let wide = args.iter().any(|a| a == "--wide");
+    let scalar = args.iter().position(|a| a == "--scalar").map_or(Scalar::F64, |i| {
+        args.get(i + 1).and_then(|s| Scalar::from_name(s)).expect("--scalar f64|f32")
+    });
     if wide {
         let names: Vec<&str> = FilterKind::ALL.iter().map(|k| k.name()).collect();
         println!("| scenario | {} | paper: ABS | paper: gyro |", names.join(" | "));
@@ -33,7 +37,8 @@ fn main() {
             let config = filter_config_for(&drive.config, tuning);
             let outage = outage_for(&drive, start, end).expect("outage inside the drive");
             let results =
-                run_study(&drive, &FilterKind::ALL, &config, Some(outage), 1_000_000_000).expect("valid");
+                run_study_in(&drive, &FilterKind::ALL, scalar, &config, Some(outage), 1_000_000_000)
+                    .expect("valid");
             for (sum, r) in sums.iter_mut().zip(&results) {
                 let m = r.metrics.expect("outage table");
                 sum[0] += m.position_error_m / seeds as f64;

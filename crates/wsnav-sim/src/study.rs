@@ -11,7 +11,7 @@ use wsnav_core::filter::{Config, Estimate, Stats, Tuning, Vehicle};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::metrics::{GnssOutage, OutageMetrics, PoseError};
 use wsnav_core::session::{
-    FilterKind, Reference, Session, SessionOptions, StateSnapshot, Step, Summary, Truth,
+    FilterKind, Reference, Scalar, Session, SessionOptions, StateSnapshot, Step, Summary, Truth,
 };
 use wsnav_core::smoother::Smoothed;
 
@@ -156,8 +156,20 @@ pub fn run_study(
     outage: Option<GnssOutage>,
     output_period_ns: i64,
 ) -> Result<Vec<StudyResult>> {
+    run_study_in(drive, kinds, Scalar::F64, config, outage, output_period_ns)
+}
+
+/// [`run_study`] with the filters computing in `scalar` (`f32`: as on a single-precision FPU).
+pub fn run_study_in(
+    drive: &Drive,
+    kinds: &[FilterKind],
+    scalar: Scalar,
+    config: &Config,
+    outage: Option<GnssOutage>,
+    output_period_ns: i64,
+) -> Result<Vec<StudyResult>> {
     let options = SessionOptions { outage, output_period_ns, reference: Reference::Truth, warm_start: None };
-    kinds.iter().map(|&kind| run_with(drive, kind, config, options)).collect()
+    kinds.iter().map(|&kind| run_in(drive, kind, scalar, config, options)).collect()
 }
 
 /// A truth sample as the session takes it: the rear-axle centre on WGS-84.
@@ -173,7 +185,18 @@ pub fn run_with(
     config: &Config,
     options: SessionOptions,
 ) -> Result<StudyResult> {
-    let mut session = Session::new(kind, *config, options)?;
+    run_in(drive, kind, Scalar::F64, config, options)
+}
+
+/// [`run_with`] with the filter computing in `scalar`.
+pub fn run_in(
+    drive: &Drive,
+    kind: FilterKind,
+    scalar: Scalar,
+    config: &Config,
+    options: SessionOptions,
+) -> Result<StudyResult> {
+    let mut session = Session::new_in(kind, scalar, *config, options)?;
     let pushed = Pushed::drive(drive, &mut session);
     Ok(pushed.result(kind, &session.summary()))
 }

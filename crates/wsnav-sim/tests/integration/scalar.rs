@@ -140,3 +140,37 @@ fn a_session_chooses_its_scalar_at_run_time() {
     assert_eq!(Scalar::from_name("f32"), Some(Scalar::F32));
     assert_eq!(Scalar::from_name("f16"), None);
 }
+
+#[test]
+fn the_papers_scenarios_in_f32_end_their_outages_where_f64_does() {
+    use wsnav_core::session::{FilterKind, Scalar};
+    use wsnav_sim::Scenario;
+    use wsnav_sim::study::{outage_for, paper_protocol, run_study_in};
+    let kinds = [FilterKind::Fused, FilterKind::Wheelspeed, FilterKind::Gyro];
+    for scenario in [Scenario::Garage, Scenario::WideLot, Scenario::Commercial] {
+        // The paper's protocol (150 s of calibration, then GNSS cut until 5 s before the end);
+        // the mean over three seeds of the error at the end of the outage, against the truth.
+        let mut mean_m = [[0.0_f64; 2]; 3];
+        for seed in 1..=3 {
+            let (sim, (start, end)) = paper_protocol(scenario, seed);
+            let drive = simulate(sim).unwrap();
+            let config = filter_config_for(&drive.config, Tuning::default());
+            let outage = outage_for(&drive, start, end).unwrap();
+            for (s, scalar) in [Scalar::F64, Scalar::F32].into_iter().enumerate() {
+                let results =
+                    run_study_in(&drive, &kinds, scalar, &config, Some(outage), 1_000_000_000).unwrap();
+                for (mean, r) in mean_m.iter_mut().zip(&results) {
+                    mean[s] += r.metrics.unwrap().position_error_m / 3.0;
+                }
+            }
+        }
+        for (kind, [e64, e32]) in kinds.iter().zip(mean_m) {
+            println!(
+                "{} {}: mean end-of-outage error f64 {e64:.3} m, f32 {e32:.3} m",
+                scenario.name(),
+                kind.name()
+            );
+            assert!(e32 <= 1.1 * e64, "{} {}: f32 {e32} m against f64 {e64} m", scenario.name(), kind.name());
+        }
+    }
+}
