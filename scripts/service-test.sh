@@ -7,7 +7,7 @@
 #   scripts/service-test.sh [VEHICLES [SECONDS [LOAD OPTIONS...]]]
 #
 # Defaults: 1000 vehicles, 60 s of drive time, each vehicle publishing a batch a second (100 Hz
-# wheels, 50 Hz gyro, 10 Hz GNSS: 1.6 kB), one estimate a second. Load options (see
+# wheels, 50 Hz gyro, 10 Hz GNSS: about 4.1 kB), one estimate a second. Load options (see
 # wsnav-serve-load --help): --batch-ms 100 --estimate-hz 10 for ten batches and ten estimates a
 # second per vehicle (20,000 messages a second at 1,000 vehicles: more than this 2-core machine
 # carries in real time), --speed 0 for as fast as it goes, --distinct-drives 0 for a simulated
