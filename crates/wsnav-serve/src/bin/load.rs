@@ -9,7 +9,8 @@
 //!
 //! After each run the service is stopped with SIGTERM and its store read back: every vehicle's
 //! snapshot must hold every batch exactly once (its session summary equal, bit for bit, to the
-//! in-process reference's). The last line is the summary line.
+//! in-process reference's). The last line is the summary line; the exit code is 1 when a
+//! store misses a batch, an estimate was lost, or the resumed run differs from the clean one.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -155,10 +156,12 @@ fn main() -> Result<()> {
     let clean_vs_ref = max_vs(&clean.received, &reference);
     println!("load: clean run against the in-process reference: max difference {clean_vs_ref:e} m");
     let mut lost = clean.lost;
+    let mut resumed_m = 0.0_f64;
     let resumed = match &faults {
         Some(f) => {
             lost += f.lost;
             let vs_clean = max_vs(&f.received, &clean.received.estimates);
+            resumed_m = vs_clean;
             let vs_ref = max_vs(&f.received, &reference);
             println!(
                 "load: faults run against the clean run: max difference {vs_clean:e} m; against the reference {vs_ref:e} m"
@@ -179,6 +182,14 @@ fn main() -> Result<()> {
     );
     if failed {
         bail!("a store did not hold every batch exactly once");
+    }
+    // The service's promises, whatever the load: every estimate arrives, and a vehicle resumed
+    // after the kill continues bit for bit (a slow machine only makes the lag longer).
+    if lost > 0 {
+        bail!("{lost} estimates were lost");
+    }
+    if resumed_m != 0.0 {
+        bail!("after the kill -9 the estimates differ from the clean run's by up to {resumed_m} m");
     }
     Ok(())
 }
