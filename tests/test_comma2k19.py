@@ -131,7 +131,9 @@ def test_equivalent_radius_baseline_drifts(rav4: wsnav.Drive) -> None:
     assert individual.metrics["position_error_m"] < equivalent.metrics["position_error_m"]
 
 
-@pytest.mark.parametrize(("filter_name", "goal_pct"), [("wheelspeed", 1.0), ("gyro", 0.5)])
+# The fused filter's bound is a guard at its measured 0.42 %, above the fused-filter goal of
+# 0.3 % (not reached: docs/fused.md).
+@pytest.mark.parametrize(("filter_name", "goal_pct"), [("wheelspeed", 1.0), ("gyro", 0.5), ("fused", 0.5)])
 def test_goal_with_gnss_cut_after_35_s(rav4: wsnav.Drive, filter_name: str, goal_pct: float) -> None:
     """Issue 9 section 2: GNSS cut after 35 s (about 337 m without it), against the ground truth.
 
