@@ -549,7 +549,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if stamp_ns == prev.stamp_ns {
             return Ok(Outcome::Unused);
         }
-        let dt_s = ns_to_s(stamp_ns.saturating_sub(prev.stamp_ns));
+        // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
+        let dt = S::seconds_of_ns(stamp_ns.saturating_sub(prev.stamp_ns));
+        let dt_s = dt.to_f64();
         let (mut turn, rates) = match *sample {
             WheelSample::Angles { left_rad, right_rad } => {
                 let h = &mut self.wheel_health;
@@ -588,7 +590,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             }
             WheelSample::Speeds { .. } => (WheelTurn::default(), None),
         };
-        if self.wheel_health.watch(&turn, rates) {
+        if self.wheel_health.watch(&turn.to_scalar::<S>(), rates) {
             // What the windows hold since the sensor stuck is wrong.
             self.stats.wheel_stuck += 1;
             self.speed_window = None;
@@ -617,18 +619,21 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
         let angles = (prev.left_rad + d_left, prev.right_rad + d_right);
         let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };
-        let max_step = self.config.tuning.max_wheel_rate_radps * dt_s;
-        if d_left.abs() > max_step || d_right.abs() > max_step {
+        // The step's own arithmetic in `S` (the same operations in f64): the cumulative angles
+        // above stay f64.
+        let step = turn.to_scalar::<S>();
+        let max_step = S::of(self.config.tuning.max_wheel_rate_radps) * dt;
+        if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
             self.rebase_wheels(at);
             let value = if d_left.abs() > d_right.abs() { d_left } else { d_right };
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }
-        if dt_s > self.config.tuning.max_wheel_gap_s {
+        if dt > S::of(self.config.tuning.max_wheel_gap_s) {
             return self.bridge_gap(at, dt_s, fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s }));
         }
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
         // whatever the gyro's residual bias says.
-        if d_left != 0.0 || d_right != 0.0 {
+        if step.left_rad != S::zero() || step.right_rad != S::zero() {
             let stood_ns = stamp_ns.saturating_sub(self.last_motion_ns);
             if stood_ns >= step::STEP_STOP_NS {
                 self.step_watch.set_off(stood_ns);
@@ -642,7 +647,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             if self.travel_since_standing_m == 0.0 {
                 self.start_segment()?;
             }
-            let step_m = 0.5 * (d_left.abs() + d_right.abs()) * self.config.vehicle.wheel_radius_m;
+            let step_m = (S::of(0.5)
+                * (step.left_rad.abs() + step.right_rad.abs())
+                * S::of(self.config.vehicle.wheel_radius_m))
+            .to_f64();
             self.travel_since_standing_m += step_m;
             if let Some(s) = self.segments[0].as_mut() {
                 s.travel_m += step_m;
@@ -650,11 +658,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         if self.ekf.is_some() {
             let gyro = if standing {
-                GyroTurn { angle_rad: 0.0, bias_s: 0.0 }
+                GyroTurn { angle_rad: S::zero(), bias_s: S::zero() }
             } else {
-                GyroTurn { angle_rad: d_gyro, bias_s: dt_s }
+                GyroTurn { angle_rad: S::of(d_gyro), bias_s: dt }
             };
-            self.propagate(&turn, dt_s, fresh.then_some(gyro), stuck_yaw_noise)?;
+            self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise)?;
         }
         self.wheels = Some(at);
         self.window.push(at);
@@ -675,7 +683,12 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(&in_f64(e.state()), M::HEADING, g)).is_some()
         });
         if self.ekf.is_some() {
-            self.propagate(&WheelTurn::default(), dt_s, gyro, 0.0)?;
+            self.propagate(
+                &WheelTurn::<f64>::default().to_scalar(),
+                S::of(dt_s),
+                gyro.map(|g| g.to_scalar()),
+                0.0,
+            )?;
         }
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             let p = ekf.covariance();
@@ -726,9 +739,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// the yaw when nothing gives it (a stuck wheel and no gyro).
     fn propagate(
         &mut self,
-        turn: &WheelTurn,
-        dt_s: f64,
-        gyro: Option<GyroTurn>,
+        turn: &WheelTurn<S>,
+        dt: S,
+        gyro: Option<GyroTurn<S>>,
         extra_yaw_variance: f64,
     ) -> Result<()> {
         let track = S::of(self.config.vehicle.track_m);
@@ -737,17 +750,16 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let turn_radps = self.turn_radps().map(S::of);
         let heading_noise_scale = S::of(self.heading_noise.scale());
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
-        let (turn, gyro, dt) = (turn.to_scalar::<S>(), gyro.map(|g| g.to_scalar::<S>()), S::of(dt_s));
         let x = *ekf.state();
-        let ds = model::travel::<M, N, _>(&x, &turn); // eq. 27 * dt
+        let ds = model::travel::<M, N, _>(&x, turn); // eq. 27 * dt
         let turned = turn_radps.map(|r| r * dt);
-        let (d_yaw, gyro_heading) = model::yaw::<M, N, _>(&x, &turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
+        let (d_yaw, gyro_heading) = model::yaw::<M, N, _>(&x, turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
         // Fused: the wheel-heading offset moves by what the wheels turned beyond the gyro (eq. 26
         // minus eq. 39-41, the wheels' partial in the track at the gyro's turn); when the wheels
         // drive heading, the two are one.
         let offset = M::WHEEL_OFFSET.map(|i| {
             let increment = if gyro_heading {
-                model::wheel_yaw::<M, N, _>(&x, &turn, track, Some(d_yaw.value)) - d_yaw
+                model::wheel_yaw::<M, N, _>(&x, turn, track, Some(d_yaw.value)) - d_yaw
             } else {
                 linear::Lin::constant(S::zero())
             };
@@ -812,8 +824,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// The angle random walk of the gyro's white noise learnt from its samples (rad^2/s), once
     /// [`noise::SAMPLES_TO_TRUST`] were seen.
     fn gyro_random_walk_per_s(&self) -> Option<f64> {
-        let n = self.gyro_noise.estimate().filter(|n| n.samples >= noise::SAMPLES_TO_TRUST)?;
-        Some(sq(n.noise_radps) / n.rate_hz)
+        self.gyro_noise.random_walk_per_s()
     }
 
     /// The fused filter's gyro heading noise (rad^2/s): the learnt angle random walk

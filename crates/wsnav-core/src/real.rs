@@ -20,6 +20,11 @@ pub trait Real: RealField + Libm + Copy {
 
     /// This value as an `f64` (exact).
     fn to_f64(self) -> f64;
+
+    /// A duration of `ns` nanoseconds in seconds: `ns as f64 * 1e-9` in `f64`; in `f32` without
+    /// software `f64` (where `ns` fits an `i32`, 2.1 s: a wheel step, a rate window), good to
+    /// half an `f32` ulp after the conversion's.
+    fn seconds_of_ns(ns: i64) -> Self;
 }
 
 /// libm's elementary functions for one scalar. Call them through this module's functions
@@ -97,7 +102,57 @@ macro_rules! libm_for {
     };
 }
 libm_for!(f64, sin, cos, sincos, atan2, hypot, sqrt, floor, round, fmod);
-libm_for!(f32, sinf, cosf, sincosf, atan2f, hypotf, sqrtf, floorf, roundf, fmodf);
+libm_for!(f32, sinf_f32, cosf_f32, sincosf_f32, atan2f, hypotf, sqrtf, floorf, roundf, fmodf);
+
+/// f32 sine and cosine computed in f32 alone. libm's `sinf`, `cosf` and `sincosf` (musl's)
+/// evaluate their kernels in `f64`, which on a single-precision FPU (the Cortex-M4F) is a
+/// software routine per operation: a third of an f32 wheel step went there. This is Cephes'
+/// `sinf`/`cosf`: the argument reduced by multiples of pi/4 in three f32 parts (exact for
+/// |x| <= 8192) and a minimax polynomial on [-pi/4, pi/4] (peak relative error about 1 ulp,
+/// like libm's to within an ulp); NaN, infinities and larger arguments go to libm's.
+fn sincos_in_f32(x: f32) -> (f32, f32) {
+    const FOUR_OVER_PI: f32 = 1.273_239_5;
+    const DP1: f32 = 0.785_156_25;
+    const DP2: f32 = 2.418_756_5e-4;
+    const DP3: f32 = 3.774_895e-8;
+    let ax = x.abs();
+    if ax.is_nan() || ax > 8192.0 {
+        return libm::sincosf(x);
+    }
+    // The octant, rounded up to even: r = |x| - j pi/4 lies in [-pi/4, pi/4].
+    let mut j = (FOUR_OVER_PI * ax) as u32;
+    j += j & 1;
+    let y = j as f32;
+    let r = ((ax - y * DP1) - y * DP2) - y * DP3;
+    let z = r * r;
+    let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
+    let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    let (sin_ax, cos) = match j & 7 {
+        0 => (s, c),
+        2 => (c, -s),
+        4 => (-s, -c),
+        _ => (-c, s),
+    };
+    (if x.is_sign_negative() { -sin_ax } else { sin_ax }, cos)
+}
+
+/// The names [`libm_for`] calls for `f32`'s sine and cosine: [`sincos_in_f32`].
+mod libm {
+    pub use ::libm::*;
+
+    #[inline]
+    pub fn sinf_f32(x: f32) -> f32 {
+        super::sincos_in_f32(x).0
+    }
+    #[inline]
+    pub fn cosf_f32(x: f32) -> f32 {
+        super::sincos_in_f32(x).1
+    }
+    #[inline]
+    pub fn sincosf_f32(x: f32) -> (f32, f32) {
+        super::sincos_in_f32(x)
+    }
+}
 
 /// Sine (rad), libm's.
 #[inline]
@@ -163,6 +218,11 @@ impl Real for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+
+    #[inline]
+    fn seconds_of_ns(ns: i64) -> Self {
+        ns as f64 * 1e-9
+    }
 }
 
 impl Real for f32 {
@@ -175,11 +235,40 @@ impl Real for f32 {
     fn to_f64(self) -> f64 {
         f64::from(self)
     }
+
+    #[inline]
+    fn seconds_of_ns(ns: i64) -> Self {
+        match i32::try_from(ns) {
+            Ok(ns) => ns as f32 * 1e-9,
+            Err(_) => (ns as f64 * 1e-9) as f32,
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::Real;
+
+    #[test]
+    fn f32_sine_and_cosine_are_libm_s_to_an_ulp_or_two() {
+        let ulp = |v: f32| f32::EPSILON * v.abs().max(f32::MIN_POSITIVE);
+        let mut worst = 0.0_f32;
+        for k in -200_000..=200_000 {
+            let x = k as f32 * 1e-4 * core::f32::consts::PI;
+            let (s, c) = super::sincos_in_f32(x);
+            let (s64, c64) = ::libm::sincos(f64::from(x));
+            // Against the f64 value: within 2 ulps of the result or 2^-24 absolute.
+            for (got, want) in [(s, s64), (c, c64)] {
+                let err = (f64::from(got) - want).abs() as f32;
+                worst = worst.max(err / ulp(want as f32).max(f32::EPSILON * 0.5));
+            }
+        }
+        assert!(worst <= 2.0, "{worst} ulps");
+        assert!(super::sincos_in_f32(f32::NAN).0.is_nan());
+        assert!(super::sincos_in_f32(f32::INFINITY).1.is_nan());
+        assert_eq!(super::sincos_in_f32(1e6).0.to_bits(), ::libm::sinf(1e6).to_bits());
+        assert_eq!(super::sincos_in_f32(-0.0).0.to_bits(), (-0.0_f32).to_bits());
+    }
 
     #[test]
     fn conversions_are_exact_in_f64_and_round_in_f32() {

@@ -89,10 +89,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.yaw_anchor = None;
             return Ok(None);
         }
-        let t_s = ns_to_s(now.stamp_ns.saturating_sub(anchor.stamp_ns));
-        if t_s < tuning.yaw_window_s {
+        let elapsed_ns = now.stamp_ns.saturating_sub(anchor.stamp_ns);
+        // Checked at every wheel step, in `S` (the same operations in f64); the window's
+        // length when it closes in f64.
+        if S::seconds_of_ns(elapsed_ns) < S::of(tuning.yaw_window_s) {
             return Ok(None);
         }
+        let t_s = ns_to_s(elapsed_ns);
         self.yaw_anchor = Some(now);
         let level = self.wheel_level_variance();
         // A still window measures the bias to the gyro's own noise: the learnt one in the fused

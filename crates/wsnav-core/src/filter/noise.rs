@@ -25,10 +25,26 @@ impl GyroNoise {
 /// Samples after which the fused filter takes the learnt noise rather than the tuned one.
 pub(crate) const SAMPLES_TO_TRUST: u64 = 200;
 
-/// Streaming sums for [`GyroNoise`].
+/// Streaming sums for [`GyroNoise`], and the estimate from them (computed where the sums change,
+/// at a gyro sample, not at every wheel step that reads it: on a single-precision FPU its `f64`
+/// square root and divisions are software routines). A snapshot holds the sums only.
+#[derive(Clone, Copy, Debug, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(from = "Sums", into = "Sums")
+)]
+pub(crate) struct GyroNoiseSums {
+    sums: Sums,
+    /// [`Sums::estimate`] of `sums`.
+    estimate: Option<GyroNoise>,
+    /// Its angle random walk (rad^2/s), once [`SAMPLES_TO_TRUST`] samples were seen.
+    random_walk_per_s: Option<f64>,
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct GyroNoiseSums {
+struct Sums {
     /// The last two samples (stamp, rate).
     last: [Option<(i64, f64)>; 2],
     second_differences_sq: f64,
@@ -36,8 +52,43 @@ pub(crate) struct GyroNoiseSums {
     n: u64,
 }
 
+impl From<Sums> for GyroNoiseSums {
+    fn from(sums: Sums) -> Self {
+        let estimate = sums.estimate();
+        let random_walk_per_s = estimate
+            .filter(|n| n.samples >= SAMPLES_TO_TRUST)
+            .map(|n| n.noise_radps * n.noise_radps / n.rate_hz);
+        Self { sums, estimate, random_walk_per_s }
+    }
+}
+
+impl From<GyroNoiseSums> for Sums {
+    fn from(sums: GyroNoiseSums) -> Self {
+        sums.sums
+    }
+}
+
 impl GyroNoiseSums {
     pub fn push(&mut self, stamp_ns: i64, rate_radps: f64) {
+        if self.sums.push(stamp_ns, rate_radps) {
+            *self = Self::from(self.sums);
+        }
+    }
+
+    pub fn estimate(&self) -> Option<GyroNoise> {
+        self.estimate
+    }
+
+    /// The angle random walk of the estimate (rad^2/s), once [`SAMPLES_TO_TRUST`] were seen.
+    pub fn random_walk_per_s(&self) -> Option<f64> {
+        self.random_walk_per_s
+    }
+}
+
+impl Sums {
+    /// Add a sample; true when the sums changed.
+    fn push(&mut self, stamp_ns: i64, rate_radps: f64) -> bool {
+        let mut changed = false;
         if let [Some((t1, r1)), Some((t2, r2))] = self.last {
             let (a, b) = (t2.saturating_sub(t1), stamp_ns.saturating_sub(t2));
             // Evenly spaced samples only (within 20 %): gaps are no measure of noise.
@@ -46,12 +97,14 @@ impl GyroNoiseSums {
                 self.second_differences_sq += d * d;
                 self.intervals_s += b as f64 * 1e-9;
                 self.n += 1;
+                changed = true;
             }
         }
         self.last = [self.last[1], Some((stamp_ns, rate_radps))];
+        changed
     }
 
-    pub fn estimate(&self) -> Option<GyroNoise> {
+    fn estimate(&self) -> Option<GyroNoise> {
         (self.n >= 10).then(|| GyroNoise {
             noise_radps: libm::sqrt(self.second_differences_sq / self.n as f64 / 6.0),
             rate_hz: self.n as f64 / self.intervals_s,

@@ -14,6 +14,7 @@
 //! measurement of its own radius, wait meanwhile.
 
 use super::model::WheelTurn;
+use crate::real::Real;
 
 /// The good wheel turns this far while the other does not (rad) before the other is stuck:
 /// at 100 ticks/rev a healthy inner wheel would have turned some 11 ticks.
@@ -67,27 +68,31 @@ impl WheelHealth {
 
     /// Watch for a stuck wheel. `turn` is this step's (raw) turn; `rates` the raw input rates for
     /// rate and speed inputs (`None` for angles). Returns true when a wheel became stuck now.
-    pub fn watch(&mut self, turn: &WheelTurn, rates: Option<[f64; 2]>) -> bool {
+    ///
+    /// The turn is in the filter's scalar (its comparisons are the step's own arithmetic); what
+    /// accumulates is `f64`.
+    pub fn watch<S: Real>(&mut self, turn: &WheelTurn<S>, rates: Option<[f64; 2]>) -> bool {
         let d = [turn.left_rad, turn.right_rad];
+        let zero = S::zero();
         let (frozen, threshold) = match (rates, self.last_rate) {
             (Some(now), Some(before)) => (
                 [now[0].to_bits() == before[0].to_bits(), now[1].to_bits() == before[1].to_bits()],
                 STUCK_RATE_RAD,
             ),
             (Some(_), None) => ([false; 2], STUCK_RATE_RAD),
-            (None, _) => ([d[0] == 0.0, d[1] == 0.0], STUCK_ANGLE_RAD),
+            (None, _) => ([d[0] == zero, d[1] == zero], STUCK_ANGLE_RAD),
         };
         self.last_rate = rates;
         let backwards = match rates {
             Some([l, r]) => l.min(r) < -SIGNED_RATE_RADPS,
-            None => d[0].min(d[1]) < 0.0,
+            None => d[0].min(d[1]) < zero,
         };
         self.signed |= backwards;
         let mut became = false;
         for i in 0..2 {
             let other = d[1 - i].abs();
-            if frozen[i] && !frozen[1 - i] && other > 0.0 {
-                self.quiet_rad[i] += other;
+            if frozen[i] && !frozen[1 - i] && other > zero {
+                self.quiet_rad[i] += other.to_f64();
                 if !self.stuck[i] && self.quiet_rad[i] >= threshold {
                     self.stuck[i] = true;
                     became = true;
@@ -144,7 +149,7 @@ mod tests {
         // Both wheels still: a standing car, nothing is stuck.
         let mut h = WheelHealth::default();
         for _ in 0..100 {
-            h.watch(&WheelTurn::default(), None);
+            h.watch(&WheelTurn::<f64>::default(), None);
         }
         assert!(!h.any_stuck());
     }
