@@ -149,7 +149,16 @@ struct GyroClock {
 
 impl GyroClock {
     fn angle_at(&self, stamp_ns: i64) -> f64 {
-        self.angle_rad + self.held_radps * ns_to_s(stamp_ns.saturating_sub(self.integrated_ns))
+        self.angle_at_in::<f64>(stamp_ns)
+    }
+
+    /// [`Self::angle_at`] with the held rate's increment since `integrated_ns` (a gyro period at
+    /// most, unless the gyro went quiet) computed in `S` (the same operations in f64), added to
+    /// the f64 integral: what a wheel step reads.
+    fn angle_at_in<S: Real>(&self, stamp_ns: i64) -> f64 {
+        let increment =
+            S::of(self.held_radps) * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
+        self.angle_rad + increment.to_f64()
     }
 }
 
@@ -507,7 +516,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Err(Error::NonFinite { field: "wheel sample" });
         }
         let sample = &sample.at_nominal_radius(self.config.vehicle.wheel_radius_m);
-        let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at(stamp_ns));
+        let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at_in::<S>(stamp_ns));
         let Some(prev) = self.wheels else {
             let offset = self.wheel_health.offset_rad;
             let (left_rad, right_rad) = match *sample {
@@ -590,7 +599,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             }
             WheelSample::Speeds { .. } => (WheelTurn::default(), None),
         };
-        if self.wheel_health.watch(&turn.to_scalar::<S>(), rates) {
+        // The step's turn in `S` (rebuilt below if a wheel is stuck).
+        let mut step = turn.to_scalar::<S>();
+        if self.wheel_health.watch(&step, rates) {
             // What the windows hold since the sensor stuck is wrong.
             self.stats.wheel_stuck += 1;
             self.speed_window = None;
@@ -615,13 +626,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             );
             let track = model::track::<M, N, _>(&x, self.config.vehicle.track_m);
             turn = self.wheel_health.repair(&turn, model::radii::<M, N, _>(&x), track, d_yaw);
+            step = turn.to_scalar::<S>();
         }
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
         let angles = (prev.left_rad + d_left, prev.right_rad + d_right);
         let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };
-        // The step's own arithmetic in `S` (the same operations in f64): the cumulative angles
+        // The step's own arithmetic is in `S` (the same operations in f64): the cumulative angles
         // above stay f64.
-        let step = turn.to_scalar::<S>();
         let max_step = S::of(self.config.tuning.max_wheel_rate_radps) * dt;
         if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
             self.rebase_wheels(at);
@@ -832,9 +843,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// the floor; the tuned [`Tuning::process_yaw_gyro_rad_per_sqrt_s`] before enough samples.
     fn gyro_heading_variance_per_s(&self) -> f64 {
         let t = &self.config.tuning;
-        self.gyro_random_walk_per_s().map_or(sq(t.process_yaw_gyro_rad_per_sqrt_s), |q| {
-            (q * t.fused_gyro_noise_factor).max(sq(t.fused_gyro_noise_floor_rad_per_sqrt_s))
-        })
+        self.gyro_random_walk_per_s().map_or_else(
+            || sq(t.process_yaw_gyro_rad_per_sqrt_s),
+            |q| (q * t.fused_gyro_noise_factor).max(sq(t.fused_gyro_noise_floor_rad_per_sqrt_s)),
+        )
     }
 
     /// The smoother's hook ([`crate::smoother`]): the EKF it records on, and the wheel steps whose

@@ -15,6 +15,10 @@ use nalgebra::RealField;
 
 /// A floating-point scalar the filters run in: `f32` or `f64`. See the module docs.
 pub trait Real: RealField + Libm + Copy {
+    /// True for `f32`: there a filter may take a single-precision path of its own where the
+    /// `f64` path keeps its arithmetic (and so its results) bit for bit.
+    const SINGLE: bool;
+
     /// `value` rounded to this scalar: exact for `f64`, to nearest for `f32`.
     fn of(value: f64) -> Self;
 
@@ -209,6 +213,8 @@ pub fn fmod<S: Real>(x: S, divisor: S) -> S {
 }
 
 impl Real for f64 {
+    const SINGLE: bool = false;
+
     #[inline]
     fn of(value: f64) -> Self {
         value
@@ -226,6 +232,8 @@ impl Real for f64 {
 }
 
 impl Real for f32 {
+    const SINGLE: bool = true;
+
     #[inline]
     fn of(value: f64) -> Self {
         value as f32

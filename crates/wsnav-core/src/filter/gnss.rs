@@ -382,10 +382,18 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         const HALF: usize = 10;
         const GRID: usize = latency::LAGS + 2 * HALF;
         let newest = p.angles.stamp_ns.saturating_add(HALF as i64 * latency::LAG_STEP_NS);
-        let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
         let scale = 0.5 * self.config.vehicle.wheel_radius_m
             / (2.0 * HALF as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
-        let v: [f64; latency::LAGS] = core::array::from_fn(|i| (angles[i] - angles[i + 2 * HALF]) * scale);
+        let v: [f64; latency::LAGS] = if S::SINGLE {
+            // In f32, the grid's differences in f32 (the f64 path below is kept bit for bit).
+            let angles: [S; GRID] =
+                self.window.summed_angles_on_grid_from_latest(newest, latency::LAG_STEP_NS);
+            let scale = S::of(scale);
+            core::array::from_fn(|i| ((angles[i] - angles[i + 2 * HALF]) * scale).to_f64())
+        } else {
+            let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
+            core::array::from_fn(|i| (angles[i] - angles[i + 2 * HALF]) * scale)
+        };
         // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
         // mimic: braking epochs are left out. The deceleration is taken across the whole scan:
         // a choice by a candidate lag inside it would favour that lag through its noise.

@@ -13,6 +13,8 @@ const MIN_SPAN_NS: i64 = 50_000_000;
 /// Entries kept: a second of history at 10 ms, for the GNSS latency scan.
 const LEN: usize = 100;
 
+use crate::real::Real;
+
 /// Cumulative angles at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -166,6 +168,58 @@ impl RateWindow {
         out
     }
 
+    /// [`Self::summed_angles_on_grid`] less the latest sample's summed angles, in `S`: each entry's
+    /// angles are taken from the latest's in f64 (they are cumulative, and large after a long
+    /// drive) and the interpolation runs in `S` on those differences (a second of history: tens of
+    /// radians, to micro-radians in f32). What the single-precision latency scan uses, where the
+    /// differences of the grid are all it needs.
+    pub fn summed_angles_on_grid_from_latest<const K: usize, S: Real>(
+        &self,
+        newest_ns: i64,
+        step_ns: i64,
+    ) -> [S; K] {
+        let mut out = [S::of(f64::NAN); K];
+        let Some(latest) = self.latest else { return out };
+        let entry = |k: usize| if k == 0 { latest } else { self.entries[(self.head + LEN - k) % LEN] };
+        // The last two entries' summed angles from the latest's (k, value): consecutive grid
+        // points share one.
+        let mut memo = [(usize::MAX, S::zero()); 2];
+        let mut from_latest = |k: usize| {
+            if let Some(&(_, v)) = memo.iter().find(|m| m.0 == k) {
+                return v;
+            }
+            let a = entry(k);
+            let v = S::of(a.left_rad - latest.left_rad) + S::of(a.right_rad - latest.right_rad);
+            memo = [memo[1], (k, v)];
+            v
+        };
+        let mut k = 0; // entry(k) is the newest entry at or before the query, once found
+        for (i, o) in out.iter_mut().enumerate() {
+            let t = newest_ns.saturating_sub(i as i64 * step_ns);
+            if t > latest.stamp_ns && self.len == 0 {
+                continue;
+            }
+            while k < self.len && entry(k).stamp_ns > t {
+                k += 1;
+            }
+            if entry(k).stamp_ns > t {
+                break; // older than the history
+            }
+            // Past the latest sample, the last step's rate carries on (f > 1).
+            let k = k.max(1);
+            let (e, after) = (entry(k), entry(k - 1));
+            let span = after.stamp_ns.saturating_sub(e.stamp_ns);
+            let f = if span > 0 {
+                S::seconds_of_ns(t.saturating_sub(e.stamp_ns)) / S::seconds_of_ns(span)
+            } else {
+                S::zero()
+            };
+            let (e, after) = (from_latest(k), from_latest(k - 1));
+            *o = e + f * (after - e);
+        }
+        out
+    }
+
     /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
     pub fn rates(&self) -> Option<Rates> {
         self.rates_over(SPAN_NS)
@@ -278,6 +332,13 @@ mod tests {
                 Some((l, r)) => assert!((g - (l + r)).abs() < 1e-9, "{i}"),
                 None => assert!(g.is_nan(), "{i}"),
             }
+        }
+        // The same from the latest sample's angles, in f32.
+        let from_latest: [f32; 200] = w.summed_angles_on_grid_from_latest(1_495_000_000, 3_000_000);
+        let latest = grid[0];
+        for (i, (g, r)) in grid.iter().zip(&from_latest).enumerate() {
+            assert!(g.is_nan() == r.is_nan(), "{i}");
+            assert!(g.is_nan() || (g - latest - f64::from(*r)).abs() < 1e-5, "{i}: {g} vs {r}");
         }
         // Past the latest sample (1.495 s), the last step's rate carries on.
         let ahead: [f64; 3] = w.summed_angles_on_grid(1_525_000_000, 10_000_000);
