@@ -334,7 +334,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         )?;
         if innovation[0].abs() <= REVERSED_COURSE_RAD {
             // (A course pointing the other way is a change of direction, not a radius.)
-            self.watch_step(Kind::Course, u.nis, stamp_ns)?;
+            self.watch_step(Kind::Course, Some(u.nis), stamp_ns)?;
         }
         self.heading_noise.observe(u.nis);
         self.stats.heading_noise_scale = self.heading_noise.scale();
@@ -475,7 +475,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Kind::Speed,
             &mut self.stats,
         )?;
-        self.watch(Kind::Speed, u.nis)?;
+        // The GNSS speed's change over the window: its end against its mean (linear in time).
+        let speed_change_mps2 = 2.0 * (window.last_speed_mps() - z) / t_s;
+        let step_nis =
+            super::step::step_nis(u.innovation[0].to_f64(), u.nis, speed_change_mps2, self.turn_radps());
+        self.watch(Kind::Speed, u.nis, step_nis)?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 

@@ -186,7 +186,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if let Some(i) = fused {
             return self.wheel_heading_update(i, now.stamp_ns).map(Some);
         }
-        self.watch(Kind::YawWindow, u.nis)?;
+        self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
         Ok(Some(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } }))
     }
 
@@ -221,7 +221,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Self::restart_wheel_heading(ekf, offset, level)?;
             self.stats.wheel_heading_restarts += 1;
         }
-        self.watch(Kind::YawWindow, u.nis)?;
+        self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 

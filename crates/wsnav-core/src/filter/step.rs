@@ -12,6 +12,17 @@
 //! [`STEP_MEAN_NIS`] ([`super::warm::WATCH_MEAN_NIS`]) in [`STEP_BLOCKS`] blocks in a row
 //! (15 s or more: a GNSS multipath episode lasts seconds) the radii have stepped. Consistent
 //! blocks of both kinds end the watch early.
+//!
+//! A speed window is judged against what the speed model knows less well than a calibrated
+//! radius ([`step_nis`]): the GNSS speed's timing, which the latency scan leaves unapplied below
+//! [`super::latency::APPLY_MIN_S`] (`a dt` while the speed changes, and braking slip, which reads
+//! the same way), is added to its innovation variance; a window in a turn is no evidence (the
+//! lever arm's excess). A radius step puts `v dR / R` into every window, steady ones on a
+//! straight included, where nothing else does; the windows after a standstill are setting off
+//! and braking for the next stop. Judged at the bare innovation variance, the first two minutes
+//! after a stop-and-go stop read as a tyre change and the radii were reopened (random drives
+//! 2070, 2093 and 2098 of `distribution -- 2000 100`, seconds to a minute before their outages:
+//! 0.36 -> 12.8 % on 2070).
 
 use super::model::{Model, RADII, Radii as _};
 use super::observation::Kind;
@@ -34,6 +45,34 @@ const STEP_MEAN_NIS: f64 = super::warm::WATCH_MEAN_NIS;
 const STEP_BLOCKS: u32 = 3;
 /// Consistent blocks of each kind that end the watch.
 const STEP_CONFIRMING: u32 = 2;
+/// Timing of the GNSS speed the speed model may be off by (s): what the latency scan leaves
+/// unapplied.
+const STEP_TIMING_S: f64 = super::latency::APPLY_MIN_S;
+/// A speed window turning faster than this (rad/s) is no step evidence: 5 cm/s across a 1 m
+/// lever arm.
+const STEP_MAX_TURN_RADPS: f64 = 0.05;
+
+/// The NIS a speed window with innovation `innovation_mps` at `nis` counts as step evidence, its
+/// GNSS speed changing at `speed_change_mps2` and turning at `turn_radps`; `None` in a turn (see
+/// the module docs). The turn is one measured apart from the wheels (the GNSS course's rate;
+/// `None` where there is none, near a standstill, where the lever arm's excess is small): a
+/// stepped radius turns the wheels' yaw on every straight (6 mm on one wheel: 0.08 rad/s at
+/// 10 m/s), which would hide the step.
+pub(super) fn step_nis(
+    innovation_mps: f64,
+    nis: f64,
+    speed_change_mps2: f64,
+    turn_radps: Option<f64>,
+) -> Option<f64> {
+    if turn_radps.is_some_and(|r| r.abs() > STEP_MAX_TURN_RADPS) || !nis.is_finite() {
+        return None;
+    }
+    let y2 = sq(innovation_mps);
+    if y2 == 0.0 || nis <= 0.0 {
+        return Some(0.0);
+    }
+    Some(y2 / (y2 / nis + sq(speed_change_mps2 * STEP_TIMING_S)))
+}
 
 /// One kind's block.
 #[derive(Clone, Copy, Debug, Default)]
@@ -72,8 +111,10 @@ impl StepWatch {
 
 impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Record an update's NIS while the first stretch after a standstill is watched; reopen
-    /// the radii when one kind has been inconsistent for [`STEP_BLOCKS`] blocks in a row.
-    pub(super) fn watch_step(&mut self, kind: Kind, nis: f64, stamp_ns: i64) -> Result<()> {
+    /// the radii when one kind has been inconsistent for [`STEP_BLOCKS`] blocks in a row. An
+    /// update that is no evidence (`nis` `None`: a speed window in a turn, [`step_nis`]) still
+    /// counts towards the watch's length, not into a block.
+    pub(super) fn watch_step(&mut self, kind: Kind, nis: Option<f64>, stamp_ns: i64) -> Result<()> {
         let slot = match kind {
             Kind::Speed => 0,
             Kind::Course | Kind::YawWindow | Kind::WheelHeading => 1,
@@ -88,6 +129,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 return Ok(());
             }
         }
+        let Some(nis) = nis else { return Ok(()) };
         let b = &mut w.blocks[slot];
         b.sum += if nis.is_finite() { nis } else { 0.0 };
         b.updates += 1;

@@ -171,10 +171,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// Record an update's NIS while a warm start's calibration is unconfirmed; reopen all of it
-    /// when a block's mean NIS is too large.
-    pub(super) fn watch(&mut self, kind: Kind, nis: f64) -> Result<()> {
+    /// when a block's mean NIS is too large. `step_nis`: what the update counts as evidence of
+    /// a radius step ([`super::step`]; `None`: none).
+    pub(super) fn watch(&mut self, kind: Kind, nis: f64, step_nis: Option<f64>) -> Result<()> {
         if let Some(t) = self.time_ns() {
-            self.watch_step(kind, nis, t)?;
+            self.watch_step(kind, step_nis, t)?;
         }
         let slot = match kind {
             Kind::Speed => 0,

@@ -245,6 +245,11 @@ impl SpeedWindow {
         true
     }
 
+    /// The latest GNSS speed added (m/s).
+    pub fn last_speed_mps(&self) -> f64 {
+        self.last_speed_mps
+    }
+
     /// Variance factor of the integrated distance per unit speed variance (s^2).
     pub fn weight2_s2(&self) -> f64 {
         self.sum_weight2_s2 + self.last_weight_s * self.last_weight_s
