@@ -116,8 +116,7 @@ impl RateWindow {
     #[cfg(test)]
     pub fn angles_at(&self, stamp_ns: i64) -> Option<(f64, f64)> {
         let latest = self.latest?;
-        // The k-th newest entry, k = 0 the latest sample itself (kept apart from the ring).
-        let entry = |k: usize| if k == 0 { latest } else { self.entries[(self.head + LEN - k) % LEN] };
+        let entry = |k: usize| self.entry(k);
         if self.len == 0 || stamp_ns > latest.stamp_ns || stamp_ns < entry(self.len).stamp_ns {
             return None;
         }
@@ -139,32 +138,55 @@ impl RateWindow {
         ))
     }
 
+    /// The grid `newest_ns - i step_ns` for `i = 0..K`, walked back through the history in one
+    /// sweep: for each grid time `t` the history can place, `each(i, t, k)` with `k >= 1` the
+    /// age of the entry at or before `t` ([`Self::entry`]; `k - 1` is the one after it, or the
+    /// latest sample itself past it, where the last step's rate carries on). Stops where the
+    /// history does not reach.
+    fn walk_grid<const K: usize>(
+        &self,
+        newest_ns: i64,
+        step_ns: i64,
+        mut each: impl FnMut(usize, i64, usize),
+    ) {
+        let Some(latest) = self.latest else { return };
+        let mut k = 0; // entry(k) is the newest entry at or before the query, once found
+        for i in 0..K {
+            let t = newest_ns.saturating_sub(i as i64 * step_ns);
+            if t > latest.stamp_ns && self.len == 0 {
+                continue;
+            }
+            while k < self.len && self.entry(k).stamp_ns > t {
+                k += 1;
+            }
+            if self.entry(k).stamp_ns > t {
+                break; // older than the history
+            }
+            each(i, t, k.max(1));
+        }
+    }
+
+    /// The sample `k` back from the latest (`k = 0`: the latest), `k <= len`; only where
+    /// [`Self::latest`] is set.
+    fn entry(&self, k: usize) -> Angles {
+        match (k, self.latest) {
+            (0, Some(latest)) => latest,
+            _ => self.entries[(self.head + LEN - k) % LEN],
+        }
+    }
+
     /// Summed (left + right) angles at `newest_ns - k step_ns` for `k = 0..K`, interpolated, in one
     /// sweep back through the history (extrapolated at the last step's rate past the latest
     /// sample); `NaN` where the history does not reach.
     pub fn summed_angles_on_grid<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
         let mut out = [f64::NAN; K];
-        let Some(latest) = self.latest else { return out };
-        let entry = |k: usize| if k == 0 { latest } else { self.entries[(self.head + LEN - k) % LEN] };
-        let mut k = 0; // entry(k) is the newest entry at or before the query, once found
-        for (i, o) in out.iter_mut().enumerate() {
-            let t = newest_ns.saturating_sub(i as i64 * step_ns);
-            if t > latest.stamp_ns && self.len == 0 {
-                continue;
-            }
-            while k < self.len && entry(k).stamp_ns > t {
-                k += 1;
-            }
-            if entry(k).stamp_ns > t {
-                break; // older than the history
-            }
-            // Past the latest sample, the last step's rate carries on (f > 1).
-            let k = k.max(1);
-            let (e, after) = (entry(k), entry(k - 1));
+        self.walk_grid::<K>(newest_ns, step_ns, |i, t, k| {
+            let (e, after) = (self.entry(k), self.entry(k - 1));
             let span = after.stamp_ns.saturating_sub(e.stamp_ns);
             let f = if span > 0 { t.saturating_sub(e.stamp_ns) as f64 / span as f64 } else { 0.0 };
-            *o = e.left_rad + e.right_rad + f * (after.left_rad + after.right_rad - e.left_rad - e.right_rad);
-        }
+            out[i] =
+                e.left_rad + e.right_rad + f * (after.left_rad + after.right_rad - e.left_rad - e.right_rad);
+        });
         out
     }
 
@@ -180,7 +202,6 @@ impl RateWindow {
     ) -> [S; K] {
         let mut out = [S::of(f64::NAN); K];
         let Some(latest) = self.latest else { return out };
-        let entry = |k: usize| if k == 0 { latest } else { self.entries[(self.head + LEN - k) % LEN] };
         // The last two entries' summed angles from the latest's (k, value): consecutive grid
         // points share one.
         let mut memo = [(usize::MAX, S::zero()); 2];
@@ -188,35 +209,22 @@ impl RateWindow {
             if let Some(&(_, v)) = memo.iter().find(|m| m.0 == k) {
                 return v;
             }
-            let a = entry(k);
+            let a = self.entry(k);
             let v = S::of(a.left_rad - latest.left_rad) + S::of(a.right_rad - latest.right_rad);
             memo = [memo[1], (k, v)];
             v
         };
-        let mut k = 0; // entry(k) is the newest entry at or before the query, once found
-        for (i, o) in out.iter_mut().enumerate() {
-            let t = newest_ns.saturating_sub(i as i64 * step_ns);
-            if t > latest.stamp_ns && self.len == 0 {
-                continue;
-            }
-            while k < self.len && entry(k).stamp_ns > t {
-                k += 1;
-            }
-            if entry(k).stamp_ns > t {
-                break; // older than the history
-            }
-            // Past the latest sample, the last step's rate carries on (f > 1).
-            let k = k.max(1);
-            let (e, after) = (entry(k), entry(k - 1));
-            let span = after.stamp_ns.saturating_sub(e.stamp_ns);
+        self.walk_grid::<K>(newest_ns, step_ns, |i, t, k| {
+            let (e_ns, after_ns) = (self.entry(k).stamp_ns, self.entry(k - 1).stamp_ns);
+            let span = after_ns.saturating_sub(e_ns);
             let f = if span > 0 {
-                S::seconds_of_ns(t.saturating_sub(e.stamp_ns)) / S::seconds_of_ns(span)
+                S::seconds_of_ns(t.saturating_sub(e_ns)) / S::seconds_of_ns(span)
             } else {
                 S::zero()
             };
             let (e, after) = (from_latest(k), from_latest(k - 1));
-            *o = e + f * (after - e);
-        }
+            out[i] = e + f * (after - e);
+        });
         out
     }
 
