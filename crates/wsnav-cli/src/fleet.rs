@@ -19,9 +19,6 @@ fn split<T: Clone>(v: &[Option<T>]) -> (Vec<T>, Vec<i16>) {
 #[cfg(feature = "parquet")]
 pub fn write_parquet(summary: &Summary, file: std::fs::File, metadata: &KeyValues) -> Result<(), String> {
     use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
-    use parquet::file::metadata::KeyValue;
-    use parquet::file::properties::WriterProperties;
-    use parquet::file::writer::SerializedFileWriter;
 
     let fields: Vec<String> = summary
         .columns
@@ -33,18 +30,8 @@ pub fn write_parquet(summary: &Summary, file: std::fs::File, metadata: &KeyValue
             (Values::Float(_), n) => format!("OPTIONAL DOUBLE {n};"),
         })
         .collect();
-    let schema =
-        parquet::schema::parser::parse_message_type(&format!("message summary {{ {} }}", fields.join(" ")))
-            .map_err(|e| format!("parquet schema: {e}"))?;
-    let props = WriterProperties::builder()
-        .set_created_by(concat!("wsnav-cli ", env!("CARGO_PKG_VERSION")).to_owned())
-        .set_key_value_metadata(Some(
-            metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect(),
-        ))
-        .build();
+    let mut writer = crate::parquet::file_writer("summary", &fields, metadata, file)?;
     let err = |e: parquet::errors::ParquetError| e.to_string();
-    let mut writer = SerializedFileWriter::new(file, std::sync::Arc::new(schema), std::sync::Arc::new(props))
-        .map_err(err)?;
     let mut group = writer.next_row_group().map_err(err)?;
     for c in &summary.columns {
         let Some(mut col) = group.next_column().map_err(err)? else {

@@ -3,8 +3,6 @@
 //! timestamp[ns, UTC], `gnss_used` (and `fwd_gnss_used`) boolean, `filter` UTF-8, the rest double,
 //! empty cells null. Python's `Result.to_parquet` writes the same columns through pyarrow.
 
-use std::sync::Arc;
-
 use wsnav_core::session::{FilterKind, Output};
 use wsnav_io::csv::{CellType, ColumnData, EstimateTable};
 use wsnav_run::sink::{Sink, SinkError, SinkEstimate};
@@ -63,9 +61,6 @@ pub fn write_table(
     metadata: &[(String, String)],
 ) -> Result<(), String> {
     use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};
-    use parquet::file::metadata::KeyValue;
-    use parquet::file::properties::WriterProperties;
-    use parquet::file::writer::SerializedFileWriter;
 
     let fields: Vec<String> = table
         .columns
@@ -78,17 +73,8 @@ pub fn write_table(
             CellType::Text => format!("REQUIRED BYTE_ARRAY {name} (UTF8);"),
         })
         .collect();
-    let schema =
-        parquet::schema::parser::parse_message_type(&format!("message estimates {{ {} }}", fields.join(" ")))
-            .map_err(|e| format!("parquet schema: {e}"))?;
-    let props = WriterProperties::builder()
-        .set_created_by(concat!("wsnav-cli ", env!("CARGO_PKG_VERSION")).to_owned())
-        .set_key_value_metadata(Some(
-            metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect(),
-        ))
-        .build();
+    let mut writer = file_writer("estimates", &fields, metadata, out)?;
     let err = |e: parquet::errors::ParquetError| e.to_string();
-    let mut writer = SerializedFileWriter::new(out, Arc::new(schema), Arc::new(props)).map_err(err)?;
     let mut group = writer.next_row_group().map_err(err)?;
     for (name, _, data) in &table.columns {
         let Some(mut col) = group.next_column().map_err(err)? else {
@@ -119,4 +105,30 @@ pub fn write_table(
     group.close().map_err(err)?;
     writer.close().map_err(err)?;
     Ok(())
+}
+
+/// A Parquet writer into `out` for the message `name` with `fields` (the schema's lines, e.g.
+/// `OPTIONAL DOUBLE x;`), made by wsnav-cli, with `metadata` as its key-value metadata: the
+/// estimates' and the fleet summary's.
+pub(crate) fn file_writer<W: std::io::Write + Send>(
+    name: &str,
+    fields: &[String],
+    metadata: &[(String, String)],
+    out: W,
+) -> Result<parquet::file::writer::SerializedFileWriter<W>, String> {
+    use parquet::file::metadata::KeyValue;
+    use parquet::file::properties::WriterProperties;
+    use std::sync::Arc;
+
+    let schema =
+        parquet::schema::parser::parse_message_type(&format!("message {name} {{ {} }}", fields.join(" ")))
+            .map_err(|e| format!("parquet schema: {e}"))?;
+    let props = WriterProperties::builder()
+        .set_created_by(concat!("wsnav-cli ", env!("CARGO_PKG_VERSION")).to_owned())
+        .set_key_value_metadata(Some(
+            metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect(),
+        ))
+        .build();
+    parquet::file::writer::SerializedFileWriter::new(out, Arc::new(schema), Arc::new(props))
+        .map_err(|e| e.to_string())
 }
