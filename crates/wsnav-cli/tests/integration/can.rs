@@ -2,26 +2,10 @@
 //! segment in `tests/data/comma2k19/`), hostile candump and NMEA lines, and an MCAP whose GNSS is
 //! stamped in GPS time (18 s ahead of the wheels).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use crate::util::temp_path;
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
-}
-
-fn text(o: &Output) -> (String, String) {
-    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn segment(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19").join(name)
-}
+use crate::util::{cli, s, segment, text};
 
 /// The position error of `filter` in the outage table on stdout.
 fn position_error(out: &str, column: usize) -> f64 {

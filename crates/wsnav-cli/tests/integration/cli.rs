@@ -1,18 +1,15 @@
 //! The `wsnav-cli` binary at the process boundary: every command and option.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, WheelSample};
 use wsnav_io::Ros2LogWriter;
 
+use crate::util::{cli, s};
 use crate::util::{fixture, temp_path};
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
-}
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
@@ -26,10 +23,6 @@ fn ok(args: &[&str]) -> String {
     let o = cli(args);
     assert!(o.status.success(), "{args:?} failed: {}\n{}", stderr(&o), stdout(&o));
     stdout(&o)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A 40 s simulated garage drive (log and truth), made once per test process.

@@ -5,21 +5,13 @@
 //! span, and the one config precedence rule.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use crate::util::temp_path;
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
-}
+use crate::util::{cli, s, segment};
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A 30 s simulated garage drive, made once per test process.
@@ -38,10 +30,6 @@ fn copy(name: &str) -> PathBuf {
     let p = temp_path(name);
     std::fs::copy(log(), &p).unwrap();
     p
-}
-
-fn segment(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19").join(name)
 }
 
 #[test]

@@ -2,24 +2,16 @@
 //! `run --events` (tyre events as JSON lines, in the summary, the report and the MCAP).
 
 use std::path::Path;
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use crate::util::temp_path;
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
-}
+use crate::util::{cli, s};
 
 fn ok(args: &[&str]) -> String {
     let o = cli(args);
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{args:?} failed: {}\n{out}", String::from_utf8_lossy(&o.stderr));
     out
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// Simulate once per process: `name` with the extra `simulate` options.

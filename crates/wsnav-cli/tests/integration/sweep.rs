@@ -2,22 +2,15 @@
 //! (candump + NMEA, tests/data/comma2k19) against the fixes the outages withheld and against the
 //! segment's own ground truth (comma2k19's pose, read as it stands).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
 use crate::util::temp_path;
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
-}
+use crate::util::{cli, s};
 
 fn segment(name: &str) -> String {
     let p: PathBuf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19").join(name);
     p.to_str().unwrap().to_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn rav4(extra: &[&str]) -> Output {

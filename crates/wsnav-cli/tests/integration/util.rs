@@ -1,4 +1,25 @@
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// `wsnav-cli ARGS`, run to its end.
+pub fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wsnav-cli")).args(args).output().expect("run wsnav-cli")
+}
+
+/// A run's stdout and stderr as text.
+pub fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// A path as an argument.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A file of the comma2k19 RAV4 segment (tests/data/comma2k19).
+pub fn segment(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19").join(name)
+}
 
 /// A fresh path in the temp directory, unique per process and name.
 pub fn temp_path(name: &str) -> PathBuf {
