@@ -78,8 +78,9 @@ pub fn days_from_civil(year: i64, month: u32, day: u32) -> i64 {
     era * 146_097 + doe - 719_468
 }
 
-/// The civil date `YYYY-MM-DD` of a day count since 1970-01-01 (H. Hinnant's algorithm).
-pub fn civil_date(days: i64) -> String {
+/// The civil date (year, month, day) of a day count since 1970-01-01 (proleptic Gregorian;
+/// H. Hinnant's algorithm): [`days_from_civil`]'s inverse.
+pub fn civil_from_days(days: i64) -> (i64, i64, i64) {
     let z = days + 719_468;
     let era = z.div_euclid(146_097);
     let doe = z - era * 146_097;
@@ -88,7 +89,12 @@ pub fn civil_date(days: i64) -> String {
     let mp = (5 * doy + 2) / 153;
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+/// The civil date `YYYY-MM-DD` of a day count since 1970-01-01.
+pub fn civil_date(days: i64) -> String {
+    let (y, m, d) = civil_from_days(days);
     format!("{y:04}-{m:02}-{d:02}")
 }
 
