@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use crate::util::temp_path;
-use crate::util::{cli, s, segment, text};
+use crate::util::{cli, first_stamp_ns, s, segment, text};
 
 /// The position error of `filter` in the outage table on stdout.
 fn position_error(out: &str, column: usize) -> f64 {
@@ -40,16 +40,7 @@ fn the_rav4_pair_runs_on_the_nmea_clock_with_the_offset_estimated() {
     );
     assert!(!err.contains("no gyro samples"), "{err}");
     // Estimates stamped in UTC (2018-08-02T16:14:48Z onwards).
-    let first: i64 = std::fs::read_to_string(&csv)
-        .unwrap()
-        .lines()
-        .nth(2)
-        .unwrap()
-        .split(',')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let first = first_stamp_ns(&csv);
     assert!((1_533_226_488_000_000_000..1_533_226_490_000_000_000).contains(&first), "{first}");
     // --gnss-outage counts from the first stamp on the GNSS clock (the first NMEA epoch, 81 ms
     // before the first wheel frame once aligned): the fixes withheld are those 40-60 s after it

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use crate::util::temp_path;
-use crate::util::{cli, s, segment, text};
+use crate::util::{cli, first_stamp_ns, s, segment, text};
 
 /// The RAV4 config with `edit` applied, its DBC path made absolute.
 fn rav4_config(name: &str, edit: impl Fn(String) -> String) -> PathBuf {
@@ -246,16 +246,7 @@ fn a_bad_rmc_date_is_skipped_and_a_week_rollover_corrected() {
     let (code, _, err) = run_pair(&can, &rolled, &config, &["--csv", s(&csv)]);
     assert_eq!(code, Some(0), "{err}");
     warning(&err, &["the NMEA dates begin on 1998-12-17", "GPS week rollover", "stamped from 2018-08-02 on"]);
-    let first_stamp: i64 = std::fs::read_to_string(&csv)
-        .unwrap()
-        .lines()
-        .nth(2)
-        .unwrap()
-        .split(',')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let first_stamp = first_stamp_ns(&csv);
     assert!((first_stamp as f64 * 1e-9 - 1_533_226_488.0).abs() < 60.0, "{first_stamp}");
 }
 

@@ -16,6 +16,11 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// The stamp (ns) of an estimate CSV's second row (its third line; the header is the first).
+pub fn first_stamp_ns(csv: &Path) -> i64 {
+    std::fs::read_to_string(csv).unwrap().lines().nth(2).unwrap().split(',').next().unwrap().parse().unwrap()
+}
+
 /// A file of the comma2k19 RAV4 segment (tests/data/comma2k19).
 pub fn segment(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/comma2k19").join(name)
