@@ -21,7 +21,7 @@ import wsnav
 
 from browser import Browser, find_chromium, ink
 from conftest import ROOT
-from test_same_numbers import _cli, _cli_has_run
+from conftest import _cli, _cli_has_run
 
 CHROMIUM = find_chromium()
 pytestmark = pytest.mark.skipif(

@@ -31,7 +31,7 @@ import wsnav
 
 from conftest import DATA
 from test_comma2k19 import _load, _ns, rav4  # noqa: F401  (the array drive, a module fixture)
-from test_same_numbers import _cli, _cli_has_run
+from conftest import _cli, _cli_has_run
 
 SEGMENT = DATA / "comma2k19"
 CONFIG = SEGMENT / "rav4.toml"

@@ -20,7 +20,6 @@ import subprocess
 import pytest
 
 from conftest import ROOT
-from test_same_numbers import _cli, _cli_has_run
 
 #: Commands that are not run, by how they start, and why.
 NOT_RUN = {
@@ -61,14 +60,6 @@ DOCS = ["README.md", *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "do
 def _blocks(name: str) -> list:
     text = (ROOT / name).read_text(encoding="utf-8")
     return re.findall(r"^```(?:sh|bash)\n(.*?)^```", text, flags=re.S | re.M)
-
-
-@pytest.fixture(scope="module")
-def cli() -> pathlib.Path:
-    cli = _cli()
-    if not _cli_has_run(cli):
-        pytest.skip(f"{cli} is not built (cargo build --release -p wsnav-cli)")
-    return cli
 
 
 @pytest.mark.parametrize("name", [d for d in DOCS if _blocks(d)])

@@ -13,7 +13,7 @@ import wsnav
 import wsnav.config
 
 from conftest import DATA, ROOT
-from test_same_numbers import _cli, _cli_has_run
+from conftest import _cli, _cli_has_run
 
 LOG = DATA / "ros2_foreign_zstd.mcap"
 

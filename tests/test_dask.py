@@ -4,7 +4,6 @@ a row; and the module imports without Dask."""
 
 from __future__ import annotations
 
-import os
 import pathlib
 import subprocess
 import sys
@@ -15,7 +14,7 @@ import pytest
 import wsnav
 import wsnav.dask
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+from conftest import ROOT, _cli
 
 
 def test_imports_without_dask_and_says_what_to_install() -> None:
@@ -48,15 +47,6 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> list:
     broken = root / "broken.mcap"
     broken.write_bytes(b"not an mcap file")
     return paths + [broken]
-
-
-def _cli() -> pathlib.Path:
-    if os.environ.get("WSNAV_CLI"):  # a CLI built elsewhere
-        return pathlib.Path(os.environ["WSNAV_CLI"])
-    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    if not target.is_absolute():
-        target = ROOT / target
-    return target / "release" / "wsnav-cli"
 
 
 def _simulate_cli(seed: int, path: pathlib.Path) -> None:

@@ -14,17 +14,8 @@ import wsnav
 import wsnav.export
 
 from conftest import DATA
-from test_same_numbers import _cli, _cli_has_run
 
 KML = "{http://www.opengis.net/kml/2.2}"
-
-
-@pytest.fixture(scope="module")
-def cli() -> pathlib.Path:
-    cli = _cli()
-    if not _cli_has_run(cli):
-        pytest.skip(f"{cli} is not built (cargo build --release -p wsnav-cli)")
-    return cli
 
 
 @pytest.mark.parametrize("filter_name", ["wheelspeed", "gyro"])

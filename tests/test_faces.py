@@ -6,7 +6,6 @@ three paper scenarios, with a negative outage END."""
 from __future__ import annotations
 
 import inspect
-import os
 import pathlib
 import re
 import subprocess
@@ -19,17 +18,10 @@ import wsnav
 import wsnav.dask
 from wsnav import _wsnav
 
-from conftest import ROOT
+from conftest import _cli
 
 OUTAGE = (20.0, -5.0)
 RATE_HZ = 2.0
-
-
-def _cli() -> pathlib.Path:
-    if os.environ.get("WSNAV_CLI"):
-        return pathlib.Path(os.environ["WSNAV_CLI"])
-    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    return (target if target.is_absolute() else ROOT / target) / "release" / "wsnav-cli"
 
 
 def _need_cli() -> pathlib.Path:

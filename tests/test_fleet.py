@@ -4,20 +4,12 @@ pyarrow, typed, equal to the CSV beside them (the CLI is the one `cargo build --
 from __future__ import annotations
 
 import csv
-import os
 import pathlib
 import subprocess
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-def _cli() -> pathlib.Path:
-    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    if not target.is_absolute():
-        target = ROOT / target
-    return target / "release" / "wsnav-cli"
+from conftest import _cli
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import pytest
 
 import wsnav
 
-from test_same_numbers import _cli, _cli_has_run
+from conftest import _cli, _cli_has_run
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import os
 import pathlib
 import subprocess
 
@@ -13,7 +12,7 @@ import pytest
 import wsnav
 from wsnav import _wsnav
 
-from conftest import ROOT
+from conftest import ROOT, _cli, _cli_has_run
 
 TOL = 1e-9
 COLUMNS = ("stamp_ns", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps", "radius_left_m", "radius_right_m", "lat_deg", "lon_deg")
@@ -73,20 +72,6 @@ def test_streaming_class_matches_run(short_drive: wsnav.Drive, cls: type, filter
     assert est is not None and est["stamp_ns"] == result.stamp_ns[-1]
     assert est["lat_deg"] == pytest.approx(result.lat_deg[-1], abs=TOL)
     assert f.stats["fixes_used"] == result.stats["fixes_used"]
-
-
-def _cli() -> pathlib.Path:
-    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    if not target.is_absolute():
-        target = ROOT / target
-    return target / "release" / "wsnav-cli"
-
-
-def _cli_has_run(cli: pathlib.Path) -> bool:
-    if not cli.exists():
-        return False
-    probe = subprocess.run([str(cli), "run", "--help"], capture_output=True, text=True, timeout=60)
-    return probe.returncode == 0 and "--csv" in probe.stdout + probe.stderr
 
 
 def _read_cli_csv(path: pathlib.Path) -> dict:
