@@ -36,13 +36,17 @@ pub struct Update<const M: usize, S = f64> {
 }
 
 /// Extended Kalman filter state: estimate and covariance. See the module docs.
-#[derive(Clone, Copy, Debug, PartialEq)]
+///
+/// `Copy` without the `alloc` feature; with it the EKF may own a smoother's tape (boxed, so that a
+/// filter that records nothing, as in a service holding thousands, stays small) and is `Clone`.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(not(feature = "alloc"), derive(Copy))]
 pub struct Ekf<const N: usize, S = f64> {
     state: SVector<S, N>,
     covariance: SMatrix<S, N, N>,
     /// What a fixed-interval smoother needs of every step (only while one records this filter).
     #[cfg(feature = "alloc")]
-    pub(crate) tape: Option<Tape<N, S>>,
+    pub(crate) tape: Option<alloc::boxed::Box<Tape<N, S>>>,
 }
 
 /// An EKF as its state and the upper triangle of `P`, row by row (`P` is exactly symmetric:
@@ -154,6 +158,17 @@ impl<const N: usize, S: Real> Ekf<N, S> {
             #[cfg(feature = "alloc")]
             tape: None,
         })
+    }
+
+    /// This filter's state and covariance, without a smoother's tape (a copy that records nothing).
+    #[must_use]
+    pub fn untaped(&self) -> Self {
+        Self {
+            state: self.state,
+            covariance: self.covariance,
+            #[cfg(feature = "alloc")]
+            tape: None,
+        }
     }
 
     /// The state estimate `x`.
@@ -441,7 +456,7 @@ mod tests {
 
     fn gate_rejects_without_touching_state<S: Real>() {
         let mut ekf = Ekf::<2, S>::new(Vector2::zeros(), Matrix2::identity()).unwrap();
-        let before = ekf;
+        let before = ekf.untaped();
         let u = ekf
             .update(
                 &Vector1::new(v(100.0)),
@@ -456,7 +471,7 @@ mod tests {
 
     fn singular_innovation_covariance_is_an_error_not_a_panic<S: Real>() {
         let mut ekf = Ekf::<2, S>::new(Vector2::zeros(), Matrix2::zeros()).unwrap();
-        let before = ekf;
+        let before = ekf.untaped();
         let h = RowVector2::new(v(1.0), v(0.0));
         let r = ekf.update(&Vector1::new(v(1.0)), &h, &Matrix1::new(v(0.0)), None);
         assert!(matches!(r, Err(Error::Numerical { .. })));

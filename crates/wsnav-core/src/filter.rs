@@ -162,8 +162,9 @@ impl GyroClock {
     }
 }
 
-/// A stretch of driving between standstills: the filter where it began, and its length.
-#[derive(Clone, Copy, Debug)]
+/// A stretch of driving between standstills: the filter where it began (without a tape), and its
+/// length.
+#[derive(Clone, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
     feature = "serde",
@@ -289,7 +290,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             course_rate: gnss::CourseRate::default(),
             reversed_courses: 0,
             travel_since_standing_m: f64::INFINITY,
-            segments: [None; 2],
+            segments: [None, None],
             heading_noise: adaptive::HeadingNoise::default(),
             wheel_noise: wheel_noise::WheelNoise::default(),
             wheels_beyond_gyro_rad: 0.0,
@@ -342,7 +343,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// The underlying EKF, once initialised, with all pending time updates applied.
     pub fn ekf(&self) -> Option<Ekf<N, S>> {
-        let mut ekf = self.ekf?;
+        let mut ekf = self.ekf.as_ref()?.untaped();
         if let Some(d) = self.deferred {
             d.apply(&mut ekf).ok()?;
         }
@@ -731,7 +732,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// The car sets off (or the filter initialises): a new stretch of driving begins here.
     fn start_segment(&mut self) -> Result<()> {
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
-            self.segments = [Some(Segment { start: *ekf, travel_m: 0.0 }), self.segments[0]];
+            let before = self.segments[0].take();
+            self.segments = [Some(Segment { start: ekf.untaped(), travel_m: 0.0 }), before];
         }
         Ok(())
     }

@@ -289,7 +289,7 @@ impl Smoother {
         ekf: &Ekf<N>,
         pending: Option<&DeferredTransition<N>>,
     ) -> Option<(Ekf<N>, Option<SMatrix<f64, N, N>>)> {
-        let mut copy = *ekf;
+        let mut copy = ekf.clone();
         let inverse = match pending {
             Some(d) => {
                 d.apply(&mut copy).ok()?;
@@ -312,7 +312,7 @@ impl Smoother {
             if let Some(inv) = inverse {
                 tape.link = inv;
             }
-            ekf.tape = Some(tape);
+            ekf.tape = Some(alloc::boxed::Box::new(tape));
             self.push_node::<N>(&(*copy.state(), *copy.covariance()), None, None);
             return;
         };
@@ -340,7 +340,7 @@ impl Smoother {
         let Some((copy, inverse)) = Self::moment_now(ekf, pending.as_ref()) else {
             return;
         };
-        let Some(link) = copy.tape.map(|t| t.link) else { return };
+        let Some(link) = copy.tape.as_ref().map(|t| t.link) else { return };
         if let Some(tape) = ekf.tape.as_mut() {
             tape.link = inverse.unwrap_or_else(SMatrix::identity);
         }

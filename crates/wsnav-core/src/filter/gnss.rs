@@ -303,9 +303,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
-                let backwards = match self.segments {
+                let backwards = match &self.segments {
                     [_, Some(before)] if before.travel_m < BACKED_UP_AT_MOST_M => Some(before),
-                    [now, _] => now,
+                    [now, _] => now.as_ref(),
                 };
                 if let Some(s) = backwards {
                     ekf.restore_tail(&s.start, RADII);
@@ -558,8 +558,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         self.initial_calibration(&mut x, &mut p, stamp_ns);
         let ekf = Ekf::new(x.map(S::of), p.map(S::of))?;
+        self.segments = [Some(super::Segment { start: ekf.untaped(), travel_m: 0.0 }), None];
         self.ekf = Some(ekf);
-        self.segments = [Some(super::Segment { start: ekf, travel_m: 0.0 }), None];
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);
         Ok(Outcome::Initialised)
