@@ -23,7 +23,24 @@ struct Args {
     config: Option<PathBuf>,
 }
 
+/// glibc's malloc gives each thread that allocates an arena of its own, up to 8 a core, and the
+/// runtime's threads change (`block_in_place` hands a worker's role to another thread): freed
+/// batches and estimates then sit apart in many arenas. Two arenas hold the same load in ~14 KiB a
+/// vehicle less at 1,000 vehicles (docs/service.md); mimalloc, tried instead, held twice as much.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn bound_malloc_arenas() {
+    // SAFETY: mallopt only sets a malloc parameter; called first thing in main, before any thread.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 2);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn bound_malloc_arenas() {}
+
 fn main() -> Result<()> {
+    bound_malloc_arenas();
     let args = Args::parse();
     let mut config = match &args.config {
         Some(p) => ServiceConfig::load(p)?,
