@@ -8,6 +8,8 @@
 use libm::{atan2, cos, sin, sqrt};
 use nalgebra::{Matrix3, Vector3};
 
+use crate::real::{self, Real};
+
 /// WGS-84 semi-major axis (m).
 pub const WGS84_A_M: f64 = 6_378_137.0;
 /// WGS-84 flattening.
@@ -104,6 +106,52 @@ impl EnuFrame {
         self.enu_from_ecef * (ecef_from_geodetic(point) - self.origin_ecef_m)
     }
 
+    /// [`Self::enu_from_geodetic`] in the scalar `S`: in `f64` the same (bit for bit); in `f32`
+    /// without the software `f64` of sines, cosines and square roots of whole latitudes on an
+    /// FPU of single precision, by the same closed form rewritten in the point's small
+    /// differences from the origin (latitude, longitude and height, taken in `f64`: three
+    /// subtractions). The ECEF difference's large terms cancel there exactly in the algebra
+    /// (sines of half angles instead of `1 - cos`, `N sin(lat) - N0 sin(lat0)` through the
+    /// differences of sine and of `N`), so each term is a product of a few factors rounded to
+    /// `f32` and the result is good to about 1e-7 of the distance (0.2 mm at 2 km, where the
+    /// filter re-anchors) plus 1e-7 of its square over the Earth's radius.
+    pub fn enu_from_geodetic_in<S: Real>(&self, point: &Geodetic) -> Vector3<f64> {
+        if !S::SINGLE {
+            return self.enu_from_geodetic(point);
+        }
+        let o = &self.origin;
+        let mut dlon_deg = point.lon_deg - o.lon_deg;
+        if dlon_deg > 180.0 {
+            dlon_deg -= 360.0;
+        } else if dlon_deg < -180.0 {
+            dlon_deg += 360.0;
+        }
+        let deg = S::of(core::f64::consts::PI / 180.0);
+        let dlat = S::of(point.lat_deg - o.lat_deg) * deg;
+        let dlon = S::of(dlon_deg) * deg;
+        let dh = S::of(point.alt_m - o.alt_m);
+        let (a, e2, one, two) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one(), S::of(2.0));
+        // The origin's sine and cosine of latitude, from the rotation (exact in f64).
+        let (s0, c0) = (S::of(self.enu_from_ecef[(2, 2)]), S::of(self.enu_from_ecef[(1, 2)]));
+        let sdlat = real::sin(dlat);
+        let half_lat = real::sin(dlat / two);
+        let half_lon = real::sin(dlon / two);
+        let (half_lat2, half_lon2) = (two * half_lat * half_lat, two * half_lon * half_lon);
+        // sin(lat) - sin(lat0), cos(lat).
+        let ds = c0 * sdlat - s0 * half_lat2;
+        let (s, c) = (s0 + ds, c0 - c0 * half_lat2 - s0 * sdlat);
+        let (r0, r) = (real::sqrt(one - e2 * s0 * s0), real::sqrt(one - e2 * s * s));
+        // N - N0 and N sin(lat) - N0 sin(lat0).
+        let n = a / r;
+        let dn = a * e2 * ds * (s + s0) / (r * r0 * (r + r0));
+        let dns = n * ds + dn * s0;
+        let nh = n + S::of(o.alt_m) + dh;
+        let east = nh * c * real::sin(dlon);
+        let north = nh * (sdlat + s0 * c * half_lon2) - e2 * c0 * dns;
+        let up = dn + dh - nh * (half_lat2 + c0 * c * half_lon2) - e2 * s0 * dns;
+        Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
+    }
+
     /// Geodetic point of an ENU position (m).
     pub fn geodetic_from_enu(&self, enu_m: &Vector3<f64>) -> Geodetic {
         geodetic_from_ecef(&(self.origin_ecef_m + self.enu_from_ecef.transpose() * enu_m))
@@ -152,6 +200,27 @@ mod tests {
         assert!((pole.z - b).abs() < 1e-6);
         let g = geodetic_from_ecef(&Vector3::new(0.0, 0.0, b + 10.0));
         assert!((g.lat_deg - 90.0).abs() < 1e-9 && (g.alt_m - 10.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_single_precision_enu_is_the_f64_one_to_a_fraction_of_a_millimetre() {
+        let origins =
+            [(37.4275, -122.1697, 30.0), (0.0, 179.99, 0.0), (-62.0, 10.0, 1500.0), (89.5, 45.0, 0.0)];
+        for &(lat, lon, alt) in &origins {
+            let frame = EnuFrame::new(Geodetic { lat_deg: lat, lon_deg: lon, alt_m: alt });
+            for &(e, n, u) in
+                &[(0.0, 0.0, 0.0), (2_000.0, -1_500.0, 20.0), (-4_000.0, 3_000.0, -50.0), (300.0, 10.0, 1.0)]
+            {
+                let p = frame.geodetic_from_enu(&Vector3::new(e, n, u));
+                let want = frame.enu_from_geodetic(&p);
+                assert_eq!(frame.enu_from_geodetic_in::<f64>(&p), want);
+                let got = frame.enu_from_geodetic_in::<f32>(&p);
+                let d = got - want;
+                let tolerance = 2e-4 + 2e-7 * want.norm();
+                assert!(d.x.abs() < tolerance && d.y.abs() < tolerance, "{lat} {lon}: {got} vs {want}");
+                assert!(d.z.abs() < 2.0 * tolerance, "{lat} {lon}: {got} vs {want}");
+            }
+        }
     }
 
     #[test]

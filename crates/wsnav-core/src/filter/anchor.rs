@@ -22,17 +22,22 @@ pub(crate) const REANCHOR_M: f64 = 2_000.0;
 
 impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Move the origin to `fix` (the latest fix, `fix_up_m` its height in the current frame)
-    /// when the car is far from the current origin.
-    pub(super) fn reanchor_near(&mut self, fix: &Geodetic, fix_up_m: f64) -> Result<()> {
-        let Some(old) = self.frame else { return Ok(()) };
-        let far = self
-            .ekf
-            .as_ref()
-            .is_some_and(|e| libm::hypot(e.state()[EAST].to_f64(), e.state()[NORTH].to_f64()) > REANCHOR_M);
+    /// when the car is far from the current origin; true when it moved.
+    pub(super) fn reanchor_near(&mut self, fix: &Geodetic, fix_up_m: f64) -> Result<bool> {
+        let Some(old) = self.frame else { return Ok(false) };
+        let far = self.ekf.as_ref().is_some_and(|e| {
+            let (east, north) = (e.state()[EAST], e.state()[NORTH]);
+            if S::SINGLE {
+                // (In S: the same test but at the boundary, where either answer is right.)
+                east * east + north * north > S::of(REANCHOR_M * REANCHOR_M)
+            } else {
+                libm::hypot(east.to_f64(), north.to_f64()) > REANCHOR_M
+            }
+        });
         if !far {
-            return Ok(());
+            return Ok(false);
         }
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(false) };
         let new = EnuFrame::new(*fix);
         let x = in_f64(ekf.state());
         // New ENU of an old ENU vector (a position) and of an old ENU direction.
@@ -58,6 +63,6 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         ekf.transform(&next.map(S::of), &j.map(S::of))?;
         self.frame = Some(new);
         self.stats.frame_moves += 1;
-        Ok(())
+        Ok(true)
     }
 }

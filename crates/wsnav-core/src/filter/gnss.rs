@@ -136,10 +136,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let tuning = &self.config.tuning;
         let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
         let variance_m2 = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
-        let up_m = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic(&p).z;
-        self.reanchor_near(&p, up_m)?;
-        let frame = self.frame.unwrap_or_else(|| EnuFrame::new(p));
-        let enu = frame.enu_from_geodetic(&p);
+        // The fix in the frame, again in the new one when the frame moves to it.
+        let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+        if self.reanchor_near(&p, enu.z)? {
+            enu = self.frame.unwrap_or_else(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+        }
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
