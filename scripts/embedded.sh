@@ -10,6 +10,9 @@
 #   embedded: fused f32: flash N B, state N B, N instructions per wheel step, N per GNSS update, QEMU matches host
 # ("QEMU matches host" only when it does). Where the target or QEMU cannot be had, it says so and
 # exits 0. It exits 1 when a build or the QEMU run fails or the states differ.
+# The images and the host replay build wsnav-core's firmware feature set (without `full`: no
+# GNSS latency scan, no undoing of what unsigned wheels learnt backwards; docs/firmware.md);
+# EMBEDDED_FEATURES=full builds both with every part of the filters.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -18,6 +21,9 @@ TARGET=thumbv7em-none-eabihf
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}/firmware"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 OUT="$CARGO_TARGET_DIR/embedded"
+# The same features for the images and the host replay, so that both compute the same.
+FEATURES=()
+[ -z "${EMBEDDED_FEATURES:-}" ] || FEATURES=(--features "$EMBEDDED_FEATURES")
 mkdir -p "$OUT"
 started=$SECONDS
 
@@ -48,11 +54,11 @@ echo "rustc $(rustc --version | cut -d' ' -f2), $(qemu-system-arm --version | he
 step "build the firmware ($TARGET, release: opt-level 3, fat LTO, one codegen unit)"
 # Four images: wsnav-firmware (the fused and the paper's gyro filter) and wsnav-firmware-fused
 # (the fused filter alone), and the same in f32 (-f32: the image the firmware goals are about).
-cargo build --release --manifest-path "$MANIFEST" --target "$TARGET"
+cargo build --release --manifest-path "$MANIFEST" --target "$TARGET" "${FEATURES[@]}"
 BIN="$CARGO_TARGET_DIR/$TARGET/release"
 
 step "build the same replay for the host"
-cargo build --profile host --manifest-path "$MANIFEST" -p wsnav-firmware-host
+cargo build --profile host --manifest-path "$MANIFEST" -p wsnav-firmware-host "${FEATURES[@]}"
 HOST="$CARGO_TARGET_DIR/host/wsnav-firmware-host"
 
 IMAGES="wsnav-firmware wsnav-firmware-fused wsnav-firmware-f32 wsnav-firmware-fused-f32"
@@ -155,6 +161,7 @@ fi
 elapsed=$((SECONDS - started))
 echo
 echo "embedded.sh took ${elapsed} s (the last two lines: the fused filter alone, wsnav-firmware-fused and wsnav-firmware-fused-f32)"
+echo "embedded: the images hold $(sed -n 's/^image: .*; wsnav-core features: //p' "$OUT/wsnav-firmware-fused-f32.txt") (wsnav-core's optional parts, + in, - out; EMBEDDED_FEATURES=${EMBEDDED_FEATURES:-})"
 # summary SCALAR IMAGE: the line for one image of the fused filter alone.
 summary() {
     local matches=", QEMU matches host"

@@ -47,6 +47,7 @@ mod gnss;
 mod health;
 #[cfg(test)]
 mod jacobians;
+#[cfg_attr(not(feature = "latency-scan"), allow(dead_code))]
 mod latency;
 pub mod linear;
 pub mod model;
@@ -163,6 +164,7 @@ impl GyroClock {
 }
 
 /// A stretch of driving between standstills: the filter where it began, and its length.
+#[cfg(feature = "reverse-undo")]
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
@@ -231,6 +233,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     travel_since_standing_m: f64,
     /// The filter where the current and the previous stretch of driving between standstills began
     /// (or where it initialised), and how far each went: what unsigned wheels reversing undo.
+    #[cfg(feature = "reverse-undo")]
     segments: [Option<Segment<N, S>>; 2],
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,
@@ -243,7 +246,9 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// The gyro's white noise, learnt from its samples.
     gyro_noise: noise::GyroNoiseSums,
     /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
+    #[cfg(feature = "latency-scan")]
     latency: latency::LatencyScan,
+    #[cfg(feature = "latency-scan")]
     latency_applied_s: f64,
     /// The calibration to start from, instead of the nominal values.
     warm: Option<Calibration>,
@@ -289,13 +294,16 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             course_rate: gnss::CourseRate::default(),
             reversed_courses: 0,
             travel_since_standing_m: f64::INFINITY,
+            #[cfg(feature = "reverse-undo")]
             segments: [None; 2],
             heading_noise: adaptive::HeadingNoise::default(),
             wheel_noise: wheel_noise::WheelNoise::default(),
             wheels_beyond_gyro_rad: 0.0,
             travelled_m: 0.0,
             gyro_noise: noise::GyroNoiseSums::default(),
+            #[cfg(feature = "latency-scan")]
             latency: latency::LatencyScan::default(),
+            #[cfg(feature = "latency-scan")]
             latency_applied_s: 0.0,
             warm: None,
             watch: warm::Watch::default(),
@@ -360,9 +368,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// The GNSS velocity's latency against the wheels (s), once the fit is clear, and what is
-    /// taken off velocity stamps (0 until then, and for latencies under 20 ms).
+    /// taken off velocity stamps (0 until then, and for latencies under 20 ms). Without the
+    /// `latency-scan` feature, `(None, 0.0)`: nothing is learnt or taken off.
     pub fn gnss_velocity_latency_s(&self) -> (Option<f64>, f64) {
-        (self.latency.latency_s(), self.latency_applied_s)
+        #[cfg(feature = "latency-scan")]
+        return (self.latency.latency_s(), self.latency_applied_s);
+        #[cfg(not(feature = "latency-scan"))]
+        (None, 0.0)
     }
 
     /// Time of the last wheel sample (ns).
@@ -655,6 +667,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if standing {
             self.travel_since_standing_m = 0.0;
         } else {
+            #[cfg(feature = "reverse-undo")]
             if self.travel_since_standing_m == 0.0 {
                 self.start_segment()?;
             }
@@ -663,6 +676,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 * S::of(self.config.vehicle.wheel_radius_m))
             .to_f64();
             self.travel_since_standing_m += step_m;
+            #[cfg(feature = "reverse-undo")]
             if let Some(s) = self.segments[0].as_mut() {
                 s.travel_m += step_m;
             }
@@ -729,6 +743,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// The car sets off (or the filter initialises): a new stretch of driving begins here.
+    #[cfg(feature = "reverse-undo")]
     fn start_segment(&mut self) -> Result<()> {
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             self.segments = [Some(Segment { start: *ekf, travel_m: 0.0 }), self.segments[0]];

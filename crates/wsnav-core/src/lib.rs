@@ -48,7 +48,13 @@
 //! # Features
 //! - `alloc`: the fixed-interval smoother of recorded logs ([`smoother`], through
 //!   `Session::enable_smoothing` and `Session::smooth`); the filters stay allocation-free.
-//! - `std`: `std` itself (and `alloc`); the filters never need it. No feature is on by default.
+//! - `std`: `std` itself (and `alloc`); the filters never need it.
+//! - `full` (the default, and what the main workspace's crates build): every part of the filters.
+//!   Without it, the firmware feature set ([`FILTER_FEATURES`] says what an image holds):
+//!   - `latency-scan`: the GNSS velocity's latency learnt against the wheels and taken off
+//!     velocity stamps (without it none is, and the wheel history is half a second long).
+//!   - `reverse-undo`: unsigned wheels found to have driven backwards have the radii learnt over
+//!     that stretch undone (the filter at the last two set-offs is kept for it).
 //!
 //! # Example
 //! ```
@@ -113,3 +119,8 @@ pub use filter::{
     WheelspeedEquivalentFilter, WheelspeedFilter,
 };
 pub use real::Real;
+
+/// The optional parts of the filters (cargo features, all on with `full`, the default) and
+/// whether this build has each: what a firmware image reports it contains.
+pub const FILTER_FEATURES: [(&str, bool); 2] =
+    [("latency-scan", cfg!(feature = "latency-scan")), ("reverse-undo", cfg!(feature = "reverse-undo"))];

@@ -269,7 +269,11 @@ fn write_filter<const N: usize, M: Model, S: Real>(
 pub fn write_report<S: Real>(w: &mut impl Write, r: &Report<S>, costs: bool) -> fmt::Result {
     let [wheels, gyro, fix, velocity] = r.measurements;
     let filters = if r.gyro.is_some() { "the fused and the gyro filter" } else { "the fused filter" };
-    writeln!(w, "image: {filters}, in {}", scalar_name::<S>())?;
+    write!(w, "image: {filters}, in {}; wsnav-core features:", scalar_name::<S>())?;
+    for (feature, on) in wsnav_core::FILTER_FEATURES {
+        write!(w, " {}{feature}", if on { "+" } else { "-" })?;
+    }
+    writeln!(w)?;
     write!(w, "drive: {} B, ", DRIVE.len())?;
     decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
     writeln!(w, " s: {wheels} wheel, {gyro} gyro, {fix} fix, {velocity} velocity samples")?;

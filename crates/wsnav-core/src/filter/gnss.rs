@@ -4,11 +4,13 @@
 use libm::atan2;
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::model::{EAST, GyroTurn, NORTH, RADII, WheelTurn, YAW};
+#[cfg(feature = "latency-scan")]
+use super::latency;
+use super::model::{EAST, GyroTurn, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, latency, ns_to_s, sq, wrap_angle};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -29,8 +31,10 @@ const DIRECTION_CHANGE_WITHIN_M: f64 = 30.0;
 /// Cars back up briefly: of the stretches of driving before and after a change of direction of
 /// unsigned wheels, the one before is taken to be the one driven backwards when it was shorter
 /// than this (m), else the one after.
+#[cfg(feature = "reverse-undo")]
 const BACKED_UP_AT_MOST_M: f64 = 50.0;
 /// A change of the applied GNSS latency by more than this (s) reopens the radii's scale.
+#[cfg(feature = "latency-scan")]
 const LATENCY_REOPENS_S: f64 = 0.03;
 /// With speeds but no courses, two fixes this far apart (m) give the first course.
 const FIX_BASELINE_M: f64 = 5.0;
@@ -224,13 +228,16 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let sigma_v =
             if sigma_mps.is_finite() && sigma_mps > 0.0 { sigma_mps } else { tuning.gnss_speed_sigma_mps };
         // The velocity was measured its latency before its stamp (see `latency`).
-        let latency_s = self.latency.applied_s(self.latency_applied_s);
-        if (latency_s - self.latency_applied_s).abs() > LATENCY_REOPENS_S {
-            // The radii were learnt from speeds taken at the wrong time: let them move again.
-            self.latency_applied_s = latency_s;
-            self.reopen_radius_scale()?;
-        }
-        let stamp_ns = stamp_ns.saturating_sub((latency_s * 1e9) as i64);
+        #[cfg(feature = "latency-scan")]
+        let stamp_ns = {
+            let latency_s = self.latency.applied_s(self.latency_applied_s);
+            if (latency_s - self.latency_applied_s).abs() > LATENCY_REOPENS_S {
+                // The radii were learnt from speeds taken at the wrong time: let them move again.
+                self.latency_applied_s = latency_s;
+                self.reopen_radius_scale()?;
+            }
+            stamp_ns.saturating_sub((latency_s * 1e9) as i64)
+        };
         let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
         match course_g {
             Some(c) => self.course_rate.push(stamp_ns, c),
@@ -304,12 +311,15 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
-                let backwards = match self.segments {
-                    [_, Some(before)] if before.travel_m < BACKED_UP_AT_MOST_M => Some(before),
-                    [now, _] => now,
-                };
-                if let Some(s) = backwards {
-                    ekf.restore_tail(&s.start, RADII);
+                #[cfg(feature = "reverse-undo")]
+                {
+                    let backwards = match self.segments {
+                        [_, Some(before)] if before.travel_m < BACKED_UP_AT_MOST_M => Some(before),
+                        [now, _] => now,
+                    };
+                    if let Some(s) = backwards {
+                        ekf.restore_tail(&s.start, super::model::RADII);
+                    }
                 }
                 if let Some(i) = M::WHEEL_OFFSET {
                     // The wheels' heading turned the wrong way too: start it again from here.
@@ -351,6 +361,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
         // Rates over [p - gap, now] are centred on p.
         let span_ns = 2 * stamp_ns.saturating_sub(p.angles.stamp_ns);
+        #[cfg(feature = "latency-scan")]
         self.scan_latency(&p, span_ns.min(400_000_000));
         let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
         let tuning = &self.config.tuning;
@@ -377,6 +388,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Compare the GNSS speed of epoch `p` with the wheels' speed at the nominal radius up to half
     /// a second earlier (see `latency`): mean speeds over 0.2 s around each candidate time,
     /// from the wheel history.
+    #[cfg(feature = "latency-scan")]
     fn scan_latency(&mut self, p: &PendingSpeed, span_ns: i64) {
         // Mean speeds over 0.2 s (20 grid steps) around each candidate time, from one sweep of
         // summed angles on a 10 ms grid from 0.1 s after the epoch back.
@@ -560,7 +572,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.initial_calibration(&mut x, &mut p, stamp_ns);
         let ekf = Ekf::new(x.map(S::of), p.map(S::of))?;
         self.ekf = Some(ekf);
-        self.segments = [Some(super::Segment { start: ekf, travel_m: 0.0 }), None];
+        #[cfg(feature = "reverse-undo")]
+        {
+            self.segments = [Some(super::Segment { start: ekf, travel_m: 0.0 }), None];
+        }
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);
         Ok(Outcome::Initialised)

@@ -21,7 +21,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::model::{self, Heading as _, Model, RADII, Radii as _, radii_covariance};
 use super::observation::Kind;
-use super::{Filter, in_f64, ns_to_s, sq};
+use super::{Filter, ns_to_s, sq};
 use crate::calibration::Calibration;
 use crate::error::{Error, Result};
 use crate::real::Real;
@@ -160,10 +160,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// Give both radii together their cold-start uncertainty again, keeping their difference
     /// (the wheel heading's calibration): after something that made the speeds mislead them.
+    #[cfg(feature = "latency-scan")]
     pub(super) fn reopen_radius_scale(&mut self) -> Result<()> {
         let variance = sq(self.config.tuning.initial_radius_sigma_m);
         let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
-        let x = in_f64(ekf.state());
+        let x = super::in_f64(ekf.state());
         let common = (M::Radii::right(&x) + M::Radii::left(&x)) * 0.5;
         // Not counted as a reopened calibration: the latency that caused it is reported itself.
         ekf.inflate(&(common.grad / common.grad.norm_squared()).map(S::of), S::of(variance))?;

@@ -10,9 +10,15 @@ const SPACING_NS: i64 = 10_000_000;
 const SPAN_NS: i64 = 200_000_000;
 /// ...and not over less than this: a millisecond holds at most a tick (ns).
 const MIN_SPAN_NS: i64 = 50_000_000;
-/// Entries kept: a second of history at 10 ms, for the GNSS latency scan.
+/// Entries kept: a second of history at 10 ms, for the GNSS latency scan...
+#[cfg(feature = "latency-scan")]
 const LEN: usize = 100;
+/// ...and without it half a second, for the longest span rates are taken over (the lever arm's
+/// 0.4 s): the same rates.
+#[cfg(not(feature = "latency-scan"))]
+const LEN: usize = 48;
 
+#[cfg(feature = "latency-scan")]
 use crate::real::Real;
 
 /// Cumulative angles at one instant.
@@ -143,6 +149,7 @@ impl RateWindow {
     /// age of the entry at or before `t` ([`Self::entry`]; `k - 1` is the one after it, or the
     /// latest sample itself past it, where the last step's rate carries on). Stops where the
     /// history does not reach.
+    #[cfg(feature = "latency-scan")]
     fn walk_grid<const K: usize>(
         &self,
         newest_ns: i64,
@@ -168,6 +175,7 @@ impl RateWindow {
 
     /// The sample `k` back from the latest (`k = 0`: the latest), `k <= len`; only where
     /// [`Self::latest`] is set.
+    #[cfg(any(test, feature = "latency-scan"))]
     fn entry(&self, k: usize) -> Angles {
         match (k, self.latest) {
             (0, Some(latest)) => latest,
@@ -178,6 +186,7 @@ impl RateWindow {
     /// Summed (left + right) angles at `newest_ns - k step_ns` for `k = 0..K`, interpolated, in one
     /// sweep back through the history (extrapolated at the last step's rate past the latest
     /// sample); `NaN` where the history does not reach.
+    #[cfg(feature = "latency-scan")]
     pub fn summed_angles_on_grid<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
         let mut out = [f64::NAN; K];
         self.walk_grid::<K>(newest_ns, step_ns, |i, t, k| {
@@ -195,6 +204,7 @@ impl RateWindow {
     /// drive) and the interpolation runs in `S` on those differences (a second of history: tens of
     /// radians, to micro-radians in f32). What the single-precision latency scan uses, where the
     /// differences of the grid are all it needs.
+    #[cfg(feature = "latency-scan")]
     pub fn summed_angles_on_grid_from_latest<const K: usize, S: Real>(
         &self,
         newest_ns: i64,
@@ -323,6 +333,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[cfg(feature = "latency-scan")]
     fn angles_are_interpolated_inside_the_history_only() {
         let mut w = RateWindow::default();
         for k in 0..300_i64 {
