@@ -407,7 +407,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// The motion the extrapolating GNSS models hold fixed: the wheel rates over the rate window
     /// and the latest raw gyro rate while it drives heading (nothing before the window has rates).
     fn motion(&self) -> Motion {
-        self.motion_at(self.window.rates())
+        self.motion_at(self.window.rates_in::<S>())
     }
 
     /// [`Self::motion`] from these wheel rates.
@@ -449,7 +449,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// for. Only what is reported; the propagation keeps its span.
     fn reported_speed_and_yaw_rate(&self) -> (f64, f64) {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
-        let rates = match (self.window.rates(), self.last_rates) {
+        let rates = match (self.window.rates_in::<S>(), self.last_rates) {
             (Some(r), _) => Some(r),
             (None, Some((left_radps, right_radps))) => {
                 Some(window::Rates { left_radps, right_radps, gyro_radps: 0.0 })
@@ -465,7 +465,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     fn angles_at(&self, stamp_ns: i64) -> Option<Angles> {
         let w = self.wheels?;
         let dt = ns_to_s(stamp_ns.saturating_sub(w.stamp_ns));
-        let (l, r) = self.window.rates().map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
+        let (l, r) = self.window.rates_in::<S>().map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
         Some(Angles {
             stamp_ns,
             left_rad: w.left_rad + l * dt,

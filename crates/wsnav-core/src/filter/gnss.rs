@@ -15,7 +15,7 @@ use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
 use crate::measurement::{self, GnssFix, GnssVelocity};
-use crate::real::Real;
+use crate::real::{self, Real};
 
 /// GNSS older than the last wheel sample by more than this is refused.
 const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
@@ -188,8 +188,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !(velocity.east_mps.is_finite() && velocity.north_mps.is_finite()) {
             return Err(Error::NonFinite { field: "GNSS velocity" });
         }
-        let speed_g = libm::hypot(velocity.east_mps, velocity.north_mps);
-        let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        let (speed_g, course_g) = if S::SINGLE {
+            // In S (f32's hypot computes in f64): a speed under 150 m/s cannot overflow.
+            let (east, north) = (S::of(velocity.east_mps), S::of(velocity.north_mps));
+            (real::sqrt(east * east + north * north).to_f64(), real::atan2(north, east).to_f64())
+        } else {
+            (libm::hypot(velocity.east_mps, velocity.north_mps), atan2(velocity.north_mps, velocity.east_mps))
+        };
         self.push_speed(stamp_ns, speed_g, Some(course_g), velocity.sigma_mps)
     }
 
@@ -431,7 +436,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if lx == 0.0 && ly == 0.0 {
             return 0.0;
         }
-        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over(span_ns)) else { return 0.0 };
+        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over::<S>(span_ns)) else {
+            return 0.0;
+        };
         let now = self.time_ns().unwrap_or(0);
         let motion = Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
@@ -553,7 +560,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let [lx, ly] = vehicle.antenna_m;
         // The car drives along the course, or backs along it when the (signed) wheels turn
         // backwards. The lever-arm course offset is unknown before the radii; small.
-        let reversing = self.window.rates().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
+        let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
         let (s, c) = libm::sincos(yaw);
         let (sc, cc) = libm::sincos(course_g);

@@ -18,7 +18,6 @@ const LEN: usize = 100;
 #[cfg(not(feature = "latency-scan"))]
 const LEN: usize = 48;
 
-#[cfg(feature = "latency-scan")]
 use crate::real::Real;
 
 /// Cumulative angles at one instant.
@@ -240,11 +239,17 @@ impl RateWindow {
 
     /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
     pub fn rates(&self) -> Option<Rates> {
-        self.rates_over(SPAN_NS)
+        self.rates_over::<f64>(SPAN_NS)
+    }
+
+    /// [`Self::rates`] in `S` (in f32 the rates in `S`, see [`Self::rates_over`]).
+    pub fn rates_in<S: Real>(&self) -> Option<Rates> {
+        self.rates_over::<S>(SPAN_NS)
     }
 
     /// Mean rates from the newest entry at least `span_ns` old (or the oldest) to the latest.
-    pub fn rates_over(&self, span_ns: i64) -> Option<Rates> {
+    /// In f32 the rates are taken in `S` (the angles' differences in f64).
+    pub fn rates_over<S: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
         let mut base = None;
         for k in 1..=self.len {
@@ -258,6 +263,16 @@ impl RateWindow {
         let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
         if span_ns < MIN_SPAN_NS {
             return None;
+        }
+        if S::SINGLE {
+            // The cumulative angles' differences in f64, the rates in S.
+            let dt_s = S::seconds_of_ns(span_ns);
+            let rate = |a: f64, b: f64| (S::of(a - b) / dt_s).to_f64();
+            return Some(Rates {
+                left_radps: rate(latest.left_rad, base.left_rad),
+                right_radps: rate(latest.right_rad, base.right_rad),
+                gyro_radps: rate(latest.gyro_rad, base.gyro_rad),
+            });
         }
         let dt_s = span_ns as f64 * 1e-9;
         Some(Rates {
