@@ -118,9 +118,11 @@ impl Run {
     }
 }
 
-/// The replay's result, its filters computing in `S`.
+/// The replay's result, its filters computing in `S`; with `GYRO` the paper's gyro filter's too.
+/// (A constant, so that an image without the gyro filter has none of its code: every use of
+/// [`Report::gyro`] is behind it.)
 #[derive(Clone, Debug)]
-pub struct Report<S: Real = f64> {
+pub struct Report<S: Real = f64, const GYRO: bool = true> {
     /// Measurements per [`KINDS`].
     pub measurements: [u32; 4],
     /// First and last stamp (ns).
@@ -139,7 +141,7 @@ pub struct Report<S: Real = f64> {
 pub fn replay<const GYRO: bool, S: Real>(
     bytes: &[u8],
     clock: &mut impl Clock,
-) -> Result<Report<S>, ReplayError> {
+) -> Result<Report<S, GYRO>, ReplayError> {
     let drive = Drive::parse(bytes).map_err(ReplayError::Drive)?;
     let config: Config = drive.header.config();
     let mut fused = Filter::<9, Fused, S>::new(config).map_err(ReplayError::Filter)?;
@@ -156,6 +158,10 @@ pub fn replay<const GYRO: bool, S: Real>(
         measurements[kind(&m.value)] += 1;
         span_ns = (span_ns.0.min(m.stamp_ns), span_ns.1.max(m.stamp_ns));
         fused_run.push(&mut fused, &m, clock);
+        if !GYRO {
+            // (The `None` below is not enough: the optimiser keeps the gyro filter's pushes.)
+            continue;
+        }
         if let Some((filter, run)) = gyro.as_mut() {
             run.push(filter, &m, clock);
         }
@@ -266,9 +272,14 @@ fn write_filter<const N: usize, M: Model, S: Real>(
 /// The report: the drive, each filter's outcomes, its final state (`state` lines, the same on
 /// every target that computes the same bits), with `costs` the instructions per push, and the
 /// RAM of each filter on this target.
-pub fn write_report<S: Real>(w: &mut impl Write, r: &Report<S>, costs: bool) -> fmt::Result {
+pub fn write_report<S: Real, const GYRO: bool>(
+    w: &mut impl Write,
+    r: &Report<S, GYRO>,
+    costs: bool,
+) -> fmt::Result {
     let [wheels, gyro, fix, velocity] = r.measurements;
-    let filters = if r.gyro.is_some() { "the fused and the gyro filter" } else { "the fused filter" };
+    let gyro_filter = if GYRO { r.gyro.as_ref() } else { None };
+    let filters = if gyro_filter.is_some() { "the fused and the gyro filter" } else { "the fused filter" };
     write!(w, "image: {filters}, in {}; wsnav-core features:", scalar_name::<S>())?;
     for (feature, on) in wsnav_core::FILTER_FEATURES {
         write!(w, " {}{feature}", if on { "+" } else { "-" })?;
@@ -277,7 +288,7 @@ pub fn write_report<S: Real>(w: &mut impl Write, r: &Report<S>, costs: bool) -> 
     write!(w, "drive: {} B, ", DRIVE.len())?;
     decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
     writeln!(w, " s: {wheels} wheel, {gyro} gyro, {fix} fix, {velocity} velocity samples")?;
-    let runs = [Some(("fused", &r.fused_run)), r.gyro.as_ref().map(|(_, run)| ("gyro", run))];
+    let runs = [Some(("fused", &r.fused_run)), gyro_filter.map(|(_, run)| ("gyro", run))];
     for (name, run) in runs.iter().flatten() {
         let [p, wt, i, a, g, u] = run.outcomes;
         writeln!(
@@ -287,7 +298,7 @@ pub fn write_report<S: Real>(w: &mut impl Write, r: &Report<S>, costs: bool) -> 
         )?;
     }
     write_filter(w, "fused", &r.fused)?;
-    if let Some((filter, _)) = &r.gyro {
+    if let Some((filter, _)) = gyro_filter {
         write_filter(w, "gyro", filter)?;
     }
     if costs {
