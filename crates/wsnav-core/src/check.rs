@@ -443,8 +443,13 @@ struct Judged {
 }
 
 /// The configuration check; see the module docs.
+///
+/// Once nothing is left to judge, the refits that fall due only refresh [`Latest`]: they are
+/// not made then but noted ([`Pending`]) and made when the estimates are asked for
+/// ([`ConfigCheck::latest`]) or before the store thins its rows, newest first, so that
+/// usually one refit stands for many, with the same estimates to the bit.
 #[derive(Clone, Debug)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
 pub struct ConfigCheck {
     claims: Claims,
     wheels: WheelKind,
@@ -469,8 +474,76 @@ pub struct ConfigCheck {
     judged: Judged,
     findings: Findings,
     /// The latest estimates: speed scale, its sigma; the effective track ratio and the relative
-    /// radius difference; the gyro scale.
+    /// radius difference; the gyro scale. Those of the refits in `pending` are not in it yet.
     latest: Latest,
+    /// Refits due but not yet made (nothing left to judge). Not in a snapshot: it keeps
+    /// `latest` with them made (the same bytes as had they been made when due).
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pending: Pending,
+}
+
+/// Refits due but not made: the number of rows at each, oldest first. The rows a refit saw are
+/// a prefix of the store until it thins them ([`ConfigCheck::keep`]), which makes them first.
+#[derive(Clone, Copy, Debug, Default)]
+struct Pending {
+    len: usize,
+    rows: [u8; PENDING],
+}
+
+/// Refits noted at most before they are made: a store's rows between two thinnings (at most
+/// [`CAPACITY`]) at one refit every [`EVALUATE_EVERY`].
+const PENDING: usize = CAPACITY / EVALUATE_EVERY as usize + 1;
+
+/// A snapshot of a [`ConfigCheck`]: its fields, with `latest` as the pending refits make it.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize)]
+struct ConfigCheckRef<'a> {
+    claims: &'a Claims,
+    wheels: &'a WheelKind,
+    gyro: &'a GyroIntegral,
+    stretch: &'a Option<Stretch>,
+    segments: &'a u32,
+    #[serde(serialize_with = "rows_serde::serialize")]
+    rows: &'a [Row; CAPACITY],
+    len: &'a usize,
+    spacing_s: &'a f64,
+    kept: &'a u32,
+    driving_s: &'a f64,
+    gnss_distance_m: &'a f64,
+    last_velocity: &'a Option<(i64, f64)>,
+    fix: &'a Option<(i64, f64, f64, f64)>,
+    position_ratios: &'a [f64; FIX_SAMPLES],
+    position_len: &'a usize,
+    judged: &'a Judged,
+    findings: &'a Findings,
+    latest: Latest,
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for ConfigCheck {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        ConfigCheckRef {
+            claims: &self.claims,
+            wheels: &self.wheels,
+            gyro: &self.gyro,
+            stretch: &self.stretch,
+            segments: &self.segments,
+            rows: &self.rows,
+            len: &self.len,
+            spacing_s: &self.spacing_s,
+            kept: &self.kept,
+            driving_s: &self.driving_s,
+            gnss_distance_m: &self.gnss_distance_m,
+            last_velocity: &self.last_velocity,
+            fix: &self.fix,
+            position_ratios: &self.position_ratios,
+            position_len: &self.position_len,
+            judged: &self.judged,
+            findings: &self.findings,
+            latest: self.latest(),
+        }
+        .serialize(s)
+    }
 }
 
 /// The check's latest estimates, for reports.
@@ -517,6 +590,7 @@ impl ConfigCheck {
             judged: Judged::default(),
             findings: Findings::default(),
             latest: Latest::default(),
+            pending: Pending::default(),
         }
     }
 
@@ -525,9 +599,66 @@ impl ConfigCheck {
         &self.findings
     }
 
-    /// The latest estimates.
-    pub fn latest(&self) -> &Latest {
-        &self.latest
+    /// The latest estimates (those of the refits due so far).
+    pub fn latest(&self) -> Latest {
+        let mut latest = self.latest;
+        self.apply_pending(&mut latest);
+        latest
+    }
+
+    /// The refits in `pending` into `latest`, newest first: a refit without a speed scale
+    /// changes nothing; the newest one with sets the blocks, the speed scale and the fits'
+    /// quality, and the track and radius difference (the gyro scale) come from the newest one
+    /// with a wheel yaw (gyro) fit, as they would had each been made when due.
+    fn apply_pending(&self, latest: &mut Latest) {
+        let (mut base, mut yaw_done, mut gyro_done) = (false, false, false);
+        for &len in self.pending.rows[..self.pending.len].iter().rev() {
+            let rows = &self.rows[..usize::from(len)];
+            let Some(scale) = speed_scale(rows) else { continue };
+            let yaw = if yaw_done { None } else { yaw_fit(rows) };
+            let gyro = if gyro_done { None } else { gyro_fit(rows) };
+            if !base {
+                base = true;
+                latest.blocks = rows.len();
+                latest.speed_scale = Some(scale);
+                latest.fit_quality = [yaw.map(|f| (f.r2, f.spread)), gyro.map(|f| (f.r2, f.spread))];
+            }
+            if let Some(fit) = yaw {
+                yaw_done = true;
+                let (track, differential) = yaw_estimates(&fit, scale.0, self.claims.track_m);
+                latest.track_ratio = Some(track);
+                latest.differential = Some(differential);
+            }
+            if let Some(fit) = gyro {
+                gyro_done = true;
+                latest.gyro_scale = Some(gyro_estimate(&fit));
+            }
+            if yaw_done && gyro_done {
+                break;
+            }
+        }
+    }
+
+    /// Make the pending refits.
+    fn settle(&mut self) {
+        if self.pending.len > 0 {
+            let mut latest = self.latest;
+            self.apply_pending(&mut latest);
+            self.latest = latest;
+            self.pending.len = 0;
+        }
+    }
+
+    /// Nothing is left to judge: a refit would only refresh [`Latest`].
+    fn nothing_to_judge(&self) -> bool {
+        let j = &self.judged;
+        j.speed
+            && j.yaw
+            && j.gyro
+            && self
+                .claims
+                .warm
+                .is_none_or(|c| j.warm_scale && j.warm_differential && (c.gyro.is_none() || j.warm_gyro))
     }
 
     /// The rows gathered, for studies: `[segment, wheel travel at the configured radius (m),
@@ -709,7 +840,15 @@ impl ConfigCheck {
         if keep {
             self.kept += 1;
             if self.kept.is_multiple_of(EVALUATE_EVERY) {
-                self.evaluate(&mut out);
+                if self.nothing_to_judge() && self.driving_s >= MIN_DRIVING_S {
+                    if self.pending.len == PENDING {
+                        self.settle();
+                    }
+                    self.pending.rows[self.pending.len] = self.len as u8;
+                    self.pending.len += 1;
+                } else {
+                    self.evaluate(&mut out);
+                }
             }
         }
         out
@@ -733,6 +872,8 @@ impl ConfigCheck {
     /// often from then on (the drive so far stays evenly covered).
     fn keep(&mut self, row: Row) {
         if self.len == CAPACITY {
+            // The pending refits saw the rows as they are now.
+            self.settle();
             for i in 0..CAPACITY / 2 {
                 self.rows[i] = self.rows[2 * i + 1];
             }
@@ -750,62 +891,12 @@ impl ConfigCheck {
         &self.rows[..self.len]
     }
 
-    /// The speed scale over the increments between consecutive rows of a stretch: the ratio of
-    /// their sums, increments whose ratio is far from the median left out (GNSS velocity
-    /// trouble), and its sigma.
-    fn speed_scale(&self) -> Option<(f64, f64)> {
-        let mut ratios = [0.0; CAPACITY];
-        let mut pairs = [(0.0, 0.0); CAPACITY];
-        let mut n = 0;
-        for w in self.rows().windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let (dw, dg) = (b.wheel_m - a.wheel_m, b.gnss_m - a.gnss_m);
-            if a.stretch == b.stretch && dw > 0.0 {
-                ratios[n] = dg / dw;
-                pairs[n] = (dw, dg);
-                n += 1;
-            }
-        }
-        if n < 10 {
-            return None;
-        }
-        let mut sorted = ratios;
-        let med = median(&mut sorted[..n]);
-        let mut dev = [0.0; CAPACITY];
-        for (d, r) in dev.iter_mut().zip(&ratios[..n]) {
-            *d = fabs(r - med);
-        }
-        let spread = (median(&mut dev[..n]) * 1.4826).max(1e-4 * fabs(med));
-        let (mut sg, mut sw, mut count) = (0.0, 0.0, 0.0);
-        let inlier = |r: f64| fabs(r - med) <= SPEED_OUTLIER_SIGMAS * spread;
-        for (r, (dw, dg)) in ratios[..n].iter().zip(&pairs[..n]) {
-            if inlier(*r) {
-                sg += dg;
-                sw += dw;
-                count += 1.0;
-            }
-        }
-        if count < 5.0 || sw <= 0.0 {
-            return None;
-        }
-        let scale = sg / sw;
-        // The ratio of sums: var = sum e^2 / (sum w)^2 with e = g - s w.
-        let mut e2 = 0.0;
-        for (r, (dw, dg)) in ratios[..n].iter().zip(&pairs[..n]) {
-            if inlier(*r) {
-                e2 += (dg - scale * dw) * (dg - scale * dw);
-            }
-        }
-        let sigma = sqrt(e2 * count / (count - 1.0).max(1.0)) / sw;
-        Some((scale, sigma.max(1e-4 * scale)))
-    }
-
     /// Judge what can be judged now.
     fn evaluate(&mut self, out: &mut Findings) {
         if self.driving_s < MIN_DRIVING_S {
             return;
         }
-        let Some((scale, scale_sigma)) = self.speed_scale() else { return };
+        let Some((scale, scale_sigma)) = speed_scale(self.rows()) else { return };
         self.latest.blocks = self.len;
         self.latest.speed_scale = Some((scale, scale_sigma));
         let mut found = |f: Finding, all: &mut Findings| {
@@ -858,15 +949,8 @@ impl ConfigCheck {
                 self.judged.warm_gyro = true;
             }
         }
-        // Wheel yaw = k course + beta travel (+ each stretch's own start).
-        let yaw = levels_fit(self.rows(), |b| {
-            b.course_rad.is_finite().then_some(([b.course_rad, b.wheel_m], b.wheel_yaw_rad))
-        });
-        // Gyro integral = a course + b time (+ each stretch's own start).
-        let gyro = levels_fit(self.rows(), |b| {
-            (b.course_rad.is_finite() && b.gyro_rad.is_finite())
-                .then_some(([b.course_rad, b.time_s], b.gyro_rad))
-        });
+        let yaw = yaw_fit(self.rows());
+        let gyro = gyro_fit(self.rows());
         self.latest.fit_quality = [yaw.map(|f| (f.r2, f.spread)), gyro.map(|f| (f.r2, f.spread))];
         // Whether the course turned: by a fit alone, or confirmed by the other sensor (one
         // that does not follow the course is then the suspect, not the course).
@@ -874,9 +958,7 @@ impl ConfigCheck {
         let gyro_turned =
             gyro.is_some_and(|f| f.sees_a_turn() || yaw.is_some_and(|y| y.confirms(y.p[0] * scale)));
         if let Some(fit) = yaw {
-            let (k, k_sigma) = (fit.p[0] * scale, sqrt(fit.cov[0][0].max(0.0)) * scale);
-            let tw = self.claims.track_m;
-            let differential = (-fit.p[1] * tw, sqrt(fit.cov[1][1].max(0.0)) * tw);
+            let ((k, k_sigma), differential) = yaw_estimates(&fit, scale, self.claims.track_m);
             self.latest.track_ratio = Some((k, k_sigma));
             self.latest.differential = Some(differential);
             if !self.judged.yaw && yaw_turned {
@@ -907,7 +989,7 @@ impl ConfigCheck {
             }
         }
         if let Some(fit) = gyro {
-            let (a, a_sigma) = (fit.p[0], sqrt(fit.cov[0][0].max(0.0)));
+            let (a, a_sigma) = gyro_estimate(&fit);
             self.latest.gyro_scale = Some((a, a_sigma));
             if !self.judged.gyro && gyro_turned {
                 self.judge_gyro(a, a_sigma, &mut found);
@@ -985,6 +1067,81 @@ impl ConfigCheck {
         self.judged.gyro = true;
         found(Finding::GyroScale { severity, scale: a, sigma }, &mut self.findings);
     }
+}
+
+/// The speed scale over the increments between consecutive rows of a stretch: the ratio of
+/// their sums, increments whose ratio is far from the median left out (GNSS velocity
+/// trouble), and its sigma.
+fn speed_scale(rows: &[Row]) -> Option<(f64, f64)> {
+    let mut ratios = [0.0; CAPACITY];
+    let mut pairs = [(0.0, 0.0); CAPACITY];
+    let mut n = 0;
+    for w in rows.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (dw, dg) = (b.wheel_m - a.wheel_m, b.gnss_m - a.gnss_m);
+        if a.stretch == b.stretch && dw > 0.0 {
+            ratios[n] = dg / dw;
+            pairs[n] = (dw, dg);
+            n += 1;
+        }
+    }
+    if n < 10 {
+        return None;
+    }
+    let mut sorted = ratios;
+    let med = median(&mut sorted[..n]);
+    let mut dev = [0.0; CAPACITY];
+    for (d, r) in dev.iter_mut().zip(&ratios[..n]) {
+        *d = fabs(r - med);
+    }
+    let spread = (median(&mut dev[..n]) * 1.4826).max(1e-4 * fabs(med));
+    let (mut sg, mut sw, mut count) = (0.0, 0.0, 0.0);
+    let inlier = |r: f64| fabs(r - med) <= SPEED_OUTLIER_SIGMAS * spread;
+    for (r, (dw, dg)) in ratios[..n].iter().zip(&pairs[..n]) {
+        if inlier(*r) {
+            sg += dg;
+            sw += dw;
+            count += 1.0;
+        }
+    }
+    if count < 5.0 || sw <= 0.0 {
+        return None;
+    }
+    let scale = sg / sw;
+    // The ratio of sums: var = sum e^2 / (sum w)^2 with e = g - s w.
+    let mut e2 = 0.0;
+    for (r, (dw, dg)) in ratios[..n].iter().zip(&pairs[..n]) {
+        if inlier(*r) {
+            e2 += (dg - scale * dw) * (dg - scale * dw);
+        }
+    }
+    let sigma = sqrt(e2 * count / (count - 1.0).max(1.0)) / sw;
+    Some((scale, sigma.max(1e-4 * scale)))
+}
+
+/// Wheel yaw = k course + beta travel (+ each stretch's own start).
+fn yaw_fit(rows: &[Row]) -> Option<Fit> {
+    levels_fit(rows, |b| b.course_rad.is_finite().then_some(([b.course_rad, b.wheel_m], b.wheel_yaw_rad)))
+}
+
+/// Gyro integral = a course + b time (+ each stretch's own start).
+fn gyro_fit(rows: &[Row]) -> Option<Fit> {
+    levels_fit(rows, |b| {
+        (b.course_rad.is_finite() && b.gyro_rad.is_finite()).then_some(([b.course_rad, b.time_s], b.gyro_rad))
+    })
+}
+
+/// The wheel yaw fit's effective track over the configured one (at the data's radius, speed
+/// scale `scale`) and relative radius difference, each with its sigma.
+fn yaw_estimates(fit: &Fit, scale: f64, track_m: f64) -> ((f64, f64), (f64, f64)) {
+    let k = (fit.p[0] * scale, sqrt(fit.cov[0][0].max(0.0)) * scale);
+    let differential = (-fit.p[1] * track_m, sqrt(fit.cov[1][1].max(0.0)) * track_m);
+    (k, differential)
+}
+
+/// The gyro fit's scale with its sigma.
+fn gyro_estimate(fit: &Fit) -> (f64, f64) {
+    (fit.p[0], sqrt(fit.cov[0][0].max(0.0)))
 }
 
 /// Everything judged.

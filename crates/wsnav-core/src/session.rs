@@ -368,7 +368,7 @@ impl Session {
             origin: self.filter.frame().map(EnuFrame::origin),
             gyro_noise: self.filter.gyro_noise(),
             gnss_velocity_latency_s: self.filter.gnss_velocity_latency_s(),
-            check: *self.check.latest(),
+            check: self.check.latest(),
             ..self.summary
         }
     }
@@ -532,7 +532,7 @@ impl Session {
                 Finding::WarmStart { .. } => {
                     let dropped = self.filter.drop_calibration();
                     // The radii from the first stretch of driving, which the check has already.
-                    let latest = *self.check.latest();
+                    let latest = self.check.latest();
                     let radius = self.filter.config().vehicle.wheel_radius_m;
                     match (dropped, latest.speed_scale, latest.differential) {
                         (Ok(()), Some((scale, _)), Some((difference, _))) => self.filter.restart_radii(
