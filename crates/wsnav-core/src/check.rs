@@ -42,6 +42,8 @@
 //! attenuates a slope toward zero, which would read as one wheel twice or a dead gyro. Wheels
 //! that turn apart by more than any axle does (a sensor stuck, or catching up) end a stretch.
 
+use core::cmp::Ordering;
+
 use libm::{fabs, sqrt};
 
 use crate::calibration::Calibration;
@@ -1157,8 +1159,26 @@ const fn all_judged() -> Judged {
     }
 }
 
-/// The median of `v` (sorted in place; insertion sort: `v` is short).
+/// The median of `v` (reordered in place): a selection of the middle, the value the insertion
+/// sort this always was gives ([`sorted_median`]), which it still is where a NaN (no order) or
+/// a negative zero (equal to zero, so which of them is the median depends on the order) is in
+/// `v`.
 fn median(v: &mut [f64]) -> f64 {
+    let n = v.len();
+    if n <= 2 || v.iter().any(|x| x.is_nan() || (*x == 0.0 && x.is_sign_negative())) {
+        return sorted_median(v);
+    }
+    let (below, mid, _) = v.select_nth_unstable_by(n / 2, |a, b| a.partial_cmp(b).unwrap_or(Ordering::Equal));
+    let mid = *mid;
+    if n % 2 == 1 {
+        return mid;
+    }
+    let low = below.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    0.5 * (low + mid)
+}
+
+/// The median of `v` by sorting it in place (insertion sort: `v` is short).
+fn sorted_median(v: &mut [f64]) -> f64 {
     for i in 1..v.len() {
         let mut j = i;
         while j > 0 && v[j - 1] > v[j] {
@@ -1368,5 +1388,39 @@ mod rows_serde {
             }
         }
         d.deserialize_seq(Rows)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_selected_median_is_the_insertion_sorts() {
+        let mut rng = crate::rng::Rng::new(7);
+        for n in 0..=CAPACITY {
+            for mode in 0..3 {
+                let mut v = [0.0; CAPACITY];
+                for x in &mut v[..n] {
+                    let r = rng.normal();
+                    // Coarse values repeat (ties, as residuals of zero do), some of them -0.
+                    *x = match mode {
+                        0 => r,
+                        1 => libm::round(r * 2.0),
+                        _ => fabs(libm::round(r * 2.0)),
+                    };
+                }
+                if n % 7 == 3 {
+                    v[n / 3] = f64::NAN;
+                }
+                let mut sorted = v;
+                let expected = sorted_median(&mut sorted[..n]);
+                let got = median(&mut v[..n]);
+                assert!(
+                    got.to_bits() == expected.to_bits() || (got.is_nan() && expected.is_nan()),
+                    "{n}: {got} {expected}"
+                );
+            }
+        }
     }
 }

@@ -20,6 +20,8 @@ fn main() {
             s.push_into(m, &mut step);
             std::hint::black_box(&step);
         }
+        // As a run ends (the report's configuration check line).
+        std::hint::black_box(s.summary());
     }
     let rate = (drive.measurements.len() * reps) as f64 / t.elapsed().as_secs_f64() / 1e6;
     println!("{} {rate:.1} M/s", kind.name());
