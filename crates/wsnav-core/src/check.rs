@@ -1395,6 +1395,57 @@ mod rows_serde {
 mod tests {
     use super::*;
 
+    /// The deferred refits give the estimates that refits made when due give, at every epoch
+    /// of a drive long enough for the store to thin its rows three times.
+    #[test]
+    fn deferred_refits_give_the_estimates_of_refits_made_when_due() {
+        let claims = Claims { wheel_radius_m: 0.31, track_m: 1.5, antenna_m: [0.0, 0.0], warm: None };
+        let mut check = ConfigCheck::new(claims);
+        let mut expected = Latest::default();
+        let mut rng = crate::rng::Rng::new(11);
+        let (speed, radius, track) = (10.0, 0.31 * 1.01, 1.5 * 0.97);
+        let (mut yaw, mut left, mut right, mut deferred) = (0.0, 0.0, 0.0, 0);
+        for i in 0..1_000 * 60 * 30 {
+            // A 1 kHz step: a weaving drive, the gyro at 100 Hz, GNSS velocity at 10 Hz.
+            let t = f64::from(i) * 1e-3;
+            let rate = 0.25 * libm::sin(t * core::f64::consts::TAU / 40.0) + 0.1 * libm::sin(t / 7.0);
+            yaw += rate * 1e-3;
+            left += (speed - rate * track / 2.0) * 1e-3 / radius;
+            right += (speed + rate * track / 2.0) * 1e-3 / radius;
+            let stamp_ns = i64::from(i) * 1_000_000;
+            if i % 10 == 0 {
+                check.push_gyro(stamp_ns, 1.02 * rate + 0.001 + 0.002 * rng.normal());
+            }
+            if i % 100 != 0 {
+                continue;
+            }
+            let angles = WheelAngles { wheel_stamp_ns: stamp_ns, left_rad: left, right_rad: right };
+            let course = yaw + 0.01 * rng.normal();
+            let before = check.clone();
+            check.push_velocity(stamp_ns, speed + 0.05 * rng.normal(), Some(course), Some(angles), rate);
+            let due = check.kept != before.kept && check.kept.is_multiple_of(EVALUATE_EVERY);
+            if due && check.pending.len > 0 {
+                // Deferred (from now on every refit is): the refit made now, on the rows as
+                // they are, over the estimates so far.
+                deferred += 1;
+                let mut eager = check.clone();
+                eager.pending.len = 0;
+                eager.latest = expected;
+                eager.evaluate(&mut Findings::default());
+                expected = eager.latest;
+            } else if deferred == 0 {
+                // Refits made when due, as before.
+                expected = check.latest;
+            }
+            assert_eq!(check.latest(), expected, "{t} s");
+        }
+        assert!(
+            deferred > 50 && check.spacing_s >= 8.0,
+            "{deferred} refits deferred, spacing {}",
+            check.spacing_s
+        );
+    }
+
     #[test]
     fn the_selected_median_is_the_insertion_sorts() {
         let mut rng = crate::rng::Rng::new(7);
