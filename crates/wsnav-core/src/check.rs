@@ -495,6 +495,8 @@ struct Pending {
 /// Refits noted at most before they are made: a store's rows between two thinnings (at most
 /// [`CAPACITY`]) at one refit every [`EVALUATE_EVERY`].
 const PENDING: usize = CAPACITY / EVALUATE_EVERY as usize + 1;
+// `Pending::rows` holds a row count as a `u8`.
+const _: () = assert!(CAPACITY <= 255);
 
 /// A snapshot of a [`ConfigCheck`]: its fields, with `latest` as the pending refits make it.
 #[cfg(feature = "serde")]
@@ -524,24 +526,47 @@ struct ConfigCheckRef<'a> {
 #[cfg(feature = "serde")]
 impl serde::Serialize for ConfigCheck {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        // Every field named (no `..`): one added to `ConfigCheck` (and so to its derived
+        // `Deserialize`) does not compile until it is in `ConfigCheckRef` too, in the same place.
+        let Self {
+            claims,
+            wheels,
+            gyro,
+            stretch,
+            segments,
+            rows,
+            len,
+            spacing_s,
+            kept,
+            driving_s,
+            gnss_distance_m,
+            last_velocity,
+            fix,
+            position_ratios,
+            position_len,
+            judged,
+            findings,
+            latest: _,
+            pending: _,
+        } = self;
         ConfigCheckRef {
-            claims: &self.claims,
-            wheels: &self.wheels,
-            gyro: &self.gyro,
-            stretch: &self.stretch,
-            segments: &self.segments,
-            rows: &self.rows,
-            len: &self.len,
-            spacing_s: &self.spacing_s,
-            kept: &self.kept,
-            driving_s: &self.driving_s,
-            gnss_distance_m: &self.gnss_distance_m,
-            last_velocity: &self.last_velocity,
-            fix: &self.fix,
-            position_ratios: &self.position_ratios,
-            position_len: &self.position_len,
-            judged: &self.judged,
-            findings: &self.findings,
+            claims,
+            wheels,
+            gyro,
+            stretch,
+            segments,
+            rows,
+            len,
+            spacing_s,
+            kept,
+            driving_s,
+            gnss_distance_m,
+            last_velocity,
+            fix,
+            position_ratios,
+            position_len,
+            judged,
+            findings,
             latest: self.latest(),
         }
         .serialize(s)
@@ -1444,6 +1469,21 @@ mod tests {
             "{deferred} refits deferred, spacing {}",
             check.spacing_s
         );
+        #[cfg(feature = "serde")]
+        {
+            // A snapshot holds the estimates with the pending refits made: the check's bytes are
+            // those of the check settled, and it restores to the same estimates.
+            assert!(check.pending.len > 0);
+            let mut settled = check.clone();
+            settled.settle();
+            let (mut a, mut b) = ([0_u8; 16_384], [0_u8; 16_384]);
+            let a = postcard::to_slice(&check, &mut a).unwrap();
+            let b = postcard::to_slice(&settled, &mut b).unwrap();
+            assert_eq!(a, b);
+            let restored: ConfigCheck = postcard::from_bytes(a).unwrap();
+            assert_eq!(restored.latest(), check.latest());
+            assert_eq!(restored.pending.len, 0);
+        }
     }
 
     #[test]
