@@ -28,11 +28,19 @@ struct Args {
 /// batches and estimates then sit apart in many arenas. Two arenas hold the same load in ~14 KiB a
 /// vehicle less at 1,000 vehicles (docs/service.md); mimalloc, tried instead, held twice as much.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
+/// An operator's own bound (`MALLOC_ARENA_MAX`, or the `glibc.malloc.arena_max` tunable in
+/// `GLIBC_TUNABLES`) is left as it is: `mallopt` would override it.
 fn bound_malloc_arenas() {
-    // SAFETY: mallopt only sets a malloc parameter; called first thing in main, before any thread.
+    let tunables = std::env::var("GLIBC_TUNABLES").unwrap_or_default();
+    if std::env::var_os("MALLOC_ARENA_MAX").is_some() || tunables.contains("glibc.malloc.arena_max") {
+        return;
+    }
+    // SAFETY: mallopt only sets a malloc parameter (glibc marks it MT-unsafe: it is called first
+    // thing in main, before any thread).
     #[allow(unsafe_code)]
-    unsafe {
-        libc::mallopt(libc::M_ARENA_MAX, 2);
+    let set = unsafe { libc::mallopt(libc::M_ARENA_MAX, 2) };
+    if set == 0 {
+        eprintln!("wsnav-serve: mallopt(M_ARENA_MAX, 2) refused: glibc's default arenas");
     }
 }
 
