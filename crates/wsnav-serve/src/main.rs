@@ -27,9 +27,10 @@ struct Args {
 /// runtime's threads change (`block_in_place` hands a worker's role to another thread): freed
 /// batches and estimates then sit apart in many arenas. Two arenas hold the same load in ~14 KiB a
 /// vehicle less at 1,000 vehicles (docs/service.md); mimalloc, tried instead, held twice as much.
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
+///
 /// An operator's own bound (`MALLOC_ARENA_MAX`, or the `glibc.malloc.arena_max` tunable in
 /// `GLIBC_TUNABLES`) is left as it is: `mallopt` would override it.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn bound_malloc_arenas() {
     let tunables = std::env::var("GLIBC_TUNABLES").unwrap_or_default();
     if std::env::var_os("MALLOC_ARENA_MAX").is_some() || tunables.contains("glibc.malloc.arena_max") {
