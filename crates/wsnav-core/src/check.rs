@@ -666,8 +666,9 @@ impl ConfigCheck {
         }
     }
 
-    /// Make the pending refits.
-    fn settle(&mut self) {
+    /// Make the refits that were due but deferred (nothing left to judge): [`ConfigCheck::latest`]
+    /// and a snapshot otherwise make the newest of them again on every call.
+    pub fn settle(&mut self) {
         if self.pending.len > 0 {
             let mut latest = self.latest;
             self.apply_pending(&mut latest);

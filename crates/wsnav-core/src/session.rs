@@ -325,6 +325,14 @@ impl Session {
         &self.filter
     }
 
+    /// Makes the configuration check's deferred refits now (once nothing is left to judge they
+    /// wait until read): a caller that snapshots often, as a service does every few seconds,
+    /// settles first, so that each snapshot does not make the newest of them again. Changes no
+    /// output.
+    pub fn settle(&mut self) {
+        self.check.settle();
+    }
+
     /// Writes this session's snapshot into `buf` (see [`crate::snapshot`]; a buffer of
     /// [`crate::snapshot::CAPACITY`] bytes always suffices) and returns its length: its whole
     /// state, so that [`Session::restore`] continues it bit for bit. A session recording a

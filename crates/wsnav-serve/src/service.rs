@@ -436,15 +436,16 @@ impl Shard {
             let store = Arc::clone(&self.shared.store);
             let buf = &mut self.buf;
             // One snapshot at a time, written as it is taken, all in one transaction.
-            let mut records = self.vehicles.iter().filter(|(_, h)| h.vehicle.dirty).filter_map(|(id, h)| {
-                match h.vehicle.record(buf) {
-                    Ok(r) => Some((id.clone(), r)),
-                    Err(e) => {
-                        eprintln!("wsnav-serve: {e:#}");
-                        None
+            let mut records =
+                self.vehicles.iter_mut().filter(|(_, h)| h.vehicle.dirty).filter_map(|(id, h)| {
+                    match h.vehicle.record(buf) {
+                        Ok(r) => Some((id.clone(), r)),
+                        Err(e) => {
+                            eprintln!("wsnav-serve: {e:#}");
+                            None
+                        }
                     }
-                }
-            });
+                });
             let saved = tokio::task::block_in_place(|| store.lock().expect("store lock").save(&mut records));
             match saved {
                 Ok(n) => {

@@ -230,8 +230,11 @@ impl Vehicle {
         Ok(Applied::Applied { measurements: measurements.len(), bad_lines })
     }
 
-    /// The record to store: the snapshot, the calibration, the place in the stream.
-    pub fn record(&self, buf: &mut [u8; snapshot::CAPACITY]) -> Result<VehicleRecord> {
+    /// The record to store: the snapshot, the calibration, the place in the stream. (The session
+    /// settled first: a snapshot a second would otherwise redo the check's newest deferred refit
+    /// every time.)
+    pub fn record(&mut self, buf: &mut [u8; snapshot::CAPACITY]) -> Result<VehicleRecord> {
+        self.session.settle();
         let n =
             self.session.snapshot(buf).map_err(|e| anyhow::anyhow!("vehicle {}: snapshot: {e}", self.id))?;
         Ok(VehicleRecord {
