@@ -668,7 +668,6 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if standing {
             self.travel_since_standing_m = 0.0;
         } else {
-            #[cfg(feature = "reverse-undo")]
             if self.travel_since_standing_m == 0.0 {
                 self.start_segment()?;
             }
@@ -743,13 +742,18 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         Ok(())
     }
 
-    /// The car sets off (or the filter initialises): a new stretch of driving begins here.
-    #[cfg(feature = "reverse-undo")]
+    /// The car sets off (or the filter initialises): a new stretch of driving begins here. The
+    /// batched covariance is applied here in every build (where a batch ends moves the results),
+    /// and the stretch's start kept with `reverse-undo`.
     fn start_segment(&mut self) -> Result<()> {
-        if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
+        let flushed = flush(&mut self.ekf, &mut self.deferred)?;
+        #[cfg(feature = "reverse-undo")]
+        if let Some(ekf) = flushed {
             let before = self.segments[0].take();
             self.segments = [Some(Segment { start: ekf.untaped(), travel_m: 0.0 }), before];
         }
+        #[cfg(not(feature = "reverse-undo"))]
+        let _ = flushed;
         Ok(())
     }
 
