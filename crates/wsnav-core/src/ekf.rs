@@ -37,10 +37,10 @@ pub struct Update<const M: usize, S = f64> {
 
 /// Extended Kalman filter state: estimate and covariance. See the module docs.
 ///
-/// `Copy` without the `alloc` feature; with it the EKF may own a smoother's tape (boxed, so that a
-/// filter that records nothing, as in a service holding thousands, stays small) and is `Clone`.
+/// `Clone`, not `Copy`, in every build: with the `alloc` feature it may own a smoother's tape
+/// (boxed, so that a filter that records nothing, as in a service holding thousands, stays small),
+/// and a feature must not take a trait away. [`Ekf::untaped`] copies the state and covariance.
 #[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(not(feature = "alloc"), derive(Copy))]
 pub struct Ekf<const N: usize, S = f64> {
     state: SVector<S, N>,
     covariance: SMatrix<S, N, N>,
