@@ -285,6 +285,7 @@ impl Finding {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Findings {
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<8, _>"))]
     len: usize,
     items: [Option<Finding>; 8],
 }
@@ -460,6 +461,7 @@ pub struct ConfigCheck {
     segments: u32,
     #[cfg_attr(feature = "serde", serde(with = "rows_serde"))]
     rows: [Row; CAPACITY],
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<CAPACITY, _>"))]
     len: usize,
     /// Rows are kept this far apart (s): [`BLOCK_S`], doubled each time the store fills up.
     spacing_s: f64,
@@ -472,6 +474,7 @@ pub struct ConfigCheck {
     /// The last fix kept: stamp, latitude, longitude (deg), GNSS distance then.
     fix: Option<(i64, f64, f64, f64)>,
     position_ratios: [f64; FIX_SAMPLES],
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<FIX_SAMPLES, _>"))]
     position_len: usize,
     judged: Judged,
     findings: Findings,
@@ -1514,5 +1517,31 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A count beyond its store, as a damaged or crafted snapshot with a matching CRC could
+    /// carry, is refused when read back; nothing indexes past the store.
+    #[cfg(feature = "serde")]
+    #[test]
+    fn counts_beyond_their_store_are_refused_when_read_back() {
+        let mut buf = [0_u8; 16 * 1024];
+        let mut check = ConfigCheck::new(Claims {
+            wheel_radius_m: 0.31,
+            track_m: 1.5,
+            antenna_m: [0.0, 0.0],
+            warm: None,
+        });
+        let ok = postcard::to_slice(&check, &mut buf).unwrap().to_vec();
+        assert!(postcard::from_bytes::<ConfigCheck>(&ok).is_ok());
+        check.len = CAPACITY + 1;
+        let rows = postcard::to_slice(&check, &mut buf).unwrap().to_vec();
+        assert!(postcard::from_bytes::<ConfigCheck>(&rows).is_err());
+        check.len = 0;
+        check.position_len = FIX_SAMPLES + 1;
+        let ratios = postcard::to_slice(&check, &mut buf).unwrap().to_vec();
+        assert!(postcard::from_bytes::<ConfigCheck>(&ratios).is_err());
+        let findings = Findings { len: 9, items: [None; 8] };
+        let bytes = postcard::to_slice(&findings, &mut buf).unwrap().to_vec();
+        assert!(postcard::from_bytes::<Findings>(&bytes).is_err());
     }
 }

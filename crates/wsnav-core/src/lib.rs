@@ -95,6 +95,8 @@ extern crate alloc;
 extern crate std;
 
 pub mod analysis;
+#[cfg(feature = "serde")]
+mod bounded;
 pub mod calibration;
 pub mod check;
 pub mod ekf;

@@ -174,6 +174,7 @@ impl TyreEvent {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TyreEvents {
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<4, _>"))]
     len: usize,
     events: [Option<TyreEvent>; 4],
 }

@@ -381,6 +381,7 @@ pub const STATE_CAPACITY: usize = {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct StateSnapshot {
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<STATE_CAPACITY, _>"))]
     len: usize,
     state: [f64; STATE_CAPACITY],
     variances: [f64; STATE_CAPACITY],
