@@ -4,10 +4,10 @@
 use libm::atan2;
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::model::{EAST, GyroTurn, NORTH, RADII, WheelTurn, YAW};
+use super::model::{EAST, GyroTurn, Heading as _, NORTH, RADII, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
-use super::window::{Angles, SpeedWindow};
+use super::window::{self, Angles, SpeedWindow};
 use super::{Filter, Model, Outcome, in_f64, latency, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
@@ -32,6 +32,9 @@ const DIRECTION_CHANGE_WITHIN_M: f64 = 30.0;
 const BACKED_UP_AT_MOST_M: f64 = 50.0;
 /// A change of the applied GNSS latency by more than this (s) reopens the radii's scale.
 const LATENCY_REOPENS_S: f64 = 0.03;
+/// The GNSS velocity's timing uncertainty (s) in the course: the latency the scan leaves
+/// unapplied ([`latency::APPLY_MIN_S`]).
+const COURSE_TIMING_S: f64 = latency::APPLY_MIN_S;
 /// With speeds but no courses, two fixes this far apart (m) give the first course.
 const FIX_BASELINE_M: f64 = 5.0;
 /// A pending first fix older than this cannot initialise the filter.
@@ -260,9 +263,27 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         Ok(outcome)
     }
 
+    /// The course's error from timing in a turn (rad^2), the same at every epoch of a steady
+    /// turn, for a course predicted from the wheels (a gyro-driven model's yaw rate is the
+    /// gyro's latest): the velocity may be up to [`COURSE_TIMING_S`] late, which reads the
+    /// course `yaw rate x timing` behind; and the lever arm's course offset
+    /// `atan2(r lx, v - r ly)` is taken from wheel rates over the last [`window::SPAN_NS`],
+    /// half that old, so while the offset changes (turning in and out: the GNSS course's rate
+    /// apart from the yaw rate) the prediction is that change times the rates' age behind.
+    fn course_timing_variance(&self, yaw_rate: f64) -> f64 {
+        if M::Heading::LEN > 0 && self.motion().gyro_radps.is_some() {
+            return 0.0;
+        }
+        let [lx, ly] = self.config.vehicle.antenna_m;
+        let offset_rate =
+            if lx == 0.0 && ly == 0.0 { 0.0 } else { self.turn_radps().map_or(0.0, |c| c - yaw_rate) };
+        let rates_age_s = 0.5 * ns_to_s(window::SPAN_NS);
+        sq(yaw_rate * COURSE_TIMING_S) + sq(offset_rate * (COURSE_TIMING_S + rates_age_s))
+    }
+
     fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.tuning;
-        let (speed, _) = self.speed_and_yaw_rate();
+        let (speed, yaw_rate) = self.speed_and_yaw_rate();
         if speed.abs() < MIN_COURSE_WHEEL_SPEED_MPS {
             // Stopped or about to: which way the car points is not in its course. (Backing up,
             // the model's course is the yaw turned by pi: atan2 of a backward velocity.)
@@ -270,7 +291,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         let observation = GnssCourse {
             course_rad: course_g,
-            variance_rad2: sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g),
+            variance_rad2: sq(tuning.gnss_course_sigma_rad)
+                + sq(sigma_v / speed_g)
+                + self.course_timing_variance(yaw_rate),
             tau_s: self.tau_s(stamp_ns),
             motion: self.motion(),
             lever_arm_m: self.config.vehicle.antenna_m,

@@ -7,7 +7,7 @@
 /// Decimation: an entry at most every this many ns.
 const SPACING_NS: i64 = 10_000_000;
 /// Rates are taken over about this span (ns)...
-const SPAN_NS: i64 = 200_000_000;
+pub(crate) const SPAN_NS: i64 = 200_000_000;
 /// ...and not over less than this: a millisecond holds at most a tick (ns).
 const MIN_SPAN_NS: i64 = 50_000_000;
 /// Entries kept: a second of history at 10 ms, for the GNSS latency scan.
