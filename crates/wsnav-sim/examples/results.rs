@@ -5,7 +5,7 @@
 //! `cargo run --release -p wsnav-sim --example results -- [seeds] [paper] [--wide] [--scalar f32]`:
 //! `paper` runs the paper's tuning; `--wide` prints one row per scenario, a column per filter (the
 //! README's table), instead of a row per scenario and filter; `--scalar f32` runs the filters in
-//! single precision.
+//! single precision. `TUNE="name=value,..."` sets tuning fields (experiments).
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Scalar};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study_in};
@@ -14,7 +14,14 @@ use wsnav_sim::{Scenario, simulate};
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let seeds: u64 = args.first().map_or(5, |s| s.parse().expect("seed count"));
-    let tuning = if args.iter().any(|a| a == "paper") { Tuning::paper() } else { Tuning::default() };
+    let mut tuning = if args.iter().any(|a| a == "paper") { Tuning::paper() } else { Tuning::default() };
+    // `TUNE="name=value,..."` sets tuning fields (experiments).
+    if let Ok(spec) = std::env::var("TUNE") {
+        for kv in spec.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').expect("name=value");
+            *tuning.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
+        }
+    }
     let wide = args.iter().any(|a| a == "--wide");
     let scalar = args.iter().position(|a| a == "--scalar").map_or(Scalar::F64, |i| {
         args.get(i + 1).and_then(|s| Scalar::from_name(s)).expect("--scalar f64|f32")

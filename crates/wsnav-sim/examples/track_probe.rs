@@ -24,6 +24,19 @@ fn main() {
     let end_s = (120.0 + length_s).min(config.duration_s - 5.0);
     config.duration_s = end_s + 5.0;
     let drive = simulate(config).expect("a drive");
+    if std::env::var("PROBE_CONFIG").is_ok() {
+        let c = &drive.config;
+        println!(
+            "gnss {} Hz velocity {} m/s (reported {}), antenna {:?}, wheels {} ticks at {} Hz, micro-slip {}",
+            c.gnss_rate_hz,
+            c.gnss.velocity_mps,
+            c.gnss.reported_sigma_mps,
+            c.vehicle.antenna_m,
+            c.ticks_per_rev,
+            c.wheel_rate_hz,
+            c.surface.micro_slip
+        );
+    }
     let filter_config = filter_config_for(&drive.config, Tuning::default());
     let outage = outage_for(&drive, 120.0, end_s).expect("an outage");
     let options = SessionOptions {
@@ -93,7 +106,7 @@ fn main() {
         let head = (e.yaw_rad - truth.yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
             - std::f64::consts::PI;
         println!(
-            "{t:>6.1} {:>5} {track:>7.4} {:>6.1} {:>9.4} {:>9.4} {:>8.2} {:>8.3} {:>7.2} {:>5} {:>4}{}",
+            "{t:>6.1} {:>5} {track:>7.4} {:>6.1} {:>9.4} {:>9.4} {:>8.2} {:>8.3} {:>7.2} {:>5} {:>4} {:>6.2}{}",
             e.gnss_used,
             sigma * 1e3,
             d_r * 1e3,
@@ -103,6 +116,7 @@ fn main() {
             truth.speed_mps,
             stats.radius_steps,
             stats.followed_data,
+            e.sigma_yaw_rad * 1e3,
             if changed { "  <- changed" } else { "" }
         );
     }
