@@ -4,16 +4,18 @@
 use libm::atan2;
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use super::model::{EAST, GyroTurn, Heading as _, NORTH, RADII, WheelTurn, YAW};
+#[cfg(feature = "latency-scan")]
+use super::latency;
+use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, latency, ns_to_s, sq, wrap_angle};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
 use crate::measurement::{self, GnssFix, GnssVelocity};
-use crate::real::Real;
+use crate::real::{self, Real};
 
 /// GNSS older than the last wheel sample by more than this is refused.
 const MAX_GNSS_LATENCY_NS: i64 = 1_000_000_000;
@@ -29,12 +31,14 @@ const DIRECTION_CHANGE_WITHIN_M: f64 = 30.0;
 /// Cars back up briefly: of the stretches of driving before and after a change of direction of
 /// unsigned wheels, the one before is taken to be the one driven backwards when it was shorter
 /// than this (m), else the one after.
+#[cfg(feature = "reverse-undo")]
 const BACKED_UP_AT_MOST_M: f64 = 50.0;
 /// A change of the applied GNSS latency by more than this (s) reopens the radii's scale.
+#[cfg(feature = "latency-scan")]
 const LATENCY_REOPENS_S: f64 = 0.03;
 /// The GNSS velocity's timing uncertainty (s) in the course: the latency the scan leaves
-/// unapplied ([`latency::APPLY_MIN_S`]).
-const COURSE_TIMING_S: f64 = latency::APPLY_MIN_S;
+/// unapplied ([`super::latency::APPLY_MIN_S`]; without the scan, none is applied).
+const COURSE_TIMING_S: f64 = super::latency::APPLY_MIN_S;
 /// With speeds but no courses, two fixes this far apart (m) give the first course.
 const FIX_BASELINE_M: f64 = 5.0;
 /// A pending first fix older than this cannot initialise the filter.
@@ -139,10 +143,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let tuning = &self.config.tuning;
         let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
         let variance_m2 = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
-        let up_m = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic(&p).z;
-        self.reanchor_near(&p, up_m)?;
-        let frame = self.frame.unwrap_or_else(|| EnuFrame::new(p));
-        let enu = frame.enu_from_geodetic(&p);
+        // The fix in the frame, again in the new one when the frame moves to it.
+        let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+        if self.reanchor_near(&p, enu.z)? {
+            enu = self.frame.unwrap_or_else(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+        }
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
@@ -186,8 +191,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !(velocity.east_mps.is_finite() && velocity.north_mps.is_finite()) {
             return Err(Error::NonFinite { field: "GNSS velocity" });
         }
-        let speed_g = libm::hypot(velocity.east_mps, velocity.north_mps);
-        let course_g = atan2(velocity.north_mps, velocity.east_mps);
+        let (speed_g, course_g) = if S::SINGLE {
+            // In S (f32's hypot computes in f64): a speed under 150 m/s cannot overflow.
+            let (east, north) = (S::of(velocity.east_mps), S::of(velocity.north_mps));
+            (real::sqrt(east * east + north * north).to_f64(), real::atan2(north, east).to_f64())
+        } else {
+            (libm::hypot(velocity.east_mps, velocity.north_mps), atan2(velocity.north_mps, velocity.east_mps))
+        };
         self.push_speed(stamp_ns, speed_g, Some(course_g), velocity.sigma_mps)
     }
 
@@ -226,13 +236,16 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let sigma_v =
             if sigma_mps.is_finite() && sigma_mps > 0.0 { sigma_mps } else { tuning.gnss_speed_sigma_mps };
         // The velocity was measured its latency before its stamp (see `latency`).
-        let latency_s = self.latency.applied_s(self.latency_applied_s);
-        if (latency_s - self.latency_applied_s).abs() > LATENCY_REOPENS_S {
-            // The radii were learnt from speeds taken at the wrong time: let them move again.
-            self.latency_applied_s = latency_s;
-            self.reopen_radius_scale()?;
-        }
-        let stamp_ns = stamp_ns.saturating_sub((latency_s * 1e9) as i64);
+        #[cfg(feature = "latency-scan")]
+        let stamp_ns = {
+            let latency_s = self.latency.applied_s(self.latency_applied_s);
+            if (latency_s - self.latency_applied_s).abs() > LATENCY_REOPENS_S {
+                // The radii were learnt from speeds taken at the wrong time: let them move again.
+                self.latency_applied_s = latency_s;
+                self.reopen_radius_scale()?;
+            }
+            stamp_ns.saturating_sub((latency_s * 1e9) as i64)
+        };
         let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
         match course_g {
             Some(c) => self.course_rate.push(stamp_ns, c),
@@ -326,12 +339,15 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
-                let backwards = match &self.segments {
-                    [_, Some(before)] if before.travel_m < BACKED_UP_AT_MOST_M => Some(before),
-                    [now, _] => now.as_ref(),
-                };
-                if let Some(s) = backwards {
-                    ekf.restore_tail(&s.start, RADII);
+                #[cfg(feature = "reverse-undo")]
+                {
+                    let backwards = match &self.segments {
+                        [_, Some(before)] if before.travel_m < BACKED_UP_AT_MOST_M => Some(before),
+                        [now, _] => now.as_ref(),
+                    };
+                    if let Some(s) = backwards {
+                        ekf.restore_tail(&s.start, super::model::RADII);
+                    }
                 }
                 if let Some(i) = M::WHEEL_OFFSET {
                     // The wheels' heading turned the wrong way too: start it again from here.
@@ -373,6 +389,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
         // Rates over [p - gap, now] are centred on p.
         let span_ns = 2 * stamp_ns.saturating_sub(p.angles.stamp_ns);
+        #[cfg(feature = "latency-scan")]
         self.scan_latency(&p, span_ns.min(400_000_000));
         let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
         let tuning = &self.config.tuning;
@@ -399,6 +416,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Compare the GNSS speed of epoch `p` with the wheels' speed at the nominal radius up to half
     /// a second earlier (see `latency`): mean speeds over 0.2 s around each candidate time,
     /// from the wheel history.
+    #[cfg(feature = "latency-scan")]
     fn scan_latency(&mut self, p: &PendingSpeed, span_ns: i64) {
         // Mean speeds over 0.2 s (20 grid steps) around each candidate time, from one sweep of
         // summed angles on a 10 ms grid from 0.1 s after the epoch back.
@@ -441,7 +459,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if lx == 0.0 && ly == 0.0 {
             return 0.0;
         }
-        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over(span_ns)) else { return 0.0 };
+        let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over::<S>(span_ns)) else {
+            return 0.0;
+        };
         let now = self.time_ns().unwrap_or(0);
         let motion = Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
@@ -563,7 +583,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let [lx, ly] = vehicle.antenna_m;
         // The car drives along the course, or backs along it when the (signed) wheels turn
         // backwards. The lever-arm course offset is unknown before the radii; small.
-        let reversing = self.window.rates().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
+        let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
         let (s, c) = libm::sincos(yaw);
         let (sc, cc) = libm::sincos(course_g);
@@ -581,7 +601,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         self.initial_calibration(&mut x, &mut p, stamp_ns);
         let ekf = Ekf::new(x.map(S::of), p.map(S::of))?;
-        self.segments = [Some(super::Segment { start: ekf.untaped(), travel_m: 0.0 }), None];
+        #[cfg(feature = "reverse-undo")]
+        {
+            self.segments = [Some(super::Segment { start: ekf.untaped(), travel_m: 0.0 }), None];
+        }
         self.ekf = Some(ekf);
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);
