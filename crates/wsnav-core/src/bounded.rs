@@ -12,3 +12,12 @@ pub(crate) fn at_most<'de, const MAX: usize, D: Deserializer<'de>>(d: D) -> Resu
     }
     Ok(v)
 }
+
+/// An index below `LEN` (`deserialize_with = "crate::bounded::below::<LEN, _>"`).
+pub(crate) fn below<'de, const LEN: usize, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    let v = usize::deserialize(d)?;
+    if v >= LEN {
+        return Err(D::Error::custom(format_args!("an index of {v} in a store of {LEN}")));
+    }
+    Ok(v)
+}

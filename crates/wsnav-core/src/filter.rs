@@ -47,7 +47,7 @@ mod gnss;
 mod health;
 #[cfg(test)]
 mod jacobians;
-#[cfg_attr(not(feature = "latency-scan"), allow(dead_code))]
+#[cfg(feature = "latency-scan")]
 mod latency;
 pub mod linear;
 pub mod model;
@@ -162,6 +162,11 @@ impl GyroClock {
         self.angle_rad + increment.to_f64()
     }
 }
+
+/// GNSS velocity latencies below this (s) are not applied (the latency scan cannot tell them from
+/// noise, or from braking slip): how far every comparison of GNSS with the wheels may be off in
+/// time, with or without the scan.
+pub(crate) const UNAPPLIED_LATENCY_S: f64 = 0.05;
 
 /// A stretch of driving between standstills: the filter where it began (without a tape), and its
 /// length.

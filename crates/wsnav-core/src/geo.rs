@@ -127,15 +127,15 @@ impl EnuFrame {
             dlon_deg += 360.0;
         }
         let deg = S::of(core::f64::consts::PI / 180.0);
-        let dlat = S::of(point.lat_deg - o.lat_deg) * deg;
-        let dlon = S::of(dlon_deg) * deg;
+        let dlat_rad = S::of(point.lat_deg - o.lat_deg) * deg;
+        let dlon_rad = S::of(dlon_deg) * deg;
         let dh = S::of(point.alt_m - o.alt_m);
         let (a, e2, one, two) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one(), S::of(2.0));
         // The origin's sine and cosine of latitude, from the rotation (exact in f64).
         let (s0, c0) = (S::of(self.enu_from_ecef[(2, 2)]), S::of(self.enu_from_ecef[(1, 2)]));
-        let sdlat = real::sin(dlat);
-        let half_lat = real::sin(dlat / two);
-        let half_lon = real::sin(dlon / two);
+        let sdlat = real::sin(dlat_rad);
+        let half_lat = real::sin(dlat_rad / two);
+        let half_lon = real::sin(dlon_rad / two);
         let (half_lat2, half_lon2) = (two * half_lat * half_lat, two * half_lon * half_lon);
         // sin(lat) - sin(lat0), cos(lat).
         let ds = c0 * sdlat - s0 * half_lat2;
@@ -146,7 +146,7 @@ impl EnuFrame {
         let dn = a * e2 * ds * (s + s0) / (r * r0 * (r + r0));
         let dns = n * ds + dn * s0;
         let nh = n + S::of(o.alt_m) + dh;
-        let east = nh * c * real::sin(dlon);
+        let east = nh * c * real::sin(dlon_rad);
         let north = nh * (sdlat + s0 * c * half_lon2) - e2 * c0 * dns;
         let up = dn + dh - nh * (half_lat2 + c0 * c * half_lon2) - e2 * s0 * dns;
         Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
@@ -203,7 +203,7 @@ mod tests {
     }
 
     #[test]
-    fn the_single_precision_enu_is_the_f64_one_to_a_fraction_of_a_millimetre() {
+    fn the_single_precision_enu_is_the_f64_one_to_0_2_mm_and_2e_7_of_the_distance() {
         let origins =
             [(37.4275, -122.1697, 30.0), (0.0, 179.99, 0.0), (-62.0, 10.0, 1500.0), (89.5, 45.0, 0.0)];
         for &(lat, lon, alt) in &origins {

@@ -37,8 +37,8 @@ const BACKED_UP_AT_MOST_M: f64 = 50.0;
 #[cfg(feature = "latency-scan")]
 const LATENCY_REOPENS_S: f64 = 0.03;
 /// The GNSS velocity's timing uncertainty (s) in the course: the latency the scan leaves
-/// unapplied ([`super::latency::APPLY_MIN_S`]; without the scan, none is applied).
-const COURSE_TIMING_S: f64 = super::latency::APPLY_MIN_S;
+/// unapplied ([`super::UNAPPLIED_LATENCY_S`]; without the scan, none is applied).
+const COURSE_TIMING_S: f64 = super::UNAPPLIED_LATENCY_S;
 /// With speeds but no courses, two fixes this far apart (m) give the first course.
 const FIX_BASELINE_M: f64 = 5.0;
 /// A pending first fix older than this cannot initialise the filter.

@@ -27,7 +27,7 @@ pub(crate) const MIN_SAMPLES: u32 = 100;
 pub(crate) const CLEAR_FIT: f64 = 0.6;
 /// Latencies below this (s) are not applied: they cost little, and the fit cannot tell them
 /// from noise (or from braking slip, which also shortens the wheels' speed while decelerating)...
-pub(crate) const APPLY_MIN_S: f64 = 0.05;
+pub(crate) const APPLY_MIN_S: f64 = super::UNAPPLIED_LATENCY_S;
 /// ...and once applied, one is kept while it stays above this (s), so that it does not flicker.
 pub(crate) const KEEP_MIN_S: f64 = 0.03;
 /// Epochs where the wheels decelerate faster than this (m/s^2) are left out: braking slip.

@@ -15,7 +15,7 @@
 //!
 //! A speed window is judged against what the speed model knows less well than a calibrated
 //! radius ([`step_nis`]): the GNSS speed's timing, which the latency scan leaves unapplied below
-//! [`super::latency::APPLY_MIN_S`] (`a dt` while the speed changes, and braking slip, which reads
+//! [`super::UNAPPLIED_LATENCY_S`] (`a dt` while the speed changes, and braking slip, which reads
 //! the same way), is added to its innovation variance; a window in a turn is no evidence (the
 //! lever arm's excess). A radius step puts `v dR / R` into every window, steady ones on a
 //! straight included, where nothing else does; the windows after a standstill are setting off
@@ -47,7 +47,7 @@ const STEP_BLOCKS: u32 = 3;
 const STEP_CONFIRMING: u32 = 2;
 /// Timing of the GNSS speed the speed model may be off by (s): what the latency scan leaves
 /// unapplied.
-const STEP_TIMING_S: f64 = super::latency::APPLY_MIN_S;
+const STEP_TIMING_S: f64 = super::UNAPPLIED_LATENCY_S;
 /// A speed window turning faster than this (rad/s) is no step evidence: 5 cm/s across a 1 m
 /// lever arm.
 const STEP_MAX_TURN_RADPS: f64 = 0.05;

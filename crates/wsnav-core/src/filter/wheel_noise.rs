@@ -62,7 +62,9 @@ impl Lag {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct WheelNoise {
     samples: [Sample; LONG],
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LONG, _>"))]
     len: usize,
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LONG, _>"))]
     head: usize,
     short: Lag,
     long: Lag,

@@ -36,7 +36,9 @@ pub(crate) struct Angles {
 pub(crate) struct RateWindow {
     #[cfg_attr(feature = "serde", serde(with = "delta_stamps"))]
     entries: [Angles; LEN],
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LEN, _>"))]
     len: usize,
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LEN, _>"))]
     head: usize,
     latest: Option<Angles>,
 }
@@ -118,7 +120,7 @@ impl RateWindow {
     /// Cumulative (left, right) angles at `stamp_ns`, interpolated between the entries around it
     /// (a binary search: the entries are in time order); `None` outside the history. The test's
     /// reference for [`RateWindow::summed_angles_on_grid`].
-    #[cfg(test)]
+    #[cfg(all(test, feature = "latency-scan"))]
     pub fn angles_at(&self, stamp_ns: i64) -> Option<(f64, f64)> {
         let latest = self.latest?;
         let entry = |k: usize| self.entry(k);
@@ -174,7 +176,7 @@ impl RateWindow {
 
     /// The sample `k` back from the latest (`k = 0`: the latest), `k <= len`; only where
     /// [`Self::latest`] is set.
-    #[cfg(any(test, feature = "latency-scan"))]
+    #[cfg(feature = "latency-scan")]
     fn entry(&self, k: usize) -> Angles {
         match (k, self.latest) {
             (0, Some(latest)) => latest,
