@@ -326,17 +326,25 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     where
         Self: serde::Serialize,
     {
-        crate::snapshot::encode(self, false, Self::kind(), &self.config, buf)
+        crate::snapshot::encode(
+            self,
+            false,
+            Self::kind(),
+            crate::session::Scalar::of::<S>(),
+            &self.config,
+            buf,
+        )
     }
 
     /// The filter a [`Filter::snapshot`] was taken of, for the vehicle and configuration
-    /// `config`; anything else is an [`Error::Snapshot`](crate::Error::Snapshot) naming why.
+    /// `config`, in this filter's scalar; anything else (another scalar's snapshot too) is an
+    /// [`Error::Snapshot`](crate::Error::Snapshot) naming why.
     #[cfg(feature = "serde")]
     pub fn restore(bytes: &[u8], config: &Config) -> Result<Self>
     where
         Self: serde::de::DeserializeOwned,
     {
-        crate::snapshot::decode(bytes, false, Self::kind(), config)
+        crate::snapshot::decode(bytes, false, Self::kind(), crate::session::Scalar::of::<S>(), config)
     }
 
     #[cfg(feature = "serde")]

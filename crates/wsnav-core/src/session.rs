@@ -335,16 +335,44 @@ impl Session {
         if self.smoother.is_some() {
             return Err(Error::Snapshot { reason: "a session recording a smoother cannot be snapshotted" });
         }
-        crate::snapshot::encode(self, true, self.filter.kind(), self.filter.config(), buf)
+        crate::snapshot::encode(
+            self,
+            true,
+            self.filter.kind(),
+            self.filter.scalar(),
+            self.filter.config(),
+            buf,
+        )
     }
 
     /// The session a [`Session::snapshot`] was taken of, for the vehicle and configuration
     /// `config` (a snapshot of another vehicle or configuration, another format version or a
-    /// damaged one is an [`Error::Snapshot`] naming which).
+    /// damaged one is an [`Error::Snapshot`] naming which), in the scalar it was taken in.
     #[cfg(feature = "serde")]
     pub fn restore(bytes: &[u8], config: &Config) -> Result<Self> {
-        let kind = crate::snapshot::peek(bytes)?.kind;
-        crate::snapshot::decode(bytes, true, kind, config)
+        let header = crate::snapshot::peek(bytes)?;
+        let session: Self = crate::snapshot::decode(bytes, true, header.kind, header.scalar, config)?;
+        // The body names its filter's kind and scalar too: they must be the header's (version 1
+        // had no scalar byte: there the body's says it).
+        let scalar_differs =
+            header.version != crate::snapshot::VERSION_1 && session.filter.scalar() != header.scalar;
+        if session.filter.kind() != header.kind || scalar_differs {
+            return Err(Error::Snapshot { reason: "its header and its state disagree (damaged)" });
+        }
+        Ok(session)
+    }
+
+    /// [`Session::restore`] for a session computing in `scalar`: a snapshot taken in the other
+    /// is refused ([`Error::Snapshot`] naming both scalars).
+    #[cfg(feature = "serde")]
+    pub fn restore_in(bytes: &[u8], scalar: Scalar, config: &Config) -> Result<Self> {
+        let header = crate::snapshot::peek(bytes)?;
+        if header.version != crate::snapshot::VERSION_1 {
+            crate::snapshot::check_scalar(header.scalar, scalar)?;
+        }
+        let session = Self::restore(bytes, config)?;
+        crate::snapshot::check_scalar(session.filter.scalar(), scalar)?;
+        Ok(session)
     }
 
     /// The frame of the outputs' east and north, once there was an output.

@@ -12,28 +12,39 @@
 //! | 1 | format version ([`VERSION`]) |
 //! | 1 | what: 0 a [`Session`](crate::session::Session), 1 a bare [`Filter`](crate::Filter) |
 //! | 1 | the filter kind (its index in [`FilterKind::ALL`]) |
+//! | 1 | the scalar it computes in: 0 `f64`, 1 `f32` (since version 2) |
 //! | 8 | the configuration's hash (FNV-1a 64 of its postcard encoding), little-endian |
 //! | 1 + n | the vehicle id: its length, then its bytes |
 //! | 4 | the body's length, little-endian |
-//! | body | the state, postcard (varint integers, floats as their 8 bytes: exact) |
+//! | body | the state, postcard (varint integers, floats as their 8 or 4 bytes: exact) |
 //! | 4 | CRC-32 of everything before it |
 //!
 //! Restoring checks each in turn and refuses with [`Error::Snapshot`] naming what differs: not a
 //! snapshot, another format version (never misread), damaged, another vehicle's, taken with
-//! another configuration, another filter kind. A session recording a smoother (`alloc`) cannot
+//! another configuration, another filter kind, another scalar (an `f32` filter's snapshot is
+//! not an `f64` filter's, nor the other way round). A session recording a smoother (`alloc`) cannot
 //! be snapshotted (the smoother's tape is the whole drive). One thing is not kept: the reason
 //! of the first refused measurement of each kind (a static text); the restored summary keeps
 //! its stamp and the counts, with [`Error::RefusedBeforeSnapshot`] as the reason.
+//!
+//! Version 1 (before the scalar byte) is still read, its body being the same: a session's body
+//! names its filter's scalar itself, so it restores as before; a bare filter's is taken as an
+//! `f64` filter's (the only ones version 1 took through [`AnyFilter`](crate::session::AnyFilter)
+//! and Python), and refused by an `f32` filter. Every body must decode to its last byte, so a
+//! body read in the wrong scalar is refused as damaged rather than misread. Builds before this
+//! one refuse a version-2 snapshot as another format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::error::{Error, Result};
 use crate::filter::Config;
-use crate::session::FilterKind;
+use crate::session::{FilterKind, Scalar};
 
-/// The byte form's version; restoring another is refused.
-pub const VERSION: u8 = 1;
+/// The byte form's version, written; [`VERSION_1`] is read too, any other refused.
+pub const VERSION: u8 = 2;
+/// The first version: no scalar byte, `f64` filters only.
+pub const VERSION_1: u8 = 1;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -43,14 +54,21 @@ pub const CAPACITY: usize = 16 * 1024;
 
 const WHAT_SESSION: u8 = 0;
 const WHAT_FILTER: u8 = 1;
-/// Magic, version, what, kind, hash.
-const FIXED_HEAD: usize = 4 + 1 + 1 + 1 + 8;
+/// Magic, version, what, kind, scalar, hash (version 1: no scalar byte).
+const FIXED_HEAD: usize = 4 + 1 + 1 + 1 + 1 + 8;
+const FIXED_HEAD_1: usize = FIXED_HEAD - 1;
+const SCALAR_F64: u8 = 0;
+const SCALAR_F32: u8 = 1;
 
 /// What a snapshot's header says, read without restoring it ([`peek`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Header {
     /// The filter kind.
     pub kind: FilterKind,
+    /// The scalar the filter computes in (`f64` for a version-1 snapshot).
+    pub scalar: Scalar,
+    /// The format version it was written in ([`VERSION`] or [`VERSION_1`]).
+    pub version: u8,
     /// A session's snapshot (else a bare filter's).
     pub session: bool,
     /// The configuration's hash ([`config_hash`]).
@@ -75,6 +93,7 @@ pub(crate) fn encode<T: Serialize>(
     value: &T,
     session: bool,
     kind: FilterKind,
+    scalar: Scalar,
     config: &Config,
     buf: &mut [u8],
 ) -> Result<usize> {
@@ -89,9 +108,13 @@ pub(crate) fn encode<T: Serialize>(
     buf[4] = VERSION;
     buf[5] = if session { WHAT_SESSION } else { WHAT_FILTER };
     buf[6] = kind_index(kind);
-    buf[7..15].copy_from_slice(&config_hash(config).to_le_bytes());
-    buf[15] = id.len() as u8;
-    buf[16..16 + id.len()].copy_from_slice(id);
+    buf[7] = match scalar {
+        Scalar::F64 => SCALAR_F64,
+        Scalar::F32 => SCALAR_F32,
+    };
+    buf[8..16].copy_from_slice(&config_hash(config).to_le_bytes());
+    buf[16] = id.len() as u8;
+    buf[17..17 + id.len()].copy_from_slice(id);
     let body_at = head;
     let body_len = {
         let room = buf.len() - body_at - 4;
@@ -109,15 +132,22 @@ pub(crate) fn encode<T: Serialize>(
     Ok(end + 4)
 }
 
-/// Restores a `T` from `bytes`, checking that it is a snapshot of this kind, of `config`'s
-/// vehicle and of `config` itself.
+/// Restores a `T` from `bytes`, checking that it is a snapshot of this kind and scalar, of
+/// `config`'s vehicle and of `config` itself.
 pub(crate) fn decode<T: DeserializeOwned>(
     bytes: &[u8],
     session: bool,
     kind: FilterKind,
+    scalar: Scalar,
     config: &Config,
 ) -> Result<T> {
     let (header, body) = split(bytes)?;
+    if header.version == VERSION_1 && !session && scalar == Scalar::F32 {
+        return Err(Error::Snapshot {
+            reason: "a version-1 snapshot, which is of an f64 filter (version 1 kept no scalar): not an f32 one's",
+        });
+    }
+    check_scalar(header.scalar, scalar)?;
     if header.session != session {
         return Err(Error::Snapshot {
             reason: if session {
@@ -140,7 +170,24 @@ pub(crate) fn decode<T: DeserializeOwned>(
     if header.kind != kind {
         return Err(Error::Snapshot { reason: "a snapshot of another filter kind" });
     }
-    postcard::from_bytes(body).map_err(|_| Error::Snapshot { reason: "its state does not decode (damaged)" })
+    let damaged = Error::Snapshot { reason: "its state does not decode (damaged)" };
+    match postcard::take_from_bytes(body) {
+        Ok((value, [])) => Ok(value),
+        _ => Err(damaged),
+    }
+}
+
+/// Refuses a snapshot taken in another scalar than `wanted`, naming both.
+pub(crate) fn check_scalar(got: Scalar, wanted: Scalar) -> Result<()> {
+    match (got, wanted) {
+        (Scalar::F32, Scalar::F64) => {
+            Err(Error::Snapshot { reason: "an f32 filter's snapshot, not an f64 one's (restore it in f32)" })
+        }
+        (Scalar::F64, Scalar::F32) => {
+            Err(Error::Snapshot { reason: "an f64 filter's snapshot, not an f32 one's (restore it in f64)" })
+        }
+        _ => Ok(()),
+    }
 }
 
 /// The header and the body of a checked snapshot.
@@ -149,14 +196,20 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     if bytes.len() < 4 || &bytes[..4] != MAGIC {
         return Err(bad("not a wsnav snapshot (no WSNS magic)"));
     }
-    if bytes.len() < FIXED_HEAD + 1 {
+    if bytes.len() < 5 {
         return Err(bad("truncated"));
     }
-    if bytes[4] != VERSION {
-        return Err(bad("another snapshot format version (this build reads version 1 only)"));
+    let version = bytes[4];
+    let fixed = match version {
+        VERSION => FIXED_HEAD,
+        VERSION_1 => FIXED_HEAD_1,
+        _ => return Err(bad("another snapshot format version (this build reads versions 1 and 2)")),
+    };
+    if bytes.len() < fixed + 1 {
+        return Err(bad("truncated"));
     }
-    let id_len = usize::from(bytes[15]);
-    let body_at = FIXED_HEAD + 1 + id_len + 4;
+    let id_len = usize::from(bytes[fixed]);
+    let body_at = fixed + 1 + id_len + 4;
     if bytes.len() < body_at + 4 {
         return Err(bad("truncated"));
     }
@@ -178,11 +231,18 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
         WHAT_FILTER => false,
         _ => return Err(bad("neither a session's nor a filter's")),
     };
+    let scalar = match (version, bytes[7]) {
+        (VERSION_1, _) | (_, SCALAR_F64) => Scalar::F64,
+        (_, SCALAR_F32) => Scalar::F32,
+        _ => return Err(bad("an unknown scalar (neither f64 nor f32)")),
+    };
     let mut hash = [0; 8];
-    hash.copy_from_slice(&bytes[7..15]);
-    let id = core::str::from_utf8(&bytes[16..16 + id_len]).map_err(|_| bad("its vehicle id is not UTF-8"))?;
+    hash.copy_from_slice(&bytes[fixed - 8..fixed]);
+    let id = core::str::from_utf8(&bytes[fixed + 1..fixed + 1 + id_len])
+        .map_err(|_| bad("its vehicle id is not UTF-8"))?;
     let vehicle = crate::VehicleId::new(id).map_err(|_| bad("its vehicle id is too long"))?;
-    Ok((Header { kind, session, config_hash: u64::from_le_bytes(hash), vehicle }, &bytes[body_at..end]))
+    let header = Header { kind, scalar, version, session, config_hash: u64::from_le_bytes(hash), vehicle };
+    Ok((header, &bytes[body_at..end]))
 }
 
 fn kind_index(kind: FilterKind) -> u8 {

@@ -83,13 +83,19 @@ pub enum Scalar {
     #[default]
     F64,
     /// Single precision (a single-precision FPU's): measurements, configuration and estimates
-    /// stay `f64`; snapshots and the smoother are for `f64` filters only.
+    /// stay `f64`; the smoother is for `f64` filters only. Snapshots say their scalar and
+    /// restore in it only.
     F32,
 }
 
 impl Scalar {
     /// Both, the default first.
     pub const ALL: [Self; 2] = [Self::F64, Self::F32];
+
+    /// The scalar `S` is.
+    pub const fn of<S: crate::real::Real>() -> Self {
+        if S::SINGLE { Self::F32 } else { Self::F64 }
+    }
 
     /// Name used on the command line and in Python: `"f64"`, `"f32"`.
     pub fn name(self) -> &'static str {
@@ -202,28 +208,48 @@ impl AnyFilter {
     }
 
     /// See [`Filter::snapshot`](crate::filter::Filter::snapshot): the same bytes as the
-    /// filter's own.
+    /// filter's own, in either scalar.
     #[cfg(feature = "serde")]
     pub fn snapshot(&self, buf: &mut [u8]) -> Result<usize> {
-        if self.scalar() != Scalar::F64 {
-            return Err(crate::Error::Snapshot { reason: "snapshots are of f64 filters only" });
-        }
         each!(self, f => f.snapshot(buf))
     }
 
-    /// The filter of whichever kind a [`Filter::snapshot`](crate::filter::Filter::snapshot)
-    /// (or [`AnyFilter::snapshot`]) was taken of, for `config`.
+    /// The filter of whichever kind and scalar a
+    /// [`Filter::snapshot`](crate::filter::Filter::snapshot) (or [`AnyFilter::snapshot`]) was
+    /// taken of, for `config`.
     #[cfg(feature = "serde")]
     pub fn restore(bytes: &[u8], config: &Config) -> Result<Self> {
-        Ok(match crate::snapshot::peek(bytes)?.kind {
-            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::restore(bytes, config)?),
-            FilterKind::Gyro => Self::Gyro(GyroFilter::restore(bytes, config)?),
-            FilterKind::WheelspeedEquivalent => {
+        let header = crate::snapshot::peek(bytes)?;
+        Ok(match (header.scalar, header.kind) {
+            (Scalar::F64, FilterKind::Wheelspeed) => {
+                Self::Wheelspeed(WheelspeedFilter::restore(bytes, config)?)
+            }
+            (Scalar::F64, FilterKind::Gyro) => Self::Gyro(GyroFilter::restore(bytes, config)?),
+            (Scalar::F64, FilterKind::WheelspeedEquivalent) => {
                 Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::restore(bytes, config)?)
             }
-            FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::restore(bytes, config)?),
-            FilterKind::Fused => Self::Fused(FusedFilter::restore(bytes, config)?),
+            (Scalar::F64, FilterKind::GyroEquivalent) => {
+                Self::GyroEquivalent(GyroEquivalentFilter::restore(bytes, config)?)
+            }
+            (Scalar::F64, FilterKind::Fused) => Self::Fused(FusedFilter::restore(bytes, config)?),
+            (Scalar::F32, FilterKind::Wheelspeed) => Self::WheelspeedF32(Filter::restore(bytes, config)?),
+            (Scalar::F32, FilterKind::Gyro) => Self::GyroF32(Filter::restore(bytes, config)?),
+            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
+                Self::WheelspeedEquivalentF32(Filter::restore(bytes, config)?)
+            }
+            (Scalar::F32, FilterKind::GyroEquivalent) => {
+                Self::GyroEquivalentF32(Filter::restore(bytes, config)?)
+            }
+            (Scalar::F32, FilterKind::Fused) => Self::FusedF32(Filter::restore(bytes, config)?),
         })
+    }
+
+    /// [`AnyFilter::restore`] for a filter computing in `scalar`: a snapshot taken in the other
+    /// is refused ([`Error::Snapshot`](crate::Error::Snapshot) naming both scalars).
+    #[cfg(feature = "serde")]
+    pub fn restore_in(bytes: &[u8], scalar: Scalar, config: &Config) -> Result<Self> {
+        crate::snapshot::check_scalar(crate::snapshot::peek(bytes)?.scalar, scalar)?;
+        Self::restore(bytes, config)
     }
 
     /// See [`Filter::calibration`](crate::filter::Filter::calibration).
