@@ -1,9 +1,10 @@
 //! Snapshots of a running session (`wsnav_core::snapshot`): a session restored from a snapshot
-//! taken anywhere in a drive continues bit for bit as the original; a snapshot of another
-//! vehicle, configuration, version, or a damaged one is refused naming why.
+//! taken anywhere in a drive continues bit for bit as the original, in `f64` and in `f32`; a
+//! snapshot of another vehicle, configuration, version or scalar, or a damaged one, is refused
+//! naming why; a version-1 snapshot still restores.
 
 use proptest::prelude::*;
-use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions, Step};
+use wsnav_core::session::{AnyFilter, FilterKind, Reference, Scalar, Session, SessionOptions, Step};
 use wsnav_core::snapshot::{self, CAPACITY};
 use wsnav_core::tyre::TyreConfig;
 use wsnav_core::{Error, Tuning, VehicleId};
@@ -17,6 +18,10 @@ fn drive(seed: u64, duration_s: f64) -> Drive {
 }
 
 fn session(drive: &Drive, kind: FilterKind) -> Session {
+    session_in(drive, kind, Scalar::F64)
+}
+
+fn session_in(drive: &Drive, kind: FilterKind, scalar: Scalar) -> Session {
     let config = filter_config_for(&drive.config, Tuning::default());
     // An outage in the second half, so that a split may fall before, inside or after it, and
     // the outage tracker's state is in the snapshot too.
@@ -28,7 +33,7 @@ fn session(drive: &Drive, kind: FilterKind) -> Session {
         reference: Reference::Gnss,
         warm_start: None,
     };
-    let mut s = Session::new(kind, config, options).expect("valid config");
+    let mut s = Session::new_in(kind, scalar, config, options).expect("valid config");
     s.enable_tyre_monitor(TyreConfig::default());
     s
 }
@@ -47,15 +52,17 @@ fn trace(s: &mut Session, drive: &Drive, from: usize) -> Vec<String> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
 
     #[test]
-    fn a_restored_session_continues_bit_for_bit(seed in 0u64..10_000, kind_at in 0usize..5, split in 0.02f64..0.98) {
+    fn a_restored_session_continues_bit_for_bit(seed in 0u64..10_000, kind_at in 0usize..10, split in 0.02f64..0.98) {
         let drive = drive(seed, 60.0);
-        let kind = FilterKind::ALL[kind_at];
+        // Every kind in both scalars.
+        let kind = FilterKind::ALL[kind_at % 5];
+        let scalar = Scalar::ALL[kind_at / 5];
         let at = ((drive.measurements.len() as f64) * split) as usize;
         // Replay to the split point, snapshot, and carry on both.
-        let mut original = session(&drive, kind);
+        let mut original = session_in(&drive, kind, scalar);
         let mut step = Step::default();
         for m in &drive.measurements[..at] {
             original.push_into(m, &mut step);
@@ -63,12 +70,14 @@ proptest! {
         let mut buf = [0u8; CAPACITY];
         let len = original.snapshot(&mut buf).expect("a snapshot");
         let config = *original.filter().config();
-        let mut restored = Session::restore(&buf[..len], &config).expect("restored");
+        prop_assert_eq!(snapshot::peek(&buf[..len]).expect("a header").scalar, scalar);
+        let mut restored = Session::restore_in(&buf[..len], scalar, &config).expect("restored");
+        prop_assert_eq!(restored.filter().scalar(), scalar);
         let a = trace(&mut original, &drive, at);
         let b = trace(&mut restored, &drive, at);
         prop_assert_eq!(a.len(), b.len());
         for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-            prop_assert_eq!(x, y, "{} seed {}: step {} after the split at {} differs", kind.name(), seed, i, at);
+            prop_assert_eq!(x, y, "{} in {} seed {}: step {} after the split at {} differs", kind.name(), scalar.name(), seed, i, at);
         }
         let (sa, sb) = (original.summary(), restored.summary());
         prop_assert_eq!(format!("{:?}", sa.stats), format!("{:?}", sb.stats));
@@ -80,18 +89,25 @@ proptest! {
 #[test]
 fn every_kind_fits_the_capacity_after_a_long_drive() {
     let drive = drive(7, 300.0);
-    for kind in FilterKind::ALL {
-        let mut s = session(&drive, kind);
+    for (scalar, kind) in Scalar::ALL.into_iter().flat_map(|s| FilterKind::ALL.map(|k| (s, k))) {
+        let mut s = session_in(&drive, kind, scalar);
+        let mut f = AnyFilter::new_in(kind, scalar, *s.filter().config()).unwrap();
         let mut step = Step::default();
-        let mut longest = 0;
+        let (mut longest, mut filter_longest) = (0, 0);
         let mut buf = [0u8; CAPACITY];
         for (i, m) in drive.measurements.iter().enumerate() {
             s.push_into(m, &mut step);
+            let _ = f.push(m);
             if i % 5_000 == 0 {
                 longest = longest.max(s.snapshot(&mut buf).expect("fits the capacity"));
+                filter_longest = filter_longest.max(f.snapshot(&mut buf).expect("fits the capacity"));
             }
         }
-        println!("{}: longest snapshot {longest} B", kind.name());
+        println!(
+            "{} in {}: longest snapshot {longest} B (a bare filter's {filter_longest} B)",
+            kind.name(),
+            scalar.name()
+        );
         // The filter's state is 6.5-8 KiB; the session adds the configuration check's fit rows.
         assert!(longest <= 14 * 1024, "{}: {longest} B", kind.name());
     }
@@ -162,4 +178,127 @@ fn a_bare_filter_snapshots_and_restores_too() {
     let s = session(&drive, FilterKind::Fused);
     let len = s.snapshot(&mut buf).unwrap();
     assert!(FusedFilter::restore(&buf[..len], s.filter().config()).is_err());
+}
+
+/// A snapshot's `(session, bare filter)` bytes in `scalar`, halfway through a drive.
+fn halfway(drive: &Drive, scalar: Scalar) -> (Vec<u8>, Vec<u8>, wsnav_core::filter::Config) {
+    let mut s = session_in(drive, FilterKind::Fused, scalar);
+    let config = *s.filter().config();
+    let mut f = AnyFilter::new_in(FilterKind::Fused, scalar, config).unwrap();
+    let mut step = Step::default();
+    for m in &drive.measurements[..drive.measurements.len() / 2] {
+        s.push_into(m, &mut step);
+        let _ = f.push(m);
+    }
+    let mut buf = [0u8; CAPACITY];
+    let len = s.snapshot(&mut buf).unwrap();
+    let session = buf[..len].to_vec();
+    let len = f.snapshot(&mut buf).unwrap();
+    (session, buf[..len].to_vec(), config)
+}
+
+fn refusal<T>(r: Result<T, Error>) -> &'static str {
+    match r {
+        Err(Error::Snapshot { reason }) => reason,
+        Err(other) => panic!("refused, but not as a snapshot: {other:?}"),
+        Ok(_) => panic!("not refused"),
+    }
+}
+
+#[test]
+fn a_snapshot_is_refused_in_the_other_scalar_naming_both() {
+    use wsnav_core::FusedFilter;
+    use wsnav_core::filter::{Filter, Fused};
+    let drive = drive(5, 40.0);
+    let (s32, f32_, config) = halfway(&drive, Scalar::F32);
+    let (s64, f64_, _) = halfway(&drive, Scalar::F64);
+    assert_eq!(snapshot::peek(&s32).unwrap().scalar, Scalar::F32);
+    assert_eq!(snapshot::peek(&f64_).unwrap().scalar, Scalar::F64);
+    let f32_in_f64 = "an f32 filter's snapshot, not an f64 one's";
+    let f64_in_f32 = "an f64 filter's snapshot, not an f32 one's";
+    assert!(refusal(Session::restore_in(&s32, Scalar::F64, &config)).contains(f32_in_f64));
+    assert!(refusal(Session::restore_in(&s64, Scalar::F32, &config)).contains(f64_in_f32));
+    assert!(refusal(AnyFilter::restore_in(&f32_, Scalar::F64, &config)).contains(f32_in_f64));
+    assert!(refusal(AnyFilter::restore_in(&f64_, Scalar::F32, &config)).contains(f64_in_f32));
+    // The typed filters know their scalar.
+    assert!(refusal(FusedFilter::restore(&f32_, &config)).contains(f32_in_f64));
+    assert!(refusal(Filter::<9, Fused, f32>::restore(&f64_, &config)).contains(f64_in_f32));
+    // Restored without saying, each comes back in its own.
+    assert_eq!(Session::restore(&s32, &config).unwrap().filter().scalar(), Scalar::F32);
+    assert_eq!(AnyFilter::restore(&f32_, &config).unwrap().scalar(), Scalar::F32);
+    assert_eq!(AnyFilter::restore(&f64_, &config).unwrap().scalar(), Scalar::F64);
+    // A header's scalar flipped (its CRC fixed) is found out by the body: never misread.
+    for bytes in [&s32, &s64, &f32_, &f64_] {
+        let mut flipped = bytes.clone();
+        flipped[7] ^= 1;
+        recrc(&mut flipped);
+        let r = if bytes == &s32 || bytes == &s64 {
+            Session::restore(&flipped, &config).map(|_| ())
+        } else {
+            AnyFilter::restore(&flipped, &config).map(|_| ())
+        };
+        assert!(refusal(r).contains("damaged"));
+    }
+}
+
+/// CRC-32 as the snapshot's (IEEE, reflected), rewritten over all but the last four bytes.
+fn recrc(bytes: &mut [u8]) {
+    let end = bytes.len() - 4;
+    let mut crc = !0u32;
+    for &b in &bytes[..end] {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+        }
+    }
+    bytes[end..].copy_from_slice(&(!crc).to_le_bytes());
+}
+
+/// The version-1 form of a version-2 snapshot: no scalar byte (the body is the same).
+fn as_version_1(bytes: &[u8]) -> Vec<u8> {
+    let mut v1 = bytes.to_vec();
+    v1[4] = 1;
+    v1.remove(7);
+    recrc(&mut v1);
+    v1
+}
+
+#[test]
+fn a_version_1_snapshot_still_restores_and_continues_bit_for_bit() {
+    use wsnav_core::filter::{Filter, Fused};
+    assert_eq!((snapshot::VERSION, snapshot::VERSION_1), (2, 1));
+    let drive = drive(9, 40.0);
+    let (s64, f64_, config) = halfway(&drive, Scalar::F64);
+    let (s32, f32_, _) = halfway(&drive, Scalar::F32);
+    let rest = &drive.measurements[drive.measurements.len() / 2..];
+    for (scalar, v2) in [(Scalar::F64, &s64), (Scalar::F32, &s32)] {
+        let v1 = as_version_1(v2);
+        let header = snapshot::peek(&v1).unwrap();
+        assert_eq!((header.version, header.scalar, header.session), (1, Scalar::F64, true));
+        // A version-1 session's body names its scalar: it restores in it.
+        let mut a = Session::restore(v2, &config).unwrap();
+        let mut b = Session::restore_in(&v1, scalar, &config).unwrap();
+        assert_eq!(b.filter().scalar(), scalar);
+        let (mut sa, mut sb) = (Step::default(), Step::default());
+        for m in rest {
+            a.push_into(m, &mut sa);
+            b.push_into(m, &mut sb);
+            assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
+        }
+    }
+    // A bare filter's version 1 is an f64 filter's.
+    let v1 = as_version_1(&f64_);
+    let (mut a, mut b) =
+        (AnyFilter::restore(&f64_, &config).unwrap(), AnyFilter::restore(&v1, &config).unwrap());
+    for m in rest {
+        assert_eq!(format!("{:?}", a.push(m)), format!("{:?}", b.push(m)));
+    }
+    assert_eq!(format!("{:?}", a.estimate()), format!("{:?}", b.estimate()));
+    assert!(refusal(Filter::<9, Fused, f32>::restore(&v1, &config)).contains("version-1"));
+    // An f32 filter's body dressed as version 1 is read as f64 and refused, not misread.
+    assert!(refusal(AnyFilter::restore(&as_version_1(&f32_), &config)).contains("damaged"));
+    // Another version still is refused.
+    let mut v3 = s64.clone();
+    v3[4] = 3;
+    assert!(refusal(Session::restore(&v3, &config)).contains("version"));
 }
