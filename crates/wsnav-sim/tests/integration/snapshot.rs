@@ -198,10 +198,10 @@ fn halfway(drive: &Drive, scalar: Scalar) -> (Vec<u8>, Vec<u8>, wsnav_core::filt
 }
 
 fn refusal<T>(r: Result<T, Error>) -> &'static str {
-    match r {
+    match r.map(drop) {
         Err(Error::Snapshot { reason }) => reason,
         Err(other) => panic!("refused, but not as a snapshot: {other:?}"),
-        Ok(_) => panic!("not refused"),
+        Ok(()) => panic!("not refused"),
     }
 }
 
