@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import pickle
 import warnings
+import zlib
 
 import numpy as np
 import pytest
@@ -142,6 +143,26 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
     _feed(f, d, t0 + 30_000_000_000, end)
     assert f.measurement_count > 20_000
     assert len(pickle.dumps(f)) <= 8 * 1024 + 512 and abs(len(pickle.dumps(f)) - short) < 2048
+
+
+def test_a_pickle_of_an_older_build_still_unpickles(short_drive: wsnav.Drive) -> None:
+    # Snapshot format version 1 (before the scalar byte) is still read: its form is version 2's
+    # without byte 7, version 1 in byte 4, its CRC-32 (zlib's) over the rest.
+    d = short_drive
+    t0 = int(d.wheel_stamp_ns[0])
+    f = wsnav.FusedFilter()
+    _feed(f, d, t0 + 8_000_000_000)
+    config, v2, count = f.__getstate__()
+    assert v2[:5] == b"WSNS\x02" and v2[7] == 0  # version 2, f64
+    body = bytes(v2[:4]) + b"\x01" + bytes(v2[5:7]) + bytes(v2[8:-4])
+    v1 = body + zlib.crc32(body).to_bytes(4, "little")
+    g = wsnav.FusedFilter()
+    g.__setstate__((config, v1, count))
+    _feed(f, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
+    _feed(g, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
+    assert np.array_equal(g.state, f.state) and np.array_equal(g.covariance, f.covariance)
+    with pytest.raises(wsnav.InputError, match="version"):
+        g.__setstate__((config, bytes(v2[:4]) + b"\x03" + bytes(v2[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:

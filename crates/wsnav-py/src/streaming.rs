@@ -13,7 +13,7 @@ use pyo3::types::{PyBytes, PyTuple};
 use wsnav_core::filter::{Estimate, Outcome};
 use wsnav_core::geo::Geodetic;
 use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
-use wsnav_core::session::{AnyFilter, FilterKind};
+use wsnav_core::session::{AnyFilter, FilterKind, Scalar};
 
 use crate::config::{dict_from_table, table_from_dict};
 use crate::error::{BindingError, Result};
@@ -93,10 +93,17 @@ impl Inner {
         Ok(buf)
     }
 
-    /// The filter of `kind` a snapshot was taken of, under `config`.
-    fn restore(kind: FilterKind, config: toml::Table, snapshot: &[u8], pushed: usize) -> Result<Self> {
+    /// The filter of `kind` a snapshot was taken of, under `config`, computing in `scalar` (a
+    /// snapshot of the other scalar is refused).
+    fn restore(
+        kind: FilterKind,
+        scalar: Scalar,
+        config: toml::Table,
+        snapshot: &[u8],
+        pushed: usize,
+    ) -> Result<Self> {
         let run = wsnav_io::config::from_table(config.clone(), "config")?;
-        let filter = AnyFilter::restore(snapshot, &run.filter)?;
+        let filter = AnyFilter::restore_in(snapshot, scalar, &run.filter)?;
         if filter.kind() != kind {
             return Err(BindingError::input(format!(
                 "filter state: a snapshot of the {} filter, not of the {} filter",
@@ -312,6 +319,7 @@ impl StreamingFilter {
         let pushed: usize = state.get_item(2)?.extract().map_err(|_| bad())?;
         self.inner = Inner::restore(
             self.inner.filter.kind(),
+            self.inner.filter.scalar(),
             table_from_dict(config, "")?,
             snapshot.as_bytes(),
             pushed,
