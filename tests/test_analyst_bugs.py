@@ -147,14 +147,14 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 def test_a_pickle_of_an_older_build_still_unpickles(short_drive: wsnav.Drive) -> None:
     # Snapshot format version 1 (before the scalar byte) is still read: its form is version 2's
-    # without byte 7, version 1 in byte 4, its CRC-32 (zlib's) over the rest.
+    # without bytes 7 and 8 (scalar, feature set), version 1 in byte 4, its CRC-32 (zlib's) over the rest.
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
     config, v2, count = f.__getstate__()
     assert v2[:5] == b"WSNS\x02" and v2[7] == 0  # version 2, f64
-    body = bytes(v2[:4]) + b"\x01" + bytes(v2[5:7]) + bytes(v2[8:-4])
+    body = bytes(v2[:4]) + b"\x01" + bytes(v2[5:7]) + bytes(v2[9:-4])
     v1 = body + zlib.crc32(body).to_bytes(4, "little")
     g = wsnav.FusedFilter()
     g.__setstate__((config, v1, count))

@@ -13,6 +13,7 @@
 //! | 1 | what: 0 a [`Session`](crate::session::Session), 1 a bare [`Filter`](crate::Filter) |
 //! | 1 | the filter kind (its index in [`FilterKind::ALL`]) |
 //! | 1 | the scalar it computes in: 0 `f64`, 1 `f32` (since version 2) |
+//! | 1 | the build's feature set ([`crate::FILTER_FEATURES`]): bit 0 `latency-scan`, bit 1 `reverse-undo` (since version 2) |
 //! | 8 | the configuration's hash (FNV-1a 64 of its postcard encoding), little-endian |
 //! | 1 + n | the vehicle id: its length, then its bytes |
 //! | 4 | the body's length, little-endian |
@@ -22,7 +23,8 @@
 //! Restoring checks each in turn and refuses with [`Error::Snapshot`] naming what differs: not a
 //! snapshot, another format version (never misread), damaged, another vehicle's, taken with
 //! another configuration, another filter kind, another scalar (an `f32` filter's snapshot is
-//! not an `f64` filter's, nor the other way round). A session recording a smoother (`alloc`) cannot
+//! not an `f64` filter's, nor the other way round), another feature set (the state of a build
+//! with `latency-scan` or `reverse-undo` has fields one without lacks). A session recording a smoother (`alloc`) cannot
 //! be snapshotted (the smoother's tape is the whole drive). One thing is not kept: the reason
 //! of the first refused measurement of each kind (a static text); the restored summary keeps
 //! its stamp and the counts, with [`Error::RefusedBeforeSnapshot`] as the reason.
@@ -54,9 +56,13 @@ pub const CAPACITY: usize = 16 * 1024;
 
 const WHAT_SESSION: u8 = 0;
 const WHAT_FILTER: u8 = 1;
-/// Magic, version, what, kind, scalar, hash (version 1: no scalar byte).
-const FIXED_HEAD: usize = 4 + 1 + 1 + 1 + 1 + 8;
-const FIXED_HEAD_1: usize = FIXED_HEAD - 1;
+/// Magic, version, what, kind, scalar, features, hash (version 1: no scalar nor features byte).
+const FIXED_HEAD: usize = 4 + 1 + 1 + 1 + 1 + 1 + 8;
+const FIXED_HEAD_1: usize = FIXED_HEAD - 2;
+
+/// This build's feature set as the header's byte.
+pub const FEATURES: u8 =
+    if cfg!(feature = "latency-scan") { 1 } else { 0 } | if cfg!(feature = "reverse-undo") { 2 } else { 0 };
 const SCALAR_F64: u8 = 0;
 const SCALAR_F32: u8 = 1;
 
@@ -69,6 +75,9 @@ pub struct Header {
     pub scalar: Scalar,
     /// The format version it was written in ([`VERSION`] or [`VERSION_1`]).
     pub version: u8,
+    /// The feature set of the build that wrote it ([`FEATURES`]; `None` in version 1, which
+    /// did not say).
+    pub features: Option<u8>,
     /// A session's snapshot (else a bare filter's).
     pub session: bool,
     /// The configuration's hash ([`config_hash`]).
@@ -112,9 +121,10 @@ pub(crate) fn encode<T: Serialize>(
         Scalar::F64 => SCALAR_F64,
         Scalar::F32 => SCALAR_F32,
     };
-    buf[8..16].copy_from_slice(&config_hash(config).to_le_bytes());
-    buf[16] = id.len() as u8;
-    buf[17..17 + id.len()].copy_from_slice(id);
+    buf[8] = FEATURES;
+    buf[9..17].copy_from_slice(&config_hash(config).to_le_bytes());
+    buf[17] = id.len() as u8;
+    buf[18..18 + id.len()].copy_from_slice(id);
     let body_at = head;
     let body_len = {
         let room = buf.len() - body_at - 4;
@@ -148,6 +158,11 @@ pub(crate) fn decode<T: DeserializeOwned>(
         });
     }
     check_scalar(header.scalar, scalar)?;
+    if header.features.is_some_and(|f| f != FEATURES) {
+        return Err(Error::Snapshot {
+            reason: "taken by a build with another feature set (latency-scan, reverse-undo differ)",
+        });
+    }
     if header.session != session {
         return Err(Error::Snapshot {
             reason: if session {
@@ -241,7 +256,9 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let id = core::str::from_utf8(&bytes[fixed + 1..fixed + 1 + id_len])
         .map_err(|_| bad("its vehicle id is not UTF-8"))?;
     let vehicle = crate::VehicleId::new(id).map_err(|_| bad("its vehicle id is too long"))?;
-    let header = Header { kind, scalar, version, session, config_hash: u64::from_le_bytes(hash), vehicle };
+    let features = (version != VERSION_1).then_some(bytes[8]);
+    let header =
+        Header { kind, scalar, version, features, session, config_hash: u64::from_le_bytes(hash), vehicle };
     Ok((header, &bytes[body_at..end]))
 }
 

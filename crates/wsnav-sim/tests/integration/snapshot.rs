@@ -239,6 +239,12 @@ fn a_snapshot_is_refused_in_the_other_scalar_naming_both() {
         };
         assert!(refusal(r).contains("damaged"));
     }
+    // Another build's feature set (latency-scan, reverse-undo) is refused as such.
+    assert_eq!(snapshot::peek(&s64).unwrap().features, Some(snapshot::FEATURES));
+    let mut other_build = s64.clone();
+    other_build[8] ^= 1;
+    recrc(&mut other_build);
+    assert!(refusal(Session::restore(&other_build, &config)).contains("another feature set"));
 }
 
 /// CRC-32 as the snapshot's (IEEE, reflected), rewritten over all but the last four bytes.
@@ -254,11 +260,12 @@ fn recrc(bytes: &mut [u8]) {
     bytes[end..].copy_from_slice(&(!crc).to_le_bytes());
 }
 
-/// The version-1 form of a version-2 snapshot: no scalar byte (the body is the same).
+/// The version-1 form of a version-2 snapshot: no scalar nor features byte (the body is the
+/// same).
 fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     let mut v1 = bytes.to_vec();
     v1[4] = 1;
-    v1.remove(7);
+    v1.drain(7..9);
     recrc(&mut v1);
     v1
 }
