@@ -141,32 +141,64 @@ pub enum AnyFilter {
     FusedF32(Filter<9, Fused, f32>),
 }
 
+/// The variant of `$kind` in `$scalar`, made by `$make`, an expression over `$F`, the variant's
+/// filter type (`F::new(config)?`, `F::restore(bytes, config)?`).
+macro_rules! build {
+    ($scalar:expr, $kind:expr, $F:ident => $make:expr) => {
+        match ($scalar, $kind) {
+            (Scalar::F64, FilterKind::Wheelspeed) => {
+                type $F = WheelspeedFilter;
+                Self::Wheelspeed($make)
+            }
+            (Scalar::F64, FilterKind::Gyro) => {
+                type $F = GyroFilter;
+                Self::Gyro($make)
+            }
+            (Scalar::F64, FilterKind::WheelspeedEquivalent) => {
+                type $F = WheelspeedEquivalentFilter;
+                Self::WheelspeedEquivalent($make)
+            }
+            (Scalar::F64, FilterKind::GyroEquivalent) => {
+                type $F = GyroEquivalentFilter;
+                Self::GyroEquivalent($make)
+            }
+            (Scalar::F64, FilterKind::Fused) => {
+                type $F = FusedFilter;
+                Self::Fused($make)
+            }
+            (Scalar::F32, FilterKind::Wheelspeed) => {
+                type $F = Filter<6, Wheelspeed, f32>;
+                Self::WheelspeedF32($make)
+            }
+            (Scalar::F32, FilterKind::Gyro) => {
+                type $F = Filter<7, Gyro, f32>;
+                Self::GyroF32($make)
+            }
+            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
+                type $F = Filter<4, WheelspeedEquivalent, f32>;
+                Self::WheelspeedEquivalentF32($make)
+            }
+            (Scalar::F32, FilterKind::GyroEquivalent) => {
+                type $F = Filter<6, GyroEquivalent, f32>;
+                Self::GyroEquivalentF32($make)
+            }
+            (Scalar::F32, FilterKind::Fused) => {
+                type $F = Filter<9, Fused, f32>;
+                Self::FusedF32($make)
+            }
+        }
+    };
+}
+
 impl AnyFilter {
     /// A new filter of `kind`.
     pub fn new(kind: FilterKind, config: Config) -> Result<Self> {
-        Ok(match kind {
-            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::new(config)?),
-            FilterKind::Gyro => Self::Gyro(GyroFilter::new(config)?),
-            FilterKind::WheelspeedEquivalent => {
-                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::new(config)?)
-            }
-            FilterKind::GyroEquivalent => Self::GyroEquivalent(GyroEquivalentFilter::new(config)?),
-            FilterKind::Fused => Self::Fused(FusedFilter::new(config)?),
-        })
+        Self::new_in(kind, Scalar::F64, config)
     }
 
     /// A new filter of `kind` computing in `scalar`.
     pub fn new_in(kind: FilterKind, scalar: Scalar, config: Config) -> Result<Self> {
-        Ok(match (scalar, kind) {
-            (Scalar::F64, _) => Self::new(kind, config)?,
-            (Scalar::F32, FilterKind::Wheelspeed) => Self::WheelspeedF32(Filter::new(config)?),
-            (Scalar::F32, FilterKind::Gyro) => Self::GyroF32(Filter::new(config)?),
-            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
-                Self::WheelspeedEquivalentF32(Filter::new(config)?)
-            }
-            (Scalar::F32, FilterKind::GyroEquivalent) => Self::GyroEquivalentF32(Filter::new(config)?),
-            (Scalar::F32, FilterKind::Fused) => Self::FusedF32(Filter::new(config)?),
-        })
+        Ok(build!(scalar, kind, F => F::new(config)?))
     }
 
     /// [`AnyFilter::warm_start`] computing in `scalar`.
@@ -176,35 +208,13 @@ impl AnyFilter {
         config: Config,
         calibration: &Calibration,
     ) -> Result<Self> {
-        let c = calibration;
-        Ok(match (scalar, kind) {
-            (Scalar::F64, _) => Self::warm_start(kind, config, c)?,
-            (Scalar::F32, FilterKind::Wheelspeed) => Self::WheelspeedF32(Filter::warm_start(config, c)?),
-            (Scalar::F32, FilterKind::Gyro) => Self::GyroF32(Filter::warm_start(config, c)?),
-            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
-                Self::WheelspeedEquivalentF32(Filter::warm_start(config, c)?)
-            }
-            (Scalar::F32, FilterKind::GyroEquivalent) => {
-                Self::GyroEquivalentF32(Filter::warm_start(config, c)?)
-            }
-            (Scalar::F32, FilterKind::Fused) => Self::FusedF32(Filter::warm_start(config, c)?),
-        })
+        Ok(build!(scalar, kind, F => F::warm_start(config, calibration)?))
     }
 
     /// A new filter of `kind` that starts from `calibration` (see
     /// [`Filter::warm_start`](crate::filter::Filter::warm_start)).
     pub fn warm_start(kind: FilterKind, config: Config, calibration: &Calibration) -> Result<Self> {
-        Ok(match kind {
-            FilterKind::Wheelspeed => Self::Wheelspeed(WheelspeedFilter::warm_start(config, calibration)?),
-            FilterKind::Gyro => Self::Gyro(GyroFilter::warm_start(config, calibration)?),
-            FilterKind::WheelspeedEquivalent => {
-                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::warm_start(config, calibration)?)
-            }
-            FilterKind::GyroEquivalent => {
-                Self::GyroEquivalent(GyroEquivalentFilter::warm_start(config, calibration)?)
-            }
-            FilterKind::Fused => Self::Fused(FusedFilter::warm_start(config, calibration)?),
-        })
+        Self::warm_start_in(kind, Scalar::F64, config, calibration)
     }
 
     /// See [`Filter::snapshot`](crate::filter::Filter::snapshot): the same bytes as the
@@ -220,28 +230,7 @@ impl AnyFilter {
     #[cfg(feature = "serde")]
     pub fn restore(bytes: &[u8], config: &Config) -> Result<Self> {
         let header = crate::snapshot::peek(bytes)?;
-        Ok(match (header.scalar, header.kind) {
-            (Scalar::F64, FilterKind::Wheelspeed) => {
-                Self::Wheelspeed(WheelspeedFilter::restore(bytes, config)?)
-            }
-            (Scalar::F64, FilterKind::Gyro) => Self::Gyro(GyroFilter::restore(bytes, config)?),
-            (Scalar::F64, FilterKind::WheelspeedEquivalent) => {
-                Self::WheelspeedEquivalent(WheelspeedEquivalentFilter::restore(bytes, config)?)
-            }
-            (Scalar::F64, FilterKind::GyroEquivalent) => {
-                Self::GyroEquivalent(GyroEquivalentFilter::restore(bytes, config)?)
-            }
-            (Scalar::F64, FilterKind::Fused) => Self::Fused(FusedFilter::restore(bytes, config)?),
-            (Scalar::F32, FilterKind::Wheelspeed) => Self::WheelspeedF32(Filter::restore(bytes, config)?),
-            (Scalar::F32, FilterKind::Gyro) => Self::GyroF32(Filter::restore(bytes, config)?),
-            (Scalar::F32, FilterKind::WheelspeedEquivalent) => {
-                Self::WheelspeedEquivalentF32(Filter::restore(bytes, config)?)
-            }
-            (Scalar::F32, FilterKind::GyroEquivalent) => {
-                Self::GyroEquivalentF32(Filter::restore(bytes, config)?)
-            }
-            (Scalar::F32, FilterKind::Fused) => Self::FusedF32(Filter::restore(bytes, config)?),
-        })
+        Ok(build!(header.scalar, header.kind, F => F::restore(bytes, config)?))
     }
 
     /// [`AnyFilter::restore`] for a filter computing in `scalar`: a snapshot taken in the other
