@@ -12,7 +12,7 @@ import pytest
 import wsnav
 from wsnav import _wsnav
 
-from conftest import ROOT, _cli, _cli_has_run
+from conftest import ROOT
 
 TOL = 1e-9
 COLUMNS = ("stamp_ns", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps", "radius_left_m", "radius_right_m", "lat_deg", "lon_deg")
@@ -83,14 +83,6 @@ def _read_cli_csv(path: pathlib.Path) -> dict:
 
 CLI_COLUMNS = ("stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps",
                "radius_left_m", "radius_right_m")
-
-
-@pytest.fixture(scope="module")
-def cli() -> pathlib.Path:
-    cli = _cli()
-    if not _cli_has_run(cli):
-        pytest.skip(f"{cli} with a `run --csv` command is not built yet (cargo build --release --bin wsnav-cli)")
-    return cli
 
 
 @pytest.mark.parametrize("filter_name", ["wheelspeed", "gyro"])

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import os
 import pathlib
 import subprocess
 
@@ -12,7 +11,6 @@ import pytest
 
 import wsnav
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
 COLUMNS = ["stamp_ns", "lat_deg", "lon_deg", "east_m", "north_m", "yaw_rad", "speed_mps", "yaw_rate_radps",
            "distance_m", "radius_left_m", "radius_right_m"]
 
@@ -140,17 +138,7 @@ def test_bad_truth_files_say_where(tmp_path: pathlib.Path) -> None:
         wsnav.Truth([1, 2], {"lat_deg": [0.0, 1.0]})
 
 
-def _cli() -> pathlib.Path:
-    if os.environ.get("WSNAV_CLI"):
-        return pathlib.Path(os.environ["WSNAV_CLI"])
-    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    return (target if target.is_absolute() else ROOT / target) / "release" / "wsnav-cli"
-
-
-def test_the_clis_truth_csv_and_numbers(tmp_path: pathlib.Path) -> None:
-    cli = _cli()
-    if not cli.exists():
-        pytest.skip(f"{cli} is not built (or set WSNAV_CLI)")
+def test_the_clis_truth_csv_and_numbers(cli: pathlib.Path, tmp_path: pathlib.Path) -> None:
     log, csv, report = tmp_path / "d.mcap", tmp_path / "truth.csv", tmp_path / "report"
     subprocess.run([str(cli), "simulate", "--scenario", "garage", "--seed", "5", "--duration", "60", "--out", str(log),
                     "--truth", str(csv)], check=True, capture_output=True, timeout=120)
