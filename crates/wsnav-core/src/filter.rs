@@ -447,10 +447,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.course_rate.rate.filter(|(t, _)| now.saturating_sub(*t) <= TURN_FROM_COURSE_NS).map(|(_, r)| r)
     }
 
-    /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window.
-    fn speed_and_yaw_rate(&self) -> (f64, f64) {
+    /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window, `motion` being
+    /// [`Self::motion`].
+    fn speed_and_yaw_rate(&self, motion: &Motion) -> (f64, f64) {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
-        let motion = self.motion().to_scalar::<S>();
+        let motion = motion.to_scalar::<S>();
         let x = ekf.state();
         (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
     }

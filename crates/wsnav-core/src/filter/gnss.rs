@@ -283,8 +283,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// `atan2(r lx, v - r ly)` is taken from wheel rates over the last [`window::SPAN_NS`],
     /// half that old, so while the offset changes (turning in and out: the GNSS course's rate
     /// apart from the yaw rate) the prediction is that change times the rates' age behind.
-    fn course_timing_variance(&self, yaw_rate: f64) -> f64 {
-        if M::Heading::LEN > 0 && self.motion().gyro_radps.is_some() {
+    fn course_timing_variance(&self, motion: &Motion, yaw_rate: f64) -> f64 {
+        if M::Heading::LEN > 0 && motion.gyro_radps.is_some() {
             return 0.0;
         }
         let [lx, ly] = self.config.vehicle.antenna_m;
@@ -296,7 +296,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.tuning;
-        let (speed, yaw_rate) = self.speed_and_yaw_rate();
+        // One motion for the course's speed, yaw rate, timing variance and model.
+        let motion = self.motion();
+        let (speed, yaw_rate) = self.speed_and_yaw_rate(&motion);
         if speed.abs() < MIN_COURSE_WHEEL_SPEED_MPS {
             // Stopped or about to: which way the car points is not in its course. (Backing up,
             // the model's course is the yaw turned by pi: atan2 of a backward velocity.)
@@ -306,9 +308,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             course_rad: course_g,
             variance_rad2: sq(tuning.gnss_course_sigma_rad)
                 + sq(sigma_v / speed_g)
-                + self.course_timing_variance(yaw_rate),
+                + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_s(stamp_ns),
-            motion: self.motion(),
+            motion,
             lever_arm_m: self.config.vehicle.antenna_m,
             model: self.model,
         };
