@@ -316,16 +316,19 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         }
         let a = transition_rows * self.covariance; // K x N
         let block = a * transition_rows.transpose(); // K x K
-        let slot = |j: usize| rows.iter().position(|&i| i == j);
+        // Only the rows `rows` and their columns change, and `P` is exactly symmetric before
+        // (re-symmetrised after every step): writing those, then the noise, and symmetrising the
+        // block gives what re-symmetrising the whole `P` would, bit for bit.
         let mut p = self.covariance;
         for (s, &i) in rows.iter().enumerate() {
             for j in 0..N {
-                let v = match slot(j) {
-                    Some(t) => block[(s, t)],
-                    None => a[(s, j)],
-                };
-                p[(i, j)] = v;
-                p[(j, i)] = v;
+                p[(i, j)] = a[(s, j)];
+                p[(j, i)] = a[(s, j)];
+            }
+        }
+        for (s, &i) in rows.iter().enumerate() {
+            for (t, &j) in rows.iter().enumerate() {
+                p[(i, j)] = block[(s, t)];
             }
         }
         for i in 0..N {
@@ -338,8 +341,16 @@ impl<const N: usize, S: Real> Ekf<N, S> {
             p[(i, j)] += q;
             p[(j, i)] += q;
         }
-        symmetrise(&mut p);
-        if !all_finite(&p) {
+        for (s, &i) in rows.iter().enumerate() {
+            for &j in &rows[s + 1..] {
+                let mean = S::of(0.5) * (p[(i, j)] + p[(j, i)]);
+                p[(i, j)] = mean;
+                p[(j, i)] = mean;
+            }
+        }
+        // The rest of `P` was finite before and only its diagonal gained (finite) noise.
+        let changed_finite = rows.iter().all(|&i| p.row(i).iter().all(|&v| v.is_finite()));
+        if !changed_finite || !(0..N).all(|i| p[(i, i)].is_finite()) {
             return Err(Error::Numerical { step: "covariance prediction" });
         }
         self.record_motion(|link| {
