@@ -145,24 +145,24 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
     assert len(pickle.dumps(f)) <= 8 * 1024 + 512 and abs(len(pickle.dumps(f)) - short) < 2048
 
 
-def test_a_pickle_of_an_older_build_still_unpickles(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 1 (before the scalar byte) is still read: its form is version 2's
-    # without bytes 7 and 8 (scalar, feature set), version 1 in byte 4, its CRC-32 (zlib's) over the rest.
+def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
+    # Snapshot format version 3 keeps a pending batch of wheel steps by its coefficients, versions
+    # 1 and 2 by its rows: those are refused, naming the version, never misread. Version 1 is
+    # version 2's form without bytes 7 and 8 (scalar, feature set); the CRC-32 (zlib's) is over the rest.
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v2, count = f.__getstate__()
-    assert v2[:5] == b"WSNS\x02" and v2[7] == 0  # version 2, f64
-    body = bytes(v2[:4]) + b"\x01" + bytes(v2[5:7]) + bytes(v2[9:-4])
-    v1 = body + zlib.crc32(body).to_bytes(4, "little")
-    g = wsnav.FusedFilter()
-    g.__setstate__((config, v1, count))
-    _feed(f, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
-    _feed(g, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
-    assert np.array_equal(g.state, f.state) and np.array_equal(g.covariance, f.covariance)
+    config, v3, count = f.__getstate__()
+    assert v3[:5] == b"WSNS\x03" and v3[7] == 0  # version 3, f64
+    v2 = bytes(v3[:4]) + b"\x02" + bytes(v3[5:-4])
+    v1 = bytes(v3[:4]) + b"\x01" + bytes(v3[5:7]) + bytes(v3[9:-4])
+    for old in (v2, v1):
+        g = wsnav.FusedFilter()
+        with pytest.raises(wsnav.InputError, match="older snapshot format version"):
+            g.__setstate__((config, old + zlib.crc32(old).to_bytes(4, "little"), count))
     with pytest.raises(wsnav.InputError, match="version"):
-        g.__setstate__((config, bytes(v2[:4]) + b"\x03" + bytes(v2[5:]), count))
+        wsnav.FusedFilter().__setstate__((config, bytes(v3[:4]) + b"\x04" + bytes(v3[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:

@@ -797,23 +797,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let heading_noise_scale = S::of(self.heading_noise.scale());
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let x = *ekf.state();
-        let ds = model::travel::<M, N, _>(&x, turn); // eq. 27 * dt
-        let turned = turn_radps.map(|r| r * dt);
-        let (d_yaw, gyro_heading) = model::yaw::<M, N, _>(&x, turn, gyro.as_ref(), track, turned); // eq. 26 or 39-41
-        // Fused: the wheel-heading offset moves by what the wheels turned beyond the gyro (eq. 26
-        // minus eq. 39-41, the wheels' partial in the track at the gyro's turn); when the wheels
-        // drive heading, the two are one.
-        let offset = M::WHEEL_OFFSET.map(|i| {
-            let increment = if gyro_heading {
-                model::wheel_yaw::<M, N, _>(&x, turn, track, Some(d_yaw.value)) - d_yaw
-            } else {
-                linear::Lin::constant(S::zero())
-            };
-            (i, increment)
-        });
+        let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::open::<M>(&x, track));
+        // eq. 27 * dt; eq. 26 or 39-41 (and the fused offset's increment, eq. 26 minus 39-41).
+        let motion = deferred.basis::<M>(&x, track).motion(turn, gyro.as_ref(), turn_radps.map(|r| r * dt));
+        let gyro_heading = motion.gyro_heading;
         let moved = turn.left_rad != S::zero() || turn.right_rad != S::zero();
-        let (mut next, f) = transition::step(&x, &ds, &d_yaw, offset.as_ref().map(|(i, d)| (*i, d)), moved);
-        let mut q = transition::process_noise::<M, N, _>(&self.config.tuning, dt, ds.value, gyro_heading);
+        let (mut next, mid_heading) = transition::advance(&x, &motion, M::WHEEL_OFFSET, moved);
+        let mut q = transition::process_noise::<M, N, _>(&self.config.tuning, dt, motion.ds_m, gyro_heading);
         // Standing, the gyro's step is nothing (the car cannot turn): neither is its heading noise.
         let standing = gyro.is_some_and(|g| g.angle_rad == S::zero() && g.bias_s == S::zero());
         if gyro_heading && standing {
@@ -823,15 +813,15 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             q[YAW] *= heading_noise_scale;
         }
         let mut q_yaw_offset = S::zero();
-        if let Some((i, _)) = offset
+        if let Some(i) = M::WHEEL_OFFSET
             && gyro_heading
             && !standing
         {
             // psi takes the gyro's noise, psi_w = psi + d the wheels' (model::FusedHeading).
             let q_gyro = gyro_variance_per_s * dt;
             let q_wheels = wheel_variance_per_m.map_or_else(
-                || transition::wheel_heading_variance(&self.config.tuning, ds.value),
-                |q| q * ds.value.abs(),
+                || transition::wheel_heading_variance(&self.config.tuning, motion.ds_m),
+                |q| q * motion.ds_m.abs(),
             );
             q[YAW] = q_gyro;
             q[i] = q_wheels + q_gyro;
@@ -843,12 +833,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             next[YAW] = wrap_angle(next[YAW]);
         }
         ekf.set_state(&next)?;
-        let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::identity(M::WHEEL_OFFSET));
-        deferred.then(&f, &q);
-        if let Some((_, increment)) = &offset {
-            deferred.then_offset(&increment.grad, q_yaw_offset);
-            self.wheels_beyond_gyro_rad += increment.value.to_f64();
-            self.travelled_m += ds.value.abs().to_f64();
+        deferred.then_step(&motion, mid_heading, &q, q_yaw_offset);
+        if M::WHEEL_OFFSET.is_some() {
+            self.wheels_beyond_gyro_rad += motion.increment_rad.to_f64();
+            self.travelled_m += motion.ds_m.abs().to_f64();
         }
         if deferred.steps >= DEFERRED_STEPS {
             flush(&mut self.ekf, &mut self.deferred)?;

@@ -29,12 +29,12 @@
 //! of the first refused measurement of each kind (a static text); the restored summary keeps
 //! its stamp and the counts, with [`Error::RefusedBeforeSnapshot`] as the reason.
 //!
-//! Version 1 (before the scalar byte) is still read, its body being the same: a session's body
-//! names its filter's scalar itself, so it restores as before; a bare filter's is taken as an
-//! `f64` filter's (the only ones version 1 took through [`AnyFilter`](crate::session::AnyFilter)
-//! and Python), and refused by an `f32` filter. Every body must decode to its last byte, so a
-//! body read in the wrong scalar is refused as damaged rather than misread. Builds before this
-//! one refuse a version-2 snapshot as another format version.
+//! Version 3 changed the body: a batch of wheel steps whose covariance part is pending is kept
+//! as its coefficients in the batch's basis (`filter::transition`), no longer as its rows.
+//! Snapshots of versions 1 and 2 are refused, naming their version (their pending batch cannot
+//! be continued as the build that wrote it would have: take the snapshot again, or start the
+//! vehicle's filter afresh). Builds before this one refuse a version-3 snapshot as another
+//! format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -43,10 +43,13 @@ use crate::error::{Error, Result};
 use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
-/// The byte form's version, written; [`VERSION_1`] is read too, any other refused.
-pub const VERSION: u8 = 2;
-/// The first version: no scalar byte, `f64` filters only.
+/// The byte form's version, written and read; any other refused.
+pub const VERSION: u8 = 3;
+/// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
+/// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
+/// version 3.
+pub const VERSION_2: u8 = 2;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -56,9 +59,8 @@ pub const CAPACITY: usize = 16 * 1024;
 
 const WHAT_SESSION: u8 = 0;
 const WHAT_FILTER: u8 = 1;
-/// Magic, version, what, kind, scalar, features, hash (version 1: no scalar nor features byte).
+/// Magic, version, what, kind, scalar, features, hash.
 const FIXED_HEAD: usize = 4 + 1 + 1 + 1 + 1 + 1 + 8;
-const FIXED_HEAD_1: usize = FIXED_HEAD - 2;
 
 /// This build's feature set as the header's byte.
 pub const FEATURES: u8 =
@@ -71,12 +73,12 @@ const SCALAR_F32: u8 = 1;
 pub struct Header {
     /// The filter kind.
     pub kind: FilterKind,
-    /// The scalar the filter computes in (`f64` for a version-1 snapshot).
+    /// The scalar the filter computes in.
     pub scalar: Scalar,
-    /// The format version it was written in ([`VERSION`] or [`VERSION_1`]).
+    /// The format version it was written in ([`VERSION`]: others are refused).
     pub version: u8,
-    /// The feature set of the build that wrote it ([`FEATURES`]; `None` in version 1, which
-    /// did not say).
+    /// The feature set of the build that wrote it ([`FEATURES`]; always given since version 2,
+    /// the only older versions being refused).
     pub features: Option<u8>,
     /// A session's snapshot (else a bare filter's).
     pub session: bool,
@@ -152,11 +154,6 @@ pub(crate) fn decode<T: DeserializeOwned>(
     config: &Config,
 ) -> Result<T> {
     let (header, body) = split(bytes)?;
-    if header.version == VERSION_1 && !session && scalar == Scalar::F32 {
-        return Err(Error::Snapshot {
-            reason: "a version-1 snapshot, which is of an f64 filter (version 1 kept no scalar): not an f32 one's",
-        });
-    }
     check_scalar(header.scalar, scalar)?;
     if header.features.is_some_and(|f| f != FEATURES) {
         return Err(Error::Snapshot {
@@ -217,8 +214,12 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
-        VERSION_1 => FIXED_HEAD_1,
-        _ => return Err(bad("another snapshot format version (this build reads versions 1 and 2)")),
+        VERSION_1 | VERSION_2 => {
+            return Err(bad(
+                "an older snapshot format version (1 or 2: this build reads version 3, which keeps pending wheel steps in another form); take the snapshot again or start afresh",
+            ));
+        }
+        _ => return Err(bad("another snapshot format version (this build reads version 3)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));
@@ -246,9 +247,9 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
         WHAT_FILTER => false,
         _ => return Err(bad("neither a session's nor a filter's")),
     };
-    let scalar = match (version, bytes[7]) {
-        (VERSION_1, _) | (_, SCALAR_F64) => Scalar::F64,
-        (_, SCALAR_F32) => Scalar::F32,
+    let scalar = match bytes[7] {
+        SCALAR_F64 => Scalar::F64,
+        SCALAR_F32 => Scalar::F32,
         _ => return Err(bad("an unknown scalar (neither f64 nor f32)")),
     };
     let mut hash = [0; 8];
@@ -256,7 +257,7 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let id = core::str::from_utf8(&bytes[fixed + 1..fixed + 1 + id_len])
         .map_err(|_| bad("its vehicle id is not UTF-8"))?;
     let vehicle = crate::VehicleId::new(id).map_err(|_| bad("its vehicle id is too long"))?;
-    let features = (version != VERSION_1).then_some(bytes[8]);
+    let features = Some(bytes[8]);
     let header =
         Header { kind, scalar, version, features, session, config_hash: u64::from_le_bytes(hash), vehicle };
     Ok((header, &bytes[body_at..end]))

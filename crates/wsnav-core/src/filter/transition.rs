@@ -11,7 +11,10 @@ use nalgebra::{SMatrix, SVector};
 
 use super::config::Tuning;
 use super::linear::Lin;
-use super::model::{EAST, Heading as _, Model, NORTH, RADII, Radii as _, YAW, track_index, variance};
+use super::model::{
+    self, EAST, GyroTurn, Heading as _, Model, NORTH, RADII, Radii as _, WheelTurn, YAW, track_index,
+    variance,
+};
 use crate::ekf::Ekf;
 use crate::error::Result;
 use crate::real::{self, Real};
@@ -23,7 +26,10 @@ pub(crate) const DEFERRED_STEPS: u32 = 16;
 /// wheel turned: then every term with the mid-step heading vanishes and the trigonometry is
 /// skipped. `offset` is the fused layout's wheel-heading offset and its increment over the step
 /// (the row of `F` it adds is the identity plus the increment's gradient).
-#[inline]
+///
+/// The reference form, from the model's own `Lin` arithmetic (the Jacobian checks'); the filter
+/// composes the same rows from a [`StepBasis`] ([`DeferredTransition::then_step`]).
+#[cfg(test)]
 pub(crate) fn step<const N: usize, S: Real>(
     x: &SVector<S, N>,
     ds: &Lin<N, S>,
@@ -54,6 +60,152 @@ pub(crate) fn step<const N: usize, S: Real>(
         f[(YAW, j)] += d_yaw.grad[j];
     }
     (next, f)
+}
+
+/// Inputs of a step's travel: the right and the left wheel's increments (rad).
+const TRAVEL_INPUTS: usize = 2;
+/// Inputs of a step's yaw: the wheels' increments (rad) and the turn their track partial is taken
+/// at (rad); the gyro's angle (rad) and bias time (s).
+const YAW_INPUTS: usize = 5;
+
+/// A wheel step's travel and yaw per unit of its inputs. Both are linear in the inputs (the
+/// wheel angle increments, the gyro's angle and bias time, the turn the track's partial is taken
+/// at) with coefficients from states a wheel step does not move (radii, track, gyro scale and
+/// bias; every measurement update, and every change of those states, flushes the batch first).
+/// So a batch builds the basis once from the model's parts, and each step adds a few scalar
+/// products of its inputs ([`DeferredTransition::then_step`]) instead of `N`-vector gradients:
+/// the covariance algebra's cost per step no longer grows with the state (PX4's EKF2 likewise
+/// accumulates its IMU's deltas between covariance predictions).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StepBasis<const N: usize, S = f64> {
+    /// Travel per radian of the right and of the left wheel (eq. 27 times dt).
+    travel: [Lin<N, S>; TRAVEL_INPUTS],
+    /// Yaw per unit of each yaw input: the wheels' per radian of the right and of the left wheel
+    /// (the track's partial taken at no turn) and that partial per radian turned (eq. 26,
+    /// [`model::wheel_yaw`]); the gyro's per radian measured and per second of bias (eq. 39-41;
+    /// zero without a gyro part).
+    yaw: [Lin<N, S>; YAW_INPUTS],
+    /// The heading part has a gyro.
+    gyro: bool,
+}
+
+/// What one wheel step does: its values, and its inputs in a [`StepBasis`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StepMotion<S> {
+    /// Rear-axle travel (m).
+    pub ds_m: S,
+    /// Yaw change (rad).
+    pub d_yaw_rad: S,
+    /// The yaw is the gyro's (else the wheels').
+    pub gyro_heading: bool,
+    /// Fused: the wheels' yaw beyond the gyro's (rad; 0 when the wheels drive heading).
+    pub increment_rad: S,
+    /// Coefficients of the travel's gradient in the basis.
+    travel: [S; TRAVEL_INPUTS],
+    /// Coefficients of the yaw's gradient in the basis.
+    yaw: [S; YAW_INPUTS],
+    /// Coefficients of the offset increment's gradient in the basis.
+    increment: [S; YAW_INPUTS],
+}
+
+impl<const N: usize, S: Real> StepBasis<N, S> {
+    /// The basis at state `x` (`track_m` the configured track, where the model does not learn it).
+    pub fn new<M: Model>(x: &SVector<S, N>, track_m: S) -> Self {
+        let (zero, one) = (S::zero(), S::one());
+        let turn = |right_rad, left_rad| WheelTurn { left_rad, right_rad };
+        let travel = |right, left| model::travel::<M, N, S>(x, &turn(right, left));
+        let wheels =
+            |right, left, turned| model::wheel_yaw::<M, N, S>(x, &turn(right, left), track_m, Some(turned));
+        let gyro = |angle_rad, bias_s| M::Heading::gyro_yaw(x, M::HEADING, &GyroTurn { angle_rad, bias_s });
+        let none = || Lin::constant(zero);
+        Self {
+            travel: [travel(one, zero), travel(zero, one)],
+            yaw: [
+                wheels(one, zero, zero),
+                wheels(zero, one, zero),
+                wheels(zero, zero, one),
+                gyro(one, zero).unwrap_or_else(none),
+                gyro(zero, one).unwrap_or_else(none),
+            ],
+            gyro: gyro(zero, zero).is_some(),
+        }
+    }
+
+    /// One step of `turn`, with the gyro's turn `gyro` when it has one to give: then the yaw is
+    /// the gyro part's, else the wheels' with the track's partial at `turned_rad` (their own
+    /// turn when `None`), as in [`model::yaw`]. Fused, the offset moves by what the wheels
+    /// turned beyond the gyro (eq. 26 minus eq. 39-41, the wheels' track partial at the gyro's
+    /// turn).
+    #[inline]
+    pub fn motion(
+        &self,
+        turn: &WheelTurn<S>,
+        gyro: Option<&GyroTurn<S>>,
+        turned_rad: Option<S>,
+    ) -> StepMotion<S> {
+        let (r, l, zero) = (turn.right_rad, turn.left_rad, S::zero());
+        let ds_m = r * self.travel[0].value + l * self.travel[1].value;
+        let wheels_rad = r * self.yaw[0].value + l * self.yaw[1].value;
+        match gyro.filter(|_| self.gyro) {
+            Some(g) => {
+                let (a, b) = (g.angle_rad, g.bias_s);
+                let d_yaw_rad = a * self.yaw[3].value + b * self.yaw[4].value;
+                StepMotion {
+                    ds_m,
+                    d_yaw_rad,
+                    gyro_heading: true,
+                    increment_rad: wheels_rad - d_yaw_rad,
+                    travel: [r, l],
+                    yaw: [zero, zero, zero, a, b],
+                    increment: [r, l, d_yaw_rad, -a, -b],
+                }
+            }
+            None => StepMotion {
+                ds_m,
+                d_yaw_rad: wheels_rad,
+                gyro_heading: false,
+                increment_rad: zero,
+                travel: [r, l],
+                yaw: [r, l, turned_rad.unwrap_or(wheels_rad), zero, zero],
+                increment: [zero; YAW_INPUTS],
+            },
+        }
+    }
+
+    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`.
+    fn gradient(&self, t: &[S; TRAVEL_INPUTS], c: &[S; YAW_INPUTS]) -> SVector<S, N> {
+        let mut g = SVector::<S, N>::zeros();
+        for (k, b) in self.travel.iter().enumerate() {
+            g += b.grad * t[k];
+        }
+        for (k, b) in self.yaw.iter().enumerate() {
+            g += b.grad * c[k];
+        }
+        g
+    }
+}
+
+/// The next state over one step `m` from `x` (eq. 19 / 41 integrated over the step: position
+/// along the mid-step heading), and that heading's sine and cosine. `moved` is false when
+/// neither wheel turned: then every term with the mid-step heading vanishes and the
+/// trigonometry is skipped. `offset` is the fused layout's wheel-heading offset.
+#[inline]
+pub(crate) fn advance<const N: usize, S: Real>(
+    x: &SVector<S, N>,
+    m: &StepMotion<S>,
+    offset: Option<usize>,
+    moved: bool,
+) -> (SVector<S, N>, (S, S)) {
+    let yaw_mid = x[YAW] + S::of(0.5) * m.d_yaw_rad;
+    let (s, c) = if moved { real::sin_cos(yaw_mid) } else { (S::zero(), S::zero()) };
+    let mut next = *x;
+    next[EAST] += m.ds_m * c;
+    next[NORTH] += m.ds_m * s;
+    next[YAW] += m.d_yaw_rad;
+    if let Some(i) = offset {
+        next[i] += m.increment_rad;
+    }
+    (next, (s, c))
 }
 
 /// Diagonal of `Q dt` (eq. 34, 36). Position and wheel-speed heading errors grow with the
@@ -93,31 +245,222 @@ pub(crate) fn wheel_heading_variance<S: Real>(t: &Tuning, travel_m: S) -> S {
 }
 
 /// The covariance part of several wheel steps, applied at once: the composite transition
-/// (identity but for its east, north and yaw rows, a form that products keep) and the summed
-/// process noise. The mean is propagated at every step; this only batches the `P` algebra.
+/// `Phi` (the identity but for its east, north and yaw rows, and the fused layout's offset row,
+/// a form that products keep) and the summed process noise. The mean is propagated at every
+/// step; this only batches the `P` algebra.
 ///
-/// In the fused layout the offset's row is carried too (`offset_row`, its index `offset`), and
-/// the covariance of the yaw's and the offset's process noise (`process_noise_yaw_offset`).
+/// The rows are kept as coefficients in the batch's [`StepBasis`]: with `F` of step `k` from
+/// [`step`], `Phi_yaw = e_yaw + sum_k g_yaw,k` and `Phi_east = e_east + sum_k f_ey,k Phi_yaw,k-1
+/// + sum_k (cos g_ds,k - ds sin g_yaw,k / 2)` (north alike), every gradient a combination of
+/// the basis; [`DeferredTransition::rows`] forms them.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "S: Real + serde::Serialize",
-        deserialize = "S: Real + serde::Deserialize<'de>"
-    ))
+    serde(
+        into = "Kept<N, S>",
+        from = "Kept<N, S>",
+        bound(serialize = "S: Real + serde::Serialize", deserialize = "S: Real + serde::Deserialize<'de>")
+    )
 )]
 pub(crate) struct DeferredTransition<const N: usize, S = f64> {
-    top_rows: SMatrix<S, 3, N>,
-    offset: Option<usize>,
-    offset_row: SVector<S, N>,
+    sums: Sums<S>,
     process_noise: SVector<S, N>,
+    /// The covariance of the yaw's and the offset's process noise.
     process_noise_yaw_offset: S,
     pub steps: u32,
+    /// The fused layout's wheel-heading offset (its row of `Phi` is carried too).
+    offset: Option<usize>,
+    /// The batch's basis, built at its first step; `None` in a restored batch until its next
+    /// step builds it again (the states it is built from do not move within a batch: the same).
+    basis: Option<StepBasis<N, S>>,
+    /// The rows as a snapshot kept them, until the next step.
+    kept_rows: Option<SMatrix<S, 4, N>>,
+}
+
+/// The coefficients of [`DeferredTransition`]'s rows in its basis.
+#[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+struct Sums<S> {
+    /// The east and north rows' yaw entries, `sum_k f_ey,k` and `sum_k f_ny,k`.
+    east_north_yaw: [S; 2],
+    /// The east and north rows' travel coefficients.
+    east_north_travel: [[S; TRAVEL_INPUTS]; 2],
+    /// The east and north rows' yaw coefficients.
+    east_north_yaw_inputs: [[S; YAW_INPUTS]; 2],
+    /// The yaw row's coefficients (the sum of the steps' yaw gradients).
+    yaw: [S; YAW_INPUTS],
+    /// The offset row's coefficients (the sum of the steps' increments' gradients).
+    increment: [S; YAW_INPUTS],
+}
+
+/// What a snapshot keeps of a [`DeferredTransition`]: the sums (so that a restored filter
+/// continues bit for bit) and the rows they make (so that it can apply them before its next
+/// step has built the basis again), not the basis.
+#[cfg(feature = "serde")]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(bound(serialize = "S: Real + serde::Serialize", deserialize = "S: Real + serde::Deserialize<'de>"))]
+struct Kept<const N: usize, S> {
+    sums: Sums<S>,
+    rows: SMatrix<S, 4, N>,
+    process_noise: SVector<S, N>,
+    process_noise_yaw_offset: S,
+    steps: u32,
+    offset: Option<usize>,
+}
+
+#[cfg(feature = "serde")]
+impl<const N: usize, S: Real> From<DeferredTransition<N, S>> for Kept<N, S> {
+    fn from(d: DeferredTransition<N, S>) -> Self {
+        Self {
+            sums: d.sums,
+            rows: d.rows(),
+            process_noise: d.process_noise,
+            process_noise_yaw_offset: d.process_noise_yaw_offset,
+            steps: d.steps,
+            offset: d.offset,
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<const N: usize, S: Real> From<Kept<N, S>> for DeferredTransition<N, S> {
+    fn from(k: Kept<N, S>) -> Self {
+        Self {
+            sums: k.sums,
+            process_noise: k.process_noise,
+            process_noise_yaw_offset: k.process_noise_yaw_offset,
+            steps: k.steps,
+            offset: k.offset,
+            basis: None,
+            kept_rows: Some(k.rows),
+        }
+    }
 }
 
 impl<const N: usize, S: Real> DeferredTransition<N, S> {
-    /// No steps yet, for a layout whose wheel-heading offset (if any) is at `offset`.
+    /// No steps yet, at state `x` (the basis's, see [`StepBasis::new`]).
+    pub fn open<M: Model>(x: &SVector<S, N>, track_m: S) -> Self {
+        let zero = S::zero();
+        Self {
+            sums: Sums {
+                east_north_yaw: [zero; 2],
+                east_north_travel: [[zero; TRAVEL_INPUTS]; 2],
+                east_north_yaw_inputs: [[zero; YAW_INPUTS]; 2],
+                yaw: [zero; YAW_INPUTS],
+                increment: [zero; YAW_INPUTS],
+            },
+            process_noise: SVector::zeros(),
+            process_noise_yaw_offset: zero,
+            steps: 0,
+            offset: M::WHEEL_OFFSET,
+            basis: Some(StepBasis::new::<M>(x, track_m)),
+            kept_rows: None,
+        }
+    }
+
+    /// The basis the batch's steps are in, built at `x` if this batch was restored.
+    pub fn basis<M: Model>(&mut self, x: &SVector<S, N>, track_m: S) -> &StepBasis<N, S> {
+        self.basis.get_or_insert_with(|| StepBasis::new::<M>(x, track_m))
+    }
+
+    /// Compose with one step `m` (`(s, c)` the sine and cosine of its mid-step heading, from
+    /// [`advance`]), its `Q` and `q_yaw_offset`, the covariance of its yaw and offset noise:
+    /// `Phi = F Phi`.
+    #[inline]
+    pub fn then_step(&mut self, m: &StepMotion<S>, (s, c): (S, S), q: &SVector<S, N>, q_yaw_offset: S) {
+        // F = d next / d x: d(ds cos(yaw_mid)) = cos d(ds) - ds sin (d yaw + d(d_yaw) / 2), etc.;
+        // F's left 3 x 3 block is [[1, 0, f_ey], [0, 1, f_ny], [0, 0, 1]], so the east row gains
+        // f_ey times the yaw row so far.
+        let half = S::of(0.5) * m.ds_m;
+        let f_yaw = [-m.ds_m * s, m.ds_m * c];
+        let f_travel = [c, s];
+        let f_yaw_inputs = [-half * s, half * c];
+        let sums = &mut self.sums;
+        for row in 0..2 {
+            sums.east_north_yaw[row] += f_yaw[row];
+            for k in 0..TRAVEL_INPUTS {
+                sums.east_north_travel[row][k] += f_travel[row] * m.travel[k];
+            }
+            for k in 0..YAW_INPUTS {
+                sums.east_north_yaw_inputs[row][k] += f_yaw[row] * sums.yaw[k] + f_yaw_inputs[row] * m.yaw[k];
+            }
+        }
+        for k in 0..YAW_INPUTS {
+            sums.yaw[k] += m.yaw[k];
+            sums.increment[k] += m.increment[k];
+        }
+        self.kept_rows = None;
+        // Q is added once at the end rather than carried through the later steps of the batch:
+        // an error of order Q ds per batch, far below Q itself.
+        self.process_noise += q;
+        self.process_noise_yaw_offset += q_yaw_offset;
+        self.steps += 1;
+    }
+
+    /// The rows of `Phi` that are not of the identity: east, north, yaw and (fused) the offset's
+    /// (zero in a layout without the offset).
+    pub fn rows(&self) -> SMatrix<S, 4, N> {
+        let mut rows = SMatrix::<S, 4, N>::zeros();
+        let Some(b) = self.basis.as_ref() else {
+            // Restored, and no step since: the rows as kept (a batch opens with its basis).
+            return self.kept_rows.unwrap_or(rows);
+        };
+        let (sums, none) = (&self.sums, [S::zero(); TRAVEL_INPUTS]);
+        for (row, i) in [EAST, NORTH].into_iter().enumerate() {
+            let g = b.gradient(&sums.east_north_travel[row], &sums.east_north_yaw_inputs[row]);
+            rows.set_row(row, &g.transpose());
+            rows[(row, i)] += S::one();
+            rows[(row, YAW)] += sums.east_north_yaw[row];
+        }
+        rows.set_row(2, &b.gradient(&none, &sums.yaw).transpose());
+        rows[(2, YAW)] += S::one();
+        if let Some(d) = self.offset {
+            rows.set_row(3, &b.gradient(&none, &sums.increment).transpose());
+            rows[(3, d)] += S::one();
+        }
+        rows
+    }
+
+    /// The composite transition as a whole matrix, and its inverse (the smoother's).
+    #[cfg(feature = "alloc")]
+    pub fn inverse(&self) -> Option<SMatrix<S, N, N>> {
+        let rows = self.rows();
+        let mut phi = SMatrix::<S, N, N>::identity();
+        for (s, i) in [EAST, NORTH, YAW].into_iter().chain(self.offset).enumerate() {
+            phi.set_row(i, &rows.row(s));
+        }
+        phi.try_inverse().filter(|inv| inv.iter().all(|&v| v.is_finite()))
+    }
+
+    /// Apply to `ekf` (whose mean already is the propagated one).
+    pub fn apply(&self, ekf: &mut Ekf<N, S>) -> Result<()> {
+        let x = *ekf.state();
+        let rows = self.rows();
+        match self.offset {
+            None => {
+                let top = rows.fixed_rows::<3>(0).into_owned();
+                ekf.predict_rows(&x, &[EAST, NORTH, YAW], &top, &self.process_noise, None)
+            }
+            Some(d) => {
+                let cross = Some((YAW, d, self.process_noise_yaw_offset));
+                ekf.predict_rows(&x, &[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)
+            }
+        }
+    }
+}
+
+/// The reference form of [`DeferredTransition`]: the top rows of `Phi` composed from whole
+/// steps' `F` ([`step`]), as the filter did before the basis.
+#[cfg(test)]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ReferenceTransition<const N: usize, S> {
+    pub top_rows: SMatrix<S, 3, N>,
+    pub offset_row: SVector<S, N>,
+}
+
+#[cfg(test)]
+impl<const N: usize, S: Real> ReferenceTransition<N, S> {
     pub fn identity(offset: Option<usize>) -> Self {
         let mut top_rows = SMatrix::zeros();
         for i in 0..3 {
@@ -127,33 +470,13 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         if let Some(i) = offset {
             offset_row[i] = S::one();
         }
-        Self {
-            top_rows,
-            offset,
-            offset_row,
-            process_noise: SVector::zeros(),
-            process_noise_yaw_offset: S::zero(),
-            steps: 0,
-        }
+        Self { top_rows, offset_row }
     }
 
-    /// Compose with the fused layout's offset increment of one step (its gradient; the row of
-    /// `F` is the identity plus it, and no other row of `F` depends on the offset) and the
-    /// covariance of the step's yaw and offset noise. Call with [`DeferredTransition::then`].
-    #[inline]
-    pub fn then_offset(&mut self, increment_grad: &SVector<S, N>, q_yaw_offset: S) {
-        // Phi' = F Phi: the offset row gains the increment's gradient, which is zero on the
-        // pose and the offset, whose rows of Phi are the only ones not of the identity.
-        self.offset_row += increment_grad;
-        self.process_noise_yaw_offset += q_yaw_offset;
-    }
-
-    /// Compose with one more step `F` (given by its top rows) and its `Q`: `Phi = F Phi`.
-    #[inline]
-    pub fn then(&mut self, f: &SMatrix<S, 3, N>, q: &SVector<S, N>) {
+    /// `Phi = F Phi` for a step's `F` (its top rows) and its offset increment's gradient.
+    pub fn then(&mut self, f: &SMatrix<S, 3, N>, increment_grad: Option<&SVector<S, N>>) {
         let a = self.top_rows;
         for j in 0..N {
-            // F's left 3 x 3 block is [[1, 0, f_ey], [0, 1, f_ny], [0, 0, 1]].
             self.top_rows[(EAST, j)] = a[(EAST, j)] + f[(EAST, YAW)] * a[(YAW, j)];
             self.top_rows[(NORTH, j)] = a[(NORTH, j)] + f[(NORTH, YAW)] * a[(YAW, j)];
         }
@@ -162,37 +485,8 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
                 self.top_rows[(i, j)] += f[(i, j)];
             }
         }
-        // Q is added once at the end rather than carried through the later steps of the batch:
-        // an error of order Q ds per batch, far below Q itself.
-        self.process_noise += q;
-        self.steps += 1;
-    }
-
-    /// The composite transition as a whole matrix, and its inverse (the smoother's).
-    #[cfg(feature = "alloc")]
-    pub fn inverse(&self) -> Option<SMatrix<S, N, N>> {
-        let mut phi = SMatrix::<S, N, N>::identity();
-        for i in 0..3 {
-            phi.set_row(i, &self.top_rows.row(i));
-        }
-        if let Some(d) = self.offset {
-            phi.set_row(d, &self.offset_row.transpose());
-        }
-        phi.try_inverse().filter(|inv| inv.iter().all(|&v| v.is_finite()))
-    }
-
-    /// Apply to `ekf` (whose mean already is the propagated one).
-    pub fn apply(&self, ekf: &mut Ekf<N, S>) -> Result<()> {
-        let x = *ekf.state();
-        match self.offset {
-            None => ekf.predict_rows(&x, &[EAST, NORTH, YAW], &self.top_rows, &self.process_noise, None),
-            Some(d) => {
-                let mut rows = SMatrix::<S, 4, N>::zeros();
-                rows.fixed_rows_mut::<3>(0).copy_from(&self.top_rows);
-                rows.set_row(3, &self.offset_row.transpose());
-                let cross = Some((YAW, d, self.process_noise_yaw_offset));
-                ekf.predict_rows(&x, &[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)
-            }
+        if let Some(g) = increment_grad {
+            self.offset_row += g;
         }
     }
 }
@@ -208,4 +502,86 @@ pub(crate) fn flush<'a, const N: usize, S: Real>(
         *deferred = None;
     }
     Ok(Some(ekf))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::{Fused, Gyro, GyroEquivalent, Wheelspeed, WheelspeedEquivalent};
+    use crate::rng::Rng;
+
+    /// A batch of random steps (the gyro's yaw or the wheels', the track partial at a given turn
+    /// or their own, some standing) composed from the basis gives the rows and the state that
+    /// whole steps' `F` from the model's `Lin` arithmetic ([`step`], the Jacobian checks') give:
+    /// the gradients are linear in the step's inputs for every model.
+    fn basis_composes_as_whole_steps<M: Model, const N: usize>(seed: u64) {
+        let mut rng = Rng::new(seed);
+        for _ in 0..50 {
+            let mut x = SVector::<f64, N>::zeros();
+            x[YAW] = rng.uniform_in(-3.1, 3.1);
+            for i in RADII..N {
+                x[i] = rng.uniform_in(0.28, 0.34);
+            }
+            if let Some(i) = track_index::<M>() {
+                x[i] = rng.uniform_in(1.4, 1.7);
+            }
+            if N > M::HEADING {
+                x[M::HEADING] = rng.uniform_in(0.95, 1.05);
+                x[M::HEADING + 1] = rng.uniform_in(-0.02, 0.02);
+            }
+            let track_m = rng.uniform_in(1.4, 1.7);
+            let mut deferred = DeferredTransition::<N>::open::<M>(&x, track_m);
+            let basis = *deferred.basis::<M>(&x, track_m);
+            let mut reference = ReferenceTransition::<N, f64>::identity(M::WHEEL_OFFSET);
+            let mut x_ref = x;
+            for k in 0..DEFERRED_STEPS {
+                let moved = k % 7 != 3;
+                let base = if moved { rng.uniform_in(-0.01, 0.06) } else { 0.0 };
+                let turn = WheelTurn {
+                    left_rad: base * if moved { 1.0 + rng.uniform_in(-0.1, 0.1) } else { 0.0 },
+                    right_rad: base,
+                };
+                let gyro =
+                    (k % 3 != 0).then(|| GyroTurn { angle_rad: rng.uniform_in(-0.01, 0.01), bias_s: 1e-3 });
+                let turned = (k % 2 == 0).then(|| rng.uniform_in(-0.01, 0.01));
+                let m = basis.motion(&turn, gyro.as_ref(), turned);
+                let (next, mid) = advance(&x, &m, M::WHEEL_OFFSET, moved);
+                deferred.then_step(&m, mid, &SVector::zeros(), 0.0);
+                // The reference step, as the filter took it before the basis.
+                let ds = model::travel::<M, N, _>(&x_ref, &turn);
+                let (d_yaw, gyro_heading) =
+                    model::yaw::<M, N, _>(&x_ref, &turn, gyro.as_ref(), track_m, turned);
+                let increment = M::WHEEL_OFFSET.filter(|_| gyro_heading).map(|i| {
+                    (i, model::wheel_yaw::<M, N, _>(&x_ref, &turn, track_m, Some(d_yaw.value)) - d_yaw)
+                });
+                let (next_ref, f) =
+                    step(&x_ref, &ds, &d_yaw, increment.as_ref().map(|(i, d)| (*i, d)), moved);
+                reference.then(&f, increment.as_ref().map(|(_, d)| &d.grad));
+                assert_eq!(m.gyro_heading, gyro_heading);
+                assert!((next - next_ref).amax() < 1e-12, "{}: {next} vs {next_ref}", M::NAME);
+                (x, x_ref) = (next, next_ref);
+            }
+            let rows = deferred.rows();
+            let top = rows.fixed_rows::<3>(0).into_owned();
+            assert!(
+                (top - reference.top_rows).amax() < 1e-12,
+                "{}: {top} vs {}",
+                M::NAME,
+                reference.top_rows
+            );
+            if M::WHEEL_OFFSET.is_some() {
+                let offset = rows.row(3).transpose();
+                assert!((offset - reference.offset_row).amax() < 1e-12, "{}", M::NAME);
+            }
+        }
+    }
+
+    #[test]
+    fn basis_composes_as_whole_steps_for_every_model() {
+        basis_composes_as_whole_steps::<Wheelspeed, 6>(1);
+        basis_composes_as_whole_steps::<WheelspeedEquivalent, 4>(2);
+        basis_composes_as_whole_steps::<Gyro, 7>(3);
+        basis_composes_as_whole_steps::<GyroEquivalent, 6>(4);
+        basis_composes_as_whole_steps::<Fused, 9>(5);
+    }
 }

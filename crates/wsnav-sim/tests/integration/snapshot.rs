@@ -1,7 +1,7 @@
 //! Snapshots of a running session (`wsnav_core::snapshot`): a session restored from a snapshot
 //! taken anywhere in a drive continues bit for bit as the original, in `f64` and in `f32`; a
 //! snapshot of another vehicle, configuration, version or scalar, or a damaged one, is refused
-//! naming why; a version-1 snapshot still restores.
+//! naming why; so is one of an older format version.
 
 use proptest::prelude::*;
 use wsnav_core::session::{AnyFilter, FilterKind, Reference, Scalar, Session, SessionOptions, Step};
@@ -260,8 +260,7 @@ fn recrc(bytes: &mut [u8]) {
     bytes[end..].copy_from_slice(&(!crc).to_le_bytes());
 }
 
-/// The version-1 form of a version-2 snapshot: no scalar nor features byte (the body is the
-/// same).
+/// The version-1 form of a snapshot: no scalar nor features byte.
 fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     let mut v1 = bytes.to_vec();
     v1[4] = 1;
@@ -270,42 +269,23 @@ fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     v1
 }
 
+/// Snapshots of versions 1 and 2 kept a pending batch of wheel steps as its rows; version 3
+/// keeps its coefficients: the older ones are refused, naming their version, never misread.
 #[test]
-fn a_version_1_snapshot_still_restores_and_continues_bit_for_bit() {
-    use wsnav_core::filter::{Filter, Fused};
-    assert_eq!((snapshot::VERSION, snapshot::VERSION_1), (2, 1));
+fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
+    assert_eq!((snapshot::VERSION, snapshot::VERSION_2, snapshot::VERSION_1), (3, 2, 1));
     let drive = drive(9, 40.0);
     let (s64, f64_, config) = halfway(&drive, Scalar::F64);
-    let (s32, f32_, _) = halfway(&drive, Scalar::F32);
-    let rest = &drive.measurements[drive.measurements.len() / 2..];
-    for (scalar, v2) in [(Scalar::F64, &s64), (Scalar::F32, &s32)] {
-        let v1 = as_version_1(v2);
-        let header = snapshot::peek(&v1).unwrap();
-        assert_eq!((header.version, header.scalar, header.session), (1, Scalar::F64, true));
-        // A version-1 session's body names its scalar: it restores in it.
-        let mut a = Session::restore(v2, &config).unwrap();
-        let mut b = Session::restore_in(&v1, scalar, &config).unwrap();
-        assert_eq!(b.filter().scalar(), scalar);
-        let (mut sa, mut sb) = (Step::default(), Step::default());
-        for m in rest {
-            a.push_into(m, &mut sa);
-            b.push_into(m, &mut sb);
-            assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
-        }
+    let mut v2 = s64.clone();
+    v2[4] = 2;
+    recrc(&mut v2);
+    for old in [v2, as_version_1(&s64)] {
+        assert!(refusal(Session::restore(&old, &config)).contains("older snapshot format version"));
+        assert!(snapshot::peek(&old).is_err());
     }
-    // A bare filter's version 1 is an f64 filter's.
-    let v1 = as_version_1(&f64_);
-    let (mut a, mut b) =
-        (AnyFilter::restore(&f64_, &config).unwrap(), AnyFilter::restore(&v1, &config).unwrap());
-    for m in rest {
-        assert_eq!(format!("{:?}", a.push(m)), format!("{:?}", b.push(m)));
-    }
-    assert_eq!(format!("{:?}", a.estimate()), format!("{:?}", b.estimate()));
-    assert!(refusal(Filter::<9, Fused, f32>::restore(&v1, &config)).contains("version-1"));
-    // An f32 filter's body dressed as version 1 is read as f64 and refused, not misread.
-    assert!(refusal(AnyFilter::restore(&as_version_1(&f32_), &config)).contains("damaged"));
-    // Another version still is refused.
-    let mut v3 = s64.clone();
-    v3[4] = 3;
-    assert!(refusal(Session::restore(&v3, &config)).contains("version"));
+    assert!(refusal(AnyFilter::restore(&as_version_1(&f64_), &config)).contains("older snapshot format"));
+    // A newer version is refused too.
+    let mut v4 = s64.clone();
+    v4[4] = 4;
+    assert!(refusal(Session::restore(&v4, &config)).contains("version"));
 }
