@@ -799,7 +799,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let x = *ekf.state();
         let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::open::<M>(&x, track));
         // eq. 27 * dt; eq. 26 or 39-41 (and the fused offset's increment, eq. 26 minus 39-41).
-        let motion = deferred.basis::<M>(&x, track).motion(turn, gyro.as_ref(), turn_radps.map(|r| r * dt));
+        let motion = deferred.motion::<M>(&x, track, turn, gyro.as_ref(), turn_radps.map(|r| r * dt));
         let gyro_heading = motion.gyro_heading;
         let moved = turn.left_rad != S::zero() || turn.right_rad != S::zero();
         let (mut next, mid_heading) = transition::advance(&x, &motion, M::WHEEL_OFFSET, moved);

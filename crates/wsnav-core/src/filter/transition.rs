@@ -175,11 +175,12 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
     /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`.
     fn gradient(&self, t: &[S; TRAVEL_INPUTS], c: &[S; YAW_INPUTS]) -> SVector<S, N> {
         let mut g = SVector::<S, N>::zeros();
-        for (k, b) in self.travel.iter().enumerate() {
-            g += b.grad * t[k];
-        }
-        for (k, b) in self.yaw.iter().enumerate() {
-            g += b.grad * c[k];
+        let terms = self.travel.iter().zip(t).chain(self.yaw.iter().zip(c));
+        // The model's parts do not depend on the pose: only the columns from RADII on.
+        for (b, &k) in terms.filter(|(_, k)| **k != S::zero()) {
+            for j in RADII..N {
+                g[j] += b.grad[j] * k;
+            }
         }
         g
     }
@@ -271,11 +272,18 @@ pub(crate) struct DeferredTransition<const N: usize, S = f64> {
     pub steps: u32,
     /// The fused layout's wheel-heading offset (its row of `Phi` is carried too).
     offset: Option<usize>,
-    /// The batch's basis, built at its first step; `None` in a restored batch until its next
-    /// step builds it again (the states it is built from do not move within a batch: the same).
-    basis: Option<StepBasis<N, S>>,
-    /// The rows as a snapshot kept them, until the next step.
-    kept_rows: Option<SMatrix<S, 4, N>>,
+    form: Form<N, S>,
+}
+
+/// What [`DeferredTransition`]'s rows are formed from.
+#[derive(Clone, Copy, Debug)]
+enum Form<const N: usize, S> {
+    /// The batch's basis, built when it opens.
+    Basis(StepBasis<N, S>),
+    /// A restored batch's rows as its snapshot kept them, until its next step builds the basis
+    /// again (the states it is built from do not move within a batch: the same, bit for bit).
+    #[cfg_attr(not(feature = "serde"), expect(dead_code, reason = "only a restored snapshot keeps rows"))]
+    Kept(SMatrix<S, 4, N>),
 }
 
 /// The coefficients of [`DeferredTransition`]'s rows in its basis.
@@ -332,8 +340,7 @@ impl<const N: usize, S: Real> From<Kept<N, S>> for DeferredTransition<N, S> {
             process_noise_yaw_offset: k.process_noise_yaw_offset,
             steps: k.steps,
             offset: k.offset,
-            basis: None,
-            kept_rows: Some(k.rows),
+            form: Form::Kept(k.rows),
         }
     }
 }
@@ -354,14 +361,29 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
             process_noise_yaw_offset: zero,
             steps: 0,
             offset: M::WHEEL_OFFSET,
-            basis: Some(StepBasis::new::<M>(x, track_m)),
-            kept_rows: None,
+            form: Form::Basis(StepBasis::new::<M>(x, track_m)),
         }
     }
 
-    /// The basis the batch's steps are in, built at `x` if this batch was restored.
-    pub fn basis<M: Model>(&mut self, x: &SVector<S, N>, track_m: S) -> &StepBasis<N, S> {
-        self.basis.get_or_insert_with(|| StepBasis::new::<M>(x, track_m))
+    /// One step in the batch's basis ([`StepBasis::motion`]); a restored batch builds its basis
+    /// again at `x` first.
+    #[inline]
+    pub fn motion<M: Model>(
+        &mut self,
+        x: &SVector<S, N>,
+        track_m: S,
+        turn: &WheelTurn<S>,
+        gyro: Option<&GyroTurn<S>>,
+        turned_rad: Option<S>,
+    ) -> StepMotion<S> {
+        match &self.form {
+            Form::Basis(b) => b.motion(turn, gyro, turned_rad),
+            Form::Kept(_) => {
+                let b = StepBasis::new::<M>(x, track_m);
+                self.form = Form::Basis(b);
+                b.motion(turn, gyro, turned_rad)
+            }
+        }
     }
 
     /// Compose with one step `m` (`(s, c)` the sine and cosine of its mid-step heading, from
@@ -390,7 +412,6 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
             sums.yaw[k] += m.yaw[k];
             sums.increment[k] += m.increment[k];
         }
-        self.kept_rows = None;
         // Q is added once at the end rather than carried through the later steps of the batch:
         // an error of order Q ds per batch, far below Q itself.
         self.process_noise += q;
@@ -401,11 +422,11 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
     /// The rows of `Phi` that are not of the identity: east, north, yaw and (fused) the offset's
     /// (zero in a layout without the offset).
     pub fn rows(&self) -> SMatrix<S, 4, N> {
-        let mut rows = SMatrix::<S, 4, N>::zeros();
-        let Some(b) = self.basis.as_ref() else {
-            // Restored, and no step since: the rows as kept (a batch opens with its basis).
-            return self.kept_rows.unwrap_or(rows);
+        let b = match &self.form {
+            Form::Basis(b) => b,
+            Form::Kept(rows) => return *rows,
         };
+        let mut rows = SMatrix::<S, 4, N>::zeros();
         let (sums, none) = (&self.sums, [S::zero(); TRAVEL_INPUTS]);
         for (row, i) in [EAST, NORTH].into_iter().enumerate() {
             let g = b.gradient(&sums.east_north_travel[row], &sums.east_north_yaw_inputs[row]);
@@ -531,7 +552,6 @@ mod tests {
             }
             let track_m = rng.uniform_in(1.4, 1.7);
             let mut deferred = DeferredTransition::<N>::open::<M>(&x, track_m);
-            let basis = *deferred.basis::<M>(&x, track_m);
             let mut reference = ReferenceTransition::<N, f64>::identity(M::WHEEL_OFFSET);
             let mut x_ref = x;
             for k in 0..DEFERRED_STEPS {
@@ -544,7 +564,7 @@ mod tests {
                 let gyro =
                     (k % 3 != 0).then(|| GyroTurn { angle_rad: rng.uniform_in(-0.01, 0.01), bias_s: 1e-3 });
                 let turned = (k % 2 == 0).then(|| rng.uniform_in(-0.01, 0.01));
-                let m = basis.motion(&turn, gyro.as_ref(), turned);
+                let m = deferred.motion::<M>(&x, track_m, &turn, gyro.as_ref(), turned);
                 let (next, mid) = advance(&x, &m, M::WHEEL_OFFSET, moved);
                 deferred.then_step(&m, mid, &SVector::zeros(), 0.0);
                 // The reference step, as the filter took it before the basis.
@@ -574,6 +594,35 @@ mod tests {
                 assert!((offset - reference.offset_row).amax() < 1e-12, "{}", M::NAME);
             }
         }
+    }
+
+    /// A batch kept by a snapshot applies before its next step as the original would, and after
+    /// it (its basis built again) continues bit for bit.
+    #[cfg(feature = "serde")]
+    #[test]
+    fn a_kept_batch_applies_and_continues_bit_for_bit() {
+        let mut x =
+            SVector::<f64, 9>::from_fn(|i, _| [1.0, 2.0, 0.3, 0.31, 0.309, 1.55, 1.01, 0.002, 0.01][i]);
+        let mut a = DeferredTransition::<9>::open::<Fused>(&x, 1.6);
+        let step = |d: &mut DeferredTransition<9>, x: &SVector<f64, 9>, k: f64| {
+            let turn = WheelTurn { left_rad: 0.02 + 1e-4 * k, right_rad: 0.021 };
+            let gyro = GyroTurn { angle_rad: 1e-3 * k, bias_s: 1e-3 };
+            let m = d.motion::<Fused>(x, 1.6, &turn, Some(&gyro), None);
+            let (next, mid) = advance(x, &m, Fused::WHEEL_OFFSET, true);
+            d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10);
+            next
+        };
+        for k in 0..5 {
+            x = step(&mut a, &x, f64::from(k));
+        }
+        let mut buf = [0u8; 4096];
+        let bytes = postcard::to_slice(&a, &mut buf).unwrap();
+        let mut b: DeferredTransition<9> = postcard::from_bytes(bytes).unwrap();
+        assert!(matches!(b.form, Form::Kept(_)));
+        assert_eq!(a.rows().map(f64::to_bits), b.rows().map(f64::to_bits));
+        let (xa, xb) = (step(&mut a, &x, 5.0), step(&mut b, &x, 5.0));
+        assert_eq!(xa.map(f64::to_bits), xb.map(f64::to_bits));
+        assert_eq!(a.rows().map(f64::to_bits), b.rows().map(f64::to_bits));
     }
 
     #[test]
