@@ -146,23 +146,30 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_build_still_unpickles(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 1 (before the scalar byte) is still read: its form is version 2's
-    # without bytes 7 and 8 (scalar, feature set), version 1 in byte 4, its CRC-32 (zlib's) over the rest.
+    # A filter's snapshot of format version 1 (before the scalar byte) or 2 (before a session's
+    # check rows were f32; a filter's body is the same) is still read: version 1's form is
+    # version 3's without bytes 7 and 8 (scalar, feature set), 1 in byte 4, its CRC-32 (zlib's)
+    # over the rest; version 2's is version 3's with 2 in byte 4.
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v2, count = f.__getstate__()
-    assert v2[:5] == b"WSNS\x02" and v2[7] == 0  # version 2, f64
-    body = bytes(v2[:4]) + b"\x01" + bytes(v2[5:7]) + bytes(v2[9:-4])
+    config, v3, count = f.__getstate__()
+    assert v3[:5] == b"WSNS\x03" and v3[7] == 0  # version 3, f64
+    body = bytes(v3[:4]) + b"\x01" + bytes(v3[5:7]) + bytes(v3[9:-4])
     v1 = body + zlib.crc32(body).to_bytes(4, "little")
-    g = wsnav.FusedFilter()
+    body = bytes(v3[:4]) + b"\x02" + bytes(v3[5:-4])
+    v2 = body + zlib.crc32(body).to_bytes(4, "little")
+    g, h = wsnav.FusedFilter(), wsnav.FusedFilter()
     g.__setstate__((config, v1, count))
+    h.__setstate__((config, v2, count))
     _feed(f, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
     _feed(g, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
+    _feed(h, d, t0 + 12_000_000_000, t0 + 8_000_000_000)
     assert np.array_equal(g.state, f.state) and np.array_equal(g.covariance, f.covariance)
+    assert np.array_equal(h.state, f.state) and np.array_equal(h.covariance, f.covariance)
     with pytest.raises(wsnav.InputError, match="version"):
-        g.__setstate__((config, bytes(v2[:4]) + b"\x03" + bytes(v2[5:]), count))
+        g.__setstate__((config, bytes(v3[:4]) + b"\x04" + bytes(v3[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:

@@ -398,6 +398,57 @@ struct Row {
     time_s: f64,
 }
 
+/// A [`Row`] as the store keeps it: the wheel travel and the GNSS distance in f64 (the speed
+/// scale takes their differences between consecutive rows, metres out of kilometres, and stays
+/// exact), the yaw levels and the time in f32: 40 bytes instead of 56 (the store's 128 rows were
+/// 7 KiB of a session's 21). The sums run in f64 ([`Stretch`]); each row is rounded once as it is
+/// kept, by half a unit in the 24th bit: 0.1 microradian at 2 rad of course, 0.03 ms at 10
+/// minutes, against a course noise of 0.06 rad. Measured over the `selfcheck` example's 133
+/// correct drives of 300 s (seeds 0-59), against the f64 rows: the speed scales identical, the
+/// track ratio, radius difference and gyro scale within 0.003 of their sigmas (relative 8e-5 at
+/// most), no finding changed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+struct Kept {
+    stretch: u32,
+    segment: u32,
+    wheel_m: f64,
+    gnss_m: f64,
+    wheel_yaw_rad: f32,
+    course_rad: f32,
+    gyro_rad: f32,
+    time_s: f32,
+}
+
+impl Kept {
+    #[allow(clippy::cast_possible_truncation, reason = "the yaw levels and time are kept in f32, see above")]
+    fn of(r: &Row) -> Self {
+        Self {
+            stretch: r.stretch,
+            segment: r.segment,
+            wheel_m: r.wheel_m,
+            gnss_m: r.gnss_m,
+            wheel_yaw_rad: r.wheel_yaw_rad as f32,
+            course_rad: r.course_rad as f32,
+            gyro_rad: r.gyro_rad as f32,
+            time_s: r.time_s as f32,
+        }
+    }
+
+    fn row(&self) -> Row {
+        Row {
+            stretch: self.stretch,
+            segment: self.segment,
+            wheel_m: self.wheel_m,
+            gnss_m: self.gnss_m,
+            wheel_yaw_rad: f64::from(self.wheel_yaw_rad),
+            course_rad: f64::from(self.course_rad),
+            gyro_rad: f64::from(self.gyro_rad),
+            time_s: f64::from(self.time_s),
+        }
+    }
+}
+
 /// The stretch being driven: its last epoch, its sums, and when a row was last kept.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -460,7 +511,7 @@ pub struct ConfigCheck {
     stretch: Option<Stretch>,
     segments: u32,
     #[cfg_attr(feature = "serde", serde(with = "rows_serde"))]
-    rows: [Row; CAPACITY],
+    rows: [Kept; CAPACITY],
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<CAPACITY, _>"))]
     len: usize,
     /// Rows are kept this far apart (s): [`BLOCK_S`], doubled each time the store fills up.
@@ -511,7 +562,7 @@ struct ConfigCheckRef<'a> {
     stretch: &'a Option<Stretch>,
     segments: &'a u32,
     #[serde(serialize_with = "rows_serde::serialize")]
-    rows: &'a [Row; CAPACITY],
+    rows: &'a [Kept; CAPACITY],
     len: &'a usize,
     spacing_s: &'a f64,
     kept: &'a u32,
@@ -607,7 +658,7 @@ impl ConfigCheck {
             gyro: GyroIntegral::default(),
             stretch: None,
             segments: 0,
-            rows: [Row::default(); CAPACITY],
+            rows: [Kept::default(); CAPACITY],
             len: 0,
             spacing_s: BLOCK_S,
             kept: 0,
@@ -697,7 +748,7 @@ impl ConfigCheck {
     /// (rad, NaN without courses), raw gyro integral (rad, NaN without a gyro), time (s)]`,
     /// each the sum since its segment (a stretch of driving) began.
     pub fn blocks_gathered(&self) -> impl Iterator<Item = [f64; 7]> + '_ {
-        self.rows().iter().map(|b| {
+        self.rows().iter().map(Kept::row).map(|b| {
             [f64::from(b.segment), b.wheel_m, b.gnss_m, b.wheel_yaw_rad, b.course_rad, b.gyro_rad, b.time_s]
         })
     }
@@ -909,16 +960,16 @@ impl ConfigCheck {
                 self.rows[i] = self.rows[2 * i + 1];
             }
             // Rows past `len` stay default: a snapshot keeps the rows in use only.
-            self.rows[CAPACITY / 2..].fill(Row::default());
+            self.rows[CAPACITY / 2..].fill(Kept::default());
             self.len = CAPACITY / 2;
             self.spacing_s *= 2.0;
         }
-        self.rows[self.len] = row;
+        self.rows[self.len] = Kept::of(&row);
         self.len += 1;
     }
 
     /// The rows kept so far.
-    fn rows(&self) -> &[Row] {
+    fn rows(&self) -> &[Kept] {
         &self.rows[..self.len]
     }
 
@@ -1103,12 +1154,12 @@ impl ConfigCheck {
 /// The speed scale over the increments between consecutive rows of a stretch: the ratio of
 /// their sums, increments whose ratio is far from the median left out (GNSS velocity
 /// trouble), and its sigma.
-fn speed_scale(rows: &[Row]) -> Option<(f64, f64)> {
+fn speed_scale(rows: &[Kept]) -> Option<(f64, f64)> {
     let mut ratios = [0.0; CAPACITY];
     let mut pairs = [(0.0, 0.0); CAPACITY];
     let mut n = 0;
     for w in rows.windows(2) {
-        let (a, b) = (w[0], w[1]);
+        let (a, b) = (w[0].row(), w[1].row());
         let (dw, dg) = (b.wheel_m - a.wheel_m, b.gnss_m - a.gnss_m);
         if a.stretch == b.stretch && dw > 0.0 {
             ratios[n] = dg / dw;
@@ -1151,12 +1202,12 @@ fn speed_scale(rows: &[Row]) -> Option<(f64, f64)> {
 }
 
 /// Wheel yaw = k course + beta travel (+ each stretch's own start).
-fn yaw_fit(rows: &[Row]) -> Option<Fit> {
+fn yaw_fit(rows: &[Kept]) -> Option<Fit> {
     levels_fit(rows, |b| b.course_rad.is_finite().then_some(([b.course_rad, b.wheel_m], b.wheel_yaw_rad)))
 }
 
 /// Gyro integral = a course + b time (+ each stretch's own start).
-fn gyro_fit(rows: &[Row]) -> Option<Fit> {
+fn gyro_fit(rows: &[Kept]) -> Option<Fit> {
     levels_fit(rows, |b| {
         (b.course_rad.is_finite() && b.gyro_rad.is_finite()).then_some(([b.course_rad, b.time_s], b.gyro_rad))
     })
@@ -1234,11 +1285,11 @@ type Rows = [([f64; 2], f64, u32); CAPACITY];
 /// correlated along a stretch: the wheels' slip and bumps random-walk their yaw). `None` with
 /// too few rows, too little turn (the spread of `x0` beyond each piece's line in `x1`), or a
 /// singular fit.
-fn levels_fit(rows: &[Row], row: impl Fn(&Row) -> Option<([f64; 2], f64)>) -> Option<Fit> {
+fn levels_fit(rows: &[Kept], row: impl Fn(&Row) -> Option<([f64; 2], f64)>) -> Option<Fit> {
     let mut taken: Rows = [([0.0; 2], 0.0, 0); CAPACITY];
     let mut n = 0;
     for r in rows {
-        if let Some((x, y)) = row(r) {
+        if let Some((x, y)) = row(&r.row()) {
             taken[n] = (x, y, r.segment);
             n += 1;
         }
@@ -1387,10 +1438,10 @@ mod rows_serde {
     use serde::de::{Error, SeqAccess, Visitor};
     use serde::ser::SerializeSeq;
 
-    use super::{CAPACITY, Row};
+    use super::{CAPACITY, Kept};
 
-    pub fn serialize<S: serde::Serializer>(rows: &[Row; CAPACITY], s: S) -> Result<S::Ok, S::Error> {
-        let n = rows.iter().rposition(|r| *r != Row::default()).map_or(0, |i| i + 1);
+    pub fn serialize<S: serde::Serializer>(rows: &[Kept; CAPACITY], s: S) -> Result<S::Ok, S::Error> {
+        let n = rows.iter().rposition(|r| *r != Kept::default()).map_or(0, |i| i + 1);
         let mut seq = s.serialize_seq(Some(n))?;
         for r in &rows[..n] {
             seq.serialize_element(r)?;
@@ -1398,17 +1449,17 @@ mod rows_serde {
         seq.end()
     }
 
-    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[Row; CAPACITY], D::Error> {
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[Kept; CAPACITY], D::Error> {
         struct Rows;
         impl<'de> Visitor<'de> for Rows {
-            type Value = [Row; CAPACITY];
+            type Value = [Kept; CAPACITY];
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 write!(f, "at most {CAPACITY} rows of the configuration check")
             }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[Row; CAPACITY], A::Error> {
-                let mut out = [Row::default(); CAPACITY];
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[Kept; CAPACITY], A::Error> {
+                let mut out = [Kept::default(); CAPACITY];
                 let mut i = 0;
-                while let Some(r) = seq.next_element::<Row>()? {
+                while let Some(r) = seq.next_element::<Kept>()? {
                     let slot = out.get_mut(i).ok_or_else(|| A::Error::invalid_length(i + 1, &self))?;
                     *slot = r;
                     i += 1;

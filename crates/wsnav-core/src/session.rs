@@ -218,6 +218,26 @@ impl Summary {
     }
 }
 
+/// What the session counts itself of its [`Summary`]; the rest (the filter's statistics,
+/// estimate, calibration, frame, noises and latency, the trackers' metrics, the check's
+/// estimates) [`Session::summary`] reads where it lives, so that a session does not carry a
+/// second copy of each (968 bytes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+struct Tally {
+    kind: FilterKind,
+    fixes: FixCounts,
+    gnss_withheld: u64,
+    estimates: u64,
+    refused: [Refusals; 4],
+    outage: Option<GnssOutage>,
+    pre_outage: Option<Estimate>,
+    calibration_pre_outage: Option<Calibration>,
+    calibration_post_outage: Option<Calibration>,
+    distance_m: f64,
+    findings: Findings,
+}
+
 /// A filter in its loop; see the module docs.
 #[derive(Clone, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -235,7 +255,7 @@ pub struct Session {
     /// The frame of the outputs' east and north: the filter's first (the configured origin or
     /// the first fix). The filter's own frame moves with the car on long drives.
     output_frame: Option<EnuFrame>,
-    summary: Summary,
+    summary: Tally,
     /// The recorder of the forward pass, once smoothing is enabled.
     #[cfg(feature = "alloc")]
     #[cfg_attr(feature = "serde", serde(skip))]
@@ -295,27 +315,18 @@ impl Session {
             #[cfg(feature = "alloc")]
             smoother: None,
             tyres: None,
-            summary: Summary {
+            summary: Tally {
                 kind,
-                stats: Stats::default(),
                 fixes: FixCounts::default(),
                 gnss_withheld: 0,
                 estimates: 0,
                 refused: [Refusals::default(); 4],
                 outage: options.outage,
-                metrics: None,
-                accuracy: None,
                 pre_outage: None,
                 calibration_pre_outage: None,
                 calibration_post_outage: None,
-                calibration: None,
-                last: None,
                 distance_m: 0.0,
-                origin: None,
-                gyro_noise: None,
-                gnss_velocity_latency_s: (None, 0.0),
                 findings: Findings::default(),
-                check: crate::check::Latest::default(),
             },
         })
     }
@@ -395,17 +406,40 @@ impl Session {
 
     /// What the session did so far.
     pub fn summary(&self) -> Summary {
+        let Tally {
+            kind,
+            fixes,
+            gnss_withheld,
+            estimates,
+            refused,
+            outage,
+            pre_outage,
+            calibration_pre_outage,
+            calibration_post_outage,
+            distance_m,
+            findings,
+        } = self.summary;
         Summary {
+            kind,
             stats: *self.filter.stats(),
+            fixes,
+            gnss_withheld,
+            estimates,
+            refused,
+            outage,
             metrics: self.tracker.as_ref().and_then(OutageTracker::metrics),
             accuracy: self.accuracy.as_ref().and_then(AccuracyTracker::accuracy),
-            last: self.filter.estimate(),
+            pre_outage,
+            calibration_pre_outage,
+            calibration_post_outage,
             calibration: self.filter.calibration(),
+            last: self.filter.estimate(),
+            distance_m,
             origin: self.filter.frame().map(EnuFrame::origin),
             gyro_noise: self.filter.gyro_noise(),
             gnss_velocity_latency_s: self.filter.gnss_velocity_latency_s(),
+            findings,
             check: self.check.latest(),
-            ..self.summary
         }
     }
 

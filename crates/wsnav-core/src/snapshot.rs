@@ -29,12 +29,18 @@
 //! of the first refused measurement of each kind (a static text); the restored summary keeps
 //! its stamp and the counts, with [`Error::RefusedBeforeSnapshot`] as the reason.
 //!
-//! Version 1 (before the scalar byte) is still read, its body being the same: a session's body
-//! names its filter's scalar itself, so it restores as before; a bare filter's is taken as an
-//! `f64` filter's (the only ones version 1 took through [`AnyFilter`](crate::session::AnyFilter)
-//! and Python), and refused by an `f32` filter. Every body must decode to its last byte, so a
-//! body read in the wrong scalar is refused as damaged rather than misread. Builds before this
-//! one refuse a version-2 snapshot as another format version.
+//! Version 3 changed a session's body and nothing else: the configuration check keeps its rows
+//! in f32 ([`crate::check`]) and the session no copies of what its summary reads from the
+//! filter, the trackers and the check. A bare filter's body is the same in versions 1 to 3, and
+//! each is read; a session's of version 1 or 2 is refused, naming its version (its rows would
+//! be read as half as many, so it is never decoded): a service then opens that vehicle anew,
+//! warm from its stored calibration.
+//!
+//! Version 1 (before the scalar byte): a bare filter's is taken as an `f64` filter's (the only
+//! ones version 1 took through [`AnyFilter`](crate::session::AnyFilter) and Python), and
+//! refused by an `f32` filter. Every body must decode to its last byte, so a body read in the
+//! wrong scalar is refused as damaged rather than misread. Builds before version 3 refuse a
+//! version-3 snapshot as another format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -43,8 +49,12 @@ use crate::error::{Error, Result};
 use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
-/// The byte form's version, written; [`VERSION_1`] is read too, any other refused.
-pub const VERSION: u8 = 2;
+/// The byte form's version, written; [`VERSION_2`] and [`VERSION_1`] are read too for bare
+/// filters (their body is the same), any other refused.
+pub const VERSION: u8 = 3;
+/// The second version: a session's body with the configuration check's rows in f64 and a
+/// summary of its own (refused for sessions, read for bare filters).
+pub const VERSION_2: u8 = 2;
 /// The first version: no scalar byte, `f64` filters only.
 pub const VERSION_1: u8 = 1;
 /// The byte form's first four bytes.
@@ -73,7 +83,7 @@ pub struct Header {
     pub kind: FilterKind,
     /// The scalar the filter computes in (`f64` for a version-1 snapshot).
     pub scalar: Scalar,
-    /// The format version it was written in ([`VERSION`] or [`VERSION_1`]).
+    /// The format version it was written in ([`VERSION`], [`VERSION_2`] or [`VERSION_1`]).
     pub version: u8,
     /// The feature set of the build that wrote it ([`FEATURES`]; `None` in version 1, which
     /// did not say).
@@ -152,6 +162,15 @@ pub(crate) fn decode<T: DeserializeOwned>(
     config: &Config,
 ) -> Result<T> {
     let (header, body) = split(bytes)?;
+    if session && header.version != VERSION {
+        return Err(Error::Snapshot {
+            reason: if header.version == VERSION_1 {
+                "a version-1 session snapshot: this build reads a session's of version 3 only (its configuration check's rows are f32 since, and not migrated)"
+            } else {
+                "a version-2 session snapshot: this build reads a session's of version 3 only (its configuration check's rows are f32 since, and not migrated)"
+            },
+        });
+    }
     if header.version == VERSION_1 && !session && scalar == Scalar::F32 {
         return Err(Error::Snapshot {
             reason: "a version-1 snapshot, which is of an f64 filter (version 1 kept no scalar): not an f32 one's",
@@ -216,9 +235,9 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     }
     let version = bytes[4];
     let fixed = match version {
-        VERSION => FIXED_HEAD,
+        VERSION | VERSION_2 => FIXED_HEAD,
         VERSION_1 => FIXED_HEAD_1,
-        _ => return Err(bad("another snapshot format version (this build reads versions 1 and 2)")),
+        _ => return Err(bad("another snapshot format version (this build reads versions 1 to 3)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

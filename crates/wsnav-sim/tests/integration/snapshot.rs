@@ -260,8 +260,8 @@ fn recrc(bytes: &mut [u8]) {
     bytes[end..].copy_from_slice(&(!crc).to_le_bytes());
 }
 
-/// The version-1 form of a version-2 snapshot: no scalar nor features byte (the body is the
-/// same).
+/// The version-1 form of a version-3 snapshot: no scalar nor features byte (a bare filter's
+/// body is the same).
 fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     let mut v1 = bytes.to_vec();
     v1[4] = 1;
@@ -270,42 +270,49 @@ fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     v1
 }
 
+/// The version-2 form of a version-3 snapshot: the same header (a bare filter's body is the
+/// same).
+fn as_version_2(bytes: &[u8]) -> Vec<u8> {
+    let mut v2 = bytes.to_vec();
+    v2[4] = 2;
+    recrc(&mut v2);
+    v2
+}
+
 #[test]
-fn a_version_1_snapshot_still_restores_and_continues_bit_for_bit() {
+fn an_older_filter_snapshot_still_restores_and_continues_bit_for_bit() {
     use wsnav_core::filter::{Filter, Fused};
-    assert_eq!((snapshot::VERSION, snapshot::VERSION_1), (2, 1));
+    assert_eq!((snapshot::VERSION, snapshot::VERSION_2, snapshot::VERSION_1), (3, 2, 1));
     let drive = drive(9, 40.0);
     let (s64, f64_, config) = halfway(&drive, Scalar::F64);
     let (s32, f32_, _) = halfway(&drive, Scalar::F32);
     let rest = &drive.measurements[drive.measurements.len() / 2..];
-    for (scalar, v2) in [(Scalar::F64, &s64), (Scalar::F32, &s32)] {
-        let v1 = as_version_1(v2);
-        let header = snapshot::peek(&v1).unwrap();
+    // A session's body changed in version 3 (the check's rows in f32): one of version 1 or 2 is
+    // refused, naming its version, never decoded.
+    for v3 in [&s64, &s32] {
+        let header = snapshot::peek(&as_version_1(v3)).unwrap();
         assert_eq!((header.version, header.scalar, header.session), (1, Scalar::F64, true));
-        // A version-1 session's body names its scalar: it restores in it.
-        let mut a = Session::restore(v2, &config).unwrap();
-        let mut b = Session::restore_in(&v1, scalar, &config).unwrap();
-        assert_eq!(b.filter().scalar(), scalar);
-        let (mut sa, mut sb) = (Step::default(), Step::default());
+        assert!(refusal(Session::restore(&as_version_1(v3), &config)).contains("version-1 session"));
+        assert!(refusal(Session::restore(&as_version_2(v3), &config)).contains("version-2 session"));
+    }
+    // A bare filter's version 2 restores in its scalar, and version 1 as an f64 filter's.
+    for (v3, v_old) in
+        [(&f64_, as_version_2(&f64_)), (&f32_, as_version_2(&f32_)), (&f64_, as_version_1(&f64_))]
+    {
+        let (mut a, mut b) =
+            (AnyFilter::restore(v3, &config).unwrap(), AnyFilter::restore(&v_old, &config).unwrap());
+        assert_eq!(a.scalar(), b.scalar());
         for m in rest {
-            a.push_into(m, &mut sa);
-            b.push_into(m, &mut sb);
-            assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
+            assert_eq!(format!("{:?}", a.push(m)), format!("{:?}", b.push(m)));
         }
+        assert_eq!(format!("{:?}", a.estimate()), format!("{:?}", b.estimate()));
     }
-    // A bare filter's version 1 is an f64 filter's.
     let v1 = as_version_1(&f64_);
-    let (mut a, mut b) =
-        (AnyFilter::restore(&f64_, &config).unwrap(), AnyFilter::restore(&v1, &config).unwrap());
-    for m in rest {
-        assert_eq!(format!("{:?}", a.push(m)), format!("{:?}", b.push(m)));
-    }
-    assert_eq!(format!("{:?}", a.estimate()), format!("{:?}", b.estimate()));
     assert!(refusal(Filter::<9, Fused, f32>::restore(&v1, &config)).contains("version-1"));
     // An f32 filter's body dressed as version 1 is read as f64 and refused, not misread.
     assert!(refusal(AnyFilter::restore(&as_version_1(&f32_), &config)).contains("damaged"));
     // Another version still is refused.
-    let mut v3 = s64.clone();
-    v3[4] = 3;
-    assert!(refusal(Session::restore(&v3, &config)).contains("version"));
+    let mut v4 = s64.clone();
+    v4[4] = 4;
+    assert!(refusal(Session::restore(&v4, &config)).contains("version"));
 }
