@@ -95,7 +95,6 @@ impl Template {
             last_seq: record.last_seq,
             can: self.can.clone(),
             dirty: false,
-            step: Step::default(),
         };
         Ok((vehicle, opened))
     }
@@ -152,7 +151,6 @@ pub struct Vehicle {
     can: Option<CanDecoder>,
     /// Changed since its record was last written.
     pub dirty: bool,
-    step: Step,
 }
 
 impl Vehicle {
@@ -218,12 +216,14 @@ impl Vehicle {
             self.session = template.session(&config, calibration).map_err(|e| Malformed(e.to_string()))?;
             self.drive = batch.drive;
         }
+        // The step is the batch's alone (a vehicle does not carry its ~700 bytes between batches).
+        let mut step = Step::default();
         for m in measurements {
-            self.session.push_into(m, &mut self.step);
-            if let Some(o) = &self.step.output {
+            self.session.push_into(m, &mut step);
+            if let Some(o) = &step.output {
                 out.push(Out::Estimate(EstimateMsg::of(o, batch.seq, batch.sent_ns)));
             }
-            out.extend(self.step.tyre_events.iter().map(|e| Out::Event(*e)));
+            out.extend(step.tyre_events.iter().map(|e| Out::Event(*e)));
         }
         self.last_seq = batch.seq;
         self.dirty = true;
@@ -289,5 +289,35 @@ mod tests {
         let junk = payload::decode(&payload::encode_text(1, 3, 0, 0, "nothing here\n")).unwrap();
         assert!(v.apply(&junk, &template, &mut outs).unwrap_err().0.contains("none of the candump lines"));
         assert_eq!(v.apply(&b, &template, &mut outs), Ok(Applied::Duplicate));
+    }
+}
+
+#[cfg(test)]
+mod memory {
+    use std::mem::size_of;
+
+    use wsnav_core::check::ConfigCheck;
+    use wsnav_core::session::{Session, Summary};
+
+    use super::Vehicle;
+
+    /// What a vehicle holds in memory (x86_64; docs/service.md quotes these): printed by
+    /// `cargo test -p wsnav-serve --release memory -- --nocapture`, bounded so that a change
+    /// that grows it is seen.
+    #[test]
+    fn a_vehicle_s_memory() {
+        let sizes = [
+            ("Vehicle", size_of::<Vehicle>()),
+            ("Session", size_of::<Session>()),
+            ("ConfigCheck", size_of::<ConfigCheck>()),
+            ("Summary (built on demand)", size_of::<Summary>()),
+            ("FusedFilter", size_of::<wsnav_core::FusedFilter>()),
+            ("GyroFilter", size_of::<wsnav_core::GyroFilter>()),
+            ("WheelspeedFilter", size_of::<wsnav_core::WheelspeedFilter>()),
+        ];
+        for (what, bytes) in sizes {
+            eprintln!("size_of {what}: {bytes} B");
+        }
+        assert!(size_of::<Session>() <= 20_000, "{sizes:?}");
     }
 }
