@@ -248,7 +248,10 @@ struct Held {
 
 struct Shard {
     shared: Arc<Shared>,
-    vehicles: HashMap<String, Held>,
+    /// Each boxed: the table holds a pointer a slot (a table of inline ~19 KB vehicles, at most
+    /// seven eighths full and half full after it grows, keeps partly used pages of its free
+    /// slots resident and copies every vehicle when it grows).
+    vehicles: HashMap<String, Box<Held>>,
     /// Received since the last commit.
     pending: Vec<Publish>,
     outs: Vec<Out>,
@@ -385,7 +388,7 @@ impl Shard {
                 m.cold.fetch_add(1, Relaxed)
             }
         };
-        self.vehicles.insert(id.to_owned(), Held { vehicle, last_seen: Instant::now() });
+        self.vehicles.insert(id.to_owned(), Box::new(Held { vehicle, last_seen: Instant::now() }));
         self.count();
         Ok(())
     }
