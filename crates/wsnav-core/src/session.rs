@@ -220,8 +220,9 @@ impl Summary {
 
 /// What the session counts itself of its [`Summary`]; the rest (the filter's statistics,
 /// estimate, calibration, frame, noises and latency, the trackers' metrics, the check's
-/// estimates) [`Session::summary`] reads where it lives, so that a session does not carry a
-/// second copy of each (968 bytes).
+/// estimates and findings: the check keeps each it makes, in the order made, as the session
+/// did) [`Session::summary`] reads where it lives, so that a session does not carry a second
+/// copy of each (1,232 bytes).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Tally {
@@ -235,7 +236,6 @@ struct Tally {
     calibration_pre_outage: Option<Calibration>,
     calibration_post_outage: Option<Calibration>,
     distance_m: f64,
-    findings: Findings,
 }
 
 /// A filter in its loop; see the module docs.
@@ -326,7 +326,6 @@ impl Session {
                 calibration_pre_outage: None,
                 calibration_post_outage: None,
                 distance_m: 0.0,
-                findings: Findings::default(),
             },
         })
     }
@@ -417,7 +416,6 @@ impl Session {
             calibration_pre_outage,
             calibration_post_outage,
             distance_m,
-            findings,
         } = self.summary;
         Summary {
             kind,
@@ -438,7 +436,7 @@ impl Session {
             origin: self.filter.frame().map(EnuFrame::origin),
             gyro_noise: self.filter.gyro_noise(),
             gnss_velocity_latency_s: self.filter.gnss_velocity_latency_s(),
-            findings,
+            findings: *self.check.findings(),
             check: self.check.latest(),
         }
     }
@@ -539,7 +537,7 @@ impl Session {
     /// The first finding of the configuration check that says the configuration cannot be
     /// this car's ([`Severity::Error`]): a run should stop here and say so.
     pub fn misconfigured(&self) -> Option<Finding> {
-        self.summary.findings.error()
+        self.check.findings().error()
     }
 
     /// The configuration check.
@@ -549,7 +547,7 @@ impl Session {
 
     /// The configuration check's findings so far.
     pub fn findings(&self) -> &Findings {
-        &self.summary.findings
+        self.check.findings()
     }
 
     /// Hand the configuration check what it compares (see [`crate::check`]) and act on its
@@ -587,7 +585,6 @@ impl Session {
             Measurement::Gyro { .. } => return,
         };
         for f in found.iter() {
-            self.summary.findings.push(*f);
             // A refusal here (a non-finite state) leaves the filter as it was.
             let _ = match *f {
                 Finding::SpeedScale { severity: Severity::Warning, scale, wheel_radius_m, .. } => {
