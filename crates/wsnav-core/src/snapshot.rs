@@ -60,8 +60,9 @@ pub const VERSION_1: u8 = 1;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
-/// window full). A filter's is 6.5-8 KiB after a long drive; a session's up to 14 KiB (the
-/// configuration check's fit rows).
+/// window full). A filter's is 5-6 KiB after a long drive; a session's up to 11.4 KiB (the
+/// configuration check's fit rows; the sim crate's `every_kind_fits_the_capacity_after_a_long_drive`
+/// prints them).
 pub const CAPACITY: usize = 16 * 1024;
 
 const WHAT_SESSION: u8 = 0;
