@@ -30,11 +30,13 @@
 //! its stamp and the counts, with [`Error::RefusedBeforeSnapshot`] as the reason.
 //!
 //! Version 3 changed the body: a batch of wheel steps whose covariance part is pending is kept
-//! as its coefficients in the batch's basis (`filter::transition`), no longer as its rows.
+//! as its coefficients in the batch's basis (`filter::transition`), no longer as its rows; a
+//! session's configuration check keeps its rows' levels in f32 ([`crate::check`]) and the
+//! session no copies of what its summary reads from the filter, the trackers and the check.
 //! Snapshots of versions 1 and 2 are refused, naming their version (their pending batch cannot
 //! be continued as the build that wrote it would have: take the snapshot again, or start the
-//! vehicle's filter afresh). Builds before this one refuse a version-3 snapshot as another
-//! format version.
+//! vehicle's filter afresh; a service opens that vehicle anew, warm from its stored
+//! calibration). Builds before this one refuse a version-3 snapshot as another format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
