@@ -40,6 +40,7 @@
 
 mod adaptive;
 mod anchor;
+mod bias_walk;
 mod config;
 mod estimate;
 mod follow;
@@ -245,6 +246,8 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     heading_noise: adaptive::HeadingNoise,
     /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
     wheel_noise: wheel_noise::WheelNoise,
+    /// The fused filter's gyro-bias walk, matched to its GNSS-aided bias estimate.
+    bias_walk: bias_walk::BiasWalk,
     /// What the wheels turned beyond the gyro since the start (rad), never corrected, and the
     /// distance driven (m): [`wheel_noise`]'s samples.
     wheels_beyond_gyro_rad: f64,
@@ -304,6 +307,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             segments: [None, None],
             heading_noise: adaptive::HeadingNoise::default(),
             wheel_noise: wheel_noise::WheelNoise::default(),
+            bias_walk: bias_walk::BiasWalk::default(),
             wheels_beyond_gyro_rad: 0.0,
             travelled_m: 0.0,
             gyro_noise: noise::GyroNoiseSums::default(),
@@ -795,6 +799,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let wheel_variance_per_m = self.wheel_heading_variance_per_m().map(S::of);
         let turn_radps = self.turn_radps().map(S::of);
         let heading_noise_scale = S::of(self.heading_noise.scale());
+        let bias_walk_factor = S::of(self.bias_walk.factor());
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let x = *ekf.state();
         let ds = model::travel::<M, N, _>(&x, turn); // eq. 27 * dt
@@ -836,6 +841,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             q[YAW] = q_gyro;
             q[i] = q_wheels + q_gyro;
             q_yaw_offset = -q_gyro;
+        }
+        if let Some(b) = M::FUSED_GYRO_BIAS {
+            q[b] *= bias_walk_factor;
         }
         q[YAW] += S::of(extra_yaw_variance);
         let pi = S::of(core::f64::consts::PI);

@@ -13,6 +13,8 @@
 //! takes those effects out of every drive (micro-slip, bumps, road crown, GNSS multipath jumps,
 //! nine tenths of the gyro noise, coarse encoders: 2000 ticks), to see what limits each filter.
 //! `TUNE="name=value,..."` sets tuning fields for every filter (experiments).
+//! `BIAS=1` prints each drive's learnt gyro-bias walk factor of the fused filter (stderr); `TRACKS=1`
+//! the learnt track at the cut against the true one.
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -73,6 +75,14 @@ fn filters(drive: &Drive, end_s: f64, track_m: f64, kinds: &[FilterKind]) -> Res
     config.vehicle.track_m = track_m;
     let outage = outage_for(drive, CALIBRATION_S, end_s).map_err(|e| e.to_string())?;
     let results = run_study(drive, kinds, &config, Some(outage), 1_000_000_000).map_err(|e| e.to_string())?;
+    if std::env::var("BIAS").is_ok() {
+        for r in results.iter().filter(|r| r.kind == FilterKind::Fused) {
+            eprintln!(
+                "bias seed {} track {track_m} factor {:.4}",
+                drive.config.seed, r.stats.gyro_bias_walk_factor
+            );
+        }
+    }
     if std::env::var("TRACKS").is_ok() {
         for r in &results {
             if let Some((t, sigma)) = r.pre_outage_estimate.and_then(|e| e.track_and_sigma_m) {

@@ -126,6 +126,9 @@ pub struct Stats {
     /// The factor on the wheel heading's tuned process variance, matched to the course
     /// innovations (1: the tuned noise fits; see `adaptive`).
     pub heading_noise_scale: f64,
+    /// Fused filter: the factor on the gyro bias's tuned random-walk variance, matched to how
+    /// the GNSS-aided bias estimate moves (1 until matched; see `bias_walk`).
+    pub gyro_bias_walk_factor: f64,
 }
 
 impl Default for Stats {
@@ -161,13 +164,14 @@ impl Default for Stats {
             last_wheel_heading_nis: f64::NAN,
             wheel_heading_noise_rad_per_sqrt_m: f64::NAN,
             heading_noise_scale: 1.0,
+            gyro_bias_walk_factor: 1.0,
         }
     }
 }
 
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
-    pub fn fields(&self) -> [(&'static str, f64); 30] {
+    pub fn fields(&self) -> [(&'static str, f64); 31] {
         [
             ("wheel_samples", self.wheel_samples as f64),
             ("fixes_used", self.fixes_used as f64),
@@ -199,6 +203,7 @@ impl Stats {
             ("last_wheel_heading_nis", self.last_wheel_heading_nis),
             ("wheel_heading_noise_rad_per_sqrt_m", self.wheel_heading_noise_rad_per_sqrt_m),
             ("heading_noise_scale", self.heading_noise_scale),
+            ("gyro_bias_walk_factor", self.gyro_bias_walk_factor),
         ]
     }
 }

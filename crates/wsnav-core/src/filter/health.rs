@@ -224,6 +224,19 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Self::restart_wheel_heading(ekf, offset, level)?;
             self.stats.wheel_heading_restarts += 1;
         }
+        if let Some(b) = M::FUSED_GYRO_BIAS {
+            let aided = self
+                .last_gnss_ns
+                .is_some_and(|t| stamp_ns.saturating_sub(t) <= super::bias_walk::AIDED_WITHIN_NS);
+            self.bias_walk.push(
+                ekf.state()[b].to_f64(),
+                ekf.covariance()[(b, b)].to_f64(),
+                stamp_ns,
+                aided,
+                sq(self.config.tuning.process_gyro_bias_radps_per_sqrt_s),
+            );
+            self.stats.gyro_bias_walk_factor = self.bias_walk.factor();
+        }
         self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }

@@ -202,6 +202,8 @@ pub trait Heading: Copy + core::fmt::Debug + Default + 'static {
     /// True when the part's last state is the wheel-heading offset of the fused model (see
     /// [`FusedHeading`]).
     const WHEEL_OFFSET: bool = false;
+    /// The place of the gyro bias `b/a` in this part, if it has one.
+    const GYRO_BIAS: Option<usize> = None;
     /// The yaw of a gyro turn (rad, eq. 39-41) with this part's states at `at`; `None` when the
     /// part has no gyro, so the wheels drive heading.
     fn gyro_yaw<const N: usize, S: Real>(
@@ -290,6 +292,7 @@ impl Heading for WheelHeading {
 pub struct GyroHeading;
 impl Heading for GyroHeading {
     const LEN: usize = 2;
+    const GYRO_BIAS: Option<usize> = Some(1);
     fn gyro_yaw<const N: usize, S: Real>(
         x: &SVector<S, N>,
         at: usize,
@@ -368,6 +371,7 @@ pub struct FusedHeading;
 impl Heading for FusedHeading {
     const LEN: usize = 3;
     const WHEEL_OFFSET: bool = true;
+    const GYRO_BIAS: Option<usize> = GyroHeading::GYRO_BIAS;
     fn gyro_yaw<const N: usize, S: Real>(
         x: &SVector<S, N>,
         at: usize,
@@ -437,6 +441,12 @@ pub trait Model: Copy + core::fmt::Debug + Default + 'static {
     /// Index of the wheel-heading offset, in the fused layout ([`FusedHeading`]).
     const WHEEL_OFFSET: Option<usize> =
         if Self::Heading::WHEEL_OFFSET { Some(Self::HEADING + Self::Heading::LEN - 1) } else { None };
+    /// Index of the gyro bias `b/a` in the fused layout, whose walk is learnt
+    /// ([`super::bias_walk`]); the paper's gyro filter keeps the tuned walk.
+    const FUSED_GYRO_BIAS: Option<usize> = match (Self::Heading::WHEEL_OFFSET, Self::Heading::GYRO_BIAS) {
+        (true, Some(i)) => Some(Self::HEADING + i),
+        _ => None,
+    };
 }
 
 /// Wheel-speed heading filter, paper section 4, eq. 19-27, with the effective track learnt:

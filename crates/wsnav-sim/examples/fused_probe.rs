@@ -1,0 +1,93 @@
+//! One of the paper's scenarios followed through its outage (the paper's protocol): per filter,
+//! the heading error, its sigma, the gyro bias and scale errors and (fused) the wheel-heading
+//! offset `d` and the learnt noise densities, every `EVERY_S` seconds.
+//!
+//! `cargo run --release -p wsnav-sim --example fused_probe -- SCENARIO [SEED] [EVERY_S]`
+use wsnav_core::Tuning;
+use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
+use wsnav_sim::{Scenario, simulate};
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let scenario = Scenario::from_name(a.first().map_or("commercial", String::as_str)).expect("SCENARIO");
+    let seed: u64 = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let every_s: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10.0);
+    let (sim, (start, end)) = paper_protocol(scenario, seed);
+    let drive = simulate(sim).expect("valid scenario");
+    let config = filter_config_for(&drive.config, Tuning::default());
+    let outage = outage_for(&drive, start, end).expect("outage");
+    let kinds = [FilterKind::Fused, FilterKind::Gyro, FilterKind::Wheelspeed];
+    let options = SessionOptions {
+        outage: Some(outage),
+        output_period_ns: 100_000_000,
+        reference: Reference::Truth,
+        warm_start: None,
+    };
+    let mut sessions: Vec<Session> =
+        kinds.iter().map(|&k| Session::new(k, config, options).expect("a session")).collect();
+    let scale = drive.config.gyro.scale;
+    println!("{} seed {seed}: outage {start}..{end} s, gyro scale {scale}", scenario.name());
+    println!(
+        "{:>6} {:>4} | fused: {:>7} {:>6} {:>7} {:>7} {:>7} {:>8} {:>8} | gyro: {:>7} {:>6} {:>7} {:>7}",
+        "t s",
+        "gnss",
+        "head mr",
+        "sig mr",
+        "bias ur",
+        "scale pp",
+        "d mrad",
+        "q_w",
+        "q_g",
+        "head mr",
+        "sig mr",
+        "bias ur",
+        "scale pp"
+    );
+    let mut next = 0.0;
+    for m in &drive.measurements {
+        for s in &mut sessions {
+            s.push(m);
+        }
+        let t = (m.stamp_ns - drive.config.start_ns) as f64 * 1e-9;
+        if t < next {
+            continue;
+        }
+        let Some(truth) = drive.truth_at(m.stamp_ns) else { continue };
+        let mut cells = Vec::new();
+        let mut gnss = false;
+        for (k, s) in kinds.iter().zip(&sessions) {
+            let Some(e) = s.filter().estimate() else { continue };
+            gnss = e.gnss_used;
+            let head = (e.yaw_rad - truth.yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            let bias = e.gyro_bias_radps.map_or(f64::NAN, |b| b - truth.gyro_bias_radps);
+            let sc = e.gyro_scale.map_or(f64::NAN, |a| a / scale - 1.0);
+            cells.push(format!(
+                "{:>7.2} {:>6.2} {:>7.1} {:>8.0}",
+                head * 1e3,
+                e.sigma_yaw_rad * 1e3,
+                bias * 1e6,
+                sc * 1e6
+            ));
+            if *k == FilterKind::Fused {
+                let d =
+                    s.filter().with_state(|x, _| x.last().copied().unwrap_or(f64::NAN)).unwrap_or(f64::NAN);
+                let st = s.filter().stats();
+                let qg = s.filter().gyro_noise().map_or(f64::NAN, |g| g.angle_random_walk_rad(1.0));
+                cells.push(format!(
+                    "{:>7.2} {:>8.2e} {:>8.2e} {:>6.3}",
+                    d * 1e3,
+                    st.wheel_heading_noise_rad_per_sqrt_m,
+                    qg,
+                    st.gyro_bias_walk_factor
+                ));
+            }
+        }
+        next = t + every_s;
+        if cells.len() < 3 {
+            continue;
+        }
+        println!("{t:>6.1} {:>4} | {} | {}", gnss, cells[..2].join(" "), cells[2..].join(" "));
+    }
+}
