@@ -32,7 +32,8 @@
 //! Version 3 changed the body: a batch of wheel steps whose covariance part is pending is kept
 //! as its coefficients in the batch's basis (`filter::transition`), no longer as its rows; a
 //! session's configuration check keeps its rows' levels in f32 ([`crate::check`]) and the
-//! session no copies of what its summary reads from the filter, the trackers and the check.
+//! session no copies of what its summary reads from the filter, the trackers and the check; a
+//! filter keeps the fused model's learnt gyro-bias walk (`filter::bias_walk`).
 //! Snapshots of versions 1 and 2 are refused, naming their version (their pending batch cannot
 //! be continued as the build that wrote it would have: take the snapshot again, or start the
 //! vehicle's filter afresh; a service opens that vehicle anew, warm from its stored
