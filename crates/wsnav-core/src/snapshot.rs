@@ -56,8 +56,8 @@ pub const VERSION_2: u8 = 2;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
-/// window full). A filter's is 6.5-8 KiB after a long drive; a session's up to 14 KiB (the
-/// configuration check's fit rows).
+/// window full). After a 300 s drive a filter's is 5.2-6.4 KiB and a session's 10.6-11.7 KiB,
+/// the configuration check's fit rows included (crates/wsnav-sim/tests/integration/snapshot.rs).
 pub const CAPACITY: usize = 16 * 1024;
 
 const WHAT_SESSION: u8 = 0;
