@@ -98,6 +98,11 @@ pub type FusedFilter = Filter<9, Fused>;
 const GYRO_STALE_NS: i64 = 500_000_000;
 /// An estimate counts as GNSS-aided when a GNSS update was accepted this recently.
 const GNSS_USED_NS: i64 = 1_000_000_000;
+
+/// Whether the last accepted GNSS update (`last_ns`) is at most `window_ns` before `stamp_ns`.
+fn gnss_within(last_ns: Option<i64>, stamp_ns: i64, window_ns: i64) -> bool {
+    last_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= window_ns)
+}
 /// A wheel clock that jumps back by more than this was reset (a new log, a device reboot): the
 /// filter re-anchors its clocks and keeps its state and calibration.
 const CLOCK_RESET_NS: i64 = 1_000_000_000;
@@ -937,7 +942,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             gyro_scale: scale_bias.map(|s| s.0),
             gyro_bias_radps: scale_bias.map(|s| s.1),
             track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], libm::sqrt(p[(i, i)]))),
-            gnss_used: self.last_gnss_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= GNSS_USED_NS),
+            gnss_used: gnss_within(self.last_gnss_ns, stamp_ns, GNSS_USED_NS),
             sigma_east_north_m: [libm::sqrt(p[(EAST, EAST)]), libm::sqrt(p[(NORTH, NORTH)])],
             sigma_yaw_rad: libm::sqrt(p[(YAW, YAW)]),
             state_names: M::STATE_NAMES,

@@ -225,9 +225,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.stats.wheel_heading_restarts += 1;
         }
         if let Some(b) = M::FUSED_GYRO_BIAS {
-            let aided = self
-                .last_gnss_ns
-                .is_some_and(|t| stamp_ns.saturating_sub(t) <= super::bias_walk::AIDED_WITHIN_NS);
+            let aided = super::gnss_within(self.last_gnss_ns, stamp_ns, super::bias_walk::AIDED_WITHIN_NS);
             self.bias_walk.push(
                 ekf.state()[b].to_f64(),
                 ekf.covariance()[(b, b)].to_f64(),
