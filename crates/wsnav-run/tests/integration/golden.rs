@@ -1,7 +1,8 @@
 //! The estimators' outputs under review (as PX4's `test/change_indication/*.csv`): three of the
 //! paper's scenarios and the real RAV4 segment, every filter, every column of the CSV at 1 Hz,
-//! committed in `tests/golden/`. The test writes them again and fails when they changed, so that a
-//! change of the numbers is a diff a reviewer reads; `WSNAV_BLESS=1` accepts it.
+//! committed in `tests/golden/`. The test fails when they changed and names a copy of the new
+//! output to compare; `WSNAV_BLESS=1` writes the new outputs over the committed ones, so that a
+//! change of the numbers is a diff a reviewer reads.
 //!
 //! `WSNAV_BLESS=1 cargo test -p wsnav-run --release --test integration golden`
 
@@ -38,15 +39,22 @@ fn estimates(name: &str, mut spec: RunSpec, what: &str) -> Vec<u8> {
     out
 }
 
-/// Compare with the committed file and write it again; the first differing line when it changed.
+/// Compare with the committed file: the first differing line when it changed. Under
+/// `WSNAV_BLESS` the new output replaces the committed file; otherwise the committed file is left
+/// alone and the new output is written beside the test's temporary files, for a diff.
 fn check(name: &str, bytes: &[u8]) -> Option<String> {
     let path = golden_dir().join(format!("{name}.csv"));
     let old = std::fs::read(&path).unwrap_or_default();
-    std::fs::create_dir_all(golden_dir()).unwrap();
-    std::fs::write(&path, bytes).unwrap();
-    if old == bytes || std::env::var_os("WSNAV_BLESS").is_some() {
+    if old == bytes {
         return None;
     }
+    if std::env::var_os("WSNAV_BLESS").is_some() {
+        std::fs::create_dir_all(golden_dir()).unwrap();
+        std::fs::write(&path, bytes).unwrap();
+        return None;
+    }
+    let new_path = temp_path(&format!("golden-new-{name}.csv"));
+    std::fs::write(&new_path, bytes).unwrap();
     let (old, new) =
         (String::from_utf8_lossy(&old).into_owned(), String::from_utf8_lossy(bytes).into_owned());
     let line = old
@@ -55,9 +63,10 @@ fn check(name: &str, bytes: &[u8]) -> Option<String> {
         .position(|(a, b)| a != b)
         .unwrap_or(old.lines().count().min(new.lines().count()));
     Some(format!(
-        "{}: line {} changed:\n  was {}\n  now {}",
+        "{}: line {} changed (the new output: {}):\n  was {}\n  now {}",
         path.display(),
         line + 1,
+        new_path.display(),
         old.lines().nth(line).unwrap_or("(none)"),
         new.lines().nth(line).unwrap_or("(none)")
     ))
