@@ -14,7 +14,9 @@
 //! nine tenths of the gyro noise, coarse encoders: 2000 ticks), to see what limits each filter.
 //! `TUNE="name=value,..."` sets tuning fields for every filter (experiments).
 //! `BIAS=1` prints each drive's learnt gyro-bias walk factor of the fused filter (stderr); `TRACKS=1`
-//! the learnt track at the cut against the true one.
+//! the learnt track at the cut against the true one; `TAIL=1` each filter's end-of-outage error
+//! taken apart (see `tail`; it runs the true track only). `--seeds A,B,...` runs those seeds
+//! instead of `FIRST_SEED COUNT` (which are then ignored but for the header).
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -83,6 +85,11 @@ fn filters(drive: &Drive, end_s: f64, track_m: f64, kinds: &[FilterKind]) -> Res
             );
         }
     }
+    if std::env::var("TAIL").is_ok() && (track_m - drive.config.vehicle.track_m).abs() < 1e-12 {
+        for r in &results {
+            tail(drive, r);
+        }
+    }
     if std::env::var("TRACKS").is_ok() {
         for r in &results {
             if let Some((t, sigma)) = r.pre_outage_estimate.and_then(|e| e.track_and_sigma_m) {
@@ -106,6 +113,146 @@ fn filters(drive: &Drive, end_s: f64, track_m: f64, kinds: &[FilterKind]) -> Res
                 .ok_or_else(|| format!("{}: no outage table", r.kind.name()))
         })
         .collect()
+}
+
+/// `TAIL=1`: one drive's end-of-outage error taken apart, per filter (stderr, one line each;
+/// the run with the true track only). All parts are % of the outage's path, projected on the
+/// direction of the final error, so that `cut + along + cross = end`:
+/// - `cut`: the position error at the cut; `along` / `cross`: the growth in the outage, step by
+///   step (truth samples), along the true path (speed scale, radii) and across it (heading);
+///   `cross` splits into `hcut` (the heading error at the cut held over the path) and `hgrow`
+///   (the heading error grown since);
+/// - `p_bias`, `p_scale`, `p_radii`, `p_track`: the cross-track error that each calibration
+///   error at the cut alone would make over this outage (the gyro's effective bias `b/a_est a -
+///   b_est/a_est`, the true bias walk included; its scale; the rear radii; the track), against the
+///   true yaw rate, speed and radii of every truth sample;
+/// - `s_arw`, `s_walk`, `s_wheel`: the 1-sigma cross-track error of the sensors' noise alone over
+///   this outage (the simulated gyro's white noise and bias walk; the wheels at the filter's learnt
+///   heading density), and `own_sigma`: the filter's own 2-D position sigma at the end;
+/// - the calibration errors at the cut with their z (error / the filter's sigma), and the
+///   learnt wheel-heading density and gyro-bias walk factor (with the simulated one's).
+fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
+    let errs = &r.errors;
+    let (Some(first), Some(last)) = (errs.first(), errs.last()) else { return };
+    let names = r.kind.state_names();
+    let Some(cut) = r.estimates.iter().rposition(|e| e.stamp_ns <= first.stamp_ns) else { return };
+    // Each state and its variance; a state the filter does not have reads as the truth.
+    let a = drive.config.gyro.scale;
+    let tw_true = drive.config.vehicle.track_m;
+    let Some(t0) = drive.truth_at(first.stamp_ns) else { return };
+    let state = |n: &str, truth: f64| {
+        names
+            .iter()
+            .position(|m| *m == n)
+            .map_or((truth, 0.0), |i| (r.states[cut].state()[i], r.states[cut].variances()[i]))
+    };
+    let (rr, var_rr) = state("radius_right_m", t0.radius_right_m);
+    let (rl, var_rl) = state("radius_left_m", t0.radius_left_m);
+    let (tw, var_tw) = state("track_m", tw_true);
+    let (ia, var_ia) = state("inv_gyro_scale", 1.0 / a);
+    let (ba, var_ba) = state("gyro_bias_over_scale_radps", t0.gyro_bias_radps / a);
+    let (_, var_yaw) = state("yaw_rad", 0.0);
+    let e_end = last.offset_m;
+    let n_end = e_end[0].hypot(e_end[1]).max(1e-12);
+    let u = [e_end[0] / n_end, e_end[1] / n_end];
+    let dot = |p: [f64; 2]| p[0] * u[0] + p[1] * u[1];
+    let psi_cut = first.heading_rad;
+    let (mut along, mut cross, mut h_cut, mut h_grow, mut path) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    // Heading errors (rad) each calibration error alone has run up, and their cross-track (m).
+    let (mut g_bias, mut g_scale, mut w_radii, mut w_track) = (0.0, 0.0, 0.0, 0.0);
+    let (mut p_bias, mut p_scale, mut p_radii, mut p_track) = (0.0, 0.0, 0.0, 0.0);
+    let truths: Vec<_> = errs.iter().filter_map(|e| drive.truth_at(e.stamp_ns)).collect();
+    if truths.len() != errs.len() {
+        return;
+    }
+    for (w, t) in errs.windows(2).zip(truths.windows(2)) {
+        let dp = [t[1].east_m - t[0].east_m, t[1].north_m - t[0].north_m];
+        let ds = dp[0].hypot(dp[1]);
+        let th = if ds > 1e-9 { [dp[0] / ds, dp[1] / ds] } else { [t[0].yaw_rad.cos(), t[0].yaw_rad.sin()] };
+        let nh = [-th[1], th[0]];
+        let de = [w[1].offset_m[0] - w[0].offset_m[0], w[1].offset_m[1] - w[0].offset_m[1]];
+        let across = ds * dot(nh);
+        along += (de[0] * th[0] + de[1] * th[1]) * dot(th);
+        cross += (de[0] * nh[0] + de[1] * nh[1]) * dot(nh);
+        h_cut += psi_cut * across;
+        h_grow += (w[0].heading_rad - psi_cut) * across;
+        p_bias += g_bias * across;
+        p_scale += g_scale * across;
+        p_radii += w_radii * across;
+        p_track += w_track * across;
+        path += ds;
+        let dt = (w[1].stamp_ns - w[0].stamp_ns) as f64 * 1e-9;
+        let yr = t[0].yaw_rate_radps;
+        // The corrected gyro `r_meas / a_est - b_est / a_est` against the truth, `r_meas = a r + b`.
+        g_bias += (t[0].gyro_bias_radps * ia - ba) * dt;
+        g_scale += (a * ia - 1.0) * yr * dt;
+        // The wheels' `(R_r W_r - R_l W_l) / tw` at the cut's radii and track.
+        let (vr, vl) = (t[0].speed_mps + yr * tw_true / 2.0, t[0].speed_mps - yr * tw_true / 2.0);
+        let (wr, wl) = (vr / t[0].radius_right_m, vl / t[0].radius_left_m);
+        w_track += ((t[0].radius_right_m * wr - t[0].radius_left_m * wl) / tw - yr) * dt;
+        w_radii += ((rr - t[0].radius_right_m) * wr - (rl - t[0].radius_left_m) * wl) / tw * dt;
+    }
+    // The noises' cross-track variance: a unit heading step at `t` moves the end by the path
+    // still to go, J(t); a unit bias step by K(t), the integral of J from t to the end.
+    let s_end = truths.last().map_or(0.0, |t| t.distance_m);
+    let arw2 = drive.config.gyro.noise_radps.powi(2) / drive.config.gyro_rate_hz;
+    let walk2 = drive.config.gyro.bias_walk_radps_per_sqrt_s.powi(2);
+    let wheel2 = r.stats.wheel_heading_noise_rad_per_sqrt_m.powi(2);
+    let (mut var_arw, mut var_walk, mut var_wheel, mut k) = (0.0, 0.0, 0.0, 0.0);
+    for t in truths.windows(2).rev() {
+        let dt = (t[1].stamp_ns - t[0].stamp_ns) as f64 * 1e-9;
+        let j = s_end - t[0].distance_m;
+        k += j * dt;
+        if t[0].speed_mps.abs() > 0.05 {
+            var_arw += arw2 * j * j * dt;
+            var_walk += walk2 * k * k * dt;
+        }
+        if wheel2.is_finite() {
+            var_wheel += wheel2 * j * j * (t[1].distance_m - t[0].distance_m);
+        }
+    }
+    let own = r.estimates.iter().rev().find(|e| e.stamp_ns <= last.stamp_ns);
+    let own_sigma = own.map_or(f64::NAN, |e| e.sigma_east_north_m[0].hypot(e.sigma_east_north_m[1]));
+    let pct = |m: f64| 100.0 * m / path.max(1e-9);
+    let z = |err: f64, var: f64| if var > 0.0 { err / var.sqrt() } else { f64::NAN };
+    let d_r = (rr - rl) - (t0.radius_right_m - t0.radius_left_m);
+    eprintln!(
+        "tail {} seed {} end% {:.3} cut% {:.3} along% {:.3} cross% {:.3} hcut% {:.3} hgrow% {:.3} \
+         p_bias% {:.3} p_scale% {:.3} p_radii% {:.3} p_track% {:.3} s_arw% {:.3} s_walk% {:.3} \
+         s_wheel% {:.3} own_sigma% {:.3} head_cut_mrad {:.2} head_end_mrad {:.2} sig_yaw_cut_mrad {:.2} \
+         bias_urad {:.1} z_bias {:.2} scale_ppm {:.0} z_inv_scale {:.2} d_radii_mm {:.4} z_d_radii {:.2} \
+         track_pct {:.3} z_track {:.2} q_w {:.2e} walk {:.3} true_walk {:.3}",
+        r.kind.name(),
+        drive.config.seed,
+        pct(n_end),
+        pct(dot(first.offset_m)),
+        pct(along),
+        pct(cross),
+        pct(h_cut),
+        pct(h_grow),
+        pct(p_bias),
+        pct(p_scale),
+        pct(p_radii),
+        pct(p_track),
+        pct(var_arw.sqrt()),
+        pct(var_walk.sqrt()),
+        pct(var_wheel.sqrt()),
+        pct(own_sigma),
+        1e3 * psi_cut,
+        1e3 * last.heading_rad,
+        1e3 * var_yaw.sqrt(),
+        1e6 * (t0.gyro_bias_radps * ia - ba),
+        z(ba - t0.gyro_bias_radps / a, var_ba),
+        1e6 * (a * ia - 1.0),
+        z(ia - 1.0 / a, var_ia),
+        1e3 * d_r,
+        z(d_r, var_rr + var_rl),
+        100.0 * (tw - tw_true) / tw_true,
+        z(tw - tw_true, var_tw),
+        r.stats.wheel_heading_noise_rad_per_sqrt_m,
+        r.stats.gyro_bias_walk_factor,
+        (drive.config.gyro.bias_walk_radps_per_sqrt_s / 5e-5).powi(2),
+    );
 }
 
 fn run(seed: u64, without: Without) -> Row {
@@ -170,7 +317,8 @@ fn run(seed: u64, without: Without) -> Row {
         (spec_sheet, &pair[..], [7, 8, 8]),
         (track * scrub, &pair[..], [9, 10, 10]),
     ];
-    for (track_m, kinds, slots) in runs {
+    let runs = if std::env::var("TAIL").is_ok() { &runs[..1] } else { &runs[..] };
+    for &(track_m, kinds, slots) in runs {
         match filters(&drive, end_s, track_m, kinds) {
             Ok(pcts) => {
                 for (slot, (p, h)) in slots.iter().zip(pcts) {
@@ -254,9 +402,19 @@ fn main() {
     let first: u64 = args.next().map_or(1, |s| s.parse().expect("FIRST_SEED"));
     let count: u64 = args.next().map_or(100, |s| s.parse().expect("COUNT"));
     let (mut verbose, mut without) = (false, Without::default());
+    let mut seeds: Option<Vec<u64>> = None;
     while let Some(a) = args.next() {
         match a.as_str() {
             "-v" => verbose = true,
+            "--seeds" => {
+                seeds = Some(
+                    args.next()
+                        .expect("--seeds A,B,..")
+                        .split(',')
+                        .map(|s| s.parse().expect("a seed"))
+                        .collect(),
+                );
+            }
             "--without" => without = Without::parse(&args.next().expect("--without EFFECTS")),
             other => panic!("unknown argument {other:?}"),
         }
@@ -268,10 +426,15 @@ fn main() {
         for _ in 0..std::thread::available_parallelism().map_or(2, std::num::NonZero::get) {
             scope.spawn(|| {
                 loop {
-                    let seed = next.fetch_add(1, Ordering::Relaxed);
-                    if seed >= first + count {
-                        break;
-                    }
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let seed = match &seeds {
+                        Some(list) => match list.get((i - first) as usize) {
+                            Some(&s) => s,
+                            None => break,
+                        },
+                        None if i >= first + count => break,
+                        None => i,
+                    };
                     let row = run(seed, without);
                     rows.lock().expect("no panics while holding it").push(row);
                 }
