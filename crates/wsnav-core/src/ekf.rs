@@ -4,7 +4,9 @@
 //! hand it their results: the propagated state with its Jacobian (paper eq. 32-35, here as the
 //! discrete transition `F`), or an innovation with its measurement Jacobian `H` (eq. 28-31).
 //! The update uses the Joseph form `P = (I - K H) P (I - K H)^T + K R K^T`, which keeps `P`
-//! symmetric positive semi-definite under rounding; `P` is re-symmetrised after every step.
+//! symmetric positive semi-definite under rounding; `P` is re-symmetrised after every step. In
+//! `f32` (`Real::SINGLE`) the same form is evaluated in factors (`joseph_factored`: no `N x N x N`
+//! product, the upper triangle mirrored); `f64` keeps the dense products, bit for bit.
 //! Every failure (non-finite input, a non-invertible innovation covariance) is an `Err` that
 //! leaves the filter exactly as it was.
 
@@ -122,6 +124,52 @@ fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
             m[(j, i)] = mean;
         }
     }
+}
+
+/// The Joseph form `(I - K H) P (I - K H)^T + K R K^T` (eq. 31) without forming `I - K H` or
+/// any `N x N x N` product, for the single-precision path: `A = (I - K H) P = P - K U^T` (with
+/// `U = P H^T`, so `H P = U^T` as `P` is exactly symmetric), `B = A H^T`, and the result
+/// `A - B K^T + (K R) K^T` computed for the upper triangle and mirrored, so exactly symmetric.
+/// The same two congruence stages as the dense product (the error of the first is multiplied by
+/// `(I - K H)^T` in the second), in `3 N^2 M / 2 + N M^2`-odd multiply-adds instead of about
+/// `2 N^3`. `None` when a result is not finite.
+fn joseph_factored<const N: usize, const M: usize, S: Real>(
+    p: &SMatrix<S, N, N>,
+    ph_t: &SMatrix<S, N, M>,
+    h: &SMatrix<S, M, N>,
+    k: &SMatrix<S, N, M>,
+    noise: &SMatrix<S, M, M>,
+) -> Option<SMatrix<S, N, N>> {
+    let mut a = *p;
+    for j in 0..N {
+        for i in 0..N {
+            let mut v = a[(i, j)];
+            for m in 0..M {
+                v -= k[(i, m)] * ph_t[(j, m)];
+            }
+            a[(i, j)] = v;
+        }
+    }
+    let b = a * h.transpose(); // N x M
+    let kr = k * noise; // N x M
+    let mut out = a;
+    // Stays zero while every result is finite (a non-finite `v` makes `v * 0` NaN).
+    let mut probe = S::zero();
+    for j in 0..N {
+        for i in 0..=j {
+            let mut v = a[(i, j)];
+            for m in 0..M {
+                v -= b[(i, m)] * k[(j, m)];
+            }
+            for m in 0..M {
+                v += kr[(i, m)] * k[(j, m)];
+            }
+            probe += v * S::zero();
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    (probe == S::zero()).then_some(out)
 }
 
 impl<const N: usize, S: Real> Ekf<N, S> {
@@ -409,12 +457,18 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric (eq. 29).
         let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
         let state = self.state + k * innovation; // eq. 30
-        let i_kh = SMatrix::<S, N, N>::identity() - k * h;
-        let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
-        symmetrise(&mut p_new);
-        if !all_finite(&state) || !all_finite(&p_new) {
+        let p_new = if S::SINGLE {
+            // f32: the same Joseph form in O(N^2 M) (`joseph_factored`); f64 keeps its products.
+            joseph_factored(p, &ph_t, h, &k, noise)
+        } else {
+            let i_kh = SMatrix::<S, N, N>::identity() - k * h;
+            let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
+            symmetrise(&mut p_new);
+            all_finite(&p_new).then_some(p_new)
+        };
+        let Some(p_new) = p_new.filter(|_| all_finite(&state)) else {
             return Err(Error::Numerical { step: "measurement update" });
-        }
+        };
         #[cfg(feature = "alloc")]
         if let Some(tape) = self.tape.as_mut() {
             tape.before_update(&self.state, &self.covariance);
@@ -444,6 +498,7 @@ mod tests {
         sparse_predict_matches_dense,
         predict_propagates_covariance,
         long_random_run_stays_symmetric_positive_definite,
+        factored_joseph_is_the_dense_one,
     );
 
     /// A tolerance for values of order one: `1e-12` in `f64`, a few `f32` ulps in `f32`.
@@ -528,6 +583,34 @@ mod tests {
         assert!((dense.covariance() - sparse.covariance()).norm() < tolerance());
         let twice = sparse.predict_rows(&x, &[0, 0, 2, 4], &rows, &q, None);
         assert!(matches!(twice, Err(Error::InvalidConfig { .. })));
+    }
+
+    /// `joseph_factored` (the f32 path of `update`) against the dense Joseph form in f64, on
+    /// random SPD covariances and gains, for one and two measurement rows.
+    fn factored_joseph_is_the_dense_one<S: Real>() {
+        fn case<const M: usize, S: Real>(rng: &mut crate::rng::Rng) {
+            let l = SMatrix::<f64, 9, 9>::from_fn(|i, j| rng.normal() + if i == j { 3.0 } else { 0.0 });
+            let p64 = l * l.transpose();
+            let h64 =
+                SMatrix::<f64, M, 9>::from_fn(|_, _| if rng.normal() > 0.5 { 0.0 } else { rng.normal() });
+            let r64 = SMatrix::<f64, M, M>::from_diagonal_element(0.1 + rng.normal().abs());
+            let k64 = SMatrix::<f64, 9, M>::from_fn(|_, _| 0.3 * rng.normal());
+            let i_kh = SMatrix::<f64, 9, 9>::identity() - k64 * h64;
+            let dense = i_kh * p64 * i_kh.transpose() + k64 * r64 * k64.transpose();
+            let (p, h, r, k) = (p64.map(S::of), h64.map(S::of), r64.map(S::of), k64.map(S::of));
+            let factored = joseph_factored(&p, &(p * h.transpose()), &h, &k, &r).unwrap();
+            assert_eq!(factored, factored.transpose());
+            let error = (factored.map(S::to_f64) - dense).norm() / dense.norm();
+            assert!(error < 1e-6_f64.max(S::of(1e-12).to_f64()), "relative error {error}");
+        }
+        let mut rng = crate::rng::Rng::new(11);
+        for _ in 0..50 {
+            case::<1, S>(&mut rng);
+            case::<2, S>(&mut rng);
+        }
+        let nan = SMatrix::<S, 2, 2>::from_element(S::of(f64::NAN));
+        let i = SMatrix::<S, 2, 2>::identity();
+        assert!(joseph_factored(&i, &i, &i, &nan, &i).is_none());
     }
 
     fn predict_propagates_covariance<S: Real>() {
