@@ -132,28 +132,26 @@ fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
 /// `A - B K^T + (K R) K^T` computed for the upper triangle and mirrored, so exactly symmetric.
 /// The same two congruence stages as the dense product (the error of the first is multiplied by
 /// `(I - K H)^T` in the second), in `3 N^2 M / 2 + N M^2`-odd multiply-adds instead of about
-/// `2 N^3`. `None` when a result is not finite.
+/// `2 N^3`, and without copying `N x N` matrices about. The result, and whether it is finite.
 fn joseph_factored<const N: usize, const M: usize, S: Real>(
     p: &SMatrix<S, N, N>,
     ph_t: &SMatrix<S, N, M>,
     h: &SMatrix<S, M, N>,
     k: &SMatrix<S, N, M>,
     noise: &SMatrix<S, M, M>,
-) -> Option<SMatrix<S, N, N>> {
-    let mut a = *p;
-    for j in 0..N {
-        for i in 0..N {
-            let mut v = a[(i, j)];
-            for m in 0..M {
-                v -= k[(i, m)] * ph_t[(j, m)];
-            }
-            a[(i, j)] = v;
+) -> (SMatrix<S, N, N>, bool) {
+    let mut a = SMatrix::<S, N, N>::from_fn(|i, j| {
+        let mut v = p[(i, j)];
+        for m in 0..M {
+            v -= k[(i, m)] * ph_t[(j, m)];
         }
-    }
+        v
+    });
     let b = a * h.transpose(); // N x M
     let kr = k * noise; // N x M
-    let mut out = a;
-    // Stays zero while every result is finite (a non-finite `v` makes `v * 0` NaN).
+    // In place: entry (i, j), i <= j, reads row i's upper part of `A` (not yet overwritten) and
+    // writes the lower part's (j, i), which no later entry reads.
+    // `probe` stays zero while every result is finite (a non-finite `v` makes `v * 0` NaN).
     let mut probe = S::zero();
     for j in 0..N {
         for i in 0..=j {
@@ -165,11 +163,11 @@ fn joseph_factored<const N: usize, const M: usize, S: Real>(
                 v += kr[(i, m)] * k[(j, m)];
             }
             probe += v * S::zero();
-            out[(i, j)] = v;
-            out[(j, i)] = v;
+            a[(i, j)] = v;
+            a[(j, i)] = v;
         }
     }
-    (probe == S::zero()).then_some(out)
+    (a, probe == S::zero())
 }
 
 impl<const N: usize, S: Real> Ekf<N, S> {
@@ -457,18 +455,19 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric (eq. 29).
         let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
         let state = self.state + k * innovation; // eq. 30
-        let p_new = if S::SINGLE {
+        let (p_new, finite) = if S::SINGLE {
             // f32: the same Joseph form in O(N^2 M) (`joseph_factored`); f64 keeps its products.
             joseph_factored(p, &ph_t, h, &k, noise)
         } else {
             let i_kh = SMatrix::<S, N, N>::identity() - k * h;
             let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
             symmetrise(&mut p_new);
-            all_finite(&p_new).then_some(p_new)
+            let finite = all_finite(&p_new);
+            (p_new, finite)
         };
-        let Some(p_new) = p_new.filter(|_| all_finite(&state)) else {
+        if !finite || !all_finite(&state) {
             return Err(Error::Numerical { step: "measurement update" });
-        };
+        }
         #[cfg(feature = "alloc")]
         if let Some(tape) = self.tape.as_mut() {
             tape.before_update(&self.state, &self.covariance);
@@ -598,7 +597,8 @@ mod tests {
             let i_kh = SMatrix::<f64, 9, 9>::identity() - k64 * h64;
             let dense = i_kh * p64 * i_kh.transpose() + k64 * r64 * k64.transpose();
             let (p, h, r, k) = (p64.map(S::of), h64.map(S::of), r64.map(S::of), k64.map(S::of));
-            let factored = joseph_factored(&p, &(p * h.transpose()), &h, &k, &r).unwrap();
+            let (factored, finite) = joseph_factored(&p, &(p * h.transpose()), &h, &k, &r);
+            assert!(finite);
             assert_eq!(factored, factored.transpose());
             let error = (factored.map(S::to_f64) - dense).norm() / dense.norm();
             assert!(error < 1e-6_f64.max(S::of(1e-12).to_f64()), "relative error {error}");
@@ -610,7 +610,7 @@ mod tests {
         }
         let nan = SMatrix::<S, 2, 2>::from_element(S::of(f64::NAN));
         let i = SMatrix::<S, 2, 2>::identity();
-        assert!(joseph_factored(&i, &i, &i, &nan, &i).is_none());
+        assert!(!joseph_factored(&i, &i, &i, &nan, &i).1);
     }
 
     fn predict_propagates_covariance<S: Real>() {

@@ -54,6 +54,8 @@ pub mod linear;
 pub mod model;
 mod noise;
 pub mod observation;
+#[cfg(test)]
+mod sizes;
 mod step;
 pub(crate) mod transition;
 mod warm;
