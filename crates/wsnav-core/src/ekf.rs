@@ -5,7 +5,7 @@
 //! discrete transition `F`), or an innovation with its measurement Jacobian `H` (eq. 28-31).
 //! The update uses the Joseph form `P = (I - K H) P (I - K H)^T + K R K^T`, which keeps `P`
 //! symmetric positive semi-definite under rounding; `P` is re-symmetrised after every step. In
-//! `f32` (`Real::SINGLE`) the same form is evaluated in factors (`joseph_factored`: no `N x N x N`
+//! `f32` (`Real::SINGLE`) the same form is evaluated in factors (`joseph_first`: no `N x N x N`
 //! product, the upper triangle mirrored); `f64` keeps the dense products, bit for bit.
 //! Every failure (non-finite input, a non-invertible innovation covariance) is an `Err` that
 //! leaves the filter exactly as it was.
@@ -113,7 +113,9 @@ impl<'de, const N: usize, S: Real + serde::Deserialize<'de>> serde::Deserialize<
 }
 
 fn all_finite<const R: usize, const C: usize, S: Real>(m: &SMatrix<S, R, C>) -> bool {
-    m.iter().all(|&v| v.is_finite())
+    // Over the contiguous storage: nalgebra's matrix iterator (strides for views) was most of
+    // the check's instructions where it was not unrolled (the same answer).
+    m.as_slice().iter().all(|&v| v.is_finite())
 }
 
 fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
@@ -132,22 +134,31 @@ fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
 /// `A - B K^T + (K R) K^T` computed for the upper triangle and mirrored, so exactly symmetric.
 /// The same two congruence stages as the dense product (the error of the first is multiplied by
 /// `(I - K H)^T` in the second), in `3 N^2 M / 2 + N M^2`-odd multiply-adds instead of about
-/// `2 N^3`, and without copying `N x N` matrices about. The result, and whether it is finite.
-fn joseph_factored<const N: usize, const M: usize, S: Real>(
+/// `2 N^3`, and without copying `N x N` matrices about.
+/// `joseph_first` makes `A`, `joseph_second` turns it into the result in place and says whether
+/// that is finite (two functions, so that `A` is built where the result is kept: no copy).
+fn joseph_first<const N: usize, const M: usize, S: Real>(
     p: &SMatrix<S, N, N>,
     ph_t: &SMatrix<S, N, M>,
-    h: &SMatrix<S, M, N>,
     k: &SMatrix<S, N, M>,
-    noise: &SMatrix<S, M, M>,
-) -> (SMatrix<S, N, N>, bool) {
-    let mut a = SMatrix::<S, N, N>::from_fn(|i, j| {
+) -> SMatrix<S, N, N> {
+    SMatrix::<S, N, N>::from_fn(|i, j| {
         let mut v = p[(i, j)];
         for m in 0..M {
             v -= k[(i, m)] * ph_t[(j, m)];
         }
         v
-    });
-    let b = a * h.transpose(); // N x M
+    })
+}
+
+/// See [`joseph_first`].
+fn joseph_second<const N: usize, const M: usize, S: Real>(
+    a: &mut SMatrix<S, N, N>,
+    h: &SMatrix<S, M, N>,
+    k: &SMatrix<S, N, M>,
+    noise: &SMatrix<S, M, M>,
+) -> bool {
+    let b = &*a * h.transpose(); // N x M
     let kr = k * noise; // N x M
     // In place: entry (i, j), i <= j, reads row i's upper part of `A` (not yet overwritten) and
     // writes the lower part's (j, i), which no later entry reads.
@@ -167,7 +178,7 @@ fn joseph_factored<const N: usize, const M: usize, S: Real>(
             a[(j, i)] = v;
         }
     }
-    (a, probe == S::zero())
+    probe == S::zero()
 }
 
 impl<const N: usize, S: Real> Ekf<N, S> {
@@ -360,7 +371,7 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         if !all_finite(next_state) || !all_finite(transition_rows) || !all_finite(process_noise_diagonal) {
             return Err(Error::NonFinite { field: "prediction" });
         }
-        let a = transition_rows * self.covariance; // K x N
+        let a = transition_rows * &self.covariance; // K x N (by reference: no copy of P)
         let block = a * transition_rows.transpose(); // K x K
         // Only the rows `rows` and their columns change, and `P` is exactly symmetric before
         // (re-symmetrised after every step): writing those, then the noise, and symmetrising the
@@ -456,8 +467,10 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
         let state = self.state + k * innovation; // eq. 30
         let (p_new, finite) = if S::SINGLE {
-            // f32: the same Joseph form in O(N^2 M) (`joseph_factored`); f64 keeps its products.
-            joseph_factored(p, &ph_t, h, &k, noise)
+            // f32: the same Joseph form in O(N^2 M) (`joseph_first`); f64 keeps its products.
+            let mut p_new = joseph_first(p, &ph_t, &k);
+            let finite = joseph_second(&mut p_new, h, &k, noise);
+            (p_new, finite)
         } else {
             let i_kh = SMatrix::<S, N, N>::identity() - k * h;
             let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
@@ -584,7 +597,7 @@ mod tests {
         assert!(matches!(twice, Err(Error::InvalidConfig { .. })));
     }
 
-    /// `joseph_factored` (the f32 path of `update`) against the dense Joseph form in f64, on
+    /// `joseph_first` and `joseph_second` (the f32 path of `update`) against the dense Joseph form in f64, on
     /// random SPD covariances and gains, for one and two measurement rows.
     fn factored_joseph_is_the_dense_one<S: Real>() {
         fn case<const M: usize, S: Real>(rng: &mut crate::rng::Rng) {
@@ -597,7 +610,8 @@ mod tests {
             let i_kh = SMatrix::<f64, 9, 9>::identity() - k64 * h64;
             let dense = i_kh * p64 * i_kh.transpose() + k64 * r64 * k64.transpose();
             let (p, h, r, k) = (p64.map(S::of), h64.map(S::of), r64.map(S::of), k64.map(S::of));
-            let (factored, finite) = joseph_factored(&p, &(p * h.transpose()), &h, &k, &r);
+            let mut factored = joseph_first(&p, &(p * h.transpose()), &k);
+            let finite = joseph_second(&mut factored, &h, &k, &r);
             assert!(finite);
             assert_eq!(factored, factored.transpose());
             let error = (factored.map(S::to_f64) - dense).norm() / dense.norm();
@@ -610,7 +624,7 @@ mod tests {
         }
         let nan = SMatrix::<S, 2, 2>::from_element(S::of(f64::NAN));
         let i = SMatrix::<S, 2, 2>::identity();
-        assert!(!joseph_factored(&i, &i, &i, &nan, &i).1);
+        assert!(!joseph_second(&mut joseph_first(&i, &i, &i), &i, &nan, &i));
     }
 
     fn predict_propagates_covariance<S: Real>() {

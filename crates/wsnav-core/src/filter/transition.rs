@@ -460,7 +460,8 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         let rows = self.rows();
         match self.offset {
             None => {
-                let top = rows.fixed_rows::<3>(0).into_owned();
+                // A plain copy (a view's `into_owned` went through nalgebra's strided iterator).
+                let top = SMatrix::<S, 3, N>::from_fn(|i, j| rows[(i, j)]);
                 ekf.predict_rows(&x, &[EAST, NORTH, YAW], &top, &self.process_noise, None)
             }
             Some(d) => {
