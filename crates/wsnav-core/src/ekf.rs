@@ -466,18 +466,19 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric (eq. 29).
         let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
         let state = self.state + k * innovation; // eq. 30
-        let (p_new, finite) = if S::SINGLE {
+        // (Assigned in each branch, not returned as a pair: that would copy the matrix.)
+        let mut p_new;
+        let finite;
+        if S::SINGLE {
             // f32: the same Joseph form in O(N^2 M) (`joseph_first`); f64 keeps its products.
-            let mut p_new = joseph_first(p, &ph_t, &k);
-            let finite = joseph_second(&mut p_new, h, &k, noise);
-            (p_new, finite)
+            p_new = joseph_first(p, &ph_t, &k);
+            finite = joseph_second(&mut p_new, h, &k, noise);
         } else {
             let i_kh = SMatrix::<S, N, N>::identity() - k * h;
-            let mut p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
+            p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
             symmetrise(&mut p_new);
-            let finite = all_finite(&p_new);
-            (p_new, finite)
-        };
+            finite = all_finite(&p_new);
+        }
         if !finite || !all_finite(&state) {
             return Err(Error::Numerical { step: "measurement update" });
         }

@@ -253,15 +253,16 @@ impl RateWindow {
     /// In f32 the rates are taken in `S` (the angles' differences in f64).
     pub fn rates_over<S: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
+        // Walked back by reference (an entry is copied once, when found).
         let mut base = None;
         for k in 1..=self.len {
-            let e = self.entries[(self.head + LEN - k) % LEN];
+            let e = &self.entries[(self.head + LEN - k) % LEN];
             base = Some(e);
             if latest.stamp_ns.saturating_sub(e.stamp_ns) >= span_ns {
                 break;
             }
         }
-        let base = base?;
+        let base = *base?;
         let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
         if span_ns < MIN_SPAN_NS {
             return None;
