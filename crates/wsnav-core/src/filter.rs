@@ -490,12 +490,21 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
     fn angles_at(&self, stamp_ns: i64) -> Option<Angles> {
         let w = self.wheels?;
-        let dt = ns_to_s(stamp_ns.saturating_sub(w.stamp_ns));
+        let gap_ns = stamp_ns.saturating_sub(w.stamp_ns);
         let (l, r) = self.window.rates_in::<S>().map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
+        // The angles turned since the last sample: in f32 in `S` (the rates are f32 values there),
+        // added to the cumulative f64 angles.
+        let (turn_l, turn_r) = if S::SINGLE {
+            let dt = S::seconds_of_ns(gap_ns);
+            ((S::of(l) * dt).to_f64(), (S::of(r) * dt).to_f64())
+        } else {
+            let dt = ns_to_s(gap_ns);
+            (l * dt, r * dt)
+        };
         Some(Angles {
             stamp_ns,
-            left_rad: w.left_rad + l * dt,
-            right_rad: w.right_rad + r * dt,
+            left_rad: w.left_rad + turn_l,
+            right_rad: w.right_rad + turn_r,
             gyro_rad: self.gyro.map_or(w.gyro_rad, |g| g.angle_at(stamp_ns)),
         })
     }

@@ -396,9 +396,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
         let tuning = &self.config.tuning;
         let mut window = self.speed_window.take();
-        let extended = window
-            .as_mut()
-            .is_some_and(|w| w.add(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s));
+        let extended = window.as_mut().is_some_and(|w| {
+            w.add::<S>(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s)
+        });
         let start = SpeedWindow::start(p.angles, p.speed_mps, excess_mps);
         let mut closed = None;
         self.speed_window = Some(match window {

@@ -250,9 +250,17 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// wheel's angle is within a tick (uniform, `tick^2 / 12`), through eq. 26 at the current
     /// radii and track; at least [`MIN_WHEEL_LEVEL_RAD`] squared (wheel speeds have no ticks).
     pub(super) fn wheel_level_variance(&self) -> f64 {
-        self.ekf
-            .as_ref()
-            .map_or(sq(MIN_WHEEL_LEVEL_RAD), |e| self.wheel_level_variance_at(&in_f64(e.state())))
+        let Some(e) = self.ekf.as_ref() else { return sq(MIN_WHEEL_LEVEL_RAD) };
+        if S::SINGLE {
+            // In f32 in `S` (a noise level: f32 is ample), not in software f64.
+            let t = &self.config.tuning;
+            let x = e.state();
+            let (rr, rl) = super::model::radii::<M, N, _>(x);
+            let track = super::model::track::<M, N, _>(x, S::of(self.config.vehicle.track_m));
+            let level = (rr * rr + rl * rl) * S::of(sq(t.wheel_tick_rad) / 12.0) / (track * track);
+            return level.max(S::of(sq(MIN_WHEEL_LEVEL_RAD))).to_f64();
+        }
+        self.wheel_level_variance_at(&in_f64(e.state()))
     }
 
     /// [`Filter::wheel_level_variance`] at the state `x`.

@@ -319,17 +319,34 @@ impl SpeedWindow {
     }
 
     /// Add a GNSS speed sample and its excess; false when the gap since the last one is too long.
-    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
-        let dt = stamp_ns.saturating_sub(self.last_stamp_ns) as f64 * 1e-9;
-        if !(dt > 0.0 && dt <= max_gap_s) {
-            return false;
+    /// In f32 (`S::SINGLE`) each sample's increments are taken in `S` and summed in f64 (the
+    /// sums keep f64's precision; the increments need no more than f32's).
+    pub fn add<S: Real>(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
+        let gap_ns = stamp_ns.saturating_sub(self.last_stamp_ns);
+        if S::SINGLE {
+            let dt = S::seconds_of_ns(gap_ns);
+            if !(dt > S::zero() && dt.to_f64() <= max_gap_s) {
+                return false;
+            }
+            let half_dt = S::of(0.5) * dt;
+            let trapezoid = |a: f64, b: f64| ((S::of(a) + S::of(b)) * half_dt).to_f64();
+            self.gnss_distance_m += trapezoid(self.last_speed_mps, speed_mps);
+            self.excess_m += trapezoid(self.last_excess_mps, excess_mps);
+            let finished = S::of(self.last_weight_s) + half_dt;
+            self.sum_weight2_s2 += (finished * finished).to_f64();
+            self.last_weight_s = half_dt.to_f64();
+        } else {
+            let dt = gap_ns as f64 * 1e-9;
+            if !(dt > 0.0 && dt <= max_gap_s) {
+                return false;
+            }
+            self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
+            self.excess_m += 0.5 * (self.last_excess_mps + excess_mps) * dt;
+            let finished = self.last_weight_s + 0.5 * dt;
+            self.sum_weight2_s2 += finished * finished;
+            self.last_weight_s = 0.5 * dt;
         }
-        self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
-        self.excess_m += 0.5 * (self.last_excess_mps + excess_mps) * dt;
         self.last_excess_mps = excess_mps;
-        let finished = self.last_weight_s + 0.5 * dt;
-        self.sum_weight2_s2 += finished * finished;
-        self.last_weight_s = 0.5 * dt;
         self.last_stamp_ns = stamp_ns;
         self.last_speed_mps = speed_mps;
         true
