@@ -158,6 +158,7 @@ fn joseph_second<const N: usize, const M: usize, S: Real>(
     k: &SMatrix<S, N, M>,
     noise: &SMatrix<S, M, M>,
 ) -> bool {
+    #[expect(clippy::op_ref, reason = "by reference: `*a` would copy the N x N matrix")]
     let b = &*a * h.transpose(); // N x M
     let kr = k * noise; // N x M
     // In place: entry (i, j), i <= j, reads row i's upper part of `A` (not yet overwritten) and
@@ -371,7 +372,8 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         if !all_finite(next_state) || !all_finite(transition_rows) || !all_finite(process_noise_diagonal) {
             return Err(Error::NonFinite { field: "prediction" });
         }
-        let a = transition_rows * &self.covariance; // K x N (by reference: no copy of P)
+        #[expect(clippy::op_ref, reason = "by reference: the value would copy P")]
+        let a = transition_rows * &self.covariance; // K x N
         let block = a * transition_rows.transpose(); // K x K
         // Only the rows `rows` and their columns change, and `P` is exactly symmetric before
         // (re-symmetrised after every step): writing those, then the noise, and symmetrising the

@@ -60,7 +60,7 @@ fn fused_field_sizes<S: Real>() -> (std::vec::Vec<(&'static str, usize)>, usize)
         ("latency", core::mem::size_of_val(&f.latency)),
         ("latency_applied_s", core::mem::size_of_val(&f.latency_applied_s)),
     ]);
-    v.sort_by(|a, b| b.1.cmp(&a.1));
+    v.sort_by_key(|f| core::cmp::Reverse(f.1));
     (v, core::mem::size_of::<Filter<9, Fused, S>>())
 }
 
