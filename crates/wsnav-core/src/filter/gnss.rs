@@ -114,8 +114,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// GNSS time minus filter time (s): how far the GNSS models extrapolate.
+    /// (In f32 in `S`: the models take it in `S`, and it is well within `i32` nanoseconds.)
     fn tau_s(&self, stamp_ns: i64) -> f64 {
-        ns_to_s(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)))
+        let gap_ns = stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns));
+        if S::SINGLE { S::seconds_of_ns(gap_ns).to_f64() } else { ns_to_s(gap_ns) }
     }
 
     /// Push a GNSS position fix (paper eq. 21, with the antenna lever arm of section 2.2).
@@ -322,12 +324,17 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // Unsigned wheels (ABS tick counts, CAN speeds) cannot tell forward from backward: a
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
-        let (innovation, _) = observation::linearise(&in_f64(ekf.state()), &observation);
+        // (The innovation's value only: in f32 in `S`, not the model's gradient in software f64.)
+        let innovation_rad = if S::SINGLE {
+            observation::linearise(ekf.state(), &observation.to_scalar()).0[0].to_f64()
+        } else {
+            observation::linearise(&in_f64(ekf.state()), &observation).0[0]
+        };
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
         if !signed
             && just_started
-            && innovation[0].abs() > REVERSED_COURSE_RAD
+            && innovation_rad.abs() > REVERSED_COURSE_RAD
             && speed_g >= tuning.course_min_speed_mps
         {
             self.reversed_courses += 1;
@@ -373,7 +380,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Kind::Course,
             &mut self.stats,
         )?;
-        if innovation[0].abs() <= REVERSED_COURSE_RAD {
+        if innovation_rad.abs() <= REVERSED_COURSE_RAD {
             // (A course pointing the other way is a change of direction, not a radius.)
             self.watch_step(Kind::Course, Some(u.nis), stamp_ns)?;
         }
@@ -471,8 +478,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             track_m: self.config.vehicle.track_m,
             turn_radps: None,
         };
-        let x = &in_f64(ekf.state());
-        let (v, yaw_rate) = (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value);
+        // (Values only: in f32 in `S`, not the models' gradients in software f64.)
+        let (v, yaw_rate) = if S::SINGLE {
+            let (x, motion) = (ekf.state(), motion.to_scalar::<S>());
+            (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
+        } else {
+            let x = &in_f64(ekf.state());
+            (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
+        };
         let along = v - yaw_rate * ly;
         libm::hypot(along, yaw_rate * lx) - along.abs()
     }
@@ -497,16 +510,30 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         };
         let track_m = self.config.vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let x = &in_f64(ekf.state());
         let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
-        let v = super::model::travel::<M, N, _>(x, &wheels).value / t_s; // mean rear-axle speed
+        // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
+        // values only (the models' gradients are not used here), in f32 in `S` rather than in
+        // software f64.
+        let (travel_m, yaw_rad, (rr, rl)) = if S::SINGLE {
+            let x = ekf.state();
+            let w = WheelTurn { left_rad: S::of(wheels.left_rad), right_rad: S::of(wheels.right_rad) };
+            let g = gyro.map(|g| GyroTurn { angle_rad: S::of(g.angle_rad), bias_s: S::of(g.bias_s) });
+            let travel = super::model::travel::<M, N, _>(x, &w).value;
+            let (yaw, _) = super::model::yaw::<M, N, _>(x, &w, g.as_ref(), S::of(track_m), None);
+            let (rr, rl) = super::model::radii::<M, N, _>(x);
+            (travel.to_f64(), yaw.value.to_f64(), (rr.to_f64(), rl.to_f64()))
+        } else {
+            let x = &in_f64(ekf.state());
+            let travel = super::model::travel::<M, N, _>(x, &wheels).value;
+            let (yaw, _) = super::model::yaw::<M, N, _>(x, &wheels, gyro.as_ref(), track_m, None);
+            (travel, yaw.value, super::model::radii::<M, N, _>(x))
+        };
+        let v = travel_m / t_s; // mean rear-axle speed
         if v.abs() < 0.2 && z < 0.2 {
             return Ok(Outcome::Unused);
         }
-        let (yaw, _) = super::model::yaw::<M, N, _>(x, &wheels, gyro.as_ref(), track_m, None);
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
-        let (rr, rl) = super::model::radii::<M, N, _>(x);
         let r_mean = 0.5 * (rr + rl);
         let quantisation = sq(tuning.wheel_tick_rad) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
         let observation = GnssSpeed {
@@ -514,7 +541,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             variance_m2ps2: sq(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
             wheels,
             window_s: t_s,
-            yaw_rate_radps: yaw.value / t_s,
+            yaw_rate_radps: yaw_rad / t_s,
             excess_mps: window.excess_m / t_s,
             lever_arm_m: self.config.vehicle.antenna_m,
             model: self.model,
