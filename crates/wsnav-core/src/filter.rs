@@ -505,7 +505,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             stamp_ns,
             left_rad: w.left_rad + turn_l,
             right_rad: w.right_rad + turn_r,
-            gyro_rad: self.gyro.map_or(w.gyro_rad, |g| g.angle_at(stamp_ns)),
+            gyro_rad: self.gyro.map_or(w.gyro_rad, |g| g.angle_at_in::<S>(stamp_ns)),
         })
     }
 

@@ -308,9 +308,17 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         let observation = GnssCourse {
             course_rad: course_g,
-            variance_rad2: sq(tuning.gnss_course_sigma_rad)
-                + sq(sigma_v / speed_g)
-                + self.course_timing_variance(&motion, yaw_rate),
+            variance_rad2: if S::SINGLE {
+                // (In f32 the velocity's share in `S`, not in software f64.)
+                let share = S::of(sigma_v) / S::of(speed_g);
+                sq(tuning.gnss_course_sigma_rad)
+                    + (share * share).to_f64()
+                    + self.course_timing_variance(&motion, yaw_rate)
+            } else {
+                sq(tuning.gnss_course_sigma_rad)
+                    + sq(sigma_v / speed_g)
+                    + self.course_timing_variance(&motion, yaw_rate)
+            },
             tau_s: self.tau_s(stamp_ns),
             motion,
             lever_arm_m: self.config.vehicle.antenna_m,

@@ -257,7 +257,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             let x = e.state();
             let (rr, rl) = super::model::radii::<M, N, _>(x);
             let track = super::model::track::<M, N, _>(x, S::of(self.config.vehicle.track_m));
-            let level = (rr * rr + rl * rl) * S::of(sq(t.wheel_tick_rad) / 12.0) / (track * track);
+            let tick = S::of(t.wheel_tick_rad);
+            let level = (rr * rr + rl * rl) * (tick * tick / S::of(12.0)) / (track * track);
             return level.max(S::of(sq(MIN_WHEEL_LEVEL_RAD))).to_f64();
         }
         self.wheel_level_variance_at(&in_f64(e.state()))

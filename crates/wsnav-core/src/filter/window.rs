@@ -253,16 +253,22 @@ impl RateWindow {
     /// In f32 the rates are taken in `S` (the angles' differences in f64).
     pub fn rates_over<S: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
-        // Walked back by reference (an entry is copied once, when found).
-        let mut base = None;
-        for k in 1..=self.len {
-            let e = &self.entries[(self.head + LEN - k) % LEN];
-            base = Some(e);
-            if latest.stamp_ns.saturating_sub(e.stamp_ns) >= span_ns {
-                break;
-            }
+        // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
+        // oldest (`k = len`): entries are at least SPACING_NS apart in time order (`push`), so
+        // the test holds from some `k` on, and a bisection finds that `k` (what walking back
+        // from the newest found, in a few steps instead of up to LEN).
+        if self.len == 0 {
+            return None;
         }
-        let base = *base?;
+        let old_enough = |k: usize| {
+            latest.stamp_ns.saturating_sub(self.entries[(self.head + LEN - k) % LEN].stamp_ns) >= span_ns
+        };
+        let (mut lo, mut hi) = (1, self.len);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if old_enough(mid) { hi = mid } else { lo = mid + 1 }
+        }
+        let base = self.entries[(self.head + LEN - lo) % LEN];
         let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
         if span_ns < MIN_SPAN_NS {
             return None;
@@ -366,6 +372,37 @@ impl SpeedWindow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `rates_over`'s bisection finds the entry that walking back from the newest finds, for
+    /// spans shorter and longer than the history, with uneven spacing and a wrapped ring.
+    #[test]
+    fn the_rate_base_is_the_walked_one() {
+        let mut rng = crate::rng::Rng::new(3);
+        let mut w = RateWindow::default();
+        let mut t = 0_i64;
+        for step in 0..400 {
+            t += 1_000_000 + (rng.normal().abs() * 6e6) as i64;
+            let a = t as f64 * 1e-8;
+            w.push(Angles { stamp_ns: t, left_rad: a, right_rad: 2.0 * a, gyro_rad: -a });
+            let latest = w.latest.unwrap();
+            for span_ns in [0, 5_000_000, 50_000_000, 200_000_000, 400_000_000, 2_000_000_000] {
+                let mut walked = None;
+                for k in 1..=w.len {
+                    let e = w.entries[(w.head + LEN - k) % LEN];
+                    walked = Some(e);
+                    if latest.stamp_ns - e.stamp_ns >= span_ns {
+                        break;
+                    }
+                }
+                let expected = walked.filter(|b| latest.stamp_ns - b.stamp_ns >= MIN_SPAN_NS).map(|b| {
+                    let dt = (latest.stamp_ns - b.stamp_ns) as f64 * 1e-9;
+                    (latest.left_rad - b.left_rad) / dt
+                });
+                let got = w.rates_over::<f64>(span_ns).map(|r| r.left_radps);
+                assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits), "step {step}, span {span_ns}");
+            }
+        }
+    }
 
     #[test]
     #[cfg(feature = "latency-scan")]
