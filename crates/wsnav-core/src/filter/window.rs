@@ -253,15 +253,22 @@ impl RateWindow {
     /// In f32 the rates are taken in `S` (the angles' differences in f64).
     pub fn rates_over<S: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
-        let mut base = None;
-        for k in 1..=self.len {
-            let e = self.entries[(self.head + LEN - k) % LEN];
-            base = Some(e);
-            if latest.stamp_ns.saturating_sub(e.stamp_ns) >= span_ns {
-                break;
-            }
+        // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
+        // oldest (`k = len`): entries are at least SPACING_NS apart in time order (`push`), so
+        // the test holds from some `k` on, and a bisection finds that `k` (what walking back
+        // from the newest found, in a few steps instead of up to LEN).
+        if self.len == 0 {
+            return None;
         }
-        let base = base?;
+        let old_enough = |k: usize| {
+            latest.stamp_ns.saturating_sub(self.entries[(self.head + LEN - k) % LEN].stamp_ns) >= span_ns
+        };
+        let (mut lo, mut hi) = (1, self.len);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if old_enough(mid) { hi = mid } else { lo = mid + 1 }
+        }
+        let base = self.entries[(self.head + LEN - lo) % LEN];
         let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
         if span_ns < MIN_SPAN_NS {
             return None;
@@ -318,17 +325,34 @@ impl SpeedWindow {
     }
 
     /// Add a GNSS speed sample and its excess; false when the gap since the last one is too long.
-    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
-        let dt = stamp_ns.saturating_sub(self.last_stamp_ns) as f64 * 1e-9;
-        if !(dt > 0.0 && dt <= max_gap_s) {
-            return false;
+    /// In f32 (`S::SINGLE`) each sample's increments are taken in `S` and summed in f64 (the
+    /// sums keep f64's precision; the increments need no more than f32's).
+    pub fn add<S: Real>(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
+        let gap_ns = stamp_ns.saturating_sub(self.last_stamp_ns);
+        if S::SINGLE {
+            let dt = S::seconds_of_ns(gap_ns);
+            if !(dt > S::zero() && dt.to_f64() <= max_gap_s) {
+                return false;
+            }
+            let half_dt = S::of(0.5) * dt;
+            let trapezoid = |a: f64, b: f64| ((S::of(a) + S::of(b)) * half_dt).to_f64();
+            self.gnss_distance_m += trapezoid(self.last_speed_mps, speed_mps);
+            self.excess_m += trapezoid(self.last_excess_mps, excess_mps);
+            let finished = S::of(self.last_weight_s) + half_dt;
+            self.sum_weight2_s2 += (finished * finished).to_f64();
+            self.last_weight_s = half_dt.to_f64();
+        } else {
+            let dt = gap_ns as f64 * 1e-9;
+            if !(dt > 0.0 && dt <= max_gap_s) {
+                return false;
+            }
+            self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
+            self.excess_m += 0.5 * (self.last_excess_mps + excess_mps) * dt;
+            let finished = self.last_weight_s + 0.5 * dt;
+            self.sum_weight2_s2 += finished * finished;
+            self.last_weight_s = 0.5 * dt;
         }
-        self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
-        self.excess_m += 0.5 * (self.last_excess_mps + excess_mps) * dt;
         self.last_excess_mps = excess_mps;
-        let finished = self.last_weight_s + 0.5 * dt;
-        self.sum_weight2_s2 += finished * finished;
-        self.last_weight_s = 0.5 * dt;
         self.last_stamp_ns = stamp_ns;
         self.last_speed_mps = speed_mps;
         true
@@ -348,6 +372,37 @@ impl SpeedWindow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `rates_over`'s bisection finds the entry that walking back from the newest finds, for
+    /// spans shorter and longer than the history, with uneven spacing and a wrapped ring.
+    #[test]
+    fn the_rate_base_is_the_walked_one() {
+        let mut rng = crate::rng::Rng::new(3);
+        let mut w = RateWindow::default();
+        let mut t = 0_i64;
+        for step in 0..400 {
+            t += 1_000_000 + (rng.normal().abs() * 6e6) as i64;
+            let a = t as f64 * 1e-8;
+            w.push(Angles { stamp_ns: t, left_rad: a, right_rad: 2.0 * a, gyro_rad: -a });
+            let latest = w.latest.unwrap();
+            for span_ns in [0, 5_000_000, 50_000_000, 200_000_000, 400_000_000, 2_000_000_000] {
+                let mut walked = None;
+                for k in 1..=w.len {
+                    let e = w.entries[(w.head + LEN - k) % LEN];
+                    walked = Some(e);
+                    if latest.stamp_ns - e.stamp_ns >= span_ns {
+                        break;
+                    }
+                }
+                let expected = walked.filter(|b| latest.stamp_ns - b.stamp_ns >= MIN_SPAN_NS).map(|b| {
+                    let dt = (latest.stamp_ns - b.stamp_ns) as f64 * 1e-9;
+                    (latest.left_rad - b.left_rad) / dt
+                });
+                let got = w.rates_over::<f64>(span_ns).map(|r| r.left_radps);
+                assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits), "step {step}, span {span_ns}");
+            }
+        }
+    }
 
     #[test]
     #[cfg(feature = "latency-scan")]
