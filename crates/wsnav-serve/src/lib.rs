@@ -10,10 +10,12 @@
 //! - [`store`]: the [`store::Store`] trait and [`store::SqliteStore`].
 //! - [`service`]: the MQTT loop, the shards, the commits and acknowledgements.
 //! - [`config`]: the `[service]` table beside the wsnav configuration.
+//! - [`heap`]: the allocator's figures, for the health line.
 //! - [`testkit`]: a mosquitto on a free 127.0.0.1 port and the service as a child process, for
 //!   the tests and the load generator.
 
 pub mod config;
+pub mod heap;
 pub mod payload;
 pub mod service;
 pub mod store;

@@ -18,13 +18,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use rumqttc::{AsyncClient, Event, EventLoop, MqttOptions, Packet, Publish, QoS};
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, oneshot};
 use wsnav_core::snapshot;
 
 use crate::config::{ServiceConfig, broker_address};
 use crate::payload::{self, event_json};
-use crate::store::Store;
-use crate::vehicle::{Applied, Opened, Out, Template, Vehicle};
+use crate::store::{Store, VehicleRecord};
+use crate::vehicle::{Applied, Opened, Out, Packed, StoredPacked, Template, Vehicle};
 
 /// The health topic.
 pub const HEALTH_TOPIC: &str = "wsnav/health";
@@ -81,7 +81,7 @@ struct Shared {
     template: Template,
     config: ServiceConfig,
     client: AsyncClient,
-    store: Arc<Mutex<Box<dyn Store>>>,
+    store: std::sync::mpsc::Sender<StoreReq>,
     metrics: Arc<Metrics>,
 }
 
@@ -137,11 +137,16 @@ pub async fn run(
         .set_max_packet_size(1 << 20, 1 << 20);
     let (client, eventloop) = AsyncClient::new(options, 10_000);
     let metrics = Arc::new(Metrics::default());
+    let (store_tx, store_rx) = std::sync::mpsc::channel();
+    let store_thread = std::thread::Builder::new()
+        .name("wsnav-store".into())
+        .spawn(move || store_thread(store, store_rx))
+        .context("the store's thread")?;
     let shared = Arc::new(Shared {
         template,
         config: config.clone(),
         client: client.clone(),
-        store: Arc::new(Mutex::new(store)),
+        store: store_tx,
         metrics: Arc::clone(&metrics),
     });
     let filter = if config.service.shared_group.is_empty() {
@@ -176,6 +181,10 @@ pub async fn run(
         s.await.context("a shard task")??;
     }
     health.abort();
+    let _ = health.await;
+    // The store's thread ends when the last sender goes (every commit is done).
+    drop(shared);
+    let _ = tokio::task::spawn_blocking(move || store_thread.join()).await;
     let _ = client.disconnect().await;
     let _ = tokio::time::timeout(Duration::from_secs(5), net).await;
     report(&metrics, "stopped");
@@ -241,18 +250,101 @@ async fn network(
     }
 }
 
+/// What the store's thread is asked.
+enum StoreReq {
+    /// A vehicle's record.
+    Load(String, oneshot::Sender<Result<Option<VehicleRecord>>>),
+    /// Records written in one transaction.
+    Save(Vec<(String, Stored)>, oneshot::Sender<Result<usize>>),
+}
+
+/// A record to write: a packed vehicle's (decompressed by the store's thread, one at a time), or
+/// a live one's.
+enum Stored {
+    Packed(StoredPacked),
+    Record(VehicleRecord),
+}
+
+/// The store on a thread of its own: the runtime's two workers never wait for SQLite (nor does
+/// `block_in_place` hand a worker's role to a new thread, each with its own stack and malloc
+/// arena cache), and a shard goes on applying batches while its snapshots are written.
+fn store_thread(mut store: Box<dyn Store>, rx: std::sync::mpsc::Receiver<StoreReq>) {
+    while let Ok(req) = rx.recv() {
+        match req {
+            StoreReq::Load(id, reply) => {
+                let _ = reply.send(store.load(&id));
+            }
+            StoreReq::Save(records, reply) => {
+                let mut failed = None;
+                let mut records = records.into_iter().filter_map(|(id, r)| match r {
+                    Stored::Record(r) => Some((id, r)),
+                    Stored::Packed(p) => match p.record() {
+                        Ok(r) => Some((id, r)),
+                        Err(e) => {
+                            failed.get_or_insert(anyhow::anyhow!("vehicle {id}: {e:#}"));
+                            None
+                        }
+                    },
+                });
+                let saved = store.save(&mut records);
+                drop(records);
+                let _ = reply.send(match failed {
+                    Some(e) => Err(e),
+                    None => saved,
+                });
+            }
+        }
+    }
+}
+
+/// A vehicle in memory: packed between its batches (a live session only when it could not be
+/// snapshotted).
+enum State {
+    Packed(Packed),
+    Live(Box<Vehicle>),
+    /// Being applied to (never seen outside [`Shard::handle`]).
+    Taken,
+}
+
 struct Held {
-    vehicle: Vehicle,
+    state: State,
     last_seen: Instant,
 }
 
+impl Held {
+    fn last_seq(&self) -> u64 {
+        match &self.state {
+            State::Packed(p) => p.last_seq,
+            State::Live(v) => v.last_seq,
+            State::Taken => 0,
+        }
+    }
+
+    fn dirty(&self) -> bool {
+        match &self.state {
+            State::Packed(p) => p.dirty,
+            State::Live(v) => v.dirty,
+            State::Taken => false,
+        }
+    }
+
+    fn set_dirty(&mut self, dirty: bool) {
+        match &mut self.state {
+            State::Packed(p) => p.dirty = dirty,
+            State::Live(v) => v.dirty = dirty,
+            State::Taken => {}
+        }
+    }
+}
+
+/// A commit under way: its snapshots being written, then its batches acknowledged. It gives back
+/// the batches it could not acknowledge, and why.
+type Commit = tokio::task::JoinHandle<Result<(), (Vec<Publish>, String)>>;
+
 struct Shard {
     shared: Arc<Shared>,
-    /// Each boxed: the table holds a pointer a slot (a table of inline ~19 KB vehicles, at most
-    /// seven eighths full and half full after it grows, keeps partly used pages of its free
-    /// slots resident and copies every vehicle when it grows).
-    vehicles: HashMap<String, Box<Held>>,
-    /// Received since the last commit.
+    vehicles: HashMap<String, Held>,
+    /// Received since the last commit began.
     pending: Vec<Publish>,
     outs: Vec<Out>,
     buf: Box<[u8; snapshot::CAPACITY]>,
@@ -276,16 +368,31 @@ impl Shard {
         // Shards write in turn, not all at once.
         let offset = period.mul_f64(index as f64 / self.shared.config.service.shards as f64);
         let mut flush = tokio::time::interval_at(tokio::time::Instant::now() + period + offset, period);
+        flush.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut commit: Option<Commit> = None;
         loop {
             tokio::select! {
                 p = rx.recv() => match p {
                     Some(p) => self.handle(p).await,
                     None => break,
                 },
-                _ = flush.tick() => { self.flush(false, Duration::from_secs(30)).await; }
+                r = async { commit.as_mut().expect("a commit").await }, if commit.is_some() => {
+                    commit = None;
+                    self.committed(r);
+                }
+                _ = flush.tick(), if commit.is_none() => {
+                    commit = self.flush(false, Duration::from_secs(30));
+                }
             }
         }
-        if !self.flush(true, Duration::from_secs(10)).await {
+        if let Some(c) = commit.take() {
+            self.committed(c.await);
+        }
+        let ok = match self.flush(true, Duration::from_secs(10)) {
+            Some(c) => self.committed(c.await),
+            None => true,
+        };
+        if !ok {
             eprintln!(
                 "wsnav-serve: stopping: the broker did not acknowledge every estimate; the last batches stay unacknowledged (redelivered, applied again)"
             );
@@ -293,9 +400,26 @@ impl Shard {
         Ok(())
     }
 
+    /// A commit ended: on failure its batches wait for the next one, and every vehicle is
+    /// written again. False when it failed.
+    fn committed(&mut self, r: Result<Result<(), (Vec<Publish>, String)>, tokio::task::JoinError>) -> bool {
+        let (mut back, why) = match r {
+            Ok(Ok(())) => return true,
+            Ok(Err(e)) => e,
+            Err(e) => (Vec::new(), format!("the commit task: {e}")),
+        };
+        eprintln!("wsnav-serve: {why}");
+        for h in self.vehicles.values_mut() {
+            h.set_dirty(true);
+        }
+        back.append(&mut self.pending);
+        self.pending = back;
+        false
+    }
+
     async fn handle(&mut self, mut p: Publish) {
         let m = Arc::clone(&self.shared.metrics);
-        let topic = p.topic.clone();
+        let topic = std::mem::take(&mut p.topic);
         let Some(id) = vehicle_of(&topic) else {
             m.malformed.fetch_add(1, Relaxed);
             eprintln!("wsnav-serve: topic {topic}: not wsnav/<vehicle>/in; dropped");
@@ -317,19 +441,59 @@ impl Shard {
         // Only the packet id is needed to acknowledge it (and the payload would keep the
         // client's read buffer alive).
         drop(std::mem::take(&mut p.payload));
-        if !self.vehicles.contains_key(id)
-            && let Err(e) = self.open(id, batch.drive)
-        {
-            m.malformed.fetch_add(1, Relaxed);
-            eprintln!("wsnav-serve: vehicle {id}: cannot open ({e:#}); dropped");
-            self.done(p);
-            return;
-        }
-        let held = self.vehicles.get_mut(id).expect("opened");
-        held.last_seen = Instant::now();
-        let last = held.vehicle.last_seq;
+        let mut vehicle = match self.vehicles.get_mut(id) {
+            Some(held) => {
+                held.last_seen = Instant::now();
+                if batch.seq <= held.last_seq() {
+                    m.duplicates.fetch_add(1, Relaxed);
+                    self.done(p);
+                    return;
+                }
+                match std::mem::replace(&mut held.state, State::Taken) {
+                    State::Live(v) => v,
+                    State::Packed(packed) => match self.shared.template.unpack(id, packed) {
+                        Ok(v) => Box::new(v),
+                        Err(e) => {
+                            // (Never seen: the snapshot was made by this process.) Its stored
+                            // record opens it again at its next batch; this one is redelivered.
+                            m.store_errors.fetch_add(1, Relaxed);
+                            eprintln!("wsnav-serve: {e:#}; the vehicle is reopened from the store");
+                            self.vehicles.remove(id);
+                            self.count();
+                            return;
+                        }
+                    },
+                    State::Taken => unreachable!("a vehicle is taken only within handle"),
+                }
+            }
+            None => match self.open(id, batch.drive).await {
+                Ok(v) => v,
+                Err(e) => {
+                    m.malformed.fetch_add(1, Relaxed);
+                    eprintln!("wsnav-serve: vehicle {id}: cannot open ({e:#}); dropped");
+                    self.done(p);
+                    return;
+                }
+            },
+        };
+        let last = vehicle.last_seq;
         self.outs.clear();
-        match held.vehicle.apply(&batch, &self.shared.template, &mut self.outs) {
+        let applied = vehicle.apply(&batch, &self.shared.template, &mut self.outs);
+        let state = match vehicle.pack(&mut self.buf) {
+            Ok(packed) => State::Packed(packed),
+            Err((v, why)) => {
+                eprintln!("wsnav-serve: {why}; kept unpacked");
+                State::Live(v)
+            }
+        };
+        match self.vehicles.get_mut(id) {
+            Some(held) => held.state = state,
+            None => {
+                self.vehicles.insert(id.to_owned(), Held { state, last_seen: Instant::now() });
+                self.count();
+            }
+        }
+        match applied {
             Ok(Applied::Duplicate) => {
                 m.duplicates.fetch_add(1, Relaxed);
             }
@@ -374,9 +538,17 @@ impl Shard {
         self.pending.push(p);
     }
 
-    fn open(&mut self, id: &str, drive: u32) -> Result<()> {
-        let store = Arc::clone(&self.shared.store);
-        let record = tokio::task::block_in_place(|| store.lock().expect("store lock").load(id))?;
+    async fn load(&self, id: &str) -> Result<Option<VehicleRecord>> {
+        let (tx, rx) = oneshot::channel();
+        self.shared
+            .store
+            .send(StoreReq::Load(id.to_owned(), tx))
+            .map_err(|_| anyhow::anyhow!("the store's thread has ended"))?;
+        rx.await.map_err(|_| anyhow::anyhow!("the store's thread has ended"))?
+    }
+
+    async fn open(&mut self, id: &str, drive: u32) -> Result<Box<Vehicle>> {
+        let record = self.load(id).await?;
         let (vehicle, opened) = self.shared.template.open(id, record, drive)?;
         let m = &self.shared.metrics;
         match opened {
@@ -388,9 +560,7 @@ impl Shard {
                 m.cold.fetch_add(1, Relaxed)
             }
         };
-        self.vehicles.insert(id.to_owned(), Box::new(Held { vehicle, last_seen: Instant::now() }));
-        self.count();
-        Ok(())
+        Ok(Box::new(vehicle))
     }
 
     fn count(&mut self) {
@@ -404,80 +574,85 @@ impl Shard {
         self.counted = n;
     }
 
-    /// Snapshots the changed vehicles in one transaction, acknowledges the batches received
-    /// since the last one and drops the idle vehicles; false when it could not (the broker has not
-    /// acknowledged every estimate within `wait`, or the store failed): the next flush retries.
-    ///
-    /// First every estimate and event published so far must be acknowledged by the broker
-    /// (while the shard applies nothing): a snapshot must not hold a batch whose outputs could
-    /// still be lost, for after a crash that batch is skipped, not applied again.
-    async fn flush(&mut self, all: bool, wait: Duration) -> bool {
+    /// Starts a commit (none is under way): drops the vehicles idle and already written, takes
+    /// the changed vehicles' snapshots and the batches received so far; the commit then waits
+    /// until the broker has acknowledged every estimate and event published so far (a snapshot
+    /// must not hold a batch whose outputs could still be lost, for after a crash that batch is
+    /// skipped, not applied again), writes the snapshots in one transaction and acknowledges
+    /// the batches, while the shard goes on applying the next ones. `None`: nothing to do.
+    fn flush(&mut self, all: bool, wait: Duration) -> Option<Commit> {
         let m = Arc::clone(&self.shared.metrics);
+        if !all {
+            let idle = Duration::from_secs_f64(self.shared.config.service.idle_after_s);
+            let now = Instant::now();
+            let before = self.vehicles.len();
+            self.vehicles.retain(|_, h| h.dirty() || now.duration_since(h.last_seen) <= idle);
+            m.evicted.fetch_add((before - self.vehicles.len()) as u64, Relaxed);
+            self.count();
+        }
         let target = m.published.load(Relaxed);
-        let deadline = Instant::now() + wait;
-        while m.broker_acks.load(Relaxed) < target {
-            if Instant::now() > deadline {
-                eprintln!(
-                    "wsnav-serve: the broker has not acknowledged every estimate within {wait:?}; snapshot postponed"
-                );
-                return false;
+        let mut records = Vec::new();
+        for (id, h) in &mut self.vehicles {
+            if !h.dirty() {
+                continue;
             }
-            tokio::time::sleep(Duration::from_millis(2)).await;
-        }
-        let idle = Duration::from_secs_f64(self.shared.config.service.idle_after_s);
-        let now = Instant::now();
-        let evict: Vec<String> = if all {
-            Vec::new()
-        } else {
-            self.vehicles
-                .iter()
-                .filter(|(_, h)| now.duration_since(h.last_seen) > idle)
-                .map(|(id, _)| id.clone())
-                .collect()
-        };
-        if self.vehicles.values().any(|h| h.vehicle.dirty) {
-            let store = Arc::clone(&self.shared.store);
-            let buf = &mut self.buf;
-            // One snapshot at a time, written as it is taken, all in one transaction.
-            let mut records =
-                self.vehicles.iter_mut().filter(|(_, h)| h.vehicle.dirty).filter_map(|(id, h)| {
-                    match h.vehicle.record(buf) {
-                        Ok(r) => Some((id.clone(), r)),
-                        Err(e) => {
-                            eprintln!("wsnav-serve: {e:#}");
-                            None
-                        }
+            match &mut h.state {
+                State::Packed(p) => records.push((id.clone(), Stored::Packed(p.stored()))),
+                State::Live(v) => match v.record(&mut self.buf) {
+                    Ok(r) => records.push((id.clone(), Stored::Record(r))),
+                    Err(e) => {
+                        eprintln!("wsnav-serve: {e:#}");
+                        continue;
                     }
-                });
-            let saved = tokio::task::block_in_place(|| store.lock().expect("store lock").save(&mut records));
-            match saved {
-                Ok(n) => {
-                    m.commits.fetch_add(1, Relaxed);
-                    m.records_written.fetch_add(n as u64, Relaxed);
-                    for h in self.vehicles.values_mut() {
-                        h.vehicle.dirty = false;
-                    }
-                }
-                Err(e) => {
-                    // Nothing acknowledged: the batches stay with the broker; the next flush retries.
-                    m.store_errors.fetch_add(1, Relaxed);
-                    eprintln!("wsnav-serve: store: {e:#}; retrying at the next flush");
-                    return false;
-                }
+                },
+                State::Taken => continue,
             }
+            h.set_dirty(false);
         }
-        for id in evict {
-            self.vehicles.remove(&id);
-            m.evicted.fetch_add(1, Relaxed);
-        }
-        self.count();
-        // Committed, outputs at the broker: the batches can go.
         let pending = std::mem::take(&mut self.pending);
-        for p in &pending {
-            let _ = self.shared.client.ack(p).await;
+        if records.is_empty() && pending.is_empty() {
+            return None;
         }
-        m.unacked.fetch_sub(pending.len() as u64, Relaxed);
-        true
+        let (store, client) = (self.shared.store.clone(), self.shared.client.clone());
+        Some(tokio::spawn(async move {
+            let deadline = Instant::now() + wait;
+            while m.broker_acks.load(Relaxed) < target {
+                if Instant::now() > deadline {
+                    return Err((
+                        pending,
+                        format!(
+                            "the broker has not acknowledged every estimate within {wait:?}; snapshot postponed"
+                        ),
+                    ));
+                }
+                tokio::time::sleep(Duration::from_millis(2)).await;
+            }
+            if !records.is_empty() {
+                let (tx, rx) = oneshot::channel();
+                let saved = match store.send(StoreReq::Save(records, tx)) {
+                    Ok(()) => rx.await.unwrap_or_else(|_| Err(anyhow::anyhow!("the store's thread has ended"))),
+                    Err(_) => Err(anyhow::anyhow!("the store's thread has ended")),
+                };
+                match saved {
+                    Ok(n) => {
+                        m.commits.fetch_add(1, Relaxed);
+                        m.records_written.fetch_add(n as u64, Relaxed);
+                    }
+                    Err(e) => {
+                        // Nothing acknowledged: the batches stay with the broker; the next
+                        // commit retries.
+                        m.store_errors.fetch_add(1, Relaxed);
+                        return Err((pending, format!("store: {e:#}; retrying at the next flush")));
+                    }
+                }
+            }
+            // Committed, outputs at the broker: the batches can go.
+            for p in &pending {
+                let _ = client.ack(p).await;
+            }
+            m.unacked.fetch_sub(pending.len() as u64, Relaxed);
+            Ok(())
+        }))
     }
 }
 
@@ -495,8 +670,9 @@ fn health_json(m: &Metrics, per_s: f64, lags: &mut [u32]) -> String {
     let p50 = percentile(lags, 0.5);
     let p99 = percentile(lags, 0.99);
     let f = |x: f64| if x.is_finite() { format!("{x:.1}") } else { "null".into() };
+    let heap = crate::heap::heap();
     format!(
-        "{{\"vehicles\":{},\"messages_in\":{},\"messages_per_s\":{per_s:.0},\"applied\":{},\"duplicates\":{},\"gaps\":{},\"malformed\":{},\"bad_lines\":{},\"estimates_out\":{},\"events_out\":{},\"lag_p50_ms\":{},\"lag_p99_ms\":{},\"restored\":{},\"warm\":{},\"cold\":{},\"evicted\":{},\"commits\":{},\"store_errors\":{},\"unacked\":{},\"reconnects\":{},\"rss_kib\":{}}}",
+        "{{\"vehicles\":{},\"messages_in\":{},\"messages_per_s\":{per_s:.0},\"applied\":{},\"duplicates\":{},\"gaps\":{},\"malformed\":{},\"bad_lines\":{},\"estimates_out\":{},\"events_out\":{},\"lag_p50_ms\":{},\"lag_p99_ms\":{},\"restored\":{},\"warm\":{},\"cold\":{},\"evicted\":{},\"commits\":{},\"store_errors\":{},\"unacked\":{},\"reconnects\":{},\"rss_kib\":{},\"heap_in_use_kib\":{},\"heap_free_kib\":{}}}",
         m.vehicles.load(Relaxed),
         m.messages_in.load(Relaxed),
         m.applied.load(Relaxed),
@@ -517,6 +693,8 @@ fn health_json(m: &Metrics, per_s: f64, lags: &mut [u32]) -> String {
         m.unacked.load(Relaxed),
         m.reconnects.load(Relaxed),
         rss_kib(),
+        heap.in_use_kib,
+        heap.free_kib,
     )
 }
 

@@ -3,6 +3,8 @@
 //! sequence order, and the record written back. Sans IO: the service and the load generator's
 //! reference run share it, so both push exactly the same measurements.
 
+use std::sync::Arc;
+
 use anyhow::{Context, Result};
 use wsnav_core::calibration::Calibration;
 use wsnav_core::filter::Config;
@@ -97,6 +99,25 @@ impl Template {
             dirty: false,
         };
         Ok((vehicle, opened))
+    }
+}
+
+impl Template {
+    /// Vehicle `id` unpacked ([`Vehicle::pack`]): its session restored from the snapshot.
+    pub fn unpack(&self, id: &str, p: Packed) -> Result<Vehicle> {
+        let config = self.config_for(id)?;
+        let bytes = lz4_flex::block::decompress_size_prepended(&p.snapshot)
+            .map_err(|e| anyhow::anyhow!("vehicle {id}: its packed snapshot: {e}"))?;
+        let session =
+            Session::restore(&bytes, &config).map_err(|e| anyhow::anyhow!("vehicle {id}: restore: {e}"))?;
+        Ok(Vehicle {
+            id: id.to_owned(),
+            session,
+            drive: p.drive,
+            last_seq: p.last_seq,
+            can: p.can.map(|c| *c),
+            dirty: p.dirty,
+        })
     }
 }
 
@@ -244,6 +265,85 @@ impl Vehicle {
             calibration: self.session.filter().calibration().map(|c| c.to_bytes().to_vec()),
         })
     }
+
+    /// The vehicle packed: its session settled, snapshotted and compressed (LZ4), ~8 KiB instead
+    /// of the session's ~18 KiB; [`Template::unpack`] gives it back, continuing bit for bit.
+    /// The vehicle is given back when its session cannot be snapshotted.
+    pub fn pack(mut self, buf: &mut [u8; snapshot::CAPACITY]) -> Result<Packed, (Box<Self>, String)> {
+        self.session.settle();
+        let n = match self.session.snapshot(buf) {
+            Ok(n) => n,
+            Err(e) => {
+                let why = format!("vehicle {}: snapshot: {e}", self.id);
+                return Err((Box::new(self), why));
+            }
+        };
+        Ok(Packed {
+            drive: self.drive,
+            last_seq: self.last_seq,
+            snapshot: lz4_flex::block::compress_prepend_size(&buf[..n]).into(),
+            calibration: self.session.filter().calibration().map(|c| c.to_bytes().into()),
+            can: self.can.map(Box::new),
+            dirty: self.dirty,
+        })
+    }
+}
+
+/// A vehicle between its batches ([`Vehicle::pack`]): its session as a compressed snapshot.
+#[derive(Clone, Debug)]
+pub struct Packed {
+    /// The drive the session belongs to.
+    pub drive: u32,
+    /// The last batch applied.
+    pub last_seq: u64,
+    /// The session's snapshot, LZ4-compressed (its length first); shared with a store write
+    /// under way.
+    snapshot: Arc<[u8]>,
+    calibration: Option<Box<[u8]>>,
+    can: Option<Box<CanDecoder>>,
+    /// Changed since its record was last written.
+    pub dirty: bool,
+}
+
+impl Packed {
+    /// What [`Packed::record`] makes the stored record of (shared, not copied).
+    pub fn stored(&self) -> StoredPacked {
+        StoredPacked {
+            drive: self.drive,
+            last_seq: self.last_seq,
+            snapshot: Arc::clone(&self.snapshot),
+            calibration: self.calibration.as_deref().map(<[u8]>::to_vec),
+        }
+    }
+
+    /// Bytes held (the compressed snapshot and the calibration).
+    pub fn held_bytes(&self) -> usize {
+        self.snapshot.len() + self.calibration.as_ref().map_or(0, |c| c.len())
+    }
+}
+
+/// A packed vehicle's record before it is decompressed (by the store's thread, one at a time).
+#[derive(Clone, Debug)]
+pub struct StoredPacked {
+    drive: u32,
+    last_seq: u64,
+    snapshot: Arc<[u8]>,
+    calibration: Option<Vec<u8>>,
+}
+
+impl StoredPacked {
+    /// The record to store (the snapshot decompressed: the store holds
+    /// [`Session::snapshot`]'s bytes).
+    pub fn record(self) -> Result<VehicleRecord> {
+        let snapshot = lz4_flex::block::decompress_size_prepended(&self.snapshot)
+            .map_err(|e| anyhow::anyhow!("a packed snapshot: {e}"))?;
+        Ok(VehicleRecord {
+            drive: self.drive,
+            last_seq: self.last_seq,
+            snapshot: Some(snapshot),
+            calibration: self.calibration,
+        })
+    }
 }
 
 #[cfg(test)]
@@ -321,3 +421,4 @@ mod memory {
         assert!(size_of::<Session>() <= 20_000, "{sizes:?}");
     }
 }
+
