@@ -315,8 +315,15 @@ impl Reader<'_> {
     }
 }
 
-/// CRC-32 (IEEE 802.3, reflected, as zlib), bitwise: no table, no allocation.
+/// CRC-32 (IEEE 802.3, reflected, as zlib), bitwise: no table, no allocation (the firmware's
+/// form: a few bytes of code).
+#[cfg(not(feature = "std"))]
 pub(crate) fn crc32(data: &[u8]) -> u32 {
+    crc32_bitwise(data)
+}
+
+#[cfg_attr(feature = "std", allow(dead_code))]
+fn crc32_bitwise(data: &[u8]) -> u32 {
     let mut crc = !0u32;
     for &b in data {
         crc ^= u32::from(b);
@@ -326,6 +333,37 @@ pub(crate) fn crc32(data: &[u8]) -> u32 {
     }
     !crc
 }
+
+/// CRC-32 (IEEE 802.3, reflected, as zlib) a byte a step, from a 256-entry table made at compile
+/// time (1 KiB; `std` builds only, the firmware keeps the bitwise loop): several times the
+/// bitwise loop's speed, which a service restoring and snapshotting a session every batch
+/// (~10 KiB each way, the CRC checked twice on a restore) notices. The same value.
+#[cfg(feature = "std")]
+pub(crate) fn crc32(data: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in data {
+        crc = (crc >> 8) ^ CRC32_BYTES[((crc ^ u32::from(b)) & 0xFF) as usize];
+    }
+    !crc
+}
+
+/// The CRC-32 of each byte value: eight bitwise steps from it.
+#[cfg(feature = "std")]
+static CRC32_BYTES: [u32; 256] = {
+    let mut t = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 == 1 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            k += 1;
+        }
+        t[i] = c;
+        i += 1;
+    }
+    t
+};
 
 /// A vehicle id as its text.
 #[cfg(feature = "serde")]
@@ -355,6 +393,15 @@ impl<'de> serde::Deserialize<'de> for VehicleId {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The table's CRC (std builds) equals the bitwise definition on every length and byte value.
+    #[test]
+    fn crc32_by_table_is_the_bitwise_crc32() {
+        let data: [u8; 600] = core::array::from_fn(|i| (i * 7 + i / 256) as u8);
+        for n in 0..data.len() {
+            assert_eq!(crc32(&data[..n]), crc32_bitwise(&data[..n]), "{n} bytes");
+        }
+    }
 
     #[test]
     fn gyro_sigmas_are_the_states_covariance_carried_through_a_and_b() {
