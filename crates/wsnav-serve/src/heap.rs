@@ -31,3 +31,18 @@ pub fn heap() -> Heap {
 pub fn heap() -> Heap {
     Heap::default()
 }
+
+/// Gives the allocator's free memory back to the system where whole pages are free (glibc's
+/// `malloc_trim`: every arena, not only its top); nothing elsewhere.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+pub fn trim() {
+    // SAFETY: malloc_trim takes each arena's lock and only returns free pages.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
+/// Gives the allocator's free memory back to the system (nothing on this platform).
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+pub fn trim() {}

@@ -19,12 +19,11 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use rumqttc::{AsyncClient, Event, EventLoop, MqttOptions, Packet, Publish, QoS};
 use tokio::sync::{mpsc, oneshot};
-use wsnav_core::snapshot;
 
 use crate::config::{ServiceConfig, broker_address};
 use crate::payload::{self, event_json};
 use crate::store::{Store, VehicleRecord};
-use crate::vehicle::{Applied, Opened, Out, Packed, StoredPacked, Template, Vehicle};
+use crate::vehicle::{Applied, Opened, Out, PackBuffers, Packed, StoredPacked, Template, Vehicle};
 
 /// The health topic.
 pub const HEALTH_TOPIC: &str = "wsnav/health";
@@ -140,7 +139,7 @@ pub async fn run(
     let (store_tx, store_rx) = std::sync::mpsc::channel();
     let store_thread = std::thread::Builder::new()
         .name("wsnav-store".into())
-        .spawn(move || store_thread(store, store_rx))
+        .spawn(move || store_thread(store, &store_rx))
         .context("the store's thread")?;
     let shared = Arc::new(Shared {
         template,
@@ -268,7 +267,8 @@ enum Stored {
 /// The store on a thread of its own: the runtime's two workers never wait for SQLite (nor does
 /// `block_in_place` hand a worker's role to a new thread, each with its own stack and malloc
 /// arena cache), and a shard goes on applying batches while its snapshots are written.
-fn store_thread(mut store: Box<dyn Store>, rx: std::sync::mpsc::Receiver<StoreReq>) {
+fn store_thread(mut store: Box<dyn Store>, rx: &std::sync::mpsc::Receiver<StoreReq>) {
+    let mut trimmed = Instant::now();
     while let Ok(req) = rx.recv() {
         match req {
             StoreReq::Load(id, reply) => {
@@ -288,6 +288,14 @@ fn store_thread(mut store: Box<dyn Store>, rx: std::sync::mpsc::Receiver<StoreRe
                 });
                 let saved = store.save(&mut records);
                 drop(records);
+                // The pages freed by the batches, snapshots and estimates of the last second go
+                // back to the system (glibc keeps them otherwise, scattered between the packed
+                // vehicles): ~1 KiB a vehicle less resident at 1,000 vehicles, for a walk over the
+                // free lists a second (docs/service.md).
+                if trimmed.elapsed() >= Duration::from_secs(1) {
+                    crate::heap::trim();
+                    trimmed = Instant::now();
+                }
                 let _ = reply.send(match failed {
                     Some(e) => Err(e),
                     None => saved,
@@ -347,7 +355,7 @@ struct Shard {
     /// Received since the last commit began.
     pending: Vec<Publish>,
     outs: Vec<Out>,
-    buf: Box<[u8; snapshot::CAPACITY]>,
+    bufs: PackBuffers,
     counted: usize,
 }
 
@@ -358,7 +366,7 @@ impl Shard {
             vehicles: HashMap::new(),
             pending: Vec::new(),
             outs: Vec::new(),
-            buf: Box::new([0; snapshot::CAPACITY]),
+            bufs: PackBuffers::default(),
             counted: 0,
         }
     }
@@ -441,6 +449,7 @@ impl Shard {
         // Only the packet id is needed to acknowledge it (and the payload would keep the
         // client's read buffer alive).
         drop(std::mem::take(&mut p.payload));
+        let mut reuse = None;
         let mut vehicle = match self.vehicles.get_mut(id) {
             Some(held) => {
                 held.last_seen = Instant::now();
@@ -451,8 +460,11 @@ impl Shard {
                 }
                 match std::mem::replace(&mut held.state, State::Taken) {
                     State::Live(v) => v,
-                    State::Packed(packed) => match self.shared.template.unpack(id, packed) {
-                        Ok(v) => Box::new(v),
+                    State::Packed(packed) => match self.shared.template.unpack(id, packed, &mut self.bufs) {
+                        Ok((v, held)) => {
+                            reuse = Some(held);
+                            Box::new(v)
+                        }
                         Err(e) => {
                             // (Never seen: the snapshot was made by this process.) Its stored
                             // record opens it again at its next batch; this one is redelivered.
@@ -479,19 +491,18 @@ impl Shard {
         let last = vehicle.last_seq;
         self.outs.clear();
         let applied = vehicle.apply(&batch, &self.shared.template, &mut self.outs);
-        let state = match vehicle.pack(&mut self.buf) {
+        let state = match vehicle.pack(&mut self.bufs, reuse) {
             Ok(packed) => State::Packed(packed),
             Err((v, why)) => {
                 eprintln!("wsnav-serve: {why}; kept unpacked");
                 State::Live(v)
             }
         };
-        match self.vehicles.get_mut(id) {
-            Some(held) => held.state = state,
-            None => {
-                self.vehicles.insert(id.to_owned(), Held { state, last_seen: Instant::now() });
-                self.count();
-            }
+        if let Some(held) = self.vehicles.get_mut(id) {
+            held.state = state;
+        } else {
+            self.vehicles.insert(id.to_owned(), Held { state, last_seen: Instant::now() });
+            self.count();
         }
         match applied {
             Ok(Applied::Duplicate) => {
@@ -598,7 +609,7 @@ impl Shard {
             }
             match &mut h.state {
                 State::Packed(p) => records.push((id.clone(), Stored::Packed(p.stored()))),
-                State::Live(v) => match v.record(&mut self.buf) {
+                State::Live(v) => match v.record(&mut self.bufs.snapshot) {
                     Ok(r) => records.push((id.clone(), Stored::Record(r))),
                     Err(e) => {
                         eprintln!("wsnav-serve: {e:#}");
@@ -630,7 +641,9 @@ impl Shard {
             if !records.is_empty() {
                 let (tx, rx) = oneshot::channel();
                 let saved = match store.send(StoreReq::Save(records, tx)) {
-                    Ok(()) => rx.await.unwrap_or_else(|_| Err(anyhow::anyhow!("the store's thread has ended"))),
+                    Ok(()) => {
+                        rx.await.unwrap_or_else(|_| Err(anyhow::anyhow!("the store's thread has ended")))
+                    }
                     Err(_) => Err(anyhow::anyhow!("the store's thread has ended")),
                 };
                 match saved {

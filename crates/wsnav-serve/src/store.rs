@@ -47,6 +47,11 @@ impl SqliteStore {
         conn.pragma_update(None, "journal_mode", "WAL")?;
         conn.pragma_update(None, "synchronous", "NORMAL")?;
         conn.busy_timeout(std::time::Duration::from_secs(5))?;
+        // A page cache of 256 KiB, not SQLite's 2 MiB: every write replaces a vehicle's whole row
+        // (its ~10 KiB snapshot, in overflow pages written once), and the rows are read only when
+        // a vehicle is opened; the operating system's file cache is there as well. ~2 KiB a
+        // vehicle less resident at 1,000 vehicles (docs/service.md).
+        conn.pragma_update(None, "cache_size", -256)?;
         conn.execute_batch(
             "CREATE TABLE IF NOT EXISTS vehicles (
                 id TEXT PRIMARY KEY,

@@ -103,21 +103,26 @@ impl Template {
 }
 
 impl Template {
-    /// Vehicle `id` unpacked ([`Vehicle::pack`]): its session restored from the snapshot.
-    pub fn unpack(&self, id: &str, p: Packed) -> Result<Vehicle> {
+    /// Vehicle `id` unpacked ([`Vehicle::pack`]): its session restored from the snapshot; and
+    /// the buffer the snapshot was held in, for [`Vehicle::pack`] to reuse.
+    pub fn unpack(&self, id: &str, p: Packed, bufs: &mut PackBuffers) -> Result<(Vehicle, Arc<Vec<u8>>)> {
         let config = self.config_for(id)?;
-        let bytes = lz4_flex::block::decompress_size_prepended(&p.snapshot)
-            .map_err(|e| anyhow::anyhow!("vehicle {id}: its packed snapshot: {e}"))?;
+        let bytes = &mut bufs.snapshot[..p.len.min(snapshot::CAPACITY)];
+        lz4_flex::block::decompress_into(&p.snapshot, bytes)
+            .ok()
+            .filter(|&n| n == p.len)
+            .ok_or_else(|| anyhow::anyhow!("vehicle {id}: its packed snapshot does not decompress"))?;
         let session =
-            Session::restore(&bytes, &config).map_err(|e| anyhow::anyhow!("vehicle {id}: restore: {e}"))?;
-        Ok(Vehicle {
+            Session::restore(bytes, &config).map_err(|e| anyhow::anyhow!("vehicle {id}: restore: {e}"))?;
+        let vehicle = Vehicle {
             id: id.to_owned(),
             session,
             drive: p.drive,
             last_seq: p.last_seq,
             can: p.can.map(|c| *c),
             dirty: p.dirty,
-        })
+        };
+        Ok((vehicle, p.snapshot))
     }
 }
 
@@ -268,24 +273,65 @@ impl Vehicle {
 
     /// The vehicle packed: its session settled, snapshotted and compressed (LZ4), ~8 KiB instead
     /// of the session's ~18 KiB; [`Template::unpack`] gives it back, continuing bit for bit.
-    /// The vehicle is given back when its session cannot be snapshotted.
-    pub fn pack(mut self, buf: &mut [u8; snapshot::CAPACITY]) -> Result<Packed, (Box<Self>, String)> {
+    /// `reuse`: the buffer its last packing was held in, written over when no commit holds it
+    /// still (a vehicle's long-lived block stays where it is: less fragmentation). The vehicle
+    /// is given back when its session cannot be snapshotted.
+    pub fn pack(
+        mut self,
+        bufs: &mut PackBuffers,
+        reuse: Option<Arc<Vec<u8>>>,
+    ) -> Result<Packed, (Box<Self>, String)> {
         self.session.settle();
-        let n = match self.session.snapshot(buf) {
-            Ok(n) => n,
+        let packed = match self.session.snapshot(&mut bufs.snapshot[..]) {
+            Ok(n) => lz4_flex::block::compress_into(&bufs.snapshot[..n], &mut bufs.compressed)
+                .map(|m| (n, m))
+                .map_err(|e| e.to_string()),
+            Err(e) => Err(e.to_string()),
+        };
+        let (n, m) = match packed {
+            Ok(nm) => nm,
             Err(e) => {
                 let why = format!("vehicle {}: snapshot: {e}", self.id);
                 return Err((Box::new(self), why));
             }
         };
+        let compressed = &bufs.compressed[..m];
+        let mut held = reuse.unwrap_or_default();
+        if let Some(v) = Arc::get_mut(&mut held).filter(|v| v.capacity() >= m) {
+            v.clear();
+            v.extend_from_slice(compressed);
+        } else {
+            // Room to grow by a little (a drive's snapshots grow slowly): 512-byte steps.
+            let mut v = Vec::with_capacity(m.next_multiple_of(512));
+            v.extend_from_slice(compressed);
+            held = Arc::new(v);
+        }
         Ok(Packed {
             drive: self.drive,
             last_seq: self.last_seq,
-            snapshot: lz4_flex::block::compress_prepend_size(&buf[..n]).into(),
+            len: n,
+            snapshot: held,
             calibration: self.session.filter().calibration().map(|c| c.to_bytes().into()),
             can: self.can.map(Box::new),
             dirty: self.dirty,
         })
+    }
+}
+
+/// The buffers a shard packs and unpacks its vehicles with.
+#[derive(Debug)]
+pub struct PackBuffers {
+    /// A snapshot.
+    pub snapshot: Box<[u8; snapshot::CAPACITY]>,
+    compressed: Box<[u8]>,
+}
+
+impl Default for PackBuffers {
+    fn default() -> Self {
+        Self {
+            snapshot: Box::new([0; snapshot::CAPACITY]),
+            compressed: vec![0; lz4_flex::block::get_maximum_output_size(snapshot::CAPACITY)].into(),
+        }
     }
 }
 
@@ -296,9 +342,10 @@ pub struct Packed {
     pub drive: u32,
     /// The last batch applied.
     pub last_seq: u64,
-    /// The session's snapshot, LZ4-compressed (its length first); shared with a store write
-    /// under way.
-    snapshot: Arc<[u8]>,
+    /// The snapshot's length.
+    len: usize,
+    /// The session's snapshot, LZ4-compressed; shared with a store write under way.
+    snapshot: Arc<Vec<u8>>,
     calibration: Option<Box<[u8]>>,
     can: Option<Box<CanDecoder>>,
     /// Changed since its record was last written.
@@ -311,6 +358,7 @@ impl Packed {
         StoredPacked {
             drive: self.drive,
             last_seq: self.last_seq,
+            len: self.len,
             snapshot: Arc::clone(&self.snapshot),
             calibration: self.calibration.as_deref().map(<[u8]>::to_vec),
         }
@@ -327,7 +375,8 @@ impl Packed {
 pub struct StoredPacked {
     drive: u32,
     last_seq: u64,
-    snapshot: Arc<[u8]>,
+    len: usize,
+    snapshot: Arc<Vec<u8>>,
     calibration: Option<Vec<u8>>,
 }
 
@@ -335,8 +384,11 @@ impl StoredPacked {
     /// The record to store (the snapshot decompressed: the store holds
     /// [`Session::snapshot`]'s bytes).
     pub fn record(self) -> Result<VehicleRecord> {
-        let snapshot = lz4_flex::block::decompress_size_prepended(&self.snapshot)
-            .map_err(|e| anyhow::anyhow!("a packed snapshot: {e}"))?;
+        let mut snapshot = vec![0; self.len];
+        lz4_flex::block::decompress_into(&self.snapshot, &mut snapshot)
+            .ok()
+            .filter(|&n| n == self.len)
+            .ok_or_else(|| anyhow::anyhow!("a packed snapshot does not decompress"))?;
         Ok(VehicleRecord {
             drive: self.drive,
             last_seq: self.last_seq,
@@ -422,3 +474,59 @@ mod memory {
     }
 }
 
+#[cfg(test)]
+mod cost {
+    use crate::config::ServiceConfig;
+    use crate::payload;
+    use crate::testkit::fleet;
+    use crate::vehicle::{Out, PackBuffers, Template};
+
+    /// What a batch costs the service (a second of 100 Hz wheels, 50 Hz gyro, 10 Hz GNSS), with
+    /// the vehicle unpacked before it and packed after it as the service does: printed by
+    /// `cargo test -p wsnav-serve --release --lib cost -- --nocapture` (docs/service.md); and the
+    /// packed vehicle's estimates are those of one never packed, bit for bit.
+    #[test]
+    fn a_batch_s_cost_and_a_packed_vehicle_continues_exactly() {
+        let config = ServiceConfig::parse(&fleet::config_toml_at("", 1.0), "x.toml", None).unwrap();
+        let template = Template::new(&config).unwrap();
+        let payloads = fleet::payloads(&fleet::batches_of(3, 60.0, 1_000_000_000));
+        let (mut v, _) = template.open("car-00003", None, 0).unwrap();
+        let (reference, _) = fleet::reference(&template, "car-00003", &payloads);
+        let mut outs = Vec::new();
+        let mut bufs = PackBuffers::default();
+        let mut reuse = None;
+        let (mut ta, mut tp, mut tu, mut held) = (0.0, 0.0, 0.0, 0);
+        for p in &payloads {
+            let b = payload::decode(p).unwrap();
+            let t = std::time::Instant::now();
+            v.apply(&b, &template, &mut outs).unwrap();
+            ta += t.elapsed().as_secs_f64();
+            let t = std::time::Instant::now();
+            let packed = v.pack(&mut bufs, reuse.take()).unwrap();
+            tp += t.elapsed().as_secs_f64();
+            held = packed.held_bytes();
+            let t = std::time::Instant::now();
+            let (u, r) = template.unpack("car-00003", packed, &mut bufs).unwrap();
+            (v, reuse) = (u, Some(r));
+            tu += t.elapsed().as_secs_f64();
+        }
+        let n = payloads.len() as f64;
+        eprintln!(
+            "a batch: applied in {:.0} us, packed in {:.0} us, unpacked in {:.0} us; packed after 60 s: {held} B",
+            ta / n * 1e6,
+            tp / n * 1e6,
+            tu / n * 1e6
+        );
+        let estimates: Vec<_> = outs
+            .into_iter()
+            .filter_map(|o| match o {
+                Out::Estimate(e) => Some(e),
+                Out::Event(_) => None,
+            })
+            .collect();
+        assert_eq!(estimates.len(), reference.len());
+        for (a, b) in estimates.iter().zip(&reference) {
+            assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        }
+    }
+}
