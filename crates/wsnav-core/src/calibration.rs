@@ -334,23 +334,38 @@ fn crc32_bitwise(data: &[u8]) -> u32 {
     !crc
 }
 
-/// CRC-32 (IEEE 802.3, reflected, as zlib) a byte a step, from a 256-entry table made at compile
-/// time (1 KiB; `std` builds only, the firmware keeps the bitwise loop): several times the
-/// bitwise loop's speed, which a service restoring and snapshotting a session every batch
+/// CRC-32 (IEEE 802.3, reflected, as zlib) eight bytes a step ("slicing by 8", from tables
+/// made at compile time: 8 KiB, `std` builds only; the firmware keeps the bitwise loop): ~10x
+/// the bitwise loop's speed, which a service restoring and snapshotting a session every batch
 /// (~10 KiB each way, the CRC checked twice on a restore) notices. The same value.
 #[cfg(feature = "std")]
 pub(crate) fn crc32(data: &[u8]) -> u32 {
+    let t = &CRC32_SLICES;
     let mut crc = !0u32;
-    for &b in data {
-        crc = (crc >> 8) ^ CRC32_BYTES[((crc ^ u32::from(b)) & 0xFF) as usize];
+    let mut chunks = data.chunks_exact(8);
+    for c in &mut chunks {
+        let lo = crc ^ u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        let hi = u32::from_le_bytes([c[4], c[5], c[6], c[7]]);
+        crc = t[7][(lo & 0xFF) as usize]
+            ^ t[6][((lo >> 8) & 0xFF) as usize]
+            ^ t[5][((lo >> 16) & 0xFF) as usize]
+            ^ t[4][(lo >> 24) as usize]
+            ^ t[3][(hi & 0xFF) as usize]
+            ^ t[2][((hi >> 8) & 0xFF) as usize]
+            ^ t[1][((hi >> 16) & 0xFF) as usize]
+            ^ t[0][(hi >> 24) as usize];
+    }
+    for &b in chunks.remainder() {
+        crc = (crc >> 8) ^ t[0][((crc ^ u32::from(b)) & 0xFF) as usize];
     }
     !crc
 }
 
-/// The CRC-32 of each byte value: eight bitwise steps from it.
+/// `[0]`: the CRC-32 of each byte value (eight bitwise steps from it); `[k]`: of the byte
+/// followed by k zero bytes.
 #[cfg(feature = "std")]
-static CRC32_BYTES: [u32; 256] = {
-    let mut t = [0u32; 256];
+static CRC32_SLICES: [[u32; 256]; 8] = {
+    let mut t = [[0u32; 256]; 8];
     let mut i = 0;
     while i < 256 {
         let mut c = i as u32;
@@ -359,8 +374,18 @@ static CRC32_BYTES: [u32; 256] = {
             c = if c & 1 == 1 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
             k += 1;
         }
-        t[i] = c;
+        t[0][i] = c;
         i += 1;
+    }
+    let mut k = 1;
+    while k < 8 {
+        let mut i = 0;
+        while i < 256 {
+            let prev = t[k - 1][i];
+            t[k][i] = (prev >> 8) ^ t[0][(prev & 0xFF) as usize];
+            i += 1;
+        }
+        k += 1;
     }
     t
 };
