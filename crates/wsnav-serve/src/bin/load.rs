@@ -57,6 +57,10 @@ struct Args {
     /// Estimates a second per vehicle (the service's [output] rate_hz).
     #[arg(long, default_value_t = 10.0)]
     estimate_hz: f64,
+    /// Publication phases a batch period: the vehicles are dealt out to this many evenly spaced
+    /// instants of the period, each publishing its batch at its own.
+    #[arg(long, default_value_t = 10)]
+    phases: usize,
     /// Distinct simulated drives, shared round-robin by the vehicles (each vehicle still has its
     /// own session, topic and sequence numbers); 0: one for each vehicle.
     #[arg(long, default_value_t = 100)]
@@ -93,9 +97,6 @@ struct RunResult {
     store_mismatch: usize,
     wall_s: f64,
 }
-
-/// Publication slices of a batch period.
-const SLICES: usize = 10;
 
 fn now_unix_ns() -> i64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
@@ -378,7 +379,8 @@ async fn run(
     let mut fault_threads = Vec::new();
     // Each vehicle publishes at its own phase of the 100 ms batch period (a fleet's vehicles are
     // not synchronised), in ten slices a period.
-    let per_slice = cars.len().div_ceil(SLICES);
+    let phases = args.phases.clamp(1, cars.len());
+    let per_slice = cars.len().div_ceil(phases);
     for k in 0..batches {
         if faults && k == batches / 3 {
             let (service, url, store, log, bin, cfg) = (
@@ -410,7 +412,7 @@ async fn run(
         for (slice, chunk) in cars.chunks(per_slice).enumerate() {
             if args.speed > 0.0 {
                 let at =
-                    (k as f64 + slice as f64 / SLICES as f64) * f64::from(args.batch_ms) * 1e-3 / args.speed;
+                    (k as f64 + slice as f64 / phases as f64) * f64::from(args.batch_ms) * 1e-3 / args.speed;
                 tokio::time::sleep_until((start + Duration::from_secs_f64(at)).into()).await;
             }
             for car in chunk {
