@@ -73,6 +73,9 @@ pub struct Metrics {
     pub vehicles: AtomicUsize,
     /// Publication-to-application lags (µs) since the last health report.
     lags_us: Mutex<Vec<u32>>,
+    /// Receipt-to-application waits (µs: in a shard's inbox, and applying) since the last
+    /// health report: the service's own share of the lag.
+    waits_us: Mutex<Vec<u32>>,
 }
 
 /// What the tasks share.
@@ -190,7 +193,7 @@ pub async fn run(
     Ok(metrics)
 }
 
-type Inboxes = Arc<Mutex<Option<Vec<mpsc::UnboundedSender<Publish>>>>>;
+type Inboxes = Arc<Mutex<Option<Vec<mpsc::UnboundedSender<(Instant, Publish)>>>>>;
 
 /// The MQTT event loop: publishes to the shards, PUBACKs counted, reconnection. `poll` is never
 /// cancelled (a poll dropped half-way can lose a packet it had taken on): the loop ends on our
@@ -211,7 +214,7 @@ async fn network(
                 metrics.messages_in.fetch_add(1, Relaxed);
                 metrics.unacked.fetch_add(1, Relaxed);
                 let shard = vehicle_of(&p.topic).map_or(0, |v| shard_of(v, tx.len()));
-                let _ = tx[shard].send(p);
+                let _ = tx[shard].send((Instant::now(), p));
             }
             Ok(Event::Incoming(Packet::PubAck(_))) => {
                 metrics.broker_acks.fetch_add(1, Relaxed);
@@ -371,7 +374,7 @@ impl Shard {
         }
     }
 
-    async fn run(mut self, mut rx: mpsc::UnboundedReceiver<Publish>, index: usize) -> Result<()> {
+    async fn run(mut self, mut rx: mpsc::UnboundedReceiver<(Instant, Publish)>, index: usize) -> Result<()> {
         let period = Duration::from_secs_f64(self.shared.config.service.snapshot_interval_s);
         // Shards write in turn, not all at once.
         let offset = period.mul_f64(index as f64 / self.shared.config.service.shards as f64);
@@ -381,7 +384,7 @@ impl Shard {
         loop {
             tokio::select! {
                 p = rx.recv() => match p {
-                    Some(p) => self.handle(p).await,
+                    Some((received, p)) => self.handle(p, received).await,
                     None => break,
                 },
                 r = async { commit.as_mut().expect("a commit").await }, if commit.is_some() => {
@@ -425,7 +428,7 @@ impl Shard {
         false
     }
 
-    async fn handle(&mut self, mut p: Publish) {
+    async fn handle(&mut self, mut p: Publish, received: Instant) {
         let m = Arc::clone(&self.shared.metrics);
         let topic = std::mem::take(&mut p.topic);
         let Some(id) = vehicle_of(&topic) else {
@@ -518,6 +521,9 @@ impl Shard {
                     let lag = (now_unix_ns() - batch.sent_ns).clamp(0, i64::from(u32::MAX) * 1000) / 1000;
                     if let Ok(mut l) = m.lags_us.lock() {
                         l.push(lag as u32);
+                    }
+                    if let Ok(mut w) = m.waits_us.lock() {
+                        w.push(received.elapsed().as_micros().min(u128::from(u32::MAX)) as u32);
                     }
                 }
                 for out in self.outs.drain(..) {
@@ -678,14 +684,18 @@ fn percentile(sorted: &[u32], q: f64) -> f64 {
 }
 
 /// The health report (the metrics line on stderr, and JSON on [`HEALTH_TOPIC`]).
-fn health_json(m: &Metrics, per_s: f64, lags: &mut [u32]) -> String {
+fn health_json(m: &Metrics, per_s: f64) -> String {
+    let mut lags = m.lags_us.lock().map(|mut l| std::mem::take(&mut *l)).unwrap_or_default();
+    let mut waits = m.waits_us.lock().map(|mut w| std::mem::take(&mut *w)).unwrap_or_default();
     lags.sort_unstable();
-    let p50 = percentile(lags, 0.5);
-    let p99 = percentile(lags, 0.99);
+    waits.sort_unstable();
+    let p50 = percentile(&lags, 0.5);
+    let p99 = percentile(&lags, 0.99);
+    let wait_p99 = percentile(&waits, 0.99);
     let f = |x: f64| if x.is_finite() { format!("{x:.1}") } else { "null".into() };
     let heap = crate::heap::heap();
     format!(
-        "{{\"vehicles\":{},\"messages_in\":{},\"messages_per_s\":{per_s:.0},\"applied\":{},\"duplicates\":{},\"gaps\":{},\"malformed\":{},\"bad_lines\":{},\"estimates_out\":{},\"events_out\":{},\"lag_p50_ms\":{},\"lag_p99_ms\":{},\"restored\":{},\"warm\":{},\"cold\":{},\"evicted\":{},\"commits\":{},\"store_errors\":{},\"unacked\":{},\"reconnects\":{},\"rss_kib\":{},\"heap_in_use_kib\":{},\"heap_free_kib\":{}}}",
+        "{{\"vehicles\":{},\"messages_in\":{},\"messages_per_s\":{per_s:.0},\"applied\":{},\"duplicates\":{},\"gaps\":{},\"malformed\":{},\"bad_lines\":{},\"estimates_out\":{},\"events_out\":{},\"lag_p50_ms\":{},\"lag_p99_ms\":{},\"wait_p99_ms\":{},\"restored\":{},\"warm\":{},\"cold\":{},\"evicted\":{},\"commits\":{},\"store_errors\":{},\"unacked\":{},\"reconnects\":{},\"rss_kib\":{},\"heap_in_use_kib\":{},\"heap_free_kib\":{}}}",
         m.vehicles.load(Relaxed),
         m.messages_in.load(Relaxed),
         m.applied.load(Relaxed),
@@ -697,6 +707,7 @@ fn health_json(m: &Metrics, per_s: f64, lags: &mut [u32]) -> String {
         m.events_out.load(Relaxed),
         f(p50),
         f(p99),
+        f(wait_p99),
         m.restored.load(Relaxed),
         m.warm.load(Relaxed),
         m.cold.load(Relaxed),
@@ -712,8 +723,7 @@ fn health_json(m: &Metrics, per_s: f64, lags: &mut [u32]) -> String {
 }
 
 fn report(m: &Metrics, what: &str) {
-    let mut lags = m.lags_us.lock().map(|mut l| std::mem::take(&mut *l)).unwrap_or_default();
-    eprintln!("wsnav-serve: {what} {}", health_json(m, 0.0, &mut lags));
+    eprintln!("wsnav-serve: {what} {}", health_json(m, 0.0));
 }
 
 async fn health(shared: Arc<Shared>) {
@@ -727,8 +737,7 @@ async fn health(shared: Arc<Shared>) {
         let n = m.messages_in.load(Relaxed);
         let per_s = (n - last.1) as f64 / last.0.elapsed().as_secs_f64();
         last = (Instant::now(), n);
-        let mut lags = m.lags_us.lock().map(|mut l| std::mem::take(&mut *l)).unwrap_or_default();
-        let json = health_json(m, per_s, &mut lags);
+        let json = health_json(m, per_s);
         eprintln!("wsnav-serve: health {json}");
         let _ = shared.client.try_publish(HEALTH_TOPIC, QoS::AtMostOnce, false, json);
     }

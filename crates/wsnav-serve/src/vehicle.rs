@@ -459,7 +459,8 @@ mod memory {
     #[test]
     fn a_vehicle_s_memory() {
         let sizes = [
-            ("Vehicle", size_of::<Vehicle>()),
+            ("Vehicle (unpacked, while a batch is applied)", size_of::<Vehicle>()),
+            ("Packed (between batches; its snapshot on the heap, ~8 KiB)", size_of::<super::Packed>()),
             ("Session", size_of::<Session>()),
             ("ConfigCheck", size_of::<ConfigCheck>()),
             ("Summary (built on demand)", size_of::<Summary>()),
