@@ -23,10 +23,11 @@ struct Args {
     config: Option<PathBuf>,
 }
 
-/// glibc's malloc gives each thread that allocates an arena of its own, up to 8 a core, and the
-/// runtime's threads change (`block_in_place` hands a worker's role to another thread): freed
-/// batches and estimates then sit apart in many arenas. Two arenas hold the same load in ~14 KiB a
-/// vehicle less at 1,000 vehicles (docs/service.md); mimalloc, tried instead, held twice as much.
+/// glibc's malloc gives each thread that allocates an arena of its own, up to 8 a core: freed
+/// batches and estimates then sit apart in many arenas. Two arenas held the same load in ~14 KiB
+/// a vehicle less at 1,000 vehicles when the runtime's threads changed with `block_in_place`
+/// (docs/service.md; the store has its own thread since); mimalloc, tried instead, held twice
+/// as much.
 ///
 /// An operator's own bound (`MALLOC_ARENA_MAX`, or the `glibc.malloc.arena_max` tunable in
 /// `GLIBC_TUNABLES`) is left as it is: `mallopt` would override it.
