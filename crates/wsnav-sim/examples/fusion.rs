@@ -129,8 +129,12 @@ fn filters(drive: &Drive, end_s: f64, track_m: f64, kinds: &[FilterKind]) -> Res
 /// - `s_arw`, `s_walk`, `s_wheel`: the 1-sigma cross-track error of the sensors' noise alone over
 ///   this outage (the simulated gyro's white noise and bias walk; the wheels at the filter's learnt
 ///   heading density), and `own_sigma`: the filter's own 2-D position sigma at the end;
-/// - the calibration errors at the cut with their z (error / the filter's sigma), and the
-///   learnt wheel-heading density and gyro-bias walk factor (with the simulated one's).
+/// - the calibration errors at the cut with their z (error / the filter's sigma; the radii
+///   difference's from the two radii's variances alone, without their covariance, which the
+///   estimates do not carry), the learnt wheel-heading density and gyro-bias walk factor (with
+///   the simulated one's), and the fused filter's wheel-heading restarts and offset updates used
+///   and gated. The radii are scored against the truth's momentary radii (road crown included,
+///   bumps not).
 fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
     let errs = &r.errors;
     let (Some(first), Some(last)) = (errs.first(), errs.last()) else { return };
@@ -221,7 +225,7 @@ fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
          p_bias% {:.3} p_scale% {:.3} p_radii% {:.3} p_track% {:.3} s_arw% {:.3} s_walk% {:.3} \
          s_wheel% {:.3} own_sigma% {:.3} head_cut_mrad {:.2} head_end_mrad {:.2} sig_yaw_cut_mrad {:.2} \
          bias_urad {:.1} z_bias {:.2} scale_ppm {:.0} z_inv_scale {:.2} d_radii_mm {:.4} z_d_radii {:.2} \
-         track_pct {:.3} z_track {:.2} q_w {:.2e} walk {:.3} true_walk {:.3}",
+         track_pct {:.3} z_track {:.2} q_w {:.2e} walk {:.3} true_walk {:.3} restarts {} wh_used {} wh_gated {}",
         r.kind.name(),
         drive.config.seed,
         pct(n_end),
@@ -252,6 +256,9 @@ fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
         r.stats.wheel_heading_noise_rad_per_sqrt_m,
         r.stats.gyro_bias_walk_factor,
         (drive.config.gyro.bias_walk_radps_per_sqrt_s / 5e-5).powi(2),
+        r.stats.wheel_heading_restarts,
+        r.stats.wheel_heading_used,
+        r.stats.wheel_heading_gated,
     );
 }
 
