@@ -153,7 +153,7 @@ def test_goal_with_gnss_cut_after_35_s(rav4: wsnav.Drive, filter_name: str, goal
 
 def test_fused_learnt_noises_are_reported_as_floats(rav4: wsnav.Drive) -> None:
     """The fused filter's learnt wheel-heading density and bias-walk factor are statistics, not
-    counters: the stats dict once cast them to int and reported 0 for both (issue 19)."""
+    counters: the stats dict once cast them to int and reported 0 for both."""
     s = wsnav.run(rav4, filter="fused").stats
     density = s["wheel_heading_noise_rad_per_sqrt_m"]
     assert isinstance(density, float) and 1e-4 < density < 2e-3, density

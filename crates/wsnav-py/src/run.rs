@@ -82,17 +82,17 @@ pub fn metrics_dict(py: Python<'_>, m: Option<OutageMetrics>) -> PyResult<Option
     Ok(Some(d))
 }
 
-/// The filter's counters as a dict.
 /// The statistics of `Stats::fields` that are not counters and whose name does not start with
 /// `last_`.
 const FLOAT_STATS: [&str; 3] =
     ["wheel_heading_noise_rad_per_sqrt_m", "heading_noise_scale", "gyro_bias_walk_factor"];
 
+/// The filter's counters and statistics as a dict.
 pub fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in s.fields() {
         // Counters as Python ints, statistics as floats (None before the first update). The
-        // learnt noises and factors are statistics too: as ints they read 0 (issue 19).
+        // learnt noises and factors are statistics too: as ints they read 0.
         if name.starts_with("last_") || FLOAT_STATS.contains(&name) {
             d.set_item(name, value.is_finite().then_some(value))?;
         } else {
