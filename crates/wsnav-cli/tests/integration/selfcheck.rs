@@ -554,7 +554,7 @@ fn a_track_far_from_the_cars_on_can_stops_the_run_and_one_a_little_off_is_follow
 /// well and their mean speed differs from the rear axle's only in tight turns, so the check
 /// cannot tell (docs/hostile-input.md). On the RAV4's straight segment the run says nothing
 /// about it; with the car's yaw rate the fused filter ends about as close as the right mapping
-/// (a 20 s outage: 0.83 m against 0.58 m). Without a gyro it does not (7.5 m against 0.45 m),
+/// (a 20 s outage: 0.89 m against 0.64 m). Without a gyro it does not (7.5 m against 0.45 m),
 /// which is what the docs say.
 #[test]
 fn the_front_wheels_as_the_rear_ones_cannot_be_told_and_the_cars_yaw_rate_keeps_it_close() {
