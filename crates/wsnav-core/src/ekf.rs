@@ -91,6 +91,11 @@ impl<'de, const N: usize, S: Real + serde::Deserialize<'de>> serde::Deserialize<
                 for i in 0..N {
                     state[i] = next(i)?;
                 }
+                // The filter relies on a finite state ([`Ekf::set_state_rows`]): a snapshot's
+                // must be too.
+                if !all_finite(&state) {
+                    return Err(serde::de::Error::custom("a non-finite state"));
+                }
                 let mut at = N;
                 for i in 0..N {
                     for j in i..N {
@@ -243,6 +248,19 @@ impl<const N: usize, S: Real> Ekf<N, S> {
     /// covariance part is applied later, see `predict_rows`).
     pub fn set_state(&mut self, state: &SVector<S, N>) -> Result<()> {
         if !all_finite(state) {
+            return Err(Error::NonFinite { field: "state" });
+        }
+        self.record_motion(|_| {});
+        self.state = *state;
+        Ok(())
+    }
+
+    /// [`Ekf::set_state`] for a `state` that differs from the current one only in `rows`: only
+    /// those are checked (the rest is the current state's, finite: every way in checks it).
+    #[inline]
+    pub fn set_state_rows<const K: usize>(&mut self, state: &SVector<S, N>, rows: &[usize; K]) -> Result<()> {
+        debug_assert!((0..N).all(|i| rows.contains(&i) || state[i] == self.state[i]));
+        if !rows.iter().all(|&i| state[i].is_finite()) {
             return Err(Error::NonFinite { field: "state" });
         }
         self.record_motion(|_| {});

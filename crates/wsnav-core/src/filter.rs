@@ -856,7 +856,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !(-pi..=pi).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);
         }
-        ekf.set_state(&next)?;
+        // Only the pose (and the fused offset) moved: the rest is the checked state's.
+        match M::WHEEL_OFFSET {
+            Some(i) => ekf.set_state_rows(&next, &[EAST, NORTH, YAW, i])?,
+            None => ekf.set_state_rows(&next, &[EAST, NORTH, YAW])?,
+        }
         deferred.then_step(&motion, mid_heading, &q, q_yaw_offset);
         if M::WHEEL_OFFSET.is_some() {
             self.wheels_beyond_gyro_rad += motion.increment_rad.to_f64();

@@ -67,6 +67,8 @@ const TRAVEL_INPUTS: usize = 2;
 /// Inputs of a step's yaw: the wheels' increments (rad) and the turn their track partial is taken
 /// at (rad); the gyro's angle (rad) and bias time (s).
 const YAW_INPUTS: usize = 5;
+/// The first of the gyro's yaw inputs (the wheels' before it).
+const GYRO_INPUTS: usize = 3;
 
 /// A wheel step's travel and yaw per unit of its inputs. Both are linear in the inputs (the
 /// wheel angle increments, the gyro's angle and bias time, the turn the track's partial is taken
@@ -302,6 +304,32 @@ struct Sums<S> {
     increment: [S; YAW_INPUTS],
 }
 
+impl<S: Real> Sums<S> {
+    /// The yaw inputs' part of a step (see [`DeferredTransition::then_step`]): the columns below
+    /// `LIVE` (the others' sums stay +0) of the east and north rows, the step's own inputs
+    /// (nonzero only in `LO..HI`) into those rows and the yaw row.
+    #[inline]
+    fn add_yaw_inputs<const LIVE: usize, const LO: usize, const HI: usize>(
+        &mut self,
+        f_yaw: [S; 2],
+        f_yaw_inputs: [S; 2],
+        inputs: &[S; YAW_INPUTS],
+    ) {
+        for row in 0..2 {
+            for k in 0..LIVE {
+                let mut t = f_yaw[row] * self.yaw[k];
+                if (LO..HI).contains(&k) {
+                    t += f_yaw_inputs[row] * inputs[k];
+                }
+                self.east_north_yaw_inputs[row][k] += t;
+            }
+        }
+        for k in LO..HI {
+            self.yaw[k] += inputs[k];
+        }
+    }
+}
+
 /// What a snapshot keeps of a [`DeferredTransition`]: the sums (so that a restored filter
 /// continues bit for bit) and the rows they make (so that it can apply them before its next
 /// step has built the basis again), not the basis.
@@ -398,19 +426,30 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         let f_yaw = [-m.ds_m * s, m.ds_m * c];
         let f_travel = [c, s];
         let f_yaw_inputs = [-half * s, half * c];
+        // Terms that are exactly zero are left out, the same sums to the bit: a wheel step's
+        // gyro inputs, a gyro step's wheel inputs and, without a gyro part, the gyro columns
+        // (their sums stay +0) are zero; every other factor is finite (the step's mean was), so
+        // each left-out product is +-0, and adding +-0 changes no sum (a sum from +0 is never -0).
+        let gyro_columns = match &self.form {
+            Form::Basis(b) => b.gyro,
+            Form::Kept(_) => true,
+        };
         let sums = &mut self.sums;
         for row in 0..2 {
             sums.east_north_yaw[row] += f_yaw[row];
             for k in 0..TRAVEL_INPUTS {
                 sums.east_north_travel[row][k] += f_travel[row] * m.travel[k];
             }
-            for k in 0..YAW_INPUTS {
-                sums.east_north_yaw_inputs[row][k] += f_yaw[row] * sums.yaw[k] + f_yaw_inputs[row] * m.yaw[k];
-            }
         }
-        for k in 0..YAW_INPUTS {
-            sums.yaw[k] += m.yaw[k];
-            sums.increment[k] += m.increment[k];
+        match (gyro_columns, m.gyro_heading) {
+            (false, _) => sums.add_yaw_inputs::<GYRO_INPUTS, 0, GYRO_INPUTS>(f_yaw, f_yaw_inputs, &m.yaw),
+            (true, false) => sums.add_yaw_inputs::<YAW_INPUTS, 0, GYRO_INPUTS>(f_yaw, f_yaw_inputs, &m.yaw),
+            (true, true) => {
+                sums.add_yaw_inputs::<YAW_INPUTS, GYRO_INPUTS, YAW_INPUTS>(f_yaw, f_yaw_inputs, &m.yaw);
+                for k in 0..YAW_INPUTS {
+                    sums.increment[k] += m.increment[k];
+                }
+            }
         }
         // Q is added once at the end rather than carried through the later steps of the batch:
         // an error of order Q ds per batch, far below Q itself.
