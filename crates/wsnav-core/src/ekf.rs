@@ -120,7 +120,25 @@ impl<'de, const N: usize, S: Real + serde::Deserialize<'de>> serde::Deserialize<
 fn all_finite<const R: usize, const C: usize, S: Real>(m: &SMatrix<S, R, C>) -> bool {
     // Over the contiguous storage: nalgebra's matrix iterator (strides for views) was most of
     // the check's instructions where it was not unrolled (the same answer).
-    m.as_slice().iter().all(|&v| v.is_finite())
+    finite(m.as_slice())
+}
+
+/// Every value finite: `v - v` is +0 for a finite `v` and NaN for an infinite or NaN one, and a
+/// sum of +0s is +0 while one NaN makes it NaN (the same answer as `is_finite` on each, without
+/// a branch per value: four lanes the compiler can keep in vector registers).
+#[inline]
+fn finite<S: Real>(values: &[S]) -> bool {
+    let mut lanes = [S::zero(); 4];
+    let mut chunks = values.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            lanes[k] += c[k] - c[k];
+        }
+    }
+    for (k, &v) in chunks.remainder().iter().enumerate() {
+        lanes[k] += v - v;
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) == S::zero()
 }
 
 fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
@@ -260,7 +278,12 @@ impl<const N: usize, S: Real> Ekf<N, S> {
     #[inline]
     pub fn set_state_rows<const K: usize>(&mut self, state: &SVector<S, N>, rows: &[usize; K]) -> Result<()> {
         debug_assert!((0..N).all(|i| rows.contains(&i) || state[i] == self.state[i]));
-        if !rows.iter().all(|&i| state[i].is_finite()) {
+        // As in `finite`: `v - v` is +0 for a finite `v`, NaN otherwise.
+        let mut sum = S::zero();
+        for &i in rows {
+            sum += state[i] - state[i];
+        }
+        if sum != S::zero() {
             return Err(Error::NonFinite { field: "state" });
         }
         self.record_motion(|_| {});
@@ -426,7 +449,8 @@ impl<const N: usize, S: Real> Ekf<N, S> {
             }
         }
         // The rest of `P` was finite before and only its diagonal gained (finite) noise.
-        let changed_finite = rows.iter().all(|&i| p.row(i).iter().all(|&v| v.is_finite()));
+        // Row `i` is column `i` (both written from `a`, the block symmetrised), contiguous.
+        let changed_finite = rows.iter().all(|&i| finite(p.column(i).as_slice()));
         if !changed_finite || !(0..N).all(|i| p[(i, i)].is_finite()) {
             return Err(Error::Numerical { step: "covariance prediction" });
         }
@@ -514,6 +538,27 @@ impl<const N: usize, S: Real> Ekf<N, S> {
 
 #[cfg(test)]
 mod tests {
+    /// The branchless check answers as `is_finite` on every value, at every length and place.
+    #[test]
+    fn finite_is_every_value_finite() {
+        let odd = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
+        let plain = [0.0, -0.0, 1.5, -2.0, f64::MAX, -f64::MAX, f64::MIN_POSITIVE, 5e-324];
+        let plain_single = [0.0, -0.0, 1.5, -2.0, f32::MAX, -f32::MAX, f32::MIN_POSITIVE, 1e-45];
+        for len in 0..11 {
+            let values: [f64; 10] = core::array::from_fn(|i| plain[i % plain.len()]);
+            let singles: [f32; 10] = core::array::from_fn(|i| plain_single[i % plain_single.len()]);
+            assert!(super::finite(&values[..len]) && super::finite(&singles[..len]));
+            for at in 0..len {
+                for &v in &odd {
+                    let (mut bad, mut bad_single) = (values, singles);
+                    (bad[at], bad_single[at]) = (v, v as f32);
+                    assert!(!super::finite(&bad[..len]), "{bad:?}");
+                    assert!(!super::finite(&bad_single[..len]), "{bad_single:?}");
+                }
+            }
+        }
+    }
+
     use super::*;
     use nalgebra::{Matrix1, Matrix2, Matrix5, RowVector2, Vector1, Vector2, Vector5};
 

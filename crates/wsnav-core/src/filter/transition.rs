@@ -305,18 +305,18 @@ struct Sums<S> {
 }
 
 impl<S: Real> Sums<S> {
-    /// The yaw inputs' part of a step (see [`DeferredTransition::then_step`]): the columns below
-    /// `LIVE` (the others' sums stay +0) of the east and north rows, the step's own inputs
-    /// (nonzero only in `LO..HI`) into those rows and the yaw row.
+    /// The yaw inputs' part of a step (see [`DeferredTransition::then_step`]): the columns
+    /// `FROM..LIVE` (the others' yaw sums are +0) of the east and north rows, the step's own
+    /// inputs (nonzero only in `LO..HI`, within those columns) into those rows and the yaw row.
     #[inline]
-    fn add_yaw_inputs<const LIVE: usize, const LO: usize, const HI: usize>(
+    fn add_yaw_inputs<const FROM: usize, const LIVE: usize, const LO: usize, const HI: usize>(
         &mut self,
         f_yaw: [S; 2],
         f_yaw_inputs: [S; 2],
         inputs: &[S; YAW_INPUTS],
     ) {
         for row in 0..2 {
-            for k in 0..LIVE {
+            for k in FROM..LIVE {
                 let mut t = f_yaw[row] * self.yaw[k];
                 if (LO..HI).contains(&k) {
                     t += f_yaw_inputs[row] * inputs[k];
@@ -441,11 +441,21 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
                 sums.east_north_travel[row][k] += f_travel[row] * m.travel[k];
             }
         }
-        match (gyro_columns, m.gyro_heading) {
-            (false, _) => sums.add_yaw_inputs::<GYRO_INPUTS, 0, GYRO_INPUTS>(f_yaw, f_yaw_inputs, &m.yaw),
-            (true, false) => sums.add_yaw_inputs::<YAW_INPUTS, 0, GYRO_INPUTS>(f_yaw, f_yaw_inputs, &m.yaw),
-            (true, true) => {
-                sums.add_yaw_inputs::<YAW_INPUTS, GYRO_INPUTS, YAW_INPUTS>(f_yaw, f_yaw_inputs, &m.yaw);
+        // Columns whose yaw sums are still +0 (no step of the batch had those inputs yet: the
+        // wheels' in a batch of gyro steps, the gyro's in one of wheel steps) add +-0 too.
+        let zero = |yaw: &[S]| yaw.iter().all(|&v| v == S::zero());
+        let (f, i) = (f_yaw, f_yaw_inputs);
+        match m.gyro_heading {
+            false if !gyro_columns || zero(&sums.yaw[GYRO_INPUTS..]) => {
+                sums.add_yaw_inputs::<0, GYRO_INPUTS, 0, GYRO_INPUTS>(f, i, &m.yaw);
+            }
+            false => sums.add_yaw_inputs::<0, YAW_INPUTS, 0, GYRO_INPUTS>(f, i, &m.yaw),
+            true => {
+                if zero(&sums.yaw[..GYRO_INPUTS]) {
+                    sums.add_yaw_inputs::<GYRO_INPUTS, YAW_INPUTS, GYRO_INPUTS, YAW_INPUTS>(f, i, &m.yaw);
+                } else {
+                    sums.add_yaw_inputs::<0, YAW_INPUTS, GYRO_INPUTS, YAW_INPUTS>(f, i, &m.yaw);
+                }
                 for k in 0..YAW_INPUTS {
                     sums.increment[k] += m.increment[k];
                 }
