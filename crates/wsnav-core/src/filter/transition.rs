@@ -174,17 +174,29 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         }
     }
 
-    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`.
-    fn gradient(&self, t: &[S; TRAVEL_INPUTS], c: &[S; YAW_INPUTS]) -> SVector<S, N> {
-        let mut g = SVector::<S, N>::zeros();
-        let terms = self.travel.iter().zip(t).chain(self.yaw.iter().zip(c));
+    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`, added to
+    /// row `row` of `rows` (zero before): the terms in order, zero coefficients left out.
+    fn add_gradient<const R: usize>(
+        &self,
+        rows: &mut SMatrix<S, R, N>,
+        row: usize,
+        t: &[S; TRAVEL_INPUTS],
+        c: &[S; YAW_INPUTS],
+    ) {
         // The model's parts do not depend on the pose: only the columns from RADII on.
-        for (b, &k) in terms.filter(|(_, k)| **k != S::zero()) {
-            for j in RADII..N {
-                g[j] += b.grad[j] * k;
+        let mut add = |b: &Lin<N, S>, k: S| {
+            if k != S::zero() {
+                for j in RADII..N {
+                    rows[(row, j)] += b.grad[j] * k;
+                }
             }
+        };
+        for (b, &k) in self.travel.iter().zip(t) {
+            add(b, k);
         }
-        g
+        for (b, &k) in self.yaw.iter().zip(c) {
+            add(b, k);
+        }
     }
 }
 
@@ -478,15 +490,14 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         let mut rows = SMatrix::<S, 4, N>::zeros();
         let (sums, none) = (&self.sums, [S::zero(); TRAVEL_INPUTS]);
         for (row, i) in [EAST, NORTH].into_iter().enumerate() {
-            let g = b.gradient(&sums.east_north_travel[row], &sums.east_north_yaw_inputs[row]);
-            rows.set_row(row, &g.transpose());
+            b.add_gradient(&mut rows, row, &sums.east_north_travel[row], &sums.east_north_yaw_inputs[row]);
             rows[(row, i)] += S::one();
             rows[(row, YAW)] += sums.east_north_yaw[row];
         }
-        rows.set_row(2, &b.gradient(&none, &sums.yaw).transpose());
+        b.add_gradient(&mut rows, 2, &none, &sums.yaw);
         rows[(2, YAW)] += S::one();
         if let Some(d) = self.offset {
-            rows.set_row(3, &b.gradient(&none, &sums.increment).transpose());
+            b.add_gradient(&mut rows, 3, &none, &sums.increment);
             rows[(3, d)] += S::one();
         }
         rows
