@@ -123,6 +123,13 @@ fn all_finite<const R: usize, const C: usize, S: Real>(m: &SMatrix<S, R, C>) -> 
     finite(m.as_slice())
 }
 
+/// `v - v`: +0 for a finite `v`, NaN for an infinite or NaN one.
+#[inline]
+#[expect(clippy::eq_op, reason = "the difference itself is the test")]
+fn zero_if_finite<S: Real>(v: S) -> S {
+    v - v
+}
+
 /// Every value finite: `v - v` is +0 for a finite `v` and NaN for an infinite or NaN one, and a
 /// sum of +0s is +0 while one NaN makes it NaN (the same answer as `is_finite` on each, without
 /// a branch per value: four lanes the compiler can keep in vector registers).
@@ -132,11 +139,11 @@ fn finite<S: Real>(values: &[S]) -> bool {
     let mut chunks = values.chunks_exact(4);
     for c in &mut chunks {
         for k in 0..4 {
-            lanes[k] += c[k] - c[k];
+            lanes[k] += zero_if_finite(c[k]);
         }
     }
     for (k, &v) in chunks.remainder().iter().enumerate() {
-        lanes[k] += v - v;
+        lanes[k] += zero_if_finite(v);
     }
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) == S::zero()
 }
@@ -278,10 +285,10 @@ impl<const N: usize, S: Real> Ekf<N, S> {
     #[inline]
     pub fn set_state_rows<const K: usize>(&mut self, state: &SVector<S, N>, rows: &[usize; K]) -> Result<()> {
         debug_assert!((0..N).all(|i| rows.contains(&i) || state[i] == self.state[i]));
-        // As in `finite`: `v - v` is +0 for a finite `v`, NaN otherwise.
+        // As in `finite`.
         let mut sum = S::zero();
         for &i in rows {
-            sum += state[i] - state[i];
+            sum += zero_if_finite(state[i]);
         }
         if sum != S::zero() {
             return Err(Error::NonFinite { field: "state" });

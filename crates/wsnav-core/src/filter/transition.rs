@@ -321,6 +321,7 @@ impl<S: Real> Sums<S> {
     /// `FROM..LIVE` (the others' yaw sums are +0) of the east and north rows, the step's own
     /// inputs (nonzero only in `LO..HI`, within those columns) into those rows and the yaw row.
     #[inline]
+    #[expect(clippy::needless_range_loop, reason = "one column index into three arrays")]
     fn add_yaw_inputs<const FROM: usize, const LIVE: usize, const LO: usize, const HI: usize>(
         &mut self,
         f_yaw: [S; 2],
