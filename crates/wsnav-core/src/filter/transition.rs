@@ -67,6 +67,8 @@ const TRAVEL_INPUTS: usize = 2;
 /// Inputs of a step's yaw: the wheels' increments (rad) and the turn their track partial is taken
 /// at (rad); the gyro's angle (rad) and bias time (s).
 const YAW_INPUTS: usize = 5;
+/// The first of the gyro's yaw inputs (the wheels' before it).
+const GYRO_INPUTS: usize = 3;
 
 /// A wheel step's travel and yaw per unit of its inputs. Both are linear in the inputs (the
 /// wheel angle increments, the gyro's angle and bias time, the turn the track's partial is taken
@@ -172,17 +174,29 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         }
     }
 
-    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`.
-    fn gradient(&self, t: &[S; TRAVEL_INPUTS], c: &[S; YAW_INPUTS]) -> SVector<S, N> {
-        let mut g = SVector::<S, N>::zeros();
-        let terms = self.travel.iter().zip(t).chain(self.yaw.iter().zip(c));
+    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`, added to
+    /// row `row` of `rows` (zero before): the terms in order, zero coefficients left out.
+    fn add_gradient<const R: usize>(
+        &self,
+        rows: &mut SMatrix<S, R, N>,
+        row: usize,
+        t: &[S; TRAVEL_INPUTS],
+        c: &[S; YAW_INPUTS],
+    ) {
         // The model's parts do not depend on the pose: only the columns from RADII on.
-        for (b, &k) in terms.filter(|(_, k)| **k != S::zero()) {
-            for j in RADII..N {
-                g[j] += b.grad[j] * k;
+        let mut add = |b: &Lin<N, S>, k: S| {
+            if k != S::zero() {
+                for j in RADII..N {
+                    rows[(row, j)] += b.grad[j] * k;
+                }
             }
+        };
+        for (b, &k) in self.travel.iter().zip(t) {
+            add(b, k);
         }
-        g
+        for (b, &k) in self.yaw.iter().zip(c) {
+            add(b, k);
+        }
     }
 }
 
@@ -302,6 +316,33 @@ struct Sums<S> {
     increment: [S; YAW_INPUTS],
 }
 
+impl<S: Real> Sums<S> {
+    /// The yaw inputs' part of a step (see [`DeferredTransition::then_step`]): the columns
+    /// `FROM..LIVE` (the others' yaw sums are +0) of the east and north rows, the step's own
+    /// inputs (nonzero only in `LO..HI`, within those columns) into those rows and the yaw row.
+    #[inline]
+    #[expect(clippy::needless_range_loop, reason = "one column index into three arrays")]
+    fn add_yaw_inputs<const FROM: usize, const LIVE: usize, const LO: usize, const HI: usize>(
+        &mut self,
+        f_yaw: [S; 2],
+        f_yaw_inputs: [S; 2],
+        inputs: &[S; YAW_INPUTS],
+    ) {
+        for row in 0..2 {
+            for k in FROM..LIVE {
+                let mut t = f_yaw[row] * self.yaw[k];
+                if (LO..HI).contains(&k) {
+                    t += f_yaw_inputs[row] * inputs[k];
+                }
+                self.east_north_yaw_inputs[row][k] += t;
+            }
+        }
+        for k in LO..HI {
+            self.yaw[k] += inputs[k];
+        }
+    }
+}
+
 /// What a snapshot keeps of a [`DeferredTransition`]: the sums (so that a restored filter
 /// continues bit for bit) and the rows they make (so that it can apply them before its next
 /// step has built the basis again), not the basis.
@@ -398,19 +439,40 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         let f_yaw = [-m.ds_m * s, m.ds_m * c];
         let f_travel = [c, s];
         let f_yaw_inputs = [-half * s, half * c];
+        // Terms that are exactly zero are left out, the same sums to the bit: a wheel step's
+        // gyro inputs, a gyro step's wheel inputs and, without a gyro part, the gyro columns
+        // (their sums stay +0) are zero; every other factor is finite (the step's mean was), so
+        // each left-out product is +-0, and adding +-0 changes no sum (a sum from +0 is never -0).
+        let gyro_columns = match &self.form {
+            Form::Basis(b) => b.gyro,
+            Form::Kept(_) => true,
+        };
         let sums = &mut self.sums;
         for row in 0..2 {
             sums.east_north_yaw[row] += f_yaw[row];
             for k in 0..TRAVEL_INPUTS {
                 sums.east_north_travel[row][k] += f_travel[row] * m.travel[k];
             }
-            for k in 0..YAW_INPUTS {
-                sums.east_north_yaw_inputs[row][k] += f_yaw[row] * sums.yaw[k] + f_yaw_inputs[row] * m.yaw[k];
-            }
         }
-        for k in 0..YAW_INPUTS {
-            sums.yaw[k] += m.yaw[k];
-            sums.increment[k] += m.increment[k];
+        // Columns whose yaw sums are still +0 (no step of the batch had those inputs yet: the
+        // wheels' in a batch of gyro steps, the gyro's in one of wheel steps) add +-0 too.
+        let zero = |yaw: &[S]| yaw.iter().all(|&v| v == S::zero());
+        let (f, i) = (f_yaw, f_yaw_inputs);
+        match m.gyro_heading {
+            false if !gyro_columns || zero(&sums.yaw[GYRO_INPUTS..]) => {
+                sums.add_yaw_inputs::<0, GYRO_INPUTS, 0, GYRO_INPUTS>(f, i, &m.yaw);
+            }
+            false => sums.add_yaw_inputs::<0, YAW_INPUTS, 0, GYRO_INPUTS>(f, i, &m.yaw),
+            true => {
+                if zero(&sums.yaw[..GYRO_INPUTS]) {
+                    sums.add_yaw_inputs::<GYRO_INPUTS, YAW_INPUTS, GYRO_INPUTS, YAW_INPUTS>(f, i, &m.yaw);
+                } else {
+                    sums.add_yaw_inputs::<0, YAW_INPUTS, GYRO_INPUTS, YAW_INPUTS>(f, i, &m.yaw);
+                }
+                for k in 0..YAW_INPUTS {
+                    sums.increment[k] += m.increment[k];
+                }
+            }
         }
         // Q is added once at the end rather than carried through the later steps of the batch:
         // an error of order Q ds per batch, far below Q itself.
@@ -429,15 +491,14 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         let mut rows = SMatrix::<S, 4, N>::zeros();
         let (sums, none) = (&self.sums, [S::zero(); TRAVEL_INPUTS]);
         for (row, i) in [EAST, NORTH].into_iter().enumerate() {
-            let g = b.gradient(&sums.east_north_travel[row], &sums.east_north_yaw_inputs[row]);
-            rows.set_row(row, &g.transpose());
+            b.add_gradient(&mut rows, row, &sums.east_north_travel[row], &sums.east_north_yaw_inputs[row]);
             rows[(row, i)] += S::one();
             rows[(row, YAW)] += sums.east_north_yaw[row];
         }
-        rows.set_row(2, &b.gradient(&none, &sums.yaw).transpose());
+        b.add_gradient(&mut rows, 2, &none, &sums.yaw);
         rows[(2, YAW)] += S::one();
         if let Some(d) = self.offset {
-            rows.set_row(3, &b.gradient(&none, &sums.increment).transpose());
+            b.add_gradient(&mut rows, 3, &none, &sums.increment);
             rows[(3, d)] += S::one();
         }
         rows
