@@ -193,7 +193,7 @@ fn joseph_second<const N: usize, const M: usize, S: Real>(
     let kr = k * noise; // N x M
     // In place: entry (i, j), i <= j, reads row i's upper part of `A` (not yet overwritten) and
     // writes the lower part's (j, i), which no later entry reads.
-    // `probe` stays zero while every result is finite (a non-finite `v` makes `v * 0` NaN).
+    // `probe` stays zero while every result is finite (as in `finite`).
     let mut probe = S::zero();
     for j in 0..N {
         for i in 0..=j {
@@ -204,7 +204,7 @@ fn joseph_second<const N: usize, const M: usize, S: Real>(
             for m in 0..M {
                 v += kr[(i, m)] * k[(j, m)];
             }
-            probe += v * S::zero();
+            probe += zero_if_finite(v);
             a[(i, j)] = v;
             a[(j, i)] = v;
         }

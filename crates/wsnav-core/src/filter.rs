@@ -492,15 +492,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let w = self.wheels?;
         let gap_ns = stamp_ns.saturating_sub(w.stamp_ns);
         let (l, r) = self.window.rates_in::<S>().map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
-        // The angles turned since the last sample: in f32 in `S` (the rates are f32 values there),
-        // added to the cumulative f64 angles.
-        let (turn_l, turn_r) = if S::SINGLE {
-            let dt = S::seconds_of_ns(gap_ns);
-            ((S::of(l) * dt).to_f64(), (S::of(r) * dt).to_f64())
-        } else {
-            let dt = ns_to_s(gap_ns);
-            (l * dt, r * dt)
-        };
+        // The angles turned since the last sample, in `S` (in f32 the rates are f32 values;
+        // in f64 this is f64's own arithmetic), added to the cumulative f64 angles.
+        let dt = S::seconds_of_ns(gap_ns);
+        let (turn_l, turn_r) = ((S::of(l) * dt).to_f64(), (S::of(r) * dt).to_f64());
         Some(Angles {
             stamp_ns,
             left_rad: w.left_rad + turn_l,

@@ -117,7 +117,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// (In f32 in `S`: the models take it in `S`, and it is well within `i32` nanoseconds.)
     fn tau_s(&self, stamp_ns: i64) -> f64 {
         let gap_ns = stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns));
-        if S::SINGLE { S::seconds_of_ns(gap_ns).to_f64() } else { ns_to_s(gap_ns) }
+        S::seconds_of_ns(gap_ns).to_f64()
     }
 
     /// Push a GNSS position fix (paper eq. 21, with the antenna lever arm of section 2.2).
@@ -306,19 +306,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             // the model's course is the yaw turned by pi: atan2 of a backward velocity.)
             return Ok(Outcome::Unused);
         }
+        // The velocity's share of the course's variance, in `S` (in f32 not in software f64).
+        let share = S::of(sigma_v) / S::of(speed_g);
         let observation = GnssCourse {
             course_rad: course_g,
-            variance_rad2: if S::SINGLE {
-                // (In f32 the velocity's share in `S`, not in software f64.)
-                let share = S::of(sigma_v) / S::of(speed_g);
-                sq(tuning.gnss_course_sigma_rad)
-                    + (share * share).to_f64()
-                    + self.course_timing_variance(&motion, yaw_rate)
-            } else {
-                sq(tuning.gnss_course_sigma_rad)
-                    + sq(sigma_v / speed_g)
-                    + self.course_timing_variance(&motion, yaw_rate)
-            },
+            variance_rad2: sq(tuning.gnss_course_sigma_rad)
+                + (share * share).to_f64()
+                + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_s(stamp_ns),
             motion,
             lever_arm_m: self.config.vehicle.antenna_m,
@@ -332,12 +326,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // Unsigned wheels (ABS tick counts, CAN speeds) cannot tell forward from backward: a
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
-        // (The innovation's value only: in f32 in `S`, not the model's gradient in software f64.)
-        let innovation_rad = if S::SINGLE {
-            observation::linearise(ekf.state(), &observation.to_scalar()).0[0].to_f64()
-        } else {
-            observation::linearise(&in_f64(ekf.state()), &observation).0[0]
-        };
+        // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
+        let innovation_rad = observation::linearise(ekf.state(), &observation.to_scalar()).0[0].to_f64();
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
         if !signed
@@ -486,14 +476,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             track_m: self.config.vehicle.track_m,
             turn_radps: None,
         };
-        // (Values only: in f32 in `S`, not the models' gradients in software f64.)
-        let (v, yaw_rate) = if S::SINGLE {
-            let (x, motion) = (ekf.state(), motion.to_scalar::<S>());
-            (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
-        } else {
-            let x = &in_f64(ekf.state());
-            (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
-        };
+        // (Values only, in `S`: in f32 not the models' gradients in software f64.)
+        let (x, motion) = (ekf.state(), motion.to_scalar::<S>());
+        let (v, yaw_rate) =
+            (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64());
         let along = v - yaw_rate * ly;
         libm::hypot(along, yaw_rate * lx) - along.abs()
     }
@@ -520,21 +506,15 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
         // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
-        // values only (the models' gradients are not used here), in f32 in `S` rather than in
-        // software f64.
-        let (travel_m, yaw_rad, (rr, rl)) = if S::SINGLE {
+        // values only (the models' gradients are not used here), in `S` (in f32 not in software
+        // f64).
+        let (travel_m, yaw_rad, (rr, rl)) = {
             let x = ekf.state();
-            let w = WheelTurn { left_rad: S::of(wheels.left_rad), right_rad: S::of(wheels.right_rad) };
-            let g = gyro.map(|g| GyroTurn { angle_rad: S::of(g.angle_rad), bias_s: S::of(g.bias_s) });
+            let (w, g) = (wheels.to_scalar::<S>(), gyro.map(|g| g.to_scalar::<S>()));
             let travel = super::model::travel::<M, N, _>(x, &w).value;
             let (yaw, _) = super::model::yaw::<M, N, _>(x, &w, g.as_ref(), S::of(track_m), None);
             let (rr, rl) = super::model::radii::<M, N, _>(x);
             (travel.to_f64(), yaw.value.to_f64(), (rr.to_f64(), rl.to_f64()))
-        } else {
-            let x = &in_f64(ekf.state());
-            let travel = super::model::travel::<M, N, _>(x, &wheels).value;
-            let (yaw, _) = super::model::yaw::<M, N, _>(x, &wheels, gyro.as_ref(), track_m, None);
-            (travel, yaw.value, super::model::radii::<M, N, _>(x))
         };
         let v = travel_m / t_s; // mean rear-axle speed
         if v.abs() < 0.2 && z < 0.2 {

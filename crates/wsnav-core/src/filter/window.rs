@@ -273,21 +273,13 @@ impl RateWindow {
         if span_ns < MIN_SPAN_NS {
             return None;
         }
-        if S::SINGLE {
-            // The cumulative angles' differences in f64, the rates in S.
-            let dt_s = S::seconds_of_ns(span_ns);
-            let rate = |a: f64, b: f64| (S::of(a - b) / dt_s).to_f64();
-            return Some(Rates {
-                left_radps: rate(latest.left_rad, base.left_rad),
-                right_radps: rate(latest.right_rad, base.right_rad),
-                gyro_radps: rate(latest.gyro_rad, base.gyro_rad),
-            });
-        }
-        let dt_s = span_ns as f64 * 1e-9;
+        // The cumulative angles' differences in f64, the rates in `S`.
+        let dt_s = S::seconds_of_ns(span_ns);
+        let rate = |a: f64, b: f64| (S::of(a - b) / dt_s).to_f64();
         Some(Rates {
-            left_radps: (latest.left_rad - base.left_rad) / dt_s,
-            right_radps: (latest.right_rad - base.right_rad) / dt_s,
-            gyro_radps: (latest.gyro_rad - base.gyro_rad) / dt_s,
+            left_radps: rate(latest.left_rad, base.left_rad),
+            right_radps: rate(latest.right_rad, base.right_rad),
+            gyro_radps: rate(latest.gyro_rad, base.gyro_rad),
         })
     }
 }
