@@ -328,10 +328,15 @@ fn crc32_bitwise(data: &[u8]) -> u32 {
     for &b in data {
         crc ^= u32::from(b);
         for _ in 0..8 {
-            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            crc = crc32_bit(crc);
         }
     }
     !crc
+}
+
+/// One bit of the reflected CRC-32 (polynomial 0xEDB88320): the step both forms are made of.
+const fn crc32_bit(crc: u32) -> u32 {
+    if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 }
 }
 
 /// CRC-32 (IEEE 802.3, reflected, as zlib) eight bytes a step ("slicing by 8", from tables
@@ -371,7 +376,7 @@ static CRC32_SLICES: [[u32; 256]; 8] = {
         let mut c = i as u32;
         let mut k = 0;
         while k < 8 {
-            c = if c & 1 == 1 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            c = crc32_bit(c);
             k += 1;
         }
         t[0][i] = c;
@@ -422,6 +427,9 @@ mod tests {
     /// The table's CRC (std builds) equals the bitwise definition on every length and byte value.
     #[test]
     fn crc32_by_table_is_the_bitwise_crc32() {
+        // zlib's check value (both forms share one step: this pins the step itself).
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+        assert_eq!(crc32_bitwise(b"123456789"), 0xCBF4_3926);
         let data: [u8; 600] = core::array::from_fn(|i| (i * 7 + i / 256) as u8);
         for n in 0..data.len() {
             assert_eq!(crc32(&data[..n]), crc32_bitwise(&data[..n]), "{n} bytes");
