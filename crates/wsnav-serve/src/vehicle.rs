@@ -108,10 +108,9 @@ impl Template {
     pub fn unpack(&self, id: &str, p: Packed, bufs: &mut PackBuffers) -> Result<(Vehicle, Arc<Vec<u8>>)> {
         let config = self.config_for(id)?;
         let bytes = &mut bufs.snapshot[..p.len.min(snapshot::CAPACITY)];
-        lz4_flex::block::decompress_into(&p.snapshot, bytes)
-            .ok()
-            .filter(|&n| n == p.len)
-            .ok_or_else(|| anyhow::anyhow!("vehicle {id}: its packed snapshot does not decompress"))?;
+        if !decompress(&p.snapshot, p.len, bytes) {
+            anyhow::bail!("vehicle {id}: its packed snapshot does not decompress");
+        }
         let session =
             Session::restore(bytes, &config).map_err(|e| anyhow::anyhow!("vehicle {id}: restore: {e}"))?;
         let vehicle = Vehicle {
@@ -318,6 +317,11 @@ impl Vehicle {
     }
 }
 
+/// Decompresses a packed snapshot of `len` bytes into `out`: true when exactly `len` came out.
+fn decompress(compressed: &[u8], len: usize, out: &mut [u8]) -> bool {
+    lz4_flex::block::decompress_into(compressed, out).is_ok_and(|n| n == len)
+}
+
 /// The buffers a shard packs and unpacks its vehicles with.
 #[derive(Debug)]
 pub struct PackBuffers {
@@ -385,10 +389,9 @@ impl StoredPacked {
     /// [`Session::snapshot`]'s bytes).
     pub fn record(self) -> Result<VehicleRecord> {
         let mut snapshot = vec![0; self.len];
-        lz4_flex::block::decompress_into(&self.snapshot, &mut snapshot)
-            .ok()
-            .filter(|&n| n == self.len)
-            .ok_or_else(|| anyhow::anyhow!("a packed snapshot does not decompress"))?;
+        if !decompress(&self.snapshot, self.len, &mut snapshot) {
+            anyhow::bail!("a packed snapshot does not decompress");
+        }
         Ok(VehicleRecord {
             drive: self.drive,
             last_seq: self.last_seq,
