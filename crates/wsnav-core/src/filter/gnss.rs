@@ -7,7 +7,7 @@ use nalgebra::{SMatrix, SVector, Vector2};
 #[cfg(feature = "latency-scan")]
 use super::latency;
 use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
-use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, Kind, Motion, Reacquire};
+use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
 use super::{Filter, Model, Outcome, in_f64, ns_to_s, sq, wrap_angle};
@@ -39,6 +39,9 @@ const LATENCY_REOPENS_S: f64 = 0.03;
 /// The GNSS velocity's timing uncertainty (s) in the course: the latency the scan leaves
 /// unapplied ([`super::UNAPPLIED_LATENCY_S`]; without the scan, none is applied).
 const COURSE_TIMING_S: f64 = super::UNAPPLIED_LATENCY_S;
+/// No car turns harder than this: speed times the wheels' yaw rate beyond the GNSS course's rate
+/// (m/s^2). Beyond it the radii's difference has the wheels turn the car round between courses.
+const MAX_TURN_MISMATCH_MPS2: f64 = 15.0;
 /// With speeds but no courses, two fixes this far apart (m) give the first course.
 const FIX_BASELINE_M: f64 = 5.0;
 /// A pending first fix older than this cannot initialise the filter.
@@ -296,6 +299,44 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         sq(yaw_rate * COURSE_TIMING_S) + sq(offset_rate * (COURSE_TIMING_S + rates_age_s))
     }
 
+    /// The wheels' yaw rate against the GNSS course's rate, when wheels drive heading: a
+    /// radii's difference far off (a spare tyre, ~50 mm, at highway speed) has the wheels turn
+    /// the car by about a turn between two 1 Hz courses, and the course's wrapped innovation
+    /// cannot tell that from no turn at all: the filter can settle on a difference that spins
+    /// the yaw a whole turn per course. A car cannot turn that hard
+    /// ([`MAX_TURN_MISMATCH_MPS2`]): reopen the radii's difference, take the course's rate as a
+    /// measurement of the wheels' yaw rate (linear in the radii: no gate, no ambiguity) and
+    /// reopen the yaw, which the next course gives. `Some` when it did, in place of the course.
+    fn untangle_spin(
+        &mut self,
+        motion: &Motion,
+        speed: f64,
+        yaw_rate: f64,
+        course_variance: f64,
+    ) -> Result<Option<Outcome>> {
+        use super::model::Radii as _;
+        let gyro_heading = M::Heading::LEN > 0 && motion.gyro_radps.is_some();
+        if !M::Radii::INDIVIDUAL || gyro_heading || self.wheel_health.any_stuck() {
+            return Ok(None);
+        }
+        let Some(turn) = self.turn_radps() else { return Ok(None) };
+        if (speed * (yaw_rate - turn)).abs() <= MAX_TURN_MISMATCH_MPS2 {
+            return Ok(None);
+        }
+        let reopened = 2.0 * sq(self.config.tuning.initial_radius_sigma_m);
+        // The rate is the difference of two courses at least a second apart.
+        let observation =
+            GnssTurn { rate_radps: turn, variance: 2.0 * course_variance, motion: *motion, model: self.model };
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Some(Outcome::Waiting)) };
+        let x = in_f64(ekf.state());
+        let difference = M::Radii::right(&x) - M::Radii::left(&x);
+        ekf.inflate(&(difference.grad / difference.grad.norm_squared()).map(S::of), S::of(reopened))?;
+        let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
+        ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
+        self.stats.reacquisitions += 1;
+        Ok(Some(Outcome::Accepted { nis: u.nis }))
+    }
+
     fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.tuning;
         // One motion for the course's speed, yaw rate, timing variance and model.
@@ -308,11 +349,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         // The velocity's share of the course's variance, in `S` (in f32 not in software f64).
         let share = S::of(sigma_v) / S::of(speed_g);
+        let course_variance = sq(tuning.gnss_course_sigma_rad) + (share * share).to_f64();
+        if let Some(outcome) = self.untangle_spin(&motion, speed, yaw_rate, course_variance)? {
+            return Ok(outcome);
+        }
+        let tuning = &self.config.tuning;
         let observation = GnssCourse {
             course_rad: course_g,
-            variance_rad2: sq(tuning.gnss_course_sigma_rad)
-                + (share * share).to_f64()
-                + self.course_timing_variance(&motion, yaw_rate),
+            variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_s(stamp_ns),
             motion,
             lever_arm_m: self.config.vehicle.antenna_m,

@@ -272,6 +272,45 @@ impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for GnssCourse<M, S
     }
 }
 
+/// The GNSS course's rate over its baseline (rad/s) against the wheels' yaw rate (eq. 3): taken
+/// only when the two disagree beyond what a car can turn ([`GnssCourse`]'s wrapped innovation
+/// then cannot say how many turns the wheels' yaw made between courses).
+#[derive(Clone, Copy, Debug)]
+pub struct GnssTurn<M, S = f64> {
+    /// The GNSS course's rate (rad/s).
+    pub rate_radps: S,
+    /// Its variance (rad^2/s^2).
+    pub variance: S,
+    /// The wheel rates (no gyro: the wheels drive heading).
+    pub motion: Motion<S>,
+    /// The state layout.
+    pub model: M,
+}
+
+impl<M: Copy> GnssTurn<M> {
+    /// This measurement in the scalar `S`.
+    pub fn to_scalar<S: Real>(&self) -> GnssTurn<M, S> {
+        GnssTurn {
+            rate_radps: S::of(self.rate_radps),
+            variance: S::of(self.variance),
+            motion: self.motion.to_scalar(),
+            model: self.model,
+        }
+    }
+}
+
+impl<M: Model, const N: usize, S: Real> Observation<N, 1, S> for GnssTurn<M, S> {
+    fn predict(&self, x: &SVector<S, N>) -> [Lin<N, S>; 1] {
+        [self.motion.yaw_rate::<M, N>(x)]
+    }
+    fn measured(&self) -> SVector<S, 1> {
+        Vector1::new(self.rate_radps)
+    }
+    fn noise(&self) -> SMatrix<S, 1, 1> {
+        SMatrix::from_element(self.variance)
+    }
+}
+
 /// GNSS speed over a window (eq. 21): the mean antenna speed over the window (trapezoid of the
 /// GNSS speeds) against the mean along-track antenna speed `|v - r ly|` from the wheel travel
 /// over exactly that window, plus the lever arm's mean excess `|v_ant| - |v - r ly|` (section
