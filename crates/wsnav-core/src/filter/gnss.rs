@@ -325,8 +325,12 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         let reopened = 2.0 * sq(self.config.tuning.initial_radius_sigma_m);
         // The rate is the difference of two courses at least a second apart.
-        let observation =
-            GnssTurn { rate_radps: turn, variance: 2.0 * course_variance, motion: *motion, model: self.model };
+        let observation = GnssTurn {
+            rate_radps: turn,
+            variance: 2.0 * course_variance,
+            motion: *motion,
+            model: self.model,
+        };
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Some(Outcome::Waiting)) };
         let x = in_f64(ekf.state());
         let difference = M::Radii::right(&x) - M::Radii::left(&x);
