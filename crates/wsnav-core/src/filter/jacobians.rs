@@ -8,7 +8,7 @@ use nalgebra::SVector;
 use super::linear::Lin;
 use super::model::{self, GyroTurn, Model, RADII, WheelTurn};
 use super::observation::{
-    GnssCourse, GnssPosition, GnssSpeed, Motion, Observation, WheelGyroYaw, WheelHeadingOffset,
+    GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Motion, Observation, WheelGyroYaw, WheelHeadingOffset,
 };
 use super::transition;
 use super::{Fused, Gyro, GyroEquivalent, Wheelspeed, WheelspeedEquivalent};
@@ -174,6 +174,8 @@ fn all_jacobians<M: Model, const N: usize, S: Real>(seed: u64) {
             model: M::default(),
         };
         check((name, "GNSS course"), &x, |x| course.predict(x));
+        let turn_rate = GnssTurn { rate_radps: S::zero(), variance: S::one(), motion, model: M::default() };
+        check((name, "GNSS course rate"), &x, |x| turn_rate.predict(x));
         let window_s = uniform::<S>(&mut rng, 0.5, 2.0);
         let wheels =
             WheelTurn { left_rad: turn.left_rad / t * window_s, right_rad: turn.right_rad / t * window_s };
