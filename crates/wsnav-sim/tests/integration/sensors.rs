@@ -256,3 +256,38 @@ fn a_micro_slipping_highway_drive_stays_on_the_gnss() {
         assert!(summary.fixes.gated < 30, "{}: {summary:?}", kind.name());
     }
 }
+
+/// A spare tyre (50 mm smaller) on the highway with 1 Hz courses: the wheels' yaw rate at equal
+/// radii is about half a turn per course, and the wheel-speed filter once settled on a radii's
+/// difference that spun the yaw a whole turn per course, which the wrapped course innovation
+/// cannot see (the `distribution` example's seed 2096, 112 % at the end of its outage). The yaw
+/// must follow the truth once the radii are learnt, with GNSS throughout.
+#[test]
+fn a_spare_tyre_at_highway_speed_with_1_hz_courses_does_not_spin_the_yaw() {
+    let mut config = SimConfig::random(2096);
+    assert!(config.gnss_rate_hz <= 1.0, "the drive's GNSS runs at {} Hz", config.gnss_rate_hz);
+    assert!((config.vehicle.radius_right_m - config.vehicle.radius_left_m).abs() > 0.04);
+    config.duration_s = 60.0;
+    let drive = simulate(config).unwrap();
+    let filter_config = filter_config_for(&drive.config, Tuning::default());
+    let options = SessionOptions {
+        outage: None,
+        output_period_ns: 100_000_000,
+        reference: Reference::Truth,
+        warm_start: None,
+    };
+    let mut session = Session::new(FilterKind::Wheelspeed, filter_config, options).unwrap();
+    let mut worst: f64 = 0.0;
+    for m in &drive.measurements {
+        let Some(o) = session.push(m).output else { continue };
+        if (m.stamp_ns - drive.config.start_ns) < 10_000_000_000 {
+            continue;
+        }
+        let truth = drive.truth_at(m.stamp_ns).unwrap();
+        let e = o.estimate;
+        let d = (e.radius_right_m - e.radius_left_m) - (truth.radius_right_m - truth.radius_left_m);
+        worst = worst.max(d.abs());
+    }
+    // (A whole turn per course at 31 m/s is a difference ~92 mm off the truth.)
+    assert!(worst < 0.005, "the radii's difference was {:.1} mm off the truth", worst * 1e3);
+}
