@@ -260,8 +260,9 @@ fn a_micro_slipping_highway_drive_stays_on_the_gnss() {
 /// A spare tyre (50 mm smaller) on the highway with 1 Hz courses: the wheels' yaw rate at equal
 /// radii is about half a turn per course, and the wheel-speed filter once settled on a radii's
 /// difference that spun the yaw a whole turn per course, which the wrapped course innovation
-/// cannot see (the `distribution` example's seed 2096, 112 % at the end of its outage). The yaw
-/// must follow the truth once the radii are learnt, with GNSS throughout.
+/// cannot see (the `distribution` example's seed 2096, 112 % at the end of its outage). With
+/// GNSS throughout, the radii's difference stays within 5 mm of the truth after 10 s (the spin
+/// is ~92 mm; the 0.5 mm the filter reaches still costs ~30 mrad/s at 31 m/s: not asserted).
 #[test]
 fn a_spare_tyre_at_highway_speed_with_1_hz_courses_does_not_spin_the_yaw() {
     let mut config = SimConfig::random(2096);
