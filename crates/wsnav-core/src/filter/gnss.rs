@@ -471,24 +471,42 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Compare the GNSS speed of epoch `p` with the wheels' speed at the nominal radius up to half
     /// a second earlier (see `latency`): mean speeds over 0.2 s around each candidate time,
     /// from the wheel history.
+    ///
+    /// The means are taken only over wheel history that exists: the window around lag 0 reaches
+    /// past `p` by its half-width, and when the next GNSS epoch comes sooner than that (20 Hz:
+    /// 50 ms later) the wheels have not got there yet. The half-width is then cut to what the
+    /// history covers, at every lag alike. (Extrapolating the last wheel step's rate over the
+    /// gap instead read the speeds near lag 0 with the noise of a tick per millisecond, or as a
+    /// standstill, and the scan learnt a spurious 40-70 ms latency from the clean lags beyond.)
     #[cfg(feature = "latency-scan")]
     fn scan_latency(&mut self, p: &PendingSpeed, span_ns: i64) {
-        // Mean speeds over 0.2 s (20 grid steps) around each candidate time, from one sweep of
-        // summed angles on a 10 ms grid from 0.1 s after the epoch back.
+        // Mean speeds over up to 0.2 s (2 HALF grid steps) around each candidate time, from one
+        // sweep of summed angles on a 10 ms grid from up to 0.1 s after the epoch back.
         const HALF: usize = 10;
         const GRID: usize = latency::LAGS + 2 * HALF;
-        let newest = p.angles.stamp_ns.saturating_add(HALF as i64 * latency::LAG_STEP_NS);
+        // On the velocity's own stamp: `p` is on the stamp less the latency applied (as the
+        // filter takes it), and the scan must see the whole latency, not what is left of it
+        // (else, once applied, it learns ~0 and the applied latency decays). When the applied
+        // latency has just changed, `p` was moved by the previous one: one epoch off.
+        let stamp_ns = p.angles.stamp_ns.saturating_add((self.latency_applied_s * 1e9) as i64);
+        let Some(latest_ns) = self.window.latest_ns() else { return };
+        let reach = latest_ns.saturating_sub(stamp_ns) / latency::LAG_STEP_NS;
+        let half = usize::try_from(reach).unwrap_or(0).min(HALF);
+        if half < latency::MIN_HALF_STEPS {
+            return;
+        }
+        let newest = stamp_ns.saturating_add(half as i64 * latency::LAG_STEP_NS);
         let scale = 0.5 * self.config.vehicle.wheel_radius_m
-            / (2.0 * HALF as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
+            / (2.0 * half as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
         let v: [f64; latency::LAGS] = if S::SINGLE {
             // In f32, the grid's differences in f32 (the f64 path below is kept bit for bit).
             let angles: [S; GRID] =
                 self.window.summed_angles_on_grid_from_latest(newest, latency::LAG_STEP_NS);
             let scale = S::of(scale);
-            core::array::from_fn(|i| ((angles[i] - angles[i + 2 * HALF]) * scale).to_f64())
+            core::array::from_fn(|i| ((angles[i] - angles[i + 2 * half]) * scale).to_f64())
         } else {
             let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
-            core::array::from_fn(|i| (angles[i] - angles[i + 2 * HALF]) * scale)
+            core::array::from_fn(|i| (angles[i] - angles[i + 2 * half]) * scale)
         };
         // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
         // mimic: braking epochs are left out. The deceleration is taken across the whole scan:

@@ -7,7 +7,7 @@
 //!
 //! The latency is found as a cross-correlation would find it, streaming: at every GNSS velocity,
 //! the GNSS speed `z` is compared with the wheels' speed at the nominal radius `v_d` a candidate
-//! latency `d` earlier (mean over 0.2 s around that time), for every `d` on a 10 ms grid up to
+//! latency `d` earlier (mean over up to 0.2 s around that time), for every `d` on a 10 ms grid up to
 //! 0.4 s ([`LAGS`]; a larger offset is a clock problem, not latency). For each `d`, the sums
 //! of `z^2`, `z v_d` and `v_d^2` (with a slow
 //! forgetting) give the residual of the best scale, `sum z^2 - (sum z v_d)^2 / sum v_d^2`: the
@@ -16,6 +16,13 @@
 //! minimum inside the grid, [`MIN_SAMPLES`] velocities with the speed changing, and the residual
 //! there well below the residual at zero latency. Braking epochs are left out: the rear wheels
 //! slip then and read slow, which a late GNSS would look like.
+//!
+//! The wheels' means are taken over history that exists, never extrapolated past the latest
+//! wheel sample: the scan runs one GNSS epoch late, and at 20 Hz the next epoch comes 50 ms
+//! after, before the wheels have covered the 0.1 s after the last; the mean's half-width is then
+//! cut to what they cover (at every lag alike, and not below [`MIN_HALF_STEPS`]). And the scan
+//! works on the velocity's own stamp, not on the stamp less the latency already applied: it
+//! learns the whole latency, which stays applied, rather than what is left of it.
 
 /// Candidate latencies: 0, 10, ..., this many times 10 ms.
 pub(crate) const LAGS: usize = 41;
@@ -32,6 +39,9 @@ pub(crate) const APPLY_MIN_S: f64 = super::UNAPPLIED_LATENCY_S;
 pub(crate) const KEEP_MIN_S: f64 = 0.03;
 /// Epochs where the wheels decelerate faster than this (m/s^2) are left out: braking slip.
 pub(crate) const MAX_DECELERATION_MPS2: f64 = 0.3;
+/// The wheels' mean speeds are taken over at least +-this many grid steps (a narrower window
+/// holds too few ticks): an epoch whose wheel history reaches less far past it is not scanned.
+pub(crate) const MIN_HALF_STEPS: usize = 4;
 /// Forgetting per velocity (a few minutes of memory at 10 Hz).
 const FORGETTING: f64 = 0.9995;
 

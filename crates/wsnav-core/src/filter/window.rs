@@ -106,6 +106,12 @@ impl RateWindow {
         *self = Self::default();
     }
 
+    /// The latest sample's stamp (ns): how far the history reaches without extrapolating.
+    #[cfg(feature = "latency-scan")]
+    pub fn latest_ns(&self) -> Option<i64> {
+        self.latest.map(|a| a.stamp_ns)
+    }
+
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
         let last = if self.len == 0 { None } else { Some(self.entries[(self.head + LEN - 1) % LEN]) };

@@ -5,6 +5,7 @@
 mod consistency;
 mod geometry;
 mod hostile;
+mod latency;
 mod paper_bits;
 mod routes;
 mod scalar;
