@@ -161,13 +161,15 @@ def test_can_nmea_outage_errors_match_the_array_run(rav4: wsnav.Drive, can_nmea:
 
     1. The pair put on one clock by the offset the columns imply (``time_offset_s``): about the
        arrays' timing (GNSS at its boot-clock arrival, less the arrival stamps' +-30 ms jitter),
-       which the filters' own latency scan then corrects. Measured 1.73 / 1.52 m against the
-       arrays' 1.50 / 1.12 m (wheel-speed / gyro): both within issue 9's goals (1 % and 0.5 %
-       of the 340 m).
+       which the filters' own latency scan then corrects. Measured 1.34 / 1.03 m against the
+       arrays' 1.43 / 1.02 m (wheel-speed / gyro): within 10 % of the arrays, and both within
+       issue 9's goals (1 % and 0.5 % of the 340 m).
     2. The pair aligned by the estimated offset, which also removes the GNSS latency: within
        5 % of the arrays with their GNSS stamped on the same timing (UTC minus the estimated
-       offset, on the boot clock). Since the filters find the latency themselves (0.14 s),
-       aligning first gains little over the arrays as given: within 10 % of them.
+       offset, on the boot clock). The filters find the latency themselves (0.14 s) from the
+       wheels, and closer than the offset estimate does: aligning first ends 1.41 / 1.20 m, up
+       to 20 % behind the arrays as given (within 10 % before the scan kept what it had learnt
+       and stopped inventing wheel data at 20 Hz; the arrays were 1.50 / 1.12 m then).
     """
     assert can_nmea.clock is not None
     origin = _origin(rav4)
@@ -189,8 +191,9 @@ def test_can_nmea_outage_errors_match_the_array_run(rav4: wsnav.Drive, can_nmea:
     for name in FILTERS:
         assert got_columns[name] < goal_m[name]
         assert array_errors[name] < goal_m[name]
+        assert got_columns[name] < 1.1 * array_errors[name]
         assert got[name] == pytest.approx(same_clock[name], rel=0.05)
-        assert got[name] < 1.1 * array_errors[name]
+        assert got[name] < 1.2 * array_errors[name]
 
 
 IMU_OFFSET_RADPS = 0.01
