@@ -13,17 +13,15 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use wsnav_core::Tuning;
-use wsnav_core::rng::Rng;
 use wsnav_core::session::FilterKind;
-use wsnav_sim::study::{filter_config_for, outage_for, run_study};
-use wsnav_sim::{Drive, SimConfig, simulate};
+use wsnav_sim::study::{
+    RANDOM_CALIBRATION_S as CALIBRATION_S, RANDOM_REACQUIRED_S as REACQUIRED_S, filter_config_for,
+    outage_for, random_protocol, run_study,
+};
+use wsnav_sim::{Drive, simulate};
 
 /// The filters compared.
 const KINDS: [FilterKind; 2] = [FilterKind::Wheelspeed, FilterKind::Gyro];
-/// Calibration before the outage (s).
-const CALIBRATION_S: f64 = 120.0;
-/// GNSS back before the drive ends (s).
-const REACQUIRED_S: f64 = 5.0;
 
 /// One filter's score at the end of the outage.
 #[derive(Clone, Copy, Debug)]
@@ -69,7 +67,7 @@ struct Row {
 }
 
 fn run(seed: u64, axle: bool) -> Row {
-    let mut config = SimConfig::random(seed);
+    let (mut config, (_, end_s)) = random_protocol(seed);
     if axle {
         config.vehicle.antenna_m = [0.0, 0.0];
     }
@@ -77,10 +75,6 @@ fn run(seed: u64, axle: bool) -> Row {
     let antenna_m = config.vehicle.antenna_m;
     let noise_at_100_hz = config.gyro.noise_radps * (100.0 / config.gyro_rate_hz).sqrt();
     let grade = (noise_at_100_hz / 0.003).log10();
-    // Outage length drawn from the seed on a stream of its own; the drive is cut 5 s after it.
-    let length_s = Rng::new(seed ^ 0x0d15_7b1b_u64.rotate_left(32)).uniform_in(60.0, 180.0);
-    let end_s = (CALIBRATION_S + length_s).min(config.duration_s - REACQUIRED_S);
-    config.duration_s = end_s + REACQUIRED_S;
     let (scores, path_m) = match simulate(config) {
         Ok(drive) => {
             let at = |s: f64| {

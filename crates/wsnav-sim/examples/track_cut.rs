@@ -5,10 +5,9 @@
 //!
 //! `cargo run --release -p wsnav-sim --example track_cut -- FIRST_SEED COUNT [KIND]`
 use wsnav_core::Tuning;
-use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
-use wsnav_sim::study::{filter_config_for, outage_for};
-use wsnav_sim::{SimConfig, simulate};
+use wsnav_sim::simulate;
+use wsnav_sim::study::{filter_config_for, outage_for, random_protocol};
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
@@ -23,24 +22,17 @@ fn main() {
     let mut errors_mm = Vec::new();
     for seed in first..first + count {
         // The distribution example's drive: 120 s of calibration, an outage of 60-180 s.
-        let mut config = SimConfig::random(seed);
-        let length_s = Rng::new(seed ^ 0x0d15_7b1b_u64.rotate_left(32)).uniform_in(60.0, 180.0);
-        let end_s = (120.0 + length_s).min(config.duration_s - 5.0);
-        config.duration_s = end_s + 5.0;
+        let (config, (start_s, end_s)) = random_protocol(seed);
         let drive = simulate(config).expect("a drive");
         let filter_config = filter_config_for(&drive.config, Tuning::default());
-        let outage = outage_for(&drive, 120.0, end_s).expect("an outage");
-        let options = SessionOptions {
-            outage: Some(outage),
-            output_period_ns: 100_000_000,
-            reference: Reference::Truth,
-            warm_start: None,
-        };
+        let outage = outage_for(&drive, start_s, end_s).expect("an outage");
+        let options =
+            SessionOptions { outage: Some(outage), reference: Reference::Truth, ..Default::default() };
         let mut s = Session::new(kind, filter_config, options).expect("a session");
         let mut last = None;
         for m in &drive.measurements {
             let t = (m.stamp_ns - drive.config.start_ns) as f64 * 1e-9;
-            if t >= 120.0 {
+            if t >= start_s {
                 break;
             }
             if let Some(o) = s.push(m).output {

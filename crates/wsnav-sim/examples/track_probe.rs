@@ -4,10 +4,9 @@
 //!
 //! `cargo run --release -p wsnav-sim --example track_probe -- SEED [KIND] [EVERY_S]`
 use wsnav_core::Tuning;
-use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
-use wsnav_sim::study::{filter_config_for, outage_for};
-use wsnav_sim::{SimConfig, simulate};
+use wsnav_sim::simulate;
+use wsnav_sim::study::{filter_config_for, outage_for, random_protocol};
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
@@ -19,10 +18,7 @@ fn main() {
     };
     let every_s: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(5.0);
     // The distribution example's drive: 120 s of calibration, an outage of 60-180 s, 5 s back.
-    let mut config = SimConfig::random(seed);
-    let length_s = Rng::new(seed ^ 0x0d15_7b1b_u64.rotate_left(32)).uniform_in(60.0, 180.0);
-    let end_s = (120.0 + length_s).min(config.duration_s - 5.0);
-    config.duration_s = end_s + 5.0;
+    let (config, (start_s, end_s)) = random_protocol(seed);
     let drive = simulate(config).expect("a drive");
     if std::env::var("PROBE_CONFIG").is_ok() {
         let c = &drive.config;
@@ -38,7 +34,7 @@ fn main() {
         );
     }
     let filter_config = filter_config_for(&drive.config, Tuning::default());
-    let outage = outage_for(&drive, 120.0, end_s).expect("an outage");
+    let outage = outage_for(&drive, start_s, end_s).expect("an outage");
     let options = SessionOptions {
         outage: Some(outage),
         output_period_ns: 100_000_000,
@@ -47,7 +43,7 @@ fn main() {
     };
     let mut s = Session::new(kind, filter_config, options).expect("a session");
     println!(
-        "seed {seed} {}: track {:.3} m, outage 120-{end_s:.0} s",
+        "seed {seed} {}: track {:.3} m, outage {start_s:.0}-{end_s:.0} s",
         kind.name(),
         drive.config.vehicle.track_m
     );

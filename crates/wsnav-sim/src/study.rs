@@ -148,6 +148,23 @@ pub fn paper_protocol(scenario: Scenario, seed: u64) -> (SimConfig, (f64, f64)) 
     (config, (CALIBRATION_S, -5.0))
 }
 
+/// Calibration time before the outage in [`random_protocol`] (s).
+pub const RANDOM_CALIBRATION_S: f64 = 120.0;
+/// GNSS back for this long at the end of a [`random_protocol`] drive (s).
+pub const RANDOM_REACQUIRED_S: f64 = 5.0;
+
+/// The `distribution` example's protocol on [`SimConfig::random`]`(seed)`: GNSS cut after
+/// [`RANDOM_CALIBRATION_S`] for 60-180 s (drawn from the seed on a stream of its own; shorter
+/// when the drive is), the drive ending [`RANDOM_REACQUIRED_S`] after the outage. Returns the
+/// simulator configuration and the outage as `(start_s, end_s)` for [`outage_for`].
+pub fn random_protocol(seed: u64) -> (SimConfig, (f64, f64)) {
+    let mut config = SimConfig::random(seed);
+    let length_s = wsnav_core::rng::Rng::new(seed ^ 0x0d15_7b1b_u64.rotate_left(32)).uniform_in(60.0, 180.0);
+    let end_s = (RANDOM_CALIBRATION_S + length_s).min(config.duration_s - RANDOM_REACQUIRED_S);
+    config.duration_s = end_s + RANDOM_REACQUIRED_S;
+    (config, (RANDOM_CALIBRATION_S, end_s))
+}
+
 /// Run `kinds` over `drive`, GNSS cut during `outage`, scored against the truth.
 pub fn run_study(
     drive: &Drive,
