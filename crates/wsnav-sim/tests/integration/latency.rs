@@ -39,12 +39,8 @@ fn late(drive: &Drive, latency_ns: i64) -> Vec<Stamped<Measurement>> {
 /// The wheel-speed filter's (estimate, applied) latency (s) at the end of `measurements`.
 fn learnt(drive: &Drive, measurements: &[Stamped<Measurement>]) -> (Option<f64>, f64) {
     let config = filter_config_for(&drive.config, Tuning::default());
-    let options = SessionOptions {
-        outage: None,
-        output_period_ns: 1_000_000_000,
-        reference: Reference::Truth,
-        warm_start: None,
-    };
+    let options =
+        SessionOptions { output_period_ns: 1_000_000_000, reference: Reference::Truth, ..Default::default() };
     let mut s = Session::new(FilterKind::Wheelspeed, config, options).unwrap();
     for m in measurements {
         let _ = s.push(m);

@@ -271,12 +271,7 @@ fn a_spare_tyre_at_highway_speed_with_1_hz_courses_does_not_spin_the_yaw() {
     config.duration_s = 60.0;
     let drive = simulate(config).unwrap();
     let filter_config = filter_config_for(&drive.config, Tuning::default());
-    let options = SessionOptions {
-        outage: None,
-        output_period_ns: 100_000_000,
-        reference: Reference::Truth,
-        warm_start: None,
-    };
+    let options = SessionOptions { reference: Reference::Truth, ..Default::default() };
     let mut session = Session::new(FilterKind::Wheelspeed, filter_config, options).unwrap();
     let mut worst: f64 = 0.0;
     for m in &drive.measurements {
