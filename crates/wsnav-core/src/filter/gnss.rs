@@ -334,7 +334,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Some(Outcome::Waiting)) };
         let x = in_f64(ekf.state());
         let difference = M::Radii::right(&x) - M::Radii::left(&x);
-        ekf.inflate(&(difference.grad / difference.grad.norm_squared()).map(S::of), S::of(reopened))?;
+        ekf.inflate(&difference.inflation_direction(), S::of(reopened))?;
         let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;

@@ -90,6 +90,16 @@ impl<const N: usize, S: Real> Lin<N, S> {
     }
 }
 
+impl<const N: usize> Lin<N> {
+    /// The direction `d` in the state along which [`crate::ekf::Ekf::inflate`]'s
+    /// `P += v d d^T` adds exactly `v` to this function's variance (`g^T d d^T g = v` for
+    /// `d = g / |g|^2`), in the filter's scalar: e.g. to reopen both radii together, or their
+    /// difference.
+    pub fn inflation_direction<S: Real>(&self) -> SVector<S, N> {
+        (self.grad / self.grad.norm_squared()).map(S::of)
+    }
+}
+
 impl<const N: usize, S: Real> Div for Lin<N, S> {
     type Output = Self;
     /// `self / divisor` for a divisor that depends on the state (quotient rule); a zero

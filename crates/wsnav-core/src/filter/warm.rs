@@ -167,7 +167,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let x = super::in_f64(ekf.state());
         let common = (M::Radii::right(&x) + M::Radii::left(&x)) * 0.5;
         // Not counted as a reopened calibration: the latency that caused it is reported itself.
-        ekf.inflate(&(common.grad / common.grad.norm_squared()).map(S::of), S::of(variance))?;
+        ekf.inflate(&common.inflation_direction(), S::of(variance))?;
         Ok(())
     }
 
