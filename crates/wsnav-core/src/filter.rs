@@ -222,7 +222,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// Last wheel sample with any wheel movement (ns).
     last_motion_ns: i64,
     gyro: Option<GyroClock>,
-    window: RateWindow,
+    window: RateWindow<S>,
     speed_window: Option<SpeedWindow>,
     pending_speed: Option<gnss::PendingSpeed>,
     yaw_anchor: Option<Angles>,

@@ -30,12 +30,27 @@ pub(crate) struct Angles {
     pub gyro_rad: f64,
 }
 
-/// Ring buffer of [`Angles`], decimated to [`SPACING_NS`].
+/// In `f32` the entries' angles are kept less a base (f64) that moves with the window: an entry
+/// is put on a new base, the latest one pushed, when one of its angles is more than this far from
+/// the old one (rad), so that the differences the rates are taken from keep f32's micro-radians
+/// however far the car has driven. In `f64` the base stays zero and the angles are the entries'.
+const REBASE_RAD: f64 = 16.0;
+
+/// Ring buffer of [`Angles`], decimated to [`SPACING_NS`]; the angles in `S` (less `base`, in
+/// f32: [`REBASE_RAD`]).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct RateWindow {
-    #[cfg_attr(feature = "serde", serde(with = "delta_stamps"))]
-    entries: [Angles; LEN],
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(crate) struct RateWindow<S: Real = f64> {
+    entries: Entries<S>,
+    /// What the entries' (left, right, gyro) angles are taken from (rad): zero in f64.
+    base: [f64; 3],
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LEN, _>"))]
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LEN, _>"))]
@@ -43,50 +58,68 @@ pub(crate) struct RateWindow {
     latest: Option<Angles>,
 }
 
-/// The window's entries in a snapshot, each stamp as its difference from the one before (a
-/// varint of a few bytes instead of nine; wrapping, so exact for any stamps).
-#[cfg(feature = "serde")]
-mod delta_stamps {
-    use super::{Angles, LEN};
-    use serde::de::{Error, SeqAccess, Visitor};
-    use serde::ser::SerializeTuple;
+/// The ring's stamps and angles, in two arrays (an `f32` entry beside an `i64` stamp would be
+/// padded to 24 bytes).
+#[derive(Clone, Copy, Debug)]
+struct Entries<S> {
+    stamps_ns: [i64; LEN],
+    /// (left, right, gyro) less the window's base (rad).
+    angles: [[S; 3]; LEN],
+}
 
-    pub fn serialize<S: serde::Serializer>(entries: &[Angles; LEN], s: S) -> Result<S::Ok, S::Error> {
+/// The window's entries in a snapshot, each stamp as its difference from the one before (a
+/// varint of a few bytes instead of nine; wrapping, so exact for any stamps), and its angles in
+/// `S`.
+#[cfg(feature = "serde")]
+impl<S: Real + serde::Serialize> serde::Serialize for Entries<S> {
+    fn serialize<Z: serde::Serializer>(&self, s: Z) -> Result<Z::Ok, Z::Error> {
+        use serde::ser::SerializeTuple;
         let mut t = s.serialize_tuple(LEN)?;
         let mut previous = 0i64;
-        for a in entries {
-            t.serialize_element(&(a.stamp_ns.wrapping_sub(previous), a.left_rad, a.right_rad, a.gyro_rad))?;
-            previous = a.stamp_ns;
+        for (&stamp_ns, [left, right, gyro]) in self.stamps_ns.iter().zip(&self.angles) {
+            t.serialize_element(&(stamp_ns.wrapping_sub(previous), left, right, gyro))?;
+            previous = stamp_ns;
         }
         t.end()
     }
+}
 
-    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[Angles; LEN], D::Error> {
-        struct Entries;
-        impl<'de> Visitor<'de> for Entries {
-            type Value = [Angles; LEN];
+#[cfg(feature = "serde")]
+impl<'de, S: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Entries<S> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{Error, SeqAccess, Visitor};
+        struct Seq<S>(core::marker::PhantomData<S>);
+        impl<'de, S: Real + serde::Deserialize<'de>> Visitor<'de> for Seq<S> {
+            type Value = Entries<S>;
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 write!(f, "{LEN} window entries")
             }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[Angles; LEN], A::Error> {
-                let mut out = [Angles::default(); LEN];
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Entries<S>, A::Error> {
+                let mut out = Entries::default();
                 let mut previous = 0i64;
-                for (i, a) in out.iter_mut().enumerate() {
-                    let (delta, left_rad, right_rad, gyro_rad): (i64, f64, f64, f64) =
+                for i in 0..LEN {
+                    let (delta, left, right, gyro): (i64, S, S, S) =
                         seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i, &self))?;
                     previous = previous.wrapping_add(delta);
-                    *a = Angles { stamp_ns: previous, left_rad, right_rad, gyro_rad };
+                    out.stamps_ns[i] = previous;
+                    out.angles[i] = [left, right, gyro];
                 }
                 Ok(out)
             }
         }
-        d.deserialize_tuple(LEN, Entries)
+        d.deserialize_tuple(LEN, Seq(core::marker::PhantomData))
     }
 }
 
-impl Default for RateWindow {
+impl<S: Real> Default for Entries<S> {
     fn default() -> Self {
-        Self { entries: [Angles::default(); LEN], len: 0, head: 0, latest: None }
+        Self { stamps_ns: [0; LEN], angles: [[S::zero(); 3]; LEN] }
+    }
+}
+
+impl<S: Real> Default for RateWindow<S> {
+    fn default() -> Self {
+        Self { entries: Entries::default(), base: [0.0; 3], len: 0, head: 0, latest: None }
     }
 }
 
@@ -101,7 +134,7 @@ pub(crate) struct Rates {
     pub gyro_radps: f64,
 }
 
-impl RateWindow {
+impl<S: Real> RateWindow<S> {
     pub fn clear(&mut self) {
         *self = Self::default();
     }
@@ -114,13 +147,45 @@ impl RateWindow {
 
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
-        let last = if self.len == 0 { None } else { Some(self.entries[(self.head + LEN - 1) % LEN]) };
-        if last.is_some_and(|l| a.stamp_ns.saturating_sub(l.stamp_ns) < SPACING_NS) {
+        let last_ns =
+            if self.len == 0 { None } else { Some(self.entries.stamps_ns[(self.head + LEN - 1) % LEN]) };
+        if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
             return;
         }
-        self.entries[self.head] = a;
+        let v = [a.left_rad, a.right_rad, a.gyro_rad];
+        let mut angles = v.map(S::of);
+        if S::SINGLE {
+            angles = [0, 1, 2].map(|c| S::of(v[c] - self.base[c]));
+            if self.len == 0 || angles.iter().any(|o| o.abs() > S::of(REBASE_RAD)) {
+                // This entry becomes the base: the others move by the old base less the new.
+                let shift = [0, 1, 2].map(|c| S::of(self.base[c] - v[c]));
+                for k in 1..=self.len {
+                    let e = &mut self.entries.angles[(self.head + LEN - k) % LEN];
+                    for c in 0..3 {
+                        e[c] += shift[c];
+                    }
+                }
+                self.base = v;
+                angles = [S::zero(); 3];
+            }
+        }
+        self.entries.stamps_ns[self.head] = a.stamp_ns;
+        self.entries.angles[self.head] = angles;
         self.head = (self.head + 1) % LEN;
         self.len = (self.len + 1).min(LEN);
+    }
+
+    /// The entry at ring index `i` as cumulative angles (in f64 the stored ones).
+    #[cfg(any(test, feature = "latency-scan"))]
+    fn at_index(&self, i: usize) -> Angles {
+        let [left, right, gyro] = self.entries.angles[i];
+        let widen = |v: S, c: usize| if S::SINGLE { self.base[c] + v.to_f64() } else { v.to_f64() };
+        Angles {
+            stamp_ns: self.entries.stamps_ns[i],
+            left_rad: widen(left, 0),
+            right_rad: widen(right, 1),
+            gyro_rad: widen(gyro, 2),
+        }
     }
 
     /// Cumulative (left, right) angles at `stamp_ns`, interpolated between the entries around it
@@ -186,7 +251,7 @@ impl RateWindow {
     fn entry(&self, k: usize) -> Angles {
         match (k, self.latest) {
             (0, Some(latest)) => latest,
-            _ => self.entries[(self.head + LEN - k) % LEN],
+            _ => self.at_index((self.head + LEN - k) % LEN),
         }
     }
 
@@ -206,28 +271,28 @@ impl RateWindow {
         out
     }
 
-    /// [`Self::summed_angles_on_grid`] less the latest sample's summed angles, in `S`: each entry's
+    /// [`Self::summed_angles_on_grid`] less the latest sample's summed angles, in `T`: each entry's
     /// angles are taken from the latest's in f64 (they are cumulative, and large after a long
-    /// drive) and the interpolation runs in `S` on those differences (a second of history: tens of
+    /// drive) and the interpolation runs in `T` on those differences (a second of history: tens of
     /// radians, to micro-radians in f32). What the single-precision latency scan uses, where the
     /// differences of the grid are all it needs.
     #[cfg(feature = "latency-scan")]
-    pub fn summed_angles_on_grid_from_latest<const K: usize, S: Real>(
+    pub fn summed_angles_on_grid_from_latest<const K: usize, T: Real>(
         &self,
         newest_ns: i64,
         step_ns: i64,
-    ) -> [S; K] {
-        let mut out = [S::of(f64::NAN); K];
+    ) -> [T; K] {
+        let mut out = [T::of(f64::NAN); K];
         let Some(latest) = self.latest else { return out };
         // The last two entries' summed angles from the latest's (k, value): consecutive grid
         // points share one.
-        let mut memo = [(usize::MAX, S::zero()); 2];
+        let mut memo = [(usize::MAX, T::zero()); 2];
         let mut from_latest = |k: usize| {
             if let Some(&(_, v)) = memo.iter().find(|m| m.0 == k) {
                 return v;
             }
             let a = self.entry(k);
-            let v = S::of(a.left_rad - latest.left_rad) + S::of(a.right_rad - latest.right_rad);
+            let v = T::of(a.left_rad - latest.left_rad) + T::of(a.right_rad - latest.right_rad);
             memo = [memo[1], (k, v)];
             v
         };
@@ -235,9 +300,9 @@ impl RateWindow {
             let (e_ns, after_ns) = (self.entry(k).stamp_ns, self.entry(k - 1).stamp_ns);
             let span = after_ns.saturating_sub(e_ns);
             let f = if span > 0 {
-                S::seconds_of_ns(t.saturating_sub(e_ns)) / S::seconds_of_ns(span)
+                T::seconds_of_ns(t.saturating_sub(e_ns)) / T::seconds_of_ns(span)
             } else {
-                S::zero()
+                T::zero()
             };
             let (e, after) = (from_latest(k), from_latest(k - 1));
             out[i] = e + f * (after - e);
@@ -250,14 +315,15 @@ impl RateWindow {
         self.rates_over::<f64>(SPAN_NS)
     }
 
-    /// [`Self::rates`] in `S` (in f32 the rates in `S`, see [`Self::rates_over`]).
-    pub fn rates_in<S: Real>(&self) -> Option<Rates> {
-        self.rates_over::<S>(SPAN_NS)
+    /// [`Self::rates`] in `T` (in f32 the rates in `T`, see [`Self::rates_over`]).
+    pub fn rates_in<T: Real>(&self) -> Option<Rates> {
+        self.rates_over::<T>(SPAN_NS)
     }
 
     /// Mean rates from the newest entry at least `span_ns` old (or the oldest) to the latest.
-    /// In f32 the rates are taken in `S` (the angles' differences in f64).
-    pub fn rates_over<S: Real>(&self, span_ns: i64) -> Option<Rates> {
+    /// In f32 the rates are taken in `T` (the angles' differences in f64, or in the window's `S`
+    /// from its base when that is f32).
+    pub fn rates_over<T: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
         // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
         // oldest (`k = len`): entries are at least SPACING_NS apart in time order (`push`), so
@@ -267,26 +333,32 @@ impl RateWindow {
             return None;
         }
         let old_enough = |k: usize| {
-            latest.stamp_ns.saturating_sub(self.entries[(self.head + LEN - k) % LEN].stamp_ns) >= span_ns
+            latest.stamp_ns.saturating_sub(self.entries.stamps_ns[(self.head + LEN - k) % LEN]) >= span_ns
         };
         let (mut lo, mut hi) = (1, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if old_enough(mid) { hi = mid } else { lo = mid + 1 }
         }
-        let base = self.entries[(self.head + LEN - lo) % LEN];
-        let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
+        let i = (self.head + LEN - lo) % LEN;
+        let span_ns = latest.stamp_ns.saturating_sub(self.entries.stamps_ns[i]);
         if span_ns < MIN_SPAN_NS {
             return None;
         }
-        // The cumulative angles' differences in f64, the rates in `S`.
-        let dt_s = S::seconds_of_ns(span_ns);
-        let rate = |a: f64, b: f64| (S::of(a - b) / dt_s).to_f64();
-        Some(Rates {
-            left_radps: rate(latest.left_rad, base.left_rad),
-            right_radps: rate(latest.right_rad, base.right_rad),
-            gyro_radps: rate(latest.gyro_rad, base.gyro_rad),
-        })
+        let base = self.entries.angles[i];
+        let dt_s = T::seconds_of_ns(span_ns);
+        let latest = [latest.left_rad, latest.right_rad, latest.gyro_rad];
+        let rate = |c: usize| {
+            let difference = if S::SINGLE {
+                // From the window's base: the latest in S less the entry's, both small.
+                (S::of(latest[c] - self.base[c]) - base[c]).to_f64()
+            } else {
+                // The cumulative angles' differences in f64.
+                latest[c] - base[c].to_f64()
+            };
+            (T::of(difference) / dt_s).to_f64()
+        };
+        Some(Rates { left_radps: rate(0), right_radps: rate(1), gyro_radps: rate(2) })
     }
 }
 
@@ -376,7 +448,7 @@ mod tests {
     #[test]
     fn the_rate_base_is_the_walked_one() {
         let mut rng = crate::rng::Rng::new(3);
-        let mut w = RateWindow::default();
+        let mut w = RateWindow::<f64>::default();
         let mut t = 0_i64;
         for step in 0..400 {
             t += 1_000_000 + (rng.normal().abs() * 6e6) as i64;
@@ -386,7 +458,7 @@ mod tests {
             for span_ns in [0, 5_000_000, 50_000_000, 200_000_000, 400_000_000, 2_000_000_000] {
                 let mut walked = None;
                 for k in 1..=w.len {
-                    let e = w.entries[(w.head + LEN - k) % LEN];
+                    let e = w.at_index((w.head + LEN - k) % LEN);
                     walked = Some(e);
                     if latest.stamp_ns - e.stamp_ns >= span_ns {
                         break;
@@ -405,7 +477,7 @@ mod tests {
     #[test]
     #[cfg(feature = "latency-scan")]
     fn angles_are_interpolated_inside_the_history_only() {
-        let mut w = RateWindow::default();
+        let mut w = RateWindow::<f64>::default();
         for k in 0..300_i64 {
             let a = 0.01 * k as f64;
             w.push(Angles { stamp_ns: k * 5_000_000, left_rad: a, right_rad: 2.0 * a, gyro_rad: 0.0 });
@@ -444,7 +516,7 @@ mod tests {
 
     #[test]
     fn rates_over_quantised_samples_are_smooth() {
-        let mut w = RateWindow::default();
+        let mut w = RateWindow::<f64>::default();
         let tick = core::f64::consts::TAU / 100.0;
         for k in 0..2000_i64 {
             let t = k * 1_000_000;
