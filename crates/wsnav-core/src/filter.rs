@@ -252,7 +252,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,
     /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
-    wheel_noise: wheel_noise::WheelNoise,
+    wheel_noise: wheel_noise::WheelNoise<S>,
     /// The fused filter's gyro-bias walk, matched to its GNSS-aided bias estimate.
     bias_walk: bias_walk::BiasWalk,
     /// What the wheels turned beyond the gyro since the start (rad), never corrected, and the

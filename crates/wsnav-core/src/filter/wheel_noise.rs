@@ -17,6 +17,8 @@
 //! and the slip noise, two orders smaller per update, cannot be told from it: a filter that
 //! matched its noise to those innovations kept the tuned density on every road.
 
+use crate::real::Real;
+
 /// Samples of `D` kept: the long lag is `LONG - 1` updates (4 s at the default 0.5 s).
 const LONG: usize = 9;
 /// Weight of each sample pair in the running means (a memory of about 200 windows, 100 s: long
@@ -29,49 +31,73 @@ const MIN_PAIRS: u32 = 20;
 const CAP: f64 = 25.0;
 
 /// One sample of the difference: `D` (rad), the distance driven (m) and the time (s) since
-/// the filter started.
-#[derive(Clone, Copy, Debug, Default)]
+/// the filter started; in `f32` each less the learner's base ([`LIMITS`]).
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct Sample {
-    difference_rad: f64,
-    distance_m: f64,
-    time_s: f64,
+struct Sample<S> {
+    difference_rad: S,
+    distance_m: S,
+    time_s: S,
 }
+
+/// In `f32` the samples are kept less a base (f64) that moves with them, put on the latest
+/// sample when one of its (difference, distance, time) is further than this from the old one
+/// (rad, m, s), so that the lags' differences keep f32's precision however long the drive. In
+/// `f64` the base stays zero and the samples are the values themselves.
+const LIMITS: [f64; 3] = [1.0, 256.0, 64.0];
 
 /// Running means over the sample pairs of one lag.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct Lag {
-    squared_rad2: f64,
-    distance_m: f64,
-    time_s: f64,
+struct Lag<S> {
+    squared_rad2: S,
+    distance_m: S,
+    time_s: S,
 }
 
-impl Lag {
-    fn add(&mut self, a: &Sample, b: &Sample, weight: f64) {
+impl<S: Real> Lag<S> {
+    fn add(&mut self, a: &Sample<S>, b: &Sample<S>, weight: S) {
         let d = b.difference_rad - a.difference_rad;
-        let squared = if self.squared_rad2 > 0.0 { (d * d).min(CAP * self.squared_rad2) } else { d * d };
+        let squared =
+            if self.squared_rad2 > S::zero() { (d * d).min(S::of(CAP) * self.squared_rad2) } else { d * d };
         self.squared_rad2 += weight * (squared - self.squared_rad2);
         self.distance_m += weight * ((b.distance_m - a.distance_m) - self.distance_m);
         self.time_s += weight * ((b.time_s - a.time_s) - self.time_s);
     }
 }
 
-/// The learner; see the module docs.
-#[derive(Clone, Copy, Debug, Default)]
+/// The learner; see the module docs. In the filter's scalar `S` (`f32`: less a base, [`LIMITS`]).
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct WheelNoise {
-    samples: [Sample; LONG],
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(crate) struct WheelNoise<S: Real = f64> {
+    samples: [Sample<S>; LONG],
+    /// What the samples are taken from (rad, m, s): zero in f64.
+    base: [f64; 3],
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LONG, _>"))]
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LONG, _>"))]
     head: usize,
-    short: Lag,
-    long: Lag,
+    short: Lag<S>,
+    long: Lag<S>,
     pairs: u32,
 }
 
-impl WheelNoise {
+impl<S: Real> Default for WheelNoise<S> {
+    fn default() -> Self {
+        let zero = Sample { difference_rad: S::zero(), distance_m: S::zero(), time_s: S::zero() };
+        let lag = Lag { squared_rad2: S::zero(), distance_m: S::zero(), time_s: S::zero() };
+        Self { samples: [zero; LONG], base: [0.0; 3], len: 0, head: 0, short: lag, long: lag, pairs: 0 }
+    }
+}
+
+impl<S: Real> WheelNoise<S> {
     /// Forget the samples (the difference was restarted: a gap, a fault), keeping the means.
     pub fn break_chain(&mut self) {
         self.len = 0;
@@ -79,9 +105,26 @@ impl WheelNoise {
 
     /// A sample of `D` at a wheel-heading update, while the car moves.
     pub fn push(&mut self, difference_rad: f64, distance_m: f64, time_s: f64) {
-        let sample = Sample { difference_rad, distance_m, time_s };
+        let v = [difference_rad, distance_m, time_s];
+        let mut taken = v.map(S::of);
+        if S::SINGLE {
+            taken = [0, 1, 2].map(|c| S::of(v[c] - self.base[c]));
+            if self.len == 0 || (0..3).any(|c| taken[c].abs() > S::of(LIMITS[c])) {
+                // This sample becomes the base: the others move by the old base less the new.
+                let shift = [0, 1, 2].map(|c| S::of(self.base[c] - v[c]));
+                for k in 1..=self.len {
+                    let e = &mut self.samples[(self.head + LONG - k) % LONG];
+                    e.difference_rad += shift[0];
+                    e.distance_m += shift[1];
+                    e.time_s += shift[2];
+                }
+                self.base = v;
+                taken = [S::zero(); 3];
+            }
+        }
+        let sample = Sample { difference_rad: taken[0], distance_m: taken[1], time_s: taken[2] };
         if self.len >= 1 {
-            let weight = WEIGHT.max(1.0 / f64::from(self.pairs + 1));
+            let weight = S::of(WEIGHT.max(1.0 / f64::from(self.pairs + 1)));
             let last = self.samples[(self.head + LONG - 1) % LONG];
             if self.len >= LONG - 1 {
                 let oldest = self.samples[(self.head + LONG - (LONG - 1)) % LONG];
@@ -98,13 +141,12 @@ impl WheelNoise {
     /// The wheels' heading variance per metre driven (rad^2/m), given the gyro's per second
     /// (`gyro_rad2_per_s`), once enough pairs were seen; at least `floor`.
     pub fn variance_per_m(&self, gyro_rad2_per_s: f64, floor: f64) -> Option<f64> {
-        let metres = self.long.distance_m - self.short.distance_m;
+        let metres = (self.long.distance_m - self.short.distance_m).to_f64();
         if self.pairs < MIN_PAIRS || metres <= 1.0 {
             return None;
         }
-        let excess = self.long.squared_rad2
-            - self.short.squared_rad2
-            - gyro_rad2_per_s * (self.long.time_s - self.short.time_s);
+        let excess = (self.long.squared_rad2 - self.short.squared_rad2).to_f64()
+            - gyro_rad2_per_s * (self.long.time_s - self.short.time_s).to_f64();
         Some((excess / metres).max(floor))
     }
 }
@@ -120,7 +162,7 @@ mod tests {
         // 0.005 rad on every sample (far larger than a half second's walk, 1.05e-5 rad^2).
         let (q_w, q_g, quantum) = (2e-6, 1e-6, 0.005);
         let mut rng = Rng::new(3);
-        let mut noise = WheelNoise::default();
+        let mut noise = WheelNoise::<f64>::default();
         let (mut walk, mut distance, mut time) = (0.0, 0.0, 0.0);
         // The running estimate over 100 s of windows is noisy (long lags overlap): its mean over
         // the drive is the density.
@@ -142,10 +184,37 @@ mod tests {
         // Without the gyro's part taken off, the wheels look worse by it.
         assert!(noise.variance_per_m(0.0, 1e-9).unwrap() > now);
         // A quiet road: the floor.
-        let mut quiet = WheelNoise::default();
+        let mut quiet = WheelNoise::<f64>::default();
         for k in 0..1000 {
             quiet.push(quantum * rng.uniform_in(-0.5, 0.5), 5.0 * f64::from(k), 0.5 * f64::from(k));
         }
         assert!(quiet.variance_per_m(0.0, 1e-9).unwrap() < 0.2 * q_w);
+    }
+
+    /// In f32, after a long drive (a thousand kilometres, a day: the cumulative values far past
+    /// f32's millimetres), the learner finds what the f64 one does: its samples are kept from a
+    /// base that moves with them.
+    #[test]
+    fn the_f32_learner_follows_the_f64_one_far_into_a_drive() {
+        let mut rng = Rng::new(5);
+        let (mut f64_noise, mut f32_noise) = (WheelNoise::<f64>::default(), WheelNoise::<f32>::default());
+        let (mut walk, mut distance, mut time) = (3.0, 1e6, 86_400.0);
+        for k in 0..4_000 {
+            walk += libm::sqrt(2e-6 * 5.0 + 1e-6 * 0.5) * rng.normal();
+            distance += 5.0;
+            time += 0.5;
+            let d = walk + 0.005 * rng.uniform_in(-0.5, 0.5) * libm::sqrt(12.0);
+            f64_noise.push(d, distance, time);
+            f32_noise.push(d, distance, time);
+            if k % 1000 == 999 {
+                f64_noise.break_chain();
+                f32_noise.break_chain();
+            }
+            if k >= 100 {
+                let (a, b) = (f64_noise.variance_per_m(1e-6, 1e-12), f32_noise.variance_per_m(1e-6, 1e-12));
+                let (a, b) = (a.unwrap(), b.unwrap());
+                assert!((b / a - 1.0).abs() < 1e-3, "{k}: f32 {b} against f64 {a}");
+            }
+        }
     }
 }
