@@ -254,7 +254,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
     wheel_noise: wheel_noise::WheelNoise<S>,
     /// The fused filter's gyro-bias walk, matched to its GNSS-aided bias estimate.
-    bias_walk: bias_walk::BiasWalk,
+    bias_walk: bias_walk::BiasWalk<S>,
     /// What the wheels turned beyond the gyro since the start (rad), never corrected, and the
     /// distance driven (m): [`wheel_noise`]'s samples.
     wheels_beyond_gyro_rad: f64,

@@ -12,6 +12,8 @@
 //! Mohamed and Schwarz 1999 match Q to `K C K^T`). Without GNSS the bias moves by the wheels
 //! alone: those lags are not used.
 
+use crate::real::Real;
+
 /// A sample is GNSS-aided when the last GNSS measurement is at most this old (ns).
 pub(crate) const AIDED_WITHIN_NS: i64 = 1_500_000_000;
 /// Spacing of the samples (ns).
@@ -27,21 +29,28 @@ const MIN_FACTOR: f64 = 0.25;
 const MAX_FACTOR: f64 = 4.0;
 
 /// One sample: the bias estimate (rad/s, `b/a`), its variance, the tuned walk's variance added
-/// since the start at the factor then in force, and the stamp.
-#[derive(Clone, Copy, Debug, Default)]
+/// since the start at the factor then in force (in the filter's scalar), and the stamp.
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct Sample {
-    bias: f64,
-    variance: f64,
-    added: f64,
+struct Sample<S> {
+    bias: S,
+    variance: S,
+    added: S,
     stamp_ns: i64,
 }
 
 /// The learner; see the module docs.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct BiasWalk {
-    samples: [Sample; LAG],
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(crate) struct BiasWalk<S: Real = f64> {
+    samples: [Sample<S>; LAG],
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LAG, _>"))]
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LAG, _>"))]
@@ -50,13 +59,14 @@ pub(crate) struct BiasWalk {
     factor: f64,
 }
 
-impl Default for BiasWalk {
+impl<S: Real> Default for BiasWalk<S> {
     fn default() -> Self {
-        Self { samples: [Sample::default(); LAG], len: 0, head: 0, factor: 1.0 }
+        let zero = Sample { bias: S::zero(), variance: S::zero(), added: S::zero(), stamp_ns: 0 };
+        Self { samples: [zero; LAG], len: 0, head: 0, factor: 1.0 }
     }
 }
 
-impl BiasWalk {
+impl<S: Real> BiasWalk<S> {
     /// The factor on the tuned walk's variance (1 until lags were seen).
     pub fn factor(&self) -> f64 {
         self.factor
@@ -74,17 +84,19 @@ impl BiasWalk {
             return;
         }
         let added = if self.len > 0 {
-            last.added + self.factor * tuned_per_s * stamp_ns.saturating_sub(last.stamp_ns) as f64 * 1e-9
+            last.added
+                + S::of(self.factor * tuned_per_s * stamp_ns.saturating_sub(last.stamp_ns) as f64 * 1e-9)
         } else {
-            0.0
+            S::zero()
         };
+        let (bias, variance) = (S::of(bias), S::of(variance));
         let sample = Sample { bias, variance, added, stamp_ns };
         if self.len >= LAG - 1 {
             // The sample `LAG - 1` spacings back (the k-th latest is at `head - k`).
             let first = self.samples[(self.head + 1) % LAG];
             let removed = first.variance + (added - first.added) - variance;
-            if removed > 0.0 {
-                let ratio = (bias - first.bias) * (bias - first.bias) / removed;
+            if removed > S::zero() {
+                let ratio = ((bias - first.bias) * (bias - first.bias) / removed).to_f64();
                 self.factor = (self.factor * (1.0 + GAIN * (ratio - 1.0))).clamp(MIN_FACTOR, MAX_FACTOR);
             }
         }
@@ -106,7 +118,7 @@ mod tests {
     fn learnt_factor(true_per_s: f64, tuned_per_s: f64, seed: u64) -> f64 {
         let (dt_s, r) = (0.1, 1e-6);
         let mut rng = Rng::new(seed);
-        let mut learner = BiasWalk::default();
+        let mut learner = BiasWalk::<f64>::default();
         let (mut truth, mut estimate, mut p) = (0.0, 0.0, 1e-6);
         for k in 0..20_000_i64 {
             truth += libm::sqrt(true_per_s * dt_s) * rng.normal();
@@ -142,7 +154,7 @@ mod tests {
 
     #[test]
     fn unaided_stretches_are_not_used() {
-        let mut learner = BiasWalk::default();
+        let mut learner = BiasWalk::<f64>::default();
         for k in 0..100_i64 {
             // Large moves of the bias without GNSS: the wheels' doing, not the walk's.
             learner.push(1e-3 * (k % 2) as f64, 1e-9, k * 5_000_000_000, false, 2.5e-9);
