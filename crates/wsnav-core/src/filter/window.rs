@@ -528,4 +528,39 @@ mod tests {
         // One tick over 0.2 s is 0.31 rad/s.
         assert!((r.left_radps - 30.0).abs() < 0.35, "{r:?}");
     }
+
+    /// In f32, far into a drive (cumulative angles of 1e5 rad, a gyro integral of 1e3 rad), the
+    /// rates are the f64 window's to 1e-5 rad/s (a few f32 ulps of 31 rad/s): the entries are
+    /// kept less a base that moves with the window, across its rebases and a clear.
+    #[test]
+    fn the_f32_window_keeps_its_rates_far_into_a_drive() {
+        let (mut w64, mut w32) = (RateWindow::<f64>::default(), RateWindow::<f32>::default());
+        let tick = core::f64::consts::TAU / 100.0;
+        for k in 0..20_000_i64 {
+            let t = 1_000_000_000_000 + k * 1_000_000;
+            let s = k as f64 * 1e-3;
+            let left = libm::floor((1e5 + 30.0 * s + libm::sin(s)) / tick) * tick;
+            let right = libm::floor((1e5 + 31.0 * s) / tick) * tick;
+            let a = Angles { stamp_ns: t, left_rad: left, right_rad: right, gyro_rad: 1e3 - 0.3 * s };
+            if k == 12_345 {
+                w64.clear();
+                w32.clear();
+            }
+            w64.push(a);
+            w32.push(a);
+            for span_ns in [SPAN_NS, 400_000_000] {
+                let (r64, r32) = (w64.rates_over::<f64>(span_ns), w32.rates_over::<f32>(span_ns));
+                assert_eq!(r64.is_some(), r32.is_some(), "{k}");
+                if let (Some(a), Some(b)) = (r64, r32) {
+                    for (x, y) in [
+                        (a.left_radps, b.left_radps),
+                        (a.right_radps, b.right_radps),
+                        (a.gyro_radps, b.gyro_radps),
+                    ] {
+                        assert!((x - y).abs() < 1e-5, "{k}: {x} against {y}");
+                    }
+                }
+            }
+        }
+    }
 }
