@@ -222,7 +222,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// Last wheel sample with any wheel movement (ns).
     last_motion_ns: i64,
     gyro: Option<GyroClock>,
-    window: RateWindow,
+    window: RateWindow<S>,
     speed_window: Option<SpeedWindow>,
     pending_speed: Option<gnss::PendingSpeed>,
     yaw_anchor: Option<Angles>,
@@ -252,9 +252,9 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,
     /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
-    wheel_noise: wheel_noise::WheelNoise,
+    wheel_noise: wheel_noise::WheelNoise<S>,
     /// The fused filter's gyro-bias walk, matched to its GNSS-aided bias estimate.
-    bias_walk: bias_walk::BiasWalk,
+    bias_walk: bias_walk::BiasWalk<S>,
     /// What the wheels turned beyond the gyro since the start (rad), never corrected, and the
     /// distance driven (m): [`wheel_noise`]'s samples.
     wheels_beyond_gyro_rad: f64,
