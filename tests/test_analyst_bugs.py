@@ -146,23 +146,25 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 3 keeps a pending batch of wheel steps by its coefficients, versions
-    # 1 and 2 by its rows: those are refused, naming the version, never misread. Version 1 is
-    # version 2's form without bytes 7 and 8 (scalar, feature set); the CRC-32 (zlib's) is over the rest.
+    # Snapshot format version 4 keeps the wheel steps summed since the last time update, version 3
+    # did not, versions 1 and 2 kept a pending batch of wheel steps by its rows: those are refused,
+    # naming the version, never misread. Version 1 is version 2's form without bytes 7 and 8
+    # (scalar, feature set); the CRC-32 (zlib's) is over the rest.
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v3, count = f.__getstate__()
-    assert v3[:5] == b"WSNS\x03" and v3[7] == 0  # version 3, f64
-    v2 = bytes(v3[:4]) + b"\x02" + bytes(v3[5:-4])
-    v1 = bytes(v3[:4]) + b"\x01" + bytes(v3[5:7]) + bytes(v3[9:-4])
-    for old in (v2, v1):
+    config, v4, count = f.__getstate__()
+    assert v4[:5] == b"WSNS\x04" and v4[7] == 0  # version 4, f64
+    v3 = bytes(v4[:4]) + b"\x03" + bytes(v4[5:-4])
+    v2 = bytes(v4[:4]) + b"\x02" + bytes(v4[5:-4])
+    v1 = bytes(v4[:4]) + b"\x01" + bytes(v4[5:7]) + bytes(v4[9:-4])
+    for old in (v3, v2, v1):
         g = wsnav.FusedFilter()
         with pytest.raises(wsnav.InputError, match="older snapshot format version"):
             g.__setstate__((config, old + zlib.crc32(old).to_bytes(4, "little"), count))
     with pytest.raises(wsnav.InputError, match="version"):
-        wsnav.FusedFilter().__setstate__((config, bytes(v3[:4]) + b"\x04" + bytes(v3[5:]), count))
+        wsnav.FusedFilter().__setstate__((config, bytes(v4[:4]) + b"\x05" + bytes(v4[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:

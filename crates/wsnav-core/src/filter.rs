@@ -13,6 +13,14 @@
 //! `G` the integral of the raw gyro over the step) for the gyro models. Position advances along
 //! the mid-step yaw ([`transition`]). Quantisation errors in `d_theta` then telescope: the
 //! integrated error stays within a tick (paper section 3) instead of growing as a random walk.
+//! The samples of a covariance batch ([`DeferredTransition`], 16 samples) are summed and
+//! propagated in one such step (their increments add up exactly: the angles are cumulative; the
+//! mid-step yaw is the sum's, within `ds d_yaw^2 / 24` of the samples' arcs). The sum is
+//! propagated early where the step's kind changes (the gyro starts or stops driving heading, the
+//! car sets off or stands) and wherever the state is read or moved: before a GNSS update, a yaw
+//! window, a stuck wheel's rebuilt turn, a gap, a clock reset. A batch thus ends where it ended
+//! with a step per sample and holds the same process noise (linear in `dt` and `|ds|`). An
+//! estimate (a session's output) takes the sum on a copy, so the output period moves nothing.
 //!
 //! *GNSS* (eq. 21, 43) gives the antenna position, course and speed ([`observation`]). The
 //! antenna sits at the lever arm `(lx, ly)` from the rear-axle centre, so (paper section 2.2)
@@ -171,6 +179,63 @@ impl GyroClock {
     }
 }
 
+/// Wheel steps summed but not yet propagated: from the sample `from` (where the state is) to the
+/// latest (`Filter::wheels`), `samples` of them, one kind of step throughout (whether the gyro
+/// drove heading, whether the car stood). They are propagated as one step where their batch
+/// ([`DeferredTransition`], [`DEFERRED_STEPS`] samples) ends, where the kind changes, and
+/// wherever the state is read or moved ([`Filter::flush_wheels`]): the batches end where they
+/// end with a time update per sample, and hold the same process noise.
+///
+/// Their increments add up exactly (the angles are cumulative); the path does not: each step
+/// moves `ds_k` along its own mid-step yaw `yaw_0 + a_k` (`a_k` the yaw turned before it plus half
+/// its own), and with quantised wheels the yaw jumps by a tick's turn (12 mrad at 100 ticks/rev),
+/// so the period's single mid-step yaw would move the position by up to half of that times the
+/// distance, a different quantisation error each time (centimetres over an outage). The sums
+/// `arc = [sum ds_k a_k, sum ds_k a_k^2]` give `sum ds_k cos(yaw_0 + a_k)` to `ds a^3 / 6`
+/// ([`transition::advance`]).
+#[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+struct PendingWheels<S = f64> {
+    from: Angles,
+    samples: u32,
+    fresh: bool,
+    standing: bool,
+    /// The yaw turned since `from` (rad).
+    yaw_rad: S,
+    arc: [S; 2],
+}
+
+impl<S: Real> PendingWheels<S> {
+    /// One more step of travel `ds` and yaw `d_yaw`.
+    #[inline]
+    fn add(&mut self, ds: S, d_yaw: S) {
+        let a = self.yaw_rad + S::of(0.5) * d_yaw;
+        let moved = ds * a;
+        self.arc[0] += moved;
+        self.arc[1] += moved * a;
+        self.yaw_rad += d_yaw;
+        self.samples += 1;
+    }
+}
+
+/// What a time update reads of the filter besides its inputs (see [`Filter::step_noise`]).
+#[derive(Clone, Copy, Debug)]
+struct StepNoise<S> {
+    track: S,
+    gyro_variance_per_s: S,
+    wheel_variance_per_m: Option<S>,
+    turn_radps: Option<S>,
+    heading_noise_scale: S,
+    bias_walk_factor: S,
+}
+
 /// GNSS velocity latencies below this (s) are not applied (the latency scan cannot tell them from
 /// noise, or from braking slip): how far every comparison of GNSS with the wheels may be off in
 /// time, with or without the scan.
@@ -217,6 +282,8 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     up_m: f64,
     /// Last wheel sample: stamp and cumulative angles (and the gyro integral at that stamp).
     wheels: Option<Angles>,
+    /// Wheel steps summed since the state's time, not yet propagated.
+    pending: Option<PendingWheels<S>>,
     /// Last wheel rates, for integrating rate inputs (trapezoid).
     last_rates: Option<(f64, f64)>,
     /// Last wheel sample with any wheel movement (ns).
@@ -290,6 +357,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             frame: config.origin.map(EnuFrame::new),
             up_m: 0.0,
             wheels: None,
+            pending: None,
             last_rates: None,
             last_motion_ns: 0,
             gyro: None,
@@ -375,11 +443,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// The underlying EKF, once initialised, with all pending time updates applied.
     pub fn ekf(&self) -> Option<Ekf<N, S>> {
-        let mut ekf = self.ekf.as_ref()?.untaped();
-        if let Some(d) = self.deferred {
-            d.apply(&mut ekf).ok()?;
-        }
-        Some(ekf)
+        self.ekf_now()
     }
 
     /// Counters and innovation statistics.
@@ -579,6 +643,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         };
         if stamp_ns < prev.stamp_ns.saturating_sub(CLOCK_RESET_NS) {
             // The clock was reset: the car is where it was, only the time base changed.
+            self.flush_wheels()?;
             self.wheels = None;
             self.last_rates = None;
             self.window.clear();
@@ -654,6 +719,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let fresh = self.gyro_fresh(stamp_ns);
         let d_gyro = g_now - prev.gyro_rad;
         let mut stuck_yaw_noise = 0.0;
+        if self.wheel_health.any_stuck() {
+            // The rebuilt turn reads the state, and its steps are propagated one by one.
+            self.flush_wheels()?;
+        }
         if self.wheel_health.any_stuck()
             && let Some(x) = self.ekf.as_ref().map(|e| in_f64(e.state()))
         {
@@ -677,6 +746,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // above stay f64.
         let max_step = S::of(self.config.tuning.max_wheel_rate_radps) * dt;
         if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
+            self.flush_wheels()?;
             self.rebase_wheels(at);
             let value = if d_left.abs() > d_right.abs() { d_left } else { d_right };
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
@@ -710,15 +780,41 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 s.travel_m += step_m;
             }
         }
+        // The steps of a batch are summed while they are of one kind ([`PendingWheels`]), else
+        // (a stuck wheel's rebuilt turns) each is propagated.
+        let mut batch_over = false;
         if self.ekf.is_some() {
             let gyro = if standing {
                 GyroTurn { angle_rad: S::zero(), bias_s: S::zero() }
             } else {
                 GyroTurn { angle_rad: S::of(d_gyro), bias_s: dt }
             };
-            self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise)?;
+            if self.wheel_health.any_stuck() {
+                self.flush_wheels()?;
+                self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise, (1, None))?;
+            } else {
+                if self.pending.is_some_and(|p| p.fresh != fresh || p.standing != standing) {
+                    self.flush_wheels()?;
+                }
+                let (ds, d_yaw) = self.travel_and_yaw(&step, fresh.then_some(gyro));
+                let batched = self.deferred.map_or(0, |d| d.steps);
+                let p = self.pending.get_or_insert(PendingWheels {
+                    from: prev,
+                    samples: 0,
+                    fresh,
+                    standing,
+                    yaw_rad: S::zero(),
+                    arc: [S::zero(); 2],
+                });
+                p.add(ds, d_yaw);
+                batch_over = batched + p.samples >= DEFERRED_STEPS;
+            }
         }
         self.wheels = Some(at);
+        if batch_over {
+            // The batch's last sample: its steps propagated, and its covariance applied.
+            self.flush_wheels()?;
+        }
         self.window.push(at);
         self.stats.wheel_samples += 1;
         let mut outcome = if self.ekf.is_some() { Outcome::Propagated } else { Outcome::Waiting };
@@ -732,6 +828,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Heading follows the gyro where it drives heading; position (and wheel heading) open up by
     /// what a car could have done meanwhile, so the next GNSS fix and course are taken at once.
     fn bridge_gap(&mut self, at: Angles, dt_s: f64, gyro: Option<GyroTurn>) -> Result<Outcome> {
+        self.flush_wheels()?;
         self.rebase_wheels(at);
         let gyro_heading = self.ekf.as_ref().is_some_and(|e| {
             gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(&in_f64(e.state()), M::HEADING, g)).is_some()
@@ -742,8 +839,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 S::of(dt_s),
                 gyro.map(|g| g.to_scalar()),
                 0.0,
+                (1, None),
             )?;
         }
+        self.flush_wheels()?;
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             let p = ekf.covariance();
             let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]).to_f64(), p[(YAW, YAW)].to_f64());
@@ -762,7 +861,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// direction): see [`model::FusedHeading`].
     fn restart_wheel_heading_here(&mut self) -> Result<()> {
         let Some(i) = M::WHEEL_OFFSET else { return Ok(()) };
+        self.flush_wheels()?;
         let level = self.wheel_level_variance();
+        self.flush_wheels()?;
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             Self::restart_wheel_heading(ekf, i, level)?;
             self.stats.wheel_heading_restarts += 1;
@@ -775,6 +876,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// batched covariance is applied here in every build (where a batch ends moves the results),
     /// and the stretch's start kept with `reverse-undo`.
     fn start_segment(&mut self) -> Result<()> {
+        self.flush_wheels()?;
         let flushed = flush(&mut self.ekf, &mut self.deferred)?;
         #[cfg(feature = "reverse-undo")]
         if let Some(ekf) = flushed {
@@ -797,36 +899,82 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// Time update over one wheel step (paper eq. 19/41 integrated over the step, eq. 32-35):
     /// the mean now, the covariance batched ([`DeferredTransition`]). `extra_yaw_variance` opens
-    /// the yaw when nothing gives it (a stuck wheel and no gyro).
+    /// the yaw when nothing gives it (a stuck wheel and no gyro). The step is `samples` wheel
+    /// samples summed ([`PendingWheels`], with their `arc`; 1 and `None` a sample's own).
     fn propagate(
         &mut self,
         turn: &WheelTurn<S>,
         dt: S,
         gyro: Option<GyroTurn<S>>,
         extra_yaw_variance: f64,
+        (samples, arc): (u32, Option<[S; 2]>),
     ) -> Result<()> {
-        let track = S::of(self.config.vehicle.track_m);
-        let gyro_variance_per_s = S::of(self.gyro_heading_variance_per_s());
-        let wheel_variance_per_m = self.wheel_heading_variance_per_m().map(S::of);
-        let turn_radps = self.turn_radps().map(S::of);
-        let heading_noise_scale = S::of(self.heading_noise.scale());
-        let bias_walk_factor = S::of(self.bias_walk.factor());
+        let noise = self.step_noise();
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
+        let motion = Self::step_into(
+            &self.config.tuning,
+            ekf,
+            &mut self.deferred,
+            &noise,
+            turn,
+            dt,
+            gyro,
+            extra_yaw_variance,
+            (samples, arc),
+        )?;
+        if M::WHEEL_OFFSET.is_some() {
+            self.wheels_beyond_gyro_rad += motion.increment_rad.to_f64();
+            self.travelled_m += motion.ds_m.abs().to_f64();
+        }
+        if self.deferred.is_some_and(|d| d.steps >= DEFERRED_STEPS) {
+            flush(&mut self.ekf, &mut self.deferred)?;
+        }
+        Ok(())
+    }
+
+    /// What a time update reads of the filter besides its inputs.
+    fn step_noise(&self) -> StepNoise<S> {
+        StepNoise {
+            track: S::of(self.config.vehicle.track_m),
+            gyro_variance_per_s: S::of(self.gyro_heading_variance_per_s()),
+            wheel_variance_per_m: self.wheel_heading_variance_per_m().map(S::of),
+            turn_radps: self.turn_radps().map(S::of),
+            heading_noise_scale: S::of(self.heading_noise.scale()),
+            bias_walk_factor: S::of(self.bias_walk.factor()),
+        }
+    }
+
+    /// [`Self::propagate`]'s mean and batched covariance, on `ekf` and `deferred`: the step's
+    /// motion.
+    #[expect(clippy::too_many_arguments, reason = "the filter's parts a time update moves, borrowed apart")]
+    #[inline]
+    fn step_into(
+        tuning: &Tuning,
+        ekf: &mut Ekf<N, S>,
+        deferred: &mut Option<DeferredTransition<N, S>>,
+        noise: &StepNoise<S>,
+        turn: &WheelTurn<S>,
+        dt: S,
+        gyro: Option<GyroTurn<S>>,
+        extra_yaw_variance: f64,
+        (samples, arc): (u32, Option<[S; 2]>),
+    ) -> Result<transition::StepMotion<S>> {
+        let track = noise.track;
         let x = *ekf.state();
-        let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::open::<M>(&x, track));
+        let deferred = deferred.get_or_insert_with(|| DeferredTransition::open::<M>(&x, track));
         // eq. 27 * dt; eq. 26 or 39-41 (and the fused offset's increment, eq. 26 minus 39-41).
-        let motion = deferred.motion::<M>(&x, track, turn, gyro.as_ref(), turn_radps.map(|r| r * dt));
+        let motion = deferred.motion::<M>(&x, track, turn, gyro.as_ref(), noise.turn_radps.map(|r| r * dt));
         let gyro_heading = motion.gyro_heading;
         let moved = turn.left_rad != S::zero() || turn.right_rad != S::zero();
-        let (mut next, mid_heading) = transition::advance(&x, &motion, M::WHEEL_OFFSET, moved);
-        let mut q = transition::process_noise::<M, N, _>(&self.config.tuning, dt, motion.ds_m, gyro_heading);
+        let (mut next, mid_heading, f_yaw) = transition::advance(&x, &motion, M::WHEEL_OFFSET, moved, arc);
+        let mut q = transition::process_noise::<M, N, _>(tuning, dt, motion.ds_m, gyro_heading);
         // Standing, the gyro's step is nothing (the car cannot turn): neither is its heading noise.
         let standing = gyro.is_some_and(|g| g.angle_rad == S::zero() && g.bias_s == S::zero());
         if gyro_heading && standing {
             q[YAW] = S::zero();
         }
         if !gyro_heading {
-            q[YAW] *= heading_noise_scale;
+            q[YAW] *= noise.heading_noise_scale;
         }
         let mut q_yaw_offset = S::zero();
         if let Some(i) = M::WHEEL_OFFSET
@@ -834,9 +982,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             && !standing
         {
             // psi takes the gyro's noise, psi_w = psi + d the wheels' (model::FusedHeading).
-            let q_gyro = gyro_variance_per_s * dt;
-            let q_wheels = wheel_variance_per_m.map_or_else(
-                || transition::wheel_heading_variance(&self.config.tuning, motion.ds_m),
+            let q_gyro = noise.gyro_variance_per_s * dt;
+            let q_wheels = noise.wheel_variance_per_m.map_or_else(
+                || transition::wheel_heading_variance(tuning, motion.ds_m),
                 |q| q * motion.ds_m.abs(),
             );
             q[YAW] = q_gyro;
@@ -844,7 +992,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             q_yaw_offset = -q_gyro;
         }
         if let Some(b) = M::FUSED_GYRO_BIAS {
-            q[b] *= bias_walk_factor;
+            q[b] *= noise.bias_walk_factor;
         }
         q[YAW] += S::of(extra_yaw_variance);
         let pi = S::of(core::f64::consts::PI);
@@ -856,15 +1004,70 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Some(i) => ekf.set_state_rows(&next, &[EAST, NORTH, YAW, i])?,
             None => ekf.set_state_rows(&next, &[EAST, NORTH, YAW])?,
         }
-        deferred.then_step(&motion, mid_heading, &q, q_yaw_offset);
-        if M::WHEEL_OFFSET.is_some() {
-            self.wheels_beyond_gyro_rad += motion.increment_rad.to_f64();
-            self.travelled_m += motion.ds_m.abs().to_f64();
+        deferred.then_step(&motion, mid_heading, &q, q_yaw_offset, (samples, f_yaw));
+        Ok(motion)
+    }
+
+    /// One wheel step's travel and yaw in the batch's basis (opened here if it is not yet), for
+    /// [`PendingWheels::add`].
+    #[inline]
+    fn travel_and_yaw(&mut self, turn: &WheelTurn<S>, gyro: Option<GyroTurn<S>>) -> (S, S) {
+        let track = S::of(self.config.vehicle.track_m);
+        let Some(ekf) = self.ekf.as_ref() else { return (S::zero(), S::zero()) };
+        let x = ekf.state();
+        let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::open::<M>(x, track));
+        let m = deferred.motion::<M>(x, track, turn, gyro.as_ref(), None);
+        (m.ds_m, m.d_yaw_rad)
+    }
+
+    /// The summed wheel steps' one time update ([`PendingWheels`]): their turn, length and gyro
+    /// turn, from the cumulative angles (what the steps' own sums telescope to).
+    fn pending_step(&self, p: &PendingWheels<S>) -> (WheelTurn<S>, S, Option<GyroTurn<S>>) {
+        let to = self.wheels.unwrap_or(p.from);
+        let turn =
+            WheelTurn { left_rad: to.left_rad - p.from.left_rad, right_rad: to.right_rad - p.from.right_rad };
+        let dt = S::seconds_of_ns(to.stamp_ns.saturating_sub(p.from.stamp_ns));
+        let gyro = if p.standing {
+            GyroTurn { angle_rad: S::zero(), bias_s: S::zero() }
+        } else {
+            GyroTurn { angle_rad: S::of(to.gyro_rad - p.from.gyro_rad), bias_s: dt }
+        };
+        (turn.to_scalar::<S>(), dt, p.fresh.then_some(gyro))
+    }
+
+    /// Propagate the summed wheel steps ([`PendingWheels`]) now: before anything reads or moves
+    /// the state, so that it is at the latest wheel sample's time.
+    pub(crate) fn flush_wheels(&mut self) -> Result<()> {
+        let Some(p) = self.pending.take() else { return Ok(()) };
+        let (turn, dt, gyro) = self.pending_step(&p);
+        self.propagate(&turn, dt, gyro, 0.0, (p.samples, Some(p.arc)))
+    }
+
+    /// The EKF at the latest wheel sample, the summed steps ([`PendingWheels`]) and the batched
+    /// covariance applied, on a copy.
+    fn ekf_now(&self) -> Option<Ekf<N, S>> {
+        let mut ekf = self.ekf.as_ref()?.untaped();
+        let mut deferred = self.deferred;
+        if let Some(p) = self.pending.as_ref() {
+            let (turn, dt, gyro) = self.pending_step(p);
+            let noise = self.step_noise();
+            Self::step_into(
+                &self.config.tuning,
+                &mut ekf,
+                &mut deferred,
+                &noise,
+                &turn,
+                dt,
+                gyro,
+                0.0,
+                (p.samples, Some(p.arc)),
+            )
+            .ok()?;
         }
-        if deferred.steps >= DEFERRED_STEPS {
-            flush(&mut self.ekf, &mut self.deferred)?;
+        if let Some(d) = deferred {
+            d.apply(&mut ekf).ok()?;
         }
-        Ok(())
+        Some(ekf)
     }
 
     /// The fused filter's wheel heading noise (rad^2/m): learnt ([`wheel_noise`], with the
@@ -898,9 +1101,34 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// The smoother's hook ([`crate::smoother`]): the EKF it records on, and the wheel steps whose
     /// covariance part is still pending.
     #[cfg(feature = "alloc")]
-    pub(crate) fn tape_parts(&mut self) -> Option<(&mut Ekf<N, S>, Option<DeferredTransition<N, S>>)> {
-        let deferred = self.deferred;
-        Some((self.ekf.as_mut()?, deferred))
+    ///
+    /// With wheel steps summed but not yet propagated ([`PendingWheels`]), the batch is the one
+    /// they would make now, and the mean theirs, on copies: recording moves nothing.
+    #[expect(clippy::type_complexity, reason = "the three parts, borrowed apart")]
+    pub(crate) fn tape_parts(
+        &mut self,
+    ) -> Option<(&mut Ekf<N, S>, Option<DeferredTransition<N, S>>, Option<SVector<S, N>>)> {
+        let mut deferred = self.deferred;
+        let mut now = None;
+        if let (Some(p), Some(ekf)) = (self.pending.as_ref(), self.ekf.as_ref()) {
+            let (turn, dt, gyro) = self.pending_step(p);
+            let noise = self.step_noise();
+            let mut copy = ekf.untaped();
+            Self::step_into(
+                &self.config.tuning,
+                &mut copy,
+                &mut deferred,
+                &noise,
+                &turn,
+                dt,
+                gyro,
+                0.0,
+                (p.samples, Some(p.arc)),
+            )
+            .ok()?;
+            now = Some(*copy.state());
+        }
+        Some((self.ekf.as_mut()?, deferred, now))
     }
 
     /// The tyre monitor's hook ([`crate::tyre`]): a rear wheel sensor is stuck now, so its turn
@@ -914,7 +1142,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// detected change at once. With one equivalent radius, a wheel's share is half.
     pub fn reopen_radii(&mut self, variance_m2: [f64; 3]) -> Result<()> {
         use model::Radii as _;
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         let x = in_f64(ekf.state());
         let (right, left) = (M::Radii::right(&x).grad, M::Radii::left(&x).grad);
         let along = |r: f64, l: f64| {
@@ -959,7 +1190,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         })
     }
 
-    /// The state vector, in [`Model::STATE_NAMES`] order, once initialised.
+    /// The state vector, in [`Model::STATE_NAMES`] order, once initialised: at the last time
+    /// update, without the wheel steps summed since (an [`Filter::estimate`] or [`Filter::ekf`]
+    /// takes those).
     pub fn state(&self) -> Option<&SVector<S, N>> {
         self.ekf.as_ref().map(Ekf::state)
     }

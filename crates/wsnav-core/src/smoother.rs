@@ -284,12 +284,17 @@ impl Smoother {
     }
 
     /// The filter's moment now, with its pending wheel steps applied (on a copy, as
-    /// [`Filter::ekf`] does), and the inverse of their transition.
+    /// [`Filter::ekf`] does), and the inverse of their transition. `now` is the mean with the
+    /// wheel steps the filter has summed but not yet propagated (the pending batch holds them).
     fn moment_now<const N: usize>(
         ekf: &Ekf<N>,
         pending: Option<&DeferredTransition<N>>,
+        now: Option<SVector<f64, N>>,
     ) -> Option<(Ekf<N>, Option<SMatrix<f64, N, N>>)> {
         let mut copy = ekf.clone();
+        if let Some(x) = now {
+            copy.set_state(&x).ok()?;
+        }
         let inverse = match pending {
             Some(d) => {
                 d.apply(&mut copy).ok()?;
@@ -304,10 +309,10 @@ impl Smoother {
     /// has ended it (a GNSS epoch's fix and velocity are one run), or now when `force`; start
     /// recording on a new EKF.
     pub(crate) fn observe<const N: usize, M: Model>(&mut self, filter: &mut Filter<N, M>, force: bool) {
-        let Some((ekf, pending)) = filter.tape_parts() else { return };
+        let Some((ekf, pending, now)) = filter.tape_parts() else { return };
         let Some(tape) = ekf.tape.as_mut() else {
             // A new EKF: a node that starts the chain, then record from it.
-            let Some((copy, inverse)) = Self::moment_now(ekf, pending.as_ref()) else { return };
+            let Some((copy, inverse)) = Self::moment_now(ekf, pending.as_ref(), now) else { return };
             let mut tape = Tape::new();
             if let Some(inv) = inverse {
                 tape.link = inv;
@@ -336,8 +341,8 @@ impl Smoother {
     pub(crate) fn mark<const N: usize, M: Model>(&mut self, filter: &mut Filter<N, M>, output: &Output) {
         self.observe(filter, true);
         let Some(frame) = filter.frame().copied() else { return };
-        let Some((ekf, pending)) = filter.tape_parts() else { return };
-        let Some((copy, inverse)) = Self::moment_now(ekf, pending.as_ref()) else {
+        let Some((ekf, pending, now)) = filter.tape_parts() else { return };
+        let Some((copy, inverse)) = Self::moment_now(ekf, pending.as_ref(), now) else {
             return;
         };
         let Some(link) = copy.tape.as_ref().map(|t| t.link) else { return };

@@ -34,10 +34,12 @@
 //! session's configuration check keeps its rows' levels in f32 ([`crate::check`]) and the
 //! session no copies of what its summary reads from the filter, the trackers and the check; a
 //! filter keeps the fused model's learnt gyro-bias walk (`filter::bias_walk`).
-//! Snapshots of versions 1 and 2 are refused, naming their version (their pending batch cannot
+//! Version 4 added the wheel steps a filter has summed but not yet propagated (a covariance
+//! batch's samples, summed until its end).
+//! Snapshots of versions 1 to 3 are refused, naming their version (their pending steps cannot
 //! be continued as the build that wrote it would have: take the snapshot again, or start the
 //! vehicle's filter afresh; a service opens that vehicle anew, warm from its stored
-//! calibration). Builds before this one refuse a version-3 snapshot as another format version.
+//! calibration). Builds before this one refuse a version-4 snapshot as another format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -47,12 +49,15 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 3;
+pub const VERSION: u8 = 4;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
 /// version 3.
 pub const VERSION_2: u8 = 2;
+/// The version with a pending batch as coefficients but no summed wheel steps: refused since
+/// version 4.
+pub const VERSION_3: u8 = 3;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -217,12 +222,12 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
-        VERSION_1 | VERSION_2 => {
+        VERSION_1 | VERSION_2 | VERSION_3 => {
             return Err(bad(
-                "an older snapshot format version (1 or 2: this build reads version 3, which keeps pending wheel steps in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (1 to 3: this build reads version 4, which keeps pending wheel steps in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 3)")),
+        _ => return Err(bad("another snapshot format version (this build reads version 4)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

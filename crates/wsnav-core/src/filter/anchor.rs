@@ -37,7 +37,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !far {
             return Ok(false);
         }
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(false) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(false);
+        };
         let new = EnuFrame::new(*fix);
         let x = in_f64(ekf.state());
         // New ENU of an old ENU vector (a position) and of an old ENU direction.

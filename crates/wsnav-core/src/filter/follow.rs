@@ -30,7 +30,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !(mean_m.is_finite() && mean_m > 0.0) {
             return Ok(());
         }
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         let mut x = in_f64(ekf.state());
         let (r, l) = model::radii::<M, N, _>(&x);
         let shift = mean_m - 0.5 * (r + l);
@@ -53,7 +56,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !(mean_m.is_finite() && mean_m > 0.0 && difference.is_finite() && sigma_m.is_finite()) {
             return Ok(());
         }
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         let mut x = in_f64(ekf.state());
         if M::Radii::INDIVIDUAL {
             x[RADII] = mean_m * (1.0 + 0.5 * difference);
@@ -76,7 +82,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Ok(());
         }
         let cold = sq(self.config.tuning.initial_track_sigma_m);
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         ekf.set_state_element(i, S::of(track_m))?;
         ekf.reset_block(&[i], S::of(cold))?;
         self.stats.followed_data += 1;
@@ -90,7 +99,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Ok(());
         }
         let t = self.config.tuning;
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         let at = M::HEADING;
         // Keep the bias b: the states are [1/a, b/a].
         let bias = M::Heading::scale_and_bias(&in_f64(ekf.state()), at).map_or(0.0, |(_, b)| b);
@@ -108,7 +120,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.warm = None;
         self.watch = super::warm::Watch::default();
         let stamp_ns = self.time_ns().unwrap_or(0);
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         let mut x = in_f64(ekf.state());
         let mut p = in_f64(ekf.covariance());
         // The cold values from the configuration (no warm start any more).

@@ -140,6 +140,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Err(Error::OutOfRange { field: "GNSS fix latitude/longitude", value: p.lat_deg });
         }
         self.check_gnss_time(stamp_ns)?;
+        // (Accepted: the state at the latest wheel sample, the summed wheel steps propagated.)
+        self.flush_wheels()?;
         if self.last_fix_ns.is_some_and(|t| stamp_ns <= t) {
             self.stats.gnss_duplicates += 1;
             return Ok(Outcome::Unused);
@@ -232,6 +234,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed_g });
         }
         self.check_gnss_time(stamp_ns)?;
+        // (Accepted: the state at the latest wheel sample, the summed wheel steps propagated.)
+        self.flush_wheels()?;
         if self.last_velocity_ns.is_some_and(|t| stamp_ns <= t) {
             self.stats.gnss_duplicates += 1;
             return Ok(Outcome::Unused);

@@ -79,7 +79,6 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.yaw_anchor = None;
             return Ok(None);
         }
-        let tuning = &self.config.tuning;
         let track_m = self.config.vehicle.track_m;
         let Some(anchor) = self.yaw_anchor else {
             self.yaw_anchor = gyro_present.then_some(now);
@@ -92,11 +91,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let elapsed_ns = now.stamp_ns.saturating_sub(anchor.stamp_ns);
         // Checked at every wheel step, in `S` (the same operations in f64); the window's
         // length when it closes in f64.
-        if S::seconds_of_ns(elapsed_ns) < S::of(tuning.yaw_window_s) {
+        if S::seconds_of_ns(elapsed_ns) < S::of(self.config.tuning.yaw_window_s) {
             return Ok(None);
         }
         let t_s = ns_to_s(elapsed_ns);
         self.yaw_anchor = Some(now);
+        // The state at `now`: the summed wheel steps propagated.
+        self.flush_wheels()?;
+        let tuning = &self.config.tuning;
         let level = self.wheel_level_variance();
         // A still window measures the bias to the gyro's own noise: the learnt one in the fused
         // filter, the tuned heading density in the paper's.
@@ -205,13 +207,17 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// is a measurement of zero, up to the wheels' quantisation now. An offset the gate rejects
     /// (a bump, a slide: the wheels' heading jumped) restarts the wheel heading from the filter's.
     fn wheel_heading_update(&mut self, offset: usize, stamp_ns: i64) -> Result<Outcome> {
+        self.flush_wheels()?;
         let level = self.wheel_level_variance();
         self.wheel_noise.push(self.wheels_beyond_gyro_rad, self.travelled_m, ns_to_s(stamp_ns));
         let density = self.wheel_heading_variance_per_m();
         self.stats.wheel_heading_noise_rad_per_sqrt_m = density.map_or(f64::NAN, libm::sqrt);
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
         let gate = Some(self.config.tuning.scalar_gate_nis);
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(Outcome::Waiting);
+        };
         let u = observation::apply(
             ekf,
             &observation.to_scalar(),

@@ -21,6 +21,7 @@ fn fused_field_sizes<S: Real>() -> (std::vec::Vec<(&'static str, usize)>, usize)
         frame,
         up_m,
         wheels,
+        pending,
         last_rates,
         last_motion_ns,
         gyro,

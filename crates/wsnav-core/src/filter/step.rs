@@ -153,7 +153,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         *w = StepWatch::default();
         let cold = sq(self.config.tuning.initial_radius_sigma_m);
-        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
             ekf.reset_block(&[i], S::of(cold))?;
         }

@@ -203,24 +203,49 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
 /// The next state over one step `m` from `x` (eq. 19 / 41 integrated over the step: position
 /// along the mid-step heading), and that heading's sine and cosine. `moved` is false when
 /// neither wheel turned: then every term with the mid-step heading vanishes and the
-/// trigonometry is skipped. `offset` is the fused layout's wheel-heading offset.
+/// trigonometry is skipped. `offset` is the fused layout's wheel-heading offset. `arc` is given
+/// for several steps summed into `m`: their path's sums (see the filter's `PendingWheels`), along
+/// which position then advances instead; then the Jacobian's yaw column, that of the steps'
+/// own product (`-dN, dE`), is returned too.
 #[inline]
 pub(crate) fn advance<const N: usize, S: Real>(
     x: &SVector<S, N>,
     m: &StepMotion<S>,
     offset: Option<usize>,
     moved: bool,
-) -> (SVector<S, N>, (S, S)) {
-    let yaw_mid = x[YAW] + S::of(0.5) * m.d_yaw_rad;
-    let (s, c) = if moved { real::sin_cos(yaw_mid) } else { (S::zero(), S::zero()) };
+    arc: Option<[S; 2]>,
+) -> (SVector<S, N>, (S, S), Option<[S; 2]>) {
     let mut next = *x;
-    next[EAST] += m.ds_m * c;
-    next[NORTH] += m.ds_m * s;
+    let mut f_yaw = None;
+    let (s, c) = match arc {
+        Some([a1, a2]) if moved => {
+            // Summed steps (`Filter`'s `PendingWheels`): sum ds_k (cos, sin)(yaw_0 + a_k), with
+            // a1 = sum ds_k a_k and a2 = sum ds_k a_k^2, to the third order in a_k; the
+            // Jacobian's heading the mid-step one, rotated from yaw_0 to the same order.
+            let (s0, c0) = real::sin_cos(x[YAW]);
+            let half = S::of(0.5);
+            let east = m.ds_m * c0 - a1 * s0 - half * a2 * c0;
+            let north = m.ds_m * s0 + a1 * c0 - half * a2 * s0;
+            next[EAST] += east;
+            next[NORTH] += north;
+            f_yaw = Some([-north, east]);
+            let h = half * m.d_yaw_rad;
+            let h2 = half * h * h;
+            (s0 + h * c0 - h2 * s0, c0 - h * s0 - h2 * c0)
+        }
+        _ => {
+            let yaw_mid = x[YAW] + S::of(0.5) * m.d_yaw_rad;
+            let (s, c) = if moved { real::sin_cos(yaw_mid) } else { (S::zero(), S::zero()) };
+            next[EAST] += m.ds_m * c;
+            next[NORTH] += m.ds_m * s;
+            (s, c)
+        }
+    };
     next[YAW] += m.d_yaw_rad;
     if let Some(i) = offset {
         next[i] += m.increment_rad;
     }
-    (next, (s, c))
+    (next, (s, c), f_yaw)
 }
 
 /// Diagonal of `Q dt` (eq. 34, 36). Position and wheel-speed heading errors grow with the
@@ -283,6 +308,7 @@ pub(crate) struct DeferredTransition<const N: usize, S = f64> {
     process_noise: SVector<S, N>,
     /// The covariance of the yaw's and the offset's process noise.
     process_noise_yaw_offset: S,
+    /// The wheel samples of the batch (a step of summed samples counts each).
     pub steps: u32,
     /// The fused layout's wheel-heading offset (its row of `Phi` is carried too).
     offset: Option<usize>,
@@ -429,14 +455,22 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
 
     /// Compose with one step `m` (`(s, c)` the sine and cosine of its mid-step heading, from
     /// [`advance`]), its `Q` and `q_yaw_offset`, the covariance of its yaw and offset noise:
-    /// `Phi = F Phi`.
+    /// `Phi = F Phi`. The step is `samples` wheel samples summed (what `steps` counts), with
+    /// `f_yaw` the yaw column [`advance`] gave them.
     #[inline]
-    pub fn then_step(&mut self, m: &StepMotion<S>, (s, c): (S, S), q: &SVector<S, N>, q_yaw_offset: S) {
+    pub fn then_step(
+        &mut self,
+        m: &StepMotion<S>,
+        (s, c): (S, S),
+        q: &SVector<S, N>,
+        q_yaw_offset: S,
+        (samples, f_yaw): (u32, Option<[S; 2]>),
+    ) {
         // F = d next / d x: d(ds cos(yaw_mid)) = cos d(ds) - ds sin (d yaw + d(d_yaw) / 2), etc.;
         // F's left 3 x 3 block is [[1, 0, f_ey], [0, 1, f_ny], [0, 0, 1]], so the east row gains
         // f_ey times the yaw row so far.
         let half = S::of(0.5) * m.ds_m;
-        let f_yaw = [-m.ds_m * s, m.ds_m * c];
+        let f_yaw = f_yaw.unwrap_or([-m.ds_m * s, m.ds_m * c]);
         let f_travel = [c, s];
         let f_yaw_inputs = [-half * s, half * c];
         // Terms that are exactly zero are left out, the same sums to the bit: a wheel step's
@@ -478,7 +512,7 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         // an error of order Q ds per batch, far below Q itself.
         self.process_noise += q;
         self.process_noise_yaw_offset += q_yaw_offset;
-        self.steps += 1;
+        self.steps += samples;
     }
 
     /// The rows of `Phi` that are not of the identity: east, north, yaw and (fused) the offset's
@@ -627,8 +661,8 @@ mod tests {
                     (k % 3 != 0).then(|| GyroTurn { angle_rad: rng.uniform_in(-0.01, 0.01), bias_s: 1e-3 });
                 let turned = (k % 2 == 0).then(|| rng.uniform_in(-0.01, 0.01));
                 let m = deferred.motion::<M>(&x, track_m, &turn, gyro.as_ref(), turned);
-                let (next, mid) = advance(&x, &m, M::WHEEL_OFFSET, moved);
-                deferred.then_step(&m, mid, &SVector::zeros(), 0.0);
+                let (next, mid, _) = advance(&x, &m, M::WHEEL_OFFSET, moved, None);
+                deferred.then_step(&m, mid, &SVector::zeros(), 0.0, (1, None));
                 // The reference step, as the filter took it before the basis.
                 let ds = model::travel::<M, N, _>(&x_ref, &turn);
                 let (d_yaw, gyro_heading) =
@@ -670,8 +704,8 @@ mod tests {
             let turn = WheelTurn { left_rad: 0.02 + 1e-4 * k, right_rad: 0.021 };
             let gyro = GyroTurn { angle_rad: 1e-3 * k, bias_s: 1e-3 };
             let m = d.motion::<Fused>(x, 1.6, &turn, Some(&gyro), None);
-            let (next, mid) = advance(x, &m, Fused::WHEEL_OFFSET, true);
-            d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10);
+            let (next, mid, _) = advance(x, &m, Fused::WHEEL_OFFSET, true, None);
+            d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10, (1, None));
             next
         };
         for k in 0..5 {

@@ -163,7 +163,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     #[cfg(feature = "latency-scan")]
     pub(super) fn reopen_radius_scale(&mut self) -> Result<()> {
         let variance = sq(self.config.tuning.initial_radius_sigma_m);
-        let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         let x = super::in_f64(ekf.state());
         let common = (M::Radii::right(&x) + M::Radii::left(&x)) * 0.5;
         // Not counted as a reopened calibration: the latency that caused it is reported itself.
@@ -201,7 +204,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         *w = Watch::default();
         let t = self.config.tuning;
-        let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else { return Ok(()) };
+        self.flush_wheels()?;
+        let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else {
+            return Ok(());
+        };
         for i in RADII..M::HEADING {
             ekf.reset_block(&[i], S::of(sq(t.initial_radius_sigma_m)))?;
         }

@@ -269,23 +269,30 @@ fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     v1
 }
 
-/// Snapshots of versions 1 and 2 kept a pending batch of wheel steps as its rows; version 3
-/// keeps its coefficients: the older ones are refused, naming their version, never misread.
+/// Snapshots of versions 1 and 2 kept a pending batch of wheel steps as its rows, version 3 its
+/// coefficients but no summed wheel steps; version 4 keeps those too: the older ones are refused,
+/// naming their version, never misread.
 #[test]
 fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
-    assert_eq!((snapshot::VERSION, snapshot::VERSION_2, snapshot::VERSION_1), (3, 2, 1));
+    assert_eq!(
+        (snapshot::VERSION, snapshot::VERSION_3, snapshot::VERSION_2, snapshot::VERSION_1),
+        (4, 3, 2, 1)
+    );
     let drive = drive(9, 40.0);
     let (s64, f64_, config) = halfway(&drive, Scalar::F64);
-    let mut v2 = s64.clone();
-    v2[4] = 2;
-    recrc(&mut v2);
-    for old in [v2, as_version_1(&s64)] {
+    let older = |version: u8| {
+        let mut v = s64.clone();
+        v[4] = version;
+        recrc(&mut v);
+        v
+    };
+    for old in [older(3), older(2), as_version_1(&s64)] {
         assert!(refusal(Session::restore(&old, &config)).contains("older snapshot format version"));
         assert!(snapshot::peek(&old).is_err());
     }
     assert!(refusal(AnyFilter::restore(&as_version_1(&f64_), &config)).contains("older snapshot format"));
     // A newer version is refused too.
-    let mut v4 = s64.clone();
-    v4[4] = 4;
-    assert!(refusal(Session::restore(&v4, &config)).contains("version"));
+    let mut v5 = s64.clone();
+    v5[4] = 5;
+    assert!(refusal(Session::restore(&v5, &config)).contains("version"));
 }
