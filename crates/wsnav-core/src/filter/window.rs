@@ -112,14 +112,23 @@ impl RateWindow {
         self.latest.map(|a| a.stamp_ns)
     }
 
+    /// The slot of the entry `k` back from `head` (`1` the newest), `k <= LEN`: `(head + LEN - k)
+    /// % LEN` without the division (`head < LEN`, so the sum is below `2 LEN`).
+    #[inline]
+    fn slot(&self, k: usize) -> usize {
+        debug_assert!(self.head < LEN && k <= LEN);
+        let i = self.head + LEN - k;
+        if i >= LEN { i - LEN } else { i }
+    }
+
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
-        let last = if self.len == 0 { None } else { Some(self.entries[(self.head + LEN - 1) % LEN]) };
+        let last = if self.len == 0 { None } else { Some(self.entries[self.slot(1)]) };
         if last.is_some_and(|l| a.stamp_ns.saturating_sub(l.stamp_ns) < SPACING_NS) {
             return;
         }
         self.entries[self.head] = a;
-        self.head = (self.head + 1) % LEN;
+        self.head = if self.head + 1 == LEN { 0 } else { self.head + 1 };
         self.len = (self.len + 1).min(LEN);
     }
 
@@ -186,7 +195,7 @@ impl RateWindow {
     fn entry(&self, k: usize) -> Angles {
         match (k, self.latest) {
             (0, Some(latest)) => latest,
-            _ => self.entries[(self.head + LEN - k) % LEN],
+            _ => self.entries[self.slot(k)],
         }
     }
 
@@ -266,15 +275,14 @@ impl RateWindow {
         if self.len == 0 {
             return None;
         }
-        let old_enough = |k: usize| {
-            latest.stamp_ns.saturating_sub(self.entries[(self.head + LEN - k) % LEN].stamp_ns) >= span_ns
-        };
+        let old_enough =
+            |k: usize| latest.stamp_ns.saturating_sub(self.entries[self.slot(k)].stamp_ns) >= span_ns;
         let (mut lo, mut hi) = (1, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if old_enough(mid) { hi = mid } else { lo = mid + 1 }
         }
-        let base = self.entries[(self.head + LEN - lo) % LEN];
+        let base = self.entries[self.slot(lo)];
         let span_ns = latest.stamp_ns.saturating_sub(base.stamp_ns);
         if span_ns < MIN_SPAN_NS {
             return None;
