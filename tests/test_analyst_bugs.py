@@ -146,10 +146,11 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 4 keeps the wheel history's angles in the filter's scalar, version 3
-    # in f64, versions 1 and 2 a pending batch of wheel steps by its rows: those are refused, naming
-    # the version, never misread. Version 1 is version 2's form without bytes 7 and 8 (scalar,
-    # feature set); the CRC-32 (zlib's) is over the rest.
+    # Snapshot format version 4 keeps the wheel history's angles in the filter's scalar and the
+    # wheel steps summed since the last time update, version 3 neither, versions 1 and 2 a pending
+    # batch of wheel steps by its rows: those are refused, naming the version, never misread.
+    # Version 1 is version 2's form without bytes 7 and 8 (scalar, feature set); the CRC-32
+    # (zlib's) is over the rest.
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()

@@ -34,13 +34,14 @@
 //! session's configuration check keeps its rows' levels in f32 ([`crate::check`]) and the
 //! session no copies of what its summary reads from the filter, the trackers and the check; a
 //! filter keeps the fused model's learnt gyro-bias walk (`filter::bias_walk`).
-//! Version 4 changed the wheel history (`filter::window`): its stamps and angles in two arrays,
-//! the angles in the filter's scalar (in an `f32` filter, less a base that moves with the
-//! window, which the body also holds).
-//! Snapshots of versions 1 to 3 are refused, naming their version (their pending batch or wheel
-//! history cannot be continued as the build that wrote it would have: take the snapshot again,
-//! or start the vehicle's filter afresh; a service opens that vehicle anew, warm from its stored
-//! calibration). Builds before this one refuse a version-4 snapshot as another format version.
+//! Version 4 changed the wheel history (`filter::window`: its stamps and angles in two arrays,
+//! the angles in the filter's scalar, in an `f32` filter less a base that moves with the window,
+//! which the body also holds) and added the wheel steps a filter has summed but not yet
+//! propagated (a covariance batch's samples, summed until its end).
+//! Snapshots of versions 1 to 3 are refused, naming their version (their pending steps and
+//! wheel history cannot be continued as the build that wrote it would have: take the snapshot
+//! again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm from its
+//! stored calibration). Builds before this one refuse a version-4 snapshot as another format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -56,8 +57,8 @@ pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
 /// version 3.
 pub const VERSION_2: u8 = 2;
-/// The version with pending wheel steps as coefficients and the wheel history's angles in f64:
-/// refused since version 4.
+/// The version with a pending batch as coefficients, no summed wheel steps, and the wheel
+/// history's angles in f64: refused since version 4.
 pub const VERSION_3: u8 = 3;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";

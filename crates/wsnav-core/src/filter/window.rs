@@ -145,10 +145,19 @@ impl<S: Real> RateWindow<S> {
         self.latest.map(|a| a.stamp_ns)
     }
 
+    /// The slot of the entry `k` back from `head` (`1` the newest), `k <= LEN`: `(head + LEN - k)
+    /// % LEN` without the division (`head < LEN`, so the sum is below `2 LEN`).
+    #[inline]
+    fn slot(&self, k: usize) -> usize {
+        debug_assert!(self.head < LEN && k <= LEN);
+        let i = self.head + LEN - k;
+        if i >= LEN { i - LEN } else { i }
+    }
+
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
         let last_ns =
-            if self.len == 0 { None } else { Some(self.entries.stamps_ns[(self.head + LEN - 1) % LEN]) };
+            if self.len == 0 { None } else { Some(self.entries.stamps_ns[self.slot(1)]) };
         if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
             return;
         }
@@ -160,7 +169,7 @@ impl<S: Real> RateWindow<S> {
                 // This entry becomes the base: the others move by the old base less the new.
                 let shift = [0, 1, 2].map(|c| S::of(self.base[c] - v[c]));
                 for k in 1..=self.len {
-                    let e = &mut self.entries.angles[(self.head + LEN - k) % LEN];
+                    let e = &mut self.entries.angles[self.slot(k)];
                     for c in 0..3 {
                         e[c] += shift[c];
                     }
@@ -171,7 +180,7 @@ impl<S: Real> RateWindow<S> {
         }
         self.entries.stamps_ns[self.head] = a.stamp_ns;
         self.entries.angles[self.head] = angles;
-        self.head = (self.head + 1) % LEN;
+        self.head = if self.head + 1 == LEN { 0 } else { self.head + 1 };
         self.len = (self.len + 1).min(LEN);
     }
 
@@ -251,7 +260,7 @@ impl<S: Real> RateWindow<S> {
     fn entry(&self, k: usize) -> Angles {
         match (k, self.latest) {
             (0, Some(latest)) => latest,
-            _ => self.at_index((self.head + LEN - k) % LEN),
+            _ => self.at_index(self.slot(k)),
         }
     }
 
@@ -333,14 +342,14 @@ impl<S: Real> RateWindow<S> {
             return None;
         }
         let old_enough = |k: usize| {
-            latest.stamp_ns.saturating_sub(self.entries.stamps_ns[(self.head + LEN - k) % LEN]) >= span_ns
+            latest.stamp_ns.saturating_sub(self.entries.stamps_ns[self.slot(k)]) >= span_ns
         };
         let (mut lo, mut hi) = (1, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if old_enough(mid) { hi = mid } else { lo = mid + 1 }
         }
-        let i = (self.head + LEN - lo) % LEN;
+        let i = self.slot(lo);
         let span_ns = latest.stamp_ns.saturating_sub(self.entries.stamps_ns[i]);
         if span_ns < MIN_SPAN_NS {
             return None;

@@ -269,9 +269,10 @@ fn as_version_1(bytes: &[u8]) -> Vec<u8> {
     v1
 }
 
-/// Snapshots of versions 1 and 2 kept a pending batch of wheel steps as its rows, version 3 the
-/// wheel history's angles in f64; version 4 keeps the batch's coefficients and the history's
-/// angles in the filter's scalar: the older ones are refused, naming their version, never misread.
+/// Snapshots of versions 1 and 2 kept a pending batch of wheel steps as its rows, version 3 its
+/// coefficients, the wheel history's angles in f64 and no summed wheel steps; version 4 keeps the
+/// history's angles in the filter's scalar and the summed steps: the older ones are refused,
+/// naming their version, never misread.
 #[test]
 fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
     assert_eq!(
