@@ -3,18 +3,40 @@
 //! offset `d` and the learnt noise densities, every `EVERY_S` seconds.
 //!
 //! `cargo run --release -p wsnav-sim --example fused_probe -- SCENARIO [SEED] [EVERY_S]`
+//!
+//! With `wide` for the scenario, the drive is `SimConfig::random_wide(SEED)` with the outage of
+//! the `fusion` example (120 s of calibration, then its 300-1200 m drawn per seed; a drive too
+//! short for it is refused rather than stretched). A speed column (m/s) is added at the end.
 use wsnav_core::Tuning;
+use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
-use wsnav_sim::{Scenario, simulate};
+use wsnav_sim::{Scenario, SimConfig, simulate};
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
-    let scenario = Scenario::from_name(a.first().map_or("commercial", String::as_str)).expect("SCENARIO");
+    let name = a.first().map_or("commercial", String::as_str);
     let seed: u64 = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let every_s: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10.0);
-    let (sim, (start, end)) = paper_protocol(scenario, seed);
-    let drive = simulate(sim).expect("valid scenario");
+    let (drive, (start, end)) = if name == "wide" {
+        let drive = simulate(SimConfig::random_wide(seed)).expect("valid drive");
+        let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+        let start_ns = drive.config.start_ns + 120_000_000_000;
+        let d0 = drive.truth_at(start_ns).expect("the drive reaches 120 s").distance_m;
+        let end = drive
+            .truth
+            .iter()
+            .find(|t| t.stamp_ns > start_ns && t.distance_m - d0 >= length_m)
+            .expect("the drive covers the outage (the fusion example would stretch it)")
+            .stamp_ns;
+        let end_s = (end - drive.config.start_ns) as f64 * 1e-9;
+        (drive, (120.0, end_s))
+    } else {
+        let scenario = Scenario::from_name(name).expect("SCENARIO");
+        let (sim, outage) = paper_protocol(scenario, seed);
+        (simulate(sim).expect("valid scenario"), outage)
+    };
+    let scenario = drive.config.scenario;
     let config = filter_config_for(&drive.config, Tuning::default());
     let outage = outage_for(&drive, start, end).expect("outage");
     let kinds = [FilterKind::Fused, FilterKind::Gyro, FilterKind::Wheelspeed];
@@ -88,6 +110,12 @@ fn main() {
         if cells.len() < 3 {
             continue;
         }
-        println!("{t:>6.1} {:>4} | {} | {}", gnss, cells[..2].join(" "), cells[2..].join(" "));
+        println!(
+            "{t:>6.1} {:>4} | {} | {} {:>5.1}",
+            gnss,
+            cells[..2].join(" "),
+            cells[2..].join(" "),
+            truth.speed_mps
+        );
     }
 }

@@ -9,9 +9,10 @@
 //!
 //! `cargo run --release -p wsnav-sim --example fusion -- FIRST_SEED COUNT [-v] [--without EFFECTS]`
 //!
-//! With `-v`, one line per drive. `--without slip,bumps,crown,jumps,gyro-noise,quantisation`
+//! With `-v`, one line per drive. `--without slip,bumps,crown,jumps,gyro-noise,quantisation,braking`
 //! takes those effects out of every drive (micro-slip, bumps, road crown, GNSS multipath jumps,
-//! nine tenths of the gyro noise, coarse encoders: 2000 ticks), to see what limits each filter.
+//! nine tenths of the gyro noise, coarse encoders: 2000 ticks, the braking slip's difference
+//! between the two wheels), to see what limits each filter.
 //! `TUNE="name=value,..."` sets tuning fields for every filter (experiments).
 //! `BIAS=1` prints each drive's learnt gyro-bias walk factor of the fused filter (stderr); `TRACKS=1`
 //! the learnt track at the cut against the true one; `TAIL=1` each filter's end-of-outage error
@@ -361,6 +362,7 @@ struct Without {
     jumps: bool,
     gyro_noise: bool,
     quantisation: bool,
+    braking: bool,
 }
 
 impl Without {
@@ -374,6 +376,7 @@ impl Without {
                 "jumps" => w.jumps = true,
                 "gyro-noise" => w.gyro_noise = true,
                 "quantisation" => w.quantisation = true,
+                "braking" => w.braking = true,
                 other => panic!("--without: unknown effect {other:?}"),
             }
         }
@@ -400,6 +403,9 @@ impl Without {
         }
         if self.quantisation {
             c.ticks_per_rev = 2000;
+        }
+        if self.braking {
+            c.surface.brake_slip_differential = 0.0;
         }
     }
 }
