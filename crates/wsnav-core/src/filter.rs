@@ -696,6 +696,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let standing = stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
         if standing {
             self.travel_since_standing_m = 0.0;
+            // The gyro's heading stands still with the car: a lag of the wheel-noise learner
+            // across the stop would count the gyro's noise over time it did not integrate.
+            self.wheel_noise.break_chain();
         } else {
             if self.travel_since_standing_m == 0.0 {
                 self.start_segment()?;

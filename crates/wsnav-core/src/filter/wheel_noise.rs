@@ -17,7 +17,7 @@
 //! and the slip noise, two orders smaller per update, cannot be told from it: a filter that
 //! matched its noise to those innovations kept the tuned density on every road.
 
-use crate::real::Real;
+use crate::real::{Real, sqrt};
 
 /// Samples of `D` kept: the long lag is `LONG - 1` updates (4 s at the default 0.5 s).
 const LONG: usize = 9;
@@ -29,6 +29,22 @@ const MIN_PAIRS: u32 = 20;
 /// A squared change counts at most this many times the running mean over its lag (a bump, a
 /// slide: the gate's business, not the noise's).
 const CAP: f64 = 25.0;
+
+/// How many times the variance of a mean of squared random-walk changes over `LONG - 1`
+/// samples, one pair starting at every sample, exceeds that of as many independent pairs: two
+/// changes `k` samples apart share `1 - k / (LONG - 1)` of their lag, and the squares of
+/// Gaussians correlated by `rho` by `rho^2`, so `1 + 2 sum_k (1 - k / (LONG - 1))^2` (5.375).
+const LONG_LAG_OVERLAP: f64 = {
+    let lag = (LONG - 1) as f64;
+    let mut sum = 1.0;
+    let mut k = 1;
+    while k < LONG - 1 {
+        let rho = 1.0 - k as f64 / lag;
+        sum += 2.0 * rho * rho;
+        k += 1;
+    }
+    sum
+};
 
 /// One sample of the difference: `D` (rad), the distance driven (m) and the time (s) since
 /// the filter started; in `f32` each less the learner's base ([`LIMITS`]).
@@ -139,7 +155,8 @@ impl<S: Real> WheelNoise<S> {
     }
 
     /// The wheels' heading variance per metre driven (rad^2/m), given the gyro's per second
-    /// (`gyro_rad2_per_s`), once enough pairs were seen; at least `floor`.
+    /// (`gyro_rad2_per_s`), once enough pairs were seen; at least `floor`, and at least what
+    /// the pairs seen can resolve ([`WheelNoise::resolution_rad2`]).
     pub fn variance_per_m(&self, gyro_rad2_per_s: f64, floor: f64) -> Option<f64> {
         let metres = (self.long.distance_m - self.short.distance_m).to_f64();
         if self.pairs < MIN_PAIRS || metres <= 1.0 {
@@ -147,7 +164,22 @@ impl<S: Real> WheelNoise<S> {
         }
         let excess = (self.long.squared_rad2 - self.short.squared_rad2).to_f64()
             - gyro_rad2_per_s * (self.long.time_s - self.short.time_s).to_f64();
-        Some((excess / metres).max(floor))
+        Some((excess.max(self.resolution_rad2()) / metres).max(floor))
+    }
+
+    /// The 1-sigma of the excess (rad^2): each mean of squared Gaussian changes is off by
+    /// `sqrt(2 / n)` of itself over `n` independent pairs (the running means remember about
+    /// `2 / WEIGHT` pairs), and the long lags, one starting at every sample, overlap: their
+    /// squares' mean varies [`LONG_LAG_OVERLAP`] times as much. Where the wheels' part is
+    /// smaller than this (a quiet road under a noisy gyro: the gyro's part, taken off, dwarfs
+    /// it), the excess is as often below zero as not, and a density clamped to the floor would
+    /// trust the wheels without limit; the wheels are taken as noisy as the data cannot
+    /// exclude instead. In the filter's scalar (its square roots are the FPU's in `f32`).
+    fn resolution_rad2(&self) -> f64 {
+        let n = S::of(f64::from(self.pairs).min(2.0 / WEIGHT));
+        let long = self.long.squared_rad2 * sqrt(S::of(2.0 * LONG_LAG_OVERLAP) / n);
+        let short = self.short.squared_rad2 * sqrt(S::of(2.0) / n);
+        sqrt(long * long + short * short).to_f64()
     }
 }
 
