@@ -156,8 +156,7 @@ impl<S: Real> RateWindow<S> {
 
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
-        let last_ns =
-            if self.len == 0 { None } else { Some(self.entries.stamps_ns[self.slot(1)]) };
+        let last_ns = if self.len == 0 { None } else { Some(self.entries.stamps_ns[self.slot(1)]) };
         if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
             return;
         }
@@ -341,9 +340,8 @@ impl<S: Real> RateWindow<S> {
         if self.len == 0 {
             return None;
         }
-        let old_enough = |k: usize| {
-            latest.stamp_ns.saturating_sub(self.entries.stamps_ns[self.slot(k)]) >= span_ns
-        };
+        let old_enough =
+            |k: usize| latest.stamp_ns.saturating_sub(self.entries.stamps_ns[self.slot(k)]) >= span_ns;
         let (mut lo, mut hi) = (1, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
