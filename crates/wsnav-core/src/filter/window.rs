@@ -156,8 +156,7 @@ impl<S: Real> RateWindow<S> {
 
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
-        let last_ns =
-            if self.len == 0 { None } else { Some(self.entries.stamps_ns[self.slot(1)]) };
+        let last_ns = if self.len == 0 { None } else { Some(self.entries.stamps_ns[self.slot(1)]) };
         if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
             return;
         }
@@ -267,8 +266,77 @@ impl<S: Real> RateWindow<S> {
     /// Summed (left + right) angles at `newest_ns - k step_ns` for `k = 0..K`, interpolated, in one
     /// sweep back through the history (extrapolated at the last step's rate past the latest
     /// sample); `NaN` where the history does not reach.
+    ///
+    /// The sweep of [`Self::walk_grid`] with the entries' stamps read directly and each pair of
+    /// entries' sums taken once, not at every grid point between them: the same operations on
+    /// the same values, so the same bits as [`Self::summed_angles_on_grid_walked`] (the test's
+    /// reference), for about a third of the instructions.
     #[cfg(feature = "latency-scan")]
     pub fn summed_angles_on_grid<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
+        let mut out = [f64::NAN; K];
+        let Some(latest) = self.latest else { return out };
+        let len = self.len;
+        if len == 0 {
+            return self.summed_angles_on_grid_walked(newest_ns, step_ns);
+        }
+        let back = |slot: usize| if slot == 0 { LEN - 1 } else { slot - 1 };
+        // As in `walk_grid`: `k` the age of the newest entry at or before the grid point, once
+        // found (0: the latest sample), `slot` its ring slot (`Self::slot(k)`; the head at 0) and
+        // `k_ns` its stamp.
+        let (mut k, mut slot, mut k_ns) = (0, self.head, latest.stamp_ns);
+        // The pair (entry(pair), entry(pair - 1)) the grid point falls between: the older one's
+        // stamp and summed angles, the span to the newer one and the newer less the older, summed
+        // as `summed_angles_on_grid_walked` sums them (the newer one's sum is the older one's of
+        // the pair before, when the sweep moves back by one entry).
+        let mut pair = usize::MAX;
+        let (mut e_ns, mut e_sum, mut span, mut span_f, mut rise) = (0_i64, 0.0, 0_i64, 0.0, 0.0);
+        // Where no grid time saturates (nor a product `i step` wraps), each is the one before
+        // less a step.
+        let exact = step_ns >= 0
+            && i64::try_from(K.saturating_sub(1))
+                .ok()
+                .and_then(|last| last.checked_mul(step_ns))
+                .and_then(|reach| newest_ns.checked_sub(reach))
+                .is_some();
+        let mut t = newest_ns;
+        for (i, o) in out.iter_mut().enumerate() {
+            if i > 0 {
+                t = if exact { t - step_ns } else { newest_ns.saturating_sub(i as i64 * step_ns) };
+            }
+            while k < len && k_ns > t {
+                k += 1;
+                slot = back(slot);
+                k_ns = self.entries.stamps_ns[slot];
+            }
+            // (Short of `len`, the loop stopped on an entry at or before `t`.)
+            if k == len && k_ns > t {
+                break; // older than the history
+            }
+            let kk = k.max(1);
+            if kk != pair {
+                let e = self.at_index(if k == 0 { back(self.head) } else { slot });
+                let (after_ns, after_sum) = if pair != usize::MAX && kk == pair + 1 {
+                    (e_ns, e_sum)
+                } else {
+                    let a = self.entry(kk - 1);
+                    (a.stamp_ns, a.left_rad + a.right_rad)
+                };
+                e_ns = e.stamp_ns;
+                e_sum = e.left_rad + e.right_rad;
+                span = after_ns.saturating_sub(e.stamp_ns);
+                span_f = span as f64;
+                rise = after_sum - e.left_rad - e.right_rad;
+                pair = kk;
+            }
+            let f = if span > 0 { t.saturating_sub(e_ns) as f64 / span_f } else { 0.0 };
+            *o = e_sum + f * rise;
+        }
+        out
+    }
+
+    /// [`Self::summed_angles_on_grid`] through [`Self::walk_grid`], each grid point on its own.
+    #[cfg(feature = "latency-scan")]
+    pub fn summed_angles_on_grid_walked<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
         let mut out = [f64::NAN; K];
         self.walk_grid::<K>(newest_ns, step_ns, |i, t, k| {
             let (e, after) = (self.entry(k), self.entry(k - 1));
@@ -341,9 +409,8 @@ impl<S: Real> RateWindow<S> {
         if self.len == 0 {
             return None;
         }
-        let old_enough = |k: usize| {
-            latest.stamp_ns.saturating_sub(self.entries.stamps_ns[self.slot(k)]) >= span_ns
-        };
+        let old_enough =
+            |k: usize| latest.stamp_ns.saturating_sub(self.entries.stamps_ns[self.slot(k)]) >= span_ns;
         let (mut lo, mut hi) = (1, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
@@ -521,6 +588,58 @@ mod tests {
             let want = 3.0 * 0.01 * (1525 - 10 * i) as f64 / 5.0;
             assert!((g - want).abs() < 1e-9, "{i}: {g} vs {want}");
         }
+    }
+
+    /// The direct sweep gives the walked one's bits: grids reaching past the latest sample and
+    /// past the oldest entry, uneven spacing, a wrapped ring, a latest sample older than the
+    /// newest entry (stamps that went back) and an empty ring behind a latest sample.
+    #[test]
+    #[cfg(feature = "latency-scan")]
+    fn the_direct_grid_sweep_is_the_walked_one() {
+        let mut rng = crate::rng::Rng::new(7);
+        let mut w = RateWindow::<f64>::default();
+        let mut t = 1_000_000_000_i64;
+        let (mut l, mut r) = (3.0, -2.0);
+        let check = |w: &RateWindow<f64>, step: usize| {
+            let Some(latest) = w.latest else { return };
+            for (ahead_ns, step_ns) in [
+                (0, 10_000_000),
+                (100_000_000, 10_000_000),
+                (37_000_000, 3_000_000),
+                (-50_000_000, 7_000_000),
+                (5_000_000, 25_000_000),
+                (0, 0),
+                (0, -10_000_000),
+            ] {
+                let newest = latest.stamp_ns + ahead_ns;
+                let a: [f64; 61] = w.summed_angles_on_grid(newest, step_ns);
+                let b: [f64; 61] = w.summed_angles_on_grid_walked(newest, step_ns);
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "step {step}, {ahead_ns} {step_ns}");
+            }
+            // Grid times that saturate.
+            for (newest, step_ns) in [(i64::MIN + 7, 1_000_000), (-(1 << 62), 1 << 57)] {
+                let a: [f64; 61] = w.summed_angles_on_grid(newest, step_ns);
+                let b: [f64; 61] = w.summed_angles_on_grid_walked(newest, step_ns);
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "step {step}, {newest} {step_ns}");
+            }
+        };
+        for step in 0..3000 {
+            let back = rng.normal() > 2.3;
+            t += if back {
+                -(rng.normal().abs() * 3e7) as i64
+            } else {
+                1_000_000 + (rng.normal().abs() * 4e6) as i64
+            };
+            l += 0.01 * rng.normal();
+            r += 0.013 * rng.normal().abs();
+            w.push(Angles { stamp_ns: t, left_rad: l, right_rad: r, gyro_rad: 0.0 });
+            check(&w, step);
+        }
+        let lone = RateWindow::<f64> {
+            latest: Some(Angles { stamp_ns: 5, left_rad: 1.0, right_rad: 2.0, gyro_rad: 0.0 }),
+            ..Default::default()
+        };
+        check(&lone, usize::MAX);
     }
 
     #[test]
