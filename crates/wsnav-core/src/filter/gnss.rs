@@ -509,6 +509,19 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             let scale = S::of(scale);
             core::array::from_fn(|i| ((angles[i] - angles[i + 2 * half]) * scale).to_f64())
         } else {
+            // A braking epoch (below) is left out on the four grid points its deceleration takes,
+            // the same bits as the whole grid's, before the whole grid is swept.
+            let last = latency::LAGS - 1;
+            let [a0, b0, a1, b1] = self.window.summed_angles_on_grid_at::<GRID, 4>(
+                newest,
+                latency::LAG_STEP_NS,
+                [0, 2 * half, last, last + 2 * half],
+            );
+            let (v0, v1) = ((a0 - b0) * scale, (a1 - b1) * scale);
+            let decel_mps2 = (v1 - v0) / (last as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
+            if decel_mps2 > latency::MAX_DECELERATION_MPS2 {
+                return;
+            }
             let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
             core::array::from_fn(|i| (angles[i] - angles[i + 2 * half]) * scale)
         };

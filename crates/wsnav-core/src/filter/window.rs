@@ -334,6 +334,46 @@ impl<S: Real> RateWindow<S> {
         out
     }
 
+    /// Points `at` (in increasing order, `< K`) of [`Self::summed_angles_on_grid`]'s grid, with
+    /// `step_ns >= 0`: the same bits, without the points between. (The sweep's entry for a grid
+    /// time is the newest one, from the latest back, at or before it: where it stops for one time
+    /// is where a sweep from the start would stop, so the sweep can pass the others by.)
+    #[cfg(feature = "latency-scan")]
+    pub fn summed_angles_on_grid_at<const K: usize, const N: usize>(
+        &self,
+        newest_ns: i64,
+        step_ns: i64,
+        at: [usize; N],
+    ) -> [f64; N] {
+        debug_assert!(step_ns >= 0 && at.windows(2).all(|w| w[0] <= w[1]) && at.iter().all(|&i| i < K));
+        let mut out = [f64::NAN; N];
+        let Some(latest) = self.latest else { return out };
+        let len = self.len;
+        if len == 0 {
+            let all: [f64; K] = self.summed_angles_on_grid_walked(newest_ns, step_ns);
+            return at.map(|i| all[i]);
+        }
+        let back = |slot: usize| if slot == 0 { LEN - 1 } else { slot - 1 };
+        let (mut k, mut slot, mut k_ns) = (0, self.head, latest.stamp_ns);
+        for (&i, o) in at.iter().zip(out.iter_mut()) {
+            let t = newest_ns.saturating_sub(i as i64 * step_ns);
+            while k < len && k_ns > t {
+                k += 1;
+                slot = back(slot);
+                k_ns = self.entries.stamps_ns[slot];
+            }
+            if k == len && k_ns > t {
+                break; // older than the history
+            }
+            let kk = k.max(1);
+            let (e, after) = (self.entry(kk), self.entry(kk - 1));
+            let span = after.stamp_ns.saturating_sub(e.stamp_ns);
+            let f = if span > 0 { t.saturating_sub(e.stamp_ns) as f64 / span as f64 } else { 0.0 };
+            *o = e.left_rad + e.right_rad + f * (after.left_rad + after.right_rad - e.left_rad - e.right_rad);
+        }
+        out
+    }
+
     /// [`Self::summed_angles_on_grid`] through [`Self::walk_grid`], each grid point on its own.
     #[cfg(feature = "latency-scan")]
     pub fn summed_angles_on_grid_walked<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
@@ -615,6 +655,15 @@ mod tests {
                 let a: [f64; 61] = w.summed_angles_on_grid(newest, step_ns);
                 let b: [f64; 61] = w.summed_angles_on_grid_walked(newest, step_ns);
                 assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "step {step}, {ahead_ns} {step_ns}");
+                if step_ns >= 0 {
+                    let at = [0, 3, 3, 20, 40, 59, 60];
+                    let c = w.summed_angles_on_grid_at::<61, 7>(newest, step_ns, at);
+                    assert_eq!(
+                        c.map(f64::to_bits),
+                        at.map(|i| b[i].to_bits()),
+                        "step {step}, {ahead_ns} {step_ns}"
+                    );
+                }
             }
             // Grid times that saturate.
             for (newest, step_ns) in [(i64::MIN + 7, 1_000_000), (-(1 << 62), 1 << 57)] {
