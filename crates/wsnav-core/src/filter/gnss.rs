@@ -502,6 +502,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let newest = stamp_ns.saturating_add(half as i64 * latency::LAG_STEP_NS);
         let scale = 0.5 * self.config.vehicle.wheel_radius_m
             / (2.0 * half as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
+        // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
+        // mimic: braking epochs are left out. The deceleration is taken across the whole scan,
+        // from its first and last lags' speeds: a choice by a candidate lag inside it would
+        // favour that lag through its noise.
+        let braking = |v_first: f64, v_last: f64| {
+            (v_last - v_first) / ((latency::LAGS - 1) as f64 * latency::LAG_STEP_NS as f64 * 1e-9)
+                > latency::MAX_DECELERATION_MPS2
+        };
         let v: [f64; latency::LAGS] = if S::SINGLE {
             // In f32, the grid's differences in f32 (the f64 path below is kept bit for bit).
             let angles: [S; GRID] =
@@ -509,30 +517,21 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             let scale = S::of(scale);
             core::array::from_fn(|i| ((angles[i] - angles[i + 2 * half]) * scale).to_f64())
         } else {
-            // A braking epoch (below) is left out on the four grid points its deceleration takes,
-            // the same bits as the whole grid's, before the whole grid is swept.
+            // A braking epoch is left out on the four grid points its deceleration takes (the
+            // same bits as the whole grid's) before the whole grid is swept.
             let last = latency::LAGS - 1;
             let [a0, b0, a1, b1] = self.window.summed_angles_on_grid_at::<GRID, 4>(
                 newest,
                 latency::LAG_STEP_NS,
                 [0, 2 * half, last, last + 2 * half],
             );
-            let (v0, v1) = ((a0 - b0) * scale, (a1 - b1) * scale);
-            let decel_mps2 = (v1 - v0) / (last as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
-            if decel_mps2 > latency::MAX_DECELERATION_MPS2 {
+            if braking((a0 - b0) * scale, (a1 - b1) * scale) {
                 return;
             }
             let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
             core::array::from_fn(|i| (angles[i] - angles[i + 2 * half]) * scale)
         };
-        // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
-        // mimic: braking epochs are left out. The deceleration is taken across the whole scan:
-        // a choice by a candidate lag inside it would favour that lag through its noise.
-        let decel_mps2 =
-            (v[latency::LAGS - 1] - v[0]) / ((latency::LAGS - 1) as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
-        if decel_mps2 > latency::MAX_DECELERATION_MPS2
-            || p.speed_mps < self.config.tuning.course_min_speed_mps
-        {
+        if braking(v[0], v[latency::LAGS - 1]) || p.speed_mps < self.config.tuning.course_min_speed_mps {
             // (And near a standstill the GNSS speed, a magnitude, reads its noise.)
             return;
         }
