@@ -223,6 +223,38 @@ mod tests {
         assert!(quiet.variance_per_m(0.0, 1e-9).unwrap() < 0.2 * q_w);
     }
 
+    /// Wheels without slip under a noisy gyro: the wheels' part is far below what the pairs can
+    /// resolve once the gyro's is taken off, so the excess is as often below zero as not. The
+    /// density is then what the data cannot exclude, never the floor (which would trust the
+    /// wheels without limit), and still well below the gyro's own noise per metre.
+    #[test]
+    fn an_unresolved_density_is_the_resolution_not_the_floor() {
+        let (q_g, speed_mps, floor) = (1e-4, 10.0, 1e-10);
+        let mut rng = Rng::new(11);
+        let mut noise = WheelNoise::<f64>::default();
+        let (mut walk, mut distance, mut time) = (0.0, 0.0, 0.0);
+        let (mut lowest, mut highest, mut below_zero) = (f64::INFINITY, 0.0_f64, 0);
+        for k in 0..20_000 {
+            walk += libm::sqrt(q_g * 0.5) * rng.normal();
+            distance += 0.5 * speed_mps;
+            time += 0.5;
+            noise.push(walk, distance, time);
+            if k >= 1000 && k % 20 == 0 {
+                let metres = (noise.long.distance_m - noise.short.distance_m).to_f64();
+                let excess = (noise.long.squared_rad2 - noise.short.squared_rad2).to_f64()
+                    - q_g * (noise.long.time_s - noise.short.time_s).to_f64();
+                below_zero += usize::from(excess < 0.0);
+                let density = noise.variance_per_m(q_g, floor).unwrap();
+                assert!(density >= noise.resolution_rad2() / metres, "{density} at {k}");
+                (lowest, highest) = (lowest.min(density), highest.max(density));
+            }
+        }
+        // The clamp this replaces: a negative excess gave the floor.
+        assert!(below_zero > 100, "the excess was below zero {below_zero} times of 950");
+        assert!(lowest > 1e3 * floor, "{lowest}");
+        assert!(highest < q_g / speed_mps, "{highest} against the gyro's {} per metre", q_g / speed_mps);
+    }
+
     /// In f32, after a long drive (a thousand kilometres, a day: the cumulative values far past
     /// f32's millimetres), the learner finds what the f64 one does: its samples are kept from a
     /// base that moves with them.
