@@ -1046,27 +1046,37 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.propagate(&turn, dt, gyro, 0.0, (p.samples, Some(p.arc)))
     }
 
+    /// The summed wheel steps ([`PendingWheels`]), where there are any, taken onto `ekf` and
+    /// `deferred` (copies of the filter's: the filter itself moves nothing), as
+    /// [`Self::flush_wheels`] takes them.
+    fn pending_onto(
+        &self,
+        ekf: &mut Ekf<N, S>,
+        deferred: &mut Option<DeferredTransition<N, S>>,
+    ) -> Result<()> {
+        let Some(p) = self.pending.as_ref() else { return Ok(()) };
+        let (turn, dt, gyro) = self.pending_step(p);
+        let noise = self.step_noise();
+        Self::step_into(
+            &self.config.tuning,
+            ekf,
+            deferred,
+            &noise,
+            &turn,
+            dt,
+            gyro,
+            0.0,
+            (p.samples, Some(p.arc)),
+        )
+        .map(|_| ())
+    }
+
     /// The EKF at the latest wheel sample, the summed steps ([`PendingWheels`]) and the batched
     /// covariance applied, on a copy.
     fn ekf_now(&self) -> Option<Ekf<N, S>> {
         let mut ekf = self.ekf.as_ref()?.untaped();
         let mut deferred = self.deferred;
-        if let Some(p) = self.pending.as_ref() {
-            let (turn, dt, gyro) = self.pending_step(p);
-            let noise = self.step_noise();
-            Self::step_into(
-                &self.config.tuning,
-                &mut ekf,
-                &mut deferred,
-                &noise,
-                &turn,
-                dt,
-                gyro,
-                0.0,
-                (p.samples, Some(p.arc)),
-            )
-            .ok()?;
-        }
+        self.pending_onto(&mut ekf, &mut deferred).ok()?;
         if let Some(d) = deferred {
             d.apply(&mut ekf).ok()?;
         }
@@ -1103,32 +1113,19 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// The smoother's hook ([`crate::smoother`]): the EKF it records on, and the wheel steps whose
     /// covariance part is still pending.
-    #[cfg(feature = "alloc")]
     ///
     /// With wheel steps summed but not yet propagated ([`PendingWheels`]), the batch is the one
     /// they would make now, and the mean theirs, on copies: recording moves nothing.
+    #[cfg(feature = "alloc")]
     #[expect(clippy::type_complexity, reason = "the three parts, borrowed apart")]
     pub(crate) fn tape_parts(
         &mut self,
     ) -> Option<(&mut Ekf<N, S>, Option<DeferredTransition<N, S>>, Option<SVector<S, N>>)> {
         let mut deferred = self.deferred;
         let mut now = None;
-        if let (Some(p), Some(ekf)) = (self.pending.as_ref(), self.ekf.as_ref()) {
-            let (turn, dt, gyro) = self.pending_step(p);
-            let noise = self.step_noise();
+        if let (Some(_), Some(ekf)) = (self.pending.as_ref(), self.ekf.as_ref()) {
             let mut copy = ekf.untaped();
-            Self::step_into(
-                &self.config.tuning,
-                &mut copy,
-                &mut deferred,
-                &noise,
-                &turn,
-                dt,
-                gyro,
-                0.0,
-                (p.samples, Some(p.arc)),
-            )
-            .ok()?;
+            self.pending_onto(&mut copy, &mut deferred).ok()?;
             now = Some(*copy.state());
         }
         Some((self.ekf.as_mut()?, deferred, now))
