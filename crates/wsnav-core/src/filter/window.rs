@@ -58,6 +58,43 @@ pub(crate) struct RateWindow<S: Real = f64> {
     latest: Option<Angles>,
 }
 
+/// The ring slot before `slot` (one entry older).
+#[cfg(feature = "latency-scan")]
+#[inline]
+fn back(slot: usize) -> usize {
+    if slot == 0 { LEN - 1 } else { slot - 1 }
+}
+
+/// A sweep back through the history from the latest sample, as [`RateWindow::walk_grid`] walks
+/// it: `k` the age of the newest entry at or before the time last sought (0: the latest sample),
+/// `slot` its ring slot ([`RateWindow::slot`]`(k)`; the head at 0) and `stamp_ns` its stamp.
+#[cfg(feature = "latency-scan")]
+struct Sweep {
+    k: usize,
+    slot: usize,
+    stamp_ns: i64,
+}
+
+#[cfg(feature = "latency-scan")]
+impl Sweep {
+    fn from_latest(head: usize, latest_ns: i64) -> Self {
+        Self { k: 0, slot: head, stamp_ns: latest_ns }
+    }
+
+    /// Back to the newest of the `len` entries at or before `t_ns` (the sweep only moves back);
+    /// false when `t_ns` is older than all of them.
+    #[inline]
+    fn back_to(&mut self, t_ns: i64, len: usize, stamps_ns: &[i64; LEN]) -> bool {
+        while self.k < len && self.stamp_ns > t_ns {
+            self.k += 1;
+            self.slot = back(self.slot);
+            self.stamp_ns = stamps_ns[self.slot];
+        }
+        // (Short of `len`, the loop stopped on an entry at or before `t_ns`.)
+        !(self.k == len && self.stamp_ns > t_ns)
+    }
+}
+
 /// The ring's stamps and angles, in two arrays (an `f32` entry beside an `i64` stamp would be
 /// padded to 24 bytes).
 #[derive(Clone, Copy, Debug)]
@@ -279,11 +316,7 @@ impl<S: Real> RateWindow<S> {
         if len == 0 {
             return self.summed_angles_on_grid_walked(newest_ns, step_ns);
         }
-        let back = |slot: usize| if slot == 0 { LEN - 1 } else { slot - 1 };
-        // As in `walk_grid`: `k` the age of the newest entry at or before the grid point, once
-        // found (0: the latest sample), `slot` its ring slot (`Self::slot(k)`; the head at 0) and
-        // `k_ns` its stamp.
-        let (mut k, mut slot, mut k_ns) = (0, self.head, latest.stamp_ns);
+        let mut sweep = Sweep::from_latest(self.head, latest.stamp_ns);
         // The pair (entry(pair), entry(pair - 1)) the grid point falls between: the older one's
         // stamp and summed angles, the span to the newer one and the newer less the older, summed
         // as `summed_angles_on_grid_walked` sums them (the newer one's sum is the older one's of
@@ -303,18 +336,12 @@ impl<S: Real> RateWindow<S> {
             if i > 0 {
                 t = if exact { t - step_ns } else { newest_ns.saturating_sub(i as i64 * step_ns) };
             }
-            while k < len && k_ns > t {
-                k += 1;
-                slot = back(slot);
-                k_ns = self.entries.stamps_ns[slot];
-            }
-            // (Short of `len`, the loop stopped on an entry at or before `t`.)
-            if k == len && k_ns > t {
+            if !sweep.back_to(t, len, &self.entries.stamps_ns) {
                 break; // older than the history
             }
-            let kk = k.max(1);
+            let kk = sweep.k.max(1);
             if kk != pair {
-                let e = self.at_index(if k == 0 { back(self.head) } else { slot });
+                let e = self.at_index(if sweep.k == 0 { back(self.head) } else { sweep.slot });
                 let (after_ns, after_sum) = if pair != usize::MAX && kk == pair + 1 {
                     (e_ns, e_sum)
                 } else {
@@ -353,19 +380,13 @@ impl<S: Real> RateWindow<S> {
             let all: [f64; K] = self.summed_angles_on_grid_walked(newest_ns, step_ns);
             return at.map(|i| all[i]);
         }
-        let back = |slot: usize| if slot == 0 { LEN - 1 } else { slot - 1 };
-        let (mut k, mut slot, mut k_ns) = (0, self.head, latest.stamp_ns);
+        let mut sweep = Sweep::from_latest(self.head, latest.stamp_ns);
         for (&i, o) in at.iter().zip(out.iter_mut()) {
             let t = newest_ns.saturating_sub(i as i64 * step_ns);
-            while k < len && k_ns > t {
-                k += 1;
-                slot = back(slot);
-                k_ns = self.entries.stamps_ns[slot];
-            }
-            if k == len && k_ns > t {
+            if !sweep.back_to(t, len, &self.entries.stamps_ns) {
                 break; // older than the history
             }
-            let kk = k.max(1);
+            let kk = sweep.k.max(1);
             let (e, after) = (self.entry(kk), self.entry(kk - 1));
             let span = after.stamp_ns.saturating_sub(e.stamp_ns);
             let f = if span > 0 { t.saturating_sub(e.stamp_ns) as f64 / span as f64 } else { 0.0 };
