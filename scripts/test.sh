@@ -8,7 +8,9 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 
-step() { printf '\n== %s\n' "$*"; }
+# Each step's start is stamped with the seconds since the script began (bash's SECONDS), so a
+# CI log shows where its time went.
+step() { printf '\n== [%ds] %s\n' "$SECONDS" "$*"; }
 
 step "cargo fmt --check"
 cargo fmt --all --check
@@ -48,3 +50,5 @@ scripts/service-test.sh
 
 step "Python"
 scripts/python-tests.sh
+
+printf '\n== [%ds] all tests passed\n' "$SECONDS"
