@@ -6,7 +6,8 @@
 //!
 //! With `wide` for the scenario, the drive is `SimConfig::random_wide(SEED)` with the outage of
 //! the `fusion` example (120 s of calibration, then its 300-1200 m drawn per seed; a drive too
-//! short for it is refused rather than stretched). A speed column (m/s) is added at the end.
+//! short for it is stretched as `fusion` stretches it). At the end: the speed (m/s) and the
+//! simulated micro-slip's heading density at that speed (rad/sqrt(m)), to set against `q_w`.
 use wsnav_core::Tuning;
 use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
@@ -19,18 +20,27 @@ fn main() {
     let seed: u64 = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let every_s: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10.0);
     let (drive, (start, end)) = if name == "wide" {
-        let drive = simulate(SimConfig::random_wide(seed)).expect("valid drive");
+        let mut sim = SimConfig::random_wide(seed);
         let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
-        let start_ns = drive.config.start_ns + 120_000_000_000;
-        let d0 = drive.truth_at(start_ns).expect("the drive reaches 120 s").distance_m;
-        let end = drive
-            .truth
-            .iter()
-            .find(|t| t.stamp_ns > start_ns && t.distance_m - d0 >= length_m)
-            .expect("the drive covers the outage (the fusion example would stretch it)")
-            .stamp_ns;
-        let end_s = (end - drive.config.start_ns) as f64 * 1e-9;
-        (drive, (120.0, end_s))
+        // As the fusion example: a drive too short for the outage is stretched (its route
+        // regenerated at 1.6 times the duration, up to four times).
+        let mut found = None;
+        for _ in 0..4 {
+            let drive = simulate(sim.clone()).expect("valid drive");
+            let start_ns = drive.config.start_ns + 120_000_000_000;
+            let d0 = drive.truth_at(start_ns).expect("the drive reaches 120 s").distance_m;
+            let end = drive.truth.iter().find(|t| t.stamp_ns > start_ns && t.distance_m - d0 >= length_m);
+            if let Some(end) = end.map(|t| t.stamp_ns) {
+                let end_s = (end - drive.config.start_ns) as f64 * 1e-9;
+                if end_s + 5.0 <= drive.config.duration_s {
+                    found = Some((drive, (120.0, end_s)));
+                    break;
+                }
+            }
+            let duration = sim.duration_s * 1.6;
+            sim.stretch(duration);
+        }
+        found.expect("the drive covers the outage after stretching")
     } else {
         let scenario = Scenario::from_name(name).expect("SCENARIO");
         let (sim, outage) = paper_protocol(scenario, seed);
@@ -51,7 +61,8 @@ fn main() {
     let scale = drive.config.gyro.scale;
     println!("{} seed {seed}: outage {start}..{end} s, gyro scale {scale}", scenario.name());
     println!(
-        "{:>6} {:>4} | fused: {:>7} {:>6} {:>7} {:>7} {:>7} {:>8} {:>8} | gyro: {:>7} {:>6} {:>7} {:>7}",
+        "{:>6} {:>4} | fused: {:>7} {:>6} {:>7} {:>7} {:>7} {:>8} {:>8} walk | gyro: {:>7} {:>6} {:>7} {:>7} \
+         | wheelspeed: head mr sig mr - - | v m/s q_slip",
         "t s",
         "gnss",
         "head mr",
@@ -110,12 +121,19 @@ fn main() {
         if cells.len() < 3 {
             continue;
         }
+        // The simulated micro-slip's heading walk per metre at this speed (adaptive.rs:
+        // `4 tau (k v / track)^2` per second, over `v` metres), as a density.
+        let sf = drive.config.surface;
+        let track = drive.config.vehicle.track_m;
+        let q_true = 4.0 * sf.micro_slip_tau_s * sf.micro_slip * sf.micro_slip * truth.speed_mps.abs()
+            / (track * track);
         println!(
-            "{t:>6.1} {:>4} | {} | {} {:>5.1}",
+            "{t:>6.1} {:>4} | {} | {} {:>5.1} {:>8.2e}",
             gnss,
             cells[..2].join(" "),
             cells[2..].join(" "),
-            truth.speed_mps
+            truth.speed_mps,
+            q_true.sqrt()
         );
     }
 }
