@@ -12,6 +12,12 @@
 //! quantisation cancels, the gyro's part is known from its own samples ([`super::noise`]), and
 //! what is left is the wheels' density per metre, `q_w` (micro-slip, road texture, bumps).
 //!
+//! One density per metre, though micro-slip's walk per metre grows with speed (`4 tau k^2 v /
+//! track^2`, [`super::adaptive`]): a line `q0 + q1 v` fitted by the same matching (a least
+//! squares of each pair's excess on its distance and `integral v ds`, whose regressors go as `v`
+//! and `v^2` and are nearly collinear; or through the density of all pairs and of the slower
+//! ones) left the random drives' median as it was and their p90 worse (docs/fused.md).
+//!
 //! Why not from the wheel-heading updates' innovations? At a half-second cadence their
 //! variance is the quantisation's (a 100-tick wheel turns the heading in steps of 0.01 rad),
 //! and the slip noise, two orders smaller per update, cannot be told from it: a filter that
