@@ -553,9 +553,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
     fn angles_at(&self, stamp_ns: i64) -> Option<Angles> {
+        self.angles_at_with(stamp_ns, self.window.rates_in::<S>())
+    }
+
+    /// [`Self::angles_at`] with the window's rates (`rates_in::<S>()`) already taken.
+    fn angles_at_with(&self, stamp_ns: i64, rates: Option<window::Rates>) -> Option<Angles> {
         let w = self.wheels?;
         let gap_ns = stamp_ns.saturating_sub(w.stamp_ns);
-        let (l, r) = self.window.rates_in::<S>().map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
+        let (l, r) = rates.map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
         // The angles turned since the last sample, in `S` (in f32 the rates are f32 values;
         // in f64 this is f64's own arithmetic), added to the cumulative f64 angles.
         let dt = S::seconds_of_ns(gap_ns);

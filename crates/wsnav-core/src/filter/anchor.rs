@@ -24,19 +24,21 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Move the origin to `fix` (the latest fix, `fix_up_m` its height in the current frame)
     /// when the car is far from the current origin; true when it moved.
     pub(super) fn reanchor_near(&mut self, fix: &Geodetic, fix_up_m: f64) -> Result<bool> {
-        let Some(old) = self.frame else { return Ok(false) };
-        let far = self.ekf.as_ref().is_some_and(|e| {
-            let (east, north) = (e.state()[EAST], e.state()[NORTH]);
-            if S::SINGLE {
-                // (In S: the same test but at the boundary, where either answer is right.)
-                east * east + north * north > S::of(REANCHOR_M * REANCHOR_M)
-            } else {
-                libm::hypot(east.to_f64(), north.to_f64()) > REANCHOR_M
-            }
-        });
+        // (The frame, 128 B, is copied only once it is to move.)
+        let far = self.frame.is_some()
+            && self.ekf.as_ref().is_some_and(|e| {
+                let (east, north) = (e.state()[EAST], e.state()[NORTH]);
+                if S::SINGLE {
+                    // (In S: the same test but at the boundary, where either answer is right.)
+                    east * east + north * north > S::of(REANCHOR_M * REANCHOR_M)
+                } else {
+                    libm::hypot(east.to_f64(), north.to_f64()) > REANCHOR_M
+                }
+            });
         if !far {
             return Ok(false);
         }
+        let Some(old) = self.frame else { return Ok(false) };
         self.flush_wheels()?;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(false);

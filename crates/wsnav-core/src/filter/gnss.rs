@@ -260,7 +260,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Some(c) => self.course_rate.push(stamp_ns, c),
             None => self.course_rate = CourseRate::default(),
         }
-        let closed = self.extend_speed_window(stamp_ns, speed_g);
+        // The window's rates, once for the epoch: the speed window's angles and the course's
+        // motion read the same history (no wheel sample comes between them).
+        let rates = self.window.rates_in::<S>();
+        let closed = self.extend_speed_window(stamp_ns, speed_g, rates);
         if self.ekf.is_none() {
             return match course_g {
                 Some(course_g) => self.try_initialise(stamp_ns, speed_g, course_g, sigma_v),
@@ -269,7 +272,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         let mut outcome = Outcome::Unused;
         if let Some(course_g) = course_g {
-            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
+            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v, rates)?);
         }
         if let Some(closed) = closed {
             outcome = outcome.merge(self.speed_update(&closed, sigma_v)?);
@@ -345,10 +348,18 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         Ok(Some(Outcome::Accepted { nis: u.nis }))
     }
 
-    fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
+    fn course_update(
+        &mut self,
+        stamp_ns: i64,
+        course_g: f64,
+        speed_g: f64,
+        sigma_v: f64,
+        rates: Option<window::Rates>,
+    ) -> Result<Outcome> {
         let tuning = &self.config.tuning;
-        // One motion for the course's speed, yaw rate, timing variance and model.
-        let motion = self.motion();
+        // One motion for the course's speed, yaw rate, timing variance and model (`rates`: the
+        // window's, as `Self::motion` takes them).
+        let motion = self.motion_at(rates);
         let (speed, yaw_rate) = self.speed_and_yaw_rate(&motion);
         if speed.abs() < MIN_COURSE_WHEEL_SPEED_MPS {
             // Stopped or about to: which way the car points is not in its course. (Backing up,
@@ -442,8 +453,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Feed the speed window one epoch late: the previous epoch's sample, with the lever arm's
     /// excess of antenna speed over along-track speed taken from wheel (or gyro) rates centred on
     /// it. Returns the window and its end when it is complete.
-    fn extend_speed_window(&mut self, stamp_ns: i64, speed_mps: f64) -> Option<ClosedWindow> {
-        let now = self.angles_at(stamp_ns)?;
+    fn extend_speed_window(
+        &mut self,
+        stamp_ns: i64,
+        speed_mps: f64,
+        rates: Option<window::Rates>,
+    ) -> Option<ClosedWindow> {
+        let now = self.angles_at_with(stamp_ns, rates)?;
         let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
         let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
         // Rates over [p - gap, now] are centred on p.
