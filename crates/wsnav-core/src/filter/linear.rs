@@ -60,6 +60,18 @@ impl<const N: usize, S: Real> Lin<N, S> {
         self.chain(real::cos(self.value), -real::sin(self.value))
     }
 
+    /// Sine and cosine, [`Self::sin`] and [`Self::cos`] (the same bits): in f32 from one
+    /// [`real::sin_cos`] (its routine gives both, and `sin` and `cos` each take it whole), in
+    /// f64 from libm's `sin` and `cos`.
+    pub fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = if S::SINGLE {
+            real::sin_cos(self.value)
+        } else {
+            (real::sin(self.value), real::cos(self.value))
+        };
+        (self.chain(s, c), self.chain(c, -s))
+    }
+
     /// `atan2(self, x)`, the angle of the vector `(x, self)`.
     pub fn atan2(self, x: Self) -> Self {
         let y = self;
@@ -211,6 +223,23 @@ mod tests {
     #[test]
     fn gradients_match_central_differences_in_f32() {
         gradients_match_central_differences::<f32>();
+    }
+
+    fn sin_cos_is_sin_and_cos<S: Real>() {
+        for k in -40..=40 {
+            let x = Vector3::new(S::of(f64::from(k) * 0.37), S::of(0.5), S::zero());
+            let a = Lin::state(&x, 0) * S::of(1.5) + Lin::state(&x, 1);
+            let (s, c) = a.sin_cos();
+            let bits = |l: Lin<3, S>| (l.value.to_f64().to_bits(), l.grad.map(|g| g.to_f64().to_bits()));
+            assert_eq!(bits(s), bits(a.sin()));
+            assert_eq!(bits(c), bits(a.cos()));
+        }
+    }
+
+    #[test]
+    fn sin_cos_is_sin_and_cos_bit_for_bit() {
+        sin_cos_is_sin_and_cos::<f64>();
+        sin_cos_is_sin_and_cos::<f32>();
     }
 
     #[test]

@@ -152,7 +152,7 @@ impl<S: Real> Motion<S> {
 
 /// The antenna `R(yaw) [lx, ly]` from the rear-axle centre at `yaw` (ENU, m).
 fn antenna_offset<const N: usize, S: Real>(yaw: Lin<N, S>, [lx, ly]: [S; 2]) -> (Lin<N, S>, Lin<N, S>) {
-    let (s, c) = (yaw.sin(), yaw.cos());
+    let (s, c) = yaw.sin_cos();
     (c * lx - s * ly, s * lx + c * ly)
 }
 
@@ -204,7 +204,8 @@ impl<M: Model, const N: usize, S: Real> Observation<N, 2, S> for GnssPosition<M,
         let yaw_at = yaw + self.motion.yaw_rate::<M, N>(x) * tau;
         let (ae, an) = antenna_offset(yaw_at, self.lever_arm_m);
         let ahead = speed * tau;
-        [Lin::state(x, EAST) + ahead * yaw.cos() + ae, Lin::state(x, NORTH) + ahead * yaw.sin() + an]
+        let (sin_yaw, cos_yaw) = yaw.sin_cos();
+        [Lin::state(x, EAST) + ahead * cos_yaw + ae, Lin::state(x, NORTH) + ahead * sin_yaw + an]
     }
     fn measured(&self) -> SVector<S, 2> {
         self.antenna_enu_m
