@@ -133,9 +133,11 @@ impl EnuFrame {
         let (a, e2, one, two) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one(), S::of(2.0));
         // The origin's sine and cosine of latitude, from the rotation (exact in f64).
         let (s0, c0) = (S::of(self.enu_from_ecef[(2, 2)]), S::of(self.enu_from_ecef[(1, 2)]));
-        let sdlat = real::sin(dlat_rad);
-        let half_lat = real::sin(dlat_rad / two);
-        let half_lon = real::sin(dlon_rad / two);
+        // The sines of the half angles and of the angles (2 sin(x/2) cos(x/2)): two sines and
+        // cosines instead of four sines.
+        let (half_lat, half_lat_cos) = real::sin_cos(dlat_rad / two);
+        let (half_lon, half_lon_cos) = real::sin_cos(dlon_rad / two);
+        let (sdlat, sdlon) = (two * half_lat * half_lat_cos, two * half_lon * half_lon_cos);
         let (half_lat2, half_lon2) = (two * half_lat * half_lat, two * half_lon * half_lon);
         // sin(lat) - sin(lat0), cos(lat).
         let ds = c0 * sdlat - s0 * half_lat2;
@@ -146,7 +148,7 @@ impl EnuFrame {
         let dn = a * e2 * ds * (s + s0) / (r * r0 * (r + r0));
         let dns = n * ds + dn * s0;
         let nh = n + S::of(o.alt_m) + dh;
-        let east = nh * c * real::sin(dlon_rad);
+        let east = nh * c * sdlon;
         let north = nh * (sdlat + s0 * c * half_lon2) - e2 * c0 * dns;
         let up = dn + dh - nh * (half_lat2 + c0 * c * half_lon2) - e2 * s0 * dns;
         Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
