@@ -32,11 +32,12 @@ pub struct Geodetic {
 impl Geodetic {
     /// True when all three coordinates are finite and latitude/longitude are in range.
     pub fn is_valid(&self) -> bool {
-        self.lat_deg.is_finite()
-            && self.lon_deg.is_finite()
-            && self.alt_m.is_finite()
-            && self.lat_deg.abs() <= 90.0
-            && self.lon_deg.abs() <= 360.0
+        // By the bits of the magnitudes (non-negative doubles order as their bit patterns, and
+        // NaN's lie above infinity's): the same test without software `f64` comparisons.
+        let magnitude = |v: f64| v.to_bits() & !(1 << 63);
+        magnitude(self.lat_deg) <= 90.0_f64.to_bits()
+            && magnitude(self.lon_deg) <= 360.0_f64.to_bits()
+            && magnitude(self.alt_m) < f64::INFINITY.to_bits()
     }
 }
 
@@ -178,6 +179,39 @@ impl EnuFrame {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn validity_by_bits_is_the_range_test() {
+        let coordinate = [
+            0.0,
+            -0.0,
+            45.0,
+            -90.0,
+            90.0,
+            90.000_000_1,
+            -90.000_000_1,
+            360.0,
+            -360.0,
+            360.1,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for lat_deg in coordinate {
+            for lon_deg in coordinate {
+                for alt_m in [0.0, -100.0, f64::INFINITY, f64::NAN] {
+                    let p = Geodetic { lat_deg, lon_deg, alt_m };
+                    let want = lat_deg.is_finite()
+                        && lon_deg.is_finite()
+                        && alt_m.is_finite()
+                        && lat_deg.abs() <= 90.0
+                        && lon_deg.abs() <= 360.0;
+                    assert_eq!(p.is_valid(), want, "{p:?}");
+                }
+            }
+        }
+    }
     use super::*;
 
     #[test]

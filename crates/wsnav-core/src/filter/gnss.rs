@@ -106,6 +106,24 @@ pub(super) struct PendingFix {
     variance_m2: Vector2<f64>,
 }
 
+/// `s` is finite and above zero: by its bits (the positive finite doubles are the patterns 1 to
+/// `0x7fef_ffff_ffff_ffff`), the same test as `s.is_finite() && s > 0.0` without software `f64`
+/// comparisons.
+fn positive_finite(s: f64) -> bool {
+    (1..f64::INFINITY.to_bits()).contains(&s.to_bits())
+}
+
+/// `s^2`: in f32 in `S` (a variance the observation takes in `S`; not the software `f64`
+/// product), in f64 `s * s`.
+fn sq_in<S: Real>(s: f64) -> f64 {
+    if S::SINGLE {
+        let s = S::of(s);
+        (s * s).to_f64()
+    } else {
+        s * s
+    }
+}
+
 impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     fn check_gnss_time(&self, stamp_ns: i64) -> Result<()> {
         match self.time_ns() {
@@ -148,8 +166,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         self.last_fix_ns = Some(stamp_ns);
         let tuning = &self.config.tuning;
-        let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
-        let variance_m2 = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
+        let sigma = |s: f64| if positive_finite(s) { s } else { tuning.gnss_position_sigma_m };
+        let variance_m2 =
+            Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
         // The fix in the frame, again in the new one when the frame moves to it.
         let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
         if self.reanchor_near(&p, enu.z)? {
@@ -242,8 +261,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         self.last_velocity_ns = Some(stamp_ns);
         let tuning = self.config.tuning;
-        let sigma_v =
-            if sigma_mps.is_finite() && sigma_mps > 0.0 { sigma_mps } else { tuning.gnss_speed_sigma_mps };
+        let sigma_v = if positive_finite(sigma_mps) { sigma_mps } else { tuning.gnss_speed_sigma_mps };
         // The velocity was measured its latency before its stamp (see `latency`).
         #[cfg(feature = "latency-scan")]
         let stamp_ns = {
@@ -368,7 +386,12 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         // The velocity's share of the course's variance, in `S` (in f32 not in software f64).
         let share = S::of(sigma_v) / S::of(speed_g);
-        let course_variance = sq(tuning.gnss_course_sigma_rad) + (share * share).to_f64();
+        let course_variance = if S::SINGLE {
+            let sigma = S::of(tuning.gnss_course_sigma_rad);
+            (sigma * sigma + share * share).to_f64()
+        } else {
+            sq(tuning.gnss_course_sigma_rad) + (share * share).to_f64()
+        };
         if let Some(outcome) = self.untangle_spin(&motion, speed, yaw_rate, course_variance)? {
             return Ok(outcome);
         }
@@ -724,5 +747,30 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);
         Ok(Outcome::Initialised)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn positive_finite_is_finite_and_above_zero() {
+        let values = [
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            1.0,
+            -1.0,
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for s in values {
+            assert_eq!(super::positive_finite(s), s.is_finite() && s > 0.0, "{s}");
+        }
     }
 }
