@@ -84,7 +84,6 @@ use transition::{DEFERRED_STEPS, DeferredTransition, flush};
 pub(crate) use warm::calibration_of;
 use window::{Angles, RateWindow, SpeedWindow};
 
-use crate::calibration::Calibration;
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::{EnuFrame, Geodetic};
@@ -293,11 +292,11 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     speed_window: Option<SpeedWindow>,
     pending_speed: Option<gnss::PendingSpeed>,
     yaw_anchor: Option<Angles>,
-    pending_fix: Option<gnss::PendingFix>,
+    pending_fix: Option<gnss::PendingFix<S>>,
     /// Speeds without courses were pushed: the first course is taken between two fixes, from
     /// this one.
     speeds_without_course: bool,
-    baseline_fix: Option<gnss::PendingFix>,
+    baseline_fix: Option<gnss::PendingFix<S>>,
     gated_since_ns: Option<i64>,
     course_gated_since_ns: Option<i64>,
     last_gnss_ns: Option<i64>,
@@ -334,11 +333,11 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     #[cfg(feature = "latency-scan")]
     latency_applied_s: f64,
     /// The calibration to start from, instead of the nominal values.
-    warm: Option<Calibration>,
+    warm: Option<warm::WarmStart>,
     watch: warm::Watch,
     /// The first stretch after a standstill, watched for a radius step (a tyre changed).
     step_watch: step::StepWatch,
-    stats: Stats,
+    stats: estimate::KeptStats,
     model: M,
 }
 
@@ -393,7 +392,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             warm: None,
             watch: warm::Watch::default(),
             step_watch: step::StepWatch::default(),
-            stats: Stats::default(),
+            stats: estimate::KeptStats::default(),
             model: M::default(),
         })
     }
@@ -447,8 +446,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// Counters and innovation statistics.
-    pub fn stats(&self) -> &Stats {
-        &self.stats
+    pub fn stats(&self) -> Stats {
+        self.stats.stats()
     }
 
     /// The gyro's white noise, learnt from the samples pushed (after ten evenly spaced ones).

@@ -419,7 +419,7 @@ impl Session {
         } = self.summary;
         Summary {
             kind,
-            stats: *self.filter.stats(),
+            stats: self.filter.stats(),
             fixes,
             gnss_withheld,
             estimates,

@@ -38,10 +38,15 @@
 //! the angles in the filter's scalar, in an `f32` filter less a base that moves with the window,
 //! which the body also holds) and added the wheel steps a filter has summed but not yet
 //! propagated (a covariance batch's samples, summed until its end).
-//! Snapshots of versions 1 to 3 are refused, naming their version (their pending steps and
-//! wheel history cannot be continued as the build that wrote it would have: take the snapshot
-//! again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm from its
-//! stored calibration). Builds before this one refuse a version-4 snapshot as another format version.
+//! Version 5 changed the body's smaller parts: a warm start's calibration without the vehicle's
+//! id (`filter::warm`), the fixes kept for the initialisation in the filter's scalar
+//! (`filter::gnss`), the gyro-bias walk's stamps apart from its samples (`filter::bias_walk`);
+//! the counters are kept in 32 bits but for the wheel samples (the same varints below 2^32).
+//! Snapshots of versions 1 to 4 are refused, naming their version (their pending steps, wheel
+//! history or learners cannot be continued as the build that wrote it would have: take the
+//! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
+//! from its stored calibration). Builds before this one refuse a version-5 snapshot as another
+//! format version.
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -51,7 +56,7 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 4;
+pub const VERSION: u8 = 5;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
@@ -60,6 +65,9 @@ pub const VERSION_2: u8 = 2;
 /// The version with a pending batch as coefficients, no summed wheel steps, and the wheel
 /// history's angles in f64: refused since version 4.
 pub const VERSION_3: u8 = 3;
+/// The version with a warm start's calibration whole, the initialisation's fixes in f64 and the
+/// gyro-bias walk's stamps in its samples: refused since version 5.
+pub const VERSION_4: u8 = 4;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -224,12 +232,12 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
-        VERSION_1 | VERSION_2 | VERSION_3 => {
+        VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
             return Err(bad(
-                "an older snapshot format version (1 to 3: this build reads version 4, which keeps pending wheel steps and the wheel history in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (1 to 4: this build reads version 5, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 4)")),
+        _ => return Err(bad("another snapshot format version (this build reads version 5)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

@@ -269,7 +269,7 @@ impl StreamingFilter {
     /// Counters and the latest innovation statistics.
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        stats_dict(py, self.inner.filter.stats())
+        stats_dict(py, &self.inner.filter.stats())
     }
 
     fn __copy__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {

@@ -29,14 +29,14 @@ const MIN_FACTOR: f64 = 0.25;
 const MAX_FACTOR: f64 = 4.0;
 
 /// One sample: the bias estimate (rad/s, `b/a`), its variance, the tuned walk's variance added
-/// since the start at the factor then in force (in the filter's scalar), and the stamp.
+/// since the start at the factor then in force (in the filter's scalar), and the stamp (kept
+/// apart, in [`BiasWalk::stamps_ns`]: beside three `f32` an `i64` would be padded to 24 B).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Sample<S> {
     bias: S,
     variance: S,
     added: S,
-    stamp_ns: i64,
 }
 
 /// The learner; see the module docs.
@@ -51,6 +51,8 @@ struct Sample<S> {
 )]
 pub(crate) struct BiasWalk<S: Real = f64> {
     samples: [Sample<S>; LAG],
+    /// The samples' stamps (ns).
+    stamps_ns: [i64; LAG],
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LAG, _>"))]
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LAG, _>"))]
@@ -61,8 +63,8 @@ pub(crate) struct BiasWalk<S: Real = f64> {
 
 impl<S: Real> Default for BiasWalk<S> {
     fn default() -> Self {
-        let zero = Sample { bias: S::zero(), variance: S::zero(), added: S::zero(), stamp_ns: 0 };
-        Self { samples: [zero; LAG], len: 0, head: 0, factor: 1.0 }
+        let zero = Sample { bias: S::zero(), variance: S::zero(), added: S::zero() };
+        Self { samples: [zero; LAG], stamps_ns: [0; LAG], len: 0, head: 0, factor: 1.0 }
     }
 }
 
@@ -79,18 +81,18 @@ impl<S: Real> BiasWalk<S> {
             self.len = 0;
             return;
         }
-        let last = self.samples[(self.head + LAG - 1) % LAG];
-        if self.len > 0 && stamp_ns.saturating_sub(last.stamp_ns) < SPACING_NS {
+        let (last, last_ns) =
+            (self.samples[(self.head + LAG - 1) % LAG], self.stamps_ns[(self.head + LAG - 1) % LAG]);
+        if self.len > 0 && stamp_ns.saturating_sub(last_ns) < SPACING_NS {
             return;
         }
         let added = if self.len > 0 {
-            last.added
-                + S::of(self.factor * tuned_per_s * stamp_ns.saturating_sub(last.stamp_ns) as f64 * 1e-9)
+            last.added + S::of(self.factor * tuned_per_s * stamp_ns.saturating_sub(last_ns) as f64 * 1e-9)
         } else {
             S::zero()
         };
         let (bias, variance) = (S::of(bias), S::of(variance));
-        let sample = Sample { bias, variance, added, stamp_ns };
+        let sample = Sample { bias, variance, added };
         if self.len >= LAG - 1 {
             // The sample `LAG - 1` spacings back (the k-th latest is at `head - k`).
             let first = self.samples[(self.head + 1) % LAG];
@@ -101,6 +103,7 @@ impl<S: Real> BiasWalk<S> {
             }
         }
         self.samples[self.head] = sample;
+        self.stamps_ns[self.head] = stamp_ns;
         self.head = (self.head + 1) % LAG;
         self.len = (self.len + 1).min(LAG);
     }

@@ -169,6 +169,71 @@ impl Default for Stats {
     }
 }
 
+/// A counter as the filter keeps it ([`KeptStats`]): 32 bits, saturating at `u32::MAX` (a
+/// count of GNSS epochs or updates reaches it after 13 years at 10 Hz), reported as `u64`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(transparent))]
+pub(crate) struct Count(u32);
+
+impl core::ops::AddAssign<u32> for Count {
+    fn add_assign(&mut self, n: u32) {
+        self.0 = self.0.saturating_add(n);
+    }
+}
+
+impl PartialEq<u32> for Count {
+    fn eq(&self, n: &u32) -> bool {
+        self.0 == *n
+    }
+}
+
+impl PartialOrd<u32> for Count {
+    fn partial_cmp(&self, n: &u32) -> Option<core::cmp::Ordering> {
+        Some(self.0.cmp(n))
+    }
+}
+
+macro_rules! kept_stats {
+    (wide: $($w:ident),*; counts: $($c:ident),*; values: $($v:ident),* $(,)?) => {
+        /// [`Stats`] as a filter keeps them: the same fields, the counters of events at most
+        /// GNSS-rate in 32 bits ([`Count`]), the wheel samples (1 kHz: `u32` would last 50 days
+        /// of driving) in 64. [`KeptStats::stats`] gives the public form.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+        pub(crate) struct KeptStats {
+            $(pub $w: u64,)*
+            $(pub $c: Count,)*
+            $(pub $v: f64,)*
+        }
+
+        impl Default for KeptStats {
+            fn default() -> Self {
+                let s = Stats::default();
+                Self { $($w: s.$w,)* $($c: Count(s.$c as u32),)* $($v: s.$v,)* }
+            }
+        }
+
+        impl KeptStats {
+            /// The public form.
+            pub fn stats(&self) -> Stats {
+                Stats { $($w: self.$w,)* $($c: u64::from(self.$c.0),)* $($v: self.$v,)* }
+            }
+        }
+    };
+}
+
+kept_stats! {
+    wide: wheel_samples;
+    counts: fixes_used, fixes_gated, velocities_used, velocities_gated, speeds_without_course,
+        yaw_windows_used, yaw_windows_gated, reacquisitions, gyro_faults, clock_resets,
+        gnss_duplicates, calibration_reopened, frame_moves, wheel_wraps, wheel_stuck,
+        direction_changes, followed_data, calibration_dropped, radius_steps, wheel_heading_used,
+        wheel_heading_gated, wheel_heading_restarts;
+    values: last_position_nis, last_speed_nis, last_course_nis, last_yaw_nis,
+        last_wheel_heading_nis, wheel_heading_noise_rad_per_sqrt_m, heading_noise_scale,
+        gyro_bias_walk_factor,
+}
+
 impl Stats {
     /// Every counter and statistic by name, for adapters that print or export them.
     pub fn fields(&self) -> [(&'static str, f64); 31] {

@@ -98,12 +98,36 @@ impl CourseRate {
     }
 }
 
+/// A fix kept for the initialisation: its antenna ENU position and variances in the filter's
+/// scalar (in f32 they are `f32` values already: the ENU in `S`, the variances squared in `S`;
+/// so kept exactly, in 24 B instead of 40).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct PendingFix {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(super) struct PendingFix<S: Real = f64> {
     stamp_ns: i64,
-    antenna_enu_m: Vector2<f64>,
-    variance_m2: Vector2<f64>,
+    antenna_enu_m: Vector2<S>,
+    variance_m2: Vector2<S>,
+}
+
+impl<S: Real> PendingFix<S> {
+    fn new(stamp_ns: i64, antenna_enu_m: Vector2<f64>, variance_m2: Vector2<f64>) -> Self {
+        Self { stamp_ns, antenna_enu_m: antenna_enu_m.map(S::of), variance_m2: variance_m2.map(S::of) }
+    }
+
+    fn antenna_enu_m(&self) -> Vector2<f64> {
+        self.antenna_enu_m.map(Real::to_f64)
+    }
+
+    fn variance_m2(&self) -> Vector2<f64> {
+        self.variance_m2.map(Real::to_f64)
+    }
 }
 
 /// `s` is finite and above zero: by its bits (the positive finite doubles are the patterns 1 to
@@ -177,7 +201,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
-            let fix = PendingFix { stamp_ns, antenna_enu_m, variance_m2 };
+            let fix = PendingFix::new(stamp_ns, antenna_enu_m, variance_m2);
             self.pending_fix = Some(fix);
             return self.initialise_from_fixes(fix);
         }
@@ -413,7 +437,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
         // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
-        let innovation_rad = observation::linearise(ekf.state(), &observation.to_scalar()).0[0].to_f64();
+        // (In `S` once, for the innovation and the update.)
+        let observation = observation.to_scalar::<S>();
+        let innovation_rad = observation::linearise(ekf.state(), &observation).0[0].to_f64();
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
         if !signed
@@ -458,7 +484,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
         let u = observation::apply(
             ekf,
-            &observation.to_scalar(),
+            &observation,
             gate.map(S::of),
             Some(reacquire),
             Kind::Course,
@@ -674,7 +700,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// With speeds but no courses, the course is the direction between two fixes at least
     /// [`FIX_BASELINE_M`] apart and at most [`PENDING_FIX_NS`] apart in time.
-    fn initialise_from_fixes(&mut self, fix: PendingFix) -> Result<Outcome> {
+    fn initialise_from_fixes(&mut self, fix: PendingFix<S>) -> Result<Outcome> {
         if !self.speeds_without_course {
             return Ok(Outcome::Waiting);
         }
@@ -685,7 +711,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 return Ok(Outcome::Waiting);
             }
         };
-        let d = fix.antenna_enu_m - base.antenna_enu_m;
+        let d = fix.antenna_enu_m() - base.antenna_enu_m();
         let (length_m, dt_s) = (d.norm(), ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns)));
         if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
             return Ok(Outcome::Waiting);
@@ -693,7 +719,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.baseline_fix = None;
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let course_sigma_rad = libm::sqrt((base.variance_m2 + fix.variance_m2).max()) / length_m;
+        let course_sigma_rad = libm::sqrt((base.variance_m2() + fix.variance_m2()).max()) / length_m;
         let outcome =
             self.try_initialise(fix.stamp_ns, speed_mps, atan2(d.y, d.x), speed_mps * course_sigma_rad)?;
         if outcome == Outcome::Waiting {
@@ -728,13 +754,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // Rear-axle centre at the last wheel sample.
         let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
         let mut x = SVector::<f64, N>::zeros();
-        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
-        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
+        x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
+        x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
         x[YAW] = wrap_angle(yaw);
         let mut p = SMatrix::<f64, N, N>::zeros();
         let pos = sq(tuning.initial_position_sigma_m);
-        p[(EAST, EAST)] = fix.variance_m2.x + pos;
-        p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
+        p[(EAST, EAST)] = fix.variance_m2().x + pos;
+        p[(NORTH, NORTH)] = fix.variance_m2().y + pos;
         p[(YAW, YAW)] =
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         self.initial_calibration(&mut x, &mut p, stamp_ns);

@@ -9,9 +9,10 @@
 
 use nalgebra::{SMatrix, SVector, Vector1, Vector2};
 
+use super::estimate::KeptStats;
 use super::linear::Lin;
 use super::model::{self, EAST, GyroTurn, Heading as _, Model, NORTH, WheelTurn, YAW};
-use super::{Stats, wrap_angle};
+use super::wrap_angle;
 use crate::ekf::{Ekf, Update};
 use crate::error::Result;
 use crate::real::Real;
@@ -59,7 +60,7 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     gate: Option<S>,
     reacquire: Option<Reacquire<'_>>,
     kind: Kind,
-    stats: &mut Stats,
+    stats: &mut KeptStats,
 ) -> Result<Update<M>> {
     let (innovation, h) = linearise(ekf.state(), observation);
     let noise = observation.noise();

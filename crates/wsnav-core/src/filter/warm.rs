@@ -22,7 +22,7 @@ use nalgebra::{SMatrix, SVector};
 use super::model::{self, Heading as _, Model, RADII, Radii as _, radii_covariance};
 use super::observation::Kind;
 use super::{Filter, ns_to_s, sq};
-use crate::calibration::Calibration;
+use crate::calibration::{Calibration, GyroCalibration, TrackCalibration};
 use crate::error::{Error, Result};
 use crate::real::Real;
 
@@ -35,6 +35,32 @@ pub(crate) const WATCH_CONFIRMING_BLOCKS: u32 = 2;
 /// A calibration older than this (or from the future) counts as taken just now: the clocks of
 /// the two drives do not share an epoch.
 const MAX_ELAPSED_S: f64 = 10.0 * 365.25 * 86_400.0;
+
+/// A warm start's calibration as the filter keeps it: the [`Calibration`] without the
+/// vehicle's id (40 B), which [`Filter::warm_start`] checks once and nothing reads after.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub(super) struct WarmStart {
+    stamp_ns: i64,
+    radius_right_m: f64,
+    radius_left_m: f64,
+    radius_covariance_m2: [[f64; 2]; 2],
+    gyro: Option<GyroCalibration>,
+    track: Option<TrackCalibration>,
+}
+
+impl From<&Calibration> for WarmStart {
+    fn from(c: &Calibration) -> Self {
+        Self {
+            stamp_ns: c.stamp_ns,
+            radius_right_m: c.radius_right_m,
+            radius_left_m: c.radius_left_m,
+            radius_covariance_m2: c.radius_covariance_m2,
+            gyro: c.gyro,
+            track: c.track,
+        }
+    }
+}
 
 /// Running NIS blocks of the updates that calibrate, speed (the radii) and the eq. 43 yaw
 /// window (the gyro), while a warm start's calibration is unconfirmed.
@@ -81,7 +107,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Err(Error::InvalidConfig { field: "calibration", reason: "belongs to another vehicle" });
         }
         let mut filter = Self::new(config)?;
-        filter.warm = Some(*calibration);
+        filter.warm = Some(WarmStart::from(calibration));
         filter.watch.armed = true;
         Ok(filter)
     }

@@ -297,7 +297,7 @@ impl AnyFilter {
     }
 
     /// See [`Filter::stats`](crate::filter::Filter::stats).
-    pub fn stats(&self) -> &Stats {
+    pub fn stats(&self) -> Stats {
         each!(self, f => f.stats())
     }
 

@@ -58,7 +58,7 @@ fn run(
     for e in &estimates {
         assert!(e.east_m.is_finite() && e.north_m.is_finite() && e.yaw_rad.is_finite());
     }
-    Run { estimates, stats: *runner.filter().stats(), refused }
+    Run { estimates, stats: runner.filter().stats(), refused }
 }
 
 /// Position (m) and heading (rad) error of the estimate nearest `stamp_ns` against `truth`.
