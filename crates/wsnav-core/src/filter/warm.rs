@@ -67,11 +67,13 @@ impl From<&Calibration> for WarmStart {
 #[derive(Clone, Copy, Debug, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct Watch {
+    /// The sum of NIS of the current block, per kind: speed, yaw window.
+    sums: [f64; 2],
+    /// Updates in the current block (at most [`WATCH_UPDATES`]) and consistent blocks so far
+    /// (at most [`WATCH_CONFIRMING_BLOCKS`]), per kind: bytes beside the sums (32 B, not 48).
+    updates: [u8; 2],
+    confirmed: [u8; 2],
     armed: bool,
-    /// (sum of NIS, updates) of the current block: speed, yaw window.
-    blocks: [(f64, u32); 2],
-    /// Consistent blocks so far, per kind.
-    confirmed: [u32; 2],
 }
 
 /// The calibration of `vehicle` in the state `x` with covariance `p` of layout `M`, taken at
@@ -213,19 +215,19 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Kind::Position | Kind::Course => return Ok(()),
         };
         let w = &mut self.watch;
-        if !w.armed || w.confirmed[slot] >= WATCH_CONFIRMING_BLOCKS {
+        if !w.armed || u32::from(w.confirmed[slot]) >= WATCH_CONFIRMING_BLOCKS {
             return Ok(());
         }
-        let (sum, n) = &mut w.blocks[slot];
+        let (sum, n) = (&mut w.sums[slot], &mut w.updates[slot]);
         *sum += if nis.is_finite() { nis } else { 0.0 };
-        *n += 1;
-        if *n < WATCH_UPDATES {
+        *n = n.saturating_add(1);
+        if u32::from(*n) < WATCH_UPDATES {
             return Ok(());
         }
         let mean = *sum / f64::from(*n);
-        w.blocks[slot] = (0.0, 0);
+        (w.sums[slot], w.updates[slot]) = (0.0, 0);
         if mean <= WATCH_MEAN_NIS {
-            w.confirmed[slot] += 1;
+            w.confirmed[slot] = w.confirmed[slot].saturating_add(1);
             return Ok(());
         }
         *w = Watch::default();
