@@ -198,25 +198,36 @@ impl ReplayError {
     }
 }
 
-/// `x` in decimal with `decimals` places, without core's float formatting (which would add
-/// several KiB to the image): the exact value is in the hex bits beside it.
+/// `x` in decimal with `decimals` places (at most 9), without core's float formatting (which
+/// would add several KiB to the image) and without software `f64`: `|x| 10^decimals` rounded
+/// half up, exactly, from the bits in integers. The exact value is in the hex bits beside it.
 fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
     if !x.is_finite() {
         return w.write_str(if x.is_nan() {
             "NaN"
-        } else if x > 0.0 {
+        } else if x.is_sign_positive() {
             "inf"
         } else {
             "-inf"
         });
     }
-    let scale = 10_u64.pow(decimals);
-    let scaled = x.abs() * scale as f64 + 0.5;
-    if scaled >= 1.8e19 {
+    let bits = x.to_bits();
+    let (biased, fraction) = ((bits >> 52) & 0x7ff, bits & ((1 << 52) - 1));
+    // |x| = mantissa 2^-shift.
+    let (mantissa, shift) =
+        if biased == 0 { (fraction, 1074) } else { (fraction | 1 << 52, 1075 - biased as i32) };
+    let scale = 10_u64.pow(decimals.min(9));
+    // |x| >= 2^52 (shift <= 0) is beyond 1.8e19 / 10^decimals too.
+    if shift <= 0 {
         return w.write_str("out-of-range");
     }
-    let n = scaled as u64;
-    let sign = if x < 0.0 && n > 0 { "-" } else { "" };
+    let product = u128::from(mantissa) * u128::from(scale);
+    let n = if shift >= 128 { 0 } else { (product + (1_u128 << (shift - 1))) >> shift };
+    if n >= 18_000_000_000_000_000_000 {
+        return w.write_str("out-of-range");
+    }
+    let n = n as u64;
+    let sign = if x.is_sign_negative() && n > 0 { "-" } else { "" };
     write!(w, "{sign}{}.{:0width$}", n / scale, n % scale, width = decimals as usize)
 }
 
