@@ -3,12 +3,6 @@
 trace's pushes, and within GNSS pushes to code addresses (README.md). A block that reads
 SysTick is rewound at the read (`cpu_io_recompile: rewound execution of TB to X`): its
 instructions before X ran, and each such line is one read; the replay's last 2 x pushes reads
-bracket the pushes in the order of the trace's `trace FILTER KIND N` lines."""Charge a QEMU -d in_asm,exec,nochain -icount log's instructions to the firmware trace's pushes
-(SysTick reads split them), and within GNSS pushes to code addresses. A TB aborted at an I/O
-access (icount's io_recompile: re-translated from the same pc at once) is not counted."""Charge a QEMU `-d in_asm,exec,nochain -icount shift=0` log's instructions to the firmware
-trace's pushes, and within GNSS pushes to code addresses (README.md). A block that reads
-SysTick is rewound at the read (`cpu_io_recompile: rewound execution of TB to X`): its
-instructions before X ran, and each such line is one read; the replay's last 2 x pushes reads
 bracket the pushes in the order of the trace's `trace FILTER KIND N` lines."""
 import re, sys, collections, bisect
 log, dis, out = sys.argv[1], sys.argv[2], sys.argv[3]
