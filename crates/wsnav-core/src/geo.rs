@@ -32,11 +32,12 @@ pub struct Geodetic {
 impl Geodetic {
     /// True when all three coordinates are finite and latitude/longitude are in range.
     pub fn is_valid(&self) -> bool {
-        self.lat_deg.is_finite()
-            && self.lon_deg.is_finite()
-            && self.alt_m.is_finite()
-            && self.lat_deg.abs() <= 90.0
-            && self.lon_deg.abs() <= 360.0
+        // By the bits of the magnitudes (non-negative doubles order as their bit patterns, and
+        // NaN's lie above infinity's): the same test without software `f64` comparisons.
+        let magnitude = |v: f64| v.to_bits() & !(1 << 63);
+        magnitude(self.lat_deg) <= 90.0_f64.to_bits()
+            && magnitude(self.lon_deg) <= 360.0_f64.to_bits()
+            && magnitude(self.alt_m) < f64::INFINITY.to_bits()
     }
 }
 
@@ -133,9 +134,11 @@ impl EnuFrame {
         let (a, e2, one, two) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one(), S::of(2.0));
         // The origin's sine and cosine of latitude, from the rotation (exact in f64).
         let (s0, c0) = (S::of(self.enu_from_ecef[(2, 2)]), S::of(self.enu_from_ecef[(1, 2)]));
-        let sdlat = real::sin(dlat_rad);
-        let half_lat = real::sin(dlat_rad / two);
-        let half_lon = real::sin(dlon_rad / two);
+        // The sines of the half angles and of the angles (2 sin(x/2) cos(x/2)): two sines and
+        // cosines instead of four sines.
+        let (half_lat, half_lat_cos) = real::sin_cos(dlat_rad / two);
+        let (half_lon, half_lon_cos) = real::sin_cos(dlon_rad / two);
+        let (sdlat, sdlon) = (two * half_lat * half_lat_cos, two * half_lon * half_lon_cos);
         let (half_lat2, half_lon2) = (two * half_lat * half_lat, two * half_lon * half_lon);
         // sin(lat) - sin(lat0), cos(lat).
         let ds = c0 * sdlat - s0 * half_lat2;
@@ -146,7 +149,7 @@ impl EnuFrame {
         let dn = a * e2 * ds * (s + s0) / (r * r0 * (r + r0));
         let dns = n * ds + dn * s0;
         let nh = n + S::of(o.alt_m) + dh;
-        let east = nh * c * real::sin(dlon_rad);
+        let east = nh * c * sdlon;
         let north = nh * (sdlat + s0 * c * half_lon2) - e2 * c0 * dns;
         let up = dn + dh - nh * (half_lat2 + c0 * c * half_lon2) - e2 * s0 * dns;
         Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
@@ -176,6 +179,39 @@ impl EnuFrame {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn validity_by_bits_is_the_range_test() {
+        let coordinate = [
+            0.0,
+            -0.0,
+            45.0,
+            -90.0,
+            90.0,
+            90.000_000_1,
+            -90.000_000_1,
+            360.0,
+            -360.0,
+            360.1,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for lat_deg in coordinate {
+            for lon_deg in coordinate {
+                for alt_m in [0.0, -100.0, f64::INFINITY, f64::NAN] {
+                    let p = Geodetic { lat_deg, lon_deg, alt_m };
+                    let want = lat_deg.is_finite()
+                        && lon_deg.is_finite()
+                        && alt_m.is_finite()
+                        && lat_deg.abs() <= 90.0
+                        && lon_deg.abs() <= 360.0;
+                    assert_eq!(p.is_valid(), want, "{p:?}");
+                }
+            }
+        }
+    }
     use super::*;
 
     #[test]

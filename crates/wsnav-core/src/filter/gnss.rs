@@ -98,12 +98,54 @@ impl CourseRate {
     }
 }
 
+/// A fix kept for the initialisation: its antenna ENU position and variances in the filter's
+/// scalar (in f32 they are `f32` values already: the ENU in `S`, the variances squared in `S`;
+/// so kept exactly, in 24 B instead of 40).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct PendingFix {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(super) struct PendingFix<S: Real = f64> {
     stamp_ns: i64,
-    antenna_enu_m: Vector2<f64>,
-    variance_m2: Vector2<f64>,
+    antenna_enu_m: Vector2<S>,
+    variance_m2: Vector2<S>,
+}
+
+impl<S: Real> PendingFix<S> {
+    fn new(stamp_ns: i64, antenna_enu_m: Vector2<f64>, variance_m2: Vector2<f64>) -> Self {
+        Self { stamp_ns, antenna_enu_m: antenna_enu_m.map(S::of), variance_m2: variance_m2.map(S::of) }
+    }
+
+    fn antenna_enu_m(&self) -> Vector2<f64> {
+        self.antenna_enu_m.map(Real::to_f64)
+    }
+
+    fn variance_m2(&self) -> Vector2<f64> {
+        self.variance_m2.map(Real::to_f64)
+    }
+}
+
+/// `s` is finite and above zero: by its bits (the positive finite doubles are the patterns 1 to
+/// `0x7fef_ffff_ffff_ffff`), the same test as `s.is_finite() && s > 0.0` without software `f64`
+/// comparisons.
+fn positive_finite(s: f64) -> bool {
+    (1..f64::INFINITY.to_bits()).contains(&s.to_bits())
+}
+
+/// `s^2`: in f32 in `S` (a variance the observation takes in `S`; not the software `f64`
+/// product), in f64 `s * s`.
+fn sq_in<S: Real>(s: f64) -> f64 {
+    if S::SINGLE {
+        let s = S::of(s);
+        (s * s).to_f64()
+    } else {
+        s * s
+    }
 }
 
 impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
@@ -148,8 +190,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         self.last_fix_ns = Some(stamp_ns);
         let tuning = &self.config.tuning;
-        let sigma = |s: f64| if s.is_finite() && s > 0.0 { s } else { tuning.gnss_position_sigma_m };
-        let variance_m2 = Vector2::new(sq(sigma(fix.sigma_east_m)), sq(sigma(fix.sigma_north_m)));
+        let sigma = |s: f64| if positive_finite(s) { s } else { tuning.gnss_position_sigma_m };
+        let variance_m2 =
+            Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
         // The fix in the frame, again in the new one when the frame moves to it.
         let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
         if self.reanchor_near(&p, enu.z)? {
@@ -158,7 +201,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
-            let fix = PendingFix { stamp_ns, antenna_enu_m, variance_m2 };
+            let fix = PendingFix::new(stamp_ns, antenna_enu_m, variance_m2);
             self.pending_fix = Some(fix);
             return self.initialise_from_fixes(fix);
         }
@@ -242,8 +285,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         self.last_velocity_ns = Some(stamp_ns);
         let tuning = self.config.tuning;
-        let sigma_v =
-            if sigma_mps.is_finite() && sigma_mps > 0.0 { sigma_mps } else { tuning.gnss_speed_sigma_mps };
+        let sigma_v = if positive_finite(sigma_mps) { sigma_mps } else { tuning.gnss_speed_sigma_mps };
         // The velocity was measured its latency before its stamp (see `latency`).
         #[cfg(feature = "latency-scan")]
         let stamp_ns = {
@@ -260,7 +302,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Some(c) => self.course_rate.push(stamp_ns, c),
             None => self.course_rate = CourseRate::default(),
         }
-        let closed = self.extend_speed_window(stamp_ns, speed_g);
+        // The window's rates, once for the epoch: the speed window's angles and the course's
+        // motion read the same history (no wheel sample comes between them).
+        let rates = self.window.rates_in::<S>();
+        let closed = self.extend_speed_window(stamp_ns, speed_g, rates);
         if self.ekf.is_none() {
             return match course_g {
                 Some(course_g) => self.try_initialise(stamp_ns, speed_g, course_g, sigma_v),
@@ -269,7 +314,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         let mut outcome = Outcome::Unused;
         if let Some(course_g) = course_g {
-            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v)?);
+            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v, rates)?);
         }
         if let Some(closed) = closed {
             outcome = outcome.merge(self.speed_update(&closed, sigma_v)?);
@@ -345,10 +390,18 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         Ok(Some(Outcome::Accepted { nis: u.nis }))
     }
 
-    fn course_update(&mut self, stamp_ns: i64, course_g: f64, speed_g: f64, sigma_v: f64) -> Result<Outcome> {
+    fn course_update(
+        &mut self,
+        stamp_ns: i64,
+        course_g: f64,
+        speed_g: f64,
+        sigma_v: f64,
+        rates: Option<window::Rates>,
+    ) -> Result<Outcome> {
         let tuning = &self.config.tuning;
-        // One motion for the course's speed, yaw rate, timing variance and model.
-        let motion = self.motion();
+        // One motion for the course's speed, yaw rate, timing variance and model (`rates`: the
+        // window's, as `Self::motion` takes them).
+        let motion = self.motion_at(rates);
         let (speed, yaw_rate) = self.speed_and_yaw_rate(&motion);
         if speed.abs() < MIN_COURSE_WHEEL_SPEED_MPS {
             // Stopped or about to: which way the car points is not in its course. (Backing up,
@@ -357,7 +410,12 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         // The velocity's share of the course's variance, in `S` (in f32 not in software f64).
         let share = S::of(sigma_v) / S::of(speed_g);
-        let course_variance = sq(tuning.gnss_course_sigma_rad) + (share * share).to_f64();
+        let course_variance = if S::SINGLE {
+            let sigma = S::of(tuning.gnss_course_sigma_rad);
+            (sigma * sigma + share * share).to_f64()
+        } else {
+            sq(tuning.gnss_course_sigma_rad) + (share * share).to_f64()
+        };
         if let Some(outcome) = self.untangle_spin(&motion, speed, yaw_rate, course_variance)? {
             return Ok(outcome);
         }
@@ -379,7 +437,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
         // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
-        let innovation_rad = observation::linearise(ekf.state(), &observation.to_scalar()).0[0].to_f64();
+        // (In `S` once, for the innovation and the update.)
+        let observation = observation.to_scalar::<S>();
+        let innovation_rad = observation::linearise(ekf.state(), &observation).0[0].to_f64();
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
         if !signed
@@ -424,7 +484,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
         let u = observation::apply(
             ekf,
-            &observation.to_scalar(),
+            &observation,
             gate.map(S::of),
             Some(reacquire),
             Kind::Course,
@@ -442,8 +502,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Feed the speed window one epoch late: the previous epoch's sample, with the lever arm's
     /// excess of antenna speed over along-track speed taken from wheel (or gyro) rates centred on
     /// it. Returns the window and its end when it is complete.
-    fn extend_speed_window(&mut self, stamp_ns: i64, speed_mps: f64) -> Option<ClosedWindow> {
-        let now = self.angles_at(stamp_ns)?;
+    fn extend_speed_window(
+        &mut self,
+        stamp_ns: i64,
+        speed_mps: f64,
+        rates: Option<window::Rates>,
+    ) -> Option<ClosedWindow> {
+        let now = self.angles_at_with(stamp_ns, rates)?;
         let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
         let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
         // Rates over [p - gap, now] are centred on p.
@@ -635,7 +700,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// With speeds but no courses, the course is the direction between two fixes at least
     /// [`FIX_BASELINE_M`] apart and at most [`PENDING_FIX_NS`] apart in time.
-    fn initialise_from_fixes(&mut self, fix: PendingFix) -> Result<Outcome> {
+    fn initialise_from_fixes(&mut self, fix: PendingFix<S>) -> Result<Outcome> {
         if !self.speeds_without_course {
             return Ok(Outcome::Waiting);
         }
@@ -646,7 +711,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 return Ok(Outcome::Waiting);
             }
         };
-        let d = fix.antenna_enu_m - base.antenna_enu_m;
+        let d = fix.antenna_enu_m() - base.antenna_enu_m();
         let (length_m, dt_s) = (d.norm(), ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns)));
         if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
             return Ok(Outcome::Waiting);
@@ -654,7 +719,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.baseline_fix = None;
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let course_sigma_rad = libm::sqrt((base.variance_m2 + fix.variance_m2).max()) / length_m;
+        let course_sigma_rad = libm::sqrt((base.variance_m2() + fix.variance_m2()).max()) / length_m;
         let outcome =
             self.try_initialise(fix.stamp_ns, speed_mps, atan2(d.y, d.x), speed_mps * course_sigma_rad)?;
         if outcome == Outcome::Waiting {
@@ -689,13 +754,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         // Rear-axle centre at the last wheel sample.
         let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
         let mut x = SVector::<f64, N>::zeros();
-        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
-        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
+        x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
+        x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
         x[YAW] = wrap_angle(yaw);
         let mut p = SMatrix::<f64, N, N>::zeros();
         let pos = sq(tuning.initial_position_sigma_m);
-        p[(EAST, EAST)] = fix.variance_m2.x + pos;
-        p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
+        p[(EAST, EAST)] = fix.variance_m2().x + pos;
+        p[(NORTH, NORTH)] = fix.variance_m2().y + pos;
         p[(YAW, YAW)] =
             sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
         self.initial_calibration(&mut x, &mut p, stamp_ns);
@@ -708,5 +773,30 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.pending_fix = None;
         self.last_gnss_ns = Some(stamp_ns);
         Ok(Outcome::Initialised)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn positive_finite_is_finite_and_above_zero() {
+        let values = [
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            1.0,
+            -1.0,
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for s in values {
+            assert_eq!(super::positive_finite(s), s.is_finite() && s > 0.0, "{s}");
+        }
     }
 }

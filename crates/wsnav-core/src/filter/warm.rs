@@ -22,7 +22,7 @@ use nalgebra::{SMatrix, SVector};
 use super::model::{self, Heading as _, Model, RADII, Radii as _, radii_covariance};
 use super::observation::Kind;
 use super::{Filter, ns_to_s, sq};
-use crate::calibration::Calibration;
+use crate::calibration::{Calibration, GyroCalibration, TrackCalibration};
 use crate::error::{Error, Result};
 use crate::real::Real;
 
@@ -36,16 +36,44 @@ pub(crate) const WATCH_CONFIRMING_BLOCKS: u32 = 2;
 /// the two drives do not share an epoch.
 const MAX_ELAPSED_S: f64 = 10.0 * 365.25 * 86_400.0;
 
+/// A warm start's calibration as the filter keeps it: the [`Calibration`] without the
+/// vehicle's id (40 B), which [`Filter::warm_start`] checks once and nothing reads after.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub(super) struct WarmStart {
+    stamp_ns: i64,
+    radius_right_m: f64,
+    radius_left_m: f64,
+    radius_covariance_m2: [[f64; 2]; 2],
+    gyro: Option<GyroCalibration>,
+    track: Option<TrackCalibration>,
+}
+
+impl From<&Calibration> for WarmStart {
+    fn from(c: &Calibration) -> Self {
+        Self {
+            stamp_ns: c.stamp_ns,
+            radius_right_m: c.radius_right_m,
+            radius_left_m: c.radius_left_m,
+            radius_covariance_m2: c.radius_covariance_m2,
+            gyro: c.gyro,
+            track: c.track,
+        }
+    }
+}
+
 /// Running NIS blocks of the updates that calibrate, speed (the radii) and the eq. 43 yaw
 /// window (the gyro), while a warm start's calibration is unconfirmed.
 #[derive(Clone, Copy, Debug, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct Watch {
+    /// The sum of NIS of the current block, per kind: speed, yaw window.
+    sums: [f64; 2],
+    /// Updates in the current block (at most [`WATCH_UPDATES`]) and consistent blocks so far
+    /// (at most [`WATCH_CONFIRMING_BLOCKS`]), per kind: bytes beside the sums (32 B, not 48).
+    updates: [u8; 2],
+    confirmed: [u8; 2],
     armed: bool,
-    /// (sum of NIS, updates) of the current block: speed, yaw window.
-    blocks: [(f64, u32); 2],
-    /// Consistent blocks so far, per kind.
-    confirmed: [u32; 2],
 }
 
 /// The calibration of `vehicle` in the state `x` with covariance `p` of layout `M`, taken at
@@ -81,7 +109,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Err(Error::InvalidConfig { field: "calibration", reason: "belongs to another vehicle" });
         }
         let mut filter = Self::new(config)?;
-        filter.warm = Some(*calibration);
+        filter.warm = Some(WarmStart::from(calibration));
         filter.watch.armed = true;
         Ok(filter)
     }
@@ -187,19 +215,19 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             Kind::Position | Kind::Course => return Ok(()),
         };
         let w = &mut self.watch;
-        if !w.armed || w.confirmed[slot] >= WATCH_CONFIRMING_BLOCKS {
+        if !w.armed || u32::from(w.confirmed[slot]) >= WATCH_CONFIRMING_BLOCKS {
             return Ok(());
         }
-        let (sum, n) = &mut w.blocks[slot];
+        let (sum, n) = (&mut w.sums[slot], &mut w.updates[slot]);
         *sum += if nis.is_finite() { nis } else { 0.0 };
-        *n += 1;
-        if *n < WATCH_UPDATES {
+        *n = n.saturating_add(1);
+        if u32::from(*n) < WATCH_UPDATES {
             return Ok(());
         }
         let mean = *sum / f64::from(*n);
-        w.blocks[slot] = (0.0, 0);
+        (w.sums[slot], w.updates[slot]) = (0.0, 0);
         if mean <= WATCH_MEAN_NIS {
-            w.confirmed[slot] += 1;
+            w.confirmed[slot] = w.confirmed[slot].saturating_add(1);
             return Ok(());
         }
         *w = Watch::default();
