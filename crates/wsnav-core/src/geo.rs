@@ -179,6 +179,7 @@ impl EnuFrame {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
 
     #[test]
     fn validity_by_bits_is_the_range_test() {
@@ -212,7 +213,6 @@ mod tests {
             }
         }
     }
-    use super::*;
 
     #[test]
     fn round_trip_is_sub_millimetre_over_tens_of_km() {
