@@ -11,6 +11,9 @@
 //! change over a long lag minus that over a short one is `q_w (s_L - s_l) + q_g (L - l)`: the
 //! quantisation cancels, the gyro's part is known from its own samples ([`super::noise`]), and
 //! what is left is the wheels' density per metre, `q_w` (micro-slip, road texture, bumps).
+//! The quantisation cancels only on average over the fraction of a tick each wheel turns in a
+//! lag (`tick^2 {a} (1 - {a})` per wheel): at a speed held steady to a tick per half second the
+//! two lags' parts differ, by either sign (docs/fused.md measures it; not corrected here).
 //!
 //! One density per metre, though micro-slip's walk per metre grows with speed (`4 tau k^2 v /
 //! track^2`, [`super::adaptive`]): a line `q0 + q1 v` fitted by the same matching (a least
