@@ -716,7 +716,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.yaw_anchor = None;
         }
         let g_now = gyro_rad(self);
-        let fresh = self.gyro_fresh(stamp_ns);
+        // Nothing below moves the gyro's clock or its health before the yaw window reads them.
+        let gyro_recent = self.gyro_recent(stamp_ns);
+        let fresh = gyro_recent && !self.gyro_health.faulty;
         let d_gyro = g_now - prev.gyro_rad;
         let mut stuck_yaw_noise = 0.0;
         if self.wheel_health.any_stuck() {
@@ -756,14 +758,16 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
         // whatever the gyro's residual bias says.
-        if step.left_rad != S::zero() || step.right_rad != S::zero() {
+        let moved = step.left_rad != S::zero() || step.right_rad != S::zero();
+        if moved {
             let stood_ns = stamp_ns.saturating_sub(self.last_motion_ns);
             if stood_ns >= step::STEP_STOP_NS {
                 self.step_watch.set_off(stood_ns);
             }
             self.last_motion_ns = stamp_ns;
         }
-        let standing = stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
+        // (Moved, the wheels last moved now: not standing.)
+        let standing = !moved && stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
         if standing {
             self.travel_since_standing_m = 0.0;
             // The gyro's heading stands still with the car: a lag of the wheel-noise learner
@@ -822,7 +826,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         self.stats.wheel_samples += 1;
         let mut outcome = if self.ekf.is_some() { Outcome::Propagated } else { Outcome::Waiting };
         if self.ekf.is_some() {
-            outcome = self.yaw_window_update(at, self.gyro_recent(stamp_ns))?.unwrap_or(outcome);
+            outcome = self.yaw_window_update(at, gyro_recent)?.unwrap_or(outcome);
         }
         Ok(outcome)
     }
@@ -1018,9 +1022,22 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let track = S::of(self.config.vehicle.track_m);
         let Some(ekf) = self.ekf.as_ref() else { return (S::zero(), S::zero()) };
         let x = ekf.state();
-        let deferred = self.deferred.get_or_insert_with(|| DeferredTransition::open::<M>(x, track));
-        let m = deferred.motion::<M>(x, track, turn, gyro.as_ref(), None);
-        (m.ds_m, m.d_yaw_rad)
+        let deferred = match self.deferred.as_mut() {
+            Some(d) => d,
+            None => Self::open_batch(&mut self.deferred, x, track),
+        };
+        deferred.travel_and_yaw::<M>(x, track, turn, gyro.as_ref())
+    }
+
+    /// A new covariance batch at `x` (once a batch: out of the per-sample path).
+    #[cold]
+    #[inline(never)]
+    fn open_batch<'a>(
+        deferred: &'a mut Option<DeferredTransition<N, S>>,
+        x: &SVector<S, N>,
+        track: S,
+    ) -> &'a mut DeferredTransition<N, S> {
+        deferred.insert(DeferredTransition::open::<M>(x, track))
     }
 
     /// The summed wheel steps' one time update ([`PendingWheels`]): their turn, length and gyro
@@ -1165,7 +1182,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// The current estimate, once initialised.
     pub fn estimate(&self) -> Option<Estimate> {
-        let ekf = self.ekf()?;
+        self.estimate_of(&self.ekf()?)
+    }
+
+    /// [`Self::estimate`] from `ekf`, the filter's [`Self::ekf`] (for a caller that reads both).
+    pub(crate) fn estimate_of(&self, ekf: &Ekf<N, S>) -> Option<Estimate> {
         let stamp_ns = self.time_ns()?;
         let (x, p) = (&in_f64(ekf.state()), &in_f64(ekf.covariance()));
         let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();

@@ -490,7 +490,13 @@ impl Session {
             match pushed {
                 Ok(outcome) => {
                     step.outcome = Some(outcome);
-                    self.feed_check(m);
+                    match m.value {
+                        // The wheels only name the check's keys: not through `feed_check`'s frame
+                        // at every sample.
+                        Measurement::Wheels(w) => self.check.note_wheels(wheel_kind(&w)),
+                        Measurement::Gyro { .. } => {}
+                        _ => self.feed_check(m),
+                    }
                     if is_fix {
                         let f = &mut self.summary.fixes;
                         match outcome {
@@ -556,11 +562,7 @@ impl Session {
     fn feed_check(&mut self, m: &Stamped<Measurement>) {
         let found = match m.value {
             Measurement::Wheels(w) => {
-                self.check.note_wheels(match w {
-                    crate::measurement::WheelSample::Angles { .. } => WheelKind::Angles,
-                    crate::measurement::WheelSample::Rates { .. } => WheelKind::Rates,
-                    crate::measurement::WheelSample::Speeds { .. } => WheelKind::Speeds,
-                });
+                self.check.note_wheels(wheel_kind(&w));
                 return;
             }
             Measurement::GnssVelocity(v) => {
@@ -746,10 +748,9 @@ impl Session {
     /// The decimated output at a wheel sample where one is due ([`Session::output_is_due`]).
     fn output_due(&mut self) -> Option<Output> {
         let period = self.options.output_period_ns;
-        let mut estimate = self.filter.estimate()?;
+        let (mut estimate, state) = self.filter.estimate_and_state()?;
         let filter_frame = *self.filter.frame()?;
         let frame = *self.output_frame.get_or_insert(filter_frame);
-        let state = self.filter.state_summary()?;
         let position = self.filter.geodetic(&estimate)?;
         if filter_frame != frame {
             let enu = frame.enu_from_geodetic(&position);
@@ -859,5 +860,14 @@ impl Session {
             return None;
         }
         self.tracker.as_mut()?.push_reference(pose)
+    }
+}
+
+/// The kind of a wheel sample, for the configuration check's keys.
+fn wheel_kind(w: &crate::measurement::WheelSample) -> WheelKind {
+    match w {
+        crate::measurement::WheelSample::Angles { .. } => WheelKind::Angles,
+        crate::measurement::WheelSample::Rates { .. } => WheelKind::Rates,
+        crate::measurement::WheelSample::Speeds { .. } => WheelKind::Speeds,
     }
 }

@@ -174,6 +174,19 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         }
     }
 
+    /// [`Self::motion`]'s travel and yaw alone, by the same operations (the same bits): what a
+    /// summed wheel sample takes (`Filter`'s `PendingWheels`), without the step's coefficients.
+    #[inline]
+    pub fn travel_and_yaw(&self, turn: &WheelTurn<S>, gyro: Option<&GyroTurn<S>>) -> (S, S) {
+        let (r, l) = (turn.right_rad, turn.left_rad);
+        let ds_m = r * self.travel[0].value + l * self.travel[1].value;
+        let d_yaw_rad = match gyro.filter(|_| self.gyro) {
+            Some(g) => g.angle_rad * self.yaw[3].value + g.bias_s * self.yaw[4].value,
+            None => r * self.yaw[0].value + l * self.yaw[1].value,
+        };
+        (ds_m, d_yaw_rad)
+    }
+
     /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`, added to
     /// row `row` of `rows` (zero before): the terms in order, zero coefficients left out.
     fn add_gradient<const R: usize>(
@@ -451,6 +464,30 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
                 b.motion(turn, gyro, turned_rad)
             }
         }
+    }
+
+    /// [`Self::motion`]'s travel and yaw alone ([`StepBasis::travel_and_yaw`]).
+    #[inline]
+    pub fn travel_and_yaw<M: Model>(
+        &mut self,
+        x: &SVector<S, N>,
+        track_m: S,
+        turn: &WheelTurn<S>,
+        gyro: Option<&GyroTurn<S>>,
+    ) -> (S, S) {
+        if let Form::Basis(b) = &self.form {
+            return b.travel_and_yaw(turn, gyro);
+        }
+        self.build_basis::<M>(x, track_m).travel_and_yaw(turn, gyro)
+    }
+
+    /// A restored batch's basis, built again at `x` (once a batch: out of the per-sample path).
+    #[cold]
+    #[inline(never)]
+    fn build_basis<M: Model>(&mut self, x: &SVector<S, N>, track_m: S) -> StepBasis<N, S> {
+        let b = StepBasis::new::<M>(x, track_m);
+        self.form = Form::Basis(b);
+        b
     }
 
     /// Compose with one step `m` (`(s, c)` the sine and cosine of its mid-step heading, from

@@ -71,6 +71,7 @@ impl WheelHealth {
     ///
     /// The turn is in the filter's scalar (its comparisons are the step's own arithmetic); what
     /// accumulates is `f64`.
+    #[inline]
     pub fn watch<S: Real>(&mut self, turn: &WheelTurn<S>, rates: Option<[f64; 2]>) -> bool {
         let d = [turn.left_rad, turn.right_rad];
         let zero = S::zero();

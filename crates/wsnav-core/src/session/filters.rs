@@ -348,16 +348,16 @@ impl AnyFilter {
 
     /// The state and covariance diagonal of the initialised filter.
     pub fn state_summary(&self) -> Option<StateSnapshot> {
-        self.with_state(|x, p| {
-            let n = x.len().min(STATE_CAPACITY);
-            let mut s =
-                StateSnapshot { len: n, state: [0.0; STATE_CAPACITY], variances: [0.0; STATE_CAPACITY] };
-            for i in 0..n {
-                s.state[i] = x[i];
-                s.variances[i] = p[i * x.len() + i];
-            }
-            s
-        })
+        self.with_state(StateSnapshot::of)
+    }
+
+    /// [`Self::estimate`] and [`Self::state_summary`] from one copy of the EKF at the latest
+    /// sample (each would take the summed wheel steps and the batched covariance on its own).
+    pub fn estimate_and_state(&self) -> Option<(Estimate, StateSnapshot)> {
+        each!(self, f => f.ekf().and_then(|e| {
+            let state = StateSnapshot::of(in_f64(e.state()).as_slice(), in_f64(e.covariance()).as_slice());
+            Some((f.estimate_of(&e)?, state))
+        }))
     }
 
     /// `f(state, covariance)` of the initialised filter: the state in
@@ -403,6 +403,17 @@ pub struct StateSnapshot {
 }
 
 impl StateSnapshot {
+    /// A snapshot of state `x` and the diagonal of its `n x n` covariance `p` (column-major).
+    fn of(x: &[f64], p: &[f64]) -> Self {
+        let n = x.len().min(STATE_CAPACITY);
+        let mut s = Self { len: n, state: [0.0; STATE_CAPACITY], variances: [0.0; STATE_CAPACITY] };
+        for i in 0..n {
+            s.state[i] = x[i];
+            s.variances[i] = p[i * x.len() + i];
+        }
+        s
+    }
+
     /// A snapshot of `state` and `variances` (the first [`STATE_CAPACITY`] of each).
     pub fn from_slices(state: &[f64], variances: &[f64]) -> Self {
         let len = state.len().min(variances.len()).min(STATE_CAPACITY);
