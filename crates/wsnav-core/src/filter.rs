@@ -641,28 +641,29 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.window.push(at);
             return Ok(Outcome::Waiting);
         };
-        if stamp_ns < prev.stamp_ns.saturating_sub(CLOCK_RESET_NS) {
-            // The clock was reset: the car is where it was, only the time base changed.
-            self.flush_wheels()?;
-            self.wheels = None;
-            self.last_rates = None;
-            self.window.clear();
-            self.speed_window = None;
-            self.pending_speed = None;
-            self.yaw_anchor = None;
-            self.last_fix_ns = None;
-            self.last_velocity_ns = None;
-            self.stats.clock_resets += 1;
-            if let Some(g) = self.gyro.as_mut() {
-                g.integrated_ns = stamp_ns;
-                g.sample_ns = g.sample_ns.min(stamp_ns);
+        // (Time going on, the usual case, is one comparison: a reset is a step back too.)
+        if stamp_ns <= prev.stamp_ns {
+            if stamp_ns < prev.stamp_ns.saturating_sub(CLOCK_RESET_NS) {
+                // The clock was reset: the car is where it was, only the time base changed.
+                self.flush_wheels()?;
+                self.wheels = None;
+                self.last_rates = None;
+                self.window.clear();
+                self.speed_window = None;
+                self.pending_speed = None;
+                self.yaw_anchor = None;
+                self.last_fix_ns = None;
+                self.last_velocity_ns = None;
+                self.stats.clock_resets += 1;
+                if let Some(g) = self.gyro.as_mut() {
+                    g.integrated_ns = stamp_ns;
+                    g.sample_ns = g.sample_ns.min(stamp_ns);
+                }
+                return self.push_wheels(stamp_ns, sample);
             }
-            return self.push_wheels(stamp_ns, sample);
-        }
-        if stamp_ns < prev.stamp_ns {
-            return Err(Error::TimeWentBackwards { stamp_ns, filter_ns: prev.stamp_ns });
-        }
-        if stamp_ns == prev.stamp_ns {
+            if stamp_ns < prev.stamp_ns {
+                return Err(Error::TimeWentBackwards { stamp_ns, filter_ns: prev.stamp_ns });
+            }
             return Ok(Outcome::Unused);
         }
         // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
