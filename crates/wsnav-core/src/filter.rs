@@ -472,6 +472,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// Push any measurement.
+    #[inline]
     pub fn push(&mut self, m: &Stamped<Measurement>) -> Result<Outcome> {
         match m.value {
             Measurement::Wheels(w) => self.push_wheels(m.stamp_ns, &w),
@@ -569,6 +570,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     }
 
     /// Push a raw gyro yaw rate (rad/s). It is held until the next sample and integrated.
+    ///
+    /// (Not inlined: in [`Filter::push`] its frame would be every wheel sample's.)
+    #[inline(never)]
     pub fn push_gyro(&mut self, stamp_ns: i64, yaw_rate_radps: f64) -> Result<Outcome> {
         if !yaw_rate_radps.is_finite() {
             return Err(Error::NonFinite { field: "gyro yaw rate" });
