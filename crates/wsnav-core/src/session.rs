@@ -561,10 +561,9 @@ impl Session {
     /// a warm start's calibration that disagrees with the data.
     fn feed_check(&mut self, m: &Stamped<Measurement>) {
         let found = match m.value {
-            Measurement::Wheels(w) => {
-                self.check.note_wheels(wheel_kind(&w));
-                return;
-            }
+            // The wheels name the check's keys in `push_into`, at every sample; the gyro feeds
+            // nothing here.
+            Measurement::Wheels(_) | Measurement::Gyro { .. } => return,
             Measurement::GnssVelocity(v) => {
                 let speed = hypot(v.east_mps, v.north_mps);
                 let min = self.filter.config().tuning.course_min_speed_mps;
@@ -584,7 +583,6 @@ impl Session {
                 }
                 found
             }
-            Measurement::Gyro { .. } => return,
         };
         for f in found.iter() {
             // A refusal here (a non-finite state) leaves the filter as it was.

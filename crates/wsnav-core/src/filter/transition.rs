@@ -146,12 +146,11 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         turned_rad: Option<S>,
     ) -> StepMotion<S> {
         let (r, l, zero) = (turn.right_rad, turn.left_rad, S::zero());
-        let ds_m = r * self.travel[0].value + l * self.travel[1].value;
+        let (ds_m, d_yaw_rad) = self.travel_and_yaw(turn, gyro);
         let wheels_rad = r * self.yaw[0].value + l * self.yaw[1].value;
         match gyro.filter(|_| self.gyro) {
             Some(g) => {
                 let (a, b) = (g.angle_rad, g.bias_s);
-                let d_yaw_rad = a * self.yaw[3].value + b * self.yaw[4].value;
                 StepMotion {
                     ds_m,
                     d_yaw_rad,
@@ -164,7 +163,7 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
             }
             None => StepMotion {
                 ds_m,
-                d_yaw_rad: wheels_rad,
+                d_yaw_rad,
                 gyro_heading: false,
                 increment_rad: zero,
                 travel: [r, l],
@@ -174,8 +173,9 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         }
     }
 
-    /// [`Self::motion`]'s travel and yaw alone, by the same operations (the same bits): what a
-    /// summed wheel sample takes (`Filter`'s `PendingWheels`), without the step's coefficients.
+    /// The step's travel and yaw alone (those of [`Self::motion`], which takes them from here):
+    /// what a summed wheel sample takes (`Filter`'s `PendingWheels`), without the step's
+    /// coefficients.
     #[inline]
     pub fn travel_and_yaw(&self, turn: &WheelTurn<S>, gyro: Option<&GyroTurn<S>>) -> (S, S) {
         let (r, l) = (turn.right_rad, turn.left_rad);
