@@ -29,8 +29,8 @@ done
 command -v taskset >/dev/null || { echo "taskset is needed (util-linux)" >&2; exit 1; }
 PRE=""
 [ -n "${NICE:-}" ] && PRE="nice -n $NICE "
-ONE="${PRE}taskset -c 0 $CLI run $DIR/logs --out-dir $DIR/out1 --filter both --csv estimates.csv --jobs 1"
-TWO="${PRE}$CLI run $DIR/logs --out-dir $DIR/out2 --filter both --csv estimates.csv --jobs 2"
+ONE="${PRE}taskset -c 0 $CLI run $DIR/logs --out-dir $DIR/out1 --replace --filter both --csv estimates.csv --jobs 1"
+TWO="${PRE}$CLI run $DIR/logs --out-dir $DIR/out2 --replace --filter both --csv estimates.csv --jobs 2"
 rss_kb=$(/usr/bin/time -f %M "$CLI" run "$DIR/logs/drive001.mcap" --filter both --csv "$DIR/one.csv" 2>&1 >/dev/null | tail -1)
 python3 - "$RUNS" "$LOGS" "$DURATION" "$rss_kb" "$ONE" "$TWO" "$DIR/out2/summary.csv" <<'PY'
 import csv, os, resource, statistics, subprocess, sys, time

@@ -52,7 +52,7 @@ for i, (vehicle, t) in enumerate((v, t) for v in truth for t in range(drives)):
 print(f"{made} logs simulated into {logs} ({vehicles} vehicles x {drives} drives of {duration:.0f} s)")
 out, cal = os.path.join(root, "out"), os.path.join(root, "cal")
 shutil.rmtree(cal, ignore_errors=True)
-command = [cli, "run", logs, "--out-dir", out, "--calibration-dir", cal, "--filter", "both", "--jobs", jobs]
+command = [cli, "run", logs, "--out-dir", out, "--replace", "--calibration-dir", cal, "--filter", "both", "--jobs", jobs]
 print("$ " + " ".join(command))
 start = time.perf_counter()
 subprocess.run(command, check=True)
