@@ -456,14 +456,10 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         gyro: Option<&GyroTurn<S>>,
         turned_rad: Option<S>,
     ) -> StepMotion<S> {
-        match &self.form {
-            Form::Basis(b) => b.motion(turn, gyro, turned_rad),
-            Form::Kept(_) => {
-                let b = StepBasis::new::<M>(x, track_m);
-                self.form = Form::Basis(b);
-                b.motion(turn, gyro, turned_rad)
-            }
+        if let Form::Basis(b) = &self.form {
+            return b.motion(turn, gyro, turned_rad);
         }
+        self.build_basis::<M>(x, track_m).motion(turn, gyro, turned_rad)
     }
 
     /// [`Self::motion`]'s travel and yaw alone ([`StepBasis::travel_and_yaw`]).
