@@ -217,12 +217,17 @@ fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
     let (mantissa, shift) =
         if biased == 0 { (fraction, 1074) } else { (fraction | 1 << 52, 1075 - biased as i32) };
     let scale = 10_u64.pow(decimals.min(9));
-    // |x| >= 2^52 (shift <= 0) is beyond 1.8e19 / 10^decimals too.
-    if shift <= 0 {
+    // |x| >= 2^65 (shift < -12) is beyond the range below at any number of places.
+    if shift < -12 {
         return w.write_str("out-of-range");
     }
+    // (At most 2^83 before a shift left of at most 12: within u128.)
     let product = u128::from(mantissa) * u128::from(scale);
-    let n = if shift >= 128 { 0 } else { (product + (1_u128 << (shift - 1))) >> shift };
+    let n = match shift {
+        ..=0 => product << -shift,
+        1..=127 => (product + (1_u128 << (shift - 1))) >> shift,
+        _ => 0,
+    };
     if n >= 18_000_000_000_000_000_000 {
         return w.write_str("out-of-range");
     }
