@@ -17,7 +17,11 @@
 //! `BIAS=1` prints each drive's learnt gyro-bias walk factor of the fused filter (stderr); `TRACKS=1`
 //! the learnt track at the cut against the true one; `TAIL=1` each filter's end-of-outage error
 //! taken apart (see `tail`; it runs the true track only). `--seeds A,B,...` runs those seeds
-//! instead of `FIRST_SEED COUNT` (which are then ignored but for the header).
+//! instead of `FIRST_SEED COUNT` (which are then ignored but for the header). `--draws K` runs
+//! each drive on K noise realisations (the same route, vehicle, sensors and outage; only the
+//! simulator's noise seed changes, see `noise_seed`; the true track only) and reports, per drive,
+//! each filter's RMS and mean error over the draws and the fused filter against the better paper
+//! filter in expectation (`-v`: one line per drive, then one per draw).
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -50,6 +54,8 @@ const ROWS: [&str; 11] = [
 /// One drive's set-up and its % errors, one per [`ROWS`] entry (NaN where a run failed).
 struct Row {
     seed: u64,
+    /// The noise draw ([`noise_seed`]); 0 without `--draws`.
+    draw: u64,
     family: &'static str,
     gyro_noise_at_100_hz: f64,
     micro_slip: f64,
@@ -263,13 +269,27 @@ fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
     );
 }
 
-fn run(seed: u64, without: Without) -> Row {
+/// The noise seed of draw `draw` of drive `seed`: the drive's own seed for draw 0 (so that draw
+/// 0 is the single run), another for each further draw. Only the noise follows
+/// [`SimConfig::seed`] (the simulator's streams 1-7: micro-slip, braking slip, bump sizes,
+/// encoder phases, gyro noise and bias walk, GNSS noise, multipath jumps' velocity noise); the
+/// route, vehicle, sensors, their constant errors and the outage are drawn from `seed` on
+/// streams of their own, and [`SimConfig::stretch`] regenerates the route from the config's
+/// seed, which `run` therefore sets back to the drive's while it stretches.
+fn noise_seed(seed: u64, draw: u64) -> u64 {
+    if draw == 0 { seed } else { seed ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(draw).rotate_left(29) }
+}
+
+fn run(seed: u64, draw: u64, without: Without, true_track_only: bool) -> Row {
     let mut config = SimConfig::random_wide(seed);
     without.apply(&mut config);
+    let noise = noise_seed(seed, draw);
+    config.seed = noise;
     let family = config.route.as_ref().map_or("paper", |r| r.family.name());
     let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
     let mut row = Row {
         seed,
+        draw,
         family,
         gyro_noise_at_100_hz: config.gyro.noise_radps * (100.0 / config.gyro_rate_hz).sqrt(),
         micro_slip: config.surface.micro_slip,
@@ -295,7 +315,9 @@ fn run(seed: u64, without: Without) -> Row {
             break;
         }
         let duration = config.duration_s * 1.6;
+        config.seed = seed;
         config.stretch(duration);
+        config.seed = noise;
         without.apply(&mut config);
     }
     let Some((drive, end_s)) = drive else {
@@ -325,7 +347,7 @@ fn run(seed: u64, without: Without) -> Row {
         (spec_sheet, &pair[..], [7, 8, 8]),
         (track * scrub, &pair[..], [9, 10, 10]),
     ];
-    let runs = if std::env::var("TAIL").is_ok() { &runs[..1] } else { &runs[..] };
+    let runs = if true_track_only || std::env::var("TAIL").is_ok() { &runs[..1] } else { &runs[..] };
     for &(track_m, kinds, slots) in runs {
         match filters(&drive, end_s, track_m, kinds) {
             Ok(pcts) => {
@@ -416,6 +438,7 @@ fn main() {
     let count: u64 = args.next().map_or(100, |s| s.parse().expect("COUNT"));
     let (mut verbose, mut without) = (false, Without::default());
     let mut seeds: Option<Vec<u64>> = None;
+    let mut draws: Option<u64> = None;
     while let Some(a) = args.next() {
         match a.as_str() {
             "-v" => verbose = true,
@@ -428,34 +451,41 @@ fn main() {
                         .collect(),
                 );
             }
+            "--draws" => draws = Some(args.next().and_then(|k| k.parse::<u64>().ok()).expect("--draws K").max(1)),
             "--without" => without = Without::parse(&args.next().expect("--without EFFECTS")),
             other => panic!("unknown argument {other:?}"),
         }
     }
     let start = std::time::Instant::now();
-    let next = AtomicU64::new(first);
+    let k = draws.unwrap_or(1);
+    let next = AtomicU64::new(0);
     let rows = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
         for _ in 0..std::thread::available_parallelism().map_or(2, std::num::NonZero::get) {
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
+                    let (n, draw) = (i / k, i % k);
                     let seed = match &seeds {
-                        Some(list) => match list.get((i - first) as usize) {
+                        Some(list) => match list.get(n as usize) {
                             Some(&s) => s,
                             None => break,
                         },
-                        None if i >= first + count => break,
-                        None => i,
+                        None if n >= count => break,
+                        None => first + n,
                     };
-                    let row = run(seed, without);
+                    let row = run(seed, draw, without, draws.is_some());
                     rows.lock().expect("no panics while holding it").push(row);
                 }
             });
         }
     });
     let mut rows = rows.into_inner().expect("threads done");
-    rows.sort_by_key(|r| r.seed);
+    rows.sort_by_key(|r| (r.seed, r.draw));
+    if let Some(k) = draws {
+        expectation(&rows, k, first, count, start.elapsed().as_secs_f64(), verbose);
+        return;
+    }
     let scored: Vec<&Row> = rows.iter().filter(|r| r.failure.is_none()).collect();
     println!(
         "{count} random drives (SimConfig::random_wide) from seed {first}: GNSS cut after {CALIBRATION_S:.0} s for 300-1200 m, \
@@ -513,6 +543,131 @@ fn main() {
                 print!(" {:>5.1}", 1e3 * h);
             }
             println!();
+        }
+    }
+}
+
+/// `--draws K`: each drive run on `K` noise draws ([`noise_seed`]), true track only; per drive
+/// each filter's RMS and mean end-of-outage error % over the draws, and the fused filter's RMS
+/// against the better paper filter's (the one of the two with the smaller RMS on that drive).
+fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, verbose: bool) {
+    // Per drive: [wheelspeed, gyro, fused] RMS and mean, and the single draws' within-1.1x count
+    // against the better of the two on that draw (what one `fusion` run scores).
+    struct Drive {
+        seed: u64,
+        family: &'static str,
+        gyro: f64,
+        ticks: u32,
+        rms: [f64; 3],
+        mean: [f64; 3],
+        draws: usize,
+        within_single: usize,
+    }
+    let mut drives: Vec<Drive> = Vec::new();
+    let (mut failed, mut moved) = (0, 0);
+    for group in rows.chunk_by(|a, b| a.seed == b.seed) {
+        let ok: Vec<&Row> = group.iter().filter(|r| r.failure.is_none() && r.pct[..3].iter().all(|p| p.is_finite())).collect();
+        failed += group.len() - ok.len();
+        // The truth (route, speed profile, outage) must not move with the noise seed.
+        moved += usize::from(ok.iter().any(|r| r.path_m.to_bits() != ok[0].path_m.to_bits()));
+        if ok.is_empty() {
+            continue;
+        }
+        let n = ok.len() as f64;
+        let rms = core::array::from_fn(|i| (ok.iter().map(|r| r.pct[i] * r.pct[i]).sum::<f64>() / n).sqrt());
+        let mean = core::array::from_fn(|i| ok.iter().map(|r| r.pct[i]).sum::<f64>() / n);
+        let within_single = ok.iter().filter(|r| r.pct[2] <= 1.1 * r.pct[3]).count();
+        let r0 = ok[0];
+        drives.push(Drive {
+            seed: r0.seed,
+            family: r0.family,
+            gyro: r0.gyro_noise_at_100_hz,
+            ticks: r0.ticks,
+            rms,
+            mean,
+            draws: ok.len(),
+            within_single,
+        });
+    }
+    println!(
+        "{count} random drives (SimConfig::random_wide) from seed {first}, {k} noise draws each (the route, vehicle, \
+         sensors and outage of the seed; only the noise seed changes): {} drives scored, {failed} draws failed, \
+         {moved} drives whose outage path differs between draws, {elapsed_s:.0} s",
+        drives.len()
+    );
+    println!();
+    println!("| per drive over the draws, % of distance | RMS: median | p90 | max | mean: median | p90 | max |");
+    println!("|---|---|---|---|---|---|---|");
+    let better = |d: &Drive| d.rms[0].min(d.rms[1]);
+    let better_mean = |d: &Drive| if d.rms[0] <= d.rms[1] { d.mean[0] } else { d.mean[1] };
+    let stats = |f: &dyn Fn(&Drive) -> f64| {
+        let mut v: Vec<f64> = drives.iter().map(f).collect();
+        let max = v.iter().copied().fold(f64::NAN, f64::max);
+        (percentile(&mut v, 0.5), percentile(&mut v, 0.9), max)
+    };
+    let names = ["wheelspeed", "gyro", "fused"];
+    for (i, name) in names.iter().enumerate() {
+        let (a, b, c) = stats(&|d| d.rms[i]);
+        let (e, f, g) = stats(&|d| d.mean[i]);
+        println!("| {name} | {a:.3} | {b:.3} | {c:.3} | {e:.3} | {f:.3} | {g:.3} |");
+    }
+    let (a, b, c) = stats(&better);
+    let (e, f, g) = stats(&better_mean);
+    println!("| the better paper filter (smaller RMS on the drive) | {a:.3} | {b:.3} | {c:.3} | {e:.3} | {f:.3} | {g:.3} |");
+    let ratio = |d: &Drive| d.rms[2] / better(d).max(1e-12);
+    let (a, b, c) = stats(&ratio);
+    let within = drives.iter().filter(|d| ratio(d) <= 1.1).count();
+    let better_than_both = drives.iter().filter(|d| ratio(d) <= 1.0).count();
+    let draws: usize = drives.iter().map(|d| d.draws).sum();
+    let single: usize = drives.iter().map(|d| d.within_single).sum();
+    println!();
+    println!(
+        "fused RMS within 1.1x of the better paper filter's on {within} of {} drives (below it on {better_than_both}); \
+         ratio fused RMS / better RMS: median {a:.3}, p90 {b:.3}, max {c:.3}",
+        drives.len()
+    );
+    // What the single-draw score would be if each drive's errors were independent 2-D Gaussians
+    // of these RMS (|e|^2 exponential): P(|e_f| > 1.1 |e_p|) = 1 / (1 + 1.21 rms_p^2 / rms_f^2).
+    let p2d: f64 = drives.iter().map(|d| 1.0 / (1.0 + 1.21 / ratio(d).powi(2))).sum();
+    let p1d: f64 = drives
+        .iter()
+        .map(|d| 1.0 - core::f64::consts::FRAC_2_PI * (1.1 / ratio(d)).atan())
+        .sum();
+    println!(
+        "single draws: fused within 1.1x of the better of the two on that draw in {single} of {draws} ({:.1} %); \
+         losing by 1.1x to the better-RMS filter if the errors were independent Gaussians: {:.1} % (2-D), {:.1} % (1-D)",
+        100.0 * single as f64 / draws as f64,
+        100.0 * p2d / drives.len() as f64,
+        100.0 * p1d / drives.len() as f64
+    );
+    if verbose {
+        println!();
+        println!(
+            "{:>6} {:13} {:>7} {:>5} | rms: {:>6} {:>6} {:>6} | mean: {:>6} {:>6} {:>6} | {:>6} {:>7}",
+            "seed", "family", "gyro", "ticks", "ws", "gyro", "fused", "ws", "gyro", "fused", "ratio", "single"
+        );
+        for d in &drives {
+            println!(
+                "{:>6} {:13} {:>7.4} {:>5} | rms: {:>6.3} {:>6.3} {:>6.3} | mean: {:>6.3} {:>6.3} {:>6.3} | {:>6.3} {:>3}/{:<3}",
+                d.seed,
+                d.family,
+                d.gyro,
+                d.ticks,
+                d.rms[0],
+                d.rms[1],
+                d.rms[2],
+                d.mean[0],
+                d.mean[1],
+                d.mean[2],
+                ratio(d),
+                d.within_single,
+                d.draws
+            );
+        }
+        println!();
+        println!("{:>6} {:>5} {:>7} {:>7} {:>7}", "seed", "draw", "ws", "gyro", "fused");
+        for r in rows.iter().filter(|r| r.failure.is_none()) {
+            println!("{:>6} {:>5} {:>7.3} {:>7.3} {:>7.3}", r.seed, r.draw, r.pct[0], r.pct[1], r.pct[2]);
         }
     }
 }
