@@ -8,6 +8,8 @@
 //! the `fusion` example (120 s of calibration, then its 300-1200 m drawn per seed; a drive too
 //! short for it is stretched as `fusion` stretches it). At the end: the speed (m/s) and the
 //! simulated micro-slip's heading density at that speed (rad/sqrt(m)), to set against `q_w`.
+//! A fourth argument `DRAW` runs that noise draw of the drive (`fusion --draws`: the same route,
+//! vehicle, sensors and outage, another noise seed; 0 is the drive's own).
 use wsnav_core::Tuning;
 use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
@@ -19,8 +21,16 @@ fn main() {
     let name = a.first().map_or("commercial", String::as_str);
     let seed: u64 = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let every_s: f64 = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(10.0);
+    let draw: u64 = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(0);
     let (drive, (start, end)) = if name == "wide" {
         let mut sim = SimConfig::random_wide(seed);
+        // The `fusion` example's `noise_seed`.
+        let noise = if draw == 0 {
+            seed
+        } else {
+            seed ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(draw).rotate_left(29)
+        };
+        sim.seed = noise;
         let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
         // As the fusion example: a drive too short for the outage is stretched (its route
         // regenerated at 1.6 times the duration, up to four times).
@@ -38,7 +48,9 @@ fn main() {
                 }
             }
             let duration = sim.duration_s * 1.6;
+            sim.seed = seed;
             sim.stretch(duration);
+            sim.seed = noise;
         }
         found.expect("the drive covers the outage after stretching")
     } else {

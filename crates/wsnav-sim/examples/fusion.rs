@@ -232,7 +232,8 @@ fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
          p_bias% {:.3} p_scale% {:.3} p_radii% {:.3} p_track% {:.3} s_arw% {:.3} s_walk% {:.3} \
          s_wheel% {:.3} own_sigma% {:.3} head_cut_mrad {:.2} head_end_mrad {:.2} sig_yaw_cut_mrad {:.2} \
          bias_urad {:.1} z_bias {:.2} scale_ppm {:.0} z_inv_scale {:.2} d_radii_mm {:.4} z_d_radii {:.2} \
-         track_pct {:.3} z_track {:.2} q_w {:.2e} walk {:.3} true_walk {:.3} restarts {} wh_used {} wh_gated {}",
+         track_pct {:.3} z_track {:.2} q_w {:.2e} walk {:.3} true_walk {:.3} restarts {} wh_used {} wh_gated {} \
+         gyro_faults {}",
         r.kind.name(),
         drive.config.seed,
         pct(n_end),
@@ -266,6 +267,7 @@ fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
         r.stats.wheel_heading_restarts,
         r.stats.wheel_heading_used,
         r.stats.wheel_heading_gated,
+        r.stats.gyro_faults,
     );
 }
 
@@ -451,7 +453,9 @@ fn main() {
                         .collect(),
                 );
             }
-            "--draws" => draws = Some(args.next().and_then(|k| k.parse::<u64>().ok()).expect("--draws K").max(1)),
+            "--draws" => {
+                draws = Some(args.next().and_then(|k| k.parse::<u64>().ok()).expect("--draws K").max(1));
+            }
             "--without" => without = Without::parse(&args.next().expect("--without EFFECTS")),
             other => panic!("unknown argument {other:?}"),
         }
@@ -562,11 +566,15 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
         mean: [f64; 3],
         draws: usize,
         within_single: usize,
+        within_fixed: usize,
     }
     let mut drives: Vec<Drive> = Vec::new();
     let (mut failed, mut moved) = (0, 0);
     for group in rows.chunk_by(|a, b| a.seed == b.seed) {
-        let ok: Vec<&Row> = group.iter().filter(|r| r.failure.is_none() && r.pct[..3].iter().all(|p| p.is_finite())).collect();
+        let ok: Vec<&Row> = group
+            .iter()
+            .filter(|r| r.failure.is_none() && r.pct[..3].iter().all(|p| p.is_finite()))
+            .collect();
         failed += group.len() - ok.len();
         // The truth (route, speed profile, outage) must not move with the noise seed.
         moved += usize::from(ok.iter().any(|r| r.path_m.to_bits() != ok[0].path_m.to_bits()));
@@ -577,6 +585,9 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
         let rms = core::array::from_fn(|i| (ok.iter().map(|r| r.pct[i] * r.pct[i]).sum::<f64>() / n).sqrt());
         let mean = core::array::from_fn(|i| ok.iter().map(|r| r.pct[i]).sum::<f64>() / n);
         let within_single = ok.iter().filter(|r| r.pct[2] <= 1.1 * r.pct[3]).count();
+        // Against the draw of the filter with the smaller RMS on this drive.
+        let b = usize::from(rms[0] > rms[1]);
+        let within_fixed = ok.iter().filter(|r| r.pct[2] <= 1.1 * r.pct[b]).count();
         let r0 = ok[0];
         drives.push(Drive {
             seed: r0.seed,
@@ -587,6 +598,7 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
             mean,
             draws: ok.len(),
             within_single,
+            within_fixed,
         });
     }
     println!(
@@ -596,7 +608,9 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
         drives.len()
     );
     println!();
-    println!("| per drive over the draws, % of distance | RMS: median | p90 | max | mean: median | p90 | max |");
+    println!(
+        "| per drive over the draws, % of distance | RMS: median | p90 | max | mean: median | p90 | max |"
+    );
     println!("|---|---|---|---|---|---|---|");
     let better = |d: &Drive| d.rms[0].min(d.rms[1]);
     let better_mean = |d: &Drive| if d.rms[0] <= d.rms[1] { d.mean[0] } else { d.mean[1] };
@@ -613,7 +627,9 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
     }
     let (a, b, c) = stats(&better);
     let (e, f, g) = stats(&better_mean);
-    println!("| the better paper filter (smaller RMS on the drive) | {a:.3} | {b:.3} | {c:.3} | {e:.3} | {f:.3} | {g:.3} |");
+    println!(
+        "| the better paper filter (smaller RMS on the drive) | {a:.3} | {b:.3} | {c:.3} | {e:.3} | {f:.3} | {g:.3} |"
+    );
     let ratio = |d: &Drive| d.rms[2] / better(d).max(1e-12);
     let (a, b, c) = stats(&ratio);
     let within = drives.iter().filter(|d| ratio(d) <= 1.1).count();
@@ -629,22 +645,34 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
     // What the single-draw score would be if each drive's errors were independent 2-D Gaussians
     // of these RMS (|e|^2 exponential): P(|e_f| > 1.1 |e_p|) = 1 / (1 + 1.21 rms_p^2 / rms_f^2).
     let p2d: f64 = drives.iter().map(|d| 1.0 / (1.0 + 1.21 / ratio(d).powi(2))).sum();
-    let p1d: f64 = drives
-        .iter()
-        .map(|d| 1.0 - core::f64::consts::FRAC_2_PI * (1.1 / ratio(d)).atan())
-        .sum();
+    let p1d: f64 = drives.iter().map(|d| 1.0 - core::f64::consts::FRAC_2_PI * (1.1 / ratio(d)).atan()).sum();
+    let fixed: usize = drives.iter().map(|d| d.within_fixed).sum();
     println!(
-        "single draws: fused within 1.1x of the better of the two on that draw in {single} of {draws} ({:.1} %); \
-         losing by 1.1x to the better-RMS filter if the errors were independent Gaussians: {:.1} % (2-D), {:.1} % (1-D)",
+        "single draws: fused within 1.1x of the better of the two on that draw in {single} of {draws} ({:.1} %), \
+         of the drive's better-RMS filter's draw in {fixed} ({:.1} %); that filter's draw lost by 1.1x if the errors \
+         were independent Gaussians of these RMS: {:.1} % (2-D), {:.1} % (1-D), observed {:.1} %",
         100.0 * single as f64 / draws as f64,
+        100.0 * fixed as f64 / draws as f64,
         100.0 * p2d / drives.len() as f64,
-        100.0 * p1d / drives.len() as f64
+        100.0 * p1d / drives.len() as f64,
+        100.0 * (draws - fixed) as f64 / draws as f64
     );
     if verbose {
         println!();
         println!(
             "{:>6} {:13} {:>7} {:>5} | rms: {:>6} {:>6} {:>6} | mean: {:>6} {:>6} {:>6} | {:>6} {:>7}",
-            "seed", "family", "gyro", "ticks", "ws", "gyro", "fused", "ws", "gyro", "fused", "ratio", "single"
+            "seed",
+            "family",
+            "gyro",
+            "ticks",
+            "ws",
+            "gyro",
+            "fused",
+            "ws",
+            "gyro",
+            "fused",
+            "ratio",
+            "single"
         );
         for d in &drives {
             println!(
