@@ -21,7 +21,8 @@
 //! each drive on K noise realisations (the same route, vehicle, sensors and outage; only the
 //! simulator's noise seed changes, see `noise_seed`; the true track only) and reports, per drive,
 //! each filter's RMS and mean error over the draws and the fused filter against the better paper
-//! filter in expectation (`-v`: one line per drive, then one per draw).
+//! filter in expectation (`-v`: one line per drive, then one per draw; `TAIL`, `BIAS` and `TRACKS`
+//! lines then name each draw by its noise seed, the drive's own for draw 0).
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
