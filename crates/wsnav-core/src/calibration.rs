@@ -26,6 +26,8 @@ pub struct VehicleId {
 impl VehicleId {
     /// Longest identity (bytes).
     pub const CAPACITY: usize = 32;
+    /// No identity given (the default).
+    pub const NONE: Self = Self { len: 0, bytes: [0; Self::CAPACITY] };
 
     /// The identity `id`; longer than [`VehicleId::CAPACITY`] bytes is an error.
     pub fn new(id: &str) -> Result<Self> {

@@ -73,7 +73,7 @@ mod window;
 
 use nalgebra::SVector;
 
-pub use config::{Config, Tuning, Vehicle};
+pub use config::{Config, ConfigStore, Tuning, Vehicle};
 pub use estimate::{Estimate, Outcome, Stats};
 use model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 pub use model::{Fused, Gyro, GyroEquivalent, Model, Wheelspeed, WheelspeedEquivalent};
@@ -109,8 +109,57 @@ const GYRO_STALE_NS: i64 = 500_000_000;
 const GNSS_USED_NS: i64 = 1_000_000_000;
 
 /// Whether the last accepted GNSS update (`last_ns`) is at most `window_ns` before `stamp_ns`.
-fn gnss_within(last_ns: Option<i64>, stamp_ns: i64, window_ns: i64) -> bool {
+fn gnss_within(last_ns: MaybeNs, stamp_ns: i64, window_ns: i64) -> bool {
     last_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= window_ns)
+}
+
+/// An optional stamp (ns) in 8 bytes, where an `Option<i64>` takes 16: `i64::MIN` is none, so
+/// a stamp of `i64::MIN` is kept as `i64::MIN + 1` (a nanosecond later, 292 years before
+/// 1970: no clock gives it). In a snapshot it is the `Option<i64>` it stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct MaybeNs(i64);
+
+impl MaybeNs {
+    pub const NONE: Self = Self(i64::MIN);
+
+    /// `stamp_ns`, or `i64::MIN + 1` for `i64::MIN`.
+    #[inline]
+    pub fn some(stamp_ns: i64) -> Self {
+        Self(stamp_ns.max(i64::MIN + 1))
+    }
+
+    #[inline]
+    pub fn get(self) -> Option<i64> {
+        if self.0 == i64::MIN { None } else { Some(self.0) }
+    }
+
+    #[inline]
+    pub fn is_some_and(self, f: impl FnOnce(i64) -> bool) -> bool {
+        self.get().is_some_and(f)
+    }
+
+    /// The stamp, set to `stamp_ns` first where there is none (as [`Option::get_or_insert`]).
+    #[inline]
+    pub fn get_or_insert(&mut self, stamp_ns: i64) -> i64 {
+        if self.0 == i64::MIN {
+            *self = Self::some(stamp_ns);
+        }
+        self.0
+    }
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for MaybeNs {
+    fn serialize<Z: serde::Serializer>(&self, s: Z) -> core::result::Result<Z::Ok, Z::Error> {
+        self.get().serialize(s)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de> serde::Deserialize<'de> for MaybeNs {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> core::result::Result<Self, D::Error> {
+        Ok(Option::<i64>::deserialize(d)?.map_or(Self::NONE, Self::some))
+    }
 }
 /// A wheel clock that jumps back by more than this was reset (a new log, a device reboot): the
 /// filter re-anchors its clocks and keeps its state and calibration.
@@ -261,18 +310,19 @@ struct Segment<const N: usize, S = f64> {
 /// docs for the models; push measurements in time order, read [`Filter::estimate`].
 ///
 /// `S` is the scalar the EKF and the models compute in (`f64`, or `f32` for a single-precision
-/// FPU); measurements, configuration and estimates are `f64` at its edges.
+/// FPU); measurements, configuration and estimates are `f64` at its edges. `C` is where the
+/// configuration lives ([`ConfigStore`]: in the filter, the default, or in flash).
 #[derive(Clone, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
     feature = "serde",
     serde(bound(
-        serialize = "S: Real + serde::Serialize, M: serde::Serialize",
-        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>"
+        serialize = "S: Real + serde::Serialize, M: serde::Serialize, C: serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>, M: serde::Deserialize<'de>, C: serde::Deserialize<'de>"
     ))
 )]
-pub struct Filter<const N: usize, M: Model, S: Real = f64> {
-    config: Config,
+pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Config> {
+    config: C,
     ekf: Option<Ekf<N, S>>,
     /// Covariance propagation not yet applied to `ekf`; flushed before anything reads `P`.
     deferred: Option<DeferredTransition<N, S>>,
@@ -297,11 +347,11 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
     /// this one.
     speeds_without_course: bool,
     baseline_fix: Option<gnss::PendingFix<S>>,
-    gated_since_ns: Option<i64>,
-    course_gated_since_ns: Option<i64>,
-    last_gnss_ns: Option<i64>,
-    last_fix_ns: Option<i64>,
-    last_velocity_ns: Option<i64>,
+    gated_since_ns: MaybeNs,
+    course_gated_since_ns: MaybeNs,
+    last_gnss_ns: MaybeNs,
+    last_fix_ns: MaybeNs,
+    last_velocity_ns: MaybeNs,
     gyro_health: health::GyroHealth,
     wheel_health: wheels::WheelHealth,
     /// The GNSS course's rate: for a wheel that has stuck where no gyro gives yaw, and the turn
@@ -344,16 +394,25 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64> {
 impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// A filter with `config`; it initialises itself on the first GNSS fix and course.
     pub fn new(config: Config) -> Result<Self> {
+        Self::with_config(config)
+    }
+}
+
+impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
+    /// A filter with the configuration `config` holds ([`ConfigStore`]: e.g. a `static` in
+    /// flash), as [`Filter::new`].
+    pub fn with_config(config: C) -> Result<Self> {
         const {
             assert!(N == M::STATES, "N must equal Model::STATES");
             assert!(M::STATE_NAMES.len() == N, "one state name per state");
         };
-        config.validate()?;
+        config.get().validate()?;
+        let frame = config.get().origin.map(EnuFrame::new);
         Ok(Self {
             config,
             ekf: None,
             deferred: None,
-            frame: config.origin.map(EnuFrame::new),
+            frame,
             up_m: 0.0,
             wheels: None,
             pending: None,
@@ -367,11 +426,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             pending_fix: None,
             speeds_without_course: false,
             baseline_fix: None,
-            gated_since_ns: None,
-            course_gated_since_ns: None,
-            last_gnss_ns: None,
-            last_fix_ns: None,
-            last_velocity_ns: None,
+            gated_since_ns: MaybeNs::NONE,
+            course_gated_since_ns: MaybeNs::NONE,
+            last_gnss_ns: MaybeNs::NONE,
+            last_fix_ns: MaybeNs::NONE,
+            last_velocity_ns: MaybeNs::NONE,
             gyro_health: health::GyroHealth::default(),
             wheel_health: wheels::WheelHealth::default(),
             course_rate: gnss::CourseRate::default(),
@@ -399,7 +458,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// The configuration.
     pub fn config(&self) -> &Config {
-        &self.config
+        self.config.get()
     }
 
     /// Writes this filter's snapshot into `buf` and returns its length (see
@@ -414,7 +473,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             false,
             Self::kind(),
             crate::session::Scalar::of::<S>(),
-            &self.config,
+            self.config.get(),
             buf,
         )
     }
@@ -427,7 +486,15 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     where
         Self: serde::de::DeserializeOwned,
     {
-        crate::snapshot::decode(bytes, false, Self::kind(), crate::session::Scalar::of::<S>(), config)
+        let filter: Self =
+            crate::snapshot::decode(bytes, false, Self::kind(), crate::session::Scalar::of::<S>(), config)?;
+        // A store outside the filter (flash) is not in the snapshot: it must be `config` too.
+        if filter.config.get() != config {
+            return Err(Error::Snapshot {
+                reason: "taken with another configuration (vehicle geometry, tuning or origin differ)",
+            });
+        }
+        Ok(filter)
     }
 
     #[cfg(feature = "serde")]
@@ -501,7 +568,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// [`Self::motion`] from these wheel rates.
     fn motion_at(&self, rates: Option<window::Rates>) -> Motion {
-        let track_m = self.config.vehicle.track_m;
+        let track_m = self.config.get().vehicle.track_m;
         let Some(r) = rates else { return Motion { track_m, ..Motion::default() } };
         let now = self.time_ns().unwrap_or(0);
         let gyro = self.gyro.filter(|_| self.gyro_fresh(now));
@@ -629,7 +696,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !sample.is_finite() {
             return Err(Error::NonFinite { field: "wheel sample" });
         }
-        let sample = &sample.at_nominal_radius(self.config.vehicle.wheel_radius_m);
+        let sample = &sample.at_nominal_radius(self.config.get().vehicle.wheel_radius_m);
         let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at_in::<S>(stamp_ns));
         let Some(prev) = self.wheels else {
             let offset = self.wheel_health.offset_rad;
@@ -660,8 +727,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 self.speed_window = None;
                 self.pending_speed = None;
                 self.yaw_anchor = None;
-                self.last_fix_ns = None;
-                self.last_velocity_ns = None;
+                self.last_fix_ns = MaybeNs::NONE;
+                self.last_velocity_ns = MaybeNs::NONE;
                 self.stats.clock_resets += 1;
                 if let Some(g) = self.gyro.as_mut() {
                     g.integrated_ns = stamp_ns;
@@ -686,7 +753,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 // A counter that wraps modulo 2 pi: where a small step was due, unwrap it; once it
                 // is known to wrap, also a step across a gap long enough to hide whole turns.
                 let wraps = self.stats.wheel_wraps > 0
-                    && self.config.tuning.max_wheel_rate_radps * dt_s > core::f64::consts::PI;
+                    && self.config.get().tuning.max_wheel_rate_radps * dt_s > core::f64::consts::PI;
                 if wraps || d.iter().any(|x| x.abs() > core::f64::consts::PI) {
                     let expected = self
                         .window
@@ -746,7 +813,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 },
                 |y| y.value,
             );
-            let track = model::track::<M, N, _>(&x, self.config.vehicle.track_m);
+            let track = model::track::<M, N, _>(&x, self.config.get().vehicle.track_m);
             turn = self.wheel_health.repair(&turn, model::radii::<M, N, _>(&x), track, d_yaw);
             step = turn.to_scalar::<S>();
         }
@@ -755,14 +822,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };
         // The step's own arithmetic is in `S` (the same operations in f64): the cumulative angles
         // above stay f64.
-        let max_step = S::of(self.config.tuning.max_wheel_rate_radps) * dt;
+        let max_step = S::of(self.config.get().tuning.max_wheel_rate_radps) * dt;
         if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
             self.flush_wheels()?;
             self.rebase_wheels(at);
             let value = if d_left.abs() > d_right.abs() { d_left } else { d_right };
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }
-        if dt > S::of(self.config.tuning.max_wheel_gap_s) {
+        if dt > S::of(self.config.get().tuning.max_wheel_gap_s) {
             return self.bridge_gap(at, dt_s, fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s }));
         }
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
@@ -788,7 +855,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             }
             let step_m = (S::of(0.5)
                 * (step.left_rad.abs() + step.right_rad.abs())
-                * S::of(self.config.vehicle.wheel_radius_m))
+                * S::of(self.config.get().vehicle.wheel_radius_m))
             .to_f64();
             self.travel_since_standing_m += step_m;
             #[cfg(feature = "reverse-undo")]
@@ -928,7 +995,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let noise = self.step_noise();
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let motion = Self::step_into(
-            &self.config.tuning,
+            &self.config.get().tuning,
             ekf,
             &mut self.deferred,
             &noise,
@@ -951,7 +1018,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// What a time update reads of the filter besides its inputs.
     fn step_noise(&self) -> StepNoise<S> {
         StepNoise {
-            track: S::of(self.config.vehicle.track_m),
+            track: S::of(self.config.get().vehicle.track_m),
             gyro_variance_per_s: S::of(self.gyro_heading_variance_per_s()),
             wheel_variance_per_m: self.wheel_heading_variance_per_m().map(S::of),
             turn_radps: self.turn_radps().map(S::of),
@@ -1028,7 +1095,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// [`PendingWheels::add`].
     #[inline]
     fn travel_and_yaw(&mut self, turn: &WheelTurn<S>, gyro: Option<GyroTurn<S>>) -> (S, S) {
-        let track = S::of(self.config.vehicle.track_m);
+        let track = S::of(self.config.get().vehicle.track_m);
         let Some(ekf) = self.ekf.as_ref() else { return (S::zero(), S::zero()) };
         let x = ekf.state();
         let deferred = match self.deferred.as_mut() {
@@ -1084,7 +1151,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let (turn, dt, gyro) = self.pending_step(p);
         let noise = self.step_noise();
         Self::step_into(
-            &self.config.tuning,
+            &self.config.get().tuning,
             ekf,
             deferred,
             &noise,
@@ -1115,9 +1182,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     fn wheel_heading_variance_per_m(&self) -> Option<f64> {
         let gyro = self
             .gyro_random_walk_per_s()
-            .unwrap_or_else(|| sq(self.config.tuning.process_yaw_gyro_rad_per_sqrt_s));
+            .unwrap_or_else(|| sq(self.config.get().tuning.process_yaw_gyro_rad_per_sqrt_s));
         let floor = sq(MIN_WHEEL_HEADING_RAD_PER_SQRT_M);
-        self.wheel_noise.variance_per_m(gyro, floor).map(|q| q * self.config.tuning.fused_wheel_noise_factor)
+        self.wheel_noise
+            .variance_per_m(gyro, floor)
+            .map(|q| q * self.config.get().tuning.fused_wheel_noise_factor)
     }
 
     /// The angle random walk of the gyro's white noise learnt from its samples (rad^2/s), once
@@ -1130,7 +1199,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// ([`Filter::gyro_random_walk_per_s`]) times [`Tuning::fused_gyro_noise_factor`], at least
     /// the floor; the tuned [`Tuning::process_yaw_gyro_rad_per_sqrt_s`] before enough samples.
     fn gyro_heading_variance_per_s(&self) -> f64 {
-        let t = &self.config.tuning;
+        let t = &self.config.get().tuning;
         self.gyro_random_walk_per_s().map_or_else(
             || sq(t.process_yaw_gyro_rad_per_sqrt_s),
             |q| (q * t.fused_gyro_noise_factor).max(sq(t.fused_gyro_noise_floor_rad_per_sqrt_s)),
@@ -1236,7 +1305,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// Where the antenna of an estimate is (ENU, m): what GNSS would measure.
     pub fn antenna_position(&self, estimate: &Estimate) -> (f64, f64) {
-        let [lx, ly] = self.config.vehicle.antenna_m;
+        let [lx, ly] = self.config.get().vehicle.antenna_m;
         let (s, c) = libm::sincos(estimate.yaw_rad);
         (estimate.east_m + lx * c - ly * s, estimate.north_m + lx * s + ly * c)
     }

@@ -42,10 +42,13 @@
 //! id (`filter::warm`), the fixes kept for the initialisation in the filter's scalar
 //! (`filter::gnss`), the gyro-bias walk's stamps apart from its samples (`filter::bias_walk`);
 //! the counters are kept in 32 bits but for the wheel samples (the same varints below 2^32).
-//! Snapshots of versions 1 to 4 are refused, naming their version (their pending steps, wheel
+//! Version 6 changed the wheel history's stamps (`filter::window`: `i32` offsets from a base
+//! stamp, which the body holds before them) and five optional stamps of a filter (the same
+//! bytes: `filter::MaybeNs` is written as the `Option<i64>` it stands for).
+//! Snapshots of versions 1 to 5 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
-//! from its stored calibration). Builds before this one refuse a version-5 snapshot as another
+//! from its stored calibration). Builds before this one refuse a version-6 snapshot as another
 //! format version.
 
 use serde::Serialize;
@@ -56,7 +59,7 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 5;
+pub const VERSION: u8 = 6;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
@@ -68,6 +71,8 @@ pub const VERSION_3: u8 = 3;
 /// The version with a warm start's calibration whole, the initialisation's fixes in f64 and the
 /// gyro-bias walk's stamps in its samples: refused since version 5.
 pub const VERSION_4: u8 = 4;
+/// The version with the wheel history's stamps as `i64`: refused since version 6.
+pub const VERSION_5: u8 = 5;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -232,12 +237,17 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
-        VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
+        VERSION_5 => {
             return Err(bad(
-                "an older snapshot format version (1 to 4: this build reads version 5, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (5: this build reads version 6, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 5)")),
+        VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
+            return Err(bad(
+                "an older snapshot format version (1 to 4: this build reads version 6, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
+            ));
+        }
+        _ => return Err(bad("another snapshot format version (this build reads version 6)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

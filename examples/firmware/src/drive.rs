@@ -98,6 +98,37 @@ impl Header {
     }
 }
 
+/// [`Header::config`] of the drive file `bytes`, as a constant: what a firmware's configuration
+/// is (the images keep it in flash, [`crate::DriveConfig`]). Only for a drive of at least
+/// [`HEADER_LEN`] bytes (shorter fails to compile); [`crate::replay`] checks that it is the
+/// header's.
+pub const fn header_config(bytes: &[u8]) -> Config {
+    const fn f64_at(bytes: &[u8], at: usize) -> f64 {
+        let mut b = [0_u8; 8];
+        let mut i = 0;
+        while i < 8 {
+            b[i] = bytes[at + i];
+            i += 1;
+        }
+        f64::from_le_bytes(b)
+    }
+    let ticks_per_rev = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+    Config {
+        vehicle: Vehicle {
+            track_m: f64_at(bytes, 28),
+            wheel_radius_m: f64_at(bytes, 36),
+            antenna_m: [f64_at(bytes, 44), f64_at(bytes, 52)],
+            ..Vehicle::DEFAULT
+        },
+        tuning: Tuning { wheel_tick_rad: TAU / ticks_per_rev as f64, ..Tuning::DEFAULT },
+        origin: Some(Geodetic {
+            lat_deg: f64_at(bytes, 60),
+            lon_deg: f64_at(bytes, 68),
+            alt_m: f64_at(bytes, 76),
+        }),
+    }
+}
+
 /// A byte cursor.
 struct Cursor<'a> {
     bytes: &'a [u8],

@@ -10,14 +10,33 @@ pub mod drive;
 
 use core::fmt::{self, Write};
 
-use wsnav_core::filter::{Fused, Gyro, Model};
+use wsnav_core::filter::{ConfigStore, Fused, Gyro, Model};
 use wsnav_core::measurement::{Measurement, Stamped};
 use wsnav_core::{Config, Estimate, Filter, Outcome, Real};
 
 use drive::{Drive, DriveError};
 
+const DRIVE_BYTES: &[u8] = include_bytes!("../drive.bin");
 /// The drive both builds replay: `drive.bin`, written by `wsnav-firmware-host write`.
-pub static DRIVE: &[u8] = include_bytes!("../drive.bin");
+pub static DRIVE: &[u8] = DRIVE_BYTES;
+
+/// The filters' configuration for [`DRIVE`], a constant in flash (`.rodata`): a firmware's
+/// configuration is one, so the filters hold none of it ([`DriveConfig`]).
+pub static CONFIG: Config = drive::header_config(DRIVE_BYTES);
+
+/// Where the replay's filters find their configuration: [`CONFIG`], in flash (zero-sized).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DriveConfig;
+
+impl ConfigStore for DriveConfig {
+    #[inline]
+    fn get(&self) -> &Config {
+        &CONFIG
+    }
+}
+
+/// The replay's filter with `N` states of model `M` in `S`, its configuration in flash.
+pub type ReplayFilter<const N: usize, M, S> = Filter<N, M, S, DriveConfig>;
 
 /// A clock the replay reads around each push. The firmware's counts instructions (QEMU's
 /// `-icount shift=0` with a timer); the host's counts nothing.
@@ -94,7 +113,7 @@ pub struct Run {
 impl Run {
     fn push<const N: usize, M: Model, S: Real>(
         &mut self,
-        filter: &mut Filter<N, M, S>,
+        filter: &mut ReplayFilter<N, M, S>,
         m: &Stamped<Measurement>,
         clock: &mut impl Clock,
     ) {
@@ -128,11 +147,11 @@ pub struct Report<S: Real = f64, const GYRO: bool = true> {
     /// First and last stamp (ns).
     pub span_ns: (i64, i64),
     /// The fused filter at the end.
-    pub fused: Filter<9, Fused, S>,
+    pub fused: ReplayFilter<9, Fused, S>,
     /// What the fused filter did.
     pub fused_run: Run,
     /// The paper's gyro filter at the end and what it did, when it ran.
-    pub gyro: Option<(Filter<7, Gyro, S>, Run)>,
+    pub gyro: Option<(ReplayFilter<7, Gyro, S>, Run)>,
 }
 
 /// Replays `bytes` (a drive file) through a fused filter and, with `GYRO`, the paper's gyro
@@ -143,11 +162,16 @@ pub fn replay<const GYRO: bool, S: Real>(
     clock: &mut impl Clock,
 ) -> Result<Report<S, GYRO>, ReplayError> {
     let drive = Drive::parse(bytes).map_err(ReplayError::Drive)?;
-    let config: Config = drive.header.config();
-    let mut fused = Filter::<9, Fused, S>::new(config).map_err(ReplayError::Filter)?;
+    if drive.header.config() != CONFIG {
+        return Err(ReplayError::Config);
+    }
+    let mut fused = ReplayFilter::<9, Fused, S>::with_config(DriveConfig).map_err(ReplayError::Filter)?;
     let mut fused_run = Run::default();
     let mut gyro = if GYRO {
-        Some((Filter::<7, Gyro, S>::new(config).map_err(ReplayError::Filter)?, Run::default()))
+        Some((
+            ReplayFilter::<7, Gyro, S>::with_config(DriveConfig).map_err(ReplayError::Filter)?,
+            Run::default(),
+        ))
     } else {
         None
     };
@@ -179,6 +203,8 @@ pub enum ReplayError {
     Drive(DriveError),
     /// The filters refused its configuration.
     Filter(wsnav_core::Error),
+    /// Its header's configuration is not the image's ([`CONFIG`], [`DRIVE`]'s).
+    Config,
     /// It held another number of records than its header says.
     Count,
 }
@@ -193,6 +219,7 @@ impl ReplayError {
             Self::Drive(DriveError::Tag(_)) => "drive: unknown record tag",
             Self::Drive(DriveError::Varint) => "drive: varint too long",
             Self::Filter(_) => "the filters refused the drive's configuration",
+            Self::Config => "drive: its configuration is not the image's (CONFIG)",
             Self::Count => "drive: record count differs from the header's",
         }
     }
@@ -249,7 +276,7 @@ fn state_line(w: &mut impl Write, filter: &str, name: &dyn fmt::Display, x: f64)
 fn write_filter<const N: usize, M: Model, S: Real>(
     w: &mut impl Write,
     name: &str,
-    filter: &Filter<N, M, S>,
+    filter: &ReplayFilter<N, M, S>,
 ) -> fmt::Result {
     let Some(e): Option<Estimate> = filter.estimate() else {
         return writeln!(w, "state {name} not initialised");
@@ -334,8 +361,8 @@ pub fn write_report<S: Real, const GYRO: bool>(
     writeln!(
         w,
         "ram fused {} B, gyro {} B (core::mem::size_of)",
-        core::mem::size_of::<Filter<9, Fused, S>>(),
-        core::mem::size_of::<Filter<7, Gyro, S>>()
+        core::mem::size_of::<ReplayFilter<9, Fused, S>>(),
+        core::mem::size_of::<ReplayFilter<7, Gyro, S>>()
     )?;
     Ok(())
 }

@@ -20,7 +20,7 @@ use crate::real::Real;
 /// a tenth of a millimetre.
 pub(crate) const REANCHOR_M: f64 = 2_000.0;
 
-impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
+impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
     /// Move the origin to `fix` (the latest fix, `fix_up_m` its height in the current frame)
     /// when the car is far from the current origin; true when it moved.
     pub(super) fn reanchor_near(&mut self, fix: &Geodetic, fix_up_m: f64) -> Result<bool> {

@@ -21,9 +21,15 @@ pub struct Vehicle {
     pub id: VehicleId,
 }
 
+impl Vehicle {
+    /// [`Vehicle::default`] as a constant (for a `static` [`Config`] in flash: [`ConfigStore`]).
+    pub const DEFAULT: Self =
+        Self { track_m: 1.6, wheel_radius_m: 0.31, antenna_m: [0.0, 0.0], id: VehicleId::NONE };
+}
+
 impl Default for Vehicle {
     fn default() -> Self {
-        Self { track_m: 1.6, wheel_radius_m: 0.31, antenna_m: [0.0, 0.0], id: VehicleId::default() }
+        Self::DEFAULT
     }
 }
 
@@ -66,7 +72,7 @@ macro_rules! tuning {
             ];
 
             /// Settings before the paper's section-6 values are applied: see [`Tuning::default`].
-            fn practical() -> Self {
+            const fn practical() -> Self {
                 Self { $( $name: $default, )+ }
             }
 
@@ -206,16 +212,21 @@ impl Tuning {
     }
 }
 
+impl Tuning {
+    /// [`Tuning::default`] as a constant (for a `static` [`Config`] in flash: [`ConfigStore`]).
+    pub const DEFAULT: Self = Self::practical();
+}
+
 impl Default for Tuning {
     /// The default tuning: the paper's tables, except where a field's description says why not
     /// (the README's studies give the numbers).
     fn default() -> Self {
-        Self::practical()
+        Self::DEFAULT
     }
 }
 
 /// Everything a filter needs besides its measurements.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Config {
     /// Vehicle geometry.
@@ -226,7 +237,16 @@ pub struct Config {
     pub origin: Option<Geodetic>,
 }
 
+impl Default for Config {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
 impl Config {
+    /// [`Config::default`] as a constant (for a `static` configuration in flash: [`ConfigStore`]).
+    pub const DEFAULT: Self = Self { vehicle: Vehicle::DEFAULT, tuning: Tuning::DEFAULT, origin: None };
+
     /// Check ranges; the error names the field.
     pub fn validate(&self) -> Result<()> {
         let v = &self.vehicle;
@@ -249,5 +269,48 @@ impl Config {
             return Err(Error::InvalidConfig { field: "origin", reason: "not a valid geodetic point" });
         }
         self.tuning.validate()
+    }
+}
+
+/// Where a [`Filter`](super::Filter)'s configuration lives, the filter's last type parameter:
+/// in the filter ([`Config`] itself, the default: 384 bytes of its state), or outside it, e.g. a
+/// firmware's constant configuration in flash, through a zero-sized type whose
+/// [`ConfigStore::get`] returns a `static` (the filter then holds none of it), or a
+/// `&'static Config` (a pointer; such a filter snapshots, but restores only with a store that
+/// deserializes). The filter reads every value where it is, in `f64`, so the store moves no
+/// result in either scalar.
+///
+/// ```
+/// use wsnav_core::filter::{Config, ConfigStore, Fused};
+/// use wsnav_core::Filter;
+///
+/// static CONFIG: Config = Config::DEFAULT;
+/// #[derive(Clone, Copy, Debug, Default)]
+/// struct Flash;
+/// impl ConfigStore for Flash {
+///     fn get(&self) -> &Config {
+///         &CONFIG
+///     }
+/// }
+/// let filter = Filter::<9, Fused, f32, Flash>::with_config(Flash).unwrap();
+/// assert_eq!(filter.config(), &CONFIG);
+/// assert_eq!(core::mem::size_of_val(&Flash), 0);
+/// ```
+pub trait ConfigStore: Clone + core::fmt::Debug {
+    /// The configuration (validated once, when the filter is made).
+    fn get(&self) -> &Config;
+}
+
+impl ConfigStore for Config {
+    #[inline]
+    fn get(&self) -> &Config {
+        self
+    }
+}
+
+impl ConfigStore for &'static Config {
+    #[inline]
+    fn get(&self) -> &Config {
+        self
     }
 }

@@ -14,7 +14,7 @@ use crate::real::Real;
 const DROPPED_POSE_M2: f64 = 100.0;
 const DROPPED_YAW_RAD2: f64 = 0.1;
 
-impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
+impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
     /// The cumulative rear wheel angles (rad; wheel speeds at the nominal radius), extrapolated
     /// from the last wheel sample to `stamp_ns`: what the configuration check compares with GNSS.
     pub fn wheel_angles_at(&self, stamp_ns: i64) -> Option<WheelAngles> {
@@ -26,7 +26,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// Take the mean rear radius (m) the data imply, keeping the radii's difference, at the
     /// cold-start uncertainty (the configured radius was implausible).
     pub fn follow_mean_radius(&mut self, mean_m: f64) -> Result<()> {
-        let cold = sq(self.config.tuning.initial_radius_sigma_m);
+        let cold = sq(self.config.get().tuning.initial_radius_sigma_m);
         if !(mean_m.is_finite() && mean_m > 0.0) {
             return Ok(());
         }
@@ -81,7 +81,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if !(track_m.is_finite() && track_m > 0.0) {
             return Ok(());
         }
-        let cold = sq(self.config.tuning.initial_track_sigma_m);
+        let cold = sq(self.config.get().tuning.initial_track_sigma_m);
         self.flush_wheels()?;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());
@@ -98,7 +98,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if M::Heading::LEN == 0 || !(scale.is_finite() && scale.abs() > 1e-3) {
             return Ok(());
         }
-        let t = self.config.tuning;
+        let t = self.config.get().tuning;
         self.flush_wheels()?;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());

@@ -148,7 +148,7 @@ fn sq_in<S: Real>(s: f64) -> f64 {
     }
 }
 
-impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
+impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
     fn check_gnss_time(&self, stamp_ns: i64) -> Result<()> {
         match self.time_ns() {
             Some(t) if stamp_ns < t.saturating_sub(MAX_GNSS_LATENCY_NS) => {
@@ -188,8 +188,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.stats.gnss_duplicates += 1;
             return Ok(Outcome::Unused);
         }
-        self.last_fix_ns = Some(stamp_ns);
-        let tuning = &self.config.tuning;
+        self.last_fix_ns = super::MaybeNs::some(stamp_ns);
+        let tuning = &self.config.get().tuning;
         let sigma = |s: f64| if positive_finite(s) { s } else { tuning.gnss_position_sigma_m };
         let variance_m2 =
             Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
@@ -210,11 +210,11 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             variance_m2,
             tau_s: self.tau_s(stamp_ns),
             motion: self.motion(),
-            lever_arm_m: self.config.vehicle.antenna_m,
+            lever_arm_m: self.config.get().vehicle.antenna_m,
             model: self.model,
         };
-        let gate = Some(self.config.tuning.position_gate_nis);
-        let after_s = self.config.tuning.reacquire_after_s;
+        let gate = Some(self.config.get().tuning.position_gate_nis);
+        let after_s = self.config.get().tuning.reacquire_after_s;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let reacquire =
             Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
@@ -227,7 +227,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             &mut self.stats,
         )?;
         if u.accepted {
-            self.last_gnss_ns = Some(stamp_ns);
+            self.last_gnss_ns = super::MaybeNs::some(stamp_ns);
             Ok(Outcome::Accepted { nis: u.nis })
         } else {
             Ok(Outcome::Gated { nis: u.nis })
@@ -283,8 +283,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.stats.gnss_duplicates += 1;
             return Ok(Outcome::Unused);
         }
-        self.last_velocity_ns = Some(stamp_ns);
-        let tuning = self.config.tuning;
+        self.last_velocity_ns = super::MaybeNs::some(stamp_ns);
+        let tuning = self.config.get().tuning;
         let sigma_v = if positive_finite(sigma_mps) { sigma_mps } else { tuning.gnss_speed_sigma_mps };
         // The velocity was measured its latency before its stamp (see `latency`).
         #[cfg(feature = "latency-scan")]
@@ -322,7 +322,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         match outcome {
             Outcome::Accepted { .. } => {
                 self.stats.velocities_used += 1;
-                self.last_gnss_ns = Some(stamp_ns);
+                self.last_gnss_ns = super::MaybeNs::some(stamp_ns);
             }
             Outcome::Gated { .. } => self.stats.velocities_gated += 1,
             _ => {}
@@ -341,7 +341,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if M::Heading::LEN > 0 && motion.gyro_radps.is_some() {
             return 0.0;
         }
-        let [lx, ly] = self.config.vehicle.antenna_m;
+        let [lx, ly] = self.config.get().vehicle.antenna_m;
         let offset_rate =
             if lx == 0.0 && ly == 0.0 { 0.0 } else { self.turn_radps().map_or(0.0, |c| c - yaw_rate) };
         let rates_age_s = 0.5 * ns_to_s(window::SPAN_NS);
@@ -372,7 +372,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if (speed * (yaw_rate - turn)).abs() <= MAX_TURN_MISMATCH_MPS2 {
             return Ok(None);
         }
-        let reopened = 2.0 * sq(self.config.tuning.initial_radius_sigma_m);
+        let reopened = 2.0 * sq(self.config.get().tuning.initial_radius_sigma_m);
         // The rate is the difference of two courses at least a second apart.
         let observation = GnssTurn {
             rate_radps: turn,
@@ -398,7 +398,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         sigma_v: f64,
         rates: Option<window::Rates>,
     ) -> Result<Outcome> {
-        let tuning = &self.config.tuning;
+        let tuning = &self.config.get().tuning;
         // One motion for the course's speed, yaw rate, timing variance and model (`rates`: the
         // window's, as `Self::motion` takes them).
         let motion = self.motion_at(rates);
@@ -419,13 +419,13 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if let Some(outcome) = self.untangle_spin(&motion, speed, yaw_rate, course_variance)? {
             return Ok(outcome);
         }
-        let tuning = &self.config.tuning;
+        let tuning = &self.config.get().tuning;
         let observation = GnssCourse {
             course_rad: course_g,
             variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_s(stamp_ns),
             motion,
-            lever_arm_m: self.config.vehicle.antenna_m,
+            lever_arm_m: self.config.get().vehicle.antenna_m,
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
@@ -516,7 +516,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         #[cfg(feature = "latency-scan")]
         self.scan_latency(&p, span_ns.min(400_000_000));
         let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
-        let tuning = &self.config.tuning;
+        let tuning = &self.config.get().tuning;
         let mut window = self.speed_window.take();
         let extended = window.as_mut().is_some_and(|w| {
             w.add::<S>(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s)
@@ -565,7 +565,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return;
         }
         let newest = stamp_ns.saturating_add(half as i64 * latency::LAG_STEP_NS);
-        let scale = 0.5 * self.config.vehicle.wheel_radius_m
+        let scale = 0.5 * self.config.get().vehicle.wheel_radius_m
             / (2.0 * half as f64 * latency::LAG_STEP_NS as f64 * 1e-9);
         // Braking slips the wheels (they read slow while decelerating), which a late GNSS would
         // mimic: braking epochs are left out. The deceleration is taken across the whole scan,
@@ -596,7 +596,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
             core::array::from_fn(|i| (angles[i] - angles[i + 2 * half]) * scale)
         };
-        if braking(v[0], v[latency::LAGS - 1]) || p.speed_mps < self.config.tuning.course_min_speed_mps {
+        if braking(v[0], v[latency::LAGS - 1]) || p.speed_mps < self.config.get().tuning.course_min_speed_mps
+        {
             // (And near a standstill the GNSS speed, a magnitude, reads its noise.)
             return;
         }
@@ -609,7 +610,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// and yaw rate over the last `span_ns` of wheel (and gyro) history: what the lever arm adds
     /// to the antenna's speed beyond its along-track part (section 2.2).
     fn lever_arm_excess(&self, span_ns: i64) -> f64 {
-        let [lx, ly] = self.config.vehicle.antenna_m;
+        let [lx, ly] = self.config.get().vehicle.antenna_m;
         if lx == 0.0 && ly == 0.0 {
             return 0.0;
         }
@@ -620,7 +621,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let motion = Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
             gyro_radps: self.gyro_fresh(now).then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: 1.0 }),
-            track_m: self.config.vehicle.track_m,
+            track_m: self.config.get().vehicle.track_m,
             turn_radps: None,
         };
         // (Values only, in `S`: in f32 not the models' gradients in software f64.)
@@ -636,7 +637,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         if self.wheel_health.any_stuck() {
             return Ok(Outcome::Unused); // a rebuilt wheel is no measurement of its radius
         }
-        let tuning = &self.config.tuning;
+        let tuning = &self.config.get().tuning;
         let anchor = window.start;
         let t_s = ns_to_s(end.stamp_ns.saturating_sub(anchor.stamp_ns));
         if t_s <= 0.0 {
@@ -649,7 +650,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             left_rad: end.left_rad - anchor.left_rad,
             right_rad: end.right_rad - anchor.right_rad,
         };
-        let track_m = self.config.vehicle.track_m;
+        let track_m = self.config.get().vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
         // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
@@ -678,7 +679,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             window_s: t_s,
             yaw_rate_radps: yaw_rad / t_s,
             excess_mps: window.excess_m / t_s,
-            lever_arm_m: self.config.vehicle.antenna_m,
+            lever_arm_m: self.config.get().vehicle.antenna_m,
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
@@ -735,8 +736,8 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         course_g: f64,
         sigma_v: f64,
     ) -> Result<Outcome> {
-        let tuning = &self.config.tuning;
-        let vehicle = self.config.vehicle;
+        let tuning = &self.config.get().tuning;
+        let vehicle = self.config.get().vehicle;
         let Some(fix) = self.pending_fix else { return Ok(Outcome::Waiting) };
         let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };
         if speed_g < tuning.course_min_speed_mps
@@ -771,7 +772,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         }
         self.ekf = Some(ekf);
         self.pending_fix = None;
-        self.last_gnss_ns = Some(stamp_ns);
+        self.last_gnss_ns = super::MaybeNs::some(stamp_ns);
         Ok(Outcome::Initialised)
     }
 }

@@ -67,7 +67,7 @@ impl GyroHealth {
     }
 }
 
-impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
+impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
     /// The wheel-differential yaw over a window is a measurement of the corrected gyro's yaw over
     /// the same window (eq. 43, 45), for models where [`Model::WHEELS_CALIBRATE_HEADING`].
     ///
@@ -79,7 +79,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             self.yaw_anchor = None;
             return Ok(None);
         }
-        let track_m = self.config.vehicle.track_m;
+        let track_m = self.config.get().vehicle.track_m;
         let Some(anchor) = self.yaw_anchor else {
             self.yaw_anchor = gyro_present.then_some(now);
             return Ok(None);
@@ -91,14 +91,14 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let elapsed_ns = now.stamp_ns.saturating_sub(anchor.stamp_ns);
         // Checked at every wheel step, in `S` (the same operations in f64); the window's
         // length when it closes in f64.
-        if S::seconds_of_ns(elapsed_ns) < S::of(self.config.tuning.yaw_window_s) {
+        if S::seconds_of_ns(elapsed_ns) < S::of(self.config.get().tuning.yaw_window_s) {
             return Ok(None);
         }
         let t_s = ns_to_s(elapsed_ns);
         self.yaw_anchor = Some(now);
         // The state at `now`: the summed wheel steps propagated.
         self.flush_wheels()?;
-        let tuning = &self.config.tuning;
+        let tuning = &self.config.get().tuning;
         let level = self.wheel_level_variance();
         // A still window measures the bias to the gyro's own noise: the learnt one in the fused
         // filter, the tuned heading density in the paper's.
@@ -213,7 +213,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let density = self.wheel_heading_variance_per_m();
         self.stats.wheel_heading_noise_rad_per_sqrt_m = density.map_or(f64::NAN, libm::sqrt);
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
-        let gate = Some(self.config.tuning.scalar_gate_nis);
+        let gate = Some(self.config.get().tuning.scalar_gate_nis);
         self.flush_wheels()?;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(Outcome::Waiting);
@@ -237,7 +237,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
                 ekf.covariance()[(b, b)].to_f64(),
                 stamp_ns,
                 aided,
-                sq(self.config.tuning.process_gyro_bias_radps_per_sqrt_s),
+                sq(self.config.get().tuning.process_gyro_bias_radps_per_sqrt_s),
             );
             self.stats.gyro_bias_walk_factor = self.bias_walk.factor();
         }
@@ -259,10 +259,10 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         let Some(e) = self.ekf.as_ref() else { return sq(MIN_WHEEL_LEVEL_RAD) };
         if S::SINGLE {
             // In f32 in `S` (a noise level: f32 is ample), not in software f64.
-            let t = &self.config.tuning;
+            let t = &self.config.get().tuning;
             let x = e.state();
             let (rr, rl) = super::model::radii::<M, N, _>(x);
-            let track = super::model::track::<M, N, _>(x, S::of(self.config.vehicle.track_m));
+            let track = super::model::track::<M, N, _>(x, S::of(self.config.get().vehicle.track_m));
             let tick = S::of(t.wheel_tick_rad);
             let level = (rr * rr + rl * rl) * (tick * tick / S::of(12.0)) / (track * track);
             return level.max(S::of(sq(MIN_WHEEL_LEVEL_RAD))).to_f64();
@@ -272,9 +272,9 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
 
     /// [`Filter::wheel_level_variance`] at the state `x`.
     pub(super) fn wheel_level_variance_at(&self, x: &SVector<f64, N>) -> f64 {
-        let t = &self.config.tuning;
+        let t = &self.config.get().tuning;
         let (rr, rl) = super::model::radii::<M, N, _>(x);
-        let track = super::model::track::<M, N, _>(x, self.config.vehicle.track_m);
+        let track = super::model::track::<M, N, _>(x, self.config.get().vehicle.track_m);
         ((sq(rr) + sq(rl)) * sq(t.wheel_tick_rad) / 12.0 / sq(track)).max(sq(MIN_WHEEL_LEVEL_RAD))
     }
 }

@@ -46,7 +46,7 @@ pub(crate) enum Kind {
 /// are reopened to the innovation's size and the measurement is taken (GNSS is the reference).
 #[derive(Debug)]
 pub(crate) struct Reacquire<'a> {
-    pub gated_since_ns: &'a mut Option<i64>,
+    pub gated_since_ns: &'a mut super::MaybeNs,
     pub stamp_ns: i64,
     pub after_s: f64,
     pub reset: &'a [usize],
@@ -67,14 +67,14 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     let mut u = ekf.update(&innovation, &h, &noise, gate)?;
     if let Some(r) = reacquire {
         if u.accepted {
-            *r.gated_since_ns = None;
+            *r.gated_since_ns = super::MaybeNs::NONE;
         } else {
-            let since = *r.gated_since_ns.get_or_insert(r.stamp_ns);
+            let since = r.gated_since_ns.get_or_insert(r.stamp_ns);
             if r.stamp_ns.saturating_sub(since) as f64 * 1e-9 >= r.after_s {
                 let worst_noise = (0..M).map(|i| noise[(i, i)]).fold(S::zero(), S::max);
                 ekf.reset_block(r.reset, innovation.norm_squared() + worst_noise)?;
                 u = ekf.update(&innovation, &h, &noise, None)?;
-                *r.gated_since_ns = None;
+                *r.gated_since_ns = super::MaybeNs::NONE;
                 stats.reacquisitions += 1;
             }
         }

@@ -109,7 +109,7 @@ impl StepWatch {
     }
 }
 
-impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
+impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
     /// Record an update's NIS while the first stretch after a standstill is watched; reopen
     /// the radii when one kind has been inconsistent for [`STEP_BLOCKS`] blocks in a row. An
     /// update that is no evidence (`nis` `None`: a speed window in a turn, [`step_nis`]) still
@@ -152,7 +152,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Ok(());
         }
         *w = StepWatch::default();
-        let cold = sq(self.config.tuning.initial_radius_sigma_m);
+        let cold = sq(self.config.get().tuning.initial_radius_sigma_m);
         self.flush_wheels()?;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());

@@ -103,12 +103,19 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// A filter that starts from `calibration` instead of the nominal radii and a unit gyro. A
     /// calibration of another vehicle (both ids given and different) is refused.
     pub fn warm_start(config: super::Config, calibration: &Calibration) -> Result<Self> {
+        Self::warm_start_with(config, calibration)
+    }
+}
+
+impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
+    /// [`Filter::warm_start`] with the configuration `config` holds ([`super::ConfigStore`]).
+    pub fn warm_start_with(config: C, calibration: &Calibration) -> Result<Self> {
         calibration.validate()?;
-        let (ours, theirs) = (config.vehicle.id.as_str(), calibration.vehicle.as_str());
+        let (ours, theirs) = (config.get().vehicle.id.as_str(), calibration.vehicle.as_str());
         if !ours.is_empty() && !theirs.is_empty() && ours != theirs {
             return Err(Error::InvalidConfig { field: "calibration", reason: "belongs to another vehicle" });
         }
-        let mut filter = Self::new(config)?;
+        let mut filter = Self::with_config(config)?;
         filter.warm = Some(WarmStart::from(calibration));
         filter.watch.armed = true;
         Ok(filter)
@@ -118,7 +125,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     pub fn calibration(&self) -> Option<Calibration> {
         let ekf = self.ekf()?;
         Some(calibration_of::<M, N, _>(
-            self.config.vehicle.id,
+            self.config.get().vehicle.id,
             self.time_ns()?,
             ekf.state(),
             ekf.covariance(),
@@ -132,16 +139,16 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
         p: &mut SMatrix<f64, N, N>,
         stamp_ns: i64,
     ) {
-        let t = &self.config.tuning;
+        let t = &self.config.get().tuning;
         let cold_radius = sq(t.initial_radius_sigma_m);
         for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
-            x[i] = self.config.vehicle.wheel_radius_m;
+            x[i] = self.config.get().vehicle.wheel_radius_m;
             p[(i, i)] = cold_radius;
         }
         let track = model::track_index::<M>();
         if let Some(i) = track {
             // The configured track is the prior of the effective one.
-            x[i] = self.config.vehicle.track_m;
+            x[i] = self.config.get().vehicle.track_m;
             p[(i, i)] = sq(t.initial_track_sigma_m);
         }
         M::Heading::initialise(x, p, M::HEADING, t);
@@ -190,7 +197,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
     /// (the wheel heading's calibration): after something that made the speeds mislead them.
     #[cfg(feature = "latency-scan")]
     pub(super) fn reopen_radius_scale(&mut self) -> Result<()> {
-        let variance = sq(self.config.tuning.initial_radius_sigma_m);
+        let variance = sq(self.config.get().tuning.initial_radius_sigma_m);
         self.flush_wheels()?;
         let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());
@@ -231,7 +238,7 @@ impl<const N: usize, M: Model, S: Real> Filter<N, M, S> {
             return Ok(());
         }
         *w = Watch::default();
-        let t = self.config.tuning;
+        let t = self.config.get().tuning;
         self.flush_wheels()?;
         let Some(ekf) = super::transition::flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());

@@ -84,38 +84,53 @@ impl Sweep {
     /// Back to the newest of the `len` entries at or before `t_ns` (the sweep only moves back);
     /// false when `t_ns` is older than all of them.
     #[inline]
-    fn back_to(&mut self, t_ns: i64, len: usize, stamps_ns: &[i64; LEN]) -> bool {
+    fn back_to<S>(&mut self, t_ns: i64, len: usize, entries: &Entries<S>) -> bool {
         while self.k < len && self.stamp_ns > t_ns {
             self.k += 1;
             self.slot = back(self.slot);
-            self.stamp_ns = stamps_ns[self.slot];
+            self.stamp_ns = entries.stamp_ns(self.slot);
         }
         // (Short of `len`, the loop stopped on an entry at or before `t_ns`.)
         !(self.k == len && self.stamp_ns > t_ns)
     }
 }
 
-/// The ring's stamps and angles, in two arrays (an `f32` entry beside an `i64` stamp would be
-/// padded to 24 bytes).
+/// The ring's stamps and angles, in two arrays (an `f32` entry beside a stamp would be padded).
+/// The stamps are `i32` offsets from `base_ns` (2.1 s either side of it): the rates read
+/// entries back to about 0.6 s before the latest sample (the lever arm's 0.4 s, the latency
+/// scan's grid), and [`RateWindow::push`] moves the base to the entry it pushes when that
+/// entry's offset would not fit, dropping the entries then more than `i32::MAX` ns older (see
+/// there: which rates that changes).
 #[derive(Clone, Copy, Debug)]
 struct Entries<S> {
-    stamps_ns: [i64; LEN],
+    /// What the stamps are offsets from (ns).
+    base_ns: i64,
+    offsets_ns: [i32; LEN],
     /// (left, right, gyro) less the window's base (rad).
     angles: [[S; 3]; LEN],
 }
 
-/// The window's entries in a snapshot, each stamp as its difference from the one before (a
-/// varint of a few bytes instead of nine; wrapping, so exact for any stamps), and its angles in
-/// `S`.
+impl<S> Entries<S> {
+    /// The stamp of the entry in ring slot `i` (ns): exactly the one pushed.
+    #[inline]
+    fn stamp_ns(&self, i: usize) -> i64 {
+        self.base_ns.wrapping_add(i64::from(self.offsets_ns[i]))
+    }
+}
+
+/// The window's entries in a snapshot: the stamps' base, then each entry's offset as its
+/// difference from the one before (a varint of a few bytes; wrapping, so exact for any
+/// offsets), and its angles in `S`.
 #[cfg(feature = "serde")]
 impl<S: Real + serde::Serialize> serde::Serialize for Entries<S> {
     fn serialize<Z: serde::Serializer>(&self, s: Z) -> Result<Z::Ok, Z::Error> {
         use serde::ser::SerializeTuple;
-        let mut t = s.serialize_tuple(LEN)?;
-        let mut previous = 0i64;
-        for (&stamp_ns, [left, right, gyro]) in self.stamps_ns.iter().zip(&self.angles) {
-            t.serialize_element(&(stamp_ns.wrapping_sub(previous), left, right, gyro))?;
-            previous = stamp_ns;
+        let mut t = s.serialize_tuple(LEN + 1)?;
+        t.serialize_element(&self.base_ns)?;
+        let mut previous = 0i32;
+        for (&offset_ns, [left, right, gyro]) in self.offsets_ns.iter().zip(&self.angles) {
+            t.serialize_element(&(offset_ns.wrapping_sub(previous), left, right, gyro))?;
+            previous = offset_ns;
         }
         t.end()
     }
@@ -129,28 +144,29 @@ impl<'de, S: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Entries
         impl<'de, S: Real + serde::Deserialize<'de>> Visitor<'de> for Seq<S> {
             type Value = Entries<S>;
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                write!(f, "{LEN} window entries")
+                write!(f, "a base stamp and {LEN} window entries")
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Entries<S>, A::Error> {
                 let mut out = Entries::default();
-                let mut previous = 0i64;
+                out.base_ns = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
+                let mut previous = 0i32;
                 for i in 0..LEN {
-                    let (delta, left, right, gyro): (i64, S, S, S) =
-                        seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i, &self))?;
+                    let (delta, left, right, gyro): (i32, S, S, S) =
+                        seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i + 1, &self))?;
                     previous = previous.wrapping_add(delta);
-                    out.stamps_ns[i] = previous;
+                    out.offsets_ns[i] = previous;
                     out.angles[i] = [left, right, gyro];
                 }
                 Ok(out)
             }
         }
-        d.deserialize_tuple(LEN, Seq(core::marker::PhantomData))
+        d.deserialize_tuple(LEN + 1, Seq(core::marker::PhantomData))
     }
 }
 
 impl<S: Real> Default for Entries<S> {
     fn default() -> Self {
-        Self { stamps_ns: [0; LEN], angles: [[S::zero(); 3]; LEN] }
+        Self { base_ns: 0, offsets_ns: [0; LEN], angles: [[S::zero(); 3]; LEN] }
     }
 }
 
@@ -191,12 +207,44 @@ impl<S: Real> RateWindow<S> {
         if i >= LEN { i - LEN } else { i }
     }
 
+    /// The latest sample `a`, and an entry of it unless the newest is less than [`SPACING_NS`]
+    /// older.
+    ///
+    /// An entry whose stamp is more than `i32::MAX` ns from the stamps' base (2.1 s) becomes the
+    /// base, and the entries more than `i32::MAX` ns older than it are dropped: the history
+    /// restarts across such a gap. No rate reads them otherwise: [`Self::rates_over`] takes the
+    /// newest entry at least its span (0.2 or 0.4 s) old, less than a span plus one gap between
+    /// entries before the latest, and the latency scan's grid reaches 0.61 s back; so the rates
+    /// change only where two wheel samples are more than 1.5 s apart without being a gap
+    /// ([`Tuning::max_wheel_gap_s`](super::Tuning::max_wheel_gap_s), 1 s by default, up to 60 s).
+    /// There a rate was a mean over the gap itself; now there is none until the samples after
+    /// it span 50 ms, as after a gap.
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
-        let last_ns = if self.len == 0 { None } else { Some(self.entries.stamps_ns[self.slot(1)]) };
+        let last_ns = if self.len == 0 { None } else { Some(self.entries.stamp_ns(self.slot(1))) };
         if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
             return;
         }
+        let offset = |base_ns: i64| a.stamp_ns.checked_sub(base_ns).and_then(|d| i32::try_from(d).ok());
+        let offset_ns = match offset(self.entries.base_ns) {
+            Some(o) if self.len > 0 => o,
+            _ => {
+                // This entry becomes the stamps' base; the entries too old for it are dropped.
+                let new_base = a.stamp_ns;
+                for k in 1..=self.len {
+                    let i = self.slot(k);
+                    match offset(self.entries.stamp_ns(i)).and_then(|o| o.checked_neg()) {
+                        Some(o) => self.entries.offsets_ns[i] = o,
+                        None => {
+                            self.len = k - 1;
+                            break;
+                        }
+                    }
+                }
+                self.entries.base_ns = new_base;
+                0
+            }
+        };
         let v = [a.left_rad, a.right_rad, a.gyro_rad];
         let mut angles = v.map(S::of);
         if S::SINGLE {
@@ -214,7 +262,7 @@ impl<S: Real> RateWindow<S> {
                 angles = [S::zero(); 3];
             }
         }
-        self.entries.stamps_ns[self.head] = a.stamp_ns;
+        self.entries.offsets_ns[self.head] = offset_ns;
         self.entries.angles[self.head] = angles;
         self.head = if self.head + 1 == LEN { 0 } else { self.head + 1 };
         self.len = (self.len + 1).min(LEN);
@@ -226,7 +274,7 @@ impl<S: Real> RateWindow<S> {
         let [left, right, gyro] = self.entries.angles[i];
         let widen = |v: S, c: usize| if S::SINGLE { self.base[c] + v.to_f64() } else { v.to_f64() };
         Angles {
-            stamp_ns: self.entries.stamps_ns[i],
+            stamp_ns: self.entries.stamp_ns(i),
             left_rad: widen(left, 0),
             right_rad: widen(right, 1),
             gyro_rad: widen(gyro, 2),
@@ -336,7 +384,7 @@ impl<S: Real> RateWindow<S> {
             if i > 0 {
                 t = if exact { t - step_ns } else { newest_ns.saturating_sub(i as i64 * step_ns) };
             }
-            if !sweep.back_to(t, len, &self.entries.stamps_ns) {
+            if !sweep.back_to(t, len, &self.entries) {
                 break; // older than the history
             }
             let kk = sweep.k.max(1);
@@ -383,7 +431,7 @@ impl<S: Real> RateWindow<S> {
         let mut sweep = Sweep::from_latest(self.head, latest.stamp_ns);
         for (&i, o) in at.iter().zip(out.iter_mut()) {
             let t = newest_ns.saturating_sub(i as i64 * step_ns);
-            if !sweep.back_to(t, len, &self.entries.stamps_ns) {
+            if !sweep.back_to(t, len, &self.entries) {
                 break; // older than the history
             }
             let kk = sweep.k.max(1);
@@ -471,14 +519,14 @@ impl<S: Real> RateWindow<S> {
             return None;
         }
         let old_enough =
-            |k: usize| latest.stamp_ns.saturating_sub(self.entries.stamps_ns[self.slot(k)]) >= span_ns;
+            |k: usize| latest.stamp_ns.saturating_sub(self.entries.stamp_ns(self.slot(k))) >= span_ns;
         let (mut lo, mut hi) = (1, self.len);
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if old_enough(mid) { hi = mid } else { lo = mid + 1 }
         }
         let i = self.slot(lo);
-        let span_ns = latest.stamp_ns.saturating_sub(self.entries.stamps_ns[i]);
+        let span_ns = latest.stamp_ns.saturating_sub(self.entries.stamp_ns(i));
         if span_ns < MIN_SPAN_NS {
             return None;
         }
@@ -725,6 +773,49 @@ mod tests {
         let r = w.rates().unwrap();
         // One tick over 0.2 s is 0.31 rad/s.
         assert!((r.left_radps - 30.0).abs() < 0.35, "{r:?}");
+    }
+
+    /// The stamps are `i32` offsets from a base that moves: every entry's stamp is the one pushed
+    /// (far from zero, across rebases), and a gap of more than `i32::MAX` ns between two entries
+    /// drops the entries before it: no rate over the gap, a rate again once the samples after it
+    /// span 50 ms, and then the rate of those samples alone.
+    #[test]
+    fn stamps_are_kept_exactly_and_a_long_gap_restarts_the_history() {
+        let mut w = RateWindow::<f64>::default();
+        let start = 1_700_000_000_000_000_000_i64;
+        let mut t = start;
+        let mut pushed = [0_i64; 2_000];
+        for k in 0..2_000_i64 {
+            t += 10_000_000 + (k % 7) * 1_000_000;
+            let a = Angles { stamp_ns: t, left_rad: k as f64, right_rad: 2.0 * k as f64, gyro_rad: 0.0 };
+            w.push(a);
+            pushed[k as usize] = t;
+            for j in 1..=w.len {
+                assert_eq!(w.at_index(w.slot(j)).stamp_ns, pushed[k as usize + 1 - j], "{k} {j}");
+            }
+        }
+        assert!(w.rates().is_some());
+        // 3 s without an entry (a max_wheel_gap_s over 3 s lets it through).
+        t += 3_000_000_000;
+        w.push(Angles { stamp_ns: t, left_rad: 0.0, right_rad: 0.0, gyro_rad: 0.0 });
+        assert_eq!(w.len, 1);
+        assert!(w.rates().is_none());
+        for k in 1..=10_i64 {
+            let a =
+                Angles { stamp_ns: t + k * 10_000_000, left_rad: k as f64, right_rad: 0.0, gyro_rad: 0.0 };
+            w.push(a);
+        }
+        let r = w.rates().unwrap();
+        assert!((r.left_radps - 100.0).abs() < 1e-9, "{r:?}");
+        // An entry is dropped only when the one pushed is more than i32::MAX ns after it.
+        let mut w = RateWindow::<f64>::default();
+        let at = |stamp_ns: i64| Angles { stamp_ns, ..Angles::default() };
+        for stamp_ns in [-5, 2_000_000_000, 2_147_483_642] {
+            w.push(at(stamp_ns));
+        }
+        assert_eq!(w.len, 3);
+        w.push(at(2_157_483_642));
+        assert_eq!((w.len, w.at_index(w.slot(w.len)).stamp_ns), (3, 2_000_000_000));
     }
 
     /// In f32, far into a drive (cumulative angles of 1e5 rad, a gyro integral of 1e3 rad), the
