@@ -325,7 +325,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     config: C,
     ekf: Option<Ekf<N, S>>,
     /// Covariance propagation not yet applied to `ekf`; flushed before anything reads `P`.
-    deferred: Option<DeferredTransition<N, S>>,
+    deferred: Option<DeferredTransition<N, S, M>>,
     frame: Option<EnuFrame>,
     /// Height of the latest fix in the frame (m): where outputs are placed on the map.
     up_m: f64,
@@ -1034,7 +1034,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     fn step_into(
         tuning: &Tuning,
         ekf: &mut Ekf<N, S>,
-        deferred: &mut Option<DeferredTransition<N, S>>,
+        deferred: &mut Option<DeferredTransition<N, S, M>>,
         noise: &StepNoise<S>,
         turn: &WheelTurn<S>,
         dt: S,
@@ -1044,9 +1044,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     ) -> Result<transition::StepMotion<S>> {
         let track = noise.track;
         let x = *ekf.state();
-        let deferred = deferred.get_or_insert_with(|| DeferredTransition::open::<M>(&x, track));
+        let deferred = deferred.get_or_insert_with(|| DeferredTransition::open(&x, track));
         // eq. 27 * dt; eq. 26 or 39-41 (and the fused offset's increment, eq. 26 minus 39-41).
-        let motion = deferred.motion::<M>(&x, track, turn, gyro.as_ref(), noise.turn_radps.map(|r| r * dt));
+        let motion = deferred.motion(&x, turn, gyro.as_ref(), noise.turn_radps.map(|r| r * dt));
         let gyro_heading = motion.gyro_heading;
         let moved = turn.left_rad != S::zero() || turn.right_rad != S::zero();
         let (mut next, mid_heading, f_yaw) = transition::advance(&x, &motion, M::WHEEL_OFFSET, moved, arc);
@@ -1102,18 +1102,18 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             Some(d) => d,
             None => Self::open_batch(&mut self.deferred, x, track),
         };
-        deferred.travel_and_yaw::<M>(x, track, turn, gyro.as_ref())
+        deferred.travel_and_yaw(x, turn, gyro.as_ref())
     }
 
     /// A new covariance batch at `x` (once a batch: out of the per-sample path).
     #[cold]
     #[inline(never)]
     fn open_batch<'a>(
-        deferred: &'a mut Option<DeferredTransition<N, S>>,
+        deferred: &'a mut Option<DeferredTransition<N, S, M>>,
         x: &SVector<S, N>,
         track: S,
-    ) -> &'a mut DeferredTransition<N, S> {
-        deferred.insert(DeferredTransition::open::<M>(x, track))
+    ) -> &'a mut DeferredTransition<N, S, M> {
+        deferred.insert(DeferredTransition::open(x, track))
     }
 
     /// The summed wheel steps' one time update ([`PendingWheels`]): their turn, length and gyro
@@ -1145,7 +1145,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     fn pending_onto(
         &self,
         ekf: &mut Ekf<N, S>,
-        deferred: &mut Option<DeferredTransition<N, S>>,
+        deferred: &mut Option<DeferredTransition<N, S, M>>,
     ) -> Result<()> {
         let Some(p) = self.pending.as_ref() else { return Ok(()) };
         let (turn, dt, gyro) = self.pending_step(p);
@@ -1215,7 +1215,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     #[expect(clippy::type_complexity, reason = "the three parts, borrowed apart")]
     pub(crate) fn tape_parts(
         &mut self,
-    ) -> Option<(&mut Ekf<N, S>, Option<DeferredTransition<N, S>>, Option<SVector<S, N>>)> {
+    ) -> Option<(&mut Ekf<N, S>, Option<DeferredTransition<N, S, M>>, Option<SVector<S, N>>)> {
         let mut deferred = self.deferred;
         let mut now = None;
         if let (Some(_), Some(ekf)) = (self.pending.as_ref(), self.ekf.as_ref()) {

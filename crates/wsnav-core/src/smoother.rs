@@ -286,9 +286,9 @@ impl Smoother {
     /// The filter's moment now, with its pending wheel steps applied (on a copy, as
     /// [`Filter::ekf`] does), and the inverse of their transition. `now` is the mean with the
     /// wheel steps the filter has summed but not yet propagated (the pending batch holds them).
-    fn moment_now<const N: usize>(
+    fn moment_now<const N: usize, M: Model>(
         ekf: &Ekf<N>,
-        pending: Option<&DeferredTransition<N>>,
+        pending: Option<&DeferredTransition<N, f64, M>>,
         now: Option<SVector<f64, N>>,
     ) -> Option<(Ekf<N>, Option<SMatrix<f64, N, N>>)> {
         let mut copy = ekf.clone();
@@ -298,7 +298,7 @@ impl Smoother {
         let inverse = match pending {
             Some(d) => {
                 d.apply(&mut copy).ok()?;
-                Some(d.inverse()?)
+                Some(d.inverse(copy.state())?)
             }
             None => None,
         };

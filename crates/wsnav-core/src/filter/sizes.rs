@@ -67,6 +67,16 @@ fn fused_field_sizes<S: Real>() -> (std::vec::Vec<(&'static str, usize)>, usize)
 
 extern crate std;
 
+/// A configuration in flash, as the firmware images keep theirs ([`super::ConfigStore`]).
+#[derive(Clone, Copy, Debug)]
+struct Flash;
+static FLASH: Config = Config::DEFAULT;
+impl super::ConfigStore for Flash {
+    fn get(&self) -> &Config {
+        &FLASH
+    }
+}
+
 #[test]
 fn fused_filter_fields_add_up_to_its_size() {
     for (name, (fields, total)) in [("f64", fused_field_sizes::<f64>()), ("f32", fused_field_sizes::<f32>())]
@@ -78,4 +88,12 @@ fn fused_filter_fields_add_up_to_its_size() {
         }
         assert!(sum <= total && total - sum < 64, "{sum} of {total}");
     }
+    let (f64_flash, f32_flash) = (
+        core::mem::size_of::<Filter<9, Fused, f64, Flash>>(),
+        core::mem::size_of::<Filter<9, Fused, f32, Flash>>(),
+    );
+    std::println!(
+        "with the configuration in flash (a zero-sized ConfigStore): f64 {f64_flash} B, f32 {f32_flash} B"
+    );
+    assert!(f32_flash + core::mem::size_of::<Config>() <= fused_field_sizes::<f32>().1);
 }

@@ -110,7 +110,22 @@ pub(crate) struct StepMotion<S> {
     increment: [S; YAW_INPUTS],
 }
 
+/// What a step reads of its batch's [`StepBasis`]: the basis's values (its gradients only
+/// [`DeferredTransition::rows`] reads, and builds the basis again for them), and whether the
+/// heading part has a gyro.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BasisValues<S> {
+    travel: [S; TRAVEL_INPUTS],
+    yaw: [S; YAW_INPUTS],
+    gyro: bool,
+}
+
 impl<const N: usize, S: Real> StepBasis<N, S> {
+    /// The basis's values ([`BasisValues`]).
+    fn values(&self) -> BasisValues<S> {
+        BasisValues { travel: self.travel.map(|b| b.value), yaw: self.yaw.map(|b| b.value), gyro: self.gyro }
+    }
+
     /// The basis at state `x` (`track_m` the configured track, where the model does not learn it).
     pub fn new<M: Model>(x: &SVector<S, N>, track_m: S) -> Self {
         let (zero, one) = (S::zero(), S::one());
@@ -133,6 +148,44 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         }
     }
 
+    /// One step: [`BasisValues::motion`].
+    #[cfg(test)]
+    pub fn motion(
+        &self,
+        turn: &WheelTurn<S>,
+        gyro: Option<&GyroTurn<S>>,
+        turned_rad: Option<S>,
+    ) -> StepMotion<S> {
+        self.values().motion(turn, gyro, turned_rad)
+    }
+
+    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`, added to
+    /// row `row` of `rows` (zero before): the terms in order, zero coefficients left out.
+    fn add_gradient<const R: usize>(
+        &self,
+        rows: &mut SMatrix<S, R, N>,
+        row: usize,
+        t: &[S; TRAVEL_INPUTS],
+        c: &[S; YAW_INPUTS],
+    ) {
+        // The model's parts do not depend on the pose: only the columns from RADII on.
+        let mut add = |b: &Lin<N, S>, k: S| {
+            if k != S::zero() {
+                for j in RADII..N {
+                    rows[(row, j)] += b.grad[j] * k;
+                }
+            }
+        };
+        for (b, &k) in self.travel.iter().zip(t) {
+            add(b, k);
+        }
+        for (b, &k) in self.yaw.iter().zip(c) {
+            add(b, k);
+        }
+    }
+}
+
+impl<S: Real> BasisValues<S> {
     /// One step of `turn`, with the gyro's turn `gyro` when it has one to give: then the yaw is
     /// the gyro part's, else the wheels' with the track's partial at `turned_rad` (their own
     /// turn when `None`), as in [`model::yaw`]. Fused, the offset moves by what the wheels
@@ -147,7 +200,7 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
     ) -> StepMotion<S> {
         let (r, l, zero) = (turn.right_rad, turn.left_rad, S::zero());
         let (ds_m, d_yaw_rad) = self.travel_and_yaw(turn, gyro);
-        let wheels_rad = r * self.yaw[0].value + l * self.yaw[1].value;
+        let wheels_rad = r * self.yaw[0] + l * self.yaw[1];
         match gyro.filter(|_| self.gyro) {
             Some(g) => {
                 let (a, b) = (g.angle_rad, g.bias_s);
@@ -179,37 +232,12 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
     #[inline]
     pub fn travel_and_yaw(&self, turn: &WheelTurn<S>, gyro: Option<&GyroTurn<S>>) -> (S, S) {
         let (r, l) = (turn.right_rad, turn.left_rad);
-        let ds_m = r * self.travel[0].value + l * self.travel[1].value;
+        let ds_m = r * self.travel[0] + l * self.travel[1];
         let d_yaw_rad = match gyro.filter(|_| self.gyro) {
-            Some(g) => g.angle_rad * self.yaw[3].value + g.bias_s * self.yaw[4].value,
-            None => r * self.yaw[0].value + l * self.yaw[1].value,
+            Some(g) => g.angle_rad * self.yaw[3] + g.bias_s * self.yaw[4],
+            None => r * self.yaw[0] + l * self.yaw[1],
         };
         (ds_m, d_yaw_rad)
-    }
-
-    /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`, added to
-    /// row `row` of `rows` (zero before): the terms in order, zero coefficients left out.
-    fn add_gradient<const R: usize>(
-        &self,
-        rows: &mut SMatrix<S, R, N>,
-        row: usize,
-        t: &[S; TRAVEL_INPUTS],
-        c: &[S; YAW_INPUTS],
-    ) {
-        // The model's parts do not depend on the pose: only the columns from RADII on.
-        let mut add = |b: &Lin<N, S>, k: S| {
-            if k != S::zero() {
-                for j in RADII..N {
-                    rows[(row, j)] += b.grad[j] * k;
-                }
-            }
-        };
-        for (b, &k) in self.travel.iter().zip(t) {
-            add(b, k);
-        }
-        for (b, &k) in self.yaw.iter().zip(c) {
-            add(b, k);
-        }
     }
 }
 
@@ -305,7 +333,10 @@ pub(crate) fn wheel_heading_variance<S: Real>(t: &Tuning, travel_m: S) -> S {
 /// The rows are kept as coefficients in the batch's [`StepBasis`]: with `F` of step `k` from
 /// [`step`], `Phi_yaw = e_yaw + sum_k g_yaw,k` and `Phi_east = e_east + sum_k f_ey,k Phi_yaw,k-1
 /// + sum_k (cos g_ds,k - ds sin g_yaw,k / 2)` (north alike), every gradient a combination of
-/// the basis; [`DeferredTransition::rows`] forms them.
+/// the basis; [`DeferredTransition::rows`] forms them from the basis built again at the state
+/// it is applied at (the states the basis is built from, the model's parts, do not move within a
+/// batch: the same, bit for bit), so that the batch keeps only the basis's values, not its
+/// gradients (7 `Lin<N, S>`, 280 B in f32).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
@@ -316,27 +347,19 @@ pub(crate) fn wheel_heading_variance<S: Real>(t: &Tuning, travel_m: S) -> S {
         bound(serialize = "S: Real + serde::Serialize", deserialize = "S: Real + serde::Deserialize<'de>")
     )
 )]
-pub(crate) struct DeferredTransition<const N: usize, S = f64> {
+pub(crate) struct DeferredTransition<const N: usize, S, M: Model> {
     sums: Sums<S>,
     process_noise: SVector<S, N>,
     /// The covariance of the yaw's and the offset's process noise.
     process_noise_yaw_offset: S,
     /// The wheel samples of the batch (a step of summed samples counts each).
     pub steps: u32,
-    /// The fused layout's wheel-heading offset (its row of `Phi` is carried too).
-    offset: Option<usize>,
-    form: Form<N, S>,
-}
-
-/// What [`DeferredTransition`]'s rows are formed from.
-#[derive(Clone, Copy, Debug)]
-enum Form<const N: usize, S> {
-    /// The batch's basis, built when it opens.
-    Basis(StepBasis<N, S>),
-    /// A restored batch's rows as its snapshot kept them, until its next step builds the basis
-    /// again (the states it is built from do not move within a batch: the same, bit for bit).
-    #[cfg_attr(not(feature = "serde"), expect(dead_code, reason = "only a restored snapshot keeps rows"))]
-    Kept(SMatrix<S, 4, N>),
+    /// The configured track the basis is built with (m).
+    track_m: S,
+    /// The batch's basis's values, built when it opens; none in a restored batch until its
+    /// next step builds them again.
+    values: Option<BasisValues<S>>,
+    model: core::marker::PhantomData<M>,
 }
 
 /// The coefficients of [`DeferredTransition`]'s rows in its basis.
@@ -383,51 +406,49 @@ impl<S: Real> Sums<S> {
 }
 
 /// What a snapshot keeps of a [`DeferredTransition`]: the sums (so that a restored filter
-/// continues bit for bit) and the rows they make (so that it can apply them before its next
-/// step has built the basis again), not the basis.
+/// continues bit for bit) and the track, not the basis (built again from the state).
 #[cfg(feature = "serde")]
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 #[serde(bound(serialize = "S: Real + serde::Serialize", deserialize = "S: Real + serde::Deserialize<'de>"))]
 struct Kept<const N: usize, S> {
     sums: Sums<S>,
-    rows: SMatrix<S, 4, N>,
     process_noise: SVector<S, N>,
     process_noise_yaw_offset: S,
     steps: u32,
-    offset: Option<usize>,
+    track_m: S,
 }
 
 #[cfg(feature = "serde")]
-impl<const N: usize, S: Real> From<DeferredTransition<N, S>> for Kept<N, S> {
-    fn from(d: DeferredTransition<N, S>) -> Self {
+impl<const N: usize, S: Real, M: Model> From<DeferredTransition<N, S, M>> for Kept<N, S> {
+    fn from(d: DeferredTransition<N, S, M>) -> Self {
         Self {
             sums: d.sums,
-            rows: d.rows(),
             process_noise: d.process_noise,
             process_noise_yaw_offset: d.process_noise_yaw_offset,
             steps: d.steps,
-            offset: d.offset,
+            track_m: d.track_m,
         }
     }
 }
 
 #[cfg(feature = "serde")]
-impl<const N: usize, S: Real> From<Kept<N, S>> for DeferredTransition<N, S> {
+impl<const N: usize, S: Real, M: Model> From<Kept<N, S>> for DeferredTransition<N, S, M> {
     fn from(k: Kept<N, S>) -> Self {
         Self {
             sums: k.sums,
             process_noise: k.process_noise,
             process_noise_yaw_offset: k.process_noise_yaw_offset,
             steps: k.steps,
-            offset: k.offset,
-            form: Form::Kept(k.rows),
+            track_m: k.track_m,
+            values: None,
+            model: core::marker::PhantomData,
         }
     }
 }
 
-impl<const N: usize, S: Real> DeferredTransition<N, S> {
+impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
     /// No steps yet, at state `x` (the basis's, see [`StepBasis::new`]).
-    pub fn open<M: Model>(x: &SVector<S, N>, track_m: S) -> Self {
+    pub fn open(x: &SVector<S, N>, track_m: S) -> Self {
         let zero = S::zero();
         Self {
             sums: Sums {
@@ -440,50 +461,50 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
             process_noise: SVector::zeros(),
             process_noise_yaw_offset: zero,
             steps: 0,
-            offset: M::WHEEL_OFFSET,
-            form: Form::Basis(StepBasis::new::<M>(x, track_m)),
+            track_m,
+            values: Some(StepBasis::new::<M>(x, track_m).values()),
+            model: core::marker::PhantomData,
         }
     }
 
-    /// One step in the batch's basis ([`StepBasis::motion`]); a restored batch builds its basis
-    /// again at `x` first.
+    /// One step in the batch's basis ([`BasisValues::motion`]); a restored batch builds its
+    /// basis's values again at `x` first.
     #[inline]
-    pub fn motion<M: Model>(
+    pub fn motion(
         &mut self,
         x: &SVector<S, N>,
-        track_m: S,
         turn: &WheelTurn<S>,
         gyro: Option<&GyroTurn<S>>,
         turned_rad: Option<S>,
     ) -> StepMotion<S> {
-        if let Form::Basis(b) = &self.form {
-            return b.motion(turn, gyro, turned_rad);
+        if let Some(v) = &self.values {
+            return v.motion(turn, gyro, turned_rad);
         }
-        self.build_basis::<M>(x, track_m).motion(turn, gyro, turned_rad)
+        self.build_values(x).motion(turn, gyro, turned_rad)
     }
 
-    /// [`Self::motion`]'s travel and yaw alone ([`StepBasis::travel_and_yaw`]).
+    /// [`Self::motion`]'s travel and yaw alone ([`BasisValues::travel_and_yaw`]).
     #[inline]
-    pub fn travel_and_yaw<M: Model>(
+    pub fn travel_and_yaw(
         &mut self,
         x: &SVector<S, N>,
-        track_m: S,
         turn: &WheelTurn<S>,
         gyro: Option<&GyroTurn<S>>,
     ) -> (S, S) {
-        if let Form::Basis(b) = &self.form {
-            return b.travel_and_yaw(turn, gyro);
+        if let Some(v) = &self.values {
+            return v.travel_and_yaw(turn, gyro);
         }
-        self.build_basis::<M>(x, track_m).travel_and_yaw(turn, gyro)
+        self.build_values(x).travel_and_yaw(turn, gyro)
     }
 
-    /// A restored batch's basis, built again at `x` (once a batch: out of the per-sample path).
+    /// A restored batch's basis's values, built again at `x` (once a batch: out of the
+    /// per-sample path).
     #[cold]
     #[inline(never)]
-    fn build_basis<M: Model>(&mut self, x: &SVector<S, N>, track_m: S) -> StepBasis<N, S> {
-        let b = StepBasis::new::<M>(x, track_m);
-        self.form = Form::Basis(b);
-        b
+    fn build_values(&mut self, x: &SVector<S, N>) -> BasisValues<S> {
+        let v = StepBasis::new::<M>(x, self.track_m).values();
+        self.values = Some(v);
+        v
     }
 
     /// Compose with one step `m` (`(s, c)` the sine and cosine of its mid-step heading, from
@@ -510,10 +531,7 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         // gyro inputs, a gyro step's wheel inputs and, without a gyro part, the gyro columns
         // (their sums stay +0) are zero; every other factor is finite (the step's mean was), so
         // each left-out product is +-0, and adding +-0 changes no sum (a sum from +0 is never -0).
-        let gyro_columns = match &self.form {
-            Form::Basis(b) => b.gyro,
-            Form::Kept(_) => true,
-        };
+        let gyro_columns = self.values.is_none_or(|v| v.gyro);
         let sums = &mut self.sums;
         for row in 0..2 {
             sums.east_north_yaw[row] += f_yaw[row];
@@ -549,12 +567,10 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
     }
 
     /// The rows of `Phi` that are not of the identity: east, north, yaw and (fused) the offset's
-    /// (zero in a layout without the offset).
-    pub fn rows(&self) -> SMatrix<S, 4, N> {
-        let b = match &self.form {
-            Form::Basis(b) => b,
-            Form::Kept(rows) => return *rows,
-        };
+    /// (zero in a layout without the offset), at a state `x` of the batch (any: the basis is
+    /// built again there, from the model's parts, which do not move within it).
+    pub fn rows(&self, x: &SVector<S, N>) -> SMatrix<S, 4, N> {
+        let b = &StepBasis::new::<M>(x, self.track_m);
         let mut rows = SMatrix::<S, 4, N>::zeros();
         let (sums, none) = (&self.sums, [S::zero(); TRAVEL_INPUTS]);
         for (row, i) in [EAST, NORTH].into_iter().enumerate() {
@@ -564,19 +580,20 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
         }
         b.add_gradient(&mut rows, 2, &none, &sums.yaw);
         rows[(2, YAW)] += S::one();
-        if let Some(d) = self.offset {
+        if let Some(d) = M::WHEEL_OFFSET {
             b.add_gradient(&mut rows, 3, &none, &sums.increment);
             rows[(3, d)] += S::one();
         }
         rows
     }
 
-    /// The composite transition as a whole matrix, and its inverse (the smoother's).
+    /// The composite transition as a whole matrix, and its inverse (the smoother's), at a state
+    /// `x` of the batch ([`Self::rows`]).
     #[cfg(feature = "alloc")]
-    pub fn inverse(&self) -> Option<SMatrix<S, N, N>> {
-        let rows = self.rows();
+    pub fn inverse(&self, x: &SVector<S, N>) -> Option<SMatrix<S, N, N>> {
+        let rows = self.rows(x);
         let mut phi = SMatrix::<S, N, N>::identity();
-        for (s, i) in [EAST, NORTH, YAW].into_iter().chain(self.offset).enumerate() {
+        for (s, i) in [EAST, NORTH, YAW].into_iter().chain(M::WHEEL_OFFSET).enumerate() {
             phi.set_row(i, &rows.row(s));
         }
         phi.try_inverse().filter(|inv| inv.iter().all(|&v| v.is_finite()))
@@ -585,8 +602,8 @@ impl<const N: usize, S: Real> DeferredTransition<N, S> {
     /// Apply to `ekf` (whose mean already is the propagated one).
     pub fn apply(&self, ekf: &mut Ekf<N, S>) -> Result<()> {
         let x = *ekf.state();
-        let rows = self.rows();
-        match self.offset {
+        let rows = self.rows(&x);
+        match M::WHEEL_OFFSET {
             None => {
                 // A plain copy (a view's `into_owned` went through nalgebra's strided iterator).
                 let top = SMatrix::<S, 3, N>::from_fn(|i, j| rows[(i, j)]);
@@ -642,9 +659,9 @@ impl<const N: usize, S: Real> ReferenceTransition<N, S> {
 }
 
 /// Apply the deferred covariance propagation; every measurement update starts with this.
-pub(crate) fn flush<'a, const N: usize, S: Real>(
+pub(crate) fn flush<'a, const N: usize, S: Real, M: Model>(
     ekf: &'a mut Option<Ekf<N, S>>,
-    deferred: &mut Option<DeferredTransition<N, S>>,
+    deferred: &mut Option<DeferredTransition<N, S, M>>,
 ) -> Result<Option<&'a mut Ekf<N, S>>> {
     let Some(ekf) = ekf.as_mut() else { return Ok(None) };
     if let Some(d) = deferred {
@@ -680,7 +697,8 @@ mod tests {
                 x[M::HEADING + 1] = rng.uniform_in(-0.02, 0.02);
             }
             let track_m = rng.uniform_in(1.4, 1.7);
-            let mut deferred = DeferredTransition::<N>::open::<M>(&x, track_m);
+            let x_open = x;
+            let mut deferred = DeferredTransition::<N, f64, M>::open(&x, track_m);
             let mut reference = ReferenceTransition::<N, f64>::identity(M::WHEEL_OFFSET);
             let mut x_ref = x;
             for k in 0..DEFERRED_STEPS {
@@ -693,7 +711,7 @@ mod tests {
                 let gyro =
                     (k % 3 != 0).then(|| GyroTurn { angle_rad: rng.uniform_in(-0.01, 0.01), bias_s: 1e-3 });
                 let turned = (k % 2 == 0).then(|| rng.uniform_in(-0.01, 0.01));
-                let m = deferred.motion::<M>(&x, track_m, &turn, gyro.as_ref(), turned);
+                let m = deferred.motion(&x, &turn, gyro.as_ref(), turned);
                 let (next, mid, _) = advance(&x, &m, M::WHEEL_OFFSET, moved, None);
                 deferred.then_step(&m, mid, &SVector::zeros(), 0.0, (1, None));
                 // The reference step, as the filter took it before the basis.
@@ -710,7 +728,8 @@ mod tests {
                 assert!((next - next_ref).amax() < 1e-12, "{}: {next} vs {next_ref}", M::NAME);
                 (x, x_ref) = (next, next_ref);
             }
-            let rows = deferred.rows();
+            let rows = deferred.rows(&x);
+            assert_eq!(rows.map(f64::to_bits), deferred.rows(&x_open).map(f64::to_bits));
             let top = rows.fixed_rows::<3>(0).into_owned();
             assert!(
                 (top - reference.top_rows).amax() < 1e-12,
@@ -732,11 +751,11 @@ mod tests {
     fn a_kept_batch_applies_and_continues_bit_for_bit() {
         let mut x =
             SVector::<f64, 9>::from_fn(|i, _| [1.0, 2.0, 0.3, 0.31, 0.309, 1.55, 1.01, 0.002, 0.01][i]);
-        let mut a = DeferredTransition::<9>::open::<Fused>(&x, 1.6);
-        let step = |d: &mut DeferredTransition<9>, x: &SVector<f64, 9>, k: f64| {
+        let mut a = DeferredTransition::<9, f64, Fused>::open(&x, 1.6);
+        let step = |d: &mut DeferredTransition<9, f64, Fused>, x: &SVector<f64, 9>, k: f64| {
             let turn = WheelTurn { left_rad: 0.02 + 1e-4 * k, right_rad: 0.021 };
             let gyro = GyroTurn { angle_rad: 1e-3 * k, bias_s: 1e-3 };
-            let m = d.motion::<Fused>(x, 1.6, &turn, Some(&gyro), None);
+            let m = d.motion(x, &turn, Some(&gyro), None);
             let (next, mid, _) = advance(x, &m, Fused::WHEEL_OFFSET, true, None);
             d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10, (1, None));
             next
@@ -746,12 +765,12 @@ mod tests {
         }
         let mut buf = [0u8; 4096];
         let bytes = postcard::to_slice(&a, &mut buf).unwrap();
-        let mut b: DeferredTransition<9> = postcard::from_bytes(bytes).unwrap();
-        assert!(matches!(b.form, Form::Kept(_)));
-        assert_eq!(a.rows().map(f64::to_bits), b.rows().map(f64::to_bits));
+        let mut b: DeferredTransition<9, f64, Fused> = postcard::from_bytes(bytes).unwrap();
+        assert!(b.values.is_none());
+        assert_eq!(a.rows(&x).map(f64::to_bits), b.rows(&x).map(f64::to_bits));
         let (xa, xb) = (step(&mut a, &x, 5.0), step(&mut b, &x, 5.0));
         assert_eq!(xa.map(f64::to_bits), xb.map(f64::to_bits));
-        assert_eq!(a.rows().map(f64::to_bits), b.rows().map(f64::to_bits));
+        assert_eq!(a.rows(&xa).map(f64::to_bits), b.rows(&xb).map(f64::to_bits));
     }
 
     #[test]
