@@ -148,17 +148,6 @@ impl<const N: usize, S: Real> StepBasis<N, S> {
         }
     }
 
-    /// One step: [`BasisValues::motion`].
-    #[cfg(test)]
-    pub fn motion(
-        &self,
-        turn: &WheelTurn<S>,
-        gyro: Option<&GyroTurn<S>>,
-        turned_rad: Option<S>,
-    ) -> StepMotion<S> {
-        self.values().motion(turn, gyro, turned_rad)
-    }
-
     /// The gradient `sum_k c_k basis_k` of yaw coefficients `c`, with the travel's `t`, added to
     /// row `row` of `rows` (zero before): the terms in order, zero coefficients left out.
     fn add_gradient<const R: usize>(

@@ -147,8 +147,8 @@ impl<'de, S: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Entries
                 write!(f, "a base stamp and {LEN} window entries")
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Entries<S>, A::Error> {
-                let mut out = Entries::default();
-                out.base_ns = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
+                let base_ns = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
+                let mut out = Entries { base_ns, ..Entries::default() };
                 let mut previous = 0i32;
                 for i in 0..LEN {
                     let (delta, left, right, gyro): (i32, S, S, S) =
@@ -233,12 +233,11 @@ impl<S: Real> RateWindow<S> {
                 let new_base = a.stamp_ns;
                 for k in 1..=self.len {
                     let i = self.slot(k);
-                    match offset(self.entries.stamp_ns(i)).and_then(|o| o.checked_neg()) {
-                        Some(o) => self.entries.offsets_ns[i] = o,
-                        None => {
-                            self.len = k - 1;
-                            break;
-                        }
+                    if let Some(o) = offset(self.entries.stamp_ns(i)).and_then(i32::checked_neg) {
+                        self.entries.offsets_ns[i] = o;
+                    } else {
+                        self.len = k - 1;
+                        break;
                     }
                 }
                 self.entries.base_ns = new_base;
