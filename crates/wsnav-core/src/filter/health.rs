@@ -100,6 +100,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         self.flush_wheels()?;
         let tuning = &self.config.get().tuning;
         let level = self.wheel_level_variance();
+        // The fused filter's learnt wheel-heading density (rad^2/m): the wheels' own walk over
+        // the window, beside eq. 43's tuned rate noise (below).
+        let wheel_density =
+            if M::WHEEL_OFFSET.is_some() { self.wheel_heading_variance_per_m() } else { None };
         // A still window measures the bias to the gyro's own noise: the learnt one in the fused
         // filter, the tuned heading density in the paper's.
         let still_variance_per_s = if M::WHEEL_OFFSET.is_some() {
@@ -141,7 +145,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 gyro: measured,
                 gyro_offset_rad: 0.0,
                 track_m,
-                variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s) + quantisation,
+                // In the fused filter the window's wheel yaw also walks by the density it learnt
+                // over the metres driven (micro-slip, bumps: `wheel_noise`): where that walk is
+                // larger than eq. 43's tuned rate noise (a slippery road at speed), leaving it out
+                // took a healthy gyro for a faulty one, and its heading for the wheels'.
+                variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s)
+                    + quantisation
+                    + wheel_density
+                        .map_or(0.0, |q| q * (0.5 * (rr * wheels.right_rad + rl * wheels.left_rad)).abs()),
                 model: self.model,
             }
         };

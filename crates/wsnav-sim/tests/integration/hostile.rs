@@ -379,3 +379,42 @@ fn stamps_near_the_start_of_time_are_not_read_as_time_going_backwards() {
     let outcome = f.push_gnss_fix(t + 5, &fix);
     assert!(outcome.is_ok(), "{outcome:?}");
 }
+
+/// Seed 50 of `fusion --draws` (a highway drive on a slippery surface, 0.3 % micro-slip), on its
+/// noise draw 3: the wheels' yaw over a gyro-health window walks by more than eq. 43's tuned
+/// rate noise, so a window that left the fused filter's learnt wheel density out took the healthy
+/// gyro for a faulty one in the outage and followed the wheels (16.4 % of the distance off at
+/// its end; with the density counted, no fault and 0.15 %).
+#[test]
+fn a_healthy_gyro_on_a_slippery_highway_is_not_taken_for_a_faulty_one() {
+    const CALIBRATION_S: f64 = 120.0;
+    let mut config = SimConfig::random_wide(50);
+    // `fusion`'s noise seed of draw 3 (only the noise follows `SimConfig::seed`) and its outage
+    // length for seed 50.
+    config.seed = 50 ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(3).rotate_left(29);
+    let length_m = Rng::new(50 ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+    let drive = simulate(config).expect("a valid random drive");
+    let start_ns = t0(&drive) + (CALIBRATION_S * 1e9) as i64;
+    let d0 = drive.truth_at(start_ns).expect("truth at the cut").distance_m;
+    let end_ns = drive
+        .truth
+        .iter()
+        .find(|t| t.stamp_ns > start_ns && t.distance_m - d0 >= length_m)
+        .expect("the drive covers the outage")
+        .stamp_ns;
+    assert!(
+        end_ns + 5 * S <= t0(&drive) + (drive.config.duration_s * 1e9) as i64,
+        "GNSS back before the end"
+    );
+    let outage = GnssOutage { start_ns, end_ns };
+    let fused = run(&drive, &drive.measurements, FilterKind::Fused, Some(outage));
+    let truth = |t| drive.truth_at(t).unwrap();
+    let (error_m, heading_rad) = error_at(&fused.estimates, &truth, end_ns);
+    let pct = 100.0 * error_m / length_m;
+    println!(
+        "slippery highway: fused {pct:.3} % of {length_m:.0} m, heading {heading_rad:.4} rad; gyro faults {}",
+        fused.stats.gyro_faults
+    );
+    assert_eq!(fused.stats.gyro_faults, 0);
+    assert!(pct < 1.0, "{pct} %");
+}
