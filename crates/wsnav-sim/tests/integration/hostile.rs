@@ -388,11 +388,12 @@ fn stamps_near_the_start_of_time_are_not_read_as_time_going_backwards() {
 #[test]
 fn a_healthy_gyro_on_a_slippery_highway_is_not_taken_for_a_faulty_one() {
     const CALIBRATION_S: f64 = 120.0;
-    let mut config = SimConfig::random_wide(50);
+    const SEED: u64 = 50;
+    let mut config = SimConfig::random_wide(SEED);
     // `fusion`'s noise seed of draw 3 (only the noise follows `SimConfig::seed`) and its outage
     // length for seed 50.
-    config.seed = 50 ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(3).rotate_left(29);
-    let length_m = Rng::new(50 ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+    config.seed = SEED ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(3).rotate_left(29);
+    let length_m = Rng::new(SEED ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
     let drive = simulate(config).expect("a valid random drive");
     let start_ns = t0(&drive) + (CALIBRATION_S * 1e9) as i64;
     let d0 = drive.truth_at(start_ns).expect("truth at the cut").distance_m;
