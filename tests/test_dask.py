@@ -172,3 +172,27 @@ def test_a_log_without_a_gyro_runs_the_wheels_by_default_and_fails_whole_for_bot
     estimates, rows = run_log(path, filter="both")
     assert len(rows) == 1 and rows[0]["status"] == "failed" and len(estimates) == 0
     assert "needed by gyro" in rows[0]["error"] and rows[0]["exit_code"] == 1, rows[0]
+
+
+def test_one_thread_is_the_threads_bit_for_bit(logs: list, tmp_path: pathlib.Path) -> None:
+    """run_log's default (threads=False, prefetch=False: all on the calling thread) against the
+    reader and filters on threads of their own, and the chunk thread: the same frames, exactly,
+    and the same rows but the wall time; a log cut in half (a fatal read error) too."""
+    cut = tmp_path / "cut.mcap"
+    data = logs[0].read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    for path in (logs[0], cut, logs[-1]):
+        runs = [wsnav.dask.run_log(path, filter="all", gnss_outage_s=(10, -3), threads=t, prefetch=p)
+                for t, p in ((False, False), (True, False), (True, True))]
+        (one, rows), others = runs[0], runs[1:]
+        if path != logs[-1]:
+            assert len(one) > 100, path
+        for est, their_rows in others:
+            pd.testing.assert_frame_equal(one, est, check_exact=True)
+            assert len(rows) == len(their_rows), path
+            for mine, theirs in zip(rows, their_rows):
+                mine, theirs = dict(mine), dict(theirs)
+                assert mine.pop("wall_s") >= 0 and theirs.pop("wall_s") >= 0
+                mine.pop("_csv"), theirs.pop("_csv")
+                assert mine == theirs or all(
+                    a == b or (a != a and b != b) for a, b in zip(mine.values(), theirs.values())), path

@@ -219,6 +219,7 @@ def _run_log(
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
     prefetch: bool = False,
+    threads: bool = False,
 ) -> Tuple[Optional[Dict[str, Any]], Dict[str, Any]]: ...
 
 @disjoint_base

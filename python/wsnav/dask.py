@@ -126,6 +126,7 @@ def run_log(
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
     prefetch: bool = False,
+    threads: bool = False,
     *,
     stem: Optional[str] = None,
     folder: Optional[str] = None,
@@ -138,8 +139,10 @@ def run_log(
     ``status = "failed"``, its ``exit_code`` and the error: it never raises for its input.
     ``filter`` is a name of ``wsnav.FILTERS``, ``"both"``, ``"all"``, or None for the default
     (the CLI's). ``config`` (a dict or a TOML path) wins over a ``<stem>.toml`` beside the log,
-    as in the CLI. ``prefetch=False`` (the default here) reads the log's chunks on the task's
-    own thread, so that a task is one core (the same drive, the same numbers).
+    as in the CLI. The defaults here make a task one core, all of it on the calling thread:
+    ``threads=False`` runs the reader and the filters one after the other there (``wsnav.run``
+    and the CLI run each on a thread of its own: ``threads=True``), and ``prefetch=False`` reads
+    the log's chunks there too (``True``: on a chunk thread). The same numbers either way.
     """
     from . import _config_dict, _path, _wsnav
 
@@ -155,7 +158,7 @@ def run_log(
     result, summary = _wsnav._run_log(
         path, stem, folder, filter=filter,
         gnss_outage_s=None if gnss_outage_s is None else (float(gnss_outage_s[0]), float(gnss_outage_s[1])),
-        output_rate_hz=output_rate_hz, prefetch=prefetch, **kwargs,
+        output_rate_hz=output_rate_hz, prefetch=prefetch, threads=threads, **kwargs,
     )
     frames = [] if result is None else [_frame(stem, f["filter"], f) for f in result["filters"]]
     import pandas as pd
@@ -183,6 +186,7 @@ def run_logs(
     gnss_outage_s: Optional[Tuple[float, float]] = None,
     output_rate_hz: Optional[float] = None,
     prefetch: bool = False,
+    threads: bool = False,
 ) -> FleetRun:
     """Run many logs on a Dask cluster: one task per log (:func:`run_log` on a worker).
 
@@ -204,7 +208,7 @@ def run_logs(
     logs = _logs(paths)
     outage = gnss_outage_s is not None
     kwargs = dict(filter=filter, config=config, gnss_outage_s=gnss_outage_s, output_rate_hz=output_rate_hz,
-                  prefetch=prefetch)
+                  prefetch=prefetch, threads=threads)
     todo = [(p, stem, folder) for p, stem, folder, dup in logs if dup is None]
     if client is None:
         from distributed import get_client

@@ -100,9 +100,11 @@ pub fn _duplicate_rows<'py>(
 
 /// Run one log of a fleet as the CLI's fleet does (its config by the one precedence rule, its
 /// vehicle from the config or the log's metadata), to its summary rows and, when it ran, the
-/// result dict of `wsnav.run`: `(result or None, rows)`.
+/// result dict of `wsnav.run`: `(result or None, rows)`. `threads=false`: the reader and the
+/// filters one after the other on the caller's thread (one core), `prefetch=false`: the
+/// chunks decompressed there too.
 #[pyfunction]
-#[pyo3(signature = (path, stem, folder, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, prefetch=false))]
+#[pyo3(signature = (path, stem, folder, filter=None, config=None, config_origin="config", config_path=None, gnss_outage_s=None, output_rate_hz=None, prefetch=false, threads=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn _run_log<'py>(
     py: Python<'py>,
@@ -116,6 +118,7 @@ pub fn _run_log<'py>(
     gnss_outage_s: Option<(f64, f64)>,
     output_rate_hz: Option<f64>,
     prefetch: bool,
+    threads: bool,
 ) -> PyResult<(Option<Bound<'py, PyDict>>, Bound<'py, PyDict>)> {
     let started = Instant::now();
     let explicit = explicit_config(config, config_origin, config_path)?;
@@ -142,6 +145,7 @@ pub fn _run_log<'py>(
             let mut spec = RunSpec::new(Input::Log(path.clone()), config);
             spec.config_source = note;
             spec.prefetch = prefetch;
+            spec.threads = threads;
             if let Some(hz) = output_rate_hz {
                 spec.set_output_rate_hz(hz)?;
             }

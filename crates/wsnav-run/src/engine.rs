@@ -1,6 +1,8 @@
 //! The run: one reader thread decodes the input (a [`wsnav_io::Source`]) and hands batches of
 //! measurements through bounded channels to one thread per filter ([`filter`]); the caller's
-//! thread receives what the filters emit and pushes it into the sinks.
+//! thread receives what the filters emit and pushes it into the sinks. With
+//! [`RunSpec::threads`] false all of it runs on the caller's thread, a batch through every
+//! filter in turn, and the sinks get the same calls in the same order.
 //!
 //! Order: the sinks get every filter's estimates by stamp, equal stamps in filter order, each
 //! filter's own order kept ([`crate::sink::columns::merged_order`] is the same rule, for Python's
@@ -394,6 +396,177 @@ struct FromFilter {
     watermark: i64,
 }
 
+/// Run a batch through a filter: what it emitted, and its watermark.
+fn filter_batch(t: &mut FilterThread, batch: &[SourceItem], smoothing: bool) -> FromFilter {
+    let mut items = Vec::new();
+    for item in batch {
+        t.push(item, &mut items);
+    }
+    let watermark =
+        if smoothing { i64::MIN } else { batch.last().map_or(i64::MIN, |i| i.measurement.stamp_ns) };
+    FromFilter { items, watermark }
+}
+
+/// What a filter emits at its end, in batches.
+fn tail_batches(tail: &[Emitted]) -> impl Iterator<Item = FromFilter> + '_ {
+    tail.chunks(BATCH).map(|chunk| FromFilter { items: chunk.to_vec(), watermark: i64::MIN })
+}
+
+/// Skipped messages: counts by (topic, reason), and the first [`KEPT_SKIPS`].
+struct Skips {
+    counts: BTreeMap<(String, String), u64>,
+    first: Vec<wsnav_io::source::Skipped>,
+}
+
+/// What the reader counted over the run: the skips, messages read per sensor, the stamps'
+/// span, the fatal read error, the source's diagnostics, the GNSS latency.
+type ReaderOut = (
+    BTreeMap<(String, String), u64>,
+    Vec<wsnav_io::source::Skipped>,
+    [u64; 4],
+    Option<(i64, i64)>,
+    Option<wsnav_io::Error>,
+    Diagnostics,
+    Option<Result<wsnav_io::clock::OffsetEstimate, wsnav_io::clock::ClockError>>,
+);
+
+/// The reading side of a run: the source's measurements in batches of [`BATCH`], counted.
+struct Reader<'s, 'p> {
+    source: Box<dyn Source + 's>,
+    batch: Vec<SourceItem>,
+    speeds: Option<SpeedSeries>,
+    skips: Skips,
+    fatal: Option<wsnav_io::Error>,
+    read: [u64; 4],
+    span: Option<(i64, i64)>,
+    count: u64,
+    done: bool,
+    progress: &'p mut dyn Progress,
+}
+
+impl<'s, 'p> Reader<'s, 'p> {
+    fn new(
+        source: Box<dyn Source + 's>,
+        batch: Vec<SourceItem>,
+        mut speeds: Option<SpeedSeries>,
+        skips: Skips,
+        fatal: Option<wsnav_io::Error>,
+        progress: &'p mut dyn Progress,
+    ) -> Self {
+        if let Some(s) = speeds.as_mut() {
+            for i in &batch {
+                s.push(&i.measurement);
+            }
+        }
+        let mut read = [0u64; 4];
+        let mut span = None;
+        for item in &batch {
+            read[sensor_slot(item.sensor)] += 1;
+            span = Some((item.measurement.stamp_ns, item.measurement.stamp_ns));
+        }
+        let count = batch.len() as u64;
+        Self { source, batch, speeds, skips, fatal, read, span, count, done: false, progress }
+    }
+
+    /// The next batch (the last one may be short), `None` at the end or after a fatal error.
+    fn next_batch(&mut self) -> Option<Vec<SourceItem>> {
+        if self.done {
+            return None;
+        }
+        if self.fatal.is_none() {
+            for event in self.source.by_ref() {
+                match event {
+                    Ok(SourceEvent::Measurement(item)) => {
+                        if let Some(s) = self.speeds.as_mut() {
+                            s.push(&item.measurement);
+                        }
+                        self.read[sensor_slot(item.sensor)] += 1;
+                        let t = item.measurement.stamp_ns;
+                        self.span = Some(self.span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                        self.batch.push(item);
+                        self.count += 1;
+                        if self.batch.len() == BATCH {
+                            self.progress.update(self.count);
+                            return Some(core::mem::replace(&mut self.batch, Vec::with_capacity(BATCH)));
+                        }
+                    }
+                    Ok(SourceEvent::Skipped(s)) => {
+                        note_skip(&mut self.skips.counts, &mut self.skips.first, s);
+                    }
+                    Err(e) => {
+                        self.fatal = Some(e);
+                        break;
+                    }
+                }
+            }
+        }
+        self.done = true;
+        self.progress.finish();
+        let last = core::mem::take(&mut self.batch);
+        (!last.is_empty()).then_some(last)
+    }
+
+    fn finish(mut self) -> ReaderOut {
+        if !self.done {
+            self.progress.finish();
+        }
+        let latency = self.speeds.map(|s| estimate_offset(&s, &s, &OffsetOptions::one_clock()));
+        (
+            self.skips.counts,
+            self.skips.first,
+            self.read,
+            self.span,
+            self.fatal,
+            self.source.diagnostics(),
+            latency,
+        )
+    }
+}
+
+/// A run on the caller's thread ([`RunSpec::threads`] false): a filter's next output, when
+/// none is pending, reads the next batch and runs it through every filter in turn.
+struct Inline<'s, 'p> {
+    reader: Reader<'s, 'p>,
+    filters: Vec<FilterThread>,
+    pending: Vec<VecDeque<FromFilter>>,
+    outcomes: Vec<Result<FilterReport, wsnav_io::Error>>,
+    smoothing: bool,
+    done: bool,
+}
+
+impl Inline<'_, '_> {
+    fn step(&mut self) {
+        if let Some(batch) = self.reader.next_batch() {
+            for (t, p) in self.filters.iter_mut().zip(&mut self.pending) {
+                p.push_back(filter_batch(t, &batch, self.smoothing));
+            }
+        } else {
+            for (t, p) in self.filters.drain(..).zip(&mut self.pending) {
+                let (outcome, tail) = t.finish();
+                p.extend(tail_batches(&tail));
+                self.outcomes.push(outcome);
+            }
+            self.done = true;
+        }
+    }
+
+    /// Filter `i`'s next output, `None` once it is done.
+    fn recv(&mut self, i: usize) -> Option<FromFilter> {
+        while self.pending[i].is_empty() && !self.done {
+            self.step();
+        }
+        self.pending[i].pop_front()
+    }
+
+    /// Read and run to the end (nothing is left when the dispatch has taken every output).
+    fn finish(mut self) -> (ReaderOut, Vec<Result<FilterReport, wsnav_io::Error>>) {
+        while !self.done {
+            self.step();
+        }
+        (self.reader.finish(), self.outcomes)
+    }
+}
+
 /// Run `spec` on an opened input (see [`run`]).
 ///
 /// # Panics
@@ -429,7 +602,7 @@ pub fn run_source(
     plan(spec, &kinds, &info).check()?;
     let (warm, warm_from) = warm_starts(spec, &kinds)?;
     // The GNSS latency on the log's one clock (after a given offset: what is left of it).
-    let mut speeds = matches!(spec.input, Input::Log(_))
+    let speeds = matches!(spec.input, Input::Log(_))
         .then(|| SpeedSeries::new(spec.config.filter.vehicle.wheel_radius_m));
     let mut skipped: BTreeMap<(String, String), u64> = BTreeMap::new();
     let mut skipped_first = Vec::new();
@@ -528,119 +701,86 @@ pub fn run_source(
         info.channels.iter().filter(|c| c.sensor.is_some()).filter_map(|c| c.message_count).sum();
     progress.start(total);
     let smoothing = spec.smooth;
-    let result = std::thread::scope(|scope| {
-        let mut batch_txs: Vec<SyncSender<Batch>> = Vec::new();
-        let mut out_rxs: Vec<Receiver<FromFilter>> = Vec::new();
-        let mut handles = Vec::new();
-        for mut t in threads {
-            let (btx, brx) = sync_channel::<Batch>(IN_FLIGHT);
-            let (otx, orx) = sync_channel::<FromFilter>(IN_FLIGHT);
-            batch_txs.push(btx);
-            out_rxs.push(orx);
-            let name = format!("filter-{}", t.kind_name());
-            handles.push(
-                std::thread::Builder::new()
-                    .name(name)
-                    .spawn_scoped(scope, move || {
-                        for batch in brx {
-                            let mut items = Vec::new();
-                            for item in batch.iter() {
-                                t.push(item, &mut items);
-                            }
-                            let watermark = if smoothing {
-                                i64::MIN
-                            } else {
-                                batch.last().map_or(i64::MIN, |i| i.measurement.stamp_ns)
-                            };
-                            if otx.send(FromFilter { items, watermark }).is_err() {
-                                break;
-                            }
-                        }
-                        let (outcome, tail) = t.finish();
-                        for chunk in tail.chunks(BATCH) {
-                            let items = chunk.to_vec();
-                            if otx.send(FromFilter { items, watermark: i64::MIN }).is_err() {
-                                break;
-                            }
-                        }
-                        outcome
-                    })
-                    .expect("spawn a filter thread"),
-            );
-        }
-        let reader = std::thread::Builder::new()
-            .name("reader".into())
-            .spawn_scoped(scope, move || {
-                let mut batch = first_batch;
-                if let Some(s) = speeds.as_mut() {
-                    for i in &batch {
-                        s.push(&i.measurement);
-                    }
-                }
-                let mut count = batch.len() as u64;
-                let mut span: Option<(i64, i64)> = None;
-                let mut read = [0u64; 4];
-                for item in &batch {
-                    read[sensor_slot(item.sensor)] += 1;
-                    span = Some((item.measurement.stamp_ns, item.measurement.stamp_ns));
-                }
-                let send = |batch: Vec<SourceItem>| {
-                    let b = Arc::new(batch);
-                    batch_txs.iter().all(|tx| tx.send(Arc::clone(&b)).is_ok())
-                };
-                if fatal.is_none() {
-                    for event in source.by_ref() {
-                        match event {
-                            Ok(SourceEvent::Measurement(item)) => {
-                                if let Some(s) = speeds.as_mut() {
-                                    s.push(&item.measurement);
-                                }
-                                read[sensor_slot(item.sensor)] += 1;
-                                let t = item.measurement.stamp_ns;
-                                span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
-                                batch.push(item);
-                                count += 1;
-                                if batch.len() == BATCH {
-                                    progress.update(count);
-                                    let full = core::mem::replace(&mut batch, Vec::with_capacity(BATCH));
-                                    if !send(full) {
-                                        break;
-                                    }
+    let mut reader = Reader::new(
+        source,
+        first_batch,
+        speeds,
+        Skips { counts: skipped, first: skipped_first },
+        fatal,
+        progress,
+    );
+    // The caller's thread: what the filters emit, in order, into the sinks.
+    let mut all: Vec<&mut dyn Sink> = Vec::new();
+    for (f, _) in &mut files {
+        all.push(f.sink());
+    }
+    if let Some(s) = series.as_mut() {
+        all.push(s);
+    }
+    for s in sinks.iter_mut() {
+        all.push(&mut **s);
+    }
+    let result = if spec.threads {
+        std::thread::scope(|scope| {
+            let mut batch_txs: Vec<SyncSender<Batch>> = Vec::new();
+            let mut out_rxs: Vec<Receiver<FromFilter>> = Vec::new();
+            let mut handles = Vec::new();
+            for mut t in threads {
+                let (btx, brx) = sync_channel::<Batch>(IN_FLIGHT);
+                let (otx, orx) = sync_channel::<FromFilter>(IN_FLIGHT);
+                batch_txs.push(btx);
+                out_rxs.push(orx);
+                let name = format!("filter-{}", t.kind_name());
+                handles.push(
+                    std::thread::Builder::new()
+                        .name(name)
+                        .spawn_scoped(scope, move || {
+                            for batch in brx {
+                                if otx.send(filter_batch(&mut t, &batch, smoothing)).is_err() {
+                                    break;
                                 }
                             }
-                            Ok(SourceEvent::Skipped(s)) => note_skip(&mut skipped, &mut skipped_first, s),
-                            Err(e) => {
-                                fatal = Some(e);
-                                break;
+                            let (outcome, tail) = t.finish();
+                            for m in tail_batches(&tail) {
+                                if otx.send(m).is_err() {
+                                    break;
+                                }
                             }
+                            outcome
+                        })
+                        .expect("spawn a filter thread"),
+                );
+            }
+            let reading = std::thread::Builder::new()
+                .name("reader".into())
+                .spawn_scoped(scope, move || {
+                    while let Some(batch) = reader.next_batch() {
+                        let b = Arc::new(batch);
+                        if !batch_txs.iter().all(|tx| tx.send(Arc::clone(&b)).is_ok()) {
+                            break;
                         }
                     }
-                }
-                if !batch.is_empty() {
-                    send(batch);
-                }
-                progress.finish();
-                let latency = speeds.map(|s| estimate_offset(&s, &s, &OffsetOptions::one_clock()));
-                (skipped, skipped_first, read, span, fatal, source.diagnostics(), latency)
-            })
-            .expect("spawn the reader thread");
-        // The caller's thread: what the filters emit, in order, into the sinks.
-        let mut all: Vec<&mut dyn Sink> = Vec::new();
-        for (f, _) in &mut files {
-            all.push(f.sink());
-        }
-        if let Some(s) = series.as_mut() {
-            all.push(s);
-        }
-        for s in sinks.iter_mut() {
-            all.push(&mut **s);
-        }
-        let sink_error = dispatch(&out_rxs, &kinds, &mut all);
-        let reader_out = reader.join().expect("reader thread panicked");
-        let filters: Vec<Result<FilterReport, wsnav_io::Error>> =
-            handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
+                    reader.finish()
+                })
+                .expect("spawn the reader thread");
+            let sink_error = dispatch(|i| out_rxs[i].recv().ok(), &kinds, &mut all);
+            let reader_out = reading.join().expect("reader thread panicked");
+            let filters: Vec<Result<FilterReport, wsnav_io::Error>> =
+                handles.into_iter().map(|h| h.join().expect("filter thread panicked")).collect();
+            (reader_out, filters, sink_error)
+        })
+    } else {
+        // One thread: when the dispatch wants a filter's next output and none is pending, the
+        // next batch is read and run through every filter in turn. Each filter hands the
+        // dispatch the same outputs in the same order as on its thread, and the dispatch's
+        // order depends on nothing else: the same results, bit for bit.
+        let pending = threads.iter().map(|_| VecDeque::new()).collect();
+        let mut inline =
+            Inline { reader, filters: threads, pending, outcomes: Vec::new(), smoothing, done: false };
+        let sink_error = dispatch(|i| inline.recv(i), &kinds, &mut all);
+        let (reader_out, filters) = inline.finish();
         (reader_out, filters, sink_error)
-    });
+    };
     let ((skipped, skipped_first, counts, span_ns, fatal, diagnostics, latency), filters, sink_error) =
         result;
     if let Some(e) = sink_error {
@@ -711,16 +851,17 @@ fn misconfigured(report: &RunReport) -> Option<crate::error::Misconfigured> {
     })
 }
 
-/// Receive what the filters emit, round robin in filter order (a fixed order: the result does
-/// not depend on the threads' timing), and hand it to the sinks: errors and events as they
-/// come, estimates by stamp (equal stamps in filter order) once no filter can emit an earlier
-/// one. The first sink error stops the handing on (the filters run to their end).
+/// Receive what the filters emit (`recv(i)`: filter `i`'s next output, `None` once it is done),
+/// round robin in filter order (a fixed order: the result does not depend on the threads'
+/// timing), and hand it to the sinks: errors and events as they come, estimates by stamp
+/// (equal stamps in filter order) once no filter can emit an earlier one. The first sink error
+/// stops the handing on (the filters run to their end).
 fn dispatch(
-    out_rxs: &[Receiver<FromFilter>],
+    mut recv: impl FnMut(usize) -> Option<FromFilter>,
     kinds: &[FilterKind],
     sinks: &mut [&mut dyn Sink],
 ) -> Option<SinkError> {
-    let n = out_rxs.len();
+    let n = kinds.len();
     let mut queues: Vec<VecDeque<(Output, Option<Output>)>> = vec![VecDeque::new(); n];
     let mut watermark = vec![i64::MIN; n];
     let mut open = vec![true; n];
@@ -738,11 +879,11 @@ fn dispatch(
         }
     };
     while open.iter().any(|&o| o) {
-        for (i, rx) in out_rxs.iter().enumerate() {
+        for i in 0..n {
             if !open[i] {
                 continue;
             }
-            if let Ok(FromFilter { items, watermark: w }) = rx.recv() {
+            if let Some(FromFilter { items, watermark: w }) = recv(i) {
                 for item in items {
                     match item {
                         Emitted::Estimate { output, forward } => queues[i].push_back((output, forward)),

@@ -302,6 +302,10 @@ pub struct RunSpec {
     /// Read an MCAP log's chunks on a thread of their own (the default; the fleet and Dask read
     /// inline, one thread per log).
     pub prefetch: bool,
+    /// Run the reader and each filter on a thread of its own (the default); `false`: all on the
+    /// caller's thread, one batch through every filter in turn, so that a run is one core (the
+    /// same results, bit for bit; Dask's tasks).
+    pub threads: bool,
     /// Where the wheels, gyro and GNSS came from, when the input is a copy in memory of a log
     /// read through the config (the sweep): the configuration check's findings then name the
     /// config's keys, not a drive's arrays. `None`: from `input`.
@@ -326,6 +330,7 @@ impl RunSpec {
             scalar: wsnav_core::session::Scalar::F64,
             outputs: Outputs::default(),
             prefetch: true,
+            threads: true,
             wiring: None,
         }
     }

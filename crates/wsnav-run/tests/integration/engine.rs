@@ -70,3 +70,66 @@ fn an_outage_over_the_whole_log_says_why_nothing_came_out() {
     assert!(why.contains("covers the whole log"), "{why}");
     assert!(report.warnings().iter().any(|w| matches!(w, Warning::NoEstimates { .. })));
 }
+
+/// What a run wrote and reported, but its wall time.
+fn outcome(mut s: RunSpec, name: &str) -> Vec<String> {
+    let csv = temp_path(&format!("{name}.csv"));
+    let events = temp_path(&format!("{name}.events.csv"));
+    s.outputs.csv = Some(csv.clone());
+    s.outputs.events = Some(events.clone());
+    let mut columns = ColumnsSink::default();
+    let report = match wsnav_run::run(&s, &mut [&mut columns], &mut NoProgress) {
+        Ok(r) => r,
+        Err(e) => return vec![e.to_string()],
+    };
+    let again = temp_path(&format!("{name}.columns.csv"));
+    let refs: Vec<_> = columns.filters.iter().collect();
+    write_csv(&again, &refs).unwrap();
+    let read =
+        |p: &std::path::Path| String::from_utf8_lossy(&std::fs::read(p).unwrap_or_default()).into_owned();
+    vec![
+        read(&csv),
+        read(&events),
+        read(&again),
+        format!("{:?}", report.filters),
+        format!("{:?} {:?} {:?} {:?}", report.read, report.skipped, report.span_ns, report.outage),
+        format!("{:?} {:?} {:?}", report.fatal, report.latency, report.diagnostics),
+        format!("{:?}", report.warnings()),
+    ]
+}
+
+#[test]
+fn one_thread_runs_as_the_threads_do_bit_for_bit() {
+    let cut = temp_path("engine-cut.mcap");
+    let bytes = std::fs::read(garage()).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    for filters in ["wheelspeed", "both", "all"] {
+        for case in ["outage", "smooth", "tyre", "cut"] {
+            let mut s = spec();
+            s.filters = FilterChoice::parse(filters).unwrap();
+            match case {
+                "outage" => s.outage = Some(OutageSpec::new(20.0, -5.0).unwrap()),
+                "smooth" => s.smooth = true,
+                "tyre" => {
+                    s.tyre_events = true;
+                    s.collect_series = true;
+                }
+                _ => s.input = Input::Log(cut.clone()),
+            }
+            let mut one = s.clone();
+            one.threads = false;
+            let (a, b) = (
+                outcome(s, &format!("threads-{filters}-{case}")),
+                outcome(one, &format!("one-{filters}-{case}")),
+            );
+            assert!(a.len() > 1 || case == "cut", "{filters} {case}: {a:?}");
+            if a.len() > 1 {
+                assert!(a[0].len() > 10_000, "{filters} {case}: {} bytes", a[0].len());
+            }
+            for (x, y) in a.iter().zip(&b) {
+                assert!(x == y, "{filters} {case}: the one-thread run differs:\n{x:.300}\n{y:.300}");
+            }
+            assert_eq!(a.len(), b.len());
+        }
+    }
+}
