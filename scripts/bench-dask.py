@@ -55,6 +55,7 @@ MODES = {
     "threads=True,  prefetch=True  (wsnav.run's way)": dict(threads=True, prefetch=True),
 }
 SAMPLE_S = 0.005
+IDLE_S = 5.0
 
 
 def cpu_stat() -> "tuple[int, int, int]":
@@ -213,6 +214,15 @@ def account(paths: list, client, fleet) -> None:
         where = ("with the nannies (LocalCluster's nannies live in this process, the worker's parent)"
                  if parent_pid == os.getpid() else f"the nanny (pid {parent_pid}) {parent:.3f} s")
         print(f"    scheduler + client process {sum(ours.values()):.3f} s, {where}: {show(ours, wall)}")
+    # Dask's own periodic work: the 1-worker cluster with nothing to do.
+    client.run(worker_start)
+    here.start()
+    time.sleep(IDLE_S)
+    ours = here.stop()
+    (theirs,) = client.run(worker_stop).values()
+    print(f"  idle, {IDLE_S:.0f} s: the worker {1e3 * (theirs['(process)'] - theirs.get('cpu-sampler', 0.0)) / IDLE_S:.1f} ms of CPU a second, "
+          f"this process {1e3 * (ours['(process)'] - ours.get('cpu-sampler', 0.0)) / IDLE_S:.1f} (both clusters' schedulers and nannies; "
+          f"the samplers left out)")
     print("the same wsnav.dask.run_log calls in this process, without Dask (the clusters idle meanwhile):")
     for m in MODES:
         here.start()

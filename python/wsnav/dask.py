@@ -197,6 +197,15 @@ def run_logs(
     ``dask.dataframe`` (one partition per log, kept on the workers) and the summary as pandas
     (the tasks have run when this returns). A failing log is a ``failed`` row, never an
     exception; a log with the content of an earlier one is a ``duplicate`` row, not run.
+
+    A task is one core (``threads=False, prefetch=False``); a worker's event loop adds Dask's
+    periodic work, about 0.03 of a core with Dask's defaults, a third of it the profiler. For
+    CPU-bound fleets, before the cluster starts (or in ``distributed.yaml``)::
+
+        dask.config.set({"distributed.worker.profile.enabled": False,
+                         "distributed.admin.tick.interval": "1s",
+                         "distributed.admin.system-monitor.interval": "5s",
+                         "distributed.worker.memory.monitor-interval": "1s"})
     """
     _require()
     import dask

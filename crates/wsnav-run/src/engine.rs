@@ -506,7 +506,7 @@ impl<'s, 'p> Reader<'s, 'p> {
         (!last.is_empty()).then_some(last)
     }
 
-    fn finish(mut self) -> ReaderOut {
+    fn finish(self) -> ReaderOut {
         if !self.done {
             self.progress.finish();
         }
