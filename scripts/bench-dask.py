@@ -207,7 +207,7 @@ def account(paths: list, client, fleet) -> None:
         cores = (process - sampler) / wall
         print(f"  {m}: wall {wall:.3f} s; the worker {process:.3f} s, {cores:.2f} cores without the sampler "
               + (f"(two workers on {os.cpu_count()} cores: at most {min(2, os.cpu_count() or 1) / cores:.2f}x)" if cores > 1
-                 else "(under 1: the machine is busy)"))
+                 else "(a core or less: one thread, or a busy machine)"))
         print(f"    worker: {show(theirs, wall)}")
         for k in ("(process)", "(parent process)", "(parent pid)"):
             ours.pop(k)
