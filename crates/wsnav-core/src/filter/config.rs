@@ -297,7 +297,9 @@ impl Config {
 /// assert_eq!(core::mem::size_of_val(&Flash), 0);
 /// ```
 pub trait ConfigStore: Clone + core::fmt::Debug {
-    /// The configuration (validated once, when the filter is made).
+    /// The configuration (validated once, when the filter is made). It must be the same value
+    /// at every call: the filter checks it and builds its ENU frame from its origin only once,
+    /// so a store that changed it behind the filter (interior mutability) would run unchecked.
     fn get(&self) -> &Config;
 }
 
