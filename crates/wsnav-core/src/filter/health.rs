@@ -116,9 +116,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             left_rad: now.left_rad - anchor.left_rad,
             right_rad: now.right_rad - anchor.right_rad,
         };
-        let (rr, rl) = super::model::radii::<M, N, _>(&in_f64(ekf.state()));
+        let x = &in_f64(ekf.state());
+        let (rr, rl) = super::model::radii::<M, N, _>(x);
         let r_mean = 0.5 * (rr + rl);
-        let track_now = super::model::track::<M, N, _>(&in_f64(ekf.state()), track_m);
+        let track_now = super::model::track::<M, N, _>(x, track_m);
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
         let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_now);
         let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
@@ -127,7 +128,6 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // No tick on either wheel: the car did not turn, exactly. The window is a clean
             // measurement of the bias, good to the gyro's own angle random walk (no bumps, no
             // quantisation). Its model integral is a still gyro's, `(b/a) / (1/a) T`.
-            let x = &in_f64(ekf.state());
             let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, t_s).unwrap_or(measured.angle_rad);
             let still_gyro = GyroTurn { angle_rad, bias_s: t_s };
             let yaw = |g: &GyroTurn| M::Heading::gyro_yaw(x, M::HEADING, g).map_or(0.0, |y| y.value);
@@ -152,7 +152,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s)
                     + quantisation
                     + wheel_density
-                        .map_or(0.0, |q| q * (0.5 * (rr * wheels.right_rad + rl * wheels.left_rad)).abs()),
+                        .map_or(0.0, |q| q * super::model::travel::<M, N, _>(x, &wheels).value.abs()),
                 model: self.model,
             }
         };
