@@ -11,7 +11,6 @@
 //! A fourth argument `DRAW` runs that noise draw of the drive (`fusion --draws`: the same route,
 //! vehicle, sensors and outage, another noise seed; 0 is the drive's own).
 use wsnav_core::Tuning;
-use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
 use wsnav_sim::{Scenario, SimConfig, simulate};
@@ -24,14 +23,9 @@ fn main() {
     let draw: u64 = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(0);
     let (drive, (start, end)) = if name == "wide" {
         let mut sim = SimConfig::random_wide(seed);
-        // The `fusion` example's `noise_seed`.
-        let noise = if draw == 0 {
-            seed
-        } else {
-            seed ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(draw).rotate_left(29)
-        };
+        let noise = wsnav_sim::study::noise_seed(seed, draw);
         sim.seed = noise;
-        let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+        let length_m = wsnav_sim::study::wide_outage_length_m(seed);
         // As the fusion example: a drive too short for the outage is stretched (its route
         // regenerated at 1.6 times the duration, up to four times).
         let mut found = None;

@@ -29,7 +29,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use wsnav_core::Tuning;
 use wsnav_core::rng::Rng;
 use wsnav_core::session::FilterKind;
-use wsnav_sim::study::{DeadReckoned, Oracle, dead_reckoning, filter_config_for, outage_for, run_study};
+use wsnav_sim::study::{
+    DeadReckoned, Oracle, dead_reckoning, filter_config_for, noise_seed, outage_for, run_study,
+    wide_outage_length_m,
+};
 use wsnav_sim::{Drive, SimConfig, simulate};
 
 /// Calibration before the outage (s).
@@ -272,24 +275,13 @@ fn tail(drive: &Drive, r: &wsnav_sim::study::StudyResult) {
     );
 }
 
-/// The noise seed of draw `draw` of drive `seed`: the drive's own seed for draw 0 (so that draw
-/// 0 is the single run), another for each further draw. Only the noise follows
-/// [`SimConfig::seed`] (the simulator's streams 1-7: micro-slip, braking slip, bump sizes,
-/// encoder phases, gyro noise and bias walk, GNSS noise, multipath jumps' velocity noise); the
-/// route, vehicle, sensors, their constant errors and the outage are drawn from `seed` on
-/// streams of their own, and [`SimConfig::stretch`] regenerates the route from the config's
-/// seed, which `run` therefore sets back to the drive's while it stretches.
-fn noise_seed(seed: u64, draw: u64) -> u64 {
-    if draw == 0 { seed } else { seed ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(draw).rotate_left(29) }
-}
-
 fn run(seed: u64, draw: u64, without: Without, true_track_only: bool) -> Row {
     let mut config = SimConfig::random_wide(seed);
     without.apply(&mut config);
     let noise = noise_seed(seed, draw);
     config.seed = noise;
     let family = config.route.as_ref().map_or("paper", |r| r.family.name());
-    let length_m = Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+    let length_m = wide_outage_length_m(seed);
     let mut row = Row {
         seed,
         draw,

@@ -165,6 +165,23 @@ pub fn random_protocol(seed: u64) -> (SimConfig, (f64, f64)) {
     (config, (RANDOM_CALIBRATION_S, end_s))
 }
 
+/// The `fusion` example's outage on [`SimConfig::random_wide`]`(seed)`: the path driven without
+/// GNSS (m), 300-1200 m drawn from the seed on a stream of its own.
+pub fn wide_outage_length_m(seed: u64) -> f64 {
+    wsnav_core::rng::Rng::new(seed ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0)
+}
+
+/// The noise seed of draw `draw` of drive `seed` (`fusion --draws`): the drive's own seed for
+/// draw 0 (so that draw 0 is the single run), another for each further draw. Only the noise
+/// follows [`SimConfig::seed`] (the simulator's streams 1-7: micro-slip, braking slip, bump
+/// sizes, encoder phases, gyro noise and bias walk, GNSS noise, multipath jumps' velocity
+/// noise); the route, vehicle, sensors, their constant errors and the outage are drawn from
+/// `seed` on streams of their own, and [`SimConfig::stretch`] regenerates the route from the
+/// config's seed, so a caller sets it back to the drive's while it stretches.
+pub fn noise_seed(seed: u64, draw: u64) -> u64 {
+    if draw == 0 { seed } else { seed ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(draw).rotate_left(29) }
+}
+
 /// Run `kinds` over `drive`, GNSS cut during `outage`, scored against the truth.
 pub fn run_study(
     drive: &Drive,

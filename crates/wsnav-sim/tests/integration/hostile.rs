@@ -9,7 +9,7 @@ use wsnav_core::measurement::{GnssFix, GnssVelocity, Measurement, Stamped, Wheel
 use wsnav_core::metrics::GnssOutage;
 use wsnav_core::rng::Rng;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
-use wsnav_sim::study::filter_config_for;
+use wsnav_sim::study::{filter_config_for, noise_seed, wide_outage_length_m};
 use wsnav_sim::{Drive, Scenario, SimConfig, TruthSample, simulate};
 
 const KINDS: [FilterKind; 2] = [FilterKind::Wheelspeed, FilterKind::Gyro];
@@ -390,10 +390,9 @@ fn a_healthy_gyro_on_a_slippery_highway_is_not_taken_for_a_faulty_one() {
     const CALIBRATION_S: f64 = 120.0;
     const SEED: u64 = 50;
     let mut config = SimConfig::random_wide(SEED);
-    // `fusion`'s noise seed of draw 3 (only the noise follows `SimConfig::seed`) and its outage
-    // length for seed 50.
-    config.seed = SEED ^ 0x6a09_e667_f3bc_c909_u64.wrapping_mul(3).rotate_left(29);
-    let length_m = Rng::new(SEED ^ 0x0f05_ed00_u64.rotate_left(24)).uniform_in(300.0, 1200.0);
+    // `fusion`'s noise draw 3 (only the noise follows `SimConfig::seed`) and its outage.
+    config.seed = noise_seed(SEED, 3);
+    let length_m = wide_outage_length_m(SEED);
     let drive = simulate(config).expect("a valid random drive");
     let start_ns = t0(&drive) + (CALIBRATION_S * 1e9) as i64;
     let d0 = drive.truth_at(start_ns).expect("truth at the cut").distance_m;
