@@ -407,9 +407,13 @@ fn filter_batch(t: &mut FilterThread, batch: &[SourceItem], smoothing: bool) -> 
     FromFilter { items, watermark }
 }
 
-/// What a filter emits at its end, in batches.
-fn tail_batches(tail: &[Emitted]) -> impl Iterator<Item = FromFilter> + '_ {
-    tail.chunks(BATCH).map(|chunk| FromFilter { items: chunk.to_vec(), watermark: i64::MIN })
+/// What a filter emits at its end (a smoothed run's whole series), moved out in batches.
+fn tail_batches(tail: Vec<Emitted>) -> impl Iterator<Item = FromFilter> {
+    let mut rest = tail.into_iter();
+    core::iter::from_fn(move || {
+        let items: Vec<Emitted> = rest.by_ref().take(BATCH).collect();
+        (!items.is_empty()).then_some(FromFilter { items, watermark: i64::MIN })
+    })
 }
 
 /// Skipped messages: counts by (topic, reason), and the first [`KEPT_SKIPS`].
@@ -418,17 +422,19 @@ struct Skips {
     first: Vec<wsnav_io::source::Skipped>,
 }
 
-/// What the reader counted over the run: the skips, messages read per sensor, the stamps'
-/// span, the fatal read error, the source's diagnostics, the GNSS latency.
-type ReaderOut = (
-    BTreeMap<(String, String), u64>,
-    Vec<wsnav_io::source::Skipped>,
-    [u64; 4],
-    Option<(i64, i64)>,
-    Option<wsnav_io::Error>,
-    Diagnostics,
-    Option<Result<wsnav_io::clock::OffsetEstimate, wsnav_io::clock::ClockError>>,
-);
+/// What the reader counted over the run.
+struct ReaderOut {
+    skips: Skips,
+    /// Messages read, per sensor ([`sensor_slot`]).
+    read: [u64; 4],
+    /// The first and last measurement stamps, ns.
+    span_ns: Option<(i64, i64)>,
+    /// The read error that ended the log early.
+    fatal: Option<wsnav_io::Error>,
+    diagnostics: Diagnostics,
+    /// The GNSS latency on the log's one clock (MCAP logs only).
+    latency: Option<Result<wsnav_io::clock::OffsetEstimate, wsnav_io::clock::ClockError>>,
+}
 
 /// The reading side of a run: the source's measurements in batches of [`BATCH`], counted.
 struct Reader<'s, 'p> {
@@ -510,16 +516,14 @@ impl<'s, 'p> Reader<'s, 'p> {
         if !self.done {
             self.progress.finish();
         }
-        let latency = self.speeds.map(|s| estimate_offset(&s, &s, &OffsetOptions::one_clock()));
-        (
-            self.skips.counts,
-            self.skips.first,
-            self.read,
-            self.span,
-            self.fatal,
-            self.source.diagnostics(),
-            latency,
-        )
+        ReaderOut {
+            latency: self.speeds.map(|s| estimate_offset(&s, &s, &OffsetOptions::one_clock())),
+            diagnostics: self.source.diagnostics(),
+            skips: self.skips,
+            read: self.read,
+            span_ns: self.span,
+            fatal: self.fatal,
+        }
     }
 }
 
@@ -543,7 +547,7 @@ impl Inline<'_, '_> {
         } else {
             for (t, p) in self.filters.drain(..).zip(&mut self.pending) {
                 let (outcome, tail) = t.finish();
-                p.extend(tail_batches(&tail));
+                p.extend(tail_batches(tail));
                 self.outcomes.push(outcome);
             }
             self.done = true;
@@ -741,7 +745,7 @@ pub fn run_source(
                                 }
                             }
                             let (outcome, tail) = t.finish();
-                            for m in tail_batches(&tail) {
+                            for m in tail_batches(tail) {
                                 if otx.send(m).is_err() {
                                     break;
                                 }
@@ -781,8 +785,7 @@ pub fn run_source(
         let (reader_out, filters) = inline.finish();
         (reader_out, filters, sink_error)
     };
-    let ((skipped, skipped_first, counts, span_ns, fatal, diagnostics, latency), filters, sink_error) =
-        result;
+    let (reader_out, filters, sink_error) = result;
     if let Some(e) = sink_error {
         return Err(RunError::Sink(e));
     }
@@ -799,10 +802,11 @@ pub fn run_source(
             }
         }
     }
+    let ReaderOut { skips, read, span_ns, fatal, diagnostics, latency } = reader_out;
     report.read =
-        Sensor::ALL.iter().map(|&s| (s.name(), counts[sensor_slot(s)])).filter(|(_, n)| *n > 0).collect();
-    report.skipped = skipped;
-    report.skipped_first = skipped_first;
+        Sensor::ALL.iter().map(|&s| (s.name(), read[sensor_slot(s)])).filter(|(_, n)| *n > 0).collect();
+    report.skipped = skips.counts;
+    report.skipped_first = skips.first;
     report.diagnostics = diagnostics;
     report.span_ns = span_ns;
     report.outage = outage;
