@@ -9,11 +9,26 @@
 //! short for it is stretched as `fusion` stretches it). At the end: the speed (m/s) and the
 //! simulated micro-slip's heading density at that speed (rad/sqrt(m)), to set against `q_w`.
 //! A fourth argument `DRAW` runs that noise draw of the drive (`fusion --draws`: the same route,
-//! vehicle, sensors and outage, another noise seed; 0 is the drive's own).
+//! vehicle, sensors and outage, another noise seed; 0 is the drive's own). `QUIET=1` takes every
+//! effect `fusion --without` can take out of the `wide` drive (see `quieten`).
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
 use wsnav_sim::{Scenario, SimConfig, simulate};
+
+/// `QUIET=1`: every effect `fusion --without` can take out, out (micro-slip, bumps, crown, GNSS
+/// jumps, nine tenths of the gyro noise, coarse encoders, the braking slip's difference).
+fn quieten(c: &mut SimConfig) {
+    c.surface.micro_slip = 1e-6;
+    c.surface.bump_extra_left_m = 0.0;
+    c.surface.bump_extra_right_m = 0.0;
+    c.surface.bump_extra_sigma_m = 0.0;
+    c.surface.crown_radius_offset_m = [0.0, 0.0];
+    c.gnss_jumps.clear();
+    c.gyro.noise_radps *= 0.1;
+    c.ticks_per_rev = 2000;
+    c.surface.brake_slip_differential = 0.0;
+}
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
@@ -23,6 +38,10 @@ fn main() {
     let draw: u64 = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(0);
     let (drive, (start, end)) = if name == "wide" {
         let mut sim = SimConfig::random_wide(seed);
+        let quiet = std::env::var("QUIET").is_ok();
+        if quiet {
+            quieten(&mut sim);
+        }
         let noise = wsnav_sim::study::noise_seed(seed, draw);
         sim.seed = noise;
         let length_m = wsnav_sim::study::wide_outage_length_m(seed);
@@ -45,6 +64,9 @@ fn main() {
             sim.seed = seed;
             sim.stretch(duration);
             sim.seed = noise;
+            if quiet {
+                quieten(&mut sim);
+            }
         }
         found.expect("the drive covers the outage after stretching")
     } else {
