@@ -119,6 +119,12 @@ fn gnss_within(last_ns: MaybeNs, stamp_ns: i64, window_ns: i64) -> bool {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct MaybeNs(i64);
 
+impl Default for MaybeNs {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
 impl MaybeNs {
     pub const NONE: Self = Self(i64::MIN);
 
@@ -161,6 +167,49 @@ impl<'de> serde::Deserialize<'de> for MaybeNs {
         Ok(Option::<i64>::deserialize(d)?.map_or(Self::NONE, Self::some))
     }
 }
+/// An optional stamped value `(stamp_ns, value)` in 16 bytes, where an `Option<(i64, f64)>`
+/// takes 24: the stamp a [`MaybeNs`] (so a stamp of `i64::MIN` is kept a nanosecond later). In
+/// a snapshot it is the `Option<(i64, f64)>` it stands for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct MaybeAt {
+    stamp_ns: MaybeNs,
+    value: f64,
+}
+
+impl Default for MaybeAt {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
+impl MaybeAt {
+    pub const NONE: Self = Self { stamp_ns: MaybeNs::NONE, value: 0.0 };
+
+    #[inline]
+    pub fn some(stamp_ns: i64, value: f64) -> Self {
+        Self { stamp_ns: MaybeNs::some(stamp_ns), value }
+    }
+
+    #[inline]
+    pub fn get(self) -> Option<(i64, f64)> {
+        self.stamp_ns.get().map(|t| (t, self.value))
+    }
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for MaybeAt {
+    fn serialize<Z: serde::Serializer>(&self, s: Z) -> core::result::Result<Z::Ok, Z::Error> {
+        self.get().serialize(s)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de> serde::Deserialize<'de> for MaybeAt {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> core::result::Result<Self, D::Error> {
+        Ok(Option::<(i64, f64)>::deserialize(d)?.map_or(Self::NONE, |(t, v)| Self::some(t, v)))
+    }
+}
+
 /// A wheel clock that jumps back by more than this was reset (a new log, a device reboot): the
 /// filter re-anchors its clocks and keeps its state and calibration.
 const CLOCK_RESET_NS: i64 = 1_000_000_000;
@@ -228,7 +277,7 @@ impl GyroClock {
 }
 
 /// Wheel steps summed but not yet propagated: from the sample `from` (where the state is) to the
-/// latest (`Filter::wheels`), `samples` of them, one kind of step throughout (whether the gyro
+/// latest (`RateWindow::latest`), `samples` of them, one kind of step throughout (whether the gyro
 /// drove heading, whether the car stood). They are propagated as one step where their batch
 /// ([`DeferredTransition`], [`DEFERRED_STEPS`] samples) ends, where the kind changes, and
 /// wherever the state is read or moved ([`Filter::flush_wheels`]): the batches end where they
@@ -306,6 +355,115 @@ struct Segment<const N: usize, S = f64> {
     travel_m: f64,
 }
 
+/// The filter's EKF once it initialised (on the first GNSS fix and course), and before that
+/// what only the initialisation reads ([`Start`]). Nothing reads those once the EKF exists (a
+/// dropped calibration, [`Filter::drop_calibration`], is the cold start's), so the two share
+/// their bytes. Read as the `Option<Ekf>` it was ([`Self::as_ref`], [`Self::as_mut`]).
+#[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+enum EkfSlot<const N: usize, S: Real = f64> {
+    /// Not initialised yet.
+    Starting(Start<S>),
+    Running(Ekf<N, S>),
+}
+
+/// What the initialisation reads, kept until it: the calibration a warm start starts from
+/// instead of the nominal values ([`Filter::warm_start`]), the latest fix, and with speeds but
+/// no courses the fix the first course is taken from (`filter/gnss.rs`).
+#[derive(Clone, Copy, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+struct Start<S: Real = f64> {
+    pub warm: Option<warm::WarmStart>,
+    pub pending_fix: Option<gnss::PendingFix<S>>,
+    pub baseline_fix: Option<gnss::PendingFix<S>>,
+}
+
+impl<S: Real> Start<S> {
+    /// A start from `warm` (none: the nominal values).
+    pub fn from_warm(warm: Option<warm::WarmStart>) -> Self {
+        Self { warm, pending_fix: None, baseline_fix: None }
+    }
+}
+
+impl<const N: usize, S: Real> EkfSlot<N, S> {
+    #[inline]
+    pub fn as_ref(&self) -> Option<&Ekf<N, S>> {
+        match self {
+            Self::Running(ekf) => Some(ekf),
+            Self::Starting(_) => None,
+        }
+    }
+
+    #[inline]
+    pub fn as_mut(&mut self) -> Option<&mut Ekf<N, S>> {
+        match self {
+            Self::Running(ekf) => Some(ekf),
+            Self::Starting(_) => None,
+        }
+    }
+
+    #[inline]
+    pub fn is_some(&self) -> bool {
+        matches!(self, Self::Running(_))
+    }
+
+    #[inline]
+    pub fn is_none(&self) -> bool {
+        !self.is_some()
+    }
+
+    /// What the initialisation reads, while the filter has not initialised.
+    fn start(&self) -> Option<&Start<S>> {
+        match self {
+            Self::Starting(start) => Some(start),
+            Self::Running(_) => None,
+        }
+    }
+
+    /// The warm start's calibration, while the filter has not initialised.
+    pub fn warm(&self) -> Option<warm::WarmStart> {
+        self.start().and_then(|s| s.warm)
+    }
+
+    /// The fix kept for the initialisation (none once initialised).
+    pub fn pending_fix(&self) -> Option<gnss::PendingFix<S>> {
+        self.start().and_then(|s| s.pending_fix)
+    }
+
+    /// The fix the first course is taken from (none once initialised).
+    pub fn baseline_fix(&self) -> Option<gnss::PendingFix<S>> {
+        self.start().and_then(|s| s.baseline_fix)
+    }
+
+    /// Keep `fix` for the initialisation (nothing once initialised: nothing reads it).
+    pub fn set_pending_fix(&mut self, fix: Option<gnss::PendingFix<S>>) {
+        if let Self::Starting(start) = self {
+            start.pending_fix = fix;
+        }
+    }
+
+    /// Keep `fix` as the first course's baseline (nothing once initialised).
+    pub fn set_baseline_fix(&mut self, fix: Option<gnss::PendingFix<S>>) {
+        if let Self::Starting(start) = self {
+            start.baseline_fix = fix;
+        }
+    }
+}
+
 /// A navigation filter over the state layout `M` with `N = M::STATES` states. See the module
 /// docs for the models; push measurements in time order, read [`Filter::estimate`].
 ///
@@ -323,18 +481,19 @@ struct Segment<const N: usize, S = f64> {
 )]
 pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Config> {
     config: C,
-    ekf: Option<Ekf<N, S>>,
+    /// The EKF once initialised; before, what the initialisation reads ([`EkfSlot`]).
+    ekf: EkfSlot<N, S>,
     /// Covariance propagation not yet applied to `ekf`; flushed before anything reads `P`.
     deferred: Option<DeferredTransition<N, S, M>>,
     frame: Option<EnuFrame>,
     /// Height of the latest fix in the frame (m): where outputs are placed on the map.
     up_m: f64,
-    /// Last wheel sample: stamp and cumulative angles (and the gyro integral at that stamp).
-    wheels: Option<Angles>,
     /// Wheel steps summed since the state's time, not yet propagated.
     pending: Option<PendingWheels<S>>,
-    /// Last wheel rates, for integrating rate inputs (trapezoid).
-    last_rates: Option<(f64, f64)>,
+    /// Last wheel rates, for integrating rate inputs (trapezoid), where `has_last_rates`
+    /// ([`Filter::last_rates`]: the flag apart, 8 B less than an `Option`).
+    last_rates_radps: (f64, f64),
+    has_last_rates: bool,
     /// Last wheel sample with any wheel movement (ns).
     last_motion_ns: i64,
     gyro: Option<GyroClock>,
@@ -342,11 +501,9 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     speed_window: Option<SpeedWindow>,
     pending_speed: Option<gnss::PendingSpeed>,
     yaw_anchor: Option<Angles>,
-    pending_fix: Option<gnss::PendingFix<S>>,
     /// Speeds without courses were pushed: the first course is taken between two fixes, from
     /// this one.
     speeds_without_course: bool,
-    baseline_fix: Option<gnss::PendingFix<S>>,
     gated_since_ns: MaybeNs,
     course_gated_since_ns: MaybeNs,
     last_gnss_ns: MaybeNs,
@@ -382,8 +539,6 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     latency: latency::LatencyScan,
     #[cfg(feature = "latency-scan")]
     latency_applied_s: f64,
-    /// The calibration to start from, instead of the nominal values.
-    warm: Option<warm::WarmStart>,
     watch: warm::Watch,
     /// The first stretch after a standstill, watched for a radius step (a tyre changed).
     step_watch: step::StepWatch,
@@ -410,22 +565,20 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let frame = config.get().origin.map(EnuFrame::new);
         Ok(Self {
             config,
-            ekf: None,
+            ekf: EkfSlot::Starting(Start::from_warm(None)),
             deferred: None,
             frame,
             up_m: 0.0,
-            wheels: None,
             pending: None,
-            last_rates: None,
+            last_rates_radps: (0.0, 0.0),
+            has_last_rates: false,
             last_motion_ns: 0,
             gyro: None,
             window: RateWindow::default(),
             speed_window: None,
             pending_speed: None,
             yaw_anchor: None,
-            pending_fix: None,
             speeds_without_course: false,
-            baseline_fix: None,
             gated_since_ns: MaybeNs::NONE,
             course_gated_since_ns: MaybeNs::NONE,
             last_gnss_ns: MaybeNs::NONE,
@@ -448,7 +601,6 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             latency: latency::LatencyScan::default(),
             #[cfg(feature = "latency-scan")]
             latency_applied_s: 0.0,
-            warm: None,
             watch: warm::Watch::default(),
             step_watch: step::StepWatch::default(),
             stats: estimate::KeptStats::default(),
@@ -534,7 +686,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// Time of the last wheel sample (ns).
     pub fn time_ns(&self) -> Option<i64> {
-        self.wheels.map(|w| w.stamp_ns)
+        self.window.latest().map(|w| w.stamp_ns)
     }
 
     /// Push any measurement.
@@ -586,7 +738,11 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// gyro's turn where they propagate).
     fn turn_radps(&self) -> Option<f64> {
         let now = self.time_ns()?;
-        self.course_rate.rate.filter(|(t, _)| now.saturating_sub(*t) <= TURN_FROM_COURSE_NS).map(|(_, r)| r)
+        self.course_rate
+            .rate
+            .get()
+            .filter(|(t, _)| now.saturating_sub(*t) <= TURN_FROM_COURSE_NS)
+            .map(|(_, r)| r)
     }
 
     /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window, `motion` being
@@ -606,7 +762,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// for. Only what is reported; the propagation keeps its span.
     fn reported_speed_and_yaw_rate(&self) -> (f64, f64) {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
-        let rates = match (self.window.rates_in::<S>(), self.last_rates) {
+        let rates = match (self.window.rates_in::<S>(), self.last_rates()) {
             (Some(r), _) => Some(r),
             (None, Some((left_radps, right_radps))) => {
                 Some(window::Rates { left_radps, right_radps, gyro_radps: 0.0 })
@@ -618,6 +774,18 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
     }
 
+    /// The last wheel rates of rate inputs (rad/s), left and right.
+    #[inline]
+    fn last_rates(&self) -> Option<(f64, f64)> {
+        self.has_last_rates.then_some(self.last_rates_radps)
+    }
+
+    #[inline]
+    fn set_last_rates(&mut self, rates_radps: Option<(f64, f64)>) {
+        self.has_last_rates = rates_radps.is_some();
+        self.last_rates_radps = rates_radps.unwrap_or((0.0, 0.0));
+    }
+
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
     fn angles_at(&self, stamp_ns: i64) -> Option<Angles> {
         self.angles_at_with(stamp_ns, self.window.rates_in::<S>())
@@ -625,7 +793,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// [`Self::angles_at`] with the window's rates (`rates_in::<S>()`) already taken.
     fn angles_at_with(&self, stamp_ns: i64, rates: Option<window::Rates>) -> Option<Angles> {
-        let w = self.wheels?;
+        let w = self.window.latest()?;
         let gap_ns = stamp_ns.saturating_sub(w.stamp_ns);
         let (l, r) = rates.map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
         // The angles turned since the last sample, in `S` (in f32 the rates are f32 values;
@@ -659,7 +827,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                     held_radps: yaw_rate_radps,
                     sample_ns: stamp_ns,
                     integrated_ns: stamp_ns.max(wheel_ns),
-                    angle_rad: self.wheels.map_or(0.0, |w| w.gyro_rad),
+                    angle_rad: self.window.latest().map_or(0.0, |w| w.gyro_rad),
                 });
             }
             Some(g) if stamp_ns < g.sample_ns.saturating_sub(CLOCK_RESET_NS) => {
@@ -698,21 +866,21 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         }
         let sample = &sample.at_nominal_radius(self.config.get().vehicle.wheel_radius_m);
         let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at_in::<S>(stamp_ns));
-        let Some(prev) = self.wheels else {
+        let Some(prev) = self.window.latest() else {
             let offset = self.wheel_health.offset_rad;
             let (left_rad, right_rad) = match *sample {
                 WheelSample::Angles { left_rad, right_rad } => (left_rad + offset[0], right_rad + offset[1]),
                 WheelSample::Rates { left_radps, right_radps } => {
-                    self.last_rates = Some((left_radps, right_radps));
+                    self.set_last_rates(Some((left_radps, right_radps)));
                     (0.0, 0.0)
                 }
                 WheelSample::Speeds { .. } => (0.0, 0.0),
             };
             let at = Angles { stamp_ns, left_rad, right_rad, gyro_rad: gyro_rad(self) };
-            self.wheel_health.last_angle_rad =
-                matches!(sample, WheelSample::Angles { .. }).then_some([left_rad, right_rad]);
+            self.wheel_health.set_last_angle_rad(
+                matches!(sample, WheelSample::Angles { .. }).then_some([left_rad, right_rad]),
+            );
             self.last_motion_ns = stamp_ns;
-            self.wheels = Some(at);
             self.window.push(at);
             return Ok(Outcome::Waiting);
         };
@@ -721,8 +889,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             if stamp_ns < prev.stamp_ns.saturating_sub(CLOCK_RESET_NS) {
                 // The clock was reset: the car is where it was, only the time base changed.
                 self.flush_wheels()?;
-                self.wheels = None;
-                self.last_rates = None;
+                self.set_last_rates(None);
                 self.window.clear();
                 self.speed_window = None;
                 self.pending_speed = None;
@@ -748,7 +915,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             WheelSample::Angles { left_rad, right_rad } => {
                 let h = &mut self.wheel_health;
                 let raw = [left_rad + h.offset_rad[0], right_rad + h.offset_rad[1]];
-                let last = h.last_angle_rad.unwrap_or([prev.left_rad, prev.right_rad]);
+                let last = h.last_angle_rad().unwrap_or([prev.left_rad, prev.right_rad]);
                 let mut d = [raw[0] - last[0], raw[1] - last[1]];
                 // A counter that wraps modulo 2 pi: where a small step was due, unwrap it; once it
                 // is known to wrap, also a step across a gap long enough to hide whole turns.
@@ -768,12 +935,12 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                         }
                     }
                 }
-                h.last_angle_rad = Some([last[0] + d[0], last[1] + d[1]]);
+                h.set_last_angle_rad(Some([last[0] + d[0], last[1] + d[1]]));
                 (WheelTurn { left_rad: d[0], right_rad: d[1] }, None)
             }
             WheelSample::Rates { left_radps, right_radps } => {
-                let (l0, r0) = self.last_rates.unwrap_or((left_radps, right_radps));
-                self.last_rates = Some((left_radps, right_radps));
+                let (l0, r0) = self.last_rates().unwrap_or((left_radps, right_radps));
+                self.set_last_rates(Some((left_radps, right_radps)));
                 let turn = WheelTurn {
                     left_rad: 0.5 * (l0 + left_radps) * dt_s,
                     right_rad: 0.5 * (r0 + right_radps) * dt_s,
@@ -809,7 +976,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(&x, M::HEADING, &g)).map_or_else(
                 || {
                     stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s;
-                    self.course_rate.rate.map_or(0.0, |(_, rate)| rate * dt_s)
+                    self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate * dt_s)
                 },
                 |y| y.value,
             );
@@ -893,7 +1060,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 batch_over = batched + p.samples >= DEFERRED_STEPS;
             }
         }
-        self.wheels = Some(at);
+        // The latest sample now (what the summed steps propagate to), its history entry after.
+        self.window.set_latest(at);
         if batch_over {
             // The batch's last sample: its steps propagated, and its covariance applied.
             self.flush_wheels()?;
@@ -972,7 +1140,6 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     }
 
     fn rebase_wheels(&mut self, at: Angles) {
-        self.wheels = Some(at);
         self.window.clear();
         self.window.push(at);
         self.speed_window = None;
@@ -1119,7 +1286,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// The summed wheel steps' one time update ([`PendingWheels`]): their turn, length and gyro
     /// turn, from the cumulative angles (what the steps' own sums telescope to).
     fn pending_step(&self, p: &PendingWheels<S>) -> (WheelTurn<S>, S, Option<GyroTurn<S>>) {
-        let to = self.wheels.unwrap_or(p.from);
+        let to = self.window.latest().unwrap_or(p.from);
         let turn =
             WheelTurn { left_rad: to.left_rad - p.from.left_rad, right_rad: to.right_rad - p.from.right_rad };
         let dt = S::seconds_of_ns(to.stamp_ns.saturating_sub(p.from.stamp_ns));

@@ -45,10 +45,16 @@
 //! Version 6 changed the wheel history's stamps (`filter::window`: `i32` offsets from a base
 //! stamp, which the body holds before them) and five optional stamps of a filter (the same
 //! bytes: `filter::MaybeNs` is written as the `Option<i64>` it stands for).
-//! Snapshots of versions 1 to 5 are refused, naming their version (their pending steps, wheel
+//! Version 7 changed the filter's layout for its state size (docs/firmware.md, "The state at
+//! fw10"): the latest wheel sample kept once (in `filter::window`, no longer beside it), the
+//! wheel history's older entries in a coarse ring without the latency scan, the EKF and what
+//! only the initialisation reads (a warm start's calibration, the initialisation's fixes) as one
+//! field (`filter::EkfSlot`), the gyro noise's estimate computed where it is read, and smaller
+//! forms of the wheel health's and the radius-step watch's fields.
+//! Snapshots of versions 1 to 6 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
-//! from its stored calibration). Builds before this one refuse a version-6 snapshot as another
+//! from its stored calibration). Builds before this one refuse a version-7 snapshot as another
 //! format version.
 
 use serde::Serialize;
@@ -59,7 +65,7 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 6;
+pub const VERSION: u8 = 7;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
@@ -73,6 +79,9 @@ pub const VERSION_3: u8 = 3;
 pub const VERSION_4: u8 = 4;
 /// The version with the wheel history's stamps as `i64`: refused since version 6.
 pub const VERSION_5: u8 = 5;
+/// The version with the latest wheel sample kept twice, a warm start's calibration and the
+/// initialisation's fixes beside the EKF: refused since version 7.
+pub const VERSION_6: u8 = 6;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -237,17 +246,22 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
+        VERSION_6 => {
+            return Err(bad(
+                "an older snapshot format version (6: this build reads version 7, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
+            ));
+        }
         VERSION_5 => {
             return Err(bad(
-                "an older snapshot format version (5: this build reads version 6, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (5: this build reads version 7, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
             return Err(bad(
-                "an older snapshot format version (1 to 4: this build reads version 6, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (1 to 4: this build reads version 7, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 6)")),
+        _ => return Err(bad("another snapshot format version (this build reads version 7)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

@@ -18,7 +18,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// The cumulative rear wheel angles (rad; wheel speeds at the nominal radius), extrapolated
     /// from the last wheel sample to `stamp_ns`: what the configuration check compares with GNSS.
     pub fn wheel_angles_at(&self, stamp_ns: i64) -> Option<WheelAngles> {
-        let w = self.wheels?;
+        let w = self.window.latest()?;
         let a = self.angles_at(stamp_ns)?;
         Some(WheelAngles { wheel_stamp_ns: w.stamp_ns, left_rad: a.left_rad, right_rad: a.right_rad })
     }
@@ -117,7 +117,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// cold-start values and uncertainties, and the pose reopened so that the next GNSS fix and
     /// course are taken (the calibration disagreed with the data: another car's).
     pub fn drop_calibration(&mut self) -> Result<()> {
-        self.warm = None;
+        if let super::EkfSlot::Starting(start) = &mut self.ekf {
+            start.warm = None;
+        }
         self.watch = super::warm::Watch::default();
         let stamp_ns = self.time_ns().unwrap_or(0);
         self.flush_wheels()?;

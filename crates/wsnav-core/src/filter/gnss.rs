@@ -69,11 +69,11 @@ struct ClosedWindow {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct CourseRate {
     /// The course the rate is taken from: stamp (ns) and course (rad).
-    base: Option<(i64, f64)>,
+    base: super::MaybeAt,
     /// The latest course's stamp (ns).
     latest_ns: i64,
     /// The latest rate (rad/s) and its stamp (ns).
-    pub rate: Option<(i64, f64)>,
+    pub rate: super::MaybeAt,
 }
 
 /// Courses at least this far apart give [`CourseRate`] (ns).
@@ -85,15 +85,21 @@ impl CourseRate {
     fn push(&mut self, stamp_ns: i64, course_rad: f64) {
         let gap = stamp_ns.saturating_sub(self.latest_ns);
         self.latest_ns = stamp_ns;
-        match self.base {
+        match self.base.get() {
             Some((t, c)) if gap > 0 && gap <= COURSE_RATE_MAX_GAP_NS => {
                 let span = stamp_ns.saturating_sub(t);
                 if span >= COURSE_RATE_BASELINE_NS {
-                    self.rate = Some((stamp_ns, wrap_angle(course_rad - c) / ns_to_s(span)));
-                    self.base = Some((stamp_ns, course_rad));
+                    self.rate = super::MaybeAt::some(stamp_ns, wrap_angle(course_rad - c) / ns_to_s(span));
+                    self.base = super::MaybeAt::some(stamp_ns, course_rad);
                 }
             }
-            _ => *self = Self { base: Some((stamp_ns, course_rad)), latest_ns: stamp_ns, rate: None },
+            _ => {
+                *self = Self {
+                    base: super::MaybeAt::some(stamp_ns, course_rad),
+                    latest_ns: stamp_ns,
+                    rate: super::MaybeAt::NONE,
+                };
+            }
         }
     }
 }
@@ -202,7 +208,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
             let fix = PendingFix::new(stamp_ns, antenna_enu_m, variance_m2);
-            self.pending_fix = Some(fix);
+            self.ekf.set_pending_fix(Some(fix));
             return self.initialise_from_fixes(fix);
         }
         let observation = GnssPosition {
@@ -705,10 +711,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if !self.speeds_without_course {
             return Ok(Outcome::Waiting);
         }
-        let base = match self.baseline_fix {
+        let base = match self.ekf.baseline_fix() {
             Some(b) if fix.stamp_ns.saturating_sub(b.stamp_ns) <= PENDING_FIX_NS => b,
             _ => {
-                self.baseline_fix = Some(fix);
+                self.ekf.set_baseline_fix(Some(fix));
                 return Ok(Outcome::Waiting);
             }
         };
@@ -717,14 +723,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
             return Ok(Outcome::Waiting);
         }
-        self.baseline_fix = None;
+        self.ekf.set_baseline_fix(None);
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
         let course_sigma_rad = libm::sqrt((base.variance_m2() + fix.variance_m2()).max()) / length_m;
         let outcome =
             self.try_initialise(fix.stamp_ns, speed_mps, atan2(d.y, d.x), speed_mps * course_sigma_rad)?;
         if outcome == Outcome::Waiting {
-            self.baseline_fix = Some(fix);
+            self.ekf.set_baseline_fix(Some(fix));
         }
         Ok(outcome)
     }
@@ -738,7 +744,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     ) -> Result<Outcome> {
         let tuning = &self.config.get().tuning;
         let vehicle = self.config.get().vehicle;
-        let Some(fix) = self.pending_fix else { return Ok(Outcome::Waiting) };
+        let Some(fix) = self.ekf.pending_fix() else { return Ok(Outcome::Waiting) };
         let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };
         if speed_g < tuning.course_min_speed_mps
             || stamp_ns.saturating_sub(fix.stamp_ns).saturating_abs() > PENDING_FIX_NS
@@ -770,8 +776,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         {
             self.segments = [Some(super::Segment { start: ekf.untaped(), travel_m: 0.0 }), None];
         }
-        self.ekf = Some(ekf);
-        self.pending_fix = None;
+        // (The initialisation's fixes and calibration go with the slot's start.)
+        self.ekf = super::EkfSlot::Running(ekf);
         self.last_gnss_ns = super::MaybeNs::some(stamp_ns);
         Ok(Outcome::Initialised)
     }

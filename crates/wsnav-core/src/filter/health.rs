@@ -32,7 +32,7 @@ const MIN_WHEEL_LEVEL_RAD: f64 = 1e-4;
 pub(super) struct GyroHealth {
     pub faulty: bool,
     /// Start of the current run of gated (healthy) or consistent (faulty) windows.
-    since_ns: Option<i64>,
+    since_ns: super::MaybeNs,
     /// Wheel turning seen while faulty and consistent (rad).
     turn_rad: f64,
     /// Sum and count of the NIS of those windows.
@@ -51,7 +51,7 @@ impl GyroHealth {
             *self = Self::fault();
             return;
         }
-        let since = *self.since_ns.get_or_insert(anchor_ns);
+        let since = self.since_ns.get_or_insert(anchor_ns);
         self.turn_rad += wheel_turn_rad.abs();
         self.nis_sum += nis;
         self.windows += 1;
@@ -185,7 +185,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // Two gated windows close together, or one far off, declare the fault.
             let health = &mut self.gyro_health;
             let repeated = health.since_ns.is_some_and(|t| now.stamp_ns.saturating_sub(t) <= GYRO_FAULT_NS);
-            health.since_ns = Some(now.stamp_ns);
+            health.since_ns = super::MaybeNs::some(now.stamp_ns);
             if repeated || u.nis > GYRO_FAULT_NIS {
                 *health = GyroHealth::fault();
                 self.stats.gyro_faults += 1;

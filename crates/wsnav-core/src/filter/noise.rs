@@ -25,9 +25,11 @@ impl GyroNoise {
 /// Samples after which the fused filter takes the learnt noise rather than the tuned one.
 pub(crate) const SAMPLES_TO_TRUST: u64 = 200;
 
-/// Streaming sums for [`GyroNoise`], and the estimate from them (computed where the sums change,
-/// at a gyro sample, not at every wheel step that reads it: on a single-precision FPU its `f64`
-/// square root and divisions are software routines). A snapshot holds the sums only.
+/// Streaming sums for [`GyroNoise`], and the angle random walk of the estimate from them
+/// (computed where the sums change, at a gyro sample, not at every wheel step that reads it: on
+/// a single-precision FPU its `f64` square root and divisions are software routines; the
+/// estimate itself is computed where it is read, a run's summary, not kept). A snapshot holds
+/// the sums only.
 #[derive(Clone, Copy, Debug, Default)]
 #[cfg_attr(
     feature = "serde",
@@ -36,9 +38,8 @@ pub(crate) const SAMPLES_TO_TRUST: u64 = 200;
 )]
 pub(crate) struct GyroNoiseSums {
     sums: Sums,
-    /// [`Sums::estimate`] of `sums`.
-    estimate: Option<GyroNoise>,
-    /// Its angle random walk (rad^2/s), once [`SAMPLES_TO_TRUST`] samples were seen.
+    /// The angle random walk of [`Sums::estimate`] (rad^2/s), once [`SAMPLES_TO_TRUST`] samples
+    /// were seen.
     random_walk_per_s: Option<f64>,
 }
 
@@ -46,7 +47,7 @@ pub(crate) struct GyroNoiseSums {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Sums {
     /// The last two samples (stamp, rate).
-    last: [Option<(i64, f64)>; 2],
+    last: [super::MaybeAt; 2],
     second_differences_sq: f64,
     intervals_s: f64,
     n: u64,
@@ -58,7 +59,7 @@ impl From<Sums> for GyroNoiseSums {
         let random_walk_per_s = estimate
             .filter(|n| n.samples >= SAMPLES_TO_TRUST)
             .map(|n| n.noise_radps * n.noise_radps / n.rate_hz);
-        Self { sums, estimate, random_walk_per_s }
+        Self { sums, random_walk_per_s }
     }
 }
 
@@ -76,7 +77,7 @@ impl GyroNoiseSums {
     }
 
     pub fn estimate(&self) -> Option<GyroNoise> {
-        self.estimate
+        self.sums.estimate()
     }
 
     /// The angle random walk of the estimate (rad^2/s), once [`SAMPLES_TO_TRUST`] were seen.
@@ -89,7 +90,7 @@ impl Sums {
     /// Add a sample; true when the sums changed.
     fn push(&mut self, stamp_ns: i64, rate_radps: f64) -> bool {
         let mut changed = false;
-        if let [Some((t1, r1)), Some((t2, r2))] = self.last {
+        if let [Some((t1, r1)), Some((t2, r2))] = self.last.map(super::MaybeAt::get) {
             let (a, b) = (t2.saturating_sub(t1), stamp_ns.saturating_sub(t2));
             // Evenly spaced samples only (within 20 %): gaps are no measure of noise.
             if a > 0 && b > 0 && (a - b).abs() * 5 <= a {
@@ -100,7 +101,7 @@ impl Sums {
                 changed = true;
             }
         }
-        self.last = [self.last[1], Some((stamp_ns, rate_radps))];
+        self.last = [self.last[1], super::MaybeAt::some(stamp_ns, rate_radps)];
         changed
     }
 

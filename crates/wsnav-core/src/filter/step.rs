@@ -74,15 +74,23 @@ pub(super) fn step_nis(
     Some(y2 / (y2 / nis + sq(speed_change_mps2 * STEP_TIMING_S)))
 }
 
-/// One kind's block.
-#[derive(Clone, Copy, Debug, Default)]
+/// One kind's block (24 B: the block's start as a [`MaybeNs`](super::MaybeNs), the blocks in
+/// bytes: at most [`STEP_BLOCKS`] bad ones in a row, and good ones saturating, only ever
+/// compared with [`STEP_CONFIRMING`]).
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Block {
     sum: f64,
     updates: u32,
-    since_ns: Option<i64>,
-    bad_in_row: u32,
-    good: u32,
+    since_ns: super::MaybeNs,
+    bad_in_row: u8,
+    good: u8,
+}
+
+impl Default for Block {
+    fn default() -> Self {
+        Self { sum: 0.0, updates: 0, since_ns: super::MaybeNs::NONE, bad_in_row: 0, good: 0 }
+    }
 }
 
 /// The watch of the first stretch after a standstill; see the module docs.
@@ -133,22 +141,22 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let b = &mut w.blocks[slot];
         b.sum += if nis.is_finite() { nis } else { 0.0 };
         b.updates += 1;
-        let since = *b.since_ns.get_or_insert(stamp_ns);
+        let since = b.since_ns.get_or_insert(stamp_ns);
         if b.updates < STEP_BLOCK_UPDATES || super::ns_to_s(stamp_ns.saturating_sub(since)) < STEP_BLOCK_S {
             return Ok(());
         }
         let mean = b.sum / f64::from(b.updates);
-        (b.sum, b.updates, b.since_ns) = (0.0, 0, None);
+        (b.sum, b.updates, b.since_ns) = (0.0, 0, super::MaybeNs::NONE);
         if mean <= STEP_MEAN_NIS {
             b.bad_in_row = 0;
-            b.good += 1;
-            if w.blocks.iter().all(|b| b.good >= STEP_CONFIRMING) {
+            b.good = b.good.saturating_add(1);
+            if w.blocks.iter().all(|b| u32::from(b.good) >= STEP_CONFIRMING) {
                 w.armed = None;
             }
             return Ok(());
         }
-        b.bad_in_row += 1;
-        if b.bad_in_row < STEP_BLOCKS {
+        b.bad_in_row = b.bad_in_row.saturating_add(1);
+        if u32::from(b.bad_in_row) < STEP_BLOCKS {
             return Ok(());
         }
         *w = StepWatch::default();

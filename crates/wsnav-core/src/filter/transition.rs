@@ -648,8 +648,8 @@ impl<const N: usize, S: Real> ReferenceTransition<N, S> {
 }
 
 /// Apply the deferred covariance propagation; every measurement update starts with this.
-pub(crate) fn flush<'a, const N: usize, S: Real, M: Model>(
-    ekf: &'a mut Option<Ekf<N, S>>,
+pub(super) fn flush<'a, const N: usize, S: Real, M: Model>(
+    ekf: &'a mut super::EkfSlot<N, S>,
     deferred: &mut Option<DeferredTransition<N, S, M>>,
 ) -> Result<Option<&'a mut Ekf<N, S>>> {
     let Some(ekf) = ekf.as_mut() else { return Ok(None) };

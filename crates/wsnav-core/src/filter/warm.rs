@@ -116,7 +116,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Err(Error::InvalidConfig { field: "calibration", reason: "belongs to another vehicle" });
         }
         let mut filter = Self::with_config(config)?;
-        filter.warm = Some(WarmStart::from(calibration));
+        filter.ekf = super::EkfSlot::Starting(super::Start::from_warm(Some(WarmStart::from(calibration))));
         filter.watch.armed = true;
         Ok(filter)
     }
@@ -156,7 +156,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // The wheels' heading starts from the filter's, uncertain by their quantisation now.
             p[(i, i)] = self.wheel_level_variance_at(x);
         }
-        let Some(c) = self.warm else { return };
+        let Some(c) = self.ekf.warm() else { return };
         if let (Some(i), Some(tc)) = (track, c.track) {
             x[i] = tc.track_m;
             p[(i, i)] = (tc.variance_m2 + sq(t.warm_track_sigma_m)).min(sq(t.initial_track_sigma_m));

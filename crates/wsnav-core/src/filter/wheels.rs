@@ -37,17 +37,32 @@ pub(crate) struct WheelHealth {
     quiet_rad: [f64; 2],
     /// This wheel is stuck.
     pub stuck: [bool; 2],
-    /// The last raw rate of each wheel (rate and speed inputs).
-    last_rate: Option<[f64; 2]>,
-    /// The last raw angle of each wheel, unwrapped (angle inputs): the stored angles differ from
-    /// it while a wheel is being rebuilt.
-    pub last_angle_rad: Option<[f64; 2]>,
+    /// The last raw rate of each wheel (rate and speed inputs), where `has_last_rate`.
+    last_rate: [f64; 2],
+    /// The last raw angle of each wheel, unwrapped (angle inputs), where `has_last_angle`: the
+    /// stored angles differ from it while a wheel is being rebuilt ([`Self::last_angle_rad`]).
+    last_angle_rad: [f64; 2],
+    /// (The two options' flags beside the other flags: 16 B less than two `Option<[f64; 2]>`.)
+    has_last_rate: bool,
+    has_last_angle: bool,
     /// The wheels have turned backwards at least once: they are signed, and say which way the car
     /// goes (unsigned ABS tick counts and CAN speeds never do).
     pub signed: bool,
 }
 
 impl WheelHealth {
+    /// The last raw angle of each wheel, unwrapped (angle inputs).
+    #[inline]
+    pub fn last_angle_rad(&self) -> Option<[f64; 2]> {
+        self.has_last_angle.then_some(self.last_angle_rad)
+    }
+
+    #[inline]
+    pub fn set_last_angle_rad(&mut self, angle_rad: Option<[f64; 2]>) {
+        self.has_last_angle = angle_rad.is_some();
+        self.last_angle_rad = angle_rad.unwrap_or_default();
+    }
+
     /// A wheel is stuck: its turns are being rebuilt.
     pub fn any_stuck(&self) -> bool {
         self.stuck[0] || self.stuck[1]
@@ -75,7 +90,8 @@ impl WheelHealth {
     pub fn watch<S: Real>(&mut self, turn: &WheelTurn<S>, rates: Option<[f64; 2]>) -> bool {
         let d = [turn.left_rad, turn.right_rad];
         let zero = S::zero();
-        let (frozen, threshold) = match (rates, self.last_rate) {
+        let last_rate = self.has_last_rate.then_some(self.last_rate);
+        let (frozen, threshold) = match (rates, last_rate) {
             (Some(now), Some(before)) => (
                 [now[0].to_bits() == before[0].to_bits(), now[1].to_bits() == before[1].to_bits()],
                 STUCK_RATE_RAD,
@@ -83,7 +99,8 @@ impl WheelHealth {
             (Some(_), None) => ([false; 2], STUCK_RATE_RAD),
             (None, _) => ([d[0] == zero, d[1] == zero], STUCK_ANGLE_RAD),
         };
-        self.last_rate = rates;
+        self.has_last_rate = rates.is_some();
+        self.last_rate = rates.unwrap_or_default();
         let backwards = match rates {
             Some([l, r]) => l.min(r) < -SIGNED_RATE_RADPS,
             None => d[0].min(d[1]) < zero,

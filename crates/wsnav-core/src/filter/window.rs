@@ -13,10 +13,36 @@ const MIN_SPAN_NS: i64 = 50_000_000;
 /// Entries kept: a second of history at 10 ms, for the GNSS latency scan...
 #[cfg(feature = "latency-scan")]
 const LEN: usize = 100;
-/// ...and without it half a second, for the longest span rates are taken over (the lever arm's
-/// 0.4 s): the same rates.
+/// ...and none older, coarser (below).
+#[cfg(feature = "latency-scan")]
+const COARSE: usize = 0;
+/// ...and without it, at 10 ms, the span of [`RateWindow::rates`] ([`SPAN_NS`]): entries are at
+/// least [`SPACING_NS`] apart, so the `k`-th newest is at least `k - 1` spacings old, and the
+/// 21st at least 0.2 s; the entry a rate over up to 0.2 s takes (the newest at least its span
+/// old, [`RateWindow::rates_over`]) is among them whatever the sampling: the same rates as a
+/// longer history.
 #[cfg(not(feature = "latency-scan"))]
-const LEN: usize = 48;
+const LEN: usize = 1 + (SPAN_NS / SPACING_NS) as usize;
+/// Older entries (without the latency scan), for the lever arm's rates over twice the GNSS
+/// period, up to [`LONGEST_SPAN_NS`] (a 5 Hz receiver, or a missed epoch at 10 Hz): those that
+/// leave the 10 ms ring, kept at least [`COARSE_SPACING_NS`] apart. The newest of them is at
+/// least 0.21 s old, so 11 reach 0.4 s; a rate over more than 0.2 s starts up to a coarse
+/// spacing earlier than a 10 ms history's would (see [`RateWindow::push`]).
+#[cfg(not(feature = "latency-scan"))]
+const COARSE: usize = 1
+    + (LONGEST_SPAN_NS - SPAN_NS - SPACING_NS + COARSE_SPACING_NS - 1) as usize / COARSE_SPACING_NS as usize;
+/// The spacing of the older entries (ns).
+#[cfg(not(feature = "latency-scan"))]
+const COARSE_SPACING_NS: i64 = 2 * SPACING_NS;
+/// The longest span any rate is taken over without the latency scan (ns): the lever arm's
+/// excess over twice the GNSS period, at most this (`filter/gnss.rs`).
+#[cfg(not(feature = "latency-scan"))]
+const LONGEST_SPAN_NS: i64 = 400_000_000;
+/// The slots of both rings: `0..LEN` the 10 ms one, `LEN..SLOTS` the coarse one.
+const SLOTS: usize = LEN + COARSE;
+/// The coarse ring's next-slot indices (0 alone where it has no slots).
+#[cfg(feature = "serde")]
+const COARSE_INDICES: usize = if COARSE == 0 { 1 } else { COARSE };
 
 use crate::real::Real;
 
@@ -55,7 +81,34 @@ pub(crate) struct RateWindow<S: Real = f64> {
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LEN, _>"))]
     head: usize,
+    /// The coarse ring's entries and its next slot (from `LEN`): empty until the 10 ms ring is
+    /// full, and whenever it is not.
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "coarse_at_most"))]
+    coarse_len: u8,
+    #[cfg_attr(feature = "serde", serde(deserialize_with = "coarse_below"))]
+    coarse_head: u8,
+    /// The latest wheel sample: the filter's own ([`RateWindow::latest`]), kept here once.
     latest: Option<Angles>,
+}
+
+/// The coarse ring's count, at most [`COARSE`] (as `crate::bounded`).
+#[cfg(feature = "serde")]
+fn coarse_at_most<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u8, D::Error> {
+    let v = <u8 as serde::Deserialize>::deserialize(d)?;
+    if usize::from(v) > COARSE {
+        return Err(serde::de::Error::custom(format_args!("a count of {v} in a store of {COARSE}")));
+    }
+    Ok(v)
+}
+
+/// The coarse ring's next slot, below [`COARSE`] (0 where it has none).
+#[cfg(feature = "serde")]
+fn coarse_below<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u8, D::Error> {
+    let v = <u8 as serde::Deserialize>::deserialize(d)?;
+    if usize::from(v) >= COARSE_INDICES {
+        return Err(serde::de::Error::custom(format_args!("an index of {v} in a store of {COARSE}")));
+    }
+    Ok(v)
 }
 
 /// The ring slot before `slot` (one entry older).
@@ -105,9 +158,9 @@ impl Sweep {
 struct Entries<S> {
     /// What the stamps are offsets from (ns).
     base_ns: i64,
-    offsets_ns: [i32; LEN],
+    offsets_ns: [i32; SLOTS],
     /// (left, right, gyro) less the window's base (rad).
-    angles: [[S; 3]; LEN],
+    angles: [[S; 3]; SLOTS],
 }
 
 impl<S> Entries<S> {
@@ -125,7 +178,7 @@ impl<S> Entries<S> {
 impl<S: Real + serde::Serialize> serde::Serialize for Entries<S> {
     fn serialize<Z: serde::Serializer>(&self, s: Z) -> Result<Z::Ok, Z::Error> {
         use serde::ser::SerializeTuple;
-        let mut t = s.serialize_tuple(LEN + 1)?;
+        let mut t = s.serialize_tuple(SLOTS + 1)?;
         t.serialize_element(&self.base_ns)?;
         let mut previous = 0i32;
         for (&offset_ns, [left, right, gyro]) in self.offsets_ns.iter().zip(&self.angles) {
@@ -144,13 +197,13 @@ impl<'de, S: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Entries
         impl<'de, S: Real + serde::Deserialize<'de>> Visitor<'de> for Seq<S> {
             type Value = Entries<S>;
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                write!(f, "a base stamp and {LEN} window entries")
+                write!(f, "a base stamp and {SLOTS} window entries")
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Entries<S>, A::Error> {
                 let base_ns = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
                 let mut out = Entries { base_ns, ..Entries::default() };
                 let mut previous = 0i32;
-                for i in 0..LEN {
+                for i in 0..SLOTS {
                     let (delta, left, right, gyro): (i32, S, S, S) =
                         seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i + 1, &self))?;
                     previous = previous.wrapping_add(delta);
@@ -160,19 +213,27 @@ impl<'de, S: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Entries
                 Ok(out)
             }
         }
-        d.deserialize_tuple(LEN + 1, Seq(core::marker::PhantomData))
+        d.deserialize_tuple(SLOTS + 1, Seq(core::marker::PhantomData))
     }
 }
 
 impl<S: Real> Default for Entries<S> {
     fn default() -> Self {
-        Self { base_ns: 0, offsets_ns: [0; LEN], angles: [[S::zero(); 3]; LEN] }
+        Self { base_ns: 0, offsets_ns: [0; SLOTS], angles: [[S::zero(); 3]; SLOTS] }
     }
 }
 
 impl<S: Real> Default for RateWindow<S> {
     fn default() -> Self {
-        Self { entries: Entries::default(), base: [0.0; 3], len: 0, head: 0, latest: None }
+        Self {
+            entries: Entries::default(),
+            base: [0.0; 3],
+            len: 0,
+            head: 0,
+            coarse_len: 0,
+            coarse_head: 0,
+            latest: None,
+        }
     }
 }
 
@@ -192,6 +253,19 @@ impl<S: Real> RateWindow<S> {
         *self = Self::default();
     }
 
+    /// The latest wheel sample (stamp, cumulative angles and the gyro integral at that stamp):
+    /// the filter's last sample, which it keeps here only ([`Self::push`], [`Self::set_latest`]).
+    #[inline]
+    pub fn latest(&self) -> Option<Angles> {
+        self.latest
+    }
+
+    /// The latest sample `a` without an entry of it (yet: [`Self::push`] it after).
+    #[inline]
+    pub fn set_latest(&mut self, a: Angles) {
+        self.latest = Some(a);
+    }
+
     /// The latest sample's stamp (ns): how far the history reaches without extrapolating.
     #[cfg(feature = "latency-scan")]
     pub fn latest_ns(&self) -> Option<i64> {
@@ -199,12 +273,24 @@ impl<S: Real> RateWindow<S> {
     }
 
     /// The slot of the entry `k` back from `head` (`1` the newest), `k <= LEN`: `(head + LEN - k)
-    /// % LEN` without the division (`head < LEN`, so the sum is below `2 LEN`).
+    /// % LEN` without the division (`head < LEN`, so the sum is below `2 LEN`); past the 10 ms
+    /// ring's `len` entries, the coarse ring's ([`Self::entries_kept`]).
     #[inline]
     fn slot(&self, k: usize) -> usize {
-        debug_assert!(self.head < LEN && k <= LEN);
+        debug_assert!(self.head < LEN && k <= self.entries_kept().max(1));
+        #[cfg(not(feature = "latency-scan"))]
+        if k > self.len {
+            let c = usize::from(self.coarse_head) + COARSE - (k - self.len);
+            return LEN + if c >= COARSE { c - COARSE } else { c };
+        }
         let i = self.head + LEN - k;
         if i >= LEN { i - LEN } else { i }
+    }
+
+    /// The entries of both rings: `slot(1..=entries_kept())`, newest first.
+    #[inline]
+    fn entries_kept(&self) -> usize {
+        self.len + usize::from(self.coarse_len)
     }
 
     /// The latest sample `a`, and an entry of it unless the newest is less than [`SPACING_NS`]
@@ -219,6 +305,10 @@ impl<S: Real> RateWindow<S> {
     /// ([`Tuning::max_wheel_gap_s`](super::Tuning::max_wheel_gap_s), 1 s by default, up to 60 s).
     /// There a rate was a mean over the gap itself; now there is none until the samples after
     /// it span 50 ms, as after a gap.
+    ///
+    /// The entry that leaves a full 10 ms ring moves to the coarse one when it is at least
+    /// [`COARSE_SPACING_NS`] newer than that ring's newest (else it is dropped): the entries
+    /// are the same as a longer 10 ms history's, those older than the 10 ms ring thinned.
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
         let last_ns = if self.len == 0 { None } else { Some(self.entries.stamp_ns(self.slot(1))) };
@@ -231,12 +321,16 @@ impl<S: Real> RateWindow<S> {
             _ => {
                 // This entry becomes the stamps' base; the entries too old for it are dropped.
                 let new_base = a.stamp_ns;
-                for k in 1..=self.len {
+                for k in 1..=self.entries_kept() {
                     let i = self.slot(k);
                     if let Some(o) = offset(self.entries.stamp_ns(i)).and_then(i32::checked_neg) {
                         self.entries.offsets_ns[i] = o;
+                    } else if k <= self.len {
+                        (self.len, self.coarse_len) = (k - 1, 0);
+                        break;
                     } else {
-                        self.len = k - 1;
+                        // (Below `entries_kept() <= LEN + COARSE`, and COARSE < 256.)
+                        self.coarse_len = u8::try_from(k - 1 - self.len).unwrap_or(0);
                         break;
                     }
                 }
@@ -251,7 +345,7 @@ impl<S: Real> RateWindow<S> {
             if self.len == 0 || angles.iter().any(|o| o.abs() > S::of(REBASE_RAD)) {
                 // This entry becomes the base: the others move by the old base less the new.
                 let shift = [0, 1, 2].map(|c| S::of(self.base[c] - v[c]));
-                for k in 1..=self.len {
+                for k in 1..=self.entries_kept() {
                     let e = &mut self.entries.angles[self.slot(k)];
                     for c in 0..3 {
                         e[c] += shift[c];
@@ -261,10 +355,35 @@ impl<S: Real> RateWindow<S> {
                 angles = [S::zero(); 3];
             }
         }
+        #[cfg(not(feature = "latency-scan"))]
+        if self.len == LEN {
+            self.keep_coarse(self.head);
+        }
         self.entries.offsets_ns[self.head] = offset_ns;
         self.entries.angles[self.head] = angles;
         self.head = if self.head + 1 == LEN { 0 } else { self.head + 1 };
         self.len = (self.len + 1).min(LEN);
+    }
+
+    /// The entry in the 10 ms ring's slot `i`, leaving it, into the coarse ring where it is at
+    /// least [`COARSE_SPACING_NS`] newer than that ring's newest.
+    #[cfg(not(feature = "latency-scan"))]
+    #[inline(never)]
+    fn keep_coarse(&mut self, i: usize) {
+        let stamp_ns = self.entries.stamp_ns(i);
+        let newest = self.len + 1;
+        if self.coarse_len > 0
+            && stamp_ns.saturating_sub(self.entries.stamp_ns(self.slot(newest))) < COARSE_SPACING_NS
+        {
+            return;
+        }
+        let head = usize::from(self.coarse_head);
+        self.entries.offsets_ns[LEN + head] = self.entries.offsets_ns[i];
+        self.entries.angles[LEN + head] = self.entries.angles[i];
+        self.coarse_head = if head + 1 == COARSE { 0 } else { self.coarse_head + 1 };
+        if usize::from(self.coarse_len) < COARSE {
+            self.coarse_len += 1;
+        }
     }
 
     /// The entry at ring index `i` as cumulative angles (in f64 the stored ones).
@@ -511,15 +630,16 @@ impl<S: Real> RateWindow<S> {
     pub fn rates_over<T: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
         // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
-        // oldest (`k = len`): entries are at least SPACING_NS apart in time order (`push`), so
-        // the test holds from some `k` on, and a bisection finds that `k` (what walking back
-        // from the newest found, in a few steps instead of up to LEN).
+        // oldest (`k = entries_kept()`, the coarse ring's past the 10 ms one's): entries are at
+        // least SPACING_NS apart in time order (`push`), so the test holds from some `k` on,
+        // and a bisection finds that `k` (what walking back from the newest found, in a few
+        // steps instead of up to SLOTS).
         if self.len == 0 {
             return None;
         }
         let old_enough =
             |k: usize| latest.stamp_ns.saturating_sub(self.entries.stamp_ns(self.slot(k))) >= span_ns;
-        let (mut lo, mut hi) = (1, self.len);
+        let (mut lo, mut hi) = (1, self.entries_kept());
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if old_enough(mid) { hi = mid } else { lo = mid + 1 }
@@ -641,8 +761,8 @@ mod tests {
             let latest = w.latest.unwrap();
             for span_ns in [0, 5_000_000, 50_000_000, 200_000_000, 400_000_000, 2_000_000_000] {
                 let mut walked = None;
-                for k in 1..=w.len {
-                    let e = w.at_index((w.head + LEN - k) % LEN);
+                for k in 1..=w.entries_kept() {
+                    let e = w.at_index(w.slot(k));
                     walked = Some(e);
                     if latest.stamp_ns - e.stamp_ns >= span_ns {
                         break;
@@ -757,6 +877,56 @@ mod tests {
             ..Default::default()
         };
         check(&lone, usize::MAX);
+    }
+
+    /// Without the latency scan, the 10 ms ring and the coarse one behind it give a rate over up
+    /// to 0.2 s from the entry a 10 ms history of any length gives (the same bits), and over
+    /// up to 0.4 s from an entry at least the span old and at most a coarse spacing and a
+    /// sample interval older than that history's: uneven sampling, gaps of up to 0.3 s.
+    #[test]
+    #[cfg(not(feature = "latency-scan"))]
+    fn the_coarse_ring_keeps_the_rates_of_a_longer_history() {
+        extern crate std;
+        let mut rng = crate::rng::Rng::new(11);
+        let mut w = RateWindow::<f64>::default();
+        let mut history = std::vec::Vec::<Angles>::new();
+        let mut t = 5_000_000_000_i64;
+        for step in 0..20_000 {
+            let gap =
+                if rng.normal() > 2.5 { 300_000_000 } else { 1_000_000 + (rng.normal().abs() * 3e6) as i64 };
+            t += gap;
+            let a = t as f64 * 1e-8;
+            let at = Angles { stamp_ns: t, left_rad: a, right_rad: 2.0 * a + rng.normal(), gyro_rad: -a };
+            if history.last().is_none_or(|l| t - l.stamp_ns >= SPACING_NS) {
+                history.push(at);
+            }
+            w.push(at);
+            assert!(w.coarse_len == 0 || w.len == LEN, "step {step}");
+            for span_ns in [0, 50_000_000, 120_000_000, SPAN_NS, 250_000_000, 333_000_000, LONGEST_SPAN_NS] {
+                let got = w.rates_over::<f64>(span_ns).map(|r| r.right_radps);
+                let from = history.iter().rev().find(|e| t - e.stamp_ns >= span_ns).unwrap_or(&history[0]);
+                let dt = (t - from.stamp_ns) as f64 * 1e-9;
+                let want = (from.stamp_ns <= t - MIN_SPAN_NS).then(|| (at.right_rad - from.right_rad) / dt);
+                if span_ns <= SPAN_NS {
+                    assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "step {step}, span {span_ns}");
+                } else if let (Some(_), true) = (got, t - history[0].stamp_ns >= LONGEST_SPAN_NS + 50_000_000)
+                {
+                    // The coarse entry taken: at least the span old, at most a coarse spacing and a
+                    // sample interval (here up to 0.3 s) older than the longer history's.
+                    let oldest = w.entries.stamp_ns(w.slot(w.entries_kept()));
+                    assert!(t - oldest >= LONGEST_SPAN_NS, "step {step}: the rings reach 0.4 s back");
+                    let k = (1..=w.entries_kept()).find(|&k| t - w.entries.stamp_ns(w.slot(k)) >= span_ns);
+                    let taken = w.entries.stamp_ns(w.slot(k.unwrap_or(w.entries_kept())));
+                    assert!(t - taken >= span_ns, "step {step}");
+                    assert!(from.stamp_ns - taken <= COARSE_SPACING_NS + 300_000_000, "step {step}");
+                    let dt = (t - taken) as f64 * 1e-9;
+                    let e =
+                        (1..=w.entries_kept()).map(|k| w.at_index(w.slot(k))).find(|e| e.stamp_ns == taken);
+                    let want = (at.right_rad - e.unwrap().right_rad) / dt;
+                    assert_eq!(got.map(f64::to_bits), Some(want.to_bits()), "step {step}, span {span_ns}");
+                }
+            }
+        }
     }
 
     #[test]
