@@ -542,7 +542,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     watch: warm::Watch,
     /// The first stretch after a standstill, watched for a radius step (a tyre changed).
     step_watch: step::StepWatch,
-    stats: estimate::KeptStats,
+    stats: estimate::KeptStats<S>,
     model: M,
 }
 

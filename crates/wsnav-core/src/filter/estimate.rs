@@ -1,5 +1,7 @@
 //! What the filters report: the outcome of each push, their counters and their estimates.
 
+use crate::real::Real;
+
 /// What a push did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -197,26 +199,35 @@ macro_rules! kept_stats {
     (wide: $($w:ident),*; counts: $($c:ident),*; values: $($v:ident),* $(,)?) => {
         /// [`Stats`] as a filter keeps them: the same fields, the counters of events at most
         /// GNSS-rate in 32 bits ([`Count`]), the wheel samples (1 kHz: `u32` would last 50 days
-        /// of driving) in 64. [`KeptStats::stats`] gives the public form.
+        /// of driving) in 64, the values in the filter's scalar (the NIS are `S` values: kept
+        /// exactly; in f32 the learnt noise scales are reported to f32's precision).
+        /// [`KeptStats::stats`] gives the public form.
         #[derive(Clone, Copy, Debug, PartialEq)]
         #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-        pub(crate) struct KeptStats {
+        #[cfg_attr(
+            feature = "serde",
+            serde(bound(
+                serialize = "S: Real + serde::Serialize",
+                deserialize = "S: Real + serde::Deserialize<'de>"
+            ))
+        )]
+        pub(crate) struct KeptStats<S: Real = f64> {
             $(pub $w: u64,)*
             $(pub $c: Count,)*
-            $(pub $v: f64,)*
+            $(pub $v: S,)*
         }
 
-        impl Default for KeptStats {
+        impl<S: Real> Default for KeptStats<S> {
             fn default() -> Self {
                 let s = Stats::default();
-                Self { $($w: s.$w,)* $($c: Count(s.$c as u32),)* $($v: s.$v,)* }
+                Self { $($w: s.$w,)* $($c: Count(s.$c as u32),)* $($v: S::of(s.$v),)* }
             }
         }
 
-        impl KeptStats {
+        impl<S: Real> KeptStats<S> {
             /// The public form.
             pub fn stats(&self) -> Stats {
-                Stats { $($w: self.$w,)* $($c: u64::from(self.$c.0),)* $($v: self.$v,)* }
+                Stats { $($w: self.$w,)* $($c: u64::from(self.$c.0),)* $($v: self.$v.to_f64(),)* }
             }
         }
     };

@@ -501,7 +501,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             self.watch_step(Kind::Course, Some(u.nis), stamp_ns)?;
         }
         self.heading_noise.observe(u.nis);
-        self.stats.heading_noise_scale = self.heading_noise.scale();
+        self.stats.heading_noise_scale = S::of(self.heading_noise.scale());
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 

@@ -159,7 +159,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let gate = tuning.scalar_gate_nis;
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
-            self.stats.last_yaw_nis = nis;
+            self.stats.last_yaw_nis = S::of(nis);
             let wheel_turn = wheel_yaw::<M, N, _>(&in_f64(ekf.state()), &wheels, track_m, None).value;
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
@@ -169,7 +169,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // The fused filter takes the wheels' heading as a heading (`wheel_heading_update`),
             // not as eq. 43's calibration; the window's NIS still watches the gyro's health.
             let nis = Self::window_nis(ekf, &observation)?;
-            self.stats.last_yaw_nis = nis;
+            self.stats.last_yaw_nis = S::of(nis);
             Update { innovation: Vector1::zeros(), nis, accepted: nis <= gate }
         } else {
             observation::apply(
@@ -222,7 +222,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let level = self.wheel_level_variance();
         self.wheel_noise.push(self.wheels_beyond_gyro_rad, self.travelled_m, ns_to_s(stamp_ns));
         let density = self.wheel_heading_variance_per_m();
-        self.stats.wheel_heading_noise_rad_per_sqrt_m = density.map_or(f64::NAN, libm::sqrt);
+        self.stats.wheel_heading_noise_rad_per_sqrt_m = S::of(density.map_or(f64::NAN, libm::sqrt));
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
         let gate = Some(self.config.get().tuning.scalar_gate_nis);
         self.flush_wheels()?;
@@ -250,7 +250,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 aided,
                 sq(self.config.get().tuning.process_gyro_bias_radps_per_sqrt_s),
             );
-            self.stats.gyro_bias_walk_factor = self.bias_walk.factor();
+            self.stats.gyro_bias_walk_factor = S::of(self.bias_walk.factor());
         }
         self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })

@@ -60,7 +60,7 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     gate: Option<S>,
     reacquire: Option<Reacquire<'_>>,
     kind: Kind,
-    stats: &mut KeptStats,
+    stats: &mut KeptStats<S>,
 ) -> Result<Update<M>> {
     let (innovation, h) = linearise(ekf.state(), observation);
     let noise = observation.noise();
@@ -93,7 +93,7 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
             Some((&mut stats.wheel_heading_used, &mut stats.wheel_heading_gated)),
         ),
     };
-    *last_nis = u.nis.to_f64();
+    *last_nis = u.nis;
     if let Some((used, gated)) = counters {
         *if u.accepted { used } else { gated } += 1;
     }
