@@ -300,7 +300,8 @@ impl<S: Real> RateWindow<S> {
     /// base, and the entries more than `i32::MAX` ns older than it are dropped: the history
     /// restarts across such a gap. No rate reads them otherwise: [`Self::rates_over`] takes the
     /// newest entry at least its span (0.2 or 0.4 s) old, less than a span plus one gap between
-    /// entries before the latest, and the latency scan's grid reaches 0.61 s back; so the rates
+    /// entries (and in the coarse ring a coarse spacing) before the latest, and the latency
+    /// scan's grid reaches 0.61 s back; so the rates
     /// change only where two wheel samples are more than 1.5 s apart without being a gap
     /// ([`Tuning::max_wheel_gap_s`](super::Tuning::max_wheel_gap_s), 1 s by default, up to 60 s).
     /// There a rate was a mean over the gap itself; now there is none until the samples after
