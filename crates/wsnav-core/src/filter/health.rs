@@ -32,7 +32,7 @@ const MIN_WHEEL_LEVEL_RAD: f64 = 1e-4;
 pub(super) struct GyroHealth {
     pub faulty: bool,
     /// Start of the current run of gated (healthy) or consistent (faulty) windows.
-    since_ns: Option<i64>,
+    since_ns: super::MaybeNs,
     /// Wheel turning seen while faulty and consistent (rad).
     turn_rad: f64,
     /// Sum and count of the NIS of those windows.
@@ -51,7 +51,7 @@ impl GyroHealth {
             *self = Self::fault();
             return;
         }
-        let since = *self.since_ns.get_or_insert(anchor_ns);
+        let since = self.since_ns.get_or_insert(anchor_ns);
         self.turn_rad += wheel_turn_rad.abs();
         self.nis_sum += nis;
         self.windows += 1;
@@ -159,7 +159,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let gate = tuning.scalar_gate_nis;
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
-            self.stats.last_yaw_nis = nis;
+            self.stats.last_yaw_nis = S::of(nis);
             let wheel_turn = wheel_yaw::<M, N, _>(&in_f64(ekf.state()), &wheels, track_m, None).value;
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
@@ -169,7 +169,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // The fused filter takes the wheels' heading as a heading (`wheel_heading_update`),
             // not as eq. 43's calibration; the window's NIS still watches the gyro's health.
             let nis = Self::window_nis(ekf, &observation)?;
-            self.stats.last_yaw_nis = nis;
+            self.stats.last_yaw_nis = S::of(nis);
             Update { innovation: Vector1::zeros(), nis, accepted: nis <= gate }
         } else {
             observation::apply(
@@ -185,7 +185,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // Two gated windows close together, or one far off, declare the fault.
             let health = &mut self.gyro_health;
             let repeated = health.since_ns.is_some_and(|t| now.stamp_ns.saturating_sub(t) <= GYRO_FAULT_NS);
-            health.since_ns = Some(now.stamp_ns);
+            health.since_ns = super::MaybeNs::some(now.stamp_ns);
             if repeated || u.nis > GYRO_FAULT_NIS {
                 *health = GyroHealth::fault();
                 self.stats.gyro_faults += 1;
@@ -222,7 +222,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let level = self.wheel_level_variance();
         self.wheel_noise.push(self.wheels_beyond_gyro_rad, self.travelled_m, ns_to_s(stamp_ns));
         let density = self.wheel_heading_variance_per_m();
-        self.stats.wheel_heading_noise_rad_per_sqrt_m = density.map_or(f64::NAN, libm::sqrt);
+        self.stats.wheel_heading_noise_rad_per_sqrt_m = S::of(density.map_or(f64::NAN, libm::sqrt));
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
         let gate = Some(self.config.get().tuning.scalar_gate_nis);
         self.flush_wheels()?;
@@ -250,7 +250,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 aided,
                 sq(self.config.get().tuning.process_gyro_bias_radps_per_sqrt_s),
             );
-            self.stats.gyro_bias_walk_factor = self.bias_walk.factor();
+            self.stats.gyro_bias_walk_factor = S::of(self.bias_walk.factor());
         }
         self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
