@@ -146,30 +146,29 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 6 keeps the wheel history's stamps as offsets, version 5 as i64;
-    # version 5 keeps a warm start's calibration and the gyro-bias walk in another form than
-    # version 4, which keeps the wheel history's angles in the filter's scalar and the wheel steps
-    # summed since the last time update, version 3 neither, versions 1 and 2 a pending batch of
-    # wheel steps by its rows: those are refused, naming the version, never misread.
+    # Snapshot format version 7 keeps a warm start's calibration and the initialisation's fixes
+    # in the EKF's place and the latest wheel sample once, version 6 in fields of their own;
+    # version 6 keeps the wheel history's stamps as offsets, version 5 as i64; version 5 keeps a
+    # warm start's calibration and the gyro-bias walk in another form than version 4, which keeps
+    # the wheel history's angles in the filter's scalar and the wheel steps summed since the last
+    # time update, version 3 neither, versions 1 and 2 a pending batch of wheel steps by its rows:
+    # those are refused, naming the version, never misread.
     # Version 1 is version 2's form without bytes 7 and 8 (scalar, feature set); the CRC-32
     # (zlib's) is over the rest.
     d = short_drive
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v6, count = f.__getstate__()
-    assert v6[:5] == b"WSNS\x06" and v6[7] == 0  # version 6, f64
-    v5 = bytes(v6[:4]) + b"\x05" + bytes(v6[5:-4])
-    v4 = bytes(v6[:4]) + b"\x04" + bytes(v6[5:-4])
-    v3 = bytes(v6[:4]) + b"\x03" + bytes(v6[5:-4])
-    v2 = bytes(v6[:4]) + b"\x02" + bytes(v6[5:-4])
-    v1 = bytes(v6[:4]) + b"\x01" + bytes(v6[5:7]) + bytes(v6[9:-4])
-    for old in (v5, v4, v3, v2, v1):
+    config, v7, count = f.__getstate__()
+    assert v7[:5] == b"WSNS\x07" and v7[7] == 0  # version 7, f64
+    older = [bytes(v7[:4]) + bytes([v]) + bytes(v7[5:-4]) for v in (6, 5, 4, 3, 2)]
+    older.append(bytes(v7[:4]) + b"\x01" + bytes(v7[5:7]) + bytes(v7[9:-4]))
+    for old in older:
         g = wsnav.FusedFilter()
         with pytest.raises(wsnav.InputError, match="older snapshot format version"):
             g.__setstate__((config, old + zlib.crc32(old).to_bytes(4, "little"), count))
     with pytest.raises(wsnav.InputError, match="version"):
-        wsnav.FusedFilter().__setstate__((config, bytes(v6[:4]) + b"\x07" + bytes(v6[5:]), count))
+        wsnav.FusedFilter().__setstate__((config, bytes(v7[:4]) + b"\x08" + bytes(v7[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:
