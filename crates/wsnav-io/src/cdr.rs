@@ -12,9 +12,10 @@ pub const CDR_LE: [u8; 2] = [0x00, 0x01];
 pub const CDR_BE: [u8; 2] = [0x00, 0x00];
 
 /// Byte order of a CDR payload.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Endian {
     /// Little endian (what every ROS 2 platform writes).
+    #[default]
     Little,
     /// Big endian.
     Big,

@@ -28,7 +28,7 @@ pub use open::info;
 use open::{map_sensors, open_inner};
 
 use crate::chunks::{ChunkPlan, ChunkReader};
-use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr, velocity_frame_problem};
+use crate::decode::{ChannelDecoder, DecodeConfig, DecodeError, velocity_frame_problem};
 pub use crate::event::{
     ChannelInfo, Diagnostics, LogInfo, RebuiltStamps, RefusedChannel, Sensor, Skipped, Source, SourceEvent,
     SourceItem,
@@ -162,6 +162,8 @@ impl OpenOptions {
 struct ChannelSlot {
     sensor: Sensor,
     kind: MessageType,
+    /// Decodes this channel's messages (and remembers their layout).
+    decoder: ChannelDecoder,
     topic: Arc<str>,
     count: u64,
     guard: StampGuard,
@@ -489,6 +491,7 @@ impl McapSource {
                 slots[usize::from(c.id)] = Some(ChannelSlot {
                     sensor,
                     kind,
+                    decoder: ChannelDecoder::new(),
                     topic: Arc::from(c.topic.as_str()),
                     count: 0,
                     guard: StampGuard::default(),
@@ -618,7 +621,7 @@ impl Sink {
         let sensor = slot.sensor;
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         self.reads += 1;
-        let decoded = measurement_from_cdr(slot.kind, data, &self.decode).and_then(|mut measurement| {
+        let decoded = slot.decoder.decode(slot.kind, data, &self.decode).and_then(|mut measurement| {
             if let Some(stamp) = slot.guard.repair(measurement.stamp_ns, log_time_ns, index)? {
                 measurement.stamp_ns = stamp;
             }

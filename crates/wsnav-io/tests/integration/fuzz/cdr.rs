@@ -10,8 +10,9 @@ use std::cell::Cell;
 use proptest::prelude::*;
 use wsnav_io::cdr::Endian;
 use wsnav_io::decode::{
-    CanFrame, DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion, Time, Twist,
-    TwistStamped, TwistWithCovarianceStamped, Vector3, WheelField, WheelVelocityUnit, measurement_from_cdr,
+    CanFrame, ChannelDecoder, DecodeConfig, Header, Imu, JointState, NavSatFix, NavSatStatus, Quaternion,
+    Time, Twist, TwistStamped, TwistWithCovarianceStamped, Vector3, WheelField, WheelVelocityUnit,
+    measurement_from_cdr,
 };
 use wsnav_io::schema::MessageType;
 
@@ -311,6 +312,111 @@ proptest! {
             mutate(&mut bytes, m);
             decode_everything(&bytes);
         }
+    }
+}
+
+/// What the channel decoder and `measurement_from_cdr` make of `bytes` (as text: NaN values
+/// compare equal), the decoder having seen the messages before.
+fn both_ways(
+    decoder: &mut ChannelDecoder,
+    kind: MessageType,
+    bytes: &[u8],
+    c: &DecodeConfig,
+) -> (String, String) {
+    (format!("{:?}", decoder.decode(kind, bytes, c)), format!("{:?}", measurement_from_cdr(kind, bytes, c)))
+}
+
+/// A JointState the default configurations read: both wheel joints among up to five names (in
+/// any order), positions or velocities (or both) for each, any efforts, in either byte order.
+fn wheel_payload() -> impl Strategy<Value = Vec<u8>> {
+    let names = (
+        prop::collection::vec(
+            prop::sample::select(vec!["front_left", "x", "", "rear_left_wheel_joint"]),
+            0..4,
+        ),
+        any::<prop::sample::Index>(),
+        any::<prop::sample::Index>(),
+    )
+        .prop_map(|(mut names, a, b)| {
+            names.insert(a.index(names.len() + 1), "rear_left_wheel_joint");
+            names.insert(b.index(names.len() + 1), "rear_right_wheel_joint");
+            names.into_iter().map(str::to_owned).collect::<Vec<_>>()
+        });
+    (header_strategy(), names, 0u8..3, f64s(0..3), prop::sample::select(vec![Endian::Little, Endian::Big]))
+        .prop_flat_map(|(header, name, fields, effort, e)| {
+            let n = name.len();
+            let (np, nv) = match fields {
+                0 => (n, 0),
+                1 => (0, n),
+                _ => (n, n),
+            };
+            (Just((header, name, effort, e)), f64s(np..np + 1), f64s(nv..nv + 1))
+        })
+        .prop_map(|((header, name, effort, e), position, velocity)| {
+            JointState { header, name, position, velocity, effort }.encode(e)
+        })
+}
+
+/// Message after message on one channel decoder (which reads the common layouts at fixed
+/// offsets and remembers a JointState's), the same result as the long way: valid payloads,
+/// their values or stamp overwritten (the layout kept, or not where the bytes land outside
+/// the values), and mutated (the layout broken).
+fn agrees(
+    kind: MessageType,
+    payloads: &[Vec<u8>],
+    edits: &[(usize, [u8; 8])],
+    mutations: &[Mutation],
+) -> Result<(), TestCaseError> {
+    for c in &decode_configs() {
+        let mut decoder = ChannelDecoder::new();
+        for p in payloads {
+            let (fast, slow) = both_ways(&mut decoder, kind, p, c);
+            prop_assert_eq!(fast, slow);
+            for (at, value) in edits {
+                if p.len() < 12 {
+                    continue;
+                }
+                // The stamp (4..12), then any 8 bytes from it on.
+                for at in [4, 4 + at % (p.len() - 11)] {
+                    let mut bytes = p.clone();
+                    bytes[at..at + 8].copy_from_slice(value);
+                    let (fast, slow) = both_ways(&mut decoder, kind, &bytes, c);
+                    prop_assert_eq!(fast, slow);
+                }
+            }
+            let mut bytes = p.clone();
+            for m in mutations {
+                mutate(&mut bytes, m);
+                let (fast, slow) = both_ways(&mut decoder, kind, &bytes, c);
+                prop_assert_eq!(fast, slow);
+            }
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn the_channel_decoder_agrees_with_the_long_way(
+        (kind, payloads, edits, mutations) in kind().prop_flat_map(|k| (
+            Just(k),
+            prop::collection::vec(payload(k), 1..3),
+            prop::collection::vec((any::<usize>(), any::<[u8; 8]>()), 1..6),
+            prop::collection::vec(mutation(), 0..4),
+        )),
+    ) {
+        agrees(kind, &payloads, &edits, &mutations)?;
+    }
+
+    #[test]
+    fn the_channel_decoder_agrees_with_the_long_way_on_wheel_messages(
+        payloads in prop::collection::vec(wheel_payload(), 1..3),
+        edits in prop::collection::vec((any::<usize>(), any::<[u8; 8]>()), 1..6),
+        mutations in prop::collection::vec(mutation(), 0..4),
+    ) {
+        agrees(MessageType::JointState, &payloads, &edits, &mutations)?;
     }
 }
 
