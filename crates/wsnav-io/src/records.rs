@@ -158,8 +158,40 @@ pub(crate) fn message_at(body: &[u8], start: usize) -> Parse<MessageAt> {
 }
 
 /// Visit every message record in a chunk's records, in file order; other records are skipped.
+///
+/// Each record's opcode and length are read with one bounds check; at the first record that
+/// does not fit (or a message under its header) the checked field-by-field reading takes over
+/// from that record, so that it is the one to say what is wrong.
 pub(crate) fn for_each_message(records: &[u8], mut visit: impl FnMut(MessageAt)) -> Parse<()> {
-    let mut f = Fields::new(records);
+    let mut at = 0;
+    while at < records.len() {
+        let Some(&[opcode, l0, l1, l2, l3, l4, l5, l6, l7]) = records.get(at..).and_then(<[u8]>::first_chunk)
+        else {
+            break;
+        };
+        let start = at + 9;
+        let Some(end) = usize::try_from(u64::from_le_bytes([l0, l1, l2, l3, l4, l5, l6, l7]))
+            .ok()
+            .and_then(|n| start.checked_add(n))
+            .filter(|&end| end <= records.len())
+        else {
+            break;
+        };
+        if opcode == OP_MESSAGE {
+            let Some(header) = records.get(start..end).and_then(<[u8]>::first_chunk::<MESSAGE_HEADER_LEN>)
+            else {
+                break;
+            };
+            let [c0, c1, _, _, _, _, t0, t1, t2, t3, t4, t5, t6, t7, ..] = *header;
+            visit(MessageAt {
+                channel_id: u16::from_le_bytes([c0, c1]),
+                log_time_ns: u64::from_le_bytes([t0, t1, t2, t3, t4, t5, t6, t7]),
+                data: (start + MESSAGE_HEADER_LEN, end),
+            });
+        }
+        at = end;
+    }
+    let mut f = Fields { bytes: records, at };
     while !f.is_empty() {
         let at = f.at();
         let (opcode, body) = f.record()?;
