@@ -247,6 +247,7 @@ impl StampGuard {
     /// A frozen stamp: rebuilt from the log time where log times go on steadily
     /// (`Ok(Some(stamp))`), let through once (a duplicate), skipped from the third message with
     /// one stamp on.
+    #[inline]
     fn repair(&mut self, stamp_ns: i64, log_time_ns: u64, index: u64) -> Result<Option<i64>, DecodeError> {
         let prev = self.prev.replace((stamp_ns, log_time_ns));
         match prev {
