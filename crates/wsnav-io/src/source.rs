@@ -28,7 +28,7 @@ pub use open::info;
 use open::{map_sensors, open_inner};
 
 use crate::chunks::{ChunkPlan, ChunkReader};
-use crate::decode::{DecodeConfig, DecodeError, measurement_from_cdr, velocity_frame_problem};
+use crate::decode::{ChannelDecoder, DecodeConfig, DecodeError, velocity_frame_problem};
 pub use crate::event::{
     ChannelInfo, Diagnostics, LogInfo, RebuiltStamps, RefusedChannel, Sensor, Skipped, Source, SourceEvent,
     SourceItem,
@@ -162,6 +162,8 @@ impl OpenOptions {
 struct ChannelSlot {
     sensor: Sensor,
     kind: MessageType,
+    /// Decodes this channel's messages (and remembers their layout).
+    decoder: ChannelDecoder,
     topic: Arc<str>,
     count: u64,
     guard: StampGuard,
@@ -245,6 +247,7 @@ impl StampGuard {
     /// A frozen stamp: rebuilt from the log time where log times go on steadily
     /// (`Ok(Some(stamp))`), let through once (a duplicate), skipped from the third message with
     /// one stamp on.
+    #[inline]
     fn repair(&mut self, stamp_ns: i64, log_time_ns: u64, index: u64) -> Result<Option<i64>, DecodeError> {
         let prev = self.prev.replace((stamp_ns, log_time_ns));
         match prev {
@@ -489,6 +492,7 @@ impl McapSource {
                 slots[usize::from(c.id)] = Some(ChannelSlot {
                     sensor,
                     kind,
+                    decoder: ChannelDecoder::new(),
                     topic: Arc::from(c.topic.as_str()),
                     count: 0,
                     guard: StampGuard::default(),
@@ -618,7 +622,7 @@ impl Sink {
         let sensor = slot.sensor;
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         self.reads += 1;
-        let decoded = measurement_from_cdr(slot.kind, data, &self.decode).and_then(|mut measurement| {
+        let decoded = slot.decoder.decode(slot.kind, data, &self.decode).and_then(|mut measurement| {
             if let Some(stamp) = slot.guard.repair(measurement.stamp_ns, log_time_ns, index)? {
                 measurement.stamp_ns = stamp;
             }
