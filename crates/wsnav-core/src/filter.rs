@@ -202,7 +202,8 @@ pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct GyroClock {
-    /// Latest raw gyro rate (rad/s), held until the next sample.
+    /// Latest raw gyro rate (rad/s), held past it until the next sample (which then integrates
+    /// the interval as a trapezoid, `Filter::push_gyro`).
     held_radps: f64,
     /// Raw stamp of the latest sample (ns).
     sample_ns: i64,
@@ -640,7 +641,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         })
     }
 
-    /// Push a raw gyro yaw rate (rad/s). It is held until the next sample and integrated.
+    /// Push a raw gyro yaw rate (rad/s). It is held until the next sample, which integrates the
+    /// interval between the two as a trapezoid.
     ///
     /// (Not inlined: in [`Filter::push`] its frame would be every wheel sample's.)
     #[inline(never)]
@@ -675,10 +677,26 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 if stamp_ns < g.sample_ns {
                     return Err(Error::TimeWentBackwards { stamp_ns, filter_ns: g.sample_ns });
                 }
-                // Integrate the held rate up to this sample (or up to the last wheel sample if
-                // this one arrives late), then hold the new rate.
+                // Integrate up to this sample (or up to the last wheel sample if this one
+                // arrives late), then hold the new rate. Between two samples the rate is taken
+                // linear (trapezoid): a held rate lags the turn by half a gyro period (10 ms at
+                // 50 Hz: 2.5 mrad against the wheels over a window whose yaw rate rises by
+                // 0.25 rad/s, ten times their quantisation at 2000 ticks a revolution).
                 let until = stamp_ns.max(g.integrated_ns);
-                g.angle_rad = g.angle_at(until);
+                let span_ns = stamp_ns - g.sample_ns;
+                if stamp_ns > g.integrated_ns && span_ns <= GYRO_STALE_NS {
+                    // (The rate where the integral stands: the held sample's, but after the
+                    // first sample, whose integral starts at the first wheel sample.)
+                    let from = if g.integrated_ns == g.sample_ns {
+                        g.held_radps
+                    } else {
+                        let f = (g.integrated_ns - g.sample_ns) as f64 / span_ns as f64;
+                        g.held_radps + (yaw_rate_radps - g.held_radps) * f
+                    };
+                    g.angle_rad += 0.5 * (from + yaw_rate_radps) * (stamp_ns - g.integrated_ns) as f64 * 1e-9;
+                } else {
+                    g.angle_rad = g.angle_at(until);
+                }
                 g.integrated_ns = until;
                 g.sample_ns = stamp_ns;
                 g.held_radps = yaw_rate_radps;

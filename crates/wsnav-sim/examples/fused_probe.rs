@@ -10,7 +10,9 @@
 //! simulated micro-slip's heading density at that speed (rad/sqrt(m)), to set against `q_w`.
 //! A fourth argument `DRAW` runs that noise draw of the drive (`fusion --draws`: the same route,
 //! vehicle, sensors and outage, another noise seed; 0 is the drive's own). `QUIET=1` takes every
-//! effect `fusion --without` can take out of the `wide` drive (see `quieten`).
+//! effect `fusion --without` can take out of the `wide` drive (see `quieten`). `TRACK=1` adds the
+//! fused filter's track error (%), radii-difference error (um), wheel-heading restarts and gated
+//! offsets.
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
@@ -87,7 +89,12 @@ fn main() {
     let mut sessions: Vec<Session> =
         kinds.iter().map(|&k| Session::new(k, config, options).expect("a session")).collect();
     let scale = drive.config.gyro.scale;
-    println!("{} seed {seed}: outage {start}..{end} s, gyro scale {scale}", scenario.name());
+    println!(
+        "{} seed {seed}: outage {start}..{end} s, gyro scale {scale}, gyro {} Hz, wheels {} Hz",
+        scenario.name(),
+        drive.config.gyro_rate_hz,
+        drive.config.wheel_rate_hz
+    );
     println!(
         "{:>6} {:>4} | fused: {:>7} {:>6} {:>7} {:>7} {:>7} {:>8} {:>8} walk | gyro: {:>7} {:>6} {:>7} {:>7} \
          | wheelspeed: head mr sig mr - - | v m/s q_slip",
@@ -136,6 +143,18 @@ fn main() {
                     s.filter().with_state(|x, _| x.last().copied().unwrap_or(f64::NAN)).unwrap_or(f64::NAN);
                 let st = s.filter().stats();
                 let qg = s.filter().gyro_noise().map_or(f64::NAN, |g| g.angle_random_walk_rad(1.0));
+                if std::env::var("TRACK").is_ok() {
+                    let tw = s.filter().with_state(|x, _| x[5]).unwrap_or(f64::NAN);
+                    let rd = s.filter().with_state(|x, _| x[3] - x[4]).unwrap_or(f64::NAN);
+                    let v = drive.config.vehicle;
+                    cells.push(format!(
+                        "tw% {:>6.2} dR_um {:>6.1} rs {:>3} g {:>3}",
+                        (tw / v.track_m - 1.0) * 100.0,
+                        (rd - (v.radius_right_m - v.radius_left_m)) * 1e6,
+                        st.wheel_heading_restarts,
+                        st.wheel_heading_gated
+                    ));
+                }
                 cells.push(format!(
                     "{:>7.2} {:>8.2e} {:>8.2e} {:>6.3}",
                     d * 1e3,
