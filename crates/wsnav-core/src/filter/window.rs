@@ -4,8 +4,12 @@
 //! With 100 ticks/rev at 1 kHz a wheel moves 0 or 1 tick per sample, so per-sample rates are
 //! useless for speed, extrapolation or the lever-arm terms; differences over ~0.2 s are not.
 
-/// Decimation: an entry at most every this many ns.
+/// Decimation: an entry at most every this many ns (10 ms for the latency scan's grid)...
+#[cfg(feature = "latency-scan")]
 const SPACING_NS: i64 = 10_000_000;
+/// ...and without it 20 ms: the same entries a rate over [`SPAN_NS`] reads, half as many.
+#[cfg(not(feature = "latency-scan"))]
+const SPACING_NS: i64 = 20_000_000;
 /// Rates are taken over about this span (ns)...
 pub(crate) const SPAN_NS: i64 = 200_000_000;
 /// ...and not over less than this: a millisecond holds at most a tick (ns).
@@ -13,36 +17,17 @@ const MIN_SPAN_NS: i64 = 50_000_000;
 /// Entries kept: a second of history at 10 ms, for the GNSS latency scan...
 #[cfg(feature = "latency-scan")]
 const LEN: usize = 100;
-/// ...and none older, coarser (below).
-#[cfg(feature = "latency-scan")]
-const COARSE: usize = 0;
-/// ...and without it, at 10 ms, the span of [`RateWindow::rates`] ([`SPAN_NS`]): entries are at
+/// ...and without it, at 20 ms, the span of [`RateWindow::rates`] ([`SPAN_NS`]): entries are at
 /// least [`SPACING_NS`] apart, so the `k`-th newest is at least `k - 1` spacings old, and the
-/// 21st at least 0.2 s; the entry a rate over up to 0.2 s takes (the newest at least its span
+/// 11th at least 0.2 s; the entry a rate over up to 0.2 s takes (the newest at least its span
 /// old, [`RateWindow::rates_over`]) is among them whatever the sampling: the same rates as a
-/// longer history.
+/// longer history at 20 ms. A rate over a longer span (the lever arm's over twice the GNSS
+/// period, below 10 Hz or across a missed epoch, `filter/gnss.rs`) is the one over the oldest
+/// entry, 0.2 s old or a little more.
 #[cfg(not(feature = "latency-scan"))]
 const LEN: usize = 1 + (SPAN_NS / SPACING_NS) as usize;
-/// Older entries (without the latency scan), for the lever arm's rates over twice the GNSS
-/// period, up to [`LONGEST_SPAN_NS`] (a 5 Hz receiver, or a missed epoch at 10 Hz): those that
-/// leave the 10 ms ring, kept at least [`COARSE_SPACING_NS`] apart. The newest of them is at
-/// least 0.21 s old, so 11 reach 0.4 s; a rate over more than 0.2 s starts up to a coarse
-/// spacing earlier than a 10 ms history's would (see [`RateWindow::push`]).
-#[cfg(not(feature = "latency-scan"))]
-const COARSE: usize = 1
-    + (LONGEST_SPAN_NS - SPAN_NS - SPACING_NS + COARSE_SPACING_NS - 1) as usize / COARSE_SPACING_NS as usize;
-/// The spacing of the older entries (ns).
-#[cfg(not(feature = "latency-scan"))]
-const COARSE_SPACING_NS: i64 = 2 * SPACING_NS;
-/// The longest span any rate is taken over without the latency scan (ns): the lever arm's
-/// excess over twice the GNSS period, at most this (`filter/gnss.rs`).
-#[cfg(not(feature = "latency-scan"))]
-const LONGEST_SPAN_NS: i64 = 400_000_000;
-/// The slots of both rings: `0..LEN` the 10 ms one, `LEN..SLOTS` the coarse one.
-const SLOTS: usize = LEN + COARSE;
-/// The coarse ring's next-slot indices (0 alone where it has no slots).
-#[cfg(feature = "serde")]
-const COARSE_INDICES: usize = if COARSE == 0 { 1 } else { COARSE };
+/// The ring's slots.
+const SLOTS: usize = LEN;
 
 use crate::real::Real;
 
@@ -81,34 +66,8 @@ pub(crate) struct RateWindow<S: Real = f64> {
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LEN, _>"))]
     head: usize,
-    /// The coarse ring's entries and its next slot (from `LEN`): empty until the 10 ms ring is
-    /// full, and whenever it is not.
-    #[cfg_attr(feature = "serde", serde(deserialize_with = "coarse_at_most"))]
-    coarse_len: u8,
-    #[cfg_attr(feature = "serde", serde(deserialize_with = "coarse_below"))]
-    coarse_head: u8,
     /// The latest wheel sample: the filter's own ([`RateWindow::latest`]), kept here once.
     latest: Option<Angles>,
-}
-
-/// The coarse ring's count, at most [`COARSE`] (as `crate::bounded`).
-#[cfg(feature = "serde")]
-fn coarse_at_most<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u8, D::Error> {
-    let v = <u8 as serde::Deserialize>::deserialize(d)?;
-    if usize::from(v) > COARSE {
-        return Err(serde::de::Error::custom(format_args!("a count of {v} in a store of {COARSE}")));
-    }
-    Ok(v)
-}
-
-/// The coarse ring's next slot, below [`COARSE`] (0 where it has none).
-#[cfg(feature = "serde")]
-fn coarse_below<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u8, D::Error> {
-    let v = <u8 as serde::Deserialize>::deserialize(d)?;
-    if usize::from(v) >= COARSE_INDICES {
-        return Err(serde::de::Error::custom(format_args!("an index of {v} in a store of {COARSE}")));
-    }
-    Ok(v)
 }
 
 /// The ring slot before `slot` (one entry older).
@@ -225,15 +184,7 @@ impl<S: Real> Default for Entries<S> {
 
 impl<S: Real> Default for RateWindow<S> {
     fn default() -> Self {
-        Self {
-            entries: Entries::default(),
-            base: [0.0; 3],
-            len: 0,
-            head: 0,
-            coarse_len: 0,
-            coarse_head: 0,
-            latest: None,
-        }
+        Self { entries: Entries::default(), base: [0.0; 3], len: 0, head: 0, latest: None }
     }
 }
 
@@ -273,24 +224,18 @@ impl<S: Real> RateWindow<S> {
     }
 
     /// The slot of the entry `k` back from `head` (`1` the newest), `k <= LEN`: `(head + LEN - k)
-    /// % LEN` without the division (`head < LEN`, so the sum is below `2 LEN`); past the 10 ms
-    /// ring's `len` entries, the coarse ring's ([`Self::entries_kept`]).
+    /// % LEN` without the division (`head < LEN`, so the sum is below `2 LEN`).
     #[inline]
     fn slot(&self, k: usize) -> usize {
         debug_assert!(self.head < LEN && k <= self.entries_kept().max(1));
-        #[cfg(not(feature = "latency-scan"))]
-        if k > self.len {
-            let c = usize::from(self.coarse_head) + COARSE - (k - self.len);
-            return LEN + if c >= COARSE { c - COARSE } else { c };
-        }
         let i = self.head + LEN - k;
         if i >= LEN { i - LEN } else { i }
     }
 
-    /// The entries of both rings: `slot(1..=entries_kept())`, newest first.
+    /// The entries: `slot(1..=entries_kept())`, newest first.
     #[inline]
     fn entries_kept(&self) -> usize {
-        self.len + usize::from(self.coarse_len)
+        self.len
     }
 
     /// The latest sample `a`, and an entry of it unless the newest is less than [`SPACING_NS`]
@@ -299,17 +244,13 @@ impl<S: Real> RateWindow<S> {
     /// An entry whose stamp is more than `i32::MAX` ns from the stamps' base (2.1 s) becomes the
     /// base, and the entries more than `i32::MAX` ns older than it are dropped: the history
     /// restarts across such a gap. No rate reads them otherwise: [`Self::rates_over`] takes the
-    /// newest entry at least its span (0.2 or 0.4 s) old, less than a span plus one gap between
-    /// entries (and in the coarse ring a coarse spacing) before the latest, and the latency
+    /// newest entry at least its span (0.2 s) old, else the oldest, less than a span plus one gap
+    /// between entries before the latest, and the latency
     /// scan's grid reaches 0.61 s back; so the rates
     /// change only where two wheel samples are more than 1.5 s apart without being a gap
     /// ([`Tuning::max_wheel_gap_s`](super::Tuning::max_wheel_gap_s), 1 s by default, up to 60 s).
     /// There a rate was a mean over the gap itself; now there is none until the samples after
     /// it span 50 ms, as after a gap.
-    ///
-    /// The entry that leaves a full 10 ms ring moves to the coarse one when it is at least
-    /// [`COARSE_SPACING_NS`] newer than that ring's newest (else it is dropped): the entries
-    /// are the same as a longer 10 ms history's, those older than the 10 ms ring thinned.
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
         let last_ns = if self.len == 0 { None } else { Some(self.entries.stamp_ns(self.slot(1))) };
@@ -326,12 +267,8 @@ impl<S: Real> RateWindow<S> {
                     let i = self.slot(k);
                     if let Some(o) = offset(self.entries.stamp_ns(i)).and_then(i32::checked_neg) {
                         self.entries.offsets_ns[i] = o;
-                    } else if k <= self.len {
-                        (self.len, self.coarse_len) = (k - 1, 0);
-                        break;
                     } else {
-                        // (Below `entries_kept() <= LEN + COARSE`, and COARSE < 256.)
-                        self.coarse_len = u8::try_from(k - 1 - self.len).unwrap_or(0);
+                        self.len = k - 1;
                         break;
                     }
                 }
@@ -356,35 +293,10 @@ impl<S: Real> RateWindow<S> {
                 angles = [S::zero(); 3];
             }
         }
-        #[cfg(not(feature = "latency-scan"))]
-        if self.len == LEN {
-            self.keep_coarse(self.head);
-        }
         self.entries.offsets_ns[self.head] = offset_ns;
         self.entries.angles[self.head] = angles;
         self.head = if self.head + 1 == LEN { 0 } else { self.head + 1 };
         self.len = (self.len + 1).min(LEN);
-    }
-
-    /// The entry in the 10 ms ring's slot `i`, leaving it, into the coarse ring where it is at
-    /// least [`COARSE_SPACING_NS`] newer than that ring's newest.
-    #[cfg(not(feature = "latency-scan"))]
-    #[inline(never)]
-    fn keep_coarse(&mut self, i: usize) {
-        let stamp_ns = self.entries.stamp_ns(i);
-        let newest = self.len + 1;
-        if self.coarse_len > 0
-            && stamp_ns.saturating_sub(self.entries.stamp_ns(self.slot(newest))) < COARSE_SPACING_NS
-        {
-            return;
-        }
-        let head = usize::from(self.coarse_head);
-        self.entries.offsets_ns[LEN + head] = self.entries.offsets_ns[i];
-        self.entries.angles[LEN + head] = self.entries.angles[i];
-        self.coarse_head = if head + 1 == COARSE { 0 } else { self.coarse_head + 1 };
-        if usize::from(self.coarse_len) < COARSE {
-            self.coarse_len += 1;
-        }
     }
 
     /// The entry at ring index `i` as cumulative angles (in f64 the stored ones).
@@ -631,7 +543,7 @@ impl<S: Real> RateWindow<S> {
     pub fn rates_over<T: Real>(&self, span_ns: i64) -> Option<Rates> {
         let latest = self.latest?;
         // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
-        // oldest (`k = entries_kept()`, the coarse ring's past the 10 ms one's): entries are at
+        // oldest (`k = entries_kept()`, the ring's): entries are at
         // least SPACING_NS apart in time order (`push`), so the test holds from some `k` on,
         // and a bisection finds that `k` (what walking back from the newest found, in a few
         // steps instead of up to SLOTS).
@@ -880,13 +792,12 @@ mod tests {
         check(&lone, usize::MAX);
     }
 
-    /// Without the latency scan, the 10 ms ring and the coarse one behind it give a rate over up
-    /// to 0.2 s from the entry a 10 ms history of any length gives (the same bits), and over
-    /// up to 0.4 s from an entry at least the span old and at most a coarse spacing and a
-    /// sample interval older than that history's: uneven sampling, gaps of up to 0.3 s.
+    /// Without the latency scan, the 20 ms ring gives a rate over up to 0.2 s from the entry a
+    /// 20 ms history of any length gives (the same bits), and over more from its oldest entry:
+    /// uneven sampling, gaps of up to 0.3 s.
     #[test]
     #[cfg(not(feature = "latency-scan"))]
-    fn the_coarse_ring_keeps_the_rates_of_a_longer_history() {
+    fn the_ring_keeps_the_rates_of_a_longer_history() {
         extern crate std;
         let mut rng = crate::rng::Rng::new(11);
         let mut w = RateWindow::<f64>::default();
@@ -902,30 +813,18 @@ mod tests {
                 history.push(at);
             }
             w.push(at);
-            assert!(w.coarse_len == 0 || w.len == LEN, "step {step}");
-            for span_ns in [0, 50_000_000, 120_000_000, SPAN_NS, 250_000_000, 333_000_000, LONGEST_SPAN_NS] {
+            for span_ns in [0, 50_000_000, 120_000_000, SPAN_NS, 250_000_000, 400_000_000] {
                 let got = w.rates_over::<f64>(span_ns).map(|r| r.right_radps);
-                let from = history.iter().rev().find(|e| t - e.stamp_ns >= span_ns).unwrap_or(&history[0]);
+                let kept = &history[history.len().saturating_sub(LEN)..];
+                let from = kept.iter().rev().find(|e| t - e.stamp_ns >= span_ns).unwrap_or(&kept[0]);
+                if span_ns <= SPAN_NS {
+                    // The entry an unbounded history at the same spacing takes.
+                    let longer = history.iter().rev().find(|e| t - e.stamp_ns >= span_ns);
+                    assert_eq!(from.stamp_ns, longer.unwrap_or(&history[0]).stamp_ns, "step {step}");
+                }
                 let dt = (t - from.stamp_ns) as f64 * 1e-9;
                 let want = (from.stamp_ns <= t - MIN_SPAN_NS).then(|| (at.right_rad - from.right_rad) / dt);
-                if span_ns <= SPAN_NS {
-                    assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "step {step}, span {span_ns}");
-                } else if let (Some(_), true) = (got, t - history[0].stamp_ns >= LONGEST_SPAN_NS + 50_000_000)
-                {
-                    // The coarse entry taken: at least the span old, at most a coarse spacing and a
-                    // sample interval (here up to 0.3 s) older than the longer history's.
-                    let oldest = w.entries.stamp_ns(w.slot(w.entries_kept()));
-                    assert!(t - oldest >= LONGEST_SPAN_NS, "step {step}: the rings reach 0.4 s back");
-                    let k = (1..=w.entries_kept()).find(|&k| t - w.entries.stamp_ns(w.slot(k)) >= span_ns);
-                    let taken = w.entries.stamp_ns(w.slot(k.unwrap_or(w.entries_kept())));
-                    assert!(t - taken >= span_ns, "step {step}");
-                    assert!(from.stamp_ns - taken <= COARSE_SPACING_NS + 300_000_000, "step {step}");
-                    let dt = (t - taken) as f64 * 1e-9;
-                    let e =
-                        (1..=w.entries_kept()).map(|k| w.at_index(w.slot(k))).find(|e| e.stamp_ns == taken);
-                    let want = (at.right_rad - e.unwrap().right_rad) / dt;
-                    assert_eq!(got.map(f64::to_bits), Some(want.to_bits()), "step {step}, span {span_ns}");
-                }
+                assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "step {step}, span {span_ns}");
             }
         }
     }
@@ -956,7 +855,7 @@ mod tests {
         let mut t = start;
         let mut pushed = [0_i64; 2_000];
         for k in 0..2_000_i64 {
-            t += 10_000_000 + (k % 7) * 1_000_000;
+            t += SPACING_NS + (k % 7) * 1_000_000;
             let a = Angles { stamp_ns: t, left_rad: k as f64, right_rad: 2.0 * k as f64, gyro_rad: 0.0 };
             w.push(a);
             pushed[k as usize] = t;
@@ -984,7 +883,7 @@ mod tests {
             w.push(at(stamp_ns));
         }
         assert_eq!(w.len, 3);
-        w.push(at(2_157_483_642));
+        w.push(at(2_147_483_642 + SPACING_NS));
         assert_eq!((w.len, w.at_index(w.slot(w.len)).stamp_ns), (3, 2_000_000_000));
     }
 
