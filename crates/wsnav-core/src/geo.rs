@@ -78,8 +78,10 @@ pub fn geodetic_from_ecef(ecef_m: &Vector3<f64>) -> Geodetic {
 pub struct EnuFrame {
     origin: Geodetic,
     origin_ecef_m: Vector3<f64>,
-    /// Rotation taking ECEF offsets into ENU.
-    enu_from_ecef: Matrix3<f64>,
+    /// The origin's sine and cosine of latitude and of longitude: the rotation taking ECEF
+    /// offsets into ENU is rebuilt from them where it is used ([`EnuFrame::enu_from_ecef`], the
+    /// same products, so the same bits as one kept: 32 bytes instead of 72).
+    sin_cos: [f64; 4],
 }
 
 impl EnuFrame {
@@ -87,14 +89,20 @@ impl EnuFrame {
     pub fn new(origin: Geodetic) -> Self {
         let lat = origin.lat_deg.to_radians();
         let lon = origin.lon_deg.to_radians();
-        let (sl, cl, so, co) = (sin(lat), cos(lat), sin(lon), cos(lon));
-        #[rustfmt::skip]
-        let enu_from_ecef = Matrix3::new(
+        let sin_cos = [sin(lat), cos(lat), sin(lon), cos(lon)];
+        Self { origin, origin_ecef_m: ecef_from_geodetic(&origin), sin_cos }
+    }
+
+    /// Rotation taking ECEF offsets into ENU.
+    #[inline]
+    #[rustfmt::skip]
+    fn enu_from_ecef(&self) -> Matrix3<f64> {
+        let [sl, cl, so, co] = self.sin_cos;
+        Matrix3::new(
             -so,       co,      0.0,
             -sl * co, -sl * so, cl,
              cl * co,  cl * so, sl,
-        );
-        Self { origin, origin_ecef_m: ecef_from_geodetic(&origin), enu_from_ecef }
+        )
     }
 
     /// The frame's origin.
@@ -104,7 +112,7 @@ impl EnuFrame {
 
     /// ENU position (m) of a geodetic point.
     pub fn enu_from_geodetic(&self, point: &Geodetic) -> Vector3<f64> {
-        self.enu_from_ecef * (ecef_from_geodetic(point) - self.origin_ecef_m)
+        self.enu_from_ecef() * (ecef_from_geodetic(point) - self.origin_ecef_m)
     }
 
     /// [`Self::enu_from_geodetic`] in the scalar `S`: in `f64` the same (bit for bit); in `f32`
@@ -132,8 +140,8 @@ impl EnuFrame {
         let dlon_rad = S::of(dlon_deg) * deg;
         let dh = S::of(point.alt_m - o.alt_m);
         let (a, e2, one, two) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one(), S::of(2.0));
-        // The origin's sine and cosine of latitude, from the rotation (exact in f64).
-        let (s0, c0) = (S::of(self.enu_from_ecef[(2, 2)]), S::of(self.enu_from_ecef[(1, 2)]));
+        // The origin's sine and cosine of latitude.
+        let (s0, c0) = (S::of(self.sin_cos[0]), S::of(self.sin_cos[1]));
         // The sines of the half angles and of the angles (2 sin(x/2) cos(x/2)): two sines and
         // cosines instead of four sines.
         let (half_lat, half_lat_cos) = real::sin_cos(dlat_rad / two);
@@ -157,7 +165,7 @@ impl EnuFrame {
 
     /// Geodetic point of an ENU position (m).
     pub fn geodetic_from_enu(&self, enu_m: &Vector3<f64>) -> Geodetic {
-        geodetic_from_ecef(&(self.origin_ecef_m + self.enu_from_ecef.transpose() * enu_m))
+        geodetic_from_ecef(&(self.origin_ecef_m + self.enu_from_ecef().transpose() * enu_m))
     }
 
     /// Geodetic point of a horizontal ENU position (m), at the origin's height: where an
@@ -168,12 +176,12 @@ impl EnuFrame {
 
     /// Rotate an ECEF vector (a velocity, an offset) into ENU, without translation.
     pub fn enu_from_ecef_vector(&self, ecef: &Vector3<f64>) -> Vector3<f64> {
-        self.enu_from_ecef * ecef
+        self.enu_from_ecef() * ecef
     }
 
     /// Rotate an ENU vector (e.g. a covariance axis or a velocity) into ECEF.
     pub fn ecef_from_enu_rotation(&self) -> Matrix3<f64> {
-        self.enu_from_ecef.transpose()
+        self.enu_from_ecef().transpose()
     }
 }
 
