@@ -4,11 +4,15 @@
 //! Measurement time is the header stamp: `stamp_ns = sec * 1e9 + nanosec`.
 
 use wsnav_core::geo::Geodetic;
-use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped, WheelSample};
+use wsnav_core::measurement::{GnssFix, GnssSpeed, GnssVelocity, Measurement, Stamped};
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter, Endian};
 pub use crate::reason::{DecodeError, velocity_frame_problem};
 use crate::schema::MessageType;
+
+mod fixed;
+pub use fixed::ChannelDecoder;
+use fixed::{JointOffsets, SampleKind};
 
 /// Default name of the rear-left wheel joint.
 pub const DEFAULT_LEFT_JOINT: &str = "rear_left_wheel_joint";
@@ -657,35 +661,6 @@ fn wheels_from_cdr(payload: &[u8], config: &DecodeConfig) -> Result<Stamped<Meas
     wheels_and_layout(payload, config).map(|(m, _)| m)
 }
 
-/// Where a decoded JointState's values lie in its payload (byte offsets): the data of its three
-/// `float64[]` sequences, and the two wheel values read.
-struct JointOffsets {
-    sequences: [(usize, usize); 3],
-    left_at: usize,
-    right_at: usize,
-    sample: SampleKind,
-    endian: Endian,
-}
-
-/// Which [`WheelSample`] a JointState's two values become.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-enum SampleKind {
-    #[default]
-    Angles,
-    Rates,
-    Speeds,
-}
-
-impl SampleKind {
-    fn sample(self, l: f64, r: f64) -> WheelSample {
-        match self {
-            Self::Angles => WheelSample::Angles { left_rad: l, right_rad: r },
-            Self::Rates => WheelSample::Rates { left_radps: l, right_radps: r },
-            Self::Speeds => WheelSample::Speeds { left_mps: l, right_mps: r },
-        }
-    }
-}
-
 fn wheels_and_layout(
     payload: &[u8],
     config: &DecodeConfig,
@@ -747,187 +722,12 @@ fn wheels_and_layout(
     Ok((measurement, offsets))
 }
 
-/// `N` bytes of `payload` at `at`, if there are.
-#[inline]
-fn bytes_at<const N: usize>(payload: &[u8], at: usize) -> Option<[u8; N]> {
-    payload.get(at..)?.first_chunk::<N>().copied()
-}
-
-#[inline]
-fn f64_at(payload: &[u8], at: usize, endian: Endian) -> Option<f64> {
-    let b = bytes_at::<8>(payload, at)?;
-    Some(match endian {
-        Endian::Little => f64::from_le_bytes(b),
-        Endian::Big => f64::from_be_bytes(b),
-    })
-}
-
-/// A header stamp at its payload offset 4 (`sec`, then `nanosec`), when `nanosec` is in range.
-#[inline]
-fn stamp_at(payload: &[u8], endian: Endian) -> Option<i64> {
-    let (s, n) = (bytes_at::<4>(payload, 4)?, bytes_at::<4>(payload, 8)?);
-    let t = match endian {
-        Endian::Little => Time { sec: i32::from_le_bytes(s), nanosec: u32::from_le_bytes(n) },
-        Endian::Big => Time { sec: i32::from_be_bytes(s), nanosec: u32::from_be_bytes(n) },
-    };
-    (t.nanosec < 1_000_000_000).then(|| t.to_ns())
-}
-
-/// `a == b` for slices of one length; up to 16 bytes in two overlapping word compares rather
-/// than a `memcmp` call (the header, the sequence lengths between the data).
-#[inline]
-fn same_bytes(a: &[u8], b: &[u8]) -> bool {
-    let n = a.len();
-    if n != b.len() {
-        return false;
-    }
-    let word = |s: &[u8], at: usize| bytes_at::<8>(s, at).map(u64::from_ne_bytes);
-    let half = |s: &[u8], at: usize| bytes_at::<4>(s, at).map(u32::from_ne_bytes);
-    match n {
-        8..=16 => word(a, 0) == word(b, 0) && word(a, n - 8) == word(b, n - 8),
-        4..8 => half(a, 0) == half(b, 0) && half(a, n - 4) == half(b, n - 4),
-        _ => a == b,
-    }
-}
-
-/// A JointState channel's layout, learned from its last message decoded the long way: a
-/// message of the same length whose bytes are the same outside the stamp and the `float64[]`
-/// data (encapsulation, frame id, names, sequence lengths, padding) parses the same way, so its
-/// wheel values lie at the same offsets.
-#[derive(Clone, Debug, Default)]
-struct JointLayout {
-    /// The message learned from.
-    skeleton: Vec<u8>,
-    /// The byte ranges a message must repeat, `same[..n_same]`.
-    same: [(usize, usize); 5],
-    n_same: usize,
-    left_at: usize,
-    right_at: usize,
-    sample: SampleKind,
-    endian: Endian,
-}
-
-impl JointLayout {
-    fn learn(&mut self, payload: &[u8], o: &JointOffsets) {
-        self.skeleton.clear();
-        self.skeleton.extend_from_slice(payload);
-        self.n_same = 0;
-        let mut from = 0;
-        for (start, end) in core::iter::once((4, 12)).chain(o.sequences) {
-            if start == end {
-                continue;
-            }
-            if start > from {
-                self.same[self.n_same] = (from, start);
-                self.n_same += 1;
-            }
-            from = end;
-        }
-        if payload.len() > from {
-            self.same[self.n_same] = (from, payload.len());
-            self.n_same += 1;
-        }
-        (self.left_at, self.right_at, self.sample, self.endian) = (o.left_at, o.right_at, o.sample, o.endian);
-    }
-
-    /// The measurement of a message of the learned layout; `None` for anything else.
-    #[inline]
-    fn wheels(&self, payload: &[u8]) -> Option<Stamped<Measurement>> {
-        if payload.len() != self.skeleton.len() || self.skeleton.is_empty() {
-            return None;
-        }
-        for &(a, b) in self.same.get(..self.n_same)? {
-            if !same_bytes(payload.get(a..b)?, self.skeleton.get(a..b)?) {
-                return None;
-            }
-        }
-        let stamp_ns = stamp_at(payload, self.endian)?;
-        let (l, r) =
-            (f64_at(payload, self.left_at, self.endian)?, f64_at(payload, self.right_at, self.endian)?);
-        Some(Stamped { stamp_ns, value: Measurement::Wheels(self.sample.sample(l, r)) })
-    }
-}
-
-/// `sensor_msgs/msg/Imu`'s fields after the frame id: orientation, three covariances and two
-/// vectors, 37 `float64`s.
-const IMU_TAIL_LEN: usize = 37 * 8;
-/// `angular_velocity` in them (bytes): after the orientation (4) and its covariance (9).
-const IMU_ANGULAR_VELOCITY_AT: usize = 13 * 8;
-
-/// An Imu message read at its fixed offsets with one bounds check; `None` for anything the
-/// long way would refuse (it then says why).
-#[inline]
-fn gyro_fixed(payload: &[u8], config: &DecodeConfig) -> Option<Stamped<Measurement>> {
-    let endian = match bytes_at::<2>(payload, 0)? {
-        crate::cdr::CDR_LE => Endian::Little,
-        crate::cdr::CDR_BE => Endian::Big,
-        _ => return None,
-    };
-    let body = payload.get(4..)?;
-    let frame_len = match endian {
-        Endian::Little => u32::from_le_bytes(bytes_at::<4>(body, 8)?),
-        Endian::Big => u32::from_be_bytes(bytes_at::<4>(body, 8)?),
-    } as usize;
-    let (&0, frame) = body.get(12..)?.get(..frame_len)?.split_last()? else {
-        return None;
-    };
-    core::str::from_utf8(frame).ok()?;
-    let tail = body.get((12 + frame_len).next_multiple_of(8)..)?.first_chunk::<IMU_TAIL_LEN>()?;
-    let w = |i: usize| f64_at(tail, IMU_ANGULAR_VELOCITY_AT + 8 * i, endian);
-    let v = match config.imu_axis.axis {
-        Axis::X => w(0)?,
-        Axis::Y => w(1)?,
-        Axis::Z => w(2)?,
-    };
-    let yaw_rate_radps = if config.imu_axis.negate { -v } else { v };
-    Some(Stamped { stamp_ns: stamp_at(payload, endian)?, value: Measurement::Gyro { yaw_rate_radps } })
-}
-
-/// [`measurement_from_cdr`] for the messages of one channel, faster: the same result for
-/// every payload, the common layouts read at fixed offsets (an Imu; a JointState of the layout
-/// of the channel's previous one), everything else (and every error) the long way.
-#[derive(Clone, Debug, Default)]
-pub struct ChannelDecoder {
-    joints: JointLayout,
-}
-
-impl ChannelDecoder {
-    /// A decoder that has seen no message.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Decode a message of type `kind`, as [`measurement_from_cdr`] does. `config` must be the
-    /// same at every call: the layout learned from one message holds for the next under it.
-    #[inline]
-    pub fn decode(
-        &mut self,
-        kind: MessageType,
-        payload: &[u8],
-        config: &DecodeConfig,
-    ) -> Result<Stamped<Measurement>, DecodeError> {
-        match kind {
-            MessageType::JointState => {
-                if let Some(m) = self.joints.wheels(payload) {
-                    return Ok(m);
-                }
-                let (m, offsets) = wheels_and_layout(payload, config)?;
-                self.joints.learn(payload, &offsets);
-                Ok(m)
-            }
-            MessageType::Imu => match gyro_fixed(payload, config) {
-                Some(m) => Ok(m),
-                None => measurement_from_cdr(kind, payload, config),
-            },
-            _ => measurement_from_cdr(kind, payload, config),
-        }
-    }
-}
-
 #[cfg(test)]
 #[allow(clippy::float_cmp)] // exact round trips are the point
 mod tests {
+    use super::fixed::gyro_fixed;
     use super::*;
+    use wsnav_core::measurement::WheelSample;
 
     fn header(ns: i64) -> Header {
         Header { stamp: Time::from_ns(ns), frame_id: "base_link".into() }
