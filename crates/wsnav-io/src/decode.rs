@@ -725,15 +725,14 @@ fn wheels_and_layout(
 #[cfg(test)]
 #[allow(clippy::float_cmp)] // exact round trips are the point
 mod tests {
-    use super::fixed::gyro_fixed;
     use super::*;
     use wsnav_core::measurement::WheelSample;
 
-    fn header(ns: i64) -> Header {
+    pub(super) fn header(ns: i64) -> Header {
         Header { stamp: Time::from_ns(ns), frame_id: "base_link".into() }
     }
 
-    fn joints(position: Vec<f64>, velocity: Vec<f64>) -> JointState {
+    pub(super) fn joints(position: Vec<f64>, velocity: Vec<f64>) -> JointState {
         JointState {
             header: header(1_500_000_001),
             name: vec![DEFAULT_LEFT_JOINT.into(), DEFAULT_RIGHT_JOINT.into()],
@@ -921,58 +920,6 @@ mod tests {
             assert_eq!(m.value, Measurement::Gyro { yaw_rate_radps: want });
         }
         assert!("w".parse::<ImuAxis>().is_err());
-    }
-
-    #[test]
-    fn the_channel_decoder_reads_a_learned_joint_layout_at_its_offsets() {
-        let cfg = DecodeConfig::default();
-        let mut d = ChannelDecoder::new();
-        let first = joints(vec![1.0, 2.0], vec![]).encode(Endian::Little);
-        assert_eq!(d.decode(MessageType::JointState, &first, &cfg), wheels_from_cdr(&first, &cfg));
-        // Encapsulation, frame id and names, then the velocity and effort counts after the data.
-        assert_eq!(d.joints.n_same, 3);
-        let mut next = joints(vec![-3.5, 4.25], vec![]);
-        next.header.stamp = Time { sec: 7, nanosec: 9 };
-        let next = next.encode(Endian::Little);
-        assert_eq!(d.joints.wheels(&next), wheels_from_cdr(&next, &cfg).ok());
-        // A bad stamp in the learned layout is the long way's error.
-        let mut bad = next.clone();
-        bad[8..12].copy_from_slice(&1_000_000_000u32.to_le_bytes());
-        assert_eq!(d.joints.wheels(&bad), None);
-        assert_eq!(
-            d.decode(MessageType::JointState, &bad, &cfg),
-            Err(DecodeError::BadStamp { nanosec: 1_000_000_000 })
-        );
-        // Another layout (velocities, big endian) is learned in its turn.
-        let other = joints(vec![], vec![5.0, 6.0]).encode(Endian::Big);
-        assert_eq!(d.decode(MessageType::JointState, &other, &cfg), wheels_from_cdr(&other, &cfg));
-        assert_eq!(d.joints.wheels(&other), wheels_from_cdr(&other, &cfg).ok());
-        assert_eq!(d.joints.wheels(&next), None);
-    }
-
-    #[test]
-    fn the_channel_decoder_reads_an_imu_at_fixed_offsets() {
-        let imu = Imu {
-            header: header(1),
-            angular_velocity: Vector3 { x: 0.1, y: 0.2, z: 0.3 },
-            ..Default::default()
-        };
-        for e in [Endian::Little, Endian::Big] {
-            let p = imu.encode(e);
-            for s in ["z", "-y", "x"] {
-                let cfg = DecodeConfig { imu_axis: s.parse().unwrap(), ..DecodeConfig::default() };
-                let slow = measurement_from_cdr(MessageType::Imu, &p, &cfg);
-                assert_eq!(gyro_fixed(&p, &cfg), Some(slow.clone().unwrap()));
-                assert_eq!(ChannelDecoder::new().decode(MessageType::Imu, &p, &cfg), slow);
-                for cut in 0..p.len() {
-                    assert_eq!(gyro_fixed(&p[..cut], &cfg), None);
-                }
-            }
-        }
-        // A frame id that is not UTF-8: the long way says so.
-        let mut p = imu.encode(Endian::Little);
-        p[16] = 0xff;
-        assert_eq!(gyro_fixed(&p, &DecodeConfig::default()), None);
     }
 
     #[test]

@@ -84,12 +84,12 @@ fn same_bytes(a: &[u8], b: &[u8]) -> bool {
 /// data (encapsulation, frame id, names, sequence lengths, padding) parses the same way, so its
 /// wheel values lie at the same offsets.
 #[derive(Clone, Debug, Default)]
-pub(super) struct JointLayout {
+struct JointLayout {
     /// The message learned from.
     skeleton: Vec<u8>,
     /// The byte ranges a message must repeat, `same[..n_same]`.
     same: [(usize, usize); 5],
-    pub(super) n_same: usize,
+    n_same: usize,
     left_at: usize,
     right_at: usize,
     sample: SampleKind,
@@ -121,7 +121,7 @@ impl JointLayout {
 
     /// The measurement of a message of the learned layout; `None` for anything else.
     #[inline]
-    pub(super) fn wheels(&self, payload: &[u8]) -> Option<Stamped<Measurement>> {
+    fn wheels(&self, payload: &[u8]) -> Option<Stamped<Measurement>> {
         if payload.len() != self.skeleton.len() || self.skeleton.is_empty() {
             return None;
         }
@@ -146,7 +146,7 @@ const IMU_ANGULAR_VELOCITY_AT: usize = 13 * 8;
 /// An Imu message read at its fixed offsets with one bounds check; `None` for anything the
 /// long way would refuse (it then says why).
 #[inline]
-pub(super) fn gyro_fixed(payload: &[u8], config: &DecodeConfig) -> Option<Stamped<Measurement>> {
+fn gyro_fixed(payload: &[u8], config: &DecodeConfig) -> Option<Stamped<Measurement>> {
     let endian = match bytes_at::<2>(payload, 0)? {
         crate::cdr::CDR_LE => Endian::Little,
         crate::cdr::CDR_BE => Endian::Big,
@@ -177,8 +177,7 @@ pub(super) fn gyro_fixed(payload: &[u8], config: &DecodeConfig) -> Option<Stampe
 /// of the channel's previous one), everything else (and every error) the long way.
 #[derive(Clone, Debug, Default)]
 pub struct ChannelDecoder {
-    /// (`pub(super)` for the decoder's tests in `decode.rs`.)
-    pub(super) joints: JointLayout,
+    joints: JointLayout,
 }
 
 impl ChannelDecoder {
@@ -211,5 +210,64 @@ impl ChannelDecoder {
             },
             _ => measurement_from_cdr(kind, payload, config),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests::{header, joints};
+    use super::super::{Imu, Vector3, wheels_from_cdr};
+    use super::*;
+
+    #[test]
+    fn the_channel_decoder_reads_a_learned_joint_layout_at_its_offsets() {
+        let cfg = DecodeConfig::default();
+        let mut d = ChannelDecoder::new();
+        let first = joints(vec![1.0, 2.0], vec![]).encode(Endian::Little);
+        assert_eq!(d.decode(MessageType::JointState, &first, &cfg), wheels_from_cdr(&first, &cfg));
+        // Encapsulation, frame id and names, then the velocity and effort counts after the data.
+        assert_eq!(d.joints.n_same, 3);
+        let mut next = joints(vec![-3.5, 4.25], vec![]);
+        next.header.stamp = Time { sec: 7, nanosec: 9 };
+        let next = next.encode(Endian::Little);
+        assert_eq!(d.joints.wheels(&next), wheels_from_cdr(&next, &cfg).ok());
+        // A bad stamp in the learned layout is the long way's error.
+        let mut bad = next.clone();
+        bad[8..12].copy_from_slice(&1_000_000_000u32.to_le_bytes());
+        assert_eq!(d.joints.wheels(&bad), None);
+        assert_eq!(
+            d.decode(MessageType::JointState, &bad, &cfg),
+            Err(DecodeError::BadStamp { nanosec: 1_000_000_000 })
+        );
+        // Another layout (velocities, big endian) is learned in its turn.
+        let other = joints(vec![], vec![5.0, 6.0]).encode(Endian::Big);
+        assert_eq!(d.decode(MessageType::JointState, &other, &cfg), wheels_from_cdr(&other, &cfg));
+        assert_eq!(d.joints.wheels(&other), wheels_from_cdr(&other, &cfg).ok());
+        assert_eq!(d.joints.wheels(&next), None);
+    }
+
+    #[test]
+    fn the_channel_decoder_reads_an_imu_at_fixed_offsets() {
+        let imu = Imu {
+            header: header(1),
+            angular_velocity: Vector3 { x: 0.1, y: 0.2, z: 0.3 },
+            ..Default::default()
+        };
+        for e in [Endian::Little, Endian::Big] {
+            let p = imu.encode(e);
+            for s in ["z", "-y", "x"] {
+                let cfg = DecodeConfig { imu_axis: s.parse().unwrap(), ..DecodeConfig::default() };
+                let slow = measurement_from_cdr(MessageType::Imu, &p, &cfg);
+                assert_eq!(gyro_fixed(&p, &cfg), Some(slow.clone().unwrap()));
+                assert_eq!(ChannelDecoder::new().decode(MessageType::Imu, &p, &cfg), slow);
+                for cut in 0..p.len() {
+                    assert_eq!(gyro_fixed(&p[..cut], &cfg), None);
+                }
+            }
+        }
+        // A frame id that is not UTF-8: the long way says so.
+        let mut p = imu.encode(Endian::Little);
+        p[16] = 0xff;
+        assert_eq!(gyro_fixed(&p, &DecodeConfig::default()), None);
     }
 }
