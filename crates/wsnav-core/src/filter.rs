@@ -851,7 +851,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 // 50 Hz: 2.5 mrad against the wheels over a window whose yaw rate rises by
                 // 0.25 rad/s, ten times their quantisation at 2000 ticks a revolution).
                 let until = stamp_ns.max(g.integrated_ns);
-                let span_ns = stamp_ns - g.sample_ns;
+                let span_ns = stamp_ns.saturating_sub(g.sample_ns);
                 if stamp_ns > g.integrated_ns && span_ns <= GYRO_STALE_NS {
                     // (The rate where the integral stands: the held sample's, but after the
                     // first sample, whose integral starts at the first wheel sample.)
@@ -861,7 +861,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                         let f = (g.integrated_ns - g.sample_ns) as f64 / span_ns as f64;
                         g.held_radps + (yaw_rate_radps - g.held_radps) * f
                     };
-                    g.angle_rad += 0.5 * (from + yaw_rate_radps) * (stamp_ns - g.integrated_ns) as f64 * 1e-9;
+                    let step_ns = stamp_ns.saturating_sub(g.integrated_ns);
+                    g.angle_rad += 0.5 * (from + yaw_rate_radps) * step_ns as f64 * 1e-9;
                 } else {
                     g.angle_rad = g.angle_at(until);
                 }
