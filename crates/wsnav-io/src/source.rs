@@ -388,21 +388,6 @@ impl AngleUnwrap {
 }
 
 #[derive(Debug)]
-struct Pending {
-    /// [`Measurement::rank`](wsnav_core::measurement::Measurement::rank): the shared tie order.
-    rank: u8,
-    /// Read order.
-    seq: u64,
-    item: SourceItem,
-}
-
-impl Pending {
-    /// The release order: stamp, then the shared sensor order, then read order.
-    fn key(&self) -> (i64, u8, u64) {
-        (self.item.measurement.stamp_ns, self.rank, self.seq)
-    }
-}
-
 enum Reader {
     Indexed(Box<ChunkReader>),
     Linear(Box<LinearReader>),
@@ -445,12 +430,12 @@ struct Sink {
 #[derive(Debug)]
 struct Reorder {
     window_ns: u64,
-    /// Pending measurements sorted by (stamp, rank, seq); nearly sorted input makes insertion O(1).
-    pending: VecDeque<Pending>,
+    /// Pending measurements sorted by [`release_key`], equal keys in read order; nearly sorted
+    /// input makes insertion O(1).
+    pending: VecDeque<SourceItem>,
     /// Skipped messages, handed out as soon as they are read (and a clock epoch's last
     /// measurements, handed out before the next epoch's).
     ready: VecDeque<SourceEvent>,
-    seq: u64,
     /// The stamp and log time of the latest measurement handed out.
     last_released: Option<(i64, u64)>,
     /// The reorder window that would have placed every late message (ns).
@@ -521,7 +506,6 @@ impl McapSource {
                 window_ns: config.reorder_window_ns,
                 pending: VecDeque::with_capacity(4096),
                 ready: VecDeque::new(),
-                seq: 0,
                 last_released: None,
                 needed_window_ns: None,
                 unwrap: config.decode.angle_wraps.then(AngleUnwrap::default),
@@ -563,27 +547,23 @@ impl McapSource {
         self.info.channel_of(sensor).map(|c| c.topic.as_str())
     }
 
-    /// Read raw messages until something is queued. Returns false at the end or a fatal error.
+    /// Read and queue one raw message. Returns false at the end or a fatal error.
     fn fill(&mut self) -> bool {
-        loop {
-            if let Some((channel_id, log_time_ns, data)) = self.reader.next_message() {
-                self.sink.accept(channel_id, log_time_ns, data);
-                if let Some(e) = self.sink.fatal.take() {
-                    self.fatal = Some(e);
-                    self.reader = Reader::Done;
-                    return false;
-                }
-                if self.sink.has_output() {
-                    return true;
-                }
-            } else {
-                // Called again after the end: keep the error already taken.
-                if let Some(e) = self.reader.take_error() {
-                    self.fatal = Some(e);
-                }
+        if let Some((channel_id, log_time_ns, data)) = self.reader.next_message() {
+            self.sink.accept(channel_id, log_time_ns, data);
+            if let Some(e) = self.sink.fatal.take() {
+                self.fatal = Some(e);
                 self.reader = Reader::Done;
                 return false;
             }
+            true
+        } else {
+            // Called again after the end: keep the error already taken.
+            if let Some(e) = self.reader.take_error() {
+                self.fatal = Some(e);
+            }
+            self.reader = Reader::Done;
+            false
         }
     }
 }
@@ -679,6 +659,7 @@ impl Sink {
     }
 
     /// The log time up to which everything has been seen: messages the guards hold are not yet.
+    #[inline]
     fn horizon(&self) -> u64 {
         if self.held == 0 {
             return self.latest_log_time_ns;
@@ -732,8 +713,11 @@ impl Sink {
 
     /// The oldest pending measurement, once the reorder window has passed it.
     fn pop_released(&mut self) -> Option<SourceItem> {
-        let horizon = self.horizon();
-        self.reorder.pop(Some(horizon))
+        // Checked here, inlined: most calls find nothing to release yet.
+        if !self.reorder.releasable(self.horizon()) {
+            return None;
+        }
+        self.reorder.pop(None)
     }
 
     /// Something can be handed out now.
@@ -742,16 +726,20 @@ impl Sink {
     }
 }
 
+/// The release order: stamp, then the shared sensor order
+/// ([`Measurement::rank`](wsnav_core::measurement::Measurement::rank)).
+fn release_key(item: &SourceItem) -> (i64, u8) {
+    (item.measurement.stamp_ns, item.measurement.value.rank())
+}
+
 impl Reorder {
     /// Insert by (stamp, rank, seq). A message whose stamp is before one already handed out is
     /// skipped as late, unless the clock went back for good (more than [`EPOCH_NS`]): then
     /// the buffer (the old epoch) is handed out first.
     fn insert(&mut self, topic: &Arc<str>, item: SourceItem) {
         let stamp = item.measurement.stamp_ns;
-        let reference = self
-            .last_released
-            .map(|r| r.0)
-            .or_else(|| self.pending.back().map(|p| p.item.measurement.stamp_ns));
+        let reference =
+            self.last_released.map(|r| r.0).or_else(|| self.pending.back().map(|p| p.measurement.stamp_ns));
         if reference.is_some_and(|r| stamp < r.saturating_sub(EPOCH_NS)) {
             while let Some(item) = self.pop(None) {
                 self.ready.push_back(SourceEvent::Measurement(item));
@@ -771,24 +759,21 @@ impl Reorder {
             }));
             return;
         }
-        let p = Pending { rank: item.measurement.value.rank(), seq: self.seq, item };
-        self.seq += 1;
-        let key = p.key();
-        let mut at = self.pending.len();
-        while at > 0 && self.pending[at - 1].key() > key {
-            at -= 1;
+        // After the last entry whose key is not greater: equal keys stay in read order.
+        let key = release_key(&item);
+        if self.pending.back().is_none_or(|b| release_key(b) <= key) {
+            self.pending.push_back(item);
+            return;
         }
-        if at == self.pending.len() {
-            self.pending.push_back(p);
-        } else {
-            self.pending.insert(at, p);
-        }
+        let at = self.pending.partition_point(|p| release_key(p) <= key);
+        self.pending.insert(at, item);
     }
 
     /// The front can go once the window has passed it: everything up to `horizon` (log time)
     /// has been seen.
+    #[inline]
     fn releasable(&self, horizon: u64) -> bool {
-        self.pending.front().is_some_and(|f| f.item.log_time_ns.saturating_add(self.window_ns) <= horizon)
+        self.pending.front().is_some_and(|f| f.log_time_ns.saturating_add(self.window_ns) <= horizon)
     }
 
     /// Hand out the front: once releasable at `horizon`, or at once (`None`: the log ended);
@@ -797,7 +782,7 @@ impl Reorder {
         if horizon.is_some_and(|h| !self.releasable(h)) {
             return None;
         }
-        let mut item = self.pending.pop_front()?.item;
+        let mut item = self.pending.pop_front()?;
         if let Some(u) = self.unwrap.as_mut() {
             u.apply(&mut item.measurement);
         }
