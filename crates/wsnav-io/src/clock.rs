@@ -438,6 +438,8 @@ struct Corr {
 }
 
 impl Corr {
+    /// One pair (the reference [`coarse_correlations`] is tested against).
+    #[cfg(test)]
     fn add(&mut self, x: f64, y: f64) {
         self.n += 1.0;
         self.sx += x;
@@ -453,6 +455,80 @@ impl Corr {
         let c = self.sxy - self.sx * self.sy / self.n;
         if vx <= 0.0 || vy <= 0.0 { 0.0 } else { c / (vx * vy).sqrt() }
     }
+}
+
+/// Lags at once in [`coarse_correlations`]: independent sums, so the compiler keeps them in
+/// vector lanes.
+const LAG_BLOCK: usize = 2;
+
+/// One grid for [`coarse_correlations`]: the values with NaN as 0, their squares, and 1 where a
+/// value is (0 where not), padded by `pad` cells of nothing on both sides.
+struct Masked {
+    v: Vec<f64>,
+    vv: Vec<f64>,
+    m: Vec<f64>,
+}
+
+impl Masked {
+    fn new(x: &[f64], pad: usize) -> Self {
+        let n = x.len() + 2 * pad;
+        let mut out = Self { v: vec![0.0; n], vv: vec![0.0; n], m: vec![0.0; n] };
+        for (k, &a) in x.iter().enumerate() {
+            if a.is_finite() {
+                (out.v[pad + k], out.vv[pad + k], out.m[pad + k]) = (a, a * a, 1.0);
+            }
+        }
+        out
+    }
+}
+
+/// For every lag `j` in `lags` (inclusive), the correlation of GNSS cell `k + j` against wheel
+/// cell `k` over the pairs where both have a value, summed in ascending `k`. Pairs without a
+/// value add exact zeros (a product with a 0 mask), so every sum has the bits of the one that
+/// skips them; [`LAG_BLOCK`] lags go through the cells together.
+fn coarse_correlations(wheel: &[f64], gnss: &[f64], lags: (i64, i64)) -> Vec<Corr> {
+    let pad = lags.0.unsigned_abs().max(lags.1.unsigned_abs()) as usize + LAG_BLOCK;
+    let (w, g) = (Masked::new(wheel, 0), Masked::new(gnss, pad));
+    let count = usize::try_from(lags.1 - lags.0 + 1).unwrap_or(0);
+    let mut out = Vec::with_capacity(count);
+    for first in (0..count).step_by(LAG_BLOCK) {
+        // GNSS index of wheel cell k at this block's first lag, in the padded grid.
+        let j = lags.0 + first as i64;
+        let base = (pad as i64 + j) as usize;
+        // The wheel cells some lag of the block pairs with a GNSS cell; the rest add zeros only.
+        let from = usize::try_from(-(j + LAG_BLOCK as i64 - 1)).unwrap_or(0).min(wheel.len());
+        let to = usize::try_from(gnss.len() as i64 - j).unwrap_or(0).clamp(from, wheel.len());
+        let mut acc = [[0.0_f64; LAG_BLOCK]; 6];
+        // Wheel cell k against GNSS cells base + k .. base + k + LAG_BLOCK.
+        let gnss_cells = (base + from)..(base + to + LAG_BLOCK - 1);
+        let wheel_cells = w.v[from..to].iter().zip(&w.vv[from..to]).zip(&w.m[from..to]);
+        let gnss_cells = g.v[gnss_cells.clone()]
+            .windows(LAG_BLOCK)
+            .zip(g.vv[gnss_cells.clone()].windows(LAG_BLOCK))
+            .zip(g.m[gnss_cells].windows(LAG_BLOCK));
+        for (((&a, &aa), &ma), ((b, bb), mb)) in wheel_cells.zip(gnss_cells) {
+            for l in 0..LAG_BLOCK {
+                // Corr::add(b, a), as the GNSS x against the wheels' y.
+                acc[0][l] += ma * mb[l];
+                acc[1][l] += b[l] * ma;
+                acc[2][l] += a * mb[l];
+                acc[3][l] += bb[l] * ma;
+                acc[4][l] += aa * mb[l];
+                acc[5][l] += b[l] * a;
+            }
+        }
+        let [n, sx, sy, sxx, syy, sxy] = acc;
+        let lanes = LAG_BLOCK.min(count - first);
+        out.extend((0..lanes).map(|l| Corr {
+            n: n[l],
+            sx: sx[l],
+            sy: sy[l],
+            sxx: sxx[l],
+            syy: syy[l],
+            sxy: sxy[l],
+        }));
+    }
+    out
 }
 
 /// Acceleration of a series on a uniform grid of step `h` from `start` (s): central differences
@@ -791,20 +867,7 @@ pub fn estimate_offset(
     let mut best: Option<(f64, f64)> = None;
     let mut scores: Vec<(f64, f64)> = Vec::new();
     let lags = ((lo / h).floor() as i64, (hi / h).ceil() as i64);
-    for j in lags.0..=lags.1 {
-        // GNSS at wheel time t + o: cell k of the wheels against cell k + j of the GNSS.
-        let mut c = Corr::default();
-        let shift = j.unsigned_abs() as usize;
-        let (wheel, gnss) = if j >= 0 {
-            (aw.get(..cells.saturating_sub(shift)), ag.get(shift..))
-        } else {
-            (aw.get(shift..), ag.get(..cells.saturating_sub(shift)))
-        };
-        for (&a, &b) in wheel.unwrap_or_default().iter().zip(gnss.unwrap_or_default()) {
-            if a.is_finite() && b.is_finite() {
-                c.add(b, a);
-            }
-        }
+    for (j, c) in (lags.0..=lags.1).zip(coarse_correlations(&aw, &ag, lags)) {
         if (c.n as usize) < min_pairs {
             continue;
         }

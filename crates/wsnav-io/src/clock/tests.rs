@@ -118,3 +118,42 @@ fn the_scouted_fine_scan_finds_what_the_full_scan_finds() {
         }
     }
 }
+
+#[test]
+fn the_blocked_coarse_scan_has_the_bits_of_the_pairwise_one() {
+    // Gaps (NaN) of both grids at scattered cells, a negative value with a zero product, and
+    // lag counts that leave a partial last block.
+    let cells = 311;
+    let grid = |seed: u64| -> Vec<f64> {
+        let mut x = seed;
+        (0..cells)
+            .map(|k| {
+                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+                if k % 17 == 3 || u < 0.05 {
+                    f64::NAN
+                } else if k % 29 == 0 {
+                    -0.0
+                } else {
+                    3.0 * u - 1.2
+                }
+            })
+            .collect()
+    };
+    let (aw, ag) = (grid(1), grid(2));
+    for lags in [(-40_i64, 37_i64), (-3, 0), (0, 5), (5, 9), (-300, 300)] {
+        let blocked = coarse_correlations(&aw, &ag, lags);
+        assert_eq!(blocked.len() as i64, lags.1 - lags.0 + 1);
+        for (j, c) in (lags.0..=lags.1).zip(&blocked) {
+            let mut r = Corr::default();
+            for (k, &a) in aw.iter().enumerate() {
+                let Some(&b) = usize::try_from(k as i64 + j).ok().and_then(|i| ag.get(i)) else { continue };
+                if a.is_finite() && b.is_finite() {
+                    r.add(b, a);
+                }
+            }
+            let bits = |c: &Corr| [c.n, c.sx, c.sy, c.sxx, c.syy, c.sxy].map(f64::to_bits);
+            assert_eq!(bits(c), bits(&r), "lag {j} of {lags:?}");
+        }
+    }
+}
