@@ -733,9 +733,10 @@ fn release_key(item: &SourceItem) -> (i64, u8) {
 }
 
 impl Reorder {
-    /// Insert by (stamp, rank, seq). A message whose stamp is before one already handed out is
-    /// skipped as late, unless the clock went back for good (more than [`EPOCH_NS`]): then
-    /// the buffer (the old epoch) is handed out first.
+    /// Insert by [`release_key`], after the entries of an equal key (read order). A message
+    /// whose stamp is before one already handed out is skipped as late, unless the clock went
+    /// back for good (more than [`EPOCH_NS`]): then the buffer (the old epoch) is handed out
+    /// first.
     fn insert(&mut self, topic: &Arc<str>, item: SourceItem) {
         let stamp = item.measurement.stamp_ns;
         let reference =
