@@ -19,7 +19,8 @@ use cortex_m_rt::{ExceptionFrame, exception};
 use cortex_m_semihosting::{debug, hio};
 
 use wsnav_core::Real;
-use wsnav_firmware::{Clock, DRIVE, replay, write_report};
+use wsnav_firmware::Piece::{Hex, T, U};
+use wsnav_firmware::{Clock, DRIVE, put, replay, write_report};
 
 /// Virtual nanoseconds (= instructions under `-icount shift=0`) per SysTick count at the MPS2's
 /// 25 MHz processor clock.
@@ -113,13 +114,20 @@ fn dwt_probe(out: &mut Buffer, cp: &mut cortex_m::Peripherals) -> fmt::Result {
     let before = DWT::cycle_count();
     spin(SPIN);
     let after = DWT::cycle_count();
-    writeln!(
+    let yes_no = |b: bool| if b { "true" } else { "false" };
+    put(
         out,
-        "dwt: has cycle counter {}, enabled {}, CYCCNT over the {}-instruction loop: {}",
-        DWT::has_cycle_counter(),
-        DWT::cycle_counter_enabled(),
-        2 * SPIN,
-        after.wrapping_sub(before)
+        &[
+            T("dwt: has cycle counter "),
+            T(yes_no(DWT::has_cycle_counter())),
+            T(", enabled "),
+            T(yes_no(DWT::cycle_counter_enabled())),
+            T(", CYCCNT over the "),
+            U(u64::from(2 * SPIN)),
+            T("-instruction loop: "),
+            U(u64::from(after.wrapping_sub(before))),
+            T("\n"),
+        ],
     )
 }
 
@@ -164,14 +172,14 @@ fn print_trace<const GYRO: bool>(log: &[u32]) -> fmt::Result {
         };
         for filter in filters {
             let Some(n) = entries.next() else { return Ok(()) };
-            writeln!(stdout, "trace {filter} {kind} {n}")?;
+            put(&mut stdout, &[T("trace "), T(filter), T(" "), T(kind), T(" "), U(u64::from(*n)), T("\n")])?;
         }
     }
     Ok(())
 }
 
 fn run<const GYRO: bool, S: Real>(out: &mut Buffer) -> fmt::Result {
-    let Some(mut cp) = cortex_m::Peripherals::take() else { return writeln!(out, "no peripherals") };
+    let Some(mut cp) = cortex_m::Peripherals::take() else { return out.write_str("no peripherals\n") };
     cp.SYST.set_clock_source(SystClkSource::Core);
     cp.SYST.set_reload(SYST_MASK);
     cp.SYST.clear_current();
@@ -190,11 +198,19 @@ fn run<const GYRO: bool, S: Real>(out: &mut Buffer) -> fmt::Result {
     let t = clock.start();
     spin(SPIN);
     let measured = clock.since(t);
-    writeln!(
+    put(
         out,
-        "clock: SysTick at the 25 MHz processor clock, {NS_PER_TICK} instructions a count; reading it costs {} instructions (subtracted); a {}-instruction loop measured {measured}",
-        clock.overhead,
-        2 * SPIN + 2
+        &[
+            T("clock: SysTick at the 25 MHz processor clock, "),
+            U(u64::from(NS_PER_TICK)),
+            T(" instructions a count; reading it costs "),
+            U(u64::from(clock.overhead)),
+            T(" instructions (subtracted); a "),
+            U(u64::from(2 * SPIN + 2)),
+            T("-instruction loop measured "),
+            U(u64::from(measured)),
+            T("\n"),
+        ],
     )?;
 
     #[cfg(feature = "trace")]
@@ -210,9 +226,16 @@ fn run<const GYRO: bool, S: Real>(out: &mut Buffer) -> fmt::Result {
     match result {
         Ok(report) => {
             write_report(out, &report, true)?;
-            writeln!(out, "stack: replay() and the pushes it makes used {stack} B below its caller's frame")
+            put(
+                out,
+                &[
+                    T("stack: replay() and the pushes it makes used "),
+                    U(stack as u64),
+                    T(" B below its caller's frame\n"),
+                ],
+            )
         }
-        Err(e) => writeln!(out, "replay failed: {}", e.describe()),
+        Err(e) => put(out, &[T("replay failed: "), T(e.describe()), T("\n")]),
     }
 }
 
@@ -236,7 +259,22 @@ pub fn main<const GYRO: bool, S: Real>() -> ! {
 #[panic_handler]
 fn panic(info: &PanicInfo<'_>) -> ! {
     if let Ok(mut stderr) = hio::hstderr() {
-        let _ = writeln!(stderr, "panic: {info}");
+        // Where, without the message: formatting it would link core::fmt into the image.
+        let _ = match info.location() {
+            Some(at) => put(
+                &mut stderr,
+                &[
+                    T("panic at "),
+                    T(at.file()),
+                    T(":"),
+                    U(u64::from(at.line())),
+                    T(":"),
+                    U(u64::from(at.column())),
+                    T("\n"),
+                ],
+            ),
+            None => stderr.write_str("panic\n"),
+        };
     }
     debug::exit(debug::EXIT_FAILURE);
     loop {
@@ -247,7 +285,7 @@ fn panic(info: &PanicInfo<'_>) -> ! {
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
     if let Ok(mut stderr) = hio::hstderr() {
-        let _ = writeln!(stderr, "hard fault at pc {:#010x}", frame.pc());
+        let _ = put(&mut stderr, &[T("hard fault at pc 0x"), Hex(u64::from(frame.pc()), 8), T("\n")]);
     }
     debug::exit(debug::EXIT_FAILURE);
     loop {

@@ -225,6 +225,52 @@ impl ReplayError {
     }
 }
 
+/// A piece of a line of text for [`put`].
+#[derive(Clone, Copy, Debug)]
+pub enum Piece<'a> {
+    /// Text as it is.
+    T(&'a str),
+    /// An unsigned integer in decimal.
+    U(u64),
+    /// A signed integer in decimal.
+    I(i64),
+    /// An unsigned integer in hexadecimal, zero-padded to this many digits (at most 16).
+    Hex(u64, usize),
+}
+
+/// Writes the pieces through `write_str` alone: core::fmt's machinery (`write!`, its padding,
+/// its integer and float formatting) is then not in the firmware image.
+/// (One copy for every writer, and not inlined: each call is then a few instructions.)
+#[inline(never)]
+pub fn put(w: &mut dyn Write, pieces: &[Piece<'_>]) -> fmt::Result {
+    for piece in pieces {
+        let mut digits = [0_u8; 20];
+        let (mut n, base, width, sign) = match *piece {
+            Piece::T(s) => {
+                w.write_str(s)?;
+                continue;
+            }
+            Piece::U(n) => (n, 10, 1, false),
+            Piece::I(n) => (n.unsigned_abs(), 10, 1, n < 0),
+            Piece::Hex(n, width) => (n, 16, width.clamp(1, 16), false),
+        };
+        let mut start = digits.len();
+        while n > 0 || digits.len() - start < width {
+            start -= 1;
+            digits[start] = b"0123456789abcdef"[(n % base) as usize];
+            n /= base;
+        }
+        if sign {
+            w.write_str("-")?;
+        }
+        // (ASCII digits: always UTF-8.)
+        w.write_str(core::str::from_utf8(&digits[start..]).map_err(|_| fmt::Error)?)?;
+    }
+    Ok(())
+}
+
+use Piece::{Hex, I, T, U};
+
 /// `x` in decimal with `decimals` places (at most 9), without core's float formatting (which
 /// would add several KiB to the image) and without software `f64`: `|x| 10^decimals` rounded
 /// half up, exactly, from the bits in integers. The exact value is in the hex bits beside it.
@@ -243,7 +289,8 @@ fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
     // |x| = mantissa 2^-shift.
     let (mantissa, shift) =
         if biased == 0 { (fraction, 1074) } else { (fraction | 1 << 52, 1075 - biased as i32) };
-    let scale = 10_u64.pow(decimals.min(9));
+    let decimals = decimals.min(9);
+    let scale = 10_u64.pow(decimals);
     // |x| >= 2^65 (shift < -12) is beyond the range below at any number of places.
     if shift < -12 {
         return w.write_str("out-of-range");
@@ -260,14 +307,33 @@ fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
     }
     let n = n as u64;
     let sign = if x.is_sign_negative() && n > 0 { "-" } else { "" };
-    write!(w, "{sign}{}.{:0width$}", n / scale, n % scale, width = decimals as usize)
+    // The fraction's digits: `n % scale` plus `scale` has a leading 1 before them.
+    let mut fraction = [0_u8; 10];
+    let mut f = n % scale + scale;
+    for d in fraction[..=decimals as usize].iter_mut().rev() {
+        *d = b'0' + (f % 10) as u8;
+        f /= 10;
+    }
+    let fraction = core::str::from_utf8(&fraction[1..=decimals as usize]).map_err(|_| fmt::Error)?;
+    put(w, &[T(sign), U(n / scale), T("."), T(fraction)])
 }
 
-/// One `state` line: the filter, the name, the value in decimal and its bits.
-fn state_line(w: &mut impl Write, filter: &str, name: &dyn fmt::Display, x: f64) -> fmt::Result {
-    write!(w, "state {filter} {name} ")?;
+/// One `state` line: the filter, the name (`name` then, with `index`, `[i] label`), the value in
+/// decimal and its bits.
+fn state_line(
+    w: &mut impl Write,
+    filter: &str,
+    name: &str,
+    index: Option<(usize, &str)>,
+    x: f64,
+) -> fmt::Result {
+    put(w, &[T("state "), T(filter), T(" "), T(name)])?;
+    if let Some((i, label)) = index {
+        put(w, &[T("["), U(i as u64), T("] "), T(label)])?;
+    }
+    w.write_str(" ")?;
     decimal(w, x, 9)?;
-    writeln!(w, " {:016x}", x.to_bits())
+    put(w, &[T(" "), Hex(x.to_bits(), 16), T("\n")])
 }
 
 /// The final state of one filter: the estimate, the EKF state vector, and a checksum of the
@@ -279,9 +345,9 @@ fn write_filter<const N: usize, M: Model, S: Real>(
     filter: &ReplayFilter<N, M, S>,
 ) -> fmt::Result {
     let Some(e): Option<Estimate> = filter.estimate() else {
-        return writeln!(w, "state {name} not initialised");
+        return put(w, &[T("state "), T(name), T(" not initialised\n")]);
     };
-    writeln!(w, "state {name} stamp_ns {}", e.stamp_ns)?;
+    put(w, &[T("state "), T(name), T(" stamp_ns "), I(e.stamp_ns), T("\n")])?;
     for (field, x) in [
         ("east_m", e.east_m),
         ("north_m", e.north_m),
@@ -294,12 +360,12 @@ fn write_filter<const N: usize, M: Model, S: Real>(
         ("sigma_north_m", e.sigma_east_north_m[1]),
         ("sigma_yaw_rad", e.sigma_yaw_rad),
     ] {
-        state_line(w, name, &field, x)?;
+        state_line(w, name, field, None, x)?;
     }
     if let Some(ekf) = filter.ekf() {
         for (i, x) in ekf.state().iter().enumerate() {
             let label = e.state_names.get(i).copied().unwrap_or("?");
-            state_line(w, name, &format_args!("x[{i}] {label}"), x.to_f64())?;
+            state_line(w, name, "x", Some((i, label)), x.to_f64())?;
         }
         let mut hash = 0xcbf2_9ce4_8422_2325_u64;
         for x in ekf.covariance().iter() {
@@ -307,7 +373,7 @@ fn write_filter<const N: usize, M: Model, S: Real>(
                 hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
             }
         }
-        writeln!(w, "state {name} covariance_fnv1a {hash:016x}")?;
+        put(w, &[T("state "), T(name), T(" covariance_fnv1a "), Hex(hash, 16), T("\n")])?;
     }
     Ok(())
 }
@@ -320,24 +386,53 @@ pub fn write_report<S: Real, const GYRO: bool>(
     r: &Report<S, GYRO>,
     costs: bool,
 ) -> fmt::Result {
-    let [wheels, gyro, fix, velocity] = r.measurements;
+    let [wheels, gyro, fix, velocity] = r.measurements.map(u64::from);
     let gyro_filter = if GYRO { r.gyro.as_ref() } else { None };
     let filters = if gyro_filter.is_some() { "the fused and the gyro filter" } else { "the fused filter" };
-    write!(w, "image: {filters}, in {}; wsnav-core features:", scalar_name::<S>())?;
+    put(w, &[T("image: "), T(filters), T(", in "), T(scalar_name::<S>()), T("; wsnav-core features:")])?;
     for (feature, on) in wsnav_core::FILTER_FEATURES {
-        write!(w, " {}{feature}", if on { "+" } else { "-" })?;
+        put(w, &[T(if on { " +" } else { " -" }), T(feature)])?;
     }
-    writeln!(w)?;
-    write!(w, "drive: {} B, ", DRIVE.len())?;
+    put(w, &[T("\ndrive: "), U(DRIVE.len() as u64), T(" B, ")])?;
     decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
-    writeln!(w, " s: {wheels} wheel, {gyro} gyro, {fix} fix, {velocity} velocity samples")?;
+    put(
+        w,
+        &[
+            T(" s: "),
+            U(wheels),
+            T(" wheel, "),
+            U(gyro),
+            T(" gyro, "),
+            U(fix),
+            T(" fix, "),
+            U(velocity),
+            T(" velocity samples\n"),
+        ],
+    )?;
     let runs = [Some(("fused", &r.fused_run)), gyro_filter.map(|(_, run)| ("gyro", run))];
     for (name, run) in runs.iter().flatten() {
-        let [p, wt, i, a, g, u] = run.outcomes;
-        writeln!(
+        let [p, wt, i, a, g, u] = run.outcomes.map(u64::from);
+        put(
             w,
-            "state {name} outcomes propagated {p} waiting {wt} initialised {i} accepted {a} gated {g} unused {u} errors {}",
-            run.errors
+            &[
+                T("state "),
+                T(name),
+                T(" outcomes propagated "),
+                U(p),
+                T(" waiting "),
+                U(wt),
+                T(" initialised "),
+                U(i),
+                T(" accepted "),
+                U(a),
+                T(" gated "),
+                U(g),
+                T(" unused "),
+                U(u),
+                T(" errors "),
+                U(u64::from(run.errors)),
+                T("\n"),
+            ],
         )?;
     }
     write_filter(w, "fused", &r.fused)?;
@@ -347,24 +442,37 @@ pub fn write_report<S: Real, const GYRO: bool>(
     if costs {
         for (name, run) in runs.iter().flatten() {
             for (kind, c) in KINDS.iter().zip(&run.cost) {
-                writeln!(
+                put(
                     w,
-                    "cost {name} {kind} count {} mean {} min {} max {} instructions",
-                    c.count,
-                    c.mean(),
-                    c.min,
-                    c.max
+                    &[
+                        T("cost "),
+                        T(name),
+                        T(" "),
+                        T(kind),
+                        T(" count "),
+                        U(u64::from(c.count)),
+                        T(" mean "),
+                        U(c.mean()),
+                        T(" min "),
+                        U(u64::from(c.min)),
+                        T(" max "),
+                        U(u64::from(c.max)),
+                        T(" instructions\n"),
+                    ],
                 )?;
             }
         }
     }
-    writeln!(
+    put(
         w,
-        "ram fused {} B, gyro {} B (core::mem::size_of)",
-        core::mem::size_of::<ReplayFilter<9, Fused, S>>(),
-        core::mem::size_of::<ReplayFilter<7, Gyro, S>>()
-    )?;
-    Ok(())
+        &[
+            T("ram fused "),
+            U(core::mem::size_of::<ReplayFilter<9, Fused, S>>() as u64),
+            T(" B, gyro "),
+            U(core::mem::size_of::<ReplayFilter<7, Gyro, S>>() as u64),
+            T(" B (core::mem::size_of)\n"),
+        ],
+    )
 }
 
 /// `f32` or `f64`: the scalar's name, by its size.
