@@ -51,7 +51,7 @@ NM=$(command -v llvm-nm || command -v nm || true)
 OBJDUMP=$(command -v llvm-objdump || ls /usr/bin/llvm-objdump-* 2> /dev/null | head -1 || true)
 echo "rustc $(rustc --version | cut -d' ' -f2), $(qemu-system-arm --version | head -1)"
 
-step "build the firmware ($TARGET, release: opt-level 3, fat LTO, one codegen unit)"
+step "build the firmware ($TARGET, release: opt-level 2, fat LTO, one codegen unit)"
 # Four images: wsnav-firmware (the fused and the paper's gyro filter) and wsnav-firmware-fused
 # (the fused filter alone), and the same in f32 (-f32: the image the firmware goals are about).
 cargo build --release --manifest-path "$MANIFEST" --target "$TARGET" "${FEATURES[@]}"
