@@ -71,6 +71,18 @@ macro_rules! tuning {
                 $( TuningField { name: stringify!($name), unit: $unit, doc: concat!($($doc),+), paper: $paper, min: $min, max: $max }, )+
             ];
 
+            /// Every field's name, unit and valid range, in [`Tuning::FIELDS`]' order, without
+            /// the descriptions: what [`Tuning::validate`] reads (a firmware image then holds no
+            /// description: FIELDS' 4 KB of them stay out of its flash).
+            const RANGES: &'static [(&'static str, &'static str, f64, f64)] = &[
+                $( (stringify!($name), $unit, $min, $max), )+
+            ];
+
+            /// Every field's value, in [`Tuning::RANGES`]' order.
+            fn values(&self) -> [f64; Self::RANGES.len()] {
+                [$( self.$name, )+]
+            }
+
             /// Settings before the paper's section-6 values are applied: see [`Tuning::default`].
             const fn practical() -> Self {
                 Self { $( $name: $default, )+ }
@@ -190,16 +202,9 @@ impl Tuning {
     /// Check every field against its range ([`Tuning::FIELDS`]); the error names the field, its
     /// value and the range.
     pub fn validate(&self) -> Result<()> {
-        for f in Self::FIELDS {
-            let value = self.field(f.name).unwrap_or(f64::NAN);
-            if !(value >= f.min && value <= f.max) {
-                return Err(Error::OutOfBounds {
-                    field: f.name,
-                    value,
-                    min: f.min,
-                    max: f.max,
-                    unit: f.unit,
-                });
+        for (&(field, unit, min, max), value) in Self::RANGES.iter().zip(self.values()) {
+            if !(value >= min && value <= max) {
+                return Err(Error::OutOfBounds { field, value, min, max, unit });
             }
         }
         if self.speed_window_max_s < self.speed_window_s * 0.5 {
@@ -314,5 +319,25 @@ impl ConfigStore for &'static Config {
     #[inline]
     fn get(&self) -> &Config {
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ranges_validate_reads_are_the_fields_ones() {
+        let tuning = Tuning::default();
+        let values = tuning.values();
+        assert_eq!(Tuning::RANGES.len(), Tuning::FIELDS.len());
+        for ((&(name, unit, min, max), value), f) in Tuning::RANGES.iter().zip(values).zip(Tuning::FIELDS) {
+            assert_eq!((name, unit), (f.name, f.unit));
+            assert_eq!((min.to_bits(), max.to_bits()), (f.min.to_bits(), f.max.to_bits()));
+            assert_eq!(Some(value), tuning.field(name));
+        }
+        let mut bad = tuning;
+        bad.gnss_course_sigma_rad = f64::NAN;
+        assert!(matches!(bad.validate(), Err(Error::OutOfBounds { field: "gnss_course_sigma_rad", .. })));
     }
 }
