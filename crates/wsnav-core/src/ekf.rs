@@ -117,6 +117,8 @@ impl<'de, const N: usize, S: Real + serde::Deserialize<'de>> serde::Deserialize<
     }
 }
 
+/// (Not inlined: one unrolled copy for each size, not one for each call.)
+#[inline(never)]
 fn all_finite<const R: usize, const C: usize, S: Real>(m: &SMatrix<S, R, C>) -> bool {
     // Over the contiguous storage: nalgebra's matrix iterator (strides for views) was most of
     // the check's instructions where it was not unrolled (the same answer).
@@ -148,6 +150,8 @@ fn finite<S: Real>(values: &[S]) -> bool {
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) == S::zero()
 }
 
+/// (Not inlined: one copy for its callers.)
+#[inline(never)]
 fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
     for i in 0..N {
         for j in (i + 1)..N {
@@ -312,6 +316,7 @@ impl<const N: usize, S: Real> Ekf<N, S> {
 
     /// Replace the covariance of the states `indices` by `variance` on the diagonal, with their
     /// correlations removed: used to re-acquire after the gate has rejected GNSS for too long.
+    #[inline(never)]
     pub fn reset_block(&mut self, indices: &[usize], variance: S) -> Result<()> {
         if !(variance.is_finite() && variance >= S::zero()) {
             return Err(Error::OutOfRange { field: "reset variance", value: variance.to_f64() });
