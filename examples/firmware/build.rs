@@ -9,6 +9,10 @@ fn main() {
     if target.starts_with("thumb") {
         let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
         fs::copy("memory.x", out.join("memory.x")).expect("memory.x beside Cargo.toml");
+        // cortex-m-rt's `device` feature includes device.x (a device crate's weak handler names):
+        // the images' interrupt vectors are all DefaultHandler, so it names none.
+        fs::write(out.join("device.x"), "/* no device-specific handler names */\n")
+            .expect("OUT_DIR is writable");
         println!("cargo:rustc-link-search={}", out.display());
         println!("cargo:rustc-link-arg-bins=-Tlink.x");
     }

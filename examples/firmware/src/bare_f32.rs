@@ -19,6 +19,18 @@ use wsnav_core::filter::Fused;
 use wsnav_core::measurement::{Measurement, Stamped};
 use wsnav_core::{Config, Filter};
 
+unsafe extern "C" {
+    /// cortex-m-rt's handler of every exception and interrupt without its own.
+    fn DefaultHandler();
+}
+
+/// The device's interrupt vectors (cortex-m-rt's `device` feature): the 32 of QEMU's mps2-an386
+/// (its Cortex-M4's `num-irq`), every one DefaultHandler: the image enables no interrupt. (A
+/// generic Armv7-M table has 240: 832 B more flash.)
+#[unsafe(link_section = ".vector_table.interrupts")]
+#[unsafe(no_mangle)]
+static __INTERRUPTS: [unsafe extern "C" fn(); 32] = [DefaultHandler; 32];
+
 #[cortex_m_rt::entry]
 fn main() -> ! {
     if let Ok(mut filter) = Filter::<9, Fused, f32>::new(black_box(Config::default())) {

@@ -39,6 +39,18 @@ unsafe extern "C" {
     static _stack_end: u32;
 }
 
+unsafe extern "C" {
+    /// cortex-m-rt's handler of every exception and interrupt without its own.
+    fn DefaultHandler();
+}
+
+/// The device's interrupt vectors (cortex-m-rt's `device` feature): the 32 of QEMU's mps2-an386
+/// (its Cortex-M4's `num-irq`), every one DefaultHandler: the replay enables no interrupt. (A
+/// generic Armv7-M table has 240: 832 B more flash.)
+#[unsafe(link_section = ".vector_table.interrupts")]
+#[unsafe(no_mangle)]
+static __INTERRUPTS: [unsafe extern "C" fn(); 32] = [DefaultHandler; 32];
+
 /// Paints the [`PAINTED`] bytes of stack below this function's frame (less a margin for the
 /// frame itself); returns the painted range's top.
 #[inline(never)]
