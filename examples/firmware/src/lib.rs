@@ -238,16 +238,29 @@ pub enum Piece<'a> {
     Hex(u64, usize),
 }
 
+/// What [`put`] writes to: any [`Write`], through `write_str` alone (a `dyn Write`'s table would
+/// hold `write_fmt` and `write_char`, and link core::fmt's machinery through them).
+pub trait Sink {
+    /// `s` as it is.
+    fn text(&mut self, s: &str) -> fmt::Result;
+}
+
+impl<W: Write + ?Sized> Sink for W {
+    fn text(&mut self, s: &str) -> fmt::Result {
+        self.write_str(s)
+    }
+}
+
 /// Writes the pieces through `write_str` alone: core::fmt's machinery (`write!`, its padding,
 /// its integer and float formatting) is then not in the firmware image.
 /// (One copy for every writer, and not inlined: each call is then a few instructions.)
 #[inline(never)]
-pub fn put(w: &mut dyn Write, pieces: &[Piece<'_>]) -> fmt::Result {
+pub fn put(w: &mut dyn Sink, pieces: &[Piece<'_>]) -> fmt::Result {
     for piece in pieces {
         let mut digits = [0_u8; 20];
         let (mut n, base, width, sign) = match *piece {
             Piece::T(s) => {
-                w.write_str(s)?;
+                w.text(s)?;
                 continue;
             }
             Piece::U(n) => (n, 10, 1, false),
@@ -261,10 +274,10 @@ pub fn put(w: &mut dyn Write, pieces: &[Piece<'_>]) -> fmt::Result {
             n /= base;
         }
         if sign {
-            w.write_str("-")?;
+            w.text("-")?;
         }
         // (ASCII digits: always UTF-8.)
-        w.write_str(core::str::from_utf8(&digits[start..]).map_err(|_| fmt::Error)?)?;
+        w.text(core::str::from_utf8(&digits[start..]).map_err(|_| fmt::Error)?)?;
     }
     Ok(())
 }
