@@ -157,6 +157,8 @@ impl Cursor<'_> {
         self.take().map(f64::from_le_bytes)
     }
 
+    // (Not inlined: its unrolled loop was copied into each reader of a stamp or a tick delta.)
+    #[inline(never)]
     fn varint(&mut self) -> Result<u64, DriveError> {
         let mut value = 0_u64;
         for shift in (0..64).step_by(7) {
