@@ -113,7 +113,10 @@ libm_for!(f32, sinf_f32, cosf_f32, sincosf_f32, atan2f, hypotf, sqrtf, floorf, r
 /// software routine per operation: a third of an f32 wheel step went there. This is Cephes'
 /// `sinf`/`cosf`: the argument reduced by multiples of pi/4 in three f32 parts (exact for
 /// |x| <= 8192) and a minimax polynomial on [-pi/4, pi/4] (peak relative error about 1 ulp,
-/// like libm's to within an ulp); NaN, infinities and larger arguments go to libm's.
+/// like libm's to within an ulp); NaN, infinities and larger arguments go to libm's f64
+/// `sincos` rounded to f32 (`sincosf` evaluates in f64 too, with shorter kernels: at most an
+/// ulp apart; the f64 routine is linked anyway for the geodesy, where `sincosf` was 3 KB of a
+/// firmware image's flash for this path alone).
 fn sincos_in_f32(x: f32) -> (f32, f32) {
     const FOUR_OVER_PI: f32 = 1.273_239_5;
     const DP1: f32 = 0.785_156_25;
@@ -121,7 +124,8 @@ fn sincos_in_f32(x: f32) -> (f32, f32) {
     const DP3: f32 = 3.774_895e-8;
     let ax = x.abs();
     if ax.is_nan() || ax > 8192.0 {
-        return libm::sincosf(x);
+        let (sin, cos) = libm::sincos(f64::from(x));
+        return (sin as f32, cos as f32);
     }
     // The octant, rounded up to even: r = |x| - j pi/4 lies in [-pi/4, pi/4].
     let mut j = (FOUR_OVER_PI * ax) as u32;
@@ -274,7 +278,13 @@ mod tests {
         assert!(worst <= 2.0, "{worst} ulps");
         assert!(super::sincos_in_f32(f32::NAN).0.is_nan());
         assert!(super::sincos_in_f32(f32::INFINITY).1.is_nan());
-        assert_eq!(super::sincos_in_f32(1e6).0.to_bits(), ::libm::sinf(1e6).to_bits());
+        for x in [1e6_f32, -9000.5, 3.0e38] {
+            let (s64, c64) = ::libm::sincos(f64::from(x));
+            let (s, c) = super::sincos_in_f32(x);
+            assert_eq!((s.to_bits(), c.to_bits()), ((s64 as f32).to_bits(), (c64 as f32).to_bits()));
+            let (sf, cf) = ::libm::sincosf(x);
+            assert!((s - sf).abs() <= ulp(sf) && (c - cf).abs() <= ulp(cf), "{x}: {s} {sf} {c} {cf}");
+        }
         assert_eq!(super::sincos_in_f32(-0.0).0.to_bits(), (-0.0_f32).to_bits());
     }
 
