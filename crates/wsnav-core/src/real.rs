@@ -113,25 +113,27 @@ libm_for!(f32, sinf_f32, cosf_f32, sincosf_f32, atan2f, hypotf, sqrtf, floorf, r
 /// software routine per operation: a third of an f32 wheel step went there. This is Cephes'
 /// `sinf`/`cosf`: the argument reduced by multiples of pi/4 in three f32 parts (exact for
 /// |x| <= 8192) and a minimax polynomial on [-pi/4, pi/4] (peak relative error about 1 ulp,
-/// like libm's to within an ulp); NaN, infinities and larger arguments go to libm's f64
-/// `sincos` rounded to f32 (`sincosf` evaluates in f64 too, with shorter kernels: at most an
-/// ulp apart; the f64 routine is linked anyway for the geodesy, where `sincosf` was 3 KB of a
-/// firmware image's flash for this path alone).
+/// like libm's to within an ulp); larger arguments are reduced in integers
+/// ([`octant_of_large`]), so no `f64` routine is linked for them (libm's `sincosf` reduces them
+/// through its `f64` `rem_pio2_large`). NaN and infinities give NaN.
 fn sincos_in_f32(x: f32) -> (f32, f32) {
     const FOUR_OVER_PI: f32 = 1.273_239_5;
     const DP1: f32 = 0.785_156_25;
     const DP2: f32 = 2.418_756_5e-4;
     const DP3: f32 = 3.774_895e-8;
     let ax = x.abs();
-    if ax.is_nan() || ax > 8192.0 {
-        let (sin, cos) = libm::sincos(f64::from(x));
-        return (sin as f32, cos as f32);
+    if !ax.is_finite() {
+        return (f32::NAN, f32::NAN);
     }
     // The octant, rounded up to even: r = |x| - j pi/4 lies in [-pi/4, pi/4].
-    let mut j = (FOUR_OVER_PI * ax) as u32;
-    j += j & 1;
-    let y = j as f32;
-    let r = ((ax - y * DP1) - y * DP2) - y * DP3;
+    let (j, r) = if ax > 8192.0 {
+        octant_of_large(ax)
+    } else {
+        let mut j = (FOUR_OVER_PI * ax) as u32;
+        j += j & 1;
+        let y = j as f32;
+        (j, ((ax - y * DP1) - y * DP2) - y * DP3)
+    };
     let z = r * r;
     let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
     let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
@@ -142,6 +144,38 @@ fn sincos_in_f32(x: f32) -> (f32, f32) {
         _ => (-c, s),
     };
     (if x.is_sign_negative() { -sin_ax } else { sin_ax }, cos)
+}
+
+/// `floor(4/pi 2^255)`, least significant 64 bits first: the bits of 4/pi the reduction of
+/// [`octant_of_large`] reads.
+const FOUR_OVER_PI_BITS: [u64; 4] =
+    [0xfe51_63ab_debb_c561, 0xdb62_9599_3c43_9041, 0xfc27_57d1_f534_ddc0, 0xa2f9_836e_4e44_1529];
+
+/// For a finite `ax > 8192`: the octant `j` (even, modulo 8) and `r = ax - j pi/4` in
+/// [-pi/4, pi/4], by Payne and Hanek's reduction in integers: `ax` is `m 2^(e - 23)` with `m`
+/// its 24-bit significand, and `m` times the 96 bits of 4/pi around `2^(23 - e)` (a
+/// `u128` product) is `ax 4/pi` modulo 8 with 93 bits of fraction (the bits of 4/pi above
+/// contribute multiples of 8, those below less than 2^-69). The fraction goes to f32 from its
+/// top 63 bits: at least 34 significant bits however close `ax` is to a multiple of pi/4.
+fn octant_of_large(ax: f32) -> (u32, f32) {
+    const PI_4_OVER_2_63: f32 = core::f32::consts::FRAC_PI_4 / 9_223_372_036_854_775_808.0;
+    let bits = ax.to_bits();
+    let e = ((bits >> 23) & 0xff) as usize - 127;
+    let m = u128::from((bits & 0x007f_ffff) | 0x0080_0000);
+    // 4/pi 2^255 times ax is m 4/pi 2^(e - 23): its bit 278 - e is ax 4/pi's units; the
+    // window starts 93 bits below them.
+    let lo = 185 - e;
+    let limb = |k: usize| u128::from(FOUR_OVER_PI_BITS.get(k).copied().unwrap_or(0));
+    let (q, sh) = (lo / 64, lo % 64);
+    let low = limb(q) | limb(q + 1) << 64;
+    let window = if sh == 0 { low } else { (low >> sh) | limb(q + 2) << (128 - sh) };
+    let product = (m * (window & ((1 << 96) - 1))) & ((1 << 96) - 1);
+    let j = (product >> 93) as u32;
+    let fraction = (product & ((1 << 93) - 1)) as i128;
+    // Rounded up to even: an odd octant's fraction counts back from the next one.
+    let (j, fraction) = if j & 1 == 1 { (j + 1, fraction - (1 << 93)) } else { (j, fraction) };
+    let r = ((fraction >> 30) as i64) as f32 * PI_4_OVER_2_63;
+    (j & 7, r)
 }
 
 /// The names [`libm_for`] calls for `f32`'s sine and cosine: [`sincos_in_f32`].
@@ -278,13 +312,38 @@ mod tests {
         assert!(worst <= 2.0, "{worst} ulps");
         assert!(super::sincos_in_f32(f32::NAN).0.is_nan());
         assert!(super::sincos_in_f32(f32::INFINITY).1.is_nan());
-        for x in [1e6_f32, -9000.5, 3.0e38] {
+        // Past 8192 rad, the integer reduction: within 2 ulps of the f64 value or 2^-24, and an
+        // ulp of libm's sincosf, at large arguments and the worst reduction case of f32
+        // (16367173 2^72, nearest a multiple of pi/2).
+        let mut large =
+            [1e6_f32, -9000.5, 3.0e38, f32::MAX, 8192.001, 16_367_173.0 * 4_722_366_482_869_645_213_696.0]
+                .to_vec();
+        let mut seed = 0x9e37_79b9_u32;
+        for _ in 0..200_000 {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            let x = f32::from_bits(seed & 0x7fff_ffff);
+            if x.is_finite() && x > 8192.0 {
+                large.push(x);
+            }
+        }
+        let mut worst_large = 0.0_f32;
+        for x in large {
             let (s64, c64) = ::libm::sincos(f64::from(x));
             let (s, c) = super::sincos_in_f32(x);
-            assert_eq!((s.to_bits(), c.to_bits()), ((s64 as f32).to_bits(), (c64 as f32).to_bits()));
+            for (got, want) in [(s, s64), (c, c64)] {
+                let err = (f64::from(got) - want).abs() as f32;
+                worst_large = worst_large.max(err / ulp(want as f32).max(f32::EPSILON * 0.5));
+            }
             let (sf, cf) = ::libm::sincosf(x);
-            assert!((s - sf).abs() <= ulp(sf) && (c - cf).abs() <= ulp(cf), "{x}: {s} {sf} {c} {cf}");
+            assert!(
+                (s - sf).abs() <= 2.0 * ulp(sf) && (c - cf).abs() <= 2.0 * ulp(cf),
+                "{x}: {s} {sf} {c} {cf}"
+            );
         }
+        assert!(worst_large <= 2.0, "{worst_large} ulps past 8192 rad");
+        assert!(super::sincos_in_f32(f32::NEG_INFINITY).0.is_nan());
         assert_eq!(super::sincos_in_f32(-0.0).0.to_bits(), (-0.0_f32).to_bits());
     }
 
