@@ -240,6 +240,17 @@ fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
 
+/// The sine and cosine of an `f64` angle for a filter in `S`: libm's `f64` `sincos` in `f64`; in
+/// `f32` the angle's in `f32` (a single-precision firmware links no `f64` sine or cosine).
+fn sin_cos_in<S: Real>(angle_rad: f64) -> (f64, f64) {
+    if S::SINGLE {
+        let (s, c) = real::sin_cos(S::of(angle_rad));
+        (s.to_f64(), c.to_f64())
+    } else {
+        libm::sincos(angle_rad)
+    }
+}
+
 /// Wrap an angle to (-pi, pi].
 pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
     use core::f64::consts::{PI, TAU};
@@ -563,7 +574,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             assert!(M::STATE_NAMES.len() == N, "one state name per state");
         };
         config.get().validate()?;
-        let frame = config.get().origin.map(EnuFrame::new);
+        let frame = config.get().origin.map(EnuFrame::new_in::<S>);
         Ok(Self {
             config,
             ekf: EkfSlot::Starting(Start::from_warm(None)),
@@ -1486,7 +1497,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// at the height of the latest fix (the frame's origin height before the first).
     pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
         let enu = nalgebra::Vector3::new(estimate.east_m, estimate.north_m, self.up_m);
-        Some(self.frame.as_ref()?.geodetic_from_enu(&enu))
+        Some(self.frame.as_ref()?.geodetic_from_enu_in::<S>(&enu))
     }
 
     /// Where the antenna of an estimate is (ENU, m): what GNSS would measure.

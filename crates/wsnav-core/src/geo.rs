@@ -93,6 +93,37 @@ impl EnuFrame {
         Self { origin, origin_ecef_m: ecef_from_geodetic(&origin), sin_cos }
     }
 
+    /// The tangent frame at `origin` for a filter computing in `S`: in `f64`
+    /// [`EnuFrame::new`]; in `f32` without software `f64` (a single-precision FPU's firmware
+    /// links no `f64` sine or cosine for it): the origin's sines and cosines in `f32` (what the
+    /// `_in` methods read) and no ECEF position (zero: no frame's origin is the Earth's centre).
+    /// The `f64` methods of such a frame compute with the exact frame at its origin
+    /// ([`EnuFrame::new`], rebuilt at each call), so they answer as for one made by `new`.
+    pub fn new_in<S: Real>(origin: Geodetic) -> Self {
+        if !S::SINGLE {
+            return Self::new(origin);
+        }
+        // Each angle in two parts (its f32 and the rest), the sine and cosine of the first
+        // corrected by the second: good to about an f32 ulp, where the f32 angle's alone would
+        // leave its rounding, a relative error of tan(lat) 3e-8 in the cosine.
+        let sin_cos = |deg: f64| {
+            let rad = deg.to_radians();
+            let hi = S::of(rad);
+            let lo = S::of(rad - hi.to_f64());
+            let (s, c) = real::sin_cos(hi);
+            [(s + c * lo).to_f64(), (c - s * lo).to_f64()]
+        };
+        let ([sl, cl], [so, co]) = (sin_cos(origin.lat_deg), sin_cos(origin.lon_deg));
+        Self { origin, origin_ecef_m: Vector3::zeros(), sin_cos: [sl, cl, so, co] }
+    }
+
+    /// True for a frame made by [`EnuFrame::new_in`] in `f32` (its ECEF position zero, by the
+    /// bits: no `f64` comparison).
+    #[inline]
+    fn single(&self) -> bool {
+        self.origin_ecef_m.iter().all(|v| v.to_bits() == 0)
+    }
+
     /// Rotation taking ECEF offsets into ENU.
     #[inline]
     #[rustfmt::skip]
@@ -112,6 +143,9 @@ impl EnuFrame {
 
     /// ENU position (m) of a geodetic point.
     pub fn enu_from_geodetic(&self, point: &Geodetic) -> Vector3<f64> {
+        if self.single() {
+            return Self::new(self.origin).enu_from_geodetic(point);
+        }
         self.enu_from_ecef() * (ecef_from_geodetic(point) - self.origin_ecef_m)
     }
 
@@ -138,7 +172,13 @@ impl EnuFrame {
         let deg = S::of(core::f64::consts::PI / 180.0);
         let dlat_rad = S::of(point.lat_deg - o.lat_deg) * deg;
         let dlon_rad = S::of(dlon_deg) * deg;
-        let dh = S::of(point.alt_m - o.alt_m);
+        let [east, north, up] = self.enu_of_offsets(dlat_rad, dlon_rad, S::of(point.alt_m - o.alt_m));
+        Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
+    }
+
+    /// The ENU position of the point `dlat_rad`, `dlon_rad` and `dh` (m) from the origin, in `S`
+    /// ([`EnuFrame::enu_from_geodetic_in`]'s closed form).
+    fn enu_of_offsets<S: Real>(&self, dlat_rad: S, dlon_rad: S, dh: S) -> [S; 3] {
         let (a, e2, one, two) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one(), S::of(2.0));
         // The origin's sine and cosine of latitude.
         let (s0, c0) = (S::of(self.sin_cos[0]), S::of(self.sin_cos[1]));
@@ -156,15 +196,87 @@ impl EnuFrame {
         let n = a / r;
         let dn = a * e2 * ds * (s + s0) / (r * r0 * (r + r0));
         let dns = n * ds + dn * s0;
-        let nh = n + S::of(o.alt_m) + dh;
+        let nh = n + S::of(self.origin.alt_m) + dh;
         let east = nh * c * sdlon;
         let north = nh * (sdlat + s0 * c * half_lon2) - e2 * c0 * dns;
         let up = dn + dh - nh * (half_lat2 + c0 * c * half_lon2) - e2 * s0 * dns;
-        Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
+        [east, north, up]
+    }
+
+    /// [`Self::geodetic_from_enu`] in the scalar `S`: in `f64` the same (bit for bit); in `f32`
+    /// without software `f64` beyond adding the offsets to the origin: the closed form of
+    /// [`Self::enu_from_geodetic_in`] inverted by fixed-point iteration on its derivatives at
+    /// the origin (each step takes the error by about the distance over the Earth's radius, so
+    /// six steps are exact to `f32` within tens of km and up to about 89.9 degrees of
+    /// latitude), good to about 1e-7 of the distance, as the forward form.
+    pub fn geodetic_from_enu_in<S: Real>(&self, enu_m: &Vector3<f64>) -> Geodetic {
+        if !S::SINGLE {
+            return self.geodetic_from_enu(enu_m);
+        }
+        let o = &self.origin;
+        let (a, e2, one) = (S::of(WGS84_A_M), S::of(WGS84_E2), S::one());
+        let (s0, c0) = (S::of(self.sin_cos[0]), S::of(self.sin_cos[1]));
+        let r0 = real::sqrt(one - e2 * s0 * s0);
+        let h0 = S::of(o.alt_m);
+        // East by longitude and north by latitude at the origin: (N0 + h0) cos(lat0), M0 + h0.
+        let east_per_rad = (a / r0 + h0) * c0;
+        let north_per_rad = a * (one - e2) / (r0 * r0 * r0) + h0;
+        let target = [S::of(enu_m.x), S::of(enu_m.y), S::of(enu_m.z)];
+        let (mut dlat, mut dlon, mut dh) = (S::zero(), S::zero(), S::zero());
+        for _ in 0..6 {
+            let [east, north, up] = self.enu_of_offsets(dlat, dlon, dh);
+            dlon += (target[0] - east) / east_per_rad;
+            dlat += (target[1] - north) / north_per_rad;
+            dh += target[2] - up;
+        }
+        let per_rad = S::of(180.0 / core::f64::consts::PI);
+        let mut lon_deg = o.lon_deg + (dlon * per_rad).to_f64();
+        if lon_deg > 180.0 {
+            lon_deg -= 360.0;
+        } else if lon_deg <= -180.0 {
+            lon_deg += 360.0;
+        }
+        Geodetic { lat_deg: o.lat_deg + (dlat * per_rad).to_f64(), lon_deg, alt_m: o.alt_m + dh.to_f64() }
+    }
+
+    /// The rotation taking this frame's ENU directions into `other`'s, in `S` (in `f32` from
+    /// the frames' sines and cosines of latitude and of their longitudes' difference: no
+    /// software `f64` beyond that difference).
+    pub fn turn_to_in<S: Real>(&self, other: &EnuFrame) -> Matrix3<S> {
+        if !S::SINGLE {
+            return (other.ecef_from_enu_rotation().transpose() * self.ecef_from_enu_rotation()).map(S::of);
+        }
+        let (s0, c0) = (S::of(self.sin_cos[0]), S::of(self.sin_cos[1]));
+        let (s1, c1) = (S::of(other.sin_cos[0]), S::of(other.sin_cos[1]));
+        let mut dlon_deg = other.origin.lon_deg - self.origin.lon_deg;
+        if dlon_deg > 180.0 {
+            dlon_deg -= 360.0;
+        } else if dlon_deg < -180.0 {
+            dlon_deg += 360.0;
+        }
+        let (so, co) = real::sin_cos(S::of(dlon_deg) * S::of(core::f64::consts::PI / 180.0));
+        // The other frame's rotation at a longitude of dlon times this one's at 0, transposed.
+        let zero = S::zero();
+        #[rustfmt::skip]
+        let other_r = Matrix3::new(
+            -so,       co,      zero,
+            -s1 * co, -s1 * so, c1,
+             c1 * co,  c1 * so, s1,
+        );
+        #[rustfmt::skip]
+        let this_t = Matrix3::new(
+            zero, -s0, c0,
+            S::one(), zero, zero,
+            zero,  c0, s0,
+        );
+        other_r * this_t
     }
 
     /// Geodetic point of an ENU position (m).
     pub fn geodetic_from_enu(&self, enu_m: &Vector3<f64>) -> Geodetic {
+        if self.single() {
+            return Self::new(self.origin).geodetic_from_enu(enu_m);
+        }
         geodetic_from_ecef(&(self.origin_ecef_m + self.enu_from_ecef().transpose() * enu_m))
     }
 
@@ -176,11 +288,17 @@ impl EnuFrame {
 
     /// Rotate an ECEF vector (a velocity, an offset) into ENU, without translation.
     pub fn enu_from_ecef_vector(&self, ecef: &Vector3<f64>) -> Vector3<f64> {
+        if self.single() {
+            return Self::new(self.origin).enu_from_ecef_vector(ecef);
+        }
         self.enu_from_ecef() * ecef
     }
 
     /// Rotate an ENU vector (e.g. a covariance axis or a velocity) into ECEF.
     pub fn ecef_from_enu_rotation(&self) -> Matrix3<f64> {
+        if self.single() {
+            return Self::new(self.origin).ecef_from_enu_rotation();
+        }
         self.enu_from_ecef().transpose()
     }
 }
@@ -263,6 +381,53 @@ mod tests {
                 let tolerance = 2e-4 + 2e-7 * want.norm();
                 assert!(d.x.abs() < tolerance && d.y.abs() < tolerance, "{lat} {lon}: {got} vs {want}");
                 assert!(d.z.abs() < 2.0 * tolerance, "{lat} {lon}: {got} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_single_precision_frame_s_inverse_and_turn_are_the_f64_ones_to_0_2_mm_and_2e_7_of_the_distance() {
+        let origins = [
+            (37.4275, -122.1697, 30.0),
+            (0.0, 179.99, 0.0),
+            (-62.0, 10.0, 1500.0),
+            (80.0, -179.995, 0.0),
+            (89.5, 45.0, 0.0),
+        ];
+        for &(lat, lon, alt) in &origins {
+            let origin = Geodetic { lat_deg: lat, lon_deg: lon, alt_m: alt };
+            let exact = EnuFrame::new(origin);
+            let single = EnuFrame::new_in::<f32>(origin);
+            assert_eq!(EnuFrame::new_in::<f64>(origin), exact);
+            // Its f64 methods are the exact frame's.
+            let enu = Vector3::new(1_234.5, -987.25, 3.5);
+            assert_eq!(single.geodetic_from_enu(&enu), exact.geodetic_from_enu(&enu));
+            let p = exact.geodetic_from_enu(&enu);
+            assert_eq!(single.enu_from_geodetic(&p), exact.enu_from_geodetic(&p));
+            assert_eq!(single.ecef_from_enu_rotation(), exact.ecef_from_enu_rotation());
+            assert_eq!(single.enu_from_ecef_vector(&enu), exact.enu_from_ecef_vector(&enu));
+            for &(e, n, u) in
+                &[(0.0, 0.0, 0.0), (2_000.0, -1_500.0, 20.0), (-4_000.0, 3_000.0, -50.0), (300.0, 10.0, 1.0)]
+            {
+                let enu = Vector3::new(e, n, u);
+                let want = exact.geodetic_from_enu(&enu);
+                assert_eq!(exact.geodetic_from_enu_in::<f64>(&enu), want);
+                for frame in [exact, single] {
+                    let got = frame.geodetic_from_enu_in::<f32>(&enu);
+                    // Back through the exact frame: within a millimetre (1e-7 of 5 km is 0.5 mm).
+                    let back = exact.enu_from_geodetic(&got);
+                    assert!((back - enu).norm() < 2e-4 + 2e-7 * enu.norm(), "{lat} {lon}: {back} vs {enu}");
+                    assert!(
+                        (got.lon_deg - want.lon_deg).abs() < 1e-6 && got.lon_deg.abs() <= 180.0,
+                        "{got:?}"
+                    );
+                }
+                // The turn to a frame at this point: the exact frames' rotation to 1e-6.
+                let other = EnuFrame::new(want);
+                let turn = single.turn_to_in::<f32>(&EnuFrame::new_in::<f32>(want)).map(f64::from);
+                let turn_exact = other.ecef_from_enu_rotation().transpose() * exact.ecef_from_enu_rotation();
+                assert_eq!(exact.turn_to_in::<f64>(&other), turn_exact);
+                assert!((turn - turn_exact).abs().max() < 1e-6, "{lat} {lon}: {turn} vs {turn_exact}");
             }
         }
     }

@@ -14,7 +14,7 @@ use super::transition::flush;
 use super::{Filter, in_f64, wrap_angle};
 use crate::error::Result;
 use crate::geo::{EnuFrame, Geodetic};
-use crate::real::Real;
+use crate::real::{self, Real};
 
 /// The frame moves once the car is this far from its origin (m): the plane's error at 2 km is
 /// a tenth of a millimetre.
@@ -43,7 +43,31 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(false);
         };
-        let new = EnuFrame::new(*fix);
+        let new = EnuFrame::new_in::<S>(*fix);
+        if S::SINGLE {
+            // In S (a single-precision FPU's firmware links no f64 sine, cosine or arctangent
+            // for it): the position through the geodetic point of the `_in` forms, the
+            // directions through the frames' turn in S.
+            let turn = old.turn_to_in::<S>(&new);
+            let state = ekf.state();
+            let enu = Vector3::new(state[EAST].to_f64(), state[NORTH].to_f64(), fix_up_m);
+            let p = new.enu_from_geodetic_in::<S>(&old.geodetic_from_enu_in::<S>(&enu));
+            let (s, c) = real::sin_cos(state[YAW]);
+            let heading = turn * Vector3::new(c, s, S::zero());
+            let mut next = *state;
+            next[EAST] = S::of(p.x);
+            next[NORTH] = S::of(p.y);
+            next[YAW] = wrap_angle(real::atan2(heading.y, heading.x));
+            let mut j = SMatrix::<S, N, N>::identity();
+            j[(EAST, EAST)] = turn[(0, 0)];
+            j[(NORTH, EAST)] = turn[(1, 0)];
+            j[(EAST, NORTH)] = turn[(0, 1)];
+            j[(NORTH, NORTH)] = turn[(1, 1)];
+            ekf.transform(&next, &j)?;
+            self.frame = Some(new);
+            self.stats.frame_moves += 1;
+            return Ok(true);
+        }
         let x = in_f64(ekf.state());
         // New ENU of an old ENU vector (a position) and of an old ENU direction.
         let position =

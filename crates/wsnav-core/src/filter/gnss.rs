@@ -10,7 +10,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sq, wrap_angle};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -200,9 +200,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let variance_m2 =
             Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
         // The fix in the frame, again in the new one when the frame moves to it.
-        let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+        let mut enu =
+            self.frame.get_or_insert_with(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
         if self.reanchor_near(&p, enu.z)? {
-            enu = self.frame.unwrap_or_else(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+            enu = self.frame.unwrap_or_else(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
         }
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
@@ -726,9 +727,17 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         self.ekf.set_baseline_fix(None);
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let course_sigma_rad = libm::sqrt((base.variance_m2() + fix.variance_m2()).max()) / length_m;
+        let (spread_m, course_rad) = if S::SINGLE {
+            // (In S: no f64 square root or arctangent in a single-precision firmware.)
+            let of = |v: f64| S::of(v);
+            let spread = real::sqrt(of((base.variance_m2() + fix.variance_m2()).max()));
+            (spread.to_f64(), real::atan2(of(d.y), of(d.x)).to_f64())
+        } else {
+            (libm::sqrt((base.variance_m2() + fix.variance_m2()).max()), atan2(d.y, d.x))
+        };
+        let course_sigma_rad = spread_m / length_m;
         let outcome =
-            self.try_initialise(fix.stamp_ns, speed_mps, atan2(d.y, d.x), speed_mps * course_sigma_rad)?;
+            self.try_initialise(fix.stamp_ns, speed_mps, course_rad, speed_mps * course_sigma_rad)?;
         if outcome == Outcome::Waiting {
             self.ekf.set_baseline_fix(Some(fix));
         }
@@ -756,14 +765,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // backwards. The lever-arm course offset is unknown before the radii; small.
         let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
-        let (s, c) = libm::sincos(yaw);
-        let (sc, cc) = libm::sincos(course_g);
+        let (s, c) = sin_cos_in::<S>(yaw);
+        let (sc, cc) = sin_cos_in::<S>(course_g);
         // Rear-axle centre at the last wheel sample.
         let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
         let mut x = SVector::<f64, N>::zeros();
         x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
         x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = wrap_angle(yaw);
+        x[YAW] = if S::SINGLE { wrap_angle(S::of(yaw)).to_f64() } else { wrap_angle(yaw) };
         let mut p = SMatrix::<f64, N, N>::zeros();
         let pos = sq(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2().x + pos;
