@@ -251,6 +251,17 @@ fn sin_cos_in<S: Real>(angle_rad: f64) -> (f64, f64) {
     }
 }
 
+/// [`wrap_angle`] of an `f64` angle for a filter in `S`: in `f32` in `f32` (a single-precision
+/// firmware links no `f64` `fmod`).
+fn wrap_angle_in<S: Real>(angle_rad: f64) -> f64 {
+    if S::SINGLE { wrap_angle(S::of(angle_rad)).to_f64() } else { wrap_angle(angle_rad) }
+}
+
+/// The square root of an `f64` for a filter in `S`: in `f32` in `f32`.
+fn sqrt_in<S: Real>(x: f64) -> f64 {
+    if S::SINGLE { real::sqrt(S::of(x)).to_f64() } else { libm::sqrt(x) }
+}
+
 /// Wrap an angle to (-pi, pi].
 pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
     use core::f64::consts::{PI, TAU};
@@ -1471,17 +1482,17 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             stamp_ns,
             east_m: x[EAST],
             north_m: x[NORTH],
-            yaw_rad: wrap_angle(x[YAW]),
+            yaw_rad: wrap_angle_in::<S>(x[YAW]),
             speed_mps,
             yaw_rate_radps,
             radius_left_m,
             radius_right_m,
             gyro_scale: scale_bias.map(|s| s.0),
             gyro_bias_radps: scale_bias.map(|s| s.1),
-            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], libm::sqrt(p[(i, i)]))),
+            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], sqrt_in::<S>(p[(i, i)]))),
             gnss_used: gnss_within(self.last_gnss_ns, stamp_ns, GNSS_USED_NS),
-            sigma_east_north_m: [libm::sqrt(p[(EAST, EAST)]), libm::sqrt(p[(NORTH, NORTH)])],
-            sigma_yaw_rad: libm::sqrt(p[(YAW, YAW)]),
+            sigma_east_north_m: [sqrt_in::<S>(p[(EAST, EAST)]), sqrt_in::<S>(p[(NORTH, NORTH)])],
+            sigma_yaw_rad: sqrt_in::<S>(p[(YAW, YAW)]),
             state_names: M::STATE_NAMES,
         })
     }

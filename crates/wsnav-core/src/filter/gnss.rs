@@ -10,7 +10,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, wrap_angle};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, sqrt_in, wrap_angle, wrap_angle_in};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -82,14 +82,15 @@ const COURSE_RATE_BASELINE_NS: i64 = 1_000_000_000;
 const COURSE_RATE_MAX_GAP_NS: i64 = 1_500_000_000;
 
 impl CourseRate {
-    fn push(&mut self, stamp_ns: i64, course_rad: f64) {
+    fn push<S: Real>(&mut self, stamp_ns: i64, course_rad: f64) {
         let gap = stamp_ns.saturating_sub(self.latest_ns);
         self.latest_ns = stamp_ns;
         match self.base.get() {
             Some((t, c)) if gap > 0 && gap <= COURSE_RATE_MAX_GAP_NS => {
                 let span = stamp_ns.saturating_sub(t);
                 if span >= COURSE_RATE_BASELINE_NS {
-                    self.rate = super::MaybeAt::some(stamp_ns, wrap_angle(course_rad - c) / ns_to_s(span));
+                    self.rate =
+                        super::MaybeAt::some(stamp_ns, wrap_angle_in::<S>(course_rad - c) / ns_to_s(span));
                     self.base = super::MaybeAt::some(stamp_ns, course_rad);
                 }
             }
@@ -306,7 +307,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         };
         let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
         match course_g {
-            Some(c) => self.course_rate.push(stamp_ns, c),
+            Some(c) => self.course_rate.push::<S>(stamp_ns, c),
             None => self.course_rate = CourseRate::default(),
         }
         // The window's rates, once for the epoch: the speed window's angles and the course's
@@ -457,7 +458,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             self.reversed_courses += 1;
             if self.reversed_courses >= REVERSED_COURSES {
                 let mut x = in_f64(ekf.state());
-                x[YAW] = wrap_angle(x[YAW] + core::f64::consts::PI);
+                x[YAW] = wrap_angle_in::<S>(x[YAW] + core::f64::consts::PI);
                 ekf.set_state(&x.map(S::of))?;
                 // Since it last stood, the car went the other way than the filter took it.
                 let p = in_f64(ekf.covariance());
@@ -720,21 +721,18 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             }
         };
         let d = fix.antenna_enu_m() - base.antenna_enu_m();
-        let (length_m, dt_s) = (d.norm(), ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns)));
+        let length_m = if S::SINGLE { sqrt_in::<S>(d.norm_squared()) } else { d.norm() };
+        let dt_s = ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns));
         if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
             return Ok(Outcome::Waiting);
         }
         self.ekf.set_baseline_fix(None);
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let (spread_m, course_rad) = if S::SINGLE {
-            // (In S: no f64 square root or arctangent in a single-precision firmware.)
-            let of = |v: f64| S::of(v);
-            let spread = real::sqrt(of((base.variance_m2() + fix.variance_m2()).max()));
-            (spread.to_f64(), real::atan2(of(d.y), of(d.x)).to_f64())
-        } else {
-            (libm::sqrt((base.variance_m2() + fix.variance_m2()).max()), atan2(d.y, d.x))
-        };
+        let spread_m = sqrt_in::<S>((base.variance_m2() + fix.variance_m2()).max());
+        // (In S: no f64 arctangent in a single-precision firmware.)
+        let course_rad =
+            if S::SINGLE { real::atan2(S::of(d.y), S::of(d.x)).to_f64() } else { atan2(d.y, d.x) };
         let course_sigma_rad = spread_m / length_m;
         let outcome =
             self.try_initialise(fix.stamp_ns, speed_mps, course_rad, speed_mps * course_sigma_rad)?;

@@ -222,7 +222,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let level = self.wheel_level_variance();
         self.wheel_noise.push(self.wheels_beyond_gyro_rad, self.travelled_m, ns_to_s(stamp_ns));
         let density = self.wheel_heading_variance_per_m();
-        self.stats.wheel_heading_noise_rad_per_sqrt_m = S::of(density.map_or(f64::NAN, libm::sqrt));
+        self.stats.wheel_heading_noise_rad_per_sqrt_m = S::of(density.map_or(f64::NAN, super::sqrt_in::<S>));
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
         let gate = Some(self.config.get().tuning.scalar_gate_nis);
         self.flush_wheels()?;
