@@ -389,9 +389,15 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             model: self.model,
         };
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Some(Outcome::Waiting)) };
-        let x = in_f64(ekf.state());
-        let difference = M::Radii::right(&x) - M::Radii::left(&x);
-        ekf.inflate(&difference.inflation_direction(), S::of(reopened))?;
+        let direction = if S::SINGLE {
+            // (In S: in f32 not in software f64.)
+            let x = ekf.state();
+            (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in()
+        } else {
+            let x = in_f64(ekf.state());
+            (M::Radii::right(&x) - M::Radii::left(&x)).inflation_direction()
+        };
+        ekf.inflate(&direction, S::of(reopened))?;
         let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;

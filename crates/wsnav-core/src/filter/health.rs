@@ -116,10 +116,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             left_rad: now.left_rad - anchor.left_rad,
             right_rad: now.right_rad - anchor.right_rad,
         };
-        let x = &in_f64(ekf.state());
+        // The models' values at the state, in S (in f32 not in software f64; in f64 the same).
+        let x = ekf.state();
         let (rr, rl) = super::model::radii::<M, N, _>(x);
-        let r_mean = 0.5 * (rr + rl);
-        let track_now = super::model::track::<M, N, _>(x, track_m);
+        let r_mean = 0.5 * (rr.to_f64() + rl.to_f64());
+        let track_now = super::model::track::<M, N, _>(x, S::of(track_m)).to_f64();
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
         let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_now);
         let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
@@ -128,9 +129,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // No tick on either wheel: the car did not turn, exactly. The window is a clean
             // measurement of the bias, good to the gyro's own angle random walk (no bumps, no
             // quantisation). Its model integral is a still gyro's, `(b/a) / (1/a) T`.
-            let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, t_s).unwrap_or(measured.angle_rad);
+            let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, S::of(t_s))
+                .map_or(measured.angle_rad, Real::to_f64);
             let still_gyro = GyroTurn { angle_rad, bias_s: t_s };
-            let yaw = |g: &GyroTurn| M::Heading::gyro_yaw(x, M::HEADING, g).map_or(0.0, |y| y.value);
+            let yaw = |g: &GyroTurn| {
+                M::Heading::gyro_yaw(x, M::HEADING, &g.to_scalar::<S>()).map_or(0.0, |y| y.value.to_f64())
+            };
             WheelGyroYaw {
                 wheels,
                 gyro: still_gyro,
@@ -151,8 +155,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 // took a healthy gyro for a faulty one, and its heading for the wheels'.
                 variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s)
                     + quantisation
-                    + wheel_density
-                        .map_or(0.0, |q| q * super::model::travel::<M, N, _>(x, &wheels).value.abs()),
+                    + wheel_density.map_or(0.0, |q| {
+                        q * super::model::travel::<M, N, _>(x, &wheels.to_scalar::<S>()).value.to_f64().abs()
+                    }),
                 model: self.model,
             }
         };
@@ -160,7 +165,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
             self.stats.last_yaw_nis = S::of(nis);
-            let wheel_turn = wheel_yaw::<M, N, _>(&in_f64(ekf.state()), &wheels, track_m, None).value;
+            let wheel_turn =
+                wheel_yaw::<M, N, _>(ekf.state(), &wheels.to_scalar::<S>(), S::of(track_m), None)
+                    .value
+                    .to_f64();
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
         }

@@ -112,6 +112,14 @@ impl<const N: usize> Lin<N> {
     }
 }
 
+impl<const N: usize, S: Real> Lin<N, S> {
+    /// [`Lin::inflation_direction`] computed in `S` itself (an `f32` filter's, without software
+    /// `f64`).
+    pub fn inflation_direction_in(&self) -> SVector<S, N> {
+        self.grad / self.grad.norm_squared()
+    }
+}
+
 impl<const N: usize, S: Real> Div for Lin<N, S> {
     type Output = Self;
     /// `self / divisor` for a divisor that depends on the state (quotient rule); a zero
