@@ -1010,19 +1010,21 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             self.flush_wheels()?;
         }
         if self.wheel_health.any_stuck()
-            && let Some(x) = self.ekf.as_ref().map(|e| in_f64(e.state()))
+            && let Some(x) = self.ekf.as_ref().map(Ekf::state)
         {
-            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s });
+            // (The models' values at the state in S: in f32 not in software f64.)
+            let gyro = fresh.then_some(GyroTurn { angle_rad: S::of(d_gyro), bias_s: S::of(dt_s) });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
-            let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(&x, M::HEADING, &g)).map_or_else(
+            let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, &g)).map_or_else(
                 || {
                     stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s;
                     self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate * dt_s)
                 },
-                |y| y.value,
+                |y| y.value.to_f64(),
             );
-            let track = model::track::<M, N, _>(&x, self.config.get().vehicle.track_m);
-            turn = self.wheel_health.repair(&turn, model::radii::<M, N, _>(&x), track, d_yaw);
+            let track = model::track::<M, N, _>(x, S::of(self.config.get().vehicle.track_m)).to_f64();
+            let (rr, rl) = model::radii::<M, N, _>(x);
+            turn = self.wheel_health.repair(&turn, (rr.to_f64(), rl.to_f64()), track, d_yaw);
             step = turn.to_scalar::<S>();
         }
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
@@ -1123,7 +1125,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         self.flush_wheels()?;
         self.rebase_wheels(at);
         let gyro_heading = self.ekf.as_ref().is_some_and(|e| {
-            gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(&in_f64(e.state()), M::HEADING, g)).is_some()
+            gyro.as_ref()
+                .and_then(|g| M::Heading::gyro_yaw(e.state(), M::HEADING, &g.to_scalar::<S>()))
+                .is_some()
         });
         if self.ekf.is_some() {
             self.propagate(
@@ -1449,10 +1453,15 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());
         };
-        let x = in_f64(ekf.state());
-        let (right, left) = (M::Radii::right(&x).grad, M::Radii::left(&x).grad);
+        // (The gradients in S: in f32 not in software f64; in f64 the same.)
+        let x = ekf.state();
+        let (right, left) = (M::Radii::right(x).grad, M::Radii::left(x).grad);
         let along = |r: f64, l: f64| {
-            if M::Radii::INDIVIDUAL { right * r + left * l } else { right * (0.5 * (r + l)) }
+            if M::Radii::INDIVIDUAL {
+                right * S::of(r) + left * S::of(l)
+            } else {
+                right * S::of(0.5 * (r + l))
+            }
         };
         for (direction, v) in [
             (along(1.0, 0.0), variance_m2[0]),
@@ -1460,7 +1469,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             (along(1.0, 1.0), variance_m2[2]),
         ] {
             if v > 0.0 {
-                ekf.inflate(&direction.map(S::of), S::of(v))?;
+                ekf.inflate(&direction, S::of(v))?;
             }
         }
         Ok(())

@@ -467,8 +467,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 x[YAW] = wrap_angle_in::<S>(x[YAW] + core::f64::consts::PI);
                 ekf.set_state(&x.map(S::of))?;
                 // Since it last stood, the car went the other way than the filter took it.
-                let p = in_f64(ekf.covariance());
-                let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + sq(2.0 * self.travel_since_standing_m);
+                let p = ekf.covariance();
+                let opened = p[(EAST, EAST)].to_f64().max(p[(NORTH, NORTH)].to_f64())
+                    + sq(2.0 * self.travel_since_standing_m);
                 ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
