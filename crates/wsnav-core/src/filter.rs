@@ -1483,7 +1483,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// [`Self::estimate`] from `ekf`, the filter's [`Self::ekf`] (for a caller that reads both).
     pub(crate) fn estimate_of(&self, ekf: &Ekf<N, S>) -> Option<Estimate> {
         let stamp_ns = self.time_ns()?;
-        let (x, p) = (&in_f64(ekf.state()), &in_f64(ekf.covariance()));
+        // (The covariance's diagonal alone, not all of it in f64: 81 software conversions in f32.)
+        let (x, p) = (&in_f64(ekf.state()), ekf.covariance());
+        let sigma = |i: usize| sqrt_in::<S>(p[(i, i)].to_f64());
         let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();
         let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
         let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
@@ -1498,10 +1500,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             radius_right_m,
             gyro_scale: scale_bias.map(|s| s.0),
             gyro_bias_radps: scale_bias.map(|s| s.1),
-            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], sqrt_in::<S>(p[(i, i)]))),
+            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], sigma(i))),
             gnss_used: gnss_within(self.last_gnss_ns, stamp_ns, GNSS_USED_NS),
-            sigma_east_north_m: [sqrt_in::<S>(p[(EAST, EAST)]), sqrt_in::<S>(p[(NORTH, NORTH)])],
-            sigma_yaw_rad: sqrt_in::<S>(p[(YAW, YAW)]),
+            sigma_east_north_m: [sigma(EAST), sigma(NORTH)],
+            sigma_yaw_rad: sigma(YAW),
             state_names: M::STATE_NAMES,
         })
     }
