@@ -270,19 +270,27 @@ pub fn put(w: &mut dyn Sink, pieces: &[Piece<'_>]) -> fmt::Result {
         let mut start = digits.len();
         while n > 0 || digits.len() - start < width {
             start -= 1;
-            digits[start] = b"0123456789abcdef"[(n % base) as usize];
+            digits[start] = (n % base) as u8;
             n /= base;
         }
         if sign {
             w.text("-")?;
         }
-        // (ASCII digits: always UTF-8.)
-        w.text(core::str::from_utf8(&digits[start..]).map_err(|_| fmt::Error)?)?;
+        for &d in &digits[start..] {
+            w.text(digit(d))?;
+        }
     }
     Ok(())
 }
 
 use Piece::{Hex, I, T, U};
+
+/// The digit `d` (below 16) as text: a slice of the digits' string, not bytes through
+/// `str::from_utf8` (whose validation is 0.4 KB of flash).
+fn digit(d: u8) -> &'static str {
+    let d = usize::from(d & 15);
+    &"0123456789abcdef"[d..=d]
+}
 
 /// `x` in decimal with `decimals` places (at most 9), without core's float formatting (which
 /// would add several KiB to the image) and without software `f64`: `|x| 10^decimals` rounded
@@ -324,11 +332,14 @@ fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
     let mut fraction = [0_u8; 10];
     let mut f = n % scale + scale;
     for d in fraction[..=decimals as usize].iter_mut().rev() {
-        *d = b'0' + (f % 10) as u8;
+        *d = (f % 10) as u8;
         f /= 10;
     }
-    let fraction = core::str::from_utf8(&fraction[1..=decimals as usize]).map_err(|_| fmt::Error)?;
-    put(w, &[T(sign), U(n / scale), T("."), T(fraction)])
+    put(w, &[T(sign), U(n / scale), T(".")])?;
+    for &d in &fraction[1..=decimals as usize] {
+        w.text(digit(d))?;
+    }
+    Ok(())
 }
 
 /// One `state` line: the filter, the name (`name` then, with `index`, `[i] label`), the value in
