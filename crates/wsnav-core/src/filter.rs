@@ -240,6 +240,28 @@ fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
 
+/// The sine and cosine of an `f64` angle for a filter in `S`: libm's `f64` `sincos` in `f64`; in
+/// `f32` the angle's in `f32` (a single-precision firmware links no `f64` sine or cosine).
+fn sin_cos_in<S: Real>(angle_rad: f64) -> (f64, f64) {
+    if S::SINGLE {
+        let (s, c) = real::sin_cos(S::of(angle_rad));
+        (s.to_f64(), c.to_f64())
+    } else {
+        libm::sincos(angle_rad)
+    }
+}
+
+/// [`wrap_angle`] of an `f64` angle for a filter in `S`: in `f32` in `f32` (a single-precision
+/// firmware links no `f64` `fmod`).
+fn wrap_angle_in<S: Real>(angle_rad: f64) -> f64 {
+    if S::SINGLE { wrap_angle(S::of(angle_rad)).to_f64() } else { wrap_angle(angle_rad) }
+}
+
+/// The square root of an `f64` for a filter in `S`: in `f32` in `f32`.
+fn sqrt_in<S: Real>(x: f64) -> f64 {
+    if S::SINGLE { real::sqrt(S::of(x)).to_f64() } else { libm::sqrt(x) }
+}
+
 /// Wrap an angle to (-pi, pi].
 pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
     use core::f64::consts::{PI, TAU};
@@ -563,7 +585,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             assert!(M::STATE_NAMES.len() == N, "one state name per state");
         };
         config.get().validate()?;
-        let frame = config.get().origin.map(EnuFrame::new);
+        let frame = config.get().origin.map(EnuFrame::new_in::<S>);
         Ok(Self {
             config,
             ekf: EkfSlot::Starting(Start::from_warm(None)),
@@ -988,19 +1010,21 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             self.flush_wheels()?;
         }
         if self.wheel_health.any_stuck()
-            && let Some(x) = self.ekf.as_ref().map(|e| in_f64(e.state()))
+            && let Some(x) = self.ekf.as_ref().map(Ekf::state)
         {
-            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s });
+            // (The models' values at the state in S: in f32 not in software f64.)
+            let gyro = fresh.then_some(GyroTurn { angle_rad: S::of(d_gyro), bias_s: S::of(dt_s) });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
-            let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(&x, M::HEADING, &g)).map_or_else(
+            let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, &g)).map_or_else(
                 || {
                     stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s;
                     self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate * dt_s)
                 },
-                |y| y.value,
+                |y| y.value.to_f64(),
             );
-            let track = model::track::<M, N, _>(&x, self.config.get().vehicle.track_m);
-            turn = self.wheel_health.repair(&turn, model::radii::<M, N, _>(&x), track, d_yaw);
+            let track = model::track::<M, N, _>(x, S::of(self.config.get().vehicle.track_m)).to_f64();
+            let (rr, rl) = model::radii::<M, N, _>(x);
+            turn = self.wheel_health.repair(&turn, (rr.to_f64(), rl.to_f64()), track, d_yaw);
             step = turn.to_scalar::<S>();
         }
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
@@ -1101,7 +1125,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         self.flush_wheels()?;
         self.rebase_wheels(at);
         let gyro_heading = self.ekf.as_ref().is_some_and(|e| {
-            gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(&in_f64(e.state()), M::HEADING, g)).is_some()
+            gyro.as_ref()
+                .and_then(|g| M::Heading::gyro_yaw(e.state(), M::HEADING, &g.to_scalar::<S>()))
+                .is_some()
         });
         if self.ekf.is_some() {
             self.propagate(
@@ -1427,10 +1453,15 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());
         };
-        let x = in_f64(ekf.state());
-        let (right, left) = (M::Radii::right(&x).grad, M::Radii::left(&x).grad);
+        // (The gradients in S: in f32 not in software f64; in f64 the same.)
+        let x = ekf.state();
+        let (right, left) = (M::Radii::right(x).grad, M::Radii::left(x).grad);
         let along = |r: f64, l: f64| {
-            if M::Radii::INDIVIDUAL { right * r + left * l } else { right * (0.5 * (r + l)) }
+            if M::Radii::INDIVIDUAL {
+                right * S::of(r) + left * S::of(l)
+            } else {
+                right * S::of(0.5 * (r + l))
+            }
         };
         for (direction, v) in [
             (along(1.0, 0.0), variance_m2[0]),
@@ -1438,7 +1469,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             (along(1.0, 1.0), variance_m2[2]),
         ] {
             if v > 0.0 {
-                ekf.inflate(&direction.map(S::of), S::of(v))?;
+                ekf.inflate(&direction, S::of(v))?;
             }
         }
         Ok(())
@@ -1452,7 +1483,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// [`Self::estimate`] from `ekf`, the filter's [`Self::ekf`] (for a caller that reads both).
     pub(crate) fn estimate_of(&self, ekf: &Ekf<N, S>) -> Option<Estimate> {
         let stamp_ns = self.time_ns()?;
-        let (x, p) = (&in_f64(ekf.state()), &in_f64(ekf.covariance()));
+        // (The covariance's diagonal alone, not all of it in f64: 81 software conversions in f32.)
+        let (x, p) = (&in_f64(ekf.state()), ekf.covariance());
+        let sigma = |i: usize| sqrt_in::<S>(p[(i, i)].to_f64());
         let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();
         let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
         let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
@@ -1460,17 +1493,17 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             stamp_ns,
             east_m: x[EAST],
             north_m: x[NORTH],
-            yaw_rad: wrap_angle(x[YAW]),
+            yaw_rad: wrap_angle_in::<S>(x[YAW]),
             speed_mps,
             yaw_rate_radps,
             radius_left_m,
             radius_right_m,
             gyro_scale: scale_bias.map(|s| s.0),
             gyro_bias_radps: scale_bias.map(|s| s.1),
-            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], libm::sqrt(p[(i, i)]))),
+            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], sigma(i))),
             gnss_used: gnss_within(self.last_gnss_ns, stamp_ns, GNSS_USED_NS),
-            sigma_east_north_m: [libm::sqrt(p[(EAST, EAST)]), libm::sqrt(p[(NORTH, NORTH)])],
-            sigma_yaw_rad: libm::sqrt(p[(YAW, YAW)]),
+            sigma_east_north_m: [sigma(EAST), sigma(NORTH)],
+            sigma_yaw_rad: sigma(YAW),
             state_names: M::STATE_NAMES,
         })
     }
@@ -1486,7 +1519,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// at the height of the latest fix (the frame's origin height before the first).
     pub fn geodetic(&self, estimate: &Estimate) -> Option<Geodetic> {
         let enu = nalgebra::Vector3::new(estimate.east_m, estimate.north_m, self.up_m);
-        Some(self.frame.as_ref()?.geodetic_from_enu(&enu))
+        Some(self.frame.as_ref()?.geodetic_from_enu_in::<S>(&enu))
     }
 
     /// Where the antenna of an estimate is (ENU, m): what GNSS would measure.

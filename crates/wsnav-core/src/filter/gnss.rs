@@ -10,7 +10,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sq, wrap_angle};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, sqrt_in, wrap_angle, wrap_angle_in};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -82,14 +82,15 @@ const COURSE_RATE_BASELINE_NS: i64 = 1_000_000_000;
 const COURSE_RATE_MAX_GAP_NS: i64 = 1_500_000_000;
 
 impl CourseRate {
-    fn push(&mut self, stamp_ns: i64, course_rad: f64) {
+    fn push<S: Real>(&mut self, stamp_ns: i64, course_rad: f64) {
         let gap = stamp_ns.saturating_sub(self.latest_ns);
         self.latest_ns = stamp_ns;
         match self.base.get() {
             Some((t, c)) if gap > 0 && gap <= COURSE_RATE_MAX_GAP_NS => {
                 let span = stamp_ns.saturating_sub(t);
                 if span >= COURSE_RATE_BASELINE_NS {
-                    self.rate = super::MaybeAt::some(stamp_ns, wrap_angle(course_rad - c) / ns_to_s(span));
+                    self.rate =
+                        super::MaybeAt::some(stamp_ns, wrap_angle_in::<S>(course_rad - c) / ns_to_s(span));
                     self.base = super::MaybeAt::some(stamp_ns, course_rad);
                 }
             }
@@ -200,9 +201,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let variance_m2 =
             Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
         // The fix in the frame, again in the new one when the frame moves to it.
-        let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+        let mut enu =
+            self.frame.get_or_insert_with(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
         if self.reanchor_near(&p, enu.z)? {
-            enu = self.frame.unwrap_or_else(|| EnuFrame::new(p)).enu_from_geodetic_in::<S>(&p);
+            enu = self.frame.unwrap_or_else(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
         }
         self.up_m = enu.z;
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
@@ -305,7 +307,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         };
         let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
         match course_g {
-            Some(c) => self.course_rate.push(stamp_ns, c),
+            Some(c) => self.course_rate.push::<S>(stamp_ns, c),
             None => self.course_rate = CourseRate::default(),
         }
         // The window's rates, once for the epoch: the speed window's angles and the course's
@@ -387,9 +389,15 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             model: self.model,
         };
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Some(Outcome::Waiting)) };
-        let x = in_f64(ekf.state());
-        let difference = M::Radii::right(&x) - M::Radii::left(&x);
-        ekf.inflate(&difference.inflation_direction(), S::of(reopened))?;
+        let direction = if S::SINGLE {
+            // (In S: in f32 not in software f64.)
+            let x = ekf.state();
+            (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in()
+        } else {
+            let x = in_f64(ekf.state());
+            (M::Radii::right(&x) - M::Radii::left(&x)).inflation_direction()
+        };
+        ekf.inflate(&direction, S::of(reopened))?;
         let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;
@@ -456,11 +464,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             self.reversed_courses += 1;
             if self.reversed_courses >= REVERSED_COURSES {
                 let mut x = in_f64(ekf.state());
-                x[YAW] = wrap_angle(x[YAW] + core::f64::consts::PI);
+                x[YAW] = wrap_angle_in::<S>(x[YAW] + core::f64::consts::PI);
                 ekf.set_state(&x.map(S::of))?;
                 // Since it last stood, the car went the other way than the filter took it.
-                let p = in_f64(ekf.covariance());
-                let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + sq(2.0 * self.travel_since_standing_m);
+                let p = ekf.covariance();
+                let opened = p[(EAST, EAST)].to_f64().max(p[(NORTH, NORTH)].to_f64())
+                    + sq(2.0 * self.travel_since_standing_m);
                 ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
@@ -719,16 +728,21 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             }
         };
         let d = fix.antenna_enu_m() - base.antenna_enu_m();
-        let (length_m, dt_s) = (d.norm(), ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns)));
+        let length_m = if S::SINGLE { sqrt_in::<S>(d.norm_squared()) } else { d.norm() };
+        let dt_s = ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns));
         if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
             return Ok(Outcome::Waiting);
         }
         self.ekf.set_baseline_fix(None);
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let course_sigma_rad = libm::sqrt((base.variance_m2() + fix.variance_m2()).max()) / length_m;
+        let spread_m = sqrt_in::<S>((base.variance_m2() + fix.variance_m2()).max());
+        // (In S: no f64 arctangent in a single-precision firmware.)
+        let course_rad =
+            if S::SINGLE { real::atan2(S::of(d.y), S::of(d.x)).to_f64() } else { atan2(d.y, d.x) };
+        let course_sigma_rad = spread_m / length_m;
         let outcome =
-            self.try_initialise(fix.stamp_ns, speed_mps, atan2(d.y, d.x), speed_mps * course_sigma_rad)?;
+            self.try_initialise(fix.stamp_ns, speed_mps, course_rad, speed_mps * course_sigma_rad)?;
         if outcome == Outcome::Waiting {
             self.ekf.set_baseline_fix(Some(fix));
         }
@@ -756,14 +770,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // backwards. The lever-arm course offset is unknown before the radii; small.
         let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
-        let (s, c) = libm::sincos(yaw);
-        let (sc, cc) = libm::sincos(course_g);
+        let (s, c) = sin_cos_in::<S>(yaw);
+        let (sc, cc) = sin_cos_in::<S>(course_g);
         // Rear-axle centre at the last wheel sample.
         let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
         let mut x = SVector::<f64, N>::zeros();
         x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
         x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = wrap_angle(yaw);
+        x[YAW] = if S::SINGLE { wrap_angle(S::of(yaw)).to_f64() } else { wrap_angle(yaw) };
         let mut p = SMatrix::<f64, N, N>::zeros();
         let pos = sq(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2().x + pos;
