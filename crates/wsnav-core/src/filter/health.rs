@@ -74,12 +74,15 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// It also watches the gyro: two gated windows within [`GYRO_FAULT_NS`] declare it faulty:
     /// heading then comes from the wheels, and the gyro is trusted again once its windows have
     /// agreed with the wheels for [`GYRO_RECOVER_NS`] over [`GYRO_RECOVER_TURN_RAD`] of turning.
+    ///
+    /// The checks run at every wheel step, inlined there; a window that closes is
+    /// [`Self::yaw_window_close`], out of line.
+    #[inline(always)]
     pub(super) fn yaw_window_update(&mut self, now: Angles, gyro_present: bool) -> Result<Option<Outcome>> {
         if !M::WHEELS_CALIBRATE_HEADING || self.wheel_health.any_stuck() {
             self.yaw_anchor = None;
             return Ok(None);
         }
-        let track_m = self.config.get().vehicle.track_m;
         let Some(anchor) = self.yaw_anchor else {
             self.yaw_anchor = gyro_present.then_some(now);
             return Ok(None);
@@ -94,6 +97,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if S::seconds_of_ns(elapsed_ns) < S::of(self.config.get().tuning.yaw_window_s) {
             return Ok(None);
         }
+        self.yaw_window_close(now, anchor, elapsed_ns)
+    }
+
+    /// [`Self::yaw_window_update`]'s window from `anchor` to `now` (`elapsed_ns` apart), which
+    /// closes now: the measurement and the gyro's health.
+    #[inline(never)]
+    fn yaw_window_close(&mut self, now: Angles, anchor: Angles, elapsed_ns: i64) -> Result<Option<Outcome>> {
+        let track_m = self.config.get().vehicle.track_m;
         let t_s = ns_to_s(elapsed_ns);
         self.yaw_anchor = Some(now);
         // The state at `now`: the summed wheel steps propagated.
