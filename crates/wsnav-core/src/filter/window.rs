@@ -251,12 +251,22 @@ impl<S: Real> RateWindow<S> {
     /// ([`Tuning::max_wheel_gap_s`](super::Tuning::max_wheel_gap_s), 1 s by default, up to 60 s).
     /// There a rate was a mean over the gap itself; now there is none until the samples after
     /// it span 50 ms, as after a gap.
+    ///
+    /// Inlined into the wheel step, which pushes every sample: the spacing check; an entry is
+    /// made out of line ([`Self::push_entry`]).
+    #[inline(always)]
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
         let last_ns = if self.len == 0 { None } else { Some(self.entries.stamp_ns(self.slot(1))) };
         if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
             return;
         }
+        self.push_entry(a);
+    }
+
+    /// [`Self::push`]'s entry of `a`, at least [`SPACING_NS`] after the newest.
+    #[inline(never)]
+    fn push_entry(&mut self, a: Angles) {
         let offset = |base_ns: i64| a.stamp_ns.checked_sub(base_ns).and_then(|d| i32::try_from(d).ok());
         let offset_ns = match offset(self.entries.base_ns) {
             Some(o) if self.len > 0 => o,
