@@ -77,6 +77,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     ///
     /// The checks run at every wheel step, inlined there; a window that closes is
     /// [`Self::yaw_window_close`], out of line.
+    #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
     #[inline(always)]
     pub(super) fn yaw_window_update(&mut self, now: Angles, gyro_present: bool) -> Result<Option<Outcome>> {
         if !M::WHEELS_CALIBRATE_HEADING || self.wheel_health.any_stuck() {

@@ -254,6 +254,7 @@ impl<S: Real> RateWindow<S> {
     ///
     /// Inlined into the wheel step, which pushes every sample: the spacing check; an entry is
     /// made out of line ([`Self::push_entry`]).
+    #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
     #[inline(always)]
     pub fn push(&mut self, a: Angles) {
         self.latest = Some(a);
