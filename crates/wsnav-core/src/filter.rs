@@ -1079,12 +1079,13 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 batch_over = batched + p.samples >= DEFERRED_STEPS;
             }
         }
-        // The latest sample now (what the summed steps propagate to), its history entry after.
-        self.window.set_latest(at);
         if batch_over {
-            // The batch's last sample: its steps propagated, and its covariance applied.
+            // The batch's last sample: its steps propagated (to the latest sample, now this one),
+            // and its covariance applied.
+            self.window.set_latest(at);
             self.flush_wheels()?;
         }
+        // The latest sample now, and its history entry.
         self.window.push(at);
         self.stats.wheel_samples += 1;
         let mut outcome = if self.ekf.is_some() { Outcome::Propagated } else { Outcome::Waiting };

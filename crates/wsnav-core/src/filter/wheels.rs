@@ -101,9 +101,10 @@ impl WheelHealth {
         };
         self.has_last_rate = rates.is_some();
         self.last_rate = rates.unwrap_or_default();
+        // (Either below, as the lesser below: `min` takes the other of a NaN, which is below nothing.)
         let backwards = match rates {
-            Some([l, r]) => l.min(r) < -SIGNED_RATE_RADPS,
-            None => d[0].min(d[1]) < zero,
+            Some([l, r]) => l < -SIGNED_RATE_RADPS || r < -SIGNED_RATE_RADPS,
+            None => d[0] < zero || d[1] < zero,
         };
         self.signed |= backwards;
         let mut became = false;
