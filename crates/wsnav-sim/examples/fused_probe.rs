@@ -12,7 +12,9 @@
 //! vehicle, sensors and outage, another noise seed; 0 is the drive's own). `QUIET=1` takes every
 //! effect `fusion --without` can take out of the `wide` drive (see `quieten`). `TRACK=1` adds the
 //! fused filter's track error (%), radii-difference error (um), wheel-heading restarts and gated
-//! offsets.
+//! offsets. `TUNE="name=value,..."` sets tuning fields for every filter, as in `fusion`. The
+//! header names the drive's sensors (gyro noise, lever arm, GNSS error model); each line ends
+//! with the true yaw rate (rad/s).
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
@@ -77,7 +79,7 @@ fn main() {
         (simulate(sim).expect("valid scenario"), outage)
     };
     let scenario = drive.config.scenario;
-    let config = filter_config_for(&drive.config, Tuning::default());
+    let config = filter_config_for(&drive.config, tuning());
     let outage = outage_for(&drive, start, end).expect("outage");
     let kinds = [FilterKind::Fused, FilterKind::Gyro, FilterKind::Wheelspeed];
     let options = SessionOptions {
@@ -90,14 +92,23 @@ fn main() {
         kinds.iter().map(|&k| Session::new(k, config, options).expect("a session")).collect();
     let scale = drive.config.gyro.scale;
     println!(
-        "{} seed {seed}: outage {start}..{end} s, gyro scale {scale}, gyro {} Hz, wheels {} Hz",
+        "{} seed {seed}: outage {start}..{end} s, gyro scale {scale}, gyro {} Hz ({:.4} rad/s per sample), \
+         wheels {} Hz, antenna {:?} m, GNSS {} Hz (white {:.3} m, Gauss-Markov {:.3} m over {:.0} s, velocity \
+         {:.3} m/s)",
         scenario.name(),
         drive.config.gyro_rate_hz,
-        drive.config.wheel_rate_hz
+        drive.config.gyro.noise_radps,
+        drive.config.wheel_rate_hz,
+        drive.config.vehicle.antenna_m,
+        drive.config.gnss_rate_hz,
+        drive.config.gnss.white_m,
+        drive.config.gnss.markov_m,
+        drive.config.gnss.markov_tau_s,
+        drive.config.gnss.velocity_mps
     );
     println!(
         "{:>6} {:>4} | fused: {:>7} {:>6} {:>7} {:>7} {:>7} {:>8} {:>8} walk | gyro: {:>7} {:>6} {:>7} {:>7} \
-         | wheelspeed: head mr sig mr - - | v m/s q_slip",
+         | wheelspeed: head mr sig mr - - | v m/s q_slip r rad/s",
         "t s",
         "gnss",
         "head mr",
@@ -175,12 +186,25 @@ fn main() {
         let q_true = 4.0 * sf.micro_slip_tau_s * sf.micro_slip * sf.micro_slip * truth.speed_mps.abs()
             / (track * track);
         println!(
-            "{t:>6.1} {:>4} | {} | {} {:>5.1} {:>8.2e}",
+            "{t:>6.1} {:>4} | {} | {} {:>5.1} {:>8.2e} r {:>7.4}",
             gnss,
             cells[..2].join(" "),
             cells[2..].join(" "),
             truth.speed_mps,
-            q_true.sqrt()
+            q_true.sqrt(),
+            truth.yaw_rate_radps
         );
     }
+}
+
+/// Tuning overrides from `TUNE="name=value,..."` (experiments), as in `fusion`.
+fn tuning() -> Tuning {
+    let mut t = Tuning::default();
+    if let Ok(spec) = std::env::var("TUNE") {
+        for kv in spec.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').expect("name=value");
+            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
+        }
+    }
+    t
 }

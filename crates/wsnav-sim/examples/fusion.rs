@@ -9,10 +9,11 @@
 //!
 //! `cargo run --release -p wsnav-sim --example fusion -- FIRST_SEED COUNT [-v] [--without EFFECTS]`
 //!
-//! With `-v`, one line per drive. `--without slip,bumps,crown,jumps,gyro-noise,quantisation,braking`
+//! With `-v`, one line per drive. `--without slip,bumps,crown,jumps,gyro-noise,quantisation,braking,gnss-markov`
 //! takes those effects out of every drive (micro-slip, bumps, road crown, GNSS multipath jumps,
 //! nine tenths of the gyro noise, coarse encoders: 2000 ticks, the braking slip's difference
-//! between the two wheels), to see what limits each filter.
+//! between the two wheels, the GNSS fixes' correlated Gauss-Markov error: the white part and the
+//! reported sigma stay), to see what limits each filter.
 //! `TUNE="name=value,..."` sets tuning fields for every filter (experiments).
 //! `BIAS=1` prints each drive's learnt gyro-bias walk factor of the fused filter (stderr); `TRACKS=1`
 //! the learnt track at the cut against the true one; `TAIL=1` each filter's end-of-outage error
@@ -380,6 +381,7 @@ struct Without {
     gyro_noise: bool,
     quantisation: bool,
     braking: bool,
+    gnss_markov: bool,
 }
 
 impl Without {
@@ -394,6 +396,7 @@ impl Without {
                 "gyro-noise" => w.gyro_noise = true,
                 "quantisation" => w.quantisation = true,
                 "braking" => w.braking = true,
+                "gnss-markov" => w.gnss_markov = true,
                 other => panic!("--without: unknown effect {other:?}"),
             }
         }
@@ -423,6 +426,9 @@ impl Without {
         }
         if self.braking {
             c.surface.brake_slip_differential = 0.0;
+        }
+        if self.gnss_markov {
+            c.gnss.markov_m = 0.0;
         }
     }
 }
