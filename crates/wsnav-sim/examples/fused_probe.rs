@@ -10,9 +10,11 @@
 //! simulated micro-slip's heading density at that speed (rad/sqrt(m)), to set against `q_w`.
 //! A fourth argument `DRAW` runs that noise draw of the drive (`fusion --draws`: the same route,
 //! vehicle, sensors and outage, another noise seed; 0 is the drive's own). `QUIET=1` takes every
-//! effect `fusion --without` can take out of the `wide` drive (see `quieten`). `TRACK=1` adds the
-//! fused filter's track error (%), radii-difference error (um), wheel-heading restarts and gated
-//! offsets. `TUNE="name=value,..."` sets tuning fields for every filter, as in `fusion`. The
+//! effect `fusion --without` can take out of the `wide` drive (see `quieten`); `TICKS=N` gives its
+//! encoders N ticks a revolution (`--without quantisation` is 2000). `TRACK=1` adds the fused
+//! filter's track error (%), radii-difference error (um), the bias `b/a`'s z (its error over its
+//! sigma), wheel-heading restarts and gated offsets. `TUNE="name=value,..."` sets tuning fields
+//! for every filter, as in `fusion`. The
 //! header names the drive's sensors (gyro noise, lever arm, GNSS error model); each line ends
 //! with the true yaw rate (rad/s).
 use wsnav_core::Tuning;
@@ -46,6 +48,10 @@ fn main() {
         if quiet {
             quieten(&mut sim);
         }
+        let ticks: Option<u32> = std::env::var("TICKS").ok().map(|t| t.parse().expect("TICKS=N"));
+        if let Some(t) = ticks {
+            sim.ticks_per_rev = t;
+        }
         let noise = wsnav_sim::study::noise_seed(seed, draw);
         sim.seed = noise;
         let length_m = wsnav_sim::study::wide_outage_length_m(seed);
@@ -70,6 +76,9 @@ fn main() {
             sim.seed = noise;
             if quiet {
                 quieten(&mut sim);
+            }
+            if let Some(t) = ticks {
+                sim.ticks_per_rev = t;
             }
         }
         found.expect("the drive covers the outage after stretching")
@@ -157,11 +166,17 @@ fn main() {
                 if std::env::var("TRACK").is_ok() {
                     let tw = s.filter().with_state(|x, _| x[5]).unwrap_or(f64::NAN);
                     let rd = s.filter().with_state(|x, _| x[3] - x[4]).unwrap_or(f64::NAN);
+                    // The bias `b/a` against the truth's over its own sigma.
+                    let zb = s
+                        .filter()
+                        .with_state(|x, p| (x[7] - truth.gyro_bias_radps / scale) / p[7 * x.len() + 7].sqrt())
+                        .unwrap_or(f64::NAN);
                     let v = drive.config.vehicle;
                     cells.push(format!(
-                        "tw% {:>6.2} dR_um {:>6.1} rs {:>3} g {:>3}",
+                        "tw% {:>6.2} dR_um {:>6.1} zb {:>5.2} rs {:>3} g {:>3}",
                         (tw / v.track_m - 1.0) * 100.0,
                         (rd - (v.radius_right_m - v.radius_left_m)) * 1e6,
+                        zb,
                         st.wheel_heading_restarts,
                         st.wheel_heading_gated
                     ));
