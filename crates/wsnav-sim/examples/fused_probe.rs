@@ -10,9 +10,13 @@
 //! simulated micro-slip's heading density at that speed (rad/sqrt(m)), to set against `q_w`.
 //! A fourth argument `DRAW` runs that noise draw of the drive (`fusion --draws`: the same route,
 //! vehicle, sensors and outage, another noise seed; 0 is the drive's own). `QUIET=1` takes every
-//! effect `fusion --without` can take out of the `wide` drive (see `quieten`). `TRACK=1` adds the
-//! fused filter's track error (%), radii-difference error (um), wheel-heading restarts and gated
-//! offsets.
+//! effect `fusion --without` can take out of the `wide` drive (see `quieten`); `TICKS=N` gives its
+//! encoders N ticks a revolution (`--without quantisation` is 2000). `TRACK=1` adds the fused
+//! filter's track error (%), radii-difference error (um), the bias `b/a`'s z (its error over its
+//! sigma), wheel-heading restarts and gated offsets. `TUNE="name=value,..."` sets tuning fields
+//! for every filter, as in `fusion`. The
+//! header names the drive's sensors (gyro noise, lever arm, GNSS error model); each line ends
+//! with the true yaw rate (rad/s).
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
 use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
@@ -44,6 +48,10 @@ fn main() {
         if quiet {
             quieten(&mut sim);
         }
+        let ticks: Option<u32> = std::env::var("TICKS").ok().map(|t| t.parse().expect("TICKS=N"));
+        if let Some(t) = ticks {
+            sim.ticks_per_rev = t;
+        }
         let noise = wsnav_sim::study::noise_seed(seed, draw);
         sim.seed = noise;
         let length_m = wsnav_sim::study::wide_outage_length_m(seed);
@@ -69,6 +77,9 @@ fn main() {
             if quiet {
                 quieten(&mut sim);
             }
+            if let Some(t) = ticks {
+                sim.ticks_per_rev = t;
+            }
         }
         found.expect("the drive covers the outage after stretching")
     } else {
@@ -77,7 +88,7 @@ fn main() {
         (simulate(sim).expect("valid scenario"), outage)
     };
     let scenario = drive.config.scenario;
-    let config = filter_config_for(&drive.config, Tuning::default());
+    let config = filter_config_for(&drive.config, tuning());
     let outage = outage_for(&drive, start, end).expect("outage");
     let kinds = [FilterKind::Fused, FilterKind::Gyro, FilterKind::Wheelspeed];
     let options = SessionOptions {
@@ -90,14 +101,23 @@ fn main() {
         kinds.iter().map(|&k| Session::new(k, config, options).expect("a session")).collect();
     let scale = drive.config.gyro.scale;
     println!(
-        "{} seed {seed}: outage {start}..{end} s, gyro scale {scale}, gyro {} Hz, wheels {} Hz",
+        "{} seed {seed}: outage {start}..{end} s, gyro scale {scale}, gyro {} Hz ({:.4} rad/s per sample), \
+         wheels {} Hz, antenna {:?} m, GNSS {} Hz (white {:.3} m, Gauss-Markov {:.3} m over {:.0} s, velocity \
+         {:.3} m/s)",
         scenario.name(),
         drive.config.gyro_rate_hz,
-        drive.config.wheel_rate_hz
+        drive.config.gyro.noise_radps,
+        drive.config.wheel_rate_hz,
+        drive.config.vehicle.antenna_m,
+        drive.config.gnss_rate_hz,
+        drive.config.gnss.white_m,
+        drive.config.gnss.markov_m,
+        drive.config.gnss.markov_tau_s,
+        drive.config.gnss.velocity_mps
     );
     println!(
         "{:>6} {:>4} | fused: {:>7} {:>6} {:>7} {:>7} {:>7} {:>8} {:>8} walk | gyro: {:>7} {:>6} {:>7} {:>7} \
-         | wheelspeed: head mr sig mr - - | v m/s q_slip",
+         | wheelspeed: head mr sig mr - - | v m/s q_slip r rad/s",
         "t s",
         "gnss",
         "head mr",
@@ -146,11 +166,17 @@ fn main() {
                 if std::env::var("TRACK").is_ok() {
                     let tw = s.filter().with_state(|x, _| x[5]).unwrap_or(f64::NAN);
                     let rd = s.filter().with_state(|x, _| x[3] - x[4]).unwrap_or(f64::NAN);
+                    // The bias `b/a` against the truth's over its own sigma.
+                    let zb = s
+                        .filter()
+                        .with_state(|x, p| (x[7] - truth.gyro_bias_radps / scale) / p[7 * x.len() + 7].sqrt())
+                        .unwrap_or(f64::NAN);
                     let v = drive.config.vehicle;
                     cells.push(format!(
-                        "tw% {:>6.2} dR_um {:>6.1} rs {:>3} g {:>3}",
+                        "tw% {:>6.2} dR_um {:>6.1} zb {:>5.2} rs {:>3} g {:>3}",
                         (tw / v.track_m - 1.0) * 100.0,
                         (rd - (v.radius_right_m - v.radius_left_m)) * 1e6,
+                        zb,
                         st.wheel_heading_restarts,
                         st.wheel_heading_gated
                     ));
@@ -175,12 +201,25 @@ fn main() {
         let q_true = 4.0 * sf.micro_slip_tau_s * sf.micro_slip * sf.micro_slip * truth.speed_mps.abs()
             / (track * track);
         println!(
-            "{t:>6.1} {:>4} | {} | {} {:>5.1} {:>8.2e}",
+            "{t:>6.1} {:>4} | {} | {} {:>5.1} {:>8.2e} r {:>7.4}",
             gnss,
             cells[..2].join(" "),
             cells[2..].join(" "),
             truth.speed_mps,
-            q_true.sqrt()
+            q_true.sqrt(),
+            truth.yaw_rate_radps
         );
     }
+}
+
+/// Tuning overrides from `TUNE="name=value,..."` (experiments), as in `fusion`.
+fn tuning() -> Tuning {
+    let mut t = Tuning::default();
+    if let Ok(spec) = std::env::var("TUNE") {
+        for kv in spec.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').expect("name=value");
+            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
+        }
+    }
+    t
 }
