@@ -4,9 +4,9 @@
 //! hand it their results: the propagated state with its Jacobian (paper eq. 32-35, here as the
 //! discrete transition `F`), or an innovation with its measurement Jacobian `H` (eq. 28-31).
 //! The update uses the Joseph form `P = (I - K H) P (I - K H)^T + K R K^T`, which keeps `P`
-//! symmetric positive semi-definite under rounding; `P` is re-symmetrised after every step. The
-//! form is evaluated in factors (`joseph_first`: no `N x N x N` product, the upper triangle
-//! mirrored), in either scalar.
+//! symmetric positive semi-definite under rounding; `P` is re-symmetrised after every step. In
+//! `f32` (`Real::SINGLE`) the same form is evaluated in factors (`joseph_first`: no `N x N x N`
+//! product, the upper triangle mirrored); `f64` keeps the dense products, bit for bit.
 //! Every failure (non-finite input, a non-invertible innovation covariance) is an `Err` that
 //! leaves the filter exactly as it was.
 
@@ -163,8 +163,8 @@ fn symmetrise<const N: usize, S: Real>(m: &mut SMatrix<S, N, N>) {
 }
 
 /// The Joseph form `(I - K H) P (I - K H)^T + K R K^T` (eq. 31) without forming `I - K H` or
-/// any `N x N x N` product: `A = (I - K H) P = P - K U^T` (with `U = P H^T`, so `H P = U^T` as
-/// `P` is exactly symmetric), `B = A H^T`, and the result
+/// any `N x N x N` product, for the single-precision path: `A = (I - K H) P = P - K U^T` (with
+/// `U = P H^T`, so `H P = U^T` as `P` is exactly symmetric), `B = A H^T`, and the result
 /// `A - B K^T + (K R) K^T` computed for the upper triangle and mirrored, so exactly symmetric.
 /// The same two congruence stages as the dense product (the error of the first is multiplied by
 /// `(I - K H)^T` in the second), in `3 N^2 M / 2 + N M^2`-odd multiply-adds instead of about
@@ -522,9 +522,19 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         // K = P H^T S^-1, computed as (S^-1 H P)^T since S and P are symmetric (eq. 29).
         let k = chol.solve(&ph_t.transpose()).transpose(); // N x M
         let state = self.state + k * innovation; // eq. 30
-        // eq. 31, Joseph, in O(N^2 M) (`joseph_first`), exactly symmetric.
-        let mut p_new = joseph_first(p, &ph_t, &k);
-        let finite = joseph_second(&mut p_new, h, &k, noise);
+        // (Assigned in each branch, not returned as a pair: that would copy the matrix.)
+        let mut p_new;
+        let finite;
+        if S::SINGLE {
+            // f32: the same Joseph form in O(N^2 M) (`joseph_first`); f64 keeps its products.
+            p_new = joseph_first(p, &ph_t, &k);
+            finite = joseph_second(&mut p_new, h, &k, noise);
+        } else {
+            let i_kh = SMatrix::<S, N, N>::identity() - k * h;
+            p_new = i_kh * p * i_kh.transpose() + k * noise * k.transpose(); // eq. 31, Joseph
+            symmetrise(&mut p_new);
+            finite = all_finite(&p_new);
+        }
         if !finite || !all_finite(&state) {
             return Err(Error::Numerical { step: "measurement update" });
         }
@@ -665,7 +675,7 @@ mod tests {
         assert!(matches!(twice, Err(Error::InvalidConfig { .. })));
     }
 
-    /// `joseph_first` and `joseph_second` (`update`'s) against the dense Joseph form in f64, on
+    /// `joseph_first` and `joseph_second` (the f32 path of `update`) against the dense Joseph form in f64, on
     /// random SPD covariances and gains, for one and two measurement rows.
     fn factored_joseph_is_the_dense_one<S: Real>() {
         fn case<const M: usize, S: Real>(rng: &mut crate::rng::Rng) {
