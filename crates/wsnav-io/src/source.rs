@@ -717,7 +717,7 @@ impl Sink {
         if !self.reorder.releasable(self.horizon()) {
             return None;
         }
-        self.reorder.pop(None)
+        self.reorder.pop()
     }
 
     /// Something can be handed out now.
@@ -742,7 +742,7 @@ impl Reorder {
         let reference =
             self.last_released.map(|r| r.0).or_else(|| self.pending.back().map(|p| p.measurement.stamp_ns));
         if reference.is_some_and(|r| stamp < r.saturating_sub(EPOCH_NS)) {
-            while let Some(item) = self.pop(None) {
+            while let Some(item) = self.pop() {
                 self.ready.push_back(SourceEvent::Measurement(item));
             }
             self.last_released = None;
@@ -777,12 +777,9 @@ impl Reorder {
         self.pending.front().is_some_and(|f| f.log_time_ns.saturating_add(self.window_ns) <= horizon)
     }
 
-    /// Hand out the front: once releasable at `horizon`, or at once (`None`: the log ended);
-    /// unwrapped when the wheels wrap, remembered as the latest.
-    fn pop(&mut self, horizon: Option<u64>) -> Option<SourceItem> {
-        if horizon.is_some_and(|h| !self.releasable(h)) {
-            return None;
-        }
+    /// Hand out the front (its caller has checked [`Self::releasable`], or empties the buffer:
+    /// the log or a clock epoch ended); unwrapped when the wheels wrap, remembered as the latest.
+    fn pop(&mut self) -> Option<SourceItem> {
         let mut item = self.pending.pop_front()?;
         if let Some(u) = self.unwrap.as_mut() {
             u.apply(&mut item.measurement);
@@ -845,7 +842,7 @@ impl Iterator for McapSource {
                     self.sink.decide(true);
                     continue;
                 }
-                if let Some(item) = self.sink.reorder.pop(None) {
+                if let Some(item) = self.sink.reorder.pop() {
                     return Some(Ok(SourceEvent::Measurement(item)));
                 }
                 return self.fatal.take().map(Err);
