@@ -10,7 +10,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, sqrt_in, wrap_angle, wrap_angle_in};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, sqrt_in, wrap_angle_in};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -389,14 +389,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             model: self.model,
         };
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Some(Outcome::Waiting)) };
-        let direction = if S::SINGLE {
-            // (In S: in f32 not in software f64.)
-            let x = ekf.state();
-            (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in()
-        } else {
-            let x = in_f64(ekf.state());
-            (M::Radii::right(&x) - M::Radii::left(&x)).inflation_direction()
-        };
+        // (In S: in f32 not in software f64; in f64 the same values.)
+        let x = ekf.state();
+        let direction = (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in();
         ekf.inflate(&direction, S::of(reopened))?;
         let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
@@ -728,7 +723,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             }
         };
         let d = fix.antenna_enu_m() - base.antenna_enu_m();
-        let length_m = if S::SINGLE { sqrt_in::<S>(d.norm_squared()) } else { d.norm() };
+        let length_m = sqrt_in::<S>(d.norm_squared());
         let dt_s = ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns));
         if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
             return Ok(Outcome::Waiting);
@@ -777,7 +772,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let mut x = SVector::<f64, N>::zeros();
         x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
         x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = if S::SINGLE { wrap_angle(S::of(yaw)).to_f64() } else { wrap_angle(yaw) };
+        x[YAW] = wrap_angle_in::<S>(yaw);
         let mut p = SMatrix::<f64, N, N>::zeros();
         let pos = sq(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2().x + pos;
