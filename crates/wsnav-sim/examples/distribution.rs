@@ -16,7 +16,7 @@ use wsnav_core::Tuning;
 use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{
     RANDOM_CALIBRATION_S as CALIBRATION_S, RANDOM_REACQUIRED_S as REACQUIRED_S, filter_config_for,
-    outage_for, random_protocol, run_study,
+    outage_for, random_protocol, run_study, tuning_with,
 };
 use wsnav_sim::{Drive, simulate};
 
@@ -205,12 +205,5 @@ fn main() {
 
 /// Tuning overrides from `TUNE="name=value,..."` (experiments).
 fn tuning() -> Tuning {
-    let mut t = Tuning::default();
-    if let Ok(spec) = std::env::var("TUNE") {
-        for kv in spec.split(',').filter(|s| !s.is_empty()) {
-            let (k, v) = kv.split_once('=').expect("name=value");
-            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
-        }
-    }
-    t
+    tuning_with(Tuning::default(), &std::env::var("TUNE").unwrap_or_default()).expect("TUNE")
 }

@@ -19,7 +19,7 @@
 //! with the true yaw rate (rad/s).
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Reference, Session, SessionOptions};
-use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol};
+use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, tuning_with};
 use wsnav_sim::{Scenario, SimConfig, simulate};
 
 /// `QUIET=1`: every effect `fusion --without` can take out, out (micro-slip, bumps, crown, GNSS
@@ -214,12 +214,5 @@ fn main() {
 
 /// Tuning overrides from `TUNE="name=value,..."` (experiments), as in `fusion`.
 fn tuning() -> Tuning {
-    let mut t = Tuning::default();
-    if let Ok(spec) = std::env::var("TUNE") {
-        for kv in spec.split(',').filter(|s| !s.is_empty()) {
-            let (k, v) = kv.split_once('=').expect("name=value");
-            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
-        }
-    }
-    t
+    tuning_with(Tuning::default(), &std::env::var("TUNE").unwrap_or_default()).expect("TUNE")
 }

@@ -31,7 +31,7 @@ use wsnav_core::Tuning;
 use wsnav_core::rng::Rng;
 use wsnav_core::session::FilterKind;
 use wsnav_sim::study::{
-    DeadReckoned, Oracle, dead_reckoning, filter_config_for, noise_seed, outage_for, run_study,
+    DeadReckoned, Oracle, dead_reckoning, filter_config_for, noise_seed, outage_for, run_study, tuning_with,
     wide_outage_length_m,
 };
 use wsnav_sim::{Drive, SimConfig, simulate};
@@ -701,12 +701,5 @@ fn expectation(rows: &[Row], k: u64, first: u64, count: u64, elapsed_s: f64, ver
 
 /// Tuning overrides from `TUNE="name=value,..."` (experiments).
 fn tuning() -> Tuning {
-    let mut t = Tuning::default();
-    if let Ok(spec) = std::env::var("TUNE") {
-        for kv in spec.split(',').filter(|s| !s.is_empty()) {
-            let (k, v) = kv.split_once('=').expect("name=value");
-            *t.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
-        }
-    }
-    t
+    tuning_with(Tuning::default(), &std::env::var("TUNE").unwrap_or_default()).expect("TUNE")
 }

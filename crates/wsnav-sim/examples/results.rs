@@ -8,20 +8,17 @@
 //! single precision. `TUNE="name=value,..."` sets tuning fields (experiments).
 use wsnav_core::Tuning;
 use wsnav_core::session::{FilterKind, Scalar};
-use wsnav_sim::study::{filter_config_for, outage_for, paper_protocol, paper_table, run_study_in};
+use wsnav_sim::study::{
+    filter_config_for, outage_for, paper_protocol, paper_table, run_study_in, tuning_with,
+};
 use wsnav_sim::{Scenario, simulate};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let seeds: u64 = args.first().map_or(5, |s| s.parse().expect("seed count"));
-    let mut tuning = if args.iter().any(|a| a == "paper") { Tuning::paper() } else { Tuning::default() };
+    let base = if args.iter().any(|a| a == "paper") { Tuning::paper() } else { Tuning::default() };
     // `TUNE="name=value,..."` sets tuning fields (experiments).
-    if let Ok(spec) = std::env::var("TUNE") {
-        for kv in spec.split(',').filter(|s| !s.is_empty()) {
-            let (k, v) = kv.split_once('=').expect("name=value");
-            *tuning.field_mut(k).expect("a tuning field") = v.parse().expect("a number");
-        }
-    }
+    let tuning = tuning_with(base, &std::env::var("TUNE").unwrap_or_default()).expect("TUNE");
     let wide = args.iter().any(|a| a == "--wide");
     let scalar = args.iter().position(|a| a == "--scalar").map_or(Scalar::F64, |i| {
         args.get(i + 1).and_then(|s| Scalar::from_name(s)).expect("--scalar f64|f32")

@@ -40,6 +40,18 @@ pub struct StudyResult {
     pub summary: Summary,
 }
 
+/// `base` with the overrides of a `name=value,...` list, as the examples read it from `TUNE=`
+/// (experiments): an error names the entry that is not `name=value`, not a tuning field, or not
+/// a number.
+pub fn tuning_with(mut base: Tuning, spec: &str) -> core::result::Result<Tuning, std::string::String> {
+    for kv in spec.split(',').filter(|s| !s.is_empty()) {
+        let (name, value) = kv.split_once('=').ok_or_else(|| std::format!("{kv:?}: not name=value"))?;
+        let field = base.field_mut(name).ok_or_else(|| std::format!("{name:?}: not a tuning field"))?;
+        *field = value.parse().map_err(|_| std::format!("{kv:?}: {value:?} is not a number"))?;
+    }
+    Ok(base)
+}
+
 /// The filter configuration a user of this simulated car would write: the true track and lever
 /// arm, a nominal 0.31 m radius, the encoder's tick, and the simulator's origin as ENU origin.
 pub fn filter_config_for(sim: &SimConfig, tuning: Tuning) -> Config {
@@ -364,4 +376,23 @@ pub fn dead_reckoning(drive: &Drive, start_ns: i64, end_ns: i64, source: Oracle)
         heading_error_rad: wsnav_core::filter::wrap_angle(yaw - t1.yaw_rad).abs(),
         path_m: t1.distance_m - t0.distance_m,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tuning_with_sets_the_named_fields_and_names_a_bad_entry() {
+        let t = tuning_with(Tuning::default(), "yaw_window_s=1.5,,gnss_course_sigma_rad=0.01").unwrap();
+        assert_eq!((t.yaw_window_s, t.gnss_course_sigma_rad), (1.5, 0.01));
+        assert_eq!(tuning_with(Tuning::paper(), "").unwrap(), Tuning::paper());
+        assert!(tuning_with(Tuning::default(), "yaw_window_s").unwrap_err().contains("not name=value"));
+        assert!(
+            tuning_with(Tuning::default(), "no_such=1")
+                .unwrap_err()
+                .contains("\"no_such\": not a tuning field")
+        );
+        assert!(tuning_with(Tuning::default(), "yaw_window_s=fast").unwrap_err().contains("is not a number"));
+    }
 }
