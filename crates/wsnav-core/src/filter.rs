@@ -240,14 +240,14 @@ fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
 
-/// The sine and cosine of an `f64` angle for a filter in `S`: libm's `f64` `sincos` in `f64`; in
-/// `f32` the angle's in `f32` (a single-precision firmware links no `f64` sine or cosine).
-fn sin_cos_in<S: Real>(angle_rad: f64) -> (f64, f64) {
+/// The sine and cosine of an `f64` angle in a filter's scalar `S`: libm's `f64` `sincos` in
+/// `f64`; in `f32` the angle's in `f32` (a single-precision firmware links no `f64` sine or cosine).
+fn sin_cos_of<S: Real>(angle_rad: f64) -> (S, S) {
     if S::SINGLE {
-        let (s, c) = real::sin_cos(S::of(angle_rad));
-        (s.to_f64(), c.to_f64())
+        real::sin_cos(S::of(angle_rad))
     } else {
-        libm::sincos(angle_rad)
+        let (s, c) = libm::sincos(angle_rad);
+        (S::of(s), S::of(c))
     }
 }
 

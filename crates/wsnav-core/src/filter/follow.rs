@@ -126,22 +126,21 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(());
         };
-        let mut x = in_f64(ekf.state());
-        let mut p = in_f64(ekf.covariance());
-        // The cold values from the configuration (no warm start any more).
+        let mut x = *ekf.state();
+        // The cold values from the configuration (no warm start any more), in `S`.
         let mut cold_x = x;
-        let mut cold_p = p;
+        let mut cold_p = *ekf.covariance();
         self.initial_calibration(&mut cold_x, &mut cold_p, stamp_ns);
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
         let heading_end = M::HEADING + M::Heading::LEN - usize::from(M::WHEEL_OFFSET.is_some());
         for i in RADII..heading_end {
             x[i] = cold_x[i];
         }
-        ekf.set_state(&x.map(S::of))?;
+        ekf.set_state(&x)?;
         for i in RADII..heading_end {
-            ekf.reset_block(&[i], S::of(cold_p[(i, i)]))?;
+            ekf.reset_block(&[i], cold_p[(i, i)])?;
         }
-        p = in_f64(ekf.covariance());
+        let p = in_f64(ekf.covariance());
         let pos = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + DROPPED_POSE_M2;
         ekf.reset_block(&[EAST, NORTH], S::of(pos))?;
         ekf.reset_block(&[YAW], S::of(p[(YAW, YAW)] + DROPPED_YAW_RAD2))?;

@@ -6,11 +6,12 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 #[cfg(feature = "latency-scan")]
 use super::latency;
+use super::model::variance;
 use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, sqrt_in, wrap_angle_in};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_of, sq, sqrt_in, wrap_angle, wrap_angle_in};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -765,22 +766,27 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // backwards. The lever-arm course offset is unknown before the radii; small.
         let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
-        let (s, c) = sin_cos_in::<S>(yaw);
-        let (sc, cc) = sin_cos_in::<S>(course_g);
+        // The initial state and covariance in `S` (in f32 not in software f64; in f64 the same
+        // operations as ever).
+        let (s, c) = sin_cos_of::<S>(yaw);
+        let (sc, cc) = sin_cos_of::<S>(course_g);
+        let (lx, ly, speed) = (S::of(lx), S::of(ly), S::of(speed_g));
         // Rear-axle centre at the last wheel sample.
-        let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
-        let mut x = SVector::<f64, N>::zeros();
-        x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
-        x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = wrap_angle_in::<S>(yaw);
-        let mut p = SMatrix::<f64, N, N>::zeros();
-        let pos = sq(tuning.initial_position_sigma_m);
-        p[(EAST, EAST)] = fix.variance_m2().x + pos;
-        p[(NORTH, NORTH)] = fix.variance_m2().y + pos;
-        p[(YAW, YAW)] =
-            sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
+        let ahead = S::seconds_of_ns(wheel_ns.saturating_sub(fix.stamp_ns)) * speed;
+        let mut x = SVector::<S, N>::zeros();
+        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
+        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
+        x[YAW] = wrap_angle(S::of(yaw));
+        let mut p = SMatrix::<S, N, N>::zeros();
+        let pos = variance::<S>(tuning.initial_position_sigma_m);
+        p[(EAST, EAST)] = fix.variance_m2.x + pos;
+        p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
+        let course = S::of(sigma_v) / speed;
+        p[(YAW, YAW)] = variance::<S>(tuning.initial_yaw_sigma_rad)
+            + variance::<S>(tuning.gnss_course_sigma_rad)
+            + course * course;
         self.initial_calibration(&mut x, &mut p, stamp_ns);
-        let ekf = Ekf::new(x.map(S::of), p.map(S::of))?;
+        let ekf = Ekf::new(x, p)?;
         #[cfg(feature = "reverse-undo")]
         {
             self.segments = [Some(super::Segment { start: ekf.untaped(), travel_m: 0.0 }), None];

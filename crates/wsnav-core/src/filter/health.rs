@@ -302,10 +302,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     }
 
     /// [`Filter::wheel_level_variance`] at the state `x`.
-    pub(super) fn wheel_level_variance_at(&self, x: &SVector<f64, N>) -> f64 {
+    pub(super) fn wheel_level_variance_at<T: Real>(&self, x: &SVector<T, N>) -> T {
         let t = &self.config.get().tuning;
         let (rr, rl) = super::model::radii::<M, N, _>(x);
-        let track = super::model::track::<M, N, _>(x, self.config.get().vehicle.track_m);
-        ((sq(rr) + sq(rl)) * sq(t.wheel_tick_rad) / 12.0 / sq(track)).max(sq(MIN_WHEEL_LEVEL_RAD))
+        let track = super::model::track::<M, N, _>(x, T::of(self.config.get().vehicle.track_m));
+        let tick = T::of(t.wheel_tick_rad);
+        ((rr * rr + rl * rl) * (tick * tick) / T::of(12.0) / (track * track))
+            .max(T::of(sq(MIN_WHEEL_LEVEL_RAD)))
     }
 }

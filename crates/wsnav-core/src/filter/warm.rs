@@ -133,23 +133,25 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     }
 
     /// The initial radii and gyro states: the warm start's, inflated, or the nominal ones.
-    pub(super) fn initial_calibration(
+    pub(super) fn initial_calibration<T: Real>(
         &self,
-        x: &mut SVector<f64, N>,
-        p: &mut SMatrix<f64, N, N>,
+        x: &mut SVector<T, N>,
+        p: &mut SMatrix<T, N, N>,
         stamp_ns: i64,
     ) {
+        // The cold values in `T` (the filter's scalar at the initialisation: in f32 not in
+        // software f64; in f64 the same operations); a warm start's inflation in f64.
         let t = &self.config.get().tuning;
-        let cold_radius = sq(t.initial_radius_sigma_m);
+        let cold_radius = model::variance::<T>(t.initial_radius_sigma_m);
         for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
-            x[i] = self.config.get().vehicle.wheel_radius_m;
+            x[i] = T::of(self.config.get().vehicle.wheel_radius_m);
             p[(i, i)] = cold_radius;
         }
         let track = model::track_index::<M>();
         if let Some(i) = track {
             // The configured track is the prior of the effective one.
-            x[i] = self.config.get().vehicle.track_m;
-            p[(i, i)] = sq(t.initial_track_sigma_m);
+            x[i] = T::of(self.config.get().vehicle.track_m);
+            p[(i, i)] = model::variance::<T>(t.initial_track_sigma_m);
         }
         M::Heading::initialise(x, p, M::HEADING, t);
         if let Some(i) = M::WHEEL_OFFSET {
@@ -158,14 +160,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let Some(c) = self.ekf.warm() else { return };
         if let (Some(i), Some(tc)) = (track, c.track) {
-            x[i] = tc.track_m;
-            p[(i, i)] = (tc.variance_m2 + sq(t.warm_track_sigma_m)).min(sq(t.initial_track_sigma_m));
+            x[i] = T::of(tc.track_m);
+            p[(i, i)] = T::of((tc.variance_m2 + sq(t.warm_track_sigma_m)).min(sq(t.initial_track_sigma_m)));
         }
         let elapsed_s = ns_to_s(stamp_ns.saturating_sub(c.stamp_ns));
         let elapsed_s = if (0.0..MAX_ELAPSED_S).contains(&elapsed_s) { elapsed_s } else { 0.0 };
         // Both radii together (c) and their difference (d): R_r = c + d/2, R_l = c - d/2.
-        let common =
-            (sq(t.warm_radius_sigma_m) + sq(t.process_radius_m_per_sqrt_s) * elapsed_s).min(cold_radius);
+        let common = (sq(t.warm_radius_sigma_m) + sq(t.process_radius_m_per_sqrt_s) * elapsed_s)
+            .min(sq(t.initial_radius_sigma_m));
         let diff = sq(t.warm_differential_sigma_m);
         let mut p2 = c.radius_covariance_m2;
         for (i, row) in p2.iter_mut().enumerate() {
@@ -173,10 +175,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 *v += common + if i == j { 0.25 * diff } else { -0.25 * diff };
             }
         }
-        M::Radii::set(x, p, [c.radius_right_m, c.radius_left_m], p2);
+        M::Radii::set(x, p, [T::of(c.radius_right_m), T::of(c.radius_left_m)], p2.map(|row| row.map(T::of)));
         if let Some(g) = &c.gyro {
-            let grow =
-                |warm: f64, process: f64, cold: f64| (sq(warm) + sq(process) * elapsed_s).min(sq(cold));
+            let grow = |warm: f64, process: f64, cold: f64| {
+                T::of((sq(warm) + sq(process) * elapsed_s).min(sq(cold)))
+            };
             let inflation = [
                 grow(
                     t.warm_inv_gyro_scale_sigma,
