@@ -203,7 +203,7 @@ impl Tuning {
     /// value and the range.
     pub fn validate(&self) -> Result<()> {
         for (&(field, unit, min, max), value) in Self::RANGES.iter().zip(self.values()) {
-            if !(value >= min && value <= max) {
+            if !within(value, min, max) {
                 return Err(Error::OutOfBounds { field, value, min, max, unit });
             }
         }
@@ -215,6 +215,31 @@ impl Tuning {
         }
         Ok(())
     }
+}
+
+/// `x`'s place in the order of the doubles, by its bits: the magnitude's bits, negated for a
+/// negative `x` (both zeros 0); `None` for NaN. For doubles that are not NaN, `order(a) <=
+/// order(b)` exactly when `a <= b`: a range check without software `f64` comparisons (a
+/// single-precision firmware validates its `f64` configuration in integers).
+fn order(x: f64) -> Option<i64> {
+    let magnitude = (x.to_bits() & !(1 << 63)) as i64;
+    if magnitude > f64::INFINITY.to_bits() as i64 {
+        None
+    } else if x.is_sign_negative() {
+        Some(-magnitude)
+    } else {
+        Some(magnitude)
+    }
+}
+
+/// `min <= x && x <= max` (false for NaN), by [`order`].
+fn within(x: f64, min: f64, max: f64) -> bool {
+    matches!((order(x), order(min), order(max)), (Some(x), Some(min), Some(max)) if min <= x && x <= max)
+}
+
+/// `min < x && x < max` for finite bounds (false for NaN and the infinities), by [`order`].
+fn finite_between(x: f64, min: f64, max: f64) -> bool {
+    matches!((order(x), order(min), order(max)), (Some(x), Some(min), Some(max)) if min < x && x < max)
 }
 
 impl Tuning {
@@ -255,16 +280,16 @@ impl Config {
     /// Check ranges; the error names the field.
     pub fn validate(&self) -> Result<()> {
         let v = &self.vehicle;
-        if !(v.track_m.is_finite() && v.track_m > 0.1 && v.track_m < 10.0) {
+        if !finite_between(v.track_m, 0.1, 10.0) {
             return Err(Error::InvalidConfig { field: "vehicle.track_m", reason: "must be in (0.1, 10) m" });
         }
-        if !(v.wheel_radius_m.is_finite() && v.wheel_radius_m > 0.05 && v.wheel_radius_m < 2.0) {
+        if !finite_between(v.wheel_radius_m, 0.05, 2.0) {
             return Err(Error::InvalidConfig {
                 field: "vehicle.wheel_radius_m",
                 reason: "must be in (0.05, 2) m",
             });
         }
-        if !v.antenna_m.iter().all(|a| a.is_finite() && a.abs() < 20.0) {
+        if !v.antenna_m.iter().all(|&a| finite_between(a, -20.0, 20.0)) {
             return Err(Error::InvalidConfig {
                 field: "vehicle.antenna_m",
                 reason: "must be finite, within 20 m",
@@ -339,5 +364,45 @@ mod tests {
         let mut bad = tuning;
         bad.gnss_course_sigma_rad = f64::NAN;
         assert!(matches!(bad.validate(), Err(Error::OutOfBounds { field: "gnss_course_sigma_rad", .. })));
+    }
+
+    #[test]
+    fn the_range_checks_by_bits_are_the_float_comparisons() {
+        let values = [
+            f64::NEG_INFINITY,
+            -f64::MAX,
+            -20.0,
+            -1.0,
+            -f64::MIN_POSITIVE,
+            -5e-324,
+            -0.0,
+            0.0,
+            5e-324,
+            f64::MIN_POSITIVE,
+            0.05,
+            0.1,
+            1.0,
+            2.0,
+            10.0,
+            20.0,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for x in values {
+            for min in values {
+                for max in values {
+                    assert_eq!(super::within(x, min, max), min <= x && x <= max, "{x} in [{min}, {max}]");
+                    if min.is_finite() && max.is_finite() {
+                        assert_eq!(
+                            super::finite_between(x, min, max),
+                            min < x && x < max,
+                            "{x} in ({min}, {max})"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
