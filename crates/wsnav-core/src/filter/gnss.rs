@@ -11,7 +11,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_of, sq, sqrt_in, wrap_angle, wrap_angle_in};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_of, sq, wrap_angle, wrap_angle_in};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -127,14 +127,6 @@ pub(super) struct PendingFix<S: Real = f64> {
 impl<S: Real> PendingFix<S> {
     fn new(stamp_ns: i64, antenna_enu_m: Vector2<f64>, variance_m2: Vector2<f64>) -> Self {
         Self { stamp_ns, antenna_enu_m: antenna_enu_m.map(S::of), variance_m2: variance_m2.map(S::of) }
-    }
-
-    fn antenna_enu_m(&self) -> Vector2<f64> {
-        self.antenna_enu_m.map(Real::to_f64)
-    }
-
-    fn variance_m2(&self) -> Vector2<f64> {
-        self.variance_m2.map(Real::to_f64)
     }
 }
 
@@ -650,60 +642,54 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let tuning = &self.config.get().tuning;
         let anchor = window.start;
-        let t_s = ns_to_s(end.stamp_ns.saturating_sub(anchor.stamp_ns));
-        if t_s <= 0.0 {
+        // The window's angles differenced in f64 (they are cumulative), the rest in `S` (in f32
+        // not in software f64; in f64 the same operations as ever).
+        let t_s = S::seconds_of_ns(end.stamp_ns.saturating_sub(anchor.stamp_ns));
+        if t_s <= S::zero() {
             return Ok(Outcome::Unused);
         }
         let gyro = self
             .gyro_fresh(end.stamp_ns)
-            .then_some(GyroTurn { angle_rad: end.gyro_rad - anchor.gyro_rad, bias_s: t_s });
+            .then_some(GyroTurn { angle_rad: S::of(end.gyro_rad - anchor.gyro_rad), bias_s: t_s });
         let wheels = WheelTurn {
             left_rad: end.left_rad - anchor.left_rad,
             right_rad: end.right_rad - anchor.right_rad,
-        };
+        }
+        .to_scalar::<S>();
         let track_m = self.config.get().vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
+        let z = S::of(window.gnss_distance_m) / t_s; // mean GNSS speed over the window (trapezoid)
         // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
-        // values only (the models' gradients are not used here), in `S` (in f32 not in software
-        // f64).
+        // values only (the models' gradients are not used here).
         let (travel_m, yaw_rad, (rr, rl)) = {
             let x = ekf.state();
-            let (w, g) = (wheels.to_scalar::<S>(), gyro.map(|g| g.to_scalar::<S>()));
-            let travel = super::model::travel::<M, N, _>(x, &w).value;
-            let (yaw, _) = super::model::yaw::<M, N, _>(x, &w, g.as_ref(), S::of(track_m), None);
-            let (rr, rl) = super::model::radii::<M, N, _>(x);
-            (travel.to_f64(), yaw.value.to_f64(), (rr.to_f64(), rl.to_f64()))
+            let travel = super::model::travel::<M, N, _>(x, &wheels).value;
+            let (yaw, _) = super::model::yaw::<M, N, _>(x, &wheels, gyro.as_ref(), S::of(track_m), None);
+            (travel, yaw.value, super::model::radii::<M, N, _>(x))
         };
         let v = travel_m / t_s; // mean rear-axle speed
-        if v.abs() < 0.2 && z < 0.2 {
+        if v.abs() < S::of(0.2) && z < S::of(0.2) {
             return Ok(Outcome::Unused);
         }
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
-        let r_mean = 0.5 * (rr + rl);
-        let quantisation = sq(tuning.wheel_tick_rad) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
+        let r_mean = S::of(0.5) * (rr + rl);
+        let quantisation =
+            variance::<S>(tuning.wheel_tick_rad) / S::of(6.0) * r_mean * r_mean / (S::of(2.0) * t_s * t_s);
         let observation = GnssSpeed {
             speed_mps: z,
-            variance_m2ps2: sq(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
+            variance_m2ps2: variance::<S>(sigma_v) * S::of(window.weight2_s2()) / (t_s * t_s) + quantisation,
             wheels,
             window_s: t_s,
             yaw_rate_radps: yaw_rad / t_s,
-            excess_mps: window.excess_m / t_s,
-            lever_arm_m: self.config.get().vehicle.antenna_m,
+            excess_mps: S::of(window.excess_m) / t_s,
+            lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
-        let u = observation::apply(
-            ekf,
-            &observation.to_scalar(),
-            gate.map(S::of),
-            None,
-            Kind::Speed,
-            &mut self.stats,
-        )?;
+        let u = observation::apply(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
         // The GNSS speed's change over the window: its end against its mean (linear in time).
-        let speed_change_mps2 = 2.0 * (window.last_speed_mps() - z) / t_s;
+        let speed_change_mps2 = (S::of(2.0) * (S::of(window.last_speed_mps()) - z) / t_s).to_f64();
         let step_nis =
             super::step::step_nis(u.innovation[0].to_f64(), u.nis, speed_change_mps2, self.turn_radps());
         self.watch(Kind::Speed, u.nis, step_nis)?;
@@ -723,22 +709,27 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 return Ok(Outcome::Waiting);
             }
         };
-        let d = fix.antenna_enu_m() - base.antenna_enu_m();
-        let length_m = sqrt_in::<S>(d.norm_squared());
-        let dt_s = ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns));
-        if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
+        // In `S`, where the fixes are (in f32 not in software f64; in f64 the same operations).
+        let d = fix.antenna_enu_m - base.antenna_enu_m;
+        let length_m = real::sqrt(d.norm_squared());
+        let dt_s = S::seconds_of_ns(fix.stamp_ns.saturating_sub(base.stamp_ns));
+        if length_m < S::of(FIX_BASELINE_M) || dt_s <= S::zero() {
             return Ok(Outcome::Waiting);
         }
         self.ekf.set_baseline_fix(None);
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let spread_m = sqrt_in::<S>((base.variance_m2() + fix.variance_m2()).max());
-        // (In S: no f64 arctangent in a single-precision firmware.)
+        let spread_m = real::sqrt((base.variance_m2 + fix.variance_m2).max());
+        // (No f64 arctangent in a single-precision firmware.)
         let course_rad =
-            if S::SINGLE { real::atan2(S::of(d.y), S::of(d.x)).to_f64() } else { atan2(d.y, d.x) };
+            if S::SINGLE { real::atan2(d.y, d.x).to_f64() } else { atan2(d.y.to_f64(), d.x.to_f64()) };
         let course_sigma_rad = spread_m / length_m;
-        let outcome =
-            self.try_initialise(fix.stamp_ns, speed_mps, course_rad, speed_mps * course_sigma_rad)?;
+        let outcome = self.try_initialise(
+            fix.stamp_ns,
+            speed_mps.to_f64(),
+            course_rad,
+            (speed_mps * course_sigma_rad).to_f64(),
+        )?;
         if outcome == Outcome::Waiting {
             self.ekf.set_baseline_fix(Some(fix));
         }
