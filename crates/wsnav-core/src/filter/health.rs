@@ -3,6 +3,7 @@
 //! disconnected), heading falls back to the wheels, and the gyro is trusted again once its
 //! windows have agreed with the wheels for long enough, over enough turning.
 
+use super::model::variance;
 use super::model::{GyroTurn, Heading as _, Model, WheelTurn, wheel_yaw};
 use super::observation::{self, Kind, WheelGyroYaw, WheelHeadingOffset};
 use super::transition::flush;
@@ -106,7 +107,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     #[inline(never)]
     fn yaw_window_close(&mut self, now: Angles, anchor: Angles, elapsed_ns: i64) -> Result<Option<Outcome>> {
         let track_m = self.config.get().vehicle.track_m;
-        let t_s = ns_to_s(elapsed_ns);
+        // The window in `S` (in f32 not in software f64; in f64 the same operations as ever),
+        // from the angles differenced in f64 (they are cumulative).
+        let t_s = S::seconds_of_ns(elapsed_ns);
         self.yaw_anchor = Some(now);
         // The state at `now`: the summed wheel steps propagated.
         self.flush_wheels()?;
@@ -118,40 +121,39 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             if M::WHEEL_OFFSET.is_some() { self.wheel_heading_variance_per_m() } else { None };
         // A still window measures the bias to the gyro's own noise: the learnt one in the fused
         // filter, the tuned heading density in the paper's.
-        let still_variance_per_s = if M::WHEEL_OFFSET.is_some() {
+        let still_variance_per_s = S::of(if M::WHEEL_OFFSET.is_some() {
             self.gyro_heading_variance_per_s()
         } else {
             sq(tuning.process_yaw_gyro_rad_per_sqrt_s)
-        };
+        });
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(None) };
         let wheels = WheelTurn {
             left_rad: now.left_rad - anchor.left_rad,
             right_rad: now.right_rad - anchor.right_rad,
-        };
-        // The models' values at the state, in S (in f32 not in software f64; in f64 the same).
+        }
+        .to_scalar::<S>();
+        // The models' values at the state.
         let x = ekf.state();
         let (rr, rl) = super::model::radii::<M, N, _>(x);
-        let r_mean = 0.5 * (rr.to_f64() + rl.to_f64());
-        let track_now = super::model::track::<M, N, _>(x, S::of(track_m)).to_f64();
+        let r_mean = S::of(0.5) * (rr + rl);
+        let track_now = super::model::track::<M, N, _>(x, S::of(track_m));
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
-        let quantisation = 2.0 * sq(tuning.wheel_tick_rad) / 6.0 * sq(r_mean) / sq(track_now);
-        let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
-        let still = wheels.left_rad == 0.0 && wheels.right_rad == 0.0;
+        let quantisation = S::of(2.0) * variance::<S>(tuning.wheel_tick_rad) / S::of(6.0) * (r_mean * r_mean)
+            / (track_now * track_now);
+        let measured = GyroTurn { angle_rad: S::of(now.gyro_rad - anchor.gyro_rad), bias_s: t_s };
+        let still = wheels.left_rad == S::zero() && wheels.right_rad == S::zero();
         let observation = if still {
             // No tick on either wheel: the car did not turn, exactly. The window is a clean
             // measurement of the bias, good to the gyro's own angle random walk (no bumps, no
             // quantisation). Its model integral is a still gyro's, `(b/a) / (1/a) T`.
-            let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, S::of(t_s))
-                .map_or(measured.angle_rad, Real::to_f64);
+            let angle_rad = M::Heading::still_angle_rad(x, M::HEADING, t_s).unwrap_or(measured.angle_rad);
             let still_gyro = GyroTurn { angle_rad, bias_s: t_s };
-            let yaw = |g: &GyroTurn| {
-                M::Heading::gyro_yaw(x, M::HEADING, &g.to_scalar::<S>()).map_or(0.0, |y| y.value.to_f64())
-            };
+            let yaw = |g: &GyroTurn<S>| M::Heading::gyro_yaw(x, M::HEADING, g).map_or(S::zero(), |y| y.value);
             WheelGyroYaw {
                 wheels,
                 gyro: still_gyro,
                 gyro_offset_rad: yaw(&measured) - yaw(&still_gyro),
-                track_m,
+                track_m: S::of(track_m),
                 variance_rad2: still_variance_per_s * t_s,
                 model: self.model,
             }
@@ -159,17 +161,20 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             WheelGyroYaw {
                 wheels,
                 gyro: measured,
-                gyro_offset_rad: 0.0,
-                track_m,
+                gyro_offset_rad: S::zero(),
+                track_m: S::of(track_m),
                 // In the fused filter the window's wheel yaw also walks by the density it learnt
                 // over the metres driven (micro-slip, bumps: `wheel_noise`): where that walk is
                 // larger than eq. 43's tuned rate noise (a slippery road at speed), leaving it out
                 // took a healthy gyro for a faulty one, and its heading for the wheels'.
-                variance_rad2: sq(tuning.yaw_rate_sigma_radps * t_s)
-                    + quantisation
-                    + wheel_density.map_or(0.0, |q| {
-                        q * super::model::travel::<M, N, _>(x, &wheels.to_scalar::<S>()).value.to_f64().abs()
-                    }),
+                variance_rad2: {
+                    let rate = S::of(tuning.yaw_rate_sigma_radps) * t_s;
+                    rate * rate
+                        + quantisation
+                        + wheel_density.map_or(S::zero(), |q| {
+                            S::of(q) * super::model::travel::<M, N, _>(x, &wheels).value.abs()
+                        })
+                },
                 model: self.model,
             }
         };
@@ -177,10 +182,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
             self.stats.last_yaw_nis = S::of(nis);
-            let wheel_turn =
-                wheel_yaw::<M, N, _>(ekf.state(), &wheels.to_scalar::<S>(), S::of(track_m), None)
-                    .value
-                    .to_f64();
+            let wheel_turn = wheel_yaw::<M, N, _>(ekf.state(), &wheels, S::of(track_m), None).value.to_f64();
             self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
             return Ok(Some(Outcome::Gated { nis }));
         }
@@ -192,14 +194,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             self.stats.last_yaw_nis = S::of(nis);
             Update { innovation: Vector1::zeros(), nis, accepted: nis <= gate }
         } else {
-            observation::apply(
-                ekf,
-                &observation.to_scalar(),
-                Some(S::of(gate)),
-                None,
-                Kind::YawWindow,
-                &mut self.stats,
-            )?
+            observation::apply(ekf, &observation, Some(S::of(gate)), None, Kind::YawWindow, &mut self.stats)?
         };
         if !u.accepted {
             // Two gated windows close together, or one far off, declare the fault.
@@ -227,10 +222,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     }
 
     /// The NIS of an eq. 43 window, not applied.
-    fn window_nis(ekf: &Ekf<N, S>, observation: &WheelGyroYaw<M>) -> Result<f64> {
-        let observation = observation.to_scalar::<S>();
-        let (innovation, h) = observation::linearise(ekf.state(), &observation);
-        let noise = <WheelGyroYaw<M, S> as observation::Observation<N, 1, S>>::noise(&observation);
+    fn window_nis(ekf: &Ekf<N, S>, observation: &WheelGyroYaw<M, S>) -> Result<f64> {
+        let (innovation, h) = observation::linearise(ekf.state(), observation);
+        let noise = <WheelGyroYaw<M, S> as observation::Observation<N, 1, S>>::noise(observation);
         ekf.nis(&innovation, &h, &noise).map(Real::to_f64)
     }
 
