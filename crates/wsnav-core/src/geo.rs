@@ -159,8 +159,13 @@ impl EnuFrame {
     /// `f32` and the result is good to about 1e-7 of the distance (0.2 mm at 2 km, where the
     /// filter re-anchors) plus 1e-7 of its square over the Earth's radius.
     pub fn enu_from_geodetic_in<S: Real>(&self, point: &Geodetic) -> Vector3<f64> {
+        self.enu_in::<S>(point).map(Real::to_f64)
+    }
+
+    /// [`Self::enu_from_geodetic_in`] in `S` itself (in `f32` without the conversions to `f64`).
+    pub fn enu_in<S: Real>(&self, point: &Geodetic) -> Vector3<S> {
         if !S::SINGLE {
-            return self.enu_from_geodetic(point);
+            return self.enu_from_geodetic(point).map(S::of);
         }
         let o = &self.origin;
         let mut dlon_deg = point.lon_deg - o.lon_deg;
@@ -173,7 +178,7 @@ impl EnuFrame {
         let dlat_rad = S::of(point.lat_deg - o.lat_deg) * deg;
         let dlon_rad = S::of(dlon_deg) * deg;
         let [east, north, up] = self.enu_of_offsets(dlat_rad, dlon_rad, S::of(point.alt_m - o.alt_m));
-        Vector3::new(east.to_f64(), north.to_f64(), up.to_f64())
+        Vector3::new(east, north, up)
     }
 
     /// The ENU position of the point `dlat_rad`, `dlon_rad` and `dh` (m) from the origin, in `S`

@@ -124,28 +124,11 @@ pub(super) struct PendingFix<S: Real = f64> {
     variance_m2: Vector2<S>,
 }
 
-impl<S: Real> PendingFix<S> {
-    fn new(stamp_ns: i64, antenna_enu_m: Vector2<f64>, variance_m2: Vector2<f64>) -> Self {
-        Self { stamp_ns, antenna_enu_m: antenna_enu_m.map(S::of), variance_m2: variance_m2.map(S::of) }
-    }
-}
-
 /// `s` is finite and above zero: by its bits (the positive finite doubles are the patterns 1 to
 /// `0x7fef_ffff_ffff_ffff`), the same test as `s.is_finite() && s > 0.0` without software `f64`
 /// comparisons.
 fn positive_finite(s: f64) -> bool {
     (1..f64::INFINITY.to_bits()).contains(&s.to_bits())
-}
-
-/// `s^2`: in f32 in `S` (a variance the observation takes in `S`; not the software `f64`
-/// product), in f64 `s * s`.
-fn sq_in<S: Real>(s: f64) -> f64 {
-    if S::SINGLE {
-        let s = S::of(s);
-        (s * s).to_f64()
-    } else {
-        s * s
-    }
 }
 
 impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
@@ -161,8 +144,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// GNSS time minus filter time (s): how far the GNSS models extrapolate.
     /// (In f32 in `S`: the models take it in `S`, and it is well within `i32` nanoseconds.)
     fn tau_s(&self, stamp_ns: i64) -> f64 {
-        let gap_ns = stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns));
-        S::seconds_of_ns(gap_ns).to_f64()
+        self.tau_in(stamp_ns).to_f64()
+    }
+
+    /// [`Self::tau_s`] in `S`.
+    fn tau_in(&self, stamp_ns: i64) -> S {
+        S::seconds_of_ns(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)))
     }
 
     /// Push a GNSS position fix (paper eq. 21, with the antenna lever arm of section 2.2).
@@ -190,28 +177,29 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         self.last_fix_ns = super::MaybeNs::some(stamp_ns);
         let tuning = &self.config.get().tuning;
+        // The fix's position and variance in `S`, where the observation takes them (in f32 not
+        // through f64; in f64 the same values).
         let sigma = |s: f64| if positive_finite(s) { s } else { tuning.gnss_position_sigma_m };
         let variance_m2 =
-            Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
+            Vector2::new(variance::<S>(sigma(fix.sigma_east_m)), variance::<S>(sigma(fix.sigma_north_m)));
         // The fix in the frame, again in the new one when the frame moves to it.
-        let mut enu =
-            self.frame.get_or_insert_with(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
-        if self.reanchor_near(&p, enu.z)? {
-            enu = self.frame.unwrap_or_else(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
+        let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new_in::<S>(p)).enu_in::<S>(&p);
+        if self.reanchor_near(&p, enu.z.to_f64())? {
+            enu = self.frame.unwrap_or_else(|| EnuFrame::new_in::<S>(p)).enu_in::<S>(&p);
         }
-        self.up_m = enu.z;
+        self.up_m = enu.z.to_f64();
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
-            let fix = PendingFix::new(stamp_ns, antenna_enu_m, variance_m2);
+            let fix = PendingFix { stamp_ns, antenna_enu_m, variance_m2 };
             self.ekf.set_pending_fix(Some(fix));
             return self.initialise_from_fixes(fix);
         }
         let observation = GnssPosition {
             antenna_enu_m,
             variance_m2,
-            tau_s: self.tau_s(stamp_ns),
-            motion: self.motion(),
-            lever_arm_m: self.config.get().vehicle.antenna_m,
+            tau_s: self.tau_in(stamp_ns),
+            motion: self.motion().to_scalar(),
+            lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(self.config.get().tuning.position_gate_nis);
@@ -221,7 +209,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
         let u = observation::apply(
             ekf,
-            &observation.to_scalar(),
+            &observation,
             gate.map(S::of),
             Some(reacquire),
             Kind::Position,
