@@ -737,21 +737,25 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// The motion the extrapolating GNSS models hold fixed: the wheel rates over the rate window
     /// and the latest raw gyro rate while it drives heading (nothing before the window has rates).
-    fn motion(&self) -> Motion {
+    fn motion(&self) -> Motion<S> {
         self.motion_at(self.window.rates_in::<S>())
     }
 
     /// [`Self::motion`] from these wheel rates.
-    fn motion_at(&self, rates: Option<window::Rates>) -> Motion {
-        let track_m = self.config.get().vehicle.track_m;
-        let Some(r) = rates else { return Motion { track_m, ..Motion::default() } };
+    /// (In `S`, where the window's rates are and the models take them.)
+    fn motion_at(&self, rates: Option<window::Rates<S>>) -> Motion<S> {
+        let track_m = S::of(self.config.get().vehicle.track_m);
+        let Some(r) = rates else {
+            let still = WheelTurn { left_rad: S::zero(), right_rad: S::zero() };
+            return Motion { wheel_radps: still, gyro_radps: None, track_m, turn_radps: None };
+        };
         let now = self.time_ns().unwrap_or(0);
         let gyro = self.gyro.filter(|_| self.gyro_fresh(now));
         Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
-            gyro_radps: gyro.map(|g| GyroTurn { angle_rad: g.held_radps, bias_s: 1.0 }),
+            gyro_radps: gyro.map(|g| GyroTurn { angle_rad: S::of(g.held_radps), bias_s: S::one() }),
             track_m,
-            turn_radps: self.turn_radps(),
+            turn_radps: self.turn_radps().map(S::of),
         }
     }
 
@@ -770,9 +774,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window, `motion` being
     /// [`Self::motion`].
-    fn speed_and_yaw_rate(&self, motion: &Motion) -> (f64, f64) {
+    fn speed_and_yaw_rate(&self, motion: &Motion<S>) -> (f64, f64) {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
-        let motion = motion.to_scalar::<S>();
         let x = ekf.state();
         (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
     }
@@ -787,12 +790,14 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
         let rates = match (self.window.rates_in::<S>(), self.last_rates()) {
             (Some(r), _) => Some(r),
-            (None, Some((left_radps, right_radps))) => {
-                Some(window::Rates { left_radps, right_radps, gyro_radps: 0.0 })
-            }
+            (None, Some((left_radps, right_radps))) => Some(window::Rates {
+                left_radps: S::of(left_radps),
+                right_radps: S::of(right_radps),
+                gyro_radps: S::zero(),
+            }),
             (None, None) => None,
         };
-        let motion = self.motion_at(rates).to_scalar::<S>();
+        let motion = self.motion_at(rates);
         let x = ekf.state();
         (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
     }
@@ -815,14 +820,14 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     }
 
     /// [`Self::angles_at`] with the window's rates (`rates_in::<S>()`) already taken.
-    fn angles_at_with(&self, stamp_ns: i64, rates: Option<window::Rates>) -> Option<Angles> {
+    fn angles_at_with(&self, stamp_ns: i64, rates: Option<window::Rates<S>>) -> Option<Angles> {
         let w = self.window.latest()?;
         let gap_ns = stamp_ns.saturating_sub(w.stamp_ns);
-        let (l, r) = rates.map_or((0.0, 0.0), |r| (r.left_radps, r.right_radps));
+        let (l, r) = rates.map_or((S::zero(), S::zero()), |r| (r.left_radps, r.right_radps));
         // The angles turned since the last sample, in `S` (in f32 the rates are f32 values;
         // in f64 this is f64's own arithmetic), added to the cumulative f64 angles.
         let dt = S::seconds_of_ns(gap_ns);
-        let (turn_l, turn_r) = ((S::of(l) * dt).to_f64(), (S::of(r) * dt).to_f64());
+        let (turn_l, turn_r) = ((l * dt).to_f64(), (r * dt).to_f64());
         Some(Angles {
             stamp_ns,
             left_rad: w.left_rad + turn_l,

@@ -143,11 +143,6 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
 
     /// GNSS time minus filter time (s): how far the GNSS models extrapolate.
     /// (In f32 in `S`: the models take it in `S`, and it is well within `i32` nanoseconds.)
-    fn tau_s(&self, stamp_ns: i64) -> f64 {
-        self.tau_in(stamp_ns).to_f64()
-    }
-
-    /// [`Self::tau_s`] in `S`.
     fn tau_in(&self, stamp_ns: i64) -> S {
         S::seconds_of_ns(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)))
     }
@@ -198,7 +193,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             antenna_enu_m,
             variance_m2,
             tau_s: self.tau_in(stamp_ns),
-            motion: self.motion().to_scalar(),
+            motion: self.motion(),
             lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
@@ -326,7 +321,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// `atan2(r lx, v - r ly)` is taken from wheel rates over the last [`window::SPAN_NS`],
     /// half that old, so while the offset changes (turning in and out: the GNSS course's rate
     /// apart from the yaw rate) the prediction is that change times the rates' age behind.
-    fn course_timing_variance(&self, motion: &Motion, yaw_rate: f64) -> f64 {
+    fn course_timing_variance(&self, motion: &Motion<S>, yaw_rate: f64) -> f64 {
         if M::Heading::LEN > 0 && motion.gyro_radps.is_some() {
             return 0.0;
         }
@@ -347,7 +342,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// reopen the yaw, which the next course gives. `Some` when it did, in place of the course.
     fn untangle_spin(
         &mut self,
-        motion: &Motion,
+        motion: &Motion<S>,
         speed: f64,
         yaw_rate: f64,
         course_variance: f64,
@@ -364,8 +359,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let reopened = 2.0 * sq(self.config.get().tuning.initial_radius_sigma_m);
         // The rate is the difference of two courses at least a second apart.
         let observation = GnssTurn {
-            rate_radps: turn,
-            variance: 2.0 * course_variance,
+            rate_radps: S::of(turn),
+            variance: S::of(2.0 * course_variance),
             motion: *motion,
             model: self.model,
         };
@@ -374,7 +369,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let x = ekf.state();
         let direction = (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in();
         ekf.inflate(&direction, S::of(reopened))?;
-        let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
+        let u = observation::apply(ekf, &observation, None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;
         Ok(Some(Outcome::Accepted { nis: u.nis }))
@@ -386,7 +381,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         course_g: f64,
         speed_g: f64,
         sigma_v: f64,
-        rates: Option<window::Rates>,
+        rates: Option<window::Rates<S>>,
     ) -> Result<Outcome> {
         let tuning = &self.config.get().tuning;
         // One motion for the course's speed, yaw rate, timing variance and model (`rates`: the
@@ -410,12 +405,13 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Ok(outcome);
         }
         let tuning = &self.config.get().tuning;
+        // (In `S` once, for the innovation and the update.)
         let observation = GnssCourse {
-            course_rad: course_g,
-            variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
-            tau_s: self.tau_s(stamp_ns),
+            course_rad: S::of(course_g),
+            variance_rad2: S::of(course_variance + self.course_timing_variance(&motion, yaw_rate)),
+            tau_s: self.tau_in(stamp_ns),
             motion,
-            lever_arm_m: self.config.get().vehicle.antenna_m,
+            lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
@@ -427,8 +423,6 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
         // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
-        // (In `S` once, for the innovation and the update.)
-        let observation = observation.to_scalar::<S>();
         let innovation_rad = observation::linearise(ekf.state(), &observation).0[0].to_f64();
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
@@ -497,7 +491,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         &mut self,
         stamp_ns: i64,
         speed_mps: f64,
-        rates: Option<window::Rates>,
+        rates: Option<window::Rates<S>>,
     ) -> Option<ClosedWindow> {
         let now = self.angles_at_with(stamp_ns, rates)?;
         let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
@@ -609,14 +603,16 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return 0.0;
         };
         let now = self.time_ns().unwrap_or(0);
+        // (Values only, in `S`: in f32 not the models' gradients in software f64.)
         let motion = Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
-            gyro_radps: self.gyro_fresh(now).then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: 1.0 }),
-            track_m: self.config.get().vehicle.track_m,
+            gyro_radps: self
+                .gyro_fresh(now)
+                .then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: S::one() }),
+            track_m: S::of(self.config.get().vehicle.track_m),
             turn_radps: None,
         };
-        // (Values only, in `S`: in f32 not the models' gradients in software f64.)
-        let (x, motion) = (ekf.state(), motion.to_scalar::<S>());
+        let x = ekf.state();
         let (v, yaw_rate) =
             (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64());
         let along = v - yaw_rate * ly;
@@ -743,7 +739,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let [lx, ly] = vehicle.antenna_m;
         // The car drives along the course, or backs along it when the (signed) wheels turn
         // backwards. The lever-arm course offset is unknown before the radii; small.
-        let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
+        let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < S::zero());
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
         // The initial state and covariance in `S` (in f32 not in software f64; in f64 the same
         // operations as ever).

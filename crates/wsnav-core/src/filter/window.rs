@@ -188,15 +188,14 @@ impl<S: Real> Default for RateWindow<S> {
     }
 }
 
-/// Rates over the window.
+/// Rates over the window, in the scalar they were taken in ([`RateWindow::rates_over`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[allow(clippy::struct_field_names)] // the units are the names' point
-pub(crate) struct Rates {
-    pub left_radps: f64,
-    pub right_radps: f64,
+pub(crate) struct Rates<T = f64> {
+    pub left_radps: T,
+    pub right_radps: T,
     /// Mean raw gyro rate over the same span (rad/s).
-    pub gyro_radps: f64,
+    pub gyro_radps: T,
 }
 
 impl<S: Real> RateWindow<S> {
@@ -544,14 +543,14 @@ impl<S: Real> RateWindow<S> {
     }
 
     /// [`Self::rates`] in `T` (in f32 the rates in `T`, see [`Self::rates_over`]).
-    pub fn rates_in<T: Real>(&self) -> Option<Rates> {
+    pub fn rates_in<T: Real>(&self) -> Option<Rates<T>> {
         self.rates_over::<T>(SPAN_NS)
     }
 
     /// Mean rates from the newest entry at least `span_ns` old (or the oldest) to the latest.
     /// In f32 the rates are taken in `T` (the angles' differences in f64, or in the window's `S`
     /// from its base when that is f32).
-    pub fn rates_over<T: Real>(&self, span_ns: i64) -> Option<Rates> {
+    pub fn rates_over<T: Real>(&self, span_ns: i64) -> Option<Rates<T>> {
         let latest = self.latest?;
         // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
         // oldest (`k = entries_kept()`, the ring's): entries are at
@@ -584,7 +583,7 @@ impl<S: Real> RateWindow<S> {
                 // The cumulative angles' differences in f64.
                 latest[c] - base[c].to_f64()
             };
-            (T::of(difference) / dt_s).to_f64()
+            T::of(difference) / dt_s
         };
         Some(Rates { left_radps: rate(0), right_radps: rate(1), gyro_radps: rate(2) })
     }
@@ -925,7 +924,9 @@ mod tests {
                         (a.left_radps, b.left_radps),
                         (a.right_radps, b.right_radps),
                         (a.gyro_radps, b.gyro_radps),
-                    ] {
+                    ]
+                    .map(|(x, y)| (x, f64::from(y)))
+                    {
                         assert!((x - y).abs() < 1e-5, "{k}: {x} against {y}");
                     }
                 }
