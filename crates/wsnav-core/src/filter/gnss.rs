@@ -6,11 +6,12 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 #[cfg(feature = "latency-scan")]
 use super::latency;
+use super::model::variance;
 use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_in, sq, sqrt_in, wrap_angle_in};
+use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_of, sq, wrap_angle, wrap_angle_in};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -123,36 +124,11 @@ pub(super) struct PendingFix<S: Real = f64> {
     variance_m2: Vector2<S>,
 }
 
-impl<S: Real> PendingFix<S> {
-    fn new(stamp_ns: i64, antenna_enu_m: Vector2<f64>, variance_m2: Vector2<f64>) -> Self {
-        Self { stamp_ns, antenna_enu_m: antenna_enu_m.map(S::of), variance_m2: variance_m2.map(S::of) }
-    }
-
-    fn antenna_enu_m(&self) -> Vector2<f64> {
-        self.antenna_enu_m.map(Real::to_f64)
-    }
-
-    fn variance_m2(&self) -> Vector2<f64> {
-        self.variance_m2.map(Real::to_f64)
-    }
-}
-
 /// `s` is finite and above zero: by its bits (the positive finite doubles are the patterns 1 to
 /// `0x7fef_ffff_ffff_ffff`), the same test as `s.is_finite() && s > 0.0` without software `f64`
 /// comparisons.
 fn positive_finite(s: f64) -> bool {
     (1..f64::INFINITY.to_bits()).contains(&s.to_bits())
-}
-
-/// `s^2`: in f32 in `S` (a variance the observation takes in `S`; not the software `f64`
-/// product), in f64 `s * s`.
-fn sq_in<S: Real>(s: f64) -> f64 {
-    if S::SINGLE {
-        let s = S::of(s);
-        (s * s).to_f64()
-    } else {
-        s * s
-    }
 }
 
 impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C> {
@@ -167,9 +143,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
 
     /// GNSS time minus filter time (s): how far the GNSS models extrapolate.
     /// (In f32 in `S`: the models take it in `S`, and it is well within `i32` nanoseconds.)
-    fn tau_s(&self, stamp_ns: i64) -> f64 {
-        let gap_ns = stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns));
-        S::seconds_of_ns(gap_ns).to_f64()
+    fn tau_in(&self, stamp_ns: i64) -> S {
+        S::seconds_of_ns(stamp_ns.saturating_sub(self.time_ns().unwrap_or(stamp_ns)))
     }
 
     /// Push a GNSS position fix (paper eq. 21, with the antenna lever arm of section 2.2).
@@ -197,28 +172,29 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         self.last_fix_ns = super::MaybeNs::some(stamp_ns);
         let tuning = &self.config.get().tuning;
+        // The fix's position and variance in `S`, where the observation takes them (in f32 not
+        // through f64; in f64 the same values).
         let sigma = |s: f64| if positive_finite(s) { s } else { tuning.gnss_position_sigma_m };
         let variance_m2 =
-            Vector2::new(sq_in::<S>(sigma(fix.sigma_east_m)), sq_in::<S>(sigma(fix.sigma_north_m)));
+            Vector2::new(variance::<S>(sigma(fix.sigma_east_m)), variance::<S>(sigma(fix.sigma_north_m)));
         // The fix in the frame, again in the new one when the frame moves to it.
-        let mut enu =
-            self.frame.get_or_insert_with(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
-        if self.reanchor_near(&p, enu.z)? {
-            enu = self.frame.unwrap_or_else(|| EnuFrame::new_in::<S>(p)).enu_from_geodetic_in::<S>(&p);
+        let mut enu = self.frame.get_or_insert_with(|| EnuFrame::new_in::<S>(p)).enu_in::<S>(&p);
+        if self.reanchor_near(&p, enu.z.to_f64())? {
+            enu = self.frame.unwrap_or_else(|| EnuFrame::new_in::<S>(p)).enu_in::<S>(&p);
         }
-        self.up_m = enu.z;
+        self.up_m = enu.z.to_f64();
         let antenna_enu_m = Vector2::new(enu.x, enu.y);
         if self.ekf.is_none() {
-            let fix = PendingFix::new(stamp_ns, antenna_enu_m, variance_m2);
+            let fix = PendingFix { stamp_ns, antenna_enu_m, variance_m2 };
             self.ekf.set_pending_fix(Some(fix));
             return self.initialise_from_fixes(fix);
         }
         let observation = GnssPosition {
             antenna_enu_m,
             variance_m2,
-            tau_s: self.tau_s(stamp_ns),
+            tau_s: self.tau_in(stamp_ns),
             motion: self.motion(),
-            lever_arm_m: self.config.get().vehicle.antenna_m,
+            lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(self.config.get().tuning.position_gate_nis);
@@ -228,7 +204,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
         let u = observation::apply(
             ekf,
-            &observation.to_scalar(),
+            &observation,
             gate.map(S::of),
             Some(reacquire),
             Kind::Position,
@@ -345,7 +321,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// `atan2(r lx, v - r ly)` is taken from wheel rates over the last [`window::SPAN_NS`],
     /// half that old, so while the offset changes (turning in and out: the GNSS course's rate
     /// apart from the yaw rate) the prediction is that change times the rates' age behind.
-    fn course_timing_variance(&self, motion: &Motion, yaw_rate: f64) -> f64 {
+    fn course_timing_variance(&self, motion: &Motion<S>, yaw_rate: f64) -> f64 {
         if M::Heading::LEN > 0 && motion.gyro_radps.is_some() {
             return 0.0;
         }
@@ -366,7 +342,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// reopen the yaw, which the next course gives. `Some` when it did, in place of the course.
     fn untangle_spin(
         &mut self,
-        motion: &Motion,
+        motion: &Motion<S>,
         speed: f64,
         yaw_rate: f64,
         course_variance: f64,
@@ -383,8 +359,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let reopened = 2.0 * sq(self.config.get().tuning.initial_radius_sigma_m);
         // The rate is the difference of two courses at least a second apart.
         let observation = GnssTurn {
-            rate_radps: turn,
-            variance: 2.0 * course_variance,
+            rate_radps: S::of(turn),
+            variance: S::of(2.0 * course_variance),
             motion: *motion,
             model: self.model,
         };
@@ -393,7 +369,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let x = ekf.state();
         let direction = (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in();
         ekf.inflate(&direction, S::of(reopened))?;
-        let u = observation::apply(ekf, &observation.to_scalar(), None, None, Kind::Course, &mut self.stats)?;
+        let u = observation::apply(ekf, &observation, None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;
         Ok(Some(Outcome::Accepted { nis: u.nis }))
@@ -405,7 +381,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         course_g: f64,
         speed_g: f64,
         sigma_v: f64,
-        rates: Option<window::Rates>,
+        rates: Option<window::Rates<S>>,
     ) -> Result<Outcome> {
         let tuning = &self.config.get().tuning;
         // One motion for the course's speed, yaw rate, timing variance and model (`rates`: the
@@ -429,12 +405,13 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Ok(outcome);
         }
         let tuning = &self.config.get().tuning;
+        // (In `S` once, for the innovation and the update.)
         let observation = GnssCourse {
-            course_rad: course_g,
-            variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
-            tau_s: self.tau_s(stamp_ns),
+            course_rad: S::of(course_g),
+            variance_rad2: S::of(course_variance + self.course_timing_variance(&motion, yaw_rate)),
+            tau_s: self.tau_in(stamp_ns),
             motion,
-            lever_arm_m: self.config.get().vehicle.antenna_m,
+            lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
@@ -446,8 +423,6 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
         // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
-        // (In `S` once, for the innovation and the update.)
-        let observation = observation.to_scalar::<S>();
         let innovation_rad = observation::linearise(ekf.state(), &observation).0[0].to_f64();
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
@@ -516,7 +491,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         &mut self,
         stamp_ns: i64,
         speed_mps: f64,
-        rates: Option<window::Rates>,
+        rates: Option<window::Rates<S>>,
     ) -> Option<ClosedWindow> {
         let now = self.angles_at_with(stamp_ns, rates)?;
         let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
@@ -628,14 +603,16 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return 0.0;
         };
         let now = self.time_ns().unwrap_or(0);
+        // (Values only, in `S`: in f32 not the models' gradients in software f64.)
         let motion = Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
-            gyro_radps: self.gyro_fresh(now).then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: 1.0 }),
-            track_m: self.config.get().vehicle.track_m,
+            gyro_radps: self
+                .gyro_fresh(now)
+                .then_some(GyroTurn { angle_rad: r.gyro_radps, bias_s: S::one() }),
+            track_m: S::of(self.config.get().vehicle.track_m),
             turn_radps: None,
         };
-        // (Values only, in `S`: in f32 not the models' gradients in software f64.)
-        let (x, motion) = (ekf.state(), motion.to_scalar::<S>());
+        let x = ekf.state();
         let (v, yaw_rate) =
             (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64());
         let along = v - yaw_rate * ly;
@@ -649,60 +626,54 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let tuning = &self.config.get().tuning;
         let anchor = window.start;
-        let t_s = ns_to_s(end.stamp_ns.saturating_sub(anchor.stamp_ns));
-        if t_s <= 0.0 {
+        // The window's angles differenced in f64 (they are cumulative), the rest in `S` (in f32
+        // not in software f64; in f64 the same operations as ever).
+        let t_s = S::seconds_of_ns(end.stamp_ns.saturating_sub(anchor.stamp_ns));
+        if t_s <= S::zero() {
             return Ok(Outcome::Unused);
         }
         let gyro = self
             .gyro_fresh(end.stamp_ns)
-            .then_some(GyroTurn { angle_rad: end.gyro_rad - anchor.gyro_rad, bias_s: t_s });
+            .then_some(GyroTurn { angle_rad: S::of(end.gyro_rad - anchor.gyro_rad), bias_s: t_s });
         let wheels = WheelTurn {
             left_rad: end.left_rad - anchor.left_rad,
             right_rad: end.right_rad - anchor.right_rad,
-        };
+        }
+        .to_scalar::<S>();
         let track_m = self.config.get().vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
+        let z = S::of(window.gnss_distance_m) / t_s; // mean GNSS speed over the window (trapezoid)
         // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
-        // values only (the models' gradients are not used here), in `S` (in f32 not in software
-        // f64).
+        // values only (the models' gradients are not used here).
         let (travel_m, yaw_rad, (rr, rl)) = {
             let x = ekf.state();
-            let (w, g) = (wheels.to_scalar::<S>(), gyro.map(|g| g.to_scalar::<S>()));
-            let travel = super::model::travel::<M, N, _>(x, &w).value;
-            let (yaw, _) = super::model::yaw::<M, N, _>(x, &w, g.as_ref(), S::of(track_m), None);
-            let (rr, rl) = super::model::radii::<M, N, _>(x);
-            (travel.to_f64(), yaw.value.to_f64(), (rr.to_f64(), rl.to_f64()))
+            let travel = super::model::travel::<M, N, _>(x, &wheels).value;
+            let (yaw, _) = super::model::yaw::<M, N, _>(x, &wheels, gyro.as_ref(), S::of(track_m), None);
+            (travel, yaw.value, super::model::radii::<M, N, _>(x))
         };
         let v = travel_m / t_s; // mean rear-axle speed
-        if v.abs() < 0.2 && z < 0.2 {
+        if v.abs() < S::of(0.2) && z < S::of(0.2) {
             return Ok(Outcome::Unused);
         }
         // Quantisation: each wheel's travel is off by up to a tick (variance tick^2 / 6 for the
         // difference of two uniform errors), both wheels averaged.
-        let r_mean = 0.5 * (rr + rl);
-        let quantisation = sq(tuning.wheel_tick_rad) / 6.0 * r_mean * r_mean / (2.0 * t_s * t_s);
+        let r_mean = S::of(0.5) * (rr + rl);
+        let quantisation =
+            variance::<S>(tuning.wheel_tick_rad) / S::of(6.0) * r_mean * r_mean / (S::of(2.0) * t_s * t_s);
         let observation = GnssSpeed {
             speed_mps: z,
-            variance_m2ps2: sq(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
+            variance_m2ps2: variance::<S>(sigma_v) * S::of(window.weight2_s2()) / (t_s * t_s) + quantisation,
             wheels,
             window_s: t_s,
             yaw_rate_radps: yaw_rad / t_s,
-            excess_mps: window.excess_m / t_s,
-            lever_arm_m: self.config.get().vehicle.antenna_m,
+            excess_mps: S::of(window.excess_m) / t_s,
+            lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
-        let u = observation::apply(
-            ekf,
-            &observation.to_scalar(),
-            gate.map(S::of),
-            None,
-            Kind::Speed,
-            &mut self.stats,
-        )?;
+        let u = observation::apply(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
         // The GNSS speed's change over the window: its end against its mean (linear in time).
-        let speed_change_mps2 = 2.0 * (window.last_speed_mps() - z) / t_s;
+        let speed_change_mps2 = (S::of(2.0) * (S::of(window.last_speed_mps()) - z) / t_s).to_f64();
         let step_nis =
             super::step::step_nis(u.innovation[0].to_f64(), u.nis, speed_change_mps2, self.turn_radps());
         self.watch(Kind::Speed, u.nis, step_nis)?;
@@ -722,22 +693,27 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 return Ok(Outcome::Waiting);
             }
         };
-        let d = fix.antenna_enu_m() - base.antenna_enu_m();
-        let length_m = sqrt_in::<S>(d.norm_squared());
-        let dt_s = ns_to_s(fix.stamp_ns.saturating_sub(base.stamp_ns));
-        if length_m < FIX_BASELINE_M || dt_s <= 0.0 {
+        // In `S`, where the fixes are (in f32 not in software f64; in f64 the same operations).
+        let d = fix.antenna_enu_m - base.antenna_enu_m;
+        let length_m = real::sqrt(d.norm_squared());
+        let dt_s = S::seconds_of_ns(fix.stamp_ns.saturating_sub(base.stamp_ns));
+        if length_m < S::of(FIX_BASELINE_M) || dt_s <= S::zero() {
             return Ok(Outcome::Waiting);
         }
         self.ekf.set_baseline_fix(None);
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
-        let spread_m = sqrt_in::<S>((base.variance_m2() + fix.variance_m2()).max());
-        // (In S: no f64 arctangent in a single-precision firmware.)
+        let spread_m = real::sqrt((base.variance_m2 + fix.variance_m2).max());
+        // (No f64 arctangent in a single-precision firmware.)
         let course_rad =
-            if S::SINGLE { real::atan2(S::of(d.y), S::of(d.x)).to_f64() } else { atan2(d.y, d.x) };
+            if S::SINGLE { real::atan2(d.y, d.x).to_f64() } else { atan2(d.y.to_f64(), d.x.to_f64()) };
         let course_sigma_rad = spread_m / length_m;
-        let outcome =
-            self.try_initialise(fix.stamp_ns, speed_mps, course_rad, speed_mps * course_sigma_rad)?;
+        let outcome = self.try_initialise(
+            fix.stamp_ns,
+            speed_mps.to_f64(),
+            course_rad,
+            (speed_mps * course_sigma_rad).to_f64(),
+        )?;
         if outcome == Outcome::Waiting {
             self.ekf.set_baseline_fix(Some(fix));
         }
@@ -763,24 +739,29 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let [lx, ly] = vehicle.antenna_m;
         // The car drives along the course, or backs along it when the (signed) wheels turn
         // backwards. The lever-arm course offset is unknown before the radii; small.
-        let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < 0.0);
+        let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < S::zero());
         let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
-        let (s, c) = sin_cos_in::<S>(yaw);
-        let (sc, cc) = sin_cos_in::<S>(course_g);
+        // The initial state and covariance in `S` (in f32 not in software f64; in f64 the same
+        // operations as ever).
+        let (s, c) = sin_cos_of::<S>(yaw);
+        let (sc, cc) = sin_cos_of::<S>(course_g);
+        let (lx, ly, speed) = (S::of(lx), S::of(ly), S::of(speed_g));
         // Rear-axle centre at the last wheel sample.
-        let ahead = ns_to_s(wheel_ns.saturating_sub(fix.stamp_ns)) * speed_g;
-        let mut x = SVector::<f64, N>::zeros();
-        x[EAST] = fix.antenna_enu_m().x - (lx * c - ly * s) + ahead * cc;
-        x[NORTH] = fix.antenna_enu_m().y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = wrap_angle_in::<S>(yaw);
-        let mut p = SMatrix::<f64, N, N>::zeros();
-        let pos = sq(tuning.initial_position_sigma_m);
-        p[(EAST, EAST)] = fix.variance_m2().x + pos;
-        p[(NORTH, NORTH)] = fix.variance_m2().y + pos;
-        p[(YAW, YAW)] =
-            sq(tuning.initial_yaw_sigma_rad) + sq(tuning.gnss_course_sigma_rad) + sq(sigma_v / speed_g);
+        let ahead = S::seconds_of_ns(wheel_ns.saturating_sub(fix.stamp_ns)) * speed;
+        let mut x = SVector::<S, N>::zeros();
+        x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
+        x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
+        x[YAW] = wrap_angle(S::of(yaw));
+        let mut p = SMatrix::<S, N, N>::zeros();
+        let pos = variance::<S>(tuning.initial_position_sigma_m);
+        p[(EAST, EAST)] = fix.variance_m2.x + pos;
+        p[(NORTH, NORTH)] = fix.variance_m2.y + pos;
+        let course = S::of(sigma_v) / speed;
+        p[(YAW, YAW)] = variance::<S>(tuning.initial_yaw_sigma_rad)
+            + variance::<S>(tuning.gnss_course_sigma_rad)
+            + course * course;
         self.initial_calibration(&mut x, &mut p, stamp_ns);
-        let ekf = Ekf::new(x.map(S::of), p.map(S::of))?;
+        let ekf = Ekf::new(x, p)?;
         #[cfg(feature = "reverse-undo")]
         {
             self.segments = [Some(super::Segment { start: ekf.untaped(), travel_m: 0.0 }), None];
