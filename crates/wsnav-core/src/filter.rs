@@ -352,6 +352,7 @@ struct StepNoise<S> {
     gyro_variance_per_s: S,
     wheel_variance_per_m: Option<S>,
     turn_radps: Option<S>,
+    gyro_turn_weight: Option<S>,
     heading_noise_scale: S,
     bias_walk_factor: S,
 }
@@ -555,6 +556,25 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     /// distance driven (m): [`wheel_noise`]'s samples.
     wheels_beyond_gyro_rad: f64,
     travelled_m: f64,
+    /// The fused filter's weight `w` of the gyro's turn, beside `1 - w` of the wheels', in the
+    /// turn at which its time update takes the heading's partial in `1/a` and the wheel-heading
+    /// offset's in the track ([`transition::BasisValues::motion`]); set for the next yaw window
+    /// as one closes. Taken at the gyro's turn alone, `G = a r + b T + N`, those partials carry
+    /// the window's gyro noise `N`, which the window's wheel-heading innovation carries too
+    /// (`d` predicted `W - N / a`): the gain for `1/a`, `-G P_aa / S`, times that innovation
+    /// moved `1/a` by `-P_aa sigma_N^2 / (a S)` on average at every window, always one way (the
+    /// track by `-P_tt sigma_N^2 / (a^2 tw S)`), and on straights with fine encoders (`S`
+    /// small) the scale ran 33 % off. The wheels' turn over the window carries their noise into
+    /// the same innovation with the opposite sign: their walk `sigma_w^2` and their quantisation
+    /// at both ends, `(1 + K) sigma_q^2` (`K` the offset's gain: the update leaves `(1 - K)` of
+    /// the quantisation at the window's start in the offset). So the turn `w G + (1 - w) W`
+    /// with `w = V_w / (sigma_N^2 + V_w)`, `V_w = sigma_w^2 + (1 + K) sigma_q^2`, correlates
+    /// with the innovation by `w sigma_N^2 - (1 - w) V_w = 0`: the expected step of `1/a` and of
+    /// the track vanishes (to first order), with no lag in turns, and where the wheels are
+    /// coarse (`V_w` large) it stays near the gyro's. `None` before a first window: then the
+    /// gyro's turn alone, as the paper's gyro filter (whose eq. 43 windows keep the tuned wheel
+    /// yaw noise in `S`, so the term is negligible there).
+    gyro_turn_weight: Option<S>,
     /// The gyro's white noise, learnt from its samples.
     gyro_noise: noise::GyroNoiseSums,
     /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
@@ -619,6 +639,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             bias_walk: bias_walk::BiasWalk::default(),
             wheels_beyond_gyro_rad: 0.0,
             travelled_m: 0.0,
+            gyro_turn_weight: None,
             gyro_noise: noise::GyroNoiseSums::default(),
             #[cfg(feature = "latency-scan")]
             latency: latency::LatencyScan::default(),
@@ -1235,6 +1256,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             gyro_variance_per_s: S::of(self.gyro_heading_variance_per_s()),
             wheel_variance_per_m: self.wheel_heading_variance_per_m().map(S::of),
             turn_radps: self.turn_radps().map(S::of),
+            gyro_turn_weight: self.gyro_turn_weight,
             heading_noise_scale: S::of(self.heading_noise.scale()),
             bias_walk_factor: S::of(self.bias_walk.factor()),
         }
@@ -1259,7 +1281,13 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let x = *ekf.state();
         let deferred = deferred.get_or_insert_with(|| DeferredTransition::open(&x, track));
         // eq. 27 * dt; eq. 26 or 39-41 (and the fused offset's increment, eq. 26 minus 39-41).
-        let motion = deferred.motion(&x, turn, gyro.as_ref(), noise.turn_radps.map(|r| r * dt));
+        let motion = deferred.motion(
+            &x,
+            turn,
+            gyro.as_ref(),
+            noise.turn_radps.map(|r| r * dt),
+            noise.gyro_turn_weight,
+        );
         let gyro_heading = motion.gyro_heading;
         let moved = turn.left_rad != S::zero() || turn.right_rad != S::zero();
         let (mut next, mid_heading, f_yaw) = transition::advance(&x, &motion, M::WHEEL_OFFSET, moved, arc);

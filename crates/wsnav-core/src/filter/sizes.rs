@@ -45,6 +45,7 @@ fn fused_field_sizes<S: Real>() -> (std::vec::Vec<(&'static str, usize)>, usize)
         bias_walk,
         wheels_beyond_gyro_rad,
         travelled_m,
+        gyro_turn_weight,
         gyro_noise,
         watch,
         step_watch,

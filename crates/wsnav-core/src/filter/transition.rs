@@ -180,12 +180,19 @@ impl<S: Real> BasisValues<S> {
     /// turn when `None`), as in [`model::yaw`]. Fused, the offset moves by what the wheels
     /// turned beyond the gyro (eq. 26 minus eq. 39-41, the wheels' track partial at the gyro's
     /// turn).
+    ///
+    /// `gyro_weight`, when given (the fused filter), takes the gyro yaw's partial in `1/a` and
+    /// the offset's in the track at the step's gyro and wheel turns weighted `w` and `1 - w`,
+    /// deliberately not at the gyro's alone, whose noise the next wheel-heading innovation
+    /// carries too and which so biased `1/a` and the track (the filter's `gyro_turn_weight`
+    /// says why this weight takes it out): the values stay the measured gyro's and wheels'.
     #[inline]
     pub fn motion(
         &self,
         turn: &WheelTurn<S>,
         gyro: Option<&GyroTurn<S>>,
         turned_rad: Option<S>,
+        gyro_weight: Option<S>,
     ) -> StepMotion<S> {
         let (r, l, zero) = (turn.right_rad, turn.left_rad, S::zero());
         let (ds_m, d_yaw_rad) = self.travel_and_yaw(turn, gyro);
@@ -193,6 +200,18 @@ impl<S: Real> BasisValues<S> {
         match gyro.filter(|_| self.gyro) {
             Some(g) => {
                 let (a, b) = (g.angle_rad, g.bias_s);
+                // Standing (no gyro step at all) every partial stays zero.
+                let standing = a == zero && b == zero;
+                let (a, turned) = match gyro_weight.filter(|_| !standing) {
+                    Some(w) => {
+                        // The turn the partials are taken at, and the raw gyro angle that turns
+                        // by it at the batch's scale and bias: `t = a yaw[3] + b yaw[4]`
+                        // (yaw[3] = 1/a, yaw[4] = -b/a per second).
+                        let t = w * d_yaw_rad + (S::one() - w) * wheels_rad;
+                        ((t - b * self.yaw[4]) / self.yaw[3], t)
+                    }
+                    None => (a, d_yaw_rad),
+                };
                 StepMotion {
                     ds_m,
                     d_yaw_rad,
@@ -200,7 +219,7 @@ impl<S: Real> BasisValues<S> {
                     increment_rad: wheels_rad - d_yaw_rad,
                     travel: [r, l],
                     yaw: [zero, zero, zero, a, b],
-                    increment: [r, l, d_yaw_rad, -a, -b],
+                    increment: [r, l, turned, -a, -b],
                 }
             }
             None => StepMotion {
@@ -465,11 +484,12 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
         turn: &WheelTurn<S>,
         gyro: Option<&GyroTurn<S>>,
         turned_rad: Option<S>,
+        gyro_weight: Option<S>,
     ) -> StepMotion<S> {
         if let Some(v) = &self.values {
-            return v.motion(turn, gyro, turned_rad);
+            return v.motion(turn, gyro, turned_rad, gyro_weight);
         }
-        self.build_values(x).motion(turn, gyro, turned_rad)
+        self.build_values(x).motion(turn, gyro, turned_rad, gyro_weight)
     }
 
     /// [`Self::motion`]'s travel and yaw alone ([`BasisValues::travel_and_yaw`]).
@@ -667,9 +687,10 @@ mod tests {
     use crate::rng::Rng;
 
     /// A batch of random steps (the gyro's yaw or the wheels', the track partial at a given turn
-    /// or their own, some standing) composed from the basis gives the rows and the state that
-    /// whole steps' `F` from the model's `Lin` arithmetic ([`step`], the Jacobian checks') give:
-    /// the gradients are linear in the step's inputs for every model.
+    /// or their own, the gyro's partials at its and the wheels' turn weighted or its own, some
+    /// standing) composed from the basis gives the rows and the state that whole steps' `F` from
+    /// the model's `Lin` arithmetic ([`step`], the Jacobian checks') give, with the weighted turn
+    /// put in those two columns: the gradients are linear in the step's inputs for every model.
     fn basis_composes_as_whole_steps<M: Model, const N: usize>(seed: u64) {
         let mut rng = Rng::new(seed);
         for _ in 0..50 {
@@ -688,6 +709,9 @@ mod tests {
             let track_m = rng.uniform_in(1.4, 1.7);
             let x_open = x;
             let mut deferred = DeferredTransition::<N, f64, M>::open(&x, track_m);
+            // The same steps with every partial at the step's own turn, for the columns the
+            // partials' turn does not touch.
+            let mut plain = DeferredTransition::<N, f64, M>::open(&x, track_m);
             let mut reference = ReferenceTransition::<N, f64>::identity(M::WHEEL_OFFSET);
             let mut x_ref = x;
             for k in 0..DEFERRED_STEPS {
@@ -700,15 +724,29 @@ mod tests {
                 let gyro =
                     (k % 3 != 0).then(|| GyroTurn { angle_rad: rng.uniform_in(-0.01, 0.01), bias_s: 1e-3 });
                 let turned = (k % 2 == 0).then(|| rng.uniform_in(-0.01, 0.01));
-                let m = deferred.motion(&x, &turn, gyro.as_ref(), turned);
+                // The gyro's partials at its turn and the wheels' weighted (the fused filter's).
+                let weight = (k % 4 < 2).then(|| rng.uniform_in(0.0, 1.0));
+                let m = deferred.motion(&x, &turn, gyro.as_ref(), turned, weight);
                 let (next, mid, _) = advance(&x, &m, M::WHEEL_OFFSET, moved, None);
                 deferred.then_step(&m, mid, &SVector::zeros(), 0.0, (1, None));
+                let m_plain = plain.motion(&x, &turn, gyro.as_ref(), turned, None);
+                assert_eq!(advance(&x, &m_plain, M::WHEEL_OFFSET, moved, None).0, next);
+                plain.then_step(&m_plain, mid, &SVector::zeros(), 0.0, (1, None));
                 // The reference step, as the filter took it before the basis.
                 let ds = model::travel::<M, N, _>(&x_ref, &turn);
-                let (d_yaw, gyro_heading) =
+                let (mut d_yaw, gyro_heading) =
                     model::yaw::<M, N, _>(&x_ref, &turn, gyro.as_ref(), track_m, turned);
+                // With a weight `w`, the partials' turn is `t = w gyro + (1 - w) wheels`: the gyro
+                // yaw's partial in `1/a` the raw angle that turns by `t` (`(t + (b/a) T) / (1/a)`),
+                // and the offset's in the track `-t / tw`.
+                let wheels = model::wheel_yaw::<M, N, _>(&x_ref, &turn, track_m, None).value;
+                let partial = weight.filter(|_| gyro_heading).map(|w| w * d_yaw.value + (1.0 - w) * wheels);
+                if let (Some(t), Some(g)) = (partial, gyro.as_ref()) {
+                    d_yaw.grad[M::HEADING] = (t + g.bias_s * x_ref[M::HEADING + 1]) / x_ref[M::HEADING];
+                }
                 let increment = M::WHEEL_OFFSET.filter(|_| gyro_heading).map(|i| {
-                    (i, model::wheel_yaw::<M, N, _>(&x_ref, &turn, track_m, Some(d_yaw.value)) - d_yaw)
+                    let at = partial.unwrap_or(d_yaw.value);
+                    (i, model::wheel_yaw::<M, N, _>(&x_ref, &turn, track_m, Some(at)) - d_yaw)
                 });
                 let (next_ref, f) =
                     step(&x_ref, &ds, &d_yaw, increment.as_ref().map(|(i, d)| (*i, d)), moved);
@@ -719,6 +757,12 @@ mod tests {
             }
             let rows = deferred.rows(&x);
             assert_eq!(rows.map(f64::to_bits), deferred.rows(&x_open).map(f64::to_bits));
+            // Only the columns of `1/a` and of the track depend on the partials' turn: every
+            // other column is the plain batch's (the one `step`'s central differences check).
+            let plain_rows = plain.rows(&x);
+            for j in (0..N).filter(|&j| j != M::HEADING && Some(j) != track_index::<M>()) {
+                assert_eq!(rows.column(j), plain_rows.column(j), "{} column {j}", M::NAME);
+            }
             let top = rows.fixed_rows::<3>(0).into_owned();
             assert!(
                 (top - reference.top_rows).amax() < 1e-12,
@@ -744,7 +788,7 @@ mod tests {
         let step = |d: &mut DeferredTransition<9, f64, Fused>, x: &SVector<f64, 9>, k: f64| {
             let turn = WheelTurn { left_rad: 0.02 + 1e-4 * k, right_rad: 0.021 };
             let gyro = GyroTurn { angle_rad: 1e-3 * k, bias_s: 1e-3 };
-            let m = d.motion(x, &turn, Some(&gyro), None);
+            let m = d.motion(x, &turn, Some(&gyro), None, None);
             let (next, mid, _) = advance(x, &m, Fused::WHEEL_OFFSET, true, None);
             d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10, (1, None));
             next
