@@ -146,7 +146,8 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 8 keeps the wheel history without the latency scan in one ring and
+    # Snapshot format version 9 adds the fused filter's weight of the gyro's turn to version 8,
+    # which keeps the wheel history without the latency scan in one ring and
     # the ENU frame's rotation as four sines and cosines, version 7 a coarse ring and the whole
     # rotation; version 7 keeps a warm start's calibration and the initialisation's fixes
     # in the EKF's place and the latest wheel sample once, version 6 in fields of their own;
@@ -161,16 +162,16 @@ def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: 
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v8, count = f.__getstate__()
-    assert v8[:5] == b"WSNS\x08" and v8[7] == 0  # version 8, f64
-    older = [bytes(v8[:4]) + bytes([v]) + bytes(v8[5:-4]) for v in (7, 6, 5, 4, 3, 2)]
-    older.append(bytes(v8[:4]) + b"\x01" + bytes(v8[5:7]) + bytes(v8[9:-4]))
+    config, v9, count = f.__getstate__()
+    assert v9[:5] == b"WSNS\x09" and v9[7] == 0  # version 9, f64
+    older = [bytes(v9[:4]) + bytes([v]) + bytes(v9[5:-4]) for v in (8, 7, 6, 5, 4, 3, 2)]
+    older.append(bytes(v9[:4]) + b"\x01" + bytes(v9[5:7]) + bytes(v9[9:-4]))
     for old in older:
         g = wsnav.FusedFilter()
         with pytest.raises(wsnav.InputError, match="older snapshot format version"):
             g.__setstate__((config, old + zlib.crc32(old).to_bytes(4, "little"), count))
     with pytest.raises(wsnav.InputError, match="version"):
-        wsnav.FusedFilter().__setstate__((config, bytes(v8[:4]) + b"\x09" + bytes(v8[5:]), count))
+        wsnav.FusedFilter().__setstate__((config, bytes(v9[:4]) + b"\x0a" + bytes(v9[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:
