@@ -183,14 +183,16 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // track (the filter's `gyro_turn_weight`), from this window's noises: the gyro's
             // `sigma_N^2`, and the wheels' walk over the metres driven and their quantisation at
             // both ends, `(1 + K) sigma_q^2` with the offset's gain `K` now.
-            let travel_m = super::model::travel::<M, N, _>(x, &wheels.to_scalar::<S>()).value.to_f64().abs();
+            let travel_m = super::model::travel::<M, N, _>(x, &wheels).value.abs();
             let walk =
-                wheel_density.unwrap_or_else(|| sq(tuning.process_yaw_wheelspeed_rad_per_sqrt_m)) * travel_m;
-            let p_dd = ekf.covariance()[(d, d)].to_f64();
-            let wheels_variance = walk + (1.0 + p_dd / (p_dd + level)) * level;
+                S::of(wheel_density.unwrap_or_else(|| sq(tuning.process_yaw_wheelspeed_rad_per_sqrt_m)))
+                    * travel_m;
+            let p_dd = ekf.covariance()[(d, d)];
+            let level = S::of(level);
+            let wheels_variance = walk + (S::one() + p_dd / (p_dd + level)) * level;
             let gyro_variance = still_variance_per_s * t_s;
             let total = gyro_variance + wheels_variance;
-            self.gyro_turn_weight = (total > 0.0).then(|| S::of(wheels_variance / total));
+            self.gyro_turn_weight = (total > S::zero()).then(|| wheels_variance / total);
         }
         let gate = tuning.scalar_gate_nis;
         if self.gyro_health.faulty {
