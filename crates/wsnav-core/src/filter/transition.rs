@@ -437,6 +437,10 @@ impl<const N: usize, S: Real, M: Model> From<Kept<N, S>> for DeferredTransition<
 
 impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
     /// No steps yet, at state `x` (the basis's, see [`StepBasis::new`]).
+    ///
+    /// (Kept out of line: inlined into the filter's cold `open_batch`, the basis was built there
+    /// in full, not only the values the batch keeps, measured 86 instructions more a batch.)
+    #[inline(never)]
     pub fn open(x: &SVector<S, N>, track_m: S) -> Self {
         let zero = S::zero();
         Self {
@@ -590,17 +594,16 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
 
     /// Apply to `ekf` (whose mean already is the propagated one).
     pub fn apply(&self, ekf: &mut Ekf<N, S>) -> Result<()> {
-        let x = *ekf.state();
-        let rows = self.rows(&x);
+        let rows = self.rows(ekf.state());
         match M::WHEEL_OFFSET {
             None => {
                 // A plain copy (a view's `into_owned` went through nalgebra's strided iterator).
                 let top = SMatrix::<S, 3, N>::from_fn(|i, j| rows[(i, j)]);
-                ekf.predict_rows(&x, &[EAST, NORTH, YAW], &top, &self.process_noise, None)
+                ekf.predict_rows_here(&[EAST, NORTH, YAW], &top, &self.process_noise, None)
             }
             Some(d) => {
                 let cross = Some((YAW, d, self.process_noise_yaw_offset));
-                ekf.predict_rows(&x, &[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)
+                ekf.predict_rows_here(&[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)
             }
         }
     }
