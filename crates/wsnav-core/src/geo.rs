@@ -57,6 +57,10 @@ pub fn ecef_from_geodetic(point: &Geodetic) -> Vector3<f64> {
 /// Geodetic point of an ECEF position (m), by fixed-point iteration on latitude.
 ///
 /// Converges to far below a micrometre in a few iterations anywhere but at the Earth's centre.
+/// Eight iterations at most; it stops at a fixed point, where a latitude comes out equal to the
+/// one it was computed from: an iteration reads its latitude only through `sin(lat)^2` and
+/// `cos(lat)` (the same for `+0` and `-0`, the only equal values of different bits), so every
+/// later iteration would give the same latitude and height again, bit for bit.
 pub fn geodetic_from_ecef(ecef_m: &Vector3<f64>) -> Geodetic {
     let (x, y, z) = (ecef_m.x, ecef_m.y, ecef_m.z);
     let p = sqrt(x * x + y * y);
@@ -66,8 +70,15 @@ pub fn geodetic_from_ecef(ecef_m: &Vector3<f64>) -> Geodetic {
     for _ in 0..8 {
         let sin_lat = sin(lat);
         let n = WGS84_A_M / sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat);
-        alt = if cos(lat).abs() > 1e-9 { p / cos(lat) - n } else { z.abs() - n * (1.0 - WGS84_E2) };
-        lat = atan2(z, p * (1.0 - WGS84_E2 * n / (n + alt)));
+        let cos_lat = cos(lat);
+        alt = if cos_lat.abs() > 1e-9 { p / cos_lat - n } else { z.abs() - n * (1.0 - WGS84_E2) };
+        let next = atan2(z, p * (1.0 - WGS84_E2 * n / (n + alt)));
+        #[expect(clippy::float_cmp, reason = "a fixed point is an equal latitude (see above)")]
+        let settled = next == lat;
+        lat = next;
+        if settled {
+            break;
+        }
     }
     Geodetic { lat_deg: lat.to_degrees(), lon_deg: lon.to_degrees(), alt_m: alt }
 }
@@ -338,6 +349,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The conversion that stops at a fixed point gives the bits of all eight iterations, over
+    /// latitudes, longitudes and heights from the poles to the equator (signed zeros included),
+    /// and near the Earth's centre.
+    #[test]
+    fn geodetic_from_ecef_stops_at_its_fixed_point_with_the_bits_of_eight_iterations() {
+        fn eight(ecef_m: &Vector3<f64>) -> Geodetic {
+            let (x, y, z) = (ecef_m.x, ecef_m.y, ecef_m.z);
+            let p = sqrt(x * x + y * y);
+            let lon = atan2(y, x);
+            let mut lat = atan2(z, p * (1.0 - WGS84_E2));
+            let mut alt = 0.0;
+            for _ in 0..8 {
+                let sin_lat = sin(lat);
+                let n = WGS84_A_M / sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat);
+                alt = if cos(lat).abs() > 1e-9 { p / cos(lat) - n } else { z.abs() - n * (1.0 - WGS84_E2) };
+                lat = atan2(z, p * (1.0 - WGS84_E2 * n / (n + alt)));
+            }
+            Geodetic { lat_deg: lat.to_degrees(), lon_deg: lon.to_degrees(), alt_m: alt }
+        }
+        let bits = |g: Geodetic| [g.lat_deg.to_bits(), g.lon_deg.to_bits(), g.alt_m.to_bits()];
+        let same = |e: Vector3<f64>| assert_eq!(bits(geodetic_from_ecef(&e)), bits(eight(&e)), "{e:?}");
+        for i in 0..=180 {
+            let lat_deg = -90.0 + f64::from(i) * 0.999_7;
+            for lon_deg in [-179.9, -122.1697, -0.0, 0.0, 13.4, 90.0, 180.0] {
+                for alt_m in [-430.0, 0.0, 30.0, 8_848.0, 4e5] {
+                    same(ecef_from_geodetic(&Geodetic { lat_deg, lon_deg, alt_m }));
+                }
+            }
+        }
+        for z in [0.0, -0.0, 1.0, -1.0] {
+            same(Vector3::new(6_378_137.0, 0.0, z));
+            same(Vector3::new(0.0, 0.0, z));
+            same(Vector3::new(-0.0, 1e3, z));
+        }
+        same(Vector3::new(0.0, 0.0, 6_356_752.3));
+        same(Vector3::new(1e-3, -2e-3, -6_356_800.0));
     }
 
     #[test]
