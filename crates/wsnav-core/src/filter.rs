@@ -715,12 +715,13 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// Push any measurement.
     #[inline]
     pub fn push(&mut self, m: &Stamped<Measurement>) -> Result<Outcome> {
-        match m.value {
-            Measurement::Wheels(w) => self.push_wheels(m.stamp_ns, &w),
-            Measurement::GnssFix(f) => self.push_gnss_fix(m.stamp_ns, &f),
-            Measurement::GnssVelocity(v) => self.push_gnss_velocity(m.stamp_ns, &v),
-            Measurement::GnssSpeed(v) => self.push_gnss_speed(m.stamp_ns, &v),
-            Measurement::Gyro { yaw_rate_radps } => self.push_gyro(m.stamp_ns, yaw_rate_radps),
+        // (By reference: a wheel sample is not copied to be passed on.)
+        match &m.value {
+            Measurement::Wheels(w) => self.push_wheels(m.stamp_ns, w),
+            Measurement::GnssFix(f) => self.push_gnss_fix(m.stamp_ns, f),
+            Measurement::GnssVelocity(v) => self.push_gnss_velocity(m.stamp_ns, v),
+            Measurement::GnssSpeed(v) => self.push_gnss_speed(m.stamp_ns, v),
+            Measurement::Gyro { yaw_rate_radps } => self.push_gyro(m.stamp_ns, *yaw_rate_radps),
         }
     }
 
