@@ -285,13 +285,9 @@ struct GyroClock {
 }
 
 impl GyroClock {
-    fn angle_at(&self, stamp_ns: i64) -> f64 {
-        self.angle_at_in::<f64>(stamp_ns)
-    }
-
-    /// [`Self::angle_at`] with the held rate's increment since `integrated_ns` (a gyro period at
-    /// most, unless the gyro went quiet) computed in `S` (the same operations in f64), added to
-    /// the f64 integral: what a wheel step reads.
+    /// The integral at `stamp_ns`: the held rate's increment since `integrated_ns` (a gyro period
+    /// at most, unless the gyro went quiet) computed in `S` (the same operations in f64), added
+    /// to the f64 integral: what a wheel step reads, and where a late or stale sample moves it.
     fn angle_at_in<S: Real>(&self, stamp_ns: i64) -> f64 {
         let increment =
             S::of(self.held_radps) * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
@@ -904,16 +900,30 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 if stamp_ns > g.integrated_ns && span_ns <= GYRO_STALE_NS {
                     // (The rate where the integral stands: the held sample's, but after the
                     // first sample, whose integral starts at the first wheel sample.)
-                    let from = if g.integrated_ns == g.sample_ns {
-                        g.held_radps
-                    } else {
-                        let f = (g.integrated_ns - g.sample_ns) as f64 / span_ns as f64;
-                        g.held_radps + (yaw_rate_radps - g.held_radps) * f
-                    };
                     let step_ns = stamp_ns.saturating_sub(g.integrated_ns);
-                    g.angle_rad += 0.5 * (from + yaw_rate_radps) * step_ns as f64 * 1e-9;
+                    if S::SINGLE {
+                        // In f32 the interval's increment is taken in f32 (a gyro period's turn),
+                        // added to the f64 integral.
+                        let (held, rate) = (S::of(g.held_radps), S::of(yaw_rate_radps));
+                        let from = if g.integrated_ns == g.sample_ns {
+                            held
+                        } else {
+                            let f =
+                                S::seconds_of_ns(g.integrated_ns - g.sample_ns) / S::seconds_of_ns(span_ns);
+                            held + (rate - held) * f
+                        };
+                        g.angle_rad += (S::of(0.5) * (from + rate) * S::seconds_of_ns(step_ns)).to_f64();
+                    } else {
+                        let from = if g.integrated_ns == g.sample_ns {
+                            g.held_radps
+                        } else {
+                            let f = (g.integrated_ns - g.sample_ns) as f64 / span_ns as f64;
+                            g.held_radps + (yaw_rate_radps - g.held_radps) * f
+                        };
+                        g.angle_rad += 0.5 * (from + yaw_rate_radps) * step_ns as f64 * 1e-9;
+                    }
                 } else {
-                    g.angle_rad = g.angle_at(until);
+                    g.angle_rad = g.angle_at_in::<S>(until);
                 }
                 g.integrated_ns = until;
                 g.sample_ns = stamp_ns;
@@ -979,6 +989,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
         let dt = S::seconds_of_ns(stamp_ns.saturating_sub(prev.stamp_ns));
         let dt_s = dt.to_f64();
+        // The most a wheel turns in the step, in `S` (the wrap check's and the glitch check's).
+        let max_step = S::of(self.config.get().tuning.max_wheel_rate_radps) * dt;
         let (mut turn, rates) = match *sample {
             WheelSample::Angles { left_rad, right_rad } => {
                 let h = &mut self.wheel_health;
@@ -987,8 +999,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 let mut d = [raw[0] - last[0], raw[1] - last[1]];
                 // A counter that wraps modulo 2 pi: where a small step was due, unwrap it; once it
                 // is known to wrap, also a step across a gap long enough to hide whole turns.
-                let wraps = self.stats.wheel_wraps > 0
-                    && self.config.get().tuning.max_wheel_rate_radps * dt_s > core::f64::consts::PI;
+                let wraps = self.stats.wheel_wraps > 0 && max_step > S::of(core::f64::consts::PI);
                 if wraps || d.iter().any(|x| x.abs() > core::f64::consts::PI) {
                     let expected = self
                         .window
@@ -1059,7 +1070,6 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };
         // The step's own arithmetic is in `S` (the same operations in f64): the cumulative angles
         // above stay f64.
-        let max_step = S::of(self.config.get().tuning.max_wheel_rate_radps) * dt;
         if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
             self.flush_wheels()?;
             self.rebase_wheels(at);
