@@ -1001,10 +1001,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 // is known to wrap, also a step across a gap long enough to hide whole turns.
                 let wraps = self.stats.wheel_wraps > 0 && max_step > S::of(core::f64::consts::PI);
                 if wraps || d.iter().any(|x| x.abs() > core::f64::consts::PI) {
-                    let expected = self
-                        .window
-                        .rates()
-                        .map_or([d[1], d[0]], |r| [r.left_radps * dt_s, r.right_radps * dt_s]);
+                    // (The window's rates in `S`: in f64 the same rates.)
+                    let expected = self.window.rates_in::<S>().map_or([d[1], d[0]], |r| {
+                        [(r.left_radps * dt).to_f64(), (r.right_radps * dt).to_f64()]
+                    });
                     for i in 0..2 {
                         let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i], wraps);
                         if turns != 0.0 {

@@ -538,11 +538,12 @@ impl<S: Real> RateWindow<S> {
     }
 
     /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
+    #[cfg(test)]
     pub fn rates(&self) -> Option<Rates> {
         self.rates_over::<f64>(SPAN_NS)
     }
 
-    /// [`Self::rates`] in `T` (in f32 the rates in `T`, see [`Self::rates_over`]).
+    /// The mean rates over [`SPAN_NS`] in `T` (in f32 the rates in `T`, see [`Self::rates_over`]).
     pub fn rates_in<T: Real>(&self) -> Option<Rates<T>> {
         self.rates_over::<T>(SPAN_NS)
     }
