@@ -422,23 +422,19 @@ impl<const N: usize, S: Real> Ekf<N, S> {
                 reason: "rows must be distinct states",
             });
         }
-        if !all_finite(next_state) || !all_finite(transition_rows) || !all_finite(process_noise_diagonal) {
+        if !all_finite(next_state) {
             return Err(Error::NonFinite { field: "prediction" });
         }
-        self.predict_covariance_rows(
-            rows,
-            transition_rows,
-            process_noise_diagonal,
-            process_noise_covariance,
-        )?;
+        self.predict_rows_here(rows, transition_rows, process_noise_diagonal, process_noise_covariance)?;
         self.state = *next_state;
         Ok(())
     }
 
     /// [`Ekf::predict_rows`] with the state where it is (`next_state` the state itself, which is
     /// finite: every way of setting it checks that) and `rows` known to be distinct states (the
-    /// covariance batch's constant rows): the same checks of the other inputs and the same
-    /// covariance, bit for bit, without checking the state again or copying it onto itself.
+    /// covariance batch's constant rows): its covariance, the transition rows and the noise
+    /// checked, without checking the state again or copying it onto itself. `predict_rows` is
+    /// its checks of the rows and the state, this, then the new state.
     pub(crate) fn predict_rows_here<const K: usize>(
         &mut self,
         rows: &[usize; K],
@@ -450,19 +446,6 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         if !all_finite(transition_rows) || !all_finite(process_noise_diagonal) {
             return Err(Error::NonFinite { field: "prediction" });
         }
-        self.predict_covariance_rows(rows, transition_rows, process_noise_diagonal, process_noise_covariance)
-    }
-
-    /// [`Ekf::predict_rows`]' covariance, its inputs checked: distinct `rows` below `N`, finite
-    /// transition rows and noise diagonal.
-    #[inline]
-    fn predict_covariance_rows<const K: usize>(
-        &mut self,
-        rows: &[usize; K],
-        transition_rows: &SMatrix<S, K, N>,
-        process_noise_diagonal: &SVector<S, N>,
-        process_noise_covariance: Option<(usize, usize, S)>,
-    ) -> Result<()> {
         #[expect(clippy::op_ref, reason = "by reference: the value would copy P")]
         let a = transition_rows * &self.covariance; // K x N
         let block = a * transition_rows.transpose(); // K x K
