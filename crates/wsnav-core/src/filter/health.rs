@@ -142,6 +142,13 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             / (track_now * track_now);
         let measured = GyroTurn { angle_rad: S::of(now.gyro_rad - anchor.gyro_rad), bias_s: t_s };
         let still = wheels.left_rad == S::zero() && wheels.right_rad == S::zero();
+        // The fused filter's travel over a moving window (m), for the wheels' walk by its learnt
+        // density and for the weight below (the paper's filters need neither).
+        let travel_m = if M::WHEEL_OFFSET.is_some() && !still {
+            super::model::travel::<M, N, _>(x, &wheels).value.abs()
+        } else {
+            S::zero()
+        };
         let observation = if still {
             // No tick on either wheel: the car did not turn, exactly. The window is a clean
             // measurement of the bias, good to the gyro's own angle random walk (no bumps, no
@@ -169,11 +176,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 // took a healthy gyro for a faulty one, and its heading for the wheels'.
                 variance_rad2: {
                     let rate = S::of(tuning.yaw_rate_sigma_radps) * t_s;
-                    rate * rate
-                        + quantisation
-                        + wheel_density.map_or(S::zero(), |q| {
-                            S::of(q) * super::model::travel::<M, N, _>(x, &wheels).value.abs()
-                        })
+                    rate * rate + quantisation + wheel_density.map_or(S::zero(), |q| S::of(q) * travel_m)
                 },
                 model: self.model,
             }
@@ -183,7 +186,6 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // track (the filter's `gyro_turn_weight`), from this window's noises: the gyro's
             // `sigma_N^2`, and the wheels' walk over the metres driven and their quantisation at
             // both ends, `(1 + K) sigma_q^2` with the offset's gain `K` now.
-            let travel_m = super::model::travel::<M, N, _>(x, &wheels).value.abs();
             let walk =
                 S::of(wheel_density.unwrap_or_else(|| sq(tuning.process_yaw_wheelspeed_rad_per_sqrt_m)))
                     * travel_m;
