@@ -704,9 +704,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // The course across the baseline is as uncertain as both ends across it.
         let speed_mps = length_m / dt_s;
         let spread_m = real::sqrt((base.variance_m2 + fix.variance_m2).max());
-        // (No f64 arctangent in a single-precision firmware.)
-        let course_rad =
-            if S::SINGLE { real::atan2(d.y, d.x).to_f64() } else { atan2(d.y.to_f64(), d.x.to_f64()) };
+        // (In `S`: no f64 arctangent in a single-precision firmware; in f64 libm's as ever.)
+        let course_rad = real::atan2(d.y, d.x).to_f64();
         let course_sigma_rad = spread_m / length_m;
         let outcome = self.try_initialise(
             fix.stamp_ns,

@@ -17,7 +17,7 @@ const MIN_SPAN_NS: i64 = 50_000_000;
 /// Entries kept: a second of history at 10 ms, for the GNSS latency scan...
 #[cfg(feature = "latency-scan")]
 const LEN: usize = 100;
-/// ...and without it, at 20 ms, the span of [`RateWindow::rates`] ([`SPAN_NS`]): entries are at
+/// ...and without it, at 20 ms, the span of [`RateWindow::rates_in`] ([`SPAN_NS`]): entries are at
 /// least [`SPACING_NS`] apart, so the `k`-th newest is at least `k - 1` spacings old, and the
 /// 11th at least 0.2 s; the entry a rate over up to 0.2 s takes (the newest at least its span
 /// old, [`RateWindow::rates_over`]) is among them whatever the sampling: the same rates as a
@@ -537,13 +537,8 @@ impl<S: Real> RateWindow<S> {
         out
     }
 
-    /// Mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the latest.
-    #[cfg(test)]
-    pub fn rates(&self) -> Option<Rates> {
-        self.rates_over::<f64>(SPAN_NS)
-    }
-
-    /// The mean rates over [`SPAN_NS`] in `T` (in f32 the rates in `T`, see [`Self::rates_over`]).
+    /// The mean rates from the newest entry at least [`SPAN_NS`] old (or the oldest) to the
+    /// latest, in `T` (in f32 the rates in `T`, see [`Self::rates_over`]).
     pub fn rates_in<T: Real>(&self) -> Option<Rates<T>> {
         self.rates_over::<T>(SPAN_NS)
     }
@@ -850,7 +845,7 @@ mod tests {
             let q = libm::floor(true_angle / tick) * tick;
             w.push(Angles { stamp_ns: t, left_rad: q, right_rad: q, gyro_rad: 0.1 * k as f64 * 1e-3 });
         }
-        let r = w.rates().unwrap();
+        let r = w.rates_in::<f64>().unwrap();
         // One tick over 0.2 s is 0.31 rad/s.
         assert!((r.left_radps - 30.0).abs() < 0.35, "{r:?}");
     }
@@ -874,18 +869,18 @@ mod tests {
                 assert_eq!(w.at_index(w.slot(j)).stamp_ns, pushed[k as usize + 1 - j], "{k} {j}");
             }
         }
-        assert!(w.rates().is_some());
+        assert!(w.rates_in::<f64>().is_some());
         // 3 s without an entry (a max_wheel_gap_s over 3 s lets it through).
         t += 3_000_000_000;
         w.push(Angles { stamp_ns: t, left_rad: 0.0, right_rad: 0.0, gyro_rad: 0.0 });
         assert_eq!(w.len, 1);
-        assert!(w.rates().is_none());
+        assert!(w.rates_in::<f64>().is_none());
         for k in 1..=10_i64 {
             let a =
                 Angles { stamp_ns: t + k * 10_000_000, left_rad: k as f64, right_rad: 0.0, gyro_rad: 0.0 };
             w.push(a);
         }
-        let r = w.rates().unwrap();
+        let r = w.rates_in::<f64>().unwrap();
         assert!((r.left_radps - 100.0).abs() < 1e-9, "{r:?}");
         // An entry is dropped only when the one pushed is more than i32::MAX ns after it.
         let mut w = RateWindow::<f64>::default();
