@@ -13,7 +13,8 @@
 //! effect `fusion --without` can take out of the `wide` drive (see `quieten`); `TICKS=N` gives its
 //! encoders N ticks a revolution (`--without quantisation` is 2000). `TRACK=1` adds the fused
 //! filter's track error (%), radii-difference error (um), the bias `b/a`'s z (its error over its
-//! sigma), wheel-heading restarts and gated offsets. `TUNE="name=value,..."` sets tuning fields
+//! sigma), wheel-heading restarts and gated offsets and the gyro-turn weight `w` (recomputed from the
+//! learnt noises and the state, at the true speed). `TUNE="name=value,..."` sets tuning fields
 //! for every filter, as in `fusion`. The
 //! header names the drive's sensors (gyro noise, lever arm, GNSS error model); each line ends
 //! with the true yaw rate (rad/s).
@@ -172,13 +173,34 @@ fn main() {
                         .with_state(|x, p| (x[7] - truth.gyro_bias_radps / scale) / p[7 * x.len() + 7].sqrt())
                         .unwrap_or(f64::NAN);
                     let v = drive.config.vehicle;
+                    // The gyro-turn weight `w` of the next window's partials of `1/a` and the
+                    // track (`filter/health.rs`), recomputed here from what the filter shows: the
+                    // gyro's `sigma_N^2` over a window, the wheels' walk over its metres at the
+                    // true speed and their quantisation `(1 + K) sigma_q^2`.
+                    let t = &config.tuning;
+                    let win = t.yaw_window_s;
+                    let w = s
+                        .filter()
+                        .with_state(|x, p| {
+                            let n = x.len();
+                            let level = (x[3] * x[3] + x[4] * x[4]) * t.wheel_tick_rad * t.wheel_tick_rad
+                                / 12.0
+                                / (x[5] * x[5]);
+                            let p_dd = p[(n - 1) * n + n - 1];
+                            let walk =
+                                st.wheel_heading_noise_rad_per_sqrt_m.powi(2) * truth.speed_mps.abs() * win;
+                            let wheels = walk + (1.0 + p_dd / (p_dd + level)) * level;
+                            wheels / (qg * qg * t.fused_gyro_noise_factor * win + wheels)
+                        })
+                        .unwrap_or(f64::NAN);
                     cells.push(format!(
-                        "tw% {:>6.2} dR_um {:>6.1} zb {:>5.2} rs {:>3} g {:>3}",
+                        "tw% {:>6.2} dR_um {:>6.1} zb {:>5.2} rs {:>3} g {:>3} w {:>5.3}",
                         (tw / v.track_m - 1.0) * 100.0,
                         (rd - (v.radius_right_m - v.radius_left_m)) * 1e6,
                         zb,
                         st.wheel_heading_restarts,
-                        st.wheel_heading_gated
+                        st.wheel_heading_gated,
+                        w
                     ));
                 }
                 cells.push(format!(
