@@ -272,7 +272,7 @@ pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
 
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct GyroClock {
+struct GyroClock<S = f64> {
     /// Latest raw gyro rate (rad/s), held past it until the next sample (which then integrates
     /// the interval as a trapezoid, `Filter::push_gyro`).
     held_radps: f64,
@@ -280,18 +280,20 @@ struct GyroClock {
     sample_ns: i64,
     /// Time up to which `angle_rad` integrates (ns).
     integrated_ns: i64,
-    /// Integral of the raw gyro rate up to `integrated_ns` (rad).
-    angle_rad: f64,
+    /// Integral of the raw gyro rate up to `integrated_ns` (rad), less the window's base as the
+    /// filter's angles are kept ([`window::Angles`]: in f64 the integral).
+    angle_rad: S,
 }
 
-impl GyroClock {
+impl<S: Real> GyroClock<S> {
     /// The integral at `stamp_ns`: the held rate's increment since `integrated_ns` (a gyro period
-    /// at most, unless the gyro went quiet) computed in `S` (the same operations in f64), added
-    /// to the f64 integral: what a wheel step reads, and where a late or stale sample moves it.
-    fn angle_at_in<S: Real>(&self, stamp_ns: i64) -> f64 {
+    /// at most, unless the gyro went quiet) added to the integral, in `S` (the same operations in
+    /// f64): what a wheel step reads, and where a late or stale sample moves it.
+    #[inline]
+    fn angle_at(&self, stamp_ns: i64) -> S {
         let increment =
             S::of(self.held_radps) * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
-        self.angle_rad + increment.to_f64()
+        self.angle_rad + increment
     }
 }
 
@@ -319,7 +321,7 @@ impl GyroClock {
     ))
 )]
 struct PendingWheels<S = f64> {
-    from: Angles,
+    from: Angles<S>,
     samples: u32,
     fresh: bool,
     standing: bool,
@@ -516,11 +518,11 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     has_last_rates: bool,
     /// Last wheel sample with any wheel movement (ns).
     last_motion_ns: i64,
-    gyro: Option<GyroClock>,
+    gyro: Option<GyroClock<S>>,
     window: RateWindow<S>,
-    speed_window: Option<SpeedWindow>,
-    pending_speed: Option<gnss::PendingSpeed>,
-    yaw_anchor: Option<Angles>,
+    speed_window: Option<SpeedWindow<S>>,
+    pending_speed: Option<gnss::PendingSpeed<S>>,
+    yaw_anchor: Option<Angles<S>>,
     /// Speeds without courses were pushed: the first course is taken between two fixes, from
     /// this one.
     speeds_without_course: bool,
@@ -833,24 +835,23 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     }
 
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
-    fn angles_at(&self, stamp_ns: i64) -> Option<Angles> {
+    fn angles_at(&self, stamp_ns: i64) -> Option<Angles<S>> {
         self.angles_at_with(stamp_ns, self.window.rates_in::<S>())
     }
 
     /// [`Self::angles_at`] with the window's rates (`rates_in::<S>()`) already taken.
-    fn angles_at_with(&self, stamp_ns: i64, rates: Option<window::Rates<S>>) -> Option<Angles> {
+    fn angles_at_with(&self, stamp_ns: i64, rates: Option<window::Rates<S>>) -> Option<Angles<S>> {
         let w = self.window.latest()?;
         let gap_ns = stamp_ns.saturating_sub(w.stamp_ns);
         let (l, r) = rates.map_or((S::zero(), S::zero()), |r| (r.left_radps, r.right_radps));
-        // The angles turned since the last sample, in `S` (in f32 the rates are f32 values;
-        // in f64 this is f64's own arithmetic), added to the cumulative f64 angles.
+        // The angles turned since the last sample, added to the angles, in `S` (in f64 this is
+        // f64's own arithmetic).
         let dt = S::seconds_of_ns(gap_ns);
-        let (turn_l, turn_r) = ((l * dt).to_f64(), (r * dt).to_f64());
         Some(Angles {
             stamp_ns,
-            left_rad: w.left_rad + turn_l,
-            right_rad: w.right_rad + turn_r,
-            gyro_rad: self.gyro.map_or(w.gyro_rad, |g| g.angle_at_in::<S>(stamp_ns)),
+            left_rad: w.left_rad + l * dt,
+            right_rad: w.right_rad + r * dt,
+            gyro_rad: self.gyro.map_or(w.gyro_rad, |g| g.angle_at(stamp_ns)),
         })
     }
 
@@ -874,7 +875,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                     held_radps: yaw_rate_radps,
                     sample_ns: stamp_ns,
                     integrated_ns: stamp_ns.max(wheel_ns),
-                    angle_rad: self.window.latest().map_or(0.0, |w| w.gyro_rad),
+                    angle_rad: self.window.latest().map_or(S::zero(), |w| w.gyro_rad),
                 });
             }
             Some(g) if stamp_ns < g.sample_ns.saturating_sub(CLOCK_RESET_NS) => {
@@ -902,8 +903,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                     // first sample, whose integral starts at the first wheel sample.)
                     let step_ns = stamp_ns.saturating_sub(g.integrated_ns);
                     if S::SINGLE {
-                        // In f32 the interval's increment is taken in f32 (a gyro period's turn),
-                        // added to the f64 integral.
+                        // In f32 the interval's increment is taken in f32 (a gyro period's turn).
                         let (held, rate) = (S::of(g.held_radps), S::of(yaw_rate_radps));
                         let from = if g.integrated_ns == g.sample_ns {
                             held
@@ -912,7 +912,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                                 S::seconds_of_ns(g.integrated_ns - g.sample_ns) / S::seconds_of_ns(span_ns);
                             held + (rate - held) * f
                         };
-                        g.angle_rad += (S::of(0.5) * (from + rate) * S::seconds_of_ns(step_ns)).to_f64();
+                        g.angle_rad += S::of(0.5) * (from + rate) * S::seconds_of_ns(step_ns);
                     } else {
                         let from = if g.integrated_ns == g.sample_ns {
                             g.held_radps
@@ -920,10 +920,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                             let f = (g.integrated_ns - g.sample_ns) as f64 / span_ns as f64;
                             g.held_radps + (yaw_rate_radps - g.held_radps) * f
                         };
-                        g.angle_rad += 0.5 * (from + yaw_rate_radps) * step_ns as f64 * 1e-9;
+                        g.angle_rad += S::of(0.5 * (from + yaw_rate_radps) * step_ns as f64 * 1e-9);
                     }
                 } else {
-                    g.angle_rad = g.angle_at_in::<S>(until);
+                    g.angle_rad = g.angle_at(until);
                 }
                 g.integrated_ns = until;
                 g.sample_ns = stamp_ns;
@@ -943,7 +943,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             return Err(Error::NonFinite { field: "wheel sample" });
         }
         let sample = &sample.at_nominal_radius(self.config.get().vehicle.wheel_radius_m);
-        let gyro_rad = |s: &Self| s.gyro.map_or(0.0, |g| g.angle_at_in::<S>(stamp_ns));
+        let gyro_rad = |s: &Self| s.gyro.map_or(S::zero(), |g| g.angle_at(stamp_ns));
+        if let Some(by) = self.window.far() {
+            self.rebase_angles(by);
+        }
         let Some(prev) = self.window.latest() else {
             let offset = self.wheel_health.offset_rad;
             let (left_rad, right_rad) = match *sample {
@@ -954,12 +957,21 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 }
                 WheelSample::Speeds { .. } => (0.0, 0.0),
             };
-            let at = Angles { stamp_ns, left_rad, right_rad, gyro_rad: gyro_rad(self) };
+            self.window.set_wheel_base(left_rad, right_rad);
+            let at = Angles {
+                stamp_ns,
+                left_rad: self.window.relative_angle(0, left_rad),
+                right_rad: self.window.relative_angle(1, right_rad),
+                gyro_rad: gyro_rad(self),
+            };
             self.wheel_health.set_last_angle_rad(
                 matches!(sample, WheelSample::Angles { .. }).then_some([left_rad, right_rad]),
             );
             self.last_motion_ns = stamp_ns;
             self.window.push(at);
+            if let Some(by) = self.window.far() {
+                self.rebase_angles(by);
+            }
             return Ok(Outcome::Waiting);
         };
         // (Time going on, the usual case, is one comparison: a reset is a step back too.)
@@ -995,7 +1007,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             WheelSample::Angles { left_rad, right_rad } => {
                 let h = &mut self.wheel_health;
                 let raw = [left_rad + h.offset_rad[0], right_rad + h.offset_rad[1]];
-                let last = h.last_angle_rad().unwrap_or([prev.left_rad, prev.right_rad]);
+                let w = &self.window;
+                let last = h.last_angle_rad().unwrap_or_else(|| {
+                    [w.absolute_angle(0, prev.left_rad), w.absolute_angle(1, prev.right_rad)]
+                });
                 let mut d = [raw[0] - last[0], raw[1] - last[1]];
                 // A counter that wraps modulo 2 pi: where a small step was due, unwrap it; once it
                 // is known to wrap, also a step across a gap long enough to hide whole turns.
@@ -1051,7 +1066,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             && let Some(x) = self.ekf.as_ref().map(Ekf::state)
         {
             // (The models' values at the state in S: in f32 not in software f64.)
-            let gyro = fresh.then_some(GyroTurn { angle_rad: S::of(d_gyro), bias_s: S::of(dt_s) });
+            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: S::of(dt_s) });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
             let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, &g)).map_or_else(
                 || {
@@ -1066,8 +1081,13 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             step = turn.to_scalar::<S>();
         }
         let (d_left, d_right) = (turn.left_rad, turn.right_rad);
-        let angles = (prev.left_rad + d_left, prev.right_rad + d_right);
-        let at = Angles { stamp_ns, left_rad: angles.0, right_rad: angles.1, gyro_rad: g_now };
+        // The angles in `S`, from the base (in f64 the cumulative angles, as ever).
+        let at = Angles {
+            stamp_ns,
+            left_rad: prev.left_rad + step.left_rad,
+            right_rad: prev.right_rad + step.right_rad,
+            gyro_rad: g_now,
+        };
         // The step's own arithmetic is in `S` (the same operations in f64): the cumulative angles
         // above stay f64.
         if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
@@ -1077,7 +1097,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }
         if dt > S::of(self.config.get().tuning.max_wheel_gap_s) {
-            return self.bridge_gap(at, dt_s, fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt_s }));
+            let gyro = GyroTurn { angle_rad: d_gyro.to_f64(), bias_s: dt_s };
+            return self.bridge_gap(at, dt_s, fresh.then_some(gyro));
         }
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
         // whatever the gyro's residual bias says.
@@ -1117,7 +1138,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             let gyro = if standing {
                 GyroTurn { angle_rad: S::zero(), bias_s: S::zero() }
             } else {
-                GyroTurn { angle_rad: S::of(d_gyro), bias_s: dt }
+                GyroTurn { angle_rad: d_gyro, bias_s: dt }
             };
             if self.wheel_health.any_stuck() {
                 self.flush_wheels()?;
@@ -1159,7 +1180,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// No wheel data for longer than [`Tuning::max_wheel_gap_s`]: where the car went is unknown.
     /// Heading follows the gyro where it drives heading; position (and wheel heading) open up by
     /// what a car could have done meanwhile, so the next GNSS fix and course are taken at once.
-    fn bridge_gap(&mut self, at: Angles, dt_s: f64, gyro: Option<GyroTurn>) -> Result<Outcome> {
+    fn bridge_gap(&mut self, at: Angles<S>, dt_s: f64, gyro: Option<GyroTurn>) -> Result<Outcome> {
         self.flush_wheels()?;
         self.rebase_wheels(at);
         let gyro_heading = self.ekf.as_ref().is_some_and(|e| {
@@ -1222,7 +1243,30 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         Ok(())
     }
 
-    fn rebase_wheels(&mut self, at: Angles) {
+    /// In f32, every angle the filter keeps moved onto a new base ([`RateWindow::rebase`]):
+    /// `by` the latest sample's angles ([`RateWindow::far`]).
+    #[cold]
+    #[inline(never)]
+    fn rebase_angles(&mut self, by: [S; 3]) {
+        self.window.rebase(by);
+        if let Some(p) = self.pending.as_mut() {
+            p.from.shift(by);
+        }
+        if let Some(w) = self.speed_window.as_mut() {
+            w.start.shift(by);
+        }
+        if let Some(p) = self.pending_speed.as_mut() {
+            p.shift(by);
+        }
+        if let Some(a) = self.yaw_anchor.as_mut() {
+            a.shift(by);
+        }
+        if let Some(g) = self.gyro.as_mut() {
+            g.angle_rad -= by[2];
+        }
+    }
+
+    fn rebase_wheels(&mut self, at: Angles<S>) {
         self.window.clear();
         self.window.push(at);
         self.speed_window = None;
@@ -1383,9 +1427,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let gyro = if p.standing {
             GyroTurn { angle_rad: S::zero(), bias_s: S::zero() }
         } else {
-            GyroTurn { angle_rad: S::of(to.gyro_rad - p.from.gyro_rad), bias_s: dt }
+            GyroTurn { angle_rad: to.gyro_rad - p.from.gyro_rad, bias_s: dt }
         };
-        (turn.to_scalar::<S>(), dt, p.fresh.then_some(gyro))
+        (turn, dt, p.fresh.then_some(gyro))
     }
 
     /// Propagate the summed wheel steps ([`PendingWheels`]) now: before anything reads or moves

@@ -19,7 +19,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// from the last wheel sample to `stamp_ns`: what the configuration check compares with GNSS.
     pub fn wheel_angles_at(&self, stamp_ns: i64) -> Option<WheelAngles> {
         let w = self.window.latest()?;
-        let a = self.angles_at(stamp_ns)?;
+        let a = self.window.absolute(&self.angles_at(stamp_ns)?);
         Some(WheelAngles { wheel_stamp_ns: w.stamp_ns, left_rad: a.left_rad, right_rad: a.right_rad })
     }
 

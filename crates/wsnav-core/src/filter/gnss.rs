@@ -52,15 +52,22 @@ const PENDING_FIX_NS: i64 = 2_000_000_000;
 /// that wheel rates centred on it exist).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct PendingSpeed {
-    angles: Angles,
+pub(super) struct PendingSpeed<S = f64> {
+    angles: Angles<S>,
     speed_mps: f64,
 }
 
+impl<S: Real> PendingSpeed<S> {
+    /// Its angles less `by` (a rebase of the filter's angles).
+    pub(super) fn shift(&mut self, by: [S; 3]) {
+        self.angles.shift(by);
+    }
+}
+
 /// A complete speed window, with its end.
-struct ClosedWindow {
-    window: SpeedWindow,
-    end: Angles,
+struct ClosedWindow<S> {
+    window: SpeedWindow<S>,
+    end: Angles<S>,
 }
 
 /// The GNSS course's rate, over a baseline of at least [`COURSE_RATE_BASELINE_NS`]: consecutive
@@ -492,7 +499,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         stamp_ns: i64,
         speed_mps: f64,
         rates: Option<window::Rates<S>>,
-    ) -> Option<ClosedWindow> {
+    ) -> Option<ClosedWindow<S>> {
         let now = self.angles_at_with(stamp_ns, rates)?;
         let previous = self.pending_speed.replace(PendingSpeed { angles: now, speed_mps });
         let p = previous.filter(|p| p.angles.stamp_ns < stamp_ns)?;
@@ -503,9 +510,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let excess_mps = self.lever_arm_excess(span_ns.min(400_000_000));
         let tuning = &self.config.get().tuning;
         let mut window = self.speed_window.take();
-        let extended = window.as_mut().is_some_and(|w| {
-            w.add::<S>(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s)
-        });
+        let extended = window
+            .as_mut()
+            .is_some_and(|w| w.add(p.angles.stamp_ns, p.speed_mps, excess_mps, tuning.speed_window_max_s));
         let start = SpeedWindow::start(p.angles, p.speed_mps, excess_mps);
         let mut closed = None;
         self.speed_window = Some(match window {
@@ -533,7 +540,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// gap instead read the speeds near lag 0 with the noise of a tick per millisecond, or as a
     /// standstill, and the scan learnt a spurious 40-70 ms latency from the clean lags beyond.)
     #[cfg(feature = "latency-scan")]
-    fn scan_latency(&mut self, p: &PendingSpeed, span_ns: i64) {
+    fn scan_latency(&mut self, p: &PendingSpeed<S>, span_ns: i64) {
         // Mean speeds over up to 0.2 s (2 HALF grid steps) around each candidate time, from one
         // sweep of summed angles on a 10 ms grid from up to 0.1 s after the epoch back.
         const HALF: usize = 10;
@@ -619,7 +626,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         libm::hypot(along, yaw_rate * lx) - along.abs()
     }
 
-    fn speed_update(&mut self, closed: &ClosedWindow, sigma_v: f64) -> Result<Outcome> {
+    fn speed_update(&mut self, closed: &ClosedWindow<S>, sigma_v: f64) -> Result<Outcome> {
         let (window, end) = (&closed.window, &closed.end);
         if self.wheel_health.any_stuck() {
             return Ok(Outcome::Unused); // a rebuilt wheel is no measurement of its radius
@@ -634,12 +641,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let gyro = self
             .gyro_fresh(end.stamp_ns)
-            .then_some(GyroTurn { angle_rad: S::of(end.gyro_rad - anchor.gyro_rad), bias_s: t_s });
+            .then_some(GyroTurn { angle_rad: end.gyro_rad - anchor.gyro_rad, bias_s: t_s });
         let wheels = WheelTurn {
             left_rad: end.left_rad - anchor.left_rad,
             right_rad: end.right_rad - anchor.right_rad,
-        }
-        .to_scalar::<S>();
+        };
         let track_m = self.config.get().vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let z = S::of(window.gnss_distance_m) / t_s; // mean GNSS speed over the window (trapezoid)

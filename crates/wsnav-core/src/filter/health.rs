@@ -80,7 +80,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// [`Self::yaw_window_close`], out of line.
     #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
     #[inline(always)]
-    pub(super) fn yaw_window_update(&mut self, now: Angles, gyro_present: bool) -> Result<Option<Outcome>> {
+    pub(super) fn yaw_window_update(
+        &mut self,
+        now: Angles<S>,
+        gyro_present: bool,
+    ) -> Result<Option<Outcome>> {
         if !M::WHEELS_CALIBRATE_HEADING || self.wheel_health.any_stuck() {
             self.yaw_anchor = None;
             return Ok(None);
@@ -105,7 +109,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// [`Self::yaw_window_update`]'s window from `anchor` to `now` (`elapsed_ns` apart), which
     /// closes now: the measurement and the gyro's health.
     #[inline(never)]
-    fn yaw_window_close(&mut self, now: Angles, anchor: Angles, elapsed_ns: i64) -> Result<Option<Outcome>> {
+    fn yaw_window_close(
+        &mut self,
+        now: Angles<S>,
+        anchor: Angles<S>,
+        elapsed_ns: i64,
+    ) -> Result<Option<Outcome>> {
         let track_m = self.config.get().vehicle.track_m;
         // The window in `S` (in f32 not in software f64; in f64 the same operations as ever),
         // from the angles differenced in f64 (they are cumulative).
@@ -130,8 +139,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let wheels = WheelTurn {
             left_rad: now.left_rad - anchor.left_rad,
             right_rad: now.right_rad - anchor.right_rad,
-        }
-        .to_scalar::<S>();
+        };
         // The models' values at the state.
         let x = ekf.state();
         let (rr, rl) = super::model::radii::<M, N, _>(x);
@@ -140,7 +148,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // Quantisation: each wheel's travel is off by up to a tick (tick^2 / 6 per wheel).
         let quantisation = S::of(2.0) * variance::<S>(tuning.wheel_tick_rad) / S::of(6.0) * (r_mean * r_mean)
             / (track_now * track_now);
-        let measured = GyroTurn { angle_rad: S::of(now.gyro_rad - anchor.gyro_rad), bias_s: t_s };
+        let measured = GyroTurn { angle_rad: now.gyro_rad - anchor.gyro_rad, bias_s: t_s };
         let still = wheels.left_rad == S::zero() && wheels.right_rad == S::zero();
         // The fused filter's travel over a moving window (m), for the wheels' walk by its learnt
         // density and for the weight below (the paper's filters need neither).

@@ -31,21 +31,35 @@ const SLOTS: usize = LEN;
 
 use crate::real::Real;
 
-/// Cumulative angles at one instant.
+/// Cumulative angles at one instant: in `f64` (`S = f64`) the angles themselves; as the filter
+/// keeps them, in its scalar `S` less the window's base ([`RateWindow::relative`], in f32
+/// [`REBASE_RAD`]), so that a wheel step adds and differences them in `S`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct Angles {
+pub(crate) struct Angles<S = f64> {
     pub stamp_ns: i64,
-    pub left_rad: f64,
-    pub right_rad: f64,
-    pub gyro_rad: f64,
+    pub left_rad: S,
+    pub right_rad: S,
+    pub gyro_rad: S,
 }
 
-/// In `f32` the entries' angles are kept less a base (f64) that moves with the window: an entry
-/// is put on a new base, the latest one pushed, when one of its angles is more than this far from
-/// the old one (rad), so that the differences the rates are taken from keep f32's micro-radians
-/// however far the car has driven. In `f64` the base stays zero and the angles are the entries'.
+/// In `f32` the filter's cumulative angles (the window's entries and latest sample, the speed
+/// and yaw windows' starts, the summed wheel steps' start, the gyro integral) are kept less a
+/// base (f64) that moves with the car: all move onto the latest sample's angles when one of
+/// them is more than this far from the old base (rad, [`RateWindow::far`]), so that their
+/// differences keep f32's micro-radians however far the car has driven. In `f64` the base
+/// stays zero and the angles are the cumulative ones.
 const REBASE_RAD: f64 = 16.0;
+
+impl<S: Real> Angles<S> {
+    /// These angles less `by` (a rebase: [`RateWindow::rebase`]).
+    #[inline]
+    pub fn shift(&mut self, by: [S; 3]) {
+        self.left_rad -= by[0];
+        self.right_rad -= by[1];
+        self.gyro_rad -= by[2];
+    }
+}
 
 /// Ring buffer of [`Angles`], decimated to [`SPACING_NS`]; the angles in `S` (less `base`, in
 /// f32: [`REBASE_RAD`]).
@@ -60,14 +74,14 @@ const REBASE_RAD: f64 = 16.0;
 )]
 pub(crate) struct RateWindow<S: Real = f64> {
     entries: Entries<S>,
-    /// What the entries' (left, right, gyro) angles are taken from (rad): zero in f64.
+    /// What the filter's (left, right, gyro) angles are taken from (rad): zero in f64.
     base: [f64; 3],
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LEN, _>"))]
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LEN, _>"))]
     head: usize,
     /// The latest wheel sample: the filter's own ([`RateWindow::latest`]), kept here once.
-    latest: Option<Angles>,
+    latest: Option<Angles<S>>,
 }
 
 /// The ring slot before `slot` (one entry older).
@@ -199,21 +213,95 @@ pub(crate) struct Rates<T = f64> {
 }
 
 impl<S: Real> RateWindow<S> {
+    /// No entries and no latest sample; the base stays (the gyro integral is kept from it).
     pub fn clear(&mut self) {
-        *self = Self::default();
+        *self = Self { base: self.base, ..Self::default() };
     }
 
     /// The latest wheel sample (stamp, cumulative angles and the gyro integral at that stamp):
     /// the filter's last sample, which it keeps here only ([`Self::push`], [`Self::set_latest`]).
     #[inline]
-    pub fn latest(&self) -> Option<Angles> {
+    pub fn latest(&self) -> Option<Angles<S>> {
         self.latest
     }
 
     /// The latest sample `a` without an entry of it (yet: [`Self::push`] it after).
     #[inline]
-    pub fn set_latest(&mut self, a: Angles) {
+    pub fn set_latest(&mut self, a: Angles<S>) {
         self.latest = Some(a);
+    }
+
+    /// Before a first latest sample (or the first after [`Self::clear`]), in f32, the wheels'
+    /// base set to that sample's `left` and `right` angles (rad), so that it is kept as zeros
+    /// exactly (nothing else holds wheel angles then); in f64 nothing.
+    #[inline]
+    pub fn set_wheel_base(&mut self, left: f64, right: f64) {
+        if S::SINGLE && self.latest.is_none() {
+            self.base[0] = left;
+            self.base[1] = right;
+        }
+    }
+
+    /// Cumulative angle `v` of channel `c` (0 left, 1 right, 2 gyro) in `S`, less the base (in
+    /// f64 `v` itself).
+    #[inline]
+    pub fn relative_angle(&self, c: usize, v: f64) -> S {
+        S::of(v - self.base[c])
+    }
+
+    /// Angle `v` of channel `c` as [`Self::relative_angle`] gave it, as the cumulative angle
+    /// (f64: in f64 `v` itself).
+    #[inline]
+    pub fn absolute_angle(&self, c: usize, v: S) -> f64 {
+        if S::SINGLE { self.base[c] + v.to_f64() } else { v.to_f64() }
+    }
+
+    /// Cumulative angles `a` as the filter keeps them ([`Self::relative_angle`]).
+    #[cfg(test)]
+    pub fn relative(&self, a: &Angles) -> Angles<S> {
+        Angles {
+            stamp_ns: a.stamp_ns,
+            left_rad: self.relative_angle(0, a.left_rad),
+            right_rad: self.relative_angle(1, a.right_rad),
+            gyro_rad: self.relative_angle(2, a.gyro_rad),
+        }
+    }
+
+    /// Angles `a` as the filter keeps them, as the cumulative angles ([`Self::absolute_angle`]).
+    pub fn absolute(&self, a: &Angles<S>) -> Angles {
+        Angles {
+            stamp_ns: a.stamp_ns,
+            left_rad: self.absolute_angle(0, a.left_rad),
+            right_rad: self.absolute_angle(1, a.right_rad),
+            gyro_rad: self.absolute_angle(2, a.gyro_rad),
+        }
+    }
+
+    /// In f32, the latest sample's angles when one is more than [`REBASE_RAD`] from the base:
+    /// what [`Self::rebase`] then moves everything by. Never in f64.
+    #[inline]
+    pub fn far(&self) -> Option<[S; 3]> {
+        let a = self.latest.filter(|_| S::SINGLE)?;
+        let v = [a.left_rad, a.right_rad, a.gyro_rad];
+        v.iter().any(|x| x.abs() > S::of(REBASE_RAD)).then_some(v)
+    }
+
+    /// Moves the base by `by` ([`Self::far`]) and the entries and the latest sample by `-by`:
+    /// the same cumulative angles, the latest's now zero. The filter moves its other angles
+    /// by `-by` too ([`Angles::shift`]).
+    #[inline(never)]
+    pub fn rebase(&mut self, by: [S; 3]) {
+        for (base, b) in self.base.iter_mut().zip(by) {
+            *base += b.to_f64();
+        }
+        for k in 1..=self.entries_kept() {
+            for (e, b) in self.entries.angles[self.slot(k)].iter_mut().zip(by) {
+                *e -= b;
+            }
+        }
+        if let Some(a) = self.latest.as_mut() {
+            a.shift(by);
+        }
     }
 
     /// The latest sample's stamp (ns): how far the history reaches without extrapolating.
@@ -255,7 +343,7 @@ impl<S: Real> RateWindow<S> {
     /// made out of line ([`Self::push_entry`]).
     #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
     #[inline(always)]
-    pub fn push(&mut self, a: Angles) {
+    pub fn push(&mut self, a: Angles<S>) {
         self.latest = Some(a);
         let last_ns = if self.len == 0 { None } else { Some(self.entries.stamp_ns(self.slot(1))) };
         if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
@@ -266,7 +354,7 @@ impl<S: Real> RateWindow<S> {
 
     /// [`Self::push`]'s entry of `a`, at least [`SPACING_NS`] after the newest.
     #[inline(never)]
-    fn push_entry(&mut self, a: Angles) {
+    fn push_entry(&mut self, a: Angles<S>) {
         let offset = |base_ns: i64| a.stamp_ns.checked_sub(base_ns).and_then(|d| i32::try_from(d).ok());
         let offset_ns = match offset(self.entries.base_ns) {
             Some(o) if self.len > 0 => o,
@@ -286,23 +374,7 @@ impl<S: Real> RateWindow<S> {
                 0
             }
         };
-        let v = [a.left_rad, a.right_rad, a.gyro_rad];
-        let mut angles = v.map(S::of);
-        if S::SINGLE {
-            angles = [0, 1, 2].map(|c| S::of(v[c] - self.base[c]));
-            if self.len == 0 || angles.iter().any(|o| o.abs() > S::of(REBASE_RAD)) {
-                // This entry becomes the base: the others move by the old base less the new.
-                let shift = [0, 1, 2].map(|c| S::of(self.base[c] - v[c]));
-                for k in 1..=self.entries_kept() {
-                    let e = &mut self.entries.angles[self.slot(k)];
-                    for c in 0..3 {
-                        e[c] += shift[c];
-                    }
-                }
-                self.base = v;
-                angles = [S::zero(); 3];
-            }
-        }
+        let angles = [a.left_rad, a.right_rad, a.gyro_rad];
         self.entries.offsets_ns[self.head] = offset_ns;
         self.entries.angles[self.head] = angles;
         self.head = if self.head + 1 == LEN { 0 } else { self.head + 1 };
@@ -312,14 +384,8 @@ impl<S: Real> RateWindow<S> {
     /// The entry at ring index `i` as cumulative angles (in f64 the stored ones).
     #[cfg(any(test, feature = "latency-scan"))]
     fn at_index(&self, i: usize) -> Angles {
-        let [left, right, gyro] = self.entries.angles[i];
-        let widen = |v: S, c: usize| if S::SINGLE { self.base[c] + v.to_f64() } else { v.to_f64() };
-        Angles {
-            stamp_ns: self.entries.stamp_ns(i),
-            left_rad: widen(left, 0),
-            right_rad: widen(right, 1),
-            gyro_rad: widen(gyro, 2),
-        }
+        let [left_rad, right_rad, gyro_rad] = self.entries.angles[i];
+        self.absolute(&Angles { stamp_ns: self.entries.stamp_ns(i), left_rad, right_rad, gyro_rad })
     }
 
     /// Cumulative (left, right) angles at `stamp_ns`, interpolated between the entries around it
@@ -384,7 +450,7 @@ impl<S: Real> RateWindow<S> {
     #[cfg(feature = "latency-scan")]
     fn entry(&self, k: usize) -> Angles {
         match (k, self.latest) {
-            (0, Some(latest)) => latest,
+            (0, Some(latest)) => self.absolute(&latest),
             _ => self.at_index(self.slot(k)),
         }
     }
@@ -510,7 +576,7 @@ impl<S: Real> RateWindow<S> {
         step_ns: i64,
     ) -> [T; K] {
         let mut out = [T::of(f64::NAN); K];
-        let Some(latest) = self.latest else { return out };
+        let Some(latest) = self.latest.map(|a| self.absolute(&a)) else { return out };
         // The last two entries' summed angles from the latest's (k, value): consecutive grid
         // points share one.
         let mut memo = [(usize::MAX, T::zero()); 2];
@@ -544,8 +610,7 @@ impl<S: Real> RateWindow<S> {
     }
 
     /// Mean rates from the newest entry at least `span_ns` old (or the oldest) to the latest.
-    /// In f32 the rates are taken in `T` (the angles' differences in f64, or in the window's `S`
-    /// from its base when that is f32).
+    /// The angles' differences in `S` (from the base in f32), the rates in `T`.
     pub fn rates_over<T: Real>(&self, span_ns: i64) -> Option<Rates<T>> {
         let latest = self.latest?;
         // The newest entry `k` back (1 the newest) with `latest - stamp >= span_ns`, else the
@@ -568,19 +633,11 @@ impl<S: Real> RateWindow<S> {
         if span_ns < MIN_SPAN_NS {
             return None;
         }
-        let base = self.entries.angles[i];
+        let entry = self.entries.angles[i];
         let dt_s = T::seconds_of_ns(span_ns);
         let latest = [latest.left_rad, latest.right_rad, latest.gyro_rad];
-        let rate = |c: usize| {
-            let difference = if S::SINGLE {
-                // From the window's base: the latest in S less the entry's, both small.
-                (S::of(latest[c] - self.base[c]) - base[c]).to_f64()
-            } else {
-                // The cumulative angles' differences in f64.
-                latest[c] - base[c].to_f64()
-            };
-            T::of(difference) / dt_s
-        };
+        // (In f64 the cumulative angles' differences in f64, as ever.)
+        let rate = |c: usize| T::of((latest[c] - entry[c]).to_f64()) / dt_s;
         Some(Rates { left_radps: rate(0), right_radps: rate(1), gyro_radps: rate(2) })
     }
 }
@@ -589,8 +646,8 @@ impl<S: Real> RateWindow<S> {
 /// the lever arm's excess of antenna speed over along-track speed integrated the same way.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct SpeedWindow {
-    pub start: Angles,
+pub(crate) struct SpeedWindow<S = f64> {
+    pub start: Angles<S>,
     /// Trapezoid integral of the GNSS speed since `start` (m).
     pub gnss_distance_m: f64,
     /// Trapezoid integral of the excess `|v_ant| - |v_along|` since `start` (m).
@@ -603,8 +660,8 @@ pub(crate) struct SpeedWindow {
     last_weight_s: f64,
 }
 
-impl SpeedWindow {
-    pub fn start(start: Angles, speed_mps: f64, excess_mps: f64) -> Self {
+impl<S: Real> SpeedWindow<S> {
+    pub fn start(start: Angles<S>, speed_mps: f64, excess_mps: f64) -> Self {
         Self {
             start,
             gnss_distance_m: 0.0,
@@ -620,7 +677,7 @@ impl SpeedWindow {
     /// Add a GNSS speed sample and its excess; false when the gap since the last one is too long.
     /// In f32 (`S::SINGLE`) each sample's increments are taken in `S` and summed in f64 (the
     /// sums keep f64's precision; the increments need no more than f32's).
-    pub fn add<S: Real>(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
+    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
         let gap_ns = stamp_ns.saturating_sub(self.last_stamp_ns);
         if S::SINGLE {
             let dt = S::seconds_of_ns(gap_ns);
@@ -911,7 +968,12 @@ mod tests {
                 w32.clear();
             }
             w64.push(a);
-            w32.push(a);
+            // (As the filter keeps them: from the base, moved when far.)
+            w32.set_wheel_base(a.left_rad, a.right_rad);
+            w32.push(w32.relative(&a));
+            if let Some(by) = w32.far() {
+                w32.rebase(by);
+            }
             for span_ns in [SPAN_NS, 400_000_000] {
                 let (r64, r32) = (w64.rates_over::<f64>(span_ns), w32.rates_over::<f32>(span_ns));
                 assert_eq!(r64.is_some(), r32.is_some(), "{k}");
