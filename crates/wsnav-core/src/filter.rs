@@ -273,9 +273,9 @@ pub fn wrap_angle<S: Real>(angle_rad: S) -> S {
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct GyroClock<S = f64> {
-    /// Latest raw gyro rate (rad/s), held past it until the next sample (which then integrates
-    /// the interval as a trapezoid, `Filter::push_gyro`).
-    held_radps: f64,
+    /// Latest raw gyro rate (rad/s) in `S`, held past it until the next sample (which then
+    /// integrates the interval as a trapezoid, `Filter::push_gyro`).
+    held_radps: S,
     /// Raw stamp of the latest sample (ns).
     sample_ns: i64,
     /// Time up to which `angle_rad` integrates (ns).
@@ -291,8 +291,7 @@ impl<S: Real> GyroClock<S> {
     /// f64): what a wheel step reads, and where a late or stale sample moves it.
     #[inline]
     fn angle_at(&self, stamp_ns: i64) -> S {
-        let increment =
-            S::of(self.held_radps) * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
+        let increment = self.held_radps * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
         self.angle_rad + increment
     }
 }
@@ -538,8 +537,9 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     course_rate: gnss::CourseRate,
     /// GNSS courses in a row that pointed opposite the predicted one.
     reversed_courses: u32,
-    /// Distance driven since the car last stood (m); infinite before it was seen standing.
-    travel_since_standing_m: f64,
+    /// Distance driven since the car last stood (m), in `S` (it says whether the car has just set
+    /// off); infinite before it was seen standing.
+    travel_since_standing_m: S,
     /// The filter where the current and the previous stretch of driving between standstills began
     /// (or where it initialised), and how far each went: what unsigned wheels reversing undo.
     #[cfg(feature = "reverse-undo")]
@@ -629,7 +629,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             wheel_health: wheels::WheelHealth::default(),
             course_rate: gnss::CourseRate::default(),
             reversed_courses: 0,
-            travel_since_standing_m: f64::INFINITY,
+            travel_since_standing_m: S::of(f64::INFINITY),
             #[cfg(feature = "reverse-undo")]
             segments: [None, None],
             heading_noise: adaptive::HeadingNoise::default(),
@@ -773,7 +773,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let gyro = self.gyro.filter(|_| self.gyro_fresh(now));
         Motion {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
-            gyro_radps: gyro.map(|g| GyroTurn { angle_rad: S::of(g.held_radps), bias_s: S::one() }),
+            gyro_radps: gyro.map(|g| GyroTurn { angle_rad: g.held_radps, bias_s: S::one() }),
             track_m,
             turn_radps: self.turn_radps().map(S::of),
         }
@@ -872,7 +872,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         match self.gyro.as_mut() {
             None => {
                 self.gyro = Some(GyroClock {
-                    held_radps: yaw_rate_radps,
+                    held_radps: S::of(yaw_rate_radps),
                     sample_ns: stamp_ns,
                     integrated_ns: stamp_ns.max(wheel_ns),
                     angle_rad: self.window.latest().map_or(S::zero(), |w| w.gyro_rad),
@@ -881,7 +881,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             Some(g) if stamp_ns < g.sample_ns.saturating_sub(CLOCK_RESET_NS) => {
                 // The gyro's clock was reset: start its integral again from here.
                 *g = GyroClock {
-                    held_radps: yaw_rate_radps,
+                    held_radps: S::of(yaw_rate_radps),
                     sample_ns: stamp_ns,
                     integrated_ns: stamp_ns,
                     angle_rad: g.angle_rad,
@@ -904,7 +904,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                     let step_ns = stamp_ns.saturating_sub(g.integrated_ns);
                     if S::SINGLE {
                         // In f32 the interval's increment is taken in f32 (a gyro period's turn).
-                        let (held, rate) = (S::of(g.held_radps), S::of(yaw_rate_radps));
+                        let (held, rate) = (g.held_radps, S::of(yaw_rate_radps));
                         let from = if g.integrated_ns == g.sample_ns {
                             held
                         } else {
@@ -915,10 +915,11 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                         g.angle_rad += S::of(0.5) * (from + rate) * S::seconds_of_ns(step_ns);
                     } else {
                         let from = if g.integrated_ns == g.sample_ns {
-                            g.held_radps
+                            g.held_radps.to_f64()
                         } else {
                             let f = (g.integrated_ns - g.sample_ns) as f64 / span_ns as f64;
-                            g.held_radps + (yaw_rate_radps - g.held_radps) * f
+                            let held = g.held_radps.to_f64();
+                            held + (yaw_rate_radps - held) * f
                         };
                         g.angle_rad += S::of(0.5 * (from + yaw_rate_radps) * step_ns as f64 * 1e-9);
                     }
@@ -927,7 +928,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 }
                 g.integrated_ns = until;
                 g.sample_ns = stamp_ns;
-                g.held_radps = yaw_rate_radps;
+                g.held_radps = S::of(yaw_rate_radps);
             }
         }
         Ok(Outcome::Propagated)
@@ -1000,7 +1001,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         }
         // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
         let dt = S::seconds_of_ns(stamp_ns.saturating_sub(prev.stamp_ns));
-        let dt_s = dt.to_f64();
+        // (In f64 where a branch reads it: the usual step of encoder angles needs none.)
+        let dt_s = || dt.to_f64();
         // The most a wheel turns in the step, in `S` (the wrap check's and the glitch check's).
         let max_step = S::of(self.config.get().tuning.max_wheel_rate_radps) * dt;
         let (mut turn, rates) = match *sample {
@@ -1036,8 +1038,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 let (l0, r0) = self.last_rates().unwrap_or((left_radps, right_radps));
                 self.set_last_rates(Some((left_radps, right_radps)));
                 let turn = WheelTurn {
-                    left_rad: 0.5 * (l0 + left_radps) * dt_s,
-                    right_rad: 0.5 * (r0 + right_radps) * dt_s,
+                    left_rad: 0.5 * (l0 + left_radps) * dt_s(),
+                    right_rad: 0.5 * (r0 + right_radps) * dt_s(),
                 };
                 (turn, Some([left_radps, right_radps]))
             }
@@ -1066,12 +1068,12 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             && let Some(x) = self.ekf.as_ref().map(Ekf::state)
         {
             // (The models' values at the state in S: in f32 not in software f64.)
-            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: S::of(dt_s) });
+            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: S::of(dt_s()) });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
             let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, &g)).map_or_else(
                 || {
-                    stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s;
-                    self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate * dt_s)
+                    stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s();
+                    self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate * dt_s())
                 },
                 |y| y.value.to_f64(),
             );
@@ -1097,8 +1099,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }
         if dt > S::of(self.config.get().tuning.max_wheel_gap_s) {
-            let gyro = GyroTurn { angle_rad: d_gyro.to_f64(), bias_s: dt_s };
-            return self.bridge_gap(at, dt_s, fresh.then_some(gyro));
+            let gyro = GyroTurn { angle_rad: d_gyro.to_f64(), bias_s: dt_s() };
+            return self.bridge_gap(at, dt_s(), fresh.then_some(gyro));
         }
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
         // whatever the gyro's residual bias says.
@@ -1113,22 +1115,21 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         // (Moved, the wheels last moved now: not standing.)
         let standing = !moved && stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
         if standing {
-            self.travel_since_standing_m = 0.0;
+            self.travel_since_standing_m = S::zero();
             // The gyro's heading stands still with the car: a lag of the wheel-noise learner
             // across the stop would count the gyro's noise over time it did not integrate.
             self.wheel_noise.break_chain();
         } else {
-            if self.travel_since_standing_m == 0.0 {
+            if self.travel_since_standing_m == S::zero() {
                 self.start_segment()?;
             }
-            let step_m = (S::of(0.5)
+            let step_m = S::of(0.5)
                 * (step.left_rad.abs() + step.right_rad.abs())
-                * S::of(self.config.get().vehicle.wheel_radius_m))
-            .to_f64();
+                * S::of(self.config.get().vehicle.wheel_radius_m);
             self.travel_since_standing_m += step_m;
             #[cfg(feature = "reverse-undo")]
             if let Some(s) = self.segments[0].as_mut() {
-                s.travel_m += step_m;
+                s.travel_m += step_m.to_f64();
             }
         }
         // The steps of a batch are summed while they are of one kind ([`PendingWheels`]), else

@@ -59,8 +59,9 @@
 //! partials of its time update (`filter::Filter`'s `gyro_turn_weight`).
 //! Version 10 keeps an f32 filter's cumulative wheel angles and gyro integral (the wheel
 //! history's latest sample, the speed and yaw windows' starts, the summed wheel steps' start,
-//! the gyro's integral) in f32 less the wheel history's base, as its entries were (`filter::window`);
-//! an f64 filter's body is version 9's.
+//! the gyro's integral) in f32 less the wheel history's base, as its entries were (`filter::window`),
+//! and the gyro's held rate and the distance since the car last stood in f32; an f64 filter's
+//! body is version 9's.
 //! Snapshots of versions 1 to 9 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm

@@ -432,7 +432,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
         let innovation_rad = observation::linearise(ekf.state(), &observation).0[0].to_f64();
         // A car changes direction only from a standstill.
-        let just_started = self.travel_since_standing_m < DIRECTION_CHANGE_WITHIN_M;
+        let just_started = self.travel_since_standing_m < S::of(DIRECTION_CHANGE_WITHIN_M);
         if !signed
             && just_started
             && innovation_rad.abs() > REVERSED_COURSE_RAD
@@ -446,7 +446,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 // Since it last stood, the car went the other way than the filter took it.
                 let p = ekf.covariance();
                 let opened = p[(EAST, EAST)].to_f64().max(p[(NORTH, NORTH)].to_f64())
-                    + sq(2.0 * self.travel_since_standing_m);
+                    + sq(2.0 * self.travel_since_standing_m.to_f64());
                 ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
