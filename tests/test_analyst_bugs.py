@@ -146,7 +146,8 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 9 adds the fused filter's weight of the gyro's turn to version 8,
+    # Snapshot format version 10 adds the yaw noise's path into position within a covariance
+    # batch to version 9, which adds the fused filter's weight of the gyro's turn to version 8,
     # which keeps the wheel history without the latency scan in one ring and
     # the ENU frame's rotation as four sines and cosines, version 7 a coarse ring and the whole
     # rotation; version 7 keeps a warm start's calibration and the initialisation's fixes
@@ -162,16 +163,16 @@ def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: 
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v9, count = f.__getstate__()
-    assert v9[:5] == b"WSNS\x09" and v9[7] == 0  # version 9, f64
-    older = [bytes(v9[:4]) + bytes([v]) + bytes(v9[5:-4]) for v in (8, 7, 6, 5, 4, 3, 2)]
-    older.append(bytes(v9[:4]) + b"\x01" + bytes(v9[5:7]) + bytes(v9[9:-4]))
+    config, v10, count = f.__getstate__()
+    assert v10[:5] == b"WSNS\x0a" and v10[7] == 0  # version 10, f64
+    older = [bytes(v10[:4]) + bytes([v]) + bytes(v10[5:-4]) for v in (9, 8, 7, 6, 5, 4, 3, 2)]
+    older.append(bytes(v10[:4]) + b"\x01" + bytes(v10[5:7]) + bytes(v10[9:-4]))
     for old in older:
         g = wsnav.FusedFilter()
         with pytest.raises(wsnav.InputError, match="older snapshot format version"):
             g.__setstate__((config, old + zlib.crc32(old).to_bytes(4, "little"), count))
     with pytest.raises(wsnav.InputError, match="version"):
-        wsnav.FusedFilter().__setstate__((config, bytes(v9[:4]) + b"\x0a" + bytes(v9[5:]), count))
+        wsnav.FusedFilter().__setstate__((config, bytes(v10[:4]) + b"\x0b" + bytes(v10[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:

@@ -497,6 +497,22 @@ impl<const N: usize, S: Real> Ekf<N, S> {
         Ok(())
     }
 
+    /// Add `v` to `P` at `(i, j)` and `(j, i)` (once on the diagonal) for each `(i, j, v)`: noise
+    /// terms that are not on the diagonal nor the one cross term of [`Self::predict_rows_here`]
+    /// (a covariance batch's, `filter::transition`). `P` stays exactly symmetric.
+    pub(crate) fn add_covariance(&mut self, terms: &[(usize, usize, S)]) -> Result<()> {
+        if terms.iter().any(|&(i, j, v)| i >= N || j >= N || !v.is_finite()) {
+            return Err(Error::NonFinite { field: "prediction" });
+        }
+        for &(i, j, v) in terms {
+            self.covariance[(i, j)] += v;
+            if i != j {
+                self.covariance[(j, i)] += v;
+            }
+        }
+        Ok(())
+    }
+
     /// The NIS `y^T S^-1 y` a measurement would have, without applying it.
     pub fn nis<const M: usize>(
         &self,

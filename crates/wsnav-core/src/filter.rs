@@ -309,6 +309,10 @@ impl GyroClock {
 /// distance, a different quantisation error each time (centimetres over an outage). The sums
 /// `arc = [sum ds_k a_k, sum ds_k a_k^2]` give `sum ds_k cos(yaw_0 + a_k)` to `ds a^3 / 6`
 /// ([`transition::advance`]).
+///
+/// The yaw's process noise of a sample is carried into position by the travel after it, as a
+/// time update per sample carries it: `spread` keeps where in the step it fell
+/// ([`DeferredTransition::then_step`]).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
@@ -326,18 +330,35 @@ struct PendingWheels<S = f64> {
     /// The yaw turned since `from` (rad).
     yaw_rad: S,
     arc: [S; 2],
+    /// With `w_k` a sample's share of the step's yaw noise (its travel `|ds_k|`, or its time
+    /// where the gyro drives heading) and `R_k` the travel after it, `[sum w_k, sum w_k R_k,
+    /// sum w_k R_k^2]`.
+    spread: [S; 3],
 }
 
 impl<S: Real> PendingWheels<S> {
-    /// One more step of travel `ds` and yaw `d_yaw`.
+    /// One more step of travel `ds` and yaw `d_yaw`, `share` its part of the yaw noise (see
+    /// `spread`).
     #[inline]
-    fn add(&mut self, ds: S, d_yaw: S) {
+    fn add(&mut self, ds: S, d_yaw: S, share: S) {
+        // Every earlier sample has `ds` more travel after it; this one none.
+        let w = &mut self.spread;
+        w[2] += S::of(2.0) * ds * w[1] + ds * ds * w[0];
+        w[1] += ds * w[0];
+        w[0] += share;
         let a = self.yaw_rad + S::of(0.5) * d_yaw;
         let moved = ds * a;
         self.arc[0] += moved;
         self.arc[1] += moved * a;
         self.yaw_rad += d_yaw;
         self.samples += 1;
+    }
+
+    /// The travel after the samples, weighted by their share of the yaw noise: its mean and its
+    /// mean square (m, m^2; zero without noise to spread).
+    fn spread(&self) -> [S; 2] {
+        let [w, w1, w2] = self.spread;
+        if w > S::zero() { [w1 / w, w2 / w] } else { [S::zero(); 2] }
     }
 }
 
@@ -1121,7 +1142,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             };
             if self.wheel_health.any_stuck() {
                 self.flush_wheels()?;
-                self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise, (1, None))?;
+                self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise, (1, None, None))?;
             } else {
                 if self.pending.is_some_and(|p| p.fresh != fresh || p.standing != standing) {
                     self.flush_wheels()?;
@@ -1135,8 +1156,12 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                     standing,
                     yaw_rad: S::zero(),
                     arc: [S::zero(); 2],
+                    spread: [S::zero(); 3],
                 });
-                p.add(ds, d_yaw);
+                // The yaw noise is the gyro's (with time) where it drives heading, else the
+                // wheels' (with travel): `transition::process_noise`.
+                let share = if fresh && M::Heading::LEN > 0 { dt } else { ds.abs() };
+                p.add(ds, d_yaw, share);
                 batch_over = batched + p.samples >= DEFERRED_STEPS;
             }
         }
@@ -1173,7 +1198,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                 S::of(dt_s),
                 gyro.map(|g| g.to_scalar()),
                 0.0,
-                (1, None),
+                (1, None, None),
             )?;
         }
         self.flush_wheels()?;
@@ -1233,14 +1258,15 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// Time update over one wheel step (paper eq. 19/41 integrated over the step, eq. 32-35):
     /// the mean now, the covariance batched ([`DeferredTransition`]). `extra_yaw_variance` opens
     /// the yaw when nothing gives it (a stuck wheel and no gyro). The step is `samples` wheel
-    /// samples summed ([`PendingWheels`], with their `arc`; 1 and `None` a sample's own).
+    /// samples summed ([`PendingWheels`], with their `arc` and the `spread` of their yaw noise; 1
+    /// and `None` a sample's own).
     fn propagate(
         &mut self,
         turn: &WheelTurn<S>,
         dt: S,
         gyro: Option<GyroTurn<S>>,
         extra_yaw_variance: f64,
-        (samples, arc): (u32, Option<[S; 2]>),
+        (samples, arc, spread): (u32, Option<[S; 2]>, Option<[S; 2]>),
     ) -> Result<()> {
         let noise = self.step_noise();
         let Some(ekf) = self.ekf.as_mut() else { return Ok(()) };
@@ -1253,7 +1279,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             dt,
             gyro,
             extra_yaw_variance,
-            (samples, arc),
+            (samples, arc, spread),
         )?;
         if M::WHEEL_OFFSET.is_some() {
             self.wheels_beyond_gyro_rad += motion.increment_rad.to_f64();
@@ -1291,7 +1317,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         dt: S,
         gyro: Option<GyroTurn<S>>,
         extra_yaw_variance: f64,
-        (samples, arc): (u32, Option<[S; 2]>),
+        (samples, arc, spread): (u32, Option<[S; 2]>, Option<[S; 2]>),
     ) -> Result<transition::StepMotion<S>> {
         let track = noise.track;
         let x = *ekf.state();
@@ -1344,7 +1370,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             Some(i) => ekf.set_state_rows(&next, &[EAST, NORTH, YAW, i])?,
             None => ekf.set_state_rows(&next, &[EAST, NORTH, YAW])?,
         }
-        deferred.then_step(&motion, mid_heading, &q, q_yaw_offset, (samples, f_yaw));
+        deferred.then_step(&motion, mid_heading, &q, q_yaw_offset, (samples, f_yaw, spread));
         Ok(motion)
     }
 
@@ -1393,7 +1419,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     pub(crate) fn flush_wheels(&mut self) -> Result<()> {
         let Some(p) = self.pending.take() else { return Ok(()) };
         let (turn, dt, gyro) = self.pending_step(&p);
-        self.propagate(&turn, dt, gyro, 0.0, (p.samples, Some(p.arc)))
+        self.propagate(&turn, dt, gyro, 0.0, (p.samples, Some(p.arc), Some(p.spread())))
     }
 
     /// The summed wheel steps ([`PendingWheels`]), where there are any, taken onto `ekf` and
@@ -1416,7 +1442,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             dt,
             gyro,
             0.0,
-            (p.samples, Some(p.arc)),
+            (p.samples, Some(p.arc), Some(p.spread())),
         )
         .map(|_| ())
     }

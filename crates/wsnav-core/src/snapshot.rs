@@ -57,10 +57,13 @@
 //! origin's four sines and cosines (`geo::EnuFrame`).
 //! Version 9 added a field to the filter: the fused filter's weight of the gyro's turn in the
 //! partials of its time update (`filter::Filter`'s `gyro_turn_weight`).
-//! Snapshots of versions 1 to 8 are refused, naming their version (their pending steps, wheel
+//! Version 10 added the yaw noise's path into position within a covariance batch: the summed
+//! wheel steps' spread of it (`filter`'s `PendingWheels`) and the batch's carried terms
+//! (`filter::transition::DeferredTransition`).
+//! Snapshots of versions 1 to 9 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
-//! from its stored calibration). Builds before this one refuse a version-9 snapshot as another
+//! from its stored calibration). Builds before this one refuse a version-10 snapshot as another
 //! format version.
 
 use serde::Serialize;
@@ -71,7 +74,7 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 9;
+pub const VERSION: u8 = 10;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
@@ -94,6 +97,9 @@ pub const VERSION_7: u8 = 7;
 /// The version without the fused filter's weight of the gyro's turn in its partials: refused
 /// since version 9.
 pub const VERSION_8: u8 = 8;
+/// The version without the yaw noise's path into position within a covariance batch: refused
+/// since version 10.
+pub const VERSION_9: u8 = 9;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -258,32 +264,37 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
+        VERSION_9 => {
+            return Err(bad(
+                "an older snapshot format version (9: this build reads version 10, which keeps the yaw noise's path into position within a covariance batch); take the snapshot again or start afresh",
+            ));
+        }
         VERSION_8 => {
             return Err(bad(
-                "an older snapshot format version (8: this build reads version 9, which keeps the fused filter's weight of the gyro's turn beside its learners); take the snapshot again or start afresh",
+                "an older snapshot format version (8: this build reads version 10, which keeps the fused filter's weight of the gyro's turn beside its learners); take the snapshot again or start afresh",
             ));
         }
         VERSION_7 => {
             return Err(bad(
-                "an older snapshot format version (7: this build reads version 9, which keeps the wheel history and the ENU frame in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (7: this build reads version 10, which keeps the wheel history and the ENU frame in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_6 => {
             return Err(bad(
-                "an older snapshot format version (6: this build reads version 9, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (6: this build reads version 10, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_5 => {
             return Err(bad(
-                "an older snapshot format version (5: this build reads version 9, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (5: this build reads version 10, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
             return Err(bad(
-                "an older snapshot format version (1 to 4: this build reads version 9, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (1 to 4: this build reads version 10, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 9)")),
+        _ => return Err(bad("another snapshot format version (this build reads version 10)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

@@ -367,8 +367,15 @@ pub(crate) struct DeferredTransition<const N: usize, S, M: Model> {
     /// The batch's basis's values, built when it opens; none in a restored batch until its
     /// next step builds them again.
     values: Option<BasisValues<S>>,
+    /// The yaw's process noise carried into position by the travel after it within the batch
+    /// ([`Self::then_step`]): `P`'s east-east, east-north, north-north, east-yaw and north-yaw
+    /// terms, then (fused) the east- and north-offset ones, added where the batch is applied.
+    carried: [S; CARRIED],
     model: core::marker::PhantomData<M>,
 }
+
+/// The terms of [`DeferredTransition`]'s `carried`.
+const CARRIED: usize = 7;
 
 /// The coefficients of [`DeferredTransition`]'s rows in its basis.
 #[derive(Clone, Copy, Debug)]
@@ -422,6 +429,7 @@ struct Kept<const N: usize, S> {
     sums: Sums<S>,
     process_noise: SVector<S, N>,
     process_noise_yaw_offset: S,
+    carried: [S; CARRIED],
     steps: u32,
     track_m: S,
 }
@@ -433,6 +441,7 @@ impl<const N: usize, S: Real, M: Model> From<DeferredTransition<N, S, M>> for Ke
             sums: d.sums,
             process_noise: d.process_noise,
             process_noise_yaw_offset: d.process_noise_yaw_offset,
+            carried: d.carried,
             steps: d.steps,
             track_m: d.track_m,
         }
@@ -446,6 +455,7 @@ impl<const N: usize, S: Real, M: Model> From<Kept<N, S>> for DeferredTransition<
             sums: k.sums,
             process_noise: k.process_noise,
             process_noise_yaw_offset: k.process_noise_yaw_offset,
+            carried: k.carried,
             steps: k.steps,
             track_m: k.track_m,
             values: None,
@@ -475,6 +485,7 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
             steps: 0,
             track_m,
             values: Some(StepBasis::new::<M>(x, track_m).values()),
+            carried: [zero; CARRIED],
             model: core::marker::PhantomData,
         }
     }
@@ -523,7 +534,9 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
     /// Compose with one step `m` (`(s, c)` the sine and cosine of its mid-step heading, from
     /// [`advance`]), its `Q` and `q_yaw_offset`, the covariance of its yaw and offset noise:
     /// `Phi = F Phi`. The step is `samples` wheel samples summed (what `steps` counts), with
-    /// `f_yaw` the yaw column [`advance`] gave them.
+    /// `f_yaw` the yaw column [`advance`] gave them and `spread` the mean and mean square of the
+    /// travel after each sample, weighted by its share of the yaw noise (`Filter`'s
+    /// `PendingWheels`).
     #[inline]
     pub fn then_step(
         &mut self,
@@ -531,7 +544,7 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
         (s, c): (S, S),
         q: &SVector<S, N>,
         q_yaw_offset: S,
-        (samples, f_yaw): (u32, Option<[S; 2]>),
+        (samples, f_yaw, spread): (u32, Option<[S; 2]>, Option<[S; 2]>),
     ) {
         // F = d next / d x: d(ds cos(yaw_mid)) = cos d(ds) - ds sin (d yaw + d(d_yaw) / 2), etc.;
         // F's left 3 x 3 block is [[1, 0, f_ey], [0, 1, f_ny], [0, 0, 1]], so the east row gains
@@ -572,11 +585,43 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
                 }
             }
         }
-        // Q is added once at the end rather than carried through the later steps of the batch:
-        // an error of order Q ds per batch, far below Q itself.
+        // Q is added where the batch is applied rather than carried through its later steps,
+        // but for the yaw part's path into position (`carried`): a later step moves position by
+        // its travel across the heading, so the yaw noise of a sample becomes position noise
+        // `Q_yaw R^2` and a yaw-position covariance `Q_yaw R` (`R` the travel after it): over a
+        // GNSS period of wheel samples a few per cent of the yaw-position covariance the next
+        // fix's gain reads, which a batch moved the results by (`distribution -- 2000 100`'s
+        // wheel-speed heading median by 5 % at 16 samples). The other rows carry noise by their
+        // gradients only (terms of order Q times a radius's or the gyro scale's share of a
+        // step), left out. With `F`'s
+        // top-left block `A = [[1, 0, fe], [0, 1, fn], [0, 0, 1]]`, the batch's noise so far goes
+        // to `A Q A^T`; the step's own, spread over its samples, goes to the step's end.
+        let [fe, fnn] = f_yaw;
+        let (yy, yd) = (self.process_noise[YAW], self.process_noise_yaw_offset);
+        let k = &mut self.carried;
+        let two = S::of(2.0);
+        k[0] += two * fe * k[3] + fe * fe * yy;
+        k[2] += two * fnn * k[4] + fnn * fnn * yy;
+        k[1] += fe * k[4] + fnn * k[3] + fe * fnn * yy;
+        k[3] += fe * yy;
+        k[4] += fnn * yy;
+        k[5] += fe * yd;
+        k[6] += fnn * yd;
         self.process_noise += q;
         self.process_noise_yaw_offset += q_yaw_offset;
         self.steps += samples;
+        if let Some([m1, m2]) = spread {
+            // A sample's yaw noise moves position by the travel `R` after it, across the step's
+            // heading: `(-s, c) R`.
+            let (q_y, q_yd) = (q[YAW], q_yaw_offset);
+            k[0] += s * s * q_y * m2;
+            k[2] += c * c * q_y * m2;
+            k[1] -= s * c * q_y * m2;
+            k[3] -= s * q_y * m1;
+            k[4] += c * q_y * m1;
+            k[5] -= s * q_yd * m1;
+            k[6] += c * q_yd * m1;
+        }
     }
 
     /// The rows of `Phi` that are not of the identity: east, north, yaw and (fused) the offset's
@@ -615,15 +660,26 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
     /// Apply to `ekf` (whose mean already is the propagated one).
     pub fn apply(&self, ekf: &mut Ekf<N, S>) -> Result<()> {
         let rows = self.rows(ekf.state());
+        let k = &self.carried;
+        let position = [
+            (EAST, EAST, k[0]),
+            (EAST, NORTH, k[1]),
+            (NORTH, NORTH, k[2]),
+            (EAST, YAW, k[3]),
+            (NORTH, YAW, k[4]),
+        ];
         match M::WHEEL_OFFSET {
             None => {
                 // A plain copy (a view's `into_owned` went through nalgebra's strided iterator).
                 let top = SMatrix::<S, 3, N>::from_fn(|i, j| rows[(i, j)]);
-                ekf.predict_rows_here(&[EAST, NORTH, YAW], &top, &self.process_noise, None)
+                ekf.predict_rows_here(&[EAST, NORTH, YAW], &top, &self.process_noise, None)?;
+                ekf.add_covariance(&position)
             }
             Some(d) => {
                 let cross = Some((YAW, d, self.process_noise_yaw_offset));
-                ekf.predict_rows_here(&[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)
+                ekf.predict_rows_here(&[EAST, NORTH, YAW, d], &rows, &self.process_noise, cross)?;
+                ekf.add_covariance(&position)?;
+                ekf.add_covariance(&[(EAST, d, k[5]), (NORTH, d, k[6])])
             }
         }
     }
@@ -731,10 +787,10 @@ mod tests {
                 let weight = (k % 4 < 2).then(|| rng.uniform_in(0.0, 1.0));
                 let m = deferred.motion(&x, &turn, gyro.as_ref(), turned, weight);
                 let (next, mid, _) = advance(&x, &m, M::WHEEL_OFFSET, moved, None);
-                deferred.then_step(&m, mid, &SVector::zeros(), 0.0, (1, None));
+                deferred.then_step(&m, mid, &SVector::zeros(), 0.0, (1, None, None));
                 let m_plain = plain.motion(&x, &turn, gyro.as_ref(), turned, None);
                 assert_eq!(advance(&x, &m_plain, M::WHEEL_OFFSET, moved, None).0, next);
-                plain.then_step(&m_plain, mid, &SVector::zeros(), 0.0, (1, None));
+                plain.then_step(&m_plain, mid, &SVector::zeros(), 0.0, (1, None, None));
                 // The reference step, as the filter took it before the basis.
                 let ds = model::travel::<M, N, _>(&x_ref, &turn);
                 let (mut d_yaw, gyro_heading) =
@@ -793,7 +849,7 @@ mod tests {
             let gyro = GyroTurn { angle_rad: 1e-3 * k, bias_s: 1e-3 };
             let m = d.motion(x, &turn, Some(&gyro), None, None);
             let (next, mid, _) = advance(x, &m, Fused::WHEEL_OFFSET, true, None);
-            d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10, (1, None));
+            d.then_step(&m, mid, &SVector::from_element(1e-9), -1e-10, (1, None, None));
             next
         };
         for k in 0..5 {

@@ -274,13 +274,15 @@ fn as_version_1(bytes: &[u8]) -> Vec<u8> {
 /// history's angles in the filter's scalar and the summed steps, version 5 the smaller parts
 /// in another form (a warm start's calibration, the gyro-bias walk), version 6 the history's
 /// stamps as offsets, version 7 the state cut of fw10, version 8 that of fw11 (docs/firmware.md),
-/// version 9 adds the fused filter's weight of the gyro's turn: the older ones are refused,
-/// naming their version, never misread.
+/// version 9 adds the fused filter's weight of the gyro's turn, version 10 the yaw noise's path
+/// into position within a covariance batch: the older ones are refused, naming their version,
+/// never misread.
 #[test]
 fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
     assert_eq!(
         (
             snapshot::VERSION,
+            snapshot::VERSION_9,
             snapshot::VERSION_8,
             snapshot::VERSION_7,
             snapshot::VERSION_6,
@@ -290,7 +292,7 @@ fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
             snapshot::VERSION_2,
             snapshot::VERSION_1
         ),
-        (9, 8, 7, 6, 5, 4, 3, 2, 1)
+        (10, 9, 8, 7, 6, 5, 4, 3, 2, 1)
     );
     let drive = drive(9, 40.0);
     let (s64, f64_, config) = halfway(&drive, Scalar::F64);
@@ -300,17 +302,20 @@ fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
         recrc(&mut old);
         old
     };
-    for old in [older(8), older(7), older(6), older(5), older(4), older(3), older(2), as_version_1(&s64)] {
+    for old in
+        [older(9), older(8), older(7), older(6), older(5), older(4), older(3), older(2), as_version_1(&s64)]
+    {
         assert!(refusal(Session::restore(&old, &config)).contains("older snapshot format version"));
         assert!(snapshot::peek(&old).is_err());
     }
-    assert!(refusal(Session::restore(&older(8), &config)).contains("(8: this build reads version 9"));
-    assert!(refusal(Session::restore(&older(7), &config)).contains("(7: this build reads version 9"));
-    assert!(refusal(Session::restore(&older(6), &config)).contains("(6: this build reads version 9"));
-    assert!(refusal(Session::restore(&older(5), &config)).contains("(5: this build reads version 9"));
+    assert!(refusal(Session::restore(&older(9), &config)).contains("(9: this build reads version 10"));
+    assert!(refusal(Session::restore(&older(8), &config)).contains("(8: this build reads version 10"));
+    assert!(refusal(Session::restore(&older(7), &config)).contains("(7: this build reads version 10"));
+    assert!(refusal(Session::restore(&older(6), &config)).contains("(6: this build reads version 10"));
+    assert!(refusal(Session::restore(&older(5), &config)).contains("(5: this build reads version 10"));
     assert!(refusal(AnyFilter::restore(&as_version_1(&f64_), &config)).contains("older snapshot format"));
     // A newer version is refused too.
-    let mut v10 = s64.clone();
-    v10[4] = 10;
-    assert!(refusal(Session::restore(&v10, &config)).contains("version"));
+    let mut v11 = s64.clone();
+    v11[4] = 11;
+    assert!(refusal(Session::restore(&v11, &config)).contains("version"));
 }
