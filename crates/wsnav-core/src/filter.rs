@@ -13,7 +13,7 @@
 //! `G` the integral of the raw gyro over the step) for the gyro models. Position advances along
 //! the mid-step yaw ([`transition`]). Quantisation errors in `d_theta` then telescope: the
 //! integrated error stays within a tick (paper section 3) instead of growing as a random walk.
-//! The samples of a covariance batch ([`DeferredTransition`], 16 samples) are summed and
+//! The samples of a covariance batch ([`DeferredTransition`], 64 samples) are summed and
 //! propagated in one such step (their increments add up exactly: the angles are cumulative; the
 //! mid-step yaw is the sum's, within `ds d_yaw^2 / 24` of the samples' arcs). The sum is
 //! propagated early where the step's kind changes (the gyro starts or stops driving heading, the

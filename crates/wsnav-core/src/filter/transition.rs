@@ -19,8 +19,11 @@ use crate::ekf::Ekf;
 use crate::error::Result;
 use crate::real::{self, Real};
 
-/// Wheel steps whose covariance algebra is batched (see [`DeferredTransition`]).
-pub(crate) const DEFERRED_STEPS: u32 = 16;
+/// Wheel steps whose covariance algebra is batched (see [`DeferredTransition`]): at 1 kHz wheels
+/// 64 ms, within a 10 Hz GNSS period two batches (the second ended by the fix). Carried as it is
+/// (`DeferredTransition::then_step`'s `carried`), the batch's yaw noise keeps the results near the
+/// per-sample path's (`DEFERRED_STEPS = 1`): 16 samples were as near, 128 drift further.
+pub(crate) const DEFERRED_STEPS: u32 = 64;
 
 /// The next state and the top three rows of the step's Jacobian. `moved` is false when neither
 /// wheel turned: then every term with the mid-step heading vanishes and the trigonometry is
