@@ -868,6 +868,78 @@ mod tests {
         assert_eq!(a.rows(&xa).map(f64::to_bits), b.rows(&xb).map(f64::to_bits));
     }
 
+    /// The yaw noise a batch carries into position: with the pose's noise alone, a batch of
+    /// single-sample steps gives the covariance of a time update per sample (the per-sample
+    /// path, `DEFERRED_STEPS = 1`) to rounding, and one step of the samples summed (the filter's
+    /// `PendingWheels`, with the spread of its yaw noise) to 2e-6 of the covariance's change over
+    /// 64 samples (4e-3 without the spread).
+    #[test]
+    fn a_batch_carries_its_yaw_noise_as_a_step_per_sample_does() {
+        type M = Wheelspeed;
+        let tuning = Tuning::default();
+        let mut x = SVector::<f64, 6>::from_fn(|i, _| [3.0, -2.0, 0.7, 0.31, 0.309, 1.55][i]);
+        // No prior covariance to speak of: the summed step's own rows move a prior's yaw and
+        // radii by the step's turn to first order (the yaw inputs' sums at the mid-step
+        // heading), which is not what this checks.
+        let p0 = SMatrix::<f64, 6, 6>::identity() * 1e-12;
+        let (x0, track_m, dt) = (x, 1.6, 1e-3);
+        // The pose's noise alone: what the other rows carry by their gradients is left out.
+        let pose_noise = |dt: f64, ds: f64| {
+            let mut q = process_noise::<M, 6, f64>(&tuning, dt, ds, false);
+            q.fixed_rows_mut::<3>(RADII).fill(0.0);
+            q
+        };
+        let mut per_sample = Ekf::new(x, p0).unwrap();
+        let mut batch = DeferredTransition::<6, f64, M>::open(&x, track_m);
+        // The summed step's inputs, as `PendingWheels` keeps them.
+        let (mut turned, mut arc, mut spread) = (0.0, [0.0; 2], [0.0; 3]);
+        let mut sum = WheelTurn { left_rad: 0.0, right_rad: 0.0 };
+        for _ in 0..64 {
+            // Even samples: the summed step's gradient rows are then the samples' own (uneven
+            // ones move them by their unevenness, an approximation of the sum, not of the noise).
+            let turn = WheelTurn { left_rad: 0.033 * 0.995, right_rad: 0.033 };
+            let m = batch.motion(&x, &turn, None, None, None);
+            let (next, mid, _) = advance(&x, &m, None, true, None);
+            let q = pose_noise(dt, m.ds_m);
+            batch.then_step(&m, mid, &q, 0.0, (1, None, None));
+            let mut one = DeferredTransition::<6, f64, M>::open(&x, track_m);
+            one.then_step(&m, mid, &q, 0.0, (1, None, None));
+            per_sample.set_state_rows(&next, &[EAST, NORTH, YAW]).unwrap();
+            one.apply(&mut per_sample).unwrap();
+            let [w, w1, w2] = &mut spread;
+            *w2 += 2.0 * m.ds_m * *w1 + m.ds_m * m.ds_m * *w;
+            *w1 += m.ds_m * *w;
+            *w += m.ds_m.abs();
+            let a = turned + 0.5 * m.d_yaw_rad;
+            arc[0] += m.ds_m * a;
+            arc[1] += m.ds_m * a * a;
+            turned += m.d_yaw_rad;
+            sum.left_rad += turn.left_rad;
+            sum.right_rad += turn.right_rad;
+            x = next;
+        }
+        let mut batched = Ekf::new(x, p0).unwrap();
+        batch.apply(&mut batched).unwrap();
+        let scale = (per_sample.covariance() - p0).amax();
+        let err = |e: &Ekf<6, f64>| (e.covariance() - per_sample.covariance()).amax() / scale;
+        assert!(err(&batched) < 1e-12, "a batch of samples: {}", err(&batched));
+        // One step of the samples summed, with and without the spread of their yaw noise.
+        let summed = |spread: Option<[f64; 2]>| {
+            let mut d = DeferredTransition::<6, f64, M>::open(&x0, track_m);
+            let m = d.motion(&x0, &sum, None, None, None);
+            let (next, mid, f_yaw) = advance(&x0, &m, None, true, Some(arc));
+            assert!((next - x).amax() < 1e-7, "{}", (next - x).amax());
+            let q = pose_noise(64.0 * dt, m.ds_m);
+            d.then_step(&m, mid, &q, 0.0, (64, f_yaw, spread));
+            let mut e = Ekf::new(next, p0).unwrap();
+            d.apply(&mut e).unwrap();
+            err(&e)
+        };
+        let moments = [spread[1] / spread[0], spread[2] / spread[0]];
+        let (with, without) = (summed(Some(moments)), summed(None));
+        assert!(with < 1e-5 && with < without / 1000.0, "summed: {with} with the spread, {without} without");
+    }
+
     #[test]
     fn basis_composes_as_whole_steps_for_every_model() {
         basis_composes_as_whole_steps::<Wheelspeed, 6>(1);
