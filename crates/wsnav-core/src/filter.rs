@@ -1111,11 +1111,15 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             right_rad: prev.right_rad + step.right_rad,
             gyro_rad: g_now,
         };
-        // The step's own arithmetic is in `S` (the same operations in f64): the cumulative angles
-        // above stay f64.
+        // The step's own arithmetic is in `S` (the same operations in f64).
         if step.left_rad.abs() > max_step || step.right_rad.abs() > max_step {
             self.flush_wheels()?;
-            self.rebase_wheels(at);
+            // A step beyond the scalar's range (a finite f64 over f32's) would put a non-finite
+            // angle in the history and every later window: the history keeps its last sample
+            // then, as for a dropped one (the health's last angle or rate has moved on).
+            if at.left_rad.is_finite() && at.right_rad.is_finite() {
+                self.rebase_wheels(at);
+            }
             let value = if d_left.abs() > d_right.abs() { d_left } else { d_right };
             return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
         }

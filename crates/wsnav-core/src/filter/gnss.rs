@@ -633,8 +633,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let tuning = &self.config.get().tuning;
         let anchor = window.start;
-        // The window's angles differenced in f64 (they are cumulative), the rest in `S` (in f32
-        // not in software f64; in f64 the same operations as ever).
+        // The window's angles differenced in `S` (from the wheel history's base; in f64 the
+        // cumulative angles), the rest in `S` too (in f32 not in software f64; in f64 the same
+        // operations as ever).
         let t_s = S::seconds_of_ns(end.stamp_ns.saturating_sub(anchor.stamp_ns));
         if t_s <= S::zero() {
             return Ok(Outcome::Unused);

@@ -117,7 +117,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     ) -> Result<Option<Outcome>> {
         let track_m = self.config.get().vehicle.track_m;
         // The window in `S` (in f32 not in software f64; in f64 the same operations as ever),
-        // from the angles differenced in f64 (they are cumulative).
+        // from the angles differenced in `S` (from the wheel history's base; in f64 the
+        // cumulative angles).
         let t_s = S::seconds_of_ns(elapsed_ns);
         self.yaw_anchor = Some(now);
         // The state at `now`: the summed wheel steps propagated.

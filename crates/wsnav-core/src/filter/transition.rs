@@ -596,9 +596,9 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
         // fix's gain reads, which a batch moved the results by (`distribution -- 2000 100`'s
         // wheel-speed heading median by 5 % at 16 samples). The other rows carry noise by their
         // gradients only (terms of order Q times a radius's or the gyro scale's share of a
-        // step), left out. With `F`'s
-        // top-left block `A = [[1, 0, fe], [0, 1, fn], [0, 0, 1]]`, the batch's noise so far goes
-        // to `A Q A^T`; the step's own, spread over its samples, goes to the step's end.
+        // step), left out. With `F`'s top-left block `A = [[1, 0, fe], [0, 1, fn], [0, 0, 1]]`,
+        // the batch's noise so far goes to `A Q A^T`; the step's own, spread over its samples,
+        // goes to the step's end.
         let [fe, fnn] = f_yaw;
         let (yy, yd) = (self.process_noise[YAW], self.process_noise_yaw_offset);
         let k = &mut self.carried;

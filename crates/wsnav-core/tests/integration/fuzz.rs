@@ -267,3 +267,45 @@ fn extreme_values_in_every_field_of_an_initialised_filter() {
         }
     }
 }
+
+/// A wheel rate whose step is beyond the filter's scalar (1e41 rad/s: finite in f64, its step
+/// not in f32) is refused as any glitch is; after it the filter goes on as before: every later
+/// wheel sample (after the step that still holds half the glitch's rate) and GNSS velocity is accepted (no history poisoned with a non-finite base, which
+/// would refuse them from then on), and the state stays finite. (An angle that far is unwrapped
+/// as a counter's wrap instead.)
+#[test]
+fn a_wheel_step_beyond_the_scalars_range_is_refused_and_forgotten() {
+    for (kind, scalar) in FilterKind::ALL.into_iter().flat_map(|k| Scalar::ALL.map(|s| (k, s))) {
+        let mut h = Harness::new(kind, scalar);
+        for op in initialised_then(&[]) {
+            h.apply(op);
+        }
+        let name = kind.name();
+        let push = |h: &mut Harness, value| {
+            h.stamp_ns += 10_000_000;
+            let pushed = h.filter.push(&Stamped { stamp_ns: h.stamp_ns, value });
+            h.check(0, &Op::Rates(Stamp::Delta(0), 0.0, 0.0)).unwrap();
+            pushed
+        };
+        let rates = |radps| Measurement::Wheels(WheelSample::Rates { left_radps: radps, right_radps: radps });
+        for i in 0..50 {
+            assert!(push(&mut h, rates(33.0)).is_ok(), "{name} {scalar:?}: sample {i} refused");
+        }
+        assert!(push(&mut h, rates(1e41)).is_err(), "{name} {scalar:?}: the glitch accepted");
+        // The step after it holds half the glitch's rate (a trapezoid).
+        assert!(push(&mut h, rates(33.0)).is_err(), "{name} {scalar:?}: the step after it accepted");
+        for i in 0..300 {
+            let pushed = push(&mut h, rates(33.0));
+            assert!(pushed.is_ok(), "{name} {scalar:?}: sample {i} after the glitch refused: {pushed:?}");
+            if i % 10 == 5 {
+                let velocity = GnssVelocity { east_mps: 10.0, north_mps: 0.0, sigma_mps: 0.05 };
+                h.stamp_ns -= 10_000_000;
+                let pushed = push(&mut h, Measurement::GnssVelocity(velocity));
+                assert!(
+                    pushed.is_ok(),
+                    "{name} {scalar:?}: velocity {i} after the glitch refused: {pushed:?}"
+                );
+            }
+        }
+    }
+}
