@@ -108,6 +108,24 @@ const GYRO_STALE_NS: i64 = 500_000_000;
 /// An estimate counts as GNSS-aided when a GNSS update was accepted this recently.
 const GNSS_USED_NS: i64 = 1_000_000_000;
 
+/// `a.saturating_sub(b)` (ns), the overflow out of line: a subtraction and a branch where the
+/// saturating form takes six instructions (a wheel sample takes several stamp differences).
+#[expect(clippy::inline_always, reason = "measured: the wheel step's stamp differences (callgrind)")]
+#[inline(always)]
+pub(crate) fn ns_since(a: i64, b: i64) -> i64 {
+    match a.checked_sub(b) {
+        Some(d) => d,
+        None => saturated_ns(a, b),
+    }
+}
+
+/// [`ns_since`]'s overflow: the difference saturated.
+#[cold]
+#[inline(never)]
+fn saturated_ns(a: i64, b: i64) -> i64 {
+    a.saturating_sub(b)
+}
+
 /// Whether the last accepted GNSS update (`last_ns`) is at most `window_ns` before `stamp_ns`.
 fn gnss_within(last_ns: MaybeNs, stamp_ns: i64, window_ns: i64) -> bool {
     last_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= window_ns)
@@ -291,7 +309,7 @@ impl<S: Real> GyroClock<S> {
     /// f64): what a wheel step reads, and where a late or stale sample moves it.
     #[inline]
     fn angle_at(&self, stamp_ns: i64) -> S {
-        let increment = self.held_radps * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
+        let increment = self.held_radps * S::seconds_of_ns(ns_since(stamp_ns, self.integrated_ns));
         self.angle_rad + increment
     }
 }
@@ -767,7 +785,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// A gyro sample is recent enough to hold.
     fn gyro_recent(&self, stamp_ns: i64) -> bool {
-        self.gyro.is_some_and(|g| stamp_ns.saturating_sub(g.sample_ns) <= GYRO_STALE_NS)
+        self.gyro.is_some_and(|g| ns_since(stamp_ns, g.sample_ns) <= GYRO_STALE_NS)
     }
 
     /// The gyro may drive heading: recent and not declared faulty. Whether it does is the
@@ -1021,7 +1039,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             return Ok(Outcome::Unused);
         }
         // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
-        let dt = S::seconds_of_ns(stamp_ns.saturating_sub(prev.stamp_ns));
+        let dt = S::seconds_of_ns(ns_since(stamp_ns, prev.stamp_ns));
         // (In f64 where a branch reads it: the usual step of encoder angles needs none.)
         let dt_s = || dt.to_f64();
         // The most a wheel turns in the step, in `S` (the wrap check's and the glitch check's).
@@ -1131,14 +1149,14 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         // whatever the gyro's residual bias says.
         let moved = step.left_rad != S::zero() || step.right_rad != S::zero();
         if moved {
-            let stood_ns = stamp_ns.saturating_sub(self.last_motion_ns);
+            let stood_ns = ns_since(stamp_ns, self.last_motion_ns);
             if stood_ns >= step::STEP_STOP_NS {
                 self.step_watch.set_off(stood_ns);
             }
             self.last_motion_ns = stamp_ns;
         }
         // (Moved, the wheels last moved now: not standing.)
-        let standing = !moved && stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
+        let standing = !moved && ns_since(stamp_ns, self.last_motion_ns) >= STANDING_NS;
         if standing {
             self.travel_since_standing_m = S::zero();
             // The gyro's heading stands still with the car: a lag of the wheel-noise learner

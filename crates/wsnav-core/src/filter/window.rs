@@ -346,7 +346,7 @@ impl<S: Real> RateWindow<S> {
     pub fn push(&mut self, a: Angles<S>) {
         self.latest = Some(a);
         let last_ns = if self.len == 0 { None } else { Some(self.entries.stamp_ns(self.slot(1))) };
-        if last_ns.is_some_and(|l| a.stamp_ns.saturating_sub(l) < SPACING_NS) {
+        if last_ns.is_some_and(|l| super::ns_since(a.stamp_ns, l) < SPACING_NS) {
             return;
         }
         self.push_entry(a);
