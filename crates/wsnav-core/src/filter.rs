@@ -1093,19 +1093,19 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             self.pending_speed = None;
             self.yaw_anchor = None;
         }
+        // (Nothing below moves the wheels' health: read once.)
+        let stuck = self.wheel_health.any_stuck();
         let g_now = gyro_rad(self);
         // Nothing below moves the gyro's clock or its health before the yaw window reads them.
         let gyro_recent = self.gyro_recent(stamp_ns);
         let fresh = gyro_recent && !self.gyro_health.faulty;
         let d_gyro = g_now - prev.gyro_rad;
         let mut stuck_yaw_noise = 0.0;
-        if self.wheel_health.any_stuck() {
+        if stuck {
             // The rebuilt turn reads the state, and its steps are propagated one by one.
             self.flush_wheels()?;
         }
-        if self.wheel_health.any_stuck()
-            && let Some(x) = self.ekf.as_ref().map(Ekf::state)
-        {
+        if stuck && let Some(x) = self.ekf.as_ref().map(Ekf::state) {
             // (The models' values at the state in S: in f32 not in software f64.)
             let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: S::of(dt_s()) });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
@@ -1184,15 +1184,21 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             } else {
                 GyroTurn { angle_rad: d_gyro, bias_s: dt }
             };
-            if self.wheel_health.any_stuck() {
+            if stuck {
                 self.flush_wheels()?;
                 self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise, (1, None, None))?;
             } else {
                 if self.pending.is_some_and(|p| p.fresh != fresh || p.standing != standing) {
                     self.flush_wheels()?;
                 }
-                let (ds, d_yaw) = self.travel_and_yaw(&step, fresh.then_some(gyro));
-                let batched = self.deferred.map_or(0, |d| d.steps);
+                let gyro = fresh.then_some(gyro);
+                // The batch's basis's values where they are built (every sample but a batch's
+                // first), inline; else the batch opened (or its values built) first.
+                let (ds, d_yaw) = match self.deferred.as_ref().and_then(DeferredTransition::values) {
+                    Some(v) => v.travel_and_yaw(&step, gyro.as_ref()),
+                    None => self.travel_and_yaw(&step, gyro),
+                };
+                let batched = self.deferred.as_ref().map_or(0, |d| d.steps);
                 let p = self.pending.get_or_insert(PendingWheels {
                     from: prev,
                     samples: 0,
@@ -1220,7 +1226,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         self.stats.wheel_samples += 1;
         let mut outcome = if self.ekf.is_some() { Outcome::Propagated } else { Outcome::Waiting };
         if self.ekf.is_some() {
-            outcome = self.yaw_window_update(at, gyro_recent)?.unwrap_or(outcome);
+            outcome = self.yaw_window_update(at, gyro_recent, stuck)?.unwrap_or(outcome);
         }
         Ok(outcome)
     }

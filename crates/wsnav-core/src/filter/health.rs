@@ -76,16 +76,17 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// heading then comes from the wheels, and the gyro is trusted again once its windows have
     /// agreed with the wheels for [`GYRO_RECOVER_NS`] over [`GYRO_RECOVER_TURN_RAD`] of turning.
     ///
-    /// The checks run at every wheel step, inlined there; a window that closes is
-    /// [`Self::yaw_window_close`], out of line.
+    /// The checks run at every wheel step, inlined there (`stuck` whether a wheel is stuck, as the
+    /// step read it); a window that closes is [`Self::yaw_window_close`], out of line.
     #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
     #[inline(always)]
     pub(super) fn yaw_window_update(
         &mut self,
         now: Angles<S>,
         gyro_present: bool,
+        stuck: bool,
     ) -> Result<Option<Outcome>> {
-        if !M::WHEELS_CALIBRATE_HEADING || self.wheel_health.any_stuck() {
+        if !M::WHEELS_CALIBRATE_HEADING || stuck {
             self.yaw_anchor = None;
             return Ok(None);
         }

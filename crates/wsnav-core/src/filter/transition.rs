@@ -510,6 +510,13 @@ impl<const N: usize, S: Real, M: Model> DeferredTransition<N, S, M> {
         self.build_values(x).motion(turn, gyro, turned_rad, gyro_weight)
     }
 
+    /// The batch's basis's values, once built (at every wheel sample of the batch but, in a
+    /// restored batch, its first): what [`Self::travel_and_yaw`] reads, without the state.
+    #[inline]
+    pub fn values(&self) -> Option<&BasisValues<S>> {
+        self.values.as_ref()
+    }
+
     /// [`Self::motion`]'s travel and yaw alone ([`BasisValues::travel_and_yaw`]).
     #[inline]
     pub fn travel_and_yaw(
