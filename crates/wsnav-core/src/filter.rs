@@ -356,9 +356,26 @@ struct PendingWheels<S = f64> {
 }
 
 impl<S: Real> PendingWheels<S> {
+    /// No steps yet from `from`, of the kind `fresh` and `standing` say, put in `slot` (once a
+    /// run of steps: out of the per-sample path).
+    #[cold]
+    #[inline(never)]
+    fn start(slot: &mut Option<Self>, from: Angles<S>, fresh: bool, standing: bool) -> &mut Self {
+        slot.insert(PendingWheels {
+            from,
+            samples: 0,
+            fresh,
+            standing,
+            yaw_rad: S::zero(),
+            arc: [S::zero(); 2],
+            spread: [S::zero(); 3],
+        })
+    }
+
     /// One more step of travel `ds` and yaw `d_yaw`, `share` its part of the yaw noise (see
-    /// `spread`).
-    #[inline]
+    /// `spread`). (Inlined into the wheel step: with `#[inline]` it stays a call.)
+    #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
+    #[inline(always)]
     fn add(&mut self, ds: S, d_yaw: S, share: S) {
         // Every earlier sample has `ds` more travel after it; this one none.
         let w = &mut self.spread;
@@ -1199,15 +1216,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
                     None => self.travel_and_yaw(&step, gyro),
                 };
                 let batched = self.deferred.as_ref().map_or(0, |d| d.steps);
-                let p = self.pending.get_or_insert(PendingWheels {
-                    from: prev,
-                    samples: 0,
-                    fresh,
-                    standing,
-                    yaw_rad: S::zero(),
-                    arc: [S::zero(); 2],
-                    spread: [S::zero(); 3],
-                });
+                let p = match self.pending.as_mut() {
+                    Some(p) => p,
+                    None => PendingWheels::start(&mut self.pending, prev, fresh, standing),
+                };
                 // The yaw noise is the gyro's (with time) where it drives heading, else the
                 // wheels' (with travel): `transition::process_noise`.
                 let share = if fresh && M::Heading::LEN > 0 { dt } else { ds.abs() };

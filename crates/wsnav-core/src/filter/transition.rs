@@ -239,8 +239,10 @@ impl<S: Real> BasisValues<S> {
 
     /// The step's travel and yaw alone (those of [`Self::motion`], which takes them from here):
     /// what a summed wheel sample takes (`Filter`'s `PendingWheels`), without the step's
-    /// coefficients.
-    #[inline]
+    /// coefficients. (Inlined into the wheel step, which takes it every sample: with `#[inline]`
+    /// it stays a call.)
+    #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
+    #[inline(always)]
     pub fn travel_and_yaw(&self, turn: &WheelTurn<S>, gyro: Option<&GyroTurn<S>>) -> (S, S) {
         let (r, l) = (turn.right_rad, turn.left_rad);
         let ds_m = r * self.travel[0] + l * self.travel[1];
