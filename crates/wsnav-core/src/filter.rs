@@ -108,6 +108,24 @@ const GYRO_STALE_NS: i64 = 500_000_000;
 /// An estimate counts as GNSS-aided when a GNSS update was accepted this recently.
 const GNSS_USED_NS: i64 = 1_000_000_000;
 
+/// `a.saturating_sub(b)` (ns), the overflow out of line: a subtraction and a branch where the
+/// saturating form takes six instructions (a wheel sample takes several stamp differences).
+#[expect(clippy::inline_always, reason = "measured: the wheel step's stamp differences (callgrind)")]
+#[inline(always)]
+pub(crate) fn ns_since(a: i64, b: i64) -> i64 {
+    match a.checked_sub(b) {
+        Some(d) => d,
+        None => saturated_ns(a, b),
+    }
+}
+
+/// [`ns_since`]'s overflow: the difference saturated.
+#[cold]
+#[inline(never)]
+fn saturated_ns(a: i64, b: i64) -> i64 {
+    a.saturating_sub(b)
+}
+
 /// Whether the last accepted GNSS update (`last_ns`) is at most `window_ns` before `stamp_ns`.
 fn gnss_within(last_ns: MaybeNs, stamp_ns: i64, window_ns: i64) -> bool {
     last_ns.is_some_and(|t| stamp_ns.saturating_sub(t) <= window_ns)
@@ -291,7 +309,7 @@ impl<S: Real> GyroClock<S> {
     /// f64): what a wheel step reads, and where a late or stale sample moves it.
     #[inline]
     fn angle_at(&self, stamp_ns: i64) -> S {
-        let increment = self.held_radps * S::seconds_of_ns(stamp_ns.saturating_sub(self.integrated_ns));
+        let increment = self.held_radps * S::seconds_of_ns(ns_since(stamp_ns, self.integrated_ns));
         self.angle_rad + increment
     }
 }
@@ -338,9 +356,26 @@ struct PendingWheels<S = f64> {
 }
 
 impl<S: Real> PendingWheels<S> {
+    /// No steps yet from `from`, of the kind `fresh` and `standing` say, put in `slot` (once a
+    /// run of steps: out of the per-sample path).
+    #[cold]
+    #[inline(never)]
+    fn start(slot: &mut Option<Self>, from: Angles<S>, fresh: bool, standing: bool) -> &mut Self {
+        slot.insert(PendingWheels {
+            from,
+            samples: 0,
+            fresh,
+            standing,
+            yaw_rad: S::zero(),
+            arc: [S::zero(); 2],
+            spread: [S::zero(); 3],
+        })
+    }
+
     /// One more step of travel `ds` and yaw `d_yaw`, `share` its part of the yaw noise (see
-    /// `spread`).
-    #[inline]
+    /// `spread`). (Inlined into the wheel step: with `#[inline]` it stays a call.)
+    #[expect(clippy::inline_always, reason = "measured: with #[inline] it stays a call (callgrind)")]
+    #[inline(always)]
     fn add(&mut self, ds: S, d_yaw: S, share: S) {
         // Every earlier sample has `ds` more travel after it; this one none.
         let w = &mut self.spread;
@@ -767,7 +802,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// A gyro sample is recent enough to hold.
     fn gyro_recent(&self, stamp_ns: i64) -> bool {
-        self.gyro.is_some_and(|g| stamp_ns.saturating_sub(g.sample_ns) <= GYRO_STALE_NS)
+        self.gyro.is_some_and(|g| ns_since(stamp_ns, g.sample_ns) <= GYRO_STALE_NS)
     }
 
     /// The gyro may drive heading: recent and not declared faulty. Whether it does is the
@@ -1021,7 +1056,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             return Ok(Outcome::Unused);
         }
         // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
-        let dt = S::seconds_of_ns(stamp_ns.saturating_sub(prev.stamp_ns));
+        let dt = S::seconds_of_ns(ns_since(stamp_ns, prev.stamp_ns));
         // (In f64 where a branch reads it: the usual step of encoder angles needs none.)
         let dt_s = || dt.to_f64();
         // The most a wheel turns in the step, in `S` (the wrap check's and the glitch check's).
@@ -1075,19 +1110,19 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             self.pending_speed = None;
             self.yaw_anchor = None;
         }
+        // (Nothing below moves the wheels' health: read once.)
+        let stuck = self.wheel_health.any_stuck();
         let g_now = gyro_rad(self);
         // Nothing below moves the gyro's clock or its health before the yaw window reads them.
         let gyro_recent = self.gyro_recent(stamp_ns);
         let fresh = gyro_recent && !self.gyro_health.faulty;
         let d_gyro = g_now - prev.gyro_rad;
         let mut stuck_yaw_noise = 0.0;
-        if self.wheel_health.any_stuck() {
+        if stuck {
             // The rebuilt turn reads the state, and its steps are propagated one by one.
             self.flush_wheels()?;
         }
-        if self.wheel_health.any_stuck()
-            && let Some(x) = self.ekf.as_ref().map(Ekf::state)
-        {
+        if stuck && let Some(x) = self.ekf.as_ref().map(Ekf::state) {
             // (The models' values at the state in S: in f32 not in software f64.)
             let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: S::of(dt_s()) });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
@@ -1131,14 +1166,14 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         // whatever the gyro's residual bias says.
         let moved = step.left_rad != S::zero() || step.right_rad != S::zero();
         if moved {
-            let stood_ns = stamp_ns.saturating_sub(self.last_motion_ns);
+            let stood_ns = ns_since(stamp_ns, self.last_motion_ns);
             if stood_ns >= step::STEP_STOP_NS {
                 self.step_watch.set_off(stood_ns);
             }
             self.last_motion_ns = stamp_ns;
         }
         // (Moved, the wheels last moved now: not standing.)
-        let standing = !moved && stamp_ns.saturating_sub(self.last_motion_ns) >= STANDING_NS;
+        let standing = !moved && ns_since(stamp_ns, self.last_motion_ns) >= STANDING_NS;
         if standing {
             self.travel_since_standing_m = S::zero();
             // The gyro's heading stands still with the car: a lag of the wheel-noise learner
@@ -1166,24 +1201,25 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             } else {
                 GyroTurn { angle_rad: d_gyro, bias_s: dt }
             };
-            if self.wheel_health.any_stuck() {
+            if stuck {
                 self.flush_wheels()?;
                 self.propagate(&step, dt, fresh.then_some(gyro), stuck_yaw_noise, (1, None, None))?;
             } else {
                 if self.pending.is_some_and(|p| p.fresh != fresh || p.standing != standing) {
                     self.flush_wheels()?;
                 }
-                let (ds, d_yaw) = self.travel_and_yaw(&step, fresh.then_some(gyro));
-                let batched = self.deferred.map_or(0, |d| d.steps);
-                let p = self.pending.get_or_insert(PendingWheels {
-                    from: prev,
-                    samples: 0,
-                    fresh,
-                    standing,
-                    yaw_rad: S::zero(),
-                    arc: [S::zero(); 2],
-                    spread: [S::zero(); 3],
-                });
+                let gyro = fresh.then_some(gyro);
+                // The batch's basis's values where they are built (every sample but a batch's
+                // first), inline; else the batch opened (or its values built) first.
+                let (ds, d_yaw) = match self.deferred.as_ref().and_then(DeferredTransition::values) {
+                    Some(v) => v.travel_and_yaw(&step, gyro.as_ref()),
+                    None => self.travel_and_yaw(&step, gyro),
+                };
+                let batched = self.deferred.as_ref().map_or(0, |d| d.steps);
+                let p = match self.pending.as_mut() {
+                    Some(p) => p,
+                    None => PendingWheels::start(&mut self.pending, prev, fresh, standing),
+                };
                 // The yaw noise is the gyro's (with time) where it drives heading, else the
                 // wheels' (with travel): `transition::process_noise`.
                 let share = if fresh && M::Heading::LEN > 0 { dt } else { ds.abs() };
@@ -1202,7 +1238,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         self.stats.wheel_samples += 1;
         let mut outcome = if self.ekf.is_some() { Outcome::Propagated } else { Outcome::Waiting };
         if self.ekf.is_some() {
-            outcome = self.yaw_window_update(at, gyro_recent)?.unwrap_or(outcome);
+            outcome = self.yaw_window_update(at, gyro_recent, stuck)?.unwrap_or(outcome);
         }
         Ok(outcome)
     }
