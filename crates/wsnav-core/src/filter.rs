@@ -167,46 +167,48 @@ impl<'de> serde::Deserialize<'de> for MaybeNs {
         Ok(Option::<i64>::deserialize(d)?.map_or(Self::NONE, Self::some))
     }
 }
-/// An optional stamped value `(stamp_ns, value)` in 16 bytes, where an `Option<(i64, f64)>`
-/// takes 24: the stamp a [`MaybeNs`] (so a stamp of `i64::MIN` is kept a nanosecond later). In
-/// a snapshot it is the `Option<(i64, f64)>` it stands for.
+/// An optional stamped value `(stamp_ns, value)` in 16 bytes (12 for an `f32` value), where an
+/// `Option<(i64, f64)>` takes 24: the stamp a [`MaybeNs`] (so a stamp of `i64::MIN` is kept a
+/// nanosecond later). In a snapshot it is the `Option<(i64, V)>` it stands for.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct MaybeAt {
+pub(crate) struct MaybeAt<V = f64> {
     stamp_ns: MaybeNs,
-    value: f64,
+    value: V,
 }
 
-impl Default for MaybeAt {
+impl<V: Real> Default for MaybeAt<V> {
     fn default() -> Self {
-        Self::NONE
+        Self { stamp_ns: MaybeNs::NONE, value: V::zero() }
     }
 }
 
 impl MaybeAt {
     pub const NONE: Self = Self { stamp_ns: MaybeNs::NONE, value: 0.0 };
+}
 
+impl<V: Copy> MaybeAt<V> {
     #[inline]
-    pub fn some(stamp_ns: i64, value: f64) -> Self {
+    pub fn some(stamp_ns: i64, value: V) -> Self {
         Self { stamp_ns: MaybeNs::some(stamp_ns), value }
     }
 
     #[inline]
-    pub fn get(self) -> Option<(i64, f64)> {
+    pub fn get(self) -> Option<(i64, V)> {
         self.stamp_ns.get().map(|t| (t, self.value))
     }
 }
 
 #[cfg(feature = "serde")]
-impl serde::Serialize for MaybeAt {
+impl<V: Copy + serde::Serialize> serde::Serialize for MaybeAt<V> {
     fn serialize<Z: serde::Serializer>(&self, s: Z) -> core::result::Result<Z::Ok, Z::Error> {
         self.get().serialize(s)
     }
 }
 
 #[cfg(feature = "serde")]
-impl<'de> serde::Deserialize<'de> for MaybeAt {
+impl<'de, V: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for MaybeAt<V> {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> core::result::Result<Self, D::Error> {
-        Ok(Option::<(i64, f64)>::deserialize(d)?.map_or(Self::NONE, |(t, v)| Self::some(t, v)))
+        Ok(Option::<(i64, V)>::deserialize(d)?.map_or_else(Self::default, |(t, v)| Self::some(t, v)))
     }
 }
 
@@ -567,14 +569,11 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     segments: [Option<Segment<N, S>>; 2],
     /// The wheel heading's process noise scale, matched to the course innovations.
     heading_noise: adaptive::HeadingNoise,
-    /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings.
+    /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings
+    /// (with what the wheels turned beyond the gyro and the distance driven, its samples).
     wheel_noise: wheel_noise::WheelNoise<S>,
     /// The fused filter's gyro-bias walk, matched to its GNSS-aided bias estimate.
     bias_walk: bias_walk::BiasWalk<S>,
-    /// What the wheels turned beyond the gyro since the start (rad), never corrected, and the
-    /// distance driven (m): [`wheel_noise`]'s samples.
-    wheels_beyond_gyro_rad: f64,
-    travelled_m: f64,
     /// The fused filter's weight `w` of the gyro's turn, beside `1 - w` of the wheels', in the
     /// turn at which its time update takes the heading's partial in `1/a` and the wheel-heading
     /// offset's in the track ([`transition::BasisValues::motion`]); set for the next yaw window
@@ -595,7 +594,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     /// yaw noise in `S`, so the term is negligible there).
     gyro_turn_weight: Option<S>,
     /// The gyro's white noise, learnt from its samples.
-    gyro_noise: noise::GyroNoiseSums,
+    gyro_noise: noise::GyroNoiseSums<S>,
     /// The GNSS velocity's latency against the wheels, and the part taken off stamps.
     #[cfg(feature = "latency-scan")]
     latency: latency::LatencyScan,
@@ -656,8 +655,6 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             heading_noise: adaptive::HeadingNoise::default(),
             wheel_noise: wheel_noise::WheelNoise::default(),
             bias_walk: bias_walk::BiasWalk::default(),
-            wheels_beyond_gyro_rad: 0.0,
-            travelled_m: 0.0,
             gyro_turn_weight: None,
             gyro_noise: noise::GyroNoiseSums::default(),
             #[cfg(feature = "latency-scan")]
@@ -889,7 +886,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             return Err(Error::OutOfRange { field: "gyro yaw rate", value: yaw_rate_radps });
         }
         let wheel_ns = self.time_ns().unwrap_or(i64::MIN);
-        self.gyro_noise.push(stamp_ns, yaw_rate_radps);
+        self.gyro_noise.push(stamp_ns, S::of(yaw_rate_radps));
         match self.gyro.as_mut() {
             None => {
                 self.gyro = Some(GyroClock {
@@ -1331,8 +1328,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             (samples, arc, spread),
         )?;
         if M::WHEEL_OFFSET.is_some() {
-            self.wheels_beyond_gyro_rad += motion.increment_rad.to_f64();
-            self.travelled_m += motion.ds_m.abs().to_f64();
+            self.wheel_noise.add(motion.increment_rad, motion.ds_m);
         }
         if self.deferred.is_some_and(|d| d.steps >= DEFERRED_STEPS) {
             flush(&mut self.ekf, &mut self.deferred)?;
@@ -1344,12 +1340,12 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     fn step_noise(&self) -> StepNoise<S> {
         StepNoise {
             track: S::of(self.config.get().vehicle.track_m),
-            gyro_variance_per_s: S::of(self.gyro_heading_variance_per_s()),
-            wheel_variance_per_m: self.wheel_heading_variance_per_m().map(S::of),
+            gyro_variance_per_s: self.gyro_heading_variance_per_s(),
+            wheel_variance_per_m: self.wheel_heading_variance_per_m(),
             turn_radps: self.turn_radps().map(S::of),
             gyro_turn_weight: self.gyro_turn_weight,
             heading_noise_scale: S::of(self.heading_noise.scale()),
-            bias_walk_factor: S::of(self.bias_walk.factor()),
+            bias_walk_factor: self.bias_walk.factor(),
         }
     }
 
@@ -1511,30 +1507,32 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// The fused filter's wheel heading noise (rad^2/m): learnt ([`wheel_noise`], with the
     /// gyro's own angle random walk taken off) once enough driving was seen, times
     /// [`Tuning::fused_wheel_noise_factor`], at least [`MIN_WHEEL_HEADING_RAD_PER_SQRT_M`] squared.
-    fn wheel_heading_variance_per_m(&self) -> Option<f64> {
+    fn wheel_heading_variance_per_m(&self) -> Option<S> {
         let gyro = self
             .gyro_random_walk_per_s()
-            .unwrap_or_else(|| sq(self.config.get().tuning.process_yaw_gyro_rad_per_sqrt_s));
-        let floor = sq(MIN_WHEEL_HEADING_RAD_PER_SQRT_M);
+            .unwrap_or_else(|| S::of(sq(self.config.get().tuning.process_yaw_gyro_rad_per_sqrt_s)));
+        let floor = S::of(sq(MIN_WHEEL_HEADING_RAD_PER_SQRT_M));
         self.wheel_noise
             .variance_per_m(gyro, floor)
-            .map(|q| q * self.config.get().tuning.fused_wheel_noise_factor)
+            .map(|q| q * S::of(self.config.get().tuning.fused_wheel_noise_factor))
     }
 
     /// The angle random walk of the gyro's white noise learnt from its samples (rad^2/s), once
     /// [`noise::SAMPLES_TO_TRUST`] were seen.
-    fn gyro_random_walk_per_s(&self) -> Option<f64> {
+    fn gyro_random_walk_per_s(&self) -> Option<S> {
         self.gyro_noise.random_walk_per_s()
     }
 
     /// The fused filter's gyro heading noise (rad^2/s): the learnt angle random walk
     /// ([`Filter::gyro_random_walk_per_s`]) times [`Tuning::fused_gyro_noise_factor`], at least
     /// the floor; the tuned [`Tuning::process_yaw_gyro_rad_per_sqrt_s`] before enough samples.
-    fn gyro_heading_variance_per_s(&self) -> f64 {
+    fn gyro_heading_variance_per_s(&self) -> S {
         let t = &self.config.get().tuning;
         self.gyro_random_walk_per_s().map_or_else(
-            || sq(t.process_yaw_gyro_rad_per_sqrt_s),
-            |q| (q * t.fused_gyro_noise_factor).max(sq(t.fused_gyro_noise_floor_rad_per_sqrt_s)),
+            || S::of(sq(t.process_yaw_gyro_rad_per_sqrt_s)),
+            |q| {
+                (q * S::of(t.fused_gyro_noise_factor)).max(S::of(sq(t.fused_gyro_noise_floor_rad_per_sqrt_s)))
+            },
         )
     }
 

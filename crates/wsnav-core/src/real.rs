@@ -29,6 +29,10 @@ pub trait Real: RealField + Libm + Copy {
     /// software `f64` (where `ns` fits an `i32`, 2.1 s: a wheel step, a rate window), good to
     /// half an `f32` ulp after the conversion's.
     fn seconds_of_ns(ns: i64) -> Self;
+
+    /// An integer as this scalar: `value as f64` in `f64`, `value as f32` in `f32` (rounded to
+    /// nearest either way, with no software `f64` in `f32`).
+    fn of_i64(value: i64) -> Self;
 }
 
 /// libm's elementary functions for one scalar. Call them through this module's functions
@@ -267,6 +271,11 @@ impl Real for f64 {
     fn seconds_of_ns(ns: i64) -> Self {
         ns as f64 * 1e-9
     }
+
+    #[inline]
+    fn of_i64(value: i64) -> Self {
+        value as f64
+    }
 }
 
 impl Real for f32 {
@@ -288,6 +297,11 @@ impl Real for f32 {
             Ok(ns) => ns as f32 * 1e-9,
             Err(_) => (ns as f64 * 1e-9) as f32,
         }
+    }
+
+    #[inline]
+    fn of_i64(value: i64) -> Self {
+        value as f32
     }
 }
 

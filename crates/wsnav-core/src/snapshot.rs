@@ -65,10 +65,15 @@
 //! Version 11 added the yaw noise's path into position within a covariance batch: the summed
 //! wheel steps' spread of it (`filter`'s `PendingWheels`) and the batch's carried terms
 //! (`filter::transition::DeferredTransition`).
-//! Snapshots of versions 1 to 10 are refused, naming their version (their pending steps, wheel
+//! Version 12 keeps the learners in the filter's scalar (`filter::noise`, `filter::wheel_noise`,
+//! `filter::bias_walk`): the gyro noise's sums (in an f32 filter their means) and last samples,
+//! the gyro-bias walk's factor, and the wheel noise's running difference and distance (which
+//! were the filter's, in f64) with its samples, in f32 from an origin that moves with them, and
+//! its times from a base stamp.
+//! Snapshots of versions 1 to 11 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
-//! from its stored calibration). Builds before this one refuse a version-11 snapshot as another
+//! from its stored calibration). Builds before this one refuse a version-12 snapshot as another
 //! format version.
 
 use serde::Serialize;
@@ -79,7 +84,7 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 11;
+pub const VERSION: u8 = 12;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
@@ -107,6 +112,9 @@ pub const VERSION_9: u8 = 9;
 /// The version without the yaw noise's path into position within a covariance batch: refused
 /// since version 11.
 pub const VERSION_10: u8 = 10;
+/// The version with the learners' sums (gyro noise, gyro-bias walk) in f64 and the wheel
+/// noise's samples from an f64 base: refused since version 12.
+pub const VERSION_11: u8 = 11;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -271,42 +279,47 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
+        VERSION_11 => {
+            return Err(bad(
+                "an older snapshot format version (11: this build reads version 12, which keeps the learners' samples and sums in the filter's scalar); take the snapshot again or start afresh",
+            ));
+        }
         VERSION_10 => {
             return Err(bad(
-                "an older snapshot format version (10: this build reads version 11, which keeps the yaw noise's path into position within a covariance batch); take the snapshot again or start afresh",
+                "an older snapshot format version (10: this build reads version 12, which keeps the yaw noise's path into position within a covariance batch); take the snapshot again or start afresh",
             ));
         }
         VERSION_9 => {
             return Err(bad(
-                "an older snapshot format version (9: this build reads version 11, which keeps an f32 filter's cumulative wheel angles in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (9: this build reads version 12, which keeps an f32 filter's cumulative wheel angles in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_8 => {
             return Err(bad(
-                "an older snapshot format version (8: this build reads version 11, which keeps the fused filter's weight of the gyro's turn beside its learners); take the snapshot again or start afresh",
+                "an older snapshot format version (8: this build reads version 12, which keeps the fused filter's weight of the gyro's turn beside its learners); take the snapshot again or start afresh",
             ));
         }
         VERSION_7 => {
             return Err(bad(
-                "an older snapshot format version (7: this build reads version 11, which keeps the wheel history and the ENU frame in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (7: this build reads version 12, which keeps the wheel history and the ENU frame in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_6 => {
             return Err(bad(
-                "an older snapshot format version (6: this build reads version 11, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (6: this build reads version 12, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_5 => {
             return Err(bad(
-                "an older snapshot format version (5: this build reads version 11, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (5: this build reads version 12, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
             return Err(bad(
-                "an older snapshot format version (1 to 4: this build reads version 11, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (1 to 4: this build reads version 12, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 11)")),
+        _ => return Err(bad("another snapshot format version (this build reads version 12)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

@@ -58,25 +58,25 @@ pub(crate) struct BiasWalk<S: Real = f64> {
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LAG, _>"))]
     head: usize,
     /// The factor on the tuned walk's variance.
-    factor: f64,
+    factor: S,
 }
 
 impl<S: Real> Default for BiasWalk<S> {
     fn default() -> Self {
         let zero = Sample { bias: S::zero(), variance: S::zero(), added: S::zero() };
-        Self { samples: [zero; LAG], stamps_ns: [0; LAG], len: 0, head: 0, factor: 1.0 }
+        Self { samples: [zero; LAG], stamps_ns: [0; LAG], len: 0, head: 0, factor: S::one() }
     }
 }
 
 impl<S: Real> BiasWalk<S> {
     /// The factor on the tuned walk's variance (1 until lags were seen).
-    pub fn factor(&self) -> f64 {
+    pub fn factor(&self) -> S {
         self.factor
     }
 
     /// The bias estimate `bias` (its variance `variance`) at `stamp_ns`, GNSS-aided or not;
-    /// `tuned_per_s` is the tuned walk's variance per second.
-    pub fn push(&mut self, bias: f64, variance: f64, stamp_ns: i64, aided: bool, tuned_per_s: f64) {
+    /// `tuned_per_s` is the tuned walk's variance per second. In the filter's scalar.
+    pub fn push(&mut self, bias: S, variance: S, stamp_ns: i64, aided: bool, tuned_per_s: S) {
         if !aided || !bias.is_finite() || !variance.is_finite() {
             self.len = 0;
             return;
@@ -87,19 +87,19 @@ impl<S: Real> BiasWalk<S> {
             return;
         }
         let added = if self.len > 0 {
-            last.added + S::of(self.factor * tuned_per_s * stamp_ns.saturating_sub(last_ns) as f64 * 1e-9)
+            last.added + self.factor * tuned_per_s * S::of_i64(stamp_ns.saturating_sub(last_ns)) * S::of(1e-9)
         } else {
             S::zero()
         };
-        let (bias, variance) = (S::of(bias), S::of(variance));
         let sample = Sample { bias, variance, added };
         if self.len >= LAG - 1 {
             // The sample `LAG - 1` spacings back (the k-th latest is at `head - k`).
             let first = self.samples[(self.head + 1) % LAG];
             let removed = first.variance + (added - first.added) - variance;
             if removed > S::zero() {
-                let ratio = ((bias - first.bias) * (bias - first.bias) / removed).to_f64();
-                self.factor = (self.factor * (1.0 + GAIN * (ratio - 1.0))).clamp(MIN_FACTOR, MAX_FACTOR);
+                let ratio = (bias - first.bias) * (bias - first.bias) / removed;
+                self.factor = (self.factor * (S::one() + S::of(GAIN) * (ratio - S::one())))
+                    .clamp(S::of(MIN_FACTOR), S::of(MAX_FACTOR));
             }
         }
         self.samples[self.head] = sample;

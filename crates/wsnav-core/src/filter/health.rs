@@ -8,10 +8,10 @@ use super::model::{GyroTurn, Heading as _, Model, WheelTurn, wheel_yaw};
 use super::observation::{self, Kind, WheelGyroYaw, WheelHeadingOffset};
 use super::transition::flush;
 use super::window::Angles;
-use super::{Filter, Outcome, in_f64, ns_to_s, sq};
+use super::{Filter, Outcome, in_f64, sq};
 use crate::ekf::{Ekf, Update};
 use crate::error::Result;
-use crate::real::Real;
+use crate::real::{Real, sqrt};
 use nalgebra::{SVector, Vector1};
 
 /// Two gated yaw windows this close together declare the gyro faulty (stuck, saturated).
@@ -131,11 +131,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             if M::WHEEL_OFFSET.is_some() { self.wheel_heading_variance_per_m() } else { None };
         // A still window measures the bias to the gyro's own noise: the learnt one in the fused
         // filter, the tuned heading density in the paper's.
-        let still_variance_per_s = S::of(if M::WHEEL_OFFSET.is_some() {
+        let still_variance_per_s = if M::WHEEL_OFFSET.is_some() {
             self.gyro_heading_variance_per_s()
         } else {
-            sq(tuning.process_yaw_gyro_rad_per_sqrt_s)
-        });
+            S::of(sq(tuning.process_yaw_gyro_rad_per_sqrt_s))
+        };
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(None) };
         let wheels = WheelTurn {
             left_rad: now.left_rad - anchor.left_rad,
@@ -185,7 +185,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                 // took a healthy gyro for a faulty one, and its heading for the wheels'.
                 variance_rad2: {
                     let rate = S::of(tuning.yaw_rate_sigma_radps) * t_s;
-                    rate * rate + quantisation + wheel_density.map_or(S::zero(), |q| S::of(q) * travel_m)
+                    rate * rate + quantisation + wheel_density.map_or(S::zero(), |q| q * travel_m)
                 },
                 model: self.model,
             }
@@ -195,9 +195,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // track (the filter's `gyro_turn_weight`), from this window's noises: the gyro's
             // `sigma_N^2`, and the wheels' walk over the metres driven and their quantisation at
             // both ends, `(1 + K) sigma_q^2` with the offset's gain `K` now.
-            let walk =
-                S::of(wheel_density.unwrap_or_else(|| sq(tuning.process_yaw_wheelspeed_rad_per_sqrt_m)))
-                    * travel_m;
+            let walk = wheel_density
+                .unwrap_or_else(|| S::of(sq(tuning.process_yaw_wheelspeed_rad_per_sqrt_m)))
+                * travel_m;
             let p_dd = ekf.covariance()[(d, d)];
             let level = S::of(level);
             let wheels_variance = walk + (S::one() + p_dd / (p_dd + level)) * level;
@@ -261,9 +261,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     fn wheel_heading_update(&mut self, offset: usize, stamp_ns: i64) -> Result<Outcome> {
         self.flush_wheels()?;
         let level = self.wheel_level_variance();
-        self.wheel_noise.push(self.wheels_beyond_gyro_rad, self.travelled_m, ns_to_s(stamp_ns));
+        self.wheel_noise.push(stamp_ns);
         let density = self.wheel_heading_variance_per_m();
-        self.stats.wheel_heading_noise_rad_per_sqrt_m = S::of(density.map_or(f64::NAN, super::sqrt_in::<S>));
+        self.stats.wheel_heading_noise_rad_per_sqrt_m = density.map_or(S::of(f64::NAN), sqrt);
         let observation = WheelHeadingOffset { index: offset, variance_rad2: level, model: self.model };
         let gate = Some(self.config.get().tuning.scalar_gate_nis);
         self.flush_wheels()?;
@@ -285,13 +285,13 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if let Some(b) = M::FUSED_GYRO_BIAS {
             let aided = super::gnss_within(self.last_gnss_ns, stamp_ns, super::bias_walk::AIDED_WITHIN_NS);
             self.bias_walk.push(
-                ekf.state()[b].to_f64(),
-                ekf.covariance()[(b, b)].to_f64(),
+                ekf.state()[b],
+                ekf.covariance()[(b, b)],
                 stamp_ns,
                 aided,
-                sq(self.config.get().tuning.process_gyro_bias_radps_per_sqrt_s),
+                S::of(sq(self.config.get().tuning.process_gyro_bias_radps_per_sqrt_s)),
             );
-            self.stats.gyro_bias_walk_factor = S::of(self.bias_walk.factor());
+            self.stats.gyro_bias_walk_factor = self.bias_walk.factor();
         }
         self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })

@@ -43,8 +43,6 @@ fn fused_field_sizes<S: Real>() -> (std::vec::Vec<(&'static str, usize)>, usize)
         heading_noise,
         wheel_noise,
         bias_walk,
-        wheels_beyond_gyro_rad,
-        travelled_m,
         gyro_turn_weight,
         gyro_noise,
         watch,

@@ -56,7 +56,7 @@ const LONG_LAG_OVERLAP: f64 = {
 };
 
 /// One sample of the difference: `D` (rad), the distance driven (m) and the time (s) since
-/// the filter started; in `f32` each less the learner's base ([`LIMITS`]).
+/// the filter started; in `f32` each from the learner's origin ([`LIMITS`]).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Sample<S> {
@@ -65,10 +65,11 @@ struct Sample<S> {
     time_s: S,
 }
 
-/// In `f32` the samples are kept less a base (f64) that moves with them, put on the latest
-/// sample when one of its (difference, distance, time) is further than this from the old one
-/// (rad, m, s), so that the lags' differences keep f32's precision however long the drive. In
-/// `f64` the base stays zero and the samples are the values themselves.
+/// In `f32` the difference and the distance are kept from an origin that moves with them, and
+/// the time from a base stamp: each moves onto the latest value when that is further than this
+/// from it (rad, m, s), so that the lags' differences keep f32's precision however long the
+/// drive. In `f64` the origin stays at the start (the base stamp zero): the samples are the
+/// values themselves.
 const LIMITS: [f64; 3] = [1.0, 256.0, 64.0];
 
 /// Running means over the sample pairs of one lag.
@@ -91,7 +92,9 @@ impl<S: Real> Lag<S> {
     }
 }
 
-/// The learner; see the module docs. In the filter's scalar `S` (`f32`: less a base, [`LIMITS`]).
+/// The learner; see the module docs. In the filter's scalar `S` (`f32`: from an origin,
+/// [`LIMITS`]). It keeps `D` and the distance driven as they grow, step by step
+/// ([`WheelNoise::add`]), and takes a sample of them at a wheel-heading update.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
@@ -103,8 +106,11 @@ impl<S: Real> Lag<S> {
 )]
 pub(crate) struct WheelNoise<S: Real = f64> {
     samples: [Sample<S>; LONG],
-    /// What the samples are taken from (rad, m, s): zero in f64.
-    base: [f64; 3],
+    /// What the wheels turned beyond the gyro (rad), never corrected, and the distance driven
+    /// (m), since the start (in `f32` from the origin).
+    now: [S; 2],
+    /// The stamp the samples' times are from (ns): zero in f64.
+    base_ns: i64,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::at_most::<LONG, _>"))]
     len: usize,
     #[cfg_attr(feature = "serde", serde(deserialize_with = "crate::bounded::below::<LONG, _>"))]
@@ -118,7 +124,16 @@ impl<S: Real> Default for WheelNoise<S> {
     fn default() -> Self {
         let zero = Sample { difference_rad: S::zero(), distance_m: S::zero(), time_s: S::zero() };
         let lag = Lag { squared_rad2: S::zero(), distance_m: S::zero(), time_s: S::zero() };
-        Self { samples: [zero; LONG], base: [0.0; 3], len: 0, head: 0, short: lag, long: lag, pairs: 0 }
+        Self {
+            samples: [zero; LONG],
+            now: [S::zero(); 2],
+            base_ns: 0,
+            len: 0,
+            head: 0,
+            short: lag,
+            long: lag,
+            pairs: 0,
+        }
     }
 }
 
@@ -128,28 +143,66 @@ impl<S: Real> WheelNoise<S> {
         self.len = 0;
     }
 
-    /// A sample of `D` at a wheel-heading update, while the car moves.
-    pub fn push(&mut self, difference_rad: f64, distance_m: f64, time_s: f64) {
-        let v = [difference_rad, distance_m, time_s];
-        let mut taken = v.map(S::of);
+    /// A wheel step's part of `D` (what the wheels turned beyond the gyro, rad) and its distance
+    /// (m, unsigned). In `f32`, `D` or the distance further than four times its [`LIMITS`] from
+    /// the origin moves it (the samples with it) onto the value now: an `f32` sum far from its
+    /// origin would round the steps away (a stretch without wheel-heading updates, a gyro fault).
+    #[inline]
+    pub fn add(&mut self, increment_rad: S, distance_m: S) {
+        self.now[0] += increment_rad;
+        self.now[1] += distance_m.abs();
         if S::SINGLE {
-            taken = [0, 1, 2].map(|c| S::of(v[c] - self.base[c]));
-            if self.len == 0 || (0..3).any(|c| taken[c].abs() > S::of(LIMITS[c])) {
-                // This sample becomes the base: the others move by the old base less the new.
-                let shift = [0, 1, 2].map(|c| S::of(self.base[c] - v[c]));
-                for k in 1..=self.len {
-                    let e = &mut self.samples[(self.head + LONG - k) % LONG];
-                    e.difference_rad += shift[0];
-                    e.distance_m += shift[1];
-                    e.time_s += shift[2];
+            for (c, limit) in LIMITS[..2].iter().enumerate() {
+                if self.now[c].abs() > S::of(4.0 * limit) {
+                    self.move_origin(c);
                 }
-                self.base = v;
-                taken = [S::zero(); 3];
             }
         }
-        let sample = Sample { difference_rad: taken[0], distance_m: taken[1], time_s: taken[2] };
+    }
+
+    /// `f32`: the origin of `D` (`c` 0) or of the distance (1) onto the value now.
+    #[cold]
+    fn move_origin(&mut self, c: usize) {
+        let shift = self.now[c];
+        for k in 1..=self.len {
+            let e = &mut self.samples[(self.head + LONG - k) % LONG];
+            if c == 0 {
+                e.difference_rad -= shift;
+            } else {
+                e.distance_m -= shift;
+            }
+        }
+        self.now[c] = S::zero();
+    }
+
+    /// A sample of `D` and the distance driven at a wheel-heading update at `stamp_ns`, while
+    /// the car moves.
+    pub fn push(&mut self, stamp_ns: i64) {
+        let mut time_s = S::seconds_of_ns(stamp_ns.saturating_sub(self.base_ns));
+        if S::SINGLE {
+            if self.len == 0 {
+                // No samples to keep: the origins onto this one.
+                self.now = [S::zero(); 2];
+                self.base_ns = stamp_ns;
+                time_s = S::zero();
+            } else {
+                for (c, &limit) in LIMITS[..2].iter().enumerate() {
+                    if self.now[c].abs() > S::of(limit) {
+                        self.move_origin(c);
+                    }
+                }
+                if time_s.abs() > S::of(LIMITS[2]) {
+                    for k in 1..=self.len {
+                        self.samples[(self.head + LONG - k) % LONG].time_s -= time_s;
+                    }
+                    self.base_ns = stamp_ns;
+                    time_s = S::zero();
+                }
+            }
+        }
+        let sample = Sample { difference_rad: self.now[0], distance_m: self.now[1], time_s };
         if self.len >= 1 {
-            let weight = S::of(WEIGHT.max(1.0 / f64::from(self.pairs + 1)));
+            let weight = S::of(WEIGHT).max(S::one() / S::of_i64(i64::from(self.pairs) + 1));
             let last = self.samples[(self.head + LONG - 1) % LONG];
             if self.len >= LONG - 1 {
                 let oldest = self.samples[(self.head + LONG - (LONG - 1)) % LONG];
@@ -166,13 +219,13 @@ impl<S: Real> WheelNoise<S> {
     /// The wheels' heading variance per metre driven (rad^2/m), given the gyro's per second
     /// (`gyro_rad2_per_s`), once enough pairs were seen; at least `floor`, and at least what
     /// the pairs seen can resolve ([`WheelNoise::resolution_rad2`]).
-    pub fn variance_per_m(&self, gyro_rad2_per_s: f64, floor: f64) -> Option<f64> {
-        let metres = (self.long.distance_m - self.short.distance_m).to_f64();
-        if self.pairs < MIN_PAIRS || metres <= 1.0 {
+    pub fn variance_per_m(&self, gyro_rad2_per_s: S, floor: S) -> Option<S> {
+        let metres = self.long.distance_m - self.short.distance_m;
+        if self.pairs < MIN_PAIRS || metres <= S::one() {
             return None;
         }
-        let excess = (self.long.squared_rad2 - self.short.squared_rad2).to_f64()
-            - gyro_rad2_per_s * (self.long.time_s - self.short.time_s).to_f64();
+        let excess = (self.long.squared_rad2 - self.short.squared_rad2)
+            - gyro_rad2_per_s * (self.long.time_s - self.short.time_s);
         Some((excess.max(self.resolution_rad2()) / metres).max(floor))
     }
 
@@ -183,12 +236,12 @@ impl<S: Real> WheelNoise<S> {
     /// smaller than this (a quiet road under a noisy gyro: the gyro's part, taken off, dwarfs
     /// it), the excess is as often below zero as not, and a density clamped to the floor would
     /// trust the wheels without limit; the wheels are taken as noisy as the data cannot
-    /// exclude instead. In the filter's scalar (its square roots are the FPU's in `f32`).
-    fn resolution_rad2(&self) -> f64 {
+    /// exclude instead.
+    fn resolution_rad2(&self) -> S {
         let n = S::of(f64::from(self.pairs).min(2.0 / WEIGHT));
         let long = self.long.squared_rad2 * sqrt(S::of(2.0 * LONG_LAG_OVERLAP) / n);
         let short = self.short.squared_rad2 * sqrt(S::of(2.0) / n);
-        sqrt(long * long + short * short).to_f64()
+        sqrt(long * long + short * short)
     }
 }
 
@@ -196,6 +249,17 @@ impl<S: Real> WheelNoise<S> {
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    /// Feeds `noise` the change of `D` and of the distance since the last call (`last`) as ten
+    /// wheel steps, then a sample at `time_s`.
+    fn feed<S: Real>(noise: &mut WheelNoise<S>, last: &mut [f64; 2], d: f64, distance: f64, time_s: f64) {
+        let (dd, ds) = ((d - last[0]) / 10.0, (distance - last[1]) / 10.0);
+        for _ in 0..10 {
+            noise.add(S::of(dd), S::of(ds));
+        }
+        *last = [d, distance];
+        noise.push((time_s * 1e9).round() as i64);
+    }
 
     #[test]
     fn a_random_walk_under_quantisation_is_found_per_metre() {
@@ -205,6 +269,7 @@ mod tests {
         let mut rng = Rng::new(3);
         let mut noise = WheelNoise::<f64>::default();
         let (mut walk, mut distance, mut time) = (0.0, 0.0, 0.0);
+        let mut last = [0.0; 2];
         // The running estimate over 100 s of windows is noisy (long lags overlap): its mean over
         // the drive is the density.
         let (mut sum, mut n) = (0.0, 0.0);
@@ -212,7 +277,8 @@ mod tests {
             walk += libm::sqrt(q_w * 5.0 + q_g * 0.5) * rng.normal();
             distance += 5.0;
             time += 0.5;
-            noise.push(walk + quantum * rng.uniform_in(-0.5, 0.5) * libm::sqrt(12.0), distance, time);
+            let d = walk + quantum * rng.uniform_in(-0.5, 0.5) * libm::sqrt(12.0);
+            feed(&mut noise, &mut last, d, distance, time);
             if k >= 1000 && k % 50 == 0 {
                 sum += noise.variance_per_m(q_g, 1e-9).unwrap();
                 n += 1.0;
@@ -226,8 +292,10 @@ mod tests {
         assert!(noise.variance_per_m(0.0, 1e-9).unwrap() > now);
         // A quiet road: the floor.
         let mut quiet = WheelNoise::<f64>::default();
+        let mut last = [0.0; 2];
         for k in 0..1000 {
-            quiet.push(quantum * rng.uniform_in(-0.5, 0.5), 5.0 * f64::from(k), 0.5 * f64::from(k));
+            let d = quantum * rng.uniform_in(-0.5, 0.5);
+            feed(&mut quiet, &mut last, d, 5.0 * f64::from(k), 0.5 * f64::from(k));
         }
         assert!(quiet.variance_per_m(0.0, 1e-9).unwrap() < 0.2 * q_w);
     }
@@ -243,11 +311,12 @@ mod tests {
         let mut noise = WheelNoise::<f64>::default();
         let (mut walk, mut distance, mut time) = (0.0, 0.0, 0.0);
         let (mut lowest, mut highest, mut below_zero) = (f64::INFINITY, 0.0_f64, 0);
+        let mut last = [0.0; 2];
         for k in 0..20_000 {
             walk += libm::sqrt(q_g * 0.5) * rng.normal();
             distance += 0.5 * speed_mps;
             time += 0.5;
-            noise.push(walk, distance, time);
+            feed(&mut noise, &mut last, walk, distance, time);
             if k >= 1000 && k % 20 == 0 {
                 let metres = (noise.long.distance_m - noise.short.distance_m).to_f64();
                 let excess = (noise.long.squared_rad2 - noise.short.squared_rad2).to_f64()
@@ -264,28 +333,29 @@ mod tests {
         assert!(highest < q_g / speed_mps, "{highest} against the gyro's {} per metre", q_g / speed_mps);
     }
 
-    /// In f32, after a long drive (a thousand kilometres, a day: the cumulative values far past
-    /// f32's millimetres), the learner finds what the f64 one does: its samples are kept from a
-    /// base that moves with them.
+    /// In f32, a day into a drive and over 20 km (the cumulative values far past f32's
+    /// millimetres), the learner finds what the f64 one does: its samples are kept from an
+    /// origin that moves with them.
     #[test]
     fn the_f32_learner_follows_the_f64_one_far_into_a_drive() {
         let mut rng = Rng::new(5);
         let (mut f64_noise, mut f32_noise) = (WheelNoise::<f64>::default(), WheelNoise::<f32>::default());
-        let (mut walk, mut distance, mut time) = (3.0, 1e6, 86_400.0);
+        let (mut walk, mut distance, mut time) = (3.0, 0.0, 86_400.0);
+        let (mut last64, mut last32) = ([3.0, 0.0], [3.0, 0.0]);
         for k in 0..4_000 {
             walk += libm::sqrt(2e-6 * 5.0 + 1e-6 * 0.5) * rng.normal();
             distance += 5.0;
             time += 0.5;
             let d = walk + 0.005 * rng.uniform_in(-0.5, 0.5) * libm::sqrt(12.0);
-            f64_noise.push(d, distance, time);
-            f32_noise.push(d, distance, time);
+            feed(&mut f64_noise, &mut last64, d, distance, time);
+            feed(&mut f32_noise, &mut last32, d, distance, time);
             if k % 1000 == 999 {
                 f64_noise.break_chain();
                 f32_noise.break_chain();
             }
             if k >= 100 {
                 let (a, b) = (f64_noise.variance_per_m(1e-6, 1e-12), f32_noise.variance_per_m(1e-6, 1e-12));
-                let (a, b) = (a.unwrap(), b.unwrap());
+                let (a, b) = (a.unwrap(), f64::from(b.unwrap()));
                 assert!((b / a - 1.0).abs() < 1e-3, "{k}: f32 {b} against f64 {a}");
             }
         }
