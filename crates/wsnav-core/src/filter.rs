@@ -182,10 +182,6 @@ impl<V: Real> Default for MaybeAt<V> {
     }
 }
 
-impl MaybeAt {
-    pub const NONE: Self = Self { stamp_ns: MaybeNs::NONE, value: 0.0 };
-}
-
 impl<V: Copy> MaybeAt<V> {
     #[inline]
     pub fn some(stamp_ns: i64, value: V) -> Self {
@@ -557,7 +553,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     wheel_health: wheels::WheelHealth,
     /// The GNSS course's rate: for a wheel that has stuck where no gyro gives yaw, and the turn
     /// of the wheel yaw's partial in a learnt track.
-    course_rate: gnss::CourseRate,
+    course_rate: gnss::CourseRate<S>,
     /// GNSS courses in a row that pointed opposite the predicted one.
     reversed_courses: u32,
     /// Distance driven since the car last stood (m), in `S` (it says whether the car has just set
@@ -568,7 +564,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     #[cfg(feature = "reverse-undo")]
     segments: [Option<Segment<N, S>>; 2],
     /// The wheel heading's process noise scale, matched to the course innovations.
-    heading_noise: adaptive::HeadingNoise,
+    heading_noise: adaptive::HeadingNoise<S>,
     /// The fused filter's wheel-heading noise, learnt from the wheels' and the gyro's headings
     /// (with what the wheels turned beyond the gyro and the distance driven, its samples).
     wheel_noise: wheel_noise::WheelNoise<S>,
@@ -793,7 +789,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             wheel_radps: WheelTurn { left_rad: r.left_radps, right_rad: r.right_radps },
             gyro_radps: gyro.map(|g| GyroTurn { angle_rad: g.held_radps, bias_s: S::one() }),
             track_m,
-            turn_radps: self.turn_radps().map(S::of),
+            turn_radps: self.turn_radps(),
         }
     }
 
@@ -801,7 +797,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// learnt track ([`model::wheel_yaw`]): the GNSS course's rate since the course before
     /// (held between courses, as recent as [`TURN_FROM_COURSE_NS`]; gyro models take the
     /// gyro's turn where they propagate).
-    fn turn_radps(&self) -> Option<f64> {
+    fn turn_radps(&self) -> Option<S> {
         let now = self.time_ns()?;
         self.course_rate
             .rate
@@ -812,10 +808,10 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// Rear-axle speed (m/s) and yaw rate (rad/s) over the recent window, `motion` being
     /// [`Self::motion`].
-    fn speed_and_yaw_rate(&self, motion: &Motion<S>) -> (f64, f64) {
-        let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
+    fn speed_and_yaw_rate(&self, motion: &Motion<S>) -> (S, S) {
+        let Some(ekf) = self.ekf.as_ref() else { return (S::zero(), S::zero()) };
         let x = ekf.state();
-        (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
+        (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
     }
 
     /// The speed and yaw rate an estimate reports: [`Self::speed_and_yaw_rate`], but in the first
@@ -1091,7 +1087,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, &g)).map_or_else(
                 || {
                     stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s();
-                    self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate * dt_s())
+                    self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate.to_f64() * dt_s())
                 },
                 |y| y.value.to_f64(),
             );
@@ -1342,9 +1338,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             track: S::of(self.config.get().vehicle.track_m),
             gyro_variance_per_s: self.gyro_heading_variance_per_s(),
             wheel_variance_per_m: self.wheel_heading_variance_per_m(),
-            turn_radps: self.turn_radps().map(S::of),
+            turn_radps: self.turn_radps(),
             gyro_turn_weight: self.gyro_turn_weight,
-            heading_noise_scale: S::of(self.heading_noise.scale()),
+            heading_noise_scale: self.heading_noise.scale(),
             bias_walk_factor: self.bias_walk.factor(),
         }
     }

@@ -278,6 +278,14 @@ impl Real for f64 {
     }
 }
 
+/// [`Real::seconds_of_ns`] in `f32` beyond `i32` nanoseconds (2.1 s: rarely), through `f64`:
+/// one copy of its software `f64`, not one where each duration is taken.
+#[cold]
+#[inline(never)]
+fn seconds_of_long_ns(ns: i64) -> f32 {
+    (ns as f64 * 1e-9) as f32
+}
+
 impl Real for f32 {
     const SINGLE: bool = true;
 
@@ -295,7 +303,7 @@ impl Real for f32 {
     fn seconds_of_ns(ns: i64) -> Self {
         match i32::try_from(ns) {
             Ok(ns) => ns as f32 * 1e-9,
-            Err(_) => (ns as f64 * 1e-9) as f32,
+            Err(_) => seconds_of_long_ns(ns),
         }
     }
 

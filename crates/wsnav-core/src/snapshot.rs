@@ -66,10 +66,11 @@
 //! wheel steps' spread of it (`filter`'s `PendingWheels`) and the batch's carried terms
 //! (`filter::transition::DeferredTransition`).
 //! Version 12 keeps the learners in the filter's scalar (`filter::noise`, `filter::wheel_noise`,
-//! `filter::bias_walk`): the gyro noise's sums (in an f32 filter their means) and last samples,
-//! the gyro-bias walk's factor, and the wheel noise's running difference and distance (which
-//! were the filter's, in f64) with its samples, in f32 from an origin that moves with them, and
-//! its times from a base stamp.
+//! `filter::bias_walk`, `filter::adaptive`): the gyro noise's sums (in an f32 filter their
+//! means) and last samples, the gyro-bias walk's factor, the heading noise's scale and mean NIS,
+//! and the wheel noise's running difference and distance (which were the filter's, in f64) with
+//! its samples, in f32 from an origin that moves with them, and its times from a base stamp; and
+//! the GNSS course's rate and the course it is taken from (`filter::gnss`).
 //! Snapshots of versions 1 to 11 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
@@ -281,7 +282,7 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
         VERSION => FIXED_HEAD,
         VERSION_11 => {
             return Err(bad(
-                "an older snapshot format version (11: this build reads version 12, which keeps the learners' samples and sums in the filter's scalar); take the snapshot again or start afresh",
+                "an older snapshot format version (11: this build reads version 12, which keeps the learners and the GNSS course's rate in the filter's scalar); take the snapshot again or start afresh",
             ));
         }
         VERSION_10 => {

@@ -28,36 +28,39 @@ const DOWN: f64 = 0.95;
 /// The scale stays within this (the yaw noise density at most 30x the tuned one).
 const MAX_SCALE: f64 = 900.0;
 
-/// The variance scale of the wheel heading's process noise; see the module docs.
+use crate::real::Real;
+
+/// The variance scale of the wheel heading's process noise; see the module docs. In the
+/// filter's scalar `S`.
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct HeadingNoise {
-    scale: f64,
-    mean_nis: f64,
+pub(crate) struct HeadingNoise<S = f64> {
+    scale: S,
+    mean_nis: S,
 }
 
-impl Default for HeadingNoise {
+impl<S: Real> Default for HeadingNoise<S> {
     fn default() -> Self {
-        Self { scale: 1.0, mean_nis: 1.0 }
+        Self { scale: S::one(), mean_nis: S::one() }
     }
 }
 
-impl HeadingNoise {
+impl<S: Real> HeadingNoise<S> {
     /// The factor on the tuned yaw process variance.
-    pub fn scale(&self) -> f64 {
+    pub fn scale(&self) -> S {
         self.scale
     }
 
     /// One course update's NIS (1 d.o.f.), accepted or gated.
-    pub fn observe(&mut self, nis: f64) {
+    pub fn observe(&mut self, nis: S) {
         if !nis.is_finite() {
             return;
         }
-        self.mean_nis += WEIGHT * (nis.min(NIS_CAP) - self.mean_nis);
-        if self.mean_nis > HIGH {
-            self.scale = (self.scale * UP).min(MAX_SCALE);
-        } else if self.mean_nis < LOW {
-            self.scale = (self.scale * DOWN).max(1.0);
+        self.mean_nis += S::of(WEIGHT) * (nis.min(S::of(NIS_CAP)) - self.mean_nis);
+        if self.mean_nis > S::of(HIGH) {
+            self.scale = (self.scale * S::of(UP)).min(S::of(MAX_SCALE));
+        } else if self.mean_nis < S::of(LOW) {
+            self.scale = (self.scale * S::of(DOWN)).max(S::one());
         }
     }
 }
@@ -68,7 +71,7 @@ mod tests {
 
     #[test]
     fn a_consistent_course_keeps_the_tuned_noise_and_a_noisy_one_opens_it_within_bounds() {
-        let mut h = HeadingNoise::default();
+        let mut h = HeadingNoise::<f64>::default();
         // NIS of a consistent filter: chi-square(1) draws averaging 1 (here a fixed mix).
         for k in 0..1000 {
             h.observe([0.1, 0.5, 1.0, 2.4][k % 4]);

@@ -72,16 +72,29 @@ struct ClosedWindow<S> {
 
 /// The GNSS course's rate, over a baseline of at least [`COURSE_RATE_BASELINE_NS`]: consecutive
 /// courses 50 ms apart differ by their noise (0.1-0.4 rad/s at 20 Hz), and their rate would
-/// correlate with the next course's innovation.
-#[derive(Clone, Copy, Debug, Default)]
+/// correlate with the next course's innovation. In the filter's scalar `S`.
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct CourseRate {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(super) struct CourseRate<S: Real = f64> {
     /// The course the rate is taken from: stamp (ns) and course (rad).
-    base: super::MaybeAt,
+    base: super::MaybeAt<S>,
     /// The latest course's stamp (ns).
     latest_ns: i64,
     /// The latest rate (rad/s) and its stamp (ns).
-    pub rate: super::MaybeAt,
+    pub rate: super::MaybeAt<S>,
+}
+
+impl<S: Real> Default for CourseRate<S> {
+    fn default() -> Self {
+        Self { base: super::MaybeAt::default(), latest_ns: 0, rate: super::MaybeAt::default() }
+    }
 }
 
 /// Courses at least this far apart give [`CourseRate`] (ns).
@@ -89,8 +102,8 @@ const COURSE_RATE_BASELINE_NS: i64 = 1_000_000_000;
 /// A gap between courses longer than this starts [`CourseRate`] again (ns).
 const COURSE_RATE_MAX_GAP_NS: i64 = 1_500_000_000;
 
-impl CourseRate {
-    fn push<S: Real>(&mut self, stamp_ns: i64, course_rad: f64) {
+impl<S: Real> CourseRate<S> {
+    fn push(&mut self, stamp_ns: i64, course_rad: S) {
         let gap = stamp_ns.saturating_sub(self.latest_ns);
         self.latest_ns = stamp_ns;
         match self.base.get() {
@@ -98,7 +111,7 @@ impl CourseRate {
                 let span = stamp_ns.saturating_sub(t);
                 if span >= COURSE_RATE_BASELINE_NS {
                     self.rate =
-                        super::MaybeAt::some(stamp_ns, wrap_angle_in::<S>(course_rad - c) / ns_to_s(span));
+                        super::MaybeAt::some(stamp_ns, wrap_angle(course_rad - c) / S::seconds_of_ns(span));
                     self.base = super::MaybeAt::some(stamp_ns, course_rad);
                 }
             }
@@ -106,7 +119,7 @@ impl CourseRate {
                 *self = Self {
                     base: super::MaybeAt::some(stamp_ns, course_rad),
                     latest_ns: stamp_ns,
-                    rate: super::MaybeAt::NONE,
+                    rate: super::MaybeAt::default(),
                 };
             }
         }
@@ -290,7 +303,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         };
         let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
         match course_g {
-            Some(c) => self.course_rate.push::<S>(stamp_ns, c),
+            Some(c) => self.course_rate.push(stamp_ns, S::of(c)),
             None => self.course_rate = CourseRate::default(),
         }
         // The window's rates, once for the epoch: the speed window's angles and the course's
@@ -328,15 +341,19 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// `atan2(r lx, v - r ly)` is taken from wheel rates over the last [`window::SPAN_NS`],
     /// half that old, so while the offset changes (turning in and out: the GNSS course's rate
     /// apart from the yaw rate) the prediction is that change times the rates' age behind.
-    fn course_timing_variance(&self, motion: &Motion<S>, yaw_rate: f64) -> f64 {
+    fn course_timing_variance(&self, motion: &Motion<S>, yaw_rate: S) -> S {
         if M::Heading::LEN > 0 && motion.gyro_radps.is_some() {
-            return 0.0;
+            return S::zero();
         }
         let [lx, ly] = self.config.get().vehicle.antenna_m;
-        let offset_rate =
-            if lx == 0.0 && ly == 0.0 { 0.0 } else { self.turn_radps().map_or(0.0, |c| c - yaw_rate) };
+        let offset_rate = if lx == 0.0 && ly == 0.0 {
+            S::zero()
+        } else {
+            self.turn_radps().map_or(S::zero(), |c| c - yaw_rate)
+        };
         let rates_age_s = 0.5 * ns_to_s(window::SPAN_NS);
-        sq(yaw_rate * COURSE_TIMING_S) + sq(offset_rate * (COURSE_TIMING_S + rates_age_s))
+        let (a, b) = (yaw_rate * S::of(COURSE_TIMING_S), offset_rate * S::of(COURSE_TIMING_S + rates_age_s));
+        a * a + b * b
     }
 
     /// The wheels' yaw rate against the GNSS course's rate, when wheels drive heading: a
@@ -350,9 +367,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     fn untangle_spin(
         &mut self,
         motion: &Motion<S>,
-        speed: f64,
-        yaw_rate: f64,
-        course_variance: f64,
+        speed: S,
+        yaw_rate: S,
+        course_variance: S,
     ) -> Result<Option<Outcome>> {
         use super::model::Radii as _;
         let gyro_heading = M::Heading::LEN > 0 && motion.gyro_radps.is_some();
@@ -360,14 +377,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Ok(None);
         }
         let Some(turn) = self.turn_radps() else { return Ok(None) };
-        if (speed * (yaw_rate - turn)).abs() <= MAX_TURN_MISMATCH_MPS2 {
+        if (speed * (yaw_rate - turn)).abs() <= S::of(MAX_TURN_MISMATCH_MPS2) {
             return Ok(None);
         }
         let reopened = 2.0 * sq(self.config.get().tuning.initial_radius_sigma_m);
         // The rate is the difference of two courses at least a second apart.
         let observation = GnssTurn {
-            rate_radps: S::of(turn),
-            variance: S::of(2.0 * course_variance),
+            rate_radps: turn,
+            variance: S::of(2.0) * course_variance,
             motion: *motion,
             model: self.model,
         };
@@ -395,7 +412,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // window's, as `Self::motion` takes them).
         let motion = self.motion_at(rates);
         let (speed, yaw_rate) = self.speed_and_yaw_rate(&motion);
-        if speed.abs() < MIN_COURSE_WHEEL_SPEED_MPS {
+        if speed.abs() < S::of(MIN_COURSE_WHEEL_SPEED_MPS) {
             // Stopped or about to: which way the car points is not in its course. (Backing up,
             // the model's course is the yaw turned by pi: atan2 of a backward velocity.)
             return Ok(Outcome::Unused);
@@ -404,9 +421,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let share = S::of(sigma_v) / S::of(speed_g);
         let course_variance = if S::SINGLE {
             let sigma = S::of(tuning.gnss_course_sigma_rad);
-            (sigma * sigma + share * share).to_f64()
+            sigma * sigma + share * share
         } else {
-            sq(tuning.gnss_course_sigma_rad) + (share * share).to_f64()
+            S::of(sq(tuning.gnss_course_sigma_rad)) + share * share
         };
         if let Some(outcome) = self.untangle_spin(&motion, speed, yaw_rate, course_variance)? {
             return Ok(outcome);
@@ -415,7 +432,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // (In `S` once, for the innovation and the update.)
         let observation = GnssCourse {
             course_rad: S::of(course_g),
-            variance_rad2: S::of(course_variance + self.course_timing_variance(&motion, yaw_rate)),
+            variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_in(stamp_ns),
             motion,
             lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
@@ -430,12 +447,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // course that keeps pointing opposite the predicted one says the car changed direction.
         // Take it that it now drives forward (cars back up briefly): turn the yaw round.
         // (The innovation's value only, in `S`: in f32 not the model's gradient in software f64.)
-        let innovation_rad = observation::linearise(ekf.state(), &observation).0[0].to_f64();
+        let innovation_rad = observation::linearise(ekf.state(), &observation).0[0];
         // A car changes direction only from a standstill.
         let just_started = self.travel_since_standing_m < S::of(DIRECTION_CHANGE_WITHIN_M);
         if !signed
             && just_started
-            && innovation_rad.abs() > REVERSED_COURSE_RAD
+            && innovation_rad.abs() > S::of(REVERSED_COURSE_RAD)
             && speed_g >= tuning.course_min_speed_mps
         {
             self.reversed_courses += 1;
@@ -482,12 +499,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             Kind::Course,
             &mut self.stats,
         )?;
-        if innovation_rad.abs() <= REVERSED_COURSE_RAD {
+        if innovation_rad.abs() <= S::of(REVERSED_COURSE_RAD) {
             // (A course pointing the other way is a change of direction, not a radius.)
             self.watch_step(Kind::Course, Some(u.nis), stamp_ns)?;
         }
-        self.heading_noise.observe(u.nis);
-        self.stats.heading_noise_scale = S::of(self.heading_noise.scale());
+        self.heading_noise.observe(S::of(u.nis));
+        self.stats.heading_noise_scale = self.heading_noise.scale();
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }
 
@@ -681,8 +698,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let u = observation::apply(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
         // The GNSS speed's change over the window: its end against its mean (linear in time).
         let speed_change_mps2 = (S::of(2.0) * (S::of(window.last_speed_mps()) - z) / t_s).to_f64();
-        let step_nis =
-            super::step::step_nis(u.innovation[0].to_f64(), u.nis, speed_change_mps2, self.turn_radps());
+        let step_nis = super::step::step_nis(
+            u.innovation[0].to_f64(),
+            u.nis,
+            speed_change_mps2,
+            self.turn_radps().map(Real::to_f64),
+        );
         self.watch(Kind::Speed, u.nis, step_nis)?;
         Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
     }

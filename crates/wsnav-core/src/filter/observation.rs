@@ -70,7 +70,14 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
             *r.gated_since_ns = super::MaybeNs::NONE;
         } else {
             let since = r.gated_since_ns.get_or_insert(r.stamp_ns);
-            if r.stamp_ns.saturating_sub(since) as f64 * 1e-9 >= r.after_s {
+            // (In f32 the span in `S`: no software f64 where every kind of update is applied.)
+            let span_ns = r.stamp_ns.saturating_sub(since);
+            let reacquire = if S::SINGLE {
+                S::seconds_of_ns(span_ns) >= S::of(r.after_s)
+            } else {
+                span_ns as f64 * 1e-9 >= r.after_s
+            };
+            if reacquire {
                 let worst_noise = (0..M).map(|i| noise[(i, i)]).fold(S::zero(), S::max);
                 ekf.reset_block(r.reset, innovation.norm_squared() + worst_noise)?;
                 u = ekf.update(&innovation, &h, &noise, None)?;

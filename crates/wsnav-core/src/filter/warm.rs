@@ -21,7 +21,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::model::{self, Heading as _, Model, RADII, Radii as _, radii_covariance};
 use super::observation::Kind;
-use super::{Filter, ns_to_s, sq};
+use super::{Filter, sq};
 use crate::calibration::{Calibration, GyroCalibration, TrackCalibration};
 use crate::error::{Error, Result};
 use crate::real::Real;
@@ -139,8 +139,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         p: &mut SMatrix<T, N, N>,
         stamp_ns: i64,
     ) {
-        // The cold values in `T` (the filter's scalar at the initialisation: in f32 not in
-        // software f64; in f64 the same operations); a warm start's inflation in f64.
+        // The cold values and a warm start's inflation in `T` (the filter's scalar at the
+        // initialisation: in f32 not in software f64; in f64 the same operations).
         let t = &self.config.get().tuning;
         let cold_radius = model::variance::<T>(t.initial_radius_sigma_m);
         for i in RADII..RADII + if M::Radii::INDIVIDUAL { 2 } else { 1 } {
@@ -161,24 +161,27 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let Some(c) = self.ekf.warm() else { return };
         if let (Some(i), Some(tc)) = (track, c.track) {
             x[i] = T::of(tc.track_m);
-            p[(i, i)] = T::of((tc.variance_m2 + sq(t.warm_track_sigma_m)).min(sq(t.initial_track_sigma_m)));
+            p[(i, i)] = (T::of(tc.variance_m2) + T::of(sq(t.warm_track_sigma_m)))
+                .min(T::of(sq(t.initial_track_sigma_m)));
         }
-        let elapsed_s = ns_to_s(stamp_ns.saturating_sub(c.stamp_ns));
-        let elapsed_s = if (0.0..MAX_ELAPSED_S).contains(&elapsed_s) { elapsed_s } else { 0.0 };
+        let elapsed_s = T::seconds_of_ns(stamp_ns.saturating_sub(c.stamp_ns));
+        let elapsed_s =
+            if elapsed_s >= T::zero() && elapsed_s < T::of(MAX_ELAPSED_S) { elapsed_s } else { T::zero() };
         // Both radii together (c) and their difference (d): R_r = c + d/2, R_l = c - d/2.
-        let common = (sq(t.warm_radius_sigma_m) + sq(t.process_radius_m_per_sqrt_s) * elapsed_s)
-            .min(sq(t.initial_radius_sigma_m));
-        let diff = sq(t.warm_differential_sigma_m);
-        let mut p2 = c.radius_covariance_m2;
+        let common = (T::of(sq(t.warm_radius_sigma_m))
+            + T::of(sq(t.process_radius_m_per_sqrt_s)) * elapsed_s)
+            .min(T::of(sq(t.initial_radius_sigma_m)));
+        let diff = T::of(sq(t.warm_differential_sigma_m));
+        let mut p2 = c.radius_covariance_m2.map(|row| row.map(T::of));
         for (i, row) in p2.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v += common + if i == j { 0.25 * diff } else { -0.25 * diff };
+                *v += common + if i == j { T::of(0.25) * diff } else { T::of(-0.25) * diff };
             }
         }
-        M::Radii::set(x, p, [T::of(c.radius_right_m), T::of(c.radius_left_m)], p2.map(|row| row.map(T::of)));
+        M::Radii::set(x, p, [T::of(c.radius_right_m), T::of(c.radius_left_m)], p2);
         if let Some(g) = &c.gyro {
             let grow = |warm: f64, process: f64, cold: f64| {
-                T::of((sq(warm) + sq(process) * elapsed_s).min(sq(cold)))
+                (T::of(sq(warm)) + T::of(sq(process)) * elapsed_s).min(T::of(sq(cold)))
             };
             let inflation = [
                 grow(
