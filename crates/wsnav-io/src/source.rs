@@ -186,7 +186,7 @@ impl ChannelSlot {
     #[inline]
     fn queue(&mut self, item: SourceItem, reads: u64, reorder: &mut Reorder, held: &mut usize) {
         match self.guard.push(item, reads) {
-            Some(item) => reorder.insert(&self.topic, item),
+            Some(item) => reorder.insert_fast(&self.topic, item),
             None => *held += 1,
         }
     }
@@ -590,29 +590,36 @@ impl Reader {
 impl Sink {
     /// Decode one raw message and queue the result.
     fn accept(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) {
-        if matches!(self.slots.get(usize::from(channel_id)), Some(Some(s)) if s.kind == MessageType::CanFrame)
-        {
-            self.accept_can(channel_id, log_time_ns, data);
-            return;
-        }
+        // One slot lookup: a CAN channel goes its own way.
         let Some(Some(slot)) = self.slots.get_mut(usize::from(channel_id)) else {
             return;
         };
+        if slot.kind == MessageType::CanFrame {
+            self.accept_can(channel_id, log_time_ns, data);
+            return;
+        }
         let index = slot.next_index();
         let sensor = slot.sensor;
         self.latest_log_time_ns = self.latest_log_time_ns.max(log_time_ns);
         self.reads += 1;
-        let decoded = slot.decoder.decode(slot.kind, data, &self.decode).and_then(|mut measurement| {
-            if let Some(stamp) = slot.guard.repair(measurement.stamp_ns, log_time_ns, index)? {
-                measurement.stamp_ns = stamp;
-            }
-            Ok(measurement)
-        });
+        // Decoded, then the stamp guard's repair (only for a decoded message), without a
+        // closure's `Result` in between.
+        let decoded = match slot.decoder.decode(slot.kind, data, &self.decode) {
+            Ok(mut measurement) => match slot.guard.repair(measurement.stamp_ns, log_time_ns, index) {
+                Ok(stamp) => {
+                    if let Some(stamp) = stamp {
+                        measurement.stamp_ns = stamp;
+                    }
+                    let item = SourceItem { sensor, index, log_time_ns, measurement };
+                    slot.queue(item, self.reads, &mut self.reorder, &mut self.held);
+                    Ok(())
+                }
+                Err(e) => Err(e),
+            },
+            Err(e) => Err(e),
+        };
         match decoded {
-            Ok(measurement) => {
-                let item = SourceItem { sensor, index, log_time_ns, measurement };
-                slot.queue(item, self.reads, &mut self.reorder, &mut self.held);
-            }
+            Ok(()) => {}
             Err(DecodeError::UnknownVelocityFrame { frame }) => {
                 self.fatal = Some(Error::UnsupportedChannel {
                     file: self.file.clone(),
@@ -770,6 +777,25 @@ impl Reorder {
         self.pending.insert(at, item);
     }
 
+    /// [`Self::insert`], its common case inlined: a stamp not before the last one handed out
+    /// (so neither a new clock epoch nor late) whose key is not below the last pending one's
+    /// goes to the back; anything else takes the full way.
+    #[expect(
+        clippy::inline_always,
+        reason = "measured: the in-order case inlined saves ~30 instructions a message (callgrind)"
+    )]
+    #[inline(always)]
+    fn insert_fast(&mut self, topic: &Arc<str>, item: SourceItem) {
+        if let Some((released_ns, _)) = self.last_released
+            && item.measurement.stamp_ns >= released_ns
+            && self.pending.back().is_none_or(|b| release_key(b) <= release_key(&item))
+        {
+            self.pending.push_back(item);
+            return;
+        }
+        self.insert(topic, item);
+    }
+
     /// The front can go once the window has passed it: everything up to `horizon` (log time)
     /// has been seen.
     #[inline]
@@ -830,7 +856,9 @@ impl Iterator for McapSource {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            if let Some(e) = self.sink.reorder.ready.pop_front() {
+            if !self.sink.reorder.ready.is_empty()
+                && let Some(e) = self.sink.reorder.ready.pop_front()
+            {
                 return Some(Ok(e));
             }
             if let Some(item) = self.sink.pop_released() {
