@@ -551,7 +551,10 @@ impl McapSource {
     fn fill(&mut self) -> bool {
         if let Some((channel_id, log_time_ns, data)) = self.reader.next_message() {
             self.sink.accept(channel_id, log_time_ns, data);
-            if let Some(e) = self.sink.fatal.take() {
+            // Looked at before it is taken: `take` would move the (large) error slot every message.
+            if self.sink.fatal.is_some()
+                && let Some(e) = self.sink.fatal.take()
+            {
                 self.fatal = Some(e);
                 self.reader = Reader::Done;
                 return false;
