@@ -146,18 +146,18 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 12 keeps the learners in the filter's scalar; version 11 adds the yaw noise's path into position within a covariance
-    # batch to version 10, which keeps an f32 filter's cumulative angles in f32 (an f64 filter's
-    # body is version 9's); version 9 adds the fused filter's weight of the gyro's turn to version 8,
-    # which keeps the wheel history without the latency scan in one ring and
-    # the ENU frame's rotation as four sines and cosines, version 7 a coarse ring and the whole
-    # rotation; version 7 keeps a warm start's calibration and the initialisation's fixes
-    # in the EKF's place and the latest wheel sample once, version 6 in fields of their own;
-    # version 6 keeps the wheel history's stamps as offsets, version 5 as i64; version 5 keeps a
-    # warm start's calibration and the gyro-bias walk in another form than version 4, which keeps
-    # the wheel history's angles in the filter's scalar and the wheel steps summed since the last
-    # time update, version 3 neither, versions 1 and 2 a pending batch of wheel steps by its rows:
-    # those are refused, naming the version, never misread.
+    # Snapshot format version 12 keeps the learners in the filter's scalar; version 11 adds the yaw
+    # noise's path into position within a covariance batch to version 10, which keeps an f32
+    # filter's cumulative angles in f32 (an f64 filter's body is version 9's); version 9 adds the
+    # fused filter's weight of the gyro's turn to version 8, which keeps the wheel history without
+    # the latency scan in one ring and the ENU frame's rotation as four sines and cosines, version 7
+    # a coarse ring and the whole rotation; version 7 keeps a warm start's calibration and the
+    # initialisation's fixes in the EKF's place and the latest wheel sample once, version 6 in
+    # fields of their own; version 6 keeps the wheel history's stamps as offsets, version 5 as i64;
+    # version 5 keeps a warm start's calibration and the gyro-bias walk in another form than version
+    # 4, which keeps the wheel history's angles in the filter's scalar and the wheel steps summed
+    # since the last time update, version 3 neither, versions 1 and 2 a pending batch of wheel steps
+    # by its rows: those are refused, naming the version, never misread.
     # Version 1 is version 2's form without bytes 7 and 8 (scalar, feature set); the CRC-32
     # (zlib's) is over the rest.
     d = short_drive

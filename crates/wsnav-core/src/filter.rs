@@ -185,8 +185,8 @@ impl<'de> serde::Deserialize<'de> for MaybeNs {
         Ok(Option::<i64>::deserialize(d)?.map_or(Self::NONE, Self::some))
     }
 }
-/// An optional stamped value `(stamp_ns, value)` in 16 bytes (12 for an `f32` value), where an
-/// `Option<(i64, f64)>` takes 24: the stamp a [`MaybeNs`] (so a stamp of `i64::MIN` is kept a
+/// An optional stamped value `(stamp_ns, value)` in 16 bytes (for an `f32` value too: the stamp
+/// is 8-aligned), where an `Option<(i64, f64)>` takes 24: the stamp a [`MaybeNs`] (so a stamp of `i64::MIN` is kept a
 /// nanosecond later). In a snapshot it is the `Option<(i64, V)>` it stands for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct MaybeAt<V = f64> {

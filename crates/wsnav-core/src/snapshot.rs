@@ -113,8 +113,9 @@ pub const VERSION_9: u8 = 9;
 /// The version without the yaw noise's path into position within a covariance batch: refused
 /// since version 11.
 pub const VERSION_10: u8 = 10;
-/// The version with the learners' sums (gyro noise, gyro-bias walk) in f64 and the wheel
-/// noise's samples from an f64 base: refused since version 12.
+/// The version with the gyro noise's sums, the gyro-bias walk's factor, the heading noise and
+/// the course's rate in f64, and the wheels' turn beyond the gyro and the distance driven kept
+/// by the filter in f64: refused since version 12.
 pub const VERSION_11: u8 = 11;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";

@@ -785,7 +785,7 @@ impl Reorder {
     /// goes to the back; anything else takes the full way.
     #[expect(
         clippy::inline_always,
-        reason = "measured: the in-order case inlined saves ~30 instructions a message (callgrind)"
+        reason = "measured with the slot looked up once and the single match: 745 -> 716 instructions a message (callgrind, docs/cli.md)"
     )]
     #[inline(always)]
     fn insert_fast(&mut self, topic: &Arc<str>, item: SourceItem) {

@@ -118,8 +118,9 @@ impl<S: Real> Sums<S> {
         let mut changed = false;
         if let [Some((t1, r1)), Some((t2, r2))] = self.last.map(super::MaybeAt::get) {
             let (a, b) = (t2.saturating_sub(t1), stamp_ns.saturating_sub(t2));
-            // Evenly spaced samples only (within 20 %): gaps are no measure of noise.
-            if a > 0 && b > 0 && (a - b).abs() * 5 <= a {
+            // Evenly spaced samples only (within 20 %): gaps are no measure of noise. (`|a - b|
+            // <= a / 5` in integers is `5 |a - b| <= a`, without the product's overflow.)
+            if a > 0 && b > 0 && (a - b).unsigned_abs() <= a.unsigned_abs() / 5 {
                 let d = rate_radps - S::of(2.0) * r2 + r1;
                 self.n += 1;
                 if S::SINGLE {
@@ -161,9 +162,20 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
+    /// Two intervals whose difference times five wraps an `i64` (to 4 ns here) are not evenly
+    /// spaced: the spacing test takes no product.
+    #[test]
+    fn a_gap_near_the_stamps_range_is_not_even_spacing() {
+        let mut sums = GyroNoiseSums::<f64>::default();
+        for stamp_ns in [0, 10, 20 + 3_689_348_814_741_910_324] {
+            sums.push(stamp_ns, 0.0);
+        }
+        assert_eq!(sums.sums.n, 0);
+    }
+
     /// The f32 learner (running means) finds what the f64 one (sums) does, half a day of 100 Hz
-    /// samples into a drive, where an f32 sum of the intervals would add each 10 ms as 4 or
-    /// 8 ms.
+    /// samples into a drive, where an f32 sum of the intervals (its ulp 3.9 ms at 40,000 s)
+    /// would add each 10 ms as 11.7 ms.
     #[test]
     fn the_f32_gyro_noise_follows_the_f64_one_over_a_long_drive() {
         let mut rng = Rng::new(7);

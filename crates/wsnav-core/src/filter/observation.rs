@@ -70,7 +70,8 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
             *r.gated_since_ns = super::MaybeNs::NONE;
         } else {
             let since = r.gated_since_ns.get_or_insert(r.stamp_ns);
-            // (In f32 the span in `S`: no software f64 where every kind of update is applied.)
+            // (In f32 the span compared in `S`, not in software f64: the bound's conversion and a span
+            // beyond 2.1 s, `Real::seconds_of_ns`'s long path, still are.)
             let span_ns = r.stamp_ns.saturating_sub(since);
             let reacquire = if S::SINGLE {
                 S::seconds_of_ns(span_ns) >= S::of(r.after_s)

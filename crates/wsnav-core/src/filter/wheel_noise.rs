@@ -55,8 +55,8 @@ const LONG_LAG_OVERLAP: f64 = {
     sum
 };
 
-/// One sample of the difference: `D` (rad), the distance driven (m) and the time (s) since
-/// the filter started; in `f32` each from the learner's origin ([`LIMITS`]).
+/// One sample of the difference: `D` (rad), the distance driven (m) and the time (s) on the
+/// stamps' clock; in `f32` each from the learner's origin ([`LIMITS`]).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Sample<S> {
