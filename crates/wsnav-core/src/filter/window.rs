@@ -908,8 +908,15 @@ mod tests {
                     );
                 }
             }
-            // Grid times that saturate.
-            for (newest, step_ns) in [(i64::MIN + 7, 1_000_000), (-(1 << 62), 1 << 57)] {
+            // Grid times that saturate, and grid times that do not whose differences from the
+            // entries' stamps would (the saturating sweep, not the plain one).
+            for (newest, step_ns) in [
+                (i64::MIN + 7, 1_000_000),
+                (-(1 << 62), 1 << 57),
+                (i64::MIN + 1_000_000_000, 1_000_000),
+                (i64::MAX - 5, 1_000_000),
+                (-(1 << 62), 1_000_000),
+            ] {
                 let a: [f64; 61] = w.summed_angles_on_grid(newest, step_ns);
                 let b: [f64; 61] = w.summed_angles_on_grid_walked(newest, step_ns);
                 assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "step {step}, {newest} {step_ns}");
