@@ -459,105 +459,36 @@ impl<S: Real> RateWindow<S> {
     /// sweep back through the history (extrapolated at the last step's rate past the latest
     /// sample); `NaN` where the history does not reach.
     ///
-    /// The sweep of [`Self::walk_grid`] with the entries' stamps read directly and each pair of
-    /// entries' sums taken once, not at every grid point between them: the same operations on
-    /// the same values, so the same bits as [`Self::summed_angles_on_grid_walked`] (the test's
-    /// reference), for about a third of the instructions.
+    /// The sweep of [`Self::walk_grid`] with the entries' stamps read directly, each pair of
+    /// entries' sums taken once, not at every grid point between them, and the stamps'
+    /// differences plain: the same operations on the same values, so the same bits as
+    /// [`Self::summed_angles_on_grid_walked`] (the test's reference), for about a quarter of the
+    /// instructions. Where a grid time would saturate, a product `i step` wrap or a difference
+    /// of stamps not fit an `i64` ([`Self::differences_fit`]), or the history holds no entry,
+    /// the walked sweep answers, saturating each.
     #[cfg(feature = "latency-scan")]
     pub fn summed_angles_on_grid<const K: usize>(&self, newest_ns: i64, step_ns: i64) -> [f64; K] {
-        let mut out = [f64::NAN; K];
-        let Some(latest) = self.latest else { return out };
-        let len = self.len;
-        if len == 0 {
-            return self.summed_angles_on_grid_walked(newest_ns, step_ns);
-        }
-        // Where no grid time saturates (nor a product `i step` wraps), each is the one before
-        // less a step.
+        let Some(latest) = self.latest else { return [f64::NAN; K] };
+        let latest_ns = latest.stamp_ns;
         let oldest_ns = i64::try_from(K.saturating_sub(1))
             .ok()
             .and_then(|last| last.checked_mul(step_ns))
             .and_then(|reach| newest_ns.checked_sub(reach))
             .filter(|_| step_ns >= 0);
-        let exact = oldest_ns.is_some();
-        if let Some(oldest_ns) = oldest_ns
-            && self.differences_fit(latest.stamp_ns, oldest_ns, newest_ns)
-        {
-            return self.summed_angles_on_grid_plain(newest_ns, step_ns, latest.stamp_ns);
+        let plain = self.len > 0
+            && oldest_ns.is_some_and(|oldest_ns| self.differences_fit(latest_ns, oldest_ns, newest_ns));
+        if !plain {
+            return self.summed_angles_on_grid_walked(newest_ns, step_ns);
         }
-        let mut sweep = Sweep::from_latest(self.head, latest.stamp_ns);
-        // The pair (entry(pair), entry(pair - 1)) the grid point falls between: the older one's
-        // stamp and summed angles, the span to the newer one and the newer less the older, summed
-        // as `summed_angles_on_grid_walked` sums them (the newer one's sum is the older one's of
-        // the pair before, when the sweep moves back by one entry).
-        let mut pair = usize::MAX;
-        let (mut e_ns, mut e_sum, mut span, mut span_f, mut rise) = (0_i64, 0.0, 0_i64, 0.0, 0.0);
-        let mut t = newest_ns;
-        for (i, o) in out.iter_mut().enumerate() {
-            if i > 0 {
-                t = if exact { t - step_ns } else { newest_ns.saturating_sub(i as i64 * step_ns) };
-            }
-            if !sweep.back_to(t, len, &self.entries) {
-                break; // older than the history
-            }
-            let kk = sweep.k.max(1);
-            if kk != pair {
-                let e = self.at_index(if sweep.k == 0 { back(self.head) } else { sweep.slot });
-                let (after_ns, after_sum) = if pair != usize::MAX && kk == pair + 1 {
-                    (e_ns, e_sum)
-                } else {
-                    let a = self.entry(kk - 1);
-                    (a.stamp_ns, a.left_rad + a.right_rad)
-                };
-                e_ns = e.stamp_ns;
-                e_sum = e.left_rad + e.right_rad;
-                span = after_ns.saturating_sub(e.stamp_ns);
-                span_f = span as f64;
-                rise = after_sum - e.left_rad - e.right_rad;
-                pair = kk;
-            }
-            let f = if span > 0 { t.saturating_sub(e_ns) as f64 / span_f } else { 0.0 };
-            *o = e_sum + f * rise;
-        }
-        out
-    }
-
-    /// Whether every difference of two stamps [`Self::summed_angles_on_grid`] takes fits in an
-    /// `i64`: the entries' (the base plus an `i32` offset), the latest sample's and the grid's
-    /// times (from `oldest_ns` to `newest_ns`) all lie within an interval whose length does.
-    /// Then no difference of them saturates, and [`Self::summed_angles_on_grid_plain`] gives the
-    /// same bits.
-    #[cfg(feature = "latency-scan")]
-    #[inline]
-    fn differences_fit(&self, latest_ns: i64, oldest_ns: i64, newest_ns: i64) -> bool {
-        const OFFSETS: i64 = 1 << 31;
-        let base = self.entries.base_ns;
-        let (Some(low), Some(high)) = (base.checked_sub(OFFSETS), base.checked_add(OFFSETS)) else {
-            return false;
-        };
-        let low = low.min(latest_ns).min(oldest_ns);
-        let high = high.max(latest_ns).max(newest_ns);
-        high.checked_sub(low).is_some()
-    }
-
-    /// [`Self::summed_angles_on_grid`] where no grid time and no difference of stamps saturates
-    /// (`step_ns >= 0`, [`Self::differences_fit`], at least one entry): the same operations on
-    /// the same values, with the differences plain and the sweep's bookkeeping in a tighter loop
-    /// (about half the instructions a grid point; the test checks it against
-    /// [`Self::summed_angles_on_grid_walked`]).
-    #[cfg(feature = "latency-scan")]
-    #[inline]
-    fn summed_angles_on_grid_plain<const K: usize>(
-        &self,
-        newest_ns: i64,
-        step_ns: i64,
-        latest_ns: i64,
-    ) -> [f64; K] {
         let mut out = [f64::NAN; K];
         let (len, entries) = (self.len, &self.entries);
         // The sweep ([`Sweep`]): `k` the age of the newest entry at or before the grid time (0:
         // the latest sample), `slot` its ring slot, `s_ns` its stamp.
         let (mut k, mut slot, mut s_ns) = (0, self.head, latest_ns);
-        // The pair (entry(pair), entry(pair - 1)) as in `summed_angles_on_grid`.
+        // The pair (entry(pair), entry(pair - 1)) the grid point falls between: the older one's
+        // stamp and summed angles, the span to the newer one and the newer less the older, summed
+        // as `summed_angles_on_grid_walked` sums them (the newer one's sum is the older one's of
+        // the pair before, when the sweep moves back by one entry).
         let mut pair = usize::MAX;
         let (mut e_ns, mut e_sum, mut span, mut span_f, mut rise) = (0_i64, 0.0, 0_i64, 0.0, 0.0);
         let mut t = newest_ns;
@@ -593,6 +524,24 @@ impl<S: Real> RateWindow<S> {
             t = t.wrapping_sub(step_ns);
         }
         out
+    }
+
+    /// Whether every difference of two stamps [`Self::summed_angles_on_grid`] takes fits in an
+    /// `i64`: the entries' (the base plus an `i32` offset), the latest sample's and the grid's
+    /// times (from `oldest_ns` to `newest_ns`) all lie within an interval whose length does.
+    /// Then no difference of them saturates, and [`Self::summed_angles_on_grid`]'s plain sweep gives the
+    /// same bits.
+    #[cfg(feature = "latency-scan")]
+    #[inline]
+    fn differences_fit(&self, latest_ns: i64, oldest_ns: i64, newest_ns: i64) -> bool {
+        const OFFSETS: i64 = 1 << 31;
+        let base = self.entries.base_ns;
+        let (Some(low), Some(high)) = (base.checked_sub(OFFSETS), base.checked_add(OFFSETS)) else {
+            return false;
+        };
+        let low = low.min(latest_ns).min(oldest_ns);
+        let high = high.max(latest_ns).max(newest_ns);
+        high.checked_sub(low).is_some()
     }
 
     /// Points `at` (in increasing order, `< K`) of [`Self::summed_angles_on_grid`]'s grid, with
