@@ -146,7 +146,8 @@ def test_streaming_filters_copy_and_pickle_exactly(short_drive: wsnav.Drive, cls
 
 
 def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: wsnav.Drive) -> None:
-    # Snapshot format version 12 keeps the learners in the filter's scalar; version 11 adds the yaw
+    # Snapshot format version 13 keeps an f32 filter's wheel health in f32 (an f64 filter's body is
+    # version 12's); version 12 keeps the learners in the filter's scalar; version 11 adds the yaw
     # noise's path into position within a covariance batch to version 10, which keeps an f32
     # filter's cumulative angles in f32 (an f64 filter's body is version 9's); version 9 adds the
     # fused filter's weight of the gyro's turn to version 8, which keeps the wheel history without
@@ -164,16 +165,16 @@ def test_a_pickle_of_an_older_format_is_refused_naming_its_version(short_drive: 
     t0 = int(d.wheel_stamp_ns[0])
     f = wsnav.FusedFilter()
     _feed(f, d, t0 + 8_000_000_000)
-    config, v12, count = f.__getstate__()
-    assert v12[:5] == b"WSNS\x0c" and v12[7] == 0  # version 12, f64
-    older = [bytes(v12[:4]) + bytes([v]) + bytes(v12[5:-4]) for v in (11, 10, 9, 8, 7, 6, 5, 4, 3, 2)]
-    older.append(bytes(v12[:4]) + b"\x01" + bytes(v12[5:7]) + bytes(v12[9:-4]))
+    config, v13, count = f.__getstate__()
+    assert v13[:5] == b"WSNS\x0d" and v13[7] == 0  # version 13, f64
+    older = [bytes(v13[:4]) + bytes([v]) + bytes(v13[5:-4]) for v in (12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2)]
+    older.append(bytes(v13[:4]) + b"\x01" + bytes(v13[5:7]) + bytes(v13[9:-4]))
     for old in older:
         g = wsnav.FusedFilter()
         with pytest.raises(wsnav.InputError, match="older snapshot format version"):
             g.__setstate__((config, old + zlib.crc32(old).to_bytes(4, "little"), count))
     with pytest.raises(wsnav.InputError, match="version"):
-        wsnav.FusedFilter().__setstate__((config, bytes(v12[:4]) + b"\x0d" + bytes(v12[5:]), count))
+        wsnav.FusedFilter().__setstate__((config, bytes(v13[:4]) + b"\x0e" + bytes(v13[5:]), count))
 
 
 def test_pickled_filter_keeps_refusals_and_rejects_garbage() -> None:

@@ -566,8 +566,8 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     /// Wheel steps summed since the state's time, not yet propagated.
     pending: Option<PendingWheels<S>>,
     /// Last wheel rates, for integrating rate inputs (trapezoid), where `has_last_rates`
-    /// ([`Filter::last_rates`]: the flag apart, 8 B less than an `Option`).
-    last_rates_radps: (f64, f64),
+    /// ([`Filter::last_rates`]: the flag apart, 8 B less than an `Option`), in `S`.
+    last_rates_radps: (S, S),
     has_last_rates: bool,
     /// Last wheel sample with any wheel movement (ns).
     last_motion_ns: i64,
@@ -585,7 +585,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     last_fix_ns: MaybeNs,
     last_velocity_ns: MaybeNs,
     gyro_health: health::GyroHealth,
-    wheel_health: wheels::WheelHealth,
+    wheel_health: wheels::WheelHealth<S>,
     /// The GNSS course's rate: for a wheel that has stuck where no gyro gives yaw, and the turn
     /// of the wheel yaw's partial in a learnt track.
     course_rate: gnss::CourseRate<S>,
@@ -662,7 +662,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             frame,
             up_m: 0.0,
             pending: None,
-            last_rates_radps: (0.0, 0.0),
+            last_rates_radps: (S::zero(), S::zero()),
             has_last_rates: false,
             last_motion_ns: 0,
             gyro: None,
@@ -859,11 +859,9 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
         let rates = match (self.window.rates_in::<S>(), self.last_rates()) {
             (Some(r), _) => Some(r),
-            (None, Some((left_radps, right_radps))) => Some(window::Rates {
-                left_radps: S::of(left_radps),
-                right_radps: S::of(right_radps),
-                gyro_radps: S::zero(),
-            }),
+            (None, Some((left_radps, right_radps))) => {
+                Some(window::Rates { left_radps, right_radps, gyro_radps: S::zero() })
+            }
             (None, None) => None,
         };
         let motion = self.motion_at(rates);
@@ -873,14 +871,14 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
 
     /// The last wheel rates of rate inputs (rad/s), left and right.
     #[inline]
-    fn last_rates(&self) -> Option<(f64, f64)> {
+    fn last_rates(&self) -> Option<(S, S)> {
         self.has_last_rates.then_some(self.last_rates_radps)
     }
 
     #[inline]
-    fn set_last_rates(&mut self, rates_radps: Option<(f64, f64)>) {
+    fn set_last_rates(&mut self, rates_radps: Option<(S, S)>) {
         self.has_last_rates = rates_radps.is_some();
-        self.last_rates_radps = rates_radps.unwrap_or((0.0, 0.0));
+        self.last_rates_radps = rates_radps.unwrap_or((S::zero(), S::zero()));
     }
 
     /// Cumulative angles extrapolated from the last wheel sample to `stamp_ns`.
@@ -992,28 +990,35 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         if !sample.is_finite() {
             return Err(Error::NonFinite { field: "wheel sample" });
         }
-        let sample = &sample.at_nominal_radius(self.config.get().vehicle.wheel_radius_m);
+        // Rate and speed inputs as rates in `S` (a speed at the nominal radius, as
+        // [`WheelSample::at_nominal_radius`] takes it: in f64 its quotient).
+        let rates_in = match *sample {
+            WheelSample::Angles { .. } => None,
+            WheelSample::Rates { left_radps, right_radps } => Some([S::of(left_radps), S::of(right_radps)]),
+            WheelSample::Speeds { left_mps, right_mps } => {
+                let radius = S::of(self.config.get().vehicle.wheel_radius_m);
+                Some([S::of(left_mps) / radius, S::of(right_mps) / radius])
+            }
+        };
         let gyro_rad = |s: &Self| s.gyro.map_or(S::zero(), |g| g.angle_at(stamp_ns));
         if let Some(by) = self.window.far() {
             self.rebase_angles(by);
         }
         let Some(prev) = self.window.latest() else {
-            let offset = self.wheel_health.offset_rad;
+            // (In f32 the raw angles: the wheels' base is set to them, and they are kept as zeros.)
             let (left_rad, right_rad) = match *sample {
-                WheelSample::Angles { left_rad, right_rad } => (left_rad + offset[0], right_rad + offset[1]),
-                WheelSample::Rates { left_radps, right_radps } => {
-                    self.set_last_rates(Some((left_radps, right_radps)));
-                    (0.0, 0.0)
+                WheelSample::Angles { left_rad, right_rad } if S::SINGLE => (left_rad, right_rad),
+                WheelSample::Angles { left_rad, right_rad } => {
+                    let offset = self.wheel_health.offset_rad;
+                    (left_rad + offset[0], right_rad + offset[1])
                 }
-                WheelSample::Speeds { .. } => (0.0, 0.0),
+                WheelSample::Rates { .. } | WheelSample::Speeds { .. } => (0.0, 0.0),
             };
-            self.window.set_wheel_base(left_rad, right_rad);
-            let at = Angles {
-                stamp_ns,
-                left_rad: self.window.relative_angle(0, left_rad),
-                right_rad: self.window.relative_angle(1, right_rad),
-                gyro_rad: gyro_rad(self),
-            };
+            if let Some([l, r]) = rates_in {
+                self.set_last_rates(Some((l, r)));
+            }
+            let (left, right) = self.window.start_wheels(left_rad, right_rad);
+            let at = Angles { stamp_ns, left_rad: left, right_rad: right, gyro_rad: gyro_rad(self) };
             self.wheel_health.set_last_angle_rad(
                 matches!(sample, WheelSample::Angles { .. }).then_some([left_rad, right_rad]),
             );
@@ -1048,54 +1053,74 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             }
             return Ok(Outcome::Unused);
         }
-        // The step's length, in `S` where the step's own arithmetic is (`dt_s` exactly it in f64).
+        // The step's length, in `S` where the step's own arithmetic is.
         let dt = S::seconds_of_ns(ns_since(stamp_ns, prev.stamp_ns));
-        // (In f64 where a branch reads it: the usual step of encoder angles needs none.)
-        let dt_s = || dt.to_f64();
         // The most a wheel turns in the step, in `S` (the wrap check's and the glitch check's).
         let max_step = S::of(self.config.get().tuning.max_wheel_rate_radps) * dt;
-        let (mut turn, rates) = match *sample {
+        let (mut step, rates) = match *sample {
             WheelSample::Angles { left_rad, right_rad } => {
                 let h = &mut self.wheel_health;
-                let raw = [left_rad + h.offset_rad[0], right_rad + h.offset_rad[1]];
                 let w = &self.window;
-                let last = h.last_angle_rad().unwrap_or_else(|| {
-                    [w.absolute_angle(0, prev.left_rad), w.absolute_angle(1, prev.right_rad)]
-                });
-                let mut d = [raw[0] - last[0], raw[1] - last[1]];
+                let last = h.last_angle_rad();
+                // Each wheel's step since its last raw angle, in `S`. In f64 the unwrapped angles'
+                // difference (the raw angle plus its whole turns, less the last or the latest
+                // sample's cumulative angle); in f32 the raw angles differenced once in f64 and
+                // converted (without a last raw angle, less the base and the latest sample's angle).
+                // (f64: `last` the unwrapped angle the step starts from.)
+                let (mut d, last) = if S::SINGLE {
+                    let (from, from_s) = match last {
+                        Some(last) => (last, [S::zero(); 2]),
+                        None => (w.wheel_base(), [prev.left_rad, prev.right_rad]),
+                    };
+                    (
+                        [S::of(left_rad - from[0]) - from_s[0], S::of(right_rad - from[1]) - from_s[1]],
+                        [0.0; 2],
+                    )
+                } else {
+                    let raw = [left_rad + h.offset_rad[0], right_rad + h.offset_rad[1]];
+                    let last = last.unwrap_or_else(|| {
+                        [w.absolute_angle(0, prev.left_rad), w.absolute_angle(1, prev.right_rad)]
+                    });
+                    ([S::of(raw[0] - last[0]), S::of(raw[1] - last[1])], last)
+                };
                 // A counter that wraps modulo 2 pi: where a small step was due, unwrap it; once it
                 // is known to wrap, also a step across a gap long enough to hide whole turns.
                 let wraps = self.stats.wheel_wraps > 0 && max_step > S::of(core::f64::consts::PI);
-                if wraps || d.iter().any(|x| x.abs() > core::f64::consts::PI) {
-                    // (The window's rates in `S`: in f64 the same rates.)
-                    let expected = self.window.rates_in::<S>().map_or([d[1], d[0]], |r| {
-                        [(r.left_radps * dt).to_f64(), (r.right_radps * dt).to_f64()]
-                    });
+                if wraps || d.iter().any(|x| x.abs() > S::of(core::f64::consts::PI)) {
+                    let expected = self
+                        .window
+                        .rates_in::<S>()
+                        .map_or([d[1], d[0]], |r| [r.left_radps * dt, r.right_radps * dt]);
                     for i in 0..2 {
                         let turns = wheels::WheelHealth::unwrap_step(d[i], expected[i], wraps);
-                        if turns != 0.0 {
-                            h.offset_rad[i] += turns;
+                        if turns != S::zero() {
+                            if !S::SINGLE {
+                                h.offset_rad[i] += turns.to_f64();
+                            }
                             d[i] += turns;
                             self.stats.wheel_wraps += 1;
                         }
                     }
                 }
-                h.set_last_angle_rad(Some([last[0] + d[0], last[1] + d[1]]));
+                h.set_last_angle_rad(Some(if S::SINGLE {
+                    [left_rad, right_rad]
+                } else {
+                    [last[0] + d[0].to_f64(), last[1] + d[1].to_f64()]
+                }));
                 (WheelTurn { left_rad: d[0], right_rad: d[1] }, None)
             }
-            WheelSample::Rates { left_radps, right_radps } => {
+            WheelSample::Rates { .. } | WheelSample::Speeds { .. } => {
+                let [left_radps, right_radps] = rates_in.unwrap_or([S::zero(); 2]);
                 let (l0, r0) = self.last_rates().unwrap_or((left_radps, right_radps));
                 self.set_last_rates(Some((left_radps, right_radps)));
+                let half = S::of(0.5);
                 let turn = WheelTurn {
-                    left_rad: 0.5 * (l0 + left_radps) * dt_s(),
-                    right_rad: 0.5 * (r0 + right_radps) * dt_s(),
+                    left_rad: half * (l0 + left_radps) * dt,
+                    right_rad: half * (r0 + right_radps) * dt,
                 };
-                (turn, Some([left_radps, right_radps]))
+                (turn, rates_in)
             }
-            WheelSample::Speeds { .. } => (WheelTurn::default(), None),
         };
-        // The step's turn in `S` (rebuilt below if a wheel is stuck).
-        let mut step = turn.to_scalar::<S>();
         if self.wheel_health.watch(&step, rates) {
             // What the windows hold since the sensor stuck is wrong.
             self.stats.wheel_stuck += 1;
@@ -1110,28 +1135,26 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let gyro_recent = self.gyro_recent(stamp_ns);
         let fresh = gyro_recent && !self.gyro_health.faulty;
         let d_gyro = g_now - prev.gyro_rad;
-        let mut stuck_yaw_noise = 0.0;
+        let mut stuck_yaw_noise = S::zero();
         if stuck {
             // The rebuilt turn reads the state, and its steps are propagated one by one.
             self.flush_wheels()?;
         }
         if stuck && let Some(x) = self.ekf.as_ref().map(Ekf::state) {
             // (The models' values at the state in S: in f32 not in software f64.)
-            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: S::of(dt_s()) });
+            // (The rebuilt turn in `S` too: in f64 the same operations.)
+            let gyro = fresh.then_some(GyroTurn { angle_rad: d_gyro, bias_s: dt });
             // The yaw: the gyro's, else the GNSS course's rate (held between courses).
             let d_yaw = gyro.and_then(|g| M::Heading::gyro_yaw(x, M::HEADING, &g)).map_or_else(
                 || {
-                    stuck_yaw_noise = sq(wheels::STUCK_YAW_RAD_PER_SQRT_S) * dt_s();
-                    self.course_rate.rate.get().map_or(0.0, |(_, rate)| rate.to_f64() * dt_s())
+                    stuck_yaw_noise = S::of(sq(wheels::STUCK_YAW_RAD_PER_SQRT_S)) * dt;
+                    self.course_rate.rate.get().map_or(S::zero(), |(_, rate)| rate * dt)
                 },
-                |y| y.value.to_f64(),
+                |y| y.value,
             );
-            let track = model::track::<M, N, _>(x, S::of(self.config.get().vehicle.track_m)).to_f64();
-            let (rr, rl) = model::radii::<M, N, _>(x);
-            turn = self.wheel_health.repair(&turn, (rr.to_f64(), rl.to_f64()), track, d_yaw);
-            step = turn.to_scalar::<S>();
+            let track = model::track::<M, N, _>(x, S::of(self.config.get().vehicle.track_m));
+            step = self.wheel_health.repair(&step, model::radii::<M, N, _>(x), track, d_yaw);
         }
-        let (d_left, d_right) = (turn.left_rad, turn.right_rad);
         // The angles in `S`, from the base (in f64 the cumulative angles, as ever).
         let at = Angles {
             stamp_ns,
@@ -1148,12 +1171,13 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             if at.left_rad.is_finite() && at.right_rad.is_finite() {
                 self.rebase_wheels(at);
             }
-            let value = if d_left.abs() > d_right.abs() { d_left } else { d_right };
-            return Err(Error::OutOfRange { field: "wheel angle step (rad)", value });
+            let value =
+                if step.left_rad.abs() > step.right_rad.abs() { step.left_rad } else { step.right_rad };
+            return Err(Error::OutOfRange { field: "wheel angle step (rad)", value: value.to_f64() });
         }
         if dt > S::of(self.config.get().tuning.max_wheel_gap_s) {
-            let gyro = GyroTurn { angle_rad: d_gyro.to_f64(), bias_s: dt_s() };
-            return self.bridge_gap(at, dt_s(), fresh.then_some(gyro));
+            let gyro = GyroTurn { angle_rad: d_gyro, bias_s: dt };
+            return self.bridge_gap(at, dt, fresh.then_some(gyro));
         }
         // Rear wheels that have not moved for STANDING_NS: the car is standing and cannot turn,
         // whatever the gyro's residual bias says.
@@ -1239,31 +1263,26 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// No wheel data for longer than [`Tuning::max_wheel_gap_s`]: where the car went is unknown.
     /// Heading follows the gyro where it drives heading; position (and wheel heading) open up by
     /// what a car could have done meanwhile, so the next GNSS fix and course are taken at once.
-    fn bridge_gap(&mut self, at: Angles<S>, dt_s: f64, gyro: Option<GyroTurn>) -> Result<Outcome> {
+    /// (In `S`, `dt` the gap (s): in f64 the same operations.)
+    fn bridge_gap(&mut self, at: Angles<S>, dt: S, gyro: Option<GyroTurn<S>>) -> Result<Outcome> {
         self.flush_wheels()?;
         self.rebase_wheels(at);
         let gyro_heading = self.ekf.as_ref().is_some_and(|e| {
-            gyro.as_ref()
-                .and_then(|g| M::Heading::gyro_yaw(e.state(), M::HEADING, &g.to_scalar::<S>()))
-                .is_some()
+            gyro.as_ref().and_then(|g| M::Heading::gyro_yaw(e.state(), M::HEADING, g)).is_some()
         });
         if self.ekf.is_some() {
-            self.propagate(
-                &WheelTurn::<f64>::default().to_scalar(),
-                S::of(dt_s),
-                gyro.map(|g| g.to_scalar()),
-                0.0,
-                (1, None, None),
-            )?;
+            let still = WheelTurn { left_rad: S::zero(), right_rad: S::zero() };
+            self.propagate(&still, dt, gyro, S::zero(), (1, None, None))?;
         }
         self.flush_wheels()?;
         if let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? {
             let p = ekf.covariance();
-            let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]).to_f64(), p[(YAW, YAW)].to_f64());
-            ekf.reset_block(&[EAST, NORTH], S::of(pos + sq(dt_s * GAP_SPEED_MPS)))?;
+            let (pos, yaw) = (p[(EAST, EAST)].max(p[(NORTH, NORTH)]), p[(YAW, YAW)]);
+            let (east, turn) = (dt * S::of(GAP_SPEED_MPS), dt * S::of(GAP_YAW_RATE_RADPS));
+            ekf.reset_block(&[EAST, NORTH], pos + east * east)?;
             if !gyro_heading {
-                let opened = (yaw + sq(dt_s * GAP_YAW_RATE_RADPS)).min(sq(core::f64::consts::PI));
-                ekf.reset_block(&[YAW], S::of(opened))?;
+                let opened = (yaw + turn * turn).min(S::of(sq(core::f64::consts::PI)));
+                ekf.reset_block(&[YAW], opened)?;
             }
         }
         // The wheels did not see the gap: their heading starts again from the filter's.
@@ -1343,7 +1362,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         turn: &WheelTurn<S>,
         dt: S,
         gyro: Option<GyroTurn<S>>,
-        extra_yaw_variance: f64,
+        extra_yaw_variance: S,
         (samples, arc, spread): (u32, Option<[S; 2]>, Option<[S; 2]>),
     ) -> Result<()> {
         let noise = self.step_noise();
@@ -1393,7 +1412,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         turn: &WheelTurn<S>,
         dt: S,
         gyro: Option<GyroTurn<S>>,
-        extra_yaw_variance: f64,
+        extra_yaw_variance: S,
         (samples, arc, spread): (u32, Option<[S; 2]>, Option<[S; 2]>),
     ) -> Result<transition::StepMotion<S>> {
         let track = noise.track;
@@ -1437,7 +1456,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         if let Some(b) = M::FUSED_GYRO_BIAS {
             q[b] *= noise.bias_walk_factor;
         }
-        q[YAW] += S::of(extra_yaw_variance);
+        q[YAW] += extra_yaw_variance;
         let pi = S::of(core::f64::consts::PI);
         if !(-pi..=pi).contains(&next[YAW]) {
             next[YAW] = wrap_angle(next[YAW]);
@@ -1496,7 +1515,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     pub(crate) fn flush_wheels(&mut self) -> Result<()> {
         let Some(p) = self.pending.take() else { return Ok(()) };
         let (turn, dt, gyro) = self.pending_step(&p);
-        self.propagate(&turn, dt, gyro, 0.0, (p.samples, Some(p.arc), Some(p.spread())))
+        self.propagate(&turn, dt, gyro, S::zero(), (p.samples, Some(p.arc), Some(p.spread())))
     }
 
     /// The summed wheel steps ([`PendingWheels`]), where there are any, taken onto `ekf` and
@@ -1518,7 +1537,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             &turn,
             dt,
             gyro,
-            0.0,
+            S::zero(),
             (p.samples, Some(p.arc), Some(p.spread())),
         )
         .map(|_| ())

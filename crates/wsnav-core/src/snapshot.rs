@@ -71,10 +71,14 @@
 //! and the wheel noise's running difference and distance (which were the filter's, in f64) with
 //! its samples, in f32 from an origin that moves with them, and its times from a base stamp; and
 //! the GNSS course's rate and the course it is taken from (`filter::gnss`).
-//! Snapshots of versions 1 to 11 are refused, naming their version (their pending steps, wheel
+//! Version 13 keeps an f32 filter's wheel health in f32 (the quiet turns of a wheel that may
+//! have stuck, the last wheel rates) and its last raw wheel angles as they came (without whole
+//! turns added: `filter::wheels`), and the filter's last wheel rates in f32; an f64 filter's
+//! body is version 12's.
+//! Snapshots of versions 1 to 12 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
-//! from its stored calibration). Builds before this one refuse a version-12 snapshot as another
+//! from its stored calibration). Builds before this one refuse a version-13 snapshot as another
 //! format version.
 
 use serde::Serialize;
@@ -85,7 +89,7 @@ use crate::filter::Config;
 use crate::session::{FilterKind, Scalar};
 
 /// The byte form's version, written and read; any other refused.
-pub const VERSION: u8 = 12;
+pub const VERSION: u8 = 13;
 /// The first version (no scalar byte, `f64` filters only): refused since version 3.
 pub const VERSION_1: u8 = 1;
 /// The version with the scalar and feature bytes and pending wheel steps as rows: refused since
@@ -117,6 +121,9 @@ pub const VERSION_10: u8 = 10;
 /// the course's rate in f64, and the wheels' turn beyond the gyro and the distance driven kept
 /// by the filter in f64: refused since version 12.
 pub const VERSION_11: u8 = 11;
+/// The version with an f32 filter's wheel health and last wheel rates in f64 and its last raw
+/// wheel angles unwrapped: refused since version 13.
+pub const VERSION_12: u8 = 12;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
 /// A buffer this large holds the snapshot of any session or filter (bytes; tested with every
@@ -281,47 +288,52 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
     let version = bytes[4];
     let fixed = match version {
         VERSION => FIXED_HEAD,
+        VERSION_12 => {
+            return Err(bad(
+                "an older snapshot format version (12: this build reads version 13, which keeps an f32 filter's wheel health and last raw wheel angles in another form); take the snapshot again or start afresh",
+            ));
+        }
         VERSION_11 => {
             return Err(bad(
-                "an older snapshot format version (11: this build reads version 12, which keeps the learners and the GNSS course's rate in the filter's scalar); take the snapshot again or start afresh",
+                "an older snapshot format version (11: this build reads version 13, which keeps the learners and the GNSS course's rate in the filter's scalar); take the snapshot again or start afresh",
             ));
         }
         VERSION_10 => {
             return Err(bad(
-                "an older snapshot format version (10: this build reads version 12, which keeps the yaw noise's path into position within a covariance batch); take the snapshot again or start afresh",
+                "an older snapshot format version (10: this build reads version 13, which keeps the yaw noise's path into position within a covariance batch); take the snapshot again or start afresh",
             ));
         }
         VERSION_9 => {
             return Err(bad(
-                "an older snapshot format version (9: this build reads version 12, which keeps an f32 filter's cumulative wheel angles in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (9: this build reads version 13, which keeps an f32 filter's cumulative wheel angles in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_8 => {
             return Err(bad(
-                "an older snapshot format version (8: this build reads version 12, which keeps the fused filter's weight of the gyro's turn beside its learners); take the snapshot again or start afresh",
+                "an older snapshot format version (8: this build reads version 13, which keeps the fused filter's weight of the gyro's turn beside its learners); take the snapshot again or start afresh",
             ));
         }
         VERSION_7 => {
             return Err(bad(
-                "an older snapshot format version (7: this build reads version 12, which keeps the wheel history and the ENU frame in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (7: this build reads version 13, which keeps the wheel history and the ENU frame in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_6 => {
             return Err(bad(
-                "an older snapshot format version (6: this build reads version 12, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (6: this build reads version 13, which keeps the wheel history, the filter's start and some learners in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_5 => {
             return Err(bad(
-                "an older snapshot format version (5: this build reads version 12, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (5: this build reads version 13, which keeps the wheel history's stamps in another form); take the snapshot again or start afresh",
             ));
         }
         VERSION_1 | VERSION_2 | VERSION_3 | VERSION_4 => {
             return Err(bad(
-                "an older snapshot format version (1 to 4: this build reads version 12, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (1 to 4: this build reads version 13, which keeps pending wheel steps, the wheel history and the learners in another form); take the snapshot again or start afresh",
             ));
         }
-        _ => return Err(bad("another snapshot format version (this build reads version 12)")),
+        _ => return Err(bad("another snapshot format version (this build reads version 13)")),
     };
     if bytes.len() < fixed + 1 {
         return Err(bad("truncated"));

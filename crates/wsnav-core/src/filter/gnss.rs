@@ -54,7 +54,7 @@ const PENDING_FIX_NS: i64 = 2_000_000_000;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct PendingSpeed<S = f64> {
     angles: Angles<S>,
-    speed_mps: f64,
+    speed_mps: S,
 }
 
 impl<S: Real> PendingSpeed<S> {
@@ -309,7 +309,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // The window's rates, once for the epoch: the speed window's angles and the course's
         // motion read the same history (no wheel sample comes between them).
         let rates = self.window.rates_in::<S>();
-        let closed = self.extend_speed_window(stamp_ns, speed_g, rates);
+        let closed = self.extend_speed_window(stamp_ns, S::of(speed_g), rates);
         if self.ekf.is_none() {
             return match course_g {
                 Some(course_g) => self.try_initialise(stamp_ns, speed_g, course_g, sigma_v),
@@ -514,7 +514,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     fn extend_speed_window(
         &mut self,
         stamp_ns: i64,
-        speed_mps: f64,
+        speed_mps: S,
         rates: Option<window::Rates<S>>,
     ) -> Option<ClosedWindow<S>> {
         let now = self.angles_at_with(stamp_ns, rates)?;
@@ -534,7 +534,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let mut closed = None;
         self.speed_window = Some(match window {
             Some(w) if extended => {
-                if ns_to_s(p.angles.stamp_ns.saturating_sub(w.start.stamp_ns)) < tuning.speed_window_s {
+                // (In `S`: in f64 the same operations.)
+                let span_s = S::seconds_of_ns(p.angles.stamp_ns.saturating_sub(w.start.stamp_ns));
+                if span_s < S::of(tuning.speed_window_s) {
                     w
                 } else {
                     closed = Some(ClosedWindow { window: w, end: p.angles });
@@ -605,26 +607,28 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
             core::array::from_fn(|i| (angles[i] - angles[i + 2 * half]) * scale)
         };
-        if braking(v[0], v[latency::LAGS - 1]) || p.speed_mps < self.config.get().tuning.course_min_speed_mps
+        if braking(v[0], v[latency::LAGS - 1])
+            || p.speed_mps.to_f64() < self.config.get().tuning.course_min_speed_mps
         {
             // (And near a standstill the GNSS speed, a magnitude, reads its noise.)
             return;
         }
         // The antenna's speed beyond the axle's (the lever arm in turns) is no latency either.
-        let excess_mps = self.lever_arm_excess(span_ns);
-        self.latency.push(p.speed_mps - excess_mps, &v.map(f64::abs));
+        let excess_mps = self.lever_arm_excess(span_ns).to_f64();
+        self.latency.push(p.speed_mps.to_f64() - excess_mps, &v.map(f64::abs));
     }
 
     /// The lever arm's excess `|R(yaw) [v - r ly, r lx]| - |v - r ly|` (m/s) at the mean speed
     /// and yaw rate over the last `span_ns` of wheel (and gyro) history: what the lever arm adds
     /// to the antenna's speed beyond its along-track part (section 2.2).
-    fn lever_arm_excess(&self, span_ns: i64) -> f64 {
+    /// (In `S`: in f64 the same operations.)
+    fn lever_arm_excess(&self, span_ns: i64) -> S {
         let [lx, ly] = self.config.get().vehicle.antenna_m;
         if lx == 0.0 && ly == 0.0 {
-            return 0.0;
+            return S::zero();
         }
         let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over::<S>(span_ns)) else {
-            return 0.0;
+            return S::zero();
         };
         let now = self.time_ns().unwrap_or(0);
         // (Values only, in `S`: in f32 not the models' gradients in software f64.)
@@ -637,10 +641,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             turn_radps: None,
         };
         let x = ekf.state();
-        let (v, yaw_rate) =
-            (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64());
-        let along = v - yaw_rate * ly;
-        libm::hypot(along, yaw_rate * lx) - along.abs()
+        let (v, yaw_rate) = (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value);
+        let along = v - yaw_rate * S::of(ly);
+        real::hypot(along, yaw_rate * S::of(lx)) - along.abs()
     }
 
     fn speed_update(&mut self, closed: &ClosedWindow<S>, sigma_v: f64) -> Result<Outcome> {
@@ -666,7 +669,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         };
         let track_m = self.config.get().vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let z = S::of(window.gnss_distance_m) / t_s; // mean GNSS speed over the window (trapezoid)
+        let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
         // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
         // values only (the models' gradients are not used here).
         let (travel_m, yaw_rad, (rr, rl)) = {
@@ -686,26 +689,24 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             variance::<S>(tuning.wheel_tick_rad) / S::of(6.0) * r_mean * r_mean / (S::of(2.0) * t_s * t_s);
         let observation = GnssSpeed {
             speed_mps: z,
-            variance_m2ps2: variance::<S>(sigma_v) * S::of(window.weight2_s2()) / (t_s * t_s) + quantisation,
+            variance_m2ps2: variance::<S>(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
             wheels,
             window_s: t_s,
             yaw_rate_radps: yaw_rad / t_s,
-            excess_mps: S::of(window.excess_m) / t_s,
+            excess_mps: window.excess_m / t_s,
             lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
-        let u = observation::apply(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
+        let u =
+            observation::apply_in(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
         // The GNSS speed's change over the window: its end against its mean (linear in time).
-        let speed_change_mps2 = (S::of(2.0) * (S::of(window.last_speed_mps()) - z) / t_s).to_f64();
-        let step_nis = super::step::step_nis(
-            u.innovation[0].to_f64(),
-            u.nis,
-            speed_change_mps2,
-            self.turn_radps().map(Real::to_f64),
-        );
-        self.watch(Kind::Speed, u.nis, step_nis)?;
-        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+        let speed_change_mps2 = S::of(2.0) * (window.last_speed_mps() - z) / t_s;
+        // (In `S`: in f64 the same operations.)
+        let step_nis = super::step::step_nis(u.innovation[0], u.nis, speed_change_mps2, self.turn_radps());
+        let nis = u.nis.to_f64();
+        self.watch(Kind::Speed, nis, step_nis.map(Real::to_f64))?;
+        Ok(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } })
     }
 
     /// With speeds but no courses, the course is the direction between two fixes at least

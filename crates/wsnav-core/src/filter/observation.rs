@@ -54,6 +54,7 @@ pub(crate) struct Reacquire<'a> {
 
 /// Predict, gate and update (paper eq. 28-31); see the module docs. `gate = None` takes the
 /// measurement whatever its NIS. The result is reported in `f64`.
+#[inline]
 pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
     ekf: &mut Ekf<N, S>,
     observation: &O,
@@ -62,6 +63,19 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     kind: Kind,
     stats: &mut KeptStats<S>,
 ) -> Result<Update<M>> {
+    let u = apply_in(ekf, observation, gate, reacquire, kind, stats)?;
+    Ok(Update { innovation: u.innovation.map(Real::to_f64), nis: u.nis.to_f64(), accepted: u.accepted })
+}
+
+/// [`apply`], its result in the filter's scalar `S`.
+pub(crate) fn apply_in<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
+    ekf: &mut Ekf<N, S>,
+    observation: &O,
+    gate: Option<S>,
+    reacquire: Option<Reacquire<'_>>,
+    kind: Kind,
+    stats: &mut KeptStats<S>,
+) -> Result<Update<M, S>> {
     let (innovation, h) = linearise(ekf.state(), observation);
     let noise = observation.noise();
     let mut u = ekf.update(&innovation, &h, &noise, gate)?;
@@ -105,7 +119,7 @@ pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: 
     if let Some((used, gated)) = counters {
         *if u.accepted { used } else { gated } += 1;
     }
-    Ok(Update { innovation: u.innovation.map(Real::to_f64), nis: u.nis.to_f64(), accepted: u.accepted })
+    Ok(u)
 }
 
 /// The innovation and `H` of `observation` at `x`.

@@ -57,21 +57,22 @@ const STEP_MAX_TURN_RADPS: f64 = 0.05;
 /// the module docs). The turn is one measured apart from the wheels (the GNSS course's rate;
 /// `None` where there is none, near a standstill, where the lever arm's excess is small): a
 /// stepped radius turns the wheels' yaw on every straight (6 mm on one wheel: 0.08 rad/s at
-/// 10 m/s), which would hide the step.
-pub(super) fn step_nis(
-    innovation_mps: f64,
-    nis: f64,
-    speed_change_mps2: f64,
-    turn_radps: Option<f64>,
-) -> Option<f64> {
-    if turn_radps.is_some_and(|r| r.abs() > STEP_MAX_TURN_RADPS) || !nis.is_finite() {
+/// 10 m/s), which would hide the step. In the filter's scalar (in f64 the same operations).
+pub(super) fn step_nis<S: Real>(
+    innovation_mps: S,
+    nis: S,
+    speed_change_mps2: S,
+    turn_radps: Option<S>,
+) -> Option<S> {
+    if turn_radps.is_some_and(|r| r.abs() > S::of(STEP_MAX_TURN_RADPS)) || !nis.is_finite() {
         return None;
     }
-    let y2 = sq(innovation_mps);
-    if y2 == 0.0 || nis <= 0.0 {
-        return Some(0.0);
+    let y2 = innovation_mps * innovation_mps;
+    if y2 == S::zero() || nis <= S::zero() {
+        return Some(S::zero());
     }
-    Some(y2 / (y2 / nis + sq(speed_change_mps2 * STEP_TIMING_S)))
+    let timing = speed_change_mps2 * S::of(STEP_TIMING_S);
+    Some(y2 / (y2 / nis + timing * timing))
 }
 
 /// One kind's block (24 B: the block's start as a [`MaybeNs`](super::MaybeNs), the blocks in

@@ -27,20 +27,30 @@ pub(crate) const SIGNED_RATE_RADPS: f64 = 0.5;
 /// Yaw uncertainty growth while a wheel is stuck and no gyro gives yaw (rad/sqrt(s)).
 pub(crate) const STUCK_YAW_RAD_PER_SQRT_S: f64 = 0.1;
 
-/// What each wheel's sensor is doing. Index 0 is left, 1 right.
-#[derive(Clone, Copy, Debug, Default)]
+/// What each wheel's sensor is doing, its sums and rates in the filter's scalar `S` (the step's
+/// own arithmetic: in f64 the same operations as ever). Index 0 is left, 1 right.
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(crate) struct WheelHealth {
-    /// Whole turns added to each wheel's raw angle (rad).
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(crate) struct WheelHealth<S: Real = f64> {
+    /// Whole turns added to each wheel's raw angle (rad); in f32 none (zero): there the raw
+    /// angles are differenced as they come and the turns go into the step alone.
     pub offset_rad: [f64; 2],
     /// How far the other wheel turned while this one did not (rad).
-    quiet_rad: [f64; 2],
+    quiet_rad: [S; 2],
     /// This wheel is stuck.
     pub stuck: [bool; 2],
-    /// The last raw rate of each wheel (rate and speed inputs), where `has_last_rate`.
-    last_rate: [f64; 2],
-    /// The last raw angle of each wheel, unwrapped (angle inputs), where `has_last_angle`: the
-    /// stored angles differ from it while a wheel is being rebuilt ([`Self::last_angle_rad`]).
+    /// The last rate of each wheel (rate and speed inputs, rad/s), where `has_last_rate`.
+    last_rate: [S; 2],
+    /// The last raw angle of each wheel (angle inputs), where `has_last_angle`: in f64 unwrapped
+    /// (plus `offset_rad`), in f32 as it came. The stored angles differ from it while a wheel
+    /// is being rebuilt ([`Self::last_angle_rad`]).
     last_angle_rad: [f64; 2],
     /// (The two options' flags beside the other flags: 16 B less than two `Option<[f64; 2]>`.)
     has_last_rate: bool,
@@ -50,7 +60,29 @@ pub(crate) struct WheelHealth {
     pub signed: bool,
 }
 
-impl WheelHealth {
+impl<S: Real> Default for WheelHealth<S> {
+    fn default() -> Self {
+        Self {
+            offset_rad: [0.0; 2],
+            quiet_rad: [S::zero(); 2],
+            stuck: [false; 2],
+            last_rate: [S::zero(); 2],
+            last_angle_rad: [0.0; 2],
+            has_last_rate: false,
+            has_last_angle: false,
+            signed: false,
+        }
+    }
+}
+
+/// The same value, by its bits (a rate sensor repeating itself: `+0` and `-0` differ), for the
+/// values a wheel's rate can be (never NaN: the inputs are finite).
+#[inline]
+fn same<S: Real>(a: S, b: S) -> bool {
+    a == b && a.is_sign_negative() == b.is_sign_negative()
+}
+
+impl<S: Real> WheelHealth<S> {
     /// The last raw angle of each wheel, unwrapped (angle inputs).
     #[inline]
     pub fn last_angle_rad(&self) -> Option<[f64; 2]> {
@@ -71,39 +103,40 @@ impl WheelHealth {
     /// Unwrap a step of an angle input: `d` is the step of the unwrapped angles so far, `expected`
     /// the step the wheel's recent rate predicts, `wraps` true when the counter is known to wrap
     /// (then a step within half a turn may hide whole turns too). Returns the turns (rad) to add.
-    pub fn unwrap_step(d: f64, expected: f64, wraps: bool) -> f64 {
+    pub fn unwrap_step(d: S, expected: S, wraps: bool) -> S {
         use core::f64::consts::{PI, TAU};
-        if d.abs() <= PI && !wraps {
-            return 0.0;
+        if d.abs() <= S::of(PI) && !wraps {
+            return S::zero();
         }
-        let turns = libm::round((expected - d) / TAU);
-        let candidate = d + turns * TAU;
-        if turns != 0.0 && (candidate - expected).abs() < 0.5 * PI { turns * TAU } else { 0.0 }
+        let tau = S::of(TAU);
+        let turns = crate::real::round((expected - d) / tau);
+        let candidate = d + turns * tau;
+        if turns != S::zero() && (candidate - expected).abs() < S::of(0.5 * PI) {
+            turns * tau
+        } else {
+            S::zero()
+        }
     }
 
-    /// Watch for a stuck wheel. `turn` is this step's (raw) turn; `rates` the raw input rates for
+    /// Watch for a stuck wheel. `turn` is this step's (raw) turn; `rates` the input rates for
     /// rate and speed inputs (`None` for angles). Returns true when a wheel became stuck now.
     ///
-    /// The turn is in the filter's scalar (its comparisons are the step's own arithmetic); what
-    /// accumulates is `f64`.
+    /// In the filter's scalar: its comparisons and sums are the step's own arithmetic.
     #[inline]
-    pub fn watch<S: Real>(&mut self, turn: &WheelTurn<S>, rates: Option<[f64; 2]>) -> bool {
+    pub fn watch(&mut self, turn: &WheelTurn<S>, rates: Option<[S; 2]>) -> bool {
         let d = [turn.left_rad, turn.right_rad];
         let zero = S::zero();
         let last_rate = self.has_last_rate.then_some(self.last_rate);
         let (frozen, threshold) = match (rates, last_rate) {
-            (Some(now), Some(before)) => (
-                [now[0].to_bits() == before[0].to_bits(), now[1].to_bits() == before[1].to_bits()],
-                STUCK_RATE_RAD,
-            ),
+            (Some(now), Some(before)) => ([same(now[0], before[0]), same(now[1], before[1])], STUCK_RATE_RAD),
             (Some(_), None) => ([false; 2], STUCK_RATE_RAD),
             (None, _) => ([d[0] == zero, d[1] == zero], STUCK_ANGLE_RAD),
         };
         self.has_last_rate = rates.is_some();
-        self.last_rate = rates.unwrap_or_default();
+        self.last_rate = rates.unwrap_or([zero; 2]);
         // (Either below, as the lesser below: `min` takes the other of a NaN, which is below nothing.)
         let backwards = match rates {
-            Some([l, r]) => l < -SIGNED_RATE_RADPS || r < -SIGNED_RATE_RADPS,
+            Some([l, r]) => l < -S::of(SIGNED_RATE_RADPS) || r < -S::of(SIGNED_RATE_RADPS),
             None => d[0] < zero || d[1] < zero,
         };
         self.signed |= backwards;
@@ -111,13 +144,13 @@ impl WheelHealth {
         for i in 0..2 {
             let other = d[1 - i].abs();
             if frozen[i] && !frozen[1 - i] && other > zero {
-                self.quiet_rad[i] += other.to_f64();
-                if !self.stuck[i] && self.quiet_rad[i] >= threshold {
+                self.quiet_rad[i] += other;
+                if !self.stuck[i] && self.quiet_rad[i] >= S::of(threshold) {
                     self.stuck[i] = true;
                     became = true;
                 }
             } else if !frozen[i] {
-                self.quiet_rad[i] = 0.0;
+                self.quiet_rad[i] = zero;
                 self.stuck[i] = false;
             }
         }
@@ -126,7 +159,7 @@ impl WheelHealth {
 
     /// This step's turn with a stuck wheel rebuilt from the other and the yaw `d_yaw` (rad):
     /// `d_l R_l = d_r R_r - tw d_yaw`.
-    pub fn repair(&self, turn: &WheelTurn, radii: (f64, f64), track_m: f64, d_yaw: f64) -> WheelTurn {
+    pub fn repair(&self, turn: &WheelTurn<S>, radii: (S, S), track_m: S, d_yaw: S) -> WheelTurn<S> {
         let (rr, rl) = radii;
         match self.stuck {
             [true, false] => WheelTurn { left_rad: (turn.right_rad * rr - track_m * d_yaw) / rl, ..*turn },
@@ -143,6 +176,7 @@ mod tests {
 
     #[test]
     fn wraps_are_whole_turns_where_a_small_step_was_due() {
+        type WheelHealth = super::WheelHealth<f64>;
         assert!((WheelHealth::unwrap_step(-TAU + 0.3, 0.32, false) - TAU).abs() < 1e-12);
         assert!((WheelHealth::unwrap_step(TAU - 0.3, -0.32, false) + TAU).abs() < 1e-12);
         assert!(WheelHealth::unwrap_step(0.3, 0.32, false).abs() < 1e-12);
@@ -156,7 +190,7 @@ mod tests {
 
     #[test]
     fn a_wheel_that_stops_while_the_other_turns_is_stuck_until_it_moves() {
-        let mut h = WheelHealth::default();
+        let mut h = WheelHealth::<f64>::default();
         let step = WheelTurn { left_rad: 0.0, right_rad: 0.063 };
         let became: u32 = (0..20).map(|_| u32::from(h.watch(&step, None))).sum();
         assert_eq!(became, 1);
@@ -166,7 +200,7 @@ mod tests {
         h.watch(&WheelTurn { left_rad: 0.06, right_rad: 0.063 }, None);
         assert!(!h.any_stuck());
         // Both wheels still: a standing car, nothing is stuck.
-        let mut h = WheelHealth::default();
+        let mut h = WheelHealth::<f64>::default();
         for _ in 0..100 {
             h.watch(&WheelTurn::<f64>::default(), None);
         }

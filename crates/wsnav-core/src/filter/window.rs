@@ -242,6 +242,27 @@ impl<S: Real> RateWindow<S> {
         }
     }
 
+    /// A first latest sample's wheel angles `left` and `right` (rad), before any latest sample
+    /// (or the first after [`Self::clear`]), as the filter keeps them: in f32 the wheels' base
+    /// set to them ([`Self::set_wheel_base`]) and the angles zeros, without software `f64`; in
+    /// f64 the angles themselves.
+    #[inline]
+    pub fn start_wheels(&mut self, left: f64, right: f64) -> (S, S) {
+        debug_assert!(self.latest.is_none());
+        self.set_wheel_base(left, right);
+        if S::SINGLE {
+            (S::zero(), S::zero())
+        } else {
+            (self.relative_angle(0, left), self.relative_angle(1, right))
+        }
+    }
+
+    /// The wheels' (left, right) base (rad): zero in f64.
+    #[inline]
+    pub fn wheel_base(&self) -> [f64; 2] {
+        [self.base[0], self.base[1]]
+    }
+
     /// Cumulative angle `v` of channel `c` (0 left, 1 right, 2 gyro) in `S`, less the base (in
     /// f64 `v` itself).
     #[inline]
@@ -649,59 +670,45 @@ impl<S: Real> RateWindow<S> {
 pub(crate) struct SpeedWindow<S = f64> {
     pub start: Angles<S>,
     /// Trapezoid integral of the GNSS speed since `start` (m).
-    pub gnss_distance_m: f64,
+    pub gnss_distance_m: S,
     /// Trapezoid integral of the excess `|v_ant| - |v_along|` since `start` (m).
-    pub excess_m: f64,
+    pub excess_m: S,
     last_stamp_ns: i64,
-    last_speed_mps: f64,
-    last_excess_mps: f64,
+    last_speed_mps: S,
+    last_excess_mps: S,
     /// Sum of the squared trapezoid weights of finished samples (s^2), and the last one's.
-    sum_weight2_s2: f64,
-    last_weight_s: f64,
+    sum_weight2_s2: S,
+    last_weight_s: S,
 }
 
 impl<S: Real> SpeedWindow<S> {
-    pub fn start(start: Angles<S>, speed_mps: f64, excess_mps: f64) -> Self {
+    pub fn start(start: Angles<S>, speed_mps: S, excess_mps: S) -> Self {
         Self {
             start,
-            gnss_distance_m: 0.0,
-            excess_m: 0.0,
+            gnss_distance_m: S::zero(),
+            excess_m: S::zero(),
             last_stamp_ns: start.stamp_ns,
             last_speed_mps: speed_mps,
             last_excess_mps: excess_mps,
-            sum_weight2_s2: 0.0,
-            last_weight_s: 0.0,
+            sum_weight2_s2: S::zero(),
+            last_weight_s: S::zero(),
         }
     }
 
     /// Add a GNSS speed sample and its excess; false when the gap since the last one is too long.
-    /// In f32 (`S::SINGLE`) each sample's increments are taken in `S` and summed in f64 (the
-    /// sums keep f64's precision; the increments need no more than f32's).
-    pub fn add(&mut self, stamp_ns: i64, speed_mps: f64, excess_mps: f64, max_gap_s: f64) -> bool {
-        let gap_ns = stamp_ns.saturating_sub(self.last_stamp_ns);
-        if S::SINGLE {
-            let dt = S::seconds_of_ns(gap_ns);
-            if !(dt > S::zero() && dt.to_f64() <= max_gap_s) {
-                return false;
-            }
-            let half_dt = S::of(0.5) * dt;
-            let trapezoid = |a: f64, b: f64| ((S::of(a) + S::of(b)) * half_dt).to_f64();
-            self.gnss_distance_m += trapezoid(self.last_speed_mps, speed_mps);
-            self.excess_m += trapezoid(self.last_excess_mps, excess_mps);
-            let finished = S::of(self.last_weight_s) + half_dt;
-            self.sum_weight2_s2 += (finished * finished).to_f64();
-            self.last_weight_s = half_dt.to_f64();
-        } else {
-            let dt = gap_ns as f64 * 1e-9;
-            if !(dt > 0.0 && dt <= max_gap_s) {
-                return false;
-            }
-            self.gnss_distance_m += 0.5 * (self.last_speed_mps + speed_mps) * dt;
-            self.excess_m += 0.5 * (self.last_excess_mps + excess_mps) * dt;
-            let finished = self.last_weight_s + 0.5 * dt;
-            self.sum_weight2_s2 += finished * finished;
-            self.last_weight_s = 0.5 * dt;
+    /// In the filter's scalar (a window's few seconds of samples need no more than f32's
+    /// precision; in f64 the same operations as ever).
+    pub fn add(&mut self, stamp_ns: i64, speed_mps: S, excess_mps: S, max_gap_s: f64) -> bool {
+        let dt = S::seconds_of_ns(stamp_ns.saturating_sub(self.last_stamp_ns));
+        if !(dt > S::zero() && dt <= S::of(max_gap_s)) {
+            return false;
         }
+        let half = S::of(0.5);
+        self.gnss_distance_m += half * (self.last_speed_mps + speed_mps) * dt;
+        self.excess_m += half * (self.last_excess_mps + excess_mps) * dt;
+        let finished = self.last_weight_s + half * dt;
+        self.sum_weight2_s2 += finished * finished;
+        self.last_weight_s = half * dt;
         self.last_excess_mps = excess_mps;
         self.last_stamp_ns = stamp_ns;
         self.last_speed_mps = speed_mps;
@@ -709,12 +716,12 @@ impl<S: Real> SpeedWindow<S> {
     }
 
     /// The latest GNSS speed added (m/s).
-    pub fn last_speed_mps(&self) -> f64 {
+    pub fn last_speed_mps(&self) -> S {
         self.last_speed_mps
     }
 
     /// Variance factor of the integrated distance per unit speed variance (s^2).
-    pub fn weight2_s2(&self) -> f64 {
+    pub fn weight2_s2(&self) -> S {
         self.sum_weight2_s2 + self.last_weight_s * self.last_weight_s
     }
 }

@@ -276,13 +276,15 @@ fn as_version_1(bytes: &[u8]) -> Vec<u8> {
 /// stamps as offsets, version 7 the state cut of fw10, version 8 that of fw11 (docs/firmware.md),
 /// version 9 adds the fused filter's weight of the gyro's turn, version 10 keeps an f32
 /// filter's cumulative angles in f32, version 11 the yaw noise's path into position within a
-/// covariance batch, version 12 the learners in the filter's scalar: the older ones are refused,
+/// covariance batch, version 12 the learners in the filter's scalar, version 13 an f32 filter's
+/// wheel health in f32: the older ones are refused,
 /// naming their version, never misread.
 #[test]
 fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
     assert_eq!(
-        (
+        [
             snapshot::VERSION,
+            snapshot::VERSION_12,
             snapshot::VERSION_11,
             snapshot::VERSION_10,
             snapshot::VERSION_9,
@@ -294,8 +296,8 @@ fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
             snapshot::VERSION_3,
             snapshot::VERSION_2,
             snapshot::VERSION_1
-        ),
-        (12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1)
+        ],
+        [13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1]
     );
     let drive = drive(9, 40.0);
     let (s64, f64_, config) = halfway(&drive, Scalar::F64);
@@ -306,6 +308,7 @@ fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
         old
     };
     for old in [
+        older(12),
         older(11),
         older(10),
         older(9),
@@ -321,16 +324,17 @@ fn a_snapshot_of_an_older_format_version_is_refused_naming_it() {
         assert!(refusal(Session::restore(&old, &config)).contains("older snapshot format version"));
         assert!(snapshot::peek(&old).is_err());
     }
-    assert!(refusal(Session::restore(&older(11), &config)).contains("(11: this build reads version 12"));
-    assert!(refusal(Session::restore(&older(10), &config)).contains("(10: this build reads version 12"));
-    assert!(refusal(Session::restore(&older(9), &config)).contains("(9: this build reads version 12"));
-    assert!(refusal(Session::restore(&older(8), &config)).contains("(8: this build reads version 12"));
-    assert!(refusal(Session::restore(&older(7), &config)).contains("(7: this build reads version 12"));
-    assert!(refusal(Session::restore(&older(6), &config)).contains("(6: this build reads version 12"));
-    assert!(refusal(Session::restore(&older(5), &config)).contains("(5: this build reads version 12"));
+    assert!(refusal(Session::restore(&older(12), &config)).contains("(12: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(11), &config)).contains("(11: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(10), &config)).contains("(10: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(9), &config)).contains("(9: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(8), &config)).contains("(8: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(7), &config)).contains("(7: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(6), &config)).contains("(6: this build reads version 13"));
+    assert!(refusal(Session::restore(&older(5), &config)).contains("(5: this build reads version 13"));
     assert!(refusal(AnyFilter::restore(&as_version_1(&f64_), &config)).contains("older snapshot format"));
     // A newer version is refused too.
-    let mut v13 = s64.clone();
-    v13[4] = 13;
-    assert!(refusal(Session::restore(&v13, &config)).contains("version"));
+    let mut v14 = s64.clone();
+    v14[4] = 14;
+    assert!(refusal(Session::restore(&v14, &config)).contains("version"));
 }
