@@ -256,17 +256,6 @@ fn ns_to_s(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
 
-/// The sine and cosine of an `f64` angle in a filter's scalar `S`: libm's `f64` `sincos` in
-/// `f64`; in `f32` the angle's in `f32` (a single-precision firmware links no `f64` sine or cosine).
-fn sin_cos_of<S: Real>(angle_rad: f64) -> (S, S) {
-    if S::SINGLE {
-        real::sin_cos(S::of(angle_rad))
-    } else {
-        let (s, c) = libm::sincos(angle_rad);
-        (S::of(s), S::of(c))
-    }
-}
-
 /// [`wrap_angle`] of an `f64` angle for a filter in `S`: in `f32` in `f32` (a single-precision
 /// firmware links no `f64` `fmod`).
 fn wrap_angle_in<S: Real>(angle_rad: f64) -> f64 {

@@ -11,7 +11,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_of, sq, wrap_angle, wrap_angle_in};
+use super::{Filter, Model, Outcome, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -245,14 +245,15 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if !(velocity.east_mps.is_finite() && velocity.north_mps.is_finite()) {
             return Err(Error::NonFinite { field: "GNSS velocity" });
         }
-        let (speed_g, course_g) = if S::SINGLE {
+        let (speed, course) = if S::SINGLE {
             // In S (f32's hypot computes in f64): a speed under 150 m/s cannot overflow.
             let (east, north) = (S::of(velocity.east_mps), S::of(velocity.north_mps));
-            (real::sqrt(east * east + north * north).to_f64(), real::atan2(north, east).to_f64())
+            (real::sqrt(east * east + north * north), real::atan2(north, east))
         } else {
-            (libm::hypot(velocity.east_mps, velocity.north_mps), atan2(velocity.north_mps, velocity.east_mps))
+            let (east, north) = (velocity.east_mps, velocity.north_mps);
+            (S::of(libm::hypot(east, north)), S::of(atan2(north, east)))
         };
-        self.push_speed(stamp_ns, speed_g, Some(course_g), velocity.sigma_mps)
+        self.push_speed(stamp_ns, speed, Some(course), velocity.sigma_mps)
     }
 
     /// Push a GNSS speed without a course (a body-frame velocity's magnitude): the speed window
@@ -267,18 +268,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         self.speeds_without_course = true;
         self.stats.speeds_without_course += 1;
-        self.push_speed(stamp_ns, speed.speed_mps, None, speed.sigma_mps)
+        self.push_speed(stamp_ns, S::of(speed.speed_mps), None, speed.sigma_mps)
     }
 
-    fn push_speed(
-        &mut self,
-        stamp_ns: i64,
-        speed_g: f64,
-        course_g: Option<f64>,
-        sigma_mps: f64,
-    ) -> Result<Outcome> {
-        if speed_g > 150.0 {
-            return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed_g });
+    fn push_speed(&mut self, stamp_ns: i64, speed: S, course: Option<S>, sigma_mps: f64) -> Result<Outcome> {
+        // The speed and course in `S` (the checks, the window, the course update: in f64 the
+        // same comparisons and operations).
+        if speed > S::of(150.0) {
+            return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed.to_f64() });
         }
         self.check_gnss_time(stamp_ns)?;
         // (Accepted: the state at the latest wheel sample, the summed wheel steps propagated.)
@@ -301,24 +298,24 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             }
             stamp_ns.saturating_sub((latency_s * 1e9) as i64)
         };
-        let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
-        match course_g {
-            Some(c) => self.course_rate.push(stamp_ns, S::of(c)),
+        let course = course.filter(|_| speed >= S::of(tuning.course_min_speed_mps));
+        match course {
+            Some(c) => self.course_rate.push(stamp_ns, c),
             None => self.course_rate = CourseRate::default(),
         }
         // The window's rates, once for the epoch: the speed window's angles and the course's
         // motion read the same history (no wheel sample comes between them).
         let rates = self.window.rates_in::<S>();
-        let closed = self.extend_speed_window(stamp_ns, S::of(speed_g), rates);
+        let closed = self.extend_speed_window(stamp_ns, speed, rates);
         if self.ekf.is_none() {
-            return match course_g {
-                Some(course_g) => self.try_initialise(stamp_ns, speed_g, course_g, sigma_v),
+            return match course {
+                Some(course) => self.try_initialise(stamp_ns, speed, course, sigma_v),
                 None => Ok(Outcome::Waiting),
             };
         }
         let mut outcome = Outcome::Unused;
-        if let Some(course_g) = course_g {
-            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v, rates)?);
+        if let Some(course) = course {
+            outcome = outcome.merge(self.course_update(stamp_ns, course, speed, sigma_v, rates)?);
         }
         if let Some(closed) = closed {
             outcome = outcome.merge(self.speed_update(&closed, sigma_v)?);
@@ -402,8 +399,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     fn course_update(
         &mut self,
         stamp_ns: i64,
-        course_g: f64,
-        speed_g: f64,
+        course_g: S,
+        speed_g: S,
         sigma_v: f64,
         rates: Option<window::Rates<S>>,
     ) -> Result<Outcome> {
@@ -418,7 +415,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Ok(Outcome::Unused);
         }
         // The velocity's share of the course's variance, in `S` (in f32 not in software f64).
-        let share = S::of(sigma_v) / S::of(speed_g);
+        let share = S::of(sigma_v) / speed_g;
         let course_variance = if S::SINGLE {
             let sigma = S::of(tuning.gnss_course_sigma_rad);
             sigma * sigma + share * share
@@ -431,7 +428,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let tuning = &self.config.get().tuning;
         // (In `S` once, for the innovation and the update.)
         let observation = GnssCourse {
-            course_rad: S::of(course_g),
+            course_rad: course_g,
             variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_in(stamp_ns),
             motion,
@@ -453,18 +450,19 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if !signed
             && just_started
             && innovation_rad.abs() > S::of(REVERSED_COURSE_RAD)
-            && speed_g >= tuning.course_min_speed_mps
+            && speed_g >= S::of(tuning.course_min_speed_mps)
         {
             self.reversed_courses += 1;
             if self.reversed_courses >= REVERSED_COURSES {
-                let mut x = in_f64(ekf.state());
-                x[YAW] = wrap_angle_in::<S>(x[YAW] + core::f64::consts::PI);
-                ekf.set_state(&x.map(S::of))?;
+                // (In `S`: in f64 the same operations.)
+                let mut x = *ekf.state();
+                x[YAW] = wrap_angle(x[YAW] + S::of(core::f64::consts::PI));
+                ekf.set_state(&x)?;
                 // Since it last stood, the car went the other way than the filter took it.
                 let p = ekf.covariance();
-                let opened = p[(EAST, EAST)].to_f64().max(p[(NORTH, NORTH)].to_f64())
-                    + sq(2.0 * self.travel_since_standing_m.to_f64());
-                ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
+                let back = S::of(2.0) * self.travel_since_standing_m;
+                let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + back * back;
+                ekf.reset_block(&[EAST, NORTH], opened)?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
                 #[cfg(feature = "reverse-undo")]
@@ -734,11 +732,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let speed_mps = length_m / dt_s;
         let spread_m = real::sqrt((base.variance_m2 + fix.variance_m2).max());
         // (In `S`: no f64 arctangent in a single-precision firmware; in f64 libm's as ever.)
-        let course_rad = real::atan2(d.y, d.x).to_f64();
+        let course_rad = real::atan2(d.y, d.x);
         let course_sigma_rad = spread_m / length_m;
         let outcome = self.try_initialise(
             fix.stamp_ns,
-            speed_mps.to_f64(),
+            speed_mps,
             course_rad,
             (speed_mps * course_sigma_rad).to_f64(),
         )?;
@@ -748,18 +746,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         Ok(outcome)
     }
 
-    fn try_initialise(
-        &mut self,
-        stamp_ns: i64,
-        speed_g: f64,
-        course_g: f64,
-        sigma_v: f64,
-    ) -> Result<Outcome> {
+    fn try_initialise(&mut self, stamp_ns: i64, speed: S, course_g: S, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.get().tuning;
         let vehicle = self.config.get().vehicle;
         let Some(fix) = self.ekf.pending_fix() else { return Ok(Outcome::Waiting) };
         let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };
-        if speed_g < tuning.course_min_speed_mps
+        if speed < S::of(tuning.course_min_speed_mps)
             || stamp_ns.saturating_sub(fix.stamp_ns).saturating_abs() > PENDING_FIX_NS
         {
             return Ok(Outcome::Waiting);
@@ -768,18 +760,18 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // The car drives along the course, or backs along it when the (signed) wheels turn
         // backwards. The lever-arm course offset is unknown before the radii; small.
         let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < S::zero());
-        let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
+        let yaw = if reversing { course_g + S::of(core::f64::consts::PI) } else { course_g };
         // The initial state and covariance in `S` (in f32 not in software f64; in f64 the same
         // operations as ever).
-        let (s, c) = sin_cos_of::<S>(yaw);
-        let (sc, cc) = sin_cos_of::<S>(course_g);
-        let (lx, ly, speed) = (S::of(lx), S::of(ly), S::of(speed_g));
+        let (s, c) = real::sin_cos(yaw);
+        let (sc, cc) = real::sin_cos(course_g);
+        let (lx, ly) = (S::of(lx), S::of(ly));
         // Rear-axle centre at the last wheel sample.
         let ahead = S::seconds_of_ns(wheel_ns.saturating_sub(fix.stamp_ns)) * speed;
         let mut x = SVector::<S, N>::zeros();
         x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
         x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = wrap_angle(S::of(yaw));
+        x[YAW] = wrap_angle(yaw);
         let mut p = SMatrix::<S, N, N>::zeros();
         let pos = variance::<S>(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2.x + pos;
