@@ -573,7 +573,7 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     last_gnss_ns: MaybeNs,
     last_fix_ns: MaybeNs,
     last_velocity_ns: MaybeNs,
-    gyro_health: health::GyroHealth,
+    gyro_health: health::GyroHealth<S>,
     wheel_health: wheels::WheelHealth<S>,
     /// The GNSS course's rate: for a wheel that has stuck where no gyro gives yaw, and the turn
     /// of the wheel yaw's partial in a learnt track.
@@ -620,9 +620,9 @@ pub struct Filter<const N: usize, M: Model, S: Real = f64, C: ConfigStore = Conf
     latency: latency::LatencyScan,
     #[cfg(feature = "latency-scan")]
     latency_applied_s: f64,
-    watch: warm::Watch,
+    watch: warm::Watch<S>,
     /// The first stretch after a standstill, watched for a radius step (a tyre changed).
-    step_watch: step::StepWatch,
+    step_watch: step::StepWatch<S>,
     stats: estimate::KeptStats<S>,
     model: M,
 }

@@ -73,8 +73,10 @@
 //! the GNSS course's rate and the course it is taken from (`filter::gnss`).
 //! Version 13 keeps an f32 filter's wheel health in f32 (the quiet turns of a wheel that may
 //! have stuck, the last wheel rates) and its last raw wheel angles as they came (without whole
-//! turns added: `filter::wheels`), and the filter's last wheel rates in f32; an f64 filter's
-//! body is version 12's.
+//! turns added: `filter::wheels`), and in f32 the filter's last wheel rates, the GNSS speed
+//! window's sums and pending speed (`filter::window`), the gyro health's sums
+//! (`filter::health`) and the NIS blocks of the warm start's and the radius step's watches
+//! (`filter::warm`, `filter::step`); an f64 filter's body is version 12's.
 //! Snapshots of versions 1 to 12 are refused, naming their version (their pending steps, wheel
 //! history or learners cannot be continued as the build that wrote it would have: take the
 //! snapshot again, or start the vehicle's filter afresh; a service opens that vehicle anew, warm
@@ -121,8 +123,8 @@ pub const VERSION_10: u8 = 10;
 /// the course's rate in f64, and the wheels' turn beyond the gyro and the distance driven kept
 /// by the filter in f64: refused since version 12.
 pub const VERSION_11: u8 = 11;
-/// The version with an f32 filter's wheel health and last wheel rates in f64 and its last raw
-/// wheel angles unwrapped: refused since version 13.
+/// The version with an f32 filter's wheel health, last wheel rates, speed window, gyro health
+/// and NIS watches in f64 and its last raw wheel angles unwrapped: refused since version 13.
 pub const VERSION_12: u8 = 12;
 /// The byte form's first four bytes.
 pub const MAGIC: &[u8; 4] = b"WSNS";
@@ -290,7 +292,7 @@ fn split(bytes: &[u8]) -> Result<(Header, &[u8])> {
         VERSION => FIXED_HEAD,
         VERSION_12 => {
             return Err(bad(
-                "an older snapshot format version (12: this build reads version 13, which keeps an f32 filter's wheel health and last raw wheel angles in another form); take the snapshot again or start afresh",
+                "an older snapshot format version (12: this build reads version 13, which keeps an f32 filter's wheel health, speed window and NIS watches in f32); take the snapshot again or start afresh",
             ));
         }
         VERSION_11 => {

@@ -222,7 +222,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let reacquire =
             Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
-        let u = observation::apply(
+        let u = observation::apply_in(
             ekf,
             &observation,
             gate.map(S::of),
@@ -230,11 +230,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             Kind::Position,
             &mut self.stats,
         )?;
+        let nis = u.nis.to_f64();
         if u.accepted {
             self.last_gnss_ns = super::MaybeNs::some(stamp_ns);
-            Ok(Outcome::Accepted { nis: u.nis })
+            Ok(Outcome::Accepted { nis })
         } else {
-            Ok(Outcome::Gated { nis: u.nis })
+            Ok(Outcome::Gated { nis })
         }
     }
 
@@ -390,10 +391,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let x = ekf.state();
         let direction = (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in();
         ekf.inflate(&direction, S::of(reopened))?;
-        let u = observation::apply(ekf, &observation, None, None, Kind::Course, &mut self.stats)?;
+        let u = observation::apply_in(ekf, &observation, None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;
-        Ok(Some(Outcome::Accepted { nis: u.nis }))
+        Ok(Some(Outcome::Accepted { nis: u.nis.to_f64() }))
     }
 
     fn course_update(
@@ -489,7 +490,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let reacquire =
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
-        let u = observation::apply(
+        let u = observation::apply_in(
             ekf,
             &observation,
             gate.map(S::of),
@@ -501,9 +502,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // (A course pointing the other way is a change of direction, not a radius.)
             self.watch_step(Kind::Course, Some(u.nis), stamp_ns)?;
         }
-        self.heading_noise.observe(S::of(u.nis));
+        self.heading_noise.observe(u.nis);
         self.stats.heading_noise_scale = self.heading_noise.scale();
-        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+        let nis = u.nis.to_f64();
+        Ok(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } })
     }
 
     /// Feed the speed window one epoch late: the previous epoch's sample, with the lever arm's
@@ -702,8 +704,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let speed_change_mps2 = S::of(2.0) * (window.last_speed_mps() - z) / t_s;
         // (In `S`: in f64 the same operations.)
         let step_nis = super::step::step_nis(u.innovation[0], u.nis, speed_change_mps2, self.turn_radps());
+        self.watch(Kind::Speed, u.nis, step_nis)?;
         let nis = u.nis.to_f64();
-        self.watch(Kind::Speed, nis, step_nis.map(Real::to_f64))?;
         Ok(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } })
     }
 

@@ -27,27 +27,47 @@ const GYRO_FAULT_NIS: f64 = 50.0;
 /// The least 1-sigma of the fused filter's wheel-heading measurement (rad).
 const MIN_WHEEL_LEVEL_RAD: f64 = 1e-4;
 
-/// Whether the gyro's yaw agrees with the wheels'.
-#[derive(Clone, Copy, Debug, Default)]
+/// Whether the gyro's yaw agrees with the wheels', its sums in the filter's scalar `S` (in f64
+/// the same operations as ever).
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct GyroHealth {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(super) struct GyroHealth<S: Real = f64> {
     pub faulty: bool,
     /// Start of the current run of gated (healthy) or consistent (faulty) windows.
     since_ns: super::MaybeNs,
     /// Wheel turning seen while faulty and consistent (rad).
-    turn_rad: f64,
+    turn_rad: S,
     /// Sum and count of the NIS of those windows.
-    nis_sum: f64,
+    nis_sum: S,
     windows: u32,
 }
 
-impl GyroHealth {
+impl<S: Real> Default for GyroHealth<S> {
+    fn default() -> Self {
+        Self {
+            faulty: false,
+            since_ns: super::MaybeNs::NONE,
+            turn_rad: S::zero(),
+            nis_sum: S::zero(),
+            windows: 0,
+        }
+    }
+}
+
+impl<S: Real> GyroHealth<S> {
     fn fault() -> Self {
         Self { faulty: true, ..Self::default() }
     }
 
     /// A window of a faulty gyro: recover once enough consistent windows have been seen.
-    fn faulty_window(&mut self, anchor_ns: i64, now_ns: i64, nis: f64, gate: f64, wheel_turn_rad: f64) {
+    fn faulty_window(&mut self, anchor_ns: i64, now_ns: i64, nis: S, gate: S, wheel_turn_rad: S) {
         if nis > gate {
             *self = Self::fault();
             return;
@@ -58,10 +78,10 @@ impl GyroHealth {
         self.windows += 1;
         // A healthy gyro's windows average a NIS of about 1; a stuck one that only scrapes under
         // the gate on straights does not.
-        let mean_nis = self.nis_sum / f64::from(self.windows);
+        let mean_nis = self.nis_sum / S::of_i64(i64::from(self.windows));
         if now_ns.saturating_sub(since) >= GYRO_RECOVER_NS
-            && self.turn_rad >= GYRO_RECOVER_TURN_RAD
-            && mean_nis <= GYRO_RECOVER_MEAN_NIS
+            && self.turn_rad >= S::of(GYRO_RECOVER_TURN_RAD)
+            && mean_nis <= S::of(GYRO_RECOVER_MEAN_NIS)
         {
             *self = Self::default();
         }
@@ -207,29 +227,38 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             self.gyro_turn_weight = (total > S::zero()).then(|| wheels_variance / total);
         }
         let gate = tuning.scalar_gate_nis;
+        // (The window's NIS and the gyro's health in `S`: in f64 the same operations.)
         if self.gyro_health.faulty {
             let nis = Self::window_nis(ekf, &observation)?;
-            self.stats.last_yaw_nis = S::of(nis);
-            let wheel_turn = wheel_yaw::<M, N, _>(ekf.state(), &wheels, S::of(track_m), None).value.to_f64();
-            self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, gate, wheel_turn);
-            return Ok(Some(Outcome::Gated { nis }));
+            self.stats.last_yaw_nis = nis;
+            let wheel_turn = wheel_yaw::<M, N, _>(ekf.state(), &wheels, S::of(track_m), None).value;
+            self.gyro_health.faulty_window(anchor.stamp_ns, now.stamp_ns, nis, S::of(gate), wheel_turn);
+            return Ok(Some(Outcome::Gated { nis: nis.to_f64() }));
         }
         let fused = M::WHEEL_OFFSET.filter(|_| !still);
         let u = if fused.is_some() {
             // The fused filter takes the wheels' heading as a heading (`wheel_heading_update`),
             // not as eq. 43's calibration; the window's NIS still watches the gyro's health.
             let nis = Self::window_nis(ekf, &observation)?;
-            self.stats.last_yaw_nis = S::of(nis);
-            Update { innovation: Vector1::zeros(), nis, accepted: nis <= gate }
+            self.stats.last_yaw_nis = nis;
+            Update { innovation: Vector1::zeros(), nis, accepted: nis <= S::of(gate) }
         } else {
-            observation::apply(ekf, &observation, Some(S::of(gate)), None, Kind::YawWindow, &mut self.stats)?
+            observation::apply_in(
+                ekf,
+                &observation,
+                Some(S::of(gate)),
+                None,
+                Kind::YawWindow,
+                &mut self.stats,
+            )?
         };
+        let nis = u.nis.to_f64();
         if !u.accepted {
             // Two gated windows close together, or one far off, declare the fault.
             let health = &mut self.gyro_health;
             let repeated = health.since_ns.is_some_and(|t| now.stamp_ns.saturating_sub(t) <= GYRO_FAULT_NS);
             health.since_ns = super::MaybeNs::some(now.stamp_ns);
-            if repeated || u.nis > GYRO_FAULT_NIS {
+            if repeated || u.nis > S::of(GYRO_FAULT_NIS) {
                 *health = GyroHealth::fault();
                 self.stats.gyro_faults += 1;
                 // The gyro calibration may have been dragged before the fault showed: reopen it.
@@ -239,21 +268,21 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
                     Self::restart_wheel_heading(ekf, i, level)?;
                     self.wheel_noise.break_chain();
                 }
-                return Ok(Some(Outcome::Gated { nis: u.nis }));
+                return Ok(Some(Outcome::Gated { nis }));
             }
         }
         if let Some(i) = fused {
             return self.wheel_heading_update(i, now.stamp_ns).map(Some);
         }
         self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
-        Ok(Some(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } }))
+        Ok(Some(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } }))
     }
 
     /// The NIS of an eq. 43 window, not applied.
-    fn window_nis(ekf: &Ekf<N, S>, observation: &WheelGyroYaw<M, S>) -> Result<f64> {
+    fn window_nis(ekf: &Ekf<N, S>, observation: &WheelGyroYaw<M, S>) -> Result<S> {
         let (innovation, h) = observation::linearise(ekf.state(), observation);
         let noise = <WheelGyroYaw<M, S> as observation::Observation<N, 1, S>>::noise(observation);
-        ekf.nis(&innovation, &h, &noise).map(Real::to_f64)
+        ekf.nis(&innovation, &h, &noise)
     }
 
     /// The fused filter's wheel heading (`model::FusedHeading`): the offset `d = psi_w - psi`
@@ -271,7 +300,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else {
             return Ok(Outcome::Waiting);
         };
-        let u = observation::apply(
+        let u = observation::apply_in(
             ekf,
             &observation.to_scalar(),
             gate.map(S::of),
@@ -295,7 +324,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             self.stats.gyro_bias_walk_factor = self.bias_walk.factor();
         }
         self.watch(Kind::YawWindow, u.nis, Some(u.nis))?;
-        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+        let nis = u.nis.to_f64();
+        Ok(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } })
     }
 
     /// The wheels' heading starts again from the filter's: no offset, uncertain by the wheels'

@@ -1,6 +1,6 @@
 //! Measurement models as observations: each returns its prediction `h(x)` with its Jacobian (as
 //! [`Lin`] rows, so the partials are those of the formula itself), its noise `R` and the
-//! measured value, like adskalman's `ObservationModel`. One helper, [`apply`], owns the
+//! measured value, like adskalman's `ObservationModel`. One helper, [`apply_in`], owns the
 //! chi-square gate, the re-acquisition after a long run of gated measurements, and the
 //! innovation statistics.
 //!
@@ -53,21 +53,8 @@ pub(crate) struct Reacquire<'a> {
 }
 
 /// Predict, gate and update (paper eq. 28-31); see the module docs. `gate = None` takes the
-/// measurement whatever its NIS. The result is reported in `f64`.
-#[inline]
-pub(crate) fn apply<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
-    ekf: &mut Ekf<N, S>,
-    observation: &O,
-    gate: Option<S>,
-    reacquire: Option<Reacquire<'_>>,
-    kind: Kind,
-    stats: &mut KeptStats<S>,
-) -> Result<Update<M>> {
-    let u = apply_in(ekf, observation, gate, reacquire, kind, stats)?;
-    Ok(Update { innovation: u.innovation.map(Real::to_f64), nis: u.nis.to_f64(), accepted: u.accepted })
-}
-
-/// [`apply`], its result in the filter's scalar `S`.
+/// measurement whatever its NIS. The result is in the filter's scalar `S` (its callers report
+/// the NIS in `f64`).
 pub(crate) fn apply_in<O: Observation<N, M, S>, const N: usize, const M: usize, S: Real>(
     ekf: &mut Ekf<N, S>,
     observation: &O,

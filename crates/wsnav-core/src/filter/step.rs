@@ -80,31 +80,45 @@ pub(super) fn step_nis<S: Real>(
 /// compared with [`STEP_CONFIRMING`]).
 #[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct Block {
-    sum: f64,
+struct Block<S = f64> {
+    sum: S,
     updates: u32,
     since_ns: super::MaybeNs,
     bad_in_row: u8,
     good: u8,
 }
 
-impl Default for Block {
+impl<S: Real> Default for Block<S> {
     fn default() -> Self {
-        Self { sum: 0.0, updates: 0, since_ns: super::MaybeNs::NONE, bad_in_row: 0, good: 0 }
+        Self { sum: S::zero(), updates: 0, since_ns: super::MaybeNs::NONE, bad_in_row: 0, good: 0 }
     }
 }
 
 /// The watch of the first stretch after a standstill; see the module docs.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct StepWatch {
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(super) struct StepWatch<S: Real = f64> {
     /// Armed: the car set off after a long standstill; the speed windows since.
     armed: Option<u32>,
-    /// Speed windows; heading updates (course, yaw window, wheel heading).
-    blocks: [Block; 2],
+    /// Speed windows; heading updates (course, yaw window, wheel heading); their sums in the
+    /// filter's scalar.
+    blocks: [Block<S>; 2],
 }
 
-impl StepWatch {
+impl<S: Real> Default for StepWatch<S> {
+    fn default() -> Self {
+        Self { armed: None, blocks: [Block::default(); 2] }
+    }
+}
+
+impl<S: Real> StepWatch<S> {
     /// The car sets off at `stamp_ns` after standing `stood_ns`.
     /// (A watch under way goes on: in stop-and-go traffic the stretches between stops are
     /// shorter than the evidence a step needs.)
@@ -123,7 +137,8 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     /// the radii when one kind has been inconsistent for [`STEP_BLOCKS`] blocks in a row. An
     /// update that is no evidence (`nis` `None`: a speed window in a turn, [`step_nis`]) still
     /// counts towards the watch's length, not into a block.
-    pub(super) fn watch_step(&mut self, kind: Kind, nis: Option<f64>, stamp_ns: i64) -> Result<()> {
+    /// (In the filter's scalar: in f64 the same operations as ever.)
+    pub(super) fn watch_step(&mut self, kind: Kind, nis: Option<S>, stamp_ns: i64) -> Result<()> {
         let slot = match kind {
             Kind::Speed => 0,
             Kind::Course | Kind::YawWindow | Kind::WheelHeading => 1,
@@ -140,15 +155,17 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let Some(nis) = nis else { return Ok(()) };
         let b = &mut w.blocks[slot];
-        b.sum += if nis.is_finite() { nis } else { 0.0 };
+        b.sum += if nis.is_finite() { nis } else { S::zero() };
         b.updates += 1;
         let since = b.since_ns.get_or_insert(stamp_ns);
-        if b.updates < STEP_BLOCK_UPDATES || super::ns_to_s(stamp_ns.saturating_sub(since)) < STEP_BLOCK_S {
+        if b.updates < STEP_BLOCK_UPDATES
+            || S::seconds_of_ns(stamp_ns.saturating_sub(since)) < S::of(STEP_BLOCK_S)
+        {
             return Ok(());
         }
-        let mean = b.sum / f64::from(b.updates);
-        (b.sum, b.updates, b.since_ns) = (0.0, 0, super::MaybeNs::NONE);
-        if mean <= STEP_MEAN_NIS {
+        let mean = b.sum / S::of_i64(i64::from(b.updates));
+        (b.sum, b.updates, b.since_ns) = (S::zero(), 0, super::MaybeNs::NONE);
+        if mean <= S::of(STEP_MEAN_NIS) {
             b.bad_in_row = 0;
             b.good = b.good.saturating_add(1);
             if w.blocks.iter().all(|b| u32::from(b.good) >= STEP_CONFIRMING) {

@@ -64,16 +64,29 @@ impl From<&Calibration> for WarmStart {
 
 /// Running NIS blocks of the updates that calibrate, speed (the radii) and the eq. 43 yaw
 /// window (the gyro), while a warm start's calibration is unconfirmed.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub(super) struct Watch {
-    /// The sum of NIS of the current block, per kind: speed, yaw window.
-    sums: [f64; 2],
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "S: Real + serde::Serialize",
+        deserialize = "S: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub(super) struct Watch<S: Real = f64> {
+    /// The sum of NIS of the current block, per kind: speed, yaw window (in the filter's scalar).
+    sums: [S; 2],
     /// Updates in the current block (at most [`WATCH_UPDATES`]) and consistent blocks so far
     /// (at most [`WATCH_CONFIRMING_BLOCKS`]), per kind: bytes beside the sums (32 B, not 48).
     updates: [u8; 2],
     confirmed: [u8; 2],
     armed: bool,
+}
+
+impl<S: Real> Default for Watch<S> {
+    fn default() -> Self {
+        Self { sums: [S::zero(); 2], updates: [0; 2], confirmed: [0; 2], armed: false }
+    }
 }
 
 /// The calibration of `vehicle` in the state `x` with covariance `p` of layout `M`, taken at
@@ -217,8 +230,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
 
     /// Record an update's NIS while a warm start's calibration is unconfirmed; reopen all of it
     /// when a block's mean NIS is too large. `step_nis`: what the update counts as evidence of
-    /// a radius step ([`super::step`]; `None`: none).
-    pub(super) fn watch(&mut self, kind: Kind, nis: f64, step_nis: Option<f64>) -> Result<()> {
+    /// a radius step ([`super::step`]; `None`: none). In the filter's scalar (in f64 the same
+    /// operations as ever).
+    pub(super) fn watch(&mut self, kind: Kind, nis: S, step_nis: Option<S>) -> Result<()> {
         if let Some(t) = self.time_ns() {
             self.watch_step(kind, step_nis, t)?;
         }
@@ -232,14 +246,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Ok(());
         }
         let (sum, n) = (&mut w.sums[slot], &mut w.updates[slot]);
-        *sum += if nis.is_finite() { nis } else { 0.0 };
+        *sum += if nis.is_finite() { nis } else { S::zero() };
         *n = n.saturating_add(1);
         if u32::from(*n) < WATCH_UPDATES {
             return Ok(());
         }
-        let mean = *sum / f64::from(*n);
-        (w.sums[slot], w.updates[slot]) = (0.0, 0);
-        if mean <= WATCH_MEAN_NIS {
+        let mean = *sum / S::of_i64(i64::from(*n));
+        (w.sums[slot], w.updates[slot]) = (S::zero(), 0);
+        if mean <= S::of(WATCH_MEAN_NIS) {
             w.confirmed[slot] = w.confirmed[slot].saturating_add(1);
             return Ok(());
         }
