@@ -11,7 +11,7 @@ use super::model::{EAST, GyroTurn, Heading as _, NORTH, WheelTurn, YAW};
 use super::observation::{self, GnssCourse, GnssPosition, GnssSpeed, GnssTurn, Kind, Motion, Reacquire};
 use super::transition::flush;
 use super::window::{self, Angles, SpeedWindow};
-use super::{Filter, Model, Outcome, in_f64, ns_to_s, sin_cos_of, sq, wrap_angle, wrap_angle_in};
+use super::{Filter, Model, Outcome, ns_to_s, sq, wrap_angle};
 use crate::ekf::Ekf;
 use crate::error::{Error, Result};
 use crate::geo::EnuFrame;
@@ -54,7 +54,7 @@ const PENDING_FIX_NS: i64 = 2_000_000_000;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(super) struct PendingSpeed<S = f64> {
     angles: Angles<S>,
-    speed_mps: f64,
+    speed_mps: S,
 }
 
 impl<S: Real> PendingSpeed<S> {
@@ -222,7 +222,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
         let reacquire =
             Reacquire { gated_since_ns: &mut self.gated_since_ns, stamp_ns, after_s, reset: &[EAST, NORTH] };
-        let u = observation::apply(
+        let u = observation::apply_in(
             ekf,
             &observation,
             gate.map(S::of),
@@ -230,11 +230,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             Kind::Position,
             &mut self.stats,
         )?;
+        let nis = u.nis.to_f64();
         if u.accepted {
             self.last_gnss_ns = super::MaybeNs::some(stamp_ns);
-            Ok(Outcome::Accepted { nis: u.nis })
+            Ok(Outcome::Accepted { nis })
         } else {
-            Ok(Outcome::Gated { nis: u.nis })
+            Ok(Outcome::Gated { nis })
         }
     }
 
@@ -245,14 +246,15 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if !(velocity.east_mps.is_finite() && velocity.north_mps.is_finite()) {
             return Err(Error::NonFinite { field: "GNSS velocity" });
         }
-        let (speed_g, course_g) = if S::SINGLE {
+        let (speed, course) = if S::SINGLE {
             // In S (f32's hypot computes in f64): a speed under 150 m/s cannot overflow.
             let (east, north) = (S::of(velocity.east_mps), S::of(velocity.north_mps));
-            (real::sqrt(east * east + north * north).to_f64(), real::atan2(north, east).to_f64())
+            (real::sqrt(east * east + north * north), real::atan2(north, east))
         } else {
-            (libm::hypot(velocity.east_mps, velocity.north_mps), atan2(velocity.north_mps, velocity.east_mps))
+            let (east, north) = (velocity.east_mps, velocity.north_mps);
+            (S::of(libm::hypot(east, north)), S::of(atan2(north, east)))
         };
-        self.push_speed(stamp_ns, speed_g, Some(course_g), velocity.sigma_mps)
+        self.push_speed(stamp_ns, speed, Some(course), velocity.sigma_mps)
     }
 
     /// Push a GNSS speed without a course (a body-frame velocity's magnitude): the speed window
@@ -267,18 +269,14 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         self.speeds_without_course = true;
         self.stats.speeds_without_course += 1;
-        self.push_speed(stamp_ns, speed.speed_mps, None, speed.sigma_mps)
+        self.push_speed(stamp_ns, S::of(speed.speed_mps), None, speed.sigma_mps)
     }
 
-    fn push_speed(
-        &mut self,
-        stamp_ns: i64,
-        speed_g: f64,
-        course_g: Option<f64>,
-        sigma_mps: f64,
-    ) -> Result<Outcome> {
-        if speed_g > 150.0 {
-            return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed_g });
+    fn push_speed(&mut self, stamp_ns: i64, speed: S, course: Option<S>, sigma_mps: f64) -> Result<Outcome> {
+        // The speed and course in `S` (the checks, the window, the course update: in f64 the
+        // same comparisons and operations).
+        if speed > S::of(150.0) {
+            return Err(Error::OutOfRange { field: "GNSS speed (m/s)", value: speed.to_f64() });
         }
         self.check_gnss_time(stamp_ns)?;
         // (Accepted: the state at the latest wheel sample, the summed wheel steps propagated.)
@@ -301,24 +299,24 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             }
             stamp_ns.saturating_sub((latency_s * 1e9) as i64)
         };
-        let course_g = course_g.filter(|_| speed_g >= tuning.course_min_speed_mps);
-        match course_g {
-            Some(c) => self.course_rate.push(stamp_ns, S::of(c)),
+        let course = course.filter(|_| speed >= S::of(tuning.course_min_speed_mps));
+        match course {
+            Some(c) => self.course_rate.push(stamp_ns, c),
             None => self.course_rate = CourseRate::default(),
         }
         // The window's rates, once for the epoch: the speed window's angles and the course's
         // motion read the same history (no wheel sample comes between them).
         let rates = self.window.rates_in::<S>();
-        let closed = self.extend_speed_window(stamp_ns, speed_g, rates);
+        let closed = self.extend_speed_window(stamp_ns, speed, rates);
         if self.ekf.is_none() {
-            return match course_g {
-                Some(course_g) => self.try_initialise(stamp_ns, speed_g, course_g, sigma_v),
+            return match course {
+                Some(course) => self.try_initialise(stamp_ns, speed, course, sigma_v),
                 None => Ok(Outcome::Waiting),
             };
         }
         let mut outcome = Outcome::Unused;
-        if let Some(course_g) = course_g {
-            outcome = outcome.merge(self.course_update(stamp_ns, course_g, speed_g, sigma_v, rates)?);
+        if let Some(course) = course {
+            outcome = outcome.merge(self.course_update(stamp_ns, course, speed, sigma_v, rates)?);
         }
         if let Some(closed) = closed {
             outcome = outcome.merge(self.speed_update(&closed, sigma_v)?);
@@ -393,17 +391,17 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let x = ekf.state();
         let direction = (M::Radii::right(x) - M::Radii::left(x)).inflation_direction_in();
         ekf.inflate(&direction, S::of(reopened))?;
-        let u = observation::apply(ekf, &observation, None, None, Kind::Course, &mut self.stats)?;
+        let u = observation::apply_in(ekf, &observation, None, None, Kind::Course, &mut self.stats)?;
         ekf.reset_block(&[YAW], S::of(sq(core::f64::consts::PI)))?;
         self.stats.reacquisitions += 1;
-        Ok(Some(Outcome::Accepted { nis: u.nis }))
+        Ok(Some(Outcome::Accepted { nis: u.nis.to_f64() }))
     }
 
     fn course_update(
         &mut self,
         stamp_ns: i64,
-        course_g: f64,
-        speed_g: f64,
+        course_g: S,
+        speed_g: S,
         sigma_v: f64,
         rates: Option<window::Rates<S>>,
     ) -> Result<Outcome> {
@@ -418,7 +416,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             return Ok(Outcome::Unused);
         }
         // The velocity's share of the course's variance, in `S` (in f32 not in software f64).
-        let share = S::of(sigma_v) / S::of(speed_g);
+        let share = S::of(sigma_v) / speed_g;
         let course_variance = if S::SINGLE {
             let sigma = S::of(tuning.gnss_course_sigma_rad);
             sigma * sigma + share * share
@@ -431,7 +429,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let tuning = &self.config.get().tuning;
         // (In `S` once, for the innovation and the update.)
         let observation = GnssCourse {
-            course_rad: S::of(course_g),
+            course_rad: course_g,
             variance_rad2: course_variance + self.course_timing_variance(&motion, yaw_rate),
             tau_s: self.tau_in(stamp_ns),
             motion,
@@ -453,18 +451,19 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         if !signed
             && just_started
             && innovation_rad.abs() > S::of(REVERSED_COURSE_RAD)
-            && speed_g >= tuning.course_min_speed_mps
+            && speed_g >= S::of(tuning.course_min_speed_mps)
         {
             self.reversed_courses += 1;
             if self.reversed_courses >= REVERSED_COURSES {
-                let mut x = in_f64(ekf.state());
-                x[YAW] = wrap_angle_in::<S>(x[YAW] + core::f64::consts::PI);
-                ekf.set_state(&x.map(S::of))?;
+                // (In `S`: in f64 the same operations.)
+                let mut x = *ekf.state();
+                x[YAW] = wrap_angle(x[YAW] + S::of(core::f64::consts::PI));
+                ekf.set_state(&x)?;
                 // Since it last stood, the car went the other way than the filter took it.
                 let p = ekf.covariance();
-                let opened = p[(EAST, EAST)].to_f64().max(p[(NORTH, NORTH)].to_f64())
-                    + sq(2.0 * self.travel_since_standing_m.to_f64());
-                ekf.reset_block(&[EAST, NORTH], S::of(opened))?;
+                let back = S::of(2.0) * self.travel_since_standing_m;
+                let opened = p[(EAST, EAST)].max(p[(NORTH, NORTH)]) + back * back;
+                ekf.reset_block(&[EAST, NORTH], opened)?;
                 // Driven backwards with the yaw turned round, the wheels' yaw rate (and the lever
                 // arm) had the wrong sign: forget the calibration learnt over that stretch.
                 #[cfg(feature = "reverse-undo")]
@@ -491,7 +490,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         }
         let reacquire =
             Reacquire { gated_since_ns: &mut self.course_gated_since_ns, stamp_ns, after_s, reset: &[YAW] };
-        let u = observation::apply(
+        let u = observation::apply_in(
             ekf,
             &observation,
             gate.map(S::of),
@@ -503,9 +502,10 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             // (A course pointing the other way is a change of direction, not a radius.)
             self.watch_step(Kind::Course, Some(u.nis), stamp_ns)?;
         }
-        self.heading_noise.observe(S::of(u.nis));
+        self.heading_noise.observe(u.nis);
         self.stats.heading_noise_scale = self.heading_noise.scale();
-        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+        let nis = u.nis.to_f64();
+        Ok(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } })
     }
 
     /// Feed the speed window one epoch late: the previous epoch's sample, with the lever arm's
@@ -514,7 +514,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
     fn extend_speed_window(
         &mut self,
         stamp_ns: i64,
-        speed_mps: f64,
+        speed_mps: S,
         rates: Option<window::Rates<S>>,
     ) -> Option<ClosedWindow<S>> {
         let now = self.angles_at_with(stamp_ns, rates)?;
@@ -534,7 +534,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let mut closed = None;
         self.speed_window = Some(match window {
             Some(w) if extended => {
-                if ns_to_s(p.angles.stamp_ns.saturating_sub(w.start.stamp_ns)) < tuning.speed_window_s {
+                // (In `S`: in f64 the same operations.)
+                let span_s = S::seconds_of_ns(p.angles.stamp_ns.saturating_sub(w.start.stamp_ns));
+                if span_s < S::of(tuning.speed_window_s) {
                     w
                 } else {
                     closed = Some(ClosedWindow { window: w, end: p.angles });
@@ -605,26 +607,28 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             let angles: [f64; GRID] = self.window.summed_angles_on_grid(newest, latency::LAG_STEP_NS);
             core::array::from_fn(|i| (angles[i] - angles[i + 2 * half]) * scale)
         };
-        if braking(v[0], v[latency::LAGS - 1]) || p.speed_mps < self.config.get().tuning.course_min_speed_mps
+        if braking(v[0], v[latency::LAGS - 1])
+            || p.speed_mps.to_f64() < self.config.get().tuning.course_min_speed_mps
         {
             // (And near a standstill the GNSS speed, a magnitude, reads its noise.)
             return;
         }
         // The antenna's speed beyond the axle's (the lever arm in turns) is no latency either.
-        let excess_mps = self.lever_arm_excess(span_ns);
-        self.latency.push(p.speed_mps - excess_mps, &v.map(f64::abs));
+        let excess_mps = self.lever_arm_excess(span_ns).to_f64();
+        self.latency.push(p.speed_mps.to_f64() - excess_mps, &v.map(f64::abs));
     }
 
     /// The lever arm's excess `|R(yaw) [v - r ly, r lx]| - |v - r ly|` (m/s) at the mean speed
     /// and yaw rate over the last `span_ns` of wheel (and gyro) history: what the lever arm adds
     /// to the antenna's speed beyond its along-track part (section 2.2).
-    fn lever_arm_excess(&self, span_ns: i64) -> f64 {
+    /// (In `S`: in f64 the same operations.)
+    fn lever_arm_excess(&self, span_ns: i64) -> S {
         let [lx, ly] = self.config.get().vehicle.antenna_m;
         if lx == 0.0 && ly == 0.0 {
-            return 0.0;
+            return S::zero();
         }
         let (Some(ekf), Some(r)) = (self.ekf.as_ref(), self.window.rates_over::<S>(span_ns)) else {
-            return 0.0;
+            return S::zero();
         };
         let now = self.time_ns().unwrap_or(0);
         // (Values only, in `S`: in f32 not the models' gradients in software f64.)
@@ -637,10 +641,9 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             turn_radps: None,
         };
         let x = ekf.state();
-        let (v, yaw_rate) =
-            (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64());
-        let along = v - yaw_rate * ly;
-        libm::hypot(along, yaw_rate * lx) - along.abs()
+        let (v, yaw_rate) = (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value);
+        let along = v - yaw_rate * S::of(ly);
+        real::hypot(along, yaw_rate * S::of(lx)) - along.abs()
     }
 
     fn speed_update(&mut self, closed: &ClosedWindow<S>, sigma_v: f64) -> Result<Outcome> {
@@ -666,7 +669,7 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         };
         let track_m = self.config.get().vehicle.track_m;
         let Some(ekf) = flush(&mut self.ekf, &mut self.deferred)? else { return Ok(Outcome::Waiting) };
-        let z = S::of(window.gnss_distance_m) / t_s; // mean GNSS speed over the window (trapezoid)
+        let z = window.gnss_distance_m / t_s; // mean GNSS speed over the window (trapezoid)
         // The window's travel (mean rear-axle speed), its yaw and the radii at the state: their
         // values only (the models' gradients are not used here).
         let (travel_m, yaw_rad, (rr, rl)) = {
@@ -686,26 +689,24 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
             variance::<S>(tuning.wheel_tick_rad) / S::of(6.0) * r_mean * r_mean / (S::of(2.0) * t_s * t_s);
         let observation = GnssSpeed {
             speed_mps: z,
-            variance_m2ps2: variance::<S>(sigma_v) * S::of(window.weight2_s2()) / (t_s * t_s) + quantisation,
+            variance_m2ps2: variance::<S>(sigma_v) * window.weight2_s2() / (t_s * t_s) + quantisation,
             wheels,
             window_s: t_s,
             yaw_rate_radps: yaw_rad / t_s,
-            excess_mps: S::of(window.excess_m) / t_s,
+            excess_mps: window.excess_m / t_s,
             lever_arm_m: self.config.get().vehicle.antenna_m.map(S::of),
             model: self.model,
         };
         let gate = Some(tuning.scalar_gate_nis);
-        let u = observation::apply(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
+        let u =
+            observation::apply_in(ekf, &observation, gate.map(S::of), None, Kind::Speed, &mut self.stats)?;
         // The GNSS speed's change over the window: its end against its mean (linear in time).
-        let speed_change_mps2 = (S::of(2.0) * (S::of(window.last_speed_mps()) - z) / t_s).to_f64();
-        let step_nis = super::step::step_nis(
-            u.innovation[0].to_f64(),
-            u.nis,
-            speed_change_mps2,
-            self.turn_radps().map(Real::to_f64),
-        );
+        let speed_change_mps2 = S::of(2.0) * (window.last_speed_mps() - z) / t_s;
+        // (In `S`: in f64 the same operations.)
+        let step_nis = super::step::step_nis(u.innovation[0], u.nis, speed_change_mps2, self.turn_radps());
         self.watch(Kind::Speed, u.nis, step_nis)?;
-        Ok(if u.accepted { Outcome::Accepted { nis: u.nis } } else { Outcome::Gated { nis: u.nis } })
+        let nis = u.nis.to_f64();
+        Ok(if u.accepted { Outcome::Accepted { nis } } else { Outcome::Gated { nis } })
     }
 
     /// With speeds but no courses, the course is the direction between two fixes at least
@@ -733,11 +734,11 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         let speed_mps = length_m / dt_s;
         let spread_m = real::sqrt((base.variance_m2 + fix.variance_m2).max());
         // (In `S`: no f64 arctangent in a single-precision firmware; in f64 libm's as ever.)
-        let course_rad = real::atan2(d.y, d.x).to_f64();
+        let course_rad = real::atan2(d.y, d.x);
         let course_sigma_rad = spread_m / length_m;
         let outcome = self.try_initialise(
             fix.stamp_ns,
-            speed_mps.to_f64(),
+            speed_mps,
             course_rad,
             (speed_mps * course_sigma_rad).to_f64(),
         )?;
@@ -747,18 +748,12 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         Ok(outcome)
     }
 
-    fn try_initialise(
-        &mut self,
-        stamp_ns: i64,
-        speed_g: f64,
-        course_g: f64,
-        sigma_v: f64,
-    ) -> Result<Outcome> {
+    fn try_initialise(&mut self, stamp_ns: i64, speed: S, course_g: S, sigma_v: f64) -> Result<Outcome> {
         let tuning = &self.config.get().tuning;
         let vehicle = self.config.get().vehicle;
         let Some(fix) = self.ekf.pending_fix() else { return Ok(Outcome::Waiting) };
         let Some(wheel_ns) = self.time_ns() else { return Ok(Outcome::Waiting) };
-        if speed_g < tuning.course_min_speed_mps
+        if speed < S::of(tuning.course_min_speed_mps)
             || stamp_ns.saturating_sub(fix.stamp_ns).saturating_abs() > PENDING_FIX_NS
         {
             return Ok(Outcome::Waiting);
@@ -767,18 +762,18 @@ impl<const N: usize, M: Model, S: Real, C: super::ConfigStore> Filter<N, M, S, C
         // The car drives along the course, or backs along it when the (signed) wheels turn
         // backwards. The lever-arm course offset is unknown before the radii; small.
         let reversing = self.window.rates_in::<S>().is_some_and(|r| r.left_radps + r.right_radps < S::zero());
-        let yaw = if reversing { course_g + core::f64::consts::PI } else { course_g };
+        let yaw = if reversing { course_g + S::of(core::f64::consts::PI) } else { course_g };
         // The initial state and covariance in `S` (in f32 not in software f64; in f64 the same
         // operations as ever).
-        let (s, c) = sin_cos_of::<S>(yaw);
-        let (sc, cc) = sin_cos_of::<S>(course_g);
-        let (lx, ly, speed) = (S::of(lx), S::of(ly), S::of(speed_g));
+        let (s, c) = real::sin_cos(yaw);
+        let (sc, cc) = real::sin_cos(course_g);
+        let (lx, ly) = (S::of(lx), S::of(ly));
         // Rear-axle centre at the last wheel sample.
         let ahead = S::seconds_of_ns(wheel_ns.saturating_sub(fix.stamp_ns)) * speed;
         let mut x = SVector::<S, N>::zeros();
         x[EAST] = fix.antenna_enu_m.x - (lx * c - ly * s) + ahead * cc;
         x[NORTH] = fix.antenna_enu_m.y - (lx * s + ly * c) + ahead * sc;
-        x[YAW] = wrap_angle(S::of(yaw));
+        x[YAW] = wrap_angle(yaw);
         let mut p = SMatrix::<S, N, N>::zeros();
         let pos = variance::<S>(tuning.initial_position_sigma_m);
         p[(EAST, EAST)] = fix.variance_m2.x + pos;
