@@ -13,7 +13,10 @@
 //! takes those effects out of every drive (micro-slip, bumps, road crown, GNSS multipath jumps,
 //! nine tenths of the gyro noise, coarse encoders: 2000 ticks, the braking slip's difference
 //! between the two wheels, the GNSS fixes' correlated Gauss-Markov error: the white part and the
-//! reported sigma stay), to see what limits each filter.
+//! reported sigma stay), to see what limits each filter. Probes of the truth model beside those:
+//! `lever-arm` (the antenna over the rear axle, in the filters' configuration too), `bias-walk`
+//! (the gyro bias constant), `scale` (the gyro scale 1), `gnss-velocity` (a tenth of the GNSS
+//! velocity noise, the reported sigma kept).
 //! `TUNE="name=value,..."` sets tuning fields for every filter (experiments).
 //! `BIAS=1` prints each drive's learnt gyro-bias walk factor of the fused filter (stderr); `TRACKS=1`
 //! the learnt track at the cut against the true one; `TAIL=1` each filter's end-of-outage error
@@ -382,6 +385,10 @@ struct Without {
     quantisation: bool,
     braking: bool,
     gnss_markov: bool,
+    lever_arm: bool,
+    bias_walk: bool,
+    scale: bool,
+    gnss_velocity: bool,
 }
 
 impl Without {
@@ -397,6 +404,10 @@ impl Without {
                 "quantisation" => w.quantisation = true,
                 "braking" => w.braking = true,
                 "gnss-markov" => w.gnss_markov = true,
+                "lever-arm" => w.lever_arm = true,
+                "bias-walk" => w.bias_walk = true,
+                "scale" => w.scale = true,
+                "gnss-velocity" => w.gnss_velocity = true,
                 other => panic!("--without: unknown effect {other:?}"),
             }
         }
@@ -429,6 +440,18 @@ impl Without {
         }
         if self.gnss_markov {
             c.gnss.markov_m = 0.0;
+        }
+        if self.lever_arm {
+            c.vehicle.antenna_m = [0.0, 0.0];
+        }
+        if self.bias_walk {
+            c.gyro.bias_walk_radps_per_sqrt_s = 0.0;
+        }
+        if self.scale {
+            c.gyro.scale = 1.0;
+        }
+        if self.gnss_velocity {
+            c.gnss.velocity_mps *= 0.1;
         }
     }
 }
