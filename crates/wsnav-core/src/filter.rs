@@ -845,7 +845,13 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
     /// have no rate in a sample or two (a tick is all of it): there the window's span is waited
     /// for. Only what is reported; the propagation keeps its span.
     fn reported_speed_and_yaw_rate(&self) -> (f64, f64) {
-        let Some(ekf) = self.ekf.as_ref() else { return (0.0, 0.0) };
+        let (speed, yaw_rate) = self.reported_speed_and_yaw_rate_in();
+        (speed.to_f64(), yaw_rate.to_f64())
+    }
+
+    /// [`Self::reported_speed_and_yaw_rate`] in `S`.
+    fn reported_speed_and_yaw_rate_in(&self) -> (S, S) {
+        let Some(ekf) = self.ekf.as_ref() else { return (S::zero(), S::zero()) };
         let rates = match (self.window.rates_in::<S>(), self.last_rates()) {
             (Some(r), _) => Some(r),
             (None, Some((left_radps, right_radps))) => {
@@ -855,7 +861,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         };
         let motion = self.motion_at(rates);
         let x = ekf.state();
-        (motion.speed::<M, N>(x).value.to_f64(), motion.yaw_rate::<M, N>(x).value.to_f64())
+        (motion.speed::<M, N>(x).value, motion.yaw_rate::<M, N>(x).value)
     }
 
     /// The last wheel rates of rate inputs (rad/s), left and right.
@@ -1652,6 +1658,37 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             east_m: x[EAST],
             north_m: x[NORTH],
             yaw_rad: wrap_angle_in::<S>(x[YAW]),
+            speed_mps,
+            yaw_rate_radps,
+            radius_left_m,
+            radius_right_m,
+            gyro_scale: scale_bias.map(|s| s.0),
+            gyro_bias_radps: scale_bias.map(|s| s.1),
+            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], sigma(i))),
+            gnss_used: gnss_within(self.last_gnss_ns, stamp_ns, GNSS_USED_NS),
+            sigma_east_north_m: [sigma(EAST), sigma(NORTH)],
+            sigma_yaw_rad: sigma(YAW),
+            state_names: M::STATE_NAMES,
+        })
+    }
+
+    /// [`Self::estimate`] in the filter's scalar `S`, with no conversion to `f64`: for a
+    /// firmware that reads it in `f32` (a single-precision FPU, where each `f64` value is a
+    /// software routine's). Every field is [`Self::estimate`]'s value in `S` (its `f64` value is
+    /// the same, widened), but for the gyro scale and bias: their quotients are taken in `S`.
+    pub fn estimate_in(&self) -> Option<Estimate<S>> {
+        let ekf = self.ekf()?;
+        let stamp_ns = self.time_ns()?;
+        let (x, p) = (ekf.state(), ekf.covariance());
+        let sigma = |i: usize| real::sqrt(p[(i, i)]);
+        let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate_in();
+        let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
+        let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
+        Some(Estimate {
+            stamp_ns,
+            east_m: x[EAST],
+            north_m: x[NORTH],
+            yaw_rad: wrap_angle(x[YAW]),
             speed_mps,
             yaw_rate_radps,
             radius_left_m,

@@ -296,8 +296,10 @@ fn digit(d: u8) -> &'static str {
 /// would add several KiB to the image) and without software `f64`: `|x| 10^decimals` rounded
 /// half up, exactly, from the bits in integers. The exact value is in the hex bits beside it.
 fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
-    if !x.is_finite() {
-        return w.write_str(if x.is_nan() {
+    // (By the bits: `is_finite` and `is_nan` are software `f64` comparisons on the target.)
+    let exponent_bits = x.to_bits() & 0x7ff0_0000_0000_0000;
+    if exponent_bits == 0x7ff0_0000_0000_0000 {
+        return w.write_str(if x.to_bits() & ((1 << 52) - 1) != 0 {
             "NaN"
         } else if x.is_sign_positive() {
             "inf"
@@ -342,6 +344,32 @@ fn decimal(w: &mut impl Write, x: f64, decimals: u32) -> fmt::Result {
     Ok(())
 }
 
+/// The bits of `x` widened to `f64` (exact), in integers: an `f32`'s by its own bits (a NaN's
+/// payload moved up, quiet, as `f64::from` gives it), so that the report of an `f32` filter
+/// calls no software `f64` routine (`__aeabi_f2d`); an `f64`'s are its bits.
+#[inline(never)]
+fn f64_bits_of<S: Real>(x: S) -> u64 {
+    let any: &dyn core::any::Any = &x;
+    let Some(&single) = any.downcast_ref::<f32>() else {
+        return x.to_f64().to_bits();
+    };
+    let bits = single.to_bits();
+    let sign = u64::from(bits & 0x8000_0000) << 32;
+    let biased = (bits >> 23) & 0xff;
+    let fraction = u64::from(bits & 0x007f_ffff);
+    sign | match biased {
+        0xff if fraction == 0 => 0x7ff0_0000_0000_0000,
+        0xff => 0x7ff8_0000_0000_0000 | fraction << 29,
+        0 if fraction == 0 => 0,
+        0 => {
+            // A subnormal: normalised, its leading one dropped.
+            let lead = fraction.leading_zeros() - 40;
+            (u64::from(1023 - 126 - lead) << 52) | ((fraction << (lead + 29)) & ((1 << 52) - 1))
+        }
+        _ => (u64::from(biased + (1023 - 127)) << 52) | fraction << 29,
+    }
+}
+
 /// One `state` line: the filter, the name (`name` then, with `index`, `[i] label`), the value in
 /// decimal and its bits.
 fn state_line(
@@ -368,7 +396,8 @@ fn write_filter<const N: usize, M: Model, S: Real>(
     name: &str,
     filter: &ReplayFilter<N, M, S>,
 ) -> fmt::Result {
-    let Some(e): Option<Estimate> = filter.estimate() else {
+    // (In `S`, each value widened by its bits: no software `f64` in an `f32` image.)
+    let Some(e): Option<Estimate<S>> = filter.estimate_in() else {
         return put(w, &[T("state "), T(name), T(" not initialised\n")]);
     };
     put(w, &[T("state "), T(name), T(" stamp_ns "), I(e.stamp_ns), T("\n")])?;
@@ -384,16 +413,16 @@ fn write_filter<const N: usize, M: Model, S: Real>(
         ("sigma_north_m", e.sigma_east_north_m[1]),
         ("sigma_yaw_rad", e.sigma_yaw_rad),
     ] {
-        state_line(w, name, field, None, x)?;
+        state_line(w, name, field, None, f64::from_bits(f64_bits_of(x)))?;
     }
     if let Some(ekf) = filter.ekf() {
         for (i, x) in ekf.state().iter().enumerate() {
             let label = e.state_names.get(i).copied().unwrap_or("?");
-            state_line(w, name, "x", Some((i, label)), x.to_f64())?;
+            state_line(w, name, "x", Some((i, label)), f64::from_bits(f64_bits_of(*x)))?;
         }
         let mut hash = 0xcbf2_9ce4_8422_2325_u64;
         for x in ekf.covariance().iter() {
-            for byte in x.to_f64().to_bits().to_le_bytes() {
+            for byte in f64_bits_of(*x).to_le_bytes() {
                 hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
             }
         }
@@ -418,7 +447,11 @@ pub fn write_report<S: Real, const GYRO: bool>(
         put(w, &[T(if on { " +" } else { " -" }), T(feature)])?;
     }
     put(w, &[T("\ndrive: "), U(DRIVE.len() as u64), T(" B, ")])?;
-    decimal(w, (r.span_ns.1 - r.span_ns.0) as f64 * 1e-9, 3)?;
+    // (In whole milliseconds, rounded half up, in integers: no software `f64`.)
+    let ms = (r.span_ns.1 - r.span_ns.0).saturating_add(500_000).div_euclid(1_000_000);
+    let fraction = ms.rem_euclid(1000).unsigned_abs();
+    let places = [fraction / 100, fraction / 10 % 10, fraction % 10].map(|d| digit(d as u8));
+    put(w, &[I(ms.div_euclid(1000)), T("."), T(places[0]), T(places[1]), T(places[2])])?;
     put(
         w,
         &[

@@ -285,39 +285,43 @@ impl Stats {
 }
 
 /// One estimate of the rear-axle centre, in the filter's ENU frame. The full state and its
-/// covariance are [`Filter::ekf`](super::Filter::ekf)'s.
+/// covariance are [`Filter::ekf`](super::Filter::ekf)'s. In `f64` ([`Filter::estimate`]), or in
+/// the filter's scalar (`T = S`: [`Filter::estimate_in`], for a firmware that reads it in `f32`).
+///
+/// [`Filter::estimate`]: super::Filter::estimate
+/// [`Filter::estimate_in`]: super::Filter::estimate_in
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Estimate {
+pub struct Estimate<T = f64> {
     /// Time of the last wheel sample (ns).
     pub stamp_ns: i64,
     /// East (m).
-    pub east_m: f64,
+    pub east_m: T,
     /// North (m).
-    pub north_m: f64,
+    pub north_m: T,
     /// Yaw, counter-clockwise from east, wrapped to (-pi, pi] (rad).
-    pub yaw_rad: f64,
+    pub yaw_rad: T,
     /// Speed over ~0.2 s of wheel travel (m/s).
-    pub speed_mps: f64,
+    pub speed_mps: T,
     /// Yaw rate, positive left (rad/s): corrected gyro for gyro models, wheel difference otherwise.
-    pub yaw_rate_radps: f64,
+    pub yaw_rate_radps: T,
     /// Left rear effective radius (m).
-    pub radius_left_m: f64,
+    pub radius_left_m: T,
     /// Right rear effective radius (m).
-    pub radius_right_m: f64,
+    pub radius_right_m: T,
     /// Gyro scale `a` of eq. 38 (gyro models).
-    pub gyro_scale: Option<f64>,
+    pub gyro_scale: Option<T>,
     /// Gyro bias `b` of eq. 38 (rad/s, gyro models).
-    pub gyro_bias_radps: Option<f64>,
+    pub gyro_bias_radps: Option<T>,
     /// The effective rear track and its 1-sigma (m), where the filter learns it (wheel-speed
     /// and fused filters).
-    pub track_and_sigma_m: Option<(f64, f64)>,
+    pub track_and_sigma_m: Option<(T, T)>,
     /// A GNSS update was accepted within the last second.
     pub gnss_used: bool,
     /// 1-sigma of east and north (m).
-    pub sigma_east_north_m: [f64; 2],
+    pub sigma_east_north_m: [T; 2],
     /// 1-sigma of yaw (rad).
-    pub sigma_yaw_rad: f64,
+    pub sigma_yaw_rad: T,
     /// State names, in order ([`Model::STATE_NAMES`](super::Model::STATE_NAMES)).
     #[cfg_attr(feature = "serde", serde(with = "crate::snapshot::state_names"))]
     pub state_names: &'static [&'static str],
