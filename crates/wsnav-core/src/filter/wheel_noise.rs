@@ -33,6 +33,11 @@ const LONG: usize = 9;
 /// Weight of each sample pair in the running means (a memory of about 200 windows, 100 s: long
 /// lags overlap, so fewer pairs are independent, and a shorter memory left the estimate +-60 %).
 const WEIGHT: f64 = 0.005;
+/// The least number of pairs at or beyond `2 / WEIGHT` (the running means' memory in pairs).
+const PAIRS_FULL: u32 = {
+    let whole = (2.0 / WEIGHT) as u32;
+    if (whole as f64) < 2.0 / WEIGHT { whole + 1 } else { whole }
+};
 /// Pairs before the estimate is used.
 const MIN_PAIRS: u32 = 20;
 /// A squared change counts at most this many times the running mean over its lag (a bump, a
@@ -238,7 +243,12 @@ impl<S: Real> WheelNoise<S> {
     /// trust the wheels without limit; the wheels are taken as noisy as the data cannot
     /// exclude instead.
     fn resolution_rad2(&self) -> S {
-        let n = S::of(f64::from(self.pairs).min(2.0 / WEIGHT));
+        // (In f32 the same value with no software `f64`: the pairs below the cap are an integer.)
+        let n = if S::SINGLE {
+            if self.pairs < PAIRS_FULL { S::of_i64(i64::from(self.pairs)) } else { S::of(2.0 / WEIGHT) }
+        } else {
+            S::of(f64::from(self.pairs).min(2.0 / WEIGHT))
+        };
         let long = self.long.squared_rad2 * sqrt(S::of(2.0 * LONG_LAG_OVERLAP) / n);
         let short = self.short.squared_rad2 * sqrt(S::of(2.0) / n);
         sqrt(long * long + short * short)
@@ -248,6 +258,17 @@ impl<S: Real> WheelNoise<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// f32's count of pairs in [`WheelNoise::resolution_rad2`], by the integer cap, is the
+    /// `f64` minimum's rounded.
+    #[test]
+    fn the_pairs_cap_in_integers_is_the_f64_minimum() {
+        for pairs in (0..2000).chain([u32::MAX - 1, u32::MAX]) {
+            let single =
+                if pairs < PAIRS_FULL { f32::of_i64(i64::from(pairs)) } else { f32::of(2.0 / WEIGHT) };
+            assert_eq!(single.to_bits(), f32::of(f64::from(pairs).min(2.0 / WEIGHT)).to_bits(), "{pairs}");
+        }
+    }
     use crate::rng::Rng;
 
     /// Feeds `noise` the change of `D` and of the distance since the last call (`last`) as ten
