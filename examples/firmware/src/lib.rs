@@ -447,11 +447,13 @@ pub fn write_report<S: Real, const GYRO: bool>(
         put(w, &[T(if on { " +" } else { " -" }), T(feature)])?;
     }
     put(w, &[T("\ndrive: "), U(DRIVE.len() as u64), T(" B, ")])?;
-    // (In whole milliseconds, rounded half up, in integers: no software `f64`.)
-    let ms = (r.span_ns.1 - r.span_ns.0).saturating_add(500_000).div_euclid(1_000_000);
-    let fraction = ms.rem_euclid(1000).unsigned_abs();
+    // (In whole milliseconds, rounded half up, in unsigned integers: no software `f64` and no
+    // signed 64-bit division routine.)
+    let span_ns = u64::try_from(r.span_ns.1.saturating_sub(r.span_ns.0)).unwrap_or(0);
+    let ms = span_ns.saturating_add(500_000) / 1_000_000;
+    let fraction = ms % 1000;
     let places = [fraction / 100, fraction / 10 % 10, fraction % 10].map(|d| digit(d as u8));
-    put(w, &[I(ms.div_euclid(1000)), T("."), T(places[0]), T(places[1]), T(places[2])])?;
+    put(w, &[U(ms / 1000), T("."), T(places[0]), T(places[1]), T(places[2])])?;
     put(
         w,
         &[
