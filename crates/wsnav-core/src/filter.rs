@@ -1650,26 +1650,8 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         // (The covariance's diagonal alone, not all of it in f64: 81 software conversions in f32.)
         let (x, p) = (&in_f64(ekf.state()), ekf.covariance());
         let sigma = |i: usize| sqrt_in::<S>(p[(i, i)].to_f64());
-        let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate();
-        let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
-        let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
-        Some(Estimate {
-            stamp_ns,
-            east_m: x[EAST],
-            north_m: x[NORTH],
-            yaw_rad: wrap_angle_in::<S>(x[YAW]),
-            speed_mps,
-            yaw_rate_radps,
-            radius_left_m,
-            radius_right_m,
-            gyro_scale: scale_bias.map(|s| s.0),
-            gyro_bias_radps: scale_bias.map(|s| s.1),
-            track_and_sigma_m: model::track_index::<M>().map(|i| (x[i], sigma(i))),
-            gnss_used: gnss_within(self.last_gnss_ns, stamp_ns, GNSS_USED_NS),
-            sigma_east_north_m: [sigma(EAST), sigma(NORTH)],
-            sigma_yaw_rad: sigma(YAW),
-            state_names: M::STATE_NAMES,
-        })
+        let yaw_rad = wrap_angle_in::<S>(x[YAW]);
+        Some(self.estimate_from(stamp_ns, x, sigma, self.reported_speed_and_yaw_rate(), yaw_rad))
     }
 
     /// [`Self::estimate`] in the filter's scalar `S`, with no conversion to `f64`: for a
@@ -1681,14 +1663,28 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
         let stamp_ns = self.time_ns()?;
         let (x, p) = (ekf.state(), ekf.covariance());
         let sigma = |i: usize| real::sqrt(p[(i, i)]);
-        let (speed_mps, yaw_rate_radps) = self.reported_speed_and_yaw_rate_in();
+        let yaw_rad = wrap_angle(x[YAW]);
+        Some(self.estimate_from(stamp_ns, x, sigma, self.reported_speed_and_yaw_rate_in(), yaw_rad))
+    }
+
+    /// The estimate of state `x` (in `f64` or in `S`), its 1-sigmas by `sigma` (of a state's
+    /// index), the reported speed and yaw rate and the wrapped yaw given.
+    #[inline]
+    fn estimate_from<T: Real>(
+        &self,
+        stamp_ns: i64,
+        x: &SVector<T, N>,
+        sigma: impl Fn(usize) -> T,
+        (speed_mps, yaw_rate_radps): (T, T),
+        yaw_rad: T,
+    ) -> Estimate<T> {
         let (radius_right_m, radius_left_m) = model::radii::<M, N, _>(x);
         let scale_bias = M::Heading::scale_and_bias(x, M::HEADING);
-        Some(Estimate {
+        Estimate {
             stamp_ns,
             east_m: x[EAST],
             north_m: x[NORTH],
-            yaw_rad: wrap_angle(x[YAW]),
+            yaw_rad,
             speed_mps,
             yaw_rate_radps,
             radius_left_m,
@@ -1700,7 +1696,7 @@ impl<const N: usize, M: Model, S: Real, C: ConfigStore> Filter<N, M, S, C> {
             sigma_east_north_m: [sigma(EAST), sigma(NORTH)],
             sigma_yaw_rad: sigma(YAW),
             state_names: M::STATE_NAMES,
-        })
+        }
     }
 
     /// The state vector, in [`Model::STATE_NAMES`] order, once initialised: at the last time
