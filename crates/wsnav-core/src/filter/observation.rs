@@ -71,15 +71,9 @@ pub(crate) fn apply_in<O: Observation<N, M, S>, const N: usize, const M: usize, 
             *r.gated_since_ns = super::MaybeNs::NONE;
         } else {
             let since = r.gated_since_ns.get_or_insert(r.stamp_ns);
-            // (In f32 the span compared in `S`, not in software f64: the bound's conversion and a span
-            // beyond 2.1 s, `Real::seconds_of_ns`'s long path, still are.)
-            let span_ns = r.stamp_ns.saturating_sub(since);
-            let reacquire = if S::SINGLE {
-                S::seconds_of_ns(span_ns) >= S::of(r.after_s)
-            } else {
-                span_ns as f64 * 1e-9 >= r.after_s
-            };
-            if reacquire {
+            // (In the filter's scalar: in f32 not in software f64 but for the bound's conversion
+            // and a span beyond 2.1 s, `Real::seconds_of_ns`'s long path; in f64 `ns * 1e-9`.)
+            if S::seconds_of_ns(r.stamp_ns.saturating_sub(since)) >= S::of(r.after_s) {
                 let worst_noise = (0..M).map(|i| noise[(i, i)]).fold(S::zero(), S::max);
                 ekf.reset_block(r.reset, innovation.norm_squared() + worst_noise)?;
                 u = ekf.update(&innovation, &h, &noise, None)?;

@@ -243,30 +243,30 @@ impl<S: Real> WheelNoise<S> {
     /// trust the wheels without limit; the wheels are taken as noisy as the data cannot
     /// exclude instead.
     fn resolution_rad2(&self) -> S {
-        // (In f32 the same value with no software `f64`: the pairs below the cap are an integer.)
-        let n = if S::SINGLE {
-            if self.pairs < PAIRS_FULL { S::of_i64(i64::from(self.pairs)) } else { S::of(2.0 / WEIGHT) }
-        } else {
-            S::of(f64::from(self.pairs).min(2.0 / WEIGHT))
-        };
+        let n = pairs_counted::<S>(self.pairs);
         let long = self.long.squared_rad2 * sqrt(S::of(2.0 * LONG_LAG_OVERLAP) / n);
         let short = self.short.squared_rad2 * sqrt(S::of(2.0) / n);
         sqrt(long * long + short * short)
     }
 }
 
+/// The pairs [`WheelNoise::resolution_rad2`] counts, `min(pairs, 2 / WEIGHT)`, by an integer
+/// compare against [`PAIRS_FULL`]: the same value in `S` (in f32 with no software `f64`).
+fn pairs_counted<S: Real>(pairs: u32) -> S {
+    if pairs < PAIRS_FULL { S::of_i64(i64::from(pairs)) } else { S::of(2.0 / WEIGHT) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// f32's count of pairs in [`WheelNoise::resolution_rad2`], by the integer cap, is the
-    /// `f64` minimum's rounded.
+    /// The count of pairs by the integer cap is the `f64` minimum's, in `f64` and rounded in f32.
     #[test]
     fn the_pairs_cap_in_integers_is_the_f64_minimum() {
         for pairs in (0..2000).chain([u32::MAX - 1, u32::MAX]) {
-            let single =
-                if pairs < PAIRS_FULL { f32::of_i64(i64::from(pairs)) } else { f32::of(2.0 / WEIGHT) };
-            assert_eq!(single.to_bits(), f32::of(f64::from(pairs).min(2.0 / WEIGHT)).to_bits(), "{pairs}");
+            let min = f64::from(pairs).min(2.0 / WEIGHT);
+            assert_eq!(pairs_counted::<f64>(pairs).to_bits(), min.to_bits(), "{pairs}");
+            assert_eq!(pairs_counted::<f32>(pairs).to_bits(), f32::of(min).to_bits(), "{pairs}");
         }
     }
     use crate::rng::Rng;
